@@ -1,0 +1,40 @@
+# mocapcli tasks. `make demo` and `make test` are all a fresh machine needs.
+PYTHON ?= python3
+VENV   ?= .venv
+BIN    := $(VENV)/bin
+export PIP_DISABLE_PIP_VERSION_CHECK := 1
+
+.PHONY: install install-bench test demo bench lint golden samples clean
+
+install: $(VENV)/.installed
+
+$(VENV)/.installed: pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e '.[test,plot]'
+	touch $@
+
+install-bench: install
+	$(BIN)/python -m pip install --quiet -e '.[bench]'
+
+test: install
+	$(BIN)/python -m pytest -q
+
+demo: install
+	$(BIN)/python scripts/demo.py
+
+bench: install-bench
+	for b in benchmarks/bench_*.py; do echo "== $$b"; $(BIN)/python $$b || exit 1; done
+
+lint: install
+	$(BIN)/python -m pip install --quiet ruff
+	$(BIN)/ruff check mocapcli tests benchmarks scripts
+
+golden: install
+	$(BIN)/python scripts/update_golden.py
+
+samples: install
+	$(BIN)/python scripts/make_samples.py data-samples
+
+clean:
+	rm -rf $(VENV) demo-out .pytest_cache

@@ -1,0 +1,134 @@
+"""Shared command-line pieces: options, loading and saving, JSON, progress bars.
+
+Commands parse options, load, make one library call and save. Library errors
+(``MocapError``) are turned into ``error: ...`` and exit codes in one place, the group
+in ``mocapcli.cli``.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from typing import Any
+
+import click
+import numpy as np
+
+from mocapcli.core.motion import Motion
+from mocapcli.core.units import UNITS, Units, resolve_units
+from mocapcli.io import bvh
+from mocapcli.io.export import FORMATS, write_motion
+
+__all__ = [
+    "input_argument", "output_option", "precision_option", "nonroot_option", "json_option",
+    "units_options", "format_option", "load_motion", "save_motion", "echo_json", "progress",
+    "get_units", "to_jsonable",
+]
+
+_NONROOT_HELP = ("How position channels on non-root joints are read and written: 'replace' "
+                 "the OFFSET (Blender, bvhio) or 'add' to it (PyMO, fairmotion).")
+
+
+def input_argument(name: str = "input", **kwargs):
+    return click.argument(name, type=click.Path(dir_okay=False, allow_dash=True), **kwargs)
+
+
+def output_option(required: bool = True, help: str | None = None):
+    return click.option(
+        "-o", "--output", "output", required=required,
+        type=click.Path(dir_okay=False, allow_dash=True),
+        help=help or "Output file (.bvh, .npz, .csv or .json; '-' for stdout as BVH).")
+
+
+def precision_option(f):
+    return click.option("--precision", type=click.IntRange(0, 17), default=bvh.DEFAULT_PRECISION,
+                        show_default=True,
+                        help="Decimals written for channel values (9 or more keeps "
+                             "round trips below 1e-9 rad).")(f)
+
+
+def nonroot_option(f):
+    return click.option("--nonroot-positions", type=click.Choice(bvh.NONROOT_MODES),
+                        default="replace", show_default=True, help=_NONROOT_HELP)(f)
+
+
+def format_option(f):
+    return click.option("--format", "fmt", type=click.Choice(FORMATS), default=None,
+                        help="Output format (default: from the output suffix).")(f)
+
+
+def json_option(f):
+    return click.option("--json", "as_json", is_flag=True,
+                        help="Print a machine-readable JSON report on stdout.")(f)
+
+
+def units_options(f):
+    f = click.option("--up", type=click.Choice(["auto", "y", "z"]), default="auto",
+                     show_default=True, help="Up axis of the file.")(f)
+    f = click.option("--units", default="auto", show_default=True,
+                     help=f"Length unit of the file: auto, {', '.join(UNITS)}, or metres per "
+                          "unit as a number. Thresholds given in metres are converted "
+                          "with it.")(f)
+    return f
+
+
+def load_motion(path: str, nonroot_positions: str = "replace") -> Motion:
+    return bvh.read_bvh(path, nonroot_positions=nonroot_positions)
+
+
+def save_motion(motion: Motion, path: str, *, fmt: str | None = None,
+                precision: int = bvh.DEFAULT_PRECISION, nonroot_positions: str = "replace",
+                positions: bool = False) -> None:
+    write_motion(motion, path, fmt=fmt, precision=precision, positions=positions,
+                 nonroot_positions=nonroot_positions)
+
+
+def get_units(motion: Motion, units: str, up: str) -> Units:
+    return resolve_units(motion, units, up)
+
+
+def to_jsonable(obj: Any) -> Any:
+    """Convert numpy scalars/arrays and tuples inside ``obj`` for json.dumps."""
+    if isinstance(obj, dict):
+        return {str(k): to_jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [to_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return to_jsonable(obj.tolist())
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, float) and not np.isfinite(obj):
+        return None
+    return obj
+
+
+def echo_json(obj: Any) -> None:
+    """Print ``obj`` as indented JSON on stdout (stable key order as given)."""
+    click.echo(json.dumps(to_jsonable(obj), indent=2))
+
+
+@contextmanager
+def progress(label: str) -> Iterator[Callable[[int, int], None] | None]:
+    """A ``callback(done, total)`` that drives a progress bar on stderr when it is a
+    terminal, or ``None`` when it is not (the library then reports nothing)."""
+    if not sys.stderr.isatty():
+        yield None
+        return
+    bar = None
+    state = {"done": 0}
+
+    def update(done: int, total: int) -> None:
+        nonlocal bar
+        if bar is None:
+            bar = click.progressbar(length=max(total, 1), label=label, file=sys.stderr)
+            bar.__enter__()
+        bar.update(max(0, done - state["done"]))
+        state["done"] = done
+
+    try:
+        yield update
+    finally:
+        if bar is not None:
+            bar.__exit__(None, None, None)

@@ -1,0 +1,223 @@
+"""The rest skeleton: joint names, tree, rest offsets and the BVH channel layout."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from mocapcli.errors import MotionError
+
+__all__ = ["Skeleton", "ROTATION_CHANNELS", "POSITION_CHANNELS", "channel_kind"]
+
+#: Channel name (lower case) -> rotation axis letter.
+ROTATION_CHANNELS = {"xrotation": "X", "yrotation": "Y", "zrotation": "Z"}
+#: Channel name (lower case) -> translation axis index.
+POSITION_CHANNELS = {"xposition": 0, "yposition": 1, "zposition": 2}
+
+
+def channel_kind(name: str) -> tuple[str, int | str]:
+    """``("rotation", "X")`` or ``("position", 0)`` for a channel name (any case)."""
+    low = name.lower()
+    if low in ROTATION_CHANNELS:
+        return "rotation", ROTATION_CHANNELS[low]
+    if low in POSITION_CHANNELS:
+        return "position", POSITION_CHANNELS[low]
+    raise MotionError(f"unknown channel {name!r}: expected X/Y/Z position or rotation")
+
+
+def _readonly(a: NDArray) -> NDArray:
+    a.flags.writeable = False
+    return a
+
+
+@dataclass(frozen=True, eq=False)
+class Skeleton:
+    """A joint tree in its rest pose, with each joint's BVH channel list.
+
+    Parameters
+    ----------
+    names : tuple of str
+        Unique joint names. End Sites are included as channel-less leaves (named
+        ``<parent>_End`` unless the file says otherwise).
+    parents : (J,) int array
+        ``parents[0] == -1`` and ``parents[j] < j`` (topological order).
+    offsets : (J, 3) float array
+        Rest translation of each joint in its parent's frame (file length units).
+    channels : tuple of tuple of str
+        Each joint's channels as written in the file, e.g.
+        ``("Xposition", "Yposition", "Zposition", "Zrotation", "Xrotation", "Yrotation")``.
+    end_sites : (J,) bool array, optional
+        Which joints are BVH ``End Site`` blocks (default: none).
+
+    The arrays are copied and made read-only; build a new skeleton to change one.
+    """
+
+    names: tuple[str, ...]
+    parents: NDArray[np.intp]
+    offsets: NDArray[np.float64]
+    channels: tuple[tuple[str, ...], ...]
+    end_sites: NDArray[np.bool_] = field(default=None)  # type: ignore[assignment]
+
+    def __post_init__(self) -> None:
+        names = tuple(str(n) for n in self.names)
+        n = len(names)
+        parents = np.array(self.parents, dtype=np.intp).reshape(-1)
+        offsets = np.array(self.offsets, dtype=np.float64)
+        channels = tuple(tuple(str(c) for c in ch) for ch in self.channels)
+        end_sites = (np.zeros(n, dtype=bool) if self.end_sites is None
+                     else np.array(self.end_sites, dtype=bool).reshape(-1))
+        if n == 0:
+            raise MotionError("a skeleton needs at least one joint")
+        if len(set(names)) != n:
+            dup = sorted({x for x in names if names.count(x) > 1})
+            raise MotionError(f"duplicate joint names: {', '.join(dup)}")
+        if parents.shape != (n,) or offsets.shape != (n, 3) or len(channels) != n \
+                or end_sites.shape != (n,):
+            raise MotionError(
+                f"skeleton arrays disagree: {n} names, parents {parents.shape}, "
+                f"offsets {offsets.shape}, {len(channels)} channel lists")
+        if parents[0] != -1:
+            raise MotionError("the first joint must be the root (parent -1)")
+        if n > 1 and (np.any(parents[1:] < 0) or np.any(parents[1:] >= np.arange(1, n))):
+            raise MotionError("joints must be in topological order with a single root")
+        if not np.all(np.isfinite(offsets)):
+            raise MotionError("skeleton offsets must be finite")
+        for j, ch in enumerate(channels):
+            kinds = [channel_kind(c) for c in ch]
+            if len(set(kinds)) != len(kinds):
+                raise MotionError(f"joint {names[j]!r} repeats a channel: {' '.join(ch)}")
+            if end_sites[j] and ch:
+                raise MotionError(f"End Site {names[j]!r} cannot have channels")
+        if n > 1 and np.any(end_sites[parents[1:]]):
+            raise MotionError("an End Site cannot have children")
+        object.__setattr__(self, "names", names)
+        object.__setattr__(self, "parents", _readonly(parents))
+        object.__setattr__(self, "offsets", _readonly(offsets))
+        object.__setattr__(self, "channels", channels)
+        object.__setattr__(self, "end_sites", _readonly(end_sites))
+
+    # ----------------------------------------------------------------- views
+    @property
+    def n_joints(self) -> int:
+        return len(self.names)
+
+    @property
+    def n_channels(self) -> int:
+        return sum(len(c) for c in self.channels)
+
+    @cached_property
+    def _index(self) -> dict[str, int]:
+        return {name: j for j, name in enumerate(self.names)}
+
+    def joint_index(self, name: str | int) -> int:
+        """Index of a joint by name (or pass an index through); unknown names raise."""
+        if isinstance(name, (int, np.integer)):
+            if not 0 <= int(name) < self.n_joints:
+                raise MotionError(f"joint index {name} out of range 0..{self.n_joints - 1}")
+            return int(name)
+        try:
+            return self._index[name]
+        except KeyError:
+            raise MotionError(f"unknown joint {name!r}; this skeleton has: "
+                              f"{', '.join(self.names[:12])}"
+                              f"{', ...' if self.n_joints > 12 else ''}") from None
+
+    def has_joint(self, name: str) -> bool:
+        return name in self._index
+
+    @cached_property
+    def children(self) -> tuple[tuple[int, ...], ...]:
+        kids: list[list[int]] = [[] for _ in range(self.n_joints)]
+        for j in range(1, self.n_joints):
+            kids[self.parents[j]].append(j)
+        return tuple(tuple(k) for k in kids)
+
+    def rotation_order(self, joint: int) -> str:
+        """Axis letters of the joint's rotation channels in file order (``""`` if none)."""
+        return "".join(ROTATION_CHANNELS[c.lower()] for c in self.channels[joint]
+                       if c.lower() in ROTATION_CHANNELS)
+
+    def position_axes(self, joint: int) -> tuple[int, ...]:
+        """Axis indices (0, 1, 2) of the joint's position channels in file order."""
+        return tuple(POSITION_CHANNELS[c.lower()] for c in self.channels[joint]
+                     if c.lower() in POSITION_CHANNELS)
+
+    @cached_property
+    def rotation_orders(self) -> tuple[str, ...]:
+        return tuple(self.rotation_order(j) for j in range(self.n_joints))
+
+    @cached_property
+    def animated_translation(self) -> NDArray[np.bool_]:
+        """(J, 3) bool: which translation components are driven by position channels."""
+        mask = np.zeros((self.n_joints, 3), dtype=bool)
+        for j in range(self.n_joints):
+            mask[j, list(self.position_axes(j))] = True
+        return _readonly(mask)
+
+    @cached_property
+    def bone_lengths(self) -> NDArray[np.float64]:
+        """(J,) rest length of the bone from each joint's parent to it (0 for the root)."""
+        lengths = np.linalg.norm(self.offsets, axis=-1)
+        lengths[0] = 0.0
+        return _readonly(lengths)
+
+    def chain(self, joint: int | str, *, to: int | str | None = None) -> tuple[int, ...]:
+        """Joints from ``to`` (default: the root) down to ``joint``, both included."""
+        j = self.joint_index(joint)
+        stop = -1 if to is None else self.joint_index(to)
+        out = [j]
+        while j != stop and self.parents[j] != -1:
+            j = int(self.parents[j])
+            out.append(j)
+        if stop != -1 and out[-1] != stop:
+            raise MotionError(f"{self.names[stop]!r} is not an ancestor of {self.names[out[0]]!r}")
+        return tuple(reversed(out))
+
+    def descendants(self, joint: int | str) -> tuple[int, ...]:
+        """The joint and every joint below it, in index order."""
+        j = self.joint_index(joint)
+        inside = np.zeros(self.n_joints, dtype=bool)
+        inside[j] = True
+        for k in range(j + 1, self.n_joints):
+            inside[k] = inside[self.parents[k]]
+        return tuple(np.flatnonzero(inside).tolist())
+
+    # ------------------------------------------------------------ comparing
+    def differences(self, other: Skeleton, *, offsets_atol: float | None = None) -> list[str]:
+        """Human-readable differences in names, tree and (optionally) offsets."""
+        out: list[str] = []
+        mine, theirs = set(self.names), set(other.names)
+        if mine - theirs:
+            out.append("only in first: " + ", ".join(n for n in self.names if n not in theirs))
+        if theirs - mine:
+            out.append("only in second: " + ", ".join(n for n in other.names if n not in mine))
+        if not out:
+            if self.names != other.names:
+                out.append("same joints in a different order")
+            else:
+                bad = [self.names[j] for j in range(self.n_joints)
+                       if self.parents[j] != other.parents[j]]
+                if bad:
+                    out.append("different parents for: " + ", ".join(bad))
+                elif offsets_atol is not None:
+                    d = np.abs(self.offsets - other.offsets).max(axis=-1)
+                    bad = [self.names[j] for j in np.flatnonzero(d > offsets_atol)]
+                    if bad:
+                        out.append("different offsets for: " + ", ".join(bad))
+        return out
+
+    def same_topology(self, other: Skeleton) -> bool:
+        return self.names == other.names and np.array_equal(self.parents, other.parents)
+
+    # ------------------------------------------------------------- building
+    def with_offsets(self, offsets: ArrayLike) -> Skeleton:
+        return Skeleton(self.names, self.parents, offsets, self.channels, self.end_sites)
+
+    def with_channels(self, channels: tuple[tuple[str, ...], ...]) -> Skeleton:
+        return Skeleton(self.names, self.parents, self.offsets, channels, self.end_sites)
+
+    def with_names(self, names: tuple[str, ...]) -> Skeleton:
+        return Skeleton(names, self.parents, self.offsets, self.channels, self.end_sites)

@@ -1,0 +1,141 @@
+"""Length units and up axis: BVH states neither, so they are inferred and reported.
+
+A recorded human's joints span roughly 1.2-1.8 m from toe to head joint in a typical
+frame. The unit is the candidate that makes the clip's median per-frame vertical extent
+closest (in ratio) to 1.5 m. CMU's own unit (1/0.45 inch, about 5.64 cm) is a
+candidate because the cgspeed CMU conversions are written in it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mocapcli.core.kinematics import world_positions
+from mocapcli.core.motion import Motion
+from mocapcli.errors import MotionError
+
+__all__ = ["UNITS", "Units", "guess_up_axis", "body_height", "guess_units", "resolve_units",
+           "up_vector", "UP_AXES", "body_joints"]
+
+#: Metres per file unit for each named unit.
+UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001, "inch": 0.0254, "cmu": 0.0254 / 0.45}
+UP_AXES = {"y": 1, "z": 2}
+#: Typical toe-to-head-joint extent of an adult in a frame (the target of the guess).
+TYPICAL_EXTENT_M = 1.5
+
+
+@dataclass(frozen=True)
+class Units:
+    """How a clip's numbers map to the physical world.
+
+    ``metres_per_unit`` converts file lengths to metres; ``up`` is ``"y"`` or ``"z"``;
+    ``height`` is the median per-frame vertical extent of the joints in file units;
+    ``unit_source`` / ``up_source`` say whether each was ``"given"`` or ``"guessed"``.
+    """
+
+    unit: str
+    metres_per_unit: float
+    up: str
+    height: float
+    unit_source: str
+    up_source: str
+
+    @property
+    def up_index(self) -> int:
+        return UP_AXES[self.up]
+
+    def to_metres(self, x):
+        return np.asarray(x) * self.metres_per_unit
+
+    def from_metres(self, x):
+        return np.asarray(x) / self.metres_per_unit
+
+    def describe(self) -> str:
+        return (f"units {self.unit} ({self.metres_per_unit:g} m/unit, {self.unit_source}), "
+                f"up {self.up.upper()} ({self.up_source}), height {self.height:.4g} units")
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def up_vector(up: str) -> NDArray[np.float64]:
+    v = np.zeros(3)
+    v[UP_AXES[up]] = 1.0
+    return v
+
+
+def body_joints(skeleton) -> NDArray[np.intp]:
+    """Joints that are points on the body: not End Sites, and not a root that only
+    carries the rest of the tree (a "reference" joint such as Bandai's ``joint_Root``
+    or CC3's ``RL_BoneRoot``, which may stay at the world origin while the body walks)."""
+    keep = ~np.asarray(skeleton.end_sites).copy()
+    if len(skeleton.children[0]) == 1 and skeleton.n_joints > 2:
+        keep[0] = False
+    return np.flatnonzero(keep) if keep.any() else np.arange(skeleton.n_joints)
+
+
+def _extents(motion: Motion) -> NDArray[np.float64]:
+    pos = world_positions(motion)
+    if pos.shape[0] == 0:
+        raise MotionError("the motion has no frames")
+    pos = pos[:, body_joints(motion.skeleton)]
+    # Subsample long clips: the median extent does not need every frame.
+    step = max(1, pos.shape[0] // 400)
+    pos = pos[::step]
+    return np.median(pos.max(axis=1) - pos.min(axis=1), axis=0)
+
+
+def guess_up_axis(motion: Motion) -> str:
+    """``"z"`` if the body is clearly taller along Z than along Y in most frames, else ``"y"``."""
+    ext = _extents(motion)
+    return "z" if ext[2] > 1.15 * ext[1] else "y"
+
+
+def body_height(motion: Motion, up: str) -> float:
+    """Median per-frame extent of the joints along the up axis (file units)."""
+    return float(_extents(motion)[UP_AXES[up]])
+
+
+def guess_units(height: float) -> str:
+    """The unit name that makes ``height`` (file units) closest to a human's extent."""
+    if not height > 0:
+        return "m"
+    return min(UNITS, key=lambda u: abs(np.log(height * UNITS[u] / TYPICAL_EXTENT_M)))
+
+
+def resolve_units(motion: Motion, units: str | float = "auto", up: str = "auto") -> Units:
+    """Units and up axis for a clip, from options (``"auto"`` guesses).
+
+    ``units`` is ``"auto"``, a name in :data:`UNITS`, or a number of metres per unit.
+    """
+    up_l = str(up).lower()
+    if up_l == "auto":
+        up_axis, up_src = guess_up_axis(motion), "guessed"
+    elif up_l in UP_AXES:
+        up_axis, up_src = up_l, "given"
+    else:
+        raise MotionError(f"unknown up axis {up!r}: use auto, y or z")
+    height = body_height(motion, up_axis)
+    if isinstance(units, (int, float)) and not isinstance(units, bool):
+        scale = float(units)
+        name, src = f"{scale:g} m", "given"
+    else:
+        u = str(units).lower()
+        try:
+            scale = float(u)
+            name, src = f"{scale:g} m", "given"
+        except ValueError:
+            if u == "auto":
+                name, src = guess_units(height), "guessed"
+            elif u in UNITS:
+                name, src = u, "given"
+            else:
+                raise MotionError(f"unknown unit {units!r}: use auto, {', '.join(UNITS)} "
+                                  "or metres per unit as a number") from None
+            scale = UNITS[name]
+    if not (np.isfinite(scale) and scale > 0):
+        raise MotionError(f"metres per unit must be positive, got {scale}")
+    return Units(name, scale, up_axis, height, src, up_src)

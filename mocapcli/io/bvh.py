@@ -1,0 +1,611 @@
+"""BVH reading and writing: the only place where Euler angles exist.
+
+Reading
+-------
+Accepts every dialect seen in practice: per-joint rotation orders (several in one
+file), 0-6 channels on any joint in any order (rotations may come before positions),
+position channels on non-root joints, partial rotation sets (one or two axes), tabs,
+CRLF / LF / mixed line endings, ``Frame Time: .0083333``, names containing ``:`` or
+spaces, any capitalisation of keywords and ``End Site``.
+
+*Position channels* give a joint's local translation along their axes. On the root
+they are its world position. On other joints they **replace** the OFFSET by default
+(as Blender, bvhio and bvhsdk read them); ``nonroot_positions="add"`` adds them to the
+OFFSET instead (the PyMO / fairmotion reading). The same mode must be used to write.
+
+Each joint's Euler channels are converted with that joint's own intrinsic order
+(``Zrotation Xrotation Yrotation`` is intrinsic ZXY), then quaternion signs are made
+continuous over time. Frame data is parsed in one vectorized call; per-line work only
+happens on the error path, to name the bad line.
+
+Writing
+-------
+The file is written back in its own layout: the same joints, channel lists and
+orders, End Site offsets and frame time. Euler angles are chosen frame by frame as the
+equivalent solution nearest the previous frame, so curves have no 360 degree jumps or
+gimbal flips (vectorized; see :func:`euler_channels`). Numbers are written with a fixed
+number of decimals (``precision``, default 6), negative zero is written as zero, and
+offsets and the frame time use their shortest exact decimal form, so output is
+byte-for-byte deterministic.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mocapcli.core import quat
+from mocapcli.core.motion import Motion
+from mocapcli.core.skeleton import POSITION_CHANNELS, ROTATION_CHANNELS, Skeleton
+from mocapcli.errors import BvhError, MocapError
+from mocapcli.io.files import read_text, write_text
+
+__all__ = [
+    "parse_bvh", "format_bvh", "read_bvh", "write_bvh", "channel_values", "channel_labels",
+    "euler_channels", "NONROOT_MODES", "DEFAULT_PRECISION",
+]
+
+NONROOT_MODES = ("replace", "add")
+DEFAULT_PRECISION = 6
+_BLOCK = 1024  # frames per block in the vectorized conversions
+
+_FRAMES_RE = re.compile(r"^\s*frames\s*:\s*(\S*)\s*$", re.IGNORECASE)
+_FRAME_TIME_RE = re.compile(r"^\s*frame\s*time\s*:\s*(\S*)\s*$", re.IGNORECASE)
+
+
+def _check_mode(mode: str) -> str:
+    if mode not in NONROOT_MODES:
+        raise MocapError(f"nonroot_positions must be one of {', '.join(NONROOT_MODES)}, got {mode!r}")
+    return mode
+
+
+# ---------------------------------------------------------------------------
+# Header
+# ---------------------------------------------------------------------------
+
+@dataclass
+class _Joint:
+    name: str
+    parent: int
+    line: int
+    end_site: bool
+    offset: tuple[float, float, float] | None = None
+    channels: tuple[str, ...] = ()
+    opened: bool = False
+
+
+def _number(tok: str, what: str, line: int) -> float:
+    try:
+        x = float(tok)
+    except ValueError:
+        raise BvhError(f"bad number {tok!r} in {what}", line=line) from None
+    if not np.isfinite(x):
+        raise BvhError(f"non-finite number {tok!r} in {what}", line=line)
+    return x
+
+
+def _parse_hierarchy(lines: list[str]) -> tuple[list[_Joint], int]:
+    """Parse up to the MOTION line; returns joints and the MOTION line's index."""
+    i = 0
+    n = len(lines)
+    while i < n and not lines[i].strip():
+        i += 1
+    if i >= n:
+        raise BvhError("empty file", line=1)
+    first = lines[i].split()
+    if first[0].upper() != "HIERARCHY":
+        raise BvhError(f"expected HIERARCHY, found {lines[i].strip()[:40]!r}", line=i + 1)
+    joints: list[_Joint] = []
+    stack: list[int] = []       # indices of open joints
+    pending: int | None = None  # joint declared, waiting for '{'
+    rest = first[1:]
+    lineno = i + 1
+    i += 1
+    while True:
+        # `rest` holds tokens still to consume on the current line.
+        while rest:
+            tok = rest[0]
+            key = tok.upper()
+            if key in ("ROOT", "JOINT"):
+                if pending is not None:
+                    raise BvhError(f"expected '{{' after {joints[pending].name!r}", line=lineno)
+                if key == "ROOT" and (joints or stack):
+                    raise BvhError("several ROOT hierarchies in one file are not supported",
+                                   line=lineno)
+                if key == "JOINT" and not stack:
+                    raise BvhError("JOINT outside of a ROOT block", line=lineno)
+                words = rest[1:]
+                if words and words[-1] == "{":
+                    words, tail = words[:-1], ["{"]
+                else:
+                    tail = []
+                name = " ".join(words)
+                if not name:
+                    raise BvhError(f"{key} without a name", line=lineno)
+                parent = stack[-1] if stack else -1
+                if parent >= 0 and joints[parent].end_site:
+                    raise BvhError("an End Site cannot contain joints", line=lineno)
+                joints.append(_Joint(name, parent, lineno, end_site=False))
+                pending = len(joints) - 1
+                rest = tail
+            elif key == "END":
+                if len(rest) < 2 or rest[1].upper() != "SITE":
+                    raise BvhError("expected 'End Site'", line=lineno)
+                if not stack:
+                    raise BvhError("End Site outside of a joint", line=lineno)
+                if pending is not None:
+                    raise BvhError(f"expected '{{' after {joints[pending].name!r}", line=lineno)
+                parent = stack[-1]
+                if joints[parent].end_site:
+                    raise BvhError("an End Site cannot contain another", line=lineno)
+                joints.append(_Joint("", parent, lineno, end_site=True))
+                pending = len(joints) - 1
+                rest = ["{"] if rest[-1] == "{" and len(rest) > 2 else []
+            elif tok == "{":
+                if pending is None:
+                    raise BvhError("unexpected '{'", line=lineno)
+                joints[pending].opened = True
+                stack.append(pending)
+                pending = None
+                rest = rest[1:]
+            elif tok == "}":
+                if pending is not None:
+                    raise BvhError(f"expected '{{' after {joints[pending].name or 'End Site'!r}",
+                                   line=lineno)
+                if not stack:
+                    raise BvhError("unbalanced '}'", line=lineno)
+                j = joints[stack.pop()]
+                if j.offset is None:
+                    raise BvhError(f"{j.name or 'End Site'} has no OFFSET", line=lineno)
+                rest = rest[1:]
+            elif key == "OFFSET":
+                if not stack or pending is not None:
+                    raise BvhError("OFFSET outside of a joint block", line=lineno)
+                j = joints[stack[-1]]
+                if j.offset is not None:
+                    raise BvhError(f"second OFFSET for {j.name or 'End Site'}", line=lineno)
+                vals = rest[1:4]
+                if len(vals) < 3:
+                    raise BvhError(f"OFFSET needs 3 numbers, found {len(vals)}", line=lineno)
+                j.offset = tuple(_number(v, "OFFSET", lineno) for v in vals)  # type: ignore[assignment]
+                rest = rest[4:]
+            elif key == "CHANNELS":
+                if not stack or pending is not None:
+                    raise BvhError("CHANNELS outside of a joint block", line=lineno)
+                j = joints[stack[-1]]
+                if j.end_site:
+                    raise BvhError("an End Site cannot have CHANNELS", line=lineno)
+                if j.channels:
+                    raise BvhError(f"second CHANNELS line for {j.name}", line=lineno)
+                if len(rest) < 2:
+                    raise BvhError("CHANNELS needs a count", line=lineno)
+                try:
+                    count = int(rest[1])
+                except ValueError:
+                    raise BvhError(f"bad channel count {rest[1]!r}", line=lineno) from None
+                names = rest[2:2 + count]
+                if count < 0 or count > 6 or len(names) != count:
+                    raise BvhError(f"CHANNELS says {count} but lists {len(rest) - 2}", line=lineno)
+                seen = set()
+                for c in names:
+                    low = c.lower()
+                    if low not in ROTATION_CHANNELS and low not in POSITION_CHANNELS:
+                        raise BvhError(f"unknown channel {c!r} for {j.name}", line=lineno)
+                    if low in seen:
+                        raise BvhError(f"channel {c!r} repeated for {j.name}", line=lineno)
+                    seen.add(low)
+                j.channels = tuple(names)
+                rest = rest[2 + count:]
+            elif key == "MOTION":
+                raise BvhError("MOTION must be on a line of its own", line=lineno)
+            else:
+                raise BvhError(f"unexpected {tok!r} in the hierarchy", line=lineno)
+        if i >= n:
+            if stack:
+                j = joints[stack[-1]]
+                raise BvhError(f"file ends inside the hierarchy: {j.name or 'End Site'} "
+                               f"(line {j.line}) is not closed", line=lineno)
+            raise BvhError("file ends before the MOTION section", line=lineno)
+        text = lines[i].strip()
+        lineno = i + 1
+        i += 1
+        if text.upper() == "MOTION":
+            break
+        rest = text.split()
+    if pending is not None:
+        raise BvhError(f"expected '{{' after {joints[pending].name!r}", line=joints[pending].line)
+    if stack:
+        raise BvhError(f"missing '}}' for {joints[stack[-1]].name!r} before MOTION",
+                       line=joints[stack[-1]].line)
+    if not joints:
+        raise BvhError("no ROOT joint", line=lineno)
+    return joints, i - 1
+
+
+def _skeleton(joints: list[_Joint]) -> Skeleton:
+    used = {j.name for j in joints if not j.end_site}
+    dupes = [j for j in joints if not j.end_site and sum(k.name == j.name for k in joints) > 1]
+    if dupes:
+        raise BvhError(f"joint name {dupes[1].name!r} used twice", line=dupes[1].line)
+    names = []
+    for j in joints:
+        if j.end_site:
+            base = f"{joints[j.parent].name}_End"
+            name, k = base, 2
+            while name in used:
+                name, k = f"{base}{k}", k + 1
+            used.add(name)
+            j.name = name
+        names.append(j.name)
+    return Skeleton(
+        names=tuple(names),
+        parents=np.array([j.parent for j in joints], dtype=np.intp),
+        offsets=np.array([j.offset for j in joints], dtype=np.float64),
+        channels=tuple(j.channels for j in joints),
+        end_sites=np.array([j.end_site for j in joints]),
+    )
+
+
+# ---------------------------------------------------------------------------
+# Frames
+# ---------------------------------------------------------------------------
+
+def _diagnose(rows: list[str], first_line: int, skeleton: Skeleton) -> BvhError:
+    """Find the first bad frame line (error path only: loops over lines)."""
+    labels = channel_labels(skeleton)
+    n = len(labels)
+    for r, row in enumerate(rows):
+        toks = row.split()
+        if len(toks) != n:
+            return BvhError(f"expected {n} values in frame {r}, found {len(toks)}",
+                            line=first_line + r)
+        for c, tok in enumerate(toks):
+            try:
+                x = float(tok)
+            except ValueError:
+                return BvhError(f"bad number {tok!r} in frame {r} ({labels[c]})",
+                                line=first_line + r)
+            if not np.isfinite(x):
+                return BvhError(f"non-finite value {tok!r} in frame {r} ({labels[c]})",
+                                line=first_line + r)
+    return BvhError("cannot read the frame data", line=first_line)
+
+
+def _read_frames(lines: list[str], motion_line: int, skeleton: Skeleton,
+                 ) -> tuple[NDArray[np.float64], float]:
+    n = len(lines)
+    i = motion_line + 1
+    while i < n and not lines[i].strip():
+        i += 1
+    m = _FRAMES_RE.match(lines[i]) if i < n else None
+    if m is None:
+        raise BvhError("expected 'Frames: N' after MOTION", line=min(i, n - 1) + 1)
+    frames_line = i + 1
+    try:
+        n_frames = int(m.group(1))
+    except ValueError:
+        raise BvhError(f"bad frame count {m.group(1)!r}", line=frames_line) from None
+    if n_frames < 0:
+        raise BvhError(f"negative frame count {n_frames}", line=frames_line)
+    i += 1
+    m = _FRAME_TIME_RE.match(lines[i]) if i < n else None
+    if m is None:
+        raise BvhError("expected 'Frame Time: SECONDS' after Frames", line=min(i, n - 1) + 1)
+    frame_time = _number(m.group(1), "Frame Time", i + 1)
+    if frame_time <= 0:
+        raise BvhError(f"frame time must be positive, got {m.group(1)}", line=i + 1)
+    first = i + 1
+    end = n
+    while end > first and not lines[end - 1].strip():
+        end -= 1
+    rows = lines[first:end]
+    n_ch = skeleton.n_channels
+    if len(rows) != n_frames:
+        blank = next((k for k, r in enumerate(rows) if not r.strip()), None)
+        if blank is not None:
+            raise BvhError("empty line inside the frame data", line=first + blank + 1)
+        raise BvhError(f"'Frames: {n_frames}' but the file has {len(rows)} frame lines",
+                       line=frames_line)
+    if n_frames == 0:
+        return np.zeros((0, n_ch)), frame_time
+    if n_ch == 0:
+        if any(r.strip() for r in rows):
+            return np.zeros(0), frame_time  # caught below as a count mismatch
+        return np.zeros((n_frames, 0)), frame_time
+    try:
+        values = np.loadtxt(rows, dtype=np.float64, comments=None, ndmin=2)
+    except ValueError:
+        raise _diagnose(rows, first + 1, skeleton) from None
+    if values.shape != (n_frames, n_ch) or not np.isfinite(values).all():
+        raise _diagnose(rows, first + 1, skeleton)
+    return values, frame_time
+
+
+def _layout(skeleton: Skeleton):
+    """Column indices: per order, (joints, rotation columns); per joint, position columns."""
+    col = 0
+    rot_groups: dict[str, tuple[list[int], list[list[int]]]] = {}
+    pos_cols: list[tuple[int, int, int]] = []  # (joint, axis, column)
+    for j, chans in enumerate(skeleton.channels):
+        rcols = []
+        for c in chans:
+            low = c.lower()
+            if low in ROTATION_CHANNELS:
+                rcols.append(col)
+            else:
+                pos_cols.append((j, POSITION_CHANNELS[low], col))
+            col += 1
+        if rcols:
+            order = skeleton.rotation_order(j)
+            g = rot_groups.setdefault(order, ([], []))
+            g[0].append(j)
+            g[1].append(rcols)
+    return rot_groups, pos_cols
+
+
+def motion_from_channels(skeleton: Skeleton, values: NDArray[np.float64], frame_time: float, *,
+                         nonroot_positions: str = "replace") -> Motion:
+    """Build a motion from a ``(T, C)`` array of channel values (degrees, file units)."""
+    _check_mode(nonroot_positions)
+    T = values.shape[0]
+    J = skeleton.n_joints
+    vt = np.ascontiguousarray(values.T)  # (C, T): channel-major for contiguous maths
+    # Joint-major, component-first rotations (4, J, T); transposed once at the end.
+    rot = np.zeros((4, J, T))
+    rot[0] = 1.0
+    rot_groups, pos_cols = _layout(skeleton)
+    # Convert in blocks of frames so the temporaries stay in cache: on long clips this
+    # is several times faster than whole-array maths (which is bound by page faults).
+    for start in range(0, T, _BLOCK):
+        frames = slice(start, start + _BLOCK)
+        for order, (js, cols) in rot_groups.items():
+            angles = np.radians(vt[np.asarray(cols).T, frames])  # (k, G, block)
+            rot[:, js, frames] = quat.euler_components(angles, order)
+    if T > 1:
+        # Make quaternion signs continuous over time (see quat.unroll).
+        flips = np.einsum("cjt,cjt->jt", rot[:, :, 1:], rot[:, :, :-1]) < 0
+        if flips.any():
+            odd = np.zeros((J, T), dtype=bool)
+            odd[:, 1:] = (np.cumsum(flips, axis=1) % 2).astype(bool)
+            rot[:, odd] *= -1.0
+    tr = np.broadcast_to(skeleton.offsets, (T,) + skeleton.offsets.shape).copy()
+    for j, axis, c in pos_cols:
+        if j > 0 and nonroot_positions == "add":
+            tr[:, j, axis] = skeleton.offsets[j, axis] + vt[c]
+        else:
+            tr[:, j, axis] = vt[c]
+    return Motion(skeleton, rot.transpose(2, 1, 0), tr, frame_time)
+
+
+def parse_bvh(text: str, *, nonroot_positions: str = "replace", source: str | None = None,
+              ) -> Motion:
+    """Parse BVH text into a :class:`Motion`.
+
+    Raises :class:`BvhError` naming ``source`` and the 1-based line of the problem.
+    """
+    _check_mode(nonroot_positions)
+    try:
+        if "\x00" in text:
+            raise BvhError("binary data, not a BVH text file", line=text[:text.index("\x00")].count("\n") + 1)
+        if text.startswith("\ufeff"):
+            text = text[1:]
+        if "\r" in text:
+            text = text.replace("\r\n", "\n").replace("\r", "\n")
+        lines = text.split("\n")
+        joints, motion_line = _parse_hierarchy(lines)
+        skeleton = _skeleton(joints)
+        values, frame_time = _read_frames(lines, motion_line, skeleton)
+        return motion_from_channels(skeleton, values, frame_time,
+                                    nonroot_positions=nonroot_positions)
+    except MocapError as err:
+        raise err.located(source) from None
+
+
+def read_bvh(path: str, *, nonroot_positions: str = "replace") -> Motion:
+    """Read a BVH file (``"-"`` reads standard input)."""
+    return parse_bvh(read_text(path), nonroot_positions=nonroot_positions,
+                     source="<stdin>" if path == "-" else str(path))
+
+
+# ---------------------------------------------------------------------------
+# Writing
+# ---------------------------------------------------------------------------
+
+_TWO_PI = 2.0 * np.pi
+
+
+def _wrap(x):
+    """Angles mapped into [-pi, pi] (round-based: much faster than a float modulo)."""
+    return x - _TWO_PI * np.round(x / _TWO_PI)
+
+
+def _unwrap(x):
+    """Remove 2 pi jumps along axis 0, keeping frame 0 in [-pi, pi]."""
+    x = x - _TWO_PI * np.round(x[:1] / _TWO_PI)
+    if x.shape[0] > 1:
+        step = np.diff(x, axis=0)
+        x[1:] -= _TWO_PI * np.cumsum(np.round(step / _TWO_PI), axis=0)
+    return x
+
+
+def _blocked(f, x, *args):
+    """``f(x, *args)`` evaluated over blocks of frames (axis 0), concatenated."""
+    if x.shape[0] <= _BLOCK:
+        return f(x, *args)
+    return np.concatenate([f(x[a:a + _BLOCK], *args) for a in range(0, x.shape[0], _BLOCK)])
+
+
+def euler_channels(q: NDArray[np.float64], order: str) -> NDArray[np.float64]:
+    """Continuous intrinsic Euler angles (radians) for a rotation time series.
+
+    Parameters
+    ----------
+    q : (T, ..., 4) ndarray, time on axis 0
+    order : str, 1-3 axis letters
+
+    Every rotation has two Euler solutions up to multiples of 2 pi (for Tait-Bryan
+    ``(a, b, c)`` and ``(a + pi, pi - b, c + pi)``). Frame t keeps the solution family
+    of frame t-1 unless the other one is closer; because the distance between the two
+    families does not depend on which one frame t-1 used, the choice is a cumulative
+    parity over frames and needs no Python loop. Angles are then unwrapped over time,
+    with frame 0 in [-180, 180] degrees. One-axis orders give the twist about that axis;
+    two-axis orders drop the third angle of the three-axis order that extends them
+    (exact when the rotation has no component about the missing axis).
+    """
+    if len(order) == 1:
+        axis = "XYZ".index(order)
+        angle = 2.0 * np.arctan2(q[..., 1 + axis], q[..., 0])
+        return _unwrap(angle)[..., None]
+    full = order if len(order) == 3 else order + next(c for c in "XYZ" if c not in order)
+    e1 = _blocked(quat.to_euler, q, full)
+    if full[0] != full[2]:
+        e2 = np.stack([e1[..., 0] + np.pi, np.pi - e1[..., 1], e1[..., 2] + np.pi], axis=-1)
+    else:
+        e2 = np.stack([e1[..., 0] + np.pi, -e1[..., 1], e1[..., 2] + np.pi], axis=-1)
+    if e1.shape[0] > 1:
+        same = np.sum(_wrap(e1[1:] - e1[:-1]) ** 2, axis=-1)
+        other = np.sum(_wrap(e2[1:] - e1[:-1]) ** 2, axis=-1)
+        flip = other < same - 1e-12
+        if flip.any():
+            parity = np.zeros(e1.shape[:-1], dtype=bool)
+            parity[1:] = (np.cumsum(flip, axis=0) % 2).astype(bool)
+            e1 = np.where(parity[..., None], e2, e1)
+    return _unwrap(e1)[..., :len(order)]
+
+
+def channel_labels(skeleton: Skeleton) -> list[str]:
+    """``"Joint.Channel"`` for every channel in file order."""
+    return [f"{name}.{c}" for name, chans in zip(skeleton.names, skeleton.channels) for c in chans]
+
+
+def channel_values(motion: Motion, *, nonroot_positions: str = "replace") -> NDArray[np.float64]:
+    """(T, C) channel values as a BVH file stores them (degrees, file units)."""
+    _check_mode(nonroot_positions)
+    sk = motion.skeleton
+    out = np.empty((motion.n_frames, sk.n_channels))
+    rot_groups, pos_cols = _layout(sk)
+    for order, (js, cols) in rot_groups.items():
+        out[:, np.asarray(cols)] = np.degrees(euler_channels(motion.rotations[:, js], order))
+    for j, axis, c in pos_cols:
+        v = motion.translations[:, j, axis]
+        out[:, c] = v - sk.offsets[j, axis] if (j > 0 and nonroot_positions == "add") else v
+    return out
+
+
+def _exact(x: float) -> str:
+    return np.format_float_positional(float(x) + 0.0, trim="-")
+
+
+def format_bvh(motion: Motion, *, precision: int = DEFAULT_PRECISION,
+               nonroot_positions: str = "replace") -> str:
+    """BVH text for a motion, in its skeleton's channel layout."""
+    if not (isinstance(precision, (int, np.integer)) and 0 <= precision <= 17):
+        raise MocapError(f"precision must be an integer from 0 to 17, got {precision!r}")
+    sk = motion.skeleton
+    out = ["HIERARCHY"]
+    depth_of = np.zeros(sk.n_joints, dtype=int)
+    open_stack: list[int] = []
+    for j in range(sk.n_joints):
+        p = sk.parents[j]
+        while open_stack and open_stack[-1] != p:
+            k = open_stack.pop()
+            out.append("\t" * depth_of[k] + "}")
+        d = 0 if p < 0 else depth_of[p] + 1
+        depth_of[j] = d
+        ind = "\t" * d
+        if sk.end_sites[j]:
+            out.append(f"{ind}End Site")
+        else:
+            out.append(f"{ind}{'ROOT' if p < 0 else 'JOINT'} {sk.names[j]}")
+        out.append(ind + "{")
+        off = sk.offsets[j]
+        out.append(f"{ind}\tOFFSET {_exact(off[0])} {_exact(off[1])} {_exact(off[2])}")
+        if not sk.end_sites[j]:
+            chans = " ".join(sk.channels[j])
+            out.append(f"{ind}\tCHANNELS {len(sk.channels[j])}" + (f" {chans}" if chans else ""))
+        open_stack.append(j)
+    while open_stack:
+        k = open_stack.pop()
+        out.append("\t" * depth_of[k] + "}")
+    out.append("MOTION")
+    out.append(f"Frames: {motion.n_frames}")
+    out.append(f"Frame Time: {_exact(motion.frame_time)}")
+    header = "\n".join(out) + "\n"
+    values = channel_values(motion, nonroot_positions=nonroot_positions)
+    return header + format_rows(values, precision)
+
+
+def format_rows(values: NDArray[np.float64], precision: int) -> str:
+    """Rows of fixed-decimal numbers separated by spaces, one line per row.
+
+    Equivalent to ``"%.{precision}f"`` on each value, except that values which round to
+    zero are written without a minus sign. Digits are produced with vectorized float
+    arithmetic on exact integers (``round(x * 10**p)``), in blocks that stay in cache;
+    values too large for that (beyond 2**53 / 10**p) use Python's formatting.
+    """
+    T, C = values.shape
+    if T == 0:
+        return ""
+    if C == 0:
+        return "\n" * T
+    scale = 10.0 ** precision
+    flat = values.ravel()
+    if np.abs(flat).max() * scale >= 2.0 ** 52:
+        v = np.round(values, precision)
+        v[v == 0] = 0.0
+        row = " ".join([f"%.{precision}f"] * C) + "\n"
+        return (row * T) % tuple(v.ravel().tolist())
+    rows_per_block = max(1, _FORMAT_BLOCK // C)
+    parts = []
+    for a in range(0, T, rows_per_block):
+        buf = _fixed_digits(values[a:a + rows_per_block].ravel(), precision, scale, C)
+        parts.append(buf[buf != 0].tobytes())
+    return b"".join(parts).decode("ascii")
+
+
+_FORMAT_BLOCK = 16384  # numbers per block in format_rows
+
+
+def _fixed_digits(v: NDArray[np.float64], p: int, scale: float, per_row: int) -> NDArray[np.uint8]:
+    """(N, W) ASCII bytes for ``v``, zero bytes as padding, each number followed by a
+    space or (every ``per_row`` numbers) a newline."""
+    n = v.size
+    a = np.round(v * scale)
+    neg = a < 0
+    a = np.abs(a)
+    whole = np.floor(a / scale)  # exact: a and scale are exact integers
+    frac = a - whole * scale
+    wi = max(1, len(str(int(whole.max()))))
+    width = 1 + wi + (1 + p if p else 0)
+    buf = np.zeros((n, width + 1), dtype=np.uint8)
+    buf[neg, 0] = 45  # "-"
+    x = whole
+    ndigits = np.ones(n, dtype=np.int64)
+    for k in range(wi):
+        q = np.floor(x / 10.0)
+        buf[:, wi - k] = (x - 10.0 * q).astype(np.uint8) + 48
+        if k:
+            ndigits += x > 0
+        x = q
+    lead = np.arange(wi)[None, :] < (wi - ndigits)[:, None]
+    buf[:, 1:1 + wi][lead] = 0  # no leading zeros
+    if p:
+        buf[:, wi + 1] = 46  # "."
+        x = frac
+        for k in range(p):
+            q = np.floor(x / 10.0)
+            buf[:, wi + 1 + p - k] = (x - 10.0 * q).astype(np.uint8) + 48
+            x = q
+    buf[:, width] = 32
+    buf[per_row - 1::per_row, width] = 10
+    return buf
+
+
+def write_bvh(motion: Motion, path: str, *, precision: int = DEFAULT_PRECISION,
+              nonroot_positions: str = "replace") -> None:
+    """Write a BVH file atomically (``"-"`` writes standard output)."""
+    write_text(path, format_bvh(motion, precision=precision, nonroot_positions=nonroot_positions))
+

@@ -1,0 +1,128 @@
+"""Writing motions in other formats: NPZ, CSV and JSON.
+
+Every format states its conventions inside the file: quaternions are w-first local
+rotations, Euler channels are in degrees in each joint's own order, lengths are in
+the source file's units, time in seconds.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+
+import numpy as np
+
+from mocapcli.core.kinematics import world_positions
+from mocapcli.core.motion import Motion
+from mocapcli.errors import MocapError
+from mocapcli.io import bvh
+from mocapcli.io.files import write_bytes, write_text
+
+__all__ = ["FORMATS", "format_from_path", "write_motion", "motion_bytes"]
+
+FORMATS = ("bvh", "npz", "csv", "json")
+
+
+def format_from_path(path: str, given: str | None = None) -> str:
+    """The output format: ``given`` if set, else inferred from the suffix."""
+    if given:
+        if given not in FORMATS:
+            raise MocapError(f"unknown format {given!r}: use one of {', '.join(FORMATS)}")
+        return given
+    suffix = str(path).rsplit(".", 1)[-1].lower() if "." in str(path) else ""
+    if suffix in FORMATS:
+        return suffix
+    if str(path) == "-":
+        return "bvh"
+    raise MocapError(f"cannot tell the format from {path!r}: use a .bvh/.npz/.csv/.json "
+                     "suffix or --format")
+
+
+def _skeleton_dict(motion: Motion) -> dict:
+    sk = motion.skeleton
+    return {
+        "names": list(sk.names),
+        "parents": sk.parents.tolist(),
+        "offsets": sk.offsets.tolist(),
+        "channels": [list(c) for c in sk.channels],
+        "end_sites": sk.end_sites.tolist(),
+    }
+
+
+def _fmt(x: np.ndarray, precision: int) -> str:
+    return bvh.format_rows(np.atleast_2d(x), precision)
+
+
+def motion_bytes(motion: Motion, fmt: str, *, precision: int = bvh.DEFAULT_PRECISION,
+                 positions: bool = False, nonroot_positions: str = "replace") -> bytes:
+    """The file contents for ``motion`` in format ``fmt``.
+
+    ``positions=True`` stores world joint positions (file units) instead of channels.
+    """
+    if fmt == "bvh":
+        if positions:
+            raise MocapError("--positions needs a csv, json or npz output, not bvh")
+        return bvh.format_bvh(motion, precision=precision,
+                              nonroot_positions=nonroot_positions).encode("utf-8")
+    sk = motion.skeleton
+    times = motion.times
+    if positions:
+        pos = world_positions(motion)
+        labels = [f"{n}.{a}" for n in sk.names for a in "xyz"]
+        table = pos.reshape(motion.n_frames, -1)
+        kind = "world joint positions (file units)"
+    else:
+        table = bvh.channel_values(motion, nonroot_positions=nonroot_positions)
+        labels = bvh.channel_labels(sk)
+        kind = "BVH channels (degrees, file units)"
+    if fmt == "csv":
+        header = ",".join(["frame", "time"] + labels) + "\n"
+        rows = _fmt(np.hstack([times[:, None], table]), precision).replace(" ", ",") \
+            if motion.n_frames else ""
+        body = "".join(f"{i},{row}\n" for i, row in enumerate(rows.splitlines()))
+        return (header + body).encode("utf-8")
+    if fmt == "json":
+        doc = {
+            "format": "mocapcli-motion",
+            "version": 1,
+            "content": kind,
+            "frame_time": motion.frame_time,
+            "n_frames": motion.n_frames,
+            "skeleton": _skeleton_dict(motion),
+            "columns": labels,
+            "frames": np.round(table, precision).tolist(),
+        }
+        return (json.dumps(doc, indent=None, separators=(",", ":")) + "\n").encode("utf-8")
+    if fmt == "npz":
+        buf = io.BytesIO()
+        arrays = {
+            "rotations": motion.rotations,            # (T, J, 4) local, w first
+            "translations": motion.translations,      # (T, J, 3) local, file units
+            "frame_time": np.float64(motion.frame_time),
+            "names": np.array(sk.names),
+            "parents": sk.parents,
+            "offsets": sk.offsets,
+            "end_sites": sk.end_sites,
+            "channels": np.array(json.dumps([list(c) for c in sk.channels])),
+            "conventions": np.array("rotations: local unit quaternions w-first; translations "
+                                    "and offsets: file units; frame_time: seconds"),
+        }
+        if positions:
+            arrays["positions"] = world_positions(motion)
+        # numpy writes every zip entry with a fixed date, so the bytes are deterministic.
+        np.savez(buf, **arrays)
+        return buf.getvalue()
+    raise MocapError(f"unknown format {fmt!r}")
+
+
+def write_motion(motion: Motion, path: str, *, fmt: str | None = None,
+                 precision: int = bvh.DEFAULT_PRECISION, positions: bool = False,
+                 nonroot_positions: str = "replace") -> None:
+    """Write ``motion`` to ``path`` atomically in the given or inferred format."""
+    fmt = format_from_path(path, fmt)
+    data = motion_bytes(motion, fmt, precision=precision, positions=positions,
+                        nonroot_positions=nonroot_positions)
+    if fmt in ("bvh", "csv", "json"):
+        write_text(path, data.decode("utf-8"))
+    else:
+        write_bytes(path, data)

@@ -1,0 +1,77 @@
+"""File access for the io layer: decoding, standard streams and atomic writes."""
+
+from __future__ import annotations
+
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+from mocapcli.errors import MocapError
+
+__all__ = ["read_text", "read_bytes", "write_text", "write_bytes", "STDIO"]
+
+#: The path that means standard input or output.
+STDIO = "-"
+
+
+def read_bytes(path: str | os.PathLike) -> bytes:
+    """Bytes of a file, or of standard input for ``"-"``; missing files raise MocapError."""
+    if str(path) == STDIO:
+        return sys.stdin.buffer.read()
+    try:
+        return Path(path).read_bytes()
+    except FileNotFoundError:
+        raise MocapError("no such file", path=str(path)) from None
+    except IsADirectoryError:
+        raise MocapError("is a directory, not a file", path=str(path)) from None
+    except PermissionError:
+        raise MocapError("permission denied", path=str(path)) from None
+
+
+def read_text(path: str | os.PathLike) -> str:
+    """Text of a file: UTF-8, falling back to Latin-1 (old exporters write it)."""
+    data = read_bytes(path)
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError:
+        return data.decode("latin-1")
+
+
+def write_bytes(path: str | os.PathLike, data: bytes) -> None:
+    """Write atomically: a temporary file in the same folder, renamed into place.
+
+    A failure leaves any existing file untouched and no partial output behind.
+    ``"-"`` writes standard output.
+    """
+    if str(path) == STDIO:
+        sys.stdout.buffer.write(data)
+        sys.stdout.buffer.flush()
+        return
+    target = Path(path)
+    folder = target.parent if str(target.parent) else Path(".")
+    if not folder.is_dir():
+        raise MocapError("output folder does not exist", path=str(folder))
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=folder)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        os.chmod(tmp, 0o666 & ~_umask())
+        os.replace(tmp, target)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+
+
+def write_text(path: str | os.PathLike, text: str) -> None:
+    """Write UTF-8 text atomically with LF line endings (see :func:`write_bytes`)."""
+    write_bytes(path, text.encode("utf-8"))
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask

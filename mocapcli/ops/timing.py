@@ -1,0 +1,98 @@
+"""Time operations: trimming, resampling and evaluating a motion at arbitrary times."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from mocapcli.core import quat
+from mocapcli.core.motion import Motion
+from mocapcli.errors import MotionError
+
+__all__ = ["trim", "resample", "sample", "parse_frame_range", "concatenate"]
+
+
+def parse_frame_range(text: str, n_frames: int) -> tuple[int, int]:
+    """``"START:END"`` (Python slice semantics, END exclusive, either side optional,
+    negative counts from the end) to a validated ``(start, end)`` pair."""
+    if ":" not in text:
+        raise MotionError(f"frame range {text!r} must look like START:END (e.g. 10:200)")
+    a, b = text.split(":", 1)
+    try:
+        start = int(a) if a.strip() else 0
+        end = int(b) if b.strip() else n_frames
+    except ValueError:
+        raise MotionError(f"frame range {text!r}: START and END must be integers") from None
+    return _check_range(start, end, n_frames)
+
+
+def _check_range(start: int, end: int, n_frames: int) -> tuple[int, int]:
+    s = start + n_frames if start < 0 else start
+    e = end + n_frames if end < 0 else end
+    if not (0 <= s < e <= n_frames):
+        raise MotionError(f"frame range {start}:{end} is empty or outside 0:{n_frames}")
+    return s, e
+
+
+def trim(motion: Motion, start: int = 0, end: int | None = None) -> Motion:
+    """Frames ``start`` (inclusive) to ``end`` (exclusive); negative values count from the end."""
+    s, e = _check_range(int(start), motion.n_frames if end is None else int(end), motion.n_frames)
+    return motion.frames(slice(s, e))
+
+
+def sample(motion: Motion, frame_positions: ArrayLike) -> tuple[NDArray, NDArray]:
+    """Rotations and translations at fractional frame positions.
+
+    Rotations are slerped between the two neighbouring frames (hemisphere-aligned),
+    translations interpolated linearly. Integer positions return the stored frames
+    exactly. Positions are clamped to ``[0, T - 1]``.
+
+    Returns ``rotations (N, J, 4)`` and ``translations (N, J, 3)``.
+    """
+    f = np.clip(np.asarray(frame_positions, dtype=np.float64), 0.0, motion.n_frames - 1)
+    i0 = np.floor(f).astype(np.intp)
+    i1 = np.minimum(i0 + 1, motion.n_frames - 1)
+    t = f - i0
+    r0, r1 = motion.rotations[i0], motion.rotations[i1]
+    rot = quat.slerp(r0, r1, np.broadcast_to(t[:, None], r0.shape[:2]))
+    tr0, tr1 = motion.translations[i0], motion.translations[i1]
+    tr = tr0 + t[:, None, None] * (tr1 - tr0)
+    exact = t == 0
+    rot[exact] = r0[exact]
+    tr[exact] = tr0[exact]
+    # Keep components that no channel drives bit-identical to the offsets.
+    fixed = ~motion.skeleton.animated_translation
+    tr[:, fixed] = motion.skeleton.offsets[fixed]
+    return quat.unroll(rot, axis=0), tr
+
+
+def resample(motion: Motion, fps: float) -> Motion:
+    """The same motion at a new frame rate (slerp between frames).
+
+    The new clip covers the same time span, from frame 0 to the last full frame of
+    the new rate that does not pass the original's last frame.
+    """
+    fps = float(fps)
+    if not (np.isfinite(fps) and fps > 0):
+        raise MotionError(f"fps must be a positive number, got {fps}")
+    if np.isclose(fps, motion.fps, rtol=0, atol=1e-12 * motion.fps):
+        return motion
+    new_dt = 1.0 / fps
+    n = int(np.floor(motion.duration / new_dt + 1e-9)) + 1
+    positions = np.arange(n) * new_dt / motion.frame_time
+    rot, tr = sample(motion, positions)
+    return Motion(motion.skeleton, rot, tr, new_dt)
+
+
+def concatenate(motions: list[Motion]) -> Motion:
+    """Clips of the same skeleton one after another (no blending or alignment)."""
+    if not motions:
+        raise MotionError("nothing to concatenate")
+    first = motions[0]
+    for m in motions[1:]:
+        diff = first.skeleton.differences(m.skeleton)
+        if diff:
+            raise MotionError("skeletons differ: " + "; ".join(diff))
+    rot = quat.unroll(np.concatenate([m.rotations for m in motions]), axis=0)
+    tr = np.concatenate([m.translations for m in motions])
+    return Motion(first.skeleton, rot, tr, first.frame_time)

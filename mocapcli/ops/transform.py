@@ -1,0 +1,147 @@
+"""Whole-clip transforms: scale, rotation-order change, mirroring."""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+
+from mocapcli.core import quat
+from mocapcli.core.motion import Motion
+from mocapcli.core.skeleton import Skeleton
+from mocapcli.errors import MotionError
+
+__all__ = ["scale", "rotation_order", "mirror", "mirror_pairs", "convert"]
+
+
+def scale(motion: Motion, factor: float) -> Motion:
+    """Multiply every length (offsets and translations) by ``factor``; rotations unchanged."""
+    factor = float(factor)
+    if not (np.isfinite(factor) and factor > 0):
+        raise MotionError(f"scale factor must be a positive number, got {factor}")
+    sk = motion.skeleton.with_offsets(motion.skeleton.offsets * factor)
+    return Motion(sk, motion.rotations, motion.translations * factor, motion.frame_time)
+
+
+def rotation_order(motion: Motion, order: str) -> Motion:
+    """Re-express every joint's rotation channels in intrinsic ``order`` (e.g. ``"ZXY"``).
+
+    Only the channel layout changes; the rotations are the same. Joints with fewer than
+    three rotation channels get all three (their rotations stay exact). Position
+    channels keep their place before the rotations.
+    """
+    order = order.upper()
+    if order not in quat.EULER_ORDERS or order[0] == order[2]:
+        raise MotionError(f"rotation order must be a Tait-Bryan order such as ZXY or ZYX, "
+                          f"got {order!r}")
+    sk = motion.skeleton
+    channels = []
+    for j, chans in enumerate(sk.channels):
+        if sk.end_sites[j] or not sk.rotation_order(j):
+            channels.append(chans)
+            continue
+        pos = [c for c in chans if c.lower().endswith("position")]
+        channels.append(tuple(pos) + tuple(f"{a}rotation" for a in order))
+    return Motion(sk.with_channels(tuple(channels)), motion.rotations, motion.translations,
+                  motion.frame_time)
+
+
+# (left pattern, left text, right pattern, right text): one naming style each.
+_SIDE_STYLES = [
+    (r"Left", "Left", r"Right", "Right"),
+    (r"left", "left", r"right", "right"),
+    (r"LEFT", "LEFT", r"RIGHT", "RIGHT"),
+    (r"(?<![A-Za-z])L(?=[A-Z_])", "L", r"(?<![A-Za-z])R(?=[A-Z_])", "R"),  # LHipJoint, L_Thigh
+    (r"(?<![A-Za-z])l(?=[A-Z])", "l", r"(?<![A-Za-z])r(?=[A-Z])", "r"),    # lThigh (Daz)
+    (r"(?<=[_.\s])L(?=$|[_.\s])", "L", r"(?<=[_.\s])R(?=$|[_.\s])", "R"),  # Hand_L, Hand.L
+    (r"(?<=[_.\s])l(?=$|[_.\s])", "l", r"(?<=[_.\s])r(?=$|[_.\s])", "r"),
+]
+
+
+def _swap_side(name: str) -> str | None:
+    for lpat, ltxt, rpat, rtxt in _SIDE_STYLES:
+        if re.search(lpat, name):
+            return re.sub(lpat, rtxt, name, count=1)
+        if re.search(rpat, name):
+            return re.sub(rpat, ltxt, name, count=1)
+    return None
+
+
+def mirror_pairs(skeleton: Skeleton) -> list[int]:
+    """For each joint, the index of its left/right counterpart (itself if unpaired)."""
+    out = list(range(skeleton.n_joints))
+    swap = {"l": "r", "r": "l", "L": "R", "R": "L"}
+    for j, name in enumerate(skeleton.names):
+        # Named styles first, then a bare l/r first or last letter ("lhand"/"rhand")
+        # when the counterpart exists.
+        candidates = [_swap_side(name)]
+        if name[:1] in swap:
+            candidates.append(swap[name[0]] + name[1:])
+        if name[-1:] in swap:
+            candidates.append(name[:-1] + swap[name[-1]])
+        other = next((c for c in candidates if c and c != name and skeleton.has_joint(c)), None)
+        if other is not None:
+            k = skeleton.joint_index(other)
+            if skeleton.parents[j] == -1 or skeleton.parents[k] == -1:
+                continue
+            out[j] = k
+    return out
+
+
+def mirror(motion: Motion, axis: str = "x") -> Motion:
+    """Mirror the motion across the plane normal to ``axis`` and swap left and right.
+
+    Left/right joints are paired by name (Left/Right, L/R prefixes and suffixes, the
+    ``lThigh``/``rThigh`` style). World positions become ``M p`` with ``M`` the
+    reflection; every joint's world rotation ``R`` becomes ``M R M`` on its counterpart.
+    The skeleton keeps its names and channels; offsets are mirrored and swapped, so an
+    asymmetric skeleton swaps its left and right bone lengths.
+    """
+    axes = {"x": 0, "y": 1, "z": 2}
+    if axis.lower() not in axes:
+        raise MotionError(f"mirror axis must be x, y or z, got {axis!r}")
+    a = axes[axis.lower()]
+    pairs = np.asarray(mirror_pairs(motion.skeleton))
+    sk = motion.skeleton
+    # The parent of the counterpart must be the counterpart of the parent.
+    for j in range(1, sk.n_joints):
+        if sk.parents[pairs[j]] != pairs[sk.parents[j]]:
+            raise MotionError(f"cannot mirror: {sk.names[j]!r} and {sk.names[pairs[j]]!r} "
+                              "are paired but their parents are not")
+    flip = np.ones(3)
+    flip[a] = -1.0
+    offsets = sk.offsets[pairs] * flip
+    # Reflecting a rotation: M R M keeps the component along the mirror axis and negates
+    # the other two vector components (for quaternions: w, and the axis-a part stay).
+    qflip = np.concatenate([[1.0], -flip])
+    rot = motion.rotations[:, pairs] * qflip
+    tr = motion.translations[:, pairs] * flip
+    fixed = ~sk.animated_translation
+    new_sk = sk.with_offsets(offsets)
+    tr[:, fixed] = new_sk.offsets[fixed]
+    moving = sk.animated_translation[pairs] != sk.animated_translation
+    if moving.any():
+        bad = [sk.names[j] for j in np.flatnonzero(moving.any(axis=1))]
+        raise MotionError("cannot mirror: paired joints have different position channels: "
+                          + ", ".join(bad))
+    return Motion(new_sk, rot, tr, motion.frame_time)
+
+
+def convert(motion: Motion, *, trim: str | None = None, fps: float | None = None,
+            scale_factor: float | None = None, mirror_axis: str | None = None,
+            order: str | None = None) -> Motion:
+    """The ``convert`` edits, applied in this order: trim (``"START:END"`` frames),
+    resample to ``fps``, scale, mirror, re-express rotation channels in ``order``."""
+    from mocapcli.ops import timing
+
+    if trim is not None:
+        motion = timing.trim(motion, *timing.parse_frame_range(trim, motion.n_frames))
+    if fps is not None:
+        motion = timing.resample(motion, fps)
+    if scale_factor is not None:
+        motion = scale(motion, scale_factor)
+    if mirror_axis is not None:
+        motion = mirror(motion, mirror_axis)
+    if order is not None:
+        motion = rotation_order(motion, order)
+    return motion
