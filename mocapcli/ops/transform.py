@@ -2,16 +2,14 @@
 
 from __future__ import annotations
 
-import re
-
 import numpy as np
 
 from mocapcli.core import quat
 from mocapcli.core.motion import Motion
-from mocapcli.core.skeleton import Skeleton
+from mocapcli.core.naming import mirror_pairs
 from mocapcli.errors import MotionError
 
-__all__ = ["scale", "rotation_order", "mirror", "mirror_pairs", "convert"]
+__all__ = ["scale", "rotation_order", "mirror", "convert"]
 
 
 def scale(motion: Motion, factor: float) -> Motion:
@@ -44,48 +42,6 @@ def rotation_order(motion: Motion, order: str) -> Motion:
         channels.append(tuple(pos) + tuple(f"{a}rotation" for a in order))
     return Motion(sk.with_channels(tuple(channels)), motion.rotations, motion.translations,
                   motion.frame_time)
-
-
-# (left pattern, left text, right pattern, right text): one naming style each.
-_SIDE_STYLES = [
-    (r"Left", "Left", r"Right", "Right"),
-    (r"left", "left", r"right", "right"),
-    (r"LEFT", "LEFT", r"RIGHT", "RIGHT"),
-    (r"(?<![A-Za-z])L(?=[A-Z_])", "L", r"(?<![A-Za-z])R(?=[A-Z_])", "R"),  # LHipJoint, L_Thigh
-    (r"(?<![A-Za-z])l(?=[A-Z])", "l", r"(?<![A-Za-z])r(?=[A-Z])", "r"),    # lThigh (Daz)
-    (r"(?<=[_.\s])L(?=$|[_.\s])", "L", r"(?<=[_.\s])R(?=$|[_.\s])", "R"),  # Hand_L, Hand.L
-    (r"(?<=[_.\s])l(?=$|[_.\s])", "l", r"(?<=[_.\s])r(?=$|[_.\s])", "r"),
-]
-
-
-def _swap_side(name: str) -> str | None:
-    for lpat, ltxt, rpat, rtxt in _SIDE_STYLES:
-        if re.search(lpat, name):
-            return re.sub(lpat, rtxt, name, count=1)
-        if re.search(rpat, name):
-            return re.sub(rpat, ltxt, name, count=1)
-    return None
-
-
-def mirror_pairs(skeleton: Skeleton) -> list[int]:
-    """For each joint, the index of its left/right counterpart (itself if unpaired)."""
-    out = list(range(skeleton.n_joints))
-    swap = {"l": "r", "r": "l", "L": "R", "R": "L"}
-    for j, name in enumerate(skeleton.names):
-        # Named styles first, then a bare l/r first or last letter ("lhand"/"rhand")
-        # when the counterpart exists.
-        candidates = [_swap_side(name)]
-        if name[:1] in swap:
-            candidates.append(swap[name[0]] + name[1:])
-        if name[-1:] in swap:
-            candidates.append(name[:-1] + swap[name[-1]])
-        other = next((c for c in candidates if c and c != name and skeleton.has_joint(c)), None)
-        if other is not None:
-            k = skeleton.joint_index(other)
-            if skeleton.parents[j] == -1 or skeleton.parents[k] == -1:
-                continue
-            out[j] = k
-    return out
 
 
 def mirror(motion: Motion, axis: str = "x") -> Motion:
