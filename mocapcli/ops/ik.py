@@ -1,0 +1,1281 @@
+"""Whole-skeleton inverse kinematics: damped least squares, batched over frames.
+
+One solver serves retargeting (foot plants, pins), warping to world-position keys and
+the full-body reconstruction of spacetime edits. Every frame is an independent
+nonlinear least-squares problem; all frames are solved together with batched linear
+algebra (per-frame Jacobians stacked ``(T, m, n)``, ``np.linalg.solve`` on
+``(T, m, m)`` systems). Only the iteration loop is a Python loop.
+
+Problem
+-------
+For each frame, with joint parameters ``q`` (the free rotation and translation
+degrees of freedom):
+
+* **tasks** (primary): world positions of effector points ``x_e(q) -> x_e*``, world
+  orientations ``R_e(q) -> R_e*`` and the whole-body centre of mass ``c(q) -> c*``,
+  each row weighted per frame (weight 0 switches a task off on that frame);
+* **reference** (secondary, in the null space of the tasks): stay close to a reference
+  pose ``q_ref`` (the source motion) in the metric ``sum_k w_k dq_k^2``. With the default
+  ``reference_weights="mass"``, ``w_k`` is the mass the degree of freedom moves (the
+  diagonal of the displaced-mass metric ``sum_s m_s |dp_s/dq_k|^2`` over the de Leva
+  segments below it), so IK prefers moving light distal segments over heavy
+  proximal ones ("minimum displaced mass").
+
+Each iteration takes the weighted damped least-squares step with a null-space pull
+
+    dq = z + D^-1 J^T (J D^-1 J^T + Lambda)^-1 (e - J z),   z = gain * (q_ref - q)
+
+(``D = diag(w)``, ``e`` the task error, ``Lambda = lambda^2 / task weight``), which for
+``lambda -> 0`` is the classic ``J^+ e + (I - J^+ J) z`` in the ``D`` metric
+(Nakamura & Hanafusa 1986; Choi & Ko 2000 use the same secondary pull toward the
+source). ``lambda`` adapts per frame: it grows smoothly as the smallest singular value
+of the weighted Jacobian falls below a threshold (singular, outstretched limbs), and
+Levenberg-Marquardt style when a step would increase the task error, which is then
+rejected. The task error is therefore monotone non-increasing on every frame (above a
+small floor), unreachable targets converge to the closest reachable pose without
+oscillation, and no NaN is produced.
+
+Degrees of freedom respect each joint's BVH channels: a joint with three rotation
+channels rotates freely (increments are rotation vectors in its own frame, no gimbal
+lock); a joint with one or two rotation channels rotates only about those axes (its
+parameters are its channel angles); a joint with no rotation channel never rotates.
+Joints with limits are parametrized by their channel angles and are clamped after
+every step; degrees of freedom that sit on a limit and push against it are removed
+and the step is solved again (clamp and resolve), so limits are never exceeded.
+Translation degrees of freedom are the position channels of the joints in
+``translate``.
+
+Jacobians are analytic: a rotation about world axis ``a`` at pivot ``p`` moves point
+``x`` by ``a x (x - p)``; the centre-of-mass Jacobian is the mass-weighted sum of the
+segment Jacobians, ``a x (C_k - m_k p)`` with ``C_k, m_k`` the mass-weighted centre and
+mass of the segments below the joint.
+
+All lengths are in the motion's file units; convert thresholds with
+:mod:`mocapcli.core.units` before calling.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from mocapcli.core import quat
+from mocapcli.core.kinematics import MassModel, forward, mass_model
+from mocapcli.core.motion import Motion
+from mocapcli.core.skeleton import Skeleton
+from mocapcli.errors import MotionError
+
+__all__ = ["Effector", "ComTarget", "IKResult", "solve", "dof_layout", "skeleton_size",
+           "DEFAULT_MAX_ITERATIONS"]
+
+Array = NDArray[np.float64]
+
+#: Iteration cap per frame. Reachable targets from a warm start converge in a handful
+#: of iterations; the cap bounds the cost of unreachable ones.
+DEFAULT_MAX_ITERATIONS = 30
+#: Final iterations that take no reference pull (see ``_Solver.run``).
+_POLISH = 3
+
+_AXES = {"X": 0, "Y": 1, "Z": 2}
+_EYE = np.eye(3)
+
+
+# ---------------------------------------------------------------------------
+# Problem description
+# ---------------------------------------------------------------------------
+
+@dataclass(frozen=True, eq=False)
+class Effector:
+    """A point on a joint to be placed (and optionally oriented) in the world.
+
+    Parameters
+    ----------
+    joint : str or int
+        The joint the point is attached to.
+    position : (T, 3) or (3,) array_like, optional
+        World position target per frame (file units). ``None``: no position task.
+    weight : float or (T,) array_like
+        Position task weight per frame; ``0`` switches the task off on that frame
+        (the effector then moves freely). Relative to the other tasks.
+    orientation : (T, 4) or (4,) array_like, optional
+        World rotation target of the joint, unit quaternion w first.
+    orientation_weight : float or (T,) array_like
+        Orientation task weight per frame (``0`` switches it off).
+    offset : (3,) array_like, optional
+        The point in the joint's local frame (default: the joint's origin), e.g. a heel
+        point below the ankle.
+    """
+
+    joint: str | int
+    position: ArrayLike | None = None
+    weight: ArrayLike = 1.0
+    orientation: ArrayLike | None = None
+    orientation_weight: ArrayLike = 1.0
+    offset: ArrayLike | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class ComTarget:
+    """A whole-body centre-of-mass target.
+
+    Parameters
+    ----------
+    position : (T, 3) or (3,) array_like
+        World COM target per frame (file units).
+    weight : float or (T,) array_like
+        Task weight per frame (``0`` switches it off).
+    axes : tuple of int
+        World components constrained, e.g. ``(0, 2)`` for the ground-plane position of a
+        Y-up clip (default all three).
+    model : MassModel, optional
+        Segment masses (default :func:`mocapcli.core.kinematics.mass_model`).
+    """
+
+    position: ArrayLike
+    weight: ArrayLike = 1.0
+    axes: tuple[int, ...] = (0, 1, 2)
+    model: MassModel | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class IKResult:
+    """What :func:`solve` returns.
+
+    Attributes
+    ----------
+    motion : Motion
+        The solved motion (same skeleton, frames and frame time as the input).
+    position_error : (T, E) ndarray
+        Distance from each effector point to its target (file units); NaN where the
+        effector has no position task or its weight is 0 on that frame.
+    orientation_error : (T, E) ndarray
+        Angle (radians) between each effector's rotation and its target; NaN where none.
+    com_error : (T,) ndarray or None
+        Distance of the constrained COM components to the target.
+    iterations : (T,) int ndarray
+        Iterations each frame used.
+    converged : (T,) bool ndarray
+        Frames whose tasks all met the tolerances and whose steps became negligible.
+    effectors : tuple of str
+        Joint name of each effector column.
+    tolerance, angle_tolerance : float
+        The tolerances used (file units, radians).
+    """
+
+    motion: Motion
+    position_error: Array
+    orientation_error: Array
+    com_error: Array | None
+    iterations: NDArray[np.intp]
+    converged: NDArray[np.bool_]
+    effectors: tuple[str, ...]
+    tolerance: float
+    angle_tolerance: float
+    dofs: int = 0
+    extras: dict = field(default_factory=dict)
+
+    @property
+    def max_position_error(self) -> float:
+        e = self.position_error
+        return float(np.nanmax(e)) if e.size and np.isfinite(e).any() else 0.0
+
+    def report(self) -> dict:
+        """JSON-able summary: per-effector max / median / 99th percentile errors."""
+        out: dict = {
+            "frames": int(self.converged.shape[0]),
+            "dofs": int(self.dofs),
+            "converged_frames": int(self.converged.sum()),
+            "max_iterations_used": int(self.iterations.max()) if self.iterations.size else 0,
+            "mean_iterations": float(self.iterations.mean()) if self.iterations.size else 0.0,
+            "tolerance": self.tolerance,
+            "max_position_error": self.max_position_error,
+            "effectors": {},
+        }
+        for k, name in enumerate(self.effectors):
+            col = self.position_error[:, k]
+            ang = self.orientation_error[:, k]
+            entry = {}
+            if np.isfinite(col).any():
+                c = col[np.isfinite(col)]
+                entry.update(max=float(c.max()), median=float(np.median(c)),
+                             p99=float(np.percentile(c, 99)), frames=int(c.size))
+            if np.isfinite(ang).any():
+                a = ang[np.isfinite(ang)]
+                entry.update(max_angle=float(a.max()), median_angle=float(np.median(a)))
+            key = name if name not in out["effectors"] else f"{name}#{k}"
+            out["effectors"][key] = entry
+        if self.com_error is not None:
+            c = self.com_error[np.isfinite(self.com_error)]
+            out["com"] = {"max": float(c.max()) if c.size else 0.0,
+                          "median": float(np.median(c)) if c.size else 0.0}
+        out.update(self.extras)
+        return out
+
+
+def skeleton_size(skeleton: Skeleton) -> float:
+    """Length of the longest root-to-leaf chain of bones (file units); at least 1e-9.
+
+    The solver's scale for damping and default tolerances.
+    """
+    depth = np.zeros(skeleton.n_joints)
+    lengths = skeleton.bone_lengths
+    for j in range(1, skeleton.n_joints):
+        depth[j] = depth[skeleton.parents[j]] + lengths[j]
+    return float(max(depth.max(), 1e-9))
+
+
+# ---------------------------------------------------------------------------
+# Degrees of freedom
+# ---------------------------------------------------------------------------
+
+@dataclass(frozen=True, eq=False)
+class _Layout:
+    """Which joints move and how; indices are global joint indices."""
+
+    free_joints: tuple[int, ...]        # joints with rotation DOFs, index order
+    rotvec: tuple[int, ...]             # 3-DOF joints parametrized by rotation vectors
+    euler: tuple[int, ...]              # joints parametrized by channel angles
+    euler_orders: tuple[str, ...]
+    euler_limits: tuple[Array | None, ...]
+    translate: tuple[int, ...]
+    translate_axes: tuple[tuple[int, ...], ...]
+    dof_joint: NDArray[np.intp]         # (n,) the joint each DOF belongs to
+    dof_is_rot: NDArray[np.bool_]       # (n,)
+    n: int
+
+    def names(self, skeleton: Skeleton) -> list[str]:
+        out = []
+        for j in self.rotvec:
+            out += [f"{skeleton.names[j]}.r{a}" for a in "xyz"]
+        for j, order in zip(self.euler, self.euler_orders):
+            out += [f"{skeleton.names[j]}.{a}rotation" for a in order]
+        for j, axes in zip(self.translate, self.translate_axes):
+            out += [f"{skeleton.names[j]}.{'XYZ'[a]}position" for a in axes]
+        return out
+
+
+def _joint_list(skeleton: Skeleton, joints) -> list[int]:
+    if isinstance(joints, (str, int, np.integer)):
+        joints = [joints]
+    return sorted({skeleton.joint_index(j) for j in joints})
+
+
+def dof_layout(skeleton: Skeleton, *, free: Sequence[str | int] | None = None,
+               translate: Sequence[str | int] | None = None,
+               limits: Mapping[str | int, ArrayLike] | None = None,
+               needed: Sequence[int] | None = None) -> _Layout:
+    """The solver's degrees of freedom (see :func:`solve` for ``free``/``translate``).
+
+    ``needed`` (joint indices of the task points) restricts the default ``free`` set to
+    joints that can move some task.
+    """
+    J = skeleton.n_joints
+    limits = dict(limits or {})
+    lim_by_joint: dict[int, Array] = {}
+    for key, value in limits.items():
+        j = skeleton.joint_index(key)
+        order = skeleton.rotation_order(j)
+        arr = np.asarray(value, dtype=np.float64)
+        if not order:
+            raise MotionError(f"joint {skeleton.names[j]!r} has no rotation channels to limit")
+        if arr.shape != (len(order), 2):
+            raise MotionError(f"limits of {skeleton.names[j]!r} must be {len(order)} "
+                              f"(low, high) pairs, one per rotation channel ({order})")
+        if not np.all(np.isfinite(arr)) or np.any(arr[:, 0] > arr[:, 1]):
+            raise MotionError(f"limits of {skeleton.names[j]!r} must be finite with low <= high")
+        lim_by_joint[j] = arr
+    if free is None:
+        if needed is None:
+            cand = range(J)
+        else:
+            on = np.zeros(J, dtype=bool)
+            for j in needed:
+                on[list(skeleton.chain(int(j)))] = True
+            cand = np.flatnonzero(on)
+        free_j = [int(j) for j in cand if skeleton.rotation_order(int(j))]
+        if translate is None:
+            with_pos = [j for j in range(J) if skeleton.position_axes(j)]
+            translate_j = with_pos[:1]
+            if needed is not None and translate_j:
+                # Only if the root-most translating joint moves some task point.
+                if not any(translate_j[0] in skeleton.chain(int(j)) for j in needed):
+                    translate_j = []
+        else:
+            translate_j = _joint_list(skeleton, translate)
+    else:
+        free_j = _joint_list(skeleton, free)
+        for j in free_j:
+            if not skeleton.rotation_order(j):
+                raise MotionError(f"joint {skeleton.names[j]!r} has no rotation channels and "
+                                  "cannot be a free joint")
+        translate_j = [] if translate is None else _joint_list(skeleton, translate)
+    for j in translate_j:
+        if not skeleton.position_axes(j):
+            raise MotionError(f"joint {skeleton.names[j]!r} has no position channels to translate")
+    for j in lim_by_joint:
+        if j not in free_j:
+            free_j = sorted(set(free_j) | {j}) if free is None else free_j
+    rotvec, euler, orders, lims = [], [], [], []
+    for j in free_j:
+        order = skeleton.rotation_order(j)
+        if len(order) == 3 and j not in lim_by_joint:
+            rotvec.append(j)
+        else:
+            euler.append(j)
+            orders.append(order)
+            lims.append(lim_by_joint.get(j))
+    taxes = [tuple(sorted(skeleton.position_axes(j))) for j in translate_j]
+    dof_joint = ([j for j in rotvec for _ in range(3)]
+                 + [j for j, o in zip(euler, orders) for _ in o]
+                 + [j for j, a in zip(translate_j, taxes) for _ in a])
+    is_rot = [True] * (3 * len(rotvec) + sum(len(o) for o in orders)) + \
+        [False] * sum(len(a) for a in taxes)
+    return _Layout(tuple(free_j), tuple(rotvec), tuple(euler), tuple(orders), tuple(lims),
+                   tuple(translate_j), tuple(taxes), np.asarray(dof_joint, dtype=np.intp),
+                   np.asarray(is_rot, dtype=bool), len(dof_joint))
+
+
+def _euler_params(q: Array, order: str) -> Array:
+    """Channel angles ``(..., k)`` of local rotations for a 1-3 letter intrinsic order."""
+    if len(order) == 3:
+        return quat.to_euler(q, order)
+    if len(order) == 2:
+        rest = next(a for a in "XYZ" if a not in order)
+        return quat.to_euler(q, order + rest)[..., :2]
+    a = _AXES[order]
+    return 2.0 * np.arctan2(q[..., 1 + a], q[..., 0])[..., None]
+
+
+def _wrap(x: Array) -> Array:
+    return (x + np.pi) % (2.0 * np.pi) - np.pi
+
+
+# ---------------------------------------------------------------------------
+# The solver
+# ---------------------------------------------------------------------------
+
+def _per_frame(value, T: int, what: str, width: int | None = None) -> Array:
+    a = np.asarray(value, dtype=np.float64)
+    shape = (T,) if width is None else (T, width)
+    try:
+        out = np.broadcast_to(a, shape) if a.ndim <= len(shape) else None
+    except ValueError:
+        out = None
+    if out is None or (width is not None and a.ndim == 1 and a.shape[0] != width) \
+            or (width is None and a.ndim == 1 and a.shape[0] != T):
+        raise MotionError(f"{what} must have shape {shape} or broadcast to it, got {a.shape}")
+    if not np.all(np.isfinite(out)):
+        raise MotionError(f"{what} contains NaN or infinite values")
+    return np.ascontiguousarray(out)
+
+
+@dataclass(eq=False)
+class _Tasks:
+    joints: NDArray[np.intp]      # (E,) effector joints
+    offsets: Array                # (E, 3)
+    pos_target: Array             # (T, Ep, 3)
+    pos_weight: Array             # (T, Ep)
+    pos_index: NDArray[np.intp]   # (Ep,) effector index of each position task
+    rot_target: Array             # (T, Eo, 4)
+    rot_weight: Array             # (T, Eo)
+    rot_index: NDArray[np.intp]   # (Eo,)
+    com_target: Array | None      # (T, 3)
+    com_weight: Array | None      # (T,)
+    com_axes: tuple[int, ...]
+    com_model: MassModel | None
+
+    @property
+    def m(self) -> int:
+        return 3 * len(self.pos_index) + 3 * len(self.rot_index) + \
+            (len(self.com_axes) if self.com_target is not None else 0)
+
+
+def _build_tasks(motion: Motion, effectors: Sequence[Effector], com: ComTarget | None) -> _Tasks:
+    sk, T = motion.skeleton, motion.n_frames
+    joints, offsets = [], []
+    pos_t, pos_w, pos_i, rot_t, rot_w, rot_i = [], [], [], [], [], []
+    for k, eff in enumerate(effectors):
+        if not isinstance(eff, Effector):
+            raise MotionError("effectors must be Effector objects")
+        j = sk.joint_index(eff.joint)
+        joints.append(j)
+        off = np.zeros(3) if eff.offset is None else np.asarray(eff.offset, dtype=np.float64)
+        if off.shape != (3,) or not np.all(np.isfinite(off)):
+            raise MotionError(f"effector offset on {sk.names[j]!r} must be 3 finite numbers")
+        offsets.append(off)
+        if eff.position is None and eff.orientation is None:
+            raise MotionError(f"effector on {sk.names[j]!r} has neither a position nor an "
+                              "orientation target")
+        if eff.position is not None:
+            pos_t.append(_per_frame(eff.position, T, f"position target of {sk.names[j]!r}", 3))
+            w = _per_frame(eff.weight, T, f"weight of {sk.names[j]!r}")
+            if np.any(w < 0):
+                raise MotionError(f"weight of {sk.names[j]!r} must be >= 0")
+            pos_w.append(w)
+            pos_i.append(k)
+        if eff.orientation is not None:
+            o = _per_frame(eff.orientation, T, f"orientation target of {sk.names[j]!r}", 4)
+            n = np.linalg.norm(o, axis=-1, keepdims=True)
+            if np.any(n < 1e-12):
+                raise MotionError(f"orientation target of {sk.names[j]!r} has a zero quaternion")
+            rot_t.append(o / n)
+            w = _per_frame(eff.orientation_weight, T, f"orientation weight of {sk.names[j]!r}")
+            if np.any(w < 0):
+                raise MotionError(f"orientation weight of {sk.names[j]!r} must be >= 0")
+            rot_w.append(w)
+            rot_i.append(k)
+    com_t = com_w = None
+    com_axes: tuple[int, ...] = ()
+    model = None
+    if com is not None:
+        com_t = _per_frame(com.position, T, "COM target", 3)
+        com_w = _per_frame(com.weight, T, "COM weight")
+        com_axes = tuple(int(a) for a in com.axes)
+        if not com_axes or any(a not in (0, 1, 2) for a in com_axes) or \
+                len(set(com_axes)) != len(com_axes):
+            raise MotionError(f"COM axes must be distinct values among 0, 1, 2, got {com.axes}")
+        model = com.model or mass_model(sk)
+    stack = (lambda xs, shape: np.stack(xs, axis=1) if xs else np.zeros(shape))
+    return _Tasks(np.asarray(joints, dtype=np.intp), np.asarray(offsets).reshape(-1, 3),
+                  stack(pos_t, (T, 0, 3)), stack(pos_w, (T, 0)), np.asarray(pos_i, dtype=np.intp),
+                  stack(rot_t, (T, 0, 4)), stack(rot_w, (T, 0)), np.asarray(rot_i, dtype=np.intp),
+                  com_t, com_w, com_axes, model)
+
+
+def _mass_weights(layout: _Layout, skeleton: Skeleton, model: MassModel, gpos: Array) -> Array:
+    """(T, n) displaced-mass weight of each DOF at the given pose, normalized.
+
+    A rotation DOF of joint ``j`` weighs ``sum_s m_s |c_s - p_j|^2`` over the segments
+    below ``j`` (their moment of inertia about the joint, the same for the joint's
+    axes so that no axis becomes free); a translation DOF weighs the mass it carries.
+    Both are mass x length^2 per unit step, so one metric covers both. Weights are
+    floored at 5 % of the largest so that light end segments stay well conditioned.
+    """
+    T = gpos.shape[0]
+    cent = gpos[:, model.proximal] + model.ratio[:, None] * (
+        gpos[:, model.distal] - gpos[:, model.proximal])          # (T, S, 3)
+    frac = model.fraction
+    w = np.empty((T, layout.n))
+    J = skeleton.n_joints
+    inside = np.zeros((J, len(frac)), dtype=bool)
+    for s, p in enumerate(model.proximal):
+        inside[list(skeleton.chain(int(p))), s] = True
+    per_joint: dict[int, Array] = {}
+    for k in range(layout.n):
+        j = int(layout.dof_joint[k])
+        sel = inside[j]
+        if layout.dof_is_rot[k]:
+            if j not in per_joint:
+                d = cent[:, sel] - gpos[:, j, None, :]
+                per_joint[j] = np.einsum("tsi,tsi,s->t", d, d, frac[sel])
+            w[:, k] = per_joint[j]
+        else:
+            w[:, k] = frac[sel].sum()
+    rot = layout.dof_is_rot
+    scale = np.mean(w[:, rot], axis=1, keepdims=True) if rot.any() else \
+        np.ones((T, 1))
+    w = w / np.maximum(scale, 1e-300)
+    floor = 5e-2 * np.max(w[:, rot], axis=1, keepdims=True) if rot.any() else 5e-2
+    w[:, rot] = np.maximum(w[:, rot], floor)
+    w[:, ~rot] = np.maximum(w[:, ~rot], 1e-12)
+    return w
+
+
+def _closure(skeleton: Skeleton, joints) -> NDArray[np.intp]:
+    on = np.zeros(skeleton.n_joints, dtype=bool)
+    for j in joints:
+        on[list(skeleton.chain(int(j)))] = True
+    return np.flatnonzero(on)
+
+
+def _cross(a: Array, b: Array) -> Array:
+    """``np.cross`` for ``(..., 3)`` arrays without its axis shuffling (hot loop)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
+def _sym3_eigen_range(A: Array) -> tuple[Array, Array]:
+    """Smallest and largest eigenvalues of symmetric ``(..., 3, 3)`` matrices, closed form
+    (the trigonometric solution of the characteristic cubic)."""
+    a00, a11, a22 = A[..., 0, 0], A[..., 1, 1], A[..., 2, 2]
+    a01, a02, a12 = A[..., 0, 1], A[..., 0, 2], A[..., 1, 2]
+    q = (a00 + a11 + a22) / 3.0
+    p1 = a01 * a01 + a02 * a02 + a12 * a12
+    b00, b11, b22 = a00 - q, a11 - q, a22 - q
+    p2 = b00 * b00 + b11 * b11 + b22 * b22 + 2.0 * p1
+    p = np.sqrt(p2 / 6.0)
+    safe = np.where(p > 0, p, 1.0)
+    c00, c11, c22, c01, c02, c12 = b00 / safe, b11 / safe, b22 / safe, a01 / safe, \
+        a02 / safe, a12 / safe
+    det = (c00 * (c11 * c22 - c12 * c12) - c01 * (c01 * c22 - c12 * c02)
+           + c02 * (c01 * c12 - c11 * c02))
+    phi = np.arccos(np.clip(0.5 * det, -1.0, 1.0)) / 3.0
+    hi = q + 2.0 * p * np.cos(phi)
+    lo = q + 2.0 * p * np.cos(phi + 2.0 * np.pi / 3.0)
+    return np.maximum(lo, 0.0), np.maximum(hi, 0.0)
+
+
+def _cholesky_solve(A: Array, B: Array) -> Array:
+    """Solve SPD systems ``A X = B`` for ``A (m, m, T)``, ``B (m, r, T)``: component-first
+    arrays, so every step is one contiguous vector operation over all frames (much
+    faster than per-matrix LAPACK calls for the small systems IK produces)."""
+    m = A.shape[0]
+    L = [[None] * m for _ in range(m)]
+    inv = [None] * m
+    for j in range(m):
+        d = A[j, j].copy()
+        for k in range(j):
+            d -= L[j][k] * L[j][k]
+        inv[j] = 1.0 / np.sqrt(d)
+        for i in range(j + 1, m):
+            v = A[i, j].copy()
+            for k in range(j):
+                v -= L[i][k] * L[j][k]
+            L[i][j] = v * inv[j]
+    Y = [None] * m
+    for i in range(m):
+        v = B[i].copy()
+        for k in range(i):
+            v -= L[i][k] * Y[k]
+        Y[i] = v * inv[i]
+    X = [None] * m
+    for i in range(m - 1, -1, -1):
+        v = Y[i].copy()
+        for k in range(i + 1, m):
+            v -= L[k][i] * X[k]
+        X[i] = v * inv[i]
+    return np.stack(X)
+
+
+def _spd_solve(A: Array, B: Array) -> Array:
+    """``A (T, m, m)`` SPD, ``B (T, m, r)`` -> ``X (T, m, r)``."""
+    m = A.shape[1]
+    if m <= 16:
+        X = _cholesky_solve(np.ascontiguousarray(A.transpose(1, 2, 0)),
+                            np.ascontiguousarray(B.transpose(1, 2, 0)))
+        return X.transpose(2, 0, 1)
+    return np.linalg.solve(A, B)
+
+
+def solve(motion: Motion, effectors: Sequence[Effector] = (), *,
+          com: ComTarget | None = None,
+          reference: Motion | None = None,
+          init: Motion | None = None,
+          free: Sequence[str | int] | None = None,
+          translate: Sequence[str | int] | None = None,
+          limits: Mapping[str | int, ArrayLike] | None = None,
+          reference_weights: str | Mapping[str | int, float] = "mass",
+          reference_gain: float = 1.0,
+          tolerance: float | None = None,
+          angle_tolerance: float = 1e-4,
+          step_tolerance: float = 1e-4,
+          max_iterations: int = DEFAULT_MAX_ITERATIONS,
+          damping: float = 0.05,
+          orientation_scale: float | None = None,
+          warm_start: str = "init",
+          progress: Callable[[int, int], None] | None = None) -> IKResult:
+    """Solve whole-skeleton IK for every frame of a motion (batched over frames).
+
+    Parameters
+    ----------
+    motion : Motion
+        Defines the skeleton, frame count and frame time; the default reference pose
+        and warm start.
+    effectors : sequence of Effector
+        Position / orientation tasks, any number, on any joints.
+    com : ComTarget, optional
+        Whole-body centre-of-mass task.
+    reference : Motion, optional
+        Pose the secondary task pulls toward, in the tasks' null space (default
+        ``motion``). Same skeleton and frame count.
+    init : Motion, optional
+        Warm start (default ``reference``, i.e. the source pose). Joints that are not
+        free keep ``init``'s values in the result.
+    free : sequence of joint names/indices, optional
+        Joints whose rotations may change. Default: every joint with rotation channels
+        that can move a task point (an ancestor of an effector, or all joints with a COM
+        task), including the root.
+    translate : sequence of joint names/indices, optional
+        Joints whose position channels may change. Default: with ``free=None``, the
+        root-most joint with position channels (if it can move a task point); with an
+        explicit ``free``, none.
+    limits : mapping joint -> (k, 2) array_like, optional
+        ``(low, high)`` radians per rotation channel, in the joint's channel order.
+        Limited joints are added to ``free`` when ``free`` is None.
+    reference_weights : "mass", "uniform" or mapping joint -> float
+        Metric of the secondary task (see module docstring). A mapping multiplies the
+        mass weights of the named joints (e.g. ``{"Hips": 10}`` makes the hips stiffer).
+    reference_gain : float
+        Fraction of the way toward the reference pulled per iteration, in [0, 1]
+        (0: no secondary task; the step is then the plain damped least-squares one).
+    tolerance : float, optional
+        Position tolerance (file units); default 5e-5 of :func:`skeleton_size`.
+    angle_tolerance : float
+        Orientation tolerance (radians).
+    step_tolerance : float
+        A frame stops iterating once its tasks are met and its largest step is below
+        this (radians; translations relative to :func:`skeleton_size`). Smaller values
+        let the secondary task settle further.
+    max_iterations : int
+        Iteration cap per frame.
+    damping : float
+        Largest damping as a fraction of the task's largest singular value, reached at
+        singular poses (condition number above ``1 / damping``).
+    orientation_scale : float, optional
+        Length that one radian of orientation error counts as, so orientation and
+        position rows compare (default 10 % of :func:`skeleton_size`).
+    warm_start : {"init", "previous"}
+        ``"init"``: every frame starts from ``init`` (batched). ``"previous"``: frames
+        are solved in order, each starting from the previous frame's solution plus the
+        reference's change between the two frames (sequential, one frame at a time; for
+        tracking when the reference is a poor guess).
+    progress : callable(done, total), optional
+        Called after every iteration (batched) or frame (sequential).
+
+    Returns
+    -------
+    IKResult
+    """
+    sk = motion.skeleton
+    T = motion.n_frames
+    reference = motion if reference is None else reference
+    init = reference if init is None else init
+    for name, m in (("reference", reference), ("init", init)):
+        if not isinstance(m, Motion):
+            raise MotionError(f"{name} must be a Motion")
+        if not m.skeleton.same_topology(sk) or m.n_frames != T:
+            raise MotionError(f"{name} must have the motion's skeleton and {T} frames")
+    if warm_start not in ("init", "previous"):
+        raise MotionError(f"warm_start must be 'init' or 'previous', got {warm_start!r}")
+    gain = float(reference_gain)
+    if not (0 <= gain <= 1):
+        raise MotionError(f"reference_gain must be in [0, 1], got {reference_gain}")
+    if int(max_iterations) < 0:
+        raise MotionError("max_iterations must be >= 0")
+    if isinstance(reference_weights, str) and reference_weights not in ("mass", "uniform"):
+        raise MotionError(f"reference_weights must be 'mass', 'uniform' or a mapping, "
+                          f"got {reference_weights!r}")
+    tasks = _build_tasks(motion, effectors, com)
+    size = skeleton_size(sk)
+    tol = 5e-5 * size if tolerance is None else float(tolerance)
+    if not tol > 0:
+        raise MotionError(f"tolerance must be positive, got {tolerance}")
+    if not (0 <= float(damping) < 1):
+        raise MotionError(f"damping must be in [0, 1), got {damping}")
+    oscale = 0.1 * size if orientation_scale is None else float(orientation_scale)
+    if not oscale > 0:
+        raise MotionError(f"orientation_scale must be positive, got {orientation_scale}")
+    needed = None if tasks.com_target is not None else list(tasks.joints)
+    layout = dof_layout(sk, free=free, translate=translate, limits=limits, needed=needed)
+    if not float(step_tolerance) > 0:
+        raise MotionError(f"step_tolerance must be positive, got {step_tolerance}")
+    solver = _Solver(sk, layout, tasks, reference, reference_weights, gain, tol,
+                     float(angle_tolerance), float(damping), oscale, float(step_tolerance))
+    rot = np.array(init.rotations, copy=True)
+    trans = np.array(init.translations, copy=True)
+    E = len(tasks.joints)
+    pos_err = np.full((T, E), np.nan)
+    rot_err = np.full((T, E), np.nan)
+    com_err = None if tasks.com_target is None else np.full(T, np.nan)
+    iters = np.zeros(T, dtype=np.intp)
+    conv = np.zeros(T, dtype=bool)
+    if warm_start == "previous" and T > 1:
+        ref_rot, ref_tr = reference.rotations, reference.translations
+        fixed = ~sk.animated_translation
+        movable = np.zeros(sk.n_joints, dtype=bool)
+        movable[list(layout.free_joints)] = True
+        for t in range(T):
+            if t > 0:
+                # The previous solution moved by the reference's own change.
+                delta = quat.inv_mul(ref_rot[t - 1], ref_rot[t])
+                guess = quat.normalize(quat.mul(rot[t - 1], delta))
+                rot[t, movable] = guess[movable]
+                for j in layout.translate:
+                    trans[t, j] = trans[t - 1, j] + ref_tr[t, j] - ref_tr[t - 1, j]
+                trans[t][fixed] = sk.offsets[fixed]
+            out = solver.run(rot, trans, np.array([t]), int(max_iterations), None)
+            pos_err[t], rot_err[t], iters[t], conv[t] = out[0][0], out[1][0], out[3][0], \
+                out[4][0]
+            if com_err is not None:
+                com_err[t] = out[2][0]
+            if progress is not None:
+                progress(t + 1, T)
+    else:
+        out = solver.run(rot, trans, np.arange(T), int(max_iterations), progress)
+        pos_err, rot_err, com_err, iters, conv = out
+    result = Motion(sk, quat.unroll(rot, axis=0), trans, motion.frame_time)
+    return IKResult(result, pos_err, rot_err, com_err, iters, conv,
+                    tuple(sk.names[j] for j in tasks.joints), tol, float(angle_tolerance),
+                    layout.n)
+
+
+@dataclass(frozen=True, eq=False)
+class _Component:
+    """Task rows and DOFs that couple (no DOF outside moves these rows' tasks)."""
+
+    rows: NDArray[np.intp]        # rows of the full task vector
+    dofs: NDArray[np.intp]        # DOF columns
+    pos_blocks: NDArray[np.intp]  # (k,) starting local rows of 3-row position tasks
+    pos_eff: NDArray[np.intp]     # effector indices of its position tasks
+    rot_eff: NDArray[np.intp]     # effector indices of its orientation tasks
+    com: bool
+
+    @property
+    def dof_index(self):
+        """``dofs`` as a slice when contiguous (a view instead of a copy)."""
+        d = self.dofs
+        if len(d) and np.array_equal(d, np.arange(d[0], d[0] + len(d))):
+            return slice(int(d[0]), int(d[0]) + len(d))
+        return d
+
+
+class _Solver:
+    """Batched damped least squares on a fixed problem layout.
+
+    Internally every joint index is into the FK subset ``sub`` (the joints the tasks,
+    DOFs and mass segments need, closed under ancestors).
+    """
+
+    def __init__(self, sk: Skeleton, layout: _Layout, tasks: _Tasks, reference: Motion,
+                 reference_weights, gain: float, tol: float, atol: float, damping: float,
+                 oscale: float, step_tol: float = 1e-4):
+        self.sk, self.layout, self.tasks = sk, layout, tasks
+        self.step_tol = step_tol
+        self.gain, self.tol, self.atol = gain, tol, atol
+        self.damping, self.oscale = damping, oscale
+        self.size = skeleton_size(sk)
+        n = layout.n
+        need = list(tasks.joints) + list(layout.free_joints) + list(layout.translate)
+        if tasks.com_target is not None:
+            need += list(tasks.com_model.proximal) + list(tasks.com_model.distal)
+        self.sub = _closure(sk, need) if need else np.array([0], dtype=np.intp)
+        where = -np.ones(sk.n_joints, dtype=np.intp)
+        where[self.sub] = np.arange(len(self.sub))
+        self.sub_parents = np.array([where[sk.parents[j]] if sk.parents[j] >= 0 else -1
+                                     for j in self.sub], dtype=np.intp)
+        self.eff_sub = where[tasks.joints]
+        self.rv_sub = where[np.asarray(layout.rotvec, dtype=np.intp)]
+        self.eu_sub = [int(where[j]) for j in layout.euler]
+        self.eu_par = [int(where[sk.parents[j]]) if sk.parents[j] >= 0 else -1
+                       for j in layout.euler]
+        self.tr_sub = [int(where[j]) for j in layout.translate]
+        self.tr_par = [int(where[sk.parents[j]]) if sk.parents[j] >= 0 else -1
+                       for j in layout.translate]
+        # anc[e, k]: DOF k moves effector e.
+        E = len(tasks.joints)
+        self.anc = np.zeros((E, n), dtype=bool)
+        for e, j in enumerate(tasks.joints):
+            chain = set(sk.chain(int(j)))
+            self.anc[e] = [int(d) in chain for d in layout.dof_joint]
+        self.rot_mask = layout.dof_is_rot
+        self._row_layout()
+        # Reference pose in parameter form.
+        self.ref_rot = reference.rotations
+        self.ref_trans = reference.translations
+        self.ref_rot_sub = np.ascontiguousarray(reference.rotations[:, self.sub])
+        self.ref_trans_sub = np.ascontiguousarray(reference.translations[:, self.sub])
+        self.ref_theta = [_euler_params(reference.rotations[:, j], o)
+                          for j, o in zip(layout.euler, layout.euler_orders)]
+        self.Dinv = self._inverse_metric(reference, reference_weights)
+        if tasks.com_target is not None:
+            model = tasks.com_model
+            self.com_prox = where[model.proximal]
+            self.com_dist = where[model.distal]
+            self.com_inside = np.zeros((n, len(model.fraction)))
+            for k, j in enumerate(layout.dof_joint):
+                desc = set(sk.descendants(int(j)))
+                for s, (p, d) in enumerate(zip(model.proximal, model.distal)):
+                    if int(p) in desc:
+                        self.com_inside[k, s] = model.fraction[s]
+                    elif not layout.dof_is_rot[k] and int(d) == int(j):
+                        # Translating a joint moves only the distal end of its bone.
+                        self.com_inside[k, s] = model.fraction[s] * model.ratio[s]
+            self.com_mass = self.com_inside.sum(axis=1)
+
+    # --------------------------------------------------------------- set-up
+    def _row_layout(self) -> None:
+        """Task rows (position, orientation, COM) and their coupled components."""
+        t = self.tasks
+        n = self.layout.n
+        row_eff, row_kind = [], []
+        for e in t.pos_index:
+            row_eff += [int(e)] * 3
+            row_kind += ["pos"] * 3
+        for e in t.rot_index:
+            row_eff += [int(e)] * 3
+            row_kind += ["rot"] * 3
+        if t.com_target is not None:
+            row_eff += [-1] * len(t.com_axes)
+            row_kind += ["com"] * len(t.com_axes)
+        m = len(row_eff)
+        support = np.zeros((m, n), dtype=bool)
+        for r, (e, kind) in enumerate(zip(row_eff, row_kind)):
+            if kind == "com":
+                support[r] = True
+            elif kind == "rot":
+                support[r] = self.anc[e] & self.rot_mask
+            else:
+                support[r] = self.anc[e]
+        self.m = m
+        self.row_kind = row_kind
+        # Union-find over rows that share a DOF.
+        parent = list(range(m))
+
+        def find(a):
+            while parent[a] != a:
+                parent[a] = parent[parent[a]]
+                a = parent[a]
+            return a
+        for k in range(n):
+            rows = np.flatnonzero(support[:, k])
+            for r in rows[1:]:
+                ra, rb = find(int(rows[0])), find(int(r))
+                if ra != rb:
+                    parent[rb] = ra
+        groups: dict[int, list[int]] = {}
+        for r in range(m):
+            if support[r].any():
+                groups.setdefault(find(r), []).append(r)
+        comps = []
+        npos = len(t.pos_index)
+        for rows in groups.values():
+            rows_a = np.asarray(sorted(rows), dtype=np.intp)
+            dofs = np.flatnonzero(support[rows_a].any(axis=0))
+            pos_rows = [i for i, r in enumerate(rows_a) if row_kind[r] == "pos"]
+            pos_eff = sorted({int(t.pos_index[r // 3]) for r in rows_a if row_kind[r] == "pos"})
+            rot_eff = sorted({int(t.rot_index[(r - 3 * npos) // 3]) for r in rows_a
+                              if row_kind[r] == "rot"})
+            comps.append(_Component(rows_a, dofs, np.asarray(pos_rows[::3], dtype=np.intp),
+                                    np.asarray(pos_eff, dtype=np.intp),
+                                    np.asarray(rot_eff, dtype=np.intp),
+                                    any(row_kind[r] == "com" for r in rows_a)))
+        self.components = comps
+
+    def _inverse_metric(self, reference: Motion, rw) -> Array:
+        """(T, n) inverse weights D^-1 of the secondary task's metric."""
+        sk, layout = self.sk, self.layout
+        T = reference.n_frames
+        if layout.n == 0:
+            return np.ones((T, 0))
+        if isinstance(rw, str) and rw == "uniform":
+            # One radian of rotation counts like a translation of half the size.
+            w = np.where(layout.dof_is_rot, 1.0, 1.0 / (0.5 * self.size) ** 2)
+            w = np.broadcast_to(w, (T, layout.n)).copy()
+        else:
+            model = self.tasks.com_model or mass_model(sk)
+            _, gpos = forward(sk.parents, self.ref_rot, self.ref_trans)
+            w = _mass_weights(layout, sk, model, gpos)
+            if isinstance(rw, Mapping):
+                mult = np.ones(layout.n)
+                for key, value in rw.items():
+                    j = sk.joint_index(key)
+                    v = float(value)
+                    if not (np.isfinite(v) and v > 0):
+                        raise MotionError(f"reference weight of {sk.names[j]!r} must be "
+                                          f"positive, got {value}")
+                    mult[layout.dof_joint == j] = v
+                w = w * mult
+        return 1.0 / w
+
+    # ------------------------------------------------------------------ pieces
+    def _fk(self, rot: Array, trans: Array) -> tuple[Array, Array]:
+        """World rotations and positions of the FK subset, ``(Tn, Jsub, 4 / 3)``, from
+        subset-local ones."""
+        return forward(self.sub_parents, rot, trans)
+
+    def _task_error(self, GR: Array, GP: Array, frames: NDArray[np.intp]):
+        """Task error ``e (Tn, m)`` (unweighted) and residuals per task."""
+        t = self.tasks
+        Tn = GR.shape[0]
+        es = self.eff_sub
+        P = GP[:, es] + quat.mul_vec(GR[:, es], t.offsets) if len(es) else GP[:, :0]
+        rows = []
+        pr = rr = cr = None
+        if len(t.pos_index):
+            d = t.pos_target[frames] - P[:, t.pos_index]
+            rows.append(d.reshape(Tn, -1))
+            pr = np.linalg.norm(d, axis=-1)
+        if len(t.rot_index):
+            cur = GR[:, es[t.rot_index]]
+            r = quat.to_rotvec(quat.mul_inv(t.rot_target[frames], cur))   # world frame
+            rows.append(self.oscale * r.reshape(Tn, -1))
+            rr = np.linalg.norm(r, axis=-1)
+        if t.com_target is not None:
+            d = (t.com_target[frames] - self._com(GP))[:, list(t.com_axes)]
+            rows.append(d)
+            cr = np.linalg.norm(d, axis=-1)
+        e = np.concatenate(rows, axis=1) if rows else np.zeros((Tn, 0))
+        return P, e, pr, rr, cr
+
+    def _row_weights(self, frames: NDArray[np.intp]) -> Array:
+        t = self.tasks
+        ws = []
+        if len(t.pos_index):
+            ws.append(np.repeat(t.pos_weight[frames], 3, axis=1))
+        if len(t.rot_index):
+            ws.append(np.repeat(t.rot_weight[frames], 3, axis=1))
+        if t.com_target is not None:
+            ws.append(np.repeat(t.com_weight[frames][:, None], len(t.com_axes), axis=1))
+        return np.concatenate(ws, axis=1) if ws else np.zeros((len(frames), 0))
+
+    def _com(self, GP: Array) -> Array:
+        m = self.tasks.com_model
+        a, b = GP[:, self.com_prox], GP[:, self.com_dist]
+        cent = a + m.ratio[:, None] * (b - a)
+        return np.einsum("tsi,s->ti", cent, m.fraction)
+
+    def _dof_axes(self, GR: Array, GP: Array, theta: list[Array]) -> tuple[Array, Array]:
+        """World axes ``(Tn, n, 3)`` and pivots ``(Tn, n, 3)`` of every DOF."""
+        layout = self.layout
+        Tn = GR.shape[0]
+        axes = np.empty((Tn, layout.n, 3))
+        piv = np.zeros((Tn, layout.n, 3))
+        k = 0
+        nR = len(self.rv_sub)
+        if nR:
+            M = quat.to_matrix(GR[:, self.rv_sub])                   # (Tn, nR, 3, 3)
+            axes[:, :3 * nR] = np.swapaxes(M, -1, -2).reshape(Tn, 3 * nR, 3)
+            piv[:, :3 * nR] = np.repeat(GP[:, self.rv_sub], 3, axis=1)
+            k = 3 * nR
+        for i, (j, p, order) in enumerate(zip(self.eu_sub, self.eu_par, layout.euler_orders)):
+            q = GR[:, p] if p >= 0 else quat.identity((Tn,))
+            for c, a in enumerate(order):
+                e = _EYE[_AXES[a]]
+                axes[:, k] = quat.mul_vec(q, e)
+                piv[:, k] = GP[:, j]
+                if c + 1 < len(order):
+                    q = quat.mul(q, quat.from_axis_angle(e, theta[i][:, c]))
+                k += 1
+        for p, taxes in zip(self.tr_par, layout.translate_axes):
+            for a in taxes:
+                axes[:, k] = quat.mul_vec(GR[:, p], _EYE[a]) if p >= 0 else _EYE[a]
+                k += 1
+        return axes, piv
+
+    def _jacobian(self, comp: _Component, axes, piv, P, GP) -> Array:
+        """``(Tn, m_c, n_c)`` analytic Jacobian of one component's rows.
+
+        Rows come in the component's order: position tasks (3 rows each), orientation
+        tasks (3 rows each), then the COM rows; :meth:`_row_layout` keeps them so.
+        """
+        t = self.tasks
+        Tn = axes.shape[0]
+        d = comp.dof_index
+        ax, pv = axes[:, d], piv[:, d]
+        rot = self.rot_mask[d]
+        blocks = []
+        if len(comp.pos_eff):
+            eff = comp.pos_eff
+            lever = P[:, eff, None, :] - pv[:, None, :, :]            # (Tn, Ec, n_c, 3)
+            axb = ax[:, None]
+            cols = _cross(np.broadcast_to(axb, lever.shape), lever)
+            if not rot.all():
+                cols[:, :, ~rot] = axb[:, :, ~rot]
+            cols *= self.anc[eff][:, comp.dofs][None, :, :, None]
+            blocks.append(np.swapaxes(cols, -1, -2).reshape(Tn, 3 * len(eff), len(comp.dofs)))
+        if len(comp.rot_eff):
+            sel = self.anc[comp.rot_eff][:, comp.dofs] & rot[None, :]             # (Eo, n_c)
+            cols = ax[:, None] * (sel * self.oscale)[None, :, :, None]
+            blocks.append(np.swapaxes(cols, -1, -2).reshape(Tn, 3 * len(comp.rot_eff), len(comp.dofs)))
+        if comp.com:
+            m = t.com_model
+            a, b = GP[:, self.com_prox], GP[:, self.com_dist]
+            cent = a + m.ratio[:, None] * (b - a)
+            C = np.einsum("ks,tsi->tki", self.com_inside[d], cent)        # (Tn, n_c, 3)
+            mk = self.com_mass[d]
+            cols = _cross(ax, C - mk[None, :, None] * pv)
+            if not rot.all():
+                cols[:, ~rot] = mk[None, ~rot, None] * ax[:, ~rot]
+            blocks.append(np.swapaxes(cols, -1, -2)[:, list(t.com_axes)])
+        return np.concatenate(blocks, axis=1) if len(blocks) > 1 else blocks[0]
+
+    def _reference_step(self, rot, trans, theta, frames) -> Array:
+        """z (Tn, n): parameter displacement from the current pose to the reference."""
+        layout = self.layout
+        Tn = len(frames)
+        z = np.empty((Tn, layout.n))
+        k = 0
+        if layout.rotvec:
+            R = self.rv_sub
+            d = quat.to_rotvec(quat.inv_mul(rot[:, R], self.ref_rot_sub[frames][:, R]))
+            z[:, :3 * len(R)] = d.reshape(Tn, -1)
+            k = 3 * len(R)
+        for i, order in enumerate(layout.euler_orders):
+            kk = len(order)
+            z[:, k:k + kk] = _wrap(self.ref_theta[i][frames] - theta[i])
+            k += kk
+        for j, taxes in zip(self.tr_sub, layout.translate_axes):
+            for a in taxes:
+                z[:, k] = self.ref_trans_sub[frames, j, a] - trans[:, j, a]
+                k += 1
+        return z
+
+    def _apply(self, rot, trans, theta, dq):
+        """New ``(rot, trans, theta)`` after a parameter step (inputs untouched)."""
+        layout = self.layout
+        rot = rot.copy()
+        trans = trans.copy()
+        theta = [th.copy() for th in theta]
+        k = 0
+        if layout.rotvec:
+            R = self.rv_sub
+            d = dq[:, :3 * len(R)].reshape(-1, len(R), 3)
+            q = quat.mul(rot[:, R], quat.from_rotvec(d))
+            rot[:, R] = q / np.linalg.norm(q, axis=-1, keepdims=True)
+            k = 3 * len(R)
+        for i, (j, order) in enumerate(zip(self.eu_sub, layout.euler_orders)):
+            kk = len(order)
+            th = theta[i] + dq[:, k:k + kk]
+            lim = layout.euler_limits[i]
+            if lim is not None:
+                th = np.clip(th, lim[:, 0], lim[:, 1])
+            theta[i] = th
+            rot[:, j] = quat.from_euler(th, order)
+            k += kk
+        for j, taxes in zip(self.tr_sub, layout.translate_axes):
+            for a in taxes:
+                trans[:, j, a] += dq[:, k]
+                k += 1
+        return rot, trans, theta
+
+    def _limit_mask(self, theta, dq) -> NDArray[np.bool_] | None:
+        """(Tn, n) True for DOFs that sit on a limit and the step pushes against it."""
+        layout = self.layout
+        if all(lim is None for lim in layout.euler_limits):
+            return None
+        mask = np.zeros(dq.shape, dtype=bool)
+        k = 3 * len(layout.rotvec)
+        eps = 1e-12
+        for i, order in enumerate(layout.euler_orders):
+            kk = len(order)
+            lim = layout.euler_limits[i]
+            if lim is not None:
+                th = theta[i]
+                step = dq[:, k:k + kk]
+                mask[:, k:k + kk] = ((th <= lim[:, 0] + eps) & (step < 0)) | \
+                    ((th >= lim[:, 1] - eps) & (step > 0))
+            k += kk
+        return mask if mask.any() else None
+
+    def _clamp_error(self, e: Array) -> Array:
+        """Task error with each task's length capped (Buss's target clamping): far targets
+        are approached in bounded steps along a well-conditioned direction."""
+        t = self.tasks
+        Tn = e.shape[0]
+        out = e.copy()
+        k = 0
+        for cap, count in ((1.0 * self.size, len(t.pos_index)),
+                           (0.5 * self.oscale, len(t.rot_index))):
+            if count:
+                blk = out[:, k:k + 3 * count].reshape(Tn, count, 3)
+                n = np.linalg.norm(blk, axis=-1, keepdims=True)
+                blk *= np.minimum(1.0, cap / np.maximum(n, 1e-300))
+                out[:, k:k + 3 * count] = blk.reshape(Tn, -1)
+                k += 3 * count
+        return out
+
+    def _trust(self, dq: Array, radians: float) -> Array:
+        """Scale steps so no rotation exceeds ``radians`` and no translation
+        ``2 * radians`` of the size, separately (translations are linear: a small
+        rotation trust region must not hold back a long translation)."""
+        rot = self.rot_mask
+        out = dq.copy()
+        for sel, cap in ((rot, radians), (~rot, 2.0 * radians * self.size)):
+            if sel.any():
+                over = np.max(np.abs(dq[:, sel]), axis=1) / cap
+                out[:, sel] /= np.maximum(over, 1.0)[:, None]
+        return out
+
+    def _step(self, axes, piv, P, GP, e, w, z, Dinv, lam_rel, fix=None):
+        """Task step and null-space pull for every component.
+
+        Rows are scaled by the square roots of their weights (inactive rows vanish).
+        With ``A = J D^-1 J^T`` the task step is ``D^-1 J^T (A + lambda^2 I)^-1 e``, and
+        the reference pull is projected onto the tasks' null space,
+        ``z - D^-1 J^T (A + lambda^2 I)^-1 J z``. ``lambda^2`` is zero on well-conditioned
+        frames; it grows as the smallest singular value of a position task's block falls
+        below ``damping`` times its largest (Nakamura & Hanafusa's adaptive damping,
+        scaled by the remaining error as Sugihara 2011 does) and after rejected steps
+        (Levenberg-Marquardt, ``lam_rel`` times the mean diagonal).
+
+        ``fix (Tn, n)``: DOFs removed from the step (on a limit).
+        """
+        Tn = axes.shape[0]
+        task = np.zeros_like(z)
+        pull = z.copy()
+        for comp in self.components:
+            d = comp.dof_index
+            J = self._jacobian(comp, axes, piv, P, GP)
+            wr = w[:, comp.rows]
+            active = wr > 0
+            sw = np.sqrt(np.where(active, wr, 0.0))
+            Js = J * sw[:, :, None]
+            es = e[:, comp.rows] * sw
+            Di = Dinv[:, d] if fix is None else np.where(fix[:, d], 0.0, Dinv[:, d])
+            JD = Js * Di[:, None, :]
+            A = JD @ np.swapaxes(Js, 1, 2)
+            mc = A.shape[1]
+            diag = np.diagonal(A, axis1=1, axis2=2)
+            scale = np.maximum(diag.sum(axis=1) / max(mc, 1), 1e-300)
+            lam2 = lam_rel * scale
+            if self.damping > 0 and len(comp.pos_blocks):
+                eps2 = self.damping ** 2
+                for b in comp.pos_blocks:
+                    blk = A[:, b:b + 3, b:b + 3]
+                    lo, hi = _sym3_eigen_range(blk)
+                    ratio = lo / np.maximum(hi, 1e-300)
+                    en = np.linalg.norm(es[:, b:b + 3], axis=1) / np.maximum(sw[:, b], 1e-300)
+                    g = np.minimum(1.0, en / (0.05 * self.size))
+                    lam2 = np.maximum(lam2, np.where(ratio < eps2, (1.0 - ratio / eps2)
+                                                     * eps2 * hi * g, 0.0))
+            # Inactive rows are zero rows and columns: a unit diagonal keeps the system
+            # regular and their multipliers zero. The tiny ridge makes A positive definite.
+            A[:, np.arange(mc), np.arange(mc)] += 1e-12 * scale[:, None] + \
+                np.where(active, 0.0, 1.0)
+            zc = z[:, d]
+            rhs = np.concatenate([es[..., None], Js @ zc[..., None]], axis=-1)
+            Y = _spd_solve(A, rhs)
+            damped = lam2 > 0
+            if damped.any():
+                # The damped system for the task step only: the null-space projector
+                # stays exact so the reference pull does not leak into the tasks.
+                Ad = A[damped]
+                Ad[:, np.arange(mc), np.arange(mc)] += lam2[damped, None]
+                Y[damped, :, 0] = _spd_solve(Ad, es[damped][..., None])[..., 0]
+            back = np.swapaxes(JD, 1, 2) @ Y
+            task[:, d] = back[..., 0]
+            pull[:, d] = zc - back[..., 1]
+        if fix is not None:
+            pull = np.where(fix, 0.0, pull)
+        # The SQP step toward the reference-nearest pose that meets the tasks, in a
+        # trust region.
+        return self._trust(task + pull, 0.5)
+
+    # --------------------------------------------------------------------- run
+    def run(self, rot, trans, frames, max_iter, progress):
+        """Iterate on ``frames`` of the full arrays ``rot``/``trans`` (updated in place).
+
+        Returns ``(position_error, orientation_error, com_error, iterations, converged)``
+        for those frames.
+        """
+        layout, t = self.layout, self.tasks
+        E = len(t.joints)
+        Tn = len(frames)
+        pos_err = np.full((Tn, E), np.nan)
+        rot_err = np.full((Tn, E), np.nan)
+        com_res = None if t.com_target is None else np.full(Tn, np.nan)
+        iters = np.zeros(Tn, dtype=np.intp)
+        conv = np.zeros(Tn, dtype=bool)
+        sub = self.sub
+        R = rot[frames][:, sub]
+        Tr = trans[frames][:, sub]
+        theta = [_euler_params(R[:, j], o) for j, o in zip(self.eu_sub, layout.euler_orders)]
+        if any(lim is not None for lim in layout.euler_limits):
+            # Start inside the limits.
+            R, Tr, theta = self._apply(R, Tr, theta, np.zeros((Tn, layout.n)))
+        W = self._row_weights(frames)
+        GR, GP = self._fk(R, Tr)
+        P, e, pr, rr, cr = self._task_error(GR, GP, frames)
+        pw = t.pos_weight[frames]
+        ow = t.rot_weight[frames]
+        cw = None if t.com_weight is None else t.com_weight[frames]
+        # Per-frame state of the still-active frames (positions into the arrays above).
+        idx = np.arange(Tn) if (layout.n and max_iter) else np.arange(0)
+        err2 = np.sum(W * e * e, axis=1)
+        floor2 = 0.01 * self.tol ** 2 * np.maximum(W.sum(axis=1), 1e-300)
+        lam_rel = np.zeros(Tn)
+        gain = np.full(Tn, self.gain)
+        # Errors of the last three iterations, to tell when an unreachable frame stops
+        # improving.
+        hist = [err2.copy() for _ in range(3)]
+        for it in range(max_iter):
+            if idx.size == 0:
+                break
+            fr = frames[idx]
+            Ra, Tra, tha = R[idx], Tr[idx], [th[idx] for th in theta]
+            GRa, GPa, Pa, ea, Wa = GR[idx], GP[idx], P[idx], e[idx], W[idx]
+            Dinv = self.Dinv[fr]
+            axes, piv = self._dof_axes(GRa, GPa, tha)
+            if it >= max_iter - _POLISH and max_iter > 2 * _POLISH:
+                # Last iterations: tasks only, so the final pose meets them to second
+                # order instead of carrying the last null-space move's curvature error.
+                z = np.zeros((len(idx), layout.n))
+            else:
+                z = self._reference_step(Ra, Tra, tha, fr) * gain[idx, None]
+            ec = self._clamp_error(ea)
+            dq = self._step(axes, piv, Pa, GPa, ec, Wa, z, Dinv, lam_rel[idx])
+            mask = self._limit_mask(tha, dq)
+            if mask is not None:
+                # Clamp and resolve: drop the DOFs held by a limit, solve again.
+                rows = mask.any(axis=1)
+                dq[rows] = self._step(axes[rows], piv[rows], Pa[rows], GPa[rows], ec[rows],
+                                      Wa[rows], z[rows], Dinv[rows], lam_rel[idx][rows],
+                                      fix=mask[rows])
+            nR, nTr, nth = self._apply(Ra, Tra, tha, dq)
+            nGR, nGP = self._fk(nR, nTr)
+            nP, ne, npr, nrr, ncr = self._task_error(nGR, nGP, fr)
+            nerr2 = np.sum(Wa * ne * ne, axis=1)
+            err2_before = err2[idx]
+            ok = (nerr2 <= err2_before * (1 + 1e-12)) | (nerr2 <= floor2[idx])
+            acc = idx[ok]
+            R[acc], Tr[acc] = nR[ok], nTr[ok]
+            for i in range(len(theta)):
+                theta[i][acc] = nth[i][ok]
+            GR[acc], GP[acc], P[acc], e[acc] = nGR[ok], nGP[ok], nP[ok], ne[ok]
+            for old, new in ((pr, npr), (rr, nrr), (cr, ncr)):
+                if old is not None:
+                    old[acc] = new[ok]
+            err2[acc] = nerr2[ok]
+            iters[idx] += 1
+            # Levenberg-Marquardt: relax after a good step; after a bad one stiffen and
+            # pull less toward the reference (it may be what raised the error).
+            lam_rel[acc] = np.where(lam_rel[acc] > 1e-9, 0.1 * lam_rel[acc], 0.0)
+            bad = idx[~ok]
+            lam_rel[bad] = np.maximum(10.0 * lam_rel[bad], 1e-3)
+            gain[bad] *= 0.5
+            gain[acc] = np.minimum(self.gain, 2.0 * gain[acc])
+            met = self._met(idx, pr, rr, cr, pw, ow, cw)
+            small = self._small(dq)
+            done = ok & met & small
+            # Unreachable: the error stopped falling (the closest pose is reached) or
+            # every step is rejected.
+            # hist[it % 3] holds the error after iteration it - 3.
+            stalled = ~met & (err2[idx] >= (1 - 1e-2) * hist[it % 3][idx]) & (it >= 3)
+            hist[it % 3][idx] = err2[idx]
+            stuck = stalled | ((~ok) & (lam_rel[idx] > 1e6))
+            conv[idx[done]] = True
+            idx = idx[~(done | stuck)]
+            if progress is not None:
+                progress(it + 1, max_iter)
+        all_idx = np.arange(Tn)
+        conv |= (iters == 0) & self._met(all_idx, pr, rr, cr, pw, ow, cw) & (
+            np.ones(Tn, dtype=bool) if self.gain == 0 or max_iter == 0 else
+            np.zeros(Tn, dtype=bool))
+        if pr is not None:
+            pos_err[:, t.pos_index] = np.where(pw > 0, pr, np.nan)
+        if rr is not None:
+            rot_err[:, t.rot_index] = np.where(ow > 0, rr, np.nan)
+        if cr is not None:
+            com_res = np.where(cw > 0, cr, np.nan)
+        rot[frames[:, None], sub] = R
+        trans[frames[:, None], sub] = Tr
+        return pos_err, rot_err, com_res, iters, conv
+
+    def _met(self, idx, pr, rr, cr, pw, ow, cw) -> NDArray[np.bool_]:
+        """Frames (positions ``idx``) whose active tasks are within tolerance."""
+        ok = np.ones(len(idx), dtype=bool)
+        if pr is not None:
+            ok &= np.all((pr[idx] <= self.tol) | (pw[idx] <= 0), axis=1)
+        if rr is not None:
+            ok &= np.all((rr[idx] <= self.atol) | (ow[idx] <= 0), axis=1)
+        if cr is not None:
+            ok &= (cr[idx] <= self.tol) | (cw[idx] <= 0)
+        return ok
+
+    def _small(self, dq) -> NDArray[np.bool_]:
+        scale = np.where(self.rot_mask, 1.0, 1.0 / self.size)
+        return np.max(np.abs(dq) * scale, axis=1, initial=0.0) < self.step_tol
