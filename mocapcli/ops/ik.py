@@ -773,6 +773,9 @@ class _Solver:
             self.anc[e] = [int(d) in chain for d in layout.dof_joint]
         self.rot_mask = layout.dof_is_rot
         self._row_layout()
+        # Frames whose tasks have unequal weights may be compromises that converge
+        # slowly; they stop on a small step only, never on the stall test.
+        self._weighted = False
         # Reference pose in parameter form.
         self.ref_rot = reference.rotations
         self.ref_trans = reference.translations
@@ -1178,6 +1181,12 @@ class _Solver:
             # Start inside the limits.
             R, Tr, theta = self._apply(R, Tr, theta, np.zeros((Tn, layout.n)))
         W = self._row_weights(frames)
+        self._weighted = np.zeros(Tn, dtype=bool)
+        if W.shape[1]:
+            pos_w = np.where(W > 0, W, np.nan)
+            with np.errstate(invalid="ignore"):
+                spread = np.nanmax(pos_w, axis=1) > 1.0001 * np.nanmin(pos_w, axis=1)
+            self._weighted = np.nan_to_num(spread, nan=0.0).astype(bool)
         GR, GP = self._fk(R, Tr)
         P, e, pr, rr, cr = self._task_error(GR, GP, frames)
         pw = t.pos_weight[frames]
@@ -1239,22 +1248,20 @@ class _Solver:
             gain[bad] *= 0.5
             gain[acc] = np.minimum(self.gain, 2.0 * gain[acc])
             met = self._met(idx, pr, rr, cr, pw, ow, cw)
-            small = self._small(dq)
-            done = ok & met & small
+            # A frame is done at a stationary point: an accepted, undamped step below the
+            # step tolerance (tasks met, or the best compromise between conflicting
+            # weighted tasks).
+            done = ok & self._small(dq) & (lam_rel[idx] <= 1e-6)
             # Unreachable: the error stopped falling (the closest pose is reached) or
-            # every step is rejected.
-            # hist[it % 3] holds the error after iteration it - 3.
-            stalled = ~met & (err2[idx] >= (1 - 1e-2) * hist[it % 3][idx]) & (it >= 3)
+            # every step is rejected. hist[it % 3] holds the error of iteration it - 3.
+            stalled = ~met & (err2[idx] >= (1 - 1e-2) * hist[it % 3][idx]) & (it >= 3) & \
+                ~self._weighted[idx]
             hist[it % 3][idx] = err2[idx]
             stuck = stalled | ((~ok) & (lam_rel[idx] > 1e6))
-            conv[idx[done]] = True
             idx = idx[~(done | stuck)]
             if progress is not None:
                 progress(it + 1, max_iter)
-        all_idx = np.arange(Tn)
-        conv |= (iters == 0) & self._met(all_idx, pr, rr, cr, pw, ow, cw) & (
-            np.ones(Tn, dtype=bool) if self.gain == 0 or max_iter == 0 else
-            np.zeros(Tn, dtype=bool))
+        conv = self._met(np.arange(Tn), pr, rr, cr, pw, ow, cw)
         if pr is not None:
             pos_err[:, t.pos_index] = np.where(pw > 0, pr, np.nan)
         if rr is not None:
