@@ -549,7 +549,8 @@ def _planted_level_abs(motion: Motion | None, pts, sk, units) -> Array | None:
 
 
 def retarget(motion: Motion, to: Motion | Skeleton | None = None, *,
-             joint_map: str | Mapping[str, str | None] = "auto",
+             joint_map: Mapping[str, str | None] | None = None,
+             match: str = "auto",
              scale_bones=None,
              contacts: bool = True,
              pins=(),
@@ -569,8 +570,11 @@ def retarget(motion: Motion, to: Motion | Skeleton | None = None, *,
         The target: its skeleton, channel layout and (for a Motion) frame time are used;
         a Motion's first frame poses joints above the hips and its frames give the
         target's planted heights and flat-foot pitch. Omit it with ``scale_bones``.
-    joint_map : "auto", "heuristic", "names" or mapping
-        Correspondence (see :func:`joint_map`).
+    joint_map : mapping, optional
+        User correspondence ``{source joint: target joint or None}``; only its pairs are
+        used. Default: automatic, see ``match``.
+    match : {"auto", "heuristic", "names"}
+        Automatic correspondence when no ``joint_map`` is given (see :func:`joint_map`).
     scale_bones : mapping or "JOINT=FACTOR" strings, optional
         Retarget onto the source skeleton with these bones scaled (no ``to``).
     contacts : bool
@@ -638,7 +642,10 @@ def retarget(motion: Motion, to: Motion | Skeleton | None = None, *,
         src = Motion(src.skeleton, src.rotations, src.translations, frame_time)
         resampled = True
     T = src.n_frames
-    jm = _joint_map(src.skeleton, tgt_sk, joint_map, same_rig)
+    if joint_map is not None and not isinstance(joint_map, Mapping):
+        raise MotionError("joint_map must be a mapping {source joint: target joint}")
+    jm = _joint_map(src.skeleton, tgt_sk, joint_map if joint_map is not None else match,
+                    same_rig)
     s_sk = src.skeleton
     # Roles (needed for stances and the root).
     s_roles = jm.source_roles or find_roles(s_sk)
@@ -693,6 +700,10 @@ def retarget(motion: Motion, to: Motion | Skeleton | None = None, *,
     hips_path = scale * quat.mul_vec(G, sP[:, s_hips])
     tj = _translate_joint(tgt_sk, t_hips)
     trans = _place(tgt_sk, loc, trans, tj, t_hips, hips_path)
+    if same_rig and abs(scale - 1.0) < 1e-12 and not jm.unmapped_target and not scale_bones \
+            and len(jm.pairs) == Jt - int(tgt_sk.end_sites.sum()):
+        # The same rig: keep the input's translations (position channels) as they are.
+        trans = src.translations.copy()
     pre = Motion(tgt_sk, loc, trans, frame_time)
     report: dict = {
         "frames": T, "frame_time": frame_time, "resampled": resampled,

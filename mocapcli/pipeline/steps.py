@@ -161,3 +161,55 @@ register(Step(
      Param("order", "choice", None, "rotation order for every joint",
            choices=("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX"))),
     "The `convert` command's edits in one step: trim, fps, scale, mirror, rotation order."))
+
+# ------------------------------------------------------------------ retarget-ik
+from mocapcli.ops import contacts as _contacts  # noqa: E402
+from mocapcli.ops import retarget as _retarget  # noqa: E402
+
+_UNITS = Param("units", "str", "auto", "length unit of the motion: auto, m, cm, mm, inch, cmu "
+               "or metres per unit")
+_UP = Param("up", "choice", "auto", "up axis of the motion", choices=("auto", "y", "z"))
+
+register(Step(
+    "retarget-ik", _retarget.retarget,
+    (_MOTION,
+     Param("to", "motion", None, "target motion (list it under inputs): its skeleton, channel "
+           "layout and frame time are used"),
+     Param("joint_map", "data", None, "joint map {source joint: target joint or null}, inline "
+           "or a YAML file (default: automatic)"),
+     Param("match", "choice", "auto", "automatic correspondence without a joint_map",
+           choices=("auto", "heuristic", "names")),
+     Param("scale_bones", "data", None, "retarget onto the motion's own skeleton with bones "
+           "scaled: {JOINT or pattern: factor} (instead of `to`)"),
+     Param("contacts", "bool", True, "hold detected foot plants (false: rotation transfer only)"),
+     Param("pins", "strs", (), "target joints held at one point: JOINT or JOINT:START-END"),
+     _UNITS, _UP,
+     Param("target_units", "str", "auto", "length unit of the target"),
+     Param("target_up", "choice", "auto", "up axis of the target", choices=("auto", "y", "z")),
+     Param("height", "float", _contacts.DEFAULT_HEIGHT, "contact height threshold (m)",
+           minimum=0),
+     Param("speed", "float", _contacts.DEFAULT_SPEED, "contact speed threshold (m/s)", minimum=0),
+     Param("min_duration", "float", _contacts.DEFAULT_MIN_DURATION,
+           "shortest contact kept (s)", minimum=0),
+     Param("blend", "float", _retarget.DEFAULT_BLEND, "plant blend in/out (s)", minimum=0),
+     Param("tolerance", "float", 1e-4, "IK position tolerance (m)", minimum=1e-12),
+     Param("max_iterations", "int", 30, "IK iteration cap", minimum=1)),
+    "Retarget to another skeleton or to scaled bones, keeping foot plants "
+    "(`mocapcli retarget-ik`)."))
+
+register(Step(
+    "contacts", _contacts.detect,
+    (_MOTION,
+     Param("joints", "strs", None, "contact joints (default: heel and toe of each foot)"),
+     _UNITS, _UP,
+     Param("height", "float", _contacts.DEFAULT_HEIGHT, "height threshold (m above the "
+           "point's planted level)", minimum=0),
+     Param("speed", "float", _contacts.DEFAULT_SPEED, "speed threshold (m/s)", minimum=0),
+     Param("hysteresis", "float", _contacts.DEFAULT_HYSTERESIS, "exit / entry threshold "
+           "ratio", minimum=1),
+     Param("min_duration", "float", _contacts.DEFAULT_MIN_DURATION, "shortest contact (s)",
+           minimum=0),
+     Param("min_gap", "float", _contacts.DEFAULT_MIN_GAP, "longest gap closed (s)",
+           minimum=0)),
+    "Detect foot contact phases; passes the motion through and records the phases in the "
+    "report (`mocapcli contacts`)."))
