@@ -161,3 +161,34 @@ register(Step(
      Param("order", "choice", None, "rotation order for every joint",
            choices=("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX"))),
     "The `convert` command's edits in one step: trim, fps, scale, mirror, rotation order."))
+
+# -------------------------------------------------------------------------- fourier
+from mocapcli.ops import fourier  # noqa: E402
+
+register(Step(
+    "fourier-style", fourier.style,
+    (Param("a", "motion", help="motion A, the style at s = 0 (default: the previous step)"),
+     Param("b", "motion", help="motion B, the style at s = 1"),
+     Param("s", "float", 0.5, "style weight: 0 gives A, 1 gives B, outside [0, 1] extrapolates"),
+     Param("s_end", "float", None, "ramp the weight linearly from s to this over the output"),
+     Param("transfer", "motion", None, "motion C: apply the style difference B - A (times s) "
+                                       "to it instead"),
+     Param("period", "str", "auto", "cycle period of every motion: 'auto' or seconds"),
+     Param("period_a", "str", None, "period of A: 'auto' or seconds (overrides period)"),
+     Param("period_b", "str", None, "period of B: 'auto' or seconds (overrides period)"),
+     Param("period_c", "str", None, "period of C: 'auto' or seconds (overrides period)"),
+     Param("min_period", "float", fourier.DEFAULT_MIN_PERIOD,
+           "shortest period the detector considers, seconds", minimum=1e-9),
+     Param("cycles", "int", 1, "consecutive cycles averaged (outliers rejected from 3 on)",
+           minimum=1),
+     Param("harmonics", "int", fourier.DEFAULT_HARMONICS, "Fourier harmonics kept; 0 keeps all",
+           minimum=0),
+     Param("duration", "float", None, "output length in seconds (default: A's, or C's)",
+           minimum=0),
+     Param("align", "str", "correlation",
+           "phase alignment: correlation, contacts, none or a joint name"),
+     Param("units", "str", "auto", "length unit: auto, m, cm, mm, inch, cmu or metres per unit"),
+     Param("up", "choice", "auto", "up axis", choices=("auto", "y", "z"))),
+    "Interpolate or extrapolate the style of cyclic motions by Fourier coefficients "
+    "(Unuma et al. 1995); `transfer` applies B - A to a third motion.",
+    motion_param="a"))

@@ -1,0 +1,165 @@
+"""``fourier-style``: interpolate, extrapolate and transfer the style of cyclic motions."""
+
+from __future__ import annotations
+
+import click
+
+from mocapcli.cli.common import echo_json, format_option, json_option, load_motion, \
+    nonroot_option, precision_option, save_motion, units_options
+from mocapcli.ops import fourier
+
+_PATH = click.Path(dir_okay=False, allow_dash=True)
+
+
+def _period_text(d: dict) -> str:
+    text = f"{d['period_s']:.4g} s ({d['period_frames']:.2f} frames) from {d['source']}"
+    if d["score"] is not None:
+        text += f" (correlation {d['score']:.3f})"
+    if d["contact_period_s"] is not None:
+        text += f"; foot contacts: {d['contact_period_s']:.4g} s"
+    return text
+
+
+def _cycle_line(r: dict) -> str:
+    c = r["cycle"]
+    res = r["residual"]
+    used = f"{len(c['cycles_used'])} of {c['cycles']} cycles" if c["cycles"] > 1 else "1 cycle"
+    if c["cycles_rejected"]:
+        used += f", rejected {', '.join(str(k) for k in c['cycles_rejected'])}"
+    return (f"frames {c['start_frame']:g} to {c['end_frame']:.2f} ({used}); "
+            f"{r['harmonics']} of {r['max_harmonics']} harmonics leave "
+            f"{res['rotation_rms_deg']:.3g} deg RMS (worst {res['worst_joint']} "
+            f"{res['rotation_max_deg']:.3g} deg)")
+
+
+def _print_analysis(path: str, r: dict) -> None:
+    root = r["root"]
+    click.echo(f"file:       {path}")
+    click.echo(f"period:     {_period_text(r['detection'])}")
+    if r["detection"]["note"]:
+        click.echo(f"            {r['detection']['note']}")
+    click.echo(f"cycle:      {_cycle_line(r)}")
+    click.echo(f"root:       {root['trajectory_joint']}, heading from {root['heading']}; "
+               f"speed {root['speed']:.4g} units/s, stride {root['stride_length']:.4g} units, "
+               f"mean height {root['mean_height']:.4g}, turning "
+               f"{root['mean_yaw_rate_deg_s']:.3g} deg/s")
+    shown = min(r["harmonics"], 8)
+    head = "".join(f"{'h' + str(k + 1):>6}" for k in range(shown))
+    click.echo(f"{'joint':<24}{'rms deg':>8}{head}{'resid deg':>11}")
+    for j in r["joints"]:
+        if j["rms_deg"] < 0.05:
+            continue
+        fr = "".join(f"{100 * f:>5.1f}%" for f in j["energy_fraction"][:shown])
+        click.echo(f"{j['joint']:<24}{j['rms_deg']:>8.2f}{fr}{j['residual_deg']:>11.3f}")
+    click.echo("(hN: share of the joint's motion energy in harmonic N; joints moving less than "
+               "0.05 deg RMS not shown)")
+
+
+@click.command("fourier-style")
+@click.argument("a", type=_PATH)
+@click.argument("b", type=_PATH, required=False)
+@click.option("-o", "--output", type=_PATH,
+              help="Output file (.bvh, .npz, .csv or .json; '-' for stdout as BVH).")
+@click.option("-s", "--s", "s", type=float, default=0.5, show_default=True,
+              help="Style weight: 0 gives A's cycle, 1 gives B's; outside [0, 1] extrapolates "
+                   "(1.5: more B than B). With --transfer, the weight of B - A added to C.")
+@click.option("--s-end", type=float, default=None,
+              help="Ramp the weight linearly from -s at the first frame to this at the last.")
+@click.option("--transfer", type=_PATH, metavar="C", default=None,
+              help="Apply the style difference B - A (times -s) to a third motion C; the "
+                   "output is built on C's skeleton and length.")
+@click.option("--analyze", is_flag=True,
+              help="Only analyse A: period, chosen cycle, residual, per-joint harmonic energies.")
+@click.option("--period", default="auto", show_default=True, metavar="auto|SECONDS",
+              help="Cycle period of every motion in seconds, or auto to detect it.")
+@click.option("--period-a", default=None, metavar="auto|SECONDS", help="Period of A only.")
+@click.option("--period-b", default=None, metavar="auto|SECONDS", help="Period of B only.")
+@click.option("--period-c", default=None, metavar="auto|SECONDS", help="Period of C only.")
+@click.option("--min-period", type=click.FloatRange(min=0, min_open=True),
+              default=fourier.DEFAULT_MIN_PERIOD, show_default=True,
+              help="Shortest period the detector considers, seconds.")
+@click.option("--cycles", type=click.IntRange(min=1), default=1, show_default=True,
+              help="Average this many consecutive cycles (outliers rejected from 3 on).")
+@click.option("--harmonics", type=click.IntRange(min=0), default=fourier.DEFAULT_HARMONICS,
+              show_default=True, help="Fourier harmonics kept; 0 keeps all the cycle holds.")
+@click.option("--duration", type=click.FloatRange(min=0), default=None,
+              help="Output length in seconds [default: A's length (C's with --transfer)].")
+@click.option("--align", default="correlation", show_default=True,
+              metavar="correlation|contacts|none|JOINT",
+              help="How B (and C) are phase-aligned to A: cross-correlation of all channels, "
+                   "heel strikes, not at all, or a joint's first harmonic (e.g. LeftUpLeg).")
+@json_option
+@units_options
+@format_option
+@precision_option
+@nonroot_option
+def fourier_style(a, b, output, s, s_end, transfer, analyze, period, period_a, period_b,
+                  period_c, min_period, cycles, harmonics, duration, align, as_json, units, up,
+                  fmt, precision, nonroot_positions):
+    """Interpolate or extrapolate the style of cyclic motions (Unuma et al. 1995).
+
+    Each motion's cycle is found (autocorrelation, cross-checked with foot contacts),
+    every joint rotation is written as a Fourier series of its exponential map about
+    the joint's mean rotation, and the root as height, heading-frame velocity and yaw
+    rate. B's cycle is phase-aligned to A's, amplitudes are interpolated linearly and
+    phases along the shortest arc, the period linearly, and a seamless loop is
+    synthesized, integrating the root from the blended velocities.
+
+    A summary goes to stderr; --json prints the full report on stdout.
+
+    \b
+    Example:
+      mocapcli fourier-style walk.bvh walk_tired.bvh -o half_tired.bvh -s 0.5
+      mocapcli fourier-style walk.bvh walk_tired.bvh -o very_tired.bvh -s 1.5 --duration 10
+      mocapcli fourier-style walk.bvh walk_tired.bvh --transfer run.bvh -o tired_run.bvh -s 1
+      mocapcli fourier-style --analyze walk.bvh --harmonics 4
+    """
+    if analyze:
+        if b is not None or output is not None or transfer is not None:
+            raise click.UsageError("--analyze takes one motion and writes no output "
+                                   "(drop B, -o and --transfer)")
+        motion = load_motion(a, nonroot_positions)
+        result = fourier.analyze(motion, period=period_a or period, min_period=min_period,
+                                 cycles=cycles, harmonics=harmonics, units=units, up=up,
+                                 label=a)
+        report = result.report()
+        if as_json:
+            echo_json({"file": a, **report})
+        else:
+            _print_analysis(a, report)
+        return
+    if b is None:
+        raise click.UsageError("missing motion B (or use --analyze A)")
+    if output is None:
+        raise click.UsageError("missing -o/--output")
+    if as_json and output == "-":
+        raise click.UsageError("--json and -o - both want stdout: write the motion to a file")
+    ma, mb = load_motion(a, nonroot_positions), load_motion(b, nonroot_positions)
+    mc = load_motion(transfer, nonroot_positions) if transfer is not None else None
+    result = fourier.style(ma, mb, s, s_end=s_end, transfer=mc, period=period, period_a=period_a,
+                           period_b=period_b, period_c=period_c, min_period=min_period,
+                           cycles=cycles, harmonics=harmonics, duration=duration, align=align,
+                           units=units, up=up)
+    save_motion(result.motion, output, fmt=fmt, precision=precision,
+                nonroot_positions=nonroot_positions)
+    rep = result.report
+    if as_json:
+        echo_json({"a": a, "b": b, "transfer": transfer, "output": output, **rep})
+        return
+    for label, path in (("A", a), ("B", b), ("C", transfer)):
+        r = rep["motions"].get(label)
+        if r is None:
+            continue
+        click.echo(f"{label}: {path}: period {_period_text(r['detection'])}", err=True)
+        if r["detection"]["note"]:
+            click.echo(f"   {r['detection']['note']}", err=True)
+        click.echo(f"   {_cycle_line(r)}", err=True)
+        if label != "A":
+            click.echo(f"   aligned to A by {rep['align']}: shifted "
+                       f"{r.get('phase_shift_cycles', 0.0):+.3f} cycles", err=True)
+    ramp = f" to {rep['s_end']:g}" if rep["s_end"] != rep["s"] else ""
+    click.echo(f"output: {rep['mode']} s = {rep['s']:g}{ramp}, period {rep['period_s']:.4g} s, "
+               f"{rep['frames']} frames ({rep['duration_s']:.4g} s) -> {output}", err=True)
+
+
+COMMANDS = (fourier_style,)

@@ -1,0 +1,687 @@
+"""Tests for mocapcli.ops.fourier (Unuma-style Fourier interpolation of cyclic motions).
+
+Most tests run on a synthetic walk built here: a 27-joint human (Y up, centimetres)
+whose feet follow planted/swing trajectories and whose legs are solved by two-link IK,
+so its period is known exactly, its feet really are planted, and "styles" (trunk
+lean, arm swing, cadence, stride) can be set.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from conftest import chain_skeleton, real_file
+from mocapcli.core import quat
+from mocapcli.core.heading import heading_frame, to_heading_frame
+from mocapcli.core.kinematics import forward, limb_chains, world_positions
+from mocapcli.core.motion import Motion
+from mocapcli.core.skeleton import Skeleton
+from mocapcli.errors import MotionError
+from mocapcli.io.bvh import read_bvh
+from mocapcli.ops import fourier
+from mocapcli.ops.timing import sample
+
+#: Exact identities (all harmonics through their own samples; s = 0 / 1 coefficient
+#: identities): float64 FFT and quaternion round trips, with room for ~1e4 flops.
+EXACT = 1e-9
+#: Unit-norm tolerance of output quaternions (they are normalized; float64 rounding).
+UNIT = 1e-12
+
+# ---------------------------------------------------------------------------
+# A synthetic walker
+# ---------------------------------------------------------------------------
+
+THIGH, SHIN = 42.0, 40.0
+ANKLE_HEIGHT = 8.0
+
+
+def human_skeleton() -> Skeleton:
+    rows = [  # name, parent, offset, end site
+        ("Hips", None, (0, 0, 0), False),
+        ("Spine", "Hips", (0, 10, 0), False),
+        ("Chest", "Spine", (0, 15, 0), False),
+        ("Neck", "Chest", (0, 20, 0), False),
+        ("Head", "Neck", (0, 8, 0), False),
+        ("Head_End", "Head", (0, 15, 0), True),
+    ]
+    for side, sx in (("Left", 1.0), ("Right", -1.0)):
+        rows += [
+            (f"{side}Shoulder", "Chest", (4 * sx, 17, 0), False),
+            (f"{side}Arm", f"{side}Shoulder", (14 * sx, 0, 0), False),
+            (f"{side}ForeArm", f"{side}Arm", (0, -28, 0), False),
+            (f"{side}Hand", f"{side}ForeArm", (0, -25, 0), False),
+            (f"{side}Hand_End", f"{side}Hand", (0, -8, 0), True),
+        ]
+    for side, sx in (("Left", 1.0), ("Right", -1.0)):
+        rows += [
+            (f"{side}UpLeg", "Hips", (9 * sx, -6, 0), False),
+            (f"{side}Leg", f"{side}UpLeg", (0, -THIGH, 0), False),
+            (f"{side}Foot", f"{side}Leg", (0, -SHIN, 0), False),
+            (f"{side}ToeBase", f"{side}Foot", (0, -6, 13), False),
+            (f"{side}ToeBase_End", f"{side}ToeBase", (0, 0, 5), True),
+        ]
+    names = tuple(r[0] for r in rows)
+    parents = [-1] + [names.index(r[1]) for r in rows[1:]]
+    rot = ("Zrotation", "Xrotation", "Yrotation")
+    channels = tuple(() if r[3] else ((("Xposition", "Yposition", "Zposition") + rot)
+                                      if r[1] is None else rot) for r in rows)
+    return Skeleton(names, parents, [r[2] for r in rows], channels, [r[3] for r in rows])
+
+
+NORMAL = dict(period=1.1, stride=130.0, lean=0.05, arm=0.35, elbow=0.2, bob=1.5, twist=0.08)
+TIRED = dict(period=1.32, stride=100.0, lean=0.35, arm=0.12, elbow=0.5, bob=0.8, twist=0.04)
+
+
+def _rx(a):
+    return quat.from_axis_angle(np.array([1.0, 0, 0]), a)
+
+
+def _ry(a):
+    return quat.from_axis_angle(np.array([0, 1.0, 0]), a)
+
+
+def _rz(a):
+    return quat.from_axis_angle(np.array([0, 0, 1.0]), a)
+
+
+def gait(duration: float = 6.0, fps: float = 30.0, *, period=1.1, stride=130.0, lean=0.05,
+         arm=0.35, elbow=0.2, bob=1.5, twist=0.08, duty=0.62, lift=10.0, phase0=0.0,
+         heading0=0.0, start=(0.0, 0.0), curvature=0.0, spine_bounce=0.03) -> Motion:
+    """A walk with period ``period`` seconds and stride ``stride`` cm on a path of
+    constant ``curvature`` (1/cm, positive turns left) from ground point ``start``
+    facing yaw ``heading0``; ``phase0`` is the cycle phase at the first frame."""
+    sk = human_skeleton()
+    idx = {n: i for i, n in enumerate(sk.names)}
+    n = int(round(duration * fps)) + 1
+    t = np.arange(n) / fps
+    tau = phase0 + t / period
+    S = stride
+    h0 = ry0 = heading0
+
+    def path(z, x):
+        """World point (y = 0) at arc length z and lateral offset x (left +), and yaw."""
+        phi = curvature * z
+        if curvature == 0:
+            cz = np.stack([np.zeros_like(z), np.zeros_like(z), z], -1)
+        else:
+            cz = np.stack([(1 - np.cos(phi)) / curvature, np.zeros_like(z),
+                           np.sin(phi) / curvature], -1)
+        left = np.stack([np.cos(phi), np.zeros_like(phi), -np.sin(phi)], -1)
+        p = quat.mul_vec(_ry(np.full(np.shape(z), h0)), cz + x[..., None] * left)
+        return p + np.array([start[0], 0.0, start[1]]), h0 + phi
+
+    zp = S * (tau - phase0)
+    pel_pos, yaw = path(zp, 1.5 * np.sin(_TWO_PI * tau))
+    pel_pos[:, 1] = ANKLE_HEIGHT + 6.0 + 66.0 + bob * np.cos(2 * _TWO_PI * tau)
+    pel_rot = quat.mul(_ry(yaw), _ry(-twist * np.cos(_TWO_PI * tau)))
+
+    rot = quat.identity((n, sk.n_joints))
+    rot[:, idx["Hips"]] = pel_rot
+    rot[:, idx["Spine"]] = _rx(lean / 2 + spine_bounce * np.sin(2 * _TWO_PI * tau))
+    rot[:, idx["Chest"]] = _rx(np.full(n, lean / 2))
+    rot[:, idx["Head"]] = _rx(np.full(n, -lean / 2))
+    for side, sign, off in (("Left", 1.0, 0.0), ("Right", -1.0, 0.5)):
+        rot[:, idx[f"{side}Arm"]] = _rx(sign * arm * np.cos(_TWO_PI * tau))
+        rot[:, idx[f"{side}ForeArm"]] = _rx(np.full(n, -elbow))
+        # Feet: planted for `duty` of the cycle, then a swing to the next plant.
+        u_all = tau + off
+        k = np.floor(u_all)
+        u = u_all - k
+        plant = S * (k + duty / 2 - phase0 - off)
+        w = np.clip((u - duty) / (1 - duty), 0.0, 1.0)
+        swing = u >= duty
+        z_w = plant + np.where(swing, S * (w - np.sin(_TWO_PI * w) / _TWO_PI), 0.0)
+        ankle, foot_yaw = path(z_w, np.full(n, 9.0 * sign))
+        ankle[:, 1] = ANKLE_HEIGHT + np.where(swing, lift * np.sin(np.pi * w) ** 2, 0.0)
+        hip = pel_pos + quat.mul_vec(pel_rot, sk.offsets[idx[f"{side}UpLeg"]])
+        d = quat.mul_vec(quat.inv(pel_rot), ankle - hip)
+        roll = np.arctan2(d[:, 0], -d[:, 1])
+        d2 = quat.mul_vec(_rz(-roll), d)
+        D = np.linalg.norm(d2, axis=1)
+        a_t = np.arctan2(-d2[:, 2], -d2[:, 1])
+        knee = np.pi - np.arccos(np.clip((THIGH ** 2 + SHIN ** 2 - D ** 2) / (2 * THIGH * SHIN), -1, 1))
+        a_h = a_t - np.arccos(np.clip((THIGH ** 2 + D ** 2 - SHIN ** 2) / (2 * THIGH * D), -1, 1))
+        hip_q = quat.mul(_rz(roll), _rx(a_h))
+        rot[:, idx[f"{side}UpLeg"]] = hip_q
+        rot[:, idx[f"{side}Leg"]] = _rx(knee)
+        above = quat.mul(quat.mul(pel_rot, hip_q), _rx(knee))
+        rot[:, idx[f"{side}Foot"]] = quat.inv_mul(above, _ry(foot_yaw))
+    del ry0
+    return Motion.from_rotations(sk, quat.unroll(rot), 1.0 / fps, root_positions=pel_pos)
+
+
+_TWO_PI = 2 * np.pi
+
+
+def trunk_lean_deg(m: Motion) -> float:
+    """Mean forward lean of the pelvis-to-neck line in the heading frame (degrees)."""
+    pos = world_positions(m)
+    loc = to_heading_frame(pos, heading_frame(m, "y", world_positions=pos))
+    P = fourier.channel_layout(m.skeleton, "y").pelvis
+    neck = next(j for j, n in enumerate(m.skeleton.names) if "neck" in n.lower())
+    trunk = loc[:, neck] - loc[:, P]
+    return float(np.degrees(np.arctan2(trunk[:, 2], trunk[:, 1])).mean())
+
+
+def arm_swing(m: Motion) -> float:
+    """Mean fore-aft range of the hands relative to the pelvis in the heading frame."""
+    pos = world_positions(m)
+    loc = to_heading_frame(pos, heading_frame(m, "y", world_positions=pos))
+    P = fourier.channel_layout(m.skeleton, "y").pelvis
+    rel = loc[:, list(limb_chains(m.skeleton).hands), 2] - loc[:, P, 2][:, None]
+    return float((rel.max(axis=0) - rel.min(axis=0)).mean())
+
+
+def resampled_cycle(m: Motion, c: fourier.CycleAnalysis, phases) -> tuple[np.ndarray, np.ndarray]:
+    """The clip's own rotations/translations at phases of its analysed cycle (before any
+    alignment shift), resampled independently of the op."""
+    return sample(m, c.start_frame + c.period_frames * np.asarray(phases))
+
+
+# ---------------------------------------------------------------------------
+# The builder itself
+# ---------------------------------------------------------------------------
+
+def test_gait_builder_plants_feet_and_has_its_period():
+    m = gait(4.0, 60.0, curvature=1 / 500, heading0=0.4)
+    pos = world_positions(m)
+    idx = m.skeleton.joint_index
+    for foot in ("LeftFoot", "RightFoot"):
+        p = pos[:, idx(foot)]
+        on_floor = p[:, 1] < ANKLE_HEIGHT + 1e-6
+        speed = np.linalg.norm(np.diff(p, axis=0), axis=1) * 60
+        # IK reaches the targets: stance feet do not move (a few um/s of FP noise).
+        assert on_floor.mean() > 0.55
+        assert speed[on_floor[1:] & on_floor[:-1]].max() < 1e-6
+        assert p[:, 1].min() > ANKLE_HEIGHT - 1e-6
+    k = int(round(1.1 * 60))
+    later = m.rotations[k:, 1:]
+    assert np.degrees(quat.angle(m.rotations[:-k, 1:], later)).max() < 1e-6
+
+
+# ---------------------------------------------------------------------------
+# Analysis and synthesis
+# ---------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def walk() -> Motion:
+    return gait(6.0, 30.0, period=1.137, phase0=0.13)
+
+
+@pytest.fixture(scope="module")
+def tired() -> Motion:
+    return gait(7.0, 30.0, phase0=0.61, **{**TIRED, "period": 1.317})
+
+
+def test_all_harmonics_reproduce_the_resampled_cycle(walk):
+    c = fourier.analyze(walk, harmonics=0)
+    M = c.samples_per_cycle
+    assert c.harmonics == c.max_harmonics == (M - 1) // 2
+    phases = np.arange(M) / M
+    np.testing.assert_allclose(fourier.evaluate(c, phases), c.samples, rtol=0, atol=EXACT)
+    out = fourier.synthesize(c, M, frame_time=c.period / M, start_phase=0.0)
+    rot, tr = resampled_cycle(walk, c, phases)
+    J = c.layout.rot_joints
+    assert np.abs(quat.angle(out.rotations[:, J], rot[:, J])).max() < EXACT
+    # The root channels (height) also come back exactly.
+    pel = forward(walk.skeleton.parents, rot, tr)[1][:, 0]
+    np.testing.assert_allclose(out.root_positions[:, 1], pel[:, 1], rtol=0, atol=EXACT)
+
+
+def test_residual_is_reported_true_and_non_increasing(walk):
+    c = fourier.analyze(walk, harmonics=0)
+    M, H = c.samples_per_cycle, c.max_harmonics
+    phases = np.arange(M) / M
+    prev = np.inf
+    for N in range(1, H + 1):
+        cn = fourier.analyze(walk, harmonics=N)
+        rep = cn.residual_summary()
+        assert rep["rotation_rms_deg"] <= prev + 1e-12
+        prev = rep["rotation_rms_deg"]
+        # The reported residual is the actual RMS error of the N-harmonic series.
+        err = fourier.evaluate(cn, phases) - cn.samples
+        np.testing.assert_allclose(cn.residuals(), np.sqrt(np.mean(err ** 2, axis=0)), atol=EXACT)
+    assert prev < EXACT
+    assert fourier.analyze(walk, harmonics=1).residual_summary()["rotation_rms_deg"] > 0.1
+
+
+def test_s0_gives_a_and_s1_gives_b_phase_aligned(walk, tired):
+    r0 = fourier.style(walk, tired, 0.0, harmonics=8)
+    ca, cb = r0.analyses["A"], r0.analyses["B"]
+    for s, c, m in ((0.0, ca, walk), (1.0, cb, tired)):
+        M = c.samples_per_cycle
+        phases = np.arange(M) / M
+        # Output phase k/M - shift is phase k/M of the cycle before alignment.
+        out = fourier.synthesize(ca, M, style=(ca, cb), s=s, frame_time=c.period / M,
+                                 start_phase=-c.shift)
+        rot, _ = resampled_cycle(m, c, phases)
+        J = c.layout.rot_joints
+        err = quat.angle(out.rotations[:, J], rot[:, J])
+        # Within the N-harmonic residual of that cycle (same RMS definition).
+        rms = np.degrees(np.sqrt(np.mean(err ** 2) * J.size / (J.size + 1)))
+        assert rms <= 1.05 * c.residual_summary()["rotation_rms_deg"] + 1e-6
+        # At the coefficient level the identities are exact.
+        np.testing.assert_allclose(fourier.evaluate(ca, phases, style=(ca, cb), s=s),
+                                   fourier.evaluate(c, phases), atol=EXACT)
+        assert rms > 0.01  # the comparison is not vacuous: 8 harmonics leave a residual
+    assert cb.shift != 0.0
+
+
+def test_output_loops_with_no_jump_in_value_or_velocity(walk, tired):
+    r = fourier.style(walk, tired, 0.5)
+    ca, cb = r.analyses["A"], r.analyses["B"]
+    P = 0.5 * (ca.period + cb.period)
+    assert r.report["period_s"] == pytest.approx(P, rel=1e-12)
+    M = 40
+    out = fourier.synthesize(ca, 3 * M + 2, style=(ca, cb), s=0.5, frame_time=P / M)
+    q = out.rotations[:, 1:]
+    # Value and velocity one period later are the same (the loop closes smoothly).
+    assert quat.angle(q[M:2 * M + 2], q[:M + 2]).max() < 1e-9
+    # The root's step per frame repeats too: its length and rise exactly, its direction
+    # up to the clip's (tiny, estimated) turning rate.
+    vel = np.diff(out.root_positions, axis=0)
+    ground = np.linalg.norm(vel[:, [0, 2]], axis=1)
+    np.testing.assert_allclose(ground[M:2 * M + 1], ground[:M + 1], atol=1e-9)
+    np.testing.assert_allclose(vel[M:2 * M + 1, 1], vel[:M + 1, 1], atol=1e-9)
+    np.testing.assert_allclose(vel[M:2 * M + 1], vel[:M + 1], atol=1e-4)
+    # And in the default output (30 fps) the seam frames are not special: the largest
+    # angular acceleration at a phase wrap is no larger than elsewhere.
+    o = r.motion
+    psi = ca.start_phase + o.times / P
+    wraps = np.flatnonzero(np.diff(np.floor(psi)) > 0)
+    acc = np.degrees(quat.angle(o.rotations[2:, 1:], quat.mul(o.rotations[1:-1, 1:], quat.inv_mul(
+        o.rotations[:-2, 1:], o.rotations[1:-1, 1:])))).max(axis=1)
+    assert wraps.size >= 3
+    assert acc[np.clip(wraps - 1, 0, acc.size - 1)].max() <= acc.max()
+    a = acc[np.clip(wraps - 1, 0, acc.size - 1)]
+    assert a.max() <= 1.5 * np.percentile(acc, 99)
+
+
+@pytest.mark.parametrize("period, fps", [(0.93, 30.0), (1.137, 30.0), (1.31, 30.0), (1.05, 120.0)])
+def test_period_detection_within_half_a_frame_and_1_percent(period, fps):
+    m = gait(5.0 if fps == 30 else 3.0, fps, period=period, phase0=0.37)
+    rng = np.random.default_rng(81920417)
+    noisy = quat.normalize(m.rotations + rng.normal(0, 0.004, m.rotations.shape))
+    m = m.replace(rotations=noisy)
+    est = fourier.detect_period(m)
+    assert abs(est.period - period) < 0.5 * m.frame_time
+    assert abs(est.period - period) < 0.01 * period
+    assert est.contact_period == pytest.approx(period, abs=2 * m.frame_time)
+    # Invariance to where the clip starts.
+    for k in (5, 11, 23):
+        e = fourier.detect_period(m.frames(slice(k, None)))
+        assert abs(e.period - period) < 0.5 * m.frame_time
+        assert abs(e.period - est.period) < 0.25 * m.frame_time
+
+
+def test_period_detection_copes_with_two_and_a_half_cycles():
+    period = 1.21
+    m = gait(2.5 * period, 30.0, period=period, phase0=0.8)
+    est = fourier.detect_period(m)
+    assert abs(est.period - period) < 0.5 * m.frame_time
+    c = fourier.analyze(m)
+    assert c.start_frame + c.period_frames <= m.n_frames - 1
+
+
+def test_contacts_correct_a_step_period():
+    # A walker whose trunk bounces hard twice per stride and whose legs hardly move:
+    # the autocorrelation's first strong peak is the step; heel strikes say stride.
+    m = gait(6.0, 30.0, period=1.2, stride=20.0, arm=0.0, twist=0.0, bob=8.0,
+             spine_bounce=1.0, lift=2.0)
+    est = fourier.detect_period(m, min_period=0.3)
+    steps = [p for p, _ in est.candidates if abs(p - 0.6) < 0.05]
+    assert steps, "the test motion should have a step peak"
+    assert est.source == "autocorrelation, corrected by foot contacts"
+    assert abs(est.period - 1.2) < 0.5 * m.frame_time
+
+
+def test_phase_interpolation_takes_the_shorter_arc():
+    assert abs(fourier.interpolate_phase(3.0, -3.0, 0.5)) == pytest.approx(np.pi)
+    assert fourier.interpolate_phase(3.0, -3.0, 0.0) == pytest.approx(3.0)
+    assert fourier.interpolate_phase(3.0, -3.0, 1.0) == pytest.approx(-3.0)
+    assert fourier.interpolate_phase(3.0, -3.0, 0.25) == pytest.approx(3.0 + 0.25 * (2 * np.pi - 6))
+    assert fourier.interpolate_phase(-3.0, 3.0, 0.5) == pytest.approx(np.pi)
+
+
+def _two_joint_cycle(phase: float, n=245, period=1.0, fps=61.0) -> Motion:
+    # 61 frames per cycle: the analysis samples fall on frames (no resampling error).
+    sk = chain_skeleton(3)
+    t = np.arange(n) / fps
+    w = _TWO_PI * t / period
+    rot = quat.identity((n, sk.n_joints))
+    rot[:, 1] = _rx(0.5 * np.cos(w))             # the reference joint
+    rot[:, 2] = _rx(0.3 * np.cos(w + phase))     # the joint whose phase differs
+    return Motion.from_rotations(sk, rot, 1 / fps, root_positions=np.zeros((n, 3)))
+
+
+def test_blending_phases_plus_and_minus_3_passes_through_pi():
+    a, b = _two_joint_cycle(3.0), _two_joint_cycle(-3.0)
+    r = fourier.style(a, b, 0.5, period=1.0, harmonics=1, align="j1")
+    out = r.motion
+    ref = quat.to_rotvec(out.rotations[:, 1])[:, 0]
+    j2 = quat.to_rotvec(out.rotations[:, 2])[:, 0]
+    # Phase pi relative to the reference: j2 = -0.3 / 0.5 * ref. Amplitude stays 0.3
+    # (a Cartesian blend of the coefficients would give 0.3 |cos 3| = 0.297; a naive
+    # phase average would give +0.3 cos, the opposite sign).
+    np.testing.assert_allclose(j2, -0.6 * ref, atol=1e-9)
+    assert np.abs(j2).max() == pytest.approx(0.3, abs=2e-3)
+
+
+def test_unit_quaternions_throughout(walk, tired):
+    for kw in ({"s": 0.5}, {"s": 2.5}, {"s": -1.0}, {"s": 0.0, "s_end": 1.5},
+               {"s": 1.0, "transfer": gait(3.0, 30.0, period=0.95, stride=150.0)}):
+        out = fourier.style(walk, tired, **kw).motion
+        assert np.abs(np.linalg.norm(out.rotations, axis=-1) - 1).max() < UNIT
+        assert np.all(np.einsum("tji,tji->tj", out.rotations[1:], out.rotations[:-1]) >= 0)
+
+
+def test_constant_pose_cycle_has_only_a_mean():
+    m = gait(3.0, 30.0)
+    still = m.replace(rotations=np.broadcast_to(m.rotations[:1], m.rotations.shape),
+                      translations=np.broadcast_to(m.translations[:1], m.translations.shape))
+    c = fourier.analyze(still, period=1.0)
+    assert np.abs(c.spectrum[:, 1:]).max() < 1e-12
+    out = fourier.synthesize(c, 50)
+    assert quat.angle(out.rotations, m.rotations[:1]).max() < EXACT
+    np.testing.assert_allclose(out.root_positions, m.root_positions[:1].repeat(50, 0), atol=1e-9)
+
+
+# ---------------------------------------------------------------------------
+# Style measures move with s
+# ---------------------------------------------------------------------------
+
+def test_style_measures_move_monotonically_with_s(walk, tired):
+    values = {}
+    for s in (0.0, 0.5, 1.0, 1.5):
+        out = fourier.style(walk, tired, s).motion
+        values[s] = (trunk_lean_deg(out), arm_swing(out), fourier.detect_period(out).period)
+    lean = [values[s][0] for s in (0.0, 0.5, 1.0, 1.5)]
+    swing = [values[s][1] for s in (0.0, 0.5, 1.0, 1.5)]
+    period = [values[s][2] for s in (0.0, 0.5, 1.0, 1.5)]
+    assert np.all(np.diff(lean) > 0) and np.all(np.diff(swing) < 0) and np.all(np.diff(period) > 0)
+    assert lean[0] == pytest.approx(trunk_lean_deg(walk), abs=0.2)
+    assert lean[2] == pytest.approx(trunk_lean_deg(tired), abs=0.2)
+    assert swing[0] == pytest.approx(arm_swing(walk), rel=0.02)
+    assert swing[2] == pytest.approx(arm_swing(tired), rel=0.02)
+    assert period[1] == pytest.approx((1.137 + 1.317) / 2, rel=0.01)
+    assert period[3] == pytest.approx(1.137 + 1.5 * 0.18, rel=0.01)
+
+
+# ---------------------------------------------------------------------------
+# Root trajectory
+# ---------------------------------------------------------------------------
+
+def test_trajectory_starts_at_a_and_keeps_its_direction_and_blends_speed():
+    a = gait(5.0, 30.0, heading0=0.7, start=(120.0, -40.0), phase0=0.3)
+    b = gait(6.0, 30.0, heading0=-2.0, start=(0.0, 0.0), phase0=0.8, **TIRED)
+    r = fourier.style(a, b, 0.5)
+    out = r.motion
+    np.testing.assert_allclose(out.root_positions[0, [0, 2]], a.root_positions[0, [0, 2]], atol=0.5)
+    d = out.root_positions[-1] - out.root_positions[0]
+    assert np.degrees(abs(np.arctan2(d[0], d[2]) - 0.7)) < 0.2
+    speed = 0.5 * (NORMAL["stride"] / NORMAL["period"] + TIRED["stride"] / TIRED["period"])
+    assert r.report["motions"]["A"]["root"]["speed"] == pytest.approx(130 / 1.1, rel=1e-4)
+    assert r.report["motions"]["B"]["root"]["stride_length"] == pytest.approx(100, rel=1e-3)
+    assert np.linalg.norm(d[[0, 2]]) / out.duration == pytest.approx(speed, rel=0.01)
+
+
+def test_trajectory_of_a_curved_walk_keeps_turning():
+    kappa = 1 / 400.0
+    a = gait(6.0, 30.0, curvature=kappa)
+    b = gait(6.0, 30.0, curvature=kappa, phase0=0.4, **TIRED)
+    out = fourier.style(a, b, 0.5, duration=12.0).motion
+    hf = heading_frame(out, "y")
+    speed = 0.5 * (130 / 1.1 + 100 / 1.32)
+    rate = (hf.yaw[-1] - hf.yaw[0]) / out.duration
+    assert rate == pytest.approx(speed * kappa, rel=0.02)
+
+
+# ---------------------------------------------------------------------------
+# Alignment, averaging, transfer, ramps
+# ---------------------------------------------------------------------------
+
+@pytest.mark.parametrize("method", ["correlation", "contacts", "LeftUpLeg"])
+def test_alignment_recovers_a_time_shift(walk, method):
+    shifted = gait(6.0, 30.0, period=1.137, phase0=0.13 + 0.29)
+    ca = fourier.analyze(walk, label="A")
+    cb = fourier.align_phase(ca, fourier.analyze(shifted, label="B"), method)
+    phases = np.linspace(0, 1, 50, endpoint=False)
+    err = np.abs(fourier.evaluate(cb, phases) - fourier.evaluate(ca, phases))[:, ca.layout.rot]
+    # Correlation and the joint's phase recover the shift to the resampling error;
+    # contact onsets are whole frames (1/34 of a cycle).
+    tol = 0.25 if method == "contacts" else 0.01
+    assert err.max() < tol
+
+
+def test_cycles_are_averaged_and_an_outlier_rejected():
+    period = 1.0
+    clean = gait(4 * period, 30.0, period=period)        # exactly 4 cycles + 1 frame
+    rot = clean.rotations.copy()
+    j = clean.skeleton.joint_index("Chest")
+    rot[62:78, j] = quat.mul(rot[62:78, j], _rz(np.full(16, 0.6)))  # inside cycle 2
+    bumped = clean.replace(rotations=rot)
+    c = fourier.analyze(bumped, period=period, cycles=4)
+    assert c.start_frame == 0.0
+    assert c.cycles_rejected == (2,) and c.cycles_used == (0, 1, 3)
+    ref = fourier.analyze(clean, period=period, cycles=4)
+    assert ref.cycles_rejected == () and ref.start_frame == 0.0
+    # The average of the three clean cycles is the clean cycle (the root velocities
+    # only nearly: the first and last frames' velocities are one-sided differences).
+    rot = np.r_[np.arange(c.layout.rel.stop)]
+    np.testing.assert_allclose(c.samples[:, rot], ref.samples[:, rot], atol=1e-9)
+    np.testing.assert_allclose(c.samples, ref.samples, atol=0.05)
+    assert np.abs(fourier.analyze(bumped, period=period, cycles=3).samples - ref.samples).max() > 0.01
+
+
+def test_transfer_with_c_equal_to_a_is_interpolation_and_beta_0_is_c(walk, tired):
+    inter = fourier.style(walk, tired, 0.7).motion
+    trans = fourier.style(walk, tired, 0.7, transfer=walk).motion
+    assert quat.angle(inter.rotations, trans.rotations).max() < EXACT
+    np.testing.assert_allclose(inter.translations, trans.translations, atol=1e-6)
+    fast = gait(4.0, 30.0, period=0.95, stride=150.0, phase0=0.2)
+    zero = fourier.style(walk, tired, 0.0, transfer=fast)
+    alone = fourier.synthesize(fourier.analyze(fast), fast.n_frames)
+    assert quat.angle(zero.motion.rotations, alone.rotations).max() < EXACT
+    # The difference is applied: C's lean grows by B's minus A's, its period likewise.
+    full = fourier.style(walk, tired, 1.0, transfer=fast)
+    gain = trunk_lean_deg(tired) - trunk_lean_deg(walk)
+    assert trunk_lean_deg(full.motion) - trunk_lean_deg(fast) == pytest.approx(gain, abs=0.3)
+    p = {k: v["period_s"] for k, v in full.report["motions"].items()}
+    assert full.report["period_s"] == pytest.approx(p["C"] + p["B"] - p["A"], rel=1e-12)
+    assert p["C"] == pytest.approx(0.95, rel=0.01)
+
+
+def test_ramp_changes_style_smoothly(walk, tired):
+    flat = fourier.style(walk, tired, 0.3).motion
+    same = fourier.style(walk, tired, 0.3, s_end=0.3).motion
+    assert np.array_equal(flat.rotations, same.rotations)
+    ramp = fourier.style(walk, tired, 0.0, s_end=1.0, duration=12.0).motion
+    q = ramp.rotations[:, 1:]
+    step = quat.angle(q[1:], q[:-1])
+    acc = np.abs(np.diff(step, axis=0)).max()
+    assert acc < 3 * np.abs(np.diff(quat.angle(flat.rotations[1:, 1:], flat.rotations[:-1, 1:]),
+                                    axis=0)).max()
+    lean_start = trunk_lean_deg(ramp.frames(slice(0, 40)))
+    lean_end = trunk_lean_deg(ramp.frames(slice(-40, None)))
+    assert lean_start == pytest.approx(trunk_lean_deg(walk), abs=1.0)
+    assert lean_end == pytest.approx(trunk_lean_deg(tired), abs=1.0)
+
+
+# ---------------------------------------------------------------------------
+# Skeletons and errors
+# ---------------------------------------------------------------------------
+
+def _renamed(m: Motion, old: str, new: str) -> Motion:
+    names = tuple(new if n == old else n for n in m.skeleton.names)
+    return Motion(m.skeleton.with_names(names), m.rotations, m.translations, m.frame_time)
+
+
+def test_skeletons_must_match_by_name(walk, tired):
+    with pytest.raises(MotionError, match=r"only in A: LeftHand_End; only in B: LeftHandTip"):
+        fourier.style(walk, _renamed(tired, "LeftHand_End", "LeftHandTip"), 0.5)
+    sk = tired.skeleton
+    parents = sk.parents.copy()
+    parents[sk.joint_index("Head")] = sk.joint_index("Chest")
+    moved = Motion(Skeleton(sk.names, parents, sk.offsets, sk.channels, sk.end_sites),
+                   tired.rotations, tired.translations, tired.frame_time)
+    with pytest.raises(MotionError, match=r"different parents: Head \(parent Neck in A, Chest in B\)"):
+        fourier.style(walk, moved, 0.5)
+
+
+def test_joint_order_does_not_matter(walk, tired):
+    sk = tired.skeleton
+    legs = [j for j in range(sk.n_joints) if "Leg" in sk.names[j] or "Foot" in sk.names[j]
+            or "Toe" in sk.names[j]]
+    rest = [j for j in range(sk.n_joints) if j not in legs]
+    order = np.array(rest[:1] + legs + rest[1:])
+    where = {int(o): i for i, o in enumerate(order)}
+    psk = Skeleton([sk.names[i] for i in order],
+                   [-1] + [where[int(sk.parents[i])] for i in order[1:]],
+                   sk.offsets[order], [sk.channels[i] for i in order], sk.end_sites[order])
+    perm = Motion(psk, tired.rotations[:, order], tired.translations[:, order], tired.frame_time)
+    a = fourier.style(walk, tired, 0.5).motion
+    b = fourier.style(walk, perm, 0.5).motion
+    assert quat.angle(a.rotations, b.rotations).max() < EXACT
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"period": "soon"}, r"period of the motions must be 'auto' or seconds, got 'soon'"),
+    ({"period": -1.0}, r"must be a positive number of seconds"),
+    ({"cycles": 9}, r"holds [0-9.]+ cycles .* 9 cycles requested"),
+    ({"harmonics": 40}, r"40 harmonics requested, but the [0-9.]+-frame cycle of A holds at most"),
+    ({"s": -9.0}, r"period extrapolates to"),
+    ({"align": "Tail"}, r"unknown joint 'Tail'"),
+    ({"duration": -1.0}, r"duration must be a non-negative"),
+])
+def test_errors_name_the_problem(walk, tired, kwargs, message):
+    s = kwargs.pop("s", 0.5)
+    with pytest.raises(MotionError, match=message):
+        fourier.style(walk, tired, s, **kwargs)
+
+
+def test_too_short_and_aperiodic_clips_are_refused():
+    with pytest.raises(MotionError, match="too short to find a cycle"):
+        fourier.detect_period(gait(0.5, 30.0))
+    rng = np.random.default_rng(5523)
+    m = gait(4.0, 30.0)
+    drift = np.cumsum(rng.normal(0, 0.05, m.rotations.shape[:2] + (3,)), axis=0)
+    walkabout = m.replace(rotations=quat.from_rotvec(drift))
+    with pytest.raises(MotionError, match="no repeating cycle found"):
+        fourier.detect_period(walkabout)
+
+
+def test_different_length_units_are_refused(walk, tired):
+    from mocapcli.ops.transform import scale
+    with pytest.raises(MotionError, match="same length unit"):
+        fourier.style(walk, scale(tired, 0.01), 0.5)
+
+
+def test_inputs_are_not_modified(walk, tired):
+    before = walk.rotations.copy(), tired.translations.copy()
+    fourier.style(walk, tired, 1.5)
+    assert np.array_equal(before[0], walk.rotations) and np.array_equal(before[1], tired.translations)
+
+
+def test_deterministic(walk, tired):
+    a = fourier.style(walk, tired, 0.8).motion
+    b = fourier.style(walk, tired, 0.8).motion
+    assert np.array_equal(a.rotations, b.rotations) and np.array_equal(a.translations, b.translations)
+
+
+# ---------------------------------------------------------------------------
+# Real style pairs
+# ---------------------------------------------------------------------------
+
+BANDAI = "bandai-namco/dataset-1/dataset-1_walk_{}_001.bvh"
+XIA = "deep-motion-editing-xia/{}.bvh"
+
+
+def _analysed_window(m: Motion, c: fourier.CycleAnalysis) -> Motion:
+    a = int(np.floor(c.start_frame))
+    return m.frames(slice(a, int(np.ceil(c.start_frame + c.cycles * c.period_frames)) + 1))
+
+
+@pytest.mark.realdata
+@pytest.mark.parametrize("a_name, b_name, measure, direction", [
+    (BANDAI.format("normal"), BANDAI.format("tired"), "lean", +1),
+    (BANDAI.format("normal"), BANDAI.format("tired"), "swing", -1),
+    (BANDAI.format("normal"), BANDAI.format("tired"), "period", +1),
+    (BANDAI.format("normal"), BANDAI.format("happy"), "swing", +1),
+    (BANDAI.format("normal"), BANDAI.format("happy"), "lean", +1),
+    (BANDAI.format("normal"), BANDAI.format("happy"), "period", -1),
+    (XIA.format("neutral_01_000"), XIA.format("strutting_01_000"), "lean", -1),
+    (XIA.format("neutral_01_000"), XIA.format("strutting_01_000"), "period", -1),
+    (XIA.format("neutral_01_000"), XIA.format("sexy_01_000"), "lean", -1),
+    (XIA.format("neutral_01_000"), XIA.format("sexy_01_000"), "period", +1),
+])
+def test_real_style_pairs_move_monotonically(real_data, a_name, b_name, measure, direction):
+    a = read_bvh(str(real_file(real_data, a_name)))
+    b = read_bvh(str(real_file(real_data, b_name)))
+    fn = {"lean": trunk_lean_deg, "swing": arm_swing,
+          "period": lambda m: fourier.detect_period(m).period}[measure]
+    results = {s: fourier.style(a, b, s) for s in (0.0, 0.5, 1.0, 1.5)}
+    values = np.array([fn(results[s].motion) for s in (0.0, 0.5, 1.0, 1.5)])
+    ca, cb = results[0.0].analyses["A"], results[0.0].analyses["B"]
+    if measure == "period":
+        va, vb = ca.period, cb.period
+    else:
+        va, vb = fn(_analysed_window(a, ca)), fn(_analysed_window(b, cb))
+    print(measure, values, va, vb)
+    assert np.all(direction * np.diff(values) > 0), values
+    # From A's value (over A's analysed cycle) through B's, and beyond at s = 1.5.
+    spread = abs(vb - va)
+    assert abs(values[0] - va) < 0.15 * spread, (values, va, vb)
+    assert abs(values[2] - vb) < 0.15 * spread, (values, va, vb)
+    assert direction * (values[3] - vb) > 0.15 * spread
+
+
+@pytest.mark.realdata
+@pytest.mark.parametrize("name", [BANDAI.format("normal"), BANDAI.format("tired"),
+                                  BANDAI.format("happy"), XIA.format("neutral_01_000"),
+                                  XIA.format("strutting_01_000")])
+def test_real_walk_periods_agree_with_foot_contacts(real_data, name):
+    m = read_bvh(str(real_file(real_data, name)))
+    est = fourier.detect_period(m)
+    assert est.source == "autocorrelation"
+    assert est.contact_intervals >= 2
+    assert est.period == pytest.approx(est.contact_period, rel=0.05)
+    assert 0.85 < est.period < 1.5
+
+
+# ---------------------------------------------------------------------------
+# The pipeline step and the example config
+# ---------------------------------------------------------------------------
+
+def test_step_calls_the_op_with_the_cli_parameter_names(walk, tired):
+    import inspect
+
+    from mocapcli.pipeline.steps import get_step
+    step = get_step("fourier-style")
+    assert step.function is fourier.style and step.motion_param == "a"
+    assert set(step.references) == {"a", "b", "transfer"}
+    names = set(inspect.signature(fourier.style).parameters)
+    assert {p.name for p in step.params} == names
+    defaults = {p.name: p.default for p in step.params if not p.required}
+    result = step.function(a=walk, b=tired, **{**defaults, "s": 0.25})
+    assert isinstance(result.motion, Motion) and result.report["s"] == 0.25
+    assert result.report["motions"]["B"]["period_s"] > 0
+
+
+def test_example_config_is_valid_for_the_registry():
+    import yaml
+
+    from conftest import REPO, SAMPLES
+    from mocapcli.pipeline.steps import get_step
+    spec = yaml.safe_load((REPO / "configs" / "fourier_style.yaml").read_text())
+    assert spec["version"] == 1
+    assert [st["with"]["s"] for st in spec["steps"]] == [0.0, 0.5, 1.0, 1.5]
+    for st in spec["steps"]:
+        step = get_step(st["op"])
+        assert step is not None
+        declared = {p.name for p in step.params}
+        assert set(st["with"]) <= declared
+        assert all(st["with"][r] in spec["inputs"] for r in ("a", "b"))
+    assert set(spec["outputs"]) == {st["id"] for st in spec["steps"]}
+    assert {(REPO / "configs" / p).resolve() for p in spec["inputs"].values()} == {
+        SAMPLES / "walk.bvh", SAMPLES / "walk_tired.bvh"}
