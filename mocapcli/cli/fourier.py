@@ -4,8 +4,16 @@ from __future__ import annotations
 
 import click
 
-from mocapcli.cli.common import echo_json, format_option, json_option, load_motion, \
-    nonroot_option, precision_option, save_motion, units_options
+from mocapcli.cli.common import (
+    echo_json,
+    format_option,
+    json_option,
+    load_motion,
+    nonroot_option,
+    precision_option,
+    save_motion,
+    units_options,
+)
 from mocapcli.ops import fourier
 
 _PATH = click.Path(dir_okay=False, allow_dash=True)

@@ -28,7 +28,8 @@ phases along the shortest arc, means linearly (rotation means by slerp) and the 
 linearly. A style *difference* ``B - A`` added to a base ``C`` with weight ``beta`` uses
 the same terms (``|X_C| + beta (|X_B| - |X_A|)``, ``arg X_C + beta wrap(arg X_B - arg X_A)``,
 ``q_C exp(beta log(q_A^-1 q_B))``); interpolation is the case ``C = A``, ``beta = s``,
-and ``s`` outside ``[0, 1]`` extrapolates.
+and ``s`` outside ``[0, 1]`` extrapolates. An amplitude that extrapolation would make
+negative stops at zero (a negative amplitude would reverse the harmonic's phase).
 
 Before mixing, the other cycles are phase-aligned to ``A``: by default by maximizing the
 multi-channel cross-correlation over a continuous phase shift (evaluated exactly from
@@ -47,8 +48,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from mocapcli.core import quat
-from mocapcli.core.heading import facing, ground_axes, heading_angles, side_joints, \
-    yaw_rotation
+from mocapcli.core.heading import facing, ground_axes, heading_angles, side_joints, yaw_rotation
 from mocapcli.core.kinematics import forward, limb_chains, world_transforms
 from mocapcli.core.motion import Motion
 from mocapcli.core.naming import side_of
@@ -94,6 +94,8 @@ CONTACT_SPEED_M_S = 0.6
 CONTACT_MIN_S = 0.08
 #: Root integration sub-steps per output frame (trapezoid rule on a fine grid).
 ROOT_SUBSTEPS = 16
+#: Frames per block when a ramp needs coefficients per frame.
+_BLOCK = 2048
 #: A velocity-like feature is multiplied by this time (seconds, a 1 s cycle over 2 pi)
 #: to make it commensurate with angles and lengths in period detection.
 _RATE_SCALE_S = 1.0 / _TWO_PI
@@ -186,7 +188,8 @@ class ChannelLayout:
         names = self.skeleton.names
         out = [f"{names[j]}.r{a}" for j in self.rot_joints for a in "xyz"]
         out += [f"{names[self.pelvis]}.r{a}" for a in "xyz"]
-        out += [f"{names[j]}.t{'xyz'[a]}" for j, a in zip(self.trans_joints, self.trans_axes)]
+        out += [f"{names[j]}.t{'xyz'[a]}"
+                for j, a in zip(self.trans_joints, self.trans_axes, strict=True)]
         return out + ["root.height", "root.velocity_lateral", "root.velocity_forward",
                       "root.yaw_rate"]
 
@@ -297,7 +300,8 @@ def _sample(fr: _Frames, positions: Array) -> tuple[Array, Array, Array]:
     f = np.clip(positions, 0.0, T - 1.0)
     i0 = np.minimum(np.floor(f).astype(np.intp), T - 2)
     u = f - i0
-    rot = quat.slerp(fr.rot[i0], fr.rot[i0 + 1], np.broadcast_to(u[:, None], (u.size, fr.rot.shape[1])))
+    u_rot = np.broadcast_to(u[:, None], (u.size, fr.rot.shape[1]))
+    rot = quat.slerp(fr.rot[i0], fr.rot[i0 + 1], u_rot)
     rel = quat.slerp(fr.rel[i0], fr.rel[i0 + 1], u)
     return rot, rel, _interp_rows(fr.lin, f)
 
@@ -374,7 +378,7 @@ def _runs(mask: NDArray[np.bool_], min_len: int) -> list[tuple[int, int]]:
     """``(start, end)`` runs of True, after closing gaps shorter than ``min_len`` and
     dropping runs shorter than ``min_len``."""
     edges = np.flatnonzero(np.diff(np.concatenate([[0], mask.astype(np.int8), [0]])))
-    runs = [list(p) for p in zip(edges[::2], edges[1::2])]
+    runs = [list(p) for p in zip(edges[::2], edges[1::2], strict=True)]
     merged: list[list[int]] = []
     for r in runs:
         if merged and r[0] - merged[-1][1] < min_len:
@@ -457,7 +461,8 @@ def _parse_period(value, label: str) -> float | None:
         try:
             value = float(value)
         except ValueError:
-            raise MotionError(f"period of {label} must be 'auto' or seconds, got {value!r}") from None
+            raise MotionError(f"period of {label} must be 'auto' or seconds, "
+                              f"got {value!r}") from None
     p = float(value)
     if not (np.isfinite(p) and p > 0):
         raise MotionError(f"period of {label} must be a positive number of seconds, got {p}")
@@ -489,9 +494,10 @@ def _estimate_period(features: Array, strikes: dict[str, Array], dt: float, give
         hint = (f" (best: correlation {best_raw[1]:.2f} at {best_raw[0] * dt:.3g} s)"
                 if best_raw else "")
         raise MotionError(f"no repeating cycle found in {label} between {lo * dt:.3g} and "
-                          f"{hi * dt:.3g} s{hint}: give --period")
+                          f"{hi * dt:.3g} s{hint} (a cycle must repeat at least once and a "
+                          f"half in the clip): give --period")
     best = max(v for _, v in peaks)
-    lag, score = next((p for p in peaks if p[1] >= PEAK_FRACTION * best))
+    lag, score = next(p for p in peaks if p[1] >= PEAK_FRACTION * best)
     source, note = "autocorrelation", ""
     if contact is not None and abs(lag * dt / contact - 1.0) > CONTACT_TOLERANCE:
         near = [p for p in peaks if abs(p[0] * dt / contact - 1.0) <= CONTACT_TOLERANCE
@@ -535,7 +541,7 @@ def detect_period(motion: Motion, *, min_period: float = DEFAULT_MIN_PERIOD,
 # Analysis
 # ---------------------------------------------------------------------------
 
-def _choose_start(features: Array, period_frames: float, cycles: int, label: str,
+def _choose_start(features: Array, period_frames: float, cycles: int, label: str, dt: float,
                   ) -> tuple[float, float]:
     """First frame of ``cycles`` consecutive cycles that close best: the smallest mean
     mismatch of value and velocity (scaled by ``period / 2 pi``) between each cycle's
@@ -545,8 +551,8 @@ def _choose_start(features: Array, period_frames: float, cycles: int, label: str
     if last < 0:
         have = (T - 1) / period_frames
         raise MotionError(
-            f"{label} holds {have:.2f} cycles of {period_frames:.4g} frames; "
-            f"{cycles} cycle{'s' if cycles > 1 else ''} requested")
+            f"{label} ({(T - 1) * dt:.4g} s) holds {have:.2f} cycles of "
+            f"{period_frames * dt:.4g} s; {cycles} cycle{'s' if cycles > 1 else ''} requested")
     starts = np.arange(int(np.floor(last + 1e-9)) + 1, dtype=np.float64)
     vel = np.gradient(features, axis=0) * (period_frames / _TWO_PI)
     score = np.zeros(starts.size)
@@ -690,8 +696,9 @@ class CycleAnalysis:
         n = np.arange(self.spectrum.shape[1])
         spec = self.spectrum * np.exp(1j * _TWO_PI * n * delta)
         strikes = {k: np.mod(v - delta, 1.0) for k, v in self.strike_phases.items()}
-        return dataclasses.replace(self, spectrum=spec, start_phase=float(np.mod(self.start_phase - delta, 1.0)),
-                        strike_phases=strikes, shift=self.shift + delta)
+        return dataclasses.replace(
+            self, spectrum=spec, start_phase=float(np.mod(self.start_phase - delta, 1.0)),
+            strike_phases=strikes, shift=self.shift + delta)
 
     # -------------------------------------------------------------- reporting
     def residual_summary(self, harmonics: int | None = None) -> dict:
@@ -705,7 +712,8 @@ class CycleAnalysis:
             "rotation_rms_deg": float(np.degrees(np.sqrt(np.mean(per_joint ** 2)))),
             "rotation_max_deg": float(np.degrees(per_joint[worst])),
             "worst_joint": names[worst],
-            "translation_rms": float(np.sqrt(np.mean(res[L.trans] ** 2))) if L.trans_joints.size else 0.0,
+            "translation_rms": (float(np.sqrt(np.mean(res[L.trans] ** 2)))
+                                if L.trans_joints.size else 0.0),
             "height_rms": float(res[L.height]),
             "velocity_rms": float(np.sqrt(np.sum(res[L.velocity] ** 2))),
             "yaw_rate_rms_deg_s": float(np.degrees(res[L.yaw_rate])),
@@ -721,7 +729,8 @@ class CycleAnalysis:
         per = np.concatenate([e[L.rot].reshape(-1, 3, e.shape[1]).sum(axis=1),
                               e[L.rel].sum(axis=0, keepdims=True)])
         res = self.residuals()
-        rj = np.concatenate([(res[L.rot].reshape(-1, 3) ** 2).sum(axis=1), [(res[L.rel] ** 2).sum()]])
+        rj = np.concatenate([(res[L.rot].reshape(-1, 3) ** 2).sum(axis=1),
+                             [(res[L.rel] ** 2).sum()]])
         out = []
         for k in np.argsort(-per.sum(axis=1), kind="stable"):
             total = float(per[k].sum())
@@ -797,17 +806,13 @@ def _analyze(motion: Motion, layout: ChannelLayout, units: Units, *, label: str,
     features = _detection_features(fr, layout, units.height)
     det = _estimate_period(features, strikes, dt, period, min_period, max_period, label)
     Pf = det.frames
-    start, closure = _choose_start(features, Pf, cycles, label)
+    start, closure = _choose_start(features, Pf, cycles, label, dt)
 
-    M = int(np.ceil(Pf - 1e-9))
+    # M odd samples: at least one per frame of the cycle, and enough for N harmonics
+    # (a cycle of few frames is upsampled rather than refused).
+    M = max(int(np.ceil(Pf - 1e-9)), 2 * harmonics + 1, 3)
     M += 1 - M % 2
-    H = (M - 1) // 2
-    if H < 1:
-        raise MotionError(f"the cycle of {label} is only {Pf:.3g} frames long")
-    if harmonics > H:
-        raise MotionError(f"{harmonics} harmonics requested, but the {Pf:.4g}-frame cycle of "
-                          f"{label} holds at most {H}")
-    N = harmonics or H
+    N = harmonics or (M - 1) // 2
 
     pos = start + Pf * (np.arange(cycles)[:, None] + np.arange(M)[None, :] / M)
     rot, rel, lin = _sample(fr, pos.ravel())
@@ -862,7 +867,8 @@ def _analyze(motion: Motion, layout: ChannelLayout, units: Units, *, label: str,
         start_yaw=float(fr.yaw[0]),
         stride=float(np.linalg.norm(np.diff(_interp_rows(fr.ground, np.array([start, end])),
                                             axis=0)) / cycles),
-        start_chord=_interp_rows(fr.ground, np.array([min(Pf, motion.n_frames - 1.0)]))[0] - fr.ground[0],
+        start_chord=(_interp_rows(fr.ground, np.array([min(Pf, motion.n_frames - 1.0)]))[0]
+                     - fr.ground[0]),
         fixed_rotations=np.array(motion.rotations[0]),
         fixed_translations=np.array(motion.translations[0]), scales=scales,
         body_height=units.height, units=units, strike_phases=strike_phases)
@@ -885,7 +891,8 @@ def analyze(motion: Motion, *, period: float | str | None = "auto",
         Consecutive cycles to average (outliers rejected when 3 or more); the cycles
         chosen are those whose ends match their starts best in value and velocity.
     harmonics : int
-        Harmonics ``N`` used for synthesis; 0 keeps all ``(M - 1) / 2``.
+        Harmonics ``N`` used for synthesis; 0 keeps all ``(M - 1) / 2``. The cycle is
+        resampled to ``M`` (odd) samples, one per frame or more, and at least ``2 N + 1``.
     units, up :
         Length unit and up axis (``"auto"`` guesses); used for the heading frame and
         the foot-contact detector.
@@ -908,7 +915,8 @@ def _correlation_shift(ref: CycleAnalysis, other: CycleAnalysis) -> float:
     if N < 1:
         return 0.0
     w = ref.scales ** 2
-    G = (w[:, None] * ref.coefficients(N)[:, 1:] * np.conj(other.coefficients(N)[:, 1:])).sum(axis=0)
+    G = (w[:, None] * ref.coefficients(N)[:, 1:]
+         * np.conj(other.coefficients(N)[:, 1:])).sum(axis=0)
     n = np.arange(1, N + 1)
 
     def derivs(d):
@@ -987,7 +995,7 @@ def _mixed_coefficients(base: CycleAnalysis, style: tuple[CycleAnalysis, CycleAn
                         ) -> NDArray[np.complex128]:
     """``(len(beta), C', N + 1)`` coefficients of ``base + beta (B - A)``."""
     sel = slice(None) if channels is None else channels
-    N = base.harmonics
+    N = _mixed_harmonics(base, style)
     Xc = base.coefficients(N)[sel]
     if style is None:
         return np.broadcast_to(Xc, (beta.size,) + Xc.shape)
@@ -1000,11 +1008,32 @@ def _mixed_coefficients(base: CycleAnalysis, style: tuple[CycleAnalysis, CycleAn
     ph_b = np.where(amp_b == 0, ph_a, ph_b)
     ph_c = np.where(amp_c == 0, ph_a, ph_c)
     bb = beta[:, None, None]
-    amp = amp_c + bb * (amp_b - amp_a)
+    # Extrapolation stops a harmonic at zero amplitude: a negative amplitude would
+    # reverse it (arms swinging in antiphase) rather than make it smaller.
+    amp = np.maximum(amp_c + bb * (amp_b - amp_a), 0.0)
     phase = ph_c + bb * _wrap(ph_b - ph_a)
     X = amp * np.exp(1j * phase)
     X[..., 0] = (Xc[:, 0].real + bb[..., 0] * (Xb[:, 0].real - Xa[:, 0].real))
     return X
+
+
+def _mixed_harmonics(base: CycleAnalysis, style) -> int:
+    """Harmonics of a mix: the most any of its cycles uses (the others' are zero)."""
+    return max([base.harmonics] + ([c.harmonics for c in style] if style is not None else []))
+
+
+def _mixed_series(base: CycleAnalysis, style, beta: Array, phases: Array,
+                  channels: slice | NDArray | None = None) -> Array:
+    """Channels ``(n, C')`` of the mix at ``phases (n,)`` with weights ``beta`` (one, or
+    one per phase), evaluated in blocks so that per-frame coefficients of a ramp stay
+    small in memory."""
+    if beta.size == 1:
+        return _series(_mixed_coefficients(base, style, beta, channels), phases)
+    out = []
+    for i in range(0, phases.size, _BLOCK):
+        sl = slice(i, i + _BLOCK)
+        out.append(_series(_mixed_coefficients(base, style, beta[sl], channels), phases[sl]))
+    return np.concatenate(out)
 
 
 def _mixed_means(base: CycleAnalysis, style, beta: Array) -> tuple[Array, Array]:
@@ -1050,7 +1079,7 @@ def evaluate(base: CycleAnalysis, phases: ArrayLike, *,
     exponential maps about the (mixed) means."""
     _check_style(base, style)
     beta = np.array([float(s)])
-    return _series(_mixed_coefficients(base, style, beta), np.asarray(phases, dtype=np.float64))
+    return _mixed_series(base, style, beta, np.asarray(phases, dtype=np.float64))
 
 
 def synthesize(base: CycleAnalysis, n_frames: int, *,
@@ -1112,7 +1141,7 @@ def synthesize(base: CycleAnalysis, n_frames: int, *,
     sk = L.skeleton
     t = np.arange(n) * dt
     beta = beta_at(t) if ramp else np.array([s0])
-    ch = _series(_mixed_coefficients(base, style, beta), phase_at(t))
+    ch = _mixed_series(base, style, beta, phase_at(t))
     rot_mean, rel_mean = _mixed_means(base, style, beta)
 
     # Trajectory: trapezoid integration of yaw rate and velocity on a fine grid that
@@ -1123,7 +1152,7 @@ def synthesize(base: CycleAnalysis, n_frames: int, *,
     tf = np.arange(max((n - 1) * F + 1, n_cycle)) * h
     root_ch = np.r_[L.velocity.start, L.velocity.start + 1, L.yaw_rate]
     bf = beta_at(np.minimum(tf, span)) if ramp else np.array([s0])
-    rc = _series(_mixed_coefficients(base, style, bf, root_ch), phase_at(tf))
+    rc = _mixed_series(base, style, bf, phase_at(tf), root_ch)
     yaw_f = base.start_yaw + _cumtrapz(rc[:, 2], h)
     a_ax, b_ax, iu = ground_axes(L.up)
     v = np.zeros((tf.size, 3))
@@ -1210,9 +1239,11 @@ def match_skeleton(base: Motion, other: Motion, base_label: str = "A",
     problems = []
     mine, theirs = set(bs.names), set(os_.names)
     if mine - theirs:
-        problems.append(f"only in {base_label}: " + ", ".join(n for n in bs.names if n not in theirs))
+        problems.append(f"only in {base_label}: "
+                        + ", ".join(n for n in bs.names if n not in theirs))
     if theirs - mine:
-        problems.append(f"only in {other_label}: " + ", ".join(n for n in os_.names if n not in mine))
+        problems.append(f"only in {other_label}: "
+                        + ", ".join(n for n in os_.names if n not in mine))
     if not problems:
         bad = []
         for j, name in enumerate(bs.names):
@@ -1224,7 +1255,8 @@ def match_skeleton(base: Motion, other: Motion, base_label: str = "A",
         if bad:
             problems.append("different parents: " + ", ".join(bad))
     if problems:
-        raise MotionError(f"skeletons of {base_label} and {other_label} differ: " + "; ".join(problems))
+        raise MotionError(f"skeletons of {base_label} and {other_label} differ: "
+                          + "; ".join(problems))
     idx = np.array([os_.joint_index(n) for n in bs.names])
     sk = Skeleton(bs.names, bs.parents, os_.offsets[idx], tuple(os_.channels[i] for i in idx),
                   os_.end_sites[idx])
@@ -1277,12 +1309,12 @@ def style(a: Motion, b: Motion, s: float = 0.5, *, s_end: float | None = None,
     if transfer is not None:
         todo.append(("C", base_motion, period_c))
     for label, m, p in todo:
-        mu = resolve_units(m, u.metres_per_unit, u.up)
+        mu = u if m is base_motion else resolve_units(m, u.metres_per_unit, u.up)
         ratio = mu.height / u.height if u.height > 0 else 1.0
         if not (1 / 1.5 <= ratio <= 1.5):
             raise MotionError(
-                f"{label} is {mu.height:.4g} units tall and {base_label} {u.height:.4g}: are they in "
-                "the same length unit? Scale one first (convert --scale)")
+                f"{label} is {mu.height:.4g} units tall and {base_label} {u.height:.4g}: are "
+                "they in the same length unit? Scale one first (convert --scale)")
         given = _parse_period(p, label) if p is not None else default
         analyses[label] = _analyze(m, layout, mu, label=label, period=given, **opts)
     ca = analyses["A"]
@@ -1307,7 +1339,7 @@ def style(a: Motion, b: Motion, s: float = 0.5, *, s_end: float | None = None,
         "s": float(s),
         "s_end": s1,
         "align": align,
-        "harmonics": base.harmonics,
+        "harmonics": _mixed_harmonics(base, (ca, cb)),
         "period_s": _mixed_period(base, (ca, cb), float(s)),
         "period_end_s": _mixed_period(base, (ca, cb), s1),
         "frames": out.n_frames,

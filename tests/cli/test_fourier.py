@@ -7,13 +7,13 @@ import json
 import numpy as np
 import pytest
 from click.testing import CliRunner
+from ops.test_fourier import TIRED, gait
 
 from mocapcli.cli import main
 from mocapcli.core import quat
 from mocapcli.core.motion import Motion
 from mocapcli.io.bvh import read_bvh, write_bvh
 from mocapcli.ops import fourier
-from ops.test_fourier import TIRED, gait
 
 
 @pytest.fixture(scope="module")
@@ -113,7 +113,7 @@ def test_usage_errors(files, args, message):
 @pytest.mark.parametrize("extra, message", [
     ([], "skeletons of A and B differ: only in A: Hips; only in B: Pelvis"),
     (["--period", "soon"], "period of the motions must be 'auto' or seconds, got 'soon'"),
-    (["--harmonics", "99"], "99 harmonics requested"),
+    (["--cycles", "9"], "9 cycles requested"),
     (["--align", "Tail"], "unknown joint 'Tail'"),
 ])
 def test_bad_input_is_one_line_and_writes_nothing(files, tmp_path, extra, message):

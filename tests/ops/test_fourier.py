@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from conftest import chain_skeleton, real_file
+
 from mocapcli.core import quat
 from mocapcli.core.heading import heading_frame, to_heading_frame
 from mocapcli.core.kinematics import forward, limb_chains, world_positions
@@ -32,6 +32,7 @@ UNIT = 1e-12
 # A synthetic walker
 # ---------------------------------------------------------------------------
 
+_TWO_PI = 2 * np.pi
 THIGH, SHIN = 42.0, 40.0
 ANKLE_HEIGHT = 8.0
 
@@ -97,7 +98,7 @@ def gait(duration: float = 6.0, fps: float = 30.0, *, period=1.1, stride=130.0, 
     t = np.arange(n) / fps
     tau = phase0 + t / period
     S = stride
-    h0 = ry0 = heading0
+    h0 = heading0
 
     def path(z, x):
         """World point (y = 0) at arc length z and lateral offset x (left +), and yaw."""
@@ -140,18 +141,15 @@ def gait(duration: float = 6.0, fps: float = 30.0, *, period=1.1, stride=130.0, 
         d2 = quat.mul_vec(_rz(-roll), d)
         D = np.linalg.norm(d2, axis=1)
         a_t = np.arctan2(-d2[:, 2], -d2[:, 1])
-        knee = np.pi - np.arccos(np.clip((THIGH ** 2 + SHIN ** 2 - D ** 2) / (2 * THIGH * SHIN), -1, 1))
+        cos_knee = (THIGH ** 2 + SHIN ** 2 - D ** 2) / (2 * THIGH * SHIN)
+        knee = np.pi - np.arccos(np.clip(cos_knee, -1, 1))
         a_h = a_t - np.arccos(np.clip((THIGH ** 2 + D ** 2 - SHIN ** 2) / (2 * THIGH * D), -1, 1))
         hip_q = quat.mul(_rz(roll), _rx(a_h))
         rot[:, idx[f"{side}UpLeg"]] = hip_q
         rot[:, idx[f"{side}Leg"]] = _rx(knee)
         above = quat.mul(quat.mul(pel_rot, hip_q), _rx(knee))
         rot[:, idx[f"{side}Foot"]] = quat.inv_mul(above, _ry(foot_yaw))
-    del ry0
     return Motion.from_rotations(sk, quat.unroll(rot), 1.0 / fps, root_positions=pel_pos)
-
-
-_TWO_PI = 2 * np.pi
 
 
 def trunk_lean_deg(m: Motion) -> float:
@@ -344,14 +342,14 @@ def test_phase_interpolation_takes_the_shorter_arc():
     assert fourier.interpolate_phase(-3.0, 3.0, 0.5) == pytest.approx(np.pi)
 
 
-def _two_joint_cycle(phase: float, n=245, period=1.0, fps=61.0) -> Motion:
+def _two_joint_cycle(phase: float, amplitude=0.3, n=245, period=1.0, fps=61.0) -> Motion:
     # 61 frames per cycle: the analysis samples fall on frames (no resampling error).
     sk = chain_skeleton(3)
     t = np.arange(n) / fps
     w = _TWO_PI * t / period
     rot = quat.identity((n, sk.n_joints))
-    rot[:, 1] = _rx(0.5 * np.cos(w))             # the reference joint
-    rot[:, 2] = _rx(0.3 * np.cos(w + phase))     # the joint whose phase differs
+    rot[:, 1] = _rx(0.5 * np.cos(w))                   # the reference joint
+    rot[:, 2] = _rx(amplitude * np.cos(w + phase))     # the joint whose phase differs
     return Motion.from_rotations(sk, rot, 1 / fps, root_positions=np.zeros((n, 3)))
 
 
@@ -366,6 +364,18 @@ def test_blending_phases_plus_and_minus_3_passes_through_pi():
     # phase average would give +0.3 cos, the opposite sign).
     np.testing.assert_allclose(j2, -0.6 * ref, atol=1e-9)
     assert np.abs(j2).max() == pytest.approx(0.3, abs=2e-3)
+
+
+def test_extrapolated_amplitudes_stop_at_zero():
+    a, b = _two_joint_cycle(0.0, 0.3), _two_joint_cycle(0.0, 0.05)
+    j2 = {}
+    for s in (1.0, 1.1, 1.5):
+        out = fourier.style(a, b, s, period=1.0, harmonics=1, align="j1").motion
+        j2[s] = quat.to_rotvec(out.rotations[:, 2])[:, 0]
+    assert np.abs(j2[1.0]).max() == pytest.approx(0.05, abs=1e-6)
+    assert np.abs(j2[1.1]).max() == pytest.approx(0.025, abs=1e-6)
+    # 1.5 * 0.05 - 0.5 * 0.3 < 0: the swing stops rather than reversing.
+    assert np.abs(j2[1.5]).max() < 1e-9
 
 
 def test_unit_quaternions_throughout(walk, tired):
@@ -471,7 +481,8 @@ def test_cycles_are_averaged_and_an_outlier_rejected():
     rot = np.r_[np.arange(c.layout.rel.stop)]
     np.testing.assert_allclose(c.samples[:, rot], ref.samples[:, rot], atol=1e-9)
     np.testing.assert_allclose(c.samples, ref.samples, atol=0.05)
-    assert np.abs(fourier.analyze(bumped, period=period, cycles=3).samples - ref.samples).max() > 0.01
+    first3 = fourier.analyze(bumped, period=period, cycles=3)     # too few to reject
+    assert np.abs(first3.samples - ref.samples).max() > 0.01
 
 
 def test_transfer_with_c_equal_to_a_is_interpolation_and_beta_0_is_c(walk, tired):
@@ -508,6 +519,48 @@ def test_ramp_changes_style_smoothly(walk, tired):
     assert lean_end == pytest.approx(trunk_lean_deg(tired), abs=1.0)
 
 
+def test_ramps_are_evaluated_in_blocks_without_changing_them(walk, tired, monkeypatch):
+    whole = fourier.style(walk, tired, -0.5, s_end=2.0, duration=9.0).motion
+    monkeypatch.setattr(fourier, "_BLOCK", 7)
+    blocks = fourier.style(walk, tired, -0.5, s_end=2.0, duration=9.0).motion
+    assert quat.angle(whole.rotations, blocks.rotations).max() < 1e-12
+    np.testing.assert_allclose(whole.translations, blocks.translations, atol=1e-9)
+
+
+def _z_up(m: Motion) -> Motion:
+    """The same motion with Z up: the whole body turned +90 degrees about X."""
+    turn = _rx(np.pi / 2)
+    rot = m.rotations.copy()
+    rot[:, 0] = quat.mul(turn, rot[:, 0])
+    tr = m.translations.copy()
+    tr[:, 0] = quat.mul_vec(turn, tr[:, 0])
+    return m.replace(rotations=rot, translations=tr)
+
+
+def test_z_up_clips_give_the_same_result_turned(walk, tired):
+    y = fourier.style(walk, tired, 0.6)
+    z = fourier.style(_z_up(walk), _z_up(tired), 0.6, up="auto")
+    assert "up Z" in z.report["units"]
+    py = quat.mul_vec(_rx(np.pi / 2), world_positions(y.motion))
+    np.testing.assert_allclose(world_positions(z.motion), py, atol=1e-6)
+
+
+def test_few_frames_per_cycle_are_upsampled_for_the_harmonics():
+    m = gait(6.0, 12.0, period=1.0)           # 12 frames per cycle
+    c = fourier.analyze(m, harmonics=8)
+    assert c.samples_per_cycle == 17 and c.harmonics == 8
+    # All harmonics still pass through the (upsampled) samples.
+    M = c.samples_per_cycle
+    every = fourier.analyze(m, harmonics=0)
+    assert every.samples_per_cycle == 13
+    np.testing.assert_allclose(fourier.evaluate(every, np.arange(13) / 13), every.samples,
+                               atol=EXACT)
+    out = fourier.synthesize(c, M, frame_time=c.period / M, start_phase=0.0)
+    rot, _ = resampled_cycle(m, c, np.arange(M) / M)
+    J = c.layout.rot_joints
+    assert quat.angle(out.rotations[:, J], rot[:, J]).max() < np.radians(2.0)
+
+
 # ---------------------------------------------------------------------------
 # Skeletons and errors
 # ---------------------------------------------------------------------------
@@ -525,7 +578,8 @@ def test_skeletons_must_match_by_name(walk, tired):
     parents[sk.joint_index("Head")] = sk.joint_index("Chest")
     moved = Motion(Skeleton(sk.names, parents, sk.offsets, sk.channels, sk.end_sites),
                    tired.rotations, tired.translations, tired.frame_time)
-    with pytest.raises(MotionError, match=r"different parents: Head \(parent Neck in A, Chest in B\)"):
+    with pytest.raises(MotionError,
+                       match=r"different parents: Head \(parent Neck in A, Chest in B\)"):
         fourier.style(walk, moved, 0.5)
 
 
@@ -548,8 +602,9 @@ def test_joint_order_does_not_matter(walk, tired):
 @pytest.mark.parametrize("kwargs, message", [
     ({"period": "soon"}, r"period of the motions must be 'auto' or seconds, got 'soon'"),
     ({"period": -1.0}, r"must be a positive number of seconds"),
-    ({"cycles": 9}, r"holds [0-9.]+ cycles .* 9 cycles requested"),
-    ({"harmonics": 40}, r"40 harmonics requested, but the [0-9.]+-frame cycle of A holds at most"),
+    ({"cycles": 9}, r"A \(6 s\) holds [0-9.]+ cycles of 1.1[0-9]* s; 9 cycles requested"),
+    ({"period": 7.0}, r"A \(6 s\) holds 0.86 cycles of 7 s; 1 cycle requested"),
+    ({"harmonics": -1}, r"harmonics must be 0 \(all\) or more, got -1"),
     ({"s": -9.0}, r"period extrapolates to"),
     ({"align": "Tail"}, r"unknown joint 'Tail'"),
     ({"duration": -1.0}, r"duration must be a non-negative"),
@@ -580,13 +635,15 @@ def test_different_length_units_are_refused(walk, tired):
 def test_inputs_are_not_modified(walk, tired):
     before = walk.rotations.copy(), tired.translations.copy()
     fourier.style(walk, tired, 1.5)
-    assert np.array_equal(before[0], walk.rotations) and np.array_equal(before[1], tired.translations)
+    assert np.array_equal(before[0], walk.rotations)
+    assert np.array_equal(before[1], tired.translations)
 
 
 def test_deterministic(walk, tired):
     a = fourier.style(walk, tired, 0.8).motion
     b = fourier.style(walk, tired, 0.8).motion
-    assert np.array_equal(a.rotations, b.rotations) and np.array_equal(a.translations, b.translations)
+    assert np.array_equal(a.rotations, b.rotations)
+    assert np.array_equal(a.translations, b.translations)
 
 
 # ---------------------------------------------------------------------------
@@ -670,8 +727,8 @@ def test_step_calls_the_op_with_the_cli_parameter_names(walk, tired):
 
 def test_example_config_is_valid_for_the_registry():
     import yaml
-
     from conftest import REPO, SAMPLES
+
     from mocapcli.pipeline.steps import get_step
     spec = yaml.safe_load((REPO / "configs" / "fourier_style.yaml").read_text())
     assert spec["version"] == 1
