@@ -168,6 +168,7 @@ def fourier_style(a, b, output, s, s_end, transfer, analyze, period, period_a, p
     ramp = f" to {rep['s_end']:g}" if rep["s_end"] != rep["s"] else ""
     click.echo(f"output: {rep['mode']} s = {rep['s']:g}{ramp}, period {rep['period_s']:.4g} s, "
                f"{rep['frames']} frames ({rep['duration_s']:.4g} s) -> {output}", err=True)
+    click.echo(f"        {rep['units']}", err=True)
 
 
 COMMANDS = (fourier_style,)

@@ -1236,14 +1236,18 @@ def match_skeleton(base: Motion, other: Motion, base_label: str = "A",
     bs, os_ = base.skeleton, other.skeleton
     if bs.names == os_.names and np.array_equal(bs.parents, os_.parents):
         return other
+    def listed(names: list[str]) -> str:
+        more = f", ... ({len(names) - 8} more)" if len(names) > 8 else ""
+        return ", ".join(names[:8]) + more
+
     problems = []
     mine, theirs = set(bs.names), set(os_.names)
     if mine - theirs:
         problems.append(f"only in {base_label}: "
-                        + ", ".join(n for n in bs.names if n not in theirs))
+                        + listed([n for n in bs.names if n not in theirs]))
     if theirs - mine:
         problems.append(f"only in {other_label}: "
-                        + ", ".join(n for n in os_.names if n not in mine))
+                        + listed([n for n in os_.names if n not in mine]))
     if not problems:
         bad = []
         for j, name in enumerate(bs.names):
@@ -1253,7 +1257,7 @@ def match_skeleton(base: Motion, other: Motion, base_label: str = "A",
             if pa != pb:
                 bad.append(f"{name} (parent {pa} in {base_label}, {pb} in {other_label})")
         if bad:
-            problems.append("different parents: " + ", ".join(bad))
+            problems.append("different parents: " + listed(bad))
     if problems:
         raise MotionError(f"skeletons of {base_label} and {other_label} differ: "
                           + "; ".join(problems))

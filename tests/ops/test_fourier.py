@@ -583,6 +583,14 @@ def test_skeletons_must_match_by_name(walk, tired):
         fourier.style(walk, moved, 0.5)
 
 
+def test_long_difference_lists_are_shortened(walk):
+    sk = walk.skeleton
+    other = Motion(sk.with_names(tuple("x_" + n for n in sk.names)), walk.rotations,
+                   walk.translations, walk.frame_time)
+    with pytest.raises(MotionError, match=r"only in A: Hips, .*, \.\.\. \(18 more\); only in B"):
+        fourier.style(walk, other, 0.5)
+
+
 def test_joint_order_does_not_matter(walk, tired):
     sk = tired.skeleton
     legs = [j for j in range(sk.n_joints) if "Leg" in sk.names[j] or "Foot" in sk.names[j]
