@@ -608,7 +608,8 @@ class CycleAnalysis:
         averaged and which were outliers, ``cycle_distances`` their RMS distance from
         the median cycle (scaled units), ``closure`` the start/end mismatch.
     samples : (M, C) ndarray
-        The resampled (averaged) cycle's channels, ``M`` odd.
+        The resampled (averaged) cycle's channels, ``M`` odd (the yaw rate's mean is
+        the clip's turning rate, see ``_turning_rate``).
     spectrum : (C, (M - 1) / 2 + 1) complex ndarray
         All coefficients ``X_n`` of each channel.
     harmonics : int
@@ -1132,10 +1133,13 @@ def synthesize(base: CycleAnalysis, n_frames: int, *,
         return s0 + (s1 - s0) * t / span if ramp else np.full(np.shape(t), s0)
 
     def phase_at(t):
-        # psi(t) = psi0 + integral of 1 / (p0 + slope u) du, never omega(t) * t.
+        # psi(t) = psi0 + integral of 1 / (p0 + slope u) du, never omega(t) * t; past the
+        # last frame (the root's look-ahead) the last period continues.
         if slope == 0.0:
             return psi0 + t / p0
-        return psi0 + np.log1p(slope * t / p0) / slope
+        inside = np.minimum(t, span)
+        return (psi0 + np.log1p(slope * inside / p0) / slope
+                + np.maximum(t - span, 0.0) / p1)
 
     L = base.layout
     sk = L.skeleton

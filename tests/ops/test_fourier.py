@@ -519,6 +519,12 @@ def test_ramp_changes_style_smoothly(walk, tired):
     assert lean_end == pytest.approx(trunk_lean_deg(tired), abs=1.0)
 
 
+def test_a_ramp_shorter_than_a_cycle_is_fine(walk, tired):
+    # The period shrinks fast: extrapolating the ramp past the end would go negative.
+    out = fourier.style(walk, tired, 1.0, s_end=-4.0, duration=0.5).motion
+    assert out.n_frames == 16 and np.all(np.isfinite(out.translations))
+
+
 def test_ramps_are_evaluated_in_blocks_without_changing_them(walk, tired, monkeypatch):
     whole = fourier.style(walk, tired, -0.5, s_end=2.0, duration=9.0).motion
     monkeypatch.setattr(fourier, "_BLOCK", 7)
