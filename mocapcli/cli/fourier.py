@@ -68,7 +68,7 @@ def _print_analysis(path: str, r: dict) -> None:
 @click.argument("b", type=_PATH, required=False)
 @click.option("-o", "--output", type=_PATH,
               help="Output file (.bvh, .npz, .csv or .json; '-' for stdout as BVH).")
-@click.option("-s", "--s", "s", type=float, default=0.5, show_default=True,
+@click.option("-s", "s", type=float, default=0.5, show_default=True,
               help="Style weight: 0 gives A's cycle, 1 gives B's; outside [0, 1] extrapolates "
                    "(1.5: more B than B). With --transfer, the weight of B - A added to C.")
 @click.option("--s-end", type=float, default=None,

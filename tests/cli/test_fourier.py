@@ -136,3 +136,14 @@ def test_stdout_output(files):
     assert r.exit_code == 0
     assert r.stdout.startswith("HIERARCHY") and "Frames: 31" in r.stdout
     assert np.isfinite(float(r.stdout.strip().split()[-1]))
+
+
+def test_negative_weights_and_ramps_parse(files, tmp_path):
+    out = tmp_path / "neg.bvh"
+    r = run("fourier-style", files["walk"], files["tired"], "-o", out, "-s", "-0.5",
+            "--s-end", "-1", "--json")
+    assert r.exit_code == 0, r.output
+    rep = json.loads(r.stdout)
+    assert rep["s"] == -0.5 and rep["s_end"] == -1.0
+    pa, pb = rep["motions"]["A"]["period_s"], rep["motions"]["B"]["period_s"]
+    assert rep["period_end_s"] == pytest.approx(pa - (pb - pa))
