@@ -92,6 +92,10 @@ def _print_analysis(path: str, r: dict) -> None:
               show_default=True, help="Fourier harmonics kept; 0 keeps all the cycle holds.")
 @click.option("--duration", type=click.FloatRange(min=0), default=None,
               help="Output length in seconds [default: A's length (C's with --transfer)].")
+@click.option("--loop", is_flag=True,
+              help="Write the whole number of cycles nearest --duration with a whole number "
+                   "of frames per cycle, so that the file itself loops (retimed by less than "
+                   "half a frame per cycle).")
 @click.option("--align", default="correlation", show_default=True,
               metavar="correlation|contacts|none|JOINT",
               help="How B (and C) are phase-aligned to A: cross-correlation of all channels, "
@@ -102,8 +106,8 @@ def _print_analysis(path: str, r: dict) -> None:
 @precision_option
 @nonroot_option
 def fourier_style(a, b, output, s, s_end, transfer, analyze, period, period_a, period_b,
-                  period_c, min_period, cycles, harmonics, duration, align, as_json, units, up,
-                  fmt, precision, nonroot_positions):
+                  period_c, min_period, cycles, harmonics, duration, loop, align, as_json, units,
+                  up, fmt, precision, nonroot_positions):
     """Interpolate or extrapolate the style of cyclic motions (Unuma et al. 1995).
 
     Each motion's cycle is found (autocorrelation, cross-checked with foot contacts),
@@ -119,6 +123,7 @@ def fourier_style(a, b, output, s, s_end, transfer, analyze, period, period_a, p
     Example:
       mocapcli fourier-style walk.bvh walk_tired.bvh -o half_tired.bvh -s 0.5
       mocapcli fourier-style walk.bvh walk_tired.bvh -o very_tired.bvh -s 1.5 --duration 10
+      mocapcli fourier-style walk.bvh walk_tired.bvh -o loop.bvh -s 0.5 --loop --duration 0
       mocapcli fourier-style walk.bvh walk_tired.bvh --transfer run.bvh -o tired_run.bvh -s 1
       mocapcli fourier-style --analyze walk.bvh --harmonics 4
     """
@@ -146,8 +151,8 @@ def fourier_style(a, b, output, s, s_end, transfer, analyze, period, period_a, p
     mc = load_motion(transfer, nonroot_positions) if transfer is not None else None
     result = fourier.style(ma, mb, s, s_end=s_end, transfer=mc, period=period, period_a=period_a,
                            period_b=period_b, period_c=period_c, min_period=min_period,
-                           cycles=cycles, harmonics=harmonics, duration=duration, align=align,
-                           units=units, up=up)
+                           cycles=cycles, harmonics=harmonics, duration=duration, loop=loop,
+                           align=align, units=units, up=up)
     save_motion(result.motion, output, fmt=fmt, precision=precision,
                 nonroot_positions=nonroot_positions)
     rep = result.report
@@ -168,6 +173,10 @@ def fourier_style(a, b, output, s, s_end, transfer, analyze, period, period_a, p
     ramp = f" to {rep['s_end']:g}" if rep["s_end"] != rep["s"] else ""
     click.echo(f"output: {rep['mode']} s = {rep['s']:g}{ramp}, period {rep['period_s']:.4g} s, "
                f"{rep['frames']} frames ({rep['duration_s']:.4g} s) -> {output}", err=True)
+    if rep["loop"]:
+        lp = rep["loop"]
+        click.echo(f"        loops: {lp['cycles']} cycle(s) of {lp['frames_per_cycle']} frames "
+                   f"(retimed x{lp['time_scale']:.4f})", err=True)
     click.echo(f"        {rep['units']}", err=True)
 
 

@@ -1285,8 +1285,8 @@ def style(a: Motion, b: Motion, s: float = 0.5, *, s_end: float | None = None,
           period_a: float | str | None = None, period_b: float | str | None = None,
           period_c: float | str | None = None, min_period: float = DEFAULT_MIN_PERIOD,
           cycles: int = 1, harmonics: int = DEFAULT_HARMONICS, duration: float | None = None,
-          align: str = "correlation", units: str | float = "auto", up: str = "auto",
-          ) -> StyleResult:
+          loop: bool = False, align: str = "correlation", units: str | float = "auto",
+          up: str = "auto") -> StyleResult:
     """Interpolate or extrapolate the style of two cyclic motions (``fourier-style``).
 
     Without ``transfer``: ``A + s (B - A)`` per Fourier coefficient (``s = 0`` is A's
@@ -1298,6 +1298,12 @@ def style(a: Motion, b: Motion, s: float = 0.5, *, s_end: float | None = None,
     synthesized as a seamless loop of ``duration`` seconds (default: the base clip's
     length) on the base clip's skeleton (A's, or C's with ``transfer``). ``s_end`` ramps
     the weight from ``s`` to ``s_end`` over the output.
+
+    ``loop`` writes the whole number of cycles nearest ``duration`` (at least one) with
+    a whole number of frames per cycle, so that the file itself loops: the frame after
+    the last would be the first, moved on by one stride. The cycle is retimed by less
+    than half a frame for that (``report["loop"]["time_scale"]``); strides keep their
+    length.
 
     Skeletons must have the same joint names and tree (offsets may differ); their
     body heights must agree to within a factor 1.5 (the same length unit).
@@ -1334,14 +1340,28 @@ def style(a: Motion, b: Motion, s: float = 0.5, *, s_end: float | None = None,
         analyses["C"] = base
     dt = base_motion.frame_time
     if duration is None:
-        n = base_motion.n_frames
+        d = base_motion.duration
     else:
         d = float(duration)
         if not (np.isfinite(d) and d >= 0):
             raise MotionError(f"duration must be a non-negative number of seconds, got {duration}")
-        n = int(np.floor(d / dt + 1e-9)) + 1
-    out = synthesize(base, n, style=(ca, cb), s=s, s_end=s_end)
     s1 = float(s) if s_end is None else float(s_end)
+    loop_report = None
+    if loop:
+        if s1 != float(s):
+            raise MotionError("a looping output has one style: drop s_end (--s-end) or loop")
+        P = _mixed_period(base, (ca, cb), float(s))
+        if not P > 0:
+            raise MotionError(f"at s = {float(s):g} the period extrapolates to {P:.4g} s: "
+                              "use an s closer to [0, 1]")
+        m = max(2, int(round(P / dt)))
+        k = max(1, int(round(d / P)))
+        out = synthesize(base, k * m, style=(ca, cb), s=s, frame_time=P / m)
+        out = out.replace(frame_time=dt)
+        loop_report = {"cycles": k, "frames_per_cycle": m, "time_scale": m * dt / P}
+    else:
+        n = base_motion.n_frames if duration is None else int(np.floor(d / dt + 1e-9)) + 1
+        out = synthesize(base, n, style=(ca, cb), s=s, s_end=s_end)
     report = {
         "mode": "interpolate" if transfer is None else "transfer",
         "s": float(s),
@@ -1354,6 +1374,7 @@ def style(a: Motion, b: Motion, s: float = 0.5, *, s_end: float | None = None,
         "frame_time": out.frame_time,
         "duration_s": out.duration,
         "units": u.describe(),
+        "loop": loop_report,
         "motions": {k: v.report(joints=False) for k, v in analyses.items()},
     }
     return StyleResult(out, report, analyses)

@@ -185,6 +185,8 @@ register(Step(
            minimum=0),
      Param("duration", "float", None, "output length in seconds (default: A's, or C's)",
            minimum=0),
+     Param("loop", "bool", False, "write whole cycles with whole frames per cycle, so that "
+                                  "the file itself loops"),
      Param("align", "str", "correlation",
            "phase alignment: correlation, contacts, none or a joint name"),
      Param("units", "str", "auto", "length unit: auto, m, cm, mm, inch, cmu or metres per unit"),

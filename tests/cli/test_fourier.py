@@ -147,3 +147,14 @@ def test_negative_weights_and_ramps_parse(files, tmp_path):
     assert rep["s"] == -0.5 and rep["s_end"] == -1.0
     pa, pb = rep["motions"]["A"]["period_s"], rep["motions"]["B"]["period_s"]
     assert rep["period_end_s"] == pytest.approx(pa - (pb - pa))
+
+
+def test_loop_option(files, tmp_path):
+    out = tmp_path / "loop.bvh"
+    r = run("fourier-style", files["walk"], files["tired"], "-o", out, "--loop", "--duration",
+            "0", "--json")
+    assert r.exit_code == 0, r.output
+    lp = json.loads(r.stdout)["loop"]
+    assert lp["cycles"] == 1 and read_bvh(str(out)).n_frames == lp["frames_per_cycle"]
+    r = run("fourier-style", files["walk"], files["tired"], "-o", out, "--loop", "--s-end", "1")
+    assert r.exit_code == 2 and "a looping output has one style" in r.stderr

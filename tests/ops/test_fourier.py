@@ -296,6 +296,28 @@ def test_output_loops_with_no_jump_in_value_or_velocity(walk, tired):
     assert a.max() <= 1.5 * np.percentile(acc, 99)
 
 
+def test_loop_writes_whole_cycles_that_loop_as_a_file(walk, tired):
+    r = fourier.style(walk, tired, 0.5, loop=True, duration=3.0)
+    lp = r.report["loop"]
+    P = r.report["period_s"]
+    m, k = lp["frames_per_cycle"], lp["cycles"]
+    assert m == round(P / walk.frame_time) and k == round(3.0 / P)
+    assert abs(lp["time_scale"] - 1) < 0.5 / m
+    out = r.motion
+    assert out.n_frames == k * m and out.frame_time == walk.frame_time
+    # One more cycle continues exactly where the file starts again.
+    longer = fourier.style(walk, tired, 0.5, loop=True, duration=(k + 1) * P).motion
+    assert quat.angle(longer.rotations[k * m:, 1:], out.rotations[:m, 1:]).max() < 1e-9
+    step = longer.root_positions[k * m] - longer.root_positions[(k - 1) * m]
+    # Speeds and periods blend linearly, so the stride is the blended speed times the
+    # blended period; the retiming keeps it.
+    speed = 0.5 * (r.report["motions"]["A"]["root"]["speed"]
+                   + r.report["motions"]["B"]["root"]["speed"])
+    np.testing.assert_allclose(np.linalg.norm(step[[0, 2]]), speed * P, rtol=2e-3)
+    with pytest.raises(MotionError, match="a looping output has one style"):
+        fourier.style(walk, tired, 0.5, s_end=1.0, loop=True)
+
+
 @pytest.mark.parametrize("period, fps", [(0.93, 30.0), (1.137, 30.0), (1.31, 30.0), (1.05, 120.0)])
 def test_period_detection_within_half_a_frame_and_1_percent(period, fps):
     m = gait(5.0 if fps == 30 else 3.0, fps, period=period, phase0=0.37)
