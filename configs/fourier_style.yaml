@@ -2,7 +2,9 @@
 # found, decomposed into 8 harmonics per degree of freedom, phase-aligned, and mixed.
 # s = 0 is the normal walk's cycle, s = 1 the tired walk's, s = 0.5 half way, and
 # s = 1.5 extrapolates ("more tired than tired"). Each output loops seamlessly for the
-# length of walk.bvh; the reports (period, chosen cycle, residual) go to the manifest.
+# length of walk.bvh. Blending joint angles is not linear in foot positions, so the
+# root's velocity is taken from the planted feet (plant_feet) to keep them from
+# sliding. The reports (period, chosen cycle, residual, foot slide) go to the manifest.
 version: 1
 inputs:
   walk: ../data-samples/walk.bvh
@@ -10,16 +12,16 @@ inputs:
 steps:
   - id: tired_0
     op: fourier-style
-    with: {a: walk, b: tired, s: 0.0}
+    with: {a: walk, b: tired, s: 0.0, plant_feet: true}
   - id: tired_half
     op: fourier-style
-    with: {a: walk, b: tired, s: 0.5}
+    with: {a: walk, b: tired, s: 0.5, plant_feet: true}
   - id: tired_1
     op: fourier-style
-    with: {a: walk, b: tired, s: 1.0}
+    with: {a: walk, b: tired, s: 1.0, plant_feet: true}
   - id: tired_more
     op: fourier-style
-    with: {a: walk, b: tired, s: 1.5}
+    with: {a: walk, b: tired, s: 1.5, plant_feet: true}
 outputs:
   tired_0: out/fourier_style/walk_tired_s0.bvh
   tired_half: out/fourier_style/walk_tired_s0.5.bvh

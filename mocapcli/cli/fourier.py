@@ -96,6 +96,9 @@ def _print_analysis(path: str, r: dict) -> None:
               help="Write the whole number of cycles nearest --duration with a whole number "
                    "of frames per cycle, so that the file itself loops (retimed by less than "
                    "half a frame per cycle).")
+@click.option("--plant-feet", is_flag=True,
+              help="Take the root's velocity from the stance feet where they are planted, so "
+                   "that they do not slide (a plain blend of joint angles slides them).")
 @click.option("--align", default="correlation", show_default=True,
               metavar="correlation|contacts|none|JOINT",
               help="How B (and C) are phase-aligned to A: cross-correlation of all channels, "
@@ -106,8 +109,8 @@ def _print_analysis(path: str, r: dict) -> None:
 @precision_option
 @nonroot_option
 def fourier_style(a, b, output, s, s_end, transfer, analyze, period, period_a, period_b,
-                  period_c, min_period, cycles, harmonics, duration, loop, align, as_json, units,
-                  up, fmt, precision, nonroot_positions):
+                  period_c, min_period, cycles, harmonics, duration, loop, plant_feet, align,
+                  as_json, units, up, fmt, precision, nonroot_positions):
     """Interpolate or extrapolate the style of cyclic motions (Unuma et al. 1995).
 
     Each motion's cycle is found (autocorrelation, cross-checked with foot contacts),
@@ -152,7 +155,7 @@ def fourier_style(a, b, output, s, s_end, transfer, analyze, period, period_a, p
     result = fourier.style(ma, mb, s, s_end=s_end, transfer=mc, period=period, period_a=period_a,
                            period_b=period_b, period_c=period_c, min_period=min_period,
                            cycles=cycles, harmonics=harmonics, duration=duration, loop=loop,
-                           align=align, units=units, up=up)
+                           plant_feet=plant_feet, align=align, units=units, up=up)
     save_motion(result.motion, output, fmt=fmt, precision=precision,
                 nonroot_positions=nonroot_positions)
     rep = result.report
@@ -173,6 +176,14 @@ def fourier_style(a, b, output, s, s_end, transfer, analyze, period, period_a, p
     ramp = f" to {rep['s_end']:g}" if rep["s_end"] != rep["s"] else ""
     click.echo(f"output: {rep['mode']} s = {rep['s']:g}{ramp}, period {rep['period_s']:.4g} s, "
                f"{rep['frames']} frames ({rep['duration_s']:.4g} s) -> {output}", err=True)
+    feet = rep["feet"]
+    if feet.get("foot_slide_m_s") is not None:
+        text = f"        stance feet slide {feet['foot_slide_m_s']:.3f} m/s (median)"
+        if feet["planted"]:
+            text += f", {feet['foot_slide_unplanted_m_s']:.3f} m/s before planting"
+        else:
+            text += "; --plant-feet removes most of it"
+        click.echo(text, err=True)
     if rep["loop"]:
         lp = rep["loop"]
         click.echo(f"        loops: {lp['cycles']} cycle(s) of {lp['frames_per_cycle']} frames "

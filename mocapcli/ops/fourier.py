@@ -35,6 +35,11 @@ Before mixing, the other cycles are phase-aligned to ``A``: by default by maximi
 multi-channel cross-correlation over a continuous phase shift (evaluated exactly from
 the coefficients), or by a reference joint's first harmonic, or by heel strikes.
 
+Blending joint angles is not linear in foot positions, so a blend's stance feet slide
+(0.2-0.4 m/s half way between recorded walks). ``plant_feet`` re-derives the root's
+heading-frame velocity from the stance feet where the source cycles have them planted;
+joint rotations are untouched.
+
 References: M. Unuma, K. Anjyo, R. Takeuchi, "Fourier principles for emotion-based
 human figure animation", SIGGRAPH 1995.
 """
@@ -92,6 +97,10 @@ CONTACT_HEIGHT_M = 0.04
 CONTACT_SPEED_M_S = 0.6
 #: ... for at least this long (seconds); shorter gaps are closed first.
 CONTACT_MIN_S = 0.08
+#: A contact joint counts as fully planted below the first speed (m/s) and height above
+#: its floor (m), and not at all above the second (for ``plant_feet``).
+PLANT_SPEED_M_S = (0.1, 0.3)
+PLANT_HEIGHT_M = (0.01, 0.03)
 #: Root integration sub-steps per output frame (trapezoid rule on a fine grid).
 ROOT_SUBSTEPS = 16
 #: Frames per block when a ramp needs coefficients per frame.
@@ -388,34 +397,66 @@ def _runs(mask: NDArray[np.bool_], min_len: int) -> list[tuple[int, int]]:
     return [(a, b) for a, b in merged if b - a >= min_len]
 
 
-def _foot_strikes(world_positions: Array, skeleton: Skeleton, units: Units, dt: float,
-                  ) -> dict[str, Array]:
-    """Contact onsets (frames) per foot from a height-minimum and speed detector.
+@dataclass(frozen=True, eq=False)
+class _Contacts:
+    """Foot contacts of a clip: per contact joint (ankles and toes) a ``(T,)`` mask,
+    and per foot the contact onsets (frames)."""
 
-    A foot (its ankle, or a toe below it) is in contact when it is within
-    ``CONTACT_HEIGHT_M`` of that joint's own floor level (its 5th height percentile
-    over the clip) and slower than ``CONTACT_SPEED_M_S`` over the ground. Contacts are
-    kept if they last ``CONTACT_MIN_S``; a contact running from the first frame has no
-    known onset and is not a strike.
+    joints: tuple[int, ...]
+    masks: NDArray[np.bool_]
+    strikes: dict
+    weights: Array
+
+
+def _mask(runs: list[tuple[int, int]], n: int) -> NDArray[np.bool_]:
+    out = np.zeros(n, dtype=bool)
+    for a, b in runs:
+        out[a:b] = True
+    return out
+
+
+def _foot_contacts(world_positions: Array, skeleton: Skeleton, units: Units, dt: float,
+                   ) -> _Contacts:
+    """Foot contacts from a height-minimum and speed detector.
+
+    A contact joint (an ankle, or a toe below it) touches the ground when it is within
+    ``CONTACT_HEIGHT_M`` of its own floor level (its 5th height percentile over the
+    clip) and slower than ``CONTACT_SPEED_M_S`` over the ground, for at least
+    ``CONTACT_MIN_S`` (shorter gaps closed first). A foot is in contact when any of its
+    joints is; its strikes are the onsets of its contacts (one running from the first
+    frame has no known onset).
     """
     # A small private detector: ops.contacts (another capability) can replace it.
     limbs = limb_chains(skeleton)
     iu = units.up_index
     mpu = units.metres_per_unit
+    T = world_positions.shape[0]
     min_len = max(1, int(np.ceil(CONTACT_MIN_S / dt)))
-    out: dict[str, Array] = {}
+    joints, masks, strikes, weights = [], [], {}, []
     for foot in limbs.feet:
-        joints = [foot] + [t for t in limbs.toes if foot in skeleton.chain(t)]
-        contact = np.zeros(world_positions.shape[0], dtype=bool)
-        for j in joints:
+        members = [foot] + [t for t in limbs.toes if foot in skeleton.chain(t)]
+        foot_mask = np.zeros(T, dtype=bool)
+        for j in members:
             h = world_positions[:, j, iu] * mpu
             ground = world_positions[:, j].copy()
             ground[:, iu] = 0.0
             speed = np.linalg.norm(np.gradient(ground, dt, axis=0), axis=1) * mpu
-            contact |= (h - np.percentile(h, 5) < CONTACT_HEIGHT_M) & (speed < CONTACT_SPEED_M_S)
-        onsets = [a for a, _ in _runs(contact, min_len) if a > 0]
-        out[skeleton.names[foot]] = np.asarray(onsets, dtype=np.float64)
-    return out
+            lift = h - np.percentile(h, 5)
+            raw = (lift < CONTACT_HEIGHT_M) & (speed < CONTACT_SPEED_M_S)
+            m = _mask(_runs(raw, min_len), T)
+            joints.append(j)
+            masks.append(m)
+            foot_mask |= m
+            # How firmly planted (for plant_feet): still and on the floor, fading out
+            # well before the detector's looser limits.
+            still = np.clip((PLANT_SPEED_M_S[1] - speed) / np.diff(PLANT_SPEED_M_S)[0], 0, 1)
+            low = np.clip((PLANT_HEIGHT_M[1] - lift) / np.diff(PLANT_HEIGHT_M)[0], 0, 1)
+            weights.append(m * still * low)
+        onsets = [a for a, _ in _runs(foot_mask, min_len) if a > 0]
+        strikes[skeleton.names[foot]] = np.asarray(onsets, dtype=np.float64)
+    if not masks:
+        return _Contacts((), np.zeros((T, 0), dtype=bool), strikes, np.zeros((T, 0)))
+    return _Contacts(tuple(joints), np.stack(masks, axis=1), strikes, np.stack(weights, axis=1))
 
 
 @dataclass(frozen=True)
@@ -532,7 +573,7 @@ def detect_period(motion: Motion, *, min_period: float = DEFAULT_MIN_PERIOD,
     u = resolve_units(motion, units, up)
     layout = channel_layout(motion.skeleton, u.up)
     fr = _frames(motion, layout)
-    strikes = _foot_strikes(fr.world_positions, motion.skeleton, u, motion.frame_time)
+    strikes = _foot_contacts(fr.world_positions, motion.skeleton, u, motion.frame_time).strikes
     return _estimate_period(_detection_features(fr, layout, u.height), strikes,
                             motion.frame_time, None, float(min_period), max_period, "the motion")
 
@@ -631,6 +672,9 @@ class CycleAnalysis:
         Per-channel scales that make channels commensurate for alignment.
     strike_phases : dict
         Foot name -> contact-onset phases (cycles) within the analysed cycles.
+    contact_joints, contact_profile : tuple, (F, M) ndarray
+        Ankles and toes, and how firmly each is planted at each sample phase (0 to 1:
+        in contact, still and on its floor; averaged over the analysed cycles).
     """
 
     layout: ChannelLayout
@@ -659,6 +703,8 @@ class CycleAnalysis:
     body_height: float
     units: Units
     strike_phases: dict = field(default_factory=dict)
+    contact_joints: tuple[int, ...] = ()
+    contact_profile: Array = field(default_factory=lambda: np.zeros((0, 1)))
     shift: float = 0.0
 
     @property
@@ -697,9 +743,19 @@ class CycleAnalysis:
         n = np.arange(self.spectrum.shape[1])
         spec = self.spectrum * np.exp(1j * _TWO_PI * n * delta)
         strikes = {k: np.mod(v - delta, 1.0) for k, v in self.strike_phases.items()}
+        M = self.samples_per_cycle
         return dataclasses.replace(
             self, spectrum=spec, start_phase=float(np.mod(self.start_phase - delta, 1.0)),
-            strike_phases=strikes, shift=self.shift + delta)
+            strike_phases=strikes, shift=self.shift + delta,
+            contact_profile=self.contacts_at(np.arange(M) / M + delta))
+
+    def contacts_at(self, phases: ArrayLike) -> Array:
+        """(F, n) planting weights of ``contact_joints`` at phases (cycles)."""
+        M = self.contact_profile.shape[1]
+        grid = np.arange(M) / M
+        phases = np.asarray(phases, dtype=np.float64)
+        return np.array([np.interp(phases, grid, row, period=1.0)
+                         for row in self.contact_profile]).reshape(-1, phases.size)
 
     # -------------------------------------------------------------- reporting
     def residual_summary(self, harmonics: int | None = None) -> dict:
@@ -803,7 +859,8 @@ def _analyze(motion: Motion, layout: ChannelLayout, units: Units, *, label: str,
         raise MotionError(f"harmonics must be 0 (all) or more, got {harmonics}")
     dt = motion.frame_time
     fr = _frames(motion, layout)
-    strikes = _foot_strikes(fr.world_positions, motion.skeleton, units, dt)
+    contacts = _foot_contacts(fr.world_positions, motion.skeleton, units, dt)
+    strikes = contacts.strikes
     features = _detection_features(fr, layout, units.height)
     det = _estimate_period(features, strikes, dt, period, min_period, max_period, label)
     Pf = det.frames
@@ -853,6 +910,11 @@ def _analyze(motion: Motion, layout: ChannelLayout, units: Units, *, label: str,
     spectrum = F * (2.0 / M)
     spectrum[:, 0] = F[:, 0].real / M
 
+    # Contact profile: how firmly each contact joint is planted at each sample phase,
+    # averaged over the kept cycles.
+    profile = _interp_rows(contacts.weights, pos.ravel()).reshape(cycles, M, -1)[keep]
+    profile = profile.mean(axis=0).T
+
     end = start + cycles * Pf
     strike_phases = {}
     for name, onsets in strikes.items():
@@ -872,7 +934,8 @@ def _analyze(motion: Motion, layout: ChannelLayout, units: Units, *, label: str,
                      - fr.ground[0]),
         fixed_rotations=np.array(motion.rotations[0]),
         fixed_translations=np.array(motion.translations[0]), scales=scales,
-        body_height=units.height, units=units, strike_phases=strike_phases)
+        body_height=units.height, units=units, strike_phases=strike_phases,
+        contact_joints=contacts.joints, contact_profile=profile)
 
 
 def analyze(motion: Motion, *, period: float | str | None = "auto",
@@ -1227,6 +1290,105 @@ def _place_trajectory(L: ChannelLayout, base: CycleAnalysis, rot: Array, tr: Arr
 
 
 # ---------------------------------------------------------------------------
+# Planted feet
+# ---------------------------------------------------------------------------
+
+def _mixed_cycle(base: CycleAnalysis, style, s: float) -> CycleAnalysis:
+    """The mix ``base + s (B - A)`` as one cycle (its coefficients, means and period)."""
+    if style is None:
+        return base
+    beta = np.array([float(s)])
+    rot_mean, rel_mean = _mixed_means(base, style, beta)
+    P = _mixed_period(base, style, float(s))
+    if not P > 0:
+        raise MotionError(f"at s = {float(s):g} the period extrapolates to {P:.4g} s: "
+                          "use an s closer to [0, 1]")
+    N = _mixed_harmonics(base, style)
+    profile = base.contact_profile
+    if base is style[0] and base.contact_profile.size:
+        # Interpolation: contacts move from A's timing to B's (kept within [0, 1]).
+        w = float(np.clip(s, 0.0, 1.0))
+        M = base.samples_per_cycle
+        profile = (1 - w) * base.contact_profile + w * style[1].contacts_at(np.arange(M) / M)
+    return dataclasses.replace(
+        base, spectrum=_mixed_coefficients(base, style, beta)[0], harmonics=N,
+        rot_mean=rot_mean[0], rel_mean=rel_mean[0], contact_profile=profile,
+        detection=PeriodEstimate(P, base.frame_time, "mixed"))
+
+
+def _heading_frame_pose(c: CycleAnalysis, phases: Array) -> tuple[Array, Array]:
+    """Channels ``(n, C)`` and joint positions ``(n, J, 3)`` in the heading frame (the
+    pelvis's ground point at the origin, its heading along zero yaw) at ``phases``."""
+    L = c.layout
+    ch = _series(c.coefficients(), phases)
+    n = phases.size
+    rot = np.broadcast_to(c.fixed_rotations, (n,) + c.fixed_rotations.shape).copy()
+    tr = np.broadcast_to(c.fixed_translations, (n,) + c.fixed_translations.shape).copy()
+    rot[:, L.rot_joints] = _from_tangent(ch[:, L.rot].reshape(n, L.n_rot, 3), c.rot_mean)
+    tr[:, L.trans_joints, L.trans_axes] = ch[:, L.trans]
+    for j in L.ancestors:
+        rot[:, j] = quat.identity()
+        tr[:, j] = 0.0
+    rot[:, L.pelvis] = _from_tangent(ch[:, L.rel], c.rel_mean)
+    tr[:, L.pelvis] = 0.0
+    tr[:, L.pelvis, UP_AXES[L.up]] = ch[:, L.height]
+    return ch, forward(L.skeleton.parents, rot, tr)[1]
+
+
+def _foot_slide(c: CycleAnalysis, *, plant: bool) -> tuple[CycleAnalysis, dict]:
+    """How fast stance feet slide in a cycle (median over planted samples, m/s) and,
+    with ``plant``, the cycle with its root velocity taken from the planted feet.
+
+    A contact joint at heading-frame position ``p`` stays put in the world when the root
+    moves at ``v = -(dp/dt + omega up x p)`` (heading-frame ground components); where
+    joints are planted the root velocity becomes their weighted mean of that, elsewhere
+    it keeps the mixed value. The new velocity is a Fourier series like the others.
+    """
+    L = c.layout
+    if not c.contact_joints:
+        return c, {"foot_slide_m_s": None, "note": "no feet found by name"}
+    N = max(c.harmonics, 8)
+    Mf = 8 * (2 * N + 1) + 1
+    phases = np.arange(Mf) / Mf
+    ch, pos = _heading_frame_pose(c, phases)
+    p = pos[:, list(c.contact_joints)]
+    spec = np.fft.rfft(p, axis=0)
+    k = np.arange(spec.shape[0]).reshape(-1, 1, 1)
+    dp = np.fft.irfft(spec * (1j * _TWO_PI * k), n=Mf, axis=0) / c.period
+    omega = ch[:, L.yaw_rate]
+    spin = np.cross(omega[:, None, None] * up_vector(L.up), p)
+    a, b, _ = ground_axes(L.up)
+    implied = -(dp + spin)[..., [a, b]]                       # (Mf, F, 2)
+    w = c.contacts_at(phases).T                               # (Mf, F)
+    v_mixed = ch[:, L.velocity]
+    mpu = c.units.metres_per_unit
+
+    def slide(v):
+        down = w > 0.5
+        if not down.any():
+            return None
+        speed = np.linalg.norm(v[:, None, :] - implied, axis=-1)
+        return float(np.median(speed[down]) * mpu)
+
+    before = slide(v_mixed)
+    if not plant:
+        return c, {"foot_slide_m_s": before}
+    total = w.sum(axis=1)
+    W = np.minimum(total, 1.0)[:, None]
+    v_feet = (w[..., None] * implied).sum(axis=1) / np.maximum(total, 1e-12)[:, None]
+    v_new = W * v_feet + (1 - W) * v_mixed
+    F = np.fft.rfft(v_new, axis=0).T
+    vel = F * (2.0 / Mf)
+    vel[:, 0] = F[:, 0].real / Mf
+    H = (Mf - 1) // 2
+    spectrum = c.coefficients(H).copy()
+    spectrum[:, c.harmonics + 1:] = 0.0
+    spectrum[L.velocity] = vel
+    planted = dataclasses.replace(c, spectrum=spectrum, harmonics=H)
+    return planted, {"foot_slide_m_s": slide(v_new), "foot_slide_unplanted_m_s": before}
+
+
+# ---------------------------------------------------------------------------
 # The fourier-style operation
 # ---------------------------------------------------------------------------
 
@@ -1285,8 +1447,8 @@ def style(a: Motion, b: Motion, s: float = 0.5, *, s_end: float | None = None,
           period_a: float | str | None = None, period_b: float | str | None = None,
           period_c: float | str | None = None, min_period: float = DEFAULT_MIN_PERIOD,
           cycles: int = 1, harmonics: int = DEFAULT_HARMONICS, duration: float | None = None,
-          loop: bool = False, align: str = "correlation", units: str | float = "auto",
-          up: str = "auto") -> StyleResult:
+          loop: bool = False, plant_feet: bool = False, align: str = "correlation",
+          units: str | float = "auto", up: str = "auto") -> StyleResult:
     """Interpolate or extrapolate the style of two cyclic motions (``fourier-style``).
 
     Without ``transfer``: ``A + s (B - A)`` per Fourier coefficient (``s = 0`` is A's
@@ -1304,6 +1466,11 @@ def style(a: Motion, b: Motion, s: float = 0.5, *, s_end: float | None = None,
     the last would be the first, moved on by one stride. The cycle is retimed by less
     than half a frame for that (``report["loop"]["time_scale"]``); strides keep their
     length.
+
+    ``plant_feet`` takes the root's velocity from the stance feet where they are planted
+    (see ``_foot_slide``): blending joint angles is not linear in foot positions, so a
+    plain blend slides its feet. The report gives the median stance-foot slide in m/s
+    (``report["feet"]``) either way.
 
     Skeletons must have the same joint names and tree (offsets may differ); their
     body heights must agree to within a factor 1.5 (the same length unit).
@@ -1345,36 +1512,44 @@ def style(a: Motion, b: Motion, s: float = 0.5, *, s_end: float | None = None,
         d = float(duration)
         if not (np.isfinite(d) and d >= 0):
             raise MotionError(f"duration must be a non-negative number of seconds, got {duration}")
-    s1 = float(s) if s_end is None else float(s_end)
+    s0 = float(s)
+    s1 = s0 if s_end is None else float(s_end)
+    if loop and s1 != s0:
+        raise MotionError("a looping output has one style: drop s_end (--s-end) or loop")
+    mix0, feet = _foot_slide(_mixed_cycle(base, (ca, cb), s0), plant=plant_feet)
+    feet = {"planted": bool(plant_feet), **feet}
+    if s1 != s0:
+        mix1, feet_end = _foot_slide(_mixed_cycle(base, (ca, cb), s1), plant=plant_feet)
+        feet["at_s_end"] = feet_end
+    # With planted feet the mixed cycle(s) replace the three analyses.
+    if plant_feet:
+        src, mix, w0, w1 = mix0, ((mix0, mix1) if s1 != s0 else None), 0.0, 1.0
+    else:
+        src, mix, w0, w1 = base, (ca, cb), s0, s1
     loop_report = None
     if loop:
-        if s1 != float(s):
-            raise MotionError("a looping output has one style: drop s_end (--s-end) or loop")
-        P = _mixed_period(base, (ca, cb), float(s))
-        if not P > 0:
-            raise MotionError(f"at s = {float(s):g} the period extrapolates to {P:.4g} s: "
-                              "use an s closer to [0, 1]")
+        P = _mixed_period(src, mix, w0)
         m = max(2, int(round(P / dt)))
         k = max(1, int(round(d / P)))
-        out = synthesize(base, k * m, style=(ca, cb), s=s, frame_time=P / m)
-        out = out.replace(frame_time=dt)
+        out = synthesize(src, k * m, style=mix, s=w0, frame_time=P / m).replace(frame_time=dt)
         loop_report = {"cycles": k, "frames_per_cycle": m, "time_scale": m * dt / P}
     else:
         n = base_motion.n_frames if duration is None else int(np.floor(d / dt + 1e-9)) + 1
-        out = synthesize(base, n, style=(ca, cb), s=s, s_end=s_end)
+        out = synthesize(src, n, style=mix, s=w0, s_end=w1 if s1 != s0 else None)
     report = {
         "mode": "interpolate" if transfer is None else "transfer",
-        "s": float(s),
+        "s": s0,
         "s_end": s1,
         "align": align,
         "harmonics": _mixed_harmonics(base, (ca, cb)),
-        "period_s": _mixed_period(base, (ca, cb), float(s)),
+        "period_s": _mixed_period(base, (ca, cb), s0),
         "period_end_s": _mixed_period(base, (ca, cb), s1),
         "frames": out.n_frames,
         "frame_time": out.frame_time,
         "duration_s": out.duration,
         "units": u.describe(),
         "loop": loop_report,
+        "feet": feet,
         "motions": {k: v.report(joints=False) for k, v in analyses.items()},
     }
     return StyleResult(out, report, analyses)

@@ -187,6 +187,8 @@ register(Step(
            minimum=0),
      Param("loop", "bool", False, "write whole cycles with whole frames per cycle, so that "
                                   "the file itself loops"),
+     Param("plant_feet", "bool", False, "take the root velocity from the planted stance "
+                                        "feet so that they do not slide"),
      Param("align", "str", "correlation",
            "phase alignment: correlation, contacts, none or a joint name"),
      Param("units", "str", "auto", "length unit: auto, m, cm, mm, inch, cmu or metres per unit"),

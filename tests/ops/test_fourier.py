@@ -469,6 +469,57 @@ def test_trajectory_of_a_curved_walk_keeps_turning():
     assert rate == pytest.approx(speed * kappa, rel=0.02)
 
 
+def stance_slide(m: Motion) -> float:
+    """Median ground speed (file units/s) of ankles and toes in frames where they are
+    within 1 unit of their lowest height: how much planted feet slide."""
+    pos = world_positions(m)
+    lc = limb_chains(m.skeleton)
+    speeds = []
+    for j in list(lc.feet) + list(lc.toes):
+        h = pos[:, j, 1]
+        v = np.linalg.norm(np.diff(pos[:, j, [0, 2]], axis=0), axis=1) / m.frame_time
+        speeds.append(v[(h[1:] < h.min() + 1.0) & (h[:-1] < h.min() + 1.0)])
+    return float(np.median(np.concatenate(speeds)))
+
+
+def test_planting_feet_stops_the_blend_sliding(walk, tired):
+    plain = fourier.style(walk, tired, 0.5)
+    planted = fourier.style(walk, tired, 0.5, plant_feet=True)
+    assert stance_slide(walk) < 1.0 and stance_slide(tired) < 1.0        # cm/s
+    assert stance_slide(plain.motion) > 5.0
+    assert stance_slide(planted.motion) < 0.3 * stance_slide(plain.motion)
+    feet = planted.report["feet"]
+    # The op's own figure (where both feet are down and disagree, they share the slide).
+    assert feet["planted"] and feet["foot_slide_m_s"] < 0.6 * feet["foot_slide_unplanted_m_s"]
+    assert plain.report["feet"]["foot_slide_m_s"] == pytest.approx(
+        feet["foot_slide_unplanted_m_s"])
+    # Joint rotations are untouched; only the root's path changes.
+    J = planted.analyses["A"].layout.rot_joints
+    assert quat.angle(plain.motion.rotations[:, J], planted.motion.rotations[:, J]).max() < EXACT
+
+
+def test_planting_a_planted_walk_keeps_its_path(walk, tired):
+    plain = fourier.style(walk, tired, 0.0).motion
+    planted = fourier.style(walk, tired, 0.0, plant_feet=True).motion
+    d = np.linalg.norm(plain.root_positions[-1] - plain.root_positions[0])
+    err = np.linalg.norm(planted.root_positions - plain.root_positions, axis=1).max()
+    assert err < 0.01 * d
+
+
+def test_planting_works_with_ramps_loops_and_transfer(walk, tired):
+    ramp = fourier.style(walk, tired, 0.0, s_end=1.5, plant_feet=True, duration=8.0)
+    assert "at_s_end" in ramp.report["feet"]
+    loop = fourier.style(walk, tired, 0.5, plant_feet=True, loop=True, duration=0.0)
+    m = loop.report["loop"]["frames_per_cycle"]
+    assert loop.motion.n_frames == m
+    fast = gait(4.0, 30.0, period=0.95, stride=150.0, phase0=0.2)
+    trans = fourier.style(walk, tired, 1.0, transfer=fast, plant_feet=True)
+    for out in (ramp.motion, loop.motion, trans.motion):
+        assert np.abs(np.linalg.norm(out.rotations, axis=-1) - 1).max() < UNIT
+    assert stance_slide(trans.motion) < stance_slide(fourier.style(walk, tired, 1.0,
+                                                                   transfer=fast).motion)
+
+
 # ---------------------------------------------------------------------------
 # Alignment, averaging, transfer, ramps
 # ---------------------------------------------------------------------------
@@ -778,3 +829,16 @@ def test_example_config_is_valid_for_the_registry():
     assert set(spec["outputs"]) == {st["id"] for st in spec["steps"]}
     assert {(REPO / "configs" / p).resolve() for p in spec["inputs"].values()} == {
         SAMPLES / "walk.bvh", SAMPLES / "walk_tired.bvh"}
+
+
+@pytest.mark.realdata
+def test_real_blend_plants_its_feet(real_data):
+    a = read_bvh(str(real_file(real_data, BANDAI.format("normal"))))
+    b = read_bvh(str(real_file(real_data, BANDAI.format("tired"))))
+    plain = fourier.style(a, b, 0.5)
+    planted = fourier.style(a, b, 0.5, plant_feet=True)
+    # cm/s: the recordings themselves slide ~2-4 cm/s; a plain blend ~20, planted ~4.
+    assert stance_slide(a) < 5 and stance_slide(b) < 5
+    assert stance_slide(plain.motion) > 10
+    assert stance_slide(planted.motion) < 0.35 * stance_slide(plain.motion)
+    assert planted.report["feet"]["foot_slide_m_s"] < 0.05
