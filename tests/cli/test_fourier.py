@@ -158,3 +158,12 @@ def test_loop_option(files, tmp_path):
     assert lp["cycles"] == 1 and read_bvh(str(out)).n_frames == lp["frames_per_cycle"]
     r = run("fourier-style", files["walk"], files["tired"], "-o", out, "--loop", "--s-end", "1")
     assert r.exit_code == 2 and "a looping output has one style" in r.stderr
+
+
+def test_plant_feet_option_reports_the_slide(files, tmp_path):
+    out = tmp_path / "p.bvh"
+    r = run("fourier-style", files["walk"], files["tired"], "-o", out, "--plant-feet")
+    assert r.exit_code == 0, r.output
+    assert "stance feet slide" in r.stderr and "before planting" in r.stderr
+    r = run("fourier-style", files["walk"], files["tired"], "-o", out)
+    assert "--plant-feet removes most of it" in r.stderr
