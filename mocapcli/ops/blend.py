@@ -1,0 +1,693 @@
+"""Blending motions: weighted blends, blends to a target (IDW), transitions.
+
+* Joint rotations are blended as quaternions: hemisphere-aligned slerp for two clips,
+  Markley's weighted eigenvector average for more. Euler angles are never mixed.
+* The root is blended in the heading frame: each clip's body root (the pelvis; below a
+  reference root such as Bandai's ``joint_Root``) is split into its height, its planar
+  displacement per frame expressed in its own heading frame, its turning rate, and its
+  rotation relative to the heading. Those are blended and integrated again, so two walks
+  facing different ways blend into a walk in between, not a shuffle.
+* Clips of different lengths are time-normalized (``align="length"``: the same phase in
+  each clip, and the blend lasts the weighted mean duration) or aligned by DTW.
+* Transitions play A, then B rigidly moved so that it starts where A is and faces where
+  A faces at the switch, over a crossfade with a C1 or C2 weight curve, or
+  inertialized (Bollo 2018): switch to B at once and decay the offset between the
+  clips with a quintic that ends with zero value, velocity and acceleration.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from mocapcli.core import quat
+from mocapcli.core.heading import facing, ground_axes, heading_angles, yaw_rotation
+from mocapcli.core.kinematics import forward
+from mocapcli.core.motion import Motion
+from mocapcli.core.skeleton import Skeleton
+from mocapcli.core.units import UP_AXES, body_joints, guess_up_axis
+from mocapcli.errors import MotionError
+from mocapcli.ops.timing import resample, sample
+
+__all__ = ["blend", "BlendResult", "mix", "transition_motions", "idw_weights",
+           "target_weights", "inertialize_curve", "weight_curve", "ALIGNS", "CURVES",
+           "METHODS"]
+
+ALIGNS = ("length", "dtw")
+CURVES = ("smoothstep", "quintic")
+METHODS = ("crossfade", "inertialize")
+
+
+# ---------------------------------------------------------------------------
+# Checks
+# ---------------------------------------------------------------------------
+
+def _check_same_skeletons(motions: list[Motion], names: list[str]) -> None:
+    first = motions[0].skeleton
+    for m, name in zip(motions[1:], names[1:]):
+        sk = m.skeleton
+        diff = first.differences(sk)
+        if diff:
+            raise MotionError(f"skeletons differ ({names[0]} vs {name}): " + "; ".join(diff))
+        bad_t = [first.names[j] for j in range(first.n_joints)
+                 if not np.array_equal(first.animated_translation[j], sk.animated_translation[j])]
+        if bad_t:
+            raise MotionError(f"skeletons differ ({names[0]} vs {name}): different position "
+                              f"channels on {', '.join(bad_t)}")
+        bad_r = [first.names[j] for j in range(first.n_joints)
+                 if len(first.rotation_order(j)) != len(sk.rotation_order(j))]
+        if bad_r:
+            raise MotionError(f"skeletons differ ({names[0]} vs {name}): different rotation "
+                              f"channels on {', '.join(bad_r)}")
+
+
+def _same_rate(motions: list[Motion]) -> list[Motion]:
+    """Every clip at the first clip's frame time (slerp resampling where needed)."""
+    dt = motions[0].frame_time
+    out = [motions[0]]
+    for m in motions[1:]:
+        out.append(m if m.frame_time == dt else resample(m, 1.0 / dt).replace(frame_time=dt))
+    return out
+
+
+def _names(n: int, names: list[str] | None) -> list[str]:
+    return list(names) if names is not None else [f"clip {i}" for i in range(n)]
+
+
+def _resolve_up(motion: Motion, up: str) -> str:
+    u = str(up).lower()
+    if u == "auto":
+        return guess_up_axis(motion)
+    if u not in UP_AXES:
+        raise MotionError(f"unknown up axis {up!r}: use auto, y or z")
+    return u
+
+
+# ---------------------------------------------------------------------------
+# Root in the heading frame
+# ---------------------------------------------------------------------------
+
+def body_root(skeleton: Skeleton) -> int:
+    """The joint that carries the body (the pelvis): the root, or the root's only child
+    when the root is a reference joint (Bandai's ``joint_Root``)."""
+    return int(body_joints(skeleton)[0])
+
+
+@dataclass
+class _Root:
+    """Body-root world motion split for blending: ground point, height, yaw, and the
+    rotation relative to the heading (``R(yaw)^-1 Q``)."""
+
+    ground: NDArray[np.float64]   # (T, 3), up component 0
+    height: NDArray[np.float64]   # (T,)
+    yaw: NDArray[np.float64]      # (T,), unwrapped
+    local: NDArray[np.float64]    # (T, 4)
+
+
+def _yaw_of(world_pos: NDArray, root_rot: NDArray, skeleton: Skeleton, up: str) -> NDArray:
+    try:
+        fwd = facing(world_pos, skeleton, up)
+    except MotionError:
+        # No left/right joints to read the facing from: use the root's own axis that
+        # maps to the ground's forward direction at rest.
+        _, b, upi = ground_axes(up)
+        axis = np.zeros(3)
+        axis[b] = 1.0
+        fwd = quat.mul_vec(root_rot, axis)
+        fwd[..., upi] = 0.0
+        n = np.linalg.norm(fwd, axis=-1, keepdims=True)
+        if np.any(n < 1e-9):
+            raise MotionError("cannot tell which way the character faces: no left/right "
+                              "joints and the root points straight up") from None
+        fwd = fwd / n
+    return heading_angles(fwd, up)
+
+
+def _root_track(rot: NDArray, tr: NDArray, skeleton: Skeleton, b: int, up: str) -> _Root:
+    g, p = forward(skeleton.parents, rot, tr)
+    upi = UP_AXES[up]
+    pos = p[:, b]
+    ground = pos.copy()
+    ground[:, upi] = 0.0
+    yaw = _yaw_of(p, g[:, b], skeleton, up)
+    local = quat.mul(quat.inv(yaw_rotation(yaw, up)), g[:, b])
+    return _Root(ground, pos[:, upi].copy(), yaw, quat.unroll(local, axis=0))
+
+
+def _blend_roots(tracks: list[_Root], w: NDArray, up: str, *, start: tuple | None = None,
+                 ) -> tuple[NDArray, NDArray, NDArray, NDArray]:
+    """World position ``(n, 3)`` and rotation ``(n, 4)`` of the blended body root, and
+    its integrated ground point ``(n, 3)`` and heading ``(n,)``.
+
+    ``w`` is ``(N,)`` or per frame ``(n, N)``. Per-frame planar displacements (in each
+    clip's heading frame), turning rates and heights are blended linearly; the
+    heading-relative rotations by slerp (two clips) or Markley's average; the path is
+    integrated from ``start = (ground, yaw)`` (default: the blended start).
+    """
+    n = tracks[0].yaw.shape[0]
+    W = np.broadcast_to(np.asarray(w, dtype=np.float64), (n, len(tracks)))
+    upi = UP_AXES[up]
+    if start is None:
+        g0 = sum(W[0, i] * t.ground[0] for i, t in enumerate(tracks))
+        if len(tracks) == 2:
+            d = tracks[1].yaw[0] - tracks[0].yaw[0]
+            d = (d + np.pi) % (2 * np.pi) - np.pi
+            yaw0 = tracks[0].yaw[0] + W[0, 1] * d
+        else:
+            yaw0 = np.arctan2(sum(W[0, i] * np.sin(t.yaw[0]) for i, t in enumerate(tracks)),
+                              sum(W[0, i] * np.cos(t.yaw[0]) for i, t in enumerate(tracks)))
+    else:
+        g0, yaw0 = start
+    dyaw = np.zeros(max(n - 1, 0))
+    step = np.zeros((max(n - 1, 0), 3))
+    height = np.zeros(n)
+    for i, t in enumerate(tracks):
+        wi = W[:, i]
+        height += wi * t.height
+        if n > 1:
+            # Weights of a step: those of the frame it leaves.
+            dyaw += wi[:-1] * np.diff(t.yaw)
+            local_step = quat.mul_vec(quat.inv(yaw_rotation(t.yaw[:-1], up)),
+                                      np.diff(t.ground, axis=0))
+            step += wi[:-1, None] * local_step
+    yaw = np.concatenate([[yaw0], yaw0 + np.cumsum(dyaw)])
+    world_step = quat.mul_vec(yaw_rotation(yaw[:-1], up), step)
+    ground = np.concatenate([np.asarray(g0)[None], g0 + np.cumsum(world_step, axis=0)])
+    ground[:, upi] = 0.0
+    pos = ground.copy()
+    pos[:, upi] = height
+    local = _blend_rotations([t.local for t in tracks], W)
+    return pos, quat.mul(yaw_rotation(yaw, up), local), ground, yaw
+
+
+def _blend_rotations(qs: list[NDArray], W: NDArray) -> NDArray:
+    """Blend rotation arrays ``(n, ...)`` with weights ``W (n, N)`` (rows sum to 1)."""
+    shape = qs[0].shape
+    extra = (1,) * (len(shape) - 2)
+    if len(qs) == 2:
+        return quat.slerp(qs[0], qs[1], W[:, 1].reshape((-1,) + extra))
+    stack = np.stack(qs)
+    wts = np.moveaxis(W, 1, 0).reshape((len(qs), shape[0]) + extra)
+    return quat.average(stack, np.broadcast_to(wts, stack.shape[:-1]), axis=0)
+
+
+def _owns_placement(skeleton: Skeleton, b: int) -> bool:
+    """Whether the body root's own channels can place it anywhere (below a reference root)."""
+    return b != 0 and bool(skeleton.animated_translation[b].all()) \
+        and len(skeleton.rotation_order(b)) == 3
+
+
+def _place_body_root(skeleton: Skeleton, rot: NDArray, tr: NDArray, b: int, pos: NDArray,
+                     q: NDArray) -> None:
+    """Write a body-root world transform into the local channels (in place).
+
+    The body root's own channels take it when it has three position and three rotation
+    channels (the reference root above it keeps its blended values); otherwise the root
+    is moved so that the body root lands there.
+    """
+    sk = skeleton
+    if _owns_placement(sk, b):
+        g, p = forward(sk.parents[:b + 1], rot[:, :b + 1], tr[:, :b + 1])
+        par = sk.parents[b]
+        rot[:, b] = quat.mul(quat.inv(g[:, par]), q)
+        tr[:, b] = quat.mul_vec(quat.inv(g[:, par]), pos - p[:, par])
+        return
+    if not sk.animated_translation[0].all() or len(sk.rotation_order(0)) != 3:
+        raise MotionError(f"cannot move the root {sk.names[0]!r}: it needs three position "
+                          "and three rotation channels")
+    if b == 0:
+        rot[:, 0] = q
+        tr[:, 0] = pos
+        return
+    # Transform of the body root relative to the root, then the root that puts it there.
+    r0 = rot[:, :b + 1].copy()
+    t0 = tr[:, :b + 1].copy()
+    r0[:, 0] = quat.identity((rot.shape[0],))
+    t0[:, 0] = 0.0
+    g, p = forward(sk.parents[:b + 1], r0, t0)
+    root_q = quat.mul(q, quat.inv(g[:, b]))
+    rot[:, 0] = root_q
+    tr[:, 0] = pos - quat.mul_vec(root_q, p[:, b])
+
+
+def _body_root_world(rot: NDArray, tr: NDArray, skeleton: Skeleton, b: int,
+                     ) -> tuple[NDArray, NDArray]:
+    g, p = forward(skeleton.parents[:b + 1], rot[:, :b + 1], tr[:, :b + 1])
+    return p[:, b], g[:, b]
+
+
+# ---------------------------------------------------------------------------
+# Weighted blends
+# ---------------------------------------------------------------------------
+
+def idw_weights(points: ArrayLike, target: ArrayLike, power: float = 1.0) -> NDArray[np.float64]:
+    """Inverse-distance weights ``w_i = a_i / sum(a)``, ``a_i = 1 / |p_i - target|^power``.
+
+    ``points (N, D)``, ``target (D,)``. An example at the target (within 1e-12 of the
+    largest distance) gets all the weight (shared equally if several are). The weights
+    are non-negative, sum to 1, and do not depend on the order of the examples.
+    """
+    p = np.asarray(points, dtype=np.float64)
+    x = np.asarray(target, dtype=np.float64)
+    power = float(power)
+    if not (np.isfinite(power) and power > 0):
+        raise MotionError(f"the IDW power must be a positive number, got {power:g}")
+    d = np.linalg.norm(p - x, axis=-1)
+    scale = float(np.max(d)) if d.size else 0.0
+    hit = d <= 1e-12 * scale
+    if hit.any():
+        return hit / hit.sum()
+    # Distances relative to the smallest keep a^power finite for any power.
+    a = (d.min() / d) ** power
+    return a / a.sum()
+
+
+def target_weights(motions: list[Motion], joint: str, target_pos: ArrayLike, at_frame: int,
+                   power: float = 1.0, names: list[str] | None = None,
+                   ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """IDW weights from each example's ``joint`` world position at ``at_frame``.
+
+    Returns ``(weights (N,), positions (N, 3))``.
+    """
+    names = _names(len(motions), names)
+    target = np.asarray(target_pos, dtype=np.float64).reshape(-1)
+    if target.shape != (3,) or not np.all(np.isfinite(target)):
+        raise MotionError(f"target position must be three numbers X,Y,Z, got {target_pos!r}")
+    pts = []
+    for m, name in zip(motions, names):
+        j = m.skeleton.joint_index(joint)
+        f = int(at_frame)
+        if not 0 <= f < m.n_frames:
+            raise MotionError(f"frame {f} is outside {name} (0..{m.n_frames - 1})")
+        _, p = forward(m.skeleton.parents, m.rotations[f], m.translations[f])
+        pts.append(p[j])
+    pts = np.array(pts)
+    return idw_weights(pts, target, power), pts
+
+
+def _frame_map(motions: list[Motion], w: NDArray, align: str) -> NDArray[np.float64]:
+    """``(n_out, N)`` frame position of every output frame in every clip."""
+    T = np.array([m.n_frames for m in motions])
+    if align == "length":
+        n_out = int(np.rint(np.sum(w * (T - 1)))) + 1
+        if n_out < 1:
+            raise MotionError("the weights give a blend with no frames")
+        k = np.arange(n_out)
+        if n_out == 1:
+            return np.zeros((1, len(motions)))
+        # k * (T - 1) is exact in integers, so a clip as long as the blend is read on
+        # its own frames.
+        return (k[:, None] * (T[None, :] - 1)) / (n_out - 1)
+    if align == "dtw":
+        ref = motions[0]
+        cols = [np.arange(ref.n_frames, dtype=np.float64)]
+        cols += [np.asarray(_dtw_frame_map(ref, m), dtype=np.float64) for m in motions[1:]]
+        F = np.stack(cols, axis=1)                       # (T_ref, N)
+        tau = F @ w                                      # blended time, frames
+        # The reference's own column keeps tau increasing unless its weight is 0.
+        tau = tau + 1e-9 * np.arange(len(tau))
+        n_out = int(np.floor(tau[-1] - tau[0] + 1e-6)) + 1
+        p = np.interp(tau[0] + np.arange(n_out), tau, np.arange(len(tau)))
+        return np.stack([np.interp(p, np.arange(len(tau)), F[:, i]) for i in range(F.shape[1])],
+                        axis=1)
+    raise MotionError(f"unknown alignment {align!r}: use {' or '.join(ALIGNS)}")
+
+
+def _dtw_frame_map(reference: Motion, motion: Motion) -> NDArray[np.float64]:
+    """DTW hook: for each frame of ``reference``, the matching (fractional, monotone)
+    frame position in ``motion``. Wired to ``mocapcli.ops.dtw`` once it exists."""
+    raise MotionError("--align dtw needs the DTW module (mocapcli.ops.dtw, issue 5), which is "
+                      "not available in this build; use --align length")
+
+
+def mix(motions: list[Motion], weights: ArrayLike, *, align: str = "length", up: str = "auto",
+        names: list[str] | None = None) -> Motion:
+    """Weighted blend of clips on the same skeleton.
+
+    Parameters
+    ----------
+    motions : N clips (same joints, tree and channel kinds)
+    weights : (N,) summing to 1. Two clips may extrapolate (weights outside [0, 1]);
+        more than two need non-negative weights.
+    align : ``"length"`` (same phase in each clip) or ``"dtw"``
+    up : up axis of the clips (``"auto"``, ``"y"``, ``"z"``)
+
+    The result has the first clip's channels, offsets and frame time blended from the
+    clips' (clips at other frame rates are first resampled to the first's), and lasts
+    the weighted mean of the durations. A clip with all the weight is returned as is.
+    """
+    names = _names(len(motions), names)
+    if not motions:
+        raise MotionError("nothing to blend")
+    w = np.asarray(weights, dtype=np.float64).reshape(-1)
+    if w.shape != (len(motions),) or not np.all(np.isfinite(w)):
+        raise MotionError(f"need one finite weight per clip ({len(motions)}), got {weights!r}")
+    if abs(w.sum() - 1.0) > 1e-9:
+        raise MotionError(f"weights must sum to 1, got {w.sum():.12g}")
+    if len(motions) > 2 and np.any(w < 0):
+        raise MotionError("weights of more than two clips must be non-negative")
+    _check_same_skeletons(motions, names)
+    hot = np.flatnonzero(w != 0)
+    if len(hot) == 1 and w[hot[0]] == 1.0:
+        return motions[int(hot[0])]
+    motions = _same_rate(motions)
+    for m, name in zip(motions, names):
+        if m.n_frames == 0:
+            raise MotionError(f"{name} has no frames")
+    up = _resolve_up(motions[0], up)
+    F = _frame_map(motions, w, align)
+    sampled = [sample(m, F[:, i]) for i, m in enumerate(motions)]
+    sk = motions[0].skeleton
+    offsets = sum(wi * m.skeleton.offsets for wi, m in zip(w, motions))
+    out_sk = sk.with_offsets(offsets)
+    n = F.shape[0]
+    W = np.broadcast_to(w, (n, len(motions)))
+    rot = _blend_rotations([s[0] for s in sampled], W)
+    tr = sum(wi * s[1] for wi, s in zip(w, sampled))
+    fixed = ~out_sk.animated_translation
+    tr[:, fixed] = out_sk.offsets[fixed]
+    b = body_root(sk)
+    tracks = [_root_track(s[0], s[1], m.skeleton, b, up) for s, m in zip(sampled, motions)]
+    pos, q, _, _ = _blend_roots(tracks, w, up)
+    _place_body_root(out_sk, rot, tr, b, pos, q)
+    return Motion(out_sk, quat.unroll(quat.normalize(rot), axis=0), tr, motions[0].frame_time)
+
+
+# ---------------------------------------------------------------------------
+# Transitions
+# ---------------------------------------------------------------------------
+
+def weight_curve(s: ArrayLike, curve: str = "quintic") -> NDArray[np.float64]:
+    """Crossfade weight of B at normalized time ``s`` in [0, 1]: ``smoothstep``
+    ``3s^2 - 2s^3`` (C1) or ``quintic`` ``6s^5 - 15s^4 + 10s^3`` (C2)."""
+    s = np.clip(np.asarray(s, dtype=np.float64), 0.0, 1.0)
+    if curve == "smoothstep":
+        return s * s * (3.0 - 2.0 * s)
+    if curve == "quintic":
+        return s * s * s * (s * (6.0 * s - 15.0) + 10.0)
+    raise MotionError(f"unknown weight curve {curve!r}: use {' or '.join(CURVES)}")
+
+
+def inertialize_curve(x0: ArrayLike, v0: ArrayLike, t1: float, t: ArrayLike,
+                      ) -> NDArray[np.float64]:
+    """Bollo's (2018) inertialization offsets ``x(t)`` for offsets ``x0`` decaying from
+    velocity ``v0`` to zero at ``t1``.
+
+    ``x0, v0 : (...)``; ``t : (n,)``; returns ``(..., n)``. ``x(0) = x0``,
+    ``x'(0) = v0``; ``x``, ``x'`` and ``x''`` are zero at ``t1`` (and ``x`` is zero
+    after it); the sign of ``x`` never flips (no overshoot). Per channel: the sign is
+    normalized so that ``x0 >= 0``; a velocity towards zero that would overshoot
+    shortens the decay to ``t1 = min(t1, -5 x0 / v0)``; the initial acceleration is
+    ``a0 = max(0, (-8 v0 t1 - 20 x0) / t1^2)``; then the quintic
+    ``A t^5 + B t^4 + C t^3 + a0/2 t^2 + v0 t + x0`` meets the end conditions.
+    """
+    x0 = np.asarray(x0, dtype=np.float64)
+    v0 = np.broadcast_to(np.asarray(v0, dtype=np.float64), x0.shape)
+    t = np.asarray(t, dtype=np.float64)
+    sign = np.where(x0 < 0, -1.0, np.where(x0 > 0, 1.0, np.where(v0 < 0, -1.0, 1.0)))
+    x, v = x0 * sign, v0 * sign
+    T1 = np.full(x.shape, float(t1))
+    shorten = v < 0
+    T1 = np.where(shorten, np.minimum(T1, -5.0 * x / np.where(shorten, v, -1.0)), T1)
+    live = T1 > 0
+    T = np.where(live, T1, 1.0)
+    a = np.maximum(0.0, (-8.0 * v * T - 20.0 * x) / (T * T))
+    A = -(a * T ** 2 + 6.0 * v * T + 12.0 * x) / (2.0 * T ** 5)
+    B = (3.0 * a * T ** 2 + 16.0 * v * T + 30.0 * x) / (2.0 * T ** 4)
+    C = -(3.0 * a * T ** 2 + 12.0 * v * T + 20.0 * x) / (2.0 * T ** 3)
+    tt = t.reshape((1,) * x.ndim + (-1,))
+    e = lambda z: z[..., None]  # noqa: E731
+    val = ((((e(A) * tt + e(B)) * tt + e(C)) * tt + e(a) / 2.0) * tt + e(v)) * tt + e(x)
+    val = np.where((tt < e(T)) & e(live), val, 0.0)
+    return e(sign) * val
+
+
+def _rigid_ground(rot: NDArray, tr: NDArray, yaw: float, from_pt: NDArray, to_pt: NDArray,
+                  up: str, skeleton: Skeleton) -> tuple[NDArray, NDArray]:
+    """Turn a clip by ``yaw`` about the vertical through ``from_pt`` and move that point to
+    ``to_pt`` (applied to the root's channels)."""
+    if yaw != 0 and len(skeleton.rotation_order(0)) != 3:
+        raise MotionError(f"cannot turn the root {skeleton.names[0]!r}: it needs three "
+                          "rotation channels")
+    upi = UP_AXES[up]
+    axes = [c for c in range(3) if c != upi]
+    if not skeleton.animated_translation[0, axes].all():
+        raise MotionError(f"cannot move the root {skeleton.names[0]!r} over the ground: it "
+                          "needs position channels")
+    y = yaw_rotation(np.float64(yaw), up)
+    rot = rot.copy()
+    tr = tr.copy()
+    rot[:, 0] = quat.mul(y, rot[:, 0])
+    tr[:, 0] = quat.mul_vec(y, tr[:, 0] - from_pt) + to_pt
+    return rot, tr
+
+
+def _rotvec_near(r: NDArray, ref: NDArray) -> NDArray:
+    """The rotation vector of the same rotation as ``r`` (``r`` or the one on the other
+    side of the half turn) closest to ``ref``."""
+    n = np.linalg.norm(r, axis=-1, keepdims=True)
+    alt = r - 2.0 * np.pi * r / np.where(n > 0, n, 1.0)
+    better = np.linalg.norm(alt - ref, axis=-1) < np.linalg.norm(r - ref, axis=-1)
+    return np.where((better & (n[..., 0] > 0))[..., None], alt, r)
+
+
+def transition_motions(a: Motion, b: Motion, at: int, frames: int, *, curve: str = "quintic",
+                       method: str = "crossfade", up: str = "auto",
+                       names: list[str] | None = None) -> Motion:
+    """Play ``a`` up to frame ``at``, then ``b`` (from its first frame), aligned so that
+    ``b`` starts at ``a``'s body-root ground position and heading at frame ``at``.
+
+    ``method="crossfade"`` blends ``a[at + k]`` with ``b[k]`` for ``k < frames`` with the
+    weight ``weight_curve((k + 1) / (frames + 1), curve)`` (root in the heading frame);
+    ``a`` needs ``at + frames`` frames. ``method="inertialize"`` switches at once and
+    decays the pose offset (``a[at]`` minus ``b[0]``, with the velocity difference of the
+    clips' last and first frames) to zero over ``frames`` frames with
+    :func:`inertialize_curve`: rotations as rotation vectors of the offset in the
+    parent's frame, translations per component, the body root in the world.
+
+    The result has ``at + len(b)`` frames, ``a``'s channels and frame time (``b`` is
+    resampled to it if needed).
+    """
+    names = _names(2, names)
+    _check_same_skeletons([a, b], names)
+    if method not in METHODS:
+        raise MotionError(f"unknown transition method {method!r}: use {' or '.join(METHODS)}")
+    weight_curve(0.0, curve)  # validates the name
+    a, b = _same_rate([a, b])
+    at, frames = int(at), int(frames)
+    if frames < 1:
+        raise MotionError(f"a transition needs at least one frame, got {frames}")
+    if not 1 <= at <= a.n_frames - 1:
+        raise MotionError(f"transition frame {at} is outside {names[0]} (1..{a.n_frames - 1})")
+    if method == "crossfade":
+        if at + frames > a.n_frames:
+            raise MotionError(f"a crossfade of {frames} frames at frame {at} needs {names[0]} to "
+                              f"have {at + frames} frames, it has {a.n_frames}")
+        if frames > b.n_frames:
+            raise MotionError(f"a crossfade of {frames} frames needs {names[1]} to have at least "
+                              f"that many, it has {b.n_frames}")
+    elif b.n_frames < 2:
+        raise MotionError(f"inertialization needs at least two frames of {names[1]}")
+    up = _resolve_up(a, up)
+    sk = a.skeleton
+    bj = body_root(sk)
+    ta = _root_track(a.rotations, a.translations, sk, bj, up)
+    tb = _root_track(b.rotations, b.translations, b.skeleton, bj, up)
+    brot, btr = _rigid_ground(np.array(b.rotations), np.array(b.translations),
+                              float(ta.yaw[at] - tb.yaw[0]), tb.ground[0], ta.ground[at], up,
+                              b.skeleton)
+    fixed = ~sk.animated_translation
+    btr[:, fixed] = sk.offsets[fixed]
+    if method == "crossfade":
+        rot, tr, pos, q = _crossfade(a, brot, btr, at, frames, curve, up, bj)
+        # A reference root above the body root (Bandai's joint_Root) follows a through
+        # the blend and then stays put, so it never jumps; the body root's own channels
+        # place the body.
+        ref_frames = at + np.minimum(np.arange(rot.shape[0]), frames - 1)
+    else:
+        rot, tr, pos, q = _inertialize(a, brot, btr, at, frames, bj)
+        ref_frames = np.full(rot.shape[0], at)
+    if _owns_placement(sk, bj):
+        rot[:, :bj] = a.rotations[ref_frames, :bj]
+        tr[:, :bj] = a.translations[ref_frames, :bj]
+    _place_body_root(sk, rot, tr, bj, pos, q)
+    rot = np.concatenate([a.rotations[:at], rot])
+    tr = np.concatenate([a.translations[:at], tr])
+    tr[:, fixed] = sk.offsets[fixed]
+    return Motion(sk, quat.unroll(quat.normalize(rot), axis=0), tr, a.frame_time)
+
+
+def _crossfade(a: Motion, brot: NDArray, btr: NDArray, at: int, frames: int, curve: str,
+               up: str, bj: int) -> tuple[NDArray, NDArray, NDArray, NDArray]:
+    """Local channels and body-root world transform of the frames from ``at`` on."""
+    sk = a.skeleton
+    N = frames
+    alpha = weight_curve((np.arange(N) + 1.0) / (N + 1.0), curve)
+    arot, atr = a.rotations[at:at + N], a.translations[at:at + N]
+    rot = quat.slerp(arot, brot[:N], alpha[:, None])
+    tr = atr + alpha[:, None, None] * (btr[:N] - atr)
+    ta = _root_track(arot, atr, sk, bj, up)
+    tb = _root_track(brot[:N], btr[:N], sk, bj, up)
+    W = np.stack([1.0 - alpha, alpha], axis=1)
+    pos, q, ground, yaw = _blend_roots([ta, tb], W, up, start=(ta.ground[0], ta.yaw[0]))
+    if brot.shape[0] == N:
+        return rot, tr, pos, q
+    # The rest of b continues rigidly from the blended root's last ground point and
+    # heading, so its next step is b's own step.
+    trot, ttr = _rigid_ground(brot[N:], btr[N:], float(yaw[-1] - tb.yaw[-1]),
+                              tb.ground[-1], ground[-1], up, sk)
+    tpos, tq = _body_root_world(trot, ttr, sk, bj)
+    return (np.concatenate([rot, trot]), np.concatenate([tr, ttr]),
+            np.concatenate([pos, tpos]), np.concatenate([q, tq]))
+
+
+def _inertialize(a: Motion, brot: NDArray, btr: NDArray, at: int, frames: int, bj: int,
+                 ) -> tuple[NDArray, NDArray, NDArray, NDArray]:
+    """Local channels and body-root world transform of the frames from ``at`` on."""
+    sk = a.skeleton
+    dt = a.frame_time
+    n = brot.shape[0]
+    t = np.arange(n) * dt
+    t1 = frames * dt
+    # b one frame before its start, at its initial velocity.
+    b_prev_rot = quat.mul(brot[0], quat.inv_mul(brot[1], brot[0]))
+    b_prev_tr = 2.0 * btr[0] - btr[1]
+    # Rotation offsets in the parent's frame: q = offset * q_b.
+    r0 = quat.to_rotvec(quat.mul_inv(a.rotations[at], brot[0]))
+    rp = _rotvec_near(quat.to_rotvec(quat.mul_inv(a.rotations[at - 1], b_prev_rot)), r0)
+    off = inertialize_curve(r0, (r0 - rp) / dt, t1, t)           # (J, 3, n)
+    rot = quat.mul(quat.from_rotvec(np.moveaxis(off, -1, 0)), brot)
+    x0 = a.translations[at] - btr[0]
+    v0 = (a.translations[at] - a.translations[at - 1]) / dt - (btr[1] - btr[0]) / dt
+    tr = btr + np.moveaxis(inertialize_curve(x0, v0, t1, t), -1, 0)
+    # The body root is inertialized in the world, so the offset does not depend on what
+    # the joints above it do.
+    pa, qa = _body_root_world(a.rotations[at - 1:at + 1], a.translations[at - 1:at + 1], sk, bj)
+    pb, qb = _body_root_world(np.stack([b_prev_rot, brot[0], brot[1]]),
+                              np.stack([b_prev_tr, btr[0], btr[1]]), sk, bj)
+    pall, qall = _body_root_world(brot, btr, sk, bj)
+    rr0 = quat.to_rotvec(quat.mul_inv(qa[1], qb[1]))
+    rrp = _rotvec_near(quat.to_rotvec(quat.mul_inv(qa[0], qb[0])), rr0)
+    roff = inertialize_curve(rr0, (rr0 - rrp) / dt, t1, t)
+    q = quat.mul(quat.from_rotvec(roff.T), qall)
+    px0 = pa[1] - pb[1]
+    pv0 = (pa[1] - pa[0]) / dt - (pb[2] - pb[1]) / dt
+    pos = pall + inertialize_curve(px0, pv0, t1, t).T
+    return rot, tr, pos, q
+
+
+# ---------------------------------------------------------------------------
+# The blend operation
+# ---------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class BlendResult:
+    """The blended motion and a JSON-able report (weights, mode, alignment)."""
+
+    motion: Motion
+    info: dict
+
+    def report(self) -> dict:
+        return {"frames": self.motion.n_frames, "frame_time": self.motion.frame_time,
+                **self.info}
+
+
+def blend(motions: list[Motion], *, weight: float | None = None,
+          weights: ArrayLike | None = None, align: str = "length",
+          target_joint: str | None = None, target_pos: ArrayLike | None = None,
+          at_frame: int | None = None, power: float = 1.0, transition: bool = False,
+          at: int | None = None, frames: int | None = None, curve: str = "quintic",
+          method: str = "crossfade", up: str = "auto", names: list[str] | None = None,
+          ) -> BlendResult:
+    """Blend clips (the ``blend`` command and pipeline step).
+
+    Exactly one mode:
+
+    * ``weight=W``: two clips, per-joint slerp from the first (0) to the second (1);
+      values outside [0, 1] extrapolate.
+    * ``weights=[w1, ..., wN]``: N clips, non-negative, normalized to sum 1; Markley
+      average for N > 2.
+    * ``target_joint``, ``target_pos``, ``at_frame``: weights by inverse distance
+      (exponent ``power``) of each clip's joint position at that frame to the target.
+    * ``transition=True`` with ``at`` and ``frames``: a transition from the first clip
+      to the second (``method``, ``curve``: see :func:`transition_motions`).
+    * none of these: equal weights.
+
+    ``align`` says how clips of different lengths are put in correspondence
+    (``"length"``: same phase; ``"dtw"``: dynamic time warping against the first).
+    ``names`` label the clips in messages and the report.
+    """
+    motions = list(motions)
+    names = _names(len(motions), names)
+    if len(motions) < 2:
+        raise MotionError(f"blend needs at least two clips, got {len(motions)}")
+    if align not in ALIGNS:
+        raise MotionError(f"unknown alignment {align!r}: use {' or '.join(ALIGNS)}")
+    target_given = [x is not None for x in (target_joint, target_pos, at_frame)]
+    modes = [weight is not None, weights is not None, any(target_given), bool(transition)]
+    if sum(modes) > 1:
+        raise MotionError("choose one of weight, weights, a target (target_joint, target_pos, "
+                          "at_frame) or transition")
+    if transition:
+        if len(motions) != 2:
+            raise MotionError(f"a transition joins two clips, got {len(motions)}")
+        if at is None or frames is None:
+            raise MotionError("a transition needs at (the switch frame) and frames (its length)")
+        out = transition_motions(motions[0], motions[1], at, frames, curve=curve, method=method,
+                                 up=up, names=names)
+        return BlendResult(out, {"mode": "transition", "method": method,
+                                 "curve": curve if method == "crossfade" else None,
+                                 "at": int(at), "frames_blended": int(frames),
+                                 "clips": names})
+    if at is not None or frames is not None:
+        raise MotionError("at and frames are for transitions (transition=true)")
+    info: dict[str, Any] = {"align": align, "clips": names}
+    if weight is not None:
+        if len(motions) != 2:
+            raise MotionError(f"weight blends two clips; for {len(motions)} give weights")
+        w = float(weight)
+        if not np.isfinite(w):
+            raise MotionError(f"weight must be a finite number, got {weight!r}")
+        wv = np.array([1.0 - w, w])
+        info["mode"] = "weight"
+    elif weights is not None:
+        wv = np.asarray(weights, dtype=np.float64).reshape(-1)
+        if wv.shape != (len(motions),):
+            raise MotionError(f"got {wv.size} weights for {len(motions)} clips")
+        if not np.all(np.isfinite(wv)) or np.any(wv < 0) or wv.sum() <= 0:
+            raise MotionError("weights must be non-negative numbers with a positive sum")
+        wv = wv / wv.sum()
+        info["mode"] = "weights"
+    elif any(target_given):
+        if not all(target_given):
+            missing = [n for n, g in zip(("target_joint", "target_pos", "at_frame"),
+                                         target_given) if not g]
+            raise MotionError("a target blend needs target_joint, target_pos and at_frame; "
+                              f"missing {', '.join(missing)}")
+        wv, pts = target_weights(motions, target_joint, target_pos, at_frame, power, names)
+        d = np.linalg.norm(pts - np.asarray(target_pos, dtype=np.float64), axis=-1)
+        info.update(mode="target", target_joint=target_joint,
+                    target_pos=np.asarray(target_pos, dtype=np.float64).tolist(),
+                    at_frame=int(at_frame), power=float(power), distances=d.tolist(),
+                    example_positions=pts.tolist())
+    else:
+        wv = np.full(len(motions), 1.0 / len(motions))
+        info["mode"] = "equal"
+    if len(motions) == 2:
+        # Keep the two-clip weight exact (1 - w + w can differ from 1 by rounding).
+        wv = np.array([1.0 - wv[1], wv[1]])
+    out = mix(motions, wv, align=align, up=up, names=names)
+    info["weights"] = wv.tolist()
+    if info["mode"] == "target":
+        j = out.skeleton.joint_index(target_joint)
+        T0 = motions[0].n_frames
+        k = int(np.rint(int(at_frame) * (out.n_frames - 1) / max(T0 - 1, 1)))
+        k = min(max(k, 0), out.n_frames - 1)
+        _, p = forward(out.skeleton.parents, out.rotations[k], out.translations[k])
+        info["blend_frame"] = k
+        info["blend_position"] = p[j].tolist()
+        info["blend_distance"] = float(np.linalg.norm(p[j] - np.asarray(target_pos, float)))
+    return BlendResult(out, info)

@@ -1,0 +1,985 @@
+"""Motion warping: warped motion = original + a smooth offset through keyframe constraints.
+
+Witkin & Popović (1995) warp each degree of freedom as ``theta'(t) = theta(t) + b(t)``
+with ``b`` a smooth interpolant of the offsets needed at a few keyframes (the
+displacement map of Bruderlin & Williams 1995). Here:
+
+* Rotations are warped in the exponential map: a key asks for rotation ``q'_i`` at time
+  ``t_i``; its offset is the rotation vector ``r_i = log(q(t_i)^-1 q'_i)``; the offset
+  curve ``r(t)`` is a C2 cubic spline through the ``r_i`` and the result is
+  ``q'(t) = q(t) exp(r(t))``. Euler angles are never added or interpolated.
+* Translations (of joints that have position channels) are warped per component.
+* A world-position key (an end effector target) is solved for its frame by inverse
+  kinematics on the joint's chain, and the chain joints' rotation offsets at that frame
+  become ordinary rotation keys.
+* With ``ease`` (the default), every key is a local edit: the offset rises from zero
+  at ``t - ease`` to the key and falls back to zero at ``t + ease`` (seconds, so the
+  edit does not depend on the frame rate). Keys on one channel whose windows overlap
+  share one curve. The curve and its first two derivatives are zero at the window
+  edges, so the offset is C2 everywhere, and frames outside every window are returned
+  bit-identical. With ``hold``, offsets are constant outside the keys instead.
+* A time warp (output time -> source time, strictly monotone PCHIP through the time
+  keys, rotations resampled by slerp) is applied first; value keys then refer to output
+  frames and times.
+
+Keys are plain data (what ``yaml.safe_load`` returns for a keys file, or strings in the
+command-line syntax of :func:`parse_key`); they are validated here and errors name the
+key (``keys[2].rotate_deg: ...``).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.interpolate import BSpline, PchipInterpolator
+
+from mocapcli.core import quat
+from mocapcli.core.kinematics import forward
+from mocapcli.core.motion import Motion
+from mocapcli.core.skeleton import Skeleton
+from mocapcli.errors import MotionError, SpecError
+from mocapcli.ops.timing import sample
+
+__all__ = ["warp", "WarpResult", "parse_key", "parse_time_keys", "add_keys", "time_warp",
+           "offset_spline", "DEFAULT_EASE", "DEFAULT_CHAIN", "KEY_KINDS"]
+
+#: Seconds over which an eased key fades in and out when neither the call nor the keys
+#: say otherwise.
+DEFAULT_EASE = 0.5
+#: Number of joints above a world-position key's joint that IK moves by default (the
+#: two bones of a limb: shoulder and elbow for a hand, hip and knee for a foot).
+DEFAULT_CHAIN = 2
+#: The three kinds of value key and the fields that carry them.
+KEY_KINDS = ("world_position", "rotate_deg", "position")
+_KEY_FIELDS = {"joint", "frame", "time", "ease", "chain"} | set(KEY_KINDS)
+_DOC_FIELDS = ("ease", "hold", "keys", "time_keys")
+_KIND_WORDS = {"world": "world_position", "world_position": "world_position",
+               "rot": "rotate_deg", "rotate": "rotate_deg", "rotate_deg": "rotate_deg",
+               "pos": "position", "position": "position"}
+#: A key time is moved to the nearest frame; it is reported as moved only when it lies more
+#: than this many frames away (1.0 s is frame 120 even at a frame time of .0083333).
+_FRAME_SNAP = 0.01
+#: Relative IK tolerance (of the chain's reach): far below the 1e-6 the keys promise.
+_IK_RTOL = 1e-11
+_IK_MAX_ITER = 200
+#: Rounds of (IK at every world-key frame, rebuild curves) before giving up; more than
+#: one round is needed only when an IK-driven joint is also eased into another world
+#: key's frame.
+_IK_MAX_ROUNDS = 8
+
+
+# ---------------------------------------------------------------------------
+# Parsing the command-line syntax
+# ---------------------------------------------------------------------------
+
+_WHEN = re.compile(r"^\s*(?P<num>[-+]?(\d+(\.\d*)?|\.\d+)([eE][-+]?\d+)?)\s*(?P<s>s)?\s*$")
+
+
+def parse_key(text: str) -> dict:
+    """One key in the command-line syntax, as the equivalent keys-file mapping.
+
+    Syntax: ``JOINT@WHEN:KIND=X,Y,Z[:ease=SECONDS][:chain=N|JOINT]`` where ``WHEN`` is a
+    frame number (``100``) or a time in seconds (``1.5s``) and ``KIND`` is ``world``
+    (``world_position``: where the joint should be, file units), ``rot``
+    (``rotate_deg``: a local rotation offset, intrinsic XYZ degrees) or ``pos``
+    (``position``: the joint's local translation; ``_`` or an empty component leaves
+    that component alone). Joint names may contain ``:`` (``mixamorig:Hips@10:...``).
+
+    >>> parse_key("RightHand@100:world=10,150,20")
+    {'joint': 'RightHand', 'frame': 100, 'world_position': [10.0, 150.0, 20.0]}
+    """
+    where = f"--key {text!r}"
+    if "@" not in text:
+        raise SpecError(f"{where}: expected JOINT@FRAME:KIND=X,Y,Z "
+                        "(e.g. RightHand@100:world=10,150,20)")
+    joint, rest = text.rsplit("@", 1)
+    if not joint.strip():
+        raise SpecError(f"{where}: no joint name before '@'")
+    parts = rest.split(":")
+    m = _WHEN.match(parts[0])
+    if m is None:
+        raise SpecError(f"{where}: {parts[0]!r} is not a frame number or a time like 1.5s")
+    out: dict[str, Any] = {"joint": joint.strip()}
+    if m.group("s"):
+        out["time"] = float(m.group("num"))
+    else:
+        try:
+            out["frame"] = int(m.group("num"))
+        except ValueError:
+            raise SpecError(f"{where}: frame {m.group('num')!r} must be a whole number "
+                            "(write a time in seconds with an 's', e.g. 1.5s)") from None
+    kinds = 0
+    for part in parts[1:]:
+        if "=" not in part:
+            raise SpecError(f"{where}: {part!r} should look like NAME=VALUE")
+        name, value = (s.strip() for s in part.split("=", 1))
+        if name in _KIND_WORDS:
+            kinds += 1
+            comps = [c.strip() for c in value.split(",")]
+            if len(comps) != 3:
+                raise SpecError(f"{where}: {name} needs three comma-separated numbers, "
+                                f"got {value!r}")
+            vals: list[float | None] = []
+            for c in comps:
+                if c in ("", "_") and _KIND_WORDS[name] == "position":
+                    vals.append(None)
+                    continue
+                try:
+                    vals.append(float(c))
+                except ValueError:
+                    raise SpecError(f"{where}: {c!r} in {name} is not a number") from None
+            out[_KIND_WORDS[name]] = vals
+        elif name == "ease":
+            try:
+                out["ease"] = float(value)
+            except ValueError:
+                raise SpecError(f"{where}: ease {value!r} is not a number of seconds") from None
+        elif name == "chain":
+            out["chain"] = int(value) if value.lstrip("+-").isdigit() else value
+        else:
+            raise SpecError(f"{where}: unknown field {name!r} (expected world, rot, pos, "
+                            "ease or chain)")
+    if kinds != 1:
+        raise SpecError(f"{where}: give exactly one of world=..., rot=... or pos=...")
+    return out
+
+
+def parse_time_keys(value: Any, *, where: str = "time_keys") -> NDArray[np.float64]:
+    """Time keys as an ``(n, 2)`` array of ``(output_time, source_time)`` seconds.
+
+    Accepts the command-line string ``"OUT_T:SRC_T,OUT_T:SRC_T,..."``, a list of
+    ``[out, src]`` pairs, or a list of ``{out: ..., src: ...}`` mappings. Both columns
+    must increase strictly. Range checks against a clip happen in :func:`time_warp`.
+    """
+    pairs: list[tuple[float, float]] = []
+    if isinstance(value, str):
+        items = [s for s in value.replace(" ", "").split(",") if s]
+        for i, item in enumerate(items):
+            if item.count(":") != 1:
+                raise SpecError(f"{where}: {item!r} (item {i}) should look like OUT_T:SRC_T")
+            a, b = item.split(":")
+            pairs.append((_number(a, f"{where}[{i}] output time"),
+                          _number(b, f"{where}[{i}] source time")))
+    elif isinstance(value, Sequence):
+        for i, item in enumerate(value):
+            if isinstance(item, Mapping):
+                extra = set(item) - {"out", "src"}
+                if extra or len(item) != 2:
+                    raise SpecError(f"{where}[{i}]: expected {{out: SECONDS, src: SECONDS}}, "
+                                    f"got fields {sorted(map(str, item))}")
+                a, b = item["out"], item["src"]
+            elif isinstance(item, Sequence) and not isinstance(item, str) and len(item) == 2:
+                a, b = item
+            else:
+                raise SpecError(f"{where}[{i}]: expected a pair [OUT_T, SRC_T], got {item!r}")
+            pairs.append((_number(a, f"{where}[{i}] output time"),
+                          _number(b, f"{where}[{i}] source time")))
+    else:
+        raise SpecError(f"{where}: expected 'OUT_T:SRC_T,...' or a list of pairs, got {value!r}")
+    if not pairs:
+        raise SpecError(f"{where}: no time keys given")
+    arr = np.array(pairs, dtype=np.float64)
+    for col, what in ((0, "output"), (1, "source")):
+        bad = np.flatnonzero(np.diff(arr[:, col]) <= 0)
+        if bad.size:
+            i = int(bad[0])
+            raise SpecError(f"{where}: {what} times must increase strictly, but key {i} has "
+                            f"{arr[i, col]:g} s and key {i + 1} has {arr[i + 1, col]:g} s")
+    return arr
+
+
+def _number(x: Any, what: str) -> float:
+    if isinstance(x, bool):
+        raise SpecError(f"{what}: expected a number, got {x!r}")
+    try:
+        v = float(x)
+    except (TypeError, ValueError):
+        raise SpecError(f"{what}: expected a number, got {x!r}") from None
+    if not math.isfinite(v):
+        raise SpecError(f"{what}: expected a finite number, got {x!r}")
+    return v
+
+
+def add_keys(document: Any, extra: Sequence[Any]) -> Any:
+    """A keys document (mapping or list, as read from a keys file) with ``extra`` keys
+    (e.g. command-line strings) appended after its own; the document is not modified."""
+    if not extra:
+        return document
+    if document is None:
+        return list(extra)
+    if isinstance(document, Mapping):
+        own = document.get("keys") or []
+        if not isinstance(own, Sequence) or isinstance(own, str):
+            raise SpecError(f"keys: expected a list of keys, got {own!r}")
+        return {**document, "keys": list(own) + list(extra)}
+    if isinstance(document, Sequence) and not isinstance(document, str):
+        return list(document) + list(extra)
+    raise SpecError(f"expected a mapping with 'keys' or a list of keys, got {document!r}")
+
+
+# ---------------------------------------------------------------------------
+# Time warping
+# ---------------------------------------------------------------------------
+
+def time_warp(motion: Motion, time_keys: Any) -> tuple[Motion, dict]:
+    """Resample ``motion`` along a monotone map from output time to source time.
+
+    ``time_keys`` is anything :func:`parse_time_keys` accepts. The map starts at
+    ``(0, 0)`` unless the first key has output time 0, passes through every key, and is
+    strictly increasing (PCHIP, which cannot run time backwards as a plain cubic spline
+    can). The output keeps the frame time and lasts until the last output time;
+    rotations are slerped between source frames (:func:`mocapcli.ops.timing.sample`).
+
+    Returns the warped motion and a report (keys used, frame counts, the source frame
+    position of every output frame is not included).
+    """
+    keys = parse_time_keys(time_keys) if not isinstance(time_keys, np.ndarray) else time_keys
+    dt = motion.frame_time
+    duration = motion.duration
+    if keys[0, 0] < 0:
+        raise SpecError(f"time_keys: output time {keys[0, 0]:g} s is negative")
+    if keys[0, 0] > 0:
+        if keys[0, 1] <= 0:
+            raise SpecError("time_keys: the map starts at 0:0 unless the first key has output "
+                            f"time 0, so the first key {keys[0, 0]:g}:{keys[0, 1]:g} must have "
+                            "a source time after 0")
+        keys = np.vstack([[0.0, 0.0], keys])
+    tol = 1e-9 * max(1.0, duration)
+    for i, (o, s) in enumerate(keys):
+        if s < -tol or s > duration + tol:
+            raise SpecError(f"time_keys: source time {s:g} s (output {o:g} s) is outside the "
+                            f"clip (0 to {duration:g} s)")
+    if len(keys) < 2:
+        raise SpecError("time_keys: the last output time must be after 0 s")
+    n_out = int(math.floor(keys[-1, 0] / dt + 1e-9)) + 1
+    tau = PchipInterpolator(keys[:, 0], np.clip(keys[:, 1], 0.0, duration), extrapolate=True)
+    src = tau(np.arange(n_out) * dt) / dt
+    # Positions a rounding error away from a whole frame are that frame, so an identity
+    # map returns the input exactly.
+    whole = np.rint(src)
+    src = np.where(np.abs(src - whole) <= 1e-9, whole, src)
+    src = np.clip(src, 0.0, motion.n_frames - 1)
+    rot, tr = sample(motion, src)
+    out = Motion(motion.skeleton, rot, tr, dt)
+    report = {"keys": keys.tolist(), "frames_in": motion.n_frames, "frames_out": n_out,
+              "duration_in_s": duration, "duration_out_s": (n_out - 1) * dt,
+              "min_rate": float(np.min(tau.derivative()(np.arange(n_out) * dt)))}
+    return out, report
+
+
+# ---------------------------------------------------------------------------
+# Offset curves
+# ---------------------------------------------------------------------------
+
+def offset_spline(times: ArrayLike, values: ArrayLike, *, ease: ArrayLike | None = None,
+                  hold: bool = False) -> tuple[BSpline, float, float]:
+    """The C2 cubic offset curve through keys, and the interval where it is not constant.
+
+    Parameters
+    ----------
+    times : (n,) strictly increasing key times (seconds)
+    values : (n, d) offsets at the keys
+    ease : (n,) seconds, one per key
+        Eased curve: it and its first two derivatives are zero at
+        ``times[0] - ease[0]`` and ``times[-1] + ease[-1]`` (the window), so the curve
+        extended by zero outside the window is C2.
+    hold : bool
+        Instead of ``ease``: the curve has zero first and second derivatives at the first
+        and last key, so extending it by the end values is C2.
+
+    Returns
+    -------
+    spline : scipy BSpline (vector valued, ``(d,)`` per time)
+    start, end : the window (``hold``: the first and last key time). Outside it the
+        offset is 0 (ease) or the nearest end key's value (hold).
+
+    The curve is a cubic B-spline on the breakpoints ``window start, extra, t_1, ...,
+    t_n, extra, window end``, with one extra breakpoint in each outer interval: that
+    gives exactly ``n + 6`` coefficients for the ``n`` key values and six end conditions.
+    """
+    t = np.asarray(times, dtype=np.float64).reshape(-1)
+    y = np.asarray(values, dtype=np.float64)
+    y = y.reshape(len(t), -1)
+    n = len(t)
+    if n == 0:
+        raise ValueError("no keys")
+    if np.any(np.diff(t) <= 0):
+        raise ValueError("key times must increase strictly")
+    if hold:
+        if n == 1:
+            # A constant: zero-degree B-spline over a nominal interval.
+            spline = BSpline(np.array([t[0] - 1.0, t[0] + 1.0]), y.copy(), 0)
+            return spline, float(t[0]), float(t[0])
+        a, b = float(t[0]), float(t[-1])
+        inner = list(t[1:-1])
+        if n == 2:
+            extra = [a + (b - a) / 3.0, a + 2.0 * (b - a) / 3.0]
+        else:
+            extra = [0.5 * (t[0] + t[1]), 0.5 * (t[-2] + t[-1])]
+        breaks = np.array(sorted(inner + extra))
+        # End conditions: value = key, first and second derivatives zero.
+        left_value, right_value = y[0], y[-1]
+        inner_t, inner_y = t[1:-1], y[1:-1]
+    else:
+        e = np.broadcast_to(np.asarray(ease, dtype=np.float64), (n,))
+        if np.any(~(e > 0)):
+            raise ValueError("ease windows must be positive")
+        a, b = float(t[0] - e[0]), float(t[-1] + e[-1])
+        breaks = np.concatenate([[0.5 * (a + t[0])], t, [0.5 * (t[-1] + b)]])
+        left_value = right_value = np.zeros(y.shape[1])
+        inner_t, inner_y = t, y
+    k = 3
+    knots = np.concatenate([[a] * (k + 1), breaks, [b] * (k + 1)])
+    n_coef = len(knots) - k - 1
+    eye = np.eye(n_coef)
+    basis = BSpline(knots, eye, k, extrapolate=False)
+    rows = [basis(np.array([a]))[0], basis(np.array([a]), 1)[0], basis(np.array([a]), 2)[0]]
+    rhs = [left_value, np.zeros_like(left_value), np.zeros_like(left_value)]
+    if len(inner_t):
+        rows.extend(basis(inner_t))
+        rhs.extend(inner_y)
+    # Evaluate the right end from the left of b (the basis is right-open there).
+    rows.extend([basis(np.array([b]))[0], basis(np.array([b]), 1)[0], basis(np.array([b]), 2)[0]])
+    rhs.extend([right_value, np.zeros_like(right_value), np.zeros_like(right_value)])
+    A = np.array(rows)
+    coef = np.linalg.solve(A, np.array(rhs))
+    return BSpline(knots, coef, k, extrapolate=False), a, b
+
+
+def _eval_offsets(spline: BSpline, start: float, end: float, hold: bool, times: NDArray,
+                  ) -> tuple[NDArray[np.bool_], NDArray[np.float64]]:
+    """Frames the curve changes (mask) and the offsets there."""
+    if hold:
+        mask = np.ones(times.shape, dtype=bool)
+        if start == end:  # one key: constant
+            return mask, np.broadcast_to(spline.c[0], times.shape + spline.c.shape[1:]).copy()
+        tt = np.clip(times, start, end)
+        vals = spline(tt)
+        # The basis is right-open at the last knot; the end value is the last coefficient.
+        vals[tt >= end] = spline.c[-1]
+        return mask, vals
+    mask = (times > start) & (times < end)
+    return mask, spline(times[mask])
+
+
+# ---------------------------------------------------------------------------
+# Keys
+# ---------------------------------------------------------------------------
+
+@dataclass
+class _Key:
+    index: int
+    label: str
+    joint: int
+    frame: int
+    kind: str
+    value: NDArray[np.float64]          # (3,), NaN = free component (position only)
+    ease: float | None
+    chain: Any = None
+    snapped: float | None = None        # the time asked for, if it was not on a frame
+    # filled while solving
+    chain_joints: tuple[int, ...] = ()
+    ik_iterations: int = 0
+
+
+@dataclass
+class _Document:
+    keys: list[tuple[str, Any]] = field(default_factory=list)  # (label, raw key)
+    ease: float | None = None
+    hold: bool | None = None
+    time_keys: Any = None
+
+
+def _read_document(keys: Any) -> _Document:
+    doc = _Document()
+    if keys is None:
+        return doc
+    if isinstance(keys, str):
+        keys = [keys]
+    if isinstance(keys, Mapping):
+        unknown = [str(k) for k in keys if k not in _DOC_FIELDS]
+        if unknown:
+            raise SpecError(f"unknown field {unknown[0]!r} in the keys document "
+                            f"(expected {', '.join(_DOC_FIELDS)})")
+        if keys.get("ease") is not None:
+            doc.ease = _number(keys["ease"], "ease")
+        if keys.get("hold") is not None:
+            if not isinstance(keys["hold"], bool):
+                raise SpecError(f"hold: expected true or false, got {keys['hold']!r}")
+            doc.hold = keys["hold"]
+        doc.time_keys = keys.get("time_keys")
+        items = keys.get("keys") or []
+    else:
+        items = keys
+    if not isinstance(items, Sequence) or isinstance(items, str):
+        raise SpecError(f"keys: expected a list of keys, got {items!r}")
+    n_map = 0
+    for raw in items:
+        if isinstance(raw, str):
+            doc.keys.append((f"--key {raw!r}", raw))
+        else:
+            doc.keys.append((f"keys[{n_map}]", raw))
+            n_map += 1
+    return doc
+
+
+def _key_error(label: str, index: int, message: str, fld: str | None = None) -> SpecError:
+    err = SpecError(f"{label}{'.' + fld if fld else ''}: {message}")
+    err.key_index = index  # type: ignore[attr-defined]
+    err.key_field = fld  # type: ignore[attr-defined]
+    return err
+
+
+def _resolve_key(index: int, label: str, raw: Any, motion: Motion) -> _Key:
+    sk = motion.skeleton
+    if isinstance(raw, str):
+        try:
+            raw = parse_key(raw)
+        except SpecError as err:
+            raise _key_error(label, index, err.message.split(": ", 1)[-1]) from None
+    if not isinstance(raw, Mapping):
+        raise _key_error(label, index, f"expected a mapping like {{frame: 100, joint: RightHand, "
+                                       f"world_position: [x, y, z]}}, got {raw!r}")
+    unknown = [str(k) for k in raw if k not in _KEY_FIELDS]
+    if unknown:
+        raise _key_error(label, index, f"unknown field (expected joint, frame or time, one of "
+                                       f"{', '.join(KEY_KINDS)}, and optionally ease, chain)",
+                         unknown[0])
+    if "joint" not in raw:
+        raise _key_error(label, index, "missing (which joint does this key move?)", "joint")
+    name = raw["joint"]
+    if not isinstance(name, str):
+        raise _key_error(label, index, f"expected a joint name, got {name!r}", "joint")
+    try:
+        joint = sk.joint_index(name)
+    except MotionError as err:
+        raise _key_error(label, index, err.message, "joint") from None
+    # When
+    if ("frame" in raw) == ("time" in raw):
+        raise _key_error(label, index, "give exactly one of frame or time", "frame")
+    last = motion.n_frames - 1
+    snapped = None
+    if "frame" in raw:
+        f = raw["frame"]
+        if isinstance(f, bool) or not isinstance(f, (int, np.integer)):
+            if isinstance(f, float) and f.is_integer():
+                f = int(f)
+            else:
+                raise _key_error(label, index, f"expected a whole frame number, got {f!r} "
+                                               "(use time: for seconds)", "frame")
+        frame = int(f)
+        if not 0 <= frame <= last:
+            raise _key_error(label, index, f"frame {frame} is outside the clip (0..{last})",
+                             "frame")
+    else:
+        t = _number(raw["time"], f"{label}.time")
+        pos = t / motion.frame_time
+        frame = int(np.rint(pos))
+        if not 0 <= frame <= last:
+            raise _key_error(label, index, f"{t:g} s is outside the clip (0 to "
+                                           f"{motion.duration:g} s)", "time")
+        if abs(pos - frame) > _FRAME_SNAP:
+            snapped = t
+    # What
+    kinds = [k for k in KEY_KINDS if k in raw]
+    if len(kinds) != 1:
+        raise _key_error(label, index, "give exactly one of " + ", ".join(KEY_KINDS),
+                         kinds[1] if len(kinds) > 1 else None)
+    kind = kinds[0]
+    vals = raw[kind]
+    if not isinstance(vals, Sequence) or isinstance(vals, str) or len(vals) != 3:
+        raise _key_error(label, index, f"expected three numbers [x, y, z], got {vals!r}", kind)
+    value = np.empty(3)
+    for c, v in enumerate(vals):
+        if v is None and kind == "position":
+            value[c] = np.nan
+            continue
+        try:
+            value[c] = _number(v, "")
+        except SpecError:
+            raise _key_error(label, index, f"component {c} is {v!r}, not a finite number",
+                             kind) from None
+    ease = None
+    if raw.get("ease") is not None:
+        ease = _number(raw["ease"], f"{label}.ease")
+        if not ease > 0:
+            raise _key_error(label, index, f"must be a positive number of seconds, got {ease:g}",
+                             "ease")
+    chain = raw.get("chain")
+    if chain is not None and kind != "world_position":
+        raise _key_error(label, index, "only world_position keys use an IK chain", "chain")
+    key = _Key(index, label, joint, frame, kind, value, ease, chain, snapped)
+    _check_key_channels(key, sk)
+    return key
+
+
+def _full_rotation(sk: Skeleton, j: int) -> bool:
+    return len(sk.rotation_order(j)) == 3
+
+
+def _check_key_channels(key: _Key, sk: Skeleton) -> None:
+    name = sk.names[key.joint]
+    if key.kind == "rotate_deg":
+        if sk.end_sites[key.joint]:
+            raise _key_error(key.label, key.index, f"{name!r} is an End Site and cannot rotate",
+                             "rotate_deg")
+        if not _full_rotation(sk, key.joint):
+            order = sk.rotation_order(key.joint) or "none"
+            raise _key_error(key.label, key.index, f"joint {name!r} has rotation channels "
+                                                   f"{order}; rotation keys need all three",
+                             "rotate_deg")
+    elif key.kind == "position":
+        animated = sk.animated_translation[key.joint]
+        asked = ~np.isnan(key.value)
+        if not asked.any():
+            raise _key_error(key.label, key.index, "every component is free: nothing to do",
+                             "position")
+        bad = asked & ~animated
+        if bad.any():
+            axes = "".join("XYZ"[c] for c in np.flatnonzero(bad))
+            raise _key_error(key.label, key.index,
+                             f"joint {name!r} has no {'/'.join(a + 'position' for a in axes)} "
+                             "channel, so that component cannot change (leave it free with "
+                             "null, or use world_position)", "position")
+    elif key.kind == "world_position" and key.joint == 0:
+        if not sk.animated_translation[0].all():
+            raise _key_error(key.label, key.index, f"the root {name!r} has no position channels "
+                                                   "to move", "world_position")
+
+
+def _chain_for(key: _Key, sk: Skeleton, rest_world: NDArray[np.float64]) -> tuple[int, ...]:
+    """Joints IK may rotate for a world-position key: ancestors of the key's joint with all
+    three rotation channels whose rotation can move it (not at the same rest point)."""
+    ancestors = list(reversed(sk.chain(key.joint)[:-1]))   # nearest first
+    usable = [a for a in ancestors if _full_rotation(sk, a)
+              and np.linalg.norm(rest_world[key.joint] - rest_world[a]) > 0]
+    spec = DEFAULT_CHAIN if key.chain is None else key.chain
+    if isinstance(spec, bool):
+        raise _key_error(key.label, key.index, f"expected a joint count or an ancestor's name, "
+                                               f"got {spec!r}", "chain")
+    if isinstance(spec, (int, np.integer)):
+        if spec < 1:
+            raise _key_error(key.label, key.index, f"needs at least one joint, got {spec}",
+                             "chain")
+        chain = usable[:int(spec)]
+    elif isinstance(spec, str):
+        try:
+            top = sk.joint_index(spec)
+        except MotionError as err:
+            raise _key_error(key.label, key.index, err.message, "chain") from None
+        if top not in ancestors:
+            raise _key_error(key.label, key.index, f"{spec!r} is not above "
+                                                   f"{sk.names[key.joint]!r}", "chain")
+        chain = [a for a in usable if ancestors.index(a) <= ancestors.index(top)]
+    else:
+        raise _key_error(key.label, key.index, f"expected a joint count or an ancestor's name, "
+                                               f"got {spec!r}", "chain")
+    if not chain:
+        raise _key_error(key.label, key.index, f"no joint above {sk.names[key.joint]!r} can "
+                                               "move it (IK needs ancestors with three rotation "
+                                               "channels)", "world_position")
+    return tuple(sorted(chain))
+
+
+# ---------------------------------------------------------------------------
+# IK hook: one frame, several effectors. Replace with mocapcli.ops.ik once it lands.
+# ---------------------------------------------------------------------------
+
+def _solve_ik_frame(skeleton: Skeleton, rotations: NDArray[np.float64],
+                    translations: NDArray[np.float64], effectors: Sequence[int],
+                    targets: NDArray[np.float64], chains: Sequence[tuple[int, ...]],
+                    ) -> tuple[NDArray[np.float64], NDArray[np.float64], int]:
+    """Damped least-squares IK on one frame (the single-frame solve the issue allows
+    until the whole-skeleton solver in ``mocapcli.ops.ik`` exists).
+
+    Parameters
+    ----------
+    rotations : (J, 4) local rotations of the frame; translations : (J, 3)
+    effectors : joint indices; targets : (E, 3) world positions
+    chains : for each effector, the joints it may rotate
+
+    Returns ``(rotations (J, 4), residuals (E,), iterations)``; joints outside the chains
+    are returned unchanged and, if the pose already meets every target, so is everything.
+
+    Each chain joint's local rotation is updated as ``exp(delta) L`` with ``delta`` a
+    rotation vector in its parent's frame, so the Jacobian block of effector ``e`` is
+    ``-[p_e - p_k]_x R_parent``; steps are Levenberg-Marquardt damped (``lambda`` shrinks
+    after a successful step and grows after a failed one), which behaves at straight
+    limbs and converges quadratically near a reachable target.
+    """
+    parents = skeleton.parents
+    variables = sorted(set().union(*chains))
+    col = {j: i for i, j in enumerate(variables)}
+    eff = np.asarray(effectors)
+    rot = np.array(rotations, dtype=np.float64)
+    tr = np.asarray(translations, dtype=np.float64)
+    _, rest = forward(parents, rot, tr)
+    reach = max(float(sum(np.linalg.norm(rest[e] - rest[k]) for k in ch))
+                for e, ch in zip(eff, chains))
+    tol = _IK_RTOL * max(reach, 1.0)
+
+    def residual(r):
+        g, p = forward(parents, r, tr)
+        return g, p, targets - p[eff]
+
+    g, p, e = residual(rot)
+    err = float(np.sum(e * e))
+    lam = 1e-3 * reach
+    it = 0
+    while np.sqrt(np.max(np.sum(e * e, axis=-1))) > tol and it < _IK_MAX_ITER:
+        it += 1
+        jac = np.zeros((3 * len(eff), 3 * len(variables)))
+        for i, (ej, ch) in enumerate(zip(eff, chains)):
+            for k in ch:
+                lever = p[ej] - p[k]
+                par = quat.to_matrix(g[parents[k]]) if parents[k] >= 0 else np.eye(3)
+                skew = np.array([[0.0, -lever[2], lever[1]], [lever[2], 0.0, -lever[0]],
+                                 [-lever[1], lever[0], 0.0]])
+                jac[3 * i:3 * i + 3, 3 * col[k]:3 * col[k] + 3] = -skew @ par
+        ev = e.reshape(-1)
+        jjt = jac @ jac.T
+        improved = False
+        while lam < 1e6 * reach:
+            step = jac.T @ np.linalg.solve(jjt + lam * lam * np.eye(len(ev)), ev)
+            trial = rot.copy()
+            dq = quat.from_rotvec(step.reshape(-1, 3))
+            trial[variables] = quat.normalize(quat.mul(dq, rot[variables]))
+            tg, tp, te = residual(trial)
+            terr = float(np.sum(te * te))
+            if terr < err:
+                rot, g, p, e, err = trial, tg, tp, te, terr
+                lam = max(lam / 3.0, 1e-9 * reach)
+                improved = True
+                break
+            lam *= 4.0
+        if not improved:
+            break
+    return rot, np.sqrt(np.sum(e * e, axis=-1)), it
+
+
+# ---------------------------------------------------------------------------
+# Warping
+# ---------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class WarpResult:
+    """The warped motion and what was done: ``motion`` and ``report()`` (JSON-able)."""
+
+    motion: Motion
+    keys: tuple[dict, ...]
+    ease: float | None
+    hold: bool
+    time_warp: dict | None
+
+    def report(self) -> dict:
+        rot = [k["error"] for k in self.keys if k["error_units"] == "rad"]
+        pos = [k["error"] for k in self.keys if k["error_units"] != "rad"]
+        return {
+            "frames": self.motion.n_frames,
+            "frame_time": self.motion.frame_time,
+            "mode": "hold" if self.hold else "ease",
+            "ease_s": None if self.hold else self.ease,
+            "time_warp": self.time_warp,
+            "keys": list(self.keys),
+            "max_rotation_error_rad": max(rot, default=0.0),
+            "max_position_error": max(pos, default=0.0),
+        }
+
+
+def warp(motion: Motion, keys: Any = None, *, time_keys: Any = None, ease: float | None = None,
+         hold: bool | None = None) -> WarpResult:
+    """Warp a motion to keyframe constraints, after an optional time warp.
+
+    Parameters
+    ----------
+    motion : Motion
+    keys : list or mapping, optional
+        A list of keys, each a mapping ``{frame: F | time: SECONDS, joint: NAME,
+        world_position | rotate_deg | position: [x, y, z]}`` (optionally ``ease:
+        SECONDS`` for that key and, for ``world_position``, ``chain: N | ANCESTOR``), or a
+        string in the :func:`parse_key` syntax; or a whole keys document ``{ease, hold,
+        keys, time_keys}``, whose settings apply unless given here.
+
+        * ``world_position``: where the joint should be (world, file units); solved by
+          IK on the ``chain`` (default: the two nearest ancestors that can move it).
+        * ``rotate_deg``: a rotation offset in the joint's local frame, intrinsic XYZ
+          degrees, applied after the joint's own rotation at that frame.
+        * ``position``: the joint's local translation at that frame (the root's is its
+          world position); ``null`` components are left free.
+    time_keys : optional
+        ``(output_time, source_time)`` seconds (see :func:`time_warp`); applied first.
+    ease : float, optional
+        Seconds each key fades in and out over (default :data:`DEFAULT_EASE`).
+    hold : bool, optional
+        Keep offsets constant before the first and after the last key of each channel
+        instead of easing them to zero.
+
+    Returns
+    -------
+    WarpResult
+        Every key is met to rounding error (checked; ``report()["keys"][i]["error"]``).
+
+    Raises
+    ------
+    SpecError
+        A malformed key (message names it and its field), an unknown joint, a frame
+        outside the clip, two keys on the same joint, channel and frame, a world target
+        out of reach.
+    """
+    doc = _read_document(keys)
+    if ease is not None and hold:
+        raise SpecError("give either ease or hold, not both")
+    if hold is None:
+        hold = bool(doc.hold) if ease is None else False
+    if ease is None:
+        ease = doc.ease if doc.ease is not None else DEFAULT_EASE
+    ease = float(ease)
+    if not hold and not ease > 0:
+        raise SpecError(f"ease must be a positive number of seconds, got {ease:g}")
+    if time_keys is None:
+        time_keys = doc.time_keys
+    tw_report = None
+    if time_keys is not None:
+        motion, tw_report = time_warp(motion, time_keys)
+    resolved = [_resolve_key(i, label, raw, motion) for i, (label, raw) in enumerate(doc.keys)]
+    if not resolved:
+        return WarpResult(motion, (), None if hold else ease, hold, tw_report)
+    out, per_key = _apply(motion, resolved, ease, hold)
+    return WarpResult(out, tuple(per_key), None if hold else ease, hold, tw_report)
+
+
+def _apply(motion: Motion, keys: list[_Key], ease: float, hold: bool,
+           ) -> tuple[Motion, list[dict]]:
+    sk = motion.skeleton
+    dt = motion.frame_time
+    rot_src, tr_src = motion.rotations, motion.translations
+    _, rest_world = forward(sk.parents, quat.identity((sk.n_joints,)), sk.offsets)
+
+    # Channels: ("rot", joint) with 3-vector offsets; ("pos", joint, axis) scalars.
+    # Each entry: frame -> (offset, ease, key).
+    explicit: dict[tuple, dict[int, tuple[NDArray, float, _Key]]] = {}
+
+    def put(channel, frame, value, key, store):
+        slot = store.setdefault(channel, {})
+        if frame in slot:
+            other = slot[frame][2]
+            what = ("rotation" if channel[0] == "rot"
+                    else f"{'XYZ'[channel[2]]} translation")
+            raise _key_error(key.label, key.index,
+                             f"{other.label} and {key.label} both set the {what} of "
+                             f"{sk.names[channel[1]]!r} at frame {frame}", key.kind)
+        slot[frame] = (value, key.ease if key.ease is not None else ease, key)
+
+    world_by_frame: dict[int, list[_Key]] = {}
+    for key in keys:
+        j, f = key.joint, key.frame
+        if key.kind == "rotate_deg":
+            offset = quat.from_euler(np.radians(key.value), "XYZ")
+            put(("rot", j), f, quat.to_rotvec(offset), key, explicit)
+        elif key.kind == "position" or (key.kind == "world_position" and j == 0):
+            for c in np.flatnonzero(~np.isnan(key.value)):
+                put(("pos", j, int(c)), f, key.value[c] - tr_src[f, j, c], key, explicit)
+        else:
+            world_by_frame.setdefault(f, []).append(key)
+
+    # World keys: resolve chains, reject a second world key on a joint at a frame and
+    # rotation keys on a chain joint at the same frame.
+    for f, group in world_by_frame.items():
+        seen: dict[int, _Key] = {}
+        for key in group:
+            if key.joint in seen:
+                raise _key_error(key.label, key.index, f"{seen[key.joint].label} and {key.label} "
+                                                       f"both set the world position of "
+                                                       f"{sk.names[key.joint]!r} at frame {f}",
+                                 key.kind)
+            seen[key.joint] = key
+            key.chain_joints = _chain_for(key, sk, rest_world)
+            for c in key.chain_joints:
+                other = explicit.get(("rot", c), {}).get(f)
+                if other is not None:
+                    raise _key_error(key.label, key.index,
+                                     f"{other[2].label} rotates {sk.names[c]!r} at frame {f}, "
+                                     f"which the IK chain of {key.label} also moves; key the "
+                                     "rotation at another frame or shorten the chain", key.kind)
+
+    times = motion.times
+    ik: dict[tuple, dict[int, tuple[NDArray, float, _Key]]] = {}
+    frames = sorted(world_by_frame)
+    for rnd in range(_IK_MAX_ROUNDS + 1):
+        channels = _merge(explicit, ik)
+        curves = _build_curves(channels, dt, hold)
+        if not frames:
+            break
+        # The final pose at each world-key frame, as the curves make it.
+        fr = np.array(frames)
+        rot_f, tr_f = _pose_at(curves, rot_src, tr_src, fr, times[fr], hold)
+        worst = 0.0
+        todo = []
+        for i, f in enumerate(frames):
+            group = world_by_frame[f]
+            _, p = forward(sk.parents, rot_f[i], tr_f[i])
+            res = np.linalg.norm(np.array([k.value for k in group]) - p[[k.joint for k in group]],
+                                 axis=-1)
+            scale = max(1.0, float(np.max(np.linalg.norm(rest_world, axis=-1))))
+            if rnd == 0 or np.max(res) > 1e3 * _IK_RTOL * scale:
+                todo.append((i, f))
+            worst = max(worst, float(np.max(res)))
+        if not todo:
+            break
+        if rnd == _IK_MAX_ROUNDS:
+            raise MotionError(f"world-position keys interact and did not converge "
+                              f"(worst miss {worst:.3g} units); spread them apart in time or "
+                              "use shorter chains")
+        for i, f in todo:
+            group = world_by_frame[f]
+            new_rot, res, iters = _solve_ik_frame(
+                sk, rot_f[i], tr_f[i], [k.joint for k in group],
+                np.array([k.value for k in group]), [k.chain_joints for k in group])
+            scale = max(1.0, float(np.max(np.linalg.norm(rest_world, axis=-1))))
+            for key, miss in zip(group, res):
+                key.ik_iterations += iters
+                if miss > 1e3 * _IK_RTOL * scale:
+                    raise _key_error(key.label, key.index,
+                                     f"target is out of reach of {sk.names[key.joint]!r} by "
+                                     f"{miss:.4g} units with chain "
+                                     f"{', '.join(sk.names[c] for c in key.chain_joints)} "
+                                     "(set chain: to a higher joint or more joints)",
+                                     "world_position")
+            owners = {}
+            for key in group:
+                for c in key.chain_joints:
+                    owners.setdefault(c, key)
+            for c, key in owners.items():
+                r = quat.to_rotvec(quat.inv_mul(rot_src[f, c], new_rot[c]))
+                slot = ik.setdefault(("rot", c), {})
+                slot[f] = (r, key.ease if key.ease is not None else ease, key)
+
+    out_rot, out_tr = _apply_curves(curves, rot_src, tr_src, times, hold)
+    result = Motion(sk, out_rot, out_tr, dt)
+    return result, _check_keys(result, motion, keys, sk, ease, hold)
+
+
+def _merge(a: dict, b: dict) -> dict:
+    out = {ch: dict(v) for ch, v in a.items()}
+    for ch, v in b.items():
+        out.setdefault(ch, {}).update(v)
+    return out
+
+
+@dataclass
+class _Curve:
+    channel: tuple
+    spline: BSpline
+    start: float
+    end: float
+
+
+def _build_curves(channels: dict, dt: float, hold: bool) -> list[_Curve]:
+    curves = []
+    for ch, slots in channels.items():
+        frames = sorted(slots)
+        values = [np.atleast_1d(slots[f][0]) for f in frames]
+        if all(not np.any(v) for v in values):
+            continue  # only zero offsets: leave the channel bit-identical
+        t = np.array(frames) * dt
+        eases = np.array([slots[f][1] for f in frames])
+        if hold:
+            groups = [np.arange(len(frames))]
+        else:
+            # Keys whose windows overlap share one curve; separate windows stay separate
+            # local edits with exact zeros between them.
+            groups, cur = [], [0]
+            for i in range(1, len(frames)):
+                if t[i] - eases[i] < t[cur[-1]] + eases[cur[-1]]:
+                    cur.append(i)
+                else:
+                    groups.append(np.array(cur))
+                    cur = [i]
+            groups.append(np.array(cur))
+        for g in groups:
+            vals = np.array([values[i] for i in g])
+            if not hold and not np.any(vals):
+                continue
+            spline, a, b = offset_spline(t[g], vals, ease=eases[g], hold=hold)
+            curves.append(_Curve(ch, spline, a, b))
+    return curves
+
+
+def _pose_at(curves: list[_Curve], rot_src, tr_src, frames: NDArray, times: NDArray,
+             hold: bool) -> tuple[NDArray, NDArray]:
+    rot = np.array(rot_src[frames])
+    tr = np.array(tr_src[frames])
+    _apply_into(curves, rot, tr, times, hold)
+    return rot, tr
+
+
+def _apply_curves(curves, rot_src, tr_src, times, hold):
+    if not curves:
+        return rot_src, tr_src
+    rot = np.array(rot_src)
+    tr = np.array(tr_src)
+    _apply_into(curves, rot, tr, times, hold)
+    return rot, tr
+
+
+def _apply_into(curves: list[_Curve], rot: NDArray, tr: NDArray, times: NDArray,
+                hold: bool) -> None:
+    """Add the offsets of ``curves`` to ``rot``/``tr`` (frames at ``times``) in place."""
+    for cv in curves:
+        mask, vals = _eval_offsets(cv.spline, cv.start, cv.end, hold, times)
+        if not mask.any():
+            continue
+        if cv.channel[0] == "rot":
+            j = cv.channel[1]
+            q = quat.mul(rot[mask, j], quat.from_rotvec(vals))
+            rot[mask, j] = q / np.linalg.norm(q, axis=-1, keepdims=True)
+        else:
+            _, j, c = cv.channel
+            tr[mask, j, c] += vals[:, 0]
+
+
+def _check_keys(result: Motion, source: Motion, keys: list[_Key], sk: Skeleton, ease: float,
+                hold: bool) -> list[dict]:
+    """How closely the warped motion meets every key (and what each key did)."""
+    frames = sorted({k.frame for k in keys})
+    pos = {}
+    need_fk = [f for f in frames if any(k.frame == f and k.kind == "world_position"
+                                        for k in keys)]
+    if need_fk:
+        _, p = forward(sk.parents, result.rotations[need_fk], result.translations[need_fk])
+        pos = dict(zip(need_fk, p))
+    out = []
+    for key in keys:
+        f, j = key.frame, key.joint
+        entry: dict[str, Any] = {"key": key.label, "joint": sk.names[j], "frame": f,
+                                 "time_s": f * result.frame_time, "kind": key.kind}
+        if key.snapped is not None:
+            entry["time_asked_s"] = key.snapped
+        if key.kind == "rotate_deg":
+            want = quat.mul(source.rotations[f, j], quat.from_euler(np.radians(key.value), "XYZ"))
+            entry["error"] = float(quat.angle(result.rotations[f, j], want))
+            entry["error_units"] = "rad"
+        elif key.kind == "position" or j == 0:
+            asked = ~np.isnan(key.value)
+            entry["error"] = float(np.max(np.abs(result.translations[f, j, asked]
+                                                 - key.value[asked])))
+            entry["error_units"] = "file units"
+        else:
+            entry["error"] = float(np.linalg.norm(pos[f][j] - key.value))
+            entry["error_units"] = "file units"
+            entry["ik_chain"] = [sk.names[c] for c in key.chain_joints]
+            entry["ik_iterations"] = key.ik_iterations
+        entry["value"] = [None if np.isnan(v) else float(v) for v in key.value]
+        if hold:
+            entry["window_s"] = None
+        else:
+            e = key.ease if key.ease is not None else ease
+            entry["window_s"] = [f * result.frame_time - e, f * result.frame_time + e]
+        out.append(entry)
+    return out
