@@ -33,7 +33,7 @@ from mocapcli.errors import MotionError
 from mocapcli.ops.timing import resample, sample
 
 __all__ = ["blend", "BlendResult", "mix", "transition_motions", "idw_weights",
-           "target_weights", "inertialize_curve", "weight_curve", "ALIGNS", "CURVES",
+           "target_weights", "inertialize_curve", "inertialization_polynomial", "weight_curve", "ALIGNS", "CURVES",
            "METHODS"]
 
 ALIGNS = ("length", "dtw")
@@ -404,25 +404,38 @@ def inertialize_curve(x0: ArrayLike, v0: ArrayLike, t1: float, t: ArrayLike,
     ``a0 = max(0, (-8 v0 t1 - 20 x0) / t1^2)``; then the quintic
     ``A t^5 + B t^4 + C t^3 + a0/2 t^2 + v0 t + x0`` meets the end conditions.
     """
+    sign, coef, T1 = inertialization_polynomial(x0, v0, t1)
+    t = np.asarray(t, dtype=np.float64)
+    tt = t.reshape((1,) * sign.ndim + (-1,))
+    val = coef[..., :1]
+    for i in range(1, 6):
+        val = val * tt + coef[..., i:i + 1]
+    val = np.where(tt < T1[..., None], val, 0.0)
+    return sign[..., None] * val
+
+
+def inertialization_polynomial(x0: ArrayLike, v0: ArrayLike, t1: float,
+                               ) -> tuple[NDArray, NDArray, NDArray]:
+    """``(sign, coefficients (..., 6), t1 (...))`` of :func:`inertialize_curve`: the offset
+    is ``sign * polyval(coefficients, t)`` for ``t < t1`` (highest power first) and 0
+    after; ``t1`` is the possibly shortened decay time (0: no offset to decay)."""
     x0 = np.asarray(x0, dtype=np.float64)
     v0 = np.broadcast_to(np.asarray(v0, dtype=np.float64), x0.shape)
-    t = np.asarray(t, dtype=np.float64)
     sign = np.where(x0 < 0, -1.0, np.where(x0 > 0, 1.0, np.where(v0 < 0, -1.0, 1.0)))
     x, v = x0 * sign, v0 * sign
     T1 = np.full(x.shape, float(t1))
-    shorten = v < 0
-    T1 = np.where(shorten, np.minimum(T1, -5.0 * x / np.where(shorten, v, -1.0)), T1)
+    toward = v < 0
+    # Moving towards zero fast enough to cross it within t1: end earlier instead.
+    T1 = np.where(toward, np.minimum(T1, -5.0 * x / np.where(toward, v, -1.0)), T1)
     live = T1 > 0
     T = np.where(live, T1, 1.0)
     a = np.maximum(0.0, (-8.0 * v * T - 20.0 * x) / (T * T))
     A = -(a * T ** 2 + 6.0 * v * T + 12.0 * x) / (2.0 * T ** 5)
     B = (3.0 * a * T ** 2 + 16.0 * v * T + 30.0 * x) / (2.0 * T ** 4)
     C = -(3.0 * a * T ** 2 + 12.0 * v * T + 20.0 * x) / (2.0 * T ** 3)
-    tt = t.reshape((1,) * x.ndim + (-1,))
-    e = lambda z: z[..., None]  # noqa: E731
-    val = ((((e(A) * tt + e(B)) * tt + e(C)) * tt + e(a) / 2.0) * tt + e(v)) * tt + e(x)
-    val = np.where((tt < e(T)) & e(live), val, 0.0)
-    return e(sign) * val
+    coef = np.stack([A, B, C, a / 2.0, v, x], axis=-1)
+    coef = np.where(live[..., None], coef, 0.0)
+    return sign, coef, np.where(live, T1, 0.0)
 
 
 def _rigid_ground(rot: NDArray, tr: NDArray, yaw: float, from_pt: NDArray, to_pt: NDArray,

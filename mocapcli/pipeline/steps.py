@@ -161,3 +161,37 @@ register(Step(
      Param("order", "choice", None, "rotation order for every joint",
            choices=("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX"))),
     "The `convert` command's edits in one step: trim, fps, scale, mirror, rotation order."))
+
+# ----------------------------------------------------------------------- warp, blend
+from mocapcli.ops import blend as _blend  # noqa: E402
+from mocapcli.ops import warp as _warp  # noqa: E402
+
+register(Step(
+    "warp", _warp.warp,
+    (_MOTION,
+     Param("keys", "data", None, "keys: a list of {frame | time, joint, world_position | "
+                                 "rotate_deg | position, ease, chain} (or a keys file)"),
+     Param("time_keys", "data", None, "time warp: [[output_s, source_s], ...], applied first"),
+     Param("ease", "float", None, "seconds each key fades in and out over (default 0.5)",
+           minimum=1e-9),
+     Param("hold", "bool", None, "keep offsets constant outside the keys instead of easing")),
+    "Motion warping to keyframe constraints (C2 exp-map offsets) after an optional time warp."))
+
+register(Step(
+    "blend", _blend.blend,
+    (Param("motions", "motions", help="the clips to blend (same skeleton)"),
+     Param("weight", "float", None, "two clips: 0 = first, 1 = second"),
+     Param("weights", "floats", None, "one weight per clip (normalized)"),
+     Param("align", "choice", "length", "time correspondence", choices=_blend.ALIGNS),
+     Param("target_joint", "str", None, "IDW blend: joint measured in each clip"),
+     Param("target_pos", "floats", None, "IDW blend: target position [x, y, z]"),
+     Param("at_frame", "int", None, "IDW blend: frame where the joint is measured", minimum=0),
+     Param("power", "float", 1.0, "IDW exponent", minimum=1e-9),
+     Param("transition", "bool", False, "join the two clips with a transition"),
+     Param("at", "int", None, "transition: first clip's switch frame", minimum=1),
+     Param("frames", "int", None, "transition: length in frames", minimum=1),
+     Param("curve", "choice", "quintic", "crossfade weight curve", choices=_blend.CURVES),
+     Param("method", "choice", "crossfade", "transition method", choices=_blend.METHODS),
+     Param("up", "choice", "auto", "up axis", choices=("auto", "y", "z"))),
+    "Weighted, target (IDW) or transition blend of clips (root in the heading frame).",
+    motion_param=None))
