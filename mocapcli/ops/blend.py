@@ -138,14 +138,17 @@ def _root_track(rot: NDArray, tr: NDArray, skeleton: Skeleton, b: int, up: str) 
 
 
 def _blend_roots(tracks: list[_Root], w: NDArray, up: str, *, start: tuple | None = None,
-                 ) -> tuple[NDArray, NDArray, NDArray, NDArray]:
+                 absolute_yaw: bool = False) -> tuple[NDArray, NDArray, NDArray, NDArray]:
     """World position ``(n, 3)`` and rotation ``(n, 4)`` of the blended body root, and
     its integrated ground point ``(n, 3)`` and heading ``(n,)``.
 
     ``w`` is ``(N,)`` or per frame ``(n, N)``. Per-frame planar displacements (in each
     clip's heading frame), turning rates and heights are blended linearly; the
     heading-relative rotations by slerp (two clips) or Markley's average; the path is
-    integrated from ``start = (ground, yaw)`` (default: the blended start).
+    integrated from ``start = (ground, yaw)`` (default: the blended start). With
+    ``absolute_yaw`` (clips already turned to face the same way, as in a transition) the
+    headings themselves are blended instead of their rates, so the blend ends facing
+    exactly as the last clip does.
     """
     n = tracks[0].yaw.shape[0]
     W = np.broadcast_to(np.asarray(w, dtype=np.float64), (n, len(tracks)))
@@ -173,7 +176,12 @@ def _blend_roots(tracks: list[_Root], w: NDArray, up: str, *, start: tuple | Non
             local_step = quat.mul_vec(quat.inv(yaw_rotation(t.yaw[:-1], up)),
                                       np.diff(t.ground, axis=0))
             step += wi[:-1, None] * local_step
-    yaw = np.concatenate([[yaw0], yaw0 + np.cumsum(dyaw)])
+    if absolute_yaw:
+        ref = tracks[0].yaw[0]
+        yaw = sum(W[:, i] * (t.yaw + 2 * np.pi * np.round((ref - t.yaw[0]) / (2 * np.pi)))
+                  for i, t in enumerate(tracks))
+    else:
+        yaw = np.concatenate([[yaw0], yaw0 + np.cumsum(dyaw)])
     world_step = quat.mul_vec(yaw_rotation(yaw[:-1], up), step)
     ground = np.concatenate([np.asarray(g0)[None], g0 + np.cumsum(world_step, axis=0)])
     ground[:, upi] = 0.0
@@ -458,6 +466,30 @@ def _rigid_ground(rot: NDArray, tr: NDArray, yaw: float, from_pt: NDArray, to_pt
     return rot, tr
 
 
+#: Seconds of heading history a transition's alignment is fitted over (about a step
+#: cycle of a walk).
+HEADING_WINDOW = 1.0
+
+
+def _smooth_yaw(yaw: NDArray, frame: int, frame_time: float) -> float:
+    """The heading at ``frame``, smoothed over a window of :data:`HEADING_WINDOW` seconds
+    around it (shifted inwards at the clip's ends): removes the pelvis swing but keeps a
+    steady turn."""
+    n = len(yaw)
+    half = max(1, int(round(0.5 * HEADING_WINDOW / frame_time)))
+    lo, hi = frame - half, frame + half + 1
+    if lo < 0:
+        lo, hi = 0, min(n, hi - lo)
+    if hi > n:
+        lo, hi = max(0, lo - (hi - n)), n
+    if hi - lo < 3:
+        return float(yaw[frame])
+    # Mean and end-to-end slope: both cancel an oscillation whose period is the window
+    # (a least-squares line would not: a sine over one period has a slope).
+    slope = (yaw[hi - 1] - yaw[lo]) / (hi - 1 - lo)
+    return float(np.mean(yaw[lo:hi]) + slope * (frame - 0.5 * (lo + hi - 1)))
+
+
 def _rotvec_near(r: NDArray, ref: NDArray) -> NDArray:
     """The rotation vector of the same rotation as ``r`` (``r`` or the one on the other
     side of the half turn) closest to ``ref``."""
@@ -509,9 +541,12 @@ def transition_motions(a: Motion, b: Motion, at: int, frames: int, *, curve: str
     bj = body_root(sk)
     ta = _root_track(a.rotations, a.translations, sk, bj, up)
     tb = _root_track(b.rotations, b.translations, b.skeleton, bj, up)
-    brot, btr = _rigid_ground(np.array(b.rotations), np.array(b.translations),
-                              float(ta.yaw[at] - tb.yaw[0]), tb.ground[0], ta.ground[at], up,
-                              b.skeleton)
+    # Headings are compared smoothed over about a gait cycle: the facing read from the
+    # hips swings with the pelvis, and two clips at different phases of their step would
+    # otherwise be turned by that swing.
+    turn = _smooth_yaw(ta.yaw, at, a.frame_time) - _smooth_yaw(tb.yaw, 0, b.frame_time)
+    brot, btr = _rigid_ground(np.array(b.rotations), np.array(b.translations), float(turn),
+                              tb.ground[0], ta.ground[at], up, b.skeleton)
     fixed = ~sk.animated_translation
     btr[:, fixed] = sk.offsets[fixed]
     if method == "crossfade":
@@ -527,10 +562,13 @@ def transition_motions(a: Motion, b: Motion, at: int, frames: int, *, curve: str
         rot[:, :bj] = a.rotations[ref_frames, :bj]
         tr[:, :bj] = a.translations[ref_frames, :bj]
     _place_body_root(sk, rot, tr, bj, pos, q)
-    rot = np.concatenate([a.rotations[:at], rot])
-    tr = np.concatenate([a.translations[:at], tr])
     tr[:, fixed] = sk.offsets[fixed]
-    return Motion(sk, quat.unroll(quat.normalize(rot), axis=0), tr, a.frame_time)
+    # a's frames are kept as they are; the new ones continue their signs.
+    rot = quat.normalize(rot)
+    rot[0] = quat.align_hemisphere(rot[0], a.rotations[at - 1])
+    rot = np.concatenate([a.rotations[:at], quat.unroll(rot, axis=0)])
+    tr = np.concatenate([a.translations[:at], tr])
+    return Motion(sk, rot, tr, a.frame_time)
 
 
 def _crossfade(a: Motion, brot: NDArray, btr: NDArray, at: int, frames: int, curve: str,
@@ -545,7 +583,8 @@ def _crossfade(a: Motion, brot: NDArray, btr: NDArray, at: int, frames: int, cur
     ta = _root_track(arot, atr, sk, bj, up)
     tb = _root_track(brot[:N], btr[:N], sk, bj, up)
     W = np.stack([1.0 - alpha, alpha], axis=1)
-    pos, q, ground, yaw = _blend_roots([ta, tb], W, up, start=(ta.ground[0], ta.yaw[0]))
+    pos, q, ground, yaw = _blend_roots([ta, tb], W, up, start=(ta.ground[0], ta.yaw[0]),
+                                       absolute_yaw=True)
     if brot.shape[0] == N:
         return rot, tr, pos, q
     # The rest of b continues rigidly from the blended root's last ground point and

@@ -1,0 +1,417 @@
+"""Blends: identities, symmetry, heading-frame roots, IDW weights, transitions."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from warpblend_support import human_skeleton, walk
+
+from conftest import real_file
+from mocapcli.core import quat
+from mocapcli.core.heading import heading_frame
+from mocapcli.core.kinematics import world_positions
+from mocapcli.core.motion import Motion
+from mocapcli.errors import MotionError
+from mocapcli.io.bvh import read_bvh
+from mocapcli.ops.blend import blend, idw_weights, inertialization_polynomial, \
+    inertialize_curve, mix, weight_curve
+
+#: Blend identities hold to rounding of a few quaternion products (radians).
+ROT_TOL = 1e-9
+#: Root positions are re-integrated over the clip: rounding grows with path length
+#: (a few metres in centimetres here), still far below 1e-9 of the body size.
+POS_TOL = 1e-9 * 200
+#: "No pop": a frame-to-frame change may exceed the inputs' own largest change of that
+#: joint by this factor (the research criterion for crossfade window edges).
+POP_FACTOR = 1.1
+
+
+def _negated(m: Motion) -> Motion:
+    return m.replace(rotations=-m.rotations)
+
+
+@pytest.fixture(scope="module")
+def pair():
+    a = walk(90, speed=120, amplitude=1.0)
+    b = walk(90, speed=150, amplitude=1.4, lean_deg=12, phase=0.3, heading_deg=35,
+             start=(40, -25))
+    return a, b
+
+
+def _close(x: Motion, y: Motion, rot_tol=ROT_TOL, pos_tol=POS_TOL):
+    assert x.n_frames == y.n_frames
+    assert quat.angle(x.rotations, y.rotations).max() < rot_tol
+    assert np.abs(world_positions(x) - world_positions(y)).max() < pos_tol
+
+
+# ---------------------------------------------------------------------- identities
+
+@pytest.mark.parametrize("w", [0.0, 0.25, 0.5, 0.8, 1.0, 1.3])
+def test_blend_of_a_clip_with_itself_is_the_clip(pair, w):
+    a, _ = pair
+    _close(blend([a, a], weight=w).motion, a)
+
+
+def test_blend_of_three_copies_is_the_clip(pair):
+    a, _ = pair
+    _close(blend([a, a, a], weights=[0.2, 0.5, 0.3]).motion, a)
+
+
+def test_end_weights_give_the_inputs_exactly(pair):
+    a, b = pair
+    for w, want in ((0.0, a), (1.0, b)):
+        out = blend([a, b], weight=w).motion
+        np.testing.assert_array_equal(out.rotations, want.rotations)
+        np.testing.assert_array_equal(out.translations, want.translations)
+    out = blend([a, b, a], weights=[0, 3, 0]).motion
+    np.testing.assert_array_equal(out.rotations, b.rotations)
+
+
+@pytest.mark.parametrize("w", [0.1, 0.5, 0.77])
+def test_blend_is_symmetric(pair, w):
+    a, b = pair
+    _close(blend([a, b], weight=w).motion, blend([b, a], weight=1 - w).motion)
+
+
+def test_many_way_blend_does_not_depend_on_order(pair):
+    a, b = pair
+    c = walk(90, speed=100, amplitude=0.7, phase=-0.4, heading_deg=-20)
+    x = blend([a, b, c], weights=[0.2, 0.3, 0.5]).motion
+    y = blend([c, a, b], weights=[0.5, 0.2, 0.3]).motion
+    _close(x, y)
+
+
+def test_quaternions_stay_unit(pair):
+    a, b = pair
+    for out in (blend([a, b], weight=0.4).motion, blend([a, b, a], weights=[1, 2, 3]).motion,
+                blend([a, b], transition=True, at=30, frames=12).motion,
+                blend([a, b], transition=True, at=30, frames=12, method="inertialize").motion):
+        assert np.abs(np.linalg.norm(out.rotations, axis=-1) - 1).max() < 1e-12
+
+
+def test_opposite_signs_do_not_flip(pair):
+    a, _ = pair
+    for w in (0.3, 0.5, 0.9):
+        _close(blend([a, _negated(a)], weight=w).motion, a)
+    _close(blend([a, _negated(a), a], weights=[1, 1, 1]).motion, a)
+
+
+def test_slerp_turns_each_joint_by_w_of_the_way(pair):
+    a, b = pair
+    w = 0.3
+    out = blend([a, b], weight=w).motion
+    body = [j for j in range(1, a.n_joints) if a.skeleton.rotation_order(j)]
+    full = quat.angle(a.rotations[:, body], b.rotations[:, body])
+    part = quat.angle(a.rotations[:, body], out.rotations[:, body])
+    np.testing.assert_allclose(part, w * full, atol=ROT_TOL)
+
+
+# -------------------------------------------------------------------- the root
+
+def test_walks_facing_different_ways_blend_into_a_walk():
+    a = walk(120, heading_deg=0, speed=120)
+    b = walk(120, heading_deg=90, speed=120)
+    out = blend([a, b], weight=0.5).motion
+    root = out.translations[:, 0]
+    travel = np.linalg.norm(root[-1, [0, 2]] - root[0, [0, 2]])
+    own = np.linalg.norm(a.translations[-1, 0, [0, 2]] - a.translations[0, 0, [0, 2]])
+    # A world-space average would cover cos(45 deg) = 71% of the distance.
+    assert abs(travel / own - 1) < 1e-9
+    direction = np.degrees(np.arctan2(*(root[-1, [0, 2]] - root[0, [0, 2]])))
+    assert abs(direction - 45) < 1e-6
+    yaw = np.degrees(heading_frame(out, "y").yaw)
+    yaw_a = np.degrees(heading_frame(a, "y").yaw)
+    np.testing.assert_allclose(yaw - yaw_a, 45, atol=1e-6)
+
+
+def test_turning_rates_are_blended():
+    a = walk(90, turn_deg_per_s=0)
+    b = walk(90, turn_deg_per_s=60)
+    out = blend([a, b], weight=0.5).motion
+    yaw = np.degrees(heading_frame(out, "y").yaw)
+    ya, yb = (np.degrees(heading_frame(m, "y").yaw) for m in (a, b))
+    np.testing.assert_allclose(yaw - yaw[0], 0.5 * ((ya - ya[0]) + (yb - yb[0])), atol=1e-6)
+
+
+def test_reference_root_rig_blends_like_the_plain_one():
+    sk = human_skeleton(reference_root=True)
+    a = walk(60, skeleton=sk)
+    b = walk(60, skeleton=sk, heading_deg=80, amplitude=1.3, speed=140)
+    plain_a, plain_b = walk(60), walk(60, heading_deg=80, amplitude=1.3, speed=140)
+    out = blend([a, b], weight=0.4).motion
+    ref = blend([plain_a, plain_b], weight=0.4).motion
+    # Same world motion of every body joint (joint_Root is the extra first joint).
+    np.testing.assert_allclose(world_positions(out)[:, 1:], world_positions(ref), atol=1e-9)
+
+
+def test_different_lengths_are_time_normalized():
+    a = walk(61, period=1.0)
+    b = walk(91, period=1.5)
+    out = blend([a, b], weight=0.5).motion
+    assert out.n_frames == 76
+    # Same phase in both clips: a copy stretched to b's length blends into b's timing.
+    a_long = blend([a, b], weight=1.0).motion
+    assert a_long.n_frames == 91
+
+
+def test_dtw_alignment_says_what_it_needs(pair):
+    a, b = pair
+    with pytest.raises(MotionError, match="dtw"):
+        blend([a, b], weight=0.5, align="dtw")
+
+
+def test_mismatched_skeletons_name_the_joints(pair):
+    a, _ = pair
+    other = walk(20, skeleton=human_skeleton(reference_root=True))
+    with pytest.raises(MotionError, match="only in second: joint_Root"):
+        blend([a, other], weight=0.5, names=["a.bvh", "b.bvh"])
+    sk = a.skeleton
+    renamed = sk.with_names(tuple("LeftHandX" if n == "LeftHand" else n for n in sk.names))
+    c = Motion(renamed, a.rotations, a.translations, a.frame_time)
+    with pytest.raises(MotionError, match=r"\(a.bvh vs b.bvh\).*only in first: LeftHand\b"):
+        blend([a, c], weight=0.5, names=["a.bvh", "b.bvh"])
+
+
+@pytest.mark.parametrize("kwargs, words", [
+    ({"weight": 0.5, "weights": [1, 1]}, "choose one of"),
+    ({"weights": [1, -1]}, "non-negative"),
+    ({"weights": [1, 1, 1]}, "3 weights for 2 clips"),
+    ({"target_joint": "Head"}, "missing target_pos, at_frame"),
+    ({"transition": True, "at": 10}, "needs at .* and frames"),
+    ({"at": 10, "frames": 3}, "for transitions"),
+    ({"transition": True, "at": 0, "frames": 3}, "outside clip 0"),
+    ({"transition": True, "at": 85, "frames": 10}, "needs clip 0 to have 95 frames"),
+    ({"weight": 0.5, "align": "speed"}, "unknown alignment"),
+])
+def test_bad_blend_requests(pair, kwargs, words):
+    a, b = pair
+    with pytest.raises(MotionError, match=words):
+        blend([a, b], **kwargs)
+
+
+# --------------------------------------------------------------------------- IDW
+
+def test_idw_weights_properties():
+    rng = np.random.default_rng(7)
+    for _ in range(200):
+        n = int(rng.integers(2, 7))
+        pts = rng.normal(0, 50, (n, 3))
+        x = rng.normal(0, 50, 3)
+        p = float(rng.uniform(0.5, 3))
+        w = idw_weights(pts, x, p)
+        assert np.all(w >= 0) and abs(w.sum() - 1) < 1e-12
+        perm = rng.permutation(n)
+        np.testing.assert_allclose(idw_weights(pts[perm], x, p), w[perm], atol=1e-15)
+        a = 1 / np.linalg.norm(pts - x, axis=-1) ** p
+        np.testing.assert_allclose(w, a / a.sum(), rtol=1e-12)
+    pts = rng.normal(0, 1, (4, 3))
+    np.testing.assert_array_equal(idw_weights(pts, pts[2]), [0, 0, 1, 0])
+
+
+def test_target_blend_reproduces_an_example_at_the_target(pair):
+    a, b = pair
+    c = walk(90, amplitude=0.6, heading_deg=-30)
+    j = a.skeleton.joint_index("RightHand")
+    target = world_positions(b)[40, j]
+    r = blend([a, b, c], target_joint="RightHand", target_pos=target, at_frame=40)
+    assert r.report()["weights"] == [0.0, 1.0, 0.0]
+    np.testing.assert_array_equal(r.motion.rotations, b.rotations)
+    assert r.report()["blend_distance"] == 0.0
+
+
+def test_target_blend_weights_follow_the_formula(pair):
+    a, b = pair
+    c = walk(90, amplitude=0.6, heading_deg=-30)
+    target = [10.0, 100.0, 30.0]
+    for power in (1.0, 2.0):
+        rep = blend([a, b, c], target_joint="LeftHand", target_pos=target, at_frame=20,
+                    power=power).report()
+        d = np.array(rep["distances"])
+        want = d ** -power / np.sum(d ** -power)
+        np.testing.assert_allclose(rep["weights"], want, rtol=1e-12)
+    with pytest.raises(MotionError, match="frame 200 is outside clip 0"):
+        blend([a, b], target_joint="LeftHand", target_pos=target, at_frame=200)
+    with pytest.raises(MotionError, match="unknown joint 'Nope'"):
+        blend([a, b], target_joint="Nope", target_pos=target, at_frame=2)
+
+
+# -------------------------------------------------------------------- transitions
+
+def _pops(m: Motion):
+    p = world_positions(m)
+    dp = np.linalg.norm(np.diff(p, axis=0), axis=-1)
+    dr = quat.angle(m.rotations[1:], m.rotations[:-1])
+    return dp, dr
+
+
+@pytest.mark.parametrize("method", ["crossfade", "inertialize"])
+@pytest.mark.parametrize("curve", ["smoothstep", "quintic"])
+def test_transition_structure_and_alignment(pair, method, curve):
+    a, b = pair
+    at, n = 40, 15
+    out = blend([a, b], transition=True, at=at, frames=n, method=method, curve=curve).motion
+    assert out.n_frames == at + b.n_frames
+    np.testing.assert_array_equal(out.rotations[:at], a.rotations[:at])
+    np.testing.assert_array_equal(out.translations[:at], a.translations[:at])
+    # After the window: b's own joint rotations, and b's root path turned rigidly.
+    body = list(range(1, a.n_joints))
+    assert quat.angle(out.rotations[at + n:, body], b.rotations[n:, body]).max() < ROT_TOL
+    pb = world_positions(b)[n:, 0]
+    po = world_positions(out)[at + n:, 0]
+    db = np.linalg.norm(np.diff(pb[:, [0, 2]], axis=0), axis=-1)
+    do = np.linalg.norm(np.diff(po[:, [0, 2]], axis=0), axis=-1)
+    np.testing.assert_allclose(do, db, atol=1e-9)
+    np.testing.assert_allclose(po[:, 1], pb[:, 1], atol=1e-9)
+
+
+@pytest.mark.parametrize("method", ["crossfade", "inertialize"])
+def test_transition_has_no_pop(pair, method):
+    a, b = pair
+    at, n = 40, 20
+    out = blend([a, b], transition=True, at=at, frames=n, method=method).motion
+    dp, dr = _pops(out)
+    pa, ra = _pops(a)
+    pb, rb = _pops(b)
+    lim_p = POP_FACTOR * np.maximum(pa.max(axis=0), pb.max(axis=0))
+    lim_r = POP_FACTOR * np.maximum(ra.max(axis=0), rb.max(axis=0))
+    edges = [at - 1, at] if method == "inertialize" else [at - 1, at + n - 1]
+    for k in edges:
+        assert np.all(dp[k] <= lim_p), (k, dp[k] - lim_p)
+        assert np.all(dr[k] <= lim_r + 1e-12), (k, dr[k] - lim_r)
+    if method == "crossfade":
+        # The velocity is continuous too: the change of the frame-to-frame step at the
+        # window edges is no larger than the inputs' own. (Inertialization matches the
+        # velocity at the switch but, by design, not the acceleration: Bollo's initial
+        # acceleration is chosen to avoid overshoot.)
+        acc = lambda m: np.linalg.norm(np.diff(world_positions(m), 2, axis=0), axis=-1)  # noqa: E731
+        lim_a = POP_FACTOR * np.maximum(acc(a).max(axis=0), acc(b).max(axis=0))
+        for k in edges:
+            assert np.all(acc(out)[k - 1:k + 1] <= lim_a)
+        # Inertialization may move a little faster than either clip inside the window
+        # while it decays a posture difference; a crossfade never does here.
+        assert np.all(dp.max(axis=0) <= lim_p)
+
+
+def test_transition_between_headings_90_degrees_apart_has_no_yaw_pop():
+    a = walk(80, heading_deg=0)
+    b = walk(80, heading_deg=90)
+    ya = np.degrees(heading_frame(a, "y").yaw)
+    for method in ("crossfade", "inertialize"):
+        out = blend([a, b], transition=True, at=40, frames=15, method=method).motion
+        yaw = np.degrees(heading_frame(out, "y").yaw)
+        own = np.abs(np.diff(ya)).max()
+        assert np.abs(np.diff(yaw)).max() <= POP_FACTOR * own + 1e-9
+        # b was turned to carry on in a's direction: the heading averaged over a step
+        # cycle (30 frames) is a's.
+        assert abs(yaw[-30:].mean() - ya[25:55].mean()) < 0.5
+
+
+def test_inertialized_transition_keeps_the_switch_frame_and_velocity(pair):
+    a, b = pair
+    at = 40
+    out = blend([a, b], transition=True, at=at, frames=10, method="inertialize").motion
+    np.testing.assert_allclose(world_positions(out)[at], world_positions(a)[at], atol=1e-9)
+    assert quat.angle(out.rotations[at], a.rotations[at]).max() < ROT_TOL
+
+
+def test_crossfade_weight_curves():
+    s = np.linspace(0, 1, 101)
+    for curve, order in (("smoothstep", 1), ("quintic", 2)):
+        w = weight_curve(s, curve)
+        assert w[0] == 0 and w[-1] == 1 and np.all(np.diff(w) >= 0)
+        np.testing.assert_allclose(w + weight_curve(1 - s, curve), 1.0, atol=1e-15)
+    with pytest.raises(MotionError, match="unknown weight curve"):
+        weight_curve(s, "cosine")
+
+
+def test_inertialization_polynomial_properties():
+    """20k random offsets: the research note's criteria."""
+    rng = np.random.default_rng(11)
+    x0 = rng.normal(0, 1, 20000) * rng.choice([1e-3, 1, 100], 20000)
+    v0 = rng.normal(0, 5, 20000) * rng.choice([1e-3, 1, 100], 20000)
+    t1 = 0.5
+    sign, coef, T = inertialization_polynomial(x0, v0, t1)
+    live = T > 0
+    assert np.all(T <= t1)
+    for c, tt, xx, vv, s in zip(coef[live], T[live], x0[live], v0[live], sign[live]):
+        p = np.poly1d(c)
+        scale = abs(xx) + abs(vv) * tt
+        assert abs(s * p(0) - xx) <= 1e-12 * scale
+        assert abs(s * p.deriv()(0) - vv) <= 1e-12 * (abs(vv) + abs(xx) / tt)
+        assert abs(p(tt)) <= 1e-12 * scale
+        assert abs(p.deriv()(tt)) * tt <= 1e-11 * scale
+        assert abs(p.deriv(2)(tt)) * tt * tt <= 1e-10 * scale
+    # No overshoot: sampled densely, the offset never crosses zero.
+    t = np.linspace(0, t1, 401)
+    x = inertialize_curve(x0, v0, t1, t)
+    start_sign = np.where(x0 != 0, np.sign(x0), np.sign(v0))
+    assert np.all(x * start_sign[:, None] >= -1e-12 * (np.abs(x0) + np.abs(v0))[:, None])
+    assert np.all(inertialize_curve(x0, v0, t1, np.array([t1, 2 * t1])) == 0)
+
+
+# ------------------------------------------------------------------------ real data
+
+BANDAI1 = "bandai-namco/dataset-1/dataset-1_walk_{}_001.bvh"
+BANDAI2 = "bandai-namco/dataset-2/dataset-2_walk_{}.bvh"
+
+
+@pytest.mark.realdata
+@pytest.mark.parametrize("first, second", [
+    (BANDAI1.format("normal"), BANDAI1.format("tired")),
+    (BANDAI2.format("normal_001"), BANDAI2.format("exhausted_001")),
+    ("jaanga-cookbook/bvh-cmu-daz/16_15.bvh", "jaanga-cookbook/bvh-cmu-daz/16_31.bvh"),
+])
+def test_real_walk_blends(real_data, first, second):
+    a = read_bvh(str(real_file(real_data, first)))
+    b = read_bvh(str(real_file(real_data, second)))
+    # Bandai bone offsets differ by up to 0.04 cm between takes: blended too.
+    _close(blend([a, a], weight=0.6).motion, a, pos_tol=1e-9 * 1000)
+    for w, want in ((0.0, a), (1.0, b)):
+        np.testing.assert_array_equal(blend([a, b], weight=w).motion.rotations, want.rotations)
+    half = blend([a, b], weight=0.5).motion
+    assert half.n_frames == int(np.rint((a.n_frames + b.n_frames - 2) / 2)) + 1
+    assert np.abs(np.linalg.norm(half.rotations, axis=-1) - 1).max() < 1e-12
+    _close(half, blend([b, a], weight=0.5).motion, pos_tol=1e-9 * 1000)
+    # A walk blended with a walk still walks: it covers ground between the two.
+    dist = [np.linalg.norm(world_positions(m)[-1, 1, [0, 2]] - world_positions(m)[0, 1, [0, 2]])
+            for m in (a, b, half)]
+    assert min(dist[:2]) * 0.9 <= dist[2] <= max(dist[:2]) * 1.1
+
+
+@pytest.mark.realdata
+@pytest.mark.parametrize("method", ["crossfade", "inertialize"])
+def test_real_bandai_transition_has_no_pop(real_data, method):
+    a = read_bvh(str(real_file(real_data, BANDAI1.format("normal"))))
+    b = read_bvh(str(real_file(real_data, BANDAI1.format("tired"))))
+    at, n = 100, 30
+    out = blend([a, b], transition=True, at=at, frames=n, method=method).motion
+    assert out.n_frames == at + b.n_frames
+    dp, dr = _pops(out)
+    pa, ra = _pops(a)
+    pb, rb = _pops(b)
+    lim_p = POP_FACTOR * np.maximum(pa.max(axis=0), pb.max(axis=0))
+    lim_r = POP_FACTOR * np.maximum(ra.max(axis=0), rb.max(axis=0))
+    assert np.all(dp.max(axis=0) <= lim_p)
+    edges = [at - 1, at] if method == "inertialize" else [at - 1, at + n - 1]
+    for k in edges:
+        assert np.all(dr[k] <= lim_r)
+    if method == "crossfade":
+        assert np.all(dr.max(axis=0) <= lim_r)
+
+
+@pytest.mark.realdata
+def test_real_cmu_three_way_and_target_blend(real_data):
+    files = ["16_15", "16_31", "07_03"]
+    clips = [read_bvh(str(real_file(real_data, f"jaanga-cookbook/bvh-cmu-daz/{f}.bvh")))
+             for f in files]
+    clips = [c.frames(slice(0, 240)) for c in clips]
+    out = blend(clips, weights=[1, 1, 1]).motion
+    perm = blend([clips[2], clips[0], clips[1]], weights=[1, 1, 1]).motion
+    _close(out, perm, pos_tol=1e-9 * 1000)
+    j = clips[0].skeleton.joint_index("rHand")
+    target = world_positions(clips[1])[100, j]
+    r = blend(clips, target_joint="rHand", target_pos=target, at_frame=100)
+    assert r.report()["weights"] == [0.0, 1.0, 0.0]
+    w = blend(clips, target_joint="rHand", target_pos=target + [5, 0, 0], at_frame=100,
+              power=2).report()["weights"]
+    assert np.argmax(w) == 1 and abs(sum(w) - 1) < 1e-12 and min(w) >= 0
