@@ -4,8 +4,16 @@ from __future__ import annotations
 
 import click
 
-from mocapcli.cli.common import echo_json, format_option, json_option, load_motion, \
-    nonroot_option, output_option, precision_option, save_motion
+from mocapcli.cli.common import (
+    echo_json,
+    format_option,
+    json_option,
+    load_motion,
+    nonroot_option,
+    output_option,
+    precision_option,
+    save_motion,
+)
 from mocapcli.ops.blend import ALIGNS, CURVES, METHODS
 from mocapcli.ops.blend import blend as blend_motions
 
@@ -109,13 +117,13 @@ def blend(inputs, output, weight, weights, align, target_joint, target_pos, at_f
         tp = ", ".join(f"{v:g}" for v in report["target_pos"])
         err(f"IDW weights (power {report['power']:g}) from {report['target_joint']} at frame "
             f"{report['at_frame']} to ({tp}):")
-        for name, w, d in zip(inputs, report["weights"], report["distances"]):
+        for name, w, d in zip(inputs, report["weights"], report["distances"], strict=True):
             err(f"  {w:.6f}  {name} (distance {d:.4g})")
         err(f"blend: {report['target_joint']} is {report['blend_distance']:.4g} units from the "
             f"target at frame {report['blend_frame']}")
     else:
-        err("weights: " + ", ".join(f"{name} {w:.6g}" for name, w in zip(inputs,
-                                                                          report["weights"])))
+        pairs = zip(inputs, report["weights"], strict=True)
+        err("weights: " + ", ".join(f"{name} {w:.6g}" for name, w in pairs))
     err(f"blend: {report['frames']} frames, aligned by {report['align']}")
 
 

@@ -5,8 +5,17 @@ from __future__ import annotations
 import click
 import yaml
 
-from mocapcli.cli.common import echo_json, format_option, input_argument, json_option, \
-    load_motion, nonroot_option, output_option, precision_option, save_motion
+from mocapcli.cli.common import (
+    echo_json,
+    format_option,
+    input_argument,
+    json_option,
+    load_motion,
+    nonroot_option,
+    output_option,
+    precision_option,
+    save_motion,
+)
 from mocapcli.errors import SpecError
 from mocapcli.io.files import read_text
 from mocapcli.ops.warp import DEFAULT_CHAIN, DEFAULT_EASE, add_keys, parse_time_keys

@@ -33,8 +33,8 @@ from mocapcli.errors import MotionError
 from mocapcli.ops.timing import resample, sample
 
 __all__ = ["blend", "BlendResult", "mix", "transition_motions", "idw_weights",
-           "target_weights", "inertialize_curve", "inertialization_polynomial", "weight_curve", "ALIGNS", "CURVES",
-           "METHODS"]
+           "target_weights", "inertialize_curve", "inertialization_polynomial", "weight_curve",
+           "body_root", "ALIGNS", "CURVES", "METHODS"]
 
 ALIGNS = ("length", "dtw")
 CURVES = ("smoothstep", "quintic")
@@ -47,7 +47,7 @@ METHODS = ("crossfade", "inertialize")
 
 def _check_same_skeletons(motions: list[Motion], names: list[str]) -> None:
     first = motions[0].skeleton
-    for m, name in zip(motions[1:], names[1:]):
+    for m, name in zip(motions[1:], names[1:], strict=True):
         sk = m.skeleton
         diff = first.differences(sk)
         if diff:
@@ -285,7 +285,7 @@ def target_weights(motions: list[Motion], joint: str, target_pos: ArrayLike, at_
     if target.shape != (3,) or not np.all(np.isfinite(target)):
         raise MotionError(f"target position must be three numbers X,Y,Z, got {target_pos!r}")
     pts = []
-    for m, name in zip(motions, names):
+    for m, name in zip(motions, names, strict=True):
         j = m.skeleton.joint_index(joint)
         f = int(at_frame)
         if not 0 <= f < m.n_frames:
@@ -362,23 +362,24 @@ def mix(motions: list[Motion], weights: ArrayLike, *, align: str = "length", up:
     if len(hot) == 1 and w[hot[0]] == 1.0:
         return motions[int(hot[0])]
     motions = _same_rate(motions)
-    for m, name in zip(motions, names):
+    for m, name in zip(motions, names, strict=True):
         if m.n_frames == 0:
             raise MotionError(f"{name} has no frames")
     up = _resolve_up(motions[0], up)
     F = _frame_map(motions, w, align)
     sampled = [sample(m, F[:, i]) for i, m in enumerate(motions)]
     sk = motions[0].skeleton
-    offsets = sum(wi * m.skeleton.offsets for wi, m in zip(w, motions))
+    offsets = sum(wi * m.skeleton.offsets for wi, m in zip(w, motions, strict=True))
     out_sk = sk.with_offsets(offsets)
     n = F.shape[0]
     W = np.broadcast_to(w, (n, len(motions)))
     rot = _blend_rotations([s[0] for s in sampled], W)
-    tr = sum(wi * s[1] for wi, s in zip(w, sampled))
+    tr = sum(wi * s[1] for wi, s in zip(w, sampled, strict=True))
     fixed = ~out_sk.animated_translation
     tr[:, fixed] = out_sk.offsets[fixed]
     b = body_root(sk)
-    tracks = [_root_track(s[0], s[1], m.skeleton, b, up) for s, m in zip(sampled, motions)]
+    tracks = [_root_track(s[0], s[1], m.skeleton, b, up)
+              for s, m in zip(sampled, motions, strict=True)]
     pos, q, _, _ = _blend_roots(tracks, w, up)
     _place_body_root(out_sk, rot, tr, b, pos, q)
     return Motion(out_sk, quat.unroll(quat.normalize(rot), axis=0), tr, motions[0].frame_time)
@@ -716,7 +717,7 @@ def blend(motions: list[Motion], *, weight: float | None = None,
     elif any(target_given):
         if not all(target_given):
             missing = [n for n, g in zip(("target_joint", "target_pos", "at_frame"),
-                                         target_given) if not g]
+                                         target_given, strict=True) if not g]
             raise MotionError("a target blend needs target_joint, target_pos and at_frame; "
                               f"missing {', '.join(missing)}")
         wv, pts = target_weights(motions, target_joint, target_pos, at_frame, power, names)

@@ -251,7 +251,7 @@ def time_warp(motion: Motion, time_keys: Any) -> tuple[Motion, dict]:
                             "a source time after 0")
         keys = np.vstack([[0.0, 0.0], keys])
     tol = 1e-9 * max(1.0, duration)
-    for i, (o, s) in enumerate(keys):
+    for o, s in keys:
         if s < -tol or s > duration + tol:
             raise SpecError(f"time_keys: source time {s:g} s (output {o:g} s) is outside the "
                             f"clip (0 to {duration:g} s)")
@@ -621,7 +621,7 @@ def _solve_ik_frame(skeleton: Skeleton, rotations: NDArray[np.float64],
     tr = np.asarray(translations, dtype=np.float64)
     _, rest = forward(parents, rot, tr)
     reach = max(float(sum(np.linalg.norm(rest[e] - rest[k]) for k in ch))
-                for e, ch in zip(eff, chains))
+                for e, ch in zip(eff, chains, strict=True))
     tol = _IK_RTOL * max(reach, 1.0)
 
     def residual(r):
@@ -635,7 +635,7 @@ def _solve_ik_frame(skeleton: Skeleton, rotations: NDArray[np.float64],
     while np.sqrt(np.max(np.sum(e * e, axis=-1))) > tol and it < _IK_MAX_ITER:
         it += 1
         jac = np.zeros((3 * len(eff), 3 * len(variables)))
-        for i, (ej, ch) in enumerate(zip(eff, chains)):
+        for i, (ej, ch) in enumerate(zip(eff, chains, strict=True)):
             for k in ch:
                 lever = p[ej] - p[k]
                 par = quat.to_matrix(g[parents[k]]) if parents[k] >= 0 else np.eye(3)
@@ -842,7 +842,7 @@ def _apply(motion: Motion, keys: list[_Key], ease: float, hold: bool,
                 sk, rot_f[i], tr_f[i], [k.joint for k in group],
                 np.array([k.value for k in group]), [k.chain_joints for k in group])
             scale = max(1.0, float(np.max(np.linalg.norm(rest_world, axis=-1))))
-            for key, miss in zip(group, res):
+            for key, miss in zip(group, res, strict=True):
                 key.ik_iterations += iters
                 if miss > 1e3 * _IK_RTOL * scale:
                     raise _key_error(key.label, key.index,
@@ -953,7 +953,7 @@ def _check_keys(result: Motion, source: Motion, keys: list[_Key], sk: Skeleton, 
                                         for k in keys)]
     if need_fk:
         _, p = forward(sk.parents, result.rotations[need_fk], result.translations[need_fk])
-        pos = dict(zip(need_fk, p))
+        pos = dict(zip(need_fk, p, strict=True))
     out = []
     for key in keys:
         f, j = key.frame, key.joint

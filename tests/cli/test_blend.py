@@ -78,8 +78,10 @@ def test_transition(files, tmp_path, method):
     (["--weight", "0.5", "--weights", "1,1"], "choose one of"),
     (["--weights", "1,x"], "comma-separated numbers"),
     (["--target-pos", "1,2"], "expected 3 numbers"),
-    (["--target-joint", "Nope", "--target-pos", "1,2,3", "--at-frame", "2"], "unknown joint 'Nope'"),
-    (["--target-joint", "Head", "--target-pos", "1,2,3", "--at-frame", "70"], "frame 70 is outside"),
+    (["--target-joint", "Nope", "--target-pos", "1,2,3", "--at-frame", "2"],
+     "unknown joint 'Nope'"),
+    (["--target-joint", "Head", "--target-pos", "1,2,3", "--at-frame", "70"],
+     "frame 70 is outside"),
     (["--transition", "--at", "55", "--frames", "10"], "needs"),
     (["--align", "dtw"], "needs the DTW module"),
 ])

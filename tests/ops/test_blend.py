@@ -4,17 +4,22 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import real_file
 from warpblend_support import human_skeleton, walk
 
-from conftest import real_file
 from mocapcli.core import quat
 from mocapcli.core.heading import heading_frame
 from mocapcli.core.kinematics import world_positions
 from mocapcli.core.motion import Motion
 from mocapcli.errors import MotionError
 from mocapcli.io.bvh import read_bvh
-from mocapcli.ops.blend import blend, idw_weights, inertialization_polynomial, \
-    inertialize_curve, mix, weight_curve
+from mocapcli.ops.blend import (
+    blend,
+    idw_weights,
+    inertialization_polynomial,
+    inertialize_curve,
+    weight_curve,
+)
 
 #: Blend identities hold to rounding of a few quaternion products (radians).
 ROT_TOL = 1e-9
@@ -316,9 +321,18 @@ def test_inertialized_transition_keeps_the_switch_frame_and_velocity(pair):
 
 def test_crossfade_weight_curves():
     s = np.linspace(0, 1, 101)
-    for curve, order in (("smoothstep", 1), ("quintic", 2)):
+    h = 1e-4
+    for curve, c2 in (("smoothstep", False), ("quintic", True)):
         w = weight_curve(s, curve)
         assert w[0] == 0 and w[-1] == 1 and np.all(np.diff(w) >= 0)
+        # Flat at both ends (C1 joins to the constant weights outside the window) ...
+        for end, side in ((0.0, h), (1.0, -h)):
+            slope = (weight_curve(end + side, curve) - weight_curve(end, curve)) / side
+            assert abs(slope) < 1e-3
+            # ... and, for the quintic only, without a jump in curvature (C2).
+            curv = (weight_curve(end + 2 * side, curve) - 2 * weight_curve(end + side, curve)
+                    + weight_curve(end, curve)) / h ** 2
+            assert (abs(curv) < 1e-2) == c2
         np.testing.assert_allclose(w + weight_curve(1 - s, curve), 1.0, atol=1e-15)
     with pytest.raises(MotionError, match="unknown weight curve"):
         weight_curve(s, "cosine")
@@ -333,14 +347,25 @@ def test_inertialization_polynomial_properties():
     sign, coef, T = inertialization_polynomial(x0, v0, t1)
     live = T > 0
     assert np.all(T <= t1)
-    for c, tt, xx, vv, s in zip(coef[live], T[live], x0[live], v0[live], sign[live]):
-        p = np.poly1d(c)
-        scale = abs(xx) + abs(vv) * tt
-        assert abs(s * p(0) - xx) <= 1e-12 * scale
-        assert abs(s * p.deriv()(0) - vv) <= 1e-12 * (abs(vv) + abs(xx) / tt)
-        assert abs(p(tt)) <= 1e-12 * scale
-        assert abs(p.deriv()(tt)) * tt <= 1e-11 * scale
-        assert abs(p.deriv(2)(tt)) * tt * tt <= 1e-10 * scale
+    c, tt, xx, vv, sg = coef[live], T[live], x0[live], v0[live], sign[live]
+
+    def poly(coeffs, t):
+        out = np.zeros_like(t)
+        for k in range(coeffs.shape[1]):
+            out = out * t + coeffs[:, k]
+        return out
+
+    powers = np.arange(5, -1, -1)
+    d1 = (c * powers)[:, :-1]                                   # derivative coefficients
+    d2 = (d1 * np.arange(4, -1, -1))[:, :-1]
+    scale = np.abs(xx) + np.abs(vv) * tt
+    zero = np.zeros_like(tt)
+    assert np.all(np.abs(sg * poly(c, zero) - xx) <= 1e-12 * scale)
+    assert np.all(np.abs(sg * poly(d1, zero) - vv) <= 1e-12 * (np.abs(vv) + np.abs(xx) / tt))
+    # Value, velocity and acceleration reach zero at t1 (scaled to the offset's units).
+    assert np.all(np.abs(poly(c, tt)) <= 1e-12 * scale)
+    assert np.all(np.abs(poly(d1, tt)) * tt <= 1e-11 * scale)
+    assert np.all(np.abs(poly(d2, tt)) * tt * tt <= 1e-10 * scale)
     # No overshoot: sampled densely, the offset never crosses zero.
     t = np.linspace(0, t1, 401)
     x = inertialize_curve(x0, v0, t1, t)

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import real_file
 from warpblend_support import human_skeleton, walk
 
-from conftest import real_file
 from mocapcli.core import quat
 from mocapcli.core.kinematics import world_positions
 from mocapcli.errors import MotionError, SpecError
@@ -234,10 +234,10 @@ def test_two_hands_at_one_frame_are_solved_together(clip):
     p = world_positions(clip)
     sk = clip.skeleton
     jl, jr = sk.joint_index("LeftHand"), sk.joint_index("RightHand")
-    keys = [{"frame": 45, "joint": "LeftHand", "world_position": (p[45, jl] + [-5, 12, 8]).tolist(),
-             "chain": "LeftShoulder"},
-            {"frame": 45, "joint": "RightHand", "world_position": (p[45, jr] + [5, 10, 10]).tolist(),
-             "chain": 4}]
+    keys = [{"frame": 45, "joint": "LeftHand", "chain": "LeftShoulder",
+             "world_position": (p[45, jl] + [-5, 12, 8]).tolist()},
+            {"frame": 45, "joint": "RightHand", "chain": 4,
+             "world_position": (p[45, jr] + [5, 10, 10]).tolist()}]
     out = warp(clip, keys).motion
     pw = world_positions(out)
     assert np.linalg.norm(pw[45, jl] - keys[0]["world_position"]) < KEY_TOL
@@ -272,24 +272,28 @@ def test_interacting_world_keys_converge(clip):
 
 # -------------------------------------------------------------------------- errors
 
+H = {"frame": 5, "joint": "Head"}
+R0 = {"rotate_deg": [0, 0, 0]}
+R1 = {"rotate_deg": [0, 1, 0]}
+
+
 @pytest.mark.parametrize("keys, words", [
-    ([{"frame": 5, "joint": "Nope", "rotate_deg": [0, 0, 0]}], r"keys\[0\]\.joint: unknown joint 'Nope'"),
-    ([{"frame": 500, "joint": "Head", "rotate_deg": [0, 0, 0]}], r"keys\[0\]\.frame: frame 500 is outside"),
-    ([{"time": 99, "joint": "Head", "rotate_deg": [0, 0, 0]}], r"keys\[0\]\.time: 99 s is outside"),
-    ([{"frame": 5, "joint": "Head", "rotate_deg": [0, 0]}], r"keys\[0\]\.rotate_deg: expected three"),
-    ([{"frame": 5, "joint": "Head", "rotate_deg": [0, "x", 0]}], r"keys\[0\]\.rotate_deg: component 1"),
-    ([{"frame": 5, "joint": "Head", "rotate_deg": [0, float("nan"), 0]}], r"rotate_deg: component 1"),
-    ([{"frame": 5, "joint": "Head"}], r"keys\[0\]: give exactly one of"),
-    ([{"frame": 5, "time": 1, "joint": "Head", "rotate_deg": [0, 0, 0]}], "exactly one of frame or time"),
-    ([{"frame": 5, "joint": "Head", "spin": 3, "rotate_deg": [0, 0, 0]}], r"keys\[0\]\.spin: unknown field"),
-    ([{"frame": 5, "joint": "Head_End", "rotate_deg": [0, 1, 0]}], "End Site"),
-    ([{"frame": 5, "joint": "Head", "position": [0, 1, 0]}], "has no Xposition/Yposition/Zposition"),
-    ([{"frame": 5, "joint": "Head", "rotate_deg": [0, 1, 0], "ease": 0}], r"ease: must be a positive"),
-    ([{"frame": 5, "joint": "Head", "rotate_deg": [0, 1, 0], "chain": 2}], "only world_position"),
-    ([{"frame": 5, "joint": "RightHand", "world_position": [0, 1, 0], "chain": "LeftArm"}],
+    ([{**H, "joint": "Nope", **R0}], r"keys\[0\]\.joint: unknown joint 'Nope'"),
+    ([{**H, "frame": 500, **R0}], r"keys\[0\]\.frame: frame 500 is outside"),
+    ([{"time": 99, "joint": "Head", **R0}], r"keys\[0\]\.time: 99 s is outside"),
+    ([{**H, "rotate_deg": [0, 0]}], r"keys\[0\]\.rotate_deg: expected three"),
+    ([{**H, "rotate_deg": [0, "x", 0]}], r"keys\[0\]\.rotate_deg: component 1"),
+    ([{**H, "rotate_deg": [0, float("nan"), 0]}], r"rotate_deg: component 1"),
+    ([H], r"keys\[0\]: give exactly one of"),
+    ([{**H, "time": 1, **R0}], "exactly one of frame or time"),
+    ([{**H, "spin": 3, **R0}], r"keys\[0\]\.spin: unknown field"),
+    ([{**H, "joint": "Head_End", **R1}], "End Site"),
+    ([{**H, "position": [0, 1, 0]}], "has no Xposition/Yposition/Zposition"),
+    ([{**H, **R1, "ease": 0}], r"ease: must be a positive"),
+    ([{**H, **R1, "chain": 2}], "only world_position"),
+    ([{**H, "joint": "RightHand", "world_position": [0, 1, 0], "chain": "LeftArm"}],
      "'LeftArm' is not above 'RightHand'"),
-    ([{"frame": 5, "joint": "Head", "rotate_deg": [0, 1, 0]}, "Nope@3:rot=1,2,3"],
-     r"--key 'Nope@3:rot=1,2,3'\.joint: unknown joint"),
+    ([{**H, **R1}, "Nope@3:rot=1,2,3"], r"--key 'Nope@3:rot=1,2,3'\.joint: unknown joint"),
     ("Head@3:rot=1,2", r"--key 'Head@3:rot=1,2': rot needs three"),
 ])
 def test_bad_keys_are_named(clip, keys, words):
@@ -398,8 +402,10 @@ def test_real_cmu_walk_reach(real_data):
     p = world_positions(m)
     sk = m.skeleton
     jh, jf = sk.joint_index("RightHand"), sk.joint_index("LeftFoot")
-    keys = [{"frame": 200, "joint": "RightHand", "world_position": (p[200, jh] + [1.5, 2, 1]).tolist()},
-            {"frame": 300, "joint": "LeftFoot", "world_position": (p[300, jf] + [0, 0.8, 0]).tolist()},
+    keys = [{"frame": 200, "joint": "RightHand",
+             "world_position": (p[200, jh] + [1.5, 2, 1]).tolist()},
+            {"frame": 300, "joint": "LeftFoot",
+             "world_position": (p[300, jf] + [0, 0.8, 0]).tolist()},
             {"time": 1.0, "joint": "Spine", "rotate_deg": [0, 10, 0]}]
     result = warp(m, keys, ease=0.4)
     pw = world_positions(result.motion)
