@@ -24,9 +24,10 @@ from mocapcli.ops.warp import warp as warp_motion
 _KEY_HELP = (
     "A keyframe constraint (repeatable): JOINT@WHEN:KIND=X,Y,Z, WHEN a frame (100) or "
     "seconds (1.5s), KIND world (where the joint should be, world coordinates, solved by "
-    "IK), rot (local rotation offset, intrinsic XYZ degrees) or pos (local translation; _ "
-    f"leaves a component free). Optional :ease=SECONDS and, for world, :chain=N (joints "
-    f"above it IK may turn, default {DEFAULT_CHAIN}) or :chain=ANCESTOR.")
+    "IK), move (world offset from where it is, solved by IK), rot (local rotation offset, "
+    "intrinsic XYZ degrees) or pos (local translation; _ leaves a component free). "
+    f"Optional :ease=SECONDS and, for world/move, :chain=N (joints above it IK may turn, "
+    f"default {DEFAULT_CHAIN}) or :chain=ANCESTOR.")
 
 
 def _read_keys_file(path: str):
@@ -61,8 +62,9 @@ def _read_keys_file(path: str):
               help=_KEY_HELP)
 @click.option("--keys", "keys_file", type=click.Path(dir_okay=False),
               help="YAML file of keys: {ease: SECONDS, hold: BOOL, time_keys: [[OUT_T, SRC_T], "
-                   "...], keys: [{frame: F | time: S, joint: NAME, world_position | rotate_deg "
-                   "| position: [x, y, z], ease: S, chain: N}, ...]}. --key keys are added "
+                   "...], keys: [{frame: F | time: S, joint: NAME, world_position | "
+                   "world_offset | rotate_deg | position: [x, y, z], ease: S, chain: N}, "
+                   "...]}. --key keys are added "
                    "to its keys; options override its settings.")
 @click.option("--ease", type=click.FloatRange(min=0, min_open=True), default=None,
               help=f"Seconds over which each key fades in and out: frames farther than this "
@@ -96,6 +98,7 @@ def warp(input, output, key_texts, keys_file, ease, hold, time_keys, as_json, fm
     \b
     Example:
       mocapcli warp walk.bvh -o reach.bvh --key 'RightHand@60:world=30,140,25'
+      mocapcli warp walk.bvh -o lift.bvh --key 'LeftFoot@1.2s:move=0,15,0'
       mocapcli warp walk.bvh -o w.bvh --key 'LeftForeArm@40:rot=0,30,0' --ease 0.3
       mocapcli warp walk.bvh -o slow.bvh --time '2:1,4:3.5'
       mocapcli warp walk.bvh -o w.bvh --keys configs/warp_keys.yaml

@@ -56,10 +56,11 @@ DEFAULT_EASE = 0.5
 #: two bones of a limb: shoulder and elbow for a hand, hip and knee for a foot).
 DEFAULT_CHAIN = 2
 #: The three kinds of value key and the fields that carry them.
-KEY_KINDS = ("world_position", "rotate_deg", "position")
+KEY_KINDS = ("world_position", "world_offset", "rotate_deg", "position")
 _KEY_FIELDS = {"joint", "frame", "time", "ease", "chain"} | set(KEY_KINDS)
 _DOC_FIELDS = ("ease", "hold", "keys", "time_keys")
 _KIND_WORDS = {"world": "world_position", "world_position": "world_position",
+               "move": "world_offset", "world_offset": "world_offset",
                "rot": "rotate_deg", "rotate": "rotate_deg", "rotate_deg": "rotate_deg",
                "pos": "position", "position": "position"}
 #: A key time is moved to the nearest frame; it is reported as moved only when it lies more
@@ -86,7 +87,8 @@ def parse_key(text: str) -> dict:
 
     Syntax: ``JOINT@WHEN:KIND=X,Y,Z[:ease=SECONDS][:chain=N|JOINT]`` where ``WHEN`` is a
     frame number (``100``) or a time in seconds (``1.5s``) and ``KIND`` is ``world``
-    (``world_position``: where the joint should be, file units), ``rot``
+    (``world_position``: where the joint should be, file units), ``move``
+    (``world_offset``: how far to move it from where it is, world axes), ``rot``
     (``rotate_deg``: a local rotation offset, intrinsic XYZ degrees) or ``pos``
     (``position``: the joint's local translation; ``_`` or an empty component leaves
     that component alone). Joint names may contain ``:`` (``mixamorig:Hips@10:...``).
@@ -143,10 +145,10 @@ def parse_key(text: str) -> dict:
         elif name == "chain":
             out["chain"] = int(value) if value.lstrip("+-").isdigit() else value
         else:
-            raise SpecError(f"{where}: unknown field {name!r} (expected world, rot, pos, "
-                            "ease or chain)")
+            raise SpecError(f"{where}: unknown field {name!r} (expected world, move, rot, "
+                            "pos, ease or chain)")
     if kinds != 1:
-        raise SpecError(f"{where}: give exactly one of world=..., rot=... or pos=...")
+        raise SpecError(f"{where}: give exactly one of world=..., move=..., rot=... or pos=...")
     return out
 
 
@@ -383,6 +385,7 @@ class _Key:
     ease: float | None
     chain: Any = None
     snapped: float | None = None        # the time asked for, if it was not on a frame
+    offset: NDArray[np.float64] | None = None  # a world_offset key's offset
     # filled while solving
     chain_joints: tuple[int, ...] = ()
     ik_iterations: int = 0
@@ -512,9 +515,17 @@ def _resolve_key(index: int, label: str, raw: Any, motion: Motion) -> _Key:
             raise _key_error(label, index, f"must be a positive number of seconds, got {ease:g}",
                              "ease")
     chain = raw.get("chain")
-    if chain is not None and kind != "world_position":
-        raise _key_error(label, index, "only world_position keys use an IK chain", "chain")
-    key = _Key(index, label, joint, frame, kind, value, ease, chain, snapped)
+    if chain is not None and kind not in ("world_position", "world_offset"):
+        raise _key_error(label, index, "only world_position and world_offset keys use an IK "
+                                       "chain", "chain")
+    offset = None
+    if kind == "world_offset":
+        # Where the joint is in the (time-warped) input at that frame, plus the offset.
+        _, p = forward(sk.parents, motion.rotations[frame], motion.translations[frame])
+        offset = value
+        value = p[joint] + offset
+        kind = "world_position"
+    key = _Key(index, label, joint, frame, kind, value, ease, chain, snapped, offset)
     _check_key_channels(key, sk)
     return key
 
@@ -701,13 +712,15 @@ def warp(motion: Motion, keys: Any = None, *, time_keys: Any = None, ease: float
     motion : Motion
     keys : list or mapping, optional
         A list of keys, each a mapping ``{frame: F | time: SECONDS, joint: NAME,
-        world_position | rotate_deg | position: [x, y, z]}`` (optionally ``ease:
-        SECONDS`` for that key and, for ``world_position``, ``chain: N | ANCESTOR``), or a
+        world_position | world_offset | rotate_deg | position: [x, y, z]}`` (optionally
+        ``ease: SECONDS`` for that key and, for world keys, ``chain: N | ANCESTOR``), or a
         string in the :func:`parse_key` syntax; or a whole keys document ``{ease, hold,
         keys, time_keys}``, whose settings apply unless given here.
 
         * ``world_position``: where the joint should be (world, file units); solved by
           IK on the ``chain`` (default: the two nearest ancestors that can move it).
+        * ``world_offset``: a world-position key relative to where the joint is in the
+          input at that frame (``[0, 10, 0]``: 10 units higher).
         * ``rotate_deg``: a rotation offset in the joint's local frame, intrinsic XYZ
           degrees, applied after the joint's own rotation at that frame.
         * ``position``: the joint's local translation at that frame (the root's is its
@@ -958,7 +971,10 @@ def _check_keys(result: Motion, source: Motion, keys: list[_Key], sk: Skeleton, 
     for key in keys:
         f, j = key.frame, key.joint
         entry: dict[str, Any] = {"key": key.label, "joint": sk.names[j], "frame": f,
-                                 "time_s": f * result.frame_time, "kind": key.kind}
+                                 "time_s": f * result.frame_time,
+                                 "kind": key.kind if key.offset is None else "world_offset"}
+        if key.offset is not None:
+            entry["offset"] = key.offset.tolist()
         if key.snapped is not None:
             entry["time_asked_s"] = key.snapped
         if key.kind == "rotate_deg":

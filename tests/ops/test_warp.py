@@ -37,6 +37,7 @@ def test_parse_key_forms():
     assert parse_key("mixamorig:RightHand@3:world=1,2,3:chain=RightShoulder")["joint"] == \
         "mixamorig:RightHand"
     assert parse_key("RightHand@3:world=1,2,3:chain=3")["chain"] == 3
+    assert parse_key("LeftFoot@3:move=0,5,0")["world_offset"] == [0.0, 5.0, 0.0]
 
 
 @pytest.mark.parametrize("text, words", [
@@ -145,6 +146,18 @@ def test_every_kind_of_key_is_met(clip):
     assert rep["keys"][0]["ik_chain"] == ["RightArm", "RightForeArm"]
     # Only the position key's components move: X and Z of the hips are untouched.
     np.testing.assert_array_equal(out.translations[:, 0, [0, 2]], clip.translations[:, 0, [0, 2]])
+
+
+def test_world_offset_moves_from_where_the_joint_is(clip):
+    p = world_positions(clip)
+    j = clip.skeleton.joint_index("LeftFoot")
+    result = warp(clip, ["LeftFoot@40:move=0,12,3"])
+    assert np.linalg.norm(world_positions(result.motion)[40, j] - (p[40, j] + [0, 12, 3])) \
+        < KEY_TOL
+    k = result.report()["keys"][0]
+    assert k["kind"] == "world_offset" and k["offset"] == [0, 12, 3]
+    zero = warp(clip, ["LeftFoot@40:move=0,0,0"]).motion
+    np.testing.assert_array_equal(zero.rotations, clip.rotations)
 
 
 def test_zero_offsets_return_the_input_exactly(clip):
@@ -290,7 +303,7 @@ R1 = {"rotate_deg": [0, 1, 0]}
     ([{**H, "joint": "Head_End", **R1}], "End Site"),
     ([{**H, "position": [0, 1, 0]}], "has no Xposition/Yposition/Zposition"),
     ([{**H, **R1, "ease": 0}], r"ease: must be a positive"),
-    ([{**H, **R1, "chain": 2}], "only world_position"),
+    ([{**H, **R1, "chain": 2}], "only world_position and world_offset"),
     ([{**H, "joint": "RightHand", "world_position": [0, 1, 0], "chain": "LeftArm"}],
      "'LeftArm' is not above 'RightHand'"),
     ([{**H, **R1}, "Nope@3:rot=1,2,3"], r"--key 'Nope@3:rot=1,2,3'\.joint: unknown joint"),
