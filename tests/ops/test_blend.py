@@ -440,3 +440,26 @@ def test_real_cmu_three_way_and_target_blend(real_data):
     w = blend(clips, target_joint="rHand", target_pos=target + [5, 0, 0], at_frame=100,
               power=2).report()["weights"]
     assert np.argmax(w) == 1 and abs(sum(w) - 1) < 1e-12 and min(w) >= 0
+
+
+# ----------------------------------------------------------------------- odd inputs
+
+def test_clips_at_other_frame_rates_are_resampled_to_the_first(pair):
+    a, _ = pair
+    fast = walk(179, frame_time=1 / 60)   # the same walk at twice the rate
+    out = blend([a, fast], weight=0.5).motion
+    assert out.frame_time == a.frame_time and out.n_frames == a.n_frames
+    # Same motion sampled at 30 fps: the blend is the clip (slerp resampling error only).
+    assert np.degrees(quat.angle(out.rotations, a.rotations).max()) < 0.05
+
+
+def test_rigs_without_left_right_names_use_the_root_axis():
+    from conftest import chain_skeleton, random_motion
+
+    sk = chain_skeleton(4)
+    rng = np.random.default_rng(3)
+    m = random_motion(sk, 30, rng)
+    _close(blend([m, m], weight=0.3).motion, m, pos_tol=1e-9 * 100)
+    other = random_motion(sk, 30, rng)
+    out = blend([m, other], weight=0.5).motion
+    assert np.abs(np.linalg.norm(out.rotations, axis=-1) - 1).max() < 1e-12
