@@ -159,6 +159,8 @@ def _print_report(report: dict) -> None:
         unit = "rad" if k["error_units"] == "rad" else "units"
         line = (f"  {k['key']}: {k['joint']} frame {k['frame']} {k['kind']}, "
                 f"error {k['error']:.3g} {unit}")
+        if "moved_by" in k:
+            line += f" (moved by {k['moved_by']})"
         if "ik_chain" in k:
             line += f" (IK on {', '.join(k['ik_chain'])}, {k['ik_iterations']} iterations)"
         if "time_asked_s" in k:

@@ -43,6 +43,7 @@ from mocapcli.core import quat
 from mocapcli.core.kinematics import forward
 from mocapcli.core.motion import Motion
 from mocapcli.core.skeleton import Skeleton
+from mocapcli.core.units import body_joints
 from mocapcli.errors import MotionError, SpecError
 from mocapcli.ops.timing import sample
 
@@ -389,6 +390,7 @@ class _Key:
     # filled while solving
     chain_joints: tuple[int, ...] = ()
     ik_iterations: int = 0
+    translate: bool = False             # a body root below a reference root: moved itself
 
 
 @dataclass
@@ -802,7 +804,10 @@ def _apply(motion: Motion, keys: list[_Key], ease: float, hold: bool,
             world_by_frame.setdefault(f, []).append(key)
 
     # World keys: resolve chains, reject a second world key on a joint at a frame and
-    # rotation keys on a chain joint at the same frame.
+    # rotation keys on a chain joint at the same frame. The body root under a reference
+    # root (Bandai's Hips under joint_Root) is moved by its own position channels, not by
+    # turning the reference root.
+    body = int(body_joints(sk)[0])
     for f, group in world_by_frame.items():
         seen: dict[int, _Key] = {}
         for key in group:
@@ -812,6 +817,16 @@ def _apply(motion: Motion, keys: list[_Key], ease: float, hold: bool,
                                                        f"{sk.names[key.joint]!r} at frame {f}",
                                  key.kind)
             seen[key.joint] = key
+            if key.joint == body and key.chain is None and sk.animated_translation[body].all():
+                key.translate = True
+                for c in range(3):
+                    other = explicit.get(("pos", body, c), {}).get(f)
+                    if other is not None:
+                        raise _key_error(key.label, key.index,
+                                         f"{other[2].label} and {key.label} both set the "
+                                         f"translation of {sk.names[body]!r} at frame {f}",
+                                         key.kind)
+                continue
             key.chain_joints = _chain_for(key, sk, rest_world)
             for c in key.chain_joints:
                 other = explicit.get(("rot", c), {}).get(f)
@@ -850,9 +865,23 @@ def _apply(motion: Motion, keys: list[_Key], ease: float, hold: bool,
                               f"(worst miss {worst:.3g} units); spread them apart in time or "
                               "use shorter chains")
         for i, f in todo:
-            group = world_by_frame[f]
+            rot_i, tr_i = rot_f[i], tr_f[i].copy()
+            for key in world_by_frame[f]:
+                if not key.translate:
+                    continue
+                g, p = forward(sk.parents, rot_i, tr_i)
+                par = sk.parents[key.joint]
+                local = quat.mul_vec(quat.inv(g[par]), key.value - p[par])
+                tr_i[key.joint] = local
+                for c in range(3):
+                    slot = ik.setdefault(("pos", key.joint, c), {})
+                    slot[f] = (local[c] - tr_src[f, key.joint, c],
+                               key.ease if key.ease is not None else ease, key)
+            group = [k for k in world_by_frame[f] if not k.translate]
+            if not group:
+                continue
             new_rot, res, iters = _solve_ik_frame(
-                sk, rot_f[i], tr_f[i], [k.joint for k in group],
+                sk, rot_i, tr_i, [k.joint for k in group],
                 np.array([k.value for k in group]), [k.chain_joints for k in group])
             scale = max(1.0, float(np.max(np.linalg.norm(rest_world, axis=-1))))
             for key, miss in zip(group, res, strict=True):
@@ -862,7 +891,7 @@ def _apply(motion: Motion, keys: list[_Key], ease: float, hold: bool,
                                      f"target is out of reach of {sk.names[key.joint]!r} by "
                                      f"{miss:.4g} units with chain "
                                      f"{', '.join(sk.names[c] for c in key.chain_joints)} "
-                                     "(set chain: to a higher joint or more joints)",
+                                     "(a longer chain may reach it)",
                                      "world_position")
             owners = {}
             for key in group:
@@ -989,8 +1018,11 @@ def _check_keys(result: Motion, source: Motion, keys: list[_Key], sk: Skeleton, 
         else:
             entry["error"] = float(np.linalg.norm(pos[f][j] - key.value))
             entry["error_units"] = "file units"
-            entry["ik_chain"] = [sk.names[c] for c in key.chain_joints]
-            entry["ik_iterations"] = key.ik_iterations
+            if key.translate:
+                entry["moved_by"] = "its position channels"
+            else:
+                entry["ik_chain"] = [sk.names[c] for c in key.chain_joints]
+                entry["ik_iterations"] = key.ik_iterations
         entry["value"] = [None if np.isnan(v) else float(v) for v in key.value]
         if hold:
             entry["window_s"] = None

@@ -170,7 +170,8 @@ register(Step(
     "warp", _warp.warp,
     (_MOTION,
      Param("keys", "data", None, "keys: a list of {frame | time, joint, world_position | "
-                                 "rotate_deg | position, ease, chain} (or a keys file)"),
+                                 "world_offset | rotate_deg | position, ease, chain} "
+                                 "(or a keys file)"),
      Param("time_keys", "data", None, "time warp: [[output_s, source_s], ...], applied first"),
      Param("ease", "float", None, "seconds each key fades in and out over (default 0.5)",
            minimum=1e-9),

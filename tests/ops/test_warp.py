@@ -456,5 +456,16 @@ def test_world_key_on_a_reference_root_rig():
     target = p[30, j] + [0, 9, 9]
     out = warp(m, [{"frame": 30, "joint": "LeftHand", "world_position": target.tolist()}]).motion
     assert np.linalg.norm(world_positions(out)[30, j] - target) < KEY_TOL
+    # The hips are moved by their own channels, not by turning joint_Root, and a hand key
+    # at the same frame sees the moved hips.
+    hips = sk.joint_index("Hips")
+    keys = [{"frame": 30, "joint": "Hips", "world_offset": [0, -8, 5]},
+            {"frame": 30, "joint": "LeftHand", "world_position": target.tolist()}]
+    result = warp(m, keys)
+    pw = world_positions(result.motion)
+    assert np.linalg.norm(pw[30, hips] - (p[30, hips] + [0, -8, 5])) < KEY_TOL
+    assert np.linalg.norm(pw[30, j] - target) < KEY_TOL
+    np.testing.assert_array_equal(result.motion.rotations[:, 0], m.rotations[:, 0])
+    assert result.report()["keys"][0]["moved_by"] == "its position channels"
     with pytest.raises(MotionError):
         sk.joint_index("Nope")
