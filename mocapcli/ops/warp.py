@@ -239,8 +239,9 @@ def time_warp(motion: Motion, time_keys: Any) -> tuple[Motion, dict]:
     can). The output keeps the frame time and lasts until the last output time;
     rotations are slerped between source frames (:func:`mocapcli.ops.timing.sample`).
 
-    Returns the warped motion and a report (keys used, frame counts, the source frame
-    position of every output frame is not included).
+    Returns the warped motion and a report: the keys used (with the implied start),
+    frame counts and durations, and the smallest rate of the map (source seconds per
+    output second; never negative).
     """
     keys = parse_time_keys(time_keys) if not isinstance(time_keys, np.ndarray) else time_keys
     dt = motion.frame_time
@@ -347,7 +348,6 @@ def offset_spline(times: ArrayLike, values: ArrayLike, *, ease: ArrayLike | None
     if len(inner_t):
         rows.extend(basis(inner_t))
         rhs.extend(inner_y)
-    # Evaluate the right end from the left of b (the basis is right-open there).
     rows.extend([basis(np.array([b]))[0], basis(np.array([b]), 1)[0], basis(np.array([b]), 2)[0]])
     rhs.extend([right_value, np.zeros_like(right_value), np.zeros_like(right_value)])
     A = np.array(rows)
@@ -871,7 +871,10 @@ def _apply(motion: Motion, keys: list[_Key], ease: float, hold: bool,
                     continue
                 g, p = forward(sk.parents, rot_i, tr_i)
                 par = sk.parents[key.joint]
-                local = quat.mul_vec(quat.inv(g[par]), key.value - p[par])
+                met = (np.linalg.norm(key.value - p[key.joint]) <= _IK_RTOL
+                       and np.array_equal(tr_i[key.joint], tr_src[f, key.joint]))
+                local = (tr_i[key.joint].copy() if met
+                         else quat.mul_vec(quat.inv(g[par]), key.value - p[par]))
                 tr_i[key.joint] = local
                 for c in range(3):
                     slot = ik.setdefault(("pos", key.joint, c), {})
@@ -898,7 +901,10 @@ def _apply(motion: Motion, keys: list[_Key], ease: float, hold: bool,
                 for c in key.chain_joints:
                     owners.setdefault(c, key)
             for c, key in owners.items():
-                r = quat.to_rotvec(quat.inv_mul(rot_src[f, c], new_rot[c]))
+                # An untouched joint gets an exactly zero offset (log(q^-1 q) is only
+                # zero to rounding), so a key already met leaves the motion bit-identical.
+                r = (np.zeros(3) if np.array_equal(new_rot[c], rot_src[f, c])
+                     else quat.to_rotvec(quat.inv_mul(rot_src[f, c], new_rot[c])))
                 slot = ik.setdefault(("rot", c), {})
                 slot[f] = (r, key.ease if key.ease is not None else ease, key)
 

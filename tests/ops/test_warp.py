@@ -467,5 +467,7 @@ def test_world_key_on_a_reference_root_rig():
     assert np.linalg.norm(pw[30, j] - target) < KEY_TOL
     np.testing.assert_array_equal(result.motion.rotations[:, 0], m.rotations[:, 0])
     assert result.report()["keys"][0]["moved_by"] == "its position channels"
+    same = warp(m, [{"frame": 30, "joint": "Hips", "world_offset": [0, 0, 0]}]).motion
+    np.testing.assert_array_equal(same.translations, m.translations)
     with pytest.raises(MotionError):
         sk.joint_index("Nope")
