@@ -369,8 +369,11 @@ def mix(motions: list[Motion], weights: ArrayLike, *, align: str = "length", up:
     F = _frame_map(motions, w, align)
     sampled = [sample(m, F[:, i]) for i, m in enumerate(motions)]
     sk = motions[0].skeleton
-    offsets = sum(wi * m.skeleton.offsets for wi, m in zip(w, motions, strict=True))
-    out_sk = sk.with_offsets(offsets)
+    if all(np.array_equal(m.skeleton.offsets, sk.offsets) for m in motions[1:]):
+        out_sk = sk   # the same bones: keep them exactly
+    else:
+        out_sk = sk.with_offsets(sum(wi * m.skeleton.offsets
+                                     for wi, m in zip(w, motions, strict=True)))
     n = F.shape[0]
     W = np.broadcast_to(w, (n, len(motions)))
     rot = _blend_rotations([s[0] for s in sampled], W)
