@@ -1,0 +1,266 @@
+"""A self-contained HTML player for one or more motions.
+
+:func:`render_html` turns motions into one HTML page that needs nothing else: no
+network, no CDN, no side files. The page draws the skeletons on a 2-D canvas with a
+perspective camera (orbit, zoom, pan, follow), a ground grid, shadows and root trails,
+and plays them with play/pause, a frame slider, speed and loop controls. Several motions
+are overlaid in distinct colours or drawn side by side in linked viewports; foot
+contacts, when asked for, are drawn as markers on the ground and as a timeline.
+
+The frame data is embedded as world joint positions in metres, Y up (Z-up files are
+turned upright with a proper rotation), as little-endian float32 in base64: about
+4 bytes x 4/3 per coordinate, decoded in one pass by the browser, so a 10,000-frame
+clip opens in a fraction of a second. A Content-Security-Policy with the hashes of the
+page's own script and style forbids every fetch, so the page provably loads nothing.
+
+The output is deterministic: the same motions and options give the same bytes.
+"""
+
+from __future__ import annotations
+
+import base64
+import hashlib
+import html
+import json
+import re
+from collections.abc import Mapping, Sequence
+from importlib import resources
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from mocapcli.core.kinematics import limb_chains, world_positions
+from mocapcli.core.motion import Motion
+from mocapcli.core.naming import side_of
+from mocapcli.core.units import Units, body_joints, resolve_units
+from mocapcli.errors import MotionError
+
+__all__ = ["render_html", "LAYOUTS", "PALETTE", "display_positions", "foot_contacts",
+           "default_labels"]
+
+LAYOUTS = ("overlay", "side")
+
+#: Okabe & Ito's colour-blind safe palette (2008), yellow last: it is the hardest to
+#: see on the page's light background.
+PALETTE = ("#0072b2", "#e69f00", "#009e73", "#d55e00", "#cc79a7", "#56b4e9", "#000000",
+           "#f0e442")
+
+#: Version of the embedded data layout, read by player.js.
+DATA_VERSION = 1
+
+# Fallback contact rule (used only while ``mocapcli.ops.contacts`` is unavailable): a
+# foot joint is planted when it is within this height above its own low point and
+# slower than this speed. Loose on purpose: a viewer marker, not an analysis result.
+_FALLBACK_HEIGHT_M = 0.05
+_FALLBACK_SPEED_M_S = 0.5
+
+
+def _template(name: str) -> str:
+    return resources.files("mocapcli.viz").joinpath(name).read_text(encoding="utf-8")
+
+
+def default_labels(paths: Sequence[str]) -> list[str]:
+    """Short unique labels for input files: the file names, or the paths where two
+    file names are the same."""
+    names = [str(p).replace("\\", "/").rsplit("/", 1)[-1] for p in paths]
+    stems = [n[:-4] if n.lower().endswith(".bvh") else n for n in names]
+    if len(set(stems)) == len(stems):
+        return stems
+    return [str(p) for p in paths]
+
+
+def display_positions(motion: Motion, units: Units) -> NDArray[np.float64]:
+    """(T, J, 3) world joint positions in metres with Y up.
+
+    A Z-up clip is rotated by -90 degrees about X, ``(x, y, z) -> (x, z, -y)``, a proper
+    rotation, so the character stands upright and keeps its handedness.
+    """
+    pos = world_positions(motion) * units.metres_per_unit
+    if units.up == "z":
+        pos = np.stack([pos[..., 0], pos[..., 2], -pos[..., 1]], axis=-1)
+    return pos
+
+
+def _runs(mask: NDArray[np.bool_]) -> list[list[int]]:
+    """``[[start, end), ...]`` frame runs where ``mask`` is true."""
+    m = np.concatenate([[False], np.asarray(mask, dtype=bool), [False]])
+    edges = np.flatnonzero(m[1:] != m[:-1])
+    return [[int(a), int(b)] for a, b in zip(edges[::2], edges[1::2])]
+
+
+def _fallback_contacts(motion: Motion, units: Units) -> dict[str, NDArray[np.bool_]]:
+    """Foot and toe joints near their own lowest height and moving slowly."""
+    sk = motion.skeleton
+    limbs = limb_chains(sk)
+    joints = list(limbs.feet) + [t for t in limbs.toes if t not in limbs.feet]
+    if not joints or motion.n_frames == 0:
+        return {}
+    pos = display_positions(motion, units)[:, joints]
+    height = pos[..., 1]
+    low = np.percentile(height, 2, axis=0)
+    if motion.n_frames > 1:
+        speed = np.linalg.norm(np.gradient(pos, motion.frame_time, axis=0), axis=-1)
+    else:
+        speed = np.zeros_like(height)
+    planted = (height - low < _FALLBACK_HEIGHT_M) & (speed < _FALLBACK_SPEED_M_S)
+    return {sk.names[j]: planted[:, k] for k, j in enumerate(joints)}
+
+
+def foot_contacts(motion: Motion, units: Units) -> dict[str, NDArray[np.bool_]]:
+    """Per-joint (T,) contact masks for the viewer's markers.
+
+    Uses the project's contact detector, ``mocapcli.ops.contacts.detect``, when it is
+    installed; otherwise a simple height-and-speed rule on the foot and toe joints.
+    This is the one place the viewer depends on contact detection.
+    """
+    try:
+        from mocapcli.ops import contacts as contacts_op  # noqa: PLC0415
+    except ImportError:
+        contacts_op = None
+    detect = getattr(contacts_op, "detect", None)
+    if detect is None:
+        return _fallback_contacts(motion, units)
+    result = detect(motion, units=units.metres_per_unit, up=units.up)
+    # Accept either a mapping name -> mask or an object with ``joints`` and a (T, K)
+    # ``contact`` (or ``mask``) array.
+    if isinstance(result, Mapping):
+        return {str(k): np.asarray(v, dtype=bool) for k, v in result.items()}
+    joints = getattr(result, "joints")
+    mask = np.asarray(getattr(result, "contact", None) if hasattr(result, "contact")
+                      else getattr(result, "mask"), dtype=bool)
+    names = [motion.skeleton.names[j] if isinstance(j, (int, np.integer)) else str(j)
+             for j in joints]
+    return {n: mask[:, k] for k, n in enumerate(names)}
+
+
+def _side_codes(names: Sequence[str]) -> str:
+    """One letter per joint: ``l``, ``r`` or ``c`` (centre), for left/right tints."""
+    return "".join({"left": "l", "right": "r"}.get(side_of(n) or "", "c") for n in names)
+
+
+def _b64_f32(a: ArrayLike) -> str:
+    return base64.b64encode(np.ascontiguousarray(a, dtype="<f4").tobytes()).decode("ascii")
+
+
+def _contact_payload(masks: Mapping[str, ArrayLike], motion: Motion) -> list[dict]:
+    sk = motion.skeleton
+    out = []
+    for name, mask in masks.items():
+        mask = np.asarray(mask, dtype=bool).reshape(-1)
+        if mask.shape != (motion.n_frames,):
+            raise MotionError(f"contact mask for joint {name!r} has {mask.size} frames, "
+                              f"the motion has {motion.n_frames}")
+        out.append({"joint": sk.joint_index(name), "runs": _runs(mask)})
+    return out
+
+
+def render_html(motions: Sequence[Motion], labels: Sequence[str] | None = None, *,
+                layout: str = "overlay",
+                contacts: bool | Sequence[Mapping[str, ArrayLike] | None] = False,
+                units: str | float = "auto", up: str = "auto",
+                title: str | None = None) -> str:
+    """A self-contained HTML page that plays ``motions``.
+
+    Parameters
+    ----------
+    motions : sequence of Motion
+        One or more clips; they may differ in skeleton, frame rate, length and units.
+        Playback runs on a shared clock, so clips at different rates stay in time.
+    labels : sequence of str, optional
+        One label per motion (default ``"motion 1"``, ...), shown in the legend and on
+        hover.
+    layout : {"overlay", "side"}
+        Initial layout: all skeletons in one view in distinct colours, or one linked
+        viewport per motion. The page can switch between them.
+    contacts : bool or sequence of mappings
+        ``True`` detects foot contacts (:func:`foot_contacts`) and draws them; or give,
+        per motion, a mapping ``joint name -> (T,) bool`` (or None for none).
+    units, up : str
+        Length unit and up axis of the clips (``"auto"`` guesses each clip's; see
+        :func:`mocapcli.core.units.resolve_units`). The page shows metres, Y up.
+    title : str, optional
+        Page title (default: the labels joined).
+
+    Returns
+    -------
+    str
+        The HTML document.
+    """
+    motions = list(motions)
+    if not motions:
+        raise MotionError("nothing to view: give at least one motion")
+    if layout not in LAYOUTS:
+        raise MotionError(f"unknown layout {layout!r}: use {' or '.join(LAYOUTS)}")
+    if labels is None:
+        labels = [f"motion {i + 1}" for i in range(len(motions))]
+    labels = [str(x) for x in labels]
+    if len(labels) != len(motions):
+        raise MotionError(f"{len(labels)} labels for {len(motions)} motions")
+    if isinstance(contacts, bool):
+        given = [None] * len(motions)
+    else:
+        given = list(contacts)
+        if len(given) != len(motions):
+            raise MotionError(f"{len(given)} contact sets for {len(motions)} motions")
+
+    entries = []
+    for i, (motion, label) in enumerate(zip(motions, labels)):
+        if motion.n_frames == 0:
+            raise MotionError(f"{label}: the motion has no frames")
+        u = resolve_units(motion, units, up)
+        pos = display_positions(motion, u)
+        sk = motion.skeleton
+        # A reference root that only carries the body (it may stay at the origin) is
+        # neither drawn nor followed: its bone to the hips would cross the scene.
+        body = body_joints(sk)
+        if given[i] is not None:
+            masks = given[i]
+        elif contacts is True:
+            masks = foot_contacts(motion, u)
+        else:
+            masks = {}
+        entries.append({
+            "label": label,
+            "color": PALETTE[i % len(PALETTE)],
+            "frameTime": motion.frame_time,
+            "frames": motion.n_frames,
+            "names": list(sk.names),
+            "parents": [int(p) for p in sk.parents],
+            "endSites": "".join("1" if e else "0" for e in sk.end_sites),
+            "sides": _side_codes(sk.names),
+            "units": f"{u.unit}, {u.up.upper()} up",
+            "centre": int(body[0]),
+            "hidden": [int(j) for j in np.setdiff1d(np.arange(sk.n_joints), body)
+                       if not sk.end_sites[j]],
+            "positions": _b64_f32(pos),
+            "contacts": _contact_payload(masks, motion),
+        })
+    data = {
+        "version": DATA_VERSION,
+        "layout": layout,
+        "showContacts": bool(contacts is not False),
+        "motions": entries,
+    }
+    # "<" only occurs inside JSON strings, where \u003c is the same character; escaping
+    # it means no label can close the script element.
+    data_json = json.dumps(data, ensure_ascii=True, separators=(",", ":"),
+                           allow_nan=False).replace("<", "\\u003c")
+    script = _template("player.js")
+    page = _template("player.html")
+    # The style sheet lives in the template; its hash goes into the policy too.
+    style = page.split("<style>", 1)[1].split("</style>", 1)[0]
+    csp = ("default-src 'none'; img-src data:; "
+           f"script-src '{_csp_hash(script)}'; style-src '{_csp_hash(style)}'")
+    page_title = title if title is not None else " vs ".join(labels)
+    values = {"TITLE": html.escape(page_title), "CSP": html.escape(csp),
+              "DATA": data_json, "SCRIPT": script}
+    # One pass: text put in (a label, the data, the script) is never scanned again.
+    return _PLACEHOLDER.sub(lambda m: values[m.group(1)], page)
+
+
+_PLACEHOLDER = re.compile(r"\{\{([A-Z]+)\}\}")
+
+
+def _csp_hash(text: str) -> str:
+    digest = hashlib.sha256(text.encode("utf-8")).digest()
+    return "sha256-" + base64.b64encode(digest).decode("ascii")
