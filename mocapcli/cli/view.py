@@ -1,0 +1,192 @@
+"""``view`` and ``plot``: looking at motions and edits without leaving the shell."""
+
+from __future__ import annotations
+
+import click
+
+from mocapcli.cli.common import load_motion, nonroot_option, units_options
+from mocapcli.errors import MocapError
+from mocapcli.io.files import write_bytes, write_text
+from mocapcli.viz.html import LAYOUTS, default_labels, render_html
+
+
+def _inputs_argument(f):
+    return click.argument("inputs", nargs=-1, required=True,
+                          type=click.Path(dir_okay=False, allow_dash=True))(f)
+
+
+def _label_option(f):
+    return click.option("--label", "labels", multiple=True, metavar="TEXT",
+                        help="Name of each input in the legend, once per input in order "
+                             "(default: the file names).")(f)
+
+
+def _labels(inputs, labels) -> list[str]:
+    if not labels:
+        return default_labels(inputs)
+    if len(labels) != len(inputs):
+        raise MocapError(f"--label given {len(labels)} times for {len(inputs)} inputs")
+    return list(labels)
+
+
+def _size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise MocapError(f"--size {text!r} must look like WIDTHxHEIGHT, e.g. 1200x700") \
+            from None
+    if not (100 <= w <= 8000 and 100 <= h <= 8000):
+        raise MocapError(f"--size {text!r}: width and height must be 100..8000 pixels")
+    return w, h
+
+
+@click.command()
+@_inputs_argument
+@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False, allow_dash=True),
+              help="The HTML file to write ('-' for stdout).")
+@click.option("--layout", type=click.Choice(LAYOUTS), default="overlay", show_default=True,
+              help="Several inputs in one view in distinct colours, or side by side in "
+                   "linked viewports (switchable in the page).")
+@click.option("--contacts", is_flag=True,
+              help="Mark foot contacts on the ground and in a timeline.")
+@_label_option
+@click.option("--title", help="Page title (default: the labels).")
+@click.option("--screenshot", type=click.Path(dir_okay=False),
+              help="Also save a PNG of the page as headless Chromium shows it.")
+@click.option("--frame", type=click.IntRange(min=1), default=None,
+              help="Frame (1-based) shown in the --screenshot [default: 1].")
+@click.option("--size", default="1200x700", show_default=True, metavar="WxH",
+              help="Viewport of the --screenshot in pixels.")
+@units_options
+@nonroot_option
+def view(inputs, output, layout, contacts, labels, title, screenshot, frame, size, units, up,
+         nonroot_positions):
+    """Write a self-contained HTML player for one or more motions.
+
+    The page needs no network and no other file: open it in any browser. Drag to
+    orbit, wheel to zoom, shift-drag to pan; space plays, arrows step, ? lists the
+    keys. Hover over a joint for its name. Several inputs are overlaid in distinct
+    colours (e.g. original vs edited) or shown side by side; clips at different
+    frame rates play in time. Lengths are shown in metres with Y up (units and up
+    axis are guessed per file unless given), so Z-up files stand upright.
+
+    \b
+    Example:
+      mocapcli view walk.bvh -o walk.html
+      mocapcli view walk.bvh edited.bvh -o compare.html --layout side --contacts
+      mocapcli view walk.bvh -o walk.html --screenshot walk.png --frame 40
+    """
+    motions = [load_motion(p, nonroot_positions) for p in inputs]
+    page = render_html(motions, _labels(inputs, labels), layout=layout, contacts=contacts,
+                       units=units, up=up, title=title)
+    png = None
+    if screenshot:
+        from mocapcli.viz.chromium import screenshot_html  # noqa: PLC0415
+
+        width, height = _size(size)
+        png = screenshot_html(page, width=width, height=height,
+                              fragment=f"frame={frame}" if frame else "")
+    elif frame is not None:
+        raise MocapError("--frame sets the frame of the --screenshot; give --screenshot too")
+    # The screenshot is taken first, so a failure leaves no output at all.
+    write_text(output, page)
+    if png is not None:
+        write_bytes(screenshot, png)
+
+
+# --------------------------------------------------------------------------- plot
+
+_OUTPUT = click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
+                       help="Image to write: .png, .svg or .pdf.")
+_DPI = click.option("--dpi", type=click.FloatRange(min=10, max=1200), default=100,
+                    show_default=True, help="Resolution of PNG output.")
+
+
+@click.group()
+def plot():
+    """Draw motions to PNG, SVG or PDF (needs the plot extra: pip install 'mocapcli[plot]').
+
+    The image format follows the output's suffix. The same inputs give the same bytes.
+
+    \b
+    Example:
+      mocapcli plot curves walk.bvh edited.bvh --joint LeftUpLeg -o curves.png
+      mocapcli plot contacts walk.bvh -o contacts.svg
+      mocapcli plot trajectory walk.bvh tired.bvh -o paths.png
+    """
+
+
+@plot.command("curves")
+@_inputs_argument
+@_OUTPUT
+@click.option("--joint", "joints", multiple=True, metavar="NAME",
+              help="Joint to plot (repeatable) [default: the root].")
+@click.option("--rotation", type=click.Choice(["expmap", "angle", "euler"]), default="expmap",
+              show_default=True,
+              help="Rotations as exponential-map components (rotation vector, degrees), "
+                   "as the angle from the identity, or as the file's Euler channels.")
+@_label_option
+@_DPI
+@nonroot_option
+def curves(inputs, output, joints, rotation, labels, dpi, nonroot_positions):
+    """Channel curves of chosen joints for one or more motions (e.g. before vs after).
+
+    One row per joint, a column per rotation component, and a row of translations for
+    joints whose translation moves. Time in seconds, so clips at different rates line
+    up. Rotations are exp-map components unless --rotation says otherwise.
+
+    \b
+    Example:
+      mocapcli plot curves walk.bvh warped.bvh --joint LeftUpLeg --joint Hips -o curves.png
+    """
+    from mocapcli.viz.plot import plot_curves, require_matplotlib  # noqa: PLC0415
+
+    require_matplotlib()
+    motions = [load_motion(p, nonroot_positions) for p in inputs]
+    plot_curves(motions, _labels(inputs, labels), joints=list(joints), rotation=rotation,
+                out=output, dpi=dpi)
+
+
+@plot.command("contacts")
+@_inputs_argument
+@_OUTPUT
+@_label_option
+@_DPI
+@units_options
+@nonroot_option
+def contacts(inputs, output, labels, dpi, units, up, nonroot_positions):
+    """Foot-contact timeline: when each foot joint is planted.
+
+    \b
+    Example:
+      mocapcli plot contacts walk.bvh run.bvh -o contacts.png
+    """
+    from mocapcli.viz.plot import plot_contacts, require_matplotlib  # noqa: PLC0415
+
+    require_matplotlib()
+    motions = [load_motion(p, nonroot_positions) for p in inputs]
+    plot_contacts(motions, _labels(inputs, labels), units=units, up=up, out=output, dpi=dpi)
+
+
+@plot.command("trajectory")
+@_inputs_argument
+@_OUTPUT
+@_label_option
+@_DPI
+@units_options
+@nonroot_option
+def trajectory(inputs, output, labels, dpi, units, up, nonroot_positions):
+    """Top-down path of the body root on the ground (metres), with facing arrows.
+
+    \b
+    Example:
+      mocapcli plot trajectory walk.bvh walk_fast.bvh -o paths.svg
+    """
+    from mocapcli.viz.plot import plot_trajectory, require_matplotlib  # noqa: PLC0415
+
+    require_matplotlib()
+    motions = [load_motion(p, nonroot_positions) for p in inputs]
+    plot_trajectory(motions, _labels(inputs, labels), units=units, up=up, out=output, dpi=dpi)
+
+
+COMMANDS = (view, plot)
