@@ -1,0 +1,225 @@
+"""The HTML player in headless Chromium: loads clean, draws, plays, responds.
+
+These drive the real page through the DevTools protocol (mouse and keys as a person
+would use them) and read the canvas pixels back.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+from vizkit import browser, close_pages, open_player, tints, walk  # noqa: F401 (a fixture)
+
+from mocapcli.viz.html import PALETTE, render_html
+
+pytestmark = pytest.mark.browser
+
+#: Pixels of a skeleton's own colours in a 1000x640 view: a body about 300 px tall
+#: drawn with 3-6 px bones covers a few thousand; 150 is far above antialiasing noise
+#: and far below any visible skeleton.
+MIN_SKELETON_PIXELS = 150
+CONTACT_RGB = (0xD7, 0x26, 0x3D)
+#: Smoke bound for opening a 10,000-frame clip (it takes a fraction of a second).
+LOAD_BOUND_S = 5.0
+
+
+@pytest.fixture(autouse=True)
+def _fresh_tabs(browser):
+    yield
+    close_pages(browser)
+
+
+@pytest.fixture()
+def two_walks():
+    return [walk(90), walk(90, heading_deg=30.0, stride_hz=1.3)]
+
+
+def test_loads_without_errors_or_requests(browser, tmp_path, two_walks):
+    p = open_player(browser, render_html(two_walks, ["a", "b"], contacts=True), tmp_path)
+    assert p.page.problems() == []
+    assert p.page.requests() == [p.url]  # the document itself, nothing else
+    # and the page reports no error of its own
+    assert p.js("document.getElementById('error').textContent") == ""
+
+
+def test_canvas_is_not_blank(browser, tmp_path):
+    p = open_player(browser, render_html([walk(30)]), tmp_path)
+    counts = p.colour_counts({"body": tints(PALETTE[0])})
+    assert counts["body"] > MIN_SKELETON_PIXELS
+    assert p.non_background() > 5 * MIN_SKELETON_PIXELS  # grid, shadow, trail too
+
+
+def test_slider_changes_the_frame_shown(browser, tmp_path):
+    p = open_player(browser, render_html([walk(120)]), tmp_path)
+    before = p.canvas_hash()
+    assert p.state()["frames"] == [0]
+    r = p.rect("slider")
+    p.click(r["x"] + 0.75 * r["w"], r["y"] + r["h"] / 2)
+    p.next_frames()
+    frame = p.state()["frames"][0]
+    assert 80 <= frame <= 100  # three quarters of 120 frames, within the thumb's width
+    assert p.js("document.getElementById('clock').textContent").startswith(f"frame {frame + 1} /")
+    assert p.canvas_hash() != before
+
+
+def test_playing_advances_frames_and_pausing_stops(browser, tmp_path):
+    p = open_player(browser, render_html([walk(300)]), tmp_path)
+    r = p.rect("play")
+    p.click(r["x"] + r["w"] / 2, r["y"] + r["h"] / 2)
+    p.next_frames(3)
+    first = p.state()
+    time.sleep(0.4)
+    p.next_frames(2)
+    second = p.state()
+    assert second["playing"]
+    assert second["frames"][0] > first["frames"][0]
+    h1 = p.canvas_hash()
+    time.sleep(0.2)
+    p.next_frames(2)
+    assert p.canvas_hash() != h1
+    p.page.key(" ", code="Space", key_code=32, text=" ")
+    p.next_frames(2)
+    paused = p.state()
+    assert not paused["playing"]
+    time.sleep(0.2)
+    p.next_frames(2)
+    assert p.state()["frames"] == paused["frames"]
+
+
+def test_loop_wraps_and_no_loop_stops_at_the_end(browser, tmp_path):
+    p = open_player(browser, render_html([walk(20)]), tmp_path)
+    p.js("document.getElementById('speed').value = '4';"
+         "document.getElementById('speed').dispatchEvent(new Event('change'))")
+    p.page.key("End", key_code=35)
+    p.page.key(" ", code="Space", key_code=32, text=" ")
+    time.sleep(0.3)
+    p.next_frames(2)
+    s = p.state()
+    assert s["playing"] and s["frames"][0] < 19  # wrapped around
+    p.page.key("l", code="KeyL", key_code=76, text="l")
+    time.sleep(0.5)
+    p.next_frames(2)
+    s = p.state()
+    assert not s["loop"] and not s["playing"] and s["frames"] == [19]
+
+
+def test_keys_step_frames(browser, tmp_path):
+    p = open_player(browser, render_html([walk(60)]), tmp_path)
+    p.page.key("ArrowRight", key_code=39)
+    p.page.key("ArrowRight", key_code=39)
+    p.next_frames()
+    assert p.state()["frames"] == [2]
+    p.page.key("End", key_code=35)
+    p.next_frames()
+    assert p.state()["frames"] == [59]
+    p.page.key("Home", key_code=36)
+    p.next_frames()
+    assert p.state()["frames"] == [0]
+
+
+def test_overlay_shows_two_skeletons_in_their_colours(browser, tmp_path, two_walks):
+    one = open_player(browser, render_html(two_walks[:1]), tmp_path, name="one.html")
+    two = open_player(browser, render_html(two_walks, ["a", "b"]), tmp_path, name="two.html")
+    groups = {"first": tints(PALETTE[0]), "second": tints(PALETTE[1])}
+    c1, c2 = one.colour_counts(groups), two.colour_counts(groups)
+    assert c1["first"] > MIN_SKELETON_PIXELS and c1["second"] == 0
+    assert c2["first"] > MIN_SKELETON_PIXELS and c2["second"] > MIN_SKELETON_PIXELS
+    joints = two.js("mocapView.joints()")
+    assert {j["motion"] for j in joints} == {0, 1}
+
+
+def test_side_layout_puts_each_motion_in_its_own_viewport(browser, tmp_path, two_walks):
+    p = open_player(browser, render_html(two_walks, ["a", "b"], layout="side"), tmp_path)
+    groups = {"first": tints(PALETTE[0]), "second": tints(PALETTE[1])}
+    left, right = p.colour_counts(groups, region="left"), p.colour_counts(groups, region="right")
+    assert left["first"] > MIN_SKELETON_PIXELS and left["second"] == 0
+    assert right["second"] > MIN_SKELETON_PIXELS and right["first"] == 0
+    # V switches to overlay: both now share the centre of one view
+    p.page.key("v", code="KeyV", key_code=86, text="v")
+    p.next_frames()
+    assert p.state()["layout"] == "overlay"
+
+
+def test_hover_names_the_joint(browser, tmp_path):
+    p = open_player(browser, render_html([walk(30)]), tmp_path)
+    joints = p.js("mocapView.joints()")
+    head = next(j for j in joints if j["name"] == "Head_End")
+    p.page.mouse("mouseMoved", head["x"], head["y"])
+    p.next_frames()
+    assert p.js("mocapView.hover()")["name"] == "Head_End"
+    assert p.js("document.getElementById('tip').textContent") == "Head_End"
+    assert p.js("getComputedStyle(document.getElementById('tip')).display") == "block"
+
+
+def test_drag_orbits_and_wheel_zooms(browser, tmp_path):
+    p = open_player(browser, render_html([walk(30)]), tmp_path)
+    cam0, h0 = p.state()["camera"], p.canvas_hash()
+    p.page.mouse("mouseMoved", 300, 300)
+    p.page.mouse("mousePressed", 300, 300, button="left", buttons=1, clickCount=1)
+    p.page.mouse("mouseMoved", 420, 280, button="left", buttons=1)
+    p.page.mouse("mouseReleased", 420, 280, button="left", clickCount=1)
+    p.next_frames()
+    cam1 = p.state()["camera"]
+    assert cam1["yaw"] != pytest.approx(cam0["yaw"]) and cam1["pitch"] != cam0["pitch"]
+    assert p.canvas_hash() != h0
+    p.page.mouse("mouseWheel", 500, 300, deltaX=0, deltaY=300)
+    p.next_frames()
+    zoomed_out = p.state()["camera"]["dist"]
+    assert zoomed_out > cam1["dist"]
+    p.page.key("+", code="Equal", key_code=187, text="+")
+    p.next_frames()
+    assert p.state()["camera"]["dist"] < zoomed_out
+
+
+def test_contacts_are_marked_on_the_ground_and_in_the_timeline(browser, tmp_path):
+    motion = walk(60)
+    planted = np.zeros(60, dtype=bool)
+    planted[:30] = True
+    with_c = open_player(browser, render_html([motion], contacts=[{"LeftFoot": planted}]),
+                         tmp_path, name="c.html", fragment="frame=10")
+    without = open_player(browser, render_html([motion]), tmp_path, name="n.html",
+                          fragment="frame=10")
+    red = {"contact": [CONTACT_RGB]}
+    assert with_c.colour_counts(red)["contact"] > 20
+    assert without.colour_counts(red)["contact"] == 0
+    assert with_c.rect("strip")["h"] > 0 and without.rect("strip")["h"] == 0
+    # pressing C hides the markers
+    with_c.page.key("c", code="KeyC", key_code=67, text="c")
+    with_c.next_frames()
+    assert with_c.colour_counts(red)["contact"] == 0
+
+
+def test_z_up_clip_stands_upright(browser, tmp_path):
+    p = open_player(browser, render_html([walk(30, up="z")]), tmp_path)
+    joints = {j["name"]: j for j in p.js("mocapView.joints()")}
+    # screen y grows downwards: the head is drawn well above the feet
+    assert joints["Head_End"]["y"] + 150 < joints["LeftToeBase"]["y"]
+
+
+def test_fragment_selects_frame_and_layout(browser, tmp_path, two_walks):
+    p = open_player(browser, render_html(two_walks), tmp_path, fragment="frame=42&layout=side")
+    s = p.state()
+    assert s["frames"] == [41, 41] and s["layout"] == "side"
+
+
+def test_ten_thousand_frames_load_fast(browser, tmp_path, capsys):
+    motion = walk(10_000, fps=120.0)
+    started = time.perf_counter()
+    page = render_html([motion], ["long"])
+    render_s = time.perf_counter() - started
+    p = open_player(browser, page, tmp_path)
+    load_ms = p.js("mocapView.loadMs")
+    init_ms = p.js("mocapView.initMs")
+    assert p.page.problems() == []
+    assert p.js("mocapView.steps") == 10_000
+    with capsys.disabled():
+        print(f"\n10k frames x {motion.n_joints} joints: {len(page) / 1e6:.1f} MB HTML, "
+              f"render_html {render_s:.2f} s, navigate-to-load {p.load_seconds:.3f} s, "
+              f"page start to first frame {load_ms:.0f} ms (decode+draw {init_ms:.0f} ms)")
+    assert p.load_seconds < LOAD_BOUND_S
+    # the last frame is reachable and drawn
+    p.page.key("End", key_code=35)
+    p.next_frames()
+    assert p.state()["frames"] == [9_999]
