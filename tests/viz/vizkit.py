@@ -28,6 +28,7 @@ _JOINTS = [
     ("Head", "Neck", (0, 10, 0)),
     ("Head_End", "Head", (0, 16, 0)),
 ]
+# Depth-first order, as a BVH file lists them: arms under the chest, then legs.
 for _side, _sx in (("Left", 1), ("Right", -1)):
     _JOINTS += [
         (f"{_side}Shoulder", "Chest", (_sx * 6, 18, 0)),
@@ -35,6 +36,9 @@ for _side, _sx in (("Left", 1), ("Right", -1)):
         (f"{_side}ForeArm", f"{_side}Arm", (0, -28, 0)),
         (f"{_side}Hand", f"{_side}ForeArm", (0, -25, 0)),
         (f"{_side}Hand_End", f"{_side}Hand", (0, -9, 0)),
+    ]
+for _side, _sx in (("Left", 1), ("Right", -1)):
+    _JOINTS += [
         (f"{_side}UpLeg", "Hips", (_sx * 9, 0, 0)),
         (f"{_side}Leg", f"{_side}UpLeg", (0, -43, 0)),
         (f"{_side}Foot", f"{_side}Leg", (0, -42, 0)),
