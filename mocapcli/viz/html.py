@@ -53,6 +53,7 @@ DATA_VERSION = 1
 # slower than this speed. Loose on purpose: a viewer marker, not an analysis result.
 _FALLBACK_HEIGHT_M = 0.05
 _FALLBACK_SPEED_M_S = 0.5
+_FALLBACK_WINDOW_S = 0.05
 
 
 def _template(name: str) -> str:
@@ -85,7 +86,7 @@ def _runs(mask: NDArray[np.bool_]) -> list[list[int]]:
     """``[[start, end), ...]`` frame runs where ``mask`` is true."""
     m = np.concatenate([[False], np.asarray(mask, dtype=bool), [False]])
     edges = np.flatnonzero(m[1:] != m[:-1])
-    return [[int(a), int(b)] for a, b in zip(edges[::2], edges[1::2])]
+    return [[int(a), int(b)] for a, b in zip(edges[::2], edges[1::2], strict=True)]
 
 
 def _fallback_contacts(motion: Motion, units: Units) -> dict[str, NDArray[np.bool_]]:
@@ -98,10 +99,15 @@ def _fallback_contacts(motion: Motion, units: Units) -> dict[str, NDArray[np.boo
     pos = display_positions(motion, units)[:, joints]
     height = pos[..., 1]
     low = np.percentile(height, 2, axis=0)
-    if motion.n_frames > 1:
-        speed = np.linalg.norm(np.gradient(pos, motion.frame_time, axis=0), axis=-1)
-    else:
-        speed = np.zeros_like(height)
+    # Speed over a window of about 1/20 s each side, so marker jitter at high frame
+    # rates does not break a plant into pieces.
+    T = motion.n_frames
+    k = max(1, int(round(_FALLBACK_WINDOW_S / motion.frame_time)))
+    ahead = pos[np.minimum(np.arange(T) + k, T - 1)]
+    behind = pos[np.maximum(np.arange(T) - k, 0)]
+    span = (np.minimum(np.arange(T) + k, T - 1) - np.maximum(np.arange(T) - k, 0))
+    span = np.maximum(span, 1)[:, None] * motion.frame_time
+    speed = np.linalg.norm(ahead - behind, axis=-1) / span
     planted = (height - low < _FALLBACK_HEIGHT_M) & (speed < _FALLBACK_SPEED_M_S)
     return {sk.names[j]: planted[:, k] for k, j in enumerate(joints)}
 
@@ -125,9 +131,9 @@ def foot_contacts(motion: Motion, units: Units) -> dict[str, NDArray[np.bool_]]:
     # ``contact`` (or ``mask``) array.
     if isinstance(result, Mapping):
         return {str(k): np.asarray(v, dtype=bool) for k, v in result.items()}
-    joints = getattr(result, "joints")
-    mask = np.asarray(getattr(result, "contact", None) if hasattr(result, "contact")
-                      else getattr(result, "mask"), dtype=bool)
+    joints = result.joints
+    mask = np.asarray(result.contact if hasattr(result, "contact") else result.mask,
+                      dtype=bool)
     names = [motion.skeleton.names[j] if isinstance(j, (int, np.integer)) else str(j)
              for j in joints]
     return {n: mask[:, k] for k, n in enumerate(names)}
@@ -204,7 +210,7 @@ def render_html(motions: Sequence[Motion], labels: Sequence[str] | None = None, 
             raise MotionError(f"{len(given)} contact sets for {len(motions)} motions")
 
     entries = []
-    for i, (motion, label) in enumerate(zip(motions, labels)):
+    for i, (motion, label) in enumerate(zip(motions, labels, strict=True)):
         if motion.n_frames == 0:
             raise MotionError(f"{label}: the motion has no frames")
         u = resolve_units(motion, units, up)

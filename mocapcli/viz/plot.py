@@ -44,13 +44,13 @@ _SVG_SALT = "mocapcli"
 def require_matplotlib():
     """The matplotlib module, or a MocapError naming the extra that installs it."""
     try:
-        import matplotlib  # noqa: PLC0415
+        import matplotlib as mpl  # noqa: PLC0415
         from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: F401, PLC0415
         from matplotlib.figure import Figure  # noqa: F401, PLC0415
     except ImportError:
         raise MocapError("plotting needs matplotlib: install the plot extra, "
                          "pip install 'mocapcli[plot]'") from None
-    return matplotlib
+    return mpl
 
 
 def format_for(path: str | os.PathLike, fmt: str | None = None) -> str:
@@ -157,7 +157,8 @@ def rotation_curves(q: ArrayLike, mode: str) -> tuple[NDArray[np.float64], tuple
 
 def plot_curves(motions: Sequence[Motion], labels: Sequence[str] | None = None, *,
                 joints: Sequence[str | int] = (), rotation: str = "expmap",
-                out: str | os.PathLike | None = None, fmt: str | None = None, dpi: float = 100) -> bytes:
+                out: str | os.PathLike | None = None, fmt: str | None = None,
+                dpi: float = 100) -> bytes:
     """Channel curves of one or more motions for chosen joints (e.g. before vs after).
 
     One row of axes per joint (columns: the rotation's components), and a row of
@@ -191,20 +192,20 @@ def plot_curves(motions: Sequence[Motion], labels: Sequence[str] | None = None, 
         raise MotionError(f"unknown rotation mode {rotation!r}: use {', '.join(ROTATION_MODES)}")
     if not joints:
         joints = [motions[0].skeleton.names[body_joints(motions[0].skeleton)[0]]]
-    index = [[_joint(m, j, lab) for m, lab in zip(motions, labels)] for j in joints]
+    index = [[_joint(m, j, lab) for m, lab in zip(motions, labels, strict=True)] for j in joints]
     rows = []  # (joint name, kind, per-motion index)
-    for name, idx in zip(joints, index):
+    for name, idx in zip(joints, index, strict=True):
         rows.append((str(name), "rotation", idx))
         # Translations only where they move: many rigs give every joint position
         # channels that just repeat the offset.
-        if any(_moves(m.translations[:, i]) for m, i in zip(motions, idx)):
+        if any(_moves(m.translations[:, i]) for m, i in zip(motions, idx, strict=True)):
             rows.append((str(name), "position", idx))
     ncols = 1 if rotation == "angle" else 3
     fmt = _format(out, fmt)
     with _figure(3.4 * ncols + 0.6, 1.9 * len(rows) + 0.7) as fig:
         axes = fig.subplots(len(rows), ncols, squeeze=False, sharex=True)
         for r, (name, kind, idx) in enumerate(rows):
-            for k, (m, j, lab) in enumerate(zip(motions, idx, labels)):
+            for k, (m, j, lab) in enumerate(zip(motions, idx, labels, strict=True)):
                 color = PALETTE[k % len(PALETTE)]
                 if kind == "position":
                     curves = m.translations[:, j]
@@ -237,7 +238,8 @@ def plot_curves(motions: Sequence[Motion], labels: Sequence[str] | None = None, 
 def plot_contacts(motions: Sequence[Motion], labels: Sequence[str] | None = None, *,
                   contacts: Sequence[dict[str, ArrayLike]] | None = None,
                   units: str | float = "auto", up: str = "auto",
-                  out: str | os.PathLike | None = None, fmt: str | None = None, dpi: float = 100) -> bytes:
+                  out: str | os.PathLike | None = None, fmt: str | None = None,
+                  dpi: float = 100) -> bytes:
     """A timeline of foot contacts: one bar row per foot joint and motion.
 
     ``contacts`` gives per motion a mapping ``joint name -> (T,) bool``; by default
@@ -265,7 +267,7 @@ def plot_contacts(motions: Sequence[Motion], labels: Sequence[str] | None = None
             y = len(rows) - 1 - r
             edges = np.flatnonzero(np.diff(np.concatenate([[0], mask.view(np.int8), [0]])))
             spans = [(a * m.frame_time, (b - a) * m.frame_time)
-                     for a, b in zip(edges[::2], edges[1::2])]
+                     for a, b in zip(edges[::2], edges[1::2], strict=True)]
             ax.broken_barh(spans, (y - 0.38, 0.76), facecolors=PALETTE[k % len(PALETTE)])
             ticks.append(y)
             names.append(f"{labels[k]}: {name}" if len(motions) > 1 else name)
@@ -280,7 +282,8 @@ def plot_contacts(motions: Sequence[Motion], labels: Sequence[str] | None = None
 
 def plot_trajectory(motions: Sequence[Motion], labels: Sequence[str] | None = None, *,
                     units: str | float = "auto", up: str = "auto",
-                    out: str | os.PathLike | None = None, fmt: str | None = None, dpi: float = 100) -> bytes:
+                    out: str | os.PathLike | None = None, fmt: str | None = None,
+                    dpi: float = 100) -> bytes:
     """Top-down path of each motion's body root on the ground, in metres.
 
     A circle marks the start, a triangle the end; short arrows show the facing
@@ -295,7 +298,7 @@ def plot_trajectory(motions: Sequence[Motion], labels: Sequence[str] | None = No
     fmt = _format(out, fmt)
     with _figure(7, 6) as fig:
         ax = fig.subplots()
-        for k, (m, lab) in enumerate(zip(motions, labels)):
+        for k, (m, lab) in enumerate(zip(motions, labels, strict=True)):
             color = PALETTE[k % len(PALETTE)]
             pos = display_positions(m, resolve_units(m, units, up))
             root = pos[:, body_joints(m.skeleton)[0]]
@@ -309,7 +312,8 @@ def plot_trajectory(motions: Sequence[Motion], labels: Sequence[str] | None = No
             step = max(1, int(round(1.0 / m.frame_time)))
             sel = slice(0, m.n_frames, step)
             ax.quiver(root[sel, 0], root[sel, 2], fwd[sel, 0], fwd[sel, 2], color=color,
-                      angles="xy", scale_units="xy", scale=4.0, width=0.004)
+                      angles="xy", scale_units="xy", scale=5.0, width=0.0035,
+                      headwidth=4.0, headlength=4.5, headaxislength=4.0)
         ax.set_aspect("equal", adjustable="datalim")
         ax.invert_yaxis()
         ax.set_xlabel("x (m)")

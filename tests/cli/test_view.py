@@ -11,10 +11,13 @@ import pytest
 from click.testing import CliRunner
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "viz"))
-from vizkit import browser, walk  # noqa: E402, F401 (browser: a fixture)
+import vizkit  # noqa: E402
+from vizkit import walk  # noqa: E402
 
 from mocapcli.cli import main  # noqa: E402
 from mocapcli.io.bvh import write_bvh  # noqa: E402
+
+browser = vizkit.browser  # the fixture
 
 
 @pytest.fixture()

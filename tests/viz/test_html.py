@@ -155,8 +155,11 @@ def test_fallback_contact_rule_finds_planted_and_lifted_phases():
     still = Motion(sk, rot, tr, motion.frame_time)
     masks = viz_html._fallback_contacts(still, resolve_units(still))
     assert set(masks) == {"LeftFoot", "RightFoot", "LeftToeBase", "RightToeBase"}
-    # Speeds are central differences, so the frame before the lift sees it.
-    assert masks["LeftFoot"][:19].all()
+    # Speeds are measured over +-1/20 s (2 frames at 30 fps): the 2 frames before the
+    # lift see it coming.
+    window = round(viz_html._FALLBACK_WINDOW_S * 30)
+    assert window == 2
+    assert masks["LeftFoot"][:20 - window].all()
     assert not masks["LeftFoot"][20:].any()
 
 

@@ -10,11 +10,13 @@ import time
 
 import numpy as np
 import pytest
-from vizkit import browser, close_pages, open_player, tints, walk  # noqa: F401 (a fixture)
+import vizkit
+from vizkit import close_pages, open_player, tints, walk
 
 from mocapcli.viz.html import PALETTE, render_html
 
 pytestmark = pytest.mark.browser
+browser = vizkit.browser  # the fixture
 
 #: Pixels of a skeleton's own colours in a 1000x640 view: a body about 300 px tall
 #: drawn with 3-6 px bones covers a few thousand; 150 is far above antialiasing noise
@@ -94,15 +96,20 @@ def test_loop_wraps_and_no_loop_stops_at_the_end(browser, tmp_path):
          "document.getElementById('speed').dispatchEvent(new Event('change'))")
     p.page.key("End", key_code=35)
     p.page.key(" ", code="Space", key_code=32, text=" ")
-    time.sleep(0.3)
-    p.next_frames(2)
-    s = p.state()
-    assert s["playing"] and s["frames"][0] < 19  # wrapped around
+    # At 4x a 20-frame clip at 30 fps lasts 0.175 s: within a second it has wrapped
+    # from its last frames back to its first ones several times.
+    seen = []
+    for _ in range(20):
+        p.next_frames(2)
+        s = p.state()
+        assert s["playing"]
+        seen.append(s["frames"][0])
+        time.sleep(0.05)
+    assert any(b < a for a, b in zip(seen, seen[1:])), seen
     p.page.key("l", code="KeyL", key_code=76, text="l")
-    time.sleep(0.5)
-    p.next_frames(2)
+    p.page.wait_for("!mocapView.state().playing", timeout=10)
     s = p.state()
-    assert not s["loop"] and not s["playing"] and s["frames"] == [19]
+    assert not s["loop"] and s["frames"] == [19]
 
 
 def test_keys_step_frames(browser, tmp_path):

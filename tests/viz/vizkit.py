@@ -97,20 +97,23 @@ def walk(n_frames: int = 120, fps: float = 30.0, *, speed_cm_s: float = 120.0,
 
 # ----------------------------------------------------------------------- browser
 
-def _in_ci() -> bool:
-    return os.environ.get("CI", "").lower() in ("1", "true", "yes")
+def _browser_required() -> bool:
+    """True in CI (``CI=true``) or when ``.ci/run`` says so."""
+    return any(os.environ.get(k, "").lower() in ("1", "true", "yes")
+               for k in ("CI", "MOCAPCLI_REQUIRE_BROWSER"))
 
 
 @pytest.fixture(scope="module")
 def browser():
     """One headless Chromium per test module. Missing Chromium fails the tests in CI
-    (``CI=true``, where ``.ci/run`` installs it) and skips them elsewhere."""
+    (``CI=true`` or ``MOCAPCLI_REQUIRE_BROWSER=1``, set by ``.ci/run``, which installs
+    it) and skips them elsewhere."""
     from mocapcli.viz.chromium import Browser, ChromiumError, find_chromium
 
     try:
         find_chromium()
     except ChromiumError as err:
-        if _in_ci():
+        if _browser_required():
             pytest.fail(f"CI needs headless Chromium for the browser tests: {err}")
         pytest.skip(str(err))
     with Browser() as b:
@@ -136,7 +139,8 @@ class Player:
         """FNV-1a over the canvas pixels: equal hashes, equal pictures."""
         return self.js("""(() => {
             const c = document.getElementById('view');
-            const d = new Uint32Array(c.getContext('2d').getImageData(0, 0, c.width, c.height).data.buffer);
+            const img = c.getContext('2d').getImageData(0, 0, c.width, c.height);
+            const d = new Uint32Array(img.data.buffer);
             let h = 2166136261;
             for (let i = 0; i < d.length; i++) { h ^= d[i]; h = Math.imul(h, 16777619) >>> 0; }
             return h;
@@ -182,8 +186,8 @@ class Player:
 
         Only the front tab gets animation frames, so this page is brought forward."""
         self.page.call("Page.bringToFront")
-        self.js("new Promise(r => { let k = %d; const f = () => (--k > 0 ? "
-                "requestAnimationFrame(f) : r(true)); requestAnimationFrame(f); })" % n)
+        self.js(f"new Promise(r => {{ let k = {int(n)}; const f = () => (--k > 0 ? "
+                "requestAnimationFrame(f) : r(true)); requestAnimationFrame(f); })")
 
     def rect(self, element_id: str) -> dict:
         return self.js(f"(() => {{ const r = document.getElementById('{element_id}')"
@@ -198,9 +202,14 @@ class Player:
 
 def close_pages(browser) -> None:
     """Close every tab the tests opened (between tests, so tabs do not pile up)."""
+    from mocapcli.viz.chromium import ChromiumError
+
     for info in browser.call("Target.getTargets")["targetInfos"]:
         if info["type"] == "page" and info["url"] != "about:blank":
-            browser.call("Target.closeTarget", {"targetId": info["targetId"]})
+            try:
+                browser.call("Target.closeTarget", {"targetId": info["targetId"]})
+            except ChromiumError:
+                pass  # already closing
 
 
 def open_player(browser, html_text: str, folder: Path, *, fragment: str = "",
