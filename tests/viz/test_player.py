@@ -105,7 +105,7 @@ def test_loop_wraps_and_no_loop_stops_at_the_end(browser, tmp_path):
         assert s["playing"]
         seen.append(s["frames"][0])
         time.sleep(0.05)
-    assert any(b < a for a, b in zip(seen, seen[1:])), seen
+    assert any(b < a for a, b in zip(seen, seen[1:], strict=False)), seen
     p.page.key("l", code="KeyL", key_code=76, text="l")
     p.page.wait_for("!mocapView.state().playing", timeout=10)
     s = p.state()
@@ -230,3 +230,28 @@ def test_ten_thousand_frames_load_fast(browser, tmp_path, capsys):
     p.page.key("End", key_code=35)
     p.next_frames()
     assert p.state()["frames"] == [9_999]
+
+
+@pytest.mark.realdata
+@pytest.mark.parametrize("relative", [
+    "bandai-namco/dataset-1/dataset-1_walk_normal_001.bvh",  # reference root at the origin
+    "iclone-cmu-mocap/002_01.bvh",                           # 101 joints, RL_BoneRoot
+    "lafan1-resolved/Geno_bind.bvh",                         # 2 frames
+    "jaanga-cookbook/bvh-cmu-old/drunk1.bvh",                # inches, mixed orders
+    "fairmotion/01_01.bvh",                                  # CMU units, 2752 frames
+])
+def test_real_files_open_clean_and_stand_on_the_floor(browser, tmp_path, real_data, relative):
+    from conftest import real_file
+
+    from mocapcli.io.bvh import read_bvh
+
+    motion = read_bvh(str(real_file(real_data, relative)))
+    p = open_player(browser, render_html([motion], contacts=True), tmp_path)
+    assert p.page.problems() == [] and p.page.requests() == [p.url]
+    joints = p.js("mocapView.joints()")
+    assert len(joints) >= 0.9 * motion.n_joints  # all but a hidden reference root
+    assert p.colour_counts({"body": tints(PALETTE[0])})["body"] > MIN_SKELETON_PIXELS
+    # upright: the top of the drawing is well above the hips (screen y grows down)
+    top = min(j["y"] for j in joints)
+    hips = next(j for j in joints if "hip" in j["name"].lower())
+    assert top + 50 < hips["y"]
