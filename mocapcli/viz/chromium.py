@@ -153,7 +153,8 @@ class Browser:
                         self._events.setdefault(msg.get("sessionId"), []).append(msg)
         with self._lock:
             for q in self._replies.values():
-                q.put({"error": {"message": "the browser closed the DevTools pipe"}})
+                q.put({"error": {"message": "the browser closed the DevTools pipe"},
+                       "closed": True})
 
     def call(self, method: str, params: dict | None = None, *, session: str | None = None,
              timeout: float | None = None) -> dict:
@@ -180,7 +181,10 @@ class Browser:
             with self._lock:
                 self._replies.pop(msg_id, None)
         if "error" in reply:
-            raise ChromiumError(f"{method}: {reply['error'].get('message')}")
+            message = f"{method}: {reply['error'].get('message')}"
+            if reply.get("closed") and self._stderr_lines:
+                message += "; browser stderr: " + " | ".join(self._stderr_lines[-3:])
+            raise ChromiumError(message)
         return reply.get("result", {})
 
     def events(self, session: str | None) -> list[dict]:

@@ -103,6 +103,7 @@
       names: m.names, parents: m.parents, sides: m.sides, ends: m.endSites, units: m.units,
       pos: pos, contacts: contact, lo: lo, hi: hi, centre: m.centre, hidden: hidden,
       floor: sorted[Math.floor(0.01 * (T - 1))], height: Math.max(height, 0.2),
+      meta: T + " frames, " + +(1 / m.frameTime).toPrecision(4) + " fps, " + m.units,
     };
   });
   if (!motions.length) { fail("no motions in the file"); return; }
@@ -381,9 +382,16 @@
       });
       drawItems(v, items);
       if (vp.list.length === 1 && motions.length > 1) {
-        ctx.fillStyle = vp.list[0].color;
+        // Side by side: each viewport names its clip (the legend is hidden).
+        var m1 = vp.list[0];
         ctx.font = "bold 13px system-ui, sans-serif";
-        ctx.fillText(vp.list[0].label, vp.x + 12, vp.y + vp.h - 12);
+        ctx.fillStyle = m1.color;
+        ctx.fillText(m1.label, vp.x + 12, vp.y + vp.h - 12);
+        var lw = ctx.measureText(m1.label).width;
+        ctx.font = "11px system-ui, sans-serif";
+        ctx.fillStyle = "#555";
+        ctx.fillText("#" + (frameOf(m1, state.time) + 1) + "  " + m1.meta,
+                     vp.x + 20 + lw, vp.y + vp.h - 12);
       }
       if (vi > 0) {
         ctx.strokeStyle = "#c8c8c2";
@@ -392,6 +400,7 @@
       }
       ctx.restore();
     });
+    legend.style.display = state.layout === "side" && motions.length > 1 ? "none" : "block";
     draws++;
     updateReadouts();
   }
@@ -442,7 +451,7 @@
     name.textContent = m.label;
     var meta = document.createElement("span");
     meta.className = "meta";
-    meta.textContent = m.T + " frames, " + +(1 / m.ft).toPrecision(4) + " fps, " + m.units;
+    meta.textContent = m.meta;
     var fr = document.createElement("span");
     fr.className = "frame";
     item.appendChild(sw); item.appendChild(name); item.appendChild(fr); item.appendChild(meta);
@@ -534,6 +543,7 @@
 
   document.addEventListener("keydown", function (e) {
     if (e.ctrlKey || e.metaKey || e.altKey) return;
+    if (e.target && e.target.tagName === "SELECT") return;  // let menus use their keys
     var orbit = 5 * Math.PI / 180, handled = true;
     switch (e.key) {
       case " ": setPlaying(!state.playing); break;
@@ -639,6 +649,21 @@
     }
     if (!same) request();
   }
+
+  // Clicking or dragging on the contact timeline seeks, like the slider.
+  function seekStrip(e) {
+    var r = strip.getBoundingClientRect();
+    var frac = Math.max(0, Math.min(1, (e.clientX - r.left) / Math.max(1, r.width)));
+    state.playing = false;
+    setStep(frac * (duration + ftMin) / ftMin);
+  }
+  strip.addEventListener("pointerdown", function (e) {
+    strip.setPointerCapture(e.pointerId);
+    seekStrip(e);
+  });
+  strip.addEventListener("pointermove", function (e) {
+    if (strip.hasPointerCapture(e.pointerId)) seekStrip(e);
+  });
 
   window.addEventListener("resize", request);
 

@@ -255,3 +255,14 @@ def test_real_files_open_clean_and_stand_on_the_floor(browser, tmp_path, real_da
     top = min(j["y"] for j in joints)
     hips = next(j for j in joints if "hip" in j["name"].lower())
     assert top + 50 < hips["y"]
+
+
+def test_clicking_the_contact_timeline_seeks(browser, tmp_path):
+    motion = walk(100)
+    planted = np.zeros(100, dtype=bool)
+    planted[::3] = True
+    p = open_player(browser, render_html([motion], contacts=[{"LeftFoot": planted}]), tmp_path)
+    r = p.rect("strip")
+    p.click(r["x"] + 0.5 * r["w"], r["y"] + r["h"] / 2)
+    p.next_frames()
+    assert 45 <= p.state()["frames"][0] <= 55
