@@ -43,7 +43,8 @@ class Skeleton:
         Unique joint names. End Sites are included as channel-less leaves (named
         ``<parent>_End`` unless the file says otherwise).
     parents : (J,) int array
-        ``parents[0] == -1`` and ``parents[j] < j`` (topological order).
+        ``parents[0] == -1`` and ``parents[j] < j``, in depth-first order (each joint's
+        subtree is contiguous, as BVH nesting requires).
     offsets : (J, 3) float array
         Rest translation of each joint in its parent's frame (file length units).
     channels : tuple of tuple of str
@@ -83,6 +84,17 @@ class Skeleton:
             raise MotionError("the first joint must be the root (parent -1)")
         if n > 1 and (np.any(parents[1:] < 0) or np.any(parents[1:] >= np.arange(1, n))):
             raise MotionError("joints must be in topological order with a single root")
+        # BVH nests each joint's subtree inside its block, so joints must come in
+        # depth-first order: each joint's parent is the previous joint or one of its
+        # ancestors (e.g. parents [-1, 0, 0, 1] is topological but not depth-first).
+        for j in range(2, n):
+            a = j - 1
+            while a != -1 and a != parents[j]:
+                a = parents[a]
+            if a == -1:
+                raise MotionError(f"joints must be in depth-first order as in a BVH file: "
+                                  f"{names[j]!r} follows {names[j - 1]!r}, which is not in "
+                                  f"the subtree of its parent {names[parents[j]]!r}")
         if not np.all(np.isfinite(offsets)):
             raise MotionError("skeleton offsets must be finite")
         for j, ch in enumerate(channels):
