@@ -7,39 +7,71 @@ running anything, then calls ``step.function(**resolved_params)``. CLI commands 
 same library functions, with the same parameter names (snake_case here, kebab-case as
 options).
 
-A step function returns a :class:`~mocapcli.core.motion.Motion`, or an object with a
-``motion`` attribute (the result) and a ``report`` attribute or method (a JSON-able dict
-recorded in the manifest).
+Registering an op is one declarative call, next to the others in this file::
+
+    register(Step(
+        "resample", timing.resample,
+        (Param("motion", "motion", help="the motion to edit (default: the previous step)"),
+         Param("fps", "float", help="new frame rate", minimum=1e-9)),
+        "Resample to a new frame rate."))
+
+:func:`register` checks the declaration against the function's signature (every
+parameter is a keyword the function accepts, every required function parameter is
+declared, defaults agree), so a mistake fails at import time, not in a user's run.
+
+What a step returns
+-------------------
+``produces="motion"`` (the default): a :class:`~mocapcli.core.motion.Motion`, or an
+object with a ``motion`` attribute (the result) and a ``report`` attribute or method
+(a JSON-able dict recorded in the manifest, and written by an output with
+``report: true``). ``produces="report"``: a dict, or an object with a ``report``
+attribute or method or a ``to_dict()`` method; such a step's result can only be written
+to a ``.json`` output, and other steps cannot use it as a motion.
+
+If the function has a ``progress`` parameter, the runner passes a
+``progress(done, total)`` callback (or None when stderr is not a terminal).
 
 Parameter kinds
 ---------------
 ``motion``
-    A motion reference: the name of an ``inputs`` entry or the ``id`` of an earlier
-    step. The step's ``motion_param`` defaults to the previous step's result.
+    A motion reference: the name of an ``inputs`` entry or the ``id`` of a step. The
+    step's ``motion_param`` defaults to the result of the nearest earlier step that
+    produces a motion (the first input for the first step). Function gets a Motion.
 ``motions``
-    A list of motion references.
+    A list of motion references or BVH paths/globs (relative to the spec; a single
+    string is a one-element list). Function gets a list of Motions, globs expanded in
+    sorted order.
+``named_motions``
+    As ``motions``; the function gets a dict ``label -> Motion`` (label: the reference
+    name, or the file's path relative to the spec), in the same order.
 ``skeleton``
-    A motion reference or a BVH path (relative to the spec) whose skeleton is used.
+    A motion reference or a BVH path (relative to the spec). Function gets the
+    :class:`~mocapcli.core.skeleton.Skeleton`.
 ``float``, ``int``, ``bool``, ``str``
-    Scalars (ints are accepted where floats are expected).
+    Scalars (ints are accepted where floats are expected; ``str`` takes a scalar as
+    written, so ``trim: 1:30`` stays the text ``"1:30"``).
 ``choice``
-    A string from ``choices``.
-``floats``, ``strs``
-    Lists of numbers / strings.
+    A string from ``choices`` (matched case-insensitively, passed as declared).
+``floats``, ``ints``, ``strs``
+    Lists of numbers / integers / strings (bounds apply to each element).
 ``data``
     YAML data (mapping or list) given inline, or a path to a YAML file relative to the
-    spec; the function receives the parsed data.
+    spec; the function receives the parsed data (plain dicts, lists and scalars).
+
+A parameter whose default is ``None`` also accepts ``null``.
 """
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
 from mocapcli.ops import timing, transform
 
-__all__ = ["Param", "Step", "STEPS", "REQUIRED", "PARAM_KINDS", "register", "get_step"]
+__all__ = ["Param", "Step", "STEPS", "REQUIRED", "PARAM_KINDS", "REFERENCE_KINDS", "PRODUCES",
+           "register", "get_step"]
 
 
 class _Required:
@@ -50,8 +82,12 @@ class _Required:
 #: Default of a parameter that must be given.
 REQUIRED: Any = _Required()
 
-PARAM_KINDS = ("motion", "motions", "skeleton", "float", "int", "bool", "str", "choice",
-               "floats", "strs", "data")
+PARAM_KINDS = ("motion", "motions", "named_motions", "skeleton", "float", "int", "bool", "str",
+               "choice", "floats", "ints", "strs", "data")
+#: Kinds whose values name other motions (inputs, steps or files).
+REFERENCE_KINDS = ("motion", "motions", "named_motions", "skeleton")
+#: What a step's result is.
+PRODUCES = ("motion", "report")
 
 
 @dataclass(frozen=True)
@@ -72,6 +108,8 @@ class Param:
             raise ValueError(f"unknown parameter kind {self.kind!r}")
         if self.kind == "choice" and not self.choices:
             raise ValueError(f"choice parameter {self.name!r} needs choices")
+        if not self.name.isidentifier():
+            raise ValueError(f"parameter name {self.name!r} must be a Python identifier")
 
     @property
     def required(self) -> bool:
@@ -88,17 +126,57 @@ class Step:
     help: str
     #: The motion parameter that defaults to the previous step's result (None: none).
     motion_param: str | None = "motion"
+    #: ``"motion"`` or ``"report"`` (see the module docstring).
+    produces: str = "motion"
     #: Parameters whose values are other motions (derived from ``params``).
     references: tuple[str, ...] = field(init=False)
+    #: Whether the function takes a ``progress`` callback (derived from its signature).
+    takes_progress: bool = field(init=False)
 
     def __post_init__(self) -> None:
         names = [p.name for p in self.params]
         if len(set(names)) != len(names):
             raise ValueError(f"step {self.name!r} declares a parameter twice")
-        if self.motion_param is not None and self.motion_param not in names:
-            raise ValueError(f"step {self.name!r}: motion_param {self.motion_param!r} undeclared")
+        if self.produces not in PRODUCES:
+            raise ValueError(f"step {self.name!r}: produces must be one of {PRODUCES}")
+        if self.motion_param is not None:
+            p = self.param(self.motion_param)
+            if p is None:
+                raise ValueError(f"step {self.name!r}: motion_param {self.motion_param!r} "
+                                 "undeclared")
+            if p.kind != "motion":
+                raise ValueError(f"step {self.name!r}: motion_param {self.motion_param!r} "
+                                 "must be of kind 'motion'")
         object.__setattr__(self, "references", tuple(
-            p.name for p in self.params if p.kind in ("motion", "motions", "skeleton")))
+            p.name for p in self.params if p.kind in REFERENCE_KINDS))
+        object.__setattr__(self, "takes_progress", self._check_signature())
+
+    def _check_signature(self) -> bool:
+        """Compare the declaration with the function; True if it takes ``progress``."""
+        try:
+            sig = inspect.signature(self.function)
+        except (TypeError, ValueError):  # builtins without a signature: trust the declaration
+            return False
+        fparams = sig.parameters
+        var_kw = any(p.kind is p.VAR_KEYWORD for p in fparams.values())
+        for p in self.params:
+            fp = fparams.get(p.name)
+            if fp is None or fp.kind in (fp.POSITIONAL_ONLY, fp.VAR_POSITIONAL):
+                if not var_kw:
+                    raise ValueError(f"step {self.name!r}: {self.function.__qualname__}() "
+                                     f"has no keyword parameter {p.name!r}")
+                continue
+            if (not p.required and fp.default is not fp.empty and p.default != fp.default
+                    and not (isinstance(p.default, tuple) and list(p.default) == fp.default)):
+                raise ValueError(f"step {self.name!r}: default of {p.name!r} is {p.default!r} "
+                                 f"but {self.function.__qualname__}() has {fp.default!r}")
+        declared = {p.name for p in self.params}
+        for fp in fparams.values():
+            if (fp.default is fp.empty and fp.kind not in (fp.VAR_POSITIONAL, fp.VAR_KEYWORD)
+                    and fp.name not in declared):
+                raise ValueError(f"step {self.name!r}: required parameter {fp.name!r} of "
+                                 f"{self.function.__qualname__}() is not declared")
+        return "progress" in fparams and "progress" not in declared
 
     def param(self, name: str) -> Param | None:
         return next((p for p in self.params if p.name == name), None)
@@ -109,6 +187,9 @@ STEPS: dict[str, Step] = {}
 
 
 def register(step: Step) -> Step:
+    """Add ``step`` to :data:`STEPS` under its op name (once)."""
+    if not isinstance(step, Step):
+        raise TypeError("register() takes a Step")
     if step.name in STEPS:
         raise ValueError(f"step {step.name!r} registered twice")
     STEPS[step.name] = step

@@ -1,0 +1,591 @@
+"""Running validated pipeline specs: plan, run, stage, manifest, batches.
+
+A run never leaves half its outputs behind. Everything it writes (outputs, HTML views,
+``manifest.json``) goes to a hidden staging folder next to the output folder; only
+when every step has succeeded are the files moved into place (one rename each, the
+manifest last). A failing step, a bad input file or an interrupt removes the staging
+folder and leaves the output folder exactly as it was.
+
+Runs are deterministic: the same spec, overrides and input bytes give byte-identical
+outputs and manifests. The manifest holds no timestamps, host names or absolute
+paths: input paths are relative to the spec's folder, output paths relative to the
+manifest's folder, and the spec is named by its file name and sha256.
+
+A batch runs one pipeline per input file (``--each`` or a ``glob:`` input), each into
+its own folder with its own manifest, in worker processes or on a dask.distributed
+cluster. A file that fails is reported and does not stop or touch the others.
+"""
+
+from __future__ import annotations
+
+import copy
+import errno
+import hashlib
+import json
+import math
+import multiprocessing
+import os
+import shutil
+import tempfile
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from contextlib import AbstractContextManager, nullcontext
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mocapcli import __version__
+from mocapcli.core.motion import Motion
+from mocapcli.errors import MocapError, SpecError
+from mocapcli.io import bvh
+from mocapcli.io.export import motion_bytes
+from mocapcli.io.files import read_bytes, write_bytes
+from mocapcli.pipeline.spec import MANIFEST_NAME, DataFile, FileRef, Output, Ref, Spec, StepCall
+
+__all__ = [
+    "Plan", "RunResult", "Job", "JobResult", "plan", "run", "describe", "batch_jobs",
+    "run_job", "run_batch", "view_renderer", "EXECUTORS", "Progress",
+]
+
+#: ``progress(done, total)`` callbacks, as the ops take them.
+Progress = Callable[[int, int], None]
+#: A ``label -> context manager yielding a Progress or None`` factory (the CLI passes
+#: ``mocapcli.cli.common.progress``).
+ProgressFactory = Callable[[str], AbstractContextManager]
+EXECUTORS = ("local", "dask")
+_STAGE_PREFIX = ".mocapcli-run-"
+
+
+# ------------------------------------------------------------------------------ plan
+
+@dataclass(frozen=True)
+class Plan:
+    """A spec bound to an output folder (absolute), ready to run."""
+
+    spec: Spec
+    out_dir: str
+
+    def output_path(self, output: Output) -> Path:
+        return Path(self.out_dir, output.path)
+
+    @property
+    def manifest_path(self) -> Path:
+        return Path(self.out_dir, MANIFEST_NAME)
+
+
+def plan(spec: Spec, out_dir: str | os.PathLike | None = None) -> Plan:
+    """Bind ``spec`` to its output folder: ``out_dir`` (relative to the current folder)
+    if given, else the spec's ``output_dir`` (relative to the spec).
+
+    Checks what only the output folder can tell: no output is an existing folder or one
+    of the run's own input files, and views can be written if asked for.
+    """
+    folder = os.path.abspath(out_dir) if out_dir is not None else \
+        os.path.normpath(str(spec.resolve(spec.output_dir)))
+    if os.path.exists(folder) and not os.path.isdir(folder):
+        raise SpecError(f"output folder {_show_path(folder)} is a file", path=spec.source)
+    p = Plan(spec, folder)
+    readers = {os.path.realpath(spec.resolve(i.path)): i.name for i in spec.inputs if not i.glob}
+    readers.update({os.path.realpath(spec.resolve(f)): f for f in spec.files})
+    for out in spec.outputs:
+        for rel in filter(None, (out.path, out.view_path)):
+            dest = Path(folder, rel)
+            if dest.is_dir():
+                raise SpecError(f"output {out.name!r}: {_show_path(dest)} is a folder",
+                                path=spec.source, line=out.line)
+            real = os.path.realpath(dest)
+            if real in readers:
+                raise SpecError(f"output {out.name!r}: {_show_path(dest)} would overwrite "
+                                f"input {readers[real]!r}", path=spec.source, line=out.line)
+    if any(o.view for o in spec.outputs) and view_renderer() is None:
+        line = next(o.line for o in spec.outputs if o.view)
+        raise SpecError("view: true needs mocapcli's HTML viewer (mocapcli.viz.html), which "
+                        "this installation does not have", path=spec.source, line=line)
+    return p
+
+
+def describe(p: Plan) -> dict[str, Any]:
+    """The resolved plan as JSON-able data (what ``--dry-run`` prints)."""
+    spec = p.spec
+    return {
+        "spec": spec.source,
+        "sha256": spec.sha256,
+        "output_dir": p.out_dir,
+        "params": dict(spec.params),
+        "overrides": list(spec.overrides),
+        "inputs": {i.name: ({"glob": i.path, "matches": list(i.matches)} if i.glob else
+                            {"path": i.path}) for i in spec.inputs},
+        "steps": [{"id": c.id, "op": c.op, "with": _jsonable_params(c)} for c in spec.steps],
+        "outputs": {o.name: _output_plan(p, o) for o in spec.outputs},
+    }
+
+
+def _output_plan(p: Plan, o: Output) -> dict[str, Any]:
+    out: dict[str, Any] = {"from": o.source, "path": str(p.output_path(o)), "format": o.format}
+    if o.report:
+        out["report"] = True
+    else:
+        if o.format != "npz":
+            out["precision"] = o.precision
+        if o.positions:
+            out["positions"] = True
+        if o.view:
+            out["view"] = str(Path(p.out_dir, o.view_path))
+    return out
+
+
+# ------------------------------------------------------------------------------- run
+
+@dataclass(frozen=True)
+class RunResult:
+    """What a run wrote: the output folder, the files (relative to it, the manifest
+    last) and the manifest itself."""
+
+    out_dir: str
+    files: tuple[str, ...]
+    manifest: dict[str, Any]
+
+
+def run(p: Plan, *, progress: ProgressFactory | None = None) -> RunResult:
+    """Run a plan: load the inputs, run the steps in order, write the outputs and the
+    manifest through a staging folder. Raises MocapError (nothing written) on failure."""
+    spec = p.spec
+    if spec.batch_input is not None:
+        raise SpecError(f"input {spec.batch_input.name!r} is a glob: run it as a batch",
+                        path=spec.source, line=spec.batch_input.line)
+    stage = _make_stage(p.out_dir, spec)
+    try:
+        files, manifest = _execute(p, stage, progress)
+        _move_into_place(stage, p.out_dir, files)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+    return RunResult(p.out_dir, tuple(files), manifest)
+
+
+class _Loaded:
+    """Input motions and file hashes, read once each."""
+
+    def __init__(self, spec: Spec) -> None:
+        self.spec = spec
+        self.motions: dict[str, Motion] = {}
+        self.hashes: dict[str, str] = {}
+
+    def read(self, rel: str, nonroot: str) -> Motion:
+        key = f"{nonroot}:{rel}"
+        if key not in self.motions:
+            full = self.spec.resolve(rel)
+            data = read_bytes(full)
+            self.hashes[rel] = hashlib.sha256(data).hexdigest()
+            self.motions[key] = bvh.parse_bvh(_text(data), nonroot_positions=nonroot,
+                                              source=_show_path(full))
+        return self.motions[key]
+
+
+def _execute(p: Plan, stage: str, progress: ProgressFactory | None) -> tuple[list[str], dict]:
+    spec = p.spec
+    loaded = _Loaded(spec)
+    results: dict[str, Motion] = {}
+    reports: dict[str, Any] = {}
+    for inp in spec.inputs:
+        results[inp.name] = loaded.read(inp.path, inp.nonroot_positions)
+
+    last_use = _last_uses(spec)
+    staged: dict[str, dict[str, Any]] = {}
+    files: list[str] = []
+
+    def write_ready(name: str) -> None:
+        for out in spec.outputs:
+            if out.source != name:
+                continue
+            if out.report:
+                data = _json_bytes(reports.get(name) or {})
+            else:
+                data = motion_bytes(results[name], out.format, precision=out.precision,
+                                    positions=out.positions,
+                                    nonroot_positions=out.nonroot_positions)
+            entry = {"path": out.path, "from": out.source, "format": out.format}
+            if out.format != "npz" and not out.report:
+                entry["precision"] = out.precision
+            if out.positions:
+                entry["positions"] = True
+            entry.update(_stage_file(stage, out.path, data))
+            if out.view:
+                html = view_renderer()([results[name]], names=[out.name],
+                                       title=f"{spec.name}: {out.name}")
+                entry["view"] = {"path": out.view_path,
+                                 **_stage_file(stage, out.view_path, html.encode("utf-8"))}
+                files.append(out.view_path)
+            staged[out.name] = entry
+            files.append(out.path)
+
+    for inp in spec.inputs:
+        write_ready(inp.name)
+    steps_manifest = []
+    for index, call in enumerate(spec.steps):
+        step = call.step
+        kwargs = {name: _argument(value, step.param(name).kind, results, loaded)
+                  for name, value in call.params}
+        context = progress(f"{call.id} ({call.op})") if progress and step.takes_progress \
+            else nullcontext(None)
+        try:
+            with context as callback:
+                if step.takes_progress:
+                    kwargs["progress"] = callback
+                result = step.function(**kwargs)
+        except MocapError as err:
+            raise _in_step(err, spec, call) from None
+        motion, report = _normalize(result, call)
+        if motion is not None:
+            results[call.id] = motion
+        if report is not None:
+            reports[call.id] = report
+        entry = {"id": call.id, "op": call.op, "with": _jsonable_params(call)}
+        if report is not None:
+            entry["report"] = report
+        steps_manifest.append(entry)
+        write_ready(call.id)
+        # Free what no later step or output needs (long chains on long clips).
+        for name in [n for n in results if last_use.get(n, -1) <= index]:
+            del results[name]
+
+    manifest = {
+        "mocapcli": __version__,
+        "spec": {"file": spec.name, "sha256": spec.sha256},
+        "overrides": list(spec.overrides),
+        "params": _jsonable(dict(spec.params)),
+        "inputs": {i.name: {"path": i.path, "sha256": loaded.hashes[i.path]}
+                   for i in spec.inputs},
+        "files": {f: {"sha256": loaded.hashes[f]} for f in spec.files if f in loaded.hashes},
+        "data_files": {d.path: {"sha256": d.sha256} for d in spec.data_files},
+        "steps": steps_manifest,
+        "outputs": {o.name: staged[o.name] for o in spec.outputs},
+    }
+    if not manifest["files"]:
+        del manifest["files"]
+    if not manifest["data_files"]:
+        del manifest["data_files"]
+    _stage_file(stage, MANIFEST_NAME, _json_bytes(manifest))
+    files.append(MANIFEST_NAME)
+    return files, manifest
+
+
+def _last_uses(spec: Spec) -> dict[str, int]:
+    """Index of the last step that reads each result; outputs count as the step that
+    makes their source (they are written right then)."""
+    last: dict[str, int] = {}
+    for index, call in enumerate(spec.steps):
+        for _, value in call.params:
+            for ref in _all_refs(value):
+                last[ref.name] = index
+        last.setdefault(call.id, index)
+    return last
+
+
+def _argument(value: Any, kind: str, results: dict[str, Motion], loaded: _Loaded) -> Any:
+    def motion(v: Ref | FileRef) -> Motion:
+        if isinstance(v, Ref):
+            return results[v.name]
+        return loaded.read(v.path, "replace")
+
+    if kind == "motion":
+        return motion(value)
+    if kind == "skeleton":
+        return motion(value).skeleton
+    if kind == "motions":
+        return [motion(v) for v in value]
+    if kind == "named_motions":
+        return {(v.name if isinstance(v, Ref) else v.path): motion(v) for v in value}
+    if kind in ("floats", "ints", "strs"):
+        return list(value)
+    if kind == "data":
+        # Functions get their own copy: the spec stays frozen.
+        return copy.deepcopy(value.value if isinstance(value, DataFile) else value)
+    return value
+
+
+def _normalize(result: Any, call: StepCall) -> tuple[Motion | None, Any]:
+    step = call.step
+    if isinstance(result, Motion):
+        motion, report = result, None
+    elif isinstance(result, dict):
+        motion, report = None, result
+    else:
+        motion = getattr(result, "motion", None)
+        report = getattr(result, "report", None)
+        if callable(report):
+            report = report()
+        if report is None and callable(getattr(result, "to_dict", None)):
+            report = result.to_dict()
+    if step.produces == "motion" and not isinstance(motion, Motion):
+        raise TypeError(f"step op {call.op!r} returned {type(result).__name__}, not a Motion")
+    if step.produces == "report":
+        motion = None
+        if report is None:
+            raise TypeError(f"step op {call.op!r} returned no report")
+    if report is not None:
+        report = _jsonable(report)
+        json.dumps(report, allow_nan=False)  # fail here, naming the step, if it cannot be
+    return motion, report
+
+
+def _in_step(err: MocapError, spec: Spec, call: StepCall) -> MocapError:
+    new = type(err).__new__(type(err))
+    MocapError.__init__(new, f"step {call.id!r} ({call.op}): {err}", path=spec.source,
+                        line=call.line)
+    new.__dict__.update({k: v for k, v in err.__dict__.items() if k not in new.__dict__})
+    return new
+
+
+# --------------------------------------------------------------------------- staging
+
+def _make_stage(out_dir: str, spec: Spec) -> str:
+    """A fresh hidden folder on the same file system as ``out_dir`` (inside it when it
+    exists, else inside its nearest existing parent), so moving files in is a rename."""
+    parent = Path(out_dir)
+    while not parent.is_dir():
+        if parent.parent == parent:
+            break
+        parent = parent.parent
+    try:
+        return tempfile.mkdtemp(prefix=_STAGE_PREFIX, dir=parent)
+    except OSError as err:
+        raise MocapError(f"cannot write in {_show_path(parent)}: {err.strerror}",
+                         path=spec.source) from None
+
+
+def _stage_file(stage: str, rel: str, data: bytes) -> dict[str, Any]:
+    target = Path(stage, rel)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    write_bytes(target, data)
+    return {"sha256": hashlib.sha256(data).hexdigest(), "bytes": len(data)}
+
+
+def _move_into_place(stage: str, out_dir: str, files: Sequence[str]) -> None:
+    # The manifest is last in ``files``: its presence marks a complete run.
+    for rel in files:
+        src, dest = Path(stage, rel), Path(out_dir, rel)
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            os.replace(src, dest)
+        except OSError as err:
+            if err.errno != errno.EXDEV:
+                raise MocapError(f"cannot write {_show_path(dest)}: {err.strerror}") from None
+            write_bytes(dest, src.read_bytes())
+
+
+# ------------------------------------------------------------------------------ views
+
+def view_renderer() -> Callable[..., str] | None:
+    """The HTML view writer, if this installation has one.
+
+    The hook is ``mocapcli.viz.html.render_view(motions, *, names, title) -> str``
+    (a self-contained HTML page); None when that module or function is missing.
+    """
+    try:
+        from mocapcli.viz import html
+    except ImportError:
+        return None
+    render = getattr(html, "render_view", None)
+    return render if callable(render) else None
+
+
+# ------------------------------------------------------------------------------ batch
+
+@dataclass(frozen=True)
+class Job:
+    """One file of a batch: the spec with its batch input set, and its output folder."""
+
+    spec: Spec
+    out_dir: str
+    label: str  # the input file, as reported
+
+
+@dataclass(frozen=True)
+class JobResult:
+    label: str
+    out_dir: str
+    ok: bool
+    error: str | None = None
+    files: tuple[str, ...] = ()
+
+
+def batch_jobs(spec: Spec, files: Sequence[str] | None = None, *, input_name: str | None = None,
+               out_dir: str | os.PathLike | None = None) -> list[Job]:
+    """One job per file: ``files`` (relative to the current folder, e.g. from ``--each``)
+    or the spec's glob input. The batch input is ``input_name``, else the glob input,
+    else the first input. Each job writes to ``OUT/<file's path below the files' common
+    folder, without .bvh>/``."""
+    glob_input = spec.batch_input
+    if input_name is None:
+        if glob_input is not None:
+            input_name = glob_input.name
+        elif spec.inputs:
+            input_name = spec.inputs[0].name
+        else:
+            raise SpecError("a batch needs an input to vary, and this spec has none",
+                            path=spec.source)
+    names = [i.name for i in spec.inputs]
+    if input_name not in names:
+        raise SpecError(f"--each: no input named {input_name!r}; inputs: {', '.join(names)}",
+                        path=spec.source)
+    if glob_input is not None and glob_input.name != input_name:
+        raise SpecError(f"input {glob_input.name!r} is a glob, so the batch varies it, not "
+                        f"{input_name!r}", path=spec.source, line=glob_input.line)
+    if files is None:
+        if glob_input is None:
+            raise SpecError("not a batch: give --each PATTERN or a glob: input",
+                            path=spec.source)
+        absolute = [str(spec.resolve(m)) for m in glob_input.matches]
+    else:
+        absolute = [os.path.abspath(f) for f in files]
+    if not absolute:
+        raise SpecError("the batch has no files", path=spec.source)
+    root = plan(spec.with_input(input_name, absolute[0]), out_dir).out_dir
+    common = os.path.commonpath([os.path.dirname(a) for a in absolute])
+    jobs, seen = [], {}
+    for a in absolute:
+        key = os.path.relpath(a, common).replace(os.sep, "/")
+        if key.lower().endswith(".bvh"):
+            key = key[:-4]
+        folded = key.casefold()
+        if folded in seen:
+            raise SpecError(f"{seen[folded]} and {a} would share the output folder {key!r}",
+                            path=spec.source)
+        seen[folded] = a
+        jobs.append(Job(spec.with_input(input_name, a), os.path.join(root, key),
+                        os.path.relpath(a)))
+    return jobs
+
+
+def run_job(job: Job) -> JobResult:
+    """Run one batch job, turning every failure into a result (never raising), so one
+    bad file cannot stop or disturb the others."""
+    try:
+        result = run(plan(job.spec, job.out_dir))
+    except MocapError as err:
+        return JobResult(job.label, job.out_dir, False, str(err))
+    except Exception as err:  # noqa: BLE001 - a bug must not take the batch down
+        return JobResult(job.label, job.out_dir, False,
+                         f"internal error: {type(err).__name__}: {err}")
+    return JobResult(job.label, job.out_dir, True, None, result.files)
+
+
+def run_batch(jobs: Sequence[Job], *, workers: int = 1, executor: str = "local",
+              scheduler: str | None = None, progress: Progress | None = None,
+              ) -> list[JobResult]:
+    """Run every job; results in the order of ``jobs``.
+
+    ``executor="local"`` uses ``workers`` processes (1: in this process);
+    ``executor="dask"`` sends the jobs to the dask.distributed scheduler at
+    ``scheduler`` (extra ``mocapcli[dask]``; the workers must see the same files).
+    """
+    if executor not in EXECUTORS:
+        raise MocapError(f"unknown executor {executor!r}: use {' or '.join(EXECUTORS)}")
+    total = len(jobs)
+    results: list[JobResult | None] = [None] * total
+    if progress:
+        progress(0, total)
+    if executor == "dask":
+        done_iter = _dask_results(jobs, scheduler)
+    elif workers <= 1 or total <= 1:
+        done_iter = ((i, run_job(job)) for i, job in enumerate(jobs))
+    else:
+        done_iter = _process_results(jobs, workers)
+    for done, (index, result) in enumerate(done_iter, 1):
+        results[index] = result
+        if progress:
+            progress(done, total)
+    return results  # type: ignore[return-value]
+
+
+def _process_results(jobs: Sequence[Job], workers: int) -> Iterator[tuple[int, JobResult]]:
+    # spawn: the same behaviour on every OS, and no fork of a threaded parent.
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=context) as pool:
+        futures = {pool.submit(run_job, job): i for i, job in enumerate(jobs)}
+        try:
+            for future in as_completed(futures):
+                yield futures[future], future.result()
+        except BaseException:
+            pool.shutdown(wait=True, cancel_futures=True)
+            raise
+
+
+def _dask_results(jobs: Sequence[Job], scheduler: str | None) -> Iterator[tuple[int, JobResult]]:
+    try:
+        from distributed import Client
+        from distributed import as_completed as dask_completed
+    except ImportError:
+        raise MocapError("--executor dask needs dask.distributed: "
+                         "pip install 'mocapcli[dask]'") from None
+    if not scheduler:
+        raise MocapError("--executor dask needs --scheduler ADDRESS (e.g. tcp://host:8786)")
+    try:
+        client = Client(scheduler, timeout="20s", set_as_default=False)
+    except (OSError, TimeoutError) as err:
+        raise MocapError(f"cannot reach the dask scheduler at {scheduler}: {err}") from None
+    with client:
+        futures = client.map(run_job, list(jobs), pure=False)
+        index = {f.key: i for i, f in enumerate(futures)}
+        for future in dask_completed(futures):
+            yield index[future.key], future.result()
+
+
+# --------------------------------------------------------------------------- helpers
+
+def _text(data: bytes) -> str:
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError:
+        return data.decode("latin-1")
+
+
+def _all_refs(value: Any) -> list[Ref]:
+    if isinstance(value, Ref):
+        return [value]
+    if isinstance(value, tuple):
+        return [v for v in value if isinstance(v, Ref)]
+    return []
+
+
+def _jsonable_params(call: StepCall) -> dict[str, Any]:
+    return {name: _jsonable(value) for name, value in call.params}
+
+
+def _jsonable(obj: Any) -> Any:
+    if isinstance(obj, Ref):
+        return obj.name
+    if isinstance(obj, FileRef):
+        return obj.path
+    if isinstance(obj, DataFile):
+        return {"file": obj.path, "sha256": obj.sha256}
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _jsonable(obj.tolist())
+    if isinstance(obj, np.generic):
+        return _jsonable(obj.item())
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    if isinstance(obj, Path):
+        return obj.as_posix()
+    if obj is None or isinstance(obj, (str, int, float, bool)):
+        return obj
+    if hasattr(obj, "to_dict"):
+        return _jsonable(obj.to_dict())
+    raise TypeError(f"cannot record a {type(obj).__name__} in the manifest")
+
+
+def _json_bytes(obj: Any) -> bytes:
+    return (json.dumps(obj, indent=2, ensure_ascii=False, allow_nan=False) + "\n").encode()
+
+
+def _show_path(path: str | os.PathLike) -> str:
+    """A path for messages: relative to the current folder when below it."""
+    rel = os.path.relpath(path)
+    return str(path) if rel.startswith("..") else rel
+

@@ -1,0 +1,1127 @@
+"""Pipeline specs: YAML text to a validated, frozen :class:`Spec`.
+
+A spec names its inputs, a list of steps (``id``, ``op``, ``with``) and named outputs::
+
+    version: 1
+    params:
+      speed: 0.5                      # --set speed=0.7 overrides; used as $speed
+    inputs:
+      walk: ../data-samples/walk.bvh  # relative to this file
+    steps:
+      - id: part
+        op: trim
+        with: {start: 10, end: 200}   # motion: defaults to the previous result
+      - id: slow
+        op: resample
+        with: {fps: $speed}
+    outputs:
+      slow: slow.bvh                  # relative to the output folder
+
+Everything is checked before anything runs, and every problem is reported as
+``SPEC:LINE: message`` with the line of the offending key or value
+(:class:`~mocapcli.errors.SpecError`).
+
+Safety. The text is read with PyYAML's pure-Python ``SafeLoader`` composer only:
+no Python tags, no custom tags, nothing executed or imported. Only the standard
+scalar, sequence and mapping tags are accepted (``!!python/...`` and ``!custom`` are
+errors). A spec is at most :data:`MAX_SPEC_BYTES`; anchors and aliases are allowed,
+but the document may expand to at most :data:`MAX_VALUES` values (an alias bomb stops
+while composing, before anything is built), nest at most :data:`MAX_DEPTH` deep and
+use at most :data:`MAX_ALIASES` aliases; an alias may not contain itself. Duplicate
+mapping keys are errors (YAML would silently keep the last). The only files a spec
+makes the tool read are the ones it names.
+"""
+
+from __future__ import annotations
+
+import glob as globlib
+import hashlib
+import os
+import re
+import sys
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
+from difflib import get_close_matches
+from pathlib import Path
+from typing import Any
+
+import yaml
+from yaml.events import AliasEvent
+from yaml.nodes import MappingNode, ScalarNode, SequenceNode
+
+from mocapcli.errors import SpecError
+from mocapcli.io import bvh
+from mocapcli.io.export import FORMATS
+from mocapcli.pipeline.steps import REFERENCE_KINDS, STEPS, Param, Step
+
+__all__ = [
+    "Spec", "Input", "StepCall", "Output", "Ref", "FileRef", "DataFile", "load_spec",
+    "parse_spec", "load_yaml_data", "MAX_SPEC_BYTES", "MAX_VALUES", "MAX_DEPTH", "MAX_ALIASES",
+    "SPEC_VERSION", "MANIFEST_NAME",
+]
+
+#: Largest spec (or data file named by one) read, in bytes.
+MAX_SPEC_BYTES = 1 << 20
+#: Most values a document may expand to through aliases (a hand-written spec has a few
+#: hundred; inline data a few ten thousand).
+MAX_VALUES = 1_000_000
+#: Deepest nesting of collections.
+MAX_DEPTH = 64
+#: Most alias uses in one document.
+MAX_ALIASES = 1000
+SPEC_VERSION = 1
+#: The manifest written at the top of every output folder.
+MANIFEST_NAME = "manifest.json"
+
+_TOP_KEYS = ("version", "description", "params", "inputs", "steps", "outputs", "output_dir")
+_STEP_KEYS = ("id", "op", "with")
+_INPUT_KEYS = ("path", "glob", "nonroot_positions")
+_OUTPUT_KEYS = ("path", "from", "format", "precision", "positions", "report", "view",
+                "nonroot_positions")
+_NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_-]*$")
+_PARAM_NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+_REF_RE = re.compile(r"\$(?:\{([A-Za-z_][A-Za-z0-9_]*)\}|([A-Za-z_][A-Za-z0-9_]*)|(\$))")
+_GLOB_CHARS = re.compile(r"[*?\[]")
+_TAG = "tag:yaml.org,2002:"
+_SCALAR_TAGS = {_TAG + t for t in ("str", "int", "float", "bool", "null")}
+
+
+# --------------------------------------------------------------------------- results
+
+@dataclass(frozen=True)
+class Ref:
+    """A reference to a named input or to a step's result."""
+
+    name: str
+
+
+@dataclass(frozen=True)
+class FileRef:
+    """A BVH file named by a step parameter (path relative to the spec's folder)."""
+
+    path: str
+
+
+@dataclass(frozen=True, eq=False)
+class DataFile:
+    """A YAML data file named by a ``data`` parameter, read and checked at validation."""
+
+    path: str
+    sha256: str
+    value: Any
+
+
+@dataclass(frozen=True)
+class Input:
+    """A named input. ``path`` is relative to the spec's folder, with ``/`` separators.
+
+    A ``glob`` input is a pattern; the run is a batch over its ``matches``.
+    """
+
+    name: str
+    path: str
+    nonroot_positions: str = "replace"
+    glob: bool = False
+    matches: tuple[str, ...] = ()
+    line: int | None = None
+
+
+@dataclass(frozen=True)
+class StepCall:
+    """One step of a spec: its id, op and fully resolved parameters (in the op's order).
+
+    Motion-valued parameters hold :class:`Ref` / :class:`FileRef` values (lists of them
+    for ``motions``); ``data`` parameters hold the data or a :class:`DataFile`.
+    """
+
+    id: str
+    op: str
+    params: tuple[tuple[str, Any], ...]
+    depends: tuple[str, ...]
+    line: int | None = None
+
+    @property
+    def step(self) -> Step:
+        return STEPS[self.op]
+
+    def kwargs(self) -> dict[str, Any]:
+        return dict(self.params)
+
+
+@dataclass(frozen=True)
+class Output:
+    """A named output: the result ``source`` (step id or input name) written to ``path``
+    (relative to the output folder, ``/`` separators) in ``format``."""
+
+    name: str
+    source: str
+    path: str
+    format: str
+    precision: int = bvh.DEFAULT_PRECISION
+    positions: bool = False
+    report: bool = False
+    view: bool = False
+    nonroot_positions: str = "replace"
+    line: int | None = None
+
+    @property
+    def view_path(self) -> str | None:
+        """Where the HTML view of this output goes (None without ``view``)."""
+        if not self.view:
+            return None
+        stem = self.path.rsplit(".", 1)[0] if "." in self.path.rsplit("/", 1)[-1] else self.path
+        return stem + ".html"
+
+
+@dataclass(frozen=True)
+class Spec:
+    """A validated pipeline. ``steps`` are in execution order (a topological order of
+    their references that keeps the written order where it can)."""
+
+    source: str                       # the spec's path as given (for messages)
+    base_dir: str                     # absolute folder the spec's paths are relative to
+    name: str                         # the spec's file name
+    sha256: str                       # of the spec's bytes
+    inputs: tuple[Input, ...]
+    steps: tuple[StepCall, ...]
+    outputs: tuple[Output, ...]
+    description: str = ""
+    params: tuple[tuple[str, Any], ...] = ()
+    output_dir: str = "."
+    overrides: tuple[str, ...] = ()
+    #: Files named by step parameters (``skeleton``/``motions`` BVH paths), relative to
+    #: the spec's folder, in the order first named.
+    files: tuple[str, ...] = ()
+    #: YAML data files named by ``data`` parameters.
+    data_files: tuple[DataFile, ...] = field(default=())
+
+    def input(self, name: str) -> Input:
+        return next(i for i in self.inputs if i.name == name)
+
+    def step(self, id: str) -> StepCall:
+        return next(s for s in self.steps if s.id == id)
+
+    def resolve(self, relative: str) -> Path:
+        """Absolute path of a path relative to the spec's folder."""
+        return Path(self.base_dir, relative)
+
+    @property
+    def batch_input(self) -> Input | None:
+        """The ``glob`` input, if the spec has one."""
+        return next((i for i in self.inputs if i.glob), None)
+
+    def with_input(self, name: str, path: str) -> Spec:
+        """The same spec with input ``name`` reading ``path`` (relative to the spec's
+        folder, or absolute), e.g. one file of a batch."""
+        inputs = tuple(replace(i, path=_rel(path, self.base_dir), glob=False, matches=())
+                       if i.name == name else i for i in self.inputs)
+        return replace(self, inputs=inputs)
+
+
+# --------------------------------------------------------------------- YAML, located
+
+@dataclass(eq=False)
+class _Item:
+    """A YAML value with where it came from.
+
+    ``value`` is a dict of str -> _Item, a list of _Item, or a scalar; ``text`` is a
+    scalar as written; ``line`` is the value's line, ``key_line`` the line of the key it
+    is under; ``origin`` is set (to ``--set KEY=VALUE``) for values from the command line.
+    """
+
+    value: Any
+    line: int | None
+    key_line: int | None = None
+    text: str | None = None
+    origin: str | None = None
+    via: str | None = None  # "$name" when the value came from a declared parameter
+    plain_scalar: bool = False  # written without quotes (YAML typed it)
+
+    @property
+    def kline(self) -> int | None:
+        return self.key_line if self.key_line is not None else self.line
+
+    def plain(self) -> Any:
+        """The value without locations (dicts, lists, scalars)."""
+        if isinstance(self.value, dict):
+            return {k: v.plain() for k, v in self.value.items()}
+        if isinstance(self.value, list):
+            return [v.plain() for v in self.value]
+        return self.value
+
+
+class _Loader(yaml.SafeLoader):
+    """SafeLoader's composer, counting what it builds so alias bombs stop early."""
+
+    def __init__(self, stream: str, source: str) -> None:
+        super().__init__(stream)
+        self.source = source
+        self._sizes: dict[int, int] = {}
+        self._depth = 0
+        self._aliases = 0
+
+    def _fail(self, message: str, mark) -> SpecError:
+        return SpecError(message, path=self.source, line=mark.line + 1 if mark else None)
+
+    def compose_node(self, parent, index):
+        if self.check_event(AliasEvent):
+            event = self.peek_event()
+            self._aliases += 1
+            if self._aliases > MAX_ALIASES:
+                raise self._fail(f"more than {MAX_ALIASES} aliases", event.start_mark)
+            node = super().compose_node(parent, index)
+            if id(node) not in self._sizes:
+                raise self._fail(f"alias *{event.anchor} refers to a collection that "
+                                 "contains it", event.start_mark)
+            return node
+        self._depth += 1
+        if self._depth > MAX_DEPTH:
+            raise self._fail(f"nested more than {MAX_DEPTH} levels deep",
+                             self.peek_event().start_mark)
+        node = super().compose_node(parent, index)
+        self._depth -= 1
+        if isinstance(node, ScalarNode):
+            size = 1
+        elif isinstance(node, SequenceNode):
+            size = 1 + sum(self._sizes[id(n)] for n in node.value)
+        else:
+            size = 1 + sum(self._sizes[id(k)] + self._sizes[id(v)] for k, v in node.value)
+        if size > MAX_VALUES:
+            raise self._fail(f"the document expands to more than {MAX_VALUES:,} values "
+                             "through aliases (an alias bomb?)", node.start_mark)
+        self._sizes[id(node)] = size
+        return node
+
+
+def _read_limited(path: str) -> bytes:
+    try:
+        if path == "-":
+            data = sys.stdin.buffer.read(MAX_SPEC_BYTES + 1)
+        else:
+            with open(path, "rb") as fh:
+                data = fh.read(MAX_SPEC_BYTES + 1)
+    except FileNotFoundError:
+        raise SpecError("no such file", path=path) from None
+    except IsADirectoryError:
+        raise SpecError("is a directory, not a file", path=path) from None
+    except PermissionError:
+        raise SpecError("permission denied", path=path) from None
+    if len(data) > MAX_SPEC_BYTES:
+        raise SpecError(f"larger than {MAX_SPEC_BYTES // 1024} KiB; a spec or data file "
+                        "this big is refused", path=path)
+    return data
+
+
+def _decode(data: bytes, source: str) -> str:
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as err:
+        line = data[:err.start].count(b"\n") + 1
+        raise SpecError("not UTF-8 text", path=source, line=line) from None
+
+
+def _compose(text: str, source: str) -> _Item | None:
+    """Compose one YAML document into located items (None for an empty document)."""
+    loader = _Loader(text, source)
+    try:
+        node = loader.get_single_node()
+    except SpecError:
+        raise
+    except yaml.MarkedYAMLError as err:
+        mark = err.problem_mark or err.context_mark
+        what = err.problem or err.context or "invalid YAML"
+        if "expected a single document" in str(err.context):
+            what = "only one YAML document is allowed"
+        raise SpecError(f"YAML: {what}", path=source,
+                        line=mark.line + 1 if mark else None) from None
+    except yaml.YAMLError as err:
+        raise SpecError(f"YAML: {err}", path=source) from None
+    finally:
+        loader.dispose()
+    if node is None:
+        return None
+    return _convert(node, loader, source, None, set())
+
+
+def _convert(node, loader: _Loader, source: str, key_line: int | None,
+             active: set[int]) -> _Item:
+    line = node.start_mark.line + 1
+    if isinstance(node, ScalarNode):
+        tag = node.tag
+        if tag == _TAG + "timestamp":
+            value: Any = node.value  # dates mean nothing here: keep the text
+        elif tag in _SCALAR_TAGS:
+            try:
+                value = loader.construct_object(node, deep=True)
+            except yaml.YAMLError as err:
+                raise SpecError(f"YAML: {getattr(err, 'problem', err)}", path=source,
+                                line=line) from None
+        else:
+            raise SpecError(f"YAML tag {_show_tag(tag)} is not allowed: specs hold plain "
+                            "data (strings, numbers, booleans, null, lists, mappings)",
+                            path=source, line=line)
+        return _Item(value, line, key_line, text=node.value, plain_scalar=node.style is None)
+    if node.tag not in (_TAG + "seq", _TAG + "map"):
+        raise SpecError(f"YAML tag {_show_tag(node.tag)} is not allowed: specs hold plain "
+                        "data", path=source, line=line)
+    if id(node) in active:  # pragma: no cover - the composer already refuses this
+        raise SpecError("an alias contains itself", path=source, line=line)
+    active.add(id(node))
+    try:
+        if isinstance(node, SequenceNode):
+            return _Item([_convert(n, loader, source, None, active) for n in node.value],
+                         line, key_line)
+        out: dict[str, _Item] = {}
+        merged: dict[str, _Item] = {}
+        for knode, vnode in node.value:
+            kline = knode.start_mark.line + 1
+            if isinstance(knode, ScalarNode) and knode.tag == _TAG + "merge":
+                for src in _merge_sources(vnode, loader, source, active):
+                    for k, v in src.value.items():
+                        merged.setdefault(k, v)
+                continue
+            if not isinstance(knode, ScalarNode) or knode.tag not in _SCALAR_TAGS:
+                raise SpecError("mapping keys must be plain strings", path=source, line=kline)
+            key = knode.value
+            if key in out:
+                raise SpecError(f"duplicate key {key!r} (first on line {out[key].kline})",
+                                path=source, line=kline)
+            out[key] = _convert(vnode, loader, source, kline, active)
+        for k, v in merged.items():
+            out.setdefault(k, v)
+        return _Item(out, line, key_line)
+    finally:
+        active.discard(id(node))
+
+
+def _merge_sources(vnode, loader, source, active) -> list[_Item]:
+    nodes = vnode.value if isinstance(vnode, SequenceNode) else [vnode]
+    items = []
+    for n in nodes:
+        if not isinstance(n, MappingNode):
+            raise SpecError("a merge key (<<) takes a mapping or a list of mappings",
+                            path=source, line=n.start_mark.line + 1)
+        items.append(_convert(n, loader, source, None, active))
+    return items
+
+
+def _show_tag(tag: str) -> str:
+    return "!!" + tag[len(_TAG):] if tag.startswith(_TAG) else tag
+
+
+def load_yaml_data(path: str, *, source: str | None = None) -> tuple[Any, str]:
+    """Plain data and sha256 of a YAML file, read with the spec's safety limits."""
+    data = _read_limited(path)
+    name = source or path
+    item = _compose(_decode(data, name), name)
+    return (None if item is None else item.plain()), hashlib.sha256(data).hexdigest()
+
+
+# ------------------------------------------------------------------------ validation
+
+class _Checker:
+    """Turns the located document into a Spec, or raises the first SpecError."""
+
+    def __init__(self, source: str, base_dir: str, view: bool = False) -> None:
+        self.source = source
+        self.base_dir = base_dir
+        self.view_all = view
+
+    def error(self, at: _Item | int | None, message: str, *, key: bool = False) -> SpecError:
+        if isinstance(at, _Item):
+            if at.origin is not None:
+                return SpecError(f"{at.origin}: {message}", path=self.source)
+            if at.via is not None:
+                message += f" (the value of {at.via})"
+            line = at.kline if key else at.line
+        else:
+            line = at
+        return SpecError(message, path=self.source, line=line)
+
+    # ---------------------------------------------------------------- basic shapes
+    def mapping(self, item: _Item, what: str) -> dict[str, _Item]:
+        if not isinstance(item.value, dict):
+            raise self.error(item, f"{what} must be a mapping, got {_kind(item)}")
+        return item.value
+
+    def text(self, item: _Item, what: str) -> str:
+        if isinstance(item.value, (dict, list)) or item.value is None:
+            raise self.error(item, f"{what} must be a string, got {_kind(item)}")
+        return item.text if item.text is not None else str(item.value)
+
+    def name(self, item: _Item, what: str) -> str:
+        value = self.text(item, what)
+        if not _NAME_RE.match(value):
+            raise self.error(item, f"{what} {value!r} must start with a letter or _ and hold "
+                             "only letters, digits, _ and -")
+        return value
+
+    def unknown_keys(self, items: dict[str, _Item], allowed: Sequence[str], where: str) -> None:
+        for key, item in items.items():
+            if key not in allowed:
+                raise self.error(item, f"unknown key {key!r} in {where}{_suggest(key, allowed)}"
+                                 f"; allowed: {', '.join(allowed)}", key=True)
+
+    def relpath(self, item: _Item, what: str) -> str:
+        value = self.text(item, what)
+        if not value.strip():
+            raise self.error(item, f"{what} is empty")
+        return value
+
+    # --------------------------------------------------------------------- sections
+    def check(self, root: _Item | None, data: bytes, overrides: Sequence[str]) -> Spec:
+        if root is None:
+            raise self.error(1, "empty spec: expected a mapping with version, inputs, steps "
+                             "and outputs")
+        top = self.mapping(root, "a spec")
+        self.unknown_keys(top, _TOP_KEYS, "the spec")
+        if "version" not in top:
+            raise self.error(root.line, f"missing key 'version' (write version: {SPEC_VERSION})")
+        v = top["version"]
+        if v.value != SPEC_VERSION or isinstance(v.value, bool):
+            raise self.error(v, f"unsupported spec version {v.text!r}: this mocapcli reads "
+                             f"version {SPEC_VERSION}")
+        description = ""
+        if "description" in top and top["description"].value is not None:
+            description = self.text(top["description"], "description")
+        params = self.params(top.get("params"))
+        _substitute_all(top, params, self)
+        inputs = self.inputs(top.get("inputs"), root)
+        output_dir = "."
+        if "output_dir" in top:
+            output_dir = self.relpath(top["output_dir"], "output_dir")
+            if os.path.isabs(output_dir):
+                raise self.error(top["output_dir"], "output_dir must be relative to the spec's "
+                                 "folder (use -C/--out-dir for another place)")
+        self.files: list[str] = []
+        self.data_files: list[DataFile] = []
+        steps = self.steps(top.get("steps"), inputs, root)
+        outputs = self.outputs(top.get("outputs"), inputs, steps, root)
+        ordered = self.order(steps, inputs)
+        return Spec(
+            source=self.source, base_dir=self.base_dir,
+            name=Path(self.source).name if self.source != "-" else "-",
+            sha256=hashlib.sha256(data).hexdigest(),
+            inputs=tuple(inputs.values()), steps=ordered, outputs=outputs,
+            description=description, params=tuple((k, v.plain()) for k, v in params.items()),
+            output_dir=output_dir, overrides=tuple(overrides), files=tuple(self.files),
+            data_files=tuple(self.data_files))
+
+    def params(self, item: _Item | None) -> dict[str, _Item]:
+        if item is None or item.value is None:
+            return {}
+        params = self.mapping(item, "params")
+        for key, value in params.items():
+            if not _PARAM_NAME_RE.match(key):
+                raise self.error(value, f"parameter name {key!r} must start with a letter or _ "
+                                 "and hold only letters, digits and _", key=True)
+            if _has_refs(value):
+                raise self.error(value, f"parameter {key!r}: a default cannot use other "
+                                 "parameters")
+        return params
+
+    def inputs(self, item: _Item | None, root: _Item) -> dict[str, Input]:
+        if item is None or item.value is None:
+            return {}
+        found: dict[str, Input] = {}
+        for key, value in self.mapping(item, "inputs").items():
+            self.name(_Item(key, value.kline, origin=value.origin), "input name")
+            nonroot, is_glob = "replace", False
+            if isinstance(value.value, dict):
+                fields = value.value
+                self.unknown_keys(fields, _INPUT_KEYS, f"input {key!r}")
+                if ("path" in fields) == ("glob" in fields):
+                    raise self.error(value, f"input {key!r} needs either path: or glob:")
+                is_glob = "glob" in fields
+                where = fields["glob" if is_glob else "path"]
+                path = self.relpath(where, f"input {key!r}")
+                if "nonroot_positions" in fields:
+                    nonroot = self.choice(fields["nonroot_positions"], "nonroot_positions",
+                                          bvh.NONROOT_MODES)
+            else:
+                where = value
+                path = self.relpath(value, f"input {key!r}")
+            if is_glob:
+                if sum(i.glob for i in found.values()):
+                    raise self.error(where, "only one input can be a glob (the batch input)")
+                matches = _glob(self.base_dir, path)
+                if not matches:
+                    raise self.error(where, f"input {key!r}: no files match {path!r}")
+                found[key] = Input(key, path, nonroot, True, matches, where.line)
+                continue
+            full = Path(self.base_dir, path)
+            if not full.is_file():
+                raise self.error(where, f"input {key!r}: no such file {path!r}"
+                                 + (" (it is a folder)" if full.is_dir() else ""))
+            found[key] = Input(key, _rel(path, self.base_dir), nonroot, False, (), where.line)
+        return found
+
+    def steps(self, item: _Item | None, inputs: dict[str, Input],
+              root: _Item) -> list[tuple[StepCall, _Item]]:
+        if item is None or item.value is None:
+            return []
+        if not isinstance(item.value, list):
+            raise self.error(item, f"steps must be a list, got {_kind(item)}")
+        raw: list[tuple[str, Step, _Item, dict[str, _Item]]] = []
+        ids: dict[str, _Item] = {}
+        for entry in item.value:
+            fields = self.mapping(entry, "a step")
+            self.unknown_keys(fields, _STEP_KEYS, "a step")
+            if "id" not in fields:
+                raise self.error(entry, "a step needs an id")
+            if "op" not in fields:
+                raise self.error(entry, "a step needs an op")
+            sid = self.name(fields["id"], "step id")
+            if sid in ids:
+                raise self.error(fields["id"], f"duplicate step id {sid!r} (first on line "
+                                 f"{ids[sid].line})")
+            if sid in inputs:
+                raise self.error(fields["id"], f"step id {sid!r} is also an input name")
+            ids[sid] = fields["id"]
+            op = self.text(fields["op"], "op")
+            if op not in STEPS:
+                raise self.error(fields["op"], f"unknown op {op!r}{_suggest(op, list(STEPS))}; "
+                                 f"ops: {', '.join(sorted(STEPS))}")
+            with_item = fields.get("with")
+            args = {} if with_item is None or with_item.value is None else \
+                self.mapping(with_item, f"with (step {sid!r})")
+            raw.append((sid, STEPS[op], entry, args))
+        producers = {sid: step.produces for sid, step, _, _ in raw}
+        names = set(inputs) | set(producers)
+        calls = []
+        last_motion = next(iter(inputs), None)
+        for sid, step, entry, args in raw:
+            where = f"step {sid!r} ({step.name})"
+            for key, value in args.items():
+                if step.param(key) is None:
+                    known = [p.name for p in step.params]
+                    raise self.error(value, f"{where}: unknown parameter {key!r}"
+                                     f"{_suggest(key, known)}; parameters: {', '.join(known)}",
+                                     key=True)
+            params = []
+            for p in step.params:
+                if p.name in args:
+                    value = self.param(p, args[p.name], where, sid, names, producers)
+                elif p.name == step.motion_param:
+                    if last_motion is None:
+                        raise self.error(entry.value["op"], f"{where}: needs {p.name}: there is "
+                                         "no input or earlier step to default to")
+                    value = Ref(last_motion)
+                elif p.required:
+                    raise self.error(entry.value["op"], f"{where}: missing parameter {p.name!r}"
+                                     + (f" ({p.help})" if p.help else ""))
+                else:
+                    value = p.default
+                params.append((p.name, value))
+            depends = []
+            for _, value in params:
+                for ref in _refs(value):
+                    if ref.name in producers and ref.name not in depends:
+                        depends.append(ref.name)
+            calls.append((StepCall(sid, step.name, tuple(params), tuple(depends),
+                                   entry.value["id"].line), entry))
+            if step.produces == "motion":
+                last_motion = sid
+        return calls
+
+    def param(self, p: Param, item: _Item, where: str, sid: str, names: set[str],
+              producers: dict[str, str]) -> Any:
+        what = f"{where}: {p.name}"
+        if item.value is None and not isinstance(item.value, bool):
+            if p.default is None:
+                return None
+            raise self.error(item, f"{what} needs a value" + (f" ({p.help})" if p.help else ""))
+        kind = p.kind
+        if kind in REFERENCE_KINDS:
+            return self.reference(p, item, what, sid, names, producers)
+        if kind == "data":
+            if isinstance(item.value, (dict, list)):
+                return item.plain()
+            path = self.relpath(item, what)
+            full = Path(self.base_dir, path)
+            if not full.is_file():
+                raise self.error(item, f"{what}: no such file {path!r}")
+            rel = _rel(path, self.base_dir)
+            value, sha = load_yaml_data(str(full), source=rel)
+            data = DataFile(rel, sha, value)
+            self.data_files.append(data)
+            return data
+        if kind in ("floats", "ints", "strs"):
+            if not isinstance(item.value, list):
+                raise self.error(item, f"{what} must be a list, got {_kind(item)}")
+            scalar = {"floats": "float", "ints": "int", "strs": "str"}[kind]
+            return tuple(self.scalar(p, scalar, v, what) for v in item.value)
+        return self.scalar(p, kind, item, what)
+
+    def scalar(self, p: Param, kind: str, item: _Item, what: str) -> Any:
+        v = item.value
+        if isinstance(v, (dict, list)):
+            raise self.error(item, f"{what} must be {_article(kind)}, got {_kind(item)}")
+        if kind == "str":
+            if v is None:
+                raise self.error(item, f"{what} must be a string, got null")
+            return item.text if item.text is not None else str(v)
+        if kind == "choice":
+            return self.choice(item, what, p.choices)
+        if kind == "bool":
+            if not isinstance(v, bool):
+                raise self.error(item, f"{what} must be true or false, got {_show(item)}")
+            return v
+        if kind == "int":
+            if isinstance(v, bool) or not isinstance(v, int):
+                raise self.error(item, f"{what} must be an integer, got {_show(item)}")
+        elif kind == "float":
+            if isinstance(v, str) and item.plain_scalar:
+                v = _float_text(v)  # YAML 1.1 reads 1e-3 (no dot) as a string
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or v != v:
+                raise self.error(item, f"{what} must be a number, got {_show(item)}")
+            v = float(v)
+        if p.minimum is not None and v < p.minimum:
+            raise self.error(item, f"{what} must be at least {p.minimum:g}, got {v!r}")
+        if p.maximum is not None and v > p.maximum:
+            raise self.error(item, f"{what} must be at most {p.maximum:g}, got {v!r}")
+        return v
+
+    def choice(self, item: _Item, what: str, choices: Sequence[str]) -> str:
+        value = self.text(item, what) if item.value is not None else None
+        for c in choices:
+            if value is not None and value.lower() == c.lower():
+                return c
+        raise self.error(item, f"{what} must be one of {', '.join(choices)}, got {_show(item)}")
+
+    def reference(self, p: Param, item: _Item, what: str, sid: str, names: set[str],
+                  producers: dict[str, str]) -> Any:
+        def one(it: _Item, allow_files: bool, many: bool) -> list[Ref | FileRef]:
+            value = self.text(it, what)
+            if value in names:
+                if value == sid:
+                    raise self.error(it, f"{what}: step {sid!r} cannot use its own result "
+                                     "(a cycle)")
+                if producers.get(value) == "report":
+                    raise self.error(it, f"{what}: step {value!r} produces a report, not a "
+                                     "motion")
+                return [Ref(value)]
+            if allow_files and (_looks_like_path(value)):
+                if many and _GLOB_CHARS.search(value):
+                    matches = _glob(self.base_dir, value)
+                    if not matches:
+                        raise self.error(it, f"{what}: no files match {value!r}")
+                else:
+                    if not Path(self.base_dir, value).is_file():
+                        raise self.error(it, f"{what}: no such file {value!r}")
+                    matches = (_rel(value, self.base_dir),)
+                for m in matches:
+                    if m not in self.files:
+                        self.files.append(m)
+                return [FileRef(m) for m in matches]
+            known = sorted(names)
+            raise self.error(it, f"{what}: {value!r} is not an input or a step"
+                             f"{_suggest(value, known)}"
+                             + (" or a .bvh file" if allow_files else "")
+                             + (f"; defined: {', '.join(known)}" if known else ""))
+
+        if p.kind == "motion":
+            return one(item, False, False)[0]
+        if p.kind == "skeleton":
+            return one(item, True, False)[0]
+        elems = item.value if isinstance(item.value, list) else [item]
+        refs: list[Ref | FileRef] = []
+        for e in elems:
+            refs.extend(one(e, True, True))
+        if not refs:
+            raise self.error(item, f"{what} needs at least one motion")
+        return tuple(refs)
+
+    def outputs(self, item: _Item | None, inputs: dict[str, Input],
+                steps: list[tuple[StepCall, _Item]], root: _Item) -> tuple[Output, ...]:
+        if item is None or not isinstance(item.value, dict) or not item.value:
+            if item is not None and item.value is not None and not isinstance(item.value, dict):
+                raise self.error(item, f"outputs must be a mapping, got {_kind(item)}")
+            raise self.error(item if item is not None else root.line,
+                             "no outputs: name at least one (outputs: {NAME: PATH})")
+        producers = {c.id: c.step.produces for c, _ in steps}
+        outputs: list[Output] = []
+        taken: dict[str, tuple[str, _Item]] = {MANIFEST_NAME: ("the manifest", item)}
+        for key, value in item.value.items():
+            self.name(_Item(key, value.kline, origin=value.origin), "output name")
+            fields: dict[str, _Item] = {}
+            if isinstance(value.value, dict):
+                fields = value.value
+                self.unknown_keys(fields, _OUTPUT_KEYS, f"output {key!r}")
+                if "path" not in fields:
+                    raise self.error(value, f"output {key!r} needs a path")
+                path_item = fields["path"]
+            else:
+                path_item = value
+            what = f"output {key!r}"
+            path = self._output_path(path_item, what)
+            source = key
+            src_item = value
+            if "from" in fields:
+                src_item = fields["from"]
+                source = self.text(src_item, f"{what}: from")
+            if source not in inputs and source not in producers:
+                known = sorted(set(inputs) | set(producers))
+                raise self.error(src_item, f"{what}: {source!r} is not a step or an input"
+                                 f"{_suggest(source, known)}; "
+                                 + ("write from: NAME" if "from" not in fields else
+                                    f"defined: {', '.join(known)}"), key="from" not in fields)
+            fmt_item = fields.get("format")
+            fmt = None
+            if fmt_item is not None:
+                fmt = self.choice(fmt_item, f"{what}: format", FORMATS)
+            else:
+                suffix = path.rsplit(".", 1)[-1].lower() if "." in path.rsplit("/", 1)[-1] else ""
+                if suffix not in FORMATS:
+                    raise self.error(path_item, f"{what}: cannot tell the format from {path!r}: "
+                                     f"use a .bvh/.npz/.csv/.json suffix or format:")
+                fmt = suffix
+            flags = {}
+            for flag in ("positions", "report", "view"):
+                flags[flag] = False
+                if flag in fields:
+                    flags[flag] = self.scalar(Param(flag, "bool"), "bool", fields[flag],
+                                              f"{what}: {flag}")
+            precision = bvh.DEFAULT_PRECISION
+            if "precision" in fields and fmt == "npz":
+                raise self.error(fields["precision"], f"{what}: precision applies to text "
+                                 "formats (bvh, csv, json); npz stores full float64", key=True)
+            if "precision" in fields:
+                precision = self.scalar(Param("precision", "int", minimum=0, maximum=17), "int",
+                                        fields["precision"], f"{what}: precision")
+            nonroot = "replace"
+            if "nonroot_positions" in fields:
+                nonroot = self.choice(fields["nonroot_positions"], f"{what}: nonroot_positions",
+                                      bvh.NONROOT_MODES)
+            is_report = flags["report"] or producers.get(source) == "report"
+            if self.view_all and not is_report:
+                flags["view"] = True
+            if is_report:
+                if source in inputs:
+                    raise self.error(fields.get("report", value), f"{what}: inputs have no "
+                                     "report; report: true takes a step")
+                if fmt != "json":
+                    raise self.error(path_item, f"{what}: a step report is written as .json, "
+                                     f"not .{fmt}")
+                if flags["positions"] or flags["view"]:
+                    raise self.error(value, f"{what}: positions/view apply to motions, not "
+                                     "reports")
+            if flags["positions"] and fmt == "bvh":
+                raise self.error(fields["positions"], f"{what}: positions: true needs a csv, "
+                                 "json or npz path, not bvh")
+            out = Output(key, source, path, fmt, precision, flags["positions"], is_report,
+                         flags["view"], nonroot, path_item.line)
+            for p in filter(None, (out.path, out.view_path)):
+                self._claim(p, what, path_item, taken)
+            outputs.append(out)
+        folded = {k.casefold(): k for k in taken}
+        for key in list(taken):
+            parts = key.split("/")
+            for n in range(1, len(parts)):
+                folder = "/".join(parts[:n])
+                if folder.casefold() in folded:
+                    other = taken[folded[folder.casefold()]][0]
+                    raise self.error(taken[key][1], f"{taken[key][0]}: path {key!r} needs "
+                                     f"{folder!r} to be a folder, but {other} writes that file")
+        return tuple(outputs)
+
+    def _output_path(self, item: _Item, what: str) -> str:
+        value = self.relpath(item, f"{what}: path")
+        if "\\" in value:
+            raise self.error(item, f"{what}: write paths with / (got {value!r})")
+        if os.path.isabs(value) or value.startswith("~"):
+            raise self.error(item, f"{what}: path {value!r} must be relative to the output "
+                             "folder")
+        norm = os.path.normpath(value).replace(os.sep, "/")
+        if norm == "." or norm == ".." or norm.startswith("../"):
+            raise self.error(item, f"{what}: path {value!r} leaves the output folder")
+        return norm
+
+    def _claim(self, path: str, what: str, item: _Item,
+               taken: dict[str, tuple[str, _Item]]) -> None:
+        # Case-folded: the same spec must write the same files on case-insensitive disks.
+        key = path.casefold()
+        for other_path, (other, other_item) in taken.items():
+            if other_path.casefold() == key:
+                line = f" (line {other_item.line})" if other_item.line and \
+                    other != "the manifest" else ""
+                raise self.error(item, f"{what}: path {path!r} is also written by "
+                                 f"{other}{line}")
+        taken[path] = (what, item)
+
+    def order(self, steps: list[tuple[StepCall, _Item]],
+              inputs: dict[str, Input]) -> tuple[StepCall, ...]:
+        """Topological order, keeping the written order where references allow."""
+        by_id = {c.id: (c, it) for c, it in steps}
+        state: dict[str, int] = {}
+        ordered: list[StepCall] = []
+        stack: list[str] = []
+
+        def visit(sid: str) -> None:
+            state[sid] = 1
+            stack.append(sid)
+            call, entry = by_id[sid]
+            for dep in call.depends:
+                if state.get(dep) == 1:
+                    cycle = stack[stack.index(dep):] + [dep]
+                    at = _reference_item(entry, dep) or entry
+                    raise self.error(at, "cycle: " + " -> ".join(reversed(cycle)))
+                if dep not in state:
+                    visit(dep)
+            stack.pop()
+            state[sid] = 2
+            ordered.append(call)
+
+        for call, _ in steps:
+            if call.id not in state:
+                visit(call.id)
+        return tuple(ordered)
+
+
+def _reference_item(entry: _Item, name: str) -> _Item | None:
+    args = entry.value.get("with")
+    if args is None or not isinstance(args.value, dict):
+        return None
+    for value in args.value.values():
+        elems = value.value if isinstance(value.value, list) else [value]
+        for e in elems:
+            if not isinstance(e.value, (dict, list)) and e.text == name:
+                return e
+    return None
+
+
+# ------------------------------------------------------------------- substitutions
+
+def _has_refs(item: _Item) -> bool:
+    if isinstance(item.value, dict):
+        return any(_has_refs(v) for v in item.value.values())
+    if isinstance(item.value, list):
+        return any(_has_refs(v) for v in item.value)
+    return isinstance(item.value, str) and item.text is not None and "$" in item.text
+
+
+def _substitute_all(top: dict[str, _Item], params: dict[str, _Item], checker: _Checker) -> None:
+    for key in ("inputs", "steps", "outputs", "output_dir"):
+        if key in top:
+            top[key] = _substitute(top[key], params, checker)
+
+
+def _substitute(item: _Item, params: dict[str, _Item], checker: _Checker) -> _Item:
+    if isinstance(item.value, dict):
+        item.value = {k: _substitute(v, params, checker) for k, v in item.value.items()}
+        return item
+    if isinstance(item.value, list):
+        item.value = [_substitute(v, params, checker) for v in item.value]
+        return item
+    if not isinstance(item.value, str) or "$" not in item.value:
+        return item
+    text = item.value
+    whole = _REF_RE.fullmatch(text)
+    if whole and not whole.group(3):
+        name = whole.group(1) or whole.group(2)
+        param = _param(name, params, item, checker)
+        return _Item(param.value, item.line, item.key_line, param.text,
+                     origin=param.origin if param.origin else item.origin,
+                     via=f"${name}", plain_scalar=param.plain_scalar)
+
+    pieces: list[str] = []
+    pos = 0
+    for m in _REF_RE.finditer(text):
+        if text[pos:m.start()].find("$") >= 0:
+            break
+        pieces.append(text[pos:m.start()])
+        if m.group(3):
+            pieces.append("$")
+        else:
+            name = m.group(1) or m.group(2)
+            param = _param(name, params, item, checker)
+            if isinstance(param.value, (dict, list)):
+                raise checker.error(item, f"${name} is a {_kind(param)} and cannot be put "
+                                    "inside text")
+            pieces.append(param.text if param.text is not None else str(param.value))
+        pos = m.end()
+    if "$" in text[pos:]:
+        raise checker.error(item, f"stray $ in {text!r}: write $name or ${{name}} for a "
+                            "parameter, $$ for a dollar sign")
+    new = "".join(pieces) + text[pos:]
+    return _Item(new, item.line, item.key_line, new, origin=item.origin)
+
+
+def _param(name: str, params: dict[str, _Item], item: _Item, checker: _Checker) -> _Item:
+    if name not in params:
+        raise checker.error(item, f"undefined parameter ${name}{_suggest(name, list(params))}; "
+                            + (f"declared: {', '.join(params)}" if params else
+                               "declare it under params:"))
+    return params[name]
+
+
+# ------------------------------------------------------------------------- overrides
+
+def _apply_override(root: _Item, override: str, source: str) -> None:
+    origin = f"--set {override}"
+    if "=" not in override:
+        raise SpecError(f"{origin}: expected KEY=VALUE (e.g. steps.half.with.s=0.7)",
+                        path=source)
+    key, text = override.split("=", 1)
+    parts = key.strip().split(".")
+    if not all(parts):
+        raise SpecError(f"{origin}: bad key {key!r}", path=source)
+    try:
+        value = _compose(text, origin) if text.strip() else None
+    except SpecError as err:
+        raise SpecError(f"{origin}: {err.message}", path=source) from None
+    if value is None:
+        value = _Item(None, None, text=text)
+    _relocate(value, origin)
+    if not isinstance(root.value, dict):
+        raise SpecError("a spec must be a mapping", path=source, line=root.line)
+    top = root.value
+    if parts[0] not in _TOP_KEYS:
+        params = top.get("params")
+        if len(parts) == 1 and params is not None and isinstance(params.value, dict) \
+                and parts[0] in params.value:
+            parts = ["params"] + parts
+        else:
+            declared = list(params.value) if params is not None and \
+                isinstance(params.value, dict) else []
+            raise SpecError(f"{origin}: {parts[0]!r} is not a declared parameter or a spec key"
+                            f"{_suggest(parts[0], declared + list(_TOP_KEYS))}"
+                            + (f"; parameters: {', '.join(declared)}" if declared else ""),
+                            path=source)
+    node = root
+    for i, part in enumerate(parts[:-1]):
+        here = ".".join(parts[:i + 1])
+        if isinstance(node.value, list):
+            node = _step_by_id(node, part, origin, source)
+            continue
+        if not isinstance(node.value, dict):
+            raise SpecError(f"{origin}: {here!r} is not a mapping", path=source)
+        child = node.value.get(part)
+        if child is None or child.value is None:
+            child = _Item({}, None, origin=origin)
+            node.value[part] = child
+        node = child
+    last = parts[-1]
+    if isinstance(node.value, list):
+        raise SpecError(f"{origin}: give a step id and a key, e.g. steps.ID.with.NAME=VALUE",
+                        path=source)
+    if not isinstance(node.value, dict):
+        raise SpecError(f"{origin}: {'.'.join(parts[:-1])!r} is not a mapping", path=source)
+    node.value[last] = value
+
+
+def _step_by_id(steps: _Item, sid: str, origin: str, source: str) -> _Item:
+    ids = []
+    for entry in steps.value:
+        if isinstance(entry.value, dict) and "id" in entry.value:
+            ids.append(entry.value["id"].text)
+            if entry.value["id"].text == sid:
+                return entry
+    raise SpecError(f"{origin}: no step with id {sid!r}{_suggest(sid, ids)}"
+                    + (f"; steps: {', '.join(ids)}" if ids else ""), path=source)
+
+
+def _relocate(item: _Item, origin: str) -> None:
+    item.origin, item.line, item.key_line = origin, None, None
+    if isinstance(item.value, dict):
+        for v in item.value.values():
+            _relocate(v, origin)
+    elif isinstance(item.value, list):
+        for v in item.value:
+            _relocate(v, origin)
+
+
+# ------------------------------------------------------------------------ entry points
+
+def parse_spec(data: bytes | str, *, source: str = "<spec>", base_dir: str | os.PathLike = ".",
+               overrides: Sequence[str] = (), view: bool = False) -> Spec:
+    """Validate spec text; paths in it are relative to ``base_dir``.
+
+    ``overrides`` are ``KEY=VALUE`` strings (``--set``): ``steps.ID.with.NAME=VALUE``,
+    ``inputs.NAME=PATH``, ``params.NAME=VALUE`` or just ``NAME=VALUE`` for a declared
+    parameter. Values are YAML (``0.7`` is a number, ``"0.7"`` a string, ``[1, 2]`` a
+    list) and replace the spec's value as if written there. ``view=True`` asks for an
+    HTML view of every motion output (the ``--view`` option).
+    """
+    raw = data.encode("utf-8") if isinstance(data, str) else data
+    if len(raw) > MAX_SPEC_BYTES:
+        raise SpecError(f"larger than {MAX_SPEC_BYTES // 1024} KiB; a spec this big is refused",
+                        path=source)
+    base = os.path.abspath(base_dir)
+    root = _compose(_decode(raw, source), source)
+    if root is not None:
+        for override in overrides:
+            _apply_override(root, override, source)
+    return _Checker(source, base, view).check(root, raw, overrides)
+
+
+def load_spec(path: str, overrides: Sequence[str] = (), *, view: bool = False) -> Spec:
+    """Read and validate the spec file at ``path`` (``"-"``: standard input, paths
+    relative to the current folder)."""
+    data = _read_limited(path)
+    base = os.getcwd() if path == "-" else os.path.dirname(os.path.abspath(path))
+    return parse_spec(data, source=path, base_dir=base, overrides=overrides, view=view)
+
+
+# --------------------------------------------------------------------------- helpers
+
+def _refs(value: Any) -> list[Ref]:
+    if isinstance(value, Ref):
+        return [value]
+    if isinstance(value, tuple):
+        return [v for v in value if isinstance(v, Ref)]
+    return []
+
+
+def _rel(path: str, base_dir: str) -> str:
+    """``path`` (relative to ``base_dir`` or absolute) as a normalized relative path."""
+    full = os.path.normpath(os.path.join(base_dir, path))
+    return os.path.relpath(full, base_dir).replace(os.sep, "/")
+
+
+def _glob(base_dir: str, pattern: str) -> tuple[str, ...]:
+    full = os.path.join(base_dir, pattern)
+    found = sorted(p for p in globlib.glob(full, recursive=True) if os.path.isfile(p))
+    return tuple(_rel(p, base_dir) for p in found)
+
+
+def _looks_like_path(value: str) -> bool:
+    return "/" in value or value.lower().endswith(".bvh") or bool(_GLOB_CHARS.search(value))
+
+
+def _float_text(text: str) -> Any:
+    try:
+        return float(text)
+    except ValueError:
+        return text
+
+
+def _kind(item: _Item) -> str:
+    v = item.value
+    if isinstance(v, dict):
+        return "a mapping"
+    if isinstance(v, list):
+        return "a list"
+    if v is None:
+        return "null"
+    if isinstance(v, bool):
+        return "a boolean"
+    if isinstance(v, (int, float)):
+        return "a number"
+    return "a string"
+
+
+def _show(item: _Item) -> str:
+    if isinstance(item.value, (dict, list)) or item.text is None:
+        return _kind(item)
+    return repr(item.text) if isinstance(item.value, str) else item.text
+
+
+def _article(kind: str) -> str:
+    return {"int": "an integer", "float": "a number", "bool": "true or false",
+            "str": "a string", "choice": "a string"}.get(kind, kind)
+
+
+def _suggest(word: str, options: Sequence[str]) -> str:
+    close = get_close_matches(word, list(options), n=1, cutoff=0.6)
+    return f" (did you mean {close[0]!r}?)" if close else ""
