@@ -529,7 +529,7 @@ def _dask_results(jobs: Sequence[Job], scheduler: str | None) -> Iterator[tuple[
     with client:
         futures = client.map(run_job, list(jobs), pure=False)
         index = {f.key: i for i, f in enumerate(futures)}
-        for future in dask_completed(futures):
+        for future in dask_completed(futures, loop=client.loop):
             yield index[future.key], future.result()
 
 

@@ -936,7 +936,7 @@ def _substitute(item: _Item, params: dict[str, _Item], checker: _Checker) -> _It
             name = m.group(1) or m.group(2)
             param = _param(name, params, item, checker)
             if isinstance(param.value, (dict, list)):
-                raise checker.error(item, f"${name} is a {_kind(param)} and cannot be put "
+                raise checker.error(item, f"${name} is {_kind(param)} and cannot be put "
                                     "inside text")
             pieces.append(param.text if param.text is not None else str(param.value))
         pos = m.end()

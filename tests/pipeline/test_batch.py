@@ -1,0 +1,161 @@
+"""Batch runs: one folder per input, a bad file among good ones, processes, dask."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+from pipeline_support import tree, write_body, write_spec
+
+from mocapcli.cli import main
+from mocapcli.errors import MocapError, SpecError
+from mocapcli.pipeline import runner
+from mocapcli.pipeline.spec import load_spec
+
+SPEC = """
+version: 1
+inputs:
+  clip: placeholder.bvh
+steps:
+  - {id: part, op: trim, with: {start: 2, end: 20}}
+  - {id: flipped, op: mirror}
+outputs:
+  flipped: flipped.bvh
+  part: {path: part.csv, positions: true}
+"""
+
+
+@pytest.fixture
+def folder(tmp_path: Path) -> Path:
+    write_body(tmp_path / "placeholder.bvh", 30, seed=9)
+    for i, n in enumerate((30, 25, 40)):
+        write_body(tmp_path / f"clips/c{i}.bvh", n, seed=10 + i)
+    (tmp_path / "clips/broken.bvh").write_text("HIERARCHY\nROOT Hips\n{\n  OFFSET 0 0\n")
+    write_spec(tmp_path, SPEC)
+    return tmp_path
+
+
+def _single(folder: Path, clip: str, out: Path) -> dict[str, bytes]:
+    spec = load_spec(str(folder / "spec.yaml")).with_input("clip", str(folder / clip))
+    runner.run(runner.plan(spec, out))
+    return tree(out)
+
+
+@pytest.mark.parametrize("jobs", ["1", "2"])
+def test_one_bad_file_among_good_ones(folder, monkeypatch, jobs):
+    monkeypatch.chdir(folder)
+    result = CliRunner().invoke(main, ["run", "spec.yaml", "--each", "clips/*.bvh", "-C", "out",
+                                       "--jobs", jobs])
+    assert result.exit_code == 1, result.output
+    assert "error: clips/broken.bvh: clips/broken.bvh:4: " in result.stderr
+    assert result.stderr.splitlines()[-1] == "error: 1 of 4 files failed"
+    assert "ok      clips/c0.bvh -> out/c0/" in result.stdout
+    assert "FAILED  clips/broken.bvh" in result.stdout
+    out = folder / "out"
+    assert sorted(p.name for p in out.iterdir()) == ["c0", "c1", "c2"]
+    for i in range(3):
+        expected = _single(folder, f"clips/c{i}.bvh", folder / f"single{i}")
+        got = tree(out / f"c{i}")
+        assert sorted(got) == ["flipped.bvh", "manifest.json", "part.csv"]
+        assert got == expected  # same bytes, manifests included
+    manifest = json.loads((out / "c1/manifest.json").read_text())
+    assert manifest["inputs"]["clip"]["path"] == "clips/c1.bvh"
+    assert not list(folder.rglob(".mocapcli-run-*"))
+
+
+def test_glob_input_runs_as_a_batch(folder, monkeypatch):
+    spec = write_spec(folder, SPEC.replace("clip: placeholder.bvh",
+                                           "clip: {glob: \"clips/c*.bvh\"}"), "globbed.yaml")
+    monkeypatch.chdir(folder)
+    result = CliRunner().invoke(main, ["run", str(spec.name), "-C", "gout", "--json"])
+    assert result.exit_code == 0, result.output
+    report = json.loads(result.stdout)
+    assert [r["input"] for r in report] == ["clips/c0.bvh", "clips/c1.bvh", "clips/c2.bvh"]
+    assert all(r["ok"] and r["error"] is None for r in report)
+    assert sorted(p.name for p in (folder / "gout").iterdir()) == ["c0", "c1", "c2"]
+
+
+def test_nested_files_keep_their_folders(folder, monkeypatch):
+    write_body(folder / "lib/a/take.bvh", 22, seed=20)
+    write_body(folder / "lib/b/take.bvh", 23, seed=21)
+    monkeypatch.chdir(folder)
+    result = CliRunner().invoke(main, ["run", "spec.yaml", "--each", "clip=lib/**/*.bvh",
+                                       "-C", "nout"])
+    assert result.exit_code == 0, result.output
+    assert sorted(tree(folder / "nout")) == [
+        "a/take/flipped.bvh", "a/take/manifest.json", "a/take/part.csv",
+        "b/take/flipped.bvh", "b/take/manifest.json", "b/take/part.csv"]
+
+
+def test_batch_dry_run_lists_the_files(folder, monkeypatch):
+    monkeypatch.chdir(folder)
+    result = CliRunner().invoke(main, ["run", "spec.yaml", "--each", "clips/c*.bvh", "-C", "o",
+                                       "--dry-run"])
+    assert result.exit_code == 0, result.output
+    assert "batch: 3 files" in result.stdout
+    assert "  clips/c2.bvh -> o/c2/" in result.stdout
+    assert not (folder / "o").exists()
+
+
+def test_each_with_no_match(folder, monkeypatch):
+    monkeypatch.chdir(folder)
+    result = CliRunner().invoke(main, ["run", "spec.yaml", "--each", "nothing/*.bvh"])
+    assert result.exit_code == 2
+    assert result.stderr == "error: spec.yaml: --each: no files match 'nothing/*.bvh'\n"
+
+
+def test_each_names_an_unknown_input(folder):
+    spec = load_spec(str(folder / "spec.yaml"))
+    with pytest.raises(SpecError, match="--each: no input named 'walk'; inputs: clip"):
+        runner.batch_jobs(spec, [str(folder / "clips/c0.bvh")], input_name="walk")
+
+
+def test_a_bug_in_one_job_is_a_failed_result(folder):
+    spec = load_spec(str(folder / "spec.yaml"))
+    jobs = runner.batch_jobs(spec, [str(folder / "clips/c0.bvh")], out_dir=folder / "o")
+    bad = runner.Job(jobs[0].spec, jobs[0].out_dir, "x.bvh")
+    object.__setattr__(bad, "spec", None)  # run() will fail with AttributeError
+    [result] = runner.run_batch([bad])
+    assert not result.ok
+    assert result.error.startswith("internal error: AttributeError: ")
+
+
+# -------------------------------------------------------------------------- dask
+
+def test_dask_run_equals_local_run(folder, monkeypatch):
+    distributed = pytest.importorskip("distributed", reason="dask extra (make test installs it)")
+    monkeypatch.chdir(folder)
+    local = CliRunner().invoke(main, ["run", "spec.yaml", "--each", "clips/c*.bvh", "-C",
+                                      "local"])
+    assert local.exit_code == 0, local.output
+    with distributed.LocalCluster(processes=False, n_workers=1, threads_per_worker=2,
+                                  dashboard_address=None) as cluster:
+        result = CliRunner().invoke(main, [
+            "run", "spec.yaml", "--each", "clips/*.bvh", "-C", "dask", "--executor", "dask",
+            "--scheduler", cluster.scheduler_address])
+    assert result.exit_code == 1, result.output  # broken.bvh fails there too
+    assert "error: clips/broken.bvh: " in result.stderr
+    assert tree(folder / "dask") == tree(folder / "local")
+    assert len(tree(folder / "local")) == 9
+
+
+def test_dask_missing_names_the_extra(folder, monkeypatch):
+    monkeypatch.setitem(sys.modules, "distributed", None)  # import fails as if not installed
+    monkeypatch.chdir(folder)
+    result = CliRunner().invoke(main, ["run", "spec.yaml", "--each", "clips/c0.bvh",
+                                       "--executor", "dask", "--scheduler", "tcp://x:1"])
+    assert result.exit_code == 2
+    assert result.stderr == ("error: --executor dask needs dask.distributed: "
+                             "pip install 'mocapcli[dask]'\n")
+    assert not (folder / "c0").exists()
+
+
+def test_dask_needs_a_scheduler(folder):
+    pytest.importorskip("distributed", reason="dask extra (make test installs it)")
+    spec = load_spec(str(folder / "spec.yaml"))
+    jobs = runner.batch_jobs(spec, [str(folder / "clips/c0.bvh")], out_dir=folder / "o")
+    with pytest.raises(MocapError, match="--executor dask needs --scheduler ADDRESS"):
+        runner.run_batch(jobs, executor="dask")
