@@ -104,12 +104,16 @@ def _run_batch(spec: Spec, each, out_dir, jobs, executor, scheduler, dry_run, as
     batch = runner.batch_jobs(spec, files, input_name=input_name, out_dir=out_dir)
     if dry_run:
         description = runner.describe(runner.plan(batch[0].spec, batch[0].out_dir))
+        varied = input_name or (spec.batch_input.name if spec.batch_input else
+                                spec.inputs[0].name)
+        description["output_dir"] = runner.plan(spec, out_dir).out_dir
+        description["inputs"][varied] = {"batch": [j.label for j in batch]}
         description["batch"] = [{"input": j.label, "output_dir": j.out_dir} for j in batch]
         if as_json:
             echo_json(description)
         else:
             _print_plan(description)
-            click.echo(f"batch: {len(batch)} files")
+            click.echo(f"batch: {len(batch)} files, each into its own folder")
             for job in batch:
                 click.echo(f"  {job.label} -> {_show(job.out_dir)}/")
         return
@@ -150,7 +154,10 @@ def _print_plan(d: dict) -> None:
     click.echo(f"output folder: {_show(d['output_dir'])}")
     click.echo("inputs:")
     for name, i in d["inputs"].items():
-        click.echo(f"  {name}: {i.get('path') or i['glob']}")
+        if "batch" in i:
+            click.echo(f"  {name}: each of the {len(i['batch'])} batch files")
+        else:
+            click.echo(f"  {name}: {i.get('path') or i['glob']}")
     click.echo("steps:")
     for n, s in enumerate(d["steps"], 1):
         args = ", ".join(f"{k}={json.dumps(v)}" for k, v in s["with"].items())
@@ -163,7 +170,9 @@ def _print_plan(d: dict) -> None:
         for flag in ("positions", "report"):
             if o.get(flag):
                 extra.append(flag)
-        click.echo(f"  {name}: {o['from']} -> {_show(o['path'])} ({', '.join(extra)})")
+        where = _show(o["path"]) if "batch" not in d else \
+            os.path.join("<file>", os.path.relpath(o["path"], d["batch"][0]["output_dir"]))
+        click.echo(f"  {name}: {o['from']} -> {where} ({', '.join(extra)})")
         if o.get("view"):
             click.echo(f"  {name}: view -> {_show(o['view'])}")
 

@@ -442,7 +442,7 @@ def batch_jobs(spec: Spec, files: Sequence[str] | None = None, *, input_name: st
         absolute = [os.path.abspath(f) for f in files]
     if not absolute:
         raise SpecError("the batch has no files", path=spec.source)
-    root = plan(spec.with_input(input_name, absolute[0]), out_dir).out_dir
+    root = plan(spec, out_dir).out_dir
     common = os.path.commonpath([os.path.dirname(a) for a in absolute])
     jobs, seen = [], {}
     for a in absolute:

@@ -95,7 +95,9 @@ def test_batch_dry_run_lists_the_files(folder, monkeypatch):
     result = CliRunner().invoke(main, ["run", "spec.yaml", "--each", "clips/c*.bvh", "-C", "o",
                                        "--dry-run"])
     assert result.exit_code == 0, result.output
-    assert "batch: 3 files" in result.stdout
+    assert "batch: 3 files, each into its own folder" in result.stdout
+    assert "output folder: o\n" in result.stdout
+    assert "  flipped: flipped -> <file>/flipped.bvh (bvh, precision 6)" in result.stdout
     assert "  clips/c2.bvh -> o/c2/" in result.stdout
     assert not (folder / "o").exists()
 
