@@ -211,6 +211,7 @@ def _execute(p: Plan, stage: str, progress: ProgressFactory | None) -> tuple[lis
             if out.positions:
                 entry["positions"] = True
             entry.update(_stage_file(stage, out.path, data))
+            files.append(out.path)
             if out.view:
                 html = view_renderer()([results[name]], names=[out.name],
                                        title=f"{spec.name}: {out.name}")
@@ -218,7 +219,6 @@ def _execute(p: Plan, stage: str, progress: ProgressFactory | None) -> tuple[lis
                                  **_stage_file(stage, out.view_path, html.encode("utf-8"))}
                 files.append(out.view_path)
             staged[out.name] = entry
-            files.append(out.path)
 
     for inp in spec.inputs:
         write_ready(inp.name)
@@ -378,17 +378,24 @@ def _move_into_place(stage: str, out_dir: str, files: Sequence[str]) -> None:
 # ------------------------------------------------------------------------------ views
 
 def view_renderer() -> Callable[..., str] | None:
-    """The HTML view writer, if this installation has one.
+    """The HTML view writer ``render(motions, *, names, title) -> str``, or None when
+    this installation has no viewer.
 
-    The hook is ``mocapcli.viz.html.render_view(motions, *, names, title) -> str``
-    (a self-contained HTML page); None when that module or function is missing.
+    It calls ``mocapcli.viz.html.render_html(motions, labels, title=...)`` (the ``view``
+    command's library function), imported only when a view is asked for.
     """
     try:
         from mocapcli.viz import html
     except ImportError:
         return None
-    render = getattr(html, "render_view", None)
-    return render if callable(render) else None
+    render_html = getattr(html, "render_html", None)
+    if not callable(render_html):
+        return None
+
+    def render(motions: Sequence[Motion], *, names: Sequence[str], title: str) -> str:
+        return render_html(list(motions), list(names), title=title)
+
+    return render
 
 
 # ------------------------------------------------------------------------------ batch

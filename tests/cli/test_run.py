@@ -577,6 +577,31 @@ def test_dask_executor_needs_a_batch(folder):
     assert "--executor dask runs batches" in result.stderr
 
 
+def test_spec_over_1_mib_exits_2(folder):
+    spec = folder / "huge.yaml"
+    spec.write_text(textwrap.dedent(GOOD) + "# padding\n" * 120_000)
+    result = CliRunner().invoke(main, ["run", str(spec)])
+    assert result.exit_code == 2
+    assert result.stderr == (f"error: {spec}: larger than 1024 KiB; a spec or data file this "
+                             "big is refused\n")
+    assert not (folder / "out").exists()
+
+
+def test_alias_bomb_exits_2(folder):
+    lines = ["version: 1", "inputs: {walk: walk.bvh}", "outputs: {walk: w.bvh}",
+             "description: &l0 [lol, lol, lol, lol, lol, lol, lol, lol, lol]"]
+    for i in range(1, 9):
+        lines.append(f"x{i}: &l{i} [" + ", ".join([f"*l{i - 1}"] * 9) + "]")
+    spec = folder / "bomb.yaml"
+    spec.write_text("\n".join(lines) + "\n")
+    result = CliRunner().invoke(main, ["run", str(spec)])
+    assert result.exit_code == 2
+    # l5 expands to 597,871 values, l6 (line 10) to 5.4 million.
+    assert result.stderr == (f"error: {spec}:10: the document expands to more than 1,000,000 "
+                             "values through aliases (an alias bomb?)\n")
+    assert not (folder / "w.bvh").exists()
+
+
 def test_help_ends_with_examples():
     result = CliRunner().invoke(main, ["run", "--help"])
     assert result.exit_code == 0
