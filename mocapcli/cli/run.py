@@ -12,11 +12,31 @@ from mocapcli.cli.common import echo_json, json_option, progress
 from mocapcli.errors import CheckFailed, SpecError
 from mocapcli.pipeline import runner
 from mocapcli.pipeline.spec import Spec, load_spec
+from mocapcli.pipeline.steps import REQUIRED, STEPS
 
 _NAME_PREFIX = re.compile(r"^([A-Za-z_][A-Za-z0-9_-]*)=(.+)$")
 
 
+def _list_ops(ctx: click.Context, _param, value: bool) -> None:
+    if not value or ctx.resilient_parsing:
+        return
+    for name in sorted(STEPS):
+        step = STEPS[name]
+        click.echo(f"{name}: {step.help}" + (" [report]" if step.produces == "report" else ""))
+        for p in step.params:
+            kind = p.kind + (f" {'|'.join(p.choices)}" if p.choices else "")
+            default = "required" if p.default is REQUIRED else f"default {json.dumps(p.default)}"
+            if p.name == step.motion_param:
+                default = "default: the previous step"
+            bounds = "".join([f", >= {p.minimum:g}" if p.minimum is not None else "",
+                              f", <= {p.maximum:g}" if p.maximum is not None else ""])
+            click.echo(f"    {p.name} ({kind}{bounds}; {default}){': ' + p.help if p.help else ''}")
+    ctx.exit(0)
+
+
 @click.command()
+@click.option("--list-ops", is_flag=True, expose_value=False, is_eager=True, callback=_list_ops,
+              help="List every step op with its parameters, and exit.")
 @click.argument("spec", type=click.Path(dir_okay=False, allow_dash=True))
 @click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE",
               help="Override a spec value: steps.ID.with.PARAM=VALUE, inputs.NAME=PATH, "
@@ -59,6 +79,7 @@ def run(spec, overrides, dry_run, out_dir, each, jobs, executor, scheduler, view
       mocapcli run spec.yaml --set steps.half.with.s=0.7 --dry-run
       mocapcli run spec.yaml --each 'clips/**/*.bvh' -C out --jobs 4
       mocapcli run spec.yaml -C out && mocapcli diff out/x.bvh golden/x.bvh --tol-deg 0.01
+      mocapcli run --list-ops
     """
     parsed = load_spec(spec, overrides, view=view)
     if executor == "dask" and not each and parsed.batch_input is None:

@@ -607,3 +607,15 @@ def test_help_ends_with_examples():
     assert result.exit_code == 0
     assert "Example:" in result.output
     assert "mocapcli run spec.yaml --each" in result.output
+
+
+def test_list_ops_shows_every_step_and_its_parameters():
+    result = CliRunner().invoke(main, ["run", "--list-ops"])
+    assert result.exit_code == 0, result.output
+    lines = result.stdout.splitlines()
+    from mocapcli.pipeline.steps import STEPS
+
+    assert [line.split(":")[0] for line in lines if not line.startswith(" ")] == sorted(STEPS)
+    assert "    fps (float, >= 1e-09; required): new frame rate (frames per second)" in lines
+    assert "    axis (choice x|y|z; default \"x\"): normal of the mirror plane" in lines
+    assert any(line.startswith("    motion (motion; default: the previous step)") for line in lines)
