@@ -89,6 +89,7 @@ def plan(spec: Spec, out_dir: str | os.PathLike | None = None) -> Plan:
     p = Plan(spec, folder)
     readers = {os.path.realpath(spec.resolve(i.path)): i.name for i in spec.inputs if not i.glob}
     readers.update({os.path.realpath(spec.resolve(f)): f for f in spec.files})
+    readers.update({os.path.realpath(spec.resolve(d.path)): d.path for d in spec.data_files})
     for out in spec.outputs:
         for rel in filter(None, (out.path, out.view_path)):
             dest = Path(folder, rel)

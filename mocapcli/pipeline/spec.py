@@ -46,8 +46,11 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+from yaml.composer import Composer
+from yaml.constructor import SafeConstructor
 from yaml.events import AliasEvent
 from yaml.nodes import MappingNode, ScalarNode, SequenceNode
+from yaml.resolver import Resolver
 
 from mocapcli.errors import SpecError
 from mocapcli.io import bvh
@@ -250,11 +253,27 @@ class _Item:
         return self.value
 
 
-class _Loader(yaml.SafeLoader):
-    """SafeLoader's composer, counting what it builds so alias bombs stop early."""
+if getattr(yaml, "__with_libyaml__", False):
+    from yaml.cyaml import CParser
 
-    def __init__(self, stream: str, source: str) -> None:
-        super().__init__(stream)
+    class _SafeBase(Composer, CParser, SafeConstructor, Resolver):
+        """libyaml's parser (C, fast) under PyYAML's Python composer, so the composing
+        below, with its counting, still runs; the safe constructor for scalars only."""
+
+        def __init__(self, stream: str) -> None:
+            CParser.__init__(self, stream)
+            Composer.__init__(self)
+            SafeConstructor.__init__(self)
+            Resolver.__init__(self)
+else:  # pragma: no cover - PyYAML built without libyaml
+    _SafeBase = yaml.SafeLoader
+
+
+class _Counting:
+    """Composing that counts what it builds, so alias bombs stop early (a mixin over
+    PyYAML's composer)."""
+
+    def _setup(self, source: str) -> None:
         self.source = source
         self._sizes: dict[int, int] = {}
         self._depth = 0
@@ -293,7 +312,22 @@ class _Loader(yaml.SafeLoader):
         return node
 
 
-def _read_limited(path: str) -> bytes:
+class _Loader(_Counting, _SafeBase):
+    def __init__(self, stream: str, source: str) -> None:
+        _SafeBase.__init__(self, stream)
+        self._setup(source)
+
+
+class _PyLoader(_Counting, yaml.SafeLoader):
+    """The same on PyYAML's pure-Python parser (used where libyaml is missing, and in
+    tests to check both read specs alike)."""
+
+    def __init__(self, stream: str, source: str) -> None:
+        yaml.SafeLoader.__init__(self, stream)
+        self._setup(source)
+
+
+def _read_limited(path: str, source: str | None = None) -> bytes:
     try:
         if path == "-":
             data = sys.stdin.buffer.read(MAX_SPEC_BYTES + 1)
@@ -308,7 +342,7 @@ def _read_limited(path: str) -> bytes:
         raise SpecError("permission denied", path=path) from None
     if len(data) > MAX_SPEC_BYTES:
         raise SpecError(f"larger than {MAX_SPEC_BYTES // 1024} KiB; a spec or data file "
-                        "this big is refused", path=path)
+                        "this big is refused", path=source or path)
     return data
 
 
@@ -360,7 +394,7 @@ def _convert(node, loader: _Loader, source: str, key_line: int | None,
             raise SpecError(f"YAML tag {_show_tag(tag)} is not allowed: specs hold plain "
                             "data (strings, numbers, booleans, null, lists, mappings)",
                             path=source, line=line)
-        return _Item(value, line, key_line, text=node.value, plain_scalar=node.style is None)
+        return _Item(value, line, key_line, text=node.value, plain_scalar=not node.style)
     if node.tag not in (_TAG + "seq", _TAG + "map"):
         raise SpecError(f"YAML tag {_show_tag(node.tag)} is not allowed: specs hold plain "
                         "data", path=source, line=line)
@@ -411,8 +445,8 @@ def _show_tag(tag: str) -> str:
 
 def load_yaml_data(path: str, *, source: str | None = None) -> tuple[Any, str]:
     """Plain data and sha256 of a YAML file, read with the spec's safety limits."""
-    data = _read_limited(path)
     name = source or path
+    data = _read_limited(path, name)
     item = _compose(_decode(data, name), name)
     return (None if item is None else item.plain()), hashlib.sha256(data).hexdigest()
 
@@ -627,7 +661,7 @@ class _Checker:
     def param(self, p: Param, item: _Item, where: str, sid: str, names: set[str],
               producers: dict[str, str]) -> Any:
         what = f"{where}: {p.name}"
-        if item.value is None and not isinstance(item.value, bool):
+        if item.value is None:
             if p.default is None:
                 return None
             raise self.error(item, f"{what} needs a value" + (f" ({p.help})" if p.help else ""))
@@ -851,31 +885,42 @@ class _Checker:
 
     def order(self, steps: list[tuple[StepCall, _Item]],
               inputs: dict[str, Input]) -> tuple[StepCall, ...]:
-        """Topological order, keeping the written order where references allow."""
+        """Topological order, keeping the written order where references allow
+        (iterative depth-first search, so long specs cannot exhaust the stack)."""
         by_id = {c.id: (c, it) for c, it in steps}
-        state: dict[str, int] = {}
+        state: dict[str, int] = {}  # 1: on the current path, 2: done
         ordered: list[StepCall] = []
-        stack: list[str] = []
-
-        def visit(sid: str) -> None:
-            state[sid] = 1
-            stack.append(sid)
-            call, entry = by_id[sid]
-            for dep in call.depends:
-                if state.get(dep) == 1:
-                    cycle = stack[stack.index(dep):] + [dep]
-                    at = _reference_item(entry, dep) or entry
-                    raise self.error(at, "cycle: " + " -> ".join(reversed(cycle)))
-                if dep not in state:
-                    visit(dep)
-            stack.pop()
-            state[sid] = 2
-            ordered.append(call)
-
         for call, _ in steps:
-            if call.id not in state:
-                visit(call.id)
+            if call.id in state:
+                continue
+            path = [call.id]
+            pending = [iter(call.depends)]
+            state[call.id] = 1
+            while pending:
+                dep = next(pending[-1], None)
+                if dep is None:
+                    done = path.pop()
+                    pending.pop()
+                    state[done] = 2
+                    ordered.append(by_id[done][0])
+                    continue
+                if state.get(dep) == 1:
+                    cycle = path[path.index(dep):] + [dep]
+                    entry = by_id[path[-1]][1]
+                    at = _reference_item(entry, dep) or entry
+                    raise self.error(at, "cycle: " + _show_cycle(list(reversed(cycle))))
+                if dep not in state:
+                    state[dep] = 1
+                    path.append(dep)
+                    pending.append(iter(by_id[dep][0].depends))
         return tuple(ordered)
+
+
+def _show_cycle(names: list[str]) -> str:
+    """``a -> b -> a``, each feeding the next; long cycles shortened in the middle."""
+    if len(names) <= 9:
+        return " -> ".join(names)
+    return " -> ".join(names[:4] + ["..."] + names[-4:]) + f" ({len(names) - 1} steps)"
 
 
 def _reference_item(entry: _Item, name: str) -> _Item | None:

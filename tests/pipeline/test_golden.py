@@ -7,7 +7,6 @@ Regenerate deliberately with ``make golden`` (scripts/update_golden.py).
 
 from __future__ import annotations
 
-import io
 import json
 import math
 from pathlib import Path

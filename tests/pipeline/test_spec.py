@@ -97,13 +97,17 @@ def test_spec_over_the_size_limit(folder):
     assert err.value.path == str(spec)
 
 
-def test_spec_at_the_size_limit_is_read(folder):
+def test_spec_at_the_size_limit_is_read(folder, monkeypatch):
+    monkeypatch.setattr(specmod, "MAX_SPEC_BYTES", 4096)  # the same boundary, cheaper to scan
     body = "version: 1\ninputs: {walk: walk.bvh}\noutputs: {walk: w.bvh}\n"
     text = body + "#" * (specmod.MAX_SPEC_BYTES - len(body) - 1) + "\n"
     assert len(text.encode()) == specmod.MAX_SPEC_BYTES
     spec = folder / "edge.yaml"
     spec.write_text(text)
     assert load_spec(str(spec)).outputs[0].path == "w.bvh"
+    spec.write_text(text + "#")
+    with pytest.raises(SpecError, match="larger than 4 KiB"):
+        load_spec(str(spec))
 
 
 def test_not_utf8(folder):
@@ -428,3 +432,51 @@ def test_relative_to_the_spec_not_the_current_folder(folder, monkeypatch, tmp_pa
     loaded = load_spec(str(spec))
     assert loaded.input("walk").path == "../../walk.bvh"
     assert loaded.resolve(loaded.input("walk").path).resolve() == (folder / "walk.bvh").resolve()
+
+
+def test_long_chain_orders_without_recursion(folder):
+    n = 1500  # deeper than Python's default recursion limit
+    steps = "\n".join(f"  - {{id: s{i}, op: mirror, with: {{motion: s{i + 1}}}}}"
+                      for i in range(n - 1))
+    text = (f"version: 1\ninputs: {{walk: walk.bvh}}\nsteps:\n{steps}\n"
+            f"  - {{id: s{n - 1}, op: mirror, with: {{motion: walk}}}}\noutputs: {{s0: a.bvh}}\n")
+    spec = parse_spec(text, source="s.yaml", base_dir=folder)
+    assert [s.id for s in spec.steps] == [f"s{i}" for i in reversed(range(n))]
+    looped = text.replace("{motion: walk}", "{motion: s0}")
+    with pytest.raises(SpecError, match=r"cycle: s0 -> s1499 -> s1498 -> s1497 -> \.\.\. -> "
+                                        r"s3 -> s2 -> s1 -> s0 \(1500 steps\)") as err:
+        parse_spec(looped, source="s.yaml", base_dir=folder)
+    assert err.value.line == n + 3
+
+
+def test_c_and_python_parsers_read_specs_alike(folder, monkeypatch):
+    text = textwrap.dedent("""
+        version: 1
+        params: {rate: 25, when: 2024-01-02}
+        inputs:
+          walk: 'walk.bvh'
+        steps:
+          - id: a
+            op: convert
+            with: &w {trim: 1:30, fps: $rate}
+          - {id: b, op: convert, with: {<<: *w, scale_factor: 1e-2, mirror_axis: "x"}}
+        outputs:
+          b: {path: "b_${rate}.bvh", precision: 0x4}
+        """).lstrip()
+
+    def items(item):
+        if isinstance(item.value, dict):
+            return {k: (v.line, v.kline, items(v)) for k, v in item.value.items()}
+        if isinstance(item.value, list):
+            return [items(v) for v in item.value]
+        return (item.value, item.text, item.plain_scalar, item.line)
+
+    fast = items(specmod._compose(text, "s.yaml"))
+    fast_spec = parse(folder, text)
+
+    assert specmod._Loader is not specmod._PyLoader
+    monkeypatch.setattr(specmod, "_Loader", specmod._PyLoader)
+    assert items(specmod._compose(text, "s.yaml")) == fast
+    assert parse(folder, text) == dataclasses.replace(fast_spec)
+    assert fast_spec.step("b").kwargs()["scale_factor"] == 0.01
+    assert fast_spec.outputs[0].precision == 4
