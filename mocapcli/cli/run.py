@@ -81,12 +81,15 @@ def run(spec, overrides, dry_run, out_dir, each, jobs, executor, scheduler, view
       mocapcli run spec.yaml -C out && mocapcli diff out/x.bvh golden/x.bvh --tol-deg 0.01
       mocapcli run --list-ops
     """
-    parsed = load_spec(spec, overrides, view=view)
+    each_input, patterns = _each_patterns(each)
+    parsed = load_spec(spec, overrides, view=view,
+                       each_input=(each_input or True) if each else None)
     if executor == "dask" and not each and parsed.batch_input is None:
         raise SpecError("--executor dask runs batches: add --each PATTERN or a glob: input",
                         path=spec)
     if each or parsed.batch_input is not None:
-        _run_batch(parsed, each, out_dir, jobs, executor, scheduler, dry_run, as_json)
+        _run_batch(parsed, each_input, patterns, out_dir, jobs, executor, scheduler, dry_run,
+                   as_json)
         return
     plan = runner.plan(parsed, out_dir)
     if dry_run:
@@ -105,23 +108,33 @@ def run(spec, overrides, dry_run, out_dir, each, jobs, executor, scheduler, view
         click.echo(f"wrote {_show(os.path.join(result.out_dir, rel))}")
 
 
-def _run_batch(spec: Spec, each, out_dir, jobs, executor, scheduler, dry_run, as_json):
-    input_name, files = None, None
-    if each:
+def _each_patterns(each) -> tuple[str | None, list[str]]:
+    """The input named by ``INPUT=`` prefixes (one at most) and the patterns."""
+    input_name, patterns = None, []
+    for item in each:
+        match = _NAME_PREFIX.match(item)
+        pattern = item
+        if match:
+            name, pattern = match.groups()
+            if input_name not in (None, name):
+                raise SpecError("--each: every pattern must feed the same input")
+            input_name = name
+        patterns.append(pattern)
+    return input_name, patterns
+
+
+def _run_batch(spec: Spec, input_name, patterns, out_dir, jobs, executor, scheduler, dry_run,
+               as_json):
+    files = None
+    if patterns:
         files = []
-        for item in each:
-            match = _NAME_PREFIX.match(item)
-            pattern = item
-            if match and match.group(1) in {i.name for i in spec.inputs}:
-                name, pattern = match.groups()
-                if input_name not in (None, name):
-                    raise SpecError("--each: every pattern must feed the same input",
-                                    path=spec.source)
-                input_name = name
+        for pattern in patterns:
             found = sorted(p for p in _glob(pattern) if os.path.isfile(p))
             if not found:
                 raise SpecError(f"--each: no files match {pattern!r}", path=spec.source)
             files.extend(f for f in found if f not in files)
+        if input_name is None:
+            input_name = spec.inputs[0].name
     batch = runner.batch_jobs(spec, files, input_name=input_name, out_dir=out_dir)
     if dry_run:
         description = runner.describe(runner.plan(batch[0].spec, batch[0].out_dir))

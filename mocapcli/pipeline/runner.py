@@ -87,7 +87,8 @@ def plan(spec: Spec, out_dir: str | os.PathLike | None = None) -> Plan:
     if os.path.exists(folder) and not os.path.isdir(folder):
         raise SpecError(f"output folder {_show_path(folder)} is a file", path=spec.source)
     p = Plan(spec, folder)
-    readers = {os.path.realpath(spec.resolve(i.path)): i.name for i in spec.inputs if not i.glob}
+    readers = {os.path.realpath(spec.resolve(i.path)): i.name for i in spec.inputs
+               if i.path and not i.glob}
     readers.update({os.path.realpath(spec.resolve(f)): f for f in spec.files})
     readers.update({os.path.realpath(spec.resolve(d.path)): d.path for d in spec.data_files})
     for out in spec.outputs:
@@ -156,6 +157,10 @@ def run(p: Plan, *, progress: ProgressFactory | None = None) -> RunResult:
     if spec.batch_input is not None:
         raise SpecError(f"input {spec.batch_input.name!r} is a glob: run it as a batch",
                         path=spec.source, line=spec.batch_input.line)
+    for inp in spec.inputs:
+        if not inp.path:
+            raise SpecError(f"input {inp.name!r} is a placeholder for --each: run it as a "
+                            "batch", path=spec.source, line=inp.line)
     stage = _make_stage(p.out_dir, spec)
     try:
         files, manifest = _execute(p, stage, progress)

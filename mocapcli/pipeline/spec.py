@@ -456,10 +456,12 @@ def load_yaml_data(path: str, *, source: str | None = None) -> tuple[Any, str]:
 class _Checker:
     """Turns the located document into a Spec, or raises the first SpecError."""
 
-    def __init__(self, source: str, base_dir: str, view: bool = False) -> None:
+    def __init__(self, source: str, base_dir: str, view: bool = False,
+                 each_input: str | bool | None = None) -> None:
         self.source = source
         self.base_dir = base_dir
         self.view_all = view
+        self.each_input = each_input
 
     def error(self, at: _Item | int | None, message: str, *, key: bool = False) -> SpecError:
         if isinstance(at, _Item):
@@ -556,11 +558,24 @@ class _Checker:
 
     def inputs(self, item: _Item | None, root: _Item) -> dict[str, Input]:
         if item is None or item.value is None:
-            return {}
+            items: dict[str, _Item] = {}
+        else:
+            items = self.mapping(item, "inputs")
+        each = self.each_input
+        if each is True:
+            each = next(iter(items), None)
+        if each is not None and each is not False and each not in items:
+            raise SpecError(f"--each: no input named {each!r}"
+                            + (f"; inputs: {', '.join(items)}" if items else
+                               ": the spec has no inputs"), path=self.source)
         found: dict[str, Input] = {}
-        for key, value in self.mapping(item, "inputs").items():
+        for key, value in items.items():
             self.name(_Item(key, value.kline, origin=value.origin), "input name")
             nonroot, is_glob = "replace", False
+            if key == each and value.value is None:
+                # A placeholder: --each gives the files.
+                found[key] = Input(key, "", nonroot, False, (), value.line)
+                continue
             if isinstance(value.value, dict):
                 fields = value.value
                 self.unknown_keys(fields, _INPUT_KEYS, f"input {key!r}")
@@ -568,13 +583,19 @@ class _Checker:
                     raise self.error(value, f"input {key!r} needs either path: or glob:")
                 is_glob = "glob" in fields
                 where = fields["glob" if is_glob else "path"]
-                path = self.relpath(where, f"input {key!r}")
                 if "nonroot_positions" in fields:
                     nonroot = self.choice(fields["nonroot_positions"], "nonroot_positions",
                                           bvh.NONROOT_MODES)
             else:
                 where = value
-                path = self.relpath(value, f"input {key!r}")
+            if key == each:
+                # --each replaces this input: its path need not exist.
+                found[key] = Input(key, "", nonroot, False, (), where.line)
+                continue
+            if where.value is None:
+                raise self.error(where, f"input {key!r} has no path (give one, or use it "
+                                 "as the batch input with --each)")
+            path = self.relpath(where, f"input {key!r}")
             if is_glob:
                 if sum(i.glob for i in found.values()):
                     raise self.error(where, "only one input can be a glob (the batch input)")
@@ -1079,14 +1100,17 @@ def _relocate(item: _Item, origin: str) -> None:
 # ------------------------------------------------------------------------ entry points
 
 def parse_spec(data: bytes | str, *, source: str = "<spec>", base_dir: str | os.PathLike = ".",
-               overrides: Sequence[str] = (), view: bool = False) -> Spec:
+               overrides: Sequence[str] = (), view: bool = False,
+               each_input: str | bool | None = None) -> Spec:
     """Validate spec text; paths in it are relative to ``base_dir``.
 
     ``overrides`` are ``KEY=VALUE`` strings (``--set``): ``steps.ID.with.NAME=VALUE``,
     ``inputs.NAME=PATH``, ``params.NAME=VALUE`` or just ``NAME=VALUE`` for a declared
     parameter. Values are YAML (``0.7`` is a number, ``"0.7"`` a string, ``[1, 2]`` a
     list) and replace the spec's value as if written there. ``view=True`` asks for an
-    HTML view of every motion output (the ``--view`` option).
+    HTML view of every motion output (the ``--view`` option). ``each_input`` names the
+    input a batch varies (``True``: the first input); its path may then be missing or
+    null, and the spec's value is only a placeholder until :meth:`Spec.with_input`.
     """
     raw = data.encode("utf-8") if isinstance(data, str) else data
     if len(raw) > MAX_SPEC_BYTES:
@@ -1097,15 +1121,17 @@ def parse_spec(data: bytes | str, *, source: str = "<spec>", base_dir: str | os.
     if root is not None:
         for override in overrides:
             _apply_override(root, override, source)
-    return _Checker(source, base, view).check(root, raw, overrides)
+    return _Checker(source, base, view, each_input).check(root, raw, overrides)
 
 
-def load_spec(path: str, overrides: Sequence[str] = (), *, view: bool = False) -> Spec:
+def load_spec(path: str, overrides: Sequence[str] = (), *, view: bool = False,
+              each_input: str | bool | None = None) -> Spec:
     """Read and validate the spec file at ``path`` (``"-"``: standard input, paths
     relative to the current folder)."""
     data = _read_limited(path)
     base = os.getcwd() if path == "-" else os.path.dirname(os.path.abspath(path))
-    return parse_spec(data, source=path, base_dir=base, overrides=overrides, view=view)
+    return parse_spec(data, source=path, base_dir=base, overrides=overrides, view=view,
+                      each_input=each_input)
 
 
 # --------------------------------------------------------------------------- helpers

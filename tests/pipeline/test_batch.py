@@ -78,6 +78,33 @@ def test_glob_input_runs_as_a_batch(folder, monkeypatch):
     assert sorted(p.name for p in (folder / "gout").iterdir()) == ["c0", "c1", "c2"]
 
 
+@pytest.mark.parametrize("placeholder", ["~", "not/there.bvh"])
+def test_the_varied_input_can_be_a_placeholder(folder, monkeypatch, placeholder):
+    spec = write_spec(folder, """
+        version: 1
+        inputs:
+          ref: placeholder.bvh
+          clip: PLACEHOLDER
+        steps:
+          - {id: part, op: trim, with: {motion: clip, end: 10}}
+        outputs: {part: part.bvh}
+        """.replace("PLACEHOLDER", placeholder), "each.yaml")
+    monkeypatch.chdir(folder)
+    result = CliRunner().invoke(main, ["run", spec.name, "--each", "clip=clips/c1.bvh",
+                                       "-C", "pout"])
+    assert result.exit_code == 0, result.output
+    assert sorted(tree(folder / "pout")) == ["c1/manifest.json", "c1/part.bvh"]
+    # Without --each the placeholder is an error at its line.
+    result = CliRunner().invoke(main, ["run", spec.name, "-C", "none"])
+    assert result.exit_code == 2
+    message = "has no path" if placeholder == "~" else "no such file"
+    assert result.stderr.startswith("error: each.yaml:4: input 'clip'")
+    assert message in result.stderr
+    result = CliRunner().invoke(main, ["run", spec.name, "--each", "nope=clips/c1.bvh"])
+    assert result.exit_code == 2
+    assert result.stderr == "error: each.yaml: --each: no input named 'nope'; inputs: ref, clip\n"
+
+
 def test_nested_files_keep_their_folders(folder, monkeypatch):
     write_body(folder / "lib/a/take.bvh", 22, seed=20)
     write_body(folder / "lib/b/take.bvh", 23, seed=21)
