@@ -366,6 +366,10 @@ def _compose(text: str, source: str) -> _Item | None:
         what = err.problem or err.context or "invalid YAML"
         if "expected a single document" in str(err.context):
             what = "only one YAML document is allowed"
+        lines = text.splitlines()
+        if mark and mark.line < len(lines) and "${" in lines[mark.line] and "{" in \
+                lines[mark.line].split("${")[0]:
+            what += ' (inside { } write $name, or quote it: "${name}")'
         raise SpecError(f"YAML: {what}", path=source,
                         line=mark.line + 1 if mark else None) from None
     except yaml.YAMLError as err:

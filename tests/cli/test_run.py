@@ -329,6 +329,14 @@ ERRORS = [
               fps: ${rate}   # <-
         outputs: {a: a.bvh}
         """, r"fps must be a number, got 'fast' \(the value of \$rate\)"),
+    ("braces inside a flow mapping", """
+        version: 1
+        params: {rate: 30}
+        inputs: {walk: walk.bvh}
+        steps:
+          - {id: a, op: resample, with: {fps: ${rate}}}   # <-
+        outputs: {a: a.bvh}
+        """, r"YAML: .*\(inside \{ \} write \$name, or quote it: \"\$\{name\}\"\)"),
     ("stray dollar", """
         version: 1
         inputs: {walk: walk.bvh}
