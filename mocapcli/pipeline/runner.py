@@ -295,6 +295,8 @@ def _argument(value: Any, kind: str, results: dict[str, Motion], loaded: _Loaded
             return results[v.name]
         return loaded.read(v.path, "replace")
 
+    if value is None:
+        return None
     if kind == "motion":
         return motion(value)
     if kind == "skeleton":

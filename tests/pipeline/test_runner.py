@@ -222,6 +222,11 @@ def _scale_with_report(motion, factor=2.0, progress=None):
     return _Result(transform.scale(motion, factor), factor)
 
 
+def _optional(motion, other=None, extra=None):
+    _optional.seen = (other, extra)
+    return motion
+
+
 def _kinds(motion, clips, named, target, table, progress=None):
     _kinds.seen = dict(clips=clips, named=named, target=target, table=table)
     table["mutated"] = True  # must not leak into the spec or the manifest
@@ -239,6 +244,9 @@ def extra_steps():
             Param("motion", "motion"), Param("clips", "motions"),
             Param("named", "named_motions"), Param("target", "skeleton"),
             Param("table", "data")), "kinds")),
+        register(Step("test-optional", _optional, (
+            Param("motion", "motion"), Param("other", "motion", None),
+            Param("extra", "motions", None)), "optional motions")),
     ]
     yield
     for step in added:
@@ -388,3 +396,19 @@ def test_glob_spec_must_run_as_a_batch(folder):
 
     with pytest.raises(SpecError, match="is a glob: run it as a batch"):
         run_spec(spec, folder / "out")
+
+
+def test_optional_motion_parameters(folder, extra_steps):
+    spec = write_spec(folder, """
+        version: 1
+        inputs: {walk: walk.bvh}
+        steps:
+          - {id: a, op: test-optional}
+          - {id: b, op: test-optional, with: {other: a, extra: null}}
+        outputs: {b: b.bvh}
+        """)
+    result = run_spec(spec, folder / "out")
+    other, extra = _optional.seen
+    assert isinstance(other, Motion) and extra is None
+    assert result.manifest["steps"][0]["with"] == {"motion": "walk", "other": None,
+                                                   "extra": None}
