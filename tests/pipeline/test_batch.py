@@ -12,6 +12,7 @@ from pipeline_support import tree, write_body, write_spec
 
 from mocapcli.cli import main
 from mocapcli.errors import MocapError, SpecError
+from mocapcli.io import bvh
 from mocapcli.pipeline import runner
 from mocapcli.pipeline.spec import load_spec
 
@@ -188,3 +189,46 @@ def test_dask_needs_a_scheduler(folder):
     jobs = runner.batch_jobs(spec, [str(folder / "clips/c0.bvh")], out_dir=folder / "o")
     with pytest.raises(MocapError, match="--executor dask needs --scheduler ADDRESS"):
         runner.run_batch(jobs, executor="dask")
+
+
+# --------------------------------------------------------------------- real data
+
+@pytest.mark.realdata
+def test_batch_over_real_dialects_equals_direct_calls(real_data, tmp_path, monkeypatch):
+    """Real files in several dialects (per-joint orders, position channels on every joint,
+    tabs, CRLF/mixed line endings), batched in two processes: each output equals the
+    library calls on that file."""
+    from conftest import real_file
+
+    from mocapcli.io.export import motion_bytes
+    from mocapcli.ops import timing, transform
+
+    names = ["bandai-namco/dataset-1/dataset-1_walk_happy_001.bvh",
+             "yuki-koyama-bvh11/scaled_131_03.bvh",
+             "deep-motion-editing-xia/sexy_01_001.bvh",
+             "fairmotion/01_01.bvh"]
+    clips = tmp_path / "clips"
+    clips.mkdir()
+    for name in names:
+        src = real_file(real_data, name)
+        (clips / src.name).symlink_to(src)
+    write_spec(tmp_path, """
+        version: 1
+        inputs: {clip: ~}
+        steps:
+          - {id: part, op: trim, with: {start: 5, end: 125}}
+          - {id: slow, op: resample, with: {fps: 24}}
+          - {id: zyx, op: rotation-order, with: {order: XZY}}
+        outputs:
+          zyx: out.bvh
+        """, "real.yaml")
+    monkeypatch.chdir(tmp_path)
+    result = CliRunner().invoke(main, ["run", "real.yaml", "--each", "clips/*.bvh", "-C", "out",
+                                       "--jobs", "2"])
+    assert result.exit_code == 0, result.output
+    for name in names:
+        motion = bvh.read_bvh(str(real_file(real_data, name)))
+        expected = transform.rotation_order(timing.resample(timing.trim(motion, 5, 125), 24),
+                                            "XZY")
+        got = (tmp_path / "out" / Path(name).stem / "out.bvh").read_bytes()
+        assert got == motion_bytes(expected, "bvh"), name
