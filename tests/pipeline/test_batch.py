@@ -156,7 +156,7 @@ def test_a_bug_in_one_job_is_a_failed_result(folder):
 # -------------------------------------------------------------------------- dask
 
 def test_dask_run_equals_local_run(folder, monkeypatch):
-    distributed = pytest.importorskip("distributed", reason="dask extra (make test installs it)")
+    import distributed  # in the test extra: a missing install fails here, it does not skip
     monkeypatch.chdir(folder)
     local = CliRunner().invoke(main, ["run", "spec.yaml", "--each", "clips/c*.bvh", "-C",
                                       "local"])
@@ -184,7 +184,8 @@ def test_dask_missing_names_the_extra(folder, monkeypatch):
 
 
 def test_dask_needs_a_scheduler(folder):
-    pytest.importorskip("distributed", reason="dask extra (make test installs it)")
+    import distributed  # noqa: F401 - required (test extra), so a missing install fails
+
     spec = load_spec(str(folder / "spec.yaml"))
     jobs = runner.batch_jobs(spec, [str(folder / "clips/c0.bvh")], out_dir=folder / "o")
     with pytest.raises(MocapError, match="--executor dask needs --scheduler ADDRESS"):
