@@ -306,7 +306,7 @@ def _argument(value: Any, kind: str, results: dict[str, Motion], loaded: _Loaded
     if kind == "named_motions":
         return {(v.name if isinstance(v, Ref) else v.path): motion(v) for v in value}
     if kind in ("floats", "ints", "strs"):
-        return list(value)
+        return None if value is None else list(value)
     if kind == "data":
         # Functions get their own copy: the spec stays frozen.
         return copy.deepcopy(value.value if isinstance(value, DataFile) else value)
