@@ -105,3 +105,48 @@ def test_mismatched_skeletons_name_the_joints(files, tmp_path):
 def test_one_clip_is_a_usage_error(files, tmp_path):
     r = run("blend", files[0], "-o", tmp_path / "o.bvh")
     assert r.exit_code == 2 and "at least two clips" in r.output
+
+
+def test_warp_and_blend_as_pipeline_steps(files, tmp_path):
+    """The steps take the commands' parameters; reports land in the manifest."""
+    spec = tmp_path / "spec.yaml"
+    spec.write_text(f"""\
+version: 1
+inputs:
+  a: {files[0]}
+  b: {files[1]}
+  c: {files[2]}
+steps:
+  - id: raised
+    op: warp
+    with:
+      motion: a
+      keys: [{{frame: 20, joint: LeftHand, world_offset: [0, 10, 5]}}, "Head@1s:rot=0,20,0"]
+      ease: 0.3
+  - id: slow
+    op: warp
+    with: {{motion: raised, time_keys: [[0, 0], [3, 1.5]]}}
+  - id: half
+    op: blend
+    with: {{motions: [slow, b], weight: 0.5}}
+  - id: three
+    op: blend
+    with: {{motions: [a, b, c], weights: [1, 2, 1]}}
+  - id: joined
+    op: blend
+    with: {{motions: [a, c], transition: true, at: 30, frames: 10, method: inertialize}}
+outputs:
+  half: half.bvh
+  three: three.bvh
+  joined: joined.bvh
+""")
+    out = tmp_path / "out"
+    r = run("run", spec, "-C", out)
+    assert r.exit_code == 0, r.output
+    manifest = json.loads((out / "manifest.json").read_text())
+    reports = {s["id"]: s.get("report") for s in manifest["steps"]}
+    assert reports["raised"]["max_position_error"] < 1e-6
+    assert reports["slow"]["time_warp"]["frames_out"] == 91
+    assert reports["three"]["weights"] == [0.25, 0.5, 0.25]
+    assert read_bvh(str(out / "joined.bvh")).n_frames == 30 + 70
+    assert read_bvh(str(out / "half.bvh")).n_frames == (89 + 79) // 2 + 1   # mean length
