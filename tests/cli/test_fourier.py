@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 from click.testing import CliRunner
-from ops.test_fourier import TIRED, gait
+from fourier_support import TIRED, gait
 
 from mocapcli.cli import main
 from mocapcli.core import quat
