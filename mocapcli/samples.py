@@ -1011,6 +1011,7 @@ class JumpDesign:
 
 
 JUMP = JumpDesign()
+_OFF_GRID = 1.0 / 180.0  # s: a third of a 60 fps frame
 
 
 class _Jump:
@@ -1041,16 +1042,25 @@ class _Jump:
                              [toe_slope - dpitch0[0], 0.0])
         # Upper body (degrees): countermovement with the arms swung back, extension with
         # the arms thrown forward and up, a forward lean for the landing, recovery.
-        self.tilt = Keys([0, dsg.crouch_start, tb, t0, t1, tc, td, dsg.end],
-                         np.array([2, 2, 22, 8, 18, 28, 2, 2]) * d)
-        self.flex = Keys([0, dsg.crouch_start, tb, t0, t0 + 0.2, t1, tc, td, dsg.end],
-                         np.array([3, 3, 30, 6, 18, 25, 35, 3, 3]) * d)
-        self.arms = Keys([0, dsg.crouch_start, tb - 0.05, t0, t0 + 0.2, t1, tc, td, dsg.end],
-                         np.array([0, 0, -55, 130, 110, 60, 35, 0, 0]) * d)
-        self.elbows = Keys([0, dsg.crouch_start, tb - 0.05, t0, t1, tc, td, dsg.end],
-                           np.array([12, 12, 30, 15, 25, 35, 12, 12]) * d)
-        self.head = Keys([0, dsg.crouch_start, tb, t0, t1, tc, td, dsg.end],
-                         np.array([5, 5, 25, 0, 15, 25, 5, 5]) * d)
+        # These angles reach the channels unchanged, so their keys sit a third of a
+        # frame off the frame grid: sampled at a simple fraction of a segment (1/2,
+        # 1/4), whole-degree keys would give values exactly halfway between two written
+        # decimals, where the last bit of the platform's sin/cos would pick the digit.
+        def keys(times, degrees):
+            times = np.array(times, dtype=np.float64)
+            times[1:-1] += _OFF_GRID
+            return Keys(times, np.array(degrees, dtype=np.float64) * d)
+
+        self.tilt = keys([0, dsg.crouch_start, tb, t0, t1, tc, td, dsg.end],
+                         [2, 2, 22, 8, 18, 28, 2, 2])
+        self.flex = keys([0, dsg.crouch_start, tb, t0, t0 + 0.2, t1, tc, td, dsg.end],
+                         [3, 3, 30, 6, 18, 25, 35, 3, 3])
+        self.arms = keys([0, dsg.crouch_start, tb - 0.05, t0, t0 + 0.2, t1, tc, td, dsg.end],
+                         [0, 0, -55, 130, 110, 60, 35, 0, 0])
+        self.elbows = keys([0, dsg.crouch_start, tb - 0.05, t0, t1, tc, td, dsg.end],
+                           [12, 12, 30, 15, 25, 35, 12, 12])
+        self.head = keys([0, dsg.crouch_start, tb, t0, t1, tc, td, dsg.end],
+                         [5, 5, 25, 0, 15, 25, 5, 5])
 
     # ------------------------------------------------------------------ feet
     def footprint(self, side, landed):
@@ -1248,7 +1258,9 @@ def _jump_solution(design: JumpDesign, fps: float = FPS) -> dict:
     for _ in range(50):
         g, rot, ratios = jm.com(posed, root_pos)
         residual = g - target
-        if np.abs(residual).max() < 1e-10:
+        # Converged to machine precision, so the result does not depend on the path
+        # the iteration took (and the written digits not on the platform).
+        if np.abs(residual).max() < 1e-12:
             break
         jac = np.stack([(jm.com(posed, root_pos + step * e)[0] - g) / step
                         for e in np.eye(3)], axis=-1)

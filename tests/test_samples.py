@@ -26,7 +26,7 @@ from mocapcli.core import quat
 from mocapcli.core.heading import facing, heading_angles
 from mocapcli.core.kinematics import centre_of_mass, world_positions, world_transforms
 from mocapcli.core.motion import Motion
-from mocapcli.io.bvh import read_bvh
+from mocapcli.io.bvh import DEFAULT_PRECISION, channel_values, read_bvh
 
 REPO = Path(__file__).resolve().parent.parent
 DATA = REPO / "data-samples"
@@ -127,6 +127,20 @@ def test_the_script_regenerates_the_committed_files_byte_for_byte(tmp_path):
     stale = [n for n in samples.SAMPLES
              if (tmp_path / n).read_bytes() != (DATA / n).read_bytes()]
     assert not stale, f"data-samples/ is out of date for {stale}: run `make samples`"
+
+
+#: Other platforms' maths libraries may differ from ours in the last bits (a few ulps,
+#: under 1e-13 for values below 1000); a value this close to halfway between two written
+#: decimals could then be written differently.
+TIE_MARGIN = 1e-11
+
+
+@pytest.mark.parametrize("name", list(samples.SAMPLES))
+def test_no_written_value_is_on_a_rounding_knife_edge(name):
+    values = channel_values(samples.SAMPLES[name].make())
+    scaled = values * 10.0 ** DEFAULT_PRECISION
+    gap = np.abs(scaled - np.floor(scaled) - 0.5) * 10.0 ** -DEFAULT_PRECISION
+    assert gap.min() > TIE_MARGIN
 
 
 def test_the_script_rejects_unknown_names(tmp_path):
