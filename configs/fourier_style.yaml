@@ -23,7 +23,7 @@ steps:
     op: fourier-style
     with: {a: walk, b: tired, s: 1.5, plant_feet: true}
 outputs:
-  tired_0: out/fourier_style/walk_tired_s0.bvh
-  tired_half: out/fourier_style/walk_tired_s0.5.bvh
-  tired_1: out/fourier_style/walk_tired_s1.bvh
-  tired_more: out/fourier_style/walk_tired_s1.5.bvh
+  tired_0: walk_tired_s0.bvh
+  tired_half: walk_tired_s0.5.bvh
+  tired_1: walk_tired_s1.bvh
+  tired_more: walk_tired_s1.5.bvh
