@@ -362,5 +362,5 @@ register(Step(
            minimum=0),
      Param("min_gap", "float", _contacts.DEFAULT_MIN_GAP, "longest gap closed (s)",
            minimum=0)),
-    "Detect foot contact phases; passes the motion through and records the phases in the "
-    "report (`mocapcli contacts`)."))
+    "Detect foot contact phases: heel and toe, start/end frames, plant positions "
+    "(`mocapcli contacts`); write it to a .json output.", produces="report"))
