@@ -339,14 +339,23 @@ def dof_layout(skeleton: Skeleton, *, free: Sequence[str | int] | None = None,
 
 
 def _euler_params(q: Array, order: str) -> Array:
-    """Channel angles ``(..., k)`` of local rotations for a 1-3 letter intrinsic order."""
+    """Channel angles ``(..., k)`` of local rotations for a 1-3 letter intrinsic order.
+
+    Two-letter orders ``AB`` (``R = R_A(a) R_B(b)``) read ``a`` from where the rotation
+    takes axis ``B`` (``R_B`` leaves it alone), then ``b`` from ``R_A(a)^-1 R``: exact
+    for any representable rotation, including ``|b| > pi / 2``.
+    """
     if len(order) == 3:
         return quat.to_euler(q, order)
     if len(order) == 2:
-        rest = next(a for a in "XYZ" if a not in order)
-        return quat.to_euler(q, order + rest)[..., :2]
+        eA, eB = _EYE[_AXES[order[0]]], _EYE[_AXES[order[1]]]
+        v = quat.mul_vec(q, eB)
+        a = np.arctan2(v @ np.cross(eA, eB), v @ eB)
+        rest = quat.inv_mul(quat.from_axis_angle(eA, a), q)
+        b = 2.0 * np.arctan2(rest[..., 1 + _AXES[order[1]]], rest[..., 0])
+        return np.stack([a, _wrap(b)], axis=-1)
     a = _AXES[order]
-    return 2.0 * np.arctan2(q[..., 1 + a], q[..., 0])[..., None]
+    return _wrap(2.0 * np.arctan2(q[..., 1 + a], q[..., 0]))[..., None]
 
 
 def _wrap(x: Array) -> Array:
@@ -1081,19 +1090,20 @@ class _Solver:
                 k += 3 * count
         return out
 
-    def _trust(self, dq: Array, radians: float) -> Array:
-        """Scale steps so no rotation exceeds ``radians`` and no translation
-        ``2 * radians`` of the size, separately (translations are linear: a small
-        rotation trust region must not hold back a long translation)."""
+    def _trust(self, dq: Array, radians) -> Array:
+        """Scale steps so no rotation exceeds ``radians`` (a number or one per frame) and
+        no translation ``2 * radians`` of the size, separately (translations are linear:
+        a small rotation trust region must not hold back a long translation)."""
         rot = self.rot_mask
         out = dq.copy()
+        radians = np.broadcast_to(np.asarray(radians, dtype=np.float64), (dq.shape[0],))
         for sel, cap in ((rot, radians), (~rot, 2.0 * radians * self.size)):
             if sel.any():
                 over = np.max(np.abs(dq[:, sel]), axis=1) / cap
                 out[:, sel] /= np.maximum(over, 1.0)[:, None]
         return out
 
-    def _step(self, axes, piv, P, GP, e, w, z, Dinv, lam_rel, fix=None):
+    def _step(self, axes, piv, P, GP, e, w, z, Dinv, lam_rel, fix=None, radius=0.5):
         """Task step and null-space pull for every component.
 
         Rows are scaled by the square roots of their weights (inactive rows vanish).
@@ -1105,7 +1115,8 @@ class _Solver:
         scaled by the remaining error as Sugihara 2011 does) and after rejected steps
         (Levenberg-Marquardt, ``lam_rel`` times the mean diagonal).
 
-        ``fix (Tn, n)``: DOFs removed from the step (on a limit).
+        ``fix (Tn, n)``: DOFs removed from the step (on a limit). Returns the task step
+        and the pull, each in its trust region (0.5 and 0.2 radians).
         """
         Tn = axes.shape[0]
         task = np.zeros_like(z)
@@ -1132,7 +1143,7 @@ class _Solver:
                     lo, hi = _sym3_eigen_range(blk)
                     ratio = lo / np.maximum(hi, 1e-300)
                     en = np.linalg.norm(es[:, b:b + 3], axis=1) / np.maximum(sw[:, b], 1e-300)
-                    g = np.minimum(1.0, en / (0.05 * self.size))
+                    g = np.minimum(1.0, (en / (0.05 * self.size)) ** 2)
                     lam2 = np.maximum(lam2, np.where(ratio < eps2, (1.0 - ratio / eps2)
                                                      * eps2 * hi * g, 0.0))
             # Inactive rows are zero rows and columns: a unit diagonal keeps the system
@@ -1154,9 +1165,7 @@ class _Solver:
             pull[:, d] = zc - back[..., 1]
         if fix is not None:
             pull = np.where(fix, 0.0, pull)
-        # The SQP step toward the reference-nearest pose that meets the tasks, in a
-        # trust region.
-        return self._trust(task + pull, 0.5)
+        return self._trust(task, radius), self._trust(pull, 0.2)
 
     # --------------------------------------------------------------------- run
     def run(self, rot, trans, frames, max_iter, progress):
@@ -1183,10 +1192,9 @@ class _Solver:
         W = self._row_weights(frames)
         self._weighted = np.zeros(Tn, dtype=bool)
         if W.shape[1]:
-            pos_w = np.where(W > 0, W, np.nan)
-            with np.errstate(invalid="ignore"):
-                spread = np.nanmax(pos_w, axis=1) > 1.0001 * np.nanmin(pos_w, axis=1)
-            self._weighted = np.nan_to_num(spread, nan=0.0).astype(bool)
+            wmax = W.max(axis=1)
+            wmin = np.where(W > 0, W, np.inf).min(axis=1)
+            self._weighted = (wmax > 0) & (wmax > 1.0001 * wmin)
         GR, GP = self._fk(R, Tr)
         P, e, pr, rr, cr = self._task_error(GR, GP, frames)
         pw = t.pos_weight[frames]
@@ -1196,11 +1204,14 @@ class _Solver:
         idx = np.arange(Tn) if (layout.n and max_iter) else np.arange(0)
         err2 = np.sum(W * e * e, axis=1)
         floor2 = 0.01 * self.tol ** 2 * np.maximum(W.sum(axis=1), 1e-300)
+        pull2 = 100.0 * self.tol ** 2 * np.maximum(W.sum(axis=1), 1e-300)
         lam_rel = np.zeros(Tn)
         gain = np.full(Tn, self.gain)
-        # Errors of the last three iterations, to tell when an unreachable frame stops
-        # improving.
-        hist = [err2.copy() for _ in range(3)]
+        # Errors after the last three accepted task steps, to tell when an unreachable
+        # frame stops improving; trust radius of the task steps.
+        hist = np.repeat(err2[None], 3, axis=0)
+        accepted = np.zeros(Tn, dtype=np.intp)
+        radius = np.full(Tn, 0.5)
         for it in range(max_iter):
             if idx.size == 0:
                 break
@@ -1209,27 +1220,45 @@ class _Solver:
             GRa, GPa, Pa, ea, Wa = GR[idx], GP[idx], P[idx], e[idx], W[idx]
             Dinv = self.Dinv[fr]
             axes, piv = self._dof_axes(GRa, GPa, tha)
-            if it >= max_iter - _POLISH and max_iter > 2 * _POLISH:
-                # Last iterations: tasks only, so the final pose meets them to second
-                # order instead of carrying the last null-space move's curvature error.
-                z = np.zeros((len(idx), layout.n))
+            met_now = self._met(idx, pr, rr, cr, pw, ow, cw)
+            polish = it >= max_iter - _POLISH and max_iter > 2 * _POLISH
+            # Tasks first. A frame whose tasks are met slides along the task manifold
+            # toward the reference (null-space pull plus task correction); any other
+            # frame takes a task step. The last iterations only take task steps, so the result meets the
+            # tasks rather than carrying a null-space step's curvature error.
+            pull_mode = met_now & (gain[idx] > 0) & (not polish)
+            if pull_mode.any():
+                z = self._reference_step(Ra, Tra, tha, fr) * \
+                    (gain[idx] * pull_mode)[:, None]
             else:
-                z = self._reference_step(Ra, Tra, tha, fr) * gain[idx, None]
+                z = np.zeros((len(idx), layout.n))
             ec = self._clamp_error(ea)
-            dq = self._step(axes, piv, Pa, GPa, ec, Wa, z, Dinv, lam_rel[idx])
-            mask = self._limit_mask(tha, dq)
+            task, pull = self._step(axes, piv, Pa, GPa, ec, Wa, z, Dinv, lam_rel[idx],
+                                    radius=radius[idx])
+            mask = self._limit_mask(tha, np.where(pull_mode[:, None], pull + task, task))
             if mask is not None:
                 # Clamp and resolve: drop the DOFs held by a limit, solve again.
                 rows = mask.any(axis=1)
-                dq[rows] = self._step(axes[rows], piv[rows], Pa[rows], GPa[rows], ec[rows],
-                                      Wa[rows], z[rows], Dinv[rows], lam_rel[idx][rows],
-                                      fix=mask[rows])
+                t2, p2 = self._step(axes[rows], piv[rows], Pa[rows], GPa[rows], ec[rows],
+                                    Wa[rows], z[rows], Dinv[rows], lam_rel[idx][rows],
+                                    fix=mask[rows], radius=radius[idx][rows])
+                task[rows], pull[rows] = t2, p2
+            # On a met frame the step is the SQP one: the pull plus the task correction
+            # of the current (small) error, so both converge together.
+            dq = np.where(pull_mode[:, None], pull + task, task)
+            # A met frame whose step no longer moves it is done (the reference-nearest
+            # pose on the task manifold).
+            settled = pull_mode & self._small(dq)
             nR, nTr, nth = self._apply(Ra, Tra, tha, dq)
             nGR, nGP = self._fk(nR, nTr)
             nP, ne, npr, nrr, ncr = self._task_error(nGR, nGP, fr)
             nerr2 = np.sum(Wa * ne * ne, axis=1)
             err2_before = err2[idx]
-            ok = (nerr2 <= err2_before * (1 + 1e-12)) | (nerr2 <= floor2[idx])
+            # Task steps keep the error monotone; a null-space step may leave up to ten
+            # tolerances (the next task step removes it).
+            ok = np.where(pull_mode, nerr2 <= pull2[idx],
+                          (nerr2 <= err2_before * (1 + 1e-12)) | (nerr2 <= floor2[idx]))
+            ok &= ~settled
             acc = idx[ok]
             R[acc], Tr[acc] = nR[ok], nTr[ok]
             for i in range(len(theta)):
@@ -1240,24 +1269,34 @@ class _Solver:
                     old[acc] = new[ok]
             err2[acc] = nerr2[ok]
             iters[idx] += 1
-            # Levenberg-Marquardt: relax after a good step; after a bad one stiffen and
-            # pull less toward the reference (it may be what raised the error).
-            lam_rel[acc] = np.where(lam_rel[acc] > 1e-9, 0.1 * lam_rel[acc], 0.0)
-            bad = idx[~ok]
-            lam_rel[bad] = np.maximum(10.0 * lam_rel[bad], 1e-3)
-            gain[bad] *= 0.5
-            gain[acc] = np.minimum(self.gain, 2.0 * gain[acc])
+            # Levenberg-Marquardt on task steps: relax after a good step, stiffen after a
+            # bad one. A rejected null-space step halves the pull instead.
+            task_ok, task_bad = ok & ~pull_mode, ~ok & ~pull_mode & ~settled
+            lam_rel[idx[task_ok]] = np.where(lam_rel[idx[task_ok]] > 1e-9,
+                                             0.1 * lam_rel[idx[task_ok]], 0.0)
+            lam_rel[idx[task_bad]] = np.maximum(10.0 * lam_rel[idx[task_bad]], 1e-3)
+            # Trust region: shrink after a rejected task step, regrow after good ones.
+            radius[idx[task_bad]] *= 0.5
+            radius[idx[task_ok]] = np.minimum(0.5, 2.0 * radius[idx[task_ok]])
+            pull_bad = ~ok & pull_mode & ~settled
+            gain[idx[pull_bad]] *= 0.5
+            gain[idx[ok & pull_mode]] = np.minimum(self.gain, 2.0 * gain[idx[ok & pull_mode]])
             met = self._met(idx, pr, rr, cr, pw, ow, cw)
-            # A frame is done at a stationary point: an accepted, undamped step below the
-            # step tolerance (tasks met, or the best compromise between conflicting
-            # weighted tasks).
-            done = ok & self._small(dq) & (lam_rel[idx] <= 1e-6)
-            # Unreachable: the error stopped falling (the closest pose is reached) or
-            # every step is rejected. hist[it % 3] holds the error of iteration it - 3.
-            stalled = ~met & (err2[idx] >= (1 - 1e-2) * hist[it % 3][idx]) & (it >= 3) & \
-                ~self._weighted[idx]
-            hist[it % 3][idx] = err2[idx]
-            stuck = stalled | ((~ok) & (lam_rel[idx] > 1e6))
+            # Done: settled; or met with no reference to pull toward; or at a stationary
+            # point of the task step (the best compromise between conflicting tasks).
+            done = settled | (met & (gain[idx] <= 0)) | \
+                (task_ok & self._small(task) & (lam_rel[idx] <= 1e-6))
+            # Unreachable: three accepted task steps in a row no longer reduce the error
+            # (the closest pose is reached), or every step is rejected.
+            ai = idx[task_ok]
+            slot = accepted[ai] % 3
+            stalled_a = (accepted[ai] >= 3) & (err2[ai] >= (1 - 1e-4) * hist[slot, ai])
+            hist[slot, ai] = err2[ai]
+            accepted[ai] += 1
+            stalled = np.zeros(len(idx), dtype=bool)
+            stalled[task_ok] = stalled_a & ~met[task_ok] & ~self._weighted[ai]
+            stuck = stalled | (task_bad & (radius[idx] < 1e-9)) | \
+                (pull_bad & (gain[idx] < 1e-3))
             idx = idx[~(done | stuck)]
             if progress is not None:
                 progress(it + 1, max_iter)
