@@ -238,6 +238,24 @@ def _runs(mask: NDArray[np.bool_]) -> list[tuple[int, int]]:
     return list(zip(starts.tolist(), ends.tolist()))
 
 
+def _grow(mask: NDArray[np.bool_], pos: NDArray, rel: NDArray, h_max: float, step_max: float,
+          k: int) -> NDArray[np.bool_]:
+    """Extend each run by up to ``k`` frames on each side while the next frame is low
+    (``rel < h_max``) and within ``step_max`` of the run's end frame per frame apart."""
+    out = mask.copy()
+    T = len(mask)
+    for a, b in _runs(mask):
+        for end, direction in ((a, -1), (b, 1)):
+            for i in range(1, k + 1):
+                t = end + direction * i
+                if not (0 <= t < T) or out[t] or rel[t] >= h_max:
+                    break
+                if np.linalg.norm(pos[t] - pos[end]) > step_max * i:
+                    break
+                out[t] = True
+    return out
+
+
 def _clean(mask: NDArray[np.bool_], min_len: int, min_gap: int) -> NDArray[np.bool_]:
     out = mask.copy()
     # Close short gaps between contacts (not at the clip ends: those are not gaps).
@@ -300,6 +318,13 @@ def detect(motion: Motion, *, joints=None, units: str | float = "auto", up: str 
     enter = (rel < h_on) & (spd < v_on)
     leave = (rel > hysteresis * h_on) | (spd > hysteresis * v_on)
     mask = _hysteresis(enter, leave)
+    # Central differences see the motion of the neighbouring frames, so a stance looks
+    # shorter by the window at each end: grow each run back while the frames next to it
+    # are low and still by one-sided differences.
+    k = max(1, int(round(_VELOCITY_WINDOW / motion.frame_time)))
+    mask = np.stack([_grow(mask[:, j], pos[:, j], rel[:, j], h_on * hysteresis,
+                           v_on * hysteresis * motion.frame_time, k)
+                     for j in range(len(pts))], axis=1) if len(pts) else mask
     # A run of n frames lasts n frame times; 1 % slack for frame times such as 0.0333333.
     min_len = max(1, int(np.ceil(min_duration / motion.frame_time - 0.01)))
     gap = int(np.ceil(min_gap / motion.frame_time - 0.01))

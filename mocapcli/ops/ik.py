@@ -500,6 +500,15 @@ def _closure(skeleton: Skeleton, joints) -> NDArray[np.intp]:
     return np.flatnonzero(on)
 
 
+def _exp_half(r: Array) -> Array:
+    """``quat.from_rotvec`` for the solver's steps (|r| <= 0.7): one sin and cos, with the
+    series of sin(t/2)/t below 1e-4 rad."""
+    t = np.sqrt(np.einsum("...i,...i->...", r, r))
+    small = t < 1e-4
+    s = np.where(small, 0.5 - t * t / 48.0, np.sin(0.5 * t) / np.where(small, 1.0, t))
+    return np.concatenate([np.cos(0.5 * t)[..., None], r * s[..., None]], axis=-1)
+
+
 def _cross(a: Array, b: Array) -> Array:
     """``np.cross`` for ``(..., 3)`` arrays without its axis shuffling (hot loop)."""
     a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
@@ -581,7 +590,7 @@ def solve(motion: Motion, effectors: Sequence[Effector] = (), *,
           reference_gain: float = 1.0,
           tolerance: float | None = None,
           angle_tolerance: float = 1e-4,
-          step_tolerance: float = 1e-4,
+          step_tolerance: float = 1e-3,
           max_iterations: int = DEFAULT_MAX_ITERATIONS,
           damping: float = 0.05,
           orientation_scale: float | None = None,
@@ -982,13 +991,26 @@ class _Solver:
         blocks = []
         if len(comp.pos_eff):
             eff = comp.pos_eff
-            lever = P[:, eff, None, :] - pv[:, None, :, :]            # (Tn, Ec, n_c, 3)
-            axb = ax[:, None]
-            cols = _cross(np.broadcast_to(axb, lever.shape), lever)
+            nc = len(comp.dofs)
+            Jp = np.empty((Tn, len(eff), 3, nc))
+            sel = self.anc[eff][:, comp.dofs]                            # (Ec, n_c)
+            # Component by component (a x (x - p)), written straight into the rows: no
+            # (Tn, Ec, n_c, 3) temporaries.
+            a0, a1, a2 = ax[:, None, :, 0], ax[:, None, :, 1], ax[:, None, :, 2]
+            l0 = P[:, eff, 0, None] - pv[:, None, :, 0]
+            l1 = P[:, eff, 1, None] - pv[:, None, :, 1]
+            l2 = P[:, eff, 2, None] - pv[:, None, :, 2]
+            np.multiply(a1, l2, out=Jp[:, :, 0])
+            Jp[:, :, 0] -= a2 * l1
+            np.multiply(a2, l0, out=Jp[:, :, 1])
+            Jp[:, :, 1] -= a0 * l2
+            np.multiply(a0, l1, out=Jp[:, :, 2])
+            Jp[:, :, 2] -= a1 * l0
             if not rot.all():
-                cols[:, :, ~rot] = axb[:, :, ~rot]
-            cols *= self.anc[eff][:, comp.dofs][None, :, :, None]
-            blocks.append(np.swapaxes(cols, -1, -2).reshape(Tn, 3 * len(eff), len(comp.dofs)))
+                Jp[:, :, :, ~rot] = np.swapaxes(ax[:, None, ~rot], -1, -2)
+            if not sel.all():
+                Jp *= sel[None, :, None, :]
+            blocks.append(Jp.reshape(Tn, 3 * len(eff), nc))
         if len(comp.rot_eff):
             sel = self.anc[comp.rot_eff][:, comp.dofs] & rot[None, :]             # (Eo, n_c)
             cols = ax[:, None] * (sel * self.oscale)[None, :, :, None]
@@ -1036,7 +1058,7 @@ class _Solver:
         if layout.rotvec:
             R = self.rv_sub
             d = dq[:, :3 * len(R)].reshape(-1, len(R), 3)
-            q = quat.mul(rot[:, R], quat.from_rotvec(d))
+            q = quat.mul(rot[:, R], _exp_half(d))
             rot[:, R] = q / np.linalg.norm(q, axis=-1, keepdims=True)
             k = 3 * len(R)
         for i, (j, order) in enumerate(zip(self.eu_sub, layout.euler_orders)):
@@ -1139,13 +1161,17 @@ class _Solver:
             if self.damping > 0 and len(comp.pos_blocks):
                 eps2 = self.damping ** 2
                 for b in comp.pos_blocks:
-                    blk = A[:, b:b + 3, b:b + 3]
-                    lo, hi = _sym3_eigen_range(blk)
-                    ratio = lo / np.maximum(hi, 1e-300)
                     en = np.linalg.norm(es[:, b:b + 3], axis=1) / np.maximum(sw[:, b], 1e-300)
                     g = np.minimum(1.0, (en / (0.05 * self.size)) ** 2)
-                    lam2 = np.maximum(lam2, np.where(ratio < eps2, (1.0 - ratio / eps2)
-                                                     * eps2 * hi * g, 0.0))
+                    # Damping scales with the error: frames near their target need none
+                    # (and skip the eigenvalues).
+                    big = np.flatnonzero(g > 1e-6)
+                    if big.size == 0:
+                        continue
+                    lo, hi = _sym3_eigen_range(A[big, b:b + 3, b:b + 3])
+                    ratio = lo / np.maximum(hi, 1e-300)
+                    lam2[big] = np.maximum(lam2[big], np.where(
+                        ratio < eps2, (1.0 - ratio / eps2) * eps2 * hi * g[big], 0.0))
             # Inactive rows are zero rows and columns: a unit diagonal keeps the system
             # regular and their multipliers zero. The tiny ridge makes A positive definite.
             A[:, np.arange(mc), np.arange(mc)] += 1e-12 * scale[:, None] + \
@@ -1227,11 +1253,11 @@ class _Solver:
             # frame takes a task step. The last iterations only take task steps, so the result meets the
             # tasks rather than carrying a null-space step's curvature error.
             pull_mode = met_now & (gain[idx] > 0) & (not polish)
+            z = np.zeros((len(idx), layout.n))
             if pull_mode.any():
-                z = self._reference_step(Ra, Tra, tha, fr) * \
-                    (gain[idx] * pull_mode)[:, None]
-            else:
-                z = np.zeros((len(idx), layout.n))
+                pm = np.flatnonzero(pull_mode)
+                z[pm] = self._reference_step(Ra[pm], Tra[pm], [th[pm] for th in tha], fr[pm]) \
+                    * gain[idx[pm], None]
             ec = self._clamp_error(ea)
             task, pull = self._step(axes, piv, Pa, GPa, ec, Wa, z, Dinv, lam_rel[idx],
                                     radius=radius[idx])
@@ -1290,7 +1316,11 @@ class _Solver:
             # (the closest pose is reached), or every step is rejected.
             ai = idx[task_ok]
             slot = accepted[ai] % 3
-            stalled_a = (accepted[ai] >= 3) & (err2[ai] >= (1 - 1e-4) * hist[slot, ai])
+            # "No longer": the error fell by less than a tenth of the tolerance (RMS over
+            # the task rows) over those steps, so what is left cannot change the result.
+            wsum = np.maximum(W[ai].sum(axis=1), 1e-300)
+            drop = np.sqrt(hist[slot, ai] / wsum) - np.sqrt(err2[ai] / wsum)
+            stalled_a = (accepted[ai] >= 3) & (drop <= 0.1 * self.tol)
             hist[slot, ai] = err2[ai]
             accepted[ai] += 1
             stalled = np.zeros(len(idx), dtype=bool)

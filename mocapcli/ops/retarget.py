@@ -776,9 +776,13 @@ def retarget(motion: Motion, to: Motion | Skeleton | None = None, *,
         return RetargetResult(pre, report)
     translate = [tj] if tj is not None else []
     tol = tgt_units.from_metres(tolerance)
+    # The warm start is the reference (the transferred pose), so the damped least-squares
+    # step from it is already the minimum-displaced-mass change; no null-space pull is
+    # needed, and every frame converges the same way (no frame-to-frame jitter). A tenth
+    # of the tolerance keeps neighbouring frames within 0.01 mm of each other.
     res = ik.solve(pre, effectors, free=sorted(free), translate=translate,
-                   tolerance=float(tol), max_iterations=max_iterations, step_tolerance=1e-5,
-                   progress=progress)
+                   tolerance=float(tol) / 10, max_iterations=max_iterations,
+                   reference_gain=0.0, progress=progress)
     out = res.motion
     report["ik"] = res.report()
     report["contacts"] = contact_info
@@ -995,8 +999,12 @@ def _rigid_feet(effectors: list, pairs, partner: dict[int, int], pre_pos: Array)
         n = np.linalg.norm(d, axis=-1, keepdims=True)
         unit = d / np.maximum(n, 1e-300)
         excess = (n - length) * (n > 1e-9)
-        # The more planted point moves (almost) not at all.
-        share_a = (wb ** 4 / (wa ** 4 + wb ** 4))[:, None]
+        # A planted point (weight exactly 1 on its own phase) never moves; otherwise
+        # the more planted point moves (almost) not at all.
+        share = wb ** 4 / (wa ** 4 + wb ** 4)
+        share = np.where((wa >= 1.0) & (wb < 1.0), 0.0, np.where((wb >= 1.0) & (wa < 1.0),
+                                                                 1.0, share))
+        share_a = share[:, None]
         out[i] = ik.Effector(a.joint, pa + unit * excess * share_a, wa)
         out[i2] = ik.Effector(b.joint, pb - unit * excess * (1.0 - share_a), wb)
     return out
@@ -1020,26 +1028,43 @@ def _runs(mask) -> list[tuple[int, int]]:
 
 def _blend_targets(free_path: Array, plan, k: int, T: int, width: int
                    ) -> tuple[Array, Array]:
-    """Effector path ``(T, 3)`` and weight ``(T,)``: the free path pulled onto each
-    plant with a smooth ramp.
+    """Effector path ``(T, 3)`` and weight ``(T,)`` for contact point ``k``.
 
-    Where two ramps overlap, the plants mix by their ramp weights, so the path moves
-    smoothly from one plant to the next. Away from plants the point only weakly keeps
-    its free path (weight ``_FREE_WEIGHT``): when a plant elsewhere needs the root to
-    move, a swinging foot gives way instead of fighting it.
+    On a plant's frames the path is the plant. Around them the *offset* the plant needs
+    at its first (last) frame fades in (out) over ``width`` frames with a quintic ramp,
+    added to the free path, as Kovar et al. blend their adjustments: a swinging foot
+    keeps its own motion plus a smoothly vanishing correction instead of being dragged
+    toward the plant it left. Overlapping ramps share by weight. Away from plants the
+    point only weakly keeps its free path (weight ``_FREE_WEIGHT``), so when a plant
+    elsewhere needs the root to move, a swinging foot gives way instead of fighting it.
     """
     mine = [(a, b, np.asarray(pos)) for kk, a, b, pos in plan if kk == k]
     if not mine:
         return free_path.copy(), np.full(T, _FREE_WEIGHT)
-    ws = np.stack([_blend_weights(T, [(a, b)], width) for a, b, _ in mine])   # (P, T)
-    total = ws.sum(axis=0)
-    pulled = np.einsum("pt,pi->ti", ws, np.stack([p for _, _, p in mine]))
-    # Weighted mean of the plants where covered, mixed with the free path by the
-    # strongest weight.
-    lam = ws.max(axis=0)
-    mean = np.where(total[:, None] > 0, pulled / np.maximum(total, 1e-300)[:, None], free_path)
-    return free_path + lam[:, None] * (mean - free_path), \
-        _FREE_WEIGHT + (1 - _FREE_WEIGHT) * lam ** _WEIGHT_POWER
+    t = np.arange(T)
+    offsets = np.zeros((len(mine), T, 3))
+    lams = np.zeros((len(mine), T))
+    for i, (a, b, pos) in enumerate(mine):
+        inside = (t >= a) & (t <= b)
+        offsets[i, inside] = pos - free_path[inside]
+        lams[i, inside] = 1.0
+        if width > 0:
+            left = (t < a) & (t >= a - width)
+            right = (t > b) & (t <= b + width)
+            lams[i, left] = _smooth_ramp(1.0 - (a - t[left]) / (width + 1.0))
+            lams[i, right] = _smooth_ramp(1.0 - (t[right] - b) / (width + 1.0))
+            offsets[i, left] = lams[i, left, None] * (pos - free_path[a])
+            offsets[i, right] = lams[i, right, None] * (pos - free_path[b])
+    # On a plant's own frames its offset holds exactly; elsewhere ramps share by weight.
+    planted = lams >= 1.0
+    ramps = np.where(planted, 0.0, lams)
+    total = ramps.sum(axis=0)
+    offset = np.einsum("pt,pti->ti", ramps / np.maximum(total, 1.0), offsets / np.where(
+        lams > 0, lams, 1.0)[:, :, None])
+    hold = planted.any(axis=0)
+    offset[hold] = np.einsum("pt,pti->ti", planted[:, hold].astype(float), offsets[:, hold])
+    lam = lams.max(axis=0)
+    return free_path + offset, _FREE_WEIGHT + (1 - _FREE_WEIGHT) * lam ** _WEIGHT_POWER
 
 
 def _leg_joints(sk: Skeleton, hips: int, joint: int, roles: Roles | None = None) -> list[int]:
