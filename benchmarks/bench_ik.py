@@ -149,7 +149,7 @@ def main() -> int:
     for tg, what in ((targets, "sideways"), (hard, "sideways + forward")):
         for label, names in cases:
             mocapcli_solve(m.frames(slice(0, 200)), {k: v[:200] for k, v in tg.items()}, names)
-            cpu, wall, res = best(lambda: mocapcli_solve(m, tg, names))
+            cpu, wall, res = best(lambda tg=tg, names=names: mocapcli_solve(m, tg, names))
             err = res.position_error * METRES_PER_UNIT * 1000
             met = np.mean(np.nanmax(err, axis=1) <= TOLERANCE_M * 1000)
             if what == "sideways":

@@ -4,8 +4,14 @@ from __future__ import annotations
 
 import click
 
-from mocapcli.cli.common import echo_json, input_argument, json_option, load_motion, \
-    nonroot_option, units_options
+from mocapcli.cli.common import (
+    echo_json,
+    input_argument,
+    json_option,
+    load_motion,
+    nonroot_option,
+    units_options,
+)
 from mocapcli.core.units import resolve_units
 from mocapcli.ops.compare import diff as diff_motions
 from mocapcli.ops.inspect import summarize

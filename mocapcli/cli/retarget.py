@@ -5,9 +5,19 @@ from __future__ import annotations
 import click
 import yaml
 
-from mocapcli.cli.common import echo_json, format_option, input_argument, json_option, \
-    load_motion, nonroot_option, output_option, precision_option, progress, save_motion, \
-    units_options
+from mocapcli.cli.common import (
+    echo_json,
+    format_option,
+    input_argument,
+    json_option,
+    load_motion,
+    nonroot_option,
+    output_option,
+    precision_option,
+    progress,
+    save_motion,
+    units_options,
+)
 from mocapcli.errors import MotionError, SpecError
 from mocapcli.io.files import read_text
 from mocapcli.ops import contacts as contacts_ops
@@ -56,7 +66,8 @@ def _contact_thresholds(f):
 @click.option("--to", "to", type=click.Path(dir_okay=False),
               help="Target BVH: its skeleton, channel layout and frame time are used.")
 @output_option()
-@click.option("--map", "map_", default="auto", show_default=True, metavar="auto|heuristic|names|MAP.yaml",
+@click.option("--map", "map_", default="auto", show_default=True,
+              metavar="auto|heuristic|names|MAP.yaml",
               help="Joint correspondence: built-in rig maps plus structure (auto), structure "
                    "only (heuristic), identical names (names), or a YAML file mapping source "
                    "joints to target joints.")

@@ -103,6 +103,11 @@ class Contacts:
     planted_level: NDArray[np.float64]  # (K,) planted height of each point (file units)
     params: dict = field(default_factory=dict)
 
+    @property
+    def joints(self) -> tuple[str, ...]:
+        """Joint name of each contact point (the columns of ``mask``)."""
+        return tuple(p.name for p in self.points)
+
     def point_mask(self, joint: str | int) -> NDArray[np.bool_]:
         """(T,) planted frames of one contact point (by joint name or index)."""
         j = self.motion.skeleton.joint_index(joint)

@@ -3,8 +3,8 @@
 One solver serves retargeting (foot plants, pins), warping to world-position keys and
 the full-body reconstruction of spacetime edits. Every frame is an independent
 nonlinear least-squares problem; all frames are solved together with batched linear
-algebra (per-frame Jacobians stacked ``(T, m, n)``, ``np.linalg.solve`` on
-``(T, m, m)`` systems). Only the iteration loop is a Python loop.
+algebra (per-frame Jacobians stacked ``(T, m, n)``, small symmetric systems solved by a
+Cholesky factorization vectorized over frames). Only the iteration loop is a Python loop.
 
 Problem
 -------
@@ -13,27 +13,31 @@ degrees of freedom):
 
 * **tasks** (primary): world positions of effector points ``x_e(q) -> x_e*``, world
   orientations ``R_e(q) -> R_e*`` and the whole-body centre of mass ``c(q) -> c*``,
-  each row weighted per frame (weight 0 switches a task off on that frame);
-* **reference** (secondary, in the null space of the tasks): stay close to a reference
-  pose ``q_ref`` (the source motion) in the metric ``sum_k w_k dq_k^2``. With the default
-  ``reference_weights="mass"``, ``w_k`` is the mass the degree of freedom moves (the
-  diagonal of the displaced-mass metric ``sum_s m_s |dp_s/dq_k|^2`` over the de Leva
-  segments below it), so IK prefers moving light distal segments over heavy
-  proximal ones ("minimum displaced mass").
+  each weighted per frame (weight 0 switches a task off on that frame; unequal weights
+  trade off tasks that cannot all be met);
+* **reference** (secondary, in the null space of the tasks): the pose nearest a
+  reference ``q_ref`` (the source motion) in the metric ``sum_k w_k dq_k^2``. With the
+  default ``reference_weights="mass"``, ``w_k`` is the mass the joint moves (the moment
+  of inertia of the de Leva segments below it about the joint; the mass carried, for a
+  translation), so IK prefers moving light distal segments over heavy proximal ones
+  ("minimum displaced mass").
 
-Each iteration takes the weighted damped least-squares step with a null-space pull
-
-    dq = z + D^-1 J^T (J D^-1 J^T + Lambda)^-1 (e - J z),   z = gain * (q_ref - q)
-
-(``D = diag(w)``, ``e`` the task error, ``Lambda = lambda^2 / task weight``), which for
-``lambda -> 0`` is the classic ``J^+ e + (I - J^+ J) z`` in the ``D`` metric
-(Nakamura & Hanafusa 1986; Choi & Ko 2000 use the same secondary pull toward the
-source). ``lambda`` adapts per frame: it grows smoothly as the smallest singular value
-of the weighted Jacobian falls below a threshold (singular, outstretched limbs), and
-Levenberg-Marquardt style when a step would increase the task error, which is then
-rejected. The task error is therefore monotone non-increasing on every frame (above a
-small floor), unreachable targets converge to the closest reachable pose without
-oscillation, and no NaN is produced.
+Iteration
+---------
+Tasks first. A frame whose tasks are not yet met takes the weighted damped
+least-squares step ``dq = D^-1 J^T (J D^-1 J^T + lambda^2 I)^-1 e`` (``D = diag(w)``,
+rows scaled by the square roots of their weights); a frame whose tasks are met takes the
+SQP step toward the reference-nearest pose on the task manifold: that step plus the
+reference pull ``z = q_ref - q`` projected onto the tasks' null space with the undamped
+pseudo-inverse, ``z - D^-1 J^T (J D^-1 J^T)^-1 J z`` (Nakamura & Hanafusa 1986; Choi &
+Ko 2000 pull toward the source the same way). ``lambda`` is zero on well-conditioned
+frames and grows, per frame, as the smallest singular value of a position task's block
+falls below ``damping`` times its largest (adaptive damping near singularities, scaled
+down as the error vanishes, after Sugihara 2011). Task steps lie in a trust region
+(0.5 rad, halved after a rejected step) and are accepted only if the task error does
+not grow (Levenberg-Marquardt damping otherwise), so the error is monotone on every
+frame, unreachable targets end at the closest reachable pose without oscillating, and
+no NaN is produced. The last iterations take task steps only.
 
 Degrees of freedom respect each joint's BVH channels: a joint with three rotation
 channels rotates freely (increments are rotation vectors in its own frame, no gimbal
@@ -48,7 +52,8 @@ Translation degrees of freedom are the position channels of the joints in
 Jacobians are analytic: a rotation about world axis ``a`` at pivot ``p`` moves point
 ``x`` by ``a x (x - p)``; the centre-of-mass Jacobian is the mass-weighted sum of the
 segment Jacobians, ``a x (C_k - m_k p)`` with ``C_k, m_k`` the mass-weighted centre and
-mass of the segments below the joint.
+mass of the segments below the joint. Tasks that share no joint (two legs with the
+pelvis fixed) are solved as separate, smaller systems.
 
 All lengths are in the motion's file units; convert thresholds with
 :mod:`mocapcli.core.units` before calling.
@@ -447,7 +452,8 @@ def _build_tasks(motion: Motion, effectors: Sequence[Effector], com: ComTarget |
                 len(set(com_axes)) != len(com_axes):
             raise MotionError(f"COM axes must be distinct values among 0, 1, 2, got {com.axes}")
         model = com.model or mass_model(sk)
-    stack = (lambda xs, shape: np.stack(xs, axis=1) if xs else np.zeros(shape))
+    def stack(xs, shape):
+        return np.stack(xs, axis=1) if xs else np.zeros(shape)
     return _Tasks(np.asarray(joints, dtype=np.intp), np.asarray(offsets).reshape(-1, 3),
                   stack(pos_t, (T, 0, 3)), stack(pos_w, (T, 0)), np.asarray(pos_i, dtype=np.intp),
                   stack(rot_t, (T, 0, 4)), stack(rot_w, (T, 0)), np.asarray(rot_i, dtype=np.intp),
@@ -1014,7 +1020,8 @@ class _Solver:
         if len(comp.rot_eff):
             sel = self.anc[comp.rot_eff][:, comp.dofs] & rot[None, :]             # (Eo, n_c)
             cols = ax[:, None] * (sel * self.oscale)[None, :, :, None]
-            blocks.append(np.swapaxes(cols, -1, -2).reshape(Tn, 3 * len(comp.rot_eff), len(comp.dofs)))
+            blocks.append(np.swapaxes(cols, -1, -2).reshape(Tn, 3 * len(comp.rot_eff),
+                                                            len(comp.dofs)))
         if comp.com:
             m = t.com_model
             a, b = GP[:, self.com_prox], GP[:, self.com_dist]
@@ -1140,7 +1147,6 @@ class _Solver:
         ``fix (Tn, n)``: DOFs removed from the step (on a limit). Returns the task step
         and the pull, each in its trust region (0.5 and 0.2 radians).
         """
-        Tn = axes.shape[0]
         task = np.zeros_like(z)
         pull = z.copy()
         for comp in self.components:
@@ -1250,8 +1256,9 @@ class _Solver:
             polish = it >= max_iter - _POLISH and max_iter > 2 * _POLISH
             # Tasks first. A frame whose tasks are met slides along the task manifold
             # toward the reference (null-space pull plus task correction); any other
-            # frame takes a task step. The last iterations only take task steps, so the result meets the
-            # tasks rather than carrying a null-space step's curvature error.
+            # frame takes a task step. The last iterations only take task steps, so the
+            # result meets the tasks rather than carrying a null-space step's curvature
+            # error.
             pull_mode = met_now & (gain[idx] > 0) & (not polish)
             z = np.zeros((len(idx), layout.n))
             if pull_mode.any():

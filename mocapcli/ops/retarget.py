@@ -53,9 +53,18 @@ from mocapcli.core.skeleton import Skeleton
 from mocapcli.core.units import UP_AXES, Units, resolve_units
 from mocapcli.errors import MotionError
 from mocapcli.ops import ik
-from mocapcli.ops.contacts import (DEFAULT_HEIGHT, DEFAULT_HYSTERESIS, DEFAULT_MIN_DURATION,
-                                   DEFAULT_MIN_GAP, DEFAULT_SPEED, ContactPoint, contact_points,
-                                   detect, planted_heights, skating)
+from mocapcli.ops.contacts import (
+    DEFAULT_HEIGHT,
+    DEFAULT_HYSTERESIS,
+    DEFAULT_MIN_DURATION,
+    DEFAULT_MIN_GAP,
+    DEFAULT_SPEED,
+    ContactPoint,
+    contact_points,
+    detect,
+    planted_heights,
+    skating,
+)
 from mocapcli.ops.rigmaps import Roles, find_roles, strip_prefix
 from mocapcli.ops.timing import resample
 
@@ -379,7 +388,7 @@ def stance(sk: Skeleton, roles: Roles, up: str, *, foot_pitch: float,
                     continue
                 if d is None:
                     # The left-right line: from the right counterpart to the left joint.
-                    other = r.get(sk_role_mirror(roles, child))
+                    other = r.get(_mirror_role(roles, child))
                     if other is None:
                         continue
                     v = quat.mul_vec(W0, _offset_to(sk, j, child) - _offset_to(sk, j, other))
@@ -393,7 +402,7 @@ def stance(sk: Skeleton, roles: Roles, up: str, *, foot_pitch: float,
     return W
 
 
-def sk_role_mirror(roles: Roles, joint: int) -> str:
+def _mirror_role(roles: Roles, joint: int) -> str:
     """Role name of the mirror of the role held by ``joint`` (Left <-> Right)."""
     for name, j in roles.joints.items():
         if j == joint:
@@ -745,7 +754,7 @@ def retarget(motion: Motion, to: Motion | Skeleton | None = None, *,
         own = [_blend_targets(pre_pos[:, tp.joint], plan, k, T, width)
                for k, (_, tp) in enumerate(pairs)]
         partner = _partners(pairs)
-        for k, (sp, tp) in enumerate(pairs):
+        for k, (_, tp) in enumerate(pairs):
             ph = [(a, b) for (kk, a, b, _) in plan if kk == k]
             k2 = partner.get(k)
             if not ph and (k2 is None or not any(kk == k2 for kk, *_ in plan)):
@@ -892,7 +901,7 @@ def _ground_align(pre: Motion, src_c, pairs, tgt_motion, tgt_units: Units, scale
             levels = float(s_levels.min()) + (abs_levels - lowest)
     pos = world_transforms(pre)[1][:, [tp.joint for tp in t_pts]]
     diffs = []
-    for k, (sp, tp) in enumerate(pairs):
+    for k, (sp, _) in enumerate(pairs):
         m = src_c.mask[:, src_c.points.index(sp)]
         if m.any():
             diffs.append(levels[k] - pos[m, k, up])
@@ -1118,19 +1127,14 @@ def _contact_report(src: Motion, out: Motion, src_c, pairs, plants, su: Units, t
     return rep
 
 
-def _pair_rotations(world: Array, sk: Skeleton, pairs, side: int, mapped_t: set) -> Array:
+def _pair_rotations(world: Array, pairs, side: int) -> Array:
     """(T, P, 4) rotation of each mapped joint relative to its nearest mapped ancestor
     (in the *target* tree), so source and target compare like for like even where one
-    rig has extra joints in between."""
-    tsk_parents = None
+    rig has extra joints in between. ``side`` 0 reads the source joints, 1 the target's."""
     out = []
     for s_j, t_j, anc_s, anc_t in pairs:
         j, a = (s_j, anc_s) if side == 0 else (t_j, anc_t)
-        if a is None:
-            out.append(world[:, j])
-        else:
-            out.append(quat.inv_mul(world[:, a], world[:, j]))
-    del tsk_parents
+        out.append(world[:, j] if a is None else quat.inv_mul(world[:, a], world[:, j]))
     return np.stack(out, axis=1)
 
 
@@ -1158,8 +1162,8 @@ def smoothness(src: Motion, out: Motion, jm: JointMap, switches, frame_time: flo
         quads.append((s_j, t_j, s_of[a] if a >= 0 else None, a if a >= 0 else None))
     ws = world_transforms(src)[0]
     wo = world_transforms(out)[0]
-    acc_s = _acceleration(_pair_rotations(ws, src.skeleton, quads, 0, set()), frame_time)
-    acc_o = _acceleration(_pair_rotations(wo, out.skeleton, quads, 1, set()), frame_time)
+    acc_s = _acceleration(_pair_rotations(ws, quads, 0), frame_time)
+    acc_o = _acceleration(_pair_rotations(wo, quads, 1), frame_time)
     near = np.zeros(out.n_frames, dtype=bool)
     r = int(round(0.25 / frame_time))
     for f in switches:

@@ -211,11 +211,7 @@ def _lca(skeleton: Skeleton, joints) -> int:
     return int(common)
 
 
-def _real_parent(skeleton: Skeleton, j: int) -> int:
-    return int(skeleton.parents[j])
-
-
-def _side(skeleton: Skeleton, j: int, others: list[int]) -> str | None:
+def _side(skeleton: Skeleton, j: int) -> str | None:
     s = side_of(strip_prefix(skeleton.names[j]))
     if s is None:
         low = strip_prefix(skeleton.names[j])
@@ -243,7 +239,7 @@ def _structural(skeleton: Skeleton) -> dict[str, int]:
     for kind, ends, up in (("Foot", limbs.feet, ("LowerLeg", "UpperLeg")),
                            ("Hand", limbs.hands, ("LowerArm", "UpperArm"))):
         for end in ends:
-            side = _side(skeleton, end, list(ends))
+            side = _side(skeleton, end)
             if side is None:
                 continue
             S = "Left" if side == "left" else "Right"
@@ -252,7 +248,7 @@ def _structural(skeleton: Skeleton) -> dict[str, int]:
             roles[S + kind] = end
             j = end
             for role in up:
-                j = _real_parent(skeleton, j)
+                j = int(skeleton.parents[j])
                 if j < 0:
                     break
                 roles[S + role] = j

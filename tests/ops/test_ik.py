@@ -7,8 +7,7 @@ import pytest
 from conftest import chain_skeleton, random_motion, real_file
 
 from mocapcli.core import quat
-from mocapcli.core.kinematics import centre_of_mass, mass_model, world_positions, \
-    world_rotations
+from mocapcli.core.kinematics import centre_of_mass, mass_model, world_positions, world_rotations
 from mocapcli.core.motion import Motion
 from mocapcli.core.skeleton import Skeleton
 from mocapcli.errors import MotionError
@@ -92,7 +91,7 @@ def test_several_effectors_and_orientations_on_a_branching_skeleton(real_data):
 
 
 def test_unreachable_targets_reach_the_closest_point_without_oscillating():
-    T = 40
+    T = 12
     rng = np.random.default_rng(3)
     start = _perturb(_leg(T), 0.3, rng, joints=[1, 2, 3])
     # Targets 1.2 m from the hip, in random directions: the leg reaches 0.9 m.

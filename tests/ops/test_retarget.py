@@ -93,7 +93,8 @@ def test_same_skeleton_from_the_samples_is_an_exact_no_op():
 
 @pytest.mark.parametrize("rel, rig, expect", [
     ("pybvh/cmu_12_01_walk.bvh", "cmu", {"LeftUpperLeg": "LeftUpLeg", "Chest": "Spine1",
-                                         "LeftShoulder": "LeftShoulder", "LeftToes": "LeftToeBase"}),
+                                         "LeftShoulder": "LeftShoulder",
+                                         "LeftToes": "LeftToeBase"}),
     ("yuki-koyama-bvh11/131_01.bvh", "cmu-3dsmax", {"LeftUpperLeg": "LeftHip",
                                                      "LeftUpperArm": "LeftShoulder",
                                                      "LeftHand": "LeftWrist", "Chest": "Chest2"}),
@@ -103,7 +104,8 @@ def test_same_skeleton_from_the_samples_is_an_exact_no_op():
      {"Hips": "Hips", "LeftFoot": "Foot_L", "RightToes": "Toes_R"}),
     ("20tab-bvh-python/test_freebvh.bvh", "mixamo", {"Chest": "mixamorig:Spine2",
                                                      "LeftToes": "mixamorig:LeftToeBase"}),
-    ("iclone-cmu-mocap/002_01.bvh", "cc3", {"Hips": "CC_Base_Hip", "LeftLowerLeg": "CC_Base_L_Calf"}),
+    ("iclone-cmu-mocap/002_01.bvh", "cc3", {"Hips": "CC_Base_Hip",
+                                            "LeftLowerLeg": "CC_Base_L_Calf"}),
     ("lafan1-resolved/Geno_bind.bvh", "geno", {"Chest": "Spine3", "LeftToes": "LeftToeBase"}),
     ("20tab-bvh-python/test_mocapbank.bvh", "mocapbank", {"LeftUpperArm": "LeftShoulder",
                                                           "LeftFoot": "LeftAnkle"}),
@@ -159,7 +161,7 @@ def test_stance_puts_bones_in_the_canonical_directions(real_data):
         W = rt.stance(sk, roles, "y", foot_pitch=0.3, first_frame=m.rotations[0])
         r = roles.joints
 
-        def bone(j, c):
+        def bone(j, c, W=W, sk=sk):
             return quat.mul_vec(W[j], rt._offset_to(sk, j, c))
 
         for S, d in (("Left", [1, 0, 0]), ("Right", [-1, 0, 0])):
