@@ -6,6 +6,9 @@ would): sideways (step width), and a harder case also forward and back, where th
 outstretched leg at heel strike cannot follow on ~15 % of the frames (those run until
 they stop improving). Free joints: hip, knee and ankle of each leg (3 rotation channels
 each, 18 DOFs); the pelvis stays. The ratio against ikpy uses the sideways case.
+mocapcli runs twice: with its default null-space pull toward the source pose (an extra
+settling iteration per frame) and as plain damped least squares (``reference_gain=0``,
+what ``retarget-ik`` uses and what ikpy solves).
 
 * 2 effectors: the two ankles. ikpy: one chain per leg (hip -> knee -> ankle, each 3-DOF
   joint as three revolute links), solved per frame for the ankle position.
@@ -71,11 +74,11 @@ def problem(m, forward: bool = False):
     return targets
 
 
-def mocapcli_solve(m, targets, names):
+def mocapcli_solve(m, targets, names, gain=1.0):
     free = [n for leg in LEGS.values() for n in leg[:3]]
     effs = [ik.Effector(n, targets[n]) for n in names]
     return ik.solve(m, effs, free=free, tolerance=TOLERANCE_M / METRES_PER_UNIT,
-                    max_iterations=20)
+                    max_iterations=20, reference_gain=gain)
 
 
 def ikpy_chains(m, with_toe: bool):
@@ -141,23 +144,26 @@ def main() -> int:
     targets = problem(m)
     hard = problem(m, forward=True)
     print(f"clip: {m.n_frames} frames (CMU 12_01 tiled), 18 free DOFs (hip, knee, ankle x2)")
-    print(f"{'case':44s} {'cpu s':>7s} {'wall s':>7s} {'frames/s':>9s}  accuracy")
+    print(f"{'case':60s} {'cpu s':>7s} {'wall s':>7s} {'frames/s':>9s}  accuracy")
     results = {}
     cases = (("2 effectors (ankles)", ("LeftFoot", "RightFoot")),
              ("4 effectors (ankles + toes)",
               ("LeftFoot", "RightFoot", "LeftToeBase", "RightToeBase")))
-    for tg, what in ((targets, "sideways"), (hard, "sideways + forward")):
-        for label, names in cases:
-            mocapcli_solve(m.frames(slice(0, 200)), {k: v[:200] for k, v in tg.items()}, names)
-            cpu, wall, res = best(lambda tg=tg, names=names: mocapcli_solve(m, tg, names))
-            err = res.position_error * METRES_PER_UNIT * 1000
-            met = np.mean(np.nanmax(err, axis=1) <= TOLERANCE_M * 1000)
-            if what == "sideways":
-                results[label] = cpu
-            name = f"mocapcli, {label}, {what}"
-            print(f"{name:44s} {cpu:7.3f} {wall:7.3f} {FRAMES / cpu:9.0f}  "
-                  f"{100 * met:.1f}% of frames within 0.1 mm, "
-                  f"mean {res.iterations.mean():.1f} iterations")
+    for gain, mode in ((1.0, "null-space pull"), (0.0, "plain DLS")):
+        for tg, what in ((targets, "sideways"), (hard, "sideways + forward")):
+            for label, names in cases:
+                warm = {k: v[:200] for k, v in tg.items()}
+                mocapcli_solve(m.frames(slice(0, 200)), warm, names, gain)
+                cpu, wall, res = best(
+                    lambda tg=tg, names=names, gain=gain: mocapcli_solve(m, tg, names, gain))
+                err = res.position_error * METRES_PER_UNIT * 1000
+                met = np.mean(np.nanmax(err, axis=1) <= TOLERANCE_M * 1000)
+                if what == "sideways":
+                    results[(label, gain)] = cpu
+                name = f"mocapcli {mode}, {label}, {what}"
+                print(f"{name:60s} {cpu:7.3f} {wall:7.3f} {FRAMES / cpu:9.0f}  "
+                      f"{100 * met:.1f}% of frames within 0.1 mm, "
+                      f"mean {res.iterations.mean():.1f} iterations")
     try:
         import ikpy
     except ImportError:
@@ -174,10 +180,12 @@ def main() -> int:
         wall = (time.perf_counter() - w) * FRAMES / IKPY_FRAMES
         err = errors * METRES_PER_UNIT * 1000
         name = f"ikpy {ikpy.__version__}, {label}, sideways"
-        print(f"{name:44s} {cpu:7.1f} {wall:7.1f} {FRAMES / cpu:9.0f}  "
+        print(f"{name:60s} {cpu:7.1f} {wall:7.1f} {FRAMES / cpu:9.0f}  "
               f"{100 * np.mean(err <= TOLERANCE_M * 1000):.1f}% of legs within 0.1 mm "
               f"(timed on {IKPY_FRAMES} frames, extrapolated)")
-        print(f"  speed ratio mocapcli / ikpy, {label}: {cpu / results[label]:.0f}x")
+        print(f"  speed ratio mocapcli / ikpy, {label}: "
+              f"{cpu / results[(label, 1.0)]:.0f}x (null-space pull), "
+              f"{cpu / results[(label, 0.0)]:.0f}x (plain DLS, as ikpy)")
     return 0
 
 

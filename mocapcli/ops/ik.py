@@ -782,6 +782,7 @@ class _Solver:
         self.sub_parents = np.array([where[sk.parents[j]] if sk.parents[j] >= 0 else -1
                                      for j in self.sub], dtype=np.intp)
         self.eff_sub = where[tasks.joints]
+        self._zero_offsets = not np.any(tasks.offsets)
         self.rv_sub = where[np.asarray(layout.rotvec, dtype=np.intp)]
         self.eu_sub = [int(where[j]) for j in layout.euler]
         self.eu_par = [int(where[sk.parents[j]]) if sk.parents[j] >= 0 else -1
@@ -919,7 +920,12 @@ class _Solver:
         t = self.tasks
         Tn = GR.shape[0]
         es = self.eff_sub
-        P = GP[:, es] + quat.mul_vec(GR[:, es], t.offsets) if len(es) else GP[:, :0]
+        if not len(es):
+            P = GP[:, :0]
+        elif self._zero_offsets:
+            P = GP[:, es]
+        else:
+            P = GP[:, es] + quat.mul_vec(GR[:, es], t.offsets)
         rows = []
         pr = rr = cr = None
         if len(t.pos_index):
@@ -1154,9 +1160,14 @@ class _Solver:
             J = self._jacobian(comp, axes, piv, P, GP)
             wr = w[:, comp.rows]
             active = wr > 0
-            sw = np.sqrt(np.where(active, wr, 0.0))
-            Js = J * sw[:, :, None]
-            es = e[:, comp.rows] * sw
+            if np.all(wr == 1.0):
+                # Unit weights (the common case): no row scaling to apply.
+                sw = wr
+                Js, es = J, e[:, comp.rows]
+            else:
+                sw = np.sqrt(np.where(active, wr, 0.0))
+                Js = J * sw[:, :, None]
+                es = e[:, comp.rows] * sw
             Di = Dinv[:, d] if fix is None else np.where(fix[:, d], 0.0, Dinv[:, d])
             JD = Js * Di[:, None, :]
             A = JD @ np.swapaxes(Js, 1, 2)
@@ -1239,17 +1250,21 @@ class _Solver:
         pull2 = 100.0 * self.tol ** 2 * np.maximum(W.sum(axis=1), 1e-300)
         lam_rel = np.zeros(Tn)
         gain = np.full(Tn, self.gain)
-        # Errors after the last three accepted task steps, to tell when an unreachable
-        # frame stops improving; trust radius of the task steps.
-        hist = np.repeat(err2[None], 3, axis=0)
+        # Accepted task steps (an unreachable frame stops when they stop helping) and
+        # the trust radius of the task steps.
         accepted = np.zeros(Tn, dtype=np.intp)
         radius = np.full(Tn, 0.5)
+        streak = np.ones(Tn, dtype=bool)        # the last task step was accepted
         for it in range(max_iter):
             if idx.size == 0:
                 break
             fr = frames[idx]
-            Ra, Tra, tha = R[idx], Tr[idx], [th[idx] for th in theta]
-            GRa, GPa, Pa, ea, Wa = GR[idx], GP[idx], P[idx], e[idx], W[idx]
+            if idx.size == Tn:
+                # Every frame still active: work on the arrays themselves (no copies).
+                Ra, Tra, tha, GRa, GPa, Pa, ea, Wa = R, Tr, theta, GR, GP, P, e, W
+            else:
+                Ra, Tra, tha = R[idx], Tr[idx], [th[idx] for th in theta]
+                GRa, GPa, Pa, ea, Wa = GR[idx], GP[idx], P[idx], e[idx], W[idx]
             Dinv = self.Dinv[fr]
             axes, piv = self._dof_axes(GRa, GPa, tha)
             met_now = self._met(idx, pr, rr, cr, pw, ow, cw)
@@ -1305,12 +1320,18 @@ class _Solver:
             # Levenberg-Marquardt on task steps: relax after a good step, stiffen after a
             # bad one. A rejected null-space step halves the pull instead.
             task_ok, task_bad = ok & ~pull_mode, ~ok & ~pull_mode & ~settled
-            lam_rel[idx[task_ok]] = np.where(lam_rel[idx[task_ok]] > 1e-9,
-                                             0.1 * lam_rel[idx[task_ok]], 0.0)
+            # A good step after a good step relaxes; a good step right after a bad one
+            # keeps the damping and radius that worked (alternating accept/reject would
+            # otherwise never settle near a singular optimum).
+            calm = task_ok & streak[idx]
+            lam_rel[idx[calm]] = np.where(lam_rel[idx[calm]] > 1e-9, 0.1 * lam_rel[idx[calm]],
+                                          0.0)
             lam_rel[idx[task_bad]] = np.maximum(10.0 * lam_rel[idx[task_bad]], 1e-3)
             # Trust region: shrink after a rejected task step, regrow after good ones.
             radius[idx[task_bad]] *= 0.5
-            radius[idx[task_ok]] = np.minimum(0.5, 2.0 * radius[idx[task_ok]])
+            radius[idx[calm]] = np.minimum(0.5, 2.0 * radius[idx[calm]])
+            streak[idx[task_ok]] = True
+            streak[idx[task_bad]] = False
             pull_bad = ~ok & pull_mode & ~settled
             gain[idx[pull_bad]] *= 0.5
             gain[idx[ok & pull_mode]] = np.minimum(self.gain, 2.0 * gain[idx[ok & pull_mode]])
@@ -1318,17 +1339,16 @@ class _Solver:
             # Done: settled; or met with no reference to pull toward; or at a stationary
             # point of the task step (the best compromise between conflicting tasks).
             done = settled | (met & (gain[idx] <= 0)) | \
-                (task_ok & self._small(task) & (lam_rel[idx] <= 1e-6))
-            # Unreachable: three accepted task steps in a row no longer reduce the error
-            # (the closest pose is reached), or every step is rejected.
+                (task_ok & self._small(task, 0.1) & (lam_rel[idx] <= 1e-6))
+            # Unreachable: an accepted task step no longer reduces the error (the closest
+            # pose is reached), or every step is rejected. "No longer": the RMS error fell
+            # by less than a twentieth of the tolerance; near the closest pose the error
+            # converges linearly, so what is left is of that order and cannot change the
+            # result.
             ai = idx[task_ok]
-            slot = accepted[ai] % 3
-            # "No longer": the error fell by less than a tenth of the tolerance (RMS over
-            # the task rows) over those steps, so what is left cannot change the result.
             wsum = np.maximum(W[ai].sum(axis=1), 1e-300)
-            drop = np.sqrt(hist[slot, ai] / wsum) - np.sqrt(err2[ai] / wsum)
-            stalled_a = (accepted[ai] >= 3) & (drop <= 0.1 * self.tol)
-            hist[slot, ai] = err2[ai]
+            drop = np.sqrt(err2_before[task_ok] / wsum) - np.sqrt(err2[ai] / wsum)
+            stalled_a = (accepted[ai] >= 2) & (drop <= 0.05 * self.tol)
             accepted[ai] += 1
             stalled = np.zeros(len(idx), dtype=bool)
             stalled[task_ok] = stalled_a & ~met[task_ok] & ~self._weighted[ai]
@@ -1359,6 +1379,8 @@ class _Solver:
             ok &= (cr[idx] <= self.tol) | (cw[idx] <= 0)
         return ok
 
-    def _small(self, dq) -> NDArray[np.bool_]:
+    def _small(self, dq, factor: float = 1.0) -> NDArray[np.bool_]:
+        """Frames whose step is below ``factor`` step tolerances (translations relative
+        to the skeleton size)."""
         scale = np.where(self.rot_mask, 1.0, 1.0 / self.size)
-        return np.max(np.abs(dq) * scale, axis=1, initial=0.0) < self.step_tol
+        return np.max(np.abs(dq) * scale, axis=1, initial=0.0) < factor * self.step_tol

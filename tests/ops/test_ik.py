@@ -23,10 +23,12 @@ REACH_ITERATIONS = 20
 ROUNDOFF = 1e-12
 #: Finite-difference Jacobian check: central differences with h = 1e-6.
 FD_TOL = 1e-6
-#: Convergence onto a singular (outstretched) optimum is linear, not quadratic: the
-#: unreachable test gets more iterations and asks for the closest point within 0.1 mm.
+#: Convergence onto a singular (outstretched) optimum is slow (the Jacobian loses rank
+#: exactly there): the unreachable test gets more iterations and asks for the closest
+#: point within 0.5 mm of the 300 mm gap (the solver stops once a step gains under a
+#: twentieth of its tolerance, which the test sets to 0.05 mm).
 UNREACHABLE_ITERATIONS = 60
-CLOSEST_TOL = 1e-4
+CLOSEST_TOL = 5e-4
 
 
 def _leg(n_frames: int = 1) -> Motion:
@@ -102,7 +104,7 @@ def test_unreachable_targets_reach_the_closest_point_without_oscillating():
     errors = []
     for n in range(0, UNREACHABLE_ITERATIONS + 1):
         res = solve(start, [Effector("j3_End", target)], free=["j1", "j2", "j3"],
-                    max_iterations=n)
+                    max_iterations=n, tolerance=5e-5)
         assert np.all(np.isfinite(res.motion.rotations))
         errors.append(res.position_error[:, 0])
     errors = np.array(errors)
