@@ -157,12 +157,16 @@ def main() -> int:
                 cpu, wall, res = best(
                     lambda tg=tg, names=names, gain=gain: mocapcli_solve(m, tg, names, gain))
                 err = res.position_error * METRES_PER_UNIT * 1000
-                met = np.mean(np.nanmax(err, axis=1) <= TOLERANCE_M * 1000)
+                # Per leg (its ankle and toe), as ikpy's figure is per leg chain.
+                legs = np.stack([np.nanmax(err[:, [i for i, n in enumerate(names)
+                                                   if n in leg]], axis=1)
+                                 for leg in LEGS.values()], axis=1)
+                met = np.mean(legs <= TOLERANCE_M * 1000)
                 if what == "sideways":
                     results[(label, gain)] = cpu
                 name = f"mocapcli {mode}, {label}, {what}"
                 print(f"{name:60s} {cpu:7.3f} {wall:7.3f} {FRAMES / cpu:9.0f}  "
-                      f"{100 * met:.1f}% of frames within 0.1 mm, "
+                      f"{100 * met:.1f}% of legs within 0.1 mm, "
                       f"mean {res.iterations.mean():.1f} iterations")
     try:
         import ikpy

@@ -83,6 +83,10 @@ Array = NDArray[np.float64]
 DEFAULT_MAX_ITERATIONS = 30
 #: Final iterations that take no reference pull (see ``_Solver.run``).
 _POLISH = 3
+#: A frame that cannot meet its tasks stops once its last ``_STALL_STEPS`` accepted task
+#: steps together lowered the RMS task error by less than ``_STALL_GAIN`` tolerances.
+_STALL_STEPS = 2
+_STALL_GAIN = 0.1
 
 _AXES = {"X": 0, "Y": 1, "Z": 2}
 _EYE = np.eye(3)
@@ -1253,6 +1257,7 @@ class _Solver:
         # Accepted task steps (an unreachable frame stops when they stop helping) and
         # the trust radius of the task steps.
         accepted = np.zeros(Tn, dtype=np.intp)
+        hist = np.repeat(err2[None], _STALL_STEPS, axis=0)
         radius = np.full(Tn, 0.5)
         streak = np.ones(Tn, dtype=bool)        # the last task step was accepted
         for it in range(max_iter):
@@ -1340,15 +1345,14 @@ class _Solver:
             # point of the task step (the best compromise between conflicting tasks).
             done = settled | (met & (gain[idx] <= 0)) | \
                 (task_ok & self._small(task, 0.1) & (lam_rel[idx] <= 1e-6))
-            # Unreachable: an accepted task step no longer reduces the error (the closest
-            # pose is reached), or every step is rejected. "No longer": the RMS error fell
-            # by less than a twentieth of the tolerance; near the closest pose the error
-            # converges linearly, so what is left is of that order and cannot change the
-            # result.
+            # Unreachable: the last accepted task steps no longer reduce the error (the
+            # closest pose is reached; see _STALL_STEPS), or every step is rejected.
             ai = idx[task_ok]
             wsum = np.maximum(W[ai].sum(axis=1), 1e-300)
-            drop = np.sqrt(err2_before[task_ok] / wsum) - np.sqrt(err2[ai] / wsum)
-            stalled_a = (accepted[ai] >= 2) & (drop <= 0.05 * self.tol)
+            slot = accepted[ai] % _STALL_STEPS
+            drop = np.sqrt(hist[slot, ai] / wsum) - np.sqrt(err2[ai] / wsum)
+            stalled_a = (accepted[ai] >= _STALL_STEPS) & (drop <= _STALL_GAIN * self.tol)
+            hist[slot, ai] = err2[ai]
             accepted[ai] += 1
             stalled = np.zeros(len(idx), dtype=bool)
             stalled[task_ok] = stalled_a & ~met[task_ok] & ~self._weighted[ai]
