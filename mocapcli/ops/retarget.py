@@ -510,21 +510,6 @@ def _smooth_ramp(u: Array) -> Array:
     return u * u * u * (10.0 + u * (-15.0 + 6.0 * u))
 
 
-def _blend_weights(T: int, phases: list[tuple[int, int]], width: int) -> Array:
-    """(T,) 1 on the phases' frames, ramping smoothly to 0 over ``width`` frames."""
-    b = np.zeros(T)
-    t = np.arange(T)
-    for a, e in phases:
-        w = np.ones(T)
-        if width > 0:
-            w = np.where(t < a, _smooth_ramp(1.0 - (a - t) / (width + 1.0)), w)
-            w = np.where(t > e, _smooth_ramp(1.0 - (t - e) / (width + 1.0)), w)
-        else:
-            w = ((t >= a) & (t <= e)).astype(float)
-        b = np.maximum(b, w)
-    return b
-
-
 def angular_acceleration(motion: Motion) -> Array:
     """(T, J) magnitude of each joint's local angular acceleration (rad/s^2), from the
     exp-map velocity ``2 log(q_t^-1 q_t+1) / dt`` differenced once more (zero at the
