@@ -295,15 +295,19 @@ def to_euler(q: ArrayLike, order: str) -> Array:
 
     Returns the principal solution: for Tait-Bryan orders the middle angle is in
     ``[-pi/2, pi/2]``, for proper Euler orders in ``[0, pi]``; the outer angles are in
-    ``(-pi, pi]``. At gimbal lock the third angle is set to 0. The BVH writer picks,
-    frame by frame, the equivalent solution closest to the previous frame (see
+    ``[-pi, pi]``. At gimbal lock the third angle is 0. The BVH writer picks, frame by
+    frame, the equivalent solution closest to the previous frame (see
     ``mocapcli.io.bvh``).
+
+    Near gimbal lock the two outer angles are each ill-conditioned (only their sum or
+    difference is well determined), so the third angle is read from what remains of
+    ``q`` after the first two rotations: the angles then compose back to ``q`` to float
+    precision at, near and away from the singularity.
     """
     order = _check_order(order, allow_partial=False)
+    q = _f(q)
     m = to_matrix(q)
     i, j = _AXIS[order[0]], _AXIS[order[1]]
-    out = np.empty(m.shape[:-2] + (3,))
-    lock_eps = 1e-9
     if order[0] != order[2]:
         k = _AXIS[order[2]]
         e = _parity(i, j, k)
@@ -312,7 +316,7 @@ def to_euler(q: ArrayLike, order: str) -> Array:
         b = np.arctan2(sb, cb)
         a = np.arctan2(-e * m[..., j, k], m[..., k, k])
         c = np.arctan2(-e * m[..., i, j], m[..., i, i])
-        lock = cb < lock_eps
+        distance = cb  # |cos b|: how far from the singularity
     else:
         k = 3 - i - j
         e = _parity(i, j, k)
@@ -321,14 +325,24 @@ def to_euler(q: ArrayLike, order: str) -> Array:
         b = np.arctan2(sb, cb)
         a = np.arctan2(m[..., j, i], -e * m[..., k, i])
         c = np.arctan2(m[..., i, j], e * m[..., i, k])
-        lock = sb < lock_eps
-    # At gimbal lock set c = 0: R = R_i(a) R_j(b), whose j column R_i(a) e_j does not
-    # depend on b, so a is read from it.
-    a_lock = np.arctan2(e * m[..., k, j], m[..., j, j])
-    out[..., 0] = np.where(lock, a_lock, a)
-    out[..., 1] = b
-    out[..., 2] = np.where(lock, 0.0, c)
-    return out
+        distance = sb  # |sin b|
+    # Exactly at gimbal lock (to rounding) take c = 0: R = R_i(a) R_j(b), whose j column
+    # R_i(a) e_j does not depend on b, so a is read from it.
+    lock = distance < 1e-15
+    a = np.where(lock, np.arctan2(e * m[..., k, j], m[..., j, j]), a)
+    # The matrix entries behind a and c shrink with `distance`, so each has an error of
+    # about 1e-16 / distance. a's error does not matter (only a +- c is determined there),
+    # but c must then be read from what q leaves after R_i(a) R_j(b): a rotation about
+    # the third axis. Done only where the direct value would lose more than ~1e-14 rad.
+    near = distance < 1e-2
+    if np.any(near):
+        c = np.array(c, copy=True)
+        p = euler_components(np.stack([a[near], b[near]]), order[:2])
+        rest = mul(inv(np.stack(p, axis=-1)), q[near])
+        third = 1 + _AXIS[order[2]]
+        cn = 2.0 * np.arctan2(rest[..., third], rest[..., 0])
+        c[near] = cn - 2.0 * np.pi * np.round(cn / (2.0 * np.pi))
+    return np.stack([a, b, c], axis=-1)
 
 
 def align_hemisphere(q: ArrayLike, reference: ArrayLike) -> Array:
