@@ -303,6 +303,14 @@ def _read_frames(lines: list[str], motion_line: int, skeleton: Skeleton,
         end -= 1
     rows = lines[first:end]
     n_ch = skeleton.n_channels
+    if n_ch == 0:
+        # Without channels every frame line is empty, so frame lines cannot be told
+        # from trailing blank lines: only values where none belong are an error.
+        full = next((k for k, r in enumerate(rows) if r.strip()), None)
+        if full is not None:
+            raise BvhError(f"expected 0 values in frame {full}, found {len(rows[full].split())}",
+                           line=first + full + 1)
+        return np.zeros((n_frames, 0)), frame_time
     if len(rows) != n_frames:
         blank = next((k for k, r in enumerate(rows) if not r.strip()), None)
         if blank is not None:
@@ -311,10 +319,6 @@ def _read_frames(lines: list[str], motion_line: int, skeleton: Skeleton,
                        line=frames_line)
     if n_frames == 0:
         return np.zeros((0, n_ch)), frame_time
-    if n_ch == 0:
-        if any(r.strip() for r in rows):
-            return np.zeros(0), frame_time  # caught below as a count mismatch
-        return np.zeros((n_frames, 0)), frame_time
     try:
         values = np.loadtxt(rows, dtype=np.float64, comments=None, ndmin=2)
     except ValueError:
