@@ -545,10 +545,13 @@ def format_bvh(motion: Motion, *, precision: int = DEFAULT_PRECISION,
 def format_rows(values: NDArray[np.float64], precision: int) -> str:
     """Rows of fixed-decimal numbers separated by spaces, one line per row.
 
-    Equivalent to ``"%.{precision}f"`` on each value, except that values which round to
-    zero are written without a minus sign. Digits are produced with vectorized float
-    arithmetic on exact integers (``round(x * 10**p)``), in blocks that stay in cache;
-    values too large for that (beyond 2**53 / 10**p) use Python's formatting.
+    The digits of ``"%.{precision}f"`` on each value, except that values which round to
+    zero are written without a minus sign, and that a value within float rounding of a
+    decimal midpoint may round its last digit the other way (``x * 10**p`` is rounded
+    once before the digits are taken; the result is still deterministic and within one
+    unit of the last digit). Digits are produced with vectorized float arithmetic on
+    exact integers (``round(x * 10**p)``), in blocks that stay in cache; values too
+    large for that (beyond 2**52 / 10**p) use Python's formatting.
     """
     T, C = values.shape
     if T == 0:
