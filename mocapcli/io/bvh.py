@@ -162,7 +162,10 @@ def _parse_hierarchy(lines: list[str]) -> tuple[list[_Joint], int]:
                     raise BvhError(f"{j.name or 'End Site'} has no OFFSET", line=lineno)
                 rest = rest[1:]
             elif key == "OFFSET":
-                if not stack or pending is not None:
+                if pending is not None:
+                    raise BvhError(f"expected '{{' after {joints[pending].name or 'End Site'!r}",
+                                   line=lineno)
+                if not stack:
                     raise BvhError("OFFSET outside of a joint block", line=lineno)
                 j = joints[stack[-1]]
                 if j.offset is not None:
@@ -173,7 +176,10 @@ def _parse_hierarchy(lines: list[str]) -> tuple[list[_Joint], int]:
                 j.offset = tuple(_number(v, "OFFSET", lineno) for v in vals)  # type: ignore[assignment]
                 rest = rest[4:]
             elif key == "CHANNELS":
-                if not stack or pending is not None:
+                if pending is not None:
+                    raise BvhError(f"expected '{{' after {joints[pending].name or 'End Site'!r}",
+                                   line=lineno)
+                if not stack:
                     raise BvhError("CHANNELS outside of a joint block", line=lineno)
                 j = joints[stack[-1]]
                 if j.end_site:
