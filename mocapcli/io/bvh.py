@@ -461,9 +461,11 @@ def euler_channels(q: NDArray[np.float64], order: str) -> NDArray[np.float64]:
     of frame t-1 unless the other one is closer; because the distance between the two
     families does not depend on which one frame t-1 used, the choice is a cumulative
     parity over frames and needs no Python loop. Angles are then unwrapped over time,
-    with frame 0 in [-180, 180] degrees. One-axis orders give the twist about that axis;
-    two-axis orders drop the third angle of the three-axis order that extends them
-    (exact when the rotation has no component about the missing axis).
+    with frame 0 in [-180, 180] degrees. One-axis orders give the twist about that axis.
+    Two-axis orders take, frame by frame, the solution of the three-axis order that
+    extends them whose third angle is nearest zero, and drop that angle (exact when the
+    rotation has no component about the missing axis; the two-axis solution is then
+    unique, so only unwrapping is needed for continuity).
     """
     if len(order) == 1:
         axis = "XYZ".index(order)
@@ -475,6 +477,9 @@ def euler_channels(q: NDArray[np.float64], order: str) -> NDArray[np.float64]:
         e2 = np.stack([e1[..., 0] + np.pi, np.pi - e1[..., 1], e1[..., 2] + np.pi], axis=-1)
     else:
         e2 = np.stack([e1[..., 0] + np.pi, -e1[..., 1], e1[..., 2] + np.pi], axis=-1)
+    if len(order) == 2:
+        use_e2 = np.abs(_wrap(e2[..., 2])) < np.abs(_wrap(e1[..., 2]))
+        return _unwrap(np.where(use_e2[..., None], e2, e1)[..., :2])
     if e1.shape[0] > 1:
         same = np.sum(_wrap(e1[1:] - e1[:-1]) ** 2, axis=-1)
         other = np.sum(_wrap(e2[1:] - e1[:-1]) ** 2, axis=-1)
