@@ -546,6 +546,14 @@ def format_bvh(motion: Motion, *, precision: int = DEFAULT_PRECISION,
         raise MocapError(f"precision must be an integer from 0 to 17, got {precision!r}")
     motion = _depth_first(motion)
     sk = motion.skeleton
+    for j, name in enumerate(sk.names):
+        # The reader joins a name's words with single spaces and takes a final "{" as
+        # the block opening: anything else would not read back as the same name.
+        words = name.split()
+        if not sk.end_sites[j] and (not words or " ".join(words) != name or words[-1] == "{"
+                                    or name == "}"):
+            raise MocapError(f"joint name {name!r} cannot be written to BVH: names need "
+                             "words separated by single spaces")
     out = ["HIERARCHY"]
     depth_of = np.zeros(sk.n_joints, dtype=int)
     open_stack: list[int] = []
