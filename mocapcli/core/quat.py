@@ -391,11 +391,15 @@ def unroll(q: ArrayLike, axis: int = 0) -> Array:
 
 
 def angle(a: ArrayLike, b: ArrayLike) -> Array:
-    """Geodesic angle (radians, in ``[0, pi]``) between rotations; sign-invariant."""
-    # 2*acos(|a.b|) loses precision near 0; the atan2 form does not.
-    diff = inv_mul(a, b)
-    n = np.linalg.norm(diff[..., 1:], axis=-1)
-    return 2.0 * np.arctan2(n, np.abs(diff[..., 0]))
+    """Geodesic angle (radians, in ``[0, pi]``) between rotations; sign-invariant.
+
+    Exactly 0 for equal inputs. For unit quaternions in the same hemisphere
+    ``|a - b| = 2 sin(angle / 4)`` and ``|a + b| = 2 cos(angle / 4)``; their atan2 keeps
+    full precision for small and large angles alike (``2 acos |a.b|`` loses it near 0).
+    """
+    a, b = _f(a), _f(b)
+    b = align_hemisphere(b, a)
+    return 4.0 * np.arctan2(np.linalg.norm(a - b, axis=-1), np.linalg.norm(a + b, axis=-1))
 
 
 def between(u: ArrayLike, v: ArrayLike) -> Array:
