@@ -154,7 +154,7 @@ def motions(draw, max_joints: int = 8, max_frames: int = 6, min_frames: int = 0)
     return Motion(sk, rot, tr, frame_time)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def read_cached(path, nonroot_positions: str = "replace") -> Motion:
     """``read_bvh`` memoized for tests that visit the whole real corpus more than once
     (motions are immutable, so sharing them between tests is safe)."""

@@ -395,5 +395,5 @@ def test_functions_do_not_mutate_inputs():
     quat.mul(a, b), quat.inv(a), quat.mul_vec(a, v), quat.to_euler(a, "ZXY"), quat.log(a)
     quat.slerp(a, b, 0.3), quat.unroll(a), quat.average(a), quat.swing_twist(a, v)
     quat.between(v, v[::-1]), quat.align_hemisphere(a, b), quat.to_rotvec(a)
-    for x, c in zip((a, b, v), copies):
+    for x, c in zip((a, b, v), copies, strict=True):
         assert_array_equal(x, c)

@@ -100,9 +100,9 @@ def test_dialect_reads_the_same(reference, variant):
     elif variant == "uppercase_keywords":
         lines = [_keywords(ln, str.upper) for ln in lines]
     elif variant == "end_site_case":
-        lines = [ln.replace("End Site", form) for ln, form in
-                 zip(lines, ["end site", "END SITE", "End site", "eNd SiTe"] * 20)]
-        lines = [ln.replace("End Site", "end site") for ln in lines]
+        forms = iter(["end site", "END SITE", "eNd SiTe"])
+        lines = [ln.replace("End Site", next(forms)) if "End Site" in ln else ln
+                 for ln in lines]
     elif variant == "lowercase_channels":
         lines = [ln.replace("rotation", "ROTATION").replace("Xposition", "xposition")
                  for ln in lines]
@@ -237,7 +237,8 @@ def test_no_frames_and_channel_less_skeleton():
     assert m.n_frames == 0 and m.rotations.shape == (0, 6, 4)
     back = parse_bvh(format_bvh(m))
     assert back.n_frames == 0 and back.frame_time == 0.01
-    src = "HIERARCHY\nROOT a\n{\nOFFSET 0 0 0\nCHANNELS 0\n}\nMOTION\nFrames: 2\nFrame Time: 1\n\n\n"
+    src = ("HIERARCHY\nROOT a\n{\nOFFSET 0 0 0\nCHANNELS 0\n}\nMOTION\nFrames: 2\n"
+           "Frame Time: 1\n\n\n")
     m = parse_bvh(src)
     assert m.n_frames == 2 and m.skeleton.n_channels == 0
 
@@ -257,7 +258,9 @@ def test_writer_keeps_the_file_layout(reference):
     assert out.endswith("\n") and "\r" not in out
     # 6 decimals by default; negative zero is written as 0
     assert lines[LINE["frame0"] - 1].split()[0] == "1.000000"
-    m = reference.replace(translations=np.array(reference.translations) * [[[-0.0, 1, 1]] + [[1, 1, 1]] * 5])
+    tr = np.array(reference.translations)
+    tr[0, 0, 0] = -0.0
+    m = reference.replace(translations=tr)
     assert format_bvh(m).splitlines()[LINE["frame0"] - 1].split()[0] == "0.000000"
 
 
@@ -286,11 +289,11 @@ def test_writer_formats_like_printf():
         want = [w[1:] if w.startswith("-") and float(w) == 0 else w for w in want]
         scaled = vals * 10.0 ** p
         near_midpoint = np.abs(np.abs(scaled - np.floor(scaled)) - 0.5) < 1e-15 * np.abs(scaled)
-        for g, w, v, odd in zip(got, want, vals, near_midpoint):
+        for g, w, v, odd in zip(got, want, vals, near_midpoint, strict=True):
             if g != w:
                 assert odd, (p, v, g, w)
                 assert abs(Decimal(g) - Decimal(w)) == Decimal(10) ** -p
-        assert sum(g != w for g, w in zip(got, want)) <= 2
+        assert sum(g != w for g, w in zip(got, want, strict=True)) <= 2
 
 
 @pytest.mark.parametrize("name", ["", " Hips", "Hips ", "Left  Arm", "a\tb", "a\nb", "Hips {", "{"])

@@ -41,12 +41,14 @@ CASES = {
     "truncated_frames": (_cut(LINE["frame1"]), LINE["Frames"],
                          "'Frames: 3' but the file has 2 frame lines"),
     # values in frame lines
-    "missing_value": (text(replace_line(LINE["frame1"], LINES[LINE["frame1"] - 1].rsplit(" ", 1)[0])),
+    "missing_value": (text(replace_line(LINE["frame1"],
+                                        LINES[LINE["frame1"] - 1].rsplit(" ", 1)[0])),
                       LINE["frame1"], "expected 15 values in frame 1, found 14"),
     "extra_value": (text(replace_line(LINE["frame0"], LINES[LINE["frame0"] - 1] + " 7")),
                     LINE["frame0"], "expected 15 values in frame 0, found 16"),
     "bad_number": (text(replace_line(LINE["frame2"], LINES[LINE["frame2"] - 1].replace(
-        "92.5", "92.5.1"))), LINE["frame2"], r"bad number '92\.5\.1' in frame 2 \(Hips\.Yposition\)"),
+        "92.5", "92.5.1"))), LINE["frame2"],
+        r"bad number '92\.5\.1' in frame 2 \(Hips\.Yposition\)"),
     "word_in_frame": (text(replace_line(LINE["frame0"], LINES[LINE["frame0"] - 1].replace(
         "170", "abc"))), LINE["frame0"], r"bad number 'abc' in frame 0 \(LeftLeg\.Zrotation\)"),
     "comma_decimal": (text(replace_line(LINE["frame1"], LINES[LINE["frame1"] - 1].replace(
@@ -76,8 +78,8 @@ CASES = {
     "channels_count_too_big": (text(replace_line(LINE["head_channels"],
                                                  "\t\t\tCHANNELS 4 Zrotation Yrotation Xrotation")),
                                LINE["head_channels"], "CHANNELS says 4 but lists 3"),
-    "channels_count_too_small": (text(replace_line(LINE["head_channels"],
-                                                   "\t\t\tCHANNELS 2 Zrotation Yrotation Xrotation")),
+    "channels_count_too_small": (text(replace_line(
+        LINE["head_channels"], "\t\t\tCHANNELS 2 Zrotation Yrotation Xrotation")),
                                  LINE["head_channels"], "unexpected 'Xrotation'"),
     "channels_count_not_a_number": (text(replace_line(LINE["head_channels"],
                                                       "\t\t\tCHANNELS three Zrotation")),

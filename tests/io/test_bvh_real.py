@@ -94,7 +94,7 @@ def independent_local(ref: dict, nonroot: str) -> tuple[np.ndarray, np.ndarray]:
     return rot, tr
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def independent_reading(path: Path) -> dict:
     return independent_parse(path.read_bytes().decode("latin-1"))
 
@@ -120,7 +120,8 @@ def test_reader_matches_an_independent_reading(real_data):
             sk = m.skeleton
             real = ~sk.end_sites
             problems = []
-            if [n for n in ref["names"] if n is not None] != [sk.names[j] for j in np.flatnonzero(real)]:
+            if [n for n in ref["names"] if n is not None] != [sk.names[j] for j in
+                                                               np.flatnonzero(real)]:
                 problems.append("names")
             if not (np.array_equal(sk.parents, ref["parents"])
                     and np.array_equal(sk.end_sites, ref["end_site"])

@@ -14,7 +14,6 @@ from mocapcli.core.motion import Motion
 from mocapcli.errors import MotionError
 from mocapcli.ops import timing
 
-
 MAX_FREQ_HZ = 1.0
 MAX_AMPLITUDE_RAD = 0.8
 
