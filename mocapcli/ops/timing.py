@@ -49,6 +49,8 @@ def sample(motion: Motion, frame_positions: ArrayLike) -> tuple[NDArray, NDArray
 
     Returns ``rotations (N, J, 4)`` and ``translations (N, J, 3)``.
     """
+    if motion.n_frames == 0:
+        raise MotionError("cannot sample a motion that has no frames")
     f = np.clip(np.asarray(frame_positions, dtype=np.float64), 0.0, motion.n_frames - 1)
     i0 = np.floor(f).astype(np.intp)
     i1 = np.minimum(i0 + 1, motion.n_frames - 1)
@@ -78,6 +80,8 @@ def resample(motion: Motion, fps: float) -> Motion:
     if np.isclose(fps, motion.fps, rtol=0, atol=1e-12 * motion.fps):
         return motion
     new_dt = 1.0 / fps
+    if motion.n_frames == 0:
+        return motion.replace(frame_time=new_dt)
     n = int(np.floor(motion.duration / new_dt + 1e-9)) + 1
     positions = np.arange(n) * new_dt / motion.frame_time
     rot, tr = sample(motion, positions)
