@@ -69,7 +69,7 @@ def motion_bytes(motion: Motion, fmt: str, *, precision: int = bvh.DEFAULT_PRECI
     if positions:
         pos = world_positions(motion)
         labels = [f"{n}.{a}" for n in sk.names for a in "xyz"]
-        table = pos.reshape(motion.n_frames, -1)
+        table = pos.reshape(motion.n_frames, 3 * sk.n_joints)
         kind = "world joint positions (file units)"
     else:
         table = bvh.channel_values(motion, nonroot_positions=nonroot_positions)
