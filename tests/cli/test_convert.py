@@ -173,3 +173,23 @@ def test_nonroot_positions_option(real_data, tmp_path):
     a = out.read_text().splitlines()[-1].split()[:12]
     b = src.read_text().splitlines()[-1].split()[:12]
     assert [float(x) for x in a[:3]] == pytest.approx([float(x) for x in b[:3]], abs=1e-6)
+
+
+EDITS = [[], ["--fps", "30"], ["--mirror", "x"], ["--scale", "2"], ["--rotation-order", "XYZ"],
+         ["--positions"]]
+
+
+@pytest.mark.parametrize("suffix, args", [(s, a) for s in export.FORMATS for a in EDITS
+                                          if not (s == "bvh" and a == ["--positions"])])
+def test_a_clip_without_frames_converts(tmp_path, suffix, args):
+    src = tmp_path / "empty.bvh"
+    src.write_text("HIERARCHY\nROOT Hips\n{\n\tOFFSET 0 0 0\n\tCHANNELS 6 Xposition Yposition "
+                   "Zposition Zrotation Xrotation Yrotation\n\tJOINT LeftArm\n\t{\n\t\tOFFSET 1 0 0\n"
+                   "\t\tCHANNELS 3 Zrotation Xrotation Yrotation\n\t}\n\tJOINT RightArm\n\t{\n"
+                   "\t\tOFFSET -1 0 0\n\t\tCHANNELS 3 Zrotation Xrotation Yrotation\n\t}\n}\n"
+                   "MOTION\nFrames: 0\nFrame Time: 0.1\n")
+    out = tmp_path / f"out.{suffix}"
+    ok(run("convert", src, "-o", out, *args))
+    assert out.exists()
+    if suffix == "bvh":
+        assert read_bvh(out).n_frames == 0

@@ -101,6 +101,11 @@ def test_empty_motion_exports(motion):
     empty = motion.frames(slice(0, 0))
     for fmt in export.FORMATS:
         assert export.motion_bytes(empty, fmt)
+        if fmt != "bvh":
+            assert export.motion_bytes(empty, fmt, positions=True)
+    assert np.load(io.BytesIO(export.motion_bytes(empty, "npz", positions=True)))[
+        "positions"].shape == (0, motion.n_joints, 3)
+    assert json.loads(export.motion_bytes(empty, "json", positions=True))["frames"] == []
     assert export.motion_bytes(empty, "csv").decode().count("\n") == 1
 
 

@@ -149,6 +149,17 @@ def test_resample_real_clip(real_data):
     assert timing.resample(m, 120.0).n_frames == m.n_frames - 1
 
 
+def test_resample_and_sample_without_frames():
+    m = smooth_motion().frames(slice(0, 0))
+    r = timing.resample(m, 30.0)
+    assert r.n_frames == 0 and r.frame_time == 1 / 30
+    with pytest.raises(MotionError, match="no frames"):
+        timing.sample(m, [0.0])
+    one = smooth_motion().frames(slice(0, 1))
+    r = timing.resample(one, 7.0)
+    assert r.n_frames == 1 and np.array_equal(r.rotations, one.rotations)
+
+
 @pytest.mark.parametrize("fps", [0.0, -30.0, float("nan"), float("inf")])
 def test_resample_errors(fps):
     with pytest.raises(MotionError, match="fps must be a positive number"):
