@@ -184,7 +184,8 @@ EDITS = [[], ["--fps", "30"], ["--mirror", "x"], ["--scale", "2"], ["--rotation-
 def test_a_clip_without_frames_converts(tmp_path, suffix, args):
     src = tmp_path / "empty.bvh"
     src.write_text("HIERARCHY\nROOT Hips\n{\n\tOFFSET 0 0 0\n\tCHANNELS 6 Xposition Yposition "
-                   "Zposition Zrotation Xrotation Yrotation\n\tJOINT LeftArm\n\t{\n\t\tOFFSET 1 0 0\n"
+                   "Zposition Zrotation Xrotation Yrotation\n\tJOINT LeftArm\n\t{\n"
+                   "\t\tOFFSET 1 0 0\n"
                    "\t\tCHANNELS 3 Zrotation Xrotation Yrotation\n\t}\n\tJOINT RightArm\n\t{\n"
                    "\t\tOFFSET -1 0 0\n\t\tCHANNELS 3 Zrotation Xrotation Yrotation\n\t}\n}\n"
                    "MOTION\nFrames: 0\nFrame Time: 0.1\n")
