@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import io
 import json
+import zipfile
 
 import numpy as np
 import pytest
@@ -50,6 +51,13 @@ def test_npz_holds_the_motion_exactly(motion):
     assert "positions" not in z.files
     zp = np.load(io.BytesIO(export.motion_bytes(motion, "npz", positions=True)))
     assert_array_equal(zp["positions"], world_positions(motion))
+
+
+def test_npz_does_not_store_the_time_of_writing(motion):
+    # zip entries carry a timestamp: it must be a constant for the bytes to be
+    # reproducible across runs (not just within one second)
+    with zipfile.ZipFile(io.BytesIO(export.motion_bytes(motion, "npz"))) as z:
+        assert {info.date_time for info in z.infolist()} == {(1980, 1, 1, 0, 0, 0)}
 
 
 def test_outputs_are_deterministic(motion):
