@@ -75,3 +75,15 @@ def random_motion(skeleton: Skeleton, n_frames: int, rng: np.random.Generator,
     mask = skeleton.animated_translation
     tr[:, mask] = rng.normal(0, 10, (n_frames, int(mask.sum())))
     return Motion(skeleton, rot, tr, frame_time)
+
+
+def random_parents(rng: np.random.Generator, n: int) -> np.ndarray:
+    """A random tree of ``n`` joints in depth-first order (each joint's parent is the
+    previous joint or one of its ancestors), as BVH nesting requires."""
+    parents = [-1]
+    for j in range(1, n):
+        ancestors = [j - 1]
+        while parents[ancestors[-1]] != -1:
+            ancestors.append(parents[ancestors[-1]])
+        parents.append(int(ancestors[rng.integers(0, len(ancestors))]))
+    return np.array(parents, dtype=np.intp)

@@ -95,11 +95,15 @@ def _case_style(name: str, style: int) -> str:
 
 @st.composite
 def skeletons(draw, max_joints: int = 8) -> Skeleton:
-    """Random trees (``parents[j] < j`` but not necessarily depth-first), 0-6 channels
+    """Random trees (in depth-first order, as BVH nesting requires), 0-6 channels
     per joint in any order (rotations before positions, partial rotation sets),
     End Sites on some leaves, names with spaces, ':' and non-ASCII letters."""
     n = draw(st.integers(1, max_joints))
-    parents = [-1] + [draw(st.integers(0, j - 1)) for j in range(1, n)]
+    drawn = [-1] + [draw(st.integers(0, j - 1)) for j in range(1, n)]
+    # Skeletons keep BVH's depth-first joint order: relabel the random tree in pre-order.
+    order = dfs_order(drawn)
+    new_index = {old: new for new, old in enumerate(order)}
+    parents = [-1] + [new_index[drawn[old]] for old in order[1:]]
     has_kids = {p for p in parents if p >= 0}
     end_sites = [j > 0 and j not in has_kids and draw(st.booleans()) for j in range(n)]
     names = draw(st.lists(joint_names, min_size=n, max_size=n, unique=True))

@@ -514,37 +514,12 @@ def _exact(x: float) -> str:
     return np.format_float_positional(float(x) + 0.0, trim="-")
 
 
-def _depth_first(motion: Motion) -> Motion:
-    """The motion with its joints in depth-first pre-order (itself if they already are)."""
-    sk = motion.skeleton
-    order: list[int] = []
-    stack = [0]
-    while stack:
-        j = stack.pop()
-        order.append(j)
-        stack.extend(reversed(sk.children[j]))
-    if order == list(range(sk.n_joints)):
-        return motion
-    new_index = np.empty(sk.n_joints, dtype=np.intp)
-    new_index[order] = np.arange(sk.n_joints)
-    parents = np.where(sk.parents[order] < 0, -1, new_index[sk.parents[order]])
-    skeleton = Skeleton(tuple(sk.names[j] for j in order), parents, sk.offsets[order],
-                        tuple(sk.channels[j] for j in order), sk.end_sites[order])
-    return Motion(skeleton, motion.rotations[:, order], motion.translations[:, order],
-                  motion.frame_time)
-
-
 def format_bvh(motion: Motion, *, precision: int = DEFAULT_PRECISION,
                nonroot_positions: str = "replace") -> str:
-    """BVH text for a motion, in its skeleton's channel layout.
-
-    BVH nests joints, so they are written depth-first; a skeleton whose joints are in
-    another topological order (``parents[j] < j`` allows that) is written, and so read
-    back, in depth-first order.
-    """
+    """BVH text for a motion, in its skeleton's channel layout (skeletons are kept in
+    depth-first order, so joints are written in their own order)."""
     if not (isinstance(precision, (int, np.integer)) and 0 <= precision <= 17):
         raise MocapError(f"precision must be an integer from 0 to 17, got {precision!r}")
-    motion = _depth_first(motion)
     sk = motion.skeleton
     for j, name in enumerate(sk.names):
         # The reader joins a name's words with single spaces and takes a final "{" as

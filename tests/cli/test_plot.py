@@ -8,11 +8,10 @@ from pathlib import Path
 import pytest
 from click.testing import CliRunner
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "viz"))
-from vizkit import walk  # noqa: E402
+from vizkit import walk
 
-from mocapcli.cli import main  # noqa: E402
-from mocapcli.io.bvh import write_bvh  # noqa: E402
+from mocapcli.cli import main
+from mocapcli.io.bvh import write_bvh
 
 pytest.importorskip("matplotlib", reason="the plot extra is not installed")
 

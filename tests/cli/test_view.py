@@ -10,12 +10,11 @@ from pathlib import Path
 import pytest
 from click.testing import CliRunner
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "viz"))
-import vizkit  # noqa: E402
-from vizkit import walk  # noqa: E402
+import vizkit
+from vizkit import walk
 
-from mocapcli.cli import main  # noqa: E402
-from mocapcli.io.bvh import write_bvh  # noqa: E402
+from mocapcli.cli import main
+from mocapcli.io.bvh import write_bvh
 
 browser = vizkit.browser  # the fixture
 

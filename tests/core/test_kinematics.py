@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import chain_skeleton, random_motion, real_file
+from conftest import chain_skeleton, random_motion, real_file, random_parents
 from numpy.testing import assert_allclose, assert_array_equal
 from strategies import reference_fk, rotation_error
 
@@ -20,7 +20,7 @@ FK_RTOL = 1e-12
 
 
 def random_skeleton(rng, n) -> Skeleton:
-    parents = np.array([-1] + [int(rng.integers(0, j)) for j in range(1, n)])
+    parents = random_parents(rng, n)
     offsets = rng.normal(scale=20, size=(n, 3))
     chans = []
     for j in range(n):

@@ -15,13 +15,13 @@ ROT = ("Zrotation", "Xrotation", "Yrotation")
 
 
 def tree() -> Skeleton:
-    """root -> a -> a_End ; root -> b -> c ; root -> b -> d (not depth-first ordered)."""
+    """root -> a -> a_End ; root -> b -> c ; root -> b -> d (depth-first, as in BVH)."""
     return Skeleton(
-        names=("root", "a", "b", "a_End", "c", "d"),
-        parents=np.array([-1, 0, 0, 1, 2, 2]),
+        names=("root", "a", "a_End", "b", "c", "d"),
+        parents=np.array([-1, 0, 1, 0, 3, 3]),
         offsets=np.arange(18, dtype=float).reshape(6, 3),
-        channels=(POS + ROT, ROT, ("Yrotation", "Xposition"), (), ("Xrotation",), ()),
-        end_sites=np.array([False, False, False, True, False, False]),
+        channels=(POS + ROT, ROT, (), ("Yrotation", "Xposition"), ("Xrotation",), ()),
+        end_sites=np.array([False, False, True, False, False, False]),
     )
 
 
@@ -29,14 +29,14 @@ def test_fields_and_views():
     sk = tree()
     assert sk.n_joints == 6
     assert sk.n_channels == 6 + 3 + 2 + 0 + 1 + 0
-    assert sk.children == ((1, 2), (3,), (4, 5), (), (), ())
-    assert sk.rotation_orders == ("ZXY", "ZXY", "Y", "", "X", "")
+    assert sk.children == ((1, 3), (2,), (), (4, 5), (), ())
+    assert sk.rotation_orders == ("ZXY", "ZXY", "", "Y", "X", "")
     assert sk.position_axes(0) == (0, 1, 2)
-    assert sk.position_axes(2) == (0,)
+    assert sk.position_axes(3) == (0,)
     assert sk.position_axes(1) == ()
     mask = np.zeros((6, 3), dtype=bool)
     mask[0] = True
-    mask[2, 0] = True
+    mask[3, 0] = True
     assert_array_equal(sk.animated_translation, mask)
     lengths = np.linalg.norm(sk.offsets, axis=-1)
     lengths[0] = 0
@@ -45,12 +45,12 @@ def test_fields_and_views():
 
 def test_tree_queries():
     sk = tree()
-    assert sk.chain("c") == (0, 2, 4)
-    assert sk.chain("c", to="b") == (2, 4)
+    assert sk.chain("c") == (0, 3, 4)
+    assert sk.chain("c", to="b") == (3, 4)
     assert sk.chain(0) == (0,)
     with pytest.raises(MotionError, match="not an ancestor"):
         sk.chain("c", to="a")
-    assert sk.descendants("b") == (2, 4, 5)
+    assert sk.descendants("b") == (3, 4, 5)
     assert sk.descendants("root") == tuple(range(6))
     assert sk.joint_index("d") == 5
     assert sk.joint_index(3) == 3
@@ -78,6 +78,8 @@ def test_arrays_are_copied_and_read_only():
 @pytest.mark.parametrize("kwargs, message", [
     (dict(names=()), "at least one joint"),
     (dict(names=("a", "a")), "duplicate joint names: a"),
+    (dict(names=("r", "a", "b", "c"), parents=[-1, 0, 0, 1], offsets=np.zeros((4, 3)),
+          channels=((),) * 4), "depth-first order"),
     (dict(parents=[0, 0]), "first joint must be the root"),
     (dict(parents=[-1, 1]), "topological order"),
     (dict(parents=[-1, -1]), "topological order"),
@@ -120,8 +122,9 @@ def test_differences_and_builders():
     renamed = sk.with_names(("j0", "j1", "k2", "j2_End"))
     d = renamed.differences(sk)
     assert d == ["only in first: k2", "only in second: j2"]
-    reordered = Skeleton(("j0", "j2", "j1", "j2_End"), [-1, 0, 0, 1], sk.offsets, sk.channels,
-                         sk.end_sites)
+    reordered = Skeleton(("j0", "j2", "j2_End", "j1"), [-1, 0, 1, 0], sk.offsets,
+                         (sk.channels[0], sk.channels[1], (), sk.channels[2]),
+                         [False, False, True, False])
     assert reordered.differences(sk) == ["same joints in a different order"]
     reparented = Skeleton(sk.names, [-1, 0, 0, 2], sk.offsets, sk.channels, sk.end_sites)
     assert reparented.differences(sk) == ["different parents for: j2"]

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from strategies import dfs_order, motions
+from strategies import motions
 
 from mocapcli.core import quat
 from mocapcli.core.kinematics import world_positions
@@ -33,8 +33,8 @@ def test_random_motions_survive_format_and_parse(motion, mode):
     text = format_bvh(motion, precision=12, nonroot_positions=mode)
     back = parse_bvh(text, nonroot_positions=mode)
     a, b = motion.skeleton, back.skeleton
-    # the file stores joints depth-first: the same joints, possibly reordered
-    order = dfs_order(a.parents)
+    # skeletons are depth-first, so the file keeps the joint order
+    order = list(range(a.n_joints))
     assert b.names == tuple(a.names[j] for j in order)
     assert [b.names[p] if p >= 0 else None for p in b.parents] == \
         [a.names[a.parents[j]] if a.parents[j] >= 0 else None for j in order]
