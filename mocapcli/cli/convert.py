@@ -4,8 +4,15 @@ from __future__ import annotations
 
 import click
 
-from mocapcli.cli.common import format_option, input_argument, load_motion, nonroot_option, \
-    output_option, precision_option, save_motion
+from mocapcli.cli.common import (
+    format_option,
+    input_argument,
+    load_motion,
+    nonroot_option,
+    output_option,
+    precision_option,
+    save_motion,
+)
 from mocapcli.ops.transform import convert as convert_motion
 
 

@@ -4,8 +4,14 @@ from __future__ import annotations
 
 import click
 
-from mocapcli.cli.common import echo_json, input_argument, json_option, load_motion, \
-    nonroot_option, units_options
+from mocapcli.cli.common import (
+    echo_json,
+    input_argument,
+    json_option,
+    load_motion,
+    nonroot_option,
+    units_options,
+)
 from mocapcli.core.units import resolve_units
 from mocapcli.ops.compare import diff as diff_motions
 from mocapcli.ops.inspect import summarize
@@ -14,7 +20,8 @@ from mocapcli.ops.inspect import summarize
 @click.command()
 @input_argument("path")
 @json_option
-@click.option("--joints", "show_joints", is_flag=True, help="Also list every joint with its channels.")
+@click.option("--joints", "show_joints", is_flag=True,
+              help="Also list every joint with its channels.")
 @units_options
 @nonroot_option
 def info(path, as_json, show_joints, units, up, nonroot_positions):

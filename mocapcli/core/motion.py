@@ -54,7 +54,8 @@ class Motion:
         if rot.ndim != 3 or rot.shape[1:] != (J, 4):
             raise MotionError(f"rotations must have shape (T, {J}, 4), got {rot.shape}")
         if tr.shape != rot.shape[:2] + (3,):
-            raise MotionError(f"translations must have shape {rot.shape[:2] + (3,)}, got {tr.shape}")
+            raise MotionError(
+                f"translations must have shape {rot.shape[:2] + (3,)}, got {tr.shape}")
         if not (np.all(np.isfinite(rot)) and np.all(np.isfinite(tr))):
             raise MotionError("motion contains NaN or infinite values")
         norm2 = np.einsum("...i,...i->...", rot, rot)

@@ -28,7 +28,8 @@ __all__ = [
     "identity", "normalize", "mul", "inv", "inv_mul", "mul_inv", "mul_vec", "dot",
     "from_axis_angle", "to_axis_angle", "from_rotvec", "to_rotvec", "log", "exp",
     "from_euler", "to_euler", "from_matrix", "to_matrix", "slerp", "nlerp", "unroll",
-    "align_hemisphere", "angle", "between", "average", "swing_twist", "euler_components", "EULER_ORDERS",
+    "align_hemisphere", "angle", "between", "average", "swing_twist", "euler_components",
+    "EULER_ORDERS",
 ]
 
 Array = NDArray[np.float64]
@@ -127,7 +128,8 @@ def log(q: ArrayLike) -> Array:
     w = q[..., :1]
     small = n < 1e-12
     # atan2(n, w) / n tends to 1/w as n -> 0; guard the division at the pole.
-    scale = np.where(small, 1.0 / np.where(w == 0, 1.0, w), np.arctan2(n, w) / np.where(small, 1.0, n))
+    pole = 1.0 / np.where(w == 0, 1.0, w)
+    scale = np.where(small, pole, np.arctan2(n, w) / np.where(small, 1.0, n))
     return v * scale
 
 

@@ -58,7 +58,8 @@ _FRAME_TIME_RE = re.compile(r"^\s*frame\s*time\s*:\s*(\S*)\s*$", re.IGNORECASE)
 
 def _check_mode(mode: str) -> str:
     if mode not in NONROOT_MODES:
-        raise MocapError(f"nonroot_positions must be one of {', '.join(NONROOT_MODES)}, got {mode!r}")
+        raise MocapError(f"nonroot_positions must be one of {', '.join(NONROOT_MODES)}, "
+                         f"got {mode!r}")
     return mode
 
 
@@ -399,7 +400,8 @@ def parse_bvh(text: str, *, nonroot_positions: str = "replace", source: str | No
     _check_mode(nonroot_positions)
     try:
         if "\x00" in text:
-            raise BvhError("binary data, not a BVH text file", line=text[:text.index("\x00")].count("\n") + 1)
+            line = text[:text.index("\x00")].count("\n") + 1
+            raise BvhError("binary data, not a BVH text file", line=line)
         if text.startswith("\ufeff"):
             text = text[1:]
         if "\r" in text:

@@ -4,13 +4,11 @@ from __future__ import annotations
 
 import json
 import re
-import sys
 from pathlib import Path
 
 import pytest
-from click.testing import CliRunner
-
 import vizkit
+from click.testing import CliRunner
 from vizkit import walk
 
 from mocapcli.cli import main

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import chain_skeleton, random_motion, real_file, random_parents
+from conftest import chain_skeleton, random_motion, random_parents, real_file
 from numpy.testing import assert_allclose, assert_array_equal
 from strategies import reference_fk, rotation_error
 
