@@ -18,7 +18,7 @@ from mocapcli.errors import CheckFailed, MocapError
 __all__ = ["main"]
 
 #: Modules under mocapcli.cli whose ``COMMANDS`` are added to the group.
-COMMAND_MODULES = ("inspect", "convert")
+COMMAND_MODULES = ("inspect", "convert", "dtw")
 
 
 class MocapGroup(click.Group):

@@ -9,7 +9,9 @@ options).
 
 A step function returns a :class:`~mocapcli.core.motion.Motion`, or an object with a
 ``motion`` attribute (the result) and a ``report`` attribute or method (a JSON-able dict
-recorded in the manifest).
+recorded in the manifest). A step declared with ``produces_motion=False`` (e.g.
+``dtw-search``) returns only a report (its ``motion`` is None): later steps cannot use
+it as a motion and it cannot be a pipeline output file.
 
 Parameter kinds
 ---------------
@@ -37,7 +39,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from mocapcli.ops import timing, transform
+from mocapcli.ops import dtw, timing, transform
 
 __all__ = ["Param", "Step", "STEPS", "REQUIRED", "PARAM_KINDS", "register", "get_step"]
 
@@ -88,6 +90,8 @@ class Step:
     help: str
     #: The motion parameter that defaults to the previous step's result (None: none).
     motion_param: str | None = "motion"
+    #: False for report-only steps, whose result has no motion.
+    produces_motion: bool = True
     #: Parameters whose values are other motions (derived from ``params``).
     references: tuple[str, ...] = field(init=False)
 
@@ -161,3 +165,43 @@ register(Step(
      Param("order", "choice", None, "rotation order for every joint",
            choices=("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX"))),
     "The `convert` command's edits in one step: trim, fps, scale, mirror, rotation order."))
+
+# ------------------------------------------------------------------------------ dtw
+_DTW_PARAMS = (
+    Param("features", "choice", "positions", "per-frame features",
+          choices=dtw.FEATURE_KINDS),
+    Param("alpha", "float", dtw.DEFAULT_ALPHA, "weight of the velocity term (s^2)", minimum=0),
+    Param("joints", "strs", None, "feature joints (reference names)"),
+    Param("joint_map", "data", None, "reference joint -> other joint names"),
+    Param("step_pattern", "choice", "symmetric2", "DTW step pattern",
+          choices=dtw.STEP_PATTERNS),
+    Param("band", "float", None, "Sakoe-Chiba band radius, fraction of the longer clip",
+          minimum=0),
+    Param("max_slope", "int", None, "most consecutive horizontal or vertical steps",
+          minimum=1),
+    Param("rotation_metric", "choice", "chordal", "rotation distance (rotations features)",
+          choices=dtw.ROTATION_METRICS),
+    Param("units", "str", "auto", "length unit of the files (auto, m, cm, ... or m/unit)"),
+    Param("up", "choice", "auto", "up axis", choices=("auto", "y", "z")),
+)
+
+register(Step(
+    "dtw-align", dtw.align,
+    (Param("reference", "motion", help="the clip whose timeline is kept"),
+     Param("motion", "motion", help="the clip being aligned (default: the previous step)"),
+     *_DTW_PARAMS,
+     Param("smoothing", "float", None, "warp-curve knot spacing, seconds (default 0.1)",
+           minimum=0)),
+    "Time-align a clip onto a reference's timeline by dynamic time warping (`dtw-align`)."))
+
+register(Step(
+    "dtw-search", dtw.search,
+    (Param("query", "motion", help="the query clip (default: the previous step)"),
+     Param("database", "motions", help="the clips searched"),
+     Param("subsequence", "bool", False, "match the best segment inside each clip"),
+     Param("top", "int", 10, "number of matches", minimum=1),
+     Param("per_clip", "int", 1, "segments per clip with subsequence", minimum=1),
+     *_DTW_PARAMS,
+     Param("prune", "bool", True, "lower-bound pruning (same result)")),
+    "Rank clips by DTW distance to a query; a report, no motion (`dtw-search`).",
+    motion_param="query", produces_motion=False))

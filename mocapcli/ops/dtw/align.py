@@ -1,0 +1,238 @@
+"""Aligning one motion to another in time (``dtw-align``), and the warp curve."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.interpolate import PchipInterpolator
+
+from mocapcli.core.motion import Motion
+from mocapcli.errors import MotionError
+from mocapcli.ops.dtw.core import STEP_PATTERNS, DTWResult, GeodesicCost, SquaredEuclidean, \
+    dtw, path_runs
+from mocapcli.ops.dtw.features import FEATURE_KINDS, ROTATION_METRICS, FrameFeatures, \
+    frame_features, match_joints
+from mocapcli.ops.timing import sample
+
+__all__ = ["AlignResult", "align", "warp_curve", "feature_pair", "cost_provider",
+           "DEFAULT_ALPHA", "DEFAULT_SMOOTHING_S"]
+
+#: Default weight of the velocity term, in seconds squared: a velocity difference of
+#: 1 m/s counts like a pose difference of 0.1 m (rad/s and rad for rotations).
+DEFAULT_ALPHA = 0.01
+#: Default knot spacing of the warp curve, seconds of the reference.
+DEFAULT_SMOOTHING_S = 0.1
+
+
+def warp_curve(path: ArrayLike, n: int, m: int, *, knot_spacing: float = 3.0,
+               min_slope: float | None = None) -> NDArray[np.float64]:
+    """A strictly increasing, smooth warp ``w(i)``: reference frame -> source position.
+
+    Parameters
+    ----------
+    path : (L, 2) int array
+        A monotone DTW path of ``(reference frame, source frame)`` cells.
+    n, m : int
+        Frames of the reference and of the source.
+    knot_spacing : float
+        Reference frames between knots (at least 1).
+    min_slope : float, optional
+        Smallest allowed slope of the curve between knots (source frames per reference
+        frame); default 1 % of the mean slope.
+
+    The path's staircase is first reduced to the centre of the source frames matched to
+    each reference frame; a local straight-line fit over ``2 * knot_spacing`` frames
+    around each knot smooths out the half-frame jitter of the staircase (exact for
+    uniform time scaling); knots are then made strictly increasing and a monotone
+    cubic (PCHIP) through them is sampled at every reference frame. The result lies in
+    ``[0, m - 1]``.
+    """
+    path = np.asarray(path, dtype=np.intp)
+    if path.ndim != 2 or path.shape[1] != 2 or len(path) == 0:
+        raise MotionError("a warping path must be an (L, 2) array of frame pairs")
+    rows = path[:, 0]
+    starts = np.flatnonzero(np.r_[True, rows[1:] != rows[:-1]])
+    ref = rows[starts]
+    if not np.array_equal(ref, np.arange(n)):
+        raise MotionError("the warping path must visit every reference frame in order")
+    lo = np.minimum.reduceat(path[:, 1], starts)
+    hi = np.maximum.reduceat(path[:, 1], starts)
+    centre = 0.5 * (lo + hi)
+    if n == 1:
+        return centre.astype(np.float64)
+    h = max(1.0, float(knot_spacing))
+    count = max(2, int(np.ceil((n - 1) / h)) + 1)
+    knots = np.linspace(0.0, n - 1, count)
+    # Local linear fit of centre(i) on a window of half-width h around each knot.
+    i = np.arange(n, dtype=np.float64)
+    cum = [np.concatenate([[0.0], np.cumsum(v)]) for v in (np.ones(n), i, centre, i * i,
+                                                             i * centre)]
+    a = np.clip(np.ceil(knots - h - 1e-9), 0, n - 1).astype(np.intp)
+    b = np.clip(np.floor(knots + h + 1e-9), 0, n - 1).astype(np.intp) + 1
+    s0, s1, sc, s11, s1c = (c[b] - c[a] for c in cum)
+    var = s11 * s0 - s1 * s1
+    slope = np.where(var > 0, (s1c * s0 - s1 * sc) / np.where(var > 0, var, 1.0), 0.0)
+    values = (sc + slope * (knots * s0 - s1)) / s0
+    values = np.clip(values, 0.0, m - 1)
+    mean_slope = (values[-1] - values[0]) / (n - 1)
+    floor = (0.01 * mean_slope if min_slope is None else float(min_slope))
+    floor = max(floor, 1e-6)
+    # Strictly increasing knots: values - floor * knot must not decrease.
+    values = np.maximum.accumulate(values - floor * knots) + floor * knots
+    if values[-1] > m - 1:
+        top = m - 1
+        values = values[0] + (values - values[0]) * (top - values[0]) / (values[-1] - values[0])
+    curve = PchipInterpolator(knots, values)(i)
+    return np.clip(curve, 0.0, m - 1)
+
+
+def feature_pair(a: Motion, b: Motion, *, features: str = "positions",
+                 joints: Sequence[str] | None = None,
+                 joint_map: Mapping[str, str] | None = None,
+                 units: str | float = "auto", up: str = "auto",
+                 ) -> tuple[FrameFeatures, FrameFeatures]:
+    """Features of two clips on corresponding joints (``joints`` named in ``a``)."""
+    if features not in FEATURE_KINDS:
+        raise MotionError(f"unknown features {features!r}: use {' or '.join(FEATURE_KINDS)}")
+    fa = frame_features(a, kind=features, joints=joints, units=units, up=up)
+    idx_a = [a.skeleton.joint_index(n) for n in fa.joints]
+    idx_b = match_joints(a.skeleton, b.skeleton, idx_a, joint_map=joint_map)
+    fb = frame_features(b, kind=features, joints=idx_b, units=units, up=up)
+    return fa, fb
+
+
+def cost_provider(fa: FrameFeatures, fb: FrameFeatures, *, alpha: float = DEFAULT_ALPHA,
+                  rotation_metric: str = "chordal"):
+    """The frame-distance provider for two feature sets (see :mod:`.core`)."""
+    alpha = float(alpha)
+    if not (np.isfinite(alpha) and alpha >= 0):
+        raise MotionError(f"alpha must be a non-negative number, got {alpha}")
+    if rotation_metric not in ROTATION_METRICS:
+        raise MotionError(f"unknown rotation metric {rotation_metric!r}: use "
+                          f"{' or '.join(ROTATION_METRICS)}")
+    if fa.kind == "rotations" and rotation_metric == "geodesic":
+        return GeodesicCost(fa.quaternions, fb.quaternions, fa.weights, fa.velocity,
+                            fb.velocity, alpha)
+    return SquaredEuclidean(fa.stacked(alpha), fb.stacked(alpha))
+
+
+@dataclass(frozen=True, eq=False)
+class AlignResult:
+    """Result of :func:`align`.
+
+    Attributes
+    ----------
+    motion : Motion
+        The source motion retimed onto the reference: the reference's frame count and
+        frame time, the source's skeleton; frame ``i`` is the source sampled (slerp) at
+        ``warp[i]``.
+    warp : (n,) ndarray
+        Strictly increasing source frame position for every reference frame.
+    path : (L, 2) int ndarray
+        The raw DTW path, ``(reference frame, source frame)`` from ``(0, 0)`` to
+        ``(n - 1, m - 1)``.
+    local_costs : (L,) ndarray
+        Frame distance ``D`` at each path cell.
+    cost : float
+        Normalized path cost (symmetric2: total / (n + m); symmetric1: total / path
+        length), in the features' squared units (m^2 or rad^2, velocity term included).
+    total_cost : float
+        Accumulated path cost with the step weights.
+    """
+
+    motion: Motion
+    warp: NDArray[np.float64]
+    path: NDArray[np.intp]
+    local_costs: NDArray[np.float64]
+    cost: float
+    total_cost: float
+    details: dict = field(default_factory=dict)
+
+    def report(self) -> dict:
+        slopes = np.diff(self.warp)
+        h, v = path_runs(self.path)
+        return {
+            "cost": self.cost,
+            "total_cost": self.total_cost,
+            "path_length": int(len(self.path)),
+            "max_local_slope": float(slopes.max()) if slopes.size else 0.0,
+            "min_local_slope": float(slopes.min()) if slopes.size else 0.0,
+            "longest_horizontal_run": h,
+            "longest_vertical_run": v,
+            **self.details,
+        }
+
+
+def align(reference: Motion, motion: Motion, *, features: str = "positions",
+          alpha: float = DEFAULT_ALPHA, joints: Sequence[str] | None = None,
+          joint_map: Mapping[str, str] | None = None, step_pattern: str = "symmetric2",
+          band: float | None = None, max_slope: int | None = None,
+          rotation_metric: str = "chordal", smoothing: float | None = None,
+          units: str | float = "auto", up: str = "auto",
+          progress: Callable[[int, int], None] | None = None) -> AlignResult:
+    """Time-warp ``motion`` onto ``reference``'s timeline by dynamic time warping.
+
+    Parameters
+    ----------
+    reference : Motion
+        Sets the timeline: the result has its frame count and frame time.
+    motion : Motion
+        The clip being aligned; its skeleton may differ from the reference's when the
+        joints correspond (same names, structural roles, or ``joint_map``).
+    features : ``"positions"`` (default) or ``"rotations"``
+        See :mod:`mocapcli.ops.dtw.features`.
+    alpha : float
+        Weight of the velocity term (s^2), ``D = d(pose) + alpha d(velocity)``.
+    joints : joint names of the reference, optional
+        Feature joints (default: the key joints for positions, Lee et al.'s for rotations).
+    joint_map : mapping, optional
+        Reference joint name -> motion joint name, for differing skeletons.
+    step_pattern : ``"symmetric2"`` (default, normalized by n + m) or ``"symmetric1"``
+    band : float, optional
+        Sakoe-Chiba radius as a fraction of the longer clip, slanted along the diagonal.
+    max_slope : int, optional
+        At most this many consecutive horizontal or vertical path steps.
+    rotation_metric : ``"chordal"`` (default) or ``"geodesic"`` (rotations only)
+    smoothing : float, optional
+        Knot spacing of the warp curve in seconds of the reference (default 0.1 s, at
+        least one frame).
+    units, up : as in :func:`mocapcli.core.units.resolve_units`, for both clips.
+    progress : callable(done, total), optional
+
+    Returns
+    -------
+    AlignResult
+        ``.motion`` (aligned clip), ``.warp`` (reference frame -> source frame
+        position), ``.path`` (raw DTW path), ``.cost``, ``.total_cost``, ``.report()``.
+    """
+    if step_pattern not in STEP_PATTERNS:
+        raise MotionError(f"unknown step pattern {step_pattern!r}: use "
+                          f"{' or '.join(STEP_PATTERNS)}")
+    fa, fb = feature_pair(reference, motion, features=features, joints=joints,
+                          joint_map=joint_map, units=units, up=up)
+    cost = cost_provider(fa, fb, alpha=alpha, rotation_metric=rotation_metric)
+    result: DTWResult = dtw(cost, step_pattern=step_pattern, band=band, max_slope=max_slope,
+                            progress=progress)
+    n, m = reference.n_frames, motion.n_frames
+    spacing_s = DEFAULT_SMOOTHING_S if smoothing is None else float(smoothing)
+    if not (np.isfinite(spacing_s) and spacing_s >= 0):
+        raise MotionError(f"smoothing must be a non-negative number of seconds, got {spacing_s}")
+    knot_spacing = max(1.0, spacing_s / reference.frame_time)
+    warp = warp_curve(result.path, n, m, knot_spacing=knot_spacing)
+    rotations, translations = sample(motion, warp)
+    aligned = Motion(motion.skeleton, rotations, translations, reference.frame_time)
+    local = cost.cells(result.path[:, 0], result.path[:, 1])
+    details = {
+        "normalization": "n + m" if step_pattern == "symmetric2" else "path length",
+        "reference_frames": n, "motion_frames": m, "output_frames": n,
+        "frame_time": reference.frame_time,
+        "features": features, "feature_units": fa.units, "joints": list(fa.joints),
+        "motion_joints": list(fb.joints), "alpha": float(alpha),
+        "rotation_metric": rotation_metric if features == "rotations" else None,
+        "step_pattern": step_pattern, "band": band, "max_slope": max_slope,
+        "smoothing_s": spacing_s,
+    }
+    return AlignResult(aligned, warp, result.path, local, result.cost, result.total, details)

@@ -1,0 +1,657 @@
+"""Dynamic time warping on feature sequences: cost matrices, DP, path, lower bounds.
+
+The frame distance is ``D(i, j) = ||x_i - y_j||^2`` on stacked features (or a
+callable block provider, e.g. squared geodesic angles). Nothing here knows motion.
+
+Cost matrices are computed in row blocks with one matrix product each
+(``||a||^2 + ||b||^2 - 2 a b^T``, folded into the product by augmenting the features),
+only over the columns the band allows, and are thrown away once the DP has used them:
+memory is ``O(n * band)`` (one byte or two per cell for the backtracking flags).
+
+The DP runs row by row, each row vectorized. The vertical and diagonal predecessors
+come from the previous row; the horizontal recurrence ``C(j) = min(t(j), C(j-1) + D(j))``
+is a sequential scan, solved exactly with prefix sums:
+``C(j) = S(j) + min_{k <= j} (t(k) - S(k))``, ``S`` the running sum of ``D`` along the
+row, so it is one ``minimum.accumulate``. (Cells reached without a horizontal step take
+``t(j)`` itself, so their values carry no prefix-sum rounding.) With a slope constraint
+(at most ``P`` consecutive horizontal or vertical steps) the run lengths are DP states:
+``P`` vertical states carried between rows and ``P`` shifted sums along the row.
+
+Step patterns
+-------------
+``symmetric1``
+    ``C = D + min(C(i-1,j-1), C(i-1,j), C(i,j-1))``; the normalized cost is the mean of
+    ``D`` along the path (total / path length).
+``symmetric2``
+    ``C = min(C(i-1,j-1) + 2D, C(i-1,j) + D, C(i,j-1) + D)`` with the start cell weighted
+    2, so the weights along any path sum to ``n + m``; the normalized cost (total /
+    (n + m)) is a weighted mean of ``D`` and does not depend on the clip lengths.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.ndimage import maximum_filter1d, minimum_filter1d
+
+from mocapcli.errors import MotionError
+
+__all__ = ["STEP_PATTERNS", "DTWResult", "SquaredEuclidean", "GeodesicCost", "band_limits",
+           "dtw", "dtw_distance", "lb_keogh", "path_runs"]
+
+STEP_PATTERNS = ("symmetric1", "symmetric2")
+
+Progress = Callable[[int, int], None] | None
+
+#: Cells per cost block (8 bytes each): large enough for efficient matrix products,
+#: small enough to stay in memory for any band.
+_BLOCK_CELLS = 1 << 20
+#: Relaxation passes of the horizontal recurrence before falling back to a full scan.
+_RELAX_PASSES = 4
+
+
+# ------------------------------------------------------------------ cost providers
+class SquaredEuclidean:
+    """Squared Euclidean frame distances between the rows of ``x (n, F)`` and ``y (m, F)``.
+
+    Both are centred on their joint mean first (the result is the same, the
+    cancellation in ``||a||^2 + ||b||^2 - 2 a.b`` smaller); negative round-off is
+    clipped to 0.
+    """
+
+    def __init__(self, x: ArrayLike, y: ArrayLike):
+        x = np.asarray(x, dtype=np.float64)
+        y = np.asarray(y, dtype=np.float64)
+        if x.ndim != 2 or y.ndim != 2 or x.shape[1] != y.shape[1]:
+            raise MotionError(f"feature arrays must be (n, F) and (m, F), got {x.shape} "
+                              f"and {y.shape}")
+        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
+            raise MotionError("features contain NaN or infinite values")
+        centre = (x.sum(axis=0) + y.sum(axis=0)) / (len(x) + len(y))
+        x = x - centre
+        y = y - centre
+        self.x, self.y = x, y
+        self.n, self.m = len(x), len(y)
+        # [x, |x|^2, 1] . [-2y, 1, |y|^2] = |x|^2 + |y|^2 - 2 x.y in one product.
+        self._a = np.hstack([x, np.einsum("ij,ij->i", x, x)[:, None], np.ones((self.n, 1))])
+        self._b = np.hstack([-2.0 * y, np.ones((self.m, 1)), np.einsum("ij,ij->i", y, y)[:, None]])
+
+    def block(self, i0: int, i1: int, j0: int, j1: int) -> NDArray[np.float64]:
+        out = self._a[i0:i1] @ self._b[j0:j1].T
+        return np.maximum(out, 0.0, out=out)
+
+    def cells(self, i: NDArray[np.intp], j: NDArray[np.intp]) -> NDArray[np.float64]:
+        d = self.x[i] - self.y[j]
+        return np.einsum("ij,ij->i", d, d)
+
+
+class GeodesicCost:
+    """Weighted squared geodesic angles between per-joint unit quaternions, plus
+    ``alpha`` times squared Euclidean velocity distances.
+
+    ``qa (n, K, 4)``, ``qb (m, K, 4)``, ``weights (K,)``; ``va (n, G)``, ``vb (m, G)``.
+    The angle is ``2 acos|<q_a, q_b>|`` from per-joint dot products (one batched matrix
+    product per block).
+    """
+
+    def __init__(self, qa: ArrayLike, qb: ArrayLike, weights: ArrayLike,
+                 va: ArrayLike, vb: ArrayLike, alpha: float):
+        self._qa = np.ascontiguousarray(np.moveaxis(np.asarray(qa, dtype=np.float64), 1, 0))
+        self._qb = np.ascontiguousarray(np.moveaxis(np.asarray(qb, dtype=np.float64), 1, 2)
+                                        .transpose(1, 2, 0))  # (K, 4, m)
+        self._w = np.asarray(weights, dtype=np.float64)
+        self.n, self.m = self._qa.shape[1], self._qb.shape[2]
+        self._vel = SquaredEuclidean(np.sqrt(alpha) * np.asarray(va),
+                                     np.sqrt(alpha) * np.asarray(vb)) if alpha else None
+
+    def _angles(self, dots: NDArray) -> NDArray:
+        np.abs(dots, out=dots)
+        np.minimum(dots, 1.0, out=dots)
+        theta = np.arccos(dots, out=dots)
+        theta *= 2.0
+        return np.square(theta, out=theta)
+
+    def block(self, i0: int, i1: int, j0: int, j1: int) -> NDArray[np.float64]:
+        dots = np.matmul(self._qa[:, i0:i1], self._qb[:, :, j0:j1])
+        out = np.tensordot(self._w, self._angles(dots), axes=(0, 0))
+        if self._vel is not None:
+            out += self._vel.block(i0, i1, j0, j1)
+        return out
+
+    def cells(self, i: NDArray[np.intp], j: NDArray[np.intp]) -> NDArray[np.float64]:
+        dots = np.einsum("kic,kci->ki", self._qa[:, i], self._qb[:, :, j])
+        out = self._w @ self._angles(dots)
+        if self._vel is not None:
+            out += self._vel.cells(i, j)
+        return out
+
+
+# ----------------------------------------------------------------------- the band
+def band_limits(n: int, m: int, band: float | None = None, *, max_slope: int | None = None,
+                ) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """Inclusive column range ``[lo[i], hi[i]]`` of every row.
+
+    ``band`` is a Sakoe-Chiba radius as a fraction of the longer clip, slanted along the
+    line from ``(0, 0)`` to ``(n-1, m-1)``: ``|j - i (m-1)/(n-1)| <= r`` with
+    ``r = band * max(n, m)``, widened if needed so that consecutive rows overlap (a
+    path always exists). ``None`` allows every cell.
+    """
+    if band is None:
+        return np.zeros(n, dtype=np.intp), np.full(n, m - 1, dtype=np.intp)
+    band = float(band)
+    if not (np.isfinite(band) and band >= 0):
+        raise MotionError(f"band must be a non-negative fraction, got {band}")
+    slope = (m - 1) / (n - 1) if n > 1 else float(m)
+    r = max(band * max(n, m), 0.5 * slope + 0.5, 1.0)
+    if max_slope is not None:
+        # Rows must leave room for P-step runs; keep the band at least one run wide.
+        r = max(r, float(max_slope))
+    centre = np.arange(n) * slope if n > 1 else np.zeros(1)
+    lo = np.clip(np.ceil(centre - r - 1e-9), 0, m - 1).astype(np.intp)
+    hi = np.clip(np.floor(centre + r + 1e-9), 0, m - 1).astype(np.intp)
+    lo[0], hi[-1] = 0, m - 1
+    return lo, hi
+
+
+# ------------------------------------------------------------------------ results
+@dataclass(frozen=True, eq=False)
+class DTWResult:
+    """Result of :func:`dtw`.
+
+    ``total``: accumulated cost of the best path (step weights included).
+    ``cost``: normalized cost (symmetric2: total / (n + matched length); symmetric1:
+    total / path length; ``nan`` when no path was traced).
+    ``path``: ``(L, 2)`` int array of ``(i, j)`` cells from start to end (or None).
+    ``start``, ``end``: first and last column of the path (subsequence matches).
+    ``last_row``: ``(m,)`` accumulated costs of the last row (subsequence only).
+    """
+
+    total: float
+    cost: float
+    path: NDArray[np.intp] | None
+    start: int
+    end: int
+    n: int
+    m: int
+    step_pattern: str
+    last_row: NDArray[np.float64] | None = None
+    _tracer: Callable[[int], NDArray[np.intp]] | None = field(default=None, repr=False)
+
+    def trace(self, end: int) -> NDArray[np.intp]:
+        """The best path ending at column ``end`` of the last row (subsequence matches:
+        any end whose ``last_row`` cost is finite)."""
+        if self._tracer is None:
+            raise MotionError("this result kept no backtracking information")
+        if not np.isfinite(self.last_row[end] if self.last_row is not None else self.total):
+            raise MotionError(f"no path ends at column {end}")
+        return self._tracer(int(end))
+
+
+# ----------------------------------------------------------------------- the DP
+def _blocks(n: int, lo: NDArray, hi: NDArray):
+    """Row blocks ``(i0, i1, j0, j1)``: each block's cost matrix covers the columns its
+    rows' bands span, and stays near ``_BLOCK_CELLS`` cells (a steep or narrow band gets
+    short blocks, so few cells outside the band are computed)."""
+    width = int((hi - lo).max()) + 1
+    i0 = 0
+    while i0 < n:
+        rows = max(1, min(n - i0, _BLOCK_CELLS // width))
+        i1 = i0 + rows
+        # Columns spanned grow with the rows; keep at most about twice the band computed.
+        while i1 - i0 > 8 and (hi[i1 - 1] - lo[i0] + 1) > 2 * width:
+            i1 = i0 + max(8, (i1 - i0) // 2)
+        yield i0, i1, int(lo[i0]), int(hi[i1 - 1]) + 1
+        i0 = i1
+
+
+class _Flags:
+    """Backtracking flags, one row of the band per DP row (int8/bool: O(n * band))."""
+
+    def __init__(self, n: int, width: int, names: tuple[str, ...], dtypes: tuple):
+        for name, dt in zip(names, dtypes):
+            setattr(self, name, np.zeros((n, width), dtype=dt))
+
+
+def _horizontal(out, t, dr, cand, mask, horiz, s, u, cm):
+    """Solve ``C(j) = min(t(j), C(j-1) + D(j))`` in place (``out`` starts as ``t``).
+
+    If no cell improves by one horizontal step from ``t``, none improves by a chain of
+    them, so one vectorized test usually settles the row. Otherwise a few relaxation
+    passes (each extends runs by one step, with exact sums) or, for long runs, the
+    prefix-sum scan ``C(j) = S(j) + min_{k<=j} (t(k) - S(k))``.
+    """
+    w = len(out)
+    if w > 1:
+        for _ in range(_RELAX_PASSES):
+            np.add(out[:-1], dr[1:], out=cand)
+            np.less(cand, out[1:], out=mask)
+            if not mask.any():
+                break
+            np.copyto(out[1:], cand, where=mask)
+        else:
+            np.cumsum(dr, out=s)
+            np.subtract(t, s, out=u)
+            np.minimum.accumulate(u, out=cm)
+            np.add(cm, s, out=out)
+            # Cells not reached horizontally keep t exactly (no prefix-sum rounding).
+            np.less_equal(u[1:], cm[:-1], out=mask)
+            np.copyto(out[1:], t[1:], where=mask)
+            out[0] = t[0]
+            np.add(out[:-1], dr[1:], out=cand)
+        if horiz is not None:
+            np.less(cand, t[1:], out=horiz[1:])
+    if horiz is not None:
+        horiz[0] = False
+
+
+def _dp_free(cost, n, m, lo, hi, wd, subsequence, want_path, progress, bound):
+    """symmetric1 (wd=1) / symmetric2 (wd=2) without a slope constraint.
+
+    ``bound``: cells whose accumulated cost exceeds it cannot lie on a path cheaper than
+    it and are dropped (PrunedDTW, Silva & Batista 2016); each row then only spans the
+    columns still reachable, ``[first, last]`` finite of the row above (plus the
+    horizontal run to its right that stays under the bound).
+    """
+    width = int((hi - lo).max()) + 1
+    shift = int(np.diff(lo).max()) if n > 1 else 0
+    size = width + shift + 3
+    inf = np.inf
+    prev = np.full(size, inf)
+    cur = np.full(size, inf)
+    t = np.empty(width)
+    work = [np.empty(width) for _ in range(4)]
+    mask = np.empty(width, dtype=bool)
+    flags = _Flags(n, width, ("vert", "horiz"), (bool, bool)) if want_path else None
+    first = last = 0          # finite columns of the previous row (absolute)
+    for i0, i1, j0, j1 in _blocks(n, lo, hi):
+        block = cost.block(i0, i1, j0, j1)
+        for i in range(i0, i1):
+            base = int(lo[i])
+            if i == 0:
+                a, b = (base, int(hi[0])) if subsequence else (0, 0)
+            else:
+                a, b = max(base, first), min(int(hi[i]), last + 1)
+            w = b - a + 1
+            q = a - base                       # buffer offset of column a (minus 1)
+            dr = block[i - i0, a - j0:b - j0 + 1]
+            tw = t[:w]
+            if i == 0:
+                np.multiply(dr, wd, out=tw)
+            else:
+                pq = a - int(lo[i - 1])         # previous row's buffer index of column a
+                diag = prev[pq:pq + w]
+                up = prev[pq + 1:pq + 1 + w]
+                fv = flags.vert[i, q:q + w] if flags is not None else None
+                if wd == 2:
+                    np.add(diag, dr, out=tw)
+                    if fv is not None:
+                        np.less(up, tw, out=fv)
+                    np.minimum(tw, up, out=tw)
+                else:
+                    if fv is not None:
+                        np.less(up, diag, out=fv)
+                    np.minimum(diag, up, out=tw)
+                tw += dr
+            out = cur[1 + q:1 + q + w]
+            out[:] = tw
+            _horizontal(out, tw, dr, work[0][:w - 1], mask[:w - 1],
+                        flags.horiz[i, q:q + w] if flags is not None else None,
+                        work[1][:w], work[2][:w], work[3][:w])
+            # Extend to the right by horizontal steps only while under the bound.
+            e = b
+            top = int(hi[i])
+            if e < top and out[-1] <= bound:
+                step = 32
+                while e < top:
+                    stop = min(top, e + step)
+                    seg = cur[2 + e - base:2 + stop - base]
+                    np.cumsum(block[i - i0, e + 1 - j0:stop + 1 - j0], out=seg)
+                    seg += cur[1 + e - base]
+                    if flags is not None:
+                        flags.horiz[i, e + 1 - base:stop + 1 - base] = True
+                    over = np.flatnonzero(seg > bound)
+                    if over.size:
+                        seg[over[0]:] = inf
+                        e = e + 1 + int(over[0])
+                        break
+                    e = stop
+                    step *= 2
+            row = cur[1 + q:2 + e - base]
+            if bound < inf:
+                np.copyto(row, inf, where=row > bound)
+            finite = np.flatnonzero(row < inf)
+            if finite.size == 0:
+                return np.full(int(hi[-1] - lo[-1]) + 1, inf), flags
+            first, last = a + int(finite[0]), a + int(finite[-1])
+            # Cells just outside [first, last] must read as unreachable in the next row.
+            cur[first - base] = inf
+            cur[2 + last - base] = inf
+            prev, cur = cur, prev
+        if progress is not None:
+            progress(i1, n)
+    row = np.full(int(hi[-1] - lo[-1]) + 1, inf)
+    base = int(lo[-1])
+    row[first - base:last - base + 1] = prev[1 + first - base:2 + last - base]
+    return row, flags
+
+
+def _upper_bound(cost, n, m, wd, max_slope, band):
+    """Cost of the staircase path along the band's centre line: a feasible path, so
+    the optimum is at most this (a hair more, for round-off in another summation order)."""
+    if m >= n:
+        j = np.arange(m)
+        i = np.rint(j * ((n - 1) / (m - 1)) if m > 1 else np.zeros(1)).astype(np.intp)
+    else:
+        i = np.arange(n)
+        j = np.rint(i * ((m - 1) / (n - 1))).astype(np.intp)
+    path = np.stack([i, j], axis=1)
+    if max_slope is not None and max(path_runs(path)) > max_slope:
+        return np.inf
+    d = cost.cells(i, j)
+    diagonal = np.all(np.diff(path, axis=0) == 1, axis=1)
+    total = wd * d[0] + np.sum(np.where(diagonal, wd, 1) * d[1:])
+    return float(total) * (1 + 1e-9) + 1e-300
+
+
+def _dp_slope(cost, n, m, lo, hi, wd, subsequence, want_path, progress, P):
+    """symmetric1/2 with at most ``P`` consecutive horizontal or vertical steps."""
+    width = int((hi - lo).max()) + 1
+    shift = int(np.diff(lo).max()) if n > 1 else 0
+    size = width + shift + 2
+    inf = np.inf
+
+    def buf():
+        return np.full(size, inf)
+
+    c_prev, c_cur = buf(), buf()          # best arrival, any step
+    a_prev, a_cur = buf(), buf()          # best arrival not by a vertical step
+    v_prev = [buf() for _ in range(P)]    # arrival by exactly k+1 vertical steps
+    v_cur = [buf() for _ in range(P)]
+    e = np.empty(width)
+    h = np.empty(width)
+    run = np.empty(width)
+    cd = np.empty(width)
+    better = np.empty(width, dtype=bool)
+    flags = (_Flags(n, width, ("ce", "ch", "ah", "callh"), (np.int8, np.int8, bool, bool))
+             if want_path else None)
+    wprev = 0
+    for i0, i1, j0, j1 in _blocks(n, lo, hi):
+        block = cost.block(i0, i1, j0, j1)
+        for i in range(i0, i1):
+            a, b = int(lo[i]), int(hi[i])
+            w = b - a + 1
+            dr = block[i - i0, a - j0:b - j0 + 1]
+            ew, hw, rw, cdw, bw = e[:w], h[:w], run[:w], cd[:w], better[:w]
+            ce = flags.ce[i, :w] if flags is not None else np.empty(w, dtype=np.int8)
+            if i == 0:
+                if subsequence:
+                    np.multiply(dr, wd, out=cdw)
+                else:
+                    cdw.fill(inf)
+                    cdw[0] = wd * dr[0]
+                ew[:] = cdw
+                ce.fill(-1)
+                for k in range(P):
+                    v_cur[k][1:1 + w] = inf
+            else:
+                d = a - int(lo[i - 1])
+                top = d + w + 1
+                if top > wprev + 1:
+                    for arr in (c_prev, a_prev, *v_prev):
+                        arr[wprev + 1:top] = inf
+                np.multiply(dr, wd, out=cdw)
+                cdw += c_prev[d:d + w]
+                ew[:] = cdw
+                ce.fill(0)
+                # Vertical runs: V_1 from the non-vertical arrival above, V_k from V_{k-1}.
+                np.add(a_prev[d + 1:d + 1 + w], dr, out=v_cur[0][1:1 + w])
+                for k in range(1, P):
+                    np.add(v_prev[k - 1][d + 1:d + 1 + w], dr, out=v_cur[k][1:1 + w])
+                for k in range(P):
+                    vk = v_cur[k][1:1 + w]
+                    np.less(vk, ew, out=bw)
+                    np.copyto(ew, vk, where=bw)
+                    ce[bw] = k + 1
+            # Horizontal runs of k = 1..P steps, each ending here, from E k cells left.
+            hw.fill(inf)
+            rw.fill(inf)
+            ch = flags.ch[i, :w] if flags is not None else np.empty(w, dtype=np.int8)
+            ch.fill(0)
+            for k in range(1, P + 1):
+                if k > w - 1:
+                    break
+                # run_k(j) = run_{k-1}(j-1) + D(j), run_1(j) = E(j-1) + D(j)
+                src = ew if k == 1 else rw
+                rw[k:] = src[k - 1:w - 1] + dr[k:]
+                rw[:k] = inf
+                np.less(rw, hw, out=bw)
+                np.copyto(hw, rw, where=bw)
+                ch[bw] = k
+            acur = a_cur[1:1 + w]
+            ccur = c_cur[1:1 + w]
+            ah = flags.ah[i, :w] if flags is not None else np.empty(w, dtype=bool)
+            callh = flags.callh[i, :w] if flags is not None else np.empty(w, dtype=bool)
+            np.less(hw, cdw, out=ah)
+            np.minimum(cdw, hw, out=acur)
+            np.less(hw, ew, out=callh)
+            np.minimum(ew, hw, out=ccur)
+            c_prev, c_cur = c_cur, c_prev
+            a_prev, a_cur = a_cur, a_prev
+            v_prev, v_cur = v_cur, v_prev
+            wprev = w
+        if progress is not None:
+            progress(i1, n)
+    last = c_prev[1:1 + int(hi[-1] - lo[-1]) + 1].copy()
+    return last, flags
+
+
+def _trace_free(flags, lo, i, j):
+    cells = []
+    while True:
+        cells.append((i, j))
+        k = j - lo[i]
+        if flags.horiz[i, k]:
+            j -= 1
+        elif i == 0:
+            break
+        elif flags.vert[i, k]:
+            i -= 1
+        else:
+            i -= 1
+            j -= 1
+    return cells[::-1]
+
+
+def _trace_slope(flags, lo, i, j):
+    cells = [(i, j)]
+    state = "all"
+    while True:
+        k = j - lo[i]
+        if state in ("all", "a"):
+            horizontal = flags.callh[i, k] if state == "all" else flags.ah[i, k]
+            if horizontal:
+                for _ in range(int(flags.ch[i, k])):
+                    j -= 1
+                    cells.append((i, j))
+                state = "e"
+                continue
+            if state == "all":
+                state = "e"
+                continue
+            if i == 0:
+                break
+            i, j = i - 1, j - 1
+            cells.append((i, j))
+            state = "all"
+            continue
+        code = int(flags.ce[i, k])
+        if code < 0:
+            break
+        if code == 0:
+            i, j = i - 1, j - 1
+            cells.append((i, j))
+            state = "all"
+        else:
+            for _ in range(code):
+                i -= 1
+                cells.append((i, j))
+            state = "a"
+    return cells[::-1]
+
+
+def dtw(cost, *, step_pattern: str = "symmetric2", band: float | None = None,
+        max_slope: int | None = None, subsequence: bool = False, path: bool = True,
+        bound: float | None = None, progress: Progress = None) -> DTWResult:
+    """Best monotone path through the frame-distance matrix of a cost provider.
+
+    Parameters
+    ----------
+    cost : SquaredEuclidean, GeodesicCost, or any object with ``n``, ``m`` and
+        ``block(i0, i1, j0, j1) -> (i1-i0, j1-j0) ndarray`` (non-negative).
+    step_pattern : ``"symmetric1"`` or ``"symmetric2"`` (see the module docstring)
+    band : float, optional
+        Slanted Sakoe-Chiba radius as a fraction of the longer sequence (not with
+        ``subsequence``).
+    max_slope : int, optional
+        At most this many consecutive horizontal or vertical steps.
+    subsequence : bool
+        Free start and end along the second sequence (Mueller 2007): the first sequence
+        is matched to its best segment of the second.
+    path : bool
+        Trace the path (stores the backtracking flags, ``O(n * band)`` bytes).
+    bound : float, optional
+        Only paths with accumulated cost at most this are wanted (e.g. the K-th best so
+        far in a search); cells above it are pruned and, if no path is under it, the
+        result's ``total`` is ``inf``. Default: the cost of the band's centre path, which
+        prunes without changing the result.
+    progress : callable(done_rows, total_rows), optional
+    """
+    if step_pattern not in STEP_PATTERNS:
+        raise MotionError(f"unknown step pattern {step_pattern!r}: use "
+                          f"{' or '.join(STEP_PATTERNS)}")
+    n, m = int(cost.n), int(cost.m)
+    if n < 1 or m < 1:
+        raise MotionError("dynamic time warping needs non-empty sequences")
+    if max_slope is not None:
+        max_slope = int(max_slope)
+        if max_slope < 1:
+            raise MotionError(f"max slope must be at least 1, got {max_slope}")
+        if not subsequence and (m - 1 > (max_slope + 1) * (n - 1) + max_slope
+                                or n - 1 > (max_slope + 1) * (m - 1) + max_slope):
+            raise MotionError(f"clips of {n} and {m} frames cannot be aligned with at most "
+                              f"{max_slope} consecutive horizontal or vertical steps")
+    if subsequence and band is not None:
+        raise MotionError("a band does not apply to subsequence matching (free start and end)")
+    lo, hi = band_limits(n, m, band, max_slope=max_slope)
+    wd = 2 if step_pattern == "symmetric2" else 1
+    want = path or subsequence
+    if max_slope is None:
+        prune = np.inf if subsequence or not hasattr(cost, "cells") else \
+            _upper_bound(cost, n, m, wd, max_slope, band)
+        if bound is not None:
+            prune = min(prune, float(bound))
+        last, flags = _dp_free(cost, n, m, lo, hi, wd, subsequence, want, progress, prune)
+    else:
+        last, flags = _dp_slope(cost, n, m, lo, hi, wd, subsequence, want, progress, max_slope)
+    if subsequence:
+        end = int(np.argmin(last))
+        total = float(last[end])
+    else:
+        end = m - 1
+        total = float(last[-1])
+    if not np.isfinite(total):
+        if bound is not None and np.isfinite(bound):
+            return DTWResult(np.inf, np.inf, None, 0, end, n, m, step_pattern,
+                             last if subsequence else None)
+        raise MotionError("no warping path satisfies the band and slope constraints")
+    cells = None
+    start = 0
+    cost_norm = float("nan")
+    tracer = None
+    if want:
+        trace = _trace_free if max_slope is None else _trace_slope
+
+        def tracer(column: int) -> NDArray[np.intp]:
+            return np.asarray(trace(flags, lo, n - 1, column), dtype=np.intp)
+
+        cells = tracer(end)
+        start = int(cells[0, 1])
+        matched = end - start + 1
+        cost_norm = total / (n + matched) if wd == 2 else total / len(cells)
+    elif wd == 2:
+        cost_norm = total / (n + m)
+    return DTWResult(total, cost_norm, cells if path else None, start, end, n, m,
+                     step_pattern, last if subsequence else None,
+                     tracer if subsequence else None)
+
+
+def dtw_distance(x: ArrayLike, y: ArrayLike, *, step_pattern: str = "symmetric1",
+                 band: float | None = None, max_slope: int | None = None) -> float:
+    """Accumulated DTW cost between feature sequences ``x (n, F)`` and ``y (m, F)`` with
+    squared Euclidean frame distances (no path traced). With ``symmetric1`` and no band
+    this is the square of ``dtaidistance.dtw_ndim.distance(x, y)``."""
+    return dtw(SquaredEuclidean(x, y), step_pattern=step_pattern, band=band,
+               max_slope=max_slope, path=False).total
+
+
+def path_runs(path: NDArray[np.intp]) -> tuple[int, int]:
+    """Longest run of consecutive horizontal and of vertical steps in a path."""
+    steps = np.diff(path, axis=0)
+    out = []
+    for kind in ((0, 1), (1, 0)):
+        same = np.all(steps == kind, axis=1).astype(np.int8)
+        if not same.any():
+            out.append(0)
+            continue
+        edges = np.diff(np.concatenate([[0], same, [0]]))
+        out.append(int((np.flatnonzero(edges == -1) - np.flatnonzero(edges == 1)).max()))
+    return out[0], out[1]
+
+
+# ------------------------------------------------------------------ lower bounds
+def _envelope(y: NDArray, lo: NDArray, hi: NDArray) -> tuple[NDArray, NDArray]:
+    """Per row ``i``: min and max of ``y`` over a window of fixed width starting at
+    ``lo[i]`` that contains ``[lo[i], hi[i]]`` (a superset keeps the bound valid)."""
+    width = int((hi - lo).max()) + 1
+    if width >= len(y):
+        return (np.broadcast_to(y.min(axis=0), (len(lo), y.shape[1])),
+                np.broadcast_to(y.max(axis=0), (len(lo), y.shape[1])))
+    origin = -(width // 2)
+    low = minimum_filter1d(y, width, axis=0, mode="nearest", origin=origin)
+    high = maximum_filter1d(y, width, axis=0, mode="nearest", origin=origin)
+    return low[lo], high[lo]
+
+
+def _keogh(x: NDArray, low: NDArray, high: NDArray) -> float:
+    above = np.maximum(x - high, 0.0)
+    below = np.maximum(low - x, 0.0)
+    return float(np.einsum("ij,ij->", above, above) + np.einsum("ij,ij->", below, below))
+
+
+def lb_keogh(x: ArrayLike, y: ArrayLike, *, band: float | None = None,
+             max_slope: int | None = None, subsequence: bool = False) -> float:
+    """A lower bound of the accumulated DTW cost (either step pattern) on squared
+    Euclidean features, without the DP.
+
+    Every row ``i`` of any admissible path touches some column ``j`` in its band, so
+    ``sum_i dist(x_i, envelope of y over the band)^2`` bounds the cost (LB_Keogh, with
+    the slanted band); for full alignments every column is touched too, and the larger
+    of the two directions is returned. Step weights are at least 1, so the bound holds
+    for ``symmetric2`` as well.
+    """
+    x = np.asarray(x, dtype=np.float64)
+    y = np.asarray(y, dtype=np.float64)
+    n, m = len(x), len(y)
+    if subsequence:
+        lo, hi = np.zeros(n, dtype=np.intp), np.full(n, m - 1, dtype=np.intp)
+        return _keogh(x, *_envelope(y, lo, hi))
+    lo, hi = band_limits(n, m, band, max_slope=max_slope)
+    forward = _keogh(x, *_envelope(y, lo, hi))
+    cols = np.arange(m)
+    lo_t = np.searchsorted(hi, cols, side="left").astype(np.intp)
+    hi_t = (np.searchsorted(lo, cols, side="right") - 1).astype(np.intp)
+    backward = _keogh(y, *_envelope(x, lo_t, hi_t))
+    return max(forward, backward)

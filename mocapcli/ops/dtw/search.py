@@ -1,0 +1,206 @@
+"""Ranking clips (or segments of clips) by DTW distance to a query (``dtw-search``)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from mocapcli.core.motion import Motion
+from mocapcli.errors import MotionError
+from mocapcli.ops.dtw.align import DEFAULT_ALPHA, cost_provider
+from mocapcli.ops.dtw.core import STEP_PATTERNS, dtw, lb_keogh
+from mocapcli.ops.dtw.features import FEATURE_KINDS, frame_features, match_joints
+
+__all__ = ["Match", "SearchResult", "search"]
+
+
+@dataclass(frozen=True)
+class Match:
+    """One ranked clip or segment.
+
+    ``cost``: normalized DTW cost (whole clips: as in :func:`~.align.align`;
+    subsequences: total / (w n), ``w`` the diagonal step weight and ``n`` the query
+    length, i.e. per query frame). ``start``/``end``: first and last matched frame of
+    the clip (inclusive). ``lower_bound``: the LB_Keogh bound it had, normalized alike.
+    """
+
+    rank: int
+    name: str
+    index: int
+    cost: float
+    start: int
+    end: int
+    frames: int
+    lower_bound: float
+
+
+@dataclass(frozen=True, eq=False)
+class SearchResult:
+    """Result of :func:`search`: the matches (best first) and pruning statistics."""
+
+    matches: tuple[Match, ...]
+    clips: int
+    dtw_runs: int
+    pruned: int
+    abandoned: int
+    details: dict
+
+    #: A search produces a report, not a motion (pipelines: a report-only step).
+    motion = None
+
+    def report(self) -> dict:
+        return {
+            **self.details,
+            "clips": self.clips,
+            "dtw_runs": self.dtw_runs,
+            "pruned_by_lower_bound": self.pruned,
+            "abandoned_early": self.abandoned,
+            "matches": [asdict(m) for m in self.matches],
+        }
+
+
+def _named(database) -> list[tuple[str, Motion]]:
+    if isinstance(database, Mapping):
+        items = list(database.items())
+    else:
+        items = []
+        for k, item in enumerate(database):
+            if isinstance(item, Motion):
+                items.append((f"#{k}", item))
+            else:
+                name, motion = item
+                items.append((str(name), motion))
+    for name, motion in items:
+        if not isinstance(motion, Motion):
+            raise MotionError(f"database entry {name!r} is not a motion")
+    return items
+
+
+def search(query: Motion, database, *, subsequence: bool = False, top: int = 10,
+           per_clip: int = 1, features: str = "positions", alpha: float = DEFAULT_ALPHA,
+           joints: Sequence[str] | None = None, joint_map: Mapping[str, str] | None = None,
+           step_pattern: str = "symmetric2", band: float | None = None,
+           max_slope: int | None = None, rotation_metric: str = "chordal",
+           units: str | float = "auto", up: str = "auto", prune: bool = True,
+           progress: Callable[[int, int], None] | None = None) -> SearchResult:
+    """Rank the clips of ``database`` by DTW distance to ``query``.
+
+    Parameters
+    ----------
+    query : Motion
+    database : mapping name -> Motion, or sequence of Motion or (name, Motion)
+    subsequence : bool
+        Match the query to the best segment of each clip (free start and end) instead
+        of the whole clip.
+    top : int
+        Number of matches returned.
+    per_clip : int
+        With ``subsequence``: up to this many non-overlapping segments per clip (ends at
+        least half a query length apart and outside earlier matches).
+    prune : bool
+        Skip clips whose lower bound cannot beat the current ``top``-th match and
+        abandon DPs that exceed it. The result is the same as without pruning.
+    Other parameters are those of :func:`~.align.align`.
+
+    Notes
+    -----
+    Clips are visited in order of their LB_Keogh lower bound (on the same features and
+    band); once the bound of the next clip exceeds the ``top``-th best cost, the rest
+    cannot enter the ranking. Each DP also prunes cells above that cost (early
+    abandoning). For the geodesic rotation metric the bound uses the chordal features,
+    which are never larger.
+    """
+    if features not in FEATURE_KINDS:
+        raise MotionError(f"unknown features {features!r}: use {' or '.join(FEATURE_KINDS)}")
+    if step_pattern not in STEP_PATTERNS:
+        raise MotionError(f"unknown step pattern {step_pattern!r}: use "
+                          f"{' or '.join(STEP_PATTERNS)}")
+    top = int(top)
+    per_clip = int(per_clip)
+    if top < 1 or per_clip < 1:
+        raise MotionError("top and per-clip counts must be at least 1")
+    if subsequence and band is not None:
+        raise MotionError("a band does not apply to subsequence search (free start and end)")
+    items = _named(database)
+    fq = frame_features(query, kind=features, joints=joints, units=units, up=up)
+    idx_q = [query.skeleton.joint_index(j) for j in fq.joints]
+    n = query.n_frames
+    wd = 2 if step_pattern == "symmetric2" else 1
+    xq = fq.stacked(alpha)
+
+    prepared = []
+    for index, (name, motion) in enumerate(items):
+        idx = match_joints(query.skeleton, motion.skeleton, idx_q, joint_map=joint_map)
+        fc = frame_features(motion, kind=features, joints=idx, units=units, up=up)
+        m = motion.n_frames
+        lb = lb_keogh(xq, fc.stacked(alpha), band=band, max_slope=max_slope,
+                      subsequence=subsequence)
+        # Most weight a path can carry: the normalizer of its cost, at its largest.
+        if subsequence:
+            weight = wd * n
+        else:
+            weight = n + m if wd == 2 else n + m - 1
+        prepared.append((lb / weight if subsequence or wd == 2 else lb / weight, index, name,
+                         fc, m, weight))
+    prepared.sort(key=lambda p: (p[0], p[1]))
+
+    found: list[tuple[float, int, int, str, int, int, float]] = []
+    runs = pruned = abandoned = 0
+    total_clips = len(prepared)
+    for done, (lb_norm, index, name, fc, m, weight) in enumerate(prepared):
+        kth = found[top - 1][0] if len(found) >= top else np.inf
+        if prune and lb_norm > kth:
+            pruned = total_clips - done
+            break
+        cost = cost_provider(fq, fc, alpha=alpha, rotation_metric=rotation_metric)
+        bound = kth * weight * (1 + 1e-12) if prune and np.isfinite(kth) else None
+        runs += 1
+        try:
+            res = dtw(cost, step_pattern=step_pattern, band=band, max_slope=max_slope,
+                      subsequence=subsequence, path=not subsequence and wd == 1,
+                      bound=bound)
+        except MotionError as err:
+            raise MotionError(f"{name}: {err}") from None
+        if not np.isfinite(res.total):
+            abandoned += 1
+        elif subsequence:
+            _segments(res, found, index, name, m, lb_norm, wd * n, per_clip, n)
+        else:
+            found.append((res.cost, index, 0, name, 0, m - 1, lb_norm))
+        found.sort(key=lambda f: (f[0], f[1], f[2]))
+        del found[top:]
+        if progress is not None:
+            progress(done + 1, total_clips)
+    if progress is not None:
+        progress(total_clips, total_clips)
+    frames = {index: m for _, index, _, _, m, _ in prepared}
+    matches = tuple(Match(rank + 1, f[3], f[1], float(f[0]), int(f[4]), int(f[5]),
+                          frames[f[1]], float(f[6])) for rank, f in enumerate(found))
+    details = {
+        "query_frames": n, "subsequence": bool(subsequence), "top": top,
+        "per_clip": per_clip, "features": features, "feature_units": fq.units,
+        "joints": list(fq.joints), "alpha": float(alpha), "step_pattern": step_pattern,
+        "band": band, "max_slope": max_slope,
+        "rotation_metric": rotation_metric if features == "rotations" else None,
+        "cost_normalization": (f"total / ({wd} x query frames)" if subsequence else
+                               "n + m" if wd == 2 else "path length"),
+        "pruning": bool(prune),
+    }
+    return SearchResult(matches, total_clips, runs, pruned, abandoned, details)
+
+
+def _segments(res, found, index, name, m, lb_norm, weight, per_clip, n) -> None:
+    """Up to ``per_clip`` best non-overlapping segment ends of one clip."""
+    costs = res.last_row / weight
+    blocked = np.zeros(m, dtype=bool)
+    gap = max(1, n // 2)
+    for k in range(per_clip):
+        masked = np.where(blocked, np.inf, costs)
+        end = int(np.argmin(masked))
+        if not np.isfinite(masked[end]):
+            break
+        start = int(res.trace(end)[0, 1])
+        found.append((float(masked[end]), index, k, name, start, end, lb_norm))
+        blocked[max(0, start - gap):min(m, end + gap + 1)] = True
