@@ -21,8 +21,11 @@ __all__ = ["AlignResult", "align", "warp_curve", "feature_pair", "cost_provider"
            "DEFAULT_ALPHA", "DEFAULT_SMOOTHING_S"]
 
 #: Default weight of the velocity term, in seconds squared: a velocity difference of
-#: 1 m/s counts like a pose difference of 0.1 m (rad/s and rad for rotations).
-DEFAULT_ALPHA = 0.01
+#: 1 m/s counts like a pose difference of 3 cm (rad/s and rad for rotations). Enough to
+#: tell a leg swinging forward from one swinging back; larger weights pull the path
+#: off the true warp, because a clip played faster has proportionally larger
+#: velocities (measured on planted warps of real clips: 0.01 s^2 misses by 2-3 frames).
+DEFAULT_ALPHA = 0.001
 #: Default knot spacing of the warp curve, seconds of the reference.
 DEFAULT_SMOOTHING_S = 0.1
 

@@ -78,6 +78,8 @@ class SquaredEuclidean:
         # [x, |x|^2, 1] . [-2y, 1, |y|^2] = |x|^2 + |y|^2 - 2 x.y in one product.
         self._a = np.hstack([x, np.einsum("ij,ij->i", x, x)[:, None], np.ones((self.n, 1))])
         self._b = np.hstack([-2.0 * y, np.ones((self.m, 1)), np.einsum("ij,ij->i", y, y)[:, None]])
+        #: Size of the round-off in one frame distance: a few ulps of |a|^2 + |b|^2.
+        self.scale = 1e-15 * float(self._a[:, -2].max() + self._b[:, -1].max())
 
     def block(self, i0: int, i1: int, j0: int, j1: int) -> NDArray[np.float64]:
         out = self._a[i0:i1] @ self._b[j0:j1].T
@@ -100,12 +102,14 @@ class GeodesicCost:
     def __init__(self, qa: ArrayLike, qb: ArrayLike, weights: ArrayLike,
                  va: ArrayLike, vb: ArrayLike, alpha: float):
         self._qa = np.ascontiguousarray(np.moveaxis(np.asarray(qa, dtype=np.float64), 1, 0))
-        self._qb = np.ascontiguousarray(np.moveaxis(np.asarray(qb, dtype=np.float64), 1, 2)
-                                        .transpose(1, 2, 0))  # (K, 4, m)
+        self._qb = np.ascontiguousarray(np.transpose(np.asarray(qb, dtype=np.float64),
+                                                     (1, 2, 0)))  # (K, 4, m)
         self._w = np.asarray(weights, dtype=np.float64)
         self.n, self.m = self._qa.shape[1], self._qb.shape[2]
         self._vel = SquaredEuclidean(np.sqrt(alpha) * np.asarray(va),
                                      np.sqrt(alpha) * np.asarray(vb)) if alpha else None
+        #: Size of the round-off in one frame distance (see SquaredEuclidean.scale).
+        self.scale = 1e-15 * (4.0 + (self._vel.scale * 1e15 if self._vel is not None else 0.0))
 
     def _angles(self, dots: NDArray) -> NDArray:
         np.abs(dots, out=dots)
@@ -135,9 +139,11 @@ def band_limits(n: int, m: int, band: float | None = None, *, max_slope: int | N
     """Inclusive column range ``[lo[i], hi[i]]`` of every row.
 
     ``band`` is a Sakoe-Chiba radius as a fraction of the longer clip, slanted along the
-    line from ``(0, 0)`` to ``(n-1, m-1)``: ``|j - i (m-1)/(n-1)| <= r`` with
-    ``r = band * max(n, m)``, widened if needed so that consecutive rows overlap (a
-    path always exists). ``None`` allows every cell.
+    line from ``(0, 0)`` to ``(n-1, m-1)``: a cell is inside when it is within
+    ``band * max(n, m)`` frames of that line measured along the longer clip's axis
+    (``|j (n-1) - i (m-1)| <= band max(n, m) max(n-1, m-1)``, the same set for the two
+    clips swapped), widened if needed so that consecutive rows overlap (a path always
+    exists). ``None`` allows every cell.
     """
     if band is None:
         return np.zeros(n, dtype=np.intp), np.full(n, m - 1, dtype=np.intp)
@@ -145,7 +151,9 @@ def band_limits(n: int, m: int, band: float | None = None, *, max_slope: int | N
     if not (np.isfinite(band) and band >= 0):
         raise MotionError(f"band must be a non-negative fraction, got {band}")
     slope = (m - 1) / (n - 1) if n > 1 else float(m)
-    r = max(band * max(n, m), 0.5 * slope + 0.5, 1.0)
+    # Radius in columns: band * max(n, m) along the longer axis, scaled to this one.
+    r = band * max(n, m) * (m - 1) / max(n - 1, m - 1, 1)
+    r = max(r, 0.5 * slope + 0.5, 1.0)
     if max_slope is not None:
         # Rows must leave room for P-step runs; keep the band at least one run wide.
         r = max(r, float(max_slope))
@@ -353,7 +361,9 @@ def _upper_bound(cost, n, m, wd, max_slope, band):
     d = cost.cells(i, j)
     diagonal = np.all(np.diff(path, axis=0) == 1, axis=1)
     total = wd * d[0] + np.sum(np.where(diagonal, wd, 1) * d[1:])
-    return float(total) * (1 + 1e-9) + 1e-300
+    # The DP's cells come from another formula (matrix products): allow for round-off
+    # in every cell of the longest possible path, so the optimum is never cut.
+    return float(total) * (1 + 1e-9) + 4.0 * (n + m) * getattr(cost, "scale", 1e-12)
 
 
 def _dp_slope(cost, n, m, lo, hi, wd, subsequence, want_path, progress, P):

@@ -155,7 +155,10 @@ def search(query: Motion, database, *, subsequence: bool = False, top: int = 10,
             pruned = total_clips - done
             break
         cost = cost_provider(fq, fc, alpha=alpha, rotation_metric=rotation_metric)
-        bound = kth * weight * (1 + 1e-12) if prune and np.isfinite(kth) else None
+        # Early abandoning: paths dearer than the current top-th cannot enter the ranking
+        # (with round-off room, so exact ties are kept as in the brute-force search).
+        bound = (kth * weight * (1 + 1e-9) + 4.0 * (n + m) * cost.scale
+                 if prune and np.isfinite(kth) else None)
         runs += 1
         try:
             res = dtw(cost, step_pattern=step_pattern, band=band, max_slope=max_slope,

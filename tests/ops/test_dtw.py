@@ -1,0 +1,386 @@
+"""Dynamic time warping: the DP, features, alignment, search (mocapcli.ops.dtw)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from dtaidistance import dtw_ndim
+from dtw_helpers import sine_warp, time_warped, turned, walk
+
+from conftest import real_file
+from mocapcli.core import quat
+from mocapcli.errors import MotionError
+from mocapcli.io.bvh import read_bvh
+from mocapcli.ops import dtw as D
+from mocapcli.ops.dtw import core
+
+#: Round-off of ||a||^2 + ||b||^2 - 2ab on centred features of O(1 m) size, summed over
+#: a few hundred cells: far below any real frame distance (~1e-3 m^2).
+ZERO_COST = 1e-12
+#: Relative agreement of two DTW implementations summing the same squares in another
+#: order (and our prefix-sum scan on long horizontal runs).
+REL = 1e-9
+#: Yaw/translation invariance: features are rotated back exactly up to float round-off.
+INVARIANCE = 1e-9
+#: Warp recovery: the issue's criterion, one frame at every frame.
+ONE_FRAME = 1.0
+
+BANDAI = "bandai-namco/dataset-2/dataset-2_walk_normal_{:03d}.bvh"
+DAZ = "jaanga-cookbook/bvh-cmu-daz/16_{}.bvh"
+CC3 = "iclone-cmu-mocap/002_0{}.bvh"
+
+
+@pytest.fixture(scope="module")
+def clips(real_data):
+    load = lambda rel: read_bvh(str(real_file(real_data, rel)))  # noqa: E731
+    return {
+        "bandai1": load(BANDAI.format(1)), "bandai2": load(BANDAI.format(2)),
+        "bandai3": load(BANDAI.format(3)),
+        "daz15": load(DAZ.format(15)), "daz31": load(DAZ.format(31)),
+        "cc1": load(CC3.format(1)), "cc2": load(CC3.format(2)),
+    }
+
+
+# ------------------------------------------------------------------ a reference DP
+def naive_dtw(d, weight=1, max_slope=None, subsequence=False, lo=None, hi=None):
+    """Cell-by-cell DP over (last step, run length) states: the definition itself."""
+    n, m = d.shape
+    best: dict = {}
+    for i in range(n):
+        for j in range(m):
+            if lo is not None and not lo[i] <= j <= hi[i]:
+                continue
+            cand: dict = {}
+            if i == 0 and (j == 0 or subsequence):
+                cand[("d", 0)] = weight * d[i, j]
+            for pi, pj, kind, w in ((i - 1, j - 1, "d", weight), (i - 1, j, "v", 1),
+                                    (i, j - 1, "h", 1)):
+                for (last, run), c in best.get((pi, pj), {}).items():
+                    if kind == "d":
+                        key = ("d", 0)
+                    else:
+                        r = run + 1 if last == kind else 1
+                        if max_slope is not None and r > max_slope:
+                            continue
+                        key = (kind, r)
+                    cand[key] = min(cand.get(key, np.inf), c + w * d[i, j])
+            best[(i, j)] = cand
+    ends = [(n - 1, j) for j in range(m)] if subsequence else [(n - 1, m - 1)]
+    return min((min(best[e].values(), default=np.inf) for e in ends if e in best),
+               default=np.inf)
+
+
+def path_cost(d, path, weight):
+    steps = np.diff(path, axis=0)
+    w = np.where(np.all(steps == 1, axis=1), weight, 1)
+    return weight * d[path[0, 0], path[0, 1]] + np.sum(w * d[path[1:, 0], path[1:, 1]])
+
+
+def assert_monotone(path, n, m, *, subsequence=False):
+    steps = np.diff(path, axis=0)
+    ok = {(0, 1), (1, 0), (1, 1)}
+    assert {tuple(s) for s in steps.tolist()} <= ok
+    assert path[0, 0] == 0 and path[-1, 0] == n - 1
+    if not subsequence:
+        assert tuple(path[0]) == (0, 0) and tuple(path[-1]) == (n - 1, m - 1)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_dp_equals_cell_by_cell_definition(seed):
+    rng = np.random.default_rng(seed)
+    for trial in range(24):
+        n, m = rng.integers(2, 13, size=2)
+        x, y = rng.normal(size=(n, 3)), rng.normal(size=(m, 3))
+        cost = core.SquaredEuclidean(x, y)
+        d = cost.block(0, n, 0, m)
+        pattern = ("symmetric1", "symmetric2")[trial % 2]
+        weight = 1 + trial % 2
+        slope = (None, 1, 2, 3)[trial % 4]
+        sub = trial % 3 == 0
+        band = None if sub or trial % 5 < 2 else 0.25
+        lo, hi = core.band_limits(n, m, band, max_slope=slope) if band else (None, None)
+        expected = naive_dtw(d, weight, slope, sub, lo, hi)
+        if not np.isfinite(expected):
+            with pytest.raises(MotionError):
+                core.dtw(cost, step_pattern=pattern, max_slope=slope, subsequence=sub, band=band)
+            continue
+        res = core.dtw(cost, step_pattern=pattern, max_slope=slope, subsequence=sub, band=band)
+        assert res.total == pytest.approx(expected, rel=REL)
+        assert path_cost(d, res.path, weight) == pytest.approx(res.total, rel=REL)
+        assert_monotone(res.path, n, m, subsequence=sub)
+        if slope is not None:
+            assert max(core.path_runs(res.path)) <= slope
+        if band is not None:
+            i, j = res.path.T
+            assert np.all((lo[i] <= j) & (j <= hi[i]))
+
+
+def test_long_horizontal_runs_use_the_exact_scan(monkeypatch):
+    # Rows needing more relaxation passes than allowed fall back to the prefix-sum scan.
+    rng = np.random.default_rng(7)
+    x, y = rng.normal(size=(5, 2)), rng.normal(size=(40, 2))
+    cost = core.SquaredEuclidean(x, y)
+    expected = naive_dtw(cost.block(0, 5, 0, 40), 2)
+    monkeypatch.setattr(core, "_RELAX_PASSES", 0)
+    assert core.dtw(cost).total == pytest.approx(expected, rel=REL)
+
+
+def test_bound_prunes_without_changing_the_result():
+    rng = np.random.default_rng(3)
+    for sub in (False, True):
+        x, y = rng.normal(size=(20, 3)), rng.normal(size=(31, 3))
+        cost = core.SquaredEuclidean(x, y)
+        full = core.dtw(cost, subsequence=sub, bound=np.inf)
+        tight = core.dtw(cost, subsequence=sub, bound=full.total * (1 + 1e-9))
+        assert tight.total == pytest.approx(full.total, rel=REL)
+        assert np.array_equal(tight.path, full.path)
+        assert core.dtw(cost, subsequence=sub, bound=0.99 * full.total).total == np.inf
+
+
+def test_band_limits_are_slanted_symmetric_and_connected():
+    lo, hi = core.band_limits(100, 250, 0.1)
+    centre = np.arange(100) * 249 / 99
+    assert np.all(lo <= np.ceil(centre)) and np.all(hi >= np.floor(centre))
+    assert np.all(hi - lo <= 2 * 25 + 1)
+    assert np.all(lo[1:] <= hi[:-1] + 1)              # consecutive rows overlap
+    assert lo[0] == 0 and hi[-1] == 249
+    cells = {(i, j) for i in range(100) for j in range(lo[i], hi[i] + 1)}
+    lo_t, hi_t = core.band_limits(250, 100, 0.1)
+    swapped = {(j, i) for i in range(250) for j in range(lo_t[i], hi_t[i] + 1)}
+    assert cells == swapped
+
+
+def test_banded_dp_computes_only_the_band():
+    # Memory and work are O(n * band): count the cost-matrix cells requested.
+    rng = np.random.default_rng(0)
+    x, y = rng.normal(size=(3000, 4)), rng.normal(size=(3300, 4))
+    base = core.SquaredEuclidean(x, y)
+    requested = []
+
+    class Counting:
+        n, m = base.n, base.m
+
+        def block(self, i0, i1, j0, j1):
+            requested.append((i1 - i0) * (j1 - j0))
+            return base.block(i0, i1, j0, j1)
+
+    res = core.dtw(Counting(), band=0.02, path=True)
+    lo, hi = core.band_limits(3000, 3300, 0.02)
+    band_cells = int(np.sum(hi - lo + 1))
+    assert band_cells < 3000 * 3300 / 8
+    assert sum(requested) <= 3 * band_cells
+    assert max(requested) <= core._BLOCK_CELLS * 3
+    assert res.total >= core.dtw(base, path=False).total * (1 - REL)   # banded >= free
+
+
+def test_distance_equals_dtaidistance_on_real_features(clips):
+    fa, fb = D.feature_pair(clips["bandai1"], clips["bandai2"])
+    x, y = fa.stacked(D.DEFAULT_ALPHA), fb.stacked(D.DEFAULT_ALPHA)
+    # dtaidistance returns sqrt(sum of squared distances along the path), symmetric1.
+    ours = D.dtw_distance(x, y, step_pattern="symmetric1")
+    assert ours == pytest.approx(dtw_ndim.distance(x, y) ** 2, rel=REL)
+    assert ours == pytest.approx(dtw_ndim.distance_fast(x, y) ** 2, rel=REL)
+    # Equal lengths: our slanted band of radius r is dtaidistance's window r + 1
+    # (it allows |i - j| < window; for unequal lengths its window is not slanted).
+    n = min(len(x), len(y))
+    r = int(0.05 * n)
+    banded = D.dtw_distance(x[:n], y[:n], step_pattern="symmetric1", band=r / n)
+    assert banded == pytest.approx(dtw_ndim.distance(x[:n], y[:n], window=r + 1) ** 2, rel=REL)
+
+
+# ---------------------------------------------------------------- DTW properties
+@pytest.mark.parametrize("features", ["positions", "rotations"])
+def test_self_alignment_is_the_diagonal_with_zero_cost(clips, features):
+    for name in ("bandai1", "daz15", "cc1"):
+        a = clips[name]
+        res = D.align(a, a, features=features)
+        n = a.n_frames
+        assert np.array_equal(res.path, np.stack([np.arange(n)] * 2, axis=1))
+        assert abs(res.cost) < ZERO_COST
+        np.testing.assert_allclose(res.warp, np.arange(n), atol=1e-9)
+        assert np.max(quat.angle(res.motion.rotations, a.rotations)) < 1e-9
+
+
+@pytest.mark.parametrize("pattern", ["symmetric1", "symmetric2"])
+@pytest.mark.parametrize("band", [None, 0.1])
+def test_symmetric_patterns_are_symmetric(clips, pattern, band):
+    for a, b in (("bandai1", "bandai2"), ("daz15", "daz31"), ("cc1", "cc2")):
+        fa, fb = D.feature_pair(clips[a], clips[b])
+        x, y = fa.stacked(0.01), fb.stacked(0.01)
+        ab = core.dtw(core.SquaredEuclidean(x, y), step_pattern=pattern, band=band)
+        ba = core.dtw(core.SquaredEuclidean(y, x), step_pattern=pattern, band=band)
+        assert ab.total == pytest.approx(ba.total, rel=REL)
+        assert_monotone(ab.path, len(x), len(y))
+        assert_monotone(ba.path, len(y), len(x))
+
+
+@pytest.mark.parametrize("features", ["positions", "rotations"])
+def test_planted_time_warp_is_recovered_within_one_frame(clips, features):
+    for name, out_frames in (("bandai1", 300), ("daz15", 400), ("cc1", 200)):
+        a = clips[name]
+        tau = sine_warp(a.n_frames, out_frames)
+        warped = time_warped(a, tau)           # warped(j) = a(tau(j))
+        res = D.align(a, warped, features=features)
+        truth = np.interp(np.arange(a.n_frames), tau, np.arange(out_frames))
+        assert np.max(np.abs(res.warp - truth)) <= ONE_FRAME, name
+        assert res.motion.n_frames == a.n_frames
+        assert res.motion.frame_time == a.frame_time
+        assert np.all(np.diff(res.warp) > 0)   # no frozen frames
+
+
+def test_aligned_output_has_no_stutter(clips):
+    for a, b in (("bandai1", "bandai3"), ("daz15", "daz31"), ("cc1", "cc2")):
+        res = D.align(clips[a], clips[b])
+        steps = np.diff(res.warp)
+        assert np.all(steps > 0)                      # no frozen frames
+        assert res.warp[0] >= 0 and res.warp[-1] <= clips[b].n_frames - 1
+        # Stutter is a jerky speed: the raw path's per-frame advance jumps between 0
+        # and 2; the warp curve's speed changes at least five times less (RMS).
+        rows = res.path[:, 0]
+        centre = np.array([res.path[rows == i, 1].mean() for i in range(clips[a].n_frames)])
+        raw_jerk = np.sqrt(np.mean(np.diff(centre, 2) ** 2))
+        assert np.sqrt(np.mean(np.diff(res.warp, 2) ** 2)) < raw_jerk / 5
+
+
+@pytest.mark.parametrize("features", ["positions", "rotations"])
+def test_turning_and_moving_a_clip_changes_nothing(clips, features):
+    for a, b, shift in (("bandai1", "bandai2", (250.0, -80.0)), ("daz15", "daz31", (-40., 300.))):
+        fa, fb = D.feature_pair(clips[a], clips[b], features=features)
+        moved = turned(clips[b], 2.1, shift)
+        fa2, fm = D.feature_pair(clips[a], moved, features=features)
+        d0 = core.SquaredEuclidean(fa.stacked(0.01), fb.stacked(0.01)).block(
+            0, fa.n_frames, 0, fb.n_frames)
+        d1 = core.SquaredEuclidean(fa2.stacked(0.01), fm.stacked(0.01)).block(
+            0, fa.n_frames, 0, fb.n_frames)
+        assert np.max(np.abs(d1 - d0)) < INVARIANCE
+        if features == "rotations":
+            g0 = D.cost_provider(fa, fb, rotation_metric="geodesic").block(0, 50, 0, 60)
+            g1 = D.cost_provider(fa2, fm, rotation_metric="geodesic").block(0, 50, 0, 60)
+            assert np.max(np.abs(g1 - g0)) < INVARIANCE
+
+
+def test_geodesic_metric_is_weighted_squared_angle(clips):
+    fa, fb = D.feature_pair(clips["bandai1"], clips["bandai2"], features="rotations")
+    geo = D.cost_provider(fa, fb, alpha=0.0, rotation_metric="geodesic")
+    chord = D.cost_provider(fa, fb, alpha=0.0, rotation_metric="chordal")
+    i, j = np.array([0, 10, 100, 200]), np.array([5, 10, 90, 260])
+    angles = quat.angle(fa.quaternions[i], fb.quaternions[j])          # (4, K)
+    np.testing.assert_allclose(geo.cells(i, j), angles ** 2 @ fa.weights, rtol=1e-12)
+    np.testing.assert_allclose(chord.cells(i, j), 4 * np.sin(angles / 2) ** 2 @ fa.weights,
+                               rtol=1e-9)
+    blk = geo.block(0, 40, 0, 50)
+    assert np.all(chord.block(0, 40, 0, 50) <= blk + 1e-12)           # chordal <= geodesic
+
+
+def test_lee_weights_and_key_joints_found_by_structure(clips):
+    names = lambda sk, idx: {sk.names[j] for j in idx}  # noqa: E731
+    sk = clips["bandai1"].skeleton
+    assert names(sk, D.lee_weights(sk)) == {
+        "Hips", "Spine", "Chest", "UpperLeg_L", "LowerLeg_L", "UpperLeg_R", "LowerLeg_R",
+        "UpperArm_L", "LowerArm_L", "UpperArm_R", "LowerArm_R"}
+    sk = clips["daz15"].skeleton
+    assert {"hip", "abdomen", "chest", "lThigh", "rShin", "lShldr", "rForeArm"} <= \
+        names(sk, D.lee_weights(sk))
+    roles = D.joint_roles(clips["cc1"].skeleton)
+    cc = clips["cc1"].skeleton.names
+    assert cc[roles["pelvis"]] == "CC_Base_Hip" and cc[roles["left_knee"]] == "CC_Base_L_Calf"
+    assert len(D.key_joints(clips["cc1"].skeleton)) == 17
+
+
+def test_different_skeletons_align_by_roles_and_by_map(clips):
+    # Two performers on two rigs (CMU subject 16 on Daz, subject 2 on CC3): by roles.
+    res = D.align(clips["daz15"], clips["cc1"])
+    assert np.isfinite(res.cost) and np.all(np.diff(res.warp) > 0)
+    assert res.details["motion_joints"][0] == "CC_Base_Hip"
+    # A renamed copy with an explicit map gives exactly the original alignment.
+    a, b = clips["bandai1"], clips["bandai2"]
+    renamed = b.replace(skeleton=b.skeleton.with_names(tuple("x_" + n for n in b.skeleton.names)))
+    mapping = {n: "x_" + n for n in a.skeleton.names}
+    direct = D.align(a, b, features="rotations")
+    mapped = D.align(a, renamed, features="rotations", joint_map=mapping)
+    assert mapped.cost == pytest.approx(direct.cost, rel=1e-12)
+    assert np.array_equal(mapped.path, direct.path)
+    with pytest.raises(MotionError, match="no counterpart"):
+        D.align(a, renamed.replace(skeleton=renamed.skeleton.with_names(
+            tuple(f"j{k}" for k in range(renamed.n_joints)))))
+
+
+def test_slope_constraint_limits_runs(clips):
+    a, b = clips["bandai1"], clips["bandai3"]
+    free = D.align(a, b)
+    limited = D.align(a, b, max_slope=2)
+    assert max(core.path_runs(limited.path)) <= 2 < max(core.path_runs(free.path))
+    assert limited.total_cost >= free.total_cost * (1 - REL)
+    with pytest.raises(MotionError, match="cannot be aligned"):
+        D.align(a, a.frames(slice(0, 60)), max_slope=1)
+
+
+def test_lower_bounds_never_exceed_dtw(clips):
+    fa, fb = D.feature_pair(clips["daz15"], clips["daz31"])
+    x, y = fa.stacked(0.01), fb.stacked(0.01)
+    for band in (None, 0.05, 0.2):
+        for pattern in ("symmetric1", "symmetric2"):
+            exact = core.dtw(core.SquaredEuclidean(x, y), step_pattern=pattern, band=band).total
+            lb = core.lb_keogh(x, y, band=band)
+            assert 0 < lb <= exact * (1 + REL)
+    exact = core.dtw(core.SquaredEuclidean(x[100:200], y), subsequence=True).total
+    assert 0 < core.lb_keogh(x[100:200], y, subsequence=True) <= exact * (1 + REL)
+
+
+# ------------------------------------------------------------------------ search
+def test_planted_warped_subclip_is_found_at_its_offset(clips):
+    long = clips["daz15"]
+    start, stop = 170, 330
+    tau = start + sine_warp(stop - start, 190, amount=0.05)
+    query = time_warped(long, tau)
+    db = {"bandai": clips["bandai2"], "daz31": clips["daz31"], "daz15": long}
+    res = D.search(query, db, subsequence=True, top=3)
+    best = res.matches[0]
+    assert best.name == "daz15"
+    assert abs(best.start - start) <= 1 and abs(best.end - (stop - 1)) <= 1
+
+
+@pytest.mark.parametrize("subsequence", [False, True])
+@pytest.mark.parametrize("pattern", ["symmetric1", "symmetric2"])
+def test_pruned_search_equals_brute_force(real_data, clips, subsequence, pattern):
+    folder = real_data / "bandai-namco" / "dataset-2"
+    db = [(p.name, read_bvh(str(p))) for p in sorted(folder.glob("*.bvh"))]
+    db = [(name, m) for name, m in db if "walk_normal_001" not in name]
+    query = clips["bandai1"].frames(slice(40, 160)) if subsequence else clips["bandai1"]
+    kw = dict(subsequence=subsequence, top=4, per_clip=2 if subsequence else 1,
+              step_pattern=pattern)
+    pruned = D.search(query, db, **kw)
+    brute = D.search(query, db, prune=False, **kw)
+    key = lambda r: [(m.name, m.start, m.end) for m in r.matches]  # noqa: E731
+    assert key(pruned) == key(brute)
+    np.testing.assert_allclose([m.cost for m in pruned.matches],
+                               [m.cost for m in brute.matches], rtol=REL)
+    assert brute.dtw_runs == len(db) and brute.pruned == 0
+    assert pruned.pruned + pruned.abandoned > 0          # pruning did something
+    if not subsequence:
+        assert {m.name for m in pruned.matches[:2]} == {"dataset-2_walk_normal_002.bvh",
+                                                        "dataset-2_walk_normal_003.bvh"}
+
+
+def test_search_ranks_a_turned_copy_first():
+    query = walk(150, seed=1)
+    db = {"other": walk(160, seed=2, cycle_s=0.8), "turned": turned(walk(150, seed=1), 1.0,
+                                                                     (300, 40)),
+          "slow": walk(170, seed=3, cycle_s=1.6)}
+    res = D.search(query, db, top=3)
+    assert res.matches[0].name == "turned" and res.matches[0].cost < ZERO_COST
+    assert [m.rank for m in res.matches] == [1, 2, 3]
+
+
+def test_user_errors_are_motion_errors():
+    a = walk(40)
+    with pytest.raises(MotionError, match="at least 2 frames"):
+        D.align(a, a.frames(slice(0, 1)))
+    with pytest.raises(MotionError, match="unknown joint"):
+        D.align(a, a, joints=["Nope"])
+    with pytest.raises(MotionError, match="step pattern"):
+        D.align(a, a, step_pattern="asymmetric")
+    with pytest.raises(MotionError, match="band"):
+        D.search(a, [a], subsequence=True, band=0.1)
+    with pytest.raises(MotionError, match="alpha"):
+        D.align(a, a, alpha=-1)
