@@ -35,26 +35,31 @@ def humanoid(prefix: str = "") -> Skeleton:
 
 
 def walk(n_frames: int = 120, *, cycle_s: float = 1.1, frame_time: float = 1 / 30,
-         seed: int = 0, prefix: str = "") -> Motion:
+         seed: int = 0, prefix: str = "", irregular: float = 0.0) -> Motion:
     """A procedural walk: swinging legs and arms, bobbing, moving forward along +Z.
-    The phase speed wanders a little (seeded) so the clip is not exactly periodic."""
+    The phase speed wanders a little (seeded) so the clip is not exactly periodic;
+    ``irregular`` > 0 also varies the stride amplitude slowly (0.3: by about 30 %), so
+    that no two cycles look alike."""
     rng = np.random.default_rng(seed)
     sk = humanoid(prefix)
     t = np.arange(n_frames) * frame_time
     wobble = np.cumsum(rng.normal(0, 0.02, n_frames))
     phase = 2 * np.pi * t / cycle_s + wobble
+    drift = np.cumsum(rng.normal(0, 1, n_frames))
+    drift = np.convolve(drift - drift.mean(), np.ones(15) / 15, mode="same")
+    amp = 1 + irregular * drift / max(np.abs(drift).max(), 1e-12)
     rot = np.zeros((n_frames, sk.n_joints, 3))
     names = [n for n, _, _ in _JOINTS]
 
     def set_(name, axis, values):
         rot[:, names.index(name), axis] = values
 
-    set_("LeftUpLeg", 0, 0.5 * np.sin(phase))
-    set_("RightUpLeg", 0, -0.5 * np.sin(phase))
-    set_("LeftLeg", 0, 0.6 * np.maximum(0, np.sin(phase + 1.2)))
-    set_("RightLeg", 0, 0.6 * np.maximum(0, np.sin(phase + 1.2 + np.pi)))
-    set_("LeftArm", 0, -0.4 * np.sin(phase))
-    set_("RightArm", 0, 0.4 * np.sin(phase))
+    set_("LeftUpLeg", 0, 0.5 * amp * np.sin(phase))
+    set_("RightUpLeg", 0, -0.5 * amp * np.sin(phase))
+    set_("LeftLeg", 0, 0.6 * amp * np.maximum(0, np.sin(phase + 1.2)))
+    set_("RightLeg", 0, 0.6 * amp * np.maximum(0, np.sin(phase + 1.2 + np.pi)))
+    set_("LeftArm", 0, -0.4 * amp * np.sin(phase))
+    set_("RightArm", 0, 0.4 * amp * np.sin(phase))
     set_("LeftForeArm", 1, 0.3 + 0.2 * np.sin(phase))
     set_("RightForeArm", 1, -0.3 + 0.2 * np.sin(phase))
     set_("Spine", 1, 0.1 * np.sin(phase))

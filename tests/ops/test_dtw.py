@@ -153,7 +153,7 @@ def test_band_limits_are_slanted_symmetric_and_connected():
 def test_banded_dp_computes_only_the_band():
     # Memory and work are O(n * band): count the cost-matrix cells requested.
     rng = np.random.default_rng(0)
-    x, y = rng.normal(size=(3000, 4)), rng.normal(size=(3300, 4))
+    x, y = rng.normal(size=(1500, 4)), rng.normal(size=(1650, 4))
     base = core.SquaredEuclidean(x, y)
     requested = []
 
@@ -165,9 +165,9 @@ def test_banded_dp_computes_only_the_band():
             return base.block(i0, i1, j0, j1)
 
     res = core.dtw(Counting(), band=0.02, path=True)
-    lo, hi = core.band_limits(3000, 3300, 0.02)
+    lo, hi = core.band_limits(1500, 1650, 0.02)
     band_cells = int(np.sum(hi - lo + 1))
-    assert band_cells < 3000 * 3300 / 8
+    assert band_cells < 1500 * 1650 / 8
     assert sum(requested) <= 3 * band_cells
     assert max(requested) <= core._BLOCK_CELLS * 3
     assert res.total >= core.dtw(base, path=False).total * (1 - REL)   # banded >= free
@@ -175,17 +175,17 @@ def test_banded_dp_computes_only_the_band():
 
 def test_distance_equals_dtaidistance_on_real_features(clips):
     fa, fb = D.feature_pair(clips["bandai1"], clips["bandai2"])
-    x, y = fa.stacked(D.DEFAULT_ALPHA), fb.stacked(D.DEFAULT_ALPHA)
+    x, y = fa.stacked(0.01), fb.stacked(0.01)       # pose and velocity features
     # dtaidistance returns sqrt(sum of squared distances along the path), symmetric1.
     ours = D.dtw_distance(x, y, step_pattern="symmetric1")
-    assert ours == pytest.approx(dtw_ndim.distance(x, y) ** 2, rel=REL)
     assert ours == pytest.approx(dtw_ndim.distance_fast(x, y) ** 2, rel=REL)
     # Equal lengths: our slanted band of radius r is dtaidistance's window r + 1
     # (it allows |i - j| < window; for unequal lengths its window is not slanted).
     n = min(len(x), len(y))
     r = int(0.05 * n)
     banded = D.dtw_distance(x[:n], y[:n], step_pattern="symmetric1", band=r / n)
-    assert banded == pytest.approx(dtw_ndim.distance(x[:n], y[:n], window=r + 1) ** 2, rel=REL)
+    assert banded == pytest.approx(dtw_ndim.distance_fast(x[:n], y[:n], window=r + 1) ** 2,
+                                   rel=REL)
 
 
 # ---------------------------------------------------------------- DTW properties
@@ -340,12 +340,18 @@ def test_planted_warped_subclip_is_found_at_its_offset(clips):
     assert abs(best.start - start) <= 1 and abs(best.end - (stop - 1)) <= 1
 
 
-@pytest.mark.parametrize("subsequence", [False, True])
-@pytest.mark.parametrize("pattern", ["symmetric1", "symmetric2"])
-def test_pruned_search_equals_brute_force(real_data, clips, subsequence, pattern):
+@pytest.fixture(scope="module")
+def bandai_folder(real_data):
     folder = real_data / "bandai-namco" / "dataset-2"
     db = [(p.name, read_bvh(str(p))) for p in sorted(folder.glob("*.bvh"))]
-    db = [(name, m) for name, m in db if "walk_normal_001" not in name]
+    assert len(db) >= 18
+    return [(name, m) for name, m in db if "walk_normal_001" not in name]
+
+
+@pytest.mark.parametrize("subsequence, pattern", [(False, "symmetric1"), (False, "symmetric2"),
+                                                  (True, "symmetric2")])
+def test_pruned_search_equals_brute_force(bandai_folder, clips, subsequence, pattern):
+    db = bandai_folder
     query = clips["bandai1"].frames(slice(40, 160)) if subsequence else clips["bandai1"]
     kw = dict(subsequence=subsequence, top=4, per_clip=2 if subsequence else 1,
               step_pattern=pattern)

@@ -20,12 +20,13 @@ from mocapcli.ops.timing import sample
 __all__ = ["AlignResult", "align", "warp_curve", "feature_pair", "cost_provider",
            "DEFAULT_ALPHA", "DEFAULT_SMOOTHING_S"]
 
-#: Default weight of the velocity term, in seconds squared: a velocity difference of
-#: 1 m/s counts like a pose difference of 3 cm (rad/s and rad for rotations). Enough to
-#: tell a leg swinging forward from one swinging back; larger weights pull the path
-#: off the true warp, because a clip played faster has proportionally larger
-#: velocities (measured on planted warps of real clips: 0.01 s^2 misses by 2-3 frames).
-DEFAULT_ALPHA = 0.001
+#: Default weight of the velocity term (s^2): none. Velocities are not invariant to
+#: time warping (a clip played 20 % faster has 20 % larger velocities), so the term
+#: pulls paths off the true warp: on planted warps of real clips alpha = 0.01 misses by
+#: 2-3 frames, and on a near-periodic walk even 0.001 ranks another cycle above the
+#: planted warped segment. Use it (e.g. 0.001-0.01: 1 m/s counts like 3-10 cm) to tell
+#: apart poses that are passed through in opposite directions.
+DEFAULT_ALPHA = 0.0
 #: Default knot spacing of the warp curve, seconds of the reference.
 DEFAULT_SMOOTHING_S = 0.1
 

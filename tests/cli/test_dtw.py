@@ -1,0 +1,159 @@
+"""The dtw-align and dtw-search commands."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+from click.testing import CliRunner
+from dtw_helpers import sine_warp, time_warped, turned, walk
+
+from mocapcli.cli import main
+from mocapcli.io.bvh import read_bvh, write_bvh
+
+#: Frames the recovered warp may miss a planted one by (the issue's criterion).
+ONE_FRAME = 1.0
+
+
+def run(*args):
+    return CliRunner().invoke(main, [str(a) for a in args], catch_exceptions=False)
+
+
+def files(tmp_path):
+    ref = walk(120, seed=4)
+    tau = sine_warp(120, 150)
+    write_bvh(ref, str(tmp_path / "ref.bvh"), precision=9)
+    write_bvh(time_warped(ref, tau), str(tmp_path / "slow.bvh"), precision=9)
+    return ref, tau, tmp_path / "ref.bvh", tmp_path / "slow.bvh"
+
+
+def test_align_retimes_onto_the_reference(tmp_path):
+    ref, tau, ref_path, slow_path = files(tmp_path)
+    out, path_csv = tmp_path / "out.bvh", tmp_path / "path.csv"
+    res = run("dtw-align", ref_path, slow_path, "-o", out, "--path", path_csv)
+    assert res.exit_code == 0, res.output
+    assert res.output.startswith("cost: ")
+    aligned = read_bvh(str(out))
+    assert aligned.n_frames == ref.n_frames and aligned.frame_time == ref.frame_time
+    rows = list(csv.DictReader(path_csv.read_text().splitlines()))
+    assert list(rows[0]) == ["ref_frame", "in_frame", "local_cost", "warp"]
+    assert (rows[0]["ref_frame"], rows[0]["in_frame"]) == ("0", "0")
+    assert (rows[-1]["ref_frame"], rows[-1]["in_frame"]) == ("119", "149")
+    warp = {int(r["ref_frame"]): float(r["warp"]) for r in rows}
+    warp = np.array([warp[i] for i in range(120)])
+    assert np.all(np.diff(warp) > 0)
+    truth = np.interp(np.arange(120), tau, np.arange(150))
+    assert np.max(np.abs(warp - truth)) <= ONE_FRAME
+
+
+def test_align_json_report(tmp_path):
+    _, _, ref_path, slow_path = files(tmp_path)
+    res = run("dtw-align", ref_path, slow_path, "-o", tmp_path / "o.bvh", "--json",
+              "--band", "0.2", "--max-slope", "3", "--features", "rotations")
+    assert res.exit_code == 0, res.output
+    report = json.loads(res.output)
+    for key in ("cost", "path_length", "max_local_slope", "min_local_slope", "total_cost"):
+        assert key in report
+    assert report["band"] == 0.2 and report["max_slope"] == 3
+    assert report["longest_horizontal_run"] <= 3 and report["longest_vertical_run"] <= 3
+    assert 0 < report["min_local_slope"] <= report["max_local_slope"]
+
+
+def test_align_output_is_deterministic(tmp_path):
+    _, _, ref_path, slow_path = files(tmp_path)
+    for name in ("a.bvh", "b.bvh"):
+        assert run("dtw-align", ref_path, slow_path, "-o", tmp_path / name).exit_code == 0
+    assert (tmp_path / "a.bvh").read_bytes() == (tmp_path / "b.bvh").read_bytes()
+
+
+def test_align_with_a_joint_map(tmp_path):
+    ref = walk(90, seed=5)
+    other = walk(100, seed=6, prefix="mixamorig:")
+    write_bvh(ref, str(tmp_path / "ref.bvh"))
+    write_bvh(other, str(tmp_path / "other.bvh"))
+    # Names differ only by the prefix: the structural roles match them without a map.
+    assert run("dtw-align", tmp_path / "ref.bvh", tmp_path / "other.bvh",
+               "-o", tmp_path / "o1.bvh").exit_code == 0
+    mapping = "\n".join(f"{n}: 'mixamorig:{n}'" for n in ref.skeleton.names)
+    (tmp_path / "map.yaml").write_text(mapping)
+    res = run("dtw-align", tmp_path / "ref.bvh", tmp_path / "other.bvh", "-o",
+              tmp_path / "o2.bvh", "--map", tmp_path / "map.yaml", "--features", "rotations")
+    assert res.exit_code == 0, res.output
+    assert read_bvh(str(tmp_path / "o2.bvh")).skeleton.names[0] == "mixamorig:Hips"
+
+
+def test_align_errors_exit_2_and_write_nothing(tmp_path):
+    _, _, ref_path, slow_path = files(tmp_path)
+    out = tmp_path / "out.bvh"
+    res = run("dtw-align", ref_path, slow_path, "-o", out, "--joints", "Hips,Tail")
+    assert res.exit_code == 2 and "error: unknown joint 'Tail'" in res.output
+    (tmp_path / "bad.yaml").write_text("- just\n- a list\n")
+    res = run("dtw-align", ref_path, slow_path, "-o", out, "--map", tmp_path / "bad.yaml")
+    assert res.exit_code == 2 and "bad.yaml" in res.output and "mapping" in res.output
+    res = run("dtw-align", ref_path, slow_path, "-o", "-", "--json")
+    assert res.exit_code == 2 and "--json" in res.output
+    res = run("dtw-align", ref_path, tmp_path / "missing.bvh", "-o", out)
+    assert res.exit_code == 2 and "missing.bvh" in res.output
+    res = run("dtw-align", ref_path, slow_path, "-o", out, "--path", tmp_path / "no" / "p.csv")
+    assert res.exit_code == 2
+    assert not out.exists()
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
+
+
+def test_align_help_ends_with_example():
+    for command in ("dtw-align", "dtw-search"):
+        res = run(command, "--help")
+        assert res.exit_code == 0 and "Example:" in res.output
+
+
+def db_folder(tmp_path):
+    folder = tmp_path / "db"
+    folder.mkdir()
+    query = walk(100, seed=11)
+    write_bvh(query, str(tmp_path / "query.bvh"), precision=9)
+    long = walk(400, seed=12, irregular=0.3)
+    clips = {"turned.bvh": turned(walk(100, seed=11), 0.7, (120.0, 50.0)),
+             "fast.bvh": walk(90, seed=13, cycle_s=0.7),
+             "slow.bvh": walk(140, seed=14, cycle_s=1.7),
+             "long.bvh": long}
+    for name, motion in clips.items():
+        write_bvh(motion, str(folder / name), precision=9)
+    return folder, long
+
+
+def test_search_ranks_clips(tmp_path):
+    folder, _ = db_folder(tmp_path)
+    res = run("dtw-search", tmp_path / "query.bvh", folder, "--top", "3")
+    assert res.exit_code == 0, res.output
+    lines = res.output.splitlines()
+    assert lines[1].split()[2].endswith("turned.bvh")
+    assert len(lines) == 1 + 3 + 1 and lines[-1].startswith("searched 4 clips")
+    pruned = run("dtw-search", tmp_path / "query.bvh", folder, "--top", "3", "--json")
+    brute = run("dtw-search", tmp_path / "query.bvh", folder, "--top", "3", "--json",
+                "--no-prune")
+    key = lambda r: [(m["name"], m["start"], m["end"]) for m in json.loads(r.output)["matches"]]  # noqa: E731
+    assert key(pruned) == key(brute)
+
+
+def test_search_subsequence_finds_the_planted_segment(tmp_path):
+    folder, long = db_folder(tmp_path)
+    start, stop = 210, 300
+    query = time_warped(long, start + sine_warp(stop - start, 110, amount=0.05))
+    write_bvh(query, str(tmp_path / "piece.bvh"), precision=9)
+    res = run("dtw-search", tmp_path / "piece.bvh", folder, "--subsequence", "--json",
+              "--top", "2")
+    assert res.exit_code == 0, res.output
+    best = json.loads(res.output)["matches"][0]
+    assert best["name"].endswith("long.bvh")
+    assert abs(best["start"] - start) <= 1 and abs(best["end"] - (stop - 1)) <= 1
+
+
+def test_search_leaves_the_query_out_and_reports_errors(tmp_path):
+    folder, _ = db_folder(tmp_path)
+    res = run("dtw-search", folder / "fast.bvh", folder / "fast.bvh")
+    assert res.exit_code == 2 and "no BVH clips" in res.output
+    res = run("dtw-search", tmp_path / "query.bvh", tmp_path / "nowhere")
+    assert res.exit_code == 2 and "nowhere" in res.output
+    res = run("dtw-search", tmp_path / "query.bvh", folder, "--subsequence", "--band", "0.1")
+    assert res.exit_code == 2 and "band" in res.output
