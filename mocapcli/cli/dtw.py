@@ -7,9 +7,19 @@ from pathlib import Path
 import click
 import yaml
 
-from mocapcli.cli.common import echo_json, format_option, input_argument, json_option, \
-    load_motion, nonroot_option, output_option, precision_option, progress, save_motion, \
-    units_options
+from mocapcli.cli.common import (
+    echo_json,
+    format_option,
+    input_argument,
+    json_option,
+    load_motion,
+    nonroot_option,
+    output_option,
+    precision_option,
+    progress,
+    save_motion,
+    units_options,
+)
 from mocapcli.errors import MocapError, SpecError
 from mocapcli.io.files import STDIO, read_text, write_text
 from mocapcli.ops.dtw import FEATURE_KINDS, ROTATION_METRICS, STEP_PATTERNS, align, search
@@ -138,7 +148,7 @@ def dtw_align(reference, input, output, features, alpha, joints, map_path, step_
 
 def _path_csv(result) -> str:
     lines = ["ref_frame,in_frame,local_cost,warp"]
-    for (i, j), d in zip(result.path.tolist(), result.local_costs.tolist()):
+    for (i, j), d in zip(result.path.tolist(), result.local_costs.tolist(), strict=True):
         lines.append(f"{i},{j},{d:.9g},{result.warp[i]:.9g}")
     return "\n".join(lines) + "\n"
 

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import real_file
 from dtaidistance import dtw_ndim
 from dtw_helpers import sine_warp, time_warped, turned, walk
 
-from conftest import real_file
 from mocapcli.core import quat
 from mocapcli.errors import MotionError
 from mocapcli.io.bvh import read_bvh

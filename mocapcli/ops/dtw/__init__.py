@@ -14,12 +14,35 @@ Library entry points
     provider, path -> warp curve, lower bounds.
 """
 
-from mocapcli.ops.dtw.align import DEFAULT_ALPHA, AlignResult, align, cost_provider, \
-    feature_pair, warp_curve
-from mocapcli.ops.dtw.core import STEP_PATTERNS, DTWResult, GeodesicCost, SquaredEuclidean, \
-    band_limits, dtw, dtw_distance, lb_keogh, path_runs
-from mocapcli.ops.dtw.features import FEATURE_KINDS, ROTATION_METRICS, FrameFeatures, \
-    frame_features, joint_roles, key_joints, lee_weights, match_joints
+from mocapcli.ops.dtw.align import (
+    DEFAULT_ALPHA,
+    AlignResult,
+    align,
+    cost_provider,
+    feature_pair,
+    warp_curve,
+)
+from mocapcli.ops.dtw.core import (
+    STEP_PATTERNS,
+    DTWResult,
+    GeodesicCost,
+    SquaredEuclidean,
+    band_limits,
+    dtw,
+    dtw_distance,
+    lb_keogh,
+    path_runs,
+)
+from mocapcli.ops.dtw.features import (
+    FEATURE_KINDS,
+    ROTATION_METRICS,
+    FrameFeatures,
+    frame_features,
+    joint_roles,
+    key_joints,
+    lee_weights,
+    match_joints,
+)
 from mocapcli.ops.dtw.search import Match, SearchResult, search
 
 __all__ = [

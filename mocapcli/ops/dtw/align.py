@@ -11,10 +11,21 @@ from scipy.interpolate import PchipInterpolator
 
 from mocapcli.core.motion import Motion
 from mocapcli.errors import MotionError
-from mocapcli.ops.dtw.core import STEP_PATTERNS, DTWResult, GeodesicCost, SquaredEuclidean, \
-    dtw, path_runs
-from mocapcli.ops.dtw.features import FEATURE_KINDS, ROTATION_METRICS, FrameFeatures, \
-    frame_features, match_joints
+from mocapcli.ops.dtw.core import (
+    STEP_PATTERNS,
+    DTWResult,
+    GeodesicCost,
+    SquaredEuclidean,
+    dtw,
+    path_runs,
+)
+from mocapcli.ops.dtw.features import (
+    FEATURE_KINDS,
+    ROTATION_METRICS,
+    FrameFeatures,
+    frame_features,
+    match_joints,
+)
 from mocapcli.ops.timing import sample
 
 __all__ = ["AlignResult", "align", "warp_curve", "feature_pair", "cost_provider",

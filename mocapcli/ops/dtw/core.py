@@ -8,14 +8,24 @@ Cost matrices are computed in row blocks with one matrix product each
 only over the columns the band allows, and are thrown away once the DP has used them:
 memory is ``O(n * band)`` (one byte or two per cell for the backtracking flags).
 
-The DP runs row by row, each row vectorized. The vertical and diagonal predecessors
-come from the previous row; the horizontal recurrence ``C(j) = min(t(j), C(j-1) + D(j))``
-is a sequential scan, solved exactly with prefix sums:
-``C(j) = S(j) + min_{k <= j} (t(k) - S(k))``, ``S`` the running sum of ``D`` along the
-row, so it is one ``minimum.accumulate``. (Cells reached without a horizontal step take
-``t(j)`` itself, so their values carry no prefix-sum rounding.) With a slope constraint
-(at most ``P`` consecutive horizontal or vertical steps) the run lengths are DP states:
-``P`` vertical states carried between rows and ``P`` shifted sums along the row.
+Without a slope constraint the DP runs along anti-diagonals ``k = i + j`` (the
+wavefront): all three predecessors of a cell lie on the two previous diagonals, so a
+diagonal is a few vectorized min/add operations. The cost matrix is laid out by
+diagonal (for a band: only the band's interval of each diagonal), so no sequential
+scan is needed anywhere.
+
+The row-by-row DP is used with a slope constraint, and when cells above a cost bound
+are to be dropped (early abandoning in searches, PrunedDTW): the vertical and diagonal
+predecessors come from the previous row; the horizontal recurrence
+``C(j) = min(t(j), C(j-1) + D(j))`` is settled by a vectorized test (if no cell gains by
+one horizontal step none gains by a chain), a few relaxation passes, or exactly with
+prefix sums, ``C(j) = S(j) + min_{k <= j} (t(k) - S(k))`` (one ``minimum.accumulate``).
+With a slope constraint (at most ``P`` consecutive horizontal or vertical steps) the run
+lengths are DP states: ``P`` vertical states carried between rows and ``P`` shifted sums
+along the row.
+
+Memory: the band's cost cells (8 bytes each; the whole ``n x (n + m)`` padded matrix
+without a band) plus two bytes per cell of backtracking flags, ``O(n * band)``.
 
 Step patterns
 -------------
@@ -50,7 +60,7 @@ Progress = Callable[[int, int], None] | None
 #: small enough to stay in memory for any band.
 _BLOCK_CELLS = 1 << 20
 #: Relaxation passes of the horizontal recurrence before falling back to a full scan.
-_RELAX_PASSES = 4
+_RELAX_PASSES = 2
 
 
 # ------------------------------------------------------------------ cost providers
@@ -219,40 +229,78 @@ class _Flags:
     """Backtracking flags, one row of the band per DP row (int8/bool: O(n * band))."""
 
     def __init__(self, n: int, width: int, names: tuple[str, ...], dtypes: tuple):
-        for name, dt in zip(names, dtypes):
+        for name, dt in zip(names, dtypes, strict=True):
             setattr(self, name, np.zeros((n, width), dtype=dt))
 
 
-def _horizontal(out, t, dr, cand, mask, horiz, s, u, cm):
+def _horizontal(out, t, dr, cand, mask, horiz, s, u, cm, passes):
     """Solve ``C(j) = min(t(j), C(j-1) + D(j))`` in place (``out`` starts as ``t``).
 
     If no cell improves by one horizontal step from ``t``, none improves by a chain of
-    them, so one vectorized test usually settles the row. Otherwise a few relaxation
-    passes (each extends runs by one step, with exact sums) or, for long runs, the
-    prefix-sum scan ``C(j) = S(j) + min_{k<=j} (t(k) - S(k))``.
+    them, so one vectorized test usually settles the row. Otherwise up to ``passes``
+    relaxation passes (each extends runs by one step, with exact sums) and then, for
+    long runs, the prefix-sum scan ``C(j) = S(j) + min_{k<=j} (t(k) - S(k))`` from the
+    first improved cell on. Returns True if the scan was needed.
     """
     w = len(out)
+    scanned = False
     if w > 1:
-        for _ in range(_RELAX_PASSES):
-            np.add(out[:-1], dr[1:], out=cand)
-            np.less(cand, out[1:], out=mask)
-            if not mask.any():
-                break
-            np.copyto(out[1:], cand, where=mask)
-        else:
-            np.cumsum(dr, out=s)
-            np.subtract(t, s, out=u)
-            np.minimum.accumulate(u, out=cm)
-            np.add(cm, s, out=out)
-            # Cells not reached horizontally keep t exactly (no prefix-sum rounding).
-            np.less_equal(u[1:], cm[:-1], out=mask)
-            np.copyto(out[1:], t[1:], where=mask)
-            out[0] = t[0]
-            np.add(out[:-1], dr[1:], out=cand)
+        np.add(out[:-1], dr[1:], out=cand)
+        np.less(cand, out[1:], out=mask)
+        k0 = int(np.argmax(mask))
+        if mask[k0]:
+            for _ in range(passes):
+                np.copyto(out[1:], cand, where=mask)
+                np.add(out[:-1], dr[1:], out=cand)
+                np.less(cand, out[1:], out=mask)
+                if not mask.any():
+                    break
+            else:
+                scanned = True
+                # Cells before k0 keep t; scan from k0 (its left neighbour is exact).
+                sl = slice(k0, w)
+                ss, us, cs, ts, os_ = s[sl], u[sl], cm[sl], t[sl], out[sl]
+                np.cumsum(dr[sl], out=ss)
+                np.subtract(ts, ss, out=us)
+                np.minimum.accumulate(us, out=cs)
+                np.add(cs, ss, out=os_)
+                # Cells not reached horizontally keep t exactly (no prefix-sum rounding).
+                np.less_equal(us[1:], cs[:-1], out=mask[k0:w - 1])
+                np.copyto(os_[1:], ts[1:], where=mask[k0:w - 1])
+                os_[0] = ts[0]
+                np.add(out[:-1], dr[1:], out=cand)
         if horiz is not None:
             np.less(cand, t[1:], out=horiz[1:])
     if horiz is not None:
         horiz[0] = False
+    return scanned
+
+
+class _Rows:
+    """Cost-matrix rows on demand, computed a block of rows at a time over the columns
+    the DP still needs (the active range, which pruning keeps near the path), so that
+    neither memory nor matrix products go much beyond the cells actually used."""
+
+    def __init__(self, cost, n, lo, hi, rows, reach):
+        self.cost, self.n, self.lo, self.hi = cost, n, lo, hi
+        self.rows, self.reach = rows, reach
+        self.i0 = self.i1 = self.c0 = self.c1 = 0
+        self.block = None
+
+    def get(self, i, a, b):
+        """``D[i, a..b]`` (inclusive), from the current block or a new one from row i."""
+        if not (self.i0 <= i < self.i1 and self.c0 <= a and b < self.c1):
+            i1 = min(self.n, i + self.rows)
+            c1 = min(int(self.hi[i1 - 1]), b + self.reach * (i1 - i) + 8) + 1
+            self.block = self.cost.block(i, i1, a, max(c1, b + 1))
+            self.i0, self.i1, self.c0, self.c1 = i, i1, a, a + self.block.shape[1]
+        return self.block[i - self.i0, a - self.c0:b - self.c0 + 1]
+
+    def extra(self, i, a, b):
+        """``D[i, a..b]`` without replacing the current block (horizontal extensions)."""
+        if self.i0 <= i < self.i1 and self.c0 <= a and b < self.c1:
+            return self.block[i - self.i0, a - self.c0:b - self.c0 + 1]
+        return self.cost.block(i, i + 1, a, b + 1)[0]
 
 
 def _dp_free(cost, n, m, lo, hi, wd, subsequence, want_path, progress, bound):
@@ -272,74 +320,85 @@ def _dp_free(cost, n, m, lo, hi, wd, subsequence, want_path, progress, bound):
     t = np.empty(width)
     work = [np.empty(width) for _ in range(4)]
     mask = np.empty(width, dtype=bool)
+    reachable = np.empty(width + 1, dtype=bool)
     flags = _Flags(n, width, ("vert", "horiz"), (bool, bool)) if want_path else None
+    # Without horizontal extensions (fetched separately) a row's columns end at most one
+    # past the row above's; pruned rows are narrow, so short blocks waste little.
+    rows = 32 if bound < inf else max(16, min(256, _BLOCK_CELLS // width))
+    source = _Rows(cost, n, lo, hi, rows, 1)
     first = last = 0          # finite columns of the previous row (absolute)
-    for i0, i1, j0, j1 in _blocks(n, lo, hi):
-        block = cost.block(i0, i1, j0, j1)
-        for i in range(i0, i1):
-            base = int(lo[i])
-            if i == 0:
-                a, b = (base, int(hi[0])) if subsequence else (0, 0)
+    scanned = False           # the row above needed the scan: rows alike usually do
+    for i in range(n):
+        base = int(lo[i])
+        if i == 0:
+            a, b = (base, int(hi[0])) if subsequence else (0, 0)
+        else:
+            a, b = max(base, first), min(int(hi[i]), last + 1)
+        w = b - a + 1
+        q = a - base                       # buffer offset of column a (minus 1)
+        dr = source.get(i, a, b)
+        tw = t[:w]
+        if i == 0:
+            np.multiply(dr, wd, out=tw)
+        else:
+            pq = a - int(lo[i - 1])         # previous row's buffer index of column a
+            diag = prev[pq:pq + w]
+            up = prev[pq + 1:pq + 1 + w]
+            fv = flags.vert[i, q:q + w] if flags is not None else None
+            if wd == 2:
+                np.add(diag, dr, out=tw)
+                if fv is not None:
+                    np.less(up, tw, out=fv)
+                np.minimum(tw, up, out=tw)
             else:
-                a, b = max(base, first), min(int(hi[i]), last + 1)
-            w = b - a + 1
-            q = a - base                       # buffer offset of column a (minus 1)
-            dr = block[i - i0, a - j0:b - j0 + 1]
-            tw = t[:w]
-            if i == 0:
-                np.multiply(dr, wd, out=tw)
-            else:
-                pq = a - int(lo[i - 1])         # previous row's buffer index of column a
-                diag = prev[pq:pq + w]
-                up = prev[pq + 1:pq + 1 + w]
-                fv = flags.vert[i, q:q + w] if flags is not None else None
-                if wd == 2:
-                    np.add(diag, dr, out=tw)
-                    if fv is not None:
-                        np.less(up, tw, out=fv)
-                    np.minimum(tw, up, out=tw)
-                else:
-                    if fv is not None:
-                        np.less(up, diag, out=fv)
-                    np.minimum(diag, up, out=tw)
-                tw += dr
-            out = cur[1 + q:1 + q + w]
-            out[:] = tw
-            _horizontal(out, tw, dr, work[0][:w - 1], mask[:w - 1],
-                        flags.horiz[i, q:q + w] if flags is not None else None,
-                        work[1][:w], work[2][:w], work[3][:w])
-            # Extend to the right by horizontal steps only while under the bound.
-            e = b
-            top = int(hi[i])
-            if e < top and out[-1] <= bound:
-                step = 32
-                while e < top:
-                    stop = min(top, e + step)
-                    seg = cur[2 + e - base:2 + stop - base]
-                    np.cumsum(block[i - i0, e + 1 - j0:stop + 1 - j0], out=seg)
-                    seg += cur[1 + e - base]
-                    if flags is not None:
-                        flags.horiz[i, e + 1 - base:stop + 1 - base] = True
-                    over = np.flatnonzero(seg > bound)
-                    if over.size:
-                        seg[over[0]:] = inf
-                        e = e + 1 + int(over[0])
-                        break
-                    e = stop
-                    step *= 2
-            row = cur[1 + q:2 + e - base]
-            if bound < inf:
-                np.copyto(row, inf, where=row > bound)
-            finite = np.flatnonzero(row < inf)
-            if finite.size == 0:
+                if fv is not None:
+                    np.less(up, diag, out=fv)
+                np.minimum(diag, up, out=tw)
+            tw += dr
+        out = cur[1 + q:1 + q + w]
+        out[:] = tw
+        scanned = _horizontal(out, tw, dr, work[0][:w - 1], mask[:w - 1],
+                              flags.horiz[i, q:q + w] if flags is not None else None,
+                              work[1][:w], work[2][:w], work[3][:w],
+                              0 if scanned else _RELAX_PASSES)
+        # Extend to the right by horizontal steps only while under the bound.
+        e = b
+        top = int(hi[i])
+        if e < top and out[-1] <= bound:
+            step = 16
+            while e < top:
+                stop = min(top, e + step)
+                seg = cur[2 + e - base:2 + stop - base]
+                np.cumsum(source.extra(i, e + 1, stop), out=seg)
+                seg += cur[1 + e - base]
+                if flags is not None:
+                    flags.horiz[i, e + 1 - base:stop + 1 - base] = True
+                if seg[-1] > bound:
+                    over = int(np.argmax(seg > bound))
+                    seg[over:] = inf
+                    e = e + 1 + over
+                    break
+                e = stop
+                step *= 2
+        row = cur[1 + q:2 + e - base]
+        ok = reachable[:len(row)]
+        np.less_equal(row, bound, out=ok)
+        if not ok[0] or not ok[-1]:
+            if not ok.any():
                 return np.full(int(hi[-1] - lo[-1]) + 1, inf), flags
-            first, last = a + int(finite[0]), a + int(finite[-1])
-            # Cells just outside [first, last] must read as unreachable in the next row.
-            cur[first - base] = inf
-            cur[2 + last - base] = inf
-            prev, cur = cur, prev
-        if progress is not None:
-            progress(i1, n)
+            lead = int(np.argmax(ok))
+            tail = len(row) - 1 - int(np.argmax(ok[::-1]))
+        else:
+            lead, tail = 0, len(row) - 1
+        if bound < inf:
+            np.copyto(row, inf, where=~ok)
+        first, last = a + lead, a + tail
+        # Cells just outside [first, last] must read as unreachable in the next row.
+        cur[first - base] = inf
+        cur[2 + last - base] = inf
+        prev, cur = cur, prev
+        if progress is not None and (i % 64 == 63 or i == n - 1):
+            progress(i + 1, n)
     row = np.full(int(hi[-1] - lo[-1]) + 1, inf)
     base = int(lo[-1])
     row[first - base:last - base + 1] = prev[1 + first - base:2 + last - base]
@@ -364,6 +423,181 @@ def _upper_bound(cost, n, m, wd, max_slope, band):
     # The DP's cells come from another formula (matrix products): allow for round-off
     # in every cell of the longest possible path, so the optimum is never cut.
     return float(total) * (1 + 1e-9) + 4.0 * (n + m) * getattr(cost, "scale", 1e-12)
+
+
+#: Largest padded cost matrix (cells) the wavefront DP keeps; beyond it, the row DP.
+_WAVEFRONT_CELLS = 1 << 26
+
+
+def _dp_wavefront(cost, n, m, wd, subsequence, want_path, progress):
+    """The unbanded, unconstrained DP along anti-diagonals ``k = i + j``.
+
+    All three predecessors of a cell on diagonal ``k`` lie on diagonals ``k - 1`` and
+    ``k - 2``, so each diagonal is a handful of vectorized min/add operations and no
+    sequential scan is needed. The cost matrix is stored padded, ``P[i, n + j] = D(i, j)``
+    with ``inf`` in front, so that diagonal ``k`` is the strided view
+    ``P.flat[n + k + i (n + m - 1)]``: entries outside the matrix read padding.
+    Flags are kept per diagonal for backtracking (two bytes per cell).
+    """
+    inf = np.inf
+    width = n + m
+    padded = np.full((n, width), inf)
+    rows = max(1, _BLOCK_CELLS // m)
+    for i0 in range(0, n, rows):
+        i1 = min(n, i0 + rows)
+        padded[i0:i1, n:] = cost.block(i0, i1, 0, m)
+    flat = padded.reshape(-1)
+    diagonals = np.lib.stride_tricks.as_strided(
+        flat[n:], shape=(n + m - 1, n), strides=(flat.strides[0], (width - 1) * flat.strides[0]),
+        writeable=False)
+    # Three rotating buffers indexed by row + 1 (index 0: the row above the first).
+    bufs = [np.full(n + 2, inf) for _ in range(3)]
+    tmp = np.empty(n)
+    take_diag = np.zeros((n + m - 1, n), dtype=bool) if want_path else None
+    take_left = np.zeros((n + m - 1, n), dtype=bool) if want_path else None
+    last = np.full(m, inf) if subsequence else None
+    step = max(1, (n + m) // 64)
+    for k in range(n + m - 1):
+        c2, c1, c0 = bufs[(k - 2) % 3], bufs[(k - 1) % 3], bufs[k % 3]
+        a, b = max(0, k - m + 1), min(k, n - 1)
+        w = b - a + 1
+        d = diagonals[k, a:b + 1]
+        t = tmp[:w]
+        left = c1[a + 1:b + 2]          # (i, j - 1)
+        up = c1[a:b + 1]                # (i - 1, j)
+        diag = c2[a:b + 1]              # (i - 1, j - 1)
+        out = c0[a + 1:b + 2]
+        np.minimum(up, left, out=t)
+        if want_path:
+            np.less(left, up, out=take_left[k, a:b + 1])
+        if wd == 2:
+            np.add(diag, d, out=out)
+            if want_path:
+                np.less_equal(out, t, out=take_diag[k, a:b + 1])
+            np.minimum(out, t, out=out)
+        else:
+            if want_path:
+                np.less_equal(diag, t, out=take_diag[k, a:b + 1])
+            np.minimum(diag, t, out=out)
+        out += d
+        if a == 0:
+            # Row 0: the start cell (k = 0), or any cell for a subsequence (free start).
+            start = wd * d[0]
+            if k == 0 or (subsequence and start <= out[0]):
+                out[0] = start
+                if want_path:
+                    take_diag[k, 0] = True
+            elif want_path:
+                take_diag[k, 0] = False
+                take_left[k, 0] = True
+        c0[a] = inf
+        c0[b + 2] = inf
+        if subsequence and b == n - 1:
+            last[k - (n - 1)] = out[-1]
+        if progress is not None and (k % step == step - 1 or k == n + m - 2):
+            progress(int(round(n * (k + 1) / (n + m - 1))), n)
+    if not subsequence:
+        last = np.array([bufs[(n + m - 2) % 3][n]])
+        last = np.concatenate([np.full(m - 1, inf), last])
+    flags = (take_diag, take_left) if want_path else None
+    return last, flags
+
+
+def _dp_wavefront_band(cost, n, m, lo, hi, wd, want_path, progress):
+    """The banded, unconstrained DP along anti-diagonals (full alignment only).
+
+    On diagonal ``k = i + j`` the band is the row interval ``[top[k], bottom[k]]``; the
+    cost matrix is kept in that layout, ``S[k, i - top[k]]`` (``O((n + m) * band)``
+    memory), filled from row blocks of the matrix product by one scatter per block.
+    """
+    inf = np.inf
+    rows = np.arange(n)
+    ks = np.arange(n + m - 1)
+    top = np.searchsorted(hi + rows, ks, side="left")
+    bottom = np.searchsorted(lo + rows, ks, side="right") - 1
+    wd_max = int((bottom - top).max()) + 1
+    store = np.full((n + m - 1) * wd_max, inf)
+    for i0, i1, c0, c1 in _blocks(n, lo, hi):
+        block = cost.block(i0, i1, c0, c1)
+        counts = hi[i0:i1] - lo[i0:i1] + 1
+        r = np.repeat(rows[i0:i1], counts)
+        j = np.repeat(lo[i0:i1] - np.cumsum(np.concatenate([[0], counts[:-1]])), counts) + \
+            np.arange(int(counts.sum()))
+        k = r + j
+        store[k * wd_max + (r - top[k])] = block[r - i0, j - c0]
+    store = store.reshape(n + m - 1, wd_max)
+    bufs = [np.full(n + 2, inf) for _ in range(3)]
+    tmp = np.empty(wd_max)
+    take_diag = np.zeros((n + m - 1, wd_max), dtype=bool) if want_path else None
+    take_left = np.zeros((n + m - 1, wd_max), dtype=bool) if want_path else None
+    step = max(1, (n + m) // 64)
+    for k in range(n + m - 1):
+        c2, c1, c0 = bufs[(k - 2) % 3], bufs[(k - 1) % 3], bufs[k % 3]
+        a, b = int(top[k]), int(bottom[k])
+        w = b - a + 1
+        d = store[k, :w]
+        t = tmp[:w]
+        left, up, diag = c1[a + 1:b + 2], c1[a:b + 1], c2[a:b + 1]
+        out = c0[a + 1:b + 2]
+        np.minimum(up, left, out=t)
+        if want_path:
+            np.less(left, up, out=take_left[k, :w])
+        if wd == 2:
+            np.add(diag, d, out=out)
+            if want_path:
+                np.less_equal(out, t, out=take_diag[k, :w])
+            np.minimum(out, t, out=out)
+        else:
+            if want_path:
+                np.less_equal(diag, t, out=take_diag[k, :w])
+            np.minimum(diag, t, out=out)
+        out += d
+        if k == 0:
+            out[0] = wd * d[0]
+            if want_path:
+                take_diag[0, 0] = True
+        c0[a] = inf
+        c0[b + 2] = inf
+        if progress is not None and (k % step == step - 1 or k == n + m - 2):
+            progress(int(round(n * (k + 1) / (n + m - 1))), n)
+    last = np.full(int(hi[-1] - lo[-1]) + 1, inf)
+    last[-1] = bufs[(n + m - 2) % 3][n]
+    return last, (take_diag, take_left, top)
+
+
+def _trace_wavefront_band(flags, i, j):
+    take_diag, take_left, top = flags
+    cells = []
+    while True:
+        cells.append((i, j))
+        k = i + j
+        if k == 0:
+            break
+        q = i - top[k]
+        if take_diag[k, q]:
+            i, j = i - 1, j - 1
+        elif take_left[k, q]:
+            j -= 1
+        else:
+            i -= 1
+    return cells[::-1]
+
+
+def _trace_wavefront(flags, i, j):
+    take_diag, take_left = flags
+    cells = []
+    while True:
+        cells.append((i, j))
+        k = i + j
+        if i == 0 and (j == 0 or take_diag[k, 0]):
+            break
+        if take_diag[k, i]:
+            i, j = i - 1, j - 1
+        elif take_left[k, i]:
+            j -= 1
+        else:
+            i -= 1
+    return cells[::-1]
 
 
 def _dp_slope(cost, n, m, lo, hi, wd, subsequence, want_path, progress, P):
@@ -558,7 +792,15 @@ def dtw(cost, *, step_pattern: str = "symmetric2", band: float | None = None,
     lo, hi = band_limits(n, m, band, max_slope=max_slope)
     wd = 2 if step_pattern == "symmetric2" else 1
     want = path or subsequence
-    if max_slope is None:
+    wavefront = (max_slope is None and band is None and n * (n + m) <= _WAVEFRONT_CELLS
+                 and (bound is None or not np.isfinite(bound)) and n > 1 and m > 1)
+    banded_wavefront = (max_slope is None and band is not None and not subsequence
+                        and (bound is None or not np.isfinite(bound)) and n > 1 and m > 1)
+    if wavefront:
+        last, flags = _dp_wavefront(cost, n, m, wd, subsequence, want, progress)
+    elif banded_wavefront:
+        last, flags = _dp_wavefront_band(cost, n, m, lo, hi, wd, want, progress)
+    elif max_slope is None:
         prune = np.inf if subsequence or not hasattr(cost, "cells") else \
             _upper_bound(cost, n, m, wd, max_slope, band)
         if bound is not None:
@@ -582,10 +824,17 @@ def dtw(cost, *, step_pattern: str = "symmetric2", band: float | None = None,
     cost_norm = float("nan")
     tracer = None
     if want:
-        trace = _trace_free if max_slope is None else _trace_slope
+        if wavefront:
+            def tracer(column: int) -> NDArray[np.intp]:
+                return np.asarray(_trace_wavefront(flags, n - 1, column), dtype=np.intp)
+        elif banded_wavefront:
+            def tracer(column: int) -> NDArray[np.intp]:
+                return np.asarray(_trace_wavefront_band(flags, n - 1, column), dtype=np.intp)
+        else:
+            trace = _trace_free if max_slope is None else _trace_slope
 
-        def tracer(column: int) -> NDArray[np.intp]:
-            return np.asarray(trace(flags, lo, n - 1, column), dtype=np.intp)
+            def tracer(column: int) -> NDArray[np.intp]:
+                return np.asarray(trace(flags, lo, n - 1, column), dtype=np.intp)
 
         cells = tracer(end)
         start = int(cells[0, 1])

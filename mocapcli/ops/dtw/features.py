@@ -114,7 +114,7 @@ def joint_roles(skeleton: Skeleton) -> dict[str, int]:
         if not chains:
             return None
         last = None
-        for level in zip(*chains):
+        for level in zip(*chains, strict=False):  # stops at the shortest chain
             if all(x == level[0] for x in level):
                 last = level[0]
             else:
