@@ -390,3 +390,20 @@ def test_user_errors_are_motion_errors():
         D.search(a, [a], subsequence=True, band=0.1)
     with pytest.raises(MotionError, match="alpha"):
         D.align(a, a, alpha=-1)
+
+
+def test_pipeline_steps_match_the_library_functions():
+    import inspect
+
+    from mocapcli.pipeline.steps import get_step
+
+    for op, function, motion_param, produces in (("dtw-align", D.align, "motion", True),
+                                                 ("dtw-search", D.search, "query", False)):
+        step = get_step(op)
+        assert step.function is function
+        assert step.motion_param == motion_param and step.produces_motion is produces
+        accepted = inspect.signature(function).parameters
+        for param in step.params:
+            assert param.name in accepted, (op, param.name)
+            if not param.required:
+                assert accepted[param.name].default == param.default, (op, param.name)

@@ -5,8 +5,7 @@ callable block provider, e.g. squared geodesic angles). Nothing here knows motio
 
 Cost matrices are computed in row blocks with one matrix product each
 (``||a||^2 + ||b||^2 - 2 a b^T``, folded into the product by augmenting the features),
-only over the columns the band allows, and are thrown away once the DP has used them:
-memory is ``O(n * band)`` (one byte or two per cell for the backtracking flags).
+only over the columns the band allows.
 
 Without a slope constraint the DP runs along anti-diagonals ``k = i + j`` (the
 wavefront): all three predecessors of a cell lie on the two previous diagonals, so a
@@ -451,34 +450,36 @@ def _dp_wavefront(cost, n, m, wd, subsequence, want_path, progress):
         flat[n:], shape=(n + m - 1, n), strides=(flat.strides[0], (width - 1) * flat.strides[0]),
         writeable=False)
     # Three rotating buffers indexed by row + 1 (index 0: the row above the first).
-    bufs = [np.full(n + 2, inf) for _ in range(3)]
+    # Diagonals only grow at the bottom and shrink at the top, so every read outside a
+    # diagonal's cells lands on a position never written (inf): no sentinels to reset.
+    c2, c1, c0 = (np.full(n + 2, inf) for _ in range(3))
     tmp = np.empty(n)
     take_diag = np.zeros((n + m - 1, n), dtype=bool) if want_path else None
     take_left = np.zeros((n + m - 1, n), dtype=bool) if want_path else None
     last = np.full(m, inf) if subsequence else None
     step = max(1, (n + m) // 64)
+    minimum, add, less, less_equal = np.minimum, np.add, np.less, np.less_equal
     for k in range(n + m - 1):
-        c2, c1, c0 = bufs[(k - 2) % 3], bufs[(k - 1) % 3], bufs[k % 3]
-        a, b = max(0, k - m + 1), min(k, n - 1)
-        w = b - a + 1
+        a = k - m + 1 if k >= m else 0
+        b = k if k < n else n - 1
         d = diagonals[k, a:b + 1]
-        t = tmp[:w]
-        left = c1[a + 1:b + 2]          # (i, j - 1)
         up = c1[a:b + 1]                # (i - 1, j)
+        left = c1[a + 1:b + 2]          # (i, j - 1)
         diag = c2[a:b + 1]              # (i - 1, j - 1)
         out = c0[a + 1:b + 2]
-        np.minimum(up, left, out=t)
+        minimum(up, left, out=out)
         if want_path:
-            np.less(left, up, out=take_left[k, a:b + 1])
+            less(left, up, out=take_left[k, a:b + 1])
         if wd == 2:
-            np.add(diag, d, out=out)
+            t = tmp[:b - a + 1]
+            add(diag, d, out=t)
             if want_path:
-                np.less_equal(out, t, out=take_diag[k, a:b + 1])
-            np.minimum(out, t, out=out)
+                less_equal(t, out, out=take_diag[k, a:b + 1])
+            minimum(out, t, out=out)
         else:
             if want_path:
-                np.less_equal(diag, t, out=take_diag[k, a:b + 1])
-            np.minimum(diag, t, out=out)
+                less_equal(diag, out, out=take_diag[k, a:b + 1])
+            minimum(out, diag, out=out)
         out += d
         if a == 0:
             # Row 0: the start cell (k = 0), or any cell for a subsequence (free start).
@@ -490,15 +491,13 @@ def _dp_wavefront(cost, n, m, wd, subsequence, want_path, progress):
             elif want_path:
                 take_diag[k, 0] = False
                 take_left[k, 0] = True
-        c0[a] = inf
-        c0[b + 2] = inf
         if subsequence and b == n - 1:
             last[k - (n - 1)] = out[-1]
         if progress is not None and (k % step == step - 1 or k == n + m - 2):
             progress(int(round(n * (k + 1) / (n + m - 1))), n)
+        c2, c1, c0 = c1, c0, c2
     if not subsequence:
-        last = np.array([bufs[(n + m - 2) % 3][n]])
-        last = np.concatenate([np.full(m - 1, inf), last])
+        last = np.concatenate([np.full(m - 1, inf), c1[n:n + 1]])
     flags = (take_diag, take_left) if want_path else None
     return last, flags
 
