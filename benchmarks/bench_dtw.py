@@ -5,7 +5,8 @@ velocities (alpha = 0.01), 90 values per frame, from CMU clips on the Daz rig
 (`$MOCAPCLI_REAL_DATA/jaanga-cookbook/bvh-cmu-daz`, 120 fps) played one after another;
 the second sequence is the first one time-warped (tau(s) = s + 0.08 sin(2 pi s), slerp).
 Sizes: 300 x 300, 2000 x 2000 and 5000 x 5000 frames, without a band and with a 10 %
-Sakoe-Chiba band (dtaidistance `window = r + 1` allows the same cells for equal lengths).
+Sakoe-Chiba band (dtaidistance `window = r + 1` allows the same cells for equal lengths),
+and the issue's 2000 x 2200 (the warped copy stretched by linear interpolation), no band.
 
 What is compared
   distance  accumulated cost only (symmetric1, squared Euclidean frame distance; mocapcli's
@@ -79,7 +80,7 @@ def row(x, y, band) -> None:
     """One line of the table: both libraries on the same features and band."""
     from dtaidistance import dtw, dtw_ndim
 
-    n = len(x)
+    n, m = len(x), len(y)
     reps = 5 if n <= 300 else 3 if n <= 2000 else 2
     window = None if band is None else int(band * n) + 1
     t_ours, ours = best(lambda: D.dtw_distance(x, y, step_pattern="symmetric1", band=band), reps)
@@ -97,7 +98,7 @@ def row(x, y, band) -> None:
     mem = peak_mb(lambda: D.dtw(D.SquaredEuclidean(x, y), step_pattern="symmetric1",
                                 band=band, path=True))
     agree = abs(ours - theirs ** 2) <= 1e-9 * ours and abs(res.total - ours) <= 1e-9 * ours
-    print(f"{n:>5}x{n:<5} {band or '-':>5} | {t_ours * 1e3:9.1f} {t_path * 1e3:9.1f} | "
+    print(f"{n:>5}x{m:<5} {band or '-':>5} | {t_ours * 1e3:9.1f} {t_path * 1e3:9.1f} | "
           f"{t_dtai * 1e3:9.1f} {dpath} | {t_dtai / t_ours:6.1f} {pratio} | "
           f"{mem:7.1f}  {'yes' if agree else 'NO'}")
 
@@ -115,6 +116,11 @@ def main() -> None:
     for n in SIZES:
         for band in (None, BAND):
             row(x_all[:n], y_all[:n], band)
+    # The issue's own reference problem: 2000 x 2200 frames, no band (dtaidistance's
+    # window is not slanted, so no banded comparison for unequal lengths).
+    s = np.linspace(0.0, 1.0, 2200)
+    y_long = np.stack([np.interp(s * 1999, np.arange(2000), col) for col in y_all[:2000].T], 1)
+    row(x_all[:2000], y_long, None)
     x, y = x_all[:300], y_all[:300]
     t_fast, _ = best(lambda: fastdtw(x, y, radius=1, dist=2), 3)
     t_ours, _ = best(lambda: D.dtw(D.SquaredEuclidean(x, y), path=True), 5)

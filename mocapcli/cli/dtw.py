@@ -114,6 +114,10 @@ def dtw_align(reference, input, output, features, alpha, joints, map_path, step_
     directions or places align. Prints the normalized path cost (squared metres, or
     squared radians for rotations, velocity term included).
 
+    Without --band the whole cost matrix is kept (about 10 bytes per cell of
+    REF x (REF + IN) frames: 0.5 GB for two 5000-frame clips); a band keeps only its
+    cells.
+
     \b
     Example:
       mocapcli dtw-align walk.bvh walk_fast.bvh -o fast_on_walk.bvh

@@ -228,6 +228,22 @@ def test_planted_time_warp_is_recovered_within_one_frame(clips, features):
         assert np.all(np.diff(res.warp) > 0)   # no frozen frames
 
 
+def test_clips_at_other_frame_rates_align_in_time(clips):
+    # A 120 fps clip onto its own 30 fps version: reference frame i is source frame 4i.
+    from mocapcli.ops.timing import resample
+
+    source = clips["daz15"]
+    ref = resample(source, 30.0)
+    res = D.align(ref, source)
+    assert res.motion.n_frames == ref.n_frames and res.motion.frame_time == ref.frame_time
+    truth = np.arange(ref.n_frames) * ref.frame_time / source.frame_time
+    # Each reference frame matches a run of 4 source frames; the first run is cut off
+    # by the clip's start (frames 0-2, centre 1), so the ends may miss by a frame and a
+    # bit; inside, the run centres are within half a source frame.
+    assert np.max(np.abs(res.warp - truth)) <= 1.5
+    assert np.max(np.abs(res.warp - truth)[10:-10]) <= 0.75
+
+
 def test_aligned_output_has_no_stutter(clips):
     for a, b in (("bandai1", "bandai3"), ("daz15", "daz31"), ("cc1", "cc2")):
         res = D.align(clips[a], clips[b])
