@@ -525,42 +525,43 @@ def _dp_wavefront_band(cost, n, m, lo, hi, wd, want_path, progress):
         k = r + j
         store[k * wd_max + (r - top[k])] = block[r - i0, j - c0]
     store = store.reshape(n + m - 1, wd_max)
-    bufs = [np.full(n + 2, inf) for _ in range(3)]
+    c2, c1, c0 = (np.full(n + 2, inf) for _ in range(3))
     tmp = np.empty(wd_max)
     take_diag = np.zeros((n + m - 1, wd_max), dtype=bool) if want_path else None
     take_left = np.zeros((n + m - 1, wd_max), dtype=bool) if want_path else None
     step = max(1, (n + m) // 64)
-    for k in range(n + m - 1):
-        c2, c1, c0 = bufs[(k - 2) % 3], bufs[(k - 1) % 3], bufs[k % 3]
-        a, b = int(top[k]), int(bottom[k])
+    minimum, add, less, less_equal = np.minimum, np.add, np.less, np.less_equal
+    for k, (a, b) in enumerate(zip(top.tolist(), bottom.tolist(), strict=True)):
         w = b - a + 1
         d = store[k, :w]
-        t = tmp[:w]
-        left, up, diag = c1[a + 1:b + 2], c1[a:b + 1], c2[a:b + 1]
+        up, left, diag = c1[a:b + 1], c1[a + 1:b + 2], c2[a:b + 1]
         out = c0[a + 1:b + 2]
-        np.minimum(up, left, out=t)
+        minimum(up, left, out=out)
         if want_path:
-            np.less(left, up, out=take_left[k, :w])
+            less(left, up, out=take_left[k, :w])
         if wd == 2:
-            np.add(diag, d, out=out)
+            t = tmp[:w]
+            add(diag, d, out=t)
             if want_path:
-                np.less_equal(out, t, out=take_diag[k, :w])
-            np.minimum(out, t, out=out)
+                less_equal(t, out, out=take_diag[k, :w])
+            minimum(out, t, out=out)
         else:
             if want_path:
-                np.less_equal(diag, t, out=take_diag[k, :w])
-            np.minimum(diag, t, out=out)
+                less_equal(diag, out, out=take_diag[k, :w])
+            minimum(out, diag, out=out)
         out += d
         if k == 0:
             out[0] = wd * d[0]
             if want_path:
                 take_diag[0, 0] = True
+        # The band's edges move irregularly: cells just outside must read as inf.
         c0[a] = inf
         c0[b + 2] = inf
         if progress is not None and (k % step == step - 1 or k == n + m - 2):
             progress(int(round(n * (k + 1) / (n + m - 1))), n)
+        c2, c1, c0 = c1, c0, c2
     last = np.full(int(hi[-1] - lo[-1]) + 1, inf)
-    last[-1] = bufs[(n + m - 2) % 3][n]
+    last[-1] = c1[n]
     return last, (take_diag, take_left, top)
 
 
