@@ -16,7 +16,8 @@ What is compared
             `dtw_ndim.warping_paths_fast` + `dtw.best_path` (full n x m matrix, so only
             without a band, up to 2000).
   fastdtw   `fastdtw(x, y, radius=1, dist=2)` (approximate, Euclidean not squared), 300 only.
-Times are the best of several runs (wall clock, this machine may be shared); peak memory
+Times are the best of several runs, the contenders taking turns in each (wall clock;
+the machine may be shared); peak memory
 of the mocapcli path run is measured with tracemalloc.
 
 Run: MOCAPCLI_REAL_DATA=/path/to/mocap python benchmarks/bench_dtw.py
@@ -59,13 +60,17 @@ def features(total: int):
     return fa.stacked(ALPHA), fb.stacked(ALPHA), len(files)
 
 
-def best(f, repeats):
-    out, times = None, []
+def race(functions, repeats):
+    """Best time and last result of each function, running them in turn in every
+    repetition so that a change of machine load hits all of them alike."""
+    times = [[] for _ in functions]
+    outs = [None] * len(functions)
     for _ in range(repeats):
-        t = time.perf_counter()
-        out = f()
-        times.append(time.perf_counter() - t)
-    return min(times), out
+        for k, f in enumerate(functions):
+            t = time.perf_counter()
+            outs[k] = f()
+            times[k].append(time.perf_counter() - t)
+    return [(min(ts), out) for ts, out in zip(times, outs, strict=True)]
 
 
 def peak_mb(f):
@@ -83,15 +88,19 @@ def row(x, y, band) -> None:
     n, m = len(x), len(y)
     reps = 5 if n <= 300 else 3 if n <= 2000 else 2
     window = None if band is None else int(band * n) + 1
-    t_ours, ours = best(lambda: D.dtw_distance(x, y, step_pattern="symmetric1", band=band), reps)
-    t_path, res = best(lambda: D.dtw(D.SquaredEuclidean(x, y), step_pattern="symmetric1",
-                                     band=band, path=True), reps)
-    t_dtai, theirs = best(lambda: dtw_ndim.distance_fast(x, y, window=window), reps)
+    fns = [lambda: D.dtw_distance(x, y, step_pattern="symmetric1", band=band),
+           lambda: D.dtw(D.SquaredEuclidean(x, y), step_pattern="symmetric1", band=band,
+                         path=True),
+           lambda: dtw_ndim.distance_fast(x, y, window=window)]
     if band is None and n <= 2000:
         def their_path():
             _, paths = dtw_ndim.warping_paths_fast(x, y)
             return dtw.best_path(paths)
-        t_dpath, _ = best(their_path, max(1, reps - 1))
+        fns.append(their_path)
+    results = race(fns, reps)
+    (t_ours, ours), (t_path, res), (t_dtai, theirs) = results[:3]
+    if len(results) == 4:
+        t_dpath = results[3][0]
         dpath, pratio = f"{t_dpath * 1e3:9.1f}", f"{t_dpath / t_path:6.1f}"
     else:
         dpath, pratio = f"{'-':>9}", f"{'-':>6}"
@@ -122,9 +131,9 @@ def main() -> None:
     y_long = np.stack([np.interp(s * 1999, np.arange(2000), col) for col in y_all[:2000].T], 1)
     row(x_all[:2000], y_long, None)
     x, y = x_all[:300], y_all[:300]
-    t_fast, _ = best(lambda: fastdtw(x, y, radius=1, dist=2), 3)
-    t_ours, _ = best(lambda: D.dtw(D.SquaredEuclidean(x, y), path=True), 5)
-    t_band, _ = best(lambda: D.dtw(D.SquaredEuclidean(x, y), band=BAND, path=True), 5)
+    (t_fast, _), (t_ours, _), (t_band, _) = race(
+        [lambda: fastdtw(x, y, radius=1, dist=2), lambda: D.dtw(D.SquaredEuclidean(x, y)),
+         lambda: D.dtw(D.SquaredEuclidean(x, y), band=BAND)], 5)
     print(f"\nfastdtw (radius 1, approximate) 300x300: {t_fast * 1e3:.1f} ms; mocapcli exact with "
           f"path {t_ours * 1e3:.1f} ms ({t_fast / t_ours:.1f}x), with a {BAND} band "
           f"{t_band * 1e3:.1f} ms ({t_fast / t_band:.1f}x)")
