@@ -221,6 +221,8 @@ def dtw_search(query, database, subsequence, top, per_clip, features, alpha, joi
                         joint_map=joint_map, step_pattern=step_pattern, band=band,
                         max_slope=max_slope, rotation_metric=rotation_metric, units=units,
                         up=up, prune=not no_prune, progress=bar)
+    for name, reason in result.skipped:
+        click.echo(f"warning: skipped {name}: {reason}", err=True)
     if as_json:
         echo_json({"query": query, **result.report()})
         return
@@ -230,7 +232,8 @@ def dtw_search(query, database, subsequence, top, per_clip, features, alpha, joi
         click.echo(f"{m.rank:>4}  {m.cost:>12.6g}  {m.name:<{width}}  "
                    f"{m.start}-{m.end} of {m.frames}")
     click.echo(f"searched {result.clips} clips: {result.dtw_runs} DTW runs, "
-               f"{result.pruned} skipped by the lower bound, {result.abandoned} abandoned early")
+               f"{result.pruned} skipped by the lower bound, {result.abandoned} abandoned early"
+               + (f", {len(result.skipped)} not comparable" if result.skipped else ""))
 
 
 COMMANDS = (dtw_align, dtw_search)

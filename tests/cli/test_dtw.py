@@ -157,3 +157,18 @@ def test_search_leaves_the_query_out_and_reports_errors(tmp_path):
     assert res.exit_code == 2 and "nowhere" in res.output
     res = run("dtw-search", tmp_path / "query.bvh", folder, "--subsequence", "--band", "0.1")
     assert res.exit_code == 2 and "band" in res.output
+
+
+def test_search_skips_clips_it_cannot_compare(tmp_path):
+    folder, _ = db_folder(tmp_path)
+    other = walk(80, seed=15, prefix="mixamorig:")
+    renamed = other.replace(skeleton=other.skeleton.with_names(
+        tuple(f"bone{k}" for k in range(other.n_joints))))
+    write_bvh(renamed, str(folder / "strange.bvh"))
+    res = CliRunner().invoke(main, ["dtw-search", str(tmp_path / "query.bvh"), str(folder),
+                                    "--features", "rotations", "--json"])
+    assert res.exit_code == 0, res.output
+    report = json.loads(res.stdout)
+    assert [s["name"].endswith("strange.bvh") for s in report["skipped"]] == [True]
+    assert "warning: skipped" in res.stderr
+    assert report["clips"] == 5 and len(report["matches"]) == 4

@@ -413,11 +413,11 @@ def test_pipeline_steps_match_the_library_functions():
 
     from mocapcli.pipeline.steps import get_step
 
-    for op, function, motion_param, produces in (("dtw-align", D.align, "motion", True),
-                                                 ("dtw-search", D.search, "query", False)):
+    for op, function, motion_param, produces in (("dtw-align", D.align, "motion", "motion"),
+                                                 ("dtw-search", D.search, "query", "report")):
         step = get_step(op)
         assert step.function is function
-        assert step.motion_param == motion_param and step.produces_motion is produces
+        assert step.motion_param == motion_param and step.produces == produces
         accepted = inspect.signature(function).parameters
         for param in step.params:
             assert param.name in accepted, (op, param.name)

@@ -46,6 +46,9 @@ class SearchResult:
     pruned: int
     abandoned: int
     details: dict
+    #: ``(name, reason)`` of clips left out: no counterpart for a feature joint, or
+    #: too short or long for the slope limit.
+    skipped: tuple[tuple[str, str], ...] = ()
 
     #: A search produces a report, not a motion (pipelines: a report-only step).
     motion = None
@@ -57,6 +60,7 @@ class SearchResult:
             "dtw_runs": self.dtw_runs,
             "pruned_by_lower_bound": self.pruned,
             "abandoned_early": self.abandoned,
+            "skipped": [{"name": n, "reason": r} for n, r in self.skipped],
             "matches": [asdict(m) for m in self.matches],
         }
 
@@ -102,6 +106,9 @@ def search(query: Motion, database, *, subsequence: bool = False, top: int = 10,
     prune : bool
         Skip clips whose lower bound cannot beat the current ``top``-th match and
         abandon DPs that exceed it. The result is the same as without pruning.
+    Clips whose skeleton has no counterpart for a feature joint, or whose length the
+    slope limit cannot align with the query's, are left out and listed in
+    ``SearchResult.skipped`` (an error if no clip is left).
     Other parameters are those of :func:`~.align.align`.
 
     Notes
@@ -131,8 +138,13 @@ def search(query: Motion, database, *, subsequence: bool = False, top: int = 10,
     xq = fq.stacked(alpha)
 
     prepared = []
+    skipped: list[tuple[str, str]] = []
     for index, (name, motion) in enumerate(items):
-        idx = match_joints(query.skeleton, motion.skeleton, idx_q, joint_map=joint_map)
+        try:
+            idx = match_joints(query.skeleton, motion.skeleton, idx_q, joint_map=joint_map)
+        except MotionError as err:
+            skipped.append((name, str(err)))
+            continue
         fc = frame_features(motion, kind=features, joints=idx, units=units, up=up)
         m = motion.n_frames
         lb = lb_keogh(xq, fc.stacked(alpha), band=band, max_slope=max_slope,
@@ -165,7 +177,10 @@ def search(query: Motion, database, *, subsequence: bool = False, top: int = 10,
                       subsequence=subsequence, path=not subsequence and wd == 1,
                       bound=bound)
         except MotionError as err:
-            raise MotionError(f"{name}: {err}") from None
+            # Lengths the slope limit cannot align: this clip cannot match at all.
+            skipped.append((name, str(err)))
+            runs -= 1
+            continue
         if not np.isfinite(res.total):
             abandoned += 1
         elif subsequence:
@@ -191,7 +206,9 @@ def search(query: Motion, database, *, subsequence: bool = False, top: int = 10,
                                "n + m" if wd == 2 else "path length"),
         "pruning": bool(prune),
     }
-    return SearchResult(matches, total_clips, runs, pruned, abandoned, details)
+    if not prepared and items:
+        raise MotionError("no clip could be compared with the query: " + skipped[0][1])
+    return SearchResult(matches, len(items), runs, pruned, abandoned, details, tuple(skipped))
 
 
 def _segments(res, found, index, name, m, lb_norm, weight, per_clip, n) -> None:
