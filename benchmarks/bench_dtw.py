@@ -20,23 +20,32 @@ Times are the best of several runs, the contenders taking turns in each (wall cl
 the machine may be shared); peak memory
 of the mocapcli path run is measured with tracemalloc.
 
+Both sides run on one core: dtaidistance's `distance_fast` is single-threaded, and the
+script limits the BLAS behind mocapcli's matrix products to one thread unless
+OPENBLAS_NUM_THREADS (or OMP_NUM_THREADS) is set. (On a shared 2-core machine, two BLAS
+threads also make the timings of many small products swing by 2x.)
+
 Run: MOCAPCLI_REAL_DATA=/path/to/mocap python benchmarks/bench_dtw.py
 """
 
 from __future__ import annotations
 
 import os
-import sys
-import time
-import tracemalloc
-from pathlib import Path
 
-import numpy as np
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
-from mocapcli.core.motion import Motion
-from mocapcli.io.bvh import read_bvh
-from mocapcli.ops import dtw as D
-from mocapcli.ops.timing import concatenate, sample
+import sys  # noqa: E402
+import time  # noqa: E402
+import tracemalloc  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from mocapcli.core.motion import Motion  # noqa: E402
+from mocapcli.io.bvh import read_bvh  # noqa: E402
+from mocapcli.ops import dtw as D  # noqa: E402
+from mocapcli.ops.timing import concatenate, sample  # noqa: E402
 
 ALPHA = 0.01
 SIZES = (300, 2000, 5000)
@@ -86,7 +95,7 @@ def row(x, y, band) -> None:
     from dtaidistance import dtw, dtw_ndim
 
     n, m = len(x), len(y)
-    reps = 5 if n <= 300 else 3 if n <= 2000 else 2
+    reps = 15 if n <= 300 else 7 if n <= 2200 else 3
     window = None if band is None else int(band * n) + 1
     fns = [lambda: D.dtw_distance(x, y, step_pattern="symmetric1", band=band),
            lambda: D.dtw(D.SquaredEuclidean(x, y), step_pattern="symmetric1", band=band,
@@ -117,7 +126,8 @@ def main() -> None:
 
     x_all, y_all, n_files = features(max(SIZES))
     print(f"features: {x_all.shape[1]} values per frame from {n_files} CMU/Daz clips; "
-          f"second sequence = time-warped copy\n")
+          f"second sequence = time-warped copy; BLAS threads: "
+          f"{os.environ.get('OPENBLAS_NUM_THREADS')}\n")
     header = (f"{'size':>11} {'band':>5} | {'mocapcli':>9} {'+path':>9} | {'dtaidist.':>9} "
               f"{'+path':>9} | {'ratio':>6} {'path':>6} | {'peak MB':>7}  agree")
     print(header)
@@ -133,7 +143,7 @@ def main() -> None:
     x, y = x_all[:300], y_all[:300]
     (t_fast, _), (t_ours, _), (t_band, _) = race(
         [lambda: fastdtw(x, y, radius=1, dist=2), lambda: D.dtw(D.SquaredEuclidean(x, y)),
-         lambda: D.dtw(D.SquaredEuclidean(x, y), band=BAND)], 5)
+         lambda: D.dtw(D.SquaredEuclidean(x, y), band=BAND)], 15)
     print(f"\nfastdtw (radius 1, approximate) 300x300: {t_fast * 1e3:.1f} ms; mocapcli exact with "
           f"path {t_ours * 1e3:.1f} ms ({t_fast / t_ours:.1f}x), with a {BAND} band "
           f"{t_band * 1e3:.1f} ms ({t_fast / t_band:.1f}x)")
