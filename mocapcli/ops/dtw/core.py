@@ -768,9 +768,10 @@ def dtw(cost, *, step_pattern: str = "symmetric2", band: float | None = None,
         Trace the path (stores the backtracking flags, ``O(n * band)`` bytes).
     bound : float, optional
         Only paths with accumulated cost at most this are wanted (e.g. the K-th best so
-        far in a search); cells above it are pruned and, if no path is under it, the
-        result's ``total`` is ``inf``. Default: the cost of the band's centre path, which
-        prunes without changing the result.
+        far in a search): the row DP runs, cells above the bound are pruned and, if no
+        path is under it, the result's ``total`` is ``inf``. By default the wavefront DP
+        runs (no slope limit), or the row DP pruned by the cost of the band's centre
+        path (which cannot change the result).
     progress : callable(done_rows, total_rows), optional
     """
     if step_pattern not in STEP_PATTERNS:
