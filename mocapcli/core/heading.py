@@ -18,11 +18,12 @@ from mocapcli.core.kinematics import limb_chains, world_transforms
 from mocapcli.core.motion import Motion
 from mocapcli.core.naming import mirror_pairs, side_of
 from mocapcli.core.skeleton import Skeleton
-from mocapcli.core.units import UP_AXES
+from mocapcli.core.units import UP_AXES, body_joints
 from mocapcli.errors import MotionError
 
 __all__ = ["side_joints", "facing", "heading_angles", "yaw_rotation", "ground_axes",
-           "HeadingFrame", "heading_frame", "to_heading_frame", "from_heading_frame"]
+           "HeadingFrame", "heading_frame", "heading_frame_from_positions", "to_heading_frame",
+           "from_heading_frame"]
 
 
 def ground_axes(up: str) -> tuple[int, int, int]:
@@ -114,11 +115,26 @@ class HeadingFrame:
 
 
 def heading_frame(motion: Motion, up: str, *, world_positions: ArrayLike | None = None,
-                  ) -> HeadingFrame:
-    """The heading frame of every frame of a motion (root ground point and facing)."""
-    pos = world_transforms(motion)[1] if world_positions is None else np.asarray(world_positions)
-    fwd = facing(pos, motion.skeleton, up)
-    origin = pos[:, 0].copy()
+                  origin_joint: int | str | None = None) -> HeadingFrame:
+    """The heading frame of every frame of a motion (ground point and facing).
+
+    The ground point is ``origin_joint`` projected to the ground, by default the
+    pelvis: the first body joint (see :func:`mocapcli.core.units.body_joints`), so a
+    reference root that stays at the world origin (Bandai ``joint_Root``, CC3
+    ``RL_BoneRoot``) does not pin the frame there.
+    """
+    return heading_frame_from_positions(
+        world_transforms(motion)[1] if world_positions is None else world_positions,
+        motion.skeleton, up, origin_joint=origin_joint)
+
+
+def heading_frame_from_positions(world_positions: ArrayLike, skeleton: Skeleton, up: str, *,
+                                 origin_joint: int | str | None = None) -> HeadingFrame:
+    """:func:`heading_frame` from world joint positions ``(T, J, 3)``."""
+    pos = np.asarray(world_positions, dtype=np.float64)
+    j = body_joints(skeleton)[0] if origin_joint is None else skeleton.joint_index(origin_joint)
+    fwd = facing(pos, skeleton, up)
+    origin = pos[:, j].copy()
     origin[:, UP_AXES[up]] = 0.0
     return HeadingFrame(origin, heading_angles(fwd, up), up)
 

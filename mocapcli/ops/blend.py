@@ -30,6 +30,7 @@ from mocapcli.core.motion import Motion
 from mocapcli.core.skeleton import Skeleton
 from mocapcli.core.units import UP_AXES, body_joints, guess_up_axis
 from mocapcli.errors import MotionError
+from mocapcli.ops import dtw
 from mocapcli.ops.timing import resample, sample
 
 __all__ = ["blend", "BlendResult", "mix", "transition_motions", "idw_weights",
@@ -325,10 +326,9 @@ def _frame_map(motions: list[Motion], w: NDArray, align: str) -> NDArray[np.floa
 
 
 def _dtw_frame_map(reference: Motion, motion: Motion) -> NDArray[np.float64]:
-    """DTW hook: for each frame of ``reference``, the matching (fractional, monotone)
-    frame position in ``motion``. Wired to ``mocapcli.ops.dtw`` once it exists."""
-    raise MotionError("--align dtw needs the DTW module (mocapcli.ops.dtw, issue 5), which is "
-                      "not available in this build; use --align length")
+    """For each frame of ``reference``, the matching (fractional, strictly increasing)
+    frame position in ``motion``: the smoothed warp curve of a motion-aware DTW."""
+    return dtw.align(reference, motion).warp
 
 
 def mix(motions: list[Motion], weights: ArrayLike, *, align: str = "length", up: str = "auto",

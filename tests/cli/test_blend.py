@@ -83,7 +83,6 @@ def test_transition(files, tmp_path, method):
     (["--target-joint", "Head", "--target-pos", "1,2,3", "--at-frame", "70"],
      "frame 70 is outside"),
     (["--transition", "--at", "55", "--frames", "10"], "needs"),
-    (["--align", "dtw"], "needs the DTW module"),
 ])
 def test_user_errors_exit_2_without_output(files, tmp_path, extra, words):
     out = tmp_path / "out.bvh"

@@ -159,10 +159,30 @@ def test_different_lengths_are_time_normalized():
     assert a_long.n_frames == 91
 
 
-def test_dtw_alignment_says_what_it_needs(pair):
-    a, b = pair
-    with pytest.raises(MotionError, match="dtw"):
-        blend([a, b], weight=0.5, align="dtw")
+def _phase_error_deg(out: Motion, ref: Motion) -> float:
+    """Worst, over output frames, of the distance (max joint angle) to the closest
+    pose of ``ref``: small when every output pose is one of ref's poses."""
+    d = quat.angle(out.rotations[:, None], ref.rotations[None, :]).max(axis=-1)
+    return float(np.degrees(d.min(axis=1)).max())
+
+
+def test_dtw_alignment_blends_matching_phases():
+    # A clip and its own time-warped copy: aligned by DTW, every blended pose is a pose of
+    # the clip; time-normalized by length, poses of different phases are mixed.
+    from mocapcli.ops.timing import sample
+
+    a = walk(121, period=1.0)
+    s = np.linspace(0.0, 1.0, 121)
+    warped = (s + 0.1 * np.sin(2 * np.pi * s)) * (a.n_frames - 1)  # up to 12 frames off
+    rot, tr = sample(a, warped)
+    b = Motion(a.skeleton, rot, tr, a.frame_time)
+    by_dtw = blend([a, b], weight=0.5, align="dtw").motion
+    by_length = blend([a, b], weight=0.5, align="length").motion
+    # DTW recovers the warp within a frame, so each blended pose is within one frame's
+    # motion of a stored pose of the clip.
+    one_frame = float(np.degrees(quat.angle(a.rotations[1:], a.rotations[:-1]).max()))
+    assert _phase_error_deg(by_dtw, a) < one_frame
+    assert _phase_error_deg(by_length, a) > one_frame
 
 
 def test_mismatched_skeletons_name_the_joints(pair):

@@ -37,12 +37,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mocapcli.core import quat
-from mocapcli.core.heading import HeadingFrame, facing, ground_axes, heading_angles
+from mocapcli.core.heading import HeadingFrame, ground_axes, heading_frame_from_positions
 from mocapcli.core.kinematics import limb_chains, world_transforms
 from mocapcli.core.motion import Motion
 from mocapcli.core.naming import side_of
 from mocapcli.core.skeleton import Skeleton
-from mocapcli.core.units import UP_AXES, body_joints, resolve_units
+from mocapcli.core.units import body_joints, resolve_units
 from mocapcli.errors import MotionError
 
 __all__ = ["FEATURE_KINDS", "ROTATION_METRICS", "FrameFeatures", "joint_roles", "key_joints",
@@ -213,10 +213,7 @@ def match_joints(reference: Skeleton, other: Skeleton, joints: Sequence[int], *,
 
 # ---------------------------------------------------------------------- features
 def _heading(world_pos: NDArray, skeleton: Skeleton, up: str, origin_joint: int) -> HeadingFrame:
-    fwd = facing(world_pos, skeleton, up)
-    origin = world_pos[:, origin_joint].copy()
-    origin[:, UP_AXES[up]] = 0.0
-    return HeadingFrame(origin, heading_angles(fwd, up), up)
+    return heading_frame_from_positions(world_pos, skeleton, up, origin_joint=origin_joint)
 
 
 def _canonical(v: NDArray, up: str) -> NDArray:
