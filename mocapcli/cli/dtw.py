@@ -22,7 +22,14 @@ from mocapcli.cli.common import (
 )
 from mocapcli.errors import MocapError, SpecError
 from mocapcli.io.files import STDIO, read_text, write_text
-from mocapcli.ops.dtw import FEATURE_KINDS, ROTATION_METRICS, STEP_PATTERNS, align, search
+from mocapcli.ops.dtw import (
+    FEATURE_KINDS,
+    ROTATION_METRICS,
+    STEP_PATTERNS,
+    align,
+    cost_matrix,
+    search,
+)
 from mocapcli.ops.dtw.align import DEFAULT_ALPHA, DEFAULT_SMOOTHING_S
 
 
@@ -99,13 +106,16 @@ def dtw_options(f):
 @click.option("--path", "path_csv", type=click.Path(dir_okay=False),
               help="Also write the raw path and the warp curve to this CSV file "
                    "(ref_frame, in_frame, local_cost, warp).")
+@click.option("--plot", "plot_file", type=click.Path(dir_okay=False),
+              help="Also draw the cost matrix with the path to this PNG/SVG/PDF "
+                   "(needs the plot extra).")
 @json_option
 @format_option
 @precision_option
 @nonroot_option
 def dtw_align(reference, input, output, features, alpha, joints, map_path, step_pattern, band,
-              max_slope, rotation_metric, units, up, smoothing, path_csv, as_json, fmt,
-              precision, nonroot_positions):
+              max_slope, rotation_metric, units, up, smoothing, path_csv, plot_file, as_json,
+              fmt, precision, nonroot_positions):
     """Time-align IN onto REF's timeline by dynamic time warping.
 
     The output is IN retimed (slerp between frames) along a smooth, strictly
@@ -122,10 +132,11 @@ def dtw_align(reference, input, output, features, alpha, joints, map_path, step_
     Example:
       mocapcli dtw-align walk.bvh walk_fast.bvh -o fast_on_walk.bvh
       mocapcli dtw-align a.bvh b.bvh -o b_aligned.bvh --band 0.1 --path path.csv --json
+      mocapcli dtw-align walk.bvh walk_fast.bvh -o aligned.bvh --plot dtw.png
     """
     if as_json and output == STDIO:
         raise MocapError("--json prints on stdout: write the motion to a file, not '-'")
-    for extra in (path_csv,):
+    for extra in (path_csv, plot_file):
         if extra is not None and not Path(extra).resolve().parent.is_dir():
             raise MocapError("output folder does not exist", path=str(Path(extra).parent))
     joint_map = read_joint_map(map_path)
@@ -137,6 +148,14 @@ def dtw_align(reference, input, output, features, alpha, joints, map_path, step_
                        smoothing=smoothing, units=units, up=up, progress=bar)
     if path_csv is not None:
         write_text(path_csv, _path_csv(result))
+    if plot_file is not None:
+        from mocapcli.viz.plot import plot_dtw
+
+        cost = cost_matrix(ref, mot, features=features, alpha=alpha, joints=_joints(joints),
+                           joint_map=joint_map, rotation_metric=rotation_metric, units=units,
+                           up=up)
+        plot_dtw(cost, result.path, plot_file, labels=(Path(reference).name, Path(input).name),
+                 title=f"DTW cost {result.cost:.4g} ({features})")
     save_motion(result.motion, output, fmt=fmt, precision=precision,
                 nonroot_positions=nonroot_positions)
     report = result.report()

@@ -6,6 +6,7 @@ import csv
 import json
 
 import numpy as np
+import pytest
 from click.testing import CliRunner
 from dtw_helpers import sine_warp, time_warped, turned, walk
 
@@ -172,3 +173,21 @@ def test_search_skips_clips_it_cannot_compare(tmp_path):
     assert [s["name"].endswith("strange.bvh") for s in report["skipped"]] == [True]
     assert "warning: skipped" in res.stderr
     assert report["clips"] == 5 and len(report["matches"]) == 4
+
+
+def test_align_plot_draws_the_cost_matrix_and_path(tmp_path):
+    pytest.importorskip("matplotlib")  # the plot extra; `make test` installs it
+    _, _, ref_path, slow_path = files(tmp_path)
+    plain, plotted, png = tmp_path / "plain.bvh", tmp_path / "plotted.bvh", tmp_path / "dtw.png"
+    assert run("dtw-align", ref_path, slow_path, "-o", plain).exit_code == 0
+    res = run("dtw-align", ref_path, slow_path, "-o", plotted, "--plot", png)
+    assert res.exit_code == 0, res.output
+    data = png.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
+    # drawing the plot does not change the aligned motion
+    assert plotted.read_bytes() == plain.read_bytes()
+    # a different pair gives a different picture
+    other = tmp_path / "other.png"
+    assert run("dtw-align", slow_path, ref_path, "-o", tmp_path / "x.bvh", "--plot", other
+               ).exit_code == 0
+    assert other.read_bytes() != data

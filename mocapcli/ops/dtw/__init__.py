@@ -18,6 +18,7 @@ from mocapcli.ops.dtw.align import (
     DEFAULT_ALPHA,
     AlignResult,
     align,
+    cost_matrix,
     cost_provider,
     feature_pair,
     warp_curve,
@@ -46,7 +47,8 @@ from mocapcli.ops.dtw.features import (
 from mocapcli.ops.dtw.search import Match, SearchResult, search
 
 __all__ = [
-    "align", "AlignResult", "search", "SearchResult", "Match", "warp_curve", "feature_pair",
+    "align", "AlignResult", "cost_matrix", "search", "SearchResult", "Match", "warp_curve",
+    "feature_pair",
     "cost_provider", "dtw", "dtw_distance", "DTWResult", "SquaredEuclidean", "GeodesicCost",
     "band_limits", "lb_keogh", "path_runs", "frame_features", "FrameFeatures", "joint_roles",
     "key_joints", "lee_weights", "match_joints", "FEATURE_KINDS", "ROTATION_METRICS",

@@ -134,6 +134,18 @@ def cost_provider(fa: FrameFeatures, fb: FrameFeatures, *, alpha: float = DEFAUL
     return SquaredEuclidean(fa.stacked(alpha), fb.stacked(alpha))
 
 
+def cost_matrix(reference: Motion, motion: Motion, *, features: str = "positions",
+                alpha: float = DEFAULT_ALPHA, joints: Sequence[str] | None = None,
+                joint_map: Mapping[str, str] | None = None, rotation_metric: str = "chordal",
+                units: str | float = "auto", up: str = "auto") -> NDArray[np.float64]:
+    """The full ``(n, m)`` frame-distance matrix D that :func:`align` runs its DP on
+    (same features and options), e.g. to draw it under the path (``dtw-align --plot``)."""
+    fa, fb = feature_pair(reference, motion, features=features, joints=joints,
+                          joint_map=joint_map, units=units, up=up)
+    provider = cost_provider(fa, fb, alpha=alpha, rotation_metric=rotation_metric)
+    return provider.block(0, reference.n_frames, 0, motion.n_frames)
+
+
 @dataclass(frozen=True, eq=False)
 class AlignResult:
     """Result of :func:`align`.
