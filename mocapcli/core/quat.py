@@ -361,9 +361,17 @@ def slerp(a: ArrayLike, b: ArrayLike, t: ArrayLike) -> Array:
     """
     a, b, t = _f(a), _f(b), _f(t)
     b = align_hemisphere(b, a)
-    delta = log(inv_mul(a, b))
-    out = mul(a, exp(t[..., None] * delta))
-    out = out / np.linalg.norm(out, axis=-1, keepdims=True)
+    # The 4-D angle between the quaternions from atan2 of chord lengths: accurate at
+    # every angle, unlike acos of the dot product near 0.
+    theta = 2.0 * np.arctan2(np.linalg.norm(a - b, axis=-1), np.linalg.norm(a + b, axis=-1))
+    s = np.sin(theta)
+    small = s < 1e-9
+    safe = np.where(small, 1.0, s)
+    t = np.broadcast_to(t, theta.shape)
+    w0 = np.where(small, 1.0 - t, np.sin((1.0 - t) * theta) / safe)
+    w1 = np.where(small, t, np.sin(t * theta) / safe)
+    out = w0[..., None] * a + w1[..., None] * b
+    out /= np.linalg.norm(out, axis=-1, keepdims=True)
     out = np.where((t == 0)[..., None], a, out)
     return np.where((t == 1)[..., None], b, out)
 
