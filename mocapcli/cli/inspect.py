@@ -20,7 +20,8 @@ from mocapcli.ops.inspect import summarize
 @click.command()
 @input_argument("path")
 @json_option
-@click.option("--joints", "show_joints", is_flag=True, help="Also list every joint with its channels.")
+@click.option("--joints", "show_joints", is_flag=True,
+              help="Also list every joint with its channels.")
 @units_options
 @nonroot_option
 def info(path, as_json, show_joints, units, up, nonroot_positions):

@@ -58,7 +58,8 @@ _FRAME_TIME_RE = re.compile(r"^\s*frame\s*time\s*:\s*(\S*)\s*$", re.IGNORECASE)
 
 def _check_mode(mode: str) -> str:
     if mode not in NONROOT_MODES:
-        raise MocapError(f"nonroot_positions must be one of {', '.join(NONROOT_MODES)}, got {mode!r}")
+        raise MocapError(f"nonroot_positions must be one of {', '.join(NONROOT_MODES)}, "
+                         f"got {mode!r}")
     return mode
 
 
@@ -162,7 +163,10 @@ def _parse_hierarchy(lines: list[str]) -> tuple[list[_Joint], int]:
                     raise BvhError(f"{j.name or 'End Site'} has no OFFSET", line=lineno)
                 rest = rest[1:]
             elif key == "OFFSET":
-                if not stack or pending is not None:
+                if pending is not None:
+                    raise BvhError(f"expected '{{' after {joints[pending].name or 'End Site'!r}",
+                                   line=lineno)
+                if not stack:
                     raise BvhError("OFFSET outside of a joint block", line=lineno)
                 j = joints[stack[-1]]
                 if j.offset is not None:
@@ -173,7 +177,10 @@ def _parse_hierarchy(lines: list[str]) -> tuple[list[_Joint], int]:
                 j.offset = tuple(_number(v, "OFFSET", lineno) for v in vals)  # type: ignore[assignment]
                 rest = rest[4:]
             elif key == "CHANNELS":
-                if not stack or pending is not None:
+                if pending is not None:
+                    raise BvhError(f"expected '{{' after {joints[pending].name or 'End Site'!r}",
+                                   line=lineno)
+                if not stack:
                     raise BvhError("CHANNELS outside of a joint block", line=lineno)
                 j = joints[stack[-1]]
                 if j.end_site:
@@ -303,6 +310,14 @@ def _read_frames(lines: list[str], motion_line: int, skeleton: Skeleton,
         end -= 1
     rows = lines[first:end]
     n_ch = skeleton.n_channels
+    if n_ch == 0:
+        # Without channels every frame line is empty, so frame lines cannot be told
+        # from trailing blank lines: only values where none belong are an error.
+        full = next((k for k, r in enumerate(rows) if r.strip()), None)
+        if full is not None:
+            raise BvhError(f"expected 0 values in frame {full}, found {len(rows[full].split())}",
+                           line=first + full + 1)
+        return np.zeros((n_frames, 0)), frame_time
     if len(rows) != n_frames:
         blank = next((k for k, r in enumerate(rows) if not r.strip()), None)
         if blank is not None:
@@ -311,10 +326,6 @@ def _read_frames(lines: list[str], motion_line: int, skeleton: Skeleton,
                        line=frames_line)
     if n_frames == 0:
         return np.zeros((0, n_ch)), frame_time
-    if n_ch == 0:
-        if any(r.strip() for r in rows):
-            return np.zeros(0), frame_time  # caught below as a count mismatch
-        return np.zeros((n_frames, 0)), frame_time
     try:
         values = np.loadtxt(rows, dtype=np.float64, comments=None, ndmin=2)
     except ValueError:
@@ -389,7 +400,8 @@ def parse_bvh(text: str, *, nonroot_positions: str = "replace", source: str | No
     _check_mode(nonroot_positions)
     try:
         if "\x00" in text:
-            raise BvhError("binary data, not a BVH text file", line=text[:text.index("\x00")].count("\n") + 1)
+            line = text[:text.index("\x00")].count("\n") + 1
+            raise BvhError("binary data, not a BVH text file", line=line)
         if text.startswith("\ufeff"):
             text = text[1:]
         if "\r" in text:
@@ -451,9 +463,11 @@ def euler_channels(q: NDArray[np.float64], order: str) -> NDArray[np.float64]:
     of frame t-1 unless the other one is closer; because the distance between the two
     families does not depend on which one frame t-1 used, the choice is a cumulative
     parity over frames and needs no Python loop. Angles are then unwrapped over time,
-    with frame 0 in [-180, 180] degrees. One-axis orders give the twist about that axis;
-    two-axis orders drop the third angle of the three-axis order that extends them
-    (exact when the rotation has no component about the missing axis).
+    with frame 0 in [-180, 180] degrees. One-axis orders give the twist about that axis.
+    Two-axis orders take, frame by frame, the solution of the three-axis order that
+    extends them whose third angle is nearest zero, and drop that angle (exact when the
+    rotation has no component about the missing axis; the two-axis solution is then
+    unique, so only unwrapping is needed for continuity).
     """
     if len(order) == 1:
         axis = "XYZ".index(order)
@@ -465,6 +479,9 @@ def euler_channels(q: NDArray[np.float64], order: str) -> NDArray[np.float64]:
         e2 = np.stack([e1[..., 0] + np.pi, np.pi - e1[..., 1], e1[..., 2] + np.pi], axis=-1)
     else:
         e2 = np.stack([e1[..., 0] + np.pi, -e1[..., 1], e1[..., 2] + np.pi], axis=-1)
+    if len(order) == 2:
+        use_e2 = np.abs(_wrap(e2[..., 2])) < np.abs(_wrap(e1[..., 2]))
+        return _unwrap(np.where(use_e2[..., None], e2, e1)[..., :2])
     if e1.shape[0] > 1:
         same = np.sum(_wrap(e1[1:] - e1[:-1]) ** 2, axis=-1)
         other = np.sum(_wrap(e2[1:] - e1[:-1]) ** 2, axis=-1)
@@ -501,10 +518,19 @@ def _exact(x: float) -> str:
 
 def format_bvh(motion: Motion, *, precision: int = DEFAULT_PRECISION,
                nonroot_positions: str = "replace") -> str:
-    """BVH text for a motion, in its skeleton's channel layout."""
+    """BVH text for a motion, in its skeleton's channel layout (skeletons are kept in
+    depth-first order, so joints are written in their own order)."""
     if not (isinstance(precision, (int, np.integer)) and 0 <= precision <= 17):
         raise MocapError(f"precision must be an integer from 0 to 17, got {precision!r}")
     sk = motion.skeleton
+    for j, name in enumerate(sk.names):
+        # The reader joins a name's words with single spaces and takes a final "{" as
+        # the block opening: anything else would not read back as the same name.
+        words = name.split()
+        if not sk.end_sites[j] and (not words or " ".join(words) != name or words[-1] == "{"
+                                    or name == "}"):
+            raise MocapError(f"joint name {name!r} cannot be written to BVH: names need "
+                             "words separated by single spaces")
     out = ["HIERARCHY"]
     depth_of = np.zeros(sk.n_joints, dtype=int)
     open_stack: list[int] = []
@@ -541,10 +567,13 @@ def format_bvh(motion: Motion, *, precision: int = DEFAULT_PRECISION,
 def format_rows(values: NDArray[np.float64], precision: int) -> str:
     """Rows of fixed-decimal numbers separated by spaces, one line per row.
 
-    Equivalent to ``"%.{precision}f"`` on each value, except that values which round to
-    zero are written without a minus sign. Digits are produced with vectorized float
-    arithmetic on exact integers (``round(x * 10**p)``), in blocks that stay in cache;
-    values too large for that (beyond 2**53 / 10**p) use Python's formatting.
+    The digits of ``"%.{precision}f"`` on each value, except that values which round to
+    zero are written without a minus sign, and that a value within float rounding of a
+    decimal midpoint may round its last digit the other way (``x * 10**p`` is rounded
+    once before the digits are taken; the result is still deterministic and within one
+    unit of the last digit). Digits are produced with vectorized float arithmetic on
+    exact integers (``round(x * 10**p)``), in blocks that stay in cache; values too
+    large for that (beyond 2**52 / 10**p) use Python's formatting.
     """
     T, C = values.shape
     if T == 0:
