@@ -60,6 +60,7 @@ from mocapcli.core.naming import side_of
 from mocapcli.core.skeleton import Skeleton
 from mocapcli.core.units import UP_AXES, Units, resolve_units, up_vector
 from mocapcli.errors import MotionError
+from mocapcli.ops import contacts as contacts_op
 
 __all__ = [
     "ChannelLayout", "PeriodEstimate", "CycleAnalysis", "StyleResult", "channel_layout",
@@ -91,7 +92,8 @@ OUTLIER_FACTOR = 2.5
 #: Relative disagreement between the autocorrelation period and the foot-contact
 #: stride period above which the contact period picks another autocorrelation peak.
 CONTACT_TOLERANCE = 0.12
-#: Foot-contact detector: within this height of the joint's floor level (metres) ...
+#: Foot contacts (ops.contacts with looser limits): within this height of the point's
+#: planted level (metres) ...
 CONTACT_HEIGHT_M = 0.04
 #: ... moving slower than this over the ground (metres per second) ...
 CONTACT_SPEED_M_S = 0.6
@@ -408,55 +410,41 @@ class _Contacts:
     weights: Array
 
 
-def _mask(runs: list[tuple[int, int]], n: int) -> NDArray[np.bool_]:
-    out = np.zeros(n, dtype=bool)
-    for a, b in runs:
-        out[a:b] = True
-    return out
-
-
-def _foot_contacts(world_positions: Array, skeleton: Skeleton, units: Units, dt: float,
-                   ) -> _Contacts:
-    """Foot contacts from a height-minimum and speed detector.
-
-    A contact joint (an ankle, or a toe below it) touches the ground when it is within
-    ``CONTACT_HEIGHT_M`` of its own floor level (its 5th height percentile over the
-    clip) and slower than ``CONTACT_SPEED_M_S`` over the ground, for at least
-    ``CONTACT_MIN_S`` (shorter gaps closed first). A foot is in contact when any of its
-    joints is; its strikes are the onsets of its contacts (one running from the first
-    frame has no known onset).
-    """
-    # A small private detector: ops.contacts (another capability) can replace it.
-    limbs = limb_chains(skeleton)
-    iu = units.up_index
-    mpu = units.metres_per_unit
+def _foot_contacts(motion: Motion, world_positions: Array, units: Units) -> _Contacts:
+    """Foot contacts from :func:`mocapcli.ops.contacts.detect` (heel and toe of each
+    foot), with this module's looser thresholds (``CONTACT_*``) and no hysteresis:
+    period detection wants every stride, even a shuffle's low lifts, not only clean
+    plants. Also the contact onsets of each foot (a contact
+    running from the first frame has no known onset), and how firmly each point is
+    planted (for ``plant_feet``)."""
     T = world_positions.shape[0]
-    min_len = max(1, int(np.ceil(CONTACT_MIN_S / dt)))
-    joints, masks, strikes, weights = [], [], {}, []
-    for foot in limbs.feet:
-        members = [foot] + [t for t in limbs.toes if foot in skeleton.chain(t)]
-        foot_mask = np.zeros(T, dtype=bool)
-        for j in members:
-            h = world_positions[:, j, iu] * mpu
-            ground = world_positions[:, j].copy()
-            ground[:, iu] = 0.0
-            speed = np.linalg.norm(np.gradient(ground, dt, axis=0), axis=1) * mpu
-            lift = h - np.percentile(h, 5)
-            raw = (lift < CONTACT_HEIGHT_M) & (speed < CONTACT_SPEED_M_S)
-            m = _mask(_runs(raw, min_len), T)
-            joints.append(j)
-            masks.append(m)
-            foot_mask |= m
-            # How firmly planted (for plant_feet): still and on the floor, fading out
-            # well before the detector's looser limits.
-            still = np.clip((PLANT_SPEED_M_S[1] - speed) / np.diff(PLANT_SPEED_M_S)[0], 0, 1)
-            low = np.clip((PLANT_HEIGHT_M[1] - lift) / np.diff(PLANT_HEIGHT_M)[0], 0, 1)
-            weights.append(m * still * low)
-        onsets = [a for a, _ in _runs(foot_mask, min_len) if a > 0]
-        strikes[skeleton.names[foot]] = np.asarray(onsets, dtype=np.float64)
-    if not masks:
-        return _Contacts((), np.zeros((T, 0), dtype=bool), strikes, np.zeros((T, 0)))
-    return _Contacts(tuple(joints), np.stack(masks, axis=1), strikes, np.stack(weights, axis=1))
+    if not limb_chains(motion.skeleton).feet or T < 2:
+        return _Contacts((), np.zeros((T, 0), dtype=bool), {}, np.zeros((T, 0)))
+    found = contacts_op.detect(motion, units=units.metres_per_unit, up=units.up,
+                               height=CONTACT_HEIGHT_M, speed=CONTACT_SPEED_M_S,
+                               min_duration=CONTACT_MIN_S, hysteresis=1.0)
+    iu, mpu, dt = units.up_index, units.metres_per_unit, motion.frame_time
+    feet: dict[str, NDArray[np.bool_]] = {}
+    heel_of = {p.side: p.name for p in found.points if p.role == "heel"}
+    weights = []
+    for k, point in enumerate(found.points):
+        mask = found.mask[:, k]
+        foot = heel_of.get(point.side, point.name)
+        feet[foot] = feet.get(foot, np.zeros(T, dtype=bool)) | mask
+        pos = world_positions[:, point.joint]
+        ground = pos.copy()
+        ground[:, iu] = 0.0
+        speed = np.linalg.norm(np.gradient(ground, dt, axis=0), axis=1) * mpu
+        lift = (pos[:, iu] - found.ground - found.planted_level[k]) * mpu
+        # Fully planted when still and on the floor, fading out well before the
+        # detector's looser limits.
+        still = np.clip((PLANT_SPEED_M_S[1] - speed) / np.diff(PLANT_SPEED_M_S)[0], 0, 1)
+        low = np.clip((PLANT_HEIGHT_M[1] - lift) / np.diff(PLANT_HEIGHT_M)[0], 0, 1)
+        weights.append(mask * still * low)
+    strikes = {foot: np.asarray([a for a, _ in _runs(m, 1) if a > 0], dtype=np.float64)
+               for foot, m in feet.items()}
+    return _Contacts(tuple(p.joint for p in found.points), found.mask, strikes,
+                     np.stack(weights, axis=1))
 
 
 @dataclass(frozen=True)
@@ -573,7 +561,7 @@ def detect_period(motion: Motion, *, min_period: float = DEFAULT_MIN_PERIOD,
     u = resolve_units(motion, units, up)
     layout = channel_layout(motion.skeleton, u.up)
     fr = _frames(motion, layout)
-    strikes = _foot_contacts(fr.world_positions, motion.skeleton, u, motion.frame_time).strikes
+    strikes = _foot_contacts(motion, fr.world_positions, u).strikes
     return _estimate_period(_detection_features(fr, layout, u.height), strikes,
                             motion.frame_time, None, float(min_period), max_period, "the motion")
 
@@ -859,7 +847,7 @@ def _analyze(motion: Motion, layout: ChannelLayout, units: Units, *, label: str,
         raise MotionError(f"harmonics must be 0 (all) or more, got {harmonics}")
     dt = motion.frame_time
     fr = _frames(motion, layout)
-    contacts = _foot_contacts(fr.world_positions, motion.skeleton, units, dt)
+    contacts = _foot_contacts(motion, fr.world_positions, units)
     strikes = contacts.strikes
     features = _detection_features(fr, layout, units.height)
     det = _estimate_period(features, strikes, dt, period, min_period, max_period, label)

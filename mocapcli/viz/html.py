@@ -29,11 +29,12 @@ from importlib import resources
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from mocapcli.core.kinematics import limb_chains, world_positions
+from mocapcli.core.kinematics import world_positions
 from mocapcli.core.motion import Motion
 from mocapcli.core.naming import side_of
 from mocapcli.core.units import Units, body_joints, resolve_units
 from mocapcli.errors import MotionError
+from mocapcli.ops import contacts as contacts_op
 
 __all__ = ["render_html", "LAYOUTS", "PALETTE", "display_positions", "foot_contacts",
            "default_labels"]
@@ -47,14 +48,6 @@ PALETTE = ("#0072b2", "#e69f00", "#009e73", "#d55e00", "#cc79a7", "#56b4e9", "#0
 
 #: Version of the embedded data layout, read by player.js.
 DATA_VERSION = 1
-
-# Fallback contact rule (used only while ``mocapcli.ops.contacts`` is unavailable): a
-# foot joint is planted when it is within this height above its own low point and
-# slower than this speed. Loose on purpose: a viewer marker, not an analysis result.
-_FALLBACK_HEIGHT_M = 0.05
-_FALLBACK_SPEED_M_S = 0.5
-_FALLBACK_WINDOW_S = 0.05
-
 
 def _template(name: str) -> str:
     return resources.files("mocapcli.viz").joinpath(name).read_text(encoding="utf-8")
@@ -89,54 +82,11 @@ def _runs(mask: NDArray[np.bool_]) -> list[list[int]]:
     return [[int(a), int(b)] for a, b in zip(edges[::2], edges[1::2], strict=True)]
 
 
-def _fallback_contacts(motion: Motion, units: Units) -> dict[str, NDArray[np.bool_]]:
-    """Foot and toe joints near their own lowest height and moving slowly."""
-    sk = motion.skeleton
-    limbs = limb_chains(sk)
-    joints = list(limbs.feet) + [t for t in limbs.toes if t not in limbs.feet]
-    if not joints or motion.n_frames == 0:
-        return {}
-    pos = display_positions(motion, units)[:, joints]
-    height = pos[..., 1]
-    low = np.percentile(height, 2, axis=0)
-    # Speed over a window of about 1/20 s each side, so marker jitter at high frame
-    # rates does not break a plant into pieces.
-    T = motion.n_frames
-    k = max(1, int(round(_FALLBACK_WINDOW_S / motion.frame_time)))
-    ahead = pos[np.minimum(np.arange(T) + k, T - 1)]
-    behind = pos[np.maximum(np.arange(T) - k, 0)]
-    span = (np.minimum(np.arange(T) + k, T - 1) - np.maximum(np.arange(T) - k, 0))
-    span = np.maximum(span, 1)[:, None] * motion.frame_time
-    speed = np.linalg.norm(ahead - behind, axis=-1) / span
-    planted = (height - low < _FALLBACK_HEIGHT_M) & (speed < _FALLBACK_SPEED_M_S)
-    return {sk.names[j]: planted[:, k] for k, j in enumerate(joints)}
-
-
 def foot_contacts(motion: Motion, units: Units) -> dict[str, NDArray[np.bool_]]:
-    """Per-joint (T,) contact masks for the viewer's markers.
-
-    Uses the project's contact detector, ``mocapcli.ops.contacts.detect``, when it is
-    installed; otherwise a simple height-and-speed rule on the foot and toe joints.
-    This is the one place the viewer depends on contact detection.
-    """
-    try:
-        from mocapcli.ops import contacts as contacts_op  # noqa: PLC0415
-    except ImportError:
-        contacts_op = None
-    detect = getattr(contacts_op, "detect", None)
-    if detect is None:
-        return _fallback_contacts(motion, units)
-    result = detect(motion, units=units.metres_per_unit, up=units.up)
-    # Accept either a mapping name -> mask or an object with ``joints`` and a (T, K)
-    # ``contact`` (or ``mask``) array.
-    if isinstance(result, Mapping):
-        return {str(k): np.asarray(v, dtype=bool) for k, v in result.items()}
-    joints = result.joints
-    mask = np.asarray(result.contact if hasattr(result, "contact") else result.mask,
-                      dtype=bool)
-    names = [motion.skeleton.names[j] if isinstance(j, (int, np.integer)) else str(j)
-             for j in joints]
-    return {n: mask[:, k] for k, n in enumerate(names)}
+    """Per-joint (T,) contact masks for the viewer's markers, from the project's contact
+    detector (:func:`mocapcli.ops.contacts.detect`: heel and toe of each foot)."""
+    found = contacts_op.detect(motion, units=units.metres_per_unit, up=units.up)
+    return {name: found.mask[:, k] for k, name in enumerate(found.joints)}
 
 
 def _side_codes(names: Sequence[str]) -> str:

@@ -143,8 +143,9 @@ def test_contacts_off_embeds_none():
     assert data["motions"][0]["contacts"] == [] and data["showContacts"] is False
 
 
-def test_fallback_contact_rule_finds_planted_and_lifted_phases():
-    # Left foot planted for frames 0-19, lifted 15 cm and moving for 20-39.
+def test_foot_contacts_mark_planted_and_lifted_phases():
+    # The whole body stands still for frames 0-19, then rises 15 cm and moves: the
+    # viewer's masks come from ops.contacts (heel and toe of each foot).
     motion = walk(40)
     sk = motion.skeleton
     tr = motion.translations.copy()
@@ -153,29 +154,12 @@ def test_fallback_contact_rule_finds_planted_and_lifted_phases():
     tr[20:, 0, 1] += 15.0
     tr[20:, 0, 2] += np.linspace(0, 60, 20)
     still = Motion(sk, rot, tr, motion.frame_time)
-    masks = viz_html._fallback_contacts(still, resolve_units(still))
-    assert set(masks) == {"LeftFoot", "RightFoot", "LeftToeBase", "RightToeBase"}
-    # Speeds are measured over +-1/20 s (2 frames at 30 fps): the 2 frames before the
-    # lift see it coming.
-    window = round(viz_html._FALLBACK_WINDOW_S * 30)
-    assert window == 2
-    assert masks["LeftFoot"][:20 - window].all()
-    assert not masks["LeftFoot"][20:].any()
-
-
-def test_foot_contacts_uses_the_contacts_op_when_present(monkeypatch):
-    import sys
-    import types
-
-    motion = walk(6)
-    fake = types.ModuleType("mocapcli.ops.contacts")
-    fake.detect = lambda m, units, up: {"RightFoot": np.ones(m.n_frames, dtype=bool)}
-    monkeypatch.setitem(sys.modules, "mocapcli.ops.contacts", fake)
-    import mocapcli.ops
-
-    monkeypatch.setattr(mocapcli.ops, "contacts", fake, raising=False)
-    masks = viz_html.foot_contacts(motion, resolve_units(motion))
-    assert list(masks) == ["RightFoot"] and masks["RightFoot"].all()
+    masks = viz_html.foot_contacts(still, resolve_units(still))
+    assert {"LeftFoot", "RightFoot"} <= set(masks)
+    for name, mask in masks.items():
+        assert mask.shape == (40,)
+        assert mask[:15].all(), name     # planted while standing still
+        assert not mask[22:].any(), name  # lifted 15 cm and moving
 
 
 def test_errors_name_the_problem():

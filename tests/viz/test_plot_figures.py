@@ -139,7 +139,7 @@ def test_contact_timeline_needs_feet(tmp_path):
     from conftest import chain_skeleton, random_motion
 
     motion = random_motion(chain_skeleton(3), 10, np.random.default_rng(7))
-    with pytest.raises(MotionError, match="no foot joints"):
+    with pytest.raises(MotionError, match="no feet found"):
         plot.plot_contacts([motion], out=tmp_path / "x.png")
 
 
