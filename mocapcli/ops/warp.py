@@ -45,6 +45,7 @@ from mocapcli.core.motion import Motion
 from mocapcli.core.skeleton import Skeleton
 from mocapcli.core.units import body_joints
 from mocapcli.errors import MotionError, SpecError
+from mocapcli.ops import ik
 from mocapcli.ops.timing import sample
 
 __all__ = ["warp", "WarpResult", "parse_key", "parse_time_keys", "add_keys", "time_warp",
@@ -608,72 +609,28 @@ def _solve_ik_frame(skeleton: Skeleton, rotations: NDArray[np.float64],
                     translations: NDArray[np.float64], effectors: Sequence[int],
                     targets: NDArray[np.float64], chains: Sequence[tuple[int, ...]],
                     ) -> tuple[NDArray[np.float64], NDArray[np.float64], int]:
-    """Damped least-squares IK on one frame (the single-frame solve the issue allows
-    until the whole-skeleton solver in ``mocapcli.ops.ik`` exists).
+    """The pose of one frame that puts each effector joint on its world target, by the
+    whole-skeleton solver :func:`mocapcli.ops.ik.solve` (damped least squares with
+    analytic Jacobians, respecting each joint's rotation channels).
 
     Parameters
     ----------
     rotations : (J, 4) local rotations of the frame; translations : (J, 3)
     effectors : joint indices; targets : (E, 3) world positions
-    chains : for each effector, the joints it may rotate
+    chains : for each effector, the joints it may rotate (their union is freed)
 
     Returns ``(rotations (J, 4), residuals (E,), iterations)``; joints outside the chains
-    are returned unchanged and, if the pose already meets every target, so is everything.
-
-    Each chain joint's local rotation is updated as ``exp(delta) L`` with ``delta`` a
-    rotation vector in its parent's frame, so the Jacobian block of effector ``e`` is
-    ``-[p_e - p_k]_x R_parent``; steps are Levenberg-Marquardt damped (``lambda`` shrinks
-    after a successful step and grows after a failed one), which behaves at straight
-    limbs and converges quadratically near a reachable target.
+    are returned unchanged.
     """
-    parents = skeleton.parents
-    variables = sorted(set().union(*chains))
-    col = {j: i for i, j in enumerate(variables)}
-    eff = np.asarray(effectors)
-    rot = np.array(rotations, dtype=np.float64)
-    tr = np.asarray(translations, dtype=np.float64)
-    _, rest = forward(parents, rot, tr)
-    reach = max(float(sum(np.linalg.norm(rest[e] - rest[k]) for k in ch))
-                for e, ch in zip(eff, chains, strict=True))
-    tol = _IK_RTOL * max(reach, 1.0)
-
-    def residual(r):
-        g, p = forward(parents, r, tr)
-        return g, p, targets - p[eff]
-
-    g, p, e = residual(rot)
-    err = float(np.sum(e * e))
-    lam = 1e-3 * reach
-    it = 0
-    while np.sqrt(np.max(np.sum(e * e, axis=-1))) > tol and it < _IK_MAX_ITER:
-        it += 1
-        jac = np.zeros((3 * len(eff), 3 * len(variables)))
-        for i, (ej, ch) in enumerate(zip(eff, chains, strict=True)):
-            for k in ch:
-                lever = p[ej] - p[k]
-                par = quat.to_matrix(g[parents[k]]) if parents[k] >= 0 else np.eye(3)
-                skew = np.array([[0.0, -lever[2], lever[1]], [lever[2], 0.0, -lever[0]],
-                                 [-lever[1], lever[0], 0.0]])
-                jac[3 * i:3 * i + 3, 3 * col[k]:3 * col[k] + 3] = -skew @ par
-        ev = e.reshape(-1)
-        jjt = jac @ jac.T
-        improved = False
-        while lam < 1e6 * reach:
-            step = jac.T @ np.linalg.solve(jjt + lam * lam * np.eye(len(ev)), ev)
-            trial = rot.copy()
-            dq = quat.from_rotvec(step.reshape(-1, 3))
-            trial[variables] = quat.normalize(quat.mul(dq, rot[variables]))
-            tg, tp, te = residual(trial)
-            terr = float(np.sum(te * te))
-            if terr < err:
-                rot, g, p, e, err = trial, tg, tp, te, terr
-                lam = max(lam / 3.0, 1e-9 * reach)
-                improved = True
-                break
-            lam *= 4.0
-        if not improved:
-            break
-    return rot, np.sqrt(np.sum(e * e, axis=-1)), it
+    frame = Motion(skeleton, rotations[None], translations[None], 1.0)
+    # The warp promises keys hit to 1e-6; ask the solver for far less than that.
+    tolerance = _IK_RTOL * max(ik.skeleton_size(skeleton), 1.0)
+    result = ik.solve(frame, [ik.Effector(int(j), position=t)
+                              for j, t in zip(effectors, targets, strict=True)],
+                      free=sorted(set().union(*chains)),
+                      tolerance=tolerance, max_iterations=_IK_MAX_ITER)
+    return (result.motion.rotations[0], result.position_error[0],
+            int(result.iterations[0]))
 
 
 # ---------------------------------------------------------------------------
