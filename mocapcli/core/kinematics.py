@@ -231,11 +231,29 @@ def _classify_bones(skeleton: Skeleton) -> list[str | None]:
         for d in skeleton.descendants(limbs.head)[1:]:
             cls[d] = "head"
         cls[limbs.head] = "head"  # the neck bone into the head
-    # Everything else (pelvis, spine, clavicles, hip joints) is trunk.
+    # Helper bones hanging off a limb segment (CC3's twist and "share" bones) carry no
+    # mass of their own: the segment's mass is already on the limb's main bones.
+    ends = set(limbs.feet) | set(limbs.hands) | set(limbs.toes) | {limbs.head}
+    for end in list(limbs.feet) + list(limbs.hands):
+        up = skeleton.chain(end)
+        main = set(up)
+        own = set(skeleton.descendants(end))  # this limb's toes or fingers
+        for top in up[-3:-1]:
+            # Only inside the limb: the joint must lead to no other limb's end.
+            if any(e not in own and top in skeleton.chain(e) for e in ends if e >= 0):
+                continue
+            for child in skeleton.children[top]:
+                if child not in main:
+                    for d in skeleton.descendants(child):
+                        cls[d] = "helper"
+    # Everything else (pelvis, spine, clavicles, hip joints) is trunk, except the bone
+    # from a reference root (a world-origin joint) to the body, which is no segment.
     for j in range(1, J):
         if cls[j] is None:
             cls[j] = "trunk"
-    return cls
+    if skeleton.body_root != 0:
+        cls[skeleton.body_root] = None
+    return [None if c == "helper" else c for c in cls]
 
 
 def mass_model(skeleton: Skeleton, *, total_mass: float = 70.0) -> MassModel:
@@ -283,12 +301,16 @@ def mass_model(skeleton: Skeleton, *, total_mass: float = 70.0) -> MassModel:
             L = sum(lengths[j] for j in bones)
             share = weight_of[c] / norm
             if L == 0:
-                top = min(bones, key=lambda j: skeleton.parents[j])
-                prox.append(skeleton.parents[top])
-                dist.append(skeleton.parents[top])
-                ratio.append(0.0)
-                frac.append(share)
-                seg_cls.append(c)
+                # Zero-length bones only (e.g. Bandai's hand End Sites): a point mass at
+                # the upper joint of each limb's bones, the class shared equally.
+                tops = sorted({int(skeleton.parents[j]) for j in bones
+                               if skeleton.parents[j] not in bones})
+                for top in tops:
+                    prox.append(top)
+                    dist.append(top)
+                    ratio.append(0.0)
+                    frac.append(share / len(tops))
+                    seg_cls.append(c)
                 continue
             for j in bones:
                 if lengths[j] > 0:

@@ -158,6 +158,16 @@ class Skeleton:
                      if c.lower() in POSITION_CHANNELS)
 
     @cached_property
+    def body_root(self) -> int:
+        """The first joint that is a point on the body: the root, unless the root only
+        carries the rest of the tree (a single child, as Bandai's ``joint_Root`` or CC3's
+        ``RL_BoneRoot``, which may stay at the world origin while the body moves); then
+        its child. The bone between such a reference root and its child is not a body
+        segment."""
+        kids = self.children[0]
+        return kids[0] if len(kids) == 1 and self.n_joints > 2 else 0
+
+    @cached_property
     def rotation_orders(self) -> tuple[str, ...]:
         return tuple(self.rotation_order(j) for j in range(self.n_joints))
 

@@ -72,8 +72,7 @@ def body_joints(skeleton) -> NDArray[np.intp]:
     carries the rest of the tree (a "reference" joint such as Bandai's ``joint_Root``
     or CC3's ``RL_BoneRoot``, which may stay at the world origin while the body walks)."""
     keep = ~np.asarray(skeleton.end_sites).copy()
-    if len(skeleton.children[0]) == 1 and skeleton.n_joints > 2:
-        keep[0] = False
+    keep[:skeleton.body_root] = False
     return np.flatnonzero(keep) if keep.any() else np.arange(skeleton.n_joints)
 
 

@@ -178,11 +178,17 @@ def test_com_height_of_walking_is_plausible(real_data, rel):
     m = read_bvh(real_file(real_data, rel))
     pos = K.world_positions(m)
     com = K.centre_of_mass(m)
-    lo, hi = pos[..., 1].min(axis=1), pos[..., 1].max(axis=1)  # toe tip to head top
-    ratio = np.median((com[:, 1] - lo) / (hi - lo))
-    # an adult's centre of mass stands at about 0.55-0.6 of stature; the rigs' head and
-    # toe End Sites are not exactly the vertex and the sole, hence the margin
-    assert 0.5 < ratio < 0.62
+    sk = m.skeleton
+    limbs = K.limb_chains(sk)
+    hips = [sk.chain(f)[-3] for f in limbs.feet]          # upper joint of each thigh
+    neck = sk.parents[limbs.head]                           # lower joint of the neck bone
+    hip_h = pos[:, hips, 1].mean(axis=1)
+    neck_h = pos[:, neck, 1]
+    # An adult's centre of mass lies a little above the hip joints (about S2), well
+    # below the middle of the trunk; a stature ratio would depend on where each rig
+    # puts its head and toe End Sites (Bandai's head End Site has zero length).
+    assert np.median(com[:, 1] - hip_h) > 0
+    assert np.median((com[:, 1] - hip_h) / (neck_h - hip_h)) < 0.5
 
 
 def test_mass_model_falls_back_to_bone_length():
@@ -220,3 +226,28 @@ def test_limb_chains_on_cmu(real_data):
     assert sorted(names[j] for j in limbs.hands) == ["LeftHand", "RightHand"]
     assert names[limbs.head] == "Head"
     assert sorted(names[j] for j in limbs.toes) == ["LeftToeBase", "RightToeBase"]
+
+
+@pytest.mark.parametrize("rel", ["bandai-namco/dataset-1/dataset-1_walk_normal_001.bvh",
+                                 "iclone-cmu-mocap/002_01.bvh"])
+def test_reference_roots_and_helper_bones_carry_no_mass(real_data, rel):
+    sk = read_bvh(real_file(real_data, rel)).skeleton
+    model = K.mass_model(sk)
+    # the root only carries the body (joint_Root, RL_BoneRoot): its bone is no segment
+    assert sk.body_root != 0
+    assert 0 not in set(model.proximal.tolist())
+    # CC3's twist and share bones hang off the limb segments and carry nothing
+    massive = {sk.names[j] for j in set(model.proximal.tolist()) | set(model.distal.tolist())}
+    assert not any("Twist" in n and ("Thigh" in n or "Calf" in n or "arm" in n) for n in massive)
+    assert not any("ShareBone" in n and ("Knee" in n or "Elbow" in n) for n in massive)
+
+
+def test_zero_length_hands_get_a_point_mass_each(real_data):
+    # Bandai's hand End Sites have zero length: each hand is a point mass at its wrist.
+    sk = read_bvh(real_file(real_data, "bandai-namco/dataset-1/dataset-1_walk_normal_001.bvh")
+                  ).skeleton
+    model = K.mass_model(sk)
+    hands = [(sk.names[p], f) for p, c, f in zip(model.proximal, model.segment_class,
+                                                 model.fraction) if c == "hand"]
+    assert sorted(n for n, _ in hands) == ["Hand_L", "Hand_R"]
+    assert_allclose([f for _, f in hands], K.DE_LEVA_1996["hand"][0], rtol=0.15)
