@@ -28,7 +28,7 @@ def real_data() -> Path:
     value = os.environ.get(REAL_DATA_ENV)
     if not value:
         pytest.skip(f"{REAL_DATA_ENV} is not set")
-    path = Path(value)
+    path = Path(value).resolve()  # CI gives a relative path; tests may chdir or symlink
     if not path.is_dir():
         pytest.fail(f"{REAL_DATA_ENV}={value} is set but is not a folder")
     return path
