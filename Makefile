@@ -16,6 +16,8 @@ $(VENV)/.installed: pyproject.toml
 
 install-bench: install
 	$(BIN)/python -m pip install --quiet -e '.[bench]'
+	# fairmotion (blend peer) pins torch 1.x: its library code runs without it.
+	$(BIN)/python -m pip install --quiet --no-deps fairmotion==0.0.4
 
 test: install
 	$(BIN)/python -m pytest -q
@@ -24,7 +26,8 @@ demo: install
 	$(BIN)/python scripts/demo.py
 
 bench: install-bench
-	for b in benchmarks/bench_*.py; do echo "== $$b"; $(BIN)/python $$b || exit 1; done
+	for b in benchmarks/bench_*.py; do echo "== $$b"; \
+	    MOCAPCLI_REAL_DATA=$${MOCAPCLI_REAL_DATA:-../shared/mocap} $(BIN)/python $$b || exit 1; done
 
 lint: install
 	$(BIN)/python -m pip install --quiet ruff
