@@ -1,0 +1,333 @@
+"""The edit file: what a spacetime edit changes, validated with key-path messages.
+
+An edit is plain data (a mapping, as read from YAML by the CLI or a pipeline spec).
+:func:`parse_edit` checks every key and value and returns an :class:`EditSpec`;
+problems raise :class:`~mocapcli.errors.SpecError` naming the key path
+(``edit.footprints[1].move: expected 2 or 3 numbers, got 4``). Checks that need the
+motion (footprint and phase indices, joint names) happen in :mod:`.edit`, with the
+same kind of message.
+
+Keys (all optional; an empty mapping reproduces the input)::
+
+    gravity: 1.62             # m/s^2 (> 0): the new gravity
+    input_gravity: 9.81       # m/s^2 the recording was made under
+    flight_time: scale        # scale: flights last as long as the same take-off
+                              #   velocity makes them (g_old/g_new for level flights);
+                              # keep: flights keep their durations (lower hops)
+    time_scale: 1.2           # every phase lasts this many times longer
+    phases:                   # per-phase timing (indices from --list-contacts)
+      - {index: 2, duration_scale: 1.5}    # or duration: 0.4 (seconds)
+    footprints:               # move / turn footprints (indices from --list-contacts)
+      - {index: 3, move: [0.2, 0.0], rotate_deg: 15}
+                              # move: ground-plane [a, b] metres along the two ground
+                              # axes (x, z for Y-up; x, y for Z-up), or [x, y, z]
+    widen: 0.1                # metres: left footprints move left and right ones right
+                              # by half of this each (negative narrows)
+    obstacle:                 # a mapping or a list of them
+      - {handle: com, time: 0.8, min_height: 1.2}
+                              # handle: com, left_foot, right_foot or a foot joint;
+                              # time (and optional until): seconds on the input's
+                              # clock; min_height: metres above the floor
+    mass_scale: 1.3           # heavier body, same strength (peak ground force)
+    leg_scale: 1.1            # longer legs (thigh and shank bones)
+    locked_joint: lShin       # a joint held at its mean angle (a leg in a cast),
+                              # or {joint: lShin, angle: mean|rest}
+    balance: 1.0              # objective weights (>= 0): COM over the support,
+    soft_landing: 1.0         #   small impact forces after landings,
+    slippery: 1.0             #   small horizontal ground forces
+    friction: 0.6             # friction coefficient of the floor
+    exact_flights: true       # make every flight exactly ballistic (default: only
+                              #   flights whose gravity or duration change)
+    contacts:                 # stance intervals instead of detecting them
+      - {foot: left, frames: [0, 40]}      # frames first..last, inclusive
+    description: free text
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+from mocapcli.errors import SpecError
+
+__all__ = ["EditSpec", "FootprintEdit", "PhaseEdit", "Obstacle", "ContactSpec", "parse_edit",
+           "EDIT_KEYS"]
+
+EDIT_KEYS = ("gravity", "input_gravity", "flight_time", "time_scale", "phases", "footprints",
+             "widen", "obstacle", "mass_scale", "leg_scale", "locked_joint", "balance",
+             "soft_landing", "slippery", "friction", "exact_flights", "contacts",
+             "description")
+
+
+@dataclass(frozen=True)
+class FootprintEdit:
+    index: int
+    move: tuple[float, ...] = ()         # 2 (ground plane) or 3 (world) metres
+    rotate_deg: float = 0.0
+    path: str = ""
+
+
+@dataclass(frozen=True)
+class PhaseEdit:
+    index: int
+    duration_scale: float | None = None
+    duration: float | None = None
+    path: str = ""
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    handle: str
+    time: float
+    min_height: float
+    until: float | None = None
+    path: str = ""
+
+
+@dataclass(frozen=True)
+class ContactSpec:
+    foot: str
+    first: int
+    last: int
+    path: str = ""
+
+
+@dataclass(frozen=True)
+class EditSpec:
+    """A validated edit (see the module docstring for the keys)."""
+
+    gravity: float | None = None
+    input_gravity: float = 9.81
+    flight_time: str = "scale"
+    time_scale: float = 1.0
+    phases: tuple[PhaseEdit, ...] = ()
+    footprints: tuple[FootprintEdit, ...] = ()
+    widen: float = 0.0
+    obstacles: tuple[Obstacle, ...] = ()
+    mass_scale: float = 1.0
+    leg_scale: float = 1.0
+    locked_joint: str | None = None
+    locked_angle: str = "mean"
+    balance: float = 0.0
+    soft_landing: float = 0.0
+    slippery: float = 0.0
+    friction: float | None = None
+    exact_flights: bool = False
+    contacts: tuple[ContactSpec, ...] = ()
+    description: str = ""
+    raw: dict = field(default_factory=dict, compare=False)
+
+    @property
+    def gravity_changed(self) -> bool:
+        return self.gravity is not None and self.gravity != self.input_gravity
+
+    @property
+    def is_identity(self) -> bool:
+        """True when nothing in the edit changes the motion."""
+        return not (self.gravity_changed or self.time_scale != 1.0 or self.phases
+                    or any(f.move and any(f.move) or f.rotate_deg for f in self.footprints)
+                    or self.widen or self.obstacles or self.mass_scale != 1.0
+                    or self.leg_scale != 1.0 or self.locked_joint or self.balance
+                    or self.soft_landing or self.slippery or self.friction is not None
+                    or self.exact_flights)
+
+    def to_dict(self) -> dict:
+        return dict(self.raw)
+
+
+def _err(path: str, message: str) -> SpecError:
+    return SpecError(f"{path}: {message}")
+
+
+def _number(value: Any, path: str, *, positive: bool = False, nonnegative: bool = False,
+            ) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise _err(path, f"expected a number, got {_show(value)}")
+    x = float(value)
+    if not math.isfinite(x):
+        raise _err(path, f"expected a finite number, got {value}")
+    if positive and not x > 0:
+        raise _err(path, f"must be positive, got {value}")
+    if nonnegative and x < 0:
+        raise _err(path, f"must be zero or positive, got {value}")
+    return x
+
+
+def _integer(value: Any, path: str, *, nonnegative: bool = True) -> int:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise _err(path, f"expected an integer, got {_show(value)}")
+    if nonnegative and value < 0:
+        raise _err(path, f"must be zero or positive, got {value}")
+    return int(value)
+
+
+def _show(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+def _mapping(value: Any, path: str, allowed: tuple[str, ...]) -> Mapping:
+    if not isinstance(value, Mapping):
+        raise _err(path, f"expected a mapping, got {_show(value)}")
+    for key in value:
+        if not isinstance(key, str) or key not in allowed:
+            raise _err(f"{path}.{key}" if isinstance(key, str) else path,
+                       f"unknown key {key!r} (known: {', '.join(allowed)})")
+    return value
+
+
+def _list_of_mappings(value: Any, path: str) -> list:
+    if isinstance(value, Mapping):
+        return [value]
+    if not isinstance(value, list):
+        raise _err(path, f"expected a list of mappings, got {_show(value)}")
+    return value
+
+
+def _require(m: Mapping, key: str, path: str) -> Any:
+    if key not in m:
+        raise _err(path, f"missing required key {key!r}")
+    return m[key]
+
+
+def parse_edit(data: Any, *, name: str = "edit") -> EditSpec:
+    """Validate edit data (a mapping, or None for the empty edit).
+
+    Raises
+    ------
+    SpecError
+        Naming the key path of the first problem.
+    """
+    if data is None:
+        data = {}
+    top = _mapping(data, name, EDIT_KEYS)
+    kw: dict[str, Any] = {"raw": dict(top)}
+    if "gravity" in top:
+        kw["gravity"] = _number(top["gravity"], f"{name}.gravity", positive=True)
+    if "input_gravity" in top:
+        kw["input_gravity"] = _number(top["input_gravity"], f"{name}.input_gravity",
+                                      positive=True)
+    if "flight_time" in top:
+        v = top["flight_time"]
+        if v not in ("scale", "keep"):
+            raise _err(f"{name}.flight_time", f"expected 'scale' or 'keep', got {_show(v)}")
+        kw["flight_time"] = v
+    if "time_scale" in top:
+        kw["time_scale"] = _number(top["time_scale"], f"{name}.time_scale", positive=True)
+    for key in ("widen",):
+        if key in top:
+            kw[key] = _number(top[key], f"{name}.{key}")
+    for key in ("mass_scale", "leg_scale"):
+        if key in top:
+            kw[key] = _number(top[key], f"{name}.{key}", positive=True)
+    for key in ("balance", "soft_landing", "slippery"):
+        if key in top:
+            kw[key] = _number(top[key], f"{name}.{key}", nonnegative=True)
+    if "friction" in top:
+        kw["friction"] = _number(top["friction"], f"{name}.friction", nonnegative=True)
+    if "exact_flights" in top:
+        if not isinstance(top["exact_flights"], bool):
+            raise _err(f"{name}.exact_flights", f"expected true or false, got "
+                       f"{_show(top['exact_flights'])}")
+        kw["exact_flights"] = top["exact_flights"]
+    if "description" in top:
+        if not isinstance(top["description"], str):
+            raise _err(f"{name}.description", "expected text")
+        kw["description"] = top["description"]
+    if "phases" in top:
+        out = []
+        items = _list_of_mappings(top["phases"], f"{name}.phases")
+        for i, item in enumerate(items):
+            p = f"{name}.phases[{i}]"
+            m = _mapping(item, p, ("index", "duration_scale", "duration"))
+            index = _integer(_require(m, "index", p), f"{p}.index")
+            if ("duration_scale" in m) == ("duration" in m):
+                raise _err(p, "give exactly one of 'duration_scale' and 'duration'")
+            scale = (_number(m["duration_scale"], f"{p}.duration_scale", positive=True)
+                     if "duration_scale" in m else None)
+            dur = (_number(m["duration"], f"{p}.duration", positive=True)
+                   if "duration" in m else None)
+            out.append(PhaseEdit(index, scale, dur, p))
+        seen = [e.index for e in out]
+        for e in out:
+            if seen.count(e.index) > 1:
+                raise _err(e.path, f"phase {e.index} is edited more than once")
+        kw["phases"] = tuple(out)
+    if "footprints" in top:
+        out_f = []
+        items = _list_of_mappings(top["footprints"], f"{name}.footprints")
+        for i, item in enumerate(items):
+            p = f"{name}.footprints[{i}]"
+            m = _mapping(item, p, ("index", "move", "rotate_deg"))
+            index = _integer(_require(m, "index", p), f"{p}.index")
+            move: tuple[float, ...] = ()
+            if "move" in m:
+                v = m["move"]
+                if not isinstance(v, list) or len(v) not in (2, 3):
+                    raise _err(f"{p}.move", f"expected 2 or 3 numbers (metres), got {_show(v)}")
+                move = tuple(_number(x, f"{p}.move[{k}]") for k, x in enumerate(v))
+            rot = _number(m["rotate_deg"], f"{p}.rotate_deg") if "rotate_deg" in m else 0.0
+            if abs(rot) > 180:
+                raise _err(f"{p}.rotate_deg", f"must be within -180..180 degrees, got {rot:g}")
+            out_f.append(FootprintEdit(index, move, rot, p))
+        seen = [e.index for e in out_f]
+        for e in out_f:
+            if seen.count(e.index) > 1:
+                raise _err(e.path, f"footprint {e.index} is edited more than once")
+        kw["footprints"] = tuple(out_f)
+    if "obstacle" in top:
+        out_o = []
+        items = _list_of_mappings(top["obstacle"], f"{name}.obstacle")
+        for i, item in enumerate(items):
+            p = f"{name}.obstacle[{i}]" if isinstance(top["obstacle"], list) else \
+                f"{name}.obstacle"
+            m = _mapping(item, p, ("handle", "time", "until", "min_height"))
+            handle = m.get("handle", "com")
+            if not isinstance(handle, str) or not handle:
+                raise _err(f"{p}.handle", f"expected com, left_foot, right_foot or a foot "
+                           f"joint name, got {_show(handle)}")
+            t = _number(_require(m, "time", p), f"{p}.time", nonnegative=True)
+            until = _number(m["until"], f"{p}.until", nonnegative=True) if "until" in m \
+                else None
+            if until is not None and until < t:
+                raise _err(f"{p}.until", f"must not be before time ({until:g} < {t:g})")
+            h = _number(_require(m, "min_height", p), f"{p}.min_height", positive=True)
+            out_o.append(Obstacle(handle, t, h, until, p))
+        kw["obstacles"] = tuple(out_o)
+    if "locked_joint" in top:
+        v = top["locked_joint"]
+        p = f"{name}.locked_joint"
+        if isinstance(v, str):
+            kw["locked_joint"] = v
+        else:
+            m = _mapping(v, p, ("joint", "angle"))
+            joint = _require(m, "joint", p)
+            if not isinstance(joint, str) or not joint:
+                raise _err(f"{p}.joint", f"expected a joint name, got {_show(joint)}")
+            angle = m.get("angle", "mean")
+            if angle not in ("mean", "rest"):
+                raise _err(f"{p}.angle", f"expected 'mean' or 'rest', got {_show(angle)}")
+            kw["locked_joint"] = joint
+            kw["locked_angle"] = angle
+    if "contacts" in top:
+        out_c = []
+        items = _list_of_mappings(top["contacts"], f"{name}.contacts")
+        for i, item in enumerate(items):
+            p = f"{name}.contacts[{i}]"
+            m = _mapping(item, p, ("foot", "frames"))
+            foot = _require(m, "foot", p)
+            if not isinstance(foot, str) or not foot:
+                raise _err(f"{p}.foot", f"expected left, right or a foot joint name, got "
+                           f"{_show(foot)}")
+            fr = _require(m, "frames", p)
+            if not isinstance(fr, list) or len(fr) != 2:
+                raise _err(f"{p}.frames", f"expected [first, last] frames, got {_show(fr)}")
+            a = _integer(fr[0], f"{p}.frames[0]")
+            b = _integer(fr[1], f"{p}.frames[1]")
+            if b < a + 1:
+                raise _err(f"{p}.frames", f"a stance needs at least two frames, got {a}..{b}")
+            out_c.append(ContactSpec(foot, a, b, p))
+        kw["contacts"] = tuple(out_c)
+    return EditSpec(**kw)
