@@ -8,6 +8,7 @@ errors become one ``error: ...`` line on stderr here, in one place.
 from __future__ import annotations
 
 import importlib
+import pkgutil
 import sys
 
 import click
@@ -16,9 +17,6 @@ from mocapcli import __version__
 from mocapcli.errors import CheckFailed, MocapError
 
 __all__ = ["main"]
-
-#: Modules under mocapcli.cli whose ``COMMANDS`` are added to the group.
-COMMAND_MODULES = ("inspect", "convert", "view")
 
 
 class MocapGroup(click.Group):
@@ -62,7 +60,8 @@ def main() -> None:
     """
 
 
-for _name in COMMAND_MODULES:
-    _module = importlib.import_module(f"mocapcli.cli.{_name}")
-    for _command in _module.COMMANDS:
+# Every module of this package that defines ``COMMANDS`` contributes its commands.
+for _info in sorted(pkgutil.iter_modules(__path__), key=lambda m: m.name):
+    _module = importlib.import_module(f"{__name__}.{_info.name}")
+    for _command in getattr(_module, "COMMANDS", ()):
         main.add_command(_command)

@@ -3,16 +3,13 @@
 from __future__ import annotations
 
 import sys
-from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
+from vizkit import walk
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "viz"))
-from vizkit import walk  # noqa: E402
-
-from mocapcli.cli import main  # noqa: E402
-from mocapcli.io.bvh import write_bvh  # noqa: E402
+from mocapcli.cli import main
+from mocapcli.io.bvh import write_bvh
 
 pytest.importorskip("matplotlib", reason="the plot extra is not installed")
 

@@ -4,18 +4,15 @@ from __future__ import annotations
 
 import json
 import re
-import sys
 from pathlib import Path
 
 import pytest
+import vizkit
 from click.testing import CliRunner
+from vizkit import walk
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "viz"))
-import vizkit  # noqa: E402
-from vizkit import walk  # noqa: E402
-
-from mocapcli.cli import main  # noqa: E402
-from mocapcli.io.bvh import write_bvh  # noqa: E402
+from mocapcli.cli import main
+from mocapcli.io.bvh import write_bvh
 
 browser = vizkit.browser  # the fixture
 
