@@ -352,3 +352,29 @@ register(Step(
      Param("prune", "bool", True, "lower-bound pruning (same result)")),
     "Rank clips by DTW distance to a query; a report, no motion (`dtw-search`).",
     motion_param="query", produces="report"))
+
+# ------------------------------------------------------------------------ spacetime
+from mocapcli.ops import spacetime as _spacetime  # noqa: E402
+from mocapcli.ops.spacetime import api as _spacetime_api  # noqa: E402
+from mocapcli.ops.spacetime import fit as _spacetime_fit  # noqa: E402
+from mocapcli.ops.spacetime import model as _spacetime_model  # noqa: E402
+
+register(Step(
+    "spacetime-edit", _spacetime.spacetime_edit,
+    (_MOTION,
+     Param("edit", "data", None, "the edit: {gravity, footprints, widen, time_scale, phases, "
+                                 "obstacle, mass_scale, leg_scale, locked_joint, balance, "
+                                 "soft_landing, slippery, friction, ...} (or an edit file)"),
+     Param("units", "str", "auto", "length unit: auto, m, cm, mm, inch, cmu or metres per unit"),
+     Param("up", "choice", "auto", "up axis", choices=("auto", "y", "z")),
+     Param("mass", "float", 70.0, "body mass, kg", minimum=1e-9),
+     Param("max_iter", "int", _spacetime_api.DEFAULT_MAX_ITER,
+           "outer iterations of the fit's and the edit's solvers", minimum=1),
+     Param("knot_spacing", "float", _spacetime_fit.DEFAULT_KNOT_SPACING,
+           "span of the centre-of-mass spline, seconds", minimum=1e-9),
+     Param("contact_height", "float", _spacetime_model.DEFAULT_CONTACT_HEIGHT,
+           "foot contact height threshold, metres", minimum=1e-9),
+     Param("contact_speed", "float", _spacetime_model.DEFAULT_CONTACT_SPEED,
+           "foot contact speed threshold, m/s", minimum=1e-9)),
+    "Physically based motion transformation (Popovic & Witkin 1999): edit gravity, "
+    "footprints, timing, obstacles or the body and re-solve the spacetime problem."))

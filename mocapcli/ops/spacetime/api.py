@@ -80,8 +80,11 @@ def list_contacts(motion: Motion, *, units: str | float = "auto", up: str = "aut
                   mass: float = 70.0, edit: Any = None,
                   contact_height: float = DEFAULT_CONTACT_HEIGHT,
                   contact_speed: float = DEFAULT_CONTACT_SPEED) -> dict:
-    """The footprints and phases an edit can refer to (indices as edits use them)."""
-    spec = parse_edit(edit)
+    """The footprints and phases an edit can refer to (indices as edits use them).
+
+    ``edit`` may give ``contacts`` (stance intervals) to use instead of detection.
+    """
+    spec = edit if isinstance(edit, EditSpec) else parse_edit(edit)
     u = resolve_units(motion, units, up)
     ch = _character(motion, u, spec, mass, contact_height, contact_speed)
     out = {"units": u.to_dict(), "frames": motion.n_frames, "frame_time": motion.frame_time,
@@ -197,7 +200,8 @@ def spacetime_edit(motion: Motion, edit: Any = None, *, units: str | float = "au
     step(2)
     targets = handle_targets(plan, edited)
     body = solve_body(plan.base.motion, ch.feet, model_out, u.metres_per_unit, targets.com,
-                      targets.feet, locked=locked, planted=targets.planted)
+                      targets.feet, targets.foot_rotations, locked=locked,
+                      planted=targets.planted)
     step(3)
     if spec.mass_scale != 1.0:
         model_out = dataclasses.replace(model_out,

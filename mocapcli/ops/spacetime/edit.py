@@ -37,7 +37,7 @@ from numpy.typing import NDArray
 
 from mocapcli.core import quat
 from mocapcli.core.heading import facing
-from mocapcli.core.kinematics import centre_of_mass, world_positions
+from mocapcli.core.kinematics import centre_of_mass, world_positions, world_transforms
 from mocapcli.core.motion import Motion
 from mocapcli.errors import SpecError
 from mocapcli.ops.spacetime.fit import (
@@ -160,7 +160,11 @@ class Base:
     positions: NDArray[np.float64]    # (N, J, 3) metres
     com: NDArray[np.float64]          # (N, 3) metres
     foot_points: NDArray[np.float64]  # (N, F, 3, 3) metres, of the *original* feet
+    foot_rotations: NDArray[np.float64]  # (N, F, 4) world rotations of the original ankles
     hips: NDArray[np.float64]         # (N, F, 3) metres
+    swing_points: NDArray[np.float64]     # (N, F, 3, 3) feet of ``motion`` (turned body)
+    swing_rotations: NDArray[np.float64]  # (N, F, 4)
+    yaw: NDArray[np.float64]          # (N,) radians the body was turned about up
 
 
 class SupportField:
@@ -216,6 +220,39 @@ class SupportField:
         out = np.zeros(t.shape + (3,))
         for k, w in self.weights(i, t).items():
             out += w[:, None] * self.user_field(k, tau)
+        return out
+
+    def blend(self, values: NDArray, t: NDArray) -> NDArray:
+        """Per-footprint ``values (K, ...)`` blended like the displacement: weighted in
+        stance, linear across flights, at new times ``t`` (N, ...)."""
+        values = np.asarray(values, dtype=np.float64)
+        t = np.atleast_1d(np.asarray(t, dtype=np.float64))
+        out = np.zeros(t.shape + values.shape[1:])
+        ph = self.timing.phase_of(t)
+        phases = self.character.phases
+        n = len(phases)
+
+        def stance(i, tt):
+            acc = np.zeros(tt.shape + values.shape[1:])
+            for k, w in self.weights(i, tt).items():
+                acc += w.reshape(w.shape + (1,) * (values.ndim - 1)) * values[k]
+            return acc
+
+        for i in np.unique(ph):
+            sel = ph == i
+            if phases[i].kind == "stance":
+                out[sel] = stance(int(i), t[sel])
+                continue
+            lo, hi = self.timing.new[i], self.timing.new[i + 1]
+            before = stance(int(i) - 1, np.array([lo]))[0] if i > 0 else None
+            after = stance(int(i) + 1, np.array([hi]))[0] if i + 1 < n else None
+            if before is None and after is None:
+                continue
+            before = after if before is None else before
+            after = before if after is None else after
+            f = np.clip((t[sel] - lo) / max(hi - lo, _EPS), 0.0, 1.0)
+            f = f.reshape(f.shape + (1,) * (values.ndim - 1))
+            out[sel] = before + f * (after - before)
         return out
 
     def field(self, i: int, t) -> NDArray:
@@ -565,7 +602,10 @@ def plan_edit(fit: Fit, spec: EditSpec, *, base_motion: Motion | None = None,
     n_new = int(math.floor(new[-1] / dt + 1e-9)) + 1
     times = np.arange(n_new) * dt
     base_src = ch.motion if base_motion is None else base_motion
-    base = _sample_base(base_src, ch, timing.tau(times) / dt)
+    yaw = None
+    if any(user_yaw):
+        yaw = SupportField(ch, sol, timing, user).blend(np.asarray(user_yaw), times)
+    base = _sample_base(base_src, ch, timing.tau(times) / dt, yaw)
 
     exact = tuple(bool(p.kind == "flight" and (
         spec.exact_flights or modes[i] == "ballistic" or spec.gravity_changed
@@ -601,22 +641,42 @@ def plan_edit(fit: Fit, spec: EditSpec, *, base_motion: Motion | None = None,
                     max_force, tuple(notes))
 
 
-def _sample_base(motion: Motion, ch: Character, frame_positions: NDArray) -> Base:
+def _sample_base(motion: Motion, ch: Character, frame_positions: NDArray,
+                 yaw: NDArray | None = None) -> Base:
+    """The base poses at fractional input frames, the body turned by ``yaw`` (N,)
+    radians about the vertical through its COM."""
     rot, tr = sample(motion, frame_positions)
-    m = Motion(motion.skeleton, rot, tr, motion.frame_time)
+    model = ch.model if motion.skeleton is ch.motion.skeleton else _model_for(motion, ch)
     mpu = ch.units.metres_per_unit
-    pos = world_positions(m) * mpu
-    com = centre_of_mass(pos, ch.model) if motion.skeleton is ch.motion.skeleton else \
-        centre_of_mass(pos, _model_for(motion, ch))
-    # Feet targets follow the input's own feet (the floor does not move).
+    m = Motion(motion.skeleton, rot, tr, motion.frame_time)
+    GR, GP = world_transforms(m)
+    ankles = [f.ankle for f in ch.feet]
     if motion is ch.motion:
-        feet_pos = pos
+        feet_pos, feet_rot = GP, GR
     else:
         r0, t0 = sample(ch.motion, frame_positions)
-        feet_pos = world_positions(Motion(ch.motion.skeleton, r0, t0, motion.frame_time)) * mpu
-    points = np.stack([feet_pos[:, list(f.points)] for f in ch.feet], axis=1)
+        feet_rot, feet_pos = world_transforms(Motion(ch.motion.skeleton, r0, t0,
+                                                     motion.frame_time))
+    points = np.stack([feet_pos[:, list(f.points)] for f in ch.feet], axis=1) * mpu
+    rotations = feet_rot[:, ankles]
+    if yaw is not None and np.any(yaw):
+        axis = np.zeros(3)
+        axis[ch.up] = 1.0
+        q = quat.from_axis_angle(axis, yaw)                     # (N, 4)
+        c = centre_of_mass(GP, model)                           # file units
+        rot = np.array(rot)
+        tr = np.array(tr)
+        rot[:, 0] = quat.mul(q, rot[:, 0])
+        tr[:, 0] = c + quat.mul_vec(q, tr[:, 0] - c)
+        m = Motion(motion.skeleton, rot, tr, motion.frame_time)
+        GR, GP = world_transforms(m)
+    else:
+        yaw = np.zeros(rot.shape[0])
+    pos = GP * mpu
+    com = centre_of_mass(pos, model)
     hips = pos[:, [f.hip for f in ch.feet]]
-    return Base(m, pos, com, points, hips)
+    swing = np.stack([pos[:, list(f.points)] for f in ch.feet], axis=1)
+    return Base(m, pos, com, points, rotations, hips, swing, GR[:, ankles], np.asarray(yaw))
 
 
 def _model_for(motion: Motion, ch: Character):

@@ -405,56 +405,64 @@ def _parabola_residual(times: NDArray, com: NDArray, gravity_vec: NDArray) -> ND
 
 def ballistic_supports(prints: Sequence[Footprint], com: NDArray, frame_time: float, up: int,
                        gravity: float = STANDARD_GRAVITY) -> tuple[Footprint, ...]:
-    """Shrink support extensions back to where the COM stops being ballistic.
+    """Give a flight back the support frames on which the COM is already ballistic.
 
     Supports are first widened by the frames in which a lifting (or landing) foot is
-    still near the floor (:data:`SUPPORT_CLEARANCE`). Of those frames, the ones at a
-    flight's edges on which the COM already follows the flight's parabola (under
-    ``gravity``, within :data:`_BALLISTIC_RATIO` times the flight's own RMS deviation)
-    are given back to the flight, one frame at a time outward from it.
+    still near the floor (:data:`SUPPORT_CLEARANCE`). In every gap between stances
+    (no foot planted, not at the clip's ends) the frames outside those widenings, or
+    the middle two if none are, form the flight's core; the flight then grows outward
+    one frame at a time while the COM's distance from the flight's parabola (under
+    ``gravity``) on the new frame stays within :data:`_BALLISTIC_RATIO` times the
+    core's RMS distance (at least :data:`_BALLISTIC_FLOOR`).
     """
     prints = list(prints)
     T = com.shape[0]
     g = np.zeros(3)
     g[up] = -gravity
-    support = np.zeros(T, dtype=bool)
     planted = np.zeros(T, dtype=bool)
     for fp in prints:
-        support[fp.support_start:fp.support_end] = True
         planted[fp.start:fp.end] = True
     times = np.arange(T) * frame_time
-    free = np.flatnonzero(~support)
+    free = np.flatnonzero(~planted)
     if free.size == 0:
         return tuple(prints)
-    runs = np.split(free, np.flatnonzero(np.diff(free) > 1) + 1)
-    for run in runs:
-        a, b = int(run[0]), int(run[-1]) + 1           # flight frames [a, b)
-        if a == 0 or b == T or b - a < 3:
+    for run in np.split(free, np.flatnonzero(np.diff(free) > 1) + 1):
+        a, b = int(run[0]), int(run[-1]) + 1           # no foot planted on [a, b)
+        if a == 0 or b == T:
             continue
-        core = np.arange(a, b)
-        res = _parabola_residual(times[core], com[core], g)
-        tol = max(_BALLISTIC_RATIO * float(np.sqrt(np.mean(res ** 2))), _BALLISTIC_FLOOR)
-        lo, hi = a, b
+        covered = np.zeros(b - a, dtype=bool)
+        for fp in prints:
+            lo_, hi_ = max(fp.support_start, a), min(fp.support_end, b)
+            if hi_ > lo_:
+                covered[lo_ - a:hi_ - a] = True
+        core = np.flatnonzero(~covered) + a
+        if core.size < 2:
+            mid = (a + b) // 2
+            core = np.arange(max(a, mid - 1), min(b, mid + 1))
+        lo, hi = int(core[0]), int(core[-1]) + 1
+        if hi - lo >= 3:
+            res = _parabola_residual(times[lo:hi], com[lo:hi], g)
+            rms = float(np.sqrt(np.mean(res ** 2)))
+        else:
+            rms = 0.0
+        tol = max(_BALLISTIC_RATIO * rms, _BALLISTIC_FLOOR)
         grew = True
         while grew:
             grew = False
             for side in (0, 1):
                 cand = lo - 1 if side == 0 else hi
-                if not (0 < cand < T - 1) or planted[cand]:
+                if not (a <= cand < b):
                     continue
                 frames = np.arange(min(lo, cand), max(hi, cand + 1))
                 r = _parabola_residual(times[frames], com[frames], g)
-                edge = r[0] if side == 0 else r[-1]
-                if edge <= tol:
+                if (r[0] if side == 0 else r[-1]) <= tol:
                     lo, hi = (cand, hi) if side == 0 else (lo, cand + 1)
                     grew = True
-        if (lo, hi) == (a, b):
-            continue
         for k, fp in enumerate(prints):
-            if fp.support_end == a and lo < a:
-                prints[k] = dataclasses.replace(fp, support_end=max(lo, fp.end))
-            if fp.support_start == b and hi > b:
-                prints[k] = dataclasses.replace(fp, support_start=min(hi, fp.start))
+            if fp.end == a:
+                prints[k] = dataclasses.replace(fp, support_end=lo)
+            elif fp.start == b:
+                prints[k] = dataclasses.replace(fp, support_start=hi)
     return tuple(prints)
 
 

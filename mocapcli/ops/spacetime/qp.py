@@ -100,6 +100,42 @@ class _KKT:
         return spla.splu(K, permc_spec="COLAMD")
 
 
+def _polish(H, g, A, b, C, d, x, y, z, s, scale_p):
+    """Solve the equality-constrained QP on the interior point's active set exactly.
+
+    An interior point stops a little inside the feasible set; along flat directions
+    of the objective that can leave the solution 1e-5 from the optimum even when the
+    objective is within 1e-10 of it. With the active constraints (``z > s``) held as
+    equalities one KKT solve gives the optimum to rounding; it is kept only if every
+    constraint still holds and the active multipliers stay non-negative.
+    """
+    n, m = H.shape[0], A.shape[0]
+    act = np.flatnonzero(z > s)
+    Ca = C[act]
+    k = act.size
+    K = sp.bmat([[H + _REG * sp.identity(n), A.T, Ca.T],
+                 [A, -_REG * sp.identity(m) if m else None, None],
+                 [Ca, None, -_REG * sp.identity(k) if k else None]], format="csc") \
+        if (m or k) else (H + _REG * sp.identity(n)).tocsc()
+    try:
+        sol = spla.splu(K, permc_spec="COLAMD").solve(np.concatenate([-g, b, d[act]]))
+    except RuntimeError:
+        return x, y, z
+    xp = sol[:n]
+    yp = -sol[n:n + m]
+    za = -sol[n + m:]
+    # Rounding of a solve: relative 1e-9 of the rows' size times the solution's.
+    size = 1.0 + float(np.abs(xp).max(initial=0.0))
+    tol_c = 1e-9 * (abs(C).max() if C.nnz else 1.0) * size + 1e-12 * scale_p
+    tol_a = 1e-9 * (abs(A).max() if A.nnz else 1.0) * size + 1e-12 * scale_p
+    if (np.all(np.isfinite(sol)) and np.all(C @ xp - d >= -tol_c)
+            and np.all(np.abs(A @ xp - b) <= tol_a) and np.all(za >= -1e-9 * max(1.0, z.max()))):
+        zp = np.zeros_like(z)
+        zp[act] = np.maximum(za, 0.0)
+        return xp, yp, zp
+    return x, y, z
+
+
 def _max_step(v: NDArray, dv: NDArray) -> float:
     neg = dv < 0
     if not np.any(neg):
@@ -130,6 +166,14 @@ def solve_qp(H, g: ArrayLike, A=None, b: ArrayLike | None = None, C=None,
     H = sp.csr_matrix(H)
     n = H.shape[0]
     g = np.asarray(g, dtype=np.float64).reshape(n)
+    # Scale the objective to O(1) curvature: the complementarity test (mean s'z) is then
+    # relative to the objective, whatever units its weights came in. Multipliers are
+    # scaled back on return.
+    h_max = abs(H).max() if H.nnz else 0.0
+    obj_scale = 1.0 / h_max if h_max > 0 else 1.0
+    H_in, g_in = H, g
+    H = H * obj_scale
+    g = g * obj_scale
     A = _as_csr(A, n)
     C = _as_csr(C, n)
     b = np.zeros(0) if b is None else np.asarray(b, dtype=np.float64).reshape(-1)
@@ -215,8 +259,11 @@ def solve_qp(H, g: ArrayLike, A=None, b: ArrayLike | None = None, C=None,
             dx, dy = solve(lu, -rd, -rp)
             x = x + dx
             y = y + dy
+    if converged and p:
+        x, y, z = _polish(H, g, A, b, C, d, x, y, z, s, scale_p)
     primal = max(np.abs(A @ x - b).max(initial=0.0),
                  np.maximum(d - C @ x, 0.0).max(initial=0.0))
-    dual = float(np.abs(H @ x + g - At @ y - Ct @ z).max(initial=0.0))
+    y, z = y / obj_scale, z / obj_scale
+    dual = float(np.abs(H_in @ x + g_in - At @ y - Ct @ z).max(initial=0.0))
     return QPResult(x, y, z, it, converged, status, float(primal), dual,
-                    float(mu) if p else 0.0, float(0.5 * x @ (H @ x) + g @ x))
+                    float(mu / obj_scale) if p else 0.0, float(0.5 * x @ (H_in @ x) + g_in @ x))

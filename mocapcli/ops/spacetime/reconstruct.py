@@ -57,6 +57,7 @@ class Targets:
 
     com: NDArray[np.float64]
     feet: NDArray[np.float64]
+    foot_rotations: NDArray[np.float64]   # (N, F, 4) world rotation of each ankle
     planted: NDArray[np.bool_]
     footprint: NDArray[np.intp]
     residual_weight: NDArray[np.float64]
@@ -100,18 +101,22 @@ def handle_targets(plan: EditPlan, edited: ComSolution) -> Targets:
     ph = plan.timing.phase_of(t)
     planted = np.zeros((N, F), dtype=bool)
     footprint = np.full((N, F), -1, dtype=np.intp)
-    feet = base.foot_points.copy()
+    feet = base.swing_points.copy()
+    rots = base.swing_rotations.copy()
     for j, i in enumerate(ph):
         for k in ch.phases[i].footprints:
             f = ch.footprints[k].foot
             planted[j, f] = True
             footprint[j, f] = k
-            feet[j, f] = plan.moves[k].apply(base.foot_points[j, f])
+            move = plan.moves[k]
+            feet[j, f] = move.apply(base.foot_points[j, f])
+            rots[j, f] = quat.mul(move.rotation, base.foot_rotations[j, f]) if move.yaw \
+                else base.foot_rotations[j, f]
     # Swing: move with the body, blend the footprints' mismatches.
     body = com - base.com                                  # (N, 3)
     floor = np.percentile(ch.foot_points[..., up], 5, axis=(0, 1))   # per point kind
     for f in range(F):
-        carried = base.foot_points[:, f] + body[:, None]   # (N, 3, 3)
+        carried = base.swing_points[:, f] + body[:, None]  # (N, 3, 3)
         mismatch = np.where(planted[:, f, None, None], feet[:, f] - carried, np.nan)
         swing = ~planted[:, f]
         if not swing.any():
@@ -128,7 +133,7 @@ def handle_targets(plan: EditPlan, edited: ComSolution) -> Targets:
             db = da if db is None else db
             s = _smooth((t[run] - t[max(a, 0)]) / max(t[min(b, N - 1)] - t[max(a, 0)], 1e-9))
             feet[run, f] = carried[run] + da + s[:, None, None] * (db - da)
-            low = np.minimum(base.foot_points[run, f, :, up], floor)
+            low = np.minimum(base.swing_points[run, f, :, up], floor)
             feet[run, f, :, up] = np.maximum(feet[run, f, :, up], low)
     for f, t0, t1, height in plan.foot_obstacles:
         a, b = plan.timing.to_new(t0), plan.timing.to_new(t1)
@@ -159,7 +164,7 @@ def handle_targets(plan: EditPlan, edited: ComSolution) -> Targets:
         fall = tt > tb
         bump[fall] = 1.0 - _smooth((tt[fall] - tb) / max(t_hi - tb, 1e-9))
         feet[lo:hi + 1, f, :, up] += lift * bump[:, None]
-    return Targets(com, feet, planted, footprint, rho, disp)
+    return Targets(com, feet, quat.normalize(rots), planted, footprint, rho, disp)
 
 
 # ---------------------------------------------------------------------------
@@ -226,7 +231,8 @@ def _bend_axes(motion: Motion, feet, GR: NDArray, GP: NDArray) -> list[NDArray]:
 
 
 def solve_body(base: Motion, feet, model, metres_per_unit: float, com_target: NDArray,
-               foot_targets: NDArray, *, locked: int | None = None,
+               foot_targets: NDArray, foot_rotations: NDArray | None = None, *,
+               locked: int | None = None,
                planted: NDArray | None = None, iterations: int = BODY_ITERATIONS,
                progress: Callable[[int, int], None] | None = None) -> BodyResult:
     """Full-body poses meeting COM and foot targets on every frame (batched).
@@ -250,6 +256,8 @@ def solve_body(base: Motion, feet, model, metres_per_unit: float, com_target: ND
     metres_per_unit : float
     com_target : (N, 3) metres
     foot_targets : (N, F, 3, 3) metres, ankle / toe / tip per foot
+    foot_rotations : (N, F, 4), optional
+        World rotation targets of the ankles (the foot's orientation).
     """
     sk = base.skeleton
     if not np.all(sk.animated_translation[0]):
@@ -307,8 +315,10 @@ def solve_body(base: Motion, feet, model, metres_per_unit: float, com_target: ND
             else:
                 _two_bone(GR, GP, f.hip, f.knee, f.ankle, target[:, 0],
                           quat.mul_vec(GR[:, f.hip], axes[fi]))
-            # Foot: turn about the ankle so the toe points at its target, keeping the
-            # turn minimal (no twist about the toe line).
+            # Foot: take the target orientation, then turn about the ankle so the toe
+            # points at its target (a no-op when the targets are consistent).
+            if foot_rotations is not None:
+                GR[:, f.ankle] = foot_rotations[:, fi]
             toe_now = _point_after(GR, GP, sk, f.ankle, f.toe, rot, trans)
             R3 = quat.between(toe_now - GP[:, f.ankle], target[:, 1] - GP[:, f.ankle])
             GR[:, f.ankle] = quat.mul(R3, GR[:, f.ankle])

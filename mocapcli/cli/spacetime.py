@@ -1,0 +1,241 @@
+"""``spacetime-edit``: physically based motion transformation (Popovic & Witkin 1999)."""
+
+from __future__ import annotations
+
+import json
+import re
+import time
+
+import click
+import yaml
+
+from mocapcli.cli.common import (
+    echo_json,
+    format_option,
+    input_argument,
+    json_option,
+    load_motion,
+    nonroot_option,
+    precision_option,
+    progress,
+    save_motion,
+    to_jsonable,
+    units_options,
+)
+from mocapcli.errors import CheckFailed, SpecError
+from mocapcli.io.files import read_text, write_text
+from mocapcli.ops.spacetime import list_contacts, spacetime_edit
+from mocapcli.ops.spacetime.api import DEFAULT_MAX_ITER
+from mocapcli.ops.spacetime.fit import DEFAULT_KNOT_SPACING
+from mocapcli.ops.spacetime.model import DEFAULT_CONTACT_HEIGHT, DEFAULT_CONTACT_SPEED
+from mocapcli.ops.spacetime.spec import parse_edit
+
+
+def _key_lines(node, path: str, out: dict[str, int]) -> None:
+    """Map every key path of a composed YAML document to its line (1-based)."""
+    if isinstance(node, yaml.MappingNode):
+        for k, v in node.value:
+            sub = f"{path}.{k.value}"
+            out[sub] = k.start_mark.line + 1
+            _key_lines(v, sub, out)
+    elif isinstance(node, yaml.SequenceNode):
+        for i, v in enumerate(node.value):
+            sub = f"{path}[{i}]"
+            out[sub] = v.start_mark.line + 1
+            _key_lines(v, sub, out)
+
+
+def read_edit(path: str | None) -> tuple[object, dict[str, int]]:
+    """The edit file's data and the line of each key path (``edit.footprints[0].index``)."""
+    if path is None:
+        return {}, {}
+    text = read_text(path)
+    try:
+        data = yaml.safe_load(text)
+        node = yaml.compose(text, Loader=yaml.SafeLoader)
+    except yaml.YAMLError as err:
+        mark = getattr(err, "problem_mark", None)
+        raise SpecError(f"not valid YAML: {getattr(err, 'problem', None) or err}", path=path,
+                        line=mark.line + 1 if mark is not None else None) from None
+    lines: dict[str, int] = {}
+    if node is not None:
+        _key_lines(node, "edit", lines)
+    return data, lines
+
+
+def _locate(err: SpecError, path: str | None, lines: dict[str, int]) -> SpecError:
+    """The error with the edit file and the line of the key path it names."""
+    if path is None:
+        return err
+    m = re.match(r"(edit(?:\.[A-Za-z_][A-Za-z0-9_]*|\[\d+\])*)", err.message)
+    line = None
+    if m:
+        key = m.group(1)
+        while key and key not in lines:
+            key = re.sub(r"(\.[A-Za-z_][A-Za-z0-9_]*|\[\d+\])$", "", key)
+            if key == "edit":
+                break
+        line = lines.get(key)
+    return err.located(path, line)
+
+
+def _print_contacts(info: dict) -> None:
+    u = info["units"]
+    click.echo(f"units {u['unit']} ({u['metres_per_unit']:g} m/unit, {u['unit_source']}), "
+               f"up {u['up'].upper()} ({u['up_source']}); {info['frames']} frames at "
+               f"{1 / info['frame_time']:.6g} fps; floor at {info['floor_m']:.4g} m")
+    click.echo("footprints (edit: footprints[].index):")
+    for fp in info["footprints"]:
+        pos = ", ".join(f"{v:.3f}" for v in fp["position_m"])
+        click.echo(f"  {fp['index']:3d}  {fp['foot']:<12} frames {fp['start_frame']}-"
+                   f"{fp['end_frame']} ({fp['start_s']:.3f}-{fp['end_s']:.3f} s)  at [{pos}] m")
+    click.echo("phases (edit: phases[].index):")
+    for p in info["phases"]:
+        prints = ", ".join(str(k) for k in p["footprints"]) or "-"
+        click.echo(f"  {p['index']:3d}  {p['support']:<7} {p['start_s']:.3f}-{p['end_s']:.3f} s "
+                   f"({p['duration_s']:.3f} s)  footprints {prints}")
+
+
+def _print_summary(report: dict, seconds: float) -> None:
+    err = lambda s: click.echo(s, err=True)  # noqa: E731
+    u = report["units"]
+    g = report["gravity_m_s2"]
+    c = report["contacts"]
+    err(f"units {u['unit']} ({u['unit_source']}), up {u['up'].upper()} ({u['up_source']}); "
+        f"mass {report['mass_model']['total_mass_kg']:g} kg; {len(c['footprints'])} "
+        f"footprints, {c['flights']} flights")
+    f = report["fit"]
+    err(f"fit: COM rms {f['com_rms_m'] * 1000:.3g} mm, max {f['com_max_m'] * 1000:.3g} mm "
+        f"(frame {f['com_max_frame']}); peak ground force {f['max_vertical_force_N']:.0f} N")
+    for fl in f["flights"]:
+        if "input_acceleration_m_s2" in fl:
+            acc = fl["input_acceleration_m_s2"][u_index(u)]
+            err(f"  input flight {fl['phase']}: vertical acceleration {acc:.3f} m/s^2 "
+                f"({fl['input_vertical_error'] * 100:+.2f}% vs {g['input']:g})")
+    o = report["output"]
+    t = report["edit"]["timing"]
+    err(f"edit: gravity {g['input']:g} -> {g['output']:g} m/s^2; duration "
+        f"{t['input_boundaries_s'][-1]:.3f} s -> {t['output_boundaries_s'][-1]:.3f} s, "
+        f"{o['frames']} frames")
+    for fl in o["flights"]:
+        if "acceleration_m_s2" in fl:
+            acc = fl["acceleration_m_s2"][u_index(u)]
+            err(f"  flight {fl['phase']}: {fl['duration_s']:.3f} s, vertical acceleration "
+                f"{acc:.4f} m/s^2 ({fl['vertical_error'] * 100:+.3f}%), COM apex "
+                f"{fl['apex_height_m']:.3f} m above the floor")
+    moved = [fp for fp in o["footprints"] if fp["moved_m"] > 1e-6]
+    for fp in moved:
+        err(f"  footprint {fp['index']} ({fp['foot']}) moved {fp['moved_m']:.3f} m, landed "
+            f"within {fp.get('error_m', 0.0) * 1000:.3g} mm")
+    err(f"output: planted feet within {o['stance_foot_error_m'] * 1000:.3g} mm of their "
+        f"footprints, COM within {o['com_error_max_m'] * 1000:.3g} mm of its target "
+        f"({seconds:.2f} s)")
+    for note in report["edit"]["notes"]:
+        err(f"note: {note}")
+
+
+def u_index(units: dict) -> int:
+    return 1 if units["up"] == "y" else 2
+
+
+@click.command("spacetime-edit")
+@input_argument()
+@click.option("--edit", "edit_path", type=click.Path(dir_okay=False),
+              help="YAML edit file: gravity, footprints, widen, time_scale, phases, obstacle, "
+                   "mass_scale, leg_scale, locked_joint, balance, soft_landing, slippery, "
+                   "friction, ... (see docs/spacetime.md). Without it the edit is empty: the "
+                   "input is fitted and reproduced, and the fit's residuals reported.")
+@click.option("-o", "--output", "output", type=click.Path(dir_okay=False, allow_dash=True),
+              help="Output file (.bvh, .npz, .csv or .json; '-' for stdout as BVH).")
+@click.option("--report", "report_path", type=click.Path(dir_okay=False, allow_dash=True),
+              help="Write the JSON report here: mass model (so anyone can recompute the "
+                   "COM), contact phases, fit and edit residuals, output checks.")
+@click.option("--list-contacts", "list_only", is_flag=True,
+              help="Only show the footprints and phases an edit can refer to.")
+@click.option("--max-iter", type=click.IntRange(min=1), default=DEFAULT_MAX_ITER,
+              show_default=True,
+              help="Outer iterations of the fit's and the edit's solvers (the reach "
+                   "constraints are linearized once per iteration).")
+@click.option("--mass", type=click.FloatRange(min=0, min_open=True), default=70.0,
+              show_default=True, help="Body mass in kg (scales forces, not the motion).")
+@click.option("--contact-height", type=click.FloatRange(min=0, min_open=True),
+              default=DEFAULT_CONTACT_HEIGHT, show_default=True,
+              help="A foot point within this many metres of its floor level may be planted.")
+@click.option("--contact-speed", type=click.FloatRange(min=0, min_open=True),
+              default=DEFAULT_CONTACT_SPEED, show_default=True,
+              help="Every stance has a frame with a foot point slower than this (m/s).")
+@click.option("--knot-spacing", type=click.FloatRange(min=0, min_open=True),
+              default=DEFAULT_KNOT_SPACING, show_default=True,
+              help="Span of the centre-of-mass spline, seconds.")
+@units_options
+@json_option
+@format_option
+@precision_option
+@nonroot_option
+def spacetime_edit_command(input, edit_path, output, report_path, list_only, max_iter,
+                           mass, contact_height, contact_speed, knot_spacing, units, up,
+                           as_json, fmt, precision, nonroot_positions):
+    """Edit a motion's physics: gravity, footprints, timing, obstacles, body.
+
+    The motion is simplified to its centre of mass and feet, a spacetime problem that
+    reproduces it is fitted (ballistic flights, ground forces inside the friction cone,
+    legs within reach), the edit changes that problem and it is solved again, and the
+    change is mapped back onto the full body by IK (Popovic & Witkin 1999). Flights
+    whose gravity or duration change follow exact parabolas; planted feet stay on
+    their (edited) footprints. Prints what it did on stderr; exits 1, after writing
+    the output and report, if a solver did not converge or a tolerance was missed.
+
+    \b
+    Example:
+      mocapcli spacetime-edit jump.bvh --list-contacts
+      echo 'gravity: 1.62' > moon.yaml
+      mocapcli spacetime-edit jump.bvh --edit moon.yaml -o moon_jump.bvh --report moon.json
+      mocapcli spacetime-edit run.bvh --edit configs/spacetime/wide_steps.yaml -o wide.bvh
+    """
+    data, lines = read_edit(edit_path)
+    try:
+        spec = parse_edit(data)
+    except SpecError as err:
+        raise _locate(err, edit_path, lines) from None
+    motion = load_motion(input, nonroot_positions)
+    if list_only:
+        try:
+            info = list_contacts(motion, units=units, up=up, mass=mass, edit=spec,
+                                 contact_height=contact_height, contact_speed=contact_speed)
+        except SpecError as err:
+            raise _locate(err, edit_path, lines) from None
+        if as_json:
+            echo_json({"input": input, **info})
+        else:
+            _print_contacts(info)
+        return
+    if output is None:
+        raise click.UsageError("give -o/--output (or --list-contacts)")
+    if as_json and output == "-":
+        raise click.UsageError("--json prints on stdout; write the motion to a file with -o")
+    start = time.perf_counter()
+    try:
+        with progress("spacetime-edit") as bar:
+            result = spacetime_edit(motion, spec, units=units, up=up, mass=mass,
+                                    max_iter=max_iter, knot_spacing=knot_spacing,
+                                    contact_height=contact_height,
+                                    contact_speed=contact_speed, progress=bar)
+    except SpecError as err:
+        raise _locate(err, edit_path, lines) from None
+    seconds = time.perf_counter() - start
+    save_motion(result.motion, output, fmt=fmt, precision=precision,
+                nonroot_positions=nonroot_positions)
+    report = {"input": input, "output": output, "edit_file": edit_path, **result.report}
+    if report_path is not None:
+        write_text(report_path, json.dumps(to_jsonable(report), indent=2) + "\n")
+    if as_json:
+        echo_json(report)
+    else:
+        _print_summary(result.report, seconds)
+    if not result.converged:
+        raise CheckFailed("spacetime-edit did not converge: " + "; ".join(result.problems)
+                          + f" (output and report written; residuals in "
+                          f"{report_path or 'the --report file'})", report=report)
+
+
+COMMANDS = (spacetime_edit_command,)
