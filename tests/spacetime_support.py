@@ -77,4 +77,4 @@ def edited(name: str, edit_text: str = "{}"):
     """spacetime_edit of a sample with an edit given as (hashable) YAML-ish text."""
     import yaml
 
-    return spacetime_edit(sample(name), yaml.safe_load(edit_text))
+    return spacetime_edit(sample(name), yaml.safe_load(edit_text), strict=False)

@@ -219,7 +219,8 @@ def spacetime_edit_command(input, edit_path, output, report_path, list_only, max
             result = spacetime_edit(motion, spec, units=units, up=up, mass=mass,
                                     max_iter=max_iter, knot_spacing=knot_spacing,
                                     contact_height=contact_height,
-                                    contact_speed=contact_speed, progress=bar)
+                                    contact_speed=contact_speed, strict=False,
+                                    progress=bar)
     except SpecError as err:
         raise _locate(err, edit_path, lines) from None
     seconds = time.perf_counter() - start

@@ -375,6 +375,8 @@ register(Step(
      Param("contact_height", "float", _spacetime_model.DEFAULT_CONTACT_HEIGHT,
            "foot contact height threshold, metres", minimum=1e-9),
      Param("contact_speed", "float", _spacetime_model.DEFAULT_CONTACT_SPEED,
-           "foot contact speed threshold, m/s", minimum=1e-9)),
+           "foot contact speed threshold, m/s", minimum=1e-9),
+     Param("strict", "bool", True, "fail (exit 1) if a solver does not converge or a "
+                                   "tolerance is missed")),
     "Physically based motion transformation (Popovic & Witkin 1999): edit gravity, "
     "footprints, timing, obstacles or the body and re-solve the spacetime problem."))

@@ -20,7 +20,7 @@ from spacetime_support import (
 
 from mocapcli.core import quat
 from mocapcli.core.kinematics import world_positions
-from mocapcli.errors import MotionError, SpecError
+from mocapcli.errors import CheckFailed, MotionError, SpecError
 from mocapcli.io.bvh import format_bvh
 from mocapcli.ops.spacetime import spacetime_edit
 
@@ -368,14 +368,17 @@ def test_bad_parameters_raise():
 
 
 def test_iteration_cap_reports_non_convergence():
-    res = spacetime_edit(sample("jump.bvh"), {"gravity": 1.62}, max_iter=1)
+    res = spacetime_edit(sample("jump.bvh"), {"gravity": 1.62}, max_iter=1, strict=False)
     assert not res.converged
     assert any("reach linearization" in p for p in res.problems)
     assert res.report["converged"] is False and res.report["problems"]
+    with pytest.raises(CheckFailed, match="did not converge: fit: reach") as err:
+        spacetime_edit(sample("jump.bvh"), {"gravity": 1.62}, max_iter=1)
+    assert err.value.report["converged"] is False
 
 
 def test_result_is_deterministic():
-    a = spacetime_edit(sample("jump.bvh"), {"gravity": 1.62})
+    a = spacetime_edit(sample("jump.bvh"), {"gravity": 1.62}, strict=False)
     b = edited("jump.bvh", "{gravity: 1.62}")
     assert format_bvh(a.motion) == format_bvh(b.motion)
     assert a.report == b.report
@@ -385,6 +388,6 @@ def test_explicit_contacts_replace_detection():
     ch = edited("jump.bvh").character
     contacts = [{"foot": ch.feet[fp.foot].side, "frames": [fp.start, fp.end - 1]}
                 for fp in ch.footprints]
-    res = spacetime_edit(sample("jump.bvh"), {"contacts": contacts})
+    res = spacetime_edit(sample("jump.bvh"), {"contacts": contacts}, strict=False)
     assert [(f.foot, f.start, f.end) for f in res.character.footprints] == \
         [(f.foot, f.start, f.end) for f in ch.footprints]

@@ -14,7 +14,7 @@ from mocapcli.core import quat
 from mocapcli.core.kinematics import MassModel, centre_of_mass, mass_model, world_positions
 from mocapcli.core.motion import Motion
 from mocapcli.core.units import Units, resolve_units
-from mocapcli.errors import MotionError, SpecError
+from mocapcli.errors import CheckFailed, MotionError, SpecError
 from mocapcli.ops.spacetime.edit import EditPlan, plan_edit, resolve_contacts, solve_edit
 from mocapcli.ops.spacetime.fit import (
     DEFAULT_KNOT_SPACING,
@@ -143,6 +143,7 @@ def spacetime_edit(motion: Motion, edit: Any = None, *, units: str | float = "au
                    knot_spacing: float = DEFAULT_KNOT_SPACING,
                    contact_height: float = DEFAULT_CONTACT_HEIGHT,
                    contact_speed: float = DEFAULT_CONTACT_SPEED,
+                   strict: bool = True,
                    progress: Callable[[int, int], None] | None = None) -> SpacetimeResult:
     """Physically based motion transformation (Popovic & Witkin 1999).
 
@@ -166,6 +167,10 @@ def spacetime_edit(motion: Motion, edit: Any = None, *, units: str | float = "au
         Target span of the COM spline (s).
     contact_height, contact_speed : float
         Foot contact thresholds (m, m/s).
+    strict : bool
+        Raise :class:`~mocapcli.errors.CheckFailed` (naming the problems, the report
+        attached) when a solver did not converge or a tolerance was missed; with
+        False the result says so in ``converged`` and ``problems`` instead.
     progress : callable(done, total), optional
 
     Returns
@@ -207,6 +212,9 @@ def spacetime_edit(motion: Motion, edit: Any = None, *, units: str | float = "au
         model_out = dataclasses.replace(model_out,
                                         total_mass=model_out.total_mass * spec.mass_scale)
     report, problems = _report(ch, fitted, plan, edited, targets, body, model_out)
+    if strict and problems:
+        raise CheckFailed("spacetime-edit did not converge: " + "; ".join(problems),
+                          report=report)
     return SpacetimeResult(body.motion, not problems, tuple(problems), report, ch, fitted,
                            plan, edited, targets, body)
 
@@ -309,6 +317,7 @@ def _report(ch: Character, fitted: Fit, plan: EditPlan, edited: ComSolution, tar
         "units": ch.units.to_dict(),
         "gravity_m_s2": {"input": spec.input_gravity, "output": plan.gravity},
         "friction": plan.friction,
+        "floor_m": _r(ch.floor),
         "mass_model": mm,
         "contacts": ch.contacts_report(),
         "fit": _clean(fitted.residuals),
