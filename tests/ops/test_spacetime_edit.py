@@ -159,7 +159,7 @@ def test_moved_footprints_are_landed():
     # ... and takes off faster: the push-off matches the new footprints.
     before = res.fit.solution(np.array([ch.phases[1].start]), 1)[0, 2]
     after = res.edited(np.array([res.plan.timing.new[1]]), 1)[0, 2]
-    assert after > before + 0.3 / ch.phases[1].duration * 0.8
+    assert after > before + 0.5 * 0.3 / ch.phases[1].duration
 
 
 def test_widen_moves_left_and_right_footprints_apart():

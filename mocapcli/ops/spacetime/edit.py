@@ -64,7 +64,7 @@ __all__ = ["Timing", "FootprintMove", "EditPlan", "plan_edit", "solve_edit", "Ba
 #: against squared position deviation, so a change the physics forces on the COM is
 #: spread over about this long instead of taken in one jerk.
 EDIT_VELOCITY_TIME = 0.08
-EDIT_ACCELERATION_TIME = 0.04
+EDIT_ACCELERATION_TIME = 0.08
 #: Support passes from one footprint to the next over at most this long (s).
 SUPPORT_RAMP = 0.2
 #: After a landing, soft landings penalize the ground force for this long (s).

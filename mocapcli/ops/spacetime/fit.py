@@ -213,9 +213,12 @@ def _dynamics_constraints(problem: ComProblem):
     return A_rows, b_vals, C_rows, d_vals
 
 
-def _reach_constraints(problem: ComProblem, coef: NDArray):
+def _reach_constraints(problem: ComProblem, coef: NDArray, kept: list | None = None):
+    """Reach constraints linearized at ``coef``. Upper bounds far from active are left
+    out; ``kept`` (one mask per Reach, updated in place) remembers every sample once
+    included, so the constraint set only grows and the linearization cannot cycle."""
     C_rows, d_vals = [], []
-    for r in problem.reach:
+    for ri, r in enumerate(problem.reach):
         if r.times.size == 0:
             continue
         B0 = problem.spline.basis(r.times, 0)
@@ -226,6 +229,9 @@ def _reach_constraints(problem: ComProblem, coef: NDArray):
         # n . (c + offset - anchor) <= rmax  ->  -n . c >= n . (offset - anchor) - rmax
         base = np.einsum("ij,ij->i", u, r.offset - r.anchor)
         keep = dist > r.rmax - _REACH_SLACK
+        if kept is not None:
+            keep |= kept[ri]
+            kept[ri] = keep
         if np.any(keep):
             Bk = B0[keep]
             rows = sp.hstack([sp.diags(u[keep, a]) @ Bk for a in range(3)], format="csr")
@@ -261,7 +267,8 @@ def solve_com(problem: ComProblem, *, init: NDArray | None = None, max_iter: int
     Without reach constraints this is one QP. With them, the QP is solved repeatedly,
     each time with the reach constraints linearized at the previous solution
     (starting from ``init``, e.g. the fit for an edit), until the solution moves less
-    than 0.1 um; ``max_iter`` caps these outer iterations.
+    than 0.1 um or the objective stops changing (relative 1e-12); ``max_iter`` caps
+    these outer iterations.
     """
     n = problem.spline.n_coef
     H, g = _assemble_objective(problem)
@@ -276,13 +283,15 @@ def solve_com(problem: ComProblem, *, init: NDArray | None = None, max_iter: int
     objective = np.nan
     outer = max(1, int(max_iter)) if has_reach else 1
     sqp = 0
+    kept = [np.zeros(r.times.size, dtype=bool) for r in problem.reach]
     for sqp in range(1, outer + 1):
-        C_r, d_r = _reach_constraints(problem, coef) if has_reach else ([], [])
+        C_r, d_r = _reach_constraints(problem, coef, kept) if has_reach else ([], [])
         C, d = _stack(C_dyn + C_low + C_r, d_dyn + d_low + d_r, 3 * n)
         res = solve_qp(H, g, A, b, C, d)
         total_qp += res.iterations
         new = res.x.reshape(3, n).T.copy()
         step = float(np.abs(new - coef).max()) if has_reach else 0.0
+        settled = sqp > 1 and abs(res.objective - objective) <= 1e-12 * (1 + abs(objective))
         coef = new
         objective = res.objective
         if progress is not None:
@@ -290,7 +299,7 @@ def solve_com(problem: ComProblem, *, init: NDArray | None = None, max_iter: int
         if not res.converged:
             converged, status = False, f"QP {res.status}"
             break
-        if step < _SQP_STEP_TOL:
+        if step < _SQP_STEP_TOL or settled:
             converged, status = True, "converged"
             break
     else:
@@ -410,12 +419,14 @@ def stance_reach(character: Character, times: NDArray, frames: NDArray, active,
 
 
 def planted_feet(character: Character, frames: NDArray) -> list[tuple[int, ...]]:
-    """For each (input) frame, the feet planted on it."""
-    out = []
-    for t in np.asarray(frames):
-        out.append(tuple(sorted({fp.foot for fp in character.footprints
-                                 if fp.start <= t < fp.end})))
-    return out
+    """For each (input) frame, the feet planted in its phase (a boundary frame belongs
+    to the phase after the boundary, as in the edit)."""
+    starts = np.array([p.start for p in character.phases])
+    times = np.asarray(frames) * character.frame_time
+    idx = np.clip(np.searchsorted(starts, times, side="right") - 1, 0, len(starts) - 1)
+    feet = [tuple(sorted({character.footprints[k].foot for k in p.footprints}))
+            for p in character.phases]
+    return [feet[i] for i in idx]
 
 
 #: Leg reach as a fraction of the thigh + shank length: a little short of straight,

@@ -100,39 +100,62 @@ class _KKT:
         return spla.splu(K, permc_spec="COLAMD")
 
 
-def _polish(H, g, A, b, C, d, x, y, z, s, scale_p):
+def _polish(H, g, A, b, C, d, x, y, z, s, scale_p, rounds: int = 6):
     """Solve the equality-constrained QP on the interior point's active set exactly.
 
     An interior point stops a little inside the feasible set; along flat directions
     of the objective that can leave the solution 1e-5 from the optimum even when the
-    objective is within 1e-10 of it. With the active constraints (``z > s``) held as
-    equalities one KKT solve gives the optimum to rounding; it is kept only if every
-    constraint still holds and the active multipliers stay non-negative.
+    objective is within 1e-10 of it. With the active constraints held as equalities
+    one KKT solve gives the optimum to rounding. The active set starts as the
+    constraints whose multiplier exceeds their slack; constraints the solve violates
+    are added and those with negative multipliers dropped, for a few rounds. The
+    polished point is kept only if it is feasible with non-negative multipliers;
+    otherwise the interior point stands.
     """
     n, m = H.shape[0], A.shape[0]
-    act = np.flatnonzero(z > s)
-    Ca = C[act]
-    k = act.size
-    K = sp.bmat([[H + _REG * sp.identity(n), A.T, Ca.T],
-                 [A, -_REG * sp.identity(m) if m else None, None],
-                 [Ca, None, -_REG * sp.identity(k) if k else None]], format="csc") \
-        if (m or k) else (H + _REG * sp.identity(n)).tocsc()
-    try:
-        sol = spla.splu(K, permc_spec="COLAMD").solve(np.concatenate([-g, b, d[act]]))
-    except RuntimeError:
-        return x, y, z
-    xp = sol[:n]
-    yp = -sol[n:n + m]
-    za = -sol[n + m:]
+    active = z > s
+    size = 1.0 + float(np.abs(x).max(initial=0.0))
     # Rounding of a solve: relative 1e-9 of the rows' size times the solution's.
-    size = 1.0 + float(np.abs(xp).max(initial=0.0))
     tol_c = 1e-9 * (abs(C).max() if C.nnz else 1.0) * size + 1e-12 * scale_p
     tol_a = 1e-9 * (abs(A).max() if A.nnz else 1.0) * size + 1e-12 * scale_p
-    if (np.all(np.isfinite(sol)) and np.all(C @ xp - d >= -tol_c)
-            and np.all(np.abs(A @ xp - b) <= tol_a) and np.all(za >= -1e-9 * max(1.0, z.max()))):
-        zp = np.zeros_like(z)
-        zp[act] = np.maximum(za, 0.0)
-        return xp, yp, zp
+    Hr = H + _REG * sp.identity(n)
+    for _ in range(rounds):
+        act = np.flatnonzero(active)
+        k = act.size
+        Ca = C[act]
+        blocks = [[Hr, A.T if m else None, Ca.T if k else None],
+                  [A if m else None, -_REG * sp.identity(m) if m else None, None],
+                  [Ca if k else None, None, -_REG * sp.identity(k) if k else None]]
+        keep = [i for i, on in enumerate((True, m > 0, k > 0)) if on]
+        K = sp.bmat([[blocks[i][j] for j in keep] for i in keep], format="csc")
+        rhs = np.concatenate([-g, b, d[act]])
+        try:
+            lu = spla.splu(K, permc_spec="COLAMD")
+        except RuntimeError:
+            return x, y, z
+        sol = lu.solve(rhs)
+        # Iterative refinement against the unregularized system: the objective's
+        # position and acceleration terms differ in scale by ~1e4, and one or two
+        # refinements recover the digits the factorization loses.
+        exact = sp.bmat([[H if i == 0 and j == 0 else
+                          (None if blocks[i][j] is None or (i == j and i > 0)
+                           else blocks[i][j]) for j in keep] for i in keep], format="csr")
+        for _ in range(2):
+            sol = sol + lu.solve(rhs - exact @ sol)
+        if not np.all(np.isfinite(sol)):
+            return x, y, z
+        xp = sol[:n]
+        za = -sol[n + m:]
+        violated = (C @ xp - d < -tol_c) & ~active
+        negative = np.zeros_like(active)
+        negative[act] = za < -1e-9 * max(1.0, float(np.abs(za).max(initial=0.0)))
+        if not violated.any() and not negative.any():
+            if np.all(np.abs(A @ xp - b) <= tol_a):
+                zp = np.zeros_like(z)
+                zp[act] = np.maximum(za, 0.0)
+                return xp, -sol[n:n + m], zp
+            return x, y, z
+        active = (active | violated) & ~negative
     return x, y, z
 
 
