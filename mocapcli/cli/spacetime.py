@@ -83,7 +83,7 @@ def _print_contacts(info: dict) -> None:
     u = info["units"]
     click.echo(f"units {u['unit']} ({u['metres_per_unit']:g} m/unit, {u['unit_source']}), "
                f"up {u['up'].upper()} ({u['up_source']}); {info['frames']} frames at "
-               f"{1 / info['frame_time']:.6g} fps; floor at {info['floor_m']:.4g} m")
+               f"{1 / info['frame_time']:.6g} fps; floor at {info['floor_m']:.3f} m")
     click.echo("footprints (edit: footprints[].index):")
     for fp in info["footprints"]:
         pos = ", ".join(f"{v:.3f}" for v in fp["position_m"])
@@ -124,9 +124,17 @@ def _print_summary(report: dict, seconds: float) -> None:
                 f"{acc:.4f} m/s^2 ({fl['vertical_error'] * 100:+.3f}%), COM apex "
                 f"{fl['apex_height_m']:.3f} m above the floor")
     moved = [fp for fp in o["footprints"] if fp["moved_m"] > 1e-6]
-    for fp in moved:
+    for fp in moved[:6]:
         err(f"  footprint {fp['index']} ({fp['foot']}) moved {fp['moved_m']:.3f} m, landed "
             f"within {fp.get('error_m', 0.0) * 1000:.3g} mm")
+    if len(moved) > 6:
+        worst = max(fp.get("error_m", 0.0) for fp in moved)
+        err(f"  ... and {len(moved) - 6} more footprints moved, all landed within "
+            f"{worst * 1000:.3g} mm")
+    for ob in o["obstacles"]:
+        err(f"  obstacle: {ob['handle']} at least {ob['lowest_m']:.3f} m high around "
+            f"{ob['input_time_s']:g} s (input clock), asked {ob['min_height_m']:g} m: "
+            f"{'cleared' if ob['cleared'] else 'NOT cleared'}")
     err(f"output: planted feet within {o['stance_foot_error_m'] * 1000:.3g} mm of their "
         f"footprints, COM within {o['com_error_max_m'] * 1000:.3g} mm of its target "
         f"({seconds:.2f} s)")

@@ -273,8 +273,24 @@ def _output_metrics(ch: Character, plan: EditPlan, targets: Targets, body: BodyR
             entry["drift_m"] = _r(err[sel, fp.foot].max())
             entry["output_frames"] = [int(np.flatnonzero(sel)[0]), int(np.flatnonzero(sel)[-1])]
         prints.append(entry)
+    obstacles = []
+    for ob in plan.spec.obstacles:
+        t0 = float(plan.timing.to_new(ob.time))
+        t1 = float(plan.timing.to_new(ob.time if ob.until is None else ob.until))
+        sel = (t >= t0 - 0.5 * out_motion.frame_time) & (t <= t1 + 0.5 * out_motion.frame_time)
+        if ob.handle.lower() == "com":
+            height = com[sel, up] - ch.floor
+        else:
+            f = next(i for i, ft in enumerate(ch.feet) if ob.handle.lower() in
+                     (ft.name.lower(), ft.side, f"{ft.side}_foot"))
+            height = pos[sel][:, list(ch.feet[f].points), up].min(axis=1) - ch.floor
+        low = float(height.min()) if height.size else float("nan")
+        obstacles.append({"handle": ob.handle, "input_time_s": ob.time,
+                          "output_time_s": _r(t0, 6), "min_height_m": ob.min_height,
+                          "lowest_m": _r(low), "cleared": bool(low >= ob.min_height - 1e-4)})
     floor = np.percentile(ch.foot_points[..., up], 5, axis=(0, 1))
     return {
+        "obstacles": obstacles,
         "frames": int(out_motion.n_frames),
         "duration_s": _r(out_motion.duration, 6),
         "flights": flights,
@@ -309,6 +325,10 @@ def _report(ch: Character, fitted: Fit, plan: EditPlan, edited: ComSolution, tar
     if output["stance_foot_error_m"] > FOOT_TOLERANCE:
         problems.append(f"reconstruction: a planted foot {output['stance_foot_error_m'] * 1000:.3g}"
                         f" mm from its footprint (tolerance {FOOT_TOLERANCE * 1000:g} mm)")
+    for ob in output["obstacles"]:
+        if not ob["cleared"]:
+            problems.append(f"reconstruction: {ob['handle']} only {ob['lowest_m']:.3f} m high "
+                            f"at {ob['input_time_s']:g} s (obstacle {ob['min_height_m']:g} m)")
     for key, tol in (("friction_cone_violation_N", 1e-3), ("unilateral_violation_N", 1e-3),
                      ("reach_violation_m", 1e-4), ("obstacle_violation_m", 1e-4)):
         if edit_res[key] > tol:
