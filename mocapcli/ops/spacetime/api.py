@@ -46,6 +46,11 @@ DEFAULT_MAX_ITER = 20
 COM_TOLERANCE = 0.005
 #: ...and every planted foot point this close to its footprint target (m).
 FOOT_TOLERANCE = 0.001
+#: With a locked knee the stiff leg is held exactly and the COM gives way along it;
+#: the model's reach for that leg is approximate to about this (m).
+LOCKED_COM_TOLERANCE = 0.02
+#: Rounds of re-solving the edit with the posed hips' offsets (see spacetime_edit).
+RECONCILE_ROUNDS = 3
 
 
 @dataclass(frozen=True, eq=False)
@@ -207,6 +212,23 @@ def spacetime_edit(motion: Motion, edit: Any = None, *, units: str | float = "au
     body = solve_body(plan.base.motion, ch.feet, model_out, u.metres_per_unit, targets.com,
                       targets.feet, targets.foot_rotations, locked=locked,
                       planted=targets.planted)
+    # The model carries each hip at the base pose's offset from the COM; once the legs
+    # are posed, that offset is a little different. Where planted legs then keep the
+    # COM from its target, solve again with the posed offsets (they settle in a round
+    # or two).
+    for _ in range(RECONCILE_ROUNDS):
+        if body.com_error.max() <= (LOCKED_COM_TOLERANCE if plan.locked_feet else COM_TOLERANCE):
+            break
+        pos = world_positions(body.motion) * u.metres_per_unit
+        offsets = pos[:, [f.hip for f in ch.feet]] - centre_of_mass(pos, model_out)[:, None]
+        edited = solve_edit(plan, max_iter=max_iter, offsets=offsets)
+        targets = handle_targets(plan, edited)
+        retry = solve_body(plan.base.motion, ch.feet, model_out, u.metres_per_unit,
+                           targets.com, targets.feet, targets.foot_rotations, locked=locked,
+                           planted=targets.planted)
+        if retry.com_error.max() >= body.com_error.max():
+            break
+        body = retry
     step(3)
     if spec.mass_scale != 1.0:
         model_out = dataclasses.replace(model_out,
@@ -319,9 +341,11 @@ def _report(ch: Character, fitted: Fit, plan: EditPlan, edited: ComSolution, tar
         problems.append(f"fit: {fitted.solution.status}")
     if not edited.converged:
         problems.append(f"edit: {edited.status}")
-    if output["com_error_max_m"] > COM_TOLERANCE:
+    com_tol = LOCKED_COM_TOLERANCE if plan.locked_feet else COM_TOLERANCE
+    output["com_tolerance_m"] = com_tol
+    if output["com_error_max_m"] > com_tol:
         problems.append(f"reconstruction: COM {output['com_error_max_m'] * 100:.3g} cm from "
-                        f"its target (tolerance {COM_TOLERANCE * 100:g} cm)")
+                        f"its target (tolerance {com_tol * 100:g} cm)")
     if output["stance_foot_error_m"] > FOOT_TOLERANCE:
         problems.append(f"reconstruction: a planted foot {output['stance_foot_error_m'] * 1000:.3g}"
                         f" mm from its footprint (tolerance {FOOT_TOLERANCE * 1000:g} mm)")

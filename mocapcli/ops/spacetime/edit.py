@@ -73,7 +73,7 @@ SOFT_LANDING_TIME = 0.15
 #: the QP is comfortably feasible and the reconstruction's residuals stay above it.
 OBSTACLE_MARGIN = 0.005
 #: A locked knee's hip-ankle distance may vary this much (m) in the model.
-LOCKED_BAND = 0.002
+LOCKED_BAND = 0.01
 _EPS = 1e-9
 
 
@@ -698,8 +698,13 @@ def _frame_phase_feet(plan: EditPlan) -> list[tuple[int, ...]]:
     return out
 
 
-def edit_problem(plan: EditPlan) -> ComProblem:
-    """The edited :class:`ComProblem` (new time, gravity, constraints, objective)."""
+def edit_problem(plan: EditPlan, offsets: NDArray | None = None) -> ComProblem:
+    """The edited :class:`ComProblem` (new time, gravity, constraints, objective).
+
+    ``offsets (N, F, 3)`` are the hips' offsets from the COM used by the reach
+    constraints (default: the base poses'; the reconstruction passes the solved
+    poses' to make the model's reach agree with the full body's).
+    """
     ch = plan.character
     t = plan.times
     N = t.size
@@ -745,7 +750,8 @@ def edit_problem(plan: EditPlan) -> ComProblem:
         for k in ch.phases[i].footprints:
             f = ch.footprints[k].foot
             anchors[j, f] = plan.moves[k].apply(plan.base.foot_points[j, f, 0])
-    offsets = plan.base.hips - plan.base.com[:, None]
+    if offsets is None:
+        offsets = plan.base.hips - plan.base.com[:, None]
     reach = []
     for f in range(len(ch.feet)):
         sel = np.array([f in a for a in feet_at], dtype=bool)
@@ -763,9 +769,9 @@ def edit_problem(plan: EditPlan) -> ComProblem:
                       plan.max_up_force, tuple(terms), tuple(reach), plan.lowers)
 
 
-def solve_edit(plan: EditPlan, *, max_iter: int = 20,
+def solve_edit(plan: EditPlan, *, max_iter: int = 20, offsets: NDArray | None = None,
                progress: Callable[[int, int], None] | None = None) -> ComSolution:
     """Solve the edited problem, its reach linearization started from the nominal."""
-    problem = edit_problem(plan)
+    problem = edit_problem(plan, offsets)
     init = _least_squares_coef(problem.spline, plan.times, plan.nominal(plan.times))
     return solve_com(problem, init=init, max_iter=max_iter, progress=progress)

@@ -431,7 +431,7 @@ def planted_feet(character: Character, frames: NDArray) -> list[tuple[int, ...]]
 
 #: Leg reach as a fraction of the thigh + shank length: a little short of straight,
 #: where IK is singular.
-REACH_FRACTION = 0.999
+REACH_FRACTION = 0.995
 
 
 def fit(character: Character, *, gravity: float = STANDARD_GRAVITY,

@@ -276,11 +276,14 @@ def solve_body(base: Motion, feet, model, metres_per_unit: float, com_target: ND
     GR, GP = forward(parents, rot, trans)
     axes = _bend_axes(base, feet, GR, GP)
     stiff = next((i for i, f in enumerate(feet) if locked is not None and locked == f.knee), None)
+    stiff_length = 0.0
     if stiff is not None:
         f = feet[stiff]
         stiff_length = np.linalg.norm(GP[:1, f.ankle] - GP[:1, f.hip], axis=-1)[0]
-        stiff_planted = np.zeros(rot.shape[0], dtype=bool) if planted is None else \
-            np.asarray(planted)[:, stiff]
+    planted_mask = None if planted is None else np.asarray(planted, dtype=bool)
+    # Longest reach of each leg (file units), a hair short of straight.
+    reach = [(np.linalg.norm(GP[0, f.knee] - GP[0, f.hip])
+              + np.linalg.norm(GP[0, f.ankle] - GP[0, f.knee])) * (1.0 - 1e-5) for f in feet]
     leg_joints = set()
     for f in feet:
         leg_joints.update(sk.descendants(f.hip))
@@ -289,17 +292,25 @@ def solve_body(base: Motion, feet, model, metres_per_unit: float, com_target: ND
         GR, GP = forward(parents, rot, trans)
         c = centre_of_mass(GP, model)
         move = com_t - c
-        if stiff is not None:
-            # A planted stiff leg fixes the hip's distance from its ankle target: the
-            # root moves along the leg by the mismatch and across it for the COM.
-            f = feet[stiff]
-            leg = feet_t[:, stiff, 0] - GP[:, f.hip]
-            dist = np.linalg.norm(leg, axis=-1, keepdims=True)
-            u = leg / np.maximum(dist, 1e-12)
-            along = (dist - stiff_length) * u
-            across = move - np.sum(move * u, axis=-1, keepdims=True) * u
-            move = np.where(stiff_planted[:, None], across + along, move)
-        trans[:, 0] += move
+        # Planted feet come first: a planted leg that cannot reach its target (or a
+        # stiff one at the wrong distance) moves the root along the leg by the
+        # shortfall (once the hip has moved with the COM), and the COM is then met
+        # only across that leg.
+        hips_moved = GP[:, [f.hip for f in feet]] + move[:, None]
+        worst = np.zeros(rot.shape[0])
+        fix = np.zeros_like(move)
+        for fi in range(len(feet)):
+            if planted_mask is None or not planted_mask[:, fi].any():
+                continue
+            leg = feet_t[:, fi, 0] - hips_moved[:, fi]
+            dist = np.linalg.norm(leg, axis=-1)
+            u = leg / np.maximum(dist, 1e-12)[:, None]
+            short = dist - stiff_length if fi == stiff else np.maximum(dist - reach[fi], 0.0)
+            short = np.where(planted_mask[:, fi], short, 0.0)
+            bigger = np.abs(short) > np.abs(worst)
+            worst = np.where(bigger, short, worst)
+            fix = np.where(bigger[:, None], short[:, None] * u, fix)
+        trans[:, 0] += move + fix
         GR, GP = forward(parents, rot, trans)
         for fi, f in enumerate(feet):
             target = feet_t[:, fi]
