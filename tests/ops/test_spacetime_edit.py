@@ -391,3 +391,25 @@ def test_explicit_contacts_replace_detection():
     res = spacetime_edit(sample("jump.bvh"), {"contacts": contacts}, strict=False)
     assert [(f.foot, f.start, f.end) for f in res.character.footprints] == \
         [(f.foot, f.start, f.end) for f in ch.footprints]
+
+
+def test_heavier_body_pushes_within_the_same_strength():
+    res = edited("jump.bvh", "{mass_scale: 2.0}")
+    assert res.converged, res.problems
+    base = edited("jump.bvh")
+    # Every stance keeps within the fit's peak ground force there, although the body
+    # is twice as heavy: the stances change (pushing longer, not harder).
+    t, stance, F = _stance_forces(res)
+    assert res.plan.max_up_force
+    for lo, hi, cap in res.plan.max_up_force:
+        sel = stance & (t >= lo) & (t <= hi)
+        if sel.any():
+            assert F[sel, 1].max() <= cap * (1 + 1e-6)
+    moved = np.abs(res.edited(res.plan.times) - base.edited(base.plan.times)).max()
+    assert moved > 0.01
+
+
+def test_too_heavy_to_carry_does_not_converge():
+    res = edited("jump.bvh", "{mass_scale: 3.0}")
+    assert not res.converged
+    assert any("cannot carry the heavier body" in p for p in res.problems)

@@ -207,6 +207,10 @@ def spacetime_edit(motion: Motion, edit: Any = None, *, units: str | float = "au
     plan = plan_edit(fitted, spec, base_motion=base_motion if base_motion is not motion else None,
                      kinematic_offset=offset, locked_joint=locked, leg_scale=spec.leg_scale)
     edited = solve_edit(plan, max_iter=max_iter)
+    if spec.mass_scale > 1.0 and not edited.converged:
+        plan = dataclasses.replace(plan, notes=plan.notes + (
+            f"mass_scale {spec.mass_scale:g}: with the same strength (no stance pushing "
+            "harder than the fit did there) the stances cannot carry the heavier body",))
     step(2)
     targets = handle_targets(plan, edited)
     body = solve_body(plan.base.motion, ch.feet, model_out, u.metres_per_unit, targets.com,
@@ -216,7 +220,7 @@ def spacetime_edit(motion: Motion, edit: Any = None, *, units: str | float = "au
     # are posed, that offset is a little different. Where planted legs then keep the
     # COM from its target, solve again with the posed offsets (they settle in a round
     # or two).
-    for _ in range(RECONCILE_ROUNDS):
+    for _ in range(RECONCILE_ROUNDS if edited.converged else 0):
         if body.com_error.max() <= (LOCKED_COM_TOLERANCE if plan.locked_feet else COM_TOLERANCE):
             break
         pos = world_positions(body.motion) * u.metres_per_unit
@@ -341,6 +345,7 @@ def _report(ch: Character, fitted: Fit, plan: EditPlan, edited: ComSolution, tar
         problems.append(f"fit: {fitted.solution.status}")
     if not edited.converged:
         problems.append(f"edit: {edited.status}")
+        problems.extend(f"edit: {n}" for n in plan.notes if n.startswith("mass_scale"))
     com_tol = LOCKED_COM_TOLERANCE if plan.locked_feet else COM_TOLERANCE
     output["com_tolerance_m"] = com_tol
     if output["com_error_max_m"] > com_tol:

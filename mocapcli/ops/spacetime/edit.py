@@ -298,7 +298,7 @@ class EditPlan:
     leg_reach: NDArray[np.float64]    # (F,)
     locked_feet: dict = field(default_factory=dict)         # foot -> hip-ankle distance
     locked_joint: int | None = None
-    max_up_force: float | None = None
+    max_up_force: tuple | None = None
     notes: tuple[str, ...] = ()
 
     @property
@@ -632,7 +632,18 @@ def plan_edit(fit: Fit, spec: EditSpec, *, base_motion: Motion | None = None,
     max_force = None
     mass = ch.mass * spec.mass_scale
     if spec.mass_scale != 1.0:
-        max_force = float(fit.residuals.get("max_vertical_force_N", 0.0)) or None
+        # Same strength: each stance may push at most as hard as the fit did there.
+        caps = []
+        for i, p in enumerate(phases):
+            if p.kind != "stance":
+                continue
+            bt = sol.spline.breaks
+            bt = bt[(bt >= p.start - _EPS) & (bt <= p.end + _EPS)]
+            if bt.size == 0:
+                continue
+            peak = float((ch.mass * (sol(bt, 2)[:, up] + spec.input_gravity)).max())
+            caps.append((float(new[i]), float(new[i + 1]), max(peak, 0.0)))
+        max_force = tuple(caps)
     friction = fit.friction if spec.friction is None else spec.friction
     return EditPlan(spec, fit, gravity, friction, mass, timing, shifts, user, moves, ballistic,
                     exact, np.zeros(3) if kinematic_offset is None else

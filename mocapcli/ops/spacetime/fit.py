@@ -55,6 +55,9 @@ DEFAULT_FRICTION = 1.0
 JERK_TIME = 0.02
 #: Convergence of the sequential linearization of the reach constraints (m).
 _SQP_STEP_TOL = 1e-7
+#: ...or when the objective changes by less than this (relative): near the reach
+#: limits the linearization converges linearly, and the last digits do not matter.
+_SQP_OBJECTIVE_TOL = 1e-8
 #: Reach constraints whose linearization is this far (m) from active are dropped.
 _REACH_SLACK = 0.05
 #: Times within this (s) are the same breakpoint.
@@ -97,7 +100,8 @@ class ComProblem:
 
     ``phases`` are ``(start, end, is_flight)`` in the problem's time; every boundary must
     be a breakpoint of ``spline``. ``gravity`` is the magnitude (m/s^2) along ``-up``.
-    ``max_up_force`` optionally caps the vertical ground reaction (N).
+    ``max_up_force`` optionally caps the vertical ground reaction (N): one number for
+    every stance, or ``((start, end, newtons), ...)`` per interval.
     """
 
     spline: CubicSpline
@@ -106,7 +110,7 @@ class ComProblem:
     up: int
     mass: float
     friction: float = DEFAULT_FRICTION
-    max_up_force: float | None = None
+    max_up_force: float | tuple | None = None
     terms: tuple[Term, ...] = ()
     reach: tuple[Reach, ...] = ()
     lower: tuple[Lower, ...] = ()
@@ -207,9 +211,16 @@ def _dynamics_constraints(problem: ComProblem):
             C_rows.append(mu * Bup + Ba)
             d_vals.append(np.full(st.size, -mu * problem.gravity))
         if problem.max_up_force is not None:
-            cap = problem.max_up_force / problem.mass - problem.gravity
-            C_rows.append(-Bup)
-            d_vals.append(np.full(st.size, -cap))
+            caps = problem.max_up_force
+            if not isinstance(caps, tuple):
+                caps = ((-np.inf, np.inf, float(caps)),)
+            bt = breaks[st]
+            for lo, hi, force in caps:
+                sel = (bt >= lo - _TIME_EPS) & (bt <= hi + _TIME_EPS)
+                if sel.any():
+                    C_rows.append(-Bup[sel])
+                    d_vals.append(np.full(int(sel.sum()), -(force / problem.mass
+                                                            - problem.gravity)))
     return A_rows, b_vals, C_rows, d_vals
 
 
@@ -267,7 +278,7 @@ def solve_com(problem: ComProblem, *, init: NDArray | None = None, max_iter: int
     Without reach constraints this is one QP. With them, the QP is solved repeatedly,
     each time with the reach constraints linearized at the previous solution
     (starting from ``init``, e.g. the fit for an edit), until the solution moves less
-    than 0.1 um or the objective stops changing (relative 1e-12); ``max_iter`` caps
+    than 0.1 um or the objective stops changing (relative 1e-8); ``max_iter`` caps
     these outer iterations.
     """
     n = problem.spline.n_coef
@@ -291,7 +302,8 @@ def solve_com(problem: ComProblem, *, init: NDArray | None = None, max_iter: int
         total_qp += res.iterations
         new = res.x.reshape(3, n).T.copy()
         step = float(np.abs(new - coef).max()) if has_reach else 0.0
-        settled = sqp > 1 and abs(res.objective - objective) <= 1e-12 * (1 + abs(objective))
+        settled = sqp > 1 and (abs(res.objective - objective)
+                               <= _SQP_OBJECTIVE_TOL * (1 + abs(objective)))
         coef = new
         objective = res.objective
         if progress is not None:
