@@ -168,10 +168,13 @@ def u_index(units: dict) -> int:
               show_default=True, help="Body mass in kg (scales forces, not the motion).")
 @click.option("--contact-height", type=click.FloatRange(min=0, min_open=True),
               default=DEFAULT_CONTACT_HEIGHT, show_default=True,
-              help="A foot point within this many metres of its floor level may be planted.")
+              help="Plant detection (ops.contacts, as the contacts command): a foot point "
+                   "within this many metres of its planted level may be planted.")
 @click.option("--contact-speed", type=click.FloatRange(min=0, min_open=True),
               default=DEFAULT_CONTACT_SPEED, show_default=True,
-              help="Every stance has a frame with a foot point slower than this (m/s).")
+              help="Plant detection: ... and slower than this (m/s). Frames on which a "
+                   "foot bears on the floor without being still (a sliding landing, a "
+                   "roll over the toes) count as stance too.")
 @click.option("--knot-spacing", type=click.FloatRange(min=0, min_open=True),
               default=DEFAULT_KNOT_SPACING, show_default=True,
               help="Span of the centre-of-mass spline, seconds.")

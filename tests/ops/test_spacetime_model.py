@@ -26,42 +26,40 @@ from mocapcli.ops.spacetime.model import (
 DT = 1 / 60
 
 
-def foot_track(T: int, planted: list[tuple[int, int]], *, slide: tuple[int, int] | None = None,
-               skim: tuple[int, int] | None = None) -> np.ndarray:
+def foot_track(T: int, planted: list[tuple[int, int]]) -> np.ndarray:
     """(T, 3, 3) ankle/toe/tip of one foot: on the floor in ``planted`` frames, swinging
-    (0.2 m up, 3 m/s forward) elsewhere; ``slide`` frames slide on the floor at 1.5 m/s;
-    ``skim`` frames pass 1 cm over the floor at 4 m/s."""
+    (up to 0.2 m, 3 m/s forward) elsewhere."""
     pts = np.zeros((T, 3, 3))
     base = np.array([[0, 0.08, 0], [0, 0.02, 0.14], [0, 0.0, 0.2]])
     x = 0.0
     for t in range(T):
-        on = any(a <= t < b for a, b in planted)
-        if slide and slide[0] <= t < slide[1]:
-            x += 1.5 * DT
-            lift = 0.0
-        elif skim and skim[0] <= t < skim[1]:
-            x += 4.0 * DT
-            lift = 0.01
-        elif on:
+        if any(a <= t < b for a, b in planted):
             lift = 0.0
         else:
             x += 3.0 * DT
-            # Frames to the nearest planted frame set the height (steep lift).
             near = min(a - t if t < a else t - b + 1 for a, b in planted)
             lift = min(0.2, 0.06 * near)
         pts[t] = base + [0, lift, x]
     return pts
 
 
-def test_detects_stances_and_ignores_swings_past_the_floor():
-    T = 80
-    left = foot_track(T, [(0, 20), (50, 80)], skim=(30, 34))
-    right = foot_track(T, [(10, 40)], slide=(10, 14))
-    P = np.stack([left, right], axis=1)
-    out = detect_contacts(P, DT, 1)
-    assert out[0] == [(0, 20), (50, 80)]
-    # A landing slide on the floor is still contact; a 4 m/s skim is not.
-    assert out[1] == [(10, 40)]
+def test_contacts_of_the_samples():
+    """Stances come from ops.contacts on every foot point (ankle, toe, tip)."""
+    jump = sample("jump.bvh")
+    units = resolve_units(jump)
+    feet = find_feet(jump.skeleton, units)
+    out = detect_contacts(jump, units, feet)
+    for spans in out:
+        # Both feet stand until the take-off (frame ~78) and from the landing (~101).
+        assert len(spans) == 2
+        assert spans[0][0] == 0 and 74 <= spans[0][1] <= 80
+        assert 99 <= spans[1][0] <= 103 and spans[1][1] == jump.n_frames
+    run = sample("run.bvh")
+    out = detect_contacts(run, resolve_units(run), find_feet(run.skeleton, resolve_units(run)))
+    # Five 0.25 s contacts per foot (15 frames at 60 fps), give or take the edges.
+    for spans in out:
+        assert len(spans) == 5
+        assert all(11 <= b - a <= 17 for a, b in spans)
 
 
 def test_footprints_are_ordered_and_phases_cover_the_clip():

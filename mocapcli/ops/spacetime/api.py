@@ -33,7 +33,13 @@ from mocapcli.ops.spacetime.model import (
     build_character,
     find_feet,
 )
-from mocapcli.ops.spacetime.reconstruct import BodyResult, Targets, handle_targets, solve_body
+from mocapcli.ops.spacetime.reconstruct import (
+    BodyResult,
+    Targets,
+    handle_targets,
+    refine_body,
+    solve_body,
+)
 from mocapcli.ops.spacetime.spec import EditSpec, parse_edit
 
 __all__ = ["SpacetimeResult", "spacetime_edit", "list_contacts", "DEFAULT_MAX_ITER",
@@ -46,9 +52,9 @@ DEFAULT_MAX_ITER = 20
 COM_TOLERANCE = 0.005
 #: ...and every planted foot point this close to its footprint target (m).
 FOOT_TOLERANCE = 0.001
-#: With a locked knee the stiff leg is held exactly and the COM gives way along it;
-#: the model's reach for that leg is approximate to about this (m).
-LOCKED_COM_TOLERANCE = 0.02
+#: The whole-body IK refines a reconstruction whose errors exceed this fraction of the
+#: tolerances.
+REFINE_FRACTION = 0.2
 #: Rounds of re-solving the edit with the posed hips' offsets (see spacetime_edit).
 RECONCILE_ROUNDS = 3
 
@@ -221,7 +227,7 @@ def spacetime_edit(motion: Motion, edit: Any = None, *, units: str | float = "au
     # COM from its target, solve again with the posed offsets (they settle in a round
     # or two).
     for _ in range(RECONCILE_ROUNDS if edited.converged else 0):
-        if body.com_error.max() <= (LOCKED_COM_TOLERANCE if plan.locked_feet else COM_TOLERANCE):
+        if body.com_error.max() <= COM_TOLERANCE:
             break
         pos = world_positions(body.motion) * u.metres_per_unit
         offsets = pos[:, [f.hip for f in ch.feet]] - centre_of_mass(pos, model_out)[:, None]
@@ -233,6 +239,14 @@ def spacetime_edit(motion: Motion, edit: Any = None, *, units: str | float = "au
         if retry.com_error.max() >= body.com_error.max():
             break
         body = retry
+    # What the root and the legs cannot do, the whole body may (ops.ik).
+    com_tol = COM_TOLERANCE
+    planted_err = body.foot_error[targets.planted].max() if targets.planted.any() else 0.0
+    if edited.converged and (body.com_error.max() > com_tol * REFINE_FRACTION
+                             or planted_err > FOOT_TOLERANCE * REFINE_FRACTION):
+        body = refine_body(body, plan.base.motion, ch.feet, model_out, u.metres_per_unit,
+                           targets.com, targets.feet, targets.foot_rotations, targets.planted,
+                           locked=locked)
     step(3)
     if spec.mass_scale != 1.0:
         model_out = dataclasses.replace(model_out,
@@ -327,6 +341,8 @@ def _output_metrics(ch: Character, plan: EditPlan, targets: Targets, body: BodyR
         "swing_foot_error_max_m": _r(err[~planted].max()) if (~planted).any() else 0.0,
         "min_foot_height_m": _r((pts[..., up] - floor).min()),
         "ik_iterations": body.iterations,
+        "ik_solver": body.solver,
+        "ik_refine_iterations": body.ik_iterations,
     }
 
 
@@ -346,7 +362,7 @@ def _report(ch: Character, fitted: Fit, plan: EditPlan, edited: ComSolution, tar
     if not edited.converged:
         problems.append(f"edit: {edited.status}")
         problems.extend(f"edit: {n}" for n in plan.notes if n.startswith("mass_scale"))
-    com_tol = LOCKED_COM_TOLERANCE if plan.locked_feet else COM_TOLERANCE
+    com_tol = COM_TOLERANCE
     output["com_tolerance_m"] = com_tol
     if output["com_error_max_m"] > com_tol:
         problems.append(f"reconstruction: COM {output['com_error_max_m'] * 100:.3g} cm from "

@@ -38,6 +38,7 @@ from mocapcli.core.naming import side_of
 from mocapcli.core.skeleton import Skeleton
 from mocapcli.core.units import Units
 from mocapcli.errors import MotionError
+from mocapcli.ops import contacts as _contacts
 
 __all__ = ["FootHandle", "Footprint", "Phase", "Character", "find_feet", "detect_contacts",
            "footprints_from_intervals", "phases_from_footprints", "build_character",
@@ -46,17 +47,23 @@ __all__ = ["FootHandle", "Footprint", "Phase", "Character", "find_feet", "detect
 
 #: m/s^2; the gravity a recording is assumed to have been made under.
 STANDARD_GRAVITY = 9.81
-#: A foot point can be planted when it is within this height (m) of its floor level
-#: (the 5th percentile of that point's height over the clip, pooled over the feet)...
-DEFAULT_CONTACT_HEIGHT = 0.025
-#: ...and at least one frame of each stance has a point slower than this (m/s).
-DEFAULT_CONTACT_SPEED = 0.5
-#: Planted frames move vertically slower than this (m/s): a foot that is still coming
-#: down (or already lifting) is not on the floor yet, while a foot sliding on landing
-#: (mocap feet often do, at 1-3 m/s) is.
+#: Contact detection thresholds of :mod:`mocapcli.ops.contacts` (the plant detector
+#: every command shares): m above a point's planted level, m/s.
+DEFAULT_CONTACT_HEIGHT = _contacts.DEFAULT_HEIGHT
+DEFAULT_CONTACT_SPEED = _contacts.DEFAULT_SPEED
+#: A plant detector asks for still feet, the physics for feet that can push: a foot
+#: point within this height (m) of its floor level that is not moving vertically
+#: (below _VERTICAL_SPEED, m/s) and not swinging past (below _SWING_SPEED) bears on the
+#: floor too, sliding on landing (mocap feet often do, at 1-3 m/s) or rolling over the
+#: toes at push-off. Such frames are added to the plants.
+_PUSH_HEIGHT = 0.025
 _VERTICAL_SPEED = 0.3
-#: A foot point faster than this (m/s) is swinging past the floor, not planted.
 _SWING_SPEED = 2.5
+#: ... but only as part of a stance that has a still frame (m/s), with gaps up to this
+#: long (s) filled, and lasting at least this long (s).
+_PUSH_STILL_SPEED = 0.5
+_MAX_GAP_S = 0.02
+_MIN_STANCE_S = 0.015
 #: A foot lifting off (or touching down) may still push while all of this close (m)
 #: to the floor: mocap toe markers sit short of the real toe tip, and the body's COM
 #: leaves its ballistic path a few frames before the feet seem to land (and joins it
@@ -64,11 +71,6 @@ _SWING_SPEED = 2.5
 SUPPORT_CLEARANCE = 0.05
 #: ...for at most this long on each side of the stance (s).
 SUPPORT_EXTENSION = 0.05
-#: Shortest stance kept and longest gap filled inside one (seconds; at least a frame).
-_MIN_STANCE_S = 0.015
-_MAX_GAP_S = 0.02
-
-
 @dataclass(frozen=True)
 class FootHandle:
     """A foot of the character: its joints and leg length.
@@ -261,57 +263,75 @@ def _fill_gaps(mask: NDArray[np.bool_], gap: int) -> NDArray[np.bool_]:
 
 def _intervals(mask: NDArray[np.bool_]) -> list[tuple[int, int]]:
     edges = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
-    starts = np.flatnonzero(edges == 1)
-    ends = np.flatnonzero(edges == -1)
-    return [(int(s), int(e)) for s, e in zip(starts, ends)]
+    return [(int(a), int(b)) for a, b in zip(np.flatnonzero(edges == 1),
+                                               np.flatnonzero(edges == -1))]
 
 
-def detect_contacts(foot_points: NDArray[np.float64], frame_time: float, up: int, *,
-                    height: float = DEFAULT_CONTACT_HEIGHT,
-                    speed: float = DEFAULT_CONTACT_SPEED) -> list[list[tuple[int, int]]]:
-    """Stance intervals ``[(start, end), ...]`` (frames, end exclusive) of each foot.
+def bearing_frames(foot_points: NDArray[np.float64], frame_time: float, up: int,
+                   ) -> NDArray[np.bool_]:
+    """(T, F) frames on which a foot can push on the floor (see ``_PUSH_HEIGHT``).
 
-    A foot is planted on a frame when its ankle, toe or tip point is within ``height`` of
-    that point's floor level (the 5th percentile of its height over the clip, pooled
-    over the feet), moves vertically slower than 0.3 m/s and in all slower than 2.5 m/s
-    (speeds are the smaller of the backward and forward differences, so touch-down and
-    lift-off frames are not blurred by the swing on their other side). Sliding is
-    allowed (landing feet slide), but every stance must have a frame where a point is
-    slower than ``speed``. Gaps up to 20 ms are filled; stances under 15 ms dropped.
+    A point bears when it is within ``_PUSH_HEIGHT`` of its floor level (the 5th
+    percentile of that point kind's height over the clip, pooled over the feet), moves
+    vertically slower than ``_VERTICAL_SPEED`` and in all slower than ``_SWING_SPEED``
+    (the smaller of the backward and forward differences, so touch-down and lift-off
+    frames are not blurred by the swing on their other side). Runs without a still
+    frame (a foot skimming the floor) are dropped.
 
     Parameters
     ----------
     foot_points : (T, F, K, 3) ndarray
         Contact points of every foot (ankle, toe, tip), metres.
-    frame_time : float
-    up : int
-        Index of the up axis.
-    height, speed : float
-        Thresholds, metres and metres per second.
     """
     P = np.asarray(foot_points, dtype=np.float64)
     T = P.shape[0]
     h = P[..., up]
-    floor = np.percentile(h, 5, axis=0).min(axis=0)            # (K,) per point kind
+    floor = np.percentile(h, 5, axis=0).min(axis=0)
     if T > 1:
-        d = np.diff(P, axis=0) / frame_time                     # (T-1, F, 2, 3)
+        d = np.diff(P, axis=0) / frame_time
         step = np.linalg.norm(d, axis=-1)
         vstep = np.abs(d[..., up])
         v = np.minimum(np.concatenate([step[:1], step]), np.concatenate([step, step[-1:]]))
-        vu = np.minimum(np.concatenate([vstep[:1], vstep]), np.concatenate([vstep, vstep[-1:]]))
+        vu = np.minimum(np.concatenate([vstep[:1], vstep]),
+                        np.concatenate([vstep, vstep[-1:]]))
     else:
         v = vu = np.zeros(h.shape)
-    low = (h - floor) < height
-    planted = low & (vu < _VERTICAL_SPEED) & (v < _SWING_SPEED)  # (T, F, K)
-    still = low & (v < speed)
+    low = (h - floor) < _PUSH_HEIGHT
+    bears = low & (vu < _VERTICAL_SPEED) & (v < _SWING_SPEED)
+    still = low & (v < _PUSH_STILL_SPEED)
     gap = max(1, int(round(_MAX_GAP_S / frame_time)))
     shortest = max(2, int(np.ceil(_MIN_STANCE_S / frame_time - 1e-9)))
-    out = []
+    out = np.zeros((T, P.shape[1]), dtype=bool)
     for f in range(P.shape[1]):
-        mask = _fill_gaps(planted[:, f].any(axis=-1), gap)
+        mask = _fill_gaps(bears[:, f].any(axis=-1), gap)
         calm = still[:, f].any(axis=-1)
-        out.append([(s, e) for s, e in _intervals(mask)
-                    if e - s >= shortest and calm[s:e].any()])
+        for a, b in _intervals(mask):
+            if b - a >= shortest and calm[a:b].any():
+                out[a:b, f] = True
+    return out
+
+
+def detect_contacts(motion: Motion, units: Units, feet: Sequence[FootHandle], *,
+                    height: float = DEFAULT_CONTACT_HEIGHT,
+                    speed: float = DEFAULT_CONTACT_SPEED) -> list[list[tuple[int, int]]]:
+    """Stance intervals ``[(start, end), ...]`` (frames, end exclusive) of each foot.
+
+    A foot stands while any of its points (ankle, toe, toe tip) is planted by
+    :func:`mocapcli.ops.contacts.detect` (low and slow, with hysteresis; ``height`` and
+    ``speed`` are its thresholds), or bears on the floor (:func:`bearing_frames`).
+    """
+    sk = motion.skeleton
+    joints = sorted({sk.names[j] for f in feet for j in f.points})
+    found = _contacts.detect(motion, joints=joints, units=units.metres_per_unit, up=units.up,
+                             height=height, speed=speed)
+    column = {p.joint: k for k, p in enumerate(found.points)}
+    pos = world_positions(motion) * units.metres_per_unit
+    points = np.stack([pos[:, list(f.points)] for f in feet], axis=1)
+    bearing = bearing_frames(points, motion.frame_time, units.up_index)
+    out = []
+    for fi, f in enumerate(feet):
+        mask = found.mask[:, [column[j] for j in set(f.points)]].any(axis=1) | bearing[:, fi]
+        out.append(_intervals(mask))
     return out
 
 
@@ -520,7 +540,7 @@ def build_character(motion: Motion, units: Units, *, total_mass: float = 70.0,
     contacts : per foot, sequence of (start, end) frames, optional
         Stance intervals (end exclusive) instead of detecting them.
     contact_height, contact_speed : float
-        Detection thresholds (m, m/s), see :func:`detect_contacts`.
+        Detection thresholds (m, m/s) of :func:`mocapcli.ops.contacts.detect`.
     gravity : float
         The gravity of the recording (m/s^2), for :func:`ballistic_supports`.
     """
@@ -537,7 +557,7 @@ def build_character(motion: Motion, units: Units, *, total_mass: float = 70.0,
     hips = pos[:, [f.hip for f in feet]]
     up = units.up_index
     if contacts is None:
-        intervals = detect_contacts(points, motion.frame_time, up, height=contact_height,
+        intervals = detect_contacts(motion, units, feet, height=contact_height,
                                     speed=contact_speed)
     else:
         if len(contacts) != len(feet):

@@ -33,7 +33,8 @@ from mocapcli.errors import MotionError, SpecError
 from mocapcli.ops.spacetime.edit import EditPlan, _smooth
 from mocapcli.ops.spacetime.fit import ComSolution
 
-__all__ = ["Targets", "handle_targets", "solve_body", "BodyResult", "RESIDUAL_RAMP"]
+__all__ = ["Targets", "handle_targets", "solve_body", "refine_body", "BodyResult",
+           "RESIDUAL_RAMP"]
 
 #: The input's non-ballistic residual fades in and out of a resynthesized flight
 #: over this long (s) of the neighbouring stance.
@@ -173,10 +174,18 @@ def handle_targets(plan: EditPlan, edited: ComSolution) -> Targets:
 
 @dataclass(frozen=True, eq=False)
 class BodyResult:
+    """Solved poses and how far they are from their targets.
+
+    ``solver`` is ``"analytic legs"`` (root and legs only) or ``"analytic legs + ops.ik"``
+    when the whole-body IK refined frames the legs alone could not satisfy.
+    """
+
     motion: Motion
     com_error: NDArray[np.float64]       # (N,) metres
     foot_error: NDArray[np.float64]      # (N, F, 3) metres
     iterations: int
+    solver: str = "analytic legs"
+    ik_iterations: int = 0
 
 
 def _two_bone(GR: NDArray, GP: NDArray, hip: int, knee: int, ankle: int, target: NDArray,
@@ -360,3 +369,58 @@ def _point_after(GR: NDArray, GP: NDArray, sk, ankle: int, point: int, rot: NDAr
         pos = pos + quat.mul_vec(R, trans[:, j])
         R = quat.mul(R, rot[:, j])
     return pos
+
+
+#: Task weights of the whole-body refinement: planted feet first, then the COM; swing
+#: targets are wishes.
+PLANTED_WEIGHT = 10.0
+SWING_WEIGHT = 0.05
+
+
+def refine_body(body: BodyResult, base: Motion, feet, model, metres_per_unit: float,
+                com_target: NDArray, foot_targets: NDArray, foot_rotations: NDArray,
+                planted: NDArray, *, locked: int | None = None, max_iterations: int = 30,
+                ) -> BodyResult:
+    """Refine an analytic solution with whole-body IK (:func:`mocapcli.ops.ik.solve`).
+
+    Where moving the root and posing the legs cannot meet the targets (a stiff leg, a
+    leg that cannot stretch far enough), every joint may help, weighted by the mass it
+    moves (minimum displaced mass): the pelvis tilts, the spine and the other leg
+    bend. The analytic poses are both the warm start and the reference the solver
+    stays near, so frames that already met their targets are left as they are.
+    The refinement is kept only if it lowers the worst COM and planted-foot errors.
+    """
+    from mocapcli.ops import ik
+
+    sk = base.skeleton
+    mpu = metres_per_unit
+    planted = np.asarray(planted, dtype=bool)
+    effectors = []
+    for fi, f in enumerate(feet):
+        w = np.where(planted[:, fi], PLANTED_WEIGHT, SWING_WEIGHT)
+        effectors.append(ik.Effector(f.ankle, position=foot_targets[:, fi, 0] / mpu, weight=w,
+                                     orientation=foot_rotations[:, fi], orientation_weight=w))
+        effectors.append(ik.Effector(f.toe, position=foot_targets[:, fi, 1] / mpu, weight=w))
+    free = None
+    translate = None
+    if locked is not None:
+        free = [j for j in range(sk.n_joints) if sk.rotation_order(j) and j != locked]
+        translate = [0]
+    res = ik.solve(base, effectors, com=ik.ComTarget(np.asarray(com_target) / mpu, 1.0,
+                                                     model=model),
+                   reference=body.motion, init=body.motion, free=free, translate=translate,
+                   max_iterations=max_iterations)
+    GR, GP = forward(sk.parents, res.motion.rotations, res.motion.translations)
+    com_err = np.linalg.norm(centre_of_mass(GP, model) - np.asarray(com_target) / mpu,
+                             axis=-1) * mpu
+    pts = np.stack([GP[:, list(f.points)] for f in feet], axis=1)
+    foot_err = np.linalg.norm(pts - np.asarray(foot_targets) / mpu, axis=-1) * mpu
+
+    # Planted feet count ten times the COM (their tolerance is a fifth of the COM's).
+    def worst(c, f):
+        return max(float(c.max()), 5.0 * float(f[planted].max()) if planted.any() else 0.0)
+
+    if worst(com_err, foot_err) >= worst(body.com_error, body.foot_error):
+        return body
+    return BodyResult(res.motion, com_err, foot_err, body.iterations,
+                      "analytic legs + ops.ik", int(res.iterations.max()))
