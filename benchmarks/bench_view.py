@@ -18,7 +18,7 @@ import tempfile
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests" / "viz"))
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 from vizkit import walk  # noqa: E402
 
 from mocapcli.viz.chromium import Browser  # noqa: E402
