@@ -402,6 +402,20 @@ class _Document:
     time_keys: Any = None
 
 
+def check_keys(keys: Any) -> None:
+    """Validate the structure of a keys document or list without a motion (the joints,
+    frames and targets are checked when the keys are applied); raises SpecError."""
+    doc = _read_document(keys)
+    if doc.time_keys is not None:
+        parse_time_keys(doc.time_keys)
+    for label, raw in doc.keys:
+        if isinstance(raw, str):
+            parse_key(raw)
+        elif not isinstance(raw, Mapping):
+            raise SpecError(f"{label}: expected a mapping with frame or time, joint and a "
+                            f"target, got {raw!r}")
+
+
 def _read_document(keys: Any) -> _Document:
     doc = _Document()
     if keys is None:

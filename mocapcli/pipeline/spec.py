@@ -34,6 +34,7 @@ makes the tool read are the ones it names.
 
 from __future__ import annotations
 
+import copy
 import glob as globlib
 import hashlib
 import os
@@ -52,7 +53,7 @@ from yaml.events import AliasEvent
 from yaml.nodes import MappingNode, ScalarNode, SequenceNode
 from yaml.resolver import Resolver
 
-from mocapcli.errors import SpecError
+from mocapcli.errors import MocapError, SpecError
 from mocapcli.io import bvh
 from mocapcli.io.export import FORMATS
 from mocapcli.pipeline.steps import REFERENCE_KINDS, STEPS, Param, Step
@@ -695,13 +696,16 @@ class _Checker:
             return self.reference(p, item, what, sid, names, producers)
         if kind == "data":
             if isinstance(item.value, (dict, list)):
-                return item.plain()
+                value = item.plain()
+                self.check_data(p, value, item, what)
+                return value
             path = self.relpath(item, what)
             full = Path(self.base_dir, path)
             if not full.is_file():
                 raise self.error(item, f"{what}: no such file {path!r}")
             rel = _rel(path, self.base_dir)
             value, sha = load_yaml_data(str(full), source=rel)
+            self.check_data(p, value, item, f"{what} ({rel})")
             data = DataFile(rel, sha, value)
             self.data_files.append(data)
             return data
@@ -711,6 +715,16 @@ class _Checker:
             scalar = {"floats": "float", "ints": "int", "strs": "str"}[kind]
             return tuple(self.scalar(p, scalar, v, what) for v in item.value)
         return self.scalar(p, kind, item, what)
+
+    def check_data(self, p: Param, value: Any, item: _Item, what: str) -> None:
+        """Run the parameter's own validator, so a bad edit or keys document is reported
+        at its spec line before anything runs."""
+        if p.check is None:
+            return
+        try:
+            p.check(copy.deepcopy(value))
+        except MocapError as err:
+            raise self.error(item, f"{what}: {err.message}") from None
 
     def scalar(self, p: Param, kind: str, item: _Item, what: str) -> Any:
         v = item.value

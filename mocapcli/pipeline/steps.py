@@ -102,6 +102,9 @@ class Param:
     #: Optional bounds for numbers (inclusive).
     minimum: float | None = None
     maximum: float | None = None
+    #: Optional validator of a ``data`` value, run when the spec is validated (before
+    #: anything runs); raises MocapError naming what is wrong.
+    check: Callable[[Any], Any] | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
         if self.kind not in PARAM_KINDS:
@@ -252,8 +255,9 @@ register(Step(
     (_MOTION,
      Param("keys", "data", None, "keys: a list of {frame | time, joint, world_position | "
                                  "world_offset | rotate_deg | position, ease, chain} "
-                                 "(or a keys file)"),
-     Param("time_keys", "data", None, "time warp: [[output_s, source_s], ...], applied first"),
+                                 "(or a keys file)", check=_warp.check_keys),
+     Param("time_keys", "data", None, "time warp: [[output_s, source_s], ...], applied first",
+           check=_warp.parse_time_keys),
      Param("ease", "float", None, "seconds each key fades in and out over (default 0.5)",
            minimum=1e-9),
      Param("hold", "bool", None, "keep offsets constant outside the keys instead of easing")),
@@ -371,7 +375,8 @@ register(Step(
      Param("match", "choice", "auto", "automatic correspondence without a joint_map",
            choices=("auto", "heuristic", "names")),
      Param("scale_bones", "data", None, "retarget onto the motion's own skeleton with bones "
-           "scaled: {JOINT or pattern: factor} (instead of `to`)"),
+           "scaled: {JOINT or pattern: factor} (instead of `to`)",
+           check=_retarget.parse_scale_bones),
      Param("contacts", "bool", True, "hold detected foot plants (false: rotation transfer only)"),
      Param("pins", "strs", (), "target joints held at one point: JOINT or JOINT:START-END"),
      _UNITS, _UP,
@@ -410,13 +415,15 @@ from mocapcli.ops import spacetime as _spacetime  # noqa: E402
 from mocapcli.ops.spacetime import api as _spacetime_api  # noqa: E402
 from mocapcli.ops.spacetime import fit as _spacetime_fit  # noqa: E402
 from mocapcli.ops.spacetime import model as _spacetime_model  # noqa: E402
+from mocapcli.ops.spacetime import spec as _spacetime_spec  # noqa: E402
 
 register(Step(
     "spacetime-edit", _spacetime.spacetime_edit,
     (_MOTION,
      Param("edit", "data", None, "the edit: {gravity, footprints, widen, time_scale, phases, "
                                  "obstacle, mass_scale, leg_scale, locked_joint, balance, "
-                                 "soft_landing, slippery, friction, ...} (or an edit file)"),
+                                 "soft_landing, slippery, friction, ...} (or an edit file)",
+           check=_spacetime_spec.parse_edit),
      Param("units", "str", "auto", "length unit: auto, m, cm, mm, inch, cmu or metres per unit"),
      Param("up", "choice", "auto", "up axis", choices=("auto", "y", "z")),
      Param("mass", "float", 70.0, "body mass, kg", minimum=1e-9),

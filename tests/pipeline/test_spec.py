@@ -480,3 +480,44 @@ def test_c_and_python_parsers_read_specs_alike(folder, monkeypatch):
     assert parse(folder, text) == dataclasses.replace(fast_spec)
     assert fast_spec.step("b").kwargs()["scale_factor"] == 0.01
     assert fast_spec.outputs[0].precision == 4
+
+
+# ----------------------------------------------------------- data validators
+
+@pytest.mark.parametrize("op, with_, line, message", [
+    ("spacetime-edit", "{edit: {gravity: -1.62}}", 6, "edit.gravity: must be positive"),
+    ("spacetime-edit", "{edit: {gravty: 1.62}}", 6, "gravty"),
+    ("warp", "{time_keys: [[0, 0], [1, 2], [0.5, 3]]}", 6, "time_keys"),
+    ("warp", "{keys: [42]}", 6, "keys[0]"),
+    ("retarget-ik", "{scale_bones: [LeftLeg]}", 6, "JOINT=FACTOR"),
+])
+def test_data_parameters_are_checked_before_running(folder, op, with_, line, message):
+    # A bad edit or keys document is reported at its spec line while the spec is
+    # validated, not when its step runs.
+    text = f"""
+        version: 1
+        inputs: {{walk: walk.bvh}}
+        steps:
+          - id: s
+            op: {op}
+            with: {with_}
+        outputs: {{s: out.bvh}}
+        """
+    with pytest.raises(SpecError) as err:
+        parse(folder, text)
+    assert f"s.yaml:{line}:" in str(err.value)  # the line of `with`
+    assert message in str(err.value)
+
+
+def test_data_file_parameters_are_checked_too(folder):
+    (folder / "edit.yaml").write_text("gravity: 0\n")
+    with pytest.raises(SpecError, match=r"s.yaml:6: .*edit \(edit.yaml\): .*gravity"):
+        parse(folder, """
+            version: 1
+            inputs: {jump: walk.bvh}
+            steps:
+              - id: moon
+                op: spacetime-edit
+                with: {edit: edit.yaml}
+            outputs: {moon: out.bvh}
+            """)
