@@ -8,7 +8,6 @@ errors become one ``error: ...`` line on stderr here, in one place.
 from __future__ import annotations
 
 import importlib
-import pkgutil
 import sys
 
 import click
@@ -19,8 +18,30 @@ from mocapcli.errors import CheckFailed, MocapError
 __all__ = ["main"]
 
 
+#: Command name -> module of this package that defines it (in its ``COMMANDS``).
+#: Modules are imported only when their command runs, so ``mocapcli info`` does not
+#: pay for scipy's interpolation or the spacetime solver.
+COMMAND_MODULES = {
+    "blend": "blend",
+    "contacts": "retarget",
+    "convert": "convert",
+    "diff": "inspect",
+    "dtw-align": "dtw",
+    "dtw-search": "dtw",
+    "fourier-style": "fourier",
+    "info": "inspect",
+    "plot": "view",
+    "retarget-ik": "retarget",
+    "run": "run",
+    "spacetime-edit": "spacetime",
+    "view": "view",
+    "warp": "warp",
+}
+
+
 class MocapGroup(click.Group):
-    """A click group that turns library errors into one-line messages and exit codes."""
+    """A click group that loads commands lazily and turns library errors into one-line
+    messages and exit codes."""
 
     def invoke(self, ctx: click.Context):
         try:
@@ -37,7 +58,14 @@ class MocapGroup(click.Group):
             ctx.exit(1)
 
     def list_commands(self, ctx: click.Context) -> list[str]:
-        return sorted(self.commands)
+        return sorted(set(self.commands) | set(COMMAND_MODULES))
+
+    def get_command(self, ctx: click.Context, name: str) -> click.Command | None:
+        if name not in self.commands and name in COMMAND_MODULES:
+            module = importlib.import_module(f"{__name__}.{COMMAND_MODULES[name]}")
+            for command in module.COMMANDS:
+                self.add_command(command)
+        return self.commands.get(name)
 
 
 @click.group(cls=MocapGroup, context_settings={"help_option_names": ["-h", "--help"],
@@ -58,10 +86,3 @@ def main() -> None:
       mocapcli info walk.bvh
       mocapcli convert walk.bvh -o walk60.bvh --fps 60
     """
-
-
-# Every module of this package that defines ``COMMANDS`` contributes its commands.
-for _info in sorted(pkgutil.iter_modules(__path__), key=lambda m: m.name):
-    _module = importlib.import_module(f"{__name__}.{_info.name}")
-    for _command in getattr(_module, "COMMANDS", ()):
-        main.add_command(_command)

@@ -1,0 +1,78 @@
+"""The command group: every command is registered, documented and has its pipeline step."""
+
+from __future__ import annotations
+
+import importlib
+import pkgutil
+import subprocess
+import sys
+
+import click
+import pytest
+from click.testing import CliRunner
+
+import mocapcli.cli as cli
+from mocapcli.pipeline.steps import STEPS
+
+ALL = sorted(cli.COMMAND_MODULES)
+
+
+def _defined_commands() -> dict[str, str]:
+    """Command name -> module, from every module of mocapcli.cli that has COMMANDS."""
+    found = {}
+    for info in pkgutil.iter_modules(cli.__path__):
+        module = importlib.import_module(f"mocapcli.cli.{info.name}")
+        for command in getattr(module, "COMMANDS", ()):
+            found[command.name] = info.name
+    return found
+
+
+def test_the_lazy_table_lists_every_command_where_it_is_defined():
+    assert _defined_commands() == cli.COMMAND_MODULES
+
+
+@pytest.mark.parametrize("name", ALL)
+def test_every_command_has_help_with_an_example(name):
+    result = CliRunner().invoke(cli.main, [name, "--help"])
+    assert result.exit_code == 0, result.output
+    assert "Example:" in result.output
+    assert f"mocapcli {name}" in result.output.split("Example:", 1)[1]
+
+
+def test_group_help_lists_every_command():
+    result = CliRunner().invoke(cli.main, ["--help"])
+    assert result.exit_code == 0
+    for name in ALL:
+        assert f"  {name} " in result.output
+
+
+def test_unknown_command_is_a_usage_error():
+    result = CliRunner().invoke(cli.main, ["wrap"])
+    assert result.exit_code == 2 and "No such command" in result.output
+
+
+# Commands that edit motions are pipeline steps under the same name (DESIGN section 4);
+# inspection, viewing and the runner itself are not.
+NOT_STEPS = {"info", "diff", "run", "view", "plot"}
+
+
+@pytest.mark.parametrize("name", sorted(set(ALL) - NOT_STEPS))
+def test_editing_commands_are_pipeline_steps(name):
+    assert name in STEPS
+
+
+def test_info_does_not_import_the_heavy_modules():
+    # Commands load lazily: a quick look at a file must not import the solvers.
+    code = ("import sys; from mocapcli.cli import main\n"
+            "try:\n    main(['info', '--help'])\nexcept SystemExit:\n    pass\n"
+            "heavy = [m for m in ('mocapcli.ops.spacetime', 'mocapcli.ops.dtw', "
+            "'mocapcli.ops.ik', 'scipy.interpolate') if m in sys.modules]\n"
+            "print('heavy:' + ','.join(heavy))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.strip().splitlines()[-1]
+    assert out == "heavy:"
+
+
+def test_commands_are_click_commands():
+    for name in ALL:
+        assert isinstance(cli.main.get_command(click.Context(cli.main), name), click.Command)
