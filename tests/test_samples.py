@@ -51,6 +51,12 @@ FLIGHT_CLEARANCE = 0.5
 G = 9.81
 #: The brief's bound on the fitted gravity of the jump's flight (the design is exact).
 GRAVITY_REL_TOL = 0.01
+#: The change of a derivative over k samples grows k times with k where the next
+#: derivative is bounded, and stays the same across a jump. Both changes (over 1 and 4
+#: samples) are taken at every sample of one dense sampling, so neither can miss a
+#: narrow peak the other sees (toe-off puts a step of ~350 m/s^2 into the knee's
+#: acceleration); 0.45 lies well between the 0.25 of a smooth curve and the 1 of a jump.
+C1_RATIO = 0.45
 
 HUMAN_NAMES = (
     "Hips", "Spine", "Chest", "Neck", "Head", "Head_End",
@@ -474,16 +480,29 @@ def test_the_jump_flight_is_ballistic():
     assert moved[1] == pytest.approx(0.0, abs=0.5)
 
 
+@cache
+def dense(make) -> Motion:
+    """A sample's curves sampled at 480 fps (the files are the same curves at 60)."""
+    return make(fps=480)
+
+
+def _velocity_change(positions: np.ndarray, fps: float, k: int) -> float:
+    """Largest change of velocity (cm/s) over ``k`` samples, at any sample."""
+    return float(np.abs(positions[2 * k:] - 2 * positions[k:-k] + positions[:-2 * k]).max()
+                 * fps / k)
+
+
 @pytest.mark.parametrize("make", [samples.walk, samples.walk_fast, samples.run, samples.jump])
 def test_motion_is_c1(make):
-    """Velocity never jumps: sampled ever finer, the largest change of velocity from
-    one sample to the next shrinks in proportion to the step (a jump in velocity would
-    not shrink, a jump in position would grow). Also, the files are exactly these
-    curves, sampled at 60 fps."""
-    coarse, fine = make(fps=240), make(fps=480)
-    kicks = [np.abs(np.diff(world_positions(m), n=2, axis=0)).max() * m.fps for m in (coarse, fine)]
-    assert kicks[1] < 0.62 * kicks[0]
-    assert kicks[1] < 100.0  # cm/s: no large kick anywhere either
+    """Velocity never jumps: sampled densely, the largest change of velocity over one
+    sample is about a quarter of that over four (a jump in velocity would make them
+    the same, a jump in position the first four times larger). Also, the files are
+    exactly these curves, sampled at 60 fps."""
+    fine = dense(make)
+    pos = world_positions(fine)
+    kicks = [_velocity_change(pos, fine.fps, k) for k in (1, 4)]
+    assert kicks[0] < C1_RATIO * kicks[1]
+    assert kicks[0] < 100.0  # cm/s: no large kick anywhere either
     every = round(fine.fps / 60)
     written = transforms(f"{make.__name__}.bvh")[1]
-    assert np.abs(world_positions(fine)[::every] - written).max() < 1e-3
+    assert np.abs(pos[::every] - written).max() < 1e-3
