@@ -15,9 +15,13 @@ construction and can be checked exactly on the written files:
 * Designed curves are piecewise cubic or quintic Hermite through keys, so the motion is
   C1 with bounded acceleration, and gait curves are periodic in the gait phase, so
   cycle boundaries are seamless.
-* In the jump, the root is solved (Newton, per frame) so that the whole-body centre of
-  mass of :func:`mocapcli.core.kinematics.mass_model` follows a designed C2 curve that
-  is an exact parabola under gravity while both feet are off the ground.
+* In the run and the jump, the root is solved (Newton, per frame) so that the
+  whole-body centre of mass of :func:`mocapcli.core.kinematics.mass_model` follows a
+  designed C2 curve: an exact parabola under gravity while both feet are off the
+  ground, and in stance one whose ground reaction ``M (c'' - g)`` pushes up (never
+  pulls) and leans no further from the vertical than a designed friction ratio, well
+  inside a friction cone of mu = 1. The run's comes from the forces (a half-sine push
+  per step, :class:`_Bounce`), the jump's from key poses (:class:`_Stance`).
 
 Lengths are centimetres, Y is up, the floor is ``y = 0``, and the rest pose is a T-pose
 facing +Z with the character's left on +X. Nothing here is random and nothing reads the
@@ -300,6 +304,81 @@ def _bump(s, peak_at: float = 0.5):
     return s ** a * (1 - s) ** b / top
 
 
+_QUINTIC_BASIS = np.array([   # monomial coefficients (s^0..s^5) of the quintic's basis
+    [1.0, 0.0, 0.0, -10.0, 15.0, -6.0],     # p0
+    [0.0, 1.0, 0.0, -6.0, 8.0, -3.0],       # v0 h
+    [0.0, 0.0, 0.5, -1.5, 1.5, -0.5],       # a0 h^2
+    [0.0, 0.0, 0.0, 0.5, -1.0, 0.5],        # a1 h^2
+    [0.0, 0.0, 0.0, -4.0, 7.0, -3.0],       # v1 h
+    [0.0, 0.0, 0.0, 10.0, -15.0, 6.0],      # p1
+])
+
+
+class _Stance:
+    """Centre of mass on ``[t0, t1]`` while the feet push, under a bounded friction ratio.
+
+    Vertically, the C2 quintic between the end states (position, velocity and
+    acceleration), which fixes the vertical ground force per unit mass
+    ``f(t) = c_y'' + g`` (a cubic). Horizontally, the acceleration is that force times a
+    polynomial ratio, ``c_h'' = r(t) f(t)``, with ``r`` fixed at either end if given and
+    its remaining coefficients solved (a small linear system) so that the curve meets
+    the end positions and velocities. The ground reaction ``M (c'' - g)`` is then
+    ``M f (r, 1)``: where ``f >= 0`` it pushes, never pulls, and its friction ratio is
+    ``|r|`` exactly, so designing ``r`` designs the friction demand; and where ``f``
+    vanishes (take-off, touch-down) the horizontal force vanishes with it, so the joins
+    with the ballistic flight stay C2.
+
+    ``start`` and ``end`` are ``(position (3,), velocity (3,), vertical acceleration)``;
+    ``ratio_start`` / ``ratio_end`` are ``(2,)`` (x, z) ratios or ``None`` (free).
+    """
+
+    def __init__(self, t0: float, t1: float, start, end, ratio_start=None, ratio_end=None):
+        P = np.polynomial.polynomial
+        self.t0, self.t1 = t0, t1
+        h = self.h = t1 - t0
+        (p0, v0, a0), (p1, v1, a1) = start, end
+        p0, v0, p1, v1 = (np.asarray(x, dtype=np.float64) for x in (p0, v0, p1, v1))
+        vertical = _QUINTIC_BASIS.T @ np.array([p0[1], v0[1] * h, a0 * h * h, a1 * h * h,
+                                                v1[1] * h, p1[1]])
+        force = P.polyder(vertical, 2) / (h * h)
+        force[0] -= GRAVITY[1]
+        self.force = force  # per unit mass, in s = (t - t0) / h
+        fixed = [(x, r) for x, r in ((0.0, ratio_start), (1.0, ratio_end)) if r is not None]
+        n = 2 + len(fixed)
+        pushed = [P.polymul(np.eye(n)[k], force) for k in range(n)]  # s^k f(s)
+        system = np.array([[P.polyval(1.0, P.polyint(q)) * h for q in pushed],
+                           [P.polyval(1.0, P.polyint(q, 2)) * h * h for q in pushed]]
+                          + [[x ** k for k in range(n)] for x, _ in fixed])
+        coef = np.zeros((len(vertical) + n + 1, 3))
+        coef[:len(vertical), 1] = vertical
+        self.ratio = np.zeros((n, 3))
+        for axis, k in ((0, 0), (2, 1)):
+            wanted = [v1[axis] - v0[axis], p1[axis] - p0[axis] - v0[axis] * h]
+            wanted += [float(np.asarray(r)[k]) for _, r in fixed]
+            r = np.linalg.solve(system, np.array(wanted))
+            self.ratio[:, axis] = r
+            path = P.polyint(P.polymul(r, force), 2) * h * h
+            coef[:len(path), axis] = path
+            coef[0, axis] += p0[axis]
+            coef[1, axis] += v0[axis] * h
+        self.coef = coef
+
+    def __call__(self, t, nu: int = 0) -> NDArray[np.float64]:
+        """Position (``nu = 0``) or its ``nu``-th time derivative ``(len(t), 3)``."""
+        P = np.polynomial.polynomial
+        s = (np.asarray(t, dtype=np.float64) - self.t0) / self.h
+        c = P.polyder(self.coef, nu) / self.h ** nu if nu else self.coef
+        return P.polyval(s, c).T
+
+    def demand(self, n: int = 2001) -> tuple[float, float]:
+        """Smallest vertical ground force per unit mass and largest friction ratio
+        ``|F_h| / F_v`` over the segment (sampled densely)."""
+        P = np.polynomial.polynomial
+        s = np.linspace(0.0, 1.0, n)
+        ratio = P.polyval(s, self.ratio[:, [0, 2]]).T
+        return float(P.polyval(s, self.force).min()), float(np.linalg.norm(ratio, axis=-1).max())
+
+
 # ---------------------------------------------------------------------------
 # Rotations
 # ---------------------------------------------------------------------------
@@ -543,9 +622,14 @@ class GaitStyle:
     response, extension again by heel-off), and the pelvis takes a smooth minimum of
     those heights, weighted so that support passes from the trailing to the leading leg
     during double support. Its bob then comes out of the leg geometry, as an inverted
-    pendulum's does. Without ``stance_knee`` (running, where nothing supports the
-    pelvis in flight) the pelvis bobs sinusoidally and its mean height is the one at
-    which the most extended leg in the cycle is at ``reach``.
+    pendulum's does.
+
+    Running (``duty < 0.5``, no ``stance_knee``): nothing holds the body up in flight,
+    so the whole-body centre of mass is designed from the forces instead
+    (:class:`_Bounce`) and the root is solved in every frame to put it there. Its bob
+    follows from the timing; ``sway`` and ``surge`` set how hard the feet push
+    sideways and fore and aft; its mean height is the one at which the most extended
+    leg in the cycle is at ``reach``.
     """
 
     period: float                  # s per gait cycle (two steps)
@@ -568,9 +652,8 @@ class GaitStyle:
     foot_lead: float               # flat ankle ahead of the pelvis at heel strike / stride
     step_width: float              # lateral distance of each ankle from the midline
     toe_out: float
-    bob: float                     # without stance_knee: pelvis vertical amplitude, lowest
-                                   # at mid-stance (running)
-    sway: float                    # pelvis lateral amplitude, toward the stance foot
+    sway: float                    # pelvis (running: COM) lateral amplitude, toward the
+                                   # stance foot
     surge: float                   # forward speed modulation (fraction of mean speed)
     pelvis_yaw: float
     pelvis_list: float
@@ -592,7 +675,7 @@ NORMAL = GaitStyle(
     strike_pitch=20.0, heel_off_pitch=32.0, toe_off_pitch=55.0, toe_off_toe=15.0,
     mid_swing_pitch=5.0, clearance=5.0, clearance_peak=0.3, set_down=3.0,
     stance_knee=((0.0, 5.0), (0.15, 18.0), (0.40, 6.0), (0.62, 30.0)), reach=0.997,
-    foot_lead=0.23, step_width=8.0, toe_out=6.0, bob=0.0, sway=2.0, surge=0.06,
+    foot_lead=0.23, step_width=8.0, toe_out=6.0, sway=2.0, surge=0.06,
     pelvis_yaw=4.0, pelvis_list=3.0, pelvis_tilt=1.5, trunk_flex=3.0, trunk_counter=6.0,
     head_pitch=4.0, arm_swing=20.0, arm_mean=-2.0, arm_down=82.0, elbow=18.0,
     elbow_swing=10.0, shoulder_forward=0.0, wrist=5.0)
@@ -613,10 +696,98 @@ RUN = replace(
     NORMAL, period=0.7, stride=238.0, duty=0.36, foot_flat=0.05, heel_off=0.15,
     toe_pivot=0.29, strike_pitch=8.0, heel_off_pitch=35.0, toe_off_pitch=70.0,
     toe_off_toe=25.0, mid_swing_pitch=-10.0, clearance=30.0, clearance_peak=0.35,
-    stance_knee=None, reach=0.985, foot_lead=0.09, step_width=6.0, toe_out=4.0, bob=2.5,
+    stance_knee=None, reach=0.985, foot_lead=0.09, step_width=6.0, toe_out=4.0,
     sway=1.5, surge=0.04, pelvis_yaw=6.0, pelvis_list=4.0, pelvis_tilt=4.0, trunk_flex=7.0,
     trunk_counter=10.0, head_pitch=3.0, arm_swing=35.0, arm_mean=-5.0, arm_down=80.0,
     elbow=85.0, elbow_swing=15.0, wrist=10.0)
+
+
+class _Bounce:
+    """The centre of mass of a steady run, from the ground forces that move it.
+
+    Every step (half a cycle) is one stance on one foot, ``duty * period`` long, then a
+    flight. In stance the floor pushes up with a half sine, ``A sin(pi s)`` per unit mass
+    (``s`` from 0 at heel strike to 1 at toe-off; the spring-mass runner's profile),
+    and its horizontal parts are that force times a ratio: ``-mu cos(pi s)`` fore and
+    aft (braking, then propulsion, with no net impulse) and ``lam`` toward the midline.
+    So the force rises from and falls back to zero at the contact's ends, the centre
+    of mass is C2, and the friction ratio is at most ``hypot(mu, lam)``. In flight it
+    is zero: the centre of mass follows an exact parabola under :data:`GRAVITY`.
+
+    Periodicity fixes the rest: ``A`` carries the body weight over the step
+    (``A = pi g T / (2 T_s)``, ``T`` the step, ``T_s`` the stance), ``mu`` gives the
+    forward speed its ``surge`` (it drops by ``2 surge`` times the mean from the
+    flights to mid-stance), and ``lam`` sways the body ``sway`` toward the stance foot.
+
+    Calling it at gait phases ``p`` gives position, velocity and acceleration
+    ``(N, 3)`` in cm and seconds: ``x`` the sway, ``y`` the height above the mid-stance
+    low point, ``z`` the mean progression ``stride * p`` plus a zero-mean surge.
+    """
+
+    def __init__(self, style: GaitStyle):
+        st = style
+        g = -GRAVITY[1]
+        self.g, self.period, self.stride = g, st.period, st.stride
+        step = 0.5 * st.period
+        self.stance = ts = st.duty * st.period
+        self.flight = tf = step - ts
+        if tf <= 0:
+            raise ValueError("a run needs duty < 0.5 (a flight after every step)")
+        self.peak = a = np.pi * g * step / (2 * ts)
+        speed = st.stride / st.period
+        # Forward: the stance changes the speed by -(mu a ts / (4 pi)) (1 - cos 2 pi s);
+        # ``brake`` is that amplitude, ``spare`` the flight speed over the mean.
+        self.brake = brake = st.surge * speed
+        self.mu = 4 * np.pi * brake / (a * ts)
+        self.spare = spare = brake * ts / step
+        drift = (spare - brake) * (ts * ts / 2 + ts * tf) + spare * tf * tf / 2
+        self.surge0 = -drift / step   # zero-mean surge
+        # Sideways: +-w at touch-down and take-off, turned round in every stance.
+        self.lam = st.sway / (a * ts * (tf / (2 * np.pi) + ts / np.pi ** 2))
+        self.side_speed = self.lam * a * ts / np.pi
+        if self.friction() >= 1.0:
+            raise ValueError(f"this run needs a friction ratio of {self.friction():.3g}; "
+                             "lower its surge or sway")
+
+    def __call__(self, p: ArrayLike) -> tuple[NDArray[np.float64], ...]:
+        g, a, ts, tf = self.g, self.peak, self.stance, self.flight
+        p = np.asarray(p, dtype=np.float64)
+        steps = 2.0 * p
+        k = np.floor(steps)
+        tau = (steps - k) * 0.5 * self.period          # time since this step's heel strike
+        sigma = np.where(np.mod(k, 2.0) == 0.0, 1.0, -1.0)  # left foot (+x) or right
+        on = tau < ts
+        s = np.minimum(tau / ts, 1.0)
+        u = np.maximum(tau - ts, 0.0)                     # time since take-off
+        sin1, cos1 = np.sin(np.pi * s), np.cos(np.pi * s)
+        sin2, cos2 = np.sin(2 * np.pi * s), np.cos(2 * np.pi * s)
+        sag = a * ts * ts / np.pi ** 2
+        # Height above the lowest point (mid-stance).
+        mid = tau - 0.5 * ts
+        top = sag - g * ts * ts / 8                       # at touch-down and take-off
+        up = 0.5 * g * tf
+        y = np.where(on, sag * (1 - sin1) - 0.5 * g * mid * mid, top + up * u - 0.5 * g * u * u)
+        vy = np.where(on, -(a * ts / np.pi) * cos1 - g * mid, up - g * u)
+        ay = np.where(on, a * sin1 - g, -g)
+        # Forward surge about the mean progression.
+        brake, spare = self.brake, self.spare
+        at_take_off = self.surge0 + (spare - brake) * ts
+        e = np.where(on, self.surge0 + spare * tau + brake * (ts * sin2 / (2 * np.pi) - tau),
+                     at_take_off + spare * u)
+        ve = np.where(on, spare + brake * (cos2 - 1), spare)
+        ae = np.where(on, -(2 * np.pi * brake / ts) * sin2, 0.0)
+        # Sway.
+        w = self.side_speed
+        x = sigma * np.where(on, 0.5 * w * tf + (self.lam * sag) * sin1, 0.5 * w * tf - w * u)
+        vx = sigma * np.where(on, w * cos1, -w)
+        ax = sigma * np.where(on, -self.lam * a * sin1, 0.0)
+        return (np.stack([x, y, self.stride * p + e], axis=-1),
+                np.stack([vx, vy, self.stride / self.period + ve], axis=-1),
+                np.stack([ax, ay, ae], axis=-1))
+
+    def friction(self) -> float:
+        """The largest friction ratio ``|F_h| / F_v`` of the stance forces."""
+        return float(np.hypot(self.mu, self.lam))
 
 
 class _Gait:
@@ -648,6 +819,7 @@ class _Gait:
         bend_lo = -st.toe_off_toe * d - pitch_lo[0]
         dbend_lo = -1.5 * st.toe_off_toe * d / toe_span - dpitch_lo[0]
         self.toe_bend = Keys([st.duty, st.duty + 0.15], [bend_lo, 0.0], [dbend_lo, 0.0])
+        self.bounce = _Bounce(st) if st.stance_knee is None else None
 
     # ---------------------------------------------------------------- pelvis
     def pelvis(self, p):
@@ -667,9 +839,13 @@ class _Gait:
         return pos, rot, side
 
     def forward(self, p):
-        """Root forward position and its first two derivatives: the mean speed, slowest
-        at mid-stance (braking, then propulsion)."""
+        """Root forward position and its first two derivatives (per phase): the mean
+        speed, slowest at mid-stance (braking, then propulsion). Running: the centre of
+        mass's (the root is solved to carry it; see :meth:`pose`)."""
         st = self.style
+        if self.bounce is not None:
+            pos, vel, acc = self.bounce(p)
+            return pos[..., 2], vel[..., 2] * st.period, acc[..., 2] * st.period ** 2
         arg = 4 * np.pi * (p - 0.5 * st.duty)
         return (st.stride * (p - st.surge * np.sin(arg) / (4 * np.pi)),
                 st.stride * (1 - st.surge * np.cos(arg)),
@@ -845,31 +1021,34 @@ class _Gait:
         terms = np.where(w > 0, w * np.exp(-(np.where(np.isfinite(h), h, low) - low) / soft), 0)
         return low - soft * np.log(terms.sum(axis=0))
 
-    def height_curve(self, skeleton, harmonics=(2, 4)):
-        """Root height as a function of the gait phase: ``(mean, cos, sin)`` coefficients
-        of the harmonics ``k`` (cycles per gait cycle) and a callable.
-
-        Walking: the support model, reduced to its mean and a few even harmonics (a
-        steady, symmetric gait bobs twice per cycle, nearly sinusoidally; this also
-        irons out where support passes between candidates). Running: a sinusoidal bob
-        of ``bob``, lowest at mid-stance. Either way the curve is then lowered just
-        enough that no leg is ever beyond ``reach`` of its length.
-        """
+    def reach_limit(self, skeleton, root_pos, root_rot, leg):
+        """(T,) highest root height at which ``leg`` is within ``reach`` of its length
+        from its ankle target, for the root's horizontal position and rotation."""
         st = self.style
+        hip, length = self._hip(skeleton, root_pos, root_rot, leg.side)
+        across2 = np.sum((leg.ankle - hip)[:, [0, 2]] ** 2, axis=-1)
+        if np.any(across2 >= (st.reach * length) ** 2):
+            raise RuntimeError("a foot target is out of the leg's reach at any height")
+        return (leg.ankle[:, 1] - (hip[:, 1] - root_pos[:, 1])
+                + np.sqrt((st.reach * length) ** 2 - across2))
+
+    def height_curve(self, skeleton, harmonics=(2, 4)):
+        """Walking root height as a function of the gait phase.
+
+        The support model, reduced to its mean and a few even harmonics ``k`` (cycles
+        per gait cycle; a steady, symmetric gait bobs twice per cycle, nearly
+        sinusoidally, and this also irons out where support passes between
+        candidates), then lowered just enough that no leg is ever beyond ``reach`` of
+        its length.
+        """
         n = 480
         p = np.arange(n) / n
         root_pos, root_rot, _ = self.pelvis(p)
         legs = [self.leg(p, side)[0] for side in ("Left", "Right")]
-        if st.stance_knee is not None:
-            spectrum = np.fft.rfft(self.support_height(skeleton, p, root_pos, root_rot, legs))
-            mean = spectrum[0].real / n
-            cos = np.array([2 * spectrum[k].real / n for k in harmonics])
-            sin = np.array([-2 * spectrum[k].imag / n for k in harmonics])
-        else:
-            harmonics = (2,)
-            mean, mid = 0.0, 0.5 * st.duty
-            cos = np.array([-st.bob * np.cos(4 * np.pi * mid)])
-            sin = np.array([-st.bob * np.sin(4 * np.pi * mid)])
+        spectrum = np.fft.rfft(self.support_height(skeleton, p, root_pos, root_rot, legs))
+        mean = spectrum[0].real / n
+        cos = np.array([2 * spectrum[k].real / n for k in harmonics])
+        sin = np.array([-2 * spectrum[k].imag / n for k in harmonics])
         k = np.asarray(harmonics, dtype=np.float64)
 
         def curve(phase, offset):
@@ -879,24 +1058,110 @@ class _Gait:
         # Lower the curve to the legs' reach: the largest excess over a reach limit.
         excess = -np.inf
         for leg in legs:
-            hip, length = self._hip(skeleton, root_pos, root_rot, leg.side)
-            across2 = np.sum((leg.ankle - hip)[:, [0, 2]] ** 2, axis=-1)
-            if np.any(across2 >= (st.reach * length) ** 2):
-                raise RuntimeError("a foot target is out of the leg's reach at any height")
-            limit = (leg.ankle[:, 1] - (hip[:, 1] - root_pos[:, 1])
-                     + np.sqrt((st.reach * length) ** 2 - across2))
+            limit = self.reach_limit(skeleton, root_pos, root_rot, leg)
             excess = max(excess, float(np.max(curve(p, mean) - limit)))
-        offset = mean - excess if (st.stance_knee is None or excess > 0) else mean
+        offset = mean - excess if excess > 0 else mean
         return lambda phase: curve(phase, offset)
+
+    def com_offset(self, skeleton, model):
+        """Running: where the designed centre of mass sits, ``(3,)`` added to
+        :class:`_Bounce`'s path, and the mean offset of the centre of mass from the
+        root ``(3,)`` (for a first guess of the root).
+
+        Forward, the centre of mass is kept where the designed root path (the
+        :meth:`forward` path, and footprints placed from it) puts it on average. Its
+        height is the highest at which no leg of the solved poses is ever beyond
+        ``reach`` of its length: found by the secant method on the largest excess over
+        the legs' reach limits, to machine precision, on one cycle sampled finely
+        (not on the clip's frames, so every frame rate gives the same curve).
+        """
+        n = 480
+        p = np.arange(n) / n
+        root_pos, root_rot, side = self.pelvis(p)
+        legs = [self.leg(p, s)[0] for s in ("Left", "Right")]
+        local = self.upper(p, root_rot, side)
+        path = self.bounce(p)[0]
+        root_pos[:, 0] = path[:, 0]
+        limits = np.stack([self.reach_limit(skeleton, root_pos, root_rot, leg) for leg in legs])
+        height = np.min(limits - path[:, 1])  # the designed root path at the legs' reach
+        root_pos[:, 1] = path[:, 1] + height
+
+        def com_of(root):
+            return _posed_com(skeleton, model, root, root_rot, local, legs)
+
+        offset = np.mean(com_of(root_pos)[0] - root_pos, axis=0)
+        offset[0] = 0.0  # left and right are mirror images half a cycle apart
+
+        def excess(shift):
+            root = _solve_root(com_of, path + shift, path + shift - offset, "run")[0]
+            return max(float(np.max(root[:, 1] - self.reach_limit(skeleton, root, root_rot, leg)))
+                       for leg in legs)
+
+        shift = offset + np.array([0.0, height, 0.0])
+        a, fa = shift[1], excess(shift)
+        b = a - fa
+        for _ in range(30):
+            shift[1] = b
+            fb = excess(shift)
+            # The excess is known to ~1e-12 cm (the root solve's precision), and the
+            # secant converges superlinearly, so its last step lands on that floor.
+            if abs(fb) < 1e-11:
+                return shift, offset
+            if fb == fa:
+                break
+            a, fa, b = b, fb, b - fb * (b - a) / (fb - fa)
+        raise RuntimeError("run: the height at the legs' reach was not found")
 
     # ------------------------------------------------------------------ pose
     def pose(self, skeleton, p):
         root_pos, root_rot, side = self.pelvis(p)
         legs, feet = zip(*(self.leg(p, s) for s in ("Left", "Right")), strict=True)
-        root_pos[:, 1] = self.height_curve(skeleton)(p)
         local = self.upper(p, root_rot, side)
-        rot, ratios = _pose(skeleton, root_pos, root_rot, local, list(legs))
+        if self.bounce is None:
+            root_pos[:, 1] = self.height_curve(skeleton)(p)
+            rot, ratios = _pose(skeleton, root_pos, root_rot, local, list(legs))
+        else:
+            # Running: the root is solved so that the whole pose's centre of mass is on
+            # the designed path.
+            model = mass_model(skeleton)
+            shift, offset = self.com_offset(skeleton, model)
+            target = self.bounce(p)[0] + shift
+            root_pos, rot, ratios = _solve_root(
+                lambda root: _posed_com(skeleton, model, root, root_rot, local, list(legs)),
+                target, target - offset, "run")
         return root_pos, rot, ratios, legs, feet
+
+
+def _posed_com(skeleton: Skeleton, model, root_pos, root_rot, local: dict, legs: list[_Leg]):
+    """Centre of mass ``(T, 3)``, local rotations and leg extension ratios of the pose
+    of :func:`_pose` with its root at ``root_pos``."""
+    rot, ratios = _pose(skeleton, root_pos, root_rot, local, legs)
+    tr = np.broadcast_to(skeleton.offsets, rot.shape[:2] + (3,)).copy()
+    tr[:, 0] = root_pos
+    return centre_of_mass(forward(skeleton.parents, rot, tr)[1], model), rot, ratios
+
+
+def _solve_root(com_of, target, root_pos, name: str):
+    """Root positions ``(T, 3)`` that put the centre of mass on ``target (T, 3)``.
+
+    ``com_of(root_pos)`` poses the body on a root path and returns its centre of mass
+    ``(T, 3)`` followed by anything else of that pose; the solve is Newton's, per frame,
+    from ``root_pos``, with a finite-difference Jacobian (the legs are re-solved for every
+    root, so the map is close to, but not exactly, a translation). Returns the root and
+    the rest of ``com_of``'s answer for it.
+    """
+    step = 1e-4  # cm, for the finite-difference Jacobian (it only steers the iteration)
+    for _ in range(50):
+        g, *rest = com_of(root_pos)
+        residual = g - target
+        # Converged to machine precision, so the result does not depend on the path
+        # the iteration took (and the written digits not on the platform).
+        if np.abs(residual).max() < 1e-12:
+            return (root_pos, *rest)
+        jac = np.stack([(com_of(root_pos + step * e)[0] - g) / step for e in np.eye(3)],
+                       axis=-1)
+        root_pos = root_pos - np.linalg.solve(jac, residual[..., None])[..., 0]
+    raise RuntimeError(f"{name}: the root solve did not converge")
 
 
 def _check_feet(foot: Foot, legs, feet, name: str, *, tol: float = 1e-9) -> None:
@@ -972,7 +1237,7 @@ def walk_fast(fps: float = FPS) -> Motion:
 
 def run(fps: float = FPS) -> Motion:
     """Run along +Z: 5 cycles of 0.7 s (171 steps/min), 2.38 m strides (3.4 m/s), with a
-    flight phase of 0.098 s after every toe-off."""
+    ballistic flight of 0.098 s after every toe-off (see :class:`_Bounce`)."""
     return gait(RUN, _cycles(RUN, 5, fps), fps=fps, name="run")
 
 
@@ -985,7 +1250,7 @@ class JumpDesign:
     """Timing (s) and geometry (cm, degrees) of the standing broad jump."""
 
     crouch_start: float = 0.4
-    crouch_bottom: float = 1.0
+    crouch_bottom: float = 0.95
     take_off: float = 1.3          # toe tips leave the floor
     flight: float = 0.4            # both feet in the air for this long
     landing_bottom: float = 1.9
@@ -1002,12 +1267,25 @@ class JumpDesign:
     tuck: float = 28.0             # how far the feet are pulled up in flight
     # Root positions (y, z) of the key poses, z relative to the take-off ankles.
     stand_root: tuple[float, float] = (97.4, 3.0)
-    crouch_root: tuple[float, float] = (70.0, -14.0)
+    crouch_root: tuple[float, float] = (70.0, -4.0)
     take_off_lean: float = 35.0    # leg (ankle to hip) from the vertical at take-off
     take_off_reach: float = 0.95
     landing_lean: float = -28.0
     landing_reach: float = 0.86
     landing_low_root: tuple[float, float] = (60.0, -18.0)
+    # The centre of mass at the key times (cm/s, cm/s^2): already moving forward at the
+    # bottom of the countermovement (the body tips forward over the feet as it sinks,
+    # so the push-off need not build all of the take-off speed on its own), and pushed
+    # upward at both bottoms.
+    crouch_speed: float = 80.0
+    crouch_lift: float = 900.0
+    landing_lift: float = 300.0
+    # Friction ratios |F_h| / F_v of the ground reaction, forward, at the bottom of the
+    # countermovement and at take-off (the ground force then points from the toes
+    # toward the body); at the bottoms of the landing and at rest it is 0.
+    crouch_ratio: float = 0.2
+    take_off_ratio: float = 0.3
+    max_ratio: float = 0.8         # the most friction the design may ask for anywhere
 
 
 JUMP = JumpDesign()
@@ -1144,10 +1422,7 @@ class _Jump:
         """Centre of mass ``(T, 3)`` and the local rotations of the pose with its root at
         ``root_pos``."""
         root_rot, local, legs, _ = posed
-        rot, ratios = _pose(self.sk, root_pos, root_rot, local, legs)
-        tr = np.broadcast_to(self.sk.offsets, rot.shape[:2] + (3,)).copy()
-        tr[:, 0] = root_pos
-        return centre_of_mass(forward(self.sk.parents, rot, tr)[1], self.model), rot, ratios
+        return _posed_com(self.sk, self.model, root_pos, root_rot, local, legs)
 
     def hips(self, t, root_pos):
         root_rot = self.root_rotation(t)
@@ -1175,11 +1450,13 @@ def jump(design: JumpDesign = JUMP, fps: float = FPS) -> Motion:
     """Standing broad jump along +Z: stand, countermovement, take-off, 0.4 s of ballistic
     flight over 1.5 m (ankle to ankle), landing, recovery to standing; 3.2 s.
 
-    The centre of mass is designed first, as C2 quintic segments between key poses
-    and an exact parabola (gravity 9.81 m/s^2) in flight; the take-off velocity is the
-    one that carries it from the take-off pose to the landing pose in the flight time.
-    The root is then solved in every frame so that the mass model's centre of mass of
-    the whole pose is exactly on that curve.
+    The centre of mass is designed first, as C2 stance segments between key poses
+    (:class:`_Stance`: vertically quintic, horizontally pushed by the designed fraction
+    of the vertical ground force, at most ``max_ratio``) and an exact parabola (gravity
+    9.81 m/s^2) in flight; the take-off velocity is the one that carries it from the
+    take-off pose to the landing pose in the flight time. The root is then solved in
+    every frame so that the mass model's centre of mass of the whole pose is exactly
+    on that curve.
     """
     sol = _jump_solution(design, fps)
     if sol["ratios"].max() >= 1.0 - 1e-6:
@@ -1217,14 +1494,26 @@ def _jump_solution(design: JumpDesign, fps: float = FPS) -> dict:
     com = {k: com_at(times[k], roots[k]) for k in roots}
     v0 = (com["landing"] - com["take_off"] - 0.5 * GRAVITY * flight ** 2) / flight
     v1 = v0 + GRAVITY * flight
-    zero, up = np.zeros(3), np.array([0.0, 300.0, 0.0])  # turning points push upwards
-    segments = [
-        (d.crouch_start, d.crouch_bottom, (com["stand"], zero, zero), (com["crouch"], zero, up)),
-        (d.crouch_bottom, t0, (com["crouch"], zero, up), (com["take_off"], v0, GRAVITY)),
-        (t1, d.landing_bottom, (com["landing"], v1, GRAVITY), (com["landing_low"], zero, up)),
-        (d.landing_bottom, d.standing, (com["landing_low"], zero, up),
-         (com["standing"], zero, zero)),
+    g = GRAVITY[1]
+    zero, forward_at_crouch = np.zeros(3), np.array([0.0, 0.0, d.crouch_speed])
+    stances = [
+        _Stance(d.crouch_start, d.crouch_bottom, (com["stand"], zero, 0.0),
+                (com["crouch"], forward_at_crouch, d.crouch_lift),
+                (0.0, 0.0), (0.0, d.crouch_ratio)),
+        _Stance(d.crouch_bottom, t0, (com["crouch"], forward_at_crouch, d.crouch_lift),
+                (com["take_off"], v0, g), (0.0, d.crouch_ratio), (0.0, d.take_off_ratio)),
+        _Stance(t1, d.landing_bottom, (com["landing"], v1, g),
+                (com["landing_low"], zero, d.landing_lift), None, (0.0, 0.0)),
+        _Stance(d.landing_bottom, d.standing, (com["landing_low"], zero, d.landing_lift),
+                (com["standing"], zero, 0.0), (0.0, 0.0), (0.0, 0.0)),
     ]
+    for stance in stances:
+        lowest, ratio = stance.demand()
+        if lowest < -1e-9 or ratio > d.max_ratio:
+            raise RuntimeError(
+                f"jump: the stance from {stance.t0:g} s to {stance.t1:g} s needs a vertical "
+                f"ground force of {lowest:.3g} cm/s^2 per unit mass and a friction ratio of "
+                f"{ratio:.3g}; adjust the design")
 
     def parabola(time):
         s = (time - t0)[:, None]
@@ -1232,10 +1521,10 @@ def _jump_solution(design: JumpDesign, fps: float = FPS) -> dict:
 
     def com_path(time):
         out = np.where((time < d.standing)[:, None], com["stand"], com["standing"])
-        for a, b, start, end in segments:
-            inside = (time > a) & (time <= b)
-            out[inside] = quintic(time[inside], a, b, start, end)
-        air = (time >= t0) & (time <= t1)  # both ends are also ends of quintics
+        for stance in stances:
+            inside = (time > stance.t0) & (time <= stance.t1)
+            out[inside] = stance(time[inside])
+        air = (time >= t0) & (time <= t1)  # both ends are also ends of stances
         out[air] = parabola(time[air])[0]
         return out
 
@@ -1253,24 +1542,12 @@ def _jump_solution(design: JumpDesign, fps: float = FPS) -> dict:
     t = np.arange(round(d.end * fps) + 1) / fps
     target = com_path(t)
     posed = jm.posed(t, hips_air)
-    root_pos = target + (roots["stand"] - com["stand"])
-    step = 1e-4  # cm, for the finite-difference Jacobian (it only steers the iteration)
-    for _ in range(50):
-        g, rot, ratios = jm.com(posed, root_pos)
-        residual = g - target
-        # Converged to machine precision, so the result does not depend on the path
-        # the iteration took (and the written digits not on the platform).
-        if np.abs(residual).max() < 1e-12:
-            break
-        jac = np.stack([(jm.com(posed, root_pos + step * e)[0] - g) / step
-                        for e in np.eye(3)], axis=-1)
-        root_pos = root_pos - np.linalg.solve(jac, residual[..., None])[..., 0]
-    else:
-        raise RuntimeError("jump: the root solve did not converge")
+    root_pos, rot, ratios = _solve_root(lambda r: jm.com(posed, r), target,
+                                        target + (roots["stand"] - com["stand"]), "jump")
     _, _, legs, feet = posed
     return {"skeleton": sk, "foot": jm.foot, "t": t, "root": root_pos, "rotations": rot,
             "ratios": ratios, "legs": legs, "feet": feet, "com": target,
-            "take_off_velocity": v0}
+            "take_off_velocity": v0, "stances": stances}
 
 
 # ---------------------------------------------------------------------------
@@ -1295,7 +1572,7 @@ SAMPLES = {
     "walk.bvh": Sample(walk, "normal walk, 5 cycles of 1.1 s, 1.40 m strides"),
     "walk_tired.bvh": Sample(walk_tired, "tired walk, 5 cycles of 1.3 s, 1.00 m strides"),
     "walk_fast.bvh": Sample(walk_fast, "faster walk, 0.95 s cycles +-6 %, heading 20 deg"),
-    "run.bvh": Sample(run, "run, 5 cycles of 0.7 s, 2.38 m strides, flight phases"),
+    "run.bvh": Sample(run, "run, 5 cycles of 0.7 s, 2.38 m strides, ballistic flights"),
     "jump.bvh": Sample(jump, "standing broad jump, 0.4 s ballistic flight"),
     "target_tall.bvh": Sample(target_tall, "1.90 m mixamorig: character, T-pose"),
 }

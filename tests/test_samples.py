@@ -49,8 +49,25 @@ PLANT_SPEED_TOL = 1.0
 #: Both feet count as off the floor when every foot point is this high (cm).
 FLIGHT_CLEARANCE = 0.5
 G = 9.81
-#: The brief's bound on the fitted gravity of the jump's flight (the design is exact).
+GRAVITY = np.array([0.0, -G, 0.0])
+#: The brief's bound on the fitted acceleration of every flight, per axis, as a fraction
+#: of g (the design is exact).
 GRAVITY_REL_TOL = 0.01
+#: Flights are exact parabolas in the design; the written COM differs from one by the
+#: 6-decimal rounding of the channels (~1e-8 m), so a micrometre is a real departure.
+PARABOLA_TOL = 1e-6
+#: Ground force per unit mass (m/s^2) from second differences of the written COM: the
+#: rounding above, differenced twice at 60 fps, gives at most ~1e-4 m/s^2 (and 5e-5 in
+#: the flights of these files); a thousandth of g is well above that and far below
+#: any force that matters.
+FORCE_NOISE = 0.01
+#: The friction coefficient the brief holds the samples to ...
+MU = 1.0
+#: ... and the ratios |F_h| / F_v they should stay well inside, wherever the feet bear
+#: a real load (above LOADED): the brief's 0.8 for the jump, half the cone for the run.
+JUMP_FRICTION = 0.8
+RUN_FRICTION = 0.5
+LOADED = 0.05 * G
 #: The change of a derivative over k samples grows k times with k where the next
 #: derivative is bounded, and stays the same across a jump. Both changes (over 1 and 4
 #: samples) are taken at every sample of one dense sampling, so neither can miss a
@@ -118,6 +135,27 @@ def lowest_foot_height(name: str) -> np.ndarray:
 def heel_strikes(name: str, side: str) -> list[int]:
     """Frames where the heel touches down (contacts that start inside the clip)."""
     return [a for a, _ in contacts(foot_points(name, side)["heel"], 0.0) if a > 0]
+
+
+@cache
+def com_m(name: str) -> np.ndarray:
+    """(T, 3) whole-body centre of mass in metres, from the project's default mass model."""
+    return centre_of_mass(load(name)) * 0.01
+
+
+def airborne(name: str) -> np.ndarray:
+    """(T,) True where nothing touches the floor: every foot point of both feet higher
+    than a contact allows."""
+    return lowest_foot_height(name) > PLANT_BAND
+
+
+def ground_force(name: str) -> tuple[np.ndarray, np.ndarray]:
+    """Ground reaction per unit mass ``M (c'' - g) / M`` (T - 2, 3), m/s^2, by central
+    differences of the written COM at frames 1..T-2, and which of them are in stance
+    (some foot on the floor)."""
+    com, dt = com_m(name), load(name).frame_time
+    accel = (com[2:] - 2 * com[1:-1] + com[:-2]) / dt ** 2
+    return accel - GRAVITY, ~airborne(name)[1:-1]
 
 
 # ---------------------------------------------------------------------------
@@ -455,7 +493,7 @@ def test_the_run_has_flight_phases():
 def test_the_jump_flight_is_ballistic():
     name = "jump.bvh"
     motion = load(name)
-    com = centre_of_mass(motion) * 0.01  # metres, from the project's mass model
+    com = com_m(name)
     airborne = runs(lowest_foot_height(name) > FLIGHT_CLEARANCE)
     assert len(airborne) == 1
     a, b = airborne[0]
@@ -478,6 +516,58 @@ def test_the_jump_flight_is_ballistic():
     moved = motion.root_positions[-1] - motion.root_positions[0]
     assert moved[2] == pytest.approx(samples.JUMP.distance, abs=0.5)
     assert moved[1] == pytest.approx(0.0, abs=0.5)
+
+
+@pytest.mark.parametrize(("name", "count", "shortest"), [("run.bvh", 10, 5), ("jump.bvh", 1, 22)])
+def test_every_flight_is_ballistic_on_every_axis(name, count, shortest):
+    """Nothing but gravity acts while no foot touches the floor: a quadratic fit of the
+    centre of mass over the flight's frames accelerates at -g vertically and 0 along
+    both horizontal axes (to 1 % of g), and the path is that parabola."""
+    motion, com = load(name), com_m(name)
+    flights = runs(airborne(name))
+    assert len(flights) == count
+    for a, b in flights:
+        assert b - a >= shortest
+        t = motion.times[a:b] - motion.times[a:b].mean()
+        for axis, expected in enumerate(GRAVITY):
+            coef = np.polynomial.polynomial.polyfit(t, com[a:b, axis], 2)
+            assert abs(2 * coef[2] - expected) <= GRAVITY_REL_TOL * G, (a, b, axis)
+            fitted = np.polynomial.polynomial.polyval(t, coef)
+            assert np.abs(fitted - com[a:b, axis]).max() < PARABOLA_TOL
+
+
+@pytest.mark.parametrize(("name", "friction"), [("run.bvh", RUN_FRICTION),
+                                                ("jump.bvh", JUMP_FRICTION)])
+def test_the_floor_pushes_inside_the_friction_cone(name, friction):
+    """In stance the ground reaction that moves the centre of mass, ``M (c'' - g)``,
+    points up (the floor cannot pull) and no more sideways than friction allows
+    (``|F_h| <= mu F_v``, mu = 1) in every frame, and where the feet bear a real load
+    its friction ratio stays well inside that."""
+    force, stance = ground_force(name)
+    assert stance.sum() > 0.5 * len(stance)
+    up = force[stance, 1]
+    across = np.hypot(force[stance, 0], force[stance, 2])
+    assert up.min() >= -FORCE_NOISE
+    worst = np.argmax(across - MU * up)
+    assert across[worst] <= MU * up[worst] + FORCE_NOISE, \
+        f"|F_h| = {across[worst]:.3g} against F_v = {up[worst]:.3g} m/s^2 per kg"
+    loaded = up > LOADED
+    # Loaded are all but the frames at the very start and end of a contact.
+    assert loaded.sum() >= 0.8 * len(up)
+    assert (across[loaded] / up[loaded]).max() <= friction
+
+
+@pytest.mark.parametrize("make", [samples.run, samples.jump])
+def test_the_ground_force_never_jumps(make):
+    """The centre of mass is C2: the ground force rises from zero at every touch-down
+    and falls back to zero at every take-off, with no impulse. Sampled densely, its
+    largest change over 1 sample is about a quarter of that over 4 (a jump in force
+    would make them the same)."""
+    com = centre_of_mass(dense(make)) * 0.01
+    force = np.diff(com, n=2, axis=0) * dense(make).fps ** 2
+    change = [np.abs(force[k:] - force[:-k]).max() for k in (1, 4)]
+    assert change[0] < C1_RATIO * change[1]
+    assert change[1] > 0.1  # (m/s^2: the force does change)
 
 
 @cache
