@@ -57,11 +57,11 @@ def test_fit_reproduces_the_jump_and_reports_its_departures(jump_fit):
     flight = r["flights"][0]
     assert flight["fit_com_max_m"] < 2e-3
     assert abs(flight["input_vertical_error"]) < 1e-3
-    # Overall it stays within a few mm; its push-off needs more friction than mu = 1
-    # allows (|F_h| = 1.8 F_up at frame 64), which the fit reports as its largest
-    # departure from the input.
-    assert r["com_rms_m"] < 3e-3
-    assert 60 <= r["com_max_frame"] <= 68
+    # The sample is generated inside the model's physics (a ballistic flight, ground
+    # forces needing at most a friction coefficient of 0.57), so the fit reproduces it
+    # to well under a centimetre everywhere: measured 0.26 mm rms, 1.7 mm at worst.
+    assert r["com_rms_m"] < 5e-4
+    assert r["com_max_m"] < 3e-3
 
 
 def _physical_target():
