@@ -616,7 +616,7 @@ def _chain_for(key: _Key, sk: Skeleton, rest_world: NDArray[np.float64]) -> tupl
 
 
 # ---------------------------------------------------------------------------
-# IK hook: one frame, several effectors. Replace with mocapcli.ops.ik once it lands.
+# IK: one frame, several effectors, solved by mocapcli.ops.ik.
 # ---------------------------------------------------------------------------
 
 def _solve_ik_frame(skeleton: Skeleton, rotations: NDArray[np.float64],
