@@ -33,7 +33,8 @@ from mocapcli.core.units import Units, resolve_units
 from mocapcli.errors import MotionError
 
 __all__ = ["ContactPoint", "ContactPhase", "Contacts", "contact_points", "detect",
-           "planted_heights", "skating", "plant_errors", "DEFAULT_HEIGHT", "DEFAULT_SPEED"]
+           "planted_heights", "skating", "plant_errors", "runs", "fill_gaps", "DEFAULT_HEIGHT",
+           "DEFAULT_SPEED"]
 
 #: Height above a point's planted level below which it may be planted (metres).
 DEFAULT_HEIGHT = 0.03
@@ -234,13 +235,22 @@ def _hysteresis(enter: NDArray[np.bool_], leave: NDArray[np.bool_]) -> NDArray[n
     return (last >= 0) & (state == 1)
 
 
-def _runs(mask: NDArray[np.bool_]) -> list[tuple[int, int]]:
-    """(start, end) inclusive of every run of True."""
-    m = np.concatenate([[False], mask, [False]])
-    d = np.diff(m.astype(np.int8))
-    starts = np.flatnonzero(d == 1)
-    ends = np.flatnonzero(d == -1) - 1
-    return list(zip(starts.tolist(), ends.tolist()))
+def runs(mask: NDArray[np.bool_]) -> list[tuple[int, int]]:
+    """``(start, stop)`` of every run of True in a ``(T,)`` mask, ``stop`` exclusive
+    (``mask[start:stop]`` is the run), in order."""
+    m = np.concatenate([[False], np.asarray(mask, dtype=bool).reshape(-1), [False]])
+    edges = np.flatnonzero(m[1:] != m[:-1])
+    return list(zip(edges[::2].tolist(), edges[1::2].tolist(), strict=True))
+
+
+def fill_gaps(mask: NDArray[np.bool_], longest: int) -> NDArray[np.bool_]:
+    """A copy of ``mask`` with every run of False of at most ``longest`` frames between
+    two runs of True set True (runs of False at the clip's ends are not gaps)."""
+    out = np.array(mask, dtype=bool)
+    for a, b in runs(~out):
+        if a > 0 and b < len(out) and b - a <= longest:
+            out[a:b] = True
+    return out
 
 
 def _grow(mask: NDArray[np.bool_], pos: NDArray, rel: NDArray, h_max: float, step_max: float,
@@ -249,8 +259,8 @@ def _grow(mask: NDArray[np.bool_], pos: NDArray, rel: NDArray, h_max: float, ste
     (``rel < h_max``) and within ``step_max`` of the run's end frame per frame apart."""
     out = mask.copy()
     T = len(mask)
-    for a, b in _runs(mask):
-        for end, direction in ((a, -1), (b, 1)):
+    for a, stop in runs(mask):
+        for end, direction in ((a, -1), (stop - 1, 1)):
             for i in range(1, k + 1):
                 t = end + direction * i
                 if not (0 <= t < T) or out[t] or rel[t] >= h_max:
@@ -262,15 +272,12 @@ def _grow(mask: NDArray[np.bool_], pos: NDArray, rel: NDArray, h_max: float, ste
 
 
 def _clean(mask: NDArray[np.bool_], min_len: int, min_gap: int) -> NDArray[np.bool_]:
-    out = mask.copy()
-    # Close short gaps between contacts (not at the clip ends: those are not gaps).
-    runs = _runs(~out)
-    for a, b in runs:
-        if a > 0 and b < len(out) - 1 and b - a + 1 < min_gap:
-            out[a:b + 1] = True
-    for a, b in _runs(out):
-        if b - a + 1 < min_len:
-            out[a:b + 1] = False
+    """Gaps shorter than ``min_gap`` frames between contacts closed, then contacts
+    shorter than ``min_len`` frames dropped."""
+    out = fill_gaps(mask, min_gap - 1)
+    for a, b in runs(out):
+        if b - a < min_len:
+            out[a:b] = False
     return out
 
 
@@ -337,11 +344,11 @@ def detect(motion: Motion, *, joints=None, units: str | float = "auto", up: str 
         if len(pts) else mask
     phases = []
     for k, p in enumerate(pts):
-        for a, b in _runs(mask[:, k]):
-            seg = pos[a:b + 1, k]
+        for a, stop in runs(mask[:, k]):
+            seg = pos[a:stop, k]
             c = seg.mean(axis=0)
             drift = float(np.max(np.linalg.norm(seg - c, axis=-1)))
-            phases.append(ContactPhase(p.name, p.role, p.side, a, b,
+            phases.append(ContactPhase(p.name, p.role, p.side, a, stop - 1,
                                        tuple(float(x) for x in c), drift))
     phases.sort(key=lambda ph: (ph.start, ph.joint))
     params = {"height_m": float(height), "speed_m_s": float(speed),

@@ -385,20 +385,6 @@ def _peaks(r: Array, lo: int, hi: int) -> list[tuple[float, float]]:
     return out
 
 
-def _runs(mask: NDArray[np.bool_], min_len: int) -> list[tuple[int, int]]:
-    """``(start, end)`` runs of True, after closing gaps shorter than ``min_len`` and
-    dropping runs shorter than ``min_len``."""
-    edges = np.flatnonzero(np.diff(np.concatenate([[0], mask.astype(np.int8), [0]])))
-    runs = [list(p) for p in zip(edges[::2], edges[1::2], strict=True)]
-    merged: list[list[int]] = []
-    for r in runs:
-        if merged and r[0] - merged[-1][1] < min_len:
-            merged[-1][1] = r[1]
-        else:
-            merged.append(r)
-    return [(a, b) for a, b in merged if b - a >= min_len]
-
-
 @dataclass(frozen=True, eq=False)
 class _Contacts:
     """Foot contacts of a clip: per contact joint (ankles and toes) a ``(T,)`` mask,
@@ -441,7 +427,7 @@ def _foot_contacts(motion: Motion, world_positions: Array, units: Units) -> _Con
         still = np.clip((PLANT_SPEED_M_S[1] - speed) / np.diff(PLANT_SPEED_M_S)[0], 0, 1)
         low = np.clip((PLANT_HEIGHT_M[1] - lift) / np.diff(PLANT_HEIGHT_M)[0], 0, 1)
         weights.append(mask * still * low)
-    strikes = {foot: np.asarray([a for a, _ in _runs(m, 1) if a > 0], dtype=np.float64)
+    strikes = {foot: np.asarray([a for a, _ in contacts_op.runs(m) if a > 0], dtype=np.float64)
                for foot, m in feet.items()}
     return _Contacts(tuple(p.joint for p in found.points), found.mask, strikes,
                      np.stack(weights, axis=1))

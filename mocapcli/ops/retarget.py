@@ -63,6 +63,7 @@ from mocapcli.ops.contacts import (
     contact_points,
     detect,
     planted_heights,
+    runs,
     skating,
 )
 from mocapcli.ops.rigmaps import Roles, find_roles, strip_prefix
@@ -914,8 +915,8 @@ def _plan_plants(src_c, pairs, pre_pos: Array, levels: Array, sk: Skeleton,
     horiz = [a for a in range(3) if a != up]
     phases = []   # (k, a, b)
     for k, (sp, _) in enumerate(pairs):
-        for a, b in _runs(src_c.mask[:, src_c.points.index(sp)]):
-            phases.append((k, a, b))
+        for a, stop in runs(src_c.mask[:, src_c.points.index(sp)]):
+            phases.append((k, a, stop - 1))
     by_k = {}
     for k, a, b in phases:
         by_k.setdefault(k, []).append((a, b))
@@ -1012,12 +1013,6 @@ def _partners(pairs) -> dict[int, int]:
             if k2 != k and tp2.side == tp.side and tp2.role != tp.role:
                 out[k] = k2
     return out
-
-
-def _runs(mask) -> list[tuple[int, int]]:
-    m = np.concatenate([[False], np.asarray(mask, dtype=bool), [False]])
-    d = np.diff(m.astype(np.int8))
-    return list(zip(np.flatnonzero(d == 1).tolist(), (np.flatnonzero(d == -1) - 1).tolist()))
 
 
 def _blend_targets(free_path: Array, plan, k: int, T: int, width: int

@@ -75,13 +75,6 @@ def display_positions(motion: Motion, units: Units) -> NDArray[np.float64]:
     return pos
 
 
-def _runs(mask: NDArray[np.bool_]) -> list[list[int]]:
-    """``[[start, end), ...]`` frame runs where ``mask`` is true."""
-    m = np.concatenate([[False], np.asarray(mask, dtype=bool), [False]])
-    edges = np.flatnonzero(m[1:] != m[:-1])
-    return [[int(a), int(b)] for a, b in zip(edges[::2], edges[1::2], strict=True)]
-
-
 def foot_contacts(motion: Motion, units: Units) -> dict[str, NDArray[np.bool_]]:
     """Per-joint (T,) contact masks for the viewer's markers, from the project's contact
     detector (:func:`mocapcli.ops.contacts.detect`: heel and toe of each foot)."""
@@ -106,7 +99,8 @@ def _contact_payload(masks: Mapping[str, ArrayLike], motion: Motion) -> list[dic
         if mask.shape != (motion.n_frames,):
             raise MotionError(f"contact mask for joint {name!r} has {mask.size} frames, "
                               f"the motion has {motion.n_frames}")
-        out.append({"joint": sk.joint_index(name), "runs": _runs(mask)})
+        out.append({"joint": sk.joint_index(name),
+                    "runs": [list(r) for r in contacts_op.runs(mask)]})
     return out
 
 

@@ -159,3 +159,22 @@ def test_daz_feet_use_their_end_sites_as_toes(real_data):
     pts = contact_points(m.skeleton)
     assert {p.name for p in pts if p.role == "toe"} == {"lFoot_End", "rFoot_End"}
     assert detect(m).phases
+
+
+# ---------------------------------------------------------------- mask helpers
+
+def test_runs_are_half_open_and_in_order():
+    mask = np.array([1, 1, 0, 0, 1, 0, 1, 1, 1], dtype=bool)
+    assert contacts.runs(mask) == [(0, 2), (4, 5), (6, 9)]
+    assert contacts.runs(np.zeros(4, dtype=bool)) == []
+    assert contacts.runs(np.ones(3, dtype=bool)) == [(0, 3)]
+    assert contacts.runs(np.zeros(0, dtype=bool)) == []
+
+
+def test_fill_gaps_closes_only_inner_gaps_up_to_the_length():
+    mask = np.array([0, 1, 0, 1, 0, 0, 1, 0, 0, 0, 1, 0], dtype=bool)
+    got = contacts.fill_gaps(mask, 2)
+    want = np.array([0, 1, 1, 1, 1, 1, 1, 0, 0, 0, 1, 0], dtype=bool)
+    np.testing.assert_array_equal(got, want)
+    np.testing.assert_array_equal(contacts.fill_gaps(mask, 0), mask)
+    assert got is not mask and mask[2] == 0  # the input is not modified

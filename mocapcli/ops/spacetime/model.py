@@ -251,22 +251,6 @@ def find_feet(skeleton: Skeleton, units: Units) -> tuple[FootHandle, ...]:
     return tuple(feet)
 
 
-def _fill_gaps(mask: NDArray[np.bool_], gap: int) -> NDArray[np.bool_]:
-    m = mask.copy()
-    idx = np.flatnonzero(m)
-    if idx.size:
-        for a, b in zip(idx[:-1], idx[1:]):
-            if 1 < b - a <= gap + 1:
-                m[a:b] = True
-    return m
-
-
-def _intervals(mask: NDArray[np.bool_]) -> list[tuple[int, int]]:
-    edges = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
-    return [(int(a), int(b)) for a, b in zip(np.flatnonzero(edges == 1),
-                                               np.flatnonzero(edges == -1))]
-
-
 def bearing_frames(foot_points: NDArray[np.float64], frame_time: float, up: int,
                    ) -> NDArray[np.bool_]:
     """(T, F) frames on which a foot can push on the floor (see ``_PUSH_HEIGHT``).
@@ -303,9 +287,9 @@ def bearing_frames(foot_points: NDArray[np.float64], frame_time: float, up: int,
     shortest = max(2, int(np.ceil(_MIN_STANCE_S / frame_time - 1e-9)))
     out = np.zeros((T, P.shape[1]), dtype=bool)
     for f in range(P.shape[1]):
-        mask = _fill_gaps(bears[:, f].any(axis=-1), gap)
+        mask = _contacts.fill_gaps(bears[:, f].any(axis=-1), gap)
         calm = still[:, f].any(axis=-1)
-        for a, b in _intervals(mask):
+        for a, b in _contacts.runs(mask):
             if b - a >= shortest and calm[a:b].any():
                 out[a:b, f] = True
     return out
@@ -331,7 +315,7 @@ def detect_contacts(motion: Motion, units: Units, feet: Sequence[FootHandle], *,
     out = []
     for fi, f in enumerate(feet):
         mask = found.mask[:, [column[j] for j in set(f.points)]].any(axis=1) | bearing[:, fi]
-        out.append(_intervals(mask))
+        out.append(_contacts.runs(mask))
     return out
 
 
