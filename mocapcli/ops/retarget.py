@@ -515,15 +515,7 @@ def angular_acceleration(motion: Motion) -> Array:
     """(T, J) magnitude of each joint's local angular acceleration (rad/s^2), from the
     exp-map velocity ``2 log(q_t^-1 q_t+1) / dt`` differenced once more (zero at the
     clip ends)."""
-    q = quat.unroll(motion.rotations, axis=0)
-    T = q.shape[0]
-    out = np.zeros(q.shape[:2])
-    if T < 3:
-        return out
-    w = quat.to_rotvec(quat.inv_mul(q[:-1], q[1:])) / motion.frame_time
-    a = np.linalg.norm(np.diff(w, axis=0), axis=-1) / motion.frame_time
-    out[1:-1] = a
-    return out
+    return _acceleration(motion.rotations, motion.frame_time)
 
 
 def _world_up_rotation(src_up: str, tgt_up: str) -> Array:
@@ -1119,6 +1111,8 @@ def _pair_rotations(world: Array, pairs, side: int) -> Array:
 
 
 def _acceleration(rot: Array, frame_time: float) -> Array:
+    """(T, K) angular acceleration magnitudes of rotations ``(T, K, 4)`` (see
+    :func:`angular_acceleration`)."""
     q = quat.unroll(rot, axis=0)
     out = np.zeros(q.shape[:2])
     if q.shape[0] < 3:
