@@ -18,7 +18,7 @@ from mocapcli.core.motion import Motion
 from mocapcli.errors import MotionError
 
 __all__ = ["UNITS", "Units", "guess_up_axis", "body_height", "guess_units", "resolve_units",
-           "up_vector", "UP_AXES", "body_joints"]
+           "resolve_up", "parse_unit", "parse_up", "up_vector", "UP_AXES", "body_joints"]
 
 #: Metres per file unit for each named unit.
 UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001, "inch": 0.0254, "cmu": 0.0254 / 0.45}
@@ -105,36 +105,62 @@ def guess_units(height: float) -> str:
     return min(UNITS, key=lambda u: abs(np.log(height * UNITS[u] / TYPICAL_EXTENT_M)))
 
 
+def parse_up(up: str) -> str | None:
+    """The up axis an ``--up`` value names (``"y"`` or ``"z"``), or None for ``"auto"``."""
+    up_l = str(up).lower()
+    if up_l == "auto":
+        return None
+    if up_l not in UP_AXES:
+        raise MotionError(f"unknown up axis {up!r}: use auto, y or z")
+    return up_l
+
+
+def parse_unit(units: str | float) -> tuple[str, float] | None:
+    """``(name, metres per unit)`` of a ``--units`` value, or None for ``"auto"``.
+
+    ``units`` is a name in :data:`UNITS` or a number of metres per unit (a number or
+    its text; named ``"<number> m"``).
+    """
+    if isinstance(units, (int, float)) and not isinstance(units, bool):
+        scale = float(units)
+        name = f"{scale:g} m"
+    else:
+        u = str(units).lower()
+        try:
+            scale = float(u)
+            name = f"{scale:g} m"
+        except ValueError:
+            if u == "auto":
+                return None
+            if u not in UNITS:
+                raise MotionError(f"unknown unit {units!r}: use auto, {', '.join(UNITS)} "
+                                  "or metres per unit as a number") from None
+            name, scale = u, UNITS[u]
+    if not (np.isfinite(scale) and scale > 0):
+        raise MotionError(f"metres per unit must be positive, got {scale}")
+    return name, scale
+
+
+def resolve_up(motion: Motion, up: str = "auto") -> str:
+    """The up axis of a clip from an ``--up`` value (``"auto"`` guesses it)."""
+    axis = parse_up(up)
+    return guess_up_axis(motion) if axis is None else axis
+
+
 def resolve_units(motion: Motion, units: str | float = "auto", up: str = "auto") -> Units:
     """Units and up axis for a clip, from options (``"auto"`` guesses).
 
     ``units`` is ``"auto"``, a name in :data:`UNITS`, or a number of metres per unit.
     """
-    up_l = str(up).lower()
-    if up_l == "auto":
+    up_axis = parse_up(up)
+    up_src = "given"
+    if up_axis is None:
         up_axis, up_src = guess_up_axis(motion), "guessed"
-    elif up_l in UP_AXES:
-        up_axis, up_src = up_l, "given"
-    else:
-        raise MotionError(f"unknown up axis {up!r}: use auto, y or z")
+    given = parse_unit(units)
     height = body_height(motion, up_axis)
-    if isinstance(units, (int, float)) and not isinstance(units, bool):
-        scale = float(units)
-        name, src = f"{scale:g} m", "given"
+    if given is None:
+        name, src = guess_units(height), "guessed"
+        scale = UNITS[name]
     else:
-        u = str(units).lower()
-        try:
-            scale = float(u)
-            name, src = f"{scale:g} m", "given"
-        except ValueError:
-            if u == "auto":
-                name, src = guess_units(height), "guessed"
-            elif u in UNITS:
-                name, src = u, "given"
-            else:
-                raise MotionError(f"unknown unit {units!r}: use auto, {', '.join(UNITS)} "
-                                  "or metres per unit as a number") from None
-            scale = UNITS[name]
-    if not (np.isfinite(scale) and scale > 0):
-        raise MotionError(f"metres per unit must be positive, got {scale}")
+        (name, scale), src = given, "given"
     return Units(name, scale, up_axis, height, src, up_src)

@@ -28,7 +28,7 @@ from mocapcli.core.heading import facing, ground_axes, heading_angles, yaw_rotat
 from mocapcli.core.kinematics import forward
 from mocapcli.core.motion import Motion
 from mocapcli.core.skeleton import Skeleton
-from mocapcli.core.units import UP_AXES, body_joints, guess_up_axis
+from mocapcli.core.units import UP_AXES, body_joints, resolve_up
 from mocapcli.errors import MotionError
 from mocapcli.ops import dtw
 from mocapcli.ops.timing import resample, sample
@@ -76,15 +76,6 @@ def _same_rate(motions: list[Motion]) -> list[Motion]:
 
 def _names(n: int, names: list[str] | None) -> list[str]:
     return list(names) if names is not None else [f"clip {i}" for i in range(n)]
-
-
-def _resolve_up(motion: Motion, up: str) -> str:
-    u = str(up).lower()
-    if u == "auto":
-        return guess_up_axis(motion)
-    if u not in UP_AXES:
-        raise MotionError(f"unknown up axis {up!r}: use auto, y or z")
-    return u
 
 
 # ---------------------------------------------------------------------------
@@ -365,7 +356,7 @@ def mix(motions: list[Motion], weights: ArrayLike, *, align: str = "length", up:
     for m, name in zip(motions, names, strict=True):
         if m.n_frames == 0:
             raise MotionError(f"{name} has no frames")
-    up = _resolve_up(motions[0], up)
+    up = resolve_up(motions[0], up)
     F = _frame_map(motions, w, align)
     sampled = [sample(m, F[:, i]) for i, m in enumerate(motions)]
     sk = motions[0].skeleton
@@ -540,7 +531,7 @@ def transition_motions(a: Motion, b: Motion, at: int, frames: int, *, curve: str
                               f"that many, it has {b.n_frames}")
     elif b.n_frames < 2:
         raise MotionError(f"inertialization needs at least two frames of {names[1]}")
-    up = _resolve_up(a, up)
+    up = resolve_up(a, up)
     sk = a.skeleton
     bj = body_root(sk)
     ta = _root_track(a.rotations, a.translations, sk, bj, up)

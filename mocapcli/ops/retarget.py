@@ -50,7 +50,7 @@ from mocapcli.core import quat
 from mocapcli.core.kinematics import forward, world_transforms
 from mocapcli.core.motion import Motion
 from mocapcli.core.skeleton import Skeleton
-from mocapcli.core.units import UP_AXES, Units, resolve_units
+from mocapcli.core.units import UP_AXES, Units, parse_unit, parse_up, resolve_units
 from mocapcli.errors import MotionError
 from mocapcli.ops import ik
 from mocapcli.ops.contacts import (
@@ -598,8 +598,7 @@ def retarget(motion: Motion, to: Motion | Skeleton | None = None, *,
         tgt_sk = scale_bones_skeleton(motion.skeleton, factors)
         tgt_motion = None
         frame_time = motion.frame_time
-        tgt_units = Units(src_units.unit, src_units.metres_per_unit, src_units.up,
-                          src_units.height, src_units.unit_source, src_units.up_source)
+        tgt_units = src_units
         same_rig = True
     else:
         if isinstance(to, Motion):
@@ -611,14 +610,12 @@ def retarget(motion: Motion, to: Motion | Skeleton | None = None, *,
         else:
             raise MotionError("the target must be a Motion or a Skeleton")
         if tgt_units is None:
-            tu = str(target_units).lower()
-            if tu == "auto":
-                tu = src_units.unit if src_units.unit in ("m", "cm", "mm", "inch", "cmu") \
-                    else "cm"
-            from mocapcli.core.units import UNITS
-            mpu = UNITS[tu] if tu in UNITS else float(tu)
-            tup = src_units.up if str(target_up).lower() == "auto" else str(target_up).lower()
-            tgt_units = Units(tu, mpu, tup, 0.0, "given", "given")
+            # No frames to guess from: "auto" means the source's unit and up axis.
+            given_unit, given_up = parse_unit(target_units), parse_up(target_up)
+            unit, mpu = given_unit or (src_units.unit, src_units.metres_per_unit)
+            tgt_units = Units(unit, mpu, given_up or src_units.up, 0.0,
+                              "guessed" if given_unit is None else "given",
+                              "guessed" if given_up is None else "given")
         same_rig = (tgt_sk.same_topology(motion.skeleton)
                     and np.allclose(tgt_sk.offsets, motion.skeleton.offsets, rtol=0,
                                     atol=1e-9 * (1 + np.abs(motion.skeleton.offsets).max())))

@@ -111,3 +111,27 @@ def test_up_axis_from_the_body():
     assert resolve_units(standing_z).up == "z"
     with pytest.raises(MotionError, match="no frames"):
         resolve_units(rest.frames(slice(0, 0)))
+
+
+def test_parse_unit_and_up():
+    from mocapcli.core.units import parse_unit, parse_up
+
+    assert parse_unit("auto") is None and parse_up("AUTO") is None
+    assert parse_unit("CM") == ("cm", 0.01)
+    assert parse_unit("0.0254") == ("0.0254 m", 0.0254)
+    assert parse_unit(2) == ("2 m", 2.0)
+    assert parse_up("Z") == "z"
+    for bad in ("parsec", "-1", "0", "nan", True):
+        with pytest.raises(MotionError):
+            parse_unit(bad)
+    with pytest.raises(MotionError, match="unknown up axis 'x'"):
+        parse_up("x")
+
+
+def test_resolve_up_guesses_only_for_auto():
+    from mocapcli.core.units import resolve_up
+
+    sk = chain_skeleton(3, length=50.0)   # a vertical chain: Y up
+    m = Motion.from_rotations(sk, quat.identity((2, sk.n_joints)), 1 / 30)
+    assert resolve_up(m) == "y"
+    assert resolve_up(m, "z") == "z"

@@ -12,7 +12,6 @@ from mocapcli.core.motion import Motion
 from mocapcli.errors import MotionError
 from mocapcli.io.bvh import read_bvh
 from mocapcli.ops import retarget as rt
-from mocapcli.ops.contacts import detect, skating
 from mocapcli.ops.rigmaps import RIGS, find_roles
 from mocapcli.ops.timing import resample
 
@@ -292,5 +291,15 @@ def test_angular_acceleration_of_a_constant_spin_is_zero():
     rot[:, 0] = spin
     m = Motion.from_rotations(src.skeleton, rot, src.frame_time)
     assert rt.angular_acceleration(m).max() < 1e-6
-    c = detect(m)
-    assert skating(m, c.mask, [p.joint for p in c.points], c.units)["max"] >= 0.0
+
+
+def test_a_skeleton_target_takes_the_source_units_unless_given():
+    src, tgt = read_bvh(SAMPLE_WALK), read_bvh(SAMPLE_TALL).skeleton
+    res = rt.retarget(src, tgt, units=0.0254, contacts=False)
+    assert res.report["target_units"]["metres_per_unit"] == 0.0254
+    assert res.report["target_units"]["unit_source"] == "guessed"
+    res = rt.retarget(src, tgt, target_units="mm", target_up="z", contacts=False)
+    assert res.report["target_units"]["metres_per_unit"] == 0.001
+    assert res.report["target_units"]["up"] == "z"
+    with pytest.raises(MotionError, match="unknown unit 'parsec'"):
+        rt.retarget(src, tgt, target_units="parsec", contacts=False)
