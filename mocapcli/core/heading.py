@@ -18,7 +18,7 @@ from mocapcli.core.kinematics import limb_chains, world_transforms
 from mocapcli.core.motion import Motion
 from mocapcli.core.naming import mirror_pairs, side_of
 from mocapcli.core.skeleton import Skeleton
-from mocapcli.core.units import UP_AXES, body_joints
+from mocapcli.core.units import UP_AXES
 from mocapcli.errors import MotionError
 
 __all__ = ["side_joints", "facing", "heading_angles", "yaw_rotation", "ground_axes",
@@ -119,7 +119,7 @@ def heading_frame(motion: Motion, up: str, *, world_positions: ArrayLike | None 
     """The heading frame of every frame of a motion (ground point and facing).
 
     The ground point is ``origin_joint`` projected to the ground, by default the
-    pelvis: the first body joint (see :func:`mocapcli.core.units.body_joints`), so a
+    pelvis (:attr:`Skeleton.body_root <mocapcli.core.skeleton.Skeleton.body_root>`), so a
     reference root that stays at the world origin (Bandai ``joint_Root``, CC3
     ``RL_BoneRoot``) does not pin the frame there.
     """
@@ -132,7 +132,7 @@ def heading_frame_from_positions(world_positions: ArrayLike, skeleton: Skeleton,
                                  origin_joint: int | str | None = None) -> HeadingFrame:
     """:func:`heading_frame` from world joint positions ``(T, J, 3)``."""
     pos = np.asarray(world_positions, dtype=np.float64)
-    j = body_joints(skeleton)[0] if origin_joint is None else skeleton.joint_index(origin_joint)
+    j = skeleton.body_root if origin_joint is None else skeleton.joint_index(origin_joint)
     fwd = facing(pos, skeleton, up)
     origin = pos[:, j].copy()
     origin[:, UP_AXES[up]] = 0.0

@@ -28,14 +28,14 @@ from mocapcli.core.heading import facing, ground_axes, heading_angles, yaw_rotat
 from mocapcli.core.kinematics import forward
 from mocapcli.core.motion import Motion
 from mocapcli.core.skeleton import Skeleton
-from mocapcli.core.units import UP_AXES, body_joints, resolve_up
+from mocapcli.core.units import UP_AXES, resolve_up
 from mocapcli.errors import MotionError
 from mocapcli.ops import dtw
 from mocapcli.ops.timing import resample, sample
 
 __all__ = ["blend", "BlendResult", "mix", "transition_motions", "idw_weights",
            "target_weights", "inertialize_curve", "inertialization_polynomial", "weight_curve",
-           "body_root", "ALIGNS", "CURVES", "METHODS"]
+           "ALIGNS", "CURVES", "METHODS"]
 
 ALIGNS = ("length", "dtw")
 CURVES = ("smoothstep", "quintic")
@@ -81,12 +81,6 @@ def _names(n: int, names: list[str] | None) -> list[str]:
 # ---------------------------------------------------------------------------
 # Root in the heading frame
 # ---------------------------------------------------------------------------
-
-def body_root(skeleton: Skeleton) -> int:
-    """The joint that carries the body (the pelvis): the root, or the root's only child
-    when the root is a reference joint (Bandai's ``joint_Root``)."""
-    return int(body_joints(skeleton)[0])
-
 
 @dataclass
 class _Root:
@@ -371,7 +365,7 @@ def mix(motions: list[Motion], weights: ArrayLike, *, align: str = "length", up:
     tr = sum(wi * s[1] for wi, s in zip(w, sampled, strict=True))
     fixed = ~out_sk.animated_translation
     tr[:, fixed] = out_sk.offsets[fixed]
-    b = body_root(sk)
+    b = sk.body_root
     tracks = [_root_track(s[0], s[1], m.skeleton, b, up)
               for s, m in zip(sampled, motions, strict=True)]
     pos, q, _, _ = _blend_roots(tracks, w, up)
@@ -533,7 +527,7 @@ def transition_motions(a: Motion, b: Motion, at: int, frames: int, *, curve: str
         raise MotionError(f"inertialization needs at least two frames of {names[1]}")
     up = resolve_up(a, up)
     sk = a.skeleton
-    bj = body_root(sk)
+    bj = sk.body_root
     ta = _root_track(a.rotations, a.translations, sk, bj, up)
     tb = _root_track(b.rotations, b.translations, b.skeleton, bj, up)
     # Headings are compared smoothed over about a gait cycle: the facing read from the

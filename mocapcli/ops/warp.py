@@ -43,7 +43,6 @@ from mocapcli.core import quat
 from mocapcli.core.kinematics import forward
 from mocapcli.core.motion import Motion
 from mocapcli.core.skeleton import Skeleton
-from mocapcli.core.units import body_joints
 from mocapcli.errors import MotionError, SpecError
 from mocapcli.ops import ik
 from mocapcli.ops.timing import sample
@@ -778,7 +777,7 @@ def _apply(motion: Motion, keys: list[_Key], ease: float, hold: bool,
     # rotation keys on a chain joint at the same frame. The body root under a reference
     # root (Bandai's Hips under joint_Root) is moved by its own position channels, not by
     # turning the reference root.
-    body = int(body_joints(sk)[0])
+    body = sk.body_root
     for f, group in world_by_frame.items():
         seen: dict[int, _Key] = {}
         for key in group:

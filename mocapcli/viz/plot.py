@@ -26,7 +26,7 @@ from numpy.typing import ArrayLike, NDArray
 from mocapcli.core import quat
 from mocapcli.core.heading import facing
 from mocapcli.core.motion import Motion
-from mocapcli.core.units import body_joints, resolve_units
+from mocapcli.core.units import resolve_units
 from mocapcli.errors import MocapError, MotionError
 from mocapcli.io.files import write_bytes
 from mocapcli.viz.html import PALETTE, display_positions, foot_contacts
@@ -191,7 +191,7 @@ def plot_curves(motions: Sequence[Motion], labels: Sequence[str] | None = None, 
     if rotation not in ROTATION_MODES:
         raise MotionError(f"unknown rotation mode {rotation!r}: use {', '.join(ROTATION_MODES)}")
     if not joints:
-        joints = [motions[0].skeleton.names[body_joints(motions[0].skeleton)[0]]]
+        joints = [motions[0].skeleton.names[motions[0].skeleton.body_root]]
     index = [[_joint(m, j, lab) for m, lab in zip(motions, labels, strict=True)] for j in joints]
     rows = []  # (joint name, kind, per-motion index)
     for name, idx in zip(joints, index, strict=True):
@@ -301,7 +301,7 @@ def plot_trajectory(motions: Sequence[Motion], labels: Sequence[str] | None = No
         for k, (m, lab) in enumerate(zip(motions, labels, strict=True)):
             color = PALETTE[k % len(PALETTE)]
             pos = display_positions(m, resolve_units(m, units, up))
-            root = pos[:, body_joints(m.skeleton)[0]]
+            root = pos[:, m.skeleton.body_root]
             ax.plot(root[:, 0], root[:, 2], color=color, linewidth=1.4, label=lab)
             ax.plot(root[:1, 0], root[:1, 2], "o", color=color, markersize=6)
             ax.plot(root[-1:, 0], root[-1:, 2], "^", color=color, markersize=7)
