@@ -37,7 +37,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mocapcli.core import quat
-from mocapcli.core.heading import HeadingFrame, ground_axes, heading_frame_from_positions
+from mocapcli.core.heading import ground_axes, heading_frame_from_positions
 from mocapcli.core.kinematics import limb_chains, world_transforms
 from mocapcli.core.motion import Motion
 from mocapcli.core.naming import side_of
@@ -212,10 +212,6 @@ def match_joints(reference: Skeleton, other: Skeleton, joints: Sequence[int], *,
 
 
 # ---------------------------------------------------------------------- features
-def _heading(world_pos: NDArray, skeleton: Skeleton, up: str, origin_joint: int) -> HeadingFrame:
-    return heading_frame_from_positions(world_pos, skeleton, up, origin_joint=origin_joint)
-
-
 def _canonical(v: NDArray, up: str) -> NDArray:
     """Reorder heading-frame axes to (lateral, up, forward) whatever the file's up axis."""
     a, b, u = ground_axes(up)
@@ -266,7 +262,7 @@ def frame_features(motion: Motion, *, kind: str = "positions",
     u = resolve_units(motion, units, up)
     grot, gpos = world_transforms(motion)
     pelvis = joint_roles(sk).get("pelvis", sk.body_root)
-    frame = _heading(gpos, sk, u.up, pelvis)
+    frame = heading_frame_from_positions(gpos, sk, u.up, origin_joint=pelvis)
     inv_yaw = quat.inv(frame.rotation)[:, None]
     names = tuple(sk.names[j] for j in idx)
     if kind == "positions":
