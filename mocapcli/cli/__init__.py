@@ -31,6 +31,13 @@ class MocapGroup(click.Group):
         except MocapError as err:
             click.echo(f"error: {err}", err=True)
             ctx.exit(2)
+        except MemoryError as err:
+            # An option far out of scale (--fps 1e9, --harmonics 100000) asks for more
+            # memory than there is: one line, not a traceback.
+            detail = f": {err}" if str(err) else ""
+            click.echo(f"error: not enough memory for this request{detail} (is an option "
+                       "far too large?)", err=True)
+            ctx.exit(2)
         except BrokenPipeError:
             # Output piped into a closed reader (e.g. `| head`): stop quietly.
             sys.stderr.close()

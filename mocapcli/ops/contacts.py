@@ -176,6 +176,8 @@ def _resolve_points(skeleton: Skeleton, joints) -> tuple[ContactPoint, ...]:
             raise MotionError("no feet found by name (foot/ankle joints): name the contact "
                               "joints explicitly")
         return pts
+    if not len(joints):
+        raise MotionError("no contact joints given")
     auto = {p.joint: p for p in contact_points(skeleton)}
     out = []
     for name in joints:

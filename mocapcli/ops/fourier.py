@@ -1449,6 +1449,9 @@ def style(a: Motion, b: Motion, s: float = 0.5, *, s_end: float | None = None,
     Skeletons must have the same joint names and tree (offsets may differ); their
     body heights must agree to within a factor 1.5 (the same length unit).
     """
+    for name, value in (("s", s), ("s_end", s_end)):
+        if value is not None and not np.isfinite(float(value)):
+            raise MotionError(f"{name} must be a finite number, got {value}")
     base_motion = a if transfer is None else transfer
     base_label = "A" if transfer is None else "C"
     a_m = a if transfer is None else match_skeleton(base_motion, a, base_label, "A")

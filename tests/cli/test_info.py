@@ -87,6 +87,22 @@ def test_info_missing_file(tmp_path):
     assert r.exit_code == 2
 
 
+def test_out_of_memory_is_one_error_line(tmp_path, monkeypatch):
+    # An option far out of scale (convert --fps 1e9) runs out of memory in numpy.
+    import mocapcli.cli.inspect as inspect_cli
+
+    def huge(*args, **kwargs):
+        raise MemoryError("Unable to allocate 41.0 GiB")
+
+    src = ("HIERARCHY\nROOT r\n{\n\tOFFSET 0 0 0\n\tCHANNELS 3 Xposition Yposition Zposition\n"
+           "}\nMOTION\nFrames: 1\nFrame Time: 0.5\n0 0 0\n")
+    monkeypatch.setattr(inspect_cli, "summarize", huge)
+    r = run("info", "-", input=src)
+    assert r.exit_code == 2 and "Traceback" not in r.output
+    assert r.stderr == ("error: not enough memory for this request: Unable to allocate 41.0 GiB "
+                        "(is an option far too large?)\n")
+
+
 def test_info_bad_units_option(real_data):
     path = real_file(real_data, "pybvh/cmu_12_01_walk.bvh")
     r = run("info", path, "--units", "parsec")

@@ -109,6 +109,8 @@ def test_named_joints_and_bad_thresholds():
     assert [p.name for p in c.points] == ["LeftFoot"]
     with pytest.raises(MotionError, match="unknown joint"):
         detect(m, joints=["Nope"])
+    with pytest.raises(MotionError, match="no contact joints given"):
+        detect(m, joints=[])
     for kw in ({"height": -1}, {"speed": float("nan")}, {"hysteresis": 0.5}):
         with pytest.raises(MotionError):
             detect(m, **kw)

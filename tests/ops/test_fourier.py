@@ -548,6 +548,8 @@ def test_joint_order_does_not_matter(walk, tired):
     ({"s": -9.0}, r"period extrapolates to"),
     ({"align": "Tail"}, r"unknown joint 'Tail'"),
     ({"duration": -1.0}, r"duration must be a non-negative"),
+    ({"s": float("nan")}, r"s must be a finite number, got nan"),
+    ({"s_end": float("inf")}, r"s_end must be a finite number, got inf"),
 ])
 def test_errors_name_the_problem(walk, tired, kwargs, message):
     s = kwargs.pop("s", 0.5)
