@@ -20,11 +20,12 @@ from mocapcli.core.motion import Motion
 from mocapcli.core.units import UNITS, Units, resolve_units
 from mocapcli.io import bvh
 from mocapcli.io.export import FORMATS, write_motion
+from mocapcli.io.files import check_writable
 
 __all__ = [
     "input_argument", "output_option", "precision_option", "nonroot_option", "json_option",
     "units_options", "format_option", "load_motion", "save_motion", "echo_json", "progress",
-    "get_units", "to_jsonable",
+    "get_units", "to_jsonable", "check_outputs",
 ]
 
 _NONROOT_HELP = ("How position channels on non-root joints are read and written: 'replace' "
@@ -83,6 +84,14 @@ def save_motion(motion: Motion, path: str, *, fmt: str | None = None,
                 positions: bool = False) -> None:
     write_motion(motion, path, fmt=fmt, precision=precision, positions=positions,
                  nonroot_positions=nonroot_positions)
+
+
+def check_outputs(*paths: str | None) -> None:
+    """Check every output a command will write (``None``: not asked for) before it
+    does any work, so that a bad path leaves no output at all."""
+    for path in paths:
+        if path is not None:
+            check_writable(path)
 
 
 def get_units(motion: Motion, units: str, up: str) -> Units:

@@ -8,6 +8,7 @@ import click
 import yaml
 
 from mocapcli.cli.common import (
+    check_outputs,
     echo_json,
     format_option,
     input_argument,
@@ -21,7 +22,7 @@ from mocapcli.cli.common import (
     units_options,
 )
 from mocapcli.errors import MocapError, SpecError
-from mocapcli.io.files import STDIO, read_text, write_text
+from mocapcli.io.files import STDIO, read_text, write_bytes, write_text
 from mocapcli.ops.dtw import (
     FEATURE_KINDS,
     ROTATION_METRICS,
@@ -136,9 +137,12 @@ def dtw_align(reference, input, output, features, alpha, joints, map_path, step_
     """
     if as_json and output == STDIO:
         raise MocapError("--json prints on stdout: write the motion to a file, not '-'")
-    for extra in (path_csv, plot_file):
-        if extra is not None and not Path(extra).resolve().parent.is_dir():
-            raise MocapError("output folder does not exist", path=str(Path(extra).parent))
+    check_outputs(output, path_csv, plot_file)
+    if plot_file is not None:
+        from mocapcli.viz.plot import format_for, plot_dtw, require_matplotlib
+
+        plot_format = format_for(plot_file)
+        require_matplotlib()
     joint_map = read_joint_map(map_path)
     ref, mot = load_motion(reference, nonroot_positions), load_motion(input, nonroot_positions)
     with progress("aligning") as bar:
@@ -146,18 +150,21 @@ def dtw_align(reference, input, output, features, alpha, joints, map_path, step_
                        joint_map=joint_map, step_pattern=step_pattern, band=band,
                        max_slope=max_slope, rotation_metric=rotation_metric,
                        smoothing=smoothing, units=units, up=up, progress=bar)
-    if path_csv is not None:
-        write_text(path_csv, _path_csv(result))
+    plot_bytes = None
     if plot_file is not None:
-        from mocapcli.viz.plot import plot_dtw
-
         cost = cost_matrix(ref, mot, features=features, alpha=alpha, joints=_joints(joints),
                            joint_map=joint_map, rotation_metric=rotation_metric, units=units,
                            up=up)
-        plot_dtw(cost, result.path, plot_file, labels=(Path(reference).name, Path(input).name),
-                 title=f"DTW cost {result.cost:.4g} ({features})")
+        plot_bytes = plot_dtw(cost, result.path, None, fmt=plot_format,
+                              labels=(Path(reference).name, Path(input).name),
+                              title=f"DTW cost {result.cost:.4g} ({features})")
+    # Everything is computed (and every destination checked) before the first write.
     save_motion(result.motion, output, fmt=fmt, precision=precision,
                 nonroot_positions=nonroot_positions)
+    if path_csv is not None:
+        write_text(path_csv, _path_csv(result))
+    if plot_bytes is not None:
+        write_bytes(plot_file, plot_bytes)
     report = result.report()
     if as_json:
         echo_json({"reference": reference, "input": input, "output": output, **report})

@@ -10,6 +10,7 @@ import click
 import yaml
 
 from mocapcli.cli.common import (
+    check_outputs,
     echo_json,
     format_option,
     input_argument,
@@ -224,6 +225,7 @@ def spacetime_edit_command(input, edit_path, output, report_path, list_only, max
         raise click.UsageError("give -o/--output (or --list-contacts)")
     if as_json and output == "-":
         raise click.UsageError("--json prints on stdout; write the motion to a file with -o")
+    check_outputs(output, report_path)
     start = time.perf_counter()
     try:
         with progress("spacetime-edit") as bar:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from mocapcli.cli.common import load_motion, nonroot_option, units_options
+from mocapcli.cli.common import check_outputs, load_motion, nonroot_option, units_options
 from mocapcli.errors import MocapError
 from mocapcli.io.files import write_bytes, write_text
 from mocapcli.viz.html import LAYOUTS, default_labels, render_html
@@ -76,6 +76,9 @@ def view(inputs, output, layout, contacts, labels, title, screenshot, frame, siz
       mocapcli view walk.bvh edited.bvh -o compare.html --layout side --contacts
       mocapcli view walk.bvh -o walk.html --screenshot walk.png --frame 40
     """
+    if frame is not None and not screenshot:
+        raise MocapError("--frame sets the frame of the --screenshot; give --screenshot too")
+    check_outputs(output, screenshot)
     motions = [load_motion(p, nonroot_positions) for p in inputs]
     page = render_html(motions, _labels(inputs, labels), layout=layout, contacts=contacts,
                        units=units, up=up, title=title)
@@ -86,8 +89,6 @@ def view(inputs, output, layout, contacts, labels, title, screenshot, frame, siz
         width, height = _size(size)
         png = screenshot_html(page, width=width, height=height,
                               fragment=f"frame={frame}" if frame else "")
-    elif frame is not None:
-        raise MocapError("--frame sets the frame of the --screenshot; give --screenshot too")
     # The screenshot is taken first, so a failure leaves no output at all.
     write_text(output, page)
     if png is not None:

@@ -9,7 +9,8 @@ from pathlib import Path
 
 from mocapcli.errors import MocapError
 
-__all__ = ["read_text", "read_bytes", "write_text", "write_bytes", "STDIO"]
+__all__ = ["read_text", "read_bytes", "decode_text", "write_text", "write_bytes",
+           "check_writable", "STDIO"]
 
 #: The path that means standard input or output.
 STDIO = "-"
@@ -31,11 +32,29 @@ def read_bytes(path: str | os.PathLike) -> bytes:
 
 def read_text(path: str | os.PathLike) -> str:
     """Text of a file: UTF-8, falling back to Latin-1 (old exporters write it)."""
-    data = read_bytes(path)
+    return decode_text(read_bytes(path))
+
+
+def decode_text(data: bytes) -> str:
+    """Bytes of a text file as text: UTF-8, falling back to Latin-1."""
     try:
         return data.decode("utf-8")
     except UnicodeDecodeError:
         return data.decode("latin-1")
+
+
+def check_writable(path: str | os.PathLike) -> None:
+    """Raise the MocapError :func:`write_bytes` would, before anything is computed or
+    written: the folder must exist and the path must not be a folder. A command with
+    several outputs checks them all first, so a bad one leaves none written."""
+    if str(path) == STDIO:
+        return
+    target = Path(path)
+    folder = target.parent if str(target.parent) else Path(".")
+    if not folder.is_dir():
+        raise MocapError("output folder does not exist", path=str(folder))
+    if target.is_dir():
+        raise MocapError("is a directory, not a file", path=str(path))
 
 
 def write_bytes(path: str | os.PathLike, data: bytes) -> None:
@@ -48,10 +67,9 @@ def write_bytes(path: str | os.PathLike, data: bytes) -> None:
         sys.stdout.buffer.write(data)
         sys.stdout.buffer.flush()
         return
+    check_writable(path)
     target = Path(path)
     folder = target.parent if str(target.parent) else Path(".")
-    if not folder.is_dir():
-        raise MocapError("output folder does not exist", path=str(folder))
     fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=folder)
     try:
         with os.fdopen(fd, "wb") as fh:

@@ -176,7 +176,6 @@ def test_search_skips_clips_it_cannot_compare(tmp_path):
 
 
 def test_align_plot_draws_the_cost_matrix_and_path(tmp_path):
-    pytest.importorskip("matplotlib")  # the plot extra; `make test` installs it
     _, _, ref_path, slow_path = files(tmp_path)
     plain, plotted, png = tmp_path / "plain.bvh", tmp_path / "plotted.bvh", tmp_path / "dtw.png"
     assert run("dtw-align", ref_path, slow_path, "-o", plain).exit_code == 0
@@ -191,3 +190,18 @@ def test_align_plot_draws_the_cost_matrix_and_path(tmp_path):
     assert run("dtw-align", slow_path, ref_path, "-o", tmp_path / "x.bvh", "--plot", other
                ).exit_code == 0
     assert other.read_bytes() != data
+
+
+@pytest.mark.parametrize("bad", ["path", "plot", "output"])
+def test_align_writes_nothing_when_one_output_is_bad(tmp_path, bad):
+    _, _, ref_path, slow_path = files(tmp_path)
+    out, csv, png = tmp_path / "a.bvh", tmp_path / "path.csv", tmp_path / "dtw.png"
+    if bad == "path":
+        csv = tmp_path / "missing" / "path.csv"
+    elif bad == "plot":
+        png = tmp_path / "dtw.xyz"           # no image format
+    else:
+        out = tmp_path / "missing" / "a.bvh"
+    res = run("dtw-align", ref_path, slow_path, "-o", out, "--path", csv, "--plot", png)
+    assert res.exit_code == 2 and "error: " in res.output
+    assert not out.exists() and not csv.exists() and not png.exists()

@@ -27,6 +27,13 @@ def write(tmp_path, name, text):
     return path
 
 
+def test_a_bad_report_path_leaves_no_output(tmp_path):
+    out = tmp_path / "out.bvh"
+    res = run("spacetime-edit", JUMP, "-o", out, "--report", tmp_path / "missing" / "r.json")
+    assert res.exit_code == 2 and "output folder does not exist" in res.output
+    assert not out.exists()
+
+
 def test_list_contacts_text_and_json():
     res = run("spacetime-edit", JUMP, "--list-contacts")
     assert res.exit_code == 0, res.output

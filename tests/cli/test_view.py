@@ -96,6 +96,14 @@ def test_bad_size(tmp_path, clips):
     assert not (tmp_path / "v.html").exists() and not (tmp_path / "v.png").exists()
 
 
+def test_a_bad_screenshot_path_leaves_no_page(tmp_path, clips):
+    # Checked before anything is rendered: no browser is needed to see it.
+    out = tmp_path / "v.html"
+    r = run("view", clips[0], "-o", out, "--screenshot", tmp_path / "missing" / "v.png")
+    assert r.exit_code == 2 and "output folder does not exist" in r.output
+    assert not out.exists()
+
+
 def test_help_ends_with_example():
     r = run("view", "--help")
     assert r.exit_code == 0 and "Example:" in r.output and "mocapcli view" in r.output
