@@ -11,8 +11,6 @@ from vizkit import walk
 from mocapcli.cli import main
 from mocapcli.io.bvh import write_bvh
 
-pytest.importorskip("matplotlib", reason="the plot extra is not installed")
-
 #: An empty 7x6 inch figure with axes is ~9.4 kB as PNG.
 MIN_PNG_BYTES = 12_000
 

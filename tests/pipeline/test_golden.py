@@ -126,8 +126,7 @@ def test_there_are_configs():
 
 @pytest.mark.parametrize("config", CONFIGS, ids=[c.stem for c in CONFIGS])
 def test_config_matches_golden(config: Path, tmp_path: Path):
-    if not SAMPLES.is_dir():
-        pytest.skip("data-samples/ has not been generated on this branch (make samples)")
+    assert SAMPLES.is_dir(), "data-samples/ is missing (make samples)"
     golden = GOLDEN / config.stem
     assert golden.is_dir(), f"no golden outputs for {config.name}: run `make golden`"
     result = CliRunner().invoke(main, ["run", str(config), "-C", str(tmp_path)])
@@ -141,8 +140,7 @@ def test_config_matches_golden(config: Path, tmp_path: Path):
 
 
 def test_every_golden_folder_has_a_config():
-    if not GOLDEN.is_dir():
-        return
+    assert GOLDEN.is_dir(), "tests/golden/ is missing (make golden)"
     stale = [p.name for p in GOLDEN.iterdir() if p.is_dir() and
              not (REPO / "configs" / f"{p.name}.yaml").is_file()]
     assert not stale, f"golden outputs without a config (make golden removes them): {stale}"

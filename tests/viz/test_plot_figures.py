@@ -5,6 +5,7 @@ from __future__ import annotations
 import sys
 import xml.etree.ElementTree as ET
 
+import matplotlib.image as mpimg  # the plot extra is a test dependency: fail, never skip
 import numpy as np
 import pytest
 from vizkit import walk
@@ -12,9 +13,6 @@ from vizkit import walk
 from mocapcli.core import quat
 from mocapcli.errors import MocapError, MotionError
 from mocapcli.viz import plot
-
-pytest.importorskip("matplotlib", reason="the plot extra is not installed")
-import matplotlib.image as mpimg  # noqa: E402
 
 #: Smallest plausible PNG of a real plot at 100 dpi (empty 7x6 inch axes with ticks
 #: are ~9.4 kB).
