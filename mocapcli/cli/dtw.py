@@ -5,7 +5,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import click
-import yaml
 
 from mocapcli.cli.common import (
     check_outputs,
@@ -22,7 +21,7 @@ from mocapcli.cli.common import (
     units_options,
 )
 from mocapcli.errors import MocapError, SpecError
-from mocapcli.io.files import STDIO, read_text, write_bytes, write_text
+from mocapcli.io.files import STDIO, write_bytes, write_text
 from mocapcli.ops.dtw import (
     FEATURE_KINDS,
     ROTATION_METRICS,
@@ -32,18 +31,14 @@ from mocapcli.ops.dtw import (
     search,
 )
 from mocapcli.ops.dtw.align import DEFAULT_ALPHA, DEFAULT_SMOOTHING_S
+from mocapcli.pipeline.spec import load_yaml_lines
 
 
 def read_joint_map(path: str | None) -> dict[str, str] | None:
     """A YAML mapping ``reference joint: other joint`` (both names as in the files)."""
     if path is None:
         return None
-    try:
-        data = yaml.safe_load(read_text(path))
-    except yaml.YAMLError as err:
-        mark = getattr(err, "problem_mark", None)
-        raise SpecError(f"not valid YAML: {getattr(err, 'problem', err)}", path=path,
-                        line=mark.line + 1 if mark is not None else None) from None
+    data, _ = load_yaml_lines(path)
     if not isinstance(data, dict) or not all(
             isinstance(k, str) and isinstance(v, str) for k, v in data.items()):
         raise SpecError("a joint map must be a YAML mapping of joint names "

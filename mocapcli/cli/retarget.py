@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import click
-import yaml
 
 from mocapcli.cli.common import (
     echo_json,
@@ -19,22 +18,17 @@ from mocapcli.cli.common import (
     units_options,
 )
 from mocapcli.errors import MotionError, SpecError
-from mocapcli.io.files import read_text
 from mocapcli.ops import contacts as contacts_ops
 from mocapcli.ops.retarget import DEFAULT_BLEND, parse_scale_bones
 from mocapcli.ops.retarget import retarget as retarget_motion
+from mocapcli.pipeline.spec import load_yaml_lines
 
 _MATCH_MODES = ("auto", "heuristic", "names")
 
 
 def _load_map(path: str) -> dict:
-    """A YAML joint map ``{source joint: target joint or null}`` (``yaml.safe_load``)."""
-    try:
-        data = yaml.safe_load(read_text(path))
-    except yaml.YAMLError as err:
-        mark = getattr(err, "problem_mark", None)
-        raise SpecError(f"invalid YAML: {getattr(err, 'problem', err)}", path=path,
-                        line=mark.line + 1 if mark else None) from None
+    """A YAML joint map ``{source joint: target joint or null}``."""
+    data, _ = load_yaml_lines(path)
     if isinstance(data, dict) and set(data) == {"map"}:
         data = data["map"]
     if not isinstance(data, dict) or not data:

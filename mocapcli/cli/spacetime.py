@@ -7,7 +7,6 @@ import re
 import time
 
 import click
-import yaml
 
 from mocapcli.cli.common import (
     check_outputs,
@@ -24,44 +23,20 @@ from mocapcli.cli.common import (
     units_options,
 )
 from mocapcli.errors import CheckFailed, SpecError
-from mocapcli.io.files import read_text, write_text
+from mocapcli.io.files import write_text
 from mocapcli.ops.spacetime import list_contacts, spacetime_edit
 from mocapcli.ops.spacetime.api import DEFAULT_MAX_ITER
 from mocapcli.ops.spacetime.fit import DEFAULT_KNOT_SPACING
 from mocapcli.ops.spacetime.model import DEFAULT_CONTACT_HEIGHT, DEFAULT_CONTACT_SPEED
 from mocapcli.ops.spacetime.spec import parse_edit
-
-
-def _key_lines(node, path: str, out: dict[str, int]) -> None:
-    """Map every key path of a composed YAML document to its line (1-based)."""
-    if isinstance(node, yaml.MappingNode):
-        for k, v in node.value:
-            sub = f"{path}.{k.value}"
-            out[sub] = k.start_mark.line + 1
-            _key_lines(v, sub, out)
-    elif isinstance(node, yaml.SequenceNode):
-        for i, v in enumerate(node.value):
-            sub = f"{path}[{i}]"
-            out[sub] = v.start_mark.line + 1
-            _key_lines(v, sub, out)
+from mocapcli.pipeline.spec import load_yaml_lines
 
 
 def read_edit(path: str | None) -> tuple[object, dict[str, int]]:
     """The edit file's data and the line of each key path (``edit.footprints[0].index``)."""
     if path is None:
         return {}, {}
-    text = read_text(path)
-    try:
-        data = yaml.safe_load(text)
-        node = yaml.compose(text, Loader=yaml.SafeLoader)
-    except yaml.YAMLError as err:
-        mark = getattr(err, "problem_mark", None)
-        raise SpecError(f"not valid YAML: {getattr(err, 'problem', None) or err}", path=path,
-                        line=mark.line + 1 if mark is not None else None) from None
-    lines: dict[str, int] = {}
-    if node is not None:
-        _key_lines(node, "edit", lines)
-    return data, lines
+    return load_yaml_lines(path, root="edit")
 
 
 def _locate(err: SpecError, path: str | None, lines: dict[str, int]) -> SpecError:

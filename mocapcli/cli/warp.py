@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import click
-import yaml
 
 from mocapcli.cli.common import (
     echo_json,
@@ -17,9 +16,9 @@ from mocapcli.cli.common import (
     save_motion,
 )
 from mocapcli.errors import SpecError
-from mocapcli.io.files import read_text
 from mocapcli.ops.warp import DEFAULT_CHAIN, DEFAULT_EASE, add_keys, parse_time_keys
 from mocapcli.ops.warp import warp as warp_motion
+from mocapcli.pipeline.spec import load_yaml_lines
 
 _KEY_HELP = (
     "A keyframe constraint (repeatable): JOINT@WHEN:KIND=X,Y,Z, WHEN a frame (100) or "
@@ -32,27 +31,12 @@ _KEY_HELP = (
 
 def _read_keys_file(path: str):
     """The parsed keys file and the line of each key (and of time_keys) for messages."""
-    text = read_text(path)
-    try:
-        doc = yaml.safe_load(text)
-        node = yaml.compose(text, Loader=yaml.SafeLoader)
-    except yaml.YAMLError as err:
-        mark = getattr(err, "problem_mark", None)
-        raise SpecError(f"not valid YAML: {getattr(err, 'problem', None) or err}", path=path,
-                        line=mark.line + 1 if mark is not None else None) from None
-    key_lines: list[int] = []
-    time_line = None
-    keys_node = node
-    if isinstance(node, yaml.MappingNode):
-        keys_node = None
-        for k, v in node.value:
-            if k.value == "keys":
-                keys_node = v
-            elif k.value == "time_keys":
-                time_line = k.start_mark.line + 1
-    if isinstance(keys_node, yaml.SequenceNode):
-        key_lines = [item.start_mark.line + 1 for item in keys_node.value]
-    return doc, key_lines, time_line
+    doc, lines = load_yaml_lines(path)
+    base = ".keys" if isinstance(doc, dict) else ""
+    key_lines = []
+    while f"{base}[{len(key_lines)}]" in lines:
+        key_lines.append(lines[f"{base}[{len(key_lines)}]"])
+    return doc, key_lines, lines.get(".time_keys")
 
 
 @click.command()

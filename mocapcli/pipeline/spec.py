@@ -60,8 +60,8 @@ from mocapcli.pipeline.steps import REFERENCE_KINDS, STEPS, Param, Step
 
 __all__ = [
     "Spec", "Input", "StepCall", "Output", "Ref", "FileRef", "DataFile", "load_spec",
-    "parse_spec", "load_yaml_data", "MAX_SPEC_BYTES", "MAX_VALUES", "MAX_DEPTH", "MAX_ALIASES",
-    "SPEC_VERSION", "MANIFEST_NAME",
+    "parse_spec", "load_yaml_data", "load_yaml_lines", "MAX_SPEC_BYTES", "MAX_VALUES",
+    "MAX_DEPTH", "MAX_ALIASES", "SPEC_VERSION", "MANIFEST_NAME",
 ]
 
 #: Largest spec (or data file named by one) read, in bytes.
@@ -454,6 +454,34 @@ def load_yaml_data(path: str, *, source: str | None = None) -> tuple[Any, str]:
     data = _read_limited(path, name)
     item = _compose(_decode(data, name), name)
     return (None if item is None else item.plain()), hashlib.sha256(data).hexdigest()
+
+
+def load_yaml_lines(path: str, *, root: str = "") -> tuple[Any, dict[str, int]]:
+    """Plain data of a YAML file and the line of every key path in it, read like a spec
+    (size limit, alias limits, duplicate keys refused, plain data only): the one YAML
+    reader for the files commands take (keys, edits, joint maps).
+
+    Key paths are ``root`` followed by ``.key`` and ``[index]`` parts
+    (``edit.footprints[0].index``); a mapping entry is at its key's line, a list item at
+    its own.
+    """
+    item = _compose(_decode(_read_limited(path), path), path)
+    lines: dict[str, int] = {}
+
+    def walk(node: _Item, prefix: str) -> None:
+        if isinstance(node.value, dict):
+            for key, sub in node.value.items():
+                lines[f"{prefix}.{key}"] = sub.kline
+                walk(sub, f"{prefix}.{key}")
+        elif isinstance(node.value, list):
+            for i, sub in enumerate(node.value):
+                lines[f"{prefix}[{i}]"] = sub.line
+                walk(sub, f"{prefix}[{i}]")
+
+    if item is None:
+        return None, lines
+    walk(item, root)
+    return item.plain(), lines
 
 
 # ------------------------------------------------------------------------ validation

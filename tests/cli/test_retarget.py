@@ -106,7 +106,8 @@ def test_errors_exit_2_without_an_output(tmp_path, args, message):
 @pytest.mark.parametrize("text, message", [
     ("Hips: [1, 2]\n", "must map a joint name"),
     ("- Hips\n", "must be a mapping"),
-    ("Hips: mixamorig:Hips\n  bad: [\n", "invalid YAML"),
+    ("Hips: mixamorig:Hips\n  bad: [\n", "map.yaml:2: YAML: "),
+    ("Hips: mixamorig:Hips\nHips: mixamorig:Spine\n", "map.yaml:2: duplicate key 'Hips'"),
     ("Hips: Nope\n", "target has no joint 'Nope'"),
 ])
 def test_bad_map_files_name_the_file(tmp_path, text, message):

@@ -126,7 +126,12 @@ def test_footprint_out_of_range_exits_2(tmp_path):
 def test_not_valid_yaml_exits_2(tmp_path):
     edit = write(tmp_path, "broken.yaml", "gravity: [1.62\n")
     res = run("spacetime-edit", JUMP, "--edit", edit, "-o", tmp_path / "o.bvh")
-    assert res.exit_code == 2 and "not valid YAML" in res.output
+    assert res.exit_code == 2 and f"{edit}:2: YAML: " in res.output
+    # Read like a pipeline spec: a repeated key is an error, not "the last one wins".
+    twice = write(tmp_path, "twice.yaml", "gravity: 1.62\ngravity: 3.7\n")
+    res = run("spacetime-edit", JUMP, "--edit", twice, "-o", tmp_path / "o.bvh")
+    assert res.exit_code == 2 and f"{twice}:2: duplicate key 'gravity'" in res.output
+    assert not (tmp_path / "o.bvh").exists()
 
 
 def test_not_converged_exits_1_with_residuals(tmp_path):

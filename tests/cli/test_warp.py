@@ -125,7 +125,11 @@ def test_invalid_yaml_and_unknown_fields(clip, tmp_path):
     bad = tmp_path / "bad.yaml"
     bad.write_text("keys: [ {frame: 1,\n")
     r = run("warp", path, "-o", out, "--keys", bad)
-    assert r.exit_code == 2 and f"{bad}:" in r.output and "not valid YAML" in r.output
+    assert r.exit_code == 2 and f"{bad}:" in r.output and "YAML: " in r.output
+    twice = tmp_path / "twice.yaml"
+    twice.write_text("ease: 0.5\nease: 0.2\nkeys: []\n")
+    r = run("warp", path, "-o", out, "--keys", twice)
+    assert r.exit_code == 2 and f"error: {twice}:2: duplicate key 'ease'" in r.output
     odd = tmp_path / "odd.yaml"
     odd.write_text("eas: 0.5\nkeys: []\n")
     r = run("warp", path, "-o", out, "--keys", odd)

@@ -521,3 +521,19 @@ def test_data_file_parameters_are_checked_too(folder):
                 with: {edit: edit.yaml}
             outputs: {moon: out.bvh}
             """)
+
+
+def test_load_yaml_lines_gives_every_key_path_its_line(tmp_path):
+    from mocapcli.pipeline.spec import load_yaml_lines
+
+    path = tmp_path / "edit.yaml"
+    path.write_text("gravity: 1.62\nfootprints:\n  - index: 3\n    move: [0, 0.2]\n"
+                    "  - index: 5\n")
+    data, lines = load_yaml_lines(str(path), root="edit")
+    assert data == {"gravity": 1.62, "footprints": [{"index": 3, "move": [0, 0.2]},
+                                                    {"index": 5}]}
+    assert lines["edit.gravity"] == 1 and lines["edit.footprints"] == 2
+    assert lines["edit.footprints[0]"] == 3 and lines["edit.footprints[0].move"] == 4
+    assert lines["edit.footprints[0].move[1]"] == 4 and lines["edit.footprints[1].index"] == 5
+    path.write_text("")
+    assert load_yaml_lines(str(path)) == (None, {})
