@@ -14,12 +14,11 @@ from contextlib import contextmanager
 from typing import Any
 
 import click
-import numpy as np
 
 from mocapcli.core.motion import Motion
 from mocapcli.core.units import UNITS, Units, resolve_units
 from mocapcli.io import bvh
-from mocapcli.io.export import FORMATS, write_motion
+from mocapcli.io.export import FORMATS, to_jsonable, write_motion
 from mocapcli.io.files import check_writable
 
 __all__ = [
@@ -96,21 +95,6 @@ def check_outputs(*paths: str | None) -> None:
 
 def get_units(motion: Motion, units: str, up: str) -> Units:
     return resolve_units(motion, units, up)
-
-
-def to_jsonable(obj: Any) -> Any:
-    """Convert numpy scalars/arrays and tuples inside ``obj`` for json.dumps."""
-    if isinstance(obj, dict):
-        return {str(k): to_jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [to_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return to_jsonable(obj.tolist())
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, float) and not np.isfinite(obj):
-        return None
-    return obj
 
 
 def echo_json(obj: Any) -> None:

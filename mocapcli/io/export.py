@@ -9,6 +9,10 @@ from __future__ import annotations
 
 import io
 import json
+import math
+from collections.abc import Callable
+from pathlib import PurePath
+from typing import Any
 
 import numpy as np
 
@@ -18,7 +22,7 @@ from mocapcli.errors import MocapError
 from mocapcli.io import bvh
 from mocapcli.io.files import write_bytes, write_text
 
-__all__ = ["FORMATS", "format_from_path", "write_motion", "motion_bytes"]
+__all__ = ["FORMATS", "format_from_path", "write_motion", "motion_bytes", "to_jsonable"]
 
 FORMATS = ("bvh", "npz", "csv", "json")
 
@@ -36,6 +40,38 @@ def format_from_path(path: str, given: str | None = None) -> str:
         return "bvh"
     raise MocapError(f"cannot tell the format from {path!r}: use a .bvh/.npz/.csv/.json "
                      "suffix or --format")
+
+
+def to_jsonable(obj: Any, convert: Callable[[Any], Any] | None = None) -> Any:
+    """``obj`` as plain JSON data: numpy arrays and scalars as lists and numbers, tuples
+    as lists, paths as POSIX strings, objects with ``to_dict()`` as their dict, and
+    NaN or infinite floats as None (JSON has no such numbers).
+
+    ``convert`` is tried first on every value; it returns the replacement, or
+    ``NotImplemented`` to leave the value to the rules above. Anything else raises
+    TypeError.
+    """
+    if convert is not None:
+        out = convert(obj)
+        if out is not NotImplemented:
+            return out
+    if isinstance(obj, dict):
+        return {str(k): to_jsonable(v, convert) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [to_jsonable(v, convert) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return to_jsonable(obj.tolist(), convert)
+    if isinstance(obj, np.generic):
+        return to_jsonable(obj.item(), convert)
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    if isinstance(obj, PurePath):
+        return obj.as_posix()
+    if obj is None or isinstance(obj, (str, int, float, bool)):
+        return obj
+    if callable(getattr(obj, "to_dict", None)):
+        return to_jsonable(obj.to_dict(), convert)
+    raise TypeError(f"cannot write a {type(obj).__name__} as JSON")
 
 
 def _skeleton_dict(motion: Motion) -> dict:

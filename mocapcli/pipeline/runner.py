@@ -22,7 +22,6 @@ import copy
 import errno
 import hashlib
 import json
-import math
 import multiprocessing
 import os
 import shutil
@@ -34,13 +33,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from mocapcli import __version__
 from mocapcli.core.motion import Motion
 from mocapcli.errors import MocapError, SpecError
 from mocapcli.io import bvh
-from mocapcli.io.export import motion_bytes
+from mocapcli.io.export import motion_bytes, to_jsonable
 from mocapcli.io.files import read_bytes, write_bytes
 from mocapcli.pipeline.spec import MANIFEST_NAME, DataFile, FileRef, Output, Ref, Spec, StepCall
 
@@ -569,30 +566,19 @@ def _jsonable_params(call: StepCall) -> dict[str, Any]:
     return {name: _jsonable(value) for name, value in call.params}
 
 
-def _jsonable(obj: Any) -> Any:
+def _spec_value(obj: Any) -> Any:
+    """How spec values appear in the manifest: references by name, files by path."""
     if isinstance(obj, Ref):
         return obj.name
     if isinstance(obj, FileRef):
         return obj.path
     if isinstance(obj, DataFile):
         return {"file": obj.path, "sha256": obj.sha256}
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _jsonable(obj.tolist())
-    if isinstance(obj, np.generic):
-        return _jsonable(obj.item())
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    if isinstance(obj, Path):
-        return obj.as_posix()
-    if obj is None or isinstance(obj, (str, int, float, bool)):
-        return obj
-    if hasattr(obj, "to_dict"):
-        return _jsonable(obj.to_dict())
-    raise TypeError(f"cannot record a {type(obj).__name__} in the manifest")
+    return NotImplemented
+
+
+def _jsonable(obj: Any) -> Any:
+    return to_jsonable(obj, _spec_value)
 
 
 def _json_bytes(obj: Any) -> bytes:

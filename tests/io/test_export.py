@@ -125,3 +125,23 @@ def test_write_motion_writes_each_format(tmp_path, motion):
     out = tmp_path / "m.data"
     export.write_motion(motion, str(out), fmt="json")
     assert json.loads(out.read_text())["format"] == "mocapcli-motion"
+
+
+def test_to_jsonable_makes_plain_json_data():
+    from pathlib import PurePosixPath
+
+    from mocapcli.io.export import to_jsonable
+
+    class Report:
+        def to_dict(self):
+            return {"n": np.int64(3)}
+
+    obj = {"a": np.arange(3), "b": (np.float32(0.5), float("nan"), np.inf), 1: Report(),
+           "p": PurePosixPath("out/x.bvh"), "ok": np.bool_(True)}
+    assert to_jsonable(obj) == {"a": [0, 1, 2], "b": [0.5, None, None], "1": {"n": 3},
+                                "p": "out/x.bvh", "ok": True}
+    tagged = to_jsonable([object(), 2], lambda v: "thing" if type(v) is object else
+                         NotImplemented)
+    assert tagged == ["thing", 2]
+    with pytest.raises(TypeError, match="cannot write a object as JSON"):
+        to_jsonable({"x": object()})
