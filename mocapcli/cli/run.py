@@ -105,7 +105,7 @@ def run(spec, overrides, dry_run, out_dir, each, jobs, executor, scheduler, view
                    "manifest": result.manifest})
         return
     for rel in result.files:
-        click.echo(f"wrote {_show(os.path.join(result.out_dir, rel))}")
+        click.echo(f"wrote {runner.show_path(os.path.join(result.out_dir, rel))}")
 
 
 def _each_patterns(each) -> tuple[str | None, list[str]]:
@@ -149,7 +149,7 @@ def _run_batch(spec: Spec, input_name, patterns, out_dir, jobs, executor, schedu
             _print_plan(description)
             click.echo(f"batch: {len(batch)} files, each into its own folder")
             for job in batch:
-                click.echo(f"  {job.label} -> {_show(job.out_dir)}/")
+                click.echo(f"  {job.label} -> {runner.show_path(job.out_dir)}/")
         return
     workers = jobs or os.cpu_count() or 1
     with progress("run") as bar:
@@ -162,7 +162,7 @@ def _run_batch(spec: Spec, input_name, patterns, out_dir, jobs, executor, schedu
     else:
         for r in results:
             if r.ok:
-                click.echo(f"ok      {r.label} -> {_show(r.out_dir)}/")
+                click.echo(f"ok      {r.label} -> {runner.show_path(r.out_dir)}/")
             else:
                 click.echo(f"FAILED  {r.label}", err=False)
     for r in failed:
@@ -185,7 +185,7 @@ def _print_plan(d: dict) -> None:
         click.echo("set:     " + ", ".join(d["overrides"]))
     if d["params"]:
         click.echo("params:  " + ", ".join(f"{k}={json.dumps(v)}" for k, v in d["params"].items()))
-    click.echo(f"output folder: {_show(d['output_dir'])}")
+    click.echo(f"output folder: {runner.show_path(d['output_dir'])}")
     click.echo("inputs:")
     for name, i in d["inputs"].items():
         if "batch" in i:
@@ -204,16 +204,11 @@ def _print_plan(d: dict) -> None:
         for flag in ("positions", "report"):
             if o.get(flag):
                 extra.append(flag)
-        where = _show(o["path"]) if "batch" not in d else \
+        where = runner.show_path(o["path"]) if "batch" not in d else \
             os.path.join("<file>", os.path.relpath(o["path"], d["batch"][0]["output_dir"]))
         click.echo(f"  {name}: {o['from']} -> {where} ({', '.join(extra)})")
         if o.get("view"):
-            click.echo(f"  {name}: view -> {_show(o['view'])}")
-
-
-def _show(path: str) -> str:
-    rel = os.path.relpath(path)
-    return path if rel.startswith("..") else rel
+            click.echo(f"  {name}: view -> {runner.show_path(o['view'])}")
 
 
 COMMANDS = (run,)

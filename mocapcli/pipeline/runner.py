@@ -38,12 +38,21 @@ from mocapcli.core.motion import Motion
 from mocapcli.errors import MocapError, SpecError
 from mocapcli.io import bvh
 from mocapcli.io.export import motion_bytes, to_jsonable
-from mocapcli.io.files import read_bytes, write_bytes
-from mocapcli.pipeline.spec import MANIFEST_NAME, DataFile, FileRef, Output, Ref, Spec, StepCall
+from mocapcli.io.files import decode_text, read_bytes, write_bytes
+from mocapcli.pipeline.spec import (
+    MANIFEST_NAME,
+    DataFile,
+    FileRef,
+    Output,
+    Ref,
+    Spec,
+    StepCall,
+    refs_in,
+)
 
 __all__ = [
     "Plan", "RunResult", "Job", "JobResult", "plan", "run", "describe", "batch_jobs",
-    "run_job", "run_batch", "view_renderer", "EXECUTORS", "Progress",
+    "run_job", "run_batch", "view_renderer", "show_path", "EXECUTORS", "Progress",
 ]
 
 #: ``progress(done, total)`` callbacks, as the ops take them.
@@ -82,7 +91,7 @@ def plan(spec: Spec, out_dir: str | os.PathLike | None = None) -> Plan:
     folder = os.path.abspath(out_dir) if out_dir is not None else \
         os.path.normpath(str(spec.resolve(spec.output_dir)))
     if os.path.exists(folder) and not os.path.isdir(folder):
-        raise SpecError(f"output folder {_show_path(folder)} is a file", path=spec.source)
+        raise SpecError(f"output folder {show_path(folder)} is a file", path=spec.source)
     p = Plan(spec, folder)
     readers = {os.path.realpath(spec.resolve(i.path)): i.name for i in spec.inputs
                if i.path and not i.glob}
@@ -92,11 +101,11 @@ def plan(spec: Spec, out_dir: str | os.PathLike | None = None) -> Plan:
         for rel in filter(None, (out.path, out.view_path)):
             dest = Path(folder, rel)
             if dest.is_dir():
-                raise SpecError(f"output {out.name!r}: {_show_path(dest)} is a folder",
+                raise SpecError(f"output {out.name!r}: {show_path(dest)} is a folder",
                                 path=spec.source, line=out.line)
             real = os.path.realpath(dest)
             if real in readers:
-                raise SpecError(f"output {out.name!r}: {_show_path(dest)} would overwrite "
+                raise SpecError(f"output {out.name!r}: {show_path(dest)} would overwrite "
                                 f"input {readers[real]!r}", path=spec.source, line=out.line)
     if any(o.view for o in spec.outputs) and view_renderer() is None:
         line = next(o.line for o in spec.outputs if o.view)
@@ -181,8 +190,8 @@ class _Loaded:
             full = self.spec.resolve(rel)
             data = read_bytes(full)
             self.hashes[rel] = hashlib.sha256(data).hexdigest()
-            self.motions[key] = bvh.parse_bvh(_text(data), nonroot_positions=nonroot,
-                                              source=_show_path(full))
+            self.motions[key] = bvh.parse_bvh(decode_text(data), nonroot_positions=nonroot,
+                                              source=show_path(full))
         return self.motions[key]
 
 
@@ -280,7 +289,7 @@ def _last_uses(spec: Spec) -> dict[str, int]:
     last: dict[str, int] = {}
     for index, call in enumerate(spec.steps):
         for _, value in call.params:
-            for ref in _all_refs(value):
+            for ref in refs_in(value):
                 last[ref.name] = index
         last.setdefault(call.id, index)
     return last
@@ -356,7 +365,7 @@ def _make_stage(out_dir: str, spec: Spec) -> str:
     try:
         return tempfile.mkdtemp(prefix=_STAGE_PREFIX, dir=parent)
     except OSError as err:
-        raise MocapError(f"cannot write in {_show_path(parent)}: {err.strerror}",
+        raise MocapError(f"cannot write in {show_path(parent)}: {err.strerror}",
                          path=spec.source) from None
 
 
@@ -376,7 +385,7 @@ def _move_into_place(stage: str, out_dir: str, files: Sequence[str]) -> None:
             os.replace(src, dest)
         except OSError as err:
             if err.errno != errno.EXDEV:
-                raise MocapError(f"cannot write {_show_path(dest)}: {err.strerror}") from None
+                raise MocapError(f"cannot write {show_path(dest)}: {err.strerror}") from None
             write_bytes(dest, src.read_bytes())
 
 
@@ -547,21 +556,6 @@ def _dask_results(jobs: Sequence[Job], scheduler: str | None) -> Iterator[tuple[
 
 # --------------------------------------------------------------------------- helpers
 
-def _text(data: bytes) -> str:
-    try:
-        return data.decode("utf-8")
-    except UnicodeDecodeError:
-        return data.decode("latin-1")
-
-
-def _all_refs(value: Any) -> list[Ref]:
-    if isinstance(value, Ref):
-        return [value]
-    if isinstance(value, tuple):
-        return [v for v in value if isinstance(v, Ref)]
-    return []
-
-
 def _jsonable_params(call: StepCall) -> dict[str, Any]:
     return {name: _jsonable(value) for name, value in call.params}
 
@@ -585,7 +579,7 @@ def _json_bytes(obj: Any) -> bytes:
     return (json.dumps(obj, indent=2, ensure_ascii=False, allow_nan=False) + "\n").encode()
 
 
-def _show_path(path: str | os.PathLike) -> str:
+def show_path(path: str | os.PathLike) -> str:
     """A path for messages: relative to the current folder when below it."""
     rel = os.path.relpath(path)
     return str(path) if rel.startswith("..") else rel

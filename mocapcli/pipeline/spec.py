@@ -61,7 +61,7 @@ from mocapcli.pipeline.steps import REFERENCE_KINDS, STEPS, Param, Step
 __all__ = [
     "Spec", "Input", "StepCall", "Output", "Ref", "FileRef", "DataFile", "load_spec",
     "parse_spec", "load_yaml_data", "load_yaml_lines", "MAX_SPEC_BYTES", "MAX_VALUES",
-    "MAX_DEPTH", "MAX_ALIASES", "SPEC_VERSION", "MANIFEST_NAME",
+    "MAX_DEPTH", "MAX_ALIASES", "SPEC_VERSION", "MANIFEST_NAME", "refs_in",
 ]
 
 #: Largest spec (or data file named by one) read, in bytes.
@@ -703,7 +703,7 @@ class _Checker:
                 params.append((p.name, value))
             depends = []
             for _, value in params:
-                for ref in _refs(value):
+                for ref in refs_in(value):
                     if ref.name in producers and ref.name not in depends:
                         depends.append(ref.name)
             calls.append((StepCall(sid, step.name, tuple(params), tuple(depends),
@@ -1182,7 +1182,8 @@ def load_spec(path: str, overrides: Sequence[str] = (), *, view: bool = False,
 
 # --------------------------------------------------------------------------- helpers
 
-def _refs(value: Any) -> list[Ref]:
+def refs_in(value: Any) -> list[Ref]:
+    """The references in a parameter value (one, or those in a tuple)."""
     if isinstance(value, Ref):
         return [value]
     if isinstance(value, tuple):
