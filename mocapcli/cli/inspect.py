@@ -12,7 +12,7 @@ from mocapcli.cli.common import (
     nonroot_option,
     units_options,
 )
-from mocapcli.core.units import resolve_units
+from mocapcli.ops.compare import DEFAULT_TOL_DEG, default_position_tolerance
 from mocapcli.ops.compare import diff as diff_motions
 from mocapcli.ops.inspect import summarize
 
@@ -66,7 +66,8 @@ def info(path, as_json, show_joints, units, up, nonroot_positions):
 @click.command()
 @input_argument("a")
 @input_argument("b")
-@click.option("--tol-deg", type=click.FloatRange(min=0), default=0.01, show_default=True,
+@click.option("--tol-deg", type=click.FloatRange(min=0), default=DEFAULT_TOL_DEG,
+              show_default=True,
               help="Largest allowed local rotation difference, degrees.")
 @click.option("--tol-pos", type=click.FloatRange(min=0), default=None,
               help="Largest allowed world position difference, in the files' length units "
@@ -88,7 +89,7 @@ def diff(ctx, a, b, tol_deg, tol_pos, as_json, nonroot_positions):
     ma, mb = load_motion(a, nonroot_positions), load_motion(b, nonroot_positions)
     result = diff_motions(ma, mb)
     if tol_pos is None:
-        tol_pos = 1e-4 * resolve_units(ma).height if ma.n_frames else 0.0
+        tol_pos = default_position_tolerance(ma)
     ok = result.within(tol_deg, tol_pos)
     if as_json:
         echo_json({"a": a, "b": b, **result.to_dict(tol_deg, tol_pos)})

@@ -9,8 +9,23 @@ import numpy as np
 from mocapcli.core import quat
 from mocapcli.core.kinematics import world_positions
 from mocapcli.core.motion import Motion
+from mocapcli.core.units import resolve_units
 
-__all__ = ["diff", "MotionDiff", "JointDiff"]
+__all__ = ["diff", "MotionDiff", "JointDiff", "default_position_tolerance", "DEFAULT_TOL_DEG",
+           "DEFAULT_TOL_POS_OF_HEIGHT"]
+
+#: ``diff``'s default tolerances: local rotation (degrees), and world position as a
+#: fraction of the body height (0.1 mm on a 1 m tall figure, in any length unit).
+DEFAULT_TOL_DEG = 0.01
+DEFAULT_TOL_POS_OF_HEIGHT = 1e-4
+
+
+def default_position_tolerance(motion: Motion) -> float:
+    """The default position tolerance for comparing with ``motion`` (file units):
+    :data:`DEFAULT_TOL_POS_OF_HEIGHT` of its body height (0 without frames)."""
+    if motion.n_frames == 0:
+        return 0.0
+    return DEFAULT_TOL_POS_OF_HEIGHT * resolve_units(motion).height
 
 
 @dataclass(frozen=True)

@@ -20,18 +20,17 @@ from pipeline_support import body_motion
 from mocapcli.cli import main
 from mocapcli.core.motion import Motion
 from mocapcli.core.skeleton import Skeleton
-from mocapcli.core.units import resolve_units
 from mocapcli.io import bvh
 from mocapcli.io.export import motion_bytes
-from mocapcli.ops.compare import diff
+from mocapcli.ops.compare import DEFAULT_TOL_DEG, default_position_tolerance, diff
 
 CONFIGS = sorted((REPO / "configs").glob("*.yaml"))
 GOLDEN = REPO / "tests" / "golden"
 NOT_GOLDEN = ("manifest.json", "*.html")
 
-#: `mocapcli diff` defaults: 0.01 degree of local rotation, 1e-4 of body height.
-TOL_DEG = 0.01
-TOL_POS_OF_HEIGHT = 1e-4
+#: `mocapcli diff` defaults (0.01 degree of local rotation, 1e-4 of the body height):
+#: small enough for any real change of an op's result, above cross-machine rounding.
+TOL_DEG = DEFAULT_TOL_DEG
 #: Numbers in text exports (CSV/JSON channel values in degrees, positions in file units,
 #: step reports): configs write 4+ decimals, so rounding flips are <= 1e-4; a real
 #: regression moves values by far more.
@@ -56,7 +55,7 @@ def _npz_motion(path: Path) -> Motion:
 
 def _motion_problem(a: Motion, b: Motion) -> str | None:
     d = diff(a, b)
-    tol_pos = TOL_POS_OF_HEIGHT * resolve_units(b).height if b.n_frames else 0.0
+    tol_pos = default_position_tolerance(b)
     if d.within(TOL_DEG, tol_pos):
         return None
     if not d.comparable or d.problems:
