@@ -81,11 +81,11 @@ def warp(input, output, key_texts, keys_file, ease, hold, time_keys, as_json, fm
 
     \b
     Example:
-      mocapcli warp walk.bvh -o reach.bvh --key 'RightHand@60:world=30,140,25'
+      mocapcli warp walk.bvh -o reach.bvh --key 'RightHand@60:world=-30,150,160'
       mocapcli warp walk.bvh -o lift.bvh --key 'LeftFoot@1.2s:move=0,15,0'
       mocapcli warp walk.bvh -o w.bvh --key 'LeftForeArm@40:rot=0,30,0' --ease 0.3
       mocapcli warp walk.bvh -o slow.bvh --time '2:1,4:3.5'
-      mocapcli warp walk.bvh -o w.bvh --keys configs/warp_keys.yaml
+      mocapcli warp walk.bvh -o w.bvh --keys configs/keys/walk_edits.yaml
     """
     if as_json and output == "-":
         raise click.UsageError("--json prints on stdout; write the motion to a file with -o")
