@@ -16,7 +16,7 @@ from typing import Any
 import click
 
 from mocapcli.core.motion import Motion
-from mocapcli.core.units import UNITS, Units, resolve_units
+from mocapcli.core.units import UNITS
 from mocapcli.io import bvh
 from mocapcli.io.export import FORMATS, to_jsonable, write_motion
 from mocapcli.io.files import check_writable
@@ -24,7 +24,7 @@ from mocapcli.io.files import check_writable
 __all__ = [
     "input_argument", "output_option", "precision_option", "nonroot_option", "json_option",
     "units_options", "format_option", "load_motion", "save_motion", "echo_json", "progress",
-    "get_units", "to_jsonable", "check_outputs",
+    "to_jsonable", "check_outputs",
 ]
 
 _NONROOT_HELP = ("How position channels on non-root joints are read and written: 'replace' "
@@ -91,10 +91,6 @@ def check_outputs(*paths: str | None) -> None:
     for path in paths:
         if path is not None:
             check_writable(path)
-
-
-def get_units(motion: Motion, units: str, up: str) -> Units:
-    return resolve_units(motion, units, up)
 
 
 def echo_json(obj: Any) -> None:

@@ -76,10 +76,6 @@ class Plan:
     def output_path(self, output: Output) -> Path:
         return Path(self.out_dir, output.path)
 
-    @property
-    def manifest_path(self) -> Path:
-        return Path(self.out_dir, MANIFEST_NAME)
-
 
 def plan(spec: Spec, out_dir: str | os.PathLike | None = None) -> Plan:
     """Bind ``spec`` to its output folder: ``out_dir`` (relative to the current folder)

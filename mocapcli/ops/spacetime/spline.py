@@ -117,8 +117,3 @@ class CubicSpline:
         B = self.basis(times, derivative)
         flat = coef.reshape(self.n_coef, -1)
         return np.asarray(B @ flat).reshape((B.shape[0],) + coef.shape[1:])
-
-    def span_jerk(self) -> sp.csr_matrix:
-        """(n, n_coef) map to the (constant) third derivative on each span."""
-        mid = 0.5 * (self.breaks[:-1] + self.breaks[1:])
-        return self.basis(mid, 3)
