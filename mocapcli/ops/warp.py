@@ -637,7 +637,7 @@ def _solve_ik_frame(skeleton: Skeleton, rotations: NDArray[np.float64],
     """
     frame = Motion(skeleton, rotations[None], translations[None], 1.0)
     # The warp promises keys hit to 1e-6; ask the solver for far less than that.
-    tolerance = _IK_RTOL * max(ik.skeleton_size(skeleton), 1.0)
+    tolerance = _IK_RTOL * max(1.0, ik.skeleton_size(skeleton))
     result = ik.solve(frame, [ik.Effector(int(j), position=t)
                               for j, t in zip(effectors, targets, strict=True)],
                       free=sorted(set().union(*chains)),
@@ -807,10 +807,12 @@ def _apply(motion: Motion, keys: list[_Key], ease: float, hold: bool,
                                      "rotation at another frame or shorten the chain", key.kind)
 
     times = motion.times
-    ik: dict[tuple, dict[int, tuple[NDArray, float, _Key]]] = {}
+    # Misses are measured against the solver's own scale of the skeleton.
+    scale = max(1.0, ik.skeleton_size(sk))
+    solved: dict[tuple, dict[int, tuple[NDArray, float, _Key]]] = {}
     frames = sorted(world_by_frame)
     for rnd in range(_IK_MAX_ROUNDS + 1):
-        channels = _merge(explicit, ik)
+        channels = _merge(explicit, solved)
         curves = _build_curves(channels, dt, hold)
         if not frames:
             break
@@ -824,7 +826,6 @@ def _apply(motion: Motion, keys: list[_Key], ease: float, hold: bool,
             _, p = forward(sk.parents, rot_f[i], tr_f[i])
             res = np.linalg.norm(np.array([k.value for k in group]) - p[[k.joint for k in group]],
                                  axis=-1)
-            scale = max(1.0, float(np.max(np.linalg.norm(rest_world, axis=-1))))
             if rnd == 0 or np.max(res) > 1e3 * _IK_RTOL * scale:
                 todo.append((i, f))
             worst = max(worst, float(np.max(res)))
@@ -847,7 +848,7 @@ def _apply(motion: Motion, keys: list[_Key], ease: float, hold: bool,
                          else quat.mul_vec(quat.inv(g[par]), key.value - p[par]))
                 tr_i[key.joint] = local
                 for c in range(3):
-                    slot = ik.setdefault(("pos", key.joint, c), {})
+                    slot = solved.setdefault(("pos", key.joint, c), {})
                     slot[f] = (local[c] - tr_src[f, key.joint, c],
                                key.ease if key.ease is not None else ease, key)
             group = [k for k in world_by_frame[f] if not k.translate]
@@ -856,7 +857,6 @@ def _apply(motion: Motion, keys: list[_Key], ease: float, hold: bool,
             new_rot, res, iters = _solve_ik_frame(
                 sk, rot_i, tr_i, [k.joint for k in group],
                 np.array([k.value for k in group]), [k.chain_joints for k in group])
-            scale = max(1.0, float(np.max(np.linalg.norm(rest_world, axis=-1))))
             for key, miss in zip(group, res, strict=True):
                 key.ik_iterations += iters
                 if miss > 1e3 * _IK_RTOL * scale:
@@ -875,7 +875,7 @@ def _apply(motion: Motion, keys: list[_Key], ease: float, hold: bool,
                 # zero to rounding), so a key already met leaves the motion bit-identical.
                 r = (np.zeros(3) if np.array_equal(new_rot[c], rot_src[f, c])
                      else quat.to_rotvec(quat.inv_mul(rot_src[f, c], new_rot[c])))
-                slot = ik.setdefault(("rot", c), {})
+                slot = solved.setdefault(("rot", c), {})
                 slot[f] = (r, key.ease if key.ease is not None else ease, key)
 
     out_rot, out_tr = _apply_curves(curves, rot_src, tr_src, times, hold)
