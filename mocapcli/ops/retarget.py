@@ -53,6 +53,7 @@ from mocapcli.core.skeleton import Skeleton
 from mocapcli.core.units import UP_AXES, Units, parse_unit, parse_up, resolve_units
 from mocapcli.errors import MotionError
 from mocapcli.ops import ik
+from mocapcli.ops.blend import weight_curve
 from mocapcli.ops.contacts import (
     DEFAULT_HEIGHT,
     DEFAULT_HYSTERESIS,
@@ -503,12 +504,6 @@ class RetargetResult:
     report: dict = field(default_factory=dict)
     ik: ik.IKResult | None = None
     plants: tuple = ()
-
-
-def _smooth_ramp(u: Array) -> Array:
-    """Quintic smoothstep: 0 -> 1 with zero slope and curvature at both ends (C2)."""
-    u = np.clip(u, 0.0, 1.0)
-    return u * u * u * (10.0 + u * (-15.0 + 6.0 * u))
 
 
 def angular_acceleration(motion: Motion) -> Array:
@@ -1029,8 +1024,8 @@ def _blend_targets(free_path: Array, plan, k: int, T: int, width: int
         if width > 0:
             left = (t < a) & (t >= a - width)
             right = (t > b) & (t <= b + width)
-            lams[i, left] = _smooth_ramp(1.0 - (a - t[left]) / (width + 1.0))
-            lams[i, right] = _smooth_ramp(1.0 - (t[right] - b) / (width + 1.0))
+            lams[i, left] = weight_curve(1.0 - (a - t[left]) / (width + 1.0), "quintic")
+            lams[i, right] = weight_curve(1.0 - (t[right] - b) / (width + 1.0), "quintic")
             offsets[i, left] = lams[i, left, None] * (pos - free_path[a])
             offsets[i, right] = lams[i, right, None] * (pos - free_path[b])
     # On a plant's own frames its offset holds exactly; elsewhere ramps share by weight.

@@ -37,9 +37,15 @@ from numpy.typing import NDArray
 
 from mocapcli.core import quat
 from mocapcli.core.heading import facing
-from mocapcli.core.kinematics import centre_of_mass, world_positions, world_transforms
+from mocapcli.core.kinematics import (
+    centre_of_mass,
+    mass_model,
+    world_positions,
+    world_transforms,
+)
 from mocapcli.core.motion import Motion
 from mocapcli.errors import SpecError
+from mocapcli.ops.blend import weight_curve
 from mocapcli.ops.spacetime.fit import (
     REACH_FRACTION,
     ComProblem,
@@ -75,11 +81,6 @@ OBSTACLE_MARGIN = 0.005
 #: A locked knee's hip-ankle distance may vary this much (m) in the model.
 LOCKED_BAND = 0.01
 _EPS = 1e-9
-
-
-def _smooth(s: NDArray) -> NDArray:
-    s = np.clip(s, 0.0, 1.0)
-    return s * s * (3.0 - 2.0 * s)
 
 
 def ballistic_duration(v_up: float, drop: float, gravity: float) -> float:
@@ -195,9 +196,9 @@ class SupportField:
         for k in active:
             w = np.ones_like(t)
             if k not in prev and prev & set(active):
-                w = w * _smooth((t - lo) / ramp)
+                w = w * weight_curve((t - lo) / ramp, "smoothstep")
             if k not in nxt and nxt & set(active):
-                w = w * (1.0 - _smooth((t - (hi - ramp)) / ramp))
+                w = w * (1.0 - weight_curve((t - (hi - ramp)) / ramp, "smoothstep"))
             raw[k] = w
         total = sum(raw.values())
         total = np.where(total > _EPS, total, 1.0)
@@ -691,7 +692,6 @@ def _sample_base(motion: Motion, ch: Character, frame_positions: NDArray,
 
 
 def _model_for(motion: Motion, ch: Character):
-    from mocapcli.core.kinematics import mass_model
     return mass_model(motion.skeleton, total_mass=ch.model.total_mass)
 
 

@@ -30,7 +30,8 @@ from mocapcli.core import quat
 from mocapcli.core.kinematics import centre_of_mass, forward
 from mocapcli.core.motion import Motion
 from mocapcli.errors import MotionError, SpecError
-from mocapcli.ops.spacetime.edit import EditPlan, _smooth
+from mocapcli.ops.blend import weight_curve
+from mocapcli.ops.spacetime.edit import EditPlan
 from mocapcli.ops.spacetime.fit import ComSolution
 
 __all__ = ["Targets", "handle_targets", "solve_body", "refine_body", "BodyResult",
@@ -79,8 +80,8 @@ def _residual_weight(plan: EditPlan) -> NDArray:
         ra = max(min(RESIDUAL_RAMP, 0.5 * gap_before), 1e-9)
         rb = max(min(RESIDUAL_RAMP, 0.5 * gap_after), 1e-9)
         w = np.where((t >= a) & (t <= b), 1.0, 0.0)
-        w = np.maximum(w, np.where(t < a, _smooth((t - (a - ra)) / ra), 0.0))
-        w = np.maximum(w, np.where(t > b, 1.0 - _smooth((t - b) / rb), 0.0))
+        w = np.maximum(w, np.where(t < a, weight_curve((t - (a - ra)) / ra, "smoothstep"), 0.0))
+        w = np.maximum(w, np.where(t > b, 1.0 - weight_curve((t - b) / rb, "smoothstep"), 0.0))
         rho = np.maximum(rho, w)
     return rho
 
@@ -132,7 +133,8 @@ def handle_targets(plan: EditPlan, edited: ComSolution) -> Targets:
                 da = db = np.zeros((3, 3))
             da = db if da is None else da
             db = da if db is None else db
-            s = _smooth((t[run] - t[max(a, 0)]) / max(t[min(b, N - 1)] - t[max(a, 0)], 1e-9))
+            s = weight_curve((t[run] - t[max(a, 0)]) / max(t[min(b, N - 1)] - t[max(a, 0)], 1e-9),
+                             "smoothstep")
             feet[run, f] = carried[run] + da + s[:, None, None] * (db - da)
             low = np.minimum(base.swing_points[run, f, :, up], floor)
             feet[run, f, :, up] = np.maximum(feet[run, f, :, up], low)
@@ -161,9 +163,9 @@ def handle_targets(plan: EditPlan, edited: ComSolution) -> Targets:
         t_lo, t_hi = t[max(lo - 1, 0)], t[min(hi + 1, N - 1)]
         bump = np.ones(tt.size)
         rise = tt < ta
-        bump[rise] = _smooth((tt[rise] - t_lo) / max(ta - t_lo, 1e-9))
+        bump[rise] = weight_curve((tt[rise] - t_lo) / max(ta - t_lo, 1e-9), "smoothstep")
         fall = tt > tb
-        bump[fall] = 1.0 - _smooth((tt[fall] - tb) / max(t_hi - tb, 1e-9))
+        bump[fall] = 1.0 - weight_curve((tt[fall] - tb) / max(t_hi - tb, 1e-9), "smoothstep")
         feet[lo:hi + 1, f, :, up] += lift * bump[:, None]
     return Targets(com, feet, quat.normalize(rots), planted, footprint, rho, disp)
 
