@@ -22,6 +22,7 @@ from mocapcli.cli.common import (
     to_jsonable,
     units_options,
 )
+from mocapcli.core.units import UP_AXES
 from mocapcli.errors import CheckFailed, SpecError
 from mocapcli.io.files import write_text
 from mocapcli.ops.spacetime import list_contacts, spacetime_edit
@@ -85,7 +86,7 @@ def _print_summary(report: dict, seconds: float) -> None:
         f"(frame {f['com_max_frame']}); peak ground force {f['max_vertical_force_N']:.0f} N")
     for fl in f["flights"]:
         if "input_acceleration_m_s2" in fl:
-            acc = fl["input_acceleration_m_s2"][u_index(u)]
+            acc = fl["input_acceleration_m_s2"][UP_AXES[u["up"]]]
             err(f"  input flight {fl['phase']}: vertical acceleration {acc:.3f} m/s^2 "
                 f"({fl['input_vertical_error'] * 100:+.2f}% vs {g['input']:g})")
     o = report["output"]
@@ -95,7 +96,7 @@ def _print_summary(report: dict, seconds: float) -> None:
         f"{o['frames']} frames")
     for fl in o["flights"]:
         if "acceleration_m_s2" in fl:
-            acc = fl["acceleration_m_s2"][u_index(u)]
+            acc = fl["acceleration_m_s2"][UP_AXES[u["up"]]]
             err(f"  flight {fl['phase']}: {fl['duration_s']:.3f} s, vertical acceleration "
                 f"{acc:.4f} m/s^2 ({fl['vertical_error'] * 100:+.3f}%), COM apex "
                 f"{fl['apex_height_m']:.3f} m above the floor")
@@ -116,10 +117,6 @@ def _print_summary(report: dict, seconds: float) -> None:
         f"({seconds:.2f} s)")
     for note in report["edit"]["notes"]:
         err(f"note: {note}")
-
-
-def u_index(units: dict) -> int:
-    return 1 if units["up"] == "y" else 2
 
 
 @click.command("spacetime-edit")
