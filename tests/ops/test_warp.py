@@ -354,13 +354,14 @@ def test_time_warp_is_monotone_where_a_cubic_would_reverse(clip):
     out, rep = time_warp(clip, keys)
     assert rep["min_rate"] >= 0
     assert out.n_frames == int(np.floor(3.0 / dt + 1e-9)) + 1
-    # Recover each output frame's source position from the root's forward travel
-    # (the walk moves monotonically along its path): it never goes back.
-    travel = np.cumsum(np.linalg.norm(np.diff(out.translations[:, 0, [0, 2]], axis=0), axis=-1))
-    assert np.all(np.diff(travel) >= 0)
-    src_z = out.translations[:, 0, [0, 2]]
-    step = np.einsum("ij,ij->i", np.diff(src_z, axis=0), np.diff(src_z, axis=0))
-    assert np.all(step >= 0)
+    # Recover each output frame's source position from where the root is on the walk's
+    # path (it never crosses itself): the recovered positions never go back.
+    grid = np.linspace(0.0, clip.n_frames - 1, 100 * (clip.n_frames - 1) + 1)
+    path = timing.sample(clip, grid)[1][:, 0, [0, 2]]
+    ground = out.translations[:, 0, [0, 2]]
+    found = grid[np.argmin(np.linalg.norm(ground[:, None] - path[None], axis=-1), axis=1)]
+    assert np.all(np.diff(found) >= 0)
+    assert found[-1] == pytest.approx(clip.n_frames - 1, abs=0.01)
 
 
 def test_time_keys_land_on_their_source_frames(clip):
