@@ -349,8 +349,9 @@ def test_identity_time_warp_is_a_no_op(clip):
 
 def test_time_warp_is_monotone_where_a_cubic_would_reverse(clip):
     dt = clip.frame_time
+    # Source times inside the clip (3.97 s): a cubic through these keys runs back by
+    # 0.37 s after 1.2 s, within the clip, where it would show.
     keys = np.array([[0, 0], [1, 1], [1.2, 2], [3, 2.1]]) * 1.0
-    keys[:, 1] *= (clip.duration / 2.1)
     out, rep = time_warp(clip, keys)
     assert rep["min_rate"] >= 0
     assert out.n_frames == int(np.floor(3.0 / dt + 1e-9)) + 1
@@ -361,7 +362,7 @@ def test_time_warp_is_monotone_where_a_cubic_would_reverse(clip):
     ground = out.translations[:, 0, [0, 2]]
     found = grid[np.argmin(np.linalg.norm(ground[:, None] - path[None], axis=-1), axis=1)]
     assert np.all(np.diff(found) >= 0)
-    assert found[-1] == pytest.approx(clip.n_frames - 1, abs=0.01)
+    assert found[-1] == pytest.approx(2.1 / dt, abs=0.01)
 
 
 def test_time_keys_land_on_their_source_frames(clip):
