@@ -30,7 +30,9 @@ Pipeline
    ``pins`` hold any joint over a frame range the same way.
 6. **IK.** :func:`mocapcli.ops.ik.solve` places all plant and pin effectors on every
    frame at once (the legs, pinned chains and the root translation are free;
-   minimum-displaced-mass weights, null-space pull toward the transferred pose).
+   minimum-displaced-mass weights), warm-started from the transferred pose, so the
+   damped least-squares step is already the smallest change from it (no null-space
+   pull).
 
 Bone lengths of the output are the target's exactly (only the root, or the hips when
 they carry position channels, is translated).
