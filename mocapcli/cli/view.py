@@ -80,6 +80,9 @@ def view(inputs, output, layout, contacts, labels, title, screenshot, frame, siz
         raise MocapError("--frame sets the frame of the --screenshot; give --screenshot too")
     check_outputs(output, screenshot)
     motions = [load_motion(p, nonroot_positions) for p in inputs]
+    if frame is not None and frame > motions[0].n_frames:
+        raise MocapError(f"--frame {frame} is past the last frame of {inputs[0]} "
+                         f"({motions[0].n_frames}; frames count from 1)")
     page = render_html(motions, _labels(inputs, labels), layout=layout, contacts=contacts,
                        units=units, up=up, title=title)
     png = None

@@ -104,6 +104,13 @@ def test_a_bad_screenshot_path_leaves_no_page(tmp_path, clips):
     assert not out.exists()
 
 
+def test_frame_past_the_clip(tmp_path, clips):
+    out = tmp_path / "v.html"
+    r = run("view", clips[0], "-o", out, "--screenshot", tmp_path / "v.png", "--frame", 41)
+    assert r.exit_code == 2 and "--frame 41 is past the last frame" in r.output
+    assert not out.exists() and not (tmp_path / "v.png").exists()
+
+
 def test_help_ends_with_example():
     r = run("view", "--help")
     assert r.exit_code == 0 and "Example:" in r.output and "mocapcli view" in r.output
