@@ -78,6 +78,9 @@ def display_positions(motion: Motion, units: Units) -> NDArray[np.float64]:
 def foot_contacts(motion: Motion, units: Units) -> dict[str, NDArray[np.bool_]]:
     """Per-joint (T,) contact masks for the viewer's markers, from the project's contact
     detector (:func:`mocapcli.ops.contacts.detect`: heel and toe of each foot)."""
+    if not contacts_op.contact_points(motion.skeleton):
+        # detect() would ask for contact joints by name, which view and plot cannot take.
+        raise MotionError("no feet found by name (foot/ankle joints) to mark contacts on")
     found = contacts_op.detect(motion, units=units.metres_per_unit, up=units.up)
     return {name: found.mask[:, k] for k, name in enumerate(found.joints)}
 
@@ -166,7 +169,10 @@ def render_html(motions: Sequence[Motion], labels: Sequence[str] | None = None, 
         if given[i] is not None:
             masks = given[i]
         elif contacts is True:
-            masks = foot_contacts(motion, u)
+            try:
+                masks = foot_contacts(motion, u)
+            except MotionError as err:
+                raise MotionError(f"{label}: {err}") from None
         else:
             masks = {}
         entries.append({

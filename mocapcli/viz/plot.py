@@ -250,7 +250,12 @@ def plot_contacts(motions: Sequence[Motion], labels: Sequence[str] | None = None
         raise MotionError("nothing to plot: give at least one motion")
     labels = _labels(motions, labels)
     if contacts is None:
-        contacts = [foot_contacts(m, resolve_units(m, units, up)) for m in motions]
+        contacts = []
+        for m, label in zip(motions, labels, strict=True):
+            try:
+                contacts.append(foot_contacts(m, resolve_units(m, units, up)))
+            except MotionError as err:
+                raise MotionError(f"{label}: {err}") from None
     if len(contacts) != len(motions):
         raise MotionError(f"{len(contacts)} contact sets for {len(motions)} motions")
     rows = [(k, name, np.asarray(mask, dtype=bool))

@@ -189,3 +189,15 @@ def test_ten_thousand_frames_embed_compactly():
     coords = motion.n_frames * motion.n_joints * 3
     # float32 in base64 is 16/3 bytes per coordinate; the rest of the page is small.
     assert len(page) < coords * 16 / 3 + 200_000
+
+
+def test_contacts_of_a_clip_without_feet_name_the_clip():
+    from conftest import chain_skeleton
+
+    from mocapcli.core import quat
+
+    sk = chain_skeleton(4, length=40.0)
+    arm = Motion.from_rotations(sk, quat.identity((5, sk.n_joints)), 1 / 30)
+    with pytest.raises(MotionError, match=r"^arm: no feet found by name .* to mark contacts on$"):
+        render_html([walk(20), arm], ["walk", "arm"], contacts=True)
+    render_html([walk(20), arm], ["walk", "arm"])  # without contacts it is a fine page
