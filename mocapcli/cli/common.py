@@ -14,17 +14,17 @@ from contextlib import contextmanager
 from typing import Any
 
 import click
-import numpy as np
 
 from mocapcli.core.motion import Motion
-from mocapcli.core.units import UNITS, Units, resolve_units
+from mocapcli.core.units import UNITS
 from mocapcli.io import bvh
-from mocapcli.io.export import FORMATS, write_motion
+from mocapcli.io.export import FORMATS, to_jsonable, write_motion
+from mocapcli.io.files import check_writable
 
 __all__ = [
     "input_argument", "output_option", "precision_option", "nonroot_option", "json_option",
     "units_options", "format_option", "load_motion", "save_motion", "echo_json", "progress",
-    "get_units", "to_jsonable",
+    "to_jsonable", "check_outputs",
 ]
 
 _NONROOT_HELP = ("How position channels on non-root joints are read and written: 'replace' "
@@ -85,23 +85,12 @@ def save_motion(motion: Motion, path: str, *, fmt: str | None = None,
                  nonroot_positions=nonroot_positions)
 
 
-def get_units(motion: Motion, units: str, up: str) -> Units:
-    return resolve_units(motion, units, up)
-
-
-def to_jsonable(obj: Any) -> Any:
-    """Convert numpy scalars/arrays and tuples inside ``obj`` for json.dumps."""
-    if isinstance(obj, dict):
-        return {str(k): to_jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [to_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return to_jsonable(obj.tolist())
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, float) and not np.isfinite(obj):
-        return None
-    return obj
+def check_outputs(*paths: str | None) -> None:
+    """Check every output a command will write (``None``: not asked for) before it
+    does any work, so that a bad path leaves no output at all."""
+    for path in paths:
+        if path is not None:
+            check_writable(path)
 
 
 def echo_json(obj: Any) -> None:

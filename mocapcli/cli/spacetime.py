@@ -7,9 +7,9 @@ import re
 import time
 
 import click
-import yaml
 
 from mocapcli.cli.common import (
+    check_outputs,
     echo_json,
     format_option,
     input_argument,
@@ -22,45 +22,22 @@ from mocapcli.cli.common import (
     to_jsonable,
     units_options,
 )
+from mocapcli.core.units import UP_AXES
 from mocapcli.errors import CheckFailed, SpecError
-from mocapcli.io.files import read_text, write_text
+from mocapcli.io.files import write_text
 from mocapcli.ops.spacetime import list_contacts, spacetime_edit
 from mocapcli.ops.spacetime.api import DEFAULT_MAX_ITER
 from mocapcli.ops.spacetime.fit import DEFAULT_KNOT_SPACING
 from mocapcli.ops.spacetime.model import DEFAULT_CONTACT_HEIGHT, DEFAULT_CONTACT_SPEED
 from mocapcli.ops.spacetime.spec import parse_edit
-
-
-def _key_lines(node, path: str, out: dict[str, int]) -> None:
-    """Map every key path of a composed YAML document to its line (1-based)."""
-    if isinstance(node, yaml.MappingNode):
-        for k, v in node.value:
-            sub = f"{path}.{k.value}"
-            out[sub] = k.start_mark.line + 1
-            _key_lines(v, sub, out)
-    elif isinstance(node, yaml.SequenceNode):
-        for i, v in enumerate(node.value):
-            sub = f"{path}[{i}]"
-            out[sub] = v.start_mark.line + 1
-            _key_lines(v, sub, out)
+from mocapcli.pipeline.spec import load_yaml_lines
 
 
 def read_edit(path: str | None) -> tuple[object, dict[str, int]]:
     """The edit file's data and the line of each key path (``edit.footprints[0].index``)."""
     if path is None:
         return {}, {}
-    text = read_text(path)
-    try:
-        data = yaml.safe_load(text)
-        node = yaml.compose(text, Loader=yaml.SafeLoader)
-    except yaml.YAMLError as err:
-        mark = getattr(err, "problem_mark", None)
-        raise SpecError(f"not valid YAML: {getattr(err, 'problem', None) or err}", path=path,
-                        line=mark.line + 1 if mark is not None else None) from None
-    lines: dict[str, int] = {}
-    if node is not None:
-        _key_lines(node, "edit", lines)
-    return data, lines
+    return load_yaml_lines(path, root="edit")
 
 
 def _locate(err: SpecError, path: str | None, lines: dict[str, int]) -> SpecError:
@@ -109,7 +86,7 @@ def _print_summary(report: dict, seconds: float) -> None:
         f"(frame {f['com_max_frame']}); peak ground force {f['max_vertical_force_N']:.0f} N")
     for fl in f["flights"]:
         if "input_acceleration_m_s2" in fl:
-            acc = fl["input_acceleration_m_s2"][u_index(u)]
+            acc = fl["input_acceleration_m_s2"][UP_AXES[u["up"]]]
             err(f"  input flight {fl['phase']}: vertical acceleration {acc:.3f} m/s^2 "
                 f"({fl['input_vertical_error'] * 100:+.2f}% vs {g['input']:g})")
     o = report["output"]
@@ -119,7 +96,7 @@ def _print_summary(report: dict, seconds: float) -> None:
         f"{o['frames']} frames")
     for fl in o["flights"]:
         if "acceleration_m_s2" in fl:
-            acc = fl["acceleration_m_s2"][u_index(u)]
+            acc = fl["acceleration_m_s2"][UP_AXES[u["up"]]]
             err(f"  flight {fl['phase']}: {fl['duration_s']:.3f} s, vertical acceleration "
                 f"{acc:.4f} m/s^2 ({fl['vertical_error'] * 100:+.3f}%), COM apex "
                 f"{fl['apex_height_m']:.3f} m above the floor")
@@ -140,10 +117,6 @@ def _print_summary(report: dict, seconds: float) -> None:
         f"({seconds:.2f} s)")
     for note in report["edit"]["notes"]:
         err(f"note: {note}")
-
-
-def u_index(units: dict) -> int:
-    return 1 if units["up"] == "y" else 2
 
 
 @click.command("spacetime-edit")
@@ -224,6 +197,7 @@ def spacetime_edit_command(input, edit_path, output, report_path, list_only, max
         raise click.UsageError("give -o/--output (or --list-contacts)")
     if as_json and output == "-":
         raise click.UsageError("--json prints on stdout; write the motion to a file with -o")
+    check_outputs(output, report_path)
     start = time.perf_counter()
     try:
         with progress("spacetime-edit") as bar:

@@ -30,7 +30,9 @@ Pipeline
    ``pins`` hold any joint over a frame range the same way.
 6. **IK.** :func:`mocapcli.ops.ik.solve` places all plant and pin effectors on every
    frame at once (the legs, pinned chains and the root translation are free;
-   minimum-displaced-mass weights, null-space pull toward the transferred pose).
+   minimum-displaced-mass weights), warm-started from the transferred pose, so the
+   damped least-squares step is already the smallest change from it (no null-space
+   pull).
 
 Bone lengths of the output are the target's exactly (only the root, or the hips when
 they carry position channels, is translated).
@@ -50,9 +52,10 @@ from mocapcli.core import quat
 from mocapcli.core.kinematics import forward, world_transforms
 from mocapcli.core.motion import Motion
 from mocapcli.core.skeleton import Skeleton
-from mocapcli.core.units import UP_AXES, Units, resolve_units
+from mocapcli.core.units import UP_AXES, Units, parse_unit, parse_up, resolve_units
 from mocapcli.errors import MotionError
 from mocapcli.ops import ik
+from mocapcli.ops.blend import weight_curve
 from mocapcli.ops.contacts import (
     DEFAULT_HEIGHT,
     DEFAULT_HYSTERESIS,
@@ -63,6 +66,7 @@ from mocapcli.ops.contacts import (
     contact_points,
     detect,
     planted_heights,
+    runs,
     skating,
 )
 from mocapcli.ops.rigmaps import Roles, find_roles, strip_prefix
@@ -504,25 +508,11 @@ class RetargetResult:
     plants: tuple = ()
 
 
-def _smooth_ramp(u: Array) -> Array:
-    """Quintic smoothstep: 0 -> 1 with zero slope and curvature at both ends (C2)."""
-    u = np.clip(u, 0.0, 1.0)
-    return u * u * u * (10.0 + u * (-15.0 + 6.0 * u))
-
-
 def angular_acceleration(motion: Motion) -> Array:
     """(T, J) magnitude of each joint's local angular acceleration (rad/s^2), from the
     exp-map velocity ``2 log(q_t^-1 q_t+1) / dt`` differenced once more (zero at the
     clip ends)."""
-    q = quat.unroll(motion.rotations, axis=0)
-    T = q.shape[0]
-    out = np.zeros(q.shape[:2])
-    if T < 3:
-        return out
-    w = quat.to_rotvec(quat.inv_mul(q[:-1], q[1:])) / motion.frame_time
-    a = np.linalg.norm(np.diff(w, axis=0), axis=-1) / motion.frame_time
-    out[1:-1] = a
-    return out
+    return _acceleration(motion.rotations, motion.frame_time)
 
 
 def _world_up_rotation(src_up: str, tgt_up: str) -> Array:
@@ -605,8 +595,7 @@ def retarget(motion: Motion, to: Motion | Skeleton | None = None, *,
         tgt_sk = scale_bones_skeleton(motion.skeleton, factors)
         tgt_motion = None
         frame_time = motion.frame_time
-        tgt_units = Units(src_units.unit, src_units.metres_per_unit, src_units.up,
-                          src_units.height, src_units.unit_source, src_units.up_source)
+        tgt_units = src_units
         same_rig = True
     else:
         if isinstance(to, Motion):
@@ -618,14 +607,12 @@ def retarget(motion: Motion, to: Motion | Skeleton | None = None, *,
         else:
             raise MotionError("the target must be a Motion or a Skeleton")
         if tgt_units is None:
-            tu = str(target_units).lower()
-            if tu == "auto":
-                tu = src_units.unit if src_units.unit in ("m", "cm", "mm", "inch", "cmu") \
-                    else "cm"
-            from mocapcli.core.units import UNITS
-            mpu = UNITS[tu] if tu in UNITS else float(tu)
-            tup = src_units.up if str(target_up).lower() == "auto" else str(target_up).lower()
-            tgt_units = Units(tu, mpu, tup, 0.0, "given", "given")
+            # No frames to guess from: "auto" means the source's unit and up axis.
+            given_unit, given_up = parse_unit(target_units), parse_up(target_up)
+            unit, mpu = given_unit or (src_units.unit, src_units.metres_per_unit)
+            tgt_units = Units(unit, mpu, given_up or src_units.up, 0.0,
+                              "guessed" if given_unit is None else "given",
+                              "guessed" if given_up is None else "given")
         same_rig = (tgt_sk.same_topology(motion.skeleton)
                     and np.allclose(tgt_sk.offsets, motion.skeleton.offsets, rtol=0,
                                     atol=1e-9 * (1 + np.abs(motion.skeleton.offsets).max())))
@@ -914,8 +901,8 @@ def _plan_plants(src_c, pairs, pre_pos: Array, levels: Array, sk: Skeleton,
     horiz = [a for a in range(3) if a != up]
     phases = []   # (k, a, b)
     for k, (sp, _) in enumerate(pairs):
-        for a, b in _runs(src_c.mask[:, src_c.points.index(sp)]):
-            phases.append((k, a, b))
+        for a, stop in runs(src_c.mask[:, src_c.points.index(sp)]):
+            phases.append((k, a, stop - 1))
     by_k = {}
     for k, a, b in phases:
         by_k.setdefault(k, []).append((a, b))
@@ -1014,12 +1001,6 @@ def _partners(pairs) -> dict[int, int]:
     return out
 
 
-def _runs(mask) -> list[tuple[int, int]]:
-    m = np.concatenate([[False], np.asarray(mask, dtype=bool), [False]])
-    d = np.diff(m.astype(np.int8))
-    return list(zip(np.flatnonzero(d == 1).tolist(), (np.flatnonzero(d == -1) - 1).tolist()))
-
-
 def _blend_targets(free_path: Array, plan, k: int, T: int, width: int
                    ) -> tuple[Array, Array]:
     """Effector path ``(T, 3)`` and weight ``(T,)`` for contact point ``k``.
@@ -1045,8 +1026,8 @@ def _blend_targets(free_path: Array, plan, k: int, T: int, width: int
         if width > 0:
             left = (t < a) & (t >= a - width)
             right = (t > b) & (t <= b + width)
-            lams[i, left] = _smooth_ramp(1.0 - (a - t[left]) / (width + 1.0))
-            lams[i, right] = _smooth_ramp(1.0 - (t[right] - b) / (width + 1.0))
+            lams[i, left] = weight_curve(1.0 - (a - t[left]) / (width + 1.0), "quintic")
+            lams[i, right] = weight_curve(1.0 - (t[right] - b) / (width + 1.0), "quintic")
             offsets[i, left] = lams[i, left, None] * (pos - free_path[a])
             offsets[i, right] = lams[i, right, None] * (pos - free_path[b])
     # On a plant's own frames its offset holds exactly; elsewhere ramps share by weight.
@@ -1124,6 +1105,8 @@ def _pair_rotations(world: Array, pairs, side: int) -> Array:
 
 
 def _acceleration(rot: Array, frame_time: float) -> Array:
+    """(T, K) angular acceleration magnitudes of rotations ``(T, K, 4)`` (see
+    :func:`angular_acceleration`)."""
     q = quat.unroll(rot, axis=0)
     out = np.zeros(q.shape[:2])
     if q.shape[0] < 3:

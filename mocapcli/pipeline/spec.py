@@ -60,8 +60,8 @@ from mocapcli.pipeline.steps import REFERENCE_KINDS, STEPS, Param, Step
 
 __all__ = [
     "Spec", "Input", "StepCall", "Output", "Ref", "FileRef", "DataFile", "load_spec",
-    "parse_spec", "load_yaml_data", "MAX_SPEC_BYTES", "MAX_VALUES", "MAX_DEPTH", "MAX_ALIASES",
-    "SPEC_VERSION", "MANIFEST_NAME",
+    "parse_spec", "load_yaml_data", "load_yaml_lines", "MAX_SPEC_BYTES", "MAX_VALUES",
+    "MAX_DEPTH", "MAX_ALIASES", "SPEC_VERSION", "MANIFEST_NAME", "refs_in",
 ]
 
 #: Largest spec (or data file named by one) read, in bytes.
@@ -456,6 +456,34 @@ def load_yaml_data(path: str, *, source: str | None = None) -> tuple[Any, str]:
     return (None if item is None else item.plain()), hashlib.sha256(data).hexdigest()
 
 
+def load_yaml_lines(path: str, *, root: str = "") -> tuple[Any, dict[str, int]]:
+    """Plain data of a YAML file and the line of every key path in it, read like a spec
+    (size limit, alias limits, duplicate keys refused, plain data only): the one YAML
+    reader for the files commands take (keys, edits, joint maps).
+
+    Key paths are ``root`` followed by ``.key`` and ``[index]`` parts
+    (``edit.footprints[0].index``); a mapping entry is at its key's line, a list item at
+    its own.
+    """
+    item = _compose(_decode(_read_limited(path), path), path)
+    lines: dict[str, int] = {}
+
+    def walk(node: _Item, prefix: str) -> None:
+        if isinstance(node.value, dict):
+            for key, sub in node.value.items():
+                lines[f"{prefix}.{key}"] = sub.kline
+                walk(sub, f"{prefix}.{key}")
+        elif isinstance(node.value, list):
+            for i, sub in enumerate(node.value):
+                lines[f"{prefix}[{i}]"] = sub.line
+                walk(sub, f"{prefix}[{i}]")
+
+    if item is None:
+        return None, lines
+    walk(item, root)
+    return item.plain(), lines
+
+
 # ------------------------------------------------------------------------ validation
 
 class _Checker:
@@ -675,7 +703,7 @@ class _Checker:
                 params.append((p.name, value))
             depends = []
             for _, value in params:
-                for ref in _refs(value):
+                for ref in refs_in(value):
                     if ref.name in producers and ref.name not in depends:
                         depends.append(ref.name)
             calls.append((StepCall(sid, step.name, tuple(params), tuple(depends),
@@ -1154,7 +1182,8 @@ def load_spec(path: str, overrides: Sequence[str] = (), *, view: bool = False,
 
 # --------------------------------------------------------------------------- helpers
 
-def _refs(value: Any) -> list[Ref]:
+def refs_in(value: Any) -> list[Ref]:
+    """The references in a parameter value (one, or those in a tuple)."""
     if isinstance(value, Ref):
         return [value]
     if isinstance(value, tuple):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib
+import inspect
 import pkgutil
 import subprocess
 import sys
@@ -12,6 +13,7 @@ import pytest
 from click.testing import CliRunner
 
 import mocapcli.cli as cli
+from mocapcli.ops.dtw.align import DEFAULT_SMOOTHING_S
 from mocapcli.pipeline.steps import STEPS
 
 ALL = sorted(cli.COMMAND_MODULES)
@@ -76,3 +78,45 @@ def test_info_does_not_import_the_heavy_modules():
 def test_commands_are_click_commands():
     for name in ALL:
         assert isinstance(cli.main.get_command(click.Context(cli.main), name), click.Command)
+
+
+# ------------------------------------------------------------ option defaults
+
+#: Library defaults of None that stand for a named constant the option shows.
+NONE_MEANS = {("dtw-align", "smoothing"): DEFAULT_SMOOTHING_S}
+
+
+def _command(name: str) -> click.Command:
+    return cli.main.get_command(click.Context(cli.main), name)
+
+
+def _unset(value) -> bool:
+    return value in (None, False, ()) or type(value).__name__ == "Sentinel"
+
+
+def _compared_defaults(name: str) -> list[tuple[str, object, object]]:
+    """``(option, its default, the library's)`` for the options of a command that are
+    parameters of its library function with a default."""
+    signature = inspect.signature(STEPS[name].function).parameters
+    out = []
+    for option in _command(name).params:
+        fp = signature.get(option.name)
+        if not isinstance(option, click.Option) or fp is None or fp.default is fp.empty:
+            continue
+        want = NONE_MEANS.get((name, option.name), fp.default)
+        if not (_unset(option.default) and _unset(want)):
+            out.append((option.name, option.default, want))
+    return out
+
+
+@pytest.mark.parametrize("name", sorted(n for n in ALL if n in STEPS))
+def test_options_default_to_the_library_defaults(name):
+    """The command and the pipeline step call the same function; an option named like
+    one of its parameters must not default to something else."""
+    for option, got, want in _compared_defaults(name):
+        assert got == want, f"{name} --{option}: {got!r}, library {want!r}"
+
+
+def test_the_default_comparison_sees_the_options():
+    compared = sum(len(_compared_defaults(n)) for n in ALL if n in STEPS)
+    assert compared >= 30

@@ -349,18 +349,20 @@ def test_identity_time_warp_is_a_no_op(clip):
 
 def test_time_warp_is_monotone_where_a_cubic_would_reverse(clip):
     dt = clip.frame_time
+    # Source times inside the clip (3.97 s): a cubic through these keys runs back by
+    # 0.37 s after 1.2 s, within the clip, where it would show.
     keys = np.array([[0, 0], [1, 1], [1.2, 2], [3, 2.1]]) * 1.0
-    keys[:, 1] *= (clip.duration / 2.1)
     out, rep = time_warp(clip, keys)
     assert rep["min_rate"] >= 0
     assert out.n_frames == int(np.floor(3.0 / dt + 1e-9)) + 1
-    # Recover each output frame's source position from the root's forward travel
-    # (the walk moves monotonically along its path): it never goes back.
-    travel = np.cumsum(np.linalg.norm(np.diff(out.translations[:, 0, [0, 2]], axis=0), axis=-1))
-    assert np.all(np.diff(travel) >= 0)
-    src_z = out.translations[:, 0, [0, 2]]
-    step = np.einsum("ij,ij->i", np.diff(src_z, axis=0), np.diff(src_z, axis=0))
-    assert np.all(step >= 0)
+    # Recover each output frame's source position from where the root is on the walk's
+    # path (it never crosses itself): the recovered positions never go back.
+    grid = np.linspace(0.0, clip.n_frames - 1, 100 * (clip.n_frames - 1) + 1)
+    path = timing.sample(clip, grid)[1][:, 0, [0, 2]]
+    ground = out.translations[:, 0, [0, 2]]
+    found = grid[np.argmin(np.linalg.norm(ground[:, None] - path[None], axis=-1), axis=1)]
+    assert np.all(np.diff(found) >= 0)
+    assert found[-1] == pytest.approx(2.1 / dt, abs=0.01)
 
 
 def test_time_keys_land_on_their_source_frames(clip):

@@ -20,18 +20,17 @@ from pipeline_support import body_motion
 from mocapcli.cli import main
 from mocapcli.core.motion import Motion
 from mocapcli.core.skeleton import Skeleton
-from mocapcli.core.units import resolve_units
 from mocapcli.io import bvh
 from mocapcli.io.export import motion_bytes
-from mocapcli.ops.compare import diff
+from mocapcli.ops.compare import DEFAULT_TOL_DEG, default_position_tolerance, diff
 
 CONFIGS = sorted((REPO / "configs").glob("*.yaml"))
 GOLDEN = REPO / "tests" / "golden"
 NOT_GOLDEN = ("manifest.json", "*.html")
 
-#: `mocapcli diff` defaults: 0.01 degree of local rotation, 1e-4 of body height.
-TOL_DEG = 0.01
-TOL_POS_OF_HEIGHT = 1e-4
+#: `mocapcli diff` defaults (0.01 degree of local rotation, 1e-4 of the body height):
+#: small enough for any real change of an op's result, above cross-machine rounding.
+TOL_DEG = DEFAULT_TOL_DEG
 #: Numbers in text exports (CSV/JSON channel values in degrees, positions in file units,
 #: step reports): configs write 4+ decimals, so rounding flips are <= 1e-4; a real
 #: regression moves values by far more.
@@ -56,7 +55,7 @@ def _npz_motion(path: Path) -> Motion:
 
 def _motion_problem(a: Motion, b: Motion) -> str | None:
     d = diff(a, b)
-    tol_pos = TOL_POS_OF_HEIGHT * resolve_units(b).height if b.n_frames else 0.0
+    tol_pos = default_position_tolerance(b)
     if d.within(TOL_DEG, tol_pos):
         return None
     if not d.comparable or d.problems:
@@ -126,8 +125,7 @@ def test_there_are_configs():
 
 @pytest.mark.parametrize("config", CONFIGS, ids=[c.stem for c in CONFIGS])
 def test_config_matches_golden(config: Path, tmp_path: Path):
-    if not SAMPLES.is_dir():
-        pytest.skip("data-samples/ has not been generated on this branch (make samples)")
+    assert SAMPLES.is_dir(), "data-samples/ is missing (make samples)"
     golden = GOLDEN / config.stem
     assert golden.is_dir(), f"no golden outputs for {config.name}: run `make golden`"
     result = CliRunner().invoke(main, ["run", str(config), "-C", str(tmp_path)])
@@ -141,8 +139,7 @@ def test_config_matches_golden(config: Path, tmp_path: Path):
 
 
 def test_every_golden_folder_has_a_config():
-    if not GOLDEN.is_dir():
-        return
+    assert GOLDEN.is_dir(), "tests/golden/ is missing (make golden)"
     stale = [p.name for p in GOLDEN.iterdir() if p.is_dir() and
              not (REPO / "configs" / f"{p.name}.yaml").is_file()]
     assert not stale, f"golden outputs without a config (make golden removes them): {stale}"
