@@ -75,6 +75,29 @@ class Motion:
         object.__setattr__(self, "frame_time", ft)
 
     @classmethod
+    def _wrap_built(cls, skeleton: Skeleton, rotations: NDArray[np.float64],
+                    translations: NDArray[np.float64], frame_time: float) -> Motion:
+        """Take ownership of arrays a constructor built itself, without copying them.
+
+        Only for builders that guarantee the invariants by construction (the BVH reader:
+        finite values checked, unit quaternions from half-angle formulas, offsets copied
+        where there is no position channel); everyone else goes through validation. On
+        a long clip the copy and checks cost as much as converting the angles.
+        """
+        J = skeleton.n_joints
+        T = rotations.shape[0]
+        if rotations.shape != (T, J, 4) or translations.shape != (T, J, 3):
+            raise MotionError("internal: built arrays have the wrong shape")
+        self = object.__new__(cls)
+        rotations.flags.writeable = False
+        translations.flags.writeable = False
+        object.__setattr__(self, "skeleton", skeleton)
+        object.__setattr__(self, "rotations", rotations)
+        object.__setattr__(self, "translations", translations)
+        object.__setattr__(self, "frame_time", float(frame_time))
+        return self
+
+    @classmethod
     def from_rotations(cls, skeleton: Skeleton, rotations: ArrayLike, frame_time: float, *,
                        root_positions: ArrayLike | None = None) -> Motion:
         """A motion whose translations are the rest offsets, except the root's (optional)."""

@@ -40,7 +40,7 @@ from numpy.typing import NDArray
 from mocapcli.core import quat
 from mocapcli.core.motion import Motion
 from mocapcli.core.skeleton import POSITION_CHANNELS, ROTATION_CHANNELS, Skeleton
-from mocapcli.errors import BvhError, MocapError
+from mocapcli.errors import BvhError, MocapError, MotionError
 from mocapcli.io.files import read_text, write_text
 
 __all__ = [
@@ -361,6 +361,14 @@ def motion_from_channels(skeleton: Skeleton, values: NDArray[np.float64], frame_
                          nonroot_positions: str = "replace") -> Motion:
     """Build a motion from a ``(T, C)`` array of channel values (degrees, file units)."""
     _check_mode(nonroot_positions)
+    values = np.asarray(values, dtype=np.float64)
+    if values.ndim != 2 or values.shape[1] != skeleton.n_channels:
+        raise MotionError(f"expected (frames, {skeleton.n_channels}) channel values, "
+                          f"got shape {values.shape}")
+    if not np.isfinite(values).all():
+        raise MotionError("channel values contain NaN or infinite numbers")
+    if not (np.isfinite(frame_time) and frame_time > 0):
+        raise MotionError(f"frame time must be a positive number of seconds, got {frame_time}")
     T = values.shape[0]
     J = skeleton.n_joints
     vt = np.ascontiguousarray(values.T)  # (C, T): channel-major for contiguous maths
@@ -388,7 +396,10 @@ def motion_from_channels(skeleton: Skeleton, values: NDArray[np.float64], frame_
             tr[:, j, axis] = skeleton.offsets[j, axis] + vt[c]
         else:
             tr[:, j, axis] = vt[c]
-    return Motion(skeleton, rot.transpose(2, 1, 0), tr, frame_time)
+    # Everything above holds the Motion invariants by construction (finite, unit
+    # quaternions, offsets where there is no channel), so skip the copy and re-check.
+    return Motion._wrap_built(skeleton, np.ascontiguousarray(rot.transpose(2, 1, 0)), tr,
+                              frame_time)
 
 
 def parse_bvh(text: str, *, nonroot_positions: str = "replace", source: str | None = None,

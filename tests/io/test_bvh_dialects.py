@@ -13,8 +13,14 @@ from strategies import rotation_error
 
 from mocapcli.core import quat
 from mocapcli.core.kinematics import world_positions
-from mocapcli.errors import MocapError
-from mocapcli.io.bvh import channel_values, format_bvh, parse_bvh, read_bvh
+from mocapcli.errors import MocapError, MotionError
+from mocapcli.io.bvh import (
+    channel_values,
+    format_bvh,
+    motion_from_channels,
+    parse_bvh,
+    read_bvh,
+)
 
 #: Reading is one float64 Euler-to-quaternion conversion per joint.
 READ_TOL = 1e-14
@@ -301,3 +307,17 @@ def test_writer_refuses_names_it_cannot_write(reference, name):
     sk = reference.skeleton.with_names((name,) + reference.skeleton.names[1:])
     with pytest.raises(MocapError, match="cannot be written to BVH"):
         format_bvh(reference.replace(skeleton=sk))
+
+
+@pytest.mark.parametrize("bad, message", [
+    (lambda v: v[:, :-1], "channel values"),
+    (lambda v: np.where(np.arange(v.size).reshape(v.shape) == 7, np.nan, v), "NaN"),
+])
+def test_motion_from_channels_checks_what_it_skips_in_motion(bad, message):
+    # motion_from_channels builds the Motion without re-validating it, so it must
+    # refuse values the Motion checks would have refused.
+    sk = parse_bvh(text(LINES)).skeleton
+    with pytest.raises(MotionError, match=message):
+        motion_from_channels(sk, bad(VALUES.astype(float)), 0.01)
+    with pytest.raises(MotionError, match="frame time"):
+        motion_from_channels(sk, VALUES.astype(float), 0.0)

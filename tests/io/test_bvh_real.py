@@ -18,7 +18,9 @@ from strategies import read_cached, reference_fk
 
 from mocapcli.core import quat
 from mocapcli.core.kinematics import world_positions
+from mocapcli.core.motion import Motion
 from mocapcli.core.units import resolve_units
+from mocapcli.errors import MotionError
 from mocapcli.io.bvh import channel_values, format_bvh, parse_bvh
 
 #: Decimals for the round trip: %.10f degrees rounds by at most 5e-11 deg = 8.7e-13 rad
@@ -120,6 +122,14 @@ def test_reader_matches_an_independent_reading(real_data):
             sk = m.skeleton
             real = ~sk.end_sites
             problems = []
+            # The reader skips Motion's copy and checks (it builds valid arrays itself):
+            # the full validation must accept what it built.
+            try:
+                Motion(sk, m.rotations, m.translations, m.frame_time)
+            except MotionError as err:
+                problems.append(f"invalid motion: {err}")
+            if m.rotations.flags.writeable or m.translations.flags.writeable:
+                problems.append("writeable arrays")
             if [n for n in ref["names"] if n is not None] != [sk.names[j] for j in
                                                                np.flatnonzero(real)]:
                 problems.append("names")
