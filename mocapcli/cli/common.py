@@ -17,6 +17,7 @@ import click
 
 from mocapcli.core.motion import Motion
 from mocapcli.core.units import UNITS
+from mocapcli.errors import MotionError
 from mocapcli.io import bvh
 from mocapcli.io.export import FORMATS, to_jsonable, write_motion
 from mocapcli.io.files import check_writable
@@ -74,8 +75,15 @@ def units_options(f):
     return f
 
 
-def load_motion(path: str, nonroot_positions: str = "replace") -> Motion:
-    return bvh.read_bvh(path, nonroot_positions=nonroot_positions)
+def load_motion(path: str, nonroot_positions: str = "replace", *, min_frames: int = 0) -> Motion:
+    """Read a BVH file; a clip shorter than ``min_frames`` is an error naming the file
+    (the library's own check cannot name it)."""
+    motion = bvh.read_bvh(path, nonroot_positions=nonroot_positions)
+    if motion.n_frames < min_frames:
+        raise MotionError(f"the clip has {motion.n_frames} frame"
+                          f"{'' if motion.n_frames == 1 else 's'}; this needs at least "
+                          f"{min_frames}", path=path)
+    return motion
 
 
 def save_motion(motion: Motion, path: str, *, fmt: str | None = None,

@@ -139,7 +139,7 @@ def dtw_align(reference, input, output, features, alpha, joints, map_path, step_
         plot_format = format_for(plot_file)
         require_matplotlib()
     joint_map = read_joint_map(map_path)
-    ref, mot = load_motion(reference, nonroot_positions), load_motion(input, nonroot_positions)
+    ref, mot = (load_motion(p, nonroot_positions, min_frames=2) for p in (reference, input))
     with progress("aligning") as bar:
         result = align(ref, mot, features=features, alpha=alpha, joints=_joints(joints),
                        joint_map=joint_map, step_pattern=step_pattern, band=band,
@@ -234,8 +234,8 @@ def dtw_search(query, database, subsequence, top, per_clip, features, alpha, joi
     """
     files = _clip_files(database, query)
     joint_map = read_joint_map(map_path)
-    q = load_motion(query, nonroot_positions)
-    clips = [(f, load_motion(f, nonroot_positions)) for f in files]
+    q = load_motion(query, nonroot_positions, min_frames=2)
+    clips = [(f, load_motion(f, nonroot_positions, min_frames=2)) for f in files]
     with progress("searching") as bar:
         result = search(q, clips, subsequence=subsequence, top=top, per_clip=per_clip,
                         features=features, alpha=alpha, joints=_joints(joints),

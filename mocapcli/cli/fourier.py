@@ -134,7 +134,7 @@ def fourier_style(a, b, output, s, s_end, transfer, analyze, period, period_a, p
         if b is not None or output is not None or transfer is not None:
             raise click.UsageError("--analyze takes one motion and writes no output "
                                    "(drop B, -o and --transfer)")
-        motion = load_motion(a, nonroot_positions)
+        motion = load_motion(a, nonroot_positions, min_frames=2)
         result = fourier.analyze(motion, period=period_a or period, min_period=min_period,
                                  cycles=cycles, harmonics=harmonics, units=units, up=up,
                                  label=a)
@@ -150,8 +150,9 @@ def fourier_style(a, b, output, s, s_end, transfer, analyze, period, period_a, p
         raise click.UsageError("missing -o/--output")
     if as_json and output == "-":
         raise click.UsageError("--json and -o - both want stdout: write the motion to a file")
-    ma, mb = load_motion(a, nonroot_positions), load_motion(b, nonroot_positions)
-    mc = load_motion(transfer, nonroot_positions) if transfer is not None else None
+    ma, mb = (load_motion(p, nonroot_positions, min_frames=2) for p in (a, b))
+    mc = (load_motion(transfer, nonroot_positions, min_frames=2) if transfer is not None
+          else None)
     result = fourier.style(ma, mb, s, s_end=s_end, transfer=mc, period=period, period_a=period_a,
                            period_b=period_b, period_c=period_c, min_period=min_period,
                            cycles=cycles, harmonics=harmonics, duration=duration, loop=loop,

@@ -17,7 +17,7 @@ from mocapcli.cli.common import (
     save_motion,
     units_options,
 )
-from mocapcli.errors import MotionError, SpecError
+from mocapcli.errors import SpecError
 from mocapcli.ops import contacts as contacts_ops
 from mocapcli.ops.retarget import DEFAULT_BLEND, parse_scale_bones
 from mocapcli.ops.retarget import retarget as retarget_motion
@@ -121,10 +121,8 @@ def retarget_ik(input, extra, to, output, map_, pins, no_contacts, scale_bones, 
         joint_map, match = None, map_
     else:
         joint_map, match = _load_map(map_), "auto"
-    motion = load_motion(input, nonroot_positions)
-    target = load_motion(to, nonroot_positions) if to is not None else None
-    if target is not None and target.n_frames == 0:
-        raise MotionError(f"{to}: the target has no frames")
+    motion = load_motion(input, nonroot_positions, min_frames=1)
+    target = load_motion(to, nonroot_positions, min_frames=1) if to is not None else None
     with progress("retarget-ik") as bar:
         result = retarget_motion(
             motion, target, joint_map=joint_map, match=match, scale_bones=factors,
@@ -179,7 +177,7 @@ def contacts(input, as_json, height, speed, min_duration, hysteresis, min_gap, j
       mocapcli contacts walk.bvh
       mocapcli contacts run.bvh --speed 0.3 --json | jq '.phases[] | .start'
     """
-    motion = load_motion(input, nonroot_positions)
+    motion = load_motion(input, nonroot_positions, min_frames=1)
     names = [j.strip() for j in joints.split(",") if j.strip()] if joints else None
     found = contacts_ops.detect(motion, joints=names, units=units, up=up, height=height,
                                 speed=speed, hysteresis=hysteresis, min_duration=min_duration,

@@ -181,7 +181,7 @@ def spacetime_edit_command(input, edit_path, output, report_path, list_only, max
         spec = parse_edit(data)
     except SpecError as err:
         raise _locate(err, edit_path, lines) from None
-    motion = load_motion(input, nonroot_positions)
+    motion = load_motion(input, nonroot_positions, min_frames=2)
     if list_only:
         try:
             info = list_contacts(motion, units=units, up=up, mass=mass, edit=spec,

@@ -102,7 +102,7 @@ def warp(input, output, key_texts, keys_file, ease, hold, time_keys, as_json, fm
         raise err.located(keys_file) from None
     if time_keys is not None:
         time_keys = parse_time_keys(time_keys, where="--time")
-    motion = load_motion(input, nonroot_positions)
+    motion = load_motion(input, nonroot_positions, min_frames=1)
     try:
         result = warp_motion(motion, keys, time_keys=time_keys, ease=ease,
                              hold=True if hold else None)

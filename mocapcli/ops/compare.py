@@ -10,6 +10,7 @@ from mocapcli.core import quat
 from mocapcli.core.kinematics import world_positions
 from mocapcli.core.motion import Motion
 from mocapcli.core.units import resolve_units
+from mocapcli.errors import MotionError
 
 __all__ = ["diff", "MotionDiff", "JointDiff", "default_position_tolerance", "DEFAULT_TOL_DEG",
            "DEFAULT_TOL_POS_OF_HEIGHT"]
@@ -65,6 +66,9 @@ class MotionDiff:
     def within(self, tol_deg: float, tol_pos: float) -> bool:
         """True when the clips are comparable, share their timing, and every joint is
         within both tolerances."""
+        for name, tol in (("rotation tolerance", tol_deg), ("position tolerance", tol_pos)):
+            if not (np.isfinite(tol) and tol >= 0):
+                raise MotionError(f"{name} must be a non-negative number, got {tol}")
         return (self.comparable and not self.problems and self.max_rotation_deg <= tol_deg
                 and self.max_position <= tol_pos)
 

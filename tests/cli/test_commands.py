@@ -11,6 +11,7 @@ import sys
 import click
 import pytest
 from click.testing import CliRunner
+from conftest import SAMPLES
 
 import mocapcli.cli as cli
 from mocapcli.ops.dtw.align import DEFAULT_SMOOTHING_S
@@ -120,3 +121,33 @@ def test_options_default_to_the_library_defaults(name):
 def test_the_default_comparison_sees_the_options():
     compared = sum(len(_compared_defaults(n)) for n in ALL if n in STEPS)
     assert compared >= 30
+
+
+# ------------------------------------------------------------ clips without frames
+
+WALK = str(SAMPLES / "walk.bvh")
+#: Each command given a 0-frame clip (ZERO) where it needs frames.
+NEEDS_FRAMES = {
+    "contacts": ["contacts", "ZERO"],
+    "warp": ["warp", "ZERO", "--key", "Hips@0:rotate=0,10,0", "-o", "OUT"],
+    "dtw-align": ["dtw-align", WALK, "ZERO", "-o", "OUT"],
+    "dtw-search": ["dtw-search", WALK, "ZERO"],
+    "fourier-style": ["fourier-style", "ZERO", WALK, "-o", "OUT"],
+    "fourier-analyze": ["fourier-style", "--analyze", "ZERO"],
+    "retarget-ik": ["retarget-ik", "ZERO", "--scale-bones", "Hips=1.1", "-o", "OUT"],
+    "retarget-target": ["retarget-ik", WALK, "--to", "ZERO", "-o", "OUT"],
+    "spacetime-edit": ["spacetime-edit", "ZERO", "-o", "OUT"],
+}
+
+
+@pytest.mark.parametrize("case", sorted(NEEDS_FRAMES))
+def test_a_clip_without_frames_is_named(case, tmp_path):
+    text = (SAMPLES / "walk.bvh").read_text()
+    zero = tmp_path / "empty clip.bvh"
+    zero.write_text(text[:text.index("Frames:")] + "Frames: 0\nFrame Time: 0.0333333\n")
+    out = tmp_path / "out.bvh"
+    args = [{"ZERO": str(zero), "OUT": str(out)}.get(a, a) for a in NEEDS_FRAMES[case]]
+    result = CliRunner().invoke(cli.main, args)
+    assert result.exit_code == 2, result.output
+    assert result.stderr.startswith(f"error: {zero}: the clip has 0 frames"), result.stderr
+    assert not out.exists()

@@ -116,3 +116,14 @@ def test_trouble_exit_2(real_data, tmp_path):
     assert r.stderr == f"error: {bad}:2: ROOT without a name\n"
     r = run("diff", src, src, "--tol-deg", "-1")
     assert r.exit_code == 2 and "Traceback" not in r.output
+
+
+@pytest.mark.parametrize("option", ["--tol-deg", "--tol-pos"])
+@pytest.mark.parametrize("value", ["nan", "inf"])
+def test_tolerance_must_be_a_number(files, option, value):
+    # A NaN tolerance would make every comparison false and report "differ" (exit 1)
+    # for identical clips; an infinite one would pass anything.
+    src, _, _ = files
+    r = run("diff", src, src, option, value)
+    assert r.exit_code == 2, r.output
+    assert "tolerance must be a non-negative number" in r.stderr
