@@ -29,10 +29,12 @@ __all__ = [
     "from_axis_angle", "to_axis_angle", "from_rotvec", "to_rotvec", "log", "exp",
     "from_euler", "to_euler", "from_matrix", "to_matrix", "slerp", "nlerp", "unroll",
     "align_hemisphere", "angle", "between", "average", "swing_twist", "euler_components",
-    "EULER_ORDERS",
+    "wrap_angle", "EULER_ORDERS",
 ]
 
 Array = NDArray[np.float64]
+
+_TWO_PI = 2.0 * np.pi
 
 #: The twelve three-axis intrinsic orders (six Tait-Bryan, six proper Euler).
 EULER_ORDERS = (
@@ -381,6 +383,16 @@ def nlerp(a: ArrayLike, b: ArrayLike, t: ArrayLike) -> Array:
     a, b, t = _f(a), _f(b), _f(t)
     b = align_hemisphere(b, a)
     return normalize((1.0 - t[..., None]) * a + t[..., None] * b)
+
+
+def wrap_angle(x: ArrayLike) -> Array:
+    """Angles (radians) shifted by whole turns into ``[-pi, pi]``.
+
+    Round-based rather than a float modulo: several times faster on large arrays, and
+    an angle already in range is returned unchanged.
+    """
+    x = np.asarray(x, dtype=np.float64)
+    return x - _TWO_PI * np.round(x / _TWO_PI)
 
 
 def unroll(q: ArrayLike, axis: int = 0) -> Array:

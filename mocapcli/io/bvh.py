@@ -440,11 +440,6 @@ def read_bvh(path: str, *, nonroot_positions: str = "replace") -> Motion:
 _TWO_PI = 2.0 * np.pi
 
 
-def _wrap(x):
-    """Angles mapped into [-pi, pi] (round-based: much faster than a float modulo)."""
-    return x - _TWO_PI * np.round(x / _TWO_PI)
-
-
 def _unwrap(x):
     """Remove 2 pi jumps along axis 0, keeping frame 0 in [-pi, pi]."""
     x = x - _TWO_PI * np.round(x[:1] / _TWO_PI)
@@ -491,11 +486,11 @@ def euler_channels(q: NDArray[np.float64], order: str) -> NDArray[np.float64]:
     else:
         e2 = np.stack([e1[..., 0] + np.pi, -e1[..., 1], e1[..., 2] + np.pi], axis=-1)
     if len(order) == 2:
-        use_e2 = np.abs(_wrap(e2[..., 2])) < np.abs(_wrap(e1[..., 2]))
+        use_e2 = np.abs(quat.wrap_angle(e2[..., 2])) < np.abs(quat.wrap_angle(e1[..., 2]))
         return _unwrap(np.where(use_e2[..., None], e2, e1)[..., :2])
     if e1.shape[0] > 1:
-        same = np.sum(_wrap(e1[1:] - e1[:-1]) ** 2, axis=-1)
-        other = np.sum(_wrap(e2[1:] - e1[:-1]) ** 2, axis=-1)
+        same = np.sum(quat.wrap_angle(e1[1:] - e1[:-1]) ** 2, axis=-1)
+        other = np.sum(quat.wrap_angle(e2[1:] - e1[:-1]) ** 2, axis=-1)
         flip = other < same - 1e-12
         if flip.any():
             parity = np.zeros(e1.shape[:-1], dtype=bool)

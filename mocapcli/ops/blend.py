@@ -143,7 +143,7 @@ def _blend_roots(tracks: list[_Root], w: NDArray, up: str, *, start: tuple | Non
         g0 = sum(W[0, i] * t.ground[0] for i, t in enumerate(tracks))
         if len(tracks) == 2:
             d = tracks[1].yaw[0] - tracks[0].yaw[0]
-            d = (d + np.pi) % (2 * np.pi) - np.pi
+            d = quat.wrap_angle(d)
             yaw0 = tracks[0].yaw[0] + W[0, 1] * d
         else:
             yaw0 = np.arctan2(sum(W[0, i] * np.sin(t.yaw[0]) for i, t in enumerate(tracks)),

@@ -57,6 +57,7 @@ from mocapcli.core.heading import facing, ground_axes, heading_angles, side_join
 from mocapcli.core.kinematics import forward, limb_chains, world_transforms
 from mocapcli.core.motion import Motion
 from mocapcli.core.naming import side_of
+from mocapcli.core.quat import wrap_angle
 from mocapcli.core.skeleton import Skeleton
 from mocapcli.core.units import UP_AXES, Units, resolve_units, up_vector
 from mocapcli.errors import MotionError
@@ -114,12 +115,6 @@ _RATE_SCALE_S = 1.0 / _TWO_PI
 ALIGN_METHODS = ("correlation", "contacts", "none")
 
 
-def _wrap(x: ArrayLike) -> Array:
-    """Angles wrapped to ``(-pi, pi]``."""
-    x = np.asarray(x, dtype=np.float64)
-    return np.pi - np.mod(np.pi - x, _TWO_PI)
-
-
 def interpolate_phase(phase_a: ArrayLike, phase_b: ArrayLike, s: ArrayLike) -> Array:
     """Phases (radians) from ``phase_a`` (``s = 0``) to ``phase_b`` (``s = 1``) along
     the shorter arc, wrapped to ``(-pi, pi]``; ``s`` outside ``[0, 1]`` extrapolates.
@@ -128,7 +123,7 @@ def interpolate_phase(phase_a: ArrayLike, phase_b: ArrayLike, s: ArrayLike) -> A
     long), not ``0`` (the naive average).
     """
     a = np.asarray(phase_a, dtype=np.float64)
-    return _wrap(a + np.asarray(s, dtype=np.float64) * _wrap(np.asarray(phase_b) - a))
+    return wrap_angle(a + np.asarray(s, dtype=np.float64) * wrap_angle(np.asarray(phase_b) - a))
 
 
 # ---------------------------------------------------------------------------
@@ -974,7 +969,7 @@ def _correlation_shift(ref: CycleAnalysis, other: CycleAnalysis) -> float:
         d += step
         if abs(step) < 1e-14:
             break
-    return float(_wrap(_TWO_PI * d) / _TWO_PI)
+    return float(wrap_angle(_TWO_PI * d) / _TWO_PI)
 
 
 def _circular_mean(phases: Array) -> float:
@@ -987,7 +982,7 @@ def _contact_shift(ref: CycleAnalysis, other: CycleAnalysis) -> float:
     for name in names:
         a, b = ref.strike_phases.get(name), other.strike_phases.get(name)
         if a is not None and b is not None and a.size and b.size:
-            return float(_wrap(_TWO_PI * (_circular_mean(b) - _circular_mean(a))) / _TWO_PI)
+            return float(wrap_angle(_TWO_PI * (_circular_mean(b) - _circular_mean(a))) / _TWO_PI)
     raise MotionError(f"cannot align {other.label} to {ref.label} by heel strikes: no foot "
                       "contact found inside both cycles; use --align correlation or a joint")
 
@@ -999,7 +994,7 @@ def _joint_shift(ref: CycleAnalysis, other: CycleAnalysis, joint: str) -> float:
     k = int(np.argmax(np.abs(A1)))
     if abs(A1[k]) == 0 or abs(B1[k]) == 0:
         raise MotionError(f"joint {joint!r} does not move in both cycles: cannot align by it")
-    return float(_wrap(np.angle(A1[k]) - np.angle(B1[k])) / _TWO_PI)
+    return float(wrap_angle(np.angle(A1[k]) - np.angle(B1[k])) / _TWO_PI)
 
 
 def align_phase(reference: CycleAnalysis, other: CycleAnalysis, method: str = "correlation",
@@ -1049,7 +1044,7 @@ def _mixed_coefficients(base: CycleAnalysis, style: tuple[CycleAnalysis, CycleAn
     # Extrapolation stops a harmonic at zero amplitude: a negative amplitude would
     # reverse it (arms swinging in antiphase) rather than make it smaller.
     amp = np.maximum(amp_c + bb * (amp_b - amp_a), 0.0)
-    phase = ph_c + bb * _wrap(ph_b - ph_a)
+    phase = ph_c + bb * wrap_angle(ph_b - ph_a)
     X = amp * np.exp(1j * phase)
     X[..., 0] = (Xc[:, 0].real + bb[..., 0] * (Xb[:, 0].real - Xa[:, 0].real))
     return X
@@ -1230,7 +1225,8 @@ def _chord_turn(reference: Array, chord: Array, body_height: float, up: str) -> 
     short = 0.05 * body_height
     if np.hypot(reference[a], reference[b]) < short or np.hypot(chord[a], chord[b]) < short:
         return 0.0
-    return float(_wrap(np.arctan2(reference[a], reference[b]) - np.arctan2(chord[a], chord[b])))
+    turn = np.arctan2(reference[a], reference[b]) - np.arctan2(chord[a], chord[b])
+    return float(wrap_angle(turn))
 
 
 def _cumtrapz(y: Array, h: float) -> Array:

@@ -362,13 +362,9 @@ def _euler_params(q: Array, order: str) -> Array:
         a = np.arctan2(v @ np.cross(eA, eB), v @ eB)
         rest = quat.inv_mul(quat.from_axis_angle(eA, a), q)
         b = 2.0 * np.arctan2(rest[..., 1 + _AXES[order[1]]], rest[..., 0])
-        return np.stack([a, _wrap(b)], axis=-1)
+        return np.stack([a, quat.wrap_angle(b)], axis=-1)
     a = _AXES[order]
-    return _wrap(2.0 * np.arctan2(q[..., 1 + a], q[..., 0]))[..., None]
-
-
-def _wrap(x: Array) -> Array:
-    return (x + np.pi) % (2.0 * np.pi) - np.pi
+    return quat.wrap_angle(2.0 * np.arctan2(q[..., 1 + a], q[..., 0]))[..., None]
 
 
 # ---------------------------------------------------------------------------
@@ -1057,7 +1053,7 @@ class _Solver:
             k = 3 * len(R)
         for i, order in enumerate(layout.euler_orders):
             kk = len(order)
-            z[:, k:k + kk] = _wrap(self.ref_theta[i][frames] - theta[i])
+            z[:, k:k + kk] = quat.wrap_angle(self.ref_theta[i][frames] - theta[i])
             k += kk
         for j, taxes in zip(self.tr_sub, layout.translate_axes):
             for a in taxes:

@@ -397,3 +397,14 @@ def test_functions_do_not_mutate_inputs():
     quat.between(v, v[::-1]), quat.align_hemisphere(a, b), quat.to_rotvec(a)
     for x, c in zip((a, b, v), copies, strict=True):
         assert_array_equal(x, c)
+
+
+def test_wrap_angle_shifts_by_whole_turns_into_range():
+    rng = np.random.default_rng(7)
+    x = rng.uniform(-50.0, 50.0, 1000)
+    w = quat.wrap_angle(x)
+    assert np.all(np.abs(w) <= np.pi)
+    turns = (x - w) / (2 * np.pi)
+    np.testing.assert_allclose(turns, np.round(turns), rtol=0, atol=1e-12)
+    inside = rng.uniform(-np.pi, np.pi, 100)
+    np.testing.assert_array_equal(quat.wrap_angle(inside), inside)

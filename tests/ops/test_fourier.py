@@ -227,7 +227,8 @@ def test_phase_interpolation_takes_the_shorter_arc():
     assert fourier.interpolate_phase(3.0, -3.0, 0.0) == pytest.approx(3.0)
     assert fourier.interpolate_phase(3.0, -3.0, 1.0) == pytest.approx(-3.0)
     assert fourier.interpolate_phase(3.0, -3.0, 0.25) == pytest.approx(3.0 + 0.25 * (2 * np.pi - 6))
-    assert fourier.interpolate_phase(-3.0, 3.0, 0.5) == pytest.approx(np.pi)
+    # -pi and pi are the same phase
+    assert abs(fourier.interpolate_phase(-3.0, 3.0, 0.5)) == pytest.approx(np.pi)
 
 
 def _two_joint_cycle(phase: float, amplitude=0.3, n=245, period=1.0, fps=61.0) -> Motion:
