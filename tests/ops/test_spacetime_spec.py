@@ -58,6 +58,8 @@ def test_full_edit_parses():
     ({"phases": [{"index": 1, "duration": 0.2, "duration_scale": 2}]},
      "edit.phases[0]: give exactly one of"),
     ({"phases": "all"}, "edit.phases: expected a list of mappings"),
+    ({"phases": [{"index": 2, "duration": 0.2}, {"index": 2, "duration_scale": 2}]},
+     "edit.phases[0]: phase 2 is edited more than once"),
     ({"obstacle": {"time": 1.0}}, "edit.obstacle: missing required key 'min_height'"),
     ({"obstacle": [{"time": 1.0, "min_height": -1}]}, "edit.obstacle[0].min_height: must be"),
     ({"obstacle": {"time": 1.0, "until": 0.5, "min_height": 1}}, "edit.obstacle.until: must"),

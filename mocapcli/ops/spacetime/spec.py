@@ -141,6 +141,14 @@ def _err(path: str, message: str) -> SpecError:
     return SpecError(f"{path}: {message}")
 
 
+def _once_each(edits, what: str) -> None:
+    """Refuse two edits of the same phase or footprint (the later one would win silently)."""
+    seen = [e.index for e in edits]
+    for e in edits:
+        if seen.count(e.index) > 1:
+            raise _err(e.path, f"{what} {e.index} is edited more than once")
+
+
 def _number(value: Any, path: str, *, positive: bool = False, nonnegative: bool = False,
             ) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -250,10 +258,7 @@ def parse_edit(data: Any, *, name: str = "edit") -> EditSpec:
             dur = (_number(m["duration"], f"{p}.duration", positive=True)
                    if "duration" in m else None)
             out.append(PhaseEdit(index, scale, dur, p))
-        seen = [e.index for e in out]
-        for e in out:
-            if seen.count(e.index) > 1:
-                raise _err(e.path, f"phase {e.index} is edited more than once")
+        _once_each(out, "phase")
         kw["phases"] = tuple(out)
     if "footprints" in top:
         out_f = []
@@ -272,10 +277,7 @@ def parse_edit(data: Any, *, name: str = "edit") -> EditSpec:
             if abs(rot) > 180:
                 raise _err(f"{p}.rotate_deg", f"must be within -180..180 degrees, got {rot:g}")
             out_f.append(FootprintEdit(index, move, rot, p))
-        seen = [e.index for e in out_f]
-        for e in out_f:
-            if seen.count(e.index) > 1:
-                raise _err(e.path, f"footprint {e.index} is edited more than once")
+        _once_each(out_f, "footprint")
         kw["footprints"] = tuple(out_f)
     if "obstacle" in top:
         out_o = []
