@@ -12,11 +12,16 @@ from __future__ import annotations
 class MocapError(Exception):
     """Base class of every user-facing error (bad input, bad parameters)."""
 
-    def __init__(self, message: str, *, path: str | None = None, line: int | None = None):
+    def __init__(self, message: str, *, path: str | None = None, line: int | None = None,
+                 key: str | None = None):
         super().__init__(message)
         self.message = message
         self.path = path
         self.line = line
+        #: Where in a structured value (a keys file, an edit, a joint map) the problem
+        #: is, as a key path (``.keys[2].joint``, ``.footprints[0]``), so that a caller
+        #: that read the value from a file can find its line without parsing the message.
+        self.key = key
 
     def located(self, path: str | None = None, line: int | None = None) -> MocapError:
         """Return the same error with a path (and line) filled in where missing."""
@@ -26,6 +31,7 @@ class MocapError(Exception):
             self.message,
             path=self.path if self.path is not None else path,
             line=self.line if self.line is not None else line,
+            key=self.key,
         )
         err.__dict__.update({k: v for k, v in self.__dict__.items() if k not in err.__dict__})
         return err

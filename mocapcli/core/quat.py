@@ -36,11 +36,10 @@ Array = NDArray[np.float64]
 
 _TWO_PI = 2.0 * np.pi
 
+#: The six Tait-Bryan intrinsic orders: the rotation orders a BVH file can state.
+TAIT_BRYAN_ORDERS = ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")
 #: The twelve three-axis intrinsic orders (six Tait-Bryan, six proper Euler).
-EULER_ORDERS = (
-    "XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX",
-    "XYX", "XZX", "YXY", "YZY", "ZXZ", "ZYZ",
-)
+EULER_ORDERS = TAIT_BRYAN_ORDERS + ("XYX", "XZX", "YXY", "YZY", "ZXZ", "ZYZ")
 _AXIS = {"X": 0, "Y": 1, "Z": 2}
 
 

@@ -9,7 +9,7 @@ from pathlib import Path
 
 from mocapcli.errors import MocapError
 
-__all__ = ["read_text", "read_bytes", "decode_text", "write_text", "write_bytes",
+__all__ = ["read_text", "read_bytes", "read_limited", "decode_text", "write_text", "write_bytes",
            "check_writable", "STDIO"]
 
 #: The path that means standard input or output.
@@ -28,6 +28,30 @@ def read_bytes(path: str | os.PathLike) -> bytes:
         raise MocapError("is a directory, not a file", path=str(path)) from None
     except PermissionError:
         raise MocapError("permission denied", path=str(path)) from None
+
+
+def read_limited(path: str | os.PathLike, limit: int, *, source: str | None = None,
+                 what: str = "a file") -> bytes:
+    """Bytes of a file (``"-"``: standard input), refused with a MocapError naming
+    ``source`` (default: the path) when it holds more than ``limit`` bytes; only
+    ``limit + 1`` bytes are ever read."""
+    name = source or str(path)
+    try:
+        if str(path) == STDIO:
+            data = sys.stdin.buffer.read(limit + 1)
+        else:
+            with open(path, "rb") as fh:
+                data = fh.read(limit + 1)
+    except FileNotFoundError:
+        raise MocapError("no such file", path=str(path)) from None
+    except IsADirectoryError:
+        raise MocapError("is a directory, not a file", path=str(path)) from None
+    except PermissionError:
+        raise MocapError("permission denied", path=str(path)) from None
+    if len(data) > limit:
+        raise MocapError(f"larger than {limit // 1024} KiB; {what} this big is refused",
+                         path=name)
+    return data
 
 
 def read_text(path: str | os.PathLike) -> str:

@@ -31,11 +31,12 @@ from mocapcli.core.skeleton import Skeleton
 from mocapcli.core.units import UP_AXES, resolve_up
 from mocapcli.errors import MotionError
 from mocapcli.ops import dtw
+from mocapcli.ops.params import Operation, Param, up_param
 from mocapcli.ops.timing import resample, sample
 
 __all__ = ["blend", "BlendResult", "mix", "transition_motions", "idw_weights",
            "target_weights", "inertialize_curve", "inertialization_polynomial", "weight_curve",
-           "ALIGNS", "CURVES", "METHODS"]
+           "ALIGNS", "CURVES", "METHODS", "OPERATIONS"]
 
 ALIGNS = ("length", "dtw")
 CURVES = ("smoothstep", "quintic")
@@ -732,3 +733,37 @@ def blend(motions: list[Motion], *, weight: float | None = None,
         info["blend_position"] = p[j].tolist()
         info["blend_distance"] = float(np.linalg.norm(p[j] - np.asarray(target_pos, float)))
     return BlendResult(out, info)
+
+
+OPERATIONS = (
+    Operation("blend", blend, (
+        Param("motions", "motions", help="the clips to blend (same skeleton)", argument=True),
+        Param("weight", "float", None, "two clips: 0 gives the first, 1 the second (per-joint "
+              "slerp; values outside 0..1 extrapolate)"),
+        Param("weights", "floats", None, "one non-negative weight per clip, normalized to sum "
+              "1 (Markley average for more than two)", metavar="W1,W2,..."),
+        Param("align", "choice", "length", "put clips of different lengths in correspondence "
+              "by phase (length) or by dynamic time warping against the first clip (dtw)",
+              choices=ALIGNS),
+        Param("target_joint", "str", None, "blend to a target: weights by inverse distance "
+              "from each clip's JOINT position at at_frame to target_pos", metavar="JOINT"),
+        Param("target_pos", "floats", None, "the target, world coordinates in the files' "
+              "units", count=3, metavar="X,Y,Z"),
+        Param("at_frame", "int", None, "frame at which each clip's joint position is "
+              "measured", minimum=0),
+        Param("power", "float", 1.0, "exponent of the inverse distance: w_i ~ "
+              "1/|p_i - target|^POWER", minimum=0, open_minimum=True),
+        Param("transition", "bool", False, "join two clips: the first up to at, then the "
+              "second, moved to start where the first is and facing the same way"),
+        Param("at", "int", None, "frame of the first clip where the transition starts",
+              minimum=1),
+        Param("frames", "int", None, "length of the transition", unit="frames", minimum=1),
+        Param("curve", "choice", "quintic", "crossfade weight: smoothstep (C1) or quintic (C2)",
+              choices=CURVES),
+        Param("method", "choice", "crossfade", "crossfade both clips over the window, or "
+              "inertialize: switch at once and decay the offset with a quintic (Bollo 2018)",
+              choices=METHODS),
+        up_param(of="the files (the root is blended in the ground plane)")),
+        "Weighted, target (IDW) or transition blend of clips (root in the heading frame).",
+        motion_param=None),
+)

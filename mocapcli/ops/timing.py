@@ -1,4 +1,5 @@
-"""Time operations: trimming, resampling and evaluating a motion at arbitrary times."""
+"""Time operations: trimming, resampling, reversing and evaluating a motion at arbitrary
+times."""
 
 from __future__ import annotations
 
@@ -7,37 +8,32 @@ from numpy.typing import ArrayLike, NDArray
 
 from mocapcli.core import quat
 from mocapcli.core.motion import Motion
+from mocapcli.core.values import FrameRange
 from mocapcli.errors import MotionError
+from mocapcli.ops.params import Operation, Param, motion_param
 
-__all__ = ["trim", "resample", "sample", "parse_frame_range", "concatenate"]
-
-
-def parse_frame_range(text: str, n_frames: int) -> tuple[int, int]:
-    """``"START:END"`` (Python slice semantics, END exclusive, either side optional,
-    negative counts from the end) to a validated ``(start, end)`` pair."""
-    if ":" not in text:
-        raise MotionError(f"frame range {text!r} must look like START:END (e.g. 10:200)")
-    a, b = text.split(":", 1)
-    try:
-        start = int(a) if a.strip() else 0
-        end = int(b) if b.strip() else n_frames
-    except ValueError:
-        raise MotionError(f"frame range {text!r}: START and END must be integers") from None
-    return _check_range(start, end, n_frames)
-
-
-def _check_range(start: int, end: int, n_frames: int) -> tuple[int, int]:
-    s = start + n_frames if start < 0 else start
-    e = end + n_frames if end < 0 else end
-    if not (0 <= s < e <= n_frames):
-        raise MotionError(f"frame range {start}:{end} is empty or outside 0:{n_frames}")
-    return s, e
+__all__ = ["trim", "resample", "reverse", "sample", "concatenate", "OPERATIONS"]
 
 
 def trim(motion: Motion, start: int = 0, end: int | None = None) -> Motion:
-    """Frames ``start`` (inclusive) to ``end`` (exclusive); negative values count from the end."""
-    s, e = _check_range(int(start), motion.n_frames if end is None else int(end), motion.n_frames)
+    """Frames ``start`` (inclusive) to ``end`` (exclusive); negative values count from the end.
+
+    """
+    s, e = FrameRange(int(start), None if end is None else int(end)).resolve(motion.n_frames)
     return motion.frames(slice(s, e))
+
+
+def reverse(motion: Motion) -> Motion:
+    """The clip played backwards: a time warp of slope -1, ``t' = T - t``.
+
+    The clip is sampled uniformly, so the warp lands on the stored frames and the
+    result is exact: frame ``i`` of the output is frame ``T - 1 - i`` of the input
+    (rotations, translations and the root path), with the same frame time.
+    """
+    if motion.n_frames == 0:
+        raise MotionError("cannot reverse a motion that has no frames")
+    return Motion(motion.skeleton, motion.rotations[::-1].copy(),
+                  motion.translations[::-1].copy(), motion.frame_time)
 
 
 def sample(motion: Motion, frame_positions: ArrayLike) -> tuple[NDArray, NDArray]:
@@ -100,3 +96,19 @@ def concatenate(motions: list[Motion]) -> Motion:
     rot = quat.unroll(np.concatenate([m.rotations for m in motions]), axis=0)
     tr = np.concatenate([m.translations for m in motions])
     return Motion(first.skeleton, rot, tr, first.frame_time)
+
+
+OPERATIONS = (
+    Operation("trim", trim, (
+        motion_param(),
+        Param("start", "int", 0, "first frame kept (negative counts from the end)"),
+        Param("end", "int", None, "frame after the last one kept (default: the end)")),
+        "Keep frames start..end-1 (the `convert --trim START:END` option)."),
+    Operation("resample", resample, (
+        motion_param(),
+        Param("fps", "float", help="new frame rate", unit="frames/s", minimum=0,
+              open_minimum=True)),
+        "Resample to a new frame rate, slerping rotations (the `convert --fps` option)."),
+    Operation("reverse", reverse, (motion_param(),),
+              "Play a clip backwards (a time warp of slope -1): `mocapcli reverse IN -o OUT`."),
+)

@@ -7,9 +7,15 @@ import numpy as np
 from mocapcli.core import quat
 from mocapcli.core.motion import Motion
 from mocapcli.core.naming import mirror_pairs
+from mocapcli.core.values import FrameRange, parse_frame_range
 from mocapcli.errors import MotionError
+from mocapcli.ops import timing
+from mocapcli.ops.params import Operation, Param, motion_param
 
-__all__ = ["scale", "rotation_order", "mirror", "convert"]
+__all__ = ["scale", "rotation_order", "mirror", "convert", "OPERATIONS", "MIRROR_AXES"]
+
+#: Normals of the mirror planes ``mirror`` takes.
+MIRROR_AXES = ("x", "y", "z")
 
 
 def scale(motion: Motion, factor: float) -> Motion:
@@ -83,15 +89,13 @@ def mirror(motion: Motion, axis: str = "x") -> Motion:
     return Motion(new_sk, rot, tr, motion.frame_time)
 
 
-def convert(motion: Motion, *, trim: str | None = None, fps: float | None = None,
+def convert(motion: Motion, *, trim: FrameRange | None = None, fps: float | None = None,
             scale_factor: float | None = None, mirror_axis: str | None = None,
             order: str | None = None) -> Motion:
-    """The ``convert`` edits, applied in this order: trim (``"START:END"`` frames),
-    resample to ``fps``, scale, mirror, re-express rotation channels in ``order``."""
-    from mocapcli.ops import timing
-
+    """The ``convert`` edits, applied in this order: trim (a frame range), resample to
+    ``fps``, scale, mirror, re-express rotation channels in ``order``."""
     if trim is not None:
-        motion = timing.trim(motion, *timing.parse_frame_range(trim, motion.n_frames))
+        motion = timing.trim(motion, *trim.resolve(motion.n_frames))
     if fps is not None:
         motion = timing.resample(motion, fps)
     if scale_factor is not None:
@@ -101,3 +105,34 @@ def convert(motion: Motion, *, trim: str | None = None, fps: float | None = None
     if order is not None:
         motion = rotation_order(motion, order)
     return motion
+
+
+_ORDER_HELP = "intrinsic Euler order of every joint's rotation channels"
+_MIRROR_HELP = "normal of the mirror plane (left and right joints swap)"
+
+OPERATIONS = (
+    Operation("rotation-order", rotation_order, (
+        motion_param(), Param("order", "choice", help=_ORDER_HELP,
+                              choices=quat.TAIT_BRYAN_ORDERS)),
+        "Re-express every joint's rotation channels in one order (`convert --rotation-order`)."),
+    Operation("scale", scale, (
+        motion_param(), Param("factor", "float", help="length multiplier", minimum=0,
+                              open_minimum=True)),
+        "Scale all lengths (offsets and translations) (`convert --scale`)."),
+    Operation("mirror", mirror, (
+        motion_param(), Param("axis", "choice", "x", _MIRROR_HELP, choices=MIRROR_AXES)),
+        "Mirror across a plane and swap left and right joints (`convert --mirror`)."),
+    Operation("convert", convert, (
+        motion_param(),
+        Param("trim", "data", None, "keep frames START..END-1 (either side optional; negative "
+              "counts from the end)", parse=parse_frame_range, metavar="START:END"),
+        Param("fps", "float", None, "resample to this frame rate (slerp between frames)",
+              unit="frames/s", minimum=0, open_minimum=True),
+        Param("scale_factor", "float", None, "multiply all lengths by this factor (e.g. 0.01 "
+              "for cm -> m)", minimum=0, open_minimum=True, flag="--scale"),
+        Param("mirror_axis", "choice", None, _MIRROR_HELP, choices=MIRROR_AXES,
+              flag="--mirror"),
+        Param("order", "choice", None, _ORDER_HELP, choices=quat.TAIT_BRYAN_ORDERS,
+              flag="--rotation-order")),
+        "The `convert` command's edits in one step: trim, fps, scale, mirror, rotation order."),
+)

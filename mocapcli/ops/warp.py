@@ -22,17 +22,17 @@ displacement map of Bruderlin & Williams 1995). Here:
   keys, rotations resampled by slerp) is applied first; value keys then refer to output
   frames and times.
 
-Keys are plain data (what ``yaml.safe_load`` returns for a keys file, or strings in the
-command-line syntax of :func:`parse_key`); they are validated here and errors name the
-key (``keys[2].rotate_deg: ...``).
+Keys are typed values (:class:`~mocapcli.ops.keys.WarpKey`); :mod:`mocapcli.ops.keys`
+parses them from keys documents and the command-line syntax. Their joints, frames and
+reach are checked against the motion here, and errors name the key
+(``keys[2].rotate_deg: ...``) and carry its key path in the document.
 """
 
 from __future__ import annotations
 
 import math
-import re
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -45,10 +45,12 @@ from mocapcli.core.motion import Motion
 from mocapcli.core.skeleton import Skeleton
 from mocapcli.errors import MotionError, SpecError
 from mocapcli.ops import ik
+from mocapcli.ops.keys import WarpKey, WarpKeys, parse_keys, parse_time_keys
+from mocapcli.ops.params import Operation, Param, motion_param
 from mocapcli.ops.timing import sample
 
-__all__ = ["warp", "WarpResult", "parse_key", "parse_time_keys", "add_keys", "time_warp",
-           "offset_spline", "DEFAULT_EASE", "DEFAULT_CHAIN", "KEY_KINDS"]
+__all__ = ["warp", "WarpResult", "time_warp", "offset_spline", "DEFAULT_EASE", "DEFAULT_CHAIN",
+           "OPERATIONS"]
 
 #: Seconds over which an eased key fades in and out when neither the call nor the keys
 #: say otherwise.
@@ -56,14 +58,6 @@ DEFAULT_EASE = 0.5
 #: Number of joints above a world-position key's joint that IK moves by default (the
 #: two bones of a limb: shoulder and elbow for a hand, hip and knee for a foot).
 DEFAULT_CHAIN = 2
-#: The three kinds of value key and the fields that carry them.
-KEY_KINDS = ("world_position", "world_offset", "rotate_deg", "position")
-_KEY_FIELDS = {"joint", "frame", "time", "ease", "chain"} | set(KEY_KINDS)
-_DOC_FIELDS = ("ease", "hold", "keys", "time_keys")
-_KIND_WORDS = {"world": "world_position", "world_position": "world_position",
-               "move": "world_offset", "world_offset": "world_offset",
-               "rot": "rotate_deg", "rotate": "rotate_deg", "rotate_deg": "rotate_deg",
-               "pos": "position", "position": "position"}
 #: A key time is moved to the nearest frame; it is reported as moved only when it lies more
 #: than this many frames away (1.0 s is frame 120 even at a frame time of .0083333).
 _FRAME_SNAP = 0.01
@@ -77,163 +71,14 @@ _IK_MAX_ROUNDS = 8
 
 
 # ---------------------------------------------------------------------------
-# Parsing the command-line syntax
-# ---------------------------------------------------------------------------
-
-_WHEN = re.compile(r"^\s*(?P<num>[-+]?(\d+(\.\d*)?|\.\d+)([eE][-+]?\d+)?)\s*(?P<s>s)?\s*$")
-
-
-def parse_key(text: str) -> dict:
-    """One key in the command-line syntax, as the equivalent keys-file mapping.
-
-    Syntax: ``JOINT@WHEN:KIND=X,Y,Z[:ease=SECONDS][:chain=N|JOINT]`` where ``WHEN`` is a
-    frame number (``100``) or a time in seconds (``1.5s``) and ``KIND`` is ``world``
-    (``world_position``: where the joint should be, file units), ``move``
-    (``world_offset``: how far to move it from where it is, world axes), ``rot``
-    (``rotate_deg``: a local rotation offset, intrinsic XYZ degrees) or ``pos``
-    (``position``: the joint's local translation; ``_`` or an empty component leaves
-    that component alone). Joint names may contain ``:`` (``mixamorig:Hips@10:...``).
-
-    >>> parse_key("RightHand@100:world=10,150,20")
-    {'joint': 'RightHand', 'frame': 100, 'world_position': [10.0, 150.0, 20.0]}
-    """
-    where = f"--key {text!r}"
-    if "@" not in text:
-        raise SpecError(f"{where}: expected JOINT@FRAME:KIND=X,Y,Z "
-                        "(e.g. RightHand@100:world=10,150,20)")
-    joint, rest = text.rsplit("@", 1)
-    if not joint.strip():
-        raise SpecError(f"{where}: no joint name before '@'")
-    parts = rest.split(":")
-    m = _WHEN.match(parts[0])
-    if m is None:
-        raise SpecError(f"{where}: {parts[0]!r} is not a frame number or a time like 1.5s")
-    out: dict[str, Any] = {"joint": joint.strip()}
-    if m.group("s"):
-        out["time"] = float(m.group("num"))
-    else:
-        try:
-            out["frame"] = int(m.group("num"))
-        except ValueError:
-            raise SpecError(f"{where}: frame {m.group('num')!r} must be a whole number "
-                            "(write a time in seconds with an 's', e.g. 1.5s)") from None
-    kinds = 0
-    for part in parts[1:]:
-        if "=" not in part:
-            raise SpecError(f"{where}: {part!r} should look like NAME=VALUE")
-        name, value = (s.strip() for s in part.split("=", 1))
-        if name in _KIND_WORDS:
-            kinds += 1
-            comps = [c.strip() for c in value.split(",")]
-            if len(comps) != 3:
-                raise SpecError(f"{where}: {name} needs three comma-separated numbers, "
-                                f"got {value!r}")
-            vals: list[float | None] = []
-            for c in comps:
-                if c in ("", "_") and _KIND_WORDS[name] == "position":
-                    vals.append(None)
-                    continue
-                try:
-                    vals.append(float(c))
-                except ValueError:
-                    raise SpecError(f"{where}: {c!r} in {name} is not a number") from None
-            out[_KIND_WORDS[name]] = vals
-        elif name == "ease":
-            try:
-                out["ease"] = float(value)
-            except ValueError:
-                raise SpecError(f"{where}: ease {value!r} is not a number of seconds") from None
-        elif name == "chain":
-            out["chain"] = int(value) if value.lstrip("+-").isdigit() else value
-        else:
-            raise SpecError(f"{where}: unknown field {name!r} (expected world, move, rot, "
-                            "pos, ease or chain)")
-    if kinds != 1:
-        raise SpecError(f"{where}: give exactly one of world=..., move=..., rot=... or pos=...")
-    return out
-
-
-def parse_time_keys(value: Any, *, where: str = "time_keys") -> NDArray[np.float64]:
-    """Time keys as an ``(n, 2)`` array of ``(output_time, source_time)`` seconds.
-
-    Accepts the command-line string ``"OUT_T:SRC_T,OUT_T:SRC_T,..."``, a list of
-    ``[out, src]`` pairs, or a list of ``{out: ..., src: ...}`` mappings. Both columns
-    must increase strictly. Range checks against a clip happen in :func:`time_warp`.
-    """
-    pairs: list[tuple[float, float]] = []
-    if isinstance(value, str):
-        items = [s for s in value.replace(" ", "").split(",") if s]
-        for i, item in enumerate(items):
-            if item.count(":") != 1:
-                raise SpecError(f"{where}: {item!r} (item {i}) should look like OUT_T:SRC_T")
-            a, b = item.split(":")
-            pairs.append((_number(a, f"{where}[{i}] output time"),
-                          _number(b, f"{where}[{i}] source time")))
-    elif isinstance(value, Sequence):
-        for i, item in enumerate(value):
-            if isinstance(item, Mapping):
-                extra = set(item) - {"out", "src"}
-                if extra or len(item) != 2:
-                    raise SpecError(f"{where}[{i}]: expected {{out: SECONDS, src: SECONDS}}, "
-                                    f"got fields {sorted(map(str, item))}")
-                a, b = item["out"], item["src"]
-            elif isinstance(item, Sequence) and not isinstance(item, str) and len(item) == 2:
-                a, b = item
-            else:
-                raise SpecError(f"{where}[{i}]: expected a pair [OUT_T, SRC_T], got {item!r}")
-            pairs.append((_number(a, f"{where}[{i}] output time"),
-                          _number(b, f"{where}[{i}] source time")))
-    else:
-        raise SpecError(f"{where}: expected 'OUT_T:SRC_T,...' or a list of pairs, got {value!r}")
-    if not pairs:
-        raise SpecError(f"{where}: no time keys given")
-    arr = np.array(pairs, dtype=np.float64)
-    for col, what in ((0, "output"), (1, "source")):
-        bad = np.flatnonzero(np.diff(arr[:, col]) <= 0)
-        if bad.size:
-            i = int(bad[0])
-            raise SpecError(f"{where}: {what} times must increase strictly, but key {i} has "
-                            f"{arr[i, col]:g} s and key {i + 1} has {arr[i + 1, col]:g} s")
-    return arr
-
-
-def _number(x: Any, what: str) -> float:
-    if isinstance(x, bool):
-        raise SpecError(f"{what}: expected a number, got {x!r}")
-    try:
-        v = float(x)
-    except (TypeError, ValueError):
-        raise SpecError(f"{what}: expected a number, got {x!r}") from None
-    if not math.isfinite(v):
-        raise SpecError(f"{what}: expected a finite number, got {x!r}")
-    return v
-
-
-def add_keys(document: Any, extra: Sequence[Any]) -> Any:
-    """A keys document (mapping or list, as read from a keys file) with ``extra`` keys
-    (e.g. command-line strings) appended after its own; the document is not modified."""
-    if not extra:
-        return document
-    if document is None:
-        return list(extra)
-    if isinstance(document, Mapping):
-        own = document.get("keys") or []
-        if not isinstance(own, Sequence) or isinstance(own, str):
-            raise SpecError(f"keys: expected a list of keys, got {own!r}")
-        return {**document, "keys": list(own) + list(extra)}
-    if isinstance(document, Sequence) and not isinstance(document, str):
-        return list(document) + list(extra)
-    raise SpecError(f"expected a mapping with 'keys' or a list of keys, got {document!r}")
-
-
-# ---------------------------------------------------------------------------
 # Time warping
 # ---------------------------------------------------------------------------
 
 def time_warp(motion: Motion, time_keys: Any) -> tuple[Motion, dict]:
     """Resample ``motion`` along a monotone map from output time to source time.
 
-    ``time_keys`` is anything :func:`parse_time_keys` accepts. The map starts at
+    ``time_keys`` is an ``(n, 2)`` array, or what
+    :func:`mocapcli.ops.keys.parse_time_keys` accepts. The map starts at
     ``(0, 0)`` unless the first key has output time 0, passes through every key, and is
     strictly increasing (PCHIP, which cannot run time backwards as a plain cubic spline
     can). The output keeps the frame time and lasts until the last output time;
@@ -379,6 +224,7 @@ def _eval_offsets(spline: BSpline, start: float, end: float, hold: bool, times: 
 class _Key:
     index: int
     label: str
+    where: str | None
     joint: int
     frame: int
     kind: str
@@ -393,147 +239,38 @@ class _Key:
     translate: bool = False             # a body root below a reference root: moved itself
 
 
-@dataclass
-class _Document:
-    keys: list[tuple[str, Any]] = field(default_factory=list)  # (label, raw key)
-    ease: float | None = None
-    hold: bool | None = None
-    time_keys: Any = None
+def _key_error(label: str, where: str | None, message: str,
+               fld: str | None = None) -> SpecError:
+    # The key path is the key's own (its first line), which the message's field refines.
+    return SpecError(f"{label}{'.' + fld if fld else ''}: {message}", key=where)
 
 
-def check_keys(keys: Any) -> None:
-    """Validate the structure of a keys document or list without a motion (the joints,
-    frames and targets are checked when the keys are applied); raises SpecError."""
-    doc = _read_document(keys)
-    if doc.time_keys is not None:
-        parse_time_keys(doc.time_keys)
-    for label, raw in doc.keys:
-        if isinstance(raw, str):
-            parse_key(raw)
-        elif not isinstance(raw, Mapping):
-            raise SpecError(f"{label}: expected a mapping with frame or time, joint and a "
-                            f"target, got {raw!r}")
-
-
-def _read_document(keys: Any) -> _Document:
-    doc = _Document()
-    if keys is None:
-        return doc
-    if isinstance(keys, str):
-        keys = [keys]
-    if isinstance(keys, Mapping):
-        unknown = [str(k) for k in keys if k not in _DOC_FIELDS]
-        if unknown:
-            raise SpecError(f"unknown field {unknown[0]!r} in the keys document "
-                            f"(expected {', '.join(_DOC_FIELDS)})")
-        if keys.get("ease") is not None:
-            doc.ease = _number(keys["ease"], "ease")
-        if keys.get("hold") is not None:
-            if not isinstance(keys["hold"], bool):
-                raise SpecError(f"hold: expected true or false, got {keys['hold']!r}")
-            doc.hold = keys["hold"]
-        doc.time_keys = keys.get("time_keys")
-        items = keys.get("keys") or []
-    else:
-        items = keys
-    if not isinstance(items, Sequence) or isinstance(items, str):
-        raise SpecError(f"keys: expected a list of keys, got {items!r}")
-    n_map = 0
-    for raw in items:
-        if isinstance(raw, str):
-            doc.keys.append((f"--key {raw!r}", raw))
-        else:
-            doc.keys.append((f"keys[{n_map}]", raw))
-            n_map += 1
-    return doc
-
-
-def _key_error(label: str, index: int, message: str, fld: str | None = None) -> SpecError:
-    err = SpecError(f"{label}{'.' + fld if fld else ''}: {message}")
-    err.key_index = index  # type: ignore[attr-defined]
-    err.key_field = fld  # type: ignore[attr-defined]
-    return err
-
-
-def _resolve_key(index: int, label: str, raw: Any, motion: Motion) -> _Key:
+def _resolve_key(index: int, wk: WarpKey, motion: Motion) -> _Key:
+    """A parsed key checked against the motion: its joint, frame and channels."""
     sk = motion.skeleton
-    if isinstance(raw, str):
-        try:
-            raw = parse_key(raw)
-        except SpecError as err:
-            raise _key_error(label, index, err.message.split(": ", 1)[-1]) from None
-    if not isinstance(raw, Mapping):
-        raise _key_error(label, index, f"expected a mapping like {{frame: 100, joint: RightHand, "
-                                       f"world_position: [x, y, z]}}, got {raw!r}")
-    unknown = [str(k) for k in raw if k not in _KEY_FIELDS]
-    if unknown:
-        raise _key_error(label, index, f"unknown field (expected joint, frame or time, one of "
-                                       f"{', '.join(KEY_KINDS)}, and optionally ease, chain)",
-                         unknown[0])
-    if "joint" not in raw:
-        raise _key_error(label, index, "missing (which joint does this key move?)", "joint")
-    name = raw["joint"]
-    if not isinstance(name, str):
-        raise _key_error(label, index, f"expected a joint name, got {name!r}", "joint")
+    label, where = wk.label, wk.where
     try:
-        joint = sk.joint_index(name)
+        joint = sk.joint_index(wk.joint)
     except MotionError as err:
-        raise _key_error(label, index, err.message, "joint") from None
-    # When
-    if ("frame" in raw) == ("time" in raw):
-        raise _key_error(label, index, "give exactly one of frame or time", "frame")
+        raise _key_error(label, where, err.message, "joint") from None
     last = motion.n_frames - 1
     snapped = None
-    if "frame" in raw:
-        f = raw["frame"]
-        if isinstance(f, bool) or not isinstance(f, (int, np.integer)):
-            if isinstance(f, float) and f.is_integer():
-                f = int(f)
-            else:
-                raise _key_error(label, index, f"expected a whole frame number, got {f!r} "
-                                               "(use time: for seconds)", "frame")
-        frame = int(f)
+    if wk.frame is not None:
+        frame = wk.frame
         if not 0 <= frame <= last:
-            raise _key_error(label, index, f"frame {frame} is outside the clip (0..{last})",
+            raise _key_error(label, where, f"frame {frame} is outside the clip (0..{last})",
                              "frame")
     else:
-        t = _number(raw["time"], f"{label}.time")
+        assert wk.time is not None
+        t = wk.time
         pos = t / motion.frame_time
         frame = int(np.rint(pos))
         if not 0 <= frame <= last:
-            raise _key_error(label, index, f"{t:g} s is outside the clip (0 to "
+            raise _key_error(label, where, f"{t:g} s is outside the clip (0 to "
                                            f"{motion.duration:g} s)", "time")
         if abs(pos - frame) > _FRAME_SNAP:
             snapped = t
-    # What
-    kinds = [k for k in KEY_KINDS if k in raw]
-    if len(kinds) != 1:
-        raise _key_error(label, index, "give exactly one of " + ", ".join(KEY_KINDS),
-                         kinds[1] if len(kinds) > 1 else None)
-    kind = kinds[0]
-    vals = raw[kind]
-    if not isinstance(vals, Sequence) or isinstance(vals, str) or len(vals) != 3:
-        raise _key_error(label, index, f"expected three numbers [x, y, z], got {vals!r}", kind)
-    value = np.empty(3)
-    for c, v in enumerate(vals):
-        if v is None and kind == "position":
-            value[c] = np.nan
-            continue
-        try:
-            value[c] = _number(v, "")
-        except SpecError:
-            raise _key_error(label, index, f"component {c} is {v!r}, not a finite number",
-                             kind) from None
-    ease = None
-    if raw.get("ease") is not None:
-        ease = _number(raw["ease"], f"{label}.ease")
-        if not ease > 0:
-            raise _key_error(label, index, f"must be a positive number of seconds, got {ease:g}",
-                             "ease")
-    chain = raw.get("chain")
-    if chain is not None and kind not in ("world_position", "world_offset"):
-        raise _key_error(label, index, "only world_position and world_offset keys use an IK "
-                                       "chain", "chain")
+    kind, value, ease, chain = wk.kind, wk.vector, wk.ease, wk.chain
     offset = None
     if kind == "world_offset":
         # Where the joint is in the (time-warped) input at that frame, plus the offset.
@@ -541,7 +278,7 @@ def _resolve_key(index: int, label: str, raw: Any, motion: Motion) -> _Key:
         offset = value
         value = p[joint] + offset
         kind = "world_position"
-    key = _Key(index, label, joint, frame, kind, value, ease, chain, snapped, offset)
+    key = _Key(index, label, where, joint, frame, kind, value, ease, chain, snapped, offset)
     _check_key_channels(key, sk)
     return key
 
@@ -554,29 +291,29 @@ def _check_key_channels(key: _Key, sk: Skeleton) -> None:
     name = sk.names[key.joint]
     if key.kind == "rotate_deg":
         if sk.end_sites[key.joint]:
-            raise _key_error(key.label, key.index, f"{name!r} is an End Site and cannot rotate",
+            raise _key_error(key.label, key.where, f"{name!r} is an End Site and cannot rotate",
                              "rotate_deg")
         if not _full_rotation(sk, key.joint):
             order = sk.rotation_order(key.joint) or "none"
-            raise _key_error(key.label, key.index, f"joint {name!r} has rotation channels "
+            raise _key_error(key.label, key.where, f"joint {name!r} has rotation channels "
                                                    f"{order}; rotation keys need all three",
                              "rotate_deg")
     elif key.kind == "position":
         animated = sk.animated_translation[key.joint]
         asked = ~np.isnan(key.value)
         if not asked.any():
-            raise _key_error(key.label, key.index, "every component is free: nothing to do",
+            raise _key_error(key.label, key.where, "every component is free: nothing to do",
                              "position")
         bad = asked & ~animated
         if bad.any():
             axes = "".join("XYZ"[c] for c in np.flatnonzero(bad))
-            raise _key_error(key.label, key.index,
+            raise _key_error(key.label, key.where,
                              f"joint {name!r} has no {'/'.join(a + 'position' for a in axes)} "
                              "channel, so that component cannot change (leave it free with "
                              "null, or use world_position)", "position")
     elif key.kind == "world_position" and key.joint == 0:
         if not sk.animated_translation[0].all():
-            raise _key_error(key.label, key.index, f"the root {name!r} has no position channels "
+            raise _key_error(key.label, key.where, f"the root {name!r} has no position channels "
                                                    "to move", "world_position")
 
 
@@ -588,27 +325,27 @@ def _chain_for(key: _Key, sk: Skeleton, rest_world: NDArray[np.float64]) -> tupl
               and np.linalg.norm(rest_world[key.joint] - rest_world[a]) > 0]
     spec = DEFAULT_CHAIN if key.chain is None else key.chain
     if isinstance(spec, bool):
-        raise _key_error(key.label, key.index, f"expected a joint count or an ancestor's name, "
+        raise _key_error(key.label, key.where, f"expected a joint count or an ancestor's name, "
                                                f"got {spec!r}", "chain")
     if isinstance(spec, (int, np.integer)):
         if spec < 1:
-            raise _key_error(key.label, key.index, f"needs at least one joint, got {spec}",
+            raise _key_error(key.label, key.where, f"needs at least one joint, got {spec}",
                              "chain")
         chain = usable[:int(spec)]
     elif isinstance(spec, str):
         try:
             top = sk.joint_index(spec)
         except MotionError as err:
-            raise _key_error(key.label, key.index, err.message, "chain") from None
+            raise _key_error(key.label, key.where, err.message, "chain") from None
         if top not in ancestors:
-            raise _key_error(key.label, key.index, f"{spec!r} is not above "
+            raise _key_error(key.label, key.where, f"{spec!r} is not above "
                                                    f"{sk.names[key.joint]!r}", "chain")
         chain = [a for a in usable if ancestors.index(a) <= ancestors.index(top)]
     else:
-        raise _key_error(key.label, key.index, f"expected a joint count or an ancestor's name, "
+        raise _key_error(key.label, key.where, f"expected a joint count or an ancestor's name, "
                                                f"got {spec!r}", "chain")
     if not chain:
-        raise _key_error(key.label, key.index, f"no joint above {sk.names[key.joint]!r} can "
+        raise _key_error(key.label, key.where, f"no joint above {sk.names[key.joint]!r} can "
                                                "move it (IK needs ancestors with three rotation "
                                                "channels)", "world_position")
     return tuple(sorted(chain))
@@ -675,19 +412,18 @@ class WarpResult:
         }
 
 
-def warp(motion: Motion, keys: Any = None, *, time_keys: Any = None, ease: float | None = None,
+def warp(motion: Motion, keys: WarpKeys | None = None, *,
+         time_keys: NDArray[np.float64] | None = None, ease: float | None = None,
          hold: bool | None = None) -> WarpResult:
     """Warp a motion to keyframe constraints, after an optional time warp.
 
     Parameters
     ----------
     motion : Motion
-    keys : list or mapping, optional
-        A list of keys, each a mapping ``{frame: F | time: SECONDS, joint: NAME,
-        world_position | world_offset | rotate_deg | position: [x, y, z]}`` (optionally
-        ``ease: SECONDS`` for that key and, for world keys, ``chain: N | ANCESTOR``), or a
-        string in the :func:`parse_key` syntax; or a whole keys document ``{ease, hold,
-        keys, time_keys}``, whose settings apply unless given here.
+    keys : WarpKeys, optional
+        The keys (:func:`mocapcli.ops.keys.parse_keys` makes them from a keys document
+        or command-line strings), and the settings their document asks for, which
+        apply unless given here. Each key is one of:
 
         * ``world_position``: where the joint should be (world, file units); solved by
           IK on the ``chain`` (default: the two nearest ancestors that can move it).
@@ -697,7 +433,7 @@ def warp(motion: Motion, keys: Any = None, *, time_keys: Any = None, ease: float
           degrees, applied after the joint's own rotation at that frame.
         * ``position``: the joint's local translation at that frame (the root's is its
           world position); ``null`` components are left free.
-    time_keys : optional
+    time_keys : (n, 2) ndarray, optional
         ``(output_time, source_time)`` seconds (see :func:`time_warp`); applied first.
     ease : float, optional
         Seconds each key fades in and out over (default :data:`DEFAULT_EASE`).
@@ -717,7 +453,7 @@ def warp(motion: Motion, keys: Any = None, *, time_keys: Any = None, ease: float
         outside the clip, two keys on the same joint, channel and frame, a world target
         out of reach.
     """
-    doc = _read_document(keys)
+    doc = keys if keys is not None else WarpKeys()
     if ease is not None and hold:
         raise SpecError("give either ease or hold, not both")
     if hold is None:
@@ -732,7 +468,7 @@ def warp(motion: Motion, keys: Any = None, *, time_keys: Any = None, ease: float
     tw_report = None
     if time_keys is not None:
         motion, tw_report = time_warp(motion, time_keys)
-    resolved = [_resolve_key(i, label, raw, motion) for i, (label, raw) in enumerate(doc.keys)]
+    resolved = [_resolve_key(i, k, motion) for i, k in enumerate(doc.keys)]
     if not resolved:
         return WarpResult(motion, (), None if hold else ease, hold, tw_report)
     out, per_key = _apply(motion, resolved, ease, hold)
@@ -756,7 +492,7 @@ def _apply(motion: Motion, keys: list[_Key], ease: float, hold: bool,
             other = slot[frame][2]
             what = ("rotation" if channel[0] == "rot"
                     else f"{'XYZ'[channel[2]]} translation")
-            raise _key_error(key.label, key.index,
+            raise _key_error(key.label, key.where,
                              f"{other.label} and {key.label} both set the {what} of "
                              f"{sk.names[channel[1]]!r} at frame {frame}", key.kind)
         slot[frame] = (value, key.ease if key.ease is not None else ease, key)
@@ -782,7 +518,7 @@ def _apply(motion: Motion, keys: list[_Key], ease: float, hold: bool,
         seen: dict[int, _Key] = {}
         for key in group:
             if key.joint in seen:
-                raise _key_error(key.label, key.index, f"{seen[key.joint].label} and {key.label} "
+                raise _key_error(key.label, key.where, f"{seen[key.joint].label} and {key.label} "
                                                        f"both set the world position of "
                                                        f"{sk.names[key.joint]!r} at frame {f}",
                                  key.kind)
@@ -792,7 +528,7 @@ def _apply(motion: Motion, keys: list[_Key], ease: float, hold: bool,
                 for c in range(3):
                     other = explicit.get(("pos", body, c), {}).get(f)
                     if other is not None:
-                        raise _key_error(key.label, key.index,
+                        raise _key_error(key.label, key.where,
                                          f"{other[2].label} and {key.label} both set the "
                                          f"translation of {sk.names[body]!r} at frame {f}",
                                          key.kind)
@@ -801,7 +537,7 @@ def _apply(motion: Motion, keys: list[_Key], ease: float, hold: bool,
             for c in key.chain_joints:
                 other = explicit.get(("rot", c), {}).get(f)
                 if other is not None:
-                    raise _key_error(key.label, key.index,
+                    raise _key_error(key.label, key.where,
                                      f"{other[2].label} rotates {sk.names[c]!r} at frame {f}, "
                                      f"which the IK chain of {key.label} also moves; key the "
                                      "rotation at another frame or shorten the chain", key.kind)
@@ -860,7 +596,7 @@ def _apply(motion: Motion, keys: list[_Key], ease: float, hold: bool,
             for key, miss in zip(group, res, strict=True):
                 key.ik_iterations += iters
                 if miss > 1e3 * _IK_RTOL * scale:
-                    raise _key_error(key.label, key.index,
+                    raise _key_error(key.label, key.where,
                                      f"target is out of reach of {sk.names[key.joint]!r} by "
                                      f"{miss:.4g} units with chain "
                                      f"{', '.join(sk.names[c] for c in key.chain_joints)} "
@@ -1007,3 +743,34 @@ def _check_keys(result: Motion, source: Motion, keys: list[_Key], sk: Skeleton, 
             entry["window_s"] = [f * result.frame_time - e, f * result.frame_time + e]
         out.append(entry)
     return out
+
+
+OPERATIONS = (
+    Operation("warp", warp, (
+        motion_param(),
+        Param("keys", "data", None, "keyframe constraints: a list of {frame | time, joint, "
+              "world_position | world_offset | rotate_deg | position, ease, chain} or "
+              "command-line keys, or a keys document {ease, hold, time_keys, keys}",
+              parse=parse_keys, multiple=True, flag="--key", file_flag="--keys",
+              metavar="JOINT@WHEN:KIND=X,Y,Z",
+              cli_help="WHEN is a frame (100) or seconds (1.5s); KIND world (where the joint "
+                       "should be, world coordinates, solved by IK), move (world offset from "
+                       "where it is, solved by IK), rot (local rotation offset, intrinsic XYZ "
+                       "degrees) or pos (local translation; _ leaves a component free). "
+                       "Optional :ease=SECONDS and, for world/move, :chain=N (joints above it "
+                       f"IK may turn, default {DEFAULT_CHAIN}) or :chain=ANCESTOR. Repeatable; "
+                       "--key keys are added to a --keys file's keys, and options override "
+                       "its settings"),
+        Param("time_keys", "data", None, "time warp, applied before the keys: output time -> "
+              "source time pairs, strictly increasing (monotone PCHIP between keys; the map "
+              "starts at 0:0 unless the first key's output time is 0); the output ends at "
+              "the last output time", unit="s", parse=parse_time_keys, flag="--time",
+              metavar="OUT_T:SRC_T,..."),
+        Param("ease", "float", None, "seconds each key fades in and out over: frames farther "
+              f"than this from every key stay exactly as they were (default: the keys "
+              f"document's, else {DEFAULT_EASE})", unit="s", minimum=0, open_minimum=True),
+        Param("hold", "bool", None, "keep each channel's offset constant before its first "
+              "and after its last key instead of easing it to zero")),
+        "Motion warping to keyframe constraints (C2 exp-map offsets) after an optional time "
+        "warp."),
+)

@@ -21,15 +21,9 @@ Everything is checked before anything runs, and every problem is reported as
 ``SPEC:LINE: message`` with the line of the offending key or value
 (:class:`~mocapcli.errors.SpecError`).
 
-Safety. The text is read with PyYAML's pure-Python ``SafeLoader`` composer only:
-no Python tags, no custom tags, nothing executed or imported. Only the standard
-scalar, sequence and mapping tags are accepted (``!!python/...`` and ``!custom`` are
-errors). A spec is at most :data:`MAX_SPEC_BYTES`; anchors and aliases are allowed,
-but the document may expand to at most :data:`MAX_VALUES` values (an alias bomb stops
-while composing, before anything is built), nest at most :data:`MAX_DEPTH` deep and
-use at most :data:`MAX_ALIASES` aliases; an alias may not contain itself. Duplicate
-mapping keys are errors (YAML would silently keep the last). The only files a spec
-makes the tool read are the ones it names.
+Safety. The text is read by :mod:`mocapcli.io.yamlfile` (plain data only: no Python or
+custom tags, size, alias and depth limits, duplicate keys refused). The only files a
+spec makes the tool read are the ones it names.
 """
 
 from __future__ import annotations
@@ -39,24 +33,28 @@ import glob as globlib
 import hashlib
 import os
 import re
-import sys
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from difflib import get_close_matches
 from pathlib import Path
 from typing import Any
 
-import yaml
-from yaml.composer import Composer
-from yaml.constructor import SafeConstructor
-from yaml.events import AliasEvent
-from yaml.nodes import MappingNode, ScalarNode, SequenceNode
-from yaml.resolver import Resolver
-
 from mocapcli.errors import MocapError, SpecError
 from mocapcli.io import bvh
 from mocapcli.io.export import FORMATS
-from mocapcli.pipeline.steps import REFERENCE_KINDS, STEPS, Param, Step
+from mocapcli.io.yamlfile import (
+    MAX_ALIASES,
+    MAX_DEPTH,
+    MAX_VALUES,
+    MAX_YAML_BYTES,
+    Located,
+    compose,
+    decode,
+    load_yaml_data,
+    load_yaml_lines,
+    read_yaml_bytes,
+)
+from mocapcli.pipeline.steps import REFERENCE_KINDS, STEPS, Operation, Param
 
 __all__ = [
     "Spec", "Input", "StepCall", "Output", "Ref", "FileRef", "DataFile", "load_spec",
@@ -64,15 +62,8 @@ __all__ = [
     "MAX_DEPTH", "MAX_ALIASES", "SPEC_VERSION", "MANIFEST_NAME", "refs_in",
 ]
 
-#: Largest spec (or data file named by one) read, in bytes.
-MAX_SPEC_BYTES = 1 << 20
-#: Most values a document may expand to through aliases (a hand-written spec has a few
-#: hundred; inline data a few ten thousand).
-MAX_VALUES = 1_000_000
-#: Deepest nesting of collections.
-MAX_DEPTH = 64
-#: Most alias uses in one document.
-MAX_ALIASES = 1000
+#: Largest spec read, in bytes (the limit of every YAML file).
+MAX_SPEC_BYTES = MAX_YAML_BYTES
 SPEC_VERSION = 1
 #: The manifest written at the top of every output folder.
 MANIFEST_NAME = "manifest.json"
@@ -86,8 +77,6 @@ _NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_-]*$")
 _PARAM_NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 _REF_RE = re.compile(r"\$(?:\{([A-Za-z_][A-Za-z0-9_]*)\}|([A-Za-z_][A-Za-z0-9_]*)|(\$))")
 _GLOB_CHARS = re.compile(r"[*?\[]")
-_TAG = "tag:yaml.org,2002:"
-_SCALAR_TAGS = {_TAG + t for t in ("str", "int", "float", "bool", "null")}
 
 
 # --------------------------------------------------------------------------- results
@@ -145,7 +134,7 @@ class StepCall:
     line: int | None = None
 
     @property
-    def step(self) -> Step:
+    def step(self) -> Operation:
         return STEPS[self.op]
 
     def kwargs(self) -> dict[str, Any]:
@@ -222,268 +211,6 @@ class Spec:
         return replace(self, inputs=inputs)
 
 
-# --------------------------------------------------------------------- YAML, located
-
-@dataclass(eq=False)
-class _Item:
-    """A YAML value with where it came from.
-
-    ``value`` is a dict of str -> _Item, a list of _Item, or a scalar; ``text`` is a
-    scalar as written; ``line`` is the value's line, ``key_line`` the line of the key it
-    is under; ``origin`` is set (to ``--set KEY=VALUE``) for values from the command line.
-    """
-
-    value: Any
-    line: int | None
-    key_line: int | None = None
-    text: str | None = None
-    origin: str | None = None
-    via: str | None = None  # "$name" when the value came from a declared parameter
-    plain_scalar: bool = False  # written without quotes (YAML typed it)
-
-    @property
-    def kline(self) -> int | None:
-        return self.key_line if self.key_line is not None else self.line
-
-    def plain(self) -> Any:
-        """The value without locations (dicts, lists, scalars)."""
-        if isinstance(self.value, dict):
-            return {k: v.plain() for k, v in self.value.items()}
-        if isinstance(self.value, list):
-            return [v.plain() for v in self.value]
-        return self.value
-
-
-if getattr(yaml, "__with_libyaml__", False):
-    from yaml.cyaml import CParser
-
-    class _SafeBase(Composer, CParser, SafeConstructor, Resolver):
-        """libyaml's parser (C, fast) under PyYAML's Python composer, so the composing
-        below, with its counting, still runs; the safe constructor for scalars only."""
-
-        def __init__(self, stream: str) -> None:
-            CParser.__init__(self, stream)
-            Composer.__init__(self)
-            SafeConstructor.__init__(self)
-            Resolver.__init__(self)
-else:  # pragma: no cover - PyYAML built without libyaml
-    _SafeBase = yaml.SafeLoader
-
-
-class _Counting:
-    """Composing that counts what it builds, so alias bombs stop early (a mixin over
-    PyYAML's composer)."""
-
-    def _setup(self, source: str) -> None:
-        self.source = source
-        self._sizes: dict[int, int] = {}
-        self._depth = 0
-        self._aliases = 0
-
-    def _fail(self, message: str, mark) -> SpecError:
-        return SpecError(message, path=self.source, line=mark.line + 1 if mark else None)
-
-    def compose_node(self, parent, index):
-        if self.check_event(AliasEvent):
-            event = self.peek_event()
-            self._aliases += 1
-            if self._aliases > MAX_ALIASES:
-                raise self._fail(f"more than {MAX_ALIASES} aliases", event.start_mark)
-            node = super().compose_node(parent, index)
-            if id(node) not in self._sizes:
-                raise self._fail(f"alias *{event.anchor} refers to a collection that "
-                                 "contains it", event.start_mark)
-            return node
-        self._depth += 1
-        if self._depth > MAX_DEPTH:
-            raise self._fail(f"nested more than {MAX_DEPTH} levels deep",
-                             self.peek_event().start_mark)
-        node = super().compose_node(parent, index)
-        self._depth -= 1
-        if isinstance(node, ScalarNode):
-            size = 1
-        elif isinstance(node, SequenceNode):
-            size = 1 + sum(self._sizes[id(n)] for n in node.value)
-        else:
-            size = 1 + sum(self._sizes[id(k)] + self._sizes[id(v)] for k, v in node.value)
-        if size > MAX_VALUES:
-            raise self._fail(f"the document expands to more than {MAX_VALUES:,} values "
-                             "through aliases (an alias bomb?)", node.start_mark)
-        self._sizes[id(node)] = size
-        return node
-
-
-class _Loader(_Counting, _SafeBase):
-    def __init__(self, stream: str, source: str) -> None:
-        _SafeBase.__init__(self, stream)
-        self._setup(source)
-
-
-class _PyLoader(_Counting, yaml.SafeLoader):
-    """The same on PyYAML's pure-Python parser (used where libyaml is missing, and in
-    tests to check both read specs alike)."""
-
-    def __init__(self, stream: str, source: str) -> None:
-        yaml.SafeLoader.__init__(self, stream)
-        self._setup(source)
-
-
-def _read_limited(path: str, source: str | None = None) -> bytes:
-    try:
-        if path == "-":
-            data = sys.stdin.buffer.read(MAX_SPEC_BYTES + 1)
-        else:
-            with open(path, "rb") as fh:
-                data = fh.read(MAX_SPEC_BYTES + 1)
-    except FileNotFoundError:
-        raise SpecError("no such file", path=path) from None
-    except IsADirectoryError:
-        raise SpecError("is a directory, not a file", path=path) from None
-    except PermissionError:
-        raise SpecError("permission denied", path=path) from None
-    if len(data) > MAX_SPEC_BYTES:
-        raise SpecError(f"larger than {MAX_SPEC_BYTES // 1024} KiB; a spec or data file "
-                        "this big is refused", path=source or path)
-    return data
-
-
-def _decode(data: bytes, source: str) -> str:
-    try:
-        return data.decode("utf-8-sig")
-    except UnicodeDecodeError as err:
-        line = data[:err.start].count(b"\n") + 1
-        raise SpecError("not UTF-8 text", path=source, line=line) from None
-
-
-def _compose(text: str, source: str) -> _Item | None:
-    """Compose one YAML document into located items (None for an empty document)."""
-    loader = _Loader(text, source)
-    try:
-        node = loader.get_single_node()
-    except SpecError:
-        raise
-    except yaml.MarkedYAMLError as err:
-        mark = err.problem_mark or err.context_mark
-        what = err.problem or err.context or "invalid YAML"
-        if "expected a single document" in str(err.context):
-            what = "only one YAML document is allowed"
-        lines = text.splitlines()
-        if mark and mark.line < len(lines) and "${" in lines[mark.line] and "{" in \
-                lines[mark.line].split("${")[0]:
-            what += ' (inside { } write $name, or quote it: "${name}")'
-        raise SpecError(f"YAML: {what}", path=source,
-                        line=mark.line + 1 if mark else None) from None
-    except yaml.YAMLError as err:
-        raise SpecError(f"YAML: {err}", path=source) from None
-    finally:
-        loader.dispose()
-    if node is None:
-        return None
-    return _convert(node, loader, source, None, set())
-
-
-def _convert(node, loader: _Loader, source: str, key_line: int | None,
-             active: set[int]) -> _Item:
-    line = node.start_mark.line + 1
-    if isinstance(node, ScalarNode):
-        tag = node.tag
-        if tag == _TAG + "timestamp":
-            value: Any = node.value  # dates mean nothing here: keep the text
-        elif tag in _SCALAR_TAGS:
-            try:
-                value = loader.construct_object(node, deep=True)
-            except yaml.YAMLError as err:
-                raise SpecError(f"YAML: {getattr(err, 'problem', err)}", path=source,
-                                line=line) from None
-        else:
-            raise SpecError(f"YAML tag {_show_tag(tag)} is not allowed: specs hold plain "
-                            "data (strings, numbers, booleans, null, lists, mappings)",
-                            path=source, line=line)
-        return _Item(value, line, key_line, text=node.value, plain_scalar=not node.style)
-    if node.tag not in (_TAG + "seq", _TAG + "map"):
-        raise SpecError(f"YAML tag {_show_tag(node.tag)} is not allowed: specs hold plain "
-                        "data", path=source, line=line)
-    if id(node) in active:  # pragma: no cover - the composer already refuses this
-        raise SpecError("an alias contains itself", path=source, line=line)
-    active.add(id(node))
-    try:
-        if isinstance(node, SequenceNode):
-            return _Item([_convert(n, loader, source, None, active) for n in node.value],
-                         line, key_line)
-        out: dict[str, _Item] = {}
-        merged: dict[str, _Item] = {}
-        for knode, vnode in node.value:
-            kline = knode.start_mark.line + 1
-            if isinstance(knode, ScalarNode) and knode.tag == _TAG + "merge":
-                for src in _merge_sources(vnode, loader, source, active):
-                    for k, v in src.value.items():
-                        merged.setdefault(k, v)
-                continue
-            if not isinstance(knode, ScalarNode) or knode.tag not in _SCALAR_TAGS:
-                raise SpecError("mapping keys must be plain strings", path=source, line=kline)
-            key = knode.value
-            if key in out:
-                raise SpecError(f"duplicate key {key!r} (first on line {out[key].kline})",
-                                path=source, line=kline)
-            out[key] = _convert(vnode, loader, source, kline, active)
-        for k, v in merged.items():
-            out.setdefault(k, v)
-        return _Item(out, line, key_line)
-    finally:
-        active.discard(id(node))
-
-
-def _merge_sources(vnode, loader, source, active) -> list[_Item]:
-    nodes = vnode.value if isinstance(vnode, SequenceNode) else [vnode]
-    items = []
-    for n in nodes:
-        if not isinstance(n, MappingNode):
-            raise SpecError("a merge key (<<) takes a mapping or a list of mappings",
-                            path=source, line=n.start_mark.line + 1)
-        items.append(_convert(n, loader, source, None, active))
-    return items
-
-
-def _show_tag(tag: str) -> str:
-    return "!!" + tag[len(_TAG):] if tag.startswith(_TAG) else tag
-
-
-def load_yaml_data(path: str, *, source: str | None = None) -> tuple[Any, str]:
-    """Plain data and sha256 of a YAML file, read with the spec's safety limits."""
-    name = source or path
-    data = _read_limited(path, name)
-    item = _compose(_decode(data, name), name)
-    return (None if item is None else item.plain()), hashlib.sha256(data).hexdigest()
-
-
-def load_yaml_lines(path: str, *, root: str = "") -> tuple[Any, dict[str, int]]:
-    """Plain data of a YAML file and the line of every key path in it, read like a spec
-    (size limit, alias limits, duplicate keys refused, plain data only): the one YAML
-    reader for the files commands take (keys, edits, joint maps).
-
-    Key paths are ``root`` followed by ``.key`` and ``[index]`` parts
-    (``edit.footprints[0].index``); a mapping entry is at its key's line, a list item at
-    its own.
-    """
-    item = _compose(_decode(_read_limited(path), path), path)
-    lines: dict[str, int] = {}
-
-    def walk(node: _Item, prefix: str) -> None:
-        if isinstance(node.value, dict):
-            for key, sub in node.value.items():
-                lines[f"{prefix}.{key}"] = sub.kline
-                walk(sub, f"{prefix}.{key}")
-        elif isinstance(node.value, list):
-            for i, sub in enumerate(node.value):
-                lines[f"{prefix}[{i}]"] = sub.line
-                walk(sub, f"{prefix}[{i}]")
-
-    if item is None:
-        return None, lines
-    walk(item, root)
-    return item.plain(), lines
-
-
 # ------------------------------------------------------------------------ validation
 
 class _Checker:
@@ -496,8 +223,8 @@ class _Checker:
         self.view_all = view
         self.each_input = each_input
 
-    def error(self, at: _Item | int | None, message: str, *, key: bool = False) -> SpecError:
-        if isinstance(at, _Item):
+    def error(self, at: Located | int | None, message: str, *, key: bool = False) -> SpecError:
+        if isinstance(at, Located):
             if at.origin is not None:
                 return SpecError(f"{at.origin}: {message}", path=self.source)
             if at.via is not None:
@@ -508,37 +235,37 @@ class _Checker:
         return SpecError(message, path=self.source, line=line)
 
     # ---------------------------------------------------------------- basic shapes
-    def mapping(self, item: _Item, what: str) -> dict[str, _Item]:
+    def mapping(self, item: Located, what: str) -> dict[str, Located]:
         if not isinstance(item.value, dict):
             raise self.error(item, f"{what} must be a mapping, got {_kind(item)}")
         return item.value
 
-    def text(self, item: _Item, what: str) -> str:
+    def text(self, item: Located, what: str) -> str:
         if isinstance(item.value, (dict, list)) or item.value is None:
             raise self.error(item, f"{what} must be a string, got {_kind(item)}")
         return item.text if item.text is not None else str(item.value)
 
-    def name(self, item: _Item, what: str) -> str:
+    def name(self, item: Located, what: str) -> str:
         value = self.text(item, what)
         if not _NAME_RE.match(value):
             raise self.error(item, f"{what} {value!r} must start with a letter or _ and hold "
                              "only letters, digits, _ and -")
         return value
 
-    def unknown_keys(self, items: dict[str, _Item], allowed: Sequence[str], where: str) -> None:
+    def unknown_keys(self, items: dict[str, Located], allowed: Sequence[str], where: str) -> None:
         for key, item in items.items():
             if key not in allowed:
                 raise self.error(item, f"unknown key {key!r} in {where}{_suggest(key, allowed)}"
                                  f"; allowed: {', '.join(allowed)}", key=True)
 
-    def relpath(self, item: _Item, what: str) -> str:
+    def relpath(self, item: Located, what: str) -> str:
         value = self.text(item, what)
         if not value.strip():
             raise self.error(item, f"{what} is empty")
         return value
 
     # --------------------------------------------------------------------- sections
-    def check(self, root: _Item | None, data: bytes, overrides: Sequence[str]) -> Spec:
+    def check(self, root: Located | None, data: bytes, overrides: Sequence[str]) -> Spec:
         if root is None:
             raise self.error(1, "empty spec: expected a mapping with version, inputs, steps "
                              "and outputs")
@@ -576,7 +303,7 @@ class _Checker:
             output_dir=output_dir, overrides=tuple(overrides), files=tuple(self.files),
             data_files=tuple(self.data_files))
 
-    def params(self, item: _Item | None) -> dict[str, _Item]:
+    def params(self, item: Located | None) -> dict[str, Located]:
         if item is None or item.value is None:
             return {}
         params = self.mapping(item, "params")
@@ -589,9 +316,9 @@ class _Checker:
                                  "parameters")
         return params
 
-    def inputs(self, item: _Item | None, root: _Item) -> dict[str, Input]:
+    def inputs(self, item: Located | None, root: Located) -> dict[str, Input]:
         if item is None or item.value is None:
-            items: dict[str, _Item] = {}
+            items: dict[str, Located] = {}
         else:
             items = self.mapping(item, "inputs")
         each = self.each_input
@@ -603,7 +330,7 @@ class _Checker:
                                ": the spec has no inputs"), path=self.source)
         found: dict[str, Input] = {}
         for key, value in items.items():
-            self.name(_Item(key, value.kline, origin=value.origin), "input name")
+            self.name(Located(key, value.kline, origin=value.origin), "input name")
             nonroot, is_glob = "replace", False
             if key == each and value.value is None:
                 # A placeholder: --each gives the files.
@@ -644,14 +371,14 @@ class _Checker:
             found[key] = Input(key, _rel(path, self.base_dir), nonroot, False, (), where.line)
         return found
 
-    def steps(self, item: _Item | None, inputs: dict[str, Input],
-              root: _Item) -> list[tuple[StepCall, _Item]]:
+    def steps(self, item: Located | None, inputs: dict[str, Input],
+              root: Located) -> list[tuple[StepCall, Located]]:
         if item is None or item.value is None:
             return []
         if not isinstance(item.value, list):
             raise self.error(item, f"steps must be a list, got {_kind(item)}")
-        raw: list[tuple[str, Step, _Item, dict[str, _Item]]] = []
-        ids: dict[str, _Item] = {}
+        raw: list[tuple[str, Operation, Located, dict[str, Located]]] = []
+        ids: dict[str, Located] = {}
         for entry in item.value:
             fields = self.mapping(entry, "a step")
             self.unknown_keys(fields, _STEP_KEYS, "a step")
@@ -712,7 +439,7 @@ class _Checker:
                 last_motion = sid
         return calls
 
-    def param(self, p: Param, item: _Item, where: str, sid: str, names: set[str],
+    def param(self, p: Param, item: Located, where: str, sid: str, names: set[str],
               producers: dict[str, str]) -> Any:
         what = f"{where}: {p.name}"
         if item.value is None:
@@ -723,7 +450,7 @@ class _Checker:
         if kind in REFERENCE_KINDS:
             return self.reference(p, item, what, sid, names, producers)
         if kind == "data":
-            if isinstance(item.value, (dict, list)):
+            if not _names_data_file(p, item):
                 value = item.plain()
                 self.check_data(p, value, item, what)
                 return value
@@ -733,7 +460,7 @@ class _Checker:
                 raise self.error(item, f"{what}: no such file {path!r}")
             rel = _rel(path, self.base_dir)
             value, sha = load_yaml_data(str(full), source=rel)
-            self.check_data(p, value, item, f"{what} ({rel})")
+            self.check_data(p, value, item, f"{what} ({rel})", located=False)
             data = DataFile(rel, sha, value)
             self.data_files.append(data)
             return data
@@ -744,17 +471,19 @@ class _Checker:
             return tuple(self.scalar(p, scalar, v, what) for v in item.value)
         return self.scalar(p, kind, item, what)
 
-    def check_data(self, p: Param, value: Any, item: _Item, what: str) -> None:
-        """Run the parameter's own validator, so a bad edit or keys document is reported
-        at its spec line before anything runs."""
-        if p.check is None:
-            return
+    def check_data(self, p: Param, value: Any, item: Located, what: str, *,
+                   located: bool = True) -> None:
+        """Parse the value as the operation will, so a bad edit, keys document, map or
+        pin is reported before anything runs: at the line of the key the error names
+        when the value is inline (``located``), else at the parameter's line."""
+        assert p.parse is not None
         try:
-            p.check(copy.deepcopy(value))
+            p.parse(copy.deepcopy(value))
         except MocapError as err:
-            raise self.error(item, f"{what}: {err.message}") from None
+            at = item.find(err.key) if located and err.key else None
+            raise self.error(at or item, f"{what}: {err.message}") from None
 
-    def scalar(self, p: Param, kind: str, item: _Item, what: str) -> Any:
+    def scalar(self, p: Param, kind: str, item: Located, what: str) -> Any:
         v = item.value
         if isinstance(v, (dict, list)):
             raise self.error(item, f"{what} must be {_article(kind)}, got {_kind(item)}")
@@ -783,16 +512,16 @@ class _Checker:
             raise self.error(item, f"{what} must be at most {p.maximum:g}, got {v!r}")
         return v
 
-    def choice(self, item: _Item, what: str, choices: Sequence[str]) -> str:
+    def choice(self, item: Located, what: str, choices: Sequence[str]) -> str:
         value = self.text(item, what) if item.value is not None else None
         for c in choices:
             if value is not None and value.lower() == c.lower():
                 return c
         raise self.error(item, f"{what} must be one of {', '.join(choices)}, got {_show(item)}")
 
-    def reference(self, p: Param, item: _Item, what: str, sid: str, names: set[str],
+    def reference(self, p: Param, item: Located, what: str, sid: str, names: set[str],
                   producers: dict[str, str]) -> Any:
-        def one(it: _Item, allow_files: bool, many: bool) -> list[Ref | FileRef]:
+        def one(it: Located, allow_files: bool, many: bool) -> list[Ref | FileRef]:
             value = self.text(it, what)
             if value in names:
                 if value == sid:
@@ -833,8 +562,8 @@ class _Checker:
             raise self.error(item, f"{what} needs at least one motion")
         return tuple(refs)
 
-    def outputs(self, item: _Item | None, inputs: dict[str, Input],
-                steps: list[tuple[StepCall, _Item]], root: _Item) -> tuple[Output, ...]:
+    def outputs(self, item: Located | None, inputs: dict[str, Input],
+                steps: list[tuple[StepCall, Located]], root: Located) -> tuple[Output, ...]:
         if item is None or not isinstance(item.value, dict) or not item.value:
             if item is not None and item.value is not None and not isinstance(item.value, dict):
                 raise self.error(item, f"outputs must be a mapping, got {_kind(item)}")
@@ -842,10 +571,10 @@ class _Checker:
                              "no outputs: name at least one (outputs: {NAME: PATH})")
         producers = {c.id: c.step.produces for c, _ in steps}
         outputs: list[Output] = []
-        taken: dict[str, tuple[str, _Item]] = {MANIFEST_NAME: ("the manifest", item)}
+        taken: dict[str, tuple[str, Located]] = {MANIFEST_NAME: ("the manifest", item)}
         for key, value in item.value.items():
-            self.name(_Item(key, value.kline, origin=value.origin), "output name")
-            fields: dict[str, _Item] = {}
+            self.name(Located(key, value.kline, origin=value.origin), "output name")
+            fields: dict[str, Located] = {}
             if isinstance(value.value, dict):
                 fields = value.value
                 self.unknown_keys(fields, _OUTPUT_KEYS, f"output {key!r}")
@@ -926,7 +655,7 @@ class _Checker:
                                      f"{folder!r} to be a folder, but {other} writes that file")
         return tuple(outputs)
 
-    def _output_path(self, item: _Item, what: str) -> str:
+    def _output_path(self, item: Located, what: str) -> str:
         value = self.relpath(item, f"{what}: path")
         if "\\" in value:
             raise self.error(item, f"{what}: write paths with / (got {value!r})")
@@ -938,8 +667,8 @@ class _Checker:
             raise self.error(item, f"{what}: path {value!r} leaves the output folder")
         return norm
 
-    def _claim(self, path: str, what: str, item: _Item,
-               taken: dict[str, tuple[str, _Item]]) -> None:
+    def _claim(self, path: str, what: str, item: Located,
+               taken: dict[str, tuple[str, Located]]) -> None:
         # Case-folded: the same spec must write the same files on case-insensitive disks.
         key = path.casefold()
         for other_path, (other, other_item) in taken.items():
@@ -950,7 +679,7 @@ class _Checker:
                                  f"{other}{line}")
         taken[path] = (what, item)
 
-    def order(self, steps: list[tuple[StepCall, _Item]],
+    def order(self, steps: list[tuple[StepCall, Located]],
               inputs: dict[str, Input]) -> tuple[StepCall, ...]:
         """Topological order, keeping the written order where references allow
         (iterative depth-first search, so long specs cannot exhaust the stack)."""
@@ -990,7 +719,7 @@ def _show_cycle(names: list[str]) -> str:
     return " -> ".join(names[:4] + ["..."] + names[-4:]) + f" ({len(names) - 1} steps)"
 
 
-def _reference_item(entry: _Item, name: str) -> _Item | None:
+def _reference_item(entry: Located, name: str) -> Located | None:
     args = entry.value.get("with")
     if args is None or not isinstance(args.value, dict):
         return None
@@ -1004,7 +733,7 @@ def _reference_item(entry: _Item, name: str) -> _Item | None:
 
 # ------------------------------------------------------------------- substitutions
 
-def _has_refs(item: _Item) -> bool:
+def _has_refs(item: Located) -> bool:
     if isinstance(item.value, dict):
         return any(_has_refs(v) for v in item.value.values())
     if isinstance(item.value, list):
@@ -1012,13 +741,13 @@ def _has_refs(item: _Item) -> bool:
     return isinstance(item.value, str) and item.text is not None and "$" in item.text
 
 
-def _substitute_all(top: dict[str, _Item], params: dict[str, _Item], checker: _Checker) -> None:
+def _substitute_all(top: dict[str, Located], params: dict[str, Located], checker: _Checker) -> None:
     for key in ("inputs", "steps", "outputs", "output_dir"):
         if key in top:
             top[key] = _substitute(top[key], params, checker)
 
 
-def _substitute(item: _Item, params: dict[str, _Item], checker: _Checker) -> _Item:
+def _substitute(item: Located, params: dict[str, Located], checker: _Checker) -> Located:
     if isinstance(item.value, dict):
         item.value = {k: _substitute(v, params, checker) for k, v in item.value.items()}
         return item
@@ -1032,7 +761,7 @@ def _substitute(item: _Item, params: dict[str, _Item], checker: _Checker) -> _It
     if whole and not whole.group(3):
         name = whole.group(1) or whole.group(2)
         param = _param(name, params, item, checker)
-        return _Item(param.value, item.line, item.key_line, param.text,
+        return Located(param.value, item.line, item.key_line, param.text,
                      origin=param.origin if param.origin else item.origin,
                      via=f"${name}", plain_scalar=param.plain_scalar)
 
@@ -1056,10 +785,10 @@ def _substitute(item: _Item, params: dict[str, _Item], checker: _Checker) -> _It
         raise checker.error(item, f"stray $ in {text!r}: write $name or ${{name}} for a "
                             "parameter, $$ for a dollar sign")
     new = "".join(pieces) + text[pos:]
-    return _Item(new, item.line, item.key_line, new, origin=item.origin)
+    return Located(new, item.line, item.key_line, new, origin=item.origin)
 
 
-def _param(name: str, params: dict[str, _Item], item: _Item, checker: _Checker) -> _Item:
+def _param(name: str, params: dict[str, Located], item: Located, checker: _Checker) -> Located:
     if name not in params:
         raise checker.error(item, f"undefined parameter ${name}{_suggest(name, list(params))}; "
                             + (f"declared: {', '.join(params)}" if params else
@@ -1069,7 +798,7 @@ def _param(name: str, params: dict[str, _Item], item: _Item, checker: _Checker) 
 
 # ------------------------------------------------------------------------- overrides
 
-def _apply_override(root: _Item, override: str, source: str) -> None:
+def _apply_override(root: Located, override: str, source: str) -> None:
     origin = f"--set {override}"
     if "=" not in override:
         raise SpecError(f"{origin}: expected KEY=VALUE (e.g. steps.half.with.s=0.7)",
@@ -1079,11 +808,11 @@ def _apply_override(root: _Item, override: str, source: str) -> None:
     if not all(parts):
         raise SpecError(f"{origin}: bad key {key!r}", path=source)
     try:
-        value = _compose(text, origin) if text.strip() else None
+        value = compose(text, origin) if text.strip() else None
     except SpecError as err:
         raise SpecError(f"{origin}: {err.message}", path=source) from None
     if value is None:
-        value = _Item(None, None, text=text)
+        value = Located(None, None, text=text)
     _relocate(value, origin)
     if not isinstance(root.value, dict):
         raise SpecError("a spec must be a mapping", path=source, line=root.line)
@@ -1110,7 +839,7 @@ def _apply_override(root: _Item, override: str, source: str) -> None:
             raise SpecError(f"{origin}: {here!r} is not a mapping", path=source)
         child = node.value.get(part)
         if child is None or child.value is None:
-            child = _Item({}, None, origin=origin)
+            child = Located({}, None, origin=origin)
             node.value[part] = child
         node = child
     last = parts[-1]
@@ -1122,7 +851,7 @@ def _apply_override(root: _Item, override: str, source: str) -> None:
     node.value[last] = value
 
 
-def _step_by_id(steps: _Item, sid: str, origin: str, source: str) -> _Item:
+def _step_by_id(steps: Located, sid: str, origin: str, source: str) -> Located:
     ids = []
     for entry in steps.value:
         if isinstance(entry.value, dict) and "id" in entry.value:
@@ -1133,7 +862,7 @@ def _step_by_id(steps: _Item, sid: str, origin: str, source: str) -> _Item:
                     + (f"; steps: {', '.join(ids)}" if ids else ""), path=source)
 
 
-def _relocate(item: _Item, origin: str) -> None:
+def _relocate(item: Located, origin: str) -> None:
     item.origin, item.line, item.key_line = origin, None, None
     if isinstance(item.value, dict):
         for v in item.value.values():
@@ -1163,7 +892,7 @@ def parse_spec(data: bytes | str, *, source: str = "<spec>", base_dir: str | os.
         raise SpecError(f"larger than {MAX_SPEC_BYTES // 1024} KiB; a spec this big is refused",
                         path=source)
     base = os.path.abspath(base_dir)
-    root = _compose(_decode(raw, source), source)
+    root = compose(decode(raw, source), source)
     if root is not None:
         for override in overrides:
             _apply_override(root, override, source)
@@ -1174,7 +903,7 @@ def load_spec(path: str, overrides: Sequence[str] = (), *, view: bool = False,
               each_input: str | bool | None = None) -> Spec:
     """Read and validate the spec file at ``path`` (``"-"``: standard input, paths
     relative to the current folder)."""
-    data = _read_limited(path)
+    data = read_yaml_bytes(path)
     base = os.getcwd() if path == "-" else os.path.dirname(os.path.abspath(path))
     return parse_spec(data, source=path, base_dir=base, overrides=overrides, view=view,
                       each_input=each_input)
@@ -1203,6 +932,13 @@ def _glob(base_dir: str, pattern: str) -> tuple[str, ...]:
     return tuple(_rel(p, base_dir) for p in found)
 
 
+def _names_data_file(p: Param, item: Located) -> bool:
+    """Whether a data parameter's value is the path of a YAML file (a string ending in
+    .yaml or .yml, for parameters that take files) rather than the value itself."""
+    return (p.file_flag is not None and isinstance(item.value, str)
+            and item.value.lower().endswith((".yaml", ".yml")))
+
+
 def _looks_like_path(value: str) -> bool:
     return "/" in value or value.lower().endswith(".bvh") or bool(_GLOB_CHARS.search(value))
 
@@ -1214,7 +950,7 @@ def _float_text(text: str) -> Any:
         return text
 
 
-def _kind(item: _Item) -> str:
+def _kind(item: Located) -> str:
     v = item.value
     if isinstance(v, dict):
         return "a mapping"
@@ -1229,7 +965,7 @@ def _kind(item: _Item) -> str:
     return "a string"
 
 
-def _show(item: _Item) -> str:
+def _show(item: Located) -> str:
     if isinstance(item.value, (dict, list)) or item.text is None:
         return _kind(item)
     return repr(item.text) if isinstance(item.value, str) else item.text

@@ -14,6 +14,7 @@ from strategies import read_cached
 from mocapcli.cli import main
 from mocapcli.core import quat
 from mocapcli.core.kinematics import world_positions
+from mocapcli.core.values import FrameRange
 from mocapcli.io import export
 from mocapcli.io.bvh import parse_bvh, read_bvh
 from mocapcli.ops import transform
@@ -78,8 +79,8 @@ def test_edits(real_data, tmp_path):
            "--mirror", "z", "--rotation-order", "xyz"))
     with np.load(out) as npz:
         z = dict(npz)
-    expected = transform.convert(m, trim="1:241", fps=60.0, scale_factor=0.05, mirror_axis="z",
-                                 order="XYZ")
+    expected = transform.convert(m, trim=FrameRange(1, 241), fps=60.0, scale_factor=0.05,
+                                 mirror_axis="z", order="XYZ")
     assert np.array_equal(z["rotations"], expected.rotations)
     assert np.array_equal(z["translations"], expected.translations)
     assert float(z["frame_time"]) == 1 / 60

@@ -11,7 +11,8 @@ from strategies import read_cached
 from mocapcli.core import quat
 from mocapcli.core.kinematics import world_positions
 from mocapcli.core.motion import Motion
-from mocapcli.errors import MotionError
+from mocapcli.core.values import parse_frame_range
+from mocapcli.errors import MocapError, MotionError
 from mocapcli.ops import timing
 
 MAX_FREQ_HZ = 1.0
@@ -42,7 +43,7 @@ def smooth_motion(n_frames=241, fps=120.0, seed=11) -> Motion:
     ("0:50", (0, 50)), ("49:50", (49, 50)),
 ])
 def test_parse_frame_range(text, expected):
-    assert timing.parse_frame_range(text, 50) == expected
+    assert parse_frame_range(text).resolve(50) == expected
 
 
 @pytest.mark.parametrize("text, message", [
@@ -51,8 +52,8 @@ def test_parse_frame_range(text, expected):
     ("-51:", "outside"), ("60:", "outside"), ("1:2:3", "integers"),
 ])
 def test_parse_frame_range_errors(text, message):
-    with pytest.raises(MotionError, match=message):
-        timing.parse_frame_range(text, 50)
+    with pytest.raises(MocapError, match=message):
+        parse_frame_range(text).resolve(50)
 
 
 def test_trim():

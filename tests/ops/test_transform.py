@@ -11,6 +11,7 @@ from strategies import read_cached
 from mocapcli.core import quat
 from mocapcli.core.kinematics import world_positions, world_rotations
 from mocapcli.core.naming import mirror_pairs
+from mocapcli.core.values import FrameRange
 from mocapcli.errors import MotionError
 from mocapcli.io.bvh import format_bvh, parse_bvh
 from mocapcli.ops import timing, transform
@@ -142,7 +143,7 @@ def test_mirror_refuses_inconsistent_pairs():
 
 def test_convert_applies_edits_in_order(real_data):
     m = read_cached(real_file(real_data, "pybvh/cmu_12_01_walk.bvh"))
-    out = transform.convert(m, trim="1:241", fps=30.0, scale_factor=2.0, mirror_axis="x",
+    out = transform.convert(m, trim=FrameRange(1, 241), fps=30.0, scale_factor=2.0, mirror_axis="x",
                             order="ZXY")
     # 240 frames of 0.0083333 s last 1.99999 s: 60 frames at 30 fps (not 61)
     assert out.n_frames == 60 and out.frame_time == 1 / 30

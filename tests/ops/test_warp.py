@@ -12,7 +12,8 @@ from mocapcli.core.kinematics import world_positions
 from mocapcli.errors import MotionError, SpecError
 from mocapcli.io.bvh import read_bvh
 from mocapcli.ops import timing
-from mocapcli.ops.warp import offset_spline, parse_key, parse_time_keys, time_warp, warp
+from mocapcli.ops.keys import parse_key, parse_keys, parse_time_keys
+from mocapcli.ops.warp import offset_spline, time_warp, warp
 
 #: The issue's promise for every key (radians / file length units).
 KEY_TOL = 1e-6
@@ -27,17 +28,32 @@ def _offset_rotvec(out, src, j):
 
 # --------------------------------------------------------------------- parsing keys
 
+def _fields(key):
+    """The key as (joint, frame, time, kind, value with NaN as None, ease, chain)."""
+    value = [None if v != v else v for v in key.value]
+    return key.joint, key.frame, key.time, key.kind, value, key.ease, key.chain
+
+
 def test_parse_key_forms():
-    assert parse_key("RightHand@100:world=10,150,20") == {
-        "joint": "RightHand", "frame": 100, "world_position": [10.0, 150.0, 20.0]}
-    assert parse_key("LeftForeArm@40:rot=0,30,0:ease=0.25") == {
-        "joint": "LeftForeArm", "frame": 40, "rotate_deg": [0.0, 30.0, 0.0], "ease": 0.25}
-    assert parse_key("Hips@1.5s:pos=_,95,") == {
-        "joint": "Hips", "time": 1.5, "position": [None, 95.0, None]}
-    assert parse_key("mixamorig:RightHand@3:world=1,2,3:chain=RightShoulder")["joint"] == \
+    assert _fields(parse_key("RightHand@100:world=10,150,20")) == (
+        "RightHand", 100, None, "world_position", [10.0, 150.0, 20.0], None, None)
+    assert _fields(parse_key("LeftForeArm@40:rot=0,30,0:ease=0.25")) == (
+        "LeftForeArm", 40, None, "rotate_deg", [0.0, 30.0, 0.0], 0.25, None)
+    assert _fields(parse_key("Hips@1.5s:pos=_,95,")) == (
+        "Hips", None, 1.5, "position", [None, 95.0, None], None, None)
+    assert parse_key("mixamorig:RightHand@3:world=1,2,3:chain=RightShoulder").joint == \
         "mixamorig:RightHand"
-    assert parse_key("RightHand@3:world=1,2,3:chain=3")["chain"] == 3
-    assert parse_key("LeftFoot@3:move=0,5,0")["world_offset"] == [0.0, 5.0, 0.0]
+    assert parse_key("RightHand@3:world=1,2,3:chain=3").chain == 3
+    assert parse_key("LeftFoot@3:move=0,5,0").value == (0.0, 5.0, 0.0)
+    assert parse_key("LeftFoot@3:move=0,5,0").kind == "world_offset"
+
+
+def test_a_key_written_both_ways_is_the_same_key():
+    text = parse_key("LeftFoot@1.5s:move=0,5,0:ease=0.3")
+    (mapping,) = parse_keys([{"time": 1.5, "joint": "LeftFoot", "world_offset": [0, 5, 0],
+                              "ease": 0.3}]).keys
+    assert _fields(text) == _fields(mapping)
+    assert mapping.where == "[0]" and text.where is None
 
 
 @pytest.mark.parametrize("text, words", [
@@ -129,7 +145,7 @@ def test_every_kind_of_key_is_met(clip):
             {"frame": 30, "joint": "LeftForeArm", "rotate_deg": [10, -25, 40]},
             {"time": 2.0, "joint": "Hips", "position": [None, 80.0, None]},
             "LeftFoot@70:world=" + ",".join(repr(float(v)) for v in foot)]
-    result = warp(clip, keys)
+    result = warp(clip, parse_keys(keys))
     out = result.motion
     q = out.rotations
     assert np.abs(np.linalg.norm(q, axis=-1) - 1).max() < 1e-12
@@ -151,12 +167,12 @@ def test_every_kind_of_key_is_met(clip):
 def test_world_offset_moves_from_where_the_joint_is(clip):
     p = world_positions(clip)
     j = clip.skeleton.joint_index("LeftFoot")
-    result = warp(clip, ["LeftFoot@40:move=0,12,3"])
+    result = warp(clip, parse_keys(["LeftFoot@40:move=0,12,3"]))
     assert np.linalg.norm(world_positions(result.motion)[40, j] - (p[40, j] + [0, 12, 3])) \
         < KEY_TOL
     k = result.report()["keys"][0]
     assert k["kind"] == "world_offset" and k["offset"] == [0, 12, 3]
-    zero = warp(clip, ["LeftFoot@40:move=0,0,0"]).motion
+    zero = warp(clip, parse_keys(["LeftFoot@40:move=0,0,0"])).motion
     np.testing.assert_array_equal(zero.rotations, clip.rotations)
 
 
@@ -167,7 +183,7 @@ def test_zero_offsets_return_the_input_exactly(clip):
             {"frame": 20, "joint": "Hips", "position": clip.translations[20, 0].tolist()},
             {"frame": 40, "joint": "LeftHand", "world_position": p[40, j].tolist()}]
     for hold in (False, True):
-        out = warp(clip, keys, hold=hold).motion
+        out = warp(clip, parse_keys(keys), hold=hold).motion
         np.testing.assert_array_equal(out.rotations, clip.rotations)
         np.testing.assert_array_equal(out.translations, clip.translations)
 
@@ -175,7 +191,7 @@ def test_zero_offsets_return_the_input_exactly(clip):
 def test_frames_outside_an_eased_window_are_unchanged(clip):
     dt = clip.frame_time
     ease = 0.4
-    out = warp(clip, ["LeftForeArm@60:rot=0,40,0"], ease=ease).motion
+    out = warp(clip, parse_keys(["LeftForeArm@60:rot=0,40,0"]), ease=ease).motion
     t = clip.times
     inside = (t > 60 * dt - ease) & (t < 60 * dt + ease)
     np.testing.assert_array_equal(out.rotations[~inside], clip.rotations[~inside])
@@ -190,8 +206,8 @@ def test_frames_outside_an_eased_window_are_unchanged(clip):
 def test_windows_are_in_seconds_not_frames():
     slow = walk(60, frame_time=1 / 30)
     fast = timing.resample(slow, 120)
-    a = warp(slow, ["LeftArm@1.0s:rot=0,0,30"], ease=0.3).motion
-    b = warp(fast, ["LeftArm@1.0s:rot=0,0,30"], ease=0.3).motion
+    a = warp(slow, parse_keys(["LeftArm@1.0s:rot=0,0,30"]), ease=0.3).motion
+    b = warp(fast, parse_keys(["LeftArm@1.0s:rot=0,0,30"]), ease=0.3).motion
     j = slow.skeleton.joint_index("LeftArm")
     ra = np.linalg.norm(_offset_rotvec(a, slow, j), axis=-1)
     rb = np.linalg.norm(_offset_rotvec(b, fast, j), axis=-1)
@@ -205,7 +221,7 @@ def test_windows_are_in_seconds_not_frames():
 def test_warped_minus_original_is_the_spline(clip):
     keys = [{"frame": 30, "joint": "LeftArm", "rotate_deg": [0, 20, 0]},
             {"frame": 42, "joint": "LeftArm", "rotate_deg": [30, 0, -10]}]
-    out = warp(clip, keys, ease=0.5).motion
+    out = warp(clip, parse_keys(keys), ease=0.5).motion
     j = clip.skeleton.joint_index("LeftArm")
     r = _offset_rotvec(out, clip, j)
     dt = clip.frame_time
@@ -220,7 +236,7 @@ def test_warped_minus_original_is_the_spline(clip):
 def test_hold_keeps_offsets_outside_the_keys(clip):
     keys = [{"frame": 40, "joint": "Spine", "rotate_deg": [0, 15, 0]},
             {"frame": 80, "joint": "Spine", "rotate_deg": [0, -10, 5]}]
-    out = warp(clip, keys, hold=True).motion
+    out = warp(clip, parse_keys(keys), hold=True).motion
     r = _offset_rotvec(out, clip, clip.skeleton.joint_index("Spine"))
     first = quat.to_rotvec(quat.from_euler(np.radians([0, 15, 0]), "XYZ"))
     last = quat.to_rotvec(quat.from_euler(np.radians([0, -10, 5]), "XYZ"))
@@ -230,17 +246,18 @@ def test_hold_keeps_offsets_outside_the_keys(clip):
 
 def test_document_form_and_overrides(clip):
     doc = {"ease": 0.2, "keys": [{"frame": 60, "joint": "Head", "rotate_deg": [0, 10, 0]}]}
-    a = warp(clip, doc)
+    a = warp(clip, parse_keys(doc))
     assert a.report()["ease_s"] == 0.2
     changed = np.flatnonzero(np.any(a.motion.rotations != clip.rotations, axis=(1, 2)))
     assert changed.min() >= 60 - 6 and changed.max() <= 60 + 6
-    b = warp(clip, {**doc, "hold": True})
+    b = warp(clip, parse_keys({**doc, "hold": True}))
     assert b.report()["mode"] == "hold"
     assert not np.array_equal(b.motion.rotations[0], clip.rotations[0])
-    c = warp(clip, {**doc, "hold": True}, ease=0.5)  # an explicit ease wins over the file
+    # An explicit ease wins over the file's hold.
+    c = warp(clip, parse_keys({**doc, "hold": True}), ease=0.5)
     assert c.report()["mode"] == "ease" and c.report()["ease_s"] == 0.5
     with pytest.raises(SpecError, match="either ease or hold"):
-        warp(clip, doc, ease=0.3, hold=True)
+        warp(clip, parse_keys(doc), ease=0.3, hold=True)
 
 
 def test_two_hands_at_one_frame_are_solved_together(clip):
@@ -251,7 +268,7 @@ def test_two_hands_at_one_frame_are_solved_together(clip):
              "world_position": (p[45, jl] + [-5, 12, 8]).tolist()},
             {"frame": 45, "joint": "RightHand", "chain": 4,
              "world_position": (p[45, jr] + [5, 10, 10]).tolist()}]
-    out = warp(clip, keys).motion
+    out = warp(clip, parse_keys(keys)).motion
     pw = world_positions(out)
     assert np.linalg.norm(pw[45, jl] - keys[0]["world_position"]) < KEY_TOL
     assert np.linalg.norm(pw[45, jr] - keys[1]["world_position"]) < KEY_TOL
@@ -264,7 +281,7 @@ def test_world_key_sees_other_keys_at_its_frame(clip):
     keys = [{"frame": 50, "joint": "Hips", "position": [None, 70.0, None]},
             {"frame": 56, "joint": "Spine", "rotate_deg": [0, 20, 0]},
             {"frame": 50, "joint": "RightHand", "world_position": p[50, j].tolist()}]
-    out = warp(clip, keys).motion
+    out = warp(clip, parse_keys(keys)).motion
     assert np.linalg.norm(world_positions(out)[50, j] - p[50, j]) < KEY_TOL
 
 
@@ -277,7 +294,7 @@ def test_interacting_world_keys_converge(clip):
              "chain": "Spine"},
             {"frame": 53, "joint": "Head", "world_position": (p[53, jf] + [0, -3, 6]).tolist(),
              "chain": 2}]
-    result = warp(clip, keys, ease=0.5)
+    result = warp(clip, parse_keys(keys), ease=0.5)
     pw = world_positions(result.motion)
     assert np.linalg.norm(pw[50, jh] - keys[0]["world_position"]) < KEY_TOL
     assert np.linalg.norm(pw[53, jf] - keys[1]["world_position"]) < KEY_TOL
@@ -311,7 +328,7 @@ R1 = {"rotate_deg": [0, 1, 0]}
 ])
 def test_bad_keys_are_named(clip, keys, words):
     with pytest.raises(SpecError, match=words):
-        warp(clip, keys)
+        warp(clip, parse_keys(keys))
 
 
 def test_duplicate_keys_are_rejected_not_averaged(clip):
@@ -319,23 +336,24 @@ def test_duplicate_keys_are_rejected_not_averaged(clip):
             {"frame": 5, "joint": "Head", "rotate_deg": [0, 2, 0]}]
     with pytest.raises(SpecError, match=r"keys\[0\] and keys\[1\] both set the rotation of 'Head' "
                                         "at frame 5"):
-        warp(clip, keys)
+        warp(clip, parse_keys(keys))
     with pytest.raises(SpecError, match="both set the Y translation of 'Hips' at frame 6"):
-        warp(clip, ["Hips@6:pos=_,80,_", "Hips@0.2s:pos=_,81,_"])
+        warp(clip, parse_keys(["Hips@6:pos=_,80,_", "Hips@0.2s:pos=_,81,_"]))
     # Different components of one joint at one frame are fine.
-    out = warp(clip, ["Hips@6:pos=1,_,_", "Hips@6:pos=_,81,_"]).motion
+    out = warp(clip, parse_keys(["Hips@6:pos=1,_,_", "Hips@6:pos=_,81,_"])).motion
     np.testing.assert_array_equal(out.translations[6, 0, :2], [1.0, 81.0])
     with pytest.raises(SpecError, match="also moves"):
-        warp(clip, ["RightForeArm@9:rot=1,2,3", "RightHand@9:world=1,2,3"])
+        warp(clip, parse_keys(["RightForeArm@9:rot=1,2,3", "RightHand@9:world=1,2,3"]))
     with pytest.raises(SpecError, match="both set the world position"):
-        warp(clip, ["RightHand@9:world=1,2,3", "RightHand@9:world=1,2,4"])
+        warp(clip, parse_keys(["RightHand@9:world=1,2,3", "RightHand@9:world=1,2,4"]))
 
 
 def test_unreachable_world_target_is_an_error(clip):
     with pytest.raises(SpecError, match=r"keys\[0\]\.world_position: target is out of reach "
                                         r"of 'RightHand' by [0-9.]+ units with chain RightArm, "
                                         "RightForeArm"):
-        warp(clip, [{"frame": 10, "joint": "RightHand", "world_position": [500, 500, 500]}])
+        warp(clip, parse_keys([{"frame": 10, "joint": "RightHand",
+                                "world_position": [500, 500, 500]}]))
 
 
 # ----------------------------------------------------------------------- time warps
@@ -398,14 +416,14 @@ def test_bad_time_keys(clip, keys, words):
 
 def test_time_warp_comes_first_then_keys_at_output_frames(clip):
     dt = clip.frame_time
-    result = warp(clip, {"time_keys": [[0, 0], [2 * clip.duration, clip.duration]],
-                         "keys": [{"frame": 200, "joint": "Hips", "position": [None, 70, None]}]})
+    result = warp(clip, parse_keys({"time_keys": [[0, 0], [2 * clip.duration, clip.duration]],
+                         "keys": [{"frame": 200, "joint": "Hips", "position": [None, 70, None]}]}))
     out = result.motion
     assert out.n_frames == 2 * (clip.n_frames - 1) + 1
     assert abs(out.translations[200, 0, 1] - 70.0) < KEY_TOL
     assert result.report()["time_warp"]["frames_out"] == out.n_frames
     with pytest.raises(SpecError, match="frame 300 is outside the clip"):
-        warp(clip, ["Hips@300:pos=_,70,_"], time_keys=[[0, 0], [1, 1]])
+        warp(clip, parse_keys(["Hips@300:pos=_,70,_"]), time_keys=[[0, 0], [1, 1]])
     assert dt > 0
 
 
@@ -422,7 +440,7 @@ def test_real_cmu_walk_reach(real_data):
             {"frame": 300, "joint": "LeftFoot",
              "world_position": (p[300, jf] + [0, 0.8, 0]).tolist()},
             {"time": 1.0, "joint": "Spine", "rotate_deg": [0, 10, 0]}]
-    result = warp(m, keys, ease=0.4)
+    result = warp(m, parse_keys(keys), ease=0.4)
     pw = world_positions(result.motion)
     assert np.linalg.norm(pw[200, jh] - keys[0]["world_position"]) < KEY_TOL
     assert np.linalg.norm(pw[300, jf] - keys[1]["world_position"]) < KEY_TOL
@@ -442,8 +460,8 @@ def test_real_bandai_walk_hand_key_and_time_warp(real_data):
     p = world_positions(warped)
     j = sk.joint_index("Hand_R")
     target = p[100, j] + [3.0, 6.0, 2.0]
-    result = warp(m, {"time_keys": tk, "keys": [
-        {"frame": 100, "joint": "Hand_R", "world_position": target.tolist()}]})
+    result = warp(m, parse_keys({"time_keys": tk, "keys": [
+        {"frame": 100, "joint": "Hand_R", "world_position": target.tolist()}]}))
     assert result.motion.n_frames == warped.n_frames
     assert np.linalg.norm(world_positions(result.motion)[100, j] - target) < KEY_TOL
     far = np.r_[0:80, 125:warped.n_frames]
@@ -456,20 +474,21 @@ def test_world_key_on_a_reference_root_rig():
     p = world_positions(m)
     j = sk.joint_index("LeftHand")
     target = p[30, j] + [0, 9, 9]
-    out = warp(m, [{"frame": 30, "joint": "LeftHand", "world_position": target.tolist()}]).motion
+    out = warp(m, parse_keys([{"frame": 30, "joint": "LeftHand",
+                               "world_position": target.tolist()}])).motion
     assert np.linalg.norm(world_positions(out)[30, j] - target) < KEY_TOL
     # The hips are moved by their own channels, not by turning joint_Root, and a hand key
     # at the same frame sees the moved hips.
     hips = sk.joint_index("Hips")
     keys = [{"frame": 30, "joint": "Hips", "world_offset": [0, -8, 5]},
             {"frame": 30, "joint": "LeftHand", "world_position": target.tolist()}]
-    result = warp(m, keys)
+    result = warp(m, parse_keys(keys))
     pw = world_positions(result.motion)
     assert np.linalg.norm(pw[30, hips] - (p[30, hips] + [0, -8, 5])) < KEY_TOL
     assert np.linalg.norm(pw[30, j] - target) < KEY_TOL
     np.testing.assert_array_equal(result.motion.rotations[:, 0], m.rotations[:, 0])
     assert result.report()["keys"][0]["moved_by"] == "its position channels"
-    same = warp(m, [{"frame": 30, "joint": "Hips", "world_offset": [0, 0, 0]}]).motion
+    same = warp(m, parse_keys([{"frame": 30, "joint": "Hips", "world_offset": [0, 0, 0]}])).motion
     np.testing.assert_array_equal(same.translations, m.translations)
     with pytest.raises(MotionError):
         sk.joint_index("Nope")

@@ -11,6 +11,7 @@ import pytest
 from pipeline_support import write_body, write_spec
 
 from mocapcli.errors import SpecError
+from mocapcli.io import yamlfile
 from mocapcli.pipeline import spec as specmod
 from mocapcli.pipeline.spec import DataFile, FileRef, Ref, load_spec, parse_spec
 from mocapcli.pipeline.steps import STEPS, Param, Step, register
@@ -471,12 +472,12 @@ def test_c_and_python_parsers_read_specs_alike(folder, monkeypatch):
             return [items(v) for v in item.value]
         return (item.value, item.text, item.plain_scalar, item.line)
 
-    fast = items(specmod._compose(text, "s.yaml"))
+    fast = items(yamlfile.compose(text, "s.yaml"))
     fast_spec = parse(folder, text)
 
-    assert specmod._Loader is not specmod._PyLoader
-    monkeypatch.setattr(specmod, "_Loader", specmod._PyLoader)
-    assert items(specmod._compose(text, "s.yaml")) == fast
+    assert yamlfile._Loader is not yamlfile._PyLoader
+    monkeypatch.setattr(yamlfile, "_Loader", yamlfile._PyLoader)
+    assert items(yamlfile.compose(text, "s.yaml")) == fast
     assert parse(folder, text) == dataclasses.replace(fast_spec)
     assert fast_spec.step("b").kwargs()["scale_factor"] == 0.01
     assert fast_spec.outputs[0].precision == 4

@@ -54,3 +54,70 @@ __all__ = [
     "key_joints", "lee_weights", "match_joints", "FEATURE_KINDS", "ROTATION_METRICS",
     "STEP_PATTERNS", "DEFAULT_ALPHA",
 ]
+
+
+# ----------------------------------------------------------------- the declarations
+from mocapcli.core.values import parse_joint_map as _parse_joint_map  # noqa: E402
+from mocapcli.ops.dtw.align import DEFAULT_SMOOTHING_S as _DEFAULT_SMOOTHING_S  # noqa: E402
+from mocapcli.ops.params import Operation, Param, units_param, up_param  # noqa: E402
+
+
+def _reference_map(value):
+    """``reference joint: other joint`` names (no nulls: every entry pairs two joints)."""
+    return _parse_joint_map(value, allow_null=False)
+
+
+_DTW_PARAMS = (
+    Param("features", "choice", "positions", "per-frame features: world joint positions in "
+          "the heading frame (metres), or joint rotations (Lee et al. 2002 joints and "
+          "weights)", choices=FEATURE_KINDS),
+    Param("alpha", "float", DEFAULT_ALPHA, "weight of the velocity term: D = d(pose) + "
+          "alpha d(velocity)", unit="s^2", minimum=0),
+    Param("joints", "strs", None, "feature joints, reference names (default: pelvis, chest, "
+          "head, hips, knees, ankles, toes, shoulders, elbows, wrists; for rotations Lee et "
+          "al.'s set)", metavar="A,B,..."),
+    Param("joint_map", "data", None, "'reference joint: other joint' names for clips with "
+          "different skeletons (default: same names, then body roles), inline or a YAML file",
+          parse=_reference_map, flag="--map", file_flag="--map", metavar="MAP.yaml"),
+    Param("step_pattern", "choice", "symmetric2", "symmetric2 weights diagonal steps 2 and "
+          "normalizes by n + m; symmetric1 weights every cell 1 (normalized by path length)",
+          choices=STEP_PATTERNS),
+    Param("band", "float", None, "Sakoe-Chiba band radius as a fraction of the longer clip, "
+          "slanted along the diagonal (e.g. 0.1)", minimum=0),
+    Param("max_slope", "int", None, "at most this many consecutive horizontal or vertical "
+          "path steps", minimum=1),
+    Param("rotation_metric", "choice", "chordal", "with rotation features: 4 sin^2(angle/2) "
+          "(one matrix product, = angle^2 to 4th order) or the exact squared geodesic angle",
+          choices=ROTATION_METRICS),
+    units_param(of="the files"),
+    up_param(of="the files"),
+)
+
+OPERATIONS = (
+    Operation("dtw-align", align, (
+        Param("reference", "motion", help="the clip whose timeline is kept", argument=True),
+        Param("motion", "motion", help="the clip being aligned (default: the previous step)",
+              argument=True),
+        *_DTW_PARAMS,
+        Param("smoothing", "float", None, "knot spacing of the warp curve, seconds of the "
+              f"reference, at least one frame (default {_DEFAULT_SMOOTHING_S})", unit="s",
+              minimum=0)),
+        "Time-align a clip onto a reference's timeline by dynamic time warping (`dtw-align`)."),
+    Operation("dtw-search", search, (
+        Param("query", "motion", help="the query clip (default: the previous step)",
+              argument=True),
+        Param("database", "motions", help="the clips searched (on the command line: files or "
+              "folders of .bvh)", argument=True),
+        Param("subsequence", "bool", False, "find the best-matching segment inside each clip "
+              "(free start and end)"),
+        Param("top", "int", 10, "number of matches listed", minimum=1),
+        Param("per_clip", "int", 1, "with subsequence: up to this many non-overlapping "
+              "segments per clip", minimum=1),
+        *_DTW_PARAMS,
+        Param("prune", "bool", True, "skip clips whose LB_Keogh lower bound cannot enter the "
+              "top (same result; --no-prune runs the full DP on every clip, for checking)")),
+        "Rank clips by DTW distance to a query; a report, no motion (`dtw-search`).",
+        motion_param="query", produces="report"),
+)
+
+__all__ += ["OPERATIONS"]

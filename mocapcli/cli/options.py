@@ -1,0 +1,235 @@
+"""Click options made from an operation's declaration.
+
+A command gets its options from the :class:`~mocapcli.ops.params.Operation` it runs, so
+that its names, defaults, choices, bounds and help are the ones the pipeline step
+checks (:mod:`mocapcli.ops.params`). What stays in a command module is what is truly
+shell-only: output files, formats, report printing.
+
+:func:`operation_options` adds the arguments and options; :func:`run_operation` turns
+the values click parsed into the operation's typed keyword arguments (motions loaded,
+``data`` parameters parsed from their text or YAML file, with errors located at the
+file's line) and calls it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable, Mapping
+from typing import Any
+
+import click
+
+from mocapcli.cli.common import load_motion, progress
+from mocapcli.errors import SpecError
+from mocapcli.io.yamlfile import line_of, load_yaml_lines
+from mocapcli.ops.params import REFERENCE_KINDS, REQUIRED, Operation, Param, Result
+
+__all__ = ["operation_options", "run_operation", "collect_kwargs", "option_dest",
+           "file_dest", "read_data_file", "cli_params"]
+
+_PATH = click.Path(dir_okay=False, allow_dash=True)
+
+
+def option_dest(p: Param) -> str:
+    """The click parameter name (the keyword the command function receives)."""
+    return p.name
+
+
+def file_dest(p: Param) -> str:
+    return f"{p.name}__file"
+
+
+def cli_params(op: Operation, *, skip: Iterable[str] = ()) -> list[Param]:
+    skipped = set(skip)
+    return [p for p in op.params if p.cli and p.name not in skipped]
+
+
+def _help(p: Param) -> str:
+    text = p.described()
+    if p.cli_help:
+        text = f"{text}. {p.cli_help}" if text else p.cli_help
+    return text[:1].upper() + text[1:] if text else ""
+
+
+def _split(p: Param, text: str) -> tuple:
+    items = [t.strip() for t in text.split(",") if t.strip()]
+    kind = {"floats": float, "ints": int, "strs": str}[p.kind]
+    try:
+        values = tuple(kind(t) for t in items)
+    except ValueError:
+        raise click.BadParameter(f"expected comma-separated "
+                                 f"{'numbers' if p.kind == 'floats' else 'integers'}, "
+                                 f"got {text!r}") from None
+    if not values:
+        raise click.BadParameter("expected at least one value")
+    if p.count is not None and len(values) != p.count:
+        what = "names" if p.kind == "strs" else "numbers"
+        raise click.BadParameter(f"expected {p.count} {what} separated by commas, got {text!r}")
+    if p.kind != "strs":
+        for v in values:
+            why = p.in_bounds(v)
+            if why:
+                raise click.BadParameter(f"{v:g} {why}")
+    return values
+
+
+def _number_type(p: Param) -> Any:
+    if p.kind == "float":
+        if p.minimum is None and p.maximum is None:
+            return float
+        return click.FloatRange(min=p.minimum, max=p.maximum, min_open=p.open_minimum)
+    if p.minimum is None and p.maximum is None:
+        return int
+    return click.IntRange(min=None if p.minimum is None else int(p.minimum),
+                          max=None if p.maximum is None else int(p.maximum),
+                          min_open=p.open_minimum)
+
+
+def _decorators(p: Param) -> list[Callable]:
+    """The click decorators of one parameter (an argument, or one or two options)."""
+    dest = option_dest(p)
+    help_text = _help(p)
+    if p.argument:
+        if p.kind in ("motions", "named_motions"):
+            # Several clips: a command may take folders of them (dtw-search).
+            return [click.argument(dest, nargs=-1, required=p.required, type=click.Path())]
+        return [click.argument(dest, type=_PATH, required=p.required)]
+    names = [p.option] + ([p.short] if p.short else [])
+    common: dict[str, Any] = {"help": help_text}
+    if p.metavar:
+        common["metavar"] = p.metavar
+    default = None if p.required or p.default is None else p.default
+    show = default is not None and default != () and p.kind != "bool"
+    if p.kind in REFERENCE_KINDS:
+        return [click.option(*names, dest, type=_PATH, required=p.required, **common)]
+    if p.kind == "bool":
+        if p.default is True:
+            flag = p.option.removeprefix("--")
+            return [click.option(f"--{flag}/--no-{flag}", dest, default=True,
+                                 show_default=True, **common)]
+        return [click.option(*names, dest, is_flag=True, default=False, **common)]
+    if p.kind in ("float", "int"):
+        return [click.option(*names, dest, type=_number_type(p), default=default,
+                             required=p.required, show_default=show, **common)]
+    if p.kind == "choice":
+        common.setdefault("metavar", f"[{'|'.join(p.choices)}]")
+        return [click.option(*names, dest, type=click.Choice(p.choices, case_sensitive=False),
+                             default=default, required=p.required, show_default=show,
+                             **common)]
+    if p.kind == "str":
+        return [click.option(*names, dest, default=default, required=p.required,
+                             show_default=show, **common)]
+    if p.kind in ("floats", "ints", "strs"):
+        def split(ctx, param, value, p=p):
+            if value is None:
+                return None
+            if p.multiple:
+                return tuple(v for text in value for v in _split(p, text)) or None
+            return _split(p, value)
+        shown = ",".join(str(v) for v in default) if isinstance(default, tuple) else default
+        return [click.option(*names, dest, callback=split, default=shown or None,
+                             multiple=p.multiple, required=p.required,
+                             show_default=bool(shown), **common)]
+    # data: text (repeatable or not) and/or a YAML file
+    out = []
+    if p.file_flag is not None and p.file_flag != p.option:
+        out.append(click.option(p.file_flag, file_dest(p), type=click.Path(dir_okay=False),
+                                default=None, help=f"YAML file of {p.name.replace('_', ' ')} "
+                                                   f"(see {p.option})."))
+    if p.file_flag == p.option:
+        out.append(click.option(*names, file_dest(p), type=click.Path(dir_okay=False),
+                                default=None, required=p.required, **common))
+    else:
+        out.append(click.option(*names, dest, multiple=p.multiple, default=None,
+                                required=p.required, **common))
+    return out
+
+
+def operation_options(op: Operation, *, skip: Iterable[str] = ()) -> Callable:
+    """Decorate a click command with the arguments and options of ``op``'s parameters
+    (in declaration order; ``skip`` names parameters the command supplies itself)."""
+    decorators = [d for p in cli_params(op, skip=skip) for d in _decorators(p)]
+
+    def apply(f: Callable) -> Callable:
+        for d in reversed(decorators):
+            f = d(f)
+        return f
+    return apply
+
+
+def read_data_file(path: str) -> tuple[Any, dict[str, int]]:
+    """A YAML data file (keys, edit, joint map) and the line of every key path."""
+    return load_yaml_lines(path)
+
+
+def _parse_data(p: Param, texts: Any, path: str | None) -> Any:
+    """The typed value of a ``data`` parameter from its option text(s) and/or file."""
+    given_texts = list(texts) if p.multiple else ([] if texts is None else [texts])
+    assert p.parse is not None
+    if path is None:
+        if not given_texts:
+            return None
+        try:
+            return p.parse(given_texts if p.multiple else given_texts[0])
+        except SpecError as err:
+            # A value's messages start with the parameter's name; on the command line
+            # the option is what the user typed.
+            if err.message.startswith(f"{p.name}:"):
+                raise SpecError(p.option + err.message[len(p.name):]) from None
+            raise
+    data, lines = read_data_file(path)
+    if given_texts:
+        # Text values add to the file's (warp's --key after its --keys file).
+        data = (data if isinstance(data, list) else
+                [] if data is None else data)
+        if isinstance(data, Mapping):
+            data = {**data, "keys": list(data.get("keys") or []) + given_texts}
+        else:
+            data = list(data) + given_texts
+    try:
+        return p.parse(data)
+    except SpecError as err:
+        raise err.located(path, line_of(lines, err.key)) from None
+
+
+def collect_kwargs(op: Operation, values: Mapping[str, Any], *,
+                   nonroot_positions: str = "replace", min_frames: int = 1,
+                   skip: Iterable[str] = ()) -> dict[str, Any]:
+    """The operation's keyword arguments from the values click parsed: motions read
+    from their paths, data parsed (located in their files), the rest as given."""
+    kwargs: dict[str, Any] = {}
+    for p in cli_params(op, skip=skip):
+        value = values.get(option_dest(p))
+        if p.kind in REFERENCE_KINDS:
+            if value is None or value == ():
+                kwargs[p.name] = None if not p.required else value
+                continue
+            if p.kind == "motion":
+                kwargs[p.name] = load_motion(value, nonroot_positions, min_frames=min_frames)
+            elif p.kind == "skeleton":
+                kwargs[p.name] = load_motion(value, nonroot_positions).skeleton
+            elif p.kind == "motions":
+                kwargs[p.name] = [load_motion(v, nonroot_positions, min_frames=min_frames)
+                                  for v in value]
+            else:
+                kwargs[p.name] = {v: load_motion(v, nonroot_positions, min_frames=min_frames)
+                                  for v in value}
+            continue
+        if p.kind == "data":
+            kwargs[p.name] = _parse_data(p, value, values.get(file_dest(p)))
+            if kwargs[p.name] is None and not p.required:
+                kwargs[p.name] = p.default
+            continue
+        if p.kind == "bool" and p.default is None and value is False:
+            value = None  # a flag not given leaves the decision to the operation
+        if value is None and p.default is not REQUIRED:
+            value = p.default
+        kwargs[p.name] = value
+    return kwargs
+
+
+def run_operation(op: Operation, kwargs: dict[str, Any], *, label: str | None = None) -> Result:
+    """Call ``op`` with typed ``kwargs`` (a progress bar on a terminal); its Result."""
+    if op.takes_progress and "progress" not in kwargs:
+        with progress(label or op.name) as bar:
+            return op.run(**kwargs, progress=bar)
+    return op.run(**kwargs)

@@ -1,0 +1,298 @@
+"""Operation declarations: each operation's parameters, declared once, beside it.
+
+An :class:`Operation` names one library function and declares its parameters
+(:class:`Param`: name, kind, default, choices, bounds, unit and help). Everything else
+is generated from that one declaration:
+
+* the click options of its command (:mod:`mocapcli.cli.options`), with the same names
+  (kebab-case), defaults, choices, bounds and help;
+* the validation of its pipeline step (:mod:`mocapcli.pipeline.spec`), which checks a
+  spec's values against the same declaration before anything runs.
+
+Values reach the function typed: numbers, choices, booleans, and for ``data``
+parameters whatever the parameter's ``parse`` function makes of the user's syntax
+(warp keys, pins, bone scales, joint maps, frame ranges, edits). The same ``parse``
+serves the command line (text such as ``JOINT=FACTOR``, or a YAML file) and the
+pipeline (inline YAML data, or a YAML file), so both accept the same things.
+
+The declaration is checked against the function's signature when it is made (every
+parameter is a keyword the function accepts, every required function parameter is
+declared, defaults agree), so a mistake fails at import time, not in a user's run.
+
+Parameter kinds
+---------------
+``motion``
+    A motion. Pipeline: the name of an ``inputs`` entry or the ``id`` of a step (the
+    operation's ``motion_param`` defaults to the previous step's result). Command line:
+    a BVH path (an argument, or an option where ``flag`` is given).
+``motions``, ``named_motions``
+    Several motions (a list; ``named_motions``: a dict ``label -> Motion``). Pipeline:
+    references, BVH paths or globs.
+``skeleton``
+    A motion reference or BVH path; the function gets its Skeleton.
+``float``, ``int``, ``bool``, ``str``
+    Scalars (ints are accepted where floats are expected).
+``choice``
+    A string from ``choices``, matched case-insensitively, passed as declared.
+``floats``, ``ints``, ``strs``
+    Lists (``count``: exactly that many). Command line: comma-separated text.
+``data``
+    Structured user input, turned into a typed value by ``parse``. The command line
+    gives text (``multiple``: the option repeats, and ``parse`` gets the list of texts)
+    and, where ``file_flag`` is set, a YAML file; the pipeline gives inline YAML data,
+    or a path to a YAML file relative to the spec.
+
+Results
+-------
+:meth:`Operation.run` returns a :class:`Result` with ``.motion`` (None for operations
+that produce a report) and ``.report`` (a plain dict), whatever shape the function's own
+return value has; the command's ``--json`` and the pipeline's manifest print that report.
+"""
+
+from __future__ import annotations
+
+import inspect
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+from mocapcli.core.motion import Motion
+from mocapcli.core.units import UNITS, UP_CHOICES, parse_unit
+
+__all__ = ["Param", "Operation", "Result", "REQUIRED", "PARAM_KINDS", "REFERENCE_KINDS",
+           "PRODUCES", "result_of", "motion_param", "units_param", "up_param"]
+
+
+class _Required:
+    def __repr__(self) -> str:
+        return "REQUIRED"
+
+
+#: Default of a parameter that must be given.
+REQUIRED: Any = _Required()
+
+PARAM_KINDS = ("motion", "motions", "named_motions", "skeleton", "float", "int", "bool", "str",
+               "choice", "floats", "ints", "strs", "data")
+#: Kinds whose values name other motions (inputs, steps or files).
+REFERENCE_KINDS = ("motion", "motions", "named_motions", "skeleton")
+#: What an operation's result is.
+PRODUCES = ("motion", "report")
+
+
+@dataclass(frozen=True)
+class Param:
+    """One parameter of an operation (see the module docstring for ``kind``).
+
+    ``unit`` is the physical unit of a number (``"m"``, ``"s"``, ``"m/s"``, ``"deg"``,
+    ``"kg"``...), shown in help. ``flag`` is the command-line spelling when it is not
+    the name in kebab-case (``"--iterations"`` for ``max_iterations``); ``argument``
+    makes it a positional argument instead; ``cli=False`` leaves it off the command line
+    (the command supplies it). ``short`` adds a one-letter alias (``"-s"``).
+    """
+
+    name: str
+    kind: str
+    default: Any = REQUIRED
+    help: str = ""
+    unit: str | None = None
+    choices: tuple[str, ...] = ()
+    #: Optional bounds for numbers; ``open_minimum`` excludes the minimum itself.
+    minimum: float | None = None
+    maximum: float | None = None
+    open_minimum: bool = False
+    #: ``floats``/``ints``/``strs``: the exact number of elements, if fixed.
+    count: int | None = None
+    #: ``data``: user syntax (text, a list of texts, YAML data) -> the typed value the
+    #: function takes. Raises :class:`~mocapcli.errors.SpecError` whose ``key`` names the
+    #: place in the data (``[2].joint``), so callers can point at the file's line.
+    parse: Callable[[Any], Any] | None = field(default=None, compare=False)
+    #: ``data``: the command-line option repeats (``parse`` gets the list of texts).
+    multiple: bool = False
+    #: ``data``: the command-line option that reads the value from a YAML file; when
+    #: it equals ``flag`` the one option takes a file only.
+    file_flag: str | None = None
+    # Command-line spelling.
+    flag: str | None = None
+    short: str | None = None
+    argument: bool = False
+    cli: bool = True
+    metavar: str | None = None
+    #: Extra help shown only by the command (what the shell syntax looks like).
+    cli_help: str = ""
+
+    def __post_init__(self) -> None:
+        if self.kind not in PARAM_KINDS:
+            raise ValueError(f"unknown parameter kind {self.kind!r}")
+        if self.kind == "choice" and not self.choices:
+            raise ValueError(f"choice parameter {self.name!r} needs choices")
+        if not self.name.isidentifier():
+            raise ValueError(f"parameter name {self.name!r} must be a Python identifier")
+        if self.kind == "data" and self.parse is None:
+            raise ValueError(f"data parameter {self.name!r} needs a parse function")
+        if self.choices and self.kind != "choice":
+            raise ValueError(f"parameter {self.name!r}: only choice parameters take choices")
+
+    @property
+    def required(self) -> bool:
+        return self.default is REQUIRED
+
+    @property
+    def option(self) -> str:
+        """The command-line option (``--max-slope``)."""
+        return self.flag or "--" + self.name.replace("_", "-")
+
+    def described(self) -> str:
+        """Help with the unit, as commands and ``run --list-ops`` show it."""
+        text = self.help
+        if self.unit:
+            text += f" [{self.unit}]"
+        return text
+
+    def in_bounds(self, value: float) -> str | None:
+        """Why ``value`` is out of this parameter's bounds, or None."""
+        if self.minimum is not None:
+            if self.open_minimum and not value > self.minimum:
+                return f"must be greater than {self.minimum:g}"
+            if value < self.minimum:
+                return f"must be at least {self.minimum:g}"
+        if self.maximum is not None and value > self.maximum:
+            return f"must be at most {self.maximum:g}"
+        return None
+
+
+@dataclass(frozen=True)
+class Result:
+    """What every operation gives back: a motion (None for report operations) and a
+    plain, JSON-able report dict. ``raw`` is the function's own return value, for a
+    command that prints more of it (the DTW path, search matches)."""
+
+    motion: Motion | None
+    report: dict
+    raw: Any = field(default=None, repr=False, compare=False)
+
+
+def result_of(value: Any) -> Result:
+    """The :class:`Result` view of what an operation function returned: a Motion, an
+    object with ``motion`` and a ``report`` attribute or method, a report object with
+    ``to_dict()`` or ``report``, or a plain dict."""
+    if isinstance(value, Result):
+        return value
+    if isinstance(value, Motion):
+        return Result(value, {}, value)
+    if isinstance(value, Mapping):
+        return Result(None, dict(value), value)
+    motion = getattr(value, "motion", None)
+    report: Any = getattr(value, "report", None)
+    if callable(report):
+        report = report()
+    if report is None and hasattr(value, "to_dict"):
+        report = value.to_dict()
+    if report is None:
+        report = {}
+    if not isinstance(report, Mapping):
+        raise TypeError(f"an operation's report must be a mapping, got {type(report).__name__}")
+    return Result(motion if isinstance(motion, Motion) else None, dict(report), value)
+
+
+@dataclass(frozen=True)
+class Operation:
+    """An operation: its name (the command and the pipeline op, kebab-case), the
+    library function, its parameters and a one-line help."""
+
+    name: str
+    function: Callable[..., Any]
+    params: tuple[Param, ...]
+    help: str
+    #: The motion parameter that defaults to the previous step's result (None: none).
+    motion_param: str | None = "motion"
+    #: ``"motion"`` or ``"report"``.
+    produces: str = "motion"
+    #: Parameters whose values are other motions (derived from ``params``).
+    references: tuple[str, ...] = field(init=False)
+    #: Whether the function takes a ``progress`` callback (derived from its signature).
+    takes_progress: bool = field(init=False)
+
+    def __post_init__(self) -> None:
+        names = [p.name for p in self.params]
+        if len(set(names)) != len(names):
+            raise ValueError(f"operation {self.name!r} declares a parameter twice")
+        if self.produces not in PRODUCES:
+            raise ValueError(f"operation {self.name!r}: produces must be one of {PRODUCES}")
+        if self.motion_param is not None:
+            p = self.param(self.motion_param)
+            if p is None:
+                raise ValueError(f"operation {self.name!r}: motion_param "
+                                 f"{self.motion_param!r} undeclared")
+            if p.kind != "motion":
+                raise ValueError(f"operation {self.name!r}: motion_param "
+                                 f"{self.motion_param!r} must be of kind 'motion'")
+        object.__setattr__(self, "references", tuple(
+            p.name for p in self.params if p.kind in REFERENCE_KINDS))
+        object.__setattr__(self, "takes_progress", self._check_signature())
+
+    def _check_signature(self) -> bool:
+        """Compare the declaration with the function; True if it takes ``progress``."""
+        try:
+            sig = inspect.signature(self.function)
+        except (TypeError, ValueError):  # builtins without a signature: trust the declaration
+            return False
+        fparams = sig.parameters
+        var_kw = any(p.kind is p.VAR_KEYWORD for p in fparams.values())
+        for p in self.params:
+            fp = fparams.get(p.name)
+            if fp is None or fp.kind in (fp.POSITIONAL_ONLY, fp.VAR_POSITIONAL):
+                if not var_kw:
+                    raise ValueError(f"operation {self.name!r}: {self.function.__qualname__}() "
+                                     f"has no keyword parameter {p.name!r}")
+                continue
+            if (not p.required and fp.default is not fp.empty and p.default != fp.default
+                    and not (isinstance(p.default, tuple) and list(p.default) == fp.default)):
+                raise ValueError(f"operation {self.name!r}: default of {p.name!r} is "
+                                 f"{p.default!r} but {self.function.__qualname__}() has "
+                                 f"{fp.default!r}")
+        declared = {p.name for p in self.params}
+        for fp in fparams.values():
+            if (fp.default is fp.empty and fp.kind not in (fp.VAR_POSITIONAL, fp.VAR_KEYWORD)
+                    and fp.name not in declared):
+                raise ValueError(f"operation {self.name!r}: required parameter {fp.name!r} "
+                                 f"of {self.function.__qualname__}() is not declared")
+        return "progress" in fparams and "progress" not in declared
+
+    def param(self, name: str) -> Param | None:
+        return next((p for p in self.params if p.name == name), None)
+
+    def run(self, **kwargs: Any) -> Result:
+        """Call the function with typed keyword arguments; its :class:`Result`."""
+        return result_of(self.function(**kwargs))
+
+
+# Parameters many operations share, declared once.
+def motion_param(help: str = "the motion to edit (default: the previous step)", *,
+                 name: str = "motion") -> Param:
+    """The edited motion: a positional argument on the command line."""
+    return Param(name, "motion", help=help, argument=True)
+
+
+def _units_value(value: Any) -> str | float:
+    """A ``units`` value as given (a unit name, ``auto`` or metres per unit), checked."""
+    from mocapcli.errors import MotionError, SpecError
+
+    if isinstance(value, bool) or not isinstance(value, (str, int, float)):
+        raise SpecError(f"units: expected a unit name or a number, got {value!r}")
+    try:
+        parse_unit(value)
+    except MotionError as err:
+        raise SpecError(err.message) from None
+    return value
+
+
+def units_param(name: str = "units", of: str = "the motion") -> Param:
+    """The length unit of a motion: ``auto`` (guessed from its height), a unit name or
+    metres per unit. Thresholds given in metres are converted with it."""
+    return Param(name, "data", "auto", f"length unit of {of}: auto, {', '.join(UNITS)}, or "
+                 "metres per unit as a number", parse=_units_value, metavar="UNIT")
+
+
+def up_param(name: str = "up", of: str = "the motion") -> Param:
+    """The up axis of a motion (``auto``: guessed from its rest pose)."""
+    return Param(name, "choice", "auto", f"up axis of {of}", choices=UP_CHOICES)
