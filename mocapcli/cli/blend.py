@@ -14,8 +14,9 @@ from mocapcli.cli.common import (
     precision_option,
     save_motion,
 )
-from mocapcli.ops.blend import ALIGNS, CURVES, METHODS
+from mocapcli.ops.blend import ALIGNS, METHODS
 from mocapcli.ops.blend import blend as blend_motions
+from mocapcli.ops.curves import CURVES
 
 
 def _floats(ctx, param, value, count: int | None = None):

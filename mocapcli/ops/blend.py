@@ -31,14 +31,14 @@ from mocapcli.core.skeleton import Skeleton
 from mocapcli.core.units import UP_AXES, resolve_up
 from mocapcli.errors import MotionError
 from mocapcli.ops import dtw
+from mocapcli.ops.curves import weight_curve
 from mocapcli.ops.timing import resample, sample
 
 __all__ = ["blend", "BlendResult", "mix", "transition_motions", "idw_weights",
-           "target_weights", "inertialize_curve", "inertialization_polynomial", "weight_curve",
-           "ALIGNS", "CURVES", "METHODS"]
+           "target_weights", "inertialize_curve", "inertialization_polynomial",
+           "ALIGNS", "METHODS"]
 
 ALIGNS = ("length", "dtw")
-CURVES = ("smoothstep", "quintic")
 METHODS = ("crossfade", "inertialize")
 
 
@@ -376,17 +376,6 @@ def mix(motions: list[Motion], weights: ArrayLike, *, align: str = "length", up:
 # ---------------------------------------------------------------------------
 # Transitions
 # ---------------------------------------------------------------------------
-
-def weight_curve(s: ArrayLike, curve: str = "quintic") -> NDArray[np.float64]:
-    """Crossfade weight of B at normalized time ``s`` in [0, 1]: ``smoothstep``
-    ``3s^2 - 2s^3`` (C1) or ``quintic`` ``6s^5 - 15s^4 + 10s^3`` (C2)."""
-    s = np.clip(np.asarray(s, dtype=np.float64), 0.0, 1.0)
-    if curve == "smoothstep":
-        return s * s * (3.0 - 2.0 * s)
-    if curve == "quintic":
-        return s * s * s * (s * (6.0 * s - 15.0) + 10.0)
-    raise MotionError(f"unknown weight curve {curve!r}: use {' or '.join(CURVES)}")
-
 
 def inertialize_curve(x0: ArrayLike, v0: ArrayLike, t1: float, t: ArrayLike,
                       ) -> NDArray[np.float64]:

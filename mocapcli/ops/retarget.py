@@ -55,7 +55,6 @@ from mocapcli.core.skeleton import Skeleton
 from mocapcli.core.units import UP_AXES, Units, parse_unit, parse_up, resolve_units
 from mocapcli.errors import MotionError
 from mocapcli.ops import ik
-from mocapcli.ops.blend import weight_curve
 from mocapcli.ops.contacts import (
     DEFAULT_HEIGHT,
     DEFAULT_HYSTERESIS,
@@ -69,6 +68,7 @@ from mocapcli.ops.contacts import (
     runs,
     skating,
 )
+from mocapcli.ops.curves import weight_curve
 from mocapcli.ops.rigmaps import Roles, find_roles, strip_prefix
 from mocapcli.ops.timing import resample
 

@@ -22,6 +22,9 @@ displacement map of Bruderlin & Williams 1995). Here:
   keys, rotations resampled by slerp) is applied first; value keys then refer to output
   frames and times.
 
+The curves themselves (offset splines, the PCHIP time map) are built and evaluated by
+:mod:`mocapcli.ops.curves`; this module turns keys into their channels and values.
+
 Keys are plain data (what ``yaml.safe_load`` returns for a keys file, or strings in the
 command-line syntax of :func:`parse_key`); they are validated here and errors name the
 key (``keys[2].rotate_deg: ...``).
@@ -36,8 +39,8 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
-from scipy.interpolate import BSpline, PchipInterpolator
+from numpy.typing import NDArray
+from scipy.interpolate import BSpline
 
 from mocapcli.core import quat
 from mocapcli.core.kinematics import forward
@@ -45,10 +48,17 @@ from mocapcli.core.motion import Motion
 from mocapcli.core.skeleton import Skeleton
 from mocapcli.errors import MotionError, SpecError
 from mocapcli.ops import ik
+from mocapcli.ops.curves import (
+    eval_offsets,
+    offset_curves,
+    time_warp_curve,
+    time_warp_frames,
+    time_warp_rate,
+)
 from mocapcli.ops.timing import sample
 
 __all__ = ["warp", "WarpResult", "parse_key", "parse_time_keys", "add_keys", "time_warp",
-           "offset_spline", "DEFAULT_EASE", "DEFAULT_CHAIN", "KEY_KINDS"]
+           "DEFAULT_EASE", "DEFAULT_CHAIN", "KEY_KINDS"]
 
 #: Seconds over which an eased key fades in and out when neither the call nor the keys
 #: say otherwise.
@@ -236,8 +246,9 @@ def time_warp(motion: Motion, time_keys: Any) -> tuple[Motion, dict]:
     ``time_keys`` is anything :func:`parse_time_keys` accepts. The map starts at
     ``(0, 0)`` unless the first key has output time 0, passes through every key, and is
     strictly increasing (PCHIP, which cannot run time backwards as a plain cubic spline
-    can). The output keeps the frame time and lasts until the last output time;
-    rotations are slerped between source frames (:func:`mocapcli.ops.timing.sample`).
+    can; :func:`mocapcli.ops.curves.time_warp_curve`). The output keeps the frame time
+    and lasts until the last output time; rotations are slerped between source frames
+    (:func:`mocapcli.ops.timing.sample`).
 
     Returns the warped motion and a report: the keys used (with the implied start),
     frame counts and durations, and the smallest rate of the map (source seconds per
@@ -246,129 +257,16 @@ def time_warp(motion: Motion, time_keys: Any) -> tuple[Motion, dict]:
     keys = parse_time_keys(time_keys) if not isinstance(time_keys, np.ndarray) else time_keys
     dt = motion.frame_time
     duration = motion.duration
-    if keys[0, 0] < 0:
-        raise SpecError(f"time_keys: output time {keys[0, 0]:g} s is negative")
-    if keys[0, 0] > 0:
-        if keys[0, 1] <= 0:
-            raise SpecError("time_keys: the map starts at 0:0 unless the first key has output "
-                            f"time 0, so the first key {keys[0, 0]:g}:{keys[0, 1]:g} must have "
-                            "a source time after 0")
-        keys = np.vstack([[0.0, 0.0], keys])
-    tol = 1e-9 * max(1.0, duration)
-    for o, s in keys:
-        if s < -tol or s > duration + tol:
-            raise SpecError(f"time_keys: source time {s:g} s (output {o:g} s) is outside the "
-                            f"clip (0 to {duration:g} s)")
-    if len(keys) < 2:
-        raise SpecError("time_keys: the last output time must be after 0 s")
+    tau, keys = time_warp_curve(keys, duration)
     n_out = int(math.floor(keys[-1, 0] / dt + 1e-9)) + 1
-    tau = PchipInterpolator(keys[:, 0], np.clip(keys[:, 1], 0.0, duration), extrapolate=True)
-    src = tau(np.arange(n_out) * dt) / dt
-    # Positions a rounding error away from a whole frame are that frame, so an identity
-    # map returns the input exactly.
-    whole = np.rint(src)
-    src = np.where(np.abs(src - whole) <= 1e-9, whole, src)
-    src = np.clip(src, 0.0, motion.n_frames - 1)
+    out_times = np.arange(n_out) * dt
+    src = time_warp_frames(tau, out_times, dt, motion.n_frames)
     rot, tr = sample(motion, src)
     out = Motion(motion.skeleton, rot, tr, dt)
     report = {"keys": keys.tolist(), "frames_in": motion.n_frames, "frames_out": n_out,
               "duration_in_s": duration, "duration_out_s": (n_out - 1) * dt,
-              "min_rate": float(np.min(tau.derivative()(np.arange(n_out) * dt)))}
+              "min_rate": float(np.min(time_warp_rate(tau, out_times)))}
     return out, report
-
-
-# ---------------------------------------------------------------------------
-# Offset curves
-# ---------------------------------------------------------------------------
-
-def offset_spline(times: ArrayLike, values: ArrayLike, *, ease: ArrayLike | None = None,
-                  hold: bool = False) -> tuple[BSpline, float, float]:
-    """The C2 cubic offset curve through keys, and the interval where it is not constant.
-
-    Parameters
-    ----------
-    times : (n,) strictly increasing key times (seconds)
-    values : (n, d) offsets at the keys
-    ease : (n,) seconds, one per key
-        Eased curve: it and its first two derivatives are zero at
-        ``times[0] - ease[0]`` and ``times[-1] + ease[-1]`` (the window), so the curve
-        extended by zero outside the window is C2.
-    hold : bool
-        Instead of ``ease``: the curve has zero first and second derivatives at the first
-        and last key, so extending it by the end values is C2.
-
-    Returns
-    -------
-    spline : scipy BSpline (vector valued, ``(d,)`` per time)
-    start, end : the window (``hold``: the first and last key time). Outside it the
-        offset is 0 (ease) or the nearest end key's value (hold).
-
-    The curve is a cubic B-spline on the breakpoints ``window start, extra, t_1, ...,
-    t_n, extra, window end``, with one extra breakpoint in each outer interval: that
-    gives exactly ``n + 6`` coefficients for the ``n`` key values and six end conditions.
-    """
-    t = np.asarray(times, dtype=np.float64).reshape(-1)
-    y = np.asarray(values, dtype=np.float64)
-    y = y.reshape(len(t), -1)
-    n = len(t)
-    if n == 0:
-        raise ValueError("no keys")
-    if np.any(np.diff(t) <= 0):
-        raise ValueError("key times must increase strictly")
-    if hold:
-        if n == 1:
-            # A constant: zero-degree B-spline over a nominal interval.
-            spline = BSpline(np.array([t[0] - 1.0, t[0] + 1.0]), y.copy(), 0)
-            return spline, float(t[0]), float(t[0])
-        a, b = float(t[0]), float(t[-1])
-        inner = list(t[1:-1])
-        if n == 2:
-            extra = [a + (b - a) / 3.0, a + 2.0 * (b - a) / 3.0]
-        else:
-            extra = [0.5 * (t[0] + t[1]), 0.5 * (t[-2] + t[-1])]
-        breaks = np.array(sorted(inner + extra))
-        # End conditions: value = key, first and second derivatives zero.
-        left_value, right_value = y[0], y[-1]
-        inner_t, inner_y = t[1:-1], y[1:-1]
-    else:
-        e = np.broadcast_to(np.asarray(ease, dtype=np.float64), (n,))
-        if np.any(~(e > 0)):
-            raise ValueError("ease windows must be positive")
-        a, b = float(t[0] - e[0]), float(t[-1] + e[-1])
-        breaks = np.concatenate([[0.5 * (a + t[0])], t, [0.5 * (t[-1] + b)]])
-        left_value = right_value = np.zeros(y.shape[1])
-        inner_t, inner_y = t, y
-    k = 3
-    knots = np.concatenate([[a] * (k + 1), breaks, [b] * (k + 1)])
-    n_coef = len(knots) - k - 1
-    eye = np.eye(n_coef)
-    basis = BSpline(knots, eye, k, extrapolate=False)
-    rows = [basis(np.array([a]))[0], basis(np.array([a]), 1)[0], basis(np.array([a]), 2)[0]]
-    rhs = [left_value, np.zeros_like(left_value), np.zeros_like(left_value)]
-    if len(inner_t):
-        rows.extend(basis(inner_t))
-        rhs.extend(inner_y)
-    rows.extend([basis(np.array([b]))[0], basis(np.array([b]), 1)[0], basis(np.array([b]), 2)[0]])
-    rhs.extend([right_value, np.zeros_like(right_value), np.zeros_like(right_value)])
-    A = np.array(rows)
-    coef = np.linalg.solve(A, np.array(rhs))
-    return BSpline(knots, coef, k, extrapolate=False), a, b
-
-
-def _eval_offsets(spline: BSpline, start: float, end: float, hold: bool, times: NDArray,
-                  ) -> tuple[NDArray[np.bool_], NDArray[np.float64]]:
-    """Frames the curve changes (mask) and the offsets there."""
-    if hold:
-        mask = np.ones(times.shape, dtype=bool)
-        if start == end:  # one key: constant
-            return mask, np.broadcast_to(spline.c[0], times.shape + spline.c.shape[1:]).copy()
-        tt = np.clip(times, start, end)
-        vals = spline(tt)
-        # The basis is right-open at the last knot; the end value is the last coefficient.
-        vals[tt >= end] = spline.c[-1]
-        return mask, vals
-    mask = (times > start) & (times < end)
-    return mask, spline(times[mask])
 
 
 # ---------------------------------------------------------------------------
@@ -907,24 +805,7 @@ def _build_curves(channels: dict, dt: float, hold: bool) -> list[_Curve]:
             continue  # only zero offsets: leave the channel bit-identical
         t = np.array(frames) * dt
         eases = np.array([slots[f][1] for f in frames])
-        if hold:
-            groups = [np.arange(len(frames))]
-        else:
-            # Keys whose windows overlap share one curve; separate windows stay separate
-            # local edits with exact zeros between them.
-            groups, cur = [], [0]
-            for i in range(1, len(frames)):
-                if t[i] - eases[i] < t[cur[-1]] + eases[cur[-1]]:
-                    cur.append(i)
-                else:
-                    groups.append(np.array(cur))
-                    cur = [i]
-            groups.append(np.array(cur))
-        for g in groups:
-            vals = np.array([values[i] for i in g])
-            if not hold and not np.any(vals):
-                continue
-            spline, a, b = offset_spline(t[g], vals, ease=eases[g], hold=hold)
+        for spline, a, b in offset_curves(t, np.array(values), ease=eases, hold=hold):
             curves.append(_Curve(ch, spline, a, b))
     return curves
 
@@ -950,7 +831,7 @@ def _apply_into(curves: list[_Curve], rot: NDArray, tr: NDArray, times: NDArray,
                 hold: bool) -> None:
     """Add the offsets of ``curves`` to ``rot``/``tr`` (frames at ``times``) in place."""
     for cv in curves:
-        mask, vals = _eval_offsets(cv.spline, cv.start, cv.end, hold, times)
+        mask, vals = eval_offsets(cv.spline, cv.start, cv.end, hold, times)
         if not mask.any():
             continue
         if cv.channel[0] == "rot":

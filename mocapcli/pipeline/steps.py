@@ -248,6 +248,7 @@ register(Step(
 
 # ----------------------------------------------------------------------- warp, blend
 from mocapcli.ops import blend as _blend  # noqa: E402
+from mocapcli.ops import curves as _curves  # noqa: E402
 from mocapcli.ops import warp as _warp  # noqa: E402
 
 register(Step(
@@ -276,7 +277,7 @@ register(Step(
      Param("transition", "bool", False, "join the two clips with a transition"),
      Param("at", "int", None, "transition: first clip's switch frame", minimum=1),
      Param("frames", "int", None, "transition: length in frames", minimum=1),
-     Param("curve", "choice", "quintic", "crossfade weight curve", choices=_blend.CURVES),
+     Param("curve", "choice", "quintic", "crossfade weight curve", choices=_curves.CURVES),
      Param("method", "choice", "crossfade", "transition method", choices=_blend.METHODS),
      Param("up", "choice", "auto", "up axis", choices=("auto", "y", "z"))),
     "Weighted, target (IDW) or transition blend of clips (root in the heading frame).",

@@ -18,7 +18,6 @@ from mocapcli.ops.blend import (
     idw_weights,
     inertialization_polynomial,
     inertialize_curve,
-    weight_curve,
 )
 
 #: Blend identities hold to rounding of a few quaternion products (radians).
@@ -337,25 +336,6 @@ def test_inertialized_transition_keeps_the_switch_frame_and_velocity(pair):
     out = blend([a, b], transition=True, at=at, frames=10, method="inertialize").motion
     np.testing.assert_allclose(world_positions(out)[at], world_positions(a)[at], atol=1e-9)
     assert quat.angle(out.rotations[at], a.rotations[at]).max() < ROT_TOL
-
-
-def test_crossfade_weight_curves():
-    s = np.linspace(0, 1, 101)
-    h = 1e-4
-    for curve, c2 in (("smoothstep", False), ("quintic", True)):
-        w = weight_curve(s, curve)
-        assert w[0] == 0 and w[-1] == 1 and np.all(np.diff(w) >= 0)
-        # Flat at both ends (C1 joins to the constant weights outside the window) ...
-        for end, side in ((0.0, h), (1.0, -h)):
-            slope = (weight_curve(end + side, curve) - weight_curve(end, curve)) / side
-            assert abs(slope) < 1e-3
-            # ... and, for the quintic only, without a jump in curvature (C2).
-            curv = (weight_curve(end + 2 * side, curve) - 2 * weight_curve(end + side, curve)
-                    + weight_curve(end, curve)) / h ** 2
-            assert (abs(curv) < 1e-2) == c2
-        np.testing.assert_allclose(w + weight_curve(1 - s, curve), 1.0, atol=1e-15)
-    with pytest.raises(MotionError, match="unknown weight curve"):
-        weight_curve(s, "cosine")
 
 
 def test_inertialization_polynomial_properties():

@@ -1,4 +1,5 @@
-"""Motion warping: keys met, C2 offsets, exact no-ops, local edits, time warps."""
+"""Motion warping: keys met, offsets are the offset curves, exact no-ops, local edits, time
+warps (the curves themselves are tested in test_curves.py)."""
 
 from __future__ import annotations
 
@@ -12,12 +13,11 @@ from mocapcli.core.kinematics import world_positions
 from mocapcli.errors import MotionError, SpecError
 from mocapcli.io.bvh import read_bvh
 from mocapcli.ops import timing
-from mocapcli.ops.warp import offset_spline, parse_key, parse_time_keys, time_warp, warp
+from mocapcli.ops.curves import offset_spline
+from mocapcli.ops.warp import parse_key, parse_time_keys, time_warp, warp
 
 #: The issue's promise for every key (radians / file length units).
 KEY_TOL = 1e-6
-#: Spline identities are exact up to a few roundings of O(1) values.
-SPLINE_TOL = 1e-9
 
 
 def _offset_rotvec(out, src, j):
@@ -68,49 +68,6 @@ def test_parse_time_keys_forms_and_order():
         parse_time_keys("0:0,1:1,1:2")
     with pytest.raises(SpecError, match="OUT_T:SRC_T"):
         parse_time_keys("0:0,1")
-
-
-# ------------------------------------------------------------------- offset curves
-
-@pytest.mark.parametrize("seed", [0, 1, 2])
-@pytest.mark.parametrize("hold", [False, True])
-def test_offset_spline_hits_keys_and_is_c2(seed, hold):
-    rng = np.random.default_rng(seed)
-    n = int(rng.integers(1, 6))
-    t = np.cumsum(rng.uniform(0.1, 0.6, n))
-    y = rng.normal(0, 1, (n, 3))
-    ease = rng.uniform(0.2, 0.8, n)
-    sp, a, b = offset_spline(t, y, ease=ease, hold=hold)
-    if hold and n == 1:
-        assert a == b == t[0]
-        np.testing.assert_array_equal(sp.c[0], y[0])
-        return
-    np.testing.assert_allclose(sp(t), y, atol=SPLINE_TOL)
-    # C2 at every knot: second derivatives from the left and the right agree.
-    knots = np.unique(sp.t)
-    inner = knots[(knots > a) & (knots < b)]
-    h = 1e-7
-    for nu in (0, 1, 2):
-        d = sp.derivative(nu) if nu else sp
-        left, right = d(inner - h), d(inner + h)
-        scale = 1.0 + np.abs(left).max()
-        # A jump would show as O(1) differences; continuity leaves O(h) ones.
-        assert np.abs(left - right).max() < 1e-4 * scale
-    # The ends join the constant outside with value, slope and curvature.
-    for end, outside in ((a, y[0] if hold else 0.0), (b, y[-1] if hold else 0.0)):
-        np.testing.assert_allclose(sp(end), np.broadcast_to(outside, (3,)), atol=SPLINE_TOL)
-        np.testing.assert_allclose(sp.derivative(1)(end), 0.0, atol=SPLINE_TOL)
-        np.testing.assert_allclose(sp.derivative(2)(end), 0.0, atol=SPLINE_TOL)
-    if not hold:
-        np.testing.assert_allclose([a, b], [t[0] - ease[0], t[-1] + ease[-1]])
-
-
-def test_single_eased_key_is_a_bump_without_overshoot():
-    sp, a, b = offset_spline([1.0], [[2.0]], ease=[0.5])
-    x = np.linspace(a, b, 1001)
-    v = sp(x)[:, 0]
-    assert v.min() >= -SPLINE_TOL and v.max() <= 2.0 + SPLINE_TOL
-    assert np.argmax(v) == 500
 
 
 # ------------------------------------------------------------------------- warping

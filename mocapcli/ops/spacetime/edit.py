@@ -45,7 +45,7 @@ from mocapcli.core.kinematics import (
 )
 from mocapcli.core.motion import Motion
 from mocapcli.errors import SpecError
-from mocapcli.ops.blend import weight_curve
+from mocapcli.ops.curves import weight_curve
 from mocapcli.ops.spacetime.fit import (
     REACH_FRACTION,
     ComProblem,

@@ -30,7 +30,7 @@ from mocapcli.core import quat
 from mocapcli.core.kinematics import centre_of_mass, forward
 from mocapcli.core.motion import Motion
 from mocapcli.errors import MotionError, SpecError
-from mocapcli.ops.blend import weight_curve
+from mocapcli.ops.curves import weight_curve
 from mocapcli.ops.spacetime.edit import EditPlan
 from mocapcli.ops.spacetime.fit import ComSolution
 
