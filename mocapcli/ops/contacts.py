@@ -143,8 +143,23 @@ class Contacts:
         }
 
 
-def _toe_of(skeleton: Skeleton, foot: int) -> int | None:
-    """The toe point of a foot: its uppermost toe joint, else its End Site, else None."""
+def toe_of(skeleton: Skeleton, foot: int) -> int | None:
+    """The joint that is the toe contact point of a foot.
+
+    Parameters
+    ----------
+    skeleton : Skeleton
+    foot : int
+        Index of the foot (ankle) joint.
+
+    Returns
+    -------
+    int or None
+        The uppermost toe joint below ``foot`` (found by name; helper joints such as
+        ``ToeShare``, twist, roll and ``_Nub`` joints are skipped, and of toe joints at
+        the same depth the one with the longest bone wins), else the foot's End Site
+        if it has a bone of non-zero length, else ``None`` (the foot has no toe point).
+    """
     toes = [t for t in limb_chains(skeleton).toes if foot in skeleton.chain(t)]
     helper = ("share", "twist", "roll", "nub")
     toes = [t for t in toes if not any(h in skeleton.names[t].lower() for h in helper)]
@@ -163,7 +178,7 @@ def contact_points(skeleton: Skeleton) -> tuple[ContactPoint, ...]:
     for foot in limb_chains(skeleton).feet:
         side = side_of(skeleton.names[foot])
         pts.append(ContactPoint(foot, skeleton.names[foot], side, "heel"))
-        toe = _toe_of(skeleton, foot)
+        toe = toe_of(skeleton, foot)
         if toe is not None:
             pts.append(ContactPoint(toe, skeleton.names[toe], side, "toe"))
     return tuple(sorted(pts, key=lambda p: p.joint))

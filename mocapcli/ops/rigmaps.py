@@ -255,8 +255,8 @@ def _structural(skeleton: Skeleton) -> dict[str, int]:
     for S in _SIDES:
         foot = roles.get(S + "Foot")
         if foot is not None:
-            from mocapcli.ops.contacts import _toe_of  # local: contacts imports nothing here
-            toe = _toe_of(skeleton, foot)
+            from mocapcli.ops.contacts import toe_of  # local: contacts imports nothing here
+            toe = toe_of(skeleton, foot)
             if toe is not None and not skeleton.end_sites[toe]:
                 roles[S + "Toes"] = toe
     if limbs.head >= 0:
