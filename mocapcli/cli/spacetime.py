@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import re
 import time
 
 import click
@@ -12,48 +11,38 @@ from mocapcli.cli.common import (
     check_outputs,
     echo_json,
     format_option,
-    input_argument,
     json_option,
-    load_motion,
     nonroot_option,
     precision_option,
-    progress,
     save_motion,
     to_jsonable,
-    units_options,
 )
+from mocapcli.cli.options import collect_kwargs, operation_options, read_data_file, run_operation
 from mocapcli.core.units import UP_AXES
 from mocapcli.errors import CheckFailed, SpecError
 from mocapcli.io.files import write_text
-from mocapcli.ops.spacetime import list_contacts, spacetime_edit
-from mocapcli.ops.spacetime.api import DEFAULT_MAX_ITER
-from mocapcli.ops.spacetime.fit import DEFAULT_KNOT_SPACING
-from mocapcli.ops.spacetime.model import DEFAULT_CONTACT_HEIGHT, DEFAULT_CONTACT_SPEED
-from mocapcli.ops.spacetime.spec import parse_edit
-from mocapcli.pipeline.spec import load_yaml_lines
+from mocapcli.io.yamlfile import line_of
+from mocapcli.ops.registry import operation
+from mocapcli.ops.spacetime import EditSpec, list_contacts, parse_edit
+
+SPACETIME = operation("spacetime-edit")
 
 
-def read_edit(path: str | None) -> tuple[object, dict[str, int]]:
-    """The edit file's data and the line of each key path (``edit.footprints[0].index``)."""
+def _read_edit(path: str | None) -> tuple[EditSpec, dict[str, int]]:
+    """The edit file parsed, and the line of every key path in it (for errors found
+    while solving)."""
     if path is None:
-        return {}, {}
-    return load_yaml_lines(path, root="edit")
+        return parse_edit(None), {}
+    data, lines = read_data_file(path)
+    try:
+        return parse_edit(data), lines
+    except SpecError as err:
+        raise err.located(path, line_of(lines, err.key)) from None
 
 
-def _locate(err: SpecError, path: str | None, lines: dict[str, int]) -> SpecError:
-    """The error with the edit file and the line of the key path it names."""
-    if path is None:
-        return err
-    m = re.match(r"(edit(?:\.[A-Za-z_][A-Za-z0-9_]*|\[\d+\])*)", err.message)
-    line = None
-    if m:
-        key = m.group(1)
-        while key and key not in lines:
-            key = re.sub(r"(\.[A-Za-z_][A-Za-z0-9_]*|\[\d+\])$", "", key)
-            if key == "edit":
-                break
-        line = lines.get(key)
-    return err.located(path, line)
+def _located(err: SpecError, path: str | None, lines: dict[str, int]) -> SpecError:
+    """An error the solver found in the edit, at the edit file's line of its key."""
+    return err if path is None else err.located(path, line_of(lines, err.key))
 
 
 def _print_contacts(info: dict) -> None:
@@ -120,12 +109,9 @@ def _print_summary(report: dict, seconds: float) -> None:
 
 
 @click.command("spacetime-edit")
-@input_argument()
+@operation_options(SPACETIME, skip=("edit",))
 @click.option("--edit", "edit_path", type=click.Path(dir_okay=False),
-              help="YAML edit file: gravity, footprints, widen, time_scale, phases, obstacle, "
-                   "mass_scale, leg_scale, locked_joint, balance, soft_landing, slippery, "
-                   "friction, ... (see docs/spacetime.md). Without it the edit is empty: the "
-                   "input is fitted and reproduced, and the fit's residuals reported.")
+              help=SPACETIME.param("edit").described().capitalize() + ".")
 @click.option("-o", "--output", "output", type=click.Path(dir_okay=False, allow_dash=True),
               help="Output file (.bvh, .npz, .csv or .json; '-' for stdout as BVH).")
 @click.option("--report", "report_path", type=click.Path(dir_okay=False, allow_dash=True),
@@ -133,32 +119,12 @@ def _print_summary(report: dict, seconds: float) -> None:
                    "COM), contact phases, fit and edit residuals, output checks.")
 @click.option("--list-contacts", "list_only", is_flag=True,
               help="Only show the footprints and phases an edit can refer to.")
-@click.option("--max-iter", type=click.IntRange(min=1), default=DEFAULT_MAX_ITER,
-              show_default=True,
-              help="Outer iterations of the fit's and the edit's solvers (the reach "
-                   "constraints are linearized once per iteration).")
-@click.option("--mass", type=click.FloatRange(min=0, min_open=True), default=70.0,
-              show_default=True, help="Body mass in kg (scales forces, not the motion).")
-@click.option("--contact-height", type=click.FloatRange(min=0, min_open=True),
-              default=DEFAULT_CONTACT_HEIGHT, show_default=True,
-              help="Plant detection (ops.contacts, as the contacts command): a foot point "
-                   "within this many metres of its planted level may be planted.")
-@click.option("--contact-speed", type=click.FloatRange(min=0, min_open=True),
-              default=DEFAULT_CONTACT_SPEED, show_default=True,
-              help="Plant detection: ... and slower than this (m/s). Frames on which a "
-                   "foot bears on the floor without being still (a sliding landing, a "
-                   "roll over the toes) count as stance too.")
-@click.option("--knot-spacing", type=click.FloatRange(min=0, min_open=True),
-              default=DEFAULT_KNOT_SPACING, show_default=True,
-              help="Span of the centre-of-mass spline, seconds.")
-@units_options
 @json_option
 @format_option
 @precision_option
 @nonroot_option
-def spacetime_edit_command(input, edit_path, output, report_path, list_only, max_iter,
-                           mass, contact_height, contact_speed, knot_spacing, units, up,
-                           as_json, fmt, precision, nonroot_positions):
+def spacetime_edit_command(edit_path, output, report_path, list_only, as_json, fmt, precision,
+                           nonroot_positions, **params):
     """Edit a motion's physics: gravity, footprints, timing, obstacles, body.
 
     The motion is simplified to its centre of mass and feet, a spacetime problem that
@@ -176,18 +142,18 @@ def spacetime_edit_command(input, edit_path, output, report_path, list_only, max
       mocapcli spacetime-edit jump.bvh --edit moon.yaml -o moon_jump.bvh --report moon.json
       mocapcli spacetime-edit run.bvh --edit configs/spacetime/wide_steps.yaml -o wide.bvh
     """
-    data, lines = read_edit(edit_path)
-    try:
-        spec = parse_edit(data)
-    except SpecError as err:
-        raise _locate(err, edit_path, lines) from None
-    motion = load_motion(input, nonroot_positions, min_frames=2)
+    spec, lines = _read_edit(edit_path)
+    kwargs = collect_kwargs(SPACETIME, params, nonroot_positions=nonroot_positions, min_frames=2,
+                            skip=("edit",))
+    input = params["motion"]
     if list_only:
         try:
-            info = list_contacts(motion, units=units, up=up, mass=mass, edit=spec,
-                                 contact_height=contact_height, contact_speed=contact_speed)
+            info = list_contacts(kwargs["motion"], units=kwargs["units"], up=kwargs["up"],
+                                 mass=kwargs["mass"], edit=spec,
+                                 contact_height=kwargs["contact_height"],
+                                 contact_speed=kwargs["contact_speed"])
         except SpecError as err:
-            raise _locate(err, edit_path, lines) from None
+            raise _located(err, edit_path, lines) from None
         if as_json:
             echo_json({"input": input, **info})
         else:
@@ -200,14 +166,10 @@ def spacetime_edit_command(input, edit_path, output, report_path, list_only, max
     check_outputs(output, report_path)
     start = time.perf_counter()
     try:
-        with progress("spacetime-edit") as bar:
-            result = spacetime_edit(motion, spec, units=units, up=up, mass=mass,
-                                    max_iter=max_iter, knot_spacing=knot_spacing,
-                                    contact_height=contact_height,
-                                    contact_speed=contact_speed, strict=False,
-                                    progress=bar)
+        # The command writes what it made before failing (exit 1): not strict.
+        result = run_operation(SPACETIME, {**kwargs, "edit": spec, "strict": False}).raw
     except SpecError as err:
-        raise _locate(err, edit_path, lines) from None
+        raise _located(err, edit_path, lines) from None
     seconds = time.perf_counter() - start
     save_motion(result.motion, output, fmt=fmt, precision=precision,
                 nonroot_positions=nonroot_positions)

@@ -14,7 +14,7 @@ from mocapcli.core import quat
 from mocapcli.core.kinematics import MassModel, centre_of_mass, mass_model, world_positions
 from mocapcli.core.motion import Motion
 from mocapcli.core.units import Units, resolve_units
-from mocapcli.errors import CheckFailed, MotionError, SpecError
+from mocapcli.errors import CheckFailed, MotionError
 from mocapcli.ops.spacetime.edit import EditPlan, plan_edit, resolve_contacts, solve_edit
 from mocapcli.ops.spacetime.fit import (
     DEFAULT_KNOT_SPACING,
@@ -40,13 +40,15 @@ from mocapcli.ops.spacetime.reconstruct import (
     refine_body,
     solve_body,
 )
-from mocapcli.ops.spacetime.spec import EditSpec, parse_edit
+from mocapcli.ops.spacetime.spec import EditSpec, edit_error, parse_edit
 
 __all__ = ["SpacetimeResult", "spacetime_edit", "list_contacts", "DEFAULT_MAX_ITER",
            "COM_TOLERANCE", "FOOT_TOLERANCE"]
 
 #: Outer (sequential linearization) iterations of the fit and of the edit.
 DEFAULT_MAX_ITER = 20
+#: Body mass when none is given: it scales forces, not the motion.
+DEFAULT_MASS_KG = 70.0
 #: The reconstruction has converged when the full-body COM is this close to its target
 #: on every frame (m)...
 COM_TOLERANCE = 0.005
@@ -88,7 +90,7 @@ def _character(motion: Motion, units: Units, spec: EditSpec, total_mass: float,
 
 
 def list_contacts(motion: Motion, *, units: str | float = "auto", up: str = "auto",
-                  mass: float = 70.0, edit: Any = None,
+                  mass: float = DEFAULT_MASS_KG, edit: Any = None,
                   contact_height: float = DEFAULT_CONTACT_HEIGHT,
                   contact_speed: float = DEFAULT_CONTACT_SPEED) -> dict:
     """The footprints and phases an edit can refer to (indices as edits use them).
@@ -110,13 +112,13 @@ def _locked(motion: Motion, spec: EditSpec, ch: Character) -> tuple[Motion, int 
         return motion, None
     sk = motion.skeleton
     if not sk.has_joint(spec.locked_joint):
-        raise SpecError(f"edit.locked_joint: unknown joint {spec.locked_joint!r} (joints: "
+        raise edit_error("edit.locked_joint", f"unknown joint {spec.locked_joint!r} (joints: "
                         f"{', '.join(n for n, e in zip(sk.names, sk.end_sites) if not e)})")
     j = sk.joint_index(spec.locked_joint)
     if j == 0:
-        raise SpecError("edit.locked_joint: the root cannot be locked")
+        raise edit_error("edit.locked_joint", "the root cannot be locked")
     if any(j == f.hip for f in ch.feet):
-        raise SpecError(f"edit.locked_joint: {spec.locked_joint!r} is a hip; a locked hip "
+        raise edit_error("edit.locked_joint", f"{spec.locked_joint!r} is a hip; a locked hip "
                         "cannot carry its foot to the footprints (lock the knee instead)")
     rot = np.array(motion.rotations)
     q = quat.average(rot[:, j]) if spec.locked_angle == "mean" else np.array([1.0, 0, 0, 0])
@@ -150,7 +152,8 @@ def _longer_legs(motion: Motion, ch: Character, scale: float) -> tuple[Motion, N
 
 
 def spacetime_edit(motion: Motion, edit: Any = None, *, units: str | float = "auto",
-                   up: str = "auto", mass: float = 70.0, max_iter: int = DEFAULT_MAX_ITER,
+                   up: str = "auto", mass: float = DEFAULT_MASS_KG,
+                   max_iter: int = DEFAULT_MAX_ITER,
                    knot_spacing: float = DEFAULT_KNOT_SPACING,
                    contact_height: float = DEFAULT_CONTACT_HEIGHT,
                    contact_speed: float = DEFAULT_CONTACT_SPEED,

@@ -44,7 +44,6 @@ from mocapcli.core.kinematics import (
     world_transforms,
 )
 from mocapcli.core.motion import Motion
-from mocapcli.errors import SpecError
 from mocapcli.ops.curves import weight_curve
 from mocapcli.ops.spacetime.fit import (
     REACH_FRACTION,
@@ -58,7 +57,7 @@ from mocapcli.ops.spacetime.fit import (
     solve_com,
 )
 from mocapcli.ops.spacetime.model import Character
-from mocapcli.ops.spacetime.spec import EditSpec
+from mocapcli.ops.spacetime.spec import EditSpec, edit_error
 from mocapcli.ops.spacetime.spline import CubicSpline, breakpoints
 from mocapcli.ops.timing import sample
 
@@ -414,7 +413,7 @@ def _foot_by_name(feet, name: str, path: str) -> int:
         if low == f.name.lower() or (f.side and low in (f.side, f"{f.side}_foot")):
             return i
     names = ", ".join([f"{f.side}_foot" for f in feet if f.side] + [f.name for f in feet])
-    raise SpecError(f"{path}: no foot {name!r} (this skeleton has: {names})")
+    raise edit_error(f"{path}", f"no foot {name!r} (this skeleton has: {names})")
 
 
 def resolve_contacts(spec: EditSpec, character_feet, n_frames: int):
@@ -426,21 +425,21 @@ def resolve_contacts(spec: EditSpec, character_feet, n_frames: int):
     for c in spec.contacts:
         f = _foot_by_name(character_feet, c.foot, f"{c.path}.foot")
         if c.last >= n_frames:
-            raise SpecError(f"{c.path}.frames: frame {c.last} is past the clip's last frame "
+            raise edit_error(f"{c.path}.frames", f"frame {c.last} is past the clip's last frame "
                             f"{n_frames - 1}")
         out[f].append((c.first, c.last + 1))
     for f, spans in enumerate(out):
         spans.sort()
         for (a0, a1), (b0, _) in zip(spans[:-1], spans[1:]):
             if b0 < a1:
-                raise SpecError(f"edit.contacts: stances of foot {character_feet[f].name} "
+                raise edit_error("edit.contacts", f"stances of foot {character_feet[f].name} "
                                 f"overlap ({a0}..{a1 - 1} and {b0}..)")
     return out
 
 
 def _check_index(index: int, count: int, what: str, path: str) -> None:
     if not 0 <= index < count:
-        raise SpecError(f"{path}.index: {what} {index} is out of range (this clip has "
+        raise edit_error(f"{path}.index", f"{what} {index} is out of range (this clip has "
                         f"{count} {what}s, 0..{count - 1}; see --list-contacts)"
                         if count else f"{path}.index: this clip has no {what}s")
 
@@ -494,7 +493,7 @@ def plan_edit(fit: Fit, spec: EditSpec, *, base_motion: Motion | None = None,
         for fp in prints:
             side = ch.feet[fp.foot].side
             if side not in ("left", "right"):
-                raise SpecError(f"edit.widen: cannot tell whether foot "
+                raise edit_error("edit.widen", f"cannot tell whether foot "
                                 f"{ch.feet[fp.foot].name!r} is left or right")
             left = np.cross(upv, fwd[(fp.start + fp.end - 1) // 2])
             sign = 1.0 if side == "left" else -1.0
@@ -505,8 +504,9 @@ def plan_edit(fit: Fit, spec: EditSpec, *, base_motion: Motion | None = None,
     foot_obstacles = []
     for ob in spec.obstacles:
         if ob.time > ch.duration + _EPS or (ob.until is not None and ob.until > ch.duration + _EPS):
-            raise SpecError(f"{ob.path}.time: {ob.until if ob.until is not None else ob.time:g} s "
-                            f"is past the end of the clip ({ch.duration:.6g} s)")
+            asked = ob.until if ob.until is not None else ob.time
+            raise edit_error(f"{ob.path}.time", f"{asked:g} s is past the end of the clip "
+                             f"({ch.duration:.6g} s)")
         t1 = ob.time if ob.until is None else ob.until
         if ob.handle.lower() == "com":
             com_obstacles.append((ob.time, t1, ch.floor + ob.min_height))
@@ -570,7 +570,7 @@ def plan_edit(fit: Fit, spec: EditSpec, *, base_motion: Motion | None = None,
         v_vec[up] = v_up
         ballistic_v[i] = (v_vec, g_flight)
     if np.any(new_dur <= 0):
-        raise SpecError("edit: a phase would get no duration")
+        raise edit_error("edit", "a phase would get no duration")
     new = np.concatenate([[0.0], np.cumsum(new_dur)])
     timing = Timing(old, new, tuple(modes))
 

@@ -29,10 +29,11 @@ from numpy.typing import NDArray
 from mocapcli.core import quat
 from mocapcli.core.kinematics import centre_of_mass, forward
 from mocapcli.core.motion import Motion
-from mocapcli.errors import MotionError, SpecError
+from mocapcli.errors import MotionError
 from mocapcli.ops.curves import weight_curve
 from mocapcli.ops.spacetime.edit import EditPlan
 from mocapcli.ops.spacetime.fit import ComSolution
+from mocapcli.ops.spacetime.spec import edit_error
 
 __all__ = ["Targets", "handle_targets", "solve_body", "refine_body", "BodyResult",
            "RESIDUAL_RAMP"]
@@ -144,7 +145,7 @@ def handle_targets(plan: EditPlan, edited: ComSolution) -> Targets:
         if not inside.any():
             inside[np.argmin(np.abs(t - a))] = True
         if planted[inside, f].any():
-            raise SpecError(f"edit.obstacle: foot {ch.feet[f].name!r} is planted at "
+            raise edit_error("edit.obstacle", f"foot {ch.feet[f].name!r} is planted at "
                             f"{t0:g} s, so it cannot be lifted over an obstacle there")
         swing = ~planted[:, f]
         idx = np.flatnonzero(inside)

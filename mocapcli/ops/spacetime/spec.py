@@ -137,8 +137,11 @@ class EditSpec:
         return dict(self.raw)
 
 
-def _err(path: str, message: str) -> SpecError:
-    return SpecError(f"{path}: {message}")
+def edit_error(path: str, message: str) -> SpecError:
+    """An error at key path ``path`` (``edit.footprints[0].index``); its ``key`` is the
+    path inside the edit document (``.footprints[0].index``), for a caller to locate."""
+    cut = min((i for i in (path.find("."), path.find("[")) if i >= 0), default=len(path))
+    return SpecError(f"{path}: {message}", key=path[cut:])
 
 
 def _once_each(edits, what: str) -> None:
@@ -146,28 +149,28 @@ def _once_each(edits, what: str) -> None:
     seen = [e.index for e in edits]
     for e in edits:
         if seen.count(e.index) > 1:
-            raise _err(e.path, f"{what} {e.index} is edited more than once")
+            raise edit_error(e.path, f"{what} {e.index} is edited more than once")
 
 
 def _number(value: Any, path: str, *, positive: bool = False, nonnegative: bool = False,
             ) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise _err(path, f"expected a number, got {_show(value)}")
+        raise edit_error(path, f"expected a number, got {_show(value)}")
     x = float(value)
     if not math.isfinite(x):
-        raise _err(path, f"expected a finite number, got {value}")
+        raise edit_error(path, f"expected a finite number, got {value}")
     if positive and not x > 0:
-        raise _err(path, f"must be positive, got {value}")
+        raise edit_error(path, f"must be positive, got {value}")
     if nonnegative and x < 0:
-        raise _err(path, f"must be zero or positive, got {value}")
+        raise edit_error(path, f"must be zero or positive, got {value}")
     return x
 
 
 def _integer(value: Any, path: str, *, nonnegative: bool = True) -> int:
     if isinstance(value, bool) or not isinstance(value, int):
-        raise _err(path, f"expected an integer, got {_show(value)}")
+        raise edit_error(path, f"expected an integer, got {_show(value)}")
     if nonnegative and value < 0:
-        raise _err(path, f"must be zero or positive, got {value}")
+        raise edit_error(path, f"must be zero or positive, got {value}")
     return int(value)
 
 
@@ -178,10 +181,10 @@ def _show(value: Any) -> str:
 
 def _mapping(value: Any, path: str, allowed: tuple[str, ...]) -> Mapping:
     if not isinstance(value, Mapping):
-        raise _err(path, f"expected a mapping, got {_show(value)}")
+        raise edit_error(path, f"expected a mapping, got {_show(value)}")
     for key in value:
         if not isinstance(key, str) or key not in allowed:
-            raise _err(f"{path}.{key}" if isinstance(key, str) else path,
+            raise edit_error(f"{path}.{key}" if isinstance(key, str) else path,
                        f"unknown key {key!r} (known: {', '.join(allowed)})")
     return value
 
@@ -190,13 +193,13 @@ def _list_of_mappings(value: Any, path: str) -> list:
     if isinstance(value, Mapping):
         return [value]
     if not isinstance(value, list):
-        raise _err(path, f"expected a list of mappings, got {_show(value)}")
+        raise edit_error(path, f"expected a list of mappings, got {_show(value)}")
     return value
 
 
 def _require(m: Mapping, key: str, path: str) -> Any:
     if key not in m:
-        raise _err(path, f"missing required key {key!r}")
+        raise edit_error(path, f"missing required key {key!r}")
     return m[key]
 
 
@@ -220,7 +223,7 @@ def parse_edit(data: Any, *, name: str = "edit") -> EditSpec:
     if "flight_time" in top:
         v = top["flight_time"]
         if v not in ("scale", "keep"):
-            raise _err(f"{name}.flight_time", f"expected 'scale' or 'keep', got {_show(v)}")
+            raise edit_error(f"{name}.flight_time", f"expected 'scale' or 'keep', got {_show(v)}")
         kw["flight_time"] = v
     if "time_scale" in top:
         kw["time_scale"] = _number(top["time_scale"], f"{name}.time_scale", positive=True)
@@ -237,12 +240,12 @@ def parse_edit(data: Any, *, name: str = "edit") -> EditSpec:
         kw["friction"] = _number(top["friction"], f"{name}.friction", nonnegative=True)
     if "exact_flights" in top:
         if not isinstance(top["exact_flights"], bool):
-            raise _err(f"{name}.exact_flights", f"expected true or false, got "
+            raise edit_error(f"{name}.exact_flights", f"expected true or false, got "
                        f"{_show(top['exact_flights'])}")
         kw["exact_flights"] = top["exact_flights"]
     if "description" in top:
         if not isinstance(top["description"], str):
-            raise _err(f"{name}.description", "expected text")
+            raise edit_error(f"{name}.description", "expected text")
         kw["description"] = top["description"]
     if "phases" in top:
         out = []
@@ -252,7 +255,7 @@ def parse_edit(data: Any, *, name: str = "edit") -> EditSpec:
             m = _mapping(item, p, ("index", "duration_scale", "duration"))
             index = _integer(_require(m, "index", p), f"{p}.index")
             if ("duration_scale" in m) == ("duration" in m):
-                raise _err(p, "give exactly one of 'duration_scale' and 'duration'")
+                raise edit_error(p, "give exactly one of 'duration_scale' and 'duration'")
             scale = (_number(m["duration_scale"], f"{p}.duration_scale", positive=True)
                      if "duration_scale" in m else None)
             dur = (_number(m["duration"], f"{p}.duration", positive=True)
@@ -271,11 +274,13 @@ def parse_edit(data: Any, *, name: str = "edit") -> EditSpec:
             if "move" in m:
                 v = m["move"]
                 if not isinstance(v, list) or len(v) not in (2, 3):
-                    raise _err(f"{p}.move", f"expected 2 or 3 numbers (metres), got {_show(v)}")
+                    raise edit_error(f"{p}.move",
+                                     f"expected 2 or 3 numbers (metres), got {_show(v)}")
                 move = tuple(_number(x, f"{p}.move[{k}]") for k, x in enumerate(v))
             rot = _number(m["rotate_deg"], f"{p}.rotate_deg") if "rotate_deg" in m else 0.0
             if abs(rot) > 180:
-                raise _err(f"{p}.rotate_deg", f"must be within -180..180 degrees, got {rot:g}")
+                raise edit_error(f"{p}.rotate_deg",
+                                 f"must be within -180..180 degrees, got {rot:g}")
             out_f.append(FootprintEdit(index, move, rot, p))
         _once_each(out_f, "footprint")
         kw["footprints"] = tuple(out_f)
@@ -288,13 +293,13 @@ def parse_edit(data: Any, *, name: str = "edit") -> EditSpec:
             m = _mapping(item, p, ("handle", "time", "until", "min_height"))
             handle = m.get("handle", "com")
             if not isinstance(handle, str) or not handle:
-                raise _err(f"{p}.handle", f"expected com, left_foot, right_foot or a foot "
+                raise edit_error(f"{p}.handle", f"expected com, left_foot, right_foot or a foot "
                            f"joint name, got {_show(handle)}")
             t = _number(_require(m, "time", p), f"{p}.time", nonnegative=True)
             until = _number(m["until"], f"{p}.until", nonnegative=True) if "until" in m \
                 else None
             if until is not None and until < t:
-                raise _err(f"{p}.until", f"must not be before time ({until:g} < {t:g})")
+                raise edit_error(f"{p}.until", f"must not be before time ({until:g} < {t:g})")
             h = _number(_require(m, "min_height", p), f"{p}.min_height", positive=True)
             out_o.append(Obstacle(handle, t, h, until, p))
         kw["obstacles"] = tuple(out_o)
@@ -307,10 +312,10 @@ def parse_edit(data: Any, *, name: str = "edit") -> EditSpec:
             m = _mapping(v, p, ("joint", "angle"))
             joint = _require(m, "joint", p)
             if not isinstance(joint, str) or not joint:
-                raise _err(f"{p}.joint", f"expected a joint name, got {_show(joint)}")
+                raise edit_error(f"{p}.joint", f"expected a joint name, got {_show(joint)}")
             angle = m.get("angle", "mean")
             if angle not in ("mean", "rest"):
-                raise _err(f"{p}.angle", f"expected 'mean' or 'rest', got {_show(angle)}")
+                raise edit_error(f"{p}.angle", f"expected 'mean' or 'rest', got {_show(angle)}")
             kw["locked_joint"] = joint
             kw["locked_angle"] = angle
     if "contacts" in top:
@@ -321,15 +326,15 @@ def parse_edit(data: Any, *, name: str = "edit") -> EditSpec:
             m = _mapping(item, p, ("foot", "frames"))
             foot = _require(m, "foot", p)
             if not isinstance(foot, str) or not foot:
-                raise _err(f"{p}.foot", f"expected left, right or a foot joint name, got "
+                raise edit_error(f"{p}.foot", f"expected left, right or a foot joint name, got "
                            f"{_show(foot)}")
             fr = _require(m, "frames", p)
             if not isinstance(fr, list) or len(fr) != 2:
-                raise _err(f"{p}.frames", f"expected [first, last] frames, got {_show(fr)}")
+                raise edit_error(f"{p}.frames", f"expected [first, last] frames, got {_show(fr)}")
             a = _integer(fr[0], f"{p}.frames[0]")
             b = _integer(fr[1], f"{p}.frames[1]")
             if b < a + 1:
-                raise _err(f"{p}.frames", f"a stance needs at least two frames, got {a}..{b}")
+                raise edit_error(f"{p}.frames", f"a stance needs at least two frames, got {a}..{b}")
             out_c.append(ContactSpec(foot, a, b, p))
         kw["contacts"] = tuple(out_c)
     return EditSpec(**kw)
