@@ -29,6 +29,7 @@ from mocapcli.core.skeleton import Skeleton
 from mocapcli.errors import MotionError
 from mocapcli.io.bvh import read_bvh
 from mocapcli.ops import fourier
+from mocapcli.ops.fourier import synthesis as fourier_synthesis
 from mocapcli.ops.timing import sample
 
 #: Exact identities (all harmonics through their own samples; s = 0 / 1 coefficient
@@ -454,7 +455,7 @@ def test_a_ramp_shorter_than_a_cycle_is_fine(walk, tired):
 
 def test_ramps_are_evaluated_in_blocks_without_changing_them(walk, tired, monkeypatch):
     whole = fourier.style(walk, tired, -0.5, s_end=2.0, duration=9.0).motion
-    monkeypatch.setattr(fourier, "_BLOCK", 7)
+    monkeypatch.setattr(fourier_synthesis, "_BLOCK", 7)
     blocks = fourier.style(walk, tired, -0.5, s_end=2.0, duration=9.0).motion
     assert quat.angle(whole.rotations, blocks.rotations).max() < 1e-12
     np.testing.assert_allclose(whole.translations, blocks.translations, atol=1e-9)

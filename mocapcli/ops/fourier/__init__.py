@@ -1,0 +1,210 @@
+"""Fourier style interpolation and extrapolation of cyclic motions (Unuma et al. 1995).
+
+A cyclic motion (a walk, a run) is cut to one cycle, resampled to ``M`` (odd) samples,
+and every degree of freedom becomes a Fourier series in the cycle's phase ``tau``
+(measured in cycles, ``0 <= tau < 1``)::
+
+    x(tau) = Re sum_{n=0..N} X_n exp(2 pi i n tau)        (X_0 real: the mean)
+
+so ``|X_n|`` is the amplitude and ``arg X_n`` the phase of harmonic ``n``. With all
+``(M - 1) / 2`` harmonics the series passes exactly through the samples; with ``N`` the
+dropped harmonics are the residual (reported, and non-increasing in ``N``).
+
+Degrees of freedom are never Euler angles:
+
+* each joint's local rotation is an exponential map about that joint's Markley mean over
+  the cycle, ``r = log(q_mean^-1 q)`` (a rotation vector in radians; small, continuous
+  and free of wraps), so ``q = q_mean exp(r)`` is a unit quaternion for any ``r``;
+* the trajectory joint (the pelvis) is its height, its ground velocity in the heading
+  frame (lateral, forward), the heading's yaw rate, and its rotation relative to the
+  heading frame (an exponential map like the joints). Global ground positions drift and
+  are not periodic; they are integrated back from the velocities on synthesis. The mean
+  yaw rate (how fast the path turns) is the clip's, measured from the direction of
+  travel over whole cycles, not from the swaying hip line at the cycle's two ends;
+* animated local translations of other joints are used as they are.
+
+Style operations act per channel and harmonic: amplitudes are interpolated linearly,
+phases along the shortest arc, means linearly (rotation means by slerp) and the period
+linearly. A style *difference* ``B - A`` added to a base ``C`` with weight ``beta`` uses
+the same terms (``|X_C| + beta (|X_B| - |X_A|)``, ``arg X_C + beta wrap(arg X_B - arg X_A)``,
+``q_C exp(beta log(q_A^-1 q_B))``); interpolation is the case ``C = A``, ``beta = s``,
+and ``s`` outside ``[0, 1]`` extrapolates. An amplitude that extrapolation would make
+negative stops at zero (a negative amplitude would reverse the harmonic's phase).
+
+Before mixing, the other cycles are phase-aligned to ``A``: by default by maximizing the
+multi-channel cross-correlation over a continuous phase shift (evaluated exactly from
+the coefficients), or by a reference joint's first harmonic, or by heel strikes.
+
+Blending joint angles is not linear in foot positions, so a blend's stance feet slide
+(0.2-0.4 m/s half way between recorded walks). ``plant_feet`` re-derives the root's
+heading-frame velocity from the stance feet where the source cycles have them planted;
+joint rotations are untouched.
+
+Modules: :mod:`.channels` (the degrees of freedom), :mod:`.contacts` (foot contacts of
+a source clip), :mod:`.period` (period detection), :mod:`.analysis` (the Fourier
+coefficients of a cycle), :mod:`.alignment` (phase alignment), :mod:`.synthesis`
+(mixing and synthesis), :mod:`.planted` (planted feet). :func:`style` runs them.
+
+References: M. Unuma, K. Anjyo, R. Takeuchi, "Fourier principles for emotion-based
+human figure animation", SIGGRAPH 1995.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from mocapcli.core.motion import Motion
+from mocapcli.core.units import resolve_units
+from mocapcli.errors import MotionError
+from mocapcli.ops.fourier.alignment import ALIGN_METHODS, align_phase
+from mocapcli.ops.fourier.analysis import DEFAULT_HARMONICS, CycleAnalysis, _analyze, analyze
+from mocapcli.ops.fourier.channels import ChannelLayout, channel_layout, match_skeleton
+from mocapcli.ops.fourier.period import (
+    DEFAULT_MIN_PERIOD,
+    PeriodEstimate,
+    _parse_period,
+    detect_period,
+)
+from mocapcli.ops.fourier.planted import _foot_slide, _mixed_cycle
+from mocapcli.ops.fourier.synthesis import (
+    _mixed_harmonics,
+    _mixed_period,
+    evaluate,
+    interpolate_phase,
+    synthesize,
+)
+
+__all__ = [
+    "ChannelLayout", "PeriodEstimate", "CycleAnalysis", "StyleResult", "channel_layout",
+    "detect_period", "analyze", "align_phase", "synthesize", "evaluate", "style",
+    "interpolate_phase", "match_skeleton", "ALIGN_METHODS", "DEFAULT_HARMONICS",
+    "DEFAULT_MIN_PERIOD",
+]
+
+
+
+@dataclass(frozen=True, eq=False)
+class StyleResult:
+    """The output motion of :func:`style` and a JSON-able report."""
+
+    motion: Motion
+    report: dict
+    analyses: dict = field(default_factory=dict)
+
+
+def style(a: Motion, b: Motion, s: float = 0.5, *, s_end: float | None = None,
+          transfer: Motion | None = None, period: float | str | None = "auto",
+          period_a: float | str | None = None, period_b: float | str | None = None,
+          period_c: float | str | None = None, min_period: float = DEFAULT_MIN_PERIOD,
+          cycles: int = 1, harmonics: int = DEFAULT_HARMONICS, duration: float | None = None,
+          loop: bool = False, plant_feet: bool = False, align: str = "correlation",
+          units: str | float = "auto", up: str = "auto") -> StyleResult:
+    """Interpolate or extrapolate the style of two cyclic motions (``fourier-style``).
+
+    Without ``transfer``: ``A + s (B - A)`` per Fourier coefficient (``s = 0`` is A's
+    cycle, ``s = 1`` B's, ``s = 1.5`` "more B than B"). With ``transfer = C``:
+    ``C + s (B - A)``, A's-to-B's style change applied to C. Each motion's cycle is found
+    (``period``, or ``period_a`` / ``period_b`` / ``period_c`` per motion), decomposed
+    into ``harmonics`` harmonics (averaging ``cycles`` cycles), phase-aligned to A
+    (``align``: ``correlation``, ``contacts``, ``none`` or a joint name), mixed, and
+    synthesized as a seamless loop of ``duration`` seconds (default: the base clip's
+    length) on the base clip's skeleton (A's, or C's with ``transfer``). ``s_end`` ramps
+    the weight from ``s`` to ``s_end`` over the output.
+
+    ``loop`` writes the whole number of cycles nearest ``duration`` (at least one) with
+    a whole number of frames per cycle, so that the file itself loops: the frame after
+    the last would be the first, moved on by one stride. The cycle is retimed by less
+    than half a frame for that (``report["loop"]["time_scale"]``); strides keep their
+    length.
+
+    ``plant_feet`` takes the root's velocity from the stance feet where they are planted
+    (see ``_foot_slide``): blending joint angles is not linear in foot positions, so a
+    plain blend slides its feet. The report gives the median stance-foot slide in m/s
+    (``report["feet"]``) either way.
+
+    Skeletons must have the same joint names and tree (offsets may differ); their
+    body heights must agree to within a factor 1.5 (the same length unit).
+    """
+    for name, value in (("s", s), ("s_end", s_end)):
+        if value is not None and not np.isfinite(float(value)):
+            raise MotionError(f"{name} must be a finite number, got {value}")
+    base_motion = a if transfer is None else transfer
+    base_label = "A" if transfer is None else "C"
+    a_m = a if transfer is None else match_skeleton(base_motion, a, base_label, "A")
+    b_m = match_skeleton(base_motion, b, base_label, "B")
+    u = resolve_units(base_motion, units, up)
+    if align not in ALIGN_METHODS:
+        base_motion.skeleton.joint_index(align)
+    opts = dict(min_period=float(min_period), max_period=None, cycles=cycles, harmonics=harmonics)
+    layout = channel_layout(base_motion.skeleton, u.up)
+    default = _parse_period(period, "the motions")
+    analyses = {}
+    todo = [("A", a_m, period_a)] + [("B", b_m, period_b)]
+    if transfer is not None:
+        todo.append(("C", base_motion, period_c))
+    for label, m, p in todo:
+        mu = u if m is base_motion else resolve_units(m, u.metres_per_unit, u.up)
+        ratio = mu.height / u.height if u.height > 0 else 1.0
+        if not (1 / 1.5 <= ratio <= 1.5):
+            raise MotionError(
+                f"{label} is {mu.height:.4g} units tall and {base_label} {u.height:.4g}: are "
+                "they in the same length unit? Scale one first (convert --scale)")
+        given = _parse_period(p, label) if p is not None else default
+        analyses[label] = _analyze(m, layout, mu, label=label, period=given, **opts)
+    ca = analyses["A"]
+    cb = align_phase(ca, analyses["B"], align)
+    analyses["B"] = cb
+    base = ca
+    if transfer is not None:
+        base = align_phase(ca, analyses["C"], align)
+        analyses["C"] = base
+    dt = base_motion.frame_time
+    if duration is None:
+        d = base_motion.duration
+    else:
+        d = float(duration)
+        if not (np.isfinite(d) and d >= 0):
+            raise MotionError(f"duration must be a non-negative number of seconds, got {duration}")
+    s0 = float(s)
+    s1 = s0 if s_end is None else float(s_end)
+    if loop and s1 != s0:
+        raise MotionError("a looping output has one style: drop s_end (--s-end) or loop")
+    mix0, feet = _foot_slide(_mixed_cycle(base, (ca, cb), s0), plant=plant_feet)
+    feet = {"planted": bool(plant_feet), **feet}
+    if s1 != s0:
+        mix1, feet_end = _foot_slide(_mixed_cycle(base, (ca, cb), s1), plant=plant_feet)
+        feet["at_s_end"] = feet_end
+    # With planted feet the mixed cycle(s) replace the three analyses.
+    if plant_feet:
+        src, mix, w0, w1 = mix0, ((mix0, mix1) if s1 != s0 else None), 0.0, 1.0
+    else:
+        src, mix, w0, w1 = base, (ca, cb), s0, s1
+    loop_report = None
+    if loop:
+        P = _mixed_period(src, mix, w0)
+        m = max(2, int(round(P / dt)))
+        k = max(1, int(round(d / P)))
+        out = synthesize(src, k * m, style=mix, s=w0, frame_time=P / m).replace(frame_time=dt)
+        loop_report = {"cycles": k, "frames_per_cycle": m, "time_scale": m * dt / P}
+    else:
+        n = base_motion.n_frames if duration is None else int(np.floor(d / dt + 1e-9)) + 1
+        out = synthesize(src, n, style=mix, s=w0, s_end=w1 if s1 != s0 else None)
+    report = {
+        "mode": "interpolate" if transfer is None else "transfer",
+        "s": s0,
+        "s_end": s1,
+        "align": align,
+        "harmonics": _mixed_harmonics(base, (ca, cb)),
+        "period_s": _mixed_period(base, (ca, cb), s0),
+        "period_end_s": _mixed_period(base, (ca, cb), s1),
+        "frames": out.n_frames,
+        "frame_time": out.frame_time,
+        "duration_s": out.duration,
+        "units": u.describe(),
+        "loop": loop_report,
+        "feet": feet,
+        "motions": {k: v.report(joints=False) for k, v in analyses.items()},
+    }
+    return StyleResult(out, report, analyses)

@@ -1,0 +1,288 @@
+"""Mixing Fourier cycles and synthesizing a motion from them (Unuma et al. 1995).
+
+Style operations act per channel and harmonic: amplitudes are interpolated linearly,
+phases along the shortest arc, means linearly (rotation means by slerp) and the period
+linearly. A style *difference* ``B - A`` added to a base ``C`` with weight ``beta`` uses
+the same terms (``|X_C| + beta (|X_B| - |X_A|)``, ``arg X_C + beta wrap(arg X_B - arg X_A)``,
+``q_C exp(beta log(q_A^-1 q_B))``); interpolation is the case ``C = A``, ``beta = s``,
+and ``s`` outside ``[0, 1]`` extrapolates. An amplitude that extrapolation would make
+negative stops at zero (a negative amplitude would reverse the harmonic's phase).
+
+A motion is the mixed series evaluated at the phase ``psi(t)``, the integral of one
+over the (mixed) period, so it is a seamless loop, and a weight ramped over the clip
+keeps phase and coefficients continuous. The trajectory is integrated (trapezoid rule
+on a grid ``ROOT_SUBSTEPS`` times finer than the frames) from the heading-frame velocity
+and yaw rate, and turned so that its first cycle travels where the base clip's does.
+
+References: M. Unuma, K. Anjyo, R. Takeuchi, "Fourier principles for emotion-based
+human figure animation", SIGGRAPH 1995.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from mocapcli.core import quat
+from mocapcli.core.heading import ground_axes, yaw_rotation
+from mocapcli.core.kinematics import forward
+from mocapcli.core.motion import Motion
+from mocapcli.core.quat import wrap_angle
+from mocapcli.errors import MotionError
+from mocapcli.ops.fourier.analysis import CycleAnalysis
+from mocapcli.ops.fourier.channels import _TWO_PI, ChannelLayout, _from_tangent, _interp_rows
+
+Array = NDArray[np.float64]
+
+#: Root integration sub-steps per output frame (trapezoid rule on a fine grid).
+ROOT_SUBSTEPS = 16
+#: Frames per block when a ramp needs coefficients per frame.
+_BLOCK = 2048
+
+
+def interpolate_phase(phase_a: ArrayLike, phase_b: ArrayLike, s: ArrayLike) -> Array:
+    """Phases (radians) from ``phase_a`` (``s = 0``) to ``phase_b`` (``s = 1``) along
+    the shorter arc, wrapped to ``(-pi, pi]``; ``s`` outside ``[0, 1]`` extrapolates.
+
+    ``interpolate_phase(3.0, -3.0, 0.5)`` is ``pi`` (the arc through pi is 0.28 rad
+    long), not ``0`` (the naive average).
+    """
+    a = np.asarray(phase_a, dtype=np.float64)
+    return wrap_angle(a + np.asarray(s, dtype=np.float64) * wrap_angle(np.asarray(phase_b) - a))
+
+
+
+def _mixed_coefficients(base: CycleAnalysis, style: tuple[CycleAnalysis, CycleAnalysis] | None,
+                        beta: Array, channels: slice | NDArray | None = None,
+                        ) -> NDArray[np.complex128]:
+    """``(len(beta), C', N + 1)`` coefficients of ``base + beta (B - A)``."""
+    sel = slice(None) if channels is None else channels
+    N = _mixed_harmonics(base, style)
+    Xc = base.coefficients(N)[sel]
+    if style is None:
+        return np.broadcast_to(Xc, (beta.size,) + Xc.shape)
+    a, b = style
+    Xa, Xb = a.coefficients(N)[sel], b.coefficients(N)[sel]
+    amp_a, amp_b, amp_c = np.abs(Xa), np.abs(Xb), np.abs(Xc)
+    ph_a, ph_b, ph_c = np.angle(Xa), np.angle(Xb), np.angle(Xc)
+    # A harmonic a cycle does not have (zero amplitude) has no phase: borrow the other's.
+    ph_a = np.where(amp_a == 0, ph_b, ph_a)
+    ph_b = np.where(amp_b == 0, ph_a, ph_b)
+    ph_c = np.where(amp_c == 0, ph_a, ph_c)
+    bb = beta[:, None, None]
+    # Extrapolation stops a harmonic at zero amplitude: a negative amplitude would
+    # reverse it (arms swinging in antiphase) rather than make it smaller.
+    amp = np.maximum(amp_c + bb * (amp_b - amp_a), 0.0)
+    phase = ph_c + bb * wrap_angle(ph_b - ph_a)
+    X = amp * np.exp(1j * phase)
+    X[..., 0] = (Xc[:, 0].real + bb[..., 0] * (Xb[:, 0].real - Xa[:, 0].real))
+    return X
+
+
+def _mixed_harmonics(base: CycleAnalysis, style) -> int:
+    """Harmonics of a mix: the most any of its cycles uses (the others' are zero)."""
+    return max([base.harmonics] + ([c.harmonics for c in style] if style is not None else []))
+
+
+def _mixed_series(base: CycleAnalysis, style, beta: Array, phases: Array,
+                  channels: slice | NDArray | None = None) -> Array:
+    """Channels ``(n, C')`` of the mix at ``phases (n,)`` with weights ``beta`` (one, or
+    one per phase), evaluated in blocks so that per-frame coefficients of a ramp stay
+    small in memory."""
+    if beta.size == 1:
+        return _series(_mixed_coefficients(base, style, beta, channels), phases)
+    out = []
+    for i in range(0, phases.size, _BLOCK):
+        sl = slice(i, i + _BLOCK)
+        out.append(_series(_mixed_coefficients(base, style, beta[sl], channels), phases[sl]))
+    return np.concatenate(out)
+
+
+def _mixed_means(base: CycleAnalysis, style, beta: Array) -> tuple[Array, Array]:
+    if style is None:
+        return base.rot_mean[None], base.rel_mean[None]
+    a, b = style
+    d_rot = quat.to_rotvec(quat.inv_mul(a.rot_mean, b.rot_mean))
+    d_rel = quat.to_rotvec(quat.inv_mul(a.rel_mean, b.rel_mean))
+    rot = quat.normalize(quat.mul(base.rot_mean, quat.from_rotvec(beta[:, None, None] * d_rot)))
+    rel = quat.normalize(quat.mul(base.rel_mean, quat.from_rotvec(beta[:, None] * d_rel)))
+    return rot, rel
+
+
+def _mixed_period(base: CycleAnalysis, style, beta: float) -> float:
+    if style is None:
+        return base.period
+    a, b = style
+    return base.period + beta * (b.period - a.period)
+
+
+def _series(X: NDArray[np.complex128], phases: Array) -> Array:
+    """Channels ``(n, C)`` of coefficients ``X`` (``(C, N+1)`` or ``(n, C, N+1)``) at
+    ``phases (n,)`` in cycles."""
+    E = np.exp(1j * _TWO_PI * np.outer(phases, np.arange(X.shape[-1])))
+    if X.ndim == 2 or X.shape[0] == 1:
+        return np.einsum("cn,tn->tc", X.reshape(X.shape[-2:]), E).real
+    return np.einsum("tcn,tn->tc", X, E).real
+
+
+def _check_style(base: CycleAnalysis, style) -> None:
+    if style is None:
+        return
+    for c in style:
+        if not base.layout.skeleton.same_topology(c.layout.skeleton):
+            raise MotionError(f"{c.label} and {base.label} have different skeletons")
+
+
+def evaluate(base: CycleAnalysis, phases: ArrayLike, *,
+             style: tuple[CycleAnalysis, CycleAnalysis] | None = None, s: float = 0.0,
+             ) -> Array:
+    """Channels ``(n, C)`` of ``base + s (B - A)`` at phases (cycles), with
+    ``style = (A, B)``; without ``style`` the base cycle itself. Rotation channels are
+    exponential maps about the (mixed) means."""
+    _check_style(base, style)
+    beta = np.array([float(s)])
+    return _mixed_series(base, style, beta, np.asarray(phases, dtype=np.float64))
+
+
+def synthesize(base: CycleAnalysis, n_frames: int, *,
+               style: tuple[CycleAnalysis, CycleAnalysis] | None = None, s: float = 0.0,
+               s_end: float | None = None, frame_time: float | None = None,
+               start_phase: float | None = None) -> Motion:
+    """A motion from Fourier cycles: ``base + s (B - A)`` with ``style = (A, B)``.
+
+    The series is evaluated at the phase ``psi(t)``, the integral of one over the
+    (mixed) period from ``start_phase`` (default: the base clip's first frame), so the
+    output is a smooth loop with no seam. ``s_end`` ramps ``s`` linearly to that value
+    over the clip (phase and coefficients stay continuous). The trajectory is integrated
+    from the heading-frame velocity and yaw rate, starting at the base clip's first
+    ground point and heading; joints above the trajectory joint keep the base clip's
+    first frame.
+
+    Parameters
+    ----------
+    base : CycleAnalysis
+        The cycle the output is built on (``A`` to interpolate ``A`` and ``B``, ``C`` to
+        transfer the style difference ``B - A`` to ``C``). Its skeleton is the output's.
+    n_frames : int
+    style : (CycleAnalysis, CycleAnalysis), optional
+        ``(A, B)``, both phase-aligned to ``base`` (see :func:`align_phase`).
+    s, s_end : float
+        Style weight at the first and last frame.
+    frame_time : float, optional
+        Output seconds per frame (default: the base clip's).
+    """
+    _check_style(base, style)
+    n = int(n_frames)
+    if n < 1:
+        raise MotionError(f"the output needs at least one frame, got {n}")
+    dt = float(base.frame_time if frame_time is None else frame_time)
+    if not (np.isfinite(dt) and dt > 0):
+        raise MotionError(f"frame time must be positive, got {dt}")
+    s0 = float(s)
+    s1 = s0 if s_end is None or style is None else float(s_end)
+    p0, p1 = _mixed_period(base, style, s0), _mixed_period(base, style, s1)
+    for sv, pv in ((s0, p0), (s1, p1)):
+        if not pv > 0:
+            raise MotionError(f"at s = {sv:g} the period extrapolates to {pv:.4g} s: "
+                              "use an s closer to [0, 1]")
+    span = (n - 1) * dt
+    ramp = s1 != s0 and span > 0
+    psi0 = base.start_phase if start_phase is None else float(start_phase)
+    slope = (p1 - p0) / span if ramp else 0.0
+
+    def beta_at(t):
+        return s0 + (s1 - s0) * t / span if ramp else np.full(np.shape(t), s0)
+
+    def phase_at(t):
+        # psi(t) = psi0 + integral of 1 / (p0 + slope u) du, never omega(t) * t; past the
+        # last frame (the root's look-ahead) the last period continues.
+        if slope == 0.0:
+            return psi0 + t / p0
+        inside = np.minimum(t, span)
+        return (psi0 + np.log1p(slope * inside / p0) / slope
+                + np.maximum(t - span, 0.0) / p1)
+
+    L = base.layout
+    sk = L.skeleton
+    t = np.arange(n) * dt
+    beta = beta_at(t) if ramp else np.array([s0])
+    ch = _mixed_series(base, style, beta, phase_at(t))
+    rot_mean, rel_mean = _mixed_means(base, style, beta)
+
+    # Trajectory: trapezoid integration of yaw rate and velocity on a fine grid that
+    # covers at least one cycle (to compare the direction of travel with the base's).
+    F = ROOT_SUBSTEPS
+    h = dt / F
+    n_cycle = int(np.ceil(p0 / h)) + 1
+    tf = np.arange(max((n - 1) * F + 1, n_cycle)) * h
+    root_ch = np.r_[L.velocity.start, L.velocity.start + 1, L.yaw_rate]
+    bf = beta_at(np.minimum(tf, span)) if ramp else np.array([s0])
+    rc = _mixed_series(base, style, bf, phase_at(tf), root_ch)
+    yaw_f = base.start_yaw + _cumtrapz(rc[:, 2], h)
+    a_ax, b_ax, iu = ground_axes(L.up)
+    v = np.zeros((tf.size, 3))
+    v[:, a_ax], v[:, b_ax] = rc[:, 0], rc[:, 1]
+    travel = _cumtrapz(quat.mul_vec(yaw_rotation(yaw_f, L.up), v), h)
+    # The heading at the first frame carries that frame's sway, which a clip that is not
+    # yet in its steady cycle does not share with the cycle: turn the trajectory so that
+    # its first cycle travels in the direction the base clip's first cycle travels.
+    turn = _chord_turn(base.start_chord, _interp_rows(travel, np.array([p0 / h]))[0],
+                       base.body_height, L.up)
+    yaw_f = yaw_f + turn
+    ground_f = base.start_ground + quat.mul_vec(yaw_rotation(turn, L.up), travel)
+    yaw, ground = yaw_f[:(n - 1) * F + 1:F], ground_f[:(n - 1) * F + 1:F]
+
+    rel_q = _from_tangent(ch[:, L.rel], rel_mean)
+    pel_rot = quat.mul(yaw_rotation(yaw, L.up), rel_q)
+    pel_pos = ground.copy()
+    pel_pos[:, iu] = ch[:, L.height]
+
+    rot = np.broadcast_to(base.fixed_rotations, (n,) + base.fixed_rotations.shape).copy()
+    tr = np.broadcast_to(base.fixed_translations, (n,) + base.fixed_translations.shape).copy()
+    R = L.n_rot
+    rot[:, L.rot_joints] = _from_tangent(ch[:, L.rot].reshape(n, R, 3), rot_mean)
+    tr[:, L.trans_joints, L.trans_axes] = ch[:, L.trans]
+    _place_trajectory(L, base, rot, tr, pel_rot, pel_pos)
+    rot = quat.unroll(rot / np.linalg.norm(rot, axis=-1, keepdims=True), axis=0)
+    return Motion(sk, rot, tr, dt)
+
+
+def _chord_turn(reference: Array, chord: Array, body_height: float, up: str) -> float:
+    """Yaw (radians) turning ground vector ``chord`` onto ``reference``'s direction; 0 if
+    either is too short to have a direction (motion in place)."""
+    a, b, _ = ground_axes(up)
+    short = 0.05 * body_height
+    if np.hypot(reference[a], reference[b]) < short or np.hypot(chord[a], chord[b]) < short:
+        return 0.0
+    turn = np.arctan2(reference[a], reference[b]) - np.arctan2(chord[a], chord[b])
+    return float(wrap_angle(turn))
+
+
+def _cumtrapz(y: Array, h: float) -> Array:
+    out = np.zeros_like(y)
+    out[1:] = np.cumsum(0.5 * h * (y[1:] + y[:-1]), axis=0)
+    return out
+
+
+def _place_trajectory(L: ChannelLayout, base: CycleAnalysis, rot: Array, tr: Array,
+                      pel_rot: Array, pel_pos: Array) -> None:
+    """Write the trajectory joint's world rotation and position into local channels."""
+    sk, P = L.skeleton, L.pelvis
+    if P == 0:
+        par_rot, par_pos = quat.identity(), np.zeros(3)
+    else:
+        grot, gpos = forward(sk.parents, base.fixed_rotations[None], base.fixed_translations[None])
+        par = sk.parents[P]
+        par_rot, par_pos = grot[0, par], gpos[0, par]
+    rot[:, P] = quat.inv_mul(par_rot, pel_rot)
+    local = quat.mul_vec(quat.inv(par_rot), pel_pos - par_pos)
+    axes = list(sk.position_axes(P))
+    if len(axes) == 3 or P == 0:
+        tr[:, P, axes] = local[:, axes]
+    elif len(sk.position_axes(0)) == 3:
+        # The body root has no position channels: move the reference root instead
+        # (joints in between keep their first-frame transforms, so the offset is fixed).
+        offset = quat.mul_vec(par_rot, tr[0, P]) + par_pos - base.fixed_translations[0]
+        tr[:, 0] = pel_pos - offset
+    else:
+        tr[:, P, axes] = local[:, axes]
