@@ -59,18 +59,20 @@ from mocapcli.core.motion import Motion
 from mocapcli.core.units import resolve_units
 from mocapcli.errors import MotionError
 from mocapcli.ops.fourier.alignment import ALIGN_METHODS, align_phase
-from mocapcli.ops.fourier.analysis import DEFAULT_HARMONICS, CycleAnalysis, _analyze, analyze
-from mocapcli.ops.fourier.channels import ChannelLayout, channel_layout, match_skeleton
-from mocapcli.ops.fourier.period import (
-    DEFAULT_MIN_PERIOD,
-    PeriodEstimate,
-    _parse_period,
-    detect_period,
+from mocapcli.ops.fourier.analysis import (
+    DEFAULT_HARMONICS,
+    CycleAnalysis,
+    _analyze_inputs,
+    analyze,
 )
-from mocapcli.ops.fourier.planted import _foot_slide, _mixed_cycle
+from mocapcli.ops.fourier.channels import ChannelLayout, channel_layout, match_skeleton
+from mocapcli.ops.fourier.period import DEFAULT_MIN_PERIOD, PeriodEstimate, detect_period
+from mocapcli.ops.fourier.planted import _output_mix
 from mocapcli.ops.fourier.synthesis import (
     _mixed_harmonics,
     _mixed_period,
+    _output_length,
+    _synthesize_output,
     evaluate,
     interpolate_phase,
     synthesize,
@@ -82,7 +84,6 @@ __all__ = [
     "interpolate_phase", "match_skeleton", "ALIGN_METHODS", "DEFAULT_HARMONICS",
     "DEFAULT_MIN_PERIOD",
 ]
-
 
 
 @dataclass(frozen=True, eq=False)
@@ -120,7 +121,7 @@ def style(a: Motion, b: Motion, s: float = 0.5, *, s_end: float | None = None,
     length.
 
     ``plant_feet`` takes the root's velocity from the stance feet where they are planted
-    (see ``_foot_slide``): blending joint angles is not linear in foot positions, so a
+    (see :mod:`.planted`): blending joint angles is not linear in foot positions, so a
     plain blend slides its feet. The report gives the median stance-foot slide in m/s
     (``report["feet"]``) either way.
 
@@ -132,65 +133,29 @@ def style(a: Motion, b: Motion, s: float = 0.5, *, s_end: float | None = None,
             raise MotionError(f"{name} must be a finite number, got {value}")
     base_motion = a if transfer is None else transfer
     base_label = "A" if transfer is None else "C"
-    a_m = a if transfer is None else match_skeleton(base_motion, a, base_label, "A")
-    b_m = match_skeleton(base_motion, b, base_label, "B")
+    motions = {"A": (a if transfer is None else match_skeleton(base_motion, a, base_label, "A"),
+                     period_a),
+               "B": (match_skeleton(base_motion, b, base_label, "B"), period_b)}
+    if transfer is not None:
+        motions["C"] = (base_motion, period_c)
     u = resolve_units(base_motion, units, up)
     if align not in ALIGN_METHODS:
-        base_motion.skeleton.joint_index(align)
-    opts = dict(min_period=float(min_period), max_period=None, cycles=cycles, harmonics=harmonics)
-    layout = channel_layout(base_motion.skeleton, u.up)
-    default = _parse_period(period, "the motions")
-    analyses = {}
-    todo = [("A", a_m, period_a)] + [("B", b_m, period_b)]
-    if transfer is not None:
-        todo.append(("C", base_motion, period_c))
-    for label, m, p in todo:
-        mu = u if m is base_motion else resolve_units(m, u.metres_per_unit, u.up)
-        ratio = mu.height / u.height if u.height > 0 else 1.0
-        if not (1 / 1.5 <= ratio <= 1.5):
-            raise MotionError(
-                f"{label} is {mu.height:.4g} units tall and {base_label} {u.height:.4g}: are "
-                "they in the same length unit? Scale one first (convert --scale)")
-        given = _parse_period(p, label) if p is not None else default
-        analyses[label] = _analyze(m, layout, mu, label=label, period=given, **opts)
+        base_motion.skeleton.joint_index(align)  # an unknown joint fails before analysis
+    analyses = _analyze_inputs(motions, base_motion, base_label, u, period=period,
+                               min_period=min_period, cycles=cycles, harmonics=harmonics)
     ca = analyses["A"]
-    cb = align_phase(ca, analyses["B"], align)
-    analyses["B"] = cb
+    cb = analyses["B"] = align_phase(ca, analyses["B"], align)
     base = ca
     if transfer is not None:
-        base = align_phase(ca, analyses["C"], align)
-        analyses["C"] = base
-    dt = base_motion.frame_time
-    if duration is None:
-        d = base_motion.duration
-    else:
-        d = float(duration)
-        if not (np.isfinite(d) and d >= 0):
-            raise MotionError(f"duration must be a non-negative number of seconds, got {duration}")
+        base = analyses["C"] = align_phase(ca, analyses["C"], align)
+    seconds, n_frames = _output_length(base_motion, duration)
     s0 = float(s)
     s1 = s0 if s_end is None else float(s_end)
     if loop and s1 != s0:
         raise MotionError("a looping output has one style: drop s_end (--s-end) or loop")
-    mix0, feet = _foot_slide(_mixed_cycle(base, (ca, cb), s0), plant=plant_feet)
-    feet = {"planted": bool(plant_feet), **feet}
-    if s1 != s0:
-        mix1, feet_end = _foot_slide(_mixed_cycle(base, (ca, cb), s1), plant=plant_feet)
-        feet["at_s_end"] = feet_end
-    # With planted feet the mixed cycle(s) replace the three analyses.
-    if plant_feet:
-        src, mix, w0, w1 = mix0, ((mix0, mix1) if s1 != s0 else None), 0.0, 1.0
-    else:
-        src, mix, w0, w1 = base, (ca, cb), s0, s1
-    loop_report = None
-    if loop:
-        P = _mixed_period(src, mix, w0)
-        m = max(2, int(round(P / dt)))
-        k = max(1, int(round(d / P)))
-        out = synthesize(src, k * m, style=mix, s=w0, frame_time=P / m).replace(frame_time=dt)
-        loop_report = {"cycles": k, "frames_per_cycle": m, "time_scale": m * dt / P}
-    else:
-        n = base_motion.n_frames if duration is None else int(np.floor(d / dt + 1e-9)) + 1
-        out = synthesize(src, n, style=mix, s=w0, s_end=w1 if s1 != s0 else None)
+    mix, feet = _output_mix(base, (ca, cb), s0, s1, plant=plant_feet)
+    out, loop_report = _synthesize_output(mix, seconds, n_frames, base_motion.frame_time,
+                                          loop=loop)
     report = {
         "mode": "interpolate" if transfer is None else "transfer",
         "s": s0,

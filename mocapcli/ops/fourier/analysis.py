@@ -450,3 +450,33 @@ def analyze(motion: Motion, *, period: float | str | None = "auto",
     return _analyze(motion, channel_layout(motion.skeleton, u.up), u, label=label,
                     period=_parse_period(period, label), min_period=float(min_period),
                     max_period=max_period, cycles=cycles, harmonics=harmonics)
+
+
+def _analyze_inputs(motions: dict[str, tuple[Motion, float | str | None]], base_motion: Motion,
+                    base_label: str, units: Units, *, period: float | str | None,
+                    min_period: float, cycles: int, harmonics: int,
+                    ) -> dict[str, CycleAnalysis]:
+    """The cycles of the inputs of a style operation, on the base clip's channel layout.
+
+    ``motions`` maps a label to a motion (its joints in the base clip's order, see
+    :func:`match_skeleton`) and its own period (``None``: ``period``, the one for all).
+    Each motion's body height must be within a factor 1.5 of the base clip's: a larger
+    ratio means another length unit, and thresholds in metres would be wrong for it.
+    """
+    min_period = float(min_period)
+    layout = channel_layout(base_motion.skeleton, units.up)
+    default = _parse_period(period, "the motions")
+    analyses = {}
+    for label, (motion, own_period) in motions.items():
+        mu = (units if motion is base_motion
+              else resolve_units(motion, units.metres_per_unit, units.up))
+        ratio = mu.height / units.height if units.height > 0 else 1.0
+        if not (1 / 1.5 <= ratio <= 1.5):
+            raise MotionError(
+                f"{label} is {mu.height:.4g} units tall and {base_label} {units.height:.4g}: "
+                "are they in the same length unit? Scale one first (convert --scale)")
+        given = _parse_period(own_period, label) if own_period is not None else default
+        analyses[label] = _analyze(motion, layout, mu, label=label, period=given,
+                                   min_period=min_period, max_period=None, cycles=cycles,
+                                   harmonics=harmonics)
+    return analyses

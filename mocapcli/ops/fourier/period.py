@@ -61,12 +61,14 @@ _RATE_SCALE_S = 1.0 / _TWO_PI
 
 
 def _detection_features(fr: _Frames, layout: ChannelLayout, body_height: float) -> Array:
+    """``(T, C)`` features of every frame for period detection and cycle closure:
+    rotations as exponential maps about their clip means, linear channels scaled to be
+    commensurate with radians."""
     T = fr.rot.shape[0]
     rot = _tangent(fr.rot, quat.average(fr.rot, axis=0)).reshape(T, -1)
     rel = _tangent(fr.rel, quat.average(fr.rel, axis=0))
     lin = fr.lin * _lin_scales(layout, body_height, _RATE_SCALE_S)
     return np.concatenate([rot, rel, lin], axis=1)
-
 
 
 def _autocorrelation(x: Array, max_lag: int) -> Array:
@@ -142,7 +144,7 @@ class PeriodEstimate:
         }
 
 
-def _parse_period(value, label: str) -> float | None:
+def _parse_period(value: float | str | None, label: str) -> float | None:
     if value is None:
         return None
     if isinstance(value, str):

@@ -31,6 +31,8 @@ from mocapcli.ops.fourier.analysis import CycleAnalysis
 from mocapcli.ops.fourier.channels import _TWO_PI, _from_tangent
 from mocapcli.ops.fourier.period import PeriodEstimate
 from mocapcli.ops.fourier.synthesis import (
+    StylePair,
+    _Mix,
     _mixed_coefficients,
     _mixed_harmonics,
     _mixed_means,
@@ -41,7 +43,8 @@ from mocapcli.ops.fourier.synthesis import (
 Array = NDArray[np.float64]
 
 
-def _mixed_cycle(base: CycleAnalysis, style, s: float) -> CycleAnalysis:
+def _mixed_cycle(base: CycleAnalysis, style: StylePair | None, s: float,
+                 ) -> CycleAnalysis:
     """The mix ``base + s (B - A)`` as one cycle (its coefficients, means and period)."""
     if style is None:
         return base
@@ -134,3 +137,24 @@ def _foot_slide(c: CycleAnalysis, *, plant: bool) -> tuple[CycleAnalysis, dict]:
     spectrum[L.velocity] = vel
     planted = dataclasses.replace(c, spectrum=spectrum, harmonics=H)
     return planted, {"foot_slide_m_s": slide(v_new), "foot_slide_unplanted_m_s": before}
+
+
+def _output_mix(base: CycleAnalysis, style: StylePair, s: float, s_end: float, *,
+                plant: bool) -> tuple[_Mix, dict]:
+    """What the output of a style operation is synthesized from, and the stance-foot
+    slide report (``_foot_slide``) of the mix at ``s`` (and at ``s_end``).
+
+    Without ``plant``: ``base + w (B - A)``, ``w`` from ``s`` to ``s_end``. With
+    ``plant``, the mixed cycles at ``s`` and ``s_end`` with their root velocity taken
+    from the planted feet replace the analyses: the output runs from the first
+    (``w = 0``) to the second (``w = 1``).
+    """
+    ramp = s_end != s
+    mix0, slide = _foot_slide(_mixed_cycle(base, style, s), plant=plant)
+    feet = {"planted": bool(plant), **slide}
+    mix1 = mix0
+    if ramp:
+        mix1, feet["at_s_end"] = _foot_slide(_mixed_cycle(base, style, s_end), plant=plant)
+    if not plant:
+        return _Mix(base, style, s, s_end if ramp else None), feet
+    return _Mix(mix0, (mix0, mix1) if ramp else None, 0.0, 1.0 if ramp else None), feet

@@ -20,6 +20,8 @@ human figure animation", SIGGRAPH 1995.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -33,6 +35,8 @@ from mocapcli.ops.fourier.analysis import CycleAnalysis
 from mocapcli.ops.fourier.channels import _TWO_PI, ChannelLayout, _from_tangent, _interp_rows
 
 Array = NDArray[np.float64]
+#: A style difference ``(A, B)``: both cycles phase-aligned to the base.
+StylePair = tuple[CycleAnalysis, CycleAnalysis]
 
 #: Root integration sub-steps per output frame (trapezoid rule on a fine grid).
 ROOT_SUBSTEPS = 16
@@ -51,8 +55,7 @@ def interpolate_phase(phase_a: ArrayLike, phase_b: ArrayLike, s: ArrayLike) -> A
     return wrap_angle(a + np.asarray(s, dtype=np.float64) * wrap_angle(np.asarray(phase_b) - a))
 
 
-
-def _mixed_coefficients(base: CycleAnalysis, style: tuple[CycleAnalysis, CycleAnalysis] | None,
+def _mixed_coefficients(base: CycleAnalysis, style: StylePair | None,
                         beta: Array, channels: slice | NDArray | None = None,
                         ) -> NDArray[np.complex128]:
     """``(len(beta), C', N + 1)`` coefficients of ``base + beta (B - A)``."""
@@ -79,12 +82,12 @@ def _mixed_coefficients(base: CycleAnalysis, style: tuple[CycleAnalysis, CycleAn
     return X
 
 
-def _mixed_harmonics(base: CycleAnalysis, style) -> int:
+def _mixed_harmonics(base: CycleAnalysis, style: StylePair | None) -> int:
     """Harmonics of a mix: the most any of its cycles uses (the others' are zero)."""
     return max([base.harmonics] + ([c.harmonics for c in style] if style is not None else []))
 
 
-def _mixed_series(base: CycleAnalysis, style, beta: Array, phases: Array,
+def _mixed_series(base: CycleAnalysis, style: StylePair | None, beta: Array, phases: Array,
                   channels: slice | NDArray | None = None) -> Array:
     """Channels ``(n, C')`` of the mix at ``phases (n,)`` with weights ``beta`` (one, or
     one per phase), evaluated in blocks so that per-frame coefficients of a ramp stay
@@ -98,7 +101,7 @@ def _mixed_series(base: CycleAnalysis, style, beta: Array, phases: Array,
     return np.concatenate(out)
 
 
-def _mixed_means(base: CycleAnalysis, style, beta: Array) -> tuple[Array, Array]:
+def _mixed_means(base: CycleAnalysis, style: StylePair | None, beta: Array) -> tuple[Array, Array]:
     if style is None:
         return base.rot_mean[None], base.rel_mean[None]
     a, b = style
@@ -109,7 +112,7 @@ def _mixed_means(base: CycleAnalysis, style, beta: Array) -> tuple[Array, Array]
     return rot, rel
 
 
-def _mixed_period(base: CycleAnalysis, style, beta: float) -> float:
+def _mixed_period(base: CycleAnalysis, style: StylePair | None, beta: float) -> float:
     if style is None:
         return base.period
     a, b = style
@@ -125,7 +128,7 @@ def _series(X: NDArray[np.complex128], phases: Array) -> Array:
     return np.einsum("tcn,tn->tc", X, E).real
 
 
-def _check_style(base: CycleAnalysis, style) -> None:
+def _check_style(base: CycleAnalysis, style: StylePair | None) -> None:
     if style is None:
         return
     for c in style:
@@ -134,7 +137,7 @@ def _check_style(base: CycleAnalysis, style) -> None:
 
 
 def evaluate(base: CycleAnalysis, phases: ArrayLike, *,
-             style: tuple[CycleAnalysis, CycleAnalysis] | None = None, s: float = 0.0,
+             style: StylePair | None = None, s: float = 0.0,
              ) -> Array:
     """Channels ``(n, C)`` of ``base + s (B - A)`` at phases (cycles), with
     ``style = (A, B)``; without ``style`` the base cycle itself. Rotation channels are
@@ -145,7 +148,7 @@ def evaluate(base: CycleAnalysis, phases: ArrayLike, *,
 
 
 def synthesize(base: CycleAnalysis, n_frames: int, *,
-               style: tuple[CycleAnalysis, CycleAnalysis] | None = None, s: float = 0.0,
+               style: StylePair | None = None, s: float = 0.0,
                s_end: float | None = None, frame_time: float | None = None,
                start_phase: float | None = None) -> Motion:
     """A motion from Fourier cycles: ``base + s (B - A)`` with ``style = (A, B)``.
@@ -286,3 +289,45 @@ def _place_trajectory(L: ChannelLayout, base: CycleAnalysis, rot: Array, tr: Arr
         tr[:, 0] = pel_pos - offset
     else:
         tr[:, P, axes] = local[:, axes]
+
+
+@dataclass(frozen=True, eq=False)
+class _Mix:
+    """What an output is synthesized from: ``base + s (B - A)`` with ``style = (A, B)``
+    (``None``: the base cycle alone), ramped to ``s_end`` unless that is ``None``."""
+
+    base: CycleAnalysis
+    style: StylePair | None
+    s: float
+    s_end: float | None = None
+
+
+def _output_length(clip: Motion, duration: float | None) -> tuple[float, int]:
+    """Seconds and frames of an output ``duration`` seconds long at ``clip``'s frame
+    time (``None``: as long as ``clip``, frame for frame)."""
+    if duration is None:
+        return clip.duration, clip.n_frames
+    d = float(duration)
+    if not (np.isfinite(d) and d >= 0):
+        raise MotionError(f"duration must be a non-negative number of seconds, got {duration}")
+    return d, int(np.floor(d / clip.frame_time + 1e-9)) + 1
+
+
+def _synthesize_output(mix: _Mix, seconds: float, n_frames: int, frame_time: float, *,
+                       loop: bool) -> tuple[Motion, dict | None]:
+    """The output motion (``n_frames`` frames) and, with ``loop``, the loop report.
+
+    A loop is the whole number of cycles nearest ``seconds`` (at least one), each a whole
+    number of frames: it is synthesized at the frame time that fits the cycle exactly and
+    labelled with ``frame_time``, which retimes it by less than half a frame.
+    """
+    if not loop:
+        return synthesize(mix.base, n_frames, style=mix.style, s=mix.s, s_end=mix.s_end), None
+    period = _mixed_period(mix.base, mix.style, mix.s)
+    per_cycle = max(2, int(round(period / frame_time)))
+    n_cycles = max(1, int(round(seconds / period)))
+    out = synthesize(mix.base, n_cycles * per_cycle, style=mix.style, s=mix.s,
+                     frame_time=period / per_cycle)
+    report = {"cycles": n_cycles, "frames_per_cycle": per_cycle,
+              "time_scale": per_cycle * frame_time / period}
+    return out.replace(frame_time=frame_time), report
