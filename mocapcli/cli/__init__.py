@@ -14,13 +14,16 @@ import click
 
 from mocapcli import __version__
 from mocapcli.errors import CheckFailed, MocapError
+from mocapcli.ops.registry import OPERATION_MODULES
 
 __all__ = ["main"]
 
 
 #: Command name -> module of this package that defines it (in its ``COMMANDS``).
 #: Modules are imported only when their command runs, so ``mocapcli info`` does not
-#: pay for scipy's interpolation or the spacetime solver.
+#: pay for scipy's interpolation or the spacetime solver. Registered operations that
+#: are not here (``reverse``, ``trim``...) get a command made from their declaration
+#: (:mod:`mocapcli.cli.generated`).
 COMMAND_MODULES = {
     "blend": "blend",
     "contacts": "retarget",
@@ -65,13 +68,20 @@ class MocapGroup(click.Group):
             ctx.exit(1)
 
     def list_commands(self, ctx: click.Context) -> list[str]:
-        return sorted(set(self.commands) | set(COMMAND_MODULES))
+        return sorted(set(self.commands) | set(COMMAND_MODULES) | set(OPERATION_MODULES))
 
     def get_command(self, ctx: click.Context, name: str) -> click.Command | None:
         if name not in self.commands and name in COMMAND_MODULES:
             module = importlib.import_module(f"{__name__}.{COMMAND_MODULES[name]}")
             for command in module.COMMANDS:
                 self.add_command(command)
+        elif name not in self.commands and name in OPERATION_MODULES:
+            # A registered operation without a command module of its own: its command is
+            # made from its declaration.
+            from mocapcli.cli.generated import command_for
+            from mocapcli.ops.registry import operation
+
+            self.add_command(command_for(operation(name)))
         return self.commands.get(name)
 
 

@@ -12,9 +12,10 @@ from mocapcli.cli.common import (
     nonroot_option,
     precision_option,
     save_motion,
-    units_options,
 )
+from mocapcli.cli.options import collect_kwargs, operation_options, run_operation
 from mocapcli.ops import fourier
+from mocapcli.ops.registry import operation
 
 _PATH = click.Path(dir_okay=False, allow_dash=True)
 
@@ -63,54 +64,22 @@ def _print_analysis(path: str, r: dict) -> None:
                "0.05 deg RMS not shown)")
 
 
+FOURIER = operation("fourier-style")
+
+
 @click.command("fourier-style")
 @click.argument("a", type=_PATH)
 @click.argument("b", type=_PATH, required=False)
 @click.option("-o", "--output", type=_PATH,
               help="Output file (.bvh, .npz, .csv or .json; '-' for stdout as BVH).")
-@click.option("-s", "s", type=float, default=0.5, show_default=True,
-              help="Style weight: 0 gives A's cycle, 1 gives B's; outside [0, 1] extrapolates "
-                   "(1.5: more B than B). With --transfer, the weight of B - A added to C.")
-@click.option("--s-end", type=float, default=None,
-              help="Ramp the weight linearly from -s at the first frame to this at the last.")
-@click.option("--transfer", type=_PATH, metavar="C", default=None,
-              help="Apply the style difference B - A (times -s) to a third motion C; the "
-                   "output is built on C's skeleton and length.")
 @click.option("--analyze", is_flag=True,
               help="Only analyse A: period, chosen cycle, residual, per-joint harmonic energies.")
-@click.option("--period", default="auto", show_default=True, metavar="auto|SECONDS",
-              help="Cycle period of every motion in seconds, or auto to detect it.")
-@click.option("--period-a", default=None, metavar="auto|SECONDS", help="Period of A only.")
-@click.option("--period-b", default=None, metavar="auto|SECONDS", help="Period of B only.")
-@click.option("--period-c", default=None, metavar="auto|SECONDS", help="Period of C only.")
-@click.option("--min-period", type=click.FloatRange(min=0, min_open=True),
-              default=fourier.DEFAULT_MIN_PERIOD, show_default=True,
-              help="Shortest period the detector considers, seconds.")
-@click.option("--cycles", type=click.IntRange(min=1), default=1, show_default=True,
-              help="Average this many consecutive cycles (outliers rejected from 3 on).")
-@click.option("--harmonics", type=click.IntRange(min=0), default=fourier.DEFAULT_HARMONICS,
-              show_default=True, help="Fourier harmonics kept; 0 keeps all the cycle holds.")
-@click.option("--duration", type=click.FloatRange(min=0), default=None,
-              help="Output length in seconds [default: A's length (C's with --transfer)].")
-@click.option("--loop", is_flag=True,
-              help="Write the whole number of cycles nearest --duration with a whole number "
-                   "of frames per cycle, so that the file itself loops (retimed by less than "
-                   "half a frame per cycle).")
-@click.option("--plant-feet", is_flag=True,
-              help="Take the root's velocity from the stance feet where they are planted, so "
-                   "that they do not slide (a plain blend of joint angles slides them).")
-@click.option("--align", default="correlation", show_default=True,
-              metavar="correlation|contacts|none|JOINT",
-              help="How B (and C) are phase-aligned to A: cross-correlation of all channels, "
-                   "heel strikes, not at all, or a joint's first harmonic (e.g. LeftUpLeg).")
+@operation_options(FOURIER, skip=("a", "b"))
 @json_option
-@units_options
 @format_option
 @precision_option
 @nonroot_option
-def fourier_style(a, b, output, s, s_end, transfer, analyze, period, period_a, period_b,
-                  period_c, min_period, cycles, harmonics, duration, loop, plant_feet, align,
-                  as_json, units, up, fmt, precision, nonroot_positions):
+def fourier_style(a, b, output, analyze, as_json, fmt, precision, nonroot_positions, **params):
     """Interpolate or extrapolate the style of cyclic motions (Unuma et al. 1995).
 
     Each motion's cycle is found (autocorrelation, cross-checked with foot contacts),
@@ -131,12 +100,14 @@ def fourier_style(a, b, output, s, s_end, transfer, analyze, period, period_a, p
       mocapcli fourier-style --analyze walk.bvh --harmonics 4
     """
     if analyze:
-        if b is not None or output is not None or transfer is not None:
+        if b is not None or output is not None or params["transfer"] is not None:
             raise click.UsageError("--analyze takes one motion and writes no output "
                                    "(drop B, -o and --transfer)")
         motion = load_motion(a, nonroot_positions, min_frames=2)
-        result = fourier.analyze(motion, period=period_a or period, min_period=min_period,
-                                 cycles=cycles, harmonics=harmonics, units=units, up=up,
+        kw = collect_kwargs(FOURIER, params, skip=("a", "b", "transfer"))
+        result = fourier.analyze(motion, period=kw["period_a"] or kw["period"],
+                                 min_period=kw["min_period"], cycles=kw["cycles"],
+                                 harmonics=kw["harmonics"], units=kw["units"], up=kw["up"],
                                  label=a)
         report = result.report()
         if as_json:
@@ -150,13 +121,11 @@ def fourier_style(a, b, output, s, s_end, transfer, analyze, period, period_a, p
         raise click.UsageError("missing -o/--output")
     if as_json and output == "-":
         raise click.UsageError("--json and -o - both want stdout: write the motion to a file")
-    ma, mb = (load_motion(p, nonroot_positions, min_frames=2) for p in (a, b))
-    mc = (load_motion(transfer, nonroot_positions, min_frames=2) if transfer is not None
-          else None)
-    result = fourier.style(ma, mb, s, s_end=s_end, transfer=mc, period=period, period_a=period_a,
-                           period_b=period_b, period_c=period_c, min_period=min_period,
-                           cycles=cycles, harmonics=harmonics, duration=duration, loop=loop,
-                           plant_feet=plant_feet, align=align, units=units, up=up)
+    kwargs = collect_kwargs(FOURIER, params, nonroot_positions=nonroot_positions, min_frames=2,
+                            skip=("a", "b"))
+    kwargs["a"], kwargs["b"] = (load_motion(p, nonroot_positions, min_frames=2) for p in (a, b))
+    result = run_operation(FOURIER, kwargs)
+    transfer = params["transfer"]
     save_motion(result.motion, output, fmt=fmt, precision=precision,
                 nonroot_positions=nonroot_positions)
     rep = result.report

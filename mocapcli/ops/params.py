@@ -207,6 +207,9 @@ class Operation:
     motion_param: str | None = "motion"
     #: ``"motion"`` or ``"report"``.
     produces: str = "motion"
+    #: Command lines for the command's help (one per line), e.g.
+    #: ``mocapcli reverse walk.bvh -o back.bvh``.
+    example: str = ""
     #: Parameters whose values are other motions (derived from ``params``).
     references: tuple[str, ...] = field(init=False)
     #: Whether the function takes a ``progress`` callback (derived from its signature).

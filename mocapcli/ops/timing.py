@@ -103,12 +103,15 @@ OPERATIONS = (
         motion_param(),
         Param("start", "int", 0, "first frame kept (negative counts from the end)"),
         Param("end", "int", None, "frame after the last one kept (default: the end)")),
-        "Keep frames start..end-1 (the `convert --trim START:END` option)."),
+        "Keep frames start..end-1 (the `convert --trim START:END` option).",
+        example="mocapcli trim walk.bvh -o part.bvh --start 10 --end 100"),
     Operation("resample", resample, (
         motion_param(),
         Param("fps", "float", help="new frame rate", unit="frames/s", minimum=0,
               open_minimum=True)),
-        "Resample to a new frame rate, slerping rotations (the `convert --fps` option)."),
+        "Resample to a new frame rate, slerping rotations (the `convert --fps` option).",
+        example="mocapcli resample walk.bvh -o walk60.bvh --fps 60"),
     Operation("reverse", reverse, (motion_param(),),
-              "Play a clip backwards (a time warp of slope -1): `mocapcli reverse IN -o OUT`."),
+              "Play a clip backwards: a time warp of slope -1, exact on the stored frames.",
+              example="mocapcli reverse walk.bvh -o walk_backwards.bvh"),
 )

@@ -114,14 +114,17 @@ OPERATIONS = (
     Operation("rotation-order", rotation_order, (
         motion_param(), Param("order", "choice", help=_ORDER_HELP,
                               choices=quat.TAIT_BRYAN_ORDERS)),
-        "Re-express every joint's rotation channels in one order (`convert --rotation-order`)."),
+        "Re-express every joint's rotation channels in one order (`convert --rotation-order`).",
+        example="mocapcli rotation-order walk.bvh -o walk_xyz.bvh --order XYZ"),
     Operation("scale", scale, (
         motion_param(), Param("factor", "float", help="length multiplier", minimum=0,
                               open_minimum=True)),
-        "Scale all lengths (offsets and translations) (`convert --scale`)."),
+        "Scale all lengths (offsets and translations) (`convert --scale`).",
+        example="mocapcli scale walk.bvh -o walk_m.bvh --factor 0.01"),
     Operation("mirror", mirror, (
         motion_param(), Param("axis", "choice", "x", _MIRROR_HELP, choices=MIRROR_AXES)),
-        "Mirror across a plane and swap left and right joints (`convert --mirror`)."),
+        "Mirror across a plane and swap left and right joints (`convert --mirror`).",
+        example="mocapcli mirror walk.bvh -o walk_mirrored.bvh --axis x"),
     Operation("convert", convert, (
         motion_param(),
         Param("trim", "data", None, "keep frames START..END-1 (either side optional; negative "

@@ -77,8 +77,10 @@ from mocapcli.ops.fourier.synthesis import (
     interpolate_phase,
     synthesize,
 )
+from mocapcli.ops.params import Operation, Param, units_param, up_param
 
 __all__ = [
+    "OPERATIONS",
     "ChannelLayout", "PeriodEstimate", "CycleAnalysis", "StyleResult", "channel_layout",
     "detect_period", "analyze", "align_phase", "synthesize", "evaluate", "style",
     "interpolate_phase", "match_skeleton", "ALIGN_METHODS", "DEFAULT_HARMONICS",
@@ -173,3 +175,48 @@ def style(a: Motion, b: Motion, s: float = 0.5, *, s_end: float | None = None,
         "motions": {k: v.report(joints=False) for k, v in analyses.items()},
     }
     return StyleResult(out, report, analyses)
+
+
+_PERIOD = "cycle period in seconds, or auto to detect it"
+
+OPERATIONS = (
+    Operation("fourier-style", style, (
+        Param("a", "motion", help="motion A, the style at s = 0 (default: the previous step)",
+              argument=True),
+        Param("b", "motion", help="motion B, the style at s = 1", argument=True),
+        Param("s", "float", 0.5, "style weight: 0 gives A's cycle, 1 gives B's; outside "
+              "[0, 1] extrapolates (1.5: more B than B); with transfer, the weight of B - A "
+              "added to C", flag="-s"),
+        Param("s_end", "float", None, "ramp the weight linearly from s at the first frame "
+              "to this at the last"),
+        Param("transfer", "motion", None, "apply the style difference B - A (times s) to a "
+              "third motion C; the output is built on C's skeleton and length",
+              flag="--transfer", metavar="C"),
+        Param("period", "str", "auto", f"{_PERIOD}, for every motion",
+              metavar="auto|SECONDS"),
+        Param("period_a", "str", None, f"{_PERIOD}, of A only (overrides period)",
+              metavar="auto|SECONDS"),
+        Param("period_b", "str", None, f"{_PERIOD}, of B only", metavar="auto|SECONDS"),
+        Param("period_c", "str", None, f"{_PERIOD}, of C only", metavar="auto|SECONDS"),
+        Param("min_period", "float", DEFAULT_MIN_PERIOD, "shortest period the detector "
+              "considers", unit="s", minimum=0, open_minimum=True),
+        Param("cycles", "int", 1, "average this many consecutive cycles (outliers rejected "
+              "from 3 on)", minimum=1),
+        Param("harmonics", "int", DEFAULT_HARMONICS, "Fourier harmonics kept; 0 keeps all "
+              "the cycle holds", minimum=0),
+        Param("duration", "float", None, "output length (default: A's length, C's with "
+              "transfer)", unit="s", minimum=0),
+        Param("loop", "bool", False, "write the whole number of cycles nearest duration with "
+              "a whole number of frames per cycle, so that the file itself loops (retimed by "
+              "less than half a frame per cycle)"),
+        Param("plant_feet", "bool", False, "take the root's velocity from the stance feet "
+              "where they are planted, so that they do not slide (a plain blend of joint "
+              "angles slides them)"),
+        Param("align", "str", "correlation", "how B (and C) are phase-aligned to A: "
+              f"{', '.join(ALIGN_METHODS)}, or a joint's first harmonic (a joint name, e.g. "
+              "LeftUpLeg)", metavar="|".join(ALIGN_METHODS) + "|JOINT"),
+        units_param(), up_param()),
+        "Interpolate or extrapolate the style of cyclic motions by Fourier coefficients "
+        "(Unuma et al. 1995); `transfer` applies B - A to a third motion.",
+        motion_param="a"),
+)
