@@ -99,9 +99,8 @@ OPERATIONS = (
         Param("motion", "motion", help="the clip being aligned (default: the previous step)",
               argument=True),
         *_DTW_PARAMS,
-        Param("smoothing", "float", None, "knot spacing of the warp curve, seconds of the "
-              f"reference, at least one frame (default {_DEFAULT_SMOOTHING_S})", unit="s",
-              minimum=0)),
+        Param("smoothing", "float", _DEFAULT_SMOOTHING_S, "knot spacing of the warp curve, "
+              "seconds of the reference (at least one frame)", unit="s", minimum=0)),
         "Time-align a clip onto a reference's timeline by dynamic time warping (`dtw-align`)."),
     Operation("dtw-search", search, (
         Param("query", "motion", help="the query clip (default: the previous step)",

@@ -197,7 +197,7 @@ def align(reference: Motion, motion: Motion, *, features: str = "positions",
           alpha: float = DEFAULT_ALPHA, joints: Sequence[str] | None = None,
           joint_map: Mapping[str, str] | None = None, step_pattern: str = "symmetric2",
           band: float | None = None, max_slope: int | None = None,
-          rotation_metric: str = "chordal", smoothing: float | None = None,
+          rotation_metric: str = "chordal", smoothing: float = DEFAULT_SMOOTHING_S,
           units: str | float = "auto", up: str = "auto",
           progress: Callable[[int, int], None] | None = None) -> AlignResult:
     """Time-warp ``motion`` onto ``reference``'s timeline by dynamic time warping.
