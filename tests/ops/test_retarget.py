@@ -12,6 +12,7 @@ from mocapcli.core.motion import Motion
 from mocapcli.errors import MotionError
 from mocapcli.io.bvh import read_bvh
 from mocapcli.ops import retarget as rt
+from mocapcli.ops.retarget.stance import offset_to
 from mocapcli.ops.rigmaps import RIGS, find_roles
 from mocapcli.ops.timing import resample
 
@@ -161,7 +162,7 @@ def test_stance_puts_bones_in_the_canonical_directions(real_data):
         r = roles.joints
 
         def bone(j, c, W=W, sk=sk):
-            return quat.mul_vec(W[j], rt._offset_to(sk, j, c))
+            return quat.mul_vec(W[j], offset_to(sk, j, c))
 
         for S, d in (("Left", [1, 0, 0]), ("Right", [-1, 0, 0])):
             for a, b in (("UpperArm", "LowerArm"), ("LowerArm", "Hand")):
@@ -171,8 +172,8 @@ def test_stance_puts_bones_in_the_canonical_directions(real_data):
             assert np.allclose(v / np.linalg.norm(v), [0, -1, 0], atol=1e-9)
         # The hips' left-right line is along +X.
         lh, rh = r["LeftUpperLeg"], r["RightUpperLeg"]
-        v = quat.mul_vec(W[r["Hips"]], rt._offset_to(sk, r["Hips"], lh)
-                         - rt._offset_to(sk, r["Hips"], rh))
+        v = quat.mul_vec(W[r["Hips"]], offset_to(sk, r["Hips"], lh)
+                         - offset_to(sk, r["Hips"], rh))
         assert np.allclose(v / np.linalg.norm(v), [1, 0, 0], atol=1e-9)
 
 

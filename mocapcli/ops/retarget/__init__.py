@@ -1,0 +1,160 @@
+"""Retargeting a motion onto another skeleton (or other proportions), keeping contacts.
+
+Pipeline
+--------
+1. **Timing.** The source is resampled (slerp) to the target's frame time.
+2. **Correspondence** (:mod:`.correspondence`). Joints are matched through humanoid
+   roles (:mod:`mocapcli.ops.rigmaps`: built-in tables for the common rigs, structural
+   heuristics otherwise), or through a user map ``{source joint: target joint}``.
+3. **Rest-pose correction** (:mod:`.stance`). Both skeletons are posed in the same
+   canonical stance (T-pose facing forward: spine, neck and head up, arms straight out
+   to the sides, legs straight down, feet forward at the rig's own flat-foot pitch,
+   toes forward), built from each rig's rest offsets by minimal rotations top-down (a
+   degenerate rest pose such as Bandai's bones along local +X or CC3's legs-up zero
+   pose is handled the same way). With ``S`` and ``R`` the world rotations of a mapped
+   joint in the source and target stances, the target joint's world rotation is
+   ``W_t = G W_s S^-1 G^-1 R`` (``G`` turns the source's up axis into the target's):
+   world-space bone orientations are transferred relative to the stances, never raw
+   local angles. Unmapped target joints keep their stance pose relative to their
+   parent; joints above the hips (``joint_Root``, ``RL_BoneRoot``) keep the target
+   file's first frame.
+4. **Root** (:mod:`.root`). The hips' world path is scaled by the leg-length ratio
+   (thigh + shin, target over source, which also converts units) and lowered or raised
+   so the target's feet stand at its own planted heights.
+5. **Contacts** (:mod:`.plants`). Heel and toe plants are detected on the source
+   (:func:`mocapcli.ops.contacts.detect`) and mapped to the target's feet. Each plant
+   is held at one point: the target foot's own position at mid-stance, on the ground
+   at the target's planted heights (heel and toe of one stance share the frame, so the
+   two plants fit the target's foot exactly). Targets blend in and out of each plant
+   with a C2 (quintic smoothstep) ramp of ``blend`` seconds, so no frame pops. Extra
+   ``pins`` hold any joint over a frame range the same way.
+6. **IK** (:mod:`.plants`). :func:`mocapcli.ops.ik.solve` places all plant and pin
+   effectors on every frame at once (the legs, pinned chains and the root translation
+   are free; minimum-displaced-mass weights), warm-started from the transferred pose,
+   so the damped least-squares step is already the smallest change from it (no
+   null-space pull).
+
+Bone lengths of the output are the target's exactly (only the root, or the hips when
+they carry position channels, is translated). The report is built in :mod:`.report`;
+the options are parsed in :mod:`.options`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+
+import numpy as np
+
+from mocapcli.core.motion import Motion
+from mocapcli.core.skeleton import Skeleton
+from mocapcli.core.units import resolve_units
+from mocapcli.errors import MotionError
+from mocapcli.ops.contacts import DEFAULT_HEIGHT, DEFAULT_MIN_DURATION, DEFAULT_SPEED
+from mocapcli.ops.retarget.correspondence import JointMap, joint_map, retarget_map
+from mocapcli.ops.retarget.options import (
+    check_options,
+    parse_pins,
+    parse_scale_bones,
+    resolve_target,
+    scale_bones_skeleton,
+)
+from mocapcli.ops.retarget.plants import DEFAULT_BLEND, hold, solve
+from mocapcli.ops.retarget.report import (
+    RetargetResult,
+    angular_acceleration,
+    base_report,
+    smoothness,
+    solved,
+    unsolved,
+)
+from mocapcli.ops.retarget.root import place_root
+from mocapcli.ops.retarget.stance import stance, transfer
+from mocapcli.ops.rigmaps import find_roles
+from mocapcli.ops.timing import resample
+
+__all__ = ["JointMap", "RetargetResult", "joint_map", "stance", "retarget", "parse_pins",
+           "parse_scale_bones", "scale_bones_skeleton", "angular_acceleration",
+           "smoothness", "DEFAULT_BLEND"]
+
+
+def retarget(motion: Motion, to: Motion | Skeleton | None = None, *,
+             joint_map: Mapping[str, str | None] | None = None,
+             match: str = "auto",
+             scale_bones=None,
+             contacts: bool = True,
+             pins=(),
+             units: str | float = "auto", up: str = "auto",
+             target_units: str | float = "auto", target_up: str = "auto",
+             height: float = DEFAULT_HEIGHT, speed: float = DEFAULT_SPEED,
+             min_duration: float = DEFAULT_MIN_DURATION, blend: float = DEFAULT_BLEND,
+             tolerance: float = 1e-4, max_iterations: int = 30,
+             progress: Callable[[int, int], None] | None = None) -> RetargetResult:
+    """Retarget ``motion`` onto another skeleton or onto changed proportions.
+
+    Parameters
+    ----------
+    motion : Motion
+        The source motion.
+    to : Motion or Skeleton, optional
+        The target: its skeleton, channel layout and (for a Motion) frame time are used;
+        a Motion's first frame poses joints above the hips and its frames give the
+        target's planted heights and flat-foot pitch. Omit it with ``scale_bones``.
+    joint_map : mapping, optional
+        User correspondence ``{source joint: target joint or None}``; only its pairs are
+        used. Default: automatic, see ``match``.
+    match : {"auto", "heuristic", "names"}
+        Automatic correspondence when no ``joint_map`` is given (see
+        :func:`.correspondence.joint_map`).
+    scale_bones : mapping or "JOINT=FACTOR" strings, optional
+        Retarget onto the source skeleton with these bones scaled (no ``to``).
+    contacts : bool
+        Keep detected foot plants (False: pure rotation transfer and root scaling).
+    pins : sequence of "JOINT[:START-END]"
+        Target joints held at one point over inclusive output frame ranges.
+    units, up : source length unit and up axis; ``target_units``, ``target_up`` the
+        target's (``"auto"`` guesses).
+    height, speed, min_duration : contact detection thresholds (metres, m/s, seconds).
+    blend : float
+        Seconds over which plants and pins blend in and out.
+    tolerance : float
+        IK position tolerance in metres.
+    max_iterations : int
+        IK iteration cap.
+    progress : callable(done, total), optional
+
+    Returns
+    -------
+    RetargetResult
+    """
+    check_options(to, scale_bones, blend, tolerance)
+    src_units = resolve_units(motion, units, up)
+    target = resolve_target(motion, to, scale_bones, src_units, target_units, target_up)
+    src = _at_frame_time(motion, target.frame_time)
+    if joint_map is not None and not isinstance(joint_map, Mapping):
+        raise MotionError("joint_map must be a mapping {source joint: target joint}")
+    jm = retarget_map(src.skeleton, target.skeleton,
+                      joint_map if joint_map is not None else match, target.same_rig)
+    # Roles (needed for stances and the root).
+    s_roles = jm.source_roles or find_roles(src.skeleton)
+    t_roles = jm.target_roles or find_roles(target.skeleton)
+    pose = transfer(src, target, jm, s_roles, t_roles, src_units)
+    placed = place_root(src, pose, target, jm, s_roles, t_roles)
+    report = base_report(motion, src, target, jm, pose, placed, src_units)
+    pin_list = parse_pins(pins, src.n_frames)
+    if not contacts and not pin_list:
+        return unsolved(placed.motion, report, {"used": False})
+    held = hold(src, placed, target, jm, s_roles, t_roles, src_units, pose.up_rotation,
+                pin_list, contacts=contacts, height=height, speed=speed,
+                min_duration=min_duration, blend=blend)
+    if not held.effectors:
+        return unsolved(held.motion, report, {**held.info, "phases": 0})
+    res = solve(held, placed, target.units, tolerance, max_iterations, progress)
+    return solved(src, res, held, jm, target, report, src_units, pin_list)
+
+
+def _at_frame_time(motion: Motion, frame_time: float) -> Motion:
+    """``motion`` resampled (slerp) to ``frame_time``, or itself if it has that."""
+    if np.isclose(frame_time, motion.frame_time, rtol=1e-9, atol=0):
+        return motion
+    src = resample(motion, 1.0 / frame_time)
+    return Motion(src.skeleton, src.rotations, src.translations, frame_time)

@@ -1,0 +1,408 @@
+"""Contacts and pins held by IK.
+
+Heel and toe plants are detected on the source (:func:`mocapcli.ops.contacts.detect`)
+and mapped to the target's feet. The target is first raised or lowered so its feet
+stand at its own planted heights. Each plant is held at one point: the target foot's
+own position at mid-stance, on the ground at the target's planted heights (heel and
+toe of one stance share the frame, so the two plants fit the target's foot exactly).
+Targets blend in and out of each plant with a C2 (quintic smoothstep) ramp of
+``blend`` seconds, so no frame pops (Kovar et al. 2002 blend their footskate
+adjustments the same way). Extra ``pins`` hold any joint over a frame range the same
+way.
+
+:func:`solve` then places all plant and pin effectors on every frame at once with
+:func:`mocapcli.ops.ik.solve` (the legs, pinned chains and the root translation are
+free; minimum-displaced-mass weights), warm-started from the transferred pose, so the
+damped least-squares step is already the smallest change from it (no null-space pull).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mocapcli.core import quat
+from mocapcli.core.kinematics import forward, world_transforms
+from mocapcli.core.motion import Motion
+from mocapcli.core.skeleton import Skeleton
+from mocapcli.core.units import Units
+from mocapcli.errors import MotionError
+from mocapcli.ops import ik
+from mocapcli.ops.blend import weight_curve
+from mocapcli.ops.contacts import (
+    DEFAULT_HYSTERESIS,
+    DEFAULT_MIN_GAP,
+    ContactPoint,
+    Contacts,
+    contact_points,
+    detect,
+    runs,
+)
+from mocapcli.ops.retarget.correspondence import JointMap
+from mocapcli.ops.retarget.options import Target
+from mocapcli.ops.retarget.root import Placed, place
+from mocapcli.ops.rigmaps import Roles
+
+__all__ = ["DEFAULT_BLEND", "Held", "hold", "solve"]
+
+Array = NDArray[np.float64]
+
+#: Seconds over which a plant's constraint blends in and out.
+DEFAULT_BLEND = 0.2
+#: Weight of a contact point's free path away from its plants (plants weigh 1).
+_FREE_WEIGHT = 0.02
+#: A ramping plant weighs (ramp ** this): while it blends in or out it yields to
+#: points that are fully planted when the legs cannot reach both.
+_WEIGHT_POWER = 8
+
+
+@dataclass(frozen=True, eq=False)
+class Held:
+    """The IK problem of a retarget: what is held where.
+
+    ``motion`` is the start pose (the transferred motion, raised or lowered onto the
+    target's planted heights when contacts are held); ``effectors`` the plant and pin
+    targets; ``free`` the joints IK may turn; ``plants`` ``(joint name, start, end,
+    position)`` of every plant and pin; ``info`` the contact part of the report;
+    ``contacts`` the source's detected contacts (None without) and ``pairs`` the source
+    contact points matched to the target's.
+    """
+
+    motion: Motion
+    effectors: tuple[ik.Effector, ...]
+    free: frozenset[int]
+    plants: tuple[tuple[str, int, int, Array], ...]
+    info: dict
+    contacts: Contacts | None = None
+    pairs: tuple[tuple[ContactPoint, ContactPoint], ...] = field(default=())
+
+
+def hold(src: Motion, placed: Placed, target: Target, jm: JointMap, s_roles: Roles,
+         t_roles: Roles, src_units: Units, up_rotation: Array,
+         pins: list[tuple[str, int, int]], *, contacts: bool, height: float, speed: float,
+         min_duration: float, blend: float) -> Held:
+    """The plants (detected on ``src`` when ``contacts``) and ``pins`` to hold on the
+    target, as IK effectors with blended targets and weights."""
+    tgt_sk, frame_time = target.skeleton, target.frame_time
+    T = src.n_frames
+    pre = placed.motion
+    t_hips = placed.hips
+    effectors: list[ik.Effector] = []
+    plants: list[tuple[str, int, int, Array]] = []
+    free: set[int] = set()
+    width = int(round(blend / frame_time))
+    contact_info: dict = {"used": bool(contacts)}
+    src_c = None
+    pairs: list[tuple[ContactPoint, ContactPoint]] = []
+    if contacts:
+        src_c = detect(src, units=src_units.metres_per_unit, up=src_units.up, height=height,
+                       speed=speed, min_duration=min_duration, hysteresis=DEFAULT_HYSTERESIS,
+                       min_gap=DEFAULT_MIN_GAP)
+        pairs = _contact_pairs(src_c.points, src.skeleton, tgt_sk, jm, s_roles, t_roles)
+        pre, levels = _ground_align(pre, src_c, pairs, target.motion, target.units,
+                                    placed.scale, t_hips, placed.translate, up_rotation)
+        pre_pos = world_transforms(pre)[1]
+        contact_info["points"] = {sp.name: tp.name for sp, tp in pairs}
+        contact_info["phases"] = 0
+        plan = _plan_plants(src_c, pairs, pre_pos, levels, tgt_sk, target.units)
+        own = [_blend_targets(pre_pos[:, tp.joint], plan, k, T, width)
+               for k, (_, tp) in enumerate(pairs)]
+        partner = _partners(pairs)
+        for k, (_, tp) in enumerate(pairs):
+            ph = [(a, b) for (kk, a, b, _) in plan if kk == k]
+            k2 = partner.get(k)
+            if not ph and (k2 is None or not any(kk == k2 for kk, *_ in plan)):
+                continue
+            plants += [(tp.name, a, b, pos) for kk, a, b, pos in plan if kk == k]
+            path = pre_pos[:, tp.joint]
+            if k2 is not None:
+                # Off its own plants a heel (toe) moves with its planted toe (heel), and
+                # only weakly: the foot may roll about the planted point (heel off) when
+                # the leg cannot reach otherwise.
+                path = path + (own[k2][0] - pre_pos[:, pairs[k2][1].joint])
+            goal, weight = _blend_targets(path, plan, k, T, width)
+            effectors.append(ik.Effector(tp.joint, goal, weight))
+            free.update(_leg_joints(tgt_sk, t_hips, tp.joint, t_roles))
+            contact_info["phases"] += len(ph)
+        effectors = _rigid_feet(effectors, pairs, partner, pre_pos)
+    if pins:
+        pre_pos = world_transforms(pre)[1]
+    for name, a, b in pins:
+        j = tgt_sk.joint_index(_pin_joint(name, tgt_sk, src.skeleton, jm))
+        pos = pre_pos[(a + b) // 2, j]
+        goal, weight = _blend_targets(pre_pos[:, j], [(0, a, b, pos)], 0, T, width)
+        effectors.append(ik.Effector(j, goal, weight))
+        plants.append((tgt_sk.names[j], a, b, pos))
+        free.update(_leg_joints(tgt_sk, t_hips, j))
+    return Held(pre, tuple(effectors), frozenset(free), tuple(plants), contact_info, src_c,
+                tuple(pairs))
+
+
+def solve(held: Held, placed: Placed, units: Units, tolerance: float, max_iterations: int,
+          progress: Callable[[int, int], None] | None) -> ik.IKResult:
+    """Meet every effector of ``held`` on every frame at once (``tolerance`` metres)."""
+    translate = [placed.translate] if placed.translate is not None else []
+    tol = units.from_metres(tolerance)
+    # The warm start is the reference (the transferred pose), so the damped least-squares
+    # step from it is already the minimum-displaced-mass change; no null-space pull is
+    # needed, and every frame converges the same way (no frame-to-frame jitter). A tenth
+    # of the tolerance keeps neighbouring frames within 0.01 mm of each other.
+    return ik.solve(held.motion, list(held.effectors), free=sorted(held.free),
+                    translate=translate, tolerance=float(tol) / 10,
+                    max_iterations=max_iterations, reference_gain=0.0, progress=progress)
+
+
+def _planted_level_abs(motion: Motion | None, pts, sk, units) -> Array | None:
+    """Absolute planted height of each contact point in a motion (5th percentile of
+    its height; the file's floor assumed at 0) or None without frames."""
+    if motion is None or motion.n_frames == 0 or not pts:
+        return None
+    _, pos = world_transforms(motion)
+    h = pos[:, [p.joint for p in pts], units.up_index]
+    return np.percentile(h, 5, axis=0)
+
+def _contact_pairs(src_points, s_sk, t_sk, jm: JointMap, s_roles: Roles, t_roles: Roles,
+                   ) -> list[tuple[ContactPoint, ContactPoint]]:
+    """Source contact points matched to the target's (heel to heel, toe to toe by side)."""
+    t_points = contact_points(t_sk)
+    s2t = jm.source_to_target()
+    out: list[tuple[ContactPoint, ContactPoint]] = []
+    for sp in src_points:
+        cand = None
+        if sp.joint in s2t:
+            cand = next((tp for tp in t_points if tp.joint == s2t[sp.joint]), None)
+        if cand is None:
+            cand = next((tp for tp in t_points if tp.side == sp.side and tp.role == sp.role
+                         and sp.side is not None), None)
+        if cand is not None and all(cand.joint != tp.joint for _, tp in out):
+            out.append((sp, cand))
+    return out
+
+
+def _ground_align(pre: Motion, src_c, pairs, tgt_motion, tgt_units: Units, scale: float,
+                  hips: int, tj: int | None, G: Array):
+    """Raise or lower the target so its planted points sit at their planted heights.
+
+    Returns the shifted motion and the planted height (file units, absolute) of each
+    target contact point in ``pairs``.
+    """
+    sk = pre.skeleton
+    t_pts = [tp for _, tp in pairs]
+    if not t_pts:
+        return pre, np.zeros(0)
+    up = tgt_units.up_index
+    abs_levels = _planted_level_abs(tgt_motion, t_pts, sk, tgt_units)
+    # Source planted heights, scaled into the target's world.
+    s_pos = world_transforms(src_c.motion)[1][:, [sp.joint for sp, _ in pairs]]
+    s_h = quat.mul_vec(G, s_pos)[..., up] * scale
+    s_levels = np.array([np.median(s_h[src_c.mask[:, src_c.points.index(sp)], k])
+                         if src_c.mask[:, src_c.points.index(sp)].any()
+                         else np.percentile(s_h[:, k], 5)
+                         for k, (sp, _) in enumerate(pairs)])
+    levels = s_levels
+    if abs_levels is not None:
+        lowest = float(abs_levels.min())
+        # Trust the target file's own floor (at 0) when its feet stand near it.
+        if -tgt_units.from_metres(0.02) <= lowest <= tgt_units.from_metres(0.15):
+            levels = abs_levels
+        else:
+            levels = float(s_levels.min()) + (abs_levels - lowest)
+    pos = world_transforms(pre)[1][:, [tp.joint for tp in t_pts]]
+    diffs = []
+    for k, (sp, _) in enumerate(pairs):
+        m = src_c.mask[:, src_c.points.index(sp)]
+        if m.any():
+            diffs.append(levels[k] - pos[m, k, up])
+    if not diffs or tj is None:
+        return pre, levels
+    delta = float(np.median(np.concatenate(diffs)))
+    trans = pre.translations.copy()
+    _, gp = forward(sk.parents, pre.rotations, trans)
+    path = gp[:, hips].copy()
+    path[:, up] += delta
+    trans = place(sk, pre.rotations, trans, tj, hips, path)
+    return Motion(sk, pre.rotations, trans, pre.frame_time), levels
+
+
+def _plan_plants(src_c, pairs, pre_pos: Array, levels: Array, sk: Skeleton,
+                 units: Units) -> list[tuple[int, int, int, Array]]:
+    """Plant positions ``(pair index, start, end, position)`` for every source phase.
+
+    A plant is the target point's own position at mid-stance, at its planted height.
+    Heel and toe phases of one foot that overlap share that frame (the middle of the
+    overlap) and the toe plant is placed at the target's foot length from the heel, so
+    both plants fit the foot exactly.
+    """
+    up = units.up_index
+    horiz = [a for a in range(3) if a != up]
+    phases = []   # (k, a, b)
+    for k, (sp, _) in enumerate(pairs):
+        for a, stop in runs(src_c.mask[:, src_c.points.index(sp)]):
+            phases.append((k, a, stop - 1))
+    by_k: dict[int, list[tuple[int, int]]] = {}
+    for k, a, b in phases:
+        by_k.setdefault(k, []).append((a, b))
+    partner = _partners(pairs)
+    plan = []
+    done: dict[tuple[int, int], Array] = {}
+    for k, a, b in sorted(phases, key=lambda x: (x[1], x[0])):
+        if (k, a) in done:
+            plan.append((k, a, b, done[(k, a)]))
+            continue
+        k2 = partner.get(k)
+        best = None
+        if k2 is not None:
+            for a2, b2 in by_k.get(k2, []):
+                lo, hi = max(a, a2), min(b, b2)
+                if hi >= lo and (best is None or hi - lo > best[1] - best[0]):
+                    best = (lo, hi, a2, b2)
+        if best is None or k2 is None:
+            f = (a + b) // 2
+            pos = pre_pos[f, pairs[k][1].joint].copy()
+            pos[up] = levels[k]
+            done[(k, a)] = pos
+            plan.append((k, a, b, pos))
+            continue
+        lo, hi, a2, b2 = best
+        f = (lo + hi) // 2
+        heel_k, toe_k = (k, k2) if pairs[k][1].role == "heel" else (k2, k)
+        heel_j, toe_j = pairs[heel_k][1].joint, pairs[toe_k][1].joint
+        heel = pre_pos[f, heel_j].copy()
+        toe = pre_pos[f, toe_j].copy()
+        foot_len = float(np.linalg.norm(toe - heel))
+        heel[up] = levels[heel_k]
+        dh = levels[heel_k] - levels[toe_k]
+        flat = toe - heel
+        flat[up] = 0.0
+        n = np.linalg.norm(flat[horiz])
+        if foot_len > abs(dh) and n > 1e-12:
+            toe = heel + flat / n * np.sqrt(foot_len ** 2 - dh ** 2)
+            toe[up] = levels[toe_k]
+        else:
+            toe[up] = levels[toe_k]
+        pos_k = heel if k == heel_k else toe
+        pos_k2 = toe if k == heel_k else heel
+        done[(k, a)] = pos_k
+        done[(k2, a2)] = pos_k2
+        plan.append((k, a, b, pos_k))
+    return plan
+
+
+def _rigid_feet(effectors: list, pairs, partner: dict[int, int], pre_pos: Array) -> list:
+    """Make each foot's heel and toe targets a pair the rigid foot can meet.
+
+    A blend between two positions of a point that rotates about its planted partner
+    cuts inside the circle it moves on; the two targets are moved apart (or together)
+    along their line to the foot's length, the more planted one (higher weight) the
+    less.
+    """
+    by_joint = {e.joint: i for i, e in enumerate(effectors)}
+    out = list(effectors)
+    done = set()
+    for k, (_, tp) in enumerate(pairs):
+        k2 = partner.get(k)
+        if k2 is None or (k2, k) in done:
+            continue
+        done.add((k, k2))
+        tp2 = pairs[k2][1]
+        if tp.joint not in by_joint or tp2.joint not in by_joint:
+            continue
+        i, i2 = by_joint[tp.joint], by_joint[tp2.joint]
+        a, b = out[i], out[i2]
+        pa, pb = np.asarray(a.position), np.asarray(b.position)
+        wa, wb = np.asarray(a.weight), np.asarray(b.weight)
+        length = float(np.linalg.norm(pre_pos[0, tp2.joint] - pre_pos[0, tp.joint]))
+        d = pb - pa
+        n = np.linalg.norm(d, axis=-1, keepdims=True)
+        unit = d / np.maximum(n, 1e-300)
+        excess = (n - length) * (n > 1e-9)
+        # A planted point (weight exactly 1 on its own phase) never moves; otherwise
+        # the more planted point moves (almost) not at all.
+        share = wb ** 4 / (wa ** 4 + wb ** 4)
+        share = np.where((wa >= 1.0) & (wb < 1.0), 0.0, np.where((wb >= 1.0) & (wa < 1.0),
+                                                                 1.0, share))
+        share_a = share[:, None]
+        out[i] = ik.Effector(a.joint, pa + unit * excess * share_a, wa)
+        out[i2] = ik.Effector(b.joint, pb - unit * excess * (1.0 - share_a), wb)
+    return out
+
+
+def _partners(pairs) -> dict[int, int]:
+    """Index of the other contact point (heel <-> toe) of the same target foot."""
+    out = {}
+    for k, (_, tp) in enumerate(pairs):
+        for k2, (_, tp2) in enumerate(pairs):
+            if k2 != k and tp2.side == tp.side and tp2.role != tp.role:
+                out[k] = k2
+    return out
+
+
+def _blend_targets(free_path: Array, plan, k: int, T: int, width: int
+                   ) -> tuple[Array, Array]:
+    """Effector path ``(T, 3)`` and weight ``(T,)`` for contact point ``k``.
+
+    On a plant's frames the path is the plant. Around them the *offset* the plant needs
+    at its first (last) frame fades in (out) over ``width`` frames with a quintic ramp,
+    added to the free path, as Kovar et al. blend their adjustments: a swinging foot
+    keeps its own motion plus a smoothly vanishing correction instead of being dragged
+    toward the plant it left. Overlapping ramps share by weight. Away from plants the
+    point only weakly keeps its free path (weight ``_FREE_WEIGHT``), so when a plant
+    elsewhere needs the root to move, a swinging foot gives way instead of fighting it.
+    """
+    mine = [(a, b, np.asarray(pos)) for kk, a, b, pos in plan if kk == k]
+    if not mine:
+        return free_path.copy(), np.full(T, _FREE_WEIGHT)
+    t = np.arange(T)
+    offsets = np.zeros((len(mine), T, 3))
+    lams = np.zeros((len(mine), T))
+    for i, (a, b, pos) in enumerate(mine):
+        inside = (t >= a) & (t <= b)
+        offsets[i, inside] = pos - free_path[inside]
+        lams[i, inside] = 1.0
+        if width > 0:
+            left = (t < a) & (t >= a - width)
+            right = (t > b) & (t <= b + width)
+            lams[i, left] = weight_curve(1.0 - (a - t[left]) / (width + 1.0), "quintic")
+            lams[i, right] = weight_curve(1.0 - (t[right] - b) / (width + 1.0), "quintic")
+            offsets[i, left] = lams[i, left, None] * (pos - free_path[a])
+            offsets[i, right] = lams[i, right, None] * (pos - free_path[b])
+    # On a plant's own frames its offset holds exactly; elsewhere ramps share by weight.
+    planted = lams >= 1.0
+    ramps = np.where(planted, 0.0, lams)
+    total = ramps.sum(axis=0)
+    offset = np.einsum("pt,pti->ti", ramps / np.maximum(total, 1.0), offsets / np.where(
+        lams > 0, lams, 1.0)[:, :, None])
+    hold = planted.any(axis=0)
+    offset[hold] = np.einsum("pt,pti->ti", planted[:, hold].astype(float), offsets[:, hold])
+    lam = lams.max(axis=0)
+    return free_path + offset, _FREE_WEIGHT + (1 - _FREE_WEIGHT) * lam ** _WEIGHT_POWER
+
+
+def _leg_joints(sk: Skeleton, hips: int, joint: int, roles: Roles | None = None) -> list[int]:
+    """Joints with rotation channels that move ``joint``: the path from below the hips
+    to its parent, starting at the upper leg for a foot point (hip helper bones such as
+    CMU's ``LHipJoint`` stay as they are)."""
+    chain = list(sk.chain(joint))
+    if hips in chain:
+        chain = chain[chain.index(hips) + 1:]
+    if roles is not None:
+        for S in ("Left", "Right"):
+            up = roles.get(S + "UpperLeg")
+            if up is not None and up in chain:
+                chain = chain[chain.index(up):]
+    return [j for j in chain[:-1] if sk.rotation_order(j)]
+
+
+def _pin_joint(name: str, tgt: Skeleton, src: Skeleton, jm: JointMap) -> str:
+    if tgt.has_joint(name):
+        return name
+    if src.has_joint(name):
+        s = src.joint_index(name)
+        t = jm.source_to_target().get(s)
+        if t is not None:
+            return tgt.names[t]
+    raise MotionError(f"pin: no target joint {name!r} (nor a mapped source joint of that name)")
+
