@@ -163,6 +163,8 @@ def read_data_file(path: str) -> tuple[Any, dict[str, int]]:
 
 def _parse_data(p: Param, texts: Any, path: str | None) -> Any:
     """The typed value of a ``data`` parameter from its option text(s) and/or file."""
+    if path is not None and path in p.words:
+        texts, path = path, None
     given_texts = list(texts) if p.multiple else ([] if texts is None else [texts])
     assert p.parse is not None
     if path is None:

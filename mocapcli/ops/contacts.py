@@ -31,8 +31,9 @@ from mocapcli.core.naming import mirror_pairs, side_of
 from mocapcli.core.skeleton import Skeleton
 from mocapcli.core.units import Units, resolve_units
 from mocapcli.errors import MotionError
+from mocapcli.ops.params import Operation, Param, motion_param, units_param, up_param
 
-__all__ = ["ContactPoint", "ContactPhase", "Contacts", "contact_points", "detect",
+__all__ = ["OPERATIONS", "ContactPoint", "ContactPhase", "Contacts", "contact_points", "detect",
            "planted_heights", "skating", "plant_errors", "runs", "fill_gaps", "DEFAULT_HEIGHT",
            "DEFAULT_SPEED"]
 
@@ -416,3 +417,24 @@ def plant_errors(motion: Motion, phases, targets: dict | None = None) -> dict:
         e = np.linalg.norm(pos[ph.start:ph.end + 1, j] - target, axis=-1).max()
         worst[ph.joint] = max(worst.get(ph.joint, 0.0), float(e))
     return worst
+
+
+OPERATIONS = (
+    Operation("contacts", detect, (
+        motion_param(),
+        Param("joints", "strs", None, "contact joints to test (default: heel and toe of each "
+              "foot found by name)", metavar="A,B,..."),
+        units_param(), up_param(),
+        Param("height", "float", DEFAULT_HEIGHT, "a point lower than this above its planted "
+              "level may be planted", unit="m", minimum=0),
+        Param("speed", "float", DEFAULT_SPEED, "a point slower than this may be planted",
+              unit="m/s", minimum=0),
+        Param("hysteresis", "float", DEFAULT_HYSTERESIS, "exit thresholds are this multiple "
+              "of the entry ones", minimum=1),
+        Param("min_duration", "float", DEFAULT_MIN_DURATION, "shortest contact kept",
+              unit="s", minimum=0),
+        Param("min_gap", "float", DEFAULT_MIN_GAP, "gaps between contacts shorter than this "
+              "are closed", unit="s", minimum=0)),
+        "Detect foot contact phases: heel and toe, start/end frames, plant positions "
+        "(`mocapcli contacts`); write it to a .json output.", produces="report"),
+)

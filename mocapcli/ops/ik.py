@@ -74,13 +74,16 @@ from mocapcli.core.skeleton import Skeleton
 from mocapcli.errors import MotionError
 
 __all__ = ["Effector", "ComTarget", "IKResult", "solve", "dof_layout", "skeleton_size",
-           "DEFAULT_MAX_ITERATIONS"]
+           "DEFAULT_MAX_ITERATIONS", "DEFAULT_TOLERANCE_M"]
 
 Array = NDArray[np.float64]
 
 #: Iteration cap per frame. Reachable targets from a warm start converge in a handful
 #: of iterations; the cap bounds the cost of unreachable ones.
 DEFAULT_MAX_ITERATIONS = 30
+#: Position tolerance of a retarget's or a clean-up's IK, metres: well under what an eye
+#: or a floor contact can tell.
+DEFAULT_TOLERANCE_M = 1e-4
 #: Final iterations that take no reference pull (see ``_Solver.run``).
 _POLISH = 3
 #: A frame that cannot meet its tasks stops once its last ``_STALL_STEPS`` accepted task

@@ -109,8 +109,11 @@ class Param:
     #: ``data``: the command-line option repeats (``parse`` gets the list of texts).
     multiple: bool = False
     #: ``data``: the command-line option that reads the value from a YAML file; when
-    #: it equals ``flag`` the one option takes a file only.
+    #: it equals ``flag`` the one option takes a file. In a pipeline, a string value of
+    #: such a parameter is a YAML file's path (relative to the spec).
     file_flag: str | None = None
+    #: ``data`` with a file: words that are values, not file names (``--map heuristic``).
+    words: tuple[str, ...] = ()
     # Command-line spelling.
     flag: str | None = None
     short: str | None = None

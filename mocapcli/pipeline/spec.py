@@ -933,10 +933,11 @@ def _glob(base_dir: str, pattern: str) -> tuple[str, ...]:
 
 
 def _names_data_file(p: Param, item: Located) -> bool:
-    """Whether a data parameter's value is the path of a YAML file (a string ending in
-    .yaml or .yml, for parameters that take files) rather than the value itself."""
+    """Whether a data parameter's value is the path of a YAML file (a string, for
+    parameters that take files, other than the words they take as values) rather than
+    the value itself."""
     return (p.file_flag is not None and isinstance(item.value, str)
-            and item.value.lower().endswith((".yaml", ".yml")))
+            and item.value not in p.words)
 
 
 def _looks_like_path(value: str) -> bool:

@@ -20,7 +20,7 @@ from mocapcli.io.export import motion_bytes
 from mocapcli.ops import timing, transform
 from mocapcli.pipeline import runner
 from mocapcli.pipeline.spec import load_spec
-from mocapcli.pipeline.steps import STEPS, Param, Step, register
+from mocapcli.pipeline.steps import STEPS, Param, Operation, register
 
 CHAIN = """
 version: 1
@@ -170,7 +170,7 @@ def _explode(motion):
 
 @pytest.fixture
 def exploding_step():
-    register(Step("test-explode", _explode, (Param("motion", "motion"),), "raises"))
+    register(Operation("test-explode", _explode, (Param("motion", "motion"),), "raises"))
     yield
     del STEPS["test-explode"]
 
@@ -236,15 +236,15 @@ def _kinds(motion, clips, named, target, table, progress=None):
 @pytest.fixture
 def extra_steps():
     added = [
-        register(Step("test-count", _count, (Param("motion", "motion"),), "count",
+        register(Operation("test-count", _count, (Param("motion", "motion"),), "count",
                       produces="report")),
-        register(Step("test-scale", _scale_with_report,
+        register(Operation("test-scale", _scale_with_report,
                       (Param("motion", "motion"), Param("factor", "float", 2.0)), "scale")),
-        register(Step("test-kinds", _kinds, (
+        register(Operation("test-kinds", _kinds, (
             Param("motion", "motion"), Param("clips", "motions"),
             Param("named", "named_motions"), Param("target", "skeleton"),
             Param("table", "data")), "kinds")),
-        register(Step("test-optional", _optional, (
+        register(Operation("test-optional", _optional, (
             Param("motion", "motion"), Param("other", "motion", None),
             Param("extra", "motions", None)), "optional motions")),
     ]

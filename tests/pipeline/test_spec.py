@@ -14,7 +14,7 @@ from mocapcli.errors import SpecError
 from mocapcli.io import yamlfile
 from mocapcli.pipeline import spec as specmod
 from mocapcli.pipeline.spec import DataFile, FileRef, Ref, load_spec, parse_spec
-from mocapcli.pipeline.steps import STEPS, Param, Step, register
+from mocapcli.pipeline.steps import STEPS, Param, Operation, register
 
 # A billion-laughs document must be refused long before it could be expanded; a
 # second is generous on a slow CI machine and far below what expanding would take.
@@ -45,9 +45,9 @@ def _uses_everything(motion, others, named, target, table, label="x"):
 @pytest.fixture
 def extra_steps():
     added = [
-        register(Step("test-count", _report_only, (Param("motion", "motion"),),
+        register(Operation("test-count", _report_only, (Param("motion", "motion"),),
                       "count frames", produces="report")),
-        register(Step("test-kinds", _uses_everything, (
+        register(Operation("test-kinds", _uses_everything, (
             Param("motion", "motion"), Param("others", "motions"),
             Param("named", "named_motions"), Param("target", "skeleton"),
             Param("table", "data"), Param("label", "str", "x")), "all kinds")),

@@ -7,7 +7,7 @@ import re
 
 import pytest
 
-from mocapcli.pipeline.steps import PARAM_KINDS, REQUIRED, STEPS, Param, Step, register
+from mocapcli.pipeline.steps import PARAM_KINDS, REQUIRED, STEPS, Param, Operation, register
 
 
 def _f(motion, fps, window=3, progress=None):
@@ -29,7 +29,7 @@ def test_every_registered_step_matches_its_function():
 
 
 def test_progress_is_detected():
-    step = Step("x", _f, (Param("motion", "motion"), Param("fps", "float")), "x")
+    step = Operation("x", _f, (Param("motion", "motion"), Param("fps", "float")), "x")
     assert step.takes_progress
     assert step.references == ("motion",)
 
@@ -44,14 +44,14 @@ def test_progress_is_detected():
 ])
 def test_bad_declarations_fail_at_registration(params, message):
     with pytest.raises(ValueError, match=message):
-        Step("bad", _f, params, "bad")
+        Operation("bad", _f, params, "bad")
 
 
 def test_motion_param_must_be_a_motion():
     with pytest.raises(ValueError, match="must be of kind 'motion'"):
-        Step("bad", _f, (Param("motion", "str"), Param("fps", "float")), "bad")
+        Operation("bad", _f, (Param("motion", "str"), Param("fps", "float")), "bad")
     with pytest.raises(ValueError, match="motion_param 'clip' undeclared"):
-        Step("bad", _f, (Param("motion", "motion"), Param("fps", "float")), "bad",
+        Operation("bad", _f, (Param("motion", "motion"), Param("fps", "float")), "bad",
              motion_param="clip")
 
 
@@ -63,7 +63,7 @@ def test_param_checks():
     with pytest.raises(ValueError, match="must be a Python identifier"):
         Param("max-iter", "int")
     with pytest.raises(ValueError, match="produces must be one of"):
-        Step("bad", _f, (Param("motion", "motion"), Param("fps", "float")), "b", produces="x")
+        Operation("bad", _f, (Param("motion", "motion"), Param("fps", "float")), "b", produces="x")
 
 
 def test_register_twice_is_an_error():

@@ -41,20 +41,28 @@ the options are parsed in :mod:`.options`.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
 from mocapcli.core.motion import Motion
 from mocapcli.core.skeleton import Skeleton
 from mocapcli.core.units import resolve_units
-from mocapcli.errors import MotionError
+from mocapcli.core.values import BoneScale, Pin, parse_bone_scales, parse_joint_map, parse_pins
+from mocapcli.errors import SpecError
 from mocapcli.ops.contacts import DEFAULT_HEIGHT, DEFAULT_MIN_DURATION, DEFAULT_SPEED
-from mocapcli.ops.retarget.correspondence import JointMap, joint_map, retarget_map
+from mocapcli.ops.ik import DEFAULT_MAX_ITERATIONS, DEFAULT_TOLERANCE_M
+from mocapcli.ops.params import Operation, Param, motion_param, units_param, up_param
+from mocapcli.ops.retarget.correspondence import (
+    MATCH_MODES,
+    JointMap,
+    joint_map,
+    retarget_map,
+)
 from mocapcli.ops.retarget.options import (
     check_options,
-    parse_pins,
-    parse_scale_bones,
+    resolve_pins,
     resolve_target,
     scale_bones_skeleton,
 )
@@ -72,22 +80,22 @@ from mocapcli.ops.retarget.stance import stance, transfer
 from mocapcli.ops.rigmaps import find_roles
 from mocapcli.ops.timing import resample
 
-__all__ = ["JointMap", "RetargetResult", "joint_map", "stance", "retarget", "parse_pins",
-           "parse_scale_bones", "scale_bones_skeleton", "angular_acceleration",
-           "smoothness", "DEFAULT_BLEND"]
+__all__ = ["JointMap", "RetargetResult", "joint_map", "stance", "retarget",
+           "scale_bones_skeleton", "angular_acceleration", "smoothness", "DEFAULT_BLEND",
+           "MATCH_MODES", "OPERATIONS"]
 
 
 def retarget(motion: Motion, to: Motion | Skeleton | None = None, *,
-             joint_map: Mapping[str, str | None] | None = None,
-             match: str = "auto",
-             scale_bones=None,
+             joint_map: Mapping[str, str | None] | str = "auto",
+             scale_bones: Sequence[BoneScale] | None = None,
              contacts: bool = True,
-             pins=(),
+             pins: Sequence[Pin] = (),
              units: str | float = "auto", up: str = "auto",
              target_units: str | float = "auto", target_up: str = "auto",
              height: float = DEFAULT_HEIGHT, speed: float = DEFAULT_SPEED,
              min_duration: float = DEFAULT_MIN_DURATION, blend: float = DEFAULT_BLEND,
-             tolerance: float = 1e-4, max_iterations: int = 30,
+             tolerance: float = DEFAULT_TOLERANCE_M,
+             max_iterations: int = DEFAULT_MAX_ITERATIONS,
              progress: Callable[[int, int], None] | None = None) -> RetargetResult:
     """Retarget ``motion`` onto another skeleton or onto changed proportions.
 
@@ -99,17 +107,14 @@ def retarget(motion: Motion, to: Motion | Skeleton | None = None, *,
         The target: its skeleton, channel layout and (for a Motion) frame time are used;
         a Motion's first frame poses joints above the hips and its frames give the
         target's planted heights and flat-foot pitch. Omit it with ``scale_bones``.
-    joint_map : mapping, optional
-        User correspondence ``{source joint: target joint or None}``; only its pairs are
-        used. Default: automatic, see ``match``.
-    match : {"auto", "heuristic", "names"}
-        Automatic correspondence when no ``joint_map`` is given (see
-        :func:`.correspondence.joint_map`).
-    scale_bones : mapping or "JOINT=FACTOR" strings, optional
+    joint_map : mapping or {"auto", "heuristic", "names"}
+        User correspondence ``{source joint: target joint or None}`` (only its pairs are
+        used), or an automatic one (see :func:`.correspondence.joint_map`).
+    scale_bones : sequence of BoneScale, optional
         Retarget onto the source skeleton with these bones scaled (no ``to``).
     contacts : bool
         Keep detected foot plants (False: pure rotation transfer and root scaling).
-    pins : sequence of "JOINT[:START-END]"
+    pins : sequence of Pin
         Target joints held at one point over inclusive output frame ranges.
     units, up : source length unit and up axis; ``target_units``, ``target_up`` the
         target's (``"auto"`` guesses).
@@ -130,17 +135,14 @@ def retarget(motion: Motion, to: Motion | Skeleton | None = None, *,
     src_units = resolve_units(motion, units, up)
     target = resolve_target(motion, to, scale_bones, src_units, target_units, target_up)
     src = _at_frame_time(motion, target.frame_time)
-    if joint_map is not None and not isinstance(joint_map, Mapping):
-        raise MotionError("joint_map must be a mapping {source joint: target joint}")
-    jm = retarget_map(src.skeleton, target.skeleton,
-                      joint_map if joint_map is not None else match, target.same_rig)
+    jm = retarget_map(src.skeleton, target.skeleton, joint_map, target.same_rig)
     # Roles (needed for stances and the root).
     s_roles = jm.source_roles or find_roles(src.skeleton)
     t_roles = jm.target_roles or find_roles(target.skeleton)
     pose = transfer(src, target, jm, s_roles, t_roles, src_units)
     placed = place_root(src, pose, target, jm, s_roles, t_roles)
     report = base_report(motion, src, target, jm, pose, placed, src_units)
-    pin_list = parse_pins(pins, src.n_frames)
+    pin_list = resolve_pins(pins, src.n_frames)
     if not contacts and not pin_list:
         return unsolved(placed.motion, report, {"used": False})
     held = hold(src, placed, target, jm, s_roles, t_roles, src_units, pose.up_rotation,
@@ -158,3 +160,52 @@ def _at_frame_time(motion: Motion, frame_time: float) -> Motion:
         return motion
     src = resample(motion, 1.0 / frame_time)
     return Motion(src.skeleton, src.rotations, src.translations, frame_time)
+
+
+def _correspondence(value: Any) -> Mapping[str, str | None] | str:
+    """A joint map value: one of :data:`MATCH_MODES`, or a ``{source: target}`` map (also
+    under a top-level ``map:`` key)."""
+    if isinstance(value, str):
+        if value not in MATCH_MODES:
+            raise SpecError(f"joint map must be {', '.join(MATCH_MODES)}, a mapping or a "
+                            f"YAML file of one, got {value!r}")
+        return value
+    return parse_joint_map(value)
+
+
+OPERATIONS = (
+    Operation("retarget-ik", retarget, (
+        motion_param(),
+        Param("to", "motion", None, "target motion: its skeleton, channel layout and frame "
+              "time are used", flag="--to", metavar="TARGET.bvh"),
+        Param("joint_map", "data", "auto", "joint correspondence: built-in rig maps plus "
+              "structure (auto), structure only (heuristic), identical names (names), or a "
+              "map {source joint: target joint or null}, inline or a YAML file",
+              parse=_correspondence, flag="--map", file_flag="--map", words=MATCH_MODES,
+              metavar="auto|heuristic|names|MAP.yaml"),
+        Param("scale_bones", "data", None, "retarget to the input's own skeleton with the "
+              "bones below JOINT scaled (shell wildcards allowed), instead of a target: "
+              "JOINT=FACTOR pairs or {JOINT: FACTOR}", parse=parse_bone_scales,
+              multiple=True, metavar="JOINT=FACTOR"),
+        Param("contacts", "bool", True, "hold detected foot plants (--no-contacts: pure "
+              "rotation transfer and root scaling, no IK)"),
+        Param("pins", "data", (), "hold a target joint at one point over output frames "
+              "START-END (inclusive; default all); repeatable", parse=parse_pins,
+              multiple=True, flag="--pin", metavar="JOINT[:START-END]"),
+        units_param(), up_param(),
+        units_param("target_units", of="the target"), up_param("target_up", of="the target"),
+        Param("height", "float", DEFAULT_HEIGHT, "a point lower than this above its planted "
+              "level may be planted", unit="m", minimum=0),
+        Param("speed", "float", DEFAULT_SPEED, "a point slower than this may be planted",
+              unit="m/s", minimum=0),
+        Param("min_duration", "float", DEFAULT_MIN_DURATION, "shortest contact kept", unit="s",
+              minimum=0),
+        Param("blend", "float", DEFAULT_BLEND, "plants and pins blend in and out over this",
+              unit="s", minimum=0),
+        Param("tolerance", "float", DEFAULT_TOLERANCE_M, "IK position tolerance", unit="m",
+              minimum=0, open_minimum=True),
+        Param("max_iterations", "int", DEFAULT_MAX_ITERATIONS, "IK iteration cap per frame",
+              minimum=1, flag="--iterations")),
+        "Retarget to another skeleton or to scaled bones, keeping foot plants "
+        "(`mocapcli retarget-ik`)."),
+)

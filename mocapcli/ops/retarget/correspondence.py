@@ -16,7 +16,11 @@ from mocapcli.core.skeleton import Skeleton
 from mocapcli.errors import MotionError
 from mocapcli.ops.rigmaps import Roles, find_roles, strip_prefix
 
-__all__ = ["JointMap", "joint_map", "retarget_map", "complete"]
+__all__ = ["JointMap", "joint_map", "retarget_map", "complete", "MATCH_MODES"]
+
+#: The automatic correspondences: built-in rig maps plus structure (auto), structure and
+#: names only (heuristic), identical names only (names).
+MATCH_MODES = ("auto", "heuristic", "names")
 
 #: Spine/neck joints are matched when their chain positions differ by at most this.
 _FRACTION_MATCH = 0.25
@@ -102,8 +106,9 @@ def joint_map(source: Skeleton, target: Skeleton,
         tgt_roles = _try_roles(target, "auto")
         return _finish(source, target, pairs, src_roles, tgt_roles, ("user map", "user map"))
     mode = str(mapping)
-    if mode not in ("auto", "heuristic", "names"):
-        raise MotionError(f"joint map must be auto, heuristic, names or a mapping, got {mode!r}")
+    if mode not in MATCH_MODES:
+        raise MotionError(f"joint map must be {', '.join(MATCH_MODES)} or a mapping, got "
+                          f"{mode!r}")
     pairs = []
     src_roles = tgt_roles = None
     if mode != "names":

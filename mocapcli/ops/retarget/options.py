@@ -1,16 +1,15 @@
 """The options of :func:`~mocapcli.ops.retarget.retarget` turned into what it works on.
 
 The target is another skeleton (``to``: a Motion or a Skeleton) or the source's own
-skeleton with some bones scaled (``scale_bones``); :func:`resolve_target` returns it
-with its frame time and units. Pins (``"JOINT"`` or ``"JOINT:START-END"``) and bone
-scale factors (``"JOINT=FACTOR"``) are parsed here.
+skeleton with some bones scaled (``scale_bones``: :class:`~mocapcli.core.values.BoneScale`
+values); :func:`resolve_target` returns it with its frame time and units, and
+:func:`resolve_pins` puts the pins' frames in the clip.
 """
 
 from __future__ import annotations
 
 import fnmatch
-import re
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -18,10 +17,10 @@ import numpy as np
 from mocapcli.core.motion import Motion
 from mocapcli.core.skeleton import Skeleton
 from mocapcli.core.units import Units, parse_unit, parse_up, resolve_units
+from mocapcli.core.values import BoneScale, Pin
 from mocapcli.errors import MotionError
 
-__all__ = ["Target", "check_options", "resolve_target", "parse_pins", "parse_scale_bones",
-           "scale_bones_skeleton"]
+__all__ = ["Target", "check_options", "resolve_target", "resolve_pins", "scale_bones_skeleton"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -56,11 +55,17 @@ def check_options(to, scale_bones, blend: float, tolerance: float) -> None:
         raise MotionError(f"tolerance must be positive metres, got {tolerance}")
 
 
-def resolve_target(motion: Motion, to: Motion | Skeleton | None, scale_bones,
-                   src_units: Units, target_units: str | float, target_up: str) -> Target:
+def resolve_pins(pins: Sequence[Pin], n_frames: int) -> list[tuple[str, int, int]]:
+    """``(joint, first, last)`` output frames of each pin (inclusive)."""
+    return [pin.resolve(n_frames) for pin in pins]
+
+
+def resolve_target(motion: Motion, to: Motion | Skeleton | None,
+                   scale_bones: Sequence[BoneScale] | None, src_units: Units,
+                   target_units: str | float, target_up: str) -> Target:
     """The target of a retarget of ``motion`` (units ``src_units``) from its options."""
     if scale_bones:
-        factors = parse_scale_bones(scale_bones)
+        factors = {b.pattern: b.factor for b in scale_bones}
         return Target(scale_bones_skeleton(motion.skeleton, factors), None, motion.frame_time,
                       src_units, True, True)
     tgt_units: Units | None
@@ -83,62 +88,6 @@ def resolve_target(motion: Motion, to: Motion | Skeleton | None, scale_bones,
                 and np.allclose(tgt_sk.offsets, motion.skeleton.offsets, rtol=0,
                                 atol=1e-9 * (1 + np.abs(motion.skeleton.offsets).max())))
     return Target(tgt_sk, tgt_motion, frame_time, tgt_units, bool(same_rig), False)
-
-
-_PIN_RE = re.compile(r"^(?P<joint>.+?)(?::(?P<start>-?\d+)?-(?P<end>-?\d+)?)?$")
-
-
-def parse_pins(pins, n_frames: int) -> list[tuple[str, int, int]]:
-    """``"JOINT"`` or ``"JOINT:START-END"`` (inclusive frames, either side optional) ->
-    ``(joint, start, end)``; tuples pass through."""
-    out = []
-    for p in pins or ():
-        if isinstance(p, (tuple, list)):
-            name, a, b = p
-        else:
-            m = _PIN_RE.match(str(p).strip())
-            if not m:
-                raise MotionError(f"pin {p!r} must look like JOINT or JOINT:START-END")
-            name = m.group("joint")
-            a = int(m.group("start")) if m.group("start") else 0
-            b = int(m.group("end")) if m.group("end") else n_frames - 1
-        a, b = int(a), int(b)
-        if not (0 <= a <= b < n_frames):
-            raise MotionError(f"pin {p!r}: frames {a}-{b} are outside 0-{n_frames - 1}")
-        out.append((str(name), a, b))
-    return out
-
-
-def parse_scale_bones(spec) -> dict[str, float]:
-    """``"A=1.3,B=1.2"`` / ``["A=1.3", ...]`` / ``{"A": 1.3}`` -> ``{pattern: factor}``."""
-    if spec is None:
-        return {}
-    if isinstance(spec, Mapping):
-        items = list(spec.items())
-    else:
-        if isinstance(spec, str):
-            spec = [spec]
-        items = []
-        for s in spec:
-            for part in re.split(r"[,\s]+", str(s).strip()):
-                if not part:
-                    continue
-                if "=" not in part:
-                    raise MotionError(f"scale-bones entry {part!r} must look like "
-                                      "JOINT=FACTOR")
-                k, v = part.rsplit("=", 1)
-                items.append((k, v))
-    out = {}
-    for k, v in items:
-        try:
-            f = float(v)
-        except (TypeError, ValueError):
-            raise MotionError(f"scale-bones factor for {k!r} must be a number, got {v!r}") \
-                from None
-        if not (np.isfinite(f) and f > 0):
-            raise MotionError(f"scale-bones factor for {k!r} must be positive, got {v}")
-        out[str(k)] = f
-    return out
 
 
 def scale_bones_skeleton(sk: Skeleton, factors: Mapping[str, float]) -> Skeleton:

@@ -30,6 +30,7 @@ from mocapcli.core import quat
 from mocapcli.core.kinematics import centre_of_mass, forward
 from mocapcli.core.motion import Motion
 from mocapcli.errors import MotionError
+from mocapcli.ops import ik
 from mocapcli.ops.curves import weight_curve
 from mocapcli.ops.spacetime.edit import EditPlan
 from mocapcli.ops.spacetime.fit import ComSolution
@@ -382,7 +383,8 @@ SWING_WEIGHT = 0.05
 
 def refine_body(body: BodyResult, base: Motion, feet, model, metres_per_unit: float,
                 com_target: NDArray, foot_targets: NDArray, foot_rotations: NDArray,
-                planted: NDArray, *, locked: int | None = None, max_iterations: int = 30,
+                planted: NDArray, *, locked: int | None = None,
+                max_iterations: int = ik.DEFAULT_MAX_ITERATIONS,
                 ) -> BodyResult:
     """Refine an analytic solution with whole-body IK (:func:`mocapcli.ops.ik.solve`).
 
@@ -393,8 +395,6 @@ def refine_body(body: BodyResult, base: Motion, feet, model, metres_per_unit: fl
     stays near, so frames that already met their targets are left as they are.
     The refinement is kept only if it lowers the worst COM and planted-foot errors.
     """
-    from mocapcli.ops import ik
-
     sk = base.skeleton
     mpu = metres_per_unit
     planted = np.asarray(planted, dtype=bool)
