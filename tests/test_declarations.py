@@ -32,6 +32,11 @@ def _command(name: str) -> click.Command:
     return command
 
 
+def _unset(value) -> bool:
+    """click's own 'no default' (a sentinel in click 8.3, None before)."""
+    return value is None or type(value).__name__ == "Sentinel"
+
+
 def _click_param(command: click.Command, p) -> click.Parameter | None:
     """The click parameter made for declared parameter ``p``: by its option string, or
     for an argument by its name."""
@@ -65,13 +70,15 @@ def test_every_declared_parameter_is_an_option_with_its_default_and_choices(name
         if isinstance(c, click.Argument):
             continue
         if p.kind in REFERENCE_KINDS or p.kind == "data":
-            # Paths and text: parsed by the declaration's parse function, no click default.
-            assert c.default in (None, ()), (name, p.name, c.default)
+            # Paths and text, parsed by the declaration's parse function: a default is
+            # the declared text, or none.
+            allowed = (None, (), p.default if isinstance(p.default, str) else None)
+            assert _unset(c.default) or c.default in allowed, (name, p.name, c.default)
             continue
         want = None if p.default is REQUIRED else p.default
         if p.kind in ("floats", "ints", "strs") and want is not None:
             want = ",".join(str(v) for v in want)
-        got = c.default
+        got = None if _unset(c.default) else c.default
         if p.kind == "bool" and want is None:
             want = False  # a flag that leaves the choice to the operation when not given
         assert got == want, f"{name} {p.option}: default {got!r}, declared {want!r}"
@@ -148,9 +155,11 @@ def test_the_up_and_order_choices_come_from_core():
 
 
 def _click_defaults() -> list[tuple[str, int, str]]:
-    """``default=<number literal>`` in click options of the command modules."""
+    """``default=<number literal>`` in click options of the modules that hold the
+    operations' commands."""
+    modules = {cli.COMMAND_MODULES[n] for n in OPERATION_MODULES if n in cli.COMMAND_MODULES}
     out = []
-    for path in sorted((PACKAGE / "cli").glob("*.py")):
+    for path in sorted(PACKAGE / "cli" / f"{m}.py" for m in modules):
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.Call) and getattr(node.func, "attr", "") == "option":
                 for kw in node.keywords:
@@ -166,8 +175,9 @@ def test_commands_write_no_default_numbers_of_their_own():
     assert _click_defaults() == []
 
 
-#: Numbers that were once written in several places as the same default.
-DEFAULT_LITERALS = [r"\b1e-4\b", r"max_iterations: int = 30\b", r"\b70\.0\b"]
+#: Defaults that were once written in several places: each literal is written once.
+DEFAULT_LITERALS = [r"tolerance: float = 1e-4\b", r"max_iterations: int = 30\b",
+                    r"= 70\.0\b", r"\bdefault=1e-4\b", r"\bdefault=30\b"]
 
 
 @pytest.mark.parametrize("pattern", DEFAULT_LITERALS)

@@ -139,7 +139,9 @@ def _decorators(p: Param) -> list[Callable]:
         out.append(click.option(*names, file_dest(p), type=click.Path(dir_okay=False),
                                 default=None, required=p.required, **common))
     else:
-        out.append(click.option(*names, dest, multiple=p.multiple, default=None,
+        text_default = p.default if isinstance(p.default, str) and not p.multiple else None
+        out.append(click.option(*names, dest, multiple=p.multiple, default=text_default,
+                                show_default=text_default is not None,
                                 required=p.required, **common))
     return out
 

@@ -256,7 +256,11 @@ def _classify_bones(skeleton: Skeleton) -> list[str | None]:
     return [None if c == "helper" else c for c in cls]
 
 
-def mass_model(skeleton: Skeleton, *, total_mass: float = 70.0) -> MassModel:
+#: Body mass when none is given, kg: it scales forces and torques, not the motion.
+DEFAULT_MASS_KG = 70.0
+
+
+def mass_model(skeleton: Skeleton, *, total_mass: float = DEFAULT_MASS_KG) -> MassModel:
     """The segment-mass model for a skeleton.
 
     Bones are classified structurally from the joints whose names say foot/ankle,

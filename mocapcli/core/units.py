@@ -18,11 +18,13 @@ from mocapcli.core.motion import Motion
 from mocapcli.errors import MotionError
 
 __all__ = ["UNITS", "Units", "guess_up_axis", "body_height", "guess_units", "resolve_units",
-           "resolve_up", "parse_unit", "parse_up", "up_vector", "UP_AXES", "UP_CHOICES",
+           "resolve_up", "parse_unit", "parse_up", "up_vector", "UP_AXES", "UP_CHOICES", "AXIS_NAMES",
            "body_joints"]
 
 #: Metres per file unit for each named unit.
 UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001, "inch": 0.0254, "cmu": 0.0254 / 0.45}
+#: The world axes' names, in array order.
+AXIS_NAMES = ("x", "y", "z")
 UP_AXES = {"y": 1, "z": 2}
 #: What ``--up`` and a step's ``up`` accept: guess it, or one of :data:`UP_AXES`.
 UP_CHOICES = ("auto", *UP_AXES)

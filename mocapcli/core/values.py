@@ -45,8 +45,7 @@ class FrameRange:
         s = self.start + n_frames if self.start < 0 else self.start
         e = end + n_frames if end < 0 else end
         if not (0 <= s < e <= n_frames):
-            raise MotionError(f"frame range {self.start}:{'' if self.end is None else self.end} "
-                            f"is empty or outside 0:{n_frames}")
+            raise MotionError(f"frame range {self.start}:{end} is empty or outside 0:{n_frames}")
         return s, e
 
     def __str__(self) -> str:

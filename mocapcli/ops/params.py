@@ -60,7 +60,7 @@ from mocapcli.core.motion import Motion
 from mocapcli.core.units import UNITS, UP_CHOICES, parse_unit
 
 __all__ = ["Param", "Operation", "Result", "REQUIRED", "PARAM_KINDS", "REFERENCE_KINDS",
-           "PRODUCES", "result_of", "motion_param", "units_param", "up_param"]
+           "PRODUCES", "result_of", "plain_data", "motion_param", "units_param", "up_param"]
 
 
 class _Required:
@@ -77,6 +77,11 @@ PARAM_KINDS = ("motion", "motions", "named_motions", "skeleton", "float", "int",
 REFERENCE_KINDS = ("motion", "motions", "named_motions", "skeleton")
 #: What an operation's result is.
 PRODUCES = ("motion", "report")
+
+
+def plain_data(value: Any) -> Any:
+    """The parse of a ``data`` parameter that takes YAML data as it is."""
+    return value
 
 
 @dataclass(frozen=True)
@@ -131,7 +136,8 @@ class Param:
         if not self.name.isidentifier():
             raise ValueError(f"parameter name {self.name!r} must be a Python identifier")
         if self.kind == "data" and self.parse is None:
-            raise ValueError(f"data parameter {self.name!r} needs a parse function")
+            # Plain YAML data, passed through as read.
+            object.__setattr__(self, "parse", plain_data)
         if self.choices and self.kind != "choice":
             raise ValueError(f"parameter {self.name!r}: only choice parameters take choices")
 

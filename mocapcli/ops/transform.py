@@ -7,6 +7,7 @@ import numpy as np
 from mocapcli.core import quat
 from mocapcli.core.motion import Motion
 from mocapcli.core.naming import mirror_pairs
+from mocapcli.core.units import AXIS_NAMES
 from mocapcli.core.values import FrameRange, parse_frame_range
 from mocapcli.errors import MotionError
 from mocapcli.ops import timing
@@ -15,7 +16,7 @@ from mocapcli.ops.params import Operation, Param, motion_param
 __all__ = ["scale", "rotation_order", "mirror", "convert", "OPERATIONS", "MIRROR_AXES"]
 
 #: Normals of the mirror planes ``mirror`` takes.
-MIRROR_AXES = ("x", "y", "z")
+MIRROR_AXES = AXIS_NAMES
 
 
 def scale(motion: Motion, factor: float) -> Motion:

@@ -39,6 +39,7 @@ from mocapcli.errors import MocapError, SpecError
 from mocapcli.io import bvh
 from mocapcli.io.export import motion_bytes, to_jsonable
 from mocapcli.io.files import decode_text, read_bytes, write_bytes
+from mocapcli.ops.params import Param
 from mocapcli.pipeline.spec import (
     MANIFEST_NAME,
     DataFile,
@@ -233,7 +234,7 @@ def _execute(p: Plan, stage: str, progress: ProgressFactory | None) -> tuple[lis
     steps_manifest = []
     for index, call in enumerate(spec.steps):
         step = call.step
-        kwargs = {name: _argument(value, step.param(name).kind, results, loaded)
+        kwargs = {name: _argument(value, step.param(name), results, loaded)
                   for name, value in call.params}
         context = progress(f"{call.id} ({call.op})") if progress and step.takes_progress \
             else nullcontext(None)
@@ -291,7 +292,10 @@ def _last_uses(spec: Spec) -> dict[str, int]:
     return last
 
 
-def _argument(value: Any, kind: str, results: dict[str, Motion], loaded: _Loaded) -> Any:
+def _argument(value: Any, param: Param, results: dict[str, Motion], loaded: _Loaded) -> Any:
+    """A step parameter's value as its operation takes it: motions looked up or read,
+    data parsed by the declaration (from a copy: the spec stays frozen)."""
+    kind = param.kind
     def motion(v: Ref | FileRef) -> Motion:
         if isinstance(v, Ref):
             return results[v.name]
@@ -310,8 +314,8 @@ def _argument(value: Any, kind: str, results: dict[str, Motion], loaded: _Loaded
     if kind in ("floats", "ints", "strs"):
         return None if value is None else list(value)
     if kind == "data":
-        # Functions get their own copy: the spec stays frozen.
-        return copy.deepcopy(value.value if isinstance(value, DataFile) else value)
+        assert param.parse is not None
+        return param.parse(copy.deepcopy(value.value if isinstance(value, DataFile) else value))
     return value
 
 

@@ -54,6 +54,7 @@ from mocapcli.io.yamlfile import (
     load_yaml_lines,
     read_yaml_bytes,
 )
+from mocapcli.ops.params import plain_data
 from mocapcli.pipeline.steps import REFERENCE_KINDS, STEPS, Operation, Param
 
 __all__ = [
@@ -451,7 +452,12 @@ class _Checker:
             return self.reference(p, item, what, sid, names, producers)
         if kind == "data":
             if not _names_data_file(p, item):
-                value = item.plain()
+                # A scalar is passed as written: `trim: 1:30` is the text "1:30", not the
+                # sexagesimal 90 of YAML 1.1.
+                scalar = not isinstance(item.value, (dict, list)) and item.text is not None \
+                    and isinstance(item.value, (str, int, float)) \
+                    and not isinstance(item.value, bool)
+                value = item.text if scalar else item.plain()
                 self.check_data(p, value, item, what)
                 return value
             path = self.relpath(item, what)
@@ -936,8 +942,8 @@ def _names_data_file(p: Param, item: Located) -> bool:
     """Whether a data parameter's value is the path of a YAML file (a string, for
     parameters that take files, other than the words they take as values) rather than
     the value itself."""
-    return (p.file_flag is not None and isinstance(item.value, str)
-            and item.value not in p.words)
+    takes_files = p.file_flag is not None or p.parse is plain_data
+    return takes_files and isinstance(item.value, str) and item.value not in p.words
 
 
 def _looks_like_path(value: str) -> bool:

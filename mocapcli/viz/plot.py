@@ -26,7 +26,7 @@ from numpy.typing import ArrayLike, NDArray
 from mocapcli.core import quat
 from mocapcli.core.heading import facing
 from mocapcli.core.motion import Motion
-from mocapcli.core.units import resolve_units
+from mocapcli.core.units import AXIS_NAMES, resolve_units
 from mocapcli.errors import MocapError, MotionError
 from mocapcli.io.files import write_bytes
 from mocapcli.viz.html import PALETTE, display_positions, foot_contacts
@@ -152,7 +152,7 @@ def rotation_curves(q: ArrayLike, mode: str) -> tuple[NDArray[np.float64], tuple
     if len(q) and q[0, 0] < 0:
         q = -q
     q = quat.unroll(q, axis=0)
-    return np.degrees(2.0 * quat.log(q)), ("x", "y", "z")
+    return np.degrees(2.0 * quat.log(q)), AXIS_NAMES
 
 
 def plot_curves(motions: Sequence[Motion], labels: Sequence[str] | None = None, *,
@@ -209,7 +209,7 @@ def plot_curves(motions: Sequence[Motion], labels: Sequence[str] | None = None, 
                 color = PALETTE[k % len(PALETTE)]
                 if kind == "position":
                     curves = m.translations[:, j]
-                    comps, unit = ("x", "y", "z"), "units"
+                    comps, unit = AXIS_NAMES, "units"
                 elif rotation == "euler":
                     order = m.skeleton.rotation_order(j) or "ZXY"
                     curves = np.degrees(euler_channels(m.rotations[:, j], order))

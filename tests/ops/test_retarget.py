@@ -9,9 +9,11 @@ from conftest import SAMPLES, real_file
 from mocapcli.core import quat
 from mocapcli.core.kinematics import world_positions
 from mocapcli.core.motion import Motion
-from mocapcli.errors import MotionError
+from mocapcli.core.values import BoneScale, parse_bone_scales, parse_pins
+from mocapcli.errors import MocapError, MotionError
 from mocapcli.io.bvh import read_bvh
 from mocapcli.ops import retarget as rt
+from mocapcli.ops.registry import operation
 from mocapcli.ops.retarget.stance import offset_to
 from mocapcli.ops.rigmaps import RIGS, find_roles
 from mocapcli.ops.timing import resample
@@ -233,7 +235,7 @@ def test_bone_orientations_follow_the_source_in_world_space(real_data):
 
 def test_scale_bones_lengthens_the_legs_and_keeps_the_plants():
     src = read_bvh(SAMPLE_WALK)
-    res = rt.retarget(src, scale_bones={"*UpLeg": 1.3, "*Leg": 1.3})
+    res = rt.retarget(src, scale_bones=parse_bone_scales({"*UpLeg": 1.3, "*Leg": 1.3}))
     out = res.motion
     sk = src.skeleton
     for name in ("LeftLeg", "LeftFoot", "RightLeg", "RightFoot"):
@@ -246,13 +248,13 @@ def test_scale_bones_lengthens_the_legs_and_keeps_the_plants():
 
 def test_pins_hold_a_joint_over_a_range():
     src, tgt = read_bvh(SAMPLE_WALK), read_bvh(SAMPLE_TALL)
-    res = rt.retarget(src, tgt, pins=["mixamorig:LeftHand:40-80"])
+    res = rt.retarget(src, tgt, pins=parse_pins(["mixamorig:LeftHand:40-80"]))
     pos = world_positions(res.motion)
     j = res.motion.skeleton.joint_index("mixamorig:LeftHand")
     drift = np.linalg.norm(pos[40:81, j] - pos[40, j], axis=1).max()
     assert drift * 0.01 < 1e-3                      # cm file: under a millimetre
     # A source joint name works too, through the map.
-    rt.retarget(src, tgt, pins=["LeftHand:10-20"], contacts=False)
+    rt.retarget(src, tgt, pins=parse_pins(["LeftHand:10-20"]), contacts=False)
 
 
 def test_no_contacts_is_pure_rotation_transfer():
@@ -270,18 +272,23 @@ def test_no_contacts_is_pure_rotation_transfer():
     ({"scale_bones": {"Hips": 1.1}, "pins": ["Hips:5-999999"]}, "outside"),
     ({"scale_bones": {"Hips": 1.1}, "pins": ["Nope"]}, "no target joint"),
     ({"scale_bones": {"Hips": 1.1}, "blend": -1.0}, "blend"),
-    ({"scale_bones": {"Hips": 1.1}, "match": "fuzzy"}, "joint map must be"),
+    ({"scale_bones": {"Hips": 1.1}, "joint_map": "fuzzy"}, "joint map must be"),
 ])
 def test_bad_options_raise_motion_errors(kwargs, message):
+    """User values go through the declaration's parsing, as both front ends do."""
     src = read_bvh(SAMPLE_WALK)
-    with pytest.raises(MotionError, match=message):
-        rt.retarget(src, **kwargs)
+    op = operation("retarget-ik")
+    with pytest.raises(MocapError, match=message):
+        typed = {k: op.param(k).parse(v) if op.param(k).kind == "data" else v
+                 for k, v in kwargs.items()}
+        rt.retarget(src, **typed)
 
 
 def test_parse_pins_and_scale_bones():
-    assert rt.parse_pins(["LeftHand", "RightFoot:3-9", "Hips:-4"], 10) == [
+    assert [p.resolve(10) for p in parse_pins(["LeftHand", "RightFoot:3-9", "Hips:-4"])] == [
         ("LeftHand", 0, 9), ("RightFoot", 3, 9), ("Hips", 0, 4)]
-    assert rt.parse_scale_bones(["a=1.5,b=2", "c=0.5"]) == {"a": 1.5, "b": 2.0, "c": 0.5}
+    assert parse_bone_scales(["a=1.5,b=2", "c=0.5"]) == (
+        BoneScale("a", 1.5), BoneScale("b", 2.0), BoneScale("c", 0.5))
 
 
 def test_angular_acceleration_of_a_constant_spin_is_zero():

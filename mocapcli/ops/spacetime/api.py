@@ -11,7 +11,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mocapcli.core import quat
-from mocapcli.core.kinematics import MassModel, centre_of_mass, mass_model, world_positions
+from mocapcli.core.kinematics import (
+    DEFAULT_MASS_KG,
+    MassModel,
+    centre_of_mass,
+    mass_model,
+    world_positions,
+)
 from mocapcli.core.motion import Motion
 from mocapcli.core.units import Units, resolve_units
 from mocapcli.errors import CheckFailed, MotionError
@@ -47,8 +53,6 @@ __all__ = ["SpacetimeResult", "spacetime_edit", "list_contacts", "DEFAULT_MAX_IT
 
 #: Outer (sequential linearization) iterations of the fit and of the edit.
 DEFAULT_MAX_ITER = 20
-#: Body mass when none is given: it scales forces, not the motion.
-DEFAULT_MASS_KG = 70.0
 #: The reconstruction has converged when the full-body COM is this close to its target
 #: on every frame (m)...
 COM_TOLERANCE = 0.005

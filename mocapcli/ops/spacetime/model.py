@@ -26,6 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mocapcli.core.kinematics import (
+    DEFAULT_MASS_KG,
     MassModel,
     centre_of_mass,
     limb_chains,
@@ -504,7 +505,7 @@ def inertia_about_com(world_pos_m: NDArray[np.float64], model: MassModel,
             - np.einsum("s,tsi,tsj->tij", m, rel, rel))
 
 
-def build_character(motion: Motion, units: Units, *, total_mass: float = 70.0,
+def build_character(motion: Motion, units: Units, *, total_mass: float = DEFAULT_MASS_KG,
                     model: MassModel | None = None,
                     contacts: Sequence[Sequence[tuple[int, int]]] | None = None,
                     contact_height: float = DEFAULT_CONTACT_HEIGHT,
