@@ -42,6 +42,11 @@ def real_file(real_data: Path, relative: str) -> Path:
     return path
 
 
+#: The corpus: 89 recorded BVH files (mocap/SOURCES.md) and the MotionBuilder conversion
+#: of CMU 16_15 beside its ASF/AMC in formats/asf-amc/imusim/.
+N_REAL_FILES = 90
+
+
 def all_real_files(real_data: Path) -> list[Path]:
     files = sorted(real_data.rglob("*.bvh"))
     if not files:

@@ -18,8 +18,8 @@ from mocapcli.core.motion import Motion
 from mocapcli.errors import MotionError
 
 __all__ = ["UNITS", "Units", "guess_up_axis", "body_height", "guess_units", "resolve_units",
-           "resolve_up", "parse_unit", "parse_up", "up_vector", "UP_AXES", "UP_CHOICES", "AXIS_NAMES",
-           "body_joints"]
+           "resolve_up", "parse_unit", "parse_up", "up_vector", "UP_AXES", "UP_CHOICES",
+           "AXIS_NAMES", "body_joints"]
 
 #: Metres per file unit for each named unit.
 UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001, "inch": 0.0254, "cmu": 0.0254 / 0.45}

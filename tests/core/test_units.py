@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import all_real_files, chain_skeleton, real_file
+from conftest import N_REAL_FILES, all_real_files, chain_skeleton, real_file
 
 from mocapcli.core import quat
 from mocapcli.core.motion import Motion
@@ -32,7 +32,7 @@ def expected_unit(rel: str) -> str | None:
 
 def test_guesses_on_the_real_corpus(real_data):
     files = all_real_files(real_data)
-    assert len(files) == 83
+    assert len(files) == N_REAL_FILES
     wrong = []
     for path in files:
         rel = path.relative_to(real_data).as_posix()

@@ -2,7 +2,7 @@
 
 The reader is checked against an independent reading written here (a plain line
 parser, scipy ``Rotation.from_euler`` per joint and the textbook FK loop of
-``strategies.reference_fk``); the writer against the reader. Each test visits all 83
+``strategies.reference_fk``); the writer against the reader. Each test visits all 90
 files and reports every failing file at once.
 """
 
@@ -12,7 +12,7 @@ import functools
 from pathlib import Path
 
 import numpy as np
-from conftest import all_real_files, real_file
+from conftest import N_REAL_FILES, all_real_files, real_file
 from scipy.spatial.transform import Rotation
 from strategies import read_cached, reference_fk
 
@@ -35,7 +35,6 @@ POS_TOL_OF_HEIGHT = 1e-6
 READER_ROT_TOL = 1e-12
 READER_POS_RTOL = 1e-11
 
-N_REAL_FILES = 83
 
 
 def independent_parse(text: str) -> dict:

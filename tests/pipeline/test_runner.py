@@ -20,7 +20,7 @@ from mocapcli.io.export import motion_bytes
 from mocapcli.ops import timing, transform
 from mocapcli.pipeline import runner
 from mocapcli.pipeline.spec import load_spec
-from mocapcli.pipeline.steps import STEPS, Param, Operation, register
+from mocapcli.pipeline.steps import STEPS, Operation, Param, register
 
 CHAIN = """
 version: 1

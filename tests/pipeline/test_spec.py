@@ -14,7 +14,7 @@ from mocapcli.errors import SpecError
 from mocapcli.io import yamlfile
 from mocapcli.pipeline import spec as specmod
 from mocapcli.pipeline.spec import DataFile, FileRef, Ref, load_spec, parse_spec
-from mocapcli.pipeline.steps import STEPS, Param, Operation, register
+from mocapcli.pipeline.steps import STEPS, Operation, Param, register
 
 # A billion-laughs document must be refused long before it could be expanded; a
 # second is generous on a slow CI machine and far below what expanding would take.

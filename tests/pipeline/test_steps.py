@@ -7,7 +7,7 @@ import re
 
 import pytest
 
-from mocapcli.pipeline.steps import PARAM_KINDS, REQUIRED, STEPS, Param, Operation, register
+from mocapcli.pipeline.steps import PARAM_KINDS, REQUIRED, STEPS, Operation, Param, register
 
 
 def _f(motion, fps, window=3, progress=None):
