@@ -2,6 +2,10 @@
 
 World quantities are in the file's length units and axes; nothing here guesses units.
 FK loops over joints (parents come before children) and vectorizes over frames.
+
+The Examples sections run as doctests (``tests/test_doctests.py``). They assume
+``import numpy as np`` and print rounded values; ``+ 0.0`` turns a rounded ``-0.`` into
+``0.``.
 """
 
 from __future__ import annotations
@@ -36,6 +40,29 @@ def forward(parents: ArrayLike, rotations: ArrayLike, translations: ArrayLike,
     -------
     world_rotations : (..., J, 4) ndarray
     world_positions : (..., J, 3) ndarray
+
+    Examples
+    --------
+    A two-bone arm along X, the shoulder turned a quarter turn about Z, the elbow not:
+
+    >>> from mocapcli.core import quat
+    >>> from mocapcli.core.kinematics import forward
+    >>> parents = [-1, 0, 1]
+    >>> offsets = np.array([[0.0, 0.0, 0.0], [2.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
+    >>> rotations = quat.identity((3,))
+    >>> rotations[0] = quat.from_axis_angle([0, 0, 1], np.pi / 2)
+    >>> world_rot, world_pos = forward(parents, rotations, offsets)
+    >>> print(np.round(world_pos, 6) + 0.0)
+    [[0. 0. 0.]
+     [0. 2. 0.]
+     [0. 3. 0.]]
+
+    Leading axes are frames (or anything else): ``(T, J, 4)`` rotations give ``(T, J, 3)``
+    positions, and translations broadcast against them:
+
+    >>> frames = np.stack([quat.identity((3,)), rotations])
+    >>> forward(parents, frames, offsets)[1].shape
+    (2, 3, 3)
     """
     parents = np.asarray(parents)
     lrot = np.asarray(rotations, dtype=np.float64)
@@ -72,23 +99,94 @@ def forward(parents: ArrayLike, rotations: ArrayLike, translations: ArrayLike,
 
 
 def world_transforms(motion: Motion) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """``(world_rotations (T, J, 4), world_positions (T, J, 3))`` of every frame."""
+    """``(world_rotations (T, J, 4), world_positions (T, J, 3))`` of every frame.
+
+    Examples
+    --------
+    >>> from mocapcli.core import quat
+    >>> from mocapcli.core.kinematics import world_transforms
+    >>> from mocapcli.core.motion import Motion
+    >>> from mocapcli.core.skeleton import Skeleton
+    >>> arm = Skeleton(names=("shoulder", "elbow", "hand"), parents=[-1, 0, 1],
+    ...                offsets=[[0, 0, 0], [2, 0, 0], [1, 0, 0]],
+    ...                channels=(("Zrotation",), ("Zrotation",), ()),
+    ...                end_sites=[False, False, True])
+    >>> angles = np.radians([[0, 0], [90, 0], [90, 90]])    # shoulder, elbow per frame
+    >>> rotations = quat.identity((3, 3))
+    >>> rotations[:, :2] = quat.from_euler(angles[..., None], "Z")
+    >>> motion = Motion(arm, rotations, np.broadcast_to(arm.offsets, (3, 3, 3)), 1 / 30)
+    >>> world_rot, world_pos = world_transforms(motion)
+    >>> world_rot.shape, world_pos.shape
+    ((3, 3, 4), (3, 3, 3))
+    >>> print(np.round(np.degrees(quat.angle(quat.identity(), world_rot[:, 2])), 6))
+    [  0.  90. 180.]
+    """
     return forward(motion.skeleton.parents, motion.rotations, motion.translations)
 
 
 def world_positions(motion: Motion) -> NDArray[np.float64]:
-    """(T, J, 3) world joint positions (file units and axes)."""
+    """(T, J, 3) world joint positions (file units and axes).
+
+    Examples
+    --------
+    >>> from mocapcli.core import quat
+    >>> from mocapcli.core.kinematics import world_positions
+    >>> from mocapcli.core.motion import Motion
+    >>> from mocapcli.core.skeleton import Skeleton
+    >>> arm = Skeleton(names=("shoulder", "elbow", "hand"), parents=[-1, 0, 1],
+    ...                offsets=[[0, 0, 0], [2, 0, 0], [1, 0, 0]],
+    ...                channels=(("Zrotation",), ("Zrotation",), ()),
+    ...                end_sites=[False, False, True])
+    >>> angles = np.radians([[0, 0], [90, 0], [90, 90]])    # shoulder, elbow per frame
+    >>> rotations = quat.identity((3, 3))
+    >>> rotations[:, :2] = quat.from_euler(angles[..., None], "Z")
+    >>> motion = Motion(arm, rotations, np.broadcast_to(arm.offsets, (3, 3, 3)), 1 / 30)
+    >>> print(np.round(world_positions(motion)[:, 2], 6) + 0.0)   # the hand in each frame
+    [[ 3.  0.  0.]
+     [ 0.  3.  0.]
+     [-1.  2.  0.]]
+    """
     return world_transforms(motion)[1]
 
 
 def world_rotations(motion: Motion) -> NDArray[np.float64]:
-    """(T, J, 4) world joint rotations."""
+    """(T, J, 4) world joint rotations.
+
+    Examples
+    --------
+    >>> from mocapcli.core import quat
+    >>> from mocapcli.core.kinematics import world_rotations
+    >>> from mocapcli.core.motion import Motion
+    >>> from mocapcli.core.skeleton import Skeleton
+    >>> arm = Skeleton(names=("shoulder", "elbow", "hand"), parents=[-1, 0, 1],
+    ...                offsets=[[0, 0, 0], [2, 0, 0], [1, 0, 0]],
+    ...                channels=(("Zrotation",), ("Zrotation",), ()),
+    ...                end_sites=[False, False, True])
+    >>> angles = np.radians([[0, 0], [90, 0], [90, 90]])    # shoulder, elbow per frame
+    >>> rotations = quat.identity((3, 3))
+    >>> rotations[:, :2] = quat.from_euler(angles[..., None], "Z")
+    >>> motion = Motion(arm, rotations, np.broadcast_to(arm.offsets, (3, 3, 3)), 1 / 30)
+    >>> print(np.round(np.degrees(quat.angle(quat.identity(), world_rotations(motion)[:, 1])), 6))
+    [  0.  90. 180.]
+    """
     return world_transforms(motion)[0]
 
 
 def local_from_world(parents: ArrayLike, world_rotations: ArrayLike, world_positions: ArrayLike,
                      ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Inverse of :func:`forward`: local rotations and translations from world ones."""
+    """Inverse of :func:`forward`: local rotations and translations from world ones.
+
+    Examples
+    --------
+    >>> from mocapcli.core import quat
+    >>> from mocapcli.core.kinematics import forward, local_from_world
+    >>> parents = [-1, 0, 1]
+    >>> local_rot = quat.from_axis_angle([[0, 0, 1], [1, 0, 0], [0, 1, 0]], [0.3, -0.5, 1.1])
+    >>> local_pos = np.array([[0.5, 1.0, 0.0], [2.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
+    >>> back_rot, back_pos = local_from_world(parents, *forward(parents, local_rot, local_pos))
+    >>> bool(np.allclose(back_rot, local_rot)), bool(np.allclose(back_pos, local_pos))
+    (True, True)
+    """
     parents = np.asarray(parents)
     grot = np.asarray(world_rotations, dtype=np.float64)
     gpos = np.asarray(world_positions, dtype=np.float64)
@@ -150,7 +248,24 @@ class LimbChains:
 
 
 def limb_chains(skeleton: Skeleton) -> LimbChains:
-    """Find feet, hands and head by name, outermost first (ignores End Sites)."""
+    """Find feet, hands and head by name, outermost first (ignores End Sites).
+
+    Examples
+    --------
+    Feet, hands and head are found by name:
+
+    >>> from mocapcli.core.kinematics import limb_chains
+    >>> from mocapcli.core.skeleton import Skeleton
+    >>> names = ("Hips", "Spine", "Head", "LeftArm", "LeftHand", "LeftUpLeg", "LeftLeg",
+    ...          "LeftFoot", "LeftToeBase")
+    >>> body = Skeleton(names, parents=[-1, 0, 1, 1, 3, 0, 5, 6, 7], offsets=np.zeros((9, 3)),
+    ...                 channels=((),) * 9)
+    >>> limbs = limb_chains(body)
+    >>> [names[j] for j in limbs.feet], [names[j] for j in limbs.hands], names[limbs.head]
+    (['LeftFoot'], ['LeftHand'], 'Head')
+    >>> [names[j] for j in limbs.toes]
+    ['LeftToeBase']
+    """
     names = skeleton.names
     real = ~skeleton.end_sites
 
@@ -268,6 +383,41 @@ def mass_model(skeleton: Skeleton, *, total_mass: float = 70.0) -> MassModel:
     mass at its proximal joint). Classes the skeleton does not have are dropped and the
     rest renormalized. If no limb is recognised at all, mass is proportional to bone
     length ("bone length" method).
+
+    Examples
+    --------
+    A body with one leg: de Leva's classes (trunk 0.4346 of the body mass, head 0.0694,
+    thigh 0.1416, shank 0.0433, foot 0.0137) renormalized to the classes it has, each
+    shared by its bones in proportion to their lengths:
+
+    >>> from mocapcli.core.kinematics import mass_model
+    >>> from mocapcli.core.skeleton import Skeleton
+    >>> body = Skeleton(
+    ...     ("Hips", "Spine", "Head", "Head_End", "LeftUpLeg", "LeftLeg", "LeftFoot",
+    ...      "LeftFoot_End"), parents=[-1, 0, 1, 2, 0, 4, 5, 6],
+    ...     offsets=[[0, 0, 0], [0, 10, 0], [0, 50, 0], [0, 20, 0], [10, 0, 0],
+    ...              [0, -45, 0], [0, -45, 0], [0, -5, 15]],
+    ...     channels=((),) * 8, end_sites=[0, 0, 0, 1, 0, 0, 0, 1])
+    >>> model = mass_model(body, total_mass=70.0)
+    >>> model.method
+    'de Leva 1996 (male), shared by bone length'
+    >>> for p, d, c, kg in zip(model.proximal, model.distal, model.segment_class,
+    ...                        model.masses()):
+    ...     print(f"{body.names[p]:>9} -> {body.names[d]:<12} {c:<6} {kg:6.2f} kg")
+     LeftFoot -> LeftFoot_End foot     1.36 kg
+        Spine -> Head         head     4.94 kg
+         Head -> Head_End     head     1.98 kg
+      LeftLeg -> LeftFoot     shank    4.31 kg
+    LeftUpLeg -> LeftLeg      thigh   14.11 kg
+         Hips -> Spine        trunk   21.65 kg
+         Hips -> LeftUpLeg    trunk   21.65 kg
+
+    Without recognisable limbs, mass follows bone length:
+
+    >>> rod = Skeleton(("a", "b", "c"), parents=[-1, 0, 1],
+    ...                offsets=[[0, 0, 0], [1, 0, 0], [3, 0, 0]], channels=((), (), ()))
+    >>> print(mass_model(rod).method, mass_model(rod).fraction)
+    bone length [0.25 0.75]
     """
     J = skeleton.n_joints
     lengths = skeleton.bone_lengths
@@ -326,7 +476,19 @@ def mass_model(skeleton: Skeleton, *, total_mass: float = 70.0) -> MassModel:
 
 
 def segment_centres(world_pos: ArrayLike, model: MassModel) -> NDArray[np.float64]:
-    """(..., S, 3) centre of each mass segment from world joint positions (..., J, 3)."""
+    """(..., S, 3) centre of each mass segment from world joint positions (..., J, 3).
+
+    Examples
+    --------
+    >>> from mocapcli.core.kinematics import mass_model, segment_centres
+    >>> from mocapcli.core.skeleton import Skeleton
+    >>> rod = Skeleton(("a", "b", "c"), parents=[-1, 0, 1],
+    ...                offsets=[[0, 0, 0], [1, 0, 0], [3, 0, 0]], channels=((), (), ()))
+    >>> positions = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [4.0, 0.0, 0.0]])
+    >>> print(segment_centres(positions, mass_model(rod)))        # the middle of each bone
+    [[0.5 0.  0. ]
+     [2.5 0.  0. ]]
+    """
     world_pos = np.asarray(world_pos, dtype=np.float64)
     a = world_pos[..., model.proximal, :]
     b = world_pos[..., model.distal, :]
@@ -339,6 +501,28 @@ def centre_of_mass(motion_or_positions: Motion | ArrayLike, model: MassModel | N
 
     With positions, ``model`` is required; with a motion, it defaults to
     ``mass_model(motion.skeleton)``.
+
+    Examples
+    --------
+    A rod of two bones (1 and 3 units) weighs its bones by length; its centre of mass is
+    ``0.25 * 0.5 + 0.75 * 2.5 = 2`` along it:
+
+    >>> from mocapcli.core.kinematics import centre_of_mass, mass_model
+    >>> from mocapcli.core.skeleton import Skeleton
+    >>> rod = Skeleton(("a", "b", "c"), parents=[-1, 0, 1],
+    ...                offsets=[[0, 0, 0], [1, 0, 0], [3, 0, 0]], channels=((), (), ()))
+    >>> positions = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [4.0, 0.0, 0.0]])
+    >>> print(centre_of_mass(positions, mass_model(rod)))
+    [2. 0. 0.]
+
+    Given a :class:`~mocapcli.core.motion.Motion`, the positions come from forward
+    kinematics and the model defaults to ``mass_model(motion.skeleton)``; one row per frame:
+
+    >>> from mocapcli.core import quat
+    >>> from mocapcli.core.motion import Motion
+    >>> still = Motion(rod, quat.identity((1, 3)), rod.offsets[None], 1.0)
+    >>> print(centre_of_mass(still))
+    [[2. 0. 0.]]
     """
     if isinstance(motion_or_positions, Motion):
         model = model or mass_model(motion_or_positions.skeleton)

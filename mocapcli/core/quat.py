@@ -17,6 +17,10 @@ Conventions
 ``q`` and ``-q`` are the same rotation (the double cover). Functions that compare or
 interpolate rotations (``angle``, ``slerp``, ``average``) are sign-invariant; ``unroll``
 makes a time series sign-continuous so that differences and filters behave.
+
+The Examples sections run as doctests (``tests/test_doctests.py``). They assume
+``import numpy as np`` and print rounded values; ``+ 0.0`` turns a rounded ``-0.`` into
+``0.``.
 """
 
 from __future__ import annotations
@@ -49,14 +53,30 @@ def _f(x: ArrayLike) -> Array:
 
 
 def identity(shape: tuple[int, ...] = ()) -> Array:
-    """Identity quaternions of the given leading shape, ``shape + (4,)``."""
+    """Identity quaternions of the given leading shape, ``shape + (4,)``.
+
+    Examples
+    --------
+    >>> from mocapcli.core import quat
+    >>> quat.identity()
+    array([1., 0., 0., 0.])
+    >>> quat.identity((2, 3)).shape
+    (2, 3, 4)
+    """
     q = np.zeros(tuple(shape) + (4,))
     q[..., 0] = 1.0
     return q
 
 
 def normalize(q: ArrayLike) -> Array:
-    """Scale quaternions to unit length. ``q : (..., 4)``; a zero quaternion raises."""
+    """Scale quaternions to unit length. ``q : (..., 4)``; a zero quaternion raises.
+
+    Examples
+    --------
+    >>> from mocapcli.core import quat
+    >>> print(quat.normalize([0.0, 0.0, 3.0, 4.0]))
+    [0.  0.  0.6 0.8]
+    """
     q = _f(q)
     n = np.linalg.norm(q, axis=-1, keepdims=True)
     if np.any(n == 0) or not np.all(np.isfinite(n)):
@@ -65,12 +85,39 @@ def normalize(q: ArrayLike) -> Array:
 
 
 def dot(a: ArrayLike, b: ArrayLike) -> Array:
-    """Four-dimensional dot product, shape ``(...)``."""
+    """Four-dimensional dot product, shape ``(...)``.
+
+    Examples
+    --------
+    >>> from mocapcli.core import quat
+    >>> q = quat.from_axis_angle([0, 0, 1], np.pi / 3)
+    >>> print(round(float(quat.dot(q, q)), 12), round(float(quat.dot(q, -q)), 12))
+    1.0 -1.0
+    """
     return np.sum(_f(a) * _f(b), axis=-1)
 
 
 def mul(a: ArrayLike, b: ArrayLike) -> Array:
-    """Hamilton product ``a * b`` (apply ``b`` first, then ``a``)."""
+    """Hamilton product ``a * b`` (apply ``b`` first, then ``a``).
+
+    Examples
+    --------
+    Rotating ``(0, 1, 0)`` by ``mul(a, b)`` applies ``b`` first: here a quarter turn about
+    X (taking Y to Z), then one about Z (which leaves Z alone):
+
+    >>> from mocapcli.core import quat
+    >>> qz = quat.from_axis_angle([0, 0, 1], np.pi / 2)
+    >>> qx = quat.from_axis_angle([1, 0, 0], np.pi / 2)
+    >>> print(np.round(quat.mul_vec(quat.mul(qz, qx), [0, 1, 0]), 6) + 0.0)
+    [0. 0. 1.]
+    >>> print(np.round(quat.mul_vec(quat.mul(qx, qz), [0, 1, 0]), 6) + 0.0)
+    [-1.  0.  0.]
+
+    Two quarter turns about Z make a half turn:
+
+    >>> print(np.round(quat.mul(qz, qz), 6) + 0.0)
+    [0. 0. 0. 1.]
+    """
     a, b = _f(a), _f(b)
     aw, ax, ay, az = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
     bw, bx, by, bz = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
@@ -86,24 +133,67 @@ def mul(a: ArrayLike, b: ArrayLike) -> Array:
 
 
 def inv(q: ArrayLike) -> Array:
-    """Inverse of unit quaternions (the conjugate)."""
+    """Inverse of unit quaternions (the conjugate).
+
+    Examples
+    --------
+    >>> from mocapcli.core import quat
+    >>> q = quat.from_axis_angle([0.6, 0.8, 0.0], 1.2)
+    >>> print(np.round(quat.mul(q, quat.inv(q)), 12) + 0.0)
+    [1. 0. 0. 0.]
+    """
     q = np.array(q, dtype=np.float64, copy=True)
     q[..., 1:] *= -1.0
     return q
 
 
 def inv_mul(a: ArrayLike, b: ArrayLike) -> Array:
-    """``inv(a) * b``: the rotation from ``a`` to ``b`` expressed in ``a``'s frame."""
+    """``inv(a) * b``: the rotation from ``a`` to ``b`` expressed in ``a``'s frame.
+
+    Examples
+    --------
+    >>> from mocapcli.core import quat
+    >>> a = quat.from_axis_angle([0, 0, 1], 0.5)
+    >>> b = quat.from_axis_angle([0, 0, 1], 0.8)
+    >>> print(np.round(quat.to_rotvec(quat.inv_mul(a, b)), 6) + 0.0)
+    [0.  0.  0.3]
+    >>> bool(np.allclose(quat.mul(a, quat.inv_mul(a, b)), b))
+    True
+    """
     return mul(inv(a), b)
 
 
 def mul_inv(a: ArrayLike, b: ArrayLike) -> Array:
-    """``a * inv(b)``."""
+    """``a * inv(b)``.
+
+    Examples
+    --------
+    >>> from mocapcli.core import quat
+    >>> a = quat.from_axis_angle([1, 0, 0], 0.9)
+    >>> b = quat.from_axis_angle([0, 1, 0], 0.4)
+    >>> bool(np.allclose(quat.mul(quat.mul_inv(a, b), b), a))
+    True
+    """
     return mul(a, inv(b))
 
 
 def mul_vec(q: ArrayLike, v: ArrayLike) -> Array:
-    """Rotate vectors ``v : (..., 3)`` by unit quaternions ``q : (..., 4)``."""
+    """Rotate vectors ``v : (..., 3)`` by unit quaternions ``q : (..., 4)``.
+
+    Examples
+    --------
+    >>> from mocapcli.core import quat
+    >>> q = quat.from_axis_angle([0, 0, 1], np.pi / 2)
+    >>> print(np.round(quat.mul_vec(q, [1.0, 0.0, 0.0]), 6) + 0.0)
+    [0. 1. 0.]
+
+    It broadcasts: one rotation applied to several vectors,
+
+    >>> print(np.round(quat.mul_vec(q, [[1, 0, 0], [0, 1, 0], [0, 0, 1]]), 6) + 0.0)
+    [[ 0.  1.  0.]
+     [-1.  0.  0.]
+     [ 0.  0.  1.]]
+    """
     q, v = _f(q), _f(v)
     w = q[..., :1]
     u = q[..., 1:]
@@ -112,7 +202,16 @@ def mul_vec(q: ArrayLike, v: ArrayLike) -> Array:
 
 
 def from_axis_angle(axis: ArrayLike, angle: ArrayLike) -> Array:
-    """Quaternions rotating by ``angle`` (radians) about unit ``axis : (..., 3)``."""
+    """Quaternions rotating by ``angle`` (radians) about unit ``axis : (..., 3)``.
+
+    Examples
+    --------
+    >>> from mocapcli.core import quat
+    >>> print(np.round(quat.from_axis_angle([1, 0, 0], np.pi), 6) + 0.0)
+    [0. 1. 0. 0.]
+    >>> quat.from_axis_angle([[1, 0, 0], [0, 1, 0]], [0.1, 0.2]).shape
+    (2, 4)
+    """
     axis, angle = _f(axis), _f(angle)
     half = 0.5 * angle[..., None]
     return np.concatenate([np.cos(half), np.sin(half) * axis], axis=-1)
@@ -123,6 +222,18 @@ def log(q: ArrayLike) -> Array:
 
     No hemisphere flip is made: ``log(-q)`` differs from ``log(q)``. Use
     :func:`to_rotvec` for the shortest-arc rotation vector.
+
+    Examples
+    --------
+    A quarter turn about Z is ``axis * angle / 2 = (0, 0, pi / 4)``; ``-q``, the same
+    rotation, has another logarithm:
+
+    >>> from mocapcli.core import quat
+    >>> q = quat.from_axis_angle([0, 0, 1], np.pi / 2)
+    >>> print(np.round(quat.log(q), 6) + 0.0)
+    [0.       0.       0.785398]
+    >>> print(np.round(quat.log(-q), 6) + 0.0)
+    [ 0.        0.       -2.356194]
     """
     q = _f(q)
     v = q[..., 1:]
@@ -136,7 +247,17 @@ def log(q: ArrayLike) -> Array:
 
 
 def exp(v: ArrayLike) -> Array:
-    """Quaternion exponential of pure quaternions ``v : (..., 3)`` (inverse of :func:`log`)."""
+    """Quaternion exponential of pure quaternions ``v : (..., 3)`` (inverse of :func:`log`).
+
+    Examples
+    --------
+    >>> from mocapcli.core import quat
+    >>> print(quat.exp([0.0, 0.0, 0.0]))
+    [1. 0. 0. 0.]
+    >>> q = quat.from_axis_angle([0.0, 0.6, 0.8], 2.5)
+    >>> bool(np.allclose(quat.exp(quat.log(q)), q))
+    True
+    """
     v = _f(v)
     theta = np.linalg.norm(v, axis=-1, keepdims=True)
     # sin(theta)/theta written with np.sinc, which is exact at 0.
@@ -144,19 +265,50 @@ def exp(v: ArrayLike) -> Array:
 
 
 def to_rotvec(q: ArrayLike) -> Array:
-    """Shortest-arc rotation vectors ``axis * angle`` (angle in ``[0, pi]``), ``(..., 3)``."""
+    """Shortest-arc rotation vectors ``axis * angle`` (angle in ``[0, pi]``), ``(..., 3)``.
+
+    Examples
+    --------
+    >>> from mocapcli.core import quat
+    >>> q = quat.from_axis_angle([0, 1, 0], 0.5)
+    >>> print(np.round(quat.to_rotvec(q), 6) + 0.0)
+    [0.  0.5 0. ]
+    >>> print(np.round(quat.to_rotvec(-q), 6) + 0.0)
+    [0.  0.5 0. ]
+    """
     q = _f(q)
     q = np.where(q[..., :1] < 0, -q, q)
     return 2.0 * log(q)
 
 
 def from_rotvec(r: ArrayLike) -> Array:
-    """Quaternions from rotation vectors ``axis * angle`` (the exponential map)."""
+    """Quaternions from rotation vectors ``axis * angle`` (the exponential map).
+
+    Examples
+    --------
+    >>> from mocapcli.core import quat
+    >>> print(np.round(quat.from_rotvec([0.0, 0.0, np.pi]), 6) + 0.0)
+    [0. 0. 0. 1.]
+    >>> r = np.array([0.3, -0.2, 0.9])
+    >>> bool(np.allclose(quat.to_rotvec(quat.from_rotvec(r)), r))
+    True
+    """
     return exp(0.5 * _f(r))
 
 
 def to_axis_angle(q: ArrayLike) -> tuple[Array, Array]:
-    """Unit axis ``(..., 3)`` and angle ``(...)`` in ``[0, pi]``; axis is +X for identity."""
+    """Unit axis ``(..., 3)`` and angle ``(...)`` in ``[0, pi]``; axis is +X for identity.
+
+    Examples
+    --------
+    >>> from mocapcli.core import quat
+    >>> axis, angle = quat.to_axis_angle(quat.from_axis_angle([0, 0, -1], 2.0))
+    >>> print(np.round(axis, 6) + 0.0, round(float(angle), 6))
+    [ 0.  0. -1.] 2.0
+    >>> axis, angle = quat.to_axis_angle(quat.identity())
+    >>> print(axis, float(angle))
+    [1. 0. 0.] 0.0
+    """
     r = to_rotvec(q)
     angle = np.linalg.norm(r, axis=-1)
     safe = np.where(angle > 0, angle, 1.0)[..., None]
@@ -187,6 +339,24 @@ def from_euler(angles: ArrayLike, order: str) -> Array:
         One to three axis letters, intrinsic, composed left to right; ``"ZXY"`` gives
         ``Rz(angles[...,0]) @ Rx(angles[...,1]) @ Ry(angles[...,2])``. One- and two-axis
         orders (BVH joints with partial rotation channels) are accepted.
+
+    Examples
+    --------
+    ``"ZXY"`` is ``Rz @ Rx @ Ry``, the BVH channels ``Zrotation Xrotation Yrotation``:
+
+    >>> from mocapcli.core import quat
+    >>> z, x, y = np.radians([30.0, 40.0, 50.0])
+    >>> q = quat.from_euler([z, x, y], "ZXY")
+    >>> rz = quat.from_axis_angle([0, 0, 1], z)
+    >>> rx = quat.from_axis_angle([1, 0, 0], x)
+    >>> ry = quat.from_axis_angle([0, 1, 0], y)
+    >>> bool(np.allclose(q, quat.mul(quat.mul(rz, rx), ry)))
+    True
+
+    A joint with a single rotation channel:
+
+    >>> print(np.round(quat.from_euler(np.radians([90.0]), "Y"), 6))
+    [0.707107 0.       0.707107 0.      ]
     """
     order = _check_order(order, allow_partial=True)
     angles = _f(angles)
@@ -201,6 +371,14 @@ def euler_components(angles: Array, order: str) -> list[Array]:
     The building block of :func:`from_euler` for callers that keep data component-first
     (the BVH reader): the elementals are sparse, and separate contiguous components
     avoid strided ``(..., 4)`` arithmetic on large arrays.
+
+    Examples
+    --------
+    >>> from mocapcli.core import quat
+    >>> angles = np.radians([[10.0, 20.0, 30.0], [-40.0, 50.0, 60.0]])   # (frames, 3)
+    >>> w, x, y, z = quat.euler_components(angles.T, "ZXY")              # component-first
+    >>> bool(np.allclose(np.stack([w, x, y, z], axis=-1), quat.from_euler(angles, "ZXY")))
+    True
     """
     angles = np.asarray(angles, dtype=np.float64)
     # cos and sin of the half angles from one tangent of the quarter angle:
@@ -240,7 +418,16 @@ def _mul_elemental(q: list[Array], axis: int, c: Array, s: Array) -> list[Array]
 
 
 def to_matrix(q: ArrayLike) -> Array:
-    """Rotation matrices ``(..., 3, 3)`` of unit quaternions."""
+    """Rotation matrices ``(..., 3, 3)`` of unit quaternions.
+
+    Examples
+    --------
+    >>> from mocapcli.core import quat
+    >>> print(np.round(quat.to_matrix(quat.from_axis_angle([0, 0, 1], np.pi / 2)), 6) + 0.0)
+    [[ 0. -1.  0.]
+     [ 1.  0.  0.]
+     [ 0.  0.  1.]]
+    """
     q = _f(q)
     w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
     xx, yy, zz = x * x, y * y, z * z
@@ -263,6 +450,16 @@ def from_matrix(m: ArrayLike) -> Array:
     """Unit quaternions (``w >= 0``) from rotation matrices ``(..., 3, 3)``.
 
     Uses the numerically stable branch (largest of ``w, x, y, z``) per element.
+
+    Examples
+    --------
+    >>> from mocapcli.core import quat
+    >>> m = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    >>> print(np.round(quat.from_matrix(m), 6))
+    [0.707107 0.       0.       0.707107]
+    >>> q = quat.from_axis_angle([0.0, 0.6, -0.8], 2.0)
+    >>> bool(np.allclose(quat.from_matrix(quat.to_matrix(q)), q))
+    True
     """
     m = _f(m)
     m00, m11, m22 = m[..., 0, 0], m[..., 1, 1], m[..., 2, 2]
@@ -307,6 +504,20 @@ def to_euler(q: ArrayLike, order: str) -> Array:
     difference is well determined), so the third angle is read from what remains of
     ``q`` after the first two rotations: the angles then compose back to ``q`` to float
     precision at, near and away from the singularity.
+
+    Examples
+    --------
+    >>> from mocapcli.core import quat
+    >>> q = quat.from_euler(np.radians([30.0, 40.0, 50.0]), "ZXY")
+    >>> print(np.round(np.degrees(quat.to_euler(q, "ZXY")), 6) + 0.0)
+    [30. 40. 50.]
+
+    At gimbal lock (the middle angle at 90 degrees) only the sum of the outer angles is
+    determined; the third angle is then 0:
+
+    >>> q = quat.from_euler(np.radians([30.0, 90.0, 20.0]), "ZXY")
+    >>> print(np.round(np.degrees(quat.to_euler(q, "ZXY")), 6) + 0.0)
+    [50. 90.  0.]
     """
     order = _check_order(order, allow_partial=False)
     q = _f(q)
@@ -350,7 +561,15 @@ def to_euler(q: ArrayLike, order: str) -> Array:
 
 
 def align_hemisphere(q: ArrayLike, reference: ArrayLike) -> Array:
-    """Return ``q`` or ``-q``, whichever lies in ``reference``'s hemisphere (a new array)."""
+    """Return ``q`` or ``-q``, whichever lies in ``reference``'s hemisphere (a new array).
+
+    Examples
+    --------
+    >>> from mocapcli.core import quat
+    >>> q = quat.from_axis_angle([0, 1, 0], 0.4)
+    >>> bool(np.array_equal(quat.align_hemisphere(-q, q), q))
+    True
+    """
     q, reference = _f(q), _f(reference)
     return np.where(dot(q, reference)[..., None] < 0, -q, q)
 
@@ -360,6 +579,25 @@ def slerp(a: ArrayLike, b: ArrayLike, t: ArrayLike) -> Array:
 
     ``t`` broadcasts against the leading axes of ``a`` and ``b``. ``t == 0`` returns ``a``
     and ``t == 1`` returns ``b`` (possibly as ``-b``, the same rotation) exactly.
+
+    Examples
+    --------
+    Half way from the identity to a quarter turn about Z is an eighth of a turn:
+
+    >>> from mocapcli.core import quat
+    >>> a = quat.identity()
+    >>> b = quat.from_axis_angle([0, 0, 1], np.pi / 2)
+    >>> print(round(float(quat.angle(a, quat.slerp(a, b, 0.5))), 6), round(np.pi / 4, 6))
+    0.785398 0.785398
+    >>> bool(np.array_equal(quat.slerp(a, b, 0.0), a))
+    True
+
+    ``t`` broadcasts against the leading axes, and the angle grows at a constant rate:
+
+    >>> t = np.linspace(0.0, 1.0, 5)
+    >>> path = quat.slerp(np.broadcast_to(a, (5, 4)), np.broadcast_to(b, (5, 4)), t)
+    >>> print(np.round(quat.angle(a, path), 6))
+    [0.       0.392699 0.785398 1.178097 1.570796]
     """
     a, b, t = _f(a), _f(b), _f(t)
     b = align_hemisphere(b, a)
@@ -379,7 +617,18 @@ def slerp(a: ArrayLike, b: ArrayLike, t: ArrayLike) -> Array:
 
 
 def nlerp(a: ArrayLike, b: ArrayLike, t: ArrayLike) -> Array:
-    """Normalized linear interpolation along the shorter arc (cheaper than slerp)."""
+    """Normalized linear interpolation along the shorter arc (cheaper than slerp).
+
+    Examples
+    --------
+    >>> from mocapcli.core import quat
+    >>> a = quat.identity()
+    >>> b = quat.from_axis_angle([0, 0, 1], np.pi / 2)
+    >>> bool(np.allclose(quat.nlerp(a, b, 0.5), quat.slerp(a, b, 0.5)))
+    True
+    >>> print(round(float(quat.angle(a, quat.nlerp(a, b, 0.25))), 4))   # slerp: 0.3927
+    0.377
+    """
     a, b, t = _f(a), _f(b), _f(t)
     b = align_hemisphere(b, a)
     return normalize((1.0 - t[..., None]) * a + t[..., None] * b)
@@ -390,6 +639,12 @@ def wrap_angle(x: ArrayLike) -> Array:
 
     Round-based rather than a float modulo: several times faster on large arrays, and
     an angle already in range is returned unchanged.
+
+    Examples
+    --------
+    >>> from mocapcli.core import quat
+    >>> print(np.round(quat.wrap_angle([1.5 * np.pi, -7.0, 1.0]), 6))
+    [-1.570796 -0.716815  1.      ]
     """
     x = np.asarray(x, dtype=np.float64)
     return x - _TWO_PI * np.round(x / _TWO_PI)
@@ -402,6 +657,16 @@ def unroll(q: ArrayLike, axis: int = 0) -> Array:
     non-negative dot product; the first sample keeps its sign. Without this, two
     consecutive frames can be ``q`` and ``-q`` (the same rotation), which breaks
     differencing, filtering and linear blending.
+
+    Examples
+    --------
+    >>> from mocapcli.core import quat
+    >>> q = quat.from_axis_angle([0, 0, 1], [0.1, 0.2, 0.3])
+    >>> q[1] *= -1.0                                  # the same rotation, other sign
+    >>> print(np.round(quat.dot(q[1:], q[:-1]), 3))
+    [-0.999 -0.999]
+    >>> print(np.round(quat.dot(quat.unroll(q)[1:], quat.unroll(q)[:-1]), 3))
+    [0.999 0.999]
     """
     q = np.moveaxis(np.array(q, dtype=np.float64, copy=True), axis, 0)
     if q.shape[0] > 1:
@@ -418,6 +683,14 @@ def angle(a: ArrayLike, b: ArrayLike) -> Array:
     Exactly 0 for equal inputs. For unit quaternions in the same hemisphere
     ``|a - b| = 2 sin(angle / 4)`` and ``|a + b| = 2 cos(angle / 4)``; their atan2 keeps
     full precision for small and large angles alike (``2 acos |a.b|`` loses it near 0).
+
+    Examples
+    --------
+    >>> from mocapcli.core import quat
+    >>> a = quat.identity()
+    >>> b = quat.from_axis_angle([0, 0, 1], np.pi / 2)
+    >>> print(round(float(quat.angle(a, b)), 6), round(float(quat.angle(b, -b)), 6))
+    1.570796 0.0
     """
     a, b = _f(a), _f(b)
     b = align_hemisphere(b, a)
@@ -425,7 +698,17 @@ def angle(a: ArrayLike, b: ArrayLike) -> Array:
 
 
 def between(u: ArrayLike, v: ArrayLike) -> Array:
-    """Shortest rotation taking direction ``u`` onto direction ``v`` (both ``(..., 3)``)."""
+    """Shortest rotation taking direction ``u`` onto direction ``v`` (both ``(..., 3)``).
+
+    Examples
+    --------
+    >>> from mocapcli.core import quat
+    >>> q = quat.between([1.0, 0.0, 0.0], [0.0, 2.0, 0.0])
+    >>> print(np.round(quat.mul_vec(q, [1.0, 0.0, 0.0]), 6) + 0.0)
+    [0. 1. 0.]
+    >>> print(np.round(quat.mul_vec(quat.between([0, 0, 1], [0, 0, -1]), [0, 0, 1]), 6) + 0.0)
+    [ 0.  0. -1.]
+    """
     u, v = _f(u), _f(v)
     u = u / np.linalg.norm(u, axis=-1, keepdims=True)
     v = v / np.linalg.norm(v, axis=-1, keepdims=True)
@@ -449,6 +732,24 @@ def average(q: ArrayLike, weights: ArrayLike | None = None, axis: int = 0) -> Ar
     eigenvalue, which is insensitive to the signs of the inputs. The sign of the result
     is chosen to agree with the input of largest weight. Note that for two rotations
     this is not slerp except at equal weights: use :func:`slerp` for two-way blends.
+
+    Examples
+    --------
+    The average of no turn and a quarter turn about Z, with equal weights, is an eighth of
+    a turn; a weight of 3 to 1 moves it towards the first, though not to where slerp
+    would (``slerp(q[0], q[1], 0.25)`` turns by 0.392699):
+
+    >>> from mocapcli.core import quat
+    >>> q = np.stack([quat.identity(), quat.from_axis_angle([0, 0, 1], np.pi / 2)])
+    >>> print(np.round(quat.to_rotvec(quat.average(q)), 6) + 0.0)
+    [0.       0.       0.785398]
+    >>> print(np.round(quat.to_rotvec(quat.average(q, [3.0, 1.0])), 6) + 0.0)
+    [0.       0.       0.321751]
+
+    Signs do not matter:
+
+    >>> bool(np.allclose(quat.average(q * [[1.0], [-1.0]]), quat.average(q)))
+    True
     """
     q = np.moveaxis(_f(q), axis, 0)
     n = q.shape[0]
@@ -470,6 +771,20 @@ def swing_twist(q: ArrayLike, axis: ArrayLike) -> tuple[Array, Array]:
 
     Used to read a heading (the twist about the up axis) from a root rotation. Where the
     rotation is a half-turn perpendicular to ``axis`` the twist is the identity.
+
+    Examples
+    --------
+    A turn about X after one about Y splits into that turn about Y (the twist) and the
+    turn about X (the swing):
+
+    >>> from mocapcli.core import quat
+    >>> qx = quat.from_axis_angle([1, 0, 0], np.radians(20.0))
+    >>> qy = quat.from_axis_angle([0, 1, 0], np.radians(30.0))
+    >>> swing, twist = quat.swing_twist(quat.mul(qx, qy), [0, 1, 0])
+    >>> print(np.round(np.degrees(quat.to_rotvec(twist)), 6) + 0.0)
+    [ 0. 30.  0.]
+    >>> print(np.round(np.degrees(quat.to_rotvec(swing)), 6) + 0.0)
+    [20.  0.  0.]
     """
     q, axis = _f(q), _f(axis)
     axis = np.broadcast_to(axis, q.shape[:-1] + (3,))

@@ -27,6 +27,10 @@ gimbal flips (vectorized; see :func:`euler_channels`). Numbers are written with 
 number of decimals (``precision``, default 6), negative zero is written as zero, and
 offsets and the frame time use their shortest exact decimal form, so output is
 byte-for-byte deterministic.
+
+The Examples sections run as doctests (``tests/test_doctests.py``) on small BVH texts
+written in the examples themselves. They assume ``import numpy as np`` and print rounded
+values; ``+ 0.0`` turns a rounded ``-0.`` into ``0.``.
 """
 
 from __future__ import annotations
@@ -359,7 +363,37 @@ def _layout(skeleton: Skeleton):
 
 def motion_from_channels(skeleton: Skeleton, values: NDArray[np.float64], frame_time: float, *,
                          nonroot_positions: str = "replace") -> Motion:
-    """Build a motion from a ``(T, C)`` array of channel values (degrees, file units)."""
+    """Build a motion from a ``(T, C)`` array of channel values (degrees, file units).
+
+    Examples
+    --------
+    >>> from mocapcli.io.bvh import channel_values, motion_from_channels, parse_bvh
+    >>> text = '''HIERARCHY
+    ... ROOT Hips
+    ... {
+    ...   OFFSET 0 0 0
+    ...   CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
+    ...   End Site
+    ...   {
+    ...     OFFSET 0 10 0
+    ...   }
+    ... }
+    ... MOTION
+    ... Frames: 2
+    ... Frame Time: 0.5
+    ... 0 90 0 0 0 0
+    ... 1 90 0 90 0 0
+    ... '''
+    >>> skeleton = parse_bvh(text).skeleton
+    >>> values = np.zeros((3, 6))                 # three frames of the six channels
+    >>> values[:, 1] = 90.0                       # Yposition
+    >>> values[:, 3] = [0.0, 45.0, 90.0]          # Zrotation, degrees
+    >>> motion = motion_from_channels(skeleton, values, 1 / 30)
+    >>> motion.n_frames, motion.rotations.shape
+    (3, (3, 2, 4))
+    >>> bool(np.allclose(channel_values(motion), values))
+    True
+    """
     _check_mode(nonroot_positions)
     values = np.asarray(values, dtype=np.float64)
     if values.ndim != 2 or values.shape[1] != skeleton.n_channels:
@@ -407,6 +441,53 @@ def parse_bvh(text: str, *, nonroot_positions: str = "replace", source: str | No
     """Parse BVH text into a :class:`Motion`.
 
     Raises :class:`BvhError` naming ``source`` and the 1-based line of the problem.
+
+    Examples
+    --------
+    A hips joint with six channels, a head with three and an End Site; two frames:
+
+    >>> from mocapcli.core import quat
+    >>> from mocapcli.io.bvh import parse_bvh
+    >>> text = '''HIERARCHY
+    ... ROOT Hips
+    ... {
+    ...   OFFSET 0 0 0
+    ...   CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
+    ...   JOINT Head
+    ...   {
+    ...     OFFSET 0 10 0
+    ...     CHANNELS 3 Zrotation Xrotation Yrotation
+    ...     End Site
+    ...     {
+    ...       OFFSET 0 5 0
+    ...     }
+    ...   }
+    ... }
+    ... MOTION
+    ... Frames: 2
+    ... Frame Time: 0.5
+    ... 0 90 0 0 0 0 0 0 0
+    ... 1 90 0 90 0 0 30 0 0
+    ... '''
+    >>> motion = parse_bvh(text)
+    >>> motion.skeleton.names, motion.n_frames, motion.frame_time
+    (('Hips', 'Head', 'Head_End'), 2, 0.5)
+
+    Root position channels are its world position; rotations are unit quaternions, w first
+    (frame 1: the hips turned 90 degrees about Z, the head 30 more):
+
+    >>> print(motion.translations[1, 0])
+    [ 1. 90.  0.]
+    >>> print(np.round(np.degrees(quat.to_rotvec(motion.rotations[1, :2])), 6) + 0.0)
+    [[ 0.  0. 90.]
+     [ 0.  0. 30.]]
+
+    A malformed file is an error naming the source and the line:
+
+    >>> parse_bvh(text.replace("30 0 0", "30 0"), source="clip.bvh")
+    Traceback (most recent call last):
+      ...
+    mocapcli.errors.BvhError: clip.bvh:20: expected 9 values in frame 1, found 8
     """
     _check_mode(nonroot_positions)
     try:
@@ -428,7 +509,37 @@ def parse_bvh(text: str, *, nonroot_positions: str = "replace", source: str | No
 
 
 def read_bvh(path: str, *, nonroot_positions: str = "replace") -> Motion:
-    """Read a BVH file (``"-"`` reads standard input)."""
+    """Read a BVH file (``"-"`` reads standard input).
+
+    Examples
+    --------
+    >>> import os
+    >>> import tempfile
+    >>> from mocapcli.io.bvh import read_bvh
+    >>> text = '''HIERARCHY
+    ... ROOT Hips
+    ... {
+    ...   OFFSET 0 0 0
+    ...   CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
+    ...   End Site
+    ...   {
+    ...     OFFSET 0 10 0
+    ...   }
+    ... }
+    ... MOTION
+    ... Frames: 2
+    ... Frame Time: 0.5
+    ... 0 90 0 0 0 0
+    ... 1 90 0 90 0 0
+    ... '''
+    >>> with tempfile.TemporaryDirectory() as folder:
+    ...     path = os.path.join(folder, "clip.bvh")
+    ...     with open(path, "w") as f:
+    ...         _ = f.write(text)
+    ...     motion = read_bvh(path)
+    >>> motion.skeleton.names, motion.n_frames
+    (('Hips', 'Hips_End'), 2)
+    """
     return parse_bvh(read_text(path), nonroot_positions=nonroot_positions,
                      source="<stdin>" if path == "-" else str(path))
 
@@ -474,6 +585,24 @@ def euler_channels(q: NDArray[np.float64], order: str) -> NDArray[np.float64]:
     extends them whose third angle is nearest zero, and drop that angle (exact when the
     rotation has no component about the missing axis; the two-axis solution is then
     unique, so only unwrapping is needed for continuity).
+
+    Examples
+    --------
+    A turn about Z passing through 180 degrees: per frame, :func:`~mocapcli.core.quat.to_euler`
+    jumps from 178 to -174; the channel curve continues to 186:
+
+    >>> from mocapcli.core import quat
+    >>> from mocapcli.io.bvh import euler_channels
+    >>> q = quat.from_euler(np.radians([[170.0, 10.0, 0.0], [178.0, 10.0, 0.0],
+    ...                                 [186.0, 10.0, 0.0]]), "ZXY")
+    >>> print(np.round(np.degrees(quat.to_euler(q, "ZXY")), 6) + 0.0)
+    [[ 170.   10.    0.]
+     [ 178.   10.    0.]
+     [-174.   10.    0.]]
+    >>> print(np.round(np.degrees(euler_channels(q, "ZXY")), 6) + 0.0)
+    [[170.  10.   0.]
+     [178.  10.   0.]
+     [186.  10.   0.]]
     """
     if len(order) == 1:
         axis = "XYZ".index(order)
@@ -500,12 +629,59 @@ def euler_channels(q: NDArray[np.float64], order: str) -> NDArray[np.float64]:
 
 
 def channel_labels(skeleton: Skeleton) -> list[str]:
-    """``"Joint.Channel"`` for every channel in file order."""
+    """``"Joint.Channel"`` for every channel in file order.
+
+    Examples
+    --------
+    >>> from mocapcli.io.bvh import channel_labels, parse_bvh
+    >>> text = '''HIERARCHY
+    ... ROOT Hips
+    ... {
+    ...   OFFSET 0 0 0
+    ...   CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
+    ...   End Site
+    ...   {
+    ...     OFFSET 0 10 0
+    ...   }
+    ... }
+    ... MOTION
+    ... Frames: 2
+    ... Frame Time: 0.5
+    ... 0 90 0 0 0 0
+    ... 1 90 0 90 0 0
+    ... '''
+    >>> channel_labels(parse_bvh(text).skeleton)[2:]
+    ['Hips.Zposition', 'Hips.Zrotation', 'Hips.Xrotation', 'Hips.Yrotation']
+    """
     return [f"{name}.{c}" for name, chans in zip(skeleton.names, skeleton.channels) for c in chans]
 
 
 def channel_values(motion: Motion, *, nonroot_positions: str = "replace") -> NDArray[np.float64]:
-    """(T, C) channel values as a BVH file stores them (degrees, file units)."""
+    """(T, C) channel values as a BVH file stores them (degrees, file units).
+
+    Examples
+    --------
+    >>> from mocapcli.io.bvh import channel_values, parse_bvh
+    >>> text = '''HIERARCHY
+    ... ROOT Hips
+    ... {
+    ...   OFFSET 0 0 0
+    ...   CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
+    ...   End Site
+    ...   {
+    ...     OFFSET 0 10 0
+    ...   }
+    ... }
+    ... MOTION
+    ... Frames: 2
+    ... Frame Time: 0.5
+    ... 0 90 0 0 0 0
+    ... 1 90 0 90 0 0
+    ... '''
+    >>> print(np.round(channel_values(parse_bvh(text)), 6) + 0.0)
+    [[ 0. 90.  0.  0.  0.  0.]
+     [ 1. 90.  0. 90.  0.  0.]]
+    """
     _check_mode(nonroot_positions)
     sk = motion.skeleton
     out = np.empty((motion.n_frames, sk.n_channels))
@@ -525,7 +701,56 @@ def _exact(x: float) -> str:
 def format_bvh(motion: Motion, *, precision: int = DEFAULT_PRECISION,
                nonroot_positions: str = "replace") -> str:
     """BVH text for a motion, in its skeleton's channel layout (skeletons are kept in
-    depth-first order, so joints are written in their own order)."""
+    depth-first order, so joints are written in their own order).
+
+    Examples
+    --------
+    The file's own layout comes back (tabs shown as two spaces here):
+
+    >>> from mocapcli.io.bvh import format_bvh, parse_bvh
+    >>> text = '''HIERARCHY
+    ... ROOT Hips
+    ... {
+    ...   OFFSET 0 0 0
+    ...   CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
+    ...   JOINT Head
+    ...   {
+    ...     OFFSET 0 10 0
+    ...     CHANNELS 3 Zrotation Xrotation Yrotation
+    ...     End Site
+    ...     {
+    ...       OFFSET 0 5 0
+    ...     }
+    ...   }
+    ... }
+    ... MOTION
+    ... Frames: 2
+    ... Frame Time: 0.5
+    ... 0 90 0 0 0 0 0 0 0
+    ... 1 90 0 90 0 0 30 0 0
+    ... '''
+    >>> print(format_bvh(parse_bvh(text), precision=1).expandtabs(2), end="")
+    HIERARCHY
+    ROOT Hips
+    {
+      OFFSET 0 0 0
+      CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
+      JOINT Head
+      {
+        OFFSET 0 10 0
+        CHANNELS 3 Zrotation Xrotation Yrotation
+        End Site
+        {
+          OFFSET 0 5 0
+        }
+      }
+    }
+    MOTION
+    Frames: 2
+    Frame Time: 0.5
+    0.0 90.0 0.0 0.0 0.0 0.0 0.0 0.0 0.0
+    1.0 90.0 0.0 90.0 0.0 0.0 30.0 0.0 0.0
+    """
     if not (isinstance(precision, (int, np.integer)) and 0 <= precision <= 17):
         raise MocapError(f"precision must be an integer from 0 to 17, got {precision!r}")
     sk = motion.skeleton
@@ -580,6 +805,13 @@ def format_rows(values: NDArray[np.float64], precision: int) -> str:
     unit of the last digit). Digits are produced with vectorized float arithmetic on
     exact integers (``round(x * 10**p)``), in blocks that stay in cache; values too
     large for that (beyond 2**52 / 10**p) use Python's formatting.
+
+    Examples
+    --------
+    >>> from mocapcli.io.bvh import format_rows
+    >>> print(format_rows(np.array([[1.25, -1e-7, 3.0], [-2.5, 10.0, 0.001]]), 3), end="")
+    1.250 0.000 3.000
+    -2.500 10.000 0.001
     """
     T, C = values.shape
     if T == 0:
@@ -641,6 +873,40 @@ def _fixed_digits(v: NDArray[np.float64], p: int, scale: float, per_row: int) ->
 
 def write_bvh(motion: Motion, path: str, *, precision: int = DEFAULT_PRECISION,
               nonroot_positions: str = "replace") -> None:
-    """Write a BVH file atomically (``"-"`` writes standard output)."""
+    """Write a BVH file atomically (``"-"`` writes standard output).
+
+    Examples
+    --------
+    A motion written and read back is the same motion (to the written precision):
+
+    >>> import os
+    >>> import tempfile
+    >>> from mocapcli.io.bvh import parse_bvh, read_bvh, write_bvh
+    >>> text = '''HIERARCHY
+    ... ROOT Hips
+    ... {
+    ...   OFFSET 0 0 0
+    ...   CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
+    ...   End Site
+    ...   {
+    ...     OFFSET 0 10 0
+    ...   }
+    ... }
+    ... MOTION
+    ... Frames: 2
+    ... Frame Time: 0.5
+    ... 0 90 0 0 0 0
+    ... 1 90 0 90 0 0
+    ... '''
+    >>> motion = parse_bvh(text)
+    >>> with tempfile.TemporaryDirectory() as folder:
+    ...     path = os.path.join(folder, "copy.bvh")
+    ...     write_bvh(motion, path, precision=9)
+    ...     again = read_bvh(path)
+    >>> bool(np.allclose(again.rotations, motion.rotations, rtol=0, atol=1e-9))
+    True
+    >>> bool(np.array_equal(again.translations, motion.translations))
+    True
+    """
     write_text(path, format_bvh(motion, precision=precision, nonroot_positions=nonroot_positions))
 
