@@ -47,8 +47,7 @@ def side_joints(skeleton: Skeleton) -> tuple[int, int]:
         return ch[-1 - up_from_end] if len(ch) > up_from_end else None
 
     for ends, k in ((limbs.feet, 2), (limbs.hands, 2)):
-        tops = [upper(e, k) for e in ends]
-        tops = [t for t in tops if t is not None]
+        tops = [t for t in (upper(e, k) for e in ends) if t is not None]
         for t in tops:
             other = pairs[t]
             if other != t and side_of(skeleton.names[t]) == "left":

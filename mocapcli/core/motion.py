@@ -128,7 +128,7 @@ class Motion:
     @property
     def times(self) -> NDArray[np.float64]:
         """(T,) time of each frame in seconds, starting at 0."""
-        return np.arange(self.n_frames) * self.frame_time
+        return np.arange(self.n_frames, dtype=np.float64) * self.frame_time
 
     @property
     def root_positions(self) -> NDArray[np.float64]:

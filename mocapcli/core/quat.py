@@ -215,12 +215,11 @@ def euler_components(angles: Array, order: str) -> list[Array]:
         e = _parity(i, j, k)
         cacb, sasb = c[0] * c[1], s[0] * s[1]
         sacb, casb = s[0] * c[1], c[0] * s[1]
-        comp = [None, None, None, None]
-        comp[0] = cacb * c[2] - e * sasb * s[2]
-        comp[1 + i] = sacb * c[2] + e * casb * s[2]
-        comp[1 + j] = casb * c[2] - e * sacb * s[2]
-        comp[1 + k] = e * sasb * c[2] + cacb * s[2]
-        return comp
+        # Vector components keyed by axis: i, j, k is a permutation of 0, 1, 2.
+        vec = {i: sacb * c[2] + e * casb * s[2],
+               j: casb * c[2] - e * sacb * s[2],
+               k: e * sasb * c[2] + cacb * s[2]}
+        return [cacb * c[2] - e * sasb * s[2], vec[0], vec[1], vec[2]]
     zero = np.zeros(angles.shape[1:])
     comp = [c[0], zero, zero.copy(), zero.copy()]
     comp[1 + _AXIS[order[0]]] = s[0]

@@ -60,7 +60,9 @@ class Skeleton:
     parents: NDArray[np.intp]
     offsets: NDArray[np.float64]
     channels: tuple[tuple[str, ...], ...]
-    end_sites: NDArray[np.bool_] = field(default=None)  # type: ignore[assignment]
+    # None (the default) means "no End Sites": __post_init__ always replaces it with a
+    # (J,) bool array, so the attribute is never None and is typed as the array.
+    end_sites: NDArray[np.bool_] = field(default=None)  # type: ignore[arg-type]
 
     def __post_init__(self) -> None:
         names = tuple(str(n) for n in self.names)
@@ -236,7 +238,8 @@ class Skeleton:
 
     # ------------------------------------------------------------- building
     def with_offsets(self, offsets: ArrayLike) -> Skeleton:
-        return Skeleton(self.names, self.parents, offsets, self.channels, self.end_sites)
+        return Skeleton(self.names, self.parents, np.asarray(offsets, dtype=np.float64),
+                        self.channels, self.end_sites)
 
     def with_channels(self, channels: tuple[tuple[str, ...], ...]) -> Skeleton:
         return Skeleton(self.names, self.parents, self.offsets, channels, self.end_sites)
