@@ -63,6 +63,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -206,7 +207,7 @@ class IKResult:
         for k, name in enumerate(self.effectors):
             col = self.position_error[:, k]
             ang = self.orientation_error[:, k]
-            entry = {}
+            entry: dict[str, float | int] = {}
             if np.isfinite(col).any():
                 c = col[np.isfinite(col)]
                 entry.update(max=float(c.max()), median=float(np.median(c)),
@@ -298,7 +299,7 @@ def dof_layout(skeleton: Skeleton, *, free: Sequence[str | int] | None = None,
         lim_by_joint[j] = arr
     if free is None:
         if needed is None:
-            cand = range(J)
+            cand = np.arange(J)
         else:
             on = np.zeros(J, dtype=bool)
             for j in needed:
@@ -387,6 +388,16 @@ def _per_frame(value, T: int, what: str, width: int | None = None) -> Array:
 
 
 @dataclass(eq=False)
+class _ComTask:
+    """The validated COM task: its four parts exist together or not at all."""
+
+    target: Array                 # (T, 3)
+    weight: Array                 # (T,)
+    axes: tuple[int, ...]
+    model: MassModel
+
+
+@dataclass(eq=False)
 class _Tasks:
     joints: NDArray[np.intp]      # (E,) effector joints
     offsets: Array                # (E, 3)
@@ -396,15 +407,12 @@ class _Tasks:
     rot_target: Array             # (T, Eo, 4)
     rot_weight: Array             # (T, Eo)
     rot_index: NDArray[np.intp]   # (Eo,)
-    com_target: Array | None      # (T, 3)
-    com_weight: Array | None      # (T,)
-    com_axes: tuple[int, ...]
-    com_model: MassModel | None
+    com: _ComTask | None
 
     @property
     def m(self) -> int:
         return 3 * len(self.pos_index) + 3 * len(self.rot_index) + \
-            (len(self.com_axes) if self.com_target is not None else 0)
+            (len(self.com.axes) if self.com is not None else 0)
 
 
 def _build_tasks(motion: Motion, effectors: Sequence[Effector], com: ComTarget | None) -> _Tasks:
@@ -441,9 +449,7 @@ def _build_tasks(motion: Motion, effectors: Sequence[Effector], com: ComTarget |
                 raise MotionError(f"orientation weight of {sk.names[j]!r} must be >= 0")
             rot_w.append(w)
             rot_i.append(k)
-    com_t = com_w = None
-    com_axes: tuple[int, ...] = ()
-    model = None
+    com_task = None
     if com is not None:
         com_t = _per_frame(com.position, T, "COM target", 3)
         com_w = _per_frame(com.weight, T, "COM weight")
@@ -451,13 +457,13 @@ def _build_tasks(motion: Motion, effectors: Sequence[Effector], com: ComTarget |
         if not com_axes or any(a not in (0, 1, 2) for a in com_axes) or \
                 len(set(com_axes)) != len(com_axes):
             raise MotionError(f"COM axes must be distinct values among 0, 1, 2, got {com.axes}")
-        model = com.model or mass_model(sk)
+        com_task = _ComTask(com_t, com_w, com_axes, com.model or mass_model(sk))
     def stack(xs, shape):
         return np.stack(xs, axis=1) if xs else np.zeros(shape)
     return _Tasks(np.asarray(joints, dtype=np.intp), np.asarray(offsets).reshape(-1, 3),
                   stack(pos_t, (T, 0, 3)), stack(pos_w, (T, 0)), np.asarray(pos_i, dtype=np.intp),
                   stack(rot_t, (T, 0, 4)), stack(rot_w, (T, 0)), np.asarray(rot_i, dtype=np.intp),
-                  com_t, com_w, com_axes, model)
+                  com_task)
 
 
 def _mass_weights(layout: _Layout, skeleton: Skeleton, model: MassModel, gpos: Array) -> Array:
@@ -548,31 +554,33 @@ def _cholesky_solve(A: Array, B: Array) -> Array:
     arrays, so every step is one contiguous vector operation over all frames (much
     faster than per-matrix LAPACK calls for the small systems IK produces)."""
     m = A.shape[0]
-    L = [[None] * m for _ in range(m)]
-    inv = [None] * m
+    # L[i][k] (k < i) is the strict lower triangle of the factor, one row per list,
+    # filled column by column; its diagonal is kept as inv[j] = 1 / L_jj.
+    L: list[list[Array]] = [[] for _ in range(m)]
+    inv: list[Array] = []
     for j in range(m):
         d = A[j, j].copy()
         for k in range(j):
             d -= L[j][k] * L[j][k]
-        inv[j] = 1.0 / np.sqrt(d)
+        inv.append(1.0 / np.sqrt(d))
         for i in range(j + 1, m):
             v = A[i, j].copy()
             for k in range(j):
                 v -= L[i][k] * L[j][k]
-            L[i][j] = v * inv[j]
-    Y = [None] * m
+            L[i].append(v * inv[j])
+    Y: list[Array] = []
     for i in range(m):
         v = B[i].copy()
         for k in range(i):
             v -= L[i][k] * Y[k]
-        Y[i] = v * inv[i]
-    X = [None] * m
+        Y.append(v * inv[i])
+    X: dict[int, Array] = {}        # back substitution fills it from the last row up
     for i in range(m - 1, -1, -1):
         v = Y[i].copy()
         for k in range(i + 1, m):
             v -= L[k][i] * X[k]
         X[i] = v * inv[i]
-    return np.stack(X)
+    return np.stack([X[i] for i in range(m)])
 
 
 def _spd_solve(A: Array, B: Array) -> Array:
@@ -582,7 +590,8 @@ def _spd_solve(A: Array, B: Array) -> Array:
         X = _cholesky_solve(np.ascontiguousarray(A.transpose(1, 2, 0)),
                             np.ascontiguousarray(B.transpose(1, 2, 0)))
         return X.transpose(2, 0, 1)
-    return np.linalg.solve(A, B)
+    # numpy's stubs widen float64 to "some floating type" here; the inputs are float64.
+    return cast(Array, np.linalg.solve(A, B))
 
 
 def solve(motion: Motion, effectors: Sequence[Effector] = (), *,
@@ -693,7 +702,7 @@ def solve(motion: Motion, effectors: Sequence[Effector] = (), *,
     oscale = 0.1 * size if orientation_scale is None else float(orientation_scale)
     if not oscale > 0:
         raise MotionError(f"orientation_scale must be positive, got {orientation_scale}")
-    needed = None if tasks.com_target is not None else list(tasks.joints)
+    needed = None if tasks.com is not None else list(tasks.joints)
     layout = dof_layout(sk, free=free, translate=translate, limits=limits, needed=needed)
     if not float(step_tolerance) > 0:
         raise MotionError(f"step_tolerance must be positive, got {step_tolerance}")
@@ -704,7 +713,7 @@ def solve(motion: Motion, effectors: Sequence[Effector] = (), *,
     E = len(tasks.joints)
     pos_err = np.full((T, E), np.nan)
     rot_err = np.full((T, E), np.nan)
-    com_err = None if tasks.com_target is None else np.full(T, np.nan)
+    com_err = None if tasks.com is None else np.full(T, np.nan)
     iters = np.zeros(T, dtype=np.intp)
     conv = np.zeros(T, dtype=bool)
     if warm_start == "previous" and T > 1:
@@ -774,8 +783,8 @@ class _Solver:
         self.size = skeleton_size(sk)
         n = layout.n
         need = list(tasks.joints) + list(layout.free_joints) + list(layout.translate)
-        if tasks.com_target is not None:
-            need += list(tasks.com_model.proximal) + list(tasks.com_model.distal)
+        if tasks.com is not None:
+            need += list(tasks.com.model.proximal) + list(tasks.com.model.distal)
         self.sub = _closure(sk, need) if need else np.array([0], dtype=np.intp)
         where = -np.ones(sk.n_joints, dtype=np.intp)
         where[self.sub] = np.arange(len(self.sub))
@@ -800,7 +809,7 @@ class _Solver:
         self._row_layout()
         # Frames whose tasks have unequal weights may be compromises that converge
         # slowly; they stop on a small step only, never on the stall test.
-        self._weighted = False
+        self._weighted = np.zeros(0, dtype=bool)     # per frame of a batch: set by run()
         # Reference pose in parameter form.
         self.ref_rot = reference.rotations
         self.ref_trans = reference.translations
@@ -809,8 +818,8 @@ class _Solver:
         self.ref_theta = [_euler_params(reference.rotations[:, j], o)
                           for j, o in zip(layout.euler, layout.euler_orders)]
         self.Dinv = self._inverse_metric(reference, reference_weights)
-        if tasks.com_target is not None:
-            model = tasks.com_model
+        if tasks.com is not None:
+            model = tasks.com.model
             self.com_prox = where[model.proximal]
             self.com_dist = where[model.distal]
             self.com_inside = np.zeros((n, len(model.fraction)))
@@ -836,9 +845,9 @@ class _Solver:
         for e in t.rot_index:
             row_eff += [int(e)] * 3
             row_kind += ["rot"] * 3
-        if t.com_target is not None:
-            row_eff += [-1] * len(t.com_axes)
-            row_kind += ["com"] * len(t.com_axes)
+        if t.com is not None:
+            row_eff += [-1] * len(t.com.axes)
+            row_kind += ["com"] * len(t.com.axes)
         m = len(row_eff)
         support = np.zeros((m, n), dtype=bool)
         for r, (e, kind) in enumerate(zip(row_eff, row_kind)):
@@ -870,8 +879,8 @@ class _Solver:
                 groups.setdefault(find(r), []).append(r)
         comps = []
         npos = len(t.pos_index)
-        for rows in groups.values():
-            rows_a = np.asarray(sorted(rows), dtype=np.intp)
+        for group in groups.values():
+            rows_a = np.asarray(sorted(group), dtype=np.intp)
             dofs = np.flatnonzero(support[rows_a].any(axis=0))
             pos_rows = [i for i, r in enumerate(rows_a) if row_kind[r] == "pos"]
             pos_eff = sorted({int(t.pos_index[r // 3]) for r in rows_a if row_kind[r] == "pos"})
@@ -894,7 +903,7 @@ class _Solver:
             w = np.where(layout.dof_is_rot, 1.0, 1.0 / (0.5 * self.size) ** 2)
             w = np.broadcast_to(w, (T, layout.n)).copy()
         else:
-            model = self.tasks.com_model or mass_model(sk)
+            model = self.tasks.com.model if self.tasks.com is not None else mass_model(sk)
             _, gpos = forward(sk.parents, self.ref_rot, self.ref_trans)
             w = _mass_weights(layout, sk, model, gpos)
             if isinstance(rw, Mapping):
@@ -937,8 +946,8 @@ class _Solver:
             r = quat.to_rotvec(quat.mul_inv(t.rot_target[frames], cur))   # world frame
             rows.append(self.oscale * r.reshape(Tn, -1))
             rr = np.linalg.norm(r, axis=-1)
-        if t.com_target is not None:
-            d = (t.com_target[frames] - self._com(GP))[:, list(t.com_axes)]
+        if t.com is not None:
+            d = (t.com.target[frames] - self._com(GP))[:, list(t.com.axes)]
             rows.append(d)
             cr = np.linalg.norm(d, axis=-1)
         e = np.concatenate(rows, axis=1) if rows else np.zeros((Tn, 0))
@@ -951,12 +960,14 @@ class _Solver:
             ws.append(np.repeat(t.pos_weight[frames], 3, axis=1))
         if len(t.rot_index):
             ws.append(np.repeat(t.rot_weight[frames], 3, axis=1))
-        if t.com_target is not None:
-            ws.append(np.repeat(t.com_weight[frames][:, None], len(t.com_axes), axis=1))
+        if t.com is not None:
+            ws.append(np.repeat(t.com.weight[frames][:, None], len(t.com.axes), axis=1))
         return np.concatenate(ws, axis=1) if ws else np.zeros((len(frames), 0))
 
     def _com(self, GP: Array) -> Array:
-        m = self.tasks.com_model
+        com = self.tasks.com
+        assert com is not None, "only the COM rows call this, and they need a COM task"
+        m = com.model
         a, b = GP[:, self.com_prox], GP[:, self.com_dist]
         cent = a + m.ratio[:, None] * (b - a)
         return np.einsum("tsi,s->ti", cent, m.fraction)
@@ -984,8 +995,8 @@ class _Solver:
                     q = quat.mul(q, quat.from_axis_angle(e, theta[i][:, c]))
                 k += 1
         for p, taxes in zip(self.tr_par, layout.translate_axes):
-            for a in taxes:
-                axes[:, k] = quat.mul_vec(GR[:, p], _EYE[a]) if p >= 0 else _EYE[a]
+            for axis in taxes:
+                axes[:, k] = quat.mul_vec(GR[:, p], _EYE[axis]) if p >= 0 else _EYE[axis]
                 k += 1
         return axes, piv
 
@@ -1029,7 +1040,8 @@ class _Solver:
             blocks.append(np.swapaxes(cols, -1, -2).reshape(Tn, 3 * len(comp.rot_eff),
                                                             len(comp.dofs)))
         if comp.com:
-            m = t.com_model
+            assert t.com is not None, "COM rows exist only with a COM task"
+            m = t.com.model
             a, b = GP[:, self.com_prox], GP[:, self.com_dist]
             cent = a + m.ratio[:, None] * (b - a)
             C = np.einsum("ks,tsi->tki", self.com_inside[d], cent)        # (Tn, n_c, 3)
@@ -1037,7 +1049,7 @@ class _Solver:
             cols = _cross(ax, C - mk[None, :, None] * pv)
             if not rot.all():
                 cols[:, ~rot] = mk[None, ~rot, None] * ax[:, ~rot]
-            blocks.append(np.swapaxes(cols, -1, -2)[:, list(t.com_axes)])
+            blocks.append(np.swapaxes(cols, -1, -2)[:, list(t.com.axes)])
         return np.concatenate(blocks, axis=1) if len(blocks) > 1 else blocks[0]
 
     def _reference_step(self, rot, trans, theta, frames) -> Array:
@@ -1222,7 +1234,7 @@ class _Solver:
         Tn = len(frames)
         pos_err = np.full((Tn, E), np.nan)
         rot_err = np.full((Tn, E), np.nan)
-        com_res = None if t.com_target is None else np.full(Tn, np.nan)
+        com_res = None if t.com is None else np.full(Tn, np.nan)
         iters = np.zeros(Tn, dtype=np.intp)
         conv = np.zeros(Tn, dtype=bool)
         sub = self.sub
@@ -1242,7 +1254,7 @@ class _Solver:
         P, e, pr, rr, cr = self._task_error(GR, GP, frames)
         pw = t.pos_weight[frames]
         ow = t.rot_weight[frames]
-        cw = None if t.com_weight is None else t.com_weight[frames]
+        cw = None if t.com is None else t.com.weight[frames]
         # Per-frame state of the still-active frames (positions into the arrays above).
         idx = np.arange(Tn) if (layout.n and max_iter) else np.arange(0)
         err2 = np.sum(W * e * e, axis=1)
@@ -1362,7 +1374,7 @@ class _Solver:
             pos_err[:, t.pos_index] = np.where(pw > 0, pr, np.nan)
         if rr is not None:
             rot_err[:, t.rot_index] = np.where(ow > 0, rr, np.nan)
-        if cr is not None:
+        if cr is not None and cw is not None:      # both exist exactly with a COM task
             com_res = np.where(cw > 0, cr, np.nan)
         rot[frames[:, None], sub] = R
         trans[frames[:, None], sub] = Tr
