@@ -164,8 +164,8 @@ def _blend_roots(tracks: list[_Root], w: NDArray, up: str, *, start: tuple | Non
             step += wi[:-1, None] * local_step
     if absolute_yaw:
         ref = tracks[0].yaw[0]
-        yaw = sum(W[:, i] * (t.yaw + 2 * np.pi * np.round((ref - t.yaw[0]) / (2 * np.pi)))
-                  for i, t in enumerate(tracks))
+        yaw = sum((W[:, i] * (t.yaw + 2 * np.pi * np.round((ref - t.yaw[0]) / (2 * np.pi)))
+                   for i, t in enumerate(tracks)), start=np.zeros(n))
     else:
         yaw = np.concatenate([[yaw0], yaw0 + np.cumsum(dyaw)])
     world_step = quat.mul_vec(yaw_rotation(yaw[:-1], up), step)
@@ -270,15 +270,15 @@ def target_weights(motions: list[Motion], joint: str, target_pos: ArrayLike, at_
     target = np.asarray(target_pos, dtype=np.float64).reshape(-1)
     if target.shape != (3,) or not np.all(np.isfinite(target)):
         raise MotionError(f"target position must be three numbers X,Y,Z, got {target_pos!r}")
-    pts = []
+    rows = []
     for m, name in zip(motions, names, strict=True):
         j = m.skeleton.joint_index(joint)
         f = int(at_frame)
         if not 0 <= f < m.n_frames:
             raise MotionError(f"frame {f} is outside {name} (0..{m.n_frames - 1})")
         _, p = forward(m.skeleton.parents, m.rotations[f], m.translations[f])
-        pts.append(p[j])
-    pts = np.array(pts)
+        rows.append(p[j])
+    pts = np.array(rows)
     return idw_weights(pts, target, power), pts
 
 
@@ -362,7 +362,8 @@ def mix(motions: list[Motion], weights: ArrayLike, *, align: str = "length", up:
     n = F.shape[0]
     W = np.broadcast_to(w, (n, len(motions)))
     rot = _blend_rotations([s[0] for s in sampled], W)
-    tr = sum(wi * s[1] for wi, s in zip(w, sampled, strict=True))
+    tr = sum((wi * s[1] for wi, s in zip(w, sampled, strict=True)),
+             start=np.zeros_like(sampled[0][1]))
     fixed = ~out_sk.animated_translation
     tr[:, fixed] = out_sk.offsets[fixed]
     b = sk.body_root
@@ -703,7 +704,7 @@ def blend(motions: list[Motion], *, weight: float | None = None,
         wv = wv / wv.sum()
         info["mode"] = "weights"
     elif any(target_given):
-        if not all(target_given):
+        if target_joint is None or target_pos is None or at_frame is None:
             missing = [n for n, g in zip(("target_joint", "target_pos", "at_frame"),
                                          target_given, strict=True) if not g]
             raise MotionError("a target blend needs target_joint, target_pos and at_frame; "
@@ -722,7 +723,8 @@ def blend(motions: list[Motion], *, weight: float | None = None,
         wv = np.array([1.0 - wv[1], wv[1]])
     out = mix(motions, wv, align=align, up=up, names=names)
     info["weights"] = wv.tolist()
-    if info["mode"] == "target":
+    if target_joint is not None and target_pos is not None and at_frame is not None:
+        # The target mode (the checks above allow the three only together, and alone).
         j = out.skeleton.joint_index(target_joint)
         T0 = motions[0].n_frames
         k = int(np.rint(int(at_frame) * (out.n_frames - 1) / max(T0 - 1, 1)))
