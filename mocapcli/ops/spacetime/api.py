@@ -5,7 +5,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, SupportsFloat
 
 import numpy as np
 from numpy.typing import NDArray
@@ -263,7 +263,7 @@ def spacetime_edit(motion: Motion, edit: Any = None, *, units: str | float = "au
 # Report
 # ---------------------------------------------------------------------------
 
-def _r(x: float, digits: int = 9) -> float:
+def _r(x: SupportsFloat, digits: int = 9) -> float:
     return float(round(float(x), digits))
 
 

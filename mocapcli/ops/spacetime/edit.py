@@ -247,10 +247,14 @@ class SupportField:
             lo, hi = self.timing.new[i], self.timing.new[i + 1]
             before = stance(int(i) - 1, np.array([lo]))[0] if i > 0 else None
             after = stance(int(i) + 1, np.array([hi]))[0] if i + 1 < n else None
-            if before is None and after is None:
-                continue
-            before = after if before is None else before
-            after = before if after is None else after
+            # A flight between stances blends from one to the other; at an end of the
+            # clip it keeps the one stance it has.
+            if before is None:
+                if after is None:
+                    continue
+                before = after
+            elif after is None:
+                after = before
             f = np.clip((t[sel] - lo) / max(hi - lo, _EPS), 0.0, 1.0)
             f = f.reshape(f.shape + (1,) * (values.ndim - 1))
             out[sel] = before + f * (after - before)
@@ -266,11 +270,11 @@ class SupportField:
         n = len(ch.phases)
         before = self.stance(i - 1, np.array([lo]))[0] if i > 0 else None
         after = self.stance(i + 1, np.array([hi]))[0] if i + 1 < n else None
-        if before is None and after is None:
-            return np.zeros(t.shape + (3,))
         if before is None:
+            if after is None:
+                return np.zeros(t.shape + (3,))
             before = after
-        if after is None:
+        elif after is None:
             after = before
         s = np.clip((t - lo) / max(hi - lo, _EPS), 0.0, 1.0)[:, None]
         return before + s * (after - before)
@@ -475,17 +479,17 @@ def plan_edit(fit: Fit, spec: EditSpec, *, base_motion: Motion | None = None,
     dt = ch.frame_time
     notes: list[str] = []
 
-    for e in spec.phases:
-        _check_index(e.index, P, "phase", e.path)
-    for e in spec.footprints:
-        _check_index(e.index, n_fp, "footprint", e.path)
+    for pe in spec.phases:
+        _check_index(pe.index, P, "phase", pe.path)
+    for fe in spec.footprints:
+        _check_index(fe.index, n_fp, "footprint", fe.path)
 
     # User footprint moves.
     user_move = [np.zeros(3) for _ in prints]
     user_yaw = [0.0 for _ in prints]
-    for e in spec.footprints:
-        user_move[e.index] = user_move[e.index] + _ground_move(e.move, up, f"{e.path}.move")
-        user_yaw[e.index] = math.radians(e.rotate_deg)
+    for fe in spec.footprints:
+        user_move[fe.index] = user_move[fe.index] + _ground_move(fe.move, up, f"{fe.path}.move")
+        user_yaw[fe.index] = math.radians(fe.rotate_deg)
     if spec.widen:
         pos = world_positions(ch.motion) * ch.units.metres_per_unit
         fwd = facing(pos, ch.motion.skeleton, ch.units.up)
@@ -533,7 +537,7 @@ def plan_edit(fit: Fit, spec: EditSpec, *, base_motion: Motion | None = None,
     # User displacement of the support at a phase boundary, for flight heights.
     user = tuple((m, y) for m, y in zip(user_move, user_yaw))
     field_in = SupportField(ch, sol, Timing(old, old.copy(), tuple(modes)), user)
-    ballistic_v: dict[int, tuple[float, float]] = {}
+    ballistic_v: dict[int, tuple[NDArray, float]] = {}     # (take-off velocity, gravity)
     for i, p in enumerate(phases):
         if p.kind != "flight" or i in explicit or is_open(i):
             continue
@@ -591,7 +595,7 @@ def plan_edit(fit: Fit, spec: EditSpec, *, base_motion: Motion | None = None,
             travel = v_vec * new_dur[i] - (c_b - c_a)
             travel[up] = 0.0
             E = E + travel
-    footprint_phase = {}
+    footprint_phase: dict[int, int] = {}
     for i, p in enumerate(phases):
         for k in p.footprints:
             footprint_phase.setdefault(k, i)
@@ -601,7 +605,7 @@ def plan_edit(fit: Fit, spec: EditSpec, *, base_motion: Motion | None = None,
 
     # Output frames and the base poses at the mapped times.
     n_new = int(math.floor(new[-1] / dt + 1e-9)) + 1
-    times = np.arange(n_new) * dt
+    times = np.arange(n_new, dtype=np.float64) * dt
     base_src = ch.motion if base_motion is None else base_motion
     yaw = None
     if any(user_yaw):
@@ -622,13 +626,13 @@ def plan_edit(fit: Fit, spec: EditSpec, *, base_motion: Motion | None = None,
     reach = np.array([f.leg_length * leg_scale * REACH_FRACTION for f in ch.feet])
     locked_feet: dict[int, float] = {}
     if locked_joint is not None:
-        for fi, f in enumerate(ch.feet):
-            if locked_joint == f.knee:
+        for fi, foot in enumerate(ch.feet):
+            if locked_joint == foot.knee:
                 # hip -> knee is the knee's translation, knee -> ankle the ankle's turned
                 # by the knee's (locked, constant) rotation: a fixed hip-ankle distance.
-                q = base_src.rotations[0, f.knee]
-                v = base_src.translations[0, f.knee] + quat.mul_vec(
-                    q, base_src.translations[0, f.ankle])
+                q = base_src.rotations[0, foot.knee]
+                v = base_src.translations[0, foot.knee] + quat.mul_vec(
+                    q, base_src.translations[0, foot.ankle])
                 locked_feet[fi] = float(np.linalg.norm(v)) * ch.units.metres_per_unit
     max_force = None
     mass = ch.mass * spec.mass_scale

@@ -32,6 +32,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
@@ -457,7 +458,7 @@ def fit(character: Character, *, gravity: float = STANDARD_GRAVITY,
     """
     T = character.motion.n_frames
     dt = character.frame_time
-    times = np.arange(T) * dt
+    times = np.arange(T, dtype=np.float64) * dt
     bounds = sorted({0.0, times[-1]} | {p.start for p in character.phases}
                     | {p.end for p in character.phases})
     spacing = max(float(knot_spacing), dt)
@@ -515,9 +516,10 @@ def fit_residuals(f: Fit) -> dict:
         if p.kind != "flight":
             continue
         sel = (times >= p.start) & (times <= p.end)
-        entry = {"phase": p.index, "start_s": round(p.start, 6), "end_s": round(p.end, 6),
-                 "frames": int(sel.sum()),
-                 "fit_com_max_m": float(err[sel].max()) if sel.any() else 0.0}
+        entry: dict[str, Any] = {
+            "phase": p.index, "start_s": round(p.start, 6), "end_s": round(p.end, 6),
+            "frames": int(sel.sum()),
+            "fit_com_max_m": float(err[sel].max()) if sel.any() else 0.0}
         if sel.sum() >= 4:
             acc, rms = flight_parabola(times[sel], ch.com[sel])
             entry["input_acceleration_m_s2"] = [float(v) for v in acc]

@@ -129,10 +129,11 @@ def handle_targets(plan: EditPlan, edited: ComSolution) -> Targets:
             a, b = run[0] - 1, run[-1] + 1
             da = mismatch[a] if a >= 0 else None
             db = mismatch[b] if b < N else None
-            if da is None and db is None:
-                da = db = np.zeros((3, 3))
-            da = db if da is None else da
-            db = da if db is None else db
+            # A swing at an end of the clip keeps the one mismatch it has (none: zero).
+            if da is None:
+                da = db if db is not None else np.zeros((3, 3))
+            if db is None:
+                db = da
             s = weight_curve((t[run] - t[max(a, 0)]) / max(t[min(b, N - 1)] - t[max(a, 0)], 1e-9),
                              "smoothstep")
             feet[run, f] = carried[run] + da + s[:, None, None] * (db - da)
@@ -295,7 +296,7 @@ def solve_body(base: Motion, feet, model, metres_per_unit: float, com_target: ND
     # Longest reach of each leg (file units), a hair short of straight.
     reach = [(np.linalg.norm(GP[0, f.knee] - GP[0, f.hip])
               + np.linalg.norm(GP[0, f.ankle] - GP[0, f.knee])) * (1.0 - 1e-5) for f in feet]
-    leg_joints = set()
+    leg_joints: set[int] = set()
     for f in feet:
         leg_joints.update(sk.descendants(f.hip))
     done = 0
