@@ -129,6 +129,8 @@ def cost_provider(fa: FrameFeatures, fb: FrameFeatures, *, alpha: float = DEFAUL
         raise MotionError(f"unknown rotation metric {rotation_metric!r}: use "
                           f"{' or '.join(ROTATION_METRICS)}")
     if fa.kind == "rotations" and rotation_metric == "geodesic":
+        assert fa.quaternions is not None and fb.quaternions is not None, \
+            "rotation features carry their quaternions"
         return GeodesicCost(fa.quaternions, fb.quaternions, fa.weights, fa.velocity,
                             fb.velocity, alpha)
     return SquaredEuclidean(fa.stacked(alpha), fb.stacked(alpha))
@@ -243,15 +245,17 @@ def align(reference: Motion, motion: Motion, *, features: str = "positions",
     cost = cost_provider(fa, fb, alpha=alpha, rotation_metric=rotation_metric)
     result: DTWResult = dtw(cost, step_pattern=step_pattern, band=band, max_slope=max_slope,
                             progress=progress)
+    path = result.path
+    assert path is not None, "dtw traces the path unless told not to"
     n, m = reference.n_frames, motion.n_frames
     spacing_s = DEFAULT_SMOOTHING_S if smoothing is None else float(smoothing)
     if not (np.isfinite(spacing_s) and spacing_s >= 0):
         raise MotionError(f"smoothing must be a non-negative number of seconds, got {spacing_s}")
     knot_spacing = max(1.0, spacing_s / reference.frame_time)
-    warp = warp_curve(result.path, n, m, knot_spacing=knot_spacing)
+    warp = warp_curve(path, n, m, knot_spacing=knot_spacing)
     rotations, translations = sample(motion, warp)
     aligned = Motion(motion.skeleton, rotations, translations, reference.frame_time)
-    local = cost.cells(result.path[:, 0], result.path[:, 1])
+    local = cost.cells(path[:, 0], path[:, 1])
     details = {
         "normalization": "n + m" if step_pattern == "symmetric2" else "path length",
         "reference_frames": n, "motion_frames": m, "output_frames": n,
@@ -262,4 +266,4 @@ def align(reference: Motion, motion: Motion, *, features: str = "positions",
         "step_pattern": step_pattern, "band": band, "max_slope": max_slope,
         "smoothing_s": spacing_s,
     }
-    return AlignResult(aligned, warp, result.path, local, result.cost, result.total, details)
+    return AlignResult(aligned, warp, path, local, result.cost, result.total, details)

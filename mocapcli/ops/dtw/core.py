@@ -224,12 +224,30 @@ def _blocks(n: int, lo: NDArray, hi: NDArray):
         i0 = i1
 
 
-class _Flags:
-    """Backtracking flags, one row of the band per DP row (int8/bool: O(n * band))."""
+class _FreeFlags:
+    """Backtracking flags of :func:`_dp_free`, one row of the band per DP row (bool:
+    O(n * band)): the cell was reached by a vertical (``vert``) or a horizontal
+    (``horiz``) step rather than a diagonal one."""
 
-    def __init__(self, n: int, width: int, names: tuple[str, ...], dtypes: tuple):
-        for name, dt in zip(names, dtypes, strict=True):
-            setattr(self, name, np.zeros((n, width), dtype=dt))
+    def __init__(self, n: int, width: int):
+        self.vert = np.zeros((n, width), dtype=bool)
+        self.horiz = np.zeros((n, width), dtype=bool)
+
+
+class _SlopeFlags:
+    """Backtracking flags of :func:`_dp_slope`, one row of the band per DP row
+    (int8/bool: O(n * band)).
+
+    ``ce``: how the best arrival not by a horizontal step came (-1 start, 0 diagonal,
+    k: k vertical steps); ``ch``: the length of the best horizontal run ending here;
+    ``ah`` / ``callh``: that run beats the diagonal arrival / every other arrival.
+    """
+
+    def __init__(self, n: int, width: int):
+        self.ce = np.zeros((n, width), dtype=np.int8)
+        self.ch = np.zeros((n, width), dtype=np.int8)
+        self.ah = np.zeros((n, width), dtype=bool)
+        self.callh = np.zeros((n, width), dtype=bool)
 
 
 def _horizontal(out, t, dr, cand, mask, horiz, s, u, cm, passes):
@@ -284,7 +302,7 @@ class _Rows:
         self.cost, self.n, self.lo, self.hi = cost, n, lo, hi
         self.rows, self.reach = rows, reach
         self.i0 = self.i1 = self.c0 = self.c1 = 0
-        self.block = None
+        self.block = np.empty((0, 0))     # rows [i0, i1) x columns [c0, c1): none yet
 
     def get(self, i, a, b):
         """``D[i, a..b]`` (inclusive), from the current block or a new one from row i."""
@@ -320,7 +338,7 @@ def _dp_free(cost, n, m, lo, hi, wd, subsequence, want_path, progress, bound):
     work = [np.empty(width) for _ in range(4)]
     mask = np.empty(width, dtype=bool)
     reachable = np.empty(width + 1, dtype=bool)
-    flags = _Flags(n, width, ("vert", "horiz"), (bool, bool)) if want_path else None
+    flags = _FreeFlags(n, width) if want_path else None
     # Without horizontal extensions (fetched separately) a row's columns end at most one
     # past the row above's; pruned rows are narrow, so short blocks waste little.
     rows = 32 if bound < inf else max(16, min(256, _BLOCK_CELLS // width))
@@ -454,9 +472,11 @@ def _dp_wavefront(cost, n, m, wd, subsequence, want_path, progress):
     # diagonal's cells lands on a position never written (inf): no sentinels to reset.
     c2, c1, c0 = (np.full(n + 2, inf) for _ in range(3))
     tmp = np.empty(n)
-    take_diag = np.zeros((n + m - 1, n), dtype=bool) if want_path else None
-    take_left = np.zeros((n + m - 1, n), dtype=bool) if want_path else None
-    last = np.full(m, inf) if subsequence else None
+    # Backtracking flags, empty (and never written) when no path is wanted.
+    flag_shape = (n + m - 1, n) if want_path else (0, 0)
+    take_diag = np.zeros(flag_shape, dtype=bool)
+    take_left = np.zeros(flag_shape, dtype=bool)
+    last = np.full(m if subsequence else 0, inf)   # a subsequence: cost of ending at each column
     step = max(1, (n + m) // 64)
     minimum, add, less, less_equal = np.minimum, np.add, np.less, np.less_equal
     for k in range(n + m - 1):
@@ -527,8 +547,10 @@ def _dp_wavefront_band(cost, n, m, lo, hi, wd, want_path, progress):
     store = store.reshape(n + m - 1, wd_max)
     c2, c1, c0 = (np.full(n + 2, inf) for _ in range(3))
     tmp = np.empty(wd_max)
-    take_diag = np.zeros((n + m - 1, wd_max), dtype=bool) if want_path else None
-    take_left = np.zeros((n + m - 1, wd_max), dtype=bool) if want_path else None
+    # Backtracking flags, empty (and never written) when no path is wanted.
+    flag_shape = (n + m - 1, wd_max) if want_path else (0, 0)
+    take_diag = np.zeros(flag_shape, dtype=bool)
+    take_left = np.zeros(flag_shape, dtype=bool)
     step = max(1, (n + m) // 64)
     minimum, add, less, less_equal = np.minimum, np.add, np.less, np.less_equal
     for k, (a, b) in enumerate(zip(top.tolist(), bottom.tolist(), strict=True)):
@@ -619,8 +641,7 @@ def _dp_slope(cost, n, m, lo, hi, wd, subsequence, want_path, progress, P):
     run = np.empty(width)
     cd = np.empty(width)
     better = np.empty(width, dtype=bool)
-    flags = (_Flags(n, width, ("ce", "ch", "ah", "callh"), (np.int8, np.int8, bool, bool))
-             if want_path else None)
+    flags = _SlopeFlags(n, width) if want_path else None
     wprev = 0
     for i0, i1, j0, j1 in _blocks(n, lo, hi):
         block = cost.block(i0, i1, j0, j1)
