@@ -235,7 +235,7 @@ class Browser:
                 return True
             if pid:
                 return True
-            if time.monotonic() > deadline:
+            if deadline is not None and time.monotonic() > deadline:
                 return False
             time.sleep(0.02)
 

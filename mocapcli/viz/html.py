@@ -149,6 +149,7 @@ def render_html(motions: Sequence[Motion], labels: Sequence[str] | None = None, 
     labels = [str(x) for x in labels]
     if len(labels) != len(motions):
         raise MotionError(f"{len(labels)} labels for {len(motions)} motions")
+    given: list[Mapping[str, ArrayLike] | None]
     if isinstance(contacts, bool):
         given = [None] * len(motions)
     else:
@@ -166,8 +167,10 @@ def render_html(motions: Sequence[Motion], labels: Sequence[str] | None = None, 
         # A reference root that only carries the body (it may stay at the origin) is
         # neither drawn nor followed: its bone to the hips would cross the scene.
         body = body_joints(sk)
-        if given[i] is not None:
-            masks = given[i]
+        masks: Mapping[str, ArrayLike]
+        given_masks = given[i]
+        if given_masks is not None:
+            masks = given_masks
         elif contacts is True:
             try:
                 masks = foot_contacts(motion, u)

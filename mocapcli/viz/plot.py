@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import io
 import os
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from contextlib import contextmanager
 from typing import Any
 
@@ -207,6 +207,7 @@ def plot_curves(motions: Sequence[Motion], labels: Sequence[str] | None = None, 
         for r, (name, kind, idx) in enumerate(rows):
             for k, (m, j, lab) in enumerate(zip(motions, idx, labels, strict=True)):
                 color = PALETTE[k % len(PALETTE)]
+                comps: tuple[str, ...]
                 if kind == "position":
                     curves = m.translations[:, j]
                     comps, unit = ("x", "y", "z"), "units"
@@ -236,7 +237,7 @@ def plot_curves(motions: Sequence[Motion], labels: Sequence[str] | None = None, 
 
 
 def plot_contacts(motions: Sequence[Motion], labels: Sequence[str] | None = None, *,
-                  contacts: Sequence[dict[str, ArrayLike]] | None = None,
+                  contacts: Sequence[Mapping[str, ArrayLike]] | None = None,
                   units: str | float = "auto", up: str = "auto",
                   out: str | os.PathLike | None = None, fmt: str | None = None,
                   dpi: float = 100) -> bytes:
