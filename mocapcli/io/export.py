@@ -131,7 +131,9 @@ def motion_bytes(motion: Motion, fmt: str, *, precision: int = bvh.DEFAULT_PRECI
         return (json.dumps(doc, indent=None, separators=(",", ":")) + "\n").encode("utf-8")
     if fmt == "npz":
         buf = io.BytesIO()
-        arrays = {
+        # Values typed Any: checked for Python >= 3.11, the unpacked dict below would
+        # also be matched against savez's allow_pickle: bool.
+        arrays: dict[str, Any] = {
             "rotations": motion.rotations,            # (T, J, 4) local, w first
             "translations": motion.translations,      # (T, J, 3) local, file units
             "frame_time": np.float64(motion.frame_time),
