@@ -125,7 +125,7 @@ def _each_patterns(each) -> tuple[str | None, list[str]]:
 
 def _run_batch(spec: Spec, input_name, patterns, out_dir, jobs, executor, scheduler, dry_run,
                as_json):
-    files = None
+    files: list[str] | None = None
     if patterns:
         files = []
         for pattern in patterns:

@@ -135,8 +135,9 @@ def _output_plan(p: Plan, o: Output) -> dict[str, Any]:
             out["precision"] = o.precision
         if o.positions:
             out["positions"] = True
-        if o.view:
-            out["view"] = str(Path(p.out_dir, o.view_path))
+        view_path = o.view_path             # None without view
+        if view_path is not None:
+            out["view"] = str(Path(p.out_dir, view_path))
     return out
 
 
@@ -213,19 +214,22 @@ def _execute(p: Plan, stage: str, progress: ProgressFactory | None) -> tuple[lis
                 data = motion_bytes(results[name], out.format, precision=out.precision,
                                     positions=out.positions,
                                     nonroot_positions=out.nonroot_positions)
-            entry = {"path": out.path, "from": out.source, "format": out.format}
+            entry: dict[str, Any] = {"path": out.path, "from": out.source, "format": out.format}
             if out.format != "npz" and not out.report:
                 entry["precision"] = out.precision
             if out.positions:
                 entry["positions"] = True
             entry.update(_stage_file(stage, out.path, data))
             files.append(out.path)
-            if out.view:
-                html = view_renderer()([results[name]], names=[out.name],
-                                       title=f"{spec.name}: {out.name}")
-                entry["view"] = {"path": out.view_path,
-                                 **_stage_file(stage, out.view_path, html.encode("utf-8"))}
-                files.append(out.view_path)
+            view_path = out.view_path       # None without view
+            if view_path is not None:
+                render = view_renderer()
+                assert render is not None, "plan() refuses views without a viewer"
+                html = render([results[name]], names=[out.name],
+                              title=f"{spec.name}: {out.name}")
+                entry["view"] = {"path": view_path,
+                                 **_stage_file(stage, view_path, html.encode("utf-8"))}
+                files.append(view_path)
             staged[out.name] = entry
 
     for inp in spec.inputs:
@@ -233,8 +237,11 @@ def _execute(p: Plan, stage: str, progress: ProgressFactory | None) -> tuple[lis
     steps_manifest = []
     for index, call in enumerate(spec.steps):
         step = call.step
-        kwargs = {name: _argument(value, step.param(name).kind, results, loaded)
-                  for name, value in call.params}
+        kwargs = {}
+        for name, value in call.params:
+            param = step.param(name)
+            assert param is not None, "the spec parser accepts only the step's parameters"
+            kwargs[name] = _argument(value, param.kind, results, loaded)
         context = progress(f"{call.id} ({call.op})") if progress and step.takes_progress \
             else nullcontext(None)
         try:
@@ -461,7 +468,8 @@ def batch_jobs(spec: Spec, files: Sequence[str] | None = None, *, input_name: st
         raise SpecError("the batch has no files", path=spec.source)
     root = plan(spec, out_dir).out_dir
     common = os.path.commonpath([os.path.dirname(a) for a in absolute])
-    jobs, seen = [], {}
+    jobs: list[Job] = []
+    seen: dict[str, str] = {}         # folded output folder -> the file that takes it
     for a in absolute:
         key = os.path.relpath(a, common).replace(os.sep, "/")
         if key.lower().endswith(".bvh"):
