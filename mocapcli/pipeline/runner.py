@@ -39,7 +39,7 @@ from mocapcli.errors import MocapError, SpecError
 from mocapcli.io import bvh
 from mocapcli.io.export import motion_bytes, to_jsonable
 from mocapcli.io.files import decode_text, read_bytes, write_bytes
-from mocapcli.ops.params import Param
+from mocapcli.ops.params import Param, Result
 from mocapcli.pipeline.spec import (
     MANIFEST_NAME,
     DataFile,
@@ -136,8 +136,9 @@ def _output_plan(p: Plan, o: Output) -> dict[str, Any]:
             out["precision"] = o.precision
         if o.positions:
             out["positions"] = True
-        if o.view:
-            out["view"] = str(Path(p.out_dir, o.view_path))
+        view_path = o.view_path             # None without view
+        if view_path is not None:
+            out["view"] = str(Path(p.out_dir, view_path))
     return out
 
 
@@ -214,19 +215,22 @@ def _execute(p: Plan, stage: str, progress: ProgressFactory | None) -> tuple[lis
                 data = motion_bytes(results[name], out.format, precision=out.precision,
                                     positions=out.positions,
                                     nonroot_positions=out.nonroot_positions)
-            entry = {"path": out.path, "from": out.source, "format": out.format}
+            entry: dict[str, Any] = {"path": out.path, "from": out.source, "format": out.format}
             if out.format != "npz" and not out.report:
                 entry["precision"] = out.precision
             if out.positions:
                 entry["positions"] = True
             entry.update(_stage_file(stage, out.path, data))
             files.append(out.path)
-            if out.view:
-                html = view_renderer()([results[name]], names=[out.name],
-                                       title=f"{spec.name}: {out.name}")
-                entry["view"] = {"path": out.view_path,
-                                 **_stage_file(stage, out.view_path, html.encode("utf-8"))}
-                files.append(out.view_path)
+            view_path = out.view_path       # None without view
+            if view_path is not None:
+                render = view_renderer()
+                assert render is not None, "plan() refuses views without a viewer"
+                html = render([results[name]], names=[out.name],
+                              title=f"{spec.name}: {out.name}")
+                entry["view"] = {"path": view_path,
+                                 **_stage_file(stage, view_path, html.encode("utf-8"))}
+                files.append(view_path)
             staged[out.name] = entry
 
     for inp in spec.inputs:
@@ -234,15 +238,18 @@ def _execute(p: Plan, stage: str, progress: ProgressFactory | None) -> tuple[lis
     steps_manifest = []
     for index, call in enumerate(spec.steps):
         step = call.step
-        kwargs = {name: _argument(value, step.param(name), results, loaded)
-                  for name, value in call.params}
+        kwargs = {}
+        for name, value in call.params:
+            param = step.param(name)
+            assert param is not None, "the spec parser accepts only the step's parameters"
+            kwargs[name] = _argument(value, param, results, loaded)
         context = progress(f"{call.id} ({call.op})") if progress and step.takes_progress \
             else nullcontext(None)
         try:
             with context as callback:
                 if step.takes_progress:
                     kwargs["progress"] = callback
-                result = step.function(**kwargs)
+                result = step.run(**kwargs)
         except MocapError as err:
             raise _in_step(err, spec, call) from None
         motion, report = _normalize(result, call)
@@ -319,21 +326,13 @@ def _argument(value: Any, param: Param, results: dict[str, Motion], loaded: _Loa
     return value
 
 
-def _normalize(result: Any, call: StepCall) -> tuple[Motion | None, Any]:
+def _normalize(result: Result, call: StepCall) -> tuple[Motion | None, Any]:
+    """The step's motion and its report for the manifest (None: it reported nothing)."""
     step = call.step
-    if isinstance(result, Motion):
-        motion, report = result, None
-    elif isinstance(result, dict):
-        motion, report = None, result
-    else:
-        motion = getattr(result, "motion", None)
-        report = getattr(result, "report", None)
-        if callable(report):
-            report = report()
-        if report is None and callable(getattr(result, "to_dict", None)):
-            report = result.to_dict()
-    if step.produces == "motion" and not isinstance(motion, Motion):
-        raise TypeError(f"step op {call.op!r} returned {type(result).__name__}, not a Motion")
+    motion, report = result.motion, (result.report or None)
+    if step.produces == "motion" and motion is None:
+        raise TypeError(f"step op {call.op!r} returned {type(result.raw).__name__}, not a "
+                        "Motion")
     if step.produces == "report":
         motion = None
         if report is None:
@@ -465,7 +464,8 @@ def batch_jobs(spec: Spec, files: Sequence[str] | None = None, *, input_name: st
         raise SpecError("the batch has no files", path=spec.source)
     root = plan(spec, out_dir).out_dir
     common = os.path.commonpath([os.path.dirname(a) for a in absolute])
-    jobs, seen = [], {}
+    jobs: list[Job] = []
+    seen: dict[str, str] = {}         # folded output folder -> the file that takes it
     for a in absolute:
         key = os.path.relpath(a, common).replace(os.sep, "/")
         if key.lower().endswith(".bvh"):
