@@ -28,9 +28,11 @@ def _list_ops(ctx: click.Context, _param, value: bool) -> None:
             default = "required" if p.default is REQUIRED else f"default {json.dumps(p.default)}"
             if p.name == step.motion_param:
                 default = "default: the previous step"
-            bounds = "".join([f", >= {p.minimum:g}" if p.minimum is not None else "",
+            low = ">" if p.open_minimum else ">="
+            bounds = "".join([f", {low} {p.minimum:g}" if p.minimum is not None else "",
                               f", <= {p.maximum:g}" if p.maximum is not None else ""])
-            click.echo(f"    {p.name} ({kind}{bounds}; {default}){': ' + p.help if p.help else ''}")
+            text = p.described()
+            click.echo(f"    {p.name} ({kind}{bounds}; {default}){': ' + text if text else ''}")
     ctx.exit(0)
 
 

@@ -107,8 +107,7 @@ OPERATIONS = (
         example="mocapcli trim walk.bvh -o part.bvh --start 10 --end 100"),
     Operation("resample", resample, (
         motion_param(),
-        Param("fps", "float", help="new frame rate", unit="frames/s", minimum=0,
-              open_minimum=True)),
+        Param("fps", "float", help="new frame rate (frames per second)", minimum=1e-9)),
         "Resample to a new frame rate, slerping rotations (the `convert --fps` option).",
         example="mocapcli resample walk.bvh -o walk60.bvh --fps 60"),
     Operation("reverse", reverse, (motion_param(),),

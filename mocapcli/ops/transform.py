@@ -109,7 +109,7 @@ def convert(motion: Motion, *, trim: FrameRange | None = None, fps: float | None
 
 
 _ORDER_HELP = "intrinsic Euler order of every joint's rotation channels"
-_MIRROR_HELP = "normal of the mirror plane (left and right joints swap)"
+_MIRROR_HELP = "normal of the mirror plane"
 
 OPERATIONS = (
     Operation("rotation-order", rotation_order, (
@@ -118,8 +118,7 @@ OPERATIONS = (
         "Re-express every joint's rotation channels in one order (`convert --rotation-order`).",
         example="mocapcli rotation-order walk.bvh -o walk_xyz.bvh --order XYZ"),
     Operation("scale", scale, (
-        motion_param(), Param("factor", "float", help="length multiplier", minimum=0,
-                              open_minimum=True)),
+        motion_param(), Param("factor", "float", help="length multiplier", minimum=1e-12)),
         "Scale all lengths (offsets and translations) (`convert --scale`).",
         example="mocapcli scale walk.bvh -o walk_m.bvh --factor 0.01"),
     Operation("mirror", mirror, (

@@ -512,10 +512,9 @@ class _Checker:
             if isinstance(v, bool) or not isinstance(v, (int, float)) or v != v:
                 raise self.error(item, f"{what} must be a number, got {_show(item)}")
             v = float(v)
-        if p.minimum is not None and v < p.minimum:
-            raise self.error(item, f"{what} must be at least {p.minimum:g}, got {v!r}")
-        if p.maximum is not None and v > p.maximum:
-            raise self.error(item, f"{what} must be at most {p.maximum:g}, got {v!r}")
+        why = p.in_bounds(v)
+        if why:
+            raise self.error(item, f"{what} {why}, got {v!r}")
         return v
 
     def choice(self, item: Located, what: str, choices: Sequence[str]) -> str:
