@@ -13,6 +13,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from mocapcli.core import quat
 from mocapcli.core.motion import Motion
+from mocapcli.core.rig import LimbChains, Rig
 from mocapcli.core.skeleton import Skeleton
 
 __all__ = [
@@ -120,51 +121,10 @@ DE_LEVA_1996 = {
     "foot": (0.0137, 0.5),
 }
 
-_FOOT_WORDS = ("foot", "ankle")
-_HAND_WORDS = ("hand", "wrist")
-_HEAD_WORDS = ("head",)
-_TOE_WORDS = ("toe",)
-
-
-def _clean(name: str) -> str:
-    low = name.lower()
-    for prefix in ("mixamorig:", "cc_base_", "joint_", "bip01 ", "bip01_"):
-        if low.startswith(prefix):
-            low = low[len(prefix):]
-    return low
-
-
-def _matches(name: str, words: tuple[str, ...]) -> bool:
-    low = _clean(name)
-    return any(w in low for w in words)
-
-
-@dataclass(frozen=True)
-class LimbChains:
-    """Joint indices of the recognised limbs (``-1`` where absent)."""
-
-    feet: tuple[int, ...]      # ankle joints, left/right as found
-    hands: tuple[int, ...]
-    head: int
-    toes: tuple[int, ...]
-
-
 def limb_chains(skeleton: Skeleton) -> LimbChains:
-    """Find feet, hands and head by name, outermost first (ignores End Sites)."""
-    names = skeleton.names
-    real = ~skeleton.end_sites
-
-    def pick(words, exclude=()):
-        found = [j for j in range(skeleton.n_joints)
-                 if real[j] and _matches(names[j], words) and not _matches(names[j], exclude)]
-        # Keep the uppermost joint of each limb (e.g. "LeftFoot", not "LeftFootEnd").
-        return tuple(j for j in found if not any(a in found for a in skeleton.chain(j)[:-1]))
-
-    feet = pick(_FOOT_WORDS, exclude=("toe",))
-    hands = pick(_HAND_WORDS, exclude=("thumb", "index", "middle", "ring", "pinky", "finger"))
-    heads = pick(_HEAD_WORDS, exclude=("end", "top", "nub"))
-    toes = pick(_TOE_WORDS)
-    return LimbChains(feet=feet, hands=hands, head=heads[0] if heads else -1, toes=toes)
+    """Feet, hands, head and toes found by name, outermost first (ignores End Sites):
+    the skeleton's :attr:`Rig.limbs <mocapcli.core.rig.Rig.limbs>`."""
+    return Rig.from_skeleton(skeleton).limbs
 
 
 @dataclass(frozen=True, eq=False)
@@ -202,60 +162,6 @@ class MassModel:
         }
 
 
-def _classify_bones(skeleton: Skeleton) -> list[str | None]:
-    """de Leva class of the bone ending at each joint (None for the root / unknown)."""
-    J = skeleton.n_joints
-    cls: list[str | None] = [None] * J
-    limbs = limb_chains(skeleton)
-    if not limbs.feet and not limbs.hands and limbs.head < 0:
-        return cls
-    # Legs: the bone into the foot is the shank, the one above it the thigh; bones below
-    # the ankle belong to the foot.
-    for foot in limbs.feet:
-        for d in skeleton.descendants(foot)[1:]:
-            cls[d] = "foot"
-        up = skeleton.chain(foot)
-        if len(up) >= 2:
-            cls[up[-1]] = "shank"
-        if len(up) >= 3:
-            cls[up[-2]] = "thigh"
-    for hand in limbs.hands:
-        for d in skeleton.descendants(hand)[1:]:
-            cls[d] = "hand"
-        up = skeleton.chain(hand)
-        if len(up) >= 2:
-            cls[up[-1]] = "forearm"
-        if len(up) >= 3:
-            cls[up[-2]] = "upper_arm"
-    if limbs.head >= 0:
-        for d in skeleton.descendants(limbs.head)[1:]:
-            cls[d] = "head"
-        cls[limbs.head] = "head"  # the neck bone into the head
-    # Helper bones hanging off a limb segment (CC3's twist and "share" bones) carry no
-    # mass of their own: the segment's mass is already on the limb's main bones.
-    ends = set(limbs.feet) | set(limbs.hands) | set(limbs.toes) | {limbs.head}
-    for end in list(limbs.feet) + list(limbs.hands):
-        up = skeleton.chain(end)
-        main = set(up)
-        own = set(skeleton.descendants(end))  # this limb's toes or fingers
-        for top in up[-3:-1]:
-            # Only inside the limb: the joint must lead to no other limb's end.
-            if any(e not in own and top in skeleton.chain(e) for e in ends if e >= 0):
-                continue
-            for child in skeleton.children[top]:
-                if child not in main:
-                    for d in skeleton.descendants(child):
-                        cls[d] = "helper"
-    # Everything else (pelvis, spine, clavicles, hip joints) is trunk, except the bone
-    # from a reference root (a world-origin joint) to the body, which is no segment.
-    for j in range(1, J):
-        if cls[j] is None:
-            cls[j] = "trunk"
-    if skeleton.body_root != 0:
-        cls[skeleton.body_root] = None
-    return [None if c == "helper" else c for c in cls]
-
-
 def mass_model(skeleton: Skeleton, *, total_mass: float = 70.0) -> MassModel:
     """The segment-mass model for a skeleton.
 
@@ -271,7 +177,8 @@ def mass_model(skeleton: Skeleton, *, total_mass: float = 70.0) -> MassModel:
     """
     J = skeleton.n_joints
     lengths = skeleton.bone_lengths
-    classes = _classify_bones(skeleton)
+    rig = Rig.from_skeleton(skeleton)
+    classes = rig.segment_class
     prox, dist, ratio, frac, seg_cls = [], [], [], [], []
     if all(c is None for c in classes[1:]):
         total = lengths[1:].sum()
@@ -289,7 +196,7 @@ def mass_model(skeleton: Skeleton, *, total_mass: float = 70.0) -> MassModel:
     else:
         # Sides are not needed: each class's mass is shared by all its bones, and a
         # two-legged skeleton has two shanks, so a pair gets twice the single fraction.
-        limbs = limb_chains(skeleton)
+        limbs = rig.limbs
         count = {"thigh": len(limbs.feet), "shank": len(limbs.feet), "foot": len(limbs.feet),
                  "upper_arm": len(limbs.hands), "forearm": len(limbs.hands),
                  "hand": len(limbs.hands), "head": 1 if limbs.head >= 0 else 0, "trunk": 1}

@@ -1,4 +1,8 @@
-"""Joint naming conventions: left/right counterparts."""
+"""Joint naming conventions: which side a name says, and its counterpart's name.
+
+The skeleton-level pairs (:func:`mirror_pairs`) are the rig's
+(:class:`mocapcli.core.rig.Rig`), which builds on these rules.
+"""
 
 from __future__ import annotations
 
@@ -30,25 +34,13 @@ def swap_side(name: str) -> str | None:
 
 
 def mirror_pairs(skeleton: Skeleton) -> list[int]:
-    """For each joint, the index of its left/right counterpart (itself if unpaired)."""
-    out = list(range(skeleton.n_joints))
-    swap = {"l": "r", "r": "l", "L": "R", "R": "L"}
-    for j, name in enumerate(skeleton.names):
-        # Named styles first, then a bare l/r first or last letter ("lhand"/"rhand")
-        # when the counterpart exists.
-        candidates = [swap_side(name)]
-        if name[:1] in swap:
-            candidates.append(swap[name[0]] + name[1:])
-        if name[-1:] in swap:
-            candidates.append(name[:-1] + swap[name[-1]])
-        other = next((c for c in candidates if c and c != name and skeleton.has_joint(c)), None)
-        if other is not None:
-            k = skeleton.joint_index(other)
-            if skeleton.parents[j] == -1 or skeleton.parents[k] == -1:
-                continue
-            out[j] = k
-    return out
+    """For each joint, the index of its left/right counterpart (itself if unpaired): the
+    skeleton's :attr:`Rig.mirror <mocapcli.core.rig.Rig.mirror>`, paired by these
+    naming styles or a bare l/r first or last letter ("lhand"/"rhand")."""
+    # The rig builds on the naming rules here, so it is imported when first needed.
+    from mocapcli.core.rig import Rig
 
+    return list(Rig.from_skeleton(skeleton).mirror)
 
 
 def side_of(name: str) -> str | None:

@@ -15,6 +15,7 @@ from numpy.typing import NDArray
 
 from mocapcli.core.kinematics import world_positions
 from mocapcli.core.motion import Motion
+from mocapcli.core.rig import Rig
 from mocapcli.errors import MotionError
 
 __all__ = ["UNITS", "Units", "guess_up_axis", "body_height", "guess_units", "resolve_units",
@@ -70,10 +71,9 @@ def up_vector(up: str) -> NDArray[np.float64]:
 def body_joints(skeleton) -> NDArray[np.intp]:
     """Joints that are points on the body: not End Sites, and not a root that only
     carries the rest of the tree (a "reference" joint such as Bandai's ``joint_Root``
-    or CC3's ``RL_BoneRoot``, which may stay at the world origin while the body walks)."""
-    keep = ~np.asarray(skeleton.end_sites).copy()
-    keep[:skeleton.body_root] = False
-    return np.flatnonzero(keep) if keep.any() else np.arange(skeleton.n_joints)
+    or CC3's ``RL_BoneRoot``, which may stay at the world origin while the body walks);
+    the skeleton's :attr:`Rig.body <mocapcli.core.rig.Rig.body>`."""
+    return np.asarray(Rig.from_skeleton(skeleton).body, dtype=np.intp)
 
 
 def _extents(motion: Motion) -> NDArray[np.float64]:

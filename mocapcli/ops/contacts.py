@@ -25,9 +25,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from mocapcli.core.kinematics import limb_chains, world_positions
+from mocapcli.core.kinematics import world_positions
 from mocapcli.core.motion import Motion
-from mocapcli.core.naming import mirror_pairs, side_of
+from mocapcli.core.rig import Rig
 from mocapcli.core.skeleton import Skeleton
 from mocapcli.core.units import Units, resolve_units
 from mocapcli.errors import MotionError
@@ -143,29 +143,15 @@ class Contacts:
         }
 
 
-def _toe_of(skeleton: Skeleton, foot: int) -> int | None:
-    """The toe point of a foot: its uppermost toe joint, else its End Site, else None."""
-    toes = [t for t in limb_chains(skeleton).toes if foot in skeleton.chain(t)]
-    helper = ("share", "twist", "roll", "nub")
-    toes = [t for t in toes if not any(h in skeleton.names[t].lower() for h in helper)]
-    if toes:
-        # The uppermost toe joint with a real bone from the foot.
-        toes.sort(key=lambda t: (len(skeleton.chain(t)), -skeleton.bone_lengths[t]))
-        return toes[0]
-    kids = [k for k in skeleton.children[foot]
-            if skeleton.end_sites[k] and skeleton.bone_lengths[k] > 0]
-    return kids[0] if kids else None
-
-
 def contact_points(skeleton: Skeleton) -> tuple[ContactPoint, ...]:
-    """Heel (the ankle joint) and toe of every foot found by name, in joint order."""
+    """Heel (the ankle joint) and toe of every foot of the skeleton's rig
+    (:attr:`Rig.feet <mocapcli.core.rig.Rig.feet>`: feet found by name, toe joint or
+    End Site), in joint order."""
     pts = []
-    for foot in limb_chains(skeleton).feet:
-        side = side_of(skeleton.names[foot])
-        pts.append(ContactPoint(foot, skeleton.names[foot], side, "heel"))
-        toe = _toe_of(skeleton, foot)
-        if toe is not None:
-            pts.append(ContactPoint(toe, skeleton.names[toe], side, "toe"))
+    for foot in Rig.from_skeleton(skeleton).feet:
+        pts.append(ContactPoint(foot.ankle, skeleton.names[foot.ankle], foot.side, "heel"))
+        if foot.toe is not None:
+            pts.append(ContactPoint(foot.toe, skeleton.names[foot.toe], foot.side, "toe"))
     return tuple(sorted(pts, key=lambda p: p.joint))
 
 
@@ -179,10 +165,11 @@ def _resolve_points(skeleton: Skeleton, joints) -> tuple[ContactPoint, ...]:
     if not len(joints):
         raise MotionError("no contact joints given")
     auto = {p.joint: p for p in contact_points(skeleton)}
+    sides = Rig.from_skeleton(skeleton).sides
     out = []
     for name in joints:
         j = skeleton.joint_index(name)
-        out.append(auto.get(j, ContactPoint(j, skeleton.names[j], side_of(skeleton.names[j]),
+        out.append(auto.get(j, ContactPoint(j, skeleton.names[j], sides[j],
                                             "toe" if "toe" in skeleton.names[j].lower()
                                             else "heel")))
     return tuple(sorted({p.joint: p for p in out}.values(), key=lambda p: p.joint))
@@ -201,7 +188,7 @@ def planted_heights(pos: NDArray, points, skeleton: Skeleton, units: Units,
     h = pos[..., units.up_index]
     g = float(np.min(np.percentile(h, 2, axis=0))) if ground is None else float(ground)
     level = np.percentile(h, 5, axis=0) - g
-    pairs = mirror_pairs(skeleton)
+    pairs = Rig.from_skeleton(skeleton).mirror
     cap = units.from_metres(0.03)
     for k, p in enumerate(points):
         other = pairs[p.joint]
@@ -351,7 +338,7 @@ def detect(motion: Motion, *, joints=None, units: str | float = "auto", up: str 
             c = seg.mean(axis=0)
             drift = float(np.max(np.linalg.norm(seg - c, axis=-1)))
             phases.append(ContactPhase(p.name, p.role, p.side, a, stop - 1,
-                                       tuple(float(x) for x in c), drift))
+                                       (float(c[0]), float(c[1]), float(c[2])), drift))
     phases.sort(key=lambda ph: (ph.start, ph.joint))
     params = {"height_m": float(height), "speed_m_s": float(speed),
               "hysteresis": float(hysteresis), "min_duration_s": float(min_duration),
@@ -374,13 +361,13 @@ def skating(motion: Motion, mask: NDArray[np.bool_], joints, units: Units) -> di
     v = units.to_metres(np.linalg.norm(d, axis=-1)) / motion.frame_time      # (T-1, K)
     both = mask[1:] & mask[:-1]
     per = {}
-    allv = []
+    speeds = []
     for k, j in enumerate(idx):
         s = v[both[:, k], k]
-        allv.append(s)
+        speeds.append(s)
         per[sk.names[j]] = {"median": float(np.median(s)) if s.size else 0.0,
                             "max": float(s.max()) if s.size else 0.0}
-    allv = np.concatenate(allv) if allv else np.zeros(0)
+    allv = np.concatenate(speeds) if speeds else np.zeros(0)
     return {"median": float(np.median(allv)) if allv.size else 0.0,
             "max": float(allv.max()) if allv.size else 0.0, "per_joint": per}
 

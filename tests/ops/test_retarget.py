@@ -9,11 +9,11 @@ from conftest import SAMPLES, real_file
 from mocapcli.core import quat
 from mocapcli.core.kinematics import world_positions
 from mocapcli.core.motion import Motion
+from mocapcli.core.rig import RIGS, Rig
 from mocapcli.errors import MotionError
 from mocapcli.io.bvh import read_bvh
 from mocapcli.ops import retarget as rt
 from mocapcli.ops.retarget.stance import offset_to
-from mocapcli.ops.rigmaps import RIGS, find_roles
 from mocapcli.ops.timing import resample
 
 #: The issue's no-op promise (radians).
@@ -112,14 +112,14 @@ def test_same_skeleton_from_the_samples_is_an_exact_no_op():
 ])
 def test_built_in_rigs_are_recognised_and_agree_with_the_structure(real_data, rel, rig, expect):
     sk = read_bvh(real_file(real_data, rel)).skeleton
-    roles = find_roles(sk)
-    assert roles.rig == rig
+    found = Rig.from_skeleton(sk)
+    assert found.family == rig
     for role, name in expect.items():
-        assert sk.names[roles.joints[role]] == name
+        assert sk.names[found.roles[role]] == name
     # The structural heuristic finds the same limbs without the table.
-    heur = find_roles(sk, "heuristic")
-    for role, j in roles.joints.items():
-        assert heur.joints.get(role) == j, role
+    heur = Rig.from_skeleton(sk, "heuristic")
+    for role, j in found.roles.items():
+        assert heur.roles.get(role) == j, role
     assert rig in RIGS
 
 
@@ -157,9 +157,9 @@ def test_stance_puts_bones_in_the_canonical_directions(real_data):
                 "20tab-bvh-python/test_mocapbank.bvh", "iclone-cmu-mocap/002_01.bvh"):
         m = read_bvh(real_file(real_data, rel))
         sk = m.skeleton
-        roles = find_roles(sk)
-        W = rt.stance(sk, roles, "y", foot_pitch=0.3, first_frame=m.rotations[0])
-        r = roles.joints
+        rig = Rig.from_skeleton(sk)
+        W = rt.stance(sk, rig, "y", foot_pitch=0.3, first_frame=m.rotations[0])
+        r = rig.roles
 
         def bone(j, c, W=W, sk=sk):
             return quat.mul_vec(W[j], offset_to(sk, j, c))
@@ -219,12 +219,12 @@ def test_bone_orientations_follow_the_source_in_world_space(real_data):
     res = rt.retarget(src, tgt, contacts=False)
     s2 = resample(src, 1.0 / tgt.frame_time)
     ps, pt = world_positions(s2), world_positions(res.motion)
-    sr, tr = find_roles(s2.skeleton), find_roles(tgt.skeleton)
+    sr, tr = Rig.from_skeleton(s2.skeleton), Rig.from_skeleton(tgt.skeleton)
     for S in ("Left", "Right"):
         for a, b in (("UpperLeg", "LowerLeg"), ("LowerLeg", "Foot"), ("UpperArm", "LowerArm"),
                      ("LowerArm", "Hand")):
-            vs = ps[:, sr.joints[S + b]] - ps[:, sr.joints[S + a]]
-            vt = pt[:, tr.joints[S + b]] - pt[:, tr.joints[S + a]]
+            vs = ps[:, sr.roles[S + b]] - ps[:, sr.roles[S + a]]
+            vt = pt[:, tr.roles[S + b]] - pt[:, tr.roles[S + a]]
             cos = np.sum(vs * vt, axis=1) / np.linalg.norm(vs, axis=1) / np.linalg.norm(vt, axis=1)
             assert cos.min() > 1 - 1e-9, (S, a)
 

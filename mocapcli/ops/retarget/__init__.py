@@ -3,9 +3,10 @@
 Pipeline
 --------
 1. **Timing.** The source is resampled (slerp) to the target's frame time.
-2. **Correspondence** (:mod:`.correspondence`). Joints are matched through humanoid
-   roles (:mod:`mocapcli.ops.rigmaps`: built-in tables for the common rigs, structural
-   heuristics otherwise), or through a user map ``{source joint: target joint}``.
+2. **Correspondence** (:mod:`.correspondence`). Joints are matched through the humanoid
+   roles of each skeleton's rig (:class:`mocapcli.core.rig.Rig`: built-in tables for
+   the common rigs, structural heuristics otherwise), or through a user map
+   ``{source joint: target joint}``.
 3. **Rest-pose correction** (:mod:`.stance`). Both skeletons are posed in the same
    canonical stance (T-pose facing forward: spine, neck and head up, arms straight out
    to the sides, legs straight down, feet forward at the rig's own flat-foot pitch,
@@ -46,6 +47,7 @@ from collections.abc import Callable, Mapping
 import numpy as np
 
 from mocapcli.core.motion import Motion
+from mocapcli.core.rig import humanoid_rig
 from mocapcli.core.skeleton import Skeleton
 from mocapcli.core.units import resolve_units
 from mocapcli.errors import MotionError
@@ -69,7 +71,6 @@ from mocapcli.ops.retarget.report import (
 )
 from mocapcli.ops.retarget.root import place_root
 from mocapcli.ops.retarget.stance import stance, transfer
-from mocapcli.ops.rigmaps import find_roles
 from mocapcli.ops.timing import resample
 
 __all__ = ["JointMap", "RetargetResult", "joint_map", "stance", "retarget", "parse_pins",
@@ -134,16 +135,16 @@ def retarget(motion: Motion, to: Motion | Skeleton | None = None, *,
         raise MotionError("joint_map must be a mapping {source joint: target joint}")
     jm = retarget_map(src.skeleton, target.skeleton,
                       joint_map if joint_map is not None else match, target.same_rig)
-    # Roles (needed for stances and the root).
-    s_roles = jm.source_roles or find_roles(src.skeleton)
-    t_roles = jm.target_roles or find_roles(target.skeleton)
-    pose = transfer(src, target, jm, s_roles, t_roles, src_units)
-    placed = place_root(src, pose, target, jm, s_roles, t_roles)
+    # The rigs (needed for stances and the root).
+    s_rig = jm.source_rig or humanoid_rig(src.skeleton)
+    t_rig = jm.target_rig or humanoid_rig(target.skeleton)
+    pose = transfer(src, target, jm, s_rig, t_rig, src_units)
+    placed = place_root(src, pose, target, jm, s_rig, t_rig)
     report = base_report(motion, src, target, jm, pose, placed, src_units)
     pin_list = parse_pins(pins, src.n_frames)
     if not contacts and not pin_list:
         return unsolved(placed.motion, report, {"used": False})
-    held = hold(src, placed, target, jm, s_roles, t_roles, src_units, pose.up_rotation,
+    held = hold(src, placed, target, jm, s_rig, t_rig, src_units, pose.up_rotation,
                 pin_list, contacts=contacts, height=height, speed=speed,
                 min_duration=min_duration, blend=blend)
     if not held.effectors:

@@ -1,10 +1,11 @@
 """Which source joint drives which target joint.
 
-Joints are matched through humanoid roles (:mod:`mocapcli.ops.rigmaps`: built-in
-tables for the common rigs, structural heuristics otherwise), the spine and neck
-joints between them by their fractional position along the chain (so a 2-joint spine
-maps onto a 4-joint one), and the remaining joints by identical names (namespace
-prefixes stripped). A user map ``{source joint: target joint}`` replaces all of that.
+Joints are matched through the humanoid roles of each skeleton's rig
+(:class:`mocapcli.core.rig.Rig`: built-in tables for the common rigs, structural
+heuristics otherwise), the spine and neck joints between them by their fractional
+position along the chain (so a 2-joint spine maps onto a 4-joint one), and the
+remaining joints by identical names (namespace prefixes stripped). A user map
+``{source joint: target joint}`` replaces all of that.
 """
 
 from __future__ import annotations
@@ -12,9 +13,9 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
+from mocapcli.core.rig import Rig, humanoid_rig, strip_prefix
 from mocapcli.core.skeleton import Skeleton
 from mocapcli.errors import MotionError
-from mocapcli.ops.rigmaps import Roles, find_roles, strip_prefix
 
 __all__ = ["JointMap", "joint_map", "retarget_map", "complete"]
 
@@ -31,8 +32,8 @@ class JointMap:
     """
 
     pairs: tuple[tuple[int, int], ...]
-    source_roles: Roles | None
-    target_roles: Roles | None
+    source_rig: Rig | None
+    target_rig: Rig | None
     unmapped_source: tuple[str, ...]
     unmapped_target: tuple[str, ...]
     rigs: tuple[str, str]
@@ -98,25 +99,25 @@ def joint_map(source: Skeleton, target: Skeleton,
                                   f"{seen_t[t]!r} and {s_name!r}")
             seen_t[t] = s_name
             pairs.append((s, t))
-        src_roles = _try_roles(source, "auto")
-        tgt_roles = _try_roles(target, "auto")
-        return _finish(source, target, pairs, src_roles, tgt_roles, ("user map", "user map"))
+        src_rig = _try_rig(source, "auto")
+        tgt_rig = _try_rig(target, "auto")
+        return _finish(source, target, pairs, src_rig, tgt_rig, ("user map", "user map"))
     mode = str(mapping)
     if mode not in ("auto", "heuristic", "names"):
         raise MotionError(f"joint map must be auto, heuristic, names or a mapping, got {mode!r}")
     pairs = []
-    src_roles = tgt_roles = None
+    src_rig = tgt_rig = None
     if mode != "names":
-        rig = "auto" if mode == "auto" else "heuristic"
-        src_roles, tgt_roles = find_roles(source, rig), find_roles(target, rig)
-        sr, tr = src_roles.all_roles(), tgt_roles.all_roles()
+        family = "auto" if mode == "auto" else "heuristic"
+        src_rig, tgt_rig = humanoid_rig(source, family), humanoid_rig(target, family)
+        sr, tr = src_rig.all_roles(), tgt_rig.all_roles()
         for role, s in sr.items():
             if role in tr:
                 pairs.append((s, tr[role]))
-        pairs += _match_fractions(src_roles.spine, src_roles.spine_fraction,
-                                  tgt_roles.spine, tgt_roles.spine_fraction)
-        pairs += _match_fractions(src_roles.neck, src_roles.neck_fraction,
-                                  tgt_roles.neck, tgt_roles.neck_fraction)
+        pairs += _match_fractions(src_rig.spine, src_rig.spine_fraction,
+                                  tgt_rig.spine, tgt_rig.spine_fraction)
+        pairs += _match_fractions(src_rig.neck, src_rig.neck_fraction,
+                                  tgt_rig.neck, tgt_rig.neck_fraction)
     used_s = {s for s, _ in pairs}
     used_t = {t for _, t in pairs}
     tindex: dict[str, int] = {}
@@ -130,18 +131,18 @@ def joint_map(source: Skeleton, target: Skeleton,
             pairs.append((s, same_name))
             used_s.add(s)
             used_t.add(same_name)
-    rigs = (src_roles.rig if src_roles else "names", tgt_roles.rig if tgt_roles else "names")
-    return _finish(source, target, pairs, src_roles, tgt_roles, rigs)
+    rigs = (src_rig.family if src_rig else "names", tgt_rig.family if tgt_rig else "names")
+    return _finish(source, target, pairs, src_rig, tgt_rig, rigs)
 
 
-def _try_roles(sk: Skeleton, rig: str) -> Roles | None:
+def _try_rig(sk: Skeleton, family: str) -> Rig | None:
     try:
-        return find_roles(sk, rig)
+        return humanoid_rig(sk, family)
     except MotionError:
         return None
 
 
-def _finish(source, target, pairs, src_roles, tgt_roles, rigs) -> JointMap:
+def _finish(source, target, pairs, src_rig, tgt_rig, rigs) -> JointMap:
     # Drop pairs whose target is driven twice (keep the first) and End Sites.
     seen, clean = set(), []
     for s, t in pairs:
@@ -152,7 +153,7 @@ def _finish(source, target, pairs, src_roles, tgt_roles, rigs) -> JointMap:
     clean.sort(key=lambda p: p[1])
     used_s = {s for s, _ in clean}
     used_t = {t for _, t in clean}
-    return JointMap(tuple(clean), src_roles, tgt_roles,
+    return JointMap(tuple(clean), src_rig, tgt_rig,
                     tuple(source.names[j] for j in _real(source) if j not in used_s),
                     tuple(target.names[j] for j in _real(target) if j not in used_t), rigs)
 
@@ -164,9 +165,9 @@ def retarget_map(src: Skeleton, tgt: Skeleton, mapping, same_rig: bool) -> Joint
     if same_rig and isinstance(mapping, str) and mapping == "auto":
         # Same joints: map by name (the roles are still needed for the stance).
         pairs = [(j, j) for j in _real(src)]
-        roles = find_roles(src)
-        troles = find_roles(tgt)
-        return _finish(src, tgt, pairs, roles, troles, (roles.rig, troles.rig))
+        s_rig = humanoid_rig(src)
+        t_rig = humanoid_rig(tgt)
+        return _finish(src, tgt, pairs, s_rig, t_rig, (s_rig.family, t_rig.family))
     return joint_map(src, tgt, mapping)
 
 

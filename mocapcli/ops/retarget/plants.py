@@ -27,6 +27,7 @@ from numpy.typing import NDArray
 from mocapcli.core import quat
 from mocapcli.core.kinematics import forward, world_transforms
 from mocapcli.core.motion import Motion
+from mocapcli.core.rig import Rig
 from mocapcli.core.skeleton import Skeleton
 from mocapcli.core.units import Units
 from mocapcli.errors import MotionError
@@ -44,7 +45,6 @@ from mocapcli.ops.contacts import (
 from mocapcli.ops.retarget.correspondence import JointMap
 from mocapcli.ops.retarget.options import Target
 from mocapcli.ops.retarget.root import Placed, place
-from mocapcli.ops.rigmaps import Roles
 
 __all__ = ["DEFAULT_BLEND", "Held", "hold", "solve"]
 
@@ -80,8 +80,8 @@ class Held:
     pairs: tuple[tuple[ContactPoint, ContactPoint], ...] = field(default=())
 
 
-def hold(src: Motion, placed: Placed, target: Target, jm: JointMap, s_roles: Roles,
-         t_roles: Roles, src_units: Units, up_rotation: Array,
+def hold(src: Motion, placed: Placed, target: Target, jm: JointMap, s_rig: Rig,
+         t_rig: Rig, src_units: Units, up_rotation: Array,
          pins: list[tuple[str, int, int]], *, contacts: bool, height: float, speed: float,
          min_duration: float, blend: float) -> Held:
     """The plants (detected on ``src`` when ``contacts``) and ``pins`` to hold on the
@@ -101,7 +101,7 @@ def hold(src: Motion, placed: Placed, target: Target, jm: JointMap, s_roles: Rol
         src_c = detect(src, units=src_units.metres_per_unit, up=src_units.up, height=height,
                        speed=speed, min_duration=min_duration, hysteresis=DEFAULT_HYSTERESIS,
                        min_gap=DEFAULT_MIN_GAP)
-        pairs = _contact_pairs(src_c.points, src.skeleton, tgt_sk, jm, s_roles, t_roles)
+        pairs = _contact_pairs(src_c.points, src.skeleton, tgt_sk, jm, s_rig, t_rig)
         pre, levels = _ground_align(pre, src_c, pairs, target.motion, target.units,
                                     placed.scale, t_hips, placed.translate, up_rotation)
         pre_pos = world_transforms(pre)[1]
@@ -125,7 +125,7 @@ def hold(src: Motion, placed: Placed, target: Target, jm: JointMap, s_roles: Rol
                 path = path + (own[k2][0] - pre_pos[:, pairs[k2][1].joint])
             goal, weight = _blend_targets(path, plan, k, T, width)
             effectors.append(ik.Effector(tp.joint, goal, weight))
-            free.update(_leg_joints(tgt_sk, t_hips, tp.joint, t_roles))
+            free.update(_leg_joints(tgt_sk, t_hips, tp.joint, t_rig))
             contact_info["phases"] += len(ph)
         effectors = _rigid_feet(effectors, pairs, partner, pre_pos)
     if pins:
@@ -164,7 +164,7 @@ def _planted_level_abs(motion: Motion | None, pts, sk, units) -> Array | None:
     h = pos[:, [p.joint for p in pts], units.up_index]
     return np.percentile(h, 5, axis=0)
 
-def _contact_pairs(src_points, s_sk, t_sk, jm: JointMap, s_roles: Roles, t_roles: Roles,
+def _contact_pairs(src_points, s_sk, t_sk, jm: JointMap, s_rig: Rig, t_rig: Rig,
                    ) -> list[tuple[ContactPoint, ContactPoint]]:
     """Source contact points matched to the target's (heel to heel, toe to toe by side)."""
     t_points = contact_points(t_sk)
@@ -381,16 +381,16 @@ def _blend_targets(free_path: Array, plan, k: int, T: int, width: int
     return free_path + offset, _FREE_WEIGHT + (1 - _FREE_WEIGHT) * lam ** _WEIGHT_POWER
 
 
-def _leg_joints(sk: Skeleton, hips: int, joint: int, roles: Roles | None = None) -> list[int]:
+def _leg_joints(sk: Skeleton, hips: int, joint: int, rig: Rig | None = None) -> list[int]:
     """Joints with rotation channels that move ``joint``: the path from below the hips
     to its parent, starting at the upper leg for a foot point (hip helper bones such as
     CMU's ``LHipJoint`` stay as they are)."""
     chain = list(sk.chain(joint))
     if hips in chain:
         chain = chain[chain.index(hips) + 1:]
-    if roles is not None:
+    if rig is not None:
         for S in ("Left", "Right"):
-            up = roles.get(S + "UpperLeg")
+            up = rig.get(S + "UpperLeg")
             if up is not None and up in chain:
                 chain = chain[chain.index(up):]
     return [j for j in chain[:-1] if sk.rotation_order(j)]

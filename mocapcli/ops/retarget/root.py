@@ -15,12 +15,12 @@ from numpy.typing import NDArray
 from mocapcli.core import quat
 from mocapcli.core.kinematics import forward, world_positions
 from mocapcli.core.motion import Motion
+from mocapcli.core.rig import Rig
 from mocapcli.core.skeleton import Skeleton
 from mocapcli.errors import MotionError
 from mocapcli.ops.retarget.correspondence import JointMap, complete
 from mocapcli.ops.retarget.options import Target
 from mocapcli.ops.retarget.stance import Transfer
-from mocapcli.ops.rigmaps import Roles
 
 __all__ = ["Placed", "place_root", "place"]
 
@@ -42,18 +42,18 @@ class Placed:
     translate: int | None
 
 
-def place_root(src: Motion, pose: Transfer, target: Target, jm: JointMap, s_roles: Roles,
-               t_roles: Roles) -> Placed:
+def place_root(src: Motion, pose: Transfer, target: Target, jm: JointMap, s_rig: Rig,
+               t_rig: Rig) -> Placed:
     """Target translations: its rest offsets, and the root path scaled from the source's."""
     tgt_sk, tgt_motion = target.skeleton, target.motion
     T, Jt = src.n_frames, tgt_sk.n_joints
     loc = pose.rotations
     trans = np.broadcast_to(tgt_sk.offsets, (T, Jt, 3)).copy()
     if tgt_motion is not None and tgt_motion.n_frames:
-        for j in set(t_roles.above_hips):
+        for j in set(t_rig.above_hips):
             trans[:, j] = tgt_motion.translations[0, j]
-    s_hips, t_hips = s_roles.joints["Hips"], t_roles.joints["Hips"]
-    scale = _leg_length(tgt_sk, t_roles) / _leg_length(src.skeleton, s_roles)
+    s_hips, t_hips = s_rig.roles["Hips"], t_rig.roles["Hips"]
+    scale = _leg_length(tgt_sk, t_rig) / _leg_length(src.skeleton, s_rig)
     hips_path = scale * quat.mul_vec(pose.up_rotation, world_positions(src)[:, s_hips])
     tj = _translate_joint(tgt_sk, t_hips)
     trans = place(tgt_sk, loc, trans, tj, t_hips, hips_path)
@@ -64,10 +64,10 @@ def place_root(src: Motion, pose: Transfer, target: Target, jm: JointMap, s_role
     return Placed(Motion(tgt_sk, loc, trans, target.frame_time), scale, t_hips, tj)
 
 
-def _leg_length(sk: Skeleton, roles: Roles) -> float:
+def _leg_length(sk: Skeleton, rig: Rig) -> float:
     out = []
     for S in ("Left", "Right"):
-        up, foot = roles.get(S + "UpperLeg"), roles.get(S + "Foot")
+        up, foot = rig.get(S + "UpperLeg"), rig.get(S + "Foot")
         if up is None or foot is None or up not in sk.chain(foot):
             continue
         out.append(sum(sk.bone_lengths[j] for j in sk.chain(foot, to=up)[1:]))

@@ -23,12 +23,12 @@ from numpy.typing import NDArray
 from mocapcli.core import quat
 from mocapcli.core.kinematics import forward, world_transforms
 from mocapcli.core.motion import Motion
+from mocapcli.core.rig import Rig
 from mocapcli.core.skeleton import Skeleton
 from mocapcli.core.units import UP_AXES, Units
 from mocapcli.ops.contacts import contact_points, planted_heights
 from mocapcli.ops.retarget.correspondence import JointMap, complete
 from mocapcli.ops.retarget.options import Target
-from mocapcli.ops.rigmaps import Roles
 
 __all__ = ["Transfer", "stance", "transfer", "offset_to", "foot_pitch"]
 
@@ -82,7 +82,7 @@ def _longest_child(sk: Skeleton, j: int) -> int | None:
     return max(kids, key=lambda k: (len(sk.descendants(k)), sk.bone_lengths[k]))
 
 
-def foot_pitch(motion: Motion | None, sk: Skeleton, roles: Roles, units: Units) -> float:
+def foot_pitch(motion: Motion | None, sk: Skeleton, rig: Rig, units: Units) -> float:
     """Flat-foot pitch of a rig (radians, toe below heel): the median pitch of the
     heel-to-toe line on frames where both are low, else the rest pose's (if upright),
     else a default."""
@@ -107,8 +107,8 @@ def foot_pitch(motion: Motion | None, sk: Skeleton, roles: Roles, units: Units) 
         return float(np.median(np.concatenate(pitches)))
     # Rest pose: meaningful when the legs hang down in it.
     for S in ("Left", "Right"):
-        foot, upper = roles.get(S + "Foot"), roles.get(S + "UpperLeg")
-        toe = roles.get(S + "Toes")
+        foot, upper = rig.get(S + "Foot"), rig.get(S + "UpperLeg")
+        toe = rig.get(S + "Toes")
         if foot is None or upper is None:
             continue
         if toe is None:
@@ -125,7 +125,7 @@ def foot_pitch(motion: Motion | None, sk: Skeleton, roles: Roles, units: Units) 
     return float(_DEFAULT_FOOT_PITCH)
 
 
-def stance(sk: Skeleton, roles: Roles, up: str, *, foot_pitch: float,
+def stance(sk: Skeleton, rig: Rig, up: str, *, foot_pitch: float,
            first_frame: NDArray | None = None) -> Array:
     """World rotations ``(J, 4)`` of the skeleton in the canonical stance.
 
@@ -138,7 +138,7 @@ def stance(sk: Skeleton, roles: Roles, up: str, *, foot_pitch: float,
     J = sk.n_joints
     W = np.empty((J, 4))
     local0 = quat.identity((J,)) if first_frame is None else np.asarray(first_frame)
-    r = roles.joints
+    r = rig.roles
     side_dir = {"Left": L, "Right": -L}
     rules: dict[int, list[tuple[int, Array]]] = {}
 
@@ -147,15 +147,15 @@ def stance(sk: Skeleton, roles: Roles, up: str, *, foot_pitch: float,
             rules[j] = [(c, d) for c, d in targets if c is not None]
 
     hips = r["Hips"]
-    first_spine = (roles.spine[0] if roles.spine else r.get("Chest"))
+    first_spine = (rig.spine[0] if rig.spine else r.get("Chest"))
     rule(hips, (r.get("LeftUpperLeg"), None), (first_spine, U))
-    chain = list(roles.spine) + ([r["Chest"]] if "Chest" in r else [])
-    nxt = chain[1:] + [roles.neck[0] if roles.neck else r.get("Head")]
+    chain = list(rig.spine) + ([r["Chest"]] if "Chest" in r else [])
+    nxt = chain[1:] + [rig.neck[0] if rig.neck else r.get("Head")]
     for j, n in zip(chain[:-1], nxt[:-1]):
         rule(j, (n, U))
     if "Chest" in r:
         rule(r["Chest"], (r.get("LeftUpperArm"), None), (nxt[-1], U))
-    neck_chain = list(roles.neck)
+    neck_chain = list(rig.neck)
     for j, n in zip(neck_chain, neck_chain[1:] + [r.get("Head")]):
         rule(j, (n, U))
     if "Head" in r:
@@ -168,10 +168,10 @@ def stance(sk: Skeleton, roles: Roles, up: str, *, foot_pitch: float,
         rule(r.get(S + "LowerArm"), (r.get(S + "Hand"), D))
         hand = r.get(S + "Hand")
         if hand is not None:
-            mid = roles.fingers.get(S + "Middle1") or roles.fingers.get(S + "Index1") \
+            mid = rig.fingers.get(S + "Middle1") or rig.fingers.get(S + "Index1") \
                 or _longest_child(sk, hand)
-            rule(hand, (mid, D), (roles.fingers.get(S + "Thumb1"), F))
-            for name, j in roles.fingers.items():
+            rule(hand, (mid, D), (rig.fingers.get(S + "Thumb1"), F))
+            for name, j in rig.fingers.items():
                 if name.startswith(S) and "Thumb" not in name:
                     rule(j, (_longest_child(sk, j), D))
         rule(r.get(S + "UpperLeg"), (r.get(S + "LowerLeg"), -U))
@@ -186,7 +186,7 @@ def stance(sk: Skeleton, roles: Roles, up: str, *, foot_pitch: float,
                 rule(r[S + "Toes"], (_longest_child(sk, r[S + "Toes"]), F))
     for j in range(J):
         p = sk.parents[j]
-        base = local0[j] if (j in roles.above_hips or p < 0) and j not in rules else \
+        base = local0[j] if (j in rig.above_hips or p < 0) and j not in rules else \
             quat.identity()
         W0 = quat.mul(W[p], base) if p >= 0 else base
         spec = rules.get(j)
@@ -198,7 +198,7 @@ def stance(sk: Skeleton, roles: Roles, up: str, *, foot_pitch: float,
                     continue
                 if d is None:
                     # The left-right line: from the right counterpart to the left joint.
-                    other = r.get(_mirror_role(roles, child))
+                    other = r.get(rig.mirror_role(child))
                     if other is None:
                         continue
                     v = quat.mul_vec(W0, offset_to(sk, j, child) - offset_to(sk, j, other))
@@ -211,16 +211,6 @@ def stance(sk: Skeleton, roles: Roles, up: str, *, foot_pitch: float,
         W[j] = quat.normalize(W0)
     return W
 
-
-def _mirror_role(roles: Roles, joint: int) -> str:
-    """Role name of the mirror of the role held by ``joint`` (Left <-> Right)."""
-    for name, j in roles.joints.items():
-        if j == joint:
-            if name.startswith("Left"):
-                return "Right" + name[4:]
-            if name.startswith("Right"):
-                return "Left" + name[5:]
-    return ""
 
 def _world_up_rotation(src_up: str, tgt_up: str) -> Array:
     """G: the rotation taking the source world's (up, forward) onto the target's."""
@@ -243,30 +233,30 @@ class Transfer:
     foot_pitch: tuple[float, float]
 
 
-def transfer(src: Motion, target: Target, jm: JointMap, s_roles: Roles, t_roles: Roles,
+def transfer(src: Motion, target: Target, jm: JointMap, s_rig: Rig, t_rig: Rig,
              src_units: Units) -> Transfer:
     """Target local rotations ``W_t = G W_s S^-1 G^-1 R`` of every frame of ``src``."""
     s_sk, tgt_sk, tgt_motion = src.skeleton, target.skeleton, target.motion
     G = _world_up_rotation(src_units.up, target.units.up)
     first = tgt_motion.rotations[0] if (tgt_motion is not None and tgt_motion.n_frames) \
         else None
-    s_pitch = foot_pitch(src, s_sk, s_roles, src_units)
+    s_pitch = foot_pitch(src, s_sk, s_rig, src_units)
     if target.same_rig:
         t_pitch = s_pitch
-        S = stance(s_sk, s_roles, src_units.up, foot_pitch=s_pitch, first_frame=first)
-        R = stance(tgt_sk, t_roles, target.units.up, foot_pitch=t_pitch, first_frame=first)
+        S = stance(s_sk, s_rig, src_units.up, foot_pitch=s_pitch, first_frame=first)
+        R = stance(tgt_sk, t_rig, target.units.up, foot_pitch=t_pitch, first_frame=first)
     else:
-        t_pitch = foot_pitch(tgt_motion, tgt_sk, t_roles, target.units)
-        S = stance(s_sk, s_roles, src_units.up, foot_pitch=s_pitch,
+        t_pitch = foot_pitch(tgt_motion, tgt_sk, t_rig, target.units)
+        S = stance(s_sk, s_rig, src_units.up, foot_pitch=s_pitch,
                    first_frame=src.rotations[0])
-        R = stance(tgt_sk, t_roles, target.units.up, foot_pitch=t_pitch, first_frame=first)
+        R = stance(tgt_sk, t_rig, target.units.up, foot_pitch=t_pitch, first_frame=first)
     T = src.n_frames
     sW = world_transforms(src)[0]
     Jt = tgt_sk.n_joints
     src_of = jm.target_of()
     tW = np.empty((T, Jt, 4))
     Gq = np.broadcast_to(G, (T, 4))
-    above = set(t_roles.above_hips)
+    above = set(t_rig.above_hips)
     for j in range(Jt):
         p = tgt_sk.parents[j]
         if j in src_of:

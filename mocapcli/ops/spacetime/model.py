@@ -28,13 +28,12 @@ from numpy.typing import NDArray
 from mocapcli.core.kinematics import (
     MassModel,
     centre_of_mass,
-    limb_chains,
     mass_model,
     segment_centres,
     world_positions,
 )
 from mocapcli.core.motion import Motion
-from mocapcli.core.naming import side_of
+from mocapcli.core.rig import Rig
 from mocapcli.core.skeleton import Skeleton
 from mocapcli.core.units import Units
 from mocapcli.errors import MotionError
@@ -217,32 +216,21 @@ class Character:
 # ---------------------------------------------------------------------------
 
 def find_feet(skeleton: Skeleton, units: Units) -> tuple[FootHandle, ...]:
-    """The feet (left first), each with its toe, knee and hip joints."""
-    limbs = limb_chains(skeleton)
+    """The feet (left first), each with its toe, knee and hip joints: the skeleton's
+    :attr:`Rig.feet <mocapcli.core.rig.Rig.feet>` (the toe's End Site is the tip when
+    it has length, else the toe itself)."""
     feet = []
-    for ankle in limbs.feet:
-        chain = skeleton.chain(ankle)
-        if len(chain) < 3:
-            raise MotionError(f"foot {skeleton.names[ankle]!r} has no knee and hip above it")
-        knee, hip = chain[-2], chain[-3]
-        toes = [t for t in limbs.toes if ankle in skeleton.chain(t)]
-        if toes:
-            toe = toes[0]
-        elif skeleton.children[ankle]:
-            # Without a toe joint the foot's first child (often its End Site) is the toe.
-            toe = max(skeleton.children[ankle],
-                      key=lambda c: (np.linalg.norm(skeleton.offsets[c]), -c))
-        else:
-            raise MotionError(f"foot {skeleton.names[ankle]!r} has no toe or End Site below it")
-        if np.linalg.norm(skeleton.offsets[toe]) == 0 and skeleton.children[toe]:
-            toe = skeleton.children[toe][0]
-        tips = [c for c in skeleton.children[toe] if skeleton.end_sites[c]
-                and np.linalg.norm(skeleton.offsets[c]) > 0]
-        tip = tips[0] if tips else toe
-        length = float(skeleton.bone_lengths[knee] + skeleton.bone_lengths[ankle])
-        name = skeleton.names[ankle]
-        feet.append(FootHandle(name, side_of(name) or "", ankle, toe, tip, knee, hip,
-                               length * units.metres_per_unit))
+    for foot in Rig.from_skeleton(skeleton).feet:
+        name = skeleton.names[foot.ankle]
+        if foot.knee is None or foot.hip is None:
+            raise MotionError(f"foot {name!r} has no knee and hip above it")
+        if foot.toe is None:
+            raise MotionError(f"foot {name!r} has no toe or End Site (of non-zero length) "
+                              "below it")
+        tip = foot.toe if foot.tip is None else foot.tip
+        length = float(skeleton.bone_lengths[foot.knee] + skeleton.bone_lengths[foot.ankle])
+        feet.append(FootHandle(name, foot.side or "", foot.ankle, foot.toe, tip, foot.knee,
+                               foot.hip, length * units.metres_per_unit))
     if len(feet) < 1:
         raise MotionError("no feet found by name (foot/ankle joints): the spacetime model "
                           "needs the feet as contact handles")
