@@ -20,7 +20,6 @@ __all__ = ["OPERATION_MODULES", "operation", "operations"]
 OPERATION_MODULES = {
     "trim": "mocapcli.ops.timing",
     "resample": "mocapcli.ops.timing",
-    "reverse": "mocapcli.ops.timing",
     "rotation-order": "mocapcli.ops.transform",
     "scale": "mocapcli.ops.transform",
     "mirror": "mocapcli.ops.transform",
