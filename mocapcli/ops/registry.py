@@ -20,6 +20,7 @@ __all__ = ["OPERATION_MODULES", "operation", "operations"]
 OPERATION_MODULES = {
     "trim": "mocapcli.ops.timing",
     "resample": "mocapcli.ops.timing",
+    "reverse": "mocapcli.ops.timing",
     "rotation-order": "mocapcli.ops.transform",
     "scale": "mocapcli.ops.transform",
     "mirror": "mocapcli.ops.transform",

@@ -1,4 +1,5 @@
-"""Time operations: trimming, resampling and evaluating a motion at arbitrary times."""
+"""Time operations: trimming, resampling, reversing and evaluating a motion at arbitrary
+times."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ from mocapcli.core.values import FrameRange
 from mocapcli.errors import MotionError
 from mocapcli.ops.params import Operation, Param, motion_param
 
-__all__ = ["trim", "resample", "sample", "concatenate", "OPERATIONS"]
+__all__ = ["trim", "resample", "reverse", "sample", "concatenate", "OPERATIONS"]
 
 
 def trim(motion: Motion, start: int = 0, end: int | None = None) -> Motion:
@@ -20,6 +21,19 @@ def trim(motion: Motion, start: int = 0, end: int | None = None) -> Motion:
     """
     s, e = FrameRange(int(start), None if end is None else int(end)).resolve(motion.n_frames)
     return motion.frames(slice(s, e))
+
+
+def reverse(motion: Motion) -> Motion:
+    """The clip played backwards: a time warp of slope -1, ``t' = T - t``.
+
+    The clip is sampled uniformly, so the warp lands on the stored frames and the
+    result is exact: frame ``i`` of the output is frame ``T - 1 - i`` of the input
+    (rotations, translations and the root path), with the same frame time.
+    """
+    if motion.n_frames == 0:
+        raise MotionError("cannot reverse a motion that has no frames")
+    return Motion(motion.skeleton, motion.rotations[::-1].copy(),
+                  motion.translations[::-1].copy(), motion.frame_time)
 
 
 def sample(motion: Motion, frame_positions: ArrayLike) -> tuple[NDArray, NDArray]:
@@ -96,4 +110,7 @@ OPERATIONS = (
         Param("fps", "float", help="new frame rate (frames per second)", minimum=1e-9)),
         "Resample to a new frame rate, slerping rotations (the `convert --fps` option).",
         example="mocapcli resample walk.bvh -o walk60.bvh --fps 60"),
+    Operation("reverse", reverse, (motion_param(),),
+              "Play a clip backwards: a time warp of slope -1, exact on the stored frames.",
+              example="mocapcli reverse walk.bvh -o walk_backwards.bvh"),
 )

@@ -182,3 +182,55 @@ def test_concatenate():
         timing.concatenate([m, other])
     with pytest.raises(MotionError, match="nothing to concatenate"):
         timing.concatenate([])
+
+
+# -------------------------------------------------------------------------- reverse
+
+def test_reverse_plays_the_frames_backwards_exactly():
+    m = random_motion(chain_skeleton(4), 40, np.random.default_rng(7))
+    back = timing.reverse(m)
+    assert back.frame_time == m.frame_time and back.n_frames == m.n_frames
+    assert_array_equal(back.rotations, m.rotations[::-1])
+    assert_array_equal(back.translations, m.translations[::-1])
+    # Twice is the identity, bit for bit.
+    again = timing.reverse(back)
+    assert_array_equal(again.rotations, m.rotations)
+    assert_array_equal(again.translations, m.translations)
+
+
+def test_reverse_is_a_time_warp_of_slope_minus_one(real_data):
+    # p'(t) = p(T - t), so world velocities are negated at the mirrored time.
+    m = read_cached(real_file(real_data, "pybvh/cmu_12_01_walk.bvh"))
+    p, q = world_positions(m), world_positions(timing.reverse(m))
+    assert_array_equal(q, p[::-1])
+    v = np.diff(p, axis=0) / m.frame_time
+    w = np.diff(q, axis=0) / m.frame_time
+    assert np.allclose(w, -v[::-1], rtol=0, atol=1e-9 * np.abs(v).max())
+
+
+def test_reverse_of_a_clip_without_frames_is_an_error():
+    m = random_motion(chain_skeleton(3), 5, np.random.default_rng(2))
+    with pytest.raises(MotionError, match="no frames"):
+        timing.reverse(m.frames(slice(0, 0)))
+
+
+def test_reverse_as_a_command_and_a_step(tmp_path):
+    from click.testing import CliRunner
+    from conftest import SAMPLES
+
+    from mocapcli.cli import main
+    from mocapcli.io.bvh import read_bvh
+
+    walk = SAMPLES / "walk.bvh"
+    out = tmp_path / "back.bvh"
+    r = CliRunner().invoke(main, ["reverse", str(walk), "-o", str(out), "--precision", "9"])
+    assert r.exit_code == 0, r.output
+    want = timing.reverse(read_bvh(walk))
+    got = read_bvh(out)
+    assert np.allclose(got.rotations, want.rotations, atol=1e-9)
+    spec = tmp_path / "spec.yaml"
+    spec.write_text(f"version: 1\ninputs: {{walk: {walk}}}\nsteps:\n"
+                    "  - {id: back, op: reverse}\noutputs:\n  back: {path: back.bvh, precision: 9}\n")
+    r = CliRunner().invoke(main, ["run", str(spec), "-C", str(tmp_path / "out")])
+    assert r.exit_code == 0, r.output
+    assert (tmp_path / "out" / "back.bvh").read_bytes() == out.read_bytes()
