@@ -47,21 +47,33 @@ def imported_modules(tree: ast.AST) -> list[tuple[str, int]]:
     return out
 
 
-def test_core_ops_io_and_samples_do_not_load_click_or_yaml():
+def _loaded_by(packages: tuple[str, ...], skip: tuple[str, ...] = ()) -> tuple[int, list[str]]:
+    """Import every module of ``packages`` (but ``skip``) in a fresh interpreter: how many
+    mocapcli modules loaded, and which of click and yaml came with them."""
     code = (
         "import importlib, pkgutil, sys\n"
-        "import mocapcli.core, mocapcli.io, mocapcli.ops, mocapcli.samples\n"
-        "for pkg in (mocapcli.core, mocapcli.io, mocapcli.ops, mocapcli.samples):\n"
+        f"pkgs = [importlib.import_module(p) for p in {list(packages)!r}]\n"
+        "for pkg in pkgs:\n"
         "    for info in pkgutil.walk_packages(pkg.__path__, pkg.__name__ + '.'):\n"
-        "        importlib.import_module(info.name)\n"
+        f"        if info.name not in {list(skip)!r}:\n"
+        "            importlib.import_module(info.name)\n"
         "loaded = sorted(m for m in sys.modules if m.startswith('mocapcli.'))\n"
         "bad = [m for m in ('click', 'yaml') if m in sys.modules]\n"
         "print(len(loaded), ' '.join(bad))\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout.split()
-    assert int(out[0]) >= 15  # the modules really were imported
-    assert out[1:] == [], f"imported by core/io/ops/samples: {out[1:]}"
+    return int(out[0]), out[1:]
+
+
+def test_core_ops_io_and_samples_do_not_load_click_or_yaml():
+    # io is the text layer: its YAML reader (io.yamlfile) is the one module that uses yaml.
+    count, bad = _loaded_by(("mocapcli.core", "mocapcli.io", "mocapcli.ops", "mocapcli.samples"),
+                            skip=("mocapcli.io.yamlfile",))
+    assert count >= 15  # the modules really were imported
+    assert bad == [], f"imported by core/io/ops/samples: {bad}"
+    _, bad = _loaded_by(("mocapcli.io",))
+    assert bad == ["yaml"], f"io.yamlfile reads YAML with PyYAML, and io loads nothing else: {bad}"
 
 
 # samples too: the clips must be the same bytes on every machine.
