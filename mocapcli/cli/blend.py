@@ -50,6 +50,7 @@ def blend(output, as_json, fmt, precision, nonroot_positions, **params):
     inputs = params["motions"]
     kwargs = collect_kwargs(BLEND, params, nonroot_positions=nonroot_positions, min_frames=0)
     result = run_operation(BLEND, {**kwargs, "names": list(inputs)})
+    assert result.motion is not None, "BLEND produces a motion"
     save_motion(result.motion, output, fmt=fmt, precision=precision,
                 nonroot_positions=nonroot_positions)
     report = result.report

@@ -40,6 +40,7 @@ def convert(output, positions, fmt, precision, nonroot_positions, **params):
     """
     kwargs = collect_kwargs(CONVERT, params, nonroot_positions=nonroot_positions, min_frames=0)
     result = run_operation(CONVERT, kwargs)
+    assert result.motion is not None, "CONVERT produces a motion"
     save_motion(result.motion, output, fmt=fmt, precision=precision,
                 nonroot_positions=nonroot_positions, positions=positions)
 

@@ -105,11 +105,11 @@ def fourier_style(a, b, output, analyze, as_json, fmt, precision, nonroot_positi
                                    "(drop B, -o and --transfer)")
         motion = load_motion(a, nonroot_positions, min_frames=2)
         kw = collect_kwargs(FOURIER, params, skip=("a", "b", "transfer"))
-        result = fourier.analyze(motion, period=kw["period_a"] or kw["period"],
-                                 min_period=kw["min_period"], cycles=kw["cycles"],
-                                 harmonics=kw["harmonics"], units=kw["units"], up=kw["up"],
-                                 label=a)
-        report = result.report()
+        analysis = fourier.analyze(motion, period=kw["period_a"] or kw["period"],
+                                   min_period=kw["min_period"], cycles=kw["cycles"],
+                                   harmonics=kw["harmonics"], units=kw["units"], up=kw["up"],
+                                   label=a)
+        report = analysis.report()
         if as_json:
             echo_json({"file": a, **report})
         else:
@@ -126,6 +126,7 @@ def fourier_style(a, b, output, analyze, as_json, fmt, precision, nonroot_positi
     kwargs["a"], kwargs["b"] = (load_motion(p, nonroot_positions, min_frames=2) for p in (a, b))
     result = run_operation(FOURIER, kwargs)
     transfer = params["transfer"]
+    assert result.motion is not None, "FOURIER produces a motion"
     save_motion(result.motion, output, fmt=fmt, precision=precision,
                 nonroot_positions=nonroot_positions)
     rep = result.report

@@ -96,8 +96,8 @@ def diff(ctx, a, b, tol_deg, tol_pos, as_json, nonroot_positions):
     else:
         for p in result.problems:
             click.echo(f"difference: {p}")
-        if result.joints:
-            wr, wp = result.worst()
+        wr, wp = result.worst()
+        if wr is not None and wp is not None:  # (None, None) when no joint matched
             click.echo(f"max rotation difference: {wr.max_rotation_deg:.6g} deg "
                        f"({wr.name}, frame {wr.rotation_frame}); tolerance {tol_deg:g}")
             click.echo(f"max position difference: {wp.max_position:.6g} units "

@@ -58,6 +58,7 @@ def retarget_ik(extra, output, as_json, fmt, precision, nonroot_positions, **par
     kwargs = collect_kwargs(RETARGET, params, nonroot_positions=nonroot_positions)
     result = run_operation(RETARGET, kwargs)
     input, to = params["motion"], params["to"]
+    assert result.motion is not None, "RETARGET produces a motion"
     save_motion(result.motion, output, fmt=fmt, precision=precision,
                 nonroot_positions=nonroot_positions)
     rep = result.report

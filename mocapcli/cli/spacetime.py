@@ -19,13 +19,16 @@ from mocapcli.cli.common import (
 )
 from mocapcli.cli.options import collect_kwargs, operation_options, read_data_file, run_operation
 from mocapcli.core.units import UP_AXES
-from mocapcli.errors import CheckFailed, SpecError
+from mocapcli.errors import CheckFailed, MocapError, SpecError
 from mocapcli.io.files import write_text
 from mocapcli.io.yamlfile import line_of
 from mocapcli.ops.registry import operation
 from mocapcli.ops.spacetime import EditSpec, list_contacts, parse_edit
 
 SPACETIME = operation("spacetime-edit")
+#: The edit parameter, which the command takes as a file (--edit) rather than inline.
+_EDIT = SPACETIME.param("edit")
+assert _EDIT is not None, "spacetime-edit declares an edit parameter"
 
 
 def _read_edit(path: str | None) -> tuple[EditSpec, dict[str, int]]:
@@ -40,8 +43,9 @@ def _read_edit(path: str | None) -> tuple[EditSpec, dict[str, int]]:
         raise err.located(path, line_of(lines, err.key)) from None
 
 
-def _located(err: SpecError, path: str | None, lines: dict[str, int]) -> SpecError:
-    """An error the solver found in the edit, at the edit file's line of its key."""
+def _located(err: SpecError, path: str | None, lines: dict[str, int]) -> MocapError:
+    """An error the solver found in the edit, at the edit file's line of its key (still
+    a SpecError: ``located`` keeps the class, though it is declared to return MocapError)."""
     return err if path is None else err.located(path, line_of(lines, err.key))
 
 
@@ -111,7 +115,7 @@ def _print_summary(report: dict, seconds: float) -> None:
 @click.command("spacetime-edit")
 @operation_options(SPACETIME, skip=("edit",))
 @click.option("--edit", "edit_path", type=click.Path(dir_okay=False),
-              help=SPACETIME.param("edit").described().capitalize() + ".")
+              help=_EDIT.described().capitalize() + ".")
 @click.option("-o", "--output", "output", type=click.Path(dir_okay=False, allow_dash=True),
               help="Output file (.bvh, .npz, .csv or .json; '-' for stdout as BVH).")
 @click.option("--report", "report_path", type=click.Path(dir_okay=False, allow_dash=True),

@@ -52,6 +52,7 @@ def warp(output, as_json, fmt, precision, nonroot_positions, **params):
         raise click.UsageError("--ease and --hold exclude each other")
     kwargs = collect_kwargs(WARP, params, nonroot_positions=nonroot_positions)
     result = run_operation(WARP, kwargs)
+    assert result.motion is not None, "WARP produces a motion"
     save_motion(result.motion, output, fmt=fmt, precision=precision,
                 nonroot_positions=nonroot_positions)
     report = result.report

@@ -92,10 +92,13 @@ class Located:
         return self.value
 
 
+#: The loader the counting composer runs on, chosen at import time (so typed Any: a
+#: checker cannot pick between the two classes).
+_SafeBase: Any
 if getattr(yaml, "__with_libyaml__", False):
     from yaml.cyaml import CParser
 
-    class _SafeBase(Composer, CParser, SafeConstructor, Resolver):
+    class _LibyamlBase(Composer, CParser, SafeConstructor, Resolver):
         """libyaml's parser (C, fast) under PyYAML's Python composer, so the composing
         below, with its counting, still runs; the safe constructor for scalars only."""
 
@@ -104,13 +107,16 @@ if getattr(yaml, "__with_libyaml__", False):
             Composer.__init__(self)
             SafeConstructor.__init__(self)
             Resolver.__init__(self)
+
+    _SafeBase = _LibyamlBase
 else:  # pragma: no cover - PyYAML built without libyaml
     _SafeBase = yaml.SafeLoader
 
 
-class _Counting:
+class _Counting(Composer):
     """Composing that counts what it builds, so alias bombs stop early (a mixin over
-    PyYAML's composer)."""
+    PyYAML's composer: it comes first in a loader's bases, so its ``compose_node``
+    wraps the composer's)."""
 
     def _setup(self, source: str) -> None:
         self.source = source

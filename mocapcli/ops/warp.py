@@ -401,8 +401,9 @@ def _apply(motion: Motion, keys: list[_Key], ease: float, hold: bool,
             offset = quat.from_euler(np.radians(key.value), "XYZ")
             put(("rot", j), f, quat.to_rotvec(offset), key, explicit)
         elif key.kind == "position" or (key.kind == "world_position" and j == 0):
-            for c in np.flatnonzero(~np.isnan(key.value)):
-                put(("pos", j, int(c)), f, key.value[c] - tr_src[f, j, c], key, explicit)
+            for axis in np.flatnonzero(~np.isnan(key.value)):
+                put(("pos", j, int(axis)), f, key.value[axis] - tr_src[f, j, axis], key,
+                    explicit)
         else:
             world_by_frame.setdefault(f, []).append(key)
 
@@ -499,7 +500,7 @@ def _apply(motion: Motion, keys: list[_Key], ease: float, hold: bool,
                                      f"{', '.join(sk.names[c] for c in key.chain_joints)} "
                                      "(a longer chain may reach it)",
                                      "world_position")
-            owners = {}
+            owners: dict[int, _Key] = {}
             for key in group:
                 for c in key.chain_joints:
                     owners.setdefault(c, key)

@@ -408,10 +408,10 @@ class _Checker:
         last_motion = next(iter(inputs), None)
         for sid, step, entry, args in raw:
             where = f"step {sid!r} ({step.name})"
-            for key, value in args.items():
+            for key, given in args.items():
                 if step.param(key) is None:
                     known = [p.name for p in step.params]
-                    raise self.error(value, f"{where}: unknown parameter {key!r}"
+                    raise self.error(given, f"{where}: unknown parameter {key!r}"
                                      f"{_suggest(key, known)}; parameters: {', '.join(known)}",
                                      key=True)
             params = []
@@ -473,8 +473,8 @@ class _Checker:
         if kind in ("floats", "ints", "strs"):
             if not isinstance(item.value, list):
                 raise self.error(item, f"{what} must be a list, got {_kind(item)}")
-            scalar = {"floats": "float", "ints": "int", "strs": "str"}[kind]
-            return tuple(self.scalar(p, scalar, v, what) for v in item.value)
+            element_kind = {"floats": "float", "ints": "int", "strs": "str"}[kind]
+            return tuple(self.scalar(p, element_kind, v, what) for v in item.value)
         return self.scalar(p, kind, item, what)
 
     def check_data(self, p: Param, value: Any, item: Located, what: str, *,
