@@ -11,7 +11,7 @@ install: $(VENV)/.installed
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[test,plot]'
+	$(BIN)/python -m pip install --quiet -e '.[test,plot,typecheck,lint]'
 	touch $@
 
 install-bench: install
@@ -19,7 +19,10 @@ install-bench: install
 	# fairmotion (blend peer) pins torch 1.x: its library code runs without it.
 	$(BIN)/python -m pip install --quiet --no-deps fairmotion==0.0.4
 
+# The type check and the lint run first: either failing fails the target.
 test: install
+	$(BIN)/mypy
+	$(BIN)/ruff check mocapcli tests benchmarks scripts
 	$(BIN)/python -m pytest -q
 
 demo: install
@@ -30,7 +33,6 @@ bench: install-bench
 	    MOCAPCLI_REAL_DATA=$${MOCAPCLI_REAL_DATA:-../shared/mocap} $(BIN)/python $$b || exit 1; done
 
 lint: install
-	$(BIN)/python -m pip install --quiet ruff
 	$(BIN)/ruff check mocapcli tests benchmarks scripts
 
 golden: install
