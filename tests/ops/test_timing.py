@@ -230,7 +230,8 @@ def test_reverse_as_a_command_and_a_step(tmp_path):
     assert np.allclose(got.rotations, want.rotations, atol=1e-9)
     spec = tmp_path / "spec.yaml"
     spec.write_text(f"version: 1\ninputs: {{walk: {walk}}}\nsteps:\n"
-                    "  - {id: back, op: reverse}\noutputs:\n  back: {path: back.bvh, precision: 9}\n")
+                    "  - {id: back, op: reverse}\n"
+                    "outputs:\n  back: {path: back.bvh, precision: 9}\n")
     r = CliRunner().invoke(main, ["run", str(spec), "-C", str(tmp_path / "out")])
     assert r.exit_code == 0, r.output
     assert (tmp_path / "out" / "back.bvh").read_bytes() == out.read_bytes()
