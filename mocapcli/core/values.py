@@ -10,6 +10,8 @@ these functions, and both front ends call them.
 Errors are :class:`~mocapcli.errors.SpecError` with a ``key``: the place in the value
 (``[2]``, ``.map.LeftArm``) where the problem is, so a caller that read the value from a
 file can point at its line without reading the message.
+
+The Examples sections run as doctests (``tests/test_doctests.py``).
 """
 
 from __future__ import annotations
@@ -86,7 +88,18 @@ class BoneScale:
 
 
 def number(x: Any, what: str, *, key: str | None = None) -> float:
-    """A finite number from YAML data or text; the error names ``what``."""
+    """A finite number from YAML data or text; the error names ``what``.
+
+    Examples
+    --------
+    >>> from mocapcli.core.values import number
+    >>> number("1.5", "scale factor"), number(2, "scale factor")
+    (1.5, 2.0)
+    >>> number("abc", "scale factor")
+    Traceback (most recent call last):
+        ...
+    mocapcli.errors.SpecError: scale factor: expected a number, got 'abc'
+    """
     if isinstance(x, bool):
         raise SpecError(f"{what}: expected a number, got {x!r}", key=key)
     try:
@@ -118,7 +131,34 @@ def _items(value: Any) -> list[Any]:
 
 
 def parse_frame_range(value: Any) -> FrameRange:
-    """``"START:END"`` (either side optional), ``[START, END]`` or ``{start, end}``."""
+    """``"START:END"`` (either side optional), ``[START, END]`` or ``{start, end}``.
+
+    Examples
+    --------
+    >>> from mocapcli.core.values import parse_frame_range
+    >>> parse_frame_range("10:200")
+    FrameRange(start=10, end=200)
+    >>> parse_frame_range([5, None]), parse_frame_range({"start": 5, "end": -5})
+    (FrameRange(start=5, end=None), FrameRange(start=5, end=-5))
+
+    Negative frames count from the end, resolved against a clip's length:
+
+    >>> parse_frame_range(":-10").resolve(331)
+    (0, 321)
+    >>> parse_frame_range("10")
+    Traceback (most recent call last):
+        ...
+    mocapcli.errors.SpecError: frame range '10' must look like START:END (e.g. 10:200)
+
+    A mapping's error carries the key path of the bad field:
+
+    >>> from mocapcli.errors import SpecError
+    >>> try:
+    ...     parse_frame_range({"start": 5, "stop": 10})
+    ... except SpecError as err:
+    ...     print(err.key, "|", err)
+    .stop | frame range: unknown field 'stop' (expected start, end)
+    """
     if isinstance(value, FrameRange):
         return value
     if isinstance(value, str):
@@ -171,13 +211,41 @@ def _pin(item: Any, key: str) -> Pin:
 
 def parse_pins(value: Any) -> tuple[Pin, ...]:
     """Pins: ``"JOINT"`` / ``"JOINT:START-END"`` texts (inclusive frames, either side
-    optional) or ``{joint, start, end}`` mappings, one or a list."""
+    optional) or ``{joint, start, end}`` mappings, one or a list.
+
+    Examples
+    --------
+    >>> from mocapcli.core.values import parse_pins
+    >>> parse_pins("LeftFoot:0-40")
+    (Pin(joint='LeftFoot', start=0, end=40),)
+    >>> pins = parse_pins(["Hips", {"joint": "RightFoot", "start": 10}, "LeftFoot:50-"])
+    >>> [str(p) for p in pins]
+    ['Hips', 'RightFoot:10-', 'LeftFoot:50-']
+
+    An open side is the clip's first or last frame (inclusive):
+
+    >>> [p.resolve(331) for p in pins]
+    [('Hips', 0, 330), ('RightFoot', 10, 330), ('LeftFoot', 50, 330)]
+    """
     return tuple(_pin(item, f"[{i}]") for i, item in enumerate(_items(value)))
 
 
 def parse_bone_scales(value: Any) -> tuple[BoneScale, ...]:
     """Bone scales: ``"JOINT=FACTOR"`` texts (several per text, separated by commas or
-    spaces), ``{PATTERN: FACTOR}`` mappings, or a list of either."""
+    spaces), ``{PATTERN: FACTOR}`` mappings, or a list of either.
+
+    Examples
+    --------
+    >>> from mocapcli.core.values import parse_bone_scales
+    >>> parse_bone_scales("LeftUpLeg=1.1,LeftLeg=1.1")
+    (BoneScale(pattern='LeftUpLeg', factor=1.1), BoneScale(pattern='LeftLeg', factor=1.1))
+    >>> parse_bone_scales(["Spine=1.2", {"*Arm": 0.9}])
+    (BoneScale(pattern='Spine', factor=1.2), BoneScale(pattern='*Arm', factor=0.9))
+    >>> parse_bone_scales("Spine=0")
+    Traceback (most recent call last):
+        ...
+    mocapcli.errors.SpecError: scale-bones factor for 'Spine' must be positive, got 0
+    """
     if value is None:
         return ()
     pairs: list[tuple[str, Any, str]] = []
@@ -215,7 +283,22 @@ def parse_bone_scales(value: Any) -> tuple[BoneScale, ...]:
 def parse_joint_map(value: Any, *, allow_null: bool = True) -> dict[str, str | None]:
     """A joint map ``{source joint: target joint}`` (``null`` leaves a source joint
     unused where ``allow_null``), or the same under a top-level ``map:`` key, as a
-    joint-map file may be written."""
+    joint-map file may be written.
+
+    Examples
+    --------
+    >>> from mocapcli.core.values import parse_joint_map
+    >>> parse_joint_map({"Hips": "mixamorig:Hips", "Head_End": None})
+    {'Hips': 'mixamorig:Hips', 'Head_End': None}
+    >>> parse_joint_map({"map": {"Hips": "pelvis"}})         # a joint-map file's layout
+    {'Hips': 'pelvis'}
+    >>> from mocapcli.errors import SpecError
+    >>> try:
+    ...     parse_joint_map({"Hips": None}, allow_null=False)
+    ... except SpecError as err:
+    ...     print(err.key, "|", err)
+    .Hips | joint map entry 'Hips': None must map a joint name to a joint name
+    """
     key = ""
     if isinstance(value, Mapping) and set(value) == {"map"} and isinstance(value["map"],
                                                                           Mapping):
@@ -233,7 +316,16 @@ def parse_joint_map(value: Any, *, allow_null: bool = True) -> dict[str, str | N
 
 
 def parse_names(value: Any, *, what: str = "joints") -> tuple[str, ...]:
-    """Names: ``"A,B,C"`` text or a list of strings."""
+    """Names: ``"A,B,C"`` text or a list of strings.
+
+    Examples
+    --------
+    >>> from mocapcli.core.values import parse_names
+    >>> parse_names("Hips, LeftFoot,RightFoot")
+    ('Hips', 'LeftFoot', 'RightFoot')
+    >>> parse_names(["Hips", "LeftFoot,RightFoot"])
+    ('Hips', 'LeftFoot', 'RightFoot')
+    """
     items = _items(value)
     names: list[str] = []
     for i, item in enumerate(items):

@@ -17,6 +17,8 @@ Only the structure is checked here; joints, frames and reach are checked against
 motion when the keys are applied. Errors name the key as the user wrote it
 (``keys[2].rotate_deg: ...``) and carry its key path in the document (``.keys[2]``),
 so a caller can report the file's line.
+
+The Examples sections run as doctests (``tests/test_doctests.py``).
 """
 
 from __future__ import annotations
@@ -106,9 +108,27 @@ def parse_key(text: str) -> WarpKey:
 
     Examples
     --------
+    >>> from mocapcli.ops.keys import parse_key
     >>> k = parse_key("RightHand@100:world=10,150,20")
     >>> k.joint, k.frame, k.kind, k.value
     ('RightHand', 100, 'world_position', (10.0, 150.0, 20.0))
+
+    A time in seconds, a local translation with two components left free (NaN), and
+    an ease window of its own; the joint name has a ``:`` in it:
+
+    >>> k = parse_key("mixamorig:Hips@1.5s:pos=_,90,_:ease=0.3")
+    >>> k.joint, k.time, k.frame, k.kind, k.value, k.ease
+    ('mixamorig:Hips', 1.5, None, 'position', (nan, 90.0, nan), 0.3)
+
+    A world offset solved by IK on the chain up to ``LeftArm``:
+
+    >>> k = parse_key("LeftHand@40:move=0,10,0:chain=LeftArm")
+    >>> k.kind, k.chain, k.vector
+    ('world_offset', 'LeftArm', array([ 0., 10.,  0.]))
+    >>> parse_key("RightHand@100:world=10,150")
+    Traceback (most recent call last):
+        ...
+    mocapcli.errors.SpecError: --key 'RightHand@100:world=10,150': world needs three ...
     """
     label = f"--key {text!r}"
     return _from_mapping(_key_mapping(text, label), label, None)
@@ -240,7 +260,35 @@ def _from_mapping(raw: Any, label: str, where: str | None) -> WarpKey:
 
 def parse_keys(value: Any) -> WarpKeys:
     """A keys document: ``None``, one command-line key, a list of keys (mappings or
-    command-line strings), or ``{ease, hold, time_keys, keys}``."""
+    command-line strings), or ``{ease, hold, time_keys, keys}``.
+
+    Examples
+    --------
+    A document as a YAML keys file holds it, with a mapping key and a command-line key:
+
+    >>> from mocapcli.ops.keys import parse_keys
+    >>> doc = parse_keys({"ease": 0.25, "time_keys": "1:2,3:4", "keys": [
+    ...     {"frame": 100, "joint": "RightHand", "world_position": [10, 150, 20]},
+    ...     "Spine@20:rot=0,30,0"]})
+    >>> doc.ease, doc.hold
+    (0.25, None)
+    >>> print(doc.time_keys)
+    [[1. 2.]
+     [3. 4.]]
+    >>> [(k.joint, k.kind, k.frame, k.where) for k in doc.keys]
+    [('RightHand', 'world_position', 100, '.keys[0]'), ('Spine', 'rotate_deg', 20, None)]
+    >>> parse_keys(None).keys, len(parse_keys("Spine@20:rot=0,30,0").keys)
+    ((), 1)
+
+    Errors name the key and its field, and carry the key path:
+
+    >>> from mocapcli.errors import SpecError
+    >>> try:
+    ...     parse_keys([{"frame": 100, "joint": "RightHand", "rotate_deg": [0, 30]}])
+    ... except SpecError as err:
+    ...     print(err.key, "|", err)
+    [0] | keys[0].rotate_deg: expected three numbers [x, y, z], got [0, 30]
+    """
     if isinstance(value, WarpKeys):
         return value
     if value is None:
@@ -294,6 +342,20 @@ def parse_time_keys(value: Any, *, where: str = "time_keys") -> NDArray[np.float
     ``[out, src]`` pairs, or a list of ``{out: ..., src: ...}`` mappings. Both columns
     must increase strictly. Range checks against a clip happen in
     :func:`mocapcli.ops.warp.time_warp`.
+
+    Examples
+    --------
+    >>> from mocapcli.ops.keys import parse_time_keys
+    >>> print(parse_time_keys("1:0.5,2:2"))
+    [[1.  0.5]
+     [2.  2. ]]
+    >>> bool(np.array_equal(parse_time_keys([[1, 0.5], {"out": 2, "src": 2}]),
+    ...                     parse_time_keys("1:0.5,2:2")))
+    True
+    >>> parse_time_keys("1:2,2:1")
+    Traceback (most recent call last):
+        ...
+    mocapcli.errors.SpecError: time_keys: source times must increase strictly, ...
     """
     if isinstance(value, np.ndarray):
         value = value.tolist()
