@@ -1,5 +1,10 @@
 """Time operations: trimming, resampling, reversing and evaluating a motion at arbitrary
-times."""
+times.
+
+The Examples sections run as doctests (``tests/test_doctests.py``). They use the
+synthetic normal walk of :mod:`mocapcli.samples` (331 frames at 60 fps, 5.5 s, walking
+7 m along +Z, centimetres).
+"""
 
 from __future__ import annotations
 
@@ -18,6 +23,18 @@ __all__ = ["trim", "resample", "reverse", "sample", "concatenate", "OPERATIONS"]
 def trim(motion: Motion, start: int = 0, end: int | None = None) -> Motion:
     """Frames ``start`` (inclusive) to ``end`` (exclusive); negative values count from the end.
 
+    Examples
+    --------
+    >>> from mocapcli.ops.timing import trim
+    >>> from mocapcli.samples import walk
+    >>> clip = walk()
+    >>> part = trim(clip, 10, 100)
+    >>> part.n_frames, part.frame_time == clip.frame_time
+    (90, True)
+    >>> bool(np.array_equal(part.rotations, clip.rotations[10:100]))
+    True
+    >>> trim(clip, -30).n_frames                # the last 30 frames
+    30
     """
     s, e = FrameRange(int(start), None if end is None else int(end)).resolve(motion.n_frames)
     return motion.frames(slice(s, e))
@@ -29,6 +46,25 @@ def reverse(motion: Motion) -> Motion:
     The clip is sampled uniformly, so the warp lands on the stored frames and the
     result is exact: frame ``i`` of the output is frame ``T - 1 - i`` of the input
     (rotations, translations and the root path), with the same frame time.
+
+    Examples
+    --------
+    The walk goes 7 m along +Z; played backwards it walks from there back to the start:
+
+    >>> from mocapcli.ops.timing import reverse
+    >>> from mocapcli.samples import walk
+    >>> clip = walk()
+    >>> print(np.round(clip.root_positions[[0, -1]], 1) + 0.0)
+    [[  0.   93.2   0. ]
+     [  0.   93.2 700. ]]
+    >>> back = reverse(clip)
+    >>> print(np.round(back.root_positions[[0, -1]], 1) + 0.0)
+    [[  0.   93.2 700. ]
+     [  0.   93.2   0. ]]
+    >>> bool(np.array_equal(back.rotations[0], clip.rotations[-1]))
+    True
+    >>> bool(np.array_equal(reverse(back).translations, clip.translations))   # exact
+    True
     """
     if motion.n_frames == 0:
         raise MotionError("cannot reverse a motion that has no frames")
@@ -44,6 +80,21 @@ def sample(motion: Motion, frame_positions: ArrayLike) -> tuple[NDArray, NDArray
     exactly. Positions are clamped to ``[0, T - 1]``.
 
     Returns ``rotations (N, J, 4)`` and ``translations (N, J, 3)``.
+
+    Examples
+    --------
+    >>> from mocapcli.ops.timing import sample
+    >>> from mocapcli.samples import walk
+    >>> clip = walk()
+    >>> rot, tr = sample(clip, [0, 0.5, 2, 1000])
+    >>> rot.shape, tr.shape
+    ((4, 26, 4), (4, 26, 3))
+    >>> bool(np.array_equal(rot[2], clip.rotations[2]))       # a stored frame, exactly
+    True
+    >>> bool(np.allclose(tr[1], clip.translations[:2].mean(axis=0)))   # half way
+    True
+    >>> bool(np.array_equal(tr[3], clip.translations[-1]))    # clamped to the last frame
+    True
     """
     if motion.n_frames == 0:
         raise MotionError("cannot sample a motion that has no frames")
@@ -69,6 +120,27 @@ def resample(motion: Motion, fps: float) -> Motion:
 
     The new clip covers the same time span, from frame 0 to the last full frame of
     the new rate that does not pass the original's last frame.
+
+    Examples
+    --------
+    >>> from mocapcli.ops.timing import resample
+    >>> from mocapcli.samples import walk
+    >>> clip = walk()
+    >>> clip.n_frames, clip.fps, round(clip.duration, 6)
+    (331, 60.0, 5.5)
+    >>> half = resample(clip, 30)
+    >>> half.n_frames, round(half.fps, 6), round(half.duration, 6)
+    (166, 30.0, 5.5)
+    >>> bool(np.allclose(half.rotations, clip.rotations[::2]))   # every other frame
+    True
+
+    At 120 fps every other frame lies half way between two of the original's:
+
+    >>> double = resample(clip, 120)
+    >>> double.n_frames
+    661
+    >>> bool(np.allclose(double.root_positions[1], clip.root_positions[:2].mean(axis=0)))
+    True
     """
     fps = float(fps)
     if not (np.isfinite(fps) and fps > 0):
@@ -85,7 +157,19 @@ def resample(motion: Motion, fps: float) -> Motion:
 
 
 def concatenate(motions: list[Motion]) -> Motion:
-    """Clips of the same skeleton one after another (no blending or alignment)."""
+    """Clips of the same skeleton one after another (no blending or alignment).
+
+    Examples
+    --------
+    >>> from mocapcli.ops.timing import concatenate, trim
+    >>> from mocapcli.samples import walk
+    >>> clip = walk()
+    >>> joined = concatenate([trim(clip, 0, 100), trim(clip, 100)])
+    >>> joined.n_frames
+    331
+    >>> bool(np.allclose(joined.translations, clip.translations))
+    True
+    """
     if not motions:
         raise MotionError("nothing to concatenate")
     first = motions[0]

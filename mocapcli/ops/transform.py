@@ -1,4 +1,10 @@
-"""Whole-clip transforms: scale, rotation-order change, mirroring."""
+"""Whole-clip transforms: scale, rotation-order change, mirroring.
+
+The Examples sections run as doctests (``tests/test_doctests.py``). They use the
+synthetic normal walk of :mod:`mocapcli.samples` (331 frames at 60 fps, centimetres,
+Y up, every rotation channel in ZXY order); ``+ 0.0`` turns a rounded ``-0.`` into
+``0.``.
+"""
 
 from __future__ import annotations
 
@@ -20,7 +26,26 @@ MIRROR_AXES = AXIS_NAMES
 
 
 def scale(motion: Motion, factor: float) -> Motion:
-    """Multiply every length (offsets and translations) by ``factor``; rotations unchanged."""
+    """Multiply every length (offsets and translations) by ``factor``; rotations unchanged.
+
+    Examples
+    --------
+    Centimetres to metres:
+
+    >>> from mocapcli.core.kinematics import world_positions
+    >>> from mocapcli.ops.transform import scale
+    >>> from mocapcli.samples import walk
+    >>> clip = walk()
+    >>> metres = scale(clip, 0.01)
+    >>> print(np.round(clip.root_positions[0], 1) + 0.0)
+    [ 0.  93.2  0. ]
+    >>> print(np.round(metres.root_positions[0], 3) + 0.0)
+    [0.    0.932 0.   ]
+    >>> bool(np.allclose(world_positions(metres), world_positions(clip) * 0.01))
+    True
+    >>> bool(np.array_equal(metres.rotations, clip.rotations))
+    True
+    """
     factor = float(factor)
     if not (np.isfinite(factor) and factor > 0):
         raise MotionError(f"scale factor must be a positive number, got {factor}")
@@ -34,6 +59,21 @@ def rotation_order(motion: Motion, order: str) -> Motion:
     Only the channel layout changes; the rotations are the same. Joints with fewer than
     three rotation channels get all three (their rotations stay exact). Position
     channels keep their place before the rotations.
+
+    Examples
+    --------
+    >>> from mocapcli.ops.transform import rotation_order
+    >>> from mocapcli.samples import walk
+    >>> clip = walk()
+    >>> clip.skeleton.channels[0]
+    ('Xposition', 'Yposition', 'Zposition', 'Zrotation', 'Xrotation', 'Yrotation')
+    >>> xyz = rotation_order(clip, "XYZ")
+    >>> xyz.skeleton.channels[0]
+    ('Xposition', 'Yposition', 'Zposition', 'Xrotation', 'Yrotation', 'Zrotation')
+    >>> sorted(set(xyz.skeleton.rotation_orders) - {""})    # End Sites have no channels
+    ['XYZ']
+    >>> bool(np.array_equal(xyz.rotations, clip.rotations))   # the same rotations
+    True
     """
     order = order.upper()
     if order not in quat.EULER_ORDERS or order[0] == order[2]:
@@ -59,6 +99,25 @@ def mirror(motion: Motion, axis: str = "x") -> Motion:
     reflection; every joint's world rotation ``R`` becomes ``M R M`` on its counterpart.
     The skeleton keeps its names and channels; offsets are mirrored and swapped, so an
     asymmetric skeleton swaps its left and right bone lengths.
+
+    Examples
+    --------
+    Mirrored across the plane ``x = 0``, the left hand goes where the right hand was,
+    with its ``x`` negated:
+
+    >>> from mocapcli.core.kinematics import world_positions
+    >>> from mocapcli.ops.transform import mirror
+    >>> from mocapcli.samples import walk
+    >>> clip = walk()
+    >>> left, right = (clip.skeleton.joint_index(n) for n in ("LeftHand", "RightHand"))
+    >>> before = world_positions(clip)
+    >>> after = world_positions(mirror(clip, "x"))
+    >>> print(np.round(before[0, right], 1), np.round(after[0, left], 1))
+    [-24.2  90.9  29.8] [24.2 90.9 29.8]
+    >>> bool(np.allclose(after[:, left], before[:, right] * [-1, 1, 1]))
+    True
+    >>> bool(np.allclose(world_positions(mirror(mirror(clip))), before))   # an involution
+    True
     """
     axes = {"x": 0, "y": 1, "z": 2}
     if axis.lower() not in axes:
@@ -94,7 +153,27 @@ def convert(motion: Motion, *, trim: FrameRange | None = None, fps: float | None
             scale_factor: float | None = None, mirror_axis: str | None = None,
             order: str | None = None) -> Motion:
     """The ``convert`` edits, applied in this order: trim (a frame range), resample to
-    ``fps``, scale, mirror, re-express rotation channels in ``order``."""
+    ``fps``, scale, mirror, re-express rotation channels in ``order``.
+
+    Examples
+    --------
+    The first second of the walk, at 30 fps, in metres, with XYZ channels:
+
+    >>> from mocapcli.core.values import parse_frame_range
+    >>> from mocapcli.ops.transform import convert
+    >>> from mocapcli.samples import walk
+    >>> clip = walk()
+    >>> out = convert(clip, trim=parse_frame_range("0:61"), fps=30, scale_factor=0.01,
+    ...               order="XYZ")
+    >>> out.n_frames, round(out.fps, 6), round(out.duration, 6)
+    (31, 30.0, 1.0)
+    >>> print(np.round(out.root_positions[-1], 3) + 0.0)     # metres
+    [-0.009  0.948  1.271]
+    >>> out.skeleton.rotation_orders[0]
+    'XYZ'
+    >>> convert(clip) is clip                   # no edits: the same motion
+    True
+    """
     if trim is not None:
         motion = timing.trim(motion, *trim.resolve(motion.n_frames))
     if fps is not None:
