@@ -13,6 +13,8 @@
   A faces at the switch, over a crossfade with a C1 or C2 weight curve, or
   inertialized (Bollo 2018): switch to B at once and decay the offset between the
   clips with a quintic that ends with zero value, velocity and acceleration.
+
+The Examples section of :func:`blend` runs as a doctest (``tests/test_doctests.py``).
 """
 
 from __future__ import annotations
@@ -651,6 +653,40 @@ def blend(motions: list[Motion], *, weight: float | None = None,
     ``align`` says how clips of different lengths are put in correspondence
     (``"length"``: same phase; ``"dtw"``: dynamic time warping against the first).
     ``names`` label the clips in messages and the report.
+
+    Examples
+    --------
+    Half way between the normal walk (331 frames, 7 m) and the tired walk (391 frames,
+    5 m) of :mod:`mocapcli.samples`: the mean length, and a path half way between:
+
+    >>> from mocapcli.ops.blend import blend
+    >>> from mocapcli.samples import walk, walk_tired
+    >>> normal, tired = walk(), walk_tired()
+    >>> result = blend([normal, tired], weight=0.5, names=["normal", "tired"])
+    >>> report = result.report()
+    >>> report["frames"], report["mode"], report["weights"], report["clips"]
+    (361, 'weight', [0.5, 0.5], ['normal', 'tired'])
+    >>> path = result.motion.root_positions
+    >>> print(np.round(path[-1] - path[0]) + 0.0)
+    [  0.   0. 600.]
+
+    Weight 0 gives the first clip back:
+
+    >>> first = blend([normal, tired], weight=0.0).motion
+    >>> bool(np.allclose(first.rotations, normal.rotations))
+    True
+
+    A transition: the normal walk up to frame 100, then the tired walk, crossfaded over
+    30 frames; after the window the joints below the root move exactly as the tired
+    walk's (the root is moved to carry on from where the normal walk was):
+
+    >>> joined = blend([normal, tired], transition=True, at=100, frames=30).motion
+    >>> joined.n_frames                           # 100 + 391
+    491
+    >>> bool(np.array_equal(joined.rotations[:100], normal.rotations[:100]))
+    True
+    >>> bool(np.allclose(joined.rotations[130:, 1:], tired.rotations[30:, 1:]))
+    True
     """
     motions = list(motions)
     names = _names(len(motions), names)

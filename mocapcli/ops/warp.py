@@ -29,6 +29,10 @@ Keys are typed values (:class:`~mocapcli.ops.keys.WarpKey`); :mod:`mocapcli.ops.
 parses them from keys documents and the command-line syntax. Their joints, frames and
 reach are checked against the motion here, and errors name the key
 (``keys[2].rotate_deg: ...``) and carry its key path in the document.
+
+The Examples sections run as doctests (``tests/test_doctests.py``). They use the
+synthetic normal walk of :mod:`mocapcli.samples` (331 frames at 60 fps, centimetres,
+Y up).
 """
 
 from __future__ import annotations
@@ -97,6 +101,19 @@ def time_warp(motion: Motion, time_keys: Any) -> tuple[Motion, dict]:
     Returns the warped motion and a report: the keys used (with the implied start),
     frame counts and durations, and the smallest rate of the map (source seconds per
     output second; never negative).
+
+    Examples
+    --------
+    One key, output 1 s -> source 2 s: the first two seconds at double speed.
+
+    >>> from mocapcli.ops.warp import time_warp
+    >>> from mocapcli.samples import walk
+    >>> clip = walk()
+    >>> fast, report = time_warp(clip, "1:2")
+    >>> fast.n_frames, report["keys"], report["min_rate"]
+    (61, [[0.0, 0.0], [1.0, 2.0]], 2.0)
+    >>> bool(np.allclose(fast.root_positions, clip.root_positions[:121:2]))
+    True
     """
     keys = parse_time_keys(time_keys) if not isinstance(time_keys, np.ndarray) else time_keys
     dt = motion.frame_time
@@ -349,6 +366,34 @@ def warp(motion: Motion, keys: WarpKeys | None = None, *,
         A malformed key (message names it and its field), an unknown joint, a frame
         outside the clip, two keys on the same joint, channel and frame, a world target
         out of reach.
+
+    Examples
+    --------
+    Raise the right hand 20 cm at frame 100 (IK on the arm) and turn the head 30
+    degrees at frame 200, each eased in and out over 0.25 s (15 frames):
+
+    >>> from mocapcli.core.kinematics import world_positions
+    >>> from mocapcli.ops.keys import parse_keys
+    >>> from mocapcli.ops.warp import warp
+    >>> from mocapcli.samples import walk
+    >>> clip = walk()
+    >>> keys = parse_keys(["RightHand@100:move=0,20,0", "Head@200:rot=0,30,0"])
+    >>> result = warp(clip, keys, ease=0.25)
+    >>> report = result.report()
+    >>> report["frames"], report["mode"], report["keys"][0]["ik_chain"]
+    (331, 'ease', ['RightArm', 'RightForeArm'])
+    >>> report["max_position_error"] < 1e-6, report["max_rotation_error_rad"] < 1e-9
+    (True, True)
+    >>> hand = clip.skeleton.joint_index("RightHand")
+    >>> moved = world_positions(result.motion)[100, hand] - world_positions(clip)[100, hand]
+    >>> print(np.round(moved, 6) + 0.0)
+    [ 0. 20.  0.]
+
+    Frames outside both ease windows are returned bit-identical:
+
+    >>> changed = np.flatnonzero(np.any(result.motion.rotations != clip.rotations, axis=(1, 2)))
+    >>> int(changed.min()), int(changed.max())
+    (86, 214)
     """
     doc = keys if keys is not None else WarpKeys()
     if ease is not None and hold:

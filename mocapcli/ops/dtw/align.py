@@ -1,4 +1,7 @@
-"""Aligning one motion to another in time (``dtw-align``), and the warp curve."""
+"""Aligning one motion to another in time (``dtw-align``), and the warp curve.
+
+The Examples section of :func:`align` runs as a doctest (``tests/test_doctests.py``).
+"""
 
 from __future__ import annotations
 
@@ -236,6 +239,32 @@ def align(reference: Motion, motion: Motion, *, features: str = "positions",
     AlignResult
         ``.motion`` (aligned clip), ``.warp`` (reference frame -> source frame
         position), ``.path`` (raw DTW path), ``.cost``, ``.total_cost``, ``.report()``.
+
+    Examples
+    --------
+    The normal walk of :mod:`mocapcli.samples` at 60 fps, and the same walk at 30 fps:
+    frame ``i`` of the first is frame ``i / 2`` of the second, and the warp finds it.
+
+    >>> from mocapcli.ops.dtw import align
+    >>> from mocapcli.ops.timing import resample
+    >>> from mocapcli.samples import walk, walk_tired
+    >>> normal = walk()
+    >>> result = align(normal, resample(normal, 30))
+    >>> result.motion.n_frames, result.motion.fps        # the reference's timeline
+    (331, 60.0)
+    >>> bool(np.all(np.diff(result.warp) > 0))
+    True
+    >>> float(np.abs(result.warp - np.arange(331) / 2).max()) < 0.5     # frames
+    True
+
+    The tired walk (391 frames) retimed onto the normal walk's 331; the raw path runs
+    corner to corner, and it matches less well than the same walk did:
+
+    >>> tired = align(normal, walk_tired())
+    >>> tired.motion.n_frames, tired.path[0].tolist(), tired.path[-1].tolist()
+    (331, [0, 0], [330, 390])
+    >>> tired.report()["motion_frames"], bool(tired.cost > 10 * result.cost)
+    (391, True)
     """
     if step_pattern not in STEP_PATTERNS:
         raise MotionError(f"unknown step pattern {step_pattern!r}: use "

@@ -1,4 +1,7 @@
-"""Ranking clips (or segments of clips) by DTW distance to a query (``dtw-search``)."""
+"""Ranking clips (or segments of clips) by DTW distance to a query (``dtw-search``).
+
+The Examples section of :func:`search` runs as a doctest (``tests/test_doctests.py``).
+"""
 
 from __future__ import annotations
 
@@ -118,6 +121,33 @@ def search(query: Motion, database, *, subsequence: bool = False, top: int = 10,
     cannot enter the ranking. Each DP also prunes cells above that cost (early
     abandoning). For the geodesic rotation metric the bound uses the chordal features,
     which are never larger.
+
+    Examples
+    --------
+    One second cut from the fast walk of :mod:`mocapcli.samples` (its cycles vary, so
+    that second happens once) is found where it was cut, at a cost of zero:
+
+    >>> from mocapcli.ops.dtw import search
+    >>> from mocapcli.ops.timing import resample, trim
+    >>> from mocapcli.samples import walk, walk_fast, walk_tired
+    >>> clips = {"normal": walk(), "tired": walk_tired(), "fast": walk_fast()}
+    >>> found = search(trim(clips["fast"], 100, 160), clips, subsequence=True, top=3)
+    >>> [m.name for m in found.matches]
+    ['fast', 'normal', 'tired']
+    >>> best = found.matches[0]
+    >>> best.start, best.end, best.cost < 1e-12
+    (100, 159, True)
+
+    Whole clips: the tired walk at 50 fps is nearest the tired walk; pruning changes
+    nothing but the work done:
+
+    >>> query = resample(clips["tired"], 50)
+    >>> ranked = search(query, clips, top=2)
+    >>> [m.name for m in ranked.matches]
+    ['tired', 'normal']
+    >>> full = search(query, clips, top=2, prune=False)
+    >>> [m.cost for m in full.matches] == [m.cost for m in ranked.matches]
+    True
     """
     if features not in FEATURE_KINDS:
         raise MotionError(f"unknown features {features!r}: use {' or '.join(FEATURE_KINDS)}")

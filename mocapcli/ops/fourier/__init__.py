@@ -47,6 +47,8 @@ coefficients of a cycle), :mod:`.alignment` (phase alignment), :mod:`.synthesis`
 
 References: M. Unuma, K. Anjyo, R. Takeuchi, "Fourier principles for emotion-based
 human figure animation", SIGGRAPH 1995.
+
+The Examples section of :func:`style` runs as a doctest (``tests/test_doctests.py``).
 """
 
 from __future__ import annotations
@@ -129,6 +131,34 @@ def style(a: Motion, b: Motion, s: float = 0.5, *, s_end: float | None = None,
 
     Skeletons must have the same joint names and tree (offsets may differ); their
     body heights must agree to within a factor 1.5 (the same length unit).
+
+    Examples
+    --------
+    The normal walk of :mod:`mocapcli.samples` has 1.1 s cycles, the tired walk 1.3 s;
+    half way between them the cycle lasts 1.2 s, and ``s = 1.5`` is more tired than
+    the tired walk:
+
+    >>> from mocapcli.ops.fourier import style
+    >>> from mocapcli.samples import walk, walk_tired
+    >>> normal, tired = walk(), walk_tired()
+    >>> result = style(normal, tired, 0.5)
+    >>> report = result.report
+    >>> [round(float(report["motions"][k]["period_s"]), 3) for k in ("A", "B")]
+    [1.1, 1.3]
+    >>> round(float(report["period_s"]), 3), report["harmonics"]
+    (1.2, 8)
+    >>> result.motion.n_frames, round(report["duration_s"], 6)      # A's length
+    (331, 5.5)
+    >>> round(float(style(normal, tired, 1.5).report["period_s"]), 3)
+    1.4
+
+    A loop of about 2.4 s: two whole cycles of 72 frames each:
+
+    >>> looped = style(normal, tired, 0.5, duration=2.4, loop=True)
+    >>> looped.motion.n_frames, looped.report["loop"]["cycles"]
+    (144, 2)
+    >>> looped.report["loop"]["frames_per_cycle"]
+    72
     """
     for name, value in (("s", s), ("s_end", s_end)):
         if value is not None and not np.isfinite(float(value)):

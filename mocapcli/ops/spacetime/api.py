@@ -1,4 +1,9 @@
-"""The ``spacetime-edit`` operation: simplify, fit, edit, reconstruct, report."""
+"""The ``spacetime-edit`` operation: simplify, fit, edit, reconstruct, report.
+
+The Examples sections run as doctests (``tests/test_doctests.py``), on the standing
+broad jump of :mod:`mocapcli.samples` (193 frames at 60 fps, one 0.37 s flight); the
+edit takes about a second.
+"""
 
 from __future__ import annotations
 
@@ -100,6 +105,22 @@ def list_contacts(motion: Motion, *, units: str | float = "auto", up: str = "aut
     """The footprints and phases an edit can refer to (indices as edits use them).
 
     ``edit`` may give ``contacts`` (stance intervals) to use instead of detection.
+
+    Examples
+    --------
+    The jump: both feet planted, a flight, both feet planted again.
+
+    >>> from mocapcli.ops.spacetime import list_contacts
+    >>> from mocapcli.samples import jump
+    >>> contacts = list_contacts(jump())
+    >>> contacts["frames"], [f["name"] for f in contacts["feet"]]
+    (193, ['LeftFoot', 'RightFoot'])
+    >>> [(p["index"], p["kind"], p["footprints"]) for p in contacts["phases"]]
+    [(0, 'stance', [0, 1]), (1, 'flight', []), (2, 'stance', [2, 3])]
+    >>> [(f["foot"], f["start_frame"], f["end_frame"]) for f in contacts["footprints"]]
+    [('LeftFoot', 0, 78), ('RightFoot', 0, 78), ('LeftFoot', 101, 192), ('RightFoot', 101, 192)]
+    >>> round(contacts["phases"][1]["duration_s"], 3)
+    0.367
     """
     spec = edit if isinstance(edit, EditSpec) else parse_edit(edit)
     u = resolve_units(motion, units, up)
@@ -194,6 +215,25 @@ def spacetime_edit(motion: Motion, edit: Any = None, *, units: str | float = "au
     Returns
     -------
     SpacetimeResult
+
+    Examples
+    --------
+    The jump of :mod:`mocapcli.samples` on the Moon: leaving the ground as it did, the
+    body flies for 1.9 s instead of 0.37 s, on a parabola under 1.62 m/s^2:
+
+    >>> from mocapcli.ops.spacetime import spacetime_edit
+    >>> from mocapcli.samples import jump
+    >>> clip = jump()
+    >>> result = spacetime_edit(clip, {"gravity": 1.62})
+    >>> result.converged, result.problems
+    (True, ())
+    >>> clip.n_frames, result.motion.n_frames
+    (193, 286)
+    >>> flight = result.report["output"]["flights"][0]
+    >>> round(flight["duration_s"], 2), [round(a, 2) + 0.0 for a in flight["acceleration_m_s2"]]
+    (1.93, [0.0, -1.62, 0.0])
+    >>> result.report["output"]["stance_foot_error_m"] < 1e-3     # planted feet stay put
+    True
     """
     spec = edit if isinstance(edit, EditSpec) else parse_edit(edit)
     if not (isinstance(max_iter, (int, np.integer)) and max_iter >= 1):
