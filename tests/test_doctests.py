@@ -1,30 +1,60 @@
-"""The Examples sections of the quaternion, kinematics and BVH modules run as doctests.
+"""The Examples sections of the library run as doctests.
 
-Every public function of these modules documents itself with a checkable example; this
-runs them all, and fails when one is wrong, raises, or is lost (a module whose examples
-stop being collected runs fewer than its floor below).
+Core (quaternions, kinematics, the typed values), the BVH reader and writer, and the
+operations: every public function of these modules documents itself with a checkable
+example, except in the operation modules that also hold their building blocks (blend,
+Fourier style, DTW alignment), where the operation's entry function does. This runs
+them all, and fails when one is wrong, raises, or is lost: a module whose examples stop
+being collected runs fewer than its floor below, and every operation in the registry
+must have examples, in a module that is run here.
 """
 
 from __future__ import annotations
 
 import doctest
+import importlib
 import inspect
+import sys
 
 import numpy as np
 import pytest
 
-from mocapcli.core import kinematics, quat
+from mocapcli.core import kinematics, quat, values
 from mocapcli.io import bvh
+from mocapcli.ops import blend, fourier, keys, registry, timing, transform, warp
+
+# The package ``mocapcli.ops.dtw`` re-exports ``align`` and ``search`` as functions,
+# shadowing its submodules of the same names; take the modules themselves.
+dtw_align = importlib.import_module("mocapcli.ops.dtw.align")
+dtw_search = importlib.import_module("mocapcli.ops.dtw.search")
+spacetime_api = importlib.import_module("mocapcli.ops.spacetime.api")
 
 #: Whitespace runs compare equal (array printing pads columns) and ``...`` elides output.
 OPTIONFLAGS = doctest.NORMALIZE_WHITESPACE | doctest.ELLIPSIS
 
 #: Fewest examples (``>>>`` lines) each module must run: a little under the count when
-#: this test was written (120, 78 and 47), so that removing a function's examples, or a
-#: change that makes doctest collect fewer of them, fails here.
-MIN_EXAMPLES = {quat: 110, kinematics: 70, bvh: 40}
+#: the module's examples were written (quat 120, kinematics 78, bvh 47; values 27,
+#: keys 20, timing 39, transform 36, warp 21, spacetime.api 16, dtw.search 13, blend 14,
+#: fourier 12, dtw.align 11), so that removing a function's examples, or a change that
+#: makes doctest collect fewer of them, fails here.
+MIN_EXAMPLES = {quat: 110, kinematics: 70, bvh: 40, values: 24, keys: 18, timing: 35,
+                transform: 32, warp: 18, spacetime_api: 14, dtw_search: 11, blend: 12,
+                fourier: 10, dtw_align: 9}
 
 MODULES = list(MIN_EXAMPLES)
+
+#: Modules in which every public function has examples, and how many public functions
+#: each had when this was written (a floor: the introspection found the module's API).
+EVERY_FUNCTION = {quat: 9, kinematics: 9, bvh: 9, values: 6, keys: 3, timing: 5,
+                  transform: 4, warp: 2, spacetime_api: 2, dtw_search: 1}
+
+#: Modules that also hold an operation's building blocks: the functions that must have
+#: examples (the operation's entry function).
+ENTRY_FUNCTIONS = {blend: ("blend",), fourier: ("style",), dtw_align: ("align",)}
+
+#: Registered operations whose examples are still to be written (their modules are
+#: being changed elsewhere); every other operation must have them.
+PENDING_OPERATIONS = {"retarget-ik", "contacts"}
 
 
 def public_functions(module) -> list[str]:
@@ -32,6 +62,13 @@ def public_functions(module) -> list[str]:
     return [name for name, obj in vars(module).items()
             if inspect.isfunction(obj) and obj.__module__ == module.__name__
             and not name.startswith("_")]
+
+
+def has_examples(function, module) -> bool:
+    """Whether ``function``'s docstring has a numpydoc Examples section with doctests."""
+    doc = inspect.getdoc(function) or ""
+    tests = doctest.DocTestFinder().find(function, function.__name__, module=module)
+    return "\nExamples\n--------\n" in doc and any(t.examples for t in tests)
 
 
 @pytest.mark.parametrize("module", MODULES, ids=lambda m: m.__name__)
@@ -45,17 +82,35 @@ def test_examples_pass(module):
         f"{MIN_EXAMPLES[module]}")
 
 
-@pytest.mark.parametrize("module", MODULES, ids=lambda m: m.__name__)
+@pytest.mark.parametrize("module", list(EVERY_FUNCTION), ids=lambda m: m.__name__)
 def test_every_public_function_has_examples(module):
     functions = public_functions(module)
-    assert len(functions) >= 9, functions   # the introspection found the module's API
-    finder = doctest.DocTestFinder()
-    missing = []
-    for name in functions:
-        doc = inspect.getdoc(getattr(module, name)) or ""
-        tests = finder.find(getattr(module, name), name, module=module)
-        if "\nExamples\n--------\n" not in doc or not any(t.examples for t in tests):
-            missing.append(name)
+    assert len(functions) >= EVERY_FUNCTION[module], functions
+    missing = [name for name in functions if not has_examples(getattr(module, name), module)]
     assert not missing, f"{module.__name__}: no Examples section with doctests in " \
                         f"{', '.join(missing)}"
 
+
+@pytest.mark.parametrize("module", list(ENTRY_FUNCTIONS), ids=lambda m: m.__name__)
+def test_entry_functions_have_examples(module):
+    missing = [name for name in ENTRY_FUNCTIONS[module]
+               if not has_examples(getattr(module, name), module)]
+    assert not missing, f"{module.__name__}: no Examples section with doctests in " \
+                        f"{', '.join(missing)}"
+
+
+def test_every_operation_has_examples():
+    assert PENDING_OPERATIONS <= set(registry.OPERATION_MODULES), "a pending op was renamed"
+    names = [n for n in registry.OPERATION_MODULES if n not in PENDING_OPERATIONS]
+    assert len(names) >= 13, names
+    missing, not_run = [], []
+    for name in names:
+        function = registry.operation(name).function
+        module = sys.modules[function.__module__]
+        if not has_examples(function, module):
+            missing.append(f"{name} ({function.__module__}.{function.__name__})")
+        if module not in MIN_EXAMPLES:
+            not_run.append(f"{name} ({module.__name__})")
+    assert not missing, f"operations without examples: {', '.join(missing)}"
+    assert not not_run, f"operations whose module's examples are not run here: " \
+                        f"{', '.join(not_run)}"
