@@ -2,11 +2,18 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import click
+import numpy as np
+from numpy.typing import NDArray
 
 from mocapcli.cli.common import check_outputs, load_motion, nonroot_option, units_options
-from mocapcli.errors import MocapError
+from mocapcli.core.motion import Motion
+from mocapcli.core.units import Units, resolve_units
+from mocapcli.errors import MocapError, MotionError
 from mocapcli.io.files import write_bytes, write_text
+from mocapcli.ops import contacts as contacts_op
 from mocapcli.viz.html import LAYOUTS, default_labels, render_html
 
 
@@ -27,6 +34,33 @@ def _labels(inputs, labels) -> list[str]:
     if len(labels) != len(inputs):
         raise MocapError(f"--label given {len(labels)} times for {len(inputs)} inputs")
     return list(labels)
+
+
+def foot_contacts(motion: Motion, units: Units) -> dict[str, NDArray[np.bool_]]:
+    """Per-joint (T,) contact masks for the viewer's markers and the contact timeline,
+    from the project's contact detector (:func:`mocapcli.ops.contacts.detect`: heel and
+    toe of each foot). The viz functions only draw masks; detecting them is done here."""
+    if not contacts_op.contact_points(motion.skeleton):
+        # detect() would ask for contact joints by name, which view and plot cannot take.
+        raise MotionError("no feet found by name (foot/ankle joints) to mark contacts on")
+    found = contacts_op.detect(motion, units=units.metres_per_unit, up=units.up)
+    return {name: found.mask[:, k] for k, name in enumerate(found.joints)}
+
+
+def _view_contacts(motions: Sequence[Motion], labels: Sequence[str], units: str,
+                   up: str) -> list[dict[str, NDArray[np.bool_]] | None]:
+    """``view --contacts``: the masks of each clip, with the errors (and their order)
+    render_html gives for the clips: a clip without frames is left to it."""
+    found: list[dict[str, NDArray[np.bool_]] | None] = [None] * len(motions)
+    for i, (motion, label) in enumerate(zip(motions, labels, strict=True)):
+        if motion.n_frames == 0:
+            break  # render_html stops at this clip with "the motion has no frames"
+        u = resolve_units(motion, units, up)
+        try:
+            found[i] = foot_contacts(motion, u)
+        except MotionError as err:
+            raise MotionError(f"{label}: {err}") from None
+    return found
 
 
 def _size(text: str) -> tuple[int, int]:
@@ -83,7 +117,9 @@ def view(inputs, output, layout, contacts, labels, title, screenshot, frame, siz
     if frame is not None and frame > motions[0].n_frames:
         raise MocapError(f"--frame {frame} is past the last frame of {inputs[0]} "
                          f"({motions[0].n_frames}; frames count from 1)")
-    page = render_html(motions, _labels(inputs, labels), layout=layout, contacts=contacts,
+    names = _labels(inputs, labels)
+    page = render_html(motions, names, layout=layout,
+                       contacts=_view_contacts(motions, names, units, up) if contacts else None,
                        units=units, up=up, title=title)
     png = None
     if screenshot:
@@ -169,7 +205,14 @@ def contacts(inputs, output, labels, dpi, units, up, nonroot_positions):
 
     require_matplotlib()
     motions = [load_motion(p, nonroot_positions) for p in inputs]
-    plot_contacts(motions, _labels(inputs, labels), units=units, up=up, out=output, dpi=dpi)
+    names = _labels(inputs, labels)
+    found = []
+    for motion, label in zip(motions, names, strict=True):
+        try:
+            found.append(foot_contacts(motion, resolve_units(motion, units, up)))
+        except MotionError as err:
+            raise MotionError(f"{label}: {err}") from None
+    plot_contacts(motions, names, contacts=found, out=output, dpi=dpi)
 
 
 @plot.command("trajectory")

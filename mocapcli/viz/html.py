@@ -5,7 +5,9 @@ network, no CDN, no side files. The page draws the skeletons on a 2-D canvas wit
 perspective camera (orbit, zoom, pan, follow), a ground grid, shadows and root trails,
 and plays them with play/pause, a frame slider, speed and loop controls. Several motions
 are overlaid in distinct colours or drawn side by side in linked viewports; foot
-contacts, when asked for, are drawn as markers on the ground and as a timeline.
+contacts, when given as per-joint masks (the caller detects them, e.g. with
+:func:`mocapcli.ops.contacts.detect`; this module only draws), are drawn as markers on
+the ground and as a timeline.
 
 The frame data is embedded as world joint positions in metres, Y up (Z-up files are
 turned upright with a proper rotation), as little-endian float32 in base64: about
@@ -34,10 +36,8 @@ from mocapcli.core.motion import Motion
 from mocapcli.core.naming import side_of
 from mocapcli.core.units import Units, body_joints, resolve_units
 from mocapcli.errors import MotionError
-from mocapcli.ops import contacts as contacts_op
 
-__all__ = ["render_html", "LAYOUTS", "PALETTE", "display_positions", "foot_contacts",
-           "default_labels"]
+__all__ = ["render_html", "LAYOUTS", "PALETTE", "display_positions", "default_labels"]
 
 LAYOUTS = ("overlay", "side")
 
@@ -75,16 +75,6 @@ def display_positions(motion: Motion, units: Units) -> NDArray[np.float64]:
     return pos
 
 
-def foot_contacts(motion: Motion, units: Units) -> dict[str, NDArray[np.bool_]]:
-    """Per-joint (T,) contact masks for the viewer's markers, from the project's contact
-    detector (:func:`mocapcli.ops.contacts.detect`: heel and toe of each foot)."""
-    if not contacts_op.contact_points(motion.skeleton):
-        # detect() would ask for contact joints by name, which view and plot cannot take.
-        raise MotionError("no feet found by name (foot/ankle joints) to mark contacts on")
-    found = contacts_op.detect(motion, units=units.metres_per_unit, up=units.up)
-    return {name: found.mask[:, k] for k, name in enumerate(found.joints)}
-
-
 def _side_codes(names: Sequence[str]) -> str:
     """One letter per joint: ``l``, ``r`` or ``c`` (centre), for left/right tints."""
     return "".join({"left": "l", "right": "r"}.get(side_of(n) or "", "c") for n in names)
@@ -92,6 +82,15 @@ def _side_codes(names: Sequence[str]) -> str:
 
 def _b64_f32(a: ArrayLike) -> str:
     return base64.b64encode(np.ascontiguousarray(a, dtype="<f4").tobytes()).decode("ascii")
+
+
+def _runs(mask: NDArray[np.bool_]) -> list[tuple[int, int]]:
+    """``(start, stop)`` of every run of True in a (T,) mask, ``stop`` exclusive, in
+    order: the contact phases the page draws (as :func:`mocapcli.ops.contacts.runs`;
+    viz draws what it is given and does not import ops)."""
+    padded = np.concatenate([[False], mask, [False]])
+    edges = np.flatnonzero(padded[1:] != padded[:-1])
+    return list(zip(edges[::2].tolist(), edges[1::2].tolist(), strict=True))
 
 
 def _contact_payload(masks: Mapping[str, ArrayLike], motion: Motion) -> list[dict]:
@@ -103,13 +102,13 @@ def _contact_payload(masks: Mapping[str, ArrayLike], motion: Motion) -> list[dic
             raise MotionError(f"contact mask for joint {name!r} has {mask.size} frames, "
                               f"the motion has {motion.n_frames}")
         out.append({"joint": sk.joint_index(name),
-                    "runs": [list(r) for r in contacts_op.runs(mask)]})
+                    "runs": [list(r) for r in _runs(mask)]})
     return out
 
 
 def render_html(motions: Sequence[Motion], labels: Sequence[str] | None = None, *,
                 layout: str = "overlay",
-                contacts: bool | Sequence[Mapping[str, ArrayLike] | None] = False,
+                contacts: Sequence[Mapping[str, ArrayLike] | None] | None = None,
                 units: str | float = "auto", up: str = "auto",
                 title: str | None = None) -> str:
     """A self-contained HTML page that plays ``motions``.
@@ -125,9 +124,11 @@ def render_html(motions: Sequence[Motion], labels: Sequence[str] | None = None, 
     layout : {"overlay", "side"}
         Initial layout: all skeletons in one view in distinct colours, or one linked
         viewport per motion. The page can switch between them.
-    contacts : bool or sequence of mappings
-        ``True`` detects foot contacts (:func:`foot_contacts`) and draws them; or give,
-        per motion, a mapping ``joint name -> (T,) bool`` (or None for none).
+    contacts : sequence of mappings, optional
+        Foot contacts to draw: per motion, a mapping ``joint name -> (T,) bool`` of the
+        frames each joint is planted (or None for none), e.g. the columns of
+        :func:`mocapcli.ops.contacts.detect`'s mask. Given, the page shows the contact
+        markers and timeline; None (the default) leaves them out.
     units, up : str
         Length unit and up axis of the clips (``"auto"`` guesses each clip's; see
         :func:`mocapcli.core.units.resolve_units`). The page shows metres, Y up.
@@ -149,13 +150,10 @@ def render_html(motions: Sequence[Motion], labels: Sequence[str] | None = None, 
     labels = [str(x) for x in labels]
     if len(labels) != len(motions):
         raise MotionError(f"{len(labels)} labels for {len(motions)} motions")
-    given: list[Mapping[str, ArrayLike] | None]
-    if isinstance(contacts, bool):
-        given = [None] * len(motions)
-    else:
-        given = list(contacts)
-        if len(given) != len(motions):
-            raise MotionError(f"{len(given)} contact sets for {len(motions)} motions")
+    given: list[Mapping[str, ArrayLike] | None] = (
+        [None] * len(motions) if contacts is None else list(contacts))
+    if len(given) != len(motions):
+        raise MotionError(f"{len(given)} contact sets for {len(motions)} motions")
 
     entries = []
     for i, (motion, label) in enumerate(zip(motions, labels, strict=True)):
@@ -167,17 +165,8 @@ def render_html(motions: Sequence[Motion], labels: Sequence[str] | None = None, 
         # A reference root that only carries the body (it may stay at the origin) is
         # neither drawn nor followed: its bone to the hips would cross the scene.
         body = body_joints(sk)
-        masks: Mapping[str, ArrayLike]
         given_masks = given[i]
-        if given_masks is not None:
-            masks = given_masks
-        elif contacts is True:
-            try:
-                masks = foot_contacts(motion, u)
-            except MotionError as err:
-                raise MotionError(f"{label}: {err}") from None
-        else:
-            masks = {}
+        masks: Mapping[str, ArrayLike] = given_masks if given_masks is not None else {}
         entries.append({
             "label": label,
             "color": PALETTE[i % len(PALETTE)],
@@ -197,7 +186,7 @@ def render_html(motions: Sequence[Motion], labels: Sequence[str] | None = None, 
     data = {
         "version": DATA_VERSION,
         "layout": layout,
-        "showContacts": bool(contacts is not False),
+        "showContacts": contacts is not None,
         "motions": entries,
     }
     # "<" only occurs inside JSON strings, where \u003c is the same character; escaping

@@ -29,7 +29,7 @@ from mocapcli.core.motion import Motion
 from mocapcli.core.units import AXIS_NAMES, resolve_units
 from mocapcli.errors import MocapError, MotionError
 from mocapcli.io.files import write_bytes
-from mocapcli.viz.html import PALETTE, display_positions, foot_contacts
+from mocapcli.viz.html import PALETTE, display_positions
 
 __all__ = ["plot_curves", "plot_contacts", "plot_trajectory", "plot_dtw", "figure_bytes",
            "ROTATION_MODES", "FORMATS", "require_matplotlib", "format_for"]
@@ -237,26 +237,19 @@ def plot_curves(motions: Sequence[Motion], labels: Sequence[str] | None = None, 
 
 
 def plot_contacts(motions: Sequence[Motion], labels: Sequence[str] | None = None, *,
-                  contacts: Sequence[Mapping[str, ArrayLike]] | None = None,
-                  units: str | float = "auto", up: str = "auto",
+                  contacts: Sequence[Mapping[str, ArrayLike]],
                   out: str | os.PathLike | None = None, fmt: str | None = None,
                   dpi: float = 100) -> bytes:
     """A timeline of foot contacts: one bar row per foot joint and motion.
 
-    ``contacts`` gives per motion a mapping ``joint name -> (T,) bool``; by default
-    they are detected (:func:`mocapcli.viz.html.foot_contacts`).
+    ``contacts`` gives per motion a mapping ``joint name -> (T,) bool`` of the frames
+    each joint is planted; the caller detects them (e.g. with
+    :func:`mocapcli.ops.contacts.detect`), this only draws.
     """
     motions = list(motions)
     if not motions:
         raise MotionError("nothing to plot: give at least one motion")
     labels = _labels(motions, labels)
-    if contacts is None:
-        contacts = []
-        for m, label in zip(motions, labels, strict=True):
-            try:
-                contacts.append(foot_contacts(m, resolve_units(m, units, up)))
-            except MotionError as err:
-                raise MotionError(f"{label}: {err}") from None
     if len(contacts) != len(motions):
         raise MotionError(f"{len(contacts)} contact sets for {len(motions)} motions")
     rows = [(k, name, np.asarray(mask, dtype=bool))

@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 from vizkit import humanoid, walk
 
+from mocapcli.cli.view import foot_contacts
 from mocapcli.core.kinematics import world_positions
 from mocapcli.core.motion import Motion
 from mocapcli.core.units import resolve_units
 from mocapcli.errors import MotionError
-from mocapcli.viz import html as viz_html
 from mocapcli.viz.html import default_labels, display_positions, render_html
 
 #: float32 keeps ~7 significant digits; positions are a few metres.
@@ -33,10 +33,15 @@ def decoded_positions(entry: dict) -> np.ndarray:
     return np.frombuffer(raw, dtype="<f4").reshape(entry["frames"], len(entry["names"]), 3)
 
 
+def detected(motion: Motion) -> dict[str, np.ndarray]:
+    """The contacts ``view --contacts`` detects and passes in."""
+    return foot_contacts(motion, resolve_units(motion))
+
+
 def test_same_input_same_bytes():
     a, b = walk(60), walk(45, fps=24)
-    assert render_html([a, b], ["a", "b"], contacts=True) == \
-        render_html([a, b], ["a", "b"], contacts=True)
+    assert render_html([a, b], ["a", "b"], contacts=[detected(a), detected(b)]) == \
+        render_html([a, b], ["a", "b"], contacts=[detected(a), detected(b)])
 
 
 def test_page_references_nothing_outside_itself():
@@ -143,23 +148,10 @@ def test_contacts_off_embeds_none():
     assert data["motions"][0]["contacts"] == [] and data["showContacts"] is False
 
 
-def test_foot_contacts_mark_planted_and_lifted_phases():
-    # The whole body stands still for frames 0-19, then rises 15 cm and moves: the
-    # viewer's masks come from ops.contacts (heel and toe of each foot).
-    motion = walk(40)
-    sk = motion.skeleton
-    tr = motion.translations.copy()
-    tr[:, 0] = [0.0, 95.0, 0.0]
-    rot = np.tile([1.0, 0, 0, 0], (40, sk.n_joints, 1))
-    tr[20:, 0, 1] += 15.0
-    tr[20:, 0, 2] += np.linspace(0, 60, 20)
-    still = Motion(sk, rot, tr, motion.frame_time)
-    masks = viz_html.foot_contacts(still, resolve_units(still))
-    assert {"LeftFoot", "RightFoot"} <= set(masks)
-    for name, mask in masks.items():
-        assert mask.shape == (40,)
-        assert mask[:15].all(), name     # planted while standing still
-        assert not mask[22:].any(), name  # lifted 15 cm and moving
+def test_contacts_given_as_none_or_empty_show_the_timeline_without_runs():
+    data = payload(render_html([walk(10), walk(10)], contacts=[None, {}]))
+    assert data["showContacts"] is True
+    assert [m["contacts"] for m in data["motions"]] == [[], []]
 
 
 def test_errors_name_the_problem():
@@ -173,6 +165,8 @@ def test_errors_name_the_problem():
         render_html([walk(5)], contacts=[{"LeftFoot": [True, False, True]}])
     with pytest.raises(MotionError, match="unknown joint 'Nose'"):
         render_html([walk(5)], contacts=[{"Nose": np.ones(5, bool)}])
+    with pytest.raises(MotionError, match="2 contact sets for 1 motions"):
+        render_html([walk(5)], contacts=[None, None])
     empty = walk(5).frames(slice(0, 0))
     with pytest.raises(MotionError, match="no frames"):
         render_html([empty])
@@ -190,14 +184,3 @@ def test_ten_thousand_frames_embed_compactly():
     # float32 in base64 is 16/3 bytes per coordinate; the rest of the page is small.
     assert len(page) < coords * 16 / 3 + 200_000
 
-
-def test_contacts_of_a_clip_without_feet_name_the_clip():
-    from conftest import chain_skeleton
-
-    from mocapcli.core import quat
-
-    sk = chain_skeleton(4, length=40.0)
-    arm = Motion.from_rotations(sk, quat.identity((5, sk.n_joints)), 1 / 30)
-    with pytest.raises(MotionError, match=r"^arm: no feet found by name .* to mark contacts on$"):
-        render_html([walk(20), arm], ["walk", "arm"], contacts=True)
-    render_html([walk(20), arm], ["walk", "arm"])  # without contacts it is a fine page

@@ -13,6 +13,8 @@ import pytest
 import vizkit
 from vizkit import close_pages, open_player, tints, walk
 
+from mocapcli.cli.view import foot_contacts
+from mocapcli.core.units import resolve_units
 from mocapcli.viz.html import PALETTE, render_html
 
 pytestmark = pytest.mark.browser
@@ -27,6 +29,11 @@ CONTACT_RGB = (0xD7, 0x26, 0x3D)
 LOAD_BOUND_S = 5.0
 
 
+def detected(motions) -> list[dict[str, np.ndarray]]:
+    """The contacts ``view --contacts`` detects and passes in, per motion."""
+    return [foot_contacts(m, resolve_units(m)) for m in motions]
+
+
 @pytest.fixture(autouse=True)
 def _fresh_tabs(browser):
     yield
@@ -39,7 +46,8 @@ def two_walks():
 
 
 def test_loads_without_errors_or_requests(browser, tmp_path, two_walks):
-    p = open_player(browser, render_html(two_walks, ["a", "b"], contacts=True), tmp_path)
+    page = render_html(two_walks, ["a", "b"], contacts=detected(two_walks))
+    p = open_player(browser, page, tmp_path)
     assert p.page.problems() == []
     assert p.page.requests() == [p.url]  # the document itself, nothing else
     # and the page reports no error of its own
@@ -246,7 +254,7 @@ def test_real_files_open_clean_and_stand_on_the_floor(browser, tmp_path, real_da
     from mocapcli.io.bvh import read_bvh
 
     motion = read_bvh(str(real_file(real_data, relative)))
-    p = open_player(browser, render_html([motion], contacts=True), tmp_path)
+    p = open_player(browser, render_html([motion], contacts=detected([motion])), tmp_path)
     assert p.page.problems() == [] and p.page.requests() == [p.url]
     joints = p.js("mocapView.joints()")
     assert len(joints) >= 0.9 * motion.n_joints  # all but a hidden reference root

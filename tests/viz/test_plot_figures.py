@@ -10,7 +10,9 @@ import numpy as np
 import pytest
 from vizkit import walk
 
+from mocapcli.cli.view import foot_contacts
 from mocapcli.core import quat
+from mocapcli.core.units import resolve_units
 from mocapcli.errors import MocapError, MotionError
 from mocapcli.viz import plot
 
@@ -129,16 +131,19 @@ def test_contact_timeline(tmp_path, before_after):
     img = pixels(out)
     assert colour_pixels(img, plot.PALETTE[0]) > 5000  # two solid bar rows
     # detected contacts on the walker draw too
-    detected = plot.plot_contacts(before_after, ["a", "b"], out=tmp_path / "d.png")
+    # contacts detected on the walker (as `plot contacts` passes them in) draw too
+    found = [foot_contacts(m, resolve_units(m)) for m in before_after]
+    detected = plot.plot_contacts(before_after, ["a", "b"], contacts=found,
+                                  out=tmp_path / "d.png")
     assert len(detected) > MIN_PNG_BYTES
 
 
-def test_contact_timeline_needs_feet(tmp_path):
-    from conftest import chain_skeleton, random_motion
-
-    motion = random_motion(chain_skeleton(3), 10, np.random.default_rng(7))
-    with pytest.raises(MotionError, match="no feet found"):
-        plot.plot_contacts([motion], out=tmp_path / "x.png")
+def test_contact_timeline_needs_foot_joints(tmp_path, before_after):
+    with pytest.raises(MotionError, match="no foot joints found"):
+        plot.plot_contacts(before_after, contacts=[{}, {}], out=tmp_path / "x.png")
+    with pytest.raises(MotionError, match="1 contact sets for 2 motions"):
+        plot.plot_contacts(before_after, contacts=[{}], out=tmp_path / "x.png")
+    assert not (tmp_path / "x.png").exists()
 
 
 def test_trajectory_differs_with_heading(tmp_path):
