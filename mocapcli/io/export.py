@@ -150,7 +150,8 @@ def motion_bytes(motion: Motion, fmt: str, *, precision: int = bvh.DEFAULT_PRECI
         # numpy writes every zip entry with a fixed date, so the bytes are deterministic.
         # C order always: the file's bytes must not depend on how an edit laid the
         # arrays out in memory (same values, same file).
-        np.savez(buf, **{k: np.asarray(v, order="C") for k, v in arrays.items()})
+        ordered: dict[str, Any] = {k: np.asarray(v, order="C") for k, v in arrays.items()}
+        np.savez(buf, **ordered)
         return buf.getvalue()
     raise MocapError(f"unknown format {fmt!r}")
 
