@@ -21,7 +21,7 @@ import pytest
 
 from mocapcli.core import kinematics, quat, values
 from mocapcli.io import bvh
-from mocapcli.ops import blend, fourier, keys, registry, timing, transform, warp
+from mocapcli.ops import blend, contacts, fourier, keys, registry, retarget, timing, transform, warp
 
 # The package ``mocapcli.ops.dtw`` re-exports ``align`` and ``search`` as functions,
 # shadowing its submodules of the same names; take the modules themselves.
@@ -39,7 +39,7 @@ OPTIONFLAGS = doctest.NORMALIZE_WHITESPACE | doctest.ELLIPSIS
 #: makes doctest collect fewer of them, fails here.
 MIN_EXAMPLES = {quat: 110, kinematics: 70, bvh: 40, values: 24, keys: 18, timing: 35,
                 transform: 32, warp: 18, spacetime_api: 14, dtw_search: 11, blend: 12,
-                fourier: 10, dtw_align: 9}
+                fourier: 10, dtw_align: 9, retarget: 6, contacts: 5}
 
 MODULES = list(MIN_EXAMPLES)
 
@@ -50,11 +50,12 @@ EVERY_FUNCTION = {quat: 9, kinematics: 9, bvh: 9, values: 6, keys: 3, timing: 5,
 
 #: Modules that also hold an operation's building blocks: the functions that must have
 #: examples (the operation's entry function).
-ENTRY_FUNCTIONS = {blend: ("blend",), fourier: ("style",), dtw_align: ("align",)}
+ENTRY_FUNCTIONS = {blend: ("blend",), fourier: ("style",), dtw_align: ("align",),
+                   retarget: ("retarget",), contacts: ("detect",)}
 
 #: Registered operations whose examples are still to be written (their modules are
 #: being changed elsewhere); every other operation must have them.
-PENDING_OPERATIONS = {"retarget-ik", "contacts"}
+PENDING_OPERATIONS: set[str] = set()
 
 
 def public_functions(module) -> list[str]:

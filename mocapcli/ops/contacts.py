@@ -300,6 +300,20 @@ def detect(motion: Motion, *, joints=None, units: str | float = "auto", up: str 
     Returns
     -------
     Contacts
+
+    Examples
+    --------
+    The sample walk plants each heel and toe in turn:
+
+    >>> from mocapcli.ops.contacts import detect
+    >>> from mocapcli.samples import walk
+    >>> found = detect(walk())
+    >>> report = found.report()
+    >>> report["frames"], len(report["phases"]), sorted(report["points"])
+    (331, 21, ['LeftFoot', 'LeftToeBase', 'RightFoot', 'RightToeBase'])
+    >>> first = report["phases"][0]
+    >>> first["joint"], first["start"] < first["end"]
+    ('RightToeBase', True)
     """
     for name, v, lo in (("height", height, 0.0), ("speed", speed, 0.0),
                         ("min_duration", min_duration, 0.0), ("min_gap", min_gap, 0.0)):

@@ -131,6 +131,27 @@ def retarget(motion: Motion, to: Motion | Skeleton | None = None, *,
     Returns
     -------
     RetargetResult
+
+    Examples
+    --------
+    The sample walk onto a taller, Mixamo-named character, its foot plants held by IK
+    (the output has the target's skeleton and frame time):
+
+    >>> from mocapcli.ops.retarget import retarget
+    >>> from mocapcli.samples import target_tall, walk
+    >>> result = retarget(walk(), target_tall())
+    >>> result.motion.skeleton.names[0], result.motion.n_frames, result.report["rigs"]
+    ('mixamorig:Hips', 166, {'source': 'heuristic', 'target': 'mixamo'})
+    >>> result.report["plant_error_m"]["max"] < 1e-4            # plants held to 0.1 mm
+    True
+
+    Longer legs on the walker's own skeleton, and a hand pinned over frames 40 to 80:
+
+    >>> from mocapcli.core.values import parse_bone_scales, parse_pins
+    >>> legs = retarget(walk(), scale_bones=parse_bone_scales("*UpLeg=1.25 *Leg=1.25"),
+    ...                 pins=parse_pins(["LeftHand:40-80"]))
+    >>> round(legs.report["scale"], 6)
+    1.25
     """
     check_options(to, scale_bones, blend, tolerance)
     src_units = resolve_units(motion, units, up)
