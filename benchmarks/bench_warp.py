@@ -18,6 +18,7 @@ import numpy as np
 
 from mocapcli.core.kinematics import world_positions
 from mocapcli.io.bvh import read_bvh
+from mocapcli.ops.keys import parse_keys
 from mocapcli.ops.timing import concatenate
 from mocapcli.ops.warp import time_warp, warp
 
@@ -43,11 +44,12 @@ def main() -> int:
     m = concatenate([m] * 4).frames(slice(0, 10000))
     sk = m.skeleton
     p = world_positions(m.frames(slice(0, 10000, 500)))
-    rot_keys = [{"frame": int(f), "joint": sk.names[j], "rotate_deg": [5.0, -10.0, 8.0]}
-                for f in range(200, 10000, 400) for j in (2, 3, 8, 9, 15, 16)]
-    world_keys = [{"frame": int(k * 500), "joint": "RightHand",
-                   "world_position": (p[k, sk.joint_index("RightHand")] + [0.5, 0.8, 0]).tolist()}
-                  for k in range(1, 20, 2)]
+    rot_keys = parse_keys([{"frame": int(f), "joint": sk.names[j], "rotate_deg": [5.0, -10.0, 8.0]}
+                           for f in range(200, 10000, 400) for j in (2, 3, 8, 9, 15, 16)])
+    world_keys = parse_keys([
+        {"frame": int(k * 500), "joint": "RightHand",
+         "world_position": (p[k, sk.joint_index("RightHand")] + [0.5, 0.8, 0]).tolist()}
+        for k in range(1, 20, 2)])
     dur = m.duration
     t_rot = best(lambda: warp(m, rot_keys, ease=0.5))
     t_hold = best(lambda: warp(m, rot_keys, hold=True))
