@@ -23,15 +23,9 @@ from mocapcli.errors import SpecError
 from mocapcli.io.yamlfile import line_of, load_yaml_lines
 from mocapcli.ops.params import REFERENCE_KINDS, REQUIRED, Operation, Param, Result
 
-__all__ = ["operation_options", "run_operation", "collect_kwargs", "option_dest",
-           "file_dest", "read_data_file", "cli_params"]
+__all__ = ["operation_options", "run_operation", "collect_kwargs", "file_dest", "cli_params"]
 
 _PATH = click.Path(dir_okay=False, allow_dash=True)
-
-
-def option_dest(p: Param) -> str:
-    """The click parameter name (the keyword the command function receives)."""
-    return p.name
 
 
 def file_dest(p: Param) -> str:
@@ -86,7 +80,7 @@ def _number_type(p: Param) -> Any:
 
 def _decorators(p: Param) -> list[Callable]:
     """The click decorators of one parameter (an argument, or one or two options)."""
-    dest = option_dest(p)
+    dest = p.name
     help_text = _help(p)
     if p.argument:
         if p.kind in ("motions", "named_motions"):
@@ -158,11 +152,6 @@ def operation_options(op: Operation, *, skip: Iterable[str] = ()) -> Callable:
     return apply
 
 
-def read_data_file(path: str) -> tuple[Any, dict[str, int]]:
-    """A YAML data file (keys, edit, joint map) and the line of every key path."""
-    return load_yaml_lines(path)
-
-
 def _parse_data(p: Param, texts: Any, path: str | None) -> Any:
     """The typed value of a ``data`` parameter from its option text(s) and/or file."""
     if path is not None and path in p.words:
@@ -180,15 +169,11 @@ def _parse_data(p: Param, texts: Any, path: str | None) -> Any:
             if err.message.startswith(f"{p.name}:"):
                 raise SpecError(p.option + err.message[len(p.name):]) from None
             raise
-    data, lines = read_data_file(path)
+    data, lines = load_yaml_lines(path)
     if given_texts:
-        # Text values add to the file's (warp's --key after its --keys file).
-        data = (data if isinstance(data, list) else
-                [] if data is None else data)
-        if isinstance(data, Mapping):
-            data = {**data, "keys": list(data.get("keys") or []) + given_texts}
-        else:
-            data = list(data) + given_texts
+        if p.merge is None:
+            raise SpecError(f"give {p.option} or {p.file_flag}, not both")
+        data = p.merge(data, given_texts)
     try:
         return p.parse(data)
     except SpecError as err:
@@ -202,7 +187,7 @@ def collect_kwargs(op: Operation, values: Mapping[str, Any], *,
     from their paths, data parsed (located in their files), the rest as given."""
     kwargs: dict[str, Any] = {}
     for p in cli_params(op, skip=skip):
-        value = values.get(option_dest(p))
+        value = values.get(p.name)
         if p.kind in REFERENCE_KINDS:
             if value is None or value == ():
                 kwargs[p.name] = None if not p.required else value

@@ -17,11 +17,11 @@ from mocapcli.cli.common import (
     save_motion,
     to_jsonable,
 )
-from mocapcli.cli.options import collect_kwargs, operation_options, read_data_file, run_operation
+from mocapcli.cli.options import collect_kwargs, operation_options, run_operation
 from mocapcli.core.units import UP_AXES
 from mocapcli.errors import CheckFailed, MocapError, SpecError
 from mocapcli.io.files import write_text
-from mocapcli.io.yamlfile import line_of
+from mocapcli.io.yamlfile import line_of, load_yaml_lines
 from mocapcli.ops.registry import operation
 from mocapcli.ops.spacetime import EditSpec, list_contacts, parse_edit
 
@@ -36,7 +36,7 @@ def _read_edit(path: str | None) -> tuple[EditSpec, dict[str, int]]:
     while solving)."""
     if path is None:
         return parse_edit(None), {}
-    data, lines = read_data_file(path)
+    data, lines = load_yaml_lines(path)
     try:
         return parse_edit(data), lines
     except SpecError as err:

@@ -34,7 +34,8 @@ from numpy.typing import NDArray
 from mocapcli.core.values import number
 from mocapcli.errors import SpecError
 
-__all__ = ["WarpKey", "WarpKeys", "parse_key", "parse_keys", "parse_time_keys", "KEY_KINDS"]
+__all__ = ["WarpKey", "WarpKeys", "parse_key", "parse_keys", "parse_time_keys", "add_texts",
+           "KEY_KINDS"]
 
 #: The kinds of value key, as keys documents name them.
 KEY_KINDS = ("world_position", "world_offset", "rotate_deg", "position")
@@ -333,6 +334,28 @@ def parse_keys(value: Any) -> WarpKeys:
             keys.append(_from_mapping(raw, f"keys[{n_map}]", f"{base}[{i}]"))
             n_map += 1
     return WarpKeys(tuple(keys), ease, hold, time_keys)
+
+
+def add_texts(document: Any, texts: list[str]) -> Any:
+    """A keys document (as read from a file) with command-line keys after its own.
+
+    Examples
+    --------
+    >>> doc = {"ease": 0.3, "keys": [{"frame": 1, "joint": "Head", "rotate_deg": [0, 9, 0]}]}
+    >>> add_texts(doc, ["Head@5:rot=0,1,0"])["keys"][-1]
+    'Head@5:rot=0,1,0'
+    >>> len(add_texts(doc, ["Head@5:rot=0,1,0"])["keys"]), len(doc["keys"])  # doc unchanged
+    (2, 1)
+    >>> add_texts(None, ["Head@5:rot=0,1,0"])
+    ['Head@5:rot=0,1,0']
+    """
+    if document is None:
+        return list(texts)
+    if isinstance(document, Mapping):
+        return {**document, "keys": list(document.get("keys") or []) + list(texts)}
+    if isinstance(document, Sequence) and not isinstance(document, str):
+        return list(document) + list(texts)
+    return document  # not a keys document: parse_keys says why
 
 
 def parse_time_keys(value: Any, *, where: str = "time_keys") -> NDArray[np.float64]:

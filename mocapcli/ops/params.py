@@ -119,6 +119,9 @@ class Param:
     file_flag: str | None = None
     #: ``data`` with a file: words that are values, not file names (``--map heuristic``).
     words: tuple[str, ...] = ()
+    #: ``data`` with a file: ``merge(file_data, texts)`` combines option texts given
+    #: beside the file (warp's ``--key`` after its ``--keys`` file); None: give one.
+    merge: Callable[[Any, list[str]], Any] | None = field(default=None, compare=False)
     # Command-line spelling.
     flag: str | None = None
     short: str | None = None

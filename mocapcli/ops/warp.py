@@ -59,7 +59,7 @@ from mocapcli.ops.curves import (
     time_warp_frames,
     time_warp_rate,
 )
-from mocapcli.ops.keys import WarpKey, WarpKeys, parse_keys, parse_time_keys
+from mocapcli.ops.keys import WarpKey, WarpKeys, add_texts, parse_keys, parse_time_keys
 from mocapcli.ops.params import Operation, Param, motion_param
 from mocapcli.ops.timing import sample
 
@@ -677,7 +677,7 @@ OPERATIONS = (
         Param("keys", "data", None, "keyframe constraints: a list of {frame | time, joint, "
               "world_position | world_offset | rotate_deg | position, ease, chain} or "
               "command-line keys, or a keys document {ease, hold, time_keys, keys}",
-              parse=parse_keys, multiple=True, flag="--key", file_flag="--keys",
+              parse=parse_keys, multiple=True, flag="--key", file_flag="--keys", merge=add_texts,
               metavar="JOINT@WHEN:KIND=X,Y,Z",
               cli_help="WHEN is a frame (100) or seconds (1.5s); KIND world (where the joint "
                        "should be, world coordinates, solved by IK), move (world offset from "
