@@ -96,8 +96,21 @@ def dtw_align(output, path_csv, plot_file, as_json, fmt, precision, nonroot_posi
     click.echo(f"cost: {result.cost:.6g} ({report['feature_units'].split(',')[0]}^2 per "
                f"frame pair, {kwargs['step_pattern']}, normalized by {report['normalization']}); "
                f"path {report['path_length']} steps, local slope "
-               f"{report['min_local_slope']:.3g}..{report['max_local_slope']:.3g}",
+               f"{report['min_local_slope']:.3g}..{report['max_local_slope']:.3g}; "
+               f"worst slope {report['worst_slope']:.3g}x (path over "
+               f"{report['path_slope_window_s']:g} s: {report['path_slope_min']:.3g}.."
+               f"{report['path_slope_max']:.3g}, longest run "
+               f"{max(report['longest_horizontal_run'], report['longest_vertical_run'])}, "
+               f"{_limit_text(report)})",
                err=output == STDIO)
+
+
+def _limit_text(report: dict) -> str:
+    if report["max_slope"] is None:
+        return "no slope limit"
+    if report["max_run"] is None:
+        return f"max slope {report['max_slope']}: as long as the clips, no limit"
+    return f"max slope {report['max_slope']}"
 
 
 def _path_csv(result) -> str:

@@ -32,7 +32,10 @@ def files(tmp_path):
 def test_align_retimes_onto_the_reference(tmp_path):
     ref, tau, ref_path, slow_path = files(tmp_path)
     out, path_csv = tmp_path / "out.bvh", tmp_path / "path.csv"
-    res = run("dtw-align", ref_path, slow_path, "-o", out, "--path", path_csv)
+    # The planted warp plays parts of the clip 2.5x as fast: beyond the default slope
+    # limit (2x), so the limit is lifted to recover it.
+    res = run("dtw-align", ref_path, slow_path, "-o", out, "--path", path_csv,
+              "--max-slope", "0")
     assert res.exit_code == 0, res.output
     assert res.output.startswith("cost: ")
     aligned = read_bvh(str(out))

@@ -220,7 +220,9 @@ def test_planted_time_warp_is_recovered_within_one_frame(clips, features):
         a = clips[name]
         tau = sine_warp(a.n_frames, out_frames)
         warped = time_warped(a, tau)           # warped(j) = a(tau(j))
-        res = D.align(a, warped, features=features)
+        # The planted warp plays parts of the clip up to 2.2x as fast: beyond the default
+        # slope limit (2x), so the limit is lifted to recover it.
+        res = D.align(a, warped, features=features, max_slope=0)
         truth = np.interp(np.arange(a.n_frames), tau, np.arange(out_frames))
         assert np.max(np.abs(res.warp - truth)) <= ONE_FRAME, name
         assert res.motion.n_frames == a.n_frames
@@ -323,7 +325,7 @@ def test_different_skeletons_align_by_roles_and_by_map(clips):
 
 def test_slope_constraint_limits_runs(clips):
     a, b = clips["bandai1"], clips["bandai3"]
-    free = D.align(a, b)
+    free = D.align(a, b, max_slope=0)
     limited = D.align(a, b, max_slope=2)
     assert max(core.path_runs(limited.path)) <= 2 < max(core.path_runs(free.path))
     assert limited.total_cost >= free.total_cost * (1 - REL)

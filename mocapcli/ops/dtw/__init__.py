@@ -16,11 +16,15 @@ Library entry points
 
 from mocapcli.ops.dtw.align import (
     DEFAULT_ALPHA,
+    DEFAULT_MAX_SLOPE,
+    PATH_SLOPE_WINDOW_S,
     AlignResult,
     align,
     cost_matrix,
     cost_provider,
     feature_pair,
+    path_slopes,
+    run_limit,
     warp_curve,
 )
 from mocapcli.ops.dtw.core import (
@@ -52,7 +56,8 @@ __all__ = [
     "cost_provider", "dtw", "dtw_distance", "DTWResult", "SquaredEuclidean", "GeodesicCost",
     "band_limits", "lb_keogh", "path_runs", "frame_features", "FrameFeatures", "joint_roles",
     "key_joints", "lee_weights", "match_joints", "FEATURE_KINDS", "ROTATION_METRICS",
-    "STEP_PATTERNS", "DEFAULT_ALPHA",
+    "STEP_PATTERNS", "DEFAULT_ALPHA", "DEFAULT_MAX_SLOPE", "PATH_SLOPE_WINDOW_S",
+    "path_slopes", "run_limit",
 ]
 
 
@@ -84,8 +89,6 @@ _DTW_PARAMS = (
           choices=STEP_PATTERNS),
     Param("band", "float", None, "Sakoe-Chiba band radius as a fraction of the longer clip, "
           "slanted along the diagonal (e.g. 0.1)", minimum=0),
-    Param("max_slope", "int", None, "at most this many consecutive horizontal or vertical "
-          "path steps", minimum=1),
     Param("rotation_metric", "choice", "chordal", "with rotation features: 4 sin^2(angle/2) "
           "(one matrix product, = angle^2 to 4th order) or the exact squared geodesic angle",
           choices=ROTATION_METRICS),
@@ -93,12 +96,25 @@ _DTW_PARAMS = (
     up_param(of="the files"),
 )
 
+#: dtw-align retimes a clip: without a slope limit the path fast-forwards through
+#: whole steps where two styles differ, so it has one by default.
+_ALIGN_SLOPE = Param(
+    "max_slope", "int", DEFAULT_MAX_SLOPE, "slope limit P: at most P consecutive "
+    "horizontal or vertical path steps, so that the clip plays at most P + 1 times faster "
+    "or slower than recorded (for clips at other frame rates the run limit scales with "
+    "the frame-time ratio); 0: no limit, which lets the path fast-forward where the clips "
+    "differ; values of the clip length or more constrain nothing", minimum=0)
+#: dtw-search ranks clips, nothing is played: no limit by default.
+_SEARCH_SLOPE = Param(
+    "max_slope", "int", None, "at most this many consecutive horizontal or vertical path "
+    "steps (values of the clip length or more constrain nothing)", minimum=1)
+
 OPERATIONS = (
     Operation("dtw-align", align, (
         Param("reference", "motion", help="the clip whose timeline is kept", argument=True),
         Param("motion", "motion", help="the clip being aligned (default: the previous step)",
               argument=True),
-        *_DTW_PARAMS,
+        *_DTW_PARAMS, _ALIGN_SLOPE,
         Param("smoothing", "float", _DEFAULT_SMOOTHING_S, "knot spacing of the warp curve, "
               "seconds of the reference (at least one frame)", unit="s", minimum=0)),
         "Time-align a clip onto a reference's timeline by dynamic time warping (`dtw-align`)."),
@@ -112,7 +128,7 @@ OPERATIONS = (
         Param("top", "int", 10, "number of matches listed", minimum=1),
         Param("per_clip", "int", 1, "with subsequence: up to this many non-overlapping "
               "segments per clip", minimum=1),
-        *_DTW_PARAMS,
+        *_DTW_PARAMS, _SEARCH_SLOPE,
         Param("prune", "bool", True, "skip clips whose LB_Keogh lower bound cannot enter the "
               "top (same result; --no-prune runs the full DP on every clip, for checking)")),
         "Rank clips by DTW distance to a query; a report, no motion (`dtw-search`).",

@@ -29,7 +29,8 @@ from mocapcli.ops.dtw.features import (
 from mocapcli.ops.timing import sample
 
 __all__ = ["AlignResult", "align", "warp_curve", "feature_pair", "cost_provider",
-           "DEFAULT_ALPHA", "DEFAULT_SMOOTHING_S"]
+           "path_slopes", "run_limit", "DEFAULT_ALPHA", "DEFAULT_SMOOTHING_S",
+           "DEFAULT_MAX_SLOPE", "PATH_SLOPE_WINDOW_S"]
 
 #: Default weight of the velocity term (s^2): none. Velocities are not invariant to
 #: time warping (a clip played 20 % faster has 20 % larger velocities), so the term
@@ -40,6 +41,18 @@ __all__ = ["AlignResult", "align", "warp_curve", "feature_pair", "cost_provider"
 DEFAULT_ALPHA = 0.0
 #: Default knot spacing of the warp curve, seconds of the reference.
 DEFAULT_SMOOTHING_S = 0.1
+#: Default slope limit of ``align``: at most one horizontal or vertical path step in a
+#: row (Sakoe and Chiba's P = 1), so that the path's local slope stays within [1/2, 2]
+#: and the output plays the clip at most twice as fast or as slow as it was recorded
+#: (scaled by the frame-time ratio for clips at other rates). Without a limit, two
+#: styles of the same walk (Bandai normal and elderly) align with runs of 125
+#: horizontal steps: slopes up to 25 and an output whose peak joint speed is 5x the
+#: faster input's; with it, 1.4x. 0 (or None) means no limit.
+DEFAULT_MAX_SLOPE = 1
+#: Window of the reported path slope (``path_slope_min`` / ``path_slope_max``), seconds
+#: of the reference: a few frames, so that one step of the staircase does not count as
+#: a slope, but short enough to see a fast-forward within one step of a walk.
+PATH_SLOPE_WINDOW_S = 0.2
 
 
 def warp_curve(path: ArrayLike, n: int, m: int, *, knot_spacing: float = 3.0,
@@ -102,6 +115,83 @@ def warp_curve(path: ArrayLike, n: int, m: int, *, knot_spacing: float = 3.0,
         values = values[0] + (values - values[0]) * (top - values[0]) / (values[-1] - values[0])
     curve = PchipInterpolator(knots, values)(i)
     return np.clip(curve, 0.0, m - 1)
+
+
+def _centres(path: NDArray[np.intp], axis: int) -> NDArray[np.float64]:
+    """The centre of the other axis's cells matched to each frame along ``axis``."""
+    order = np.argsort(path[:, axis], kind="stable")
+    key, other = path[order, axis], path[order, 1 - axis]
+    starts = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
+    return 0.5 * (np.minimum.reduceat(other, starts) + np.maximum.reduceat(other, starts))
+
+
+def path_slopes(path: ArrayLike, windows: tuple[int, int], *, time_ratio: float = 1.0,
+                ) -> tuple[float, float]:
+    """Shallowest and steepest slope of a DTW path, each over a window of frames.
+
+    Slopes are in source seconds per reference second: 1 plays the clip as recorded, 2
+    twice as fast (a fast-forward), 0.5 at half speed. The steepest is the largest
+    ``(c(i + k) - c(i)) / k`` over reference frames ``i``, where ``c(i)`` is the centre of
+    the source frames matched to reference frame ``i`` and ``k = windows[0]``; the
+    shallowest is the inverse of the same measured along the source (``k = windows[1]``
+    source frames), so that a source frame held for many reference frames (a freeze)
+    gives a small finite slope rather than zero. Runs of steps shorter than the window
+    average out with their neighbours; a longer run is a fast-forward (or a slow motion)
+    and shows.
+
+    Parameters
+    ----------
+    path : (L, 2) int array
+        A monotone path from ``(0, 0)`` to ``(n - 1, m - 1)``.
+    windows : (int, int)
+        Window in reference frames and in source frames (each at least 1, at most the
+        clip's frames - 1).
+    time_ratio : float
+        Source frame time / reference frame time.
+
+    Returns
+    -------
+    (float, float)
+        ``(shallowest, steepest)``; ``time_ratio`` for a clip of one frame.
+    """
+    path = np.asarray(path, dtype=np.intp)
+    ratio = float(time_ratio)
+    out = []
+    for axis, window in ((0, windows[0]), (1, windows[1])):
+        centre = _centres(path, axis)
+        if centre.size < 2:
+            out.append(1.0)
+            continue
+        k = int(min(max(1, window), centre.size - 1))
+        out.append(float(np.max(centre[k:] - centre[:-k])) / k)
+    steepest = out[0] * ratio
+    shallowest = ratio / out[1] if out[1] > 0 else steepest
+    return shallowest, steepest
+
+
+def run_limit(max_slope: int | None, reference_frame_time: float, motion_frame_time: float,
+              ) -> int | None:
+    """The DP's run-length limit for a slope limit ``max_slope`` (None or 0: none).
+
+    ``max_slope = P`` keeps the path's slope within ``[1 / (P + 1), P + 1]`` in time
+    (source seconds per reference second). For clips at the same frame rate that is at
+    most ``P`` horizontal or vertical steps in a row; when one clip has ``q`` times as
+    many frames per second as the other, a run-length limit of ``ceil((P + 1) q) - 1``
+    allows the same speed-up along the finer clip's axis (a 120 fps clip on a 30 fps
+    reference advances 4 frames per reference frame when played as recorded).
+    """
+    if max_slope is None or int(max_slope) == 0:
+        return None
+    P = int(max_slope)
+    if P < 0:
+        raise MotionError(f"max slope must be at least 1 (or 0: no limit), got {max_slope}")
+    q = max(reference_frame_time / motion_frame_time, motion_frame_time / reference_frame_time)
+    # Round-off of frame times read from text (1/120 written as 0.00833333): a ratio
+    # within 1e-6 of a whole number is that number.
+    runs = (P + 1) * q
+    if abs(runs - round(runs)) < 1e-6 * runs:
+        runs = round(runs)
+    return int(np.ceil(runs)) - 1
 
 
 def feature_pair(a: Motion, b: Motion, *, features: str = "positions",
@@ -181,8 +271,21 @@ class AlignResult:
     details: dict = field(default_factory=dict)
 
     def report(self) -> dict:
+        """The costs, the warp curve's frame-to-frame slope range (``min_local_slope``,
+        ``max_local_slope``: source frames per reference frame), the raw path's longest
+        runs and its slope over windows of ``path_slope_window_s`` (``path_slope_min``,
+        ``path_slope_max``, in source seconds per reference second, see
+        :func:`path_slopes`), and ``worst_slope``: the larger of ``path_slope_max`` and
+        ``1 / path_slope_min``, how many times faster or slower than recorded the clip
+        plays at worst (1: as recorded everywhere)."""
         slopes = np.diff(self.warp)
         h, v = path_runs(self.path)
+        ratio = float(self.details.get("time_ratio", 1.0))
+        window_s = float(self.details.get("path_slope_window_s", PATH_SLOPE_WINDOW_S))
+        frame_time = float(self.details.get("frame_time", 1.0))
+        windows = (max(1, int(round(window_s / frame_time))),
+                   max(1, int(round(window_s / (frame_time * ratio)))))
+        lo, hi = path_slopes(self.path, windows, time_ratio=ratio)
         return {
             "cost": self.cost,
             "total_cost": self.total_cost,
@@ -191,6 +294,9 @@ class AlignResult:
             "min_local_slope": float(slopes.min()) if slopes.size else 0.0,
             "longest_horizontal_run": h,
             "longest_vertical_run": v,
+            "path_slope_min": lo,
+            "path_slope_max": hi,
+            "worst_slope": max(hi, 1.0 / lo),
             **self.details,
         }
 
@@ -198,7 +304,7 @@ class AlignResult:
 def align(reference: Motion, motion: Motion, *, features: str = "positions",
           alpha: float = DEFAULT_ALPHA, joints: Sequence[str] | None = None,
           joint_map: Mapping[str, str] | None = None, step_pattern: str = "symmetric2",
-          band: float | None = None, max_slope: int | None = None,
+          band: float | None = None, max_slope: int | None = DEFAULT_MAX_SLOPE,
           rotation_metric: str = "chordal", smoothing: float = DEFAULT_SMOOTHING_S,
           units: str | float = "auto", up: str = "auto",
           progress: Callable[[int, int], None] | None = None) -> AlignResult:
@@ -222,8 +328,13 @@ def align(reference: Motion, motion: Motion, *, features: str = "positions",
     step_pattern : ``"symmetric2"`` (default, normalized by n + m) or ``"symmetric1"``
     band : float, optional
         Sakoe-Chiba radius as a fraction of the longer clip, slanted along the diagonal.
-    max_slope : int, optional
-        At most this many consecutive horizontal or vertical path steps.
+    max_slope : int or None
+        Slope limit ``P`` (default :data:`DEFAULT_MAX_SLOPE` = 1): at most ``P``
+        consecutive horizontal or vertical path steps, so that the clip plays at most
+        ``P + 1`` times faster or slower than recorded; for clips at other frame rates
+        the run limit is scaled by the frame-time ratio (:func:`run_limit`). 0 or None:
+        no limit (the path may fast-forward through whole steps of a walk). Limits of the
+        clip length or more constrain nothing and run as no limit.
     rotation_metric : ``"chordal"`` (default) or ``"geodesic"`` (rotations only)
     smoothing : float, optional
         Knot spacing of the warp curve in seconds of the reference (default 0.1 s, at
@@ -243,7 +354,10 @@ def align(reference: Motion, motion: Motion, *, features: str = "positions",
     fa, fb = feature_pair(reference, motion, features=features, joints=joints,
                           joint_map=joint_map, units=units, up=up)
     cost = cost_provider(fa, fb, alpha=alpha, rotation_metric=rotation_metric)
-    result: DTWResult = dtw(cost, step_pattern=step_pattern, band=band, max_slope=max_slope,
+    runs = run_limit(max_slope, reference.frame_time, motion.frame_time)
+    if runs is not None and runs >= max(reference.n_frames, motion.n_frames) - 1:
+        runs = None                        # as long as the clips: no path has longer runs
+    result: DTWResult = dtw(cost, step_pattern=step_pattern, band=band, max_slope=runs,
                             progress=progress)
     path = result.path
     assert path is not None, "dtw traces the path unless told not to"
@@ -263,7 +377,10 @@ def align(reference: Motion, motion: Motion, *, features: str = "positions",
         "features": features, "feature_units": fa.units, "joints": list(fa.joints),
         "motion_joints": list(fb.joints), "alpha": float(alpha),
         "rotation_metric": rotation_metric if features == "rotations" else None,
-        "step_pattern": step_pattern, "band": band, "max_slope": max_slope,
-        "smoothing_s": spacing_s,
+        "step_pattern": step_pattern, "band": band,
+        "max_slope": None if not max_slope else int(max_slope),
+        "max_run": runs, "smoothing_s": spacing_s,
+        "time_ratio": motion.frame_time / reference.frame_time,
+        "path_slope_window_s": PATH_SLOPE_WINDOW_S,
     }
     return AlignResult(aligned, warp, path, local, result.cost, result.total, details)

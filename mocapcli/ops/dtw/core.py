@@ -243,9 +243,11 @@ class _SlopeFlags:
     ``ah`` / ``callh``: that run beats the diagonal arrival / every other arrival.
     """
 
-    def __init__(self, n: int, width: int):
-        self.ce = np.zeros((n, width), dtype=np.int8)
-        self.ch = np.zeros((n, width), dtype=np.int8)
+    def __init__(self, n: int, width: int, runs: int):
+        # Run lengths up to ``runs``: int8 for the usual small limits, wider for long ones.
+        kind = np.min_scalar_type(-int(runs) - 1)
+        self.ce = np.zeros((n, width), dtype=kind)
+        self.ch = np.zeros((n, width), dtype=kind)
         self.ah = np.zeros((n, width), dtype=bool)
         self.callh = np.zeros((n, width), dtype=bool)
 
@@ -641,7 +643,7 @@ def _dp_slope(cost, n, m, lo, hi, wd, subsequence, want_path, progress, P):
     run = np.empty(width)
     cd = np.empty(width)
     better = np.empty(width, dtype=bool)
-    flags = _SlopeFlags(n, width) if want_path else None
+    flags = _SlopeFlags(n, width, P) if want_path else None
     wprev = 0
     for i0, i1, j0, j1 in _blocks(n, lo, hi):
         block = cost.block(i0, i1, j0, j1)
@@ -650,7 +652,7 @@ def _dp_slope(cost, n, m, lo, hi, wd, subsequence, want_path, progress, P):
             w = b - a + 1
             dr = block[i - i0, a - j0:b - j0 + 1]
             ew, hw, rw, cdw, bw = e[:w], h[:w], run[:w], cd[:w], better[:w]
-            ce = flags.ce[i, :w] if flags is not None else np.empty(w, dtype=np.int8)
+            ce = flags.ce[i, :w] if flags is not None else np.empty(w, dtype=np.int64)
             if i == 0:
                 if subsequence:
                     np.multiply(dr, wd, out=cdw)
@@ -683,7 +685,7 @@ def _dp_slope(cost, n, m, lo, hi, wd, subsequence, want_path, progress, P):
             # Horizontal runs of k = 1..P steps, each ending here, from E k cells left.
             hw.fill(inf)
             rw.fill(inf)
-            ch = flags.ch[i, :w] if flags is not None else np.empty(w, dtype=np.int8)
+            ch = flags.ch[i, :w] if flags is not None else np.empty(w, dtype=np.int64)
             ch.fill(0)
             for k in range(1, P + 1):
                 if k > w - 1:
@@ -781,7 +783,10 @@ def dtw(cost, *, step_pattern: str = "symmetric2", band: float | None = None,
         Slanted Sakoe-Chiba radius as a fraction of the longer sequence (not with
         ``subsequence``).
     max_slope : int, optional
-        At most this many consecutive horizontal or vertical steps.
+        At most this many consecutive horizontal or vertical steps. A limit of
+        ``max(n, m) - 1`` or more constrains nothing (no path has a longer run), so it
+        runs as no limit: memory and time stay those of the unconstrained DP whatever
+        the value.
     subsequence : bool
         Free start and end along the second sequence (Mueller 2007): the first sequence
         is matched to its best segment of the second.
@@ -801,17 +806,24 @@ def dtw(cost, *, step_pattern: str = "symmetric2", band: float | None = None,
     n, m = int(cost.n), int(cost.m)
     if n < 1 or m < 1:
         raise MotionError("dynamic time warping needs non-empty sequences")
+    # The band is widened for the limit as given (the same band as band_limits gives).
+    band_slope = max_slope
     if max_slope is not None:
         max_slope = int(max_slope)
         if max_slope < 1:
             raise MotionError(f"max slope must be at least 1, got {max_slope}")
+        if max_slope >= max(n, m) - 1:
+            # No run of a path can be longer: the limit is vacuous. (The slope DP keeps
+            # one buffer per allowed run length, so a huge limit would allocate P rows.)
+            max_slope = None
+    if max_slope is not None:
         if not subsequence and (m - 1 > (max_slope + 1) * (n - 1) + max_slope
                                 or n - 1 > (max_slope + 1) * (m - 1) + max_slope):
             raise MotionError(f"clips of {n} and {m} frames cannot be aligned with at most "
                               f"{max_slope} consecutive horizontal or vertical steps")
     if subsequence and band is not None:
         raise MotionError("a band does not apply to subsequence matching (free start and end)")
-    lo, hi = band_limits(n, m, band, max_slope=max_slope)
+    lo, hi = band_limits(n, m, band, max_slope=band_slope)
     wd = 2 if step_pattern == "symmetric2" else 1
     want = path or subsequence
     wavefront = (max_slope is None and band is None and n * (n + m) <= _WAVEFRONT_CELLS
