@@ -64,6 +64,37 @@ def test_align_json_report(tmp_path):
     assert 0 < report["min_local_slope"] <= report["max_local_slope"]
 
 
+def test_align_limits_the_slope_by_default_and_says_so(tmp_path):
+    _, _, ref_path, slow_path = files(tmp_path)
+    help_text = run("dtw-align", "--help").output
+    assert "--max-slope" in help_text and "[default: 1;" in help_text
+    res = run("dtw-align", ref_path, slow_path, "-o", tmp_path / "o.bvh", "--json")
+    report = json.loads(res.output)
+    assert report["max_slope"] == 1
+    assert max(report["longest_horizontal_run"], report["longest_vertical_run"]) == 1
+    assert 1 <= report["worst_slope"] <= 2 + 1e-9
+    # The summary line names the worst slope and the limit.
+    res = run("dtw-align", ref_path, slow_path, "-o", tmp_path / "o.bvh")
+    assert "worst slope " in res.output and "max slope 1)" in res.output
+    res = run("dtw-align", ref_path, slow_path, "-o", tmp_path / "o.bvh", "--max-slope", "0")
+    assert res.exit_code == 0 and "no slope limit" in res.output
+
+
+def test_a_huge_max_slope_is_capped_at_the_clip_length(tmp_path):
+    # Was: one DP buffer per allowed run length, 5.5 GB for 1e9.
+    import resource
+
+    _, _, ref_path, slow_path = files(tmp_path)
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    res = run("dtw-align", ref_path, slow_path, "-o", tmp_path / "o.bvh", "--max-slope",
+              "1000000000", "--json")
+    assert res.exit_code == 0, res.output
+    report = json.loads(res.output)
+    assert report["max_slope"] == 1000000000 and report["max_run"] is None
+    grown_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before
+    assert grown_kb < 200_000                   # 200 MB: two 150-frame clips need ~nothing
+
+
 def test_align_output_is_deterministic(tmp_path):
     _, _, ref_path, slow_path = files(tmp_path)
     for name in ("a.bvh", "b.bvh"):

@@ -425,3 +425,90 @@ def test_pipeline_steps_match_the_library_functions():
             assert param.name in accepted, (op, param.name)
             if not param.required:
                 assert accepted[param.name].default == param.default, (op, param.name)
+
+
+# ------------------------------------------------------------- the slope limit
+#: Output peak joint speed / the faster input's, aligning two styles of a walk (the
+#: issue's criterion): the output is on the reference's timeline, so it should move no
+#: faster than the inputs by more than this. (The aligned clip's own peak cannot be the
+#: baseline: the elderly walk has 414 frames to the normal walk's 273, so any alignment
+#: plays it 1.5x faster on average.) No limit gives 5.4x; the default limit 1.4x.
+PEAK_SPEED_RATIO = 1.5
+ELDERLY = "bandai-namco/dataset-2/dataset-2_walk_{}_001.bvh"
+
+
+def peak_joint_speed(motion):
+    from mocapcli.core.kinematics import world_positions
+
+    pos = world_positions(motion)
+    return float(np.max(np.linalg.norm(np.diff(pos, axis=0), axis=-1)) / motion.frame_time)
+
+
+@pytest.fixture(scope="module")
+def styles(real_data):
+    return {s: read_bvh(str(real_file(real_data, ELDERLY.format(s))))
+            for s in ("normal", "elderly")}
+
+
+@pytest.mark.parametrize("features", ["positions", "rotations"])
+def test_default_alignment_of_two_styles_does_not_fast_forward(styles, features):
+    normal, elderly = styles["normal"], styles["elderly"]
+    res = D.align(normal, elderly, features=features)
+    inputs = max(peak_joint_speed(normal), peak_joint_speed(elderly))
+    assert peak_joint_speed(res.motion) <= PEAK_SPEED_RATIO * inputs
+    rep = res.report()
+    assert rep["max_slope"] == D.DEFAULT_MAX_SLOPE and rep["max_run"] == D.DEFAULT_MAX_SLOPE
+    assert max(rep["longest_horizontal_run"], rep["longest_vertical_run"]) <= D.DEFAULT_MAX_SLOPE
+    # P = 1 bounds the path's slope to [1/2, 2] over any window.
+    assert 0.5 - REL <= rep["path_slope_min"] and rep["path_slope_max"] <= 2 + REL
+    assert rep["worst_slope"] == pytest.approx(max(rep["path_slope_max"],
+                                                   1 / rep["path_slope_min"]))
+    # Without the limit the path fast-forwards through whole steps (runs of ~100 frames).
+    free = D.align(normal, elderly, features=features, max_slope=0)
+    assert peak_joint_speed(free.motion) > 3 * inputs
+    assert free.report()["worst_slope"] > 10 and free.report()["max_slope"] is None
+
+
+def test_path_slopes_are_in_time_and_finite_for_freezes():
+    # 4 reference frames on one source frame (a freeze), then a 3-step horizontal run.
+    path = np.array([(0, 0), (1, 0), (2, 0), (3, 0), (4, 1), (4, 2), (4, 3), (4, 4), (5, 5)])
+    lo, hi = D.path_slopes(path, (1, 1))
+    assert hi == pytest.approx(2.5)          # centre of row 4 is 2.5, of row 3 is 0
+    assert lo == pytest.approx(1 / 2.5)      # along the source: column 0's rows centre 1.5
+    # Source at twice the reference's frame rate: frames count half.
+    lo2, hi2 = D.path_slopes(path, (1, 1), time_ratio=0.5)
+    assert (lo2, hi2) == pytest.approx((lo * 0.5, hi * 0.5))
+
+
+def test_run_limit_scales_with_the_frame_rate_ratio():
+    assert D.run_limit(1, 1 / 30, 1 / 30) == 1
+    assert D.run_limit(0, 1 / 30, 1 / 30) is None and D.run_limit(None, 0.1, 0.1) is None
+    # 120 fps onto 30 fps: playing as recorded is 4 source frames per reference frame,
+    # and twice as fast is 8: runs of up to 7 horizontal steps.
+    assert D.run_limit(1, 1 / 30, 0.00833333) == 7
+    assert D.run_limit(2, 1 / 120, 1 / 30) == 11
+
+
+def test_a_huge_slope_limit_is_no_limit_and_allocates_nothing(clips, monkeypatch):
+    a, b = clips["bandai1"], clips["bandai3"]
+    free = D.align(a, b, max_slope=0)
+    # The slope DP keeps a buffer per allowed run length: it must not run at all.
+    monkeypatch.setattr(core, "_dp_slope", lambda *args, **kw: pytest.fail("slope DP ran"))
+    huge = D.align(a, b, max_slope=10**9)
+    assert np.array_equal(huge.path, free.path) and huge.cost == free.cost
+    assert huge.report()["max_run"] is None and huge.report()["max_slope"] == 10**9
+    assert core.dtw(core.SquaredEuclidean(np.zeros((5, 1)), np.zeros((9, 1))),
+                    max_slope=10**9).path is not None
+
+
+def test_long_run_limits_keep_their_backtracking(clips):
+    # Runs above 127 steps do not fit int8 run-length flags: the traced path must still
+    # be the one whose cost the DP found.
+    short, a = clips["bandai1"].frames(slice(0, 40)), clips["bandai1"]
+    x, y = (f.stacked(0.0) for f in D.feature_pair(short, a))
+    cost = core.SquaredEuclidean(x, y)
+    res = core.dtw(cost, max_slope=200)
+    assert 127 < max(core.path_runs(res.path)) <= 200
+    d = cost.block(0, len(x), 0, len(y))
+    assert path_cost(d, res.path, 2) == pytest.approx(res.total, rel=REL)
+    assert res.total >= core.dtw(cost).total * (1 - REL)
