@@ -152,7 +152,7 @@ def fourier_style(a, b, output, analyze, as_json, fmt, precision, nonroot_positi
         if feet["planted"]:
             text += f", {feet['foot_slide_unplanted_m_s']:.3f} m/s before planting"
         else:
-            text += "; --plant-feet removes most of it"
+            text += " (feet not planted: --no-plant-feet)"
         click.echo(text, err=True)
     if rep["loop"]:
         lp = rep["loop"]

@@ -165,5 +165,5 @@ def test_plant_feet_option_reports_the_slide(files, tmp_path):
     r = run("fourier-style", files["walk"], files["tired"], "-o", out, "--plant-feet")
     assert r.exit_code == 0, r.output
     assert "stance feet slide" in r.stderr and "before planting" in r.stderr
-    r = run("fourier-style", files["walk"], files["tired"], "-o", out)
-    assert "--plant-feet removes most of it" in r.stderr
+    r = run("fourier-style", files["walk"], files["tired"], "-o", out, "--no-plant-feet")
+    assert "feet not planted: --no-plant-feet" in r.stderr

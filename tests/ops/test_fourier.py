@@ -164,7 +164,8 @@ def test_output_loops_with_no_jump_in_value_or_velocity(walk, tired):
 
 
 def test_loop_writes_whole_cycles_that_loop_as_a_file(walk, tired):
-    r = fourier.style(walk, tired, 0.5, loop=True, duration=3.0)
+    # The plain blend (no planting): its speed and period blend linearly.
+    r = fourier.style(walk, tired, 0.5, loop=True, duration=3.0, plant_feet=False)
     lp = r.report["loop"]
     P = r.report["period_s"]
     m, k = lp["frames_per_cycle"], lp["cycles"]
@@ -173,7 +174,8 @@ def test_loop_writes_whole_cycles_that_loop_as_a_file(walk, tired):
     out = r.motion
     assert out.n_frames == k * m and out.frame_time == walk.frame_time
     # One more cycle continues exactly where the file starts again.
-    longer = fourier.style(walk, tired, 0.5, loop=True, duration=(k + 1) * P).motion
+    longer = fourier.style(walk, tired, 0.5, loop=True, duration=(k + 1) * P,
+                           plant_feet=False).motion
     assert quat.angle(longer.rotations[k * m:, 1:], out.rotations[:m, 1:]).max() < 1e-9
     step = longer.root_positions[k * m] - longer.root_positions[(k - 1) * m]
     # Speeds and periods blend linearly, so the stride is the blended speed times the
@@ -315,7 +317,7 @@ def test_style_measures_move_monotonically_with_s(walk, tired):
 def test_trajectory_starts_at_a_and_keeps_its_direction_and_blends_speed():
     a = gait(5.0, 30.0, heading0=0.7, start=(120.0, -40.0), phase0=0.3)
     b = gait(6.0, 30.0, heading0=-2.0, start=(0.0, 0.0), phase0=0.8, **TIRED)
-    r = fourier.style(a, b, 0.5)
+    r = fourier.style(a, b, 0.5, plant_feet=False)      # the blended velocity, unplanted
     out = r.motion
     np.testing.assert_allclose(out.root_positions[0, [0, 2]], a.root_positions[0, [0, 2]], atol=0.5)
     d = out.root_positions[-1] - out.root_positions[0]
@@ -338,7 +340,7 @@ def test_trajectory_of_a_curved_walk_keeps_turning():
 
 
 def test_planting_feet_stops_the_blend_sliding(walk, tired):
-    plain = fourier.style(walk, tired, 0.5)
+    plain = fourier.style(walk, tired, 0.5, plant_feet=False)
     planted = fourier.style(walk, tired, 0.5, plant_feet=True)
     assert stance_slide(walk) < 1.0 and stance_slide(tired) < 1.0        # cm/s
     assert stance_slide(plain.motion) > 5.0
@@ -354,7 +356,7 @@ def test_planting_feet_stops_the_blend_sliding(walk, tired):
 
 
 def test_planting_a_planted_walk_keeps_its_path(walk, tired):
-    plain = fourier.style(walk, tired, 0.0).motion
+    plain = fourier.style(walk, tired, 0.0, plant_feet=False).motion
     planted = fourier.style(walk, tired, 0.0, plant_feet=True).motion
     d = np.linalg.norm(plain.root_positions[-1] - plain.root_positions[0])
     err = np.linalg.norm(planted.root_positions - plain.root_positions, axis=1).max()
@@ -371,8 +373,8 @@ def test_planting_works_with_ramps_loops_and_transfer(walk, tired):
     trans = fourier.style(walk, tired, 1.0, transfer=fast, plant_feet=True)
     for out in (ramp.motion, loop.motion, trans.motion):
         assert np.abs(np.linalg.norm(out.rotations, axis=-1) - 1).max() < UNIT
-    assert stance_slide(trans.motion) < stance_slide(fourier.style(walk, tired, 1.0,
-                                                                   transfer=fast).motion)
+    assert stance_slide(trans.motion) < stance_slide(fourier.style(
+        walk, tired, 1.0, transfer=fast, plant_feet=False).motion)
 
 
 # ---------------------------------------------------------------------------
@@ -414,12 +416,13 @@ def test_cycles_are_averaged_and_an_outlier_rejected():
 
 
 def test_transfer_with_c_equal_to_a_is_interpolation_and_beta_0_is_c(walk, tired):
-    inter = fourier.style(walk, tired, 0.7).motion
-    trans = fourier.style(walk, tired, 0.7, transfer=walk).motion
+    # The mixing itself (planting re-derives the root path from the feet afterwards).
+    inter = fourier.style(walk, tired, 0.7, plant_feet=False).motion
+    trans = fourier.style(walk, tired, 0.7, transfer=walk, plant_feet=False).motion
     assert quat.angle(inter.rotations, trans.rotations).max() < EXACT
     np.testing.assert_allclose(inter.translations, trans.translations, atol=1e-6)
     fast = gait(4.0, 30.0, period=0.95, stride=150.0, phase0=0.2)
-    zero = fourier.style(walk, tired, 0.0, transfer=fast)
+    zero = fourier.style(walk, tired, 0.0, transfer=fast, plant_feet=False)
     alone = fourier.synthesize(fourier.analyze(fast), fast.n_frames)
     assert quat.angle(zero.motion.rotations, alone.rotations).max() < EXACT
     # The difference is applied: C's lean grows by B's minus A's, its period likewise.
@@ -692,7 +695,7 @@ def test_example_config_is_valid_for_the_registry():
 def test_real_blend_plants_its_feet(real_data):
     a = read_bvh(str(real_file(real_data, BANDAI.format("normal"))))
     b = read_bvh(str(real_file(real_data, BANDAI.format("tired"))))
-    plain = fourier.style(a, b, 0.5)
+    plain = fourier.style(a, b, 0.5, plant_feet=False)
     planted = fourier.style(a, b, 0.5, plant_feet=True)
     # cm/s: the recordings themselves slide ~2-4 cm/s; a plain blend ~20, planted ~4.
     assert stance_slide(a) < 5 and stance_slide(b) < 5

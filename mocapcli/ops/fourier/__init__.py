@@ -67,7 +67,7 @@ from mocapcli.ops.fourier.analysis import (
 )
 from mocapcli.ops.fourier.channels import ChannelLayout, channel_layout, match_skeleton
 from mocapcli.ops.fourier.period import DEFAULT_MIN_PERIOD, PeriodEstimate, detect_period
-from mocapcli.ops.fourier.planted import _output_mix
+from mocapcli.ops.fourier.planted import DEFAULT_PLANT_FEET, _output_mix
 from mocapcli.ops.fourier.synthesis import (
     _mixed_harmonics,
     _mixed_period,
@@ -84,7 +84,7 @@ __all__ = [
     "ChannelLayout", "PeriodEstimate", "CycleAnalysis", "StyleResult", "channel_layout",
     "detect_period", "analyze", "align_phase", "synthesize", "evaluate", "style",
     "interpolate_phase", "match_skeleton", "ALIGN_METHODS", "DEFAULT_HARMONICS",
-    "DEFAULT_MIN_PERIOD",
+    "DEFAULT_MIN_PERIOD", "DEFAULT_PLANT_FEET",
 ]
 
 
@@ -102,7 +102,7 @@ def style(a: Motion, b: Motion, s: float = 0.5, *, s_end: float | None = None,
           period_a: float | str | None = None, period_b: float | str | None = None,
           period_c: float | str | None = None, min_period: float = DEFAULT_MIN_PERIOD,
           cycles: int = 1, harmonics: int = DEFAULT_HARMONICS, duration: float | None = None,
-          loop: bool = False, plant_feet: bool = False, align: str = "correlation",
+          loop: bool = False, plant_feet: bool = DEFAULT_PLANT_FEET, align: str = "correlation",
           units: str | float = "auto", up: str = "auto") -> StyleResult:
     """Interpolate or extrapolate the style of two cyclic motions (``fourier-style``).
 
@@ -122,10 +122,10 @@ def style(a: Motion, b: Motion, s: float = 0.5, *, s_end: float | None = None,
     than half a frame for that (``report["loop"]["time_scale"]``); strides keep their
     length.
 
-    ``plant_feet`` takes the root's velocity from the stance feet where they are planted
-    (see :mod:`.planted`): blending joint angles is not linear in foot positions, so a
-    plain blend slides its feet. The report gives the median stance-foot slide in m/s
-    (``report["feet"]``) either way.
+    ``plant_feet`` (default on) takes the root's velocity from the stance feet where
+    they are planted (see :mod:`.planted`): blending joint angles is not linear in foot
+    positions, so a plain blend (``plant_feet=False``) slides its feet. The report gives
+    the median stance-foot slide in m/s (``report["feet"]``) either way.
 
     Skeletons must have the same joint names and tree (offsets may differ); their
     body heights must agree to within a factor 1.5 (the same length unit).
@@ -209,9 +209,10 @@ OPERATIONS = (
         Param("loop", "bool", False, "write the whole number of cycles nearest duration with "
               "a whole number of frames per cycle, so that the file itself loops (retimed by "
               "less than half a frame per cycle)"),
-        Param("plant_feet", "bool", False, "take the root's velocity from the stance feet "
-              "where they are planted, so that they do not slide (a plain blend of joint "
-              "angles slides them)"),
+        Param("plant_feet", "bool", DEFAULT_PLANT_FEET, "take the root's velocity from the "
+              "stance feet where they are planted, so that they do not slide (on by "
+              "default; off, a plain blend of joint angles slides them, e.g. 10-12 cm/s "
+              "between Bandai walk styles)"),
         Param("align", "str", "correlation", "how B (and C) are phase-aligned to A: "
               f"{', '.join(ALIGN_METHODS)}, or a joint's first harmonic (a joint name, e.g. "
               "LeftUpLeg)", metavar="|".join(ALIGN_METHODS) + "|JOINT"),

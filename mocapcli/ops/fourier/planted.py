@@ -42,6 +42,10 @@ from mocapcli.ops.fourier.synthesis import (
 
 Array = NDArray[np.float64]
 
+#: ``style`` plants the feet by default: a plain blend of two Bandai walk styles slides
+#: its stance feet at 10-12 cm/s, about 6 times the recorded walks' own slide.
+DEFAULT_PLANT_FEET = True
+
 
 def _mixed_cycle(base: CycleAnalysis, style: StylePair | None, s: float,
                  ) -> CycleAnalysis:
