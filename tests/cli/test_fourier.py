@@ -165,5 +165,10 @@ def test_plant_feet_option_reports_the_slide(files, tmp_path):
     r = run("fourier-style", files["walk"], files["tired"], "-o", out, "--plant-feet")
     assert r.exit_code == 0, r.output
     assert "stance feet slide" in r.stderr and "before planting" in r.stderr
+    # Planted by default.
+    r = run("fourier-style", files["walk"], files["tired"], "-o", out)
+    assert r.exit_code == 0 and "before planting" in r.stderr
+    from mocapcli.ops.registry import operation
+    assert operation("fourier-style").param("plant_feet").default is True
     r = run("fourier-style", files["walk"], files["tired"], "-o", out, "--no-plant-feet")
     assert "feet not planted: --no-plant-feet" in r.stderr

@@ -731,3 +731,55 @@ def test_sample_walks_blend_monotonically_normal_to_tired():
     assert swing[0] == pytest.approx(arm_swing(a), rel=0.02)
     assert swing[2] == pytest.approx(arm_swing(b), rel=0.02)
     assert all(stance_slide(m) < 2.0 for m in outs)                  # cm/s
+
+
+# ---------------------------------------------------------------------------
+# Planted feet by default (issue 14, item 4)
+# ---------------------------------------------------------------------------
+
+#: Default output's stance slide / the larger input's, half way between two recorded
+#: walk styles. The root's velocity can cancel the slide of one contact point at a
+#: time: where a blend's heel and toe (or two feet) disagree they share it, so the
+#: planted blend slides a little more than the recordings (1.44x measured on Bandai
+#: normal/elderly); the plain blend slides 7x as much.
+PLANTED_SLIDE_RATIO = 1.5
+#: The data-samples walks are synthetic and perfectly planted (0.0 cm/s): an absolute
+#: bound, cm/s (planted blends 1.0-1.6, plain blends 3.6 at s = 0.5 and 7.4 at s = 1.5).
+SAMPLE_SLIDE_CM_S = 2.0
+STYLES_2 = "bandai-namco/dataset-2/dataset-2_walk_{}_001.bvh"
+
+
+@pytest.mark.realdata
+def test_default_blend_of_two_bandai_styles_plants_its_feet(real_data):
+    a = read_bvh(str(real_file(real_data, STYLES_2.format("normal"))))
+    b = read_bvh(str(real_file(real_data, STYLES_2.format("elderly"))))
+    inputs = max(stance_slide(a), stance_slide(b))
+    out = fourier.style(a, b, 0.5)
+    assert out.report["feet"]["planted"]
+    assert stance_slide(out.motion) <= PLANTED_SLIDE_RATIO * inputs
+    assert stance_slide(fourier.style(a, b, 0.5, plant_feet=False).motion) > 5 * inputs
+
+
+@pytest.mark.parametrize("s", [0.5, 1.5])
+def test_default_blend_of_the_sample_walks_plants_its_feet(s):
+    from conftest import SAMPLES
+    a = read_bvh(str(SAMPLES / "walk.bvh"))
+    b = read_bvh(str(SAMPLES / "walk_tired.bvh"))
+    assert stance_slide(fourier.style(a, b, s).motion) < SAMPLE_SLIDE_CM_S
+    assert stance_slide(fourier.style(a, b, s, plant_feet=False).motion) > SAMPLE_SLIDE_CM_S
+
+
+@pytest.mark.realdata
+@pytest.mark.xfail(strict=True, reason="issue 14 item 4's criterion, not met: planting by "
+                   "the root's velocity leaves 1.2-1.45x the recordings' slide on Bandai "
+                   "blends (heel and toe disagree) and 0.4-1.6 cm/s on the perfectly "
+                   "planted sample walks; it needs the legs adjusted (IK)")
+def test_default_blend_slides_no_more_than_its_inputs(real_data):
+    from conftest import SAMPLES
+    pairs = [(real_file(real_data, STYLES_2.format("normal")),
+              real_file(real_data, STYLES_2.format("elderly"))),
+             (SAMPLES / "walk.bvh", SAMPLES / "walk_tired.bvh")]
+    for pa, pb in pairs:
+        a, b = read_bvh(str(pa)), read_bvh(str(pb))
+        assert stance_slide(fourier.style(a, b, 0.5).motion) <= max(stance_slide(a),
+                                                                    stance_slide(b))
