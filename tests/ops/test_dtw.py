@@ -501,6 +501,15 @@ def test_a_huge_slope_limit_is_no_limit_and_allocates_nothing(clips, monkeypatch
                     max_slope=10**9).path is not None
 
 
+def test_clips_too_different_in_length_for_the_default_say_what_to_do():
+    a = walk(40)
+    long = walk(120)
+    with pytest.raises(MotionError, match="raise max_slope, or give 0 for no limit"):
+        D.align(a, long)
+    assert D.align(a, long, max_slope=0).motion.n_frames == 40
+    assert D.align(a, long, max_slope=2).report()["longest_horizontal_run"] <= 2
+
+
 def test_long_run_limits_keep_their_backtracking(clips):
     # Runs above 127 steps do not fit int8 run-length flags: the traced path must still
     # be the one whose cost the DP found.

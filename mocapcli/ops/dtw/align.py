@@ -355,13 +355,18 @@ def align(reference: Motion, motion: Motion, *, features: str = "positions",
                           joint_map=joint_map, units=units, up=up)
     cost = cost_provider(fa, fb, alpha=alpha, rotation_metric=rotation_metric)
     runs = run_limit(max_slope, reference.frame_time, motion.frame_time)
-    if runs is not None and runs >= max(reference.n_frames, motion.n_frames) - 1:
+    n, m = reference.n_frames, motion.n_frames
+    if runs is not None and runs >= max(n, m) - 1:
         runs = None                        # as long as the clips: no path has longer runs
+    if runs is not None and (m - 1 > (runs + 1) * (n - 1) + runs
+                             or n - 1 > (runs + 1) * (m - 1) + runs):
+        raise MotionError(f"clips of {n} and {m} frames cannot be aligned with max_slope "
+                          f"{max_slope} (at most {runs} horizontal or vertical steps in a "
+                          "row): raise max_slope, or give 0 for no limit")
     result: DTWResult = dtw(cost, step_pattern=step_pattern, band=band, max_slope=runs,
                             progress=progress)
     path = result.path
     assert path is not None, "dtw traces the path unless told not to"
-    n, m = reference.n_frames, motion.n_frames
     spacing_s = DEFAULT_SMOOTHING_S if smoothing is None else float(smoothing)
     if not (np.isfinite(spacing_s) and spacing_s >= 0):
         raise MotionError(f"smoothing must be a non-negative number of seconds, got {spacing_s}")
