@@ -772,7 +772,7 @@ def test_default_blend_of_the_sample_walks_plants_its_feet(s):
 @pytest.mark.realdata
 @pytest.mark.xfail(strict=True, reason="issue 14 item 4's criterion, not met: planting by "
                    "the root's velocity leaves 1.2-1.45x the recordings' slide on Bandai "
-                   "blends (heel and toe disagree) and 0.4-1.6 cm/s on the perfectly "
+                   "blends (heel and toe disagree) and 1.1-1.6 cm/s on the perfectly "
                    "planted sample walks; it needs the legs adjusted (IK)")
 def test_default_blend_slides_no_more_than_its_inputs(real_data):
     from conftest import SAMPLES
