@@ -164,7 +164,8 @@ def test_output_loops_with_no_jump_in_value_or_velocity(walk, tired):
 
 
 def test_loop_writes_whole_cycles_that_loop_as_a_file(walk, tired):
-    r = fourier.style(walk, tired, 0.5, loop=True, duration=3.0)
+    # The plain blend (no planting): its speed and period blend linearly.
+    r = fourier.style(walk, tired, 0.5, loop=True, duration=3.0, plant_feet=False)
     lp = r.report["loop"]
     P = r.report["period_s"]
     m, k = lp["frames_per_cycle"], lp["cycles"]
@@ -173,7 +174,8 @@ def test_loop_writes_whole_cycles_that_loop_as_a_file(walk, tired):
     out = r.motion
     assert out.n_frames == k * m and out.frame_time == walk.frame_time
     # One more cycle continues exactly where the file starts again.
-    longer = fourier.style(walk, tired, 0.5, loop=True, duration=(k + 1) * P).motion
+    longer = fourier.style(walk, tired, 0.5, loop=True, duration=(k + 1) * P,
+                           plant_feet=False).motion
     assert quat.angle(longer.rotations[k * m:, 1:], out.rotations[:m, 1:]).max() < 1e-9
     step = longer.root_positions[k * m] - longer.root_positions[(k - 1) * m]
     # Speeds and periods blend linearly, so the stride is the blended speed times the
@@ -315,7 +317,7 @@ def test_style_measures_move_monotonically_with_s(walk, tired):
 def test_trajectory_starts_at_a_and_keeps_its_direction_and_blends_speed():
     a = gait(5.0, 30.0, heading0=0.7, start=(120.0, -40.0), phase0=0.3)
     b = gait(6.0, 30.0, heading0=-2.0, start=(0.0, 0.0), phase0=0.8, **TIRED)
-    r = fourier.style(a, b, 0.5)
+    r = fourier.style(a, b, 0.5, plant_feet=False)      # the blended velocity, unplanted
     out = r.motion
     np.testing.assert_allclose(out.root_positions[0, [0, 2]], a.root_positions[0, [0, 2]], atol=0.5)
     d = out.root_positions[-1] - out.root_positions[0]
@@ -338,7 +340,7 @@ def test_trajectory_of_a_curved_walk_keeps_turning():
 
 
 def test_planting_feet_stops_the_blend_sliding(walk, tired):
-    plain = fourier.style(walk, tired, 0.5)
+    plain = fourier.style(walk, tired, 0.5, plant_feet=False)
     planted = fourier.style(walk, tired, 0.5, plant_feet=True)
     assert stance_slide(walk) < 1.0 and stance_slide(tired) < 1.0        # cm/s
     assert stance_slide(plain.motion) > 5.0
@@ -354,7 +356,7 @@ def test_planting_feet_stops_the_blend_sliding(walk, tired):
 
 
 def test_planting_a_planted_walk_keeps_its_path(walk, tired):
-    plain = fourier.style(walk, tired, 0.0).motion
+    plain = fourier.style(walk, tired, 0.0, plant_feet=False).motion
     planted = fourier.style(walk, tired, 0.0, plant_feet=True).motion
     d = np.linalg.norm(plain.root_positions[-1] - plain.root_positions[0])
     err = np.linalg.norm(planted.root_positions - plain.root_positions, axis=1).max()
@@ -371,8 +373,8 @@ def test_planting_works_with_ramps_loops_and_transfer(walk, tired):
     trans = fourier.style(walk, tired, 1.0, transfer=fast, plant_feet=True)
     for out in (ramp.motion, loop.motion, trans.motion):
         assert np.abs(np.linalg.norm(out.rotations, axis=-1) - 1).max() < UNIT
-    assert stance_slide(trans.motion) < stance_slide(fourier.style(walk, tired, 1.0,
-                                                                   transfer=fast).motion)
+    assert stance_slide(trans.motion) < stance_slide(fourier.style(
+        walk, tired, 1.0, transfer=fast, plant_feet=False).motion)
 
 
 # ---------------------------------------------------------------------------
@@ -414,12 +416,13 @@ def test_cycles_are_averaged_and_an_outlier_rejected():
 
 
 def test_transfer_with_c_equal_to_a_is_interpolation_and_beta_0_is_c(walk, tired):
-    inter = fourier.style(walk, tired, 0.7).motion
-    trans = fourier.style(walk, tired, 0.7, transfer=walk).motion
+    # The mixing itself (planting re-derives the root path from the feet afterwards).
+    inter = fourier.style(walk, tired, 0.7, plant_feet=False).motion
+    trans = fourier.style(walk, tired, 0.7, transfer=walk, plant_feet=False).motion
     assert quat.angle(inter.rotations, trans.rotations).max() < EXACT
     np.testing.assert_allclose(inter.translations, trans.translations, atol=1e-6)
     fast = gait(4.0, 30.0, period=0.95, stride=150.0, phase0=0.2)
-    zero = fourier.style(walk, tired, 0.0, transfer=fast)
+    zero = fourier.style(walk, tired, 0.0, transfer=fast, plant_feet=False)
     alone = fourier.synthesize(fourier.analyze(fast), fast.n_frames)
     assert quat.angle(zero.motion.rotations, alone.rotations).max() < EXACT
     # The difference is applied: C's lean grows by B's minus A's, its period likewise.
@@ -692,7 +695,7 @@ def test_example_config_is_valid_for_the_registry():
 def test_real_blend_plants_its_feet(real_data):
     a = read_bvh(str(real_file(real_data, BANDAI.format("normal"))))
     b = read_bvh(str(real_file(real_data, BANDAI.format("tired"))))
-    plain = fourier.style(a, b, 0.5)
+    plain = fourier.style(a, b, 0.5, plant_feet=False)
     planted = fourier.style(a, b, 0.5, plant_feet=True)
     # cm/s: the recordings themselves slide ~2-4 cm/s; a plain blend ~20, planted ~4.
     assert stance_slide(a) < 5 and stance_slide(b) < 5
@@ -728,3 +731,55 @@ def test_sample_walks_blend_monotonically_normal_to_tired():
     assert swing[0] == pytest.approx(arm_swing(a), rel=0.02)
     assert swing[2] == pytest.approx(arm_swing(b), rel=0.02)
     assert all(stance_slide(m) < 2.0 for m in outs)                  # cm/s
+
+
+# ---------------------------------------------------------------------------
+# Planted feet by default (issue 14, item 4)
+# ---------------------------------------------------------------------------
+
+#: Default output's stance slide / the larger input's, half way between two recorded
+#: walk styles. The root's velocity can cancel the slide of one contact point at a
+#: time: where a blend's heel and toe (or two feet) disagree they share it, so the
+#: planted blend slides a little more than the recordings (1.44x measured on Bandai
+#: normal/elderly); the plain blend slides 7x as much.
+PLANTED_SLIDE_RATIO = 1.5
+#: The data-samples walks are synthetic and perfectly planted (0.0 cm/s): an absolute
+#: bound, cm/s (planted blends 1.0-1.6, plain blends 3.6 at s = 0.5 and 7.4 at s = 1.5).
+SAMPLE_SLIDE_CM_S = 2.0
+STYLES_2 = "bandai-namco/dataset-2/dataset-2_walk_{}_001.bvh"
+
+
+@pytest.mark.realdata
+def test_default_blend_of_two_bandai_styles_plants_its_feet(real_data):
+    a = read_bvh(str(real_file(real_data, STYLES_2.format("normal"))))
+    b = read_bvh(str(real_file(real_data, STYLES_2.format("elderly"))))
+    inputs = max(stance_slide(a), stance_slide(b))
+    out = fourier.style(a, b, 0.5)
+    assert out.report["feet"]["planted"]
+    assert stance_slide(out.motion) <= PLANTED_SLIDE_RATIO * inputs
+    assert stance_slide(fourier.style(a, b, 0.5, plant_feet=False).motion) > 5 * inputs
+
+
+@pytest.mark.parametrize("s", [0.5, 1.5])
+def test_default_blend_of_the_sample_walks_plants_its_feet(s):
+    from conftest import SAMPLES
+    a = read_bvh(str(SAMPLES / "walk.bvh"))
+    b = read_bvh(str(SAMPLES / "walk_tired.bvh"))
+    assert stance_slide(fourier.style(a, b, s).motion) < SAMPLE_SLIDE_CM_S
+    assert stance_slide(fourier.style(a, b, s, plant_feet=False).motion) > SAMPLE_SLIDE_CM_S
+
+
+@pytest.mark.realdata
+@pytest.mark.xfail(strict=True, reason="issue 14 item 4's criterion, not met: planting by "
+                   "the root's velocity leaves 1.2-1.45x the recordings' slide on Bandai "
+                   "blends (heel and toe disagree) and 1.1-1.6 cm/s on the perfectly "
+                   "planted sample walks; it needs the legs adjusted (IK)")
+def test_default_blend_slides_no_more_than_its_inputs(real_data):
+    from conftest import SAMPLES
+    pairs = [(real_file(real_data, STYLES_2.format("normal")),
+              real_file(real_data, STYLES_2.format("elderly"))),
+             (SAMPLES / "walk.bvh", SAMPLES / "walk_tired.bvh")]
+    for pa, pb in pairs:
+        a, b = read_bvh(str(pa)), read_bvh(str(pb))
+        assert stance_slide(fourier.style(a, b, 0.5).motion) <= max(stance_slide(a),
+                                                                    stance_slide(b))
