@@ -2,7 +2,8 @@
 
 :func:`render_html` turns motions into one HTML page that needs nothing else: no
 network, no CDN, no side files. The page draws the skeletons on a 2-D canvas with a
-perspective camera (orbit, zoom, pan, follow), a ground grid, shadows and root trails,
+perspective camera (orbit, zoom, pan, follow, and the presets of
+:mod:`mocapcli.viz.cameras` on number keys), a ground grid, shadows and root trails,
 and plays them with play/pause, a frame slider, speed and loop controls. Several motions
 are overlaid in distinct colours or drawn side by side in linked viewports; foot
 contacts, when given as per-joint masks (the caller detects them, e.g. with
@@ -34,10 +35,14 @@ from numpy.typing import ArrayLike, NDArray
 from mocapcli.core.kinematics import world_positions
 from mocapcli.core.motion import Motion
 from mocapcli.core.naming import side_of
+from mocapcli.core.rig import Rig
+from mocapcli.core.skeleton import Skeleton
 from mocapcli.core.units import Units, body_joints, resolve_units
 from mocapcli.errors import MotionError
+from mocapcli.viz.cameras import CAMERA_NAMES, camera_table
 
-__all__ = ["render_html", "LAYOUTS", "PALETTE", "display_positions", "default_labels"]
+__all__ = ["render_html", "LAYOUTS", "PALETTE", "display_positions", "default_labels",
+           "facing_pair"]
 
 LAYOUTS = ("overlay", "side")
 
@@ -75,6 +80,23 @@ def display_positions(motion: Motion, units: Units) -> NDArray[np.float64]:
     return pos
 
 
+#: Left/right joint pairs whose horizontal line gives the character's facing, best first:
+#: the hips turn least with the arms' swing.
+_FACING_ROLES = (("LeftUpperLeg", "RightUpperLeg"), ("LeftUpperArm", "RightUpperArm"),
+                 ("LeftShoulder", "RightShoulder"))
+
+
+def facing_pair(skeleton: Skeleton) -> list[int] | None:
+    """``[left, right]`` joints whose horizontal perpendicular is the character's facing
+    (the camera presets are placed from it; see :mod:`mocapcli.viz.cameras`), or None
+    when the rig has no such pair."""
+    roles = Rig.from_skeleton(skeleton).roles
+    for left, right in _FACING_ROLES:
+        if left in roles and right in roles:
+            return [int(roles[left]), int(roles[right])]
+    return None
+
+
 def _side_codes(names: Sequence[str]) -> str:
     """One letter per joint: ``l``, ``r`` or ``c`` (centre), for left/right tints."""
     return "".join({"left": "l", "right": "r"}.get(side_of(n) or "", "c") for n in names)
@@ -110,7 +132,7 @@ def render_html(motions: Sequence[Motion], labels: Sequence[str] | None = None, 
                 layout: str = "overlay",
                 contacts: Sequence[Mapping[str, ArrayLike] | None] | None = None,
                 units: str | float = "auto", up: str = "auto",
-                title: str | None = None) -> str:
+                title: str | None = None, camera: str | None = None) -> str:
     """A self-contained HTML page that plays ``motions``.
 
     Parameters
@@ -134,6 +156,10 @@ def render_html(motions: Sequence[Motion], labels: Sequence[str] | None = None, 
         :func:`mocapcli.core.units.resolve_units`). The page shows metres, Y up.
     title : str, optional
         Page title (default: the labels joined).
+    camera : str, optional
+        The camera preset the page opens with (a name in
+        :data:`mocapcli.viz.cameras.CAMERA_NAMES`); None (the default) frames the
+        first clip from the side of its travel, a little from above.
 
     Returns
     -------
@@ -145,6 +171,8 @@ def render_html(motions: Sequence[Motion], labels: Sequence[str] | None = None, 
         raise MotionError("nothing to view: give at least one motion")
     if layout not in LAYOUTS:
         raise MotionError(f"unknown layout {layout!r}: use {' or '.join(LAYOUTS)}")
+    if camera is not None and camera not in CAMERA_NAMES:
+        raise MotionError(f"unknown camera {camera!r}: use {', '.join(CAMERA_NAMES)}")
     if labels is None:
         labels = [f"motion {i + 1}" for i in range(len(motions))]
     labels = [str(x) for x in labels]
@@ -178,6 +206,7 @@ def render_html(motions: Sequence[Motion], labels: Sequence[str] | None = None, 
             "sides": _side_codes(sk.names),
             "units": f"{u.unit}, {u.up.upper()} up",
             "centre": int(body[0]),
+            "facing": facing_pair(sk),
             "hidden": [int(j) for j in np.setdiff1d(np.arange(sk.n_joints), body)
                        if not sk.end_sites[j]],
             "positions": _b64_f32(pos),
@@ -187,6 +216,8 @@ def render_html(motions: Sequence[Motion], labels: Sequence[str] | None = None, 
         "version": DATA_VERSION,
         "layout": layout,
         "showContacts": contacts is not None,
+        "camera": camera,
+        "cameras": camera_table(),
         "motions": entries,
     }
     # "<" only occurs inside JSON strings, where \u003c is the same character; escaping

@@ -102,6 +102,7 @@
       label: m.label, color: m.color, colors: colors, ft: m.frameTime, T: T, J: J,
       names: m.names, parents: m.parents, sides: m.sides, ends: m.endSites, units: m.units,
       pos: pos, contacts: contact, lo: lo, hi: hi, centre: m.centre, hidden: hidden,
+      facing: m.facing,
       floor: sorted[Math.floor(0.01 * (T - 1))], height: Math.max(height, 0.2),
       meta: T + " frames, " + +(1 / m.frameTime).toPrecision(4) + " fps, " + m.units,
     };
@@ -115,10 +116,16 @@
   var bodyHeight = Math.max.apply(null, motions.map(function (m) { return m.height; }));
   var hasContacts = motions.some(function (m) { return m.contacts.length > 0; });
 
+  // Camera presets: the table of mocapcli/viz/cameras.py, by name and by key.
+  var presets = {}, presetKeys = {};
+  data.cameras.forEach(function (c) { presets[c.name] = c; presetKeys[c.key] = c.name; });
+  if (data.camera && !presets[data.camera]) { fail("unknown camera " + data.camera); return; }
+
   // ------------------------------------------------------------------ state
   var state = {
     step: 0, time: 0, playing: false, speed: 1, loop: true, follow: true, trails: true,
     contacts: hasContacts && data.showContacts, layout: data.layout, help: false,
+    preset: null,
   };
   var camera = { yaw: 0, pitch: 0, dist: 4, pan: [0, 0, 0], fixed: [0, 0, 0] };
   var hover = null, drawn = [], draws = 0;
@@ -142,6 +149,47 @@
       var span = Math.max(hi[0] - lo[0], hi[2] - lo[2]);
       camera.dist = Math.max(camera.dist, 1.3 * span / (2 * Math.tan(FOV / 2)));
     }
+  }
+
+  // The heading of clip m about frame f (radians, atan2 of the horizontal forward's x
+  // and z; 0 faces +Z): the perpendicular of its right-to-left hip line averaged over a
+  // second, else its direction of travel, else +Z. See mocapcli/viz/cameras.py.
+  function facingAt(m, f) {
+    if (m.facing) {
+      var J = m.J, l = m.facing[0], r = m.facing[1], half = Math.max(1, Math.round(0.5 / m.ft));
+      var sx = 0, sz = 0;
+      for (var g = Math.max(0, f - half); g <= Math.min(m.T - 1, f + half); g++) {
+        sx += m.pos[(g * J + l) * 3] - m.pos[(g * J + r) * 3];
+        sz += m.pos[(g * J + l) * 3 + 2] - m.pos[(g * J + r) * 3 + 2];
+      }
+      // forward = (left - right) x up = (-dz, 0, dx)
+      if (Math.hypot(sx, sz) > 1e-6) return Math.atan2(-sz, sx);
+    }
+    var a0 = rootAt(m, 0), a1 = rootAt(m, m.T - 1), dx = a1[0] - a0[0], dz = a1[2] - a0[2];
+    return Math.hypot(dx, dz) > 0.3 ? Math.atan2(dx, dz) : 0;
+  }
+
+  // Put the camera where preset `name` says, for the frame shown now.
+  function applyPreset(name) {
+    var c = presets[name], m = motions[0], f = frameOf(m, state.time);
+    camera.yaw = facingAt(m, f) + c.yaw * Math.PI / 180;
+    camera.pitch = clampPitch(c.pitch * Math.PI / 180);
+    camera.dist = Math.max(0.3, c.distance * bodyHeight);
+    var y = floorY + c.height * bodyHeight;
+    if (state.follow) {
+      camera.pan = [0, y - (floorY + 0.5 * bodyHeight), 0];  // targetFor follows the root
+    } else {
+      var root = rootAt(m, f);
+      camera.pan = [root[0] - camera.fixed[0], y - camera.fixed[1], root[2] - camera.fixed[2]];
+    }
+    state.preset = name;
+  }
+
+  // The camera the page opens with (and R returns to): the given preset or the default.
+  function startCamera() {
+    resetCamera();
+    state.preset = null;
+    if (data.camera) applyPreset(data.camera);
   }
 
   function frameOf(m, time) {
@@ -168,9 +216,10 @@
   }
 
   // ------------------------------------------------------------------ camera
-  function makeView(target, x0, y0, w, h) {
+  // turn: radians added to the camera's yaw (a side-by-side viewport under a preset).
+  function makeView(target, x0, y0, w, h, turn) {
     var cp = Math.cos(camera.pitch), sp = Math.sin(camera.pitch);
-    var cy = Math.cos(camera.yaw), sy = Math.sin(camera.yaw);
+    var cy = Math.cos(camera.yaw + (turn || 0)), sy = Math.sin(camera.yaw + (turn || 0));
     var eye = [target[0] + camera.dist * cp * sy, target[1] + camera.dist * sp,
                target[2] + camera.dist * cp * cy];
     var f = [-cp * sy, -sp, -cp * cy];                 // forward, unit
@@ -354,6 +403,15 @@
     });
   }
 
+  // Under a camera preset, each side-by-side viewport turns with its own clip's facing,
+  // so every clip is seen from the same side of the body; overlaid clips share the
+  // first clip's.
+  function viewportTurn(vp) {
+    if (state.preset === null || vp.list.length !== 1 || vp.list[0] === motions[0]) return 0;
+    var m = vp.list[0], m0 = motions[0];
+    return facingAt(m, frameOf(m, state.time)) - facingAt(m0, frameOf(m0, state.time));
+  }
+
   function draw() {
     var dpr = window.devicePixelRatio || 1;
     var w = canvas.clientWidth, h = canvas.clientHeight;
@@ -370,7 +428,7 @@
       ctx.beginPath();
       ctx.rect(vp.x, vp.y, vp.w, vp.h);
       ctx.clip();
-      var v = makeView(targetFor(vp.list), vp.x, vp.y, vp.w, vp.h);
+      var v = makeView(targetFor(vp.list), vp.x, vp.y, vp.w, vp.h, viewportTurn(vp));
       drawGrid(v, targetFor(vp.list));
       if (state.trails) vp.list.forEach(function (m) { drawTrail(v, m); });
       var items = [];
@@ -538,6 +596,14 @@
     $("help").style.display = state.help ? "block" : "none";
   }
   $("help-button").addEventListener("click", toggleHelp);
+  // One help row per camera preset, from the same table as the keys.
+  data.cameras.forEach(function (c) {
+    var row = document.createElement("tr"), key = document.createElement("td"), what = document.createElement("td");
+    key.textContent = c.key;
+    what.textContent = c.name + " camera: " + c.help;
+    row.appendChild(key); row.appendChild(what);
+    $("help-cameras").appendChild(row);
+  });
 
   function toggle(box, key) { state[key] = !state[key]; box.checked = state[key]; request(); }
 
@@ -545,6 +611,12 @@
     if (e.ctrlKey || e.metaKey || e.altKey) return;
     if (e.target && e.target.tagName === "SELECT") return;  // let menus use their keys
     var orbit = 5 * Math.PI / 180, handled = true;
+    if (presetKeys.hasOwnProperty(e.key)) {
+      applyPreset(presetKeys[e.key]);
+      e.preventDefault();
+      request();
+      return;
+    }
     switch (e.key) {
       case " ": setPlaying(!state.playing); break;
       case "ArrowLeft": state.playing = false; setStep(state.step - (e.shiftKey ? 10 : 1)); break;
@@ -569,7 +641,7 @@
           layoutSel.value = state.layout;
         }
         break;
-      case "r": case "R": resetCamera(); break;
+      case "r": case "R": startCamera(); break;
       case "?": toggleHelp(); break;
       default: handled = false;
     }
@@ -668,8 +740,8 @@
   window.addEventListener("resize", request);
 
   // URL fragment: #frame=N (1-based, of the first clip's rate), &play, &layout=side,
-  // &yaw=deg, &pitch=deg, &dist=m, &follow=0, &trails=0, &contacts=1. For links and
-  // screenshots of a chosen moment.
+  // &camera=NAME (a preset), &yaw=deg, &pitch=deg, &dist=m, &follow=0, &trails=0,
+  // &contacts=1. For links and screenshots of a chosen moment.
   function applyHash() {
     var q = {};
     location.hash.replace(/^#/, "").split("&").forEach(function (kv) {
@@ -682,11 +754,15 @@
       if (k in q) { state[k] = q[k] !== "0"; $(k).checked = state[k]; }
     });
     if ("contacts" in q && hasContacts) { state.contacts = q.contacts !== "0"; contactBox.checked = state.contacts; }
-    resetCamera();
+    // The frame first: a preset is placed from the character at the frame shown.
+    // The first step at which the first clip shows frame N (rounding to the nearest step
+    // could land a hair before that frame starts when the clips' rates differ).
+    if ("frame" in q && isFinite(+q.frame)) setStep(Math.ceil((+q.frame - 1) * motions[0].ft / ftMin - 1e-6));
+    startCamera();
+    if ("camera" in q && presets.hasOwnProperty(q.camera)) applyPreset(q.camera);
     if ("yaw" in q && isFinite(+q.yaw)) camera.yaw = +q.yaw * Math.PI / 180;
     if ("pitch" in q && isFinite(+q.pitch)) camera.pitch = clampPitch(+q.pitch * Math.PI / 180);
     if ("dist" in q && +q.dist > 0) camera.dist = +q.dist;
-    if ("frame" in q && isFinite(+q.frame)) setStep(Math.round((+q.frame - 1) * motions[0].ft / ftMin));
     if ("play" in q && q.play !== "0") state.playing = true;
   }
   window.addEventListener("hashchange", function () { applyHash(); request(); });
@@ -704,7 +780,7 @@
     state: function () {
       return { step: state.step, time: state.time, playing: state.playing, layout: state.layout,
                speed: state.speed, loop: state.loop, follow: state.follow,
-               contacts: state.contacts, draws: draws,
+               contacts: state.contacts, draws: draws, preset: state.preset,
                frames: motions.map(function (m) { return frameOf(m, state.time); }),
                camera: { yaw: camera.yaw, pitch: camera.pitch, dist: camera.dist } };
     },

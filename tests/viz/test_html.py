@@ -184,3 +184,45 @@ def test_ten_thousand_frames_embed_compactly():
     # float32 in base64 is 16/3 bytes per coordinate; the rest of the page is small.
     assert len(page) < coords * 16 / 3 + 200_000
 
+
+
+# ----------------------------------------------------------------------- cameras
+
+def test_the_camera_presets_are_in_the_page_data():
+    from mocapcli.viz.cameras import CAMERA_NAMES, camera_table
+
+    data = payload(render_html([walk(30)]))
+    assert data["cameras"] == camera_table()
+    assert [c["name"] for c in data["cameras"]] == list(CAMERA_NAMES)
+    assert set(CAMERA_NAMES) == {"front", "side", "top", "feet"}
+    keys = [c["key"] for c in data["cameras"]]
+    assert len(set(keys)) == len(keys) and all(len(k) == 1 for k in keys)
+    assert data["camera"] is None
+    assert payload(render_html([walk(30)], camera="feet"))["camera"] == "feet"
+
+
+def test_the_presets_are_defined_only_in_the_table():
+    # The page's script and template take names and keys from the data: a preset named
+    # in them would be a second definition that can drift from the table.
+    from importlib import resources
+
+    from mocapcli.viz.cameras import CAMERA_NAMES
+
+    for name in ("player.js", "player.html"):
+        text = resources.files("mocapcli.viz").joinpath(name).read_text(encoding="utf-8")
+        for preset in CAMERA_NAMES:
+            if preset != "side":  # also a layout name
+                assert f'"{preset}"' not in text and f"'{preset}'" not in text, (name, preset)
+
+
+def test_unknown_camera_is_refused():
+    with pytest.raises(MotionError, match="unknown camera 'back': use front, side, top, feet"):
+        render_html([walk(10)], camera="back")
+
+
+def test_facing_pair_is_the_hips():
+    from mocapcli.viz.html import facing_pair
+
+    sk = humanoid()
+    assert facing_pair(sk) == [sk.joint_index("LeftUpLeg"), sk.joint_index("RightUpLeg")]
+    assert payload(render_html([walk(10)]))["motions"][0]["facing"] == facing_pair(sk)

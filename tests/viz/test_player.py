@@ -274,3 +274,87 @@ def test_clicking_the_contact_timeline_seeks(browser, tmp_path):
     p.click(r["x"] + 0.5 * r["w"], r["y"] + r["h"] / 2)
     p.next_frames()
     assert 45 <= p.state()["frames"][0] <= 55
+
+
+# ----------------------------------------------------------------------- cameras
+
+#: Radians: the page keeps camera angles as float64 from the table's degrees and the
+#: float32 hip positions; a wrong preset or facing is off by degrees.
+ANGLE_TOL = 1e-4
+
+
+def _press(p, key: str) -> None:
+    p.page.key(key, code=f"Digit{key}" if key.isdigit() else f"Key{key.upper()}",
+               key_code=ord(key.upper()), text=key)
+    p.next_frames()
+
+
+def test_camera_keys_apply_the_presets_from_the_characters_facing(browser, tmp_path):
+    from mocapcli.viz.cameras import CAMERAS
+
+    heading = 30.0  # the walker faces (and walks) 30 degrees from +Z
+    p = open_player(browser, render_html([walk(60, heading_deg=heading)]), tmp_path,
+                    fragment="frame=20")
+    assert p.state()["preset"] is None
+    help_rows = p.js("Array.from(document.querySelectorAll('#help-cameras tr'))"
+                     ".map(r => r.textContent)")
+    seen, distances = set(), {}
+    for c in CAMERAS:
+        _press(p, c.key)
+        s = p.state()
+        assert s["preset"] == c.name and s["frames"] == [19]
+        yaw = np.radians(heading + c.yaw)
+        turn = np.angle(np.exp(1j * (s["camera"]["yaw"] - yaw)))  # wrapped to (-pi, pi]
+        assert turn == pytest.approx(0, abs=ANGLE_TOL)
+        assert s["camera"]["pitch"] == pytest.approx(np.radians(c.pitch), abs=ANGLE_TOL)
+        distances[c.name] = s["camera"]["dist"]
+        seen.add(p.canvas_hash())
+        assert any(row.startswith(c.key) and c.name in row for row in help_rows), help_rows
+    assert len(seen) == len(CAMERAS)  # four different pictures
+    # distances are in body heights: their ratios are the table's
+    assert distances["feet"] / distances["front"] == pytest.approx(
+        CAMERAS[3].distance / CAMERAS[0].distance)
+
+
+def test_presets_show_the_body_from_where_they_say(browser, tmp_path):
+    p = open_player(browser, render_html([walk(60)]), tmp_path, fragment="frame=1")
+
+    def joints():
+        return {j["name"]: j for j in p.js("mocapView.joints()")}
+
+    _press(p, "1")  # front: the character's right hand is on the screen's left
+    j = joints()
+    assert j["RightHand"]["x"] + 40 < j["LeftHand"]["x"]
+    _press(p, "2")  # side: its right side faces the camera
+    j = joints()
+    assert j["RightUpLeg"]["depth"] + 0.1 < j["LeftUpLeg"]["depth"]
+    _press(p, "3")  # top, facing up the screen: toes above heels, left on the left
+    j = joints()
+    assert j["LeftToeBase_End"]["y"] + 10 < j["LeftFoot"]["y"]
+    assert j["LeftUpLeg"]["x"] < j["RightUpLeg"]["x"]
+    _press(p, "4")  # feet: low and close, the feet big and the head out of the picture
+    j = joints()
+    height = p.rect("view")["h"]
+    assert j["Head_End"]["y"] < 0 < j["LeftFoot"]["y"] < height
+
+
+def test_camera_from_the_page_data_the_fragment_and_r(browser, tmp_path):
+    p = open_player(browser, render_html([walk(60)], camera="side"), tmp_path,
+                    fragment="frame=5")
+    assert p.state()["preset"] == "side"
+    q = open_player(browser, render_html([walk(60)], camera="side"), tmp_path,
+                    fragment="frame=5&camera=top", name="top.html")
+    assert q.state()["preset"] == "top"
+    _press(p, "1")
+    assert p.state()["preset"] == "front"
+    _press(p, "r")  # back to the camera the page opened with
+    assert p.state()["preset"] == "side"
+
+
+def test_fragment_frame_is_exact_when_rounded_rates_differ(browser, tmp_path):
+    # Frame times as files round them (Bandai's 0.033333, CMU's 0.008333): frame 30
+    # of the first clip starts a hair after the 116th step of the second's rate, and
+    # rounding to the nearest step showed frame 29.
+    clips = [walk(60, fps=1 / 0.033333), walk(240, fps=1 / 0.008333)]
+    p = open_player(browser, render_html(clips), tmp_path, fragment="frame=30")
+    assert p.state()["frames"][0] == 29
