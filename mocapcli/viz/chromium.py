@@ -5,7 +5,7 @@ two inherited file descriptors (3: commands in, 4: replies out), NUL-separated J
 No port is opened and no websocket library is needed. The flags keep the browser off
 the network entirely (no background updates, sync or QUIC probes).
 
-Used by ``mocapcli view --screenshot`` and by the browser tests.
+Used by ``mocapcli view --screenshot`` and ``--sheet`` and by the browser tests.
 """
 
 from __future__ import annotations
@@ -20,12 +20,14 @@ import signal
 import tempfile
 import threading
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 from mocapcli.errors import MocapError
 
-__all__ = ["Browser", "Page", "find_chromium", "screenshot_html", "ChromiumError",
+__all__ = ["Browser", "Page", "find_chromium", "screenshot_html", "screenshot_sheet",
+           "ChromiumError",
            "CHROMIUM_ENV", "CHROMIUM_FLAGS"]
 
 #: Environment variable naming the browser executable, if not on PATH as ``chromium``.
@@ -351,24 +353,107 @@ def screenshot_html(html_text: str, *, width: int = 1200, height: int = 700,
     """A PNG of an HTML page (e.g. :func:`mocapcli.viz.html.render_html`'s output).
 
     ``fragment`` is appended to the URL after ``#`` (the player reads ``frame=N``,
-    ``yaw=DEG`` ... from it). Fails if the page logs an error.
+    ``camera=NAME``, ``yaw=DEG`` ... from it). Fails if the page logs an error.
     """
     folder = Path(tempfile.mkdtemp(prefix="mocapcli-shot-"))
     try:
-        page_path = folder / "view.html"
-        page_path.write_text(html_text, encoding="utf-8")
         with Browser(executable) as browser:
-            page = browser.new_page(width, height)
-            url = page_path.as_uri() + (f"#{fragment}" if fragment else "")
-            page.navigate(url)
-            page.wait_for("document.documentElement.getAttribute('data-ready') === '1'"
-                          " || document.getElementById('error').textContent !== ''")
-            problems = page.problems()
-            if problems:
-                raise ChromiumError("the page reported: " + "; ".join(problems[:3]))
-            # Two animation frames: any redraw the page queued has been painted.
-            page.evaluate("new Promise(r => requestAnimationFrame(() => "
-                          "requestAnimationFrame(() => r(true))))")
+            page = _open_player(browser, html_text, folder, fragment, width, height)
             return page.screenshot()
     finally:
         shutil.rmtree(folder, ignore_errors=True)
+
+
+#: Colour of the 1-pixel line drawn over the first column of every sheet tile but the
+#: first, so neighbouring frames read apart (a grey between the page's background and
+#: its grid lines).
+_SHEET_SEPARATOR = "#8a8a85"
+
+
+def screenshot_sheet(html_text: str, fragments: Sequence[str], *, width: int = 480,
+                     height: int = 600, executable: str | None = None) -> bytes:
+    """A contact sheet: one PNG with the player at each of ``fragments``, side by side.
+
+    Parameters
+    ----------
+    html_text : str
+        The player page (:func:`mocapcli.viz.html.render_html`).
+    fragments : sequence of str
+        One URL fragment per tile, left to right (e.g. ``"frame=31"``); equal fragments
+        give equal tiles.
+    width, height : int
+        Pixels of each tile (the page's viewport).
+
+    Returns
+    -------
+    bytes
+        A PNG ``len(fragments) * width`` pixels wide and ``height`` high.
+
+    One browser takes every tile: the page is loaded once and moved between tiles by
+    changing its fragment, which the player applies as a link would. The tiles are
+    then laid side by side in a second page of the sheet's size and that page is
+    captured, so no image library is needed; at a device scale of 1 the tiles are
+    copied pixel for pixel.
+    """
+    if not fragments:
+        raise ChromiumError("a contact sheet needs at least one frame")
+    folder = Path(tempfile.mkdtemp(prefix="mocapcli-sheet-"))
+    try:
+        with Browser(executable) as browser:
+            page = _open_player(browser, html_text, folder, fragments[0], width, height)
+            shots = {fragments[0]: page.screenshot()}
+            for fragment in fragments[1:]:
+                if fragment in shots:
+                    continue
+                # The player redraws on hashchange; two animation frames later it is painted.
+                page.evaluate(
+                    "new Promise(r => { addEventListener('hashchange', () => "
+                    "requestAnimationFrame(() => requestAnimationFrame(() => r(true))), "
+                    f"{{once: true}}); location.hash = {json.dumps(fragment)}; }})")
+                _check(page)
+                shots[fragment] = page.screenshot()
+            names = {}
+            for k, fragment in enumerate(shots):
+                names[fragment] = f"tile{k}.png"
+                (folder / names[fragment]).write_bytes(shots[fragment])
+            tiles = "".join(f'<div class="t"><img src="{names[f]}" width="{width}" '
+                            f'height="{height}" alt=""></div>' for f in fragments)
+            sheet = folder / "sheet.html"
+            sheet.write_text(
+                "<!DOCTYPE html><html><head><meta charset='utf-8'><style>"
+                "html, body { margin: 0; background: #fff; } body { display: flex; }"
+                " .t { position: relative; flex: none; } img { display: block; }"
+                f" .t + .t::before {{ content: ''; position: absolute; left: 0; top: 0;"
+                f" bottom: 0; width: 1px; background: {_SHEET_SEPARATOR}; }}"
+                f"</style></head><body>{tiles}</body></html>", encoding="utf-8")
+            board = browser.new_page(width * len(fragments), height)
+            board.navigate(sheet.as_uri())
+            board.wait_for("Array.from(document.images).every(i => i.complete)")
+            if not board.evaluate("Array.from(document.images).every(i => i.naturalWidth > 0)"):
+                raise ChromiumError("the contact sheet's tiles did not load")
+            return board.screenshot()
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+def _open_player(browser: Browser, html_text: str, folder: Path, fragment: str,
+                 width: int, height: int) -> Page:
+    """A tab showing ``html_text`` (written into ``folder``) at ``fragment``, drawn."""
+    page_path = folder / "view.html"
+    page_path.write_text(html_text, encoding="utf-8")
+    page = browser.new_page(width, height)
+    url = page_path.as_uri() + (f"#{fragment}" if fragment else "")
+    page.navigate(url)
+    page.wait_for("document.documentElement.getAttribute('data-ready') === '1'"
+                  " || document.getElementById('error').textContent !== ''")
+    _check(page)
+    # Two animation frames: any redraw the page queued has been painted.
+    page.evaluate("new Promise(r => requestAnimationFrame(() => "
+                  "requestAnimationFrame(() => r(true))))")
+    return page
+
+
+def _check(page: Page) -> None:
+    problems = page.problems()
+    if problems:
+        raise ChromiumError("the page reported: " + "; ".join(problems[:3]))
