@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from collections.abc import Sequence
 
 import click
@@ -14,6 +15,7 @@ from mocapcli.core.units import Units, resolve_units
 from mocapcli.errors import MocapError, MotionError
 from mocapcli.io.files import write_bytes, write_text
 from mocapcli.ops import contacts as contacts_op
+from mocapcli.viz.cameras import CAMERA_NAMES, CAMERAS
 from mocapcli.viz.html import LAYOUTS, default_labels, render_html
 
 
@@ -63,6 +65,50 @@ def _view_contacts(motions: Sequence[Motion], labels: Sequence[str], units: str,
     return found
 
 
+#: Viewport of a --screenshot, and of each --sheet tile (square: a standing body with
+#: room for its stride), when --size is not given.
+SCREENSHOT_SIZE = "1200x700"
+SHEET_TILE_SIZE = "600x600"
+#: Widest contact sheet, in pixels: many image viewers and GPU textures stop at 16384.
+MAX_SHEET_WIDTH = 16384
+
+
+def parse_sheet_frames(text: str, n_frames: int, source: str, max_count: int) -> list[int]:
+    """The 1-based frames of ``--sheet``: a comma-separated list of frames ``N`` and
+    ranges ``FIRST:LAST`` or ``FIRST:LAST:STEP`` (LAST included when the steps reach
+    it), e.g. ``1,31,61`` or ``1:120:30``, within a clip of ``n_frames`` (``source``
+    names it in errors) and at most ``max_count`` of them.
+
+    Ranges are counted before they are listed, so no value, however large, costs more
+    than the check.
+    """
+    ranges: list[range] = []
+    for raw in text.split(","):
+        item = raw.strip()
+        parts = item.split(":")
+        if len(parts) > 3 or not all(re.fullmatch(r"\s*\d+\s*", p) for p in parts):
+            raise MocapError(f"--sheet {text!r}: {item!r} is not a frame N or a range "
+                             "FIRST:LAST[:STEP] (e.g. 1,31,61 or 1:120:30)")
+        numbers = [int(p) for p in parts]
+        first = numbers[0]
+        last = numbers[1] if len(numbers) > 1 else first
+        step = numbers[2] if len(numbers) > 2 else 1
+        if first < 1:
+            raise MocapError(f"--sheet {text!r}: frames count from 1, as in --frame")
+        if last < first or step < 1:
+            raise MocapError(f"--sheet {text!r}: in {item!r} LAST must not be before FIRST "
+                             "and STEP must be at least 1")
+        if last > n_frames:
+            raise MocapError(f"--sheet {text!r}: frame {last} is past the last frame of "
+                             f"{source} ({n_frames}; frames count from 1)")
+        ranges.append(range(first, last + 1, step))
+    count = sum(len(r) for r in ranges)
+    if count > max_count:
+        raise MocapError(f"--sheet {text!r}: {count} frames are more than the {max_count} "
+                         f"that fit in a sheet {MAX_SHEET_WIDTH} pixels wide at this --size")
+    return [f for r in ranges for f in r]
+
+
 def _size(text: str) -> tuple[int, int]:
     try:
         w, h = (int(v) for v in text.lower().split("x"))
@@ -74,10 +120,17 @@ def _size(text: str) -> tuple[int, int]:
     return w, h
 
 
+_CAMERA_HELP = ("Camera preset the page opens with (and --screenshot and --sheet show), "
+                "placed from the character's facing at the frame shown; in the page, keys "
+                + ", ".join(f"{c.key} {c.name} ({c.help})" for c in CAMERAS)
+                + " [default: the side of the first clip's travel, from a little above].")
+
+
 @click.command()
 @_inputs_argument
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False, allow_dash=True),
-              help="The HTML file to write ('-' for stdout).")
+              help="The HTML file to write ('-' for stdout); with --sheet, the PNG "
+                   "contact sheet instead.")
 @click.option("--layout", type=click.Choice(LAYOUTS), default="overlay", show_default=True,
               help="Several inputs in one view in distinct colours, or side by side in "
                    "linked viewports (switchable in the page).")
@@ -89,12 +142,18 @@ def _size(text: str) -> tuple[int, int]:
               help="Also save a PNG of the page as headless Chromium shows it.")
 @click.option("--frame", type=click.IntRange(min=1), default=None,
               help="Frame (1-based) shown in the --screenshot [default: 1].")
-@click.option("--size", default="1200x700", show_default=True, metavar="WxH",
-              help="Viewport of the --screenshot in pixels.")
+@click.option("--camera", type=click.Choice(CAMERA_NAMES), default=None, help=_CAMERA_HELP)
+@click.option("--sheet", metavar="FRAMES",
+              help="Write a contact sheet to -o (a .png) instead of the page: the chosen "
+                   "frames side by side, each as --screenshot shows it. FRAMES count from "
+                   "1: a list 1,31,61, ranges FIRST:LAST[:STEP] such as 1:120:30, or both.")
+@click.option("--size", default=None, metavar="WxH",
+              help=f"Viewport of the --screenshot, or of each --sheet frame, in pixels "
+                   f"[default: {SCREENSHOT_SIZE}; {SHEET_TILE_SIZE} per --sheet frame].")
 @units_options
 @nonroot_option
-def view(inputs, output, layout, contacts, labels, title, screenshot, frame, size, units, up,
-         nonroot_positions):
+def view(inputs, output, layout, contacts, labels, title, screenshot, frame, camera, sheet, size,
+         units, up, nonroot_positions):
     """Write a self-contained HTML player for one or more motions.
 
     The page needs no network and no other file: open it in any browser. Drag to
@@ -104,28 +163,51 @@ def view(inputs, output, layout, contacts, labels, title, screenshot, frame, siz
     frame rates play in time. Lengths are shown in metres with Y up (units and up
     axis are guessed per file unless given), so Z-up files stand upright.
 
+    --camera picks a view (front, side, top, feet: keys 1-4 in the page), and
+    --sheet puts chosen frames side by side in one PNG: how feet and shoulders
+    are checked at a glance. Pictures are taken by headless Chromium.
+
     \b
     Example:
       mocapcli view walk.bvh -o walk.html
       mocapcli view walk.bvh edited.bvh -o compare.html --layout side --contacts
-      mocapcli view walk.bvh -o walk.html --screenshot walk.png --frame 40
+      mocapcli view walk.bvh -o walk.html --screenshot walk.png --frame 40 --camera side
+      mocapcli view walk.bvh edited.bvh --camera feet --sheet 1:120:30 -o feet.png
     """
-    if frame is not None and not screenshot:
+    if sheet is not None:
+        if screenshot:
+            raise MocapError("--sheet writes its PNG to -o; --screenshot is the picture of "
+                             "an HTML page: give one of them")
+        if frame is not None:
+            raise MocapError("--frame sets the frame of the --screenshot; --sheet lists "
+                             "its own frames")
+        if output != "-" and not output.lower().endswith(".png"):
+            raise MocapError(f"--sheet writes a PNG: -o {output!r} must end in .png "
+                             "(or be '-')")
+    elif frame is not None and not screenshot:
         raise MocapError("--frame sets the frame of the --screenshot; give --screenshot too")
+    width, height = _size(size or (SHEET_TILE_SIZE if sheet is not None else SCREENSHOT_SIZE))
     check_outputs(output, screenshot)
     motions = [load_motion(p, nonroot_positions) for p in inputs]
     if frame is not None and frame > motions[0].n_frames:
         raise MocapError(f"--frame {frame} is past the last frame of {inputs[0]} "
                          f"({motions[0].n_frames}; frames count from 1)")
+    frames = None if sheet is None else parse_sheet_frames(
+        sheet, motions[0].n_frames, inputs[0], max_count=MAX_SHEET_WIDTH // width)
     names = _labels(inputs, labels)
     page = render_html(motions, names, layout=layout,
                        contacts=_view_contacts(motions, names, units, up) if contacts else None,
-                       units=units, up=up, title=title)
+                       units=units, up=up, title=title, camera=camera)
+    if frames is not None:
+        from mocapcli.viz.chromium import screenshot_sheet  # noqa: PLC0415
+
+        write_bytes(output, screenshot_sheet(page, [f"frame={f}" for f in frames],
+                                             width=width, height=height))
+        return
     png = None
     if screenshot:
         from mocapcli.viz.chromium import screenshot_html  # noqa: PLC0415
 
-        width, height = _size(size)
         png = screenshot_html(page, width=width, height=height,
                               fragment=f"frame={frame}" if frame else "")
     # The screenshot is taken first, so a failure leaves no output at all.

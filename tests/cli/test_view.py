@@ -3,18 +3,30 @@
 from __future__ import annotations
 
 import json
+import os
 import re
 from pathlib import Path
 
 import pytest
-import vizkit
 from click.testing import CliRunner
-from vizkit import walk
+from vizkit import chromium_available, walk
 
 from mocapcli.cli import main
+from mocapcli.cli.view import MAX_SHEET_WIDTH, parse_sheet_frames
+from mocapcli.errors import MocapError
 from mocapcli.io.bvh import write_bvh
 
-browser = vizkit.browser  # the fixture
+
+@pytest.fixture(scope="module")
+def chromium():
+    """Skip without headless Chromium, or fail where the browser tests must run
+    (``CI`` or ``MOCAPCLI_REQUIRE_BROWSER``). Unlike vizkit's ``browser`` fixture it
+    starts no browser: each command here starts its own, and each start costs seconds."""
+    if not chromium_available():
+        if any(os.environ.get(k, "").lower() in ("1", "true", "yes")
+               for k in ("CI", "MOCAPCLI_REQUIRE_BROWSER")):
+            pytest.fail("CI needs headless Chromium for the browser tests")
+        pytest.skip("headless Chromium not found")
 
 
 @pytest.fixture()
@@ -116,13 +128,98 @@ def test_help_ends_with_example():
     assert r.exit_code == 0 and "Example:" in r.output and "mocapcli view" in r.output
 
 
+def png_size(data: bytes) -> tuple[int, int]:
+    assert data[:8] == b"\x89PNG\r\n\x1a\n"
+    return int.from_bytes(data[16:20], "big"), int.from_bytes(data[20:24], "big")
+
+
 @pytest.mark.browser
-def test_screenshot(tmp_path, clips, browser):  # browser: fails in CI if Chromium is missing
+def test_screenshot_and_camera(tmp_path, clips, chromium):
     out, png = tmp_path / "v.html", tmp_path / "v.png"
     r = run("view", *clips, "-o", out, "--screenshot", png, "--frame", "10", "--size", "640x400")
     assert r.exit_code == 0, r.output
     data = png.read_bytes()
-    assert data[:8] == b"\x89PNG\r\n\x1a\n"
-    width, height = int.from_bytes(data[16:20], "big"), int.from_bytes(data[20:24], "big")
-    assert (width, height) == (640, 400)
+    assert png_size(data) == (640, 400)
     assert len(data) > 20_000  # a drawn scene, not an empty page
+    side = tmp_path / "side.png"
+    r = run("view", *clips, "-o", tmp_path / "side.html", "--screenshot", side, "--frame", "10",
+            "--size", "640x400", "--camera", "side")
+    assert r.exit_code == 0, r.output
+    assert png_size(side.read_bytes()) == (640, 400)
+    assert side.read_bytes() != data
+
+
+@pytest.mark.browser
+def test_sheet_is_the_frames_side_by_side(tmp_path, clips, chromium):
+    sheet = tmp_path / "sheet.png"
+    r = run("view", clips[0], "--camera", "feet", "--sheet", "1:21:10,40", "--size", "320x240",
+            "-o", sheet)
+    assert r.exit_code == 0, r.output
+    assert png_size(sheet.read_bytes()) == (4 * 320, 240)  # frames 1, 11, 21 and 40
+    assert sorted(tmp_path.iterdir()) == sorted([*clips, sheet])  # no page, no debris
+
+
+def test_camera_opens_the_page_at_a_preset(tmp_path, clips):
+    out = tmp_path / "v.html"
+    assert run("view", clips[0], "-o", out, "--camera", "top").exit_code == 0
+    assert data_of(out)["camera"] == "top"
+    assert run("view", clips[0], "-o", out).exit_code == 0
+    assert data_of(out)["camera"] is None
+    r = run("view", clips[0], "-o", out, "--camera", "back")
+    assert r.exit_code == 2 and "Invalid value for '--camera'" in r.output
+
+
+def test_help_names_every_camera_and_its_key():
+    from mocapcli.viz.cameras import CAMERAS
+
+    text = " ".join(run("view", "--help").output.split())
+    for c in CAMERAS:
+        assert f"{c.key} {c.name} (" in text
+
+
+def test_docs_name_every_camera_and_its_key():
+    from mocapcli.viz.cameras import CAMERAS
+
+    docs = (Path(__file__).resolve().parents[2] / "docs" / "view.md").read_text()
+    for c in CAMERAS:
+        assert f"| `{c.key}` | `{c.name}` |" in docs, c.name
+
+
+@pytest.mark.parametrize("sheet, message", [
+    ("0,10", "frames count from 1"),
+    ("abc", "'abc' is not a frame N or a range"),
+    ("1,,3", "'' is not a frame N or a range"),
+    ("1:2:3:4", "is not a frame N or a range"),
+    ("-1", "is not a frame N or a range"),
+    ("10:5", "LAST must not be before FIRST"),
+    ("1:10:0", "STEP must be at least 1"),
+    ("1:41", "frame 41 is past the last frame"),
+    ("1:40", "40 frames are more than the 16 that fit"),
+])
+def test_bad_sheet_values_exit_2_naming_the_option(tmp_path, clips, sheet, message):
+    out = tmp_path / "s.png"
+    r = run("view", clips[0], "--sheet", sheet, "--size", "1000x600", "-o", out)
+    assert r.exit_code == 2
+    assert f"--sheet {sheet!r}" in r.output and message in r.output
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["-o", "s.html"], "--sheet writes a PNG: -o 's.html' must end in .png"),
+    (["-o", "s.png", "--screenshot", "x.png"], "--sheet writes its PNG to -o"),
+    (["-o", "s.png", "--frame", "3"], "--sheet lists its own frames"),
+])
+def test_sheet_conflicts(tmp_path, clips, extra, message, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    r = run("view", clips[0], "--sheet", "1,2", *extra)
+    assert r.exit_code == 2 and message in r.output
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["fast.bvh", "walk.bvh"]
+
+
+def test_sheet_frames_parse():
+    assert parse_sheet_frames("1, 31:91:30 ,5", 120, "x", 50) == [1, 31, 61, 91, 5]
+    assert parse_sheet_frames("1:120:30", 120, "x", 50) == [1, 31, 61, 91]
+    assert parse_sheet_frames("7", 7, "x", 1) == [7]
+    # counted, not listed: a billion frames are refused at once
+    with pytest.raises(MocapError, match="1000000000 frames are more than the 34"):
+        parse_sheet_frames("1:1000000000", 10**9, "x", MAX_SHEET_WIDTH // 480)
