@@ -163,7 +163,7 @@ def view(inputs, output, layout, contacts, labels, title, screenshot, frame, cam
     frame rates play in time. Lengths are shown in metres with Y up (units and up
     axis are guessed per file unless given), so Z-up files stand upright.
 
-    --camera picks a view (front, side, top, feet: keys 1-4 in the page), and
+    --camera picks one of the page's camera presets (its number keys), and
     --sheet puts chosen frames side by side in one PNG: how feet and shoulders
     are checked at a glance. Pictures are taken by headless Chromium.
 
