@@ -2,15 +2,20 @@
 
 from __future__ import annotations
 
+import errno
 import os
+import re
+import stat
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 from mocapcli.errors import MocapError
 
 __all__ = ["read_text", "read_bytes", "read_limited", "decode_text", "write_text", "write_bytes",
-           "check_writable", "STDIO"]
+           "check_writable", "check_path", "os_reason", "remove_stale_temporaries", "is_stale",
+           "pid_alive", "STDIO", "MAX_NAME_BYTES", "MAX_PATH_BYTES", "STALE_AGE_SECONDS"]
 
 #: The path that means standard input or output.
 STDIO = "-"
@@ -67,45 +72,185 @@ def decode_text(data: bytes) -> str:
         return data.decode("latin-1")
 
 
+#: Longest file name (one path component, in bytes) accepted for an output: NAME_MAX of
+#: ext4, XFS, APFS and NTFS alike. Checked before anything is computed, so the error names
+#: the path instead of a temporary file.
+MAX_NAME_BYTES = 255
+#: Longest output path (bytes, absolute): PATH_MAX on Linux. Deeper paths make the OS
+#: fail part-way through creating folders.
+MAX_PATH_BYTES = 4096
+#: A temporary file of a writer whose process is still alive is left alone unless it is
+#: older than this (its pid may have been reused); no write takes a day.
+STALE_AGE_SECONDS = 24 * 3600
+#: Temporary files are ``.<name>.mocapcli-<pid>-<random>.tmp``: the pid tells whether
+#: the writer is still running, so debris of a killed writer (SIGKILL, power loss) is
+#: removed the next time the folder is written.
+_TMP_MARK = ".mocapcli-"
+_TMP_PATTERN = re.compile(r"^\..*\.mocapcli-(\d+)-[A-Za-z0-9_]+\.tmp$")
+#: Characters of the output's name kept in its temporary file's name (which must itself
+#: stay within MAX_NAME_BYTES).
+_TMP_NAME_CHARS = 64
+
+_REASONS = {
+    errno.EACCES: "permission denied",
+    errno.EPERM: "operation not permitted (read-only or immutable folder?)",
+    errno.EROFS: "read-only file system",
+    errno.ENOSPC: "no space left on device",
+    errno.EDQUOT: "disk quota exceeded",
+    errno.ENAMETOOLONG: "file name too long",
+    errno.EFBIG: "file too large for this file system",
+    errno.EIO: "input/output error",
+}
+
+
+def os_reason(err: OSError) -> str:
+    """A short lower-case reason for an OSError, for one-line messages."""
+    if err.errno in _REASONS:
+        return _REASONS[err.errno]
+    return (err.strerror or str(err)).lower()
+
+
+def check_path(path: str | os.PathLike) -> None:
+    """Raise a MocapError naming ``path`` if no file system can hold it: a NUL byte, a
+    component longer than MAX_NAME_BYTES or a path longer than MAX_PATH_BYTES."""
+    text = os.fspath(path)
+    shown = text if len(text) <= 120 else text[:60] + "..." + text[-40:]
+    if "\0" in text:
+        raise MocapError("the path contains a NUL byte", path=shown.replace("\0", "\\0"))
+    if len(os.fsencode(os.path.abspath(text))) > MAX_PATH_BYTES:
+        raise MocapError(f"path too long (more than {MAX_PATH_BYTES} bytes)", path=shown)
+    for part in Path(text).parts:
+        if len(os.fsencode(part)) > MAX_NAME_BYTES:
+            raise MocapError(f"file name too long ({len(os.fsencode(part))} bytes; at most "
+                             f"{MAX_NAME_BYTES})", path=shown)
+
+
 def check_writable(path: str | os.PathLike) -> None:
     """Raise the MocapError :func:`write_bytes` would, before anything is computed or
-    written: the folder must exist and the path must not be a folder. A command with
+    written: the path must be one a file system can hold, its folder must exist and be
+    writable, and the path must not be a folder or anything but a regular file (a FIFO
+    or device would be replaced by a file: ``-`` is the way to stream). A command with
     several outputs checks them all first, so a bad one leaves none written."""
     if str(path) == STDIO:
         return
+    check_path(path)
     target = Path(path)
     folder = target.parent if str(target.parent) else Path(".")
     if not folder.is_dir():
         raise MocapError("output folder does not exist", path=str(folder))
     if target.is_dir():
         raise MocapError("is a directory, not a file", path=str(path))
+    if target.exists() and not target.is_file():
+        raise MocapError(f"exists and is {_kind(target)}, not a regular file; refusing to "
+                         "replace it (use -o - to write standard output)", path=str(path))
+    if not os.access(folder, os.W_OK):
+        raise MocapError("cannot write in this folder: permission denied or read-only",
+                         path=str(folder))
+
+
+def _kind(path: Path) -> str:
+    mode = path.stat().st_mode
+    for test, name in ((stat.S_ISFIFO, "a FIFO"), (stat.S_ISCHR, "a character device"),
+                       (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket")):
+        if test(mode):
+            return name
+    return "not a regular file"
 
 
 def write_bytes(path: str | os.PathLike, data: bytes) -> None:
     """Write atomically: a temporary file in the same folder, renamed into place.
 
-    A failure leaves any existing file untouched and no partial output behind.
-    ``"-"`` writes standard output.
+    A failure (a full disk, a read-only folder, an interrupt: SIGINT, or SIGTERM as the
+    command line handles it) leaves any existing file untouched and no partial output
+    behind; operating-system errors become a MocapError naming ``path``. Temporary files
+    left by a writer that was killed (SIGKILL) are removed the next time the folder is
+    written. ``"-"`` writes standard output.
     """
     if str(path) == STDIO:
-        sys.stdout.buffer.write(data)
-        sys.stdout.buffer.flush()
+        try:
+            sys.stdout.buffer.write(data)
+            sys.stdout.buffer.flush()
+        except BrokenPipeError:
+            raise                      # a closed reader (`| head`): the caller stops quietly
+        except OSError as err:         # e.g. `-o - > /dev/full`
+            raise MocapError(f"cannot write standard output: {os_reason(err)}") from None
         return
     check_writable(path)
     target = Path(path)
     folder = target.parent if str(target.parent) else Path(".")
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=folder)
+    remove_stale_temporaries(folder)
+    tmp = None
     try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{target.name[:_TMP_NAME_CHARS]}{_TMP_MARK}"
+                                   f"{os.getpid()}-", suffix=".tmp", dir=folder)
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
         os.chmod(tmp, 0o666 & ~_umask())
         os.replace(tmp, target)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
+    except BaseException as err:
+        if tmp is not None:
+            try:
+                os.unlink(tmp)
+            except FileNotFoundError:
+                pass
+        if isinstance(err, OSError):
+            raise MocapError(f"cannot write: {os_reason(err)}", path=str(path)) from None
         raise
+
+
+def remove_stale_temporaries(folder: str | os.PathLike) -> list[str]:
+    """Remove the temporary files in ``folder`` that :func:`write_bytes` left when its
+    process was killed: those whose writer pid is not running, or that are older than
+    STALE_AGE_SECONDS. Returns the names removed; errors are ignored (best effort).
+
+    A folder shared by several machines sees other machines' pids as not running; their
+    writes in progress could lose their temporary file, which makes that write fail, not
+    produce a wrong file.
+    """
+    removed = []
+    try:
+        names = os.listdir(folder)
+    except OSError:
+        return removed
+    for name in names:
+        match = _TMP_PATTERN.match(name)
+        if match is None:
+            continue
+        full = os.path.join(folder, name)
+        if is_stale(int(match.group(1)), full):
+            try:
+                os.unlink(full)
+                removed.append(name)
+            except OSError:
+                pass
+    return removed
+
+
+def is_stale(pid: int, path: str | os.PathLike) -> bool:
+    """Whether debris at ``path`` owned by process ``pid`` can be removed: the process is
+    not running (and is not this one), or the debris is older than STALE_AGE_SECONDS."""
+    try:
+        age = time.time() - os.lstat(path).st_mtime
+    except OSError:
+        return False
+    if pid == os.getpid():
+        return False
+    return not pid_alive(pid) or age > STALE_AGE_SECONDS
+
+
+def pid_alive(pid: int) -> bool:
+    """Whether a process with this pid runs on this machine."""
+    if pid <= 0:
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True                    # someone else's process
+    except OSError:
+        return False
+    return True
 
 
 def write_text(path: str | os.PathLike, text: str) -> None:

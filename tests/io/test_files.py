@@ -2,7 +2,13 @@
 
 from __future__ import annotations
 
+import errno
 import os
+import re
+import stat
+import subprocess
+import sys
+import time
 
 import pytest
 
@@ -47,13 +53,117 @@ def test_failed_write_leaves_existing_file_untouched(tmp_path, monkeypatch):
     target.write_text("original")
 
     def broken_replace(src, dst):
-        raise OSError("disk full")
+        raise OSError(errno.EIO, "Input/output error")
 
     monkeypatch.setattr(files.os, "replace", broken_replace)
-    with pytest.raises(OSError, match="disk full"):
+    with pytest.raises(MocapError, match="input/output error") as info:
         files.write_bytes(target, b"new contents")
+    assert info.value.path == str(target)
     assert target.read_text() == "original"
     assert [p.name for p in tmp_path.iterdir()] == ["out.bvh"]
+
+
+class _FullDisk:
+    """A file object over a real descriptor whose writes fail as on a full disk."""
+
+    def __init__(self, fd):
+        self.fd = fd
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        os.close(self.fd)
+
+    def write(self, data):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+
+def test_full_disk_names_the_output_and_leaves_nothing(tmp_path, monkeypatch):
+    # Injected ENOSPC: the write of the temporary file fails as on a full disk.
+    target = tmp_path / "out.bvh"
+    target.write_text("original")
+    monkeypatch.setattr(files.os, "fdopen", lambda fd, mode: _FullDisk(fd))
+    with pytest.raises(MocapError) as info:
+        files.write_bytes(target, b"new contents")
+    assert str(info.value) == f"{target}: cannot write: no space left on device"
+    assert target.read_text() == "original"
+    assert [p.name for p in tmp_path.iterdir()] == ["out.bvh"]
+
+
+def test_standard_output_that_cannot_be_written(monkeypatch):
+    class Full:
+        def write(self, data):
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+        def flush(self):
+            pass
+
+    monkeypatch.setattr(files.sys, "stdout", type("S", (), {"buffer": Full()})())
+    with pytest.raises(MocapError, match="^cannot write standard output: no space left"):
+        files.write_bytes("-", b"data")
+
+
+@pytest.mark.parametrize("name, message", [
+    ("a" * 300 + ".bvh", "file name too long (304 bytes; at most 255)"),
+    ("x\0y.bvh", "the path contains a NUL byte"),
+    ("d/" * 2100 + "m.bvh", "path too long (more than 4096 bytes)"),
+])
+def test_paths_no_file_system_can_hold(tmp_path, name, message):
+    with pytest.raises(MocapError, match=re.escape(message)):
+        files.check_writable(tmp_path / name)
+    with pytest.raises(MocapError, match=re.escape(message)):
+        files.write_bytes(tmp_path / name, b"x")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_long_but_valid_name_is_written(tmp_path):
+    # The temporary file's name must not be longer than the output's.
+    target = tmp_path / ("a" * 250 + ".bvh")
+    files.write_bytes(target, b"x")
+    assert [p.name for p in tmp_path.iterdir()] == [target.name]
+
+
+def test_fifo_output_is_refused(tmp_path):
+    fifo = tmp_path / "out.bvh"
+    os.mkfifo(fifo)
+    with pytest.raises(MocapError, match="exists and is a FIFO, not a regular file"):
+        files.check_writable(fifo)
+    with pytest.raises(MocapError, match="use -o - to write standard output"):
+        files.write_bytes(fifo, b"x")
+    assert stat.S_ISFIFO(fifo.stat().st_mode)
+    assert [p.name for p in tmp_path.iterdir()] == ["out.bvh"]
+
+
+def test_symlink_to_a_device_is_refused(tmp_path):
+    link = tmp_path / "out.bvh"
+    link.symlink_to(os.devnull)
+    with pytest.raises(MocapError, match="is a character device"):
+        files.write_bytes(link, b"x")
+    assert link.is_symlink()
+
+
+def test_temporaries_of_dead_writers_are_removed(tmp_path):
+    dead = _dead_pid()
+    debris = tmp_path / f".out.bvh.mocapcli-{dead}-abc123_x.tmp"
+    debris.write_bytes(b"half")
+    alive = tmp_path / f".out.bvh.mocapcli-{os.getppid()}-abc123_y.tmp"
+    alive.write_bytes(b"in progress")
+    unrelated = tmp_path / ".notes.tmp"
+    unrelated.write_bytes(b"mine")
+    files.write_bytes(tmp_path / "other.bvh", b"x")
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
+        [alive.name, unrelated.name, "other.bvh"])
+    old = time.time() - files.STALE_AGE_SECONDS - 60
+    os.utime(alive, (old, old))
+    assert files.remove_stale_temporaries(tmp_path) == [alive.name]
+
+
+def _dead_pid() -> int:
+    """The pid of a process that has exited (and been reaped)."""
+    proc = subprocess.Popen([sys.executable, "-c", "pass"])
+    proc.wait()
+    return proc.pid
 
 
 def test_write_into_missing_folder(tmp_path):
