@@ -2,18 +2,27 @@
 
 Exit codes: 0 success; 1 the command ran but its check failed (``diff`` found a
 difference, a ``--strict`` tolerance was not met); 2 bad usage or bad input. Library
-errors become one ``error: ...`` line on stderr here, in one place.
+errors become one ``error: ...`` line on stderr here, in one place, and so do
+operating-system errors (a full disk, standard output on ``/dev/full``).
+
+SIGTERM is handled like SIGINT: it raises ``SystemExit(143)`` in the main thread, so the
+clean-up of atomic writes and of a run's staging folder runs before the process ends.
 """
 
 from __future__ import annotations
 
+import errno
 import importlib
+import os
+import signal
 import sys
+import threading
 
 import click
 
 from mocapcli import __version__
 from mocapcli.errors import CheckFailed, MocapError
+from mocapcli.io.files import os_reason
 from mocapcli.ops.registry import OPERATION_MODULES
 
 __all__ = ["main"]
@@ -47,12 +56,14 @@ class MocapGroup(click.Group):
     messages and exit codes."""
 
     def invoke(self, ctx: click.Context):
+        handle_sigterm()
         try:
             return super().invoke(ctx)
         except CheckFailed as err:
             click.echo(f"error: {err}", err=True)
             ctx.exit(1)
         except MocapError as err:
+            _silence_failed_stdout()
             click.echo(f"error: {err}", err=True)
             ctx.exit(2)
         except MemoryError as err:
@@ -66,6 +77,18 @@ class MocapGroup(click.Group):
             # Output piped into a closed reader (e.g. `| head`): stop quietly.
             sys.stderr.close()
             ctx.exit(1)
+        except OSError as err:
+            # What the io layer did not turn into a MocapError: most often a report
+            # printed on a standard output that cannot be written (`> /dev/full`).
+            if err.filename is not None:
+                where = f"{err.filename}: "
+            elif err.errno in _WRITE_ONLY_ERRNOS:
+                where = "cannot write standard output: "
+            else:
+                where = ""
+            _silence_failed_stdout(always=err.filename is None)
+            click.echo(f"error: {where}{os_reason(err)}", err=True)
+            ctx.exit(2)
 
     def list_commands(self, ctx: click.Context) -> list[str]:
         return sorted(set(self.commands) | set(COMMAND_MODULES) | set(OPERATION_MODULES))
@@ -83,6 +106,49 @@ class MocapGroup(click.Group):
 
             self.add_command(command_for(operation(name)))
         return self.commands.get(name)
+
+
+#: Exit status of a process ended by SIGTERM (128 + the signal number, as shells report).
+SIGTERM_EXIT = 128 + signal.SIGTERM
+
+
+def _terminate(signum, frame) -> None:
+    raise SystemExit(SIGTERM_EXIT)
+
+
+def handle_sigterm() -> None:
+    """Make SIGTERM raise SystemExit in the main thread, as SIGINT raises
+    KeyboardInterrupt, so ``finally`` blocks (temporary files, staging folders) run.
+    A SIGTERM that was ignored (``nohup``, a parent's choice) stays ignored."""
+    if threading.current_thread() is not threading.main_thread():
+        return
+    if signal.getsignal(signal.SIGTERM) == signal.SIG_DFL:
+        signal.signal(signal.SIGTERM, _terminate)
+
+
+#: Errors only writing can cause: without a file name they come from standard output.
+_WRITE_ONLY_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EFBIG})
+
+
+def _silence_failed_stdout(always: bool = False) -> bool:
+    """If standard output cannot take what is buffered for it (or ``always``), point it
+    at the null device, so that the interpreter's final flush neither prints a traceback
+    nor turns the exit code into 120. Returns whether standard output had failed."""
+    try:
+        sys.stdout.flush()
+        if not always:
+            return False
+        raise OSError(errno.EIO, "standard output failed before")
+    except ValueError:                 # stdout closed, or not a file (tests)
+        return False
+    except OSError:
+        try:
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, sys.stdout.fileno())
+            os.close(devnull)
+        except (OSError, ValueError):
+            pass
+        return True
 
 
 @click.group(cls=MocapGroup, context_settings={"help_option_names": ["-h", "--help"],
