@@ -42,6 +42,7 @@ from typing import Any
 from mocapcli.errors import MocapError, SpecError
 from mocapcli.io import bvh
 from mocapcli.io.export import FORMATS
+from mocapcli.io.files import MAX_NAME_BYTES
 from mocapcli.io.yamlfile import (
     MAX_ALIASES,
     MAX_DEPTH,
@@ -68,6 +69,11 @@ MAX_SPEC_BYTES = MAX_YAML_BYTES
 SPEC_VERSION = 1
 #: The manifest written at the top of every output folder.
 MANIFEST_NAME = "manifest.json"
+#: Limits on an output path (relative to the output folder) that no meaningful spec
+#: reaches: below every file system's path limit once the output folder is prepended,
+#: and shallow enough that creating its folders cannot exhaust the stack.
+MAX_OUTPUT_PATH_BYTES = 1024
+MAX_OUTPUT_DEPTH = 32
 
 _TOP_KEYS = ("version", "description", "params", "inputs", "steps", "outputs", "output_dir")
 _STEP_KEYS = ("id", "op", "with")
@@ -662,6 +668,19 @@ class _Checker:
 
     def _output_path(self, item: Located, what: str) -> str:
         value = self.relpath(item, f"{what}: path")
+        shown = value if len(value) <= 80 else f"{value[:40]}...{value[-30:]}"
+        if "\0" in value:
+            raise self.error(item, f"{what}: path {shown!r} contains a NUL byte")
+        if len(os.fsencode(value)) > MAX_OUTPUT_PATH_BYTES:
+            raise self.error(item, f"{what}: path {shown!r} is longer than "
+                             f"{MAX_OUTPUT_PATH_BYTES} bytes")
+        if value.count("/") >= MAX_OUTPUT_DEPTH:
+            raise self.error(item, f"{what}: path {shown!r} is more than {MAX_OUTPUT_DEPTH} "
+                             "folders deep")
+        for part in value.split("/"):
+            if len(os.fsencode(part)) > MAX_NAME_BYTES:
+                raise self.error(item, f"{what}: path {shown!r} has a name longer than "
+                                 f"{MAX_NAME_BYTES} bytes")
         if "\\" in value:
             raise self.error(item, f"{what}: write paths with / (got {value!r})")
         if os.path.isabs(value) or value.startswith("~"):
