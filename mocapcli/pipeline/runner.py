@@ -24,11 +24,15 @@ import hashlib
 import json
 import multiprocessing
 import os
+import re
 import shutil
+import signal
+import socket
 import tempfile
+import time
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from contextlib import AbstractContextManager, nullcontext
+from contextlib import AbstractContextManager, contextmanager, nullcontext
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -38,7 +42,15 @@ from mocapcli.core.motion import Motion
 from mocapcli.errors import MocapError, SpecError
 from mocapcli.io import bvh
 from mocapcli.io.export import motion_bytes, to_jsonable
-from mocapcli.io.files import decode_text, read_bytes, write_bytes
+from mocapcli.io.files import (
+    STALE_AGE_SECONDS,
+    check_path,
+    decode_text,
+    is_stale,
+    os_reason,
+    read_bytes,
+    write_bytes,
+)
 from mocapcli.ops.params import Param, Result
 from mocapcli.pipeline.spec import (
     MANIFEST_NAME,
@@ -54,6 +66,7 @@ from mocapcli.pipeline.spec import (
 __all__ = [
     "Plan", "RunResult", "Job", "JobResult", "plan", "run", "describe", "batch_jobs",
     "run_job", "run_batch", "view_renderer", "show_path", "EXECUTORS", "Progress",
+    "remove_stale_stages",
 ]
 
 #: ``progress(done, total)`` callbacks, as the ops take them.
@@ -97,8 +110,17 @@ def plan(spec: Spec, out_dir: str | os.PathLike | None = None) -> Plan:
     for out in spec.outputs:
         for rel in filter(None, (out.path, out.view_path)):
             dest = Path(folder, rel)
+            try:
+                check_path(dest)
+            except MocapError as err:
+                raise SpecError(f"output {out.name!r}: {err}", path=spec.source,
+                                line=out.line) from None
             if dest.is_dir():
                 raise SpecError(f"output {out.name!r}: {show_path(dest)} is a folder",
+                                path=spec.source, line=out.line)
+            if dest.exists() and not dest.is_file():
+                raise SpecError(f"output {out.name!r}: {show_path(dest)} exists and is not "
+                                "a regular file (a FIFO or device); refusing to replace it",
                                 path=spec.source, line=out.line)
             real = os.path.realpath(dest)
             if real in readers:
@@ -168,7 +190,7 @@ def run(p: Plan, *, progress: ProgressFactory | None = None) -> RunResult:
     stage = _make_stage(p.out_dir, spec)
     try:
         files, manifest = _execute(p, stage, progress)
-        _move_into_place(stage, p.out_dir, files)
+        _commit(stage, p.out_dir, files)
     finally:
         shutil.rmtree(stage, ignore_errors=True)
     return RunResult(p.out_dir, tuple(files), manifest)
@@ -355,17 +377,72 @@ def _in_step(err: MocapError, spec: Spec, call: StepCall) -> MocapError:
 
 def _make_stage(out_dir: str, spec: Spec) -> str:
     """A fresh hidden folder on the same file system as ``out_dir`` (inside it when it
-    exists, else inside its nearest existing parent), so moving files in is a rename."""
+    exists, else inside its nearest existing parent), so moving files in is a rename.
+
+    Its name holds this host and pid (``.mocapcli-run-HOST-PID-RANDOM``), so that the
+    staging folders of runs that were killed (SIGKILL, the OOM killer) can be told from
+    those of runs still going, and are removed here, the next time that folder is used.
+    """
+    parent = _stage_parent(out_dir)
+    remove_stale_stages(parent)
+    try:
+        return tempfile.mkdtemp(prefix=f"{_STAGE_PREFIX}{_HOST}-{os.getpid()}-", dir=parent)
+    except OSError as err:
+        raise MocapError(f"cannot write in {show_path(parent)}: {os_reason(err)}",
+                         path=spec.source) from None
+
+
+def _stage_parent(out_dir: str) -> Path:
     parent = Path(out_dir)
     while not parent.is_dir():
         if parent.parent == parent:
             break
         parent = parent.parent
+    return parent
+
+
+#: This machine, as staging folder names hold it (letters and digits only): a folder
+#: shared with other machines holds their runs too, whose pids mean nothing here.
+_HOST = "".join(c for c in socket.gethostname() if c.isascii() and c.isalnum())[:24] or "host"
+_STAGE_PATTERN = re.compile(r"^\.mocapcli-run-(?:([A-Za-z0-9]+)-(\d+)-)?[A-Za-z0-9_]+$")
+#: The journal a commit writes in its staging folder before it moves the first file.
+_JOURNAL = ".commit.json"
+
+
+def remove_stale_stages(folder: str | os.PathLike) -> list[str]:
+    """Remove the staging folders in ``folder`` left by runs that died: this machine's
+    whose pid is not running, and any older than ``files.STALE_AGE_SECONDS`` (other
+    machines', and those of older versions, whose names hold no pid). A stage that died
+    while committing (it holds a journal) is first committed, so the output folder
+    holds the whole of that run rather than part of it. Best effort: errors are ignored.
+    Returns the names removed."""
+    removed = []
     try:
-        return tempfile.mkdtemp(prefix=_STAGE_PREFIX, dir=parent)
-    except OSError as err:
-        raise MocapError(f"cannot write in {show_path(parent)}: {err.strerror}",
-                         path=spec.source) from None
+        names = os.listdir(folder)
+    except OSError:
+        return removed
+    for name in names:
+        match = _STAGE_PATTERN.match(name)
+        full = os.path.join(folder, name)
+        if match is None or not os.path.isdir(full):
+            continue
+        host, pid = match.group(1), match.group(2)
+        if host == _HOST and pid is not None:
+            stale = is_stale(int(pid), full)
+        else:
+            try:
+                stale = time.time() - os.lstat(full).st_mtime > STALE_AGE_SECONDS
+            except OSError:
+                stale = False
+        if not stale:
+            continue
+        try:
+            _finish_commit(full)
+        except (OSError, ValueError, MocapError):
+            pass                        # the journal is unreadable: leave the folder as is
+        shutil.rmtree(full, ignore_errors=True)
+        removed.append(name)
+    return removed
 
 
 def _stage_file(stage: str, rel: str, data: bytes) -> dict[str, Any]:
@@ -375,16 +452,86 @@ def _stage_file(stage: str, rel: str, data: bytes) -> dict[str, Any]:
     return {"sha256": hashlib.sha256(data).hexdigest(), "bytes": len(data)}
 
 
+def _commit(stage: str, out_dir: str, files: Sequence[str]) -> None:
+    """Move the staged files into ``out_dir``, the manifest last, so that an interrupt
+    leaves the old folder or the new one, never a mixture:
+
+    - SIGINT and SIGTERM are held back while files move (a few renames), and act when
+      the commit is complete;
+    - a journal written first names every file, so if the process is killed mid-way
+      (SIGKILL cannot be held back) the next run in that folder completes the commit
+      (:func:`remove_stale_stages`);
+    - the manifest put in place is read back and checked against the files it lists.
+    """
+    journal = {"out_dir": os.path.abspath(out_dir), "files": list(files)}
+    _write_journal(stage, journal)
+    with _signals_held():
+        _finish_commit(stage)
+    _check_manifest(out_dir, files)
+
+
+def _write_journal(stage: str, journal: dict[str, Any]) -> None:
+    write_bytes(Path(stage, _JOURNAL), _json_bytes(journal))
+
+
+def _finish_commit(stage: str) -> None:
+    """Move what a journaled stage still holds into its output folder, in the journal's
+    order (the manifest last). Without a journal (the run had not finished) nothing is
+    moved."""
+    path = Path(stage, _JOURNAL)
+    if not path.is_file():
+        return
+    journal = json.loads(path.read_bytes())
+    out_dir, files = journal["out_dir"], journal["files"]
+    if not isinstance(out_dir, str) or not isinstance(files, list) or \
+            files[-1:] != [MANIFEST_NAME]:
+        raise ValueError("not a commit journal")
+    # Files already moved are no longer in the stage (the manifest moves last, so a
+    # stage without it had finished).
+    _move_into_place(stage, out_dir, [f for f in files if Path(stage, f).exists()])
+
+
+def _check_manifest(out_dir: str, files: Sequence[str]) -> None:
+    """Check the committed folder: its manifest parses and every file it lists is in
+    place with the size it records (another process writing the same folder at the same
+    time is the way this fails)."""
+    manifest_path = Path(out_dir, MANIFEST_NAME)
+    try:
+        manifest = json.loads(manifest_path.read_bytes())
+        for entry in manifest["outputs"].values():
+            for item in (entry, entry.get("view")):
+                if item and Path(out_dir, item["path"]).stat().st_size != item["bytes"]:
+                    raise ValueError(item["path"])
+    except (OSError, ValueError, KeyError, TypeError) as err:
+        raise MocapError(f"the output folder changed while this run committed to it "
+                         f"({err}); run it again", path=str(manifest_path)) from None
+
+
+@contextmanager
+def _signals_held() -> Iterator[None]:
+    """Hold back SIGINT and SIGTERM in this thread for the duration (where the platform
+    can), delivering them on exit."""
+    held = {signal.SIGINT, signal.SIGTERM}
+    if not hasattr(signal, "pthread_sigmask"):
+        yield
+        return
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, held)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
 def _move_into_place(stage: str, out_dir: str, files: Sequence[str]) -> None:
     # The manifest is last in ``files``: its presence marks a complete run.
     for rel in files:
         src, dest = Path(stage, rel), Path(out_dir, rel)
-        dest.parent.mkdir(parents=True, exist_ok=True)
         try:
+            dest.parent.mkdir(parents=True, exist_ok=True)
             os.replace(src, dest)
         except OSError as err:
             if err.errno != errno.EXDEV:
-                raise MocapError(f"cannot write {show_path(dest)}: {err.strerror}") from None
+                raise MocapError(f"cannot write {show_path(dest)}: {os_reason(err)}") from None
             write_bytes(dest, src.read_bytes())
 
 
