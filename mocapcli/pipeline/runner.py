@@ -31,7 +31,8 @@ import socket
 import tempfile
 import time
 from collections.abc import Callable, Iterator, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from contextlib import AbstractContextManager, contextmanager, nullcontext
 from dataclasses import dataclass
 from pathlib import Path
@@ -669,16 +670,85 @@ def run_batch(jobs: Sequence[Job], *, workers: int = 1, executor: str = "local",
 
 
 def _process_results(jobs: Sequence[Job], workers: int) -> Iterator[tuple[int, JobResult]]:
+    """Results of ``jobs`` run in a pool of ``workers`` processes, as they complete.
+
+    A worker that dies (``kill -9``, the OOM killer) breaks the whole pool: every clip it
+    had not finished fails with ``BrokenProcessPool``, whichever worker ran it. Those
+    clips are then run again, each in a process of its own (``workers`` at a time), so
+    that only a clip whose own process dies again is reported as failed (with how it
+    died), and the others go on.
+    """
     # spawn: the same behaviour on every OS, and no fork of a threaded parent.
     context = multiprocessing.get_context("spawn")
+    again: list[int] = []
     with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=context) as pool:
         futures = {pool.submit(run_job, job): i for i, job in enumerate(jobs)}
         try:
             for future in as_completed(futures):
-                yield futures[future], future.result()
+                index = futures[future]
+                try:
+                    result = future.result()
+                except BrokenProcessPool:
+                    again.append(index)
+                    continue
+                except KeyboardInterrupt:
+                    raise
+                except BaseException as err:  # noqa: BLE001 - SystemExit of a worker...
+                    job = jobs[index]
+                    result = JobResult(job.label, job.out_dir, False,
+                                       f"internal error: {type(err).__name__}: {err}")
+                yield index, result
         except BaseException:
             pool.shutdown(wait=True, cancel_futures=True)
             raise
+    if again:
+        yield from _own_process_results([(i, jobs[i]) for i in sorted(again)], workers,
+                                        context)
+
+
+def _own_process_results(items: Sequence[tuple[int, Job]], workers: int, context: Any,
+                         ) -> Iterator[tuple[int, JobResult]]:
+    with ThreadPoolExecutor(max_workers=max(1, min(workers, len(items)))) as threads:
+        futures = {threads.submit(_run_in_own_process, job, context): i for i, job in items}
+        for future in as_completed(futures):
+            yield futures[future], future.result()
+
+
+def _run_in_own_process(job: Job, context: Any) -> JobResult:
+    """Run one job in a fresh process; its death is that job's failure."""
+    receiver, sender = context.Pipe(duplex=False)
+    process = context.Process(target=_job_process, args=(job, sender), daemon=True)
+    process.start()
+    sender.close()
+    try:
+        result = receiver.recv()
+    except EOFError:                    # the process died before it could answer
+        result = None
+    finally:
+        receiver.close()
+        process.join()
+    if isinstance(result, JobResult):
+        return result
+    # Its staging folder (named by its pid) is debris now.
+    remove_stale_stages(_stage_parent(job.out_dir))
+    return JobResult(job.label, job.out_dir, False,
+                     f"the worker process running it died ({_exit_reason(process.exitcode)})")
+
+
+def _job_process(job: Job, sender: Any) -> None:
+    sender.send(run_job(job))
+    sender.close()
+
+
+def _exit_reason(code: int | None) -> str:
+    if code is not None and code < 0:
+        try:
+            name = signal.Signals(-code).name
+        except ValueError:
+            name = f"signal {-code}"
+        hint = "; out of memory?" if -code == signal.SIGKILL else ""
+        return f"killed by {name}{hint}"
+    return f"exit status {code}"
 
 
 def _dask_results(jobs: Sequence[Job], scheduler: str | None) -> Iterator[tuple[int, JobResult]]:

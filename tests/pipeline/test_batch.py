@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import os
+import signal
 import sys
 from pathlib import Path
 
@@ -151,6 +153,36 @@ def test_a_bug_in_one_job_is_a_failed_result(folder):
     [result] = runner.run_batch([bad])
     assert not result.ok
     assert result.error.startswith("internal error: AttributeError: ")
+
+
+def _kill_this_process(label: str) -> str:
+    os.kill(os.getpid(), signal.SIGKILL)
+    return label  # not reached
+
+
+class _Deadly(str):
+    """A job label whose unpickling SIGKILLs the process that unpickles it: a worker
+    process dies as if the OOM killer had taken it, every time that clip is sent."""
+
+    def __reduce__(self):
+        return (_kill_this_process, (str(self),))
+
+
+def test_a_dead_worker_fails_its_clip_only(folder):
+    # Before: BrokenProcessPool propagated out of run_batch and no result was given.
+    spec = load_spec(str(folder / "spec.yaml"))
+    clips = [str(folder / f"clips/c{i}.bvh") for i in range(3)]
+    jobs = runner.batch_jobs(spec, clips, out_dir=folder / "o")
+    deadly = runner.Job(jobs[1].spec, jobs[1].out_dir, _Deadly(jobs[1].label))
+    jobs = [jobs[0], deadly, jobs[2]]
+    results = runner.run_batch(jobs, workers=2)
+    assert [r.ok for r in results] == [True, False, True]
+    assert results[1].error == ("the worker process running it died (killed by SIGKILL; "
+                                "out of memory?)")
+    assert sorted(tree(folder / "o")) == ["c0/flipped.bvh", "c0/manifest.json", "c0/part.csv",
+                                          "c2/flipped.bvh", "c2/manifest.json", "c2/part.csv"]
+    assert not list(folder.rglob(".mocapcli-run-*"))
+    assert not list(folder.rglob("*.tmp"))
 
 
 # -------------------------------------------------------------------------- dask
