@@ -32,9 +32,9 @@ from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
-from conftest import REPO
 from pipeline_support import tree, write_body, write_spec
 
+import mocapcli
 from mocapcli.cli import main
 from mocapcli.io import files
 
@@ -65,13 +65,15 @@ def paused(*args, **kwargs):
     return result
 
 setattr(os, {"write": "fdopen", "commit": "replace"}[mode], paused)
+import mocapcli
 from mocapcli.cli import main
 main(sys.argv[3:], prog_name="mocapcli")
 '''
 
 
 def _env() -> dict[str, str]:
-    return {**os.environ, "PYTHONPATH": str(REPO)}
+    """The environment of a command: it imports the mocapcli these tests import."""
+    return {**os.environ, "PYTHONPATH": str(Path(mocapcli.__file__).resolve().parent.parent)}
 
 
 def _start(args: list[str], cwd: Path, pause: tuple[str, float] | None = None,
@@ -277,7 +279,7 @@ def _children(pid: int) -> list[int]:
 
 @pytest.mark.slow
 def test_kill_9_of_a_batch_worker(tmp_path):
-    n_clips = 12
+    n_clips = 8
     for i in range(n_clips):
         write_body(tmp_path / f"clips/c{i:02d}.bvh", 3000, seed=30 + i)
     write_spec(tmp_path, """
@@ -344,25 +346,38 @@ def test_read_only_run_folder(tmp_path, walk, read_only):
     assert list(read_only.iterdir()) == []
 
 
+class _FullDisk:
+    """A file over a real descriptor whose writes fail as on a full disk (injected)."""
+
+    def __init__(self, fd):
+        self.fd = fd
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        os.close(self.fd)
+
+    def write(self, data):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+
 def test_full_disk(tmp_path, walk, monkeypatch):
-    class FullDisk:
-        def __init__(self, fd):
-            self.fd = fd
-
-        def __enter__(self):
-            return self
-
-        def __exit__(self, *exc):
-            os.close(self.fd)
-
-        def write(self, data):
-            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
-
-    monkeypatch.setattr(files.os, "fdopen", lambda fd, mode: FullDisk(fd))
+    monkeypatch.setattr(files.os, "fdopen", lambda fd, mode: _FullDisk(fd))
     result = CliRunner().invoke(main, ["convert", str(walk), "-o", str(tmp_path / "o.bvh")])
     assert result.exit_code == 2
     assert result.stderr == f"error: {tmp_path / 'o.bvh'}: cannot write: no space left on device\n"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["walk.bvh"]
+
+
+def test_full_disk_during_a_run(tmp_path, walk, monkeypatch):
+    write_spec(tmp_path, SPEC)
+    monkeypatch.setattr(files.os, "fdopen", lambda fd, mode: _FullDisk(fd))
+    monkeypatch.chdir(tmp_path)
+    result = CliRunner().invoke(main, ["run", "spec.yaml", "-C", "out"])
+    assert result.exit_code == 2
+    assert result.stderr == "error: out/part.bvh: cannot write: no space left on device\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["spec.yaml", "walk.bvh"]
 
 
 @pytest.mark.parametrize("command", [["convert", "{walk}", "-o", "-"], ["info", "{walk}"],

@@ -193,6 +193,11 @@ def run(p: Plan, *, progress: ProgressFactory | None = None) -> RunResult:
     try:
         files, manifest = _execute(p, stage, progress)
         _commit(stage, p.out_dir, files)
+    except MocapError as err:
+        # A file that could not be staged (a full disk) is named as the output it is.
+        if err.path is not None and Path(err.path).is_relative_to(stage):
+            err.path = show_path(Path(p.out_dir, Path(err.path).relative_to(stage)))
+        raise
     finally:
         shutil.rmtree(stage, ignore_errors=True)
     return RunResult(p.out_dir, tuple(files), manifest)
