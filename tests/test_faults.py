@@ -4,7 +4,8 @@ Each fault is made real where it can be: signals are sent to ``python -m mocapcl
 subprocess; the read-only folder is made immutable with ``chattr +i`` (the tests run as
 root, whom ``chmod`` does not stop; where ``chattr`` is not available the folder's
 refusal is injected as EROFS instead); the device node is made with ``os.mknod`` (as
-root, else ``/dev/null`` is used through a symlink). A full disk cannot be made without
+root, else ``/dev/null`` is used through a symlink, which a regression would replace,
+not ``/dev/null`` itself: never point a test at a real device). A full disk cannot be made without
 a small file system, so ENOSPC is injected into the write of the temporary file.
 
 To stop a command at a chosen moment, it runs under a small wrapper (``_PAUSING``) that
@@ -421,12 +422,6 @@ def test_outputs_that_are_not_regular_files(tmp_path, walk, kind):
     assert "exists and is not a regular file" in result.stderr
     assert os.stat(node).st_mode == before.st_mode
     assert not (tmp_path / "flipped.bvh").exists()
-
-
-def test_dev_null_is_refused(tmp_path, walk):
-    result = CliRunner().invoke(main, ["convert", str(walk), "-o", os.devnull, "--format", "bvh"])
-    assert result.exit_code == 2
-    assert "is a character device" in result.stderr
 
 
 # ------------------------------------------------------------------- impossible paths

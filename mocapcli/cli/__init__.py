@@ -17,6 +17,8 @@ import os
 import signal
 import sys
 import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
 
 import click
 
@@ -56,7 +58,10 @@ class MocapGroup(click.Group):
     messages and exit codes."""
 
     def invoke(self, ctx: click.Context):
-        handle_sigterm()
+        with handle_sigterm():
+            return self._invoke(ctx)
+
+    def _invoke(self, ctx: click.Context):
         try:
             return super().invoke(ctx)
         except CheckFailed as err:
@@ -116,14 +121,21 @@ def _terminate(signum, frame) -> None:
     raise SystemExit(SIGTERM_EXIT)
 
 
-def handle_sigterm() -> None:
-    """Make SIGTERM raise SystemExit in the main thread, as SIGINT raises
-    KeyboardInterrupt, so ``finally`` blocks (temporary files, staging folders) run.
-    A SIGTERM that was ignored (``nohup``, a parent's choice) stays ignored."""
-    if threading.current_thread() is not threading.main_thread():
+@contextmanager
+def handle_sigterm() -> Iterator[None]:
+    """For the duration, make SIGTERM raise SystemExit in the main thread, as SIGINT
+    raises KeyboardInterrupt, so ``finally`` blocks (temporary files, staging folders)
+    run. A SIGTERM that was ignored (``nohup``, a parent's choice) or that a host
+    program handles stays as it was."""
+    if threading.current_thread() is not threading.main_thread() or \
+            signal.getsignal(signal.SIGTERM) != signal.SIG_DFL:
+        yield
         return
-    if signal.getsignal(signal.SIGTERM) == signal.SIG_DFL:
-        signal.signal(signal.SIGTERM, _terminate)
+    signal.signal(signal.SIGTERM, _terminate)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
 #: Errors only writing can cause: without a file name they come from standard output.
