@@ -207,7 +207,7 @@ def remove_stale_temporaries(folder: str | os.PathLike) -> list[str]:
     writes in progress could lose their temporary file, which makes that write fail, not
     produce a wrong file.
     """
-    removed = []
+    removed: list[str] = []
     try:
         names = os.listdir(folder)
     except OSError:

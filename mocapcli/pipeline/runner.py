@@ -423,7 +423,7 @@ def remove_stale_stages(folder: str | os.PathLike) -> list[str]:
     while committing (it holds a journal) is first committed, so the output folder
     holds the whole of that run rather than part of it. Best effort: errors are ignored.
     Returns the names removed."""
-    removed = []
+    removed: list[str] = []
     try:
         names = os.listdir(folder)
     except OSError:
@@ -537,14 +537,14 @@ def _signals_held() -> Iterator[None]:
     try:
         yield
     finally:
-        for signum, handler in previous.items():
-            signal.signal(signum, handler if handler is not None else signal.SIG_DFL)
-        for signum in dict.fromkeys(caught):
-            handler = previous.get(signum)
+        for held_signal, handler in previous.items():
+            signal.signal(held_signal, handler if handler is not None else signal.SIG_DFL)
+        for number in dict.fromkeys(caught):
+            handler = previous.get(number)
             if callable(handler):
-                handler(signum, None)
+                handler(number, None)
             elif handler in (signal.SIG_DFL, None):
-                signal.raise_signal(signum)
+                signal.raise_signal(number)
 
 
 def _move_into_place(stage: str, out_dir: str, files: Sequence[str]) -> None:
