@@ -4,7 +4,11 @@ A run never leaves half its outputs behind. Everything it writes (outputs, HTML 
 ``manifest.json``) goes to a hidden staging folder next to the output folder; only
 when every step has succeeded are the files moved into place (one rename each, the
 manifest last). A failing step, a bad input file or an interrupt removes the staging
-folder and leaves the output folder exactly as it was.
+folder and leaves the output folder exactly as it was. The moves themselves are a
+journaled commit with SIGINT/SIGTERM held back: an interrupt then leaves the old folder
+or the new one; if the process is killed (SIGKILL) mid-way, the next run in that folder
+completes the commit, and staging folders of dead runs (named by host and pid) are
+removed.
 
 Runs are deterministic: the same spec, overrides and input bytes give byte-identical
 outputs and manifests. The manifest holds no timestamps, host names or absolute
