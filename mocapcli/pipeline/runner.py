@@ -4,7 +4,11 @@ A run never leaves half its outputs behind. Everything it writes (outputs, HTML 
 ``manifest.json``) goes to a hidden staging folder next to the output folder; only
 when every step has succeeded are the files moved into place (one rename each, the
 manifest last). A failing step, a bad input file or an interrupt removes the staging
-folder and leaves the output folder exactly as it was.
+folder and leaves the output folder exactly as it was. The moves themselves are a
+journaled commit with SIGINT/SIGTERM held back: an interrupt then leaves the old folder
+or the new one; if the process is killed (SIGKILL) mid-way, the next run in that folder
+completes the commit, and staging folders of dead runs (named by host and pid) are
+removed.
 
 Runs are deterministic: the same spec, overrides and input bytes give byte-identical
 outputs and manifests. The manifest holds no timestamps, host names or absolute
@@ -24,11 +28,17 @@ import hashlib
 import json
 import multiprocessing
 import os
+import re
 import shutil
+import signal
+import socket
 import tempfile
+import threading
+import time
 from collections.abc import Callable, Iterator, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
-from contextlib import AbstractContextManager, nullcontext
+from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
+from contextlib import AbstractContextManager, contextmanager, nullcontext
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -38,7 +48,15 @@ from mocapcli.core.motion import Motion
 from mocapcli.errors import MocapError, SpecError
 from mocapcli.io import bvh
 from mocapcli.io.export import motion_bytes, to_jsonable
-from mocapcli.io.files import decode_text, read_bytes, write_bytes
+from mocapcli.io.files import (
+    STALE_AGE_SECONDS,
+    check_path,
+    decode_text,
+    is_stale,
+    os_reason,
+    read_bytes,
+    write_bytes,
+)
 from mocapcli.ops.params import Param, Result
 from mocapcli.pipeline.spec import (
     MANIFEST_NAME,
@@ -54,6 +72,7 @@ from mocapcli.pipeline.spec import (
 __all__ = [
     "Plan", "RunResult", "Job", "JobResult", "plan", "run", "describe", "batch_jobs",
     "run_job", "run_batch", "view_renderer", "show_path", "EXECUTORS", "Progress",
+    "remove_stale_stages",
 ]
 
 #: ``progress(done, total)`` callbacks, as the ops take them.
@@ -97,8 +116,17 @@ def plan(spec: Spec, out_dir: str | os.PathLike | None = None) -> Plan:
     for out in spec.outputs:
         for rel in filter(None, (out.path, out.view_path)):
             dest = Path(folder, rel)
+            try:
+                check_path(dest)
+            except MocapError as err:
+                raise SpecError(f"output {out.name!r}: {err}", path=spec.source,
+                                line=out.line) from None
             if dest.is_dir():
                 raise SpecError(f"output {out.name!r}: {show_path(dest)} is a folder",
+                                path=spec.source, line=out.line)
+            if dest.exists() and not dest.is_file():
+                raise SpecError(f"output {out.name!r}: {show_path(dest)} exists and is not "
+                                "a regular file (a FIFO or device); refusing to replace it",
                                 path=spec.source, line=out.line)
             real = os.path.realpath(dest)
             if real in readers:
@@ -168,7 +196,12 @@ def run(p: Plan, *, progress: ProgressFactory | None = None) -> RunResult:
     stage = _make_stage(p.out_dir, spec)
     try:
         files, manifest = _execute(p, stage, progress)
-        _move_into_place(stage, p.out_dir, files)
+        _commit(stage, p.out_dir, files)
+    except MocapError as err:
+        # A file that could not be staged (a full disk) is named as the output it is.
+        if err.path is not None and Path(err.path).is_relative_to(stage):
+            err.path = show_path(Path(p.out_dir, Path(err.path).relative_to(stage)))
+        raise
     finally:
         shutil.rmtree(stage, ignore_errors=True)
     return RunResult(p.out_dir, tuple(files), manifest)
@@ -355,17 +388,72 @@ def _in_step(err: MocapError, spec: Spec, call: StepCall) -> MocapError:
 
 def _make_stage(out_dir: str, spec: Spec) -> str:
     """A fresh hidden folder on the same file system as ``out_dir`` (inside it when it
-    exists, else inside its nearest existing parent), so moving files in is a rename."""
+    exists, else inside its nearest existing parent), so moving files in is a rename.
+
+    Its name holds this host and pid (``.mocapcli-run-HOST-PID-RANDOM``), so that the
+    staging folders of runs that were killed (SIGKILL, the OOM killer) can be told from
+    those of runs still going, and are removed here, the next time that folder is used.
+    """
+    parent = _stage_parent(out_dir)
+    remove_stale_stages(parent)
+    try:
+        return tempfile.mkdtemp(prefix=f"{_STAGE_PREFIX}{_HOST}-{os.getpid()}-", dir=parent)
+    except OSError as err:
+        raise MocapError(f"cannot write in {show_path(parent)}: {os_reason(err)}",
+                         path=spec.source) from None
+
+
+def _stage_parent(out_dir: str) -> Path:
     parent = Path(out_dir)
     while not parent.is_dir():
         if parent.parent == parent:
             break
         parent = parent.parent
+    return parent
+
+
+#: This machine, as staging folder names hold it (letters and digits only): a folder
+#: shared with other machines holds their runs too, whose pids mean nothing here.
+_HOST = "".join(c for c in socket.gethostname() if c.isascii() and c.isalnum())[:24] or "host"
+_STAGE_PATTERN = re.compile(r"^\.mocapcli-run-(?:([A-Za-z0-9]+)-(\d+)-)?[A-Za-z0-9_]+$")
+#: The journal a commit writes in its staging folder before it moves the first file.
+_JOURNAL = ".commit.json"
+
+
+def remove_stale_stages(folder: str | os.PathLike) -> list[str]:
+    """Remove the staging folders in ``folder`` left by runs that died: this machine's
+    whose pid is not running, and any older than ``files.STALE_AGE_SECONDS`` (other
+    machines', and those of older versions, whose names hold no pid). A stage that died
+    while committing (it holds a journal) is first committed, so the output folder
+    holds the whole of that run rather than part of it. Best effort: errors are ignored.
+    Returns the names removed."""
+    removed: list[str] = []
     try:
-        return tempfile.mkdtemp(prefix=_STAGE_PREFIX, dir=parent)
-    except OSError as err:
-        raise MocapError(f"cannot write in {show_path(parent)}: {err.strerror}",
-                         path=spec.source) from None
+        names = os.listdir(folder)
+    except OSError:
+        return removed
+    for name in names:
+        match = _STAGE_PATTERN.match(name)
+        full = os.path.join(folder, name)
+        if match is None or not os.path.isdir(full):
+            continue
+        host, pid = match.group(1), match.group(2)
+        if host == _HOST and pid is not None:
+            stale = is_stale(int(pid), full)
+        else:
+            try:
+                stale = time.time() - os.lstat(full).st_mtime > STALE_AGE_SECONDS
+            except OSError:
+                stale = False
+        if not stale:
+            continue
+        try:
+            _finish_commit(full)
+        except (OSError, ValueError, MocapError):
+            pass                        # the journal is unreadable: leave the folder as is
+        shutil.rmtree(full, ignore_errors=True)
+        removed.append(name)
+    return removed
 
 
 def _stage_file(stage: str, rel: str, data: bytes) -> dict[str, Any]:
@@ -375,16 +463,104 @@ def _stage_file(stage: str, rel: str, data: bytes) -> dict[str, Any]:
     return {"sha256": hashlib.sha256(data).hexdigest(), "bytes": len(data)}
 
 
+def _commit(stage: str, out_dir: str, files: Sequence[str]) -> None:
+    """Move the staged files into ``out_dir``, the manifest last, so that an interrupt
+    leaves the old folder or the new one, never a mixture:
+
+    - SIGINT and SIGTERM are held back while files move (a few renames), and act when
+      the commit is complete;
+    - a journal written first names every file, so if the process is killed mid-way
+      (SIGKILL cannot be held back) the next run in that folder completes the commit
+      (:func:`remove_stale_stages`);
+    - the manifest put in place is read back and checked against the files it lists.
+    """
+    journal = {"out_dir": os.path.abspath(out_dir), "files": list(files)}
+    _write_journal(stage, journal)
+    with _signals_held():
+        _finish_commit(stage)
+    _check_manifest(out_dir, files)
+
+
+def _write_journal(stage: str, journal: dict[str, Any]) -> None:
+    write_bytes(Path(stage, _JOURNAL), _json_bytes(journal))
+
+
+def _finish_commit(stage: str) -> None:
+    """Move what a journaled stage still holds into its output folder, in the journal's
+    order (the manifest last). Without a journal (the run had not finished) nothing is
+    moved."""
+    path = Path(stage, _JOURNAL)
+    if not path.is_file():
+        return
+    journal = json.loads(path.read_bytes())
+    out_dir, files = journal["out_dir"], journal["files"]
+    if not isinstance(out_dir, str) or not isinstance(files, list) or \
+            files[-1:] != [MANIFEST_NAME]:
+        raise ValueError("not a commit journal")
+    # Files already moved are no longer in the stage (the manifest moves last, so a
+    # stage without it had finished).
+    _move_into_place(stage, out_dir, [f for f in files if Path(stage, f).exists()])
+
+
+def _check_manifest(out_dir: str, files: Sequence[str]) -> None:
+    """Check the committed folder: its manifest parses and every file it lists is in
+    place with the size it records (another process writing the same folder at the same
+    time is the way this fails)."""
+    manifest_path = Path(out_dir, MANIFEST_NAME)
+    try:
+        manifest = json.loads(manifest_path.read_bytes())
+        for entry in manifest["outputs"].values():
+            for item in (entry, entry.get("view")):
+                if item and Path(out_dir, item["path"]).stat().st_size != item["bytes"]:
+                    raise ValueError(item["path"])
+    except (OSError, ValueError, KeyError, TypeError) as err:
+        raise MocapError(f"the output folder changed while this run committed to it "
+                         f"({err}); run it again", path=str(manifest_path)) from None
+
+
+@contextmanager
+def _signals_held() -> Iterator[None]:
+    """Hold back SIGINT and SIGTERM for the duration, then act on them as they would
+    have acted. Python handlers run in the main thread, so only there can they be held
+    (a signal mask would not do: the kernel gives the signal to any thread that does not
+    block it, such as a BLAS worker's)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught: list[int] = []
+
+    def hold(signum: int, frame: Any) -> None:
+        caught.append(signum)
+
+    previous: dict[int, Any] = {}
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        try:
+            previous[signum] = signal.signal(signum, hold)
+        except (ValueError, OSError):
+            pass
+    try:
+        yield
+    finally:
+        for held_signal, handler in previous.items():
+            signal.signal(held_signal, handler if handler is not None else signal.SIG_DFL)
+        for number in dict.fromkeys(caught):
+            handler = previous.get(number)
+            if callable(handler):
+                handler(number, None)
+            elif handler in (signal.SIG_DFL, None):
+                signal.raise_signal(number)
+
+
 def _move_into_place(stage: str, out_dir: str, files: Sequence[str]) -> None:
     # The manifest is last in ``files``: its presence marks a complete run.
     for rel in files:
         src, dest = Path(stage, rel), Path(out_dir, rel)
-        dest.parent.mkdir(parents=True, exist_ok=True)
         try:
+            dest.parent.mkdir(parents=True, exist_ok=True)
             os.replace(src, dest)
         except OSError as err:
             if err.errno != errno.EXDEV:
-                raise MocapError(f"cannot write {show_path(dest)}: {err.strerror}") from None
+                raise MocapError(f"cannot write {show_path(dest)}: {os_reason(err)}") from None
             write_bytes(dest, src.read_bytes())
 
 
@@ -522,16 +698,85 @@ def run_batch(jobs: Sequence[Job], *, workers: int = 1, executor: str = "local",
 
 
 def _process_results(jobs: Sequence[Job], workers: int) -> Iterator[tuple[int, JobResult]]:
+    """Results of ``jobs`` run in a pool of ``workers`` processes, as they complete.
+
+    A worker that dies (``kill -9``, the OOM killer) breaks the whole pool: every clip it
+    had not finished fails with ``BrokenProcessPool``, whichever worker ran it. Those
+    clips are then run again, each in a process of its own (``workers`` at a time), so
+    that only a clip whose own process dies again is reported as failed (with how it
+    died), and the others go on.
+    """
     # spawn: the same behaviour on every OS, and no fork of a threaded parent.
     context = multiprocessing.get_context("spawn")
+    again: list[int] = []
     with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=context) as pool:
         futures = {pool.submit(run_job, job): i for i, job in enumerate(jobs)}
         try:
             for future in as_completed(futures):
-                yield futures[future], future.result()
+                index = futures[future]
+                try:
+                    result = future.result()
+                except BrokenProcessPool:
+                    again.append(index)
+                    continue
+                except KeyboardInterrupt:
+                    raise
+                except BaseException as err:  # noqa: BLE001 - SystemExit of a worker...
+                    job = jobs[index]
+                    result = JobResult(job.label, job.out_dir, False,
+                                       f"internal error: {type(err).__name__}: {err}")
+                yield index, result
         except BaseException:
             pool.shutdown(wait=True, cancel_futures=True)
             raise
+    if again:
+        yield from _own_process_results([(i, jobs[i]) for i in sorted(again)], workers,
+                                        context)
+
+
+def _own_process_results(items: Sequence[tuple[int, Job]], workers: int, context: Any,
+                         ) -> Iterator[tuple[int, JobResult]]:
+    with ThreadPoolExecutor(max_workers=max(1, min(workers, len(items)))) as threads:
+        futures = {threads.submit(_run_in_own_process, job, context): i for i, job in items}
+        for future in as_completed(futures):
+            yield futures[future], future.result()
+
+
+def _run_in_own_process(job: Job, context: Any) -> JobResult:
+    """Run one job in a fresh process; its death is that job's failure."""
+    receiver, sender = context.Pipe(duplex=False)
+    process = context.Process(target=_job_process, args=(job, sender), daemon=True)
+    process.start()
+    sender.close()
+    try:
+        result = receiver.recv()
+    except EOFError:                    # the process died before it could answer
+        result = None
+    finally:
+        receiver.close()
+        process.join()
+    if isinstance(result, JobResult):
+        return result
+    # Its staging folder (named by its pid) is debris now.
+    remove_stale_stages(_stage_parent(job.out_dir))
+    return JobResult(job.label, job.out_dir, False,
+                     f"the worker process running it died ({_exit_reason(process.exitcode)})")
+
+
+def _job_process(job: Job, sender: Any) -> None:
+    sender.send(run_job(job))
+    sender.close()
+
+
+def _exit_reason(code: int | None) -> str:
+    if code is not None and code < 0:
+        try:
+            name = signal.Signals(-code).name
+        except ValueError:
+            name = f"signal {-code}"
+        hint = "; out of memory?" if -code == signal.SIGKILL else ""
+        return f"killed by {name}{hint}"
+    return f"exit status {code}"
 
 
 def _dask_results(jobs: Sequence[Job], scheduler: str | None) -> Iterator[tuple[int, JobResult]]:
