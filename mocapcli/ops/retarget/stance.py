@@ -15,7 +15,8 @@ the hips (``joint_Root``, ``RL_BoneRoot``) keep the target file's first frame.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
@@ -30,21 +31,36 @@ from mocapcli.ops.contacts import contact_points, planted_heights
 from mocapcli.ops.retarget.correspondence import JointMap, complete
 from mocapcli.ops.retarget.options import Target
 
-__all__ = ["Transfer", "stance", "transfer", "offset_to", "foot_pitch"]
+__all__ = ["Transfer", "FlatFeet", "stance", "transfer", "offset_to", "foot_pitch",
+           "flat_feet", "side_line"]
 
 Array = NDArray[np.float64]
 
 #: Flat-foot pitch (radians, toe below heel) when neither the data nor the rest pose
 #: tells (a typical ankle height over foot length).
 _DEFAULT_FOOT_PITCH = np.radians(20.0)
+#: The reference world: up and forward of a Y-up skeleton.
+_Y_UP = np.array([0.0, 1.0, 0.0])
+_Y_FORWARD = np.array([0.0, 0.0, 1.0])
+#: Offsets of the two sides below a joint shorter than this fraction of their widest
+#: separation are taken as coincident (CMU's zero-offset ``LHipJoint``/``RHipJoint``,
+#: ``LeftShoulder``/``RightShoulder``): they define no left-right line.
+_COINCIDENT = 0.1
 
 
 def _frame(up: str) -> tuple[Array, Array, Array]:
-    """(up, forward, left) unit vectors of a skeleton world with this up axis."""
+    """(up, forward, left) unit vectors of a skeleton world with this up axis.
+
+    Forward is +Z in a Y-up world, and its image under the smallest rotation taking +Y
+    onto the up axis otherwise (-Y in a Z-up world: the +90 degree turn about X that
+    makes a Z-up copy of a Y-up clip, as Blender's BVH import does). So ``G`` between
+    two worlds is that smallest rotation, and a clip comes out facing the way it
+    faced before its up axis was changed (a forward of +X here turned such a copy by
+    -90 degrees).
+    """
     u = np.zeros(3)
     u[UP_AXES[up]] = 1.0
-    f = np.zeros(3)
-    f[2 if up == "y" else 0] = 1.0
+    f = quat.mul_vec(quat.between(_Y_UP, u), _Y_FORWARD)
     return u, f, np.cross(u, f)
 
 
@@ -82,29 +98,122 @@ def _longest_child(sk: Skeleton, j: int) -> int | None:
     return max(kids, key=lambda k: (len(sk.descendants(k)), sk.bone_lengths[k]))
 
 
-def foot_pitch(motion: Motion | None, sk: Skeleton, rig: Rig, units: Units) -> float:
-    """Flat-foot pitch of a rig (radians, toe below heel): the median pitch of the
-    heel-to-toe line on frames where both are low, else the rest pose's (if upright),
-    else a default."""
+def _bone(sk: Skeleton, j: int) -> Array | None:
+    """Direction of joint ``j``'s own bone in its frame at rest: to its longest child
+    with length; else (its children, such as Bandai's ``Toes_L`` and ``Hand_L`` End
+    Sites, have no length and define no direction) its parent's bone carried on, which
+    is where the rig's convention puts a bone (Bandai: along the joint's local +-X like
+    every other bone); None if that has no length either."""
+    child = _longest_child(sk, j)
+    if child is not None:
+        return offset_to(sk, j, child)
+    if sk.parents[j] >= 0 and sk.bone_lengths[j] > 1e-9:
+        return np.array(sk.offsets[j], dtype=float)
+    return None
+
+
+def side_line(sk: Skeleton, j: int, left: int, right: int) -> Array | None:
+    """The left-right line of joint ``j`` in its frame at rest: from the right
+    descendant ``right`` to the left one ``left``, measured at the first joints of the
+    two chains that stand apart.
+
+    The joints nearest ``j`` are placed by its offsets alone; deeper ones also by the
+    rest rotations of the joints between, which need not be a pose of the body (Bandai's
+    arms rest along the spine, the left one up and the right one down, so the
+    upper-arm joints at rest tilt the chest's line by 47 degrees). Levels whose two
+    sides nearly coincide (less than :data:`_COINCIDENT` of the widest) are skipped.
+    None when the two sides never stand apart.
+    """
+    cl, cr = sk.chain(left, to=j), sk.chain(right, to=j)
+    n = min(len(cl), len(cr))
+    lines = [offset_to(sk, j, cl[d]) - offset_to(sk, j, cr[d]) for d in range(1, n)]
+    lines.append(offset_to(sk, j, left) - offset_to(sk, j, right))
+    lengths = [float(np.linalg.norm(v)) for v in lines]
+    if not lengths or max(lengths) < 1e-9:
+        return None
+    widest = max(lengths)
+    return next(v for v, n_ in zip(lines, lengths) if n_ >= _COINCIDENT * widest)
+
+
+@dataclass(frozen=True, eq=False)
+class FlatFeet:
+    """How a clip holds its feet flat on the floor.
+
+    ``pitch`` is the flat-foot pitch (radians, toe below heel); ``lateral`` maps a
+    foot joint to its left axis ``(3,)`` in its own frame (the horizontal left of its
+    heel-to-toe line); ``toes`` maps a toe joint whose bone has no direction (its End
+    Site has no length) to its local rotation ``(4,)``. Both are means over the
+    flat-foot frames (heel and toe low), empty without frames.
+    """
+
+    pitch: float
+    lateral: Mapping[int, Array] = field(default_factory=dict)
+    toes: Mapping[int, Array] = field(default_factory=dict)
+
+
+def flat_feet(motion: Motion | None, sk: Skeleton, rig: Rig, units: Units) -> FlatFeet:
+    """The flat feet of a rig: on frames where a foot's heel and toe are both low, the
+    median pitch of its heel-to-toe line, the foot's left axis in its own frame and the
+    local rotation of a toe without a direction; else (no such frames) the rest pose's
+    pitch if upright, else a default, and nothing else.
+
+    The left axis fixes the foot's roll in the stance. A minimal rotation from the rest
+    pose cannot: Bandai's left leg rests along the spine, so turning it down is a half
+    turn about an arbitrary axis, and the roll of the two feet came out half a turn
+    apart; the difference of two rigs' flat-foot pitches was then added on one side and
+    taken off on the other (a retargeted foot 58 degrees steeper on one side).
+    """
     pts = contact_points(sk)
     pitches: list[Array] = []
+    lateral: dict[int, Array] = {}
+    toes: dict[int, Array] = {}
     if motion is not None and motion.n_frames and pts:
-        _, pos = world_transforms(motion)
+        Wr, pos = world_transforms(motion)
         P = pos[:, [p.joint for p in pts]]
         rel, _, _ = planted_heights(P, pts, sk, units)
         low = rel < units.from_metres(0.02)
         up = units.up_index
+        u = np.zeros(3)
+        u[up] = 1.0
         for side in ("left", "right"):
             heels = [k for k, p in enumerate(pts) if p.side == side and p.role == "heel"]
-            toes = [k for k, p in enumerate(pts) if p.side == side and p.role == "toe"]
-            if heels and toes:
-                both = low[:, heels[0]] & low[:, toes[0]]
-                v = P[both, toes[0]] - P[both, heels[0]]
-                if len(v):
-                    n = np.linalg.norm(v, axis=-1)
-                    pitches.append(np.arcsin(np.clip(-v[:, up] / n, -1, 1)))
+            toe_pts = [k for k, p in enumerate(pts) if p.side == side and p.role == "toe"]
+            if not (heels and toe_pts):
+                continue
+            both = low[:, heels[0]] & low[:, toe_pts[0]]
+            v = P[both, toe_pts[0]] - P[both, heels[0]]
+            if not len(v):
+                continue
+            n = np.linalg.norm(v, axis=-1)
+            pitches.append(np.arcsin(np.clip(-v[:, up] / n, -1, 1)))
+            foot, toe = pts[heels[0]].joint, pts[toe_pts[0]].joint
+            left = np.cross(u, v - (v @ u)[:, None] * u)
+            keep = np.linalg.norm(left, axis=-1) > 1e-9 * n
+            if keep.any():
+                local = quat.mul_vec(quat.inv(Wr[both, foot][keep]), left[keep])
+                local = local / np.linalg.norm(local, axis=-1, keepdims=True)
+                lateral[foot] = local.mean(axis=0)
+            if not sk.end_sites[toe] and _longest_child(sk, toe) is None:
+                toes[toe] = _mean_rotation(motion.rotations[both, toe])
     if pitches:
-        return float(np.median(np.concatenate(pitches)))
+        return FlatFeet(float(np.median(np.concatenate(pitches))), lateral, toes)
+    return FlatFeet(_rest_foot_pitch(sk, rig, units))
+
+
+def _mean_rotation(q: Array) -> Array:
+    """Normalized mean ``(4,)`` of unit quaternions ``(N, 4)`` on one hemisphere."""
+    q = np.where((q @ q[0])[:, None] < 0, -q, q)
+    return quat.normalize(q.mean(axis=0))
+
+
+def foot_pitch(motion: Motion | None, sk: Skeleton, rig: Rig, units: Units) -> float:
+    """Flat-foot pitch of a rig (radians, toe below heel): :attr:`FlatFeet.pitch` of
+    :func:`flat_feet`."""
+    return flat_feet(motion, sk, rig, units).pitch
+
+
+def _rest_foot_pitch(sk: Skeleton, rig: Rig, units: Units) -> float:
+    """The rest pose's flat-foot pitch if its legs hang down, else a default."""
     # Rest pose: meaningful when the legs hang down in it.
     for S in ("Left", "Right"):
         foot, upper = rig.get(S + "Foot"), rig.get(S + "UpperLeg")
@@ -126,88 +235,99 @@ def foot_pitch(motion: Motion | None, sk: Skeleton, rig: Rig, units: Units) -> f
 
 
 def stance(sk: Skeleton, rig: Rig, up: str, *, foot_pitch: float,
-           first_frame: NDArray | None = None) -> Array:
+           first_frame: NDArray | None = None, flat: FlatFeet | None = None) -> Array:
     """World rotations ``(J, 4)`` of the skeleton in the canonical stance.
 
     Joints above the hips keep ``first_frame`` local rotations (``(J, 4)``, default
     identity). Each role joint is turned, top down and by the smallest rotation, so its
-    bone points the canonical way; the hips and chest also align their left-right line;
-    other joints keep their rest rotation relative to their parent.
+    bone points the canonical way; the hips and chest also align their left-right line
+    (:func:`side_line`); feet in ``flat`` (:func:`flat_feet`) also align their left axis
+    with the body's left, and toes without a direction in it take its flat-foot local
+    rotation; other joints keep their rest rotation relative to their parent. A joint
+    whose children have no length points its parent's bone carried on (:func:`_bone`).
     """
     U, F, L = _frame(up)
     J = sk.n_joints
     W = np.empty((J, 4))
     local0 = quat.identity((J,)) if first_frame is None else np.asarray(first_frame)
+    lateral = flat.lateral if flat is not None else {}
+    flat_toes = flat.toes if flat is not None else {}
     r = rig.roles
     side_dir = {"Left": L, "Right": -L}
-    rules: dict[int, list[tuple[int, Array]]] = {}
+    # Each rule: (bone direction in the joint's frame at rest, where it must point).
+    rules: dict[int, list[tuple[Array, Array]]] = {}
 
     def rule(j, *targets):
         if j is not None and j not in rules:
-            rules[j] = [(c, d) for c, d in targets if c is not None]
+            rules[j] = [(v, d) for v, d in targets if v is not None]
+
+    def to(j, child):
+        """Rest vector from ``j`` to ``child`` (None without a child)."""
+        return None if child is None or j is None else offset_to(sk, j, child)
+
+    def line(j, left_role):
+        """The left-right line below ``j`` through ``left_role`` and its mirror."""
+        left = r.get(left_role)
+        right = r.get(rig.mirror_role(left)) if left is not None else None
+        return None if right is None else side_line(sk, j, left, right)
 
     hips = r["Hips"]
     first_spine = (rig.spine[0] if rig.spine else r.get("Chest"))
-    rule(hips, (r.get("LeftUpperLeg"), None), (first_spine, U))
+    # The side line first for hips and chest: the limbs hang from it.
+    rule(hips, (line(hips, "LeftUpperLeg"), L), (to(hips, first_spine), U))
     chain = list(rig.spine) + ([r["Chest"]] if "Chest" in r else [])
     nxt = chain[1:] + [rig.neck[0] if rig.neck else r.get("Head")]
     for j, n in zip(chain[:-1], nxt[:-1]):
-        rule(j, (n, U))
+        rule(j, (to(j, n), U))
     if "Chest" in r:
-        rule(r["Chest"], (r.get("LeftUpperArm"), None), (nxt[-1], U))
+        rule(r["Chest"], (line(r["Chest"], "LeftUpperArm"), L), (to(r["Chest"], nxt[-1]), U))
     neck_chain = list(rig.neck)
     for j, n in zip(neck_chain, neck_chain[1:] + [r.get("Head")]):
-        rule(j, (n, U))
+        rule(j, (to(j, n), U))
     if "Head" in r:
-        rule(r["Head"], (_longest_child(sk, r["Head"]), U))
+        rule(r["Head"], (_bone(sk, r["Head"]), U))
     pitch_dir = np.cos(foot_pitch) * F - np.sin(foot_pitch) * U
     for S in ("Left", "Right"):
         D = side_dir[S]
-        rule(r.get(S + "Shoulder"), (r.get(S + "UpperArm"), D))
-        rule(r.get(S + "UpperArm"), (r.get(S + "LowerArm"), D))
-        rule(r.get(S + "LowerArm"), (r.get(S + "Hand"), D))
+        rule(r.get(S + "Shoulder"), (to(r.get(S + "Shoulder"), r.get(S + "UpperArm")), D))
+        rule(r.get(S + "UpperArm"), (to(r.get(S + "UpperArm"), r.get(S + "LowerArm")), D))
+        rule(r.get(S + "LowerArm"), (to(r.get(S + "LowerArm"), r.get(S + "Hand")), D))
         hand = r.get(S + "Hand")
         if hand is not None:
-            mid = rig.fingers.get(S + "Middle1") or rig.fingers.get(S + "Index1") \
-                or _longest_child(sk, hand)
-            rule(hand, (mid, D), (rig.fingers.get(S + "Thumb1"), F))
+            mid = rig.fingers.get(S + "Middle1") or rig.fingers.get(S + "Index1")
+            rule(hand, (to(hand, mid) if mid is not None else _bone(sk, hand), D),
+                 (to(hand, rig.fingers.get(S + "Thumb1")), F))
             for name, j in rig.fingers.items():
                 if name.startswith(S) and "Thumb" not in name:
-                    rule(j, (_longest_child(sk, j), D))
-        rule(r.get(S + "UpperLeg"), (r.get(S + "LowerLeg"), -U))
-        rule(r.get(S + "LowerLeg"), (r.get(S + "Foot"), -U))
+                    rule(j, (_bone(sk, j), D))
+        rule(r.get(S + "UpperLeg"), (to(r.get(S + "UpperLeg"), r.get(S + "LowerLeg")), -U))
+        rule(r.get(S + "LowerLeg"), (to(r.get(S + "LowerLeg"), r.get(S + "Foot")), -U))
         foot = r.get(S + "Foot")
         if foot is not None:
             toe = r.get(S + "Toes")
             if toe is None:
                 toe = _longest_child(sk, foot)
-            rule(foot, (toe, pitch_dir))
-            if r.get(S + "Toes") is not None:
-                rule(r[S + "Toes"], (_longest_child(sk, r[S + "Toes"]), F))
+            rule(foot, (to(foot, toe), pitch_dir), (lateral.get(foot), L))
+            toe = r.get(S + "Toes")
+            if toe is not None and toe not in flat_toes:
+                rule(toe, (_bone(sk, toe), F))
     for j in range(J):
         p = sk.parents[j]
-        base = local0[j] if (j in rig.above_hips or p < 0) and j not in rules else \
-            quat.identity()
+        if j in flat_toes:
+            base = flat_toes[j]
+        elif (j in rig.above_hips or p < 0) and j not in rules:
+            base = local0[j]
+        else:
+            base = quat.identity()
         W0 = quat.mul(W[p], base) if p >= 0 else base
-        spec = rules.get(j)
-        if spec:
-            vecs, dirs = [], []
-            for child, d in spec:
-                v = quat.mul_vec(W0, offset_to(sk, j, child))
-                if np.linalg.norm(v) < 1e-9:
-                    continue
-                if d is None:
-                    # The left-right line: from the right counterpart to the left joint.
-                    other = r.get(rig.mirror_role(child))
-                    if other is None:
-                        continue
-                    v = quat.mul_vec(W0, offset_to(sk, j, child) - offset_to(sk, j, other))
-                    d = L
+        vecs, dirs = [], []
+        for v, d in rules.get(j, ()):
+            v = quat.mul_vec(W0, v)
+            if np.linalg.norm(v) >= 1e-9:
                 vecs.append(v)
                 dirs.append(d)
-            if vecs:
-                # The side line first for hips and chest: the limbs hang from it.
-                W0 = quat.mul(_align(vecs, dirs), W0)
+        if vecs:
+            W0 = quat.mul(_align(vecs, dirs), W0)
         W[j] = quat.normalize(W0)
     return W
 
@@ -240,16 +360,21 @@ def transfer(src: Motion, target: Target, jm: JointMap, s_rig: Rig, t_rig: Rig,
     G = _world_up_rotation(src_units.up, target.units.up)
     first = tgt_motion.rotations[0] if (tgt_motion is not None and tgt_motion.n_frames) \
         else None
-    s_pitch = foot_pitch(src, s_sk, s_rig, src_units)
+    s_flat = flat_feet(src, s_sk, s_rig, src_units)
+    s_pitch = s_flat.pitch
     if target.same_rig:
-        t_pitch = s_pitch
-        S = stance(s_sk, s_rig, src_units.up, foot_pitch=s_pitch, first_frame=first)
-        R = stance(tgt_sk, t_rig, target.units.up, foot_pitch=t_pitch, first_frame=first)
+        t_flat = s_flat
+        S = stance(s_sk, s_rig, src_units.up, foot_pitch=s_pitch, first_frame=first,
+                   flat=s_flat)
+        R = stance(tgt_sk, t_rig, target.units.up, foot_pitch=s_pitch, first_frame=first,
+                   flat=t_flat)
     else:
-        t_pitch = foot_pitch(tgt_motion, tgt_sk, t_rig, target.units)
+        t_flat = flat_feet(tgt_motion, tgt_sk, t_rig, target.units)
         S = stance(s_sk, s_rig, src_units.up, foot_pitch=s_pitch,
-                   first_frame=src.rotations[0])
-        R = stance(tgt_sk, t_rig, target.units.up, foot_pitch=t_pitch, first_frame=first)
+                   first_frame=src.rotations[0], flat=s_flat)
+        R = stance(tgt_sk, t_rig, target.units.up, foot_pitch=t_flat.pitch,
+                   first_frame=first, flat=t_flat)
+    t_pitch = t_flat.pitch
     T = src.n_frames
     sW = world_transforms(src)[0]
     Jt = tgt_sk.n_joints
