@@ -153,7 +153,8 @@ class FlatFeet:
 
 def flat_feet(motion: Motion | None, sk: Skeleton, rig: Rig, units: Units) -> FlatFeet:
     """The flat feet of a rig: on frames where a foot's heel and toe are both low, the
-    median pitch of its heel-to-toe line, the foot's left axis in its own frame and the
+    median pitch of its bone (to its toe role, else its longest child: the bone the
+    stance points), the foot's left axis in its own frame and the
     local rotation of a toe without a direction; else (no such frames) the rest pose's
     pitch if upright, else a default, and nothing else.
 
@@ -181,12 +182,18 @@ def flat_feet(motion: Motion | None, sk: Skeleton, rig: Rig, units: Units) -> Fl
             if not (heels and toe_pts):
                 continue
             both = low[:, heels[0]] & low[:, toe_pts[0]]
-            v = P[both, toe_pts[0]] - P[both, heels[0]]
-            if not len(v):
+            foot, toe = pts[heels[0]].joint, pts[toe_pts[0]].joint
+            # Measured along the bone the stance points (to the toe role, else the
+            # foot's longest child), which need not end at the toe contact point
+            # (H-Anim's contact toe is l_ankle_End under the heel).
+            role = next((rig.get(S + "Toes") for S in ("Left", "Right")
+                         if rig.get(S + "Foot") == foot), None)
+            bone_end = role if role is not None else _longest_child(sk, foot)
+            if bone_end is None or not both.any():
                 continue
+            v = pos[both, bone_end] - pos[both, foot]
             n = np.linalg.norm(v, axis=-1)
             pitches.append(np.arcsin(np.clip(-v[:, up] / n, -1, 1)))
-            foot, toe = pts[heels[0]].joint, pts[toe_pts[0]].joint
             left = np.cross(u, v - (v @ u)[:, None] * u)
             keep = np.linalg.norm(left, axis=-1) > 1e-9 * n
             if keep.any():
