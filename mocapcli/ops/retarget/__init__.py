@@ -12,9 +12,13 @@ Pipeline
    to the sides, legs straight down, feet forward at the rig's own flat-foot pitch,
    toes forward), built from each rig's rest offsets by minimal rotations top-down (a
    degenerate rest pose such as Bandai's bones along local +X or CC3's legs-up zero
-   pose is handled the same way). With ``S`` and ``R`` the world rotations of a mapped
-   joint in the source and target stances, the target joint's world rotation is
-   ``W_t = G W_s S^-1 G^-1 R`` (``G`` turns the source's up axis into the target's):
+   pose is handled the same way). What a rest pose that is not a body pose cannot
+   tell comes from the clip: each foot's roll and the rotation of a toe without a
+   direction (a zero-length End Site) on its flat-foot frames; the chest's left-right
+   line is measured at the shoulders, not through the arms' rest rotations. With ``S``
+   and ``R`` the world rotations of a mapped joint in the source and target stances,
+   the target joint's world rotation is ``W_t = G W_s S^-1 G^-1 R`` (``G`` turns the
+   source's up axis into the target's):
    world-space bone orientations are transferred relative to the stances, never raw
    local angles. Unmapped target joints keep their stance pose relative to their
    parent; joints above the hips (``joint_Root``, ``RL_BoneRoot``) keep the target
@@ -34,6 +38,10 @@ Pipeline
    are free; minimum-displaced-mass weights), warm-started from the transferred pose,
    so the damped least-squares step is already the smallest change from it (no
    null-space pull).
+7. **Toes and floor** (:mod:`.plants`). Each toe is turned back to its transferred
+   world rotation (IK turned the foot it hangs from), and the joints of each foot are
+   then pitched (and rolled) up just enough, smoothly, to keep every point of the foot
+   off the target's floor where no plant holds it (:func:`.plants.lift_feet`).
 
 Bone lengths of the output are the target's exactly (only the root, or the hips when
 they carry position channels, is translated). The report is built in :mod:`.report`;
@@ -68,7 +76,7 @@ from mocapcli.ops.retarget.options import (
     resolve_target,
     scale_bones_skeleton,
 )
-from mocapcli.ops.retarget.plants import DEFAULT_BLEND, hold, solve
+from mocapcli.ops.retarget.plants import DEFAULT_BLEND, hold, keep_toes, lift_feet, solve
 from mocapcli.ops.retarget.report import (
     RetargetResult,
     angular_acceleration,
@@ -152,7 +160,9 @@ def retarget(motion: Motion, to: Motion | Skeleton | None = None, *,
     if not held.effectors:
         return unsolved(held.motion, report, {**held.info, "phases": 0})
     res = solve(held, placed, target.units, tolerance, max_iterations, progress)
-    return solved(src, res, held, jm, target, report, src_units, pin_list)
+    toes = keep_toes(res.motion, held.motion, t_rig)
+    lifted = lift_feet(toes, t_rig, held.floor, target.units, held.planted())
+    return solved(src, res, held, jm, target, report, src_units, pin_list, lifted)
 
 
 def _at_frame_time(motion: Motion, frame_time: float) -> Motion:

@@ -14,11 +14,13 @@ way.
 :func:`mocapcli.ops.ik.solve` (the legs, pinned chains and the root translation are
 free; minimum-displaced-mass weights), warm-started from the transferred pose, so the
 damped least-squares step is already the smallest change from it (no null-space pull).
+Afterwards each toe is turned back to its transferred world rotation
+(:func:`keep_toes`) and the feet are lifted off the floor (:func:`lift_feet`).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -46,7 +48,7 @@ from mocapcli.ops.retarget.correspondence import JointMap
 from mocapcli.ops.retarget.options import Target
 from mocapcli.ops.retarget.root import Placed, place
 
-__all__ = ["DEFAULT_BLEND", "Held", "hold", "solve"]
+__all__ = ["DEFAULT_BLEND", "Held", "hold", "solve", "keep_toes", "lift_feet"]
 
 Array = NDArray[np.float64]
 
@@ -57,6 +59,12 @@ _FREE_WEIGHT = 0.02
 #: A ramping plant weighs (ramp ** this): while it blends in or out it yields to
 #: points that are fully planted when the legs cannot reach both.
 _WEIGHT_POWER = 8
+#: Metres above the floor over which the lift of a foot point eases in (C1): a point
+#: this far above the floor is left alone, one on or below it ends a quarter of this
+#: above.
+_LIFT_EASE_M = 0.002
+#: Seconds either side of a frame over which a foot joint's lift is spread.
+_LIFT_SMOOTH_S = 0.05
 
 
 @dataclass(frozen=True, eq=False)
@@ -68,7 +76,8 @@ class Held:
     targets; ``free`` the joints IK may turn; ``plants`` ``(joint name, start, end,
     position)`` of every plant and pin; ``info`` the contact part of the report;
     ``contacts`` the source's detected contacts (None without) and ``pairs`` the source
-    contact points matched to the target's.
+    contact points matched to the target's; ``floor`` the floor under the target's
+    feet (:func:`lift_feet`; None without contact points).
     """
 
     motion: Motion
@@ -78,6 +87,16 @@ class Held:
     info: dict
     contacts: Contacts | None = None
     pairs: tuple[tuple[ContactPoint, ContactPoint], ...] = field(default=())
+    floor: float | None = None
+
+    def planted(self) -> dict[int, Array]:
+        """How planted ``(T,)`` each held contact point is on each frame: 1 on its plants,
+        0 away from them, its blend ramp in between."""
+        T = self.motion.n_frames
+        points = {tp.joint for _, tp in self.pairs}
+        return {e.joint: np.clip((np.broadcast_to(np.asarray(e.weight, float), (T,))
+                                  - _FREE_WEIGHT) / (1.0 - _FREE_WEIGHT), 0.0, 1.0)
+                for e in self.effectors if e.joint in points}
 
 
 def hold(src: Motion, placed: Placed, target: Target, jm: JointMap, s_rig: Rig,
@@ -97,6 +116,7 @@ def hold(src: Motion, placed: Placed, target: Target, jm: JointMap, s_rig: Rig,
     contact_info: dict = {"used": bool(contacts)}
     src_c = None
     pairs: list[tuple[ContactPoint, ContactPoint]] = []
+    floor = None
     if contacts:
         src_c = detect(src, units=src_units.metres_per_unit, up=src_units.up, height=height,
                        speed=speed, min_duration=min_duration, hysteresis=DEFAULT_HYSTERESIS,
@@ -104,6 +124,8 @@ def hold(src: Motion, placed: Placed, target: Target, jm: JointMap, s_rig: Rig,
         pairs = _contact_pairs(src_c.points, src.skeleton, tgt_sk, jm, s_rig, t_rig)
         pre, levels = _ground_align(pre, src_c, pairs, target.motion, target.units,
                                     placed.scale, t_hips, placed.translate, up_rotation)
+        floor = _floor(pairs, levels, t_rig, target.motion, target.units, src_c, s_rig,
+                       placed.scale, up_rotation)
         pre_pos = world_transforms(pre)[1]
         contact_info["points"] = {sp.name: tp.name for sp, tp in pairs}
         contact_info["phases"] = 0
@@ -123,6 +145,12 @@ def hold(src: Motion, placed: Placed, target: Target, jm: JointMap, s_rig: Rig,
                 # only weakly: the foot may roll about the planted point (heel off) when
                 # the leg cannot reach otherwise.
                 path = path + (own[k2][0] - pre_pos[:, pairs[k2][1].joint])
+            if floor is not None:
+                # Off its plants a contact point's own path stays off the floor too.
+                path = path.copy()
+                path[:, target.units.up_index] = _above_floor(
+                    path[:, target.units.up_index], floor,
+                    float(target.units.from_metres(_LIFT_EASE_M)))
             goal, weight = _blend_targets(path, plan, k, T, width)
             effectors.append(ik.Effector(tp.joint, goal, weight))
             free.update(_leg_joints(tgt_sk, t_hips, tp.joint, t_rig))
@@ -138,7 +166,7 @@ def hold(src: Motion, placed: Placed, target: Target, jm: JointMap, s_rig: Rig,
         plants.append((tgt_sk.names[j], a, b, pos))
         free.update(_leg_joints(tgt_sk, t_hips, j))
     return Held(pre, tuple(effectors), frozenset(free), tuple(plants), contact_info, src_c,
-                tuple(pairs))
+                tuple(pairs), floor)
 
 
 def solve(held: Held, placed: Placed, units: Units, tolerance: float, max_iterations: int,
@@ -163,6 +191,186 @@ def _planted_level_abs(motion: Motion | None, pts, sk, units) -> Array | None:
     _, pos = world_transforms(motion)
     h = pos[:, [p.joint for p in pts], units.up_index]
     return np.percentile(h, 5, axis=0)
+
+def _floor(pairs, levels: Array, rig: Rig, tgt_motion: Motion | None, units: Units,
+           src_c: Contacts, s_rig: Rig, scale: float, G: Array) -> float | None:
+    """The floor under the target (file units, along up).
+
+    It is the target file's floor (the 5th percentile of its lowest foot point, as
+    :attr:`mocapcli.core.rig.Rig.feet` reach: every joint and End Site below the
+    ankles) moved with the planted heights ``levels`` of the contact points ``pairs``
+    (the target file's own floor when :func:`_ground_align` trusted it); without
+    target frames, the source's floor carried into the target's world as the planted
+    heights are (``G``, then ``scale``). None without contact points.
+    """
+    if not pairs:
+        return None
+    if tgt_motion is None or tgt_motion.n_frames == 0:
+        sk = src_c.motion.skeleton
+        feet = sorted({int(d) for f in s_rig.feet for d in sk.descendants(f.ankle)})
+        if not feet:
+            return None
+        pos = quat.mul_vec(G, world_transforms(src_c.motion)[1][:, feet])
+        return float(np.percentile(pos[..., units.up_index].min(axis=1), 5) * scale)
+    sk = tgt_motion.skeleton
+    pos = world_transforms(tgt_motion)[1][..., units.up_index]
+    feet = sorted({int(d) for f in rig.feet for d in sk.descendants(f.ankle)})
+    floor = float(np.percentile(pos[:, feet].min(axis=1), 5))
+    contact = np.percentile(pos[:, [tp.joint for _, tp in pairs]], 5, axis=0)
+    return float(np.min(levels) - (np.min(contact) - floor))
+
+
+def keep_toes(motion: Motion, start: Motion, rig: Rig) -> Motion:
+    """``motion`` (the IK's) with each toe joint of the rig turned back to its world
+    rotation in ``start`` (the transferred pose).
+
+    IK turns the foot to put heel and toe at the target's own planted heights; a toe
+    that kept its rotation relative to the foot would turn with it, and a source whose
+    planted toes point differently from its feet (CMU 131_01: 27 degrees apart, left
+    to right) came out 16 degrees further apart on CMU 12_01's feet. The toe is below
+    every IK chain, so turning it back moves no effector: its bone points the way the
+    source's does, as every transferred bone does.
+    """
+    sk = motion.skeleton
+    toes = [f.toe for f in rig.feet if f.toe is not None and not sk.end_sites[f.toe]
+            and sk.rotation_order(f.toe)]
+    if not toes:
+        return motion
+    W0 = world_transforms(start)[0]
+    W = world_transforms(motion)[0]
+    rot = motion.rotations.copy()
+    for toe in toes:
+        rot[:, toe] = quat.inv_mul(W[:, sk.parents[toe]], W0[:, toe])
+    return Motion(sk, quat.unroll(rot, axis=0), motion.translations, motion.frame_time)
+
+
+def lift_feet(motion: Motion, rig: Rig, floor: float | None, units: Units,
+              planted: Mapping[int, Array] | None = None) -> Motion:
+    """``motion`` with the joints of each foot turned up, top down, just enough to keep
+    every point of the foot off the ``floor`` (file units; None: unchanged).
+
+    A foot that follows the source's rotations while IK holds it at the target's
+    planted heights goes through the floor wherever the target's foot is longer or
+    lower than the source's: at toe-off, where the target's toe follows a source toe
+    that bends less (or the foot, when the source has no toe: CMU-Daz, MocapBank), and
+    on every frame when the source's toe has no length to show where its tip is
+    (Bandai). A walking foot bends at the toes instead, and its tip is the last point
+    to leave the floor. Each joint from the ankle down (with rotation channels) turns
+    in the vertical plane of its lowest child point until that point is on the floor
+    (never above the joint's own height: a joint below the floor is IK's to fix, not a
+    reason to point a toe up). The lift eases in over :data:`_LIFT_EASE_M` above the
+    floor (C1 in the point's height) so no frame pops; a point ends on or above it.
+    A held contact point is IK's: its lift is scaled by ``1 - planted`` (``planted``:
+    joint -> ``(T,)`` in [0, 1], :meth:`Held.planted`), so no plant is moved.
+    """
+    if floor is None or not rig.feet:
+        return motion
+    sk = motion.skeleton
+    up = units.up_index
+    ease = float(units.from_metres(_LIFT_EASE_M))
+    window = max(1, int(round(_LIFT_SMOOTH_S / motion.frame_time)))
+    lengths = sk.bone_lengths
+    joints = sorted({int(d) for f in rig.feet for d in sk.descendants(f.ankle)
+                     if not sk.end_sites[d] and sk.rotation_order(int(d))})
+    rot = motion.rotations.copy()
+    W, P = forward(sk.parents, rot, motion.translations)
+    for j in joints:
+        kids = [c for c in sk.children[j] if lengths[c] > 1e-9]
+        if kids:
+            # Turning the joint moves every point below it: none may be a held plant.
+            held = [np.asarray(planted[c]) for c in sk.descendants(j)[1:]
+                    if planted and c in planted]
+            free = 1.0 - np.max(held, axis=0) if held else np.ones(motion.n_frames)
+            _lift_joint(sk, j, kids, rot, W, P, motion.translations, floor, up, ease, free,
+                        window)
+    return Motion(sk, quat.unroll(rot, axis=0), motion.translations, motion.frame_time)
+
+
+def _lift_joint(sk: Skeleton, j: int, kids: list[int], rot: Array, W: Array, P: Array,
+                trans: Array, floor: float, up: int, ease: float, free: Array,
+                window: int) -> None:
+    """Turn joint ``j`` up (in ``rot``, updating the world rotations ``W`` and positions
+    ``P`` of its subtree in place) so its child points are off the floor: a pitch about
+    the horizontal axis across its bone by the least angle that lifts every child, then
+    a roll about the bone for a child still low on one side (CC3's big toe on a rolled
+    foot), and the pitch again. ``free (T,)`` scales the turn (0 while a point below
+    the joint is a held plant). Each turn's
+    angle is spread over ``window`` frames either side (:func:`_dilate_smooth`): never
+    less than a frame needs, and without the pop of a floor that acts frame by frame.
+
+    Turning for one child in its own vertical plane would roll a toe base with five
+    toes and lower another.
+    """
+    u = np.zeros(3)
+    u[up] = 1.0
+    for step in ("pitch", "roll", "pitch"):
+        d = P[:, kids] - P[:, j, None]                          # (T, C, 3)
+        fwd = d.mean(axis=1)
+        fwd = fwd - fwd[:, up, None] * u
+        fn = np.linalg.norm(fwd, axis=-1)
+        ok = fn > 1e-9 * np.linalg.norm(d, axis=-1).max(axis=1)
+        fwd = np.where(ok[:, None], fwd, u[[1, 2, 0]])
+        fwd = fwd / np.linalg.norm(fwd, axis=-1, keepdims=True)
+        axis = np.cross(fwd, u) if step == "pitch" else fwd
+        # Height of a child turned by t about the axis: r cos t + s sin t.
+        r = d[..., up]
+        sn = np.cross(axis[:, None], d)[..., up]
+        goal = np.minimum(floor - P[:, j, up], 0.0)[:, None]
+        need = goal - r
+        lift = free[:, None] * np.where(need >= 0, need + ease / 4,
+                                        np.where(need <= -ease, 0.0,
+                                                 (need + ease) ** 2 / (4 * ease)))
+        if step == "roll":
+            # Roll towards the lowest child's side (a roll lowers the other side).
+            low = np.argmax(lift, axis=1)
+            side = np.sign(sn[np.arange(len(low)), low])
+            sn = sn * side[:, None]
+            lift = np.where(np.arange(len(kids))[None] == low[:, None], lift, 0.0)
+        else:
+            side = np.ones(len(r))
+        amp = np.hypot(r, sn)
+        phi = np.arctan2(sn, r)
+        reach = np.arccos(np.clip((r + lift) / np.maximum(amp, 1e-300), -1.0, 1.0))
+        angle = np.where(ok, np.where(lift > 0, np.maximum(phi - reach, 0.0), 0.0)
+                         .max(axis=1), 0.0)
+        # Each direction spread on its own, so a roll that changes side fades through 0.
+        angle = (_dilate_smooth(np.where(side > 0, angle, 0.0), window)
+                 - _dilate_smooth(np.where(side < 0, angle, 0.0), window)) * free
+        move = ok & (angle != 0)
+        if not move.any():
+            continue
+        turn = quat.from_axis_angle(axis[move], angle[move])
+        world = quat.mul(turn, W[move, j])
+        rot[move, j] = quat.inv_mul(W[move, sk.parents[j]], world)
+        # Only the joint's own subtree moved.
+        W[:, j] = quat.mul(W[:, sk.parents[j]], rot[:, j])
+        for c in sk.descendants(j)[1:]:
+            p = sk.parents[c]
+            W[:, c] = quat.mul(W[:, p], rot[:, c])
+            P[:, c] = P[:, p] + quat.mul_vec(W[:, p], trans[:, c])
+
+
+def _above_floor(h: Array, floor: float, ease: float) -> Array:
+    """Heights ``h`` raised off ``floor``: unchanged ``ease`` above it, C1 in between,
+    never below it (a quarter of ``ease`` above where they were on or under it)."""
+    need = floor - h
+    return h + np.where(need >= 0, need + ease / 4,
+                        np.where(need <= -ease, 0.0, (need + ease) ** 2 / (4 * ease)))
+
+
+def _dilate_smooth(x: Array, k: int) -> Array:
+    """``x (T,)`` raised to its largest value within ``k`` frames, then averaged over a
+    Hann window of ``2k + 1`` frames: smooth, and nowhere below ``x`` (every value the
+    window averages is at least ``x`` at its centre)."""
+    if not np.any(x > 0):
+        return x
+    T = len(x)
+    pad = np.pad(x, k, mode="edge")
+    high = np.lib.stride_tricks.sliding_window_view(pad, 2 * k + 1).max(axis=1)
+    w = np.hanning(2 * k + 3)[1:-1]
+    w = w / w.sum()
+    return np.convolve(np.pad(high, k, mode="edge"), w, mode="valid")[:T]
+
 
 def _contact_pairs(src_points, s_sk, t_sk, jm: JointMap, s_rig: Rig, t_rig: Rig,
                    ) -> list[tuple[ContactPoint, ContactPoint]]:

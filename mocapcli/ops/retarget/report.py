@@ -81,16 +81,35 @@ def unsolved(motion: Motion, report: dict, contacts: dict) -> RetargetResult:
 
 
 def solved(src: Motion, res: ik.IKResult, held: Held, jm: JointMap, target: Target,
-           report: dict, src_units: Units, pins) -> RetargetResult:
-    """The result of the IK solve, with its contact, smoothness and bone reports."""
-    out = res.motion
+           report: dict, src_units: Units, pins, lifted: Motion | None = None
+           ) -> RetargetResult:
+    """The result of the IK solve, with its contact, smoothness and bone reports.
+
+    ``lifted`` is the output: the IK's motion with the feet lifted off the floor
+    (:func:`~mocapcli.ops.retarget.plants.lift_feet`); contacts, skating and bones are
+    reported on it. The smoothness ratio is the IK's (its motion, before the lift): it
+    looks for pops of the solve, and a toe kept flat on the floor while the foot rolls
+    over it bends as fast as the foot rolls, which a source with stiff toes (CMU) never
+    does. The lift is reported on its own (``floor_lift``).
+    """
+    out = res.motion if lifted is None else lifted
     report["ik"] = res.report()
     report["contacts"] = held.info
     report.update(_contact_report(src, out, held.contacts, list(held.pairs), held.plants,
                                   src_units, target.units, pins))
-    report.update(_smoothness_report(src, out, held.contacts, jm, target.frame_time))
+    report.update(_smoothness_report(src, res.motion, held.contacts, jm, target.frame_time))
     report.update(_bone_report(out, target.skeleton))
+    report["floor_lift"] = _lift_report(res.motion, out, held.floor, target.units)
     return RetargetResult(out, report, res, tuple(held.plants))
+
+
+def _lift_report(before: Motion, after: Motion, floor: float | None, units: Units) -> dict:
+    """The floor (metres, None without target frames), and how far and on how many frames
+    :func:`~mocapcli.ops.retarget.plants.lift_feet` turned joints."""
+    turn = quat.angle(after.rotations, before.rotations)
+    return {"floor_m": None if floor is None else float(units.to_metres(floor)),
+            "max_deg": float(np.degrees(turn.max(initial=0.0))),
+            "frames": int(np.count_nonzero(turn.max(axis=1, initial=0.0) > 1e-9))}
 
 
 def _contact_report(src: Motion, out: Motion, src_c, pairs, plants, su: Units, tu: Units,
