@@ -275,7 +275,9 @@ def stance(sk: Skeleton, rig: Rig, up: str, *, foot_pitch: float,
     def line(j, left_role):
         """The left-right line below ``j`` through ``left_role`` and its mirror."""
         left = r.get(left_role)
-        right = r.get(rig.mirror_role(left)) if left is not None else None
+        if left is None:
+            return None
+        right = r.get(rig.mirror_role(left))
         return None if right is None else side_line(sk, j, left, right)
 
     hips = r["Hips"]
