@@ -25,7 +25,19 @@ from typing import Any
 from mocapcli.errors import MotionError, SpecError
 
 __all__ = ["FrameRange", "Pin", "BoneScale", "JointMap", "parse_frame_range", "parse_pins",
-           "parse_bone_scales", "parse_joint_map", "parse_names", "number"]
+           "parse_bone_scales", "parse_joint_map", "parse_names", "number", "MAX_SECONDS",
+           "MAX_BONE_SCALE"]
+
+#: The longest time span, in seconds, that a parameter may name (an ease window, a
+#: contact's shortest duration, an output length). No one means more than an hour of
+#: motion (the frame times a BVH file may have are bounded by an hour too), and frame
+#: counts made from a span (span / frame time) then stay small enough to allocate:
+#: ``1e308`` seconds would overflow them, or ask for more memory than there is.
+MAX_SECONDS = 3600.0
+#: The largest factor a bone may be scaled by (its inverse is the smallest). A bone a
+#: hundred times its length, or a hundredth, is no body any more, and factors like
+#: ``1e300`` overflow world positions to infinity.
+MAX_BONE_SCALE = 100.0
 
 #: A joint correspondence: source joint name -> target joint name, or None to leave the
 #: source joint unused.
@@ -87,8 +99,10 @@ class BoneScale:
     factor: float
 
 
-def number(x: Any, what: str, *, key: str | None = None) -> float:
-    """A finite number from YAML data or text; the error names ``what``.
+def number(x: Any, what: str, *, key: str | None = None,
+           maximum: float | None = None) -> float:
+    """A finite number from YAML data or text, at most ``maximum`` if given; the error
+    names ``what``.
 
     Examples
     --------
@@ -99,6 +113,10 @@ def number(x: Any, what: str, *, key: str | None = None) -> float:
     Traceback (most recent call last):
         ...
     mocapcli.errors.SpecError: scale factor: expected a number, got 'abc'
+    >>> number("1e300", "ease", maximum=3600)
+    Traceback (most recent call last):
+        ...
+    mocapcli.errors.SpecError: ease: must be at most 3600, got 1e+300
     """
     if isinstance(x, bool):
         raise SpecError(f"{what}: expected a number, got {x!r}", key=key)
@@ -108,6 +126,8 @@ def number(x: Any, what: str, *, key: str | None = None) -> float:
         raise SpecError(f"{what}: expected a number, got {x!r}", key=key) from None
     if not math.isfinite(v):
         raise SpecError(f"{what}: expected a finite number, got {x!r}", key=key)
+    if maximum is not None and v > maximum:
+        raise SpecError(f"{what}: must be at most {maximum:g}, got {v:g}", key=key)
     return v
 
 
@@ -245,6 +265,10 @@ def parse_bone_scales(value: Any) -> tuple[BoneScale, ...]:
     Traceback (most recent call last):
         ...
     mocapcli.errors.SpecError: scale-bones factor for 'Spine' must be positive, got 0
+    >>> parse_bone_scales("LeftLeg=1e300")
+    Traceback (most recent call last):
+        ...
+    mocapcli.errors.SpecError: scale-bones factor for 'LeftLeg' must be at most 100, got 1e300
     """
     if value is None:
         return ()
@@ -274,6 +298,12 @@ def parse_bone_scales(value: Any) -> tuple[BoneScale, ...]:
         if isinstance(factor, bool) or not (math.isfinite(f) and f > 0):
             raise SpecError(f"scale-bones factor for {pattern!r} must be positive, got "
                             f"{factor}", key=key)
+        if f > MAX_BONE_SCALE:
+            raise SpecError(f"scale-bones factor for {pattern!r} must be at most "
+                            f"{MAX_BONE_SCALE:g}, got {factor}", key=key)
+        if f < 1 / MAX_BONE_SCALE:
+            raise SpecError(f"scale-bones factor for {pattern!r} must be at least "
+                            f"{1 / MAX_BONE_SCALE:g}, got {factor}", key=key)
         out.append(BoneScale(pattern, f))
     if not out:
         raise SpecError("scale-bones: no JOINT=FACTOR pairs given")

@@ -30,6 +30,7 @@ from mocapcli.core.motion import Motion
 from mocapcli.core.rig import Rig
 from mocapcli.core.skeleton import Skeleton
 from mocapcli.core.units import Units, resolve_units
+from mocapcli.core.values import MAX_SECONDS
 from mocapcli.errors import MotionError
 from mocapcli.ops.params import Operation, Param, motion_param, units_param, up_param
 
@@ -418,9 +419,9 @@ OPERATIONS = (
         Param("hysteresis", "float", DEFAULT_HYSTERESIS, "exit thresholds are this multiple "
               "of the entry ones", minimum=1),
         Param("min_duration", "float", DEFAULT_MIN_DURATION, "shortest contact kept",
-              unit="s", minimum=0),
+              unit="s", minimum=0, maximum=MAX_SECONDS),
         Param("min_gap", "float", DEFAULT_MIN_GAP, "gaps between contacts shorter than this "
-              "are closed", unit="s", minimum=0)),
+              "are closed", unit="s", minimum=0, maximum=MAX_SECONDS)),
         "Detect foot contact phases: heel and toe, start/end frames, plant positions "
         "(`mocapcli contacts`); write it to a .json output.", produces="report"),
 )

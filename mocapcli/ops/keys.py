@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from mocapcli.core.values import number
+from mocapcli.core.values import MAX_SECONDS, number
 from mocapcli.errors import SpecError
 
 __all__ = ["WarpKey", "WarpKeys", "parse_key", "parse_keys", "parse_time_keys", "KEY_KINDS"]
@@ -241,9 +241,9 @@ def _from_mapping(raw: Any, label: str, where: str | None) -> WarpKey:
     ease = None
     if raw.get("ease") is not None:
         ease = number(raw["ease"], f"{label}.ease", key=where)
-        if not ease > 0:
-            raise _key_error(label, where, f"must be a positive number of seconds, got "
-                                           f"{ease:g}", "ease")
+        if not 0 < ease <= MAX_SECONDS:
+            raise _key_error(label, where, f"must be a positive number of seconds up to "
+                                           f"{MAX_SECONDS:g}, got {ease:g}", "ease")
     chain = raw.get("chain")
     if chain is not None:
         if kind not in ("world_position", "world_offset"):
@@ -305,7 +305,7 @@ def parse_keys(value: Any) -> WarpKeys:
             raise SpecError(f"unknown field {unknown[0]!r} in the keys document "
                             f"(expected {', '.join(_DOC_FIELDS)})")
         if value.get("ease") is not None:
-            ease = number(value["ease"], "ease", key=".ease")
+            ease = number(value["ease"], "ease", key=".ease", maximum=MAX_SECONDS)
         if value.get("hold") is not None:
             if not isinstance(value["hold"], bool):
                 raise SpecError(f"hold: expected true or false, got {value['hold']!r}",

@@ -50,6 +50,7 @@ from mocapcli.core import quat
 from mocapcli.core.kinematics import forward
 from mocapcli.core.motion import Motion
 from mocapcli.core.skeleton import Skeleton
+from mocapcli.core.values import MAX_SECONDS
 from mocapcli.errors import MotionError, SpecError
 from mocapcli.ops import ik
 from mocapcli.ops.curves import (
@@ -694,7 +695,8 @@ OPERATIONS = (
               metavar="OUT_T:SRC_T,..."),
         Param("ease", "float", None, "seconds each key fades in and out over: frames farther "
               f"than this from every key stay exactly as they were (default: the keys "
-              f"document's, else {DEFAULT_EASE})", unit="s", minimum=0, open_minimum=True),
+              f"document's, else {DEFAULT_EASE})", unit="s", minimum=0, open_minimum=True,
+              maximum=MAX_SECONDS),
         Param("hold", "bool", None, "keep each channel's offset constant before its first "
               "and after its last key instead of easing it to zero")),
         "Motion warping to keyframe constraints (C2 exp-map offsets) after an optional time "

@@ -57,6 +57,7 @@ __all__ = [
 
 
 # ----------------------------------------------------------------- the declarations
+from mocapcli.core.values import MAX_SECONDS as _MAX_SECONDS  # noqa: E402
 from mocapcli.core.values import parse_joint_map as _parse_joint_map  # noqa: E402
 from mocapcli.ops.dtw.align import DEFAULT_SMOOTHING_S as _DEFAULT_SMOOTHING_S  # noqa: E402
 from mocapcli.ops.params import Operation, Param, units_param, up_param  # noqa: E402
@@ -100,7 +101,8 @@ OPERATIONS = (
               argument=True),
         *_DTW_PARAMS,
         Param("smoothing", "float", _DEFAULT_SMOOTHING_S, "knot spacing of the warp curve, "
-              "seconds of the reference (at least one frame)", unit="s", minimum=0)),
+              "seconds of the reference (at least one frame)", unit="s", minimum=0,
+              maximum=_MAX_SECONDS)),
         "Time-align a clip onto a reference's timeline by dynamic time warping (`dtw-align`)."),
     Operation("dtw-search", search, (
         Param("query", "motion", help="the query clip (default: the previous step)",

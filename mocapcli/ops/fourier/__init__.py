@@ -59,6 +59,7 @@ import numpy as np
 
 from mocapcli.core.motion import Motion
 from mocapcli.core.units import resolve_units
+from mocapcli.core.values import MAX_SECONDS
 from mocapcli.errors import MotionError
 from mocapcli.ops.fourier.alignment import ALIGN_METHODS, align_phase
 from mocapcli.ops.fourier.analysis import (
@@ -208,6 +209,16 @@ def style(a: Motion, b: Motion, s: float = 0.5, *, s_end: float | None = None,
 
 
 _PERIOD = "cycle period in seconds, or auto to detect it"
+#: The largest style weight, either way: ten times the inputs' difference past either
+#: input is far beyond any style people mean (the examples stay within [-1, 2]), and the
+#: period, amplitudes and root speed extrapolate without bound with it (``-s 1e6``
+#: asked for 3 GB).
+MAX_STYLE_WEIGHT = 10.0
+#: The most harmonics kept. A cycle of ``M`` samples holds ``(M - 1) / 2`` (0 keeps
+#: them all); 1000 is a cycle of 2000 frames, over 16 s at 120 frames/s, while asking
+#: for ``N`` makes ``2N + 1`` samples per cycle (``harmonics: 1000000000`` ran out of
+#: 24 GB).
+MAX_HARMONICS = 1000
 
 OPERATIONS = (
     Operation("fourier-style", style, (
@@ -216,9 +227,10 @@ OPERATIONS = (
         Param("b", "motion", help="motion B, the style at s = 1", argument=True),
         Param("s", "float", 0.5, "style weight: 0 gives A's cycle, 1 gives B's; outside "
               "[0, 1] extrapolates (1.5: more B than B); with transfer, the weight of B - A "
-              "added to C", flag="-s"),
+              "added to C", flag="-s", minimum=-MAX_STYLE_WEIGHT,
+              maximum=MAX_STYLE_WEIGHT),
         Param("s_end", "float", None, "ramp the weight linearly from s at the first frame "
-              "to this at the last"),
+              "to this at the last", minimum=-MAX_STYLE_WEIGHT, maximum=MAX_STYLE_WEIGHT),
         Param("transfer", "motion", None, "apply the style difference B - A (times s) to a "
               "third motion C; the output is built on C's skeleton and length",
               flag="--transfer", metavar="C"),
@@ -229,13 +241,13 @@ OPERATIONS = (
         Param("period_b", "str", None, f"{_PERIOD}, of B only", metavar="auto|SECONDS"),
         Param("period_c", "str", None, f"{_PERIOD}, of C only", metavar="auto|SECONDS"),
         Param("min_period", "float", DEFAULT_MIN_PERIOD, "shortest period the detector "
-              "considers", unit="s", minimum=0, open_minimum=True),
+              "considers", unit="s", minimum=0, open_minimum=True, maximum=MAX_SECONDS),
         Param("cycles", "int", 1, "average this many consecutive cycles (outliers rejected "
               "from 3 on)", minimum=1),
         Param("harmonics", "int", DEFAULT_HARMONICS, "Fourier harmonics kept; 0 keeps all "
-              "the cycle holds", minimum=0),
+              "the cycle holds", minimum=0, maximum=MAX_HARMONICS),
         Param("duration", "float", None, "output length (default: A's length, C's with "
-              "transfer)", unit="s", minimum=0),
+              "transfer)", unit="s", minimum=0, maximum=MAX_SECONDS),
         Param("loop", "bool", False, "write the whole number of cycles nearest duration with "
               "a whole number of frames per cycle, so that the file itself loops (retimed by "
               "less than half a frame per cycle)"),

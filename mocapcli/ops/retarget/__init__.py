@@ -51,7 +51,14 @@ from mocapcli.core.motion import Motion
 from mocapcli.core.rig import humanoid_rig
 from mocapcli.core.skeleton import Skeleton
 from mocapcli.core.units import resolve_units
-from mocapcli.core.values import BoneScale, Pin, parse_bone_scales, parse_joint_map, parse_pins
+from mocapcli.core.values import (
+    MAX_SECONDS,
+    BoneScale,
+    Pin,
+    parse_bone_scales,
+    parse_joint_map,
+    parse_pins,
+)
 from mocapcli.errors import SpecError
 from mocapcli.ops.contacts import DEFAULT_HEIGHT, DEFAULT_MIN_DURATION, DEFAULT_SPEED
 from mocapcli.ops.ik import DEFAULT_MAX_ITERATIONS, DEFAULT_TOLERANCE_M
@@ -221,9 +228,9 @@ OPERATIONS = (
         Param("speed", "float", DEFAULT_SPEED, "a point slower than this may be planted",
               unit="m/s", minimum=0),
         Param("min_duration", "float", DEFAULT_MIN_DURATION, "shortest contact kept", unit="s",
-              minimum=0),
+              minimum=0, maximum=MAX_SECONDS),
         Param("blend", "float", DEFAULT_BLEND, "plants and pins blend in and out over this",
-              unit="s", minimum=0),
+              unit="s", minimum=0, maximum=MAX_SECONDS),
         Param("tolerance", "float", DEFAULT_TOLERANCE_M, "IK position tolerance", unit="m",
               minimum=0, open_minimum=True),
         Param("max_iterations", "int", DEFAULT_MAX_ITERATIONS, "IK iteration cap per frame",

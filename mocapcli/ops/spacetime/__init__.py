@@ -6,6 +6,7 @@ parameters, re-solved), :mod:`.reconstruct` (the change mapped back onto the ful
 body). :func:`spacetime_edit` runs them all; :mod:`.spec` validates edit files.
 """
 
+from mocapcli.core.values import MAX_SECONDS
 from mocapcli.ops.params import Operation, Param, motion_param, units_param, up_param
 from mocapcli.ops.spacetime.api import (
     DEFAULT_MASS_KG,
@@ -36,7 +37,7 @@ OPERATIONS = (
               "edit's solvers (the reach constraints are linearized once per iteration)",
               minimum=1),
         Param("knot_spacing", "float", DEFAULT_KNOT_SPACING, "span of the centre-of-mass "
-              "spline", unit="s", minimum=0, open_minimum=True),
+              "spline", unit="s", minimum=0, open_minimum=True, maximum=MAX_SECONDS),
         Param("contact_height", "float", DEFAULT_CONTACT_HEIGHT, "plant detection (as the "
               "contacts command): a foot point within this height of its planted level may "
               "be planted", unit="m", minimum=0, open_minimum=True),

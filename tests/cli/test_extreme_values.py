@@ -1,0 +1,127 @@
+"""Values that cannot be meant are refused before anything runs (issue 14, items 6 and 8).
+
+Huge numbers (``ease=1e300``, ``-s 1e308``, ``--min-duration 1e308``, a bone scaled by
+``1e300``, ``harmonics: 1000000000``) used to overflow to infinity, end in tracebacks or
+ask for gigabytes. They are refused by the declarations' bounds and the parse functions,
+on the command line and in pipelines alike, with exit 2, a message naming the option
+and nothing written.
+"""
+
+from __future__ import annotations
+
+import textwrap
+
+import pytest
+from click.testing import CliRunner
+from conftest import SAMPLES
+
+from mocapcli.cli import main
+from mocapcli.core.values import MAX_BONE_SCALE, MAX_SECONDS, parse_bone_scales
+from mocapcli.errors import SpecError
+from mocapcli.ops.keys import parse_key, parse_keys
+from mocapcli.ops.registry import OPERATION_MODULES, operation
+
+WALK = str(SAMPLES / "walk.bvh")
+TIRED = str(SAMPLES / "walk_tired.bvh")
+
+#: (command line after the output, the option the message must name)
+HUGE = [
+    (["warp", WALK, "--key", "RightHand@1s:move=0,10,0:ease=1e300"], "ease"),
+    (["warp", WALK, "--key", "RightHand@1s:move=0,10,0", "--ease", "1e300"], "--ease"),
+    (["fourier-style", WALK, TIRED, "-s", "1e308"], "-s"),
+    (["fourier-style", WALK, TIRED, "-s", "1e6"], "-s"),
+    (["fourier-style", WALK, TIRED, "--harmonics", "1000000000"], "--harmonics"),
+    (["fourier-style", WALK, TIRED, "--duration", "1e308"], "--duration"),
+    (["contacts", WALK, "--min-duration", "1e308"], "--min-duration"),
+    (["retarget-ik", WALK, "--scale-bones", "LeftLeg=1e300"], "scale-bones"),
+    (["retarget-ik", WALK, "--scale-bones", "LeftLeg=1e-300"], "scale-bones"),
+]
+
+
+@pytest.mark.parametrize(("args", "option"), HUGE, ids=[" ".join(a[2:]) for a, _ in HUGE])
+def test_the_command_line_refuses_huge_values_naming_the_option(tmp_path, args, option):
+    out = tmp_path / "out.bvh"
+    extra = [] if args[0] == "contacts" else ["-o", str(out)]
+    result = CliRunner().invoke(main, [*args, *extra])
+    assert result.exit_code == 2, result.output
+    assert result.exception is None or isinstance(result.exception, SystemExit)
+    assert option in result.stderr
+    assert "Traceback" not in result.output
+    assert list(tmp_path.iterdir()) == []
+
+
+def _spec(tmp_path, step: str) -> str:
+    path = tmp_path / "spec.yaml"
+    path.write_text(f"version: 1\ninputs:\n  walk: {WALK}\n  tired: {TIRED}\nsteps:\n"
+                    + textwrap.indent(textwrap.dedent(step), "  ")
+                    + "outputs:\n  out: out.bvh\n")
+    return str(path)
+
+
+SPEC_STEPS = {
+    "harmonics": """\
+        - id: out
+          op: fourier-style
+          with: {a: walk, b: tired, harmonics: 1000000000}
+        """,
+    "s": """\
+        - id: out
+          op: fourier-style
+          with: {a: walk, b: tired, s: 1.0e+308}
+        """,
+    "scale_bones": """\
+        - id: out
+          op: retarget-ik
+          with: {motion: walk, scale_bones: {LeftLeg: 1.0e+300}}
+        """,
+    "min_duration": """\
+        - id: out
+          op: retarget-ik
+          with: {motion: walk, scale_bones: {LeftLeg: 1.1}, min_duration: 1.0e+308}
+        """,
+    "ease": """\
+        - id: out
+          op: warp
+          with:
+            keys: [{time: 1.0, joint: RightHand, world_offset: [0, 10, 0], ease: 1.0e+300}]
+        """,
+}
+
+
+@pytest.mark.parametrize("name", sorted(SPEC_STEPS))
+def test_a_pipeline_refuses_huge_values_naming_the_parameter(tmp_path, name):
+    spec = _spec(tmp_path, SPEC_STEPS[name])
+    out_dir = tmp_path / "out"
+    result = CliRunner().invoke(main, ["run", spec, "-C", str(out_dir)])
+    assert result.exit_code == 2, result.output
+    assert name in result.stderr and "spec.yaml:" in result.stderr
+    assert not out_dir.exists()
+
+
+def test_the_parse_functions_refuse_absurd_values():
+    with pytest.raises(SpecError, match="at most"):
+        parse_bone_scales({"LeftLeg": MAX_BONE_SCALE * 2})
+    with pytest.raises(SpecError, match="at least"):
+        parse_bone_scales("LeftLeg=1e-300")
+    assert parse_bone_scales(f"LeftLeg={MAX_BONE_SCALE:g}")[0].factor == MAX_BONE_SCALE
+    with pytest.raises(SpecError, match="ease"):
+        parse_key("RightHand@1s:move=0,10,0:ease=1e300")
+    with pytest.raises(SpecError, match="ease") as err:
+        parse_keys({"ease": 1e300, "keys": []})
+    assert err.value.key == ".ease"
+    assert parse_key(f"RightHand@1s:move=0,10,0:ease={MAX_SECONDS:g}").ease == MAX_SECONDS
+
+
+def _numeric_params():
+    for name in OPERATION_MODULES:
+        for p in operation(name).params:
+            if p.kind in ("float", "int"):
+                yield name, p
+
+
+def test_every_time_span_a_declaration_takes_is_bounded():
+    """The class of item 8: a number of seconds sizes frame counts (span / frame time),
+    so every one needs a maximum; a user means at most an hour."""
+    unbounded = [f"{op} {p.name}" for op, p in _numeric_params()
+                 if p.unit == "s" and (p.maximum is None or p.maximum > MAX_SECONDS)]
+    assert unbounded == []
