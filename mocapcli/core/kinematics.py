@@ -10,6 +10,7 @@ The Examples sections run as doctests (``tests/test_doctests.py``). They assume
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -356,7 +357,10 @@ def mass_model(skeleton: Skeleton, *, total_mass: float = DEFAULT_MASS_KG) -> Ma
                  "hand": len(limbs.hands), "head": 1 if limbs.head >= 0 else 0, "trunk": 1}
         present = {c for c in classes[1:] if c is not None}
         weight_of = {c: DE_LEVA_1996[c][0] * count[c] for c in present}
-        norm = sum(weight_of.values())
+        # Exactly rounded, so independent of the set's order (string hashes, hence
+        # PYTHONHASHSEED): a plain sum in set order changed the mass fractions' last
+        # digit from one run to the next.
+        norm = math.fsum(weight_of.values())
         for c in sorted(present):
             bones = [j for j in range(1, J) if classes[j] == c]
             L = sum(lengths[j] for j in bones)

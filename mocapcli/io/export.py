@@ -22,9 +22,26 @@ from mocapcli.errors import MocapError
 from mocapcli.io import bvh
 from mocapcli.io.files import write_bytes, write_text
 
-__all__ = ["FORMATS", "format_from_path", "write_motion", "motion_bytes", "to_jsonable"]
+__all__ = ["FORMATS", "format_from_path", "write_motion", "motion_bytes", "to_jsonable",
+           "REPORT_DIGITS", "REPORT_ZERO"]
 
 FORMATS = ("bvh", "npz", "csv", "json")
+
+#: Significant digits of the floats in reports (``--json``, report outputs, manifests).
+#: Reruns must write the same bytes, and the last of a double's 17 digits is not
+#: reproducible: the summation order inside BLAS kernels depends on the data's memory
+#: alignment and the thread split, which change with the load and the heap's history.
+#: Twelve digits keep far more than any report's use needs (reports are compared at
+#: 1e-7 relative at most) while leaving several digits of margin above that noise
+#: (about 1e-16 relative, amplified to 1e-13 at worst by the solvers).
+REPORT_DIGITS = 12
+#: Report floats smaller in magnitude than this are written as 0. Residuals of exact
+#: solves (an IK error of 1.7e-13 cm, a bone length change of 1e-13) are rounding noise
+#: that differs between reruns in every digit, which significant digits cannot fix.
+#: Reports give lengths, angles, times and masses; a billionth of a metre, centimetre,
+#: degree, second or kilogram is zero for every use (spacetime reports already round
+#: to 9 decimals).
+REPORT_ZERO = 1e-9
 
 
 def format_from_path(path: str, given: str | None = None) -> str:
@@ -42,35 +59,53 @@ def format_from_path(path: str, given: str | None = None) -> str:
                      "suffix or --format")
 
 
-def to_jsonable(obj: Any, convert: Callable[[Any], Any] | None = None) -> Any:
+def to_jsonable(obj: Any, convert: Callable[[Any], Any] | None = None, *,
+                digits: int | None = REPORT_DIGITS) -> Any:
     """``obj`` as plain JSON data: numpy arrays and scalars as lists and numbers, tuples
     as lists, paths as POSIX strings, objects with ``to_dict()`` as their dict, and
-    NaN or infinite floats as None (JSON has no such numbers).
+    NaN or infinite floats as None (JSON has no such numbers). Floats are rounded to
+    ``digits`` significant digits (:data:`REPORT_DIGITS`), and those below
+    :data:`REPORT_ZERO` in magnitude written as 0, so that reruns write the same bytes;
+    ``digits=None`` keeps floats as they are (values a user gave).
 
     ``convert`` is tried first on every value; it returns the replacement, or
     ``NotImplemented`` to leave the value to the rules above. Anything else raises
     TypeError.
+
+    Examples
+    --------
+    >>> from mocapcli.io.export import to_jsonable
+    >>> to_jsonable({"error": 0.1 + 0.2, "frames": (1, 2)})
+    {'error': 0.3, 'frames': [1, 2]}
+    >>> to_jsonable(0.1 + 0.2, digits=None), to_jsonable([1.7e-13, -2e-16])
+    (0.30000000000000004, [0.0, 0.0])
     """
     if convert is not None:
         out = convert(obj)
         if out is not NotImplemented:
             return out
     if isinstance(obj, dict):
-        return {str(k): to_jsonable(v, convert) for k, v in obj.items()}
+        return {str(k): to_jsonable(v, convert, digits=digits) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
-        return [to_jsonable(v, convert) for v in obj]
+        return [to_jsonable(v, convert, digits=digits) for v in obj]
     if isinstance(obj, np.ndarray):
-        return to_jsonable(obj.tolist(), convert)
+        return to_jsonable(obj.tolist(), convert, digits=digits)
     if isinstance(obj, np.generic):
-        return to_jsonable(obj.item(), convert)
+        return to_jsonable(obj.item(), convert, digits=digits)
     if isinstance(obj, float) and not math.isfinite(obj):
         return None
+    if isinstance(obj, float) and digits is not None:
+        if abs(obj) < REPORT_ZERO:
+            return 0.0
+        # Through the decimal text: the nearest double to the rounded decimal, the
+        # same for every rerun whose values agree to ``digits`` digits.
+        return float(f"{obj:.{digits}g}")
     if isinstance(obj, PurePath):
         return obj.as_posix()
     if obj is None or isinstance(obj, (str, int, float, bool)):
         return obj
     if callable(getattr(obj, "to_dict", None)):
-        return to_jsonable(obj.to_dict(), convert)
+        return to_jsonable(obj.to_dict(), convert, digits=digits)
     raise TypeError(f"cannot write a {type(obj).__name__} as JSON")
 
 

@@ -37,7 +37,7 @@ from mocapcli import __version__
 from mocapcli.core.motion import Motion
 from mocapcli.errors import MocapError, SpecError
 from mocapcli.io import bvh
-from mocapcli.io.export import motion_bytes, to_jsonable
+from mocapcli.io.export import REPORT_DIGITS, motion_bytes, to_jsonable
 from mocapcli.io.files import decode_text, read_bytes, write_bytes
 from mocapcli.ops.params import Param, Result
 from mocapcli.pipeline.spec import (
@@ -270,7 +270,7 @@ def _execute(p: Plan, stage: str, progress: ProgressFactory | None) -> tuple[lis
         "mocapcli": __version__,
         "spec": {"file": spec.name, "sha256": spec.sha256},
         "overrides": list(spec.overrides),
-        "params": _jsonable(dict(spec.params)),
+        "params": _jsonable(dict(spec.params), digits=None),
         "inputs": {i.name: {"path": i.path, "sha256": loaded.hashes[i.path]}
                    for i in spec.inputs},
         "files": {f: {"sha256": loaded.hashes[f]} for f in spec.files if f in loaded.hashes},
@@ -557,7 +557,8 @@ def _dask_results(jobs: Sequence[Job], scheduler: str | None) -> Iterator[tuple[
 # --------------------------------------------------------------------------- helpers
 
 def _jsonable_params(call: StepCall) -> dict[str, Any]:
-    return {name: _jsonable(value) for name, value in call.params}
+    # Values as the user gave them (read from the spec, the same every run): unrounded.
+    return {name: _jsonable(value, digits=None) for name, value in call.params}
 
 
 def _spec_value(obj: Any) -> Any:
@@ -571,8 +572,11 @@ def _spec_value(obj: Any) -> Any:
     return NotImplemented
 
 
-def _jsonable(obj: Any) -> Any:
-    return to_jsonable(obj, _spec_value)
+def _jsonable(obj: Any, digits: int | None = REPORT_DIGITS) -> Any:
+    """Spec values and reports as JSON data; reports' floats rounded to ``digits``
+    significant digits (:data:`~mocapcli.io.export.REPORT_DIGITS`), so that reruns
+    write the same manifest bytes."""
+    return to_jsonable(obj, _spec_value, digits=digits)
 
 
 def _json_bytes(obj: Any) -> bytes:

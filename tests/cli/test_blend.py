@@ -12,6 +12,7 @@ from warpblend_support import human_skeleton, walk, write
 from mocapcli.cli import main
 from mocapcli.core.kinematics import world_positions
 from mocapcli.io.bvh import read_bvh
+from mocapcli.io.export import REPORT_DIGITS
 
 
 @pytest.fixture()
@@ -61,7 +62,9 @@ def test_target_blend_prints_weights(files, tmp_path):
             "--at-frame", 20, "--power", 2, "--json")
     rep = json.loads(r.stdout)
     d = np.array(rep["distances"])
-    np.testing.assert_allclose(rep["weights"], d ** -2 / np.sum(d ** -2), rtol=1e-12)
+    # Reports keep REPORT_DIGITS significant digits.
+    np.testing.assert_allclose(rep["weights"], d ** -2 / np.sum(d ** -2),
+                               rtol=10.0 ** (1 - REPORT_DIGITS))
 
 
 @pytest.mark.parametrize("method", ["crossfade", "inertialize"])

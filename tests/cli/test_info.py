@@ -12,6 +12,7 @@ from strategies import motions
 
 from mocapcli.cli import main
 from mocapcli.io.bvh import format_bvh
+from mocapcli.io.export import REPORT_DIGITS
 
 
 def run(*args, input=None):
@@ -48,8 +49,10 @@ def test_info_json(real_data):
     assert doc["file"] == str(path)
     assert doc["joints"] == 55 and doc["root"] == "mixamorig:Hips"
     assert doc["frames"] == 69 and doc["frame_time"] == 0.0333333
-    assert doc["fps"] == 1 / 0.0333333
-    assert doc["duration_s"] == 68 * 0.0333333
+    def reported(x: float) -> float:  # reports keep REPORT_DIGITS significant digits
+        return float(f"{x:.{REPORT_DIGITS}g}")
+    assert doc["fps"] == reported(1 / 0.0333333)
+    assert doc["duration_s"] == reported(68 * 0.0333333)
     assert doc["units"]["unit"] == "cm" and doc["units"]["up"] == "y"
     assert 1.5 < doc["height_m"] < 2.0
     assert doc["rotation_orders"] == {"ZYX": 55}
