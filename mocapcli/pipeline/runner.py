@@ -48,6 +48,7 @@ from mocapcli.pipeline.spec import (
     Ref,
     Spec,
     StepCall,
+    outputs_inside,
     refs_in,
 )
 
@@ -90,6 +91,7 @@ def plan(spec: Spec, out_dir: str | os.PathLike | None = None) -> Plan:
     if os.path.exists(folder) and not os.path.isdir(folder):
         raise SpecError(f"output folder {show_path(folder)} is a file", path=spec.source)
     p = Plan(spec, folder)
+    outputs_inside(spec, folder)
     readers = {os.path.realpath(spec.resolve(i.path)): i.name for i in spec.inputs
                if i.path and not i.glob}
     readers.update({os.path.realpath(spec.resolve(f)): f for f in spec.files})

@@ -60,7 +60,7 @@ from mocapcli.pipeline.steps import REFERENCE_KINDS, STEPS, Operation, Param
 __all__ = [
     "Spec", "Input", "StepCall", "Output", "Ref", "FileRef", "DataFile", "load_spec",
     "parse_spec", "load_yaml_data", "load_yaml_lines", "MAX_SPEC_BYTES", "MAX_VALUES",
-    "MAX_DEPTH", "MAX_ALIASES", "SPEC_VERSION", "MANIFEST_NAME", "refs_in",
+    "MAX_DEPTH", "MAX_ALIASES", "SPEC_VERSION", "MANIFEST_NAME", "refs_in", "outputs_inside",
 ]
 
 #: Largest spec read, in bytes (the limit of every YAML file).
@@ -365,10 +365,9 @@ class _Checker:
                     raise self.error(where, f"input {key!r}: no files match {path!r}")
                 found[key] = Input(key, path, nonroot, True, matches, where.line)
                 continue
-            full = Path(self.base_dir, path)
-            if not full.is_file():
-                raise self.error(where, f"input {key!r}: no such file {path!r}"
-                                 + (" (it is a folder)" if full.is_dir() else ""))
+            problem = _not_a_file(Path(self.base_dir, path), path)
+            if problem:
+                raise self.error(where, f"input {key!r}: {problem}")
             found[key] = Input(key, _rel(path, self.base_dir), nonroot, False, (), where.line)
         return found
 
@@ -462,8 +461,9 @@ class _Checker:
                 return value
             path = self.relpath(item, what)
             full = Path(self.base_dir, path)
-            if not full.is_file():
-                raise self.error(item, f"{what}: no such file {path!r}")
+            problem = _not_a_file(full, path)
+            if problem:
+                raise self.error(item, f"{what}: {problem}")
             rel = _rel(path, self.base_dir)
             value, sha = load_yaml_data(str(full), source=rel)
             self.check_data(p, value, item, f"{what} ({rel})", located=False)
@@ -542,8 +542,9 @@ class _Checker:
                     if not matches:
                         raise self.error(it, f"{what}: no files match {value!r}")
                 else:
-                    if not Path(self.base_dir, value).is_file():
-                        raise self.error(it, f"{what}: no such file {value!r}")
+                    problem = _not_a_file(Path(self.base_dir, value), value)
+                    if problem:
+                        raise self.error(it, f"{what}: {problem}")
                     matches = (_rel(value, self.base_dir),)
                 for m in matches:
                     if m not in self.files:
@@ -929,6 +930,43 @@ def _rel(path: str, base_dir: str) -> str:
     """``path`` (relative to ``base_dir`` or absolute) as a normalized relative path."""
     full = os.path.normpath(os.path.join(base_dir, path))
     return os.path.relpath(full, base_dir).replace(os.sep, "/")
+
+
+def _not_a_file(full: Path, shown: str) -> str | None:
+    """Why ``full`` (written ``shown`` in the spec) cannot be read as an input file, or
+    None: missing, a folder, or not a regular file (a device, pipe or socket, which could
+    block or never end)."""
+    if full.is_file():
+        return None
+    if full.is_dir():
+        return f"{shown!r} is a folder, not a file"
+    if full.exists():
+        return f"{shown!r} is not a regular file (a device, pipe or socket)"
+    return f"no such file {shown!r}"
+
+
+def outputs_inside(spec: Spec, folder: str) -> None:
+    """Refuse a run whose outputs would leave ``folder`` through a symbolic link.
+
+    Output paths are relative and may not climb out (``..``), but a subfolder of the
+    output folder may itself be a symbolic link to somewhere else: writing through it
+    would put outputs outside the folder the user named. ``folder`` itself may be a link
+    (the user chose it); a link below it is refused unless it leads back inside.
+    """
+    root = os.path.realpath(folder)
+    for out in spec.outputs:
+        for rel in filter(None, (out.path, out.view_path)):
+            parts = rel.split("/")[:-1]
+            for n in range(1, len(parts) + 1):
+                sub = os.path.join(folder, *parts[:n])
+                if not os.path.islink(sub):
+                    continue
+                target = os.path.realpath(sub)
+                if os.path.commonpath([root, target]) != root:
+                    raise SpecError(f"output {out.name!r}: {'/'.join(parts[:n])!r} in the "
+                                    f"output folder is a symbolic link to {target}, outside "
+                                    "it; outputs are written only inside the output folder",
+                                    path=spec.source, line=out.line)
 
 
 def _glob(base_dir: str, pattern: str) -> tuple[str, ...]:

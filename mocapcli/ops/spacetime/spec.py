@@ -46,6 +46,7 @@ Keys (all optional; an empty mapping reproduces the input)::
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -152,8 +153,16 @@ def _once_each(edits, what: str) -> None:
             raise edit_error(e.path, f"{what} {e.index} is edited more than once")
 
 
+#: A number written without a dot before its exponent (``162e-2``), which YAML 1.1 reads
+#: as a string; pipeline specs read it as the number it is (``_float_text`` in
+#: :mod:`mocapcli.pipeline.spec`), and so do edit files.
+_FLOAT_TEXT = re.compile(r"[-+]?(\d+(\.\d*)?|\.\d+)([eE][-+]?\d+)?")
+
+
 def _number(value: Any, path: str, *, positive: bool = False, nonnegative: bool = False,
             ) -> float:
+    if isinstance(value, str) and _FLOAT_TEXT.fullmatch(value.strip()):
+        value = float(value)
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise edit_error(path, f"expected a number, got {_show(value)}")
     x = float(value)
