@@ -2,15 +2,24 @@
 
 Exit codes: 0 success; 1 the command ran but its check failed (``diff`` found a
 difference, a ``--strict`` tolerance was not met); 2 bad usage or bad input. Library
-errors become one ``error: ...`` line on stderr here, in one place.
+errors, click's usage errors and running out of memory become one ``error: ...`` line
+on stderr here, in one place. A reader that closes standard output early (``| head``)
+ends the command quietly with 0: the reader had what it wanted, and the exit code must
+not depend on whether the output fitted in the pipe before it closed. numpy's
+RuntimeWarnings (overflow, invalid values) are not shown: what they warn of is checked
+and reported as an error where it matters, and the README promises one line.
 """
 
 from __future__ import annotations
 
 import importlib
+import os
 import sys
+import warnings
+from collections.abc import Sequence
 
 import click
+from click.exceptions import NoArgsIsHelpError
 
 from mocapcli import __version__
 from mocapcli.errors import CheckFailed, MocapError
@@ -42,30 +51,99 @@ COMMAND_MODULES = {
 }
 
 
+#: Where the command line's words are kept (``ctx.meta``), for messages that name files.
+_ARGS = "mocapcli.args"
+#: Options whose value is an output, not a file the command reads.
+_OUTPUT_OPTIONS = ("-o", "--output", "-C", "--out-dir", "--report")
+
+
+def _one_line(text: str) -> str:
+    return " ".join(text.split())
+
+
+def _usage_error(err: click.UsageError) -> None:
+    """Click's usage error as one line (click shows the usage, a hint and the error)."""
+    where = err.ctx.command_path if err.ctx is not None else "mocapcli"
+    click.echo(f"error: {_one_line(err.format_message())} (see '{where} --help')", err=True)
+
+
+def _files_read(args: Sequence[str]) -> list[str]:
+    """The command line's words that name existing files it reads (not outputs)."""
+    found, skip = [], False
+    for word in args:
+        if skip:
+            skip = False
+            continue
+        if word in _OUTPUT_OPTIONS:
+            skip = True
+            continue
+        if word == "-":
+            found.append("standard input")
+        elif not word.startswith("-") and os.path.isfile(word):
+            found.append(word)
+    return found
+
+
+def _quiet_stdout() -> None:
+    """Point standard output at the null device after a broken pipe, so that nothing
+    (not even the interpreter's last flush) writes to the closed pipe again."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError, AttributeError):  # not a real file (a test's capture)
+        pass
+
+
 class MocapGroup(click.Group):
-    """A click group that loads commands lazily and turns library errors into one-line
-    messages and exit codes."""
+    """A click group that loads commands lazily and turns library errors, usage errors,
+    memory errors and broken pipes into one-line messages and exit codes."""
+
+    def parse_args(self, ctx: click.Context, args: list[str]) -> list[str]:
+        ctx.meta[_ARGS] = list(args)
+        try:
+            return super().parse_args(ctx, args)
+        except NoArgsIsHelpError:
+            raise                                     # shows the help, as it should
+        except click.UsageError as err:               # the group's own options
+            _usage_error(err)
+            ctx.exit(2)
+        except BrokenPipeError:                       # `mocapcli --help | head`
+            _quiet_stdout()
+            ctx.exit(0)
 
     def invoke(self, ctx: click.Context):
         try:
-            return super().invoke(ctx)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)
+                return super().invoke(ctx)
         except CheckFailed as err:
             click.echo(f"error: {err}", err=True)
             ctx.exit(1)
         except MocapError as err:
             click.echo(f"error: {err}", err=True)
             ctx.exit(2)
+        except NoArgsIsHelpError:
+            raise
+        except click.UsageError as err:
+            _usage_error(err)
+            ctx.exit(2)
+        except click.ClickException as err:
+            click.echo(f"error: {_one_line(err.format_message())}", err=True)
+            ctx.exit(err.exit_code)
         except MemoryError as err:
-            # An option far out of scale (--fps 1e9, --harmonics 100000) asks for more
-            # memory than there is: one line, not a traceback.
-            detail = f": {err}" if str(err) else ""
-            click.echo(f"error: not enough memory for this request{detail} (is an option "
-                       "far too large?)", err=True)
+            # An option far out of scale, or a file far too large, asks for more memory
+            # than there is: one line naming the files read, not a traceback.
+            files = _files_read(ctx.meta.get(_ARGS, ()))
+            where = f"{', '.join(files)}: " if files else ""
+            detail = f" ({err})" if str(err) else ""
+            click.echo(f"error: {where}not enough memory{detail}; is the file or an option "
+                       "far too large?", err=True)
             ctx.exit(2)
         except BrokenPipeError:
-            # Output piped into a closed reader (e.g. `| head`): stop quietly.
-            sys.stderr.close()
-            ctx.exit(1)
+            # The reader closed standard output early (`| head`): stop quietly.
+            _quiet_stdout()
+            ctx.exit(0)
 
     def list_commands(self, ctx: click.Context) -> list[str]:
         return sorted(set(self.commands) | set(COMMAND_MODULES) | set(OPERATION_MODULES))
@@ -96,7 +174,8 @@ def main() -> None:
     retargeting, spacetime edits), write it back losslessly, and chain edits in
     reproducible YAML pipelines.
 
-    Exit codes: 0 success, 1 a requested check failed, 2 bad usage or input.
+    Exit codes: 0 success (also when a reader closes the output pipe early), 1 a
+    requested check failed, 2 bad usage or input.
 
     \b
     Example:

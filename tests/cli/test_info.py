@@ -102,8 +102,8 @@ def test_out_of_memory_is_one_error_line(tmp_path, monkeypatch):
     monkeypatch.setattr(inspect_cli, "summarize", huge)
     r = run("info", "-", input=src)
     assert r.exit_code == 2 and "Traceback" not in r.output
-    assert r.stderr == ("error: not enough memory for this request: Unable to allocate 41.0 GiB "
-                        "(is an option far too large?)\n")
+    assert r.stderr == ("error: standard input: not enough memory (Unable to allocate 41.0 GiB); "
+                        "is the file or an option far too large?\n")
 
 
 def test_info_bad_units_option(real_data):
