@@ -125,3 +125,29 @@ def test_every_time_span_a_declaration_takes_is_bounded():
     unbounded = [f"{op} {p.name}" for op, p in _numeric_params()
                  if p.unit == "s" and (p.maximum is None or p.maximum > MAX_SECONDS)]
     assert unbounded == []
+
+
+EDIT_FILE_HUGE = {
+    "gravity": "gravity: 1.0e+308",
+    "time_scale": "time_scale: 1.0e+300",
+    "widen": "widen: 1.0e+300",
+    "mass_scale": "mass_scale: 1.0e+300",
+    "duration_scale": "phases: [{index: 1, duration_scale: 1.0e-300}]",
+    "move[0]": "footprints: [{index: 1, move: [1.0e+300, 0]}]",
+    "min_height": "obstacle: {time: 0.5, min_height: 1.0e+300}",
+    "balance": "balance: 1.0e+300",
+}
+
+
+@pytest.mark.parametrize("key", sorted(EDIT_FILE_HUGE))
+def test_an_edit_file_refuses_huge_values_naming_the_key(tmp_path, key):
+    """The same class in spacetime edit files: ``gravity: 1e308`` and its kin ended in
+    tracebacks from inside the solver."""
+    edit = tmp_path / "edit.yaml"
+    edit.write_text(EDIT_FILE_HUGE[key] + "\n")
+    out = tmp_path / "out.bvh"
+    result = CliRunner().invoke(main, ["spacetime-edit", str(SAMPLES / "jump.bvh"), "-o",
+                                       str(out), "--edit", str(edit)])
+    assert result.exit_code == 2, result.output
+    assert key in result.stderr and len(result.stderr.splitlines()) == 1
+    assert not out.exists()

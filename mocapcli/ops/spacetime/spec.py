@@ -51,6 +51,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from mocapcli.core.values import MAX_SECONDS
 from mocapcli.errors import SpecError
 
 __all__ = ["EditSpec", "FootprintEdit", "PhaseEdit", "Obstacle", "ContactSpec", "parse_edit",
@@ -60,6 +61,20 @@ EDIT_KEYS = ("gravity", "input_gravity", "flight_time", "time_scale", "phases", 
              "widen", "obstacle", "mass_scale", "leg_scale", "locked_joint", "balance",
              "soft_landing", "slippery", "friction", "exact_flights", "contacts",
              "description")
+
+# Bounds of what an edit may ask for. Beyond them no physical edit is meant, and the
+# solvers overflow or ask for more memory than there is (``gravity: 1e308``,
+# ``time_scale: 1e300`` ended in tracebacks).
+#: Gravity, m/s^2: up to 100 g (the Sun's surface has 28 g).
+MAX_GRAVITY = 1000.0
+#: Time and body scale factors (``time_scale``, ``duration_scale``, ``mass_scale``,
+#: ``leg_scale``), either way: a phase or a body a hundred times longer or shorter.
+MAX_SCALE = 100.0
+#: Distances, metres (footprint moves, ``widen``, obstacle heights): past any capture
+#: volume.
+MAX_DISTANCE_M = 100.0
+#: Objective weights and the friction coefficient (weights of 1 are the defaults).
+MAX_WEIGHT = 1e6
 
 
 @dataclass(frozen=True)
@@ -160,7 +175,9 @@ _FLOAT_TEXT = re.compile(r"[-+]?(\d+(\.\d*)?|\.\d+)([eE][-+]?\d+)?")
 
 
 def _number(value: Any, path: str, *, positive: bool = False, nonnegative: bool = False,
-            ) -> float:
+            maximum: float | None = None, scale: bool = False) -> float:
+    """A finite number; ``maximum`` bounds its magnitude, ``scale`` makes it a factor
+    within ``1 / maximum .. maximum``."""
     if isinstance(value, str) and _FLOAT_TEXT.fullmatch(value.strip()):
         value = float(value)
     if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -172,6 +189,12 @@ def _number(value: Any, path: str, *, positive: bool = False, nonnegative: bool 
         raise edit_error(path, f"must be positive, got {value}")
     if nonnegative and x < 0:
         raise edit_error(path, f"must be zero or positive, got {value}")
+    if maximum is not None and abs(x) > maximum:
+        raise edit_error(path, f"must be at most {maximum:g}"
+                         + (" in magnitude" if not (positive or nonnegative) else "")
+                         + f", got {value}")
+    if scale and maximum is not None and x < 1 / maximum:
+        raise edit_error(path, f"must be at least {1 / maximum:g}, got {value}")
     return x
 
 
@@ -225,28 +248,33 @@ def parse_edit(data: Any, *, name: str = "edit") -> EditSpec:
     top = _mapping(data, name, EDIT_KEYS)
     kw: dict[str, Any] = {"raw": dict(top)}
     if "gravity" in top:
-        kw["gravity"] = _number(top["gravity"], f"{name}.gravity", positive=True)
+        kw["gravity"] = _number(top["gravity"], f"{name}.gravity", positive=True,
+                                maximum=MAX_GRAVITY)
     if "input_gravity" in top:
         kw["input_gravity"] = _number(top["input_gravity"], f"{name}.input_gravity",
-                                      positive=True)
+                                      positive=True, maximum=MAX_GRAVITY)
     if "flight_time" in top:
         v = top["flight_time"]
         if v not in ("scale", "keep"):
             raise edit_error(f"{name}.flight_time", f"expected 'scale' or 'keep', got {_show(v)}")
         kw["flight_time"] = v
     if "time_scale" in top:
-        kw["time_scale"] = _number(top["time_scale"], f"{name}.time_scale", positive=True)
+        kw["time_scale"] = _number(top["time_scale"], f"{name}.time_scale", positive=True,
+                                   maximum=MAX_SCALE, scale=True)
     for key in ("widen",):
         if key in top:
-            kw[key] = _number(top[key], f"{name}.{key}")
+            kw[key] = _number(top[key], f"{name}.{key}", maximum=MAX_DISTANCE_M)
     for key in ("mass_scale", "leg_scale"):
         if key in top:
-            kw[key] = _number(top[key], f"{name}.{key}", positive=True)
+            kw[key] = _number(top[key], f"{name}.{key}", positive=True, maximum=MAX_SCALE,
+                              scale=True)
     for key in ("balance", "soft_landing", "slippery"):
         if key in top:
-            kw[key] = _number(top[key], f"{name}.{key}", nonnegative=True)
+            kw[key] = _number(top[key], f"{name}.{key}", nonnegative=True,
+                              maximum=MAX_WEIGHT)
     if "friction" in top:
-        kw["friction"] = _number(top["friction"], f"{name}.friction", nonnegative=True)
+        kw["friction"] = _number(top["friction"], f"{name}.friction", nonnegative=True,
+                                 maximum=MAX_WEIGHT)
     if "exact_flights" in top:
         if not isinstance(top["exact_flights"], bool):
             raise edit_error(f"{name}.exact_flights", f"expected true or false, got "
@@ -265,9 +293,10 @@ def parse_edit(data: Any, *, name: str = "edit") -> EditSpec:
             index = _integer(_require(m, "index", p), f"{p}.index")
             if ("duration_scale" in m) == ("duration" in m):
                 raise edit_error(p, "give exactly one of 'duration_scale' and 'duration'")
-            scale = (_number(m["duration_scale"], f"{p}.duration_scale", positive=True)
+            scale = (_number(m["duration_scale"], f"{p}.duration_scale", positive=True,
+                             maximum=MAX_SCALE, scale=True)
                      if "duration_scale" in m else None)
-            dur = (_number(m["duration"], f"{p}.duration", positive=True)
+            dur = (_number(m["duration"], f"{p}.duration", positive=True, maximum=MAX_SECONDS)
                    if "duration" in m else None)
             out.append(PhaseEdit(index, scale, dur, p))
         _once_each(out, "phase")
@@ -285,7 +314,8 @@ def parse_edit(data: Any, *, name: str = "edit") -> EditSpec:
                 if not isinstance(v, list) or len(v) not in (2, 3):
                     raise edit_error(f"{p}.move",
                                      f"expected 2 or 3 numbers (metres), got {_show(v)}")
-                move = tuple(_number(x, f"{p}.move[{k}]") for k, x in enumerate(v))
+                move = tuple(_number(x, f"{p}.move[{k}]", maximum=MAX_DISTANCE_M)
+                             for k, x in enumerate(v))
             rot = _number(m["rotate_deg"], f"{p}.rotate_deg") if "rotate_deg" in m else 0.0
             if abs(rot) > 180:
                 raise edit_error(f"{p}.rotate_deg",
@@ -304,12 +334,14 @@ def parse_edit(data: Any, *, name: str = "edit") -> EditSpec:
             if not isinstance(handle, str) or not handle:
                 raise edit_error(f"{p}.handle", f"expected com, left_foot, right_foot or a foot "
                            f"joint name, got {_show(handle)}")
-            t = _number(_require(m, "time", p), f"{p}.time", nonnegative=True)
-            until = _number(m["until"], f"{p}.until", nonnegative=True) if "until" in m \
-                else None
+            t = _number(_require(m, "time", p), f"{p}.time", nonnegative=True,
+                        maximum=MAX_SECONDS)
+            until = _number(m["until"], f"{p}.until", nonnegative=True,
+                            maximum=MAX_SECONDS) if "until" in m else None
             if until is not None and until < t:
                 raise edit_error(f"{p}.until", f"must not be before time ({until:g} < {t:g})")
-            h = _number(_require(m, "min_height", p), f"{p}.min_height", positive=True)
+            h = _number(_require(m, "min_height", p), f"{p}.min_height", positive=True,
+                        maximum=MAX_DISTANCE_M)
             out_o.append(Obstacle(handle, t, h, until, p))
         kw["obstacles"] = tuple(out_o)
     if "locked_joint" in top:
