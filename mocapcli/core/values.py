@@ -26,7 +26,7 @@ from mocapcli.errors import MotionError, SpecError
 
 __all__ = ["FrameRange", "Pin", "BoneScale", "JointMap", "parse_frame_range", "parse_pins",
            "parse_bone_scales", "parse_joint_map", "parse_names", "number", "MAX_SECONDS",
-           "MAX_BONE_SCALE"]
+           "MAX_BONE_SCALE", "MAX_FPS", "MAX_LENGTH_SCALE"]
 
 #: The longest time span, in seconds, that a parameter may name (an ease window, a
 #: contact's shortest duration, an output length). No one means more than an hour of
@@ -34,6 +34,13 @@ __all__ = ["FrameRange", "Pin", "BoneScale", "JointMap", "parse_frame_range", "p
 #: counts made from a span (span / frame time) then stay small enough to allocate:
 #: ``1e308`` seconds would overflow them, or ask for more memory than there is.
 MAX_SECONDS = 3600.0
+#: The highest frame rate a motion may be resampled to. High-speed capture runs at one or
+#: two thousand frames per second; ten thousand for an hour is already 36 million
+#: frames (``--fps 1e9`` asked numpy for 41 GiB).
+MAX_FPS = 10000.0
+#: The largest factor all lengths may be scaled by (km to mm is a million); factors like
+#: ``1e300`` overflow positions to infinity.
+MAX_LENGTH_SCALE = 1e6
 #: The largest factor a bone may be scaled by (its inverse is the smallest). A bone a
 #: hundred times its length, or a hundredth, is no body any more, and factors like
 #: ``1e300`` overflow world positions to infinity.

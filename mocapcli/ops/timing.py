@@ -13,7 +13,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from mocapcli.core import quat
 from mocapcli.core.motion import Motion
-from mocapcli.core.values import FrameRange
+from mocapcli.core.values import MAX_FPS, FrameRange
 from mocapcli.errors import MotionError
 from mocapcli.ops.params import Operation, Param, motion_param
 
@@ -191,7 +191,8 @@ OPERATIONS = (
         example="mocapcli trim walk.bvh -o part.bvh --start 10 --end 100"),
     Operation("resample", resample, (
         motion_param(),
-        Param("fps", "float", help="new frame rate (frames per second)", minimum=1e-9)),
+        Param("fps", "float", help="new frame rate (frames per second)", minimum=1e-9,
+              maximum=MAX_FPS)),
         "Resample to a new frame rate, slerping rotations (the `convert --fps` option).",
         example="mocapcli resample walk.bvh -o walk60.bvh --fps 60"),
     Operation("reverse", reverse, (motion_param(),),

@@ -14,7 +14,7 @@ from mocapcli.core import quat
 from mocapcli.core.motion import Motion
 from mocapcli.core.naming import mirror_pairs
 from mocapcli.core.units import AXIS_NAMES
-from mocapcli.core.values import FrameRange, parse_frame_range
+from mocapcli.core.values import MAX_FPS, MAX_LENGTH_SCALE, FrameRange, parse_frame_range
 from mocapcli.errors import MotionError
 from mocapcli.ops import timing
 from mocapcli.ops.params import Operation, Param, motion_param
@@ -197,7 +197,8 @@ OPERATIONS = (
         "Re-express every joint's rotation channels in one order (`convert --rotation-order`).",
         example="mocapcli rotation-order walk.bvh -o walk_xyz.bvh --order XYZ"),
     Operation("scale", scale, (
-        motion_param(), Param("factor", "float", help="length multiplier", minimum=1e-12)),
+        motion_param(), Param("factor", "float", help="length multiplier", minimum=1e-12,
+                              maximum=MAX_LENGTH_SCALE)),
         "Scale all lengths (offsets and translations) (`convert --scale`).",
         example="mocapcli scale walk.bvh -o walk_m.bvh --factor 0.01"),
     Operation("mirror", mirror, (
@@ -209,9 +210,10 @@ OPERATIONS = (
         Param("trim", "data", None, "keep frames START..END-1 (either side optional; negative "
               "counts from the end)", parse=parse_frame_range, metavar="START:END"),
         Param("fps", "float", None, "resample to this frame rate (slerp between frames)",
-              unit="frames/s", minimum=0, open_minimum=True),
+              unit="frames/s", minimum=0, open_minimum=True, maximum=MAX_FPS),
         Param("scale_factor", "float", None, "multiply all lengths by this factor (e.g. 0.01 "
-              "for cm -> m)", minimum=0, open_minimum=True, flag="--scale"),
+              "for cm -> m)", minimum=0, open_minimum=True, maximum=MAX_LENGTH_SCALE,
+              flag="--scale"),
         Param("mirror_axis", "choice", None, _MIRROR_HELP, choices=MIRROR_AXES,
               flag="--mirror"),
         Param("order", "choice", None, _ORDER_HELP, choices=quat.TAIT_BRYAN_ORDERS,

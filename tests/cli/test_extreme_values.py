@@ -35,6 +35,10 @@ HUGE = [
     (["contacts", WALK, "--min-duration", "1e308"], "--min-duration"),
     (["retarget-ik", WALK, "--scale-bones", "LeftLeg=1e300"], "scale-bones"),
     (["retarget-ik", WALK, "--scale-bones", "LeftLeg=1e-300"], "scale-bones"),
+    (["convert", WALK, "--fps", "1e9"], "--fps"),
+    (["convert", WALK, "--scale", "1e300"], "--scale"),
+    (["resample", WALK, "--fps", "1e9"], "--fps"),
+    (["scale", WALK, "--factor", "1e300"], "--factor"),
 ]
 
 
