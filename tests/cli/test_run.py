@@ -624,6 +624,7 @@ def test_list_ops_shows_every_step_and_its_parameters():
     from mocapcli.pipeline.steps import STEPS
 
     assert [line.split(":")[0] for line in lines if not line.startswith(" ")] == sorted(STEPS)
-    assert "    fps (float, >= 1e-09; required): new frame rate (frames per second)" in lines
+    assert "    fps (float, >= 1e-09, <= 10000; required): new frame rate (frames per second)" \
+        in lines
     assert "    axis (choice x|y|z; default \"x\"): normal of the mirror plane" in lines
     assert any(line.startswith("    motion (motion; default: the previous step)") for line in lines)
