@@ -2,8 +2,13 @@
 
 Exit codes: 0 success; 1 the command ran but its check failed (``diff`` found a
 difference, a ``--strict`` tolerance was not met); 2 bad usage or bad input. Library
-errors become one ``error: ...`` line on stderr here, in one place, and so do
-operating-system errors (a full disk, standard output on ``/dev/full``).
+errors, click's usage errors, running out of memory and operating-system errors (a full
+disk, standard output on ``/dev/full``) become one ``error: ...`` line on stderr here, in
+one place. A reader that closes standard output early (``| head``) ends the command
+quietly with 0: the reader had what it wanted, and the exit code must not depend on
+whether the output fitted in the pipe before it closed. numpy's RuntimeWarnings
+(overflow, invalid values) are not shown: what they warn of is checked and reported as an
+error where it matters, and the README promises one line.
 
 SIGTERM is handled like SIGINT: it raises ``SystemExit(143)`` in the main thread, so the
 clean-up of atomic writes and of a run's staging folder runs before the process ends.
@@ -17,10 +22,12 @@ import os
 import signal
 import sys
 import threading
-from collections.abc import Iterator
+import warnings
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 
 import click
+from click.exceptions import NoArgsIsHelpError
 
 from mocapcli import __version__
 from mocapcli.errors import CheckFailed, MocapError
@@ -53,9 +60,66 @@ COMMAND_MODULES = {
 }
 
 
+#: Where the command line's words are kept (``ctx.meta``), for messages that name files.
+_ARGS = "mocapcli.args"
+#: Options whose value is an output, not a file the command reads.
+_OUTPUT_OPTIONS = ("-o", "--output", "-C", "--out-dir", "--report")
+
+
+def _one_line(text: str) -> str:
+    return " ".join(text.split())
+
+
+def _usage_error(err: click.UsageError) -> None:
+    """Click's usage error as one line (click shows the usage, a hint and the error)."""
+    where = err.ctx.command_path if err.ctx is not None else "mocapcli"
+    click.echo(f"error: {_one_line(err.format_message())} (see '{where} --help')", err=True)
+
+
+def _files_read(args: Sequence[str]) -> list[str]:
+    """The command line's words that name existing files it reads (not outputs)."""
+    found, skip = [], False
+    for word in args:
+        if skip:
+            skip = False
+            continue
+        if word in _OUTPUT_OPTIONS:
+            skip = True
+            continue
+        if word == "-":
+            found.append("standard input")
+        elif not word.startswith("-") and os.path.isfile(word):
+            found.append(word)
+    return found
+
+
+def _quiet_stdout() -> None:
+    """Point standard output at the null device after a broken pipe, so that nothing
+    (not even the interpreter's last flush) writes to the closed pipe again."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError, AttributeError):  # not a real file (a test's capture)
+        pass
+
+
 class MocapGroup(click.Group):
-    """A click group that loads commands lazily and turns library errors into one-line
-    messages and exit codes."""
+    """A click group that loads commands lazily and turns library errors, usage errors,
+    memory errors and broken pipes into one-line messages and exit codes."""
+
+    def parse_args(self, ctx: click.Context, args: list[str]) -> list[str]:
+        ctx.meta[_ARGS] = list(args)
+        try:
+            return super().parse_args(ctx, args)
+        except NoArgsIsHelpError:
+            raise                                     # shows the help, as it should
+        except click.UsageError as err:               # the group's own options
+            _usage_error(err)
+            ctx.exit(2)
+        except BrokenPipeError:                       # `mocapcli --help | head`
+            _quiet_stdout()
+            ctx.exit(0)
 
     def invoke(self, ctx: click.Context):
         with handle_sigterm():
@@ -63,7 +127,9 @@ class MocapGroup(click.Group):
 
     def _invoke(self, ctx: click.Context):
         try:
-            return super().invoke(ctx)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)
+                return super().invoke(ctx)
         except CheckFailed as err:
             click.echo(f"error: {err}", err=True)
             ctx.exit(1)
@@ -71,17 +137,27 @@ class MocapGroup(click.Group):
             _silence_failed_stdout()
             click.echo(f"error: {err}", err=True)
             ctx.exit(2)
+        except NoArgsIsHelpError:
+            raise
+        except click.UsageError as err:
+            _usage_error(err)
+            ctx.exit(2)
+        except click.ClickException as err:
+            click.echo(f"error: {_one_line(err.format_message())}", err=True)
+            ctx.exit(err.exit_code)
         except MemoryError as err:
-            # An option far out of scale (--fps 1e9, --harmonics 100000) asks for more
-            # memory than there is: one line, not a traceback.
-            detail = f": {err}" if str(err) else ""
-            click.echo(f"error: not enough memory for this request{detail} (is an option "
-                       "far too large?)", err=True)
+            # An option far out of scale, or a file far too large, asks for more memory
+            # than there is: one line naming the files read, not a traceback.
+            files = _files_read(ctx.meta.get(_ARGS, ()))
+            where = f"{', '.join(files)}: " if files else ""
+            detail = f" ({err})" if str(err) else ""
+            click.echo(f"error: {where}not enough memory{detail}; is the file or an option "
+                       "far too large?", err=True)
             ctx.exit(2)
         except BrokenPipeError:
-            # Output piped into a closed reader (e.g. `| head`): stop quietly.
-            sys.stderr.close()
-            ctx.exit(1)
+            # The reader closed standard output early (`| head`): stop quietly.
+            _quiet_stdout()
+            ctx.exit(0)
         except OSError as err:
             # What the io layer did not turn into a MocapError: most often a report
             # printed on a standard output that cannot be written (`> /dev/full`).
@@ -154,12 +230,7 @@ def _silence_failed_stdout(always: bool = False) -> bool:
     except ValueError:                 # stdout closed, or not a file (tests)
         return False
     except OSError:
-        try:
-            devnull = os.open(os.devnull, os.O_WRONLY)
-            os.dup2(devnull, sys.stdout.fileno())
-            os.close(devnull)
-        except (OSError, ValueError):
-            pass
+        _quiet_stdout()
         return True
 
 
@@ -174,7 +245,8 @@ def main() -> None:
     retargeting, spacetime edits), write it back losslessly, and chain edits in
     reproducible YAML pipelines.
 
-    Exit codes: 0 success, 1 a requested check failed, 2 bad usage or input.
+    Exit codes: 0 success (also when a reader closes the output pipe early), 1 a
+    requested check failed, 2 bad usage or input.
 
     \b
     Example:
