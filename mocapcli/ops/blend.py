@@ -18,29 +18,58 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from mocapcli.core import quat
 from mocapcli.core.heading import facing, ground_axes, heading_angles, yaw_rotation
-from mocapcli.core.kinematics import forward
+from mocapcli.core.kinematics import forward, world_positions
 from mocapcli.core.motion import Motion
+from mocapcli.core.rig import Rig
 from mocapcli.core.skeleton import Skeleton
 from mocapcli.core.units import UP_AXES, resolve_up
-from mocapcli.errors import MotionError
-from mocapcli.ops import dtw
+from mocapcli.errors import MotionError, SpecError
+from mocapcli.ops import dtw, ik
+from mocapcli.ops.contacts import Contacts, detect, runs
 from mocapcli.ops.curves import CURVES, weight_curve
+from mocapcli.ops.framedist import best_match, point_clouds, window_distances
 from mocapcli.ops.params import Operation, Param, up_param
 from mocapcli.ops.timing import resample, sample
 
-__all__ = ["blend", "BlendResult", "mix", "transition_motions", "idw_weights",
-           "target_weights", "inertialize_curve", "inertialization_polynomial",
-           "ALIGNS", "METHODS", "OPERATIONS"]
+__all__ = ["blend", "BlendResult", "mix", "transition_motions", "transition_with_report",
+           "entry_frame", "parse_b_start", "idw_weights", "target_weights", "inertialize_curve",
+           "inertialization_polynomial", "ALIGNS", "METHODS", "B_START_AUTO",
+           "MATCH_WINDOW", "ENTRY_SEARCH_FRACTION", "PLANT_BLEND", "OPERATIONS"]
 
 ALIGNS = ("length", "dtw")
 METHODS = ("crossfade", "inertialize")
+#: ``b_start`` value that lets the transition choose B's entry frame.
+B_START_AUTO = "auto"
+#: Seconds of motion around the switch an entry frame is matched over: a few frames, so
+#: the match sees which way the limbs move as well as where they are. Short, because
+#: clips of different speeds (a walk and a run) drift apart over a longer window, and
+#: then the speed, not the phase of the step, decides the match.
+MATCH_WINDOW = 0.1
+#: The entry frame is searched in this first fraction of the second clip, so a
+#: transition plays most of it.
+ENTRY_SEARCH_FRACTION = 0.5
+#: Seconds over which a held plant's correction fades in and out (retarget-ik's
+#: default plant blend).
+PLANT_BLEND = 0.2
+#: Longest time (seconds) over which a held foot's correction fades out after its
+#: plant: it is spread over the swing that follows, so a large one does not throw the
+#: foot forward.
+PLANT_RELEASE = 0.6
+#: Weight with which a foot point keeps its own path off its plants (plants weigh 1), so
+#: a swinging foot gives way where a held one needs the leg.
+_FREE_WEIGHT = 0.02
+#: A ramping plant weighs (ramp ** this): while it fades in or out it yields to a point
+#: that is fully planted.
+_RAMP_WEIGHT_POWER = 8
+#: Position tolerance of the plant IK (metres): a tenth of a millimetre.
+HOLD_TOLERANCE_M = 1e-4
 
 
 # ---------------------------------------------------------------------------
@@ -479,28 +508,114 @@ def _rotvec_near(r: NDArray, ref: NDArray) -> NDArray:
     return np.where((better & (n[..., 0] > 0))[..., None], alt, r)
 
 
+def parse_b_start(value: Any) -> int | str:
+    """A transition's entry frame as a user writes it: ``auto`` (the best-matching frame)
+    or a frame number >= 0 (an int, or its digits as text)."""
+    if isinstance(value, str):
+        text = value.strip()
+        if text.lower() == B_START_AUTO:
+            return B_START_AUTO
+        if text.isdigit():
+            return int(text)
+    elif isinstance(value, (int, np.integer)) and not isinstance(value, bool) and value >= 0:
+        return int(value)
+    raise SpecError(f"b_start: expected {B_START_AUTO!r} or a frame number >= 0, got {value!r}")
+
+
 def transition_motions(a: Motion, b: Motion, at: int, frames: int, *, curve: str = "quintic",
                        method: str = "crossfade", up: str = "auto",
+                       b_start: int | str = B_START_AUTO,
                        names: list[str] | None = None) -> Motion:
-    """Play ``a`` up to frame ``at``, then ``b`` (from its first frame), aligned so that
-    ``b`` starts at ``a``'s body-root ground position and heading at frame ``at``.
+    """Play ``a`` up to frame ``at``, then ``b`` from its entry frame ``s``, aligned so that
+    ``b[s]`` is at ``a``'s body-root ground position and heading at frame ``at``; foot
+    plants are held through the transition.
 
-    ``method="crossfade"`` blends ``a[at + k]`` with ``b[k]`` for ``k < frames`` with the
-    weight ``weight_curve((k + 1) / (frames + 1), curve)`` (root in the heading frame);
-    ``a`` needs ``at + frames`` frames. ``method="inertialize"`` switches at once and
-    decays the pose offset (``a[at]`` minus ``b[0]``, with the velocity difference of the
-    clips' last and first frames) to zero over ``frames`` frames with
-    :func:`inertialize_curve`: rotations as rotation vectors of the offset in the
-    parent's frame, translations per component, the body root in the world.
+    ``b_start="auto"`` (default) enters ``b`` at its frame that best matches ``a`` at
+    ``at`` (:func:`entry_frame`); an int enters it there. ``method="crossfade"`` blends
+    ``a[at + k]`` with ``b[s + k]`` for ``k < frames`` with the weight
+    ``weight_curve((k + 1) / (frames + 1), curve)`` (root in the heading frame); ``a``
+    needs ``at + frames`` frames. ``method="inertialize"`` switches at once and decays the
+    pose offset (``a[at]`` minus ``b[s]``, with the velocity difference of the clips at
+    the switch) to zero over ``frames`` frames with :func:`inertialize_curve`: rotations
+    as rotation vectors of the offset in the parent's frame, translations per
+    component, the body root in the world. Then the heel and toe plants of both clips
+    (:func:`mocapcli.ops.contacts.detect`) that overlap the window are held with leg IK
+    (:func:`_hold_plants`).
 
-    The result has ``at + len(b)`` frames, ``a``'s channels and frame time (``b`` is
-    resampled to it if needed).
+    The result has ``at + len(b) - s`` frames, ``a``'s channels and frame time (``b`` is
+    resampled to it if needed). :func:`transition_with_report` also returns the report.
     """
+    return transition_with_report(a, b, at, frames, curve=curve, method=method, up=up,
+                                  b_start=b_start, names=names)[0]
+
+
+def entry_frame(a: Motion, b: Motion, at: int, *, last: int | None = None,
+                contacts: tuple[Contacts, Contacts] | None = None, up: str = "auto",
+                ) -> tuple[int, float, int, int]:
+    """The frame of ``b`` that best matches ``a`` at frame ``at``: a transition's entry.
+
+    The distance is Kovar et al.'s point-cloud distance (:mod:`mocapcli.ops.framedist`)
+    over :data:`MATCH_WINDOW` seconds centred on the two frames (three frames at 30 fps:
+    the poses and their velocities, where the switch happens). The search covers the
+    first :data:`ENTRY_SEARCH_FRACTION` of ``b``'s possible entries (``0 .. last``,
+    default its last frame), so the transition plays most of ``b``, and, given the
+    clips' ``contacts``, only frames where the same feet are on the ground as in ``a``
+    at ``at`` (heel or toe planted, per foot; Lee et al. 2002 prune transitions between
+    different contact states the same way), unless there is none. Both clips at the same
+    frame time.
+
+    Returns ``(frame, distance in metres RMS, window length, window start offset)``.
+    """
+    L, start = _match_window(a, b, at)
+    pa, pb = point_clouds(a, up=up), point_clouds(b, up=up)
+    last = b.n_frames - 1 if last is None else int(last)
+    reach = int(np.floor(ENTRY_SEARCH_FRACTION * last))
+    allowed = np.zeros(b.n_frames, dtype=bool)
+    allowed[:reach + 1] = True
+    d = window_distances(pa, at, pb, length=L, start=start)
+    if not np.isfinite(d[allowed]).any():
+        allowed[:last + 1] = True        # too short a clip for the rule: search it all
+    if contacts is not None:
+        same = allowed & np.all(_feet_down(contacts[1]) == _feet_down(contacts[0])[at], axis=1)
+        if np.isfinite(d[same]).any():
+            allowed = same
+    s, dist = best_match(pa, at, pb, length=L, start=start, candidates=allowed)
+    return s, dist, L, start
+
+
+def _feet_down(contacts: Contacts) -> NDArray[np.bool_]:
+    """``(T, F)``: whether each foot (by side) has its heel or toe planted."""
+    sides = sorted({p.side or "" for p in contacts.points})
+    return np.stack([contacts.mask[:, [k for k, p in enumerate(contacts.points)
+                                       if (p.side or "") == side]].any(axis=1)
+                     for side in sides], axis=1)
+
+
+def _match_window(a: Motion, b: Motion, at: int) -> tuple[int, int]:
+    """Length and start offset of the window an entry frame is matched over: centred on
+    the frame, moved inwards where ``a`` ends or begins."""
+    L = max(1, int(round(MATCH_WINDOW / a.frame_time)))
+    L = min(L, a.n_frames, b.n_frames)
+    start = -(L // 2)
+    start = min(start, a.n_frames - int(at) - L)
+    return L, max(start, -int(at))
+
+
+def transition_with_report(a: Motion, b: Motion, at: int, frames: int, *,
+                           curve: str = "quintic", method: str = "crossfade",
+                           up: str = "auto", b_start: int | str = B_START_AUTO,
+                           names: list[str] | None = None) -> tuple[Motion, dict]:
+    """:func:`transition_motions` and its report: the entry frame (``b_start``, whether it
+    was chosen, ``match_distance_m``, ``match_window_frames``) and the held plants
+    (``plants_held``, ``feet_held_frames``, ``plant_error_m``)."""
     names = _names(2, names)
     _check_same_skeletons([a, b], names)
     if method not in METHODS:
         raise MotionError(f"unknown transition method {method!r}: use {' or '.join(METHODS)}")
     weight_curve(0.0, curve)  # validates the name
+    auto = isinstance(b_start, str)
+    if auto and b_start != B_START_AUTO:
+        raise MotionError(f"b_start must be {B_START_AUTO!r} or a frame number, got {b_start!r}")
     a, b = _same_rate([a, b])
     at, frames = int(at), int(frames)
     if frames < 1:
@@ -514,9 +629,25 @@ def transition_motions(a: Motion, b: Motion, at: int, frames: int, *, curve: str
         if frames > b.n_frames:
             raise MotionError(f"a crossfade of {frames} frames needs {names[1]} to have at least "
                               f"that many, it has {b.n_frames}")
-    elif b.n_frames < 2:
-        raise MotionError(f"inertialization needs at least two frames of {names[1]}")
+        last = b.n_frames - frames
+    else:
+        if b.n_frames < 2:
+            raise MotionError(f"inertialization needs at least two frames of {names[1]}")
+        last = b.n_frames - 2
     up = resolve_up(a, up)
+    contacts = _contacts(a, b, up)
+    if auto:
+        s, dist, L, _ = entry_frame(a, b, at, last=last, contacts=contacts, up=up)
+    else:
+        s = int(cast(int, b_start))
+        if not 0 <= s <= last:
+            need = f"{frames} frames" if method == "crossfade" else "two frames"
+            raise MotionError(f"b_start {s} is outside {names[1]}: a {method} needs {need} of "
+                              f"it from there (0..{last})")
+        L, start = _match_window(a, b, at)
+        d = window_distances(point_clouds(a, up=up), at, point_clouds(b, up=up),
+                             length=L, start=start)[s]
+        dist = float(d) if np.isfinite(d) else None
     sk = a.skeleton
     bj = sk.body_root
     ta = _root_track(a.rotations, a.translations, sk, bj, up)
@@ -524,9 +655,9 @@ def transition_motions(a: Motion, b: Motion, at: int, frames: int, *, curve: str
     # Headings are compared smoothed over about a gait cycle: the facing read from the
     # hips swings with the pelvis, and two clips at different phases of their step would
     # otherwise be turned by that swing.
-    turn = _smooth_yaw(ta.yaw, at, a.frame_time) - _smooth_yaw(tb.yaw, 0, b.frame_time)
-    brot, btr = _rigid_ground(np.array(b.rotations), np.array(b.translations), float(turn),
-                              tb.ground[0], ta.ground[at], up, b.skeleton)
+    turn = _smooth_yaw(ta.yaw, at, a.frame_time) - _smooth_yaw(tb.yaw, s, b.frame_time)
+    brot, btr = _rigid_ground(np.array(b.rotations[s:]), np.array(b.translations[s:]),
+                              float(turn), tb.ground[s], ta.ground[at], up, b.skeleton)
     fixed = ~sk.animated_translation
     btr[:, fixed] = sk.offsets[fixed]
     if method == "crossfade":
@@ -548,7 +679,272 @@ def transition_motions(a: Motion, b: Motion, at: int, frames: int, *, curve: str
     rot[0] = quat.align_hemisphere(rot[0], a.rotations[at - 1])
     rot = np.concatenate([a.rotations[:at], quat.unroll(rot, axis=0)])
     tr = np.concatenate([a.translations[:at], tr])
-    return Motion(sk, rot, tr, a.frame_time)
+    out, held = _hold_plants(Motion(sk, rot, tr, a.frame_time), b, contacts, at, s, frames,
+                             method)
+    info = {"b_start": s, "b_start_chosen": auto, "match_distance_m": dist,
+            "match_window_frames": L, **held}
+    return out, info
+
+
+def _contacts(a: Motion, b: Motion, up: str) -> tuple[Contacts, Contacts] | None:
+    """Both clips' detected contacts (default thresholds), or None for rigs without
+    feet."""
+    if not Rig.from_skeleton(a.skeleton).feet:
+        return None
+    return detect(a, up=up), detect(b, up=up)
+
+
+def _hold_plants(out: Motion, b: Motion, contacts: tuple[Contacts, Contacts] | None, at: int,
+                 s: int, frames: int, method: str) -> tuple[Motion, dict]:
+    """Hold the feet through a transition's window (frames ``at`` to ``at + frames - 1``
+    of ``out``) with leg IK, as ``retarget-ik`` holds plants.
+
+    * **Which plants**: the clips' own ``contacts``, ``a``'s before ``at`` and ``b``'s
+      from its entry frame ``s`` on, that overlap the window (a plant of ``b`` that
+      begins too soon after the switch to fade in, where the clips' contacts disagree,
+      is held only from :data:`PLANT_BLEND` after it).
+    * **Where**: each heel or toe plant is held at one ground point: where ``out`` (that
+      is, ``a``) has it on frame ``at - 1`` if it began in ``a``, so it continues
+      ``a``'s plant; else where ``out`` has it on its first frame after the window (pure
+      ``b``), or its last frame if it ends inside the window, moved with the other point
+      of its foot when that one is held already.
+    * **A foot moves as a whole**: a planted point gets the ground shift that puts it on
+      its target; the other point of its foot fades from its own plant's shift to that
+      one's (the foot rolls about the planted point); around the foot's plants the shift
+      fades in over :data:`PLANT_BLEND` seconds and out over the swing that follows (up
+      to :data:`PLANT_RELEASE`), with quintic ramps, as Kovar et al. (2002) blend their
+      footskate corrections. The two targets are then put at the foot's length again
+      over the ground (:func:`_fit_foot`), as ``retarget-ik`` does.
+    * **Heights**: after an inertialized switch the decaying leg rotations dip a planted
+      foot into the floor and then lift it faster than either clip does, so held feet
+      follow ``b``'s own heights, with the difference at the switch decayed over the
+      window by :func:`inertialize_curve` (C2, no overshoot). A crossfade keeps its own
+      heights, a blend of both clips' feet.
+    * **IK**: only the legs of held feet turn (hip, knee, ankle), on frames from ``at``
+      on. Where a held foot is out of the leg's reach the body root gives way: a first
+      solve with it free says how far, and that shift, smoothed and faded in and out
+      (:func:`_eased`), moves the body before the legs are solved again, so the body
+      never jerks to meet a foot.
+
+    Returns the motion and ``{"plants_held", "feet_held_frames" ([first, end) or None),
+    "plant_error_m" (largest distance of a planted point from its target)}``.
+    """
+    none = {"plants_held": 0, "feet_held_frames": None, "plant_error_m": None}
+    if contacts is None:
+        return out, none
+    ca, cb = contacts
+    sk = out.skeleton
+    feet = list(Rig.from_skeleton(sk).feet)
+    points = [p.joint for p in ca.points]
+    mask = np.concatenate([ca.mask[:at], cb.mask[s:]])             # (T, K)
+    T = out.n_frames
+    window_end = at + frames                                         # exclusive
+    width = int(round(PLANT_BLEND / out.frame_time))
+    release = int(round(PLANT_RELEASE / out.frame_time))
+    # Plants overlapping the window: (point, first held frame, last frame inclusive). A
+    # plant of b that starts too soon after the switch to fade in (a foot a swings
+    # while b's is down: the contacts disagree) is held only from PLANT_BLEND on.
+    phases = []
+    for k in range(len(points)):
+        for p0, stop in runs(mask[:, k]):
+            if stop - 1 < at or p0 >= window_end:
+                continue
+            if at <= p0 < at + width:
+                p0 = at + width
+            if p0 <= stop - 1:
+                phases.append((k, p0, stop - 1))
+    if not phases:
+        return out, none
+    upi = ca.units.up_index
+    pos = world_positions(out)[:, points]                            # (T, K, 3)
+    partner = {}
+    for f in feet:
+        if f.toe is not None and f.ankle in points and f.toe in points:
+            ka, kt = points.index(f.ankle), points.index(f.toe)
+            partner[ka], partner[kt] = kt, ka
+
+    def anchor(k: int, p0: int, p1: int) -> int:
+        return at - 1 if p0 < at else max(p0, min(p1, window_end))
+
+    # Ground targets: plants that began in a first, then by anchor frame, so a point
+    # anchored later can follow its partner's correction, fixed already.
+    ends = {(k, p0): p1 for k, p0, p1 in phases}
+    targets: dict[tuple[int, int], NDArray] = {}
+    for k, p0, p1 in sorted(phases, key=lambda ph: (ph[1] >= at, anchor(*ph), ph[0])):
+        f = anchor(k, p0, p1)
+        goal = pos[f, k].copy()
+        if p0 >= at and k in partner:
+            for (kk, q0), g2 in targets.items():
+                if kk == partner[k] and q0 <= f <= ends[(kk, q0)]:
+                    goal += g2 - pos[f, kk]
+        goal[upi] = 0.0
+        targets[(k, p0)] = goal
+    ground = pos.copy()
+    ground[..., upi] = 0.0
+    # The ground shift of each point on every frame (see the docstring), and how firmly
+    # it is held (1 on its plant; its ramps; 0 elsewhere).
+    planted = np.zeros((len(points), T), dtype=bool)
+    own = np.zeros((len(points), T, 3))
+    for k, p0, p1 in phases:
+        planted[k, p0:p1 + 1] = True
+        own[k, p0:p1 + 1] = targets[(k, p0)] - ground[p0:p1 + 1, k]
+    own_ramp = np.zeros((len(points), T))
+    own_held = np.zeros((len(points), T, 3))
+    for k in range(len(points)):
+        own_ramp[k], source = _ramps(planted[k], width, at)
+        own_held[k] = own[k, source]
+    height = None
+    if method == "inertialize":
+        # Heights: b's own, from the transition's at the switch (value and rate) decayed
+        # over the window.
+        hb = world_positions(b)[s:, points, upi]                     # (T - at, K)
+        x0 = pos[at, :, upi] - hb[0]
+        v0 = (pos[at, :, upi] - pos[at - 1, :, upi]
+              - (hb[1] - hb[0] if len(hb) > 1 else 0.0)) / out.frame_time
+        height = hb + inertialize_curve(x0, v0, frames * out.frame_time,
+                                        np.arange(T - at) * out.frame_time).T
+    shift = np.zeros((len(points), T, 3))
+    lam = np.zeros((len(points), T))
+    groups = {tuple(sorted((k, partner[k]))) if k in partner else (k,) for k, _, _ in phases}
+    for group in groups:
+        down = planted[list(group)].any(axis=0)
+        foot_ramp, edge = _ramps(down, width, at, release)
+        on, firm = {}, {}
+        for i, k in enumerate(group):
+            other = group[1 - i] if len(group) == 2 else k
+            rho = own_ramp[k][:, None]
+            on[k] = np.where(planted[k][:, None], own[k],
+                             rho * own_held[k] + (1.0 - rho) * own[other])
+            # How firmly the point is held where its foot is down: planted, or fading
+            # from its own plant while the other point holds the foot.
+            firm[k] = np.where(planted[k], 1.0, own_ramp[k])
+        if len(group) == 2:
+            # A blend of two positions of a point turning about its planted partner
+            # cuts inside the circle it moves on: where the foot is down the targets
+            # are put at the foot's length again, over the ground (the heights are the
+            # clips'), and that correction fades out with the foot's shift.
+            k, k2 = group
+            goal = {j: pos[:, j] + on[j] for j in group}
+            if height is not None:
+                for j in group:
+                    goal[j][at:, upi] = height[:, j]
+            fit = _fit_foot(goal[k], goal[k2], firm[k], firm[k2],
+                            float(np.linalg.norm(pos[at, k2] - pos[at, k])), upi)
+            for j, g in zip(group, fit, strict=True):
+                on[j] = on[j] + np.where(down[:, None], g - goal[j], 0.0)
+        for k in group:
+            shift[k] = foot_ramp[:, None] * on[k][edge]
+            lam[k] = np.where(down, firm[k], foot_ramp)
+    held_points = sorted({k for k, _, _ in phases}
+                         | {partner[k] for k, _, _ in phases if k in partner})
+    lo = at
+    hi = int(min(T, max(np.flatnonzero(lam.any(axis=0))[-1] + 1, window_end)))
+    goals = {}
+    for k in held_points:
+        goals[k] = pos[:, k] + shift[k]
+        if height is not None:
+            goals[k][at:, upi] = height[:, k]
+    free: set[int] = set()
+    weights = {}
+    for k in held_points:
+        weights[k] = _FREE_WEIGHT + (1.0 - _FREE_WEIGHT) * lam[k] ** _RAMP_WEIGHT_POWER
+        foot = next(f for f in feet if points[k] in (f.ankle, f.toe))
+        free.update(j for j in (foot.hip, foot.knee, foot.ankle)
+                    if j is not None and j != points[k] and sk.rotation_order(j))
+
+    effectors = [ik.Effector(points[k], goals[k][lo:hi], weights[k][lo:hi])
+                 for k in held_points]
+    seg = out.frames(slice(lo, hi))
+    tol = float(ca.units.from_metres(HOLD_TOLERANCE_M))
+    tj = sk.body_root if sk.animated_translation[sk.body_root].all() else None
+    if tj is not None:
+        # Where a held foot is out of the leg's reach, the body gives way: the shift a
+        # solve with the body root free asks for, smoothed over a third of a fade (a
+        # wider window flattens the shift a short plant needs) and faded in and out.
+        free_root = ik.solve(seg, effectors, free=sorted(free), translate=[tj],
+                             tolerance=tol, reference_gain=0.0)
+        moved = np.array(seg.translations)
+        moved[:, tj] += _eased(free_root.motion.translations[:, tj] - moved[:, tj],
+                               max(1, width // 3))
+        seg = seg.replace(translations=moved)
+    # The warm start is the pose itself, so the damped least-squares step from it is
+    # already the smallest change (no null-space pull, as retarget-ik solves).
+    res = ik.solve(seg, effectors, free=sorted(free), translate=[], tolerance=tol,
+                   reference_gain=0.0)
+    rot, tr = np.array(out.rotations), np.array(out.translations)
+    # The solved frames keep the signs the transition gave them.
+    rot[lo:hi] = quat.align_hemisphere(res.motion.rotations, rot[lo:hi])
+    tr[lo:hi] = res.motion.translations
+    planted = np.stack([lam[k, lo:hi] >= 1.0 for k in held_points], axis=1)
+    err = res.position_error[planted]
+    return out.replace(rotations=rot, translations=tr), {
+        "plants_held": len(phases), "feet_held_frames": [lo, hi],
+        "plant_error_m": float(ca.units.to_metres(np.nanmax(err))) if err.size else 0.0}
+
+
+def _fit_foot(a: NDArray, b: NDArray, wa: NDArray, wb: NDArray, length: float, up: int,
+              ) -> tuple[NDArray, NDArray]:
+    """Targets ``a, b (T, 3)`` of the two points of a rigid foot moved apart (or together)
+    over the ground, heights kept, until they are ``length`` apart; the more firmly held
+    one (``wa, wb (T,)`` in [0, 1]) moves the less, and a planted one (1) against one
+    that is not does not move. Frames where the heights alone differ by more than
+    ``length`` are left as they are."""
+    d = b - a
+    rise = d[:, up]
+    flat = d.copy()
+    flat[:, up] = 0.0
+    n = np.linalg.norm(flat, axis=-1, keepdims=True)
+    reach = np.sqrt(np.maximum(length ** 2 - rise ** 2, 0.0))[:, None]
+    ok = (np.abs(rise) < length)[:, None] & (n > 1e-9)
+    excess = np.where(ok, n - reach, 0.0)
+    unit = flat / np.maximum(n, 1e-300)
+    share = wb ** 4 / np.maximum(wa ** 4 + wb ** 4, 1e-300)
+    share = np.where((wa >= 1.0) & (wb < 1.0), 0.0,
+                     np.where((wb >= 1.0) & (wa < 1.0), 1.0, share))[:, None]
+    return a + unit * excess * share, b - unit * excess * (1.0 - share)
+
+
+def _ramps(mask: NDArray[np.bool_], width: int, start: int, release: int | None = None,
+           ) -> tuple[NDArray, NDArray]:
+    """Quintic ramps around the runs of ``mask (T,)``: ``(weight (T,), frame (T,))``, the
+    weight 1 on the runs, rising over ``width`` frames before each (not before frame
+    ``start``) and falling after it over the gap to the next run, between ``width`` and
+    ``release`` frames (default ``width``); where two ramps overlap, the higher. ``frame``
+    is the frame of the run each frame takes its value from (itself on the runs)."""
+    T = len(mask)
+    t = np.arange(T)
+    weight = mask.astype(np.float64)
+    source = t.copy()
+    found = runs(mask)
+    release = width if release is None else max(int(release), width)
+    for i, (f0, stop) in enumerate(found):
+        gap = (found[i + 1][0] if i + 1 < len(found) else T) - stop
+        after = int(np.clip(gap, width, release))
+        for edge, side, n in ((f0, (t < f0) & (t >= max(f0 - width, start)), width),
+                              (stop - 1, (t >= stop) & (t < stop + after), after)):
+            near = np.flatnonzero(side)
+            r = weight_curve(1.0 - np.abs(near - edge) / (n + 1.0), "quintic")
+            near, r = near[r > weight[near]], r[r > weight[near]]
+            weight[near] = r
+            source[near] = edge
+    return weight, source
+
+
+def _eased(x: NDArray, width: int) -> NDArray:
+    """``x (n, ...)`` smoothed along axis 0 with a Hann window of ``2 width + 1`` frames
+    and faded to zero at both ends with a quintic ramp of ``width`` frames."""
+    n = x.shape[0]
+    if width < 1 or n < 3:
+        return np.zeros_like(x)
+    w = np.hanning(2 * width + 3)[1:-1]
+    w = w / w.sum()
+    pad = np.concatenate([np.repeat(x[:1], width, axis=0), x, np.repeat(x[-1:], width, axis=0)])
+    flat = pad.reshape(pad.shape[0], -1)
+    smooth = np.stack([np.convolve(flat[:, c], w, mode="valid") for c in range(flat.shape[1])],
+                      axis=1).reshape(x.shape)
+    k = np.arange(n)
+    fade = weight_curve(np.clip(np.minimum(k, n - 1 - k) / width, 0.0, 1.0), "quintic")
+    return smooth * fade.reshape((n,) + (1,) * (x.ndim - 1))
 
 
 def _crossfade(a: Motion, brot: NDArray, btr: NDArray, at: int, frames: int, curve: str,
@@ -632,8 +1028,8 @@ def blend(motions: list[Motion], *, weight: float | None = None,
           target_joint: str | None = None, target_pos: ArrayLike | None = None,
           at_frame: int | None = None, power: float = 1.0, transition: bool = False,
           at: int | None = None, frames: int | None = None, curve: str = "quintic",
-          method: str = "crossfade", up: str = "auto", names: list[str] | None = None,
-          ) -> BlendResult:
+          method: str = "crossfade", b_start: int | str = B_START_AUTO, up: str = "auto",
+          names: list[str] | None = None) -> BlendResult:
     """Blend clips (the ``blend`` command and pipeline step).
 
     Exactly one mode:
@@ -645,7 +1041,9 @@ def blend(motions: list[Motion], *, weight: float | None = None,
     * ``target_joint``, ``target_pos``, ``at_frame``: weights by inverse distance
       (exponent ``power``) of each clip's joint position at that frame to the target.
     * ``transition=True`` with ``at`` and ``frames``: a transition from the first clip
-      to the second (``method``, ``curve``: see :func:`transition_motions`).
+      to the second, entering it at ``b_start`` (``"auto"``: its frame that best
+      matches the first clip at ``at``), with its foot plants held (``method``,
+      ``curve``: see :func:`transition_motions`).
     * none of these: equal weights.
 
     ``align`` says how clips of different lengths are put in correspondence
@@ -668,14 +1066,16 @@ def blend(motions: list[Motion], *, weight: float | None = None,
             raise MotionError(f"a transition joins two clips, got {len(motions)}")
         if at is None or frames is None:
             raise MotionError("a transition needs at (the switch frame) and frames (its length)")
-        out = transition_motions(motions[0], motions[1], at, frames, curve=curve, method=method,
-                                 up=up, names=names)
+        out, report = transition_with_report(motions[0], motions[1], at, frames, curve=curve,
+                                 method=method, up=up, b_start=b_start, names=names)
         return BlendResult(out, {"mode": "transition", "method": method,
                                  "curve": curve if method == "crossfade" else None,
                                  "at": int(at), "frames_blended": int(frames),
-                                 "clips": names})
+                                 **report, "clips": names})
     if at is not None or frames is not None:
         raise MotionError("at and frames are for transitions (transition=true)")
+    if b_start != B_START_AUTO:
+        raise MotionError("b_start is for transitions (transition=true)")
     info: dict[str, Any] = {"align": align, "clips": names}
     if weight is not None:
         if len(motions) != 2:
@@ -754,7 +1154,12 @@ OPERATIONS = (
         Param("method", "choice", "crossfade", "crossfade both clips over the window, or "
               "inertialize: switch at once and decay the offset with a quintic (Bollo 2018)",
               choices=METHODS),
+        Param("b_start", "data", B_START_AUTO, "frame of the second clip where the transition "
+              "enters it: auto (the frame whose motion best matches the first clip's at the "
+              "switch: Kovar's point-cloud distance) or a frame number", parse=parse_b_start,
+              metavar="FRAME|auto"),
         up_param(of="the files (the root is blended in the ground plane)")),
         "Weighted, target (IDW) or transition blend of clips (root in the heading frame).",
         motion_param=None),
 )
+

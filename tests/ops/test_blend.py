@@ -11,14 +11,17 @@ from mocapcli.core import quat
 from mocapcli.core.heading import heading_frame
 from mocapcli.core.kinematics import world_positions
 from mocapcli.core.motion import Motion
-from mocapcli.errors import MotionError
+from mocapcli.errors import MotionError, SpecError
 from mocapcli.io.bvh import read_bvh
 from mocapcli.ops.blend import (
     blend,
+    entry_frame,
     idw_weights,
     inertialization_polynomial,
     inertialize_curve,
+    parse_b_start,
 )
+from mocapcli.ops.contacts import detect, runs
 
 #: Blend identities hold to rounding of a few quaternion products (radians).
 ROT_TOL = 1e-9
@@ -270,18 +273,27 @@ def _pops(m: Motion):
 
 @pytest.mark.parametrize("method", ["crossfade", "inertialize"])
 @pytest.mark.parametrize("curve", ["smoothstep", "quintic"])
-def test_transition_structure_and_alignment(pair, method, curve):
+@pytest.mark.parametrize("b_start", ["auto", 0, 7])
+def test_transition_structure_and_alignment(pair, method, curve, b_start):
     a, b = pair
     at, n = 40, 15
-    out = blend([a, b], transition=True, at=at, frames=n, method=method, curve=curve).motion
-    assert out.n_frames == at + b.n_frames
+    r = blend([a, b], transition=True, at=at, frames=n, method=method, curve=curve,
+              b_start=b_start)
+    out, s = r.motion, r.info["b_start"]
+    assert r.info["b_start_chosen"] == (b_start == "auto")
+    if b_start != "auto":
+        assert s == b_start
+    assert out.n_frames == at + b.n_frames - s
     np.testing.assert_array_equal(out.rotations[:at], a.rotations[:at])
     np.testing.assert_array_equal(out.translations[:at], a.translations[:at])
-    # After the window: b's own joint rotations, and b's root path turned rigidly.
+    # After the window and the held feet: b's own joint rotations from its entry frame,
+    # and b's root path turned rigidly.
+    held = r.info["feet_held_frames"]
+    k = max(n, held[1] - at if held else 0)
     body = list(range(1, a.n_joints))
-    assert quat.angle(out.rotations[at + n:, body], b.rotations[n:, body]).max() < ROT_TOL
-    pb = world_positions(b)[n:, 0]
-    po = world_positions(out)[at + n:, 0]
+    assert quat.angle(out.rotations[at + k:, body], b.rotations[s + k:, body]).max() < ROT_TOL
+    pb = world_positions(b)[s + k:, 0]
+    po = world_positions(out)[at + k:, 0]
     db = np.linalg.norm(np.diff(pb[:, [0, 2]], axis=0), axis=-1)
     do = np.linalg.norm(np.diff(po[:, [0, 2]], axis=0), axis=-1)
     np.testing.assert_allclose(do, db, atol=1e-9)
@@ -336,6 +348,68 @@ def test_inertialized_transition_keeps_the_switch_frame_and_velocity(pair):
     out = blend([a, b], transition=True, at=at, frames=10, method="inertialize").motion
     np.testing.assert_allclose(world_positions(out)[at], world_positions(a)[at], atol=1e-9)
     assert quat.angle(out.rotations[at], a.rotations[at]).max() < ROT_TOL
+
+
+def _turned(m: Motion, degrees: float, shift) -> Motion:
+    """``m`` turned about the vertical (y) through the origin and moved on the ground."""
+    y = quat.from_axis_angle([0.0, 1.0, 0.0], np.radians(degrees))
+    rot = np.array(m.rotations)
+    tr = np.array(m.translations)
+    rot[:, 0] = quat.mul(y, rot[:, 0])
+    tr[:, 0] = quat.mul_vec(y, tr[:, 0]) + np.asarray(shift, dtype=np.float64)
+    return m.replace(rotations=rot, translations=tr)
+
+
+def test_entry_frame_finds_the_same_motion_in_a_moved_copy():
+    # b is a's own motion from frame 17 on, turned and moved: a at 40 is b at 23.
+    a = walk(90, speed=120, turn_deg_per_s=15)
+    b = _turned(a.frames(slice(17, None)), 70, (300, 0, -50))
+    s, dist, length, start = entry_frame(a, b, 40)
+    assert (s, length, start) == (23, 3, -1)
+    assert dist < 1e-7
+    r = blend([a, b], transition=True, at=40, frames=10, method="inertialize")
+    assert r.info["b_start"] == 23 and r.info["b_start_chosen"]
+    assert r.motion.n_frames == a.n_frames
+
+
+def test_entry_frame_is_searched_in_the_first_half_and_where_the_feet_agree():
+    a = walk(90, speed=120)
+    b = walk(120, speed=120, phase=0.9)
+    r = blend([a, b], transition=True, at=45, frames=10)
+    s = r.info["b_start"]
+    assert s <= (b.n_frames - 10) // 2
+    ca, cb = detect(a), detect(b)
+
+    def down(c, f):
+        return [bool(c.mask[f, [k for k, p in enumerate(c.points) if p.side == side]].any())
+                for side in ("left", "right")]
+
+    assert down(cb, s) == down(ca, 45)
+
+
+def test_given_b_start_is_used_and_checked(pair):
+    a, b = pair
+    r = blend([a, b], transition=True, at=40, frames=15, b_start=9)
+    assert r.info["b_start"] == 9 and not r.info["b_start_chosen"]
+    assert r.info["match_distance_m"] > 0
+    assert blend([a, b], transition=True, at=40, frames=15, b_start=0).info[
+        "match_distance_m"] is None       # the centred window reaches before b's start
+    with pytest.raises(MotionError, match="b_start 80 is outside"):
+        blend([a, b], transition=True, at=40, frames=15, b_start=80)
+    with pytest.raises(MotionError, match="b_start is for transitions"):
+        blend([a, b], weight=0.5, b_start=3)
+
+
+@pytest.mark.parametrize("value, want", [("auto", "auto"), (" Auto ", "auto"), ("12", 12),
+                                         (12, 12), (0, 0), (np.int64(4), 4)])
+def test_parse_b_start(value, want):
+    assert parse_b_start(value) == want
+
+
+@pytest.mark.parametrize("value", ["-1", "1.5", "first", -1, 2.0, True, None, [3]])
+def test_parse_b_start_refuses(value):
+    with pytest.raises(SpecError, match="expected 'auto' or a frame number"):
+        parse_b_start(value)
 
 
 def test_inertialization_polynomial_properties():
@@ -409,8 +483,9 @@ def test_real_bandai_transition_has_no_pop(real_data, method):
     a = read_bvh(str(real_file(real_data, BANDAI1.format("normal"))))
     b = read_bvh(str(real_file(real_data, BANDAI1.format("tired"))))
     at, n = 100, 30
-    out = blend([a, b], transition=True, at=at, frames=n, method=method).motion
-    assert out.n_frames == at + b.n_frames
+    r = blend([a, b], transition=True, at=at, frames=n, method=method)
+    out = r.motion
+    assert out.n_frames == at + b.n_frames - r.info["b_start"]
     dp, dr = _pops(out)
     pa, ra = _pops(a)
     pb, rb = _pops(b)
@@ -440,6 +515,102 @@ def test_real_cmu_three_way_and_target_blend(real_data):
     w = blend(clips, target_joint="rHand", target_pos=target + [5, 0, 0], at_frame=100,
               power=2).report()["weights"]
     assert np.argmax(w) == 1 and abs(sum(w) - 1) < 1e-12 and min(w) >= 0
+
+
+WALK2 = "bandai-namco/dataset-2/dataset-2_walk_normal_001.bvh"
+RUN2 = "bandai-namco/dataset-2/dataset-2_run_normal_001.bvh"
+#: A foot point this close above its planted height (metres) is leaving the floor.
+LIFT_HEIGHT_M = 0.05
+#: Lift speeds are frame differences at 30 fps: a millimetre and a half in one frame (the
+#: clips' planted heights differ by millimetres, and that difference is decayed over the
+#: window) is 0.05 m/s.
+LIFT_SLACK = 0.05
+
+
+@pytest.fixture(scope="module")
+def walk_run(real_data):
+    a = read_bvh(str(real_file(real_data, WALK2)))
+    b = read_bvh(str(real_file(real_data, RUN2)))
+    return a, b, detect(a), detect(b)
+
+
+def _feet(m: Motion, contacts):
+    """Contact points' world positions in metres, ``(T, K, 3)``."""
+    return world_positions(m)[:, [p.joint for p in contacts.points]] * \
+        contacts.units.metres_per_unit
+
+
+def _slides(p, mask, lo=0, hi=None, up=1):
+    """Largest ground distance between two frames of each plant (metres), for the plants
+    of ``mask (T, K)`` that overlap frames ``lo .. hi - 1``."""
+    hi = len(p) if hi is None else hi
+    ground = [c for c in range(3) if c != up]
+    out = []
+    for k in range(mask.shape[1]):
+        for s, e in runs(mask[:, k]):
+            if e > lo and s < hi:
+                g = p[s:e, k][:, ground]
+                out.append(float(np.linalg.norm(g[:, None] - g[None], axis=-1).max()))
+    return out
+
+
+def _lift_speeds(p, level, lo=0, hi=None, up=1, frame_time=1 / 30):
+    """Fastest upward speed (m/s) of each point while it is within LIFT_HEIGHT_M of its
+    planted level, over the frame steps from ``lo`` to ``hi``."""
+    h = p[..., up] - level
+    v = np.diff(p[..., up], axis=0) / frame_time
+    near = h[:-1] < LIFT_HEIGHT_M
+    near[:lo] = False
+    if hi is not None:
+        near[hi:] = False
+    return np.where(near, v, -np.inf).max(axis=0)
+
+
+def _walk_run_check(walk_run, method, at, frames=10, b_start="auto"):
+    a, b, ca, cb = walk_run
+    r = blend([a, b], transition=True, at=at, frames=frames, method=method, b_start=b_start)
+    s = r.info["b_start"]
+    p = _feet(r.motion, ca)
+    mask = np.concatenate([ca.mask[:at], cb.mask[s:]])
+    slide = max(_slides(p, mask, at, at + frames))
+    own = np.percentile(_slides(_feet(a, ca), ca.mask) + _slides(_feet(b, cb), cb.mask), 90)
+    metres = ca.units.metres_per_unit
+    la, lb = (ca.ground + ca.planted_level) * metres, (cb.ground + cb.planted_level) * metres
+    held = r.info["feet_held_frames"] or [at, at + frames]
+    lift = _lift_speeds(p, la, at - 1, max(held[1], at + frames), frame_time=a.frame_time)
+    lift_own = np.maximum(_lift_speeds(_feet(a, ca), la, frame_time=a.frame_time),
+                          _lift_speeds(_feet(b, cb), lb, frame_time=b.frame_time))
+    return r, slide, own, lift, lift_own
+
+
+@pytest.mark.realdata
+@pytest.mark.parametrize("method, at", [("inertialize", 150), ("inertialize", 100),
+                                        ("inertialize", 200), ("crossfade", 150),
+                                        ("crossfade", 100)])
+def test_real_walk_to_run_transition_holds_the_feet(walk_run, method, at):
+    """Issue 14: walk -> run, 10 frames. In the window no plant slides more than the
+    inputs' own 90th percentile, and (inertialized) no foot leaves the floor faster
+    than in either input."""
+    r, slide, own, lift, lift_own = _walk_run_check(walk_run, method, at)
+    assert r.info["b_start_chosen"] and r.info["plants_held"] > 0
+    assert slide <= own, (slide, own)
+    if method == "inertialize":
+        # A crossfade blends the two clips' foot heights: from a walk's stance into a
+        # run's toe-off in 10 frames its feet lift faster than either clip's (docs).
+        assert np.all(lift <= lift_own + LIFT_SLACK), (lift, lift_own)
+    assert r.info["plant_error_m"] < 1e-3
+
+
+@pytest.mark.realdata
+def test_real_walk_to_run_entered_at_b_frame_0_skates(walk_run):
+    """What the issue saw, where the clips' contacts disagree at the switch: entering
+    the run at its first frame, its first contact slides and a foot leaves the floor
+    faster than in either clip; the chosen entry frame does neither."""
+    r, slide, own, lift, lift_own = _walk_run_check(walk_run, "inertialize", 200, b_start=0)
+    assert slide > 3 * own, (slide, own)
+    assert np.any(lift > lift_own + 0.2), (lift, lift_own)
+    r, slide, own, lift, lift_own = _walk_run_check(walk_run, "inertialize", 200)
+    assert r.info["b_start"] != 0 and slide <= own and np.all(lift <= lift_own + LIFT_SLACK)
 
 
 # ----------------------------------------------------------------------- odd inputs
