@@ -35,7 +35,10 @@ def blend(output, as_json, fmt, precision, nonroot_positions, **params):
     Clips of different lengths are blended at the same phase and the result lasts
     their weighted mean duration. Without --weight, --weights, a target or
     --transition the clips get equal weights. The weights used are printed on stderr
-    (--json prints a report on stdout).
+    (--json prints a report on stdout). A transition enters the second clip at its
+    frame that best matches the first at --at (Kovar's point-cloud distance, among
+    frames with the same feet on the ground; --b-start FRAME chooses it) and holds
+    the feet planted through the window with leg IK.
 
     \b
     Example:
@@ -44,6 +47,8 @@ def blend(output, as_json, fmt, precision, nonroot_positions, **params):
       mocapcli blend a.bvh b.bvh c.bvh -o reach.bvh --target-joint RightHand \\
           --target-pos 30,140,25 --at-frame 40
       mocapcli blend walk.bvh run.bvh -o walk_run.bvh --transition --at 60 --frames 15
+      mocapcli blend walk.bvh run.bvh -o walk_run.bvh --transition --at 60 --frames 15 \\
+          --b-start 0
     """
     if as_json and output == "-":
         raise click.UsageError("--json prints on stdout; write the motion to a file with -o")
@@ -62,6 +67,15 @@ def blend(output, as_json, fmt, precision, nonroot_positions, **params):
                else "inertialized")
         err(f"transition at frame {report['at']} over {report['frames_blended']} frames, {how}: "
             f"{report['frames']} frames")
+        chosen = "best match" if report["b_start_chosen"] else "given"
+        dist = report["match_distance_m"]
+        far = (f", point-cloud distance {dist * 100:.1f} cm over "
+               f"{report['match_window_frames']} frames" if dist is not None else "")
+        err(f"entry: frame {report['b_start']} of {inputs[1]} ({chosen}{far})")
+        if report["plants_held"]:
+            lo, hi = report["feet_held_frames"]
+            err(f"feet: {report['plants_held']} plants held on frames {lo}..{hi - 1} "
+                f"(largest plant error {report['plant_error_m'] * 1000:.1f} mm)")
         return
     if report["mode"] == "target":
         tp = ", ".join(f"{v:g}" for v in report["target_pos"])

@@ -67,11 +67,45 @@ def test_target_blend_prints_weights(files, tmp_path):
 @pytest.mark.parametrize("method", ["crossfade", "inertialize"])
 def test_transition(files, tmp_path, method):
     out = tmp_path / "out.bvh"
-    r = run("blend", files[0], files[1], "-o", out, "--transition", "--at", 30, "--frames", 12,
+    args = ("blend", files[0], files[1], "-o", out, "--transition", "--at", 30, "--frames", 12,
             "--method", method, "--curve", "smoothstep")
+    rep = json.loads(run(*args, "--json").stdout)
+    assert rep["b_start_chosen"] is True and rep["match_window_frames"] == 3
+    r = run(*args)
     assert r.exit_code == 0, r.output
     assert "transition at frame 30 over 12 frames" in r.output
-    assert read_bvh(str(out)).n_frames == 30 + 80
+    assert f"entry: frame {rep['b_start']} of {files[1]} (best match, point-cloud distance " \
+        f"{rep['match_distance_m'] * 100:.1f} cm over 3 frames)" in r.output
+    assert read_bvh(str(out)).n_frames == 30 + 80 - rep["b_start"]
+
+
+@pytest.mark.parametrize("given, frame", [("0", 0), ("5", 5), ("auto", None), ("AUTO", None)])
+def test_b_start_is_a_frame_or_auto(files, tmp_path, given, frame):
+    out = tmp_path / "out.bvh"
+    args = ("blend", files[0], files[1], "-o", out, "--transition", "--at", 30, "--frames", 12,
+            "--b-start", given)
+    r = run(*args, "--json")
+    assert r.exit_code == 0, r.output
+    rep = json.loads(r.stdout)
+    assert rep["b_start_chosen"] == (frame is None)
+    assert read_bvh(str(out)).n_frames == 30 + 80 - rep["b_start"]
+    if frame is not None:
+        assert rep["b_start"] == frame
+        assert f"entry: frame {frame} of {files[1]} (given" in run(*args).output
+
+
+@pytest.mark.parametrize("given, words", [
+    ("x", "expected 'auto' or a frame number"),
+    ("-2", "expected 'auto' or a frame number"),
+    ("75", "b_start 75 is outside"),
+])
+def test_bad_b_start_exits_2_without_output(files, tmp_path, given, words):
+    out = tmp_path / "out.bvh"
+    r = run("blend", files[0], files[1], "-o", out, "--transition", "--at", 30, "--frames", 12,
+            "--b-start", given)
+    assert r.exit_code == 2, r.output
+    assert words in r.output and "Traceback" not in r.output
+    assert not out.exists()
 
 
 @pytest.mark.parametrize("extra, words", [
@@ -147,5 +181,5 @@ outputs:
     assert reports["raised"]["max_position_error"] < 1e-6
     assert reports["slow"]["time_warp"]["frames_out"] == 91
     assert reports["three"]["weights"] == [0.25, 0.5, 0.25]
-    assert read_bvh(str(out / "joined.bvh")).n_frames == 30 + 70
+    assert read_bvh(str(out / "joined.bvh")).n_frames == 30 + 70 - reports["joined"]["b_start"]
     assert read_bvh(str(out / "half.bvh")).n_frames == (89 + 79) // 2 + 1   # mean length
