@@ -58,6 +58,9 @@ ENTRY_SEARCH_FRACTION = 0.5
 #: Seconds over which a held plant's correction fades in and out (retarget-ik's
 #: default plant blend).
 PLANT_BLEND = 0.2
+#: Shortest time (seconds) a plant of the second clip fades in after the switch: one
+#: that begins sooner is held only from then.
+PLANT_FADE_MIN = 0.05
 #: Longest time (seconds) over which a held foot's correction fades out after its
 #: plant: it is spread over the swing that follows, so a large one does not throw the
 #: foot forward.
@@ -559,10 +562,10 @@ def entry_frame(a: Motion, b: Motion, at: int, *, last: int | None = None,
     the poses and their velocities, where the switch happens). The search covers the
     first :data:`ENTRY_SEARCH_FRACTION` of ``b``'s possible entries (``0 .. last``,
     default its last frame), so the transition plays most of ``b``, and, given the
-    clips' ``contacts``, only frames where the same feet are on the ground as in ``a``
-    at ``at`` (heel or toe planted, per foot; Lee et al. 2002 prune transitions between
-    different contact states the same way), unless there is none. Both clips at the same
-    frame time.
+    clips' ``contacts``, only the frames whose feet agree best with ``a``'s at ``at``
+    (on the ground or not, per foot: heel or toe planted): where ``b`` has frames with
+    the same feet down, only those (Lee et al. 2002 prune transitions between different
+    contact states the same way). Both clips at the same frame time.
 
     Returns ``(frame, distance in metres RMS, window length, window start offset)``.
     """
@@ -576,9 +579,13 @@ def entry_frame(a: Motion, b: Motion, at: int, *, last: int | None = None,
     if not np.isfinite(d[allowed]).any():
         allowed[:last + 1] = True        # too short a clip for the rule: search it all
     if contacts is not None:
-        same = allowed & np.all(_feet_down(contacts[1]) == _feet_down(contacts[0])[at], axis=1)
-        if np.isfinite(d[same]).any():
-            allowed = same
+        # The frames whose feet agree best with a's at the switch (all of them, when b
+        # has such frames; a run has no double support, so entering one from a walk's
+        # double support takes a frame with one of those feet down, not a flight).
+        agree = np.sum(_feet_down(contacts[1]) == _feet_down(contacts[0])[at], axis=1)
+        fits = allowed & np.isfinite(d)
+        if fits.any():
+            allowed = fits & (agree == agree[fits].max())
     s, dist = best_match(pa, at, pb, length=L, start=start, candidates=allowed)
     return s, dist, L, start
 
@@ -701,8 +708,9 @@ def _hold_plants(out: Motion, b: Motion, contacts: tuple[Contacts, Contacts] | N
 
     * **Which plants**: the clips' own ``contacts``, ``a``'s before ``at`` and ``b``'s
       from its entry frame ``s`` on, that overlap the window (a plant of ``b`` that
-      begins too soon after the switch to fade in, where the clips' contacts disagree,
-      is held only from :data:`PLANT_BLEND` after it).
+      begins right at the switch, where the clips' contacts disagree, is held only from
+      :data:`PLANT_FADE_MIN` after it; one that begins within :data:`PLANT_BLEND` of it
+      fades in over the frames there are).
     * **Where**: each heel or toe plant is held at one ground point: where ``out`` (that
       is, ``a``) has it on frame ``at - 1`` if it began in ``a``, so it continues
       ``a``'s plant; else where ``out`` has it on its first frame after the window (pure
@@ -741,16 +749,17 @@ def _hold_plants(out: Motion, b: Motion, contacts: tuple[Contacts, Contacts] | N
     window_end = at + frames                                         # exclusive
     width = int(round(PLANT_BLEND / out.frame_time))
     release = int(round(PLANT_RELEASE / out.frame_time))
+    shortest = max(2, int(round(PLANT_FADE_MIN / out.frame_time)))
     # Plants overlapping the window: (point, first held frame, last frame inclusive). A
-    # plant of b that starts too soon after the switch to fade in (a foot a swings
-    # while b's is down: the contacts disagree) is held only from PLANT_BLEND on.
+    # plant of b that starts right at the switch (a's foot swings while b's is down: the
+    # contacts disagree) is held only once it has had PLANT_FADE_MIN to fade in.
     phases = []
     for k in range(len(points)):
         for p0, stop in runs(mask[:, k]):
             if stop - 1 < at or p0 >= window_end:
                 continue
-            if at <= p0 < at + width:
-                p0 = at + width
+            if at <= p0 < at + shortest:
+                p0 = at + shortest
             if p0 <= stop - 1:
                 phases.append((k, p0, stop - 1))
     if not phases:
@@ -906,11 +915,13 @@ def _fit_foot(a: NDArray, b: NDArray, wa: NDArray, wb: NDArray, length: float, u
 
 def _ramps(mask: NDArray[np.bool_], width: int, start: int, release: int | None = None,
            ) -> tuple[NDArray, NDArray]:
-    """Quintic ramps around the runs of ``mask (T,)``: ``(weight (T,), frame (T,))``, the
-    weight 1 on the runs, rising over ``width`` frames before each (not before frame
-    ``start``) and falling after it over the gap to the next run, between ``width`` and
-    ``release`` frames (default ``width``); where two ramps overlap, the higher. ``frame``
-    is the frame of the run each frame takes its value from (itself on the runs)."""
+    """Quintic ramps around the runs of ``mask (T,)``: ``(weight (T,), frame (T,))``.
+
+    The weight is 1 on the runs; it rises over ``width`` frames before each (fewer where
+    frame ``start`` comes first: the ramp starts there) and falls after it over the gap
+    to the next run, between ``width`` and ``release`` frames (default ``width``); where
+    two ramps overlap, the higher wins. ``frame`` is the frame of the run each frame
+    takes its value from (itself on the runs)."""
     T = len(mask)
     t = np.arange(T)
     weight = mask.astype(np.float64)
@@ -920,7 +931,9 @@ def _ramps(mask: NDArray[np.bool_], width: int, start: int, release: int | None 
     for i, (f0, stop) in enumerate(found):
         gap = (found[i + 1][0] if i + 1 < len(found) else T) - stop
         after = int(np.clip(gap, width, release))
-        for edge, side, n in ((f0, (t < f0) & (t >= max(f0 - width, start)), width),
+        # A plant that begins soon after ``start`` fades in over the frames there are.
+        before = min(width, max(f0 - start, 0))
+        for edge, side, n in ((f0, (t < f0) & (t >= f0 - before), before),
                               (stop - 1, (t >= stop) & (t < stop + after), after)):
             near = np.flatnonzero(side)
             r = weight_curve(1.0 - np.abs(near - edge) / (n + 1.0), "quintic")
