@@ -1,5 +1,7 @@
 # Transitions: play a walk, then a run moved so that it starts where the walk is and
-# faces the way it faces. A crossfade blends both clips over the window with a C2
+# faces the way it faces. The run is entered at its frame that best matches the walk at
+# the switch (b_start: auto, the default; a frame number forces one), and the feet stay
+# planted through the window. A crossfade blends both clips over the window with a C2
 # (quintic) weight; inertialization (Bollo 2018) switches at once and decays the pose
 # offset to zero with a quintic that ends with zero velocity and acceleration.
 #
