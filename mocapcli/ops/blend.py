@@ -345,10 +345,20 @@ def _frame_map(motions: list[Motion], w: NDArray, align: str) -> NDArray[np.floa
     raise MotionError(f"unknown alignment {align!r}: use {' or '.join(ALIGNS)}")
 
 
+#: The most two clips' durations may differ for ``align="dtw"`` to keep dtw-align's
+#: default slope limit (at most one step off the diagonal in a row: between half and
+#: twice the speed); clips further apart are aligned without a limit, as they must be.
+_DTW_LIMITED_RATIO = 1.9
+
+
 def _dtw_frame_map(reference: Motion, motion: Motion) -> NDArray[np.float64]:
     """For each frame of ``reference``, the matching (fractional, strictly increasing)
     frame position in ``motion``: the smoothed warp curve of a motion-aware DTW."""
-    return dtw.align(reference, motion).warp
+    ratio = max(reference.duration, motion.duration) / max(
+        min(reference.duration, motion.duration), 1e-12)
+    if ratio <= _DTW_LIMITED_RATIO:
+        return dtw.align(reference, motion).warp
+    return dtw.align(reference, motion, max_slope=0).warp
 
 
 def mix(motions: list[Motion], weights: ArrayLike, *, align: str = "length", up: str = "auto",
@@ -645,6 +655,7 @@ def transition_with_report(a: Motion, b: Motion, at: int, frames: int, *,
         last = b.n_frames - 2
     up = resolve_up(a, up)
     contacts = _contacts(a, b, up)
+    dist: float | None
     if auto:
         s, dist, L, _ = entry_frame(a, b, at, last=last, contacts=contacts, up=up)
     else:
@@ -769,9 +780,9 @@ def _hold_plants(out: Motion, b: Motion, contacts: tuple[Contacts, Contacts] | N
     upi = ca.units.up_index
     pos = world_positions(out)[:, points]                            # (T, K, 3)
     partner = {}
-    for f in feet:
-        if f.toe is not None and f.ankle in points and f.toe in points:
-            ka, kt = points.index(f.ankle), points.index(f.toe)
+    for foot in feet:
+        if foot.toe is not None and foot.ankle in points and foot.toe in points:
+            ka, kt = points.index(foot.ankle), points.index(foot.toe)
             partner[ka], partner[kt] = kt, ka
 
     def anchor(k: int, p0: int, p1: int) -> int:
@@ -818,7 +829,7 @@ def _hold_plants(out: Motion, b: Motion, contacts: tuple[Contacts, Contacts] | N
     lam = np.zeros((len(points), T))
     groups = {tuple(sorted((k, partner[k]))) if k in partner else (k,) for k, _, _ in phases}
     for group in groups:
-        down = planted[list(group)].any(axis=0)
+        down: NDArray[np.bool_] = np.asarray(planted[list(group)].any(axis=0), dtype=bool)
         foot_ramp, edge = _ramps(down, width, at, release)
         on, firm = {}, {}
         for i, k in enumerate(group):

@@ -187,6 +187,19 @@ def test_dtw_alignment_blends_matching_phases():
     assert _phase_error_deg(by_length, a) > one_frame
 
 
+def test_dtw_alignment_of_clips_of_very_different_lengths():
+    # dtw-align's default slope limit cannot map a clip onto one three times as long;
+    # blend aligns them without the limit instead of failing.
+    a = walk(181, period=1.0)
+    b = walk(61, period=1.0)
+    out = blend([a, b], weight=0.5, align="dtw").motion
+    assert out.n_frames == 121   # the weighted mean duration
+    from mocapcli.ops import dtw
+
+    with pytest.raises(MotionError, match="max_slope"):
+        dtw.align(a, b)
+
+
 def test_mismatched_skeletons_name_the_joints(pair):
     a, _ = pair
     other = walk(20, skeleton=human_skeleton(reference_root=True))
