@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections import Counter
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -75,7 +76,8 @@ class Skeleton:
         if n == 0:
             raise MotionError("a skeleton needs at least one joint")
         if len(set(names)) != n:
-            dup = sorted({x for x in names if names.count(x) > 1})
+            # Counted in one pass (names.count per name is quadratic in the joints).
+            dup = sorted(name for name, k in Counter(names).items() if k > 1)
             raise MotionError(f"duplicate joint names: {', '.join(dup)}")
         if parents.shape != (n,) or offsets.shape != (n, 3) or len(channels) != n \
                 or end_sites.shape != (n,):

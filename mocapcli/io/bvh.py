@@ -237,10 +237,13 @@ def _parse_hierarchy(lines: list[str]) -> tuple[list[_Joint], int]:
 
 
 def _skeleton(joints: list[_Joint]) -> Skeleton:
-    used = {j.name for j in joints if not j.end_site}
-    dupes = [j for j in joints if not j.end_site and sum(k.name == j.name for k in joints) > 1]
-    if dupes:
-        raise BvhError(f"joint name {dupes[1].name!r} used twice", line=dupes[1].line)
+    # One pass with a set: comparing every pair took minutes on a 40k-joint header.
+    used: set[str] = set()
+    for j in joints:
+        if not j.end_site:
+            if j.name in used:
+                raise BvhError(f"joint name {j.name!r} used twice", line=j.line)
+            used.add(j.name)
     names = []
     for j in joints:
         if j.end_site:

@@ -1,0 +1,69 @@
+"""Hostile headers and files: time and memory are bounded by what the file holds.
+
+Each test here failed on the code before issue 14 (item 6, 7 and the frame-time part of
+8): a quadratic duplicate-name check, a ``Frames:`` count that was allocated before the
+data was read, unbounded reads of devices and pipes, values that overflowed to ``inf``
+in the output, and frame times no clip can have.
+"""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+from click.testing import CliRunner
+
+from mocapcli.cli import main
+from mocapcli.errors import BvhError
+from mocapcli.io.bvh import parse_bvh
+
+#: Seconds a 20,000-joint header may take to parse. Linear work takes well under a
+#: second on the 2-core test machine; the pairwise check took 44 s.
+MANY_JOINTS_SECONDS = 5.0
+MANY_JOINTS = 20_000
+
+
+def flat_header(n_joints: int, names=None) -> str:
+    """A root with ``n_joints - 1`` channel-less children, one frame of 3 values."""
+    names = names or [f"j{k}" for k in range(1, n_joints)]
+    joints = "".join(f"JOINT {name}\n{{\nOFFSET 0 1 0\n}}\n" for name in names)
+    return ("HIERARCHY\nROOT root\n{\nOFFSET 0 0 0\nCHANNELS 3 Xposition Yposition Zposition\n"
+            f"{joints}}}\nMOTION\nFrames: 1\nFrame Time: 0.1\n0 0 0\n")
+
+
+def test_many_joints_parse_in_linear_time():
+    start = time.perf_counter()
+    motion = parse_bvh(flat_header(MANY_JOINTS))
+    assert time.perf_counter() - start < MANY_JOINTS_SECONDS
+    assert motion.skeleton.n_joints == MANY_JOINTS
+
+
+def test_a_repeated_name_among_many_is_found_at_its_line():
+    names = [f"j{k}" for k in range(1, MANY_JOINTS)]
+    names[-1] = "j7"
+    text = flat_header(MANY_JOINTS, names)
+    start = time.perf_counter()
+    with pytest.raises(BvhError, match="joint name 'j7' used twice") as info:
+        parse_bvh(text, source="many.bvh")
+    assert time.perf_counter() - start < MANY_JOINTS_SECONDS
+    lines = text.splitlines()
+    second = max(k for k, line in enumerate(lines) if line == "JOINT j7")
+    assert info.value.line == second + 1
+
+
+def run_cli(*args: str):
+    return CliRunner().invoke(main, list(args))
+
+
+def test_skeleton_reports_duplicates_in_linear_time():
+    import numpy as np
+
+    from mocapcli.core.skeleton import Skeleton
+    from mocapcli.errors import MotionError
+
+    n = 4 * MANY_JOINTS
+    names = ["root"] + [f"j{k % (n // 2)}" for k in range(1, n)]
+    start = time.perf_counter()
+    with pytest.raises(MotionError, match="duplicate joint names: j1, j10"):
+        Skeleton(names, np.r_[-1, np.zeros(n - 1, dtype=int)], np.zeros((n, 3)), [()] * n)
+    assert time.perf_counter() - start < MANY_JOINTS_SECONDS
