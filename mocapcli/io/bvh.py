@@ -49,12 +49,17 @@ from mocapcli.io.files import read_text, write_text
 
 __all__ = [
     "parse_bvh", "format_bvh", "read_bvh", "write_bvh", "channel_values", "channel_labels",
-    "euler_channels", "NONROOT_MODES", "DEFAULT_PRECISION",
+    "euler_channels", "NONROOT_MODES", "DEFAULT_PRECISION", "MIN_FRAME_TIME", "MAX_FRAME_TIME",
 ]
 
 NONROOT_MODES = ("replace", "add")
 DEFAULT_PRECISION = 6
 _BLOCK = 1024  # frames per block in the vectorized conversions
+#: The frame times a file may state, in seconds: a million frames per second to one
+#: frame an hour. Outside them the number is an error (1e-320, 1e308), and times, rates
+#: and durations computed from it overflow or lose all precision.
+MIN_FRAME_TIME = 1e-6
+MAX_FRAME_TIME = 3600.0
 
 _FRAMES_RE = re.compile(r"^\s*frames\s*:\s*(\S*)\s*$", re.IGNORECASE)
 _FRAME_TIME_RE = re.compile(r"^\s*frame\s*time\s*:\s*(\S*)\s*$", re.IGNORECASE)
@@ -311,6 +316,9 @@ def _read_frames(lines: list[str], motion_line: int, skeleton: Skeleton,
     frame_time = _number(m.group(1), "Frame Time", i + 1)
     if frame_time <= 0:
         raise BvhError(f"frame time must be positive, got {m.group(1)}", line=i + 1)
+    if not MIN_FRAME_TIME <= frame_time <= MAX_FRAME_TIME:
+        raise BvhError(f"frame time {m.group(1)} s is outside {MIN_FRAME_TIME:g} s to "
+                       f"{MAX_FRAME_TIME:g} s; no clip is sampled like that", line=i + 1)
     first = i + 1
     end = n
     while end > first and not lines[end - 1].strip():

@@ -67,3 +67,27 @@ def test_skeleton_reports_duplicates_in_linear_time():
     with pytest.raises(MotionError, match="duplicate joint names: j1, j10"):
         Skeleton(names, np.r_[-1, np.zeros(n - 1, dtype=int)], np.zeros((n, 3)), [()] * n)
     assert time.perf_counter() - start < MANY_JOINTS_SECONDS
+
+
+FRAME_TIME_FILE = ("HIERARCHY\nROOT a\n{\nOFFSET 0 0 0\nCHANNELS 1 Xposition\n}\nMOTION\n"
+                   "Frames: 2\nFrame Time: {}\n0\n1\n")
+FRAME_TIME_LINE = 9
+
+
+@pytest.mark.parametrize("stated", ["1e-320", "1e-7", "5e-324", "3600.5", "1e308"])
+def test_frame_times_no_clip_has_are_refused_at_their_line(tmp_path, stated):
+    path = tmp_path / "clip.bvh"
+    path.write_text(FRAME_TIME_FILE.replace("{}", stated))
+    out = tmp_path / "out.bvh"
+    for args in (["info", str(path)], ["convert", str(path), "-o", str(out)]):
+        result = run_cli(*args)
+        assert result.exit_code == 2, result.output
+        assert result.stderr.startswith(f"error: {path}:{FRAME_TIME_LINE}: frame time {stated} s"
+                                        " is outside 1e-06 s to 3600 s"), result.stderr
+        assert "Traceback" not in result.output
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("stated", ["1e-6", "0.0083333", "3600"])
+def test_frame_times_at_and_inside_the_limits_are_read(stated):
+    assert parse_bvh(FRAME_TIME_FILE.replace("{}", stated)).frame_time == float(stated)
