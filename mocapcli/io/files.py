@@ -3,31 +3,65 @@
 from __future__ import annotations
 
 import os
+import stat
 import sys
 import tempfile
 from pathlib import Path
+from typing import BinaryIO
 
 from mocapcli.errors import MocapError
 
 __all__ = ["read_text", "read_bytes", "read_limited", "decode_text", "write_text", "write_bytes",
-           "check_writable", "STDIO"]
+           "check_writable", "STDIO", "MAX_STREAM_BYTES"]
 
 #: The path that means standard input or output.
 STDIO = "-"
 
 
-def read_bytes(path: str | os.PathLike) -> bytes:
-    """Bytes of a file, or of standard input for ``"-"``; missing files raise MocapError."""
-    if str(path) == STDIO:
-        return sys.stdin.buffer.read()
+#: The most read from a file that is not a regular file (standard input, a pipe, a
+#: FIFO, a device): its size is not known before reading, and ``/dev/zero`` never ends.
+MAX_STREAM_BYTES = 1 << 30
+_READ_CHUNK = 1 << 20
+
+
+def read_bytes(path: str | os.PathLike, *, text: bool = False) -> bytes:
+    """Bytes of a file, or of standard input for ``"-"``; missing files raise MocapError.
+
+    A regular file is read whole (its size is what was written). Anything else is read
+    in chunks and refused beyond :data:`MAX_STREAM_BYTES`; with ``text=True`` reading
+    also stops after the first chunk holding a NUL byte, which no text file has (the
+    caller reports it, with the chunk to locate it).
+    """
+    name = "<stdin>" if str(path) == STDIO else str(path)
     try:
-        return Path(path).read_bytes()
+        if str(path) == STDIO:
+            return _read_stream(sys.stdin.buffer, name, text)
+        with open(path, "rb") as fh:
+            if stat.S_ISREG(os.fstat(fh.fileno()).st_mode):
+                return fh.read()
+            return _read_stream(fh, name, text)
     except FileNotFoundError:
         raise MocapError("no such file", path=str(path)) from None
     except IsADirectoryError:
         raise MocapError("is a directory, not a file", path=str(path)) from None
     except PermissionError:
         raise MocapError("permission denied", path=str(path)) from None
+
+
+def _read_stream(fh: BinaryIO, name: str, text: bool) -> bytes:
+    """At most ``MAX_STREAM_BYTES`` of a stream, in chunks (see :func:`read_bytes`)."""
+    limit = MAX_STREAM_BYTES
+    data = bytearray()
+    while True:
+        chunk = fh.read(min(_READ_CHUNK, limit + 1 - len(data)))
+        if not chunk:
+            return bytes(data)
+        data += chunk
+        if len(data) > limit:
+            raise MocapError(f"not a regular file, and longer than {limit // (1 << 20)} MiB; "
+                             "a stream this long is refused", path=name)
+        if text and b"\x00" in chunk:
+            return bytes(data)
 
 
 def read_limited(path: str | os.PathLike, limit: int, *, source: str | None = None,
@@ -56,7 +90,7 @@ def read_limited(path: str | os.PathLike, limit: int, *, source: str | None = No
 
 def read_text(path: str | os.PathLike) -> str:
     """Text of a file: UTF-8, falling back to Latin-1 (old exporters write it)."""
-    return decode_text(read_bytes(path))
+    return decode_text(read_bytes(path, text=True))
 
 
 def decode_text(data: bytes) -> str:

@@ -8,6 +8,8 @@ in the output, and frame times no clip can have.
 
 from __future__ import annotations
 
+import os
+import threading
 import time
 
 import pytest
@@ -15,6 +17,7 @@ from click.testing import CliRunner
 
 from mocapcli.cli import main
 from mocapcli.errors import BvhError
+from mocapcli.io import files
 from mocapcli.io.bvh import parse_bvh
 
 #: Seconds a 20,000-joint header may take to parse. Linear work takes well under a
@@ -91,3 +94,56 @@ def test_frame_times_no_clip_has_are_refused_at_their_line(tmp_path, stated):
 @pytest.mark.parametrize("stated", ["1e-6", "0.0083333", "3600"])
 def test_frame_times_at_and_inside_the_limits_are_read(stated):
     assert parse_bvh(FRAME_TIME_FILE.replace("{}", stated)).frame_time == float(stated)
+
+
+#: Seconds ``info /dev/zero`` may take: it reads one chunk before it stops (it read
+#: until memory ran out, 5 GB, before).
+DEVICE_SECONDS = 5.0
+
+
+def test_info_of_dev_zero_stops_at_once():
+    start = time.perf_counter()
+    result = run_cli("info", "/dev/zero")
+    assert time.perf_counter() - start < DEVICE_SECONDS
+    assert result.exit_code == 2
+    assert result.stderr == "error: /dev/zero:1: binary data, not a BVH text file\n"
+
+
+def _feed_fifo(path, payload: bytes, repeat: int) -> threading.Thread:
+    """A thread writing ``payload`` ``repeat`` times into the FIFO at ``path``; a reader
+    that stops early closes the pipe, which ends the writer."""
+    def write():
+        try:
+            with open(path, "wb") as fh:
+                for _ in range(repeat):
+                    fh.write(payload)
+        except BrokenPipeError:
+            pass
+
+    thread = threading.Thread(target=write, daemon=True)
+    thread.start()
+    return thread
+
+
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="needs FIFOs")
+def test_an_endless_fifo_is_cut_off_at_the_stream_limit(tmp_path, monkeypatch):
+    monkeypatch.setattr(files, "MAX_STREAM_BYTES", 1 << 20)
+    fifo = tmp_path / "endless.bvh"
+    os.mkfifo(fifo)
+    writer = _feed_fifo(fifo, b"HIERARCHY\n" * 1024, repeat=10_000)  # 100 MiB if read
+    result = run_cli("info", str(fifo))
+    writer.join(DEVICE_SECONDS)
+    assert result.exit_code == 2
+    assert result.stderr == (f"error: {fifo}: not a regular file, and longer than 1 MiB; "
+                             "a stream this long is refused\n")
+
+
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="needs FIFOs")
+def test_a_clip_through_a_fifo_is_read(tmp_path):
+    fifo = tmp_path / "clip.bvh"
+    os.mkfifo(fifo)
+    writer = _feed_fifo(fifo, FRAME_TIME_FILE.replace("{}", "0.5").encode(), repeat=1)
+    result = run_cli("info", "--json", str(fifo))
+    writer.join(DEVICE_SECONDS)
+    assert result.exit_code == 0, result.output
+    assert '"frames": 2' in result.stdout
