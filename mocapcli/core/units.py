@@ -82,13 +82,14 @@ def body_joints(skeleton) -> NDArray[np.intp]:
 
 
 def _extents(motion: Motion) -> NDArray[np.float64]:
-    pos = world_positions(motion)
-    if pos.shape[0] == 0:
+    if motion.n_frames == 0:
         raise MotionError("the motion has no frames")
+    # Subsample long clips before forward kinematics: the median extent does not need
+    # every frame, and the world positions of every frame would take as much memory
+    # as the motion itself (frames are independent, so the positions are the same).
+    step = max(1, motion.n_frames // 400)
+    pos = world_positions(motion.frames(slice(None, None, step)))
     pos = pos[:, body_joints(motion.skeleton)]
-    # Subsample long clips: the median extent does not need every frame.
-    step = max(1, pos.shape[0] // 400)
-    pos = pos[::step]
     return np.median(pos.max(axis=1) - pos.min(axis=1), axis=0)
 
 

@@ -35,6 +35,7 @@ values; ``+ 0.0`` turns a rounded ``-0.`` into ``0.``.
 
 from __future__ import annotations
 
+import codecs
 import re
 from dataclasses import dataclass
 
@@ -45,7 +46,7 @@ from mocapcli.core import quat
 from mocapcli.core.motion import Motion
 from mocapcli.core.skeleton import POSITION_CHANNELS, ROTATION_CHANNELS, Skeleton
 from mocapcli.errors import BvhError, MocapError, MotionError
-from mocapcli.io.files import read_text, write_text
+from mocapcli.io.files import read_bytes, write_text
 
 __all__ = [
     "parse_bvh", "format_bvh", "read_bvh", "write_bvh", "channel_values", "channel_labels",
@@ -61,6 +62,7 @@ _BLOCK = 1024  # frames per block in the vectorized conversions
 MIN_FRAME_TIME = 1e-6
 MAX_FRAME_TIME = 3600.0
 
+_LINE_BREAK = re.compile(rb"\r\n|\r|\n")
 _FRAMES_RE = re.compile(r"^\s*frames\s*:\s*(\S*)\s*$", re.IGNORECASE)
 _FRAME_TIME_RE = re.compile(r"^\s*frame\s*time\s*:\s*(\S*)\s*$", re.IGNORECASE)
 
@@ -97,23 +99,50 @@ def _number(tok: str, what: str, line: int) -> float:
     return x
 
 
-def _parse_hierarchy(lines: list[str]) -> tuple[list[_Joint], int]:
-    """Parse up to the MOTION line; returns joints and the MOTION line's index."""
-    i = 0
-    n = len(lines)
-    while i < n and not lines[i].strip():
-        i += 1
-    if i >= n:
+class _Lines:
+    """The lines of BVH bytes, decoded one at a time, numbered from 1.
+
+    The same lines as ``text.split("\\n")`` after CRLF and CR ends are made LF (so a
+    final line break is followed by one empty line), without a copy of the whole text:
+    the header is read line by line, and :attr:`pos` is where the frame data starts.
+    """
+
+    def __init__(self, data: bytes, codec: str):
+        self.data = data
+        self.codec = codec
+        self.pos = 0        # offset of the next line; past the end when there is none
+        self.number = 0     # the number of the line last returned
+
+    def next(self) -> str | None:
+        """The next line without its line break, or None after the last one."""
+        data = self.data
+        if self.pos > len(data):
+            return None
+        brk = _LINE_BREAK.search(data, self.pos)
+        end = brk.start() if brk else len(data)
+        line = data[self.pos:end].decode(self.codec)
+        if self.number == 0 and line.startswith("\ufeff"):
+            line = line[1:]  # a UTF-8 byte order mark
+        self.pos = brk.end() if brk else len(data) + 1
+        self.number += 1
+        return line
+
+
+def _parse_hierarchy(lines: _Lines) -> list[_Joint]:
+    """Parse up to and including the MOTION line."""
+    line = lines.next()
+    while line is not None and not line.strip():
+        line = lines.next()
+    if line is None:
         raise BvhError("empty file", line=1)
-    first = lines[i].split()
+    first = line.split()
     if first[0].upper() != "HIERARCHY":
-        raise BvhError(f"expected HIERARCHY, found {lines[i].strip()[:40]!r}", line=i + 1)
+        raise BvhError(f"expected HIERARCHY, found {line.strip()[:40]!r}", line=lines.number)
     joints: list[_Joint] = []
     stack: list[int] = []       # indices of open joints
     pending: int | None = None  # joint declared, waiting for '{'
     rest = first[1:]
-    lineno = i + 1
-    i += 1
+    lineno = lines.number
     while True:
         # `rest` holds tokens still to consume on the current line.
         while rest:
@@ -184,6 +213,9 @@ def _parse_hierarchy(lines: list[str]) -> tuple[list[_Joint], int]:
                 if len(vals) < 3:
                     raise BvhError(f"OFFSET needs 3 numbers, found {len(vals)}", line=lineno)
                 j.offset = tuple(_number(v, "OFFSET", lineno) for v in vals)  # type: ignore[assignment]
+                if any(_out_of_range(v) for v in j.offset):
+                    raise BvhError(f"OFFSET {' '.join(vals)} is beyond +-{MAX_ABS_VALUE:g}",
+                                   line=lineno)
                 rest = rest[4:]
             elif key == "CHANNELS":
                 if pending is not None:
@@ -219,15 +251,15 @@ def _parse_hierarchy(lines: list[str]) -> tuple[list[_Joint], int]:
                 raise BvhError("MOTION must be on a line of its own", line=lineno)
             else:
                 raise BvhError(f"unexpected {tok!r} in the hierarchy", line=lineno)
-        if i >= n:
+        line = lines.next()
+        if line is None:
             if stack:
                 j = joints[stack[-1]]
                 raise BvhError(f"file ends inside the hierarchy: {j.name or 'End Site'} "
                                f"(line {j.line}) is not closed", line=lineno)
             raise BvhError("file ends before the MOTION section", line=lineno)
-        text = lines[i].strip()
-        lineno = i + 1
-        i += 1
+        text = line.strip()
+        lineno = lines.number
         if text.upper() == "MOTION":
             break
         rest = text.split()
@@ -238,7 +270,7 @@ def _parse_hierarchy(lines: list[str]) -> tuple[list[_Joint], int]:
                        line=joints[stack[-1]].line)
     if not joints:
         raise BvhError("no ROOT joint", line=lineno)
-    return joints, i - 1
+    return joints
 
 
 def _skeleton(joints: list[_Joint]) -> Skeleton:
@@ -250,12 +282,16 @@ def _skeleton(joints: list[_Joint]) -> Skeleton:
                 raise BvhError(f"joint name {j.name!r} used twice", line=j.line)
             used.add(j.name)
     names = []
+    next_suffix: dict[str, int] = {}  # where the search for a free name resumes
     for j in joints:
         if j.end_site:
             base = f"{joints[j.parent].name}_End"
-            name, k = base, 2
+            k = next_suffix.get(base, 1)
+            name = base if k == 1 else f"{base}{k}"
             while name in used:
-                name, k = f"{base}{k}", k + 1
+                k += 1
+                name = f"{base}{k}"
+            next_suffix[base] = k + 1
             used.add(name)
             j.name = name
         names.append(j.name)
@@ -272,81 +308,181 @@ def _skeleton(joints: list[_Joint]) -> Skeleton:
 # Frames
 # ---------------------------------------------------------------------------
 
-def _diagnose(rows: list[str], first_line: int, skeleton: Skeleton) -> BvhError:
-    """Find the first bad frame line (error path only: loops over lines)."""
-    labels = channel_labels(skeleton)
+#: The largest magnitude of a channel value or OFFSET, in file units or degrees: a
+#: billion (10,000 km in centimetres, 2.8 million turns). No recording of a body comes
+#: near it, and not far beyond it world positions, squared distances and the writer's
+#: ``x * 10**precision`` overflow to inf (a value of 1e303 was written back as ``inf``).
+MAX_ABS_VALUE = 1e9
+#: Bytes of a Motion per joint and frame: a quaternion and a translation of float64.
+_MOTION_BYTES_PER_JOINT_FRAME = 8 * (4 + 3)
+#: A clip may need this many times its file's bytes as a Motion (real files need 2-4:
+#: a value takes 2-12 characters and 8 bytes, and End Sites take no characters), or
+#: MOTION_BYTES_FLOOR, whichever is more. Beyond both, the header asks for frames of
+#: joints that the data does not pay for (thousands of channel-less joints, or a
+#: channel-less skeleton with a huge count of empty lines), and the file is refused
+#: before anything is allocated.
+MOTION_BYTES_PER_FILE_BYTE = 32
+MOTION_BYTES_FLOOR = 1 << 30
+_PARSE_CHUNK = 1 << 20  # bytes of frame lines parsed at a time
+_ASCII_SPACE = b" \t\r\n\x0b\x0c"
+_NOT_SPACE = re.compile(rb"[^ \t\r\n\x0b\x0c]")
+
+
+def _out_of_range(x: float) -> bool:
+    return not abs(x) <= MAX_ABS_VALUE  # NaN is out of range too
+
+
+def _diagnose(rows: list[str], first_line: int, first_frame: int,
+              labels: list[str]) -> BvhError:
+    """Find the first bad frame line among ``rows`` (error path only: loops over lines)."""
     n = len(labels)
     for r, row in enumerate(rows):
         toks = row.split()
+        frame, line = first_frame + r, first_line + r
         if len(toks) != n:
-            return BvhError(f"expected {n} values in frame {r}, found {len(toks)}",
-                            line=first_line + r)
+            return BvhError(f"expected {n} values in frame {frame}, found {len(toks)}", line=line)
         for c, tok in enumerate(toks):
             try:
                 x = float(tok)
             except ValueError:
-                return BvhError(f"bad number {tok!r} in frame {r} ({labels[c]})",
-                                line=first_line + r)
+                return BvhError(f"bad number {tok!r} in frame {frame} ({labels[c]})", line=line)
             if not np.isfinite(x):
-                return BvhError(f"non-finite value {tok!r} in frame {r} ({labels[c]})",
-                                line=first_line + r)
+                return BvhError(f"non-finite value {tok!r} in frame {frame} ({labels[c]})",
+                                line=line)
+            if _out_of_range(x):
+                return BvhError(f"value {tok} in frame {frame} ({labels[c]}) is beyond "
+                                f"+-{MAX_ABS_VALUE:g}", line=line)
     return BvhError("cannot read the frame data", line=first_line)
 
 
-def _read_frames(lines: list[str], motion_line: int, skeleton: Skeleton,
-                 ) -> tuple[NDArray[np.float64], float]:
-    n = len(lines)
-    i = motion_line + 1
-    while i < n and not lines[i].strip():
-        i += 1
-    m = _FRAMES_RE.match(lines[i]) if i < n else None
+def _line_breaks(data: bytes, start: int, end: int) -> int:
+    """How many line ends (LF, CRLF or CR) ``data[start:end]`` holds (no copy)."""
+    return (data.count(b"\n", start, end) + data.count(b"\r", start, end)
+            - data.count(b"\r\n", start, end))
+
+
+def _end_of_text(data: bytes, start: int) -> int:
+    """The offset just after the last byte at or after ``start`` that is not ASCII
+    white space (``start`` if there is none), looking back a chunk at a time."""
+    end = len(data)
+    while end > start:
+        low = max(start, end - _PARSE_CHUNK)
+        kept = len(data[low:end].rstrip(_ASCII_SPACE))
+        if kept:
+            return low + kept
+        end = low
+    return start
+
+
+def _check_motion_size(n_frames: int, n_joints: int, file_bytes: int, line: int) -> None:
+    need = n_frames * n_joints * _MOTION_BYTES_PER_JOINT_FRAME
+    if need > max(MOTION_BYTES_FLOOR, MOTION_BYTES_PER_FILE_BYTE * file_bytes):
+        raise BvhError(f"{n_frames} frames of {n_joints} joints would take {need / 2**30:.3g} "
+                       f"GiB, {need / max(file_bytes, 1):.0f} times the file's size; a file "
+                       "this out of proportion is refused", line=line)
+
+
+def _read_frames(lines: _Lines, skeleton: Skeleton) -> tuple[NDArray[np.float64], float]:
+    """The Frames and Frame Time lines after MOTION, then the frame data.
+
+    The data is never split into one string per frame: the frame lines are counted in
+    the bytes, checked against ``Frames:``, and parsed a chunk of lines at a time into
+    an array of the size that was counted (the header's count is never allocated
+    before the data bears it out).
+    """
+    line = lines.next()
+    while line is not None and not line.strip():
+        line = lines.next()
+    m = _FRAMES_RE.match(line) if line is not None else None
     if m is None:
-        raise BvhError("expected 'Frames: N' after MOTION", line=min(i, n - 1) + 1)
-    frames_line = i + 1
+        raise BvhError("expected 'Frames: N' after MOTION", line=lines.number)
+    frames_line = lines.number
     try:
         n_frames = int(m.group(1))
     except ValueError:
         raise BvhError(f"bad frame count {m.group(1)!r}", line=frames_line) from None
     if n_frames < 0:
         raise BvhError(f"negative frame count {n_frames}", line=frames_line)
-    i += 1
-    m = _FRAME_TIME_RE.match(lines[i]) if i < n else None
+    line = lines.next()
+    m = _FRAME_TIME_RE.match(line) if line is not None else None
     if m is None:
-        raise BvhError("expected 'Frame Time: SECONDS' after Frames", line=min(i, n - 1) + 1)
-    frame_time = _number(m.group(1), "Frame Time", i + 1)
+        raise BvhError("expected 'Frame Time: SECONDS' after Frames", line=lines.number)
+    frame_time = _number(m.group(1), "Frame Time", lines.number)
     if frame_time <= 0:
-        raise BvhError(f"frame time must be positive, got {m.group(1)}", line=i + 1)
+        raise BvhError(f"frame time must be positive, got {m.group(1)}", line=lines.number)
     if not MIN_FRAME_TIME <= frame_time <= MAX_FRAME_TIME:
         raise BvhError(f"frame time {m.group(1)} s is outside {MIN_FRAME_TIME:g} s to "
-                       f"{MAX_FRAME_TIME:g} s; no clip is sampled like that", line=i + 1)
-    first = i + 1
-    end = n
-    while end > first and not lines[end - 1].strip():
-        end -= 1
-    rows = lines[first:end]
+                       f"{MAX_FRAME_TIME:g} s; no clip is sampled like that", line=lines.number)
+    data = lines.data
+    start = min(lines.pos, len(data))  # the first frame line
+    first_line = lines.number + 1
+    end = _end_of_text(data, start)    # trailing blank lines are not frames
     n_ch = skeleton.n_channels
     if n_ch == 0:
         # Without channels every frame line is empty, so frame lines cannot be told
-        # from trailing blank lines: only values where none belong are an error.
-        full = next((k for k, r in enumerate(rows) if r.strip()), None)
-        if full is not None:
-            raise BvhError(f"expected 0 values in frame {full}, found {len(rows[full].split())}",
-                           line=first + full + 1)
+        # from trailing blank lines: only values where none belong are an error, and
+        # a count that the file's lines do not bear out.
+        if end > start:
+            at = _NOT_SPACE.search(data, start, end).start()  # type: ignore[union-attr]
+            k = _line_breaks(data, start, at)
+            rest = _Lines(data, lines.codec)
+            rest.pos, rest.number = start, first_line - 1
+            row = ""
+            for _ in range(k + 1):
+                row = rest.next() or ""
+            raise BvhError(f"expected 0 values in frame {k}, found {len(row.split())}",
+                           line=first_line + k)
+        available = _line_breaks(data, start, len(data))
+        if n_frames > available:
+            raise BvhError(f"'Frames: {n_frames}' but the file has {available} frame lines",
+                           line=frames_line)
+        _check_motion_size(n_frames, skeleton.n_joints, len(data), frames_line)
         return np.zeros((n_frames, 0)), frame_time
-    if len(rows) != n_frames:
-        blank = next((k for k, r in enumerate(rows) if not r.strip()), None)
-        if blank is not None:
-            raise BvhError("empty line inside the frame data", line=first + blank + 1)
-        raise BvhError(f"'Frames: {n_frames}' but the file has {len(rows)} frame lines",
+    n_rows = _line_breaks(data, start, end) + 1 if end > start else 0
+    if n_rows != n_frames:
+        rest = _Lines(data, lines.codec)
+        rest.pos, rest.number = start, first_line - 1
+        for k in range(n_rows):
+            row = rest.next()
+            if row is not None and not row.strip():
+                raise BvhError("empty line inside the frame data", line=first_line + k)
+        raise BvhError(f"'Frames: {n_frames}' but the file has {n_rows} frame lines",
                        line=frames_line)
-    if n_frames == 0:
-        return np.zeros((0, n_ch)), frame_time
-    try:
-        values = np.loadtxt(rows, dtype=np.float64, comments=None, ndmin=2)
-    except ValueError:
-        raise _diagnose(rows, first + 1, skeleton) from None
-    if values.shape != (n_frames, n_ch) or not np.isfinite(values).all():
-        raise _diagnose(rows, first + 1, skeleton)
+    _check_motion_size(n_frames, skeleton.n_joints, len(data), frames_line)
+    values = np.empty((n_frames, n_ch))
+    labels: list[str] | None = None
+    row = 0
+    pos = start
+    while pos < end:
+        stop = end
+        if pos + _PARSE_CHUNK < end:
+            # Cut after the last line end in the window (or the first one after it,
+            # for a line longer than the window), so each chunk holds whole lines.
+            cut = max(data.rfind(b"\n", pos, pos + _PARSE_CHUNK),
+                      data.rfind(b"\r", pos, pos + _PARSE_CHUNK))
+            if cut < 0:
+                brk = _LINE_BREAK.search(data, pos + _PARSE_CHUNK, end)
+                cut = brk.end() - 1 if brk else end - 1
+            elif data[cut:cut + 2] == b"\r\n":
+                cut += 1
+            stop = cut + 1
+        text = data[pos:stop].decode(lines.codec)
+        if "\r" in text:
+            text = text.replace("\r\n", "\n").replace("\r", "\n")
+        rows = text.split("\n")
+        if stop < end:
+            rows.pop()  # the chunk ends with a line end: no line after it
+        try:
+            block = np.loadtxt(rows, dtype=np.float64, comments=None, ndmin=2)
+        except ValueError:
+            block = None
+        if (block is None or block.shape != (len(rows), n_ch)
+                or not (np.abs(block) <= MAX_ABS_VALUE).all()):
+            labels = labels or channel_labels(skeleton)
+            raise _diagnose(rows, first_line + row, row, labels)
+        values[row:row + len(rows)] = block
+        row += len(rows)
+        pos = stop
     return values, frame_time
 
 
@@ -410,41 +546,68 @@ def motion_from_channels(skeleton: Skeleton, values: NDArray[np.float64], frame_
     if values.ndim != 2 or values.shape[1] != skeleton.n_channels:
         raise MotionError(f"expected (frames, {skeleton.n_channels}) channel values, "
                           f"got shape {values.shape}")
-    if not np.isfinite(values).all():
-        raise MotionError("channel values contain NaN or infinite numbers")
+    bad = ~(np.abs(values) <= MAX_ABS_VALUE)  # NaN is out of range too
+    if bad.any():
+        frame, column = divmod(int(np.argmax(bad)), values.shape[1])
+        x = values[frame, column]
+        what = ("channel values contain NaN or infinite numbers" if not np.isfinite(x) else
+                f"channel values must be within +-{MAX_ABS_VALUE:g}")
+        raise MotionError(f"{what}: {channel_labels(skeleton)[column]} is {x:g} in frame "
+                          f"{frame}")
     if not (np.isfinite(frame_time) and frame_time > 0):
         raise MotionError(f"frame time must be a positive number of seconds, got {frame_time}")
+    return _motion(skeleton, values, frame_time, nonroot_positions)
+
+
+def _motion(skeleton: Skeleton, values: NDArray[np.float64], frame_time: float,
+            nonroot_positions: str) -> Motion:
+    """:func:`motion_from_channels` on values already checked.
+
+    Works a block of frames at a time straight into the (T, J, 4) rotations, so that
+    beside the values only the Motion itself is ever allocated at full length (no
+    channel-major copy of the values, no second layout of the rotations).
+    """
     T = values.shape[0]
     J = skeleton.n_joints
-    vt = np.ascontiguousarray(values.T)  # (C, T): channel-major for contiguous maths
-    # Joint-major, component-first rotations (4, J, T); transposed once at the end.
-    rot = np.zeros((4, J, T))
-    rot[0] = 1.0
+    rot = np.empty((T, J, 4))
     rot_groups, pos_cols = _layout(skeleton)
+    columns = {order: np.asarray(cols) for order, (_, cols) in rot_groups.items()}
+    previous = None                       # (4, J) last quaternions of the previous block
+    flip_count = np.zeros(J, dtype=np.int64)
     # Convert in blocks of frames so the temporaries stay in cache: on long clips this
     # is several times faster than whole-array maths (which is bound by page faults).
     for start in range(0, T, _BLOCK):
-        frames = slice(start, start + _BLOCK)
-        for order, (js, cols) in rot_groups.items():
-            angles = np.radians(vt[np.asarray(cols).T, frames])  # (k, G, block)
-            rot[:, js, frames] = quat.euler_components(angles, order)
-    if T > 1:
-        # Make quaternion signs continuous over time (see quat.unroll).
-        flips = np.einsum("cjt,cjt->jt", rot[:, :, 1:], rot[:, :, :-1]) < 0
-        if flips.any():
-            odd = np.zeros((J, T), dtype=bool)
-            odd[:, 1:] = (np.cumsum(flips, axis=1) % 2).astype(bool)
-            rot[:, odd] *= -1.0
+        frames = slice(start, min(start + _BLOCK, T))
+        # Joint-major, component-first (4, J, block), as the maths is contiguous there.
+        block = np.zeros((4, J, frames.stop - start))
+        block[0] = 1.0
+        for order, (js, _) in rot_groups.items():
+            # (k, G, block) angles, contiguous, each group's channels in file order
+            angles = np.ascontiguousarray(values[frames][:, columns[order]].transpose(2, 1, 0))
+            block[:, js] = quat.euler_components(np.radians(angles), order)
+        # Make quaternion signs continuous over time (see quat.unroll): a sign flips
+        # where consecutive quaternions point apart, counted from the clip's start.
+        joined = block if previous is None else np.concatenate([previous[:, :, None], block],
+                                                               axis=2)
+        flips = np.einsum("cjt,cjt->jt", joined[:, :, 1:], joined[:, :, :-1]) < 0
+        previous = block[:, :, -1].copy()
+        counts = flip_count[:, None] + np.cumsum(flips, axis=1)
+        if start == 0:
+            counts = np.concatenate([flip_count[:, None], counts], axis=1)
+        odd = (counts % 2).astype(bool)
+        flip_count = counts[:, -1]
+        if odd.any():
+            block[:, odd] *= -1.0
+        rot[frames] = block.transpose(2, 1, 0)
     tr = np.broadcast_to(skeleton.offsets, (T,) + skeleton.offsets.shape).copy()
     for j, axis, c in pos_cols:
         if j > 0 and nonroot_positions == "add":
-            tr[:, j, axis] = skeleton.offsets[j, axis] + vt[c]
+            tr[:, j, axis] = skeleton.offsets[j, axis] + values[:, c]
         else:
-            tr[:, j, axis] = vt[c]
+            tr[:, j, axis] = values[:, c]
     # Everything above holds the Motion invariants by construction (finite, unit
     # quaternions, offsets where there is no channel), so skip the copy and re-check.
-    return Motion._wrap_built(skeleton, np.ascontiguousarray(rot.transpose(2, 1, 0)), tr,
-                              frame_time)
+    return Motion._wrap_built(skeleton, rot, tr, frame_time)
 
 
 def parse_bvh(text: str, *, nonroot_positions: str = "replace", source: str | None = None,
@@ -501,26 +664,51 @@ def parse_bvh(text: str, *, nonroot_positions: str = "replace", source: str | No
     mocapcli.errors.BvhError: clip.bvh:20: expected 9 values in frame 1, found 8
     """
     _check_mode(nonroot_positions)
+    skeleton, values, frame_time = _parse_channels(text.encode("utf-8", "surrogatepass"),
+                                                   source)
+    return _motion(skeleton, values, frame_time, nonroot_positions)
+
+
+def _parse_channels(data: bytes, source: str | None,
+                    ) -> tuple[Skeleton, NDArray[np.float64], float]:
+    """The skeleton, (T, C) channel values and frame time of a BVH file's bytes.
+
+    The header is decoded line by line, the frame data a chunk at a time: UTF-8, or
+    Latin-1 for the whole file if it is not UTF-8 (old exporters write it), as
+    :func:`~mocapcli.io.files.decode_text` would decode the whole text.
+    """
     try:
-        if "\x00" in text:
-            line = text[:text.index("\x00")].count("\n") + 1
-            raise BvhError("binary data, not a BVH text file", line=line)
-        if text.startswith("\ufeff"):
-            text = text[1:]
-        if "\r" in text:
-            text = text.replace("\r\n", "\n").replace("\r", "\n")
-        lines = text.split("\n")
-        joints, motion_line = _parse_hierarchy(lines)
-        skeleton = _skeleton(joints)
-        values, frame_time = _read_frames(lines, motion_line, skeleton)
-        return motion_from_channels(skeleton, values, frame_time,
-                                    nonroot_positions=nonroot_positions)
+        nul = data.find(b"\x00")
+        if nul >= 0:
+            raise BvhError("binary data, not a BVH text file", line=data.count(b"\n", 0, nul) + 1)
+        lines = _Lines(data, "utf-8" if _is_utf8(data) else "latin-1")
+        skeleton = _skeleton(_parse_hierarchy(lines))
+        values, frame_time = _read_frames(lines, skeleton)
+        return skeleton, values, frame_time
     except MocapError as err:
         raise err.located(source) from None
 
 
+def _is_utf8(data: bytes) -> bool:
+    """Whether ``data`` is valid UTF-8, checked a chunk at a time (no decoded copy)."""
+    if data.isascii():
+        return True
+    decoder = codecs.getincrementaldecoder("utf-8")()
+    try:
+        for start in range(0, len(data), _PARSE_CHUNK):
+            decoder.decode(data[start:start + _PARSE_CHUNK])
+        decoder.decode(b"", final=True)
+    except UnicodeDecodeError:
+        return False
+    return True
+
+
 def read_bvh(path: str, *, nonroot_positions: str = "replace") -> Motion:
     """Read a BVH file (``"-"`` reads standard input).
+
+    Peak memory is the file's bytes plus its channel values while they are parsed,
+    then the values plus the Motion while it is built (about 3x the file's size for
+    files with 6 decimals).
 
     Examples
     --------
@@ -551,8 +739,16 @@ def read_bvh(path: str, *, nonroot_positions: str = "replace") -> Motion:
     >>> motion.skeleton.names, motion.n_frames
     (('Hips', 'Hips_End'), 2)
     """
-    return parse_bvh(read_text(path), nonroot_positions=nonroot_positions,
-                     source="<stdin>" if path == "-" else str(path))
+    _check_mode(nonroot_positions)
+    skeleton, values, frame_time = _read_channels(path)
+    return _motion(skeleton, values, frame_time, nonroot_positions)
+
+
+def _read_channels(path: str) -> tuple[Skeleton, NDArray[np.float64], float]:
+    # The file's bytes live only in this frame: they are freed before the Motion is
+    # built from the values.
+    data = read_bytes(path, text=True)
+    return _parse_channels(data, "<stdin>" if path == "-" else str(path))
 
 
 # ---------------------------------------------------------------------------

@@ -11,6 +11,7 @@ from __future__ import annotations
 import os
 import threading
 import time
+import tracemalloc
 
 import pytest
 from click.testing import CliRunner
@@ -147,3 +148,90 @@ def test_a_clip_through_a_fifo_is_read(tmp_path):
     writer.join(DEVICE_SECONDS)
     assert result.exit_code == 0, result.output
     assert '"frames": 2' in result.stdout
+
+
+#: Bytes a small hostile file may make the reader allocate (tracemalloc peak): the
+#: parse itself needs well under a megabyte here.
+SMALL_FILE_PEAK_BYTES = 16 << 20
+
+
+def traced_peak(fn):
+    """``(result or raised exception, peak bytes allocated)`` of calling ``fn()``."""
+    tracemalloc.start()
+    try:
+        try:
+            out = fn()
+        except Exception as err:  # noqa: BLE001 - returned for the test to check
+            out = err
+        return out, tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+
+
+LYING_CHANNEL_LESS = ("HIERARCHY\nROOT a\n{\nOFFSET 0 0 0\nCHANNELS 0\n}\nMOTION\n"
+                      "Frames: 10000000\nFrame Time: 0.1\n\n\n")
+
+
+def test_a_lying_frame_count_allocates_nothing_and_names_its_line():
+    # 78 bytes that said 100,000,000 frames allocated 3.2 GB before: channel-less
+    # frames were taken from the header, not from the file's lines.
+    err, peak = traced_peak(lambda: parse_bvh(LYING_CHANNEL_LESS, source="lie.bvh"))
+    assert isinstance(err, BvhError), err
+    assert str(err) == "lie.bvh:8: 'Frames: 10000000' but the file has 2 frame lines"
+    assert peak < SMALL_FILE_PEAK_BYTES
+
+
+def test_a_lying_frame_count_with_channels_names_its_line(tmp_path):
+    path = tmp_path / "lie.bvh"
+    path.write_text(FRAME_TIME_FILE.replace("{}", "0.1").replace("Frames: 2",
+                                                                   "Frames: 100000000"))
+    result = run_cli("info", str(path))
+    assert result.exit_code == 2
+    assert result.stderr == (f"error: {path}:8: 'Frames: 100000000' but the file has 2 "
+                             "frame lines\n")
+
+
+def test_frames_of_joints_the_data_does_not_pay_for_are_refused():
+    # 4,000 channel-less joints over 100,000 one-value frames: 22 GB as a Motion from
+    # a 300 kB file.
+    joints = "".join(f"JOINT j{k}\n{{\nOFFSET 0 1 0\n}}\n" for k in range(4000))
+    text = ("HIERARCHY\nROOT a\n{\nOFFSET 0 0 0\nCHANNELS 1 Xposition\n" + joints +
+            "}\nMOTION\nFrames: 100000\nFrame Time: 0.1\n" + "0\n" * 100_000)
+    err, peak = traced_peak(lambda: parse_bvh(text, source="wide.bvh"))
+    assert isinstance(err, BvhError), err
+    assert err.line == 4 * 4000 + 8
+    assert "100000 frames of 4001 joints would take 20.9 GiB" in err.message
+    assert peak < SMALL_FILE_PEAK_BYTES
+
+
+@pytest.mark.parametrize("value", ["1e303", "-1e10", "1.7976931348623157e308"])
+def test_values_no_recording_has_are_refused_at_read_naming_the_channel(tmp_path, value):
+    # 1e303 was read, and written back as inf (BVH) or Infinity (JSON), exit 0.
+    path = tmp_path / "huge.bvh"
+    path.write_text(FRAME_TIME_FILE.replace("{}", "0.1").replace("\n1\n", f"\n{value}\n"))
+    for out_name in ("out.bvh", "out.json", "out.csv", "out.npz"):
+        out = tmp_path / out_name
+        result = run_cli("convert", str(path), "-o", str(out))
+        assert result.exit_code == 2, result.output
+        assert result.stderr == (f"error: {path}:11: value {value} in frame 1 (a.Xposition) "
+                                 "is beyond +-1e+09\n")
+        assert not out.exists()
+    assert run_cli("info", str(path)).exit_code == 2
+
+
+def test_offsets_no_skeleton_has_are_refused_at_their_line():
+    text = FRAME_TIME_FILE.replace("{}", "0.1").replace("OFFSET 0 0 0", "OFFSET 0 1e303 0")
+    with pytest.raises(BvhError, match=r"OFFSET 0 1e303 0 is beyond \+-1e\+09") as info:
+        parse_bvh(text)
+    assert info.value.line == 4
+
+
+def test_motion_from_channels_names_the_channel_out_of_range():
+    import numpy as np
+
+    from mocapcli.errors import MotionError
+    from mocapcli.io.bvh import motion_from_channels
+
+    skeleton = parse_bvh(FRAME_TIME_FILE.replace("{}", "0.1")).skeleton
+    with pytest.raises(MotionError, match=r"within \+-1e\+09: a.Xposition is 1e\+303 in frame 2"):
+        motion_from_channels(skeleton, np.array([[0.0], [1.0], [1e303]]), 0.1)
