@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import codecs
 import re
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -46,16 +47,21 @@ from mocapcli.core import quat
 from mocapcli.core.motion import Motion
 from mocapcli.core.skeleton import POSITION_CHANNELS, ROTATION_CHANNELS, Skeleton
 from mocapcli.errors import BvhError, MocapError, MotionError
-from mocapcli.io.files import read_bytes, write_text
+from mocapcli.io.files import read_bytes, write_bytes
 
 __all__ = [
-    "parse_bvh", "format_bvh", "read_bvh", "write_bvh", "channel_values", "channel_labels",
+    "parse_bvh", "format_bvh", "bvh_bytes", "read_bvh", "write_bvh",
+    "channel_values", "channel_labels",
     "euler_channels", "NONROOT_MODES", "DEFAULT_PRECISION", "MIN_FRAME_TIME", "MAX_FRAME_TIME",
+    "MAX_ABS_VALUE",
 ]
 
 NONROOT_MODES = ("replace", "add")
 DEFAULT_PRECISION = 6
 _BLOCK = 1024  # frames per block in the vectorized conversions
+#: Frames per block of the writer's channel values: its temporaries (a dozen arrays of
+#: the block's angles) are held beside the whole output, so they are kept small.
+_WRITE_BLOCK = 256
 #: The frame times a file may state, in seconds: a million frames per second to one
 #: frame an hour. Outside them the number is an error (1e-320, 1e308), and times, rates
 #: and durations computed from it overflow or lose all precision.
@@ -758,15 +764,6 @@ def _read_channels(path: str) -> tuple[Skeleton, NDArray[np.float64], float]:
 _TWO_PI = 2.0 * np.pi
 
 
-def _unwrap(x):
-    """Remove 2 pi jumps along axis 0, keeping frame 0 in [-pi, pi]."""
-    x = x - _TWO_PI * np.round(x[:1] / _TWO_PI)
-    if x.shape[0] > 1:
-        step = np.diff(x, axis=0)
-        x[1:] -= _TWO_PI * np.cumsum(np.round(step / _TWO_PI), axis=0)
-    return x
-
-
 def _blocked(f, x, *args):
     """``f(x, *args)`` evaluated over blocks of frames (axis 0), concatenated."""
     if x.shape[0] <= _BLOCK:
@@ -811,28 +808,82 @@ def euler_channels(q: NDArray[np.float64], order: str) -> NDArray[np.float64]:
      [178.  10.   0.]
      [186.  10.   0.]]
     """
-    if len(order) == 1:
-        axis = "XYZ".index(order)
-        angle = 2.0 * np.arctan2(q[..., 1 + axis], q[..., 0])
-        return _unwrap(angle)[..., None]
-    full = order if len(order) == 3 else order + next(c for c in "XYZ" if c not in order)
-    e1 = _blocked(quat.to_euler, q, full)
-    if full[0] != full[2]:
-        e2 = np.stack([e1[..., 0] + np.pi, np.pi - e1[..., 1], e1[..., 2] + np.pi], axis=-1)
-    else:
-        e2 = np.stack([e1[..., 0] + np.pi, -e1[..., 1], e1[..., 2] + np.pi], axis=-1)
-    if len(order) == 2:
-        use_e2 = np.abs(quat.wrap_angle(e2[..., 2])) < np.abs(quat.wrap_angle(e1[..., 2]))
-        return _unwrap(np.where(use_e2[..., None], e2, e1)[..., :2])
-    if e1.shape[0] > 1:
-        same = np.sum(quat.wrap_angle(e1[1:] - e1[:-1]) ** 2, axis=-1)
-        other = np.sum(quat.wrap_angle(e2[1:] - e1[:-1]) ** 2, axis=-1)
-        flip = other < same - 1e-12
-        if flip.any():
-            parity = np.zeros(e1.shape[:-1], dtype=bool)
-            parity[1:] = (np.cumsum(flip, axis=0) % 2).astype(bool)
-            e1 = np.where(parity[..., None], e2, e1)
-    return _unwrap(e1)[..., :len(order)]
+    return _EulerTrack(order).next(q)
+
+
+class _EulerTrack:
+    """:func:`euler_channels` a block of frames at a time, for a writer that keeps only
+    one block of angles in memory.
+
+    What the whole-clip computation carries over time is carried from block to block:
+    the raw angles of the last frame and the cumulative count of solution flips (for
+    three-axis orders), and for unwrapping the first frame's whole turns, the last
+    frame's angles before unwrapping and the cumulative count of turns. The counts are
+    exact integers in floats, so the angles are the same, bit for bit, for any blocks.
+    """
+
+    def __init__(self, order: str):
+        self.order = order
+        self.full = (order if len(order) != 2
+                     else order + next(c for c in "XYZ" if c not in order))
+        self.last_raw: NDArray[np.float64] | None = None
+        self.flips: NDArray[np.int64] | None = None
+        self.shift: NDArray[np.float64] | None = None
+        self.last_x: NDArray[np.float64] | None = None
+        self.turns: NDArray[np.float64] | None = None
+
+    def next(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Angles (radians) of the next ``(n, ..., 4)`` frames."""
+        order = self.order
+        if len(order) == 1:
+            axis = "XYZ".index(order)
+            angle = 2.0 * np.arctan2(q[..., 1 + axis], q[..., 0])
+            return self._unwrap(angle)[..., None]
+        full = self.full
+        e1 = _blocked(quat.to_euler, q, full)
+        if full[0] != full[2]:
+            e2 = np.stack([e1[..., 0] + np.pi, np.pi - e1[..., 1], e1[..., 2] + np.pi], axis=-1)
+        else:
+            e2 = np.stack([e1[..., 0] + np.pi, -e1[..., 1], e1[..., 2] + np.pi], axis=-1)
+        if len(order) == 2:
+            use_e2 = np.abs(quat.wrap_angle(e2[..., 2])) < np.abs(quat.wrap_angle(e1[..., 2]))
+            return self._unwrap(np.where(use_e2[..., None], e2, e1)[..., :2])
+        first = self.last_raw is None
+        before = e1[:-1] if first else np.concatenate([self.last_raw, e1[:-1]])
+        after1, after2 = (e1[1:], e2[1:]) if first else (e1, e2)
+        if e1.shape[0]:
+            self.last_raw = e1[-1:].copy()
+        if before.shape[0]:
+            same = np.sum(quat.wrap_angle(after1 - before) ** 2, axis=-1)
+            other = np.sum(quat.wrap_angle(after2 - before) ** 2, axis=-1)
+            flip = other < same - 1e-12
+            counts = np.cumsum(flip, axis=0)
+            if self.flips is not None:
+                counts += self.flips
+            self.flips = counts[-1:]
+            if counts.any():
+                parity = np.zeros(e1.shape[:-1], dtype=bool)
+                parity[1 if first else 0:] = (counts % 2).astype(bool)
+                e1 = np.where(parity[..., None], e2, e1)
+        return self._unwrap(e1)[..., :len(order)]
+
+    def _unwrap(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Remove 2 pi jumps along axis 0, frame 0 of the clip in [-pi, pi]."""
+        if x.shape[0] == 0:
+            return x
+        if self.shift is None:
+            self.shift = _TWO_PI * np.round(x[:1] / _TWO_PI)
+        x = x - self.shift
+        first = self.last_x is None
+        step = np.diff(x if first else np.concatenate([self.last_x, x]), axis=0)
+        self.last_x = x[-1:].copy()
+        if step.shape[0]:
+            turns = np.cumsum(np.round(step / _TWO_PI), axis=0)
+            if self.turns is not None:
+                turns += self.turns
+            self.turns = turns[-1:].copy()
+            x[1 if first else 0:] -= _TWO_PI * turns
+        return x
 
 
 def channel_labels(skeleton: Skeleton) -> list[str]:
@@ -890,19 +941,86 @@ def channel_values(motion: Motion, *, nonroot_positions: str = "replace") -> NDA
      [ 1. 90.  0. 90.  0.  0.]]
     """
     _check_mode(nonroot_positions)
-    sk = motion.skeleton
-    out = np.empty((motion.n_frames, sk.n_channels))
-    rot_groups, pos_cols = _layout(sk)
-    for order, (js, cols) in rot_groups.items():
-        out[:, np.asarray(cols)] = np.degrees(euler_channels(motion.rotations[:, js], order))
-    for j, axis, c in pos_cols:
-        v = motion.translations[:, j, axis]
-        out[:, c] = v - sk.offsets[j, axis] if (j > 0 and nonroot_positions == "add") else v
+    out = np.empty((motion.n_frames, motion.skeleton.n_channels))
+    for frames, block in _channel_blocks(motion, nonroot_positions):
+        out[frames] = block
     return out
+
+
+def _channel_blocks(motion: Motion, nonroot_positions: str,
+                    ) -> Iterator[tuple[slice, NDArray[np.float64]]]:
+    """``(frames, (n, C) channel values)`` for consecutive blocks of frames; the same
+    values as :func:`channel_values` for any block size (see :class:`_EulerTrack`)."""
+    sk = motion.skeleton
+    rot_groups, pos_cols = _layout(sk)
+    tracks = {order: _EulerTrack(order) for order in rot_groups}
+    columns = {order: np.asarray(cols) for order, (_, cols) in rot_groups.items()}
+    for start in range(0, motion.n_frames, _WRITE_BLOCK):
+        frames = slice(start, min(start + _WRITE_BLOCK, motion.n_frames))
+        out = np.empty((frames.stop - start, sk.n_channels))
+        for order, (js, _) in rot_groups.items():
+            out[:, columns[order]] = np.degrees(tracks[order].next(motion.rotations[frames, js]))
+        for j, axis, c in pos_cols:
+            v = motion.translations[frames, j, axis]
+            out[:, c] = v - sk.offsets[j, axis] if (j > 0 and nonroot_positions == "add") else v
+        yield frames, out
 
 
 def _exact(x: float) -> str:
     return np.format_float_positional(float(x) + 0.0, trim="-")
+
+
+def _bvh_header(motion: Motion, precision: int = DEFAULT_PRECISION) -> str:
+    """The HIERARCHY section and the MOTION lines up to Frame Time, with the checks of
+    :func:`bvh_bytes` on names, offsets and the frame time."""
+    if not (isinstance(precision, (int, np.integer)) and 0 <= precision <= 17):
+        raise MocapError(f"precision must be an integer from 0 to 17, got {precision!r}")
+    sk = motion.skeleton
+    for j, name in enumerate(sk.names):
+        # The reader joins a name's words with single spaces and takes a final "{" as
+        # the block opening: anything else would not read back as the same name.
+        words = name.split()
+        if not sk.end_sites[j] and (not words or " ".join(words) != name or words[-1] == "{"
+                                    or name == "}"):
+            raise MocapError(f"joint name {name!r} cannot be written to BVH: names need "
+                             "words separated by single spaces")
+    far = ~(np.abs(sk.offsets) <= MAX_ABS_VALUE)
+    if far.any():
+        j = int(np.flatnonzero(far.any(axis=1))[0])
+        raise MocapError(f"cannot write the OFFSET of {sk.names[j]} to BVH: offsets must be "
+                         f"within +-{MAX_ABS_VALUE:g}")
+    if not MIN_FRAME_TIME <= motion.frame_time <= MAX_FRAME_TIME:
+        raise MocapError(f"cannot write a frame time of {motion.frame_time:g} s to BVH: it must "
+                         f"be within {MIN_FRAME_TIME:g} s to {MAX_FRAME_TIME:g} s")
+    out = ["HIERARCHY"]
+    depth_of = np.zeros(sk.n_joints, dtype=int)
+    open_stack: list[int] = []
+    for j in range(sk.n_joints):
+        p = sk.parents[j]
+        while open_stack and open_stack[-1] != p:
+            k = open_stack.pop()
+            out.append("\t" * depth_of[k] + "}")
+        d = 0 if p < 0 else depth_of[p] + 1
+        depth_of[j] = d
+        ind = "\t" * d
+        if sk.end_sites[j]:
+            out.append(f"{ind}End Site")
+        else:
+            out.append(f"{ind}{'ROOT' if p < 0 else 'JOINT'} {sk.names[j]}")
+        out.append(ind + "{")
+        off = sk.offsets[j]
+        out.append(f"{ind}\tOFFSET {_exact(off[0])} {_exact(off[1])} {_exact(off[2])}")
+        if not sk.end_sites[j]:
+            chans = " ".join(sk.channels[j])
+            out.append(f"{ind}\tCHANNELS {len(sk.channels[j])}" + (f" {chans}" if chans else ""))
+        open_stack.append(j)
+    while open_stack:
+        k = open_stack.pop()
+        out.append("\t" * depth_of[k] + "}")
+    out.append("MOTION")
+    out.append(f"Frames: {motion.n_frames}")
+    out.append(f"Frame Time: {_exact(motion.frame_time)}")
+    return "\n".join(out) + "\n"
 
 
 def format_bvh(motion: Motion, *, precision: int = DEFAULT_PRECISION,
@@ -958,48 +1076,106 @@ def format_bvh(motion: Motion, *, precision: int = DEFAULT_PRECISION,
     0.0 90.0 0.0 0.0 0.0 0.0 0.0 0.0 0.0
     1.0 90.0 0.0 90.0 0.0 0.0 30.0 0.0 0.0
     """
-    if not (isinstance(precision, (int, np.integer)) and 0 <= precision <= 17):
-        raise MocapError(f"precision must be an integer from 0 to 17, got {precision!r}")
+    return bvh_bytes(motion, precision=precision,
+                     nonroot_positions=nonroot_positions).decode("utf-8")
+
+
+def bvh_bytes(motion: Motion, *, precision: int = DEFAULT_PRECISION,
+              nonroot_positions: str = "replace") -> bytearray:
+    """The bytes of :func:`format_bvh`'s text (UTF-8), built in place.
+
+    The frame lines are computed and formatted a block of frames at a time and
+    appended, so that beside the motion only the output itself is held at full length
+    (not the channel values, nor a text and then its encoding).
+
+    Values the reader would refuse are refused here, naming the channel and the frame
+    (a MocapError): channel values and offsets beyond :data:`MAX_ABS_VALUE` or not
+    finite, and frame times outside :data:`MIN_FRAME_TIME` .. :data:`MAX_FRAME_TIME`.
+
+    Examples
+    --------
+    >>> from mocapcli.io.bvh import bvh_bytes, format_bvh, parse_bvh
+    >>> text = '''HIERARCHY
+    ... ROOT Hips
+    ... {
+    ...   OFFSET 0 0 0
+    ...   CHANNELS 3 Xposition Yposition Zposition
+    ... }
+    ... MOTION
+    ... Frames: 1
+    ... Frame Time: 0.5
+    ... 0 90 0
+    ... '''
+    >>> motion = parse_bvh(text)
+    >>> bvh_bytes(motion, precision=1)[-13:]
+    bytearray(b'0.0 90.0 0.0\\n')
+    >>> bvh_bytes(motion.replace(translations=motion.translations * 1e300))
+    Traceback (most recent call last):
+      ...
+    mocapcli.errors.MocapError: cannot write Hips.Yposition = 9e+301 in frame 0 to BVH: ...
+    """
+    _check_mode(nonroot_positions)
+    header = _bvh_header(motion, precision)
+    buf = bytearray(header.encode("utf-8"))
+    _append_rows(buf, motion, precision, nonroot_positions)
+    return buf
+
+
+def _unwritable(skeleton: Skeleton, values: NDArray[np.float64], first_frame: int) -> MocapError:
+    bad = ~(np.abs(values) <= MAX_ABS_VALUE)
+    frame, column = divmod(int(np.argmax(bad)), values.shape[1])
+    return MocapError(f"cannot write {channel_labels(skeleton)[column]} = "
+                      f"{values[frame, column]:g} in frame {first_frame + frame} to BVH: "
+                      f"values must be finite and within +-{MAX_ABS_VALUE:g}")
+
+
+def _fits_fixed_digits(motion: Motion, nonroot_positions: str, scale: float) -> bool:
+    """Whether every channel value has ``|x| * scale < 2**52``, the condition of
+    :func:`format_rows`'s fast path, without holding the values at full length."""
     sk = motion.skeleton
-    for j, name in enumerate(sk.names):
-        # The reader joins a name's words with single spaces and takes a final "{" as
-        # the block opening: anything else would not read back as the same name.
-        words = name.split()
-        if not sk.end_sites[j] and (not words or " ".join(words) != name or words[-1] == "{"
-                                    or name == "}"):
-            raise MocapError(f"joint name {name!r} cannot be written to BVH: names need "
-                             "words separated by single spaces")
-    out = ["HIERARCHY"]
-    depth_of = np.zeros(sk.n_joints, dtype=int)
-    open_stack: list[int] = []
-    for j in range(sk.n_joints):
-        p = sk.parents[j]
-        while open_stack and open_stack[-1] != p:
-            k = open_stack.pop()
-            out.append("\t" * depth_of[k] + "}")
-        d = 0 if p < 0 else depth_of[p] + 1
-        depth_of[j] = d
-        ind = "\t" * d
-        if sk.end_sites[j]:
-            out.append(f"{ind}End Site")
+    rot_groups, pos_cols = _layout(sk)
+    largest = 0.0
+    for j, axis, _ in pos_cols:
+        v = motion.translations[:, j, axis]
+        if j > 0 and nonroot_positions == "add":
+            v = v - sk.offsets[j, axis]
+        largest = max(largest, float(np.abs(v).max()))
+    if largest * scale >= 2.0 ** 52:
+        return False
+    if not rot_groups:
+        return True
+    # Unwrapped angles start within 180 degrees and move at most 180 per frame.
+    bound = 180.0 * (motion.n_frames + 1) * (1.0 + 1e-6)
+    if bound * scale < 2.0 ** 52:
+        return True
+    for _, values in _channel_blocks(motion, nonroot_positions):
+        largest = max(largest, float(np.abs(values).max()))
+    return not largest * scale >= 2.0 ** 52
+
+
+def _append_rows(buf: bytearray, motion: Motion, precision: int, nonroot_positions: str) -> None:
+    """Append the frame lines of :func:`format_rows` on the channel values to ``buf``."""
+    T, C = motion.n_frames, motion.skeleton.n_channels
+    if T == 0:
+        return
+    if C == 0:
+        buf += b"\n" * T
+        return
+    scale = 10.0 ** precision
+    fast = _fits_fixed_digits(motion, nonroot_positions, scale)
+    rows_per_block = max(1, _FORMAT_BLOCK // C)
+    row = " ".join([f"%.{precision}f"] * C) + "\n"
+    for frames, values in _channel_blocks(motion, nonroot_positions):
+        if not (np.abs(values) <= MAX_ABS_VALUE).all():
+            raise _unwritable(motion.skeleton, values, frames.start)
+        if fast:
+            for a in range(0, values.shape[0], rows_per_block):
+                digits = _fixed_digits(values[a:a + rows_per_block].ravel(), precision, scale, C)
+                buf.extend(digits[digits != 0])  # `+=` would be numpy addition
         else:
-            out.append(f"{ind}{'ROOT' if p < 0 else 'JOINT'} {sk.names[j]}")
-        out.append(ind + "{")
-        off = sk.offsets[j]
-        out.append(f"{ind}\tOFFSET {_exact(off[0])} {_exact(off[1])} {_exact(off[2])}")
-        if not sk.end_sites[j]:
-            chans = " ".join(sk.channels[j])
-            out.append(f"{ind}\tCHANNELS {len(sk.channels[j])}" + (f" {chans}" if chans else ""))
-        open_stack.append(j)
-    while open_stack:
-        k = open_stack.pop()
-        out.append("\t" * depth_of[k] + "}")
-    out.append("MOTION")
-    out.append(f"Frames: {motion.n_frames}")
-    out.append(f"Frame Time: {_exact(motion.frame_time)}")
-    header = "\n".join(out) + "\n"
-    values = channel_values(motion, nonroot_positions=nonroot_positions)
-    return header + format_rows(values, precision)
+            v = np.round(values, precision)
+            v[v == 0] = 0.0
+            buf += ((row * v.shape[0]) % tuple(v.ravel().tolist())).encode("ascii")
 
 
 def format_rows(values: NDArray[np.float64], precision: int) -> str:
@@ -1115,5 +1291,5 @@ def write_bvh(motion: Motion, path: str, *, precision: int = DEFAULT_PRECISION,
     >>> bool(np.array_equal(again.translations, motion.translations))
     True
     """
-    write_text(path, format_bvh(motion, precision=precision, nonroot_positions=nonroot_positions))
+    write_bytes(path, bvh_bytes(motion, precision=precision, nonroot_positions=nonroot_positions))
 

@@ -20,7 +20,7 @@ from mocapcli.core.kinematics import world_positions
 from mocapcli.core.motion import Motion
 from mocapcli.errors import MocapError
 from mocapcli.io import bvh
-from mocapcli.io.files import write_bytes, write_text
+from mocapcli.io.files import write_bytes
 
 __all__ = ["FORMATS", "format_from_path", "write_motion", "motion_bytes", "to_jsonable"]
 
@@ -95,11 +95,31 @@ def motion_bytes(motion: Motion, fmt: str, *, precision: int = bvh.DEFAULT_PRECI
 
     ``positions=True`` stores world joint positions (file units) instead of channels.
     """
+    return bytes(_motion_data(motion, fmt, precision=precision, positions=positions,
+                              nonroot_positions=nonroot_positions))
+
+
+def _in_range(table: np.ndarray, labels: list[str]) -> None:
+    """Refuse a table of values with one beyond the BVH reader's limit
+    (:data:`~mocapcli.io.bvh.MAX_ABS_VALUE`) or not finite, naming its column and frame:
+    in every format, values no recording can have are refused as the reader refuses
+    them (JSON and CSV have no infinity, and ``1e302`` rounded to 6 decimals is one)."""
+    flat = table.reshape(len(table), int(np.prod(table.shape[1:])))
+    bad = ~(np.abs(flat) <= bvh.MAX_ABS_VALUE)
+    if bad.any():
+        frame, column = divmod(int(np.argmax(bad)), flat.shape[1])
+        label = labels[column] if column < len(labels) else str(column)
+        raise MocapError(f"cannot write {label} = {flat[frame, column]:g} in frame "
+                         f"{frame}: values must be finite and within +-{bvh.MAX_ABS_VALUE:g}")
+
+
+def _motion_data(motion: Motion, fmt: str, *, precision: int, positions: bool,
+                 nonroot_positions: str) -> bytes | bytearray:
+    """:func:`motion_bytes`, as a bytearray for BVH (built in place, not copied)."""
     if fmt == "bvh":
         if positions:
             raise MocapError("--positions needs a csv, json or npz output, not bvh")
-        return bvh.format_bvh(motion, precision=precision,
-                              nonroot_positions=nonroot_positions).encode("utf-8")
+        return bvh.bvh_bytes(motion, precision=precision, nonroot_positions=nonroot_positions)
     sk = motion.skeleton
     times = motion.times
     if positions:
@@ -111,6 +131,11 @@ def motion_bytes(motion: Motion, fmt: str, *, precision: int = bvh.DEFAULT_PRECI
         table = bvh.channel_values(motion, nonroot_positions=nonroot_positions)
         labels = bvh.channel_labels(sk)
         kind = "BVH channels (degrees, file units)"
+    far = ~(np.abs(sk.offsets) <= bvh.MAX_ABS_VALUE)
+    if far.any():
+        raise MocapError(f"cannot write the offset of {sk.names[int(np.argmax(far.any(axis=1)))]}: "
+                         f"offsets must be finite and within +-{bvh.MAX_ABS_VALUE:g}")
+    _in_range(table, labels)
     if fmt == "csv":
         header = ",".join(["frame", "time"] + labels) + "\n"
         rows = _fmt(np.hstack([times[:, None], table]), precision).replace(" ", ",") \
@@ -158,9 +183,9 @@ def write_motion(motion: Motion, path: str, *, fmt: str | None = None,
                  nonroot_positions: str = "replace") -> None:
     """Write ``motion`` to ``path`` atomically in the given or inferred format."""
     fmt = format_from_path(path, fmt)
-    data = motion_bytes(motion, fmt, precision=precision, positions=positions,
-                        nonroot_positions=nonroot_positions)
-    if fmt in ("bvh", "csv", "json"):
-        write_text(path, data.decode("utf-8"))
-    else:
-        write_bytes(path, data)
+    try:
+        data = _motion_data(motion, fmt, precision=precision, positions=positions,
+                            nonroot_positions=nonroot_positions)
+    except MocapError as err:
+        raise err.located(path) from None
+    write_bytes(path, data)

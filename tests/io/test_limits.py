@@ -15,6 +15,7 @@ import tracemalloc
 
 import pytest
 from click.testing import CliRunner
+from conftest import SAMPLES
 
 from mocapcli.cli import main
 from mocapcli.errors import BvhError
@@ -235,3 +236,124 @@ def test_motion_from_channels_names_the_channel_out_of_range():
     skeleton = parse_bvh(FRAME_TIME_FILE.replace("{}", "0.1")).skeleton
     with pytest.raises(MotionError, match=r"within \+-1e\+09: a.Xposition is 1e\+303 in frame 2"):
         motion_from_channels(skeleton, np.array([[0.0], [1.0], [1e303]]), 0.1)
+
+
+@pytest.mark.parametrize("suffix", ["bvh", "csv", "json", "npz"])
+def test_convert_refuses_to_write_values_no_reader_takes(tmp_path, suffix):
+    # --scale 1e300 wrote inf to BVH and CSV and Infinity to JSON, exit 0.
+    out = tmp_path / f"huge.{suffix}"
+    result = run_cli("convert", str(SAMPLES / "walk.bvh"), "-o", str(out), "--scale", "1e300")
+    assert result.exit_code == 2, result.output
+    assert result.stderr.startswith(f"error: {out}: cannot write the "), result.stderr
+    assert "within +-1e+09" in result.stderr and result.stderr.count("\n") == 1
+    assert not out.exists()
+
+
+def test_the_writer_names_the_channel_and_frame_it_cannot_write():
+    import numpy as np
+
+    from mocapcli.errors import MocapError
+    from mocapcli.io.bvh import bvh_bytes
+
+    motion = parse_bvh(FRAME_TIME_FILE.replace("{}", "0.1"))
+    tr = motion.translations.copy()
+    tr[1, 0, 0] = 1e303
+    with pytest.raises(MocapError, match=r"cannot write a.Xposition = 1e\+303 in frame 1"):
+        bvh_bytes(motion.replace(translations=tr))
+    with pytest.raises(MocapError, match="cannot write a frame time of 1e-07 s"):
+        bvh_bytes(motion.replace(frame_time=1e-7))
+    assert np.isfinite(tr).all()
+
+
+# ------------------------------------------------------------------ memory
+
+#: Peak memory of `info` and `convert` (bytes allocated, tracemalloc) over the input
+#: file's size. The issue's bound; before it was 7.5 (info) and 9.7 (convert).
+PEAK_OVER_FILE = 4.0
+#: Frames of the tiled clip: about 8 MB, large enough that the fixed costs (imports,
+#: the CLI) are small beside it, small enough to run in a few seconds.
+TILED_FRAMES = 12_000
+
+
+def tiled_clip(folder, n_frames: int = TILED_FRAMES):
+    """data-samples/walk.bvh (6 decimals, 26 joints) with its frames repeated."""
+    lines = (SAMPLES / "walk.bvh").read_text().split("\n")
+    at = next(i for i, line in enumerate(lines) if line.lower().startswith("frame time"))
+    frames = [line for line in lines[at + 1:] if line.strip()]
+    body = [frames[k % len(frames)] for k in range(n_frames)]
+    path = folder / "tiled.bvh"
+    path.write_text("\n".join(lines[:at - 1] + [f"Frames: {n_frames}", lines[at]] + body) + "\n")
+    return path
+
+
+@pytest.mark.parametrize("command", ["info", "convert"])
+def test_peak_memory_is_at_most_four_times_the_file(tmp_path, command):
+    path = tiled_clip(tmp_path)
+    args = ["info", str(path)] if command == "info" else \
+        ["convert", str(path), "-o", str(tmp_path / "out.bvh")]
+    # The same command on a tiny clip first, so that the modules it imports (several
+    # MB of code objects, once per process) are not counted against the file.
+    small = tmp_path / "small.bvh"
+    small.write_text(FRAME_TIME_FILE.replace("{}", "0.1"))
+    warm = [small if a == str(path) else a for a in args]
+    assert run_cli(*map(str, warm)).exit_code == 0
+    result, peak = traced_peak(lambda: run_cli(*args))
+    assert result.exit_code == 0, result.output
+    assert peak <= PEAK_OVER_FILE * path.stat().st_size, peak / path.stat().st_size
+
+
+def _reference_euler(q, order):
+    """The whole-clip computation of euler_channels before it was blocked (issue 14)."""
+    import numpy as np
+
+    from mocapcli.core import quat
+
+    two_pi = 2.0 * np.pi
+
+    def unwrap(x):
+        x = x - two_pi * np.round(x[:1] / two_pi)
+        if x.shape[0] > 1:
+            x[1:] -= two_pi * np.cumsum(np.round(np.diff(x, axis=0) / two_pi), axis=0)
+        return x
+
+    if len(order) == 1:
+        axis = "XYZ".index(order)
+        return unwrap(2.0 * np.arctan2(q[..., 1 + axis], q[..., 0]))[..., None]
+    full = order if len(order) == 3 else order + next(c for c in "XYZ" if c not in order)
+    e1 = quat.to_euler(q, full)
+    e2 = np.stack([e1[..., 0] + np.pi, np.pi - e1[..., 1], e1[..., 2] + np.pi], axis=-1)
+    if len(order) == 2:
+        use_e2 = np.abs(quat.wrap_angle(e2[..., 2])) < np.abs(quat.wrap_angle(e1[..., 2]))
+        return unwrap(np.where(use_e2[..., None], e2, e1)[..., :2])
+    same = np.sum(quat.wrap_angle(e1[1:] - e1[:-1]) ** 2, axis=-1)
+    other = np.sum(quat.wrap_angle(e2[1:] - e1[:-1]) ** 2, axis=-1)
+    parity = np.zeros(e1.shape[:-1], dtype=bool)
+    parity[1:] = (np.cumsum(other < same - 1e-12, axis=0) % 2).astype(bool)
+    return unwrap(np.where(parity[..., None], e2, e1))[..., :len(order)]
+
+
+def test_blocked_channel_values_equal_the_whole_clip_computation_bit_for_bit():
+    import numpy as np
+
+    from mocapcli.core import quat
+    from mocapcli.io.bvh import channel_values, motion_from_channels
+
+    text = ("HIERARCHY\nROOT r\n{\nOFFSET 0 0 0\nCHANNELS 3 Zrotation Xrotation Yrotation\n"
+            "JOINT a\n{\nOFFSET 0 1 0\nCHANNELS 2 Xrotation Yrotation\n"
+            "JOINT b\n{\nOFFSET 0 1 0\nCHANNELS 1 Zrotation\n}\n}\n}\n"
+            "MOTION\nFrames: 1\nFrame Time: 0.1\n0 0 0 0 0 0\n")
+    skeleton = parse_bvh(text).skeleton
+    rng = np.random.default_rng(14)
+    # 3,500 frames (four blocks) of spinning, gimbal-crossing angles with jumps.
+    steps = rng.normal(0.0, 20.0, (3500, 6))
+    steps[rng.random(3500) < 0.01] += 170.0
+    values = np.cumsum(steps, axis=0)
+    motion = motion_from_channels(skeleton, values, 0.1)
+    got = channel_values(motion)
+    want = np.concatenate([
+        np.degrees(_reference_euler(motion.rotations[:, [0]], "ZXY"))[:, 0],
+        np.degrees(_reference_euler(motion.rotations[:, [1]], "XY"))[:, 0],
+        np.degrees(_reference_euler(motion.rotations[:, [2]], "Z"))[:, 0]], axis=1)
+    assert np.array_equal(got, want)
+    assert np.abs(got[:, 0]).max() > 720.0   # the unwrapping carried over blocks
+    assert quat.to_euler(motion.rotations[:1, 0], "ZXY").shape == (1, 3)
