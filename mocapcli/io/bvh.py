@@ -15,15 +15,26 @@ OFFSET instead (the PyMO / fairmotion reading). The same mode must be used to wr
 
 Each joint's Euler channels are converted with that joint's own intrinsic order
 (``Zrotation Xrotation Yrotation`` is intrinsic ZXY), then quaternion signs are made
-continuous over time. Frame data is parsed in one vectorized call; per-line work only
-happens on the error path, to name the bad line.
+continuous over time. The file is read as bytes and never split into one string per
+line: the header is decoded line by line, the frame lines are counted in the bytes and
+checked against ``Frames:`` before anything is allocated, then parsed a chunk of lines
+at a time (vectorized, ``np.loadtxt``) into an array of the counted size, and the
+Motion is built a block of frames at a time. Per-line work only happens on the error
+path, to name the bad line. Peak memory is about 3x the file's size (6 decimals).
+
+*Limits.* What no recording can have is refused at its line: values and OFFSETs
+beyond :data:`MAX_ABS_VALUE` or not finite, frame times outside :data:`MIN_FRAME_TIME`
+.. :data:`MAX_FRAME_TIME`, and a header whose frames of joints would take far more
+memory than the file could describe (:data:`MOTION_BYTES_PER_FILE_BYTE`).
 
 Writing
 -------
 The file is written back in its own layout: the same joints, channel lists and
 orders, End Site offsets and frame time. Euler angles are chosen frame by frame as the
 equivalent solution nearest the previous frame, so curves have no 360 degree jumps or
-gimbal flips (vectorized; see :func:`euler_channels`). Numbers are written with a fixed
+gimbal flips (vectorized; see :func:`euler_channels`), a block of frames at a time
+straight into the output bytes, with the same limits as the reader (a motion whose
+file could not be read back is refused). Numbers are written with a fixed
 number of decimals (``precision``, default 6), negative zero is written as zero, and
 offsets and the frame time use their shortest exact decimal form, so output is
 byte-for-byte deterministic.
@@ -147,12 +158,13 @@ def _parse_hierarchy(lines: _Lines) -> list[_Joint]:
     joints: list[_Joint] = []
     stack: list[int] = []       # indices of open joints
     pending: int | None = None  # joint declared, waiting for '{'
-    rest = first[1:]
+    toks, at = first, 1
     lineno = lines.number
     while True:
-        # `rest` holds tokens still to consume on the current line.
-        while rest:
-            tok = rest[0]
+        # toks[at:] are the tokens still to consume on the current line (an index:
+        # a slice per token made a line of many tokens quadratic).
+        while at < len(toks):
+            tok = toks[at]
             key = tok.upper()
             if key in ("ROOT", "JOINT"):
                 if pending is not None:
@@ -162,11 +174,10 @@ def _parse_hierarchy(lines: _Lines) -> list[_Joint]:
                                    line=lineno)
                 if key == "JOINT" and not stack:
                     raise BvhError("JOINT outside of a ROOT block", line=lineno)
-                words = rest[1:]
-                if words and words[-1] == "{":
-                    words, tail = words[:-1], ["{"]
-                else:
-                    tail = []
+                words = toks[at + 1:]
+                opens = bool(words) and words[-1] == "{"
+                if opens:
+                    words = words[:-1]
                 name = " ".join(words)
                 if not name:
                     raise BvhError(f"{key} without a name", line=lineno)
@@ -175,9 +186,9 @@ def _parse_hierarchy(lines: _Lines) -> list[_Joint]:
                     raise BvhError("an End Site cannot contain joints", line=lineno)
                 joints.append(_Joint(name, parent, lineno, end_site=False))
                 pending = len(joints) - 1
-                rest = tail
+                at = len(toks) - 1 if opens else len(toks)
             elif key == "END":
-                if len(rest) < 2 or rest[1].upper() != "SITE":
+                if len(toks) - at < 2 or toks[at + 1].upper() != "SITE":
                     raise BvhError("expected 'End Site'", line=lineno)
                 if not stack:
                     raise BvhError("End Site outside of a joint", line=lineno)
@@ -188,14 +199,14 @@ def _parse_hierarchy(lines: _Lines) -> list[_Joint]:
                     raise BvhError("an End Site cannot contain another", line=lineno)
                 joints.append(_Joint("", parent, lineno, end_site=True))
                 pending = len(joints) - 1
-                rest = ["{"] if rest[-1] == "{" and len(rest) > 2 else []
+                at = len(toks) - 1 if toks[-1] == "{" and len(toks) - at > 2 else len(toks)
             elif tok == "{":
                 if pending is None:
                     raise BvhError("unexpected '{'", line=lineno)
                 joints[pending].opened = True
                 stack.append(pending)
                 pending = None
-                rest = rest[1:]
+                at += 1
             elif tok == "}":
                 if pending is not None:
                     raise BvhError(f"expected '{{' after {joints[pending].name or 'End Site'!r}",
@@ -205,7 +216,7 @@ def _parse_hierarchy(lines: _Lines) -> list[_Joint]:
                 j = joints[stack.pop()]
                 if j.offset is None:
                     raise BvhError(f"{j.name or 'End Site'} has no OFFSET", line=lineno)
-                rest = rest[1:]
+                at += 1
             elif key == "OFFSET":
                 if pending is not None:
                     raise BvhError(f"expected '{{' after {joints[pending].name or 'End Site'!r}",
@@ -215,14 +226,14 @@ def _parse_hierarchy(lines: _Lines) -> list[_Joint]:
                 j = joints[stack[-1]]
                 if j.offset is not None:
                     raise BvhError(f"second OFFSET for {j.name or 'End Site'}", line=lineno)
-                vals = rest[1:4]
+                vals = toks[at + 1:at + 4]
                 if len(vals) < 3:
                     raise BvhError(f"OFFSET needs 3 numbers, found {len(vals)}", line=lineno)
                 j.offset = tuple(_number(v, "OFFSET", lineno) for v in vals)  # type: ignore[assignment]
                 if any(_out_of_range(v) for v in j.offset):
                     raise BvhError(f"OFFSET {' '.join(vals)} is beyond +-{MAX_ABS_VALUE:g}",
                                    line=lineno)
-                rest = rest[4:]
+                at += 4
             elif key == "CHANNELS":
                 if pending is not None:
                     raise BvhError(f"expected '{{' after {joints[pending].name or 'End Site'!r}",
@@ -234,15 +245,16 @@ def _parse_hierarchy(lines: _Lines) -> list[_Joint]:
                     raise BvhError("an End Site cannot have CHANNELS", line=lineno)
                 if j.channels:
                     raise BvhError(f"second CHANNELS line for {j.name}", line=lineno)
-                if len(rest) < 2:
+                if len(toks) - at < 2:
                     raise BvhError("CHANNELS needs a count", line=lineno)
                 try:
-                    count = int(rest[1])
+                    count = int(toks[at + 1])
                 except ValueError:
-                    raise BvhError(f"bad channel count {rest[1]!r}", line=lineno) from None
-                names = rest[2:2 + count]
+                    raise BvhError(f"bad channel count {toks[at + 1]!r}", line=lineno) from None
+                names = toks[at + 2:at + 2 + count]
                 if count < 0 or count > 6 or len(names) != count:
-                    raise BvhError(f"CHANNELS says {count} but lists {len(rest) - 2}", line=lineno)
+                    raise BvhError(f"CHANNELS says {count} but lists {len(toks) - at - 2}",
+                                   line=lineno)
                 seen = set()
                 for c in names:
                     low = c.lower()
@@ -252,7 +264,7 @@ def _parse_hierarchy(lines: _Lines) -> list[_Joint]:
                         raise BvhError(f"channel {c!r} repeated for {j.name}", line=lineno)
                     seen.add(low)
                 j.channels = tuple(names)
-                rest = rest[2 + count:]
+                at += 2 + count
             elif key == "MOTION":
                 raise BvhError("MOTION must be on a line of its own", line=lineno)
             else:
@@ -268,7 +280,7 @@ def _parse_hierarchy(lines: _Lines) -> list[_Joint]:
         lineno = lines.number
         if text.upper() == "MOTION":
             break
-        rest = text.split()
+        toks, at = text.split(), 0
     if pending is not None:
         raise BvhError(f"expected '{{' after {joints[pending].name!r}", line=joints[pending].line)
     if stack:
