@@ -5,7 +5,8 @@ source folder under $MOCAPCLI_REAL_DATA, each cut to its header and first frames
 header's frame count made to agree) so that a case runs in milliseconds. Each case
 stacks one to three mutations (mostly one) drawn with a fixed seed from the classes in
 ``MUTATIONS``: truncations, token edits, huge and non-finite numbers, lying headers,
-frame times, channel counts, line edits, and encodings and byte noise.
+channel-less layouts, frame times, channel counts, line edits, and encodings and
+byte noise.
 
 Every case runs `info`, then `convert` to one of the four formats, in this process
 through click's CliRunner. Each result must be exit 0 or 2, never a traceback; an
@@ -14,10 +15,11 @@ with exit 0 reads back (BVH through the reader, JSON without NaN or Infinity); n
 case takes more than CASE_SECONDS, and all of them run within MEMORY_BOUND of
 address space beyond what the process had (RLIMIT_AS).
 
-On the code before issue 14 (main at 6648a76) 21 of the 2,000 cases failed, in the
-classes ``huge_number`` and ``frame_time``: values such as 1e303 or 1e308 in a frame
-or an OFFSET, and frame times such as 1e-320 or 1e308, overflowed in `info` or
-`convert` (RuntimeWarning, exit 1 under the suite's warnings-are-errors; inf or
+On the code before issue 14 (main at 6648a76) 75 of the 2,000 cases failed, in three
+classes: ``no_channels`` (a channel-less clip whose ``Frames:`` count the file does not
+bear out was allocated: more than the 1 GiB bound), ``huge_number`` (1e303 or 1e308 in
+a frame or an OFFSET) and ``frame_time`` (1e-320 or 1e308), which overflowed in `info`
+or `convert` (RuntimeWarning, exit 1 under the suite's warnings-are-errors; inf or
 Infinity in the output otherwise).
 """
 
@@ -186,6 +188,25 @@ def frame_time(data: bytes, rng: random.Random) -> bytes:
     return _edit_line(text, rng, "frame time", FRAME_TIMES).encode("latin-1", "replace")
 
 
+def no_channels(data: bytes, rng: random.Random) -> bytes:
+    """Every joint made channel-less, its frame lines left empty: the layout whose frame
+    count cannot be checked against values, sometimes with a count the lines do not
+    bear out."""
+    lines = data.decode("latin-1").split("\n")
+    at = next((i for i, line in enumerate(lines)
+               if line.strip().lower().startswith("frame time")), len(lines))
+    out = []
+    for i, line in enumerate(lines):
+        if line.strip().lower().startswith("channels"):
+            line = line[:len(line) - len(line.lstrip())] + "CHANNELS 0"
+        elif i > at:
+            line = ""
+        elif line.strip().lower().startswith("frames") and rng.random() < 0.5:
+            line = "Frames: " + rng.choice(("100000000", "1000000000000", "7", "100"))
+        out.append(line)
+    return "\n".join(out).encode("latin-1", "replace")
+
+
 def channel_count(data: bytes, rng: random.Random) -> bytes:
     text = data.decode("latin-1")
     return _edit_line(text, rng, "channels", CHANNEL_COUNTS).encode("latin-1", "replace")
@@ -238,8 +259,8 @@ def encoding(data: bytes, rng: random.Random) -> bytes:
 
 
 MUTATIONS = {f.__name__: f for f in (truncate, token_edit, number_edit, huge_number,
-                                     lying_frames, frame_time, channel_count, line_edit,
-                                     encoding)}
+                                     lying_frames, no_channels, frame_time, channel_count,
+                                     line_edit, encoding)}
 #: How many mutations a case stacks, and how often: mostly one, so that many cases
 #: stay close enough to valid to reach the writer.
 STACKED = (1, 1, 1, 2, 2, 3)
