@@ -1098,16 +1098,21 @@ def blend(motions: list[Motion], *, weight: float | None = None,
     >>> bool(np.allclose(first.rotations, normal.rotations))
     True
 
-    A transition: the normal walk up to frame 100, then the tired walk, crossfaded over
-    30 frames; after the window the joints below the root move exactly as the tired
-    walk's (the root is moved to carry on from where the normal walk was):
+    A transition: the normal walk up to frame 100, then the tired walk from the frame
+    that best matches the normal walk's frame 100, crossfaded over 30 frames. Before the
+    switch nothing changes; after the window the upper body moves exactly as the tired
+    walk's (the legs keep their plants held through the join, and the root carries on
+    from where the normal walk was):
 
-    >>> joined = blend([normal, tired], transition=True, at=100, frames=30).motion
-    >>> joined.n_frames                           # 100 + 391
-    491
+    >>> transition = blend([normal, tired], transition=True, at=100, frames=30)
+    >>> joined, entry = transition.motion, transition.report()["b_start"]
+    >>> entry, joined.n_frames == 100 + tired.n_frames - entry
+    (116, True)
     >>> bool(np.array_equal(joined.rotations[:100], normal.rotations[:100]))
     True
-    >>> bool(np.allclose(joined.rotations[130:, 1:], tired.rotations[30:, 1:]))
+    >>> upper = [j for j, name in enumerate(joined.skeleton.names)
+    ...          if any(part in name for part in ("Spine", "Neck", "Head", "Arm", "Hand"))]
+    >>> bool(np.allclose(joined.rotations[130:, upper], tired.rotations[entry + 30:, upper]))
     True
     """
     motions = list(motions)
