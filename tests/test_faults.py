@@ -20,7 +20,6 @@ were tracebacks.
 
 from __future__ import annotations
 
-import errno
 import json
 import os
 import shutil
@@ -33,6 +32,7 @@ from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
+from fault_support import FullDisk
 from pipeline_support import tree, write_body, write_spec
 
 import mocapcli
@@ -347,24 +347,8 @@ def test_read_only_run_folder(tmp_path, walk, read_only):
     assert list(read_only.iterdir()) == []
 
 
-class _FullDisk:
-    """A file over a real descriptor whose writes fail as on a full disk (injected)."""
-
-    def __init__(self, fd):
-        self.fd = fd
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        os.close(self.fd)
-
-    def write(self, data):
-        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
-
-
 def test_full_disk(tmp_path, walk, monkeypatch):
-    monkeypatch.setattr(files.os, "fdopen", lambda fd, mode: _FullDisk(fd))
+    monkeypatch.setattr(files.os, "fdopen", lambda fd, mode: FullDisk(fd))
     result = CliRunner().invoke(main, ["convert", str(walk), "-o", str(tmp_path / "o.bvh")])
     assert result.exit_code == 2
     assert result.stderr == f"error: {tmp_path / 'o.bvh'}: cannot write: no space left on device\n"
@@ -373,7 +357,7 @@ def test_full_disk(tmp_path, walk, monkeypatch):
 
 def test_full_disk_during_a_run(tmp_path, walk, monkeypatch):
     write_spec(tmp_path, SPEC)
-    monkeypatch.setattr(files.os, "fdopen", lambda fd, mode: _FullDisk(fd))
+    monkeypatch.setattr(files.os, "fdopen", lambda fd, mode: FullDisk(fd))
     monkeypatch.chdir(tmp_path)
     result = CliRunner().invoke(main, ["run", "spec.yaml", "-C", "out"])
     assert result.exit_code == 2

@@ -9,6 +9,8 @@ import stat
 import sys
 import tempfile
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import BinaryIO
 
@@ -29,6 +31,19 @@ MAX_STREAM_BYTES = 1 << 30
 _READ_CHUNK = 1 << 20
 
 
+@contextmanager
+def _reading(path: str | os.PathLike) -> Iterator[None]:
+    """Turn the errors of opening ``path`` for reading into MocapErrors naming it."""
+    try:
+        yield
+    except FileNotFoundError:
+        raise MocapError("no such file", path=str(path)) from None
+    except IsADirectoryError:
+        raise MocapError("is a directory, not a file", path=str(path)) from None
+    except PermissionError:
+        raise MocapError("permission denied", path=str(path)) from None
+
+
 def read_bytes(path: str | os.PathLike, *, text: bool = False) -> bytes:
     """Bytes of a file, or of standard input for ``"-"``; missing files raise MocapError.
 
@@ -38,19 +53,13 @@ def read_bytes(path: str | os.PathLike, *, text: bool = False) -> bytes:
     caller reports it, with the chunk to locate it).
     """
     name = "<stdin>" if str(path) == STDIO else str(path)
-    try:
+    with _reading(path):
         if str(path) == STDIO:
             return _read_stream(sys.stdin.buffer, name, text)
         with open(path, "rb") as fh:
             if stat.S_ISREG(os.fstat(fh.fileno()).st_mode):
                 return fh.read()
             return _read_stream(fh, name, text)
-    except FileNotFoundError:
-        raise MocapError("no such file", path=str(path)) from None
-    except IsADirectoryError:
-        raise MocapError("is a directory, not a file", path=str(path)) from None
-    except PermissionError:
-        raise MocapError("permission denied", path=str(path)) from None
 
 
 def _read_stream(fh: BinaryIO, name: str, text: bool) -> bytes:
@@ -75,18 +84,12 @@ def read_limited(path: str | os.PathLike, limit: int, *, source: str | None = No
     ``source`` (default: the path) when it holds more than ``limit`` bytes; only
     ``limit + 1`` bytes are ever read."""
     name = source or str(path)
-    try:
+    with _reading(path):
         if str(path) == STDIO:
             data = sys.stdin.buffer.read(limit + 1)
         else:
             with open(path, "rb") as fh:
                 data = fh.read(limit + 1)
-    except FileNotFoundError:
-        raise MocapError("no such file", path=str(path)) from None
-    except IsADirectoryError:
-        raise MocapError("is a directory, not a file", path=str(path)) from None
-    except PermissionError:
-        raise MocapError("permission denied", path=str(path)) from None
     if len(data) > limit:
         raise MocapError(f"larger than {limit // 1024} KiB; {what} this big is refused",
                          path=name)

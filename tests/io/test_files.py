@@ -11,6 +11,7 @@ import sys
 import time
 
 import pytest
+from fault_support import FullDisk
 
 from mocapcli.errors import MocapError
 from mocapcli.io import files
@@ -63,27 +64,11 @@ def test_failed_write_leaves_existing_file_untouched(tmp_path, monkeypatch):
     assert [p.name for p in tmp_path.iterdir()] == ["out.bvh"]
 
 
-class _FullDisk:
-    """A file object over a real descriptor whose writes fail as on a full disk."""
-
-    def __init__(self, fd):
-        self.fd = fd
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        os.close(self.fd)
-
-    def write(self, data):
-        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
-
-
 def test_full_disk_names_the_output_and_leaves_nothing(tmp_path, monkeypatch):
     # Injected ENOSPC: the write of the temporary file fails as on a full disk.
     target = tmp_path / "out.bvh"
     target.write_text("original")
-    monkeypatch.setattr(files.os, "fdopen", lambda fd, mode: _FullDisk(fd))
+    monkeypatch.setattr(files.os, "fdopen", lambda fd, mode: FullDisk(fd))
     with pytest.raises(MocapError) as info:
         files.write_bytes(target, b"new contents")
     assert str(info.value) == f"{target}: cannot write: no space left on device"
