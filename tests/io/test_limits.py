@@ -240,11 +240,15 @@ def test_motion_from_channels_names_the_channel_out_of_range():
 
 @pytest.mark.parametrize("suffix", ["bvh", "csv", "json", "npz"])
 def test_convert_refuses_to_write_values_no_reader_takes(tmp_path, suffix):
-    # --scale 1e300 wrote inf to BVH and CSV and Infinity to JSON, exit 0.
+    # --scale 1e300 wrote inf to BVH and CSV and Infinity to JSON, exit 0. The option is
+    # now bounded (at most 1e6, refused naming it), so scale a clip whose values are
+    # already large: 5000 x 1e6 is past what any reader takes.
+    src = tmp_path / "far.bvh"
+    src.write_text(FRAME_TIME_FILE.replace("{}", "0.1").replace("0\n1\n", "0\n5000\n"))
     out = tmp_path / f"huge.{suffix}"
-    result = run_cli("convert", str(SAMPLES / "walk.bvh"), "-o", str(out), "--scale", "1e300")
+    result = run_cli("convert", str(src), "-o", str(out), "--scale", "1e6")
     assert result.exit_code == 2, result.output
-    assert result.stderr.startswith(f"error: {out}: cannot write the "), result.stderr
+    assert result.stderr.startswith(f"error: {out}: cannot write "), result.stderr
     assert "within +-1e+09" in result.stderr and result.stderr.count("\n") == 1
     assert not out.exists()
 
