@@ -662,23 +662,17 @@ def _segment_classes(skeleton: Skeleton, limbs: LimbChains) -> list[str | None]:
     if not limbs.feet and not limbs.hands and limbs.head < 0:
         return cls
     # Legs: the bone into the foot is the shank, the one above it the thigh; bones below
-    # the ankle belong to the foot.
-    for foot in limbs.feet:
-        for d in skeleton.descendants(foot)[1:]:
-            cls[d] = "foot"
-        up = skeleton.chain(foot)
-        if len(up) >= 2:
-            cls[up[-1]] = "shank"
-        if len(up) >= 3:
-            cls[up[-2]] = "thigh"
-    for hand in limbs.hands:
-        for d in skeleton.descendants(hand)[1:]:
-            cls[d] = "hand"
-        up = skeleton.chain(hand)
-        if len(up) >= 2:
-            cls[up[-1]] = "forearm"
-        if len(up) >= 3:
-            cls[up[-2]] = "upper_arm"
+    # the ankle belong to the foot. Arms alike: forearm, upper arm, hand.
+    for limb_ends, (below, lower, upper) in ((limbs.feet, ("foot", "shank", "thigh")),
+                                             (limbs.hands, ("hand", "forearm", "upper_arm"))):
+        for end in limb_ends:
+            for d in skeleton.descendants(end)[1:]:
+                cls[d] = below
+            up = skeleton.chain(end)
+            if len(up) >= 2:
+                cls[up[-1]] = lower
+            if len(up) >= 3:
+                cls[up[-2]] = upper
     if limbs.head >= 0:
         for d in skeleton.descendants(limbs.head)[1:]:
             cls[d] = "head"
