@@ -39,7 +39,7 @@ from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import AbstractContextManager, contextmanager, nullcontext
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -195,18 +195,40 @@ def run(p: Plan, *, progress: ProgressFactory | None = None) -> RunResult:
         if not inp.path:
             raise SpecError(f"input {inp.name!r} is a placeholder for --each: run it as a "
                             "batch", path=spec.source, line=inp.line)
-    stage = _make_stage(p.out_dir, spec)
-    try:
+    with _staged(p) as stage:
         files, manifest = _execute(p, stage, progress)
         _commit(stage, p.out_dir, files)
+    return RunResult(p.out_dir, tuple(files), manifest)
+
+
+@contextmanager
+def _staged(p: Plan) -> Iterator[str]:
+    """A staging folder for ``p``'s output folder, removed afterwards; a file that could
+    not be staged (a full disk) is named as the output it is."""
+    stage = _make_stage(p.out_dir, p.spec)
+    try:
+        yield stage
     except MocapError as err:
-        # A file that could not be staged (a full disk) is named as the output it is.
         if err.path is not None and Path(err.path).is_relative_to(stage):
             err.path = show_path(Path(p.out_dir, Path(err.path).relative_to(stage)))
         raise
     finally:
         shutil.rmtree(stage, ignore_errors=True)
-    return RunResult(p.out_dir, tuple(files), manifest)
+
+
+def commit_files(p: Plan, files: Sequence[tuple[str, bytes]]) -> RunResult:
+    """Put a run's files, made elsewhere (a dask worker), into ``p``'s output folder with
+    the same staging and journaled commit as :func:`run`. ``files`` are (path relative
+    to the output folder, bytes) pairs, the manifest last."""
+    names = [rel for rel, _ in files]
+    if names[-1:] != [MANIFEST_NAME]:
+        raise MocapError("a remote run returned no manifest", path=p.spec.source)
+    manifest = json.loads(files[-1][1])
+    with _staged(p) as stage:
+        for rel, data in files:
+            _stage_file(stage, rel, data)
+        _commit(stage, p.out_dir, names)
+    return RunResult(p.out_dir, tuple(names), manifest)
 
 
 class _Loaded:
@@ -678,7 +700,9 @@ def run_batch(jobs: Sequence[Job], *, workers: int = 1, executor: str = "local",
 
     ``executor="local"`` uses ``workers`` processes (1: in this process);
     ``executor="dask"`` sends the jobs to the dask.distributed scheduler at
-    ``scheduler`` (extra ``mocapcli[dask]``; the workers must see the same files).
+    ``scheduler`` (extra ``mocapcli[dask]``). The workers need not see the client's files:
+    each job's input bytes go to a worker, which runs it in a temporary folder of its own
+    and sends the output bytes back, committed here as a local run commits them.
     """
     if executor not in EXECUTORS:
         raise MocapError(f"unknown executor {executor!r}: use {' or '.join(EXECUTORS)}")
@@ -795,10 +819,99 @@ def _dask_results(jobs: Sequence[Job], scheduler: str | None) -> Iterator[tuple[
     except (OSError, TimeoutError) as err:
         raise MocapError(f"cannot reach the dask scheduler at {scheduler}: {err}") from None
     with client:
-        futures = client.map(run_job, list(jobs), pure=False)
-        index = {f.key: i for i, f in enumerate(futures)}
-        for future in dask_completed(futures, loop=client.loop):
-            yield index[future.key], future.result()
+        remote: list[tuple[int, _RemoteJob]] = []
+        for i, job in enumerate(jobs):
+            payload = _remote_job(job)
+            if isinstance(payload, JobResult):
+                yield i, payload
+            else:
+                remote.append((i, payload))
+        submitted = client.map(_run_remote, [r for _, r in remote], pure=False)
+        index = {f.key: i for f, (i, _) in zip(submitted, remote, strict=True)}
+        for future in dask_completed(submitted, loop=client.loop):
+            i = index[future.key]
+            yield i, _commit_remote(jobs[i], future.result())
+
+
+@dataclass(frozen=True)
+class _RemoteJob:
+    """What a dask worker needs to run a job without seeing the client's files: the spec,
+    and the bytes of every file it reads (the batch input, the inputs, the step files),
+    by their paths relative to ``root``, the client's folder above all of them."""
+
+    spec: Spec
+    root: str
+    files: tuple[tuple[str, bytes], ...]
+
+
+@dataclass(frozen=True)
+class _RemoteResult:
+    """A worker's answer: the output files (relative, the manifest last) or the error;
+    ``root`` is the worker's folder that stood for the client's."""
+
+    ok: bool
+    root: str
+    error: str | None = None
+    files: tuple[tuple[str, bytes], ...] = ()
+
+
+def _remote_job(job: Job) -> _RemoteJob | JobResult:
+    """Read a job's input files here, on the client (a failure to plan or to read is the
+    job's failed result). Data files need no bytes: the spec holds them parsed, with
+    their hashes, since validation."""
+    spec = job.spec
+    try:
+        plan(spec, job.out_dir)                      # checks the client's output folder
+        rels = list(dict.fromkeys([i.path for i in spec.inputs] + list(spec.files)))
+        absolute = [os.path.normpath(spec.resolve(r)) for r in rels]
+        root = os.path.commonpath([spec.base_dir, *absolute])
+        files = tuple((os.path.relpath(a, root), read_bytes(a)) for a in absolute)
+    except MocapError as err:
+        return JobResult(job.label, job.out_dir, False, str(err))
+    return _RemoteJob(spec, root, files)
+
+
+def _run_remote(job: _RemoteJob) -> _RemoteResult:
+    """Run a job on a dask worker in a private temporary folder: the input bytes written
+    there under their relative names (so the spec's relative paths resolve), the outputs
+    written there, then returned as bytes. Never raises (a failure is the result)."""
+    with tempfile.TemporaryDirectory(prefix="mocapcli-remote-") as temp:
+        root = os.path.join(temp, "in")
+        try:
+            for rel, data in job.files:
+                target = Path(root, rel)
+                target.parent.mkdir(parents=True, exist_ok=True)
+                target.write_bytes(data)
+            base = os.path.join(root, os.path.relpath(job.spec.base_dir, job.root))
+            spec = replace(job.spec, base_dir=os.path.normpath(base))
+            out_dir = os.path.join(temp, "out")
+            result = run(plan(spec, out_dir))
+            files = tuple((rel, Path(out_dir, rel).read_bytes()) for rel in result.files)
+        except MocapError as err:
+            return _RemoteResult(False, root, str(err))
+        except Exception as err:  # noqa: BLE001 - a bug must not take the batch down
+            return _RemoteResult(False, root, f"internal error: {type(err).__name__}: {err}")
+    return _RemoteResult(True, root, None, files)
+
+
+def _commit_remote(job: Job, result: _RemoteResult) -> JobResult:
+    """Commit a worker's outputs into the job's folder, or report its error with the
+    worker's paths shown as the client's."""
+    if not result.ok:
+        error = result.error or ""
+        client_root = os.path.commonpath(
+            [job.spec.base_dir, *(os.path.normpath(job.spec.resolve(i.path))
+                                  for i in job.spec.inputs),
+             *(os.path.normpath(job.spec.resolve(f)) for f in job.spec.files)])
+        worker_paths = re.compile(re.escape(result.root) + r"([/\\][^\s:'\"]*)?")
+        error = worker_paths.sub(
+            lambda m: show_path(client_root + (m.group(1) or "")), error)
+        return JobResult(job.label, job.out_dir, False, error)
+    try:
+        done = commit_files(plan(job.spec, job.out_dir), result.files)
+    except MocapError as err:
+        return JobResult(job.label, job.out_dir, False, str(err))
+    return JobResult(job.label, job.out_dir, True, None, done.files)
 
 
 # --------------------------------------------------------------------------- helpers
