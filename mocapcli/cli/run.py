@@ -62,8 +62,12 @@ def _list_ops(ctx: click.Context, _param, value: bool) -> None:
               help="The dask scheduler for --executor dask, e.g. tcp://10.0.0.5:8786.")
 @click.option("--view", is_flag=True,
               help="Also write an HTML view beside every motion output.")
+@click.option("--resume", is_flag=True,
+              help="In a batch, skip each file whose folder's manifest already matches "
+                   "the spec, its inputs' sha256 and its outputs (reported as skipped).")
 @json_option
-def run(spec, overrides, dry_run, out_dir, each, jobs, executor, scheduler, view, as_json):
+def run(spec, overrides, dry_run, out_dir, each, jobs, executor, scheduler, view, resume,
+        as_json):
     """Run a YAML pipeline: named inputs, a list of steps, named outputs.
 
     The whole spec is checked before anything runs (errors name the spec's line and
@@ -91,8 +95,11 @@ def run(spec, overrides, dry_run, out_dir, each, jobs, executor, scheduler, view
                         path=spec)
     if each or parsed.batch_input is not None:
         _run_batch(parsed, each_input, patterns, out_dir, jobs, executor, scheduler, dry_run,
-                   as_json)
+                   as_json, resume)
         return
+    if resume:
+        raise SpecError("--resume skips the up-to-date files of a batch: add --each PATTERN "
+                        "or a glob: input", path=spec)
     plan = runner.plan(parsed, out_dir)
     if dry_run:
         description = runner.describe(plan)
@@ -126,7 +133,7 @@ def _each_patterns(each) -> tuple[str | None, list[str]]:
 
 
 def _run_batch(spec: Spec, input_name, patterns, out_dir, jobs, executor, scheduler, dry_run,
-               as_json):
+               as_json, resume):
     files: list[str] | None = None
     if patterns:
         files = []
@@ -156,14 +163,16 @@ def _run_batch(spec: Spec, input_name, patterns, out_dir, jobs, executor, schedu
     workers = jobs or os.cpu_count() or 1
     with progress("run") as bar:
         results = runner.run_batch(batch, workers=workers, executor=executor,
-                                   scheduler=scheduler, progress=bar)
+                                   scheduler=scheduler, progress=bar, resume=resume)
     failed = [r for r in results if not r.ok]
     if as_json:
         echo_json([{"input": r.label, "output_dir": r.out_dir, "ok": r.ok, "error": r.error,
-                    "files": list(r.files)} for r in results])
+                    "files": list(r.files), "skipped": r.skipped} for r in results])
     else:
         for r in results:
-            if r.ok:
+            if r.skipped:
+                click.echo(f"skipped {r.label} -> {runner.show_path(r.out_dir)}/ (up to date)")
+            elif r.ok:
                 click.echo(f"ok      {r.label} -> {runner.show_path(r.out_dir)}/")
             else:
                 click.echo(f"FAILED  {r.label}", err=False)
@@ -172,7 +181,9 @@ def _run_batch(spec: Spec, input_name, patterns, out_dir, jobs, executor, schedu
     if failed:
         raise CheckFailed(f"{len(failed)} of {len(results)} files failed")
     if not as_json:
-        click.echo(f"{len(results)} files done")
+        skipped = sum(r.skipped for r in results)
+        click.echo(f"{len(results)} files done" + (f" ({skipped} skipped, up to date)"
+                                                   if skipped else ""))
 
 
 def _glob(pattern: str) -> list[str]:

@@ -73,7 +73,7 @@ from mocapcli.pipeline.spec import (
 __all__ = [
     "Plan", "RunResult", "Job", "JobResult", "plan", "run", "describe", "batch_jobs",
     "run_job", "run_batch", "view_renderer", "show_path", "EXECUTORS", "Progress",
-    "remove_stale_stages",
+    "remove_stale_stages", "commit_files", "up_to_date",
 ]
 
 #: ``progress(done, total)`` callbacks, as the ops take them.
@@ -629,6 +629,8 @@ class JobResult:
     ok: bool
     error: str | None = None
     files: tuple[str, ...] = ()
+    #: Not run: ``--resume`` found its folder up to date (:func:`up_to_date`).
+    skipped: bool = False
 
 
 def batch_jobs(spec: Spec, files: Sequence[str] | None = None, *, input_name: str | None = None,
@@ -693,10 +695,57 @@ def run_job(job: Job) -> JobResult:
     return JobResult(job.label, job.out_dir, True, None, result.files)
 
 
+def up_to_date(job: Job) -> tuple[str, ...] | None:
+    """The files of ``job``'s output folder if its manifest says it was made by this
+    mocapcli version from this spec (sha256, overrides, params) and these inputs (the
+    sha256 of every input, step file and data file, read now), and every output it lists
+    is there with the sha256 it records; else None (run it)."""
+    spec = job.spec
+    try:
+        manifest = json.loads(Path(job.out_dir, MANIFEST_NAME).read_bytes())
+        if manifest.get("mocapcli") != __version__ or \
+                manifest.get("spec") != {"file": spec.name, "sha256": spec.sha256} or \
+                manifest.get("overrides") != list(spec.overrides) or \
+                manifest.get("params") != _jsonable(dict(spec.params), digits=None):
+            return None
+
+        def sha(rel: str) -> str:
+            return hashlib.sha256(read_bytes(spec.resolve(rel))).hexdigest()
+
+        inputs = {i.name: {"path": i.path, "sha256": sha(i.path)} for i in spec.inputs}
+        files = {f: {"sha256": sha(f)} for f in spec.files}
+        data_files = {d.path: {"sha256": sha(d.path)} for d in spec.data_files}
+        if manifest.get("inputs") != inputs or manifest.get("files", {}) != files or \
+                manifest.get("data_files", {}) != data_files:
+            return None
+        outputs = manifest.get("outputs")
+        if not isinstance(outputs, dict) or set(outputs) != {o.name for o in spec.outputs}:
+            return None
+        listed: list[str] = []
+        for out in spec.outputs:
+            entry = outputs[out.name]
+            want = [(out.path, entry)]
+            if out.view_path is not None:
+                want.append((out.view_path, entry.get("view") or {}))
+            for rel, item in want:
+                if item.get("path") != rel:
+                    return None
+                data = Path(job.out_dir, rel).read_bytes()
+                if hashlib.sha256(data).hexdigest() != item.get("sha256"):
+                    return None
+                listed.append(rel)
+    except (OSError, ValueError, MocapError, AttributeError, TypeError):
+        return None                     # unreadable or not a manifest: run it again
+    return (*listed, MANIFEST_NAME)
+
+
 def run_batch(jobs: Sequence[Job], *, workers: int = 1, executor: str = "local",
               scheduler: str | None = None, progress: Progress | None = None,
-              ) -> list[JobResult]:
+              resume: bool = False) -> list[JobResult]:
     """Run every job; results in the order of ``jobs``.
+
+    With ``resume``, a job whose folder is :func:`up_to_date` is not run; its result
+    says ``skipped``.
 
     ``executor="local"`` uses ``workers`` processes (1: in this process);
     ``executor="dask"`` sends the jobs to the dask.distributed scheduler at
@@ -710,14 +759,28 @@ def run_batch(jobs: Sequence[Job], *, workers: int = 1, executor: str = "local",
     results: list[JobResult | None] = [None] * total
     if progress:
         progress(0, total)
-    if executor == "dask":
-        done_iter = _dask_results(jobs, scheduler)
-    elif workers <= 1 or total <= 1:
-        done_iter = ((i, run_job(job)) for i, job in enumerate(jobs))
+    todo = list(range(total))
+    if resume:
+        for i, job in enumerate(jobs):
+            files = up_to_date(job)
+            if files is not None:
+                results[i] = JobResult(job.label, job.out_dir, True, None, files, skipped=True)
+        todo = [i for i in todo if results[i] is None]
+    pending = [jobs[i] for i in todo]
+    done_iter: Iterator[tuple[int, JobResult]]
+    if not pending:
+        done_iter = iter(())
+    elif executor == "dask":
+        done_iter = _dask_results(pending, scheduler)
+    elif workers <= 1 or len(pending) <= 1:
+        done_iter = ((i, run_job(job)) for i, job in enumerate(pending))
     else:
-        done_iter = _process_results(jobs, workers)
-    for done, (index, result) in enumerate(done_iter, 1):
-        results[index] = result
+        done_iter = _process_results(pending, workers)
+    skipped = total - len(pending)
+    if progress and skipped:
+        progress(skipped, total)
+    for done, (index, result) in enumerate(done_iter, skipped + 1):
+        results[todo[index]] = result
         if progress:
             progress(done, total)
     return results  # type: ignore[return-value]

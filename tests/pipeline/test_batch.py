@@ -265,3 +265,58 @@ def test_batch_over_real_dialects_equals_direct_calls(real_data, tmp_path, monke
                                             "XZY")
         got = (tmp_path / "out" / Path(name).stem / "out.bvh").read_bytes()
         assert got == motion_bytes(expected, "bvh"), name
+
+
+# ------------------------------------------------------------------------- resume
+
+def test_resume_runs_only_what_changed(folder, monkeypatch):
+    monkeypatch.chdir(folder)
+    args = ["run", "spec.yaml", "--each", "clips/c*.bvh", "-C", "out", "--resume"]
+    first = CliRunner().invoke(main, args)
+    assert first.exit_code == 0, first.output
+    assert "skipped" not in first.stdout
+    before = tree(folder / "out")
+
+    ran: list[str] = []
+    real_run_job = runner.run_job
+
+    def counted(job):
+        ran.append(job.label)
+        return real_run_job(job)
+
+    monkeypatch.setattr(runner, "run_job", counted)
+    again = CliRunner().invoke(main, args)
+    assert again.exit_code == 0, again.output
+    assert ran == []
+    assert "skipped clips/c1.bvh -> out/c1/ (up to date)" in again.stdout
+    assert again.stdout.splitlines()[-1] == "3 files done (3 skipped, up to date)"
+    assert tree(folder / "out") == before
+
+    write_body(folder / "clips/c1.bvh", 33, seed=99)         # a changed input
+    (folder / "out/c2/flipped.bvh").write_bytes(b"tampered") # a damaged output
+    third = CliRunner().invoke(main, args + ["--json"])
+    assert third.exit_code == 0, third.output
+    assert sorted(ran) == ["clips/c1.bvh", "clips/c2.bvh"]
+    assert [r["skipped"] for r in json.loads(third.stdout)] == [True, False, False]
+    after = tree(folder / "out")
+    assert {k: v for k, v in after.items() if k.startswith("c0")} == \
+        {k: v for k, v in before.items() if k.startswith("c0")}
+    assert {k: v for k, v in after.items() if k.startswith("c1")} != \
+        {k: v for k, v in before.items() if k.startswith("c1")}
+    assert after == {**before, **{k: v for k, v in after.items() if k.startswith("c1")}}
+
+
+def test_resume_reruns_when_the_spec_changes(folder, monkeypatch):
+    monkeypatch.chdir(folder)
+    args = ["run", "spec.yaml", "--each", "clips/c0.bvh", "-C", "out", "--resume"]
+    assert CliRunner().invoke(main, args).exit_code == 0
+    changed = CliRunner().invoke(main, args + ["--set", "steps.part.with.end=10"])
+    assert changed.exit_code == 0, changed.output
+    assert "ok      clips/c0.bvh -> out/c0/" in changed.stdout
+
+
+def test_resume_is_for_batches(folder, monkeypatch):
+    monkeypatch.chdir(folder)
+    result = CliRunner().invoke(main, ["run", "spec.yaml", "-C", "out", "--resume"])
+    assert result.exit_code == 2
+    assert "--resume skips the up-to-date files of a batch" in result.stderr
