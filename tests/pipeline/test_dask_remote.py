@@ -44,21 +44,23 @@ def _folder(root: Path) -> Path:
     write_body(src / "placeholder.bvh", 30, seed=9)
     write_body(src / "extra/other.bvh", 12, seed=3)
     write_body(src / "extra/third.bvh", 8, seed=4)
+    # The batch files sit outside the spec's folder (reached by ../ from it).
+    library = root / "library"
     for i, n in enumerate((30, 25)):
-        write_body(src / f"clips/c{i}.bvh", n, seed=10 + i)
-    (src / "clips/broken.bvh").write_text("HIERARCHY\nROOT Hips\n{\n  OFFSET 0 0\n")
+        write_body(library / f"c{i}.bvh", n, seed=10 + i)
+    (library / "broken.bvh").write_text("HIERARCHY\nROOT Hips\n{\n  OFFSET 0 0\n")
     write_spec(src, SPEC)
     return src
 
 
 def test_workers_never_read_the_clients_files(cluster, tmp_path, monkeypatch):
-    """The client's source folder is renamed away once the bytes are read and before any
-    job is submitted: a worker that opened a client path would fail its clip. The dask
+    """The client's spec and clip folders are renamed away once the bytes are read and
+    before any job is submitted: a worker that opened a client path would fail its clip. The dask
     outputs must still be byte-identical to a ``--jobs 1`` run's."""
     src = _folder(tmp_path)
     monkeypatch.chdir(tmp_path)
     spec = load_spec(str(src / "spec.yaml"))
-    clips = [str(src / f"clips/{n}.bvh") for n in ("c0", "c1", "broken")]
+    clips = [str(tmp_path / f"library/{n}.bvh") for n in ("c0", "c1", "broken")]
     local = runner.run_batch(runner.batch_jobs(spec, clips, out_dir=tmp_path / "local"))
     assert [r.ok for r in local] == [True, True, False]
 
@@ -71,14 +73,16 @@ def test_workers_never_read_the_clients_files(cluster, tmp_path, monkeypatch):
         seen.append(job.label)
         if len(seen) == len(jobs):
             shutil.move(src, tmp_path / "hidden")
+            shutil.move(tmp_path / "library", tmp_path / "hidden-library")
         return payload
 
     monkeypatch.setattr(runner, "_remote_job", read_then_hide)
     remote = runner.run_batch(jobs, executor="dask", scheduler=cluster.scheduler_address)
-    assert not src.exists()
+    assert not src.exists() and not (tmp_path / "library").exists()
     assert [r.ok for r in remote] == [True, True, False]
     assert tree(tmp_path / "dask") == tree(tmp_path / "local")
     assert len(tree(tmp_path / "local")) == 8          # 2 clips x (3 outputs + manifest)
     # The failure names the client's file, not the worker's temporary copy.
-    assert remote[2].error == local[2].error
+    assert remote[2].error == local[2].error, (remote[2].error, local[2].error)
+    assert "library/broken.bvh:4" in (remote[2].error or ""), remote[2].error
     assert "mocapcli-remote-" not in (remote[2].error or "")
