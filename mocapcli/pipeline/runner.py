@@ -946,6 +946,9 @@ def _run_remote(job: _RemoteJob) -> _RemoteResult:
                 target.parent.mkdir(parents=True, exist_ok=True)
                 target.write_bytes(data)
             base = os.path.join(root, os.path.relpath(job.spec.base_dir, job.root))
+            # The spec's folder must exist even when no input lies in it: the kernel
+            # resolves "../" in an input's path through it.
+            os.makedirs(base, exist_ok=True)
             spec = replace(job.spec, base_dir=os.path.normpath(base))
             out_dir = os.path.join(temp, "out")
             result = run(plan(spec, out_dir))

@@ -86,3 +86,20 @@ def test_workers_never_read_the_clients_files(cluster, tmp_path, monkeypatch):
     assert remote[2].error == local[2].error, (remote[2].error, local[2].error)
     assert "library/broken.bvh:4" in (remote[2].error or ""), remote[2].error
     assert "mocapcli-remote-" not in (remote[2].error or "")
+
+
+def test_a_spec_folder_holding_no_input(cluster, tmp_path):
+    """Every input reached by ../ from a spec folder that holds none of them: the worker
+    must still make that folder, or the kernel cannot resolve ../ through it."""
+    spec_dir, library = tmp_path / "specs" / "deep", tmp_path / "library"
+    write_body(library / "c0.bvh", 20, seed=5)
+    write_spec(spec_dir, "version: 1\ninputs:\n  clip: ../../library/c0.bvh\n"
+                         "steps:\n  - {id: part, op: trim, with: {start: 1, end: 10}}\n"
+                         "outputs:\n  part: part.bvh\n")
+    spec = load_spec(str(spec_dir / "spec.yaml"))
+    clips = [str(library / "c0.bvh")]
+    local = runner.run_batch(runner.batch_jobs(spec, clips, out_dir=tmp_path / "local"))
+    remote = runner.run_batch(runner.batch_jobs(spec, clips, out_dir=tmp_path / "dask"),
+                              executor="dask", scheduler=cluster.scheduler_address)
+    assert [r.ok for r in local] == [True] and [r.ok for r in remote] == [True], remote
+    assert tree(tmp_path / "dask") == tree(tmp_path / "local")
