@@ -8,8 +8,9 @@ with three executors in this one run:
   --jobs 1                  every clip in this process, one after another;
   --jobs 2                  two worker processes;
   --executor dask           a dask.distributed LocalCluster of 2 single-threaded worker
-                            processes on this machine (the workers read and write the
-                            same folders as the client).
+                            processes on this machine: the client sends each clip's bytes
+                            and commits the outputs the workers send back (no shared
+                            folders needed).
 
 Each is timed end to end from the command line (`python -m mocapcli run`), so start-up,
 validation, staging and manifests count. Prints clips/s and the speed-ups over --jobs 1.
@@ -48,6 +49,8 @@ def _run(args: list[str]) -> float:
 
 
 def main() -> int:
+    # LocalCluster starts worker processes: this module must be importable without
+    # running the benchmark (the __main__ guard below).
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeats", type=int, default=1)
     args = ap.parse_args()
