@@ -18,8 +18,8 @@ from mocapcli.errors import MocapError
 
 __all__ = ["read_text", "read_bytes", "read_limited", "decode_text", "write_text", "write_bytes",
            "check_writable", "check_path", "os_reason", "remove_stale_temporaries", "is_stale",
-           "pid_alive", "STDIO", "MAX_NAME_BYTES", "MAX_PATH_BYTES", "STALE_AGE_SECONDS",
-           "MAX_STREAM_BYTES"]
+           "pid_alive", "named_entries", "older_than_stale", "STDIO", "MAX_NAME_BYTES",
+           "MAX_PATH_BYTES", "STALE_AGE_SECONDS", "MAX_STREAM_BYTES"]
 
 #: The path that means standard input or output.
 STDIO = "-"
@@ -245,15 +245,7 @@ def remove_stale_temporaries(folder: str | os.PathLike) -> list[str]:
     produce a wrong file.
     """
     removed: list[str] = []
-    try:
-        names = os.listdir(folder)
-    except OSError:
-        return removed
-    for name in names:
-        match = _TMP_PATTERN.match(name)
-        if match is None:
-            continue
-        full = os.path.join(folder, name)
+    for name, full, match in named_entries(folder, _TMP_PATTERN):
         if is_stale(int(match.group(1)), full):
             try:
                 os.unlink(full)
@@ -263,16 +255,35 @@ def remove_stale_temporaries(folder: str | os.PathLike) -> list[str]:
     return removed
 
 
+def named_entries(folder: str | os.PathLike, pattern: re.Pattern[str],
+                  ) -> Iterator[tuple[str, str, re.Match[str]]]:
+    """``(name, path, match)`` of the entries of ``folder`` whose names match
+    ``pattern`` (none if the folder cannot be listed): the debris a writer or a run
+    may have left there."""
+    try:
+        names = os.listdir(folder)
+    except OSError:
+        return
+    for name in names:
+        match = pattern.match(name)
+        if match is not None:
+            yield name, os.path.join(folder, name), match
+
+
+def older_than_stale(path: str | os.PathLike) -> bool:
+    """Whether ``path`` was last changed more than STALE_AGE_SECONDS ago."""
+    try:
+        return time.time() - os.lstat(path).st_mtime > STALE_AGE_SECONDS
+    except OSError:
+        return False
+
+
 def is_stale(pid: int, path: str | os.PathLike) -> bool:
     """Whether debris at ``path`` owned by process ``pid`` can be removed: the process is
     not running (and is not this one), or the debris is older than STALE_AGE_SECONDS."""
-    try:
-        age = time.time() - os.lstat(path).st_mtime
-    except OSError:
+    if not os.path.lexists(path) or pid == os.getpid():
         return False
-    if pid == os.getpid():
-        return False
-    return not pid_alive(pid) or age > STALE_AGE_SECONDS
+    return not pid_alive(pid) or older_than_stale(path)
 
 
 def pid_alive(pid: int) -> bool:

@@ -34,7 +34,6 @@ import signal
 import socket
 import tempfile
 import threading
-import time
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
@@ -49,10 +48,11 @@ from mocapcli.errors import MocapError, SpecError
 from mocapcli.io import bvh
 from mocapcli.io.export import REPORT_DIGITS, motion_bytes, to_jsonable
 from mocapcli.io.files import (
-    STALE_AGE_SECONDS,
     check_path,
     decode_text,
     is_stale,
+    named_entries,
+    older_than_stale,
     os_reason,
     read_bytes,
     write_bytes,
@@ -452,23 +452,14 @@ def remove_stale_stages(folder: str | os.PathLike) -> list[str]:
     holds the whole of that run rather than part of it. Best effort: errors are ignored.
     Returns the names removed."""
     removed: list[str] = []
-    try:
-        names = os.listdir(folder)
-    except OSError:
-        return removed
-    for name in names:
-        match = _STAGE_PATTERN.match(name)
-        full = os.path.join(folder, name)
-        if match is None or not os.path.isdir(full):
+    for name, full, match in named_entries(folder, _STAGE_PATTERN):
+        if not os.path.isdir(full):
             continue
         host, pid = match.group(1), match.group(2)
         if host == _HOST and pid is not None:
             stale = is_stale(int(pid), full)
         else:
-            try:
-                stale = time.time() - os.lstat(full).st_mtime > STALE_AGE_SECONDS
-            except OSError:
-                stale = False
+            stale = older_than_stale(full)
         if not stale:
             continue
         try:

@@ -23,22 +23,18 @@ Degrees of freedom are never Euler angles:
   travel over whole cycles, not from the swaying hip line at the cycle's two ends;
 * animated local translations of other joints are used as they are.
 
-Style operations act per channel and harmonic: amplitudes are interpolated linearly,
-phases along the shortest arc, means linearly (rotation means by slerp) and the period
-linearly. A style *difference* ``B - A`` added to a base ``C`` with weight ``beta`` uses
-the same terms (``|X_C| + beta (|X_B| - |X_A|)``, ``arg X_C + beta wrap(arg X_B - arg X_A)``,
-``q_C exp(beta log(q_A^-1 q_B))``); interpolation is the case ``C = A``, ``beta = s``,
-and ``s`` outside ``[0, 1]`` extrapolates. An amplitude that extrapolation would make
-negative stops at zero (a negative amplitude would reverse the harmonic's phase).
+Style operations act per channel and harmonic (amplitudes linearly, phases along the
+shortest arc, means and the period linearly; a difference ``B - A`` added to a base
+``C``): :mod:`.synthesis` gives the terms.
 
 Before mixing, the other cycles are phase-aligned to ``A``: by default by maximizing the
 multi-channel cross-correlation over a continuous phase shift (evaluated exactly from
 the coefficients), or by a reference joint's first harmonic, or by heel strikes.
 
 Blending joint angles is not linear in foot positions, so a blend's stance feet slide
-(0.2-0.4 m/s half way between recorded walks). ``plant_feet`` re-derives the root's
-heading-frame velocity from the stance feet where the source cycles have them planted;
-joint rotations are untouched.
+(0.2-0.4 m/s half way between recorded walks). ``plant_feet`` (the default) re-derives
+the root's heading-frame velocity from the stance feet where the source cycles have them
+planted; joint rotations are untouched.
 
 Modules: :mod:`.channels` (the degrees of freedom), :mod:`.contacts` (foot contacts of
 a source clip), :mod:`.period` (period detection), :mod:`.analysis` (the Fourier
