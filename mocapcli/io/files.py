@@ -287,7 +287,8 @@ def is_stale(pid: int, path: str | os.PathLike) -> bool:
 
 
 def pid_alive(pid: int) -> bool:
-    """Whether a process with this pid runs on this machine."""
+    """Whether a process with this pid runs on this machine (a zombie, dead but not yet
+    reaped by its parent, does not: it will write nothing more)."""
     if pid <= 0:
         return False
     try:
@@ -298,7 +299,11 @@ def pid_alive(pid: int) -> bool:
         return True                    # someone else's process
     except OSError:
         return False
-    return True
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (OSError, IndexError):
+        return True                    # no /proc: kill(0) is all we know
+    return state not in ("Z", "X")
 
 
 def write_text(path: str | os.PathLike, text: str) -> None:

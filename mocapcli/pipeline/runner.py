@@ -774,6 +774,10 @@ def run_batch(jobs: Sequence[Job], *, workers: int = 1, executor: str = "local",
         results[todo[index]] = result
         if progress:
             progress(done, total)
+    # A worker killed mid-clip (kill -9, the OOM killer) left its staging folder, named
+    # by its pid, which is dead now: remove it, whichever way the clip was then rerun.
+    for parent in dict.fromkeys(_stage_parent(job.out_dir) for job in jobs):
+        remove_stale_stages(parent)
     return results  # type: ignore[return-value]
 
 
@@ -837,8 +841,6 @@ def _run_in_own_process(job: Job, context: Any) -> JobResult:
         process.join()
     if isinstance(result, JobResult):
         return result
-    # Its staging folder (named by its pid) is debris now.
-    remove_stale_stages(_stage_parent(job.out_dir))
     return JobResult(job.label, job.out_dir, False,
                      f"the worker process running it died ({_exit_reason(process.exitcode)})")
 

@@ -166,3 +166,19 @@ def test_write_to_a_relative_path(tmp_path, monkeypatch):
 def test_stdio(capsysbinary):
     files.write_bytes("-", b"to stdout")
     assert capsysbinary.readouterr().out == b"to stdout"
+
+
+def test_a_zombie_process_is_not_alive():
+    # A killed worker stays a zombie until its parent reaps it: its debris is stale then.
+    from pathlib import Path
+
+    child = subprocess.Popen(["sleep", "0"])
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline and \
+            Path(f"/proc/{child.pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z":
+        time.sleep(0.01)
+    try:
+        assert not files.pid_alive(child.pid)
+    finally:
+        child.wait()
+    assert files.pid_alive(os.getpid())
