@@ -748,6 +748,7 @@ def run_batch(jobs: Sequence[Job], *, workers: int = 1, executor: str = "local",
         raise MocapError(f"unknown executor {executor!r}: use {' or '.join(EXECUTORS)}")
     total = len(jobs)
     results: list[JobResult | None] = [None] * total
+    stage_parents = [_stage_parent(job.out_dir) for job in jobs]
     if progress:
         progress(0, total)
     todo = list(range(total))
@@ -774,9 +775,11 @@ def run_batch(jobs: Sequence[Job], *, workers: int = 1, executor: str = "local",
         results[todo[index]] = result
         if progress:
             progress(done, total)
-    # A worker killed mid-clip (kill -9, the OOM killer) left its staging folder, named
-    # by its pid, which is dead now: remove it, whichever way the clip was then rerun.
-    for parent in dict.fromkeys(_stage_parent(job.out_dir) for job in jobs):
+    # A worker killed mid-clip (kill -9, the OOM killer, or the pool ending the others
+    # when one dies) left its staging folder, named by its pid, which is dead now: remove
+    # it, whichever way the clip was then rerun. A stage sits in the nearest folder that
+    # existed when its job started, so look where the jobs' folders were at the start too.
+    for parent in dict.fromkeys(stage_parents + [_stage_parent(j.out_dir) for j in jobs]):
         remove_stale_stages(parent)
     return results  # type: ignore[return-value]
 
