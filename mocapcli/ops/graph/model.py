@@ -31,6 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mocapcli.core.motion import Motion
+from mocapcli.core.skeleton import Skeleton
 from mocapcli.errors import MotionError
 
 __all__ = ["PIECE", "TRANSITION", "MotionGraph", "Segment"]
@@ -51,7 +52,7 @@ class Segment:
 
 
 def _readonly(a: NDArray, dtype: type) -> NDArray:
-    out = np.array(a, dtype=dtype)
+    out: NDArray = np.array(a, dtype=dtype)
     out.setflags(write=False)
     return out
 
@@ -145,7 +146,7 @@ class MotionGraph:
         return self.clips[0].frame_time
 
     @property
-    def skeleton(self):
+    def skeleton(self) -> Skeleton:
         return self.clips[0].skeleton
 
     def out_edges(self, node: int) -> NDArray[np.int64]:
