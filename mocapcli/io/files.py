@@ -1,4 +1,8 @@
-"""File access for the io layer: decoding, standard streams and atomic writes."""
+"""File access for the io layer: decoding, standard streams and atomic writes.
+
+Every path may also be a URL (:mod:`mocapcli.io.remote`): ``file://PATH`` is the local
+``PATH``; other protocols are read and written whole, through fsspec.
+"""
 
 from __future__ import annotations
 
@@ -15,6 +19,7 @@ from pathlib import Path
 from typing import BinaryIO
 
 from mocapcli.errors import MocapError
+from mocapcli.io import remote
 
 __all__ = ["read_text", "read_bytes", "read_limited", "decode_text", "write_text", "write_bytes",
            "check_writable", "check_path", "os_reason", "remove_stale_temporaries", "is_stale",
@@ -52,6 +57,9 @@ def read_bytes(path: str | os.PathLike, *, text: bool = False) -> bytes:
     also stops after the first chunk holding a NUL byte, which no text file has (the
     caller reports it, with the chunk to locate it).
     """
+    if remote.is_url(path):
+        return remote.read(str(path))
+    path = _local(path)
     name = "<stdin>" if str(path) == STDIO else str(path)
     with _reading(path):
         if str(path) == STDIO:
@@ -84,16 +92,30 @@ def read_limited(path: str | os.PathLike, limit: int, *, source: str | None = No
     ``source`` (default: the path) when it holds more than ``limit`` bytes; only
     ``limit + 1`` bytes are ever read."""
     name = source or str(path)
+    if remote.is_url(path):
+        data = remote.read(str(path), limit)
+    else:
+        path = _local(path)
+        data = _read_local_limited(path, limit)
+    if len(data) > limit:
+        raise MocapError(f"larger than {limit // 1024} KiB; {what} this big is refused",
+                         path=name)
+    return data
+
+
+def _read_local_limited(path: str | os.PathLike, limit: int) -> bytes:
     with _reading(path):
         if str(path) == STDIO:
             data = sys.stdin.buffer.read(limit + 1)
         else:
             with open(path, "rb") as fh:
                 data = fh.read(limit + 1)
-    if len(data) > limit:
-        raise MocapError(f"larger than {limit // 1024} KiB; {what} this big is refused",
-                         path=name)
     return data
+
+
+def _local(path: str | os.PathLike) -> str | os.PathLike:
+    """``path``, a ``file://`` URL read as the local path it names."""
+    return remote.local_path(path) if isinstance(path, str) else path
 
 
 def read_text(path: str | os.PathLike) -> str:
@@ -170,6 +192,10 @@ def check_writable(path: str | os.PathLike) -> None:
     several outputs checks them all first, so a bad one leaves none written."""
     if str(path) == STDIO:
         return
+    if remote.is_url(path):
+        remote.check_protocol(str(path))
+        return
+    path = _local(path)
     check_path(path)
     target = Path(path)
     folder = target.parent if str(target.parent) else Path(".")
@@ -201,8 +227,13 @@ def write_bytes(path: str | os.PathLike, data: bytes | bytearray) -> None:
     command line handles it) leaves any existing file untouched and no partial output
     behind; operating-system errors become a MocapError naming ``path``. Temporary files
     left by a writer that was killed (SIGKILL) are removed the next time the folder is
-    written. ``"-"`` writes standard output.
+    written. ``"-"`` writes standard output. A URL is written in one upload
+    (:func:`mocapcli.io.remote.write`: whole or not at all on object stores).
     """
+    if remote.is_url(path):
+        remote.write(str(path), data)
+        return
+    path = _local(path)
     if str(path) == STDIO:
         try:
             sys.stdout.buffer.write(data)
