@@ -47,11 +47,12 @@ def _list_ops(ctx: click.Context, _param, value: bool) -> None:
 @click.option("--dry-run", is_flag=True,
               help="Validate and print the resolved plan; run and write nothing.")
 @click.option("-C", "--out-dir", type=click.Path(file_okay=False),
-              help="Output folder (default: the spec's output_dir, relative to the spec).")
+              help="Output folder (default: the spec's output_dir, relative to the spec), "
+                   "or a URL (s3://bucket/out, extra mocapcli[remote]).")
 @click.option("--each", "each", multiple=True, metavar="[INPUT=]PATTERN",
-              help="Run once per file matching PATTERN (quote it; ** recurses), with that "
-                   "file as INPUT (default: the first input). Each file gets its own "
-                   "folder OUT/<name>/ with its own manifest. Repeatable.")
+              help="Run once per file matching PATTERN (quote it; ** recurses; may be a "
+                   "URL), with that file as INPUT (default: the first input). Each file "
+                   "gets its own folder OUT/<name>/ with its own manifest. Repeatable.")
 @click.option("-j", "--jobs", type=click.IntRange(min=0), default=1, show_default=True,
               help="Worker processes for a batch (0: one per CPU).")
 @click.option("--executor", type=click.Choice(runner.EXECUTORS), default="local",
@@ -114,7 +115,7 @@ def run(spec, overrides, dry_run, out_dir, each, jobs, executor, scheduler, view
                    "manifest": result.manifest})
         return
     for rel in result.files:
-        click.echo(f"wrote {runner.show_path(os.path.join(result.out_dir, rel))}")
+        click.echo(f"wrote {runner.show_path(runner.join(result.out_dir, rel))}")
 
 
 def _each_patterns(each) -> tuple[str | None, list[str]]:
@@ -138,7 +139,7 @@ def _run_batch(spec: Spec, input_name, patterns, out_dir, jobs, executor, schedu
     if patterns:
         files = []
         for pattern in patterns:
-            found = sorted(p for p in _glob(pattern) if os.path.isfile(p))
+            found = runner.matching_files(pattern)
             if not found:
                 raise SpecError(f"--each: no files match {pattern!r}", path=spec.source)
             files.extend(f for f in found if f not in files)
@@ -184,12 +185,6 @@ def _run_batch(spec: Spec, input_name, patterns, out_dir, jobs, executor, schedu
         skipped = sum(r.skipped for r in results)
         click.echo(f"{len(results)} files done" + (f" ({skipped} skipped, up to date)"
                                                    if skipped else ""))
-
-
-def _glob(pattern: str) -> list[str]:
-    import glob
-
-    return glob.glob(os.path.expanduser(pattern), recursive=True)
 
 
 def _print_plan(d: dict) -> None:

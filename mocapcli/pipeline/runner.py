@@ -18,6 +18,15 @@ manifest's folder, and the spec is named by its file name and sha256.
 A batch runs one pipeline per input file (``--each`` or a ``glob:`` input), each into
 its own folder with its own manifest, in worker processes or on a dask.distributed
 cluster. A file that fails is reported and does not stop or touch the others.
+
+Inputs and the output folder may be URLs (:mod:`mocapcli.io.remote`, through fsspec).
+The run reads a URL into bytes and stages its outputs locally as always; only when the
+run has succeeded are they uploaded, one object each: the old manifest removed first,
+the outputs, then the new manifest, which is read back and checked. An object store has
+no rename of a folder, so an upload that fails part-way leaves a folder without a
+manifest (never one whose manifest describes other files). Worker processes and dask
+workers never see a URL: this process reads the bytes, sends them, and uploads what
+comes back (a ``memory://`` store, for one, exists only in the process that made it).
 """
 
 from __future__ import annotations
@@ -34,18 +43,18 @@ import signal
 import socket
 import tempfile
 import threading
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import AbstractContextManager, contextmanager, nullcontext
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from mocapcli import __version__
 from mocapcli.core.motion import Motion
 from mocapcli.errors import MocapError, SpecError
-from mocapcli.io import bvh
+from mocapcli.io import bvh, remote
 from mocapcli.io.export import REPORT_DIGITS, motion_bytes, to_jsonable
 from mocapcli.io.files import (
     check_path,
@@ -73,7 +82,7 @@ from mocapcli.pipeline.spec import (
 __all__ = [
     "Plan", "RunResult", "Job", "JobResult", "plan", "run", "describe", "batch_jobs",
     "run_job", "run_batch", "view_renderer", "show_path", "EXECUTORS", "Progress",
-    "remove_stale_stages", "commit_files", "up_to_date",
+    "remove_stale_stages", "commit_files", "up_to_date", "matching_files", "join",
 ]
 
 #: ``progress(done, total)`` callbacks, as the ops take them.
@@ -87,36 +96,64 @@ _STAGE_PREFIX = ".mocapcli-run-"
 
 # ------------------------------------------------------------------------------ plan
 
+def join(folder: str, rel: str) -> str:
+    """The location of ``rel`` (``/`` separators) in the folder ``folder``, a local path
+    or a URL."""
+    return remote.join(folder, rel) if remote.is_url(folder) else os.path.join(folder, rel)
+
+
+def _place(location: str) -> str:
+    """What tells two locations apart: a local path's real path, or the URL."""
+    return location if remote.is_url(location) else os.path.realpath(location)
+
+
 @dataclass(frozen=True)
 class Plan:
-    """A spec bound to an output folder (absolute), ready to run."""
+    """A spec bound to an output folder (absolute, or a URL), ready to run."""
 
     spec: Spec
     out_dir: str
 
-    def output_path(self, output: Output) -> Path:
-        return Path(self.out_dir, output.path)
+    def output_path(self, output: Output) -> str:
+        return join(self.out_dir, output.path)
 
 
 def plan(spec: Spec, out_dir: str | os.PathLike | None = None) -> Plan:
-    """Bind ``spec`` to its output folder: ``out_dir`` (relative to the current folder)
-    if given, else the spec's ``output_dir`` (relative to the spec).
+    """Bind ``spec`` to its output folder: ``out_dir`` (relative to the current folder,
+    or a URL) if given, else the spec's ``output_dir`` (relative to the spec, or a URL).
 
     Checks what only the output folder can tell: no output is an existing folder or one
-    of the run's own input files, and views can be written if asked for.
+    of the run's own input files, and views can be written if asked for. For a URL, the
+    store is not asked (no network round trip): only that its protocol can be used.
     """
-    folder = os.path.abspath(out_dir) if out_dir is not None else \
-        os.path.normpath(str(spec.resolve(spec.output_dir)))
-    if os.path.exists(folder) and not os.path.isdir(folder):
+    if out_dir is not None:
+        given = os.fspath(out_dir)
+        folder = remote.folder_url(given) if remote.is_url(given) else \
+            os.path.abspath(remote.local_path(given))
+    elif remote.is_url(spec.output_dir):
+        folder = remote.folder_url(spec.output_dir)
+    else:
+        folder = os.path.normpath(str(spec.resolve(spec.output_dir)))
+    url = remote.is_url(folder)
+    if url:
+        remote.check_protocol(folder)
+    elif os.path.exists(folder) and not os.path.isdir(folder):
         raise SpecError(f"output folder {show_path(folder)} is a file", path=spec.source)
     p = Plan(spec, folder)
-    outputs_inside(spec, folder)
-    readers = {os.path.realpath(spec.resolve(i.path)): i.name for i in spec.inputs
+    if not url:
+        outputs_inside(spec, folder)
+    readers = {_place(spec.location(i.path)): i.name for i in spec.inputs
                if i.path and not i.glob}
-    readers.update({os.path.realpath(spec.resolve(f)): f for f in spec.files})
-    readers.update({os.path.realpath(spec.resolve(d.path)): d.path for d in spec.data_files})
+    readers.update({_place(spec.location(f)): f for f in spec.files})
+    readers.update({_place(spec.location(d.path)): d.path for d in spec.data_files})
     for out in spec.outputs:
         for rel in filter(None, (out.path, out.view_path)):
+            if url:
+                dest_url = remote.join(folder, rel)
+                if dest_url in readers:
+                    raise SpecError(f"output {out.name!r}: {dest_url} would overwrite input "
+                                    f"{readers[dest_url]!r}", path=spec.source, line=out.line)
+                continue
             dest = Path(folder, rel)
             try:
                 check_path(dest)
@@ -168,7 +205,7 @@ def _output_plan(p: Plan, o: Output) -> dict[str, Any]:
             out["positions"] = True
         view_path = o.view_path             # None without view
         if view_path is not None:
-            out["view"] = str(Path(p.out_dir, view_path))
+            out["view"] = join(p.out_dir, view_path)
     return out
 
 
@@ -184,9 +221,18 @@ class RunResult:
     manifest: dict[str, Any]
 
 
-def run(p: Plan, *, progress: ProgressFactory | None = None) -> RunResult:
+#: The bytes of a run's input files, given instead of reading them: the spec's path of
+#: each (``Input.path``, or one of ``Spec.files``) -> (its name in messages, its bytes).
+Sources = Mapping[str, tuple[str, bytes]]
+
+
+def run(p: Plan, *, progress: ProgressFactory | None = None,
+        sources: Sources | None = None) -> RunResult:
     """Run a plan: load the inputs, run the steps in order, write the outputs and the
-    manifest through a staging folder. Raises MocapError (nothing written) on failure."""
+    manifest through a staging folder. Raises MocapError (nothing written) on failure.
+
+    With ``sources``, the input files are not read: their bytes are these (a worker that
+    cannot see the client's files, or URLs, runs so)."""
     spec = p.spec
     if spec.batch_input is not None:
         raise SpecError(f"input {spec.batch_input.name!r} is a glob: run it as a batch",
@@ -196,7 +242,7 @@ def run(p: Plan, *, progress: ProgressFactory | None = None) -> RunResult:
             raise SpecError(f"input {inp.name!r} is a placeholder for --each: run it as a "
                             "batch", path=spec.source, line=inp.line)
     with _staged(p) as stage:
-        files, manifest = _execute(p, stage, progress)
+        files, manifest = _execute(p, stage, progress, sources)
         _commit(stage, p.out_dir, files)
     return RunResult(p.out_dir, tuple(files), manifest)
 
@@ -210,7 +256,8 @@ def _staged(p: Plan) -> Iterator[str]:
         yield stage
     except MocapError as err:
         if err.path is not None and Path(err.path).is_relative_to(stage):
-            err.path = show_path(Path(p.out_dir, Path(err.path).relative_to(stage)))
+            err.path = show_path(join(p.out_dir,
+                                      Path(err.path).relative_to(stage).as_posix()))
         raise
     finally:
         shutil.rmtree(stage, ignore_errors=True)
@@ -232,27 +279,32 @@ def commit_files(p: Plan, files: Sequence[tuple[str, bytes]]) -> RunResult:
 
 
 class _Loaded:
-    """Input motions and file hashes, read once each."""
+    """Input motions and file hashes, read once each (from ``sources`` if given)."""
 
-    def __init__(self, spec: Spec) -> None:
+    def __init__(self, spec: Spec, sources: Sources | None = None) -> None:
         self.spec = spec
+        self.sources = sources
         self.motions: dict[str, Motion] = {}
         self.hashes: dict[str, str] = {}
 
     def read(self, rel: str, nonroot: str) -> Motion:
         key = f"{nonroot}:{rel}"
         if key not in self.motions:
-            full = self.spec.resolve(rel)
-            data = read_bytes(full)
+            if self.sources is not None:
+                shown, data = self.sources[rel]
+            else:
+                full = self.spec.location(rel)
+                shown, data = show_path(full), read_bytes(full)
             self.hashes[rel] = hashlib.sha256(data).hexdigest()
             self.motions[key] = bvh.parse_bvh(decode_text(data), nonroot_positions=nonroot,
-                                              source=show_path(full))
+                                              source=shown)
         return self.motions[key]
 
 
-def _execute(p: Plan, stage: str, progress: ProgressFactory | None) -> tuple[list[str], dict]:
+def _execute(p: Plan, stage: str, progress: ProgressFactory | None,
+             sources: Sources | None = None) -> tuple[list[str], dict]:
     spec = p.spec
-    loaded = _Loaded(spec)
+    loaded = _Loaded(spec, sources)
     results: dict[str, Motion] = {}
     reports: dict[str, Any] = {}
     for inp in spec.inputs:
@@ -412,7 +464,8 @@ def _in_step(err: MocapError, spec: Spec, call: StepCall) -> MocapError:
 
 def _make_stage(out_dir: str, spec: Spec) -> str:
     """A fresh hidden folder on the same file system as ``out_dir`` (inside it when it
-    exists, else inside its nearest existing parent), so moving files in is a rename.
+    exists, else inside its nearest existing parent), so moving files in is a rename;
+    for a URL, in the system's temporary folder (the files are uploaded from there).
 
     Its name holds this host and pid (``.mocapcli-run-HOST-PID-RANDOM``), so that the
     staging folders of runs that were killed (SIGKILL, the OOM killer) can be told from
@@ -428,6 +481,8 @@ def _make_stage(out_dir: str, spec: Spec) -> str:
 
 
 def _stage_parent(out_dir: str) -> Path:
+    if remote.is_url(out_dir):
+        return Path(tempfile.gettempdir())
     parent = Path(out_dir)
     while not parent.is_dir():
         if parent.parent == parent:
@@ -488,7 +543,12 @@ def _commit(stage: str, out_dir: str, files: Sequence[str]) -> None:
       (SIGKILL cannot be held back) the next run in that folder completes the commit
       (:func:`remove_stale_stages`);
     - the manifest put in place is read back and checked against the files it lists.
+
+    A URL's folder is uploaded instead (:func:`_upload`).
     """
+    if remote.is_url(out_dir):
+        _upload(stage, out_dir, files)
+        return
     journal = {"out_dir": os.path.abspath(out_dir), "files": list(files)}
     _write_journal(stage, journal)
     with _signals_held():
@@ -531,6 +591,36 @@ def _check_manifest(out_dir: str, files: Sequence[str]) -> None:
     except (OSError, ValueError, KeyError, TypeError) as err:
         raise MocapError(f"the output folder changed while this run committed to it "
                          f"({err}); run it again", path=str(manifest_path)) from None
+
+
+def _upload(stage: str, url: str, files: Sequence[str]) -> None:
+    """Upload the staged files to the folder ``url``, one object each: first the old
+    manifest is removed, then the outputs go up in order, then the manifest, which is
+    read back and checked (its bytes, and the size of every file it lists).
+
+    Each object appears whole or not at all (S3, GCS), but a store cannot replace several
+    at once: an upload that stops part-way (a network error, an interrupt, SIGKILL)
+    leaves the folder without a manifest, holding some new outputs and some old ones. A
+    manifest present always describes the files beside it, and ``--resume`` reruns a
+    folder whose manifest is missing or does not match.
+    """
+    manifest_url = remote.join(url, MANIFEST_NAME)
+    staged_manifest = Path(stage, MANIFEST_NAME).read_bytes()
+    remote.remove(manifest_url)
+    outputs = [rel for rel in files if rel != MANIFEST_NAME]
+    remote.put([(str(Path(stage, rel)), remote.join(url, rel)) for rel in outputs])
+    remote.put([(str(Path(stage, MANIFEST_NAME)), manifest_url)])
+    sizes = {rel: Path(stage, rel).stat().st_size for rel in outputs}
+    try:
+        if remote.read(manifest_url) != staged_manifest:
+            raise ValueError("the manifest read back differs")
+        for rel, expected in sizes.items():
+            if remote.size(remote.join(url, rel)) != expected:
+                raise ValueError(f"{rel} has another size")
+    except (MocapError, ValueError) as err:
+        raise MocapError(f"the uploaded folder does not hold what was uploaded ({err}); "
+                         "another run writing there at the same time? run it again",
+                         path=manifest_url) from None
 
 
 @contextmanager
@@ -629,7 +719,8 @@ def batch_jobs(spec: Spec, files: Sequence[str] | None = None, *, input_name: st
     """One job per file: ``files`` (relative to the current folder, e.g. from ``--each``)
     or the spec's glob input. The batch input is ``input_name``, else the glob input,
     else the first input. Each job writes to ``OUT/<file's path below the files' common
-    folder, without .bvh>/``."""
+    folder, without .bvh>/``. Files may be URLs (all of one protocol), and so may
+    ``out_dir``."""
     glob_input = spec.batch_input
     if input_name is None:
         if glob_input is not None:
@@ -650,17 +741,16 @@ def batch_jobs(spec: Spec, files: Sequence[str] | None = None, *, input_name: st
         if glob_input is None:
             raise SpecError("not a batch: give --each PATTERN or a glob: input",
                             path=spec.source)
-        absolute = [str(spec.resolve(m)) for m in glob_input.matches]
+        absolute = [spec.location(m) for m in glob_input.matches]
     else:
-        absolute = [os.path.abspath(f) for f in files]
+        absolute = [f if remote.is_url(f) else os.path.abspath(remote.local_path(f))
+                    for f in files]
     if not absolute:
         raise SpecError("the batch has no files", path=spec.source)
     root = plan(spec, out_dir).out_dir
-    common = os.path.commonpath([os.path.dirname(a) for a in absolute])
     jobs: list[Job] = []
     seen: dict[str, str] = {}         # folded output folder -> the file that takes it
-    for a in absolute:
-        key = os.path.relpath(a, common).replace(os.sep, "/")
+    for a, key in zip(absolute, _below_common_folder(absolute, spec), strict=True):
         if key.lower().endswith(".bvh"):
             key = key[:-4]
         folded = key.casefold()
@@ -668,9 +758,40 @@ def batch_jobs(spec: Spec, files: Sequence[str] | None = None, *, input_name: st
             raise SpecError(f"{seen[folded]} and {a} would share the output folder {key!r}",
                             path=spec.source)
         seen[folded] = a
-        jobs.append(Job(spec.with_input(input_name, a), os.path.join(root, key),
-                        os.path.relpath(a)))
+        jobs.append(Job(spec.with_input(input_name, a), join(root, key),
+                        a if remote.is_url(a) else os.path.relpath(a)))
     return jobs
+
+
+def _below_common_folder(locations: Sequence[str], spec: Spec) -> list[str]:
+    """Each location's path (``/`` separators) below the deepest folder holding them
+    all: local paths, or URLs of one protocol."""
+    split: list[tuple[str, tuple[str, ...]]] = []
+    for loc in locations:
+        if remote.is_url(loc):
+            head, _, body = loc.partition("://")
+            split.append((head.lower(), tuple(p for p in body.split("/") if p)))
+        else:
+            split.append(("", Path(loc).parts))
+    if len({scheme for scheme, _ in split}) > 1:
+        raise SpecError("a batch's files must all be local files, or all URLs of one "
+                        "protocol", path=spec.source)
+    folders = [parts[:-1] for _, parts in split]
+    depth = 0
+    while all(len(f) > depth and f[depth] == folders[0][depth] for f in folders):
+        depth += 1
+    return ["/".join(parts[depth:]) for _, parts in split]
+
+
+def matching_files(pattern: str) -> list[str]:
+    """The files matching ``pattern`` (``**`` recurses), sorted: local paths (``~`` and
+    ``file://`` allowed) or, for a URL pattern, URLs."""
+    if remote.is_url(pattern):
+        return remote.glob(pattern)
+    import glob
+
+    found = glob.glob(os.path.expanduser(remote.local_path(pattern)), recursive=True)
+    return sorted(p for p in found if os.path.isfile(p))
 
 
 def run_job(job: Job) -> JobResult:
@@ -693,7 +814,7 @@ def up_to_date(job: Job) -> tuple[str, ...] | None:
     is there with the sha256 it records; else None (run it)."""
     spec = job.spec
     try:
-        manifest = json.loads(Path(job.out_dir, MANIFEST_NAME).read_bytes())
+        manifest = json.loads(read_bytes(join(job.out_dir, MANIFEST_NAME)))
         if manifest.get("mocapcli") != __version__ or \
                 manifest.get("spec") != {"file": spec.name, "sha256": spec.sha256} or \
                 manifest.get("overrides") != list(spec.overrides) or \
@@ -701,7 +822,7 @@ def up_to_date(job: Job) -> tuple[str, ...] | None:
             return None
 
         def sha(rel: str) -> str:
-            return hashlib.sha256(read_bytes(spec.resolve(rel))).hexdigest()
+            return hashlib.sha256(read_bytes(spec.location(rel))).hexdigest()
 
         inputs = {i.name: {"path": i.path, "sha256": sha(i.path)} for i in spec.inputs}
         files = {f: {"sha256": sha(f)} for f in spec.files}
@@ -721,7 +842,7 @@ def up_to_date(job: Job) -> tuple[str, ...] | None:
             for rel, item in want:
                 if item.get("path") != rel:
                     return None
-                data = Path(job.out_dir, rel).read_bytes()
+                data = read_bytes(join(job.out_dir, rel))
                 if hashlib.sha256(data).hexdigest() != item.get("sha256"):
                     return None
                 listed.append(rel)
@@ -787,29 +908,46 @@ def run_batch(jobs: Sequence[Job], *, workers: int = 1, executor: str = "local",
 def _process_results(jobs: Sequence[Job], workers: int) -> Iterator[tuple[int, JobResult]]:
     """Results of ``jobs`` run in a pool of ``workers`` processes, as they complete.
 
+    A batch that reads or writes a URL ships bytes, as a dask batch does: this process
+    reads every job's files, the workers run on the bytes, and the outputs they return
+    are committed (uploaded) here. Worker processes cannot see this process's stores
+    (``memory://`` is per process), and the credentials and connections stay here.
+
     A worker that dies (``kill -9``, the OOM killer) breaks the whole pool: every clip it
     had not finished fails with ``BrokenProcessPool``, whichever worker ran it. Those
     clips are then run again, each in a process of its own (``workers`` at a time), so
     that only a clip whose own process dies again is reported as failed (with how it
     died), and the others go on.
     """
+    tasks: dict[int, Job | _RemoteJob] = {}
+    if any(_uses_urls(job) for job in jobs):
+        for i, job in enumerate(jobs):
+            payload = _remote_job(job)
+            if isinstance(payload, JobResult):
+                yield i, payload
+            else:
+                tasks[i] = payload
+    else:
+        tasks = dict(enumerate(jobs))
+    if not tasks:
+        return
     # spawn: the same behaviour on every OS, and no fork of a threaded parent.
     context = multiprocessing.get_context("spawn")
     again: list[int] = []
-    with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=context) as pool:
-        futures = {pool.submit(run_job, job): i for i, job in enumerate(jobs)}
+    with ProcessPoolExecutor(max_workers=min(workers, len(tasks)), mp_context=context) as pool:
+        futures = {pool.submit(_work, task): i for i, task in tasks.items()}
         try:
             for future in as_completed(futures):
                 index = futures[future]
+                job = jobs[index]
                 try:
-                    result = future.result()
+                    result = _answer(job, future.result())
                 except BrokenProcessPool:
                     again.append(index)
                     continue
                 except KeyboardInterrupt:
                     raise
                 except BaseException as err:  # noqa: BLE001 - SystemExit of a worker...
-                    job = jobs[index]
                     result = JobResult(job.label, job.out_dir, False,
                                        f"internal error: {type(err).__name__}: {err}")
                 yield index, result
@@ -817,22 +955,42 @@ def _process_results(jobs: Sequence[Job], workers: int) -> Iterator[tuple[int, J
             pool.shutdown(wait=True, cancel_futures=True)
             raise
     if again:
-        yield from _own_process_results([(i, jobs[i]) for i in sorted(again)], workers,
-                                        context)
+        yield from _own_process_results([(i, jobs[i], tasks[i]) for i in sorted(again)],
+                                        workers, context)
 
 
-def _own_process_results(items: Sequence[tuple[int, Job]], workers: int, context: Any,
-                         ) -> Iterator[tuple[int, JobResult]]:
+def _uses_urls(job: Job) -> bool:
+    """Whether ``job`` reads or writes a URL (its data files are inside its spec)."""
+    spec = job.spec
+    return remote.is_url(job.out_dir) or any(remote.is_url(i.path) for i in spec.inputs) or \
+        any(remote.is_url(f) for f in spec.files)
+
+
+def _work(task: Job | _RemoteJob) -> JobResult | _RemoteResult:
+    """What a worker process runs: a job on the shared file system, or on shipped bytes."""
+    return run_job(task) if isinstance(task, Job) else _run_remote(task)
+
+
+def _answer(job: Job, answer: JobResult | _RemoteResult) -> JobResult:
+    """A worker's answer as the job's result, committing shipped outputs here."""
+    return _commit_remote(job, answer) if isinstance(answer, _RemoteResult) else answer
+
+
+def _own_process_results(items: Sequence[tuple[int, Job, Job | _RemoteJob]], workers: int,
+                         context: Any) -> Iterator[tuple[int, JobResult]]:
     with ThreadPoolExecutor(max_workers=max(1, min(workers, len(items)))) as threads:
-        futures = {threads.submit(_run_in_own_process, job, context): i for i, job in items}
+        futures = {threads.submit(_run_in_own_process, job, task, context): (i, job)
+                   for i, job, task in items}
         for future in as_completed(futures):
-            yield futures[future], future.result()
+            i, job = futures[future]
+            yield i, _answer(job, future.result())   # committed here, in the main thread
 
 
-def _run_in_own_process(job: Job, context: Any) -> JobResult:
+def _run_in_own_process(job: Job, task: Job | _RemoteJob, context: Any,
+                        ) -> JobResult | _RemoteResult:
     """Run one job in a fresh process; its death is that job's failure."""
     receiver, sender = context.Pipe(duplex=False)
-    process = context.Process(target=_job_process, args=(job, sender), daemon=True)
+    process = context.Process(target=_job_process, args=(task, sender), daemon=True)
     process.start()
     sender.close()
     try:
@@ -842,14 +1000,14 @@ def _run_in_own_process(job: Job, context: Any) -> JobResult:
     finally:
         receiver.close()
         process.join()
-    if isinstance(result, JobResult):
+    if isinstance(result, (JobResult, _RemoteResult)):
         return result
     return JobResult(job.label, job.out_dir, False,
                      f"the worker process running it died ({_exit_reason(process.exitcode)})")
 
 
-def _job_process(job: Job, sender: Any) -> None:
-    sender.send(run_job(job))
+def _job_process(task: Job | _RemoteJob, sender: Any) -> None:
+    sender.send(_work(task))
     sender.close()
 
 
@@ -894,19 +1052,18 @@ def _dask_results(jobs: Sequence[Job], scheduler: str | None) -> Iterator[tuple[
 
 @dataclass(frozen=True)
 class _RemoteJob:
-    """What a dask worker needs to run a job without seeing the client's files: the spec,
-    and the bytes of every file it reads (the batch input, the inputs, the step files),
-    by their paths relative to ``root``, the client's folder above all of them."""
+    """What a worker needs to run a job without seeing the client's files or stores: the
+    spec, and the bytes of every file it reads (the batch input, the other inputs, the
+    step files) as ``(the spec's path, its name in messages, bytes)``."""
 
     spec: Spec
-    root: str
-    files: tuple[tuple[str, bytes], ...]
+    files: tuple[tuple[str, str, bytes], ...]
 
 
 @dataclass(frozen=True)
 class _RemoteResult:
     """A worker's answer: the output files (relative, the manifest last) or the error;
-    ``root`` is the worker's folder that stood for the client's."""
+    ``root`` is the worker's output folder, which messages show as the client's."""
 
     ok: bool
     root: str
@@ -922,52 +1079,40 @@ def _remote_job(job: Job) -> _RemoteJob | JobResult:
     try:
         plan(spec, job.out_dir)                      # checks the client's output folder
         rels = list(dict.fromkeys([i.path for i in spec.inputs] + list(spec.files)))
-        absolute = [os.path.normpath(spec.resolve(r)) for r in rels]
-        root = os.path.commonpath([spec.base_dir, *absolute])
-        files = tuple((os.path.relpath(a, root), read_bytes(a)) for a in absolute)
+        files = []
+        for rel in rels:
+            location = spec.location(rel)
+            files.append((rel, show_path(location), read_bytes(location)))
     except MocapError as err:
         return JobResult(job.label, job.out_dir, False, str(err))
-    return _RemoteJob(spec, root, files)
+    return _RemoteJob(spec, tuple(files))
 
 
 def _run_remote(job: _RemoteJob) -> _RemoteResult:
-    """Run a job on a dask worker in a private temporary folder: the input bytes written
-    there under their relative names (so the spec's relative paths resolve), the outputs
-    written there, then returned as bytes. Never raises (a failure is the result)."""
+    """Run a job on a worker from the bytes it was sent, into a private temporary
+    folder, and return the output bytes. Never raises (a failure is the result)."""
+    sources = {rel: (shown, data) for rel, shown, data in job.files}
     with tempfile.TemporaryDirectory(prefix="mocapcli-remote-") as temp:
-        root = os.path.join(temp, "in")
+        out_dir = os.path.join(temp, "out")
         try:
-            for rel, data in job.files:
-                target = Path(root, rel)
-                target.parent.mkdir(parents=True, exist_ok=True)
-                target.write_bytes(data)
-            base = os.path.join(root, os.path.relpath(job.spec.base_dir, job.root))
-            # The spec's folder must exist even when no input lies in it: the kernel
-            # resolves "../" in an input's path through it.
-            os.makedirs(base, exist_ok=True)
-            spec = replace(job.spec, base_dir=os.path.normpath(base))
-            out_dir = os.path.join(temp, "out")
-            result = run(plan(spec, out_dir))
+            result = run(plan(job.spec, out_dir), sources=sources)
             files = tuple((rel, Path(out_dir, rel).read_bytes()) for rel in result.files)
         except MocapError as err:
-            return _RemoteResult(False, root, str(err))
+            return _RemoteResult(False, out_dir, str(err))
         except Exception as err:  # noqa: BLE001 - a bug must not take the batch down
-            return _RemoteResult(False, root, f"internal error: {type(err).__name__}: {err}")
-    return _RemoteResult(True, root, None, files)
+            return _RemoteResult(False, out_dir,
+                                 f"internal error: {type(err).__name__}: {err}")
+    return _RemoteResult(True, out_dir, None, files)
 
 
 def _commit_remote(job: Job, result: _RemoteResult) -> JobResult:
     """Commit a worker's outputs into the job's folder, or report its error with the
-    worker's paths shown as the client's."""
+    worker's output folder shown as the client's."""
     if not result.ok:
-        error = result.error or ""
-        client_root = os.path.commonpath(
-            [job.spec.base_dir, *(os.path.normpath(job.spec.resolve(i.path))
-                                  for i in job.spec.inputs),
-             *(os.path.normpath(job.spec.resolve(f)) for f in job.spec.files)])
-        worker_paths = re.compile(re.escape(result.root) + r"([/\\][^\s:'\"]*)?")
+        worker_paths = re.compile(re.escape(result.root) + r"(?:[/\\]([^\s:'\"]*))?")
         error = worker_paths.sub(
-            lambda m: show_path(client_root + (m.group(1) or "")), error)
+            lambda m: show_path(join(job.out_dir, m.group(1)) if m.group(1) else job.out_dir),
+            result.error or "")
         return JobResult(job.label, job.out_dir, False, error)
     try:
         done = commit_files(plan(job.spec, job.out_dir), result.files)
@@ -1006,7 +1151,9 @@ def _json_bytes(obj: Any) -> bytes:
 
 
 def show_path(path: str | os.PathLike) -> str:
-    """A path for messages: relative to the current folder when below it."""
+    """A path for messages: relative to the current folder when below it; a URL as is."""
+    if remote.is_url(path):
+        return str(path)
     rel = os.path.relpath(path)
     return str(path) if rel.startswith("..") else rel
 

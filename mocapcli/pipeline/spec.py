@@ -24,6 +24,11 @@ Everything is checked before anything runs, and every problem is reported as
 Safety. The text is read by :mod:`mocapcli.io.yamlfile` (plain data only: no Python or
 custom tags, size, alias and depth limits, duplicate keys refused). The only files a
 spec makes the tool read are the ones it names.
+
+Locations. Every file a spec names (inputs, globs, step files, data files) and its
+``output_dir`` may be a URL (:mod:`mocapcli.io.remote`): a URL is kept as written, a
+``file://`` URL is the local path it names, and anything else is relative to the spec's
+folder. :meth:`Spec.location` gives where a path of the spec is.
 """
 
 from __future__ import annotations
@@ -40,7 +45,7 @@ from pathlib import Path
 from typing import Any
 
 from mocapcli.errors import MocapError, SpecError
-from mocapcli.io import bvh
+from mocapcli.io import bvh, remote
 from mocapcli.io.export import FORMATS
 from mocapcli.io.files import MAX_NAME_BYTES
 from mocapcli.io.yamlfile import (
@@ -205,6 +210,11 @@ class Spec:
         """Absolute path of a path relative to the spec's folder."""
         return Path(self.base_dir, relative)
 
+    def location(self, path: str) -> str:
+        """Where a path of the spec is: a URL as written, else the absolute path of a
+        path relative to the spec's folder."""
+        return _location(self.base_dir, path)
+
     @property
     def batch_input(self) -> Input | None:
         """The ``glob`` input, if the spec has one."""
@@ -271,6 +281,20 @@ class _Checker:
             raise self.error(item, f"{what} is empty")
         return value
 
+    def not_a_file(self, path: str, item: Located, what: str) -> str | None:
+        """Why the file a spec names at ``item`` cannot be read, or None (a store's
+        failure, such as an unknown protocol, is reported at that line too)."""
+        try:
+            return _not_a_file(_location(self.base_dir, path), path)
+        except MocapError as err:
+            raise self.error(item, f"{what}: {err}") from None
+
+    def glob(self, pattern: str, item: Located, what: str) -> tuple[str, ...]:
+        try:
+            return _glob(self.base_dir, pattern)
+        except MocapError as err:
+            raise self.error(item, f"{what}: {err}") from None
+
     # --------------------------------------------------------------------- sections
     def check(self, root: Located | None, data: bytes, overrides: Sequence[str]) -> Spec:
         if root is None:
@@ -293,6 +317,8 @@ class _Checker:
         output_dir = "."
         if "output_dir" in top:
             output_dir = self.relpath(top["output_dir"], "output_dir")
+            if not remote.is_url(output_dir):
+                output_dir = remote.local_path(output_dir)
             if os.path.isabs(output_dir):
                 raise self.error(top["output_dir"], "output_dir must be relative to the spec's "
                                  "folder (use -C/--out-dir for another place)")
@@ -366,12 +392,12 @@ class _Checker:
             if is_glob:
                 if sum(i.glob for i in found.values()):
                     raise self.error(where, "only one input can be a glob (the batch input)")
-                matches = _glob(self.base_dir, path)
+                matches = self.glob(path, where, f"input {key!r}")
                 if not matches:
                     raise self.error(where, f"input {key!r}: no files match {path!r}")
                 found[key] = Input(key, path, nonroot, True, matches, where.line)
                 continue
-            problem = _not_a_file(Path(self.base_dir, path), path)
+            problem = self.not_a_file(path, where, f"input {key!r}")
             if problem:
                 raise self.error(where, f"input {key!r}: {problem}")
             found[key] = Input(key, _rel(path, self.base_dir), nonroot, False, (), where.line)
@@ -466,12 +492,11 @@ class _Checker:
                 self.check_data(p, value, item, what)
                 return value
             path = self.relpath(item, what)
-            full = Path(self.base_dir, path)
-            problem = _not_a_file(full, path)
+            problem = self.not_a_file(path, item, what)
             if problem:
                 raise self.error(item, f"{what}: {problem}")
             rel = _rel(path, self.base_dir)
-            value, sha = load_yaml_data(str(full), source=rel)
+            value, sha = load_yaml_data(_location(self.base_dir, path), source=rel)
             self.check_data(p, value, item, f"{what} ({rel})", located=False)
             data = DataFile(rel, sha, value)
             self.data_files.append(data)
@@ -544,11 +569,11 @@ class _Checker:
                 return [Ref(value)]
             if allow_files and (_looks_like_path(value)):
                 if many and _GLOB_CHARS.search(value):
-                    matches = _glob(self.base_dir, value)
+                    matches = self.glob(value, it, what)
                     if not matches:
                         raise self.error(it, f"{what}: no files match {value!r}")
                 else:
-                    problem = _not_a_file(Path(self.base_dir, value), value)
+                    problem = self.not_a_file(value, it, what)
                     if problem:
                         raise self.error(it, f"{what}: {problem}")
                     matches = (_rel(value, self.base_dir),)
@@ -684,6 +709,9 @@ class _Checker:
                                  f"{MAX_NAME_BYTES} bytes")
         if "\\" in value:
             raise self.error(item, f"{what}: write paths with / (got {value!r})")
+        if remote.is_url(value) or remote.local_path(value) != value:
+            raise self.error(item, f"{what}: path {value!r} must be relative to the output "
+                             "folder (a URL names the folder: -C URL or output_dir: URL)")
         if os.path.isabs(value) or value.startswith("~"):
             raise self.error(item, f"{what}: path {value!r} must be relative to the output "
                              "folder")
@@ -928,6 +956,10 @@ def load_spec(path: str, overrides: Sequence[str] = (), *, view: bool = False,
               each_input: str | bool | None = None) -> Spec:
     """Read and validate the spec file at ``path`` (``"-"``: standard input, paths
     relative to the current folder)."""
+    if remote.is_url(path):
+        raise SpecError("a spec is read from a local file (its paths are relative to its "
+                        "folder); its inputs and output folder may be URLs", path=path)
+    path = remote.local_path(path)
     data = read_yaml_bytes(path)
     base = os.getcwd() if path == "-" else os.path.dirname(os.path.abspath(path))
     return parse_spec(data, source=path, base_dir=base, overrides=overrides, view=view,
@@ -945,16 +977,34 @@ def refs_in(value: Any) -> list[Ref]:
     return []
 
 
+def _location(base_dir: str, path: str) -> str:
+    """A URL as written; else the absolute path of ``path`` (``file://`` or not),
+    relative to ``base_dir``."""
+    if remote.is_url(path):
+        return path
+    return os.path.join(base_dir, remote.local_path(path))
+
+
 def _rel(path: str, base_dir: str) -> str:
-    """``path`` (relative to ``base_dir`` or absolute) as a normalized relative path."""
-    full = os.path.normpath(os.path.join(base_dir, path))
+    """``path`` (relative to ``base_dir`` or absolute) as a normalized relative path; a
+    URL as written."""
+    if remote.is_url(path):
+        return path
+    full = os.path.normpath(os.path.join(base_dir, remote.local_path(path)))
     return os.path.relpath(full, base_dir).replace(os.sep, "/")
 
 
-def _not_a_file(full: Path, shown: str) -> str | None:
-    """Why ``full`` (written ``shown`` in the spec) cannot be read as an input file, or
-    None: missing, a folder, or not a regular file (a device, pipe or socket, which could
-    block or never end)."""
+def _not_a_file(location: str, shown: str) -> str | None:
+    """Why ``location`` (written ``shown`` in the spec) cannot be read as an input file,
+    or None: missing, a folder, or not a regular file (a device, pipe or socket, which
+    could block or never end). A URL's store is asked (a MocapError if it cannot be)."""
+    if remote.is_url(location):
+        found = remote.kind(location)
+        if found == "file":
+            return None
+        return f"{shown!r} is a folder, not a file" if found == "folder" else \
+            f"no such file {shown!r}"
+    full = Path(location)
     if full.is_file():
         return None
     if full.is_dir():
@@ -989,7 +1039,9 @@ def outputs_inside(spec: Spec, folder: str) -> None:
 
 
 def _glob(base_dir: str, pattern: str) -> tuple[str, ...]:
-    full = os.path.join(base_dir, pattern)
+    if remote.is_url(pattern):
+        return tuple(remote.glob(pattern))
+    full = os.path.join(base_dir, remote.local_path(pattern))
     found = sorted(p for p in globlib.glob(full, recursive=True) if os.path.isfile(p))
     return tuple(_rel(p, base_dir) for p in found)
 
