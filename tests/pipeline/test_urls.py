@@ -407,3 +407,28 @@ def test_commands_read_and_write_urls(folder, memfs):
                                        "memory://conv/c0.bvh", "--fps", "15"])
     assert to_url.exit_code == 0, to_url.output
     assert bytes(memfs.cat_file("/conv/c0.bvh")) == (folder / "c0.bvh").read_bytes()
+
+
+def test_a_data_file_by_url(tmp_path, memfs, monkeypatch):
+    """A data parameter's YAML file may be a URL: read (with the spec's size limit) and
+    hashed when the spec is checked, as a local one is."""
+    keys = b"keys:\n  - {time: 0.3, joint: Head, rotate_deg: [0, 20, 0]}\n"
+    memfs.pipe_file("/cfg/keys.yaml", keys)
+    (tmp_path / "keys.yaml").write_bytes(keys)
+    write_body(tmp_path / "walk.bvh", 30, seed=2)
+    text = ("version: 1\ninputs: {walk: walk.bvh}\n"
+            "steps:\n  - {id: bent, op: warp, with: {keys: KEYS}}\noutputs: {bent: bent.bvh}\n")
+    write_spec(tmp_path, text.replace("KEYS", "memory://cfg/keys.yaml"), "url.yaml")
+    write_spec(tmp_path, text.replace("KEYS", "keys.yaml"), "local.yaml")
+    monkeypatch.chdir(tmp_path)
+    for name in ("url", "local"):
+        result = _run(f"{name}.yaml", "-C", name)
+        assert result.exit_code == 0, result.output
+    assert (tmp_path / "url/bent.bvh").read_bytes() == (tmp_path / "local/bent.bvh").read_bytes()
+    manifest = json.loads((tmp_path / "url/manifest.json").read_bytes())
+    assert list(manifest["data_files"]) == ["memory://cfg/keys.yaml"]
+    memfs.pipe_file("/cfg/big.yaml", b"#" * (2 << 20))
+    write_spec(tmp_path, text.replace("KEYS", "memory://cfg/big.yaml"), "big.yaml")
+    big = _run("big.yaml", "-C", "big")
+    assert big.exit_code == 2
+    assert "memory://cfg/big.yaml: larger than 1024 KiB" in big.stderr
