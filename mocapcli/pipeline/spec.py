@@ -102,7 +102,8 @@ class Ref:
 
 @dataclass(frozen=True)
 class FileRef:
-    """A BVH file named by a step parameter (path relative to the spec's folder)."""
+    """A BVH file named by a step parameter (path relative to the spec's folder, or a
+    URL)."""
 
     path: str
 
@@ -118,7 +119,8 @@ class DataFile:
 
 @dataclass(frozen=True)
 class Input:
-    """A named input. ``path`` is relative to the spec's folder, with ``/`` separators.
+    """A named input. ``path`` is relative to the spec's folder, with ``/`` separators,
+    or a URL.
 
     A ``glob`` input is a pattern; the run is a batch over its ``matches``.
     """

@@ -8,6 +8,8 @@ write of a URL, and the workers get bytes.
 from __future__ import annotations
 
 import json
+import os
+import signal
 import sys
 from pathlib import Path
 
@@ -195,6 +197,41 @@ def test_one_run_to_memory_and_its_dry_run(folder, memfs):
         "wrote memory://single/part.csv", "wrote memory://single/flipped.bvh",
         "wrote memory://single/both.bvh", "wrote memory://single/manifest.json"]
     assert len(mem_tree(memfs, "/single")) == 4
+
+
+def _kill_this_process(text: str) -> str:
+    os.kill(os.getpid(), signal.SIGKILL)
+    return text  # not reached
+
+
+class _Deadly(str):
+    """A text whose unpickling SIGKILLs the process that unpickles it."""
+
+    def __reduce__(self):
+        return (_kill_this_process, (str(self),))
+
+
+def test_a_dead_worker_fails_its_clip_only(folder, memfs, monkeypatch):
+    """A worker process killed while it holds a clip's bytes: that clip fails (run again
+    in a process of its own, which dies again), the others are uploaded."""
+    read = runner._remote_job
+
+    def deadly_for_c1(job):
+        payload = read(job)
+        if job.label.endswith("/c1.bvh"):
+            files = tuple((rel, _Deadly(shown), data) for rel, shown, data in payload.files)
+            payload = runner._RemoteJob(payload.spec, files)
+        return payload
+
+    monkeypatch.setattr(runner, "_remote_job", deadly_for_c1)
+    result = _run("spec.yaml", "--each", "memory://lib/clips/c*.bvh", "-C", "memory://out",
+                  "--jobs", "2")
+    assert result.exit_code == 1, result.output
+    assert result.stderr.splitlines()[0] == (
+        "error: memory://lib/clips/c1.bvh: the worker process running it died (killed by "
+        "SIGKILL; out of memory?)")
+    assert sorted(mem_tree(memfs, "/out")) == [
+        f"c0/{f}" for f in ("both.bvh", "flipped.bvh", "manifest.json", "part.csv")]
 
 
 # -------------------------------------------------------------------------- file://
