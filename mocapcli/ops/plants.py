@@ -34,7 +34,8 @@ from mocapcli.ops import ik
 from mocapcli.ops.contacts import runs
 from mocapcli.ops.curves import weight_curve
 
-__all__ = ["FREE_WEIGHT", "WEIGHT_POWER", "LIFT_EASE_M", "planted_weights", "blend_targets",
+__all__ = ["FREE_WEIGHT", "WEIGHT_POWER", "LIFT_EASE_M", "planted_weights", "plant_effectors",
+           "blend_targets",
            "plan_plants", "rigid_feet", "partners", "leg_joints", "keep_toes", "lift_feet",
            "above_floor"]
 
@@ -102,6 +103,49 @@ def blend_targets(free_path: Array, plan, k: int, T: int, width: int
     offset[hold] = np.einsum("pt,pti->ti", planted[:, hold].astype(float), offsets[:, hold])
     lam = lams.max(axis=0)
     return free_path + offset, FREE_WEIGHT + (1 - FREE_WEIGHT) * lam ** WEIGHT_POWER
+
+
+def plant_effectors(pairs, plan, positions: Array, width: int, *, up: int | None = None,
+                    floor: float | None = None, ease: float = 0.0,
+                    ) -> tuple[list[ik.Effector], list[int]]:
+    """IK effectors that hold the plants ``plan`` (:func:`plan_plants`) of the contact
+    points ``pairs`` (``(source point, held point)``) on a motion whose world positions
+    are ``positions (T, J, 3)``.
+
+    Each held point's target is its own path with the plants blended in
+    (:func:`blend_targets`, ramps of ``width`` frames); off its own plants a heel (toe)
+    moves with its planted partner's correction, and with a ``floor`` (file units along
+    axis ``up``) its path is kept ``ease`` off it (:func:`above_floor`). The heel and
+    toe targets of a foot are then fitted to the foot's length (:func:`rigid_feet`).
+
+    Returns the effectors and the indices into ``pairs`` of the points they hold (a
+    point is held when it or its partner has a plant).
+    """
+    T = positions.shape[0]
+    own = [blend_targets(positions[:, tp.joint], plan, k, T, width)
+           for k, (_, tp) in enumerate(pairs)]
+    partner = partners(pairs)
+    planned = {kk for kk, *_ in plan}
+    effectors: list[ik.Effector] = []
+    held: list[int] = []
+    for k, (_, tp) in enumerate(pairs):
+        k2 = partner.get(k)
+        if k not in planned and (k2 is None or k2 not in planned):
+            continue
+        path = positions[:, tp.joint]
+        if k2 is not None:
+            # Off its own plants a heel (toe) moves with its planted toe (heel), and
+            # only weakly: the foot may roll about the planted point (heel off) when
+            # the leg cannot reach otherwise.
+            path = path + (own[k2][0] - positions[:, pairs[k2][1].joint])
+        if floor is not None:
+            # Off its plants a contact point's own path stays off the floor too.
+            path = path.copy()
+            path[:, up] = above_floor(path[:, up], floor, ease)
+        goal, weight = blend_targets(path, plan, k, T, width)
+        effectors.append(ik.Effector(tp.joint, goal, weight))
+        held.append(k)
+    return rigid_feet(effectors, pairs, partner, positions), held
 
 
 def plan_plants(src_c, pairs, pre_pos: Array, levels: Array, sk: Skeleton,

@@ -48,15 +48,13 @@ from mocapcli.ops.contacts import (
 )
 from mocapcli.ops.plants import (
     LIFT_EASE_M,
-    above_floor,
     blend_targets,
     keep_toes,
     leg_joints,
     lift_feet,
-    partners,
     plan_plants,
+    plant_effectors,
     planted_weights,
-    rigid_feet,
 )
 from mocapcli.ops.retarget.correspondence import JointMap
 from mocapcli.ops.retarget.options import Target
@@ -130,32 +128,15 @@ def hold(src: Motion, placed: Placed, target: Target, jm: JointMap, s_rig: Rig,
         contact_info["points"] = {sp.name: tp.name for sp, tp in pairs}
         contact_info["phases"] = 0
         plan = plan_plants(src_c, pairs, pre_pos, levels, tgt_sk, target.units)
-        own = [blend_targets(pre_pos[:, tp.joint], plan, k, T, width)
-               for k, (_, tp) in enumerate(pairs)]
-        partner = partners(pairs)
-        for k, (_, tp) in enumerate(pairs):
-            ph = [(a, b) for (kk, a, b, _) in plan if kk == k]
-            k2 = partner.get(k)
-            if not ph and (k2 is None or not any(kk == k2 for kk, *_ in plan)):
-                continue
-            plants += [(tp.name, a, b, pos) for kk, a, b, pos in plan if kk == k]
-            path = pre_pos[:, tp.joint]
-            if k2 is not None:
-                # Off its own plants a heel (toe) moves with its planted toe (heel), and
-                # only weakly: the foot may roll about the planted point (heel off) when
-                # the leg cannot reach otherwise.
-                path = path + (own[k2][0] - pre_pos[:, pairs[k2][1].joint])
-            if floor is not None:
-                # Off its plants a contact point's own path stays off the floor too.
-                path = path.copy()
-                path[:, target.units.up_index] = above_floor(
-                    path[:, target.units.up_index], floor,
-                    float(target.units.from_metres(LIFT_EASE_M)))
-            goal, weight = blend_targets(path, plan, k, T, width)
-            effectors.append(ik.Effector(tp.joint, goal, weight))
+        effectors, held = plant_effectors(
+            pairs, plan, pre_pos, width, up=target.units.up_index, floor=floor,
+            ease=float(target.units.from_metres(LIFT_EASE_M)))
+        for k in held:
+            tp = pairs[k][1]
+            mine = [(tp.name, a, b, pos) for kk, a, b, pos in plan if kk == k]
+            plants += mine
             free.update(leg_joints(tgt_sk, t_hips, tp.joint, t_rig))
-            contact_info["phases"] += len(ph)
-        effectors = rigid_feet(effectors, pairs, partner, pre_pos)
+            contact_info["phases"] += len(mine)
     if pins:
         pre_pos = world_transforms(pre)[1]
     for name, a, b in pins:
