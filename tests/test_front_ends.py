@@ -104,6 +104,8 @@ CASES = [
      [str(JUMP), "--edit", "{dir}/edit.yaml", "--units", "auto"],
      {"motion": "jump", "edit": "edit.yaml", "units": "auto"},
      ("spacetime-edit", "edit", "units")),
+    ("fix-feet-units", "fix-feet", {}, [str(WALK), "--units", "cm"],
+     {"motion": "walk", "units": "cm"}, ("fix-feet", "units")),
 ]
 
 #: Data parameters whose both-ways case is a report, not a motion file.

@@ -34,13 +34,14 @@ from mocapcli.ops import ik
 from mocapcli.ops.contacts import runs
 from mocapcli.ops.curves import weight_curve
 
-__all__ = ["FREE_WEIGHT", "WEIGHT_POWER", "LIFT_EASE_M", "planted_weights", "plant_effectors",
-           "blend_targets",
-           "plan_plants", "rigid_feet", "partners", "leg_joints", "keep_toes", "lift_feet",
-           "above_floor"]
+__all__ = ["DEFAULT_BLEND", "FREE_WEIGHT", "WEIGHT_POWER", "LIFT_EASE_M", "planted_weights",
+           "plant_effectors", "blend_targets", "plan_plants", "rigid_feet", "partners",
+           "leg_joints", "keep_toes", "lift_feet", "above_floor", "dilate_smooth"]
 
 Array = NDArray[np.float64]
 
+#: Seconds over which a plant's constraint blends in and out.
+DEFAULT_BLEND = 0.2
 #: Weight of a contact point's free path away from its plants (plants weigh 1).
 FREE_WEIGHT = 0.02
 #: A ramping plant weighs (ramp ** this): while it blends in or out it yields to
@@ -149,13 +150,20 @@ def plant_effectors(pairs, plan, positions: Array, width: int, *, up: int | None
 
 
 def plan_plants(src_c, pairs, pre_pos: Array, levels: Array, sk: Skeleton,
-                 units: Units) -> list[tuple[int, int, int, Array]]:
+                 units: Units, *, follow: bool = False) -> list[tuple[int, int, int, Array]]:
     """Plant positions ``(pair index, start, end, position)`` for every source phase.
 
     A plant is the target point's own position at mid-stance, at its planted height.
     Heel and toe phases of one foot that overlap share that frame (the middle of the
     overlap) and the toe plant is placed at the target's foot length from the heel, so
     both plants fit the foot exactly.
+
+    With ``follow``, a phase whose partner's overlapping phase is placed already (a
+    heel that lifts and plants again while its toe stays down) is placed at the foot's
+    length from that plant, in the direction the foot points at the middle of their
+    overlap, so the two fit the foot on every frame both are held. Without it (as
+    ``retarget-ik`` plans), such a phase is placed on its own and the IK's rigid-foot
+    fit (:func:`rigid_feet`) shares the difference between the two.
     """
     up = units.up_index
     horiz = [a for a in range(3) if a != up]
@@ -189,6 +197,20 @@ def plan_plants(src_c, pairs, pre_pos: Array, levels: Array, sk: Skeleton,
             continue
         lo, hi, a2, b2 = best
         f = (lo + hi) // 2
+        if follow and (k2, a2) in done:
+            anchor = done[(k2, a2)]
+            pos = pre_pos[f, pairs[k][1].joint].copy()
+            foot_len = float(np.linalg.norm(pos - pre_pos[f, pairs[k2][1].joint]))
+            dh = levels[k] - levels[k2]
+            flat = pos - anchor
+            flat[up] = 0.0
+            n = np.linalg.norm(flat[horiz])
+            if foot_len > abs(dh) and n > 1e-12:
+                pos = anchor + flat / n * np.sqrt(foot_len ** 2 - dh ** 2)
+            pos[up] = levels[k]
+            done[(k, a)] = pos
+            plan.append((k, a, b, pos))
+            continue
         heel_k, toe_k = (k, k2) if pairs[k][1].role == "heel" else (k2, k)
         heel_j, toe_j = pairs[heel_k][1].joint, pairs[toe_k][1].joint
         heel = pre_pos[f, heel_j].copy()
@@ -351,7 +373,7 @@ def _lift_joint(sk: Skeleton, j: int, kids: list[int], rot: Array, W: Array, P: 
     a roll about the bone for a child still low on one side (CC3's big toe on a rolled
     foot), and the pitch again. ``free (T,)`` scales the turn (0 while a point below
     the joint is a held plant). Each turn's
-    angle is spread over ``window`` frames either side (:func:`_dilate_smooth`): never
+    angle is spread over ``window`` frames either side (:func:`dilate_smooth`): never
     less than a frame needs, and without the pop of a floor that acts frame by frame.
 
     Turning for one child in its own vertical plane would roll a toe base with five
@@ -390,8 +412,8 @@ def _lift_joint(sk: Skeleton, j: int, kids: list[int], rot: Array, W: Array, P: 
         angle = np.where(ok, np.where(lift > 0, np.maximum(phi - reach, 0.0), 0.0)
                          .max(axis=1), 0.0)
         # Each direction spread on its own, so a roll that changes side fades through 0.
-        angle = (_dilate_smooth(np.where(side > 0, angle, 0.0), window)
-                 - _dilate_smooth(np.where(side < 0, angle, 0.0), window)) * free
+        angle = (dilate_smooth(np.where(side > 0, angle, 0.0), window)
+                 - dilate_smooth(np.where(side < 0, angle, 0.0), window)) * free
         move = ok & (angle != 0)
         if not move.any():
             continue
@@ -414,7 +436,7 @@ def above_floor(h: Array, floor: float, ease: float) -> Array:
                         np.where(need <= -ease, 0.0, (need + ease) ** 2 / (4 * ease)))
 
 
-def _dilate_smooth(x: Array, k: int) -> Array:
+def dilate_smooth(x: Array, k: int) -> Array:
     """``x (T,)`` raised to its largest value within ``k`` frames, then averaged over a
     Hann window of ``2k + 1`` frames: smooth, and nowhere below ``x`` (every value the
     window averages is at least ``x`` at its centre)."""

@@ -47,6 +47,7 @@ from mocapcli.ops.contacts import (
     detect,
 )
 from mocapcli.ops.plants import (
+    DEFAULT_BLEND,
     LIFT_EASE_M,
     blend_targets,
     keep_toes,
@@ -63,9 +64,6 @@ from mocapcli.ops.retarget.root import Placed, place
 __all__ = ["DEFAULT_BLEND", "Held", "hold", "solve", "keep_toes", "lift_feet"]
 
 Array = NDArray[np.float64]
-
-#: Seconds over which a plant's constraint blends in and out.
-DEFAULT_BLEND = 0.2
 
 
 @dataclass(frozen=True, eq=False)

@@ -22,7 +22,7 @@ from mocapcli.ops.retarget.correspondence import JointMap, complete
 from mocapcli.ops.retarget.options import Target
 from mocapcli.ops.retarget.stance import Transfer
 
-__all__ = ["Placed", "place_root", "place"]
+__all__ = ["Placed", "place_root", "place", "translate_joint"]
 
 Array = NDArray[np.float64]
 
@@ -55,7 +55,7 @@ def place_root(src: Motion, pose: Transfer, target: Target, jm: JointMap, s_rig:
     s_hips, t_hips = s_rig.roles["Hips"], t_rig.roles["Hips"]
     scale = _leg_length(tgt_sk, t_rig) / _leg_length(src.skeleton, s_rig)
     hips_path = scale * quat.mul_vec(pose.up_rotation, world_positions(src)[:, s_hips])
-    tj = _translate_joint(tgt_sk, t_hips)
+    tj = translate_joint(tgt_sk, t_hips)
     trans = place(tgt_sk, loc, trans, tj, t_hips, hips_path)
     if target.same_rig and abs(scale - 1.0) < 1e-12 and complete(jm, tgt_sk) \
             and not target.scaled:
@@ -76,7 +76,7 @@ def _leg_length(sk: Skeleton, rig: Rig) -> float:
     return float(np.mean(out))
 
 
-def _translate_joint(sk: Skeleton, hips: int) -> int | None:
+def translate_joint(sk: Skeleton, hips: int) -> int | None:
     """The joint whose position channels move the hips: the hips, else the nearest
     ancestor with all three."""
     for j in reversed(sk.chain(hips)):
