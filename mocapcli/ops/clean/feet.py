@@ -20,7 +20,10 @@ them; the cleanup is, in order:
    hips) and the legs' rotations are free, weighted by the mass each degree of freedom
    moves, warm-started from the clip, so the damped least-squares step is already the
    smallest change from it. Kovar et al. place the root first and then solve each leg
-   analytically; one weighted solve does both at once.
+   analytically; one weighted solve does both at once. Only plants and their ramps
+   are tasks: a swinging foot keeps the clip's joint angles exactly. The ramps are
+   added to the clip's foot paths moved with the root, so a second solve, from the
+   clip with the root where the first put it, corrects the feet relative to the body.
 5. **Bone lengths, where the file allows them.** Where a held point is still out of
    reach (a leg too short for its plant) and the leg's joints have position channels
    (the thigh's length is the knee's offset, the shank's the ankle's), those bones are
@@ -80,8 +83,8 @@ Array = NDArray[np.float64]
 
 #: Seconds over which a plant's correction fades in and out. A walking swing lasts
 #: 0.35-0.45 s; 0.1 s keeps the corrections in its first and last few frames.
-#: ``retarget-ik``'s 0.2 s spread them into mid-swing, where the knee turns fastest,
-#: and made the fastest knee step faster than the clip's own (by 5 % on Bandai's
+#: ``retarget-ik``'s 0.2 s spreads them into the swing, where the knee turns fastest,
+#: and made the fastest knee step faster than the clip's own (by 2.3 % on Bandai's
 #: walk-turn-left_normal_002, 0.6 % on walk_normal_001 with 3 cm of slide added).
 DEFAULT_BLEND = 0.1
 #: Largest bone-length change, as a fraction of the leg (thigh + shank): Kovar et al.
@@ -184,6 +187,7 @@ def fix_feet(motion: Motion, *, units: str | float = "auto", up: str = "auto",
     plan = plan_plants(found, pairs, pos, _planted_levels(found, pos, u), sk, u, follow=True)
     width = int(round(blend / motion.frame_time))
     effectors, held = plant_effectors(pairs, plan, pos, width)
+    effectors = _release_swings(effectors, rig, motion.n_frames)
     hips = rig.get("Hips")
     hips = sk.body_root if hips is None else hips
     free: set[int] = set()
@@ -192,7 +196,7 @@ def fix_feet(motion: Motion, *, units: str | float = "auto", up: str = "auto",
     tj = translate_joint(sk, hips)
     tol = float(u.from_metres(tolerance))
 
-    def solve(start: Motion) -> ik.IKResult:
+    def solve(start: Motion, effectors) -> ik.IKResult:
         # The warm start is the reference, so the damped least-squares step from it is
         # already the smallest change (no null-space pull, as retarget-ik solves); a
         # tenth of the tolerance keeps neighbouring frames within 0.01 mm of each other.
@@ -200,13 +204,42 @@ def fix_feet(motion: Motion, *, units: str | float = "auto", up: str = "auto",
                         translate=[tj] if tj is not None else [], tolerance=tol / 10,
                         max_iterations=max_iterations, reference_gain=0.0)
 
-    res = solve(motion)
-    stretched, bones = _stretch_legs(motion, res, rig, effectors, found, u, stretch)
-    if stretched is not motion:
-        res = solve(stretched)
+    res = solve(motion, effectors)
+    if tj is not None:
+        # Away from its plants a foot keeps (weakly) its own path; where the root moved
+        # to hold the other foot, that path is the clip's moved with the root, so the
+        # swinging leg keeps its own motion relative to the body (it is not stretched
+        # or bent to follow its old path in the world). Solved again from the clip
+        # with the root where the first solve put it.
+        moved = np.array(motion.translations)
+        moved[:, tj] = res.motion.translations[:, tj]
+        motion_moved = motion.replace(translations=moved)
+        shift = world_positions(motion_moved)[:, hips] - pos[:, hips]
+        effectors, _ = plant_effectors(pairs, plan, pos + shift[:, None], width)
+        effectors = _release_swings(effectors, rig, motion.n_frames)
+        res = solve(motion_moved, effectors)
+    stretched, bones = _stretch_legs(res.motion, res, rig, effectors, found, u, stretch)
+    if stretched is not res.motion:
+        res = solve(stretched, effectors)
     out = res.motion
     report = _report(motion, out, found, plan, pairs, u, res, bones, tj)
     return FeetResult(out, report, res, found)
+
+
+def _release_swings(effectors: list[ik.Effector], rig: Rig, T: int) -> list[ik.Effector]:
+    """``effectors`` with no task where a foot swings (neither of its points planted
+    or ramping): there the leg keeps the clip's joint angles exactly, instead of
+    weakly following its path in the world, which the root has left (Kovar et al.
+    constrain only the plants)."""
+    planted = planted_weights(effectors, [e.joint for e in effectors], T)
+    out = []
+    for e in effectors:
+        foot = next(f for f in rig.feet if e.joint in (f.ankle, f.toe))
+        swing = np.all([planted[j] <= 0 for j in (foot.ankle, foot.toe) if j in planted],
+                       axis=0)
+        weight = np.broadcast_to(np.asarray(e.weight, float), (T,))
+        out.append(ik.Effector(e.joint, e.position, np.where(swing, 0.0, weight)))
+    return out
 
 
 def _planted_levels(found: Contacts, pos: Array, u: Units) -> Array:
@@ -266,8 +299,7 @@ def angular_speeds(motion: Motion) -> Array:
     """``(T - 1, J)`` angle each joint's local rotation turns by between consecutive
     frames, per second (radians/s)."""
     q = motion.rotations
-    d = quat.inv_mul(q[:-1], q[1:])
-    return 2.0 * np.arccos(np.clip(np.abs(d[..., 0]), 0.0, 1.0)) / motion.frame_time
+    return quat.angle(q[:-1], q[1:]) / motion.frame_time
 
 
 def _plant_measures(p: Array, a: int, b: int, frame_time: float, up: int) -> tuple[float,
