@@ -25,6 +25,7 @@ from mocapcli.core import quat
 from mocapcli.core.heading import heading_frame
 from mocapcli.core.kinematics import forward, world_positions
 from mocapcli.core.motion import Motion
+from mocapcli.core.rig import Rig
 from mocapcli.core.skeleton import Skeleton
 from mocapcli.errors import MotionError
 from mocapcli.io.bvh import read_bvh
@@ -350,9 +351,13 @@ def test_planting_feet_stops_the_blend_sliding(walk, tired):
     assert feet["planted"] and feet["foot_slide_m_s"] < 0.6 * feet["foot_slide_unplanted_m_s"]
     assert plain.report["feet"]["foot_slide_m_s"] == pytest.approx(
         feet["foot_slide_unplanted_m_s"])
-    # Joint rotations are untouched; only the root's path changes.
-    J = planted.analyses["A"].layout.rot_joints
+    # Only the root's path and the legs holding the plants change (fix-feet): every
+    # other joint's rotation is the blend's.
+    legs = {j for f in Rig.from_skeleton(walk.skeleton).feet for j in (f.hip, f.knee, f.ankle)}
+    J = [j for j in planted.analyses["A"].layout.rot_joints if j not in legs]
+    assert len(J) < len(planted.analyses["A"].layout.rot_joints)
     assert quat.angle(plain.motion.rotations[:, J], planted.motion.rotations[:, J]).max() < EXACT
+    assert planted.report["feet"]["legs"]["drift_m"]["after"] < 1e-3
 
 
 def test_planting_a_planted_walk_keeps_its_path(walk, tired):
@@ -770,11 +775,10 @@ def test_default_blend_of_the_sample_walks_plants_its_feet(s):
 
 
 @pytest.mark.realdata
-@pytest.mark.xfail(strict=True, reason="issue 14 item 4's criterion, not met: planting by "
-                   "the root's velocity leaves 1.2-1.45x the recordings' slide on Bandai "
-                   "blends (heel and toe disagree) and 1.1-1.6 cm/s on the perfectly "
-                   "planted sample walks; it needs the legs adjusted (IK)")
 def test_default_blend_slides_no_more_than_its_inputs(real_data):
+    # The root's velocity alone left 1.2-1.45x the recordings' slide on Bandai blends
+    # (heel and toe disagree) and 1.1-1.6 cm/s on the perfectly planted sample walks;
+    # the legs' IK holding (fix-feet) after it leaves every plant still.
     from conftest import SAMPLES
     pairs = [(real_file(real_data, STYLES_2.format("normal")),
               real_file(real_data, STYLES_2.format("elderly"))),

@@ -76,8 +76,8 @@ from mocapcli.ops.plants import (
 )
 from mocapcli.ops.retarget.root import translate_joint
 
-__all__ = ["OPERATIONS", "FeetResult", "fix_feet", "DEFAULT_BLEND", "DEFAULT_STRETCH",
-           "angular_speeds"]
+__all__ = ["OPERATIONS", "FeetResult", "NoPlants", "fix_feet", "DEFAULT_BLEND",
+           "DEFAULT_STRETCH", "angular_speeds"]
 
 Array = NDArray[np.float64]
 
@@ -100,6 +100,11 @@ _REACH_SLACK_M = 1e-3
 #: Seconds either side over which a bone's lengthening is spread (it is nowhere less
 #: than a frame needs: :func:`mocapcli.ops.plants.dilate_smooth`).
 _STRETCH_SMOOTH_S = 0.1
+
+
+class NoPlants(MotionError):
+    """The clip has no foot plant to hold: no feet found by name, or no contact under
+    the thresholds (the message says which)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -148,9 +153,11 @@ def fix_feet(motion: Motion, *, units: str | float = "auto", up: str = "auto",
 
     Raises
     ------
-    MotionError
+    NoPlants
         No feet found by name, or no plant under the thresholds (the message gives
         them).
+    MotionError
+        Other bad parameters.
 
     Examples
     --------
@@ -171,14 +178,14 @@ def fix_feet(motion: Motion, *, units: str | float = "auto", up: str = "auto",
     sk = motion.skeleton
     rig = Rig.from_skeleton(sk)
     if not rig.feet:
-        raise MotionError("fix-feet: no foot joints found by name (foot or ankle joints): "
+        raise NoPlants("fix-feet: no foot joints found by name (foot or ankle joints): "
                           "no plants to hold")
     u = resolve_units(motion, units, up)
     found = detect(motion, units=u.metres_per_unit, up=u.up, height=height, speed=speed,
                    min_duration=min_duration, hysteresis=DEFAULT_HYSTERESIS,
                    min_gap=DEFAULT_MIN_GAP)
     if not found.phases:
-        raise MotionError(
+        raise NoPlants(
             f"fix-feet: no foot contact under the thresholds (height {height:g} m above "
             f"the planted level, speed {speed:g} m/s, for at least {min_duration:g} s) "
             f"among {', '.join(found.joints)}: no plants to hold")

@@ -34,7 +34,8 @@ the coefficients), or by a reference joint's first harmonic, or by heel strikes.
 Blending joint angles is not linear in foot positions, so a blend's stance feet slide
 (0.2-0.4 m/s half way between recorded walks). ``plant_feet`` (the default) re-derives
 the root's heading-frame velocity from the stance feet where the source cycles have them
-planted; joint rotations are untouched.
+planted, then holds the output's plants with the legs (footskate cleanup, Kovar et al.
+2002; not in a looping output, whose seam the legs' corrections would break).
 
 Modules: :mod:`.channels` (the degrees of freedom), :mod:`.contacts` (foot contacts of
 a source clip), :mod:`.period` (period detection), :mod:`.analysis` (the Fourier
@@ -66,7 +67,7 @@ from mocapcli.ops.fourier.analysis import (
 )
 from mocapcli.ops.fourier.channels import ChannelLayout, channel_layout, match_skeleton
 from mocapcli.ops.fourier.period import DEFAULT_MIN_PERIOD, PeriodEstimate, detect_period
-from mocapcli.ops.fourier.planted import DEFAULT_PLANT_FEET, _output_mix
+from mocapcli.ops.fourier.planted import DEFAULT_PLANT_FEET, _output_mix, hold_feet
 from mocapcli.ops.fourier.synthesis import (
     _mixed_harmonics,
     _mixed_period,
@@ -122,9 +123,11 @@ def style(a: Motion, b: Motion, s: float = 0.5, *, s_end: float | None = None,
     length.
 
     ``plant_feet`` (default on) takes the root's velocity from the stance feet where
-    they are planted (see :mod:`.planted`): blending joint angles is not linear in foot
-    positions, so a plain blend (``plant_feet=False``) slides its feet. The report gives
-    the median stance-foot slide in m/s (``report["feet"]``) either way.
+    they are planted (see :mod:`.planted`), then holds the output's plants with the
+    legs and root by IK (``fix-feet``; not with ``loop``): blending joint angles is not
+    linear in foot positions, so a plain blend (``plant_feet=False``) slides its feet.
+    The report gives the median stance-foot slide in m/s (``report["feet"]``) either
+    way, and with planting the legs' figures (``report["feet"]["legs"]``).
 
     Skeletons must have the same joint names and tree (offsets may differ); their
     body heights must agree to within a factor 1.5 (the same length unit).
@@ -185,6 +188,11 @@ def style(a: Motion, b: Motion, s: float = 0.5, *, s_end: float | None = None,
     mix, feet = _output_mix(base, (ca, cb), s0, s1, plant=plant_feet)
     out, loop_report = _synthesize_output(mix, seconds, n_frames, base_motion.frame_time,
                                           loop=loop)
+    if plant_feet and not loop:
+        # The root's velocity holds one contact point at a time; the legs hold them all.
+        # A looping file keeps the root's planting only: the legs' corrections at its
+        # two ends would not meet at the seam.
+        out, feet["legs"] = hold_feet(out, u)
     report = {
         "mode": "interpolate" if transfer is None else "transfer",
         "s": s0,
@@ -248,9 +256,10 @@ OPERATIONS = (
               "a whole number of frames per cycle, so that the file itself loops (retimed by "
               "less than half a frame per cycle)"),
         Param("plant_feet", "bool", DEFAULT_PLANT_FEET, "take the root's velocity from the "
-              "stance feet where they are planted, so that they do not slide (on by "
-              "default; off, a plain blend of joint angles slides them, e.g. 10-12 cm/s "
-              "between Bandai walk styles)"),
+              "stance feet where they are planted, then hold each plant with the legs "
+              "(fix-feet; not with loop), so that they do not slide (on by default; off, a "
+              "plain blend of joint angles slides them, e.g. 10-12 cm/s between Bandai "
+              "walk styles)"),
         Param("align", "str", "correlation", "how B (and C) are phase-aligned to A: "
               f"{', '.join(ALIGN_METHODS)}, or a joint's first harmonic (a joint name, e.g. "
               "LeftUpLeg)", metavar="|".join(ALIGN_METHODS) + "|JOINT"),

@@ -6,9 +6,13 @@ heading-frame position ``p`` stays put in the world when the root moves at
 ``v = -(dp/dt + omega up x p)`` (heading-frame ground components). Where the source
 cycles have the feet planted (:mod:`.contacts`), the root's heading-frame velocity
 becomes the planting-weighted mean of that over the contact joints; elsewhere it keeps
-the mixed value. The new velocity is a Fourier series like the other channels, and
-joint rotations are untouched (unlike footskate cleanup by inverse kinematics, Kovar et
-al. 2002, which bends the legs instead).
+the mixed value. The new velocity is a Fourier series like the other channels.
+
+The root's velocity can hold one contact point at a time: where a blend's heel and toe
+(or two feet) disagree they share the slide (1.4x the recordings' on Bandai walk
+styles). The synthesized output's plants are then held by the legs with footskate
+cleanup (:func:`hold_feet`: ``fix-feet``, Kovar et al. 2002, which bends the legs and
+moves the root by IK), which leaves them still to within a millimetre.
 
 References: M. Unuma, K. Anjyo, R. Takeuchi, "Fourier principles for emotion-based
 human figure animation", SIGGRAPH 1995. L. Kovar, J. Schreiner, M. Gleicher,
@@ -25,8 +29,10 @@ from numpy.typing import NDArray
 from mocapcli.core import quat
 from mocapcli.core.heading import ground_axes
 from mocapcli.core.kinematics import forward
-from mocapcli.core.units import UP_AXES, up_vector
+from mocapcli.core.motion import Motion
+from mocapcli.core.units import UP_AXES, Units, up_vector
 from mocapcli.errors import MotionError
+from mocapcli.ops.clean.feet import NoPlants, fix_feet
 from mocapcli.ops.fourier.analysis import CycleAnalysis
 from mocapcli.ops.fourier.channels import _TWO_PI, _from_tangent
 from mocapcli.ops.fourier.period import PeriodEstimate
@@ -45,6 +51,25 @@ Array = NDArray[np.float64]
 #: ``style`` plants the feet by default: a plain blend of two Bandai walk styles slides
 #: its stance feet at 10-12 cm/s, about 6 times the recorded walks' own slide.
 DEFAULT_PLANT_FEET = True
+#: Seconds over which the legs' plant corrections fade in and out. Longer than
+#: ``fix-feet``'s default (0.1 s): a synthesized cycle has no recorded swing speed to
+#: keep, and on the perfectly planted sample walks 0.1 s left the frames next to the
+#: plants sliding 3e-4 cm/s, above the inputs' 1e-4 (0.2 s: 3e-5).
+HOLD_BLEND = 0.2
+
+
+def hold_feet(motion: Motion, units: Units) -> tuple[Motion, dict]:
+    """``motion`` with each plant held by the legs and root (:func:`fix_feet`), and the
+    report's ``legs`` entry: plants held, their largest drift and the planted-foot
+    speed before and after (metres, m/s); a ``note`` instead where there is no plant."""
+    try:
+        held = fix_feet(motion, units=units.metres_per_unit, up=units.up, blend=HOLD_BLEND)
+    except NoPlants as e:
+        return motion, {"plants_held": 0, "note": e.message}
+    r = held.report
+    return held.motion, {"plants_held": r["plants_held"], "drift_m": r["drift_m"],
+                         "planted_speed_m_s": r["planted_speed_m_s"],
+                         "ik_max_error_m": r["ik"]["max_error_m"]}
 
 
 def _mixed_cycle(base: CycleAnalysis, style: StylePair | None, s: float,
