@@ -4,7 +4,8 @@
 # s = 1.5 extrapolates ("more tired than tired"). Each output loops seamlessly for the
 # length of walk.bvh. Blending joint angles is not linear in foot positions, so the
 # root's velocity is taken from the planted feet (plant_feet) to keep them from
-# sliding. The reports (period, chosen cycle, residual, foot slide) go to the manifest.
+# sliding, and then the legs hold each plant by IK (fix-feet). The reports (period,
+# chosen cycle, residual, foot slide, plants held) go to the manifest.
 version: 1
 inputs:
   walk: ../data-samples/walk.bvh
