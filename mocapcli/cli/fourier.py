@@ -155,6 +155,15 @@ def fourier_style(a, b, output, analyze, as_json, fmt, precision, nonroot_positi
         else:
             text += " (feet not planted: --no-plant-feet)"
         click.echo(text, err=True)
+    legs = feet.get("legs")
+    if legs and legs.get("plants_held"):
+        speed = legs["planted_speed_m_s"]
+        click.echo(f"        legs hold {legs['plants_held']} plants: drift "
+                   f"{legs['drift_m']['after'] * 1000:.3f} mm at most, planted feet "
+                   f"{speed['after']['median']:.4f} m/s (median; "
+                   f"{speed['before']['median']:.3f} before)", err=True)
+    elif legs:
+        click.echo(f"        legs hold no plants: {legs['note']}", err=True)
     if rep["loop"]:
         lp = rep["loop"]
         click.echo(f"        loops: {lp['cycles']} cycle(s) of {lp['frames_per_cycle']} frames "
