@@ -179,7 +179,7 @@ def fix_feet(motion: Motion, *, units: str | float = "auto", up: str = "auto",
     rig = Rig.from_skeleton(sk)
     if not rig.feet:
         raise NoPlants("fix-feet: no foot joints found by name (foot or ankle joints): "
-                          "no plants to hold")
+                       "no plants to hold")
     u = resolve_units(motion, units, up)
     found = detect(motion, units=u.metres_per_unit, up=u.up, height=height, speed=speed,
                    min_duration=min_duration, hysteresis=DEFAULT_HYSTERESIS,
@@ -213,11 +213,12 @@ def fix_feet(motion: Motion, *, units: str | float = "auto", up: str = "auto",
 
     res = solve(motion, effectors)
     if tj is not None:
-        # Away from its plants a foot keeps (weakly) its own path; where the root moved
-        # to hold the other foot, that path is the clip's moved with the root, so the
-        # swinging leg keeps its own motion relative to the body (it is not stretched
-        # or bent to follow its old path in the world). Solved again from the clip
-        # with the root where the first solve put it.
+        # Around its plants a foot's target is its own path plus the ramped offset;
+        # where the root moved to hold the other foot, that path is the clip's moved
+        # with the root, so the leg keeps its own motion relative to the body as it
+        # leaves or nears a plant (it is not stretched or bent to follow its old path
+        # in the world). Solved again from the clip with the root where the first
+        # solve put it.
         moved = np.array(motion.translations)
         moved[:, tj] = res.motion.translations[:, tj]
         motion_moved = motion.replace(translations=moved)
