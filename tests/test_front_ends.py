@@ -114,6 +114,12 @@ REPORT_CASES = [
      [str(WALK), str(FAST), "--units", "cm", "--map", "{dir}/map.yaml", "--json"],
      {"query": "walk", "database": ["fast"], "units": "cm", "joint_map": "map.yaml"},
      ("dtw-search", "units", "joint_map")),
+    ("check", {}, [str(WALK), "--max", "pop=20,jerk=3000", "--max", "skate_speed=0.3",
+                   "--units", "cm", "--json"],
+     {"motion": "walk", "max": ["pop=20,jerk=3000", "skate_speed=0.3"], "units": "cm"},
+     ("check", "max", "units")),
+    ("check", {}, [str(WALK), "--max", "pop=20", "--json"],
+     {"motion": "walk", "max": {"pop": 20}}, ("check", "max")),
 ]
 
 INPUTS = {"walk": WALK, "fast": FAST, "tall": TALL, "jump": JUMP,

@@ -44,6 +44,7 @@ __all__ = ["main"]
 #: (:mod:`mocapcli.cli.generated`).
 COMMAND_MODULES = {
     "blend": "blend",
+    "check": "check",
     "contacts": "retarget",
     "convert": "convert",
     "diff": "inspect",

@@ -1,0 +1,82 @@
+"""``check``: quality measures of one or more clips, with exit codes for CI."""
+
+from __future__ import annotations
+
+import click
+
+from mocapcli.cli.common import echo_json, json_option, load_motion, nonroot_option
+from mocapcli.cli.options import collect_kwargs, operation_options, run_operation
+from mocapcli.errors import CheckFailed
+from mocapcli.ops.check import MEASURES
+from mocapcli.ops.registry import operation
+
+CHECK = operation("check")
+
+_MEASURE_HELP = "\n".join(f"  {m.name:15s} [{m.unit}] {m.help}" for m in MEASURES.values())
+
+
+@click.command("check", help=f"""Check motion quality; exit 0 if every measure is within its
+threshold, 1 if not (failing measures listed with their frames), 2 on bad input.
+
+Each measure is one number in physical units, the worst case over the clip, against a
+threshold from --profile (walk, run or any) or --max NAME=VALUE. Measures that do not
+apply (no position channels, no flight phase, not --loop or --in-place) pass and say
+why. Several files: one result per file.
+
+\b
+Measures:
+{_MEASURE_HELP}
+
+\b
+Example:
+  mocapcli check walk.bvh --profile walk
+  mocapcli check clips/*.bvh --profile run --max skate_speed=0.3 --max pop=20
+  mocapcli check idle.bvh --in-place --loop --json | jq .measures.loop_seam
+""")
+@operation_options(CHECK, skip=("motion",))
+@click.argument("motion", nargs=-1, required=True, type=click.Path(dir_okay=False))
+@json_option
+@nonroot_option
+def check(motion, as_json, nonroot_positions, **params):
+    kwargs = collect_kwargs(CHECK, params, nonroot_positions=nonroot_positions,
+                            skip=("motion",))
+    motions = [load_motion(path, nonroot_positions, min_frames=1) for path in motion]
+    results = []
+    for path, clip in zip(motion, motions, strict=True):
+        report = run_operation(CHECK, {**kwargs, "motion": clip, "fail": False}).report
+        results.append({"file": path, **report})
+    if as_json:
+        echo_json(results if len(results) > 1 else results[0])
+    else:
+        for r in results:
+            _print(r)
+    failed = [r["file"] for r in results if not r["passed"]]
+    if failed:
+        raise CheckFailed(f"{len(failed)} of {len(results)} file"
+                          f"{'' if len(results) == 1 else 's'} failed the check: "
+                          f"{', '.join(failed)}")
+
+
+def _frames(ranges: list) -> str:
+    shown = ", ".join(str(a) if a == b else f"{a}-{b}" for a, b in ranges[:8])
+    return shown + (f" (+{len(ranges) - 8} more ranges)" if len(ranges) > 8 else "")
+
+
+def _print(r: dict) -> None:
+    verdict = "ok" if r["passed"] else "FAILED"
+    click.echo(f"{r['file']}: {verdict} (profile {r['profile']}, {r['frames']} frames at "
+               f"{1 / r['frame_time']:.6g} fps)")
+    for name, m in r["measures"].items():
+        unit = m["unit"]
+        if not m["applies"]:
+            click.echo(f"  {name:15s} {'-':>10s} {unit:6s}  n/a: {m['why']}")
+            continue
+        mark = "ok  " if m["passed"] else "FAIL"
+        where = f"  {m['where']}" if m["where"] else ""
+        click.echo(f"  {name:15s} {m['value']:10.4g} {unit:6s}  {mark} (max {m['threshold']:g})"
+                   f"{where}")
+        if not m["passed"] and m["frames"]:
+            click.echo(f"  {'':15s} frames {_frames(m['frames'])}")
+
+
+COMMANDS = (check,)
