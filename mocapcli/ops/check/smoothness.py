@@ -45,14 +45,16 @@ def high_frequency(positions: NDArray, frame_time: float, cutoff: float) -> NDAr
     """``(T, ..., 3)`` part of ``positions (T, ..., 3)`` above ``cutoff`` Hz (see the
     module docstring)."""
     T = positions.shape[0]
-    flat = positions.reshape(T, -1)
-    ramp = np.linspace(0.0, 1.0, T)[:, None]
-    y = flat - (flat[:1] + ramp * (flat[-1:] - flat[:1]))
-    odd = np.concatenate([y, -y[-2:0:-1]], axis=0)           # period 2T - 2
-    spectrum = np.fft.rfft(odd, axis=0)
-    freq = np.fft.rfftfreq(len(odd), frame_time)
-    spectrum[freq < cutoff] = 0.0
-    return np.fft.irfft(spectrum, n=len(odd), axis=0)[:T].reshape(positions.shape)
+    # Time last and contiguous: the transforms run along memory.
+    flat = np.ascontiguousarray(positions.reshape(T, -1).T)            # (C, T)
+    ramp = np.linspace(0.0, 1.0, T)[None, :]
+    y = flat - (flat[:, :1] + ramp * (flat[:, -1:] - flat[:, :1]))
+    odd = np.concatenate([y, -y[:, -2:0:-1]], axis=1)          # period 2T - 2
+    spectrum = np.fft.rfft(odd, axis=1)
+    freq = np.fft.rfftfreq(odd.shape[1], frame_time)
+    spectrum[:, freq < cutoff] = 0.0
+    high = np.fft.irfft(spectrum, n=odd.shape[1], axis=1)[:, :T]
+    return high.T.reshape(positions.shape)
 
 
 def _worst(clip: Clip, name: str, magnitude: NDArray, first: int, limit: float,
