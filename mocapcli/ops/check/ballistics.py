@@ -4,8 +4,8 @@ With no foot on the ground nothing but gravity acts on the body (air resistance 
 few per mille at running speeds), so the whole-body centre of mass follows a parabola
 with acceleration ``g`` straight down, whatever the limbs do. A flight is a run of
 frames on which no heel or toe is planted (:mod:`mocapcli.ops.contacts`) and every one
-is higher above its planted level than a contact's height (a walk whose contacts the
-detector misses for a few frames has a foot low all the while), not touching
+is :data:`FLIGHT_CLEARANCE` above its planted level (and on one of them
+:data:`FLIGHT_PEAK_CLEARANCE`), not touching
 the clip's ends, without :data:`FLIGHT_MARGIN_S` at each end (the last push and first
 touch blur into the detected contacts' edges) and at least :data:`MIN_FLIGHT_FRAMES`
 long. The centre of mass is the de Leva (1996) segment model of
@@ -23,12 +23,20 @@ from mocapcli.core.kinematics import centre_of_mass, mass_model
 from mocapcli.ops.check.measure import Clip, Measurement, frame_ranges, not_applicable
 from mocapcli.ops.contacts import DEFAULT_HEIGHT, runs
 
-__all__ = ["STANDARD_GRAVITY", "FLIGHT_MARGIN_S", "MIN_FLIGHT_FRAMES", "flights", "ballistic"]
+__all__ = ["STANDARD_GRAVITY", "FLIGHT_MARGIN_S", "FLIGHT_CLEARANCE",
+           "FLIGHT_PEAK_CLEARANCE", "MIN_FLIGHT_FRAMES", "flights", "ballistic"]
 
 #: Standard gravity (m/s^2), as the spacetime solver uses.
 STANDARD_GRAVITY = 9.81
 #: Frames within this of a detected take-off or landing are left out of a flight (s).
-FLIGHT_MARGIN_S = 0.02
+FLIGHT_MARGIN_S = 0.01
+#: In flight every heel and toe is at least this high above its planted level (m): a
+#: running flight's feet skim 2-5 cm above the floor, while a walk whose plants the
+#: detector misses for a few frames (120 Hz jitter) keeps a foot within a centimetre.
+FLIGHT_CLEARANCE = 0.01
+#: ... and at some frame of a flight every one is higher than a contact may be
+#: (:data:`mocapcli.ops.contacts.DEFAULT_HEIGHT`, 3 cm): the feet really leave the floor.
+FLIGHT_PEAK_CLEARANCE = DEFAULT_HEIGHT
 #: Fewest frames of a flight to fit a parabola to (a quadratic has 3 coefficients).
 MIN_FLIGHT_FRAMES = 5
 
@@ -42,10 +50,10 @@ def flights(clip: Clip) -> list[tuple[int, int]]:
     margin = int(np.ceil(FLIGHT_MARGIN_S / clip.frame_time - 1e-9))
     joints = [p.joint for p in found.points]
     level = clip.units.to_metres(found.ground + found.planted_level)           # (K,)
-    high = np.all(clip.positions[:, joints, clip.up] - level > DEFAULT_HEIGHT, axis=1)
+    lowest = np.min(clip.positions[:, joints, clip.up] - level, axis=1)      # (T,)
     out = []
-    for a, b in runs(~found.mask.any(axis=1) & high):
-        if a == 0 or b == T:
+    for a, b in runs(~found.mask.any(axis=1) & (lowest > FLIGHT_CLEARANCE)):
+        if a == 0 or b == T or lowest[a:b].max() <= FLIGHT_PEAK_CLEARANCE:
             continue
         a, b = a + margin, b - margin
         if b - a >= MIN_FLIGHT_FRAMES:
