@@ -343,3 +343,22 @@ def test_max_names_and_values_are_checked():
             parse_max(bad)
     with pytest.raises(MotionError, match="profile"):
         check(clip(*standing()), profile="swim")
+
+
+def test_the_constructed_run_falls_at_g_in_every_flight():
+    run = read_bvh(str(SAMPLES / "run.bvh"))
+    m = measured(run, "ballistic", 0.1)
+    flights = m["detail"]["flights"]
+    assert len(flights) == 10                       # 5 cycles, a flight after every step
+    assert m["value"] < 1e-2, m                     # the design is an exact parabola
+    for f in flights:
+        assert abs(f["acceleration_m_s2"][1] + STANDARD_GRAVITY) < 1e-2
+
+
+def test_every_real_file_is_checked_without_error(real_data):
+    files = sorted(real_data.rglob("*.bvh"))
+    assert files
+    for path in files:
+        report = check(read_bvh(str(path)), fail=False).report()
+        for name, m in report["measures"].items():
+            assert not m["applies"] or np.isfinite(m["value"]), (path, name, m)
