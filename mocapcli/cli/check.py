@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import textwrap
+
 import click
 
 from mocapcli.cli.common import echo_json, json_option, load_motion, nonroot_option
@@ -12,7 +14,9 @@ from mocapcli.ops.registry import operation
 
 CHECK = operation("check")
 
-_MEASURE_HELP = "\n".join(f"  {m.name:15s} [{m.unit}] {m.help}" for m in MEASURES.values())
+_MEASURE_HELP = "\n".join(
+    textwrap.fill(f"[{m.unit}] {m.help}", width=96, initial_indent=f"  {m.name:15s} ",
+                  subsequent_indent=" " * 18) for m in MEASURES.values())
 
 
 @click.command("check", help=f"""Check motion quality; exit 0 if every measure is within its
