@@ -8,8 +8,8 @@ import click
 
 from mocapcli.cli.common import echo_json, json_option, load_motion, nonroot_option
 from mocapcli.cli.options import collect_kwargs, operation_options, run_operation
-from mocapcli.errors import CheckFailed
-from mocapcli.ops.check import MEASURES
+from mocapcli.errors import CheckFailed, SpecError
+from mocapcli.ops.check import MEASURES, parse_max
 from mocapcli.ops.registry import operation
 
 CHECK = operation("check")
@@ -43,7 +43,11 @@ Example:
 @nonroot_option
 def check(motion, as_json, nonroot_positions, **params):
     kwargs = collect_kwargs(CHECK, params, nonroot_positions=nonroot_positions,
-                            skip=("motion",))
+                            skip=("motion", "max"))
+    try:
+        kwargs["max"] = parse_max(list(params["max"]))
+    except SpecError as err:             # the pipeline names the step's key, we the option
+        raise SpecError(f"--max: {err.message}") from None
     motions = [load_motion(path, nonroot_positions, min_frames=1) for path in motion]
     results = []
     for path, clip in zip(motion, motions, strict=True):

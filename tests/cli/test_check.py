@@ -130,3 +130,15 @@ def test_fail_false_records_a_failing_report(tmp_path):
     assert r.exit_code == 0, r.output
     report = json.loads((tmp_path / "out" / "qa.json").read_text())
     assert report["passed"] is False and report["failed"] == ["pop"]
+
+
+def test_an_unknown_measure_in_a_spec_is_refused_at_its_line_before_anything_runs(tmp_path):
+    spec = tmp_path / "spec.yaml"
+    spec.write_text(f"version: 1\ninputs:\n  walk: {WALK}\nsteps:\n  - id: qa\n    op: check\n"
+                    "    with:\n      max: {skate: 0.1}\noutputs:\n  qa: qa.json\n")
+    r = run("run", spec, "-C", tmp_path / "out")
+    assert r.exit_code == 2, r.output
+    assert r.stderr.strip().startswith(
+        f"error: {spec}:8: step 'qa' (check): max: unknown measure 'skate' (did you mean "
+        "'skate_speed'?)")
+    assert not (tmp_path / "out").exists()

@@ -79,7 +79,7 @@ def parse_max(value: Any) -> dict[str, float]:
     >>> parse_max("skate=1")                  # doctest: +ELLIPSIS
     Traceback (most recent call last):
         ...
-    mocapcli.errors.SpecError: max: unknown measure 'skate' (did you mean 'skate_speed'?); ...
+    mocapcli.errors.SpecError: unknown measure 'skate' (did you mean 'skate_speed'?); ...
     """
     if value is None:
         return {}
@@ -91,12 +91,12 @@ def parse_max(value: Any) -> dict[str, float]:
             pairs.extend((str(k), v, f"{key}.{k}") for k, v in item.items())
             continue
         if not isinstance(item, str):
-            raise SpecError(f"max: expected NAME=VALUE, got {item!r}", key=key or None)
+            raise SpecError(f"expected NAME=VALUE, got {item!r}", key=key or None)
         for part in re.split(r"[,\s]+", item.strip()):
             if not part:
                 continue
             if "=" not in part:
-                raise SpecError(f"max: {part!r} must look like NAME=VALUE", key=key or None)
+                raise SpecError(f"{part!r} must look like NAME=VALUE", key=key or None)
             name, text = part.split("=", 1)
             pairs.append((name.strip(), text.strip(), key))
     out: dict[str, float] = {}
@@ -104,14 +104,14 @@ def parse_max(value: Any) -> dict[str, float]:
         if name not in MEASURES:
             close = difflib.get_close_matches(name, list(MEASURES), n=1)
             hint = f" (did you mean {close[0]!r}?)" if close else ""
-            raise SpecError(f"max: unknown measure {name!r}{hint}; measures: "
+            raise SpecError(f"unknown measure {name!r}{hint}; measures: "
                             f"{', '.join(MEASURES)}", key=key or None)
         try:
             v = float(raw) if not isinstance(raw, bool) else math.nan
         except (TypeError, ValueError):
             v = math.nan
         if not (math.isfinite(v) and v >= 0):
-            raise SpecError(f"max: {name} must be a non-negative number "
+            raise SpecError(f"{name} must be a non-negative number "
                             f"({MEASURES[name].unit}), got {raw!r}", key=key or None)
         out[name] = v
     return out
