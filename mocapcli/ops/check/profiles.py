@@ -44,8 +44,8 @@ ANY_PENETRATION = 0.05
 #: RMS jerk of the worst joint (a foot or a hand). Differencing multiplies noise by
 #: (2 pi f)^3, so the frame rate matters: the constructed sample walks (60 Hz, C1
 #: curves whose acceleration steps at keys) reach 1060 m/s^3, Bandai's 30 Hz walks 700,
-#: the sample run's foot strikes 2800, and CMU's 120 Hz captures 1-2.3e4 (0.5 mm of
-#: marker noise alone makes ~1e4 at 120 Hz).
+#: the sample run's foot strikes 2800, and CMU's 120 Hz captures 1-2.3e4 (white noise of
+#: 0.5 mm per axis alone makes ~2400 at 120 Hz, 2 mm ~1e4).
 WALK_JERK = 2000.0
 RUN_JERK = 5000.0
 ANY_JERK = 30000.0
