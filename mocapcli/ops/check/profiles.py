@@ -34,7 +34,7 @@ RUN_SKATE_DISTANCE = 0.08
 ANY_SKATE_SPEED = 0.5
 ANY_SKATE_DISTANCE = 0.15
 #: Joints are inside the body: a toe tip a centimetre below the floor is capture and
-#: solver error that no viewer notices; 2 cm (3 cm for any motion) starts to show.
+#: solver error that no viewer notices; 2 cm starts to show.
 WALK_PENETRATION = 0.02
 RUN_PENETRATION = 0.02
 #: Xia's captures (CMU units) have feet 1-2.6 cm under their floor.
@@ -78,12 +78,15 @@ JOINT_LIMITS = 10.0
 HYPEREXTENSION = 10.0
 
 # --- flights, root, loops -----------------------------------------------------------
-#: COM acceleration error in flight (m/s^2): 1 m/s^2 is a tenth of g, a flight about 5 %
-#: too long or too short in time.
+#: COM acceleration error in flight (m/s^2). Played 8 % too slow, a clip's flights fall
+#: at 0.85 g and score 1.5; the constructed jump and run score 0. Bandai's 30 Hz runs
+#: score 0.5-3.5: their flights are 5-6 frames, so a fit's acceleration is uncertain by
+#: about 1-2 m/s^2.
 WALK_BALLISTIC = 1.5
-RUN_BALLISTIC = 1.5
-ANY_BALLISTIC = 2.5
-#: An in-place clip may sway and shift its weight, but 10 cm (20 for any) is travel.
+RUN_BALLISTIC = 2.0
+ANY_BALLISTIC = 4.0
+#: An in-place clip may sway and shift its weight, but 10 cm (20 cm for runs and any
+#: motion) is travel.
 WALK_ROOT_DRIFT = 0.1
 RUN_ROOT_DRIFT = 0.2
 ANY_ROOT_DRIFT = 0.2
