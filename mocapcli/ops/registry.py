@@ -33,11 +33,8 @@ OPERATION_MODULES = {
     "retarget-ik": "mocapcli.ops.retarget",
     "contacts": "mocapcli.ops.contacts",
     "spacetime-edit": "mocapcli.ops.spacetime",
-<<<<<<< HEAD
     "fix-feet": "mocapcli.ops.clean.feet",
-=======
     "check": "mocapcli.ops.check",
->>>>>>> check
 }
 
 
