@@ -60,7 +60,7 @@ def planted_weights(effectors: Sequence[ik.Effector], joints, T: int) -> dict[in
     is on each frame: 1 on its plants, 0 away from them, its blend ramp in between
     (the inverse of :func:`blend_targets`' weight)."""
     points = set(joints)
-    return {e.joint: np.clip((np.broadcast_to(np.asarray(e.weight, float), (T,))
+    return {int(e.joint): np.clip((np.broadcast_to(np.asarray(e.weight, float), (T,))
                               - FREE_WEIGHT) / (1.0 - FREE_WEIGHT), 0.0, 1.0)
             for e in effectors if e.joint in points}
 
