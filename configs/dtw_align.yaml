@@ -6,7 +6,7 @@
 #
 # The same from the command line:
 #   mocapcli dtw-align data-samples/walk.bvh data-samples/walk_fast.bvh -o fast_on_walk.bvh \
-#       --band 0.2 --max-slope 2 --path fast_on_walk_path.csv
+#       --band 0.2 --max-slope 3 --path fast_on_walk_path.csv
 #   mocapcli dtw-search data-samples/walk_fast.bvh data-samples/ --top 4
 version: 1
 description: The fast and the tired walks retimed onto the walk; clips ranked by DTW cost.
@@ -20,7 +20,7 @@ inputs:
 steps:
   - id: fast_on_walk                     # walk's frame count and frame time, fast's poses
     op: dtw-align                        # fast starts a third into a cycle: bound the slope
-    with: {reference: walk, motion: fast, band: 0.2, max_slope: 2}
+    with: {reference: walk, motion: fast, band: 0.2, max_slope: 3}
   - id: tired_on_walk                    # rotation features (Lee et al. joints), no band
     op: dtw-align
     with: {reference: walk, motion: tired, features: rotations}

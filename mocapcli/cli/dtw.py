@@ -109,8 +109,11 @@ def _limit_text(report: dict) -> str:
     if report["max_slope"] is None:
         return "no slope limit"
     if report["max_run"] is None:
-        return f"max slope {report['max_slope']}: as long as the clips, no limit"
-    return f"max slope {report['max_slope']}"
+        return f"max slope {report['max_slope']:g}: as long as the clips, no limit"
+    text = f"max slope {report['slope_limit']:.3g}"
+    if report["slope_limit"] > report["max_slope"] * (1 + 1e-9):
+        text += f", raised from {report['max_slope']:g} for the clips' lengths"
+    return text
 
 
 def _path_csv(result) -> str:

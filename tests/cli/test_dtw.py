@@ -67,15 +67,15 @@ def test_align_json_report(tmp_path):
 def test_align_limits_the_slope_by_default_and_says_so(tmp_path):
     _, _, ref_path, slow_path = files(tmp_path)
     help_text = run("dtw-align", "--help").output
-    assert "--max-slope" in help_text and "[default: 1;" in help_text
+    assert "--max-slope" in help_text and "Default: 1.5" in " ".join(help_text.split())
     res = run("dtw-align", ref_path, slow_path, "-o", tmp_path / "o.bvh", "--json")
     report = json.loads(res.output)
-    assert report["max_slope"] == 1
+    assert report["max_slope"] == 1.5 and report["slope_limit"] == 1.5
     assert max(report["longest_horizontal_run"], report["longest_vertical_run"]) == 1
-    assert 1 <= report["worst_slope"] <= 2 + 1e-9
+    assert 1 <= report["worst_slope"] <= 1.5 + 1e-9
     # The summary line names the worst slope and the limit.
     res = run("dtw-align", ref_path, slow_path, "-o", tmp_path / "o.bvh")
-    assert "worst slope " in res.output and "max slope 1)" in res.output
+    assert "worst slope " in res.output and "max slope 1.5)" in res.output
     res = run("dtw-align", ref_path, slow_path, "-o", tmp_path / "o.bvh", "--max-slope", "0")
     assert res.exit_code == 0 and "no slope limit" in res.output
 

@@ -188,8 +188,8 @@ def test_dtw_alignment_blends_matching_phases():
 
 
 def test_dtw_alignment_of_clips_of_very_different_lengths():
-    # dtw-align's default slope limit cannot map a clip onto one three times as long;
-    # blend aligns them without the limit instead of failing.
+    # A slope limit of 2 cannot map a clip onto one three times as long; blend aligns
+    # them without a limit instead of failing.
     a = walk(181, period=1.0)
     b = walk(61, period=1.0)
     out = blend([a, b], weight=0.5, align="dtw").motion
@@ -197,7 +197,7 @@ def test_dtw_alignment_of_clips_of_very_different_lengths():
     from mocapcli.ops import dtw
 
     with pytest.raises(MotionError, match="max_slope"):
-        dtw.align(a, b)
+        dtw.align(a, b, max_slope=2)
 
 
 def test_mismatched_skeletons_name_the_joints(pair):

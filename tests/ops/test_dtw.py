@@ -70,6 +70,63 @@ def naive_dtw(d, weight=1, max_slope=None, subsequence=False, lo=None, hi=None):
                default=np.inf)
 
 
+def naive_pattern_dtw(d, weight, runs, diagonals, subsequence=False, lo=None, hi=None):
+    """Cell-by-cell DP of Sakoe and Chiba's slope constraint: at most ``runs`` horizontal
+    or vertical steps in a row, then at least ``diagonals`` diagonal steps. States are
+    (last step, run length or diagonals since the last run, capped)."""
+    n, m = d.shape
+    best: dict = {}
+    for i in range(n):
+        for j in range(m):
+            if lo is not None and not lo[i] <= j <= hi[i]:
+                continue
+            cand: dict = {}
+            if i == 0 and (j == 0 or subsequence):
+                cand[("d", diagonals)] = weight * d[i, j]
+            for pi, pj, kind, w in ((i - 1, j - 1, "d", weight), (i - 1, j, "v", 1),
+                                    (i, j - 1, "h", 1)):
+                for (last, count), c in best.get((pi, pj), {}).items():
+                    if kind == "d":
+                        key = ("d", min(count + 1, diagonals) if last == "d" else
+                               min(1, diagonals))
+                    elif last == "d" and count == diagonals:
+                        key = (kind, 1)
+                    elif last == kind and count < runs:
+                        key = (kind, count + 1)
+                    else:
+                        continue
+                    cand[key] = min(cand.get(key, np.inf), c + w * d[i, j])
+            best[(i, j)] = cand
+    ends = [(n - 1, j) for j in range(m)] if subsequence else [(n - 1, m - 1)]
+    return min((min(best[e].values(), default=np.inf) for e in ends if e in best),
+               default=np.inf)
+
+
+def pattern_holds(path, runs, diagonals):
+    """The path keeps the constraint: runs of at most ``runs`` steps, each followed by at
+    least ``diagonals`` diagonal steps (except at the end)."""
+    steps = [tuple(s) for s in np.diff(path, axis=0).tolist()]
+    run = diag = 0
+    last = None
+    for k, step in enumerate(steps):
+        if step == (1, 1):
+            diag += 1
+            run = 0
+            last = step
+            continue
+        if last == step:
+            run += 1
+        elif last is None or (last == (1, 1) and (diag >= diagonals or run == 0 and k == diag)):
+            run = 1
+        else:
+            return False
+        if run > runs:
+            return False
+        diag = 0
+        last = step
+    return True
+
+
 def path_cost(d, path, weight):
     steps = np.diff(path, axis=0)
     w = np.where(np.all(steps == 1, axis=1), weight, 1)
@@ -113,6 +170,46 @@ def test_dp_equals_cell_by_cell_definition(seed):
         if band is not None:
             i, j = res.path.T
             assert np.all((lo[i] <= j) & (j <= hi[i]))
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_slope_pattern_dp_equals_cell_by_cell_definition(seed):
+    rng = np.random.default_rng(100 + seed)
+    for trial in range(24):
+        n, m = rng.integers(2, 14, size=2)
+        x, y = rng.normal(size=(n, 3)), rng.normal(size=(m, 3))
+        cost = core.SquaredEuclidean(x, y)
+        d = cost.block(0, n, 0, m)
+        pattern = ("symmetric1", "symmetric2")[trial % 2]
+        weight = 1 + trial % 2
+        runs, diagonals = ((1, 2), (1, 3), (2, 3), (3, 2), (2, 2))[trial % 5]
+        sub = trial % 3 == 0
+        band = None if sub or trial % 4 < 2 else 0.3
+        lo, hi = core.band_limits(n, m, band, max_slope=runs) if band else (None, None)
+        expected = naive_pattern_dtw(d, weight, runs, diagonals, sub, lo, hi)
+        kw = dict(step_pattern=pattern, max_slope=runs, min_diagonals=diagonals,
+                  subsequence=sub, band=band)
+        if not np.isfinite(expected):
+            with pytest.raises(MotionError):
+                core.dtw(cost, **kw)
+            continue
+        res = core.dtw(cost, **kw)
+        assert res.total == pytest.approx(expected, rel=REL)
+        assert path_cost(d, res.path, weight) == pytest.approx(res.total, rel=REL)
+        assert_monotone(res.path, n, m, subsequence=sub)
+        assert pattern_holds(res.path, runs, diagonals), res.path.tolist()
+        if band is not None:
+            i, j = res.path.T
+            assert np.all((lo[i] <= j) & (j <= hi[i]))
+
+
+def test_pattern_fits_is_the_steepest_path():
+    # With one run step and two diagonals: H D D H D D ... reaches 1 + 3 k columns.
+    for n in range(2, 12):
+        for m in range(2, 30):
+            d = np.zeros((n, m))
+            possible = np.isfinite(naive_pattern_dtw(d + 1.0, 1, 1, 2))
+            assert core.pattern_fits(n, m, 1, 2) == possible, (n, m)
 
 
 def test_long_horizontal_runs_use_the_exact_scan(monkeypatch):
@@ -330,7 +427,9 @@ def test_slope_constraint_limits_runs(clips):
     assert max(core.path_runs(limited.path)) <= 2 < max(core.path_runs(free.path))
     assert limited.total_cost >= free.total_cost * (1 - REL)
     with pytest.raises(MotionError, match="cannot be aligned"):
-        D.align(a, a.frames(slice(0, 60)), max_slope=1)
+        D.align(a, a.frames(slice(0, 60)), max_slope=2)
+    with pytest.raises(MotionError, match="at least 1.25"):
+        D.align(a, b, max_slope=1)         # a limit of 1 allows no warping at all
 
 
 def test_lower_bounds_never_exceed_dtw(clips):
@@ -432,9 +531,16 @@ def test_pipeline_steps_match_the_library_functions():
 #: issue's criterion): the output is on the reference's timeline, so it should move no
 #: faster than the inputs by more than this. (The aligned clip's own peak cannot be the
 #: baseline: the elderly walk has 414 frames to the normal walk's 273, so any alignment
-#: plays it 1.5x faster on average.) No limit gives 5.4x; the default limit 1.4x.
+#: plays it 1.5x faster on average.) Before the Sakoe-Chiba pattern (slope limit 2) the
+#: normal walks against the exhausted ones gave 1.6-1.8x; now at most 1.44x.
 PEAK_SPEED_RATIO = 1.5
-ELDERLY = "bandai-namco/dataset-2/dataset-2_walk_{}_001.bvh"
+BANDAI_WALK = "bandai-namco/dataset-2/dataset-2_walk_{}.bvh"
+#: Walk styles of the Bandai set aligned with the normal walks: the elderly walk is 1.5x
+#: as long (the default limit is raised for it), the exhausted ones start out of phase
+#: (the path must catch up), the others are shorter.
+STYLES = ("elderly_001", "exhausted_001", "exhausted_002", "feminine_001", "masculine_001",
+          "active_001", "youthful_001")
+NORMALS = ("normal_001", "normal_002")
 
 
 def peak_joint_speed(motion):
@@ -445,25 +551,50 @@ def peak_joint_speed(motion):
 
 
 @pytest.fixture(scope="module")
-def styles(real_data):
-    return {s: read_bvh(str(real_file(real_data, ELDERLY.format(s))))
-            for s in ("normal", "elderly")}
+def walks(real_data):
+    return {s: read_bvh(str(real_file(real_data, BANDAI_WALK.format(s))))
+            for s in NORMALS + STYLES}
+
+
+@pytest.mark.parametrize("normal", NORMALS)
+def test_default_alignment_of_walk_styles_does_not_fast_forward(walks, normal):
+    # Every style onto the normal walk and the normal walk onto every style, whole clips.
+    speeds = {name: peak_joint_speed(clip) for name, clip in walks.items()}
+    worst = {}
+    for style in STYLES:
+        for ref, other in ((normal, style), (style, normal)):
+            res = D.align(walks[ref], walks[other])
+            out = peak_joint_speed(res.motion)
+            worst[ref, other] = out / max(speeds[ref], speeds[other])
+            rep = res.report()
+            limit = rep["slope_limit"]
+            assert rep["max_slope"] == D.DEFAULT_MAX_SLOPE and limit >= D.DEFAULT_MAX_SLOPE
+            # The time map plays the source no faster or slower than the limit allows,
+            # frame to frame, and so no joint moves faster than limit x its own peak.
+            assert rep["max_local_slope"] <= limit * (1 + REL)
+            assert rep["min_local_slope"] >= (1 - REL) / limit
+            assert out <= limit * speeds[other] * (1 + SAMPLING)
+            assert rep["worst_slope"] <= limit * (1 + REL)
+            if limit > D.DEFAULT_MAX_SLOPE:
+                # Raised only as far as the lengths need: the next step down cannot fit.
+                n, m = walks[ref].n_frames, walks[other].n_frames
+                assert max(n, m) / min(n, m) > D.DEFAULT_MAX_SLOPE
+                with pytest.raises(MotionError, match="cannot be aligned"):
+                    D.align(walks[ref], walks[other], max_slope=limit - 1 / D.MAX_DIAGONALS)
+    assert max(worst.values()) <= PEAK_SPEED_RATIO, worst
+
+
+#: Sampling a clip between frames (slerp of the rotations, then forward kinematics) can
+#: move a joint slightly faster than the straight line between the two frames' positions.
+SAMPLING = 0.01
 
 
 @pytest.mark.parametrize("features", ["positions", "rotations"])
-def test_default_alignment_of_two_styles_does_not_fast_forward(styles, features):
-    normal, elderly = styles["normal"], styles["elderly"]
-    res = D.align(normal, elderly, features=features)
+def test_without_a_limit_the_path_fast_forwards(walks, features):
+    normal, elderly = walks["normal_001"], walks["elderly_001"]
     inputs = max(peak_joint_speed(normal), peak_joint_speed(elderly))
+    res = D.align(normal, elderly, features=features)
     assert peak_joint_speed(res.motion) <= PEAK_SPEED_RATIO * inputs
-    rep = res.report()
-    assert rep["max_slope"] == D.DEFAULT_MAX_SLOPE and rep["max_run"] == D.DEFAULT_MAX_SLOPE
-    assert max(rep["longest_horizontal_run"], rep["longest_vertical_run"]) <= D.DEFAULT_MAX_SLOPE
-    # P = 1 bounds the path's slope to [1/2, 2] over any window.
-    assert 0.5 - REL <= rep["path_slope_min"] and rep["path_slope_max"] <= 2 + REL
-    assert rep["worst_slope"] == pytest.approx(max(rep["path_slope_max"],
-                                                   1 / rep["path_slope_min"]))
-    # Without the limit the path fast-forwards through whole steps (runs of ~100 frames).
     free = D.align(normal, elderly, features=features, max_slope=0)
     assert peak_joint_speed(free.motion) > 3 * inputs
     assert free.report()["worst_slope"] > 10 and free.report()["max_slope"] is None
@@ -480,13 +611,32 @@ def test_path_slopes_are_in_time_and_finite_for_freezes():
     assert (lo2, hi2) == pytest.approx((lo * 0.5, hi * 0.5))
 
 
-def test_run_limit_scales_with_the_frame_rate_ratio():
-    assert D.run_limit(1, 1 / 30, 1 / 30) == 1
-    assert D.run_limit(0, 1 / 30, 1 / 30) is None and D.run_limit(None, 0.1, 0.1) is None
+def test_slope_pattern_is_sakoe_chiba_and_scales_with_the_frame_rate_ratio():
+    assert D.slope_pattern(2, 1 / 30, 1 / 30) == (1, 1)      # H D H D: twice as fast
+    assert D.slope_pattern(1.5, 1 / 30, 1 / 30) == (1, 2)    # H D D: 1.5x
+    assert D.slope_pattern(3, 1 / 30, 1 / 30) == (2, 1)
+    assert D.slope_pattern(1.75, 1 / 30, 1 / 30) == (3, 4)
+    assert D.slope_pattern(0, 0.1, 0.1) is None and D.slope_pattern(None, 0.1, 0.1) is None
     # 120 fps onto 30 fps: playing as recorded is 4 source frames per reference frame,
     # and twice as fast is 8: runs of up to 7 horizontal steps.
-    assert D.run_limit(1, 1 / 30, 0.00833333) == 7
-    assert D.run_limit(2, 1 / 120, 1 / 30) == 11
+    assert D.slope_pattern(2, 1 / 30, 0.00833333) == (7, 1)
+    assert D.slope_pattern(1.5, 1 / 120, 1 / 30) == (5, 1)
+    for limit in (1.25, 1.5, 5 / 3, 2, 2.5, 4):
+        pattern = D.slope_pattern(limit, 1 / 30, 1 / 30)
+        assert D.pattern_slope(pattern, 1 / 30, 1 / 30) == pytest.approx(limit)
+    with pytest.raises(MotionError, match="at least 1.25"):
+        D.slope_pattern(1.1, 1 / 30, 1 / 30)
+
+
+def test_the_default_pattern_bounds_the_path_and_the_warp(clips):
+    res = D.align(clips["bandai1"], clips["bandai3"])
+    rep = res.report()
+    assert (rep["max_run"], rep["min_diagonals"], rep["slope_limit"]) == (1, 2, 1.5)
+    assert pattern_holds(res.path, 1, 2)
+    assert 1 / 1.5 - REL <= rep["path_slope_min"] and rep["path_slope_max"] <= 1.5 + REL
+    assert rep["worst_slope"] == pytest.approx(max(rep["path_slope_max"],
+                                                   1 / rep["path_slope_min"]))
+    assert 1 / 1.5 - REL <= rep["min_local_slope"] <= rep["max_local_slope"] <= 1.5 + REL
 
 
 def test_a_huge_slope_limit_is_no_limit_and_allocates_nothing(clips, monkeypatch):
@@ -501,13 +651,18 @@ def test_a_huge_slope_limit_is_no_limit_and_allocates_nothing(clips, monkeypatch
                     max_slope=10**9).path is not None
 
 
-def test_clips_too_different_in_length_for_the_default_say_what_to_do():
+def test_clips_too_different_in_length_raise_the_default_or_say_what_to_do():
     a = walk(40)
     long = walk(120)
+    # The default limit is raised as far as the lengths need (3x), no further.
+    res = D.align(a, long)
+    assert res.report()["slope_limit"] == pytest.approx(3.0)
+    assert res.report()["max_local_slope"] <= 3 + REL
+    # A limit given is kept, and refused if it cannot align the clips.
     with pytest.raises(MotionError, match="raise max_slope, or give 0 for no limit"):
-        D.align(a, long)
+        D.align(a, long, max_slope=2)
     assert D.align(a, long, max_slope=0).motion.n_frames == 40
-    assert D.align(a, long, max_slope=2).report()["longest_horizontal_run"] <= 2
+    assert D.align(a, long, max_slope=3).report()["longest_horizontal_run"] <= 2
 
 
 def test_long_run_limits_keep_their_backtracking(clips):

@@ -17,6 +17,7 @@ Library entry points
 from mocapcli.ops.dtw.align import (
     DEFAULT_ALPHA,
     DEFAULT_MAX_SLOPE,
+    MAX_DIAGONALS,
     PATH_SLOPE_WINDOW_S,
     AlignResult,
     align,
@@ -24,7 +25,8 @@ from mocapcli.ops.dtw.align import (
     cost_provider,
     feature_pair,
     path_slopes,
-    run_limit,
+    pattern_slope,
+    slope_pattern,
     warp_curve,
 )
 from mocapcli.ops.dtw.core import (
@@ -37,6 +39,7 @@ from mocapcli.ops.dtw.core import (
     dtw_distance,
     lb_keogh,
     path_runs,
+    pattern_fits,
 )
 from mocapcli.ops.dtw.features import (
     FEATURE_KINDS,
@@ -57,7 +60,7 @@ __all__ = [
     "band_limits", "lb_keogh", "path_runs", "frame_features", "FrameFeatures", "joint_roles",
     "key_joints", "lee_weights", "match_joints", "FEATURE_KINDS", "ROTATION_METRICS",
     "STEP_PATTERNS", "DEFAULT_ALPHA", "DEFAULT_MAX_SLOPE", "PATH_SLOPE_WINDOW_S",
-    "path_slopes", "run_limit",
+    "path_slopes", "slope_pattern", "pattern_slope", "MAX_DIAGONALS", "pattern_fits",
 ]
 
 
@@ -98,13 +101,16 @@ _DTW_PARAMS = (
 )
 
 #: dtw-align retimes a clip: without a slope limit the path fast-forwards through
-#: whole steps where two styles differ, so it has one by default.
+#: whole steps where two styles differ, so it has one by default (None: 1.5, raised for
+#: clips whose lengths need more).
 _ALIGN_SLOPE = Param(
-    "max_slope", "int", DEFAULT_MAX_SLOPE, "slope limit P: at most P consecutive "
-    "horizontal or vertical path steps, so that the clip plays at most P + 1 times faster "
-    "or slower than recorded (for clips at other frame rates the run limit scales with "
-    "the frame-time ratio); 0: no limit, which lets the path fast-forward where the clips "
-    "differ; values of the clip length or more constrain nothing", minimum=0)
+    "max_slope", "float", None, "slope limit S: the clip plays at most S times faster or "
+    "slower than recorded anywhere (Sakoe-Chiba slope constraint: runs of horizontal or "
+    "vertical path steps, each followed by enough diagonal ones; clips at other frame "
+    f"rates are compared as played). Default: {DEFAULT_MAX_SLOPE:g}, or for clips whose "
+    "lengths differ by more than that allows, the gentlest limit that aligns them; 0: no "
+    "limit, which lets the path fast-forward where the clips differ; values of the clip "
+    "length or more constrain nothing", unit="x", minimum=0, metavar="S")
 #: dtw-search ranks clips, nothing is played: no limit by default.
 _SEARCH_SLOPE = Param(
     "max_slope", "int", None, "at most this many consecutive horizontal or vertical path "

@@ -21,6 +21,7 @@ from mocapcli.ops.dtw.core import (
     SquaredEuclidean,
     dtw,
     path_runs,
+    pattern_fits,
 )
 from mocapcli.ops.dtw.features import (
     FEATURE_KINDS,
@@ -32,8 +33,8 @@ from mocapcli.ops.dtw.features import (
 from mocapcli.ops.timing import sample
 
 __all__ = ["AlignResult", "align", "warp_curve", "feature_pair", "cost_provider",
-           "path_slopes", "run_limit", "DEFAULT_ALPHA", "DEFAULT_SMOOTHING_S",
-           "DEFAULT_MAX_SLOPE", "PATH_SLOPE_WINDOW_S"]
+           "path_slopes", "slope_pattern", "pattern_slope", "DEFAULT_ALPHA",
+           "DEFAULT_SMOOTHING_S", "DEFAULT_MAX_SLOPE", "MAX_DIAGONALS", "PATH_SLOPE_WINDOW_S"]
 
 #: Default weight of the velocity term (s^2): none. Velocities are not invariant to
 #: time warping (a clip played 20 % faster has 20 % larger velocities), so the term
@@ -44,14 +45,19 @@ __all__ = ["AlignResult", "align", "warp_curve", "feature_pair", "cost_provider"
 DEFAULT_ALPHA = 0.0
 #: Default knot spacing of the warp curve, seconds of the reference.
 DEFAULT_SMOOTHING_S = 0.1
-#: Default slope limit of ``align``: at most one horizontal or vertical path step in a
-#: row (Sakoe and Chiba's P = 1), so that the path's local slope stays within [1/2, 2]
-#: and the output plays the clip at most twice as fast or as slow as it was recorded
-#: (scaled by the frame-time ratio for clips at other rates). Without a limit, two
-#: styles of the same walk (Bandai normal and elderly) align with runs of 125
-#: horizontal steps: slopes up to 25 and an output whose peak joint speed is 5x the
-#: faster input's; with it, 1.4x. 0 (or None) means no limit.
-DEFAULT_MAX_SLOPE = 1
+#: Default slope limit of ``align`` (source seconds per reference second): the output
+#: plays the clip at most 1.5 times as fast or as slow as it was recorded (Sakoe and
+#: Chiba's slope constraint P = 2: one horizontal or vertical step, then at least two
+#: diagonal ones). Without a limit, two styles of the same walk (Bandai normal and
+#: elderly) align with runs of 125 horizontal steps: slopes up to 25 and an output whose
+#: peak joint speed is 5x the faster input's. A limit of 2 still gave 1.8x on clips that
+#: start out of phase (normal_002 on exhausted_001: the path catches up at the steepest
+#: slope it may); 1.5 gives 1.39x there, at most 1.44x over the set's walk styles.
+#: Clips whose lengths differ by more than 1.5x get the gentlest limit that fits.
+DEFAULT_MAX_SLOPE = 1.5
+#: Most diagonal steps the slope pattern asks for after a run (its slope bound
+#: ``(R + Q) / Q`` then has steps of ``1 / MAX_DIAGONALS``; each needs a DP buffer).
+MAX_DIAGONALS = 4
 #: Window of the reported path slope (``path_slope_min`` / ``path_slope_max``), seconds
 #: of the reference: a few frames, so that one step of the staircase does not count as
 #: a slope, but short enough to see a fast-forward within one step of a walk.
@@ -59,7 +65,8 @@ PATH_SLOPE_WINDOW_S = 0.2
 
 
 def warp_curve(path: ArrayLike, n: int, m: int, *, knot_spacing: float = 3.0,
-               min_slope: float | None = None) -> NDArray[np.float64]:
+               min_slope: float | None = None, slope_bound: float | None = None,
+               ) -> NDArray[np.float64]:
     """A strictly increasing, smooth warp ``w(i)``: reference frame -> source position.
 
     Parameters
@@ -73,6 +80,10 @@ def warp_curve(path: ArrayLike, n: int, m: int, *, knot_spacing: float = 3.0,
     min_slope : float, optional
         Smallest allowed slope of the curve between knots (source frames per reference
         frame); default 1 % of the mean slope.
+    slope_bound : float, optional
+        The path's slope constraint ``B`` (source frames per reference frame, e.g.
+        ``(R + Q) / Q`` of :func:`slope_pattern`): every frame-to-frame step of the curve
+        is kept within ``[1 / B, B]``, where the smoothing would overshoot it.
 
     The path's staircase is first reduced to the centre of the source frames matched to
     each reference frame; a local straight-line fit over ``2 * knot_spacing`` frames
@@ -116,8 +127,40 @@ def warp_curve(path: ArrayLike, n: int, m: int, *, knot_spacing: float = 3.0,
     if values[-1] > m - 1:
         top = m - 1
         values = values[0] + (values - values[0]) * (top - values[0]) / (values[-1] - values[0])
-    curve = PchipInterpolator(knots, values)(i)
-    return np.clip(curve, 0.0, m - 1)
+    curve = np.clip(PchipInterpolator(knots, values)(i), 0.0, m - 1)
+    if slope_bound is not None:
+        curve = _bounded_steps(curve, 1.0 / float(slope_bound), float(slope_bound))
+    return curve
+
+
+def _bounded_steps(curve: NDArray[np.float64], low: float, high: float,
+                   ) -> NDArray[np.float64]:
+    """``curve (n,)`` with every step ``curve[i + 1] - curve[i]`` within ``[low, high]``,
+    the same ends, and the least change where the steps already were.
+
+    The frames played are ``curve``, so its steps are how fast the source plays: a
+    monotone cubic through knots whose secants respect a slope limit can still step
+    up to 1.5 times faster between them (between two slow knots around a fast one).
+    Steps outside are clipped, and what that took from (or added to) the span is given
+    back to the other steps in proportion to their room below ``high`` (above
+    ``low``), which cannot push any of them outside: one pass, exact. If the span
+    cannot be covered within the bounds at all, the clipped curve is returned.
+    """
+    steps = np.diff(curve)
+    if steps.size == 0 or (steps.min() >= low and steps.max() <= high):
+        return curve
+    span = float(curve[-1] - curve[0])
+    steps = np.clip(steps, low, high)
+    gap = span - float(steps.sum())
+    room = high - steps if gap > 0 else steps - low
+    free = float(room.sum())
+    if free > 0 and abs(gap) <= free:
+        steps = steps + gap * room / free
+    out = np.empty_like(curve)
+    out[0] = curve[0]
+    out[1:] = curve[0] + np.cumsum(steps)
+    # The same ends, exactly (the cumulative sum rounds): the curve stays in the clip.
+    return np.clip(out, curve[0], curve[-1], out=out)
 
 
 def _centres(path: NDArray[np.intp], axis: int) -> NDArray[np.float64]:
@@ -172,29 +215,74 @@ def path_slopes(path: ArrayLike, windows: tuple[int, int], *, time_ratio: float 
     return shallowest, steepest
 
 
-def run_limit(max_slope: int | None, reference_frame_time: float, motion_frame_time: float,
-              ) -> int | None:
-    """The DP's run-length limit for a slope limit ``max_slope`` (None or 0: none).
+def slope_pattern(max_slope: float | None, reference_frame_time: float,
+                  motion_frame_time: float) -> tuple[int, int] | None:
+    """The DP's step pattern for a slope limit (None or 0: none).
 
-    ``max_slope = P`` keeps the path's slope within ``[1 / (P + 1), P + 1]`` in time
-    (source seconds per reference second). For clips at the same frame rate that is at
-    most ``P`` horizontal or vertical steps in a row; when one clip has ``q`` times as
-    many frames per second as the other, a run-length limit of ``ceil((P + 1) q) - 1``
-    allows the same speed-up along the finer clip's axis (a 120 fps clip on a 30 fps
-    reference advances 4 frames per reference frame when played as recorded).
+    A limit ``S`` keeps the path's slope within ``[1 / S, S]`` in time (source seconds
+    per reference second) with Sakoe and Chiba's (1978) slope constraint: at most ``R``
+    consecutive horizontal or vertical steps, then at least ``Q`` diagonal ones, which
+    bounds the slope in frames by ``(R + Q) / Q``. The pattern is the one with the
+    largest such bound not above ``S q`` (``q``: how many frames the finer clip has per
+    frame of the other, as played when recorded), with the fewest diagonals: ``S = 2``
+    is ``R = 1, Q = 1`` (one run step between diagonals), ``S = 1.5`` is ``R = 1, Q = 2``,
+    ``S = 3`` is ``R = 2, Q = 1``; a 120 fps clip on a 30 fps reference with ``S = 2``
+    may advance 8 frames per reference frame, ``R = 7``.
+
+    Returns
+    -------
+    (R, Q) or None
     """
-    if max_slope is None or int(max_slope) == 0:
+    if max_slope is None or float(max_slope) == 0:
         return None
-    P = int(max_slope)
-    if P < 0:
-        raise MotionError(f"max slope must be at least 1 (or 0: no limit), got {max_slope}")
+    limit = float(max_slope)
+    if not (np.isfinite(limit) and limit > 1 + 1 / MAX_DIAGONALS - 1e-9):
+        raise MotionError(f"max slope must be 0 (no limit) or at least "
+                          f"{1 + 1 / MAX_DIAGONALS:g}, got {max_slope:g}")
     q = max(reference_frame_time / motion_frame_time, motion_frame_time / reference_frame_time)
-    # Round-off of frame times read from text (1/120 written as 0.00833333): a ratio
-    # within 1e-6 of a whole number is that number.
-    runs = (P + 1) * q
-    if abs(runs - round(runs)) < 1e-6 * runs:
-        runs = round(runs)
-    return int(np.ceil(runs)) - 1
+    frames = limit * q
+    # Round-off of frame times read from text (1/120 written as 0.00833333): a slope
+    # within 1e-6 of a simple fraction is that fraction.
+    best = None
+    for Q in range(1, MAX_DIAGONALS + 1):
+        R = int(np.floor((frames - 1.0) * Q + 1e-6 * frames * Q))
+        if R >= 1 and (best is None or (R + Q) / Q > (best[0] + best[1]) / best[1] + 1e-12):
+            best = (R, Q)
+    assert best is not None, "a limit of 1 + 1 / MAX_DIAGONALS or more has a pattern"
+    return best
+
+
+def pattern_slope(pattern: tuple[int, int], reference_frame_time: float,
+                  motion_frame_time: float) -> float:
+    """The steepest slope in time (source seconds per reference second) that a step
+    pattern ``(R, Q)`` allows: ``(R + Q) / Q`` frames, scaled by the frame times."""
+    runs, diagonals = pattern
+    frames = (runs + diagonals) / diagonals
+    if motion_frame_time <= reference_frame_time:
+        return frames * motion_frame_time / reference_frame_time
+    return frames * reference_frame_time / motion_frame_time
+
+
+def _fitting_pattern(limit: float, n: int, m: int, reference_frame_time: float,
+                     motion_frame_time: float) -> tuple[int, int] | None:
+    """The default limit's pattern or, when the clips differ so much in length that it
+    cannot align them, the gentlest pattern that can (the default never refuses clips,
+    and plays them no faster than their lengths need). None: no limit (a pattern as
+    long as the clips constrains nothing)."""
+    pattern = slope_pattern(limit, reference_frame_time, motion_frame_time)
+    assert pattern is not None, "a positive limit has a pattern"
+    longer, shorter = max(n, m), min(n, m)
+    if not pattern_fits(n, m, *pattern):
+        options = []
+        for diagonals in range(1, MAX_DIAGONALS + 1):
+            # Frames to gain over the shorter clip, over the runs its rows allow.
+            runs = int(np.ceil((longer - shorter) / (1 + (shorter - 1) // diagonals)))
+            while not pattern_fits(n, m, runs, diagonals):
+                runs += 1
+            options.append(((runs + diagonals) / diagonals, diagonals, runs))
+        _, diagonals, runs = min(options)
+        pattern = (runs, diagonals)
+    return None if pattern[0] >= longer - 1 else pattern
 
 
 def feature_pair(a: Motion, b: Motion, *, features: str = "positions",
@@ -307,7 +395,7 @@ class AlignResult:
 def align(reference: Motion, motion: Motion, *, features: str = "positions",
           alpha: float = DEFAULT_ALPHA, joints: Sequence[str] | None = None,
           joint_map: Mapping[str, str] | None = None, step_pattern: str = "symmetric2",
-          band: float | None = None, max_slope: int | None = DEFAULT_MAX_SLOPE,
+          band: float | None = None, max_slope: float | None = None,
           rotation_metric: str = "chordal", smoothing: float = DEFAULT_SMOOTHING_S,
           units: str | float = "auto", up: str = "auto",
           progress: Callable[[int, int], None] | None = None) -> AlignResult:
@@ -331,13 +419,15 @@ def align(reference: Motion, motion: Motion, *, features: str = "positions",
     step_pattern : ``"symmetric2"`` (default, normalized by n + m) or ``"symmetric1"``
     band : float, optional
         Sakoe-Chiba radius as a fraction of the longer clip, slanted along the diagonal.
-    max_slope : int or None
-        Slope limit ``P`` (default :data:`DEFAULT_MAX_SLOPE` = 1): at most ``P``
-        consecutive horizontal or vertical path steps, so that the clip plays at most
-        ``P + 1`` times faster or slower than recorded; for clips at other frame rates
-        the run limit is scaled by the frame-time ratio (:func:`run_limit`). 0 or None:
-        no limit (the path may fast-forward through whole steps of a walk). Limits of the
-        clip length or more constrain nothing and run as no limit.
+    max_slope : float or None
+        Slope limit ``S``: the path's slope stays within ``[1 / S, S]`` in time, so that
+        the clip plays at most ``S`` times faster or slower than recorded (Sakoe and
+        Chiba's slope constraint, :func:`slope_pattern`; clips at other frame rates are
+        compared as played). None (default): :data:`DEFAULT_MAX_SLOPE` = 1.5, or, for
+        clips whose lengths differ by more than that allows, the gentlest limit that can
+        align them. 0: no limit (the path may fast-forward through whole steps of a
+        walk). A given ``S`` that cannot align the clips is an error. Limits of the clip
+        length or more constrain nothing and run as no limit.
     rotation_metric : ``"chordal"`` (default) or ``"geodesic"`` (rotations only)
     smoothing : float, optional
         Knot spacing of the warp curve in seconds of the reference (default 0.1 s, at
@@ -383,24 +473,30 @@ def align(reference: Motion, motion: Motion, *, features: str = "positions",
     fa, fb = feature_pair(reference, motion, features=features, joints=joints,
                           joint_map=joint_map, units=units, up=up)
     cost = cost_provider(fa, fb, alpha=alpha, rotation_metric=rotation_metric)
-    runs = run_limit(max_slope, reference.frame_time, motion.frame_time)
     n, m = reference.n_frames, motion.n_frames
-    if runs is not None and runs >= max(n, m) - 1:
-        runs = None                        # as long as the clips: no path has longer runs
-    if runs is not None and (m - 1 > (runs + 1) * (n - 1) + runs
-                             or n - 1 > (runs + 1) * (m - 1) + runs):
-        raise MotionError(f"clips of {n} and {m} frames cannot be aligned with max_slope "
-                          f"{max_slope} (at most {runs} horizontal or vertical steps in a "
-                          "row): raise max_slope, or give 0 for no limit")
+    if max_slope is None:
+        pattern = _fitting_pattern(DEFAULT_MAX_SLOPE, n, m, reference.frame_time,
+                                   motion.frame_time)
+    else:
+        pattern = slope_pattern(max_slope, reference.frame_time, motion.frame_time)
+        if pattern is not None and pattern[0] >= max(n, m) - 1:
+            pattern = None                 # as long as the clips: no path has longer runs
+        if pattern is not None and not pattern_fits(n, m, *pattern):
+            raise MotionError(f"clips of {n} and {m} frames cannot be aligned with max_slope "
+                              f"{max_slope:g} (at most {pattern[0]} horizontal or vertical "
+                              f"steps in a row, then {pattern[1]} diagonal ones): raise "
+                              "max_slope, or give 0 for no limit")
+    runs, diagonals = pattern if pattern is not None else (None, 1)
     result: DTWResult = dtw(cost, step_pattern=step_pattern, band=band, max_slope=runs,
-                            progress=progress)
+                            min_diagonals=diagonals, progress=progress)
     path = result.path
     assert path is not None, "dtw traces the path unless told not to"
     spacing_s = DEFAULT_SMOOTHING_S if smoothing is None else float(smoothing)
     if not (np.isfinite(spacing_s) and spacing_s >= 0):
         raise MotionError(f"smoothing must be a non-negative number of seconds, got {spacing_s}")
     knot_spacing = max(1.0, spacing_s / reference.frame_time)
-    warp = warp_curve(path, n, m, knot_spacing=knot_spacing)
+    warp = warp_curve(path, n, m, knot_spacing=knot_spacing,
+                      slope_bound=(runs + diagonals) / diagonals if runs is not None else None)
     rotations, translations = sample(motion, warp)
     aligned = Motion(motion.skeleton, rotations, translations, reference.frame_time)
     local = cost.cells(path[:, 0], path[:, 1])
@@ -412,8 +508,12 @@ def align(reference: Motion, motion: Motion, *, features: str = "positions",
         "motion_joints": list(fb.joints), "alpha": float(alpha),
         "rotation_metric": rotation_metric if features == "rotations" else None,
         "step_pattern": step_pattern, "band": band,
-        "max_slope": None if not max_slope else int(max_slope),
-        "max_run": runs, "smoothing_s": spacing_s,
+        "max_slope": (None if max_slope is not None and not max_slope
+                      else DEFAULT_MAX_SLOPE if max_slope is None else float(max_slope)),
+        "max_run": runs, "min_diagonals": diagonals if runs is not None else None,
+        "slope_limit": (pattern_slope(pattern, reference.frame_time, motion.frame_time)
+                        if pattern is not None else None),
+        "smoothing_s": spacing_s,
         "time_ratio": motion.frame_time / reference.frame_time,
         "path_slope_window_s": PATH_SLOPE_WINDOW_S,
     }

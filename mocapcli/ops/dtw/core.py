@@ -21,7 +21,10 @@ one horizontal step none gains by a chain), a few relaxation passes, or exactly 
 prefix sums, ``C(j) = S(j) + min_{k <= j} (t(k) - S(k))`` (one ``minimum.accumulate``).
 With a slope constraint (at most ``P`` consecutive horizontal or vertical steps) the run
 lengths are DP states: ``P`` vertical states carried between rows and ``P`` shifted sums
-along the row.
+along the row. Sakoe and Chiba's (1978) slope constraint ``P = Q / R`` (at most ``R``
+run steps, then at least ``Q`` diagonal ones: slope within ``[Q / (R + Q), (R + Q) /
+Q]``) adds the diagonals since the last run as states; a run then starts only from a
+cell reached from the row above, so no state needs a scan along the row.
 
 Memory: the band's cost cells (8 bytes each; the whole ``n x (n + m)`` padded matrix
 without a band) plus two bytes per cell of backtracking flags, ``O(n * band)``.
@@ -49,7 +52,7 @@ from scipy.ndimage import maximum_filter1d, minimum_filter1d
 from mocapcli.errors import MotionError
 
 __all__ = ["STEP_PATTERNS", "DTWResult", "SquaredEuclidean", "GeodesicCost", "band_limits",
-           "dtw", "dtw_distance", "lb_keogh", "path_runs"]
+           "dtw", "dtw_distance", "lb_keogh", "path_runs", "pattern_fits"]
 
 STEP_PATTERNS = ("symmetric1", "symmetric2")
 
@@ -715,6 +718,150 @@ def _dp_slope(cost, n, m, lo, hi, wd, subsequence, want_path, progress, P):
     return last, flags
 
 
+class _PatternFlags:
+    """Backtracking flags of :func:`_dp_pattern`, one row of the band per DP row
+    (O(n * band) bytes).
+
+    ``from_g``: the best diagonal arrival with the diagonals done (state F) came from a
+    cell that had done one diagonal fewer (``G_{Q-1}``, or a run's end when Q = 1)
+    rather than from F; ``run``: which run the first diagonal after a run ends (code
+    ``r - 1`` for a horizontal run of ``r`` steps, ``R + r - 1`` for a vertical one).
+    """
+
+    def __init__(self, n: int, width: int, runs: int):
+        self.from_g = np.zeros((n, width), dtype=bool)
+        self.run = np.zeros((n, width), dtype=np.min_scalar_type(2 * int(runs)))
+
+
+def _dp_pattern(cost, n, m, lo, hi, wd, subsequence, want_path, progress, R, Q):
+    """symmetric1/2 with Sakoe and Chiba's slope constraint ``P = Q / R``: at most ``R``
+    consecutive horizontal or vertical steps, then at least ``Q`` diagonal steps before
+    the next horizontal or vertical one.
+
+    The states of a cell are how it was reached: ``F`` (by a diagonal, the ``Q``
+    diagonals done, or the start: a run may begin), ``G_d`` (by the ``d``-th diagonal
+    after a run, ``d < Q``), ``H_r`` / ``V_r`` (by the ``r``-th step of a horizontal /
+    vertical run). Every diagonal and vertical arrival comes from the row above, and a
+    horizontal run starts from ``F`` one cell to the left, which was itself reached from
+    the row above: each state of a row is a few shifted vector operations, with no
+    scan along the row.
+
+    Returns ``(last, state)``: the best accumulated cost of every column of the last
+    row, and a function ``column -> traced cells``.
+    """
+    width = int((hi - lo).max()) + 1
+    shift = int(np.diff(lo).max()) if n > 1 else 0
+    size = width + shift + 2
+    inf = np.inf
+
+    def bufs(count):
+        return [np.full(size, inf) for _ in range(count)]
+
+    # Buffer index k + 1 holds column lo[row] + k; index 0 is column lo[row] - 1 (inf).
+    f_prev, f_cur = np.full(size, inf), np.full(size, inf)
+    g_prev, g_cur = bufs(Q - 1), bufs(Q - 1)
+    h_prev, h_cur = bufs(R), bufs(R)
+    v_prev, v_cur = bufs(R), bufs(R)
+    wdr = np.empty(width)
+    best = np.empty(width)
+    code = np.empty(width, dtype=np.int64)
+    better = np.empty(width, dtype=bool)
+    flags = _PatternFlags(n, width, R) if want_path else None
+    wprev = 0
+    for i0, i1, j0, j1 in _blocks(n, lo, hi):
+        block = cost.block(i0, i1, j0, j1)
+        for i in range(i0, i1):
+            a, b = int(lo[i]), int(hi[i])
+            w = b - a + 1
+            dr = block[i - i0, a - j0:b - j0 + 1]
+            wd_r, bw = wdr[:w], better[:w]
+            np.multiply(dr, wd, out=wd_r)
+            fc = f_cur[1:1 + w]
+            if i == 0:
+                fc.fill(inf)
+                if subsequence:
+                    fc[:] = wd_r
+                else:
+                    fc[0] = wd_r[0]
+                for arr in (*g_cur, *v_cur):
+                    arr[1:1 + w] = inf
+            else:
+                d = a - int(lo[i - 1])
+                top = d + w + 1
+                if top > wprev + 1:
+                    for arr in (f_prev, *g_prev, *h_prev, *v_prev):
+                        arr[wprev + 1:top] = inf
+                diag, up = slice(d, d + w), slice(d + 1, d + 1 + w)
+                # The best run ending at (i-1, j-1), for the first diagonal after it.
+                bs, cs = best[:w], code[:w]
+                bs.fill(inf)
+                cs.fill(0)
+                for c, arr in enumerate((*h_prev, *v_prev)):
+                    np.less(arr[diag], bs, out=bw)
+                    np.copyto(bs, arr[diag], where=bw)
+                    cs[bw] = c
+                if flags is not None:
+                    flags.run[i, :w] = cs
+                done = g_prev[Q - 2][diag] if Q > 1 else bs
+                fg = flags.from_g[i, :w] if flags is not None else bw
+                np.less(done, f_prev[diag], out=fg)
+                np.minimum(f_prev[diag], done, out=fc)
+                fc += wd_r
+                if Q > 1:
+                    np.add(bs, wd_r, out=g_cur[0][1:1 + w])
+                    for k in range(1, Q - 1):
+                        np.add(g_prev[k - 1][diag], wd_r, out=g_cur[k][1:1 + w])
+                np.add(f_prev[up], dr, out=v_cur[0][1:1 + w])
+                for r in range(1, R):
+                    np.add(v_prev[r - 1][up], dr, out=v_cur[r][1:1 + w])
+            # Horizontal runs along this row: H_1 from F one column left, H_r from H_{r-1}.
+            np.add(f_cur[0:w], dr, out=h_cur[0][1:1 + w])
+            for r in range(1, R):
+                np.add(h_cur[r - 1][0:w], dr, out=h_cur[r][1:1 + w])
+            f_prev, f_cur = f_cur, f_prev
+            g_prev, g_cur = g_cur, g_prev
+            h_prev, h_cur = h_cur, h_prev
+            v_prev, v_cur = v_cur, v_prev
+            wprev = w
+        if progress is not None:
+            progress(i1, n)
+    w = int(hi[-1] - lo[-1]) + 1
+    states = [("F", 0, f_prev)] + [("G", k + 1, g) for k, g in enumerate(g_prev)] + \
+        [("H", r + 1, h) for r, h in enumerate(h_prev)] + \
+        [("V", r + 1, v) for r, v in enumerate(v_prev)]
+    ends = np.stack([s[2][1:1 + w] for s in states])
+    last = ends.min(axis=0)
+
+    def trace(column: int) -> list[tuple[int, int]]:
+        assert flags is not None, "tracing needs the flags"
+        kind, k, _ = states[int(np.argmin(ends[:, column - int(lo[-1])]))]
+        i, j = n - 1, column
+        cells = [(i, j)]
+        while True:
+            q = j - int(lo[i])
+            if kind == "H":
+                kind, k = ("F", 0) if k == 1 else ("H", k - 1)
+                j -= 1
+            elif kind == "V":
+                kind, k = ("F", 0) if k == 1 else ("V", k - 1)
+                i -= 1
+            else:
+                if kind == "F" and i == 0:
+                    break
+                if (kind == "F" and flags.from_g[i, q] and Q == 1) or (kind == "G" and k == 1):
+                    c = int(flags.run[i, q])
+                    kind, k = ("H", c + 1) if c < R else ("V", c - R + 1)
+                elif kind == "F":
+                    kind, k = ("G", Q - 1) if flags.from_g[i, q] else ("F", 0)
+                else:
+                    kind, k = "G", k - 1
+                i, j = i - 1, j - 1
+            cells.append((i, j))
+        return cells[::-1]
+
+    return last, trace
+
+
 def _trace_free(flags, lo, i, j):
     cells = []
     while True:
@@ -770,8 +917,9 @@ def _trace_slope(flags, lo, i, j):
 
 
 def dtw(cost, *, step_pattern: str = "symmetric2", band: float | None = None,
-        max_slope: int | None = None, subsequence: bool = False, path: bool = True,
-        bound: float | None = None, progress: Progress = None) -> DTWResult:
+        max_slope: int | None = None, min_diagonals: int = 1, subsequence: bool = False,
+        path: bool = True, bound: float | None = None, progress: Progress = None,
+        ) -> DTWResult:
     """Best monotone path through the frame-distance matrix of a cost provider.
 
     Parameters
@@ -787,6 +935,13 @@ def dtw(cost, *, step_pattern: str = "symmetric2", band: float | None = None,
         ``max(n, m) - 1`` or more constrains nothing (no path has a longer run), so it
         runs as no limit: memory and time stay those of the unconstrained DP whatever
         the value.
+    min_diagonals : int
+        With ``max_slope``: after each horizontal or vertical run, at least this many
+        diagonal steps before the next one (Sakoe and Chiba's slope constraint
+        ``P = min_diagonals / max_slope``; the path's slope stays within
+        ``[Q / (R + Q), (R + Q) / Q]`` for ``R = max_slope``, ``Q = min_diagonals``).
+        1 (default): the run limit alone, under which a horizontal run may turn straight
+        into a vertical one.
     subsequence : bool
         Free start and end along the second sequence (Mueller 2007): the first sequence
         is matched to its best segment of the second.
@@ -812,15 +967,22 @@ def dtw(cost, *, step_pattern: str = "symmetric2", band: float | None = None,
         max_slope = int(max_slope)
         if max_slope < 1:
             raise MotionError(f"max slope must be at least 1, got {max_slope}")
-        if max_slope >= max(n, m) - 1:
+        if max_slope >= max(n, m) - 1 and int(min_diagonals) == 1:
             # No run of a path can be longer: the limit is vacuous. (The slope DP keeps
             # one buffer per allowed run length, so a huge limit would allocate P rows.)
             max_slope = None
+        elif max_slope >= max(n, m) - 1:
+            # Runs are still limited by the diagonals between them; none is longer.
+            max_slope = max(1, max(n, m) - 1)
+    diagonals = int(min_diagonals)
+    if diagonals < 1:
+        raise MotionError(f"min_diagonals must be at least 1, got {min_diagonals}")
     if max_slope is not None:
-        if not subsequence and (m - 1 > (max_slope + 1) * (n - 1) + max_slope
-                                or n - 1 > (max_slope + 1) * (m - 1) + max_slope):
+        if not subsequence and not pattern_fits(n, m, max_slope, diagonals):
             raise MotionError(f"clips of {n} and {m} frames cannot be aligned with at most "
-                              f"{max_slope} consecutive horizontal or vertical steps")
+                              f"{max_slope} consecutive horizontal or vertical steps"
+                              + (f" and {diagonals} diagonal ones after each run"
+                                 if diagonals > 1 else ""))
     if subsequence and band is not None:
         raise MotionError("a band does not apply to subsequence matching (free start and end)")
     lo, hi = band_limits(n, m, band, max_slope=band_slope)
@@ -840,8 +1002,11 @@ def dtw(cost, *, step_pattern: str = "symmetric2", band: float | None = None,
         if bound is not None:
             prune = min(prune, float(bound))
         last, flags = _dp_free(cost, n, m, lo, hi, wd, subsequence, want, progress, prune)
-    else:
+    elif diagonals == 1:
         last, flags = _dp_slope(cost, n, m, lo, hi, wd, subsequence, want, progress, max_slope)
+    else:
+        last, flags = _dp_pattern(cost, n, m, lo, hi, wd, subsequence, want, progress,
+                                  max_slope, diagonals)
     if subsequence:
         end = int(np.argmin(last))
         total = float(last[end])
@@ -864,6 +1029,9 @@ def dtw(cost, *, step_pattern: str = "symmetric2", band: float | None = None,
         elif banded_wavefront:
             def tracer(column: int) -> NDArray[np.intp]:
                 return np.asarray(_trace_wavefront_band(flags, n - 1, column), dtype=np.intp)
+        elif max_slope is not None and diagonals > 1:
+            def tracer(column: int) -> NDArray[np.intp]:
+                return np.asarray(flags(column), dtype=np.intp)
         else:
             trace = _trace_free if max_slope is None else _trace_slope
 
@@ -879,6 +1047,17 @@ def dtw(cost, *, step_pattern: str = "symmetric2", band: float | None = None,
     return DTWResult(total, cost_norm, cells if path else None, start, end, n, m,
                      step_pattern, last if subsequence else None,
                      tracer if subsequence else None)
+
+
+def pattern_fits(n: int, m: int, runs: int, diagonals: int = 1) -> bool:
+    """Whether a path from ``(0, 0)`` to ``(n - 1, m - 1)`` exists with at most ``runs``
+    consecutive horizontal or vertical steps and at least ``diagonals`` diagonal steps
+    after each run: the steepest such path starts with a run and runs again after every
+    ``diagonals`` diagonals, reaching ``(n - 1) + runs (1 + (n - 1) // diagonals)``
+    columns in ``n`` rows (and the same with the clips swapped)."""
+    def reach(rows: int) -> int:
+        return (rows - 1) + runs * (1 + (rows - 1) // diagonals)
+    return m - 1 <= reach(n) and n - 1 <= reach(m)
 
 
 def dtw_distance(x: ArrayLike, y: ArrayLike, *, step_pattern: str = "symmetric1",
