@@ -70,6 +70,9 @@ PLANT_RELEASE = 0.6
 #: Weight with which a foot point keeps its own path off its plants (plants weigh 1), so
 #: a swinging foot gives way where a held one needs the leg.
 _FREE_WEIGHT = 0.02
+#: Height above its planted level (metres) below which a foot point is leaving the floor:
+#: there, a held foot rises no faster than the clips' own feet do.
+LIFT_ZONE_M = 0.05
 #: A ramping plant weighs (ramp ** this): while it fades in or out it yields to a point
 #: that is fully planted.
 _RAMP_WEIGHT_POWER = 8
@@ -699,8 +702,8 @@ def transition_with_report(a: Motion, b: Motion, at: int, frames: int, *,
     rot[0] = quat.align_hemisphere(rot[0], a.rotations[at - 1])
     rot = np.concatenate([a.rotations[:at], quat.unroll(rot, axis=0)])
     tr = np.concatenate([a.translations[:at], tr])
-    out, held = _hold_plants(Motion(sk, rot, tr, a.frame_time), b, contacts, at, s, frames,
-                             method)
+    out, held = _hold_plants(Motion(sk, rot, tr, a.frame_time), a, b, contacts, at, s,
+                             frames, method)
     info = {"b_start": s, "b_start_chosen": auto, "match_distance_m": dist,
             "match_window_frames": L, **held}
     return out, info
@@ -714,8 +717,9 @@ def _contacts(a: Motion, b: Motion, up: str) -> tuple[Contacts, Contacts] | None
     return detect(a, up=up), detect(b, up=up)
 
 
-def _hold_plants(out: Motion, b: Motion, contacts: tuple[Contacts, Contacts] | None, at: int,
-                 s: int, frames: int, method: str) -> tuple[Motion, dict]:
+def _hold_plants(out: Motion, a: Motion, b: Motion,
+                 contacts: tuple[Contacts, Contacts] | None, at: int, s: int, frames: int,
+                 method: str) -> tuple[Motion, dict]:
     """Hold the feet through a transition's window (frames ``at`` to ``at + frames - 1``
     of ``out``) with leg IK, as ``retarget-ik`` holds plants.
 
@@ -741,6 +745,15 @@ def _hold_plants(out: Motion, b: Motion, contacts: tuple[Contacts, Contacts] | N
       follow ``b``'s own heights, with the difference at the switch decayed over the
       window by :func:`inertialize_curve` (C2, no overshoot). A crossfade keeps its own
       heights, a blend of both clips' feet.
+    * **Lift-off**: either way, a held foot leaves the floor no faster than the clips'
+      own feet do (:func:`_capped_lift`: below :data:`LIFT_ZONE_M` above the planted
+      level, each point rises at most as fast as it ever does there in ``a`` or ``b``;
+      the foot is held down as a whole, and rejoins its path above the floor over the
+      window's length, held firmly by the IK while it is held down). A crossfade's
+      heights, ``(1 - w) h_a + w h_b``, rise at ``w' (h_b - h_a)`` on top of the clips'
+      own rates, so a foot going from ``a``'s stance into ``b``'s toe-off would leave
+      the floor faster than in either clip (walk -> run: toes at 2.4-2.7 m/s where the
+      clips' fastest is 1.4-2.0).
     * **IK**: only the legs of held feet turn (hip, knee, ankle), on frames from ``at``
       on. Where a held foot is out of the leg's reach the body root gives way: a first
       solve with it free says how far, and that shift, smoothed and faded in and out
@@ -815,16 +828,30 @@ def _hold_plants(out: Motion, b: Motion, contacts: tuple[Contacts, Contacts] | N
     for k in range(len(points)):
         own_ramp[k], source = _ramps(planted[k], width, at)
         own_held[k] = own[k, source]
-    height = None
+    world_b = world_positions(b)[:, points, upi]
     if method == "inertialize":
         # Heights: b's own, from the transition's at the switch (value and rate) decayed
         # over the window.
-        hb = world_positions(b)[s:, points, upi]                     # (T - at, K)
+        hb = world_b[s:]                                             # (T - at, K)
         x0 = pos[at, :, upi] - hb[0]
         v0 = (pos[at, :, upi] - pos[at - 1, :, upi]
               - (hb[1] - hb[0] if len(hb) > 1 else 0.0)) / out.frame_time
         height = hb + inertialize_curve(x0, v0, frames * out.frame_time,
                                         np.arange(T - at) * out.frame_time).T
+    else:
+        height = pos[at:, :, upi]
+    # No held foot leaves the floor faster than the clips' own feet do.
+    zone = float(ca.units.from_metres(LIFT_ZONE_M))
+    cap = np.maximum(_lift_speed(world_positions(a)[:, points, upi], ca, zone),
+                     _lift_speed(world_b, cb, zone))
+    level = ca.ground + ca.planted_level
+    feet_points = sorted({tuple(sorted((k, partner[k]))) if k in partner else (k,)
+                          for k in range(len(points))})
+    height, owed = _capped_lift(height, level, cap, zone, max(1, frames), feet_points)
+    # Where the cap holds a foot below its own path, the IK must hold it: firmly while
+    # it owes more than a tenth of the zone, easing off as it catches up.
+    owed_firm = np.zeros((len(points), T))
+    owed_firm[:, at:] = np.clip(owed.T / (0.1 * zone), 0.0, 1.0)
     shift = np.zeros((len(points), T, 3))
     lam = np.zeros((len(points), T))
     groups = {tuple(sorted((k, partner[k]))) if k in partner else (k,) for k, _, _ in phases}
@@ -847,9 +874,8 @@ def _hold_plants(out: Motion, b: Motion, contacts: tuple[Contacts, Contacts] | N
             # clips'), and that correction fades out with the foot's shift.
             k, k2 = group
             goal = {j: pos[:, j] + on[j] for j in group}
-            if height is not None:
-                for j in group:
-                    goal[j][at:, upi] = height[:, j]
+            for j in group:
+                goal[j][at:, upi] = height[:, j]
             fit = _fit_foot(goal[k], goal[k2], firm[k], firm[k2],
                             float(np.linalg.norm(pos[at, k2] - pos[at, k])), upi)
             for j, g in zip(group, fit, strict=True):
@@ -864,12 +890,12 @@ def _hold_plants(out: Motion, b: Motion, contacts: tuple[Contacts, Contacts] | N
     goals = {}
     for k in held_points:
         goals[k] = pos[:, k] + shift[k]
-        if height is not None:
-            goals[k][at:, upi] = height[:, k]
+        goals[k][at:, upi] = height[:, k]
     free: set[int] = set()
     weights = {}
     for k in held_points:
-        weights[k] = _FREE_WEIGHT + (1.0 - _FREE_WEIGHT) * lam[k] ** _RAMP_WEIGHT_POWER
+        weights[k] = _FREE_WEIGHT + (1.0 - _FREE_WEIGHT) * np.maximum(
+            lam[k] ** _RAMP_WEIGHT_POWER, owed_firm[k])
         foot = next(f for f in feet if points[k] in (f.ankle, f.toe))
         free.update(j for j in (foot.hip, foot.knee, foot.ankle)
                     if j is not None and j != points[k] and sk.rotation_order(j))
@@ -902,6 +928,43 @@ def _hold_plants(out: Motion, b: Motion, contacts: tuple[Contacts, Contacts] | N
     return out.replace(rotations=rot, translations=tr), {
         "plants_held": len(phases), "feet_held_frames": [lo, hi],
         "plant_error_m": float(ca.units.to_metres(np.nanmax(err))) if err.size else 0.0}
+
+
+def _lift_speed(height: NDArray, contacts: Contacts, zone: float) -> NDArray:
+    """Fastest rise per frame of each point of ``height (T, K)`` while it is less than
+    ``zone`` above its planted level: how fast the clip's feet leave the floor."""
+    near = (height[:-1] - (contacts.ground + contacts.planted_level)) < zone
+    rise = np.diff(height, axis=0)
+    return np.maximum(np.where(near, rise, 0.0).max(axis=0, initial=0.0), 0.0)
+
+
+def _capped_lift(height: NDArray, level: NDArray, cap: NDArray, zone: float,
+                 catch_up: int, feet: list[tuple[int, ...]]) -> tuple[NDArray, NDArray]:
+    """``height (n, K)`` with each foot held down where one of its points, less than
+    ``zone`` above its ``level (K,)``, would rise faster than ``cap (K,)`` per frame.
+
+    A foot is held down as a whole (``feet``: the point indices of each foot), by the
+    same distance for its points, so that it keeps its shape: a toe leaving the floor
+    slower takes its heel down with it. What the foot is held down by is paid back at
+    ``1 / catch_up`` of it per frame, as far as the cap allows, so the foot rejoins its
+    own path above the floor within about ``catch_up`` frames. Returns the heights and
+    how far each point is held down, ``(n, K)`` each.
+    """
+    height = np.asarray(height, dtype=np.float64)
+    out = height.copy()
+    down = np.zeros_like(out)
+    for t in range(1, len(out)):
+        for foot in feet:
+            idx = list(foot)
+            d = down[t - 1, idx[0]] * (1.0 - 1.0 / catch_up)
+            near = out[t - 1, idx] - level[idx] < zone
+            if near.any():
+                need = height[t, idx] - out[t - 1, idx] - cap[idx]
+                d = max(d, float(need[near].max()))
+            d = max(d, 0.0)
+            down[t, idx] = d
+            out[t, idx] = height[t, idx] - d
+    return out, down
 
 
 def _fit_foot(a: NDArray, b: NDArray, wa: NDArray, wb: NDArray, length: float, up: int,

@@ -599,19 +599,40 @@ def _walk_run_check(walk_run, method, at, frames=10, b_start="auto"):
 @pytest.mark.realdata
 @pytest.mark.parametrize("method, at", [("inertialize", 150), ("inertialize", 100),
                                         ("inertialize", 200), ("crossfade", 150),
-                                        ("crossfade", 100)])
+                                        ("crossfade", 100), ("crossfade", 200)])
 def test_real_walk_to_run_transition_holds_the_feet(walk_run, method, at):
     """Issue 14: walk -> run, 10 frames. In the window no plant slides more than the
-    inputs' own 90th percentile, and (inertialized) no foot leaves the floor faster
-    than in either input."""
+    inputs' own 90th percentile, and no foot leaves the floor faster than in either
+    input, crossfaded or inertialized. (A crossfade's own foot heights, a blend of the
+    walk's stance and the run's toe-off, lifted the toes at 2.4-2.7 m/s where the clips'
+    fastest is 1.4-2.0: held feet follow the run's heights, the switch decayed.)"""
     r, slide, own, lift, lift_own = _walk_run_check(walk_run, method, at)
     assert r.info["b_start_chosen"] and r.info["plants_held"] > 0
     assert slide <= own, (slide, own)
-    if method == "inertialize":
-        # A crossfade blends the two clips' foot heights: from a walk's stance into a
-        # run's toe-off in 10 frames its feet lift faster than either clip's (docs).
-        assert np.all(lift <= lift_own + LIFT_SLACK), (lift, lift_own)
+    assert np.all(lift <= lift_own + LIFT_SLACK), (lift, lift_own)
     assert r.info["plant_error_m"] < 1e-3
+
+
+def test_capped_lift_holds_a_foot_down_as_a_whole():
+    from mocapcli.ops.blend import _capped_lift
+
+    # A heel (0) and a toe (1) on the floor (level 0), then both rising 3 units a frame;
+    # near the floor (zone 2) they may rise 1 a frame.
+    t = np.arange(12.0)
+    heel = np.where(t < 3, 0.0, 3.0 * (t - 2)) + 4.0
+    toe = np.where(t < 3, 0.0, 3.0 * (t - 2))
+    height = np.stack([heel, toe], axis=1)
+    out, down = _capped_lift(height, np.array([4.0, 0.0]), np.array([10.0, 1.0]), 2.0,
+                             4, [(0, 1)])
+    rise = np.diff(out, axis=0)
+    near = out[:-1] - [4.0, 0.0] < 2.0
+    assert np.all(rise[near[:, 1], 1] <= 1.0 + 1e-12)        # the toe leaves slowly
+    np.testing.assert_allclose(out[:, 0] - out[:, 1], heel - toe)   # the foot keeps its shape
+    assert np.all(down >= 0) and down[0].max() == 0
+    # Above the floor it catches up by a quarter of what it owes a frame, not at once.
+    late = np.flatnonzero(~near[:, 1])
+    assert np.all(np.diff(down[late[0] + 1:, 1]) < 0)
+    assert down[-1, 1] < 0.5 * down[:, 1].max()
 
 
 @pytest.mark.realdata
