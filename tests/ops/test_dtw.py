@@ -318,7 +318,7 @@ def test_planted_time_warp_is_recovered_within_one_frame(clips, features):
         tau = sine_warp(a.n_frames, out_frames)
         warped = time_warped(a, tau)           # warped(j) = a(tau(j))
         # The planted warp plays parts of the clip up to 2.2x as fast: beyond the default
-        # slope limit (2x), so the limit is lifted to recover it.
+        # slope limit (1.5x), so the limit is lifted to recover it.
         res = D.align(a, warped, features=features, max_slope=0)
         truth = np.interp(np.arange(a.n_frames), tau, np.arange(out_frames))
         assert np.max(np.abs(res.warp - truth)) <= ONE_FRAME, name
