@@ -33,6 +33,7 @@ OPERATION_MODULES = {
     "retarget-ik": "mocapcli.ops.retarget",
     "contacts": "mocapcli.ops.contacts",
     "spacetime-edit": "mocapcli.ops.spacetime",
+    "root-motion": "mocapcli.ops.clean.rootmotion",
 }
 
 
