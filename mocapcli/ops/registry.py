@@ -34,6 +34,7 @@ OPERATION_MODULES = {
     "contacts": "mocapcli.ops.contacts",
     "spacetime-edit": "mocapcli.ops.spacetime",
     "root-motion": "mocapcli.ops.clean.rootmotion",
+    "loop": "mocapcli.ops.clean.loop",
 }
 
 
