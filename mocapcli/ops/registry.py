@@ -35,6 +35,7 @@ OPERATION_MODULES = {
     "spacetime-edit": "mocapcli.ops.spacetime",
     "root-motion": "mocapcli.ops.clean.rootmotion",
     "loop": "mocapcli.ops.clean.loop",
+    "reduce": "mocapcli.ops.clean.reduce",
 }
 
 
