@@ -28,6 +28,9 @@ from mocapcli.ops import blend, contacts, fourier, keys, registry, retarget, tim
 dtw_align = importlib.import_module("mocapcli.ops.dtw.align")
 dtw_search = importlib.import_module("mocapcli.ops.dtw.search")
 spacetime_api = importlib.import_module("mocapcli.ops.spacetime.api")
+clean_rootmotion = importlib.import_module("mocapcli.ops.clean.rootmotion")
+clean_loop = importlib.import_module("mocapcli.ops.clean.loop")
+clean_reduce = importlib.import_module("mocapcli.ops.clean.reduce")
 
 #: Whitespace runs compare equal (array printing pads columns) and ``...`` elides output.
 OPTIONFLAGS = doctest.NORMALIZE_WHITESPACE | doctest.ELLIPSIS
@@ -39,7 +42,8 @@ OPTIONFLAGS = doctest.NORMALIZE_WHITESPACE | doctest.ELLIPSIS
 #: makes doctest collect fewer of them, fails here.
 MIN_EXAMPLES = {quat: 110, kinematics: 70, bvh: 40, values: 24, keys: 18, timing: 35,
                 transform: 32, warp: 18, spacetime_api: 14, dtw_search: 11, blend: 12,
-                fourier: 10, dtw_align: 9, retarget: 6, contacts: 5}
+                fourier: 10, dtw_align: 9, retarget: 6, contacts: 5, clean_rootmotion: 26,
+                clean_loop: 20, clean_reduce: 14}
 
 MODULES = list(MIN_EXAMPLES)
 
@@ -47,6 +51,7 @@ MODULES = list(MIN_EXAMPLES)
 #: each had when this was written (a floor: the introspection found the module's API).
 EVERY_FUNCTION = {quat: 9, kinematics: 9, bvh: 9, values: 6, keys: 3, timing: 5,
                   transform: 4, warp: 2, spacetime_api: 2, dtw_search: 1}
+EVERY_FUNCTION.update({clean_rootmotion: 6, clean_loop: 4, clean_reduce: 4})
 
 #: Modules that also hold an operation's building blocks: the functions that must have
 #: examples (the operation's entry function).

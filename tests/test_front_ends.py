@@ -104,6 +104,14 @@ CASES = [
      [str(JUMP), "--edit", "{dir}/edit.yaml", "--units", "auto"],
      {"motion": "jump", "edit": "edit.yaml", "units": "auto"},
      ("spacetime-edit", "edit", "units")),
+    ("root-motion-units", "root-motion", {}, [str(WALK), "--mode", "extract", "--units", "cm"],
+     {"motion": "walk", "mode": "extract", "units": "cm"}, ("root-motion", "units")),
+    ("loop-frames-text", "loop", {}, [str(WALK), "--frames", "10:76", "--units", "cm"],
+     {"motion": "walk", "frames": "10:76", "units": "cm"}, ("loop", "frames", "units")),
+    ("loop-frames-pair", "loop", {}, [str(WALK), "--frames", "10:76"],
+     {"motion": "walk", "frames": [10, 76]}, None),
+    ("reduce-units", "reduce", {}, [str(WALK), "--tolerance-deg", "2", "--units", "0.01"],
+     {"motion": "walk", "tolerance_deg": 2, "units": 0.01}, ("reduce", "units")),
 ]
 
 #: Data parameters whose both-ways case is a report, not a motion file.

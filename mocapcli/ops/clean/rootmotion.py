@@ -89,7 +89,16 @@ class RootMotionResult:
 
 def placement_joint(skeleton: Skeleton) -> int:
     """The joint whose translation places the body: the body root, or the nearest joint
-    above it with X, Y and Z position channels."""
+    above it with X, Y and Z position channels.
+
+    Examples
+    --------
+    >>> from mocapcli.ops.clean.rootmotion import placement_joint
+    >>> from mocapcli.samples import walk
+    >>> sk = walk().skeleton
+    >>> sk.names[placement_joint(sk)]
+    'Hips'
+    """
     for j in reversed(skeleton.chain(skeleton.body_root)):
         if skeleton.animated_translation[j].all():
             return int(j)
@@ -210,7 +219,19 @@ def extract(motion: Motion, up: str, *, yaw: bool = True,
 
 def apply_root_motion(motion: Motion) -> Motion:
     """Fold the top :data:`ROOT_MOTION_JOINT` into its child and remove it (the inverse
-    of :func:`extract`)."""
+    of :func:`extract`).
+
+    Examples
+    --------
+    >>> from mocapcli.ops.clean.rootmotion import apply_root_motion, extract
+    >>> from mocapcli.samples import walk
+    >>> clip = walk()
+    >>> back = apply_root_motion(extract(clip, "y", smooth=0.5))
+    >>> back.skeleton.names == clip.skeleton.names
+    True
+    >>> bool(np.abs(back.translations - clip.translations).max() < 1e-9)
+    True
+    """
     sk = motion.skeleton
     if sk.names[0] != ROOT_MOTION_JOINT or len(sk.children[0]) != 1 or sk.n_joints < 2:
         raise MotionError(f"root-motion apply: the root must be a {ROOT_MOTION_JOINT!r} joint "
@@ -293,7 +314,7 @@ def root_motion(motion: Motion, mode: str, *, yaw: bool = True,
     (7.0, 0.0)
     """
     if mode not in MODES:
-        raise MotionError(f"root-motion: unknown mode {mode!r}; use one of {', '.join(MODES)}")
+        raise MotionError(f"root-motion mode: use one of {', '.join(MODES)}, got {mode!r}")
     if not (np.isfinite(smooth) and 0 <= smooth <= MAX_SMOOTH_S):
         raise MotionError(f"root-motion smooth: must be 0..{MAX_SMOOTH_S:g} seconds, got {smooth}")
     if not np.isfinite(facing_deg):
@@ -306,7 +327,7 @@ def root_motion(motion: Motion, mode: str, *, yaw: bool = True,
     body = apply_root_motion(motion) if motion.skeleton.names[0] == ROOT_MOTION_JOINT \
         else motion
     if mode == "apply":
-        out = body
+        out = apply_root_motion(motion)
     elif mode == "in-place":
         out = in_place(body, u.up)
     elif mode == "extract":
