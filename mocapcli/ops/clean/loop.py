@@ -38,12 +38,13 @@ like the others. Playing the loop with root motion then moves on at the seam as 
 inside the clip; the report gives the cycle's displacement and turn.
 
 **Seam jumps.** With ``f(k)`` the key joints' positions in each frame's heading frame
-(metres), the *pose jump* is how much more the pose changes across the seam (the loop's
-last frame to its first) than the recording changes at the same phase (frame
-``end - 1`` to ``end``), and the *velocity jump* the same for the change of velocity
-(:func:`seam_jumps`): the discontinuity the loop adds to the motion. Both are RMS over
-the joints and are reported beside the clip's median frame-to-frame change of pose and
-of velocity, for the raw cut (before) and the blended loop (after).
+(metres), the *pose jump* is the difference of the pose's one-sided limits at the seam,
+each side extrapolated from its two nearest frames, and the *velocity jump* how much
+more the velocity changes across the seam than the recording's does at the same phase
+(frame ``end - 1`` through ``end``) (:func:`seam_jumps`): the discontinuities the loop
+adds to the motion. Both are RMS over the joints and are reported beside the clip's
+median frame-to-frame change of pose and of velocity, for the raw cut (before) and the
+blended loop (after).
 """
 
 from __future__ import annotations
@@ -166,26 +167,35 @@ def seam_jumps(loop_features: NDArray[np.float64], recording: NDArray[np.float64
     ``loop_features (N, K, 3)`` are the loop's frames in order (the frame after the last
     is the first); ``recording (T, K, 3)`` the source's, of which the loop plays frames
     ``first .. end - 1`` (``N = end - first``). The seam is where the loop goes from its
-    last frame to its first; the recording goes from frame ``end - 1`` to ``end`` there,
-    at the same phase of the motion. The *pose jump* is how much more the pose changes
-    across the seam than the recording changes at that phase (RMS over the ``K``
-    features), ``(f[0] - f[N-1]) - (r[end] - r[end-1])``; the *velocity jump* is the
-    same for the change of the frame-to-frame velocity on either side of the seam (the
-    larger of the two). A raw cut's pose jump is the mismatch ``r[first] - r[end]``; a
-    seamless loop's jumps are those of the recording itself, zero. The medians are over
-    the recording's frames ``first .. end``.
+    last frame to its first.
+
+    * The *pose jump* is the difference of the pose's one-sided limits at the seam (half
+      way between the two frames), each extrapolated from the two nearest frames on its
+      side: ``|(f[0] - f[N-1]) - ((f[N-1] - f[N-2]) + (f[1] - f[0])) / 2|``. It is a pop's
+      size (a pop of ``D`` gives ``D``), and of the order of the motion's own curvature
+      and jerk where the motion is smooth.
+    * The *velocity jump* is how much more the frame-to-frame velocity changes on either
+      side of the seam (the larger) than the recording's changes at the same phase, from
+      frame ``end - 1`` through ``end``: ``(f[0] - f[N-1]) - (f[N-1] - f[N-2])`` against
+      ``(r[end] - r[end-1]) - (r[end-1] - r[end-2])``, and the same one frame later.
+      (Velocities extrapolated from one side, like the pose, would be third differences:
+      at 30 fps the capture's own jerk is as large as a frame's change of velocity.)
+
+    Both are RMS over the ``K`` features. A raw cut's jumps are its mismatch; a seamless
+    loop's velocity jump is zero. The medians are over the recording's frames
+    ``first .. end``.
 
     Examples
     --------
     >>> from mocapcli.ops.clean.loop import seam_jumps
     >>> circle = np.exp(2j * np.pi * np.arange(60) / 40)       # periodic: 40 frames
     >>> f = np.stack([circle.real, circle.imag, 0 * circle.real], -1)[:, None]
-    >>> j = seam_jumps(f[5:45], f, 5, 45)
-    >>> print(round(j["pose_jump_m"], 9), round(j["velocity_jump_m"], 9))
-    0.0 0.0
-    >>> j = seam_jumps(f[5:40], f, 5, 40)                      # cut a quarter short
+    >>> j = seam_jumps(f[5:45], f, 5, 45)                      # one period: seamless
+    >>> print(round(j["pose_jump_m"], 4), round(j["velocity_jump_m"], 9))     # the curvature
+    0.0019 0.0
+    >>> j = seam_jumps(f[5:40], f, 5, 40)                      # cut an eighth short
     >>> print(round(j["pose_jump_m"], 3), round(j["median_pose_change_m"], 3))
-    0.765 0.157
+    0.774 0.157
     """
     f = np.asarray(loop_features, dtype=np.float64)
     r = np.asarray(recording, dtype=np.float64)
@@ -194,11 +204,12 @@ def seam_jumps(loop_features: NDArray[np.float64], recording: NDArray[np.float64
         raise MotionError(f"seam jumps: a loop of {f.shape[0]} frames is not frames "
                           f"{first}:{end} of a {r.shape[0]}-frame recording")
     seam, rec = f[0] - f[-1], r[end] - r[end - 1]
+    pose = seam - 0.5 * ((f[-1] - f[-2]) + (f[1] - f[0]))
     jumps = [(seam - (f[-1] - f[-2])) - (rec - (r[end - 1] - r[end - 2]))]
     if end + 1 < r.shape[0]:
         jumps.append(((f[1] - f[0]) - seam) - ((r[end + 1] - r[end]) - rec))
     step = np.diff(r[first:end + 1], axis=0)
-    return {"pose_jump_m": float(_rms(seam - rec)),
+    return {"pose_jump_m": float(_rms(pose)),
             "median_pose_change_m": float(np.median(_rms(step))),
             "velocity_jump_m": float(max(_rms(j) for j in jumps)),
             "median_velocity_change_m": float(np.median(_rms(np.diff(step, axis=0))))}
