@@ -106,6 +106,14 @@ CASES = [
      ("spacetime-edit", "edit", "units")),
     ("fix-feet-units", "fix-feet", {}, [str(WALK), "--units", "cm"],
      {"motion": "walk", "units": "cm"}, ("fix-feet", "units")),
+    ("root-motion-units", "root-motion", {}, [str(WALK), "--mode", "extract", "--units", "cm"],
+     {"motion": "walk", "mode": "extract", "units": "cm"}, ("root-motion", "units")),
+    ("loop-frames-text", "loop", {}, [str(WALK), "--frames", "10:76", "--units", "cm"],
+     {"motion": "walk", "frames": "10:76", "units": "cm"}, ("loop", "frames", "units")),
+    ("loop-frames-pair", "loop", {}, [str(WALK), "--frames", "10:76"],
+     {"motion": "walk", "frames": [10, 76]}, None),
+    ("reduce-units", "reduce", {}, [str(WALK), "--tolerance-deg", "2", "--units", "0.01"],
+     {"motion": "walk", "tolerance_deg": 2, "units": 0.01}, ("reduce", "units")),
 ]
 
 #: Data parameters whose both-ways case is a report, not a motion file.

@@ -35,6 +35,9 @@ OPERATION_MODULES = {
     "spacetime-edit": "mocapcli.ops.spacetime",
     "fix-feet": "mocapcli.ops.clean.feet",
     "check": "mocapcli.ops.check",
+    "root-motion": "mocapcli.ops.clean.rootmotion",
+    "loop": "mocapcli.ops.clean.loop",
+    "reduce": "mocapcli.ops.clean.reduce",
 }
 
 
