@@ -93,6 +93,9 @@ def _decorators(p: Param) -> list[Callable]:
         common["metavar"] = p.metavar
     default = None if p.required or p.default is None else p.default
     show = default is not None and default != () and p.kind != "bool"
+    # Click (8.3 on) counts an explicit ``default=None`` as a value, so a required option
+    # given no default is left without one, or a missing option would reach the function.
+    given: dict[str, Any] = {} if p.required else {"default": default}
     if p.kind in REFERENCE_KINDS:
         return [click.option(*names, dest, type=_PATH, required=p.required, **common)]
     if p.kind == "bool":
@@ -102,16 +105,15 @@ def _decorators(p: Param) -> list[Callable]:
                                  show_default=True, **common)]
         return [click.option(*names, dest, is_flag=True, default=False, **common)]
     if p.kind in ("float", "int"):
-        return [click.option(*names, dest, type=_number_type(p), default=default,
-                             required=p.required, show_default=show, **common)]
+        return [click.option(*names, dest, type=_number_type(p), required=p.required,
+                             show_default=show, **given, **common)]
     if p.kind == "choice":
         common.setdefault("metavar", f"[{'|'.join(p.choices)}]")
         return [click.option(*names, dest, type=click.Choice(p.choices, case_sensitive=False),
-                             default=default, required=p.required, show_default=show,
-                             **common)]
+                             required=p.required, show_default=show, **given, **common)]
     if p.kind == "str":
-        return [click.option(*names, dest, default=default, required=p.required,
-                             show_default=show, **common)]
+        return [click.option(*names, dest, required=p.required, show_default=show, **given,
+                             **common)]
     if p.kind in ("floats", "ints", "strs"):
         def split(ctx, param, value, p=p):
             if value is None:
@@ -120,9 +122,10 @@ def _decorators(p: Param) -> list[Callable]:
                 return tuple(v for text in value for v in _split(p, text)) or None
             return _split(p, value)
         shown = ",".join(str(v) for v in default) if isinstance(default, tuple) else default
-        return [click.option(*names, dest, callback=split, default=shown or None,
-                             multiple=p.multiple, required=p.required,
-                             show_default=bool(shown), **common)]
+        listed: dict[str, Any] = {} if p.required else {"default": shown or None}
+        return [click.option(*names, dest, callback=split, multiple=p.multiple,
+                             required=p.required, show_default=bool(shown), **listed,
+                             **common)]
     # data: text (repeatable or not) and/or a YAML file
     out = []
     if p.file_flag is not None and p.file_flag != p.option:
@@ -130,13 +133,15 @@ def _decorators(p: Param) -> list[Callable]:
                                 default=None, help=f"YAML file of {p.name.replace('_', ' ')} "
                                                    f"(see {p.option})."))
     if p.file_flag == p.option:
+        unset: dict[str, Any] = {} if p.required else {"default": None}
         out.append(click.option(*names, file_dest(p), type=click.Path(dir_okay=False),
-                                default=None, required=p.required, **common))
+                                required=p.required, **unset, **common))
     else:
         text_default = p.default if isinstance(p.default, str) and not p.multiple else None
-        out.append(click.option(*names, dest, multiple=p.multiple, default=text_default,
+        texts: dict[str, Any] = {} if p.required else {"default": text_default}
+        out.append(click.option(*names, dest, multiple=p.multiple,
                                 show_default=text_default is not None,
-                                required=p.required, **common))
+                                required=p.required, **texts, **common))
     return out
 
 

@@ -183,3 +183,31 @@ def test_a_closed_reader_ends_every_command_quietly_with_0(args):
     proc.stderr.close()
     assert proc.wait(timeout=120) == 0, stderr
     assert "Traceback" not in stderr and "BrokenPipe" not in stderr and "Exception" not in stderr
+
+
+# ------------------------------------------------------------------ required options
+
+def _required_options():
+    """Every registered operation's required option that is not a motion (a motion given
+    as the command's argument is supplied in the test)."""
+    from mocapcli.ops.registry import operations
+    for op in operations().values():
+        for p in op.params:
+            if p.required and not p.argument and p.kind not in ("motion", "motions",
+                                                                "named_motions"):
+                yield op, p
+
+
+@pytest.mark.parametrize("op, param", list(_required_options()),
+                         ids=lambda v: getattr(v, "name", ""))
+def test_a_missing_required_option_is_a_usage_error(op, param, tmp_path):
+    """Click counts an explicit ``default=None`` as a value: a required option generated
+    that way reached the function as None (``resample`` without ``--fps`` raised a
+    TypeError). Every one must be one line, exit 2, nothing written."""
+    args = [op.name]          # every operation is also a top-level command
+    out = tmp_path / "out.bvh"
+    motions = [WALK for p in op.params if p.argument and p.kind == "motion"]
+    result = run(*args, *motions, "-o", out) if op.produces == "motion" else run(*args, *motions)
+    assert result.exit_code == 2, (op.name, result.output)
+    assert f"Missing option '{param.option}'" in result.output
+    assert not out.exists()
