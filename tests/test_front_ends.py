@@ -104,6 +104,20 @@ CASES = [
      [str(JUMP), "--edit", "{dir}/edit.yaml", "--units", "auto"],
      {"motion": "jump", "edit": "edit.yaml", "units": "auto"},
      ("spacetime-edit", "edit", "units")),
+    ("clean-filters", "clean", {},
+     [str(WALK), "--smooth", "butterworth:6", "--floor", "0", "--despike", "--units", "cm"],
+     {"motion": "walk", "smooth": "butterworth:6", "floor": 0, "despike": True, "units": "cm"},
+     ("clean", "smooth", "floor", "units")),
+    ("clean-smooth-mapping", "clean", {},
+     [str(WALK), "--smooth", "one-euro:1,0.5", "--floor", "auto"],
+     {"motion": "walk", "smooth": {"kind": "one-euro", "min_cutoff": 1, "beta": 0.5},
+      "floor": "auto"}, None),
+    ("smooth-savgol", "smooth", {}, [str(WALK), "--smooth", "savgol:31", "--units", "cm"],
+     {"motion": "walk", "smooth": "savgol:31", "units": "cm"}, ("smooth", "smooth", "units")),
+    ("despike-units", "despike", {}, [str(WALK), "--units", "cm", "--threshold", "8"],
+     {"motion": "walk", "units": "cm", "threshold": 8}, ("despike", "units")),
+    ("floor-height", "floor", {}, [str(JUMP), "--floor", "0.05", "--units", "cm"],
+     {"motion": "jump", "floor": 0.05, "units": "cm"}, ("floor", "floor", "units")),
 ]
 
 #: Data parameters whose both-ways case is a report, not a motion file.

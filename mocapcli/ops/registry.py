@@ -33,6 +33,10 @@ OPERATION_MODULES = {
     "retarget-ik": "mocapcli.ops.retarget",
     "contacts": "mocapcli.ops.contacts",
     "spacetime-edit": "mocapcli.ops.spacetime",
+    "despike": "mocapcli.ops.clean.despike",
+    "smooth": "mocapcli.ops.clean.smooth",
+    "floor": "mocapcli.ops.clean.floor",
+    "clean": "mocapcli.ops.clean",
 }
 
 
