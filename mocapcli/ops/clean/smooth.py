@@ -115,9 +115,13 @@ class Butterworth:
     def apply(self, x: NDArray, frame_time: float, speed_scale: float = 1.0) -> NDArray:
         sos = signal.butter(BUTTERWORTH_ORDER, self.cutoff_hz, fs=1.0 / frame_time,
                             output="sos")
-        # The default padding (27 frames for order 4) is longer than a short clip.
-        padlen = min(3 * (2 * len(sos) + 1), x.shape[0] - 1)
-        return signal.sosfiltfilt(sos, x, axis=0, padlen=padlen)
+        T = x.shape[0]
+        # As long as the filter's transient (3 periods of the cutoff), within the clip.
+        padlen = min(int(np.ceil(3.0 / (self.cutoff_hz * frame_time))), T - 1)
+        # Half a period of the cutoff: the line the ends are reflected about.
+        fit = min(T, max(2, int(round(0.5 / (self.cutoff_hz * frame_time)))))
+        padded = _reflect_about_fit(x, padlen, fit)
+        return signal.sosfiltfilt(sos, padded, axis=0, padtype=None)[padlen:padlen + T]
 
 
 @dataclass(frozen=True)
@@ -187,6 +191,32 @@ class OneEuro:
         return out
 
 
+def _reflect_about_fit(x: NDArray, n: int, fit: int) -> NDArray:
+    """``x (T, ...)`` extended by ``n`` frames at each end, reflected point-wise about
+    the value a least-squares line through the end's first ``fit`` frames takes at the
+    end.
+
+    filtfilt's usual odd extension reflects about the end sample itself, which pins
+    the filtered curve to that sample: the noise of the first and last frames stays.
+    Reflecting about a fitted line keeps the slope at the ends and not their noise.
+    """
+    if n < 1 or fit < 2:
+        return x
+
+    def end_value(seg: NDArray) -> NDArray:
+        # The value at seg's first frame of the line fitted through its frames.
+        m = seg.shape[0]
+        t = np.arange(m, dtype=np.float64) - (m - 1) / 2.0
+        slope = np.tensordot(t, seg, axes=(0, 0)) / float(t @ t)
+        return seg.mean(axis=0) - slope * (m - 1) / 2.0
+
+    start = end_value(x[:fit])
+    stop = end_value(x[::-1][:fit])
+    front = 2.0 * start - x[n:0:-1]
+    back = 2.0 * stop - x[-2:-n - 2:-1]
+    return np.concatenate([front, x, back], axis=0)
+
+
 def _smoothing_factor(cutoff_hz, frame_time: float):
     """The exponential smoothing factor of a first-order low-pass at ``cutoff_hz``:
     ``1 / (1 + tau / Te)`` with ``tau = 1 / (2 pi fc)`` (Casiez et al., eq. 2)."""
@@ -219,7 +249,7 @@ def _build(kind: str, args: list[Any], keys: list[str | None], shown: str) -> Sm
                             f"frames greater than {SAVGOL_POLYORDER + 1}, got {window}",
                             key=keys[0])
         return SavitzkyGolay(window)
-    values = [number(a, f"smooth {kind} {n}", key=k, maximum=MAX_FILTER_NUMBER)
+    values = [number(a, f"smooth: {kind} {n.upper()}", key=k, maximum=MAX_FILTER_NUMBER)
               for a, n, k in zip(args, names, keys, strict=True)]
     if kind == "butterworth":
         if not values[0] > 0:
