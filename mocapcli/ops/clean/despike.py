@@ -9,7 +9,8 @@ deviation, MAD, which spikes cannot inflate as they inflate a standard deviation
 
     z = (step - median) / (1.4826 MAD)
 
-(1.4826 MAD estimates the standard deviation of normal data). A run of frames
+(1.4826 MAD estimates the standard deviation of normal data). Positions are scored
+by their offsets from a running median (a walking root's steps are all large). A run of frames
 ``a..b`` is a spike when the step into it and the step out of it are both outliers,
 the run is at most :data:`MAX_SPIKE_S` long, both are jumps (several times the steps
 just outside the run: a genuine flick speeds up over a few frames), and it comes back:
@@ -22,6 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy import ndimage
 
 from mocapcli.core import quat
 from mocapcli.core.motion import Motion
@@ -174,7 +176,11 @@ def despike(motion: Motion, *, threshold: float = DEFAULT_THRESHOLD,
         if moving.size:
             u = resolve_units(motion, units, up)
             smallest = float(u.from_metres(MIN_SPIKE_M))
+            # A moving root steps a long way every frame: its spikes are measured on
+            # its offsets from a running median, which follows the path and not a
+            # spike (the median of a window twice as long as any spike).
             p = motion.translations[:, moving]
+            p = p - ndimage.median_filter(p, size=(2 * longest + 3, 1, 1), mode="nearest")
             steps = np.linalg.norm(p[1:] - p[:-1], axis=-1)
             z = robust_z(steps, smallest / DEFAULT_THRESHOLD)
             for c, j in enumerate(moving):
@@ -189,7 +195,7 @@ def despike(motion: Motion, *, threshold: float = DEFAULT_THRESHOLD,
                                    "end": b})
     spikes.sort(key=lambda s: (s["start"], s["joint"], s["channel"]))
     frames = sorted({t for s in spikes for t in range(s["start"], s["end"] + 1)})
-    out = Motion(sk, quat.normalize(rot), tr, motion.frame_time) if spikes else motion
+    out = Motion(sk, rot, tr, motion.frame_time) if spikes else motion
     return Filtered(out, {"threshold": float(threshold), "spikes": spikes,
                           "frames_replaced": len(frames), "frames": frames})
 
