@@ -2,11 +2,15 @@
 
 Two steps, both moves of the root along the up axis (the pose is not changed):
 
-1. **Feet on the floor.** Foot contacts are detected (:func:`mocapcli.ops.contacts.detect`);
-   the clip's own floor level is the median, over every frame on which a foot is
-   planted, of the lowest point of that foot (its ankle, toes and End Sites). The whole
-   clip is shifted so that this level is the floor: ``--floor HEIGHT`` (metres, in the
-   file's up axis) or ``--floor auto``, the clip's own level (no shift; only step 2).
+1. **Feet on the floor.** Foot contacts are detected (:func:`mocapcli.ops.contacts.detect`).
+   Each plant of a toe touches the floor where the foot's lowest point (of its ankle,
+   toe and End Site: the sole of a foot standing flat or on its toes) is lowest over
+   the plant; a foot's level is the median of its plants' touches, and the clip's
+   floor level is the lower foot's. The whole clip is shifted so that this level is
+   the floor: ``--floor HEIGHT`` (metres, in the file's up axis) or ``--floor auto``,
+   the clip's own level (no shift; only step 2). A recording that plants its two feet
+   at different heights (the corpus has walks with 1 and 2 cm between them) keeps that
+   difference, which only leg IK can remove; the report gives each toe's height.
 2. **No penetration.** Each frame's lowest point of the body (its joints and the End
    Sites below them; not a reference root on the ground) is compared with the
    floor; where it is below, the root is lifted by the depth. The lift is spread over
@@ -29,7 +33,7 @@ from mocapcli.core.units import body_joints
 from mocapcli.core.values import number
 from mocapcli.errors import MotionError, SpecError
 from mocapcli.ops.clean.result import Filtered
-from mocapcli.ops.contacts import detect
+from mocapcli.ops.contacts import detect, runs
 from mocapcli.ops.params import Operation, Param, motion_param, units_param, up_param
 
 __all__ = ["FloorHeight", "parse_floor", "place_on_floor", "lift_curve", "OPERATIONS"]
@@ -159,13 +163,18 @@ def place_on_floor(motion: Motion, floor: FloorHeight, *, units: str | float = "
                           "position channel, so the clip cannot be moved up or down")
     pos = world_positions(motion)
     height = pos[..., axis]                                          # (T, J)
-    lowest_foot = np.stack([height[:, joints].min(axis=1)
-                            for joints in _foot_points(motion, found)], axis=1)   # (T, K)
+    toes = [(k, joints) for k, (p, joints) in enumerate(zip(found.points,
+                                                              _foot_points(motion, found),
+                                                              strict=True)) if p.role == "toe"]
     planted = found.mask
-    if not planted.any():
-        raise MotionError("floor: no planted feet were found (no foot is low and still), so "
+    # Each plant of a toe touches the floor once: its lowest point over the plant.
+    touches = {k: np.array([height[a:b, joints].min() for a, b in runs(planted[:, k])])
+               for k, joints in toes}
+    levels = {k: float(np.median(t)) for k, t in touches.items() if t.size}
+    if not levels:
+        raise MotionError("floor: no planted toes were found (no toe is low and still), so "
                           "the clip's floor level is unknown")
-    own_level = float(np.median(lowest_foot[planted]))
+    own_level = min(levels.values())
     target = own_level if floor.height_m is None else float(u.from_metres(floor.height_m))
     shift = target - own_level
     lowest = height[:, _body_points(sk)].min(axis=1) + shift         # (T,)
@@ -175,12 +184,17 @@ def place_on_floor(motion: Motion, floor: FloorHeight, *, units: str | float = "
     tr = motion.translations.copy()
     tr[:, root, axis] += shift + lift
     below = np.flatnonzero(depth > 0)
+    # Where each toe's plants end up: one vertical move cannot make two feet that a
+    # recording plants at different heights both touch the floor.
+    toes_above = {found.points[k].name: float(u.to_metres(level + shift - target))
+                  for k, level in levels.items()}
     report = {
         "floor": target, "floor_m": float(u.to_metres(target)),
         "own_level": own_level, "shift": shift, "shift_m": float(u.to_metres(shift)),
         "frames_below": int(below.size),
         "max_depth_m": float(u.to_metres(depth.max())) if depth.size else 0.0,
         "max_lift_m": float(u.to_metres(lift.max())) if lift.size else 0.0,
+        "planted_toes_above_m": toes_above,
         "units": u.unit, "up": u.up,
     }
     return Filtered(Motion(sk, motion.rotations, tr, motion.frame_time), report)
