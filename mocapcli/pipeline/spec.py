@@ -493,7 +493,10 @@ class _Checker:
             p.parse(copy.deepcopy(value))
         except MocapError as err:
             at = item.find(err.key) if located and err.key else None
-            raise self.error(at or item, f"{what}: {err.message}") from None
+            # A value's message may start with the parameter's name (the command line
+            # shows its option there): do not name it twice.
+            message = err.message.removeprefix(f"{p.name}: ")
+            raise self.error(at or item, f"{what}: {message}") from None
 
     def scalar(self, p: Param, kind: str, item: Located, what: str) -> Any:
         v = item.value

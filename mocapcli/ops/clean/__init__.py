@@ -150,7 +150,7 @@ def clean(motion: Motion, **options: Any) -> Filtered:
     >>> clean(walk()).report["order"]
     []
     """
-    known = {p.name for p in OPERATIONS[0].params}
+    known = {p.name for p in clean_params()}
     unknown = sorted(set(options) - known)
     if unknown:
         raise MotionError(f"clean: unknown option {unknown[0]!r}")
