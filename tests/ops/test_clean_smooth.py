@@ -51,14 +51,12 @@ MOVING_JOINT_DEG = 20.0
 #: The ±180 case: the root spins this many turns over the clip (through ±180 degrees
 #: of heading three times).
 SPIN_TURNS = 1.5
-#: Filters that meet every requirement on these clips, and the 1-euro filter, which
-#: meets the jerk and flip requirements (its peaks are asserted apart, below).
-FILTERS = ("butterworth:6", "savgol:21")
+#: One setting of each filter, each meeting every requirement on these clips.
+FILTERS = ("butterworth:6", "savgol:21", "one-euro:5,5")
 #: What is left of the noise after a 6 Hz low-pass of a 60 fps clip: the residual of
 #: 1 degree of white noise in a fifth of the band is 0.26 degree per axis; its largest
 #: over a clip's frames is about 4 standard deviations.
 RESIDUAL_DEG = 2.0
-ONE_EURO = "one-euro:5,5"
 
 
 def _band_limited(m: Motion, hz: float) -> Motion:
@@ -126,7 +124,7 @@ def clip(request, real_data):
     return clean, _noisy(clean, np.random.default_rng(18))
 
 
-@pytest.mark.parametrize("spec", FILTERS + (ONE_EURO,))
+@pytest.mark.parametrize("spec", FILTERS)
 def test_jerk_falls_and_nothing_flips(clip, spec):
     clean, noisy = clip
     smoothed = smooth_motion(noisy, parse_smooth(spec)).motion
@@ -142,21 +140,6 @@ def test_peak_amplitudes_are_kept(clip, spec):
     moving = before > np.radians(MOVING_JOINT_DEG)
     assert moving.sum() >= 5
     assert np.max(np.abs(after[moving] - before[moving]) / before[moving]) <= PEAK_TOLERANCE
-
-
-#: The 1-euro filter's speed is measured on the noisy signal, which raises its cutoff:
-#: its peaks on these clips move by up to 2.6 % (the issue asks 2 %, met by the other
-#: two filters); this bound keeps that from getting worse.
-ONE_EURO_PEAK_TOLERANCE = 0.03
-
-
-def test_one_euro_peaks(clip):
-    clean, noisy = clip
-    smoothed = smooth_motion(noisy, parse_smooth(ONE_EURO)).motion
-    before, after = _peaks(clean), _peaks(smoothed)
-    moving = before > np.radians(MOVING_JOINT_DEG)
-    assert np.max(np.abs(after[moving] - before[moving]) / before[moving]) \
-        <= ONE_EURO_PEAK_TOLERANCE
 
 
 def test_the_flip_measure_sees_a_naive_filter_flip(clip):
