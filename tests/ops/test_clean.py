@@ -40,7 +40,7 @@ def test_clean_declares_each_filters_parameters_once():
         for p in filt.params:
             if p.name in (filt.motion_param, stage.select) or p.name in SHARED_PARAMS:
                 continue
-            assert any(stage.names.get(n) == p.name for n in names), (stage.op, p.name)
+            assert any(stage.names().get(n) == p.name for n in names), (stage.op, p.name)
     for shared in SHARED_PARAMS:
         assert names.count(shared) == 1
     # A selector is off unless given; a flag is off by default.

@@ -28,7 +28,7 @@ Adding a filter is one entry in :data:`STAGES` (and its module in the registry).
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from typing import Any
 
 from mocapcli.core.motion import Motion
@@ -58,8 +58,6 @@ class Stage:
 
     op: str
     select: str | None = None
-    #: clean's parameter name -> the filter's (derived).
-    names: dict[str, str] = field(default_factory=dict, compare=False)
 
     @property
     def key(self) -> str:
@@ -68,6 +66,18 @@ class Stage:
 
     def operation(self) -> Operation:
         return operation(self.op)
+
+    def names(self) -> dict[str, str]:
+        """clean's parameter name -> the filter's, for every parameter clean passes on
+        (the selector under the stage's key, the others prefixed; not the motion, nor
+        the shared ``units`` and ``up``)."""
+        op = self.operation()
+        out = {} if self.select is None else {self.key: self.select}
+        for p in op.params:
+            if p.name in (op.motion_param, self.select) or p.name in SHARED_PARAMS or not p.cli:
+                continue
+            out[p.name if p.name.startswith(self.key) else f"{self.key}_{p.name}"] = p.name
+        return out
 
 
 #: The filters of ``clean``, in the order they run.
@@ -79,29 +89,24 @@ STAGES = (
 
 
 def _stage_params(stage: Stage) -> list[Param]:
-    """clean's parameters for one stage (recording their filter names in the stage)."""
+    """clean's parameters for one stage: its switch, then its other parameters."""
     op = stage.operation()
-    out = []
-    names = stage.names
-    names.clear()
     if stage.select is None:
-        out.append(Param(stage.key, "bool", False, f"run {stage.op}: {op.help}"))
+        out = [Param(stage.key, "bool", False, f"run {stage.op}: {op.help}")]
     else:
         p = op.param(stage.select)
         if p is None:
             raise ValueError(f"clean: {stage.op} declares no parameter {stage.select!r}")
-        out.append(replace(p, name=stage.key, default=None, flag=None, argument=False,
-                           short=None))
-        names[stage.key] = p.name
-    for p in op.params:
-        if p.name in (op.motion_param, stage.select) or p.name in SHARED_PARAMS or not p.cli:
+        out = [replace(p, name=stage.key, default=None, flag=None, argument=False, short=None)]
+    for name, own in stage.names().items():
+        if name == stage.key:
             continue
+        p = op.param(own)
+        assert p is not None
         if p.kind in REFERENCE_KINDS:
             raise ValueError(f"clean: {stage.op}'s parameter {p.name!r} names another motion")
-        name = p.name if p.name.startswith(stage.key) else f"{stage.key}_{p.name}"
         help_text = f"{stage.op}: {p.help}" if p.help else stage.op
         out.append(replace(p, name=name, flag=None, short=None, help=help_text))
-        names[name] = p.name
     return out
 
 
@@ -161,7 +166,7 @@ def clean(motion: Motion, **options: Any) -> Filtered:
             continue
         op = stage.operation()
         kwargs: dict[str, Any] = {op.motion_param or "motion": motion}
-        for clean_name, name in stage.names.items():
+        for clean_name, name in stage.names().items():
             if clean_name in options and options[clean_name] is not None:
                 kwargs[name] = options[clean_name]
         kwargs.update({k: v for k, v in shared.items() if op.param(k) is not None})

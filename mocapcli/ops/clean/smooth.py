@@ -83,8 +83,8 @@ MAX_REFERENCE_SIGMA = 0.2
 #: Filter names as written (``KIND:ARGS``).
 SMOOTH_KINDS = ("butterworth", "savgol", "one-euro")
 #: The largest cutoff, minimum cutoff or beta a user may give (Hz, or s per unit of
-#: speed): no mocap is captured much above 1 kHz, and larger values overflow nothing
-#: useful.
+#: speed): no mocap is captured much above 1 kHz, and a number like 1e300 would only
+#: overflow the filter design.
 MAX_FILTER_NUMBER = 1e6
 
 
@@ -266,7 +266,7 @@ def _build(kind: str, args: list[Any], keys: list[str | None], shown: str) -> Sm
 
 def _kind(name: Any, shown: str, key: str | None = None) -> str:
     kind = str(name).strip().lower().replace("_", "-")
-    kind = {"onee": "one-euro", "oneeuro": "one-euro", "savitzky-golay": "savgol"}.get(kind, kind)
+    kind = {"oneeuro": "one-euro", "savitzky-golay": "savgol"}.get(kind, kind)
     if kind not in SMOOTH_KINDS:
         raise SpecError(f"smooth: unknown filter {shown!r} (expected {', '.join(SMOOTH_KINDS)}"
                         f": {_EXAMPLES})", key=key)
