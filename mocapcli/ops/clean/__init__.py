@@ -27,6 +27,7 @@ Adding a filter is one entry in :data:`STAGES` (and its module in the registry).
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from typing import Any
@@ -180,8 +181,22 @@ def clean(motion: Motion, **options: Any) -> Filtered:
                              "frames": motion.n_frames})
 
 
+def _signature(params: tuple[Param, ...]) -> inspect.Signature:
+    """The signature ``clean`` really has: the motion, then every declared option as a
+    keyword with its default (it takes them as ``**options``, so that a stage added
+    to the table needs no edit here)."""
+    kinds = [inspect.Parameter("motion", inspect.Parameter.POSITIONAL_OR_KEYWORD,
+                               annotation=Motion)]
+    kinds += [inspect.Parameter(p.name, inspect.Parameter.KEYWORD_ONLY, default=p.default)
+              for p in params if p.name != "motion"]
+    return inspect.Signature(kinds, return_annotation=Filtered)
+
+
+_CLEAN_PARAMS = clean_params()
+clean.__signature__ = _signature(_CLEAN_PARAMS)  # type: ignore[attr-defined]
+
 OPERATIONS = (
-    Operation("clean", clean, clean_params(),
+    Operation("clean", clean, _CLEAN_PARAMS,
               "Clean a recording with the selected filters, always in this order: "
               f"{', '.join(s.op for s in STAGES)} (each is also its own command and step).",
               example="mocapcli clean walk.bvh -o clean.bvh --despike --smooth butterworth:6\n"
