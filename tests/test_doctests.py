@@ -33,6 +33,10 @@ check_op = importlib.import_module("mocapcli.ops.check")
 clean_rootmotion = importlib.import_module("mocapcli.ops.clean.rootmotion")
 clean_loop = importlib.import_module("mocapcli.ops.clean.loop")
 clean_reduce = importlib.import_module("mocapcli.ops.clean.reduce")
+clean = importlib.import_module("mocapcli.ops.clean")
+clean_smooth = importlib.import_module("mocapcli.ops.clean.smooth")
+clean_despike = importlib.import_module("mocapcli.ops.clean.despike")
+clean_floor = importlib.import_module("mocapcli.ops.clean.floor")
 
 #: Whitespace runs compare equal (array printing pads columns) and ``...`` elides output.
 OPTIONFLAGS = doctest.NORMALIZE_WHITESPACE | doctest.ELLIPSIS
@@ -45,7 +49,8 @@ OPTIONFLAGS = doctest.NORMALIZE_WHITESPACE | doctest.ELLIPSIS
 MIN_EXAMPLES = {quat: 110, kinematics: 70, bvh: 40, values: 24, keys: 18, timing: 35,
                 transform: 32, warp: 18, spacetime_api: 14, dtw_search: 11, blend: 12,
                 fourier: 10, dtw_align: 9, retarget: 6, contacts: 5,
-                feet: 4, check_op: 8, clean_rootmotion: 26, clean_loop: 20, clean_reduce: 14}
+                feet: 4, check_op: 8, clean_rootmotion: 26, clean_loop: 20, clean_reduce: 14,
+                clean: 5, clean_smooth: 10, clean_despike: 8, clean_floor: 6}
 
 MODULES = list(MIN_EXAMPLES)
 
@@ -59,7 +64,10 @@ EVERY_FUNCTION.update({clean_rootmotion: 6, clean_loop: 4, clean_reduce: 4})
 #: examples (the operation's entry function).
 ENTRY_FUNCTIONS = {blend: ("blend",), fourier: ("style",), dtw_align: ("align",),
                    retarget: ("retarget",), contacts: ("detect",), feet: ("fix_feet",),
-                   check_op: ("check", "parse_max")}
+                   check_op: ("check", "parse_max"), clean: ("clean",),
+                   clean_smooth: ("smooth_motion", "parse_smooth"),
+                   clean_despike: ("despike",),
+                   clean_floor: ("place_on_floor", "parse_floor")}
 
 #: Registered operations whose examples are still to be written (their modules are
 #: being changed elsewhere); every other operation must have them.

@@ -38,6 +38,10 @@ OPERATION_MODULES = {
     "root-motion": "mocapcli.ops.clean.rootmotion",
     "loop": "mocapcli.ops.clean.loop",
     "reduce": "mocapcli.ops.clean.reduce",
+    "despike": "mocapcli.ops.clean.despike",
+    "smooth": "mocapcli.ops.clean.smooth",
+    "floor": "mocapcli.ops.clean.floor",
+    "clean": "mocapcli.ops.clean",
 }
 
 
