@@ -122,6 +122,8 @@ CASES = [
      [str(WALK), "--smooth", "one-euro:1,0.5", "--floor", "auto"],
      {"motion": "walk", "smooth": {"kind": "one-euro", "min_cutoff": 1, "beta": 0.5},
       "floor": "auto"}, None),
+    ("clean-loop-frames", "clean", {}, [str(WALK), "--loop", "10:76", "--fix-feet"],
+     {"motion": "walk", "loop": "10:76", "fix_feet": True}, ("clean", "loop")),
     ("smooth-savgol", "smooth", {}, [str(WALK), "--smooth", "savgol:31", "--units", "cm"],
      {"motion": "walk", "smooth": "savgol:31", "units": "cm"}, ("smooth", "smooth", "units")),
     ("despike-units", "despike", {}, [str(WALK), "--units", "cm", "--threshold", "8"],

@@ -26,8 +26,8 @@ from mocapcli.cli.common import (
 from mocapcli.cli.generated import command_for
 from mocapcli.cli.options import collect_kwargs, operation_options, run_operation
 from mocapcli.errors import MocapError, MotionError, SpecError
-from mocapcli.ops.params import Operation
 from mocapcli.ops.clean import STAGES
+from mocapcli.ops.params import Operation
 from mocapcli.ops.registry import operation
 
 CLEAN = operation("clean")
@@ -126,6 +126,17 @@ def _print_report(report: dict, output: str) -> None:
             err(f"  floor: at {r['floor_m']:.4g} m (moved {r['shift_m']:+.4g} m); "
                 f"{r['frames_below']} frames were below it, lifted up to "
                 f"{r['max_lift_m']:.3g} m")
+        elif name == "fix-feet":
+            drift = r["drift_m"]
+            err(f"  fix-feet: {r['plants_held']} plants held, largest drift "
+                f"{drift['before'] * 100:.3g} -> {drift['after'] * 100:.3g} cm")
+        elif name == "root-motion":
+            err(f"  root-motion: {r['mode']}")
+        elif name == "loop":
+            err(f"  loop: frames {r['first']}:{r['end']} ({r['frames']} frames)")
+        elif name == "reduce":
+            err(f"  reduce: {r['keys']} keys of {r['channel_frames']} "
+                f"(max error {r['max_rotation_error_deg']:.3g} deg)")
         else:
             err(f"  {name}")
 

@@ -110,10 +110,7 @@ def _flips_deg(result: Motion, clean: Motion, joints=slice(None)) -> float:
     return float(np.degrees(quat.angle(err[1:], err[:-1])).max())
 
 
-@pytest.fixture(scope="module", params=[(c, s) for c in CLIPS for s in (0.0, SPIN_TURNS)],
-                ids=lambda p: f"{p[0].split('/')[-1]}{'-spin' if p[1] else ''}")
-def clip(request, real_data):
-    name, turns = request.param
+def _clip(real_data, name: str, turns: float) -> tuple[Motion, Motion]:
     m = read_bvh(real_file(real_data, name))
     start_s, seconds = CLIPS[name]
     start = int(round(start_s / m.frame_time))
@@ -122,6 +119,18 @@ def clip(request, real_data):
     if turns:
         clean = _spun(clean, turns)
     return clean, _noisy(clean, np.random.default_rng(18))
+
+
+@pytest.fixture(scope="module", params=[(c, s) for c in CLIPS for s in (0.0, SPIN_TURNS)],
+                ids=lambda p: f"{p[0].split('/')[-1]}{'-spin' if p[1] else ''}")
+def clip(request, real_data):
+    return _clip(real_data, *request.param)
+
+
+@pytest.fixture(scope="module", params=list(CLIPS), ids=lambda c: f"{c.split('/')[-1]}-spin")
+def spinning_clip(request, real_data):
+    """The clips with the root spun through 180 degrees, where quaternion signs change."""
+    return _clip(real_data, request.param, SPIN_TURNS)
 
 
 @pytest.mark.parametrize("spec", FILTERS)
@@ -142,11 +151,11 @@ def test_peak_amplitudes_are_kept(clip, spec):
     assert np.max(np.abs(after[moving] - before[moving]) / before[moving]) <= PEAK_TOLERANCE
 
 
-def test_the_flip_measure_sees_a_naive_filter_flip(clip):
+def test_the_flip_measure_sees_a_naive_filter_flip(spinning_clip):
     """Filtering raw quaternion components (no sign continuity, no reference) flips."""
-    clean, noisy = clip
-    if not np.any(quat.dot(noisy.rotations[1:, 0], noisy.rotations[:-1, 0]) < 0):
-        pytest.skip("this clip's root quaternions never change sign")
+    clean, noisy = spinning_clip
+    assert np.any(quat.dot(noisy.rotations[1:, 0], noisy.rotations[:-1, 0]) < 0), \
+        "the spun clip's root quaternions change sign"
     naive = noisy.replace(rotations=quat.normalize(
         Butterworth(6.0).apply(noisy.rotations, noisy.frame_time)))
     assert _flips_deg(naive, clean) > 10 * MAX_FLIP_DEG

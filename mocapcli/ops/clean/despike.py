@@ -21,6 +21,8 @@ between the frames on either side (positions by linear interpolation).
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numpy.typing import NDArray
 from scipy import ndimage
@@ -153,7 +155,7 @@ def despike(motion: Motion, *, threshold: float = DEFAULT_THRESHOLD,
     longest = max(1, int(np.floor(MAX_SPIKE_S / motion.frame_time + 1e-9)))
     rot = motion.rotations.copy()
     tr = motion.translations.copy()
-    spikes = []
+    spikes: list[dict[str, Any]] = []
     if T >= 3:
         rotating = [j for j in range(sk.n_joints) if sk.rotation_order(j)]
         angle_floor = np.radians(MIN_SPIKE_DEG) / DEFAULT_THRESHOLD
@@ -183,7 +185,7 @@ def despike(motion: Motion, *, threshold: float = DEFAULT_THRESHOLD,
             p = p - ndimage.median_filter(p, size=(2 * longest + 3, 1, 1), mode="nearest")
             steps = np.linalg.norm(p[1:] - p[:-1], axis=-1)
             z = robust_z(steps, smallest / DEFAULT_THRESHOLD)
-            for c, j in enumerate(moving):
+            for c, j in enumerate(moving.tolist()):
                 span = _spans(p[:, c], lambda x, y: np.linalg.norm(x - y, axis=-1), longest)
                 for a, b in spike_runs(steps[:, c], span, z[:, c], threshold, longest,
                                        smallest):
