@@ -676,3 +676,18 @@ def test_long_run_limits_keep_their_backtracking(clips):
     d = cost.block(0, len(x), 0, len(y))
     assert path_cost(d, res.path, 2) == pytest.approx(res.total, rel=REL)
     assert res.total >= core.dtw(cost).total * (1 - REL)
+
+
+@pytest.mark.parametrize("slope", [1.5, 2.0, 3.0])
+def test_search_and_align_mean_the_same_slope_limit(slope):
+    """``max_slope`` is one quantity in both operations (the clip plays at most S times
+    faster or slower): the best whole-clip match costs what the alignment costs. It was
+    a run count in dtw-search (P runs: slope P + 1), so S = 2 gave dtw-align's S = 3."""
+    from mocapcli.samples import walk as sample_walk
+    from mocapcli.samples import walk_fast
+    query, clip = sample_walk(), walk_fast()
+    found = D.search(query, {"fast": clip}, max_slope=slope).matches[0].cost
+    aligned = D.align(query, clip, max_slope=slope).report()["cost"]
+    assert found == pytest.approx(aligned, rel=1e-12)
+    looser = D.align(query, clip, max_slope=slope + 1).report()["cost"]
+    assert looser < aligned          # a different limit would be told apart

@@ -113,8 +113,10 @@ _ALIGN_SLOPE = Param(
     "length or more constrain nothing", unit="x", minimum=0, metavar="S")
 #: dtw-search ranks clips, nothing is played: no limit by default.
 _SEARCH_SLOPE = Param(
-    "max_slope", "int", None, "at most this many consecutive horizontal or vertical path "
-    "steps (values of the clip length or more constrain nothing)", minimum=1)
+    "max_slope", "float", None, "slope limit S, as in dtw-align: a match may play the "
+    "clip at most S times faster or slower than the query (Sakoe-Chiba slope "
+    "constraint, clips at other frame rates compared as played); default: none",
+    unit="x", minimum=0, metavar="S")
 
 OPERATIONS = (
     Operation("dtw-align", align, (

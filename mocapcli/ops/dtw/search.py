@@ -12,7 +12,7 @@ import numpy as np
 
 from mocapcli.core.motion import Motion
 from mocapcli.errors import MotionError
-from mocapcli.ops.dtw.align import DEFAULT_ALPHA, cost_provider
+from mocapcli.ops.dtw.align import DEFAULT_ALPHA, cost_provider, slope_pattern
 from mocapcli.ops.dtw.core import STEP_PATTERNS, dtw, lb_keogh
 from mocapcli.ops.dtw.features import FEATURE_KINDS, frame_features, match_joints
 
@@ -89,7 +89,7 @@ def search(query: Motion, database, *, subsequence: bool = False, top: int = 10,
            per_clip: int = 1, features: str = "positions", alpha: float = DEFAULT_ALPHA,
            joints: Sequence[str] | None = None, joint_map: Mapping[str, str] | None = None,
            step_pattern: str = "symmetric2", band: float | None = None,
-           max_slope: int | None = None, rotation_metric: str = "chordal",
+           max_slope: float | None = None, rotation_metric: str = "chordal",
            units: str | float = "auto", up: str = "auto", prune: bool = True,
            progress: Callable[[int, int], None] | None = None) -> SearchResult:
     """Rank the clips of ``database`` by DTW distance to ``query``.
@@ -177,7 +177,11 @@ def search(query: Motion, database, *, subsequence: bool = False, top: int = 10,
             continue
         fc = frame_features(motion, kind=features, joints=idx, units=units, up=up)
         m = motion.n_frames
-        lb = lb_keogh(xq, fc.stacked(alpha), band=band, max_slope=max_slope,
+        # The same slope limit as dtw-align's, as played: a clip at another frame rate
+        # may advance more of its frames per query frame.
+        pattern = slope_pattern(max_slope, query.frame_time, motion.frame_time)
+        runs_limit, diagonals = pattern if pattern is not None else (None, 1)
+        lb = lb_keogh(xq, fc.stacked(alpha), band=band, max_slope=runs_limit,
                       subsequence=subsequence)
         # Most weight a path can carry: the normalizer of its cost, at its largest.
         if subsequence:
@@ -185,13 +189,14 @@ def search(query: Motion, database, *, subsequence: bool = False, top: int = 10,
         else:
             weight = n + m if wd == 2 else n + m - 1
         prepared.append((lb / weight if subsequence or wd == 2 else lb / weight, index, name,
-                         fc, m, weight))
+                         fc, m, weight, runs_limit, diagonals))
     prepared.sort(key=lambda p: (p[0], p[1]))
 
     found: list[tuple[float, int, int, str, int, int, float]] = []
     runs = pruned = abandoned = 0
     total_clips = len(prepared)
-    for done, (lb_norm, index, name, fc, m, weight) in enumerate(prepared):
+    for done, entry in enumerate(prepared):
+        lb_norm, index, name, fc, m, weight, runs_limit, diagonals = entry
         kth = found[top - 1][0] if len(found) >= top else np.inf
         if prune and lb_norm > kth:
             pruned = total_clips - done
@@ -203,8 +208,8 @@ def search(query: Motion, database, *, subsequence: bool = False, top: int = 10,
                  if prune and np.isfinite(kth) else None)
         runs += 1
         try:
-            res = dtw(cost, step_pattern=step_pattern, band=band, max_slope=max_slope,
-                      subsequence=subsequence, path=not subsequence and wd == 1,
+            res = dtw(cost, step_pattern=step_pattern, band=band, max_slope=runs_limit,
+                      min_diagonals=diagonals, subsequence=subsequence, path=not subsequence and wd == 1,
                       bound=bound)
         except MotionError as err:
             # Lengths the slope limit cannot align: this clip cannot match at all.
@@ -223,7 +228,7 @@ def search(query: Motion, database, *, subsequence: bool = False, top: int = 10,
             progress(done + 1, total_clips)
     if progress is not None:
         progress(total_clips, total_clips)
-    frames = {index: m for _, index, _, _, m, _ in prepared}
+    frames = {p[1]: p[4] for p in prepared}
     matches = tuple(Match(rank + 1, f[3], f[1], float(f[0]), int(f[4]), int(f[5]),
                           frames[f[1]], float(f[6])) for rank, f in enumerate(found))
     details = {
