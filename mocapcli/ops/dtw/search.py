@@ -209,8 +209,8 @@ def search(query: Motion, database, *, subsequence: bool = False, top: int = 10,
         runs += 1
         try:
             res = dtw(cost, step_pattern=step_pattern, band=band, max_slope=runs_limit,
-                      min_diagonals=diagonals, subsequence=subsequence, path=not subsequence and wd == 1,
-                      bound=bound)
+                      min_diagonals=diagonals, subsequence=subsequence,
+                      path=not subsequence and wd == 1, bound=bound)
         except MotionError as err:
             # Lengths the slope limit cannot align: this clip cannot match at all.
             skipped.append((name, str(err)))
