@@ -47,6 +47,10 @@ class BvhError(MocapError):
     """A BVH file cannot be read (syntax, counts, numbers)."""
 
 
+class GltfError(MocapError):
+    """A glTF or GLB file cannot be read (container, JSON pointer of the bad object)."""
+
+
 class SpecError(MocapError):
     """A pipeline spec or an edit/keys YAML file is invalid."""
 
