@@ -87,6 +87,9 @@ GRID_TOL = 1e-2
 #: A step snaps to ``1/n`` seconds when its rate is within this of the integer ``n``:
 #: float32 key times give 29.99999 Hz for a 30 Hz export.
 RATE_SNAP_TOL = 1e-4
+#: Sample times closer than this to a key (relative, at least 1 s scale) are at the key:
+#: float32 key times are off by up to 6e-8 relative.
+KEY_TIME_TOL = 1e-6
 #: Translation keys that stay within this of the node's rest translation (relative to
 #: its length, plus an absolute 1e-9 m) are float32 copies of it, not motion: the joint
 #: gets no position channels.
@@ -373,9 +376,15 @@ def _sample(ch: _Channel, t: NDArray[np.float64]) -> NDArray[np.float64]:
     keys = ch.values[:, 1] if ch.interpolation == "CUBICSPLINE" else ch.values
     if K == 1:
         return np.broadcast_to(keys[0], (len(t),) + keys.shape[1:]).copy()
-    k = np.clip(np.searchsorted(ch.times, t, side="right") - 1, 0, K - 2)
+    # Sample times within float32 rounding of a key are at the key (a 30 Hz frame at
+    # 0.3 s and a key stored as 0.30000001 s).
+    slack = KEY_TIME_TOL * np.maximum(np.abs(t), 1.0)
+    k = np.clip(np.searchsorted(ch.times, t + slack, side="right") - 1, 0, K - 2)
     dt = ch.times[k + 1] - ch.times[k]
-    u = np.clip((t - ch.times[k]) / dt, 0.0, 1.0)[:, None]
+    u = np.clip((t - ch.times[k]) / dt, 0.0, 1.0)
+    u[np.abs(t - ch.times[k]) <= slack] = 0.0
+    u[np.abs(t - ch.times[k + 1]) <= slack] = 1.0
+    u = u[:, None]
     a, b = keys[k], keys[k + 1]
     if ch.interpolation == "STEP":
         out = np.where(u >= 1.0, b, a)
