@@ -161,6 +161,7 @@ class _Document:
     def __init__(self, doc: dict, binary: bytes | None, base: str | None, source: str | None):
         self.doc, self.binary, self.base, self.source = doc, binary, base, source
         self._buffers: dict[int, bytes] = {}
+        self._accessors: dict[int, NDArray[np.float64]] = {}
 
     def error(self, pointer: str, msg: str) -> GltfError:
         return GltfError(f"{pointer}: {msg}", path=self.source)
@@ -208,8 +209,11 @@ class _Document:
         return data
 
     def accessor(self, index: object, where: str) -> NDArray[np.float64]:
-        """(count, components) float64 values of an accessor (normalized ints scaled)."""
+        """(count, components) float64 values of an accessor (normalized ints scaled),
+        decoded once (every channel of a sampled animation shares one time accessor)."""
         acc = self.get("accessors", index, where)
+        if index in self._accessors:
+            return self._accessors[index]
         ptr = f"/accessors/{index}"
         if "sparse" in acc:
             raise self.error(ptr + "/sparse", "sparse accessors are not supported")
@@ -252,6 +256,8 @@ class _Document:
                 values = np.maximum(values / np.iinfo(dtype).max, -1.0)
         if not np.all(np.isfinite(values)):
             raise self.error(ptr, "contains NaN or infinite values")
+        values.flags.writeable = False
+        self._accessors[index] = values
         return values
 
 
@@ -335,6 +341,7 @@ def _channels(d: _Document, a: int) -> list[_Channel]:
     anim = d.get("animations", a, f"/animations/{a}")
     samplers = anim.get("samplers", [])
     out = []
+    key_times: dict[int, NDArray[np.float64]] = {}
     for c, ch in enumerate(anim.get("channels", [])):
         ptr = f"/animations/{a}/channels/{c}"
         target = ch.get("target", {})
@@ -351,9 +358,12 @@ def _channels(d: _Document, a: int) -> list[_Channel]:
         if interp not in _INTERPOLATIONS:
             raise d.error(sptr + "/interpolation", f"{interp!r} is not LINEAR, STEP or "
                                                    "CUBICSPLINE")
-        times = d.accessor(sampler.get("input"), sptr + "/input")[:, 0]
-        if np.any(np.diff(times) <= 0):
-            raise d.error(f"/accessors/{sampler['input']}", "key times must increase")
+        times = key_times.get(sampler.get("input"))
+        if times is None:
+            times = d.accessor(sampler.get("input"), sptr + "/input")[:, 0]
+            if np.any(np.diff(times) <= 0):
+                raise d.error(f"/accessors/{sampler['input']}", "key times must increase")
+            key_times[sampler["input"]] = times
         values = d.accessor(sampler.get("output"), sptr + "/output")
         n = _PATHS[path]
         per_key = 3 if interp == "CUBICSPLINE" else 1
@@ -379,6 +389,10 @@ def _sample(ch: _Channel, t: NDArray[np.float64]) -> NDArray[np.float64]:
     # Sample times within float32 rounding of a key are at the key (a 30 Hz frame at
     # 0.3 s and a key stored as 0.30000001 s).
     slack = KEY_TIME_TOL * np.maximum(np.abs(t), 1.0)
+    if K == len(t) and np.all(np.abs(ch.times - t) <= slack):
+        # Keys at the frames (every file we write, and uniform exports): the keys.
+        # (Rotations are normalized once for the whole motion by the caller.)
+        return keys.copy()
     k = np.clip(np.searchsorted(ch.times, t + slack, side="right") - 1, 0, K - 2)
     dt = ch.times[k + 1] - ch.times[k]
     u = np.clip((t - ch.times[k]) / dt, 0.0, 1.0)
@@ -410,7 +424,8 @@ def _frame_times(channels: list[_Channel], fps: float, stated: float | None
     """Sample times and the frame time of an animation (see the module docstring)."""
     if not channels:
         return np.zeros(1), 1.0 / fps if stated is None else stated
-    keys = np.unique(np.concatenate([c.times for c in channels]))
+    distinct = {id(c.times): c.times for c in channels}  # shared accessors once
+    keys = np.unique(np.concatenate(list(distinct.values())))
     t0, t1 = float(keys[0]), float(keys[-1])
     if len(keys) == 1:
         return keys, 1.0 / fps if stated is None else stated
