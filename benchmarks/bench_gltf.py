@@ -16,7 +16,8 @@ What each library is asked to do:
   size   bytes of each GLB (the same JSON and buffer; pygltflib's JSON layout differs).
 
 Times are the best of several repeats; ratios are mocapcli / pygltflib (below 1:
-mocapcli is faster). pygltflib is a benchmark-only dependency: pip install pygltflib.
+mocapcli is faster). pygltflib is a benchmark-only dependency: pip install pygltflib==1.16.5
+(`make install-bench`).
 
 Usage: python benchmarks/bench_gltf.py [--repeats 5] [--frames 10000]
 """

@@ -462,13 +462,15 @@ def _pick_animation(d: _Document, animation: str | int | None) -> int | None:
         return None
     if animation is None:
         return 0
+    names = [str(x.get("name", "")) for x in anims]
+    if isinstance(animation, str) and animation in names:
+        return names.index(animation)   # a name first: an animation may be named "1"
     if isinstance(animation, int) or str(animation).isdigit():
         a = int(animation)
         if not 0 <= a < len(anims):
             raise GltfError(f"animation {a} does not exist: the file has {len(anims)}",
                             path=d.source)
         return a
-    names = [str(x.get("name", "")) for x in anims]
     if animation not in names:
         raise GltfError(f"no animation named {animation!r}; the file has: "
                         f"{', '.join(repr(n) for n in names)}", path=d.source)
@@ -610,6 +612,8 @@ def parse_gltf(data: bytes, *, animation: str | int | None = None, skin: int | N
         animated[j] = j == 0 or (moved and np.abs(tt - t).max() > hold)
     rotations[:, 0] = quat.mul(up_rot, rotations[:, 0])
     translations[:, 0] = up_pos + quat.mul_vec(up_rot, translations[:, 0])
+    # The root's OFFSET: its rest position in the world (nodes above it baked in too).
+    offsets[0] = up_pos[0] + quat.mul_vec(up_rot[0], offsets[0])
     names = _unique_names(d, nodes)
     parents = [-1] + [nodes.index(parent[i]) for i in nodes[1:]]
     channels_of, end_sites = [], np.zeros(J, dtype=bool)
