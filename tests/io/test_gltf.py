@@ -425,3 +425,34 @@ def test_joint_scale_is_refused():
     data["nodes"][1]["scale"] = [2.0, 2.0, 2.0]
     with pytest.raises(GltfError, match=r"/nodes/1: joint scale .* BVH skeletons have no scale"):
         parse_gltf(json.dumps(data).encode())
+
+
+def test_external_buffer_and_normalized_rotations(tmp_path):
+    """A .gltf whose buffer is a file beside it, with rotations stored as normalized
+    int16 (allowed for rotation outputs, spec 3.11): read like float keys."""
+    doc = json.loads(_one_joint_gltf([0.0, 0.5], _z_turn(np.array([0.0, 90.0])), "LINEAR"))
+    blob = base64.b64decode(doc["buffers"][0]["uri"].split(",", 1)[1])
+    times, rot = blob[:8], np.frombuffer(blob[8:], "<f4").reshape(2, 4)
+    shorts = np.round(rot * 32767).astype("<i2").tobytes()
+    (tmp_path / "keys bin.bin").write_bytes(times + shorts)
+    doc["buffers"] = [{"byteLength": len(times + shorts), "uri": "keys%20bin.bin"}]
+    doc["bufferViews"][1]["byteLength"] = len(shorts)
+    doc["accessors"][1].update(componentType=5122, normalized=True)
+    path = tmp_path / "short.gltf"
+    path.write_text(json.dumps(doc))
+    motion = read_gltf(str(path))
+    angles = np.degrees(quat.angle(quat.identity(), motion.rotations[:, 0]))
+    # int16 steps of 1/32767 in a component: ~0.004 degrees.
+    assert np.allclose(angles, [0.0, 90.0], atol=0.01)
+
+
+def test_linear_resampling_turns_at_a_constant_rate():
+    """Keys at 0, 0.3 and 1 s (not on one grid) resampled at 30 Hz: slerp's angle is
+    linear in time between keys (nlerp's is not: 1.5 degrees off at a third of 90)."""
+    keys = _z_turn(np.array([0.0, 90.0, 0.0]))
+    motion = parse_gltf(_one_joint_gltf([0.0, 0.3, 1.0], keys, "LINEAR"))
+    angles = np.degrees(quat.angle(quat.identity(), motion.rotations[:, 0]))
+    t = motion.times
+    expected = np.where(t <= 0.3, 90 * t / 0.3, 90 * (1 - (t - 0.3) / 0.7))
+    # float32 key times (0.3 is 0.30000001) and float32 quaternions: ~1e-4 degrees.
+    assert np.abs(angles - expected).max() < 1e-3
