@@ -51,7 +51,8 @@ from mocapcli.core.units import resolve_units
 from mocapcli.errors import MotionError
 from mocapcli.ops.dtw.features import key_joints
 
-__all__ = ["PointClouds", "CloudAlignment", "point_clouds", "align_clouds",
+__all__ = ["PointClouds", "CloudAlignment", "WindowFeatures", "point_clouds", "align_clouds",
+           "window_features", "feature_distances",
            "window_distances", "best_match", "distance_matrix"]
 
 
@@ -267,3 +268,71 @@ def distance_matrix(a: PointClouds, b: PointClouds, *, length: int, start: int =
     for i in range(max(0, -start), a.n_frames - length - start + 1):
         out[i] = window_distances(a, i, b, length=length, start=start)
     return out
+
+
+# ------------------------------------------------------------------ blockwise windows
+@dataclass(frozen=True, eq=False)
+class WindowFeatures:
+    """Windows of point clouds flattened for the all-pairs distance as matrix products.
+
+    Row ``r`` is the window of ``length`` frames starting at one frame (see
+    :func:`window_features`); with ``w`` the point weights over the window (each joint's
+    weight over ``length``, summing to 1):
+
+    * ``ground (n, length K)``: ``sqrt(w) (z - zbar)``, the ground coordinates as complex
+      numbers centred on the window's weighted mean, so the alignment term ``C`` of the
+      module docstring is one complex inner product;
+    * ``height (n, length K)``: ``sqrt(w) u``, the heights (not centred: not aligned);
+    * ``norms (n,)``: ``|ground|^2 + |height|^2``.
+
+    Then ``D^2 = norms_a + norms_b - 2 |ground_a ground_b^H| - 2 height_a height_b^T``
+    (:func:`feature_distances`): a block of distances costs one complex and one real
+    matrix product (BLAS), whatever the window length.
+    """
+
+    ground: NDArray[np.complex128]
+    height: NDArray[np.float64]
+    norms: NDArray[np.float64]
+
+
+def window_features(positions: ArrayLike, weights: ArrayLike, starts: ArrayLike, *,
+                    length: int) -> WindowFeatures:
+    """The :class:`WindowFeatures` of the windows ``starts[r] .. starts[r] + length - 1``.
+
+    Parameters
+    ----------
+    positions : (T, K, 3) array_like
+        Point positions, ``(ground a, ground b, up)`` metres (:attr:`PointClouds.positions`;
+        several clips may be concatenated, as long as no window crosses from one to the
+        next).
+    weights : (K,) array_like
+        Joint weights summing to 1.
+    starts : (n,) array_like of int
+        First frame of each window; every window must lie inside ``positions``.
+    length : int
+        Frames per window.
+    """
+    length, _ = _window(length, 0)
+    pos = np.asarray(positions, dtype=np.float64)
+    s = np.asarray(starts, dtype=np.intp).reshape(-1)
+    if s.size and (s.min() < 0 or s.max() + length > pos.shape[0]):
+        raise MotionError("a point-cloud window reaches outside the frames")
+    frames = s[:, None] + np.arange(length)                 # (n, L)
+    p = pos[frames]                                         # (n, L, K, 3)
+    w = np.broadcast_to(np.asarray(weights, dtype=np.float64) / length, p.shape[2:3])
+    root_w = np.sqrt(w)
+    z = _complex(p)                                         # (n, L, K)
+    mean = np.einsum("nlk,k->n", z, w)[:, None, None]
+    ground = ((z - mean) * root_w).reshape(len(s), -1)
+    height = (p[..., 2] * root_w).reshape(len(s), -1)
+    norms = np.sum(ground.real ** 2 + ground.imag ** 2, axis=1) + np.sum(height ** 2, axis=1)
+    return WindowFeatures(ground, height, norms)
+
+
+def feature_distances(a: WindowFeatures, b: WindowFeatures) -> NDArray[np.float64]:
+    """``(n_a, n_b)`` RMS distances (metres) between every window of ``a`` and of ``b``
+    after the best rigid ground alignment: the same values as :func:`window_distances`,
+    computed with two matrix products."""
+    c = np.abs(a.ground @ b.ground.conj().T)
+    d2 = a.norms[:, None] + b.norms[None, :] - 2.0 * c - 2.0 * (a.height @ b.height.T)
+    return np.sqrt(np.maximum(d2, 0.0))

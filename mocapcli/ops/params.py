@@ -30,6 +30,10 @@ Parameter kinds
     references, BVH paths or globs.
 ``skeleton``
     A motion reference or BVH path; the function gets its Skeleton.
+``graph``
+    A motion graph (:class:`~mocapcli.ops.graph.model.MotionGraph`). Pipeline: the ``id``
+    of a step that produces one (``produces="graph"``) or a ``.npz`` graph file. Command
+    line: a ``.npz`` graph file (:mod:`mocapcli.io.graphfile`).
 ``float``, ``int``, ``bool``, ``str``
     Scalars (ints are accepted where floats are expected).
 ``choice``
@@ -71,12 +75,13 @@ class _Required:
 #: Default of a parameter that must be given.
 REQUIRED: Any = _Required()
 
-PARAM_KINDS = ("motion", "motions", "named_motions", "skeleton", "float", "int", "bool", "str",
-               "choice", "floats", "ints", "strs", "data")
+PARAM_KINDS = ("motion", "motions", "named_motions", "skeleton", "graph", "float", "int", "bool",
+               "str", "choice", "floats", "ints", "strs", "data")
 #: Kinds whose values name other motions (inputs, steps or files).
 REFERENCE_KINDS = ("motion", "motions", "named_motions", "skeleton")
-#: What an operation's result is.
-PRODUCES = ("motion", "report")
+#: What an operation's result is: a motion, a report only, or a motion graph
+#: (:class:`mocapcli.ops.graph.model.MotionGraph`, written to ``.npz`` outputs).
+PRODUCES = ("motion", "report", "graph")
 
 
 def plain_data(value: Any) -> Any:
@@ -181,6 +186,8 @@ class Result:
     motion: Motion | None
     report: dict
     raw: Any = field(default=None, repr=False, compare=False)
+    #: The motion graph of an operation that ``produces="graph"`` (else None).
+    graph: Any = field(default=None, repr=False, compare=False)
 
 
 def result_of(value: Any) -> Result:
@@ -203,7 +210,8 @@ def result_of(value: Any) -> Result:
         report = {}
     if not isinstance(report, Mapping):
         raise TypeError(f"an operation's report must be a mapping, got {type(report).__name__}")
-    return Result(motion if isinstance(motion, Motion) else None, dict(report), value)
+    return Result(motion if isinstance(motion, Motion) else None, dict(report), value,
+                  getattr(value, "graph", None))
 
 
 @dataclass(frozen=True)
