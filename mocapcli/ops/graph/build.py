@@ -41,7 +41,6 @@ and the result depends only on the clips and the parameters.
 from __future__ import annotations
 
 import hashlib
-import os
 import re
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
@@ -61,7 +60,7 @@ from mocapcli.ops.graph.model import PIECE, TRANSITION, MotionGraph
 from mocapcli.ops.params import Operation, Param, units_param, up_param
 
 __all__ = ["OPERATIONS", "GraphBuild", "Labels", "graph_build", "parse_labels", "name_labels",
-           "parse_threshold", "content_hash",
+           "parse_threshold", "content_hash", "clip_name",
            "DEFAULT_WINDOW", "AUTO_PERCENTILE", "AUTO_MAX", "TILE", "QUANTUM"]
 
 #: Window of the point-cloud distance (seconds): Kovar et al. use about a third of a
@@ -274,6 +273,18 @@ def _check_library(clips: Sequence[Motion], names: Sequence[str]) -> None:
                               f"resample them to one rate first (mocapcli resample)")
 
 
+def clip_name(key: str) -> str:
+    """A clip's name from a path or reference: the file name without ``.bvh``.
+
+    >>> from mocapcli.ops.graph.build import clip_name
+    >>> clip_name("../clips/walk_tired.bvh"), clip_name("walk")
+    ('walk_tired', 'walk')
+    """
+    base = key.replace("\\", "/").rstrip("/").rsplit("/", 1)[-1]
+    stem = base[:-4] if base.lower().endswith(".bvh") else base
+    return stem or key
+
+
 def content_hash(motion: Motion) -> str:
     """SHA-256 of a motion's content (names, channels, offsets, frame time, rotations and
     translations as float64), for clips that did not come from a file."""
@@ -406,13 +417,13 @@ def _map(f: Callable, items: Sequence, jobs: int,
     out = []
     if progress:
         progress(0, len(items))
-    if jobs <= 1 or len(items) <= 1:
+    if jobs == 1 or len(items) <= 1:
         for k, x in enumerate(items, 1):
             out.append(f(x))
             if progress:
                 progress(k, len(items))
         return out
-    with ThreadPoolExecutor(max_workers=jobs) as pool:
+    with ThreadPoolExecutor(max_workers=jobs or None) as pool:
         for k, r in enumerate(pool.map(f, items), 1):
             out.append(r)
             if progress:
@@ -474,7 +485,8 @@ def graph_build(clips: Mapping[str, Motion] | Sequence[Motion], *,
         Drop transitions whose foot contacts disagree.
     units, up : as in :func:`mocapcli.core.units.resolve_units`
     jobs : int
-        Threads for the distance tiles (0: one per CPU).
+        Threads for the distance tiles (0: the thread pool's default for this machine,
+        about one per CPU).
     progress : callable(done, total), optional
 
     Returns
@@ -494,7 +506,7 @@ def graph_build(clips: Mapping[str, Motion] | Sequence[Motion], *,
     if isinstance(clips, Mapping):
         keys = list(clips)
         motions = [clips[k] for k in keys]
-        given = [os.path.splitext(os.path.basename(str(k)))[0] or str(k) for k in keys]
+        given = [clip_name(str(k)) for k in keys]
         if names is None:
             names = given
     else:
@@ -528,7 +540,7 @@ def graph_build(clips: Mapping[str, Motion] | Sequence[Motion], *,
     blend = length if blend_frames is None else int(blend_frames)
     if blend < 1:
         raise MotionError(f"blend_frames must be at least 1, got {blend}")
-    jobs = (os.cpu_count() or 1) if jobs == 0 else max(1, int(jobs))
+    jobs = int(jobs)
 
     clouds = [point_clouds(m, joints=joints, weights=weights, units=units, up=up)
               for m in motions]
@@ -730,7 +742,7 @@ OPERATIONS = (
               "window's length)", minimum=1),
         Param("contacts", "bool", True, "drop transitions whose foot contacts disagree"),
         units_param(of="the clips"), up_param(of="the clips"),
-        Param("jobs", "int", 1, "threads computing distance tiles (0: one per CPU)",
+        Param("jobs", "int", 1, "threads computing distance tiles (0: about one per CPU)",
               minimum=0, maximum=MAX_JOBS)),
         "Build a motion graph (Kovar et al. 2002) from a library of clips: transitions at "
         "local minima of the point-cloud distance, pruned by foot contacts and labels, the "
