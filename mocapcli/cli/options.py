@@ -93,7 +93,7 @@ def _decorators(p: Param) -> list[Callable]:
         common["metavar"] = p.metavar
     default = None if p.required or p.default is None else p.default
     show = default is not None and default != () and p.kind != "bool"
-    if p.kind in REFERENCE_KINDS:
+    if p.kind in REFERENCE_KINDS or p.kind == "graph":
         return [click.option(*names, dest, type=_PATH, required=p.required, **common)]
     if p.kind == "bool":
         if p.default is True:
@@ -202,6 +202,11 @@ def collect_kwargs(op: Operation, values: Mapping[str, Any], *,
             else:
                 kwargs[p.name] = {v: load_motion(v, nonroot_positions, min_frames=min_frames)
                                   for v in value}
+            continue
+        if p.kind == "graph":
+            from mocapcli.pipeline.graphs import read_graph
+
+            kwargs[p.name] = None if value is None else read_graph(value)
             continue
         if p.kind == "data":
             kwargs[p.name] = _parse_data(p, value, values.get(file_dest(p)))

@@ -58,6 +58,7 @@ from mocapcli.io.files import (
     write_bytes,
 )
 from mocapcli.ops.params import Param, Result
+from mocapcli.pipeline.graphs import graph_bytes, graph_from_bytes
 from mocapcli.pipeline.spec import (
     MANIFEST_NAME,
     DataFile,
@@ -134,8 +135,8 @@ def plan(spec: Spec, out_dir: str | os.PathLike | None = None) -> Plan:
             if real in readers:
                 raise SpecError(f"output {out.name!r}: {show_path(dest)} would overwrite "
                                 f"input {readers[real]!r}", path=spec.source, line=out.line)
-    if any(o.view for o in spec.outputs) and view_renderer() is None:
-        line = next(o.line for o in spec.outputs if o.view)
+    if any(o.view and not o.graph for o in spec.outputs) and view_renderer() is None:
+        line = next(o.line for o in spec.outputs if o.view and not o.graph)
         raise SpecError("view: true needs mocapcli's HTML viewer (mocapcli.viz.html), which "
                         "this installation does not have", path=spec.source, line=line)
     return p
@@ -237,6 +238,7 @@ class _Loaded:
     def __init__(self, spec: Spec) -> None:
         self.spec = spec
         self.motions: dict[str, Motion] = {}
+        self.graphs: dict[str, Any] = {}
         self.hashes: dict[str, str] = {}
 
     def read(self, rel: str, nonroot: str) -> Motion:
@@ -249,11 +251,21 @@ class _Loaded:
                                               source=show_path(full))
         return self.motions[key]
 
+    def read_graph(self, rel: str) -> Any:
+        """The motion graph in the ``.npz`` file ``rel`` (read once)."""
+        if rel not in self.graphs:
+            full = self.spec.resolve(rel)
+            data = read_bytes(full)
+            self.hashes[rel] = hashlib.sha256(data).hexdigest()
+            self.graphs[rel] = graph_from_bytes(data, source=show_path(full))
+        return self.graphs[rel]
+
 
 def _execute(p: Plan, stage: str, progress: ProgressFactory | None) -> tuple[list[str], dict]:
     spec = p.spec
     loaded = _Loaded(spec)
-    results: dict[str, Motion] = {}
+    # Motions, and the motion graphs of graph steps, by input name or step id.
+    results: dict[str, Any] = {}
     reports: dict[str, Any] = {}
     for inp in spec.inputs:
         results[inp.name] = loaded.read(inp.path, inp.nonroot_positions)
@@ -268,6 +280,8 @@ def _execute(p: Plan, stage: str, progress: ProgressFactory | None) -> tuple[lis
                 continue
             if out.report:
                 data = _json_bytes(reports.get(name) or {})
+            elif out.graph:
+                data = graph_bytes(results[name])
             else:
                 data = motion_bytes(results[name], out.format, precision=out.precision,
                                     positions=out.positions,
@@ -277,14 +291,19 @@ def _execute(p: Plan, stage: str, progress: ProgressFactory | None) -> tuple[lis
                 entry["precision"] = out.precision
             if out.positions:
                 entry["positions"] = True
+            if out.graph:
+                entry["graph"] = True
             entry.update(_stage_file(stage, out.path, data))
             files.append(out.path)
             view_path = out.view_path       # None without view
             if view_path is not None:
-                render = view_renderer()
-                assert render is not None, "plan() refuses views without a viewer"
-                html = render([results[name]], names=[out.name],
-                              title=f"{spec.name}: {out.name}")
+                if out.graph:
+                    html = _graph_view(results[name], f"{spec.name}: {out.name}")
+                else:
+                    render = view_renderer()
+                    assert render is not None, "plan() refuses views without a viewer"
+                    html = render([results[name]], names=[out.name],
+                                  title=f"{spec.name}: {out.name}")
                 entry["view"] = {"path": view_path,
                                  **_stage_file(stage, view_path, html.encode("utf-8"))}
                 files.append(view_path)
@@ -310,7 +329,9 @@ def _execute(p: Plan, stage: str, progress: ProgressFactory | None) -> tuple[lis
         except MocapError as err:
             raise _in_step(err, spec, call) from None
         motion, report = _normalize(result, call)
-        if motion is not None:
+        if step.produces == "graph":
+            results[call.id] = result.graph
+        elif motion is not None:
             results[call.id] = motion
         if report is not None:
             reports[call.id] = report
@@ -356,7 +377,7 @@ def _last_uses(spec: Spec) -> dict[str, int]:
     return last
 
 
-def _argument(value: Any, param: Param, results: dict[str, Motion], loaded: _Loaded) -> Any:
+def _argument(value: Any, param: Param, results: dict[str, Any], loaded: _Loaded) -> Any:
     """A step parameter's value as its operation takes it: motions looked up or read,
     data parsed by the declaration (from a copy: the spec stays frozen)."""
     kind = param.kind
@@ -367,6 +388,8 @@ def _argument(value: Any, param: Param, results: dict[str, Motion], loaded: _Loa
 
     if value is None:
         return None
+    if kind == "graph":
+        return results[value.name] if isinstance(value, Ref) else loaded.read_graph(value.path)
     if kind == "motion":
         return motion(value)
     if kind == "skeleton":
@@ -394,6 +417,11 @@ def _normalize(result: Result, call: StepCall) -> tuple[Motion | None, Any]:
         motion = None
         if report is None:
             raise TypeError(f"step op {call.op!r} returned no report")
+    if step.produces == "graph":
+        motion = None
+        if result.graph is None:
+            raise TypeError(f"step op {call.op!r} returned {type(result.raw).__name__}, "
+                            "not a motion graph")
     if report is not None:
         report = _jsonable(report)
         json.dumps(report, allow_nan=False)  # fail here, naming the step, if it cannot be
@@ -600,6 +628,13 @@ def view_renderer() -> Callable[..., str] | None:
         return render_html(list(motions), list(names), title=title)
 
     return render
+
+
+def _graph_view(graph: Any, title: str) -> str:
+    """The HTML page of a motion graph (``view: true`` on a graph output)."""
+    from mocapcli.viz.graphview import render_graph_html
+
+    return render_graph_html(graph, title=title)
 
 
 # ------------------------------------------------------------------------------ batch

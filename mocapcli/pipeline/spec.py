@@ -163,6 +163,9 @@ class Output:
     view: bool = False
     nonroot_positions: str = "replace"
     line: int | None = None
+    #: The source is a step that produces a motion graph (written as a graph .npz file;
+    #: its view is the graph's HTML page).
+    graph: bool = False
 
     @property
     def view_path(self) -> str | None:
@@ -411,6 +414,7 @@ class _Checker:
         names = set(inputs) | set(producers)
         calls = []
         last_motion = next(iter(inputs), None)
+        last_graph: str | None = None
         for sid, step, entry, args in raw:
             where = f"step {sid!r} ({step.name})"
             for key, given in args.items():
@@ -428,6 +432,9 @@ class _Checker:
                         raise self.error(entry.value["op"], f"{where}: needs {p.name}: there is "
                                          "no input or earlier step to default to")
                     value = Ref(last_motion)
+                elif p.kind == "graph" and p.required and last_graph is not None:
+                    # Like a motion: a graph defaults to the nearest earlier graph step.
+                    value = Ref(last_graph)
                 elif p.required:
                     raise self.error(entry.value["op"], f"{where}: missing parameter {p.name!r}"
                                      + (f" ({p.help})" if p.help else ""))
@@ -443,6 +450,8 @@ class _Checker:
                                    entry.value["id"].line), entry))
             if step.produces == "motion":
                 last_motion = sid
+            elif step.produces == "graph":
+                last_graph = sid
         return calls
 
     def param(self, p: Param, item: Located, where: str, sid: str, names: set[str],
@@ -455,6 +464,8 @@ class _Checker:
         kind = p.kind
         if kind in REFERENCE_KINDS:
             return self.reference(p, item, what, sid, names, producers)
+        if kind == "graph":
+            return self.graph_reference(item, what, sid, names, producers)
         if kind == "data":
             if not _names_data_file(p, item):
                 # A scalar is passed as written: `trim: 1:30` is the text "1:30", not the
@@ -541,6 +552,9 @@ class _Checker:
                 if producers.get(value) == "report":
                     raise self.error(it, f"{what}: step {value!r} produces a report, not a "
                                      "motion")
+                if producers.get(value) == "graph":
+                    raise self.error(it, f"{what}: step {value!r} produces a motion graph, "
+                                     "not a motion")
                 return [Ref(value)]
             if allow_files and (_looks_like_path(value)):
                 if many and _GLOB_CHARS.search(value):
@@ -573,6 +587,33 @@ class _Checker:
         if not refs:
             raise self.error(item, f"{what} needs at least one motion")
         return tuple(refs)
+
+    def graph_reference(self, item: Located, what: str, sid: str, names: set[str],
+                        producers: dict[str, str]) -> Ref | FileRef:
+        """A graph: the id of a step that produces one, or a ``.npz`` graph file."""
+        value = self.text(item, what)
+        if value in names:
+            if value == sid:
+                raise self.error(item, f"{what}: step {sid!r} cannot use its own result "
+                                 "(a cycle)")
+            if producers.get(value) != "graph":
+                kind = "an input (a motion)" if value not in producers else \
+                    f"a step that produces a {producers[value]}"
+                raise self.error(item, f"{what}: {value!r} is {kind}, not a motion graph; "
+                                 "name a graph-build step or a .npz graph file")
+            return Ref(value)
+        if value.lower().endswith(".npz"):
+            problem = _not_a_file(Path(self.base_dir, value), value)
+            if problem:
+                raise self.error(item, f"{what}: {problem}")
+            rel = _rel(value, self.base_dir)
+            if rel not in self.files:
+                self.files.append(rel)
+            return FileRef(rel)
+        graphs = sorted(n for n, k in producers.items() if k == "graph")
+        raise self.error(item, f"{what}: {value!r} is not a graph step or a .npz graph file"
+                         f"{_suggest(value, graphs)}"
+                         + (f"; graph steps: {', '.join(graphs)}" if graphs else ""))
 
     def outputs(self, item: Located | None, inputs: dict[str, Input],
                 steps: list[tuple[StepCall, Located]], root: Located) -> tuple[Output, ...]:
@@ -635,9 +676,21 @@ class _Checker:
             if "nonroot_positions" in fields:
                 nonroot = self.choice(fields["nonroot_positions"], f"{what}: nonroot_positions",
                                       bvh.NONROOT_MODES)
-            is_report = flags["report"] or producers.get(source) == "report"
+            # A graph step's .json output is its report (the graph goes to .npz).
+            is_report = flags["report"] or producers.get(source) == "report" or \
+                (producers.get(source) == "graph" and fmt == "json")
+            is_graph = producers.get(source) == "graph" and not is_report
             if self.view_all and not is_report:
                 flags["view"] = True
+            if is_graph:
+                if fmt != "npz":
+                    raise self.error(path_item, f"{what}: a motion graph is written as a "
+                                     f".npz graph file, not .{fmt} (a .json output is the "
+                                     "step's report)")
+                if flags["positions"] or "precision" in fields or \
+                        "nonroot_positions" in fields:
+                    raise self.error(value, f"{what}: positions, precision and "
+                                     "nonroot_positions apply to motions, not graphs")
             if is_report:
                 if source in inputs:
                     raise self.error(fields.get("report", value), f"{what}: inputs have no "
@@ -652,7 +705,7 @@ class _Checker:
                 raise self.error(fields["positions"], f"{what}: positions: true needs a csv, "
                                  "json or npz path, not bvh")
             out = Output(key, source, path, fmt, precision, flags["positions"], is_report,
-                         flags["view"], nonroot, path_item.line)
+                         flags["view"], nonroot, path_item.line, is_graph)
             for p in filter(None, (out.path, out.view_path)):
                 self._claim(p, what, path_item, taken)
             outputs.append(out)
