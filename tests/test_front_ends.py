@@ -114,6 +114,12 @@ REPORT_CASES = [
      [str(WALK), str(FAST), "--units", "cm", "--map", "{dir}/map.yaml", "--json"],
      {"query": "walk", "database": ["fast"], "units": "cm", "joint_map": "map.yaml"},
      ("dtw-search", "units", "joint_map")),
+    ("graph-build", {"labels.yaml": lambda: _yaml({"clips": {"walk": ["walk", {"style": "calm"}]},
+                                                   "forbid": [["walk", "fast"]]})},
+     [str(WALK), str(FAST), "--threshold", "0.1", "--units", "cm", "--labels",
+      "{dir}/labels.yaml", "-o", "{dir}/graph.npz", "--json"],
+     {"clips": ["walk", "fast"], "threshold": 0.1, "units": "cm", "labels": "labels.yaml"},
+     ("graph-build", "threshold", "units", "labels")),
 ]
 
 INPUTS = {"walk": WALK, "fast": FAST, "tall": TALL, "jump": JUMP,

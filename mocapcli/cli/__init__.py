@@ -50,6 +50,7 @@ COMMAND_MODULES = {
     "dtw-align": "dtw",
     "dtw-search": "dtw",
     "fourier-style": "fourier",
+    "graph": "graph",
     "info": "inspect",
     "plot": "view",
     "retarget-ik": "retarget",
@@ -58,6 +59,19 @@ COMMAND_MODULES = {
     "view": "view",
     "warp": "warp",
 }
+
+
+#: Command groups whose subcommands are operations named ``GROUP-SUB`` (``graph-build``
+#: is ``mocapcli graph build``).
+GROUPS = ("graph",)
+
+
+def _grouped(name: str) -> tuple[str, str] | None:
+    """``(group, subcommand)`` of an operation that is a group's subcommand, else None."""
+    group, _, sub = name.partition("-")
+    if group in GROUPS and sub and name in OPERATION_MODULES:
+        return group, sub
+    return None
 
 
 #: Where the command line's words are kept (``ctx.meta``), for messages that name files.
@@ -172,9 +186,17 @@ class MocapGroup(click.Group):
             ctx.exit(2)
 
     def list_commands(self, ctx: click.Context) -> list[str]:
-        return sorted(set(self.commands) | set(COMMAND_MODULES) | set(OPERATION_MODULES))
+        names = set(self.commands) | set(COMMAND_MODULES) | set(OPERATION_MODULES)
+        return sorted(n for n in names if _grouped(n) is None)
 
     def get_command(self, ctx: click.Context, name: str) -> click.Command | None:
+        grouped = _grouped(name)
+        if grouped is not None:
+            # The operation "graph-build" is the subcommand "graph build" (also
+            # reachable under its op name, unlisted).
+            group = self.get_command(ctx, grouped[0])
+            assert isinstance(group, click.Group)
+            return group.get_command(ctx, grouped[1])
         if name not in self.commands and name in COMMAND_MODULES:
             module = importlib.import_module(f"{__name__}.{COMMAND_MODULES[name]}")
             for command in module.COMMANDS:

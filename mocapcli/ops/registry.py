@@ -33,6 +33,8 @@ OPERATION_MODULES = {
     "retarget-ik": "mocapcli.ops.retarget",
     "contacts": "mocapcli.ops.contacts",
     "spacetime-edit": "mocapcli.ops.spacetime",
+    "graph-build": "mocapcli.ops.graph.build",
+    "graph-info": "mocapcli.ops.graph.info",
 }
 
 

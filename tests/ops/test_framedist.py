@@ -120,3 +120,28 @@ def test_candidates_limit_the_search_and_bad_windows_are_refused():
         window_distances(a, 10, point_clouds(walk(40), joints=["Hips", "Head"]), length=3)
     with pytest.raises(MotionError, match="no frame"):
         best_match(a, 10, b, length=3, candidates=np.zeros(40, dtype=bool))
+
+
+def test_window_features_give_the_sliding_window_distances():
+    """The all-pairs product form equals window_distances, for windows far from the
+    origin too (each window is centred before the product)."""
+    from mocapcli.ops.framedist import feature_distances, window_features
+
+    a = point_clouds(walk())
+    moved = a.positions + np.array([40.0, -25.0, 0.0])       # metres away from the origin
+    length = 9
+    starts = np.arange(a.n_frames - length + 1)
+    fa = window_features(a.positions, a.weights, starts, length=length)
+    fb = window_features(moved, a.weights, starts[::7], length=length)
+    d = feature_distances(fa, fb)
+    for col, j in enumerate(starts[::7]):
+        want = window_distances(a, int(j), a, length=length)[starts]
+        np.testing.assert_allclose(d[:, col], want, atol=EXACT_M)
+
+
+def test_window_features_refuse_a_window_outside_the_frames():
+    from mocapcli.ops.framedist import window_features
+
+    a = point_clouds(walk())
+    with pytest.raises(MotionError, match="outside"):
+        window_features(a.positions, a.weights, [a.n_frames - 3], length=5)

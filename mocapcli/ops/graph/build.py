@@ -264,9 +264,11 @@ def _check_library(clips: Sequence[Motion], names: Sequence[str]) -> None:
                 why = ["different bone lengths (offsets of " + ", ".join(bad[:3])
                        + (", ..." if len(bad) > 3 else "") + ")"]
         if why:
+            detail = why[0] if len(why[0]) <= 80 else why[0][:77].rsplit(",", 1)[0] + ", ..."
             raise MotionError(f"clips {first!r} and {name!r} are on different skeletons "
-                              f"({why[0]}): a motion graph needs one skeleton; retarget them "
-                              f"onto one first (mocapcli retarget-ik CLIP --target {first}.bvh)")
+                              f"({detail}): a motion graph needs one skeleton; retarget them "
+                              f"onto one first (mocapcli retarget-ik CLIP.bvh --target "
+                              f"{first}.bvh -o CLIP_on_{first}.bvh)")
         if not np.isclose(clip.frame_time, clips[0].frame_time, rtol=1e-6, atol=0):
             raise MotionError(f"clips {first!r} and {name!r} have different frame times "
                               f"({clips[0].frame_time:g} s and {clip.frame_time:g} s): "
@@ -661,7 +663,9 @@ def graph_build(clips: Mapping[str, Motion] | Sequence[Motion], *,
               "joints": list(clouds[0].joints), "weights": clouds[0].weights.tolist(),
               "contacts": bool(contacts), "forbid": [list(p) for p in (labels.forbid
                                                                       if labels else ())],
-              **threshold_report}
+              **threshold_report,
+              "nodes_before_scc": before["nodes"],
+              "scc_node_fraction": int(kept_nodes.sum()) / before["nodes"]}
     graph = MotionGraph(tuple(motions), tuple(names), tuple(hashes), label_names,
                         tuple(frame_labels), node_clip, node_frame, e_from, e_to, e_kind,
                         e_cost, blend, params)
