@@ -85,7 +85,8 @@ def render_graph_html(graph: Any, *, title: str | None = None,
     node_clip, node_frame = np.asarray(graph.node_clip), np.asarray(graph.node_frame)
     transitions = np.flatnonzero(kind == _TRANSITION)
     drawn = transitions[np.lexsort((transitions, cost[transitions]))][:MAX_ARCS]
-    top_cost = float(cost[transitions].max()) if len(transitions) else 1.0
+    # The colour scale: the dearest transition is red (a graph of exact matches: all green).
+    top_cost = max(float(cost[transitions].max()) if len(transitions) else 0.0, 1e-9)
 
     def x(frame: float) -> float:
         return _LEFT + frame * ft * scale

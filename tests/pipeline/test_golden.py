@@ -96,11 +96,41 @@ def _csv_rows(path: Path) -> tuple[str, np.ndarray]:
         len(rows), -1)
 
 
+#: Transition costs (metres) are stored rounded to the build's quantum (1e-6 m).
+TOL_COST = 1e-5
+_GRAPH_ARRAYS = ("node_clip", "node_frame", "edge_from", "edge_to", "edge_kind")
+
+
+def _graph_problem(got: Path, golden: Path) -> str | None:
+    """Graphs: the same nodes and edges exactly, costs within TOL_COST, clips within the
+    motion tolerances, the same names and labels."""
+    from mocapcli.pipeline.graphs import read_graph
+
+    a, b = read_graph(str(got)), read_graph(str(golden))
+    if (a.clip_names, a.label_names, a.blend_frames) != \
+            (b.clip_names, b.label_names, b.blend_frames):
+        return "graph clips, labels or blend differ"
+    for name in _GRAPH_ARRAYS:
+        if not np.array_equal(getattr(a, name), getattr(b, name)):
+            return f"graph {name} differs"
+    if not np.allclose(a.edge_cost, b.edge_cost, rtol=0, atol=TOL_COST):
+        return f"graph costs differ by up to {np.abs(a.edge_cost - b.edge_cost).max():.3g} m"
+    for ca, cb, la, lb in zip(a.clips, b.clips, a.frame_labels, b.frame_labels, strict=True):
+        problem = _motion_problem(ca, cb)
+        if problem or not np.array_equal(la, lb):
+            return problem or "graph frame labels differ"
+    return None
+
+
 def compare_file(got: Path, golden: Path) -> str | None:
     """None if ``got`` matches ``golden`` within tolerance, else what differs."""
+    from mocapcli.io.graphfile import is_graph_file
+
     suffix = golden.suffix.lower()
     if suffix == ".bvh":
         return _motion_problem(bvh.read_bvh(str(got)), bvh.read_bvh(str(golden)))
+    if suffix == ".npz" and is_graph_file(golden.read_bytes()):
+        return _graph_problem(got, golden)
     if suffix == ".npz":
         return _motion_problem(_npz_motion(got), _npz_motion(golden))
     if suffix == ".csv":
@@ -204,3 +234,26 @@ def test_json_report_comparison(tmp_path: Path):
     assert compare_file(a, b) == ".cost: 1234.5 != 1234.6"
     b.write_text(json.dumps({"cost": 1234.5, "path": [[0, 0], [1, 3]], "name": "x"}))
     assert compare_file(a, b) == ".path[1][1]: 2 != 3"
+
+
+def test_graph_comparison_sees_a_changed_cost_or_edge(tmp_path):
+    from dataclasses import replace as dc_replace
+
+    from mocapcli.ops.graph.build import graph_build
+    from mocapcli.pipeline.graphs import write_graph
+
+    walk = bvh.read_bvh(str(REPO / "data-samples" / "walk.bvh"))
+    g = graph_build({"walk": walk.frames(slice(0, 150))}, threshold=0.1).graph
+    write_graph(g, str(tmp_path / "golden.npz"))
+    write_graph(g, str(tmp_path / "same.npz"))
+    assert compare_file(tmp_path / "same.npz", tmp_path / "golden.npz") is None
+    cost = g.edge_cost.copy()
+    cost[g.transitions()[0]] += 1e-3
+    write_graph(dc_replace(g, edge_cost=cost), str(tmp_path / "cost.npz"))
+    assert compare_file(tmp_path / "cost.npz", tmp_path / "golden.npz").startswith(
+        "graph costs differ")
+    to = g.edge_to.copy()
+    t = g.transitions()[0]
+    to[t] = (to[t] + 1) % g.n_nodes
+    write_graph(dc_replace(g, edge_to=to), str(tmp_path / "edge.npz"))
+    assert compare_file(tmp_path / "edge.npz", tmp_path / "golden.npz") == "graph edge_to differs"
