@@ -593,25 +593,24 @@ def graph_build(clips: Mapping[str, Motion] | Sequence[Motion], *,
     n_frames = np.array([m.n_frames for m in motions])
     ok = (src_f + blend <= n_frames[src_c]) & (dst_f + blend <= n_frames[dst_c])
     dropped = {"blend_does_not_fit": int((~ok).sum())}
+    # Per-frame tables of all clips end to end, indexed by offsets[clip] + frame.
+    src, dst = offsets[src_c] + src_f, offsets[dst_c] + dst_f
     if contacts:
-        feet = [_feet(m, units, up) for m in motions]
-        agree = np.ones(len(t_cost), dtype=bool)
-        for t in np.flatnonzero(ok):
-            a, i, b, j = src_c[t], src_f[t], dst_c[t], dst_f[t]
-            fa, fb = feet[a], feet[b]
-            agree[t] = (np.array_equal(fa[i], fb[j])
-                        and np.array_equal(fa[i + blend - 1], fb[j + blend - 1]))
+        feet = np.concatenate([_feet(m, units, up) for m in motions])
+        last = blend - 1
+        fit_src, fit_dst = np.where(ok, src, 0), np.where(ok, dst, 0)
+        agree = np.all(feet[fit_src] == feet[fit_dst], axis=1) & \
+            np.all(feet[fit_src + last * ok] == feet[fit_dst + last * ok], axis=1)
         dropped["foot_contacts"] = int((ok & ~agree).sum())
         ok &= agree
     if labels is not None and labels.forbid:
+        table = np.concatenate(frame_labels)
         index = {t: k for k, t in enumerate(label_names)}
-        allowed = np.ones(len(t_cost), dtype=bool)
-        for t in np.flatnonzero(ok):
-            la = frame_labels[src_c[t]][src_f[t]]
-            lb = frame_labels[dst_c[t]][dst_f[t]]
-            allowed[t] = not any(la[index[x]] and lb[index[y]] for x, y in labels.forbid)
-        dropped["labels"] = int((ok & ~allowed).sum())
-        ok &= allowed
+        banned = np.zeros(len(t_cost), dtype=bool)
+        for x, y in labels.forbid:
+            banned |= table[src, index[x]] & table[dst, index[y]]
+        dropped["labels"] = int((ok & banned).sum())
+        ok &= ~banned
     src_c, src_f, dst_c, dst_f, t_cost = (x[ok] for x in (src_c, src_f, dst_c, dst_f, t_cost))
 
     statistics = {"pairs": int(hist.sum()),
@@ -626,9 +625,8 @@ def graph_build(clips: Mapping[str, Motion] | Sequence[Motion], *,
                                      dst_c * (n_frames.max() + 1) + dst_f]))
     stride = n_frames.max() + 1
     node_clip, node_frame = ends // stride, ends % stride
-    node_of = {int(k): n for n, k in enumerate(ends)}
-    t_from = np.array([node_of[int(k)] for k in src_c * stride + src_f], dtype=np.int64)
-    t_to = np.array([node_of[int(k)] for k in dst_c * stride + dst_f], dtype=np.int64)
+    t_from = np.searchsorted(ends, src_c * stride + src_f).astype(np.int64)
+    t_to = np.searchsorted(ends, dst_c * stride + dst_f).astype(np.int64)
     same_clip = node_clip[1:] == node_clip[:-1]
     p_from = np.flatnonzero(same_clip)
     p_to = p_from + 1
