@@ -5,7 +5,9 @@ Both build a graph from the same clips, Bandai-Namco dataset-2 (25 clips, one sk
 fresh process that reports
 
   build    seconds to construct the graph and reduce it to its largest strongly
-           connected component, after the clips are loaded (loading is reported apart);
+           connected component, after the clips are loaded (loading is reported apart),
+           wall clock and CPU (fairmotion's workers included; on a shared machine the
+           CPU time is the steadier figure);
   peak     the process's peak resident set size (ru_maxrss, MB; for fairmotion plus its
            worker processes', which do the comparisons), imports and clips included;
   finished whether the construction ran to the end, or the error that stopped it.
@@ -64,12 +66,12 @@ t0 = time.perf_counter()
 loaded = [(f.rsplit("/", 1)[-1][:-4], read_bvh(f)) for f in files]
 load_s = time.perf_counter() - t0
 clips = {f"{name}~{k}": m for k in range(repeat) for name, m in loaded}
-t0 = time.perf_counter()
+t0, c0 = time.perf_counter(), time.process_time()
 built = graph_build(clips, threshold="auto", jobs=jobs)
-build_s = time.perf_counter() - t0
+build_s, cpu_s = time.perf_counter() - t0, time.process_time() - c0
 r = built.report
 print(json.dumps({"clips": len(clips), "frames": r["frames"], "load_s": load_s,
-                  "build_s": build_s, "nodes": r["nodes"], "edges": r["edges"],
+                  "build_s": build_s, "cpu_s": cpu_s, "nodes": r["nodes"], "edges": r["edges"],
                   "transitions": r["transitions"], "threshold_m": r["threshold_m"],
                   "pairs": r["distance_statistics"]["pairs"], "finished": True,
                   "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
@@ -104,14 +106,18 @@ try:
         with_velocity.append(velocity.MotionWithVelocity.from_motion(m))
     out["load_s"] = time.perf_counter() - t0
     out["frames"] = int(sum(m.num_frames() for m in with_velocity))
-    t0 = time.perf_counter()
+    def cpu():
+        kids = resource.getrusage(resource.RUSAGE_CHILDREN)
+        return time.process_time() + kids.ru_utime + kids.ru_stime
+
+    t0, c0 = time.perf_counter(), cpu()
     mg = graph.MotionGraph(motions=with_velocity, motion_files=files, skel=skel,
                            base_length=1.5, blend_length=0.5, verbose=False)
     mg.construct(w_joints=None, w_joint_pos=8.0, w_joint_vel=2.0, w_root_pos=0.5,
                  w_root_vel=1.5, w_ee_pos=3.0, w_ee_vel=1.0, w_trajectory=1.0,
                  diff_threshold=5.0, num_workers=workers)
     mg.reduce(method="scc")
-    out.update(build_s=time.perf_counter() - t0, nodes=mg.graph.number_of_nodes(),
+    out.update(build_s=time.perf_counter() - t0, cpu_s=cpu() - c0, nodes=mg.graph.number_of_nodes(),
                edges=mg.graph.number_of_edges(), finished=True)
 except Exception as err:
     out.update(finished=False, error=f"{type(err).__name__}: {err}")
@@ -142,7 +148,8 @@ def show(label: str, r: dict) -> None:
         extra = f", peak {r['peak_rss_mb']:.0f} MB" if "peak_rss_mb" in r else ""
         print(f"{label:<34} did not finish: {r.get('error')}{extra}")
         return
-    print(f"{label:<34} {r['frames']:>6} frames  build {r['build_s']:>8.2f} s  "
+    print(f"{label:<34} {r['frames']:>6} frames  build {r['build_s']:>8.2f} s "
+          f"(cpu {r['cpu_s']:>8.2f} s)  "
           f"peak {r['peak_rss_mb']:>6.0f} MB  {r['nodes']:>6} nodes  {r['edges']:>7} edges"
           f"  (load {r['load_s']:.1f} s)")
 
@@ -174,13 +181,15 @@ def main() -> None:
     show(f"mocapcli graph build, clips x{args.repeat}", results[key])
     ours, fm = results["ours"], results.get("fairmotion patched", {})
     if ours.get("finished") and fm.get("finished"):
-        print(f"fairmotion (patched) / mocapcli: build time {fm['build_s'] / ours['build_s']:.1f}x,"
-              f" peak memory {fm['peak_rss_mb'] / ours['peak_rss_mb']:.1f}x")
+        print(f"fairmotion (patched) / mocapcli: build time {fm['build_s'] / ours['build_s']:.1f}x"
+              f" (cpu {fm['cpu_s'] / ours['cpu_s']:.1f}x), peak memory "
+              f"{fm['peak_rss_mb'] / ours['peak_rss_mb']:.1f}x")
     big = results[key]
     if ours.get("finished") and big.get("finished"):
         print(f"mocapcli x{args.repeat} / x1: frames {big['frames'] / ours['frames']:.0f}x, "
               f"window pairs {big['pairs'] / ours['pairs']:.0f}x, build time "
-              f"{big['build_s'] / ours['build_s']:.0f}x, peak memory "
+              f"{big['build_s'] / ours['build_s']:.0f}x (cpu {big['cpu_s'] / ours['cpu_s']:.0f}x), "
+              f"peak memory "
               f"{big['peak_rss_mb'] / ours['peak_rss_mb']:.2f}x")
     print(json.dumps(results, indent=1))
 

@@ -175,7 +175,7 @@ def test_different_frame_times_are_refused(library):
 
 
 def test_an_empty_graph_is_refused_with_the_distance_statistics(library):
-    with pytest.raises(MotionError, match=r"empty motion graph.*threshold 0\.000 m.*window "
+    with pytest.raises(MotionError, match=r"empty motion graph.*threshold 0\.0001 m.*window "
                                           r"distances: min 0\.\d+ m, p1 .*p50 .*--threshold"):
         graph_build(library, threshold=1e-4)
 

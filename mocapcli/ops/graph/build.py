@@ -267,7 +267,7 @@ def _check_library(clips: Sequence[Motion], names: Sequence[str]) -> None:
             detail = why[0] if len(why[0]) <= 80 else why[0][:77].rsplit(",", 1)[0] + ", ..."
             raise MotionError(f"clips {first!r} and {name!r} are on different skeletons "
                               f"({detail}): a motion graph needs one skeleton; retarget them "
-                              f"onto one first (mocapcli retarget-ik CLIP.bvh --target "
+                              f"onto one first (mocapcli retarget-ik CLIP.bvh --to "
                               f"{first}.bvh -o CLIP_on_{first}.bvh)")
         if not np.isclose(clip.frame_time, clips[0].frame_time, rtol=1e-6, atol=0):
             raise MotionError(f"clips {first!r} and {name!r} have different frame times "
@@ -698,7 +698,7 @@ def _empty_message(cap: float, how: str, minima: int, dropped: dict, statistics:
     gone = ", ".join(f"{v} by {k.replace('_', ' ')}" for k, v in dropped.items() if v)
     what = ("no strongly connected part of the graph holds a transition" if scc else
             "no transition is left")
-    return (f"empty motion graph: {what} under the threshold {cap:.3f} m ({how}; "
+    return (f"empty motion graph: {what} under the threshold {cap:.4g} m ({how}; "
             f"{minima} local minima below it" + (f", dropped {gone}" if gone else "")
             + f"); window distances: {stats}; give a larger --threshold")
 
