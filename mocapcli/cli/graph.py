@@ -49,8 +49,10 @@ class _GraphGroup(click.Group):
 
 @click.group("graph", cls=_GraphGroup)
 def graph():
-    """Motion graphs (Kovar et al. 2002): build one from a library of clips, inspect it,
-    walk it to make new motion.
+    """Motion graphs: build one from a library of clips, inspect it, walk it.
+
+    A motion graph (Kovar, Gleicher and Pighin 2002) joins the clips of a library where
+    their poses match, so that walking it makes new, long motion from recorded motion.
 
     \b
     Example:

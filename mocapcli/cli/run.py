@@ -22,7 +22,8 @@ def _list_ops(ctx: click.Context, _param, value: bool) -> None:
         return
     for name in sorted(STEPS):
         step = STEPS[name]
-        click.echo(f"{name}: {step.help}" + (" [report]" if step.produces == "report" else ""))
+        click.echo(f"{name}: {step.help}" + (f" [{step.produces}]" if step.produces != "motion"
+                                             else ""))
         for p in step.params:
             kind = p.kind + (f" {'|'.join(p.choices)}" if p.choices else "")
             default = "required" if p.default is REQUIRED else f"default {json.dumps(p.default)}"
