@@ -621,9 +621,8 @@ def graph_build(clips: Mapping[str, Motion] | Sequence[Motion], *,
         raise MotionError(_empty_message(cap, how, minima, dropped, statistics))
 
     # Nodes: every transition end, sorted by (clip, frame).
-    ends = np.unique(np.concatenate([src_c * (n_frames.max() + 1) + src_f,
-                                     dst_c * (n_frames.max() + 1) + dst_f]))
-    stride = n_frames.max() + 1
+    stride = int(n_frames.max()) + 1                # (clip, frame) as one sortable key
+    ends = np.unique(np.concatenate([src_c * stride + src_f, dst_c * stride + dst_f]))
     node_clip, node_frame = ends // stride, ends % stride
     t_from = np.searchsorted(ends, src_c * stride + src_f).astype(np.int64)
     t_to = np.searchsorted(ends, dst_c * stride + dst_f).astype(np.int64)
