@@ -61,6 +61,14 @@ NOT_STEPS = {"info", "diff", "run", "view", "plot"}
 
 @pytest.mark.parametrize("name", sorted(set(ALL) - NOT_STEPS))
 def test_editing_commands_are_pipeline_steps(name):
+    command = cli.main.get_command(click.Context(cli.main), name)
+    if isinstance(command, click.Group):
+        # A group's subcommands are the steps GROUP-SUB (graph build: graph-build).
+        subs = command.list_commands(click.Context(command))
+        assert subs
+        for sub in set(subs) - NOT_STEPS:
+            assert f"{name}-{sub}" in STEPS, (name, sub)
+        return
     assert name in STEPS
 
 
