@@ -42,7 +42,7 @@ from __future__ import annotations
 
 import hashlib
 import re
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
@@ -405,8 +405,9 @@ def _auto_threshold(lib: _Library, jobs: int) -> tuple[float, float, int]:
         d = _quantized(feature_distances(lib.features(rows), lib.features(cols)))
         return _histogram(d[~_trivial(lib, rows, cols)])
 
-    hist = sum(_map(part, _tiles(len(sample), TILE), jobs),
-               np.zeros(int(round(HISTOGRAM_MAX / HISTOGRAM_BIN)) + 1, dtype=np.int64))
+    hist = np.zeros(int(round(HISTOGRAM_MAX / HISTOGRAM_BIN)) + 1, dtype=np.int64)
+    for h in _map(part, _tiles(len(sample), TILE), jobs):
+        hist += h
     value = _percentile(hist, AUTO_PERCENTILE)
     if not np.isfinite(value):
         value = AUTO_MAX
@@ -414,23 +415,23 @@ def _auto_threshold(lib: _Library, jobs: int) -> tuple[float, float, int]:
 
 
 def _map(f: Callable, items: Sequence, jobs: int,
-         progress: Callable[[int, int], None] | None = None) -> list:
-    """``[f(x) for x in items]`` in ``jobs`` threads, in order."""
-    out = []
+         progress: Callable[[int, int], None] | None = None) -> Iterator:
+    """``f(x) for x in items``, computed in ``jobs`` threads, yielded in order (so the
+    caller can fold each result in and drop it: a tile's histogram is 64 KB, and a large
+    library has thousands of tiles)."""
     if progress:
         progress(0, len(items))
     if jobs == 1 or len(items) <= 1:
         for k, x in enumerate(items, 1):
-            out.append(f(x))
+            yield f(x)
             if progress:
                 progress(k, len(items))
-        return out
+        return
     with ThreadPoolExecutor(max_workers=jobs or None) as pool:
         for k, r in enumerate(pool.map(f, items), 1):
-            out.append(r)
+            yield r
             if progress:
                 progress(k, len(items))
-    return out
 
 
 # --------------------------------------------------------------------------- build
@@ -574,14 +575,21 @@ def graph_build(clips: Mapping[str, Motion] | Sequence[Motion], *,
         cap, how = float(threshold), "given"
 
     tiles = _tiles(lib.n, TILE)
-    parts = _map(lambda t: _tile_minima(lib, *t, cap + QUANTUM / 2), tiles, jobs, progress)
-    ri = np.concatenate([p[0] for p in parts]).astype(np.intp)
-    ci = np.concatenate([p[1] for p in parts]).astype(np.intp)
-    cost = np.concatenate([p[2] for p in parts])
-    hist = np.sum([p[3] for p in parts], axis=0)
-    smallest = min(p[4] for p in parts)
-    keep = cost <= cap
-    ri, ci, cost = ri[keep], ci[keep], cost[keep]
+    rows, cols, costs = [], [], []
+    hist = np.zeros(int(round(HISTOGRAM_MAX / HISTOGRAM_BIN)) + 1, dtype=np.int64)
+    smallest = float("inf")
+    for r, c, d, h, low in _map(lambda t: _tile_minima(lib, *t, cap + QUANTUM / 2), tiles,
+                                jobs, progress):
+        keep = d <= cap
+        rows.append(r[keep])
+        cols.append(c[keep])
+        costs.append(d[keep])
+        hist += h
+        smallest = min(smallest, low)
+    ri = np.concatenate(rows).astype(np.intp)
+    ci = np.concatenate(cols).astype(np.intp)
+    cost = np.concatenate(costs)
+    del rows, cols, costs
     minima = len(cost)
 
     # Both directions of every minimum: (clip, frame) -> (clip, frame).
