@@ -13,8 +13,9 @@ fresh process that reports
   finished whether the construction ran to the end, or the error that stopped it.
 
 fairmotion (0.0.4, ``fairmotion.tasks.motion_graph``) runs with the defaults of its
-``main.py`` (base length 1.5 s, blend 0.5 s, threshold 5.0, its weights) and Y-up
-axes, with one worker. It pins torch 1.4, which does not install on current Pythons:
+``main.py`` (base length 1.5 s, blend 0.5 s, threshold 5.0, its weights), Y-up axes
+and the clips scaled to metres (``scale=0.01``: its weights and threshold are for
+metres), with one worker. It pins torch 1.4, which does not install on current Pythons:
 install it in a separate venv without dependencies, plus what the motion-graph task
 really imports::
 
@@ -98,7 +99,9 @@ try:
         fm_motion.Skeleton.num_end_effectors = num_end_effectors
     y, z = utils.str_to_axis("y"), utils.str_to_axis("z")
     t0 = time.perf_counter()
-    motions = [bvh.load(f, v_up_skel=y, v_face_skel=z, v_up_env=y) for f in files]
+    # Bandai's files are in centimetres; fairmotion's weights and threshold are for metres.
+    motions = [bvh.load(f, scale=0.01, v_up_skel=y, v_face_skel=z, v_up_env=y)
+               for f in files]
     skel = motions[0].skel
     with_velocity = []
     for m in motions:
