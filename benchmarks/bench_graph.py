@@ -33,8 +33,26 @@ mocapcli builds its graph at frame resolution (every frame a possible cut point,
 local minima), fairmotion at node resolution (one node per 1.5 s, every pair of nodes
 compared at 4 frames); the node and edge counts are printed beside the times. mocapcli
 then builds the same clips repeated 10 times (``--repeat``; 250 clips, 45,210 frames,
-about 10^9 window pairs) to show how its cost grows: time about quadratic in the frames,
-peak memory nearly flat (the distance matrix is never held, only a tile of it).
+about 10^9 window pairs) to show how its cost grows.
+
+Measured on a shared 2-core machine (another job running beside it; one BLAS thread,
+``OPENBLAS_NUM_THREADS=1``), build after loading:
+
+  ============================  =========  ==========  =========  ======  =========
+  run                           wall (s)   CPU (s)     peak (MB)  nodes   edges
+  ============================  =========  ==========  =========  ======  =========
+  mocapcli, 25 clips            7.6        2.2         113        2,685   16,024
+  fairmotion as released        crashes: 'Joint' object has no attribute 'child_joint'
+  fairmotion, one line patched  209.6      53.7        625        1       0
+  mocapcli, clips x10           403.0      170.4       436        26,760  1,349,360
+  ============================  =========  ==========  =========  ======  =========
+
+fairmotion (patched) takes 24x mocapcli's CPU time and 5.5x its memory, and under its own
+defaults its reduced graph is one node without an edge (nothing under its threshold 5.0).
+Ten times the clips are 100x the window pairs: mocapcli's CPU time grows 76x (the tiles),
+its peak memory 3.9x, which is the graph itself (the repeated clips match each other
+everywhere: 100x the transitions, 1.35 million); the distance matrix (7 GB as float64) is
+never held.
 
 Usage: python benchmarks/bench_graph.py [--fairmotion-python /work/venv-fairmotion/bin/python]
        [--repeat 10] [--jobs 1] [--timeout 3600]
