@@ -37,6 +37,8 @@ clean = importlib.import_module("mocapcli.ops.clean")
 clean_smooth = importlib.import_module("mocapcli.ops.clean.smooth")
 clean_despike = importlib.import_module("mocapcli.ops.clean.despike")
 clean_floor = importlib.import_module("mocapcli.ops.clean.floor")
+graph_build = importlib.import_module("mocapcli.ops.graph.build")
+graph_info = importlib.import_module("mocapcli.ops.graph.info")
 
 #: Whitespace runs compare equal (array printing pads columns) and ``...`` elides output.
 OPTIONFLAGS = doctest.NORMALIZE_WHITESPACE | doctest.ELLIPSIS
@@ -44,13 +46,14 @@ OPTIONFLAGS = doctest.NORMALIZE_WHITESPACE | doctest.ELLIPSIS
 #: Fewest examples (``>>>`` lines) each module must run: a little under the count when
 #: the module's examples were written (quat 120, kinematics 78, bvh 47; values 27,
 #: keys 20, timing 39, transform 36, warp 21, spacetime.api 16, dtw.search 13, blend 14,
-#: fourier 12, dtw.align 11), so that removing a function's examples, or a change that
-#: makes doctest collect fewer of them, fails here.
+#: fourier 12, dtw.align 11, graph.build 14, graph.info 4), so that removing a function's
+#: examples, or a change that makes doctest collect fewer of them, fails here.
 MIN_EXAMPLES = {quat: 110, kinematics: 70, bvh: 40, values: 24, keys: 18, timing: 35,
                 transform: 32, warp: 18, spacetime_api: 14, dtw_search: 11, blend: 12,
                 fourier: 10, dtw_align: 9, retarget: 6, contacts: 5,
                 feet: 4, check_op: 8, clean_rootmotion: 26, clean_loop: 20, clean_reduce: 14,
-                clean: 5, clean_smooth: 10, clean_despike: 8, clean_floor: 6}
+                clean: 5, clean_smooth: 10, clean_despike: 8, clean_floor: 6,
+                graph_build: 12, graph_info: 3}
 
 MODULES = list(MIN_EXAMPLES)
 

@@ -146,6 +146,12 @@ REPORT_CASES = [
      ("check", "max", "units")),
     ("check", {}, [str(WALK), "--max", "pop=20", "--json"],
      {"motion": "walk", "max": {"pop": 20}}, ("check", "max")),
+    ("graph-build", {"labels.yaml": lambda: _yaml({"clips": {"walk": ["walk", {"style": "calm"}]},
+                                                   "forbid": [["walk", "fast"]]})},
+     [str(WALK), str(FAST), "--threshold", "0.1", "--units", "cm", "--labels",
+      "{dir}/labels.yaml", "-o", "{dir}/graph.npz", "--json"],
+     {"clips": ["walk", "fast"], "threshold": 0.1, "units": "cm", "labels": "labels.yaml"},
+     ("graph-build", "threshold", "units", "labels")),
 ]
 
 INPUTS = {"walk": WALK, "fast": FAST, "tall": TALL, "jump": JUMP,

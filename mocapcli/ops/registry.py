@@ -42,6 +42,8 @@ OPERATION_MODULES = {
     "smooth": "mocapcli.ops.clean.smooth",
     "floor": "mocapcli.ops.clean.floor",
     "clean": "mocapcli.ops.clean",
+    "graph-build": "mocapcli.ops.graph.build",
+    "graph-info": "mocapcli.ops.graph.info",
 }
 
 
