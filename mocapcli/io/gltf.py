@@ -124,7 +124,8 @@ def _glb_chunks(data: bytes, source: str | None) -> tuple[dict, bytes | None]:
         raise bad(f"version {version}, only glTF 2 is supported")
     if length > len(data):
         raise bad(f"truncated: the header says {length} bytes, the file has {len(data)}")
-    offset, chunks = 12, []
+    offset = 12
+    chunks: list[tuple[int, bytes]] = []
     while offset < length:
         if offset + 8 > length:
             raise bad(f"truncated chunk {len(chunks)} header at byte {offset}")
@@ -160,8 +161,9 @@ class _Document:
 
     def __init__(self, doc: dict, binary: bytes | None, base: str | None, source: str | None):
         self.doc, self.binary, self.base, self.source = doc, binary, base, source
-        self._buffers: dict[int, bytes] = {}
-        self._accessors: dict[int, NDArray[np.float64]] = {}
+        # Keyed by the index as written (validated by ``get``, which names a bad one).
+        self._buffers: dict[object, bytes] = {}
+        self._accessors: dict[object, NDArray[np.float64]] = {}
 
     def error(self, pointer: str, msg: str) -> GltfError:
         return GltfError(f"{pointer}: {msg}", path=self.source)
@@ -176,7 +178,7 @@ class _Document:
             raise self.error(f"/{kind}/{index}", "is not an object")
         return item
 
-    def buffer(self, index: int, where: str) -> bytes:
+    def buffer(self, index: object, where: str) -> bytes:
         if index in self._buffers:
             return self._buffers[index]
         buf = self.get("buffers", index, where)
@@ -628,7 +630,8 @@ def parse_gltf(data: bytes, *, animation: str | int | None = None, skin: int | N
         channels_of.append(pos + tuple(f"{a}rotation" for a in READ_ROTATION_ORDER))
     if ours:
         rotations, translations, offsets = _from_written(ours, rotations, translations, offsets)
-    sk = Skeleton(names=tuple(names), parents=parents, offsets=offsets,
+    sk = Skeleton(names=tuple(names), parents=np.asarray(parents, dtype=np.intp),
+                  offsets=offsets,
                   channels=tuple(channels_of), end_sites=end_sites)
     fixed = ~sk.animated_translation
     translations[:, fixed] = np.broadcast_to(offsets, translations.shape)[:, fixed]
@@ -758,7 +761,8 @@ def gltf_bytes(motion: Motion, *, binary: bool = True, units: str | float = "aut
     buf.data += bytes(12)
     weights_acc = buf.add(np.tile([1.0, 0.0, 0.0, 0.0], (3, 1)), "VEC4", target=34962)
     # The animation: one time accessor shared by every channel.
-    samplers, channels = [], []
+    samplers: list[dict] = []
+    channels: list[dict] = []
     if T:
         times = np.arange(T) * motion.frame_time
         time_acc = buf.add(times[:, None], "SCALAR", bounds=True)

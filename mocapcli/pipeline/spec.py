@@ -633,7 +633,7 @@ class _Checker:
                                  "name a graph-build step or a .npz graph file")
             return Ref(value)
         if value.lower().endswith(".npz"):
-            problem = _not_a_file(Path(self.base_dir, value), value)
+            problem = _not_a_file(_location(self.base_dir, value), value)
             if problem:
                 raise self.error(item, f"{what}: {problem}")
             rel = _rel(value, self.base_dir)

@@ -578,7 +578,8 @@ def graph_build(clips: Mapping[str, Motion] | Sequence[Motion], *,
     rows, cols, costs = [], [], []
     hist = np.zeros(int(round(HISTOGRAM_MAX / HISTOGRAM_BIN)) + 1, dtype=np.int64)
     smallest = float("inf")
-    for r, c, d, h, low in _map(lambda t: _tile_minima(lib, *t, cap + QUANTUM / 2), tiles,
+    for r, c, d, h, low in _map(lambda t: _tile_minima(lib, t[0], t[1], t[2], t[3],
+                                                       cap + QUANTUM / 2), tiles,
                                 jobs, progress):
         keep = d <= cap
         rows.append(r[keep])
