@@ -18,8 +18,8 @@ import click
 from mocapcli.core.motion import Motion
 from mocapcli.core.units import UNITS
 from mocapcli.errors import MotionError
-from mocapcli.io import bvh
-from mocapcli.io.export import FORMATS, to_jsonable, write_motion
+from mocapcli.io import bvh, formats
+from mocapcli.io.export import to_jsonable
 from mocapcli.io.files import check_writable
 
 __all__ = [
@@ -40,7 +40,8 @@ def output_option(required: bool = True, help: str | None = None):
     return click.option(
         "-o", "--output", "output", required=required,
         type=click.Path(dir_okay=False, allow_dash=True),
-        help=help or "Output file (.bvh, .npz, .csv or .json; '-' for stdout as BVH).")
+        help=help or "Output file (.bvh, .npz, .csv, .json, or .asf/.amc: both "
+                  "written; '-' for stdout as BVH).")
 
 
 def precision_option(f):
@@ -56,7 +57,7 @@ def nonroot_option(f):
 
 
 def format_option(f):
-    return click.option("--format", "fmt", type=click.Choice(FORMATS), default=None,
+    return click.option("--format", "fmt", type=click.Choice(formats.WRITABLE), default=None,
                         help="Output format (default: from the output suffix).")(f)
 
 
@@ -75,10 +76,13 @@ def units_options(f):
     return f
 
 
-def load_motion(path: str, nonroot_positions: str = "replace", *, min_frames: int = 0) -> Motion:
-    """Read a BVH file; a clip shorter than ``min_frames`` is an error naming the file
-    (the library's own check cannot name it)."""
-    motion = bvh.read_bvh(path, nonroot_positions=nonroot_positions)
+def load_motion(path: str, nonroot_positions: str = "replace", *, min_frames: int = 0,
+                fmt: str | None = None, companion: str | None = None) -> Motion:
+    """Read a motion file in any readable format (:mod:`mocapcli.io.formats`: by
+    ``fmt``, else its suffix, else its first bytes); a clip shorter than ``min_frames``
+    is an error naming the file (the library's own check cannot name it)."""
+    motion = formats.read_motion(path, fmt=fmt, options=formats.ReadOptions(
+        nonroot_positions=nonroot_positions, companion=companion))
     if motion.n_frames < min_frames:
         raise MotionError(f"the clip has {motion.n_frames} frame"
                           f"{'' if motion.n_frames == 1 else 's'}; this needs at least "
@@ -89,8 +93,8 @@ def load_motion(path: str, nonroot_positions: str = "replace", *, min_frames: in
 def save_motion(motion: Motion, path: str, *, fmt: str | None = None,
                 precision: int = bvh.DEFAULT_PRECISION, nonroot_positions: str = "replace",
                 positions: bool = False) -> None:
-    write_motion(motion, path, fmt=fmt, precision=precision, positions=positions,
-                 nonroot_positions=nonroot_positions)
+    formats.write_motion(motion, path, fmt=fmt, options=formats.WriteOptions(
+        precision=precision, positions=positions, nonroot_positions=nonroot_positions))
 
 
 def check_outputs(*paths: str | None) -> None:

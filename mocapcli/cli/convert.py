@@ -12,6 +12,7 @@ from mocapcli.cli.common import (
     save_motion,
 )
 from mocapcli.cli.options import collect_kwargs, operation_options, run_operation
+from mocapcli.io import formats
 from mocapcli.ops.registry import operation
 
 CONVERT = operation("convert")
@@ -23,22 +24,29 @@ CONVERT = operation("convert")
 @click.option("--positions", is_flag=True,
               help="Write world joint positions (file units) instead of channels (csv/json/npz).")
 @format_option
+@click.option("--input-format", type=click.Choice(formats.READABLE), default=None,
+              help="Format of the input (default: from its suffix, else its contents).")
+@click.option("--amc", type=click.Path(dir_okay=False), default=None,
+              help="The AMC motion of an ASF input (without it: the rest pose, one frame).")
 @precision_option
 @nonroot_option
-def convert(output, positions, fmt, precision, nonroot_positions, **params):
-    """Convert a BVH file to BVH, NPZ, CSV or JSON, optionally editing it.
+def convert(output, positions, fmt, input_format, amc, precision, nonroot_positions, **params):
+    """Convert between BVH, NPZ, CSV, JSON and ASF/AMC, optionally editing.
 
     Edits apply in this order: --trim, --fps, --scale, --mirror, --rotation-order.
     BVH output keeps the input's joints, channel layout, End Sites and frame time.
     CSV/JSON hold BVH channel values (degrees) unless --positions is given; NPZ holds
-    local quaternions (w first) and translations.
+    local quaternions (w first) and translations. All of them read back (without
+    --positions). An .asf or .amc output writes both files, side by side.
 
     \b
     Example:
       mocapcli convert walk.bvh -o walk.npz
       mocapcli convert walk.bvh -o part.bvh --trim 100:400 --fps 30
+      mocapcli convert 02.asf --amc 02_01.amc -o 02_01.bvh
     """
-    kwargs = collect_kwargs(CONVERT, params, nonroot_positions=nonroot_positions, min_frames=0)
+    kwargs = collect_kwargs(CONVERT, params, nonroot_positions=nonroot_positions, min_frames=0,
+                            input_format=input_format, companion=amc)
     result = run_operation(CONVERT, kwargs)
     assert result.motion is not None, "CONVERT produces a motion"
     save_motion(result.motion, output, fmt=fmt, precision=precision,

@@ -19,11 +19,11 @@ import numpy as np
 from mocapcli.core.kinematics import world_positions
 from mocapcli.core.motion import Motion
 from mocapcli.errors import MocapError
-from mocapcli.io import bvh
+from mocapcli.io import bvh, readback
 from mocapcli.io.files import write_bytes
 
-__all__ = ["FORMATS", "format_from_path", "write_motion", "motion_bytes", "to_jsonable",
-           "REPORT_DIGITS", "REPORT_ZERO"]
+__all__ = ["FORMATS", "format_from_path", "write_motion", "motion_bytes", "motion_buffer",
+           "to_jsonable", "REPORT_DIGITS", "REPORT_ZERO"]
 
 FORMATS = ("bvh", "npz", "csv", "json")
 
@@ -172,7 +172,10 @@ def _motion_data(motion: Motion, fmt: str, *, precision: int, positions: bool,
                          f"offsets must be finite and within +-{bvh.MAX_ABS_VALUE:g}")
     _in_range(table, labels)
     if fmt == "csv":
-        header = ",".join(["frame", "time"] + labels) + "\n"
+        # A channel CSV starts with its skeleton (a '#' comment line) so that it can be
+        # read back; a positions CSV cannot be, and keeps its plain header.
+        meta = "" if positions else readback.csv_meta_line(motion, nonroot_positions)
+        header = meta + ",".join(["frame", "time"] + labels) + "\n"
         rows = _fmt(np.hstack([times[:, None], table]), precision).replace(" ", ",") \
             if motion.n_frames else ""
         body = "".join(f"{i},{row}\n" for i, row in enumerate(rows.splitlines()))
@@ -188,6 +191,10 @@ def _motion_data(motion: Motion, fmt: str, *, precision: int, positions: bool,
             "columns": labels,
             "frames": np.round(table, precision).tolist(),
         }
+        if nonroot_positions != "replace" and not positions:
+            # Stated only when it is not the default, so that files written with the
+            # default keep their bytes; the reader takes the default when absent.
+            doc["nonroot_positions"] = nonroot_positions
         return (json.dumps(doc, indent=None, separators=(",", ":")) + "\n").encode("utf-8")
     if fmt == "npz":
         buf = io.BytesIO()
@@ -214,6 +221,14 @@ def _motion_data(motion: Motion, fmt: str, *, precision: int, positions: bool,
         np.savez(buf, **ordered)
         return buf.getvalue()
     raise MocapError(f"unknown format {fmt!r}")
+
+
+def motion_buffer(motion: Motion, fmt: str, *, precision: int = bvh.DEFAULT_PRECISION,
+                  positions: bool = False, nonroot_positions: str = "replace",
+                  ) -> bytes | bytearray:
+    """:func:`motion_bytes` without the copy: BVH as the bytearray it was built in."""
+    return _motion_data(motion, fmt, precision=precision, positions=positions,
+                        nonroot_positions=nonroot_positions)
 
 
 def write_motion(motion: Motion, path: str, *, fmt: str | None = None,

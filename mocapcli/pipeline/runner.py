@@ -54,11 +54,10 @@ from typing import Any
 from mocapcli import __version__
 from mocapcli.core.motion import Motion
 from mocapcli.errors import MocapError, SpecError
-from mocapcli.io import bvh, remote
+from mocapcli.io import formats, remote
 from mocapcli.io.export import REPORT_DIGITS, motion_bytes, to_jsonable
 from mocapcli.io.files import (
     check_path,
-    decode_text,
     is_stale,
     named_entries,
     older_than_stale,
@@ -290,14 +289,18 @@ class _Loaded:
     def read(self, rel: str, nonroot: str) -> Motion:
         key = f"{nonroot}:{rel}"
         if key not in self.motions:
+            full = None
             if self.sources is not None:
                 shown, data = self.sources[rel]
             else:
                 full = self.spec.location(rel)
                 shown, data = show_path(full), read_bytes(full)
             self.hashes[rel] = hashlib.sha256(data).hexdigest()
-            self.motions[key] = bvh.parse_bvh(decode_text(data), nonroot_positions=nonroot,
-                                              source=shown)
+            # Any readable format (by suffix, else contents); formats of several files
+            # (an AMC and its ASF) are read from the local path.
+            self.motions[key] = formats.parse_motion(
+                data, shown, options=formats.ReadOptions(nonroot_positions=nonroot),
+                path=None if full is None else str(full))
         return self.motions[key]
 
 

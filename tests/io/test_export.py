@@ -70,7 +70,9 @@ def test_outputs_are_deterministic(motion):
 
 def test_csv_channels_and_positions(motion):
     text = export.motion_bytes(motion, "csv", precision=6).decode()
-    lines = text.splitlines()
+    # The first line is the skeleton (a comment, for reading back), then the header.
+    assert text.startswith("#mocapcli-motion {")
+    lines = text.splitlines()[1:]
     assert lines[0].split(",") == ["frame", "time"] + channel_labels(motion.skeleton)
     assert len(lines) == 1 + motion.n_frames
     table = np.array([[float(x) for x in ln.split(",")] for ln in lines[1:]])
@@ -114,7 +116,7 @@ def test_empty_motion_exports(motion):
     assert np.load(io.BytesIO(export.motion_bytes(empty, "npz", positions=True)))[
         "positions"].shape == (0, motion.n_joints, 3)
     assert json.loads(export.motion_bytes(empty, "json", positions=True))["frames"] == []
-    assert export.motion_bytes(empty, "csv").decode().count("\n") == 1
+    assert export.motion_bytes(empty, "csv").decode().count("\n") == 2  # skeleton, header
 
 
 def test_write_motion_writes_each_format(tmp_path, motion):

@@ -1,0 +1,606 @@
+"""Acclaim ASF/AMC (the CMU database's original format): reading and writing.
+
+An ASF file is the skeleton: ``:units`` (``mass``, ``length``, ``angle deg|rad``), the
+``:root`` (``order`` of its AMC values, ``axis`` order of its ``orientation``,
+``position``), the ``:bonedata`` (per bone: unit ``direction`` and ``length`` in world
+axes at rest, ``axis`` angles with their order, ``dof`` and ``limits``) and the
+``:hierarchy``. An AMC file holds the frames: a frame number, then one line per bone,
+``name v1 v2 ...`` in its ``dof`` order (the root's in its ``order``).
+
+The mathematics (Acclaim's specification, as in Lander 1998, "Working with Motion
+Capture File Formats", Game Developer, and CMU's own viewer): a bone's axis angles
+``(a1, a2, a3)`` with order ``"XYZ"`` give the rotation ``C = Rz(a3) Ry(a2) Rx(a1)``
+(applied X first, about fixed axes), its AMC values the rotation ``M`` made the same
+way from its DOFs in the order listed, and its local rotation is ``L = C M C^-1``: the
+DOF rotate about the bone's own axes, expressed in the world-aligned frame that the
+bone's ``direction`` uses. A bone's end is its start plus ``W L (length * direction)``
+where ``W`` is the product of its ancestors' ``L``.
+
+The motion's skeleton follows the convention of the MotionBuilder conversion CMU's
+data is known by: each bone becomes the joint at the **bone's start**, named after the
+bone, whose rotation is the bone's ``L``; a child bone's joint sits at its parent's end
+(offset ``length * direction``, in the rest frame, which is world-aligned); the root's
+children start at the root (offset 0); a leaf bone gets an End Site at its end
+(``<bone>_End``). A bone with rotational DOF becomes a joint with three rotation
+channels, in the reverse of its DOF order (``rx ry rz``, applied X first, is the BVH
+order ``ZYX``); a bone without DOF (CMU's ``lhipjoint``) a joint without channels.
+Lengths stay in the file's units (``:units length`` is kept, not applied), like BVH
+file units; angles are read in the ``:units angle`` unit (an AMC's ``:DEGREES`` or
+``:RADIANS`` line wins for its values). An AMC does not state its frame rate: CMU's is
+:data:`AMC_FPS`.
+
+Writing goes the other way: each joint with children or an End Site becomes a bone
+whose ``direction * length`` is where its children start, with ``axis 0 0 0 XYZ`` and
+the joint's rotation channels as DOF (in reverse order, so the AMC values are the BVH
+channel values). A joint whose children start at different points gets a bone
+reaching the first of them and, for each other one, a bone without DOF from there
+to it (``<child>_offset``, as CMU's ``lhipjoint`` is). Non-root position channels
+have no place in this writer's ASF and are refused. The AMC keeps the frame time in a
+comment, ``# mocapcli frame time: SECONDS``, which this reader takes.
+
+Limits are kept as :class:`~mocapcli.core.limits.DofLimit` per DOF
+(:attr:`AsfSkeleton.limits`), in radians about the joint's axis.
+
+Not supported (refused, naming the line): bone translation or length DOF (``tx``,
+``ty``, ``tz``, ``l``), which CMU's files never use.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mocapcli.core import quat
+from mocapcli.core.limits import DofLimit
+from mocapcli.core.motion import Motion
+from mocapcli.core.skeleton import Skeleton
+from mocapcli.errors import MocapError
+from mocapcli.io import bvh
+from mocapcli.io.files import decode_text, read_bytes
+
+__all__ = ["AsfBone", "AsfSkeleton", "parse_asf", "parse_amc", "read_acclaim",
+           "acclaim_files", "amc_path_for", "asf_path_for", "AMC_FPS", "END_SUFFIX"]
+
+#: Frames per second of an AMC file: the format does not state it; CMU's database is
+#: captured at 120 Hz (its documentation; every take in this repository's data).
+AMC_FPS = 120.0
+#: Name of a leaf bone's End Site: the bone's name and this suffix.
+END_SUFFIX = "_End"
+_ROT_DOF = ("rx", "ry", "rz")
+#: The comment line in which the writer keeps the frame time (AMC does not state one).
+_FRAME_TIME_COMMENT = "# mocapcli frame time: "
+_AXES = {"x": 0, "y": 1, "z": 2}
+
+
+@dataclass(frozen=True, eq=False)
+class AsfBone:
+    """One ``begin ... end`` block of ``:bonedata``; angles in radians."""
+
+    name: str
+    direction: NDArray[np.float64]
+    length: float
+    axis: NDArray[np.float64]
+    axis_order: str
+    dof: tuple[str, ...]
+    limits: tuple[tuple[float, float], ...]
+    line: int = 0
+
+    @property
+    def c(self) -> NDArray[np.float64]:
+        """The bone's axis rotation C as a quaternion."""
+        return _applied(self.axis, self.axis_order)
+
+
+@dataclass(frozen=True, eq=False)
+class AsfSkeleton:
+    """An ASF file: units, root, bones (in file order) and each bone's parent."""
+
+    units: dict[str, str]
+    root_order: tuple[str, ...]
+    root_axis: str
+    root_position: NDArray[np.float64]
+    root_orientation: NDArray[np.float64]
+    bones: tuple[AsfBone, ...]
+    parents: dict[str, str]
+    children: dict[str, list[str]] = field(default_factory=dict)
+    name: str = ""
+
+    @property
+    def degrees(self) -> bool:
+        return self.units.get("angle", "deg").lower().startswith("deg")
+
+    @property
+    def limits(self) -> tuple[DofLimit, ...]:
+        """Every rotational DOF limit, about its axis in the joint's rest frame."""
+        out = []
+        for b in self.bones:
+            c = b.c
+            for dof, (lo, hi) in zip(b.dof, b.limits):
+                axis = quat.mul_vec(c, np.eye(3)[_AXES[dof[1]]])
+                out.append(DofLimit(b.name, dof, axis, lo, hi))
+        return tuple(out)
+
+
+def _applied(angles: NDArray[np.float64], order: str) -> NDArray[np.float64]:
+    """The rotation of ``angles`` (radians) applied in ``order`` about fixed axes:
+    ``"XYZ"`` is ``Rz @ Ry @ Rx``, the intrinsic (BVH) order reversed."""
+    if not order:
+        return quat.identity(np.shape(angles)[:-1])
+    return quat.from_euler(np.asarray(angles)[..., ::-1], order[::-1].upper())
+
+
+class _Text:
+    """Lines of an ASF or AMC file without comments, with their 1-based numbers."""
+
+    def __init__(self, text: str) -> None:
+        self.items = []
+        for n, raw in enumerate(text.splitlines(), 1):
+            line = raw.split("#", 1)[0].strip()
+            if line:
+                self.items.append((n, line))
+
+
+def _floats(tokens: list[str], n: int, what: str, source: str, line: int) -> list[float]:
+    if len(tokens) != n:
+        raise MocapError(f"{what} needs {n} numbers, found {len(tokens)}", path=source, line=line)
+    try:
+        out = [float(t) for t in tokens]
+    except ValueError:
+        raise MocapError(f"{what}: not a number in {' '.join(tokens)!r}", path=source,
+                         line=line) from None
+    if not all(math.isfinite(x) for x in out):
+        raise MocapError(f"{what}: numbers must be finite", path=source, line=line)
+    return out
+
+
+def _bound(tok: str, source: str, line: int) -> float:
+    low = tok.lower()
+    if low in ("inf", "+inf", "-inf"):
+        return -math.inf if low.startswith("-") else math.inf
+    try:
+        return float(tok)
+    except ValueError:
+        raise MocapError(f"limits: not a number: {tok!r}", path=source, line=line) from None
+
+
+def parse_asf(text: str, source: str = "<asf>") -> AsfSkeleton:
+    """Parse ASF text; errors name ``source`` and the line."""
+    lines = _Text(text).items
+    units: dict[str, str] = {}
+    root: dict[str, tuple[int, list[str]]] = {}
+    bones: list[dict] = []
+    hierarchy: list[tuple[int, list[str]]] = []
+    name = ""
+    section = None
+    bone: dict | None = None
+    for n, line in lines:
+        toks = line.split()
+        if toks[0].startswith(":"):
+            section = toks[0][1:].lower()
+            if section == "name":
+                name = " ".join(toks[1:])
+            if section == "units" and len(toks) > 1:
+                units[toks[1].lower()] = " ".join(toks[2:])
+            continue
+        key = toks[0].lower()
+        if section == "units":
+            units[key] = " ".join(toks[1:])
+        elif section == "root":
+            root[key] = (n, toks[1:])
+        elif section == "bonedata":
+            if key == "begin":
+                if bone is not None:
+                    raise MocapError("begin inside a bone block", path=source, line=n)
+                bone = {"line": n, "limits": []}
+            elif key == "end":
+                if bone is None:
+                    raise MocapError("end without begin", path=source, line=n)
+                bones.append(bone)
+                bone = None
+            elif bone is None:
+                raise MocapError(f"{toks[0]!r} outside a bone block", path=source, line=n)
+            elif key == "limits" or line.startswith("("):
+                bone["limits"].append((n, line[len("limits"):] if key == "limits" else line))
+                bone.setdefault("limits_line", n)
+            else:
+                bone[key] = (n, toks[1:])
+        elif section == "hierarchy":
+            if key not in ("begin", "end"):
+                hierarchy.append((n, toks))
+    if bone is not None:
+        raise MocapError(f"the bone block begun at line {bone['line']} has no end",
+                         path=source)
+    angle = units.get("angle", "deg").lower()
+    if angle not in ("deg", "rad"):
+        raise MocapError(f":units angle must be deg or rad, got {angle!r}", path=source)
+    to_rad = math.pi / 180.0 if angle == "deg" else 1.0
+    if "length" in units:
+        try:
+            float(units["length"])
+        except ValueError:
+            raise MocapError(f":units length must be a number, got {units['length']!r}",
+                             path=source) from None
+    order = tuple(t.upper() for t in root.get("order", (0, ["TX", "TY", "TZ", "RX", "RY",
+                                                            "RZ"]))[1])
+    for t in order:
+        if t not in ("TX", "TY", "TZ", "RX", "RY", "RZ"):
+            raise MocapError(f"root order: unknown {t!r}", path=source, line=root["order"][0])
+    if len(set(order)) != len(order):
+        raise MocapError("root order repeats a channel", path=source, line=root["order"][0])
+    axis_line, axis_toks = root.get("axis", (0, ["XYZ"]))
+    root_axis = axis_toks[0].upper() if axis_toks else "XYZ"
+    if sorted(root_axis) != ["X", "Y", "Z"]:
+        raise MocapError(f"root axis must be an order of XYZ, got {root_axis!r}", path=source,
+                         line=axis_line)
+    pos = _floats(root["position"][1], 3, "root position", source, root["position"][0]) \
+        if "position" in root else [0.0, 0.0, 0.0]
+    ori = _floats(root["orientation"][1], 3, "root orientation", source,
+                  root["orientation"][0]) if "orientation" in root else [0.0, 0.0, 0.0]
+    out_bones = []
+    seen = {"root"}
+    for b in bones:
+        where = b["line"]
+        if "name" not in b or not b["name"][1]:
+            raise MocapError("a bone without a name", path=source, line=where)
+        bname = b["name"][1][0]
+        if bname in seen:
+            raise MocapError(f"second bone named {bname!r}", path=source, line=b["name"][0])
+        seen.add(bname)
+        for key in ("direction", "length"):
+            if key not in b:
+                raise MocapError(f"bone {bname!r} has no {key}", path=source, line=where)
+        direction = _floats(b["direction"][1], 3, f"{bname} direction", source,
+                            b["direction"][0])
+        (length,) = _floats(b["length"][1], 1, f"{bname} length", source, b["length"][0])
+        axis_line, axis_toks = b.get("axis", (where, ["0", "0", "0", "XYZ"]))
+        axis_order = axis_toks[3].upper() if len(axis_toks) == 4 else ""
+        if sorted(axis_order) != ["X", "Y", "Z"]:
+            raise MocapError(f"{bname} axis needs three angles and an order of XYZ",
+                             path=source, line=axis_line)
+        axis = _floats(axis_toks[:3], 3, f"{bname} axis", source, axis_line)
+        dof_line, dof = b.get("dof", (where, []))
+        dof = [d.lower() for d in dof]
+        for d in dof:
+            if d not in _ROT_DOF:
+                raise MocapError(f"{bname}: dof {d!r} is not supported (only rx, ry, rz on "
+                                 "bones)", path=source, line=dof_line)
+        if len(set(dof)) != len(dof):
+            raise MocapError(f"{bname}: dof repeats an axis", path=source, line=dof_line)
+        limits = []
+        for n, chunk in b["limits"]:
+            for lo, hi in re.findall(r"\(\s*(\S+)\s+(\S+?)\s*\)", chunk):
+                limits.append((_bound(lo, source, n) * to_rad, _bound(hi, source, n) * to_rad))
+        if limits and len(limits) != len(dof):
+            raise MocapError(f"{bname}: {len(limits)} limits for {len(dof)} dof", path=source,
+                             line=b.get("limits_line", where))
+        out_bones.append(AsfBone(bname, np.array(direction), length, np.array(axis) * to_rad,
+                                 axis_order, tuple(dof), tuple(limits), where))
+    parents: dict[str, str] = {}
+    children: dict[str, list[str]] = {"root": []}
+    names = {b.name for b in out_bones}
+    for n, toks in hierarchy:
+        parent = toks[0]
+        if parent not in names and parent != "root":
+            raise MocapError(f"hierarchy: unknown bone {parent!r}", path=source, line=n)
+        for child in toks[1:]:
+            if child not in names:
+                raise MocapError(f"hierarchy: unknown bone {child!r}", path=source, line=n)
+            if child in parents:
+                raise MocapError(f"hierarchy: {child!r} has two parents", path=source, line=n)
+            parents[child] = parent
+            children.setdefault(parent, []).append(child)
+    orphans = [b.name for b in out_bones if b.name not in parents]
+    if orphans:
+        raise MocapError(f"bones not in the hierarchy: {', '.join(orphans)}", path=source)
+    return AsfSkeleton(units, order, root_axis, np.array(pos), np.array(ori) * to_rad,
+                       tuple(out_bones), parents, children, name)
+
+
+def _rotation_order(dof: tuple[str, ...]) -> str:
+    """The BVH (intrinsic) order of a bone's three rotation channels: its DOF in
+    application order, completed with the missing axes, reversed."""
+    applied = [d[1].upper() for d in dof]
+    applied += [a for a in "XYZ" if a not in applied]
+    return "".join(applied[::-1])
+
+
+def _tree(asf: AsfSkeleton) -> list[tuple[str, int, str]]:
+    """Depth-first ``(name, parent index, kind)`` with kind ``root``/``bone``/``end``."""
+    out: list[tuple[str, int, str]] = [("root", -1, "root")]
+
+    def visit(name: str, index: int) -> None:
+        kids = asf.children.get(name, [])
+        for child in kids:
+            out.append((child, index, "bone"))
+            visit(child, len(out) - 1)
+        if not kids and name != "root":
+            out.append((name + END_SUFFIX, index, "end"))
+
+    visit("root", 0)
+    return out
+
+
+def skeleton_of(asf: AsfSkeleton) -> Skeleton:
+    """The motion skeleton of an ASF (see the module docstring for the convention)."""
+    by_name = {b.name: b for b in asf.bones}
+    tree = _tree(asf)
+    names, parents, offsets, channels, ends = [], [], [], [], []
+    for name, parent, kind in tree:
+        names.append(name)
+        parents.append(parent)
+        ends.append(kind == "end")
+        pname = tree[parent][0] if parent >= 0 else None
+        if kind == "root":
+            offsets.append(asf.root_position)
+            pos = [f"{t[1]}position" for t in asf.root_order if t[0] == "T"]
+            rot = [t[1] for t in asf.root_order if t[0] == "R"]
+            channels.append(tuple(pos) + tuple(f"{a}rotation" for a in rot[::-1]))
+            continue
+        offsets.append(np.zeros(3) if pname == "root" else
+                       by_name[pname].direction * by_name[pname].length)
+        if kind == "end":
+            channels.append(())
+        else:
+            dof = by_name[name].dof
+            channels.append(tuple(f"{a}rotation" for a in _rotation_order(dof)) if dof else ())
+    return Skeleton(tuple(names), np.array(parents), np.array(offsets), tuple(channels),
+                    np.array(ends))
+
+
+def parse_amc(text: str, asf: AsfSkeleton, source: str = "<amc>",
+              ) -> dict[str, NDArray[np.float64]]:
+    """The AMC's values per bone, ``(T, n_dof)`` in the file's units and DOF order
+    (angles converted to radians; the root's in its ``order``). Every frame must give
+    every bone with DOF once; errors name the file and the line."""
+    dofs = {b.name: len(b.dof) for b in asf.bones}
+    dofs["root"] = len(asf.root_order)
+    needed = {name for name, k in dofs.items() if k}
+    degrees = asf.degrees
+    frames: list[dict[str, list[float]]] = []
+    frame_lines: list[int] = []
+    number = None
+    for n, line in _Text(text).items:
+        if line.startswith(":"):
+            word = line[1:].split()[0].upper() if line[1:].split() else ""
+            if word == "DEGREES":
+                degrees = True
+            elif word == "RADIANS":
+                degrees = False
+            continue
+        toks = line.split()
+        if len(toks) == 1 and toks[0].isdigit():
+            if frames:
+                _complete(frames[-1], needed, source, frame_lines[-1], number)
+            if number is not None and int(toks[0]) != number + 1:
+                raise MocapError(f"frame {toks[0]} follows frame {number}", path=source, line=n)
+            number = int(toks[0])
+            frames.append({})
+            frame_lines.append(n)
+            continue
+        if not frames:
+            raise MocapError(f"{toks[0]!r} before the first frame number", path=source, line=n)
+        name = toks[0]
+        if name not in dofs:
+            raise MocapError(f"unknown bone {name!r} in frame {number}", path=source, line=n)
+        if name in frames[-1]:
+            raise MocapError(f"{name} given twice in frame {number}", path=source, line=n)
+        values = toks[1:]
+        if len(values) != dofs[name]:
+            raise MocapError(f"{name} needs {dofs[name]} values in frame {number}, found "
+                             f"{len(values)}", path=source, line=n)
+        try:
+            numbers = [float(v) for v in values]
+        except ValueError:
+            raise MocapError(f"{name}: not a number in frame {number}: {' '.join(values)!r}",
+                             path=source, line=n) from None
+        if not all(abs(x) <= bvh.MAX_ABS_VALUE for x in numbers):
+            raise MocapError(f"{name}: values must be finite and within "
+                             f"+-{bvh.MAX_ABS_VALUE:g} (frame {number})", path=source, line=n)
+        frames[-1][name] = numbers
+    if frames:
+        _complete(frames[-1], needed, source, frame_lines[-1], number)
+    scale = math.pi / 180.0 if degrees else 1.0
+    out = {}
+    for name, k in dofs.items():
+        arr = np.array([f[name] for f in frames]).reshape(len(frames), k) if k else \
+            np.zeros((len(frames), 0))
+        if name == "root":
+            is_rot = np.array([t[0] == "R" for t in asf.root_order])
+            arr[:, is_rot] *= scale
+        else:
+            arr *= scale
+        out[name] = arr
+    return out
+
+
+def _complete(frame: dict, needed: set[str], source: str, line: int, number: int | None) -> None:
+    missing = sorted(needed - set(frame))
+    if missing:
+        raise MocapError(f"frame {number} misses {', '.join(missing)}", path=source, line=line)
+
+
+def motion_of(asf: AsfSkeleton, values: dict[str, NDArray[np.float64]] | None,
+              frame_time: float = 1.0 / AMC_FPS) -> Motion:
+    """The motion of an ASF and its AMC values (None: one frame, the rest pose)."""
+    skeleton = skeleton_of(asf)
+    by_name = {b.name: b for b in asf.bones}
+    T = 1 if values is None else len(values["root"])
+    rot = np.zeros((T, skeleton.n_joints, 4))
+    rot[..., 0] = 1.0
+    tr = np.broadcast_to(skeleton.offsets, (T,) + skeleton.offsets.shape).copy()
+    for j, name in enumerate(skeleton.names):
+        if skeleton.end_sites[j]:
+            continue
+        if name == "root":
+            c = _applied(asf.root_orientation, asf.root_axis)
+            order = [t for t in asf.root_order]
+            dof = tuple(t.lower() for t in order if t[0] == "R")
+            if values is not None:
+                v = values["root"]
+                for k, t in enumerate(order):
+                    if t[0] == "T":
+                        tr[:, 0, _AXES[t[1].lower()]] = v[:, k]
+                angles = v[:, [k for k, t in enumerate(order) if t[0] == "R"]]
+            else:
+                angles = np.zeros((1, len(dof)))
+        else:
+            b = by_name[name]
+            c, dof = b.c, b.dof
+            angles = values[name] if values is not None else np.zeros((1, len(dof)))
+        m = _applied(angles, "".join(d[1].upper() for d in dof))
+        rot[:, j] = quat.normalize(quat.mul(quat.mul(c, m), quat.inv(c)))
+    rot = quat.unroll(rot, axis=0)
+    return Motion(skeleton, rot, tr, frame_time)
+
+
+def amc_path_for(asf_path: str) -> str:
+    """The AMC written beside an ASF output (the same name, ``.amc``)."""
+    root, _ = os.path.splitext(asf_path)
+    return root + ".amc"
+
+
+def asf_path_for(amc_path: str) -> str | None:
+    """The ASF of an AMC read without one given: CMU's layout (``02_01.amc`` beside
+    ``02.asf``), else the same name, else the only ``.asf`` in the folder."""
+    folder, base = os.path.split(amc_path)
+    stem = os.path.splitext(base)[0]
+    for candidate in (stem.split("_")[0] + ".asf", stem + ".asf"):
+        path = os.path.join(folder, candidate)
+        if os.path.isfile(path):
+            return path
+    try:
+        found = [f for f in os.listdir(folder or ".") if f.lower().endswith(".asf")]
+    except OSError:
+        return None
+    return os.path.join(folder, found[0]) if len(found) == 1 else None
+
+
+def read_acclaim(asf_path: str, amc_path: str | None) -> tuple[Motion, AsfSkeleton]:
+    """The motion of an ASF file and (optionally) an AMC file."""
+    asf = parse_asf(decode_text(read_bytes(asf_path)), str(asf_path))
+    values = None
+    frame_time = 1.0 / AMC_FPS
+    if amc_path is not None:
+        text = decode_text(read_bytes(amc_path))
+        values = parse_amc(text, asf, str(amc_path))
+        if len(values["root"]) == 0:
+            raise MocapError("no frames", path=str(amc_path))
+        stated = re.search(r"^" + re.escape(_FRAME_TIME_COMMENT) + r"(\S+)\s*$", text[:4096],
+                           re.MULTILINE)
+        if stated:
+            try:
+                frame_time = float(stated.group(1))
+            except ValueError:
+                frame_time = math.nan
+            if not (math.isfinite(frame_time) and frame_time > 0):
+                raise MocapError(f"the frame time comment says {stated.group(1)!r}",
+                                 path=str(amc_path),
+                                 line=text[:stated.start()].count("\n") + 1)
+    return motion_of(asf, values, frame_time), asf
+
+
+# ------------------------------------------------------------------------ writing
+
+def _num(x: float) -> str:
+    return np.format_float_positional(float(x) + 0.0, trim="-")
+
+
+def acclaim_files(motion: Motion, asf_path: str, *, precision: int = bvh.DEFAULT_PRECISION,
+                  nonroot_positions: str = "replace") -> list[tuple[str, bytes]]:
+    """The ASF and AMC files of ``motion`` (see the module docstring): ``[(asf_path,
+    bytes), (amc_path, bytes)]``, the AMC named after the ASF."""
+    sk = motion.skeleton
+    for j in range(1, sk.n_joints):
+        if sk.position_axes(j):
+            raise MocapError(f"joint {sk.names[j]} has position channels: an ASF bone "
+                             "carries rotations only here")
+    for name in sk.names:
+        if not name or any(ch.isspace() for ch in name) or name.startswith(("#", ":", "(")):
+            raise MocapError(f"joint name {name!r} cannot be an ASF bone name")
+    bones: list[tuple[str, NDArray[np.float64], tuple[str, ...], int]] = []  # name, vec, dof, j
+    parent_of: dict[str, str] = {}
+    names = set(sk.names)
+
+    def bone_name(j: int) -> str:
+        return "root" if j == 0 else sk.names[j]
+
+    for j in range(sk.n_joints):
+        if sk.end_sites[j]:
+            continue
+        kids = sk.children[j]
+        starts = [sk.offsets[k] for k in kids]
+        end = np.zeros(3) if j == 0 else (starts[0] if starts else np.zeros(3))
+        if j:
+            order = sk.rotation_order(j)
+            dof = tuple(f"r{a.lower()}" for a in order[::-1])
+            bones.append((sk.names[j], end, dof, j))
+        for k in kids:
+            if sk.end_sites[k]:
+                continue
+            if np.array_equal(sk.offsets[k], end):
+                parent_of[sk.names[k]] = bone_name(j)
+                continue
+            link = sk.names[k] + "_offset"
+            while link in names:
+                link += "_"
+            names.add(link)
+            bones.append((link, sk.offsets[k] - end, (), -1))
+            parent_of[link] = bone_name(j)
+            parent_of[sk.names[k]] = link
+    root_pos = [f"T{c[0].upper()}" for c in sk.channels[0] if c.lower().endswith("position")]
+    root_rot = [f"R{a}" for a in sk.rotation_order(0)[::-1]]
+    lines = ["# ASF written by mocapcli", ":version 1.10", ":name mocapcli", ":units",
+             "  mass 1.0", "  length 1.0", "  angle deg", ":root",
+             "   order " + " ".join(root_pos + root_rot), "   axis XYZ",
+             "   position " + " ".join(_num(x) for x in sk.offsets[0]),
+             "   orientation 0 0 0", ":bonedata"]
+    for i, (name, vec, dof, _) in enumerate(bones, 1):
+        length = float(np.linalg.norm(vec))
+        direction = vec / length if length > 0 else np.array([0.0, 0.0, 1.0])
+        lines += ["  begin", f"     id {i}", f"     name {name}",
+                  "     direction " + " ".join(_num(x) for x in direction),
+                  f"     length {_num(length)}", "     axis 0 0 0 XYZ"]
+        if dof:
+            lines.append("    dof " + " ".join(dof))
+        lines.append("  end")
+    lines += [":hierarchy", "  begin"]
+    kids_of: dict[str, list[str]] = {}
+    for child, parent in parent_of.items():
+        kids_of.setdefault(parent, []).append(child)
+    for parent in ["root"] + [b[0] for b in bones]:
+        if parent in kids_of:
+            lines.append(f"    {parent} " + " ".join(kids_of[parent]))
+    lines.append("  end")
+    asf_text = "\n".join(lines) + "\n"
+
+    values = bvh.channel_values(motion, nonroot_positions=nonroot_positions)
+    columns = []
+    col = 0
+    for j in range(sk.n_joints):
+        cols = list(range(col, col + len(sk.channels[j])))
+        col += len(sk.channels[j])
+        if sk.end_sites[j] or (j and not cols):
+            continue
+        if j == 0:
+            pos = [c for c, ch in zip(cols, sk.channels[0]) if ch.lower().endswith("position")]
+            rot = [c for c, ch in zip(cols, sk.channels[0]) if ch.lower().endswith("rotation")]
+            columns.append(("root", pos + rot[::-1]))
+        else:
+            columns.append((sk.names[j], cols[::-1]))
+    body = [":FULLY-SPECIFIED", ":DEGREES"]
+    if motion.n_frames:
+        texts = {name: bvh.format_rows(values[:, cols], precision).splitlines()
+                 for name, cols in columns if cols}
+        for t in range(motion.n_frames):
+            body.append(str(t + 1))
+            body += [f"{name} {texts[name][t]}" for name, cols in columns if cols]
+    # The frame time, which AMC has no place for, in a comment this reader takes.
+    amc_text = (f"#!OML:ASF {os.path.basename(asf_path)}\n{_FRAME_TIME_COMMENT}"
+                f"{motion.frame_time!r}\n" + "\n".join(body) + "\n")
+    return [(asf_path, asf_text.encode("utf-8")), (amc_path_for(asf_path),
+                                                   amc_text.encode("utf-8"))]
