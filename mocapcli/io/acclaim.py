@@ -9,8 +9,9 @@ axes at rest, ``axis`` angles with their order, ``dof`` and ``limits``) and the
 
 The mathematics (Acclaim's specification, as in Lander 1998, "Working with Motion
 Capture File Formats", Game Developer, and CMU's own viewer): a bone's axis angles
-``(a1, a2, a3)`` with order ``"XYZ"`` give the rotation ``C = Rz(a3) Ry(a2) Rx(a1)``
-(applied X first, about fixed axes), its AMC values the rotation ``M`` made the same
+``(ax, ay, az)`` (about x, y and z) with order ``"XYZ"`` give the rotation
+``C = Rz(az) Ry(ay) Rx(ax)`` (applied X first, about fixed axes; ``"ZXY"`` applies Z
+first), its AMC values the rotation ``M`` made the same
 way from its DOFs in the order listed, and its local rotation is ``L = C M C^-1``: the
 DOF rotate about the bone's own axes, expressed in the world-aligned frame that the
 bone's ``direction`` uses. A bone's end is its start plus ``W L (length * direction)``
@@ -93,7 +94,7 @@ class AsfBone:
     @property
     def c(self) -> NDArray[np.float64]:
         """The bone's axis rotation C as a quaternion."""
-        return _applied(self.axis, self.axis_order)
+        return _axis_rotation(self.axis, self.axis_order)
 
 
 @dataclass(frozen=True, eq=False)
@@ -124,6 +125,12 @@ class AsfSkeleton:
                 axis = quat.mul_vec(c, np.eye(3)[_AXES[dof[1]]])
                 out.append(DofLimit(b.name, dof, axis, lo, hi))
         return tuple(out)
+
+
+def _axis_rotation(xyz: NDArray[np.float64], order: str) -> NDArray[np.float64]:
+    """An ``axis`` or ``orientation`` rotation: the angles about x, y and z (in that
+    order in the file), applied in ``order``."""
+    return _applied(np.asarray(xyz)[[_AXES[a.lower()] for a in order]], order)
 
 
 def _applied(angles: NDArray[np.float64], order: str) -> NDArray[np.float64]:
@@ -437,7 +444,7 @@ def motion_of(asf: AsfSkeleton, values: dict[str, NDArray[np.float64]] | None,
         if skeleton.end_sites[j]:
             continue
         if name == "root":
-            c = _applied(asf.root_orientation, asf.root_axis)
+            c = _axis_rotation(asf.root_orientation, asf.root_axis)
             order = [t for t in asf.root_order]
             dof = tuple(t.lower() for t in order if t[0] == "R")
             if values is not None:
