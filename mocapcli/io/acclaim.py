@@ -341,7 +341,7 @@ def skeleton_of(asf: AsfSkeleton) -> Skeleton:
         names.append(name)
         parents.append(parent)
         ends.append(kind == "end")
-        pname = tree[parent][0] if parent >= 0 else None
+        pname = tree[parent][0] if parent >= 0 else "root"
         if kind == "root":
             offsets.append(asf.root_position)
             pos = [f"{t[1]}position" for t in asf.root_order if t[0] == "T"]
@@ -518,7 +518,7 @@ def _num(x: float) -> str:
 
 
 def acclaim_files(motion: Motion, asf_path: str, *, precision: int = bvh.DEFAULT_PRECISION,
-                  nonroot_positions: str = "replace") -> list[tuple[str, bytes]]:
+                  nonroot_positions: str = "replace") -> list[tuple[str, bytes | bytearray]]:
     """The ASF and AMC files of ``motion`` (see the module docstring): ``[(asf_path,
     bytes), (amc_path, bytes)]``, the AMC named after the ASF."""
     sk = motion.skeleton
@@ -609,5 +609,6 @@ def acclaim_files(motion: Motion, asf_path: str, *, precision: int = bvh.DEFAULT
     # The frame time, which AMC has no place for, in a comment this reader takes.
     amc_text = (f"#!OML:ASF {os.path.basename(asf_path)}\n{_FRAME_TIME_COMMENT}"
                 f"{motion.frame_time!r}\n" + "\n".join(body) + "\n")
-    return [(asf_path, asf_text.encode("utf-8")), (amc_path_for(asf_path),
-                                                   amc_text.encode("utf-8"))]
+    files: list[tuple[str, bytes | bytearray]] = [
+        (asf_path, asf_text.encode("utf-8")), (amc_path_for(asf_path), amc_text.encode("utf-8"))]
+    return files

@@ -173,6 +173,7 @@ def input_format(path: str, data: bytes | None = None, given: str | None = None)
 
 def output_format(path: str, given: str | None = None) -> Format:
     """The format to write ``path`` in: ``given``, else the suffix; ``-`` is BVH."""
+    fmt: Format | None
     if given:
         fmt = format_named(given)
     else:

@@ -67,11 +67,12 @@ def skeleton_from_dict(doc: Any, source: str, where: str = "skeleton") -> Skelet
         if not (isinstance(channels, list) and all(
                 isinstance(c, list) and all(isinstance(x, str) for x in c) for c in channels)):
             raise _error(source, f"{where}.channels", "expected a list of lists of strings")
+        ends = doc.get("end_sites")
+        end_sites = (np.zeros(len(names), dtype=bool) if ends is None else
+                     _array(ends, np.bool_, source, f"{where}.end_sites"))
         return Skeleton(tuple(names), _array(doc["parents"], np.intp, source, f"{where}.parents"),
                         _array(doc["offsets"], np.float64, source, f"{where}.offsets"),
-                        tuple(tuple(c) for c in channels),
-                        None if doc.get("end_sites") is None else
-                        _array(doc["end_sites"], np.bool_, source, f"{where}.end_sites"))
+                        tuple(tuple(c) for c in channels), end_sites)
     except MocapError as err:
         if err.path is not None:
             raise
