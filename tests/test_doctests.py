@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 from mocapcli.core import kinematics, quat, values
-from mocapcli.io import bvh
+from mocapcli.io import bvh, formats, readback
 from mocapcli.ops import blend, contacts, fourier, keys, registry, retarget, timing, transform, warp
 
 # The package ``mocapcli.ops.dtw`` re-exports ``align`` and ``search`` as functions,
@@ -42,7 +42,7 @@ OPTIONFLAGS = doctest.NORMALIZE_WHITESPACE | doctest.ELLIPSIS
 MIN_EXAMPLES = {quat: 110, kinematics: 70, bvh: 40, values: 24, keys: 18, timing: 35,
                 transform: 32, warp: 18, spacetime_api: 14, dtw_search: 11, blend: 12,
                 fourier: 10, dtw_align: 9, retarget: 6, contacts: 5,
-                feet: 4, check_op: 8}
+                feet: 4, check_op: 8, readback: 3, formats: 3}
 
 MODULES = list(MIN_EXAMPLES)
 

@@ -162,7 +162,16 @@ def _by_suffix(path: str) -> Format | None:
 
 
 def input_format(path: str, data: bytes | None = None, given: str | None = None) -> Format:
-    """The format to read ``path`` (whose first bytes are ``data``, if known) with."""
+    """The format to read ``path`` (whose first bytes are ``data``, if known) with.
+
+    Examples
+    --------
+    >>> from mocapcli.io.formats import input_format
+    >>> input_format("walk.NPZ").name, input_format("-", b"PK\x03\x04...").name
+    ('npz', 'npz')
+    >>> input_format("02_01.amc").name, input_format("clip.txt", b"junk").name
+    ('amc', 'bvh')
+    """
     if given:
         return format_named(given)
     fmt = _by_suffix(path)

@@ -125,9 +125,11 @@ def parse_npz(data: bytes, source: str, *, nonroot_positions: str = "replace") -
     Examples
     --------
     >>> from mocapcli.io import bvh, export, readback
-    >>> text = "HIERARCHY\nROOT Hips\n{\nOFFSET 0 0 0\nCHANNELS 6 Xposition Yposition " \\
-    ...     "Zposition Zrotation Xrotation Yrotation\nEnd Site\n{\nOFFSET 0 10 0\n}\n}\n" \\
-    ...     "MOTION\nFrames: 1\nFrame Time: 0.5\n1 2 3 10 20 30\n"
+    >>> lines = ["HIERARCHY", "ROOT Hips", "{", "OFFSET 0 0 0",
+    ...          "CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation",
+    ...          "End Site", "{", "OFFSET 0 10 0", "}", "}",
+    ...          "MOTION", "Frames: 1", "Frame Time: 0.5", "1 2 3 10 20 30"]
+    >>> text = chr(10).join(lines) + chr(10)
     >>> motion = bvh.parse_bvh(text)
     >>> back = readback.parse_npz(export.motion_bytes(motion, "npz"), "w.npz")
     >>> bvh.format_bvh(back) == bvh.format_bvh(motion)
