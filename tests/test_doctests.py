@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 from mocapcli.core import kinematics, quat, values
-from mocapcli.io import bvh
+from mocapcli.io import bvh, formats, readback
 from mocapcli.ops import blend, contacts, fourier, keys, registry, retarget, timing, transform, warp
 
 # The package ``mocapcli.ops.dtw`` re-exports ``align`` and ``search`` as functions,
@@ -53,7 +53,7 @@ MIN_EXAMPLES = {quat: 110, kinematics: 70, bvh: 40, values: 24, keys: 18, timing
                 fourier: 10, dtw_align: 9, retarget: 6, contacts: 5,
                 feet: 4, check_op: 8, clean_rootmotion: 26, clean_loop: 20, clean_reduce: 14,
                 clean: 5, clean_smooth: 10, clean_despike: 8, clean_floor: 6,
-                graph_build: 12, graph_info: 3}
+                graph_build: 12, graph_info: 3, readback: 3, formats: 3}
 
 MODULES = list(MIN_EXAMPLES)
 

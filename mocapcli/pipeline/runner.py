@@ -54,11 +54,10 @@ from typing import Any
 from mocapcli import __version__
 from mocapcli.core.motion import Motion
 from mocapcli.errors import MocapError, SpecError
-from mocapcli.io import bvh, remote
+from mocapcli.io import formats, remote
 from mocapcli.io.export import REPORT_DIGITS, motion_bytes, to_jsonable
 from mocapcli.io.files import (
     check_path,
-    decode_text,
     is_stale,
     named_entries,
     older_than_stale,
@@ -289,28 +288,33 @@ class _Loaded:
         self.graphs: dict[str, Any] = {}
         self.hashes: dict[str, str] = {}
 
-    def _bytes(self, rel: str) -> tuple[str, bytes]:
-        """The file's name as shown and its bytes (sent ones, or read), hashed once."""
+    def _bytes(self, rel: str) -> tuple[str, bytes, str | None]:
+        """The file's name as shown, its bytes (sent ones, or read), hashed once, and
+        where it was read (None for sent bytes)."""
+        full = None
         if self.sources is not None:
             shown, data = self.sources[rel]
         else:
             full = self.spec.location(rel)
             shown, data = show_path(full), read_bytes(full)
         self.hashes[rel] = hashlib.sha256(data).hexdigest()
-        return shown, data
+        return shown, data, None if full is None else str(full)
 
     def read(self, rel: str, nonroot: str) -> Motion:
         key = f"{nonroot}:{rel}"
         if key not in self.motions:
-            shown, data = self._bytes(rel)
-            self.motions[key] = bvh.parse_bvh(decode_text(data), nonroot_positions=nonroot,
-                                              source=shown)
+            shown, data, full = self._bytes(rel)
+            # Any readable format (by suffix, else contents); formats of several files
+            # (an AMC and its ASF) are read from the local path.
+            self.motions[key] = formats.parse_motion(
+                data, shown, options=formats.ReadOptions(nonroot_positions=nonroot),
+                path=full)
         return self.motions[key]
 
     def read_graph(self, rel: str) -> Any:
         """The motion graph in the ``.npz`` file ``rel`` (read once)."""
         if rel not in self.graphs:
-            shown, data = self._bytes(rel)
+            shown, data, _ = self._bytes(rel)
             self.graphs[rel] = graph_from_bytes(data, source=shown)
         return self.graphs[rel]
 
