@@ -40,7 +40,7 @@ def output_option(required: bool = True, help: str | None = None):
     return click.option(
         "-o", "--output", "output", required=required,
         type=click.Path(dir_okay=False, allow_dash=True),
-        help=help or "Output file (.bvh, .npz, .csv, .json, or .asf/.amc: both "
+        help=help or "Output file (.bvh, .npz, .csv, .json, .glb/.gltf, or .asf/.amc: both "
                   "written; '-' for stdout as BVH).")
 
 
@@ -77,12 +77,13 @@ def units_options(f):
 
 
 def load_motion(path: str, nonroot_positions: str = "replace", *, min_frames: int = 0,
-                fmt: str | None = None, companion: str | None = None) -> Motion:
+                fmt: str | None = None, companion: str | None = None,
+                animation: str | None = None) -> Motion:
     """Read a motion file in any readable format (:mod:`mocapcli.io.formats`: by
     ``fmt``, else its suffix, else its first bytes); a clip shorter than ``min_frames``
     is an error naming the file (the library's own check cannot name it)."""
     motion = formats.read_motion(path, fmt=fmt, options=formats.ReadOptions(
-        nonroot_positions=nonroot_positions, companion=companion))
+        nonroot_positions=nonroot_positions, companion=companion, animation=animation))
     if motion.n_frames < min_frames:
         raise MotionError(f"the clip has {motion.n_frames} frame"
                           f"{'' if motion.n_frames == 1 else 's'}; this needs at least "

@@ -28,10 +28,13 @@ CONVERT = operation("convert")
               help="Format of the input (default: from its suffix, else its contents).")
 @click.option("--amc", type=click.Path(dir_okay=False), default=None,
               help="The AMC motion of an ASF input (without it: the rest pose, one frame).")
+@click.option("--animation", default=None, metavar="NAME|INDEX",
+              help="The animation of a glTF file with several (default: the first).")
 @precision_option
 @nonroot_option
-def convert(output, positions, fmt, input_format, amc, precision, nonroot_positions, **params):
-    """Convert between BVH, NPZ, CSV, JSON and ASF/AMC, optionally editing.
+def convert(output, positions, fmt, input_format, amc, animation, precision, nonroot_positions,
+            **params):
+    """Convert between BVH, NPZ, CSV, JSON, glTF/GLB and ASF/AMC, optionally editing.
 
     Edits apply in this order: --trim, --fps, --scale, --mirror, --rotation-order.
     BVH output keeps the input's joints, channel layout, End Sites and frame time.
@@ -44,9 +47,12 @@ def convert(output, positions, fmt, input_format, amc, precision, nonroot_positi
       mocapcli convert walk.bvh -o walk.npz
       mocapcli convert walk.bvh -o part.bvh --trim 100:400 --fps 30
       mocapcli convert 02.asf --amc 02_01.amc -o 02_01.bvh
+      mocapcli convert walk.bvh -o walk.glb
+      mocapcli convert Fox.glb --animation Run -o fox_run.bvh
     """
     kwargs = collect_kwargs(CONVERT, params, nonroot_positions=nonroot_positions, min_frames=0,
-                            input_format=input_format, companion=amc)
+                            input_format=input_format, companion=amc,
+                            animation=animation)
     result = run_operation(CONVERT, kwargs)
     assert result.motion is not None, "CONVERT produces a motion"
     save_motion(result.motion, output, fmt=fmt, precision=precision,

@@ -188,10 +188,12 @@ def _parse_data(p: Param, texts: Any, path: str | None) -> Any:
 def collect_kwargs(op: Operation, values: Mapping[str, Any], *,
                    nonroot_positions: str = "replace", min_frames: int = 1,
                    skip: Iterable[str] = (), input_format: str | None = None,
-                   companion: str | None = None) -> dict[str, Any]:
+                   companion: str | None = None,
+                   animation: str | None = None) -> dict[str, Any]:
     """The operation's keyword arguments from the values click parsed: motions read
     from their paths, data parsed (located in their files), the rest as given.
-    ``input_format`` and ``companion`` (an ASF's AMC) apply to the motion argument."""
+    ``input_format``, ``companion`` (an ASF's AMC) and ``animation`` (a glTF's) apply to
+    the motion argument."""
     kwargs: dict[str, Any] = {}
     for p in cli_params(op, skip=skip):
         value = values.get(p.name)
@@ -201,7 +203,8 @@ def collect_kwargs(op: Operation, values: Mapping[str, Any], *,
                 continue
             if p.kind == "motion":
                 kwargs[p.name] = load_motion(value, nonroot_positions, min_frames=min_frames,
-                                             fmt=input_format, companion=companion)
+                                             fmt=input_format, companion=companion,
+                                             animation=animation)
             elif p.kind == "skeleton":
                 kwargs[p.name] = load_motion(value, nonroot_positions).skeleton
             elif p.kind == "motions":

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 from mocapcli.core.motion import Motion
 from mocapcli.errors import MocapError
-from mocapcli.io import acclaim, bvh, readback
+from mocapcli.io import acclaim, bvh, gltf, readback
 from mocapcli.io.export import motion_buffer
 from mocapcli.io.files import STDIO, check_writable, decode_text, read_bytes, write_bytes
 
@@ -34,6 +34,8 @@ class ReadOptions:
 
     nonroot_positions: str = "replace"
     companion: str | None = None
+    #: The animation of a glTF file with several (its name, or its index as text).
+    animation: str | None = None
 
 
 @dataclass(frozen=True)
@@ -116,6 +118,31 @@ def _acclaim_files(motion: Motion, path: str, options: WriteOptions) -> FileList
                                  nonroot_positions=options.nonroot_positions)
 
 
+def _animation(options: ReadOptions) -> str | int | None:
+    a = options.animation
+    return int(a) if a is not None and a.isdigit() else a
+
+
+def _parse_gltf(data: bytes, source: str, options: ReadOptions) -> Motion:
+    return gltf.parse_gltf(data, animation=_animation(options), source=source,
+                           base=None if source == STDIO else os.path.dirname(source))
+
+
+def _read_gltf(path: str, options: ReadOptions) -> Motion:
+    return gltf.read_gltf(path, animation=_animation(options))
+
+
+def _gltf_files(motion: Motion, path: str, options: WriteOptions) -> FileList:
+    if options.positions:
+        raise MocapError("--positions needs a csv, json or npz output, not glTF")
+    return [(path, gltf.gltf_bytes(motion, binary=not path.lower().endswith(".gltf")))]
+
+
+def _is_gltf_json(data: bytes) -> bool:
+    head = _head(data)
+    return head.startswith(b"{") and b'"asset"' in head and b'"nodes"' in data[:1 << 20]
+
+
 def _head(data: bytes) -> bytes:
     return data[:4096].lstrip(b"\xef\xbb\xbf \t\r\n")
 
@@ -131,6 +158,10 @@ TABLE: tuple[Format, ...] = (
     Format("csv", (".csv",), _table_reader(readback.parse_csv), _bytes_writer("csv"),
            lambda d: _head(d).startswith((readback.CSV_META_PREFIX.encode(), b"frame,time")),
            None, "BVH channels as a table, the skeleton in its first line"),
+    Format("glb", (".glb",), _parse_gltf, _gltf_files, lambda d: d[:4] == b"glTF",
+           _read_gltf, "glTF 2.0 binary: a skin's joints and one animation (metres, Y up)"),
+    Format("gltf", (".gltf",), _parse_gltf, _gltf_files, _is_gltf_json, _read_gltf,
+           "glTF 2.0 JSON (buffers embedded when written, or beside the file)"),
     Format("json", (".json",), _table_reader(readback.parse_json), _bytes_writer("json"),
            lambda d: _head(d).startswith(b"{"), None, "BVH channels and the skeleton"),
     Format("asf", (".asf",), None, _acclaim_files,

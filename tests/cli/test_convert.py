@@ -195,3 +195,41 @@ def test_a_clip_without_frames_converts(tmp_path, suffix, args):
     assert out.exists()
     if suffix == "bvh":
         assert read_bvh(out).n_frames == 0
+
+
+# ------------------------------------------------------------------ glTF through convert
+
+#: Rotations of a GLB round trip: float32 storage (~1e-7 relative), as a rotation angle.
+GLB_ROTATION_TOL_RAD = 1e-5
+
+
+@pytest.mark.parametrize("suffix", [".glb", ".gltf"])
+def test_convert_writes_and_reads_gltf_by_suffix(tmp_path, suffix):
+    """glTF is one more entry of the format table: every command reads it, convert
+    writes it (float32 storage, so rotations come back to ~1e-7)."""
+    from conftest import SAMPLES
+    src = SAMPLES / "walk.bvh"
+    out, back = tmp_path / f"walk{suffix}", tmp_path / "back.bvh"
+    assert run("convert", src, "-o", out).exit_code == 0
+    result = run("convert", out, "-o", back, "--precision", "9")
+    assert result.exit_code == 0, result.output
+    a, b = read_bvh(str(src)), read_bvh(str(back))
+    assert b.skeleton.names == a.skeleton.names and b.frame_time == a.frame_time
+    assert quat.angle(a.rotations, b.rotations).max() < GLB_ROTATION_TOL_RAD
+    info = run("info", out)
+    assert info.exit_code == 0 and "root Hips" in info.output
+
+
+def test_convert_picks_a_gltf_animation_by_name_or_index(real_data, tmp_path):
+    fox = real_file(real_data, "formats/gltf/khronos-sample-assets/Fox.glb")
+    by_name, by_index = tmp_path / "run.bvh", tmp_path / "two.bvh"
+    assert run("convert", fox, "--animation", "Run", "-o", by_name).exit_code == 0
+    assert run("convert", fox, "--animation", "2", "-o", by_index).exit_code == 0
+    assert by_name.read_bytes() == by_index.read_bytes()   # 'Run' is animation 2
+    walk = tmp_path / "walk.bvh"
+    assert run("convert", fox, "--animation", "Walk", "-o", walk).exit_code == 0
+    assert walk.read_bytes() != by_name.read_bytes()
+    missing = tmp_path / "none.bvh"
+    result = run("convert", fox, "--animation", "Nope", "-o", missing)
+    assert result.exit_code == 2 and "'Survey', 'Walk', 'Run'" in result.output
+    assert not missing.exists()
