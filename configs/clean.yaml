@@ -1,5 +1,6 @@
 # Clean-up filters on the sample clips. `clean` applies the filters it is given in one
-# fixed order (despike, smooth, floor), whatever order they are written in; each
+# fixed order (despike, smooth, fix-feet, floor, root-motion, loop, reduce), whatever
+# order they are written in; each
 # filter is also a step of its own. Smoothing filters rotations in log-quaternion
 # space relative to a moving reference (no flips at 180 degrees) and positions apart.
 #
@@ -10,7 +11,8 @@
 #   mocapcli clean data-samples/walk.bvh -o walk_clean.bvh --despike \
 #       --smooth butterworth:6 --floor 0
 version: 1
-description: Despike, smooth and floor the sample walk; smooth the run; floor the jump.
+description: Despike, smooth and floor the sample walk; smooth the run; floor the jump;
+  a game-ready loop of the fast walk (feet fixed, in place, looped, keys reduced).
 output_dir: ../demo-out/clean
 
 params:
@@ -20,6 +22,7 @@ inputs:
   walk: ../data-samples/walk.bvh
   run: ../data-samples/run.bvh
   jump: ../data-samples/jump.bvh
+  fast: ../data-samples/walk_fast.bvh
 
 steps:
   - id: walk_clean
@@ -33,8 +36,17 @@ steps:
   - id: jump_floor
     op: floor
     with: {motion: jump, floor: 0.02}      # metres along the up axis
+  - id: fast_loop
+    op: clean
+    with: {motion: fast, fix_feet: true, root_motion: in-place, loop: auto, reduce: 0.5}
+  - id: fast_feet
+    op: fix-feet                           # the same filter as its own step
+    with: {motion: fast}
 
 outputs:
   walk_clean: walk_clean.bvh
   run_smooth: run_smooth.bvh
   jump_floor: jump_floor.bvh
+  fast_loop: fast_loop.bvh
+  fast_loop_report: {path: fast_loop.json, from: fast_loop, report: true}  # each filter's report
+  fast_feet: fast_feet.bvh
