@@ -623,10 +623,16 @@ def _match_window(a: Motion, b: Motion, at: int) -> tuple[int, int]:
 def transition_with_report(a: Motion, b: Motion, at: int, frames: int, *,
                            curve: str = "quintic", method: str = "crossfade",
                            up: str = "auto", b_start: int | str = B_START_AUTO,
-                           names: list[str] | None = None) -> tuple[Motion, dict]:
+                           names: list[str] | None = None,
+                           contacts: tuple[Contacts, Contacts] | None = None,
+                           ) -> tuple[Motion, dict]:
     """:func:`transition_motions` and its report: the entry frame (``b_start``, whether it
     was chosen, ``match_distance_m``, ``match_window_frames``) and the held plants
-    (``plants_held``, ``feet_held_frames``, ``plant_error_m``)."""
+    (``plants_held``, ``feet_held_frames``, ``plant_error_m``).
+
+    ``contacts`` (default: detected on ``a`` and ``b``) gives the clips' plants instead,
+    for callers that know them better than two short clips show (a motion graph's joins
+    take them from the whole library clips); their masks must match the clips' frames."""
     names = _names(2, names)
     _check_same_skeletons([a, b], names)
     if method not in METHODS:
@@ -654,7 +660,10 @@ def transition_with_report(a: Motion, b: Motion, at: int, frames: int, *,
             raise MotionError(f"inertialization needs at least two frames of {names[1]}")
         last = b.n_frames - 2
     up = resolve_up(a, up)
-    contacts = _contacts(a, b, up)
+    if contacts is None:
+        contacts = _contacts(a, b, up)
+    elif (contacts[0].mask.shape[0], contacts[1].mask.shape[0]) != (a.n_frames, b.n_frames):
+        raise MotionError("the contacts given to a transition do not match its clips' frames")
     dist: float | None
     if auto:
         s, dist, L, _ = entry_frame(a, b, at, last=last, contacts=contacts, up=up)
