@@ -168,7 +168,7 @@ def test_label_switches_land_where_asked(graph, text):
 
 
 def test_an_unknown_label_names_the_labels_there_are(graph):
-    with pytest.raises(MotionError, match="no label 'jump'.*run, walk"):
+    with pytest.raises(MotionError, match="no label .jump.: it has .*run, turn, walk"):
         label_walk(graph, parse_label_script("walk:2s,jump:1s"))
 
 

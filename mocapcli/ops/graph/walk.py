@@ -388,16 +388,13 @@ def label_walk(graph: MotionGraph, script: Sequence[LabelSpan], *,
             continue
         idx = np.flatnonzero(ok)
         cand = here[idx] + step_cost[idx] + mismatch(base_play[idx], t, p.length[idx])
-        tt = t + p.length[idx]
-        key = tt * Ne + p.dst[idx]
-        order = np.lexsort((cand, key))
-        key_s = key[order]
-        first = np.r_[True, key_s[1:] != key_s[:-1]]
-        win = order[first]
-        kt, kd = tt[win], p.dst[idx[win]]
-        better = cand[win] < best[kt, kd]
-        best[kt[better], kd[better]] = cand[win][better]
-        back[kt[better], kd[better]] = idx[win][better]
+        key = (t + p.length[idx]) * Ne + p.dst[idx]
+        flat = best.reshape(-1)
+        before = flat[key]
+        np.minimum.at(flat, key, cand)
+        # The play that set each improved state (of equal ones, the last listed).
+        won = (cand == flat[key]) & (cand < before)
+        back.reshape(-1)[key[won]] = idx[won]
     # The last segment: the frames left, from each reachable (time, entry).
     base_entry = off[p.entry_clip] + p.entry_frame
     room = np.array([graph.clips[int(c)].n_frames for c in p.entry_clip]) - p.entry_frame
