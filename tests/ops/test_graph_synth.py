@@ -178,3 +178,90 @@ def test_bad_label_scripts(text):
 
     with pytest.raises(SpecError):
         parse_label_script(text)
+
+
+# ------------------------------------------------------------------ path following
+
+#: The brief's bounds for the S-curve.
+PATH_MEAN_M = 0.10
+PATH_MAX_M = 0.30
+YAW_RATE_DEG_S = 20.0
+
+
+def s_curve(radius: float = 5.0, length: float = 20.0, n: int = 201) -> np.ndarray:
+    """``(n, 2)`` points ``x, z`` (metres) of two arcs of ``radius``, turning right then
+    left, ``length`` long in all, from the origin heading +z."""
+    s = np.linspace(0.0, length, n)
+    half = length / 2
+    a = np.minimum(s, half) / radius
+    first = np.stack([radius * (1 - np.cos(a)), radius * np.sin(a)], axis=1)
+    mid = np.array([radius * (1 - np.cos(half / radius)), radius * np.sin(half / radius)])
+    centre = 2 * mid - np.array([radius, 0.0])
+    v = mid - centre
+    ang = np.arctan2(v[1], v[0]) + np.maximum(s - half, 0) / radius
+    second = centre + radius * np.stack([np.cos(ang), np.sin(ang)], axis=1)
+    return np.where((s <= half)[:, None], first, second)
+
+
+@pytest.fixture(scope="module")
+def s_curve_walk(graph):
+    from mocapcli.ops.graph.path import GroundPath, path_walk, warp_onto_path
+
+    path = GroundPath(s_curve())
+    walk, info = path_walk(graph, path)
+    joined = join_walk(graph, walk)
+    return path, joined, warp_onto_path(graph, joined, path)
+
+
+def test_an_s_curve_is_followed(graph, s_curve_walk):
+    from mocapcli.core.kinematics import world_positions
+    from mocapcli.ops.graph.path import _deviation, _Resampled
+
+    path, joined, warped = s_curve_walk
+    r = warped.report
+    hips = world_positions(warped.motion)[:, graph.skeleton.body_root][:, [0, 2]] / 100.0
+    dev = _deviation(hips[:, 1] + 1j * hips[:, 0], _Resampled(path, "y"))
+    assert dev.mean() <= PATH_MEAN_M and dev.max() <= PATH_MAX_M, (dev.mean(), dev.max())
+    assert r["deviation_mean_m"] == pytest.approx(dev.mean())
+    assert r["added_yaw_rate_max_deg_s"] <= YAW_RATE_DEG_S
+    # It starts at the first point and ends at the last.
+    assert np.linalg.norm(hips[0] - path.points[0]) <= PATH_MAX_M
+    assert np.linalg.norm(hips[-1] - path.points[-1]) <= PATH_MAX_M
+
+
+def test_an_s_curve_keeps_its_plants_and_speeds(graph, s_curve_walk):
+    _, joined, warped = s_curve_walk
+    mask, points, units = source_contacts(graph, joined.sources)
+    v = planted_speeds(warped.motion, mask, points, units)
+    assert np.median(v) <= PLANT_MEDIAN_M_S, np.median(v)
+    assert joint_speeds(warped.motion).max() <= library_max_speed(graph).max()
+    lib = np.concatenate([c.translations for c in graph.clips])
+    lengths = np.linalg.norm(lib[:, 2:], axis=-1)
+    out = np.linalg.norm(warped.motion.translations[:, 2:], axis=-1)
+    assert np.all((out >= lengths.min(axis=0) - BONE_TOL) & (out <= lengths.max(axis=0) + BONE_TOL))
+
+
+@pytest.mark.parametrize("value, points, timed", [
+    ("x,z\n0,0\n1,2\n", [[0, 0], [1, 2]], False),
+    ("# a comment\nx,y,t\n0,0,0\n3,4,2\n", [[0, 0], [3, 4]], True),
+    ([[0, 0], [1, 0], [1, 0], [2, 1]], [[0, 0], [1, 0], [2, 1]], False),
+    ([{"x": 0, "z": 0, "t": 1}, {"x": 0, "z": 5, "t": 3}], [[0, 0], [0, 5]], True),
+])
+def test_paths_as_users_write_them(value, points, timed):
+    from mocapcli.ops.graph.path import parse_path
+
+    p = parse_path(value)
+    np.testing.assert_array_equal(p.points, points)
+    assert (p.times is not None) == timed
+
+
+@pytest.mark.parametrize("value, words", [
+    ("a,b\n0,0\n1,1\n", "header"), ("x,z\n0,0\n", "two points"), ("x,z\n0,0\n1,q\n", "line 3"),
+    ("x,z,t\n0,0,1\n1,1,1\n", "increase"), ([[0, 0], "up"], r"path\[1\]"),
+])
+def test_bad_paths(value, words):
+    from mocapcli.errors import SpecError
+    from mocapcli.ops.graph.path import parse_path
+
+    with pytest.raises(SpecError, match=words):
+        parse_path(value)
