@@ -28,6 +28,7 @@ from mocapcli.ops import blend, contacts, fourier, keys, registry, retarget, tim
 dtw_align = importlib.import_module("mocapcli.ops.dtw.align")
 dtw_search = importlib.import_module("mocapcli.ops.dtw.search")
 spacetime_api = importlib.import_module("mocapcli.ops.spacetime.api")
+graph_synth = importlib.import_module("mocapcli.ops.graph.synth")
 
 #: Whitespace runs compare equal (array printing pads columns) and ``...`` elides output.
 OPTIONFLAGS = doctest.NORMALIZE_WHITESPACE | doctest.ELLIPSIS
@@ -39,7 +40,7 @@ OPTIONFLAGS = doctest.NORMALIZE_WHITESPACE | doctest.ELLIPSIS
 #: makes doctest collect fewer of them, fails here.
 MIN_EXAMPLES = {quat: 110, kinematics: 70, bvh: 40, values: 24, keys: 18, timing: 35,
                 transform: 32, warp: 18, spacetime_api: 14, dtw_search: 11, blend: 12,
-                fourier: 10, dtw_align: 9, retarget: 6, contacts: 5}
+                fourier: 10, dtw_align: 9, retarget: 6, contacts: 5, graph_synth: 5}
 
 MODULES = list(MIN_EXAMPLES)
 
@@ -51,7 +52,7 @@ EVERY_FUNCTION = {quat: 9, kinematics: 9, bvh: 9, values: 6, keys: 3, timing: 5,
 #: Modules that also hold an operation's building blocks: the functions that must have
 #: examples (the operation's entry function).
 ENTRY_FUNCTIONS = {blend: ("blend",), fourier: ("style",), dtw_align: ("align",),
-                   retarget: ("retarget",), contacts: ("detect",)}
+                   retarget: ("retarget",), contacts: ("detect",), graph_synth: ("graph_synth",)}
 
 #: Registered operations whose examples are still to be written (their modules are
 #: being changed elsewhere); every other operation must have them.

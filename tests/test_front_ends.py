@@ -40,6 +40,16 @@ def _identity_map() -> dict[str, str]:
     return {n: n for n in names}
 
 
+def _sample_graph() -> bytes:
+    """A motion graph file of the sample walks (labels: walk, tired)."""
+    from mocapcli.ops.graph.build import graph_build
+    from mocapcli.pipeline.graphs import graph_bytes
+    from mocapcli.samples import walk, walk_tired
+
+    return graph_bytes(graph_build({"walk": walk(), "tired": walk_tired()},
+                                   threshold=0.1).graph)
+
+
 def _yaml(data) -> str:
     # JSON is YAML: no dumper needed, and quoting is unambiguous.
     return json.dumps(data, indent=1)
@@ -100,6 +110,17 @@ CASES = [
      [str(WALK), str(FAST), "--transition", "--at", "40", "--frames", "15", "--b-start", "auto"],
      {"motions": ["walk", "fast"], "transition": True, "at": 40, "frames": 15,
       "b_start": "auto"}, None),
+    ("graph-synth-labels", "graph-synth", {"graph.npz": _sample_graph},
+     ["{dir}/graph.npz", "--labels", "walk:2s,tired:2s"],
+     {"graph": "graph.npz", "labels": "walk:2s,tired:2s"}, ("graph-synth", "labels")),
+    ("graph-synth-path-csv", "graph-synth",
+     {"graph.npz": _sample_graph, "path.csv": lambda: "x,z\n0,0\n0,3\n"},
+     ["{dir}/graph.npz", "--path", "{dir}/path.csv"],
+     {"graph": "graph.npz", "path": [[0, 0], [0, 3]]}, ("graph-synth", "path")),
+    ("graph-synth-path-yaml", "graph-synth",
+     {"graph.npz": _sample_graph, "path.yaml": lambda: _yaml([{"x": 0, "z": 0}, {"x": 0, "z": 3}])},
+     ["{dir}/graph.npz", "--path", "{dir}/path.yaml"],
+     {"graph": "graph.npz", "path": "path.yaml"}, None),
     ("spacetime-edit-file", "spacetime-edit", {"edit.yaml": lambda: "time_scale: 1.0\n"},
      [str(JUMP), "--edit", "{dir}/edit.yaml", "--units", "auto"],
      {"motion": "jump", "edit": "edit.yaml", "units": "auto"},
@@ -152,7 +173,11 @@ def _run(*args: str):
 def test_the_command_and_the_step_accept_it_and_agree(case, tmp_path):
     _, op, files, args, with_, _ = case
     for name, content in files.items():
-        (tmp_path / name).write_text(content())
+        data = content()
+        if isinstance(data, bytes):
+            (tmp_path / name).write_bytes(data)
+        else:
+            (tmp_path / name).write_text(data)
     if with_.get("joint_map") == "INLINE_MAP":
         with_ = {**with_, "joint_map": {"map": _map_pairs()}}
     cli_out = tmp_path / "cli.bvh"

@@ -31,7 +31,7 @@ INFO = operation("graph-info")
 #: Subcommands defined in other modules of this package: name -> module, whose
 #: ``COMMAND`` is the click command. The lead wires ``graph synth`` here:
 #: ``"synth": "graph_synth"`` (mocapcli/cli/graph_synth.py).
-SUBCOMMAND_MODULES: dict[str, str] = {}
+SUBCOMMAND_MODULES: dict[str, str] = {"synth": "graph_synth"}
 
 
 class _GraphGroup(click.Group):

@@ -35,6 +35,7 @@ OPERATION_MODULES = {
     "spacetime-edit": "mocapcli.ops.spacetime",
     "graph-build": "mocapcli.ops.graph.build",
     "graph-info": "mocapcli.ops.graph.info",
+    "graph-synth": "mocapcli.ops.graph.synth",
 }
 
 
