@@ -267,7 +267,7 @@ def _check_library(clips: Sequence[Motion], names: Sequence[str]) -> None:
             detail = why[0] if len(why[0]) <= 80 else why[0][:77].rsplit(",", 1)[0] + ", ..."
             raise MotionError(f"clips {first!r} and {name!r} are on different skeletons "
                               f"({detail}): a motion graph needs one skeleton; retarget them "
-                              f"onto one first (mocapcli retarget-ik CLIP.bvh --target "
+                              f"onto one first (mocapcli retarget-ik CLIP.bvh --to "
                               f"{first}.bvh -o CLIP_on_{first}.bvh)")
         if not np.isclose(clip.frame_time, clips[0].frame_time, rtol=1e-6, atol=0):
             raise MotionError(f"clips {first!r} and {name!r} have different frame times "
@@ -593,25 +593,24 @@ def graph_build(clips: Mapping[str, Motion] | Sequence[Motion], *,
     n_frames = np.array([m.n_frames for m in motions])
     ok = (src_f + blend <= n_frames[src_c]) & (dst_f + blend <= n_frames[dst_c])
     dropped = {"blend_does_not_fit": int((~ok).sum())}
+    # Per-frame tables of all clips end to end, indexed by offsets[clip] + frame.
+    src, dst = offsets[src_c] + src_f, offsets[dst_c] + dst_f
     if contacts:
-        feet = [_feet(m, units, up) for m in motions]
-        agree = np.ones(len(t_cost), dtype=bool)
-        for t in np.flatnonzero(ok):
-            a, i, b, j = src_c[t], src_f[t], dst_c[t], dst_f[t]
-            fa, fb = feet[a], feet[b]
-            agree[t] = (np.array_equal(fa[i], fb[j])
-                        and np.array_equal(fa[i + blend - 1], fb[j + blend - 1]))
+        feet = np.concatenate([_feet(m, units, up) for m in motions])
+        last = blend - 1
+        fit_src, fit_dst = np.where(ok, src, 0), np.where(ok, dst, 0)
+        agree = np.all(feet[fit_src] == feet[fit_dst], axis=1) & \
+            np.all(feet[fit_src + last * ok] == feet[fit_dst + last * ok], axis=1)
         dropped["foot_contacts"] = int((ok & ~agree).sum())
         ok &= agree
     if labels is not None and labels.forbid:
+        table = np.concatenate(frame_labels)
         index = {t: k for k, t in enumerate(label_names)}
-        allowed = np.ones(len(t_cost), dtype=bool)
-        for t in np.flatnonzero(ok):
-            la = frame_labels[src_c[t]][src_f[t]]
-            lb = frame_labels[dst_c[t]][dst_f[t]]
-            allowed[t] = not any(la[index[x]] and lb[index[y]] for x, y in labels.forbid)
-        dropped["labels"] = int((ok & ~allowed).sum())
-        ok &= allowed
+        banned = np.zeros(len(t_cost), dtype=bool)
+        for x, y in labels.forbid:
+            banned |= table[src, index[x]] & table[dst, index[y]]
+        dropped["labels"] = int((ok & banned).sum())
+        ok &= ~banned
     src_c, src_f, dst_c, dst_f, t_cost = (x[ok] for x in (src_c, src_f, dst_c, dst_f, t_cost))
 
     statistics = {"pairs": int(hist.sum()),
@@ -622,13 +621,11 @@ def graph_build(clips: Mapping[str, Motion] | Sequence[Motion], *,
         raise MotionError(_empty_message(cap, how, minima, dropped, statistics))
 
     # Nodes: every transition end, sorted by (clip, frame).
-    ends = np.unique(np.concatenate([src_c * (n_frames.max() + 1) + src_f,
-                                     dst_c * (n_frames.max() + 1) + dst_f]))
-    stride = n_frames.max() + 1
+    stride = int(n_frames.max()) + 1                # (clip, frame) as one sortable key
+    ends = np.unique(np.concatenate([src_c * stride + src_f, dst_c * stride + dst_f]))
     node_clip, node_frame = ends // stride, ends % stride
-    node_of = {int(k): n for n, k in enumerate(ends)}
-    t_from = np.array([node_of[int(k)] for k in src_c * stride + src_f], dtype=np.int64)
-    t_to = np.array([node_of[int(k)] for k in dst_c * stride + dst_f], dtype=np.int64)
+    t_from = np.searchsorted(ends, src_c * stride + src_f).astype(np.int64)
+    t_to = np.searchsorted(ends, dst_c * stride + dst_f).astype(np.int64)
     same_clip = node_clip[1:] == node_clip[:-1]
     p_from = np.flatnonzero(same_clip)
     p_to = p_from + 1
@@ -700,7 +697,7 @@ def _empty_message(cap: float, how: str, minima: int, dropped: dict, statistics:
     gone = ", ".join(f"{v} by {k.replace('_', ' ')}" for k, v in dropped.items() if v)
     what = ("no strongly connected part of the graph holds a transition" if scc else
             "no transition is left")
-    return (f"empty motion graph: {what} under the threshold {cap:.3f} m ({how}; "
+    return (f"empty motion graph: {what} under the threshold {cap:.4g} m ({how}; "
             f"{minima} local minima below it" + (f", dropped {gone}" if gone else "")
             + f"); window distances: {stats}; give a larger --threshold")
 
