@@ -38,8 +38,9 @@ OPTIONFLAGS = doctest.NORMALIZE_WHITESPACE | doctest.ELLIPSIS
 #: Fewest examples (``>>>`` lines) each module must run: a little under the count when
 #: the module's examples were written (quat 120, kinematics 78, bvh 47; values 27,
 #: keys 20, timing 39, transform 36, warp 21, spacetime.api 16, dtw.search 13, blend 14,
-#: fourier 12, dtw.align 11, graph.build 14, graph.info 4), so that removing a function's examples, or a change that
-#: makes doctest collect fewer of them, fails here.
+#: fourier 12, dtw.align 11, graph.build 14, graph.info 4, graph.synth 6), so that
+#: removing a function's examples, or a change that makes doctest collect fewer of
+#: them, fails here.
 MIN_EXAMPLES = {quat: 110, kinematics: 70, bvh: 40, values: 24, keys: 18, timing: 35,
                 transform: 32, warp: 18, spacetime_api: 14, dtw_search: 11, blend: 12,
                 fourier: 10, dtw_align: 9, retarget: 6, contacts: 5, graph_build: 12,

@@ -186,6 +186,9 @@ def test_bad_label_scripts(text):
 PATH_MEAN_M = 0.10
 PATH_MAX_M = 0.30
 YAW_RATE_DEG_S = 20.0
+#: A target's heading is met to within this (degrees): the end of the walk's smoothed
+#: direction of travel, which still swings a little with the steps.
+TO_FACING_TOL_DEG = 10.0
 
 
 def s_curve(radius: float = 5.0, length: float = 20.0, n: int = 201) -> np.ndarray:
@@ -231,7 +234,7 @@ def test_an_s_curve_is_followed(graph, s_curve_walk):
 
 def test_an_s_curve_keeps_its_plants_and_speeds(graph, s_curve_walk):
     _, joined, warped = s_curve_walk
-    mask, points, units = source_contacts(graph, joined.sources)
+    mask, points, units = source_contacts(graph, warped.sources)
     v = planted_speeds(warped.motion, mask, points, units)
     assert np.median(v) <= PLANT_MEDIAN_M_S, np.median(v)
     assert joint_speeds(warped.motion).max() <= library_max_speed(graph).max()
@@ -265,3 +268,64 @@ def test_bad_paths(value, words):
 
     with pytest.raises(SpecError, match=words):
         parse_path(value)
+
+
+# ------------------------------------------------------------- the operation, the command
+
+def test_to_ends_at_the_target_facing_the_heading(graph):
+    from mocapcli.ops.graph.path import _track
+    from mocapcli.ops.graph.synth import graph_synth
+
+    out = graph_synth(graph, to=(4.0, 6.0), facing=90.0)
+    end = _track(out.motion, "y", 0.01)
+    x, z = end.ground[-1].imag, end.ground[-1].real
+    assert np.hypot(x - 4.0, z - 6.0) <= PATH_MAX_M
+    assert abs(np.degrees(end.travel[-1]) - 90.0) <= TO_FACING_TOL_DEG
+    assert out.report["path"]["added_yaw_rate_max_deg_s"] <= YAW_RATE_DEG_S
+
+
+@pytest.fixture(scope="module")
+def graph_file(graph, tmp_path_factory):
+    from mocapcli.pipeline.graphs import write_graph
+
+    path = tmp_path_factory.mktemp("graph") / "library.npz"
+    write_graph(graph, str(path))
+    return path
+
+
+def _synth(*args):
+    from click.testing import CliRunner
+
+    from mocapcli.cli import main
+
+    return CliRunner().invoke(main, ["graph", "synth", *map(str, args)])
+
+
+def test_the_command_reports_each_transition(graph_file, tmp_path):
+    import json
+
+    out = tmp_path / "walk.bvh"
+    r = _synth(graph_file, "-o", out, "--random", "--duration", "6", "--seed", "3", "--json")
+    assert r.exit_code == 0, r.output
+    report = json.loads(r.output)
+    assert report["mode"] == "random" and report["frames"] == 180 and out.exists()
+    t = report["transitions"][0]
+    assert {"from_clip", "from_frame", "to_clip", "to_frame", "cost_m"} <= set(t)
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--labels", "walk:2s,jump:1s"], "no label 'jump'"),
+    (["--path", "PATH"], "cannot follow the path.*walks travel at"),
+    (["--random", "--labels", "walk:2s"], "choose one of"),
+])
+def test_what_the_graph_cannot_do_is_refused_and_nothing_written(graph_file, tmp_path, args,
+                                                                   words):
+    """A timed path of 10 m in 2 s: five times the library's speed."""
+    (tmp_path / "fast.csv").write_text("x,z,t\n0,0,0\n0,10,2\n")
+    args = [str(tmp_path / "fast.csv") if a == "PATH" else a for a in args]
+    out = tmp_path / "out.bvh"
+    r = _synth(graph_file, "-o", out, *args)
+    assert r.exit_code == 2 and not out.exists(), r.output
+    import re
+
+    assert re.search(words, r.output), r.output

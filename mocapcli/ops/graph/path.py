@@ -185,8 +185,13 @@ class _Resampled:
         self.direction = _smooth(d, max(1, int(round(0.5 * _PATH_SMOOTH_M / _PATH_STEP_M))))
 
     def at(self, s: NDArray) -> NDArray[np.complex128]:
-        s = np.clip(s, 0.0, self.length)
-        return np.interp(s, self.s, self.z.real) + 1j * np.interp(s, self.s, self.z.imag)
+        """Points at arc lengths ``s``; beyond either end the path goes on straight."""
+        s = np.asarray(s, dtype=np.float64)
+        c = np.clip(s, 0.0, self.length)
+        z = np.interp(c, self.s, self.z.real) + 1j * np.interp(c, self.s, self.z.imag)
+        over = s - c
+        ends = np.where(over > 0, self.direction[-1], self.direction[0])
+        return z + over * np.exp(1j * ends)
 
     def heading(self, s: NDArray) -> NDArray[np.float64]:
         return np.interp(np.clip(s, 0.0, self.length), self.s, self.direction)
@@ -427,9 +432,11 @@ def path_walk(graph: MotionGraph, path: GroundPath, *, up: str = "auto",
 
 @dataclass(frozen=True, eq=False)
 class PathWarp:
-    """A joined walk warped onto a path."""
+    """A joined walk warped onto a path: the motion, the source clip and frame of each of
+    its frames (the walk's, less the frames cut past the path's end), the report."""
 
     motion: Motion
+    sources: NDArray[np.int64]
     report: dict
 
 
@@ -466,6 +473,17 @@ def warp_onto_path(graph: MotionGraph, joined: JoinedWalk, path: GroundPath, *,
     m = u.metres_per_unit
     dt = motion.frame_time
     track = _track(motion, up, m)
+    sources = joined.sources
+    cut = 0
+    if res.times is None:
+        # The walk ends where it has travelled the path's length.
+        past = np.flatnonzero(track.arc - track.arc[0] >= res.length)
+        if past.size and past[0] + 1 < motion.n_frames and past[0] + 1 >= 2:
+            keep = int(past[0]) + 1
+            cut = motion.n_frames - keep
+            motion = motion.frames(slice(0, keep))
+            sources = sources[:keep]
+            track = _track(motion, up, m)
     T = motion.n_frames
     # Correspondence: arc length travelled (or time), and where on the path that is.
     if res.times is not None:
@@ -493,11 +511,17 @@ def warp_onto_path(graph: MotionGraph, joined: JoinedWalk, path: GroundPath, *,
             d = np.sign(d) * step
         limited[k] = limited[k - 1] + d
     rate_added = np.abs(np.diff(limited)) / dt
+    # Where the rate bound held the turn back, the walk travels off the path's direction.
+    lag = np.abs(theta - limited)
     # The ground offset the warp adds beyond placing the walk rigidly at the start.
     rigid = want[0] + np.exp(1j * limited[0]) * (track.smooth - track.smooth[0])
     # New root ground = want + R(theta) (ground - smooth); body turned by theta about up.
     rot_c = np.exp(1j * limited)
     new_ground = want + rot_c * (track.ground - track.smooth)
+    # Ground speed the warp adds to the walk's own (turned) travel: near zero where the
+    # path is followed by arc length, the difference of speeds on a timed path.
+    added = np.gradient(want) - rot_c * np.gradient(track.smooth)
+    added_speed = _smooth(np.abs(added), max(1, int(round(0.25 / dt)))) / dt
     delta = (new_ground - rot_c * track.ground) / m           # file units, complex
     shift = np.zeros((T, 3))
     shift[:, b_ax] = delta.real
@@ -512,7 +536,7 @@ def warp_onto_path(graph: MotionGraph, joined: JoinedWalk, path: GroundPath, *,
     if hold_plants:
         found = _library_contacts(graph, up)
         if found is not None:
-            mask = np.stack([found[int(c)].mask[int(f)] for c, f in joined.sources])
+            mask = np.stack([found[int(c)].mask[int(f)] for c, f in sources])
             ca = replace(found[0], motion=warped, phases=(), mask=mask)
             warped, h = _hold_plants(warped, warped, (ca, ca), 1, 1, T - 1, "crossfade")
             held = {"plants_held": h["plants_held"], "plant_error_m": h["plant_error_m"]}
@@ -524,8 +548,10 @@ def warp_onto_path(graph: MotionGraph, joined: JoinedWalk, path: GroundPath, *,
         "added_yaw_rate_max_deg_s": float(np.degrees(rate_added.max())) if T > 1 else 0.0,
         "max_yaw_rate_deg_s": float(max_yaw_rate), "yaw_rate_limited_frames": clipped,
         "offset_max_m": float(np.abs(want - rigid).max()),
-        "walk_arc_m": float(s[-1]), **held}
-    return PathWarp(warped, report)
+        "heading_error_max_deg": float(np.degrees(lag.max())),
+        "added_speed_max_m_s": float(added_speed.max()) if T > 1 else 0.0,
+        "walk_arc_m": float(s[-1]), "frames_cut_at_end": cut, **held}
+    return PathWarp(warped, sources, report)
 
 
 def path_of(points: Sequence[Sequence[float]], times: Sequence[float] | None = None,

@@ -15,8 +15,11 @@ One of four ways to choose the walk (:mod:`.walk`, :mod:`.path`), then one join
 The report gives every transition used (source clip and frame, target clip and frame,
 cost), the walk's segments, and the mode's own measures (the label switches; the path
 deviation and added yaw rate). What the graph cannot do is refused with what it can: a
-label it lacks or cannot reach names the labels it has; a path it cannot follow within
-``path_tolerance`` names the speeds and turning rates its clips have.
+label it lacks or cannot reach names the labels it has; a path it cannot follow (the
+warped walk further than ``path_tolerance`` from it, travelling more than
+:data:`MAX_HEADING_ERROR_DEG` off its direction, or pushed along more than
+:data:`MAX_ADDED_SPEED` faster or slower than it walks) names the speeds and turning
+rates its walks have.
 """
 
 from __future__ import annotations
@@ -57,6 +60,12 @@ __all__ = ["graph_synth", "SynthResult", "to_path", "OPERATIONS", "DEFAULT_PATH_
 
 #: A path is refused when the warped walk strays further than this from it (metres).
 DEFAULT_PATH_TOLERANCE = 0.3
+#: ... or when, after the warp, it travels further than this off the path's direction
+#: (degrees: the added turn rate was bounded too tightly for the path's bends) ...
+MAX_HEADING_ERROR_DEG = 30.0
+#: ... or when the warp pushes it along faster or slower than it walks (metres per
+#: second: a timed path the library's speeds cannot keep).
+MAX_ADDED_SPEED = 0.5
 #: Seconds of a random walk when no duration is given.
 DEFAULT_DURATION = 10.0
 DEFAULT_SEED = 0
@@ -219,13 +228,20 @@ def graph_synth(graph: MotionGraph, *, random: bool = False, duration: float | N
     joined = join_walk(graph, walk, method=method, up=up)
     warped = warp_onto_path(graph, joined, path, max_yaw_rate=max_yaw_rate, up=up)
     r = warped.report
-    if r["deviation_max_m"] > path_tolerance:
+    why = [f"it strays {r['deviation_max_m']:.2f} m from it"] \
+        if r["deviation_max_m"] > path_tolerance else []
+    if r["heading_error_max_deg"] > MAX_HEADING_ERROR_DEG:
+        why.append(f"with the added turn at most {max_yaw_rate:g} deg/s it travels up to "
+                   f"{r['heading_error_max_deg']:.0f} deg off the path's direction")
+    if r["added_speed_max_m_s"] > MAX_ADDED_SPEED:
+        why.append(f"it would be pushed along {r['added_speed_max_m_s']:.2f} m/s faster or "
+                   "slower than it walks")
+    if why:
         can = _capabilities(graph, up)
         raise MotionError(
-            f"the graph cannot follow the path within {path_tolerance:g} m (it strays "
-            f"{r['deviation_max_m']:.2f} m, with the added turn at most {max_yaw_rate:g} "
-            f"deg/s): its walks travel at {can['speed_m_s'][0]:.2f}..{can['speed_m_s'][1]:.2f} "
-            f"m/s and turn at up to {can['turn_deg_s_max']:.0f} deg/s")
+            f"the graph cannot follow the path ({'; '.join(why)}): its walks travel at "
+            f"{can['speed_m_s'][0]:.2f}..{can['speed_m_s'][1]:.2f} m/s and turn at up to "
+            f"{can['turn_deg_s_max']:.0f} deg/s (a path {r['path_length_m']:.1f} m long)")
     report = _report(graph, joined, mode)
     report.update({"path": r, "search": info})
     if mode == "to":
