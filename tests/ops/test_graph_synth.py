@@ -329,3 +329,13 @@ def test_what_the_graph_cannot_do_is_refused_and_nothing_written(graph_file, tmp
     import re
 
     assert re.search(words, r.output), r.output
+
+
+def test_scripts_and_paths_of_more_than_an_hour_are_refused():
+    from mocapcli.errors import SpecError
+    from mocapcli.ops.graph.path import parse_path
+
+    with pytest.raises(SpecError, match="at most 3600 s"):
+        parse_label_script("walk:3000s,run:1000s")
+    with pytest.raises(SpecError, match="at most 3600 s"):
+        parse_path("x,z,t\n0,0,0\n1,0,4000\n")

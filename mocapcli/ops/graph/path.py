@@ -42,6 +42,7 @@ from mocapcli.core import quat
 from mocapcli.core.heading import ground_axes, yaw_rotation
 from mocapcli.core.motion import Motion
 from mocapcli.core.units import resolve_units
+from mocapcli.core.values import MAX_SECONDS
 from mocapcli.errors import MotionError, SpecError
 from mocapcli.ops.blend import _hold_plants, _root_track, _smooth_yaw
 from mocapcli.ops.graph.join import JoinedWalk, _library_contacts
@@ -161,6 +162,8 @@ def parse_path(value) -> GroundPath:
         times = arr[:, 2] - arr[0, 2]
         if np.any(np.diff(times) <= 0):
             raise SpecError("path: times must increase from point to point")
+        if times[-1] > MAX_SECONDS:
+            raise SpecError(f"path: the times span {times[-1]:g} s; at most {MAX_SECONDS:g} s")
     return GroundPath(pts, times)
 
 

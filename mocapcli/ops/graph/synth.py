@@ -31,6 +31,7 @@ import numpy as np
 
 from mocapcli.core.motion import Motion
 from mocapcli.core.units import resolve_up
+from mocapcli.core.values import MAX_SECONDS
 from mocapcli.errors import MotionError
 from mocapcli.ops.blend import METHODS
 from mocapcli.ops.graph.join import DEFAULT_METHOD, JoinedWalk, join_walk
@@ -257,14 +258,16 @@ OPERATIONS = (
         Param("random", "bool", False, "a random walk (with duration and seed) that never "
               "dead-ends"),
         Param("duration", "float", None, "length of a random walk (default "
-              f"{DEFAULT_DURATION:g} s)", unit="s", minimum=0, open_minimum=True),
+              f"{DEFAULT_DURATION:g} s)", unit="s", minimum=0, open_minimum=True,
+              maximum=MAX_SECONDS),
         Param("seed", "int", DEFAULT_SEED, "seed of the random walk (numpy's default "
               "generator: the same walk everywhere)"),
         Param("labels", "data", None, "a label script: LABEL:SECONDS,... (walk:4s,run:3s): "
               "dynamic programming over the graph's walks (Arikan et al. 2003)",
               parse=parse_label_script, metavar="LABEL:SECONDS,..."),
         Param("label_tolerance", "float", DEFAULT_LABEL_TOLERANCE, "how far either side of "
-              "where it is asked a label switch may land", unit="s", minimum=0),
+              "where it is asked a label switch may land", unit="s", minimum=0,
+              maximum=MAX_SECONDS),
         Param("path", "data", None, "a ground path to follow: a CSV file with the header x,z "
               "(x,y for Z-up clips) and optionally t (seconds), or a YAML list of points; "
               "metres in the clips' ground plane; the motion starts at the first point "

@@ -32,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from mocapcli.core.values import MAX_SECONDS
 from mocapcli.errors import MotionError
 from mocapcli.ops.graph.model import PIECE, TRANSITION, MotionGraph, Segment
 
@@ -264,6 +265,9 @@ def parse_label_script(value) -> tuple[LabelSpan, ...]:
         spans.append(LabelSpan(label.strip(), s))
     if not spans:
         raise SpecError("labels: the script is empty (give LABEL:SECONDS,...)")
+    if sum(s.seconds for s in spans) > MAX_SECONDS:
+        raise SpecError(f"labels: the script lasts {sum(s.seconds for s in spans):g} s; at "
+                        f"most {MAX_SECONDS:g} s")
     return tuple(spans)
 
 
