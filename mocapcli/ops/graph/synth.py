@@ -51,6 +51,7 @@ from mocapcli.ops.graph.walk import (
     label_switches,
     label_walk,
     parse_label_script,
+    played_frames,
     plays,
     random_walk,
 )
@@ -116,10 +117,7 @@ def _capabilities(graph: MotionGraph, up: str) -> dict:
 
     p = plays(graph)
     u = resolve_units(graph.clips[0], "auto", up)
-    played = [np.zeros(c.n_frames, dtype=bool) for c in graph.clips]
-    for k in range(len(p.src)):
-        s = p.segment(k)
-        played[s.clip][s.first:s.last + 1] = True
+    played = played_frames(graph, p)
     speeds, turns = [], []
     labels = np.zeros(len(graph.label_names), dtype=bool)
     for c, clip in enumerate(graph.clips):

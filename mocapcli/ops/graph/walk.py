@@ -16,12 +16,14 @@ strongly connected component, so a walk over the rest never dead-ends.
 **Label scripts** (:func:`label_walk`) follow Arikan, Forsyth & O'Brien ("Motion
 synthesis from annotations", SIGGRAPH 2003): the user asks for labels over time
 (``walk:4s,run:3s,walk:4s``) and the walk is the one that minimizes, by dynamic
-programming over (time, entry) states, the number of frames whose clip frame does not
-carry the asked label plus the cost of its transitions. Frames within the label
-tolerance of an asked switch are free, so the switch lands wherever the graph switches
-most cheaply inside that window. Arikan et al. solve the same problem over blocks of
-frames with a coarse-to-fine search; with plays of at least a fraction of a second and
-a few thousand plays the exact dynamic programme over frames is cheap.
+programming over output frames, the number of frames whose clip frame does not carry
+the asked label plus the cost of its transitions. Frames within the label tolerance of
+an asked switch cost little, so the switch lands wherever the graph switches most
+cheaply inside that window. Arikan et al. solve the same problem over blocks of frames
+with a coarse-to-fine search; here the states are the library's frames (with the frames
+played since the last transition, up to the shortest play), so the exact programme
+costs (script frames) x (library frames x shortest play + transitions): about a second
+for all of Bandai dataset-2 (4521 frames, 22764 transitions) and an 11 s script.
 """
 
 from __future__ import annotations
@@ -36,9 +38,9 @@ from mocapcli.core.values import MAX_SECONDS
 from mocapcli.errors import MotionError
 from mocapcli.ops.graph.model import PIECE, TRANSITION, MotionGraph, Segment
 
-__all__ = ["Plays", "plays", "random_walk", "label_walk", "LabelSpan", "parse_label_script",
-           "label_switches", "frame_labels", "MIN_SEGMENT_S", "TRANSITION_FRAMES_PER_M",
-           "TRANSITION_FRAMES", "DEFAULT_LABEL_TOLERANCE"]
+__all__ = ["Plays", "plays", "played_frames", "random_walk", "label_walk", "LabelSpan",
+           "parse_label_script", "label_switches", "frame_labels", "MIN_SEGMENT_S",
+           "TRANSITION_FRAMES_PER_M", "TRANSITION_FRAMES", "DEFAULT_LABEL_TOLERANCE"]
 
 #: Shortest play between two transitions (seconds): longer than a blend window, so one
 #: transition's blend and plant hold end before the next begins.
@@ -119,53 +121,64 @@ def plays(graph: MotionGraph, *, min_frames: int | None = None) -> Plays:
     """
     m = min_segment_frames(graph) if min_frames is None else int(min_frames)
     B = graph.blend_frames
-    kind = graph.edge_kind
-    # Each node's next node along its clip (a piece), -1 where the clip's pieces end.
-    nxt = -np.ones(graph.n_nodes, dtype=np.int64)
-    pieces = np.flatnonzero(kind == PIECE)
-    nxt[graph.edge_from[pieces]] = graph.edge_to[pieces]
-    trans = np.flatnonzero(kind == TRANSITION)
-    out: dict[int, list[int]] = {}
-    for e in trans:
-        out.setdefault(int(graph.edge_from[e]), []).append(int(e))
-    entries = sorted({int(graph.edge_to[e]) for e in trans})
-    lengths = [c.n_frames for c in graph.clips]
-    rows: list[tuple[int, int, int, int, int]] = []   # (entry node, edge, exit frame, len, dst)
-    for v in entries:
-        f0 = int(graph.node_frame[v])
-        c = int(graph.node_clip[v])
-        if f0 + B > lengths[c]:
-            continue
-        u, seen = v, set()
-        while u >= 0 and u not in seen:
-            seen.add(u)
-            f = int(graph.node_frame[u])
-            if f - f0 >= m and f + B <= lengths[c]:
-                for e in out.get(u, ()):
-                    rows.append((v, e, f, f - f0, int(graph.edge_to[e])))
-            u = int(nxt[u])
-    if not rows:
+    N = graph.n_nodes
+    node_clip, node_frame = graph.node_clip, graph.node_frame
+    lengths = np.array([c.n_frames for c in graph.clips])
+    # Chains: runs of nodes (sorted by clip and frame) joined one to the next by pieces;
+    # a walk that enters a chain can leave from any later node of it.
+    pieces = np.flatnonzero(graph.edge_kind == PIECE)
+    if np.any(graph.edge_to[pieces] != graph.edge_from[pieces] + 1) or np.any(
+            np.diff(node_clip * (lengths.max() + 1) + node_frame) <= 0):
+        raise MotionError("the graph's nodes must be sorted by clip and frame, and its clip "
+                          "pieces join consecutive nodes")
+    linked = np.zeros(N, dtype=bool)
+    linked[graph.edge_from[pieces]] = True                 # node k -> k + 1
+    chain = np.concatenate([[0], np.cumsum(~linked[:-1])]) if N else np.zeros(0, np.int64)
+    trans = np.flatnonzero(graph.edge_kind == TRANSITION)
+    # Exits: transitions whose blend fits after their source frame, by (chain, frame).
+    src = graph.edge_from[trans]
+    ex = trans[node_frame[src] + B <= lengths[node_clip[src]]]
+    big = int(lengths.max()) + 1
+    key = chain[graph.edge_from[ex]] * big + node_frame[graph.edge_from[ex]]
+    order = np.lexsort((ex, key))
+    ex, key = ex[order], key[order]
+    # Entries: transition targets with a blend window after them.
+    entries = np.unique(graph.edge_to[trans])
+    entries = entries[node_frame[entries] + B <= lengths[node_clip[entries]]]
+    lo = np.searchsorted(key, chain[entries] * big + node_frame[entries] + m, side="left")
+    hi = np.searchsorted(key, chain[entries] * big + big, side="left")
+    counts = np.maximum(hi - lo, 0)
+    total = int(counts.sum())
+    if total == 0:
         raise MotionError(_no_walk_message(graph, m))
-    r = np.array(rows, dtype=np.int64)
+    first = np.repeat(lo, counts) + (np.arange(total)
+                                     - np.repeat(np.cumsum(counts) - counts, counts))
+    r_entry = np.repeat(entries, counts)
+    r_edge = ex[first]
+    r_exit = node_frame[graph.edge_from[r_edge]]
+    r_dst = graph.edge_to[r_edge]
     # Prune entries without a play to a live entry, until none is left to prune.
-    live = set(entries)
+    live = np.zeros(N, dtype=bool)
+    live[entries] = True
     while True:
-        ok = np.array([a in live and b in live for a, b in zip(r[:, 0], r[:, 4])])
-        has = set(r[ok, 0].tolist())
-        if has == live:
+        ok = live[r_entry] & live[r_dst]
+        has = np.zeros(N, dtype=bool)
+        has[r_entry[ok]] = True
+        if np.array_equal(has, live):
             break
         live = has
-        if not live:
+        if not live.any():
             raise MotionError(_no_walk_message(graph, m))
-    r = r[ok]
-    order = np.lexsort((r[:, 2], r[:, 1], r[:, 0]))
-    r = r[order]
-    live_nodes = np.array(sorted(live), dtype=np.int64)
-    index = {int(n): k for k, n in enumerate(live_nodes)}
-    return Plays(live_nodes, graph.node_clip[live_nodes], graph.node_frame[live_nodes],
-                 np.array([index[int(n)] for n in r[:, 0]], dtype=np.int64), r[:, 1], r[:, 2],
-                 r[:, 3], np.array([index[int(n)] for n in r[:, 4]], dtype=np.int64),
-                 np.asarray(graph.edge_cost[r[:, 1]], dtype=np.float64), m)
+    r_entry, r_edge, r_exit, r_dst = r_entry[ok], r_edge[ok], r_exit[ok], r_dst[ok]
+    order = np.lexsort((r_exit, r_edge, r_entry))
+    r_entry, r_edge, r_exit, r_dst = (x[order] for x in (r_entry, r_edge, r_exit, r_dst))
+    live_nodes = np.flatnonzero(live).astype(np.int64)
+    index = -np.ones(N, dtype=np.int64)
+    index[live_nodes] = np.arange(len(live_nodes))
+    return Plays(live_nodes, node_clip[live_nodes], node_frame[live_nodes], index[r_entry],
+                 r_edge.astype(np.int64), r_exit.astype(np.int64),
+                 (r_exit - node_frame[r_entry]).astype(np.int64), index[r_dst],
+                 np.asarray(graph.edge_cost[r_edge], dtype=np.float64), m)
 
 
 def _no_walk_message(graph: MotionGraph, m: int) -> str:
@@ -307,13 +320,23 @@ def label_walk(graph: MotionGraph, script: Sequence[LabelSpan], *,
                ) -> tuple[list[Segment], dict]:
     """The walk that best follows a label script (see the module docstring).
 
+    The programme runs over output frames ``t`` and states ``(clip frame, k)``: the frame
+    about to be played and ``k``, the frames played since the walk last entered a clip
+    (capped at the shortest play ``m``). Playing a frame adds its label cost and moves
+    to the next frame of the clip; a transition leaves frame ``i`` of a clip for frame
+    ``j`` of another, without playing a frame, from ``k = m`` only, and lands at
+    ``k = 0``. The walk starts at an entry (a transition's target) and ends after the
+    script's frames, at least a blend window after its last transition. The work is
+    (frames of the script) x (frames of the library x ``m`` + transitions), whatever the
+    number of plays.
+
     Parameters
     ----------
     graph : MotionGraph
     script : sequence of LabelSpan
         Labels and how long each lasts; the walk lasts their sum.
     tolerance : float
-        Seconds either side of each asked switch where either label is accepted.
+        Seconds either side of each asked switch where either label costs little.
 
     Returns
     -------
@@ -331,21 +354,23 @@ def label_walk(graph: MotionGraph, script: Sequence[LabelSpan], *,
         raise MotionError(f"the graph has no label {', '.join(map(repr, missing))}: it has "
                           + (", ".join(names) if names else "no labels"))
     p = plays(graph, min_frames=min_frames)
+    m = p.min_frames
+    B = graph.blend_frames
     dt = graph.frame_time
     T = int(round(sum(s.seconds for s in script) / dt))
-    if T < p.min_frames:
+    if T < m:
         raise MotionError(f"the script lasts {T * dt:.2f} s; a walk lasts at least "
-                          f"{p.min_frames * dt:.2f} s")
+                          f"{m * dt:.2f} s")
     _check_reachable(graph, p, [s.label for s in script])
     # Desired label per output frame, and what a frame without it costs: 1, or
     # LABEL_SOFT within a switch's tolerance (there either label is fine, and the
     # small cost only breaks ties towards the asked time). A switch at a transition
-    # shows in the middle of its blend, so the plays' boundaries aim half a blend early.
+    # shows in the middle of its blend, so transitions aim half a blend early.
     want = np.empty(T, dtype=np.int64)
     weight = np.ones(T)
     t = 0
     ends = np.rint(np.cumsum([s.seconds for s in script]) / dt).astype(int)
-    half = graph.blend_frames // 2
+    half = B // 2
     for k, s in enumerate(script):
         stop = ends[k] - half if k + 1 < len(script) else T
         want[t:stop] = names.index(s.label)
@@ -353,97 +378,114 @@ def label_walk(graph: MotionGraph, script: Sequence[LabelSpan], *,
     tol = int(np.floor(float(tolerance) / dt))
     for e in ends[:-1]:
         weight[max(0, e - half - tol):min(T, e - half + tol)] = LABEL_SOFT
-    # Mismatch prefix sums over all clips laid end to end: miss[l][off[c] + f] counts
-    # frames before frame f of clip c that lack label l.
-    off = np.concatenate([[0], np.cumsum([c.n_frames + 1 for c in graph.clips])])
-    L = len(names)
-    miss = np.zeros((L, off[-1]))
+    # The library's frames end to end, each clip followed by one slot past its end.
+    sizes = np.array([c.n_frames + 1 for c in graph.clips])
+    off = np.concatenate([[0], np.cumsum(sizes)])
+    F = int(off[-1])
+    lacks = np.ones((len(names), F), dtype=bool)          # slot past the end: unplayable
+    playable = np.zeros(F, dtype=bool)
     for c, lab in enumerate(graph.frame_labels):
-        miss[:, off[c]:off[c + 1]] = np.concatenate(
-            [np.zeros((L, 1)), np.cumsum(~lab, axis=0).T], axis=1)
-    # Runs of constant desired label and weight.
-    runs_ = []
-    s0 = 0
-    for t in range(1, T + 1):
-        if t == T or want[t] != want[s0] or weight[t] != weight[s0]:
-            runs_.append((s0, t, int(want[s0]), float(weight[s0])))
-            s0 = t
-
-    def mismatch(base: NDArray, t: NDArray, n: NDArray) -> NDArray:
-        """Mismatched frames of plays starting at clip index ``base`` (flat), output
-        time ``t``, ``n`` frames long."""
-        total = np.zeros(np.broadcast(base, t, n).shape)
-        for r0, r1, lab, w in runs_:
-            a = np.clip(r0, t, t + n)
-            b = np.clip(r1, t, t + n)
-            total += w * (miss[lab][base + (b - t)] - miss[lab][base + (a - t)])
-        return total
-
-    Ne = p.n_entries
-    best = np.full((T + 1, Ne), np.inf)
-    back = -np.ones((T + 1, Ne), dtype=np.int64)
-    best[0] = 0.0
-    base_play = off[p.entry_clip[p.src]] + p.entry_frame[p.src]
-    step_cost = TRANSITION_FRAMES + TRANSITION_FRAMES_PER_M * p.cost
+        lacks[:, off[c]:off[c + 1] - 1] = ~lab.T
+        playable[off[c]:off[c + 1] - 1] = True
+    # Transitions a walk may take: both blend windows inside their clips.
+    trans = graph.transitions()
+    src_c, src_f = graph.node_clip[graph.edge_from[trans]], graph.node_frame[graph.edge_from[trans]]
+    dst_c, dst_f = graph.node_clip[graph.edge_to[trans]], graph.node_frame[graph.edge_to[trans]]
+    n_frames = sizes - 1
+    ok = (src_f + B <= n_frames[src_c]) & (dst_f + B <= n_frames[dst_c])
+    trans, src_c, src_f, dst_c, dst_f = (x[ok] for x in (trans, src_c, src_f, dst_c, dst_f))
+    g_from = off[src_c] + src_f
+    g_to = off[dst_c] + dst_f
+    step_cost = TRANSITION_FRAMES + TRANSITION_FRAMES_PER_M * np.asarray(
+        graph.edge_cost[trans], dtype=np.float64)
+    entries = off[p.entry_clip] + p.entry_frame
+    # cost[g, k]: about to play frame g, k frames since the last entry (k = m: m or more).
+    cost = np.full((F, m + 1), np.inf)
+    cost[entries, 0] = 0.0
+    jumped = np.full((T + 1, F), -1, dtype=np.int32)     # transition into (g, 0) at t
+    stayed = np.zeros((T + 1, F), dtype=bool)            # (g, m) came from (g - 1, m)
     for t in range(T):
-        here = best[t, p.src]
-        ok = np.isfinite(here) & (t + p.length <= T - p.min_frames)
-        if not ok.any():
-            continue
-        idx = np.flatnonzero(ok)
-        cand = here[idx] + step_cost[idx] + mismatch(base_play[idx], t, p.length[idx])
-        key = (t + p.length[idx]) * Ne + p.dst[idx]
-        flat = best.reshape(-1)
-        before = flat[key]
-        np.minimum.at(flat, key, cand)
-        # The play that set each improved state (of equal ones, the last listed).
-        won = (cand == flat[key]) & (cand < before)
-        back.reshape(-1)[key[won]] = idx[won]
-    # The last segment: the frames left, from each reachable (time, entry).
-    base_entry = off[p.entry_clip] + p.entry_frame
-    room = np.array([graph.clips[int(c)].n_frames for c in p.entry_clip]) - p.entry_frame
-    top = np.inf
-    end = None
-    for t in range(T - p.min_frames + 1):
-        n = T - t
-        ok = np.isfinite(best[t]) & (room >= n)
-        if not ok.any():
-            continue
-        e = np.flatnonzero(ok)
-        total = best[t, e] + mismatch(base_entry[e], t, np.full(e.size, n))
-        k = int(np.argmin(total))
-        if total[k] < top:
-            top, end = float(total[k]), (t, int(e[k]))
-    if end is None:
+        if t > 0:
+            # Transitions at t: from (i, m) to (j, 0), no frame played.
+            cand = cost[g_from, m] + step_cost
+            live = np.isfinite(cand)
+            if live.any():
+                idx = np.flatnonzero(live)
+                flat = cost[:, 0].copy()
+                before = flat[g_to[idx]]
+                np.minimum.at(flat, g_to[idx], cand[idx])
+                won = (cand[idx] == flat[g_to[idx]]) & (cand[idx] < before)
+                jumped[t, g_to[idx[won]]] = idx[won]
+                cost[:, 0] = flat
+        # Play frame g at t: its label cost; move on to g + 1.
+        lab = want[t]
+        play = cost + (weight[t] * lacks[lab])[:, None]
+        play[~playable] = np.inf
+        nxt = np.full_like(cost, np.inf)
+        nxt[1:, 1:m] = play[:-1, 0:m - 1]
+        from_m = play[:-1, m]
+        from_below = play[:-1, m - 1]
+        nxt[1:, m] = np.minimum(from_below, from_m)
+        stayed[t + 1, 1:] = from_m < from_below
+        cost = nxt
+    # The end: at least a blend window (and a frame) after the last transition.
+    end_cost = cost[:, max(B, 1):].min(axis=1)
+    end_k = cost[:, max(B, 1):].argmin(axis=1) + max(B, 1)
+    if not np.isfinite(end_cost).any():
         raise MotionError(f"no walk of the graph lasts {T * dt:.2f} s with plays of at least "
-                          f"{p.min_frames * dt:.2f} s")
-    t, e = end
-    walk = [_final(graph, p, e, T - t)]
+                          f"{m * dt:.2f} s")
+    g = int(np.argmin(end_cost))
+    k = int(end_k[g])
+    top = float(end_cost[g])
+    # Back through the states: the frame played at each t, and the transitions.
+    played = np.zeros(T, dtype=np.int64)
+    entered_at: list[tuple[int, int]] = []              # (t, transition index)
+    t = T
     while t > 0:
-        k = int(back[t, e])
-        walk.append(p.segment(k))
-        t -= int(p.length[k])
-        e = int(p.src[k])
-    walk.reverse()
-    segs = [s for s in walk if s is not None]
-    n_mis = 0
-    t = 0
-    for s in segs:
-        n = s.last - s.first + (1 if s is segs[-1] else 0)
-        lab = graph.frame_labels[s.clip][s.first:s.first + n]
-        hard = weight[t:t + n] == 1.0
-        n_mis += int(np.sum(hard & ~lab[np.arange(n), want[t:t + n]]))
-        t += n
+        # State (t, g, k) was reached by playing g - 1 at t - 1.
+        if k >= m:
+            prev_k = m if stayed[t, g] else m - 1
+        else:
+            prev_k = k - 1
+        g, k, t = g - 1, prev_k, t - 1
+        played[t] = g
+        if k == 0 and jumped[t, g] >= 0:
+            e = int(jumped[t, g])
+            entered_at.append((t, e))
+            g, k = int(g_from[e]), m
+    entered_at.reverse()
+    clip_of = np.searchsorted(off, played, side="right") - 1
+    frame_of = played - off[clip_of]
+    bounds = [0] + [te for te, _ in entered_at] + [T]
+    segs = []
+    for n in range(len(bounds) - 1):
+        lo, hi = bounds[n], bounds[n + 1]
+        c = int(clip_of[lo])
+        last = int(src_f[entered_at[n][1]]) if n < len(entered_at) else int(frame_of[hi - 1])
+        segs.append(Segment(c, int(frame_of[lo]), last))
+    hard = weight == 1.0
+    n_mis = int(np.sum(hard & lacks[want, played]))
     return segs, {"frames": T, "cost": top, "mismatched_frames": n_mis}
+
+
+def played_frames(graph: MotionGraph, p: Plays) -> list[NDArray[np.bool_]]:
+    """Per clip, ``(T_c,)``: the frames some play plays (entry to exit, inclusive)."""
+    sizes = np.array([c.n_frames + 1 for c in graph.clips])
+    off = np.concatenate([[0], np.cumsum(sizes)])
+    mark = np.zeros(int(off[-1]) + 1, dtype=np.int64)
+    first = off[p.entry_clip[p.src]] + p.entry_frame[p.src]
+    np.add.at(mark, first, 1)
+    np.add.at(mark, first + p.length + 1, -1)
+    on = np.cumsum(mark)[:-1] > 0
+    return [on[off[c]:off[c + 1] - 1] for c in range(len(graph.clips))]
 
 
 def _check_reachable(graph: MotionGraph, p: Plays, labels: Sequence[str]) -> None:
     """Every label of the script is carried by some frame a walk can play."""
     names = list(graph.label_names)
     playable = np.zeros(len(names), dtype=bool)
-    for k in range(len(p.src)):
-        s = p.segment(k)
-        playable |= graph.frame_labels[s.clip][s.first:s.last + 1].any(axis=0)
+    for lab, on in zip(graph.frame_labels, played_frames(graph, p), strict=True):
+        playable |= lab[on].any(axis=0)
     bad = sorted({lab for lab in labels if not playable[names.index(lab)]})
     if bad:
         can = [n for n, ok in zip(names, playable, strict=True) if ok]
