@@ -106,7 +106,9 @@ def test_a_120_s_random_walk_never_stalls(graph, long_walk):
     assert all(s.last - s.first >= m for s in walk[:-1])
     assert len(joined.transitions) == len(walk) - 1 >= 20
     # It keeps moving: the body root covers ground in every second of the two minutes.
-    root = joined.motion.translations[:, graph.skeleton.body_root][:, [0, 2]] / 100.0
+    from mocapcli.core.kinematics import world_positions
+
+    root = world_positions(joined.motion)[:, graph.skeleton.body_root][:, [0, 2]] / 100.0
     per_second = np.linalg.norm(root[30::30] - root[:-30:30], axis=-1)
     assert per_second.min() > 0.3, per_second.min()
 
@@ -339,3 +341,21 @@ def test_scripts_and_paths_of_more_than_an_hour_are_refused():
         parse_label_script("walk:3000s,run:1000s")
     with pytest.raises(SpecError, match="at most 3600 s"):
         parse_path("x,z,t\n0,0,0\n1,0,4000\n")
+
+
+def test_a_timed_path_is_kept_in_time(graph):
+    """6 m in 5 s (1.2 m/s, a walk's pace): the root is where the path says, when."""
+    from mocapcli.ops.graph.path import GroundPath
+    from mocapcli.ops.graph.synth import graph_synth
+
+    out = graph_synth(graph, path=GroundPath(np.array([[0.0, 0.0], [0.0, 6.0]]),
+                                             np.array([0.0, 5.0])))
+    assert out.motion.n_frames == round(5.0 / graph.frame_time) + 1
+    from mocapcli.core.kinematics import world_positions
+
+    hips = world_positions(out.motion)[:, graph.skeleton.body_root][:, [0, 2]] / 100.0
+    t = np.arange(out.motion.n_frames) * graph.frame_time
+    along = np.interp(t, [0.0, 5.0], [0.0, 6.0])
+    assert np.abs(hips[:, 1] - along).max() <= PATH_MAX_M
+    assert np.abs(hips[:, 0]).max() <= PATH_MAX_M
+    assert out.report["path"]["timed"] and out.report["path"]["added_speed_max_m_s"] < 0.5

@@ -478,15 +478,17 @@ def warp_onto_path(graph: MotionGraph, joined: JoinedWalk, path: GroundPath, *,
     track = _track(motion, up, m)
     sources = joined.sources
     cut = 0
+    # The walk ends where it has travelled the path's length (or at its last time).
     if res.times is None:
-        # The walk ends where it has travelled the path's length.
         past = np.flatnonzero(track.arc - track.arc[0] >= res.length)
-        if past.size and past[0] + 1 < motion.n_frames and past[0] + 1 >= 2:
-            keep = int(past[0]) + 1
-            cut = motion.n_frames - keep
-            motion = motion.frames(slice(0, keep))
-            sources = sources[:keep]
-            track = _track(motion, up, m)
+        keep = int(past[0]) + 1 if past.size else motion.n_frames
+    else:
+        keep = int(round(res.times[-1] / dt)) + 1
+    if 2 <= keep < motion.n_frames:
+        cut = motion.n_frames - keep
+        motion = motion.frames(slice(0, keep))
+        sources = sources[:keep]
+        track = _track(motion, up, m)
     T = motion.n_frames
     # Correspondence: arc length travelled (or time), and where on the path that is.
     if res.times is not None:
