@@ -330,7 +330,8 @@ class _Search:
         self.nodes += 1
         room = self.room(st.entry)
         cum = self.errors(st, min(left, room))
-        top, walk = np.inf, []
+        top = np.inf
+        walk: list = []
         if room >= left:
             top = float(cum[left])
         if top < bound:
@@ -399,6 +400,7 @@ def path_walk(graph: MotionGraph, path: GroundPath, *, up: str = "auto",
             raise MotionError("the path search did not finish")
         room = search.room(st.entry)
         # Frames this clip needs to play out to the path's end (None: it cannot).
+        need: int | None
         if total_frames is not None:
             need = total_frames - st.frames
             need = need if need <= room else None
@@ -543,7 +545,8 @@ def warp_onto_path(graph: MotionGraph, joined: JoinedWalk, path: GroundPath, *,
         if found is not None:
             mask = np.stack([found[int(c)].mask[int(f)] for c, f in sources])
             ca = replace(found[0], motion=warped, phases=(), mask=mask)
-            warped, h = _hold_plants(warped, warped, (ca, ca), 1, 1, T - 1, "crossfade")
+            warped, h = _hold_plants(warped, warped, warped, (ca, ca), 1, 1, T - 1,
+                                     "crossfade")
             held = {"plants_held": h["plants_held"], "plant_error_m": h["plant_error_m"]}
     after = _track(warped, up, m)
     dev = _deviation(after.ground, res)
