@@ -12,8 +12,11 @@
 #       data-samples/walk_tired.bvh -o graph.npz --threshold 0.1
 #   mocapcli graph info graph.npz
 #   mocapcli graph view graph.npz -o graph.html
+#   mocapcli graph synth graph.npz -o wander.bvh --random --duration 20 --seed 7
+#   mocapcli graph synth graph.npz -o arc.bvh --path arc.yaml
 version: 1
-description: A motion graph of the sample walk, fast walk and tired walk, and its summary.
+description: A motion graph of the sample walk, fast walk and tired walk, its summary, a
+  seeded random walk of it and a walk along a curved ground path.
 output_dir: ../demo-out/graph
 
 params:
@@ -31,8 +34,20 @@ steps:
   - id: graph_info
     op: graph-info
     with: {graph: graph}
+  - id: wander
+    op: graph-synth                        # 20 s of walking, never a dead end
+    with: {graph: graph, random: true, duration: 20, seed: 7}
+  - id: arc
+    op: graph-synth                        # along a 6 m curve (metres, ground plane x,z)
+    with:
+      graph: graph
+      path: [[0, 0], [1.5, 0.2], [3, 0.8], [4.4, 1.8], [5.5, 3.2]]
 
 outputs:
   graph: {path: graph.npz, view: true}
   build_report: {path: graph_build.json, from: graph}
   graph_info: graph_info.json
+  wander: wander.bvh
+  wander_report: {path: wander.json, from: wander, report: true}
+  arc: arc.bvh
+  arc_report: {path: arc.json, from: arc, report: true}
