@@ -35,6 +35,7 @@ OPERATION_MODULES = {
     "spacetime-edit": "mocapcli.ops.spacetime",
     "fix-feet": "mocapcli.ops.clean.feet",
     "check": "mocapcli.ops.check",
+    "dynamics": "mocapcli.ops.dynamics",
 }
 
 
