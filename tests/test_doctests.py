@@ -30,6 +30,12 @@ dtw_search = importlib.import_module("mocapcli.ops.dtw.search")
 spacetime_api = importlib.import_module("mocapcli.ops.spacetime.api")
 feet = importlib.import_module("mocapcli.ops.clean.feet")
 check_op = importlib.import_module("mocapcli.ops.check")
+dynamics_op = importlib.import_module("mocapcli.ops.dynamics")
+dynamics_model = importlib.import_module("mocapcli.ops.dynamics.model")
+dynamics_derivatives = importlib.import_module("mocapcli.ops.dynamics.derivatives")
+dynamics_rnea = importlib.import_module("mocapcli.ops.dynamics.rnea")
+dynamics_grf = importlib.import_module("mocapcli.ops.dynamics.grf")
+dynamics_energetics = importlib.import_module("mocapcli.ops.dynamics.energetics")
 
 #: Whitespace runs compare equal (array printing pads columns) and ``...`` elides output.
 OPTIONFLAGS = doctest.NORMALIZE_WHITESPACE | doctest.ELLIPSIS
@@ -42,7 +48,9 @@ OPTIONFLAGS = doctest.NORMALIZE_WHITESPACE | doctest.ELLIPSIS
 MIN_EXAMPLES = {quat: 110, kinematics: 70, bvh: 40, values: 24, keys: 18, timing: 35,
                 transform: 32, warp: 18, spacetime_api: 14, dtw_search: 11, blend: 12,
                 fourier: 10, dtw_align: 9, retarget: 6, contacts: 5,
-                feet: 4, check_op: 8}
+                feet: 4, check_op: 8, dynamics_op: 4, dynamics_model: 5,
+                dynamics_derivatives: 10, dynamics_rnea: 10, dynamics_grf: 5,
+                dynamics_energetics: 2}
 
 MODULES = list(MIN_EXAMPLES)
 

@@ -122,6 +122,8 @@ REPORT_CASES = [
      ("check", "max", "units")),
     ("check", {}, [str(WALK), "--max", "pop=20", "--json"],
      {"motion": "walk", "max": {"pop": 20}}, ("check", "max")),
+    ("dynamics", {}, [str(JUMP), "--units", "cm", "--json"], {"motion": "jump", "units": "cm"},
+     ("dynamics", "units")),
 ]
 
 INPUTS = {"walk": WALK, "fast": FAST, "tall": TALL, "jump": JUMP,

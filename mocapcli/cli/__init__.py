@@ -49,6 +49,7 @@ COMMAND_MODULES = {
     "convert": "convert",
     "diff": "inspect",
     "dtw-align": "dtw",
+    "dynamics": "dynamics",
     "dtw-search": "dtw",
     "fourier-style": "fourier",
     "info": "inspect",
@@ -64,7 +65,7 @@ COMMAND_MODULES = {
 #: Where the command line's words are kept (``ctx.meta``), for messages that name files.
 _ARGS = "mocapcli.args"
 #: Options whose value is an output, not a file the command reads.
-_OUTPUT_OPTIONS = ("-o", "--output", "-C", "--out-dir", "--report")
+_OUTPUT_OPTIONS = ("-o", "--output", "-C", "--out-dir", "--report", "--csv")
 
 
 def _one_line(text: str) -> str:

@@ -227,3 +227,16 @@ def write_motion(motion: Motion, path: str, *, fmt: str | None = None,
     except MocapError as err:
         raise err.located(path) from None
     write_bytes(path, data)
+
+
+def table_csv(header: list[str], rows: np.ndarray, *, integer_columns: int = 1,
+              digits: int = 9) -> str:
+    """A numeric table as CSV text: the header, then one line per row, the first
+    ``integer_columns`` columns as integers and the rest with ``digits`` significant
+    digits; NaN (a value that does not exist on that row) is an empty field."""
+    lines = [",".join(header)]
+    for row in np.asarray(rows, dtype=np.float64):
+        cells = [str(int(v)) for v in row[:integer_columns]]
+        cells += ["" if np.isnan(v) else f"{v:.{digits}g}" for v in row[integer_columns:]]
+        lines.append(",".join(cells))
+    return "\n".join(lines) + "\n"

@@ -180,12 +180,15 @@ class DynamicsResult:
                                     "joint quaternions", "knot_spacing_s": _r(self.spacing)},
             "torque_frame": "each joint's own (child) frame, about the joint; CSV rows also",
             "force_axes": "the file's world axes",
+            "newton_note": "grf_minus_m_a_com_g over the frames with a foot down; in flight "
+                           "the ground gives nothing and the root's residual is what the "
+                           "motion needs beyond gravity",
             "feet": list(self.feet),
             "support": {"flight_frames": int(flight.sum()),
                         "single_frames": int((n_down == 1).sum()),
                         "double_frames": int((n_down >= 2).sum())},
             "newton": {
-                "grf_minus_m_a_com_g_rms_bw": rms(err / bw),
+                "grf_minus_m_a_com_g_rms_bw": rms(err / bw, ~flight),
                 "flight_residual_force_rms_bw": rms(rf / bw, flight),
                 "flight_residual_moment_rms_Nm": rms(rm, flight),
                 "stance_residual_force_max_N": _r(rf[~flight].max()) if (~flight).any()

@@ -34,6 +34,8 @@ parent, in the joint's own frame, are then
 ``q'* q' + q* q''`` and ``q'* q' = |q'|^2`` is real). No Euler angle is involved.
 
 Winter, D. A. (2009). Biomechanics and Motor Control of Human Movement, 4th ed. Wiley.
+Eilers, P. H. C., Marx, B. D. (1996). Flexible smoothing with B-splines and penalties.
+Statistical Science 11(2), 89-121.
 """
 
 from __future__ import annotations
@@ -59,14 +61,16 @@ __all__ = ["Trajectory", "fit_trajectory", "relative_rates", "DEFAULT_SPACING_S"
 DEFAULT_SPACING_S = 0.08
 #: Fewest frames of a clip (a cubic has four control points).
 MIN_FRAMES = 4
-#: The knot spacing is at least this many frame times, so every span has samples.
-MIN_FRAMES_PER_SPAN = 2
+#: The knot spacing is at least this many frame times, so every span has a sample (the
+#: two end modes a one-frame spacing leaves free are fixed by the penalty below).
+MIN_FRAMES_PER_SPAN = 1
 #: A cubic B-spline.
 DEGREE = 3
-#: Tikhonov weight on the control points, relative to the mean diagonal of the normal
-#: equations: keeps spans without samples (spacing below the frame time) determined
-#: without moving the fit (1e-9 of the data term).
-_RIDGE = 1e-9
+#: Weight of a penalty on the control points' third differences (a P-spline's, Eilers &
+#: Marx 1996), relative to the mean diagonal of the normal equations: it picks the
+#: smoothest of the fits a spacing of one frame leaves undetermined at the ends, and is
+#: 1e-9 of the data term, so it does not move a determined fit.
+_SMOOTHNESS = 1e-9
 
 
 @dataclass(frozen=True, eq=False)
@@ -181,9 +185,12 @@ def fit_trajectory(motion: Motion, metres_per_unit: float, *,
     times = np.arange(T) * dt
     B = BSpline.design_matrix(times, t, DEGREE).tocsr()
     normal = (B.T @ B).tocsc()
-    ridge = _RIDGE * float(normal.diagonal().mean())
     n = normal.shape[0]
-    solve = spla.factorized((normal + ridge * sp.identity(n, format="csc")).tocsc())
+    D = sp.eye(n, format="csr")
+    for _ in range(DEGREE):
+        D = (D[1:] - D[:-1]).tocsr()
+    penalty = _SMOOTHNESS * float(normal.diagonal().mean()) * (D.T @ D)
+    solve = spla.factorized((normal + penalty).tocsc())
     rhs = np.asarray(B.T @ data)
     coef = np.stack([solve(rhs[:, k]) for k in range(rhs.shape[1])], axis=1)
     coef = np.concatenate([coef[:, :3 * J].reshape(n, J, 3), coef[:, 3 * J:].reshape(n, J, 4)],
