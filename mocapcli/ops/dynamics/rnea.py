@@ -45,7 +45,6 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from mocapcli.core import quat
 from mocapcli.ops.dynamics.derivatives import relative_rates
 from mocapcli.ops.dynamics.model import BodyModel
 
@@ -123,6 +122,50 @@ def _unrotate(q: NDArray, v: NDArray) -> NDArray:
     return v + q[..., :1] * t + _cross(u, t)
 
 
+# The recursions run on component-major copies, (3, T) per joint (as core.kinematics's
+# forward does): each step is then a few operations on contiguous rows, several times
+# faster than strided (T, J, 3) slices on long clips.
+
+def _xr(a: NDArray, b: NDArray) -> NDArray:
+    """Cross product of component-major (3, T) arrays."""
+    out = np.empty_like(a)
+    np.subtract(a[1] * b[2], a[2] * b[1], out=out[0])
+    np.subtract(a[2] * b[0], a[0] * b[2], out=out[1])
+    np.subtract(a[0] * b[1], a[1] * b[0], out=out[2])
+    return out
+
+
+def _rot(q: NDArray, v: NDArray) -> NDArray:
+    """Rotate component-major vectors (3, T) by quaternions (4, T)."""
+    u = q[1:]
+    t = _xr(u, v)
+    t *= 2.0
+    out = _xr(u, t)
+    out += v
+    out += q[0] * t
+    return out
+
+
+def _qmul(a: NDArray, b: NDArray) -> NDArray:
+    """Product of component-major quaternions (4, T)."""
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return np.stack([aw * bw - ax * bx - ay * by - az * bz,
+                     aw * bx + ax * bw + ay * bz - az * by,
+                     aw * by - ax * bz + ay * bw + az * bx,
+                     aw * bz + ax * by - ay * bx + az * bw])
+
+
+def _major(x: NDArray) -> NDArray:
+    """(T, J, C) -> contiguous (J, C, T)."""
+    return np.ascontiguousarray(np.moveaxis(x, 0, -1))
+
+
+def _minor(x: NDArray) -> NDArray:
+    """(J, C, T) -> (T, J, C)."""
+    return np.moveaxis(x, -1, 0)
+
+
 def link_motion(model: BodyModel, translation: ArrayLike, translation_rate: ArrayLike,
                 translation_acceleration: ArrayLike, rotation: ArrayLike,
                 rotation_rate: ArrayLike, rotation_acceleration: ArrayLike,
@@ -153,40 +196,40 @@ def link_motion(model: BodyModel, translation: ArrayLike, translation_rate: Arra
     g = np.asarray(gravity, dtype=np.float64)
     parents = model.parents
     # joints whose offset moves (translation channels below the root); the rest are bones
-    sliding = [bool(np.any(np.asarray(translation_rate)[:, j])
-                    or np.any(np.asarray(translation_acceleration)[:, j])) for j in range(J)]
-    R = np.empty((T, J, 4))
-    x = np.empty((T, J, 3))
-    v = np.empty((T, J, 3))
-    a = np.empty((T, J, 3))
-    w = np.empty((T, J, 3))
-    dw = np.empty((T, J, 3))
-    o = np.asarray(translation, dtype=np.float64)
-    do = np.asarray(translation_rate, dtype=np.float64)
-    ddo = np.asarray(translation_acceleration, dtype=np.float64)
-    R[:, 0] = q[:, 0]
-    x[:, 0] = o[:, 0]
-    v[:, 0] = do[:, 0]
-    a[:, 0] = ddo[:, 0]
-    w[:, 0] = _rotate(q[:, 0], w_rel[:, 0])
-    dw[:, 0] = _rotate(q[:, 0], a_rel[:, 0])
+    moving = (np.any(np.asarray(translation_rate) != 0, axis=(0, -1))
+              | np.any(np.asarray(translation_acceleration) != 0, axis=(0, -1)))
+    sliding = np.broadcast_to(moving, (J,))
+    o, do, ddo = (_major(np.broadcast_to(np.asarray(x, dtype=np.float64), (T, J, 3)))
+                  for x in (translation, translation_rate, translation_acceleration))
+    qm, wr_m, ar_m = _major(q), _major(w_rel), _major(a_rel)
+    R = np.empty((J, 4, T))
+    x = np.empty((J, 3, T))
+    v = np.empty((J, 3, T))
+    a = np.empty((J, 3, T))
+    w = np.empty((J, 3, T))
+    dw = np.empty((J, 3, T))
+    R[0] = qm[0]
+    x[0], v[0], a[0] = o[0], do[0], ddo[0]
+    w[0] = _rot(qm[0], wr_m[0])
+    dw[0] = _rot(qm[0], ar_m[0])
     for j in range(1, J):
         p = parents[j]
-        Rp, wp, dwp = R[:, p], w[:, p], dw[:, p]
-        R[:, j] = quat.mul(Rp, q[:, j])
-        wr = _rotate(R[:, j], w_rel[:, j])
-        w[:, j] = wp + wr
-        dw[:, j] = dwp + _rotate(R[:, j], a_rel[:, j]) + _cross(wp, wr)
-        r = _rotate(Rp, o[:, j])
-        wxr = _cross(wp, r)
-        x[:, j] = x[:, p] + r
-        v[:, j] = v[:, p] + wxr
-        a[:, j] = a[:, p] + _cross(dwp, r) + _cross(wp, wxr)
+        Rp, wp, dwp = R[p], w[p], dw[p]
+        R[j] = _qmul(Rp, qm[j])
+        wr = _rot(R[j], wr_m[j])
+        np.add(wp, wr, out=w[j])
+        dw[j] = dwp + _rot(R[j], ar_m[j]) + _xr(wp, wr)
+        r = _rot(Rp, o[j])
+        wxr = _xr(wp, r)
+        np.add(x[p], r, out=x[j])
+        np.add(v[p], wxr, out=v[j])
+        a[j] = a[p] + _xr(dwp, r) + _xr(wp, wxr)
         if sliding[j]:
             # the offset's own rate, seen from the turning parent (Coriolis)
-            dr = _rotate(Rp, do[:, j])
-            v[:, j] += dr
-            a[:, j] += 2.0 * _cross(wp, dr) + _rotate(Rp, ddo[:, j])
+            dr = _rot(Rp, do[j])
+            v[j] += dr
+            a[j] += 2.0 * _xr(wp, dr) + _rot(Rp, ddo[j])
+    R, x, v, a, w, dw = (_minor(y) for y in (R, x, v, a, w, dw))
     # Every link's own needs at once (no recursion in them): vectorized over links too.
     c = _rotate(R, np.broadcast_to(model.com, (T, J, 3)))
     wxc = _cross(w, c)
@@ -246,14 +289,16 @@ def joint_wrenches(links: LinkMotion,
     """
     model = links.model
     parents = model.parents
-    F = links.force.copy()
-    N = links.moment.copy()
+    F = _major(links.force)
+    N = _major(links.moment)
     for j, (fe, ne) in (external or {}).items():
-        F[:, j] -= np.asarray(fe, dtype=np.float64)
-        N[:, j] -= np.asarray(ne, dtype=np.float64)
-    x = links.position
+        F[j] -= np.asarray(fe, dtype=np.float64).T
+        N[j] -= np.asarray(ne, dtype=np.float64).T
+    x = _major(links.position)
     for j in range(model.n_links - 1, 0, -1):
         p = parents[j]
-        F[:, p] += F[:, j]
-        N[:, p] += N[:, j] + _cross(x[:, j] - x[:, p], F[:, j])
+        F[p] += F[j]
+        N[p] += N[j]
+        N[p] += _xr(x[j] - x[p], F[j])
+    F, N = _minor(F), _minor(N)
     return Wrenches(F, N, _unrotate(links.rotation, N))
