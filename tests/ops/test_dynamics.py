@@ -381,3 +381,35 @@ def test_quaternion_derivative_gives_the_angular_velocity():
                           state["rotation_acceleration"])
     assert np.abs(w[10:-10, 0] - 2.0 * axis).max() < 1e-3
     assert np.abs(a[10:-10, 0]).max() < 0.05
+
+
+#: Torques of the same motion written two ways: the fits commute with the (linear)
+#: change of channels, so only rounding differs (N m).
+SAME_MOTION_NM = 1e-6
+
+
+def test_a_translation_channel_below_a_static_root_is_the_same_motion():
+    """Bandai's layout: a static, turned root above a Hips that carries the translation.
+    Re-expressed that way the sample jump must give the same torques and ground force."""
+    from mocapcli.core.motion import Motion
+
+    motion = jump()
+    sk = motion.skeleton
+    turn = quat.from_axis_angle([0.0, 1.0, 0.0], 0.7)             # the static root's
+    names = ("Root",) + tuple(sk.names)
+    parents = np.concatenate([[-1], np.asarray(sk.parents) + 1])
+    parents[1] = 0
+    offsets = np.concatenate([np.zeros((1, 3)), sk.offsets])
+    channels = ((),) + tuple(sk.channels)
+    rooted = Skeleton(names, parents=parents, offsets=offsets, channels=channels,
+                      end_sites=np.concatenate([[False], sk.end_sites]))
+    T = motion.n_frames
+    rotations = np.concatenate([np.broadcast_to(turn, (T, 1, 4)), motion.rotations], axis=1)
+    rotations[:, 1] = quat.mul(quat.inv(turn), motion.rotations[:, 0])
+    translations = np.concatenate([np.zeros((T, 1, 3)), motion.translations], axis=1)
+    translations[:, 1] = quat.mul_vec(quat.inv(turn), motion.translations[:, 0])
+    other = Motion(rooted, rotations, translations, motion.frame_time)
+    a = inverse_dynamics(motion, units="cm", up="y")
+    b = inverse_dynamics(other, units="cm", up="y")
+    assert np.abs(b.ground.force - a.ground.force).max() < SAME_MOTION_NM
+    assert np.abs(b.torque[:, 2:] - a.torque[:, 1:]).max() < SAME_MOTION_NM

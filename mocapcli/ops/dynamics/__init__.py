@@ -24,7 +24,7 @@ recursion's accelerations).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -103,7 +103,6 @@ class DynamicsResult:
     power: NDArray[np.float64]
     a_com: NDArray[np.float64]
     feet: tuple[str, ...]
-    extras: dict = field(default_factory=dict)
 
     @property
     def joints(self) -> tuple[int, ...]:
