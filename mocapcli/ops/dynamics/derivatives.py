@@ -79,9 +79,8 @@ class Trajectory:
     evaluates the curves and their derivatives.
 
     ``spline`` is one cubic B-spline with ``(n, J, 7)`` control points: each joint's
-    translation (metres) and quaternion components. Constant translations (bone
-    offsets) stay constant: a constant is in the spline's span, so the fit returns it
-    (to rounding) with zero derivatives.
+    translation (metres) and quaternion components. Constant channels (bone
+    offsets) stay exactly constant, with zero derivatives.
     """
 
     spline: BSpline
@@ -191,8 +190,14 @@ def fit_trajectory(motion: Motion, metres_per_unit: float, *,
         D = (D[1:] - D[:-1]).tocsr()
     penalty = _SMOOTHNESS * float(normal.diagonal().mean()) * (D.T @ D)
     solve = spla.factorized((normal + penalty).tocsc())
-    rhs = np.asarray(B.T @ data)
-    coef = np.stack([solve(rhs[:, k]) for k in range(rhs.shape[1])], axis=1)
+    # Constant channels (bone offsets, an unused rotation) keep their value exactly:
+    # equal control points reproduce a constant with derivatives exactly zero, where the
+    # solve would leave rounding (1e-14 m/s) that makes every bone look like it slides.
+    constant = np.ptp(data, axis=0) == 0
+    coef = np.broadcast_to(data[0], (n, data.shape[1])).copy()
+    rhs = np.asarray(B.T @ data[:, ~constant])
+    if rhs.shape[1]:
+        coef[:, ~constant] = np.stack([solve(rhs[:, k]) for k in range(rhs.shape[1])], axis=1)
     coef = np.concatenate([coef[:, :3 * J].reshape(n, J, 3), coef[:, 3 * J:].reshape(n, J, 4)],
                           axis=-1)
     return Trajectory(BSpline(t, coef, DEGREE, extrapolate=False), dt, T)

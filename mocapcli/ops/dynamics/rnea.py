@@ -45,7 +45,6 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from mocapcli.ops.dynamics.derivatives import relative_rates
 from mocapcli.ops.dynamics.model import BodyModel
 
 __all__ = ["LinkMotion", "link_motion", "joint_wrenches", "Wrenches"]
@@ -101,34 +100,13 @@ class Wrenches:
         return self.moment[:, 0]
 
 
-def _cross(a: NDArray, b: NDArray) -> NDArray:
-    """Cross product of (..., 3) arrays (np.cross costs several times more)."""
-    ax, ay, az = a[..., 0], a[..., 1], a[..., 2]
-    bx, by, bz = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack([ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx], axis=-1)
-
-
-def _rotate(q: NDArray, v: NDArray) -> NDArray:
-    """Rotate (..., 3) vectors by unit quaternions (..., 4)."""
-    u = q[..., 1:]
-    t = 2.0 * _cross(u, v)
-    return v + q[..., :1] * t + _cross(u, t)
-
-
-def _unrotate(q: NDArray, v: NDArray) -> NDArray:
-    """Rotate (..., 3) vectors by the inverse of unit quaternions (..., 4)."""
-    u = -q[..., 1:]
-    t = 2.0 * _cross(u, v)
-    return v + q[..., :1] * t + _cross(u, t)
-
-
-# The recursions run on component-major copies, (3, T) per joint (as core.kinematics's
-# forward does): each step is then a few operations on contiguous rows, several times
+# The passes run on component-major copies, (C, J, T) (as core.kinematics's forward
+# does): every step is then a few operations on contiguous rows of frames, several times
 # faster than strided (T, J, 3) slices on long clips.
 
 def _xr(a: NDArray, b: NDArray) -> NDArray:
-    """Cross product of component-major (3, T) arrays."""
-    out = np.empty_like(a)
+    """Cross product of component-major vectors (3, ...)."""
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
     np.subtract(a[1] * b[2], a[2] * b[1], out=out[0])
     np.subtract(a[2] * b[0], a[0] * b[2], out=out[1])
     np.subtract(a[0] * b[1], a[1] * b[0], out=out[2])
@@ -136,7 +114,7 @@ def _xr(a: NDArray, b: NDArray) -> NDArray:
 
 
 def _rot(q: NDArray, v: NDArray) -> NDArray:
-    """Rotate component-major vectors (3, T) by quaternions (4, T)."""
+    """Rotate component-major vectors (3, ...) by unit quaternions (4, ...)."""
     u = q[1:]
     t = _xr(u, v)
     t *= 2.0
@@ -146,8 +124,15 @@ def _rot(q: NDArray, v: NDArray) -> NDArray:
     return out
 
 
+def _conj(q: NDArray) -> NDArray:
+    """Conjugate of component-major quaternions (4, ...)."""
+    out = -q
+    out[0] = q[0]
+    return out
+
+
 def _qmul(a: NDArray, b: NDArray) -> NDArray:
-    """Product of component-major quaternions (4, T)."""
+    """Product of component-major quaternions (4, ...)."""
     aw, ax, ay, az = a
     bw, bx, by, bz = b
     return np.stack([aw * bw - ax * bx - ay * by - az * bz,
@@ -157,13 +142,13 @@ def _qmul(a: NDArray, b: NDArray) -> NDArray:
 
 
 def _major(x: NDArray) -> NDArray:
-    """(T, J, C) -> contiguous (J, C, T)."""
-    return np.ascontiguousarray(np.moveaxis(x, 0, -1))
+    """(T, J, C) -> contiguous (C, J, T)."""
+    return np.ascontiguousarray(np.transpose(x, (2, 1, 0)))
 
 
 def _minor(x: NDArray) -> NDArray:
-    """(J, C, T) -> (T, J, C)."""
-    return np.moveaxis(x, -1, 0)
+    """(C, J, T) -> (T, J, C) (a view)."""
+    return np.transpose(x, (2, 1, 0))
 
 
 def link_motion(model: BodyModel, translation: ArrayLike, translation_rate: ArrayLike,
@@ -191,58 +176,60 @@ def link_motion(model: BodyModel, translation: ArrayLike, translation_rate: Arra
     """
     q = np.asarray(rotation, dtype=np.float64)
     T, J = q.shape[:2]
-    w_rel, a_rel = relative_rates(q, np.asarray(rotation_rate, dtype=np.float64),
-                                  np.asarray(rotation_acceleration, dtype=np.float64))
     g = np.asarray(gravity, dtype=np.float64)
     parents = model.parents
+    o, do, ddo = (_major(np.broadcast_to(np.asarray(y, dtype=np.float64), (T, J, 3)))
+                  for y in (translation, translation_rate, translation_acceleration))
+    qm = _major(q)
+    conj = _conj(qm)
+    # rates relative to the parent, in the joint's frame (derivatives.relative_rates)
+    w_rel = 2.0 * _qmul(conj, _major(np.asarray(rotation_rate, dtype=np.float64)))[1:]
+    a_rel = 2.0 * _qmul(conj, _major(np.asarray(rotation_acceleration, dtype=np.float64)))[1:]
     # joints whose offset moves (translation channels below the root); the rest are bones
-    moving = (np.any(np.asarray(translation_rate) != 0, axis=(0, -1))
-              | np.any(np.asarray(translation_acceleration) != 0, axis=(0, -1)))
-    sliding = np.broadcast_to(moving, (J,))
-    o, do, ddo = (_major(np.broadcast_to(np.asarray(x, dtype=np.float64), (T, J, 3)))
-                  for x in (translation, translation_rate, translation_acceleration))
-    qm, wr_m, ar_m = _major(q), _major(w_rel), _major(a_rel)
-    R = np.empty((J, 4, T))
-    x = np.empty((J, 3, T))
-    v = np.empty((J, 3, T))
-    a = np.empty((J, 3, T))
-    w = np.empty((J, 3, T))
-    dw = np.empty((J, 3, T))
-    R[0] = qm[0]
-    x[0], v[0], a[0] = o[0], do[0], ddo[0]
-    w[0] = _rot(qm[0], wr_m[0])
-    dw[0] = _rot(qm[0], ar_m[0])
+    sliding = np.any(do != 0, axis=(0, 2)) | np.any(ddo != 0, axis=(0, 2))
+    R = np.empty((4, J, T))
+    x = np.empty((3, J, T))
+    v = np.empty((3, J, T))
+    a = np.empty((3, J, T))
+    w = np.empty((3, J, T))
+    dw = np.empty((3, J, T))
+    R[:, 0] = qm[:, 0]
+    x[:, 0], v[:, 0], a[:, 0] = o[:, 0], do[:, 0], ddo[:, 0]
+    w[:, 0] = _rot(qm[:, 0], w_rel[:, 0])
+    dw[:, 0] = _rot(qm[:, 0], a_rel[:, 0])
     for j in range(1, J):
         p = parents[j]
-        Rp, wp, dwp = R[p], w[p], dw[p]
-        R[j] = _qmul(Rp, qm[j])
-        wr = _rot(R[j], wr_m[j])
-        np.add(wp, wr, out=w[j])
-        dw[j] = dwp + _rot(R[j], ar_m[j]) + _xr(wp, wr)
-        r = _rot(Rp, o[j])
+        Rp, wp, dwp = R[:, p], w[:, p], dw[:, p]
+        Rj = R[:, j] = _qmul(Rp, qm[:, j])
+        wr = _rot(Rj, w_rel[:, j])
+        w[:, j] = wp + wr
+        dw[:, j] = dwp + _rot(Rj, a_rel[:, j]) + _xr(wp, wr)
+        r = _rot(Rp, o[:, j])
         wxr = _xr(wp, r)
-        np.add(x[p], r, out=x[j])
-        np.add(v[p], wxr, out=v[j])
-        a[j] = a[p] + _xr(dwp, r) + _xr(wp, wxr)
+        x[:, j] = x[:, p] + r
+        v[:, j] = v[:, p] + wxr
+        a[:, j] = a[:, p] + _xr(dwp, r) + _xr(wp, wxr)
         if sliding[j]:
             # the offset's own rate, seen from the turning parent (Coriolis)
-            dr = _rot(Rp, do[j])
-            v[j] += dr
-            a[j] += 2.0 * _xr(wp, dr) + _rot(Rp, ddo[j])
-    R, x, v, a, w, dw = (_minor(y) for y in (R, x, v, a, w, dw))
+            dr = _rot(Rp, do[:, j])
+            v[:, j] += dr
+            a[:, j] += 2.0 * _xr(wp, dr) + _rot(Rp, ddo[:, j])
     # Every link's own needs at once (no recursion in them): vectorized over links too.
-    c = _rotate(R, np.broadcast_to(model.com, (T, J, 3)))
-    wxc = _cross(w, c)
+    c = _rot(R, model.com.T[:, :, None])
+    wxc = _xr(w, c)
     com = x + c
     com_velocity = v + wxc
-    com_acceleration = a + _cross(dw, c) + _cross(w, wxc)
-    w_local = _unrotate(R, w)
-    dw_local = _unrotate(R, dw)
-    Iw = np.einsum("jab,tjb->tja", model.inertia, w_local)
-    Idw = np.einsum("jab,tjb->tja", model.inertia, dw_local)
-    spin = _rotate(R, Iw)
-    f = model.mass[:, None] * (com_acceleration - g)
-    n = _rotate(R, Idw + _cross(w_local, Iw)) + _cross(c, f)
+    com_acceleration = a + _xr(dw, c) + _xr(w, wxc)
+    Rc = _conj(R)
+    w_local = _rot(Rc, w)
+    dw_local = _rot(Rc, dw)
+    Iw = np.einsum("jab,bjt->ajt", model.inertia, w_local)
+    Idw = np.einsum("jab,bjt->ajt", model.inertia, dw_local)
+    spin = _rot(R, Iw)
+    f = model.mass[None, :, None] * (com_acceleration - g[:, None, None])
+    n = _rot(R, Idw + _xr(w_local, Iw)) + _xr(c, f)
+    R, x, v, a, w, dw, w_rel, com, com_velocity, spin, f, n = (
+        _minor(y) for y in (R, x, v, a, w, dw, w_rel, com, com_velocity, spin, f, n))
     return LinkMotion(model, R, x, v, a, w, dw, w_rel, com, com_velocity, spin, f, n)
 
 
@@ -289,16 +276,18 @@ def joint_wrenches(links: LinkMotion,
     """
     model = links.model
     parents = model.parents
-    F = _major(links.force)
-    N = _major(links.moment)
+    # copies: the inward pass accumulates in place, and _major of a LinkMotion array
+    # (a view of a component-major array) would be that array itself
+    F = _major(links.force).copy()
+    N = _major(links.moment).copy()
     for j, (fe, ne) in (external or {}).items():
-        F[j] -= np.asarray(fe, dtype=np.float64).T
-        N[j] -= np.asarray(ne, dtype=np.float64).T
+        F[:, j] -= np.asarray(fe, dtype=np.float64).T
+        N[:, j] -= np.asarray(ne, dtype=np.float64).T
     x = _major(links.position)
     for j in range(model.n_links - 1, 0, -1):
         p = parents[j]
-        F[p] += F[j]
-        N[p] += N[j]
-        N[p] += _xr(x[j] - x[p], F[j])
-    F, N = _minor(F), _minor(N)
-    return Wrenches(F, N, _unrotate(links.rotation, N))
+        F[:, p] += F[:, j]
+        N[:, p] += N[:, j]
+        N[:, p] += _xr(x[:, j] - x[:, p], F[:, j])
+    torque = _rot(_conj(_major(links.rotation)), N)
+    return Wrenches(_minor(F), _minor(N), _minor(torque))
