@@ -40,6 +40,12 @@ clean_floor = importlib.import_module("mocapcli.ops.clean.floor")
 graph_build = importlib.import_module("mocapcli.ops.graph.build")
 graph_info = importlib.import_module("mocapcli.ops.graph.info")
 graph_synth = importlib.import_module("mocapcli.ops.graph.synth")
+dynamics_op = importlib.import_module("mocapcli.ops.dynamics")
+dynamics_model = importlib.import_module("mocapcli.ops.dynamics.model")
+dynamics_derivatives = importlib.import_module("mocapcli.ops.dynamics.derivatives")
+dynamics_rnea = importlib.import_module("mocapcli.ops.dynamics.rnea")
+dynamics_grf = importlib.import_module("mocapcli.ops.dynamics.grf")
+dynamics_energetics = importlib.import_module("mocapcli.ops.dynamics.energetics")
 
 #: Whitespace runs compare equal (array printing pads columns) and ``...`` elides output.
 OPTIONFLAGS = doctest.NORMALIZE_WHITESPACE | doctest.ELLIPSIS
@@ -56,7 +62,9 @@ MIN_EXAMPLES = {quat: 110, kinematics: 70, bvh: 40, values: 24, keys: 18, timing
                 feet: 4, check_op: 8, clean_rootmotion: 26, clean_loop: 20, clean_reduce: 14,
                 clean: 5, clean_smooth: 10, clean_despike: 8, clean_floor: 6,
                 graph_build: 12, graph_info: 3, readback: 3, formats: 3,
-                graph_synth: 5}
+                graph_synth: 5, dynamics_op: 4, dynamics_model: 5,
+                dynamics_derivatives: 10, dynamics_rnea: 10, dynamics_grf: 5,
+                dynamics_energetics: 2}
 
 MODULES = list(MIN_EXAMPLES)
 

@@ -173,6 +173,8 @@ REPORT_CASES = [
       "{dir}/labels.yaml", "-o", "{dir}/graph.npz", "--json"],
      {"clips": ["walk", "fast"], "threshold": 0.1, "units": "cm", "labels": "labels.yaml"},
      ("graph-build", "threshold", "units", "labels")),
+    ("dynamics", {}, [str(JUMP), "--units", "cm", "--json"], {"motion": "jump", "units": "cm"},
+     ("dynamics", "units")),
 ]
 
 INPUTS = {"walk": WALK, "fast": FAST, "tall": TALL, "jump": JUMP,

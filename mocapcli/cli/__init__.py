@@ -51,6 +51,7 @@ COMMAND_MODULES = {
     "despike": "clean",
     "diff": "inspect",
     "dtw-align": "dtw",
+    "dynamics": "dynamics",
     "dtw-search": "dtw",
     "fix-feet": "clean",
     "floor": "clean",
@@ -86,7 +87,7 @@ def _grouped(name: str) -> tuple[str, str] | None:
 #: Where the command line's words are kept (``ctx.meta``), for messages that name files.
 _ARGS = "mocapcli.args"
 #: Options whose value is an output, not a file the command reads.
-_OUTPUT_OPTIONS = ("-o", "--output", "-C", "--out-dir", "--report")
+_OUTPUT_OPTIONS = ("-o", "--output", "-C", "--out-dir", "--report", "--csv")
 
 
 def _one_line(text: str) -> str:

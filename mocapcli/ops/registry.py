@@ -45,6 +45,7 @@ OPERATION_MODULES = {
     "graph-build": "mocapcli.ops.graph.build",
     "graph-info": "mocapcli.ops.graph.info",
     "graph-synth": "mocapcli.ops.graph.synth",
+    "dynamics": "mocapcli.ops.dynamics",
 }
 
 
