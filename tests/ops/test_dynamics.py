@@ -152,7 +152,7 @@ def test_a_falling_body_needs_nothing():
 # ---------------------------------------------------------------------------
 
 def _against_pinocchio(motion, frames_step: int = 5):
-    import pinocchio as pin    # the test extra installs it (`pin`): a test, never a skip
+    import pinocchio as pin  # the test extra installs it (`pin`): a test, never a skip
     from dynamics_support import (
         mocapcli_generalized,
         pinocchio_external,

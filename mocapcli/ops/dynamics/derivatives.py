@@ -90,7 +90,7 @@ class Trajectory:
     @property
     def times(self) -> NDArray[np.float64]:
         """(T,) frame times, s."""
-        return np.arange(self.n_frames) * self.frame_time
+        return np.arange(self.n_frames, dtype=np.float64) * self.frame_time
 
     def at(self, times: ArrayLike | None = None) -> dict[str, NDArray[np.float64]]:
         """The smoothed state at ``times`` (default: the frames; clipped to the clip).

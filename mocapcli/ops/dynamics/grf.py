@@ -130,7 +130,7 @@ def ground_reaction(force: ArrayLike, moment: ArrayLike, origin: ArrayLike,
     """
     support = np.asarray(support, dtype=bool)
     T, nf = support.shape
-    bearing = support.any(axis=1)
+    bearing: NDArray[np.bool_] = np.asarray(support.any(axis=1))
     F = np.where(bearing[:, None], np.asarray(force, dtype=np.float64), 0.0)
     M = np.where(bearing[:, None], np.asarray(moment, dtype=np.float64), 0.0)
     cop, free = centre_of_pressure(F, M, origin, floor, up, min_force)
