@@ -47,6 +47,8 @@ PAUSE_SECONDS = 60.0
 COMMIT_PAUSE_SECONDS = 2.0
 #: Longest a command may take to end after its signal (a loaded 2-core machine).
 END_TIMEOUT = 60.0
+#: Longest the killed-worker batch may take to finish its remaining clips.
+BATCH_END_TIMEOUT = 300.0
 
 _PAUSING = r'''
 import os, sys, time
@@ -94,8 +96,15 @@ def _wait_paused(proc: subprocess.Popen) -> None:
     assert line == "PAUSED\n", line + proc.stderr.read()
 
 
-def _end(proc: subprocess.Popen) -> tuple[int, str]:
-    _, err = proc.communicate(timeout=END_TIMEOUT)
+def _end(proc: subprocess.Popen, timeout: float = END_TIMEOUT) -> tuple[int, str]:
+    try:
+        _, err = proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        # Kill it and collect it, so a slow machine fails this test only (a live child
+        # collected later warns in whichever test runs then).
+        proc.kill()
+        proc.communicate()
+        raise
     return proc.returncode, err
 
 
@@ -300,7 +309,9 @@ def test_kill_9_of_a_batch_worker(tmp_path):
     assert workers, "no worker process appeared"
     time.sleep(1.0)                            # let it start on a clip
     os.kill(workers[0], signal.SIGKILL)
-    code, err = _end(proc)
+    # The other clips still run after the kill: 8 resamples of 3000 frames on a loaded
+    # 2-core machine can take minutes.
+    code, err = _end(proc, BATCH_END_TIMEOUT)
     assert "Traceback" not in err, err         # before: BrokenProcessPool, no more clips
     assert code in (0, 1), err
     ok = sorted(p.parent.name for p in (tmp_path / "out").glob("*/manifest.json"))
