@@ -23,29 +23,18 @@ then smooth (feet are then fixed on the smoothed motion, and nothing smooths the
 away), foot-skate clean-up, floor (after the feet are fixed, the clip is placed on the
 floor), root motion, loop, and key reduction last (it reduces the final curves).
 
-Adding a filter is one entry in :data:`STAGES` (and its module in the registry).
+Adding a filter is one entry in :data:`STAGES` (and its module in the registry); the
+table mechanism is :mod:`mocapcli.ops.compose`, which ``skeleton`` shares.
 """
 
 from __future__ import annotations
 
-import inspect
-from collections.abc import Mapping
-from dataclasses import dataclass, replace
 from typing import Any
 
 from mocapcli.core.motion import Motion
-from mocapcli.errors import MotionError
 from mocapcli.ops.clean.result import Filtered
-from mocapcli.ops.params import (
-    REFERENCE_KINDS,
-    Operation,
-    Param,
-    motion_param,
-    result_of,
-    units_param,
-    up_param,
-)
-from mocapcli.ops.registry import operation
+from mocapcli.ops.compose import Stage, composed_params, run_stages, sign
+from mocapcli.ops.params import Operation, Param, motion_param, units_param, up_param
 
 __all__ = ["Stage", "STAGES", "SHARED_PARAMS", "clean", "clean_params", "OPERATIONS"]
 
@@ -53,36 +42,7 @@ __all__ = ["Stage", "STAGES", "SHARED_PARAMS", "clean", "clean_params", "OPERATI
 SHARED_PARAMS = ("units", "up")
 
 
-@dataclass(frozen=True)
-class Stage:
-    """One filter of ``clean``: the registered operation ``op`` and its ``select``
-    parameter (None: the filter is a flag and runs with its own defaults)."""
-
-    op: str
-    select: str | None = None
-
-    @property
-    def key(self) -> str:
-        """clean's parameter that turns the filter on (``fix_feet`` for ``fix-feet``)."""
-        return self.op.replace("-", "_")
-
-    def operation(self) -> Operation:
-        return operation(self.op)
-
-    def names(self) -> dict[str, str]:
-        """clean's parameter name -> the filter's, for every parameter clean passes on
-        (the selector under the stage's key, the others prefixed; not the motion, nor
-        the shared ``units`` and ``up``)."""
-        op = self.operation()
-        out = {} if self.select is None else {self.key: self.select}
-        for p in op.params:
-            if p.name in (op.motion_param, self.select) or p.name in SHARED_PARAMS or not p.cli:
-                continue
-            out[p.name if p.name.startswith(self.key) else f"{self.key}_{p.name}"] = p.name
-        return out
-
-
-#: The filters of ``clean``, in the order they run.
+#: The filters of ``clean``, in the order they run (:class:`mocapcli.ops.compose.Stage`).
 STAGES = (
     Stage("despike"),
     Stage("smooth", select="smooth"),
@@ -94,44 +54,9 @@ STAGES = (
 )
 
 
-def _stage_params(stage: Stage) -> list[Param]:
-    """clean's parameters for one stage: its switch, then its other parameters."""
-    op = stage.operation()
-    if stage.select is None:
-        out = [Param(stage.key, "bool", False, f"run {stage.op}: {op.help}")]
-    else:
-        p = op.param(stage.select)
-        if p is None:
-            raise ValueError(f"clean: {stage.op} declares no parameter {stage.select!r}")
-        out = [replace(p, name=stage.key, default=None, flag=None, argument=False, short=None)]
-    for name, own in stage.names().items():
-        if name == stage.key:
-            continue
-        p = op.param(own)
-        assert p is not None
-        if p.kind in REFERENCE_KINDS:
-            raise ValueError(f"clean: {stage.op}'s parameter {p.name!r} names another motion")
-        help_text = f"{stage.op}: {p.help}" if p.help else stage.op
-        out.append(replace(p, name=name, flag=None, short=None, help=help_text))
-    return out
-
-
 def clean_params() -> tuple[Param, ...]:
     """clean's declaration: the motion, every stage's parameters, the shared ones."""
-    params = [motion_param()]
-    for stage in STAGES:
-        params.extend(_stage_params(stage))
-    params += [units_param(), up_param()]
-    seen = [p.name for p in params]
-    twice = sorted({n for n in seen if seen.count(n) > 1})
-    if twice:
-        raise ValueError(f"clean: parameter {twice[0]!r} is declared by two filters")
-    return tuple(params)
-
-
-def _selected(stage: Stage, options: Mapping[str, Any]) -> bool:
-    value = options.get(stage.key)
-    return bool(value) if stage.select is None else value is not None
+    return composed_params("clean", STAGES, [motion_param()], [units_param(), up_param()])
 
 
 def clean(motion: Motion, **options: Any) -> Filtered:
@@ -161,44 +86,16 @@ def clean(motion: Motion, **options: Any) -> Filtered:
     >>> clean(walk()).report["order"]
     []
     """
-    known = {p.name for p in clean_params()}
-    unknown = sorted(set(options) - known)
-    if unknown:
-        raise MotionError(f"clean: unknown option {unknown[0]!r}")
-    shared = {k: options[k] for k in SHARED_PARAMS if k in options}
-    order, reports = [], []
-    for stage in STAGES:
-        if not _selected(stage, options):
-            continue
-        op = stage.operation()
-        kwargs: dict[str, Any] = {op.motion_param or "motion": motion}
-        for clean_name, name in stage.names().items():
-            if clean_name in options and options[clean_name] is not None:
-                kwargs[name] = options[clean_name]
-        kwargs.update({k: v for k, v in shared.items() if op.param(k) is not None})
-        result = result_of(op.function(**kwargs))
-        if result.motion is None:
-            raise MotionError(f"clean: {stage.op} returned no motion")
-        motion = result.motion
-        order.append(stage.op)
-        reports.append({"filter": stage.op, **result.report})
-    return Filtered(motion, {"order": order, "filters": reports,
+    motion, order, reports = run_stages("clean", STAGES, motion, options, clean_params(),
+                                        SHARED_PARAMS)
+    return Filtered(motion, {"order": order,
+                             "filters": [{"filter": name, **report}
+                                         for name, report in zip(order, reports)],
                              "frames": motion.n_frames})
 
 
-def _signature(params: tuple[Param, ...]) -> inspect.Signature:
-    """The signature ``clean`` really has: the motion, then every declared option as a
-    keyword with its default (it takes them as ``**options``, so that a stage added
-    to the table needs no edit here)."""
-    kinds = [inspect.Parameter("motion", inspect.Parameter.POSITIONAL_OR_KEYWORD,
-                               annotation=Motion)]
-    kinds += [inspect.Parameter(p.name, inspect.Parameter.KEYWORD_ONLY, default=p.default)
-              for p in params if p.name != "motion"]
-    return inspect.Signature(kinds, return_annotation=Filtered)
-
-
 _CLEAN_PARAMS = clean_params()
-clean.__signature__ = _signature(_CLEAN_PARAMS)  # type: ignore[attr-defined]
+sign(clean, _CLEAN_PARAMS, Filtered)
 
 OPERATIONS = (
     Operation("clean", clean, _CLEAN_PARAMS,
