@@ -36,16 +36,19 @@ __all__ = ["Stage", "stage_params", "composed_params", "selected", "run_stages",
 @dataclass(frozen=True)
 class Stage:
     """One stage of a composition: the registered operation ``op`` and its ``select``
-    parameter (None: the stage is a flag and runs with its own defaults)."""
+    parameter (None: the stage is a flag and runs with its own defaults); ``name``, the
+    stage's name in the composition when it is not the operation's (``remove`` for
+    ``remove-joints``)."""
 
     op: str
     select: str | None = None
+    name: str | None = None
 
     @property
     def key(self) -> str:
         """The composition's parameter that turns the stage on (``fix_feet`` for
-        ``fix-feet``)."""
-        return self.op.replace("-", "_")
+        ``fix-feet``, ``remove`` for ``Stage("remove-joints", "joints", "remove")``)."""
+        return (self.name or self.op).replace("-", "_")
 
     def operation(self) -> Operation:
         return operation(self.op)
@@ -63,6 +66,15 @@ class Stage:
         return out
 
 
+def _renamed(p: Param, name: str, **changes: Any) -> Param:
+    """``p`` under the composition's name: its own spelling dropped (the option is the
+    new name's), and a one-option file flag (``--map`` reading the map) following it."""
+    file_flag = p.file_flag
+    if file_flag is not None and file_flag == p.option:
+        file_flag = "--" + name.replace("_", "-")
+    return replace(p, name=name, flag=None, short=None, file_flag=file_flag, **changes)
+
+
 def stage_params(owner: str, stage: Stage, shared: Sequence[str], *,
                  references: bool = False) -> list[Param]:
     """The composition's parameters for one stage: its switch, then its other
@@ -75,7 +87,7 @@ def stage_params(owner: str, stage: Stage, shared: Sequence[str], *,
         p = op.param(stage.select)
         if p is None:
             raise ValueError(f"{owner}: {stage.op} declares no parameter {stage.select!r}")
-        out = [replace(p, name=stage.key, default=None, flag=None, argument=False, short=None)]
+        out = [_renamed(p, stage.key, default=None, argument=False)]
     for name, own in stage.names(shared).items():
         if name == stage.key:
             continue
@@ -84,7 +96,7 @@ def stage_params(owner: str, stage: Stage, shared: Sequence[str], *,
         if p.kind in REFERENCE_KINDS and not references:
             raise ValueError(f"{owner}: {stage.op}'s parameter {p.name!r} names another motion")
         help_text = f"{stage.op}: {p.help}" if p.help else stage.op
-        out.append(replace(p, name=name, flag=None, short=None, help=help_text))
+        out.append(_renamed(p, name, help=help_text))
     return out
 
 

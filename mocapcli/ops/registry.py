@@ -44,6 +44,14 @@ OPERATION_MODULES = {
     "clean": "mocapcli.ops.clean",
     "graph-build": "mocapcli.ops.graph.build",
     "graph-info": "mocapcli.ops.graph.info",
+    "remove-joints": "mocapcli.ops.skeleton_edit.remove",
+    "keep-joints": "mocapcli.ops.skeleton_edit.remove",
+    "reroot": "mocapcli.ops.skeleton_edit.reroot",
+    "rest-pose": "mocapcli.ops.skeleton_edit.restpose",
+    "rename-joints": "mocapcli.ops.skeleton_edit.rename",
+    "add-end-sites": "mocapcli.ops.skeleton_edit.endsites",
+    "unify": "mocapcli.ops.skeleton_edit.unify",
+    "skeleton": "mocapcli.ops.skeleton_edit",
 }
 
 
