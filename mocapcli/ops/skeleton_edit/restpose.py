@@ -150,7 +150,9 @@ def like_rotations(sk: Skeleton, like: Skeleton) -> Array:
     rest (the same joint names and tree)."""
     why = sk.differences(like)
     if why:
-        raise MotionError(f"rest-pose: the rest file is on another skeleton ({why[0][:80]})")
+        first = why[0] if len(why[0]) <= 80 else why[0][:77].rsplit(",", 1)[0] + ", ..."
+        raise MotionError(f"rest-pose: the rest file is on another skeleton ({first}); it "
+                          "must have this clip's joint names and tree")
     scale = max(float(np.abs(sk.offsets).max()), 1e-300)
     W = quat.identity((sk.n_joints,))
     for j in range(sk.n_joints):
