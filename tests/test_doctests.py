@@ -39,6 +39,14 @@ clean_despike = importlib.import_module("mocapcli.ops.clean.despike")
 clean_floor = importlib.import_module("mocapcli.ops.clean.floor")
 graph_build = importlib.import_module("mocapcli.ops.graph.build")
 graph_info = importlib.import_module("mocapcli.ops.graph.info")
+sk_remove = importlib.import_module("mocapcli.ops.skeleton_edit.remove")
+sk_reroot = importlib.import_module("mocapcli.ops.skeleton_edit.reroot")
+sk_restpose = importlib.import_module("mocapcli.ops.skeleton_edit.restpose")
+sk_rename = importlib.import_module("mocapcli.ops.skeleton_edit.rename")
+sk_endsites = importlib.import_module("mocapcli.ops.skeleton_edit.endsites")
+sk_unify = importlib.import_module("mocapcli.ops.skeleton_edit.unify")
+sk_joints = importlib.import_module("mocapcli.ops.skeleton_edit.joints")
+skeleton_edit = importlib.import_module("mocapcli.ops.skeleton_edit")
 
 #: Whitespace runs compare equal (array printing pads columns) and ``...`` elides output.
 OPTIONFLAGS = doctest.NORMALIZE_WHITESPACE | doctest.ELLIPSIS
@@ -53,7 +61,9 @@ MIN_EXAMPLES = {quat: 110, kinematics: 70, bvh: 40, values: 24, keys: 18, timing
                 fourier: 10, dtw_align: 9, retarget: 6, contacts: 5,
                 feet: 4, check_op: 8, clean_rootmotion: 26, clean_loop: 20, clean_reduce: 14,
                 clean: 5, clean_smooth: 10, clean_despike: 8, clean_floor: 6,
-                graph_build: 12, graph_info: 3, readback: 3, formats: 3}
+                graph_build: 12, graph_info: 3, readback: 3, formats: 3,
+                sk_remove: 9, sk_reroot: 12, sk_restpose: 8, sk_rename: 5, sk_endsites: 7,
+                sk_unify: 4, sk_joints: 3, skeleton_edit: 4}
 
 MODULES = list(MIN_EXAMPLES)
 
@@ -70,7 +80,12 @@ ENTRY_FUNCTIONS = {blend: ("blend",), fourier: ("style",), dtw_align: ("align",)
                    check_op: ("check", "parse_max"), clean: ("clean",),
                    clean_smooth: ("smooth_motion", "parse_smooth"),
                    clean_despike: ("despike",),
-                   clean_floor: ("place_on_floor", "parse_floor")}
+                   clean_floor: ("place_on_floor", "parse_floor"),
+                   sk_remove: ("remove_joints", "keep_joints"), sk_reroot: ("reroot",),
+                   sk_restpose: ("rest_pose", "parse_rest_pose"),
+                   sk_rename: ("rename_joints", "parse_renames"),
+                   sk_endsites: ("add_end_sites",), sk_unify: ("unify",),
+                   sk_joints: ("find_joint",), skeleton_edit: ("skeleton",)}
 
 #: Registered operations whose examples are still to be written (their modules are
 #: being changed elsewhere); every other operation must have them.

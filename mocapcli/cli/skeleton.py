@@ -59,7 +59,7 @@ def _rest_file(params: dict) -> None:
 
 @click.command("skeleton")
 @operation_options(SKELETON, skip=("motion",))
-@click.argument("inputs", nargs=-1, type=click.Path(allow_dash=True), metavar="[INPUT]...")
+@click.argument("motion", nargs=-1, type=click.Path(allow_dash=True), metavar="[INPUT]...")
 @click.option("--unify", "unify_paths", multiple=True, metavar="FOLDER",
               help="Put a dataset on one skeleton: these folders (their *.bvh), files or "
                    "globs, with any INPUT files; the reference is --like or the first clip, "
@@ -70,7 +70,7 @@ def _rest_file(params: dict) -> None:
 @format_option
 @precision_option
 @nonroot_option
-def skeleton(inputs, unify_paths, output, as_json, fmt, precision, nonroot_positions,
+def skeleton(motion, unify_paths, output, as_json, fmt, precision, nonroot_positions,
              **params):
     """Edit the skeleton: remove, reroot, rest pose, rename, End Sites, unify.
 
@@ -93,6 +93,7 @@ def skeleton(inputs, unify_paths, output, as_json, fmt, precision, nonroot_posit
       mocapcli skeleton walk.bvh -o named.bvh --rename Hips=pelvis --add-end-sites
       mocapcli skeleton --unify bandai/ --unify cmu/ -o unified/ --like cmu/12_01.bvh
     """
+    inputs = motion
     _rest_file(params)
     if unify_paths:
         _dataset(list(inputs), list(unify_paths), output, as_json, fmt, precision,
