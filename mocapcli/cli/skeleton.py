@@ -156,17 +156,17 @@ def _dataset(inputs, unify_paths, output, as_json, fmt, precision, nonroot_posit
         assert result.motion is not None
         save_motion(result.motion, out, fmt=fmt, precision=precision,
                     nonroot_positions=nonroot_positions)
+    clip_reports = [{"input": f, "output": o, **r.report}
+                    for f, o, r in zip(files, outputs, results, strict=True)]
     report = {"reference": "first clip" if like is None else params.get("like"),
-              "edits": edited.report,
-              "clips": [{"input": f, "output": o, **r.report}
-                        for f, o, r in zip(files, outputs, results, strict=True)]}
+              "edits": edited.report, "clips": clip_reports}
     if as_json:
         echo_json(report)
         return
     sk = edited.motion.skeleton
     click.echo(f"skeleton --unify: {len(files)} clips on one skeleton ({sk.n_joints} joints, "
                f"{edited.motion.frame_time!r} s per frame) -> {output}", err=True)
-    for entry in report["clips"]:
+    for entry in clip_reports:
         how = "retargeted" if entry.get("retargeted") else "as it was"
         click.echo(f"  {entry['input']}: {how}", err=True)
 

@@ -69,8 +69,14 @@ def add_end_sites(motion: Motion, length: float = DEFAULT_END_SITE_FRACTION) -> 
     """
     sk = motion.skeleton
     taken = set(sk.names)
-    names, parents, offsets, channels, ends, source = [], [], [], [], [], []
-    added, skipped = [], []
+    names: list[str] = []
+    parents: list[int] = []
+    offsets: list[np.ndarray] = []
+    channels: list[tuple[str, ...]] = []
+    ends: list[bool] = []
+    source: list[int] = []           # the input joint of each output joint (-1: added)
+    added: list[str] = []
+    skipped: list[str] = []
     new_index: dict[int, int] = {}
     for j in range(sk.n_joints):
         new_index[j] = len(names)

@@ -107,9 +107,9 @@ def rebuild(names: Sequence[str], parents: NDArray[np.intp], offsets: NDArray[np
     tr = np.array(translations, dtype=np.float64)
     offsets = np.array(offsets, dtype=np.float64)
     scale = max(float(np.abs(offsets).max()) if offsets.size else 0.0, 1e-300)
-    out_channels = []
-    for j, own in enumerate(channels):
-        own = tuple(own)
+    out_channels: list[tuple[str, ...]] = []
+    for j, given in enumerate(channels):
+        own = tuple(given)
         if end_sites[j]:
             moved = np.abs(tr[:, j] - offsets[j]).max() if tr.shape[0] else 0.0
             if moved > STATIC_TRANSLATION_TOL * scale:

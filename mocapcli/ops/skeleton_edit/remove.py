@@ -97,7 +97,7 @@ def collapse(motion: Motion, removed: set[int], what: str) -> Filtered:
     out = rebuild([sk.names[j] for j in kept], parents, offsets,
                   [sk.channels[j] for j in kept], sk.end_sites[kept], rot, tr,
                   motion.frame_time,
-                  orders=[sk.rotation_order(j) or order_from[j] for j in kept])
+                  orders=[sk.rotation_order(int(j)) or order_from[j] for j in kept])
     gained_pos = [out.skeleton.names[i] for i in range(len(kept))
                   if out.skeleton.position_axes(i) != sk.position_axes(int(kept[i]))]
     gained_rot = [out.skeleton.names[i] for i in range(len(kept))
