@@ -11,6 +11,8 @@ is shell-only here:
 * ``--rest-pose FILE``: a value that is neither ``tpose`` nor a frame number is the
   file whose rest pose to take (the operation's ``rest_pose: like`` with
   ``rest_pose_like: FILE``).
+* ``--rename MAP.yaml``: a value without ``=`` is the map file (the operation's
+  ``--rename-map``), merged with any ``OLD=NEW`` values.
 """
 
 from __future__ import annotations
@@ -31,7 +33,7 @@ from mocapcli.cli.common import (
     save_motion,
 )
 from mocapcli.cli.graph import library_files
-from mocapcli.cli.options import collect_kwargs, operation_options
+from mocapcli.cli.options import collect_kwargs, file_dest, operation_options
 from mocapcli.errors import MocapError, SpecError
 from mocapcli.ops.registry import operation
 from mocapcli.ops.skeleton_edit.restpose import parse_rest_pose
@@ -57,6 +59,20 @@ def _rest_file(params: dict) -> None:
         params["rest_pose"], params["rest_pose_like"] = "like", value
 
 
+def _rename_file(params: dict) -> None:
+    """``--rename MAP.yaml`` -> the rename map file; ``OLD=NEW`` values stay texts."""
+    texts = tuple(params.get("rename") or ())
+    files = [t for t in texts if "=" not in t]
+    if not files:
+        return
+    dest = file_dest(SKELETON.param("rename"))  # type: ignore[arg-type]
+    if len(files) > 1 or params.get(dest) is not None:
+        raise click.UsageError("give one rename map file (--rename MAP.yaml or --rename-map "
+                               "MAP.yaml); other --rename values are OLD=NEW")
+    params[dest] = files[0]
+    params["rename"] = tuple(t for t in texts if "=" in t)
+
+
 @click.command("skeleton")
 @operation_options(SKELETON, skip=("motion",))
 @click.argument("motion", nargs=-1, type=click.Path(allow_dash=True), metavar="[INPUT]...")
@@ -80,7 +96,7 @@ def skeleton(motion, unify_paths, output, as_json, fmt, precision, nonroot_posit
     removed joint turned), --reroot JOINT (where the reversed bones do not turn),
     --rest-pose tpose|FRAME|FILE (the animation unchanged; joint axes become the
     world's in the new rest pose, which fixes bone roll; --up sets the T-pose's up
-    axis), --rename OLD=NEW / --rename-map MAP.yaml, --add-end-sites, and --like
+    axis), --rename OLD=NEW and/or --rename MAP.yaml, --add-end-sites, and --like
     S.bvh (onto that clip's skeleton and frame time, retargeted where the skeletons
     differ). Joint names in the edits are the input's. Each edit is also its own
     command and pipeline step (remove-joints, keep-joints, reroot, rest-pose,
@@ -95,6 +111,7 @@ def skeleton(motion, unify_paths, output, as_json, fmt, precision, nonroot_posit
     """
     inputs = motion
     _rest_file(params)
+    _rename_file(params)
     if unify_paths:
         _dataset(list(inputs), list(unify_paths), output, as_json, fmt, precision,
                  nonroot_positions, params)

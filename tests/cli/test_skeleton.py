@@ -54,6 +54,21 @@ def test_edits_through_the_command(real_data, tmp_path):
     assert np.abs(world_positions(got) - world_positions(m)[:, idx]).max() <= FILE_TOL
 
 
+def test_rename_takes_a_map_file_and_pairs(real_data, tmp_path):
+    src, _ = _cropped(real_data, CMU, tmp_path, 10)
+    names = tmp_path / "names.yaml"
+    names.write_text("map:\n  Hips: pelvis\n  Head: head\n")
+    out = tmp_path / "out.bvh"
+    r = run("skeleton", src, "-o", out, "--rename", names, "--rename", "Neck=neck")
+    assert r.exit_code == 0, r.output
+    got = read_bvh(str(out)).skeleton.names
+    assert got[0] == "pelvis" and {"head", "neck"} <= set(got)
+    names.write_text("map:\n  Hipz: pelvis\n")
+    r = run("skeleton", src, "-o", tmp_path / "bad.bvh", "--rename", names)
+    assert r.exit_code == 2 and "no joint 'Hipz'" in r.output, r.output
+    assert not (tmp_path / "bad.bvh").exists()
+
+
 def test_rest_pose_from_a_file(real_data, tmp_path):
     src, m = _cropped(real_data, CMU, tmp_path)
     tposed = tmp_path / "t.bvh"
