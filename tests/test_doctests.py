@@ -46,6 +46,14 @@ dynamics_derivatives = importlib.import_module("mocapcli.ops.dynamics.derivative
 dynamics_rnea = importlib.import_module("mocapcli.ops.dynamics.rnea")
 dynamics_grf = importlib.import_module("mocapcli.ops.dynamics.grf")
 dynamics_energetics = importlib.import_module("mocapcli.ops.dynamics.energetics")
+sk_remove = importlib.import_module("mocapcli.ops.skeleton_edit.remove")
+sk_reroot = importlib.import_module("mocapcli.ops.skeleton_edit.reroot")
+sk_restpose = importlib.import_module("mocapcli.ops.skeleton_edit.restpose")
+sk_rename = importlib.import_module("mocapcli.ops.skeleton_edit.rename")
+sk_endsites = importlib.import_module("mocapcli.ops.skeleton_edit.endsites")
+sk_unify = importlib.import_module("mocapcli.ops.skeleton_edit.unify")
+sk_joints = importlib.import_module("mocapcli.ops.skeleton_edit.joints")
+skeleton_edit = importlib.import_module("mocapcli.ops.skeleton_edit")
 
 #: Whitespace runs compare equal (array printing pads columns) and ``...`` elides output.
 OPTIONFLAGS = doctest.NORMALIZE_WHITESPACE | doctest.ELLIPSIS
@@ -64,7 +72,9 @@ MIN_EXAMPLES = {quat: 110, kinematics: 70, bvh: 40, values: 24, keys: 18, timing
                 graph_build: 12, graph_info: 3, readback: 3, formats: 3,
                 graph_synth: 5, dynamics_op: 4, dynamics_model: 5,
                 dynamics_derivatives: 10, dynamics_rnea: 10, dynamics_grf: 5,
-                dynamics_energetics: 2}
+                dynamics_energetics: 2,
+                sk_remove: 9, sk_reroot: 12, sk_restpose: 8, sk_rename: 5, sk_endsites: 7,
+                sk_unify: 4, sk_joints: 3, skeleton_edit: 4}
 
 MODULES = list(MIN_EXAMPLES)
 
@@ -82,7 +92,12 @@ ENTRY_FUNCTIONS = {blend: ("blend",), fourier: ("style",), dtw_align: ("align",)
                    clean_smooth: ("smooth_motion", "parse_smooth"),
                    clean_despike: ("despike",),
                    clean_floor: ("place_on_floor", "parse_floor"),
-                   graph_synth: ("graph_synth",)}
+                   graph_synth: ("graph_synth",),
+                   sk_remove: ("remove_joints", "keep_joints"), sk_reroot: ("reroot",),
+                   sk_restpose: ("rest_pose", "parse_rest_pose"),
+                   sk_rename: ("rename_joints", "parse_renames"),
+                   sk_endsites: ("add_end_sites",), sk_unify: ("unify",),
+                   sk_joints: ("find_joint",), skeleton_edit: ("skeleton",)}
 
 #: Registered operations whose examples are still to be written (their modules are
 #: being changed elsewhere); every other operation must have them.
