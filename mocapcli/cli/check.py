@@ -7,8 +7,12 @@ import textwrap
 import click
 
 from mocapcli.cli.common import echo_json, json_option, load_motion, nonroot_option
-from mocapcli.cli.options import collect_kwargs, operation_options, run_operation
-from mocapcli.errors import CheckFailed, SpecError
+from mocapcli.cli.options import collect_kwargs, file_dest, operation_options, run_operation
+from mocapcli.core.limits import limits_on
+from mocapcli.errors import CheckFailed, MotionError, SpecError
+from mocapcli.io import acclaim
+from mocapcli.io.files import STDIO
+from mocapcli.io.formats import input_format
 from mocapcli.ops.check import MEASURES, parse_max
 from mocapcli.ops.registry import operation
 
@@ -49,9 +53,19 @@ def check(motion, as_json, nonroot_positions, **params):
     except SpecError as err:             # the pipeline names the step's key, we the option
         raise SpecError(f"--max: {err.message}") from None
     motions = [load_motion(path, nonroot_positions, min_frames=1) for path in motion]
+    limits_file = params.get(file_dest(CHECK.param("limits")))
     results = []
     for path, clip in zip(motion, motions, strict=True):
-        report = run_operation(CHECK, {**kwargs, "motion": clip, "fail": False}).report
+        limits = kwargs["limits"]
+        if limits is None:
+            limits = _own_limits(path)
+        elif limits_file is not None:
+            try:
+                limits_on(clip.skeleton.names, limits)
+            except MotionError as err:
+                raise MotionError(f"{err.message} ({path})", path=limits_file) from None
+        report = run_operation(CHECK, {**kwargs, "motion": clip, "limits": limits,
+                                       "fail": False}).report
         results.append({"file": path, **report})
     if as_json:
         echo_json(results if len(results) > 1 else results[0])
@@ -63,6 +77,15 @@ def check(motion, as_json, nonroot_positions, **params):
         raise CheckFailed(f"{len(failed)} of {len(results)} file"
                           f"{'' if len(results) == 1 else 's'} failed the check: "
                           f"{', '.join(failed)}")
+
+
+def _own_limits(path: str):
+    """An ASF or AMC clip's own DOF limits (its ASF's; None for other formats)."""
+    if path == STDIO:
+        return None
+    fmt = input_format(path).name
+    asf = path if fmt == "asf" else acclaim.asf_path_for(path) if fmt == "amc" else None
+    return None if asf is None else acclaim.read_limits(asf, required=False) or None
 
 
 def _frames(ranges: list) -> str:

@@ -20,6 +20,7 @@ import click
 
 from mocapcli.cli.common import load_motion, progress
 from mocapcli.errors import SpecError
+from mocapcli.io.datafiles import read_data_file
 from mocapcli.io.yamlfile import line_of, load_yaml_lines
 from mocapcli.ops.params import REFERENCE_KINDS, REQUIRED, Operation, Param, Result
 
@@ -130,7 +131,8 @@ def _decorators(p: Param) -> list[Callable]:
     out = []
     if p.file_flag is not None and p.file_flag != p.option:
         out.append(click.option(p.file_flag, file_dest(p), type=click.Path(dir_okay=False),
-                                default=None, help=f"YAML file of {p.name.replace('_', ' ')} "
+                                default=None, help=f"{p.file_format or 'YAML'} file of "
+                                                   f"{p.name.replace('_', ' ')} "
                                                    f"(see {p.option})."))
     if p.file_flag == p.option:
         unset: dict[str, Any] = {} if p.required else {"default": None}
@@ -174,6 +176,11 @@ def _parse_data(p: Param, texts: Any, path: str | None) -> Any:
             if err.message.startswith(f"{p.name}:"):
                 raise SpecError(p.option + err.message[len(p.name):]) from None
             raise
+    if p.file_format is not None:
+        try:
+            return p.parse(read_data_file(p.file_format, path)[0])
+        except SpecError as err:
+            raise err.located(path) from None
     data, lines = load_yaml_lines(path)
     if given_texts:
         if p.merge is None:

@@ -65,7 +65,7 @@ from mocapcli.io import bvh
 from mocapcli.io.files import decode_text, read_bytes
 
 __all__ = ["AsfBone", "AsfSkeleton", "parse_asf", "parse_amc", "read_acclaim",
-           "acclaim_files", "amc_path_for", "asf_path_for", "AMC_FPS", "END_SUFFIX"]
+           "read_limits", "acclaim_files", "amc_path_for", "asf_path_for", "AMC_FPS", "END_SUFFIX"]
 
 #: Frames per second of an AMC file: the format does not state it; CMU's database is
 #: captured at 120 Hz (its documentation; every take in this repository's data).
@@ -509,6 +509,20 @@ def read_acclaim(asf_path: str, amc_path: str | None) -> tuple[Motion, AsfSkelet
                                  path=str(amc_path),
                                  line=text[:stated.start()].count("\n") + 1)
     return motion_of(asf, values, frame_time), asf
+
+
+def read_limits(path: str, *, required: bool = True) -> tuple[DofLimit, ...]:
+    """The DOF limits of an ASF file (:attr:`AsfSkeleton.limits`). A file that is not an
+    ASF (no ``:bonedata`` section) is refused, and, when ``required``, one that states
+    no limits (as this module's writer's ASF files do)."""
+    text = decode_text(read_bytes(path))
+    if not re.search(r"^\s*:bonedata\b", text, re.MULTILINE | re.IGNORECASE):
+        raise MocapError("not an ASF file (no :bonedata section): limits are read from "
+                         "an Acclaim skeleton", path=str(path))
+    limits = parse_asf(text, str(path)).limits
+    if required and not limits:
+        raise MocapError("the ASF file states no limits", path=str(path))
+    return limits
 
 
 # ------------------------------------------------------------------------ writing

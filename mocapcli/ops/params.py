@@ -44,7 +44,8 @@ Parameter kinds
     Structured user input, turned into a typed value by ``parse``. The command line
     gives text (``multiple``: the option repeats, and ``parse`` gets the list of texts)
     and, where ``file_flag`` is set, a YAML file; the pipeline gives inline YAML data,
-    or a path to a YAML file relative to the spec.
+    or a path to a YAML file relative to the spec. With ``file_format`` the file is in
+    that format instead (an ASF's limits), read by :mod:`mocapcli.io.datafiles`.
 
 Results
 -------
@@ -124,6 +125,10 @@ class Param:
     file_flag: str | None = None
     #: ``data`` with a file: words that are values, not file names (``--map heuristic``).
     words: tuple[str, ...] = ()
+    #: ``data`` with a file: the file is not YAML but this format, read by the io
+    #: layer (``mocapcli.io.datafiles.READERS``: ``"asf-limits"``) into what ``parse``
+    #: takes; the pipeline's string value is then such a file's path.
+    file_format: str | None = None
     #: ``data`` with a file: ``merge(file_data, texts)`` combines option texts given
     #: beside the file (warp's ``--key`` after its ``--keys`` file); None: give one.
     merge: Callable[[Any, list[str]], Any] | None = field(default=None, compare=False)

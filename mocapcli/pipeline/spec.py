@@ -46,6 +46,7 @@ from typing import Any
 
 from mocapcli.errors import MocapError, SpecError
 from mocapcli.io import bvh, remote
+from mocapcli.io.datafiles import read_data_file
 from mocapcli.io.export import FORMATS
 from mocapcli.io.files import MAX_NAME_BYTES
 from mocapcli.io.yamlfile import (
@@ -509,7 +510,14 @@ class _Checker:
             if problem:
                 raise self.error(item, f"{what}: {problem}")
             rel = _rel(path, self.base_dir)
-            value, sha = load_yaml_data(_location(self.base_dir, path), source=rel)
+            if p.file_format is not None:
+                try:
+                    value, sha = read_data_file(p.file_format, _location(self.base_dir, path))
+                except MocapError as err:
+                    at = f"{rel}:{err.line}" if err.line is not None else rel
+                    raise self.error(item, f"{what}: {at}: {err.message}") from None
+            else:
+                value, sha = load_yaml_data(_location(self.base_dir, path), source=rel)
             self.check_data(p, value, item, f"{what} ({rel})", located=False)
             data = DataFile(rel, sha, value)
             self.data_files.append(data)

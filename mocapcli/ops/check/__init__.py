@@ -15,8 +15,9 @@ module                     measures                                             
 :mod:`.pops`               ``pop``: a frame's rotation against the clip's own    deg
                            frame-to-frame rotation around it
 :mod:`.bones`              ``bone_drift`` of position-channel joints             m
-:mod:`.limits`             ``joint_limits`` (AAOS 1965 ranges),                  deg
-                           ``hyperextension`` of knees and elbows
+:mod:`.limits`             ``joint_limits`` (AAOS 1965 ranges, or the skeleton's deg
+                           per-DOF limits), ``hyperextension`` of knees and
+                           elbows
 :mod:`.ballistics`         ``ballistic``: flight COM acceleration against g      m/s^2
                            (de Leva 1996 masses)
 :mod:`.root`               ``root_drift`` of in-place clips (``in_place``)       m
@@ -37,10 +38,11 @@ from __future__ import annotations
 import difflib
 import math
 import re
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from mocapcli.core.limits import DofLimit, limits_on
 from mocapcli.core.motion import Motion
 from mocapcli.errors import CheckFailed, MotionError, SpecError
 from mocapcli.ops.check.ballistics import ballistic
@@ -55,7 +57,8 @@ from mocapcli.ops.check.root import root_drift
 from mocapcli.ops.check.smoothness import jerk, jitter
 from mocapcli.ops.params import Operation, Param, motion_param, units_param, up_param
 
-__all__ = ["OPERATIONS", "check", "CheckReport", "parse_max", "MEASURES", "PROFILES",
+__all__ = ["OPERATIONS", "check", "CheckReport", "parse_max", "parse_limits", "HUMAN_WORD",
+           "MEASURES", "PROFILES",
            "PROFILE_NAMES", "DEFAULT_PROFILE", "MAX_FLOOR_M"]
 
 #: Largest floor height accepted (m): a floor beyond 1 km is a units mistake.
@@ -117,6 +120,36 @@ def parse_max(value: Any) -> dict[str, float]:
     return out
 
 
+#: The ``limits`` value that asks for the built-in human table (on the command line,
+#: instead of an ASF/AMC clip's own limits).
+HUMAN_WORD = "human"
+
+
+def parse_limits(value: Any) -> tuple[DofLimit, ...] | None:
+    """Skeleton limits: the DOF limits an ASF file states (the command line and the
+    pipeline read the file: :mod:`mocapcli.io.datafiles`), or :data:`HUMAN_WORD` for
+    the built-in human table (an empty tuple).
+
+    Examples
+    --------
+    >>> from mocapcli.ops.check import parse_limits
+    >>> parse_limits("human")
+    ()
+    >>> parse_limits({"ltibia": [0, 170]})        # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+        ...
+    mocapcli.errors.SpecError: limits: give the path of an ASF file ...
+    """
+    if value is None:
+        return None
+    if isinstance(value, str) and value.lower() == HUMAN_WORD:
+        return ()
+    if isinstance(value, (list, tuple)) and all(isinstance(v, DofLimit) for v in value):
+        return tuple(value)
+    raise SpecError(f"limits: give the path of an ASF file (its per-DOF limits) or "
+                    f"{HUMAN_WORD!r}, got {type(value).__name__}")
+
+
 @dataclass(frozen=True, eq=False)
 class CheckReport:
     """The measures of one clip against their thresholds."""
@@ -164,7 +197,8 @@ class CheckReport:
 
 def check(motion: Motion, *, profile: str = DEFAULT_PROFILE, max: Any = None,
           loop: bool = False, in_place: bool = False, floor: float = 0.0,
-          units: str | float = "auto", up: str = "auto", fail: bool = True) -> CheckReport:
+          units: str | float = "auto", up: str = "auto",
+          limits: Sequence[DofLimit] | None = None, fail: bool = True) -> CheckReport:
     """Measure a clip's quality against a profile's thresholds.
 
     Parameters
@@ -183,6 +217,10 @@ def check(motion: Motion, *, profile: str = DEFAULT_PROFILE, max: Any = None,
         Floor height along the up axis (m).
     units, up : str
         The file's length unit and up axis (``"auto"`` guesses).
+    limits : sequence of DofLimit, optional
+        The skeleton's per-DOF limits (an ASF file's, radians): ``joint_limits`` then
+        measures each limited DOF's angle beyond its range instead of the human table.
+        Joints the motion lacks are refused. None or empty: the human table.
     fail : bool
         Raise :class:`~mocapcli.errors.CheckFailed` naming the failing measures when
         any measure is over its threshold (a pipeline step then fails its run).
@@ -207,21 +245,24 @@ def check(motion: Motion, *, profile: str = DEFAULT_PROFILE, max: Any = None,
         raise MotionError(f"floor must be a height within +-{MAX_FLOOR_M:g} m, got {floor}")
     if motion.n_frames == 0:
         raise MotionError("the motion has no frames")
-    limits = thresholds(profile, parse_max(max))
+    dof_limits = tuple(limits or ())
+    if dof_limits:
+        limits_on(motion.skeleton.names, dof_limits)     # before any work: joints exist
+    maxima = thresholds(profile, parse_max(max))
     clip = Clip.of(motion, units=units, up=up, floor=floor)
     angles = joint_angles(clip)
     measured = (
-        *skating(clip, limits["skate_speed"], limits["skate_distance"]),
-        penetration(clip, limits["penetration"]),
-        jerk(clip, limits["jerk"]),
-        jitter(clip, limits["jitter"]),
-        pops(clip, limits["pop"]),
-        bone_drift(clip, limits["bone_drift"]),
-        joint_limits(clip, limits["joint_limits"], angles),
-        hyperextension(clip, limits["hyperextension"], angles),
-        ballistic(clip, limits["ballistic"]),
-        root_drift(clip, limits["root_drift"], in_place),
-        loop_seam(clip, limits["loop_seam"], loop),
+        *skating(clip, maxima["skate_speed"], maxima["skate_distance"]),
+        penetration(clip, maxima["penetration"]),
+        jerk(clip, maxima["jerk"]),
+        jitter(clip, maxima["jitter"]),
+        pops(clip, maxima["pop"]),
+        bone_drift(clip, maxima["bone_drift"]),
+        joint_limits(clip, maxima["joint_limits"], angles, dof_limits),
+        hyperextension(clip, maxima["hyperextension"], angles),
+        ballistic(clip, maxima["ballistic"]),
+        root_drift(clip, maxima["root_drift"], in_place),
+        loop_seam(clip, maxima["loop_seam"], loop),
     )
     assert [m.name for m in measured] == list(MEASURES), "one result per measure, in order"
     result = CheckReport(profile, measured, clip,
@@ -246,6 +287,11 @@ OPERATIONS = (
         Param("floor", "float", 0.0, "floor height along the up axis", unit="m",
               minimum=-MAX_FLOOR_M, maximum=MAX_FLOOR_M),
         units_param(), up_param(),
+        Param("limits", "data", None, "per-DOF joint limits: an ASF file, whose limits "
+              f"joint_limits checks instead of the human table; {HUMAN_WORD!r}: the human "
+              "table", parse=parse_limits, file_flag="--limits", words=(HUMAN_WORD,),
+              file_format="asf-limits", metavar="FILE.asf",
+              cli_help="Default: an .asf or .amc clip's own limits, else the human table"),
         Param("fail", "bool", True, "fail the run (nothing is written) when a measure is "
               "over its threshold; false: only record the report", cli=False)),
         "Check a motion's quality: foot skating, floor penetration, jerk and jitter, pops, "

@@ -27,23 +27,29 @@ Heckman 1994, "The Clinical Measurement of Joint Motion", AAOS):
 The threshold of each says how far beyond is tolerated: captured joint centres are
 estimates, a few degrees off.
 
-Per-joint limits read from ASF ``:limits`` (issue 19) are to come in through
-:func:`range_table`, the one place the ranges are looked up.
+**Skeleton limits.** Given per-DOF limits (:class:`~mocapcli.core.limits.DofLimit`,
+an ASF file's ``limits``), ``joint_limits`` measures those instead of the human table:
+for each limited DOF, its angle (the joint's local rotation decomposed into Euler
+angles in the DOF's own order and frame, which gives back an AMC's values:
+:meth:`~mocapcli.core.limits.JointLimits.angles`) beyond ``[least, most]``, degrees.
+The ranges still come from :func:`range_table`, the one place they are looked up.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
 from mocapcli.core import quat
+from mocapcli.core.limits import DofLimit, JointLimits, limits_on
 from mocapcli.core.rig import Rig
 from mocapcli.ops.check.measure import Clip, Measurement, frame_ranges, not_applicable
 
 __all__ = ["JointRange", "HUMAN_RANGES", "range_table", "joint_angles", "joint_limits",
-           "hyperextension"]
+           "dof_limits", "dof_key", "hyperextension"]
 
 
 @dataclass(frozen=True)
@@ -70,10 +76,24 @@ HUMAN_RANGES = {r.angle: r for r in (
 )}
 
 
-def range_table(clip: Clip) -> dict[str, JointRange]:
-    """The ranges that apply to ``clip``: the built-in human table. (The hook for issue
-    19: a skeleton read from an ASF file with ``:limits`` will get its own here.)"""
-    return dict(HUMAN_RANGES)
+#: Where skeleton limits come from, as the report names it.
+_SKELETON = "skeleton limits (ASF)"
+
+
+def dof_key(joint: str, dof: str) -> str:
+    """The name of a limited DOF's angle in the report: ``<dof>:<joint>`` (``rx:ltibia``)."""
+    return f"{dof}:{joint}"
+
+
+def range_table(clip: Clip, limits: Sequence[JointLimits] = ()) -> dict[str, JointRange]:
+    """The ranges that apply to ``clip``: with skeleton limits, one per limited DOF
+    (keyed by :func:`dof_key`, degrees, infinite where the file says ``inf``), else the
+    built-in human table (keyed by angle)."""
+    if not limits:
+        return dict(HUMAN_RANGES)
+    return {dof_key(g.joint, d): JointRange(dof_key(g.joint, d), float(np.degrees(lo)),
+                                            float(np.degrees(hi)), _SKELETON)
+            for g in limits for d, (lo, hi) in zip(g.dofs, g.bounds)}
 
 
 #: The foot's direction signs the knee where it is at least 30 degrees off the shank's
@@ -152,9 +172,44 @@ def joint_angles(clip: Clip) -> dict[str, NDArray]:
     return out
 
 
+def _finite(x: float) -> float | None:
+    return x if np.isfinite(x) else None
+
+
+def dof_limits(clip: Clip, limit: float, limits: Sequence[DofLimit]) -> Measurement:
+    """``joint_limits`` against skeleton limits: the largest angle (deg) of a limited DOF
+    beyond its ``[least, most]`` (see the module docstring for the angle)."""
+    grouped = limits_on(clip.motion.skeleton.names, limits)
+    table = range_table(clip, grouped)
+    sk = clip.motion.skeleton
+    T = clip.motion.n_frames
+    over = np.zeros(T, dtype=bool)
+    worst, where = 0.0, ""
+    seen: dict[str, list[float]] = {}
+    for g in grouped:
+        angles = np.degrees(g.angles(clip.motion.rotations[:, sk.joint_index(g.joint)]))
+        for k, dof in enumerate(g.dofs):
+            key = dof_key(g.joint, dof)
+            r = table[key]
+            beyond = np.maximum(angles[:, k] - r.most, r.least - angles[:, k])
+            over |= beyond > limit
+            t = int(beyond.argmax())
+            seen[key] = [float(angles[:, k].min()), float(angles[:, k].max())]
+            if beyond[t] > worst:
+                worst = float(beyond[t])
+                where = (f"{g.joint} {dof} {angles[t, k]:.1f} deg (limits {r.least:g} to "
+                         f"{r.most:g}) at frame {t}")
+    ranges = {k: [_finite(r.least), _finite(r.most), r.source] for k, r in table.items()}
+    return Measurement("joint_limits", worst, limit, frame_ranges(over), where,
+                       {"angle_range_deg": seen, "ranges_deg": ranges})
+
+
 def joint_limits(clip: Clip, limit: float, angles: dict[str, NDArray] | None = None,
-                 ) -> Measurement:
-    """``joint_limits``: the largest angle (deg) beyond :func:`range_table`'s ranges."""
+                 limits: Sequence[DofLimit] = ()) -> Measurement:
+    """``joint_limits``: the largest angle (deg) beyond :func:`range_table`'s ranges:
+    the skeleton's ``limits`` when given (:func:`dof_limits`), else the human table."""
+    if limits:
+        return dof_limits(clip, limit, limits)
     angles = joint_angles(clip) if angles is None else angles
     if not angles:
         return not_applicable("joint_limits", limit, "no knees, elbows or hips found by name")
