@@ -50,6 +50,23 @@ def _sample_graph() -> bytes:
                                    threshold=0.1).graph)
 
 
+def _knee_limits_asf() -> str:
+    """An ASF with limits on the sample walk's knees only (joints it has), wide enough
+    for the walk to pass."""
+    bones = "\n".join(f"""  begin
+    id {i}
+    name {name}
+    direction 0 -1 0
+    length 40
+    axis 0 0 0 XYZ
+    dof rx
+    limits (-180 180)
+  end""" for i, name in enumerate(("LeftLeg", "RightLeg"), 1))
+    return (":version 1.10\n:name knees\n:units\n  angle deg\n:root\n  order TX TY TZ RX RY RZ\n"
+            f"  axis XYZ\n  position 0 0 0\n  orientation 0 0 0\n:bonedata\n{bones}\n"
+            ":hierarchy\n  begin\n    root LeftLeg RightLeg\n  end\n")
+
+
 def _yaml(data) -> str:
     # JSON is YAML: no dumper needed, and quoting is unambiguous.
     return json.dumps(data, indent=1)
@@ -167,6 +184,9 @@ REPORT_CASES = [
      ("check", "max", "units")),
     ("check", {}, [str(WALK), "--max", "pop=20", "--json"],
      {"motion": "walk", "max": {"pop": 20}}, ("check", "max")),
+    ("check", {"knees.asf": _knee_limits_asf},
+     [str(WALK), "--limits", "{dir}/knees.asf", "--json"],
+     {"motion": "walk", "limits": "knees.asf"}, ("check", "limits")),
     ("graph-build", {"labels.yaml": lambda: _yaml({"clips": {"walk": ["walk", {"style": "calm"}]},
                                                    "forbid": [["walk", "fast"]]})},
      [str(WALK), str(FAST), "--threshold", "0.1", "--units", "cm", "--labels",
