@@ -46,6 +46,16 @@ parameters are its channel angles); a joint with no rotation channel never rotat
 Joints with limits are parametrized by their channel angles and are clamped after
 every step; degrees of freedom that sit on a limit and push against it are removed
 and the step is solved again (clamp and resolve), so limits are never exceeded.
+Limits are hard constraints, not penalties: in angle coordinates the allowed set is a
+box, so projecting onto it is exact clipping, and a penalty would either let a joint
+past its limit (a soft weight) or stiffen the system near it (a barrier), trading
+task error against violation with a weight to tune. Skeleton limits
+(:class:`~mocapcli.core.limits.DofLimit`, an ASF's ``limits``) parametrize a joint by
+its DOF angles in the DOF's own order and frame (``L = C M(theta) C^-1``, the ASF's
+convention: :class:`~mocapcli.core.limits.JointLimits`), so a one-DOF ASF knee turns
+about its axis only, and each DOF is clamped to its ``[least, most]``; a rotation the
+joint's DOF cannot make (about a non-DOF axis) is projected away at the start, as an
+out-of-range angle is clamped.
 Translation degrees of freedom are the position channels of the joints in
 ``translate``.
 
@@ -70,6 +80,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from mocapcli.core import quat
 from mocapcli.core.kinematics import MassModel, forward, mass_model
+from mocapcli.core.limits import DofLimit, JointLimits, channel_angles, limits_on
 from mocapcli.core.motion import Motion
 from mocapcli.core.skeleton import Skeleton
 from mocapcli.errors import MotionError
@@ -253,6 +264,9 @@ class _Layout:
     euler: tuple[int, ...]              # joints parametrized by channel angles
     euler_orders: tuple[str, ...]
     euler_limits: tuple[Array | None, ...]
+    #: Skeleton limits of an Euler joint (its parameters are then the DOF angles in
+    #: the DOF's frame, in ``euler_orders`` order); None: its channel angles.
+    euler_frames: tuple[JointLimits | None, ...]
     translate: tuple[int, ...]
     translate_axes: tuple[tuple[int, ...], ...]
     dof_joint: NDArray[np.intp]         # (n,) the joint each DOF belongs to
@@ -278,7 +292,7 @@ def _joint_list(skeleton: Skeleton, joints) -> list[int]:
 
 def dof_layout(skeleton: Skeleton, *, free: Sequence[str | int] | None = None,
                translate: Sequence[str | int] | None = None,
-               limits: Mapping[str | int, ArrayLike] | None = None,
+               limits: Mapping[str | int, ArrayLike] | Sequence[DofLimit] | None = None,
                needed: Sequence[int] | None = None) -> _Layout:
     """The solver's degrees of freedom (see :func:`solve` for ``free``/``translate``).
 
@@ -286,6 +300,14 @@ def dof_layout(skeleton: Skeleton, *, free: Sequence[str | int] | None = None,
     joints that can move some task.
     """
     J = skeleton.n_joints
+    skeleton_limits: dict[int, JointLimits] = {}
+    if limits is not None and not isinstance(limits, Mapping):
+        for g in limits_on(skeleton.names, limits):
+            j = skeleton.joint_index(g.joint)
+            if not skeleton.rotation_order(j):
+                raise MotionError(f"joint {g.joint!r} has no rotation channels to limit")
+            skeleton_limits[j] = g
+        limits = None
     limits = dict(limits or {})
     lim_by_joint: dict[int, Array] = {}
     for key, value in limits.items():
@@ -332,14 +354,24 @@ def dof_layout(skeleton: Skeleton, *, free: Sequence[str | int] | None = None,
         if j not in free_j:
             free_j = sorted(set(free_j) | {j}) if free is None else free_j
     rotvec, euler, orders, lims = [], [], [], []
+    frames: list[JointLimits | None] = []
     for j in free_j:
         order = skeleton.rotation_order(j)
-        if len(order) == 3 and j not in lim_by_joint:
+        if j in skeleton_limits:
+            # Skeleton limits apply to the joints the solve moves (an ASF limits every
+            # bone; the others are left as they are). Bounds in parameter order.
+            g = skeleton_limits[j]
+            euler.append(j)
+            orders.append(g.order)
+            lims.append(g.bounds[::-1].copy())
+            frames.append(g)
+        elif len(order) == 3 and j not in lim_by_joint:
             rotvec.append(j)
         else:
             euler.append(j)
             orders.append(order)
             lims.append(lim_by_joint.get(j))
+            frames.append(None)
     taxes = [tuple(sorted(skeleton.position_axes(j))) for j in translate_j]
     dof_joint = ([j for j in rotvec for _ in range(3)]
                  + [j for j, o in zip(euler, orders) for _ in o]
@@ -347,28 +379,29 @@ def dof_layout(skeleton: Skeleton, *, free: Sequence[str | int] | None = None,
     is_rot = [True] * (3 * len(rotvec) + sum(len(o) for o in orders)) + \
         [False] * sum(len(a) for a in taxes)
     return _Layout(tuple(free_j), tuple(rotvec), tuple(euler), tuple(orders), tuple(lims),
-                   tuple(translate_j), tuple(taxes), np.asarray(dof_joint, dtype=np.intp),
-                   np.asarray(is_rot, dtype=bool), len(dof_joint))
+                   tuple(frames), tuple(translate_j), tuple(taxes),
+                   np.asarray(dof_joint, dtype=np.intp), np.asarray(is_rot, dtype=bool),
+                   len(dof_joint))
 
 
-def _euler_params(q: Array, order: str) -> Array:
-    """Channel angles ``(..., k)`` of local rotations for a 1-3 letter intrinsic order.
+#: Channel angles of local rotations for a 1-3 letter intrinsic order
+#: (:func:`mocapcli.core.limits.channel_angles`).
+_euler_params = channel_angles
 
-    Two-letter orders ``AB`` (``R = R_A(a) R_B(b)``) read ``a`` from where the rotation
-    takes axis ``B`` (``R_B`` leaves it alone), then ``b`` from ``R_A(a)^-1 R``: exact
-    for any representable rotation, including ``|b| > pi / 2``.
-    """
-    if len(order) == 3:
-        return quat.to_euler(q, order)
-    if len(order) == 2:
-        eA, eB = _EYE[_AXES[order[0]]], _EYE[_AXES[order[1]]]
-        v = quat.mul_vec(q, eB)
-        a = np.arctan2(v @ np.cross(eA, eB), v @ eB)
-        rest = quat.inv_mul(quat.from_axis_angle(eA, a), q)
-        b = 2.0 * np.arctan2(rest[..., 1 + _AXES[order[1]]], rest[..., 0])
-        return np.stack([a, quat.wrap_angle(b)], axis=-1)
-    a = _AXES[order]
-    return quat.wrap_angle(2.0 * np.arctan2(q[..., 1 + a], q[..., 0]))[..., None]
+
+def _joint_params(q: Array, order: str, frame: JointLimits | None) -> Array:
+    """Parameters ``(..., k)`` of an Euler joint's local rotations: its channel angles,
+    or with skeleton limits its DOF angles (the set nearest the limits) in ``order``."""
+    if frame is None:
+        return channel_angles(q, order)
+    return frame.angles(q)[..., ::-1]
+
+
+def _joint_rotation(theta: Array, order: str, frame: JointLimits | None) -> Array:
+    """Local rotations of an Euler joint's parameters (the inverse of :func:`_joint_params`)."""
+    if frame is None:
+        return quat.from_euler(theta, order)
+    return frame.rotation(theta[..., ::-1])
 
 
 # ---------------------------------------------------------------------------
@@ -603,7 +636,7 @@ def solve(motion: Motion, effectors: Sequence[Effector] = (), *,
           init: Motion | None = None,
           free: Sequence[str | int] | None = None,
           translate: Sequence[str | int] | None = None,
-          limits: Mapping[str | int, ArrayLike] | None = None,
+          limits: Mapping[str | int, ArrayLike] | Sequence[DofLimit] | None = None,
           reference_weights: str | Mapping[str | int, float] = "mass",
           reference_gain: float = 1.0,
           tolerance: float | None = None,
@@ -639,9 +672,12 @@ def solve(motion: Motion, effectors: Sequence[Effector] = (), *,
         Joints whose position channels may change. Default: with ``free=None``, the
         root-most joint with position channels (if it can move a task point); with an
         explicit ``free``, none.
-    limits : mapping joint -> (k, 2) array_like, optional
-        ``(low, high)`` radians per rotation channel, in the joint's channel order.
-        Limited joints are added to ``free`` when ``free`` is None.
+    limits : mapping joint -> (k, 2) array_like, or sequence of DofLimit, optional
+        A mapping: ``(low, high)`` radians per rotation channel, in the joint's channel
+        order; limited joints are added to ``free`` when ``free`` is None. DofLimits
+        (an ASF's ``limits``, :func:`mocapcli.io.acclaim.read_limits`): each free
+        joint with limits moves only about its DOF axes, each DOF angle clamped to
+        its range (see the module docstring); joints the motion lacks are refused.
     reference_weights : "mass", "uniform" or mapping joint -> float
         Metric of the secondary task (see module docstring). A mapping multiplies the
         mass weights of the named joints (e.g. ``{"Hips": 10}`` makes the hips stiffer).
@@ -818,8 +854,9 @@ class _Solver:
         self.ref_trans = reference.translations
         self.ref_rot_sub = np.ascontiguousarray(reference.rotations[:, self.sub])
         self.ref_trans_sub = np.ascontiguousarray(reference.translations[:, self.sub])
-        self.ref_theta = [_euler_params(reference.rotations[:, j], o)
-                          for j, o in zip(layout.euler, layout.euler_orders)]
+        self.ref_theta = [_joint_params(reference.rotations[:, j], o, f)
+                          for j, o, f in zip(layout.euler, layout.euler_orders,
+                                             layout.euler_frames)]
         self.Dinv = self._inverse_metric(reference, reference_weights)
         if tasks.com is not None:
             model = tasks.com.model
@@ -990,6 +1027,10 @@ class _Solver:
             k = 3 * nR
         for i, (j, p, order) in enumerate(zip(self.eu_sub, self.eu_par, layout.euler_orders)):
             q = GR[:, p] if p >= 0 else quat.identity((Tn,))
+            frame = layout.euler_frames[i]
+            if frame is not None:
+                # L = C M C^-1: M's axes, in the parent's frame, are C's.
+                q = quat.mul(q, frame.frame)
             for c, a in enumerate(order):
                 e = _EYE[_AXES[a]]
                 axes[:, k] = quat.mul_vec(q, e)
@@ -1096,7 +1137,7 @@ class _Solver:
             if lim is not None:
                 th = np.clip(th, lim[:, 0], lim[:, 1])
             theta[i] = th
-            rot[:, j] = quat.from_euler(th, order)
+            rot[:, j] = _joint_rotation(th, order, layout.euler_frames[i])
             k += kk
         for j, taxes in zip(self.tr_sub, layout.translate_axes):
             for a in taxes:
@@ -1243,7 +1284,8 @@ class _Solver:
         sub = self.sub
         R = rot[frames][:, sub]
         Tr = trans[frames][:, sub]
-        theta = [_euler_params(R[:, j], o) for j, o in zip(self.eu_sub, layout.euler_orders)]
+        theta = [_joint_params(R[:, j], o, f) for j, o, f in
+                 zip(self.eu_sub, layout.euler_orders, layout.euler_frames)]
         if any(lim is not None for lim in layout.euler_limits):
             # Start inside the limits.
             R, Tr, theta = self._apply(R, Tr, theta, np.zeros((Tn, layout.n)))
