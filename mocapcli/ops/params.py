@@ -61,11 +61,13 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from mocapcli.core.limits import DofLimit
 from mocapcli.core.motion import Motion
 from mocapcli.core.units import UNITS, UP_CHOICES, parse_unit
 
 __all__ = ["Param", "Operation", "Result", "REQUIRED", "PARAM_KINDS", "REFERENCE_KINDS",
-           "PRODUCES", "result_of", "plain_data", "motion_param", "units_param", "up_param"]
+           "PRODUCES", "result_of", "plain_data", "motion_param", "units_param", "up_param",
+           "parse_limits", "limits_param"]
 
 
 class _Required:
@@ -324,3 +326,37 @@ def units_param(name: str = "units", of: str = "the motion") -> Param:
 def up_param(name: str = "up", of: str = "the motion") -> Param:
     """The up axis of a motion (``auto``: guessed from its rest pose)."""
     return Param(name, "choice", "auto", f"up axis of {of}", choices=UP_CHOICES)
+
+
+def parse_limits(value: Any) -> tuple[DofLimit, ...] | None:
+    """Skeleton limits: the per-DOF limits an ASF file states, which the command line
+    and the pipeline read from the file (``file_format="asf-limits"``:
+    :mod:`mocapcli.io.datafiles`); None: none given.
+
+    Examples
+    --------
+    >>> from mocapcli.ops.params import parse_limits
+    >>> parse_limits(None) is None
+    True
+    >>> parse_limits({"ltibia": [0, 170]})        # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+        ...
+    mocapcli.errors.SpecError: limits: give the path of an ASF file ...
+    """
+    from mocapcli.errors import SpecError
+
+    if value is None:
+        return None
+    if isinstance(value, (list, tuple)) and all(isinstance(v, DofLimit) for v in value):
+        return tuple(value)
+    raise SpecError("limits: give the path of an ASF file (its per-DOF limits), got "
+                    f"{type(value).__name__}")
+
+
+def limits_param(help: str, *, parse: Callable[[Any], Any] = parse_limits,
+                 words: tuple[str, ...] = (), cli_help: str = "") -> Param:
+    """Per-DOF joint limits read from an ASF file (``--limits FILE.asf``; in a pipeline,
+    the ASF's path relative to the spec); the function gets a tuple of DofLimit."""
+    return Param("limits", "data", None, help, parse=parse, file_flag="--limits",
+                 words=words, file_format="asf-limits", metavar="FILE.asf",
+                 cli_help=cli_help)

@@ -48,6 +48,7 @@ from scipy.interpolate import BSpline
 
 from mocapcli.core import quat
 from mocapcli.core.kinematics import forward
+from mocapcli.core.limits import DofLimit
 from mocapcli.core.motion import Motion
 from mocapcli.core.skeleton import Skeleton
 from mocapcli.core.values import MAX_SECONDS
@@ -61,7 +62,7 @@ from mocapcli.ops.curves import (
     time_warp_rate,
 )
 from mocapcli.ops.keys import WarpKey, WarpKeys, add_texts, parse_keys, parse_time_keys
-from mocapcli.ops.params import Operation, Param, motion_param
+from mocapcli.ops.params import Operation, Param, limits_param, motion_param
 from mocapcli.ops.timing import sample
 
 __all__ = ["warp", "WarpResult", "time_warp", "DEFAULT_EASE", "DEFAULT_CHAIN", "OPERATIONS"]
@@ -273,6 +274,7 @@ def _chain_for(key: _Key, sk: Skeleton, rest_world: NDArray[np.float64]) -> tupl
 def _solve_ik_frame(skeleton: Skeleton, rotations: NDArray[np.float64],
                     translations: NDArray[np.float64], effectors: Sequence[int],
                     targets: NDArray[np.float64], chains: Sequence[tuple[int, ...]],
+                    limits: Sequence[DofLimit] | None = None,
                     ) -> tuple[NDArray[np.float64], NDArray[np.float64], int]:
     """The pose of one frame that puts each effector joint on its world target, by the
     whole-skeleton solver :func:`mocapcli.ops.ik.solve` (damped least squares with
@@ -283,6 +285,7 @@ def _solve_ik_frame(skeleton: Skeleton, rotations: NDArray[np.float64],
     rotations : (J, 4) local rotations of the frame; translations : (J, 3)
     effectors : joint indices; targets : (E, 3) world positions
     chains : for each effector, the joints it may rotate (their union is freed)
+    limits : skeleton limits of the chain joints (see :func:`mocapcli.ops.ik.solve`)
 
     Returns ``(rotations (J, 4), residuals (E,), iterations)``; joints outside the chains
     are returned unchanged.
@@ -292,7 +295,7 @@ def _solve_ik_frame(skeleton: Skeleton, rotations: NDArray[np.float64],
     tolerance = _IK_RTOL * max(1.0, ik.skeleton_size(skeleton))
     result = ik.solve(frame, [ik.Effector(int(j), position=t)
                               for j, t in zip(effectors, targets, strict=True)],
-                      free=sorted(set().union(*chains)),
+                      free=sorted(set().union(*chains)), limits=limits or None,
                       tolerance=tolerance, max_iterations=_IK_MAX_ITER)
     return (result.motion.rotations[0], result.position_error[0],
             int(result.iterations[0]))
@@ -329,7 +332,7 @@ class WarpResult:
 
 def warp(motion: Motion, keys: WarpKeys | None = None, *,
          time_keys: NDArray[np.float64] | None = None, ease: float | None = None,
-         hold: bool | None = None) -> WarpResult:
+         hold: bool | None = None, limits: Sequence[DofLimit] | None = None) -> WarpResult:
     """Warp a motion to keyframe constraints, after an optional time warp.
 
     Parameters
@@ -355,6 +358,11 @@ def warp(motion: Motion, keys: WarpKeys | None = None, *,
     hold : bool, optional
         Keep offsets constant before the first and after the last key of each channel
         instead of easing them to zero.
+    limits : sequence of DofLimit, optional
+        Skeleton limits (an ASF's) for the IK of world-position keys: the chain joints
+        with limits move only about their DOF axes, within range, at the keys' frames
+        (:func:`mocapcli.ops.ik.solve`). The eased frames between blend offsets and are
+        not clamped.
 
     Returns
     -------
@@ -414,12 +422,12 @@ def warp(motion: Motion, keys: WarpKeys | None = None, *,
     resolved = [_resolve_key(i, k, motion) for i, k in enumerate(doc.keys)]
     if not resolved:
         return WarpResult(motion, (), None if hold else ease, hold, tw_report)
-    out, per_key = _apply(motion, resolved, ease, hold)
+    out, per_key = _apply(motion, resolved, ease, hold, limits)
     return WarpResult(out, tuple(per_key), None if hold else ease, hold, tw_report)
 
 
 def _apply(motion: Motion, keys: list[_Key], ease: float, hold: bool,
-           ) -> tuple[Motion, list[dict]]:
+           limits: Sequence[DofLimit] | None = None) -> tuple[Motion, list[dict]]:
     sk = motion.skeleton
     dt = motion.frame_time
     rot_src, tr_src = motion.rotations, motion.translations
@@ -536,7 +544,7 @@ def _apply(motion: Motion, keys: list[_Key], ease: float, hold: bool,
                 continue
             new_rot, res, iters = _solve_ik_frame(
                 sk, rot_i, tr_i, [k.joint for k in group],
-                np.array([k.value for k in group]), [k.chain_joints for k in group])
+                np.array([k.value for k in group]), [k.chain_joints for k in group], limits)
             for key, miss in zip(group, res, strict=True):
                 key.ik_iterations += iters
                 if miss > 1e3 * _IK_RTOL * scale:
@@ -698,7 +706,10 @@ OPERATIONS = (
               f"document's, else {DEFAULT_EASE})", unit="s", minimum=0, open_minimum=True,
               maximum=MAX_SECONDS),
         Param("hold", "bool", None, "keep each channel's offset constant before its first "
-              "and after its last key instead of easing it to zero")),
+              "and after its last key instead of easing it to zero"),
+        limits_param("per-DOF joint limits (an ASF file's) for the IK of world-position "
+                     "keys: limited chain joints turn only about their DOF axes, within "
+                     "range, at the keys' frames")),
         "Motion warping to keyframe constraints (C2 exp-map offsets) after an optional time "
         "warp."),
 )

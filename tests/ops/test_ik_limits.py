@@ -83,3 +83,25 @@ def test_limits_naming_joints_the_motion_lacks_are_refused(cmu):
     walk = read_bvh(SAMPLES / "walk.bvh")
     with pytest.raises(MotionError, match="does not have: lfemur"):
         ik.solve(walk, [ik.Effector("LeftFoot", position=np.zeros(3))], limits=cmu[1].limits)
+
+
+def test_warp_keys_solve_within_the_limits(cmu):
+    """A world key at the ankle of an 80-degree knee, on the hip and knee chain: met
+    without limits (the knee bends to ~80) and with the file's own (the knee may reach
+    170); with the knee held to 45 the hip alone cannot make up the rest, and the warp
+    says the key is out of reach rather than breaking the limit."""
+    from mocapcli.errors import SpecError
+    from mocapcli.ops.keys import parse_keys
+    from mocapcli.ops.warp import warp
+
+    motion, asf, knee = cmu
+    (g,) = joint_limits([knee])
+    kj = motion.skeleton.joint_index("ltibia")
+    x, y, z = (float(v) for v in _target(motion, knee)[2])
+    keys = parse_keys([f"lfoot@2:world={x!r},{y!r},{z!r}:chain=lfemur"])
+    for limits in (None, asf.limits):
+        out = warp(motion, keys, ease=0.01, limits=limits)
+        assert out.report()["max_position_error"] < 1e-6
+        assert np.degrees(g.angles(out.motion.rotations[2, kj]))[0] > KNEE_MOST_DEG + 20
+    with pytest.raises(SpecError, match="out of reach"):
+        warp(motion, keys, ease=0.01, limits=[knee])

@@ -55,7 +55,15 @@ from mocapcli.ops.check.pops import pops
 from mocapcli.ops.check.profiles import DEFAULT_PROFILE, PROFILE_NAMES, PROFILES, thresholds
 from mocapcli.ops.check.root import root_drift
 from mocapcli.ops.check.smoothness import jerk, jitter
-from mocapcli.ops.params import Operation, Param, motion_param, units_param, up_param
+from mocapcli.ops.params import (
+    Operation,
+    Param,
+    limits_param,
+    motion_param,
+    units_param,
+    up_param,
+)
+from mocapcli.ops.params import parse_limits as parse_dof_limits
 
 __all__ = ["OPERATIONS", "check", "CheckReport", "parse_max", "parse_limits", "HUMAN_WORD",
            "MEASURES", "PROFILES",
@@ -126,28 +134,23 @@ HUMAN_WORD = "human"
 
 
 def parse_limits(value: Any) -> tuple[DofLimit, ...] | None:
-    """Skeleton limits: the DOF limits an ASF file states (the command line and the
-    pipeline read the file: :mod:`mocapcli.io.datafiles`), or :data:`HUMAN_WORD` for
-    the built-in human table (an empty tuple).
+    """Skeleton limits (:func:`mocapcli.ops.params.parse_limits`: an ASF file's, read
+    by the front ends), or :data:`HUMAN_WORD` for the built-in human table (an empty
+    tuple).
 
     Examples
     --------
     >>> from mocapcli.ops.check import parse_limits
     >>> parse_limits("human")
     ()
-    >>> parse_limits({"ltibia": [0, 170]})        # doctest: +ELLIPSIS
-    Traceback (most recent call last):
-        ...
-    mocapcli.errors.SpecError: limits: give the path of an ASF file ...
     """
-    if value is None:
-        return None
     if isinstance(value, str) and value.lower() == HUMAN_WORD:
         return ()
-    if isinstance(value, (list, tuple)) and all(isinstance(v, DofLimit) for v in value):
-        return tuple(value)
-    raise SpecError(f"limits: give the path of an ASF file (its per-DOF limits) or "
-                    f"{HUMAN_WORD!r}, got {type(value).__name__}")
+    try:
+        return parse_dof_limits(value)
+    except SpecError:
+        raise SpecError(f"limits: give the path of an ASF file (its per-DOF limits) or "
+                        f"{HUMAN_WORD!r}, got {type(value).__name__}") from None
 
 
 @dataclass(frozen=True, eq=False)
@@ -287,11 +290,11 @@ OPERATIONS = (
         Param("floor", "float", 0.0, "floor height along the up axis", unit="m",
               minimum=-MAX_FLOOR_M, maximum=MAX_FLOOR_M),
         units_param(), up_param(),
-        Param("limits", "data", None, "per-DOF joint limits: an ASF file, whose limits "
-              f"joint_limits checks instead of the human table; {HUMAN_WORD!r}: the human "
-              "table", parse=parse_limits, file_flag="--limits", words=(HUMAN_WORD,),
-              file_format="asf-limits", metavar="FILE.asf",
-              cli_help="Default: an .asf or .amc clip's own limits, else the human table"),
+        limits_param("per-DOF joint limits: an ASF file, whose limits joint_limits checks "
+                     f"instead of the human table; {HUMAN_WORD!r}: the human table",
+                     parse=parse_limits, words=(HUMAN_WORD,),
+                     cli_help="Default: an .asf or .amc clip's own limits, else the human "
+                              "table"),
         Param("fail", "bool", True, "fail the run (nothing is written) when a measure is "
               "over its threshold; false: only record the report", cli=False)),
         "Check a motion's quality: foot skating, floor penetration, jerk and jitter, pops, "

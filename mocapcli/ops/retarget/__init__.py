@@ -55,6 +55,7 @@ from typing import Any
 
 import numpy as np
 
+from mocapcli.core.limits import DofLimit
 from mocapcli.core.motion import Motion
 from mocapcli.core.rig import humanoid_rig
 from mocapcli.core.skeleton import Skeleton
@@ -70,7 +71,14 @@ from mocapcli.core.values import (
 from mocapcli.errors import SpecError
 from mocapcli.ops.contacts import DEFAULT_HEIGHT, DEFAULT_MIN_DURATION, DEFAULT_SPEED
 from mocapcli.ops.ik import DEFAULT_MAX_ITERATIONS, DEFAULT_TOLERANCE_M
-from mocapcli.ops.params import Operation, Param, motion_param, units_param, up_param
+from mocapcli.ops.params import (
+    Operation,
+    Param,
+    limits_param,
+    motion_param,
+    units_param,
+    up_param,
+)
 from mocapcli.ops.retarget.correspondence import (
     MATCH_MODES,
     JointMap,
@@ -112,6 +120,7 @@ def retarget(motion: Motion, to: Motion | Skeleton | None = None, *,
              min_duration: float = DEFAULT_MIN_DURATION, blend: float = DEFAULT_BLEND,
              tolerance: float = DEFAULT_TOLERANCE_M,
              max_iterations: int = DEFAULT_MAX_ITERATIONS,
+             limits: Sequence[DofLimit] | None = None,
              progress: Callable[[int, int], None] | None = None) -> RetargetResult:
     """Retarget ``motion`` onto another skeleton or onto changed proportions.
 
@@ -141,6 +150,9 @@ def retarget(motion: Motion, to: Motion | Skeleton | None = None, *,
         IK position tolerance in metres.
     max_iterations : int
         IK iteration cap.
+    limits : sequence of DofLimit, optional
+        The target skeleton's per-DOF limits (an ASF's): the IK's limited leg joints
+        turn only about their DOF axes, within range (:func:`mocapcli.ops.ik.solve`).
     progress : callable(done, total), optional
 
     Returns
@@ -187,7 +199,7 @@ def retarget(motion: Motion, to: Motion | Skeleton | None = None, *,
                 min_duration=min_duration, blend=blend)
     if not held.effectors:
         return unsolved(held.motion, report, {**held.info, "phases": 0})
-    res = solve(held, placed, target.units, tolerance, max_iterations, progress)
+    res = solve(held, placed, target.units, tolerance, max_iterations, progress, limits)
     toes = keep_toes(res.motion, held.motion, t_rig)
     lifted = lift_feet(toes, t_rig, held.floor, target.units, held.planted())
     return solved(src, res, held, jm, target, report, src_units, pin_list, lifted)
@@ -244,7 +256,9 @@ OPERATIONS = (
         Param("tolerance", "float", DEFAULT_TOLERANCE_M, "IK position tolerance", unit="m",
               minimum=0, open_minimum=True),
         Param("max_iterations", "int", DEFAULT_MAX_ITERATIONS, "IK iteration cap per frame",
-              minimum=1, flag="--iterations")),
+              minimum=1, flag="--iterations"),
+        limits_param("the target's per-DOF joint limits (an ASF file's): the IK's limited "
+                     "joints turn only about their DOF axes, within range")),
         "Retarget to another skeleton or to scaled bones, keeping foot plants "
         "(`mocapcli retarget-ik`)."),
 )

@@ -24,7 +24,7 @@ the target and places them.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -32,6 +32,7 @@ from numpy.typing import NDArray
 
 from mocapcli.core import quat
 from mocapcli.core.kinematics import forward, world_transforms
+from mocapcli.core.limits import DofLimit
 from mocapcli.core.motion import Motion
 from mocapcli.core.rig import Rig
 from mocapcli.core.skeleton import Skeleton
@@ -149,8 +150,10 @@ def hold(src: Motion, placed: Placed, target: Target, jm: JointMap, s_rig: Rig,
 
 
 def solve(held: Held, placed: Placed, units: Units, tolerance: float, max_iterations: int,
-          progress: Callable[[int, int], None] | None) -> ik.IKResult:
-    """Meet every effector of ``held`` on every frame at once (``tolerance`` metres)."""
+          progress: Callable[[int, int], None] | None,
+          limits: Sequence[DofLimit] | None = None) -> ik.IKResult:
+    """Meet every effector of ``held`` on every frame at once (``tolerance`` metres),
+    within the target's skeleton ``limits`` if given (:func:`mocapcli.ops.ik.solve`)."""
     translate = [placed.translate] if placed.translate is not None else []
     tol = units.from_metres(tolerance)
     # The warm start is the reference (the transferred pose), so the damped least-squares
@@ -158,7 +161,7 @@ def solve(held: Held, placed: Placed, units: Units, tolerance: float, max_iterat
     # needed, and every frame converges the same way (no frame-to-frame jitter). A tenth
     # of the tolerance keeps neighbouring frames within 0.01 mm of each other.
     return ik.solve(held.motion, list(held.effectors), free=sorted(held.free),
-                    translate=translate, tolerance=float(tol) / 10,
+                    translate=translate, tolerance=float(tol) / 10, limits=limits or None,
                     max_iterations=max_iterations, reference_gain=0.0, progress=progress)
 
 
