@@ -50,7 +50,8 @@ MEASURES = {m.name: m for m in (
     MeasureInfo("bone_drift", "m", "largest change of a bone's length from its median, for "
                 "joints with position channels"),
     MeasureInfo("joint_limits", "deg", "largest angle beyond the human range of motion "
-                "(knee, elbow and hip flexion; AAOS 1965)"),
+                "(knee, elbow and hip flexion; AAOS 1965), or with skeleton limits (an "
+                "ASF's) a limited DOF's angle beyond its range"),
     MeasureInfo("hyperextension", "deg", "largest knee or elbow hyperextension (bending the "
                 "wrong way past straight)"),
     MeasureInfo("ballistic", "m/s^2", "flight phases: distance of the centre of mass's "
