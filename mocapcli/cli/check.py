@@ -53,7 +53,9 @@ def check(motion, as_json, nonroot_positions, **params):
     except SpecError as err:             # the pipeline names the step's key, we the option
         raise SpecError(f"--max: {err.message}") from None
     motions = [load_motion(path, nonroot_positions, min_frames=1) for path in motion]
-    limits_file = params.get(file_dest(CHECK.param("limits")))
+    limits_param = CHECK.param("limits")
+    assert limits_param is not None, "check declares limits"
+    limits_file = params.get(file_dest(limits_param))
     results = []
     for path, clip in zip(motion, motions, strict=True):
         limits = kwargs["limits"]

@@ -145,17 +145,15 @@ class JointLimits:
         if len(order) == 3:
             # (a, b, c) and (a + pi, pi - b, c + pi) make the same rotation.
             candidates.append(first * np.array([1.0, -1.0, 1.0]) + np.pi)
-        best, cost = None, None
-        for angles in candidates:
+        best = _nearest_turn(candidates[0], self.bounds)
+        cost = _excess(best, self.bounds).sum(axis=-1)
+        for angles in candidates[1:]:
             angles = _nearest_turn(angles, self.bounds)
             c = _excess(angles, self.bounds).sum(axis=-1)
-            if best is None:
-                best, cost = angles, c
-            else:
-                better = c < cost - 1e-12
-                best = np.where(better[..., None], angles, best)
-                cost = np.minimum(cost, c)
-        assert best is not None, "one candidate at least"
+            # The principal set unless the other is nearer the limits.
+            better = c < cost - 1e-12
+            best = np.where(better[..., None], angles, best)
+            cost = np.minimum(cost, c)
         return best
 
     def excess(self, rotations: Array) -> Array:
