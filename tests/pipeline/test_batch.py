@@ -194,7 +194,7 @@ def test_dask_run_equals_local_run(folder, monkeypatch):
                                       "local"])
     assert local.exit_code == 0, local.output
     with distributed.LocalCluster(processes=False, n_workers=1, threads_per_worker=2,
-                                  dashboard_address=None) as cluster:
+                                  dashboard_address=":0") as cluster:
         result = CliRunner().invoke(main, [
             "run", "spec.yaml", "--each", "clips/*.bvh", "-C", "dask", "--executor", "dask",
             "--scheduler", cluster.scheduler_address])

@@ -35,7 +35,7 @@ def cluster():
     import distributed  # in the test extra: a missing install fails here, it does not skip
     # Worker processes of their own (not threads of this one), as on a real cluster.
     with distributed.LocalCluster(n_workers=2, processes=True, threads_per_worker=1,
-                                  dashboard_address=None) as c:
+                                  dashboard_address=":0") as c:
         yield c
 
 

@@ -111,7 +111,7 @@ def cluster():
     import distributed  # in the test extra: a missing install fails here, it does not skip
     # A worker process of its own, whose memory store is not this one.
     with distributed.LocalCluster(n_workers=1, processes=True, threads_per_worker=1,
-                                  dashboard_address=None) as c:
+                                  dashboard_address=":0") as c:
         yield c
 
 
