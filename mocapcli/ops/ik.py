@@ -55,6 +55,16 @@ segment Jacobians, ``a x (C_k - m_k p)`` with ``C_k, m_k`` the mass-weighted cen
 mass of the segments below the joint. Tasks that share no joint (two legs with the
 pelvis fixed) are solved as separate, smaller systems.
 
+Pose prior (the ``prior`` hook)
+------------------------------
+A :class:`PosePrior` replaces the fixed reference of the secondary task: on every
+iteration where a frame's tasks are met, the prior is given the frame's current pose and
+returns the pose to pull toward and, optionally, the metric's per-DOF weights. A learned
+style (``mocapcli.ops.style.prior``, Grochow et al. 2004) answers with the pose its model
+predicts at the latent point that best explains the current pose, weighted by the
+model's confidence, so the null-space step is a step of the alternating minimization of
+the model's ``L_IK`` under the tasks (latent point, then pose).
+
 All lengths are in the motion's file units; convert thresholds with
 :mod:`mocapcli.core.units` before calling.
 """
@@ -63,7 +73,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import cast
+from typing import Protocol, cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -75,7 +85,7 @@ from mocapcli.core.skeleton import Skeleton
 from mocapcli.errors import MotionError
 
 __all__ = ["Effector", "ComTarget", "IKResult", "solve", "dof_layout", "skeleton_size",
-           "DEFAULT_MAX_ITERATIONS", "DEFAULT_TOLERANCE_M"]
+           "PosePrior", "PriorPull", "DEFAULT_MAX_ITERATIONS", "DEFAULT_TOLERANCE_M"]
 
 Array = NDArray[np.float64]
 
@@ -228,6 +238,37 @@ class IKResult:
         return out
 
 
+@dataclass(frozen=True, eq=False)
+class PriorPull:
+    """What a :class:`PosePrior` answers for some frames.
+
+    Attributes
+    ----------
+    rotations : (Tn, J, 4) ndarray
+        Local rotations to pull toward (all joints; only the solver's DOFs are used).
+    translations : (Tn, J, 3) ndarray
+        Local translations to pull toward.
+    weights : (Tn, n) ndarray or None
+        The secondary task's metric weight of every DOF on those frames (``None``: keep
+        the ``reference_weights`` metric).
+    """
+
+    rotations: NDArray[np.float64]
+    translations: NDArray[np.float64]
+    weights: NDArray[np.float64] | None = None
+
+
+class PosePrior(Protocol):
+    """The pose-prior hook of :func:`solve`: a secondary task that depends on the pose."""
+
+    def pull(self, frames: NDArray[np.intp], rotations: NDArray[np.float64],
+             translations: NDArray[np.float64], dofs: _Layout) -> PriorPull:
+        """The pose to pull ``frames`` toward, given their current full-skeleton local
+        ``rotations (Tn, J, 4)`` and ``translations (Tn, J, 3)``; ``dofs`` describes the
+        solver's DOFs (``dof_joint``, ``dof_axis``, ``dof_is_rot``, ``rotvec``...)."""
+        ...
+
+
 def skeleton_size(skeleton: Skeleton) -> float:
     """Length of the longest root-to-leaf chain of bones (file units); at least 1e-9.
 
@@ -258,6 +299,15 @@ class _Layout:
     dof_joint: NDArray[np.intp]         # (n,) the joint each DOF belongs to
     dof_is_rot: NDArray[np.bool_]       # (n,)
     n: int
+
+    @property
+    def dof_axis(self) -> NDArray[np.intp]:
+        """(n,) each DOF's axis: 0-2 of a rotation vector in the joint's frame, of a
+        channel angle, or of a translation."""
+        axes = [a for _ in self.rotvec for a in range(3)]
+        axes += [_AXES[c] for o in self.euler_orders for c in o]
+        axes += [a for ax in self.translate_axes for a in ax]
+        return np.asarray(axes, dtype=np.intp)
 
     def names(self, skeleton: Skeleton) -> list[str]:
         out = []
@@ -613,6 +663,7 @@ def solve(motion: Motion, effectors: Sequence[Effector] = (), *,
           damping: float = 0.05,
           orientation_scale: float | None = None,
           warm_start: str = "init",
+          prior: PosePrior | None = None,
           progress: Callable[[int, int], None] | None = None) -> IKResult:
     """Solve whole-skeleton IK for every frame of a motion (batched over frames).
 
@@ -669,6 +720,10 @@ def solve(motion: Motion, effectors: Sequence[Effector] = (), *,
         are solved in order, each starting from the previous frame's solution plus the
         reference's change between the two frames (sequential, one frame at a time; for
         tracking when the reference is a poor guess).
+    prior : PosePrior, optional
+        A pose prior that supplies the secondary task's reference (and metric) from the
+        current pose on every iteration, instead of ``reference`` (see the module
+        docstring). ``reference`` is then only the pose of the joints the prior leaves.
     progress : callable(done, total), optional
         Called after every iteration (batched) or frame (sequential).
 
@@ -711,6 +766,7 @@ def solve(motion: Motion, effectors: Sequence[Effector] = (), *,
         raise MotionError(f"step_tolerance must be positive, got {step_tolerance}")
     solver = _Solver(sk, layout, tasks, reference, reference_weights, gain, tol,
                      float(angle_tolerance), float(damping), oscale, float(step_tolerance))
+    solver.prior = prior
     rot = np.array(init.rotations, copy=True)
     trans = np.array(init.translations, copy=True)
     E = len(tasks.joints)
@@ -821,6 +877,7 @@ class _Solver:
         self.ref_theta = [_euler_params(reference.rotations[:, j], o)
                           for j, o in zip(layout.euler, layout.euler_orders)]
         self.Dinv = self._inverse_metric(reference, reference_weights)
+        self.prior: PosePrior | None = None
         if tasks.com is not None:
             model = tasks.com.model
             self.com_prox = where[model.proximal]
@@ -1056,23 +1113,38 @@ class _Solver:
         return np.concatenate(blocks, axis=1) if len(blocks) > 1 else blocks[0]
 
     def _reference_step(self, rot, trans, theta, frames) -> Array:
-        """z (Tn, n): parameter displacement from the current pose to the reference."""
+        """z (Tn, n): parameter displacement from the current pose to the reference
+        (the prior's answer for these frames, when there is a prior)."""
         layout = self.layout
         Tn = len(frames)
+        ref_rot, ref_trans = self.ref_rot_sub[frames], self.ref_trans_sub[frames]
+        ref_theta = [th[frames] for th in self.ref_theta]
+        if self.prior is not None:
+            full_rot = np.array(self.ref_rot[frames])
+            full_trans = np.array(self.ref_trans[frames])
+            full_rot[:, self.sub] = rot
+            full_trans[:, self.sub] = trans
+            answer = self.prior.pull(frames, full_rot, full_trans, layout)
+            ref_rot = answer.rotations[:, self.sub]
+            ref_trans = answer.translations[:, self.sub]
+            ref_theta = [_euler_params(answer.rotations[:, j], o)
+                         for j, o in zip(layout.euler, layout.euler_orders)]
+            if answer.weights is not None:
+                self.Dinv[frames] = 1.0 / answer.weights
         z = np.empty((Tn, layout.n))
         k = 0
         if layout.rotvec:
             R = self.rv_sub
-            d = quat.to_rotvec(quat.inv_mul(rot[:, R], self.ref_rot_sub[frames][:, R]))
+            d = quat.to_rotvec(quat.inv_mul(rot[:, R], ref_rot[:, R]))
             z[:, :3 * len(R)] = d.reshape(Tn, -1)
             k = 3 * len(R)
         for i, order in enumerate(layout.euler_orders):
             kk = len(order)
-            z[:, k:k + kk] = quat.wrap_angle(self.ref_theta[i][frames] - theta[i])
+            z[:, k:k + kk] = quat.wrap_angle(ref_theta[i] - theta[i])
             k += kk
         for j, taxes in zip(self.tr_sub, layout.translate_axes):
             for a in taxes:
-                z[:, k] = self.ref_trans_sub[frames, j, a] - trans[:, j, a]
+                z[:, k] = ref_trans[:, j, a] - trans[:, j, a]
                 k += 1
         return z
 
@@ -1281,7 +1353,6 @@ class _Solver:
             else:
                 Ra, Tra, tha = R[idx], Tr[idx], [th[idx] for th in theta]
                 GRa, GPa, Pa, ea, Wa = GR[idx], GP[idx], P[idx], e[idx], W[idx]
-            Dinv = self.Dinv[fr]
             axes, piv = self._dof_axes(GRa, GPa, tha)
             met_now = self._met(idx, pr, rr, cr, pw, ow, cw)
             polish = it >= max_iter - _POLISH and max_iter > 2 * _POLISH
@@ -1296,6 +1367,8 @@ class _Solver:
                 pm = np.flatnonzero(pull_mode)
                 z[pm] = self._reference_step(Ra[pm], Tra[pm], [th[pm] for th in tha], fr[pm]) \
                     * gain[idx[pm], None]
+            # Read after the reference step: a pose prior may have set these frames' metric.
+            Dinv = self.Dinv[fr]
             ec = self._clamp_error(ea)
             task, pull = self._step(axes, piv, Pa, GPa, ec, Wa, z, Dinv, lam_rel[idx],
                                     radius=radius[idx])
