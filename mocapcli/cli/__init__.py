@@ -65,6 +65,8 @@ COMMAND_MODULES = {
     "run": "run",
     "smooth": "clean",
     "spacetime-edit": "spacetime",
+    "style": "style",
+    "style-ik": "style",
     "view": "view",
     "warp": "warp",
 }
