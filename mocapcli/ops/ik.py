@@ -1440,8 +1440,13 @@ class _Solver:
             accepted[ai] += 1
             stalled = np.zeros(len(idx), dtype=bool)
             stalled[task_ok] = stalled_a & ~met[task_ok] & ~self._weighted[ai]
+            if self.prior is not None:
+                # A prior's reference moves every iteration, so a pull may stall while the
+                # tasks are off by up to the ten tolerances a pull may leave: such a frame
+                # stops pulling and its task steps meet the tasks again.
+                gain[idx[pull_bad & (gain[idx] < 1e-3)]] = 0.0
             stuck = stalled | (task_bad & (radius[idx] < 1e-9)) | \
-                (pull_bad & (gain[idx] < 1e-3))
+                (pull_bad & (gain[idx] < 1e-3) & (gain[idx] > 0))
             idx = idx[~(done | stuck)]
             if progress is not None:
                 progress(it + 1, max_iter)

@@ -48,7 +48,7 @@ Array = NDArray[np.float64]
 
 #: Metric weight of a DOF the features leave out, relative to the median feature DOF's:
 #: small enough that it is nearly free, large enough to keep ik's systems well scaled.
-FREE_WEIGHT = 1e-4
+FREE_WEIGHT = 1e-2
 #: L-BFGS iterations of each latent step (warm-started, so a few suffice per ik iteration).
 LATENT_ITERATIONS = 8
 
@@ -98,8 +98,11 @@ class StylePrior:
         total_p = None
         weighted_f = None
         energy = np.zeros(Tn)
+        parts = {}
         for i, (model, layout, a) in enumerate(self.styles):
-            y, body_world, height, yaw = self.features(layout, rotations, translations)
+            if id(layout) not in parts:
+                parts[id(layout)] = self.features(layout, rotations, translations)
+            y = parts[id(layout)][0]
             x0 = self.latent[i][frames]
             fresh = np.isnan(x0).any(axis=1)
             if fresh.any():
@@ -118,12 +121,13 @@ class StylePrior:
             weighted_f = P * f if weighted_f is None else weighted_f + P * f
         self.energy[frames] = energy
         f = weighted_f / total_p
-        return self._reference(layout0, f, total_p, rotations, translations, dofs)
+        return self._reference(layout0, f, total_p, rotations, translations, dofs,
+                               parts[id(layout0)][1:])
 
     def _reference(self, layout: FeatureLayout, f: Array, P: Array, rotations: Array,
-                   translations: Array, dofs) -> PriorPull:
+                   translations: Array, dofs, parts) -> PriorPull:
         Tn = len(f)
-        _, body_world, height, yaw = self.features(layout, rotations, translations)
+        body_world, height, yaw = parts
         feat_rot, ref_height = layout.pose_rotations(f)
         ref_rot = np.array(rotations)
         ref_rot[:, layout.joints] = feat_rot

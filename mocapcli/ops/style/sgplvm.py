@@ -168,6 +168,10 @@ class SGPLVM:
         object.__setattr__(self, "mu", mu)
         object.__setattr__(self, "Kinv", Kinv)
         object.__setattr__(self, "B", Kinv @ (self.Y - mu))           # (M, D)
+        # Predictions at the active set's own latent points, for the latent search.
+        f_X, s2_X = self.predict(self.X)
+        object.__setattr__(self, "f_X", f_X)
+        object.__setattr__(self, "s2_X", s2_X)
 
     @property
     def latent_dim(self) -> int:
@@ -178,15 +182,19 @@ class SGPLVM:
         return int(self.Y.shape[1])
 
     def _k(self, A: Array, B: Array) -> Array:
-        r2 = np.sum((A[..., :, None, :] - B[None, :, :]) ** 2, axis=-1)
+        """(T, M) kernel between rows of A (T, d) and B (M, d), without the noise."""
+        r2 = np.maximum(np.sum(A * A, axis=-1)[:, None] + np.sum(B * B, axis=-1)[None]
+                        - 2.0 * A @ B.T, 0.0)
         return self.alpha * np.exp(-0.5 * self.gamma * r2)
 
     # --------------------------------------------------------------- prediction
     def predict(self, x: Array) -> tuple[Array, Array]:
         """``f(x)`` (..., D) and ``sigma^2(x)`` (...) at latent points ``x`` (..., d)."""
-        k = self._k(np.atleast_2d(x), self.X).reshape(np.shape(x)[:-1] + (len(self.X),))
-        f = self.mu + k @ self.B
-        s2 = self.alpha + 1.0 / self.beta - np.einsum("...i,ij,...j->...", k, self.Kinv, k)
+        x2 = np.reshape(x, (-1, self.X.shape[1]))
+        k = self._k(x2, self.X)
+        f = (self.mu + k @ self.B).reshape(np.shape(x)[:-1] + (self.dim,))
+        s2 = (self.alpha + 1.0 / self.beta - np.sum((k @ self.Kinv) * k, axis=1)).reshape(
+            np.shape(x)[:-1])
         return f, np.maximum(s2, 1e-12 / self.beta)
 
     def energy(self, y: Array, x: Array) -> Array:
@@ -209,8 +217,9 @@ class SGPLVM:
         dL_df = -(self.w ** 2) * e / s2[:, None]                      # (T, D)
         dL_ds = -we2 / (2 * s2 ** 2) + D / (2 * s2)                   # (T,)
         c = dL_df @ self.B.T - 2.0 * dL_ds[:, None] * Kk              # (T, M): dL/dk
-        diff = x[:, None, :] - self.X[None]                           # (T, M, d)
-        grad = np.einsum("tm,tmd->td", c * k, -self.gamma * diff) + x
+        ck = c * k
+        # sum_m ck_m * (-gamma) (x - X_m)
+        grad = -self.gamma * (ck.sum(axis=1)[:, None] * x - ck @ self.X) + x
         return value, grad
 
     def precision(self, x: Array) -> Array:
@@ -220,8 +229,12 @@ class SGPLVM:
 
     def latent_init(self, y: Array) -> Array:
         """(T, d) the active-set latent point with the lowest ``L_IK`` for each row of y."""
-        E = np.stack([self.energy(y, np.broadcast_to(xi, (len(y), self.latent_dim)))
-                      for xi in self.X], axis=1)
+        wy = y * self.w
+        wf = self.f_X * self.w
+        d2 = np.maximum(np.sum(wy * wy, axis=1)[:, None] + np.sum(wf * wf, axis=1)[None]
+                        - 2.0 * wy @ wf.T, 0.0)                       # (T, M)
+        E = (d2 / (2 * self.s2_X) + 0.5 * self.dim * np.log(self.s2_X)
+             + 0.5 * np.sum(self.X * self.X, axis=1))
         return self.X[np.argmin(E, axis=1)].copy()
 
     def latent_fit(self, y: Array, x0: Array, iterations: int = 20) -> Array:

@@ -44,8 +44,9 @@ INITS = ("input", "mean")
 #: Constraint tolerance, metres: a tenth of a millimetre, ten times inside the 1 mm that
 #: style IK promises.
 DEFAULT_TOLERANCE_M = 1e-4
-#: ik iterations per frame: the alternating latent/pose steps need more than plain IK's.
-DEFAULT_MAX_ITERATIONS = 80
+#: ik iterations per frame (as plain IK's): more iterations move the pose little further
+#: (Grochow's test on Bandai: 4.5 deg at 30, 4.2 deg at 80) and cost in proportion.
+DEFAULT_MAX_ITERATIONS = 30
 
 
 @dataclass(frozen=True, eq=False)
@@ -150,7 +151,11 @@ def style_ik(motion: Motion, styles: Sequence[Style], keys: WarpKeys, *,
     result = ik.solve(start, effectors, reference=start, init=start, prior=prior,
                       tolerance=tol, max_iterations=int(max_iterations),
                       warm_start="previous" if warm_start == "previous" else "init")
-    posed = result.motion
+    # The prior's pulls may end a frame a few tolerances off (its reference moves every
+    # iteration): a last task-only pass in ik's own metric meets the keys, moving the pose
+    # by no more than that.
+    posed = ik.solve(result.motion, effectors, reference=result.motion, reference_gain=0.0,
+                     tolerance=tol, max_iterations=int(max_iterations)).motion
     rot = np.array(motion.rotations)
     tr = np.array(motion.translations)
     rot[frames] = posed.rotations
