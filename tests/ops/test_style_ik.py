@@ -1,0 +1,142 @@
+"""Style-based IK on real walks (Grochow et al. 2004): held-out frames posed from their end
+effectors, a model of another style, style interpolation, single-key posing."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mocapcli.io.bvh import read_bvh
+from mocapcli.ops.keys import parse_keys
+from mocapcli.ops.style.learn import learn_style
+from mocapcli.ops.style.styleik import Style, style_ik
+from tests.conftest import real_file
+from tests.style_support import (
+    BANDAI,
+    END_EFFECTORS,
+    constraint_error,
+    keys_for,
+    mean_pose,
+    placed,
+    plain_ik,
+    pose_errors,
+    rest_pose,
+    split,
+    style_measures,
+    targets,
+)
+
+#: Constraints must be met within 1 mm (Bandai is in centimetres).
+MET_CM = 0.1
+#: Plain IK's own tolerance: the same 0.1 mm style IK asks for.
+PLAIN_TOL_CM = 0.01
+#: Style IK's full-pose error must be at most this fraction of plain IK's (the issue).
+HALF = 0.5
+
+
+@pytest.fixture(scope="module")
+def walks(real_data):
+    return {s: read_bvh(str(real_file(real_data, BANDAI.format(s)))) for s in ("normal", "tired")}
+
+
+@pytest.fixture(scope="module")
+def models(walks):
+    train, _, _ = split(walks["normal"])
+    return {"sgplvm": learn_style([train]), "pca": learn_style([train], model="pca"),
+            "tired": learn_style([split(walks["tired"])[0]])}
+
+
+@pytest.fixture(scope="module")
+def grochow(walks, models):
+    """Held-out normal frames posed from hands, feet and head, under each model."""
+    _, truth, _ = split(walks["normal"])
+    goal = targets(truth)
+    layout = models["sgplvm"].layout
+    plain = plain_ik(placed(rest_pose(truth), goal), goal, PLAIN_TOL_CM)
+    start = placed(mean_pose(layout, truth), goal)
+    out = {"truth": truth, "goal": goal, "plain": plain}
+    for name, learned in models.items():
+        out[name] = style_ik(start, [learned.style()], keys_for(goal)).motion
+    return out
+
+
+def test_grochow_style_ik_beats_plain_ik_and_pca(grochow, models):
+    layout = models["sgplvm"].layout
+    truth = grochow["truth"]
+    plain = pose_errors(grochow["plain"], truth, layout)
+    style = pose_errors(grochow["sgplvm"], truth, layout)
+    pca = pose_errors(grochow["pca"], truth, layout)
+    print(f"\nGrochow test (held-out frames, hands/feet/head): plain IK {plain}, "
+          f"SGPLVM {style}, PCA {pca}")
+    assert style["angle_deg"] <= HALF * plain["angle_deg"]
+    assert style["position"] <= HALF * plain["position"]
+    assert style["angle_deg"] < pca["angle_deg"]
+    assert style["position"] < pca["position"]
+    for name in ("sgplvm", "pca", "tired"):
+        assert constraint_error(grochow[name], grochow["goal"]) < MET_CM
+
+
+def test_other_style_model_gives_its_style(grochow, walks, models):
+    normal_pose = style_measures(grochow["sgplvm"])
+    tired_pose = style_measures(grochow["tired"])
+    truth = {s: style_measures(m) for s, m in walks.items()}
+    errors = pose_errors(grochow["tired"], grochow["truth"], models["sgplvm"].layout)
+    print(f"\nnormal walk's constraints: normal model {normal_pose}, tired model {tired_pose}, "
+          f"errors with the tired model {errors}; clips: {truth}")
+    # The tired walk leans forward; so do the poses its model gives the same constraints.
+    assert truth["tired"]["trunk_lean_deg"] > truth["normal"]["trunk_lean_deg"]
+    assert tired_pose["trunk_lean_deg"] > normal_pose["trunk_lean_deg"]
+    # A model of another style explains the normal walk's poses less well.
+    assert errors["angle_deg"] > pose_errors(grochow["sgplvm"], grochow["truth"],
+                                             models["sgplvm"].layout)["angle_deg"]
+
+
+def test_interpolation_moves_the_style_measure_monotonically(walks, models):
+    _, truth, _ = split(walks["normal"])
+    # Hands and feet constrained, the head free: the trunk is the style's to choose.
+    goal = targets(truth, ("Hand_L", "Hand_R", "Foot_L", "Foot_R"))
+    normal, tired = models["sgplvm"], models["tired"]
+    start = placed(mean_pose(normal.layout, truth), goal)
+    leans = []
+    for s in (0.0, 0.25, 0.5, 0.75, 1.0):
+        styles = [st for st in (Style(normal.model, normal.layout, 1 - s, "normal"),
+                                Style(tired.model, tired.layout, s, "tired")) if st.weight > 0]
+        out = style_ik(start, styles, keys_for(goal)).motion
+        assert constraint_error(out, goal) < MET_CM
+        leans.append(style_measures(out)["trunk_lean_deg"])
+    print(f"\ntrunk lean at s = 0, .25, .5, .75, 1: {np.round(leans, 3)}")
+    assert np.all(np.diff(leans) > 0)
+
+
+def test_one_key_poses_one_frame(walks, models):
+    walk = walks["normal"]
+    keys = parse_keys(["Hand_R@40:move=0,25,10"])
+    out = style_ik(walk, [models["sgplvm"].style()], keys)
+    assert list(out.frames) == [40]
+    assert out.position_error_m.max() < 1e-3
+    changed = np.flatnonzero(np.any(out.motion.rotations != walk.rotations, axis=(1, 2)))
+    assert list(changed) == [40]
+
+
+def test_trajectory_keyframing_is_smooth(walks, models):
+    """Keys on the right hand over 40 frames, solved in order (warm starts): the posed
+    motion meets every key, and its frame-to-frame joint motion stays like the clip's."""
+    from mocapcli.core.kinematics import world_positions
+    walk = walks["normal"]
+    gp = world_positions(walk)
+    hand = walk.skeleton.joint_index("Hand_R")
+    frames = range(60, 100)
+    lift = np.array([0.0, 15.0, 0.0])
+    keys = parse_keys([f"Hand_R@{f}:world={','.join(str(v) for v in gp[f, hand] + lift)}"
+                       for f in frames])
+    out = style_ik(walk, [models["sgplvm"].style()], keys, warm_start="previous")
+    assert out.position_error_m.max() < 1e-3
+    posed = world_positions(out.motion)[60:100]
+    step = np.linalg.norm(np.diff(posed, axis=0), axis=-1).max()
+    source_step = np.linalg.norm(np.diff(gp[60:100], axis=0), axis=-1).max()
+    # A pop would be a jump well beyond the clip's own fastest joint per frame.
+    assert step < 2.0 * source_step
+
+
+def test_end_effectors_are_the_ones_constrained():
+    assert END_EFFECTORS == ("Hand_L", "Hand_R", "Foot_L", "Foot_R", "Head")
