@@ -165,6 +165,8 @@ class SGPLVM:
         mu = self.Y.mean(axis=0)
         K = self._k(self.X, self.X) + (1.0 / self.beta + _JITTER * self.alpha) * np.eye(M)
         Kinv = np.linalg.solve(K, np.eye(M))
+        # Symmetric exactly, so that d(k^T K^-1 k)/dk = 2 K^-1 k holds to rounding.
+        Kinv = 0.5 * (Kinv + Kinv.T)
         object.__setattr__(self, "mu", mu)
         object.__setattr__(self, "Kinv", Kinv)
         object.__setattr__(self, "B", Kinv @ (self.Y - mu))           # (M, D)

@@ -1,0 +1,122 @@
+"""SGPLVM learning (exact gradient, active set), PCA and GMM baselines, style files."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mocapcli.errors import MocapError, MotionError
+from mocapcli.io.bvh import read_bvh
+from mocapcli.ops.style.gmm import learn_gmm
+from mocapcli.ops.style.learn import learn_style
+from mocapcli.ops.style.pca import learn_pca
+from mocapcli.ops.style.sgplvm import gp_objective, learn_sgplvm, select_active
+from mocapcli.pipeline.styles import read_learned_style, write_learned_style
+from tests.conftest import real_file
+from tests.style_support import BANDAI
+
+#: Central differences with step 1e-6 on an objective of size ~1e3 agree with an exact
+#: gradient to about 1e-6 relative; a wrong term is off by O(1).
+GRADIENT_RTOL = 1e-5
+#: The latent gradient against differences of step 1e-4 (see the test).
+LATENT_GRADIENT_RTOL = 1e-4
+
+
+def synthetic_features(n=60, d=8, seed=0):
+    """Points on a noisy circle embedded in d dimensions (a cyclic 'style')."""
+    rng = np.random.default_rng(seed)
+    t = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    basis = rng.normal(size=(2, d))
+    return np.stack([np.cos(t), np.sin(t)], axis=1) @ basis + 0.05 * rng.normal(size=(n, d))
+
+
+def test_gradient_matches_finite_differences():
+    Y = synthetic_features(20, 6)
+    Y = Y - Y.mean(axis=0)
+    rng = np.random.default_rng(1)
+    theta = np.concatenate([rng.normal(size=20 * 2), [0.2, -0.3, 2.5],
+                            0.1 * rng.normal(size=6)])
+    _, grad = gp_objective(theta, Y, 2)
+    h = 1e-6
+    numeric = np.array([(gp_objective(theta + e, Y, 2)[0] - gp_objective(theta - e, Y, 2)[0])
+                        / (2 * h) for e in np.eye(len(theta)) * h])
+    assert np.abs(numeric - grad).max() <= GRADIENT_RTOL * np.abs(grad).max()
+
+
+def test_learning_lowers_the_objective_and_explains_the_data():
+    Y = synthetic_features()
+    model = learn_sgplvm(Y, latent_dim=2, active=40, iterations=100)
+    assert len(model.X) == 40 and model.curve[-1] < model.curve[0]
+    x = model.latent_fit(Y, model.latent_init(Y))
+    f, s2 = model.predict(x)
+    # Reconstruction far below the data's spread (unit-ish per dimension).
+    assert np.sqrt(np.mean((f - Y) ** 2)) < 0.2 * Y.std()
+    assert np.all(s2 > 0)
+
+
+def test_latent_gradient_matches_finite_differences():
+    Y = synthetic_features()
+    model = learn_sgplvm(Y, latent_dim=2, active=30, iterations=30)
+    x = np.random.default_rng(2).normal(size=(5, 2))
+    _, g = model.energy_grad(Y[:5], x)
+    # sigma^2(x) = alpha + 1/beta - k K^-1 k cancels to ~1e-3 of alpha near the data, so
+    # the energy carries ~1e-12 relative rounding: a larger step keeps the differences
+    # clear of it (the truncation error of 1e-4 is ~1e-6 relative here).
+    h = 1e-4
+    for k in range(2):
+        e = np.zeros(2)
+        e[k] = h
+        num = (model.energy(Y[:5], x + e) - model.energy(Y[:5], x - e)) / (2 * h)
+        assert np.allclose(num, g[:, k], rtol=LATENT_GRADIENT_RTOL)
+
+
+def test_active_set_is_greedy_and_bounded():
+    Y = synthetic_features(200)
+    idx = select_active(Y, 25)
+    assert len(idx) == 25 and len(set(idx)) == 25
+    # Farthest-point selection covers the circle: no training point is far from the set.
+    d = np.sqrt(((Y[:, None] - Y[idx][None]) ** 2).sum(-1)).min(axis=1)
+    assert d.max() < 0.5 * np.sqrt(((Y - Y.mean(0)) ** 2).sum(1)).mean()
+
+
+@pytest.mark.parametrize("bad", [
+    lambda Y: learn_sgplvm(Y[:5], latent_dim=2),
+    lambda Y: learn_sgplvm(Y, latent_dim=Y.shape[1]),
+    lambda Y: learn_pca(Y, latent_dim=Y.shape[1]),
+    lambda Y: learn_gmm(Y[:4]),
+])
+def test_bad_input(bad):
+    with pytest.raises(MotionError, match="too few frames|latent dimension"):
+        bad(synthetic_features())
+
+
+def test_baselines_share_the_interface():
+    Y = synthetic_features()
+    for model in (learn_pca(Y, latent_dim=2), learn_gmm(Y, components=4)):
+        x = model.latent_fit(Y, model.latent_init(Y))
+        f, _ = model.predict(x)
+        assert f.shape == Y.shape
+        assert model.precision(x).shape == Y.shape
+        assert np.all(np.isfinite(model.energy(Y, x)))
+
+
+@pytest.mark.parametrize("kind", ["sgplvm", "pca", "gmm"])
+def test_style_file_round_trip(real_data, tmp_path, kind):
+    walk = read_bvh(str(real_file(real_data, BANDAI.format("normal"))))
+    learned = learn_style([walk], model=kind, iterations=20,
+                          sources=[{"path": "walk.bvh", "sha256": "0" * 64, "frames": 195}])
+    path = str(tmp_path / "style.npz")
+    write_learned_style(path, learned)
+    back = read_learned_style(path)
+    assert back.header["model"] == kind and back.header["sources"][0]["frames"] == 195
+    assert back.header["skeleton"]["names"] == list(walk.skeleton.names)
+    y = learned.layout.encode(walk)
+    x = learned.model.latent_init(y)
+    assert np.allclose(back.model.predict(x)[0], learned.model.predict(x)[0])
+
+
+def test_not_a_style_file(tmp_path):
+    path = tmp_path / "x.npz"
+    np.savez(path, a=np.zeros(3))
+    with pytest.raises(MocapError, match="not a style file"):
+        read_learned_style(str(path))
