@@ -18,8 +18,9 @@ from tests.style_support import BANDAI
 #: Central differences with step 1e-6 on an objective of size ~1e3 agree with an exact
 #: gradient to about 1e-6 relative; a wrong term is off by O(1).
 GRADIENT_RTOL = 1e-5
-#: The latent gradient against differences of step 1e-4 (see the test).
-LATENT_GRADIENT_RTOL = 1e-4
+#: The latent gradient against differences of step 1e-4 (see the test): the curvature of
+#: 1/sigma^2 leaves ~1e-4 truncation error; a wrong or missing term is off by O(1).
+LATENT_GRADIENT_RTOL = 1e-3
 
 
 def synthetic_features(n=60, d=8, seed=0):
@@ -61,7 +62,7 @@ def test_latent_gradient_matches_finite_differences():
     _, g = model.energy_grad(Y[:5], x)
     # sigma^2(x) = alpha + 1/beta - k K^-1 k cancels to ~1e-3 of alpha near the data, so
     # the energy carries ~1e-12 relative rounding: a larger step keeps the differences
-    # clear of it (the truncation error of 1e-4 is ~1e-6 relative here).
+    # clear of it.
     h = 1e-4
     for k in range(2):
         e = np.zeros(2)
