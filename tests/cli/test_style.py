@@ -1,0 +1,95 @@
+"""``style learn``, ``style info`` and ``style-ik`` through the command line."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+from conftest import SAMPLES
+
+from mocapcli.cli import main
+from mocapcli.core.kinematics import world_positions
+from mocapcli.io.bvh import read_bvh
+from tests.conftest import real_file
+from tests.style_support import BANDAI
+
+#: A key must be met within 1 mm.
+MET_M = 1e-3
+
+
+def run(*args):
+    return CliRunner().invoke(main, [str(a) for a in args])
+
+
+@pytest.fixture(scope="module")
+def walk_path(real_data):
+    return real_file(real_data, BANDAI.format("normal"))
+
+
+@pytest.fixture(scope="module")
+def style_file(walk_path, tmp_path_factory):
+    out = tmp_path_factory.mktemp("style") / "normal.npz"
+    r = run("style", "learn", walk_path, "-o", out, "--iterations", 50, "--json")
+    assert r.exit_code == 0, r.output
+    return out
+
+
+def test_learn_and_info(style_file, walk_path):
+    r = run("style", "info", style_file, "--json")
+    assert r.exit_code == 0, r.output
+    info = json.loads(r.stdout)
+    assert info["model"] == "sgplvm" and info["skeleton"]["root"] == "joint_Root"
+    assert info["sources"][0]["frames"] == 195 and len(info["sources"][0]["sha256"]) == 64
+    assert info["hyperparameters"]["latent_dim"] == 3
+    assert len(info["learning_curve"]) > 1
+    text = run("style", "info", style_file).output
+    assert "learning curve" in text and "sha256" in text
+
+
+def test_style_ik_meets_the_key(style_file, walk_path, tmp_path):
+    out = tmp_path / "posed.bvh"
+    r = run("style-ik", walk_path, "--style", style_file, "--key", "Hand_R@40:move=0,20,10",
+            "-o", out, "--json")
+    assert r.exit_code == 0, r.output
+    report = json.loads(r.stdout)
+    assert report["frames_posed"] == 1 and report["max_position_error_m"] < MET_M
+    src, posed = read_bvh(str(walk_path)), read_bvh(str(out))
+    hand = src.skeleton.joint_index("Hand_R")
+    moved = world_positions(posed)[40, hand] - world_positions(src)[40, hand]
+    # The BVH's decimals round the written angles: within a millimetre (cm units).
+    assert np.allclose(moved, [0, 20, 10], atol=MET_M * 100)
+
+
+def test_interpolated_styles(style_file, walk_path, tmp_path):
+    out = tmp_path / "posed.bvh"
+    r = run("style-ik", walk_path, "--style", f"{style_file}:0.3", "--style",
+            f"{style_file}:0.7", "--key", "Hand_R@40:move=0,20,10", "-o", out, "--json")
+    assert r.exit_code == 0, r.output
+    assert [s["weight"] for s in json.loads(r.stdout)["styles"]] == [0.3, 0.7]
+
+
+def test_bad_input_one_line_exit_2(style_file, walk_path, tmp_path):
+    out = tmp_path / "x.bvh"
+    r = run("style-ik", SAMPLES / "walk.bvh", "--style", style_file, "--key",
+            "RightHand@10:move=0,5,0", "-o", out)
+    assert r.exit_code == 2 and "another skeleton" in r.output and "retarget-ik" in r.output
+    assert len(r.output.strip().splitlines()) == 1 and not out.exists()
+    npz = tmp_path / "s.npz"
+    r = run("style", "learn", walk_path, "-o", npz, "--latent-dim", 500)
+    assert r.exit_code == 2 and "below the feature dimension" in r.output and not npz.exists()
+    r = run("style", "info", SAMPLES / "walk.bvh")
+    assert r.exit_code == 2 and "not a style file" in r.output
+    r = run("style-ik", walk_path, "--style", style_file, "--key", "Hand_R@40:rot=0,20,0",
+            "-o", out)
+    assert r.exit_code == 2 and "world-position keys" in r.output and not out.exists()
+
+
+def test_too_few_frames(walk_path, tmp_path):
+    from mocapcli.io.bvh import write_bvh
+    short = tmp_path / "short.bvh"
+    write_bvh(read_bvh(str(walk_path)).frames(slice(0, 5)), str(short))
+    r = run("style", "learn", short, "-o", tmp_path / "s.npz")
+    assert r.exit_code == 2 and "too few frames" in r.output
+    assert len(r.output.strip().splitlines()) == 1
