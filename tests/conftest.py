@@ -11,12 +11,18 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-import numpy as np
-import pytest
+# One BLAS thread unless the caller chose (set before numpy loads): the test machine has
+# two cores shared by several runs, where two BLAS threads make the small dense solves of
+# the style models (100 x 100) tens of times slower than one.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
-from mocapcli.core import quat
-from mocapcli.core.motion import Motion
-from mocapcli.core.skeleton import Skeleton
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+from mocapcli.core import quat  # noqa: E402
+from mocapcli.core.motion import Motion  # noqa: E402
+from mocapcli.core.skeleton import Skeleton  # noqa: E402
 
 REAL_DATA_ENV = "MOCAPCLI_REAL_DATA"
 REPO = Path(__file__).resolve().parent.parent
