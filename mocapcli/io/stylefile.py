@@ -37,7 +37,7 @@ def style_bytes(arrays: dict[str, np.ndarray], header: dict[str, Any]) -> bytes:
     """The ``.npz`` bytes of a style's arrays and header (deterministic)."""
     head = dict(header, format=STYLE_FORMAT, version=STYLE_VERSION)
     text = json.dumps(head, sort_keys=True, allow_nan=False)
-    out = {_HEADER: np.frombuffer(text.encode("utf-8"), dtype=np.uint8)}
+    out: dict[str, Any] = {_HEADER: np.frombuffer(text.encode("utf-8"), dtype=np.uint8)}
     out.update({k: np.asarray(v, order="C") for k, v in sorted(arrays.items())})
     buf = io.BytesIO()
     np.savez_compressed(buf, **out)

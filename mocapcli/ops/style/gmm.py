@@ -107,7 +107,7 @@ def learn_gmm(Y: Array, *, components: int = DEFAULT_COMPONENTS) -> GMMModel:
     mu = np.array(centres)
     var = np.broadcast_to(np.maximum(Y.var(axis=0), _MIN_VAR), (components, D)).copy()
     pi = np.full(components, 1.0 / components)
-    curve = []
+    curve: list[float] = []
     model = GMMModel(pi, mu, var, np.zeros(0))
     for _ in range(_EM_ITERATIONS):
         J = model._joint(Y) + 0.5 * D * np.log(2 * np.pi)            # (N, C)

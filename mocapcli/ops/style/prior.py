@@ -29,6 +29,7 @@ them freely. PCA and GMM models answer the same way (:mod:`.pca`, :mod:`.gmm`).
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -42,7 +43,7 @@ from mocapcli.errors import MotionError
 from mocapcli.ops.ik import PriorPull
 from mocapcli.ops.style.features import FeatureLayout
 
-__all__ = ["StylePrior", "FREE_WEIGHT", "LATENT_ITERATIONS"]
+__all__ = ["StylePrior", "PoseModel", "FREE_WEIGHT", "LATENT_ITERATIONS"]
 
 Array = NDArray[np.float64]
 
@@ -51,6 +52,38 @@ Array = NDArray[np.float64]
 FREE_WEIGHT = 1e-2
 #: L-BFGS iterations of each latent step (warm-started, so a few suffice per ik iteration).
 LATENT_ITERATIONS = 8
+
+
+class PoseModel(Protocol):
+    """What a learned pose model offers style IK (``SGPLVM``, ``PCAModel``, ``GMMModel``)."""
+
+    kind: str
+
+    @property
+    def latent_dim(self) -> int: ...
+
+    @property
+    def dim(self) -> int: ...
+
+    def latent_init(self, y: Array) -> Array:
+        """(T, d) a starting latent point for each row of y (T, D)."""
+        ...
+
+    def latent_fit(self, y: Array, x0: Array, iterations: int = ...) -> Array:
+        """(T, d) latent points minimizing the energy from x0."""
+        ...
+
+    def predict(self, x: Array) -> tuple[Array, Array]:
+        """f(x) (..., D) and sigma^2(x) (...)."""
+        ...
+
+    def precision(self, x: Array) -> Array:
+        """(..., D) weight of each feature's squared residual."""
+        ...
+
+    def energy(self, y: Array, x: Array) -> Array:
+        """(...) the negative log-likelihood (L_IK) of y with latent x."""
+        ...
 
 
 class StylePrior:
@@ -66,7 +99,7 @@ class StylePrior:
         Frames of the motion being solved (latent points are kept per frame).
     """
 
-    def __init__(self, styles: Sequence[tuple[object, FeatureLayout, float]],
+    def __init__(self, styles: Sequence[tuple[PoseModel, FeatureLayout, float]],
                  skeleton: Skeleton, n_frames: int):
         self.styles = list(styles)
         self.skeleton = skeleton
@@ -95,8 +128,8 @@ class StylePrior:
         self.calls += 1
         Tn = len(frames)
         layout0 = self.styles[0][1]
-        total_p = None
-        weighted_f = None
+        total_p = np.zeros((Tn, layout0.pose_dim))
+        weighted_f = np.zeros((Tn, layout0.pose_dim))
         energy = np.zeros(Tn)
         parts = {}
         for i, (model, layout, a) in enumerate(self.styles):
@@ -117,8 +150,8 @@ class StylePrior:
             if layout is not layout0:
                 f = layout0.scaled(layout.unscaled(f))
                 P = P * (layout.scale[:layout.pose_dim] / layout0.scale[:layout0.pose_dim]) ** 2
-            total_p = P if total_p is None else total_p + P
-            weighted_f = P * f if weighted_f is None else weighted_f + P * f
+            total_p += P
+            weighted_f += P * f
         self.energy[frames] = energy
         f = weighted_f / total_p
         return self._reference(layout0, f, total_p, rotations, translations, dofs,

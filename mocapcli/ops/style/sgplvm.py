@@ -159,6 +159,13 @@ class SGPLVM:
     curve: Array
     active: NDArray[np.intp]
     kind: str = field(default="sgplvm", init=False)
+    # Derived in __post_init__: the active set's mean, K^-1, K^-1 (Y - mu), and the
+    # predictions at the active set's own latent points (for the latent search).
+    mu: Array = field(init=False, repr=False)
+    Kinv: Array = field(init=False, repr=False)
+    B: Array = field(init=False, repr=False)
+    f_X: Array = field(init=False, repr=False)
+    s2_X: Array = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         M = len(self.X)
@@ -170,7 +177,6 @@ class SGPLVM:
         object.__setattr__(self, "mu", mu)
         object.__setattr__(self, "Kinv", Kinv)
         object.__setattr__(self, "B", Kinv @ (self.Y - mu))           # (M, D)
-        # Predictions at the active set's own latent points, for the latent search.
         f_X, s2_X = self.predict(self.X)
         object.__setattr__(self, "f_X", f_X)
         object.__setattr__(self, "s2_X", s2_X)

@@ -30,7 +30,7 @@ from mocapcli.ops import ik
 from mocapcli.ops.keys import WarpKeys, add_texts, parse_keys
 from mocapcli.ops.params import Operation, Param, motion_param, units_param
 from mocapcli.ops.style.features import FeatureLayout
-from mocapcli.ops.style.prior import StylePrior
+from mocapcli.ops.style.prior import PoseModel, StylePrior
 
 __all__ = ["Style", "StyleIKResult", "style_ik", "OPERATIONS", "WARM_STARTS", "INITS",
            "DEFAULT_TOLERANCE_M", "DEFAULT_MAX_ITERATIONS"]
@@ -53,7 +53,7 @@ DEFAULT_MAX_ITERATIONS = 30
 class Style:
     """A learned style to pose with: its model, feature layout, weight and name."""
 
-    model: object
+    model: PoseModel
     layout: FeatureLayout
     weight: float = 1.0
     name: str = "style"
