@@ -67,6 +67,8 @@ COMMAND_MODULES = {
     "smooth": "clean",
     "skeleton": "skeleton",
     "spacetime-edit": "spacetime",
+    "style": "style",
+    "style-ik": "style",
     "view": "view",
     "warp": "warp",
 }
