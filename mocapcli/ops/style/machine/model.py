@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from mocapcli.core.motion import Motion
 from mocapcli.errors import MotionError
 
 __all__ = ["StyleMachine", "ring_mask", "parse_style_vector", "StyleVectorError",
@@ -79,9 +80,14 @@ class StyleMachine:
     pca_mean : (F,) array
         Mean of the scaled feature vectors.
     pca_components : (P, F) array
-        Orthonormal rows: ``z = (f - pca_mean) @ pca_components.T``; ``D = 2 P``.
+        Orthonormal rows: a pose's PCA coordinates are ``(f - pca_mean) @
+        pca_components.T``. A frame's coordinates ``z`` are those and ``R`` root-motion
+        numbers (heading-frame velocity and turning rate): ``D = 2 (P + R)``.
     frame_time : float
         Seconds per frame of the training clips.
+    template : Motion
+        One frame on the training skeleton (the first clip's first frame): what a
+        synthesized pose is built on (joints that are not features keep its rotations).
     arrays : dict
         What the features need to turn ``f`` back into a motion (the pose layout, the
         root feature scales, the skeleton): opaque here, used by :mod:`.synth`.
@@ -101,6 +107,7 @@ class StyleMachine:
     pca_mean: Array
     pca_components: Array
     frame_time: float
+    template: Motion
     arrays: dict[str, np.ndarray] = field(default_factory=dict)
     info: dict[str, Any] = field(default_factory=dict)
 
@@ -114,7 +121,7 @@ class StyleMachine:
             if np.shape(getattr(self, name)) != shape:
                 raise MotionError(f"style machine: {name} has shape "
                                   f"{np.shape(getattr(self, name))}, expected {shape}")
-        if len(self.style_names) != S or D != 2 * P:
+        if len(self.style_names) != S or D % 2 or D < 2 * P:
             raise MotionError("style machine: style names or output size do not match")
 
     @property
@@ -126,9 +133,9 @@ class StyleMachine:
         return len(self.style_names)
 
     @property
-    def pose_dim(self) -> int:
-        """``P``: PCA coordinates of a pose (outputs are ``2 P``: pose and velocity)."""
-        return self.pca_components.shape[0]
+    def coordinate_dim(self) -> int:
+        """``P + R``: a frame's coordinates (outputs are twice that: with velocities)."""
+        return self.mean_base.shape[1] // 2
 
     def means(self, v: Array) -> Array:
         """(K, D) output means at style vector ``v`` (S,)."""
