@@ -8,6 +8,7 @@ parameter without a case here fails :func:`test_every_data_parameter_has_a_case`
 
 from __future__ import annotations
 
+import functools
 import json
 import textwrap
 from pathlib import Path
@@ -38,6 +39,17 @@ def _identity_map() -> dict[str, str]:
     names = ("Hips", "LeftUpLeg", "LeftLeg", "LeftFoot", "RightUpLeg", "RightLeg", "RightFoot",
              "Spine", "Head", "LeftArm", "RightArm")
     return {n: n for n in names}
+
+
+@functools.cache
+def _style_machine() -> bytes:
+    """A style machine learned from two sample walks, as file bytes."""
+    from mocapcli.io.stylemachinefile import style_machine_bytes
+    from mocapcli.ops.style.machine.learn import style_machine_learn
+
+    clips = {"walk": read_bvh(WALK), "tired": read_bvh(SAMPLES / "walk_tired.bvh")}
+    return style_machine_bytes(style_machine_learn(clips, styles=("walk", "tired"),
+                                                   states=8, iterations=3).style_machine)
 
 
 def _yaml(data) -> str:
@@ -130,6 +142,13 @@ CASES = [
      {"motion": "walk", "units": "cm", "threshold": 8}, ("despike", "units")),
     ("floor-height", "floor", {}, [str(JUMP), "--floor", "0.05", "--units", "cm"],
      {"motion": "jump", "floor": 0.05, "units": "cm"}, ("floor", "floor", "units")),
+    ("style-machine-synth", "style-machine-synth", {"sm.npz": _style_machine},
+     ["{dir}/sm.npz", "--style", "walk:0.5,tired:0.5", "--duration", "2", "--units", "cm"],
+     {"style_machine": "sm.npz", "style": "walk:0.5,tired:0.5", "duration": 2, "units": "cm"},
+     ("style-machine-synth", "style", "units")),
+    ("style-machine-synth-weights", "style-machine-synth", {"sm.npz": _style_machine},
+     ["{dir}/sm.npz", "--style", "0.25,0.75", "--duration", "1", "--no-feet"],
+     {"style_machine": "sm.npz", "style": [0.25, 0.75], "duration": 1, "feet": False}, None),
 ]
 
 #: Data parameters whose both-ways case is a report, not a motion file.
@@ -152,6 +171,11 @@ REPORT_CASES = [
       "{dir}/labels.yaml", "-o", "{dir}/graph.npz", "--json"],
      {"clips": ["walk", "fast"], "threshold": 0.1, "units": "cm", "labels": "labels.yaml"},
      ("graph-build", "threshold", "units", "labels")),
+    ("style-machine-learn", {"styles.yaml": lambda: _yaml({"walk": "calm", "walk_tired": "tired"})},
+     [str(WALK), str(SAMPLES / "walk_tired.bvh"), "--styles", "{dir}/styles.yaml", "--units", "cm",
+      "--states", "8", "--iterations", "3", "-o", "{dir}/sm.npz", "--json"],
+     {"clips": ["walk", "tired"], "styles": ["calm", "tired"], "units": "cm", "states": 8,
+      "iterations": 3}, ("style-machine-learn", "styles", "units")),
 ]
 
 INPUTS = {"walk": WALK, "fast": FAST, "tall": TALL, "jump": JUMP,
@@ -184,7 +208,11 @@ def _run(*args: str):
 def test_the_command_and_the_step_accept_it_and_agree(case, tmp_path):
     _, op, files, args, with_, _ = case
     for name, content in files.items():
-        (tmp_path / name).write_text(content())
+        data = content()
+        if isinstance(data, bytes):
+            (tmp_path / name).write_bytes(data)
+        else:
+            (tmp_path / name).write_text(data)
     if with_.get("joint_map") == "INLINE_MAP":
         with_ = {**with_, "joint_map": {"map": _map_pairs()}}
     cli_out = tmp_path / "cli.bvh"

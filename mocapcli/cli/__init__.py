@@ -65,6 +65,10 @@ COMMAND_MODULES = {
     "run": "run",
     "smooth": "clean",
     "spacetime-edit": "spacetime",
+    # `style machine learn|synth` under their operation names (the `style` group adds
+    # the `machine` group itself).
+    "style-machine-learn": "style_machine",
+    "style-machine-synth": "style_machine",
     "view": "view",
     "warp": "warp",
 }

@@ -21,7 +21,7 @@ import click
 from mocapcli.cli.common import load_motion, progress
 from mocapcli.errors import SpecError
 from mocapcli.io.yamlfile import line_of, load_yaml_lines
-from mocapcli.ops.params import REFERENCE_KINDS, REQUIRED, Operation, Param, Result
+from mocapcli.ops.params import ARTIFACTS, REFERENCE_KINDS, REQUIRED, Operation, Param, Result
 
 __all__ = ["operation_options", "run_operation", "collect_kwargs", "file_dest", "cli_params"]
 
@@ -96,7 +96,7 @@ def _decorators(p: Param) -> list[Callable]:
     # Click (8.3 on) counts an explicit ``default=None`` as a value, so a required option
     # given no default is left without one, or a missing option would reach the function.
     given: dict[str, Any] = {} if p.required else {"default": default}
-    if p.kind in REFERENCE_KINDS or p.kind == "graph":
+    if p.kind in REFERENCE_KINDS or p.kind in ARTIFACTS:
         return [click.option(*names, dest, type=_PATH, required=p.required, **common)]
     if p.kind == "bool":
         if p.default is True:
@@ -214,10 +214,10 @@ def collect_kwargs(op: Operation, values: Mapping[str, Any], *,
                 kwargs[p.name] = {v: load_motion(v, nonroot_positions, min_frames=min_frames)
                                   for v in value}
             continue
-        if p.kind == "graph":
-            from mocapcli.pipeline.graphs import read_graph
+        if p.kind in ARTIFACTS:
+            from mocapcli.pipeline.artifacts import read_artifact
 
-            kwargs[p.name] = None if value is None else read_graph(value)
+            kwargs[p.name] = None if value is None else read_artifact(p.kind, value)
             continue
         if p.kind == "data":
             kwargs[p.name] = _parse_data(p, value, values.get(file_dest(p)))

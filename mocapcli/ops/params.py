@@ -30,10 +30,12 @@ Parameter kinds
     references, BVH paths or globs.
 ``skeleton``
     A motion reference or BVH path; the function gets its Skeleton.
-``graph``
-    A motion graph (:class:`~mocapcli.ops.graph.model.MotionGraph`). Pipeline: the ``id``
-    of a step that produces one (``produces="graph"``) or a ``.npz`` graph file. Command
-    line: a ``.npz`` graph file (:mod:`mocapcli.io.graphfile`).
+``graph``, ``style_machine`` (the :data:`ARTIFACTS`)
+    A learned model that is neither a motion nor a report: a motion graph
+    (:class:`~mocapcli.ops.graph.model.MotionGraph`) or a style machine
+    (:class:`~mocapcli.ops.style.machine.model.StyleMachine`). Pipeline: the ``id`` of a
+    step that produces one (``produces="graph"``...) or a ``.npz`` file of that kind.
+    Command line: a ``.npz`` file (:mod:`mocapcli.pipeline.artifacts` reads each kind).
 ``float``, ``int``, ``bool``, ``str``
     Scalars (ints are accepted where floats are expected).
 ``choice``
@@ -64,7 +66,8 @@ from mocapcli.core.motion import Motion
 from mocapcli.core.units import UNITS, UP_CHOICES, parse_unit
 
 __all__ = ["Param", "Operation", "Result", "REQUIRED", "PARAM_KINDS", "REFERENCE_KINDS",
-           "PRODUCES", "result_of", "plain_data", "motion_param", "units_param", "up_param"]
+           "PRODUCES", "ARTIFACTS", "Artifact", "result_of", "plain_data", "motion_param",
+           "units_param", "up_param"]
 
 
 class _Required:
@@ -75,13 +78,35 @@ class _Required:
 #: Default of a parameter that must be given.
 REQUIRED: Any = _Required()
 
-PARAM_KINDS = ("motion", "motions", "named_motions", "skeleton", "graph", "float", "int", "bool",
-               "str", "choice", "floats", "ints", "strs", "data")
+@dataclass(frozen=True)
+class Artifact:
+    """A kind of result that is neither a motion nor a report: a model written to and
+    read from ``.npz`` files. The kind is both a ``produces`` value (the operations that
+    make one) and a parameter kind (those that take one); the operation function's result
+    carries it as the attribute of the kind's name (``GraphBuild.graph``)."""
+
+    #: What it is called in messages ("motion graph").
+    noun: str
+    #: How its files are called ("graph" file).
+    file_noun: str
+    #: The operation that makes one (named in messages).
+    producer: str
+
+
+#: The artifact kinds, by kind name. Reading and writing them is the pipeline layer's
+#: (:mod:`mocapcli.pipeline.artifacts`: io may not import ops).
+ARTIFACTS = {
+    "graph": Artifact("motion graph", "graph", "graph-build"),
+    "style_machine": Artifact("style machine", "style machine", "style-machine-learn"),
+}
+
+PARAM_KINDS = ("motion", "motions", "named_motions", "skeleton", *ARTIFACTS, "float", "int",
+               "bool", "str", "choice", "floats", "ints", "strs", "data")
 #: Kinds whose values name other motions (inputs, steps or files).
 REFERENCE_KINDS = ("motion", "motions", "named_motions", "skeleton")
-#: What an operation's result is: a motion, a report only, or a motion graph
-#: (:class:`mocapcli.ops.graph.model.MotionGraph`, written to ``.npz`` outputs).
-PRODUCES = ("motion", "report", "graph")
+#: What an operation's result is: a motion, a report only, or an artifact (a motion graph,
+#: a style machine: :data:`ARTIFACTS`, written to ``.npz`` outputs).
+PRODUCES = ("motion", "report", *ARTIFACTS)
 
 
 def plain_data(value: Any) -> Any:
@@ -186,14 +211,20 @@ class Result:
     motion: Motion | None
     report: dict
     raw: Any = field(default=None, repr=False, compare=False)
-    #: The motion graph of an operation that ``produces="graph"`` (else None).
-    graph: Any = field(default=None, repr=False, compare=False)
+    #: The artifact (motion graph, style machine) of an operation that produces one.
+    artifact: Any = field(default=None, repr=False, compare=False)
+
+    @property
+    def graph(self) -> Any:
+        """The motion graph of a ``produces="graph"`` operation (its :attr:`artifact`)."""
+        return self.artifact
 
 
-def result_of(value: Any) -> Result:
+def result_of(value: Any, artifact: str | None = None) -> Result:
     """The :class:`Result` view of what an operation function returned: a Motion, an
     object with ``motion`` and a ``report`` attribute or method, a report object with
-    ``to_dict()`` or ``report``, or a plain dict."""
+    ``to_dict()`` or ``report``, or a plain dict. ``artifact``: the kind (a key of
+    :data:`ARTIFACTS`) the operation produces, read from the attribute of that name."""
     if isinstance(value, Result):
         return value
     if isinstance(value, Motion):
@@ -211,7 +242,7 @@ def result_of(value: Any) -> Result:
     if not isinstance(report, Mapping):
         raise TypeError(f"an operation's report must be a mapping, got {type(report).__name__}")
     return Result(motion if isinstance(motion, Motion) else None, dict(report), value,
-                  getattr(value, "graph", None))
+                  getattr(value, artifact, None) if artifact else None)
 
 
 @dataclass(frozen=True)
@@ -225,7 +256,7 @@ class Operation:
     help: str
     #: The motion parameter that defaults to the previous step's result (None: none).
     motion_param: str | None = "motion"
-    #: ``"motion"`` or ``"report"``.
+    #: ``"motion"``, ``"report"`` or an artifact kind (:data:`ARTIFACTS`).
     produces: str = "motion"
     #: Command lines for the command's help (one per line), e.g.
     #: ``mocapcli reverse walk.bvh -o back.bvh``.
@@ -286,7 +317,8 @@ class Operation:
 
     def run(self, **kwargs: Any) -> Result:
         """Call the function with typed keyword arguments; its :class:`Result`."""
-        return result_of(self.function(**kwargs))
+        return result_of(self.function(**kwargs),
+                         self.produces if self.produces in ARTIFACTS else None)
 
 
 # Parameters many operations share, declared once.

@@ -44,6 +44,8 @@ OPERATION_MODULES = {
     "clean": "mocapcli.ops.clean",
     "graph-build": "mocapcli.ops.graph.build",
     "graph-info": "mocapcli.ops.graph.info",
+    "style-machine-learn": "mocapcli.ops.style.machine.learn",
+    "style-machine-synth": "mocapcli.ops.style.machine.synth",
 }
 
 

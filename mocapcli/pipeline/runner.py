@@ -65,8 +65,8 @@ from mocapcli.io.files import (
     read_bytes,
     write_bytes,
 )
-from mocapcli.ops.params import Param, Result
-from mocapcli.pipeline.graphs import graph_bytes, graph_from_bytes
+from mocapcli.ops.params import ARTIFACTS, Param, Result
+from mocapcli.pipeline.artifacts import ARTIFACT_FILES, artifact_bytes, artifact_from_bytes
 from mocapcli.pipeline.spec import (
     MANIFEST_NAME,
     DataFile,
@@ -171,8 +171,8 @@ def plan(spec: Spec, out_dir: str | os.PathLike | None = None) -> Plan:
             if real in readers:
                 raise SpecError(f"output {out.name!r}: {show_path(dest)} would overwrite "
                                 f"input {readers[real]!r}", path=spec.source, line=out.line)
-    if any(o.view and not o.graph for o in spec.outputs) and view_renderer() is None:
-        line = next(o.line for o in spec.outputs if o.view and not o.graph)
+    if any(o.view and not o.artifact for o in spec.outputs) and view_renderer() is None:
+        line = next(o.line for o in spec.outputs if o.view and not o.artifact)
         raise SpecError("view: true needs mocapcli's HTML viewer (mocapcli.viz.html), which "
                         "this installation does not have", path=spec.source, line=line)
     return p
@@ -285,7 +285,7 @@ class _Loaded:
         self.spec = spec
         self.sources = sources
         self.motions: dict[str, Motion] = {}
-        self.graphs: dict[str, Any] = {}
+        self.artifacts: dict[tuple[str, str], Any] = {}
         self.hashes: dict[str, str] = {}
 
     def _bytes(self, rel: str) -> tuple[str, bytes, str | None]:
@@ -311,12 +311,13 @@ class _Loaded:
                 path=full)
         return self.motions[key]
 
-    def read_graph(self, rel: str) -> Any:
-        """The motion graph in the ``.npz`` file ``rel`` (read once)."""
-        if rel not in self.graphs:
+    def read_artifact(self, kind: str, rel: str) -> Any:
+        """The artifact (motion graph, style machine) in the ``.npz`` file ``rel`` (read
+        once)."""
+        if (kind, rel) not in self.artifacts:
             shown, data, _ = self._bytes(rel)
-            self.graphs[rel] = graph_from_bytes(data, source=shown)
-        return self.graphs[rel]
+            self.artifacts[kind, rel] = artifact_from_bytes(kind, data, source=shown)
+        return self.artifacts[kind, rel]
 
 
 def _execute(p: Plan, stage: str, progress: ProgressFactory | None,
@@ -339,8 +340,8 @@ def _execute(p: Plan, stage: str, progress: ProgressFactory | None,
                 continue
             if out.report:
                 data = _json_bytes(reports.get(name) or {})
-            elif out.graph:
-                data = graph_bytes(results[name])
+            elif out.artifact:
+                data = artifact_bytes(out.artifact, results[name])
             else:
                 data = motion_bytes(results[name], out.format, precision=out.precision,
                                     positions=out.positions,
@@ -350,14 +351,15 @@ def _execute(p: Plan, stage: str, progress: ProgressFactory | None,
                 entry["precision"] = out.precision
             if out.positions:
                 entry["positions"] = True
-            if out.graph:
-                entry["graph"] = True
+            if out.artifact:
+                entry[out.artifact] = True
             entry.update(_stage_file(stage, out.path, data))
             files.append(out.path)
             view_path = out.view_path       # None without view
             if view_path is not None:
-                if out.graph:
-                    html = _graph_view(results[name], f"{spec.name}: {out.name}")
+                view = ARTIFACT_FILES[out.artifact].view if out.artifact else None
+                if view is not None:
+                    html = view(results[name], f"{spec.name}: {out.name}")
                 else:
                     render = view_renderer()
                     assert render is not None, "plan() refuses views without a viewer"
@@ -388,8 +390,8 @@ def _execute(p: Plan, stage: str, progress: ProgressFactory | None,
         except MocapError as err:
             raise _in_step(err, spec, call) from None
         motion, report = _normalize(result, call)
-        if step.produces == "graph":
-            results[call.id] = result.graph
+        if step.produces in ARTIFACTS:
+            results[call.id] = result.artifact
         elif motion is not None:
             results[call.id] = motion
         if report is not None:
@@ -447,8 +449,9 @@ def _argument(value: Any, param: Param, results: dict[str, Any], loaded: _Loaded
 
     if value is None:
         return None
-    if kind == "graph":
-        return results[value.name] if isinstance(value, Ref) else loaded.read_graph(value.path)
+    if kind in ARTIFACTS:
+        return results[value.name] if isinstance(value, Ref) else \
+            loaded.read_artifact(kind, value.path)
     if kind == "motion":
         return motion(value)
     if kind == "skeleton":
@@ -476,11 +479,11 @@ def _normalize(result: Result, call: StepCall) -> tuple[Motion | None, Any]:
         motion = None
         if report is None:
             raise TypeError(f"step op {call.op!r} returned no report")
-    if step.produces == "graph":
+    if step.produces in ARTIFACTS:
         motion = None
-        if result.graph is None:
+        if result.artifact is None:
             raise TypeError(f"step op {call.op!r} returned {type(result.raw).__name__}, "
-                            "not a motion graph")
+                            f"not a {ARTIFACTS[step.produces].noun}")
     if report is not None:
         report = _jsonable(report)
         json.dumps(report, allow_nan=False)  # fail here, naming the step, if it cannot be
@@ -725,13 +728,6 @@ def view_renderer() -> Callable[..., str] | None:
         return render_html(list(motions), list(names), title=title)
 
     return render
-
-
-def _graph_view(graph: Any, title: str) -> str:
-    """The HTML page of a motion graph (``view: true`` on a graph output)."""
-    from mocapcli.viz.graphview import render_graph_html
-
-    return render_graph_html(graph, title=title)
 
 
 # ------------------------------------------------------------------------------ batch

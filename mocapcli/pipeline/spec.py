@@ -60,8 +60,12 @@ from mocapcli.io.yamlfile import (
     load_yaml_lines,
     read_yaml_bytes,
 )
-from mocapcli.ops.params import plain_data
+from mocapcli.ops.params import ARTIFACTS, plain_data
+from mocapcli.pipeline.artifacts import ARTIFACT_FILES
 from mocapcli.pipeline.steps import REFERENCE_KINDS, STEPS, Operation, Param
+
+#: Artifact kinds that have an HTML view (``view: true``).
+VIEWED_ARTIFACTS = tuple(k for k, f in ARTIFACT_FILES.items() if f.view is not None)
 
 __all__ = [
     "Spec", "Input", "StepCall", "Output", "Ref", "FileRef", "DataFile", "load_spec",
@@ -170,9 +174,15 @@ class Output:
     view: bool = False
     nonroot_positions: str = "replace"
     line: int | None = None
-    #: The source is a step that produces a motion graph (written as a graph .npz file;
-    #: its view is the graph's HTML page).
-    graph: bool = False
+    #: The artifact kind (``"graph"``, ``"style_machine"``: ``ops.params.ARTIFACTS``)
+    #: when the source is a step that produces one (written as its .npz file; a graph's
+    #: view is its HTML page); None for motions and reports.
+    artifact: str | None = None
+
+    @property
+    def graph(self) -> bool:
+        """Whether this output is a motion graph."""
+        return self.artifact == "graph"
 
     @property
     def view_path(self) -> str | None:
@@ -442,7 +452,9 @@ class _Checker:
         names = set(inputs) | set(producers)
         calls = []
         last_motion = next(iter(inputs), None)
-        last_graph: str | None = None
+        # Like a motion, an artifact parameter defaults to the nearest earlier step
+        # that produces one of its kind.
+        last_artifact: dict[str, str] = {}
         for sid, step, entry, args in raw:
             where = f"step {sid!r} ({step.name})"
             for key, given in args.items():
@@ -460,9 +472,8 @@ class _Checker:
                         raise self.error(entry.value["op"], f"{where}: needs {p.name}: there is "
                                          "no input or earlier step to default to")
                     value = Ref(last_motion)
-                elif p.kind == "graph" and p.required and last_graph is not None:
-                    # Like a motion: a graph defaults to the nearest earlier graph step.
-                    value = Ref(last_graph)
+                elif p.kind in ARTIFACTS and p.required and p.kind in last_artifact:
+                    value = Ref(last_artifact[p.kind])
                 elif p.required:
                     raise self.error(entry.value["op"], f"{where}: missing parameter {p.name!r}"
                                      + (f" ({p.help})" if p.help else ""))
@@ -478,8 +489,8 @@ class _Checker:
                                    entry.value["id"].line), entry))
             if step.produces == "motion":
                 last_motion = sid
-            elif step.produces == "graph":
-                last_graph = sid
+            elif step.produces in ARTIFACTS:
+                last_artifact[step.produces] = sid
         return calls
 
     def param(self, p: Param, item: Located, where: str, sid: str, names: set[str],
@@ -492,8 +503,8 @@ class _Checker:
         kind = p.kind
         if kind in REFERENCE_KINDS:
             return self.reference(p, item, what, sid, names, producers)
-        if kind == "graph":
-            return self.graph_reference(item, what, sid, names, producers)
+        if kind in ARTIFACTS:
+            return self.artifact_reference(kind, item, what, sid, names, producers)
         if kind == "data":
             if not _names_data_file(p, item):
                 # A scalar is passed as written: `trim: 1:30` is the text "1:30", not the
@@ -582,9 +593,9 @@ class _Checker:
                 if producers.get(value) == "report":
                     raise self.error(it, f"{what}: step {value!r} produces a report, not a "
                                      "motion")
-                if producers.get(value) == "graph":
-                    raise self.error(it, f"{what}: step {value!r} produces a motion graph, "
-                                     "not a motion")
+                if producers.get(value) in ARTIFACTS:
+                    raise self.error(it, f"{what}: step {value!r} produces a "
+                                     f"{ARTIFACTS[producers[value]].noun}, not a motion")
                 return [Ref(value)]
             if allow_files and (_looks_like_path(value)):
                 if many and _GLOB_CHARS.search(value):
@@ -618,19 +629,23 @@ class _Checker:
             raise self.error(item, f"{what} needs at least one motion")
         return tuple(refs)
 
-    def graph_reference(self, item: Located, what: str, sid: str, names: set[str],
-                        producers: dict[str, str]) -> Ref | FileRef:
-        """A graph: the id of a step that produces one, or a ``.npz`` graph file."""
+    def artifact_reference(self, kind: str, item: Located, what: str, sid: str,
+                           names: set[str], producers: dict[str, str]) -> Ref | FileRef:
+        """An artifact (a motion graph, a style machine): the id of a step that produces
+        one of ``kind``, or a ``.npz`` file."""
+        art = ARTIFACTS[kind]
         value = self.text(item, what)
         if value in names:
             if value == sid:
                 raise self.error(item, f"{what}: step {sid!r} cannot use its own result "
                                  "(a cycle)")
-            if producers.get(value) != "graph":
-                kind = "an input (a motion)" if value not in producers else \
-                    f"a step that produces a {producers[value]}"
-                raise self.error(item, f"{what}: {value!r} is {kind}, not a motion graph; "
-                                 "name a graph-build step or a .npz graph file")
+            if producers.get(value) != kind:
+                other = producers.get(value)
+                noun = ARTIFACTS[other].noun if other in ARTIFACTS else other
+                is_what = "an input (a motion)" if other is None else \
+                    f"a step that produces a {noun}"
+                raise self.error(item, f"{what}: {value!r} is {is_what}, not a {art.noun}; "
+                                 f"name a {art.producer} step or a .npz {art.file_noun} file")
             return Ref(value)
         if value.lower().endswith(".npz"):
             problem = _not_a_file(_location(self.base_dir, value), value)
@@ -640,10 +655,10 @@ class _Checker:
             if rel not in self.files:
                 self.files.append(rel)
             return FileRef(rel)
-        graphs = sorted(n for n, k in producers.items() if k == "graph")
-        raise self.error(item, f"{what}: {value!r} is not a graph step or a .npz graph file"
-                         f"{_suggest(value, graphs)}"
-                         + (f"; graph steps: {', '.join(graphs)}" if graphs else ""))
+        steps = sorted(n for n, k in producers.items() if k == kind)
+        raise self.error(item, f"{what}: {value!r} is not a {art.file_noun} step or a .npz "
+                         f"{art.file_noun} file{_suggest(value, steps)}"
+                         + (f"; {art.file_noun} steps: {', '.join(steps)}" if steps else ""))
 
     def outputs(self, item: Located | None, inputs: dict[str, Input],
                 steps: list[tuple[StepCall, Located]], root: Located) -> tuple[Output, ...]:
@@ -706,21 +721,27 @@ class _Checker:
             if "nonroot_positions" in fields:
                 nonroot = self.choice(fields["nonroot_positions"], f"{what}: nonroot_positions",
                                       bvh.NONROOT_MODES)
-            # A graph step's .json output is its report (the graph goes to .npz).
-            is_report = flags["report"] or producers.get(source) == "report" or \
-                (producers.get(source) == "graph" and fmt == "json")
-            is_graph = producers.get(source) == "graph" and not is_report
-            if self.view_all and not is_report:
+            # An artifact step's .json output is its report (the artifact goes to .npz).
+            made = producers.get(source)
+            is_report = flags["report"] or made == "report" or \
+                (made in ARTIFACTS and fmt == "json")
+            artifact = made if made in ARTIFACTS and not is_report else None
+            if self.view_all and not is_report and (artifact is None
+                                                    or artifact in VIEWED_ARTIFACTS):
                 flags["view"] = True
-            if is_graph:
+            if artifact is not None:
+                art = ARTIFACTS[artifact]
                 if fmt != "npz":
-                    raise self.error(path_item, f"{what}: a motion graph is written as a "
-                                     f".npz graph file, not .{fmt} (a .json output is the "
-                                     "step's report)")
+                    raise self.error(path_item, f"{what}: a {art.noun} is written as a "
+                                     f".npz {art.file_noun} file, not .{fmt} (a .json output "
+                                     "is the step's report)")
                 if flags["positions"] or "precision" in fields or \
                         "nonroot_positions" in fields:
                     raise self.error(value, f"{what}: positions, precision and "
-                                     "nonroot_positions apply to motions, not graphs")
+                                     f"nonroot_positions apply to motions, not {art.noun}s")
+                if flags["view"] and artifact not in VIEWED_ARTIFACTS:
+                    raise self.error(fields.get("view", value), f"{what}: a {art.noun} has "
+                                     "no view")
             if is_report:
                 if source in inputs:
                     raise self.error(fields.get("report", value), f"{what}: inputs have no "
@@ -735,7 +756,7 @@ class _Checker:
                 raise self.error(fields["positions"], f"{what}: positions: true needs a csv, "
                                  "json or npz path, not bvh")
             out = Output(key, source, path, fmt, precision, flags["positions"], is_report,
-                         flags["view"], nonroot, path_item.line, is_graph)
+                         flags["view"], nonroot, path_item.line, artifact)
             for p in filter(None, (out.path, out.view_path)):
                 self._claim(p, what, path_item, taken)
             outputs.append(out)

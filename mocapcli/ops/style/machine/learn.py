@@ -37,11 +37,12 @@ from mocapcli.core.rig import Rig
 from mocapcli.core.units import resolve_units
 from mocapcli.errors import MotionError, SpecError
 from mocapcli.ops.graph.build import clip_name
+from mocapcli.ops.params import Operation, Param, units_param, up_param
 from mocapcli.ops.style.features import FeatureLayout, SkeletonMismatch, fit_layout
 from mocapcli.ops.style.machine.em import DEFAULT_ITERATIONS, fit_em
 from mocapcli.ops.style.machine.model import StyleMachine
 
-__all__ = ["StyleMachineLearn", "style_machine_learn", "parse_styles", "gait_phase",
+__all__ = ["OPERATIONS", "StyleMachineLearn", "style_machine_learn", "parse_styles", "gait_phase",
            "crossings", "root_motion", "pose_coordinates", "TooFewFrames", "DEFAULT_STATES",
            "DEFAULT_VARIANCE", "MIN_CYCLES"]
 
@@ -50,6 +51,10 @@ Array = NDArray[np.float64]
 #: about two frames of the fastest style; more states give finer poses, fewer frames
 #: per state to estimate them.
 DEFAULT_STATES = 16
+#: Most states and EM iterations a user may ask for (far beyond any use; keeps memory
+#: and time bounded).
+MAX_STATES = 1000
+MAX_ITERATIONS = 10000
 #: Fraction of the pose features' variance the PCA keeps.
 DEFAULT_VARIANCE = 0.95
 #: A clip needs this many whole gait cycles to learn from.
@@ -300,3 +305,28 @@ def _fit_dwell(posteriors, style_vectors: Array, K: int) -> tuple[Array, Array]:
         W = np.linalg.pinv(G) @ ((U * w[:, None]).T @ d)
         style[k], base[k] = W[:S], W[S]
     return base, style
+
+
+OPERATIONS = (
+    Operation("style-machine-learn", style_machine_learn, (
+        Param("clips", "named_motions", help="training clips on one skeleton and at one frame "
+              "rate, each a few gait cycles", argument=True),
+        Param("styles", "data", help="each clip's style: one name per clip in order "
+              "(normal,tired,happy), or a mapping clip name -> style (a YAML file on the "
+              "command line)", parse=parse_styles, metavar="LABELS"),
+        Param("names", "strs", None, "clip names (default: the file stems)", cli=False),
+        Param("hashes", "strs", None, "source hashes of the clips", cli=False),
+        Param("states", "int", DEFAULT_STATES, "states of the ring (one gait cycle)",
+              minimum=2, maximum=MAX_STATES),
+        Param("variance", "float", DEFAULT_VARIANCE, "fraction of the pose variance the PCA "
+              "keeps", minimum=0, open_minimum=True, maximum=1),
+        Param("iterations", "int", DEFAULT_ITERATIONS, "EM iterations at most", minimum=1,
+              maximum=MAX_ITERATIONS),
+        units_param(of="the clips"), up_param(of="the clips")),
+        "Learn a style machine (Brand & Hertzmann 2000): a stylistic HMM of a gait cycle whose "
+        "output means move linearly with a style vector, from clips labelled with their "
+        "styles; written to a .npz model.",
+        motion_param=None, produces="style_machine",
+        example="mocapcli style machine learn normal.bvh tired.bvh happy.bvh "
+                "--styles normal,tired,happy -o walks.npz"),
+)

@@ -45,10 +45,11 @@ from mocapcli.core.units import UP_AXES
 from mocapcli.core.values import MAX_SECONDS
 from mocapcli.errors import MotionError
 from mocapcli.ops.clean.feet import fix_feet
+from mocapcli.ops.params import Operation, Param, plain_data, units_param
 from mocapcli.ops.style.features import FeatureLayout
-from mocapcli.ops.style.machine.model import StyleMachine, StyleVectorError
+from mocapcli.ops.style.machine.model import StyleMachine
 
-__all__ = ["StyleMachineSynth", "style_machine_synth", "state_path", "glide",
+__all__ = ["OPERATIONS", "StyleMachineSynth", "style_machine_synth", "state_path", "glide",
            "DEFAULT_DURATION"]
 
 Array = NDArray[np.float64]
@@ -168,9 +169,6 @@ def style_machine_synth(style_machine: StyleMachine, *, style: Any,
     """
     sm = style_machine
     v = sm.style_vector(style)
-    if not np.all(v >= 0) or abs(v.sum() - 1.0) > 1e-6:
-        # Weights outside the simplex extrapolate the styles: allowed, but reported.
-        pass
     if not np.isfinite(duration) or duration <= 0 or duration > MAX_SECONDS:
         raise MotionError(f"duration must be positive and at most {MAX_SECONDS:g} s, "
                           f"got {duration!r}")
@@ -201,6 +199,8 @@ def style_machine_synth(style_machine: StyleMachine, *, style: Any,
     motion = _place_root(posed, up, yaw, ground)
     report: dict[str, Any] = {
         "style": dict(zip(sm.style_names, [float(w) for w in v])),
+        # Weights off the simplex extrapolate beyond the learned styles: allowed, said.
+        "extrapolated": bool(np.any(v < 0) or abs(v.sum() - 1.0) > 1e-9),
         "frames": T, "duration_s": T * sm.frame_time,
         "cycle_period_s": float(dwell.sum() * sm.frame_time),
         "states_visited": int(len(np.unique(path)))}
@@ -215,8 +215,30 @@ def style_machine_synth(style_machine: StyleMachine, *, style: Any,
     return StyleMachineSynth(motion, report)
 
 
-def check_style_length(sm: StyleMachine, v: Array) -> None:
-    """Raise :class:`StyleVectorError` unless ``v`` has one weight per style."""
-    if len(v) != sm.n_styles:
-        raise StyleVectorError(f"style vector has {len(v)} weights but the model has "
-                               f"{sm.n_styles} styles ({', '.join(sm.style_names)})")
+def _style_text(value: Any) -> Any:
+    """``--style``: text (``0.5,0.5,0`` or ``normal:0.5,tired:0.5``), a list of weights or
+    a mapping; checked against the model's styles when it runs."""
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return str(value)
+    return plain_data(value)
+
+
+OPERATIONS = (
+    Operation("style-machine-synth", style_machine_synth, (
+        Param("style_machine", "style_machine", help="the learned style machine (.npz)",
+              argument=True, metavar="SM.npz"),
+        Param("style", "data", help="style vector: one weight per learned style, in the "
+              "model's order (0.5,0.5,0), or NAME:WEIGHT pairs (normal:0.5,tired:0.5)",
+              parse=_style_text, metavar="VECTOR"),
+        Param("duration", "float", DEFAULT_DURATION, "length of the synthesized motion",
+              unit="s", minimum=0, open_minimum=True, maximum=MAX_SECONDS),
+        Param("feet", "bool", True, "hold the foot plants with contacts and leg IK (fix-feet)"),
+        units_param(of="the model's skeleton (auto: as learned)")),
+        "Synthesize a motion from a style machine at a style vector: the most likely state "
+        "path for the duration, Brand's glide through the states' pose and velocity means, "
+        "the root path integrated, foot plants held.",
+        motion_param=None,
+        example="mocapcli style machine synth walks.npz --style normal:0.5,tired:0.5 "
+                "--duration 8 -o halfway.bvh"),
+)
+
