@@ -106,8 +106,14 @@ def learn(output, as_json, nonroot_positions, **params):
         clips[f] = formats.parse_motion(data, f, options=formats.ReadOptions(
             nonroot_positions=nonroot_positions), path=f)
     names = [Path(f).stem for f in files]
-    result = run_operation(LEARN, {**kwargs, "clips": clips, "styles": styles,
-                                   "names": names, "hashes": hashes})
+    try:
+        result = run_operation(LEARN, {**kwargs, "clips": clips, "styles": styles,
+                                       "names": names, "hashes": hashes})
+    except SpecError as err:
+        # The labels do not fit the clips: name the option the user typed.
+        if err.message.startswith("styles:"):
+            raise SpecError("--styles" + err.message.removeprefix("styles")) from None
+        raise
     write_artifact("style_machine", result.artifact, output)
     r = result.report
     if as_json:
