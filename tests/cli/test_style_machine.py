@@ -131,3 +131,26 @@ def test_too_few_frames_and_another_skeleton(model, tmp_path):
     assert r.exit_code == 2, r.output
     assert "retarget" in r.output and len(r.output.strip().splitlines()) == 1, r.output
     assert not (tmp_path / "x.npz").exists()
+
+
+@pytest.mark.parametrize("synth_with, outputs, message", [
+    ({"style_machine": "walk", "style": "1,0"}, {"mid": "mid.bvh"},
+     "'walk' is an input (a motion), not a style machine; name a style-machine-learn step"),
+    ({"style": "1,0"}, {"sm": "sm.bvh"}, "a style machine is written as a .npz style machine "
+     "file, not .bvh"),
+    ({"style": "1,0"}, {"sm": {"path": "sm.npz", "view": True}}, "a style machine has no view"),
+    ({"style_machine": "sm", "style": "1,0"}, {"walk2": {"from": "sm2", "path": "x.bvh"}},
+     "'sm2' is not a step or an input"),
+])
+def test_pipeline_artifact_errors(tmp_path, synth_with, outputs, message):
+    spec = {"version": 1, "inputs": {"walk": str(WALK), "walk_tired": str(TIRED)},
+            "steps": [{"id": "sm", "op": "style-machine-learn",
+                       "with": {"clips": ["walk", "walk_tired"], "styles": "a,b"}},
+                      {"id": "mid", "op": "style-machine-synth", "with": synth_with}],
+            "outputs": outputs}
+    path = tmp_path / "spec.yaml"
+    path.write_text(json.dumps(spec, indent=1))
+    r = _run(main, "run", path, "-C", tmp_path / "out")
+    assert r.exit_code == 2 and message in r.output, r.output
+    assert len(r.output.strip().splitlines()) == 1
+    assert not (tmp_path / "out").exists()
