@@ -101,7 +101,7 @@ def m_step_outputs(xs: Sequence[Array], styles: Array, gammas: Sequence[Array],
     return mean_base, mean_style, variances
 
 
-def _hard(states: Array, K: int) -> Array:
+def _hard(states: NDArray[np.intp], K: int) -> Array:
     g = np.zeros((len(states), K))
     g[np.arange(len(states)), states] = 1.0
     return g
@@ -159,9 +159,9 @@ def fit_em(xs: Sequence[Array], styles: Array, init_states: Sequence[NDArray[np.
             if converged:
                 break
             gammas = [p.gamma for p in posts]
-            start = sum(p.gamma[0] for p in posts)
+            start = np.sum([p.gamma[0] for p in posts], axis=0)
             log_start = np.log(start / start.sum())
-            xi = sum(p.xi for p in posts) * mask
+            xi = np.sum([p.xi for p in posts], axis=0) * mask
             rows = xi.sum(axis=1, keepdims=True)
             trans = np.where(rows > 0, xi / np.where(rows > 0, rows, 1.0), trans)
             mean_base, mean_style, variances = m_step_outputs(xs, styles, gammas,

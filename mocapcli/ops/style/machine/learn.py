@@ -268,21 +268,21 @@ def style_machine_learn(clips: Mapping[str, Motion] | Sequence[Motion], *,
                       frame_time)
     arrays = {**layout.to_arrays(), "root_scale": root_scale,
               "metres_per_unit": np.array(u.metres_per_unit)}
+    frames = int(sum(len(x) for x in xs))
     info = {"clips": names, "styles": labels, "hashes": list(hashes or []),
             "states": states, "variance": variance, "pca_dims": P,
             "explained_variance": float(explained[P - 1]), "iterations": len(fit.curve),
-            "log_likelihood": [float(c) for c in fit.curve], "frames": int(sum(len(x)
-                                                                              for x in xs)),
+            "log_likelihood": [float(c) for c in fit.curve], "frames": frames,
             "up": u.up, "units": u.unit}
     model = StyleMachine(style_names, fit.log_start, fit.transitions, fit.mean_base,
                          fit.mean_style, fit.variances, dwell_base, dwell_style, pca_mean,
                          components, frame_time, template, arrays, info)
     periods = {s: float(model.dwell(np.eye(len(style_names))[i]).sum() * frame_time)
                for i, s in enumerate(style_names)}
-    report = {"styles": list(style_names), "clips": len(motions), "frames": info["frames"],
+    report = {"styles": list(style_names), "clips": len(motions), "frames": frames,
               "states": states, "pca_dims": P, "explained_variance": info["explained_variance"],
               "iterations": len(fit.curve), "log_likelihood_per_frame":
-              [c / info["frames"] for c in info["log_likelihood"]],
+              [c / frames for c in fit.curve],
               "cycle_period_s": periods}
     return StyleMachineLearn(model, report)
 

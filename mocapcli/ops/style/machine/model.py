@@ -166,6 +166,8 @@ def parse_style_vector(value: str | Sequence[float] | dict,
     """
     S = len(names)
     known = ", ".join(names)
+    weights_given: Sequence[Any] = ()
+    pairs: list[tuple[str, Any]]
     if isinstance(value, dict):
         pairs = [(str(k), v) for k, v in value.items()]
     elif isinstance(value, str):
@@ -174,15 +176,16 @@ def parse_style_vector(value: str | Sequence[float] | dict,
             raise StyleVectorError(f"style vector: empty; give {S} weights ({known}) or "
                                    "NAME:WEIGHT pairs")
         if all(":" in w for w in items):
-            pairs = [tuple(w.split(":", 1)) for w in items]  # type: ignore[misc]
+            pairs = [(w.split(":", 1)[0], w.split(":", 1)[1]) for w in items]
         elif any(":" in w for w in items):
             raise StyleVectorError("style vector: give either weights or NAME:WEIGHT pairs, "
                                    "not both")
         else:
             pairs = []
-            value = items
+            weights_given = items
     else:
         pairs = []
+        weights_given = value
     if pairs:
         v = np.zeros(S)
         for name, w in pairs:
@@ -192,7 +195,7 @@ def parse_style_vector(value: str | Sequence[float] | dict,
                                        f"styles: {known}")
             v[list(names).index(name)] = _weight(w)
         return v
-    weights = [_weight(w) for w in value]  # type: ignore[union-attr]
+    weights = [_weight(w) for w in weights_given]
     if len(weights) != S:
         raise StyleVectorError(f"style vector has {len(weights)} weights but the model has "
                                f"{S} styles ({known})")
