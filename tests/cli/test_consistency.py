@@ -206,7 +206,9 @@ def test_a_missing_required_option_is_a_usage_error(op, param, tmp_path):
     TypeError). Every one must be one line, exit 2, nothing written."""
     args = [op.name]          # every operation is also a top-level command
     out = tmp_path / "out.bvh"
-    motions = [WALK for p in op.params if p.argument and p.kind == "motion"]
+    # Every required argument is given (a motion, the clips of a library, a model file:
+    # any existing path, since the option is checked before the file is read).
+    motions = [WALK for p in op.params if p.argument and (p.kind == "motion" or p.required)]
     result = run(*args, *motions, "-o", out) if op.produces == "motion" else run(*args, *motions)
     assert result.exit_code == 2, (op.name, result.output)
     assert f"Missing option '{param.option}'" in result.output
