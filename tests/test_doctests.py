@@ -38,6 +38,9 @@ clean_smooth = importlib.import_module("mocapcli.ops.clean.smooth")
 clean_despike = importlib.import_module("mocapcli.ops.clean.despike")
 clean_floor = importlib.import_module("mocapcli.ops.clean.floor")
 graph_build = importlib.import_module("mocapcli.ops.graph.build")
+sm_learn = importlib.import_module("mocapcli.ops.style.machine.learn")
+sm_synth = importlib.import_module("mocapcli.ops.style.machine.synth")
+sm_model = importlib.import_module("mocapcli.ops.style.machine.model")
 graph_info = importlib.import_module("mocapcli.ops.graph.info")
 
 #: Whitespace runs compare equal (array printing pads columns) and ``...`` elides output.
@@ -53,7 +56,8 @@ MIN_EXAMPLES = {quat: 110, kinematics: 70, bvh: 40, values: 24, keys: 18, timing
                 fourier: 10, dtw_align: 9, retarget: 6, contacts: 5,
                 feet: 4, check_op: 8, clean_rootmotion: 26, clean_loop: 20, clean_reduce: 14,
                 clean: 5, clean_smooth: 10, clean_despike: 8, clean_floor: 6,
-                graph_build: 12, graph_info: 3, readback: 3, formats: 3}
+                graph_build: 12, graph_info: 3, readback: 3, formats: 3,
+                sm_learn: 5, sm_synth: 8, sm_model: 1}
 
 MODULES = list(MIN_EXAMPLES)
 
@@ -70,7 +74,8 @@ ENTRY_FUNCTIONS = {blend: ("blend",), fourier: ("style",), dtw_align: ("align",)
                    check_op: ("check", "parse_max"), clean: ("clean",),
                    clean_smooth: ("smooth_motion", "parse_smooth"),
                    clean_despike: ("despike",),
-                   clean_floor: ("place_on_floor", "parse_floor")}
+                   clean_floor: ("place_on_floor", "parse_floor"),
+                   sm_learn: ("style_machine_learn",), sm_synth: ("style_machine_synth",)}
 
 #: Registered operations whose examples are still to be written (their modules are
 #: being changed elsewhere); every other operation must have them.

@@ -215,8 +215,15 @@ def style_machine_learn(clips: Mapping[str, Motion] | Sequence[Motion], *,
 
     Examples
     --------
-    >>> result = style_machine_learn({"walk_normal": normal, "walk_tired": tired},
-    ...                              styles=("normal", "tired"))  # doctest: +SKIP
+    >>> from mocapcli.ops.style.machine.learn import style_machine_learn
+    >>> from mocapcli.samples import walk, walk_tired
+    >>> result = style_machine_learn({"walk": walk(), "tired": walk_tired()},
+    ...                              styles=("calm", "tired"), states=8, iterations=5)
+    >>> result.style_machine.style_names
+    ('calm', 'tired')
+    >>> p = result.report["cycle_period_s"]
+    >>> bool(p["tired"] > p["calm"])
+    True
     """
     if isinstance(clips, Mapping):
         keys = list(clips)

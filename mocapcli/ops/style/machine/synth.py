@@ -69,7 +69,13 @@ class StyleMachineSynth:
 
 def state_path(dwell: Array, n_frames: int, first: int) -> NDArray[np.intp]:
     """The ring's states of ``n_frames`` frames under mean dwell times ``dwell`` (K,)
-    frames, starting at state ``first``."""
+    frames, starting at state ``first``.
+
+    Examples
+    --------
+    >>> state_path(np.array([2.0, 1.0, 3.0]), 8, 1).tolist()
+    [1, 2, 2, 2, 0, 0, 1, 2]
+    """
     K = len(dwell)
     order = (first + np.arange(K)) % K
     ends = np.cumsum(dwell[order])
@@ -164,8 +170,17 @@ def style_machine_synth(style_machine: StyleMachine, *, style: Any,
 
     Examples
     --------
-    >>> out = style_machine_synth(model, style="normal:0.5,tired:0.5",
-    ...                           duration=4.0)  # doctest: +SKIP
+    >>> from mocapcli.ops.style.machine.learn import style_machine_learn
+    >>> from mocapcli.ops.style.machine.synth import style_machine_synth
+    >>> from mocapcli.samples import walk, walk_tired
+    >>> model = style_machine_learn({"walk": walk(), "tired": walk_tired()},
+    ...                             styles=("calm", "tired"), states=8,
+    ...                             iterations=5).style_machine
+    >>> out = style_machine_synth(model, style="calm:0.5,tired:0.5", duration=2.0)
+    >>> out.motion.n_frames, out.report["style"]
+    (120, {'calm': 0.5, 'tired': 0.5})
+    >>> out.report["feet"]["planted_speed_m_s"]["after"]["median"] < 0.01
+    True
     """
     sm = style_machine
     v = sm.style_vector(style)
