@@ -42,6 +42,21 @@ sm_learn = importlib.import_module("mocapcli.ops.style.machine.learn")
 sm_synth = importlib.import_module("mocapcli.ops.style.machine.synth")
 sm_model = importlib.import_module("mocapcli.ops.style.machine.model")
 graph_info = importlib.import_module("mocapcli.ops.graph.info")
+graph_synth = importlib.import_module("mocapcli.ops.graph.synth")
+dynamics_op = importlib.import_module("mocapcli.ops.dynamics")
+dynamics_model = importlib.import_module("mocapcli.ops.dynamics.model")
+dynamics_derivatives = importlib.import_module("mocapcli.ops.dynamics.derivatives")
+dynamics_rnea = importlib.import_module("mocapcli.ops.dynamics.rnea")
+dynamics_grf = importlib.import_module("mocapcli.ops.dynamics.grf")
+dynamics_energetics = importlib.import_module("mocapcli.ops.dynamics.energetics")
+sk_remove = importlib.import_module("mocapcli.ops.skeleton_edit.remove")
+sk_reroot = importlib.import_module("mocapcli.ops.skeleton_edit.reroot")
+sk_restpose = importlib.import_module("mocapcli.ops.skeleton_edit.restpose")
+sk_rename = importlib.import_module("mocapcli.ops.skeleton_edit.rename")
+sk_endsites = importlib.import_module("mocapcli.ops.skeleton_edit.endsites")
+sk_unify = importlib.import_module("mocapcli.ops.skeleton_edit.unify")
+sk_joints = importlib.import_module("mocapcli.ops.skeleton_edit.joints")
+skeleton_edit = importlib.import_module("mocapcli.ops.skeleton_edit")
 
 #: Whitespace runs compare equal (array printing pads columns) and ``...`` elides output.
 OPTIONFLAGS = doctest.NORMALIZE_WHITESPACE | doctest.ELLIPSIS
@@ -49,14 +64,20 @@ OPTIONFLAGS = doctest.NORMALIZE_WHITESPACE | doctest.ELLIPSIS
 #: Fewest examples (``>>>`` lines) each module must run: a little under the count when
 #: the module's examples were written (quat 120, kinematics 78, bvh 47; values 27,
 #: keys 20, timing 39, transform 36, warp 21, spacetime.api 16, dtw.search 13, blend 14,
-#: fourier 12, dtw.align 11, graph.build 14, graph.info 4), so that removing a function's
-#: examples, or a change that makes doctest collect fewer of them, fails here.
+#: fourier 12, dtw.align 11, graph.build 14, graph.info 4, graph.synth 6), so that
+#: removing a function's examples, or a change that makes doctest collect fewer of
+#: them, fails here.
 MIN_EXAMPLES = {quat: 110, kinematics: 70, bvh: 40, values: 24, keys: 18, timing: 35,
                 transform: 32, warp: 18, spacetime_api: 14, dtw_search: 11, blend: 12,
                 fourier: 10, dtw_align: 9, retarget: 6, contacts: 5,
                 feet: 4, check_op: 8, clean_rootmotion: 26, clean_loop: 20, clean_reduce: 14,
                 clean: 5, clean_smooth: 10, clean_despike: 8, clean_floor: 6,
                 graph_build: 12, graph_info: 3, readback: 3, formats: 3,
+                graph_synth: 5, dynamics_op: 4, dynamics_model: 5,
+                dynamics_derivatives: 10, dynamics_rnea: 10, dynamics_grf: 5,
+                dynamics_energetics: 2,
+                sk_remove: 9, sk_reroot: 12, sk_restpose: 8, sk_rename: 5, sk_endsites: 7,
+                sk_unify: 4, sk_joints: 3, skeleton_edit: 4,
                 sm_learn: 5, sm_synth: 8, sm_model: 1}
 
 MODULES = list(MIN_EXAMPLES)
@@ -75,6 +96,12 @@ ENTRY_FUNCTIONS = {blend: ("blend",), fourier: ("style",), dtw_align: ("align",)
                    clean_smooth: ("smooth_motion", "parse_smooth"),
                    clean_despike: ("despike",),
                    clean_floor: ("place_on_floor", "parse_floor"),
+                   graph_synth: ("graph_synth",),
+                   sk_remove: ("remove_joints", "keep_joints"), sk_reroot: ("reroot",),
+                   sk_restpose: ("rest_pose", "parse_rest_pose"),
+                   sk_rename: ("rename_joints", "parse_renames"),
+                   sk_endsites: ("add_end_sites",), sk_unify: ("unify",),
+                   sk_joints: ("find_joint",), skeleton_edit: ("skeleton",),
                    sm_learn: ("style_machine_learn",), sm_synth: ("style_machine_synth",)}
 
 #: Registered operations whose examples are still to be written (their modules are

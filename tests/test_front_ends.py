@@ -41,6 +41,33 @@ def _identity_map() -> dict[str, str]:
     return {n: n for n in names}
 
 
+def _sample_graph() -> bytes:
+    """A motion graph file of the sample walks (labels: walk, tired)."""
+    from mocapcli.ops.graph.build import graph_build
+    from mocapcli.pipeline.graphs import graph_bytes
+    from mocapcli.samples import walk, walk_tired
+
+    return graph_bytes(graph_build({"walk": walk(), "tired": walk_tired()},
+                                   threshold=0.1).graph)
+
+
+def _knee_limits_asf() -> str:
+    """An ASF with limits on the sample walk's knees only (joints it has), wide enough
+    for the walk to pass."""
+    bones = "\n".join(f"""  begin
+    id {i}
+    name {name}
+    direction 0 -1 0
+    length 40
+    axis 0 0 0 XYZ
+    dof rx
+    limits (-180 180)
+  end""" for i, name in enumerate(("LeftLeg", "RightLeg"), 1))
+    return (":version 1.10\n:name knees\n:units\n  angle deg\n:root\n  order TX TY TZ RX RY RZ\n"
+            f"  axis XYZ\n  position 0 0 0\n  orientation 0 0 0\n:bonedata\n{bones}\n"
+            ":hierarchy\n  begin\n    root LeftLeg RightLeg\n  end\n")
+
+
 @functools.cache
 def _style_machine() -> bytes:
     """A style machine learned from two sample walks, as file bytes."""
@@ -97,6 +124,14 @@ CASES = [
     ("warp-key-text", "warp", {},
      [str(WALK), "--key", "LeftFoot@40:move=0,5,0", "--key", "Head@1s:rot=0,20,0"],
      {"motion": "walk", "keys": ["LeftFoot@40:move=0,5,0", "Head@1s:rot=0,20,0"]}, None),
+    ("warp-limits", "warp", {"knees.asf": lambda: _knee_limits_asf()},
+     [str(WALK), "--key", "LeftFoot@40:move=0,5,0", "--limits", "{dir}/knees.asf"],
+     {"motion": "walk", "keys": ["LeftFoot@40:move=0,5,0"], "limits": "knees.asf"},
+     ("warp", "limits")),
+    ("retarget-limits", "retarget-ik", {"knees.asf": lambda: _knee_limits_asf()},
+     [str(WALK), "--scale-bones", "*UpLeg=1.2", "--limits", "{dir}/knees.asf"],
+     {"motion": "walk", "scale_bones": "*UpLeg=1.2", "limits": "knees.asf"},
+     ("retarget-ik", "limits")),
     ("convert-trim", "convert", {}, [str(WALK), "--trim", "10:100", "--fps", "30"],
      {"motion": "walk", "trim": "10:100", "fps": 30}, ("convert", "trim")),
     ("convert-trim-pair", "convert", {}, [str(WALK), "--trim", "10:100"],
@@ -112,6 +147,17 @@ CASES = [
      [str(WALK), str(FAST), "--transition", "--at", "40", "--frames", "15", "--b-start", "auto"],
      {"motions": ["walk", "fast"], "transition": True, "at": 40, "frames": 15,
       "b_start": "auto"}, None),
+    ("graph-synth-labels", "graph-synth", {"graph.npz": _sample_graph},
+     ["{dir}/graph.npz", "--labels", "walk:2s,tired:2s"],
+     {"graph": "graph.npz", "labels": "walk:2s,tired:2s"}, ("graph-synth", "labels")),
+    ("graph-synth-path-csv", "graph-synth",
+     {"graph.npz": _sample_graph, "path.csv": lambda: "x,z\n0,0\n0,3\n"},
+     ["{dir}/graph.npz", "--path", "{dir}/path.csv"],
+     {"graph": "graph.npz", "path": [[0, 0], [0, 3]]}, ("graph-synth", "path")),
+    ("graph-synth-path-yaml", "graph-synth",
+     {"graph.npz": _sample_graph, "path.yaml": lambda: _yaml([{"x": 0, "z": 0}, {"x": 0, "z": 3}])},
+     ["{dir}/graph.npz", "--path", "{dir}/path.yaml"],
+     {"graph": "graph.npz", "path": "path.yaml"}, None),
     ("spacetime-edit-file", "spacetime-edit", {"edit.yaml": lambda: "time_scale: 1.0\n"},
      [str(JUMP), "--edit", "{dir}/edit.yaml", "--units", "auto"],
      {"motion": "jump", "edit": "edit.yaml", "units": "auto"},
@@ -142,6 +188,38 @@ CASES = [
      {"motion": "walk", "units": "cm", "threshold": 8}, ("despike", "units")),
     ("floor-height", "floor", {}, [str(JUMP), "--floor", "0.05", "--units", "cm"],
      {"motion": "jump", "floor": 0.05, "units": "cm"}, ("floor", "floor", "units")),
+    ("rename-pairs", "rename-joints", {},
+     [str(WALK), "--names", "Hips=pelvis", "--names", "Head=head"],
+     {"motion": "walk", "names": ["Hips=pelvis", "Head=head"]}, ("rename-joints", "names")),
+    ("rename-map-file", "rename-joints", {"names.yaml": lambda: _yaml({"Hips": "pelvis"})},
+     [str(WALK), "--rename-map", "{dir}/names.yaml"],
+     {"motion": "walk", "names": "names.yaml"}, None),
+    ("remove-joints", "remove-joints", {},
+     [str(WALK), "--joints", "Spine", "--joints", "LeftToeBase"],
+     {"motion": "walk", "joints": ["Spine", "LeftToeBase"]}, ("remove-joints", "joints")),
+    ("keep-joints", "keep-joints", {}, [str(WALK), "--joints", "Hips,Chest,Neck,Head"],
+     {"motion": "walk", "joints": "Hips,Chest,Neck,Head"}, ("keep-joints", "joints")),
+    ("rest-pose-tpose", "rest-pose", {}, [str(WALK), "--pose", "tpose", "--up", "y"],
+     {"motion": "walk", "pose": "tpose", "up": "y"}, ("rest-pose", "pose")),
+    ("rest-pose-frame", "rest-pose", {}, [str(WALK), "--pose", "10"],
+     {"motion": "walk", "pose": 10}, None),
+    ("unify-map-file", "unify", {"map.yaml": lambda: _yaml({"map": _map_pairs()})},
+     [str(WALK), "--like", str(TALL), "--map", "{dir}/map.yaml", "--units", "cm",
+      "--no-contacts"],
+     {"motion": "walk", "like": "tall", "joint_map": "map.yaml", "units": "cm",
+      "contacts": False}, ("unify", "joint_map", "units")),
+    ("skeleton-edits", "skeleton", {},
+     [str(WALK), "--remove", "Spine", "--keep-only", "Hips,Chest,Neck,Head,LeftUpLeg,"
+      "LeftLeg,LeftFoot,RightUpLeg,RightLeg,RightFoot,LeftArm,RightArm", "--rest-pose",
+      "tpose", "--rename", "Hips=pelvis", "--add-end-sites", "--units", "cm"],
+     {"motion": "walk", "remove": ["Spine"], "keep_only": "Hips,Chest,Neck,Head,LeftUpLeg,"
+      "LeftLeg,LeftFoot,RightUpLeg,RightLeg,RightFoot,LeftArm,RightArm", "rest_pose": "tpose",
+      "rename": ["Hips=pelvis"], "add_end_sites": True, "units": "cm"},
+     ("skeleton", "remove", "keep_only", "rest_pose", "rename", "units")),
+    ("skeleton-like", "skeleton", {"map.yaml": lambda: _yaml({"map": _map_pairs()})},
+     [str(WALK), "--like", str(TALL), "--like-joint-map", "{dir}/map.yaml", "--no-like-contacts"],
+     {"motion": "walk", "like": "tall", "like_joint_map": "map.yaml", "like_contacts": False},
+     ("skeleton", "like_joint_map")),
     ("style-machine-synth", "style-machine-synth", {"sm.npz": _style_machine},
      ["{dir}/sm.npz", "--style", "walk:0.5,tired:0.5", "--duration", "2", "--units", "cm"],
      {"style_machine": "sm.npz", "style": "walk:0.5,tired:0.5", "duration": 2, "units": "cm"},
@@ -165,12 +243,17 @@ REPORT_CASES = [
      ("check", "max", "units")),
     ("check", {}, [str(WALK), "--max", "pop=20", "--json"],
      {"motion": "walk", "max": {"pop": 20}}, ("check", "max")),
+    ("check", {"knees.asf": _knee_limits_asf},
+     [str(WALK), "--limits", "{dir}/knees.asf", "--json"],
+     {"motion": "walk", "limits": "knees.asf"}, ("check", "limits")),
     ("graph-build", {"labels.yaml": lambda: _yaml({"clips": {"walk": ["walk", {"style": "calm"}]},
                                                    "forbid": [["walk", "fast"]]})},
      [str(WALK), str(FAST), "--threshold", "0.1", "--units", "cm", "--labels",
       "{dir}/labels.yaml", "-o", "{dir}/graph.npz", "--json"],
      {"clips": ["walk", "fast"], "threshold": 0.1, "units": "cm", "labels": "labels.yaml"},
      ("graph-build", "threshold", "units", "labels")),
+    ("dynamics", {}, [str(JUMP), "--units", "cm", "--json"], {"motion": "jump", "units": "cm"},
+     ("dynamics", "units")),
     ("style-machine-learn", {"styles.yaml": lambda: _yaml({"walk": "calm", "walk_tired": "tired"})},
      [str(WALK), str(SAMPLES / "walk_tired.bvh"), "--styles", "{dir}/styles.yaml", "--units", "cm",
       "--states", "8", "--iterations", "3", "-o", "{dir}/sm.npz", "--json"],

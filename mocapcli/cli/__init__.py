@@ -51,6 +51,7 @@ COMMAND_MODULES = {
     "despike": "clean",
     "diff": "inspect",
     "dtw-align": "dtw",
+    "dynamics": "dynamics",
     "dtw-search": "dtw",
     "fix-feet": "clean",
     "floor": "clean",
@@ -64,6 +65,7 @@ COMMAND_MODULES = {
     "root-motion": "clean",
     "run": "run",
     "smooth": "clean",
+    "skeleton": "skeleton",
     "spacetime-edit": "spacetime",
     # `style machine learn|synth` under their operation names (the `style` group adds
     # the `machine` group itself).
@@ -90,7 +92,7 @@ def _grouped(name: str) -> tuple[str, str] | None:
 #: Where the command line's words are kept (``ctx.meta``), for messages that name files.
 _ARGS = "mocapcli.args"
 #: Options whose value is an output, not a file the command reads.
-_OUTPUT_OPTIONS = ("-o", "--output", "-C", "--out-dir", "--report")
+_OUTPUT_OPTIONS = ("-o", "--output", "-C", "--out-dir", "--report", "--csv")
 
 
 def _one_line(text: str) -> str:

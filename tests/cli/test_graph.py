@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import shutil
 
 import numpy as np
@@ -163,5 +164,5 @@ def test_graph_references_are_checked_before_anything_runs(tmp_path, steps, outp
     spec = _spec(tmp_path, steps, outputs)
     r = run("run", spec, "-C", tmp_path / "out")
     assert r.exit_code == 2
-    assert pytest.importorskip("re").search(message, r.output), r.output
+    assert re.search(message, r.output), r.output
     assert not (tmp_path / "out").exists()
