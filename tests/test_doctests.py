@@ -38,6 +38,9 @@ clean_smooth = importlib.import_module("mocapcli.ops.clean.smooth")
 clean_despike = importlib.import_module("mocapcli.ops.clean.despike")
 clean_floor = importlib.import_module("mocapcli.ops.clean.floor")
 graph_build = importlib.import_module("mocapcli.ops.graph.build")
+sm_learn = importlib.import_module("mocapcli.ops.style.machine.learn")
+sm_synth = importlib.import_module("mocapcli.ops.style.machine.synth")
+sm_model = importlib.import_module("mocapcli.ops.style.machine.model")
 graph_info = importlib.import_module("mocapcli.ops.graph.info")
 graph_synth = importlib.import_module("mocapcli.ops.graph.synth")
 dynamics_op = importlib.import_module("mocapcli.ops.dynamics")
@@ -74,7 +77,8 @@ MIN_EXAMPLES = {quat: 110, kinematics: 70, bvh: 40, values: 24, keys: 18, timing
                 dynamics_derivatives: 10, dynamics_rnea: 10, dynamics_grf: 5,
                 dynamics_energetics: 2,
                 sk_remove: 9, sk_reroot: 12, sk_restpose: 8, sk_rename: 5, sk_endsites: 7,
-                sk_unify: 4, sk_joints: 3, skeleton_edit: 4}
+                sk_unify: 4, sk_joints: 3, skeleton_edit: 4,
+                sm_learn: 5, sm_synth: 8, sm_model: 1}
 
 MODULES = list(MIN_EXAMPLES)
 
@@ -97,7 +101,8 @@ ENTRY_FUNCTIONS = {blend: ("blend",), fourier: ("style",), dtw_align: ("align",)
                    sk_restpose: ("rest_pose", "parse_rest_pose"),
                    sk_rename: ("rename_joints", "parse_renames"),
                    sk_endsites: ("add_end_sites",), sk_unify: ("unify",),
-                   sk_joints: ("find_joint",), skeleton_edit: ("skeleton",)}
+                   sk_joints: ("find_joint",), skeleton_edit: ("skeleton",),
+                   sm_learn: ("style_machine_learn",), sm_synth: ("style_machine_synth",)}
 
 #: Registered operations whose examples are still to be written (their modules are
 #: being changed elsewhere); every other operation must have them.

@@ -8,6 +8,7 @@ parameter without a case here fails :func:`test_every_data_parameter_has_a_case`
 
 from __future__ import annotations
 
+import functools
 import json
 import textwrap
 from pathlib import Path
@@ -65,6 +66,17 @@ def _knee_limits_asf() -> str:
     return (":version 1.10\n:name knees\n:units\n  angle deg\n:root\n  order TX TY TZ RX RY RZ\n"
             f"  axis XYZ\n  position 0 0 0\n  orientation 0 0 0\n:bonedata\n{bones}\n"
             ":hierarchy\n  begin\n    root LeftLeg RightLeg\n  end\n")
+
+
+@functools.cache
+def _style_machine() -> bytes:
+    """A style machine learned from two sample walks, as file bytes."""
+    from mocapcli.io.stylemachinefile import style_machine_bytes
+    from mocapcli.ops.style.machine.learn import style_machine_learn
+
+    clips = {"walk": read_bvh(WALK), "tired": read_bvh(SAMPLES / "walk_tired.bvh")}
+    return style_machine_bytes(style_machine_learn(clips, styles=("walk", "tired"),
+                                                   states=8, iterations=3).style_machine)
 
 
 def _yaml(data) -> str:
@@ -208,6 +220,13 @@ CASES = [
      [str(WALK), "--like", str(TALL), "--like-joint-map", "{dir}/map.yaml", "--no-like-contacts"],
      {"motion": "walk", "like": "tall", "like_joint_map": "map.yaml", "like_contacts": False},
      ("skeleton", "like_joint_map")),
+    ("style-machine-synth", "style-machine-synth", {"sm.npz": _style_machine},
+     ["{dir}/sm.npz", "--style", "walk:0.5,tired:0.5", "--duration", "2", "--units", "cm"],
+     {"style_machine": "sm.npz", "style": "walk:0.5,tired:0.5", "duration": 2, "units": "cm"},
+     ("style-machine-synth", "style", "units")),
+    ("style-machine-synth-weights", "style-machine-synth", {"sm.npz": _style_machine},
+     ["{dir}/sm.npz", "--style", "0.25,0.75", "--duration", "1", "--no-feet"],
+     {"style_machine": "sm.npz", "style": [0.25, 0.75], "duration": 1, "feet": False}, None),
 ]
 
 #: Data parameters whose both-ways case is a report, not a motion file.
@@ -235,6 +254,11 @@ REPORT_CASES = [
      ("graph-build", "threshold", "units", "labels")),
     ("dynamics", {}, [str(JUMP), "--units", "cm", "--json"], {"motion": "jump", "units": "cm"},
      ("dynamics", "units")),
+    ("style-machine-learn", {"styles.yaml": lambda: _yaml({"walk": "calm", "walk_tired": "tired"})},
+     [str(WALK), str(SAMPLES / "walk_tired.bvh"), "--styles", "{dir}/styles.yaml", "--units", "cm",
+      "--states", "8", "--iterations", "3", "-o", "{dir}/sm.npz", "--json"],
+     {"clips": ["walk", "tired"], "styles": ["calm", "tired"], "units": "cm", "states": 8,
+      "iterations": 3}, ("style-machine-learn", "styles", "units")),
 ]
 
 INPUTS = {"walk": WALK, "fast": FAST, "tall": TALL, "jump": JUMP,

@@ -69,6 +69,10 @@ COMMAND_MODULES = {
     "spacetime-edit": "spacetime",
     "style": "style",
     "style-ik": "style",
+    # `style machine learn|synth` under their operation names (the `style` group adds
+    # the `machine` group itself).
+    "style-machine-learn": "style_machine",
+    "style-machine-synth": "style_machine",
     "view": "view",
     "warp": "warp",
 }

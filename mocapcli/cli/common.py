@@ -7,9 +7,10 @@ in ``mocapcli.cli``.
 
 from __future__ import annotations
 
+import importlib
 import json
 import sys
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
 from typing import Any
 
@@ -134,3 +135,21 @@ def progress(label: str) -> Iterator[Callable[[int, int], None] | None]:
     finally:
         if bar is not None:
             bar.__exit__(None, None, None)
+
+
+def lazy_group(subcommand_modules: Mapping[str, str]) -> type[click.Group]:
+    """A click group class whose own subcommands are joined by those of
+    ``subcommand_modules`` (name -> module of this package whose ``COMMAND`` is the
+    command or group), imported only when used (``graph synth``, ``style machine``)."""
+
+    class LazyGroup(click.Group):
+        def list_commands(self, ctx: click.Context) -> list[str]:
+            return sorted(set(self.commands) | set(subcommand_modules))
+
+        def get_command(self, ctx: click.Context, name: str) -> click.Command | None:
+            if name not in self.commands and name in subcommand_modules:
+                module = importlib.import_module(f"mocapcli.cli.{subcommand_modules[name]}")
+                self.add_command(module.COMMAND, name)
+            return self.commands.get(name)
+
+    return LazyGroup

@@ -10,12 +10,17 @@ from __future__ import annotations
 
 import glob as globlib
 import hashlib
-import importlib
 from pathlib import Path
 
 import click
 
-from mocapcli.cli.common import check_outputs, echo_json, json_option, nonroot_option
+from mocapcli.cli.common import (
+    check_outputs,
+    echo_json,
+    json_option,
+    lazy_group,
+    nonroot_option,
+)
 from mocapcli.cli.options import collect_kwargs, operation_options, run_operation
 from mocapcli.errors import MocapError
 from mocapcli.io import bvh
@@ -34,20 +39,8 @@ INFO = operation("graph-info")
 SUBCOMMAND_MODULES: dict[str, str] = {"synth": "graph_synth"}
 
 
-class _GraphGroup(click.Group):
-    """The subcommands here, and those of :data:`SUBCOMMAND_MODULES` loaded when used."""
 
-    def list_commands(self, ctx: click.Context) -> list[str]:
-        return sorted(set(self.commands) | set(SUBCOMMAND_MODULES))
-
-    def get_command(self, ctx: click.Context, name: str) -> click.Command | None:
-        if name not in self.commands and name in SUBCOMMAND_MODULES:
-            module = importlib.import_module(f"mocapcli.cli.{SUBCOMMAND_MODULES[name]}")
-            self.add_command(module.COMMAND, name)
-        return self.commands.get(name)
-
-
-@click.group("graph", cls=_GraphGroup)
+@click.group("graph", cls=lazy_group(SUBCOMMAND_MODULES))
 def graph():
     """Motion graphs: build one from a library of clips, inspect it, walk it.
 

@@ -10,7 +10,6 @@ through :data:`SUBCOMMAND_MODULES`.
 from __future__ import annotations
 
 import hashlib
-import importlib
 
 import click
 
@@ -19,6 +18,7 @@ from mocapcli.cli.common import (
     echo_json,
     format_option,
     json_option,
+    lazy_group,
     nonroot_option,
     output_option,
     precision_option,
@@ -41,23 +41,11 @@ STYLE_IK = STYLE_IK_OPERATIONS[0]
 #: Subcommands of ``style`` defined in other modules of this package: name -> module,
 #: whose ``COMMAND`` is the click command (or group). Style machines go here:
 #: ``"machine": "style_machine"`` (mocapcli/cli/style_machine.py, ``COMMAND = machine``).
-SUBCOMMAND_MODULES: dict[str, str] = {}
+SUBCOMMAND_MODULES: dict[str, str] = {"machine": "style_machine"}
 
 
-class _StyleGroup(click.Group):
-    """The subcommands here, and those of :data:`SUBCOMMAND_MODULES` loaded when used."""
 
-    def list_commands(self, ctx: click.Context) -> list[str]:
-        return sorted(set(self.commands) | set(SUBCOMMAND_MODULES))
-
-    def get_command(self, ctx: click.Context, name: str) -> click.Command | None:
-        if name not in self.commands and name in SUBCOMMAND_MODULES:
-            module = importlib.import_module(f"mocapcli.cli.{SUBCOMMAND_MODULES[name]}")
-            self.add_command(module.COMMAND, name)
-        return self.commands.get(name)
-
-
-@click.group("style", cls=_StyleGroup)
+@click.group("style", cls=lazy_group(SUBCOMMAND_MODULES))
 def style():
     """Learned pose styles: learn one from clips, inspect a style file.
 
