@@ -1,0 +1,261 @@
+"""Markers and joint positions to a skeleton and its rotations: ``solve``.
+
+From points over time (a pose estimator's joints, a lab's joint-centre markers,
+``convert --positions`` output) to a BVH motion:
+
+1. **Map** (:mod:`.maps`): which points give which joint (a YAML map, a built-in layout
+   by name, or the ``--skeleton``'s joints in order); a joint is the mean of its points.
+2. **Gaps** (:mod:`.gaps`): missing frames filled (linear in time), and reported.
+3. **Bones** (:mod:`.bones`): lengths fitted as constants (the median over frames) or
+   taken from ``--skeleton``; without one, a skeleton is built on the map's tree, at
+   rest in the clip's own pose on its best-observed frame (not a T-pose).
+4. **Rotations** (:mod:`.rotations`): a closed form per joint (Wahba's problem, with the
+   twist from the segment's third point), then damped least-squares IK
+   (:mod:`mocapcli.ops.ik`) on every observed joint, batched over frames, then a
+   temporal smoothness term (Whittaker-Henderson), with sign-continuous quaternions.
+
+Units: the output is in centimetres when the positions' unit is known (C3D and TRC state
+it; ``units`` states it for the others) and no skeleton is given; with ``--skeleton``, the
+positions must be in the skeleton's units and the output keeps them; with neither, the
+output keeps the positions' units.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from mocapcli.core import quat
+from mocapcli.core.markers import Markers, markers_from_data
+from mocapcli.core.motion import Motion
+from mocapcli.core.skeleton import Skeleton
+from mocapcli.core.units import UNITS
+from mocapcli.errors import SpecError
+from mocapcli.ops import ik
+from mocapcli.ops.params import Operation, Param
+from mocapcli.ops.solve import bones, gaps, maps, rotations
+
+__all__ = ["Solved", "solve", "POSITION_UNITS", "DEFAULT_SMOOTH_HZ", "OUTPUT_METRES_PER_UNIT",
+           "OPERATIONS"]
+
+#: ``units`` values: the file's own unit (C3D, TRC; unknown for the others), or a unit.
+POSITION_UNITS = ("file", "m", "cm", "mm")
+#: Gain 1/2 of the temporal smoothness term: human joint motion has little power above
+#: 6-8 Hz (Winter, "Biomechanics and motor control of human movement": 6 Hz for gait),
+#: while 1 cm of marker noise is white up to the Nyquist frequency.
+DEFAULT_SMOOTH_HZ = 8.0
+#: Centimetres: the output unit when the positions' unit is known.
+OUTPUT_METRES_PER_UNIT = 0.01
+#: IK position tolerance, as a fraction of the skeleton's size: far below the noise of
+#: any capture, so frames stop on the iteration cap or on no further progress.
+_IK_TOLERANCE = 1e-5
+#: The rotation smoothing cutoff as a multiple of the points': a second, lighter pass that
+#: removes what the closed form adds at frames where a twist hint changes fast.
+ROTATION_SMOOTH_HZ_FACTOR = 1.0
+REST_CONVENTION = ("rest pose: the clip's pose on its rest frame (the first frame with the "
+                   "most joints observed), each bone along its direction there, identity "
+                   "rotations in world axes; not a T-pose")
+
+
+@dataclass(frozen=True, eq=False)
+class Solved:
+    """What :func:`solve` returns: ``motion`` and its JSON-able ``report``."""
+
+    motion: Motion
+    report: dict
+
+
+def _joint_map(value: Any, markers: Markers, skeleton: Skeleton | None) -> maps.JointMap:
+    if value is None:
+        jm = maps.guess_map(markers, skeleton)
+    elif isinstance(value, str):
+        jm = maps.builtin_map(value)
+    else:
+        jm = maps.parse_map(value)
+        assert isinstance(jm, maps.JointMap)
+    if skeleton is not None:
+        return maps.on_skeleton(jm, skeleton)
+    roots = [n for n, p in zip(jm.names, jm.parents) if p < 0]
+    if len(roots) != 1:
+        raise SpecError(f"map: joints {', '.join(roots[1:])} need a parent (or give --skeleton)")
+    return jm
+
+
+def _merge_coincident(X: np.ndarray, jm: maps.JointMap, fit: bones.BoneFit) -> None:
+    """Joints on non-rigid (zero-length) bones are one point seen twice: both get the mean."""
+    for name, entry in fit.spread.items():
+        if not entry["rigid"]:
+            j = jm.names.index(name)
+            p = jm.parents[j]
+            mean = 0.5 * (X[:, j] + X[:, p])
+            X[:, j] = mean
+            X[:, p] = mean
+
+
+def solve(positions: Any, skeleton: Skeleton | None = None, joint_map: Any = None,
+          units: str = "file", smooth_hz: float = DEFAULT_SMOOTH_HZ,
+          ik_iterations: int = rotations.IK_ITERATIONS,
+          frame_time: float | None = None) -> Solved:
+    """Solve a skeleton motion from marker or joint positions.
+
+    Parameters
+    ----------
+    positions : Markers or mapping
+        The points (:class:`mocapcli.core.markers.Markers`, or its plain-data form).
+    skeleton : Skeleton, optional
+        Bone lengths and rest pose to solve on (``--skeleton``); default: built from
+        the map's tree with fitted lengths.
+    joint_map : JointMap, str or mapping, optional
+        Points to joints: a built-in layout (``cmu``, ``smpl24``, ``smpl22``), map data
+        (:func:`.maps.parse_map`), or None (the skeleton's joints, else the built-in
+        layout the points fit).
+    units : {"file", "m", "cm", "mm"}
+        Length unit of the positions (``file``: what the file states, if anything).
+    smooth_hz : float
+        Gain-1/2 frequency of the temporal smoothness term, Hz (0: none).
+    ik_iterations : int
+        Damped least-squares iterations per frame after the closed form (0: none).
+    frame_time : float, optional
+        Seconds per frame, replacing the positions' own.
+
+    Returns
+    -------
+    Solved
+        ``motion`` and ``report``: the map, units, gaps filled, bone lengths and their
+        spread, the joint-position residual (RMS and maximum), the largest
+        frame-to-frame rotation change per joint, and the IK's convergence.
+
+    Examples
+    --------
+    >>> from mocapcli.core.markers import Markers
+    >>> t = np.linspace(0, 1, 50)[:, None]
+    >>> pts = np.stack([np.zeros((50, 3)), np.hstack([np.cos(t), np.sin(t), 0 * t]),
+    ...                 np.hstack([np.cos(t) + 1, np.sin(t), 0 * t])], axis=1)
+    >>> m = Markers(("a", "b", "c"), pts, 0.01)
+    >>> out = solve(m, joint_map={"joints": {"a": "a", "b": {"parent": "a", "markers": "b"},
+    ...                           "c": {"parent": "b", "markers": "c"}}}, smooth_hz=0)
+    >>> out.report["residual"]["rms"] < 1e-6
+    True
+    """
+    markers = markers_from_data(positions)
+    if frame_time is not None:
+        markers = Markers(markers.names, markers.positions, frame_time, markers.metres_per_unit,
+                          markers.source, markers.named)
+    if units not in POSITION_UNITS:
+        raise SpecError(f"units must be one of {', '.join(POSITION_UNITS)}, got {units!r}")
+    mpu = UNITS[units] if units != "file" else markers.metres_per_unit
+    jm = _joint_map(joint_map, markers, skeleton)
+    X = maps.joint_positions(jm, markers)
+    has_points = np.array([bool(s) or jm.order is not None for s in jm.sources])
+    if not has_points[0]:
+        raise SpecError(f"map: the root joint {jm.names[0]!r} needs points")
+    scale = 1.0
+    if skeleton is None and mpu is not None:
+        scale = mpu / OUTPUT_METRES_PER_UNIT
+        X = X * scale
+    seen = np.isfinite(X).all(axis=-1)                 # (T, J) frames actually observed
+    X, gap_report = gaps.fill_gaps(X, jm.names, has_points, markers.source)
+    # The temporal smoothness term on the points: lengths and rest directions are then
+    # read from points with less noise (a median of noisy distances is biased long).
+    Xs = rotations.smooth_points(X, markers.frame_time, smooth_hz)
+    if skeleton is None:
+        fit = bones.fit_bones(Xs, seen, jm)
+        _merge_coincident(Xs, jm, fit)
+        rest = bones.rest_frame(seen)
+        sk = bones.build_skeleton(jm, Xs, fit, rest)
+    else:
+        fit = bones.skeleton_bones(skeleton)
+        rest = None
+        sk = skeleton
+    if not sk.position_axes(0):
+        raise SpecError(f"skeleton: its root {sk.names[0]!r} has no position channels")
+    T = markers.n_frames
+    rot = rotations.closed_form(sk, Xs, has_points)
+    tr = np.broadcast_to(sk.offsets, (T, sk.n_joints, 3)).copy()
+    tr[:, 0] = Xs[:, 0]
+    motion = Motion(sk, rot, tr, markers.frame_time)
+    ik_report = None
+    if ik_iterations > 0 and T:
+        tol = _IK_TOLERANCE * ik.skeleton_size(sk)
+        res = rotations.fit_ik(motion, X, has_points, tol, ik_iterations)
+        motion = res.motion
+        ik_report = {"mean_iterations": float(res.iterations.mean()),
+                     "max_iterations_used": int(res.iterations.max())}
+    motion = rotations.smooth(motion, ROTATION_SMOOTH_HZ_FACTOR * smooth_hz)
+    motion = motion.replace(rotations=quat.unroll(motion.rotations, axis=0))
+    report = _report(motion, X, seen, has_points, jm, fit, gap_report, rest, mpu, scale,
+                     skeleton is not None, smooth_hz, ik_report, markers)
+    return Solved(motion, report)
+
+
+def _report(motion: Motion, X, seen, has_points, jm: maps.JointMap, fit: bones.BoneFit,
+            gap_report: gaps.GapReport, rest: int | None, mpu: float | None, scale: float,
+            given_skeleton: bool, smooth_hz: float, ik_report, markers: Markers) -> dict:
+    out_mpu = (OUTPUT_METRES_PER_UNIT if not given_skeleton else None) if mpu is not None \
+        else None
+    solved = rotations.world_points(motion)
+    err = np.linalg.norm(solved - X, axis=-1)           # (T, J)
+    mask = seen & has_points[None, :]
+    per_joint = {}
+    for j in np.flatnonzero(has_points):
+        e = err[mask[:, j], j]
+        if e.size:
+            per_joint[jm.names[j]] = {"rms": float(np.sqrt(np.mean(e ** 2))),
+                                      "max": float(e.max())}
+    all_e = err[mask]
+    rel = [v["relative_spread"] for v in fit.spread.values() if "relative_spread" in v
+           and v["rigid"]]
+    report: dict[str, Any] = {
+        "source": markers.source,
+        "frames": motion.n_frames,
+        "frame_time": motion.frame_time,
+        "map": jm.label,
+        "joints": motion.skeleton.n_joints,
+        "observed_joints": int(has_points.sum()),
+        "units": {"input_metres_per_unit": mpu, "output_metres_per_unit": out_mpu,
+                  "scale_applied": scale},
+        "skeleton": "given" if given_skeleton else "fitted",
+        "gaps": {"frames_filled": gap_report.frames, "joints": gap_report.filled},
+        "bones": fit.spread,
+        "residual": {"rms": float(np.sqrt(np.mean(all_e ** 2))) if all_e.size else 0.0,
+                     "max": float(all_e.max()) if all_e.size else 0.0,
+                     "joints": per_joint},
+        "largest_rotation_change_deg": rotations.largest_jumps(motion),
+        "smooth_hz": smooth_hz,
+        "ik": ik_report,
+    }
+    if rel:
+        report["bone_spread"] = {"median_relative": float(np.median(rel)),
+                                 "max_relative": float(np.max(rel))}
+    if not given_skeleton:
+        report["rest"] = {"frame": rest, "convention": REST_CONVENTION}
+    return report
+
+
+OPERATIONS = (
+    Operation("solve", solve, (
+        Param("positions", "data", help="the points: frame_time and points {NAME: [[x, y, z] "
+              "or null, ...]}, inline or a YAML file (the command reads npy, npz, csv, trc, "
+              "c3d)", parse=markers_from_data, file_flag="--positions", cli=False),
+        Param("skeleton", "skeleton", None, "skeleton to solve on (bone lengths and rest "
+              "pose); default: built from the map with fitted bone lengths",
+              flag="--skeleton", metavar="S.bvh"),
+        Param("joint_map", "data", None, "points to joints: a built-in layout (cmu, smpl24, "
+              "smpl22) or a YAML map {joints: {JOINT: {parent, markers}}}; default: the "
+              "skeleton's joints in order, or the built-in layout the points fit",
+              parse=maps.parse_map, flag="--map", file_flag="--map", words=maps.MAP_WORDS,
+              metavar="cmu|smpl24|smpl22|MAP.yaml"),
+        Param("units", "choice", "file", "length unit of the positions (file: what C3D or "
+              "TRC state)", choices=POSITION_UNITS),
+        Param("smooth_hz", "float", DEFAULT_SMOOTH_HZ, "temporal smoothness: gain 1/2 at "
+              "this frequency (0: none)", unit="Hz", minimum=0.0),
+        Param("ik_iterations", "int", rotations.IK_ITERATIONS, "damped least-squares "
+              "iterations per frame after the closed form", minimum=0),
+        Param("frame_time", "float", None, "seconds per frame, for files that do not say "
+              "(npy, a CSV without a time column)", unit="s", minimum=0.0, open_minimum=True),
+    ), "solve a skeleton motion from marker or joint positions", motion_param=None,
+        example="mocapcli solve joints.npy -o out.bvh --skeleton walk.bvh\n"
+                "mocapcli solve trial.c3d -o out.bvh --map markers.yaml"),
+)

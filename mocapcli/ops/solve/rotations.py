@@ -1,0 +1,273 @@
+"""Joint rotations from joint positions: a closed-form start, IK, a temporal smoothness term.
+
+Three steps, each batched over frames (only the joint loop of the first is Python):
+
+1. **Closed form per joint** (root first). A joint's world rotation ``G`` should carry
+   the rest vectors ``r_k`` to its children (through zero-length bones to the first
+   point that has a length: CMU's ``Hips`` sees the hips, not ``LHipJoint`` on top of
+   itself) onto the observed vectors ``v_k``: Wahba's problem, ``max tr(G^T B)`` with
+   ``B = sum_k w_k v_k r_k^T``, solved by the SVD ``B = U S V^T``,
+   ``G = U diag(1, 1, det(U V^T)) V^T`` (Markley 1988, "Attitude determination using
+   vector observations and the singular value decomposition"). A joint with one child
+   leaves its twist about that bone open; the **twist hint** is the third point of the
+   segment: the grandchild, whose bend plane normal ``v_k x v_g`` must be carried from
+   its rest ``r_k x r_g`` (weight ``sin`` of both bend angles: no hint from a straight
+   limb). A weak pull (:data:`TWIST_PULL`) toward the swing-only rotation (the shortest
+   turn from the parent's frame) decides what no point shows, so the solution is unique
+   and continuous.
+2. **IK** (:func:`mocapcli.ops.ik.solve`, damped least squares, batched): every observed
+   joint an effector at its observed position, starting from step 1, so joints with
+   several children (hips, chest) fit all their descendants in the least-squares sense
+   rather than only their children. Each frame starts from its closed form; the
+   iterations are capped (:data:`IK_ITERATIONS`): step 1 is close.
+3. **Temporal smoothness.** The per-frame fits carry the noise of the points. The local
+   rotations (sign-continuous quaternions) and the root's translation are smoothed by
+   the Whittaker-Henderson penalty: ``x = argmin |x - y|^2 + lambda |D2 x|^2`` (``D2``:
+   second differences in time), i.e. ``(I + lambda D2^T D2) x = y``, a banded system per
+   channel (Eilers 2003, "A perfect smoother"). It is a low-pass filter with gain 1/2 at
+   ``cutoff``; ``lambda = 1 / (2 - 2 cos(2 pi cutoff dt))^2``. It penalizes acceleration,
+   not motion, so a steady turn passes through. Quaternions are renormalized after.
+
+**No flips**: the quaternions are made sign-continuous in time (``quat.unroll``) before
+smoothing and in the result; the SVD's determinant correction never returns a reflection.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.linalg import solve_banded
+
+from mocapcli.core import quat
+from mocapcli.core.kinematics import forward
+from mocapcli.core.motion import Motion
+from mocapcli.core.skeleton import Skeleton
+from mocapcli.ops import ik
+
+__all__ = ["TWIST_PULL", "IK_ITERATIONS", "closed_form", "fit_ik", "smooth", "smoothing_lambda",
+           "largest_jumps"]
+
+Array = NDArray[np.float64]
+
+#: Weight of the pull toward the swing-only rotation, against 1 for a child's direction
+#: and up to 1 for the bend-plane hint: small, so it only decides the twist that no
+#: point shows (a straight limb), and does not bias the twist a bent limb shows.
+TWIST_PULL = 0.05
+#: IK iterations per frame after the closed form (which leaves only the residuals of
+#: joints with several children to fit).
+IK_ITERATIONS = 4
+#: A bone is zero-length (its child coincides with it) below this fraction of the
+#: skeleton's size.
+_ZERO_LENGTH = 1e-9
+
+
+def _unit(v: Array) -> tuple[Array, Array]:
+    n = np.linalg.norm(v, axis=-1, keepdims=True)
+    return v / np.where(n > 0, n, 1.0), n[..., 0]
+
+
+def _points(skeleton: Skeleton, observed: NDArray[np.bool_], j: int, size: float,
+            ) -> list[tuple[int, Array, int]]:
+    """The points that show joint ``j``'s rotation: ``(joint, rest vector in j's frame,
+    the child of j it is reached through)``, through zero-length bones."""
+    out = []
+    children = skeleton.children
+    stack = [(c, skeleton.offsets[c].copy(), c) for c in children[j]]
+    while stack:
+        k, r, via = stack.pop(0)
+        if np.linalg.norm(r) > _ZERO_LENGTH * size:
+            if observed[k]:
+                out.append((k, r, via))
+            continue
+        stack.extend((g, r + skeleton.offsets[g], via) for g in children[k])
+    return out
+
+
+def _perpendiculars(r: Array) -> tuple[Array, Array]:
+    """Two unit vectors perpendicular to unit ``r`` and to each other."""
+    a = np.array([1.0, 0.0, 0.0]) if abs(r[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    e1 = np.cross(r, a)
+    e1 /= np.linalg.norm(e1)
+    return e1, np.cross(r, e1)
+
+
+def _wahba(B: Array) -> Array:
+    """The rotation matrices maximizing ``tr(G^T B)``, ``(T, 3, 3)``."""
+    U, _, Vt = np.linalg.svd(B)
+    d = np.sign(np.linalg.det(U @ Vt))
+    d = np.where(d == 0, 1.0, d)
+    U = U.copy()
+    U[..., :, 2] *= d[..., None]
+    return U @ Vt
+
+
+def closed_form(skeleton: Skeleton, targets: Array, observed: NDArray[np.bool_]) -> Array:
+    """Local rotations that carry each joint's rest vectors onto the observed ones.
+
+    Parameters
+    ----------
+    skeleton : Skeleton
+    targets : (T, J, 3) ndarray
+        Observed joint positions (gap-filled; rows of unobserved joints are ignored).
+    observed : (J,) bool ndarray
+        Joints that have positions.
+
+    Returns
+    -------
+    (T, J, 4) ndarray
+        Local unit quaternions (identity for joints no point shows).
+
+    Examples
+    --------
+    A two-bone arm, the tip raised a quarter turn:
+
+    >>> sk = Skeleton(("a", "b", "c"), [-1, 0, 1], [[0, 0, 0], [1, 0, 0], [1, 0, 0]],
+    ...               (("Xposition", "Yposition", "Zposition", "Zrotation", "Yrotation",
+    ...                 "Xrotation"), ("Zrotation", "Yrotation", "Xrotation"), ()),
+    ...               [False, False, True])
+    >>> x = np.array([[[0.0, 0, 0], [1, 0, 0], [1, 1, 0]]])
+    >>> q = closed_form(sk, x, np.ones(3, bool))
+    >>> print(np.round(np.degrees(quat.to_rotvec(q[0, 1])), 3) + 0.0)
+    [ 0.  0. 90.]
+    """
+    T, J = targets.shape[:2]
+    size = ik.skeleton_size(skeleton)
+    G = np.broadcast_to(np.eye(3), (T, J, 3, 3)).copy()
+    local = np.broadcast_to(np.eye(3), (T, J, 3, 3)).copy()
+    S = np.zeros((T, J, 3))             # solved world positions, root first
+    S[:, 0] = targets[:, 0]
+    parents = skeleton.parents
+    for j in range(J):
+        p = int(parents[j])
+        Gp = G[:, p] if p >= 0 else np.broadcast_to(np.eye(3), (T, 3, 3))
+        if p >= 0:
+            S[:, j] = S[:, p] + Gp @ skeleton.offsets[j]
+        pts = _points(skeleton, observed, j, size) if observed[j] and \
+            skeleton.rotation_order(j) else []
+        if not pts:
+            G[:, j] = Gp
+            continue
+        # Vectors from the *solved* joint, not its observation: each child then lands on
+        # the point of its bone's sphere nearest its observation, and errors do not add
+        # up down a chain. B = sum (x_k - s_j) r_k^T is the least-squares (Procrustes)
+        # fit of the children's positions about the pivot.
+        B = np.zeros((T, 3, 3))
+        for k, r, _ in pts:
+            B += (targets[:, k] - S[:, j])[:, :, None] * r[None, None, :]
+        lengths = np.array([np.linalg.norm(r) for _, r, _ in pts])
+        main = int(np.argmax(lengths))
+        k, r, via = pts[main]
+        r_hat = r / lengths[main]
+        v_hat, _ = _unit(targets[:, k] - S[:, j])
+        # The hint and the pull are unit-vector terms; scale them like a bone term.
+        unit_weight = lengths[main] * lengths[main]
+        if len(pts) == 1:
+            # The third point: the bend plane of this segment and the next.
+            nxt = _points(skeleton, observed, k, size)
+            if nxt:
+                g, rg, _ = max(nxt, key=lambda item: np.linalg.norm(item[1]))
+                n_rest = np.cross(r_hat, rg / np.linalg.norm(rg))
+                u, _ = _unit(targets[:, g] - targets[:, k])
+                n_obs = np.cross(v_hat, u)
+                # Weight sin^2 of each bend: a nearly straight segment's plane is noise,
+                # and must not outweigh the pull (a sign flip of it is a twist flip).
+                conf = np.linalg.norm(n_obs, axis=-1) * np.linalg.norm(n_rest)
+                B += (unit_weight * conf)[:, None, None] * n_obs[:, :, None] * \
+                    n_rest[None, None, :]
+        # The swing-only rotation: the shortest turn, in the parent's frame, from the
+        # rest direction to the observed one.
+        v_par = np.einsum("tji,tj->ti", Gp, v_hat)         # Gp^T v
+        swing = quat.to_matrix(quat.between(np.broadcast_to(r_hat, v_par.shape), v_par))
+        Gs = Gp @ swing
+        for e in _perpendiculars(r_hat):
+            B += unit_weight * TWIST_PULL * (Gs @ e)[:, :, None] * e[None, None, :]
+        G[:, j] = _wahba(B)
+        local[:, j] = np.einsum("tki,tkj->tij", Gp, G[:, j])   # Gp^T G
+    return quat.normalize(quat.from_matrix(local))
+
+
+def fit_ik(motion: Motion, targets: Array, observed: NDArray[np.bool_], tolerance: float,
+           max_iterations: int = IK_ITERATIONS) -> ik.IKResult:
+    """Fit every observed joint to its target with :func:`mocapcli.ops.ik.solve`, from
+    ``motion`` (the closed form), plain damped least squares (no reference pull)."""
+    sk = motion.skeleton
+    effectors = [ik.Effector(int(j), targets[:, j]) for j in np.flatnonzero(observed)]
+    free = [j for j in range(sk.n_joints) if sk.rotation_order(j)]
+    translate = [0] if sk.position_axes(0) else []
+    return ik.solve(motion, effectors, free=free, translate=translate, reference_gain=0.0,
+                    tolerance=tolerance, max_iterations=max_iterations)
+
+
+def smoothing_lambda(cutoff_hz: float, frame_time: float) -> float:
+    """The Whittaker-Henderson weight whose gain is 1/2 at ``cutoff_hz``."""
+    w = 2.0 * math.pi * cutoff_hz * frame_time
+    if w >= math.pi:
+        return 0.0      # the cutoff is above the Nyquist frequency: nothing to remove
+    return 1.0 / (2.0 - 2.0 * math.cos(w)) ** 2
+
+
+def _whittaker(y: Array, lam: float) -> Array:
+    """Solve ``(I + lam D2^T D2) x = y`` along axis 0 (all columns at once)."""
+    T = y.shape[0]
+    if lam <= 0 or T < 3:
+        return y.copy()
+    # D2^T D2 is pentadiagonal: rows 1 -4 6 -4 1 inside, shortened at the ends.
+    d0 = np.full(T, 6.0)
+    d0[[0, -1]] = 1.0
+    d0[[1, -2]] = 5.0
+    d1 = np.full(T - 1, -4.0)
+    d1[[0, -1]] = -2.0
+    d2 = np.ones(T - 2)
+    ab = np.zeros((5, T))
+    ab[0, 2:] = lam * d2
+    ab[1, 1:] = lam * d1
+    ab[2] = 1.0 + lam * d0
+    ab[3, :-1] = lam * d1
+    ab[4, :-2] = lam * d2
+    flat = y.reshape(T, -1)
+    return solve_banded((2, 2), ab, flat, check_finite=False).reshape(y.shape)
+
+
+def smooth_points(points: Array, frame_time: float, cutoff_hz: float) -> Array:
+    """Whittaker-Henderson smoothing of ``(T, ...)`` points along time (gain 1/2 at
+    ``cutoff_hz``; 0: none)."""
+    if cutoff_hz <= 0:
+        return np.array(points, copy=True)
+    return _whittaker(points, smoothing_lambda(cutoff_hz, frame_time))
+
+
+def smooth(motion: Motion, cutoff_hz: float) -> Motion:
+    """The temporal smoothness term: Whittaker-Henderson smoothing of the local
+    rotations (sign-continuous quaternions, renormalized) and of the animated
+    translations, with gain 1/2 at ``cutoff_hz`` (0: none)."""
+    if cutoff_hz <= 0:
+        return motion
+    lam = smoothing_lambda(cutoff_hz, motion.frame_time)
+    rot = quat.unroll(motion.rotations, axis=0)
+    rot = quat.unroll(quat.normalize(_whittaker(rot, lam)), axis=0)
+    tr = np.array(motion.translations, copy=True)
+    moving = motion.skeleton.animated_translation
+    if moving.any():
+        tr[:, moving] = _whittaker(tr[:, moving], lam)
+    return motion.replace(rotations=rot, translations=tr)
+
+
+def largest_jumps(motion: Motion) -> dict[str, float]:
+    """Per joint with rotation channels: the largest frame-to-frame change of its local
+    rotation (degrees)."""
+    rot = motion.rotations
+    out: dict[str, float] = {}
+    if motion.n_frames < 2:
+        return out
+    ang = np.degrees(quat.angle(rot[1:], rot[:-1]))       # (T-1, J)
+    for j in range(motion.skeleton.n_joints):
+        if motion.skeleton.rotation_order(j):
+            out[motion.skeleton.names[j]] = float(ang[:, j].max())
+    return out
+
+
+def world_points(motion: Motion) -> Array:
+    """World joint positions ``(T, J, 3)`` of a motion."""
+    return forward(motion.skeleton.parents, motion.rotations, motion.translations)[1]
