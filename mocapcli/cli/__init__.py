@@ -64,6 +64,7 @@ COMMAND_MODULES = {
     "root-motion": "clean",
     "run": "run",
     "smooth": "clean",
+    "solve": "solve",
     "spacetime-edit": "spacetime",
     "view": "view",
     "warp": "warp",

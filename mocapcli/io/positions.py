@@ -9,7 +9,8 @@ NaN where missing, names, frame time, the unit the file states):
 * ``.csv``: named columns ``NAME_x,NAME_y,NAME_z`` (or ``NAME.x``, ``NAME x``; any
   case), optional ``frame`` and ``time`` columns; empty cells and ``nan`` are missing;
 * ``.trc``: OpenSim/Motion Analysis track rows (``PathFileType 4``); its header gives
-  the rate and the unit; empty or ``NaN`` cells are missing;
+  the rate (unless the Time column steps differ by over 10 %: decimated rows) and the
+  unit; empty or ``NaN`` cells are missing;
 * ``.c3d``: the 3-D points, through the optional ``c3d`` package
   (``pip install mocapcli[c3d]``); a point whose residual is negative is missing
   (C3D's convention), its ``POINT:UNITS`` is the unit;
@@ -37,6 +38,9 @@ from mocapcli.io.files import decode_text, read_bytes
 __all__ = ["POSITION_SUFFIXES", "read_positions", "positions_from_bytes"]
 
 POSITION_SUFFIXES = (".npy", ".npz", ".csv", ".trc", ".c3d", ".yaml", ".yml", ".json")
+#: Relative difference between the TRC header's frame time and the Time column's step
+#: above which the rows are taken to be a decimation, and the Time column wins.
+TRC_RATE_TOLERANCE = 0.1
 #: Column suffixes of a positions CSV, per axis.
 _AXIS_COLUMN = re.compile(r"^(?P<name>.+?)[ ._-]?(?P<axis>[xyzXYZ])$")
 
@@ -222,6 +226,7 @@ def _trc(text: str, source: str) -> Markers:
     if len(names) != count:
         raise SpecError(f"{source}:4: {len(names)} marker names, NumMarkers says {count}")
     rows = []
+    times = []
     width = 2 + 3 * count
     for n, ln in enumerate(lines[5:], 6):
         if not ln.strip():
@@ -232,10 +237,21 @@ def _trc(text: str, source: str) -> Markers:
         if len(cells) > width and any(c.strip() for c in cells[width:]):
             raise SpecError(f"{source}:{n}: expected {width} values, found {len(cells)}")
         rows.append([_cell(c, source, n) for c in cells[2:width]])
+        times.append(_cell(cells[1], source, n))
     if not rows:
         raise SpecError(f"{source}: no frames")
     pos = np.asarray(rows, dtype=np.float64).reshape(len(rows), count, 3)
-    return Markers(tuple(names), pos, 1.0 / rate, mpu, source)
+    frame_time = 1.0 / rate
+    steps = np.diff(np.asarray(times))
+    if steps.size and np.isfinite(steps).all():
+        step = float(np.median(steps))
+        # The header's rate, unless the rows are a decimation of it (OpenSim's
+        # std_walking5_markers.trc keeps every 10th frame of a 250 Hz capture and says
+        # 250): the Time column then gives the step. Its values may be rounded (3
+        # decimals at 60 Hz), so the header wins when they agree within 10 %.
+        if step > 0 and abs(step - frame_time) > TRC_RATE_TOLERANCE * frame_time:
+            frame_time = step
+    return Markers(tuple(names), pos, frame_time, mpu, source)
 
 
 def _c3d(data: bytes, source: str) -> Markers:

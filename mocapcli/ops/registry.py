@@ -44,6 +44,7 @@ OPERATION_MODULES = {
     "clean": "mocapcli.ops.clean",
     "graph-build": "mocapcli.ops.graph.build",
     "graph-info": "mocapcli.ops.graph.info",
+    "solve": "mocapcli.ops.solve",
 }
 
 

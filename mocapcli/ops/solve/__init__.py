@@ -45,7 +45,7 @@ POSITION_UNITS = ("file", "m", "cm", "mm")
 #: Gain 1/2 of the temporal smoothness term: human joint motion has little power above
 #: 6-8 Hz (Winter, "Biomechanics and motor control of human movement": 6 Hz for gait),
 #: while 1 cm of marker noise is white up to the Nyquist frequency.
-DEFAULT_SMOOTH_HZ = 8.0
+DEFAULT_SMOOTH_HZ = 6.0
 #: Centimetres: the output unit when the positions' unit is known.
 OUTPUT_METRES_PER_UNIT = 0.01
 #: IK position tolerance, as a fraction of the skeleton's size: far below the noise of
@@ -84,14 +84,23 @@ def _joint_map(value: Any, markers: Markers, skeleton: Skeleton | None) -> maps.
 
 
 def _merge_coincident(X: np.ndarray, jm: maps.JointMap, fit: bones.BoneFit) -> None:
-    """Joints on non-rigid (zero-length) bones are one point seen twice: both get the mean."""
+    """Joints on coincident (zero-length) bones are one point seen twice: both get the
+    mean."""
     for name, entry in fit.spread.items():
-        if not entry["rigid"]:
+        if entry.get("kind") == "coincident":
             j = jm.names.index(name)
             p = jm.parents[j]
             mean = 0.5 * (X[:, j] + X[:, p])
             X[:, j] = mean
             X[:, p] = mean
+
+
+def _noise(X: np.ndarray, Xs: np.ndarray, seen: np.ndarray) -> float:
+    """The points' RMS noise: their distance from the smoothed track, the median over
+    joints of its RMS (on observed frames)."""
+    sq = np.where(seen, np.sum((X - Xs) ** 2, axis=-1), np.nan)
+    per_joint = [np.nanmean(sq[:, j]) for j in range(sq.shape[1]) if seen[:, j].any()]
+    return float(np.sqrt(np.median(per_joint))) if per_joint else 0.0
 
 
 def solve(positions: Any, skeleton: Skeleton | None = None, joint_map: Any = None,
@@ -161,7 +170,7 @@ def solve(positions: Any, skeleton: Skeleton | None = None, joint_map: Any = Non
     # read from points with less noise (a median of noisy distances is biased long).
     Xs = rotations.smooth_points(X, markers.frame_time, smooth_hz)
     if skeleton is None:
-        fit = bones.fit_bones(Xs, seen, jm)
+        fit = bones.fit_bones(Xs, seen, jm, _noise(X, Xs, seen))
         _merge_coincident(Xs, jm, fit)
         rest = bones.rest_frame(seen)
         sk = bones.build_skeleton(jm, Xs, fit, rest)
@@ -172,14 +181,13 @@ def solve(positions: Any, skeleton: Skeleton | None = None, joint_map: Any = Non
     if not sk.position_axes(0):
         raise SpecError(f"skeleton: its root {sk.names[0]!r} has no position channels")
     T = markers.n_frames
-    rot = rotations.closed_form(sk, Xs, has_points)
-    tr = np.broadcast_to(sk.offsets, (T, sk.n_joints, 3)).copy()
-    tr[:, 0] = Xs[:, 0]
+    moving = rotations.animated_translations(sk, Xs, has_points)
+    rot, tr = rotations.closed_form(sk, Xs, has_points, moving)
     motion = Motion(sk, rot, tr, markers.frame_time)
     ik_report = None
     if ik_iterations > 0 and T:
         tol = _IK_TOLERANCE * ik.skeleton_size(sk)
-        res = rotations.fit_ik(motion, X, has_points, tol, ik_iterations)
+        res = rotations.fit_ik(motion, Xs, has_points, tol, ik_iterations)
         motion = res.motion
         ik_report = {"mean_iterations": float(res.iterations.mean()),
                      "max_iterations_used": int(res.iterations.max())}
@@ -197,7 +205,12 @@ def _report(motion: Motion, X, seen, has_points, jm: maps.JointMap, fit: bones.B
         else None
     solved = rotations.world_points(motion)
     err = np.linalg.norm(solved - X, axis=-1)           # (T, J)
+    # On complete frames (every joint observed): where a joint's parent was filled, its
+    # own observation is far from the filled track and says nothing of the fit.
     mask = seen & has_points[None, :]
+    complete = mask[:, has_points].all(axis=1)
+    if complete.any():
+        mask &= complete[:, None]
     per_joint = {}
     for j in np.flatnonzero(has_points):
         e = err[mask[:, j], j]
@@ -205,8 +218,7 @@ def _report(motion: Motion, X, seen, has_points, jm: maps.JointMap, fit: bones.B
             per_joint[jm.names[j]] = {"rms": float(np.sqrt(np.mean(e ** 2))),
                                       "max": float(e.max())}
     all_e = err[mask]
-    rel = [v["relative_spread"] for v in fit.spread.values() if "relative_spread" in v
-           and v["rigid"]]
+    rel = [v["relative_spread"] for v in fit.spread.values() if v.get("kind") == "rigid"]
     report: dict[str, Any] = {
         "source": markers.source,
         "frames": motion.n_frames,
@@ -217,7 +229,8 @@ def _report(motion: Motion, X, seen, has_points, jm: maps.JointMap, fit: bones.B
         "units": {"input_metres_per_unit": mpu, "output_metres_per_unit": out_mpu,
                   "scale_applied": scale},
         "skeleton": "given" if given_skeleton else "fitted",
-        "gaps": {"frames_filled": gap_report.frames, "joints": gap_report.filled},
+        "gaps": {"frames_filled": gap_report.frames, "joints": gap_report.filled,
+                 "complete_frames": int(complete.sum())},
         "bones": fit.spread,
         "residual": {"rms": float(np.sqrt(np.mean(all_e ** 2))) if all_e.size else 0.0,
                      "max": float(all_e.max()) if all_e.size else 0.0,

@@ -8,10 +8,12 @@ would follow them. The spread is reported as the interquartile range, absolute a
 relative to the median: a marker-derived joint centre that slides on the skin shows up
 there.
 
-A "bone" whose relative spread is above :data:`NOT_RIGID_SPREAD` is not a segment at all
-but two observations of one point (CMU's ``LHipJoint`` sits on ``Hips``; with noise
-their distance is a Rayleigh-like variable, relative IQR near 0.6): it is given length
-0, so its direction, which is pure noise, is never solved for.
+A "bone" whose relative spread is above :data:`NOT_RIGID_SPREAD` is not a rigid segment.
+Either it is two observations of one point (CMU's ``LHipJoint`` sits on ``Hips``: their
+distance is then within :data:`COINCIDENT_NOISE` times the points' noise): it is given
+length 0, so its direction, which is pure noise, is never solved for; or its child
+slides (Bandai's ``Hips`` under a ground-level ``joint_Root``): the child then gets
+position channels.
 
 Rest pose (no ``--skeleton``)
 -----------------------------
@@ -41,6 +43,9 @@ __all__ = ["BoneFit", "NOT_RIGID_SPREAD", "ROOT_CHANNELS", "JOINT_CHANNELS", "fi
 #: IQR about 1.35 * sqrt(2) * sigma / length (under 0.15 for sigma = 1 cm on a 15 cm
 #: bone); coincident points have about 0.6 whatever the noise.
 NOT_RIGID_SPREAD = 0.4
+#: Two points are one point seen twice when their median distance is within this many
+#: times the points' noise (the RMS distance of the points from their smoothed track).
+COINCIDENT_NOISE = 4.0
 ROOT_CHANNELS = ("Xposition", "Yposition", "Zposition", "Zrotation", "Yrotation", "Xrotation")
 JOINT_CHANNELS = ("Zrotation", "Yrotation", "Xrotation")
 
@@ -57,7 +62,8 @@ class BoneFit:
     spread : dict of str -> dict
         Per bone (named by its child joint): ``length`` (median), ``iqr`` (interquartile
         range), ``relative_spread`` (iqr / median), ``frames`` (frames used), and
-        ``rigid`` (False: treated as length 0).
+        ``kind``: ``rigid``, ``coincident`` (length 0) or ``sliding`` (the child
+        translates).
     """
 
     lengths: NDArray[np.float64]
@@ -65,7 +71,7 @@ class BoneFit:
 
 
 def fit_bones(positions: NDArray[np.float64], observed: NDArray[np.bool_],
-              joint_map: JointMap) -> BoneFit:
+              joint_map: JointMap, noise: float = 0.0) -> BoneFit:
     """Median bone lengths over the frames where both joints were observed.
 
     Parameters
@@ -75,6 +81,8 @@ def fit_bones(positions: NDArray[np.float64], observed: NDArray[np.bool_],
     observed : (T, J) bool ndarray
         Frames on which each joint was actually observed.
     joint_map : JointMap
+    noise : float
+        RMS noise of the points (file units), for telling coincident points apart.
 
     Returns
     -------
@@ -100,11 +108,16 @@ def fit_bones(positions: NDArray[np.float64], observed: NDArray[np.bool_],
         med = float(np.median(d))
         q1, q3 = np.percentile(d, [25, 75])
         rel = float((q3 - q1) / med) if med > 0 else float("inf")
-        rigid = bool(rel <= NOT_RIGID_SPREAD)
-        lengths[j] = med if rigid else 0.0
+        if rel <= NOT_RIGID_SPREAD:
+            kind = "rigid"
+        elif med <= COINCIDENT_NOISE * noise:
+            kind = "coincident"
+        else:
+            kind = "sliding"
+        lengths[j] = med if kind != "coincident" else 0.0
         spread[joint_map.names[j]] = {"parent": joint_map.names[p], "length": med,
                                       "iqr": float(q3 - q1), "relative_spread": rel,
-                                      "frames": int(both.sum()), "rigid": rigid}
+                                      "frames": int(both.sum()), "kind": kind}
     return BoneFit(lengths, spread)
 
 
@@ -140,8 +153,8 @@ def build_skeleton(joint_map: JointMap, positions: NDArray[np.float64], fit: Bon
     Returns
     -------
     Skeleton
-        Root with six channels, inner joints with three rotation channels, leaves as
-        End Sites.
+        Root (and sliding joints) with six channels, inner joints with three rotation
+        channels, leaves as End Sites.
     """
     J = len(joint_map.names)
     parents = np.asarray(joint_map.parents)
@@ -153,8 +166,12 @@ def build_skeleton(joint_map: JointMap, positions: NDArray[np.float64], fit: Bon
         n = np.linalg.norm(d)
         if fit.lengths[j] > 0 and n > 0:
             offsets[j] = d / n * fit.lengths[j]
-    channels = tuple(ROOT_CHANNELS if j == 0 else (JOINT_CHANNELS if has_child[j] else ())
-                     for j in range(J))
-    end_sites = ~has_child
+    sliding = np.zeros(J, dtype=bool)
+    for name, entry in fit.spread.items():
+        sliding[joint_map.names.index(name)] = entry["kind"] == "sliding"
+    sliding[0] = True
+    channels = tuple((ROOT_CHANNELS if has_child[j] else ROOT_CHANNELS[:3]) if sliding[j]
+                     else (JOINT_CHANNELS if has_child[j] else ()) for j in range(J))
+    end_sites = ~has_child & ~sliding
     end_sites[0] = False
     return Skeleton(joint_map.names, parents, offsets, channels, end_sites)

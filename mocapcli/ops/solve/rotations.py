@@ -14,7 +14,8 @@ Three steps, each batched over frames (only the joint loop of the first is Pytho
    its rest ``r_k x r_g`` (weight ``sin`` of both bend angles: no hint from a straight
    limb). A weak pull (:data:`TWIST_PULL`) toward the swing-only rotation (the shortest
    turn from the parent's frame) decides what no point shows, so the solution is unique
-   and continuous.
+   and continuous. The swing is taken from the bone's mean direction over the clip
+   (see the code), so it is singular only far from where the data is.
 2. **IK** (:func:`mocapcli.ops.ik.solve`, damped least squares, batched): every observed
    joint an effector at its observed position, starting from step 1, so joints with
    several children (hips, chest) fit all their descendants in the least-squares sense
@@ -55,9 +56,12 @@ Array = NDArray[np.float64]
 #: and up to 1 for the bend-plane hint: small, so it only decides the twist that no
 #: point shows (a straight limb), and does not bias the twist a bent limb shows.
 TWIST_PULL = 0.05
+#: A joint with position channels is animated when its observed distance to its parent
+#: differs from its offset's length by more than this fraction.
+RIGID_TOLERANCE = 0.1
 #: IK iterations per frame after the closed form (which leaves only the residuals of
 #: joints with several children to fit).
-IK_ITERATIONS = 4
+IK_ITERATIONS = 0
 #: A bone is zero-length (its child coincides with it) below this fraction of the
 #: skeleton's size.
 _ZERO_LENGTH = 1e-9
@@ -69,12 +73,13 @@ def _unit(v: Array) -> tuple[Array, Array]:
 
 
 def _points(skeleton: Skeleton, observed: NDArray[np.bool_], j: int, size: float,
-            ) -> list[tuple[int, Array, int]]:
+            sliding: NDArray[np.bool_]) -> list[tuple[int, Array, int]]:
     """The points that show joint ``j``'s rotation: ``(joint, rest vector in j's frame,
-    the child of j it is reached through)``, through zero-length bones."""
+    the child of j it is reached through)``, through zero-length bones; a child whose
+    translation is solved (``sliding``) shows nothing of it."""
     out = []
     children = skeleton.children
-    stack = [(c, skeleton.offsets[c].copy(), c) for c in children[j]]
+    stack = [(c, skeleton.offsets[c].copy(), c) for c in children[j] if not sliding[c]]
     while stack:
         k, r, via = stack.pop(0)
         if np.linalg.norm(r) > _ZERO_LENGTH * size:
@@ -103,7 +108,8 @@ def _wahba(B: Array) -> Array:
     return U @ Vt
 
 
-def closed_form(skeleton: Skeleton, targets: Array, observed: NDArray[np.bool_]) -> Array:
+def closed_form(skeleton: Skeleton, targets: Array, observed: NDArray[np.bool_],
+                translate: NDArray[np.bool_] | None = None) -> tuple[Array, Array]:
     """Local rotations that carry each joint's rest vectors onto the observed ones.
 
     Parameters
@@ -113,11 +119,16 @@ def closed_form(skeleton: Skeleton, targets: Array, observed: NDArray[np.bool_])
         Observed joint positions (gap-filled; rows of unobserved joints are ignored).
     observed : (J,) bool ndarray
         Joints that have positions.
+    translate : (J,) bool ndarray, optional
+        Joints whose position channels are solved (placed at their observation, on
+        their position axes); default: the root only, if it has position channels.
 
     Returns
     -------
-    (T, J, 4) ndarray
+    rotations : (T, J, 4) ndarray
         Local unit quaternions (identity for joints no point shows).
+    translations : (T, J, 3) ndarray
+        Local translations (the offsets, except on solved position axes).
 
     Examples
     --------
@@ -128,7 +139,7 @@ def closed_form(skeleton: Skeleton, targets: Array, observed: NDArray[np.bool_])
     ...                 "Xrotation"), ("Zrotation", "Yrotation", "Xrotation"), ()),
     ...               [False, False, True])
     >>> x = np.array([[[0.0, 0, 0], [1, 0, 0], [1, 1, 0]]])
-    >>> q = closed_form(sk, x, np.ones(3, bool))
+    >>> q, t = closed_form(sk, x, np.ones(3, bool))
     >>> print(np.round(np.degrees(quat.to_rotvec(q[0, 1])), 3) + 0.0)
     [ 0.  0. 90.]
     """
@@ -137,14 +148,21 @@ def closed_form(skeleton: Skeleton, targets: Array, observed: NDArray[np.bool_])
     G = np.broadcast_to(np.eye(3), (T, J, 3, 3)).copy()
     local = np.broadcast_to(np.eye(3), (T, J, 3, 3)).copy()
     S = np.zeros((T, J, 3))             # solved world positions, root first
-    S[:, 0] = targets[:, 0]
+    trans = np.broadcast_to(skeleton.offsets, (T, J, 3)).copy()
+    if translate is None:
+        translate = np.zeros(J, dtype=bool)
+        translate[0] = bool(skeleton.position_axes(0))
     parents = skeleton.parents
     for j in range(J):
         p = int(parents[j])
         Gp = G[:, p] if p >= 0 else np.broadcast_to(np.eye(3), (T, 3, 3))
-        if p >= 0:
-            S[:, j] = S[:, p] + Gp @ skeleton.offsets[j]
-        pts = _points(skeleton, observed, j, size) if observed[j] and \
+        Sp = S[:, p] if p >= 0 else np.zeros((T, 3))
+        if translate[j] and observed[j]:
+            axes = list(skeleton.position_axes(j))
+            local_t = np.einsum("tki,tk->ti", Gp, targets[:, j] - Sp)    # Gp^T (x - s_p)
+            trans[:, j, axes] = local_t[:, axes]
+        S[:, j] = Sp + np.einsum("tij,tj->ti", Gp, trans[:, j])
+        pts = _points(skeleton, observed, j, size, translate) if observed[j] and \
             skeleton.rotation_order(j) else []
         if not pts:
             G[:, j] = Gp
@@ -165,7 +183,7 @@ def closed_form(skeleton: Skeleton, targets: Array, observed: NDArray[np.bool_])
         unit_weight = lengths[main] * lengths[main]
         if len(pts) == 1:
             # The third point: the bend plane of this segment and the next.
-            nxt = _points(skeleton, observed, k, size)
+            nxt = _points(skeleton, observed, k, size, translate)
             if nxt:
                 g, rg, _ = max(nxt, key=lambda item: np.linalg.norm(item[1]))
                 n_rest = np.cross(r_hat, rg / np.linalg.norm(rg))
@@ -176,16 +194,49 @@ def closed_form(skeleton: Skeleton, targets: Array, observed: NDArray[np.bool_])
                 conf = np.linalg.norm(n_obs, axis=-1) * np.linalg.norm(n_rest)
                 B += (unit_weight * conf)[:, None, None] * n_obs[:, :, None] * \
                     n_rest[None, None, :]
-        # The swing-only rotation: the shortest turn, in the parent's frame, from the
-        # rest direction to the observed one.
+        # The swing-only rotation, in the parent's frame: the shortest turn from the
+        # clip's mean direction of the bone to the observed one, after a fixed turn from
+        # the rest direction to that mean. It is singular only where the bone points
+        # away from where it points on average, not (as a turn straight from the rest
+        # would be) wherever it points away from its rest direction: Bandai's rest has
+        # the legs along the spine, so a standing leg is half a turn from its rest.
         v_par = np.einsum("tji,tj->ti", Gp, v_hat)         # Gp^T v
-        swing = quat.to_matrix(quat.between(np.broadcast_to(r_hat, v_par.shape), v_par))
-        Gs = Gp @ swing
+        mean_dir = v_par.mean(axis=0)
+        if np.linalg.norm(mean_dir) < 1e-6:
+            mean_dir = r_hat
+        mean_dir = mean_dir / np.linalg.norm(mean_dir)
+        to_mean = quat.between(r_hat, mean_dir)
+        swing = quat.mul(quat.between(np.broadcast_to(mean_dir, v_par.shape), v_par), to_mean)
+        Gs = Gp @ quat.to_matrix(swing)
         for e in _perpendiculars(r_hat):
             B += unit_weight * TWIST_PULL * (Gs @ e)[:, :, None] * e[None, None, :]
         G[:, j] = _wahba(B)
         local[:, j] = np.einsum("tki,tkj->tij", Gp, G[:, j])   # Gp^T G
-    return quat.normalize(quat.from_matrix(local))
+    return quat.normalize(quat.from_matrix(local)), trans
+
+
+def animated_translations(skeleton: Skeleton, points: Array, observed: NDArray[np.bool_],
+                          ) -> NDArray[np.bool_]:
+    """Joints whose position channels must be solved: the root, and each other joint with
+    position channels whose observed distance to its parent is not its offset's length
+    (off by more than :data:`RIGID_TOLERANCE`, or varying like a non-rigid bone): Bandai's
+    ``Hips`` moves under a ground-level ``joint_Root``."""
+    from mocapcli.ops.solve.bones import NOT_RIGID_SPREAD
+
+    J = skeleton.n_joints
+    out = np.zeros(J, dtype=bool)
+    out[0] = bool(skeleton.position_axes(0))
+    for j in range(1, J):
+        p = int(skeleton.parents[j])
+        if not skeleton.position_axes(j) or not (observed[j] and observed[p]):
+            continue
+        d = np.linalg.norm(points[:, j] - points[:, p], axis=-1)
+        med = float(np.median(d))
+        length = float(np.linalg.norm(skeleton.offsets[j]))
+        q1, q3 = np.percentile(d, [25, 75])
+        off = abs(med - length) > RIGID_TOLERANCE * max(length, med)
+        out[j] = off or (med > 0 and (q3 - q1) / med > NOT_RIGID_SPREAD)
+    return out
 
 
 def fit_ik(motion: Motion, targets: Array, observed: NDArray[np.bool_], tolerance: float,
