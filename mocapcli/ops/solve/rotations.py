@@ -62,6 +62,10 @@ RIGID_TOLERANCE = 0.1
 #: IK iterations per frame after the closed form (which leaves only the residuals of
 #: joints with several children to fit).
 IK_ITERATIONS = 0
+#: Newton polar iterations: the cap and the tolerance (quadratic convergence reaches
+#: 1e-13 from the B of a fit in about 6).
+_POLAR_ITERATIONS = 20
+_POLAR_TOLERANCE = 1e-13
 #: A bone is zero-length (its child coincides with it) below this fraction of the
 #: skeleton's size.
 _ZERO_LENGTH = 1e-9
@@ -98,14 +102,53 @@ def _perpendiculars(r: Array) -> tuple[Array, Array]:
     return e1, np.cross(r, e1)
 
 
+def _inverse_transpose(X: Array) -> tuple[Array, Array]:
+    """``X^-T`` and ``det X`` of ``(T, 3, 3)`` matrices by cofactors (rows ``a_i``:
+    ``X^-T`` has rows ``a1 x a2, a2 x a0, a0 x a1`` over the determinant)."""
+    a0, a1, a2 = X[:, 0], X[:, 1], X[:, 2]
+    cof = np.stack([np.cross(a1, a2), np.cross(a2, a0), np.cross(a0, a1)], axis=1)
+    det = np.einsum("ti,ti->t", a0, cof[:, 0])
+    return cof / det[:, None, None], det
+
+
 def _wahba(B: Array) -> Array:
-    """The rotation matrices maximizing ``tr(G^T B)``, ``(T, 3, 3)``."""
-    U, _, Vt = np.linalg.svd(B)
-    d = np.sign(np.linalg.det(U @ Vt))
-    d = np.where(d == 0, 1.0, d)
-    U = U.copy()
-    U[..., :, 2] *= d[..., None]
-    return U @ Vt
+    """The rotation matrices maximizing ``tr(G^T B)``, ``(T, 3, 3)``.
+
+    ``G`` is the orthogonal polar factor of ``B`` when ``det B > 0``: Newton's iteration
+    ``X <- (z X + (z X)^-T) / 2`` with determinant scaling ``z = |det X|^(-1/3)``
+    (Higham 1986, "Computing the polar decomposition with applications") converges
+    quadratically using only elementwise arithmetic, several times faster than a batched
+    SVD of 3 x 3 matrices. Frames with ``det B <= 0`` (the nearest orthogonal matrix would
+    be a reflection) take the SVD with its determinant correction (Markley 1988).
+    """
+    X = np.array(B, copy=True)
+    inv_t, det = _inverse_transpose(X)
+    good = det > 1e-12 * np.einsum("tij,tij->t", X, X) ** 1.5
+    G = np.empty_like(X)
+    every = bool(good.all())
+    if good.any():
+        Y = X if every else X[good]
+        if not every:
+            inv_t, det = inv_t[good], det[good]
+        for _ in range(_POLAR_ITERATIONS):
+            z = np.abs(det) ** (-1.0 / 3.0)
+            Y_next = 0.5 * (z[:, None, None] * Y + inv_t / z[:, None, None])
+            done = np.max(np.abs(Y_next - Y)) < _POLAR_TOLERANCE
+            Y = Y_next
+            if done:
+                break
+            inv_t, det = _inverse_transpose(Y)
+        if every:
+            return Y
+        G[good] = Y
+    bad = ~good
+    if bad.any():
+        U, _, Vt = np.linalg.svd(B[bad])
+        d = np.sign(np.linalg.det(U @ Vt))
+        d = np.where(d == 0, 1.0, d)
+        U[..., :, 2] *= d[..., None]
+        G[bad] = U @ Vt
+    return G
 
 
 def closed_form(skeleton: Skeleton, targets: Array, observed: NDArray[np.bool_],
@@ -159,9 +202,9 @@ def closed_form(skeleton: Skeleton, targets: Array, observed: NDArray[np.bool_],
         Sp = S[:, p] if p >= 0 else np.zeros((T, 3))
         if translate[j] and observed[j]:
             axes = list(skeleton.position_axes(j))
-            local_t = np.einsum("tki,tk->ti", Gp, targets[:, j] - Sp)    # Gp^T (x - s_p)
+            local_t = np.matmul((targets[:, j] - Sp)[:, None, :], Gp)[:, 0]   # Gp^T (x - s_p)
             trans[:, j, axes] = local_t[:, axes]
-        S[:, j] = Sp + np.einsum("tij,tj->ti", Gp, trans[:, j])
+        S[:, j] = Sp + np.matmul(Gp, trans[:, j, :, None])[..., 0]
         pts = _points(skeleton, observed, j, size, translate) if observed[j] and \
             skeleton.rotation_order(j) else []
         if not pts:
@@ -200,7 +243,7 @@ def closed_form(skeleton: Skeleton, targets: Array, observed: NDArray[np.bool_],
         # away from where it points on average, not (as a turn straight from the rest
         # would be) wherever it points away from its rest direction: Bandai's rest has
         # the legs along the spine, so a standing leg is half a turn from its rest.
-        v_par = np.einsum("tji,tj->ti", Gp, v_hat)         # Gp^T v
+        v_par = np.matmul(v_hat[:, None, :], Gp)[:, 0]     # Gp^T v
         mean_dir = v_par.mean(axis=0)
         if np.linalg.norm(mean_dir) < 1e-6:
             mean_dir = r_hat
@@ -211,7 +254,7 @@ def closed_form(skeleton: Skeleton, targets: Array, observed: NDArray[np.bool_],
         for e in _perpendiculars(r_hat):
             B += unit_weight * TWIST_PULL * (Gs @ e)[:, :, None] * e[None, None, :]
         G[:, j] = _wahba(B)
-        local[:, j] = np.einsum("tki,tkj->tij", Gp, G[:, j])   # Gp^T G
+        local[:, j] = np.matmul(Gp.transpose(0, 2, 1), G[:, j])   # Gp^T G
     return quat.normalize(quat.from_matrix(local)), trans
 
 
