@@ -236,7 +236,7 @@ def on_skeleton(joint_map: JointMap, skeleton: Skeleton) -> JointMap:
     """``joint_map`` with the skeleton's tree: every skeleton joint, in its order, with
     the map's points for the joints it names (unknown joint names are an error)."""
     known = set(skeleton.names)
-    for k, n in enumerate(joint_map.names):
+    for n in joint_map.names:
         if n not in known:
             raise SpecError(f"map: joint {n!r} is not in the skeleton", key=f".joints.{n}")
     by_name = dict(zip(joint_map.names, joint_map.sources))

@@ -1,36 +1,44 @@
-"""Joint rotations from joint positions: a closed-form start, IK, a temporal smoothness term.
+"""Joint rotations from joint positions: a closed form, optional IK, temporal smoothness.
 
-Three steps, each batched over frames (only the joint loop of the first is Python):
+The points are first smoothed in time (step 3's filter), then:
 
-1. **Closed form per joint** (root first). A joint's world rotation ``G`` should carry
-   the rest vectors ``r_k`` to its children (through zero-length bones to the first
-   point that has a length: CMU's ``Hips`` sees the hips, not ``LHipJoint`` on top of
-   itself) onto the observed vectors ``v_k``: Wahba's problem, ``max tr(G^T B)`` with
-   ``B = sum_k w_k v_k r_k^T``, solved by the SVD ``B = U S V^T``,
-   ``G = U diag(1, 1, det(U V^T)) V^T`` (Markley 1988, "Attitude determination using
-   vector observations and the singular value decomposition"). A joint with one child
-   leaves its twist about that bone open; the **twist hint** is the third point of the
-   segment: the grandchild, whose bend plane normal ``v_k x v_g`` must be carried from
-   its rest ``r_k x r_g`` (weight ``sin`` of both bend angles: no hint from a straight
-   limb). A weak pull (:data:`TWIST_PULL`) toward the swing-only rotation (the shortest
-   turn from the parent's frame) decides what no point shows, so the solution is unique
-   and continuous. The swing is taken from the bone's mean direction over the clip
-   (see the code), so it is singular only far from where the data is.
-2. **IK** (:func:`mocapcli.ops.ik.solve`, damped least squares, batched): every observed
-   joint an effector at its observed position, starting from step 1, so joints with
-   several children (hips, chest) fit all their descendants in the least-squares sense
-   rather than only their children. Each frame starts from its closed form; the
-   iterations are capped (:data:`IK_ITERATIONS`): step 1 is close.
-3. **Temporal smoothness.** The per-frame fits carry the noise of the points. The local
-   rotations (sign-continuous quaternions) and the root's translation are smoothed by
-   the Whittaker-Henderson penalty: ``x = argmin |x - y|^2 + lambda |D2 x|^2`` (``D2``:
-   second differences in time), i.e. ``(I + lambda D2^T D2) x = y``, a banded system per
-   channel (Eilers 2003, "A perfect smoother"). It is a low-pass filter with gain 1/2 at
-   ``cutoff``; ``lambda = 1 / (2 - 2 cos(2 pi cutoff dt))^2``. It penalizes acceleration,
-   not motion, so a steady turn passes through. Quaternions are renormalized after.
+1. **Closed form per joint** (root first, batched over frames). A joint's world rotation
+   ``G`` should carry the rest vectors ``r_k`` to its children (through zero-length
+   bones, to the first point with a length: CMU's ``Hips`` sees the hips, not
+   ``LHipJoint`` on top of itself) onto the observed ``x_k - s_j``, measured from the
+   joint's *solved* position ``s_j`` so that errors do not add up down a chain. That is
+   Wahba's problem, ``max tr(G^T B)`` with ``B = sum_k (x_k - s_j) r_k^T`` (the
+   least-squares fit of the children about the pivot), whose solution is the orthogonal
+   polar factor of ``B`` (Markley 1988, "Attitude determination using vector
+   observations and the singular value decomposition"), computed by Newton's iteration
+   (Higham 1986). A joint with one child leaves its twist about that bone open; the
+   **twist hint** is the segment's third point: the next segment's points (the wrist for
+   the upper arm; fingers and thumb for the forearm), by their components perpendicular
+   to the bone, at rest and observed (these cannot move the bone's direction; a straight
+   limb gives none). A pull (:data:`TWIST_PULL`) toward the swing-only rotation decides
+   what no point shows, so the solution is unique and continuous in time. That swing is
+   taken from the bone's mean direction over the clip, so it is singular only where the
+   bone points away from where it points on average (a swing straight from the rest
+   direction is singular whenever the bone points away from its rest: Bandai's rest has
+   the legs along the spine).
+2. **IK** (:func:`mocapcli.ops.ik.solve`, damped least squares, batched over frames),
+   ``ik_iterations`` per frame from step 1 with every observed joint an effector: joints
+   with several children (hips, chest) then fit all their descendants together rather
+   than only their children. Off by default: it lowers the error (Bandai at 30 Hz with
+   1 cm noise: 1.04 to 0.82 cm RMS with two iterations) but costs about 2 ms per frame
+   and iteration on a 38-point skeleton, a hundred times the closed form.
+3. **Temporal smoothness.** The Whittaker-Henderson penalty,
+   ``x = argmin |x - y|^2 + lambda |D2 x|^2`` (``D2``: second differences in time), i.e.
+   ``(I + lambda D2^T D2) x = y``, a banded system per channel (Eilers 2003, "A perfect
+   smoother"), applied to the points before step 1 and to the local rotations
+   (sign-continuous quaternions, renormalized after) and the solved translations after
+   step 2. It is a low-pass filter with gain 1/2 at ``cutoff``,
+   ``lambda = 1 / (2 - 2 cos(2 pi cutoff dt))^2``, and penalizes acceleration, not
+   motion, so a steady turn passes through.
 
 **No flips**: the quaternions are made sign-continuous in time (``quat.unroll``) before
-smoothing and in the result; the SVD's determinant correction never returns a reflection.
+smoothing and in the result; a reflection (``det B <= 0``) is never returned (those
+frames take the SVD with its determinant correction).
 """
 
 from __future__ import annotations
@@ -53,9 +61,11 @@ __all__ = ["TWIST_PULL", "IK_ITERATIONS", "closed_form", "fit_ik", "smooth", "sm
 Array = NDArray[np.float64]
 
 #: Weight of the pull toward the swing-only rotation, against 1 for a child's direction
-#: and up to 1 for the bend-plane hint: small, so it only decides the twist that no
-#: point shows (a straight limb), and does not bias the twist a bent limb shows.
-TWIST_PULL = 0.05
+#: (both per squared bone length) and the perpendicular spread of the next segment's
+#: points: it decides the twist no point shows (a straight limb) and yields to a bent
+#: one. 0.05 let noise twist a nearly straight arm by 31 degrees in one frame (Bandai,
+#: 30 Hz, 1 cm noise); 0.2 does not, and leaves the joint-position error unchanged.
+TWIST_PULL = 0.2
 #: A joint with position channels is animated when its observed distance to its parent
 #: differs from its offset's length by more than this fraction.
 RIGID_TOLERANCE = 0.1
@@ -225,18 +235,17 @@ def closed_form(skeleton: Skeleton, targets: Array, observed: NDArray[np.bool_],
         # The hint and the pull are unit-vector terms; scale them like a bone term.
         unit_weight = lengths[main] * lengths[main]
         if len(pts) == 1:
-            # The third point: the bend plane of this segment and the next.
-            nxt = _points(skeleton, observed, k, size, translate)
-            if nxt:
-                g, rg, _ = max(nxt, key=lambda item: np.linalg.norm(item[1]))
-                n_rest = np.cross(r_hat, rg / np.linalg.norm(rg))
-                u, _ = _unit(targets[:, g] - targets[:, k])
-                n_obs = np.cross(v_hat, u)
-                # Weight sin^2 of each bend: a nearly straight segment's plane is noise,
-                # and must not outweigh the pull (a sign flip of it is a twist flip).
-                conf = np.linalg.norm(n_obs, axis=-1) * np.linalg.norm(n_rest)
-                B += (unit_weight * conf)[:, None, None] * n_obs[:, :, None] * \
-                    n_rest[None, None, :]
+            # The third points: where the next segment's points lie about this bone.
+            # Their components perpendicular to it (at rest, and observed about the
+            # solved bone) say its twist without moving its direction; a straight limb
+            # has none, and leaves the twist to the pull below. Several (a hand's
+            # fingers and thumb) show the twist even when the wrist is straight.
+            for g, rg, _ in _points(skeleton, observed, k, size, translate):
+                rest = r + rg
+                rest_perp = rest - (rest @ r_hat) * r_hat
+                obs = targets[:, g] - S[:, j]
+                obs_perp = obs - np.sum(obs * v_hat, axis=-1, keepdims=True) * v_hat
+                B += obs_perp[:, :, None] * rest_perp[None, None, :]
         # The swing-only rotation, in the parent's frame: the shortest turn from the
         # clip's mean direction of the bone to the observed one, after a fixed turn from
         # the rest direction to that mean. It is singular only where the bone points
