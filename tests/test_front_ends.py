@@ -45,9 +45,28 @@ def _yaml(data) -> str:
     return json.dumps(data, indent=1)
 
 
+def _points() -> dict:
+    """Three points of a bending arm over 30 frames (the YAML form of positions)."""
+    import math
+
+    frames = range(30)
+    elbow = [[10.0 * math.cos(0.05 * t), 10.0 * math.sin(0.05 * t), 0.0] for t in frames]
+    wrist = [[e[0] + 8.0 * math.cos(0.1 * t), e[1] + 8.0 * math.sin(0.1 * t), 1.0]
+             for t, e in zip(frames, elbow)]
+    return {"frame_time": 1 / 30, "points": {"S": [[0.0, 0.0, 0.0]] * 30, "E": elbow,
+                                             "W": wrist}}
+
+
+_ARM_MAP = {"joints": {"shoulder": "S", "elbow": {"parent": "shoulder", "markers": "E"},
+                       "wrist": {"parent": "elbow", "markers": ["W"]}}}
+
 #: (case id, op, files {name: content}, CLI args after the op, step `with`, covers)
 #: Paths in args and `with` may use {dir} for the test folder.
 CASES = [
+    ("solve-map-file", "solve", {"points.yaml": lambda: _yaml(_points()),
+                                 "map.yaml": lambda: _yaml(_ARM_MAP)},
+     ["{dir}/points.yaml", "--map", "{dir}/map.yaml"],
+     {"positions": "points.yaml", "joint_map": "map.yaml"}, ("solve", "joint_map")),
     ("map-file-wrapped", "retarget-ik", {"map.yaml": lambda: _yaml({"map": _map_pairs()})},
      [str(WALK), "--to", str(TALL), "--map", "{dir}/map.yaml", "--no-contacts"],
      {"motion": "walk", "to": "tall", "joint_map": "map.yaml", "contacts": False},
