@@ -25,8 +25,8 @@ The points are first smoothed in time (step 3's filter), then:
    ``ik_iterations`` per frame from step 1 with every observed joint an effector: joints
    with several children (hips, chest) then fit all their descendants together rather
    than only their children. Off by default: it lowers the error (Bandai at 30 Hz with
-   1 cm noise: 1.04 to 0.82 cm RMS with two iterations) but costs 1 to 5 ms per frame
-   and iteration (27 to 38 points), tens of times the closed form.
+   1 cm noise and its skeleton: 1.11 to 0.69 cm RMS with two iterations) but costs 1 to
+   5 ms per frame and iteration (27 to 38 points), tens of times the closed form.
 3. **Temporal smoothness.** The Whittaker-Henderson penalty,
    ``x = argmin |x - y|^2 + lambda |D2 x|^2`` (``D2``: second differences in time), i.e.
    ``(I + lambda D2^T D2) x = y``, a banded system per channel (Eilers 2003, "A perfect
