@@ -3,9 +3,8 @@
 The problem: the FK positions of CMU 12_01 (walk, 120 Hz, 31 joints and 7 End Sites; its
 T-pose frame 0 dropped), tiled forward and backward to 10,000 frames, with seeded 1 cm
 Gaussian noise on every coordinate. mocapcli solves the whole body (38 points) with the
-clip's skeleton
-(``--skeleton``) and without (bone lengths fitted, skeleton built), with the default
-closed form and temporal smoothness, and with two damped least-squares IK iterations
+clip's skeleton (``--skeleton``) and without (bone lengths fitted, skeleton built), with
+the default closed form and temporal smoothness, and with two damped least-squares IK iterations
 added (on 1,000 frames: they cost far more). Times are the best of three runs, CPU time
 of this process (the wall time is printed too); the accuracy is the RMS distance of the
 solved joints to the clean ones.

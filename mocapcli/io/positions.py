@@ -256,7 +256,7 @@ def _trc(text: str, source: str) -> Markers:
 
 def _c3d(data: bytes, source: str) -> Markers:
     try:
-        import c3d  # type: ignore[import-not-found, import-untyped]
+        import c3d  # type: ignore[import-untyped]
     except ImportError:
         raise SpecError(f"{source}: reading C3D needs the c3d package: "
                         "pip install 'mocapcli[c3d]'") from None

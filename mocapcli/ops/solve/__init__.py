@@ -73,8 +73,8 @@ def _joint_map(value: Any, markers: Markers, skeleton: Skeleton | None) -> maps.
     elif isinstance(value, str):
         jm = maps.builtin_map(value)
     else:
-        jm = maps.parse_map(value)
-        assert isinstance(jm, maps.JointMap)
+        parsed = maps.parse_map(value)
+        jm = maps.builtin_map(parsed) if isinstance(parsed, str) else parsed
     if skeleton is not None:
         return maps.on_skeleton(jm, skeleton)
     roots = [n for n, p in zip(jm.names, jm.parents) if p < 0]
@@ -164,7 +164,7 @@ def solve(positions: Any, skeleton: Skeleton | None = None, joint_map: Any = Non
     if skeleton is None and mpu is not None:
         scale = mpu / OUTPUT_METRES_PER_UNIT
         X = X * scale
-    seen = np.isfinite(X).all(axis=-1)                 # (T, J) frames actually observed
+    seen: np.ndarray = np.asarray(np.isfinite(X).all(axis=-1))   # (T, J) observed frames
     X, gap_report = gaps.fill_gaps(X, jm.names, has_points, markers.source)
     # The temporal smoothness term on the points: lengths and rest directions are then
     # read from points with less noise (a median of noisy distances is biased long).

@@ -46,7 +46,8 @@ def _runs(missing: NDArray[np.bool_]) -> list[int]:
     return [int(e - s) for s, e in zip(starts, ends)]
 
 
-def fill_gaps(positions: NDArray[np.float64], names: Sequence[str], observed: Sequence[bool],
+def fill_gaps(positions: NDArray[np.float64], names: Sequence[str],
+              observed: Sequence[bool] | NDArray[np.bool_],
               source: str = "positions") -> tuple[NDArray[np.float64], GapReport]:
     """Fill the missing frames of every observed joint.
 
@@ -81,7 +82,7 @@ def fill_gaps(positions: NDArray[np.float64], names: Sequence[str], observed: Se
     for j, name in enumerate(names):
         if not observed[j]:
             continue
-        missing = ~np.isfinite(out[:, j]).all(axis=1)
+        missing: NDArray[np.bool_] = np.asarray(~np.isfinite(out[:, j]).all(axis=1))
         if not missing.any():
             continue
         if missing.all():
