@@ -189,12 +189,13 @@ def test_a_closed_reader_ends_every_command_quietly_with_0(args):
 
 def _required_options():
     """Every registered operation's required option that is not a motion (a motion given
-    as the command's argument is supplied in the test)."""
+    as the command's argument is supplied in the test), nor supplied by its command
+    (``cli=False``: solve's positions are its POSITIONS file argument)."""
     from mocapcli.ops.registry import operations
     for op in operations().values():
         for p in op.params:
-            if p.required and not p.argument and p.kind not in ("motion", "motions",
-                                                                "named_motions"):
+            if p.required and p.cli and not p.argument and p.kind not in (
+                    "motion", "motions", "named_motions"):
                 yield op, p
 
 
