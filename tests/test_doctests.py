@@ -39,6 +39,12 @@ clean_despike = importlib.import_module("mocapcli.ops.clean.despike")
 clean_floor = importlib.import_module("mocapcli.ops.clean.floor")
 graph_build = importlib.import_module("mocapcli.ops.graph.build")
 graph_info = importlib.import_module("mocapcli.ops.graph.info")
+solve_op = importlib.import_module("mocapcli.ops.solve")
+solve_maps = importlib.import_module("mocapcli.ops.solve.maps")
+solve_gaps = importlib.import_module("mocapcli.ops.solve.gaps")
+solve_bones = importlib.import_module("mocapcli.ops.solve.bones")
+solve_rotations = importlib.import_module("mocapcli.ops.solve.rotations")
+markers = importlib.import_module("mocapcli.core.markers")
 
 #: Whitespace runs compare equal (array printing pads columns) and ``...`` elides output.
 OPTIONFLAGS = doctest.NORMALIZE_WHITESPACE | doctest.ELLIPSIS
@@ -46,14 +52,17 @@ OPTIONFLAGS = doctest.NORMALIZE_WHITESPACE | doctest.ELLIPSIS
 #: Fewest examples (``>>>`` lines) each module must run: a little under the count when
 #: the module's examples were written (quat 120, kinematics 78, bvh 47; values 27,
 #: keys 20, timing 39, transform 36, warp 21, spacetime.api 16, dtw.search 13, blend 14,
-#: fourier 12, dtw.align 11, graph.build 14, graph.info 4), so that removing a function's
+#: fourier 12, dtw.align 11, graph.build 14, graph.info 4; solve 6, its maps 3, gaps 3,
+#: bones 4, rotations 4, core.markers 2), so that removing a function's
 #: examples, or a change that makes doctest collect fewer of them, fails here.
 MIN_EXAMPLES = {quat: 110, kinematics: 70, bvh: 40, values: 24, keys: 18, timing: 35,
                 transform: 32, warp: 18, spacetime_api: 14, dtw_search: 11, blend: 12,
                 fourier: 10, dtw_align: 9, retarget: 6, contacts: 5,
                 feet: 4, check_op: 8, clean_rootmotion: 26, clean_loop: 20, clean_reduce: 14,
                 clean: 5, clean_smooth: 10, clean_despike: 8, clean_floor: 6,
-                graph_build: 12, graph_info: 3, readback: 3, formats: 3}
+                graph_build: 12, graph_info: 3, readback: 3, formats: 3,
+                solve_op: 5, solve_maps: 3, solve_gaps: 3, solve_bones: 3, solve_rotations: 3,
+                markers: 2}
 
 MODULES = list(MIN_EXAMPLES)
 
@@ -65,7 +74,8 @@ EVERY_FUNCTION.update({clean_rootmotion: 6, clean_loop: 4, clean_reduce: 4})
 
 #: Modules that also hold an operation's building blocks: the functions that must have
 #: examples (the operation's entry function).
-ENTRY_FUNCTIONS = {blend: ("blend",), fourier: ("style",), dtw_align: ("align",),
+ENTRY_FUNCTIONS = {solve_op: ("solve",),
+                   blend: ("blend",), fourier: ("style",), dtw_align: ("align",),
                    retarget: ("retarget",), contacts: ("detect",), feet: ("fix_feet",),
                    check_op: ("check", "parse_max"), clean: ("clean",),
                    clean_smooth: ("smooth_motion", "parse_smooth"),
