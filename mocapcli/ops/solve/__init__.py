@@ -32,6 +32,7 @@ from mocapcli.core.markers import Markers, markers_from_data
 from mocapcli.core.motion import Motion
 from mocapcli.core.skeleton import Skeleton
 from mocapcli.core.units import UNITS
+from mocapcli.core.values import MAX_SECONDS
 from mocapcli.errors import SpecError
 from mocapcli.ops import ik
 from mocapcli.ops.params import Operation, Param
@@ -267,7 +268,8 @@ OPERATIONS = (
         Param("ik_iterations", "int", rotations.IK_ITERATIONS, "damped least-squares "
               "iterations per frame after the closed form", minimum=0),
         Param("frame_time", "float", None, "seconds per frame, for files that do not say "
-              "(npy, a CSV without a time column)", unit="s", minimum=0.0, open_minimum=True),
+              "(npy, a CSV without a time column)", unit="s", minimum=0.0, open_minimum=True,
+              maximum=MAX_SECONDS),
     ), "solve a skeleton motion from marker or joint positions", motion_param=None,
         example="mocapcli solve joints.npy -o out.bvh --skeleton walk.bvh\n"
                 "mocapcli solve trial.c3d -o out.bvh --map markers.yaml"),
