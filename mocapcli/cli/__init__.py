@@ -66,6 +66,7 @@ COMMAND_MODULES = {
     "run": "run",
     "smooth": "clean",
     "skeleton": "skeleton",
+    "solve": "solve",
     "spacetime-edit": "spacetime",
     "style": "style",
     "style-ik": "style",

@@ -56,6 +56,7 @@ OPERATION_MODULES = {
     "skeleton": "mocapcli.ops.skeleton_edit",
     "style-machine-learn": "mocapcli.ops.style.machine.learn",
     "style-machine-synth": "mocapcli.ops.style.machine.synth",
+    "solve": "mocapcli.ops.solve",
 }
 
 
