@@ -50,7 +50,7 @@ from mocapcli.ops.graph.model import MotionGraph, Segment
 from mocapcli.ops.graph.walk import Plays, plays
 
 __all__ = ["GroundPath", "parse_path", "path_walk", "warp_onto_path", "PathWarp",
-           "HORIZON_S", "BRANCHING", "DEFAULT_MAX_YAW_RATE", "SMOOTH_S"]
+           "HORIZON_S", "BRANCHING", "DEFAULT_MAX_YAW_RATE", "SMOOTH_S", "MAX_PATH_M"]
 
 #: Seconds of walk each round of the search looks ahead.
 HORIZON_S = 3.0
@@ -73,6 +73,9 @@ _PATH_SMOOTH_M = 1.0
 HEADING_WEIGHT_M = 1.0
 #: Spacing (metres) the path is resampled at.
 _PATH_STEP_M = 0.02
+#: The longest path (metres): hours of walking at any pace; a longer one is a mistake
+#: (and one near the float range would overflow the resampling).
+MAX_PATH_M = 10000.0
 
 
 # ---------------------------------------------------------------------------
@@ -157,6 +160,9 @@ def parse_path(value) -> GroundPath:
     pts, arr = pts[keep], arr[keep]
     if len(pts) < 2:
         raise SpecError("path: needs at least two distinct points")
+    length = float(np.sum(np.linalg.norm(np.diff(pts, axis=0), axis=-1)))
+    if not length <= MAX_PATH_M:
+        raise SpecError(f"path: it is {length:g} m long; at most {MAX_PATH_M:g} m")
     times = None
     if has_time:
         times = arr[:, 2] - arr[0, 2]

@@ -38,6 +38,7 @@ from mocapcli.ops.graph.join import DEFAULT_METHOD, JoinedWalk, join_walk
 from mocapcli.ops.graph.model import MotionGraph
 from mocapcli.ops.graph.path import (
     DEFAULT_MAX_YAW_RATE,
+    MAX_PATH_M,
     GroundPath,
     _track,
     parse_path,
@@ -93,6 +94,10 @@ def to_path(target: tuple[float, float], facing: float | None, up: str = "y") ->
     if not np.all(np.isfinite(p1)) or d < 1e-6:
         raise MotionError(f"to: the target must be a ground point away from the start, "
                           f"got {tuple(target)!r}")
+    if d > MAX_PATH_M:
+        raise MotionError(f"to: the target is {d:g} m away; at most {MAX_PATH_M:g} m")
+    if facing is not None and not np.isfinite(facing):
+        raise MotionError(f"facing must be a finite angle in degrees, got {facing}")
     # Path columns: (x, z) for Y-up, where yaw 0 faces +z and 90 faces +x; (x, y) for
     # Z-up, where yaw 0 faces +x and 90 faces +y (right-handed turns about up).
     y_up = up == "y"
@@ -179,6 +184,15 @@ def graph_synth(graph: MotionGraph, *, random: bool = False, duration: float | N
                           "long they last)")
     if method not in METHODS:
         raise MotionError(f"unknown transition method {method!r}: use {' or '.join(METHODS)}")
+    # The front ends check the bounds, but a NaN passes every comparison: it would drop
+    # the bound it stands for (an unbounded added yaw rate, any path deviation accepted).
+    for name, value in (("label_tolerance", label_tolerance), ("max_yaw_rate", max_yaw_rate),
+                        ("path_tolerance", path_tolerance)):
+        if not (value >= 0):
+            raise MotionError(f"{name.replace('_', '-')} must be a non-negative number, "
+                              f"got {value}")
+    if int(seed) < 0:
+        raise MotionError(f"seed must be a non-negative integer, got {seed}")
     up = resolve_up(graph.clips[0], up)
     if mode == "random":
         secs = DEFAULT_DURATION if duration is None else float(duration)
@@ -259,7 +273,7 @@ OPERATIONS = (
               f"{DEFAULT_DURATION:g} s)", unit="s", minimum=0, open_minimum=True,
               maximum=MAX_SECONDS),
         Param("seed", "int", DEFAULT_SEED, "seed of the random walk (numpy's default "
-              "generator: the same walk everywhere)"),
+              "generator: the same walk everywhere)", minimum=0),
         Param("labels", "data", None, "a label script: LABEL:SECONDS,... (walk:4s,run:3s): "
               "dynamic programming over the graph's walks (Arikan et al. 2003)",
               parse=parse_label_script, metavar="LABEL:SECONDS,..."),
