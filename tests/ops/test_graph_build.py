@@ -166,6 +166,9 @@ def test_clips_on_different_skeletons_are_refused_naming_them():
     with pytest.raises(MotionError, match=r"'walk' and 'target_tall' are on different "
                                           r"skeletons.*retarget-ik"):
         graph_build({"walk.bvh": walk, "target_tall.bvh": tall})
+    # "first" is the first clip named: its own joints are the ones listed
+    with pytest.raises(MotionError, match=r"only in first: Hips, Spine"):
+        graph_build({"walk.bvh": walk, "target_tall.bvh": tall})
 
 
 def test_different_frame_times_are_refused(library):

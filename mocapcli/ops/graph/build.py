@@ -254,7 +254,7 @@ def _check_library(clips: Sequence[Motion], names: Sequence[str]) -> None:
     scale = max(float(np.abs(sk.offsets).max()), 1e-12)
     for name, clip in zip(names[1:], clips[1:], strict=True):
         other = clip.skeleton
-        why = other.differences(sk)
+        why = sk.differences(other)
         if not why and other.channels != sk.channels:
             why = ["different channels"]
         if not why:
