@@ -18,8 +18,8 @@ import click
 from mocapcli.cli.common import check_outputs, echo_json, json_option, nonroot_option
 from mocapcli.cli.options import collect_kwargs, operation_options, run_operation
 from mocapcli.errors import MocapError
-from mocapcli.io import bvh
-from mocapcli.io.files import decode_text, read_bytes, write_text
+from mocapcli.io import formats, remote
+from mocapcli.io.files import read_bytes, write_text
 from mocapcli.ops.registry import operation
 from mocapcli.pipeline.graphs import read_graph, write_graph
 
@@ -63,10 +63,15 @@ def graph():
 
 
 def library_files(paths: tuple[str, ...]) -> list[str]:
-    """The BVH files named by ``paths``: files, folders (their ``*.bvh``, recursively)
-    and glob patterns, each in sorted order, duplicates dropped."""
+    """The clip files named by ``paths``: files (any readable format, or URLs), folders
+    (their ``*.bvh``, recursively) and glob patterns, each in sorted order, duplicates
+    dropped."""
     files: list[str] = []
     for p in paths:
+        if remote.is_url(p):
+            files.append(p)     # read (and refused if missing) as every command's input
+            continue
+        p = remote.local_path(p)
         path = Path(p)
         if path.is_dir():
             files += sorted(str(f) for f in path.rglob("*")
@@ -82,7 +87,7 @@ def library_files(paths: tuple[str, ...]) -> list[str]:
             raise MocapError("no such file or folder", path=p)
     unique, seen = [], set()
     for f in files:
-        key = Path(f).resolve()
+        key = f if remote.is_url(f) else Path(f).resolve()
         if key not in seen:
             seen.add(key)
             unique.append(f)
@@ -123,8 +128,11 @@ def build(output, as_json, nonroot_positions, **params):
     for f in files:
         data = read_bytes(f)
         hashes.append(hashlib.sha256(data).hexdigest())
-        clips[f] = bvh.parse_bvh(decode_text(data), nonroot_positions=nonroot_positions,
-                                 source=f)
+        # Any readable format, as the pipeline's graph-build step reads its clips
+        # (formats of several files, an AMC and its ASF, from the local path).
+        clips[f] = formats.parse_motion(
+            data, f, options=formats.ReadOptions(nonroot_positions=nonroot_positions),
+            path=None if remote.is_url(f) else f)
     result = run_operation(BUILD, {**kwargs, "clips": clips, "hashes": hashes},
                            label="distances")
     write_graph(result.graph, output)

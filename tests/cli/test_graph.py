@@ -165,3 +165,20 @@ def test_graph_references_are_checked_before_anything_runs(tmp_path, steps, outp
     assert r.exit_code == 2
     assert pytest.importorskip("re").search(message, r.output), r.output
     assert not (tmp_path / "out").exists()
+
+
+def test_clips_may_be_urls_and_any_readable_format(library, built, tmp_path):
+    # The command reads its clips as every other command does (the format table, URLs),
+    # as the pipeline's graph-build step does: the same graph from npz copies named
+    # by file:// URLs.
+    names = []
+    for name in CLIPS:
+        npz = tmp_path / name.replace(".bvh", ".npz")
+        assert run("convert", library / name, "-o", npz).exit_code == 0
+        names.append(f"file://{npz}")
+    out = tmp_path / "g.npz"
+    r = run("graph", "build", *names, "-o", out, "--threshold", THRESHOLD, "--json")
+    assert r.exit_code == 0, r.output
+    report = json.loads(r.stdout)
+    assert (report["nodes"], report["transitions"]) == \
+        (built[1]["nodes"], built[1]["transitions"])
