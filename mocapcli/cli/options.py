@@ -13,6 +13,7 @@ file's line) and calls it.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Iterable, Mapping
 from typing import Any
 
@@ -66,11 +67,20 @@ def _split(p: Param, text: str) -> tuple:
     return values
 
 
+class _FiniteFloat(click.FloatRange):
+    """A float within optional bounds, never NaN or infinite (as pipeline steps take
+    them): a NaN passes every bound comparison, so the bound would silently go."""
+
+    def convert(self, value: Any, param: Any, ctx: Any) -> Any:
+        v = click.FLOAT.convert(value, param, ctx)
+        if not math.isfinite(v):
+            self.fail(f"expected a finite number, got {value!r}", param, ctx)
+        return super().convert(v, param, ctx)
+
+
 def _number_type(p: Param) -> Any:
     if p.kind == "float":
-        if p.minimum is None and p.maximum is None:
-            return float
-        return click.FloatRange(min=p.minimum, max=p.maximum, min_open=p.open_minimum)
+        return _FiniteFloat(min=p.minimum, max=p.maximum, min_open=p.open_minimum)
     if p.minimum is None and p.maximum is None:
         return int
     return click.IntRange(min=None if p.minimum is None else int(p.minimum),

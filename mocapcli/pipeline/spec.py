@@ -36,6 +36,7 @@ from __future__ import annotations
 import copy
 import glob as globlib
 import hashlib
+import math
 import os
 import re
 from collections.abc import Sequence
@@ -558,6 +559,8 @@ class _Checker:
                 v = _float_text(v)  # YAML 1.1 reads 1e-3 (no dot) as a string
             if isinstance(v, bool) or not isinstance(v, (int, float)) or v != v:
                 raise self.error(item, f"{what} must be a number, got {_show(item)}")
+            if not math.isfinite(v):
+                raise self.error(item, f"{what} must be a finite number, got {_show(item)}")
             v = float(v)
         why = p.in_bounds(v)
         if why:
