@@ -184,11 +184,13 @@ def parse_asf(text: str, source: str = "<asf>") -> AsfSkeleton:
     hierarchy: list[tuple[int, list[str]]] = []
     name = ""
     section = None
+    seen: set[str] = set()
     bone: dict | None = None
     for n, line in lines:
         toks = line.split()
         if toks[0].startswith(":"):
             section = toks[0][1:].lower()
+            seen.add(section)
             if section == "name":
                 name = " ".join(toks[1:])
             if section == "units" and len(toks) > 1:
@@ -222,6 +224,9 @@ def parse_asf(text: str, source: str = "<asf>") -> AsfSkeleton:
     if bone is not None:
         raise MocapError(f"the bone block begun at line {bone['line']} has no end",
                          path=source)
+    if "root" not in seen:
+        # Any text would otherwise read as a one-joint skeleton of height 0.
+        raise MocapError("not an ASF file: no :root section", path=source)
     angle = units.get("angle", "deg").lower()
     if angle not in ("deg", "rad"):
         raise MocapError(f":units angle must be deg or rad, got {angle!r}", path=source)

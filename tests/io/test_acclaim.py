@@ -331,3 +331,16 @@ def test_a_frame_missing_a_bone_is_refused_at_its_frame_line(real_data, tmp_path
     bad.write_text("\n".join(lines) + "\n")
     result = run_cli("convert", asf, "--amc", bad, "-o", tmp_path / "o.bvh")
     assert result.exit_code == 2 and f"{bad}:{frame + 1}: frame 7 misses" in result.stderr
+
+
+@pytest.mark.parametrize("text", ["hello world\nthis is not asf\n", ":bonedata\n",
+                                  "# only a comment\n:units\n  angle deg\n"])
+def test_text_without_a_root_section_is_not_an_asf(tmp_path, text):
+    """Any text used to read as a one-joint skeleton of height 0, exit 0."""
+    path = tmp_path / "garbage.asf"
+    path.write_text(text)
+    out = tmp_path / "out.bvh"
+    result = CliRunner().invoke(main, ["convert", str(path), "-o", str(out)])
+    assert result.exit_code == 2, result.output
+    assert "not an ASF file: no :root section" in result.output and "garbage.asf" in result.output
+    assert not out.exists()
