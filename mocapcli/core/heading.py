@@ -16,7 +16,7 @@ from numpy.typing import ArrayLike, NDArray
 from mocapcli.core import quat
 from mocapcli.core.kinematics import limb_chains, world_transforms
 from mocapcli.core.motion import Motion
-from mocapcli.core.naming import mirror_pairs, side_of
+from mocapcli.core.naming import mirror_pairs
 from mocapcli.core.skeleton import Skeleton
 from mocapcli.core.units import UP_AXES
 from mocapcli.errors import MotionError
@@ -41,6 +41,9 @@ def side_joints(skeleton: Skeleton) -> tuple[int, int]:
     """
     limbs = limb_chains(skeleton)
     pairs = mirror_pairs(skeleton)
+    # The rig's sides: names alone miss a bare l/r whose counterpart exists (ASF lfemur).
+    from mocapcli.core.rig import Rig
+    sides = Rig.from_skeleton(skeleton).sides
 
     def upper(chain_end: int, up_from_end: int) -> int | None:
         ch = skeleton.chain(chain_end)
@@ -50,13 +53,13 @@ def side_joints(skeleton: Skeleton) -> tuple[int, int]:
         tops = [t for t in (upper(e, k) for e in ends) if t is not None]
         for t in tops:
             other = pairs[t]
-            if other != t and side_of(skeleton.names[t]) == "left":
+            if other != t and sides[t] == "left":
                 return t, other
-            if other != t and side_of(skeleton.names[t]) == "right":
+            if other != t and sides[t] == "right":
                 return other, t
     depth = np.array([len(skeleton.chain(j)) for j in range(skeleton.n_joints)])
     candidates = [j for j in np.argsort(depth, kind="stable")
-                  if pairs[j] != j and side_of(skeleton.names[j]) == "left"]
+                  if pairs[j] != j and sides[int(j)] == "left"]
     if candidates:
         return int(candidates[0]), pairs[candidates[0]]
     raise MotionError("cannot tell which way the character faces: no left/right joint pair "

@@ -109,3 +109,18 @@ def test_points_round_trip_through_the_heading_frame(up):
     across = local[:, sk.joint_index("LeftUpLeg")] - local[:, sk.joint_index("RightUpLeg")]
     np.testing.assert_allclose(across[:, [b, iu]], 0.0, atol=ROUNDOFF)
     assert np.all(across[:, a] > 0)
+
+
+def test_side_joints_know_bare_letter_asf_names(real_data):
+    """CMU's ASF names its sides by a bare first letter (lfemur/rfemur): the rig pairs them,
+    and the facing now uses the rig's sides (was 'cannot tell which way the character
+    faces' for every AMC clip: loop, dtw-align, clean --loop)."""
+    from conftest import real_file
+
+    from mocapcli.core.heading import side_joints
+    from mocapcli.io.acclaim import read_acclaim
+    asf = real_file(real_data, "formats/asf-amc/imusim/16.asf")
+    amc = real_file(real_data, "formats/asf-amc/imusim/16_15.amc")
+    motion, _ = read_acclaim(str(asf), str(amc))
+    left, right = side_joints(motion.skeleton)
+    assert (motion.skeleton.names[left], motion.skeleton.names[right]) == ("lfemur", "rfemur")
