@@ -7,21 +7,23 @@ in ``mocapcli.cli``.
 
 from __future__ import annotations
 
+import glob as globlib
 import importlib
 import json
 import sys
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
+from pathlib import Path
 from typing import Any
 
 import click
 
 from mocapcli.core.motion import Motion
 from mocapcli.core.units import UNITS
-from mocapcli.errors import MotionError
-from mocapcli.io import bvh, formats
+from mocapcli.errors import MocapError, MotionError
+from mocapcli.io import bvh, formats, remote
 from mocapcli.io.export import to_jsonable
-from mocapcli.io.files import check_writable
+from mocapcli.io.files import STDIO, check_writable
 
 __all__ = [
     "input_argument", "output_option", "precision_option", "nonroot_option", "json_option",
@@ -153,3 +155,43 @@ def lazy_group(subcommand_modules: Mapping[str, str]) -> type[click.Group]:
             return self.commands.get(name)
 
     return LazyGroup
+
+
+def clip_files(paths: Sequence[str], *, none: str, leave_out: str | None = None) -> list[str]:
+    """The clip files named by ``paths``: files (any readable format, or URLs), folders
+    (their ``*.bvh``, recursively) and glob patterns, each in sorted order, duplicates
+    dropped, and ``leave_out`` (a query compared with its own library) too. ``none``:
+    the error when nothing is left."""
+    files: list[str] = []
+    for p in paths:
+        if remote.is_url(p):
+            files.append(p)     # read (and refused if missing) as every command's input
+            continue
+        p = remote.local_path(p)
+        path = Path(p)
+        if path.is_dir():
+            files += sorted(str(f) for f in path.rglob("*")
+                            if f.is_file() and f.suffix.lower() == ".bvh")
+        elif path.is_file():
+            files.append(p)
+        elif any(c in p for c in "*?["):
+            found = sorted(f for f in globlib.glob(p, recursive=True) if Path(f).is_file())
+            if not found:
+                raise MocapError(f"no files match {p!r}")
+            files += found
+        else:
+            raise MocapError("no such file or folder", path=p)
+
+    def key(f: str) -> object:
+        return f if remote.is_url(f) else Path(remote.local_path(f)).resolve()
+
+    skip = key(leave_out) if leave_out is not None and leave_out != STDIO else None
+    unique, seen = [], set()
+    for f in files:
+        k = key(f)
+        if k != skip and k not in seen:
+            seen.add(k)
+            unique.append(f)
+    if not unique:
+        raise MocapError(none)
+    return unique

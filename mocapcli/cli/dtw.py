@@ -8,6 +8,7 @@ import click
 
 from mocapcli.cli.common import (
     check_outputs,
+    clip_files,
     echo_json,
     format_option,
     json_option,
@@ -123,30 +124,6 @@ def _path_csv(result) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _clip_files(paths: tuple[str, ...], query: str) -> list[str]:
-    files: list[str] = []
-    for p in paths:
-        path = Path(p)
-        if path.is_dir():
-            found = sorted(f for f in path.rglob("*") if f.is_file() and f.suffix.lower() == ".bvh")
-            files.extend(str(f) for f in found)
-        elif path.is_file():
-            files.append(str(path))
-        else:
-            raise MocapError("no such file or folder", path=p)
-    me = Path(query).resolve() if query != STDIO else None
-    unique, seen = [], set()
-    for f in files:
-        key = Path(f).resolve()
-        if key != me and key not in seen:
-            seen.add(key)
-            unique.append(f)
-    if not unique:
-        raise MocapError("no BVH clips to search (folders are searched for *.bvh; the query "
-                         "itself is left out)")
-    return unique
-
-
 @click.command("dtw-search")
 @operation_options(SEARCH)
 @json_option
@@ -166,7 +143,9 @@ def dtw_search(as_json, nonroot_positions, **params):
       mocapcli dtw-search step.bvh long_takes/ --subsequence --per-clip 3 --json
     """
     query = params["query"]
-    files = _clip_files(params["database"], query)
+    files = clip_files(params["database"], leave_out=query,
+                       none="no BVH clips to search (folders are searched for *.bvh; the "
+                            "query itself is left out)")
     kwargs = collect_kwargs(SEARCH, params, nonroot_positions=nonroot_positions, min_frames=2,
                             skip=("database",))
     kwargs["database"] = [(f, load_motion(f, nonroot_positions, min_frames=2)) for f in files]

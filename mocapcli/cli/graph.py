@@ -8,7 +8,6 @@ operations are the pipeline's ``graph-*`` steps. ``graph synth`` lives in
 
 from __future__ import annotations
 
-import glob as globlib
 import hashlib
 from pathlib import Path
 
@@ -16,6 +15,7 @@ import click
 
 from mocapcli.cli.common import (
     check_outputs,
+    clip_files,
     echo_json,
     json_option,
     lazy_group,
@@ -56,37 +56,9 @@ def graph():
 
 
 def library_files(paths: tuple[str, ...]) -> list[str]:
-    """The clip files named by ``paths``: files (any readable format, or URLs), folders
-    (their ``*.bvh``, recursively) and glob patterns, each in sorted order, duplicates
-    dropped."""
-    files: list[str] = []
-    for p in paths:
-        if remote.is_url(p):
-            files.append(p)     # read (and refused if missing) as every command's input
-            continue
-        p = remote.local_path(p)
-        path = Path(p)
-        if path.is_dir():
-            files += sorted(str(f) for f in path.rglob("*")
-                            if f.is_file() and f.suffix.lower() == ".bvh")
-        elif path.is_file():
-            files.append(p)
-        elif any(c in p for c in "*?["):
-            found = sorted(f for f in globlib.glob(p, recursive=True) if Path(f).is_file())
-            if not found:
-                raise MocapError(f"no files match {p!r}")
-            files += found
-        else:
-            raise MocapError("no such file or folder", path=p)
-    unique, seen = [], set()
-    for f in files:
-        key = f if remote.is_url(f) else Path(f).resolve()
-        if key not in seen:
-            seen.add(key)
-            unique.append(f)
-    if not unique:
-        raise MocapError("no BVH clips in the library (folders are searched for *.bvh)")
-    return unique
+    """The clip files named by ``paths`` (:func:`mocapcli.cli.common.clip_files`)."""
+    return clip_files(paths, none="no BVH clips in the library (folders are searched for "
+                                  "*.bvh)")
 
 
 @graph.command("build")

@@ -239,3 +239,19 @@ def test_align_writes_nothing_when_one_output_is_bad(tmp_path, bad):
     res = run("dtw-align", ref_path, slow_path, "-o", out, "--path", csv, "--plot", png)
     assert res.exit_code == 2 and "error: " in res.output
     assert not out.exists() and not csv.exists() and not png.exists()
+
+
+def test_dtw_search_takes_globs_and_leaves_the_query_out(tmp_path):
+    """dtw-search expands its database as every library command does (one function:
+    files, folders, globs, URLs); it took files and folders only."""
+    import shutil
+
+    from conftest import SAMPLES
+    for name in ("walk.bvh", "walk_fast.bvh", "walk_tired.bvh"):
+        shutil.copy(SAMPLES / name, tmp_path / name)
+    result = run("dtw-search", tmp_path / "walk.bvh", str(tmp_path / "walk*.bvh"), "--json")
+    assert result.exit_code == 0, result.output
+    names = sorted(m["name"].rsplit("/", 1)[-1] for m in json.loads(result.output)["matches"])
+    assert names == ["walk_fast.bvh", "walk_tired.bvh"]
+    none = run("dtw-search", tmp_path / "walk.bvh", str(tmp_path / "nothing*.bvh"))
+    assert none.exit_code == 2 and "no files match" in none.output
