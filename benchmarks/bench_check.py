@@ -11,8 +11,9 @@ from __future__ import annotations
 import os
 import sys
 import tempfile
-import time
 from pathlib import Path
+
+from timing import best  # benchmarks/timing.py (scripts run from this folder)
 
 from mocapcli.io.bvh import read_bvh, write_bvh
 from mocapcli.ops.check import check
@@ -24,14 +25,6 @@ FRAMES = 10_000
 #: The issue's bar for a check of 10k frames (s).
 BAR_S = 1.0
 
-
-def best(f, runs: int = 5) -> float:
-    out = []
-    for _ in range(runs):
-        t = time.perf_counter()
-        f()
-        out.append(time.perf_counter() - t)
-    return min(out)
 
 
 def main() -> int:
@@ -45,10 +38,11 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         long_file = str(Path(tmp) / "long.bvh")
         write_bvh(m, long_file)
-        t_check = best(lambda: check(m, profile="walk", fail=False))
-        t_info = best(lambda: summarize(m))
-        t_check_file = best(lambda: check(read_bvh(long_file), profile="walk", fail=False))
-        t_info_file = best(lambda: summarize(read_bvh(long_file)))
+        t_check = best(lambda: check(m, profile="walk", fail=False), runs=5)
+        t_info = best(lambda: summarize(m), runs=5)
+        t_check_file = best(lambda: check(read_bvh(long_file), profile="walk", fail=False),
+                            runs=5)
+        t_info_file = best(lambda: summarize(read_bvh(long_file)), runs=5)
     k = m.n_frames / 1000
     print(f"clip: {m.n_frames} frames x {m.skeleton.n_joints} joints at {m.fps:.0f} fps "
           f"(CMU 01_01 repeated)")

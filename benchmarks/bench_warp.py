@@ -11,10 +11,10 @@ from __future__ import annotations
 
 import os
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
+from timing import best  # benchmarks/timing.py (scripts run from this folder)
 
 from mocapcli.core.kinematics import world_positions
 from mocapcli.io.bvh import read_bvh
@@ -24,14 +24,6 @@ from mocapcli.ops.warp import time_warp, warp
 
 FILE = "fairmotion/01_01.bvh"   # CMU 01_01, 2752 frames at 120 Hz, 31 joints
 
-
-def best(f, runs: int = 3) -> float:
-    out = []
-    for _ in range(runs):
-        t = time.perf_counter()
-        f()
-        out.append(time.perf_counter() - t)
-    return min(out)
 
 
 def main() -> int:
@@ -57,9 +49,9 @@ def main() -> int:
     t_time = best(lambda: time_warp(m, [[0, 0], [dur * 0.7, dur * 0.5], [dur * 1.3, dur]]))
     dof = sum(len(c) for c in sk.channels)
     print(f"clip: {m.n_frames} frames x {sk.n_joints} joints ({dof} channels)")
-    print(f"{len(rot_keys)} rotation keys, eased:         {t_rot * 1e3:8.1f} ms")
-    print(f"{len(rot_keys)} rotation keys, hold (all frames): {t_hold * 1e3:8.1f} ms")
-    print(f"{len(world_keys)} world-position keys (IK):      {t_ik * 1e3:8.1f} ms")
+    print(f"{len(rot_keys.keys)} rotation keys, eased:         {t_rot * 1e3:8.1f} ms")
+    print(f"{len(rot_keys.keys)} rotation keys, hold (all frames): {t_hold * 1e3:8.1f} ms")
+    print(f"{len(world_keys.keys)} world-position keys (IK):      {t_ik * 1e3:8.1f} ms")
     print(f"time warp 3 keys:                     {t_time * 1e3:8.1f} ms")
     print(f"per frame and channel (hold): {t_hold / (m.n_frames * dof) * 1e9:.1f} ns")
     assert np.isfinite(t_rot)
