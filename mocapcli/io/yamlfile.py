@@ -33,8 +33,8 @@ from mocapcli.errors import MocapError, SpecError
 from mocapcli.io.files import read_limited
 
 __all__ = ["Located", "compose", "decode", "read_yaml_bytes", "load_yaml_data",
-           "load_yaml_lines", "line_of", "MAX_YAML_BYTES", "MAX_VALUES", "MAX_DEPTH",
-           "MAX_ALIASES"]
+           "load_yaml_lines", "yaml_lines", "line_of", "MAX_YAML_BYTES", "MAX_VALUES",
+           "MAX_DEPTH", "MAX_ALIASES"]
 
 #: Largest YAML file (a spec or a data file named by one) read, in bytes.
 MAX_YAML_BYTES = 1 << 20
@@ -300,7 +300,12 @@ def load_yaml_lines(path: str, *, root: str = "") -> tuple[Any, dict[str, int]]:
     (``edit.footprints[0].index``); a mapping entry is at its key's line, a list item at
     its own.
     """
-    item = compose(decode(read_yaml_bytes(path), path), path)
+    return yaml_lines(read_yaml_bytes(path), path, root=root)
+
+
+def yaml_lines(data: bytes, source: str, *, root: str = "") -> tuple[Any, dict[str, int]]:
+    """:func:`load_yaml_lines` of a YAML document's bytes (read already, from ``source``)."""
+    item = compose(decode(data, source), source)
     lines: dict[str, int] = {}
 
     def walk(node: Located, prefix: str) -> None:
@@ -317,7 +322,6 @@ def load_yaml_lines(path: str, *, root: str = "") -> tuple[Any, dict[str, int]]:
         return None, lines
     walk(item, root)
     return item.plain(), lines
-
 
 
 

@@ -30,12 +30,14 @@ Parameter kinds
     references, BVH paths or globs.
 ``skeleton``
     A motion reference or BVH path; the function gets its Skeleton.
-``graph``, ``style_machine`` (the :data:`ARTIFACTS`)
+``graph``, ``style_machine``, ``physics_style`` (the :data:`ARTIFACTS`)
     A learned model that is neither a motion nor a report: a motion graph
-    (:class:`~mocapcli.ops.graph.model.MotionGraph`) or a style machine
-    (:class:`~mocapcli.ops.style.machine.model.StyleMachine`). Pipeline: the ``id`` of a
-    step that produces one (``produces="graph"``...) or a ``.npz`` file of that kind.
-    Command line: a ``.npz`` file (:mod:`mocapcli.pipeline.artifacts` reads each kind).
+    (:class:`~mocapcli.ops.graph.model.MotionGraph`), a style machine
+    (:class:`~mocapcli.ops.style.machine.model.StyleMachine`) or a physics style
+    (:class:`~mocapcli.ops.physstyle.steps.LearnedStyle`). Pipeline: the ``id`` of a
+    step that produces one (``produces="graph"``...) or a file of that kind (``.npz``;
+    a physics style's ``.yaml``). Command line: such a file
+    (:mod:`mocapcli.pipeline.artifacts` reads each kind).
 ``float``, ``int``, ``bool``, ``str``
     Scalars (ints are accepted where floats are expected).
 ``choice``
@@ -83,9 +85,10 @@ REQUIRED: Any = _Required()
 @dataclass(frozen=True)
 class Artifact:
     """A kind of result that is neither a motion nor a report: a model written to and
-    read from ``.npz`` files. The kind is both a ``produces`` value (the operations that
-    make one) and a parameter kind (those that take one); the operation function's result
-    carries it as the attribute of the kind's name (``GraphBuild.graph``)."""
+    read from files of its own format (``.npz``, or readable ``.yaml``). The kind is both
+    a ``produces`` value (the operations that make one) and a parameter kind (those that
+    take one); the operation function's result carries it as the attribute of the kind's
+    name (``GraphBuild.graph``)."""
 
     #: What it is called in messages ("motion graph").
     noun: str
@@ -93,6 +96,9 @@ class Artifact:
     file_noun: str
     #: The operation that makes one (named in messages).
     producer: str
+    #: The format of its files (a pipeline output's ``format``) and their suffixes.
+    file_format: str = "npz"
+    suffixes: tuple[str, ...] = (".npz",)
 
 
 #: The artifact kinds, by kind name. Reading and writing them is the pipeline layer's
@@ -100,6 +106,8 @@ class Artifact:
 ARTIFACTS = {
     "graph": Artifact("motion graph", "graph", "graph-build"),
     "style_machine": Artifact("style machine", "style machine", "style-machine-learn"),
+    "physics_style": Artifact("physics style", "physics style", "physics-style-learn",
+                              file_format="yaml", suffixes=(".yaml", ".yml")),
 }
 
 PARAM_KINDS = ("motion", "motions", "named_motions", "skeleton", *ARTIFACTS, "float", "int",
@@ -107,7 +115,8 @@ PARAM_KINDS = ("motion", "motions", "named_motions", "skeleton", *ARTIFACTS, "fl
 #: Kinds whose values name other motions (inputs, steps or files).
 REFERENCE_KINDS = ("motion", "motions", "named_motions", "skeleton")
 #: What an operation's result is: a motion, a report only, or an artifact (a motion graph,
-#: a style machine: :data:`ARTIFACTS`, written to ``.npz`` outputs).
+#: a style machine, a physics style: :data:`ARTIFACTS`, written to outputs of their
+#: file format).
 PRODUCES = ("motion", "report", *ARTIFACTS)
 
 

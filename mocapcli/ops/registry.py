@@ -57,6 +57,8 @@ OPERATION_MODULES = {
     "style-machine-learn": "mocapcli.ops.style.machine.learn",
     "style-machine-synth": "mocapcli.ops.style.machine.synth",
     "solve": "mocapcli.ops.solve",
+    "physics-style-learn": "mocapcli.ops.physstyle.steps",
+    "physics-style-synth": "mocapcli.ops.physstyle.steps",
 }
 
 

@@ -1,5 +1,6 @@
-"""Artifacts (:data:`mocapcli.ops.params.ARTIFACTS`: motion graphs, style machines) to and
-from ``.npz`` bytes, one table for the pipeline and the command line.
+"""Artifacts (:data:`mocapcli.ops.params.ARTIFACTS`: motion graphs, style machines,
+physics styles) to and from the bytes of their files (``.npz``; a physics style's
+readable ``.yaml``), one table for the pipeline and the command line.
 
 Each kind's io module turns the object into bytes and bytes into the keyword arguments of
 its class (io may not import ops); this layer may, and makes the object. A new kind is a
@@ -64,10 +65,32 @@ def _style_machine_bytes(model: Any) -> bytes:
     return style_machine_bytes(model)
 
 
+def _physics_style_from_bytes(data: bytes, *, source: str | None = None) -> Any:
+    from mocapcli.io.physstylefile import locate, physics_style_fields
+    from mocapcli.ops.physstyle import PhysicsStyle
+    from mocapcli.ops.physstyle.steps import LearnedStyle
+
+    shown = source or "<style>"
+    fields = physics_style_fields(data, source=shown)
+    try:
+        style = PhysicsStyle.from_plain(fields.style, source=shown)
+    except MocapError as err:
+        # the style's own key paths are inside the file's ``style`` block
+        raise locate(err, fields) from None
+    return LearnedStyle(style, fields.provenance)
+
+
+def _physics_style_bytes(learned: Any) -> bytes:
+    from mocapcli.io.physstylefile import physics_style_bytes
+
+    return physics_style_bytes(learned.style.to_plain(), learned.provenance)
+
+
 #: Kind -> its file functions (the keys are those of ``ops.params.ARTIFACTS``).
 ARTIFACT_FILES = {
     "graph": ArtifactFile(_graph_bytes, _graph_from_bytes, _graph_view),
     "style_machine": ArtifactFile(_style_machine_bytes, _style_machine_from_bytes),
+    "physics_style": ArtifactFile(_physics_style_bytes, _physics_style_from_bytes),
 }
 
 

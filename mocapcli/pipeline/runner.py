@@ -199,7 +199,7 @@ def _output_plan(p: Plan, o: Output) -> dict[str, Any]:
     if o.report:
         out["report"] = True
     else:
-        if o.format != "npz":
+        if o.format != "npz" and not o.artifact:
             out["precision"] = o.precision
         if o.positions:
             out["positions"] = True
@@ -312,8 +312,8 @@ class _Loaded:
         return self.motions[key]
 
     def read_artifact(self, kind: str, rel: str) -> Any:
-        """The artifact (motion graph, style machine) in the ``.npz`` file ``rel`` (read
-        once)."""
+        """The artifact (motion graph, style machine, physics style) in the file ``rel``
+        (read once)."""
         if (kind, rel) not in self.artifacts:
             shown, data, _ = self._bytes(rel)
             self.artifacts[kind, rel] = artifact_from_bytes(kind, data, source=shown)
@@ -347,7 +347,7 @@ def _execute(p: Plan, stage: str, progress: ProgressFactory | None,
                                     positions=out.positions,
                                     nonroot_positions=out.nonroot_positions)
             entry: dict[str, Any] = {"path": out.path, "from": out.source, "format": out.format}
-            if out.format != "npz" and not out.report:
+            if out.format != "npz" and not out.report and not out.artifact:
                 entry["precision"] = out.precision
             if out.positions:
                 entry["positions"] = True

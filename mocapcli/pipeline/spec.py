@@ -66,6 +66,12 @@ from mocapcli.ops.params import ARTIFACTS, plain_data
 from mocapcli.pipeline.artifacts import ARTIFACT_FILES
 from mocapcli.pipeline.steps import REFERENCE_KINDS, STEPS, Operation, Param
 
+#: Suffixes of artifact files whose format is not a motion format (a physics style's
+#: ``.yaml``) -> that format.
+ARTIFACT_SUFFIXES = {sfx: a.file_format for a in ARTIFACTS.values() for sfx in a.suffixes
+                     if a.file_format not in FORMATS}
+#: Every format an output may have: the motion formats and the artifacts' own.
+OUTPUT_FORMATS = (*FORMATS, *dict.fromkeys(ARTIFACT_SUFFIXES.values()))
 #: Artifact kinds that have an HTML view (``view: true``).
 VIEWED_ARTIFACTS = tuple(k for k, f in ARTIFACT_FILES.items() if f.view is not None)
 
@@ -176,9 +182,10 @@ class Output:
     view: bool = False
     nonroot_positions: str = "replace"
     line: int | None = None
-    #: The artifact kind (``"graph"``, ``"style_machine"``: ``ops.params.ARTIFACTS``)
-    #: when the source is a step that produces one (written as its .npz file; a graph's
-    #: view is its HTML page); None for motions and reports.
+    #: The artifact kind (``"graph"``, ``"style_machine"``, ``"physics_style"``:
+    #: ``ops.params.ARTIFACTS``) when the source is a step that produces one (written as
+    #: its file, .npz or .yaml; a graph's view is its HTML page); None for motions and
+    #: reports.
     artifact: str | None = None
 
     @property
@@ -642,8 +649,8 @@ class _Checker:
 
     def artifact_reference(self, kind: str, item: Located, what: str, sid: str,
                            names: set[str], producers: dict[str, str]) -> Ref | FileRef:
-        """An artifact (a motion graph, a style machine): the id of a step that produces
-        one of ``kind``, or a ``.npz`` file."""
+        """An artifact (a motion graph, a style machine, a physics style): the id of a
+        step that produces one of ``kind``, or a file of its kind (``.npz``, ``.yaml``)."""
         art = ARTIFACTS[kind]
         value = self.text(item, what)
         if value in names:
@@ -656,9 +663,10 @@ class _Checker:
                 is_what = "an input (a motion)" if other is None else \
                     f"a step that produces a {noun}"
                 raise self.error(item, f"{what}: {value!r} is {is_what}, not a {art.noun}; "
-                                 f"name a {art.producer} step or a .npz {art.file_noun} file")
+                                 f"name a {art.producer} step or a {art.suffixes[0]} "
+                                 f"{art.file_noun} file")
             return Ref(value)
-        if value.lower().endswith(".npz"):
+        if value.lower().endswith(art.suffixes):
             problem = _not_a_file(_location(self.base_dir, value), value)
             if problem:
                 raise self.error(item, f"{what}: {problem}")
@@ -667,8 +675,8 @@ class _Checker:
                 self.files.append(rel)
             return FileRef(rel)
         steps = sorted(n for n, k in producers.items() if k == kind)
-        raise self.error(item, f"{what}: {value!r} is not a {art.file_noun} step or a .npz "
-                         f"{art.file_noun} file{_suggest(value, steps)}"
+        raise self.error(item, f"{what}: {value!r} is not a {art.file_noun} step or a "
+                         f"{art.suffixes[0]} {art.file_noun} file{_suggest(value, steps)}"
                          + (f"; {art.file_noun} steps: {', '.join(steps)}" if steps else ""))
 
     def outputs(self, item: Located | None, inputs: dict[str, Input],
@@ -708,10 +716,11 @@ class _Checker:
             fmt_item = fields.get("format")
             fmt = None
             if fmt_item is not None:
-                fmt = self.choice(fmt_item, f"{what}: format", FORMATS)
+                fmt = self.choice(fmt_item, f"{what}: format", OUTPUT_FORMATS)
             else:
                 suffix = path.rsplit(".", 1)[-1].lower() if "." in path.rsplit("/", 1)[-1] else ""
-                if suffix not in FORMATS:
+                suffix = ARTIFACT_SUFFIXES.get("." + suffix, suffix)
+                if suffix not in OUTPUT_FORMATS:
                     raise self.error(path_item, f"{what}: cannot tell the format from {path!r}: "
                                      f"use a .bvh/.npz/.csv/.json suffix or format:")
                 fmt = suffix
@@ -732,7 +741,8 @@ class _Checker:
             if "nonroot_positions" in fields:
                 nonroot = self.choice(fields["nonroot_positions"], f"{what}: nonroot_positions",
                                       bvh.NONROOT_MODES)
-            # An artifact step's .json output is its report (the artifact goes to .npz).
+            # An artifact step's .json output is its report (the artifact goes to its own
+            # file: .npz, or a physics style's .yaml).
             made = producers.get(source)
             is_report = flags["report"] or made == "report" or \
                 (made in ARTIFACTS and fmt == "json")
@@ -742,10 +752,10 @@ class _Checker:
                 flags["view"] = True
             if artifact is not None:
                 art = ARTIFACTS[artifact]
-                if fmt != "npz":
+                if fmt != art.file_format:
                     raise self.error(path_item, f"{what}: a {art.noun} is written as a "
-                                     f".npz {art.file_noun} file, not .{fmt} (a .json output "
-                                     "is the step's report)")
+                                     f"{art.suffixes[0]} {art.file_noun} file, not .{fmt} (a "
+                                     ".json output is the step's report)")
                 if flags["positions"] or "precision" in fields or \
                         "nonroot_positions" in fields:
                     raise self.error(value, f"{what}: positions, precision and "
@@ -763,6 +773,10 @@ class _Checker:
                 if flags["positions"] or flags["view"]:
                     raise self.error(value, f"{what}: positions/view apply to motions, not "
                                      "reports")
+            if artifact is None and not is_report and fmt not in FORMATS:
+                held = ", ".join(a.noun for a in ARTIFACTS.values() if a.file_format == fmt)
+                raise self.error(path_item, f"{what}: a motion is written as "
+                                 f"{'/'.join(FORMATS)}, not .{fmt} (.{fmt} holds a {held})")
             if flags["positions"] and fmt == "bvh":
                 raise self.error(fields["positions"], f"{what}: positions: true needs a csv, "
                                  "json or npz path, not bvh")
