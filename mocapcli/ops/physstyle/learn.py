@@ -1,0 +1,270 @@
+"""Learning a style by nonlinear inverse optimization (Liu, Hertzmann & Popovic 2005,
+section 5).
+
+The target cycle ``X_T`` should be optimal: ``G(theta) = E(X_T; theta) - min_{X in C}
+E(X; theta) >= 0`` is zero exactly when it is. ``G`` is minimized over ``theta`` with
+``alpha >= alpha_min`` and ``sum alpha = 1``; by the envelope theorem its gradient
+needs no derivative of the minimizer:
+
+    dG/dtheta = dE/dtheta |_(X_T, f_T) - dE/dtheta |_(X_S, f_S),
+
+where ``X_S = argmin E(.; theta)`` (:func:`.problem.solve_forward`, warm-started from
+the previous one) and ``f_T`` the best contact forces for ``X_T`` (a QP,
+:func:`.problem.force_only_effort`). Each iteration takes a projected step along
+``-dG/dtheta``, scaled per parameter (each parameter's step is its own typical size
+times the gradient's), with a backtracking line search on ``G``; the step grows after
+a success.
+
+Initialization. Plain descent on ``G`` is slow from a poor start (``G`` is roughly
+quadratic in ``X_T - X_S``). The first guess makes ``X_T`` stationary instead: the
+gradient of the effort at ``X_T`` is linear in ``alpha_d``, ``alpha_d k_d``, ``alpha_d
+k_d r0_d`` and ``alpha_d c_d`` (with the spring's side at each sample fixed), and the
+Lagrange condition ``grad E + J_eq^T lambda = 0`` (the equality constraints' normals
+``J_eq``) is then a linear least-squares problem in those products and ``lambda``,
+solved with ``alpha >= alpha_min``, ``sum alpha = 1`` by the project's QP. The
+products give ``theta``; a few rounds update the spring sides.
+
+Degenerate styles. ``E`` is linear in ``alpha``; all the weight on one DOF would
+leave the other joints' torques free and the minimizer non-unique. The bound
+``alpha_d >= ALPHA_FLOOR / D`` keeps every DOF in the effort; stiffness and damping
+are bounded below by zero.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from numpy.typing import NDArray
+
+from mocapcli.ops.physstyle.problem import (
+    Cycle,
+    ForwardResult,
+    PeriodicSpline,
+    Theta,
+    evaluate,
+    force_only_effort,
+    passive,
+    solve_forward,
+)
+from mocapcli.ops.spacetime.qp import solve_qp
+
+__all__ = ["effort_gradient", "inverse_optimize", "InverseResult", "stationarity_guess",
+           "project_theta", "ALPHA_FLOOR"]
+
+Array = NDArray[np.float64]
+
+#: Every DOF keeps at least this fraction of a uniform muscle weight (1/D).
+ALPHA_FLOOR = 0.05
+#: Typical sizes of the parameters, for the scaled steps: stiffness (N m/rad), rest
+#: angle (rad), damping (N m s/rad).
+STIFFNESS_SCALE = 100.0
+REST_SCALE = 0.2
+DAMPING_SCALE = 5.0
+
+
+def project_theta(theta: Theta) -> Theta:
+    """Clip stiffness and damping at zero; ``alpha`` onto ``{alpha >= floor, sum = 1}``
+    (Euclidean projection onto the shifted simplex)."""
+    a = theta.muscle_weight
+    D = a.size
+    lo = ALPHA_FLOOR / D
+    # project y = a - lo onto the simplex of size 1 - D lo
+    y = a - lo
+    s = 1.0 - D * lo
+    u = np.sort(y)[::-1]
+    css = np.cumsum(u) - s
+    k = np.flatnonzero(u - css / (np.arange(D) + 1) > 0)[-1]
+    tau = css[k] / (k + 1)
+    alpha = np.maximum(y - tau, 0.0) + lo
+    return Theta(np.maximum(theta.stiffness_low, 0.0), np.maximum(theta.stiffness_high, 0.0),
+                 theta.rest_angle.copy(), np.maximum(theta.damping, 0.0), alpha)
+
+
+def effort_gradient(cycle: Cycle, theta: Theta, z: Array) -> Array:
+    """``dE/dtheta`` (5 D,) at fixed ``z``, in :meth:`Theta.vector`'s order."""
+    ev = evaluate(cycle, theta, z, jacobian=False)
+    N = cycle.n_samples
+    WL2 = cycle.body.weight_length ** 2
+    Q = ev.Q
+    r = ev.coords[0, :, 6:]
+    rd = ev.coords[1, :, 6:]
+    dev = r - theta.rest_angle
+    low = dev < 0
+    _, k, _ = passive(cycle, theta, ev.coords)
+    a2 = 2.0 * theta.muscle_weight / (N * WL2)
+    g_klow = a2 * np.sum(Q * dev * low, axis=0)
+    g_khigh = a2 * np.sum(Q * dev * ~low, axis=0)
+    g_rest = a2 * np.sum(-Q * k, axis=0)
+    g_damp = a2 * np.sum(Q * rd, axis=0)
+    g_alpha = np.sum(Q ** 2, axis=0) / (N * WL2)
+    return np.concatenate([g_klow, g_khigh, g_rest, g_damp, g_alpha])
+
+
+def _scales(D: int) -> Array:
+    return np.concatenate([np.full(D, STIFFNESS_SCALE), np.full(D, STIFFNESS_SCALE),
+                           np.full(D, REST_SCALE), np.full(D, DAMPING_SCALE),
+                           np.full(D, 1.0 / D)])
+
+
+def stationarity_guess(cycle: Cycle, z_target: Array, theta: Theta, rounds: int = 3,
+                       ) -> Theta:
+    """The initialization of the module docstring: ``theta`` making ``X_T`` a
+    stationary point of the effort under the constraints, in least squares."""
+    body = cycle.body
+    D = body.n_dofs
+    N = cycle.n_samples
+    ncv = cycle.n_coef_vars
+    WL2 = body.weight_length ** 2
+    zero = Theta(np.zeros(D), np.zeros(D), theta.rest_angle, np.zeros(D), theta.muscle_weight)
+    _, zT = force_only_effort(cycle, theta, z_target)
+    ev = evaluate(cycle, zero, zT)                   # Q_id and its Jacobian, no springs
+    J = ev.JQ                                        # (N D, n_vars): dQ_id / dz
+    Qid = ev.Q                                       # (N, D)
+    # d(r), d(r') columns of z: the coordinate jets' own Jacobians
+    spl = PeriodicSpline(cycle.n_coef, cycle.period)
+    B0 = spl.matrix(cycle.times, 0)
+    B1 = spl.matrix(cycle.times, 1)
+    n_c = body.n_coords
+    r = ev.coords[0, :, 6:]
+    rd = ev.coords[1, :, 6:]
+    Jeq = ev.Jeq
+    # only equality rows bind; force inequalities are assumed inactive at the target
+    th = theta
+    for _ in range(rounds):
+        dev_side = (r - th.rest_angle) < 0
+        # grad E = (2/(N WL2)) sum_{t,d} Q_m,d(t) dQ_m,d(t)/dz, with
+        # Q_m = Q_id + kl*dev*low + kh*dev*high + c*rd,  dev = r - r0.
+        # dQ_m/dz = J_id + k dr/dz + c drd/dz.
+        # Linear unknowns per DOF: u=alpha, v=alpha kl, w=alpha kh, o=alpha k r0 (one per
+        # side: ol, oh), e=alpha c; the products alpha k^2 etc. make it bilinear, so the
+        # spring-derivative factors k, c in dQ_m/dz use the current theta (a fixed point).
+        cols = []
+        kcur = np.where(dev_side, th.stiffness_low, th.stiffness_high)
+        # dQ_m/dz as a sparse matrix for the current k, c
+        dr = sp.kron(B0, sp.identity(n_c), format="csr")   # (N n_c, n_coef n_c)
+        drd = sp.kron(B1, sp.identity(n_c), format="csr")
+        sel = np.concatenate([np.arange(N)[:, None] * n_c + 6 + np.arange(D)]).ravel()
+        drx = sp.hstack([dr[sel], sp.csr_matrix((N * D, cycle.n_vars - ncv))], format="csr")
+        drdx = sp.hstack([drd[sel], sp.csr_matrix((N * D, cycle.n_vars - ncv))], format="csr")
+        Jm = (J + sp.diags(kcur.ravel()) @ drx + sp.diags(np.broadcast_to(
+            th.damping, (N, D)).ravel()) @ drdx).tocsc()
+        # Q_m(t,d) = Qid + v_d/u_d * dev_low... in products:
+        #   u Q_m = u Qid + v r low + w r high - ol low - oh high + e rd
+        basis = [Qid, r * dev_side, r * ~dev_side, -1.0 * dev_side, -1.0 * ~dev_side, rd]
+        for b in basis:
+            # column block: for each DOF d, the vector Jm^T (b[:, d] on rows (t, d))
+            M = sp.csr_matrix((b.ravel(), (np.arange(N * D), np.tile(np.arange(D), N))),
+                              shape=(N * D, D))
+            cols.append((Jm.T @ M).toarray() * (2.0 / (N * WL2)))
+        A_theta = np.hstack(cols)                        # (n_vars, 6 D)
+        A = np.hstack([A_theta, Jeq.T.toarray()])        # with the multipliers
+        # least squares |A y|^2 with sum u = 1, u >= floor (other products free but
+        # v, w, e >= 0), y = [u, v, w, ol, oh, e, lambda]
+        n_y = A.shape[1]
+        H = A.T @ A
+        H += 1e-12 * np.trace(H) / n_y * np.eye(n_y)
+        Aeq = np.zeros((1, n_y))
+        Aeq[0, :D] = 1.0
+        lo = ALPHA_FLOOR / D
+        rows = []
+        for blk, bound in ((0, lo), (1, 0.0), (2, 0.0), (5, 0.0)):
+            for d in range(D):
+                row = np.zeros(n_y)
+                row[blk * D + d] = 1.0
+                rows.append((row, bound))
+        C = np.array([r_ for r_, _ in rows])
+        dvec = np.array([b_ for _, b_ in rows])
+        qp = solve_qp(sp.csr_matrix(H), np.zeros(n_y), sp.csr_matrix(Aeq), np.ones(1),
+                      sp.csr_matrix(C), dvec)
+        y = qp.x
+        u, v, w, ol, oh, e = (y[i * D:(i + 1) * D] for i in range(6))
+        kl, kh, c = v / u, w / u, e / u
+        # rest angle: o = alpha k r0 on each side; combine weighted by stiffness
+        den = v + w
+        r0 = np.where(den > 1e-12, (ol + oh) / np.where(den > 1e-12, den, 1.0),
+                      th.rest_angle)
+        th = project_theta(Theta(kl, kh, r0, c, u))
+    return th
+
+
+@dataclass(frozen=True, eq=False)
+class InverseResult:
+    theta: Theta
+    G: float
+    z_target: Array
+    forward: ForwardResult
+    history: tuple[dict, ...]
+    converged: bool
+    effort_target: float
+
+
+def _objective(cycle: Cycle, theta: Theta, z_target: Array, z_start: Array,
+               max_forward: int) -> tuple[float, float, Array, ForwardResult]:
+    e_t, zt = force_only_effort(cycle, theta, z_target)
+    fw = solve_forward(cycle, theta, z_start, max_iter=max_forward)
+    return e_t - fw.evaluation.effort, e_t, zt, fw
+
+
+def inverse_optimize(cycle: Cycle, z_target: Array, theta0: Theta, *, max_iter: int = 30,
+                     tol: float = 1e-9, max_forward: int = 30, initialize: bool = True,
+                     progress: Callable[[dict], None] | None = None) -> InverseResult:
+    """Minimize ``G`` (module docstring) from ``theta0``.
+
+    Parameters
+    ----------
+    cycle : Cycle
+        The target's constraints.
+    z_target : ndarray
+        The target cycle's variables (its forces are re-optimized for each theta).
+    theta0 : Theta
+    max_iter : int
+        Descent iterations (each one forward solve per line-search trial).
+    tol : float
+        Stop when ``G`` is below this.
+    initialize : bool
+        Start from :func:`stationarity_guess` (from ``theta0``).
+    """
+    theta = project_theta(theta0)
+    if initialize:
+        theta = stationarity_guess(cycle, z_target, theta)
+    D = theta.muscle_weight.size
+    S = _scales(D)
+    G, e_t, zt, fw = _objective(cycle, theta, z_target, z_target, max_forward)
+    history = [{"iteration": 0, "G": G, "step": 0.0, "effort_target": e_t,
+                "forward_iterations": fw.iterations}]
+    if progress:
+        progress(dict(history[-1]))
+    eta = 0.1
+    converged = G <= tol
+    for it in range(1, max_iter + 1):
+        if converged:
+            break
+        grad = effort_gradient(cycle, theta, zt) - effort_gradient(cycle, theta, fw.z)
+        step_dir = -(S ** 2) * grad
+        # normalized so that eta is the largest change relative to a parameter's scale
+        rel = np.abs(step_dir / S).max()
+        if rel == 0:
+            break
+        step_dir /= rel
+        accepted = False
+        for _ in range(10):
+            cand = project_theta(Theta.from_vector(theta.vector() + eta * step_dir))
+            Gc, e_tc, ztc, fwc = _objective(cycle, cand, z_target, fw.z, max_forward)
+            if np.isfinite(Gc) and Gc < G:
+                accepted = True
+                break
+            eta *= 0.3
+        if not accepted:
+            history.append({"iteration": it, "G": G, "step": 0.0})
+            break
+        theta, G, e_t, zt, fw = cand, Gc, e_tc, ztc, fwc
+        history.append({"iteration": it, "G": G, "step": eta, "effort_target": e_t,
+                        "forward_iterations": fw.iterations})
+        if progress:
+            progress(dict(history[-1]))
+        eta = min(2.0 * eta, 1.0)
+        converged = G <= tol
+    return InverseResult(theta, G, zt, fw, tuple(history), bool(converged), e_t)

@@ -1,0 +1,553 @@
+"""The spacetime problem of one gait cycle and its forward optimizer,
+``X_S = argmin_{X in C} E(X; theta)`` (Liu, Hertzmann & Popovic 2005, section 4).
+
+Unknowns. ``X`` is a cyclic uniform cubic B-spline of every coordinate of
+:mod:`.body` (root position minus a constant drift ``v t``, root and joint rotation
+vectors) over one period ``P``, ``n`` control points per coordinate, together with the
+contact force (3 numbers, in units of body weight) of every contact point at every
+sample where it is planted.
+
+Effort. At ``N`` uniform samples the muscle torques are the inverse-dynamics
+generalized forces minus the passive ones,
+
+    Q_m = Q_id(X, f) + k(r) (r - r0) + c r',    k = k_low if r < r0 else k_high,
+
+and ``E = (1/N) sum_{t,d} alpha_d (Q_m,d(t) / (m g l))^2`` (``l`` the leg length: the
+paper's sum of ``alpha Q^2``, made dimensionless and per sample, so its size does not
+depend on the body or the sampling).
+
+Constraints ``C``: the root is unactuated, so at every sample its residual wrench is
+zero (the contact forces supply it); a planted contact point stays on its footprint:
+horizontally at the print, vertically sunk into the shoe by its force (the shoe is a
+spring and damper along the ground normal: ``p_up + (c_s / k_s) p_up' + f_up / k_s =
+ground``); contact forces push (``f_up >= 0``) inside the pyramid
+``|f_h| <= mu f_up`` (the friction cone linearized along the ground axes); points off
+the ground have no force.
+
+Optimizer (sequential quadratic programming, Gauss-Newton). At ``z`` one jet pass
+(:mod:`.dynamics`) gives ``Q_m``, the residual and the contact points with their exact
+sparse Jacobians: coefficients ``i`` and ``i + 4`` of a coordinate never act on the
+same sample, so seeding one tangent per (``i mod 4``, coordinate) gives the whole
+Jacobian from ``4 x n_coords`` tangents instead of ``n x n_coords``. The subproblem
+minimizes the Gauss-Newton model ``(1/N) sum alpha (Q_m + J dz)^2`` plus a
+Levenberg-Marquardt term ``mu |dz|^2`` under the linearized constraints, solved by
+:func:`mocapcli.ops.spacetime.qp.solve_qp`; the step is accepted by an l1 merit
+function (effort plus ``rho`` times the constraint violation), backtracking, and
+``mu`` grows on failure and shrinks on success (a trust region in all but name).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+import scipy.sparse as sp
+from numpy.typing import NDArray
+
+from mocapcli.ops.physstyle.body import Body
+from mocapcli.ops.physstyle.dynamics import Pass, force_jacobians, run_pass
+from mocapcli.ops.spacetime.qp import solve_qp
+
+__all__ = ["PeriodicSpline", "Cycle", "Theta", "Evaluation", "evaluate", "solve_forward",
+           "ForwardResult", "FRICTION", "N_COLOURS", "force_only_effort"]
+
+Array = NDArray[np.float64]
+
+#: Friction coefficient of the linearized cone (shoe on floor; generous, since the
+#: pyramid is inside the cone).
+FRICTION = 1.0
+#: Coefficients i and i + N_COLOURS of a cubic B-spline never overlap (support of 4
+#: spans), so this many colours give the whole Jacobian.
+N_COLOURS = 4
+#: Constraint rows are scaled to O(1): residual force per body weight, moment per
+#: weight x leg, contact positions per centimetre.
+CONTACT_SCALE_M = 0.01
+#: Equality rows per planted pair of contact points (see :func:`_contact_rows`).
+CONTACT_ROWS = 5
+#: Levenberg-Marquardt damping: initial, floor, growth and shrink factors (relative to
+#: the largest diagonal of the Gauss-Newton Hessian).
+LM_INITIAL = 1e-6
+LM_FLOOR = 1e-12
+LM_GROW = 10.0
+LM_SHRINK = 0.3
+#: Force variables get this ridge (relative) so the distribution among the contact
+#: points is unique where the effort is flat in it.
+FORCE_RIDGE = 1e-9
+#: Armijo fraction of the predicted merit decrease that an accepted step must achieve.
+ARMIJO = 1e-4
+
+
+class PeriodicSpline:
+    """Uniform cyclic cubic B-spline basis: ``n`` control points over period ``P``,
+    ``B_i(t) = b(t / h - i)`` (``h = P / n``, ``b`` the cardinal cubic B-spline on
+    [0, 4)), indices mod ``n``."""
+
+    def __init__(self, n_coef: int, period: float):
+        if n_coef < 2 * N_COLOURS or n_coef % N_COLOURS:
+            raise ValueError(f"a cyclic spline needs a multiple of {N_COLOURS} control "
+                             f"points, at least {2 * N_COLOURS}")
+        self.n_coef = int(n_coef)
+        self.period = float(period)
+        self.h = self.period / self.n_coef
+
+    def support(self, times: Array) -> tuple[NDArray[np.intp], Array]:
+        """Indices (N, 4) and weights (3, N, 4) (value, first, second derivative) of
+        the control points acting at ``times``."""
+        u = np.mod(np.asarray(times, dtype=np.float64), self.period) / self.h
+        s = np.floor(u).astype(np.intp)
+        x = u - s
+        idx = (s[:, None] + np.arange(-3, 1)) % self.n_coef
+        one = np.ones_like(x)
+        w0 = np.stack([(1 - x) ** 3, 3 * x ** 3 - 6 * x ** 2 + 4,
+                       -3 * x ** 3 + 3 * x ** 2 + 3 * x + 1, x ** 3], -1) / 6.0
+        w1 = np.stack([-3 * (1 - x) ** 2, 9 * x ** 2 - 12 * x,
+                       -9 * x ** 2 + 6 * x + 3, 3 * x ** 2], -1) / 6.0 / self.h
+        w2 = np.stack([6 * (1 - x), 18 * x - 12 * one, -18 * x + 6, 6 * x], -1) / 6.0 \
+            / self.h ** 2
+        return idx, np.stack([w0, w1, w2])
+
+    def matrix(self, times: Array, order: int = 0) -> sp.csr_matrix:
+        idx, w = self.support(times)
+        N = idx.shape[0]
+        return sp.csr_matrix((w[order].ravel(), (np.repeat(np.arange(N), 4), idx.ravel())),
+                             shape=(N, self.n_coef))
+
+    def evaluate(self, coef: Array, times: Array, order: int = 0) -> Array:
+        return self.matrix(times, order) @ coef
+
+    def fit(self, times: Array, values: Array, smooth: float = 1e-8) -> Array:
+        """Least-squares control points (n, C) of ``values (N, C)`` at ``times``."""
+        B = self.matrix(times).toarray()
+        A = B.T @ B + smooth * np.eye(self.n_coef)
+        return np.linalg.solve(A, B.T @ values)
+
+
+@dataclass(frozen=True, eq=False)
+class Theta:
+    """The style parameters the effort depends on, as arrays (D,) (see
+    :class:`~mocapcli.ops.physstyle.style.PhysicsStyle`)."""
+
+    stiffness_low: Array
+    stiffness_high: Array
+    rest_angle: Array
+    damping: Array
+    muscle_weight: Array
+
+    def vector(self) -> Array:
+        return np.concatenate([self.stiffness_low, self.stiffness_high, self.rest_angle,
+                               self.damping, self.muscle_weight])
+
+    @classmethod
+    def from_vector(cls, v: Array) -> Theta:
+        return cls(*np.asarray(v, dtype=np.float64).reshape(5, -1).copy())
+
+
+@dataclass(frozen=True, eq=False)
+class Cycle:
+    """The constraints of one cycle.
+
+    ``period`` s; ``drift (3,)`` root velocity (m/s; the root advances ``drift P`` per
+    cycle); ``times (N,)`` samples; ``planted (N, C)`` which contact point is on the
+    ground at each sample; ``targets (N, C, 3)`` where (m; the ground point under a
+    planted point, its up component the ground height); ``shoe_stiffness``,
+    ``shoe_damping``; ``friction``; ``n_coef`` control points per coordinate.
+    """
+
+    body: Body
+    period: float
+    drift: Array
+    times: Array
+    planted: NDArray[np.bool_]
+    targets: Array
+    shoe_stiffness: float
+    shoe_damping: float
+    n_coef: int
+    friction: float = FRICTION
+    fixed_coords: NDArray[np.intp] = field(default_factory=lambda: np.zeros(0, np.intp))
+
+    @property
+    def spline(self) -> PeriodicSpline:
+        return PeriodicSpline(self.n_coef, self.period)
+
+    @property
+    def n_samples(self) -> int:
+        return int(self.times.size)
+
+    @property
+    def force_index(self) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+        """(sample, contact) of every force variable."""
+        return np.nonzero(self.planted)
+
+    @property
+    def n_force(self) -> int:
+        return int(self.planted.sum())
+
+    @property
+    def n_coef_vars(self) -> int:
+        return self.n_coef * self.body.n_coords
+
+    @property
+    def n_vars(self) -> int:
+        return self.n_coef_vars + 3 * self.n_force
+
+    def split(self, z: Array) -> tuple[Array, Array]:
+        """Control points (n, n_coords) and forces (N, C, 3) (N) of ``z``."""
+        coef = z[:self.n_coef_vars].reshape(self.n_coef, self.body.n_coords)
+        forces = np.zeros(self.planted.shape + (3,))
+        forces[self.planted] = z[self.n_coef_vars:].reshape(-1, 3) * self.force_unit
+        return coef, forces
+
+    @property
+    def force_unit(self) -> float:
+        return self.body.total_mass * float(np.linalg.norm(self.body.gravity))
+
+    def coords(self, coef: Array, times: Array | None = None) -> Array:
+        """Coordinates (3, N, n_coords): values and two derivatives at ``times``."""
+        t = self.times if times is None else times
+        idx, w = self.spline.support(t)
+        out = np.einsum("oni,nic->onc", w, coef[idx])
+        out[0, :, 0:3] += self.drift * t[:, None]
+        out[1, :, 0:3] += self.drift
+        return out
+
+
+@dataclass(frozen=True, eq=False)
+class Evaluation:
+    """Values (and with ``jacobian``, sparse Jacobians in ``z``) at a point ``z``:
+    ``Q`` (N, D) muscle torques (N m), ``effort``, equality residuals ``eq`` (scaled,
+    see the module constants) and the pass."""
+
+    Q: Array
+    effort: float
+    eq: Array
+    JQ: sp.csr_matrix | None
+    Jeq: sp.csr_matrix | None
+    ps: Pass
+    coords: Array
+
+
+def _seeds(cycle: Cycle, coef: Array, jacobian: bool) -> tuple[Array, NDArray, Array]:
+    """Coordinate jets (3, 1+K, N, n_c) with one tangent per (colour, coordinate)."""
+    n_c = cycle.body.n_coords
+    values = cycle.coords(coef)
+    N = cycle.n_samples
+    if not jacobian:
+        return values[:, None], None, None
+    idx, w = cycle.spline.support(cycle.times)
+    K = N_COLOURS * n_c
+    jet = np.zeros((3, 1 + K, N, n_c))
+    jet[:, 0] = values
+    colour = idx % N_COLOURS                                   # (N, 4), all distinct
+    for a in range(4):
+        for c in range(n_c):
+            jet[:, 1 + colour[:, a] * n_c + c, np.arange(N), c] = w[:, :, a]
+    return jet, idx, colour
+
+
+def _jacobian(Y: Array, idx: NDArray, colour: NDArray, n_c: int, n_cols: int,
+              ) -> sp.csr_matrix:
+    """Sparse Jacobian (N m, n_coef n_c) of a dual ``Y (1+K, N, m)``."""
+    K1, N, m = Y.shape
+    kk = colour[:, :, None] * n_c + np.arange(n_c)              # (N, 4, n_c)
+    Yt = np.moveaxis(Y[1:], 0, 1)                               # (N, K, m)
+    vals = Yt[np.arange(N)[:, None, None], kk]                  # (N, 4, n_c, m)
+    rows = np.arange(N)[:, None, None, None] * m + np.arange(m)
+    cols = idx[:, :, None, None] * n_c + np.arange(n_c)[:, None]
+    rows, cols = np.broadcast_arrays(rows, cols)
+    keep = vals != 0
+    return sp.csr_matrix((vals[keep], (rows[keep], cols[keep])), shape=(N * m, n_cols))
+
+
+def _contact_rows(cycle: Cycle, ps: Pass, forces: Array):
+    """Contact equality rows, dual (1+K, P, CONTACT_ROWS), one block per planted
+    (sample, pair of points across a foot): each point's height sunk by its shoe force,
+    the pair's horizontal midpoint, and the pair's horizontal alignment across the print
+    (two points of one rigid link fix five of its six freedoms; pinning both in full
+    would repeat their fixed distance, a dependent and, with targets from means,
+    inconsistent row). Also the samples ``tq (P,)`` and the force couplings (row,
+    force column, coefficient per newton) of the shoe terms."""
+    body = cycle.body
+    up = body.up
+    ground = [a for a in range(3) if a != up]
+    ks, cs = cycle.shoe_stiffness, cycle.shoe_damping
+    first = np.arange(0, len(body.contacts), 2)
+    mask = cycle.planted[:, first]
+    tq, qq = np.nonzero(mask)
+    a_, b_ = first[qq], first[qq] + 1
+    pa = ps.points[:, :, tq, a_]                         # (2, 1+K, P, 3)
+    pb = ps.points[:, :, tq, b_]
+    Ta, Tb = cycle.targets[tq, a_], cycle.targets[tq, b_]
+    fidx = -np.ones(cycle.planted.shape, dtype=np.intp)
+    fidx[cycle.planted] = np.arange(cycle.n_force)
+    P = tq.size
+    con = np.zeros((pa.shape[1], P, CONTACT_ROWS))
+    con[:, :, 0] = pa[0, :, :, up] + (cs / ks) * pa[1, :, :, up]
+    con[:, :, 1] = pb[0, :, :, up] + (cs / ks) * pb[1, :, :, up]
+    con[0, :, 0] += forces[tq, a_, up] / ks - Ta[:, up]
+    con[0, :, 1] += forces[tq, b_, up] / ks - Tb[:, up]
+    mid = 0.5 * (pa[0] + pb[0])
+    for r, ax in enumerate(ground):
+        con[:, :, 2 + r] = mid[:, :, ax]
+        con[0, :, 2 + r] -= 0.5 * (Ta[:, ax] + Tb[:, ax])
+    across = Tb - Ta
+    across[:, up] = 0.0
+    perp = np.zeros_like(across)
+    perp[:, ground[0]] = -across[:, ground[1]]
+    perp[:, ground[1]] = across[:, ground[0]]
+    perp /= np.maximum(np.linalg.norm(perp, axis=1, keepdims=True), 1e-12)
+    con[:, :, 4] = np.einsum("kpi,pi->kp", pb[0] - pa[0], perp)
+    con /= CONTACT_SCALE_M
+    rows = np.concatenate([np.arange(P) * CONTACT_ROWS, np.arange(P) * CONTACT_ROWS + 1])
+    fcols = np.concatenate([3 * fidx[tq, a_] + up, 3 * fidx[tq, b_] + up])
+    coef = np.full(2 * P, 1.0 / ks / CONTACT_SCALE_M)
+    return con, tq, (rows, fcols, coef)
+
+
+def passive(cycle: Cycle, theta: Theta, coords: Array) -> tuple[Array, Array, Array]:
+    """Minus the passive generalized forces, ``k(r)(r - r0) + c r'`` (N, D), and its
+    derivatives with respect to ``r`` and ``r'``."""
+    r = coords[0, :, 6:]
+    rd = coords[1, :, 6:]
+    dev = r - theta.rest_angle
+    k = np.where(dev < 0, theta.stiffness_low, theta.stiffness_high)
+    return k * dev + theta.damping * rd, k, np.broadcast_to(theta.damping, r.shape)
+
+
+def evaluate(cycle: Cycle, theta: Theta, z: Array, *, jacobian: bool = True) -> Evaluation:
+    """Effort, muscle torques and constraint residuals at ``z`` (see module docstring)."""
+    body = cycle.body
+    coef, forces = cycle.split(z)
+    jet, idx, colour = _seeds(cycle, coef, jacobian)
+    ps = run_pass(body, jet, forces)
+    coords = jet[:, 0]
+    p_val, k, c = passive(cycle, theta, coords)
+    Qd = ps.Q.copy()
+    Qd[0] += p_val
+    if jacobian:
+        Qd[1:] += k * jet[0, 1:, :, 6:] + c * jet[1, 1:, :, 6:]
+    N, D = Qd.shape[1:]
+    WL = body.weight_length
+    alpha = theta.muscle_weight
+    Q = Qd[0]
+    effort = float(np.sum(alpha * (Q / WL) ** 2) / N)
+    # equality constraints: root residual, contact positions
+    unit = cycle.force_unit
+    res_scale = np.array([1.0 / unit] * 3 + [1.0 / (unit * body.leg_length)] * 3)
+    res = ps.residual * res_scale
+    ts, cs = cycle.force_index
+    con, tq, fcoup = _contact_rows(cycle, ps, forces)
+    eq = np.concatenate([res[0].ravel(), con[0].ravel()])
+    JQ = Jeq = None
+    if jacobian:
+        n_c = body.n_coords
+        ncv = cycle.n_coef_vars
+        nf = cycle.n_force
+        JQx = _jacobian(Qd, idx, colour, n_c, ncv)
+        JRx = _jacobian(res, idx, colour, n_c, ncv)
+        # contacts: CONTACT_ROWS rows per planted (sample, pair), on the sample's supports
+        P = tq.size
+        R = CONTACT_ROWS
+        if P:
+            kk = colour[tq][:, :, None] * n_c + np.arange(n_c)  # (P, 4, n_c)
+            vals = con[1:][kk, np.arange(P)[:, None, None]]      # (P, 4, n_c, R)
+            rows = np.arange(P)[:, None, None, None] * R + np.arange(R)
+            cols = idx[tq][:, :, None, None] * n_c + np.arange(n_c)[:, None]
+            rows, cols = np.broadcast_arrays(rows, cols)
+            keep = vals != 0
+            JCx = sp.csr_matrix((vals[keep], (rows[keep], cols[keep])), shape=(R * P, ncv))
+        else:
+            JCx = sp.csr_matrix((0, ncv))
+        JQf_d, JRf_d = force_jacobians(body, ps)
+        # force columns: variable v = (ts[v], cs[v]) scaled by unit
+        fcols = np.arange(3 * nf).reshape(nf, 3)
+        JQf = sp.csr_matrix((
+            (JQf_d[ts, :, cs, :] * unit).transpose(1, 0, 2).ravel(),
+            (np.repeat((ts[None, :] * D + np.arange(D)[:, None])[:, :, None], 3, 2).ravel(),
+             np.broadcast_to(fcols[None], (D, nf, 3)).ravel())), shape=(N * D, 3 * nf))
+        JRf_s = JRf_d[ts, :, cs, :] * unit * res_scale[None, :, None]       # (nf, 6, 3)
+        JRf = sp.csr_matrix((
+            JRf_s.transpose(1, 0, 2).ravel(),
+            (np.repeat((ts[None, :] * 6 + np.arange(6)[:, None])[:, :, None], 3, 2).ravel(),
+             np.broadcast_to(fcols[None], (6, nf, 3)).ravel())), shape=(N * 6, 3 * nf))
+        JCf = sp.csr_matrix((fcoup[2] * unit, (fcoup[0], fcoup[1])),
+                            shape=(CONTACT_ROWS * P, 3 * nf))
+        JQ = sp.hstack([JQx, JQf], format="csr")
+        Jeq = sp.vstack([sp.hstack([JRx, JRf]), sp.hstack([JCx, JCf])], format="csr")
+    return Evaluation(Q, effort, eq, JQ, Jeq, ps, coords)
+
+
+def friction_rows(cycle: Cycle) -> tuple[sp.csr_matrix, Array]:
+    """Rows ``G`` of the linearized cone, ``G phi >= 0`` on the force variables."""
+    up = cycle.body.up
+    ground = [a for a in range(3) if a != up]
+    nf = cycle.n_force
+    mu = cycle.friction
+    rows, cols, vals = [], [], []
+    r = 0
+    for v in range(nf):
+        base = 3 * v
+        rows.append(r)
+        cols.append(base + up)
+        vals.append(1.0)
+        r += 1
+        for a in ground:
+            for sgn in (1.0, -1.0):
+                rows += [r, r]
+                cols += [base + up, base + a]
+                vals += [mu, sgn]
+                r += 1
+    return sp.csr_matrix((vals, (rows, cols)), shape=(r, 3 * nf)), np.zeros(r)
+
+
+@dataclass(frozen=True, eq=False)
+class ForwardResult:
+    z: Array
+    evaluation: Evaluation
+    converged: bool
+    iterations: int
+    history: tuple[dict, ...]
+    status: str
+
+
+def _merit(ev: Evaluation, rho: float, extra: float = 0.0) -> float:
+    return ev.effort + extra + rho * float(np.abs(ev.eq).sum())
+
+
+def solve_forward(cycle: Cycle, theta: Theta, z0: Array, *, max_iter: int = 40,
+                  tol: float = 1e-10, constraint_tol: float = 1e-7,
+                  track: tuple[Array, float] | None = None) -> ForwardResult:
+    """``argmin_z E(z; theta)`` subject to the cycle's constraints, from ``z0``.
+
+    Parameters
+    ----------
+    cycle : Cycle
+    theta : Theta
+    z0 : (n_vars,) ndarray
+    max_iter : int
+        SQP iterations.
+    tol : float
+        Converged when the relative merit decrease and the step's size are below it.
+    constraint_tol : float
+        ... and the largest scaled equality residual below this.
+    track : (z_ref, weight), optional
+        Add ``weight |coef - coef_ref|^2 / n`` to the objective (the projection of a
+        recorded cycle onto the constraints, :mod:`.cycle`).
+    """
+    nv = cycle.n_vars
+    ncv = cycle.n_coef_vars
+    alpha = theta.muscle_weight
+    WL = cycle.body.weight_length
+    N = cycle.n_samples
+    G, Gd = friction_rows(cycle)
+    Cin = sp.hstack([sp.csr_matrix((G.shape[0], ncv)), G], format="csr")
+    z = np.asarray(z0, dtype=np.float64).copy()
+    # start feasible in the cone (the cone is linear: clip the forces into it)
+    zf = z[ncv:].reshape(-1, 3)
+    zf[:, cycle.body.up] = np.maximum(zf[:, cycle.body.up], 0.0)
+
+    def extra_obj(zz: Array) -> float:
+        if track is None:
+            return 0.0
+        ref, wgt = track
+        return float(wgt * np.sum((zz[:ncv] - ref[:ncv]) ** 2) / N)
+
+    ev = evaluate(cycle, theta, z)
+    rho = 1.0
+    lm = None
+    history = []
+    converged = False
+    status = "iteration limit"
+    it = 0
+    for it in range(1, max_iter + 1):
+        Wq = sp.diags(np.repeat(alpha[None, :], N, 0).ravel() * (2.0 / N) / WL ** 2)
+        H = (ev.JQ.T @ Wq @ ev.JQ).tocsr()
+        g = ev.JQ.T @ (Wq @ ev.Q.ravel())
+        if track is not None:
+            ref, wgt = track
+            d = np.zeros(nv)
+            d[:ncv] = 2.0 * wgt / N
+            H = H + sp.diags(d)
+            g = g + d * (z - ref) * (np.arange(nv) < ncv)
+        scale = float(H.diagonal().max())
+        if lm is None:
+            lm = LM_INITIAL * scale
+        ridge = np.full(nv, lm)
+        ridge[ncv:] += FORCE_RIDGE * scale
+        Hr = H + sp.diags(ridge)
+        qp = solve_qp(Hr, g, ev.Jeq, -ev.eq, Cin, Gd - Cin @ z)
+        if not qp.converged:
+            lm *= LM_GROW
+            history.append({"iteration": it, "effort": ev.effort, "status": qp.status})
+            if lm > 1e6 * scale:
+                status = f"subproblem failed: {qp.status}"
+                break
+            continue
+        dz = qp.x
+        rho = max(rho, 2.0 * float(np.abs(qp.y).max(initial=0.0)))
+        m0 = _merit(ev, rho, extra_obj(z))
+        lin_pred = float(g @ dz + 0.5 * dz @ (H @ dz)) - rho * float(np.abs(ev.eq).sum())
+        step = 1.0
+        accepted = False
+        for _ in range(8):
+            zt = z + step * dz
+            evt = evaluate(cycle, theta, zt, jacobian=False)
+            mt = _merit(evt, rho, extra_obj(zt))
+            if mt <= m0 + ARMIJO * step * min(lin_pred, 0.0) or mt <= m0 * (1 - 1e-15) \
+                    and step == 1.0:
+                accepted = True
+                break
+            step *= 0.5
+        dz_norm = float(np.abs(step * dz).max(initial=0.0))
+        if not accepted:
+            lm *= LM_GROW
+            history.append({"iteration": it, "effort": ev.effort, "step": 0.0,
+                            "violation": float(np.abs(ev.eq).max(initial=0.0))})
+            if lm > 1e6 * scale:
+                status = "no descent"
+                converged = (float(np.abs(ev.eq).max(initial=0.0)) < constraint_tol
+                             and dz_norm < 1e3 * tol)
+                break
+            continue
+        z = zt
+        ev = evaluate(cycle, theta, z)
+        lm = max(lm * (LM_SHRINK if step == 1.0 else 1.0), LM_FLOOR * scale)
+        viol = float(np.abs(ev.eq).max(initial=0.0))
+        history.append({"iteration": it, "effort": ev.effort, "step": step,
+                        "violation": viol, "dz": dz_norm})
+        if viol < constraint_tol and abs(m0 - mt) <= tol * max(abs(mt), 1e-12) \
+                and dz_norm < 1e4 * tol * (1 + float(np.abs(z).max())):
+            converged = True
+            status = "converged"
+            break
+    return ForwardResult(z, ev, converged, it, tuple(history), status)
+
+
+def force_only_effort(cycle: Cycle, theta: Theta, z: Array) -> tuple[float, Array]:
+    """``min_f E(X, f; theta)`` with the kinematics of ``z`` held (a QP in the forces,
+    exact: the torques are linear in them) and the residual constraint as equalities
+    (least squares where they cannot all hold). Returns the effort and ``z`` with the
+    optimal forces."""
+    ncv = cycle.n_coef_vars
+    ev = evaluate(cycle, theta, z)
+    N = cycle.n_samples
+    alpha = theta.muscle_weight
+    WL = cycle.body.weight_length
+    JQf = ev.JQ[:, ncv:]
+    Wq = sp.diags(np.repeat(alpha[None, :], N, 0).ravel() * (2.0 / N) / WL ** 2)
+    H = (JQf.T @ Wq @ JQf).tocsr()
+    g = JQf.T @ (Wq @ ev.Q.ravel())
+    nres = 6 * N
+    Jr = ev.Jeq[:nres, ncv:]
+    G, Gd = friction_rows(cycle)
+    zf = z[ncv:]
+    scale = float(H.diagonal().max()) if H.shape[0] else 1.0
+    qp = solve_qp(H + sp.diags(np.full(H.shape[0], FORCE_RIDGE * scale)), g, Jr,
+                  -ev.eq[:nres], G, Gd - G @ zf)
+    out = z.copy()
+    out[ncv:] = zf + qp.x
+    return evaluate(cycle, theta, out, jacobian=False).effort, out
+
+
+def with_theta_shoe(cycle: Cycle, stiffness: float | None, damping: float | None) -> Cycle:
+    return replace(cycle, shoe_stiffness=stiffness or cycle.shoe_stiffness,
+                   shoe_damping=cycle.shoe_damping if damping is None else damping)
