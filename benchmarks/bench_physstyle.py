@@ -40,8 +40,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from physstyle_generalization import (  # noqa: E402
     SOURCE,
     TARGETS,
-    comparison_window,
     compare,
+    comparison_window,
     read_take,
     warp_onto,
 )

@@ -109,7 +109,7 @@ def test_synth_defaults_to_the_clip_the_style_was_learned_from(tmp_path, clip, s
     r = run("physics-style", "synth", style, "--footprints", fp, "-o", tmp_path / "o.bvh")
     assert r.exit_code == 0, r.output
     assert f"like {clip}" in r.output
-    assert solvers[0]["edit"].footprints == (PhysicsFootprint("left", 0, (0.1, 0.0, 0.5)),)
+    assert solvers[0]["edit"].footprints == (PhysicsFootprint("LeftFoot", 0, (0.1, 0.0, 0.5)),)
     # the clip changed since: say so, write nothing
     write_bvh(walk(30), str(clip))
     r = run("physics-style", "synth", style, "-o", tmp_path / "p.bvh")

@@ -85,7 +85,7 @@ def test_learn_keeps_provenance_and_reports_per_iteration(monkeypatch):
 def test_synth_joins_footprints_into_the_edit(monkeypatch):
     calls = []
     monkeypatch.setattr(steps, "synthesize", fake_synth(calls=calls))
-    fp = (PhysicsFootprint("left", 0, (0.0, 0.0, 1.0)),)
+    fp = (PhysicsFootprint("LeftFoot", 0, (0.0, 0.0, 1.0)),)
     out = steps.physics_style_synth(toy_style(), walk(), footprints=fp,
                                     edit=PhysicsEdit(timing=1.1))
     assert out.converged and calls[0]["edit"] == PhysicsEdit(footprints=fp, timing=1.1)
@@ -104,3 +104,14 @@ def test_synth_that_does_not_converge_fails_only_when_strict(monkeypatch):
     assert info.value.report["converged"] is False
     out = steps.physics_style_synth(toy_style(), walk(), strict=False)
     assert not out.converged and out.report["effort"] == 12.5
+
+
+def test_left_and_right_name_the_clips_feet(monkeypatch):
+    calls = []
+    monkeypatch.setattr(steps, "synthesize", fake_synth(calls=calls))
+    fp = (PhysicsFootprint("left", 0, (0.0, 0.0, 1.0)),
+          PhysicsFootprint("Right", 0, (0.2, 0.0, 1.6)),
+          PhysicsFootprint("LeftFoot", 1, (0.0, 0.0, 2.2)))
+    steps.physics_style_synth(toy_style(), walk(), footprints=fp)
+    assert [f.foot for f in calls[0]["edit"].footprints] == ["LeftFoot", "RightFoot",
+                                                             "LeftFoot"]

@@ -33,12 +33,13 @@ from __future__ import annotations
 
 import inspect
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from mocapcli import __version__
 from mocapcli.core.kinematics import DEFAULT_MASS_KG
 from mocapcli.core.motion import Motion
+from mocapcli.core.rig import Rig
 from mocapcli.errors import CheckFailed, MotionError, SpecError
 from mocapcli.ops.params import Operation, Param, motion_param, units_param, up_param
 from mocapcli.ops.physstyle import (
@@ -335,8 +336,9 @@ def physics_style_synth(physics_style: LearnedStyle | PhysicsStyle, like: Motion
         if edit.footprints is not None:
             raise SpecError("footprints are given twice, in the footprints file and in the "
                             "edit: give them in one place")
-        edit = PhysicsEdit(**{**{k: getattr(edit, k) for k in edit.__dataclass_fields__},
-                              "footprints": tuple(footprints)})
+        edit = replace(edit, footprints=tuple(footprints))
+    if edit.footprints:
+        edit = replace(edit, footprints=_named_feet(edit.footprints, like))
     result = synthesize(_style_of(physics_style), like, edit=edit, units=units, up=up,
                         max_iter=max_iter)
     report = {**dict(result.report), "converged": bool(result.converged)}
@@ -344,6 +346,24 @@ def physics_style_synth(physics_style: LearnedStyle | PhysicsStyle, like: Motion
         raise CheckFailed("physics-style-synth did not converge: "
                           + residuals_text(report), report=report)
     return PhysicsStyleSynth(result.motion, report, bool(result.converged))
+
+
+def _named_feet(footprints: tuple[PhysicsFootprint, ...], like: Motion
+                ) -> tuple[PhysicsFootprint, ...]:
+    """Footprints with ``left``/``right`` replaced by that foot's ankle joint in
+    ``like`` (the rig's feet: the model names its feet by their ankles)."""
+    sk = like.skeleton
+    by_side = {f.side: sk.names[f.ankle] for f in Rig.from_skeleton(sk).feet if f.side}
+    out = []
+    for fp in footprints:
+        word = fp.foot.lower()
+        if word in ("left", "right"):
+            if word not in by_side:
+                raise MotionError(f"footprint foot {fp.foot!r}: the clip has no {word} foot "
+                                  "found by name")
+            fp = replace(fp, foot=by_side[word])
+        out.append(fp)
+    return tuple(out)
 
 
 def residuals_text(report: Mapping[str, Any]) -> str:
