@@ -340,8 +340,74 @@ def test_report_operations_accept_the_same_values(case, tmp_path):
     assert json.loads((tmp_path / "out" / "report.json").read_text())
 
 
+def _toy_style_file() -> bytes:
+    from physstyle_support import toy_style
+
+    from mocapcli.ops.physstyle.steps import LearnedStyle
+    from mocapcli.pipeline.artifacts import artifact_bytes
+
+    return artifact_bytes("physics_style", LearnedStyle(toy_style(), {"learned_from": "x"}))
+
+
+_STEPS = [{"foot": "left", "step": 0, "position": [0.1, 0.0, 0.5]}]
+
+#: The physics-style operations, run with stand-in solvers (tests/physstyle_support.py):
+#: what is checked is that both front ends hand the solver the same values (a real
+#: learning takes minutes; the solvers are tested in tests/ops/test_physstyle*.py).
+#: (case id, op, files, CLI args (the output is added), step `with`, output, covers)
+PHYSICS_CASES = [
+    ("physics-style-synth", "physics-style-synth",
+     {"style.yaml": _toy_style_file, "edit.yaml": lambda: _yaml({"stride": 1.1, "timing": 0.9}),
+      "steps.yaml": lambda: _yaml(_STEPS)},
+     ["{dir}/style.yaml", "--like", str(WALK), "--edit", "{dir}/edit.yaml", "--footprints",
+      "{dir}/steps.yaml", "--units", "cm", "-o"],
+     {"physics_style": "style.yaml", "like": "walk", "edit": {"stride": 1.1, "timing": 0.9},
+      "footprints": _STEPS, "units": "cm"}, "out.bvh",
+     ("physics-style-synth", "edit", "footprints", "units")),
+    ("physics-style-learn", "physics-style-learn", {}, [str(WALK), "--units", "cm", "-o"],
+     {"motion": "walk", "units": "cm"}, "out.yaml", ("physics-style-learn", "units")),
+]
+
+
+@pytest.mark.parametrize("case", PHYSICS_CASES, ids=[c[0] for c in PHYSICS_CASES])
+def test_physics_style_steps_accept_it_and_agree(case, tmp_path, monkeypatch):
+    from physstyle_support import fake_learn, fake_synth
+
+    from mocapcli.ops.physstyle import steps
+
+    _, op, files, args, with_, output, _ = case
+    for name, content in files.items():
+        data = content()
+        (tmp_path / name).write_bytes(data if isinstance(data, bytes) else data.encode())
+    calls: dict[str, list] = {"cli": [], "step": []}
+    for front in ("cli", "step"):
+        learn_calls: list = []
+        monkeypatch.setattr(steps, "learn_style", fake_learn(calls=learn_calls))
+        monkeypatch.setattr(steps, "synthesize", fake_synth(calls=calls[front]))
+        if front == "cli":
+            r = _run(op, *_fill(args, tmp_path), tmp_path / output)
+        else:
+            spec = _spec(tmp_path, op, with_, output)
+            r = _run("run", spec, "-C", tmp_path / "out")
+        assert r.exit_code == 0, r.output
+        calls[front] += learn_calls
+    agree = [{k: v for k, v in c.items() if k != "style"} for c in calls["cli"]]
+    assert agree and agree == [{k: v for k, v in c.items() if k != "style"}
+                               for c in calls["step"]]
+    cli_out, step_out = (tmp_path / output).read_bytes(), \
+        (tmp_path / "out" / output).read_bytes()
+    if output.endswith(".yaml"):
+        # the provenance names the clip as each front end was given it
+        cli_out = cli_out.split(b"\nstyle:")[1]
+        step_out = step_out.split(b"\nstyle:")[1]
+    assert cli_out == step_out
+
+
 def test_every_data_parameter_has_a_case():
     covered = set()
+    for case in PHYSICS_CASES:
+        op, *names = case[6]
+        covered |= {(op, n) for n in names}
     for case in CASES:
         if case[5]:
             op, *names = case[5]
