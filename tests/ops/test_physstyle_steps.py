@@ -115,3 +115,15 @@ def test_left_and_right_name_the_clips_feet(monkeypatch):
     steps.physics_style_synth(toy_style(), walk(), footprints=fp)
     assert [f.foot for f in calls[0]["edit"].footprints] == ["LeftFoot", "RightFoot",
                                                              "LeftFoot"]
+
+
+def test_the_shipped_edit_files_parse():
+    from conftest import REPO
+
+    from mocapcli.io.yamlfile import load_yaml_lines
+
+    files = sorted((REPO / "configs" / "physics-style").glob("*.yaml"))
+    assert files
+    for f in files:
+        edit = steps.parse_physics_edit(load_yaml_lines(str(f))[0])
+        assert edit != PhysicsEdit(), f
