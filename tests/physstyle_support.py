@@ -40,20 +40,22 @@ class FakeSynth:
     report: dict
 
 
-def fake_learn(converged=True, iterations=3, calls=None):
-    """A ``learn_style`` stand-in: reports G halving per iteration, returns the clip."""
+def fake_learn(converged=False, forward_converged=True, iterations=3, calls=None):
+    """A ``learn_style`` stand-in: G halves per iteration from 1 (iteration 0, the
+    starting style), the clip comes back as X_S. ``converged``: G reached its
+    tolerance; ``forward_converged``: the forward solve of the learned style did."""
     def learn_style(motion, *, units="auto", up="auto", mass_kg=70.0, max_iter=20,
                     progress=None):
         history = []
-        for i in range(iterations):
-            record = {"iteration": i + 1, "G": 1.0 / 2 ** i, "step": 0.5}
+        for i in range(iterations + 1):
+            record = {"iteration": i, "G": 1.0 / 2 ** i, "step": 0.5 if i else 0.0}
             history.append(record)
             if progress is not None:
                 progress(record)
         if calls is not None:
             calls.append({"units": units, "up": up, "mass_kg": mass_kg, "max_iter": max_iter})
         return FakeLearn(toy_style(), history[-1]["G"], converged, tuple(history), motion,
-                         {"forward_iterations": 7})
+                         {"forward_iterations": 7, "forward_converged": forward_converged})
     return learn_style
 
 

@@ -113,7 +113,7 @@ def learn(output, report_path, as_json, nonroot_positions, **params):
     def shown(record: dict) -> None:
         step = record.get("step")
         click.echo(f"iteration {record.get('iteration')}: G = {record.get('G'):.6g}"
-                   + ("" if step is None else f", step {step:.3g}"), err=True)
+                   + (f", step {step:.3g}" if step else ""), err=True)
 
     result = run_operation(LEARN, {**kwargs, "motion": motion, "source": clip,
                                    "source_sha256": digest, "progress": None,
@@ -126,13 +126,11 @@ def learn(output, report_path, as_json, nonroot_positions, **params):
     else:
         r = result.report
         click.echo(f"physics style: {r['dofs']} DOFs, final G = {r['objective_G']:.6g} after "
-                   f"{r['iterations']} iterations"
-                   f"{'' if r['converged'] else ' (not converged)'} -> {output}", err=True)
-    if not result.raw.converged:
-        raise CheckFailed(f"physics-style-learn did not converge in "
-                          f"{result.report['iterations']} iterations (final G "
-                          f"{result.report['objective_G']:.6g}); the style and report are "
-                          "written", report=report)
+                   f"{r['iterations']} iterations -> {output}", err=True)
+    if not result.raw.solved:
+        raise CheckFailed(f"physics-style-learn: the forward solve of the learned style did "
+                          f"not converge (final G {result.report['objective_G']:.6g} is not "
+                          "reliable); the style and report are written", report=report)
 
 
 def style_clip(style_path: str, provenance: dict) -> str:

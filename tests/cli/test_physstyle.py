@@ -47,16 +47,17 @@ def test_learn_shows_g_per_iteration_and_writes_the_style(tmp_path, clip, solver
     out, report = tmp_path / "style.yaml", tmp_path / "learn.json"
     r = run("physics-style", "learn", clip, "-o", out, "--mass", 75, "--report", report)
     assert r.exit_code == 0, r.output
-    assert "iteration 1: G = 1, step 0.5" in r.output
-    assert "iteration 3: G = 0.25" in r.output
-    assert "final G = 0.25 after 3 iterations" in r.output
+    assert "iteration 0: G = 1\n" in r.output
+    assert "iteration 1: G = 0.5, step 0.5" in r.output
+    assert "iteration 3: G = 0.125" in r.output
+    assert "final G = 0.125 after 3 iterations" in r.output
     doc = yaml.safe_load(out.read_text())
     assert doc["format"] == "mocapcli-physics-style"
     assert doc["provenance"]["learned_from"] == str(clip)
     assert len(doc["provenance"]["sha256"]) == 64
     assert doc["provenance"]["options"]["mass_kg"] == 75.0
     assert set(doc["style"]["dofs"]) == {"LeftUpLeg_x", "LeftUpLeg_y", "LeftLeg_x"}
-    assert json.loads(report.read_text())["objective_G"] == 0.25
+    assert json.loads(report.read_text())["objective_G"] == 0.125
 
 
 def test_learn_same_clip_same_bytes(tmp_path, clip, solvers):
@@ -66,13 +67,21 @@ def test_learn_same_clip_same_bytes(tmp_path, clip, solvers):
     assert a.read_bytes() == b.read_bytes()
 
 
-def test_learn_not_converged_exits_1_with_the_style_written(tmp_path, clip, monkeypatch):
-    monkeypatch.setattr(steps, "learn_style", fake_learn(converged=False))
+def test_learn_whose_forward_solve_fails_exits_1_with_the_style_written(tmp_path, clip,
+                                                                        monkeypatch):
+    monkeypatch.setattr(steps, "learn_style", fake_learn(forward_converged=False))
     out = tmp_path / "style.yaml"
     r = run("physics-style", "learn", clip, "-o", out, "--json")
     assert r.exit_code == 1
-    assert "did not converge in 3 iterations (final G 0.25)" in r.output
+    assert "the forward solve of the learned style did not converge (final G 0.125" in r.output
     assert out.exists()
+
+
+def test_learn_that_stops_above_zero_g_is_not_a_failure(tmp_path, clip, monkeypatch):
+    # a recorded clip never reaches G = 0: the line search ends the learning
+    monkeypatch.setattr(steps, "learn_style", fake_learn(converged=False))
+    r = run("physics-style", "learn", clip, "-o", tmp_path / "s.yaml")
+    assert r.exit_code == 0, r.output
 
 
 @pytest.mark.parametrize("args, message", [

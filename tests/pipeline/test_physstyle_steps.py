@@ -51,7 +51,7 @@ def test_learn_then_synth(folder):
     doc = yaml.safe_load((folder / "out" / "style.yaml").read_text())
     assert doc["format"] == "mocapcli-physics-style"
     assert doc["provenance"]["options"]["mass_kg"] == 72.0
-    assert json.loads((folder / "out" / "learn.json").read_text())["objective_G"] == 0.25
+    assert json.loads((folder / "out" / "learn.json").read_text())["objective_G"] == 0.125
     assert (folder / "out" / "synth.bvh").read_text().startswith("HIERARCHY")
     # the written style is a step's input in another pipeline
     (folder / "style.yaml").write_bytes((folder / "out" / "style.yaml").read_bytes())

@@ -230,8 +230,13 @@ class PhysicsStyleLearn:
     learned: Any = field(repr=False)
 
     @property
-    def converged(self) -> bool:
-        return bool(self.learned.converged)
+    def solved(self) -> bool:
+        """Whether the forward solve of the learned style (``X_S``, which ``G`` compares
+        with the clip) converged. The inverse optimization itself ends where the line
+        search finds no lower ``G`` or after ``max_iter``; on a recorded clip ``G`` does
+        not reach zero, so its own ``converged`` (``G`` below tolerance) is reported, not
+        a failure."""
+        return bool(self.report.get("forward_converged", True))
 
 
 def physics_style_learn(motion: Motion, *, units: str | float = "auto", up: str = "auto",
@@ -271,8 +276,9 @@ def physics_style_learn(motion: Motion, *, units: str | float = "auto", up: str 
 
     learned = learn_style(motion, units=units, up=up, mass_kg=mass, max_iter=max_iter,
                           progress=each if (progress or on_iteration) else None)
+    # the history starts with iteration 0 (the starting style)
     outcome = {"objective_G": float(learned.objective_G), "converged": bool(learned.converged),
-               "iterations": len(learned.history)}
+               "iterations": max(len(learned.history) - 1, 0)}
     provenance = {
         "learned_from": source if source is not None else "<motion>",
         **({"sha256": source_sha256} if source_sha256 else {}),
