@@ -1,6 +1,9 @@
 """Physics-based style (Liu, Hertzmann & Popovic 2005): learning and synthesis times on
 this machine, with the generalization figures of the must-show.
 
+The body and discretization are the must-show's (tests/physstyle_generalization.py:
+Bandai's trunk and legs, 16 samples and 8 control points per coordinate).
+
 * **Learning**: ``learn_style`` on Bandai dataset-2 walk_normal_001 (one cycle: the
   projection of the recorded cycle onto the constraints, then the inverse optimization,
   each iteration one forward solve and a line search). Wall and CPU seconds, iterations,
@@ -38,6 +41,8 @@ from pathlib import Path  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from physstyle_generalization import (  # noqa: E402
+    LEARN_ITERATIONS,
+    SOLVER_OPTIONS,
     SOURCE,
     TARGETS,
     compare,
@@ -67,7 +72,8 @@ def main(folder: str) -> None:
     print(f"physics style: {SOURCE} ({source.n_frames} frames at "
           f"{1 / source.frame_time:.0f} Hz), BLAS threads "
           f"{os.environ['OPENBLAS_NUM_THREADS']}")
-    learned, wall, cpu = timed(learn_style, source)
+    learned, wall, cpu = timed(learn_style, source, max_iter=LEARN_ITERATIONS,
+                               **SOLVER_OPTIONS)
     n = max(len(learned.history) - 1, 1)
     print(f"learn   {wall:8.1f} s wall {cpu:8.1f} s CPU  {n} iterations "
           f"({wall / n:.1f} s each), G {learned.objective_G:.4g}, "
@@ -79,7 +85,8 @@ def main(folder: str) -> None:
         target = read_take(folder, name)
         first, last, _ = comparison_window(target)
         _, w_wall, w_cpu = timed(warp_onto, source, target, (first, last))
-        result, wall, cpu = timed(compare, learned.style, source, target, name, synthesize)
+        result, wall, cpu = timed(compare, learned.style, source, target, name, synthesize,
+                                  **SOLVER_OPTIONS)
         s_wall = wall - w_wall   # compare() warps once more, then synthesizes
         r = result.report
         print(f"synth   {s_wall:8.1f} s wall          like the warp onto {name}: "
@@ -89,7 +96,7 @@ def main(folder: str) -> None:
         print(f"        joint-angle RMS vs the real {name}, frames {result.frames}: ours "
               f"{result.ours_rms_deg:.3f} deg, warp {result.warp_rms_deg:.3f} deg "
               f"(shifts {result.ours_shift:+.2f}, {result.warp_shift:+.2f} frames)")
-    out, wall, cpu = timed(synthesize, learned.style, source, edit=EDIT)
+    out, wall, cpu = timed(synthesize, learned.style, source, edit=EDIT, **SOLVER_OPTIONS)
     print(f"synth   {wall:8.1f} s wall {cpu:8.1f} s CPU  like {SOURCE}, "
           f"slope {EDIT.slope_deg:g} deg, stride x{EDIT.stride:g}: "
           f"{out.report.get('iterations')} iterations, "

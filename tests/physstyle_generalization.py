@@ -47,6 +47,7 @@ from mocapcli.core.units import resolve_units
 from mocapcli.io.bvh import read_bvh
 from mocapcli.ops import contacts
 from mocapcli.ops.keys import WarpKey, WarpKeys
+from mocapcli.ops.skeleton_edit.remove import keep_joints
 from mocapcli.ops.timing import sample
 from mocapcli.ops.warp import warp
 
@@ -57,10 +58,23 @@ SOURCE = "walk_normal_001"
 TARGETS = ("walk_normal_002", "walk_normal_003")
 #: Shift resolution of the phase alignment, frames.
 SHIFT_STEP_FRAMES = 0.25
+#: The body the comparison runs on: Bandai's trunk and legs (the other joints collapsed
+#: into their parents by ``keep-joints``, world positions kept). The full 25-joint body
+#: takes the solvers over an hour of CPU on the shared 2-core machine; the legs carry
+#: the footprints and the timing the comparison is about.
+BODY_JOINTS = ("joint_Root", "Hips", "Spine", "Chest",
+               *(f"{part}_{side}" for side in "LR"
+                 for part in ("UpperLeg", "LowerLeg", "Foot", "Toes")))
+#: Discretization of the cycle for learning and synthesis (samples of the effort,
+#: control points per coordinate): half the library's defaults, for the same reason.
+SOLVER_OPTIONS = {"n_samples": 16, "n_coef": 8}
+#: Inverse-optimization iterations of the comparison's learning.
+LEARN_ITERATIONS = 8
 
 
 def read_take(folder: str | os.PathLike, name: str) -> Motion:
-    return read_bvh(str(Path(folder) / TAKE_FILES[name]))
+    """A take on the comparison's body (:data:`BODY_JOINTS`)."""
+    return keep_joints(read_bvh(str(Path(folder) / TAKE_FILES[name])), BODY_JOINTS).motion
 
 
 @dataclass(frozen=True)

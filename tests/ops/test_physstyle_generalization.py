@@ -3,7 +3,8 @@ a style learned from Bandai dataset-2 walk_normal_001 makes the motion of walk_n
 and 003 from their footprints and timing with a lower joint-angle RMS error against the
 real takes than warping 001 onto the same footprints does.
 
-The comparison (baseline, starting guess, error measure, phase alignment) is defined in
+The comparison (baseline, starting guess, error measure, phase alignment, and the body
+and discretization it runs on: trunk and legs, 16 samples) is defined in
 tests/physstyle_generalization.py; the benchmark (benchmarks/bench_physstyle.py) prints
 the same figures with timings.
 """
@@ -13,6 +14,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from physstyle_generalization import (
+    LEARN_ITERATIONS,
+    SOLVER_OPTIONS,
     SOURCE,
     TARGETS,
     compare,
@@ -43,7 +46,7 @@ def source(real_data):
 
 @pytest.fixture(scope="module")
 def learned(source):
-    return learn_style(source)
+    return learn_style(source, max_iter=LEARN_ITERATIONS, **SOLVER_OPTIONS)
 
 
 @pytest.mark.parametrize("name", TARGETS)
@@ -72,7 +75,8 @@ def test_the_style_is_learned(learned):
 @pytest.mark.parametrize("name", TARGETS)
 def test_the_learned_style_generalizes_better_than_warping(real_data, source, learned,
                                                            name):
-    result = compare(learned.style, source, read_take(real_data, name), name, synthesize)
+    result = compare(learned.style, source, read_take(real_data, name), name, synthesize,
+                     **SOLVER_OPTIONS)
     assert result.converged, result.report
     assert result.ours_rms_deg < result.warp_rms_deg, (
         f"{name}: ours {result.ours_rms_deg:.3f} deg RMS, warp {result.warp_rms_deg:.3f} deg "
