@@ -351,16 +351,13 @@ def synthesize(style: PhysicsStyle, like: Motion, *, edit: PhysicsEdit | None = 
     theta = theta_of(style)
     z0 = initial_z(cd)
     cyc = with_own_targets(cyc0, theta, z0)
+    # a timing edit stretches the period: the same control points then describe the
+    # same poses at the stretched times
     cyc = apply_edit(cyc, edit, body)
-    if edit is not None and edit.timing is not None:
-        # the same spline coefficients on the stretched period; velocities follow
-        pass
     fw = solve_forward(cyc, theta, z0, max_iter=max_iter)
     out = cycle_motion(body, cyc, fw.z, like, cd.start_frame,
                        n_frames=None if edit is None or edit.timing is None
                        else int(round(like.n_frames * float(edit.timing))))
-    if edit is not None and edit.timing is not None:
-        out = out  # frames at like's rate over the stretched duration
     ev = fw.evaluation
     report = {
         "method": "Liu, Hertzmann & Popovic 2005: forward spacetime optimization",

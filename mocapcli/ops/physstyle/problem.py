@@ -73,8 +73,24 @@ LM_SHRINK = 0.3
 #: Force variables get this ridge (relative) so the distribution among the contact
 #: points is unique where the effort is flat in it.
 FORCE_RIDGE = 1e-9
-#: Armijo fraction of the predicted merit decrease that an accepted step must achieve.
+#: Fraction of the model's predicted decrease an accepted step must achieve.
 ARMIJO = 1e-4
+#: Damping beyond this (relative) means no step helps.
+LM_CEILING = 1e8
+#: Augmented Lagrangian: initial penalty (on the scaled residuals, against the
+#: dimensionless effort ~1e-3: a violation of 0.01 then costs about the effort),
+#: the multiplier update once a step gains less than AL_INNER (relative), and the
+#: penalty's growth when the violation has not fallen to AL_DECREASE of the last.
+AL_PENALTY = 30.0
+AL_INNER = 1e-3
+AL_DECREASE = 0.25
+AL_GROW = 10.0
+#: Corrections back onto the constraints: Newton steps from a start, chord steps
+#: (Jacobian held) after an optimization step.
+RESTORE_NEWTON = 20
+RESTORE_CHORD = 6
+RESTORE_FALLBACK = 3
+DEBUG = False
 
 
 class PeriodicSpline:
@@ -401,6 +417,8 @@ def friction_rows(cycle: Cycle) -> tuple[sp.csr_matrix, Array]:
 
 @dataclass(frozen=True, eq=False)
 class ForwardResult:
+    """``z`` the solution, its ``evaluation``, and how the solve went."""
+
     z: Array
     evaluation: Evaluation
     converged: bool
@@ -409,14 +427,42 @@ class ForwardResult:
     status: str
 
 
-def _merit(ev: Evaluation, rho: float, extra: float = 0.0) -> float:
-    return ev.effort + extra + rho * float(np.abs(ev.eq).sum())
+def _restore(cycle: Cycle, theta: Theta, z: Array, Jeq: sp.csr_matrix | None,
+             Cin: sp.csr_matrix, Gd: Array, tol: float, rounds: int,
+             ) -> tuple[Array, Evaluation | None, bool]:
+    """Move ``z`` back onto ``c(z) = 0`` by minimum-norm corrections (a QP: ``min |d|^2``
+    with ``c + J d = 0`` and the friction pyramid). With ``Jeq`` given the Jacobian is
+    held (a chord method, cheap: values only); else it is re-evaluated (Newton)."""
+    ev = None
+    n = z.size
+    eye = sp.identity(n, format="csr")
+    for _ in range(rounds):
+        ev = evaluate(cycle, theta, z, jacobian=Jeq is None)
+        if float(np.abs(ev.eq).max(initial=0.0)) <= tol:
+            return z, ev, True
+        J = ev.Jeq if Jeq is None else Jeq
+        qp = solve_qp(eye, np.zeros(n), J, -ev.eq, Cin, Gd - Cin @ z)
+        if not qp.converged:
+            return z, ev, False
+        z = z + qp.x
+    ev = evaluate(cycle, theta, z, jacobian=False)
+    return z, ev, float(np.abs(ev.eq).max(initial=0.0)) <= tol
 
 
-def solve_forward(cycle: Cycle, theta: Theta, z0: Array, *, max_iter: int = 40,
-                  tol: float = 1e-10, constraint_tol: float = 1e-7,
+def solve_forward(cycle: Cycle, theta: Theta, z0: Array, *, max_iter: int = 60,
+                  tol: float = 1e-9, constraint_tol: float = 1e-9,
                   track: tuple[Array, float] | None = None) -> ForwardResult:
     """``argmin_z E(z; theta)`` subject to the cycle's constraints, from ``z0``.
+
+    A feasible sequential QP: ``z0`` is first moved onto the constraints (Newton steps
+    of minimum norm). Each iteration solves the Gauss-Newton model of the effort with a
+    Levenberg-Marquardt ridge under the linearized constraints and the friction pyramid
+    (:func:`~mocapcli.ops.spacetime.qp.solve_qp`), then restores the constraints at the
+    trial point by minimum-norm corrections with the Jacobian held (the step's error in
+    ``c`` is second order, so a few cheap corrections take it below ``constraint_tol``);
+    the step is taken when the effort falls by a fair fraction of the model's
+    prediction (the iterates stay feasible, so the effort is the merit function: no
+    Maratos effect), and the ridge shrinks after good steps and grows after bad ones.
 
     Parameters
     ----------
@@ -424,13 +470,13 @@ def solve_forward(cycle: Cycle, theta: Theta, z0: Array, *, max_iter: int = 40,
     theta : Theta
     z0 : (n_vars,) ndarray
     max_iter : int
-        SQP iterations.
+        Iterations (each one Jacobian pass and one QP, plus cheap corrections).
     tol : float
-        Converged when the relative merit decrease and the step's size are below it.
+        Converged when a step lowers the objective by less than this (relative).
     constraint_tol : float
-        ... and the largest scaled equality residual below this.
+        Largest scaled equality residual of a feasible iterate.
     track : (z_ref, weight), optional
-        Add ``weight |coef - coef_ref|^2 / n`` to the objective (the projection of a
+        Add ``weight |coef - coef_ref|^2 / N`` to the objective (the projection of a
         recorded cycle onto the constraints, :mod:`.cycle`).
     """
     nv = cycle.n_vars
@@ -441,81 +487,76 @@ def solve_forward(cycle: Cycle, theta: Theta, z0: Array, *, max_iter: int = 40,
     G, Gd = friction_rows(cycle)
     Cin = sp.hstack([sp.csr_matrix((G.shape[0], ncv)), G], format="csr")
     z = np.asarray(z0, dtype=np.float64).copy()
-    # start feasible in the cone (the cone is linear: clip the forces into it)
     zf = z[ncv:].reshape(-1, 3)
     zf[:, cycle.body.up] = np.maximum(zf[:, cycle.body.up], 0.0)
+    wq = np.repeat(alpha[None, :], N, 0).ravel() * (2.0 / N) / WL ** 2
+    track_d = np.zeros(nv)
+    if track is not None:
+        track_d[:ncv] = 2.0 * track[1] / N
 
-    def extra_obj(zz: Array) -> float:
-        if track is None:
-            return 0.0
-        ref, wgt = track
-        return float(wgt * np.sum((zz[:ncv] - ref[:ncv]) ** 2) / N)
+    def objective(ev: Evaluation, zz: Array) -> float:
+        extra = 0.0 if track is None else 0.5 * float(track_d @ (zz - track[0]) ** 2)
+        return ev.effort + extra
 
+    z, ev, ok = _restore(cycle, theta, z, None, Cin, Gd, constraint_tol, RESTORE_NEWTON)
+    history = [{"iteration": 0, "effort": ev.effort,
+                "violation": float(np.abs(ev.eq).max(initial=0.0))}]
+    if not ok:
+        return ForwardResult(z, evaluate(cycle, theta, z), False, 0, tuple(history),
+                             "the constraints could not be met (infeasible footprints?)")
     ev = evaluate(cycle, theta, z)
-    rho = 1.0
-    lm = None
-    history = []
+    phi = objective(ev, z)
     converged = False
     status = "iteration limit"
+    lm = None
     it = 0
     for it in range(1, max_iter + 1):
-        Wq = sp.diags(np.repeat(alpha[None, :], N, 0).ravel() * (2.0 / N) / WL ** 2)
-        H = (ev.JQ.T @ Wq @ ev.JQ).tocsr()
-        g = ev.JQ.T @ (Wq @ ev.Q.ravel())
+        JQ, Jc = ev.JQ, ev.Jeq
+        H = (JQ.T @ sp.diags(wq) @ JQ).tocsr()
+        g = JQ.T @ (wq * ev.Q.ravel())
         if track is not None:
-            ref, wgt = track
-            d = np.zeros(nv)
-            d[:ncv] = 2.0 * wgt / N
-            H = H + sp.diags(d)
-            g = g + d * (z - ref) * (np.arange(nv) < ncv)
+            H = H + sp.diags(track_d)
+            g = g + track_d * (z - track[0])
         scale = float(H.diagonal().max())
         if lm is None:
             lm = LM_INITIAL * scale
         ridge = np.full(nv, lm)
         ridge[ncv:] += FORCE_RIDGE * scale
-        Hr = H + sp.diags(ridge)
-        qp = solve_qp(Hr, g, ev.Jeq, -ev.eq, Cin, Gd - Cin @ z)
+        qp = solve_qp(H + sp.diags(ridge), g, Jc, -ev.eq, Cin, Gd - Cin @ z)
         if not qp.converged:
             lm *= LM_GROW
             history.append({"iteration": it, "effort": ev.effort, "status": qp.status})
-            if lm > 1e6 * scale:
-                status = f"subproblem failed: {qp.status}"
+            if lm > LM_CEILING * scale:
+                status = f"step subproblem failed: {qp.status}"
                 break
             continue
         dz = qp.x
-        rho = max(rho, 2.0 * float(np.abs(qp.y).max(initial=0.0)))
-        m0 = _merit(ev, rho, extra_obj(z))
-        lin_pred = float(g @ dz + 0.5 * dz @ (H @ dz)) - rho * float(np.abs(ev.eq).sum())
-        step = 1.0
-        accepted = False
-        for _ in range(8):
-            zt = z + step * dz
-            evt = evaluate(cycle, theta, zt, jacobian=False)
-            mt = _merit(evt, rho, extra_obj(zt))
-            if mt <= m0 + ARMIJO * step * min(lin_pred, 0.0) or mt <= m0 * (1 - 1e-15) \
-                    and step == 1.0:
-                accepted = True
-                break
-            step *= 0.5
-        dz_norm = float(np.abs(step * dz).max(initial=0.0))
-        if not accepted:
+        pred = -float(g @ dz + 0.5 * dz @ (H @ dz))
+        zt, evt, ok = _restore(cycle, theta, z + dz, Jc, Cin, Gd, constraint_tol,
+                               RESTORE_CHORD)
+        if not ok and pred > 0:
+            # a long step: Newton corrections (fresh Jacobians) may still bring it back
+            zt, evt, ok = _restore(cycle, theta, zt, None, Cin, Gd, constraint_tol,
+                                   RESTORE_FALLBACK)
+        phit = objective(evt, zt) if ok else np.inf
+        gain = (phi - phit) / pred if pred > 0 else (1.0 if phit <= phi else -1.0)
+        if not (ok and gain > ARMIJO):
             lm *= LM_GROW
-            history.append({"iteration": it, "effort": ev.effort, "step": 0.0,
-                            "violation": float(np.abs(ev.eq).max(initial=0.0))})
-            if lm > 1e6 * scale:
+            history.append({"iteration": it, "effort": ev.effort, "step": 0.0})
+            if lm > LM_CEILING * scale:
                 status = "no descent"
-                converged = (float(np.abs(ev.eq).max(initial=0.0)) < constraint_tol
-                             and dz_norm < 1e3 * tol)
+                converged = pred <= tol * max(abs(phi), 1e-300)
                 break
             continue
+        decrease = phi - phit
         z = zt
         ev = evaluate(cycle, theta, z)
-        lm = max(lm * (LM_SHRINK if step == 1.0 else 1.0), LM_FLOOR * scale)
-        viol = float(np.abs(ev.eq).max(initial=0.0))
-        history.append({"iteration": it, "effort": ev.effort, "step": step,
-                        "violation": viol, "dz": dz_norm})
-        if viol < constraint_tol and abs(m0 - mt) <= tol * max(abs(mt), 1e-12) \
-                and dz_norm < 1e4 * tol * (1 + float(np.abs(z).max())):
+        phi = objective(ev, z)
+        lm = max(lm * (LM_SHRINK if gain > 0.75 else 1.0), LM_FLOOR * scale)
+        history.append({"iteration": it, "effort": ev.effort,
+                        "violation": float(np.abs(ev.eq).max(initial=0.0)),
+                        "dz": float(np.abs(dz).max(initial=0.0))})
+        if decrease <= tol * max(abs(phi), 1e-300):
             converged = True
             status = "converged"
             break
