@@ -77,20 +77,11 @@ FORCE_RIDGE = 1e-9
 ARMIJO = 1e-4
 #: Damping beyond this (relative) means no step helps.
 LM_CEILING = 1e8
-#: Augmented Lagrangian: initial penalty (on the scaled residuals, against the
-#: dimensionless effort ~1e-3: a violation of 0.01 then costs about the effort),
-#: the multiplier update once a step gains less than AL_INNER (relative), and the
-#: penalty's growth when the violation has not fallen to AL_DECREASE of the last.
-AL_PENALTY = 30.0
-AL_INNER = 1e-3
-AL_DECREASE = 0.25
-AL_GROW = 10.0
 #: Corrections back onto the constraints: Newton steps from a start, chord steps
 #: (Jacobian held) after an optimization step.
 RESTORE_NEWTON = 20
 RESTORE_CHORD = 6
 RESTORE_FALLBACK = 3
-DEBUG = False
 
 
 class PeriodicSpline:
