@@ -58,6 +58,7 @@ sk_unify = importlib.import_module("mocapcli.ops.skeleton_edit.unify")
 sk_joints = importlib.import_module("mocapcli.ops.skeleton_edit.joints")
 skeleton_edit = importlib.import_module("mocapcli.ops.skeleton_edit")
 solve_op = importlib.import_module("mocapcli.ops.solve")
+physstyle_steps = importlib.import_module("mocapcli.ops.physstyle.steps")
 solve_maps = importlib.import_module("mocapcli.ops.solve.maps")
 solve_gaps = importlib.import_module("mocapcli.ops.solve.gaps")
 solve_bones = importlib.import_module("mocapcli.ops.solve.bones")
@@ -86,7 +87,7 @@ MIN_EXAMPLES = {quat: 110, kinematics: 70, bvh: 40, values: 24, keys: 18, timing
                 sk_unify: 4, sk_joints: 3, skeleton_edit: 4,
                 sm_learn: 5, sm_synth: 8, sm_model: 1,
                 solve_op: 5, solve_maps: 3, solve_gaps: 3, solve_bones: 3, solve_rotations: 3,
-                markers: 2}
+                markers: 2, physstyle_steps: 4}
 
 MODULES = list(MIN_EXAMPLES)
 

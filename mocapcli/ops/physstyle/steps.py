@@ -267,6 +267,18 @@ def physics_style_learn(motion: Motion, *, units: str | float = "auto", up: str 
     Returns
     -------
     PhysicsStyleLearn
+
+    Examples
+    --------
+    Learning takes minutes on a walk; a clip that is not cyclic is refused at once, with
+    the period detector's answer:
+
+    >>> from mocapcli.ops.physstyle.steps import physics_style_learn
+    >>> from mocapcli.samples import jump
+    >>> physics_style_learn(jump())
+    Traceback (most recent call last):
+        ...
+    mocapcli.errors.MotionError: not a cyclic clip: the period detector found no period ...
     """
     def each(record: dict) -> None:
         if on_iteration is not None:
@@ -333,6 +345,20 @@ def physics_style_synth(physics_style: LearnedStyle | PhysicsStyle, like: Motion
     Returns
     -------
     PhysicsStyleSynth
+
+    Examples
+    --------
+    The footprints come from ``like`` or an edit, given once:
+
+    >>> from mocapcli.ops.physstyle import PhysicsEdit, PhysicsFootprint
+    >>> from mocapcli.ops.physstyle.steps import physics_style_synth
+    >>> from mocapcli.samples import walk
+    >>> step = (PhysicsFootprint("left", 0, (0.0, 0.0, 1.0)),)
+    >>> physics_style_synth(None, walk(), footprints=step,
+    ...                     edit=PhysicsEdit(footprints=step))
+    Traceback (most recent call last):
+        ...
+    mocapcli.errors.SpecError: footprints are given twice, in the footprints file and in ...
     """
     if like is None:
         raise MotionError("physics-style-synth needs a clip to take the footprints, timing "
