@@ -70,6 +70,7 @@ COMMAND_MODULES = {
     "spacetime-edit": "spacetime",
     "style": "style",
     "style-ik": "style",
+    "style-learn": "style",
     # `style machine learn|synth` under their operation names (the `style` group adds
     # the `machine` group itself).
     "style-machine-learn": "style_machine",

@@ -23,7 +23,16 @@ from mocapcli.cli.common import load_motion, progress
 from mocapcli.errors import SpecError
 from mocapcli.io.datafiles import read_data_file
 from mocapcli.io.yamlfile import line_of, load_yaml_lines
-from mocapcli.ops.params import ARTIFACTS, REFERENCE_KINDS, REQUIRED, Operation, Param, Result
+from mocapcli.ops.params import (
+    ARTIFACTS,
+    REFERENCE_KINDS,
+    REQUIRED,
+    Operation,
+    Param,
+    Result,
+    Weighted,
+    split_weight,
+)
 
 __all__ = ["operation_options", "run_operation", "collect_kwargs", "file_dest", "cli_params"]
 
@@ -107,6 +116,9 @@ def _decorators(p: Param) -> list[Callable]:
     # Click (8.3 on) counts an explicit ``default=None`` as a value, so a required option
     # given no default is left without one, or a missing option would reach the function.
     given: dict[str, Any] = {} if p.required else {"default": default}
+    if p.kind in ARTIFACTS and p.multiple:
+        # Repeatable; text, not a path: a weighted one may end in :WEIGHT.
+        return [click.option(*names, dest, multiple=True, required=p.required, **common)]
     if p.kind in REFERENCE_KINDS or p.kind in ARTIFACTS:
         return [click.option(*names, dest, type=_PATH, required=p.required, **common)]
     if p.kind == "bool":
@@ -202,6 +214,19 @@ def _parse_data(p: Param, texts: Any, path: str | None) -> Any:
         raise err.located(path, line_of(lines, err.key)) from None
 
 
+def _artifacts(p: Param, texts: Iterable[str]) -> tuple:
+    """The artifacts a repeated option names (``PATH``, or ``PATH:WEIGHT`` when the
+    parameter is weighted: then :class:`~mocapcli.ops.params.Weighted` values)."""
+    from mocapcli.pipeline.artifacts import read_artifact
+
+    out: list[Any] = []
+    for text in texts:
+        path, weight = split_weight(text, p.option) if p.weighted else (text, 1.0)
+        value = read_artifact(p.kind, path)
+        out.append(Weighted(value, weight, path) if p.weighted else value)
+    return tuple(out)
+
+
 def collect_kwargs(op: Operation, values: Mapping[str, Any], *,
                    nonroot_positions: str = "replace", min_frames: int = 1,
                    skip: Iterable[str] = (), input_format: str | None = None,
@@ -234,6 +259,10 @@ def collect_kwargs(op: Operation, values: Mapping[str, Any], *,
         if p.kind in ARTIFACTS:
             from mocapcli.pipeline.artifacts import read_artifact
 
+            if p.multiple:
+                kwargs[p.name] = _artifacts(p, value) if value else \
+                    (None if p.required else p.default)
+                continue
             kwargs[p.name] = None if value is None else read_artifact(p.kind, value)
             continue
         if p.kind == "data":

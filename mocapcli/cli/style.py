@@ -9,12 +9,14 @@ through :data:`SUBCOMMAND_MODULES`.
 
 from __future__ import annotations
 
+import copy
 import hashlib
 
 import click
 
 from mocapcli.cli.common import (
     check_outputs,
+    clip_files,
     echo_json,
     format_option,
     json_option,
@@ -26,17 +28,16 @@ from mocapcli.cli.common import (
 )
 from mocapcli.cli.options import collect_kwargs, operation_options, run_operation
 from mocapcli.errors import MocapError
-from mocapcli.io import bvh
-from mocapcli.io.files import decode_text, read_bytes
-from mocapcli.ops.style.gmm import DEFAULT_COMPONENTS
-from mocapcli.ops.style.learn import MODELS, learn_style
-from mocapcli.ops.style.sgplvm import DEFAULT_ACTIVE, DEFAULT_LATENT_DIM, DEFAULT_LEARN_ITERATIONS
-from mocapcli.ops.style.styleik import OPERATIONS as STYLE_IK_OPERATIONS
-from mocapcli.pipeline.styles import read_learned_style, write_learned_style
+from mocapcli.io import formats, remote
+from mocapcli.io.files import read_bytes
+from mocapcli.ops.registry import operation
+from mocapcli.pipeline.artifacts import write_artifact
+from mocapcli.pipeline.styles import read_learned_style
 
-__all__ = ["COMMANDS", "SUBCOMMAND_MODULES", "style", "style_ik", "parse_style_option"]
+__all__ = ["COMMANDS", "SUBCOMMAND_MODULES", "style", "style_ik"]
 
-STYLE_IK = STYLE_IK_OPERATIONS[0]
+LEARN = operation("style-learn")
+STYLE_IK = operation("style-ik")
 
 #: Subcommands of ``style`` defined in other modules of this package: name -> module,
 #: whose ``COMMAND`` is the click command (or group). Style machines go here:
@@ -62,29 +63,14 @@ def style():
 
 
 @style.command("learn")
-@click.argument("clips", nargs=-1, required=True, type=click.Path(dir_okay=False))
+@operation_options(LEARN)
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
               help="The style file to write (.npz).")
-@click.option("--model", type=click.Choice(MODELS), default="sgplvm", show_default=True,
-              help="Pose model: scaled GPLVM, probabilistic PCA or a mixture of Gaussians.")
-@click.option("--latent-dim", type=click.IntRange(min=1), default=DEFAULT_LATENT_DIM,
-              show_default=True, help="Latent dimension (sgplvm, pca); below the feature "
-              "dimension.")
-@click.option("--active", type=click.IntRange(min=1), default=DEFAULT_ACTIVE, show_default=True,
-              help="Largest SGPLVM active set (frames chosen greedily).")
-@click.option("--components", type=click.IntRange(min=1), default=DEFAULT_COMPONENTS,
-              show_default=True, help="Mixture components (gmm).")
-@click.option("--iterations", type=click.IntRange(min=1), default=DEFAULT_LEARN_ITERATIONS,
-              show_default=True, help="SGPLVM L-BFGS iterations.")
-@click.option("--rotation", type=click.Choice(("expmap", "6d")), default="expmap",
-              show_default=True, help="Joint rotation features.")
-@click.option("--up", type=click.Choice(("y", "z")), default="y", show_default=True,
-              help="Up axis of the clips.")
 @json_option
 @nonroot_option
-def learn(clips, output, model, latent_dim, active, components, iterations, rotation, up,
-          as_json, nonroot_positions):
-    """Learn a pose style from CLIPS (BVH, one skeleton) and write it to a .npz file.
+def learn(output, as_json, nonroot_positions, **params):
+    """Learn a pose style from CLIPS (files, folders of .bvh, globs; one skeleton) and
+    write it to a .npz style file.
 
     \b
     Example:
@@ -94,26 +80,28 @@ def learn(clips, output, model, latent_dim, active, components, iterations, rota
     check_outputs(output)
     if not output.lower().endswith(".npz"):
         raise MocapError("a style is written as .npz", path=output)
-    motions, sources = [], []
-    for f in clips:
+    files = clip_files(params.pop("clips"), none="no clips to learn from (folders are "
+                                                 "searched for *.bvh)")
+    kwargs = collect_kwargs(LEARN, params, nonroot_positions=nonroot_positions,
+                            skip=("clips",))
+    clips, hashes = {}, []
+    for f in files:
         data = read_bytes(f)
-        m = bvh.parse_bvh(decode_text(data), nonroot_positions=nonroot_positions, source=f)
-        motions.append(m)
-        sources.append({"path": f, "sha256": hashlib.sha256(data).hexdigest(),
-                        "frames": m.n_frames})
+        hashes.append(hashlib.sha256(data).hexdigest())
+        clips[f] = formats.parse_motion(
+            data, f, options=formats.ReadOptions(nonroot_positions=nonroot_positions),
+            path=None if remote.is_url(f) else f)
     try:
-        learned = learn_style(motions, model=model, latent_dim=latent_dim, active=active,
-                              components=components, iterations=iterations, rotation=rotation,
-                              up=up, sources=sources)
+        result = run_operation(LEARN, {**kwargs, "clips": clips, "hashes": hashes})
     except MocapError as err:
-        raise err.located(clips[0] if len(clips) == 1 else None) from None
-    write_learned_style(output, learned)
-    h = learned.header
+        raise err.located(files[0] if len(files) == 1 else None) from None
+    write_artifact("style_model", result.artifact, output)
+    h = result.report
     if as_json:
         echo_json({"output": output, **h})
         return
-    click.echo(f"style: {model}, {h['frames']} frames, {h['feature_dim']} features -> {output}",
-               err=True)
+    click.echo(f"style: {h['model']}, {h['frames']} frames, {h['feature_dim']} features -> "
+               f"{output}", err=True)
 
 
 @style.command("info")
@@ -148,32 +136,14 @@ def info(style_file, as_json):
     click.echo("\n".join(lines))
 
 
-def parse_style_option(text: str) -> tuple[str, float]:
-    """``PATH[:WEIGHT]`` -> (path, weight); a trailing ``:number`` is the weight."""
-    path, sep, tail = text.rpartition(":")
-    if sep:
-        try:
-            weight = float(tail)
-        except ValueError:
-            return text, 1.0
-        if not weight > 0:
-            raise click.BadParameter(f"the weight of {path!r} must be positive, got {tail}",
-                                     param_hint="--style")
-        return path, weight
-    return text, 1.0
-
-
 @click.command("style-ik")
 @operation_options(STYLE_IK)
-@click.option("--style", "styles", multiple=True, required=True, metavar="STYLE.npz[:WEIGHT]",
-              help="A learned style (mocapcli style learn); repeat with weights to "
-                   "interpolate styles (the weighted sum of their L_IK).")
 @output_option()
 @json_option
 @format_option
 @precision_option
 @nonroot_option
-def style_ik(styles, output, as_json, fmt, precision, nonroot_positions, **params):
+def style_ik(output, as_json, fmt, precision, nonroot_positions, **params):
     """Pose keyed frames of a clip under learned styles (style-based IK).
 
     Every keyed frame meets its world-position keys (within --tolerance) in the pose the
@@ -189,20 +159,8 @@ def style_ik(styles, output, as_json, fmt, precision, nonroot_positions, **param
     """
     if as_json and output == "-":
         raise click.UsageError("--json prints on stdout; write the motion to a file with -o")
-    from mocapcli.ops.style.styleik import Style
-    loaded = []
-    for text in styles:
-        path, weight = parse_style_option(text)
-        learned = read_learned_style(path)
-        loaded.append(Style(learned.model, learned.layout, weight, path))
     kwargs = collect_kwargs(STYLE_IK, params, nonroot_positions=nonroot_positions)
-    motion = kwargs["motion"]
-    for s in loaded:
-        try:
-            s.layout.check_skeleton(motion.skeleton, f"style {s.name}")
-        except MocapError as err:
-            raise err.located(params["motion"]) from None
-    result = run_operation(STYLE_IK, {**kwargs, "styles": loaded})
+    result = run_operation(STYLE_IK, kwargs)
     assert result.motion is not None
     save_motion(result.motion, output, fmt=fmt, precision=precision,
                 nonroot_positions=nonroot_positions)
@@ -214,4 +172,17 @@ def style_ik(styles, output, as_json, fmt, precision, nonroot_positions, **param
                f"{report['max_position_error_m'] * 1000:.3g} mm -> {output}", err=True)
 
 
-COMMANDS = (style, style_ik)
+def _alias(command: click.Command, name: str) -> click.Command:
+    """``command`` also reachable under its operation's name (``style learn`` is the step
+    ``style-learn``, as ``graph build`` is ``graph-build``), so that declarations and
+    front-end tests find the operation under one name."""
+    alias = copy.copy(command)
+    alias.name = name
+    alias.help = (command.help or "").replace(f"mocapcli style {command.name} ",
+                                              f"mocapcli {name} ")
+    return alias
+
+
+#: ``style-learn`` is ``style learn`` under its operation's name
+#: (:data:`mocapcli.cli.COMMAND_MODULES`).
+COMMANDS = (style, style_ik, _alias(learn, LEARN.name))

@@ -30,12 +30,16 @@ Parameter kinds
     references, BVH paths or globs.
 ``skeleton``
     A motion reference or BVH path; the function gets its Skeleton.
-``graph``, ``style_machine`` (the :data:`ARTIFACTS`)
+``graph``, ``style_machine``, ``style_model`` (the :data:`ARTIFACTS`)
     A learned model that is neither a motion nor a report: a motion graph
-    (:class:`~mocapcli.ops.graph.model.MotionGraph`) or a style machine
-    (:class:`~mocapcli.ops.style.machine.model.StyleMachine`). Pipeline: the ``id`` of a
-    step that produces one (``produces="graph"``...) or a ``.npz`` file of that kind.
-    Command line: a ``.npz`` file (:mod:`mocapcli.pipeline.artifacts` reads each kind).
+    (:class:`~mocapcli.ops.graph.model.MotionGraph`), a style machine
+    (:class:`~mocapcli.ops.style.machine.model.StyleMachine`) or a learned pose style
+    (:class:`~mocapcli.ops.style.learn.LearnedStyle`). Pipeline: the ``id`` of a step that
+    produces one (``produces="graph"``...) or a ``.npz`` file of that kind. Command line:
+    a ``.npz`` file (:mod:`mocapcli.pipeline.artifacts` reads each kind). With
+    ``multiple`` the parameter takes several (the option repeats; a YAML list), and with
+    ``weighted`` each may carry a weight, ``STYLE:WEIGHT`` (default 1; a YAML mapping
+    ``{STYLE: WEIGHT}`` too): the function then gets a tuple of :class:`Weighted`.
 ``float``, ``int``, ``bool``, ``str``
     Scalars (ints are accepted where floats are expected).
 ``choice``
@@ -59,6 +63,7 @@ return value has; the command's ``--json`` and the pipeline's manifest print tha
 from __future__ import annotations
 
 import inspect
+import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -68,8 +73,10 @@ from mocapcli.core.motion import Motion
 from mocapcli.core.units import UNITS, UP_CHOICES, parse_unit
 
 __all__ = ["Param", "Operation", "Result", "REQUIRED", "PARAM_KINDS", "REFERENCE_KINDS",
-           "PRODUCES", "ARTIFACTS", "Artifact", "result_of", "plain_data", "motion_param",
-           "units_param", "up_param", "parse_limits", "limits_param"]
+           "PRODUCES", "ARTIFACTS", "Artifact", "Weighted", "split_weight", "check_weight",
+           "result_of",
+           "plain_data", "motion_param", "units_param", "up_param", "style_param", "parse_limits",
+           "limits_param"]
 
 
 class _Required:
@@ -100,6 +107,7 @@ class Artifact:
 ARTIFACTS = {
     "graph": Artifact("motion graph", "graph", "graph-build"),
     "style_machine": Artifact("style machine", "style machine", "style-machine-learn"),
+    "style_model": Artifact("style model", "style", "style-learn"),
 }
 
 PARAM_KINDS = ("motion", "motions", "named_motions", "skeleton", *ARTIFACTS, "float", "int",
@@ -109,6 +117,55 @@ REFERENCE_KINDS = ("motion", "motions", "named_motions", "skeleton")
 #: What an operation's result is: a motion, a report only, or an artifact (a motion graph,
 #: a style machine: :data:`ARTIFACTS`, written to ``.npz`` outputs).
 PRODUCES = ("motion", "report", *ARTIFACTS)
+
+
+@dataclass(frozen=True, eq=False)
+class Weighted:
+    """One value of a ``weighted`` artifact parameter: the artifact, its weight and the
+    name it was given by (a file path or a step id), for messages and reports."""
+
+    value: Any
+    weight: float = 1.0
+    name: str = ""
+
+
+def split_weight(text: str, what: str) -> tuple[str, float]:
+    """``NAME[:WEIGHT]`` -> ``(NAME, WEIGHT)``: a trailing ``:number`` is the weight
+    (default 1), which must be a positive finite number; any other ``:`` belongs to the
+    name. ``what`` names the parameter in the error.
+
+    Examples
+    --------
+    >>> split_weight("normal.npz:0.3", "style")
+    ('normal.npz', 0.3)
+    >>> split_weight("learn_normal", "style")
+    ('learn_normal', 1.0)
+    >>> split_weight("tired.npz:0", "style")
+    Traceback (most recent call last):
+        ...
+    mocapcli.errors.SpecError: style: the weight of 'tired.npz' must be a positive number, got 0
+    """
+    name, sep, tail = text.rpartition(":")
+    if not sep:
+        return text, 1.0
+    try:
+        weight = float(tail)
+    except ValueError:
+        return text, 1.0
+    check_weight(weight, name, what, tail)
+    return name, weight
+
+
+def check_weight(weight: Any, name: str, what: str, shown: Any = None) -> float:
+    """``weight`` as a float, if it is a positive finite number; else SpecError."""
+    from mocapcli.errors import SpecError
+
+    ok = isinstance(weight, (int, float)) and not isinstance(weight, bool) and \
+        math.isfinite(weight) and weight > 0
+    if not ok:
+        raise SpecError(f"{what}: the weight of {name!r} must be a positive number, got "
+                        f"{weight if shown is None else shown}")
+    return float(weight)
 
 
 def plain_data(value: Any) -> Any:
@@ -144,7 +201,11 @@ class Param:
     #: place in the data (``[2].joint``), so callers can point at the file's line.
     parse: Callable[[Any], Any] | None = field(default=None, compare=False)
     #: ``data``: the command-line option repeats (``parse`` gets the list of texts).
+    #: An artifact kind: the parameter takes several (a tuple of them).
     multiple: bool = False
+    #: An artifact kind with ``multiple``: each value may carry a weight
+    #: (``STYLE.npz:0.3``); the function gets a tuple of :class:`Weighted`.
+    weighted: bool = False
     #: ``data``: the command-line option that reads the value from a YAML file; when
     #: it equals ``flag`` the one option takes a file. In a pipeline, a string value of
     #: such a parameter is a YAML file's path (relative to the spec).
@@ -179,6 +240,9 @@ class Param:
             object.__setattr__(self, "parse", plain_data)
         if self.choices and self.kind != "choice":
             raise ValueError(f"parameter {self.name!r}: only choice parameters take choices")
+        if self.weighted and not (self.multiple and self.kind in ARTIFACTS):
+            raise ValueError(f"parameter {self.name!r}: only multiple artifact parameters "
+                             "are weighted")
 
     @property
     def required(self) -> bool:
@@ -357,6 +421,18 @@ def units_param(name: str = "units", of: str = "the motion") -> Param:
 def up_param(name: str = "up", of: str = "the motion") -> Param:
     """The up axis of a motion (``auto``: guessed from its rest pose)."""
     return Param(name, "choice", "auto", f"up axis of {of}", choices=UP_CHOICES)
+
+
+def style_param(help: str, *, required: bool = False) -> Param:
+    """Learned pose styles (``style learn`` files or steps) as the pose prior of an
+    operation's IK: repeatable, each ``STYLE[:WEIGHT]`` (the weighted sum of the styles'
+    ``L_IK`` is the prior: style interpolation). The function gets a tuple of
+    :class:`Weighted` learned styles (None or empty: no prior)."""
+    return Param("style", "style_model", REQUIRED if required else None, help,
+                 multiple=True, weighted=True, metavar="STYLE.npz[:WEIGHT]",
+                 cli_help="STYLE.npz is a file from `mocapcli style learn`; repeat with "
+                          "weights (--style A.npz:0.3 --style B.npz:0.7) to interpolate "
+                          "styles")
 
 
 def parse_limits(value: Any) -> tuple[DofLimit, ...] | None:

@@ -54,6 +54,8 @@ OPERATION_MODULES = {
     "add-end-sites": "mocapcli.ops.skeleton_edit.endsites",
     "unify": "mocapcli.ops.skeleton_edit.unify",
     "skeleton": "mocapcli.ops.skeleton_edit",
+    "style-learn": "mocapcli.ops.style.learn",
+    "style-ik": "mocapcli.ops.style.apply",
     "style-machine-learn": "mocapcli.ops.style.machine.learn",
     "style-machine-synth": "mocapcli.ops.style.machine.synth",
     "solve": "mocapcli.ops.solve",

@@ -1,5 +1,5 @@
-"""Artifacts (:data:`mocapcli.ops.params.ARTIFACTS`: motion graphs, style machines) to and
-from ``.npz`` bytes, one table for the pipeline and the command line.
+"""Artifacts (:data:`mocapcli.ops.params.ARTIFACTS`: motion graphs, style machines, learned
+styles) to and from ``.npz`` bytes, one table for the pipeline and the command line.
 
 Each kind's io module turns the object into bytes and bytes into the keyword arguments of
 its class (io may not import ops); this layer may, and makes the object. A new kind is a
@@ -64,10 +64,23 @@ def _style_machine_bytes(model: Any) -> bytes:
     return style_machine_bytes(model)
 
 
+def _style_model_from_bytes(data: bytes, *, source: str | None = None) -> Any:
+    from mocapcli.pipeline.styles import learned_style_from_bytes
+
+    return learned_style_from_bytes(data, source=source)
+
+
+def _style_model_bytes(learned: Any) -> bytes:
+    from mocapcli.pipeline.styles import learned_style_bytes
+
+    return learned_style_bytes(learned)
+
+
 #: Kind -> its file functions (the keys are those of ``ops.params.ARTIFACTS``).
 ARTIFACT_FILES = {
     "graph": ArtifactFile(_graph_bytes, _graph_from_bytes, _graph_view),
     "style_machine": ArtifactFile(_style_machine_bytes, _style_machine_from_bytes),
+    "style_model": ArtifactFile(_style_model_bytes, _style_model_from_bytes),
 }
 
 

@@ -65,7 +65,7 @@ from mocapcli.io.files import (
     read_bytes,
     write_bytes,
 )
-from mocapcli.ops.params import ARTIFACTS, Param, Result
+from mocapcli.ops.params import ARTIFACTS, Param, Result, Weighted
 from mocapcli.pipeline.artifacts import ARTIFACT_FILES, artifact_bytes, artifact_from_bytes
 from mocapcli.pipeline.spec import (
     MANIFEST_NAME,
@@ -75,6 +75,7 @@ from mocapcli.pipeline.spec import (
     Ref,
     Spec,
     StepCall,
+    WeightedRef,
     outputs_inside,
     refs_in,
 )
@@ -449,9 +450,15 @@ def _argument(value: Any, param: Param, results: dict[str, Any], loaded: _Loaded
 
     if value is None:
         return None
+    def artifact(v: Ref | FileRef) -> Any:
+        return results[v.name] if isinstance(v, Ref) else loaded.read_artifact(kind, v.path)
+
     if kind in ARTIFACTS:
-        return results[value.name] if isinstance(value, Ref) else \
-            loaded.read_artifact(kind, value.path)
+        if not param.multiple:
+            return artifact(value)
+        if not param.weighted:
+            return tuple(artifact(v) for v in value)
+        return tuple(Weighted(artifact(v.ref), v.weight, _spec_value(v.ref)) for v in value)
     if kind == "motion":
         return motion(value)
     if kind == "skeleton":
@@ -1172,6 +1179,10 @@ def _spec_value(obj: Any) -> Any:
         return obj.name
     if isinstance(obj, FileRef):
         return obj.path
+    if isinstance(obj, WeightedRef):
+        # As it would be written: NAME, or NAME:WEIGHT.
+        name = _spec_value(obj.ref)
+        return name if obj.weight == 1.0 else f"{name}:{obj.weight!r}"
     if isinstance(obj, DataFile):
         return {"file": obj.path, "sha256": obj.sha256}
     return NotImplemented

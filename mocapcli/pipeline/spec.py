@@ -62,7 +62,7 @@ from mocapcli.io.yamlfile import (
     load_yaml_lines,
     read_yaml_bytes,
 )
-from mocapcli.ops.params import ARTIFACTS, plain_data
+from mocapcli.ops.params import ARTIFACTS, check_weight, plain_data, split_weight
 from mocapcli.pipeline.artifacts import ARTIFACT_FILES
 from mocapcli.pipeline.steps import REFERENCE_KINDS, STEPS, Operation, Param
 
@@ -112,6 +112,15 @@ class FileRef:
     URL)."""
 
     path: str
+
+
+@dataclass(frozen=True)
+class WeightedRef:
+    """One value of a weighted artifact parameter: a step or a ``.npz`` file, and its
+    weight (``style: [normal.npz:0.3, tired:0.7]``)."""
+
+    ref: Ref | FileRef
+    weight: float = 1.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -476,6 +485,8 @@ class _Checker:
                     value = Ref(last_motion)
                 elif p.kind in ARTIFACTS and p.required and p.kind in last_artifact:
                     value = Ref(last_artifact[p.kind])
+                    if p.multiple:
+                        value = (WeightedRef(value),) if p.weighted else (value,)
                 elif p.required:
                     raise self.error(entry.value["op"], f"{where}: missing parameter {p.name!r}"
                                      + (f" ({p.help})" if p.help else ""))
@@ -506,6 +517,8 @@ class _Checker:
         if kind in REFERENCE_KINDS:
             return self.reference(p, item, what, sid, names, producers)
         if kind in ARTIFACTS:
+            if p.multiple:
+                return self.artifact_references(p, item, what, sid, names, producers)
             return self.artifact_reference(kind, item, what, sid, names, producers)
         if kind == "data":
             if not _names_data_file(p, item):
@@ -640,12 +653,50 @@ class _Checker:
             raise self.error(item, f"{what} needs at least one motion")
         return tuple(refs)
 
+    def artifact_references(self, p: Param, item: Located, what: str, sid: str,
+                            names: set[str], producers: dict[str, str]) -> tuple:
+        """Several artifacts: one, or a list of them; each ``NAME[:WEIGHT]`` when ``p`` is
+        weighted (then also a mapping ``{NAME: WEIGHT}``), as :class:`WeightedRef`."""
+        if isinstance(item.value, dict):
+            if not p.weighted:
+                raise self.error(item, f"{what} must be a list of steps or .npz files, got "
+                                 "a mapping")
+            out: list[Any] = []
+            for name, w in item.value.items():
+                if isinstance(w.value, (dict, list)):
+                    raise self.error(w, f"{what}: the weight of {name!r} must be a number")
+                try:
+                    weight = check_weight(w.value, name, what, _show(w))
+                except MocapError as err:
+                    raise self.error(w, err.message) from None
+                ref = self.artifact_reference(p.kind, Located(name, w.kline, origin=w.origin),
+                                              what, sid, names, producers)
+                out.append(WeightedRef(ref, weight))
+            return tuple(out)
+        elems = item.value if isinstance(item.value, list) else [item]
+        if not elems:
+            raise self.error(item, f"{what} needs at least one {ARTIFACTS[p.kind].noun}")
+        out = []
+        for e in elems:
+            if not p.weighted:
+                out.append(self.artifact_reference(p.kind, e, what, sid, names, producers))
+                continue
+            try:
+                name, weight = split_weight(self.text(e, what), what)
+            except MocapError as err:
+                raise self.error(e, err.message) from None
+            ref = self.artifact_reference(p.kind, e, what, sid, names, producers, text=name)
+            out.append(WeightedRef(ref, weight))
+        return tuple(out)
+
     def artifact_reference(self, kind: str, item: Located, what: str, sid: str,
-                           names: set[str], producers: dict[str, str]) -> Ref | FileRef:
-        """An artifact (a motion graph, a style machine): the id of a step that produces
-        one of ``kind``, or a ``.npz`` file."""
+                           names: set[str], producers: dict[str, str], *,
+                           text: str | None = None) -> Ref | FileRef:
+        """An artifact (a motion graph, a style machine, a style): the id of a step that
+        produces one of ``kind``, or a ``.npz`` file (``text``: the name, when it is not
+        the item's whole text)."""
         art = ARTIFACTS[kind]
-        value = self.text(item, what)
+        value = self.text(item, what) if text is None else text
         if value in names:
             if value == sid:
                 raise self.error(item, f"{what}: step {sid!r} cannot use its own result "
@@ -1062,8 +1113,10 @@ def refs_in(value: Any) -> list[Ref]:
     """The references in a parameter value (one, or those in a tuple)."""
     if isinstance(value, Ref):
         return [value]
+    if isinstance(value, WeightedRef):
+        return refs_in(value.ref)
     if isinstance(value, tuple):
-        return [v for v in value if isinstance(v, Ref)]
+        return [r for v in value for r in refs_in(v)]
     return []
 
 

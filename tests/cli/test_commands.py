@@ -57,23 +57,36 @@ def test_unknown_command_is_a_usage_error():
 # Commands that edit motions are pipeline steps under the same name (DESIGN section 4);
 # inspection, viewing and the runner itself are not.
 NOT_STEPS = {"info", "diff", "run", "view", "plot"}
-#: Commands that should be steps but are not yet: a style model has no parameter kind
-#: (like ``graph``) for specs to name one by file or step (issue 16's pipeline half is
-#: not done). Remove them from here when it is.
-NOT_YET_STEPS = {"style", "style-ik"}
+#: Commands that should be steps but are not yet (none now: the style commands became
+#: steps when style models got an artifact kind).
+NOT_YET_STEPS: set[str] = set()
+
+
+def _steps_of(name: str, command: click.Command) -> list[str]:
+    """The step names a command stands for: its own, or for a group its subcommands'
+    GROUP-SUB (graph build: graph-build; style machine learn: style-machine-learn)."""
+    if not isinstance(command, click.Group):
+        return [name]
+    subs = set(command.list_commands(click.Context(command))) - NOT_STEPS
+    assert subs, name
+    return [s for sub in sorted(subs) for s in _steps_of(f"{name}-{sub}",
+                                                          command.get_command(
+                                                              click.Context(command), sub))]
 
 
 @pytest.mark.parametrize("name", sorted(set(ALL) - NOT_STEPS - NOT_YET_STEPS))
 def test_editing_commands_are_pipeline_steps(name):
     command = cli.main.get_command(click.Context(cli.main), name)
-    if isinstance(command, click.Group):
-        # A group's subcommands are the steps GROUP-SUB (graph build: graph-build).
-        subs = command.list_commands(click.Context(command))
-        assert subs
-        for sub in set(subs) - NOT_STEPS:
-            assert f"{name}-{sub}" in STEPS, (name, sub)
-        return
-    assert name in STEPS
+    for step in _steps_of(name, command):
+        assert step in STEPS, (name, step)
+
+
+def test_the_style_commands_are_steps():
+    # They were the last commands that were not (issue 16): a group is checked through
+    # its subcommands, nested groups too.
+    assert _steps_of("style", _command("style")) == [
+        "style-learn", "style-machine-learn", "style-machine-synth"]
+    assert "style-ik" in STEPS and STEPS["style-ik"].param("style").kind == "style_model"
 
 
 def test_info_does_not_import_the_heavy_modules():

@@ -3,19 +3,24 @@
 ``learn_style`` fits the feature layout (:mod:`.features`) and one of the models
 (:mod:`.sgplvm`, :mod:`.pca`, :mod:`.gmm`) on the frames of the training clips and
 records the provenance a style file carries (options, hyperparameters, sources,
-learning curve).
+learning curve). ``style_learn`` is the operation (``mocapcli style learn``, the pipeline
+step ``style-learn``): named clips in, a :class:`LearnedStyle` out, which the pipeline
+writes as a ``style_model`` artifact (a ``.npz`` style file) and later steps take by
+reference (``style-ik``'s, ``warp``'s and ``retarget-ik``'s ``style``).
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from mocapcli.core.motion import Motion
+from mocapcli.core.units import resolve_up
 from mocapcli.errors import MotionError
+from mocapcli.ops.params import Operation, Param, up_param
 from mocapcli.ops.style.features import ROTATION_KINDS, SCALINGS, FeatureLayout, fit_layout
 from mocapcli.ops.style.gmm import DEFAULT_COMPONENTS, GMMModel, learn_gmm
 from mocapcli.ops.style.pca import PCAModel, learn_pca
@@ -29,7 +34,8 @@ from mocapcli.ops.style.sgplvm import (
 )
 from mocapcli.ops.style.styleik import Style
 
-__all__ = ["MODELS", "LearnedStyle", "learn_style", "style_from_arrays"]
+__all__ = ["MODELS", "LearnedStyle", "StyleLearn", "learn_style", "style_learn",
+           "style_from_arrays", "OPERATIONS"]
 
 #: The pose models ``style learn --model`` offers.
 MODELS = ("sgplvm", "pca", "gmm")
@@ -124,3 +130,100 @@ def style_from_arrays(arrays, header: dict) -> LearnedStyle:
     except (KeyError, ValueError, TypeError) as err:
         raise MotionError(f"inconsistent style file: {err}") from None
     return LearnedStyle(model, layout, header)
+
+
+@dataclass(frozen=True, eq=False)
+class StyleLearn:
+    """What :func:`style_learn` returns: the learned style (the ``style_model`` artifact)
+    and the report (its file header: model, options, hyperparameters, sources)."""
+
+    style_model: LearnedStyle
+    report: dict
+
+
+def style_learn(clips: Mapping[str, Motion] | Sequence[Motion], *, model: str = "sgplvm",
+                latent_dim: int = DEFAULT_LATENT_DIM, active: int = DEFAULT_ACTIVE,
+                components: int = DEFAULT_COMPONENTS,
+                iterations: int = DEFAULT_LEARN_ITERATIONS, rotation: str = "expmap",
+                scaling: str = "dimension", up: str = "auto",
+                hashes: Sequence[str] | None = None) -> StyleLearn:
+    """Learn a pose style from named clips (the ``style-learn`` operation).
+
+    Parameters
+    ----------
+    clips : mapping name -> Motion, or sequence of Motion
+        Training clips on one skeleton (the names, file paths on the command line, are
+        the sources the style records).
+    model, latent_dim, active, components, iterations, rotation, scaling
+        As :func:`learn_style`.
+    up : {"auto", "y", "z"}
+        Up axis of the clips (``auto``: guessed from the first clip's rest pose).
+    hashes : sequence of str, optional
+        SHA-256 of each clip's file; default the SHA-256 of the motion's content
+        (:func:`mocapcli.ops.graph.build.content_hash`).
+
+    Returns
+    -------
+    StyleLearn
+
+    Examples
+    --------
+    >>> from mocapcli.ops.style.learn import style_learn
+    >>> from mocapcli.samples import walk
+    >>> learned = style_learn({"walk": walk()}, active=20, iterations=10)
+    >>> learned.report["model"], learned.report["sources"][0]["path"]
+    ('sgplvm', 'walk')
+    >>> learned.style_model.layout.dim == learned.report["feature_dim"]
+    True
+    """
+    from mocapcli.ops.graph.build import content_hash
+
+    if isinstance(clips, Mapping):
+        names = [str(k) for k in clips]
+        motions = list(clips.values())
+    else:
+        motions = list(clips)
+        names = [f"clip{i}" for i in range(len(motions))]
+    if not motions:
+        raise MotionError("style learn: no clips to learn from")
+    if hashes is None:
+        hashes = [content_hash(m) for m in motions]
+    if len(hashes) != len(motions):
+        raise MotionError(f"{len(hashes)} hashes for {len(motions)} clips")
+    sk = motions[0].skeleton
+    for n, m in zip(names, motions):
+        if tuple(m.skeleton.names) != tuple(sk.names):
+            raise MotionError(f"clip {n!r} is on another skeleton than {names[0]!r}; "
+                              "retarget the clips to one first (mocapcli retarget-ik)")
+    sources = [{"path": n, "sha256": h, "frames": int(m.n_frames)}
+               for n, h, m in zip(names, hashes, motions)]
+    learned = learn_style(motions, model=model, latent_dim=latent_dim, active=active,
+                          components=components, iterations=iterations, rotation=rotation,
+                          scaling=scaling, up=resolve_up(motions[0], up), sources=sources)
+    return StyleLearn(learned, dict(learned.header))
+
+
+OPERATIONS = (
+    Operation("style-learn", style_learn, (
+        Param("clips", "named_motions", help="training clips on one skeleton",
+              argument=True),
+        Param("model", "choice", "sgplvm", "pose model: scaled GPLVM, probabilistic PCA or "
+              "a mixture of Gaussians", choices=MODELS),
+        Param("latent_dim", "int", DEFAULT_LATENT_DIM, "latent dimension (sgplvm, pca); "
+              "below the feature dimension", minimum=1),
+        Param("active", "int", DEFAULT_ACTIVE, "largest SGPLVM active set (frames chosen "
+              "greedily)", minimum=1),
+        Param("components", "int", DEFAULT_COMPONENTS, "mixture components (gmm)", minimum=1),
+        Param("iterations", "int", DEFAULT_LEARN_ITERATIONS, "SGPLVM L-BFGS iterations",
+              minimum=1),
+        Param("rotation", "choice", "expmap", "joint rotation features: exponential maps "
+              "about the mean, or 6-D", choices=ROTATION_KINDS),
+        Param("scaling", "choice", "dimension", "feature scale: per dimension, or pooled "
+              "per joint", choices=SCALINGS),
+        up_param(of="the clips"),
+        Param("hashes", "strs", None, "SHA-256 of each clip's file", cli=False)),
+        "Learn a pose style (SGPLVM, PCA or a mixture of Gaussians; Grochow et al. 2004) "
+        "from clips; written to a .npz style file.",
+        motion_param=None, produces="style_model",
+        example="mocapcli style learn walk.bvh -o walk_style.npz"),
+)
