@@ -21,6 +21,10 @@ displacement map of Bruderlin & Williams 1995). Here:
 * A time warp (output time -> source time, strictly monotone PCHIP through the time
   keys, rotations resampled by slerp) is applied first; value keys then refer to output
   frames and times.
+* With learned styles (``style``, :mod:`mocapcli.ops.style`), the IK of a world-position
+  key takes them as its pose prior: of the chain poses that reach the target, it moves
+  to the one the styles find most likely (Grochow et al. 2004), instead of the one
+  nearest the input pose. Without styles nothing changes.
 
 The curves themselves (offset splines, the PCHIP time map) are built and evaluated by
 :mod:`mocapcli.ops.curves`; this module turns keys into their channels and values.
@@ -62,7 +66,7 @@ from mocapcli.ops.curves import (
     time_warp_rate,
 )
 from mocapcli.ops.keys import WarpKey, WarpKeys, add_texts, parse_keys, parse_time_keys
-from mocapcli.ops.params import Operation, Param, limits_param, motion_param
+from mocapcli.ops.params import Operation, Param, limits_param, motion_param, style_param
 from mocapcli.ops.timing import sample
 
 __all__ = ["warp", "WarpResult", "time_warp", "DEFAULT_EASE", "DEFAULT_CHAIN", "OPERATIONS"]
@@ -275,6 +279,7 @@ def _solve_ik_frame(skeleton: Skeleton, rotations: NDArray[np.float64],
                     translations: NDArray[np.float64], effectors: Sequence[int],
                     targets: NDArray[np.float64], chains: Sequence[tuple[int, ...]],
                     limits: Sequence[DofLimit] | None = None,
+                    styles: Sequence[Any] = (),
                     ) -> tuple[NDArray[np.float64], NDArray[np.float64], int]:
     """The pose of one frame that puts each effector joint on its world target, by the
     whole-skeleton solver :func:`mocapcli.ops.ik.solve` (damped least squares with
@@ -286,6 +291,8 @@ def _solve_ik_frame(skeleton: Skeleton, rotations: NDArray[np.float64],
     effectors : joint indices; targets : (E, 3) world positions
     chains : for each effector, the joints it may rotate (their union is freed)
     limits : skeleton limits of the chain joints (see :func:`mocapcli.ops.ik.solve`)
+    styles : learned styles (:class:`~mocapcli.ops.style.styleik.Style`) to pose the
+        chains under: the IK's pose prior, then a task-only pass meets the targets
 
     Returns ``(rotations (J, 4), residuals (E,), iterations)``; joints outside the chains
     are returned unchanged.
@@ -293,12 +300,27 @@ def _solve_ik_frame(skeleton: Skeleton, rotations: NDArray[np.float64],
     frame = Motion(skeleton, rotations[None], translations[None], 1.0)
     # The warp promises keys hit to 1e-6; ask the solver for far less than that.
     tolerance = _IK_RTOL * max(1.0, ik.skeleton_size(skeleton))
-    result = ik.solve(frame, [ik.Effector(int(j), position=t)
-                              for j, t in zip(effectors, targets, strict=True)],
-                      free=sorted(set().union(*chains)), limits=limits or None,
-                      tolerance=tolerance, max_iterations=_IK_MAX_ITER)
+    tasks = [ik.Effector(int(j), position=t) for j, t in zip(effectors, targets, strict=True)]
+    free = sorted(set().union(*chains))
+    if not styles:
+        result = ik.solve(frame, tasks, free=free, limits=limits or None,
+                          tolerance=tolerance, max_iterations=_IK_MAX_ITER)
+        return (result.motion.rotations[0], result.position_error[0],
+                int(result.iterations[0]))
+    from mocapcli.ops.style.apply import style_prior
+
+    # The styled solve slides along the targets' manifold with ik's own tolerance (a
+    # pull may leave ten of them; at the warp's far tighter one every pull would be
+    # refused). The prior's reference moves every iteration, so its last pull leaves
+    # the targets that far off: a task-only pass from there meets them to the warp's
+    # tolerance, moving the pose by no more than that.
+    styled = ik.solve(frame, tasks, free=free, limits=limits or None,
+                      max_iterations=_IK_MAX_ITER, prior=style_prior(styles, skeleton, 1))
+    result = ik.solve(styled.motion, tasks, free=free, limits=limits or None,
+                      reference=styled.motion, reference_gain=0.0, tolerance=tolerance,
+                      max_iterations=_IK_MAX_ITER)
     return (result.motion.rotations[0], result.position_error[0],
-            int(result.iterations[0]))
+            int(styled.iterations[0] + result.iterations[0]))
 
 
 # ---------------------------------------------------------------------------
@@ -314,10 +336,13 @@ class WarpResult:
     ease: float | None
     hold: bool
     time_warp: dict | None
+    #: The learned styles the IK posed under (name, model, weight); empty: none.
+    styles: tuple[dict, ...] = ()
 
     def report(self) -> dict:
         rot = [k["error"] for k in self.keys if k["error_units"] == "rad"]
         pos = [k["error"] for k in self.keys if k["error_units"] != "rad"]
+        extra = {"styles": list(self.styles)} if self.styles else {}
         return {
             "frames": self.motion.n_frames,
             "frame_time": self.motion.frame_time,
@@ -327,12 +352,14 @@ class WarpResult:
             "keys": list(self.keys),
             "max_rotation_error_rad": max(rot, default=0.0),
             "max_position_error": max(pos, default=0.0),
+            **extra,
         }
 
 
 def warp(motion: Motion, keys: WarpKeys | None = None, *,
          time_keys: NDArray[np.float64] | None = None, ease: float | None = None,
-         hold: bool | None = None, limits: Sequence[DofLimit] | None = None) -> WarpResult:
+         hold: bool | None = None, limits: Sequence[DofLimit] | None = None,
+         style: Sequence[Any] | None = None) -> WarpResult:
     """Warp a motion to keyframe constraints, after an optional time warp.
 
     Parameters
@@ -363,6 +390,11 @@ def warp(motion: Motion, keys: WarpKeys | None = None, *,
         with limits move only about their DOF axes, within range, at the keys' frames
         (:func:`mocapcli.ops.ik.solve`). The eased frames between blend offsets and are
         not clamped.
+    style : sequence of Weighted learned styles, optional
+        Learned styles (``style learn``; :class:`~mocapcli.ops.params.Weighted`, or
+        :class:`~mocapcli.ops.style.styleik.Style`) on the motion's skeleton: the pose
+        prior of the world-position keys' IK (their weighted sum interpolates styles).
+        None: the IK stays nearest the input pose.
 
     Returns
     -------
@@ -375,6 +407,8 @@ def warp(motion: Motion, keys: WarpKeys | None = None, *,
         A malformed key (message names it and its field), an unknown joint, a frame
         outside the clip, two keys on the same joint, channel and frame, a world target
         out of reach.
+    SkeletonMismatch
+        A style learned on another skeleton (the message points to ``retarget-ik``).
 
     Examples
     --------
@@ -417,17 +451,25 @@ def warp(motion: Motion, keys: WarpKeys | None = None, *,
     if time_keys is None:
         time_keys = doc.time_keys
     tw_report = None
+    styles: tuple = ()
+    if style:
+        from mocapcli.ops.style.apply import style_prior, styles_of
+
+        styles = styles_of(style)
+        style_prior(styles, motion.skeleton, 1)       # refuse another skeleton up front
     if time_keys is not None:
         motion, tw_report = time_warp(motion, time_keys)
+    used = tuple({"name": s.name, "model": s.model.kind, "weight": s.weight} for s in styles)
     resolved = [_resolve_key(i, k, motion) for i, k in enumerate(doc.keys)]
     if not resolved:
-        return WarpResult(motion, (), None if hold else ease, hold, tw_report)
-    out, per_key = _apply(motion, resolved, ease, hold, limits)
-    return WarpResult(out, tuple(per_key), None if hold else ease, hold, tw_report)
+        return WarpResult(motion, (), None if hold else ease, hold, tw_report, used)
+    out, per_key = _apply(motion, resolved, ease, hold, limits, styles)
+    return WarpResult(out, tuple(per_key), None if hold else ease, hold, tw_report, used)
 
 
 def _apply(motion: Motion, keys: list[_Key], ease: float, hold: bool,
-           limits: Sequence[DofLimit] | None = None) -> tuple[Motion, list[dict]]:
+           limits: Sequence[DofLimit] | None = None,
+           styles: Sequence[Any] = ()) -> tuple[Motion, list[dict]]:
     sk = motion.skeleton
     dt = motion.frame_time
     rot_src, tr_src = motion.rotations, motion.translations
@@ -544,7 +586,8 @@ def _apply(motion: Motion, keys: list[_Key], ease: float, hold: bool,
                 continue
             new_rot, res, iters = _solve_ik_frame(
                 sk, rot_i, tr_i, [k.joint for k in group],
-                np.array([k.value for k in group]), [k.chain_joints for k in group], limits)
+                np.array([k.value for k in group]), [k.chain_joints for k in group], limits,
+                styles)
             for key, miss in zip(group, res, strict=True):
                 key.ik_iterations += iters
                 if miss > 1e3 * _IK_RTOL * scale:
@@ -709,7 +752,11 @@ OPERATIONS = (
               "and after its last key instead of easing it to zero"),
         limits_param("per-DOF joint limits (an ASF file's) for the IK of world-position "
                      "keys: limited chain joints turn only about their DOF axes, within "
-                     "range, at the keys' frames")),
+                     "range, at the keys' frames"),
+        style_param("learned styles (style-learn steps or .npz style files, each with an "
+                    "optional weight) as the pose prior of the world-position keys' IK: "
+                    "the chains reach their targets in the pose the styles find most "
+                    "likely")),
         "Motion warping to keyframe constraints (C2 exp-map offsets) after an optional time "
         "warp."),
 )

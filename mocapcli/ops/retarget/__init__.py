@@ -37,7 +37,10 @@ Pipeline
    effectors on every frame at once (the legs, pinned chains and the root translation
    are free; minimum-displaced-mass weights), warm-started from the transferred pose,
    so the damped least-squares step is already the smallest change from it (no
-   null-space pull).
+   null-space pull). With learned styles (``style``) the solve takes them as its pose
+   prior instead: the free joints move, in the effectors' null space, toward the pose
+   the styles find most likely on the target's skeleton (Grochow et al. 2004), and a
+   last task-only pass meets the effectors to the tolerance.
 7. **Toes and floor** (:mod:`.plants`). Each toe is turned back to its transferred
    world rotation (IK turned the foot it hangs from), and the joints of each foot are
    then pitched (and rolled) up just enough, smoothly, to keep every point of the foot
@@ -68,7 +71,7 @@ from mocapcli.core.values import (
     parse_joint_map,
     parse_pins,
 )
-from mocapcli.errors import SpecError
+from mocapcli.errors import MotionError, SpecError
 from mocapcli.ops.contacts import DEFAULT_HEIGHT, DEFAULT_MIN_DURATION, DEFAULT_SPEED
 from mocapcli.ops.ik import DEFAULT_MAX_ITERATIONS, DEFAULT_TOLERANCE_M
 from mocapcli.ops.params import (
@@ -76,6 +79,7 @@ from mocapcli.ops.params import (
     Param,
     limits_param,
     motion_param,
+    style_param,
     units_param,
     up_param,
 )
@@ -121,6 +125,7 @@ def retarget(motion: Motion, to: Motion | Skeleton | None = None, *,
              tolerance: float = DEFAULT_TOLERANCE_M,
              max_iterations: int = DEFAULT_MAX_ITERATIONS,
              limits: Sequence[DofLimit] | None = None,
+             style: Sequence[Any] | None = None,
              progress: Callable[[int, int], None] | None = None) -> RetargetResult:
     """Retarget ``motion`` onto another skeleton or onto changed proportions.
 
@@ -153,6 +158,10 @@ def retarget(motion: Motion, to: Motion | Skeleton | None = None, *,
     limits : sequence of DofLimit, optional
         The target skeleton's per-DOF limits (an ASF's): the IK's limited leg joints
         turn only about their DOF axes, within range (:func:`mocapcli.ops.ik.solve`).
+    style : sequence of Weighted learned styles, optional
+        Learned styles on the *target's* skeleton (``style learn`` on clips of it): the
+        IK's pose prior (their weighted sum interpolates styles). It needs the IK, so
+        contacts or pins. None: the IK makes the smallest change from the transfer.
     progress : callable(done, total), optional
 
     Returns
@@ -183,6 +192,16 @@ def retarget(motion: Motion, to: Motion | Skeleton | None = None, *,
     check_options(to, scale_bones, blend, tolerance)
     src_units = resolve_units(motion, units, up)
     target = resolve_target(motion, to, scale_bones, src_units, target_units, target_up)
+    styles: tuple = ()
+    if style:
+        from mocapcli.ops.style.apply import style_prior, styles_of
+
+        if not contacts and not pins:
+            raise MotionError("style: retarget-ik runs no IK without contacts or pins, so "
+                              "a style has nothing to pose")
+        styles = styles_of(style)
+        # Refuse a style of another skeleton before the work.
+        style_prior(styles, target.skeleton, 1, applied_to="the retarget's target")
     src = _at_frame_time(motion, target.frame_time)
     jm = retarget_map(src.skeleton, target.skeleton, joint_map, target.same_rig)
     # The rigs (needed for stances and the root).
@@ -199,7 +218,13 @@ def retarget(motion: Motion, to: Motion | Skeleton | None = None, *,
                 min_duration=min_duration, blend=blend)
     if not held.effectors:
         return unsolved(held.motion, report, {**held.info, "phases": 0})
-    res = solve(held, placed, target.units, tolerance, max_iterations, progress, limits)
+    prior = None
+    if styles:
+        report["styles"] = [{"name": s.name, "model": s.model.kind, "weight": s.weight}
+                            for s in styles]
+        prior = style_prior(styles, target.skeleton, held.motion.n_frames)
+    res = solve(held, placed, target.units, tolerance, max_iterations, progress, limits,
+                prior)
     toes = keep_toes(res.motion, held.motion, t_rig)
     lifted = lift_feet(toes, t_rig, held.floor, target.units, held.planted())
     return solved(src, res, held, jm, target, report, src_units, pin_list, lifted)
@@ -258,7 +283,11 @@ OPERATIONS = (
         Param("max_iterations", "int", DEFAULT_MAX_ITERATIONS, "IK iteration cap per frame",
               minimum=1, flag="--iterations"),
         limits_param("the target's per-DOF joint limits (an ASF file's): the IK's limited "
-                     "joints turn only about their DOF axes, within range")),
+                     "joints turn only about their DOF axes, within range"),
+        style_param("learned styles on the target's skeleton (style-learn steps or .npz "
+                    "style files, each with an optional weight) as the IK's pose prior: "
+                    "the held legs and pinned chains move toward the pose the styles find "
+                    "most likely")),
         "Retarget to another skeleton or to scaled bones, keeping foot plants "
         "(`mocapcli retarget-ik`)."),
 )

@@ -151,18 +151,30 @@ def hold(src: Motion, placed: Placed, target: Target, jm: JointMap, s_rig: Rig,
 
 def solve(held: Held, placed: Placed, units: Units, tolerance: float, max_iterations: int,
           progress: Callable[[int, int], None] | None,
-          limits: Sequence[DofLimit] | None = None) -> ik.IKResult:
+          limits: Sequence[DofLimit] | None = None,
+          prior: ik.PosePrior | None = None) -> ik.IKResult:
     """Meet every effector of ``held`` on every frame at once (``tolerance`` metres),
-    within the target's skeleton ``limits`` if given (:func:`mocapcli.ops.ik.solve`)."""
+    within the target's skeleton ``limits`` if given (:func:`mocapcli.ops.ik.solve`);
+    with a pose ``prior`` (a learned style), its pose in the effectors' null space."""
     translate = [placed.translate] if placed.translate is not None else []
     tol = units.from_metres(tolerance)
     # The warm start is the reference (the transferred pose), so the damped least-squares
     # step from it is already the minimum-displaced-mass change; no null-space pull is
     # needed, and every frame converges the same way (no frame-to-frame jitter). A tenth
     # of the tolerance keeps neighbouring frames within 0.01 mm of each other.
-    return ik.solve(held.motion, list(held.effectors), free=sorted(held.free),
+    start = held.motion
+    if prior is not None:
+        # The prior's pull moves the pose toward the style, at the user's tolerance (a
+        # pull may leave ten; at a tenth of it most pulls would be refused). Its last pull
+        # leaves the effectors that far off, which the task-only solve below removes.
+        start = ik.solve(held.motion, list(held.effectors), free=sorted(held.free),
+                         translate=translate, tolerance=float(tol),
+                         limits=limits or None, max_iterations=max_iterations,
+                         prior=prior, progress=progress).motion
+    return ik.solve(start, list(held.effectors), free=sorted(held.free),
                     translate=translate, tolerance=float(tol) / 10, limits=limits or None,
-                    max_iterations=max_iterations, reference_gain=0.0, progress=progress)
+                    max_iterations=max_iterations, reference_gain=0.0,
+                    progress=progress if prior is None else None)
 
 
 def _planted_level_abs(motion: Motion | None, pts, sk, units) -> Array | None:
