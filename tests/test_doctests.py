@@ -41,6 +41,9 @@ graph_build = importlib.import_module("mocapcli.ops.graph.build")
 sm_learn = importlib.import_module("mocapcli.ops.style.machine.learn")
 sm_synth = importlib.import_module("mocapcli.ops.style.machine.synth")
 sm_model = importlib.import_module("mocapcli.ops.style.machine.model")
+style_learn = importlib.import_module("mocapcli.ops.style.learn")
+style_apply = importlib.import_module("mocapcli.ops.style.apply")
+params = importlib.import_module("mocapcli.ops.params")
 graph_info = importlib.import_module("mocapcli.ops.graph.info")
 graph_synth = importlib.import_module("mocapcli.ops.graph.synth")
 dynamics_op = importlib.import_module("mocapcli.ops.dynamics")
@@ -71,7 +74,8 @@ OPTIONFLAGS = doctest.NORMALIZE_WHITESPACE | doctest.ELLIPSIS
 #: the module's examples were written (quat 120, kinematics 78, bvh 47; values 27,
 #: keys 20, timing 39, transform 36, warp 21, spacetime.api 16, dtw.search 13, blend 14,
 #: fourier 12, dtw.align 11, graph.build 14, graph.info 4, graph.synth 6; solve 6, its
-#: maps 3, gaps 3, bones 4, rotations 4, core.markers 2), so that removing a function's
+#: maps 3, gaps 3, bones 4, rotations 4, core.markers 2; style.learn 5, style.apply 11,
+#: params 6), so that removing a function's
 #: examples, or a change that makes doctest collect fewer of them, fails here.
 MIN_EXAMPLES = {quat: 110, kinematics: 70, bvh: 40, values: 24, keys: 18, timing: 35,
                 transform: 32, warp: 18, spacetime_api: 14, dtw_search: 11, blend: 12,
@@ -84,7 +88,8 @@ MIN_EXAMPLES = {quat: 110, kinematics: 70, bvh: 40, values: 24, keys: 18, timing
                 dynamics_energetics: 2,
                 sk_remove: 9, sk_reroot: 12, sk_restpose: 8, sk_rename: 5, sk_endsites: 7,
                 sk_unify: 4, sk_joints: 3, skeleton_edit: 4,
-                sm_learn: 5, sm_synth: 8, sm_model: 1,
+                sm_learn: 5, sm_synth: 8, sm_model: 1, style_learn: 4, style_apply: 10,
+                params: 5,
                 solve_op: 5, solve_maps: 3, solve_gaps: 3, solve_bones: 3, solve_rotations: 3,
                 markers: 2}
 
@@ -111,7 +116,8 @@ ENTRY_FUNCTIONS = {solve_op: ("solve",),
                    sk_rename: ("rename_joints", "parse_renames"),
                    sk_endsites: ("add_end_sites",), sk_unify: ("unify",),
                    sk_joints: ("find_joint",), skeleton_edit: ("skeleton",),
-                   sm_learn: ("style_machine_learn",), sm_synth: ("style_machine_synth",)}
+                   sm_learn: ("style_machine_learn",), sm_synth: ("style_machine_synth",),
+                   style_learn: ("style_learn",), style_apply: ("_style_ik",)}
 
 #: Registered operations whose examples are still to be written (their modules are
 #: being changed elsewhere); every other operation must have them.

@@ -79,6 +79,16 @@ def _style_machine() -> bytes:
                                                    states=8, iterations=3).style_machine)
 
 
+@functools.cache
+def _sample_style() -> bytes:
+    """A small style learned from the sample walk, as file bytes."""
+    from mocapcli.ops.style.learn import style_learn
+    from mocapcli.pipeline.styles import learned_style_bytes
+
+    return learned_style_bytes(style_learn({"walk": read_bvh(WALK)}, active=20,
+                                           iterations=20).style_model)
+
+
 def _yaml(data) -> str:
     # JSON is YAML: no dumper needed, and quoting is unambiguous.
     return json.dumps(data, indent=1)
@@ -243,6 +253,28 @@ CASES = [
      ["{dir}/sm.npz", "--style", "walk:0.5,tired:0.5", "--duration", "2", "--units", "cm"],
      {"style_machine": "sm.npz", "style": "walk:0.5,tired:0.5", "duration": 2, "units": "cm"},
      ("style-machine-synth", "style", "units")),
+    ("style-ik-keys", "style-ik", {"style.npz": _sample_style},
+     [str(WALK), "--style", "{dir}/style.npz:0.25", "--style", "{dir}/style.npz:0.75",
+      "--key", "RightHand@40:move=0,10,5", "--units", "cm", "--max-iterations", "10"],
+     {"motion": "walk", "style": ["style.npz:0.25", "style.npz:0.75"],
+      "keys": ["RightHand@40:move=0,10,5"], "units": "cm", "max_iterations": 10},
+     ("style-ik", "keys", "units")),
+    ("style-ik-weights-mapping", "style-ik", {"style.npz": _sample_style,
+                                              "keys.yaml": lambda: _yaml({"keys": [
+                                                  {"frame": 40, "joint": "RightHand",
+                                                   "world_offset": [0, 10, 5]}]})},
+     [str(WALK), "--style", "{dir}/style.npz:0.5", "--keys", "{dir}/keys.yaml",
+      "--max-iterations", "10"],
+     {"motion": "walk", "style": {"style.npz": 0.5}, "keys": "keys.yaml",
+      "max_iterations": 10}, None),
+    ("warp-style", "warp", {"style.npz": _sample_style},
+     [str(WALK), "--key", "RightHand@40:move=0,10,5", "--style", "{dir}/style.npz"],
+     {"motion": "walk", "keys": ["RightHand@40:move=0,10,5"], "style": "style.npz"}, None),
+    ("retarget-style", "retarget-ik", {"style.npz": _sample_style},
+     [str(WALK), "--scale-bones", "*UpLeg=1.05", "--style", "{dir}/style.npz:2",
+      "--iterations", "5"],
+     {"motion": "walk", "scale_bones": "*UpLeg=1.05", "style": ["style.npz:2"],
+      "max_iterations": 5}, None),
     ("style-machine-synth-weights", "style-machine-synth", {"sm.npz": _style_machine},
      ["{dir}/sm.npz", "--style", "0.25,0.75", "--duration", "1", "--no-feet"],
      {"style_machine": "sm.npz", "style": [0.25, 0.75], "duration": 1, "feet": False}, None),
@@ -273,6 +305,9 @@ REPORT_CASES = [
      ("graph-build", "threshold", "units", "labels")),
     ("dynamics", {}, [str(JUMP), "--units", "cm", "--json"], {"motion": "jump", "units": "cm"},
      ("dynamics", "units")),
+    ("style-learn", {}, [str(WALK), "--active", "20", "--iterations", "10", "--model", "pca",
+                         "-o", "{dir}/style.npz", "--json"],
+     {"clips": ["walk"], "active": 20, "iterations": 10, "model": "pca"}, ("style-learn",)),
     ("style-machine-learn", {"styles.yaml": lambda: _yaml({"walk": "calm", "walk_tired": "tired"})},
      [str(WALK), str(SAMPLES / "walk_tired.bvh"), "--styles", "{dir}/styles.yaml", "--units", "cm",
       "--states", "8", "--iterations", "3", "-o", "{dir}/sm.npz", "--json"],

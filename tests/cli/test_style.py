@@ -93,3 +93,69 @@ def test_too_few_frames(walk_path, tmp_path):
     r = run("style", "learn", short, "-o", tmp_path / "s.npz")
     assert r.exit_code == 2 and "too few frames" in r.output
     assert len(r.output.strip().splitlines()) == 1
+
+
+# ------------------------------------------------------------ pipeline steps
+
+def _spec(tmp_path, steps, outputs) -> str:
+    spec = {"version": 1, "inputs": {"walk": str(SAMPLES / "walk.bvh")}, "steps": steps,
+            "outputs": outputs}
+    path = tmp_path / "spec.yaml"
+    path.write_text(json.dumps(spec, indent=1))
+    return path
+
+
+#: A small, fast style of the sample walk (the tests ask for the plumbing, not the model).
+LEARN_STEP = {"id": "learned", "op": "style-learn",
+              "with": {"clips": ["walk"], "active": 20, "iterations": 20}}
+KEY = "RightHand@40:move=0,10,5"
+
+
+def test_a_style_learn_step_feeds_style_ik_and_warp(tmp_path):
+    steps = [LEARN_STEP,
+             # style omitted: the nearest earlier style-learn step, as graphs default.
+             {"id": "posed", "op": "style-ik", "with": {"motion": "walk", "keys": [KEY],
+                                                        "max_iterations": 10}},
+             {"id": "warped", "op": "warp", "with": {"motion": "walk", "keys": [KEY],
+                                                     "style": ["learned:0.5"]}}]
+    spec = _spec(tmp_path, steps, {"learned": "style.npz", "posed": "posed.bvh",
+                                   "warped": "warped.bvh", "learn_report": {
+                                       "path": "learn.json", "from": "learned"}})
+    r = run("run", spec, "-C", tmp_path / "out")
+    assert r.exit_code == 0, r.output
+    out = tmp_path / "out"
+    manifest = json.loads((out / "manifest.json").read_text())
+    by_id = {s["id"]: s for s in manifest["steps"]}
+    assert by_id["posed"]["with"]["style"] == ["learned"]
+    assert by_id["warped"]["with"]["style"] == ["learned:0.5"]
+    assert by_id["posed"]["report"]["frames_posed"] == 1
+    assert by_id["warped"]["report"]["styles"] == [{"name": "learned", "model": "sgplvm",
+                                                   "weight": 0.5}]
+    assert manifest["outputs"]["learned"]["style_model"] is True
+    info = run("style", "info", out / "style.npz", "--json")
+    assert info.exit_code == 0 and json.loads(info.stdout)["sources"][0]["path"] == "walk"
+    assert json.loads((out / "learn.json").read_text())["model"] == "sgplvm"
+    # The style file the step wrote poses as the step did.
+    r = run("style-ik", SAMPLES / "walk.bvh", "--style", out / "style.npz", "--key", KEY,
+            "--max-iterations", 10, "-o", tmp_path / "cli.bvh")
+    assert r.exit_code == 0, r.output
+    assert (tmp_path / "cli.bvh").read_bytes() == (out / "posed.bvh").read_bytes()
+
+
+@pytest.mark.parametrize("style,words", [
+    (["learned:0"], ("positive",)),
+    ({"learned": "heavy"}, ("positive",)),
+    (["walk"], ("is an input (a motion), not a style model", "style-learn")),
+    (["nothere.npz"], ("nothere.npz",)),
+    ([], ("at least one style model",)),
+])
+def test_bad_style_values_in_a_spec(tmp_path, style, words):
+    steps = [LEARN_STEP, {"id": "warped", "op": "warp",
+                          "with": {"motion": "walk", "keys": [KEY], "style": style}}]
+    r = run("run", _spec(tmp_path, steps, {"warped": "warped.bvh"}), "-C", tmp_path / "out")
+    assert r.exit_code == 2, r.output
+    assert len(r.output.strip().splitlines()) == 1, r.output
+    assert "spec.yaml:" in r.output and "style" in r.output
+    for w in words:
+        assert w in r.output, r.output
+    assert not (tmp_path / "out").exists()

@@ -84,7 +84,27 @@ def _style_ik(motion: Motion, keys: WarpKeys | None = None, *,
               units: str = "auto", max_iterations: int = DEFAULT_MAX_ITERATIONS,
               warm_start: str = "batch", init: str = "input") -> StyleIKResult:
     """:func:`~mocapcli.ops.style.styleik.style_ik` with the style parameter's values and
-    the keys optional (the declaration's signature)."""
+    the keys optional (the declaration's signature).
+
+    Examples
+    --------
+    A small style of the sample walk; the right hand raised 10 cm at frame 40 under it:
+
+    >>> from mocapcli.ops.keys import parse_keys
+    >>> from mocapcli.ops.params import Weighted
+    >>> from mocapcli.ops.style.apply import _style_ik
+    >>> from mocapcli.ops.style.learn import style_learn
+    >>> from mocapcli.samples import walk
+    >>> clip = walk()
+    >>> learned = style_learn({"walk": clip}, active=20, iterations=10).style_model
+    >>> posed = _style_ik(clip, parse_keys(["RightHand@40:move=0,10,5"]),
+    ...                   style=[Weighted(learned, 1.0, "walk")], max_iterations=10)
+    >>> report = posed.report()
+    >>> report["frames_posed"], report["max_position_error_m"] < DEFAULT_TOLERANCE_M
+    (1, True)
+    >>> report["styles"]
+    [{'name': 'walk', 'model': 'sgplvm', 'weight': 1.0}]
+    """
     return style_ik(motion, styles_of(style), keys if keys is not None else WarpKeys(),
                     tolerance=tolerance, units=units, max_iterations=max_iterations,
                     warm_start=warm_start, init=init)
