@@ -2,9 +2,11 @@
 
 ``style learn`` fits a pose model (SGPLVM, PCA or a mixture of Gaussians) to clips and
 writes a style file (:mod:`mocapcli.io.stylefile`); ``style-ik`` poses keyed frames under
-one or more styles (Grochow et al. 2004; :mod:`mocapcli.ops.style`). Style machines
-(``style machine learn/synth``) live in :mod:`mocapcli.cli.style_machine` and are added
-through :data:`SUBCOMMAND_MODULES`.
+one or more styles (Grochow et al. 2004; :mod:`mocapcli.ops.style`). Both are the
+operations ``style-learn`` and ``style-ik`` (their options made from the declarations; the
+same operations are pipeline steps), and ``style learn`` is also reachable as
+``mocapcli style-learn``. Style machines (``style machine learn/synth``) live in
+:mod:`mocapcli.cli.style_machine` and are added through :data:`SUBCOMMAND_MODULES`.
 """
 
 from __future__ import annotations

@@ -70,7 +70,7 @@ from mocapcli.pipeline.steps import REFERENCE_KINDS, STEPS, Operation, Param
 VIEWED_ARTIFACTS = tuple(k for k, f in ARTIFACT_FILES.items() if f.view is not None)
 
 __all__ = [
-    "Spec", "Input", "StepCall", "Output", "Ref", "FileRef", "DataFile", "load_spec",
+    "Spec", "Input", "StepCall", "Output", "Ref", "FileRef", "WeightedRef", "DataFile", "load_spec",
     "parse_spec", "load_yaml_data", "load_yaml_lines", "MAX_SPEC_BYTES", "MAX_VALUES",
     "MAX_DEPTH", "MAX_ALIASES", "SPEC_VERSION", "MANIFEST_NAME", "refs_in", "outputs_inside",
 ]
