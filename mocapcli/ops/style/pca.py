@@ -57,6 +57,11 @@ class PCAModel:
         return (np.sum((y - f) ** 2, axis=-1) / (2 * self.sigma2)
                 + np.sum(z * z / (2 * self.tau), axis=-1))
 
+    def energy_grad(self, y: Array, z: Array) -> tuple[Array, Array]:
+        """The energy (T,) and its gradient with respect to ``z`` (T, q)."""
+        f, _ = self.predict(z)
+        return self.energy(y, z), -((y - f) @ self.U) / self.sigma2 + z / self.tau
+
     def precision(self, z: Array) -> Array:
         return np.full(np.shape(z)[:-1] + (self.dim,), 1.0 / self.sigma2)
 

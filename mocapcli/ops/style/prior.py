@@ -43,7 +43,8 @@ from mocapcli.errors import MotionError
 from mocapcli.ops.ik import PriorPull
 from mocapcli.ops.style.features import FeatureLayout
 
-__all__ = ["StylePrior", "PoseModel", "FREE_WEIGHT", "LATENT_ITERATIONS"]
+__all__ = ["StylePrior", "PoseModel", "FREE_WEIGHT", "LATENT_ITERATIONS", "pose_features",
+           "pose_parts"]
 
 Array = NDArray[np.float64]
 
@@ -86,6 +87,26 @@ class PoseModel(Protocol):
         ...
 
 
+def pose_parts(layout: FeatureLayout, skeleton: Skeleton, rotations: Array,
+               translations: Array) -> tuple[Array, Array, Array, Array]:
+    """Scaled pose features (Tn, pose_dim) of full-skeleton local ``rotations (Tn, J, 4)``
+    and ``translations (Tn, J, 3)``, with the body root's world rotation (Tn, 4), height
+    (Tn,) and facing yaw (Tn,) they were computed from."""
+    GR, GP = forward(skeleton.parents, rotations, translations)
+    br = layout.body_root
+    yaw = heading_frame_from_positions(GP, skeleton, layout.up, origin_joint=br).yaw
+    height = GP[:, br, UP_AXES[layout.up]]
+    raw = layout.raw_pose(rotations, GR[:, br], height, yaw)
+    return layout.scaled(raw), GR[:, br], height, yaw
+
+
+def pose_features(layout: FeatureLayout, skeleton: Skeleton, rotations: Array,
+                  translations: Array) -> Array:
+    """(Tn, pose_dim) scaled pose features of full-skeleton local rotations and
+    translations (see :func:`pose_parts`)."""
+    return pose_parts(layout, skeleton, rotations, translations)[0]
+
+
 class StylePrior:
     """Weighted learned styles on one feature layout, for ``ik.solve(prior=...)``.
 
@@ -116,13 +137,7 @@ class StylePrior:
     def features(self, layout: FeatureLayout, rotations: Array, translations: Array
                  ) -> tuple[Array, Array, Array, Array]:
         """Scaled pose features (Tn, pose_dim), body-root world rotation, height and yaw."""
-        sk = self.skeleton
-        GR, GP = forward(sk.parents, rotations, translations)
-        br = layout.body_root
-        yaw = heading_frame_from_positions(GP, sk, layout.up, origin_joint=br).yaw
-        height = GP[:, br, UP_AXES[layout.up]]
-        raw = layout.raw_pose(rotations, GR[:, br], height, yaw)
-        return layout.scaled(raw), GR[:, br], height, yaw
+        return pose_parts(layout, self.skeleton, rotations, translations)
 
     def pull(self, frames, rotations, translations, dofs) -> PriorPull:
         self.calls += 1
