@@ -207,6 +207,9 @@ FD_STEP = 1e-6
 #: Central-difference step in latent units for the latent second derivatives (of exact
 #: first derivatives, so the truncation error is ~1e-8 relative).
 LATENT_FD_STEP = 1e-4
+#: A frame is done when its keys are met and its step (radians; translations relative to
+#: the skeleton's size; latent units) is below this: ik's default step tolerance.
+STEP_TOLERANCE = 1e-3
 #: Gauss-Newton projections onto the keys after the iteration cap, for frames it left
 #: between the tolerance and the band.
 POLISH_STEPS = 10
@@ -242,7 +245,7 @@ class _JointSolver:
 
     def __init__(self, start: Motion, effectors: Sequence[ik.Effector],
                  styles: Sequence[tuple[PoseModel, FeatureLayout, float]], tol: float,
-                 step_tol: float = 1e-4):
+                 step_tol: float = STEP_TOLERANCE):
         sk = start.skeleton
         self.sk = sk
         # ik's own task set-up, DOF layout, forward kinematics and Jacobians.
@@ -328,7 +331,30 @@ class _JointSolver:
         blocks = [self.global_dofs] if len(self.global_dofs) else []
         for j in np.unique(dj[~is_global]):
             blocks.append(np.flatnonzero((dj == j) & ~is_global))
-        self.blocks = blocks
+        # Blocks of one size stacked (one batched solve each), with the feature rows
+        # that see each block's DOFs, per layout.
+        self.block_groups, self.block_rows = [], []
+        for size in sorted({len(b) for b in blocks}):
+            group = [b for b in blocks if len(b) == size]
+            self.block_groups.append(np.array(group, dtype=np.intp))
+            per_layout = []
+            for li, layout in enumerate(self.layouts):
+                rsets = []
+                for b in group:
+                    r = sorted({int(i) for k in b for i in self.feature_rows[li][k]})
+                    if any(int(k) in self.global_dofs for k in b):
+                        bi = int(np.flatnonzero(layout.joints == layout.body_root)[0])
+                        per = layout.per_joint
+                        r = sorted(set(r) | set(range(bi * per, bi * per + per))
+                                   | {layout.pose_dim - 1})
+                    rsets.append(r)
+                width = max(1, max(len(r) for r in rsets))
+                # Padded to one width; the padding rows get zero weight.
+                per_layout.append((np.array([r + [0] * (width - len(r)) for r in rsets],
+                                            dtype=np.intp),
+                                   np.array([[1.0] * len(r) + [0.0] * (width - len(r))
+                                             for r in rsets])))
+            self.block_rows.append(per_layout)
 
     # ----------------------------------------------------------------- pieces
     def _full(self, frames, R, Tr):
@@ -516,11 +542,11 @@ class _JointSolver:
             out.append(model.X[np.argmin(err, axis=1)].copy())
         return out
 
-    def _block_solve(self, A_blocks, B):
-        """``A^-1 B`` for the block-diagonal q-Hessian (blocks ``self.blocks``)."""
+    def _block_solve(self, A_groups, B):
+        """``A^-1 B`` for the block-diagonal q-Hessian (blocks of one size together)."""
         X = np.empty_like(B)
-        for blk, Ab in zip(self.blocks, A_blocks):
-            X[:, blk] = np.linalg.solve(Ab, B[:, blk])
+        for cols, Ab in zip(self.block_groups, A_groups):
+            X[:, cols] = np.linalg.solve(Ab, B[:, cols])
         return X
 
     # ----------------------------------------------------------------- iteration
@@ -569,25 +595,28 @@ class _JointSolver:
             grads, precs = self._pose_terms(ya, xa)
             g = np.zeros((Tk, n))
             for Jy, gr in zip(Jys, grads):
-                g += np.einsum("tdn,td->tn", Jy, gr)
-            # q-block of the Hessian, block by block; DOFs no feature sees (the facing
-            # yaw, the ground position, still joints) get FREE_WEIGHT of the median
-            # curvature in ik's mass metric, so the keys move them nearly freely.
-            A_blocks = []
+                g += (np.swapaxes(Jy, 1, 2) @ gr[:, :, None])[:, :, 0]
+            # q-block of the Hessian, blocks of one size at a time; DOFs no feature sees
+            # (the facing yaw, the ground position, still joints) get FREE_WEIGHT of the
+            # median curvature in ik's mass metric, so the keys move them nearly freely.
+            A_groups = []
             diag = np.zeros((Tk, n))
-            for blk in self.blocks:
-                Ab = np.zeros((Tk, len(blk), len(blk)))
-                for Jy, pc in zip(Jys, precs):
-                    Jb = Jy[:, :, blk] * np.sqrt(pc)[:, :, None]
-                    Ab += np.swapaxes(Jb, 1, 2) @ Jb
-                A_blocks.append(Ab)
-                diag[:, blk] = np.diagonal(Ab, axis1=1, axis2=2)
+            for cols, rows in zip(self.block_groups, self.block_rows):
+                nb, k = cols.shape
+                Ab = np.zeros((Tk, nb, k, k))
+                for li, (Jy, pc) in enumerate(zip(Jys, precs)):
+                    r, mask = rows[li]
+                    Jb = Jy[:, r[:, :, None], cols[:, None, :]] * \
+                        (np.sqrt(pc[:, r]) * mask)[..., None]
+                    Ab += np.swapaxes(Jb, 2, 3) @ Jb
+                A_groups.append(Ab)
+                diag[:, cols] = np.diagonal(Ab, axis1=2, axis2=3)
             seen = diag > 1e-12 * diag.max(axis=1, keepdims=True)
             med = np.nanmedian(np.where(seen, diag, np.nan), axis=1)
             med = np.where(np.isfinite(med), med, 1.0)
             reg = FREE_WEIGHT * med[:, None] * self.mass[fr]
-            for blk, Ab in zip(self.blocks, A_blocks):
-                Ab += reg[:, blk, None] * np.eye(len(blk))
+            for cols, Ab in zip(self.block_groups, A_groups):
+                Ab += reg[:, cols, None] * np.eye(cols.shape[1])
             metric[idx] = diag + reg
             # Latent blocks and the mixed term: the joint Newton system over (q, x).
             terms = self._latent_terms(ya, xa)
@@ -599,14 +628,14 @@ class _JointSolver:
             o = 0
             for _, (li, gxm, Hm, Cm) in live:
                 d = gxm.shape[1]
-                U[:, :, o:o + d] = np.einsum("tdn,tde->tne", Jys[li], Cm)
+                U[:, :, o:o + d] = np.swapaxes(Jys[li], 1, 2) @ Cm
                 Hxx[:, o:o + d, o:o + d] = Hm
                 gx[:, o:o + d] = gxm
                 o += d
             Jq = self._key_jacobian(GR[idx], GP[idx], tha, P[idx]) * sw[idx][:, :, None]
             m = Jq.shape[1]
             # A^-1 [g, Jq^T, U] by blocks, then the latent Schur complement.
-            AiB = self._block_solve(A_blocks, np.concatenate(
+            AiB = self._block_solve(A_groups, np.concatenate(
                 [g[:, :, None], np.swapaxes(Jq, 1, 2), U], axis=2))
             Ai_g, Ai_J, Ai_U = AiB[:, :, 0], AiB[:, :, 1:1 + m], AiB[:, :, 1 + m:]
             if dl:
