@@ -99,9 +99,17 @@ def constraint_error(solved: Motion, goal: dict[str, np.ndarray]) -> float:
 
 
 def style_measures(motion: Motion, up: str = "y") -> dict[str, float]:
-    """Trunk lean (degrees forward of vertical, pelvis to neck, mean) and arm swing
-    (degrees, range over frames of the upper arms' forward angle, mean of both sides) in
-    the heading frame."""
+    """Style measures in the heading frame, degrees.
+
+    * ``trunk_lean_deg``: mean forward angle of the trunk (pelvis to neck) from vertical;
+    * ``elbow_flexion_deg``: mean angle between upper arm and forearm (both sides). With
+      the hands and the rest of the body placed by keys the pose still chooses it: the
+      shoulders move with the trunk and the clavicles, and the elbow bends to bridge what
+      is left between shoulder and hand;
+    * ``arm_swing_deg``: range over frames of the upper arms' forward angle (mean of both
+      sides). With the hands pinned this is mostly the keys' hand path, not the pose's
+      choice: it is reported, not asserted, for style IK.
+    """
     sk = motion.skeleton
     gp = world_positions(motion)
     a = 1 if up == "y" else 2
@@ -113,9 +121,15 @@ def style_measures(motion: Motion, up: str = "y") -> dict[str, float]:
         return np.degrees(np.arctan2(np.sum(v * fwd, axis=-1), np.sum(v * upv, axis=-1)))
     trunk = gp[:, sk.joint_index("Neck")] - gp[:, sk.joint_index("Hips")]
     lean = forward_angle(trunk).mean()
-    swing = []
+    swing, flexion = [], []
     for side in "LR":
-        arm = gp[:, sk.joint_index(f"LowerArm_{side}")] - gp[:, sk.joint_index(f"UpperArm_{side}")]
-        ang = forward_angle(-arm)                 # the arm hangs down: angle of -arm from up
+        shoulder, elbow, hand = (gp[:, sk.joint_index(f"{name}_{side}")]
+                                 for name in ("UpperArm", "LowerArm", "Hand"))
+        upper, fore = elbow - shoulder, hand - elbow
+        ang = forward_angle(-upper)               # the arm hangs down: angle of -arm from up
         swing.append(ang.max() - ang.min())
-    return {"trunk_lean_deg": float(lean), "arm_swing_deg": float(np.mean(swing))}
+        cos = np.sum(upper * fore, axis=-1) / (np.linalg.norm(upper, axis=-1)
+                                               * np.linalg.norm(fore, axis=-1))
+        flexion.append(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))).mean())
+    return {"trunk_lean_deg": float(lean), "elbow_flexion_deg": float(np.mean(flexion)),
+            "arm_swing_deg": float(np.mean(swing))}

@@ -32,6 +32,16 @@ MET_CM = 0.1
 PLAIN_TOL_CM = 0.01
 #: Style IK's full-pose error must be at most this fraction of plain IK's (the issue).
 HALF = 0.5
+#: A style measure "follows the model" when it moves by more than this (degrees) in the
+#: model's direction: well above the frame-to-frame noise of a mean over 49 frames
+#: (the tired model moves trunk lean by ~3 and elbow flexion by ~2 degrees).
+STYLE_MARGIN_DEG = 1.0
+#: Central differences of step 1e-6 on rotation vectors of size ~1 agree with an exact
+#: derivative to ~1e-9; a wrong sign or coefficient is off by O(0.1).
+FD_STEP = 1e-6
+JACOBIAN_ATOL = 1e-7
+#: Interpolation weights of the tired style.
+INTERPOLATION_S = (0.0, 0.25, 0.5, 0.75, 1.0)
 
 
 @pytest.fixture(scope="module")
@@ -77,34 +87,59 @@ def test_grochow_style_ik_beats_plain_ik_and_pca(grochow, models):
 
 
 def test_other_style_model_gives_its_style(grochow, walks, models):
+    """The normal walk's constraints posed under the tired model: the trunk leans forward
+    and the elbows bend more, as in the tired clip (the pose's own choices; the hands'
+    path is the keys')."""
     normal_pose = style_measures(grochow["sgplvm"])
     tired_pose = style_measures(grochow["tired"])
     truth = {s: style_measures(m) for s, m in walks.items()}
     errors = pose_errors(grochow["tired"], grochow["truth"], models["sgplvm"].layout)
     print(f"\nnormal walk's constraints: normal model {normal_pose}, tired model {tired_pose}, "
           f"errors with the tired model {errors}; clips: {truth}")
-    # The tired walk leans forward; so do the poses its model gives the same constraints.
-    assert truth["tired"]["trunk_lean_deg"] > truth["normal"]["trunk_lean_deg"]
-    assert tired_pose["trunk_lean_deg"] > normal_pose["trunk_lean_deg"]
+    for measure, margin in (("trunk_lean_deg", STYLE_MARGIN_DEG),
+                            ("elbow_flexion_deg", STYLE_MARGIN_DEG)):
+        assert truth["tired"][measure] > truth["normal"][measure] + margin
+        assert tired_pose[measure] > normal_pose[measure] + margin
     # A model of another style explains the normal walk's poses less well.
     assert errors["angle_deg"] > pose_errors(grochow["sgplvm"], grochow["truth"],
                                              models["sgplvm"].layout)["angle_deg"]
 
 
-def test_interpolation_moves_the_style_measure_monotonically(walks, models):
-    _, truth, _ = split(walks["normal"])
-    # Hands and feet constrained, the head free: the trunk is the style's to choose.
-    goal = targets(truth, ("Hand_L", "Hand_R", "Foot_L", "Foot_R"))
+def interpolated(models, start, goal):
     normal, tired = models["sgplvm"], models["tired"]
-    start = placed(mean_pose(normal.layout, truth), goal)
-    leans = []
-    for s in (0.0, 0.25, 0.5, 0.75, 1.0):
+    out = []
+    for s in INTERPOLATION_S:
         styles = [st for st in (Style(normal.model, normal.layout, 1 - s, "normal"),
                                 Style(tired.model, tired.layout, s, "tired")) if st.weight > 0]
-        out = style_ik(start, styles, keys_for(goal)).motion
-        assert constraint_error(out, goal) < MET_CM
-        leans.append(style_measures(out)["trunk_lean_deg"])
-    print(f"\ntrunk lean at s = 0, .25, .5, .75, 1: {np.round(leans, 3)}")
+        posed = style_ik(start, styles, keys_for(goal)).motion
+        assert constraint_error(posed, goal) < MET_CM
+        out.append(style_measures(posed))
+    return out
+
+
+def test_interpolation_moves_trunk_lean_monotonically(walks, models):
+    """Hands, feet and head constrained (the must-show's setup): the trunk lean rises
+    with s from the normal model's to the tired model's."""
+    _, truth, _ = split(walks["normal"])
+    goal = targets(truth)
+    start = placed(mean_pose(models["sgplvm"].layout, truth), goal)
+    leans = [m["trunk_lean_deg"] for m in interpolated(models, start, goal)]
+    print(f"\ntrunk lean at s = {INTERPOLATION_S}: {np.round(leans, 3)}")
+    assert np.all(np.diff(leans) > 0)
+
+
+def test_interpolation_moves_elbow_flexion_monotonically(walks, models):
+    """Hands and feet constrained, the head free: the elbow flexion rises with s (with
+    the head also constrained it does not: see docs/style.md)."""
+    _, truth, _ = split(walks["normal"])
+    goal = targets(truth, ("Hand_L", "Hand_R", "Foot_L", "Foot_R"))
+    start = placed(mean_pose(models["sgplvm"].layout, truth), goal)
+    measures = interpolated(models, start, goal)
+    elbows = [m["elbow_flexion_deg"] for m in measures]
+    leans = [m["trunk_lean_deg"] for m in measures]
+    print(f"\nhead free, s = {INTERPOLATION_S}: elbow flexion {np.round(elbows, 3)}, "
+          f"trunk lean {np.round(leans, 3)}")
+    assert np.all(np.diff(elbows) > 0)
     assert np.all(np.diff(leans) > 0)
 
 
@@ -136,6 +171,23 @@ def test_trajectory_keyframing_is_smooth(walks, models):
     source_step = np.linalg.norm(np.diff(gp[60:100], axis=0), axis=-1).max()
     # A pop would be a jump well beyond the clip's own fastest joint per frame.
     assert step < 2.0 * source_step
+
+
+def test_inverse_right_jacobian_matches_differences():
+    """The closed-form d log(exp(phi) exp(d))/dd that style IK's pose derivatives use."""
+    from mocapcli.core import quat
+    from mocapcli.ops.style.styleik import _inv_right_jacobian
+    # Angles within pi (a rotation vector past pi is the shorter one the other way).
+    phi = 0.6 * np.random.default_rng(3).normal(size=(6, 3))
+    phi[0] = [1e-6, 0.0, 0.0]                       # the series branch near zero
+    J = _inv_right_jacobian(phi)
+    for i in range(3):
+        d = np.zeros(3)
+        d[i] = FD_STEP
+        moved = [quat.to_rotvec(quat.mul(quat.from_rotvec(phi), quat.from_rotvec(sign * d)))
+                 for sign in (1.0, -1.0)]
+        assert np.allclose((moved[0] - moved[1]) / (2 * FD_STEP), J[..., i],
+                           atol=JACOBIAN_ATOL)
 
 
 def test_end_effectors_are_the_ones_constrained():
