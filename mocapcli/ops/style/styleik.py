@@ -34,8 +34,8 @@ from mocapcli.ops.params import Operation, Param, motion_param, units_param
 from mocapcli.ops.style.features import FeatureLayout
 from mocapcli.ops.style.prior import FREE_WEIGHT, LATENT_ITERATIONS, PoseModel, pose_features
 
-__all__ = ["Style", "StyleIKResult", "style_ik", "OPERATIONS", "WARM_STARTS", "INITS",
-           "DEFAULT_TOLERANCE_M", "DEFAULT_MAX_ITERATIONS"]
+__all__ = ["Style", "StyleIKResult", "style_ik", "pose_under_styles", "OPERATIONS",
+           "WARM_STARTS", "INITS", "DEFAULT_TOLERANCE_M", "DEFAULT_MAX_ITERATIONS"]
 
 Array = NDArray[np.float64]
 
@@ -151,27 +151,9 @@ def style_ik(motion: Motion, styles: Sequence[Style], keys: WarpKeys, *,
         lay = styles[0].layout
         start = lay.decode(np.zeros((F, lay.dim)), like=sub)
     effectors = [ik.Effector(j, position=targets[j], weight=weights[j]) for j in joints]
-    solver = _JointSolver(start, effectors, [(s.model, s.layout, float(s.weight))
-                                             for s in styles], tol)
-    prot, ptr = np.array(start.rotations), np.array(start.translations)
-    if warm_start == "previous" and F > 1:
-        energy, iterations = np.zeros(F), np.zeros(F, dtype=np.intp)
-        latent = None
-        movable = list(solver.dofs.free_joints)
-        for t in range(F):
-            if t > 0:
-                # The previous solution moved by the start poses' own change.
-                delta = quat.inv_mul(start.rotations[t - 1], start.rotations[t])
-                prot[t, movable] = quat.normalize(quat.mul(prot[t - 1], delta))[movable]
-                for j in solver.dofs.translate:
-                    ptr[t, j] = ptr[t - 1, j] + start.translations[t, j] \
-                        - start.translations[t - 1, j]
-            latent, en, it, _ = solver.run(prot, ptr, np.array([t]), int(max_iterations),
-                                           latent)
-            energy[t], iterations[t] = en[0], it[0]
-    else:
-        _, energy, iterations, _ = solver.run(prot, ptr, np.arange(F), int(max_iterations))
-    posed = Motion(sk, quat.unroll(prot, axis=0), ptr, motion.frame_time)
+    posed, energy, iterations = pose_under_styles(start, effectors, styles, tolerance=tol,
+                                                  max_iterations=max_iterations,
+                                                  warm_start=warm_start)
     rot = np.array(motion.rotations)
     tr = np.array(motion.translations)
     rot[frames] = posed.rotations
@@ -752,6 +734,73 @@ class _JointSolver:
             GR[acc], GP[acc], P[acc], e[acc], pr[acc] = nGR[ok], nGP[ok], nP[ok], ne[ok], \
                 npr[ok]
             left = acc[worst(pr[acc], acc) > self.tol]
+
+
+def pose_under_styles(start: Motion, effectors: Sequence[ik.Effector],
+                      styles: Sequence[Style], *, tolerance: float,
+                      max_iterations: int = DEFAULT_MAX_ITERATIONS,
+                      warm_start: str = "batch") -> tuple[Motion, Array, NDArray[np.intp]]:
+    """Every frame of ``start`` posed to meet position ``effectors`` in the styles' most
+    likely pose: the joint minimization of :class:`_JointSolver` (for ``warp --style``,
+    ``retarget-ik --style`` and :func:`style_ik`).
+
+    Parameters
+    ----------
+    start : Motion
+        Start poses (T frames) on the styles' skeleton; joints no effector moves keep
+        them.
+    effectors : sequence of ik.Effector
+        Position tasks (per-frame weights; weight 0 leaves an effector free on a frame).
+    styles : sequence of Style
+        Weighted styles (their sum of ``L_IK`` is the objective).
+    tolerance : float
+        Key tolerance, file units.
+    max_iterations : int
+        Iterations per frame.
+    warm_start : {"batch", "previous"}
+        All frames at once from their start poses, or in order, each from the previous
+        frame's solution (pose moved by the start poses' change, and latent points).
+
+    Returns
+    -------
+    motion : Motion
+        The posed frames.
+    energy : (T,) ndarray
+        The objective at the solution.
+    iterations : (T,) int ndarray
+    """
+    if any(e.orientation is not None for e in effectors):
+        raise MotionError("style IK takes position effectors only")
+    if warm_start not in WARM_STARTS:
+        raise MotionError(f"warm_start must be one of {', '.join(WARM_STARTS)}")
+    for st in styles:
+        st.layout.check_skeleton(start.skeleton, f"style {st.name!r}")
+        if st.layout.velocities:
+            raise MotionError("style IK poses single frames: use a model learned "
+                              "without velocities")
+    F = start.n_frames
+    solver = _JointSolver(start, effectors, [(st.model, st.layout, float(st.weight))
+                                             for st in styles], float(tolerance))
+    prot, ptr = np.array(start.rotations), np.array(start.translations)
+    if warm_start == "previous" and F > 1:
+        energy, iterations = np.zeros(F), np.zeros(F, dtype=np.intp)
+        latent = None
+        movable = list(solver.dofs.free_joints)
+        for t in range(F):
+            if t > 0:
+                # The previous solution moved by the start poses' own change.
+                delta = quat.inv_mul(start.rotations[t - 1], start.rotations[t])
+                prot[t, movable] = quat.normalize(quat.mul(prot[t - 1], delta))[movable]
+                for j in solver.dofs.translate:
+                    ptr[t, j] = ptr[t - 1, j] + start.translations[t, j] \
+                        - start.translations[t - 1, j]
+            latent, en, it, _ = solver.run(prot, ptr, np.array([t]), int(max_iterations),
+                                           latent)
+            energy[t], iterations[t] = en[0], it[0]
+    else:
+        _, energy, iterations, _ = solver.run(prot, ptr, np.arange(F), int(max_iterations))
+    return Motion(start.skeleton, quat.unroll(prot, axis=0), ptr, start.frame_time), \
+        energy, iterations
 
 
 def _style_ik_operation(motion: Motion, keys: WarpKeys | None = None, *,
