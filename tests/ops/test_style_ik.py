@@ -40,6 +40,8 @@ STYLE_MARGIN_DEG = 1.0
 #: derivative to ~1e-9; a wrong sign or coefficient is off by O(0.1).
 FD_STEP = 1e-6
 JACOBIAN_ATOL = 1e-7
+#: A PCA prior with more dimensions than the SGPLVM's latent space.
+LARGER_PCA_DIM = 8
 #: Interpolation weights of the tired style.
 INTERPOLATION_S = (0.0, 0.25, 0.5, 0.75, 1.0)
 
@@ -84,6 +86,21 @@ def test_grochow_style_ik_beats_plain_ik_and_pca(grochow, models):
     assert style["position"] < pca["position"]
     for name in ("sgplvm", "pca", "tired"):
         assert constraint_error(grochow[name], grochow["goal"]) < MET_CM
+
+
+def test_sgplvm_beats_a_larger_pca(walks, grochow, models):
+    """PCA with more latent dimensions (8, its best on this test among 2-8) still poses
+    the held-out frames less well than the 3-D SGPLVM."""
+    train, truth, _ = split(walks["normal"])
+    pca = learn_style([train], model="pca", latent_dim=LARGER_PCA_DIM)
+    start = placed(mean_pose(pca.layout, truth), grochow["goal"])
+    posed = style_ik(start, [pca.style()], keys_for(grochow["goal"])).motion
+    layout = models["sgplvm"].layout
+    larger = pose_errors(posed, truth, layout)
+    style = pose_errors(grochow["sgplvm"], truth, layout)
+    print(f"\nPCA d={LARGER_PCA_DIM} {larger}, SGPLVM {style}")
+    assert style["angle_deg"] < larger["angle_deg"]
+    assert style["position"] < larger["position"]
 
 
 def test_other_style_model_gives_its_style(grochow, walks, models):
