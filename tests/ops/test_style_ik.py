@@ -103,6 +103,39 @@ def test_sgplvm_beats_a_larger_pca(walks, grochow, models):
     assert style["position"] < larger["position"]
 
 
+def test_six_d_features(walks, grochow):
+    """A model on 6-D rotation features (whose pose derivatives are differences) poses
+    the held-out frames as well: under half of plain IK's error, keys met."""
+    train, truth, _ = split(walks["normal"])
+    six = learn_style([train], rotation="6d")
+    start = placed(mean_pose(six.layout, truth), grochow["goal"])
+    posed = style_ik(start, [six.style()], keys_for(grochow["goal"])).motion
+    plain = pose_errors(grochow["plain"], truth, six.layout)
+    got = pose_errors(posed, truth, six.layout)
+    assert got["angle_deg"] <= HALF * plain["angle_deg"]
+    assert constraint_error(posed, grochow["goal"]) < MET_CM
+
+
+def test_ik_prior_hook_still_poses_in_style(walks, grochow, models):
+    """``ik.solve(prior=StylePrior(...))`` (the hook other commands use): keys met and
+    the pose well under half of plain IK's error (it is the alternating approximation,
+    weaker than style IK's joint solver)."""
+    from mocapcli.ops import ik
+    from mocapcli.ops.style.prior import StylePrior
+    _, truth, _ = split(walks["normal"])
+    goal = grochow["goal"]
+    learned = models["sgplvm"]
+    start = placed(mean_pose(learned.layout, truth), goal)
+    prior = StylePrior([(learned.model, learned.layout, 1.0)], start.skeleton, start.n_frames)
+    eff = [ik.Effector(j, position=p) for j, p in goal.items()]
+    posed = ik.solve(start, eff, reference=start, prior=prior, tolerance=PLAIN_TOL_CM).motion
+    got = pose_errors(posed, truth, learned.layout)
+    plain = pose_errors(grochow["plain"], truth, learned.layout)
+    print(f"\nik prior hook: {got}")
+    assert got["angle_deg"] <= HALF * plain["angle_deg"]
+    assert constraint_error(posed, goal) < MET_CM
+
+
 def test_other_style_model_gives_its_style(grochow, walks, models):
     """The normal walk's constraints posed under the tired model: the trunk leans forward
     and the elbows bend more, as in the tired clip (the pose's own choices; the hands'
