@@ -282,8 +282,8 @@ class _JointSolver:
         self.rv_start = {int(j): 3 * k for k, j in enumerate(dofs.rotvec)}
         slot = np.zeros(dofs.n, dtype=np.intp)
         for j in np.unique(dj):
-            k = np.flatnonzero(dj == j)
-            slot[k] = np.arange(len(k))
+            of_joint = np.flatnonzero(dj == j)
+            slot[of_joint] = np.arange(len(of_joint))
         is_global = np.isin(np.arange(dofs.n), self.global_dofs)
         # Per layout: analytic (joint, dof start, feature rows) and numeric local DOFs.
         self.analytic: list[list[tuple[int, int, NDArray[np.intp]]]] = []
@@ -398,9 +398,9 @@ class _JointSolver:
                         layout.scale[rows, None]
         if len(self.global_dofs):
             base = self._body_root_features(frames, R, Tr)
-            for k in self.global_dofs:
+            for gk in self.global_dofs.tolist():
                 dq = np.zeros((Tn, n))
-                dq[:, k] = h[k]
+                dq[:, gk] = h[gk]
                 nR, nTr, _ = s._apply(R, Tr, theta, dq)
                 moved = self._body_root_features(frames, nR, nTr)
                 for li, (new, old) in enumerate(zip(moved, base)):
@@ -408,7 +408,7 @@ class _JointSolver:
                     b = int(np.flatnonzero(layout.joints == layout.body_root)[0])
                     per = layout.per_joint
                     rows = np.r_[b * per:b * per + per, layout.pose_dim - 1]
-                    Js[li][:, rows, k] = (new - old) / h[k]
+                    Js[li][:, rows, gk] = (new - old) / h[gk]
         for li in range(len(self.layouts)):
             for ks in self.numeric_slots[li]:
                 if not len(ks):
@@ -435,8 +435,10 @@ class _JointSolver:
         return J
 
     def energy(self, ys, xs) -> Array:
-        return sum(a * model.energy(ys[li], x)
-                   for (model, _, a), li, x in zip(self.styles, self.layout_of, xs))
+        total = np.zeros(len(ys[0]))
+        for (model, _, a), li, x in zip(self.styles, self.layout_of, xs):
+            total += a * model.energy(ys[li], x)
+        return total
 
     def _pose_terms(self, ys, xs):
         """Per layout: the gradient ``dL/dy`` and the precisions (Gauss-Newton ``d2L/dy2``)."""
@@ -489,7 +491,8 @@ class _JointSolver:
         out = []
         for (model, layout, _), li in zip(self.styles, self.layout_of):
             f_X = getattr(model, "f_X", None)
-            if f_X is None or not len(ej):
+            points = getattr(model, "X", None)
+            if f_X is None or points is None or not len(ej):
                 out.append(model.latent_fit(ys[li], model.latent_init(ys[li]),
                                             LATENT_ITERATIONS))
                 continue
@@ -521,7 +524,7 @@ class _JointSolver:
             ry = np.sin(ang) * pc[..., 0] + np.cos(ang) * pc[..., 1]
             err = (w * ((rx - tc[..., 0]) ** 2 + (ry - tc[..., 1]) ** 2
                         + (pts[None][..., a] - tgt[:, None][..., a]) ** 2)).sum(-1)
-            out.append(model.X[np.argmin(err, axis=1)].copy())
+            out.append(points[np.argmin(err, axis=1)].copy())
         return out
 
     def _block_solve(self, A_groups, B):
