@@ -40,6 +40,9 @@ STYLE_MARGIN_DEG = 1.0
 #: derivative to ~1e-9; a wrong sign or coefficient is off by O(0.1).
 FD_STEP = 1e-6
 JACOBIAN_ATOL = 1e-7
+#: A hand keyed out of reach above a pinned foot rises at least this far (cm): from
+#: hanging at the side to stretched overhead is about 1 m on Bandai's actors.
+ARM_RAISE_CM = 80.0
 #: A PCA prior with more dimensions than the SGPLVM's latent space.
 LARGER_PCA_DIM = 8
 #: Interpolation weights of the tired style.
@@ -201,6 +204,23 @@ def test_one_key_poses_one_frame(walks, models):
     assert out.position_error_m.max() < 1e-3
     changed = np.flatnonzero(np.any(out.motion.rotations != walk.rotations, axis=(1, 2)))
     assert list(changed) == [40]
+
+
+def test_far_and_unreachable_keys(walks, models):
+    """A hand keyed 3 m up is reached (the body moves: only the hand is keyed); with a
+    foot also pinned it cannot be, and the pose ends finite with the hand as high as it
+    goes, well above where it started."""
+    from mocapcli.core.kinematics import world_positions
+    walk = walks["normal"]
+    style = [models["sgplvm"].style()]
+    reached = style_ik(walk, style, parse_keys(["Hand_R@40:move=0,300,0"]))
+    assert reached.position_error_m.max() < 1e-3
+    pinned = style_ik(walk, style, parse_keys(["Hand_R@40:move=0,300,0",
+                                               "Foot_L@40:move=0,0,0"]))
+    assert np.all(np.isfinite(pinned.motion.rotations))
+    hand = walk.skeleton.joint_index("Hand_R")
+    rise = world_positions(pinned.motion)[40, hand, 1] - world_positions(walk)[40, hand, 1]
+    assert rise > ARM_RAISE_CM
 
 
 def test_trajectory_keyframing_is_smooth(walks, models):

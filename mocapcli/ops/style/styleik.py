@@ -189,6 +189,10 @@ FD_STEP = 1e-6
 #: Central-difference step in latent units for the latent second derivatives (of exact
 #: first derivatives, so the truncation error is ~1e-8 relative).
 LATENT_FD_STEP = 1e-4
+#: Keys farther than this (skeleton sizes) from the start pose are first brought within
+#: it by up to FAR_STEPS damped projections in ik's metric.
+FAR_KEYS = 0.5
+FAR_STEPS = 30
 #: A frame is done when its keys are met and its step (radians; translations relative to
 #: the skeleton's size; latent units) is below this: ik's default step tolerance.
 STEP_TOLERANCE = 1e-3
@@ -562,6 +566,14 @@ class _JointSolver:
         radius = np.full(Tn, STEP_RADIUS)
         iters = np.zeros(Tn, dtype=np.intp)
         metric = np.array(self.mass[frames])
+        if n:
+            # Keys far out of reach of the start pose (a hand keyed metres away): damped
+            # projections in ik's mass metric bring them near first, where the model's
+            # linearization holds (Grochow's starts are well inside this).
+            self._project(R, Tr, theta, GR, GP, P, e, pr, frames, sw, inactive, metric,
+                          lambda err, i: np.max(np.where(pw[i] > 0, err, 0.0), axis=1,
+                                                initial=0.0),
+                          FAR_KEYS * self.size, FAR_STEPS, damped=True)
         rotmask = dofs.dof_is_rot
         unit = np.where(rotmask, 1.0, 1.0 / self.size)
         band = BAND * self.tol
@@ -701,19 +713,24 @@ class _JointSolver:
                            initial=0.0) < self.step_tol
             done = (ok & small & (nc <= self.tol)) | (radius[idx] < 1e-6)
             idx = idx[~done]
-        self._polish(R, Tr, theta, GR, GP, P, e, pr, frames, sw, inactive, metric, worst)
+        self._project(R, Tr, theta, GR, GP, P, e, pr, frames, sw, inactive, metric, worst,
+                      self.tol, POLISH_STEPS)
         rot[frames[:, None], sub] = R
         trans[frames[:, None], sub] = Tr
         ys = self.features(frames, R, Tr)
         return xs, self.energy(ys, xs), iters, worst(pr, np.arange(Tn))
 
-    def _polish(self, R, Tr, theta, GR, GP, P, e, pr, frames, sw, inactive, metric, worst):
-        """Gauss-Newton projections onto the keys, in the model's last metric, of frames
-        the iteration cap left off by more than the tolerance (by at most the band when
-        they got there: moves of that order)."""
+    def _project(self, R, Tr, theta, GR, GP, P, e, pr, frames, sw, inactive, metric, worst,
+                 until: float, steps: int, damped: bool = False):
+        """Gauss-Newton projections onto the keys in ``metric`` for frames whose worst key
+        is off by more than ``until``, accepted when they lower the key error (updates
+        the arrays in place). After the iterations: the frames the cap left between the
+        tolerance, in the model's last metric (moves of the order of the band). Before
+        them (``damped``): frames whose keys are far, in ik's mass metric, damped as
+        ik's task steps are and in ik's trust region."""
         s = self.s
-        left = np.flatnonzero(worst(pr, np.arange(len(frames))) > self.tol)
-        for _ in range(POLISH_STEPS):
+        left = np.flatnonzero(worst(pr, np.arange(len(frames))) > until)
+        for _ in range(steps):
             if not left.size:
                 break
             fr = frames[left]
@@ -723,9 +740,11 @@ class _JointSolver:
             JD = Jc / metric[left][:, None, :]
             S = JD @ np.swapaxes(Jc, 1, 2)
             m = S.shape[1]
-            S = S + ((1e-12 * np.trace(S, axis1=1, axis2=2) / m)[:, None]
-                     + inactive[left])[:, :, None] * np.eye(m)
+            ridge = (1e-4 if damped else 1e-12) * np.trace(S, axis1=1, axis2=2) / m
+            S = S + (ridge[:, None] + inactive[left])[:, :, None] * np.eye(m)
             dq = np.einsum("tmn,tm->tn", JD, np.linalg.solve(S, ec[..., None])[..., 0])
+            if damped:
+                dq = s._trust(dq, STEP_RADIUS)
             nR, nTr, nth = s._apply(R[left], Tr[left], tha, dq)
             nGR, nGP = s._fk(nR, nTr)
             nP, ne, npr = self._keys(nGR, nGP, fr)
@@ -736,7 +755,7 @@ class _JointSolver:
                 theta[i][acc] = nth[i][ok]
             GR[acc], GP[acc], P[acc], e[acc], pr[acc] = nGR[ok], nGP[ok], nP[ok], ne[ok], \
                 npr[ok]
-            left = acc[worst(pr[acc], acc) > self.tol]
+            left = acc[worst(pr[acc], acc) > until]
 
 
 def pose_under_styles(start: Motion, effectors: Sequence[ik.Effector],
