@@ -3,8 +3,9 @@
 Synthesis: an SGPLVM (active set 100, latent dimension 3) learned on Bandai
 walk_normal_001 poses every frame of walk_tired_001 and walk_happy_001 (repeated to
 ``POSE_FRAMES`` frames) from their hands, feet and head (Grochow's test constraints), all
-frames in one batch, met to 0.1 mm. The peer is plain ``ops.ik`` on the same constraints
-from the rest pose (no prior), so the ratio is what the style prior costs. Learning: the
+frames in one batch, met to 0.1 mm, by style IK's joint solver (pose and latent points
+under the keys, ``styleik.pose_under_styles``). The peer is plain ``ops.ik`` on the same
+constraints from the rest pose (no prior), so the ratio is what the style prior costs. Learning: the
 SGPLVM on 500 and 2000 frames of Bandai dataset-1 walks (its cost grows with the active
 set, not the frames: the frames only enter the greedy selection).
 

@@ -1,10 +1,15 @@
 """Style-based inverse kinematics (Grochow, Martin, Hertzmann & Popovic 2004).
 
-Keyed frames are posed by :func:`mocapcli.ops.ik.solve` with a learned style as its
-pose prior (:class:`mocapcli.ops.style.prior.StylePrior`): the constraints (world-position
-keys, in ``warp``'s key syntax) are met to the tolerance, and the remaining freedom goes
-to the pose the style finds most likely, jointly with its latent point. Several styles
-with weights interpolate in the log domain (the weighted sum of their ``L_IK``).
+Keyed frames are posed by solving Grochow's problem as stated,
+
+    min over (q, x) of  sum_m a_m L_IK,m(x_m, y(q))   subject to  C(q) = 0,
+
+the pose ``q`` and every style's latent point ``x_m`` together, with the world-position
+keys ``C`` as hard constraints (:class:`_JointSolver`: a sequential quadratic program whose
+steps meet the linearized keys exactly and spend the remaining freedom on the styles'
+likelihood, so the model chooses among the poses that meet the keys). It reuses ik's task
+set-up, forward kinematics and Jacobians. Several styles with weights interpolate in the
+log domain (the weighted sum of their ``L_IK``). The math: docs/style.md.
 
 * **Interactive posing**: one key poses one frame.
 * **Trajectory keyframing**: keys on an end effector over many frames pose each of them;
