@@ -28,12 +28,15 @@ CONVERT = operation("convert")
               help="Format of the input (default: from its suffix, else its contents).")
 @click.option("--amc", type=click.Path(dir_okay=False), default=None,
               help="The AMC motion of an ASF input (without it: the rest pose, one frame).")
+@click.option("--asf", type=click.Path(dir_okay=False), default=None,
+              help="The ASF skeleton of an AMC input, a path or URL (default: beside it: "
+                   "02.asf for 02_01.amc, else 02_01.asf, else the folder's only .asf).")
 @click.option("--animation", default=None, metavar="NAME|INDEX",
               help="The animation of a glTF file with several (default: the first).")
 @precision_option
 @nonroot_option
-def convert(output, positions, fmt, input_format, amc, animation, precision, nonroot_positions,
-            **params):
+def convert(output, positions, fmt, input_format, amc, asf, animation, precision,
+            nonroot_positions, **params):
     """Convert between BVH, NPZ, CSV, JSON, glTF/GLB and ASF/AMC, optionally editing.
 
     Edits apply in this order: --trim, --fps, --scale, --mirror, --rotation-order.
@@ -47,11 +50,19 @@ def convert(output, positions, fmt, input_format, amc, animation, precision, non
       mocapcli convert walk.bvh -o walk.npz
       mocapcli convert walk.bvh -o part.bvh --trim 100:400 --fps 30
       mocapcli convert 02.asf --amc 02_01.amc -o 02_01.bvh
+      mocapcli convert s3://mocap/02_01.amc --asf s3://mocap/02.asf -o 02_01.bvh
       mocapcli convert walk.bvh -o walk.glb
       mocapcli convert Fox.glb --animation Run -o fox_run.bvh
     """
+    if amc is not None and asf is not None:
+        raise click.UsageError("--amc is the motion of an ASF input, --asf the skeleton of "
+                               "an AMC input: give one")
+    if asf is not None and formats.input_format(params["motion"], None,
+                                                input_format).name != "amc":
+        raise click.UsageError("--asf is the skeleton of an AMC input (.amc or "
+                               "--input-format amc)")
     kwargs = collect_kwargs(CONVERT, params, nonroot_positions=nonroot_positions, min_frames=0,
-                            input_format=input_format, companion=amc,
+                            input_format=input_format, companion=amc or asf,
                             animation=animation)
     result = run_operation(CONVERT, kwargs)
     assert result.motion is not None, "CONVERT produces a motion"

@@ -61,11 +61,12 @@ from mocapcli.core.limits import DofLimit
 from mocapcli.core.motion import Motion
 from mocapcli.core.skeleton import Skeleton
 from mocapcli.errors import MocapError
-from mocapcli.io import bvh
+from mocapcli.io import bvh, remote
 from mocapcli.io.files import decode_text, read_bytes
 
 __all__ = ["AsfBone", "AsfSkeleton", "parse_asf", "parse_amc", "read_acclaim",
-           "read_limits", "acclaim_files", "amc_path_for", "asf_path_for", "AMC_FPS", "END_SUFFIX"]
+           "read_limits", "parse_limits", "acclaim_files", "acclaim_pair", "amc_path_for",
+           "asf_path_for", "asf_candidates", "find_asf", "AMC_FPS", "END_SUFFIX"]
 
 #: Frames per second of an AMC file: the format does not state it; CMU's database is
 #: captured at 120 Hz (its documentation; every take in this repository's data).
@@ -471,25 +472,84 @@ def motion_of(asf: AsfSkeleton, values: dict[str, NDArray[np.float64]] | None,
 
 
 def amc_path_for(asf_path: str) -> str:
-    """The AMC written beside an ASF output (the same name, ``.amc``)."""
-    root, _ = os.path.splitext(asf_path)
-    return root + ".amc"
+    """The AMC written beside an ASF output (the same name, ``.amc``; ``.AMC`` beside
+    ``.ASF``)."""
+    return acclaim_pair(asf_path)[1]
+
+
+def acclaim_pair(path: str) -> tuple[str, str]:
+    """The ``(ASF, AMC)`` paths a write to ``path`` makes: the same name with each
+    suffix, in the case of the given one (``Y.AMC`` gives ``Y.ASF``), so the path named
+    is one of the two."""
+    root, suffix = os.path.splitext(path)
+    if suffix.lower() not in (".asf", ".amc"):
+        suffix = ".asf"                # another suffix (--format asf) is replaced
+    if suffix.isupper():
+        return root + ".ASF", root + ".AMC"
+    return root + ".asf", root + ".amc"
+
+
+def _split_location(path: str) -> tuple[str, str]:
+    """``(folder prefix, file name)``: the prefix ends with its separator (or is empty),
+    so a sibling is ``prefix + name``, for a local path or a URL alike."""
+    if remote.is_url(path):
+        cut = path.rfind("/") + 1
+        return path[:cut], path[cut:]
+    folder, base = os.path.split(path)
+    return (os.path.join(folder, "") if folder else ""), base
+
+
+def asf_candidates(amc_path: str) -> list[str]:
+    """The ASF files an AMC without one given may have, in the order they are tried:
+    CMU's layout (``02_01.amc`` beside ``02.asf``), then the same name (``.asf``)."""
+    prefix, base = _split_location(amc_path)
+    stem = os.path.splitext(base)[0]
+    names = dict.fromkeys([stem.split("_")[0] + ".asf", stem + ".asf"])
+    return [prefix + name for name in names]
+
+
+def _is_file(path: str) -> bool:
+    if remote.is_url(path):
+        return remote.kind(path) == "file"
+    return os.path.isfile(remote.local_path(path))
+
+
+def _only_asf_in_folder(amc_path: str) -> str | None:
+    """The only ``.asf`` in the AMC's folder, if it holds exactly one."""
+    prefix, _ = _split_location(amc_path)
+    if remote.is_url(amc_path):
+        try:
+            found = [u for u in remote.glob(prefix + "*") if u.lower().endswith(".asf")]
+        except MocapError:                      # a store that cannot list its folders
+            return None
+        return found[0] if len(found) == 1 else None
+    folder = remote.local_path(prefix) or "."
+    try:
+        names = [f for f in os.listdir(folder) if f.lower().endswith(".asf")]
+    except OSError:
+        return None
+    return prefix + names[0] if len(names) == 1 else None
 
 
 def asf_path_for(amc_path: str) -> str | None:
-    """The ASF of an AMC read without one given: CMU's layout (``02_01.amc`` beside
-    ``02.asf``), else the same name, else the only ``.asf`` in the folder."""
-    folder, base = os.path.split(amc_path)
-    stem = os.path.splitext(base)[0]
-    for candidate in (stem.split("_")[0] + ".asf", stem + ".asf"):
-        path = os.path.join(folder, candidate)
-        if os.path.isfile(path):
+    """The ASF of an AMC read without one given (a local path or a URL): the first of
+    :func:`asf_candidates` that is a file, else the only ``.asf`` in the folder; None
+    when there is none."""
+    for path in asf_candidates(amc_path):
+        if _is_file(path):
             return path
-    try:
-        found = [f for f in os.listdir(folder or ".") if f.lower().endswith(".asf")]
-    except OSError:
-        return None
-    return os.path.join(folder, found[0]) if len(found) == 1 else None
+    return _only_asf_in_folder(amc_path)
+
+
+def find_asf(amc_path: str) -> str:
+    """:func:`asf_path_for`, or a MocapError naming the AMC and every file tried."""
+    found = asf_path_for(amc_path)
+    if found is None:
+        tried = ", ".join(asf_candidates(amc_path))
+        raise MocapError(f"no ASF skeleton found for this AMC: tried {tried} and the only "
+                         "*.asf in its folder; give it with --asf (or read the ASF with "
+                         "--amc)", path=str(amc_path))
+    return found
 
 
 def read_acclaim(asf_path: str, amc_path: str | None) -> tuple[Motion, AsfSkeleton]:
@@ -520,13 +580,18 @@ def read_limits(path: str, *, required: bool = True) -> tuple[DofLimit, ...]:
     """The DOF limits of an ASF file (:attr:`AsfSkeleton.limits`). A file that is not an
     ASF (no ``:bonedata`` section) is refused, and, when ``required``, one that states
     no limits (as this module's writer's ASF files do)."""
-    text = decode_text(read_bytes(path))
+    return parse_limits(decode_text(read_bytes(path)), str(path), required=required)
+
+
+def parse_limits(text: str, source: str = "<asf>", *, required: bool = True,
+                 ) -> tuple[DofLimit, ...]:
+    """:func:`read_limits` of an ASF file's text; errors name ``source``."""
     if not re.search(r"^\s*:bonedata\b", text, re.MULTILINE | re.IGNORECASE):
         raise MocapError("not an ASF file (no :bonedata section): limits are read from "
-                         "an Acclaim skeleton", path=str(path))
-    limits = parse_asf(text, str(path)).limits
+                         "an Acclaim skeleton", path=source)
+    limits = parse_asf(text, source).limits
     if required and not limits:
-        raise MocapError("the ASF file states no limits", path=str(path))
+        raise MocapError("the ASF file states no limits", path=source)
     return limits
 
 
@@ -537,9 +602,12 @@ def _num(x: float) -> str:
 
 
 def acclaim_files(motion: Motion, asf_path: str, *, precision: int = bvh.DEFAULT_PRECISION,
-                  nonroot_positions: str = "replace") -> list[tuple[str, bytes | bytearray]]:
+                  nonroot_positions: str = "replace", amc_path: str | None = None,
+                  ) -> list[tuple[str, bytes | bytearray]]:
     """The ASF and AMC files of ``motion`` (see the module docstring): ``[(asf_path,
-    bytes), (amc_path, bytes)]``, the AMC named after the ASF."""
+    bytes), (amc_path, bytes)]``, the AMC named after the ASF unless ``amc_path``."""
+    if amc_path is None:
+        amc_path = amc_path_for(asf_path)
     sk = motion.skeleton
     for j in range(1, sk.n_joints):
         if sk.position_axes(j):
@@ -629,5 +697,5 @@ def acclaim_files(motion: Motion, asf_path: str, *, precision: int = bvh.DEFAULT
     amc_text = (f"#!OML:ASF {os.path.basename(asf_path)}\n{_FRAME_TIME_COMMENT}"
                 f"{motion.frame_time!r}\n" + "\n".join(body) + "\n")
     files: list[tuple[str, bytes | bytearray]] = [
-        (asf_path, asf_text.encode("utf-8")), (amc_path_for(asf_path), amc_text.encode("utf-8"))]
+        (asf_path, asf_text.encode("utf-8")), (amc_path, amc_text.encode("utf-8"))]
     return files
