@@ -55,7 +55,7 @@ from mocapcli import __version__
 from mocapcli.core.motion import Motion
 from mocapcli.errors import MocapError, SpecError
 from mocapcli.io import formats, remote
-from mocapcli.io.export import REPORT_DIGITS, motion_bytes, to_jsonable
+from mocapcli.io.export import REPORT_DIGITS, to_jsonable
 from mocapcli.io.files import (
     check_path,
     is_stale,
@@ -147,7 +147,7 @@ def plan(spec: Spec, out_dir: str | os.PathLike | None = None) -> Plan:
     readers.update({_place(spec.location(f)): f for f in spec.files})
     readers.update({_place(spec.location(d.path)): d.path for d in spec.data_files})
     for out in spec.outputs:
-        for rel in filter(None, (out.path, out.view_path)):
+        for rel in out.written:
             if url:
                 dest_url = remote.join(folder, rel)
                 if dest_url in readers:
@@ -196,10 +196,12 @@ def describe(p: Plan) -> dict[str, Any]:
 
 def _output_plan(p: Plan, o: Output) -> dict[str, Any]:
     out: dict[str, Any] = {"from": o.source, "path": str(p.output_path(o)), "format": o.format}
+    if o.companions:
+        out["companions"] = [join(p.out_dir, rel) for rel in o.companions]
     if o.report:
         out["report"] = True
     else:
-        if o.format != "npz":
+        if formats.format_named(o.format).text:
             out["precision"] = o.precision
         if o.positions:
             out["positions"] = True
@@ -338,23 +340,29 @@ def _execute(p: Plan, stage: str, progress: ProgressFactory | None,
         for out in spec.outputs:
             if out.source != name:
                 continue
+            made: list[tuple[str, bytes | bytearray]]
             if out.report:
-                data = _json_bytes(reports.get(name) or {})
+                made = [(out.path, _json_bytes(reports.get(name) or {}))]
             elif out.artifact:
-                data = artifact_bytes(out.artifact, results[name])
+                made = [(out.path, artifact_bytes(out.artifact, results[name]))]
             else:
-                data = motion_bytes(results[name], out.format, precision=out.precision,
-                                    positions=out.positions,
-                                    nonroot_positions=out.nonroot_positions)
+                made = _motion_files(results[name], out, spec)
             entry: dict[str, Any] = {"path": out.path, "from": out.source, "format": out.format}
-            if out.format != "npz" and not out.report:
+            if _has_precision(out):
                 entry["precision"] = out.precision
             if out.positions:
                 entry["positions"] = True
             if out.artifact:
                 entry[out.artifact] = True
-            entry.update(_stage_file(stage, out.path, data))
+            by_path = dict(made)
+            entry.update(_stage_file(stage, out.path, by_path[out.path]))
             files.append(out.path)
+            if out.companions:
+                # The other files of the format (an AMC beside its ASF): staged with the
+                # output, committed with it, and listed here with their hashes.
+                entry["companions"] = [{"path": rel, **_stage_file(stage, rel, by_path[rel])}
+                                       for rel in out.companions]
+                files.extend(out.companions)
             view_path = out.view_path       # None without view
             if view_path is not None:
                 view = ARTIFACT_FILES[out.artifact].view if out.artifact else None
@@ -424,6 +432,28 @@ def _execute(p: Plan, stage: str, progress: ProgressFactory | None,
     _stage_file(stage, MANIFEST_NAME, _json_bytes(manifest))
     files.append(MANIFEST_NAME)
     return files, manifest
+
+
+def _motion_files(motion: Motion, out: Output, spec: Spec) -> list[tuple[str, bytes | bytearray]]:
+    """The files of a motion output, from the format table (paths relative to the output
+    folder: the output's path and its companions); errors name the spec's output."""
+    try:
+        made = formats.output_files(motion, out.path, fmt=out.format,
+                                    options=formats.WriteOptions(
+                                        precision=out.precision, positions=out.positions,
+                                        nonroot_positions=out.nonroot_positions))
+    except MocapError as err:
+        raise MocapError(f"output {out.name!r}: {err}", path=spec.source,
+                         line=out.line) from None
+    written = [rel for rel, _ in made]
+    assert sorted(written) == sorted((out.path, *out.companions)), \
+        "the spec names every file a format writes"
+    return made
+
+
+def _has_precision(out: Output) -> bool:
+    """Whether an output's manifest entry states its precision (text motion formats)."""
+    return not out.report and not out.artifact and formats.format_named(out.format).text
 
 
 def _last_uses(spec: Spec) -> dict[str, int]:
@@ -623,7 +653,7 @@ def _check_manifest(out_dir: str, files: Sequence[str]) -> None:
     try:
         manifest = json.loads(manifest_path.read_bytes())
         for entry in manifest["outputs"].values():
-            for item in (entry, entry.get("view")):
+            for item in (entry, entry.get("view"), *entry.get("companions", ())):
                 if item and Path(out_dir, item["path"]).stat().st_size != item["bytes"]:
                     raise ValueError(item["path"])
     except (OSError, ValueError, KeyError, TypeError) as err:
@@ -757,8 +787,8 @@ def batch_jobs(spec: Spec, files: Sequence[str] | None = None, *, input_name: st
     """One job per file: ``files`` (relative to the current folder, e.g. from ``--each``)
     or the spec's glob input. The batch input is ``input_name``, else the glob input,
     else the first input. Each job writes to ``OUT/<file's path below the files' common
-    folder, without .bvh>/``. Files may be URLs (all of one protocol), and so may
-    ``out_dir``."""
+    folder, without its motion suffix (.bvh, .amc...)>/``. Files may be URLs (all of one
+    protocol), and so may ``out_dir``."""
     glob_input = spec.batch_input
     if input_name is None:
         if glob_input is not None:
@@ -789,8 +819,7 @@ def batch_jobs(spec: Spec, files: Sequence[str] | None = None, *, input_name: st
     jobs: list[Job] = []
     seen: dict[str, str] = {}         # folded output folder -> the file that takes it
     for a, key in zip(absolute, _below_common_folder(absolute, spec), strict=True):
-        if key.lower().endswith(".bvh"):
-            key = key[:-4]
+        key = formats.strip_suffix(key)          # walk.bvh, 02_01.amc: their folders
         folded = key.casefold()
         if folded in seen:
             raise SpecError(f"{seen[folded]} and {a} would share the output folder {key!r}",
@@ -875,6 +904,10 @@ def up_to_date(job: Job) -> tuple[str, ...] | None:
         for out in spec.outputs:
             entry = outputs[out.name]
             want = [(out.path, entry)]
+            companions = entry.get("companions") or []
+            if [c.get("path") for c in companions] != list(out.companions):
+                return None
+            want += [(c["path"], c) for c in companions]
             if out.view_path is not None:
                 want.append((out.view_path, entry.get("view") or {}))
             for rel, item in want:

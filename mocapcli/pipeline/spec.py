@@ -46,9 +46,8 @@ from pathlib import Path
 from typing import Any
 
 from mocapcli.errors import MocapError, SpecError
-from mocapcli.io import bvh, remote
+from mocapcli.io import bvh, formats, remote
 from mocapcli.io.datafiles import read_data_file
-from mocapcli.io.export import FORMATS
 from mocapcli.io.files import MAX_NAME_BYTES
 from mocapcli.io.yamlfile import (
     MAX_ALIASES,
@@ -95,6 +94,8 @@ _NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_-]*$")
 _PARAM_NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 _REF_RE = re.compile(r"\$(?:\{([A-Za-z_][A-Za-z0-9_]*)\}|([A-Za-z_][A-Za-z0-9_]*)|(\$))")
 _GLOB_CHARS = re.compile(r"[*?\[]")
+#: Output formats that can hold world joint positions (``positions: true``).
+POSITION_FORMATS = ("csv", "json", "npz")
 
 
 # --------------------------------------------------------------------------- results
@@ -180,6 +181,9 @@ class Output:
     #: when the source is a step that produces one (written as its .npz file; a graph's
     #: view is its HTML page); None for motions and reports.
     artifact: str | None = None
+    #: The other files the format writes beside ``path`` (an ASF's AMC, an AMC's ASF),
+    #: relative to the output folder.
+    companions: tuple[str, ...] = ()
 
     @property
     def graph(self) -> bool:
@@ -193,6 +197,11 @@ class Output:
             return None
         stem = self.path.rsplit(".", 1)[0] if "." in self.path.rsplit("/", 1)[-1] else self.path
         return stem + ".html"
+
+    @property
+    def written(self) -> tuple[str, ...]:
+        """Every file this output writes: its path, its companions, its view."""
+        return (self.path, *self.companions, *filter(None, (self.view_path,)))
 
 
 @dataclass(frozen=True)
@@ -706,15 +715,24 @@ class _Checker:
                                  + ("write from: NAME" if "from" not in fields else
                                     f"defined: {', '.join(known)}"), key="from" not in fields)
             fmt_item = fields.get("format")
-            fmt = None
             if fmt_item is not None:
-                fmt = self.choice(fmt_item, f"{what}: format", FORMATS)
+                fmt = self.choice(fmt_item, f"{what}: format", formats.WRITABLE)
             else:
-                suffix = path.rsplit(".", 1)[-1].lower() if "." in path.rsplit("/", 1)[-1] else ""
-                if suffix not in FORMATS:
+                by_suffix = formats.format_of_suffix(path)
+                if by_suffix is None or by_suffix.files is None:
+                    suffixes = "/".join(s for f in formats.TABLE if f.files is not None
+                                        for s in f.suffixes)
                     raise self.error(path_item, f"{what}: cannot tell the format from {path!r}: "
-                                     f"use a .bvh/.npz/.csv/.json suffix or format:")
-                fmt = suffix
+                                     f"use a {suffixes} suffix or format:")
+                fmt = by_suffix.name
+            table_format = formats.format_named(fmt)
+            companions: tuple[str, ...] = ()
+            if table_format.paths is not None:
+                written = table_format.paths(path)
+                if path not in written:
+                    raise self.error(path_item, f"{what}: a {fmt} output writes "
+                                     f"{' and '.join(written)}: name one of them as its path")
+                companions = tuple(p for p in written if p != path)
             flags = {}
             for flag in ("positions", "report", "view"):
                 flags[flag] = False
@@ -722,9 +740,10 @@ class _Checker:
                     flags[flag] = self.scalar(Param(flag, "bool"), "bool", fields[flag],
                                               f"{what}: {flag}")
             precision = bvh.DEFAULT_PRECISION
-            if "precision" in fields and fmt == "npz":
+            if "precision" in fields and not table_format.text:
+                texts = ", ".join(f.name for f in formats.TABLE if f.text and f.files)
                 raise self.error(fields["precision"], f"{what}: precision applies to text "
-                                 "formats (bvh, csv, json); npz stores full float64", key=True)
+                                 f"formats ({texts}); {fmt} stores binary floats", key=True)
             if "precision" in fields:
                 precision = self.scalar(Param("precision", "int", minimum=0, maximum=17), "int",
                                         fields["precision"], f"{what}: precision")
@@ -763,12 +782,12 @@ class _Checker:
                 if flags["positions"] or flags["view"]:
                     raise self.error(value, f"{what}: positions/view apply to motions, not "
                                      "reports")
-            if flags["positions"] and fmt == "bvh":
+            if flags["positions"] and fmt not in POSITION_FORMATS:
                 raise self.error(fields["positions"], f"{what}: positions: true needs a csv, "
-                                 "json or npz path, not bvh")
+                                 f"json or npz path, not {fmt}")
             out = Output(key, source, path, fmt, precision, flags["positions"], is_report,
-                         flags["view"], nonroot, path_item.line, artifact)
-            for p in filter(None, (out.path, out.view_path)):
+                         flags["view"], nonroot, path_item.line, artifact, companions)
+            for p in out.written:
                 self._claim(p, what, path_item, taken)
             outputs.append(out)
         folded = {k.casefold(): k for k in taken}
@@ -1114,7 +1133,7 @@ def outputs_inside(spec: Spec, folder: str) -> None:
     """
     root = os.path.realpath(folder)
     for out in spec.outputs:
-        for rel in filter(None, (out.path, out.view_path)):
+        for rel in out.written:
             parts = rel.split("/")[:-1]
             for n in range(1, len(parts) + 1):
                 sub = os.path.join(folder, *parts[:n])
