@@ -14,7 +14,8 @@ NaN where missing, names, frame time, the unit the file states):
 * ``.c3d``: the 3-D points, through the optional ``c3d`` package
   (``pip install mocapcli[c3d]``); a point whose residual is negative is missing
   (C3D's convention), its ``POINT:UNITS`` is the unit;
-* ``.yaml``/``.yml``/``.json``: the plain form of :func:`~mocapcli.core.markers.markers_from_data`.
+* ``.yaml``/``.yml``/``.json``: the plain form of :func:`~mocapcli.core.markers.markers_from_data`,
+  or the JSON ``convert --positions`` writes (its skeleton's joints, in order).
 
 Errors are :class:`~mocapcli.errors.SpecError` naming the file (and the line, for text).
 """
@@ -41,11 +42,16 @@ POSITION_SUFFIXES = (".npy", ".npz", ".csv", ".trc", ".c3d", ".yaml", ".yml", ".
 #: Relative difference between the TRC header's frame time and the Time column's step
 #: above which the rows are taken to be a decimation, and the Time column wins.
 TRC_RATE_TOLERANCE = 0.1
+#: The ``format`` and ``content`` of the JSON ``convert --positions`` writes
+#: (:mod:`mocapcli.io.export`).
+MOTION_JSON = "mocapcli-motion"
+JSON_POSITIONS = "world joint positions (file units)"
 #: Column suffixes of a positions CSV, per axis.
 _AXIS_COLUMN = re.compile(r"^(?P<name>.+?)[ ._-]?(?P<axis>[xyzXYZ])$")
 
 
-def read_positions(path: str | os.PathLike, *, frame_time: float | None = None) -> Markers:
+def read_positions(path: str | os.PathLike, *, frame_time: float | None = None,
+                   frame_time_option: str = "--frame-time") -> Markers:
     """Read a marker or joint-position file (the format by its suffix).
 
     Parameters
@@ -55,6 +61,9 @@ def read_positions(path: str | os.PathLike, *, frame_time: float | None = None) 
     frame_time : float, optional
         Seconds per frame, for files that do not say (npy, a CSV without a time column);
         it overrides nothing a file states.
+    frame_time_option : str
+        How the caller gives ``frame_time``, named when a file needs it (a pipeline
+        step's ``frame_time``).
 
     Returns
     -------
@@ -62,20 +71,24 @@ def read_positions(path: str | os.PathLike, *, frame_time: float | None = None) 
     """
     shown = str(path)
     data = read_bytes(path)
-    return positions_from_bytes(data, shown, frame_time=frame_time)
+    return positions_from_bytes(data, shown, frame_time=frame_time,
+                                frame_time_option=frame_time_option)
 
 
-def positions_from_bytes(data: bytes, source: str, *, frame_time: float | None = None) -> Markers:
+def positions_from_bytes(data: bytes, source: str, *, frame_time: float | None = None,
+                         frame_time_option: str = "--frame-time") -> Markers:
     """:func:`read_positions` of bytes already read; ``source`` names the file (and its
-    suffix chooses the format)."""
+    suffix chooses the format: a URL's too)."""
     suffix = Path(source).suffix.lower()
+    # A file that does not state its frame time takes the caller's, or names its option.
+    ft = (frame_time, frame_time_option)
     try:
         if suffix == ".npy":
-            return _npy(data, source, frame_time)
+            return _npy(data, source, ft)
         if suffix == ".npz":
-            return _npz(data, source, frame_time)
+            return _npz(data, source, ft)
         if suffix == ".csv":
-            return _csv(decode_text(data), source, frame_time)
+            return _csv(decode_text(data), source, ft)
         if suffix == ".trc":
             return _trc(decode_text(data), source)
         if suffix == ".c3d":
@@ -84,17 +97,25 @@ def positions_from_bytes(data: bytes, source: str, *, frame_time: float | None =
             from mocapcli.io.yamlfile import compose
 
             doc = compose(decode_text(data), source)
-            return markers_from_data(None if doc is None else doc.plain(), source)
+            plain = None if doc is None else doc.plain()
+            if isinstance(plain, dict) and plain.get("format") == MOTION_JSON:
+                return _motion_json(plain, source)
+            return markers_from_data(plain, source)
     except MocapError as err:
         raise err.located(None) from None
     raise SpecError(f"{source}: unknown positions format {suffix or '(no suffix)'!r}; "
                     f"expected one of {', '.join(POSITION_SUFFIXES)}")
 
 
-def _need_frame_time(frame_time: float | None, source: str) -> float:
-    if frame_time is None:
-        raise SpecError(f"{source}: the file does not state its frame time: give --frame-time")
-    return float(frame_time)
+#: The caller's frame time (None: not given) and how it is given (an option's name).
+_FrameTime = tuple[float | None, str]
+
+
+def _need_frame_time(frame_time: _FrameTime, source: str) -> float:
+    value, option = frame_time
+    if value is None:
+        raise SpecError(f"{source}: the file does not state its frame time: give {option}")
+    return float(value)
 
 
 def _array(arr: np.ndarray, source: str, what: str) -> np.ndarray:
@@ -104,7 +125,7 @@ def _array(arr: np.ndarray, source: str, what: str) -> np.ndarray:
     return arr.astype(np.float64)
 
 
-def _npy(data: bytes, source: str, frame_time: float | None) -> Markers:
+def _npy(data: bytes, source: str, frame_time: _FrameTime) -> Markers:
     try:
         arr = np.load(io.BytesIO(data), allow_pickle=False)
     except (ValueError, OSError) as err:
@@ -116,7 +137,7 @@ def _npy(data: bytes, source: str, frame_time: float | None) -> Markers:
     return Markers(names, pos, _need_frame_time(frame_time, source), None, source, named=False)
 
 
-def _npz(data: bytes, source: str, frame_time: float | None) -> Markers:
+def _npz(data: bytes, source: str, frame_time: _FrameTime) -> Markers:
     try:
         npz = np.load(io.BytesIO(data), allow_pickle=False)
     except (ValueError, OSError, zipfile.BadZipFile) as err:
@@ -138,6 +159,25 @@ def _npz(data: bytes, source: str, frame_time: float | None) -> Markers:
     return Markers(names, pos, ft, None, source, named=named)
 
 
+def _motion_json(doc: dict, source: str) -> Markers:
+    """The world joint positions of a ``convert --positions`` JSON file (its columns
+    ``NAME.x``, ``NAME.y``, ``NAME.z`` per joint, in the skeleton's order)."""
+    if doc.get("content") != JSON_POSITIONS:
+        raise SpecError(f"{source}: a mocapcli motion of {doc.get('content')!r}, not "
+                        f"joint positions: write it with convert --positions")
+    try:
+        names = [str(n) for n in doc["skeleton"]["names"]]
+        frames = np.asarray(doc["frames"], dtype=np.float64)
+        frame_time = float(doc["frame_time"])
+    except (KeyError, TypeError, ValueError) as err:
+        raise SpecError(f"{source}: not a readable mocapcli positions file ({err})") from None
+    if frames.ndim != 2 or frames.shape[1] != 3 * len(names):
+        raise SpecError(f"{source}: key 'frames': expected {3 * len(names)} numbers per "
+                        f"frame for {len(names)} joints, got shape {frames.shape}")
+    return Markers(tuple(names), frames.reshape(len(frames), len(names), 3), frame_time,
+                   None, source)
+
+
 def _cell(text: str, source: str, line: int) -> float:
     text = text.strip()
     if text == "" or text.lower() == "nan":
@@ -148,7 +188,7 @@ def _cell(text: str, source: str, line: int) -> float:
         raise SpecError(f"{source}:{line}: not a number: {text!r}") from None
 
 
-def _csv(text: str, source: str, frame_time: float | None) -> Markers:
+def _csv(text: str, source: str, frame_time: _FrameTime) -> Markers:
     lines = [(n, ln) for n, ln in enumerate(text.splitlines(), 1)
              if ln.strip() and not ln.lstrip().startswith("#")]
     if not lines:

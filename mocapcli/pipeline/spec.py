@@ -474,10 +474,13 @@ class _Checker:
                     raise self.error(given, f"{where}: unknown parameter {key!r}"
                                      f"{_suggest(key, known)}; parameters: {', '.join(known)}",
                                      key=True)
-            params = []
-            for p in step.params:
+            resolved: dict[str, Any] = {}
+            # Files in a format (positions) are read last: their reader may use the
+            # step's other values (a positions file without a frame rate, frame_time).
+            for p in sorted(step.params, key=lambda q: q.file_format is not None):
                 if p.name in args:
-                    value = self.param(p, args[p.name], where, sid, names, producers)
+                    value = self.param(p, args[p.name], where, sid, names, producers,
+                                       context=resolved)
                 elif p.name == step.motion_param:
                     if last_motion is None:
                         raise self.error(entry.value["op"], f"{where}: needs {p.name}: there is "
@@ -490,7 +493,8 @@ class _Checker:
                                      + (f" ({p.help})" if p.help else ""))
                 else:
                     value = p.default
-                params.append((p.name, value))
+                resolved[p.name] = value
+            params = [(p.name, resolved[p.name]) for p in step.params]
             depends = []
             for _, value in params:
                 for ref in refs_in(value):
@@ -505,7 +509,7 @@ class _Checker:
         return calls
 
     def param(self, p: Param, item: Located, where: str, sid: str, names: set[str],
-              producers: dict[str, str]) -> Any:
+              producers: dict[str, str], context: dict[str, Any] | None = None) -> Any:
         what = f"{where}: {p.name}"
         if item.value is None:
             if p.default is None:
@@ -533,10 +537,13 @@ class _Checker:
             rel = _rel(path, self.base_dir)
             if p.file_format is not None:
                 try:
-                    value, sha = read_data_file(p.file_format, _location(self.base_dir, path))
+                    value, sha = read_data_file(p.file_format, _location(self.base_dir, path),
+                                                source=rel, context=context)
                 except MocapError as err:
-                    at = f"{rel}:{err.line}" if err.line is not None else rel
-                    raise self.error(item, f"{what}: {at}: {err.message}") from None
+                    # The readers name the file (as ``rel``), in the path or the message.
+                    shown = str(err) if err.path is not None or \
+                        err.message.startswith(rel) else f"{rel}: {err.message}"
+                    raise self.error(item, f"{what}: {shown}") from None
             else:
                 value, sha = load_yaml_data(_location(self.base_dir, path), source=rel)
             self.check_data(p, value, item, f"{what} ({rel})", located=False)

@@ -251,8 +251,9 @@ def _report(motion: Motion, X, seen, has_points, jm: maps.JointMap, fit: bones.B
 OPERATIONS = (
     Operation("solve", solve, (
         Param("positions", "data", help="the points: frame_time and points {NAME: [[x, y, z] "
-              "or null, ...]}, inline or a YAML file (the command reads npy, npz, csv, trc, "
-              "c3d)", parse=markers_from_data, file_flag="--positions", cli=False),
+              "or null, ...]} inline, or a file: npy, npz, csv, trc, c3d, yaml (the "
+              "command's POSITIONS)", parse=markers_from_data, file_flag="--positions",
+              cli=False, file_format="positions"),
         Param("skeleton", "skeleton", None, "skeleton to solve on (bone lengths and rest "
               "pose); default: built from the map with fitted bone lengths",
               flag="--skeleton", metavar="S.bvh"),
