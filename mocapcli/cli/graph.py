@@ -23,7 +23,7 @@ from mocapcli.cli.common import (
 )
 from mocapcli.cli.options import collect_kwargs, operation_options, run_operation
 from mocapcli.errors import MocapError
-from mocapcli.io import formats, remote
+from mocapcli.io import formats
 from mocapcli.io.files import read_bytes, write_text
 from mocapcli.ops.registry import operation
 from mocapcli.pipeline.graphs import read_graph, write_graph
@@ -94,10 +94,9 @@ def build(output, as_json, nonroot_positions, **params):
         data = read_bytes(f)
         hashes.append(hashlib.sha256(data).hexdigest())
         # Any readable format, as the pipeline's graph-build step reads its clips
-        # (formats of several files, an AMC and its ASF, from the local path).
+        # (formats of several files, an AMC and its ASF, from the path or URL).
         clips[f] = formats.parse_motion(
-            data, f, options=formats.ReadOptions(nonroot_positions=nonroot_positions),
-            path=None if remote.is_url(f) else f)
+            data, f, options=formats.ReadOptions(nonroot_positions=nonroot_positions), path=f)
     result = run_operation(BUILD, {**kwargs, "clips": clips, "hashes": hashes},
                            label="distances")
     write_graph(result.graph, output)

@@ -26,8 +26,8 @@ from mocapcli.cli.common import (
 )
 from mocapcli.cli.options import collect_kwargs, operation_options, run_operation
 from mocapcli.errors import MocapError
-from mocapcli.io import bvh
-from mocapcli.io.files import decode_text, read_bytes
+from mocapcli.io import formats
+from mocapcli.io.files import read_bytes
 from mocapcli.ops.style.gmm import DEFAULT_COMPONENTS
 from mocapcli.ops.style.learn import MODELS, learn_style
 from mocapcli.ops.style.sgplvm import DEFAULT_ACTIVE, DEFAULT_LATENT_DIM, DEFAULT_LEARN_ITERATIONS
@@ -84,7 +84,7 @@ def style():
 @nonroot_option
 def learn(clips, output, model, latent_dim, active, components, iterations, rotation, up,
           as_json, nonroot_positions):
-    """Learn a pose style from CLIPS (BVH, one skeleton) and write it to a .npz file.
+    """Learn a pose style from CLIPS (any motion format, one skeleton) and write it to a .npz file.
 
     \b
     Example:
@@ -97,7 +97,9 @@ def learn(clips, output, model, latent_dim, active, components, iterations, rota
     motions, sources = [], []
     for f in clips:
         data = read_bytes(f)
-        m = bvh.parse_bvh(decode_text(data), nonroot_positions=nonroot_positions, source=f)
+        # Any readable format, as every command reads its clips.
+        m = formats.parse_motion(data, f, options=formats.ReadOptions(
+            nonroot_positions=nonroot_positions), path=f)
         motions.append(m)
         sources.append({"path": f, "sha256": hashlib.sha256(data).hexdigest(),
                         "frames": m.n_frames})

@@ -641,7 +641,7 @@ class _Checker:
             known = sorted(names)
             raise self.error(it, f"{what}: {value!r} is not an input or a step"
                              f"{_suggest(value, known)}"
-                             + (" or a .bvh file" if allow_files else "")
+                             + (" or a motion file" if allow_files else "")
                              + (f"; defined: {', '.join(known)}" if known else ""))
 
         if p.kind == "motion":
@@ -1171,7 +1171,10 @@ def _names_data_file(p: Param, item: Located) -> bool:
 
 
 def _looks_like_path(value: str) -> bool:
-    return "/" in value or value.lower().endswith(".bvh") or bool(_GLOB_CHARS.search(value))
+    """Whether a motion parameter's value names files rather than a step or input: a
+    folder, a glob, or a motion file's suffix (``walk.npz``, ``02_01.amc``)."""
+    return "/" in value or formats.format_of_suffix(value) is not None or \
+        bool(_GLOB_CHARS.search(value))
 
 
 def _float_text(text: str) -> Any:
