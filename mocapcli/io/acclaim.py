@@ -64,7 +64,7 @@ from mocapcli.errors import MocapError
 from mocapcli.io import bvh, remote
 from mocapcli.io.files import decode_text, read_bytes
 
-__all__ = ["AsfBone", "AsfSkeleton", "parse_asf", "parse_amc", "read_acclaim",
+__all__ = ["AsfBone", "AsfSkeleton", "parse_asf", "parse_amc", "read_acclaim", "parse_acclaim",
            "read_limits", "parse_limits", "acclaim_files", "acclaim_pair", "amc_path_for",
            "asf_path_for", "asf_candidates", "find_asf", "AMC_FPS", "END_SUFFIX"]
 
@@ -553,15 +553,24 @@ def find_asf(amc_path: str) -> str:
 
 
 def read_acclaim(asf_path: str, amc_path: str | None) -> tuple[Motion, AsfSkeleton]:
-    """The motion of an ASF file and (optionally) an AMC file."""
-    asf = parse_asf(decode_text(read_bytes(asf_path)), str(asf_path))
+    """The motion of an ASF file and (optionally) an AMC file (paths or URLs)."""
+    amc = None if amc_path is None else (read_bytes(amc_path), str(amc_path))
+    return parse_acclaim((read_bytes(asf_path), str(asf_path)), amc)
+
+
+def parse_acclaim(asf_file: tuple[bytes, str], amc_file: tuple[bytes, str] | None,
+                  ) -> tuple[Motion, AsfSkeleton]:
+    """:func:`read_acclaim` of bytes already read: ``(bytes, name in messages)`` of the
+    ASF and (optionally) of the AMC."""
+    asf = parse_asf(decode_text(asf_file[0]), asf_file[1])
     values = None
     frame_time = 1.0 / AMC_FPS
-    if amc_path is not None:
-        text = decode_text(read_bytes(amc_path))
-        values = parse_amc(text, asf, str(amc_path))
+    if amc_file is not None:
+        data, amc_path = amc_file
+        text = decode_text(data)
+        values = parse_amc(text, asf, amc_path)
         if len(values["root"]) == 0:
-            raise MocapError("no frames", path=str(amc_path))
+            raise MocapError("no frames", path=amc_path)
         stated = re.search(r"^" + re.escape(_FRAME_TIME_COMMENT) + r"(\S+)\s*$", text[:4096],
                            re.MULTILINE)
         if stated:
@@ -571,7 +580,7 @@ def read_acclaim(asf_path: str, amc_path: str | None) -> tuple[Motion, AsfSkelet
                 frame_time = math.nan
             if not (math.isfinite(frame_time) and frame_time > 0):
                 raise MocapError(f"the frame time comment says {stated.group(1)!r}",
-                                 path=str(amc_path),
+                                 path=amc_path,
                                  line=text[:stated.start()].count("\n") + 1)
     return motion_of(asf, values, frame_time), asf
 

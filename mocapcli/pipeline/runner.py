@@ -54,7 +54,7 @@ from typing import Any
 from mocapcli import __version__
 from mocapcli.core.motion import Motion
 from mocapcli.errors import MocapError, SpecError
-from mocapcli.io import formats, remote
+from mocapcli.io import acclaim, formats, remote
 from mocapcli.io.export import REPORT_DIGITS, to_jsonable
 from mocapcli.io.files import (
     check_path,
@@ -83,6 +83,7 @@ __all__ = [
     "Plan", "RunResult", "Job", "JobResult", "plan", "run", "describe", "batch_jobs",
     "run_job", "run_batch", "view_renderer", "show_path", "EXECUTORS", "Progress",
     "remove_stale_stages", "commit_files", "up_to_date", "matching_files", "join",
+    "acclaim_companions",
 ]
 
 #: ``progress(done, total)`` callbacks, as the ops take them.
@@ -229,12 +230,14 @@ Sources = Mapping[str, tuple[str, bytes]]
 
 
 def run(p: Plan, *, progress: ProgressFactory | None = None,
-        sources: Sources | None = None) -> RunResult:
+        sources: Sources | None = None,
+        companions: Mapping[str, str] | None = None) -> RunResult:
     """Run a plan: load the inputs, run the steps in order, write the outputs and the
     manifest through a staging folder. Raises MocapError (nothing written) on failure.
 
     With ``sources``, the input files are not read: their bytes are these (a worker that
-    cannot see the client's files, or URLs, runs so)."""
+    cannot see the client's files, or URLs, runs so), and ``companions`` says which of
+    them is each AMC's ASF (:func:`acclaim_companions`; found here when not given)."""
     spec = p.spec
     if spec.batch_input is not None:
         raise SpecError(f"input {spec.batch_input.name!r} is a glob: run it as a batch",
@@ -244,7 +247,7 @@ def run(p: Plan, *, progress: ProgressFactory | None = None,
             raise SpecError(f"input {inp.name!r} is a placeholder for --each: run it as a "
                             "batch", path=spec.source, line=inp.line)
     with _staged(p) as stage:
-        files, manifest = _execute(p, stage, progress, sources)
+        files, manifest = _execute(p, stage, progress, sources, companions)
         _commit(stage, p.out_dir, files)
     return RunResult(p.out_dir, tuple(files), manifest)
 
@@ -280,12 +283,29 @@ def commit_files(p: Plan, files: Sequence[tuple[str, bytes]]) -> RunResult:
     return RunResult(p.out_dir, tuple(names), manifest)
 
 
+def acclaim_companions(spec: Spec) -> dict[str, str]:
+    """The ASF of every AMC file the spec reads (inputs and step files), as spec paths
+    (relative to its folder, or URLs), found beside each by the rules of
+    :func:`mocapcli.io.acclaim.find_asf` (a MocapError naming what was tried if not).
+    The run reads, hashes (manifest ``files``) and, for workers, ships them as it does
+    the files the spec names."""
+    found: dict[str, str] = {}
+    for rel in [i.path for i in spec.inputs if i.path and not i.glob] + list(spec.files):
+        if rel.lower().endswith(".amc") and rel not in found:
+            asf = acclaim.find_asf(spec.location(rel))
+            found[rel] = asf if remote.is_url(asf) else \
+                os.path.relpath(asf, spec.base_dir).replace(os.sep, "/")
+    return found
+
+
 class _Loaded:
     """Input motions and file hashes, read once each (from ``sources`` if given)."""
 
-    def __init__(self, spec: Spec, sources: Sources | None = None) -> None:
+    def __init__(self, spec: Spec, sources: Sources | None = None,
+                 companions: Mapping[str, str] | None = None) -> None:
         self.spec = spec
         self.sources = sources
+        self.companions = dict(companions or {})
         self.motions: dict[str, Motion] = {}
         self.artifacts: dict[tuple[str, str], Any] = {}
         self.hashes: dict[str, str] = {}
@@ -306,8 +326,16 @@ class _Loaded:
         key = f"{nonroot}:{rel}"
         if key not in self.motions:
             shown, data, full = self._bytes(rel)
-            # Any readable format (by suffix, else contents); formats of several files
-            # (an AMC and its ASF) are read from the local path.
+            if rel in self.companions:
+                # An AMC and its ASF, both read (and hashed) as the spec's files are.
+                asf_shown, asf_data, _ = self._bytes(self.companions[rel])
+                try:
+                    self.motions[key] = acclaim.parse_acclaim((asf_data, asf_shown),
+                                                              (data, shown))[0]
+                except MocapError as err:
+                    raise err.located(shown) from None
+                return self.motions[key]
+            # Any readable format (by suffix, else contents).
             self.motions[key] = formats.parse_motion(
                 data, shown, options=formats.ReadOptions(nonroot_positions=nonroot),
                 path=full)
@@ -323,9 +351,12 @@ class _Loaded:
 
 
 def _execute(p: Plan, stage: str, progress: ProgressFactory | None,
-             sources: Sources | None = None) -> tuple[list[str], dict]:
+             sources: Sources | None = None,
+             companions: Mapping[str, str] | None = None) -> tuple[list[str], dict]:
     spec = p.spec
-    loaded = _Loaded(spec, sources)
+    if companions is None:
+        companions = acclaim_companions(spec) if sources is None else {}
+    loaded = _Loaded(spec, sources, companions)
     # Motions, and the motion graphs of graph steps, by input name or step id.
     results: dict[str, Any] = {}
     reports: dict[str, Any] = {}
@@ -420,7 +451,9 @@ def _execute(p: Plan, stage: str, progress: ProgressFactory | None,
         "params": _jsonable(dict(spec.params), digits=None),
         "inputs": {i.name: {"path": i.path, "sha256": loaded.hashes[i.path]}
                    for i in spec.inputs},
-        "files": {f: {"sha256": loaded.hashes[f]} for f in spec.files if f in loaded.hashes},
+        "files": {f: {"sha256": loaded.hashes[f]}
+                  for f in dict.fromkeys([*spec.files, *companions.values()])
+                  if f in loaded.hashes},
         "data_files": {d.path: {"sha256": d.sha256} for d in spec.data_files},
         "steps": steps_manifest,
         "outputs": {o.name: staged[o.name] for o in spec.outputs},
@@ -892,7 +925,8 @@ def up_to_date(job: Job) -> tuple[str, ...] | None:
             return hashlib.sha256(read_bytes(spec.location(rel))).hexdigest()
 
         inputs = {i.name: {"path": i.path, "sha256": sha(i.path)} for i in spec.inputs}
-        files = {f: {"sha256": sha(f)} for f in spec.files}
+        files = {f: {"sha256": sha(f)}
+                 for f in dict.fromkeys([*spec.files, *acclaim_companions(spec).values()])}
         data_files = {d.path: {"sha256": sha(d.path)} for d in spec.data_files}
         if manifest.get("inputs") != inputs or manifest.get("files", {}) != files or \
                 manifest.get("data_files", {}) != data_files:
@@ -1129,6 +1163,8 @@ class _RemoteJob:
 
     spec: Spec
     files: tuple[tuple[str, str, bytes], ...]
+    #: Each AMC's ASF among ``files`` (:func:`acclaim_companions`, found on the client).
+    companions: tuple[tuple[str, str], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -1149,14 +1185,16 @@ def _remote_job(job: Job) -> _RemoteJob | JobResult:
     spec = job.spec
     try:
         plan(spec, job.out_dir)                      # checks the client's output folder
-        rels = list(dict.fromkeys([i.path for i in spec.inputs] + list(spec.files)))
+        companions = acclaim_companions(spec)
+        rels = list(dict.fromkeys([i.path for i in spec.inputs] + list(spec.files)
+                                  + list(companions.values())))
         files = []
         for rel in rels:
             location = spec.location(rel)
             files.append((rel, show_path(location), read_bytes(location)))
     except MocapError as err:
         return JobResult(job.label, job.out_dir, False, str(err))
-    return _RemoteJob(spec, tuple(files))
+    return _RemoteJob(spec, tuple(files), tuple(companions.items()))
 
 
 def _run_remote(job: _RemoteJob) -> _RemoteResult:
@@ -1166,7 +1204,8 @@ def _run_remote(job: _RemoteJob) -> _RemoteResult:
     with tempfile.TemporaryDirectory(prefix="mocapcli-remote-") as temp:
         out_dir = os.path.join(temp, "out")
         try:
-            result = run(plan(job.spec, out_dir), sources=sources)
+            result = run(plan(job.spec, out_dir), sources=sources,
+                         companions=dict(job.companions))
             files = tuple((rel, Path(out_dir, rel).read_bytes()) for rel in result.files)
         except MocapError as err:
             return _RemoteResult(False, out_dir, str(err))

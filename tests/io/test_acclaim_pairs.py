@@ -4,6 +4,8 @@ a failure leaves the old pair, or none, never one new file beside an old one."""
 
 from __future__ import annotations
 
+import hashlib
+import json
 import os
 from pathlib import Path
 
@@ -185,3 +187,45 @@ def test_a_pair_is_written_whole(tmp_path):
     assert formats.read_motion(str(tmp_path / "y.amc")).n_frames == 12
     result = run_cli("convert", tmp_path / "walk.bvh", "-o", "-", "--format", "asf")
     assert result.exit_code == 2 and "two files: give a path" in result.output
+
+
+@pytest.mark.parametrize("jobs", ["1", "2"])
+def test_a_batch_of_amc_urls_reads_hashes_and_ships_their_asf(memfs, tmp_path, jobs):
+    """Each AMC's ASF is a file the run reads: found beside it in the store, sent to the
+    worker processes with the AMC (they cannot see ``memory://``), hashed in the
+    manifest's ``files``, and a changed ASF makes ``--resume`` run the clip again."""
+    for take, seed in (("02_01", 4), ("02_02", 5)):
+        for path, data in formats.output_files(body_motion(9, seed=seed),
+                                               f"/lib/{take}.amc"):
+            memfs.pipe_file(path.replace(f"{take}.asf", "02.asf"), bytes(data))
+    spec = tmp_path / "spec.yaml"
+    spec.write_text("version: 1\ninputs: {take: ~}\n"
+                    "steps: [{id: part, op: trim, with: {start: 1, end: 8}}]\n"
+                    "outputs: {part: part.bvh}\n")
+    args = ["run", spec, "--each", "memory://lib/*.amc", "-C", tmp_path / "out",
+            "--jobs", jobs]
+    result = run_cli(*args)
+    assert result.exit_code == 0, result.output
+    for take in ("02_01", "02_02"):
+        manifest = json.loads((tmp_path / "out" / take / "manifest.json").read_text())
+        asf = memfs.cat_file("/lib/02.asf")
+        assert manifest["files"] == {
+            "memory://lib/02.asf": {"sha256": hashlib.sha256(asf).hexdigest()}}
+        assert formats.read_motion(str(tmp_path / "out" / take / "part.bvh")).n_frames == 7
+    result = run_cli(*args, "--resume", "--json")
+    assert [r["skipped"] for r in json.loads(result.stdout)] == [True, True]
+    memfs.pipe_file("/lib/02.asf", memfs.cat_file("/lib/02.asf") + b"# edited\n")
+    result = run_cli(*args, "--resume", "--json")
+    assert [r["skipped"] for r in json.loads(result.stdout)] == [False, False]
+
+
+def test_an_amc_input_without_its_asf_fails_its_clip(memfs, tmp_path, pair):
+    memfs.pipe_file("/lib/02_01.amc", pair[".amc"])
+    spec = tmp_path / "spec.yaml"
+    spec.write_text("version: 1\ninputs: {take: memory://lib/02_01.amc}\n"
+                    "outputs: {take: take.bvh}\n")
+    result = run_cli("run", spec, "-C", tmp_path / "out")
+    assert result.exit_code == 2
+    assert "memory://lib/02_01.amc: no ASF skeleton found for this AMC: tried " \
+        "memory://lib/02.asf, memory://lib/02_01.asf" in result.output
+    assert not (tmp_path / "out").exists()
