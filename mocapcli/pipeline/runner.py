@@ -147,6 +147,12 @@ def plan(spec: Spec, out_dir: str | os.PathLike | None = None) -> Plan:
                if i.path and not i.glob}
     readers.update({_place(spec.location(f)): f for f in spec.files})
     readers.update({_place(spec.location(d.path)): d.path for d in spec.data_files})
+    try:
+        readers.update({_place(spec.location(asf)): asf
+                        for asf in acclaim_companions(spec).values()})
+    except MocapError:
+        pass                            # an AMC without its ASF: the run says so
+
     for out in spec.outputs:
         for rel in out.written:
             if url:

@@ -79,7 +79,7 @@ def test_no_asf_beside_a_url_names_what_was_tried(memfs, pair):
     assert result.output.strip().splitlines()[-1] == (
         "error: memory://lib/02_01.amc: no ASF skeleton found for this AMC: tried "
         "memory://lib/02.asf, memory://lib/02_01.asf and the only *.asf in its folder; "
-        "give it with --asf (or read the ASF with --amc)")
+        "put it there, or give it (convert --asf)")
 
 
 def test_asf_option_takes_a_url(memfs, tmp_path, pair):
@@ -217,6 +217,18 @@ def test_a_batch_of_amc_urls_reads_hashes_and_ships_their_asf(memfs, tmp_path, j
     memfs.pipe_file("/lib/02.asf", memfs.cat_file("/lib/02.asf") + b"# edited\n")
     result = run_cli(*args, "--resume", "--json")
     assert [r["skipped"] for r in json.loads(result.stdout)] == [False, False]
+
+
+def test_an_output_cannot_overwrite_the_asf_an_amc_input_reads(tmp_path, pair):
+    (tmp_path / "02.asf").write_bytes(pair[".asf"])
+    (tmp_path / "02_01.amc").write_bytes(pair[".amc"])
+    spec = tmp_path / "spec.yaml"
+    spec.write_text("version: 1\ninputs: {take: 02_01.amc}\noutputs: {take: 02.asf}\n")
+    result = run_cli("run", spec)
+    assert result.exit_code == 2
+    assert result.output.endswith(f"spec.yaml:3: output 'take': {tmp_path / '02.asf'} would "
+                                  "overwrite input '02.asf'\n")
+    assert (tmp_path / "02.asf").read_bytes() == pair[".asf"]
 
 
 def test_an_amc_input_without_its_asf_fails_its_clip(memfs, tmp_path, pair):
