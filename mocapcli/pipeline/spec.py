@@ -737,7 +737,7 @@ class _Checker:
             if table_format.paths is not None:
                 written = table_format.paths(path)
                 if path not in written:
-                    raise self.error(path_item, f"{what}: a {fmt} output writes "
+                    raise self.error(path_item, f"{what}: an {fmt} output writes "
                                      f"{' and '.join(written)}: name one of them as its path")
                 companions = tuple(p for p in written if p != path)
             flags = {}

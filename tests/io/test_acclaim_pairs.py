@@ -241,3 +241,13 @@ def test_an_amc_input_without_its_asf_fails_its_clip(memfs, tmp_path, pair):
     assert "memory://lib/02_01.amc: no ASF skeleton found for this AMC: tried " \
         "memory://lib/02.asf, memory://lib/02_01.asf" in result.output
     assert not (tmp_path / "out").exists()
+
+
+def test_a_pair_to_a_url(memfs, tmp_path):
+    """``-o memory://out/y.asf``: both files made, then uploaded, and read back from
+    the store (the AMC finding its ASF there)."""
+    formats.write_motion(body_motion(10, seed=1), str(tmp_path / "walk.bvh"))
+    result = run_cli("convert", tmp_path / "walk.bvh", "-o", "memory://out/y.asf")
+    assert result.exit_code == 0, result.output
+    assert sorted(memfs.ls("/out", detail=False)) == ["/out/y.amc", "/out/y.asf"]
+    assert formats.read_motion("memory://out/y.amc").n_frames == 10

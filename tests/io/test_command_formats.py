@@ -5,6 +5,7 @@ which only ``.bvh`` names were taken as)."""
 
 from __future__ import annotations
 
+import hashlib
 import json
 from pathlib import Path
 
@@ -96,5 +97,8 @@ def test_pipeline_step_files_by_bare_name(clips, tmp_path, name):
     result = run_cli("run", spec, "-C", tmp_path / "out")
     assert result.exit_code == 0, result.output
     manifest = json.loads((tmp_path / "out" / "manifest.json").read_text())
-    assert manifest["files"] == {f"walk{SUFFIX[name]}": {
-        "sha256": manifest["inputs"]["walk"]["sha256"]}}
+    expected = {f"walk{SUFFIX[name]}": {"sha256": manifest["inputs"]["walk"]["sha256"]}}
+    if name == "amc":                   # and the ASF it was read with
+        expected["walk.asf"] = {"sha256": hashlib.sha256(
+            (folder / "walk.asf").read_bytes()).hexdigest()}
+    assert manifest["files"] == expected

@@ -106,7 +106,7 @@ def test_asf_and_amc_outputs_name_the_pair(folder):
      r"spec.yaml:7: output 'part': precision applies to text formats \(bvh, csv, json, "
      r"asf, amc\); gltf stores binary floats"),
     ("  part: {path: y.txt, format: asf}",
-     r"spec.yaml:7: output 'part': a asf output writes y.asf and y.amc: name one of them"),
+     r"spec.yaml:7: output 'part': an asf output writes y.asf and y.amc: name one of them"),
     ("  part: y.asf\n  walk: y.amc",
      r"spec.yaml:8: output 'walk': path 'y.amc' is also written by output 'part' \(line 7\)"),
     ("  part: y.dae", r"cannot tell the format from 'y.dae': use a .bvh/.npz/.csv/.glb/"),
