@@ -71,8 +71,8 @@ def style():
 @json_option
 @nonroot_option
 def learn(output, as_json, nonroot_positions, **params):
-    """Learn a pose style from CLIPS (files, folders of .bvh, globs; one skeleton) and
-    write it to a .npz style file.
+    """Learn a pose style from CLIPS (files in any motion format, folders of .bvh, globs;
+    one skeleton) and write it to a .npz style file.
 
     \b
     Example:
