@@ -21,7 +21,18 @@ import pytest
 
 from mocapcli.core import kinematics, quat, values
 from mocapcli.io import bvh, formats, readback
-from mocapcli.ops import blend, contacts, fourier, keys, registry, retarget, timing, transform, warp
+from mocapcli.ops import (
+    blend,
+    contacts,
+    fourier,
+    keys,
+    registry,
+    retarget,
+    timing,
+    transform,
+    transition,
+    warp,
+)
 
 # The package ``mocapcli.ops.dtw`` re-exports ``align`` and ``search`` as functions,
 # shadowing its submodules of the same names; take the modules themselves.
@@ -71,8 +82,8 @@ OPTIONFLAGS = doctest.NORMALIZE_WHITESPACE | doctest.ELLIPSIS
 #: the module's examples were written (quat 120, kinematics 78, bvh 47; values 27,
 #: keys 20, timing 39, transform 36, warp 21, spacetime.api 16, dtw.search 13, blend 14,
 #: fourier 12, dtw.align 11, graph.build 14, graph.info 4, graph.synth 6; solve 6, its
-#: maps 3, gaps 3, bones 4, rotations 4, core.markers 2), so that removing a function's
-#: examples, or a change that makes doctest collect fewer of them, fails here.
+#: maps 3, gaps 3, bones 4, rotations 4, core.markers 2; transition 21), so that removing
+#: a function's examples, or a change that makes doctest collect fewer of them, fails here.
 MIN_EXAMPLES = {quat: 110, kinematics: 70, bvh: 40, values: 24, keys: 18, timing: 35,
                 transform: 32, warp: 18, spacetime_api: 14, dtw_search: 11, blend: 12,
                 fourier: 10, dtw_align: 9, retarget: 6, contacts: 5,
@@ -86,7 +97,7 @@ MIN_EXAMPLES = {quat: 110, kinematics: 70, bvh: 40, values: 24, keys: 18, timing
                 sk_unify: 4, sk_joints: 3, skeleton_edit: 4,
                 sm_learn: 5, sm_synth: 8, sm_model: 1,
                 solve_op: 5, solve_maps: 3, solve_gaps: 3, solve_bones: 3, solve_rotations: 3,
-                markers: 2}
+                markers: 2, transition: 18}
 
 MODULES = list(MIN_EXAMPLES)
 
@@ -111,7 +122,8 @@ ENTRY_FUNCTIONS = {solve_op: ("solve",),
                    sk_rename: ("rename_joints", "parse_renames"),
                    sk_endsites: ("add_end_sites",), sk_unify: ("unify",),
                    sk_joints: ("find_joint",), skeleton_edit: ("skeleton",),
-                   sm_learn: ("style_machine_learn",), sm_synth: ("style_machine_synth",)}
+                   sm_learn: ("style_machine_learn",), sm_synth: ("style_machine_synth",),
+                   transition: ("root_track", "smooth_yaw", "rigid_ground", "inertialize_curve")}
 
 #: Registered operations whose examples are still to be written (their modules are
 #: being changed elsewhere); every other operation must have them.

@@ -614,7 +614,7 @@ def test_real_walk_to_run_transition_holds_the_feet(walk_run, method, at):
 
 
 def test_capped_lift_holds_a_foot_down_as_a_whole():
-    from mocapcli.ops.blend import _capped_lift
+    from mocapcli.ops.transition import _capped_lift
 
     # A heel (0) and a toe (1) on the floor (level 0), then both rising 3 units a frame;
     # near the floor (zone 2) they may rise 1 a frame.

@@ -45,15 +45,10 @@ from mocapcli.core.motion import Motion
 from mocapcli.core.rig import Rig
 from mocapcli.core.units import UP_AXES, resolve_up
 from mocapcli.errors import MotionError
-from mocapcli.ops.blend import (
-    METHODS,
-    _rigid_ground,
-    _root_track,
-    _smooth_yaw,
-    transition_with_report,
-)
+from mocapcli.ops.blend import METHODS, transition_with_report
 from mocapcli.ops.contacts import Contacts, detect
 from mocapcli.ops.graph.model import TRANSITION, MotionGraph, Segment
+from mocapcli.ops.transition import rigid_ground, root_track, smooth_yaw
 
 __all__ = ["JoinedWalk", "join_walk", "place", "start_heading", "walk_frames",
            "TAIL_SECONDS", "LEAD_SECONDS", "DEFAULT_METHOD"]
@@ -256,8 +251,8 @@ def start_heading(motion: Motion, up: str = "auto") -> tuple[NDArray[np.float64]
     heading there (radians, smoothed over a step cycle as transitions align clips)."""
     up = resolve_up(motion, up)
     sk = motion.skeleton
-    track = _root_track(motion.rotations, motion.translations, sk, sk.body_root, up)
-    return track.ground[0], _smooth_yaw(track.yaw, 0, motion.frame_time)
+    track = root_track(motion.rotations, motion.translations, sk, sk.body_root, up)
+    return track.ground[0], smooth_yaw(track.yaw, 0, motion.frame_time)
 
 
 def place(motion: Motion, ground: NDArray, heading: float, up: str = "auto") -> Motion:
@@ -268,8 +263,8 @@ def place(motion: Motion, ground: NDArray, heading: float, up: str = "auto") -> 
     g0, h0 = start_heading(motion, up)
     to = np.array(ground, dtype=np.float64)
     to[UP_AXES[up]] = 0.0
-    rot, tr = _rigid_ground(np.array(motion.rotations), np.array(motion.translations),
-                            float(quat.wrap_angle(heading - h0)), g0, to, up, motion.skeleton)
+    rot, tr = rigid_ground(np.array(motion.rotations), np.array(motion.translations),
+                           float(quat.wrap_angle(heading - h0)), g0, to, up, motion.skeleton)
     return motion.replace(rotations=rot, translations=tr)
 
 

@@ -26,7 +26,7 @@ of travel, so the character faces along the path. That added turn is a smooth fu
 of time (both directions are smooth); its rate is bounded (at most ``max_yaw_rate``,
 by limiting its change per frame) and reported. Planted feet would slide under the
 added motion, so the plants are then held again, with the same plant hold as the
-transitions (:func:`mocapcli.ops.blend._hold_plants`: each plant at one ground point,
+transitions (:func:`mocapcli.ops.transition.hold_plants`: each plant at one ground point,
 leg IK, the body giving way where a foot is out of reach).
 """
 
@@ -44,7 +44,7 @@ from mocapcli.core.motion import Motion
 from mocapcli.core.units import resolve_units
 from mocapcli.core.values import MAX_SECONDS
 from mocapcli.errors import MotionError, SpecError
-from mocapcli.ops.blend import _hold_plants, _root_track, _smooth_yaw
+from mocapcli.ops import transition
 from mocapcli.ops.graph.join import JoinedWalk, _library_contacts
 from mocapcli.ops.graph.model import MotionGraph, Segment
 from mocapcli.ops.graph.walk import Plays, plays
@@ -252,13 +252,13 @@ def _complex(v: NDArray, up: str) -> NDArray[np.complex128]:
 
 def _track(motion: Motion, up: str, metres: float) -> _Track:
     sk = motion.skeleton
-    t = _root_track(motion.rotations, motion.translations, sk, sk.body_root, up)
+    t = transition.root_track(motion.rotations, motion.translations, sk, sk.body_root, up)
     g = _complex(t.ground, up) * metres
     width = max(1, int(round(0.5 * SMOOTH_S / motion.frame_time)))
     sm = _smooth(np.stack([g.real, g.imag], axis=1), width)
     smooth = sm[:, 0] + 1j * sm[:, 1]
     arc = np.concatenate([[0.0], np.cumsum(np.abs(np.diff(smooth)))])
-    heading = np.array([_smooth_yaw(t.yaw, f, motion.frame_time)
+    heading = np.array([transition.smooth_yaw(t.yaw, f, motion.frame_time)
                         for f in range(motion.n_frames)])
     travel = np.unwrap(np.angle(np.gradient(smooth))) if len(smooth) > 1 else heading
     return _Track(g, smooth, arc, heading, travel)
@@ -551,8 +551,8 @@ def warp_onto_path(graph: MotionGraph, joined: JoinedWalk, path: GroundPath, *,
         if found is not None:
             mask = np.stack([found[int(c)].mask[int(f)] for c, f in sources])
             ca = replace(found[0], motion=warped, phases=(), mask=mask)
-            warped, h = _hold_plants(warped, warped, warped, (ca, ca), 1, 1, T - 1,
-                                     "crossfade")
+            warped, h = transition.hold_plants(warped, warped, warped, (ca, ca), 1, 1,
+                                               T - 1, "crossfade")
             held = {"plants_held": h["plants_held"], "plant_error_m": h["plant_error_m"]}
     after = _track(warped, up, m)
     dev = _deviation(after.ground, res)
