@@ -95,3 +95,26 @@ def test_adding_a_filter_is_one_entry(monkeypatch):
     assert out.motion.n_frames == 90
     smoothed = smooth_motion(m, SMOOTH).motion
     assert np.array_equal(out.motion.rotations, smoothed.rotations[10:100][::-1])
+
+
+def test_every_filter_result_is_one_filtered_type():
+    # One result type serves every clean-up filter: the ones with a name of their own
+    # are Filtered with the same motion and report fields (fix_feet adds its solve).
+    import dataclasses
+
+    from mocapcli.ops.clean.feet import FeetResult
+    from mocapcli.ops.clean.loop import LoopResult
+    from mocapcli.ops.clean.reduce import ReduceResult
+    from mocapcli.ops.clean.result import Filtered
+    from mocapcli.ops.clean.rootmotion import RootMotionResult
+
+    base = [f.name for f in dataclasses.fields(Filtered)]
+    assert base == ["motion", "report"]
+    for kind in (LoopResult, ReduceResult, RootMotionResult, FeetResult):
+        assert issubclass(kind, Filtered), kind.__name__
+        assert [f.name for f in dataclasses.fields(kind)][:2] == base, kind.__name__
+    assert [f.name for f in dataclasses.fields(FeetResult)][2:] == ["ik", "contacts"]
+    result = LoopResult(walk())
+    assert result.report == {} and type(result).__name__ == "LoopResult"
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        result.report = {"changed": True}  # type: ignore[misc]

@@ -56,6 +56,7 @@ from mocapcli.core.units import Units, resolve_units
 from mocapcli.core.values import MAX_SECONDS
 from mocapcli.errors import MotionError
 from mocapcli.ops import ik
+from mocapcli.ops.clean.result import Filtered
 from mocapcli.ops.contacts import (
     DEFAULT_HEIGHT,
     DEFAULT_HYSTERESIS,
@@ -107,12 +108,11 @@ class NoPlants(MotionError):
     the thresholds (the message says which)."""
 
 
-@dataclass(frozen=True, eq=False)
-class FeetResult:
-    """What :func:`fix_feet` returns: the cleaned motion, the IK solve and the report."""
+@dataclass(frozen=True, eq=False, kw_only=True)
+class FeetResult(Filtered):
+    """What :func:`fix_feet` returns: the cleaned motion and the report (a
+    :class:`~mocapcli.ops.clean.result.Filtered`), the IK solve and the contacts held."""
 
-    motion: Motion
-    report: dict
     ik: ik.IKResult
     contacts: Contacts
 
@@ -231,7 +231,7 @@ def fix_feet(motion: Motion, *, units: str | float = "auto", up: str = "auto",
         res = solve(stretched, effectors)
     out = res.motion
     report = _report(motion, out, found, plan, pairs, u, res, bones, tj)
-    return FeetResult(out, report, res, found)
+    return FeetResult(out, report, ik=res, contacts=found)
 
 
 def _release_swings(effectors: list[ik.Effector], rig: Rig, T: int) -> list[ik.Effector]:

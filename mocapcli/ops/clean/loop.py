@@ -49,7 +49,6 @@ blended loop (after).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -62,6 +61,7 @@ from mocapcli.core.motion import Motion
 from mocapcli.core.units import UP_AXES, resolve_units
 from mocapcli.core.values import MAX_SECONDS, FrameRange, parse_frame_range
 from mocapcli.errors import MotionError, SpecError
+from mocapcli.ops.clean.result import Filtered
 from mocapcli.ops.clean.rootmotion import placement_joint
 from mocapcli.ops.dtw.features import key_joints
 from mocapcli.ops.framedist import point_clouds, window_distances
@@ -83,12 +83,8 @@ DEFAULT_MIN_LENGTH_S = 1.0
 MIN_LOOP_FRAMES = 4
 
 
-@dataclass(frozen=True, eq=False)
-class LoopResult:
+class LoopResult(Filtered):
     """The loop (frames ``first .. end - 1``, seam blended) and its report."""
-
-    motion: Motion
-    report: dict = field(default_factory=dict)
 
 
 def parse_loop_frames(value: Any) -> str | FrameRange:

@@ -31,7 +31,6 @@ kept frames and the errors.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
@@ -40,6 +39,7 @@ from mocapcli.core import quat
 from mocapcli.core.motion import Motion
 from mocapcli.core.units import resolve_units
 from mocapcli.errors import MotionError
+from mocapcli.ops.clean.result import Filtered
 from mocapcli.ops.params import Operation, Param, motion_param, units_param
 
 __all__ = ["KEYINGS", "DEFAULT_TOLERANCE_DEG", "DEFAULT_POSITION_TOLERANCE_M",
@@ -61,12 +61,8 @@ MAX_TOLERANCE_DEG = 180.0
 Fits = Callable[[int, int], bool]
 
 
-@dataclass(frozen=True, eq=False)
-class ReduceResult:
+class ReduceResult(Filtered):
     """The reconstructed motion and the keys report."""
-
-    motion: Motion
-    report: dict = field(default_factory=dict)
 
 
 def _weights(a: int, b: int) -> NDArray[np.float64]:

@@ -47,8 +47,6 @@ Units are only used for the report (metres); the up axis is given or guessed
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import numpy as np
 from numpy.typing import NDArray
 from scipy.signal import savgol_filter
@@ -60,6 +58,7 @@ from mocapcli.core.motion import Motion
 from mocapcli.core.skeleton import Skeleton
 from mocapcli.core.units import UP_AXES, resolve_units
 from mocapcli.errors import MotionError
+from mocapcli.ops.clean.result import Filtered
 from mocapcli.ops.params import Operation, Param, motion_param, units_param, up_param
 
 __all__ = ["MODES", "ROOT_MOTION_JOINT", "START_HEADING_S", "DEFAULT_SMOOTH_S",
@@ -79,12 +78,8 @@ DEFAULT_SMOOTH_S = 1.0
 MAX_SMOOTH_S = 60.0
 
 
-@dataclass(frozen=True, eq=False)
-class RootMotionResult:
+class RootMotionResult(Filtered):
     """The edited motion and a report (plain data)."""
-
-    motion: Motion
-    report: dict = field(default_factory=dict)
 
 
 def placement_joint(skeleton: Skeleton) -> int:
