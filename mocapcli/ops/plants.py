@@ -149,6 +149,24 @@ def plant_effectors(pairs, plan, positions: Array, width: int, *, up: int | None
     return rigid_feet(effectors, pairs, partner, positions), held
 
 
+def _at_foot_length(point: Array, anchor: Array, foot_len: float, level: float, up: int,
+                    horiz: list[int]) -> Array:
+    """``point (3,)``, the other end of a foot planted at ``anchor (3,)`` (its height is
+    its own planted level), moved over the ground along the line from ``anchor`` until
+    the two are ``foot_len`` apart, and put at its planted height ``level``. Where no
+    such point is (the heights differ by the foot's length or more, or ``point`` is
+    straight above ``anchor``) only its height is set. ``point`` may be changed in
+    place."""
+    dh = level - anchor[up]
+    flat = point - anchor
+    flat[up] = 0.0
+    n = np.linalg.norm(flat[horiz])
+    if foot_len > abs(dh) and n > 1e-12:
+        point = anchor + flat / n * np.sqrt(foot_len ** 2 - dh ** 2)
+    point[up] = level
+    return point
+
+
 def plan_plants(src_c, pairs, pre_pos: Array, levels: Array, sk: Skeleton,
                  units: Units, *, follow: bool = False) -> list[tuple[int, int, int, Array]]:
     """Plant positions ``(pair index, start, end, position)`` for every source phase.
@@ -198,16 +216,9 @@ def plan_plants(src_c, pairs, pre_pos: Array, levels: Array, sk: Skeleton,
         lo, hi, a2, b2 = best
         f = (lo + hi) // 2
         if follow and (k2, a2) in done:
-            anchor = done[(k2, a2)]
             pos = pre_pos[f, pairs[k][1].joint].copy()
             foot_len = float(np.linalg.norm(pos - pre_pos[f, pairs[k2][1].joint]))
-            dh = levels[k] - levels[k2]
-            flat = pos - anchor
-            flat[up] = 0.0
-            n = np.linalg.norm(flat[horiz])
-            if foot_len > abs(dh) and n > 1e-12:
-                pos = anchor + flat / n * np.sqrt(foot_len ** 2 - dh ** 2)
-            pos[up] = levels[k]
+            pos = _at_foot_length(pos, done[(k2, a2)], foot_len, levels[k], up, horiz)
             done[(k, a)] = pos
             plan.append((k, a, b, pos))
             continue
@@ -217,15 +228,7 @@ def plan_plants(src_c, pairs, pre_pos: Array, levels: Array, sk: Skeleton,
         toe = pre_pos[f, toe_j].copy()
         foot_len = float(np.linalg.norm(toe - heel))
         heel[up] = levels[heel_k]
-        dh = levels[heel_k] - levels[toe_k]
-        flat = toe - heel
-        flat[up] = 0.0
-        n = np.linalg.norm(flat[horiz])
-        if foot_len > abs(dh) and n > 1e-12:
-            toe = heel + flat / n * np.sqrt(foot_len ** 2 - dh ** 2)
-            toe[up] = levels[toe_k]
-        else:
-            toe[up] = levels[toe_k]
+        toe = _at_foot_length(toe, heel, foot_len, levels[toe_k], up, horiz)
         pos_k = heel if k == heel_k else toe
         pos_k2 = toe if k == heel_k else heel
         done[(k, a)] = pos_k

@@ -227,6 +227,28 @@ def _blocks(n: int, lo: NDArray, hi: NDArray):
         i0 = i1
 
 
+def _band_span(n: int, lo: NDArray, hi: NDArray) -> tuple[int, int]:
+    """``(width, span)``: the widest row of the band ``lo..hi`` (columns), and the
+    columns a row buffer spans to hold a row read from the row above's buffer (the band
+    moves right by up to ``max(diff(lo))`` columns a row)."""
+    width = int((hi - lo).max()) + 1
+    shift = int(np.diff(lo).max()) if n > 1 else 0
+    return width, width + shift
+
+
+def _band_rows(cost, n: int, lo: NDArray, hi: NDArray, progress):
+    """The band's rows in order, ``(i, a, w, D[i, a:a + w])`` (``a = lo[i]``, ``w`` its
+    columns), the cost computed a block of rows at a time (:func:`_blocks`);
+    ``progress(rows done, n)`` after each block, when given."""
+    for i0, i1, j0, j1 in _blocks(n, lo, hi):
+        block = cost.block(i0, i1, j0, j1)
+        for i in range(i0, i1):
+            a, b = int(lo[i]), int(hi[i])
+            yield i, a, b - a + 1, block[i - i0, a - j0:b - j0 + 1]
+        if progress is not None:
+            progress(i1, n)
+
+
 class _FreeFlags:
     """Backtracking flags of :func:`_dp_free`, one row of the band per DP row (bool:
     O(n * band)): the cell was reached by a vertical (``vert``) or a horizontal
@@ -333,9 +355,8 @@ def _dp_free(cost, n, m, lo, hi, wd, subsequence, want_path, progress, bound):
     columns still reachable, ``[first, last]`` finite of the row above (plus the
     horizontal run to its right that stays under the bound).
     """
-    width = int((hi - lo).max()) + 1
-    shift = int(np.diff(lo).max()) if n > 1 else 0
-    size = width + shift + 3
+    width, span = _band_span(n, lo, hi)
+    size = span + 3
     inf = np.inf
     prev = np.full(size, inf)
     cur = np.full(size, inf)
@@ -451,6 +472,31 @@ def _upper_bound(cost, n, m, wd, max_slope, band):
 _WAVEFRONT_CELLS = 1 << 26
 
 
+def _wavefront_cells(up, left, diag, d, out, tmp, wd, take_left, take_diag):
+    """One anti-diagonal of the symmetric1/2 DP, in place: ``out = min(up, left,
+    diag + (wd - 1) d) + d`` (symmetric2 weighs the diagonal step's cost twice).
+
+    ``up``, ``left``, ``diag``: the cells' accumulated costs at ``(i - 1, j)``,
+    ``(i, j - 1)`` and ``(i - 1, j - 1)``; ``d``: their own costs; ``tmp``: scratch of
+    their length. ``take_left``, ``take_diag``: the diagonal's backtracking flags, set
+    where the left / the diagonal step wins (ties go to the diagonal, then to up), or
+    None when no path is wanted.
+    """
+    np.minimum(up, left, out=out)
+    if take_left is not None:
+        np.less(left, up, out=take_left)
+    if wd == 2:
+        np.add(diag, d, out=tmp)
+        if take_diag is not None:
+            np.less_equal(tmp, out, out=take_diag)
+        np.minimum(out, tmp, out=out)
+    else:
+        if take_diag is not None:
+            np.less_equal(diag, out, out=take_diag)
+        np.minimum(out, diag, out=out)
+    out += d
+
+
 def _dp_wavefront(cost, n, m, wd, subsequence, want_path, progress):
     """The unbanded, unconstrained DP along anti-diagonals ``k = i + j``.
 
@@ -483,7 +529,6 @@ def _dp_wavefront(cost, n, m, wd, subsequence, want_path, progress):
     take_left = np.zeros(flag_shape, dtype=bool)
     last = np.full(m if subsequence else 0, inf)   # a subsequence: cost of ending at each column
     step = max(1, (n + m) // 64)
-    minimum, add, less, less_equal = np.minimum, np.add, np.less, np.less_equal
     for k in range(n + m - 1):
         a = k - m + 1 if k >= m else 0
         b = k if k < n else n - 1
@@ -492,20 +537,9 @@ def _dp_wavefront(cost, n, m, wd, subsequence, want_path, progress):
         left = c1[a + 1:b + 2]          # (i, j - 1)
         diag = c2[a:b + 1]              # (i - 1, j - 1)
         out = c0[a + 1:b + 2]
-        minimum(up, left, out=out)
-        if want_path:
-            less(left, up, out=take_left[k, a:b + 1])
-        if wd == 2:
-            t = tmp[:b - a + 1]
-            add(diag, d, out=t)
-            if want_path:
-                less_equal(t, out, out=take_diag[k, a:b + 1])
-            minimum(out, t, out=out)
-        else:
-            if want_path:
-                less_equal(diag, out, out=take_diag[k, a:b + 1])
-            minimum(out, diag, out=out)
-        out += d
+        _wavefront_cells(up, left, diag, d, out, tmp[:b - a + 1], wd,
+                         take_left[k, a:b + 1] if want_path else None,
+                         take_diag[k, a:b + 1] if want_path else None)
         if a == 0:
             # Row 0: the start cell (k = 0), or any cell for a subsequence (free start).
             start = wd * d[0]
@@ -557,26 +591,14 @@ def _dp_wavefront_band(cost, n, m, lo, hi, wd, want_path, progress):
     take_diag = np.zeros(flag_shape, dtype=bool)
     take_left = np.zeros(flag_shape, dtype=bool)
     step = max(1, (n + m) // 64)
-    minimum, add, less, less_equal = np.minimum, np.add, np.less, np.less_equal
     for k, (a, b) in enumerate(zip(top.tolist(), bottom.tolist(), strict=True)):
         w = b - a + 1
         d = store[k, :w]
         up, left, diag = c1[a:b + 1], c1[a + 1:b + 2], c2[a:b + 1]
         out = c0[a + 1:b + 2]
-        minimum(up, left, out=out)
-        if want_path:
-            less(left, up, out=take_left[k, :w])
-        if wd == 2:
-            t = tmp[:w]
-            add(diag, d, out=t)
-            if want_path:
-                less_equal(t, out, out=take_diag[k, :w])
-            minimum(out, t, out=out)
-        else:
-            if want_path:
-                less_equal(diag, out, out=take_diag[k, :w])
-            minimum(out, diag, out=out)
-        out += d
+        _wavefront_cells(up, left, diag, d, out, tmp[:w], wd,
+                         take_left[k, :w] if want_path else None,
+                         take_diag[k, :w] if want_path else None)
         if k == 0:
             out[0] = wd * d[0]
             if want_path:
@@ -592,15 +614,21 @@ def _dp_wavefront_band(cost, n, m, lo, hi, wd, want_path, progress):
     return last, (take_diag, take_left, top)
 
 
-def _trace_wavefront_band(flags, i, j):
-    take_diag, take_left, top = flags
+def _trace_wavefront(flags, i, j):
+    """The path to cell ``(i, j)`` from the flags of :func:`_dp_wavefront`
+    (``(take_diag, take_left)``, indexed ``[i + j, i]``) or of
+    :func:`_dp_wavefront_band` (``(take_diag, take_left, top)``, indexed
+    ``[i + j, i - top[i + j]]``). It starts at ``(0, 0)``, or, for a subsequence, where a
+    row-0 cell was entered fresh (its diagonal flag)."""
+    take_diag, take_left = flags[0], flags[1]
+    top = flags[2] if len(flags) > 2 else None
     cells = []
     while True:
         cells.append((i, j))
         k = i + j
-        if k == 0:
+        q = i if top is None else i - top[k]
+        if i == 0 and (j == 0 or take_diag[k, q]):
             break
-        q = i - top[k]
         if take_diag[k, q]:
             i, j = i - 1, j - 1
         elif take_left[k, q]:
@@ -610,28 +638,10 @@ def _trace_wavefront_band(flags, i, j):
     return cells[::-1]
 
 
-def _trace_wavefront(flags, i, j):
-    take_diag, take_left = flags
-    cells = []
-    while True:
-        cells.append((i, j))
-        k = i + j
-        if i == 0 and (j == 0 or take_diag[k, 0]):
-            break
-        if take_diag[k, i]:
-            i, j = i - 1, j - 1
-        elif take_left[k, i]:
-            j -= 1
-        else:
-            i -= 1
-    return cells[::-1]
-
-
 def _dp_slope(cost, n, m, lo, hi, wd, subsequence, want_path, progress, P):
     """symmetric1/2 with at most ``P`` consecutive horizontal or vertical steps."""
-    width = int((hi - lo).max()) + 1
-    shift = int(np.diff(lo).max()) if n > 1 else 0
-    size = width + shift + 2
+    width, span = _band_span(n, lo, hi)
+    size = span + 2
     inf = np.inf
 
     def buf():
@@ -648,72 +658,65 @@ def _dp_slope(cost, n, m, lo, hi, wd, subsequence, want_path, progress, P):
     better = np.empty(width, dtype=bool)
     flags = _SlopeFlags(n, width, P) if want_path else None
     wprev = 0
-    for i0, i1, j0, j1 in _blocks(n, lo, hi):
-        block = cost.block(i0, i1, j0, j1)
-        for i in range(i0, i1):
-            a, b = int(lo[i]), int(hi[i])
-            w = b - a + 1
-            dr = block[i - i0, a - j0:b - j0 + 1]
-            ew, hw, rw, cdw, bw = e[:w], h[:w], run[:w], cd[:w], better[:w]
-            ce = flags.ce[i, :w] if flags is not None else np.empty(w, dtype=np.int64)
-            if i == 0:
-                if subsequence:
-                    np.multiply(dr, wd, out=cdw)
-                else:
-                    cdw.fill(inf)
-                    cdw[0] = wd * dr[0]
-                ew[:] = cdw
-                ce.fill(-1)
-                for k in range(P):
-                    v_cur[k][1:1 + w] = inf
-            else:
-                d = a - int(lo[i - 1])
-                top = d + w + 1
-                if top > wprev + 1:
-                    for arr in (c_prev, a_prev, *v_prev):
-                        arr[wprev + 1:top] = inf
+    for i, a, w, dr in _band_rows(cost, n, lo, hi, progress):
+        ew, hw, rw, cdw, bw = e[:w], h[:w], run[:w], cd[:w], better[:w]
+        ce = flags.ce[i, :w] if flags is not None else np.empty(w, dtype=np.int64)
+        if i == 0:
+            if subsequence:
                 np.multiply(dr, wd, out=cdw)
-                cdw += c_prev[d:d + w]
-                ew[:] = cdw
-                ce.fill(0)
-                # Vertical runs: V_1 from the non-vertical arrival above, V_k from V_{k-1}.
-                np.add(a_prev[d + 1:d + 1 + w], dr, out=v_cur[0][1:1 + w])
-                for k in range(1, P):
-                    np.add(v_prev[k - 1][d + 1:d + 1 + w], dr, out=v_cur[k][1:1 + w])
-                for k in range(P):
-                    vk = v_cur[k][1:1 + w]
-                    np.less(vk, ew, out=bw)
-                    np.copyto(ew, vk, where=bw)
-                    ce[bw] = k + 1
-            # Horizontal runs of k = 1..P steps, each ending here, from E k cells left.
-            hw.fill(inf)
-            rw.fill(inf)
-            ch = flags.ch[i, :w] if flags is not None else np.empty(w, dtype=np.int64)
-            ch.fill(0)
-            for k in range(1, P + 1):
-                if k > w - 1:
-                    break
-                # run_k(j) = run_{k-1}(j-1) + D(j), run_1(j) = E(j-1) + D(j)
-                src = ew if k == 1 else rw
-                rw[k:] = src[k - 1:w - 1] + dr[k:]
-                rw[:k] = inf
-                np.less(rw, hw, out=bw)
-                np.copyto(hw, rw, where=bw)
-                ch[bw] = k
-            acur = a_cur[1:1 + w]
-            ccur = c_cur[1:1 + w]
-            ah = flags.ah[i, :w] if flags is not None else np.empty(w, dtype=bool)
-            callh = flags.callh[i, :w] if flags is not None else np.empty(w, dtype=bool)
-            np.less(hw, cdw, out=ah)
-            np.minimum(cdw, hw, out=acur)
-            np.less(hw, ew, out=callh)
-            np.minimum(ew, hw, out=ccur)
-            c_prev, c_cur = c_cur, c_prev
-            a_prev, a_cur = a_cur, a_prev
-            v_prev, v_cur = v_cur, v_prev
-            wprev = w
-        if progress is not None:
-            progress(i1, n)
+            else:
+                cdw.fill(inf)
+                cdw[0] = wd * dr[0]
+            ew[:] = cdw
+            ce.fill(-1)
+            for k in range(P):
+                v_cur[k][1:1 + w] = inf
+        else:
+            d = a - int(lo[i - 1])
+            top = d + w + 1
+            if top > wprev + 1:
+                for arr in (c_prev, a_prev, *v_prev):
+                    arr[wprev + 1:top] = inf
+            np.multiply(dr, wd, out=cdw)
+            cdw += c_prev[d:d + w]
+            ew[:] = cdw
+            ce.fill(0)
+            # Vertical runs: V_1 from the non-vertical arrival above, V_k from V_{k-1}.
+            np.add(a_prev[d + 1:d + 1 + w], dr, out=v_cur[0][1:1 + w])
+            for k in range(1, P):
+                np.add(v_prev[k - 1][d + 1:d + 1 + w], dr, out=v_cur[k][1:1 + w])
+            for k in range(P):
+                vk = v_cur[k][1:1 + w]
+                np.less(vk, ew, out=bw)
+                np.copyto(ew, vk, where=bw)
+                ce[bw] = k + 1
+        # Horizontal runs of k = 1..P steps, each ending here, from E k cells left.
+        hw.fill(inf)
+        rw.fill(inf)
+        ch = flags.ch[i, :w] if flags is not None else np.empty(w, dtype=np.int64)
+        ch.fill(0)
+        for k in range(1, P + 1):
+            if k > w - 1:
+                break
+            # run_k(j) = run_{k-1}(j-1) + D(j), run_1(j) = E(j-1) + D(j)
+            src = ew if k == 1 else rw
+            rw[k:] = src[k - 1:w - 1] + dr[k:]
+            rw[:k] = inf
+            np.less(rw, hw, out=bw)
+            np.copyto(hw, rw, where=bw)
+            ch[bw] = k
+        acur = a_cur[1:1 + w]
+        ccur = c_cur[1:1 + w]
+        ah = flags.ah[i, :w] if flags is not None else np.empty(w, dtype=bool)
+        callh = flags.callh[i, :w] if flags is not None else np.empty(w, dtype=bool)
+        np.less(hw, cdw, out=ah)
+        np.minimum(cdw, hw, out=acur)
+        np.less(hw, ew, out=callh)
+        np.minimum(ew, hw, out=ccur)
+        c_prev, c_cur = c_cur, c_prev
+        a_prev, a_cur = a_cur, a_prev
+        v_prev, v_cur = v_cur, v_prev
+        wprev = w
     last = c_prev[1:1 + int(hi[-1] - lo[-1]) + 1].copy()
     return last, flags
 
@@ -749,9 +752,8 @@ def _dp_pattern(cost, n, m, lo, hi, wd, subsequence, want_path, progress, R, Q):
     Returns ``(last, state)``: the best accumulated cost of every column of the last
     row, and a function ``column -> traced cells``.
     """
-    width = int((hi - lo).max()) + 1
-    shift = int(np.diff(lo).max()) if n > 1 else 0
-    size = width + shift + 2
+    width, span = _band_span(n, lo, hi)
+    size = span + 2
     inf = np.inf
 
     def bufs(count):
@@ -768,63 +770,56 @@ def _dp_pattern(cost, n, m, lo, hi, wd, subsequence, want_path, progress, R, Q):
     better = np.empty(width, dtype=bool)
     flags = _PatternFlags(n, width, R) if want_path else None
     wprev = 0
-    for i0, i1, j0, j1 in _blocks(n, lo, hi):
-        block = cost.block(i0, i1, j0, j1)
-        for i in range(i0, i1):
-            a, b = int(lo[i]), int(hi[i])
-            w = b - a + 1
-            dr = block[i - i0, a - j0:b - j0 + 1]
-            wd_r, bw = wdr[:w], better[:w]
-            np.multiply(dr, wd, out=wd_r)
-            fc = f_cur[1:1 + w]
-            if i == 0:
-                fc.fill(inf)
-                if subsequence:
-                    fc[:] = wd_r
-                else:
-                    fc[0] = wd_r[0]
-                for arr in (*g_cur, *v_cur):
-                    arr[1:1 + w] = inf
+    for i, a, w, dr in _band_rows(cost, n, lo, hi, progress):
+        wd_r, bw = wdr[:w], better[:w]
+        np.multiply(dr, wd, out=wd_r)
+        fc = f_cur[1:1 + w]
+        if i == 0:
+            fc.fill(inf)
+            if subsequence:
+                fc[:] = wd_r
             else:
-                d = a - int(lo[i - 1])
-                top = d + w + 1
-                if top > wprev + 1:
-                    for arr in (f_prev, *g_prev, *h_prev, *v_prev):
-                        arr[wprev + 1:top] = inf
-                diag, up = slice(d, d + w), slice(d + 1, d + 1 + w)
-                # The best run ending at (i-1, j-1), for the first diagonal after it.
-                bs, cs = best[:w], code[:w]
-                bs.fill(inf)
-                cs.fill(0)
-                for c, arr in enumerate((*h_prev, *v_prev)):
-                    np.less(arr[diag], bs, out=bw)
-                    np.copyto(bs, arr[diag], where=bw)
-                    cs[bw] = c
-                if flags is not None:
-                    flags.run[i, :w] = cs
-                done = g_prev[Q - 2][diag] if Q > 1 else bs
-                fg = flags.from_g[i, :w] if flags is not None else bw
-                np.less(done, f_prev[diag], out=fg)
-                np.minimum(f_prev[diag], done, out=fc)
-                fc += wd_r
-                if Q > 1:
-                    np.add(bs, wd_r, out=g_cur[0][1:1 + w])
-                    for k in range(1, Q - 1):
-                        np.add(g_prev[k - 1][diag], wd_r, out=g_cur[k][1:1 + w])
-                np.add(f_prev[up], dr, out=v_cur[0][1:1 + w])
-                for r in range(1, R):
-                    np.add(v_prev[r - 1][up], dr, out=v_cur[r][1:1 + w])
-            # Horizontal runs along this row: H_1 from F one column left, H_r from H_{r-1}.
-            np.add(f_cur[0:w], dr, out=h_cur[0][1:1 + w])
+                fc[0] = wd_r[0]
+            for arr in (*g_cur, *v_cur):
+                arr[1:1 + w] = inf
+        else:
+            d = a - int(lo[i - 1])
+            top = d + w + 1
+            if top > wprev + 1:
+                for arr in (f_prev, *g_prev, *h_prev, *v_prev):
+                    arr[wprev + 1:top] = inf
+            diag, up = slice(d, d + w), slice(d + 1, d + 1 + w)
+            # The best run ending at (i-1, j-1), for the first diagonal after it.
+            bs, cs = best[:w], code[:w]
+            bs.fill(inf)
+            cs.fill(0)
+            for c, arr in enumerate((*h_prev, *v_prev)):
+                np.less(arr[diag], bs, out=bw)
+                np.copyto(bs, arr[diag], where=bw)
+                cs[bw] = c
+            if flags is not None:
+                flags.run[i, :w] = cs
+            done = g_prev[Q - 2][diag] if Q > 1 else bs
+            fg = flags.from_g[i, :w] if flags is not None else bw
+            np.less(done, f_prev[diag], out=fg)
+            np.minimum(f_prev[diag], done, out=fc)
+            fc += wd_r
+            if Q > 1:
+                np.add(bs, wd_r, out=g_cur[0][1:1 + w])
+                for k in range(1, Q - 1):
+                    np.add(g_prev[k - 1][diag], wd_r, out=g_cur[k][1:1 + w])
+            np.add(f_prev[up], dr, out=v_cur[0][1:1 + w])
             for r in range(1, R):
-                np.add(h_cur[r - 1][0:w], dr, out=h_cur[r][1:1 + w])
-            f_prev, f_cur = f_cur, f_prev
-            g_prev, g_cur = g_cur, g_prev
-            h_prev, h_cur = h_cur, h_prev
-            v_prev, v_cur = v_cur, v_prev
-            wprev = w
-        if progress is not None:
-            progress(i1, n)
+                np.add(v_prev[r - 1][up], dr, out=v_cur[r][1:1 + w])
+        # Horizontal runs along this row: H_1 from F one column left, H_r from H_{r-1}.
+        np.add(f_cur[0:w], dr, out=h_cur[0][1:1 + w])
+        for r in range(1, R):
+            np.add(h_cur[r - 1][0:w], dr, out=h_cur[r][1:1 + w])
+        f_prev, f_cur = f_cur, f_prev
+        g_prev, g_cur = g_cur, g_prev
+        h_prev, h_cur = h_cur, h_prev
+        v_prev, v_cur = v_cur, v_prev
+        wprev = w
     w = int(hi[-1] - lo[-1]) + 1
     states = [("F", 0, f_prev)] + [("G", k + 1, g) for k, g in enumerate(g_prev)] + \
         [("H", r + 1, h) for r, h in enumerate(h_prev)] + \
@@ -1023,12 +1018,9 @@ def dtw(cost, *, step_pattern: str = "symmetric2", band: float | None = None,
     cost_norm = float("nan")
     tracer = None
     if want:
-        if wavefront:
+        if wavefront or banded_wavefront:
             def tracer(column: int) -> NDArray[np.intp]:
                 return np.asarray(_trace_wavefront(flags, n - 1, column), dtype=np.intp)
-        elif banded_wavefront:
-            def tracer(column: int) -> NDArray[np.intp]:
-                return np.asarray(_trace_wavefront_band(flags, n - 1, column), dtype=np.intp)
         elif max_slope is not None and diagonals > 1:
             def tracer(column: int) -> NDArray[np.intp]:
                 return np.asarray(flags(column), dtype=np.intp)
