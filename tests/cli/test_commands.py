@@ -88,6 +88,20 @@ def test_info_does_not_import_the_heavy_modules():
     assert out == "heavy:"
 
 
+@pytest.mark.parametrize("args", [["--help"], ["clean", "--help"], ["smooth", "--help"],
+                                  ["root-motion", "--help"]])
+def test_help_does_not_import_scipy_signal(args):
+    # scipy.signal takes most of a second to import: the clean-up filters import it
+    # only when one runs, so listing the commands or a filter's options does not.
+    code = ("import sys; from mocapcli.cli import main\n"
+            f"try:\n    main({args!r})\nexcept SystemExit:\n    pass\n"
+            "import mocapcli.ops.clean\n"
+            "print('signal:' + str('scipy.signal' in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.strip().splitlines()[-1]
+    assert out == "signal:False"
+
+
 def test_commands_are_click_commands():
     for name in ALL:
         assert isinstance(cli.main.get_command(click.Context(cli.main), name), click.Command)

@@ -49,7 +49,6 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.signal import savgol_filter
 
 from mocapcli.core import quat
 from mocapcli.core.heading import ground_axes, heading_frame_from_positions, yaw_rotation
@@ -150,6 +149,9 @@ def _smoothed(x: NDArray[np.float64], frames: int) -> NDArray[np.float64]:
     w = min(frames, n if n % 2 else n - 1)
     if w < 3:
         return x.copy()
+    # scipy.signal takes most of a second to import: only a clip being smoothed needs it.
+    from scipy.signal import savgol_filter
+
     return savgol_filter(x, w, 1, axis=0, mode="interp")
 
 

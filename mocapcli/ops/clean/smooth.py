@@ -50,7 +50,7 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy import ndimage, signal
+from scipy import ndimage
 
 from mocapcli.core import quat
 from mocapcli.core.motion import Motion
@@ -113,6 +113,9 @@ class Butterworth:
         return self.cutoff_hz
 
     def apply(self, x: NDArray, frame_time: float, speed_scale: float = 1.0) -> NDArray:
+        # scipy.signal takes most of a second to import; only a filter that runs needs it.
+        from scipy import signal
+
         sos = signal.butter(BUTTERWORTH_ORDER, self.cutoff_hz, fs=1.0 / frame_time,
                             output="sos")
         T = x.shape[0]
@@ -147,7 +150,9 @@ class SavitzkyGolay:
         return nyquist * min(1.0, (SAVGOL_POLYORDER + 1) / max(3.2 * m - 4.6, 1e-9))
 
     def apply(self, x: NDArray, frame_time: float, speed_scale: float = 1.0) -> NDArray:
-        return signal.savgol_filter(x, self.window, SAVGOL_POLYORDER, axis=0, mode="interp")
+        from scipy.signal import savgol_filter  # imported when used: see Butterworth.apply
+
+        return savgol_filter(x, self.window, SAVGOL_POLYORDER, axis=0, mode="interp")
 
 
 @dataclass(frozen=True)
