@@ -26,7 +26,8 @@ from mocapcli.errors import MotionError, SpecError
 
 __all__ = ["FrameRange", "Pin", "BoneScale", "JointMap", "parse_frame_range", "parse_pins",
            "parse_bone_scales", "parse_joint_map", "parse_names", "number", "MAX_SECONDS",
-           "MAX_BONE_SCALE", "MAX_FPS", "MAX_LENGTH_SCALE"]
+           "MAX_BONE_SCALE", "MAX_FPS", "MAX_LENGTH_SCALE", "MAX_FRAMES", "MAX_COORDINATE",
+           "MAX_HEADING_DEG", "MAX_RELATIVE_WEIGHT", "MAX_BODY_MASS_KG", "MAX_SEED"]
 
 #: The longest time span, in seconds, that a parameter may name (an ease window, a
 #: contact's shortest duration, an output length). No one means more than an hour of
@@ -45,6 +46,26 @@ MAX_LENGTH_SCALE = 1e6
 #: hundred times its length, or a hundredth, is no body any more, and factors like
 #: ``1e300`` overflow world positions to infinity.
 MAX_BONE_SCALE = 100.0
+#: The largest frame number or frame count a parameter may name: an hour at the highest
+#: frame rate (:data:`MAX_SECONDS` at :data:`MAX_FPS`); no clip has more frames.
+MAX_FRAMES = int(MAX_SECONDS * MAX_FPS)
+#: The largest world coordinate a parameter may give, in the files' own units: 1000 km
+#: in millimetres, the finest unit mocap files use. Anything further is a typo, and
+#: numbers near the float range overflow distances to infinity.
+MAX_COORDINATE = 1e9
+#: The largest heading (degrees, either way): a turn either way of 0 names every
+#: heading, so a larger angle is a mistake (``1e300`` loses all precision of the turn).
+MAX_HEADING_DEG = 360.0
+#: The largest relative weight (weights normalized by their sum): a million to one
+#: already gives the smaller weight nothing to say, and sums near the float range
+#: overflow to infinity.
+MAX_RELATIVE_WEIGHT = 1e6
+#: The heaviest body a physics parameter may name (kg): above the heaviest person ever
+#: weighed (about 635 kg); a body model of a human has no meaning beyond it.
+MAX_BODY_MASS_KG = 1000.0
+#: The largest random seed: 2^53, the largest integer every JSON reader keeps exactly
+#: (reports and manifests record the seed so that a run can be repeated).
+MAX_SEED = 2 ** 53
 
 #: A joint correspondence: source joint name -> target joint name, or None to leave the
 #: source joint unused.

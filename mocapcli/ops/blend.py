@@ -35,6 +35,7 @@ from mocapcli.core.motion import Motion
 from mocapcli.core.rig import Rig
 from mocapcli.core.skeleton import Skeleton
 from mocapcli.core.units import UP_AXES, resolve_up
+from mocapcli.core.values import MAX_COORDINATE, MAX_FRAMES, MAX_RELATIVE_WEIGHT
 from mocapcli.errors import MotionError, SpecError
 from mocapcli.ops import dtw
 from mocapcli.ops.contacts import Contacts, detect
@@ -70,6 +71,14 @@ MATCH_WINDOW = 0.1
 #: The entry frame is searched in this first fraction of the second clip, so a
 #: transition plays most of it.
 ENTRY_SEARCH_FRACTION = 0.5
+#: The largest two-clip weight either way of 0..1: ten times the difference between the
+#: clips past either of them is no longer a pose of the body (joints turn by ten times
+#: the clips' difference), and weights near the float range overflow the slerp.
+MAX_EXTRAPOLATION = 10.0
+#: The largest IDW exponent: at 64, an example twice as far from the target as the
+#: nearest weighs 2^-64 (5e-20) of it, nothing at double precision, so a larger power is
+#: the nearest example already.
+MAX_IDW_POWER = 64.0
 
 
 # ---------------------------------------------------------------------------
@@ -808,25 +817,29 @@ OPERATIONS = (
     Operation("blend", blend, (
         Param("motions", "motions", help="the clips to blend (same skeleton)", argument=True),
         Param("weight", "float", None, "two clips: 0 gives the first, 1 the second (per-joint "
-              "slerp; values outside 0..1 extrapolate)"),
+              "slerp; values outside 0..1 extrapolate)", minimum=-MAX_EXTRAPOLATION,
+              maximum=1.0 + MAX_EXTRAPOLATION),
         Param("weights", "floats", None, "one non-negative weight per clip, normalized to sum "
-              "1 (Markley average for more than two)", metavar="W1,W2,..."),
+              "1 (Markley average for more than two)", metavar="W1,W2,...",
+              maximum=MAX_RELATIVE_WEIGHT),
         Param("align", "choice", "length", "put clips of different lengths in correspondence "
               "by phase (length) or by dynamic time warping against the first clip (dtw)",
               choices=ALIGNS),
         Param("target_joint", "str", None, "blend to a target: weights by inverse distance "
               "from each clip's JOINT position at at_frame to target_pos", metavar="JOINT"),
         Param("target_pos", "floats", None, "the target, world coordinates in the files' "
-              "units", count=3, metavar="X,Y,Z"),
+              "units", count=3, metavar="X,Y,Z", minimum=-MAX_COORDINATE,
+              maximum=MAX_COORDINATE),
         Param("at_frame", "int", None, "frame at which each clip's joint position is "
-              "measured", minimum=0),
+              "measured", minimum=0, maximum=MAX_FRAMES),
         Param("power", "float", 1.0, "exponent of the inverse distance: w_i ~ "
-              "1/|p_i - target|^POWER", minimum=0, open_minimum=True),
+              "1/|p_i - target|^POWER", minimum=0, open_minimum=True, maximum=MAX_IDW_POWER),
         Param("transition", "bool", False, "join two clips: the first up to at, then the "
               "second, moved to start where the first is and facing the same way"),
         Param("at", "int", None, "frame of the first clip where the transition starts",
-              minimum=1),
-        Param("frames", "int", None, "length of the transition", unit="frames", minimum=1),
+              minimum=1, maximum=MAX_FRAMES),
+        Param("frames", "int", None, "length of the transition", unit="frames", minimum=1,
+              maximum=MAX_FRAMES),
         Param("curve", "choice", "quintic", "crossfade weight: smoothstep (C1) or quintic (C2)",
               choices=CURVES),
         Param("method", "choice", "crossfade", "crossfade both clips over the window, or "

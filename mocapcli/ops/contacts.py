@@ -36,7 +36,7 @@ from mocapcli.ops.params import Operation, Param, motion_param, units_param, up_
 
 __all__ = ["OPERATIONS", "ContactPoint", "ContactPhase", "Contacts", "contact_points", "detect",
            "planted_heights", "skating", "plant_errors", "runs", "fill_gaps", "DEFAULT_HEIGHT",
-           "DEFAULT_SPEED"]
+           "DEFAULT_SPEED", "MAX_CONTACT_HEIGHT_M", "MAX_CONTACT_SPEED", "MAX_HYSTERESIS"]
 
 #: Height above a point's planted level below which it may be planted (metres).
 DEFAULT_HEIGHT = 0.03
@@ -44,6 +44,15 @@ DEFAULT_HEIGHT = 0.03
 DEFAULT_SPEED = 0.2
 #: Exit thresholds are this multiple of the entry thresholds.
 DEFAULT_HYSTERESIS = 1.5
+#: The largest planted height a user may give (m): a point a metre above its planted
+#: level is in the air for any body, and past that only the speed test is left.
+MAX_CONTACT_HEIGHT_M = 1.0
+#: The largest planted speed a user may give (m/s): a point moving at 10 m/s (36 km/h) is
+#: standing on nothing, and past that only the height test is left.
+MAX_CONTACT_SPEED = 10.0
+#: The largest hysteresis: exit thresholds ten times the entry ones already keep a
+#: plant through a whole step.
+MAX_HYSTERESIS = 10.0
 #: Shortest contact kept and longest gap closed (seconds).
 DEFAULT_MIN_DURATION = 0.06
 DEFAULT_MIN_GAP = 0.05
@@ -413,11 +422,11 @@ OPERATIONS = (
               "foot found by name)", metavar="A,B,..."),
         units_param(), up_param(),
         Param("height", "float", DEFAULT_HEIGHT, "a point lower than this above its planted "
-              "level may be planted", unit="m", minimum=0),
+              "level may be planted", unit="m", minimum=0, maximum=MAX_CONTACT_HEIGHT_M),
         Param("speed", "float", DEFAULT_SPEED, "a point slower than this may be planted",
-              unit="m/s", minimum=0),
+              unit="m/s", minimum=0, maximum=MAX_CONTACT_SPEED),
         Param("hysteresis", "float", DEFAULT_HYSTERESIS, "exit thresholds are this multiple "
-              "of the entry ones", minimum=1),
+              "of the entry ones", minimum=1, maximum=MAX_HYSTERESIS),
         Param("min_duration", "float", DEFAULT_MIN_DURATION, "shortest contact kept",
               unit="s", minimum=0, maximum=MAX_SECONDS),
         Param("min_gap", "float", DEFAULT_MIN_GAP, "gaps between contacts shorter than this "

@@ -13,7 +13,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from mocapcli.core import quat
 from mocapcli.core.motion import Motion
-from mocapcli.core.values import MAX_FPS, FrameRange
+from mocapcli.core.values import MAX_FPS, MAX_FRAMES, FrameRange
 from mocapcli.errors import MotionError
 from mocapcli.ops.params import Operation, Param, motion_param
 
@@ -185,8 +185,10 @@ def concatenate(motions: list[Motion]) -> Motion:
 OPERATIONS = (
     Operation("trim", trim, (
         motion_param(),
-        Param("start", "int", 0, "first frame kept (negative counts from the end)"),
-        Param("end", "int", None, "frame after the last one kept (default: the end)")),
+        Param("start", "int", 0, "first frame kept (negative counts from the end)",
+              minimum=-MAX_FRAMES, maximum=MAX_FRAMES),
+        Param("end", "int", None, "frame after the last one kept (default: the end)",
+              minimum=-MAX_FRAMES, maximum=MAX_FRAMES)),
         "Keep frames start..end-1 (the `convert --trim START:END` option).",
         example="mocapcli trim walk.bvh -o part.bvh --start 10 --end 100"),
     Operation("resample", resample, (

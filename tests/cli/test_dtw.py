@@ -86,11 +86,14 @@ def test_a_huge_max_slope_is_capped_at_the_clip_length(tmp_path):
 
     _, _, ref_path, slow_path = files(tmp_path)
     before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    # The largest limit the declaration takes (a longer clip than any is no limit).
+    from mocapcli.ops.dtw import MAX_SLOPE
+
     res = run("dtw-align", ref_path, slow_path, "-o", tmp_path / "o.bvh", "--max-slope",
-              "1000000000", "--json")
+              f"{MAX_SLOPE:.0f}", "--json")
     assert res.exit_code == 0, res.output
     report = json.loads(res.output)
-    assert report["max_slope"] == 1000000000 and report["max_run"] is None
+    assert report["max_slope"] == MAX_SLOPE and report["max_run"] is None
     grown_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before
     assert grown_kb < 200_000                   # 200 MB: two 150-frame clips need ~nothing
 

@@ -39,6 +39,22 @@ HUGE = [
     (["convert", WALK, "--scale", "1e300"], "--scale"),
     (["resample", WALK, "--fps", "1e9"], "--fps"),
     (["scale", WALK, "--factor", "1e300"], "--factor"),
+    # Numbers that had no upper bound at all (the declarations now give each one).
+    (["contacts", WALK, "--height", "1e300"], "--height"),
+    (["contacts", WALK, "--speed", "1e300"], "--speed"),
+    (["fix-feet", WALK, "--height", "1e300"], "--height"),
+    (["root-motion", WALK, "--mode", "ground", "--facing-deg", "1e300"], "--facing-deg"),
+    (["reduce", WALK, "--position-tolerance", "1e300"], "--position-tolerance"),
+    (["clean", WALK, "--reduce", "1", "--reduce-position-tolerance", "1e300"],
+     "--reduce-position-tolerance"),
+    (["blend", WALK, TIRED, "--weight", "1e300"], "--weight"),
+    (["blend", WALK, TIRED, "--target-joint", "Hips", "--target-pos", "0,1e300,0",
+      "--at-frame", "0"], "--target-pos"),
+    (["blend", WALK, TIRED, "--transition", "--at", "10", "--frames", "1000000000000"],
+     "--frames"),
+    (["trim", WALK, "--start", "1000000000000"], "--start"),
+    (["dtw-align", WALK, TIRED, "--max-slope", "1e300"], "--max-slope"),
+    (["fourier-style", WALK, TIRED, "--cycles", "1000000000"], "--cycles"),
 ]
 
 
@@ -82,6 +98,16 @@ SPEC_STEPS = {
         - id: out
           op: retarget-ik
           with: {motion: walk, scale_bones: {LeftLeg: 1.1}, min_duration: 1.0e+308}
+        """,
+    "facing_deg": """\
+        - id: out
+          op: root-motion
+          with: {motion: walk, mode: ground, facing_deg: 1.0e+300}
+        """,
+    "height": """\
+        - id: out
+          op: fix-feet
+          with: {motion: walk, height: 1.0e+300}
         """,
     "ease": """\
         - id: out
@@ -129,6 +155,24 @@ def test_every_time_span_a_declaration_takes_is_bounded():
     unbounded = [f"{op} {p.name}" for op, p in _numeric_params()
                  if p.unit == "s" and (p.maximum is None or p.maximum > MAX_SECONDS)]
     assert unbounded == []
+
+
+#: Numbers whose modules other work owns right now: still without an upper bound, to be
+#: given one there (the test fails when one is, so that it leaves this list).
+UNBOUNDED_ELSEWHERE = {("retarget-ik", "height"), ("retarget-ik", "speed"),
+                       ("retarget-ik", "tolerance"), ("retarget-ik", "max_iterations"),
+                       ("dynamics", "mass"), ("dynamics", "gravity"), ("solve", "smooth_hz"),
+                       ("solve", "ik_iterations")}
+
+
+def test_every_number_a_declaration_takes_has_an_upper_bound():
+    """Any number may be typed huge (``1e300``, a stray digit): each has a maximum, a
+    named constant that says why, so it is refused with the usual one-line error."""
+    unbounded = {(op, p.name) for name in OPERATION_MODULES
+                 for op, p in ((name, q) for q in operation(name).params)
+                 if p.kind in ("float", "int", "floats", "ints") and p.maximum is None}
+    assert unbounded - UNBOUNDED_ELSEWHERE == set()
+    assert UNBOUNDED_ELSEWHERE <= unbounded, "bounded now: drop from UNBOUNDED_ELSEWHERE"
 
 
 EDIT_FILE_HUGE = {

@@ -63,6 +63,8 @@ from mocapcli.ops.contacts import (
     DEFAULT_MIN_DURATION,
     DEFAULT_MIN_GAP,
     DEFAULT_SPEED,
+    MAX_CONTACT_HEIGHT_M,
+    MAX_CONTACT_SPEED,
     Contacts,
     detect,
     skating,
@@ -364,9 +366,10 @@ OPERATIONS = (
         motion_param(),
         units_param(), up_param(),
         Param("height", "float", DEFAULT_HEIGHT, "a foot point lower than this above its "
-              "planted level may be planted", unit="m", minimum=0),
+              "planted level may be planted", unit="m", minimum=0,
+              maximum=MAX_CONTACT_HEIGHT_M),
         Param("speed", "float", DEFAULT_SPEED, "a foot point slower than this may be "
-              "planted", unit="m/s", minimum=0),
+              "planted", unit="m/s", minimum=0, maximum=MAX_CONTACT_SPEED),
         Param("min_duration", "float", DEFAULT_MIN_DURATION, "shortest plant held",
               unit="s", minimum=0, maximum=MAX_SECONDS),
         Param("blend", "float", DEFAULT_BLEND, "each plant's correction fades in and out "

@@ -55,6 +55,9 @@ DEFAULT_TOLERANCE_DEG = 1.0
 DEFAULT_POSITION_TOLERANCE_M = 0.001
 #: Largest tolerance a user may ask for: beyond a half turn every rotation fits.
 MAX_TOLERANCE_DEG = 180.0
+#: Largest position tolerance (m): a metre off the root's path is a body length, so
+#: every key of a human clip would fit; a larger one is a typo.
+MAX_POSITION_TOLERANCE_M = 1.0
 
 #: ``fits(a, b)``: whether the segment from key ``a`` to key ``b`` reproduces the frames
 #: inside it.
@@ -292,7 +295,7 @@ OPERATIONS = (
               maximum=MAX_TOLERANCE_DEG),
         Param("position_tolerance", "float", DEFAULT_POSITION_TOLERANCE_M, "largest error of "
               "an animated translation (the root's path)", unit="m", minimum=0,
-              open_minimum=True),
+              open_minimum=True, maximum=MAX_POSITION_TOLERANCE_M),
         Param("keying", "choice", "joint", "keys per joint (each joint its own frames) or for "
               "the whole pose", choices=KEYINGS),
         units_param()),

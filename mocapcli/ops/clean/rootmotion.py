@@ -56,6 +56,7 @@ from mocapcli.core.kinematics import world_transforms
 from mocapcli.core.motion import Motion
 from mocapcli.core.skeleton import Skeleton
 from mocapcli.core.units import UP_AXES, resolve_units
+from mocapcli.core.values import MAX_HEADING_DEG
 from mocapcli.errors import MotionError
 from mocapcli.ops.clean.result import Filtered
 from mocapcli.ops.params import Operation, Param, motion_param, units_param, up_param
@@ -356,7 +357,8 @@ OPERATIONS = (
               "long (0: the raw pelvis projection)", unit="s", minimum=0,
               maximum=MAX_SMOOTH_S),
         Param("facing_deg", "float", 0.0, "ground: start heading, from +Z (Y up) or +X (Z up), "
-              "counter-clockwise seen from above", unit="deg"),
+              "counter-clockwise seen from above", unit="deg", minimum=-MAX_HEADING_DEG,
+              maximum=MAX_HEADING_DEG),
         units_param(),
         up_param()),
         "Root motion: in-place clips, a root-motion track for game engines, grounded starts.",

@@ -65,10 +65,24 @@ __all__ = [
 
 
 # ----------------------------------------------------------------- the declarations
+from mocapcli.core.values import MAX_FRAMES as _MAX_FRAMES  # noqa: E402
 from mocapcli.core.values import MAX_SECONDS as _MAX_SECONDS  # noqa: E402
 from mocapcli.core.values import parse_joint_map as _parse_joint_map  # noqa: E402
 from mocapcli.ops.dtw.align import DEFAULT_SMOOTHING_S as _DEFAULT_SMOOTHING_S  # noqa: E402
 from mocapcli.ops.params import Operation, Param, units_param, up_param  # noqa: E402
+
+#: The largest velocity weight (s^2): a million makes the velocity term a million times
+#: the pose term (a time scale of a thousand seconds, longer than any cycle), so the
+#: poses have no say left; larger values only overflow the costs.
+MAX_ALPHA = 1e6
+#: The widest band: a radius of the whole longer clip already allows every cell.
+MAX_BAND = 1.0
+#: The largest slope limit: a limit of the clip's length or more constrains nothing, and
+#: no clip is longer than this (the DP keeps a buffer per allowed run step).
+MAX_SLOPE = float(_MAX_FRAMES)
+#: The most matches a search lists (and per clip): far more than anyone reads, and the
+#: search keeps each listed match in memory.
+MAX_MATCHES = 100000
 
 
 def _reference_map(value):
@@ -81,7 +95,7 @@ _DTW_PARAMS = (
           "the heading frame (metres), or joint rotations (Lee et al. 2002 joints and "
           "weights)", choices=FEATURE_KINDS),
     Param("alpha", "float", DEFAULT_ALPHA, "weight of the velocity term: D = d(pose) + "
-          "alpha d(velocity)", unit="s^2", minimum=0),
+          "alpha d(velocity)", unit="s^2", minimum=0, maximum=MAX_ALPHA),
     Param("joints", "strs", None, "feature joints, reference names (default: pelvis, chest, "
           "head, hips, knees, ankles, toes, shoulders, elbows, wrists; for rotations Lee et "
           "al.'s set)", metavar="A,B,..."),
@@ -92,7 +106,7 @@ _DTW_PARAMS = (
           "normalizes by n + m; symmetric1 weights every cell 1 (normalized by path length)",
           choices=STEP_PATTERNS),
     Param("band", "float", None, "Sakoe-Chiba band radius as a fraction of the longer clip, "
-          "slanted along the diagonal (e.g. 0.1)", minimum=0),
+          "slanted along the diagonal (e.g. 0.1)", minimum=0, maximum=MAX_BAND),
     Param("rotation_metric", "choice", "chordal", "with rotation features: 4 sin^2(angle/2) "
           "(one matrix product, = angle^2 to 4th order) or the exact squared geodesic angle",
           choices=ROTATION_METRICS),
@@ -110,13 +124,13 @@ _ALIGN_SLOPE = Param(
     f"rates are compared as played). Default: {DEFAULT_MAX_SLOPE:g}, or for clips whose "
     "lengths differ by more than that allows, the gentlest limit that aligns them; 0: no "
     "limit, which lets the path fast-forward where the clips differ; values of the clip "
-    "length or more constrain nothing", unit="x", minimum=0, metavar="S")
+    "length or more constrain nothing", unit="x", minimum=0, maximum=MAX_SLOPE, metavar="S")
 #: dtw-search ranks clips, nothing is played: no limit by default.
 _SEARCH_SLOPE = Param(
     "max_slope", "float", None, "slope limit S, as in dtw-align: a match may play the "
     "clip at most S times faster or slower than the query (Sakoe-Chiba slope "
     "constraint, clips at other frame rates compared as played); default: none",
-    unit="x", minimum=0, metavar="S")
+    unit="x", minimum=0, maximum=MAX_SLOPE, metavar="S")
 
 OPERATIONS = (
     Operation("dtw-align", align, (
@@ -135,9 +149,9 @@ OPERATIONS = (
               "folders of .bvh)", argument=True),
         Param("subsequence", "bool", False, "find the best-matching segment inside each clip "
               "(free start and end)"),
-        Param("top", "int", 10, "number of matches listed", minimum=1),
+        Param("top", "int", 10, "number of matches listed", minimum=1, maximum=MAX_MATCHES),
         Param("per_clip", "int", 1, "with subsequence: up to this many non-overlapping "
-              "segments per clip", minimum=1),
+              "segments per clip", minimum=1, maximum=MAX_MATCHES),
         *_DTW_PARAMS, _SEARCH_SLOPE,
         Param("prune", "bool", True, "skip clips whose LB_Keogh lower bound cannot enter the "
               "top (same result; --no-prune runs the full DP on every clip, for checking)")),

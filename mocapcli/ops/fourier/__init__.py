@@ -223,6 +223,9 @@ MAX_STYLE_WEIGHT = 10.0
 #: for ``N`` makes ``2N + 1`` samples per cycle (``harmonics: 1000000000`` ran out of
 #: 24 GB).
 MAX_HARMONICS = 1000
+#: The most cycles averaged: an hour of walking is about 3600 strides, so no clip holds
+#: more (a larger count is a typo).
+MAX_CYCLES = 10000
 
 OPERATIONS = (
     Operation("fourier-style", style, (
@@ -247,7 +250,7 @@ OPERATIONS = (
         Param("min_period", "float", DEFAULT_MIN_PERIOD, "shortest period the detector "
               "considers", unit="s", minimum=0, open_minimum=True, maximum=MAX_SECONDS),
         Param("cycles", "int", 1, "average this many consecutive cycles (outliers rejected "
-              "from 3 on)", minimum=1),
+              "from 3 on)", minimum=1, maximum=MAX_CYCLES),
         Param("harmonics", "int", DEFAULT_HARMONICS, "Fourier harmonics kept; 0 keeps all "
               "the cycle holds", minimum=0, maximum=MAX_HARMONICS),
         Param("duration", "float", None, "output length (default: A's length, C's with "

@@ -53,7 +53,13 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
 
 from mocapcli.core.motion import Motion
-from mocapcli.core.values import MAX_SECONDS, FrameRange, parse_frame_range
+from mocapcli.core.values import (
+    MAX_FRAMES,
+    MAX_RELATIVE_WEIGHT,
+    MAX_SECONDS,
+    FrameRange,
+    parse_frame_range,
+)
 from mocapcli.errors import MotionError, SpecError
 from mocapcli.ops.framedist import feature_distances, point_clouds, window_features
 from mocapcli.ops.graph.model import PIECE, TRANSITION, MotionGraph
@@ -743,13 +749,13 @@ OPERATIONS = (
         Param("joints", "strs", None, "point-cloud joints (default: pelvis, chest, head, hips, "
               "knees, ankles, toes, shoulders, elbows, wrists)", metavar="A,B,..."),
         Param("weights", "floats", None, "one non-negative weight per point-cloud joint "
-              "(default equal)", metavar="W1,W2,..."),
+              "(default equal)", metavar="W1,W2,...", maximum=MAX_RELATIVE_WEIGHT),
         Param("labels", "data", None, "YAML file of clip tags (clips: NAME: [walk, {style: "
               "tired}] or frame ranges) and forbidden transitions (forbid: [[run, jump]]); "
               "default: the words of each clip's name", parse=parse_labels,
               file_flag="--labels", metavar="LABELS.yaml"),
         Param("blend_frames", "int", None, "frames of each transition's blend (default: the "
-              "window's length)", minimum=1),
+              "window's length)", minimum=1, maximum=MAX_FRAMES),
         Param("contacts", "bool", True, "drop transitions whose foot contacts disagree"),
         units_param(of="the clips"), up_param(of="the clips"),
         Param("jobs", "int", 1, "threads computing distance tiles (0: about one per CPU)",

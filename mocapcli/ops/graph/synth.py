@@ -31,7 +31,7 @@ import numpy as np
 
 from mocapcli.core.motion import Motion
 from mocapcli.core.units import resolve_up
-from mocapcli.core.values import MAX_SECONDS
+from mocapcli.core.values import MAX_HEADING_DEG, MAX_SECONDS, MAX_SEED
 from mocapcli.errors import MotionError
 from mocapcli.ops.blend import METHODS
 from mocapcli.ops.graph.join import DEFAULT_METHOD, JoinedWalk, join_walk
@@ -72,6 +72,10 @@ MAX_ADDED_SPEED = 0.5
 #: Seconds of a random walk when no duration is given.
 DEFAULT_DURATION = 10.0
 DEFAULT_SEED = 0
+#: The most turning the path warp may add (degrees per second): ten turns a second, faster
+#: than a dancer's spin; a larger bound is no bound, and near the float range it
+#: overflows the per-frame limit.
+MAX_YAW_RATE = 3600.0
 #: Points of the curve a ``to`` target is reached along.
 _TO_POINTS = 200
 
@@ -273,7 +277,7 @@ OPERATIONS = (
               f"{DEFAULT_DURATION:g} s)", unit="s", minimum=0, open_minimum=True,
               maximum=MAX_SECONDS),
         Param("seed", "int", DEFAULT_SEED, "seed of the random walk (numpy's default "
-              "generator: the same walk everywhere)", minimum=0),
+              "generator: the same walk everywhere)", minimum=0, maximum=MAX_SEED),
         Param("labels", "data", None, "a label script: LABEL:SECONDS,... (walk:4s,run:3s): "
               "dynamic programming over the graph's walks (Arikan et al. 2003)",
               parse=parse_label_script, metavar="LABEL:SECONDS,..."),
@@ -287,15 +291,16 @@ OPERATIONS = (
               metavar="PATH.csv|PATH.yaml"),
         Param("to", "floats", None, "end at this ground point (metres; x,z, or x,y for Z-up "
               "clips), starting at the origin facing the forward axis", unit="m", count=2,
-              metavar="X,Z"),
+              metavar="X,Z", minimum=-MAX_PATH_M, maximum=MAX_PATH_M),
         Param("facing", "float", None, "with to: the heading at the end (degrees about up; "
               "0 faces +z for Y-up clips, +x for Z-up; default: towards the target)",
-              unit="deg"),
+              unit="deg", minimum=-MAX_HEADING_DEG, maximum=MAX_HEADING_DEG),
         Param("max_yaw_rate", "float", DEFAULT_MAX_YAW_RATE, "path and to: the most turning "
-              "the warp onto the path may add", unit="deg/s", minimum=0, open_minimum=True),
+              "the warp onto the path may add", unit="deg/s", minimum=0, open_minimum=True,
+              maximum=MAX_YAW_RATE),
         Param("path_tolerance", "float", DEFAULT_PATH_TOLERANCE, "path and to: refuse a path "
               "the warped walk strays further from", unit="m", minimum=0,
-              open_minimum=True),
+              open_minimum=True, maximum=MAX_PATH_M),
         Param("method", "choice", DEFAULT_METHOD, "how transitions blend: crossfade, or "
               "inertialize (Bollo 2018)", choices=METHODS),
         up_param(of="the clips")),
