@@ -8,6 +8,12 @@ jump to it. The command line turns these into ``error: ...`` on stderr and exit 
 
 from __future__ import annotations
 
+import os
+from collections.abc import Sequence
+
+#: The most input files an error names; more are counted (a search over a library).
+MAX_NAMED_FILES = 3
+
 
 class MocapError(Exception):
     """Base class of every user-facing error (bad input, bad parameters)."""
@@ -35,6 +41,29 @@ class MocapError(Exception):
         )
         err.__dict__.update({k: v for k, v in self.__dict__.items() if k not in err.__dict__})
         return err
+
+    def about(self, files: Sequence[str]) -> MocapError:
+        """The same error prefixed with the input ``files`` it arose from, where it names
+        no file yet.
+
+        An operation's error names the operation, not the file it was given (the library
+        reads no files); the caller that read the inputs knows them. Unchanged when the
+        error has a place already (a path, or a line or key in a file its caller will
+        name: an edit or keys file), when its message names one of ``files`` (as given,
+        or its base name), or when there are none. More than :data:`MAX_NAMED_FILES` are
+        named as the first ones and a count.
+        """
+        names = list(dict.fromkeys(f for f in files if f))
+        if not names or self.path is not None or self.line is not None or self.key is not None:
+            return self
+        for name in names:
+            base = os.path.basename(name.rstrip("/"))
+            if name in self.message or ("." in base and base in self.message):
+                return self
+        shown = ", ".join(names[:MAX_NAMED_FILES])
+        if len(names) > MAX_NAMED_FILES:
+            shown += f" and {len(names) - MAX_NAMED_FILES} more"
+        return self.located(shown)
 
     def __str__(self) -> str:
         where = ""

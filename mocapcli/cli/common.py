@@ -11,7 +11,8 @@ import glob as globlib
 import importlib
 import json
 import sys
-from collections.abc import Callable, Iterator, Mapping, Sequence
+import weakref
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
@@ -19,6 +20,7 @@ from typing import Any
 import click
 
 from mocapcli.core.motion import Motion
+from mocapcli.core.skeleton import Skeleton
 from mocapcli.core.units import UNITS
 from mocapcli.errors import MocapError, MotionError
 from mocapcli.io import bvh, formats, remote
@@ -28,7 +30,7 @@ from mocapcli.io.files import STDIO, check_writable
 __all__ = [
     "input_argument", "output_option", "precision_option", "nonroot_option", "json_option",
     "units_options", "format_option", "load_motion", "save_motion", "echo_json", "progress",
-    "to_jsonable", "check_outputs",
+    "to_jsonable", "check_outputs", "sources_of",
 ]
 
 _NONROOT_HELP = ("How position channels on non-root joints are read and written: 'replace' "
@@ -91,7 +93,38 @@ def load_motion(path: str, nonroot_positions: str = "replace", *, min_frames: in
         raise MotionError(f"the clip has {motion.n_frames} frame"
                           f"{'' if motion.n_frames == 1 else 's'}; this needs at least "
                           f"{min_frames}", path=path)
+    _SOURCES[motion] = _STDIN_NAME if path == STDIO else path
+    _SOURCES[motion.skeleton] = _SOURCES[motion]
     return motion
+
+
+#: The file each motion (and its skeleton) read by :func:`load_motion` came from, so that
+#: an operation's error can name it (:func:`sources_of`). Weak: a motion dropped is
+#: forgotten.
+_SOURCES: weakref.WeakKeyDictionary[Any, str] = weakref.WeakKeyDictionary()
+_STDIN_NAME = "standard input"
+
+
+def sources_of(values: Iterable[Any]) -> list[str]:
+    """The files the motions and skeletons among ``values`` (or in lists and dicts of
+    them) were read from by :func:`load_motion`, in order, each once."""
+    found: list[str] = []
+
+    def visit(value: Any) -> None:
+        if isinstance(value, (list, tuple)):
+            for v in value:
+                visit(v)
+        elif isinstance(value, Mapping):
+            for v in value.values():
+                visit(v)
+        elif isinstance(value, (Motion, Skeleton)):
+            source = _SOURCES.get(value)
+            if source is not None and source not in found:
+                found.append(source)
+
+    for value in values:
+        visit(value)
+    return found
 
 
 def save_motion(motion: Motion, path: str, *, fmt: str | None = None,

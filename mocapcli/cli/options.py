@@ -19,8 +19,8 @@ from typing import Any
 
 import click
 
-from mocapcli.cli.common import load_motion, progress
-from mocapcli.errors import SpecError
+from mocapcli.cli.common import load_motion, progress, sources_of
+from mocapcli.errors import MocapError, SpecError
 from mocapcli.io.datafiles import read_data_file
 from mocapcli.io.yamlfile import line_of, load_yaml_lines
 from mocapcli.ops.params import ARTIFACTS, REFERENCE_KINDS, REQUIRED, Operation, Param, Result
@@ -250,8 +250,15 @@ def collect_kwargs(op: Operation, values: Mapping[str, Any], *,
 
 
 def run_operation(op: Operation, kwargs: dict[str, Any], *, label: str | None = None) -> Result:
-    """Call ``op`` with typed ``kwargs`` (a progress bar on a terminal); its Result."""
-    if op.takes_progress and "progress" not in kwargs:
-        with progress(label or op.name) as bar:
-            return op.run(**kwargs, progress=bar)
-    return op.run(**kwargs)
+    """Call ``op`` with typed ``kwargs`` (a progress bar on a terminal); its Result.
+
+    This is where the library's errors cross into the command line: one the operation
+    raises is prefixed with the files its motions were read from (:func:`sources_of`)
+    where it names none (:meth:`MocapError.about`), as a pipeline step's are."""
+    try:
+        if op.takes_progress and "progress" not in kwargs:
+            with progress(label or op.name) as bar:
+                return op.run(**kwargs, progress=bar)
+        return op.run(**kwargs)
+    except MocapError as err:
+        raise err.about(sources_of(kwargs.values())) from None

@@ -33,7 +33,7 @@ from mocapcli.cli.common import (
     save_motion,
 )
 from mocapcli.cli.graph import library_files
-from mocapcli.cli.options import collect_kwargs, file_dest, operation_options
+from mocapcli.cli.options import collect_kwargs, file_dest, operation_options, run_operation
 from mocapcli.errors import MocapError, SpecError
 from mocapcli.ops.registry import operation
 from mocapcli.ops.skeleton_edit.restpose import parse_rest_pose
@@ -122,7 +122,8 @@ def skeleton(motion, unify_paths, output, as_json, fmt, precision, nonroot_posit
     kwargs = collect_kwargs(SKELETON, params, skip=("motion",),
                             nonroot_positions=nonroot_positions)
     check_outputs(output)
-    result = SKELETON.run(motion=load_motion(inputs[0], nonroot_positions), **kwargs)
+    result = run_operation(SKELETON, {"motion": load_motion(inputs[0], nonroot_positions),
+                                      **kwargs})
     assert result.motion is not None
     save_motion(result.motion, output, fmt=fmt, precision=precision,
                 nonroot_positions=nonroot_positions)
@@ -152,19 +153,17 @@ def _dataset(inputs, unify_paths, output, as_json, fmt, precision, nonroot_posit
     clips = [load_motion(f, nonroot_positions) for f in files]
     reference = clips[0] if like is None else like
     # The reference carries the other edits; each clip is then put on it.
-    edited = SKELETON.run(motion=reference, **edits)
+    edited = run_operation(SKELETON, {"motion": reference, **edits})
     assert edited.motion is not None
     unify_options = {"joint_map": kwargs["like_joint_map"], "contacts": kwargs["like_contacts"],
                      "units": kwargs["units"], "up": kwargs["up"]}
     results = []
-    for path, clip in zip(files, clips, strict=True):
-        try:
-            if like is None and clip is reference:
-                results.append(edited)
-            else:
-                results.append(UNIFY.run(motion=clip, like=edited.motion, **unify_options))
-        except MocapError as err:
-            raise err.located(path) from None
+    for clip in clips:
+        if like is None and clip is reference:
+            results.append(edited)
+        else:
+            results.append(run_operation(UNIFY, {"motion": clip, "like": edited.motion,
+                                                 **unify_options}))
     suffix = "." + fmt if fmt else ".bvh"
     outputs = [os.path.join(output, Path(f).stem + suffix) for f in files]
     os.makedirs(output, exist_ok=True)

@@ -65,7 +65,7 @@ from mocapcli.io.files import (
     read_bytes,
     write_bytes,
 )
-from mocapcli.ops.params import ARTIFACTS, Param, Result
+from mocapcli.ops.params import ARTIFACTS, REFERENCE_KINDS, Param, Result
 from mocapcli.pipeline.artifacts import ARTIFACT_FILES, artifact_bytes, artifact_from_bytes
 from mocapcli.pipeline.spec import (
     MANIFEST_NAME,
@@ -288,6 +288,12 @@ class _Loaded:
         self.artifacts: dict[tuple[str, str], Any] = {}
         self.hashes: dict[str, str] = {}
 
+    def shown(self, rel: str) -> str:
+        """The file's name as messages show it (as :meth:`_bytes` does, without reading)."""
+        if self.sources is not None:
+            return self.sources[rel][0]
+        return show_path(self.spec.location(rel))
+
     def _bytes(self, rel: str) -> tuple[str, bytes, str | None]:
         """The file's name as shown, its bytes (sent ones, or read), hashed once, and
         where it was read (None for sent bytes)."""
@@ -329,6 +335,8 @@ def _execute(p: Plan, stage: str, progress: ProgressFactory | None,
     reports: dict[str, Any] = {}
     for inp in spec.inputs:
         results[inp.name] = loaded.read(inp.path, inp.nonroot_positions)
+    # The input files each result derives from, so that a step's error can name them.
+    origins: dict[str, list[str]] = {inp.name: [loaded.shown(inp.path)] for inp in spec.inputs}
 
     last_use = _last_uses(spec)
     staged: dict[str, dict[str, Any]] = {}
@@ -380,6 +388,7 @@ def _execute(p: Plan, stage: str, progress: ProgressFactory | None,
             param = step.param(name)
             assert param is not None, "the spec parser accepts only the step's parameters"
             kwargs[name] = _argument(value, param, results, loaded)
+        origins[call.id] = _step_files(call, origins, loaded)
         context = progress(f"{call.id} ({call.op})") if progress and step.takes_progress \
             else nullcontext(None)
         try:
@@ -388,7 +397,7 @@ def _execute(p: Plan, stage: str, progress: ProgressFactory | None,
                     kwargs["progress"] = callback
                 result = step.run(**kwargs)
         except MocapError as err:
-            raise _in_step(err, spec, call) from None
+            raise _in_step(err.about(origins[call.id]), spec, call) from None
         motion, report = _normalize(result, call)
         if step.produces in ARTIFACTS:
             results[call.id] = result.artifact
@@ -488,6 +497,22 @@ def _normalize(result: Result, call: StepCall) -> tuple[Motion | None, Any]:
         report = _jsonable(report)
         json.dumps(report, allow_nan=False)  # fail here, naming the step, if it cannot be
     return motion, report
+
+
+def _step_files(call: StepCall, origins: dict[str, list[str]], loaded: _Loaded) -> list[str]:
+    """The input files a step's motions (and artifacts) come from: files it names, and
+    those of the inputs and steps it takes results from, in order, each once."""
+    files: list[str] = []
+    for name, value in call.params:
+        param = call.step.param(name)
+        if param is None or not (param.kind in REFERENCE_KINDS or param.kind in ARTIFACTS):
+            continue
+        for v in value if isinstance(value, (list, tuple)) else [value]:
+            if isinstance(v, Ref):
+                files.extend(origins.get(v.name, ()))
+            elif isinstance(v, FileRef):
+                files.append(loaded.shown(v.path))
+    return list(dict.fromkeys(files))
 
 
 def _in_step(err: MocapError, spec: Spec, call: StepCall) -> MocapError:

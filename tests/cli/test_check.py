@@ -112,7 +112,8 @@ def test_a_failing_check_step_fails_the_run_and_writes_nothing(tmp_path):
     assert not out.exists()
     (line,) = r.stderr.strip().splitlines()
     assert line.startswith(f"error: {tmp_path / 'spec.yaml'}:") and \
-        "step 'qa' (check): check failed (profile walk): pop " in line and "frames" in line
+        "step 'qa' (check): " in line and "walk.bvh: check failed (profile walk): pop " \
+        in line and "frames" in line
     # A previous run's outputs stay as they were.
     r = run("run", _spec(tmp_path, 15), "-C", out)
     assert r.exit_code == 0, r.output

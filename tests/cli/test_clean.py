@@ -83,6 +83,6 @@ def test_a_pipeline_step_refuses_a_cutoff_above_nyquist_when_it_runs(tmp_path):
     spec = _spec(tmp_path, "      motion: walk\n      smooth: butterworth:40")
     r = run("run", spec, "-C", tmp_path / "out")
     assert r.exit_code == 2
-    assert "step 'c' (clean): smooth: butterworth:40: the cutoff 40 Hz is at or above the " \
-           "Nyquist frequency" in r.stderr
+    assert "step 'c' (clean): " in r.stderr and "walk.bvh: smooth: butterworth:40: the " \
+           "cutoff 40 Hz is at or above the Nyquist frequency" in r.stderr
     assert not (tmp_path / "out" / "c.bvh").exists()

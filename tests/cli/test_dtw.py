@@ -125,7 +125,9 @@ def test_align_errors_exit_2_and_write_nothing(tmp_path):
     _, _, ref_path, slow_path = files(tmp_path)
     out = tmp_path / "out.bvh"
     res = run("dtw-align", ref_path, slow_path, "-o", out, "--joints", "Hips,Tail")
-    assert res.exit_code == 2 and "error: unknown joint 'Tail'" in res.output
+    # Raised inside the operation: named with the files it was given.
+    assert res.exit_code == 2 and \
+        f"error: {ref_path}, {slow_path}: unknown joint 'Tail'" in res.output
     (tmp_path / "bad.yaml").write_text("- just\n- a list\n")
     res = run("dtw-align", ref_path, slow_path, "-o", out, "--map", tmp_path / "bad.yaml")
     assert res.exit_code == 2 and "bad.yaml" in res.output and "mapping" in res.output

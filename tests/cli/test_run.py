@@ -572,8 +572,10 @@ def test_runtime_step_failure_names_the_step_line(folder):
     spec = write_spec(folder, GOOD)
     result = CliRunner().invoke(main, ["run", str(spec), "--set", "steps.part.with.end=500"])
     assert result.exit_code == 2
-    assert result.stderr == (f"error: {spec}:5: step 'part' (trim): frame range 5:500 is empty "
-                             "or outside 0:60\n")
+    # The step names the input file it failed on, as the runner shows files.
+    walk = runner_module.show_path(folder / "walk.bvh")
+    assert result.stderr == (f"error: {spec}:5: step 'part' (trim): {walk}: frame range 5:500 "
+                             "is empty or outside 0:60\n")
     assert not (folder / "out").exists()
     assert not list(folder.glob(".mocapcli-run-*"))
 

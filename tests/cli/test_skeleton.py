@@ -94,7 +94,12 @@ def test_bad_input_is_one_line_exit_2_nothing_written(real_data, tmp_path, args,
     out = tmp_path / "out.bvh"
     r = run("skeleton", src, "-o", out, *[str(bandai) if a == "BANDAI" else a for a in args])
     assert r.exit_code == 2, r.output
-    assert r.output.startswith(message), r.output
+    # The operation's errors name the input; the option's (parsing) name the option.
+    # (a rest pose read from a file is one of the operation's inputs too).
+    inputs = f"{src}, {bandai}" if "BANDAI" in args else str(src)
+    expected = message if message.startswith("error: --") else \
+        message.replace("error: ", f"error: {inputs}: ", 1)
+    assert r.output.startswith(expected), r.output
     assert r.output.count("\n") == 1
     assert not out.exists()
 

@@ -139,7 +139,8 @@ def test_failing_step_leaves_no_outputs_and_keeps_old_ones(folder):
     (out / "unrelated.txt").write_text("mine\n")
     before = tree(out)
     spec = write_spec(folder, FAILS_LATE)
-    with pytest.raises(MotionError, match=r"step 'broken' \(trim\): frame range 100:60") as err:
+    with pytest.raises(MotionError,
+                       match=r"step 'broken' \(trim\): .*walk\.bvh: frame range 100:60") as err:
         run_spec(spec, out)
     assert err.value.line == 6
     assert tree(out) == before
