@@ -47,11 +47,8 @@ Units are only used for the report (metres); the up axis is given or guessed
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import numpy as np
 from numpy.typing import NDArray
-from scipy.signal import savgol_filter
 
 from mocapcli.core import quat
 from mocapcli.core.heading import ground_axes, heading_frame_from_positions, yaw_rotation
@@ -59,7 +56,9 @@ from mocapcli.core.kinematics import world_transforms
 from mocapcli.core.motion import Motion
 from mocapcli.core.skeleton import Skeleton
 from mocapcli.core.units import UP_AXES, resolve_units
+from mocapcli.core.values import MAX_HEADING_DEG
 from mocapcli.errors import MotionError
+from mocapcli.ops.clean.result import Filtered
 from mocapcli.ops.params import Operation, Param, motion_param, units_param, up_param
 
 __all__ = ["MODES", "ROOT_MOTION_JOINT", "START_HEADING_S", "DEFAULT_SMOOTH_S",
@@ -79,12 +78,8 @@ DEFAULT_SMOOTH_S = 1.0
 MAX_SMOOTH_S = 60.0
 
 
-@dataclass(frozen=True, eq=False)
-class RootMotionResult:
+class RootMotionResult(Filtered):
     """The edited motion and a report (plain data)."""
-
-    motion: Motion
-    report: dict = field(default_factory=dict)
 
 
 def placement_joint(skeleton: Skeleton) -> int:
@@ -155,6 +150,9 @@ def _smoothed(x: NDArray[np.float64], frames: int) -> NDArray[np.float64]:
     w = min(frames, n if n % 2 else n - 1)
     if w < 3:
         return x.copy()
+    # scipy.signal takes most of a second to import: only a clip being smoothed needs it.
+    from scipy.signal import savgol_filter
+
     return savgol_filter(x, w, 1, axis=0, mode="interp")
 
 
@@ -359,7 +357,8 @@ OPERATIONS = (
               "long (0: the raw pelvis projection)", unit="s", minimum=0,
               maximum=MAX_SMOOTH_S),
         Param("facing_deg", "float", 0.0, "ground: start heading, from +Z (Y up) or +X (Z up), "
-              "counter-clockwise seen from above", unit="deg"),
+              "counter-clockwise seen from above", unit="deg", minimum=-MAX_HEADING_DEG,
+              maximum=MAX_HEADING_DEG),
         units_param(),
         up_param()),
         "Root motion: in-place clips, a root-motion track for game engines, grounded starts.",
