@@ -665,7 +665,7 @@ def remove_stale_stages(folder: str | os.PathLike) -> list[str]:
     return removed
 
 
-def _stage_file(stage: str, rel: str, data: bytes) -> dict[str, Any]:
+def _stage_file(stage: str, rel: str, data: bytes | bytearray) -> dict[str, Any]:
     target = Path(stage, rel)
     target.parent.mkdir(parents=True, exist_ok=True)
     write_bytes(target, data)
