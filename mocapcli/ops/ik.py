@@ -95,7 +95,7 @@ from mocapcli.core.motion import Motion
 from mocapcli.core.skeleton import Skeleton
 from mocapcli.errors import MotionError
 
-__all__ = ["Effector", "ComTarget", "IKResult", "solve", "dof_layout", "skeleton_size",
+__all__ = ["Effector", "ComTarget", "IKResult", "solve", "fit_points", "dof_layout", "skeleton_size",
            "PosePrior", "PriorPull", "DEFAULT_MAX_ITERATIONS", "DEFAULT_TOLERANCE_M"]
 
 Array = NDArray[np.float64]
@@ -1519,3 +1519,243 @@ class _Solver:
         to the skeleton size)."""
         scale = np.where(self.rot_mask, 1.0, 1.0 / self.size)
         return np.max(np.abs(dq) * scale, axis=1, initial=0.0) < factor * self.step_tol
+
+
+# ---------------------------------------------------------------------------
+# Whole-body point fits: Gauss-Newton by a tree recursion
+# ---------------------------------------------------------------------------
+
+#: Levenberg-Marquardt damping of :func:`fit_points`, relative to each joint's own
+#: rotational stiffness (the trace of its Gauss-Newton block), pulling toward the start:
+#: small enough that two iterations converge from a closed-form start, large enough that
+#: a rotation the points hardly decide (the twist of a straight limb, a chest whose
+#: collar and neck points nearly coincide) stays where the start put it. 1e-3 let 1 cm
+#: noise turn MocapBank's chest by 43 degrees in a frame; 1e-2 does not, and costs
+#: 0.01 cm of RMS error on Bandai's walk.
+FIT_POINTS_DAMPING = 1e-2
+#: Gauss-Newton iterations of :func:`fit_points`: from a per-joint closed form, the
+#: second brings the whole-body residual within 1 % of its minimum (CMU and Bandai clips).
+FIT_POINTS_ITERATIONS = 2
+#: Relative floor of the damping, against a subtree with no weight at all.
+_FIT_FLOOR = 1e-12
+
+
+def _mm(a: Array, b: Array) -> Array:
+    """Products of ``(3, 3, T)`` matrix stacks (frames last: contiguous per entry)."""
+    return (a[:, :, None] * b[None]).sum(axis=1)
+
+
+def _mv(a: Array, v: Array) -> Array:
+    """``(3, 3, T)`` matrices times ``(3, T)`` vectors."""
+    return (a * v[None]).sum(axis=1)
+
+
+def _inv3(a: Array) -> Array:
+    """Inverses of ``(3, 3, T)`` matrices by cofactors."""
+    c00 = a[1, 1] * a[2, 2] - a[1, 2] * a[2, 1]
+    c01 = a[1, 2] * a[2, 0] - a[1, 0] * a[2, 2]
+    c02 = a[1, 0] * a[2, 1] - a[1, 1] * a[2, 0]
+    c10 = a[0, 2] * a[2, 1] - a[0, 1] * a[2, 2]
+    c11 = a[0, 0] * a[2, 2] - a[0, 2] * a[2, 0]
+    c12 = a[0, 1] * a[2, 0] - a[0, 0] * a[2, 1]
+    c20 = a[0, 1] * a[1, 2] - a[0, 2] * a[1, 1]
+    c21 = a[0, 2] * a[1, 0] - a[0, 0] * a[1, 2]
+    c22 = a[0, 0] * a[1, 1] - a[0, 1] * a[1, 0]
+    det = a[0, 0] * c00 + a[0, 1] * c01 + a[0, 2] * c02
+    return np.array([[c00, c10, c20], [c01, c11, c21], [c02, c12, c22]]) / det
+
+
+def _times_turn(a: Array, d: Array) -> Array:
+    """``a L`` for ``(3, 3, T)`` matrices ``a``, with ``L w = w x d`` (``L = -[d]x``):
+    column ``i`` of ``a L`` is ``a (e_i x d)``."""
+    return np.stack([d[1] * a[:, 2] - d[2] * a[:, 1], d[2] * a[:, 0] - d[0] * a[:, 2],
+                     d[0] * a[:, 1] - d[1] * a[:, 0]], axis=1)
+
+
+def _turn_times(d: Array, a: Array) -> Array:
+    """``L a`` (``L`` as in :func:`_times_turn`): row ``i`` of ``L`` is ``-(e_i x d)``...
+    so ``L a = -(a^T L^T)^T = (a^T L)^T`` for the skew ``L``."""
+    return np.stack([d[2] * a[1] - d[1] * a[2], d[0] * a[2] - d[2] * a[0],
+                     d[1] * a[0] - d[0] * a[1]])
+
+
+def _points_cost(world_pos: Array, targets: Array, weights: Array) -> Array:
+    return np.einsum("tj,tj->t", weights, np.sum((world_pos - targets) ** 2, axis=-1))
+
+
+def fit_points(motion: Motion, targets: ArrayLike, weights: ArrayLike, *,
+               translate: Sequence[bool] | NDArray[np.bool_] | None = None,
+               iterations: int = FIT_POINTS_ITERATIONS,
+               damping: float = FIT_POINTS_DAMPING) -> tuple[Motion, Array]:
+    """Fit every joint to a target position at once: Gauss-Newton, exact per frame, in
+    time linear in the number of joints.
+
+    Minimizes ``sum_k w_k |p_k(q) - x_k|^2`` on every frame over all joint rotations
+    (and the translations of ``translate``), where ``p_k`` are the FK joint positions.
+    Where :func:`solve` stacks a Jacobian and solves the dense normal equations (cubic
+    in the degrees of freedom), the tree lets the Gauss-Newton step be solved by
+    dynamic programming from the leaves up (a Riccati recursion, as the articulated-body
+    algorithm does for dynamics, Featherstone 1983). Unknowns per frame are each joint's
+    world angular increment ``W_k`` and each free point's velocity ``V_k``; a child's
+    point follows its parent, ``V_c = V_k + W_k x d_c`` (``d_c`` the world bone vector).
+    The subtree below a point costs a quadratic in its velocity only,
+    ``Q_k(V) = V^T A_k V - 2 b_k^T V``; eliminating ``W_k`` (with the damping
+    ``mu_k |W_k|^2``) gives, with ``L_c = -[d_c]x``,
+
+    ``P = sum A_c``, ``K = sum A_c L_c``, ``N = mu I + sum L_c^T A_c L_c``,
+    ``g = sum L_c^T b_c``; ``A_k = w_k I + P - K N^-1 K^T``,
+    ``b_k = w_k e_k + sum b_c - K N^-1 g``; ``W_k = N^-1 (g - K^T V_k)``,
+
+    all 3 x 3, batched over frames. A joint with solved translation starts a new
+    quadratic (``V_k = A_k^-1 b_k``). A frame keeps its pose where a step would raise its
+    cost (so the cost never grows).
+
+    Parameters
+    ----------
+    motion : Motion
+        The start (its skeleton, rotations and translations).
+    targets : (T, J, 3) array_like
+        Target positions of every joint (rows with weight 0 are ignored).
+    weights : (J,) or (T, J) array_like
+        Non-negative weight of each joint's target (0: no target).
+    translate : (J,) bool sequence, optional
+        Joints whose translation is solved (they need three position channels; others
+        are left as they are); default: the root, if it has three.
+    iterations : int
+        Gauss-Newton iterations.
+    damping : float
+        Levenberg-Marquardt damping relative to each joint's stiffness.
+
+    Returns
+    -------
+    motion : Motion
+        The fitted motion (same skeleton and frame time).
+    cost : (T,) ndarray
+        The weighted sum of squared distances on each frame after the fit.
+
+    Examples
+    --------
+    Two bones, the tip's target a quarter turn up:
+
+    >>> sk = Skeleton(("a", "b", "c"), [-1, 0, 1], [[0, 0, 0], [1, 0, 0], [1, 0, 0]],
+    ...               (("Xposition", "Yposition", "Zposition", "Zrotation", "Yrotation",
+    ...                 "Xrotation"), ("Zrotation", "Yrotation", "Xrotation"), ()),
+    ...               [False, False, True])
+    >>> m = Motion(sk, quat.identity((1, 3)), np.broadcast_to(sk.offsets, (1, 3, 3)), 0.1)
+    >>> x = np.array([[[0.0, 0, 0], [1, 0, 0], [1, 1, 0]]])
+    >>> out, cost = fit_points(m, x, [1.0, 1.0, 1.0], iterations=8)
+    >>> bool(cost[0] < 1e-10)
+    True
+    """
+    sk = motion.skeleton
+    T, J = motion.n_frames, sk.n_joints
+    x = np.asarray(targets, dtype=np.float64)
+    if x.shape != (T, J, 3):
+        raise MotionError(f"fit_points: targets must be shaped {(T, J, 3)}, got {x.shape}")
+    w = np.broadcast_to(np.asarray(weights, dtype=np.float64), (T, J))
+    parents = [int(p) for p in sk.parents]
+    children = sk.children
+    rotates = np.array([bool(sk.rotation_order(j)) for j in range(J)])
+    # A joint without rotation channels but with children would tie its increment to
+    # its parent's, which the recursion does not model: such skeletons are left as given.
+    if T == 0 or iterations <= 0 or any(children[j] and not rotates[j] for j in range(J)):
+        rot, tr = motion.rotations, motion.translations
+        return motion, _points_cost(forward(sk.parents, rot, tr)[1], x, w)
+    free = np.zeros(J, dtype=bool)
+    if translate is None:
+        free[0] = True
+    else:
+        free[:] = np.asarray(translate, dtype=bool)
+    free &= np.array([len(sk.position_axes(j)) == 3 for j in range(J)])
+    parent_index = np.maximum(np.asarray(sk.parents), 0)
+    # Joints on the way to a free joint (the free ones included), root first.
+    leads = free.copy()
+    for j in range(J - 1, 0, -1):
+        leads[parents[j]] |= leads[j]
+    to_free = np.flatnonzero(leads).tolist()
+    rot = np.array(motion.rotations, copy=True)
+    tr = np.array(motion.translations, copy=True)
+    xt = np.ascontiguousarray(x.transpose(1, 2, 0))          # (J, 3, T)
+    wt = np.ascontiguousarray(w.T)                           # (J, T)
+    eye = np.eye(3)[:, :, None]
+    G, S = forward(sk.parents, rot, tr)
+    cost = _points_cost(S, x, w)
+    turned = np.zeros((J, 3, T))             # world rotation vectors since the start
+    for _ in range(iterations):
+        St = np.ascontiguousarray(S.transpose(1, 2, 0))
+        A: list = [None] * J
+        b: list = [None] * J
+        elim: list = [None] * J                               # (N^-1, K, g) per joint
+        for k in range(J - 1, -1, -1):
+            Ak = wt[k] * eye
+            bk = wt[k] * (xt[k] - St[k])
+            kids = [c for c in children[k] if not free[c]]
+            if kids:
+                P = K = N0 = g = bsum = 0.0
+                for c in kids:
+                    d = St[c] - St[k]
+                    AL = _times_turn(A[c], d)
+                    P = P + A[c]
+                    K = K + AL
+                    N0 = N0 - _turn_times(d, AL)             # L^T = -L
+                    g = g - _turn_times(d, b[c])
+                    bsum = bsum + b[c]
+                trace = N0[0, 0] + N0[1, 1] + N0[2, 2]
+                mu = damping * trace + _FIT_FLOOR * (1.0 + trace)
+                # The damping pulls toward the start, not the last iterate: a rotation
+                # the points do not decide stays where the start put it.
+                g = g - mu * turned[k]
+                Ni = _inv3(N0 + mu * eye)
+                KNi = _mm(K, Ni)
+                Ak = Ak + P - _mm(KNi, K.transpose(1, 0, 2))
+                bk = bk + bsum - _mv(KNi, g)
+                elim[k] = (Ni, K, g)
+            A[k], b[k] = Ak, bk
+        # Top down: free points first, then each joint's increment and its children.
+        V = np.zeros((J, 3, T))
+        W = np.zeros((J, 3, T))
+        for k in range(J):
+            if free[k]:
+                Ak = A[k]
+                trace = Ak[0, 0] + Ak[1, 1] + Ak[2, 2]
+                V[k] = _mv(_inv3(Ak + _FIT_FLOOR * (1.0 + trace) * eye), b[k])
+            if elim[k] is not None:
+                Ni, K, g = elim[k]
+                W[k] = _mv(Ni, g - _mv(K.transpose(1, 0, 2), V[k]))
+                for c in children[k]:
+                    if not free[c]:
+                        d = St[c] - St[k]
+                        V[c] = V[k] + np.stack([W[k, 1] * d[2] - W[k, 2] * d[1],
+                                                W[k, 2] * d[0] - W[k, 0] * d[2],
+                                                W[k, 0] * d[1] - W[k, 1] * d[0]])
+        # The step: world rotations turned by W, free points moved by V; locals from them.
+        # (A joint without rotation channels has no children here, so its world rotation
+        # matters to no point.)
+        G_new = quat.mul(quat.from_rotvec(W.transpose(2, 0, 1)), G)
+        G_par = G_new[:, parent_index]
+        G_par[:, 0] = quat.identity()
+        rot_new = np.where(rotates[None, :, None], quat.inv_mul(G_par, G_new), rot)
+        tr_new = tr.copy()
+        if free.any():
+            # A free joint's new translation, in its parent's new frame: the parents'
+            # new positions first (FK down the chains that lead to free joints).
+            S_new = S.copy()
+            for k in to_free:
+                p = parents[k]
+                if p >= 0:
+                    S_new[:, k] = S_new[:, p] + quat.mul_vec(G_new[:, p], tr[:, k])
+                if free[k]:
+                    S_new[:, k] = S[:, k] + V[k].T
+                    tr_new[:, k] = S_new[:, k] if p < 0 else \
+                        quat.mul_vec(quat.inv(G_new[:, p]), S_new[:, k] - S_new[:, p])
+        rot_new = quat.normalize(rot_new)
+        G_new, S_new = forward(sk.parents, rot_new, tr_new)
+        cost_new = _points_cost(S_new, x, w)
+        better = cost_new <= cost
+        rot = np.where(better[:, None, None], rot_new, rot)
+        tr = np.where(better[:, None, None], tr_new, tr)
+        G = np.where(better[:, None, None], G_new, G)
+        S = np.where(better[:, None, None], S_new, S)
+        cost = np.where(better, cost_new, cost)
+        turned = np.where(better, turned + W, turned)
+    return motion.replace(rotations=rot, translations=tr), cost

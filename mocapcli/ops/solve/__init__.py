@@ -39,7 +39,7 @@ from mocapcli.ops.params import Operation, Param
 from mocapcli.ops.solve import bones, gaps, maps, rotations
 
 __all__ = ["Solved", "solve", "POSITION_UNITS", "DEFAULT_SMOOTH_HZ", "OUTPUT_METRES_PER_UNIT",
-           "OPERATIONS"]
+           "FIT_ITERATIONS", "OPERATIONS"]
 
 #: ``units`` values: the file's own unit (C3D, TRC; unknown for the others), or a unit.
 POSITION_UNITS = ("file", "m", "cm", "mm")
@@ -47,6 +47,12 @@ POSITION_UNITS = ("file", "m", "cm", "mm")
 #: 6-8 Hz (Winter, "Biomechanics and motor control of human movement": 6 Hz for gait),
 #: while 1 cm of marker noise is white up to the Nyquist frequency.
 DEFAULT_SMOOTH_HZ = 6.0
+#: Whole-body Gauss-Newton iterations after the closed form (``ops.ik.fit_points``). Two
+#: reach the least-squares pose on a given skeleton (Bandai's walk at 30 Hz: 1.11 cm RMS
+#: from the closed form, 0.70 after two, 0.69 after three); a fitted skeleton
+#: alternates them with refitted offsets, and the third takes Bandai's fitted walks from
+#: 0.87 to 0.82 cm (the closed form alone: 1.26-1.30).
+FIT_ITERATIONS = 3
 #: Centimetres: the output unit when the positions' unit is known.
 OUTPUT_METRES_PER_UNIT = 0.01
 #: IK position tolerance, as a fraction of the skeleton's size: far below the noise of
@@ -104,10 +110,38 @@ def _noise(X: np.ndarray, Xs: np.ndarray, seen: np.ndarray) -> float:
     return float(np.sqrt(np.median(per_joint))) if per_joint else 0.0
 
 
+def _fit(motion: Motion, targets: np.ndarray, has_points: np.ndarray, moving: np.ndarray,
+         iterations: int, refit_offsets: bool) -> Motion:
+    """The whole-body fit after the closed form: ``iterations`` Gauss-Newton iterations
+    of :func:`mocapcli.ops.ik.fit_points`; on a fitted skeleton, the rigid bones'
+    offsets refitted to all frames before each iteration after the first."""
+    weights = has_points.astype(np.float64)
+    if not refit_offsets:
+        return ik.fit_points(motion, targets, weights, translate=moving,
+                             iterations=iterations)[0]
+    lengths = motion.skeleton.bone_lengths
+    rigid = ~moving & (lengths > 0)
+    rigid[0] = False
+    motion = ik.fit_points(motion, targets, weights, translate=moving, iterations=1)[0]
+    for _ in range(iterations - 1):
+        motion = bones.refine_offsets(motion, targets, weights, rigid)
+        motion = ik.fit_points(motion, targets, weights, translate=moving, iterations=1)[0]
+    return motion
+
+
+def _report_lengths(fit: bones.BoneFit, skeleton: Skeleton, jm: maps.JointMap) -> None:
+    """The report's bone lengths are the skeleton's (refitted); the medians stay."""
+    for name, entry in fit.spread.items():
+        if entry.get("kind") == "rigid":
+            entry["median"] = entry["length"]
+            entry["length"] = float(skeleton.bone_lengths[skeleton.joint_index(name)])
+
+
 def solve(positions: Any, skeleton: Skeleton | None = None, joint_map: Any = None,
           units: str = "file", smooth_hz: float = DEFAULT_SMOOTH_HZ,
           ik_iterations: int = rotations.IK_ITERATIONS,
-          frame_time: float | None = None) -> Solved:
+          frame_time: float | None = None,
+          fit_iterations: int = FIT_ITERATIONS) -> Solved:
     """Solve a skeleton motion from marker or joint positions.
 
     Parameters
@@ -129,6 +163,10 @@ def solve(positions: Any, skeleton: Skeleton | None = None, joint_map: Any = Non
         Damped least-squares iterations per frame after the closed form (0: none).
     frame_time : float, optional
         Seconds per frame, replacing the positions' own.
+    fit_iterations : int
+        Whole-body Gauss-Newton iterations after the closed form
+        (:func:`mocapcli.ops.ik.fit_points`); without ``skeleton``, the rigid bones'
+        offsets are refitted to all frames between them (0: the closed form only).
 
     Returns
     -------
@@ -185,6 +223,10 @@ def solve(positions: Any, skeleton: Skeleton | None = None, joint_map: Any = Non
     moving = rotations.animated_translations(sk, Xs, has_points)
     rot, tr = rotations.closed_form(sk, Xs, has_points, moving)
     motion = Motion(sk, rot, tr, markers.frame_time)
+    if fit_iterations > 0 and T:
+        motion = _fit(motion, Xs, has_points, moving, fit_iterations, skeleton is None)
+        if skeleton is None:
+            _report_lengths(fit, motion.skeleton, jm)
     ik_report = None
     if ik_iterations > 0 and T:
         tol = _IK_TOLERANCE * ik.skeleton_size(sk)
@@ -270,6 +312,9 @@ OPERATIONS = (
         Param("frame_time", "float", None, "seconds per frame, for files that do not say "
               "(npy, a CSV without a time column)", unit="s", minimum=0.0, open_minimum=True,
               maximum=MAX_SECONDS),
+        Param("fit_iterations", "int", FIT_ITERATIONS, "whole-body Gauss-Newton iterations "
+              "after the closed form (a fitted skeleton's offsets are refitted between "
+              "them; 0: the closed form only)", minimum=0),
     ), "solve a skeleton motion from marker or joint positions", motion_param=None,
         example="mocapcli solve joints.npy -o out.bvh --skeleton walk.bvh\n"
                 "mocapcli solve trial.c3d -o out.bvh --map markers.yaml"),

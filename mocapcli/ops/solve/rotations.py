@@ -112,17 +112,44 @@ def _perpendiculars(r: Array) -> tuple[Array, Array]:
     return e1, np.cross(r, e1)
 
 
-def _inverse_transpose(X: Array) -> tuple[Array, Array]:
-    """``X^-T`` and ``det X`` of ``(T, 3, 3)`` matrices by cofactors (rows ``a_i``:
-    ``X^-T`` has rows ``a1 x a2, a2 x a0, a0 x a1`` over the determinant)."""
-    a0, a1, a2 = X[:, 0], X[:, 1], X[:, 2]
-    cof = np.stack([np.cross(a1, a2), np.cross(a2, a0), np.cross(a0, a1)], axis=1)
-    det = np.einsum("ti,ti->t", a0, cof[:, 0])
-    return cof / det[:, None, None], det
+def _cofactors(X: Array) -> tuple[Array, Array]:
+    """Cofactor matrices and determinants of ``(3, 3, T)`` matrices (frames last, so
+    each entry is one contiguous row): ``X^-T = cof / det``."""
+    c00 = X[1, 1] * X[2, 2] - X[1, 2] * X[2, 1]
+    c01 = X[1, 2] * X[2, 0] - X[1, 0] * X[2, 2]
+    c02 = X[1, 0] * X[2, 1] - X[1, 1] * X[2, 0]
+    c10 = X[0, 2] * X[2, 1] - X[0, 1] * X[2, 2]
+    c11 = X[0, 0] * X[2, 2] - X[0, 2] * X[2, 0]
+    c12 = X[0, 1] * X[2, 0] - X[0, 0] * X[2, 1]
+    c20 = X[0, 1] * X[1, 2] - X[0, 2] * X[1, 1]
+    c21 = X[0, 2] * X[1, 0] - X[0, 0] * X[1, 2]
+    c22 = X[0, 0] * X[1, 1] - X[0, 1] * X[1, 0]
+    det = X[0, 0] * c00 + X[0, 1] * c01 + X[0, 2] * c02
+    return np.array([[c00, c01, c02], [c10, c11, c12], [c20, c21, c22]]), det
+
+
+def _mm(a: Array, b: Array) -> Array:
+    """Products of ``(3, 3, T)`` matrices."""
+    return (a[:, :, None] * b[None]).sum(axis=1)
+
+
+def _mtm(a: Array, b: Array) -> Array:
+    """``a^T b`` of ``(3, 3, T)`` matrices."""
+    return (a[:, :, None] * b[:, None]).sum(axis=0)
+
+
+def _mv(a: Array, v: Array) -> Array:
+    """``(3, 3, T)`` matrices times ``(3, T)`` vectors."""
+    return (a * v[None]).sum(axis=1)
+
+
+def _mtv(a: Array, v: Array) -> Array:
+    """``a^T v`` for ``(3, 3, T)`` matrices and ``(3, T)`` vectors."""
+    return (a * v[:, None]).sum(axis=0)
 
 
 def _wahba(B: Array) -> Array:
-    """The rotation matrices maximizing ``tr(G^T B)``, ``(T, 3, 3)``.
+    """The rotation matrices maximizing ``tr(G^T B)``, ``(3, 3, T)`` (frames last).
 
     ``G`` is the orthogonal polar factor of ``B`` when ``det B > 0``: Newton's iteration
     ``X <- (z X + (z X)^-T) / 2`` with determinant scaling ``z = |det X|^(-1/3)``
@@ -131,34 +158,64 @@ def _wahba(B: Array) -> Array:
     SVD of 3 x 3 matrices. Frames with ``det B <= 0`` (the nearest orthogonal matrix would
     be a reflection) take the SVD with its determinant correction (Markley 1988).
     """
-    X = np.array(B, copy=True)
-    inv_t, det = _inverse_transpose(X)
-    good = det > 1e-12 * np.einsum("tij,tij->t", X, X) ** 1.5
-    G = np.empty_like(X)
+    cof, det = _cofactors(B)
+    good = det > 1e-12 * np.sum(B * B, axis=(0, 1)) ** 1.5
+    G = np.empty_like(B)
     every = bool(good.all())
     if good.any():
-        Y = X if every else X[good]
+        Y = B if every else B[:, :, good]
         if not every:
-            inv_t, det = inv_t[good], det[good]
+            cof, det = cof[:, :, good], det[good]
         for _ in range(_POLAR_ITERATIONS):
             z = np.abs(det) ** (-1.0 / 3.0)
-            Y_next = 0.5 * (z[:, None, None] * Y + inv_t / z[:, None, None])
+            Y_next = 0.5 * (z * Y + cof / (det * z))
             done = np.max(np.abs(Y_next - Y)) < _POLAR_TOLERANCE
             Y = Y_next
             if done:
                 break
-            inv_t, det = _inverse_transpose(Y)
+            cof, det = _cofactors(Y)
         if every:
             return Y
-        G[good] = Y
+        G[:, :, good] = Y
     bad = ~good
     if bad.any():
-        U, _, Vt = np.linalg.svd(B[bad])
+        U, _, Vt = np.linalg.svd(B[:, :, bad].transpose(2, 0, 1))
         d = np.sign(np.linalg.det(U @ Vt))
         d = np.where(d == 0, 1.0, d)
         U[..., :, 2] *= d[..., None]
-        G[bad] = U @ Vt
+        G[:, :, bad] = (U @ Vt).transpose(1, 2, 0)
     return G
+
+
+def _quat_from_matrix(m: Array) -> Array:
+    """Unit quaternions ``(T, 4)`` (w first, ``w >= 0``) of ``(3, 3, T)`` rotation
+    matrices: each frame computes all four components from the largest of ``w, x, y, z``
+    (Shepperd 1978), as :func:`mocapcli.core.quat.from_matrix` does."""
+    trace = m[0, 0] + m[1, 1] + m[2, 2]
+    best = np.argmax(np.stack([trace, m[0, 0], m[1, 1], m[2, 2]]), axis=0)
+    zy, yz = m[2, 1], m[1, 2]
+    xz, zx = m[0, 2], m[2, 0]
+    yx, xy = m[1, 0], m[0, 1]
+    q = np.empty((4, m.shape[-1]))
+    for k, diag in enumerate((trace, m[0, 0] - m[1, 1] - m[2, 2], m[1, 1] - m[0, 0] - m[2, 2],
+                              m[2, 2] - m[0, 0] - m[1, 1])):
+        sel = best == k
+        if not sel.any():
+            continue
+        s = 2.0 * np.sqrt(np.maximum(1.0 + diag[sel], 1e-300))
+        big = 0.25 * s
+        if k == 0:
+            comp = (big, (zy - yz)[sel] / s, (xz - zx)[sel] / s, (yx - xy)[sel] / s)
+        elif k == 1:
+            comp = ((zy - yz)[sel] / s, big, (xy + yx)[sel] / s, (xz + zx)[sel] / s)
+        elif k == 2:
+            comp = ((xz - zx)[sel] / s, (xy + yx)[sel] / s, big, (yz + zy)[sel] / s)
+        else:
+            comp = ((yx - xy)[sel] / s, (xz + zx)[sel] / s, (yz + zy)[sel] / s, big)
+        for i in range(4):
+            q[i, sel] = comp[i]
+    q /= np.sqrt(np.sum(q * q, axis=0))
+    return np.where(q[:1] < 0, -q, q).T
 
 
 def closed_form(skeleton: Skeleton, targets: Array, observed: NDArray[np.bool_],
@@ -198,9 +255,14 @@ def closed_form(skeleton: Skeleton, targets: Array, observed: NDArray[np.bool_],
     """
     T, J = targets.shape[:2]
     size = ik.skeleton_size(skeleton)
-    G = np.broadcast_to(np.eye(3), (T, J, 3, 3)).copy()
-    local = np.broadcast_to(np.eye(3), (T, J, 3, 3)).copy()
-    S = np.zeros((T, J, 3))             # solved world positions, root first
+    # Frames last inside: every 3 x 3 product is then 27 operations on contiguous rows of
+    # T values, several times faster than matmul's loop over T tiny matrices.
+    X = np.ascontiguousarray(targets.transpose(1, 2, 0))        # (J, 3, T)
+    eye = np.broadcast_to(np.eye(3)[:, :, None], (3, 3, T))
+    G: list[Array] = [eye] * J                                  # world rotations
+    S = np.zeros((J, 3, T))                                     # solved world positions
+    rotations = np.zeros((T, J, 4))
+    rotations[..., 0] = 1.0
     trans = np.broadcast_to(skeleton.offsets, (T, J, 3)).copy()
     if translate is None:
         translate = np.zeros(J, dtype=bool)
@@ -208,30 +270,32 @@ def closed_form(skeleton: Skeleton, targets: Array, observed: NDArray[np.bool_],
     parents = skeleton.parents
     for j in range(J):
         p = int(parents[j])
-        Gp = G[:, p] if p >= 0 else np.broadcast_to(np.eye(3), (T, 3, 3))
-        Sp = S[:, p] if p >= 0 else np.zeros((T, 3))
+        Gp = G[p] if p >= 0 else eye
+        Sp = S[p] if p >= 0 else np.zeros((3, T))
         if translate[j] and observed[j]:
             axes = list(skeleton.position_axes(j))
-            local_t = np.matmul((targets[:, j] - Sp)[:, None, :], Gp)[:, 0]   # Gp^T (x - s_p)
-            trans[:, j, axes] = local_t[:, axes]
-        S[:, j] = Sp + np.matmul(Gp, trans[:, j, :, None])[..., 0]
+            local_t = _mtv(Gp, X[j] - Sp)                        # Gp^T (x - s_p)
+            trans[:, j, axes] = local_t[axes].T
+        S[j] = Sp + _mv(Gp, np.ascontiguousarray(trans[:, j].T))
         pts = _points(skeleton, observed, j, size, translate) if observed[j] and \
             skeleton.rotation_order(j) else []
         if not pts:
-            G[:, j] = Gp
+            G[j] = Gp
             continue
         # Vectors from the *solved* joint, not its observation: each child then lands on
         # the point of its bone's sphere nearest its observation, and errors do not add
         # up down a chain. B = sum (x_k - s_j) r_k^T is the least-squares (Procrustes)
         # fit of the children's positions about the pivot.
-        B = np.zeros((T, 3, 3))
+        B = np.zeros((3, 3, T))
         for k, r, _ in pts:
-            B += (targets[:, k] - S[:, j])[:, :, None] * r[None, None, :]
+            B += (X[k] - S[j])[:, None, :] * r[None, :, None]
         lengths = np.array([np.linalg.norm(r) for _, r, _ in pts])
         main = int(np.argmax(lengths))
         k, r, via = pts[main]
         r_hat = r / lengths[main]
-        v_hat, _ = _unit(targets[:, k] - S[:, j])
+        v = X[k] - S[j]
+        norm = np.sqrt(np.sum(v * v, axis=0))
+        v_hat = v / np.where(norm > 0, norm, 1.0)
         # The hint and the pull are unit-vector terms; scale them like a bone term.
         unit_weight = lengths[main] * lengths[main]
         if len(pts) == 1:
@@ -243,28 +307,28 @@ def closed_form(skeleton: Skeleton, targets: Array, observed: NDArray[np.bool_],
             for g, rg, _ in _points(skeleton, observed, k, size, translate):
                 rest = r + rg
                 rest_perp = rest - (rest @ r_hat) * r_hat
-                obs = targets[:, g] - S[:, j]
-                obs_perp = obs - np.sum(obs * v_hat, axis=-1, keepdims=True) * v_hat
-                B += obs_perp[:, :, None] * rest_perp[None, None, :]
+                obs = X[g] - S[j]
+                obs_perp = obs - np.sum(obs * v_hat, axis=0) * v_hat
+                B += obs_perp[:, None, :] * rest_perp[None, :, None]
         # The swing-only rotation, in the parent's frame: the shortest turn from the
         # clip's mean direction of the bone to the observed one, after a fixed turn from
         # the rest direction to that mean. It is singular only where the bone points
         # away from where it points on average, not (as a turn straight from the rest
         # would be) wherever it points away from its rest direction: Bandai's rest has
         # the legs along the spine, so a standing leg is half a turn from its rest.
-        v_par = np.matmul(v_hat[:, None, :], Gp)[:, 0]     # Gp^T v
+        v_par = _mtv(Gp, v_hat).T                               # (T, 3): Gp^T v
         mean_dir = v_par.mean(axis=0)
         if np.linalg.norm(mean_dir) < 1e-6:
             mean_dir = r_hat
         mean_dir = mean_dir / np.linalg.norm(mean_dir)
         to_mean = quat.between(r_hat, mean_dir)
         swing = quat.mul(quat.between(np.broadcast_to(mean_dir, v_par.shape), v_par), to_mean)
-        Gs = Gp @ quat.to_matrix(swing)
         for e in _perpendiculars(r_hat):
-            B += unit_weight * TWIST_PULL * (Gs @ e)[:, :, None] * e[None, None, :]
-        G[:, j] = _wahba(B)
-        local[:, j] = np.matmul(Gp.transpose(0, 2, 1), G[:, j])   # Gp^T G
-    return quat.normalize(quat.from_matrix(local)), trans
+            Gse = _mv(Gp, np.ascontiguousarray(quat.mul_vec(swing, e).T))   # Gs e
+            B += unit_weight * TWIST_PULL * Gse[:, None, :] * e[None, :, None]
+        G[j] = _wahba(B)
+        rotations[:, j] = _quat_from_matrix(_mtm(Gp, G[j]))    # Gp^T G
+    return quat.normalize(rotations), trans
 
 
 def animated_translations(skeleton: Skeleton, points: Array, observed: NDArray[np.bool_],
