@@ -95,8 +95,9 @@ from mocapcli.core.motion import Motion
 from mocapcli.core.skeleton import Skeleton
 from mocapcli.errors import MotionError
 
-__all__ = ["Effector", "ComTarget", "IKResult", "solve", "fit_points", "dof_layout", "skeleton_size",
-           "PosePrior", "PriorPull", "DEFAULT_MAX_ITERATIONS", "DEFAULT_TOLERANCE_M"]
+__all__ = ["Effector", "ComTarget", "IKResult", "solve", "fit_points", "dof_layout",
+           "skeleton_size", "PosePrior", "PriorPull", "DEFAULT_MAX_ITERATIONS",
+           "DEFAULT_TOLERANCE_M"]
 
 Array = NDArray[np.float64]
 
@@ -1533,6 +1534,12 @@ class _Solver:
 #: noise turn MocapBank's chest by 43 degrees in a frame; 1e-2 does not, and costs
 #: 0.01 cm of RMS error on Bandai's walk.
 FIT_POINTS_DAMPING = 1e-2
+#: Lever arms below this fraction of the skeleton's size hardly turn a joint in
+#: :func:`fit_points`: each joint's damping includes ``resolution^2`` per point below it,
+#: so a joint whose points sit (nearly) on its pivot keeps its start rotation. CC3's
+#: head sits 0.001 cm from its facial bone; without the floor, 1 cm noise on the face
+#: spun it by 115 degrees a frame.
+FIT_POINTS_RESOLUTION = 1e-2
 #: Gauss-Newton iterations of :func:`fit_points`: from a per-joint closed form, the
 #: second brings the whole-body residual within 1 % of its minimum (CMU and Bandai clips).
 FIT_POINTS_ITERATIONS = 2
@@ -1579,6 +1586,14 @@ def _turn_times(d: Array, a: Array) -> Array:
                      d[1] * a[0] - d[0] * a[1]])
 
 
+def _qmul_c(a: Array, b: Array) -> Array:
+    """Hamilton products of quaternions stored components first, ``(4, ...)``."""
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return np.array([aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
+                     aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw])
+
+
 def _points_cost(world_pos: Array, targets: Array, weights: Array) -> Array:
     return np.einsum("tj,tj->t", weights, np.sum((world_pos - targets) ** 2, axis=-1))
 
@@ -1586,7 +1601,9 @@ def _points_cost(world_pos: Array, targets: Array, weights: Array) -> Array:
 def fit_points(motion: Motion, targets: ArrayLike, weights: ArrayLike, *,
                translate: Sequence[bool] | NDArray[np.bool_] | None = None,
                iterations: int = FIT_POINTS_ITERATIONS,
-               damping: float = FIT_POINTS_DAMPING) -> tuple[Motion, Array]:
+               damping: float = FIT_POINTS_DAMPING,
+               refit_offsets: Sequence[bool] | NDArray[np.bool_] | None = None,
+               ) -> tuple[Motion, Array]:
     """Fit every joint to a target position at once: Gauss-Newton, exact per frame, in
     time linear in the number of joints.
 
@@ -1625,6 +1642,10 @@ def fit_points(motion: Motion, targets: ArrayLike, weights: ArrayLike, *,
         Gauss-Newton iterations.
     damping : float
         Levenberg-Marquardt damping relative to each joint's stiffness.
+    refit_offsets : (J,) bool sequence, optional
+        Bones whose offsets are refitted to all frames before each iteration after the
+        first (:func:`_refit_offsets`; for a skeleton built from the same points); the
+        returned motion is then on the refitted skeleton.
 
     Returns
     -------
@@ -1678,10 +1699,23 @@ def fit_points(motion: Motion, targets: ArrayLike, weights: ArrayLike, *,
     xt = np.ascontiguousarray(x.transpose(1, 2, 0))          # (J, 3, T)
     wt = np.ascontiguousarray(w.T)                           # (J, T)
     eye = np.eye(3)[:, :, None]
+    refit = None if refit_offsets is None else \
+        np.asarray(refit_offsets, dtype=bool) & ~free & (sk.bone_lengths > 0)
+    offsets = np.array(sk.offsets, copy=True)
+    below = np.array(wt, copy=True)                          # weight at or below each joint
+    for j in range(J - 1, 0, -1):
+        below[parents[j]] += below[j]
+    resolution2 = (FIT_POINTS_RESOLUTION * skeleton_size(sk)) ** 2
     G, S = forward(sk.parents, rot, tr)
     cost = _points_cost(S, x, w)
     turned = np.zeros((J, 3, T))             # world rotation vectors since the start
-    for _ in range(iterations):
+    for it in range(iterations):
+        if it and refit is not None and refit.any():
+            step, moved = _refit_offsets(parents, G, S, x, w, refit)
+            offsets += step
+            tr[:, refit] = offsets[refit]
+            S = S + moved
+            cost = _points_cost(S, x, w)
         St = np.ascontiguousarray(S.transpose(1, 2, 0))
         A: list = [None] * J
         b: list = [None] * J
@@ -1701,7 +1735,8 @@ def fit_points(motion: Motion, targets: ArrayLike, weights: ArrayLike, *,
                     g = g - _turn_times(d, b[c])
                     bsum = bsum + b[c]
                 trace = N0[0, 0] + N0[1, 1] + N0[2, 2]
-                mu = damping * trace + _FIT_FLOOR * (1.0 + trace)
+                mu = damping * (trace + (below[k] - wt[k]) * resolution2) + \
+                    _FIT_FLOOR * (1.0 + trace)
                 # The damping pulls toward the start, not the last iterate: a rotation
                 # the points do not decide stays where the start put it.
                 g = g - mu * turned[k]
@@ -1731,10 +1766,20 @@ def fit_points(motion: Motion, targets: ArrayLike, weights: ArrayLike, *,
         # The step: world rotations turned by W, free points moved by V; locals from them.
         # (A joint without rotation channels has no children here, so its world rotation
         # matters to no point.)
-        G_new = quat.mul(quat.from_rotvec(W.transpose(2, 0, 1)), G)
-        G_par = G_new[:, parent_index]
-        G_par[:, 0] = quat.identity()
-        rot_new = np.where(rotates[None, :, None], quat.inv_mul(G_par, G_new), rot)
+        # Quaternions components first, (4, J, T), as forward() computes them.
+        angle = np.sqrt(np.sum(W * W, axis=1))
+        half = np.where(angle > 1e-12, np.sin(0.5 * angle) / np.where(angle > 0, angle, 1.0),
+                        0.5)
+        turn = np.concatenate([np.cos(0.5 * angle)[None], (half[:, None] * W).transpose(1, 0, 2)])
+        Gc = _qmul_c(turn, np.moveaxis(G, (-1, -2), (0, 1)))
+        conj_par = Gc[:, parent_index]
+        conj_par[:, 0] = np.array([1.0, 0.0, 0.0, 0.0])[:, None]
+        conj_par[1:] *= -1.0
+        local = np.where(rotates[None, :, None], _qmul_c(conj_par, Gc),
+                         np.moveaxis(rot, (-1, -2), (0, 1)))
+        local /= np.sqrt(np.sum(local * local, axis=0))
+        rot_new = np.moveaxis(local, (0, 1), (-1, -2))
+        G_new = np.moveaxis(Gc, (0, 1), (-1, -2))
         tr_new = tr.copy()
         if free.any():
             # A free joint's new translation, in its parent's new frame: the parents'
@@ -1748,14 +1793,53 @@ def fit_points(motion: Motion, targets: ArrayLike, weights: ArrayLike, *,
                     S_new[:, k] = S[:, k] + V[k].T
                     tr_new[:, k] = S_new[:, k] if p < 0 else \
                         quat.mul_vec(quat.inv(G_new[:, p]), S_new[:, k] - S_new[:, p])
-        rot_new = quat.normalize(rot_new)
         G_new, S_new = forward(sk.parents, rot_new, tr_new)
         cost_new = _points_cost(S_new, x, w)
         better = cost_new <= cost
+        if better.all():
+            rot, tr, G, S, cost = rot_new, tr_new, G_new, S_new, cost_new
+            turned += W
+            continue
         rot = np.where(better[:, None, None], rot_new, rot)
         tr = np.where(better[:, None, None], tr_new, tr)
         G = np.where(better[:, None, None], G_new, G)
         S = np.where(better[:, None, None], S_new, S)
         cost = np.where(better, cost_new, cost)
         turned = np.where(better, turned + W, turned)
+    if refit is not None and refit.any():
+        return Motion(sk.with_offsets(offsets), rot, tr, motion.frame_time), cost
     return motion.replace(rotations=rot, translations=tr), cost
+
+
+def _refit_offsets(parents: Sequence[int], G: Array, S: Array, x: Array, w: Array,
+                   refit: NDArray[np.bool_]) -> tuple[Array, Array]:
+    """Offset changes of the ``refit`` bones that best fit the targets over all frames
+    with the rotations held, and how far they move every point, ``(J, 3), (T, J, 3)``.
+
+    With the rotations fixed, every point is linear in the offsets,
+    ``p_k = t + sum_a G_parent(a) o_a`` over the bones ``a`` on its chain. One sweep from
+    the root down solves each bone's offset for the points below it given the bones above
+    (already updated: a Gauss-Seidel sweep of the linear least squares),
+    ``do_c = sum_t G_p^T (F_c - n_c m_c) / sum_t n_c``, with ``F_c`` the summed weighted
+    residual of the points below ``c``, ``n_c`` their weight and ``m_c`` how far the
+    updates above moved them. Alternated with the rotation fit, this is a generalized
+    Procrustes fit of the skeleton to the points (Gower 1975).
+    """
+    T, J = w.shape
+    F = (x - S) * w[:, :, None]
+    n = np.array(w, copy=True)
+    for j in range(J - 1, 0, -1):
+        F[:, parents[j]] += F[:, j]
+        n[:, parents[j]] += n[:, j]
+    step = np.zeros((J, 3))
+    moved = np.zeros((T, J, 3))
+    for c in range(1, J):
+        p = parents[c]
+        moved[:, c] = moved[:, p]
+        total = float(n[:, c].sum())
+        if not refit[c] or total <= 0:
+            continue
+        local = quat.mul_vec(quat.inv(G[:, p]), F[:, c] - n[:, c, None] * moved[:, c])
+        step[c] = local.sum(axis=0) / total
+        moved[:, c] += quat.mul_vec(G[:, p], step[c])
+    return step, moved

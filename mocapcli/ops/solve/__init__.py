@@ -115,18 +115,12 @@ def _fit(motion: Motion, targets: np.ndarray, has_points: np.ndarray, moving: np
     """The whole-body fit after the closed form: ``iterations`` Gauss-Newton iterations
     of :func:`mocapcli.ops.ik.fit_points`; on a fitted skeleton, the rigid bones'
     offsets refitted to all frames before each iteration after the first."""
-    weights = has_points.astype(np.float64)
-    if not refit_offsets:
-        return ik.fit_points(motion, targets, weights, translate=moving,
-                             iterations=iterations)[0]
-    lengths = motion.skeleton.bone_lengths
-    rigid = ~moving & (lengths > 0)
-    rigid[0] = False
-    motion = ik.fit_points(motion, targets, weights, translate=moving, iterations=1)[0]
-    for _ in range(iterations - 1):
-        motion = bones.refine_offsets(motion, targets, weights, rigid)
-        motion = ik.fit_points(motion, targets, weights, translate=moving, iterations=1)[0]
-    return motion
+    refit = None
+    if refit_offsets:
+        refit = ~moving
+        refit[0] = False
+    return ik.fit_points(motion, targets, has_points.astype(np.float64), translate=moving,
+                         iterations=iterations, refit_offsets=refit)[0]
 
 
 def _report_lengths(fit: bones.BoneFit, skeleton: Skeleton, jm: maps.JointMap) -> None:

@@ -29,10 +29,10 @@ Offsets refined (no ``--skeleton``)
 One frame's pose is one frame's noise: where a joint has several children (the hips'
 legs and spine, the chest's neck and shoulders) the rest frame fixes where they sit
 relative to each other, and its error stays in every frame. After the rotations are
-fitted, :func:`refine_offsets` gives each rigid bone the offset that best fits all
-frames with the rotations fixed (positions are linear in the offsets), and the
-rotations are fitted again (``solve`` alternates; a generalized Procrustes fit of the
-skeleton, Gower 1975).
+fitted, each rigid bone gets the offset that best fits all frames with the rotations
+held (positions are linear in the offsets), and the rotations are fitted again
+(``refit_offsets`` of :func:`mocapcli.ops.ik.fit_points`: a generalized Procrustes fit
+of the skeleton, Gower 1975).
 """
 
 from __future__ import annotations
@@ -42,14 +42,11 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from mocapcli.core import quat
-from mocapcli.core.kinematics import forward
-from mocapcli.core.motion import Motion
 from mocapcli.core.skeleton import Skeleton
 from mocapcli.ops.solve.maps import JointMap
 
 __all__ = ["BoneFit", "NOT_RIGID_SPREAD", "ROOT_CHANNELS", "JOINT_CHANNELS", "fit_bones",
-           "rest_frame", "build_skeleton", "skeleton_bones", "refine_offsets"]
+           "rest_frame", "build_skeleton", "skeleton_bones"]
 
 #: Relative interquartile range of a bone's length above which it is two observations of
 #: one point, not a rigid segment: rigid bones measured with noise sigma have relative
@@ -189,65 +186,3 @@ def build_skeleton(joint_map: JointMap, positions: NDArray[np.float64], fit: Bon
     end_sites[0] = False
     return Skeleton(joint_map.names, parents, offsets, channels, end_sites)
 
-
-def refine_offsets(motion: Motion, targets: NDArray[np.float64], weights: NDArray[np.float64],
-                   rigid: NDArray[np.bool_]) -> Motion:
-    """The motion on a skeleton whose ``rigid`` bones have the offsets that best fit the
-    targets over all frames, the rotations held.
-
-    With the rotations fixed, every point is linear in the offsets:
-    ``p_k = t + sum_a G_parent(a) o_a`` over the bones ``a`` on its chain. One sweep from
-    the root down solves each bone's offset for the points below it, given the bones
-    above it (already updated; a Gauss-Seidel sweep of the linear least squares):
-    ``o_c += mean_t G_p^T F_c / n_c``, with ``F_c`` the summed residual of the ``n_c``
-    weighted points below ``c``, less what the updates above moved them.
-
-    Parameters
-    ----------
-    motion : Motion
-    targets : (T, J, 3) ndarray
-    weights : (J,) ndarray
-        Weight of each joint's target (0: none).
-    rigid : (J,) bool ndarray
-        Bones whose offsets are refitted (not the root, not bones whose translation is
-        solved per frame, not zero-length ones).
-
-    Returns
-    -------
-    Motion
-        The same rotations and per-frame translations on the refitted skeleton.
-
-    Examples
-    --------
-    A bone of length 1 whose targets say 2:
-
-    >>> sk = Skeleton(("a", "b"), [-1, 0], [[0, 0, 0], [1, 0, 0]],
-    ...               (ROOT_CHANNELS, ()), [False, True])
-    >>> from mocapcli.core import quat
-    >>> m = Motion(sk, quat.identity((2, 2)), np.broadcast_to(sk.offsets, (2, 2, 3)), 0.1)
-    >>> x = np.array([[[0.0, 0, 0], [2, 0, 0]]] * 2)
-    >>> print(refine_offsets(m, x, np.ones(2), np.array([False, True])).skeleton.offsets[1])
-    [2. 0. 0.]
-    """
-    sk = motion.skeleton
-    T, J = motion.n_frames, sk.n_joints
-    G, S = forward(sk.parents, motion.rotations, motion.translations)
-    F = (targets - S) * weights[None, :, None]
-    n = np.array(weights, dtype=np.float64, copy=True)
-    parents = sk.parents
-    for j in range(J - 1, 0, -1):
-        F[:, parents[j]] += F[:, j]
-        n[parents[j]] += n[j]
-    moved = np.zeros((T, J, 3))          # how far the updates above moved each point
-    offsets = np.array(sk.offsets, copy=True)
-    for c in range(1, J):
-        p = int(parents[c])
-        moved[:, c] = moved[:, p]
-        if not rigid[c] or n[c] <= 0:
-            continue
-        step = quat.mul_vec(quat.inv(G[:, p]), F[:, c] - n[c] * moved[:, c]).mean(axis=0) / n[c]
-        offsets[c] += step
-        moved[:, c] += quat.mul_vec(G[:, p], step)
-    trans = np.array(motion.translations, copy=True)
-    trans[:, rigid] = offsets[rigid]
-    return Motion(sk.with_offsets(offsets), motion.rotations, trans, motion.frame_time)
