@@ -1819,11 +1819,12 @@ def _refit_offsets(parents: Sequence[int], G: Array, S: Array, x: Array, w: Arra
     With the rotations fixed, every point is linear in the offsets,
     ``p_k = t + sum_a G_parent(a) o_a`` over the bones ``a`` on its chain. One sweep from
     the root down solves each bone's offset for the points below it given the bones above
-    (already updated: a Gauss-Seidel sweep of the linear least squares),
-    ``do_c = sum_t G_p^T (F_c - n_c m_c) / sum_t n_c``, with ``F_c`` the summed weighted
-    residual of the points below ``c``, ``n_c`` their weight and ``m_c`` how far the
-    updates above moved them. Alternated with the rotation fit, this is a generalized
-    Procrustes fit of the skeleton to the points (Gower 1975).
+    (already updated: a Gauss-Seidel sweep of the least squares), robustly: ``do_c`` is the
+    median over frames of ``G_p^T (F_c - n_c m_c) / n_c``, with ``F_c`` the summed
+    weighted residual of the points below ``c``, ``n_c`` their weight and ``m_c`` how far
+    the updates above moved them (the mean would be the least-squares step). Alternated
+    with the rotation fit, this is a generalized Procrustes fit of the skeleton to the
+    points (Gower 1975).
     """
     T, J = w.shape
     F = (x - S) * w[:, :, None]
@@ -1836,10 +1837,14 @@ def _refit_offsets(parents: Sequence[int], G: Array, S: Array, x: Array, w: Arra
     for c in range(1, J):
         p = parents[c]
         moved[:, c] = moved[:, p]
-        total = float(n[:, c].sum())
-        if not refit[c] or total <= 0:
+        seen = n[:, c] > 0
+        if not refit[c] or not seen.any():
             continue
-        local = quat.mul_vec(quat.inv(G[:, p]), F[:, c] - n[:, c, None] * moved[:, c])
-        step[c] = local.sum(axis=0) / total
+        # Each frame's own estimate, in the parent's frame; their median, so that a
+        # frame the rotations fit badly (a swapped marker, a joint seen after a long
+        # gap) does not drag the skeleton (the lengths are medians for the same reason).
+        local = quat.mul_vec(quat.inv(G[seen, p]),
+                             F[seen, c] - n[seen, c, None] * moved[seen, c]) / n[seen, c, None]
+        step[c] = np.median(local, axis=0)
         moved[:, c] += quat.mul_vec(G[:, p], step[c])
     return step, moved

@@ -110,7 +110,7 @@ def _noise(X: np.ndarray, Xs: np.ndarray, seen: np.ndarray) -> float:
     return float(np.sqrt(np.median(per_joint))) if per_joint else 0.0
 
 
-def _fit(motion: Motion, targets: np.ndarray, has_points: np.ndarray, moving: np.ndarray,
+def _fit(motion: Motion, targets: np.ndarray, weights: np.ndarray, moving: np.ndarray,
          iterations: int, refit_offsets: bool) -> Motion:
     """The whole-body fit after the closed form: ``iterations`` Gauss-Newton iterations
     of :func:`mocapcli.ops.ik.fit_points`; on a fitted skeleton, the rigid bones'
@@ -119,8 +119,8 @@ def _fit(motion: Motion, targets: np.ndarray, has_points: np.ndarray, moving: np
     if refit_offsets:
         refit = ~moving
         refit[0] = False
-    return ik.fit_points(motion, targets, has_points.astype(np.float64), translate=moving,
-                         iterations=iterations, refit_offsets=refit)[0]
+    return ik.fit_points(motion, targets, weights, translate=moving, iterations=iterations,
+                         refit_offsets=refit)[0]
 
 
 def _report_lengths(fit: bones.BoneFit, skeleton: Skeleton, jm: maps.JointMap) -> None:
@@ -218,7 +218,13 @@ def solve(positions: Any, skeleton: Skeleton | None = None, joint_map: Any = Non
     rot, tr = rotations.closed_form(sk, Xs, has_points, moving)
     motion = Motion(sk, rot, tr, markers.frame_time)
     if fit_iterations > 0 and T:
-        motion = _fit(motion, Xs, has_points, moving, fit_iterations, skeleton is None)
+        # A gap-filled frame is a guess, not evidence (as for the bone lengths): it has
+        # no weight, so a joint none of whose points was seen keeps the closed form's
+        # rotation, and a held gap does not drag the refitted offsets (walking5 holds
+        # its joint centres still for 450 frames while the pelvis walks on: counted,
+        # even at 1e-3, they made the half hip width 27.6 cm, not 15.7).
+        weights = (seen & has_points[None, :]).astype(np.float64)
+        motion = _fit(motion, Xs, weights, moving, fit_iterations, skeleton is None)
         if skeleton is None:
             _report_lengths(fit, motion.skeleton, jm)
     ik_report = None
