@@ -1543,6 +1543,11 @@ FIT_POINTS_RESOLUTION = 1e-2
 #: Gauss-Newton iterations of :func:`fit_points`: from a per-joint closed form, the
 #: second brings the whole-body residual within 1 % of its minimum (CMU and Bandai clips).
 FIT_POINTS_ITERATIONS = 2
+#: After a step that raised a frame's cost, its next step adds damping about where it is,
+#: ``(boost - 1) * _FIT_RETRY`` times the stiffness; ``boost`` grows tenfold per failure
+#: and shrinks back after a gain.
+_FIT_BOOST = 10.0
+_FIT_RETRY = 0.1
 #: Relative floor of the damping, against a subtree with no weight at all.
 _FIT_FLOOR = 1e-12
 
@@ -1625,7 +1630,9 @@ def fit_points(motion: Motion, targets: ArrayLike, weights: ArrayLike, *,
 
     all 3 x 3, batched over frames. A joint with solved translation starts a new
     quadratic (``V_k = A_k^-1 b_k``). A frame keeps its pose where a step would raise its
-    cost (so the cost never grows).
+    cost (so the cost never grows) and takes a ten times more damped step next
+    (Levenberg-Marquardt); the damping pulls toward the start, so what the points do not
+    decide stays as the start has it.
 
     Parameters
     ----------
@@ -1709,6 +1716,7 @@ def fit_points(motion: Motion, targets: ArrayLike, weights: ArrayLike, *,
     G, S = forward(sk.parents, rot, tr)
     cost = _points_cost(S, x, w)
     turned = np.zeros((J, 3, T))             # world rotation vectors since the start
+    boost = np.ones(T)                       # per frame: 10x the damping after a rejection
     for it in range(iterations):
         if it and refit is not None and refit.any():
             step, moved = _refit_offsets(parents, G, S, x, w, refit)
@@ -1738,9 +1746,10 @@ def fit_points(motion: Motion, targets: ArrayLike, weights: ArrayLike, *,
                 mu = damping * (trace + (below[k] - wt[k]) * resolution2) + \
                     _FIT_FLOOR * (1.0 + trace)
                 # The damping pulls toward the start, not the last iterate: a rotation
-                # the points do not decide stays where the start put it.
+                # the points do not decide stays where the start put it. A frame whose
+                # last step failed adds damping about where it is (a shorter step).
                 g = g - mu * turned[k]
-                Ni = _inv3(N0 + mu * eye)
+                Ni = _inv3(N0 + (mu + (boost - 1.0) * _FIT_RETRY * trace) * eye)
                 KNi = _mm(K, Ni)
                 Ak = Ak + P - _mm(KNi, K.transpose(1, 0, 2))
                 bk = bk + bsum - _mv(KNi, g)
@@ -1796,6 +1805,9 @@ def fit_points(motion: Motion, targets: ArrayLike, weights: ArrayLike, *,
         G_new, S_new = forward(sk.parents, rot_new, tr_new)
         cost_new = _points_cost(S_new, x, w)
         better = cost_new <= cost
+        # Levenberg-Marquardt: a frame whose step raised its cost keeps its pose and
+        # tries a shorter step next time; one that gained relaxes toward the default.
+        boost = np.where(better, np.maximum(boost / _FIT_BOOST, 1.0), boost * _FIT_BOOST)
         if better.all():
             rot, tr, G, S, cost = rot_new, tr_new, G_new, S_new, cost_new
             turned += W
