@@ -1,13 +1,17 @@
 """solve speed: joint positions to a skeleton motion, frames per second.
 
 The problem: the FK positions of CMU 12_01 (walk, 120 Hz, 31 joints and 7 End Sites; its
-T-pose frame 0 dropped), tiled forward and backward to 10,000 frames, with seeded 1 cm
-Gaussian noise on every coordinate. mocapcli solves the whole body (38 points) with the
-clip's skeleton (``--skeleton``) and without (bone lengths fitted, skeleton built), with
-the default closed form and temporal smoothness, and with two damped least-squares IK iterations
-added (on 1,000 frames: they cost far more). Times are the best of three runs, CPU time
-of this process (the wall time is printed too); the accuracy is the RMS distance of the
-solved joints to the clean ones.
+T-pose frame 0 dropped) and of Bandai's normal walk (dataset-1, 30 Hz, 22 joints and 5
+End Sites), each tiled forward and backward to 10,000 frames, with seeded 1 cm Gaussian
+noise on every coordinate. mocapcli solves the whole body with the clip's skeleton
+(``--skeleton``) and without (bone lengths fitted, skeleton built), by default (closed
+form, whole-body Gauss-Newton fit, temporal smoothness), with the closed form alone
+(``--fit-iterations 0``), and, on CMU, with the closed form and two iterations of
+``ops.ik.solve``'s dense damped least squares (``--ik-iterations 2``; on 1,000 frames:
+they cost far more). Times are the best of three runs, CPU time of this process (the wall
+time is printed too); the accuracy is the RMS distance of the solved joints to the clean
+ones. Run it with one BLAS thread (``OPENBLAS_NUM_THREADS=1``) for the figures in
+docs/solve.md.
 
 There is no named peer for this operation. ikpy 4.2.1 (if installed) gives a scale: it
 solves one chain per call, so it is timed on one leg (hip, knee and ankle as three
@@ -35,6 +39,7 @@ from mocapcli.ops.solve import solve
 from mocapcli.ops.timing import concatenate, reverse
 
 FILE = "pybvh/cmu_12_01_walk.bvh"
+BANDAI = "bandai-namco/dataset-1/dataset-1_walk_normal_001.bvh"
 FRAMES = 10_000
 IK_FRAMES = 1_000
 IKPY_FRAMES = 300
@@ -54,10 +59,10 @@ def best(f, runs: int = 3):
     return min(cpu), min(wall), out
 
 
-def rms_cm(solved, clean_positions, names) -> float:
+def rms_cm(solved, clean_positions, names, cm_per_unit: float = CM_PER_UNIT) -> float:
     S = world_positions(solved)
     idx = [solved.skeleton.names.index(n) for n in names]
-    d = np.linalg.norm(S[:, idx] - clean_positions, axis=-1) * CM_PER_UNIT
+    d = np.linalg.norm(S[:, idx] - clean_positions, axis=-1) * cm_per_unit
     return float(np.sqrt(np.mean(d ** 2)))
 
 
@@ -99,37 +104,67 @@ def ikpy_fps(m, noisy) -> float | None:
     return fps
 
 
-def main(folder: str) -> None:
-    src = read_bvh(Path(folder) / FILE).frames(slice(1, None))
-    # Tiled forward, backward, forward...: the positions stay continuous where copies
-    # meet (a walk's end is metres from its start, and smoothing across such a jump is
-    # not what is measured here).
+def tiled(path: Path):
+    """The clip (first frame dropped) tiled forward, backward, forward... to FRAMES: the
+    positions stay continuous where copies meet (a walk's end is metres from its start,
+    and smoothing across such a jump is not what is measured here)."""
+    src = read_bvh(path).frames(slice(1, None))
     m = src
     while m.n_frames < FRAMES:
         m = concatenate([m, reverse(src) if (m.n_frames // src.n_frames) % 2 else src])
-    m = m.frames(slice(0, FRAMES))
+    return m.frames(slice(0, FRAMES))
+
+
+def tree_map(m) -> dict:
+    """A map of the clip's own tree, each joint its own point (for a fitted skeleton of a
+    layout that is not built in)."""
+    sk = m.skeleton
+    return {"joints": {n: ({"markers": n} if p < 0 else {"parent": sk.names[p], "markers": n})
+                       for n, p in zip(sk.names, sk.parents)}}
+
+
+def run_clip(folder: str, relative: str, cm_per_unit: float, with_ik: bool):
+    m = tiled(Path(folder) / relative)
     clean = world_positions(m)
     rng = np.random.default_rng(SEED)
-    noisy = clean + rng.normal(0.0, NOISE_CM / CM_PER_UNIT, clean.shape)
+    noisy = clean + rng.normal(0.0, NOISE_CM / cm_per_unit, clean.shape)
     names = m.skeleton.names
-    print(f"{FILE}: {FRAMES} frames, {len(names)} points, noise {NOISE_CM} cm per coordinate")
+    print(f"{relative} ({1 / m.frame_time:.0f} Hz): {FRAMES} frames, {len(names)} points, "
+          f"noise {NOISE_CM} cm per coordinate")
     results = {}
-    for label, sk in (("with --skeleton", m.skeleton), ("fitted skeleton", None)):
+    fitted_map = None if relative == FILE else tree_map(m)      # 12_01 is the cmu layout
+    for label, sk, extra in (("default, with --skeleton", m.skeleton, {}),
+                             ("default, fitted skeleton", None, {}),
+                             ("closed form only, with --skeleton", m.skeleton,
+                              {"fit_iterations": 0}),
+                             ("closed form only, fitted skeleton", None, {"fit_iterations": 0})):
         markers = Markers(names, noisy, m.frame_time)
-        cpu, wall, out = best(lambda markers=markers, sk=sk: solve(markers, skeleton=sk))
+        cpu, wall, out = best(lambda markers=markers, sk=sk, extra=extra:
+                              solve(markers, skeleton=sk, **extra,
+                                    joint_map=None if sk is not None else fitted_map))
         fps = FRAMES / cpu
         results[label] = fps
-        print(f"mocapcli solve, {label}: {fps:,.0f} frames/s CPU ({FRAMES / wall:,.0f} wall), "
-              f"RMS {rms_cm(out.motion, clean, names):.3f} cm")
-    few = Markers(names, noisy[:IK_FRAMES], m.frame_time)
-    cpu, wall, out = best(lambda: solve(few, skeleton=m.skeleton, ik_iterations=2), runs=1)
-    print(f"mocapcli solve, with --skeleton and 2 IK iterations ({IK_FRAMES} frames): "
-          f"{IK_FRAMES / cpu:,.0f} frames/s CPU, RMS "
-          f"{rms_cm(out.motion, clean[:IK_FRAMES], names):.3f} cm")
+        print(f"  mocapcli solve, {label}: {fps:,.0f} frames/s CPU ({FRAMES / wall:,.0f} "
+              f"wall), RMS {rms_cm(out.motion, clean, names, cm_per_unit):.3f} cm")
+    if with_ik:
+        few = Markers(names, noisy[:IK_FRAMES], m.frame_time)
+        cpu, wall, out = best(lambda: solve(few, skeleton=m.skeleton, ik_iterations=2,
+                                            fit_iterations=0), runs=1)
+        print(f"  mocapcli solve, closed form + 2 ik.solve iterations, with --skeleton "
+              f"({IK_FRAMES} frames): {IK_FRAMES / cpu:,.0f} frames/s CPU, RMS "
+              f"{rms_cm(out.motion, clean[:IK_FRAMES], names, cm_per_unit):.3f} cm")
+    return m, noisy, results
+
+
+def main(folder: str) -> None:
+    m, noisy, results = run_clip(folder, FILE, CM_PER_UNIT, with_ik=True)
+    _, _, bandai = run_clip(folder, BANDAI, 1.0, with_ik=False)
     peer = ikpy_fps(m, noisy)
     if peer:
-        for label, fps in results.items():
-            print(f"  ratio mocapcli whole body ({label}) / ikpy one chain: {fps / peer:,.0f}x")
+        for clip, table in ((FILE, results), (BANDAI, bandai)):
+            for label in ("default, with --skeleton", "default, fitted skeleton"):
+                print(f"  ratio mocapcli whole body ({clip}, {label}) / ikpy one chain: "
+                      f"{table[label] / peer:,.0f}x")
 
 
 if __name__ == "__main__":

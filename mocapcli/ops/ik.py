@@ -1548,6 +1548,8 @@ FIT_POINTS_ITERATIONS = 2
 #: and shrinks back after a gain.
 _FIT_BOOST = 10.0
 _FIT_RETRY = 0.1
+#: Frames (evenly spaced) an offsets refit reads at most.
+_REFIT_FRAMES = 2000
 #: Relative floor of the damping, against a subtree with no weight at all.
 _FIT_FLOOR = 1e-12
 
@@ -1839,24 +1841,39 @@ def _refit_offsets(parents: Sequence[int], G: Array, S: Array, x: Array, w: Arra
     points (Gower 1975).
     """
     T, J = w.shape
-    F = (x - S) * w[:, :, None]
-    n = np.array(w, copy=True)
+    # The offsets are constants: a robust estimate from a few thousand evenly spaced
+    # frames is as good as from all (its noise falls as one over their square root).
+    every = slice(None, None, max(1, -(-T // _REFIT_FRAMES)))
+    G_s, w_s = G[every], w[every]
+    F = (x[every] - S[every]) * w_s[:, :, None]
+    n = np.array(w_s, copy=True)
     for j in range(J - 1, 0, -1):
         F[:, parents[j]] += F[:, j]
         n[:, parents[j]] += n[:, j]
     step = np.zeros((J, 3))
+    moved_s = np.zeros_like(F)
+    matrices: dict[int, Array] = {}
+    for c in range(1, J):
+        p = parents[c]
+        moved_s[:, c] = moved_s[:, p]
+        seen = n[:, c] > 0
+        if not refit[c] or not seen.any():
+            continue
+        if p not in matrices:
+            matrices[p] = quat.to_matrix(G_s[:, p])
+        R = matrices[p]
+        # Each frame's own estimate, in the parent's frame; their median, so that a
+        # frame the rotations fit badly (a swapped marker, a joint seen after a long
+        # gap) does not drag the skeleton (the lengths are medians for the same reason).
+        residual = (F[:, c] - n[:, c, None] * moved_s[:, c]) / \
+            np.where(seen, n[:, c], 1.0)[:, None]
+        local = np.einsum("tij,ti->tj", R, residual)            # R^T r
+        step[c] = np.median(local if seen.all() else local[seen], axis=0)
+        moved_s[:, c] += R @ step[c]
     moved = np.zeros((T, J, 3))
     for c in range(1, J):
         p = parents[c]
         moved[:, c] = moved[:, p]
-        seen = n[:, c] > 0
-        if not refit[c] or not seen.any():
-            continue
-        # Each frame's own estimate, in the parent's frame; their median, so that a
-        # frame the rotations fit badly (a swapped marker, a joint seen after a long
-        # gap) does not drag the skeleton (the lengths are medians for the same reason).
-        local = quat.mul_vec(quat.inv(G[seen, p]),
-                             F[seen, c] - n[seen, c, None] * moved[seen, c]) / n[seen, c, None]
-        step[c] = np.median(local, axis=0)
-        moved[:, c] += quat.mul_vec(G[:, p], step[c])
+        if step[c].any():
+            moved[:, c] += quat.mul_vec(G[:, p], step[c])
     return step, moved
