@@ -1735,7 +1735,11 @@ def fit_points(motion: Motion, targets: ArrayLike, weights: ArrayLike, *,
             bk = wt[k] * (xt[k] - St[k])
             kids = [c for c in children[k] if not free[c]]
             if kids:
-                P = K = N0 = g = bsum = 0.0
+                P = np.zeros((3, 3, T))
+                K = np.zeros((3, 3, T))
+                N0 = np.zeros((3, 3, T))
+                g = np.zeros((3, T))
+                bsum = np.zeros((3, T))
                 for c in kids:
                     d = St[c] - St[k]
                     AL = _times_turn(A[c], d)

@@ -10,9 +10,12 @@ From points over time (a pose estimator's joints, a lab's joint-centre markers,
    taken from ``--skeleton``; without one, a skeleton is built on the map's tree, at
    rest in the clip's own pose on its best-observed frame (not a T-pose).
 4. **Rotations** (:mod:`.rotations`): a closed form per joint (Wahba's problem, with the
-   twist from the segment's third point), then damped least-squares IK
-   (:mod:`mocapcli.ops.ik`) on every observed joint, batched over frames, then a
-   temporal smoothness term (Whittaker-Henderson), with sign-continuous quaternions.
+   twist from the segment's third point), then a whole-body Gauss-Newton fit of every
+   observed joint at once (:func:`mocapcli.ops.ik.fit_points`, exact per frame by a
+   recursion over the tree, batched over frames; without a skeleton, alternated with
+   refitting the bone offsets to all frames), optionally damped least-squares IK
+   (:func:`mocapcli.ops.ik.solve`), then a temporal smoothness term
+   (Whittaker-Henderson), with sign-continuous quaternions.
 
 Units: the output is in centimetres when the positions' unit is known (C3D and TRC state
 it; ``units`` states it for the others) and no skeleton is given; with ``--skeleton``, the

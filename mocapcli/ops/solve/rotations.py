@@ -1,4 +1,4 @@
-"""Joint rotations from joint positions: a closed form, optional IK, temporal smoothness.
+"""Joint rotations from joint positions: a closed form, a whole-body fit, temporal smoothness.
 
 The points are first smoothed in time (step 3's filter), then:
 
@@ -21,12 +21,12 @@ The points are first smoothed in time (step 3's filter), then:
    bone points away from where it points on average (a swing straight from the rest
    direction is singular whenever the bone points away from its rest: Bandai's rest has
    the legs along the spine).
-2. **IK** (:func:`mocapcli.ops.ik.solve`, damped least squares, batched over frames),
-   ``ik_iterations`` per frame from step 1 with every observed joint an effector: joints
-   with several children (hips, chest) then fit all their descendants together rather
-   than only their children. Off by default: it lowers the error (Bandai at 30 Hz with
-   1 cm noise and its skeleton: 1.11 to 0.69 cm RMS with two iterations) but costs 1 to
-   5 ms per frame and iteration (27 to 38 points), tens of times the closed form.
+2. **Whole-body fit** (:func:`mocapcli.ops.ik.fit_points`, run by ``solve``): every
+   observed joint fitted at once, so joints with several children (hips, chest) fit all
+   their descendants together rather than only their children, and the root is placed
+   by all the points, not by its own. Optional **IK** after it
+   (:func:`mocapcli.ops.ik.solve`, ``ik_iterations``, stacked Jacobians): the same
+   minimum at 1 to 5 ms per frame and iteration, tens of times the closed form.
 3. **Temporal smoothness.** The Whittaker-Henderson penalty,
    ``x = argmin |x - y|^2 + lambda |D2 x|^2`` (``D2``: second differences in time), i.e.
    ``(I + lambda D2^T D2) x = y``, a banded system per channel (Eilers 2003, "A perfect
