@@ -1659,7 +1659,7 @@ def fit_points(motion: Motion, targets: ArrayLike, weights: ArrayLike, *,
     Returns
     -------
     motion : Motion
-        The fitted motion (same skeleton and frame time).
+        The fitted motion (same frame time; same skeleton unless ``refit_offsets``).
     cost : (T,) ndarray
         The weighted sum of squared distances on each frame after the fit.
 
