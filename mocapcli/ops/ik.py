@@ -1665,7 +1665,8 @@ def fit_points(motion: Motion, targets: ArrayLike, weights: ArrayLike, *,
 
     Examples
     --------
-    Two bones, the tip's target a quarter turn up:
+    Two bones, the tip's target a quarter turn up (with the damping nearly off: the
+    default's pull toward the start leaves a little of so large a turn):
 
     >>> sk = Skeleton(("a", "b", "c"), [-1, 0, 1], [[0, 0, 0], [1, 0, 0], [1, 0, 0]],
     ...               (("Xposition", "Yposition", "Zposition", "Zrotation", "Yrotation",
@@ -1673,7 +1674,7 @@ def fit_points(motion: Motion, targets: ArrayLike, weights: ArrayLike, *,
     ...               [False, False, True])
     >>> m = Motion(sk, quat.identity((1, 3)), np.broadcast_to(sk.offsets, (1, 3, 3)), 0.1)
     >>> x = np.array([[[0.0, 0, 0], [1, 0, 0], [1, 1, 0]]])
-    >>> out, cost = fit_points(m, x, [1.0, 1.0, 1.0], iterations=8)
+    >>> out, cost = fit_points(m, x, [1.0, 1.0, 1.0], iterations=8, damping=1e-9)
     >>> bool(cost[0] < 1e-10)
     True
     """
