@@ -10,9 +10,12 @@ From points over time (a pose estimator's joints, a lab's joint-centre markers,
    taken from ``--skeleton``; without one, a skeleton is built on the map's tree, at
    rest in the clip's own pose on its best-observed frame (not a T-pose).
 4. **Rotations** (:mod:`.rotations`): a closed form per joint (Wahba's problem, with the
-   twist from the segment's third point), then damped least-squares IK
-   (:mod:`mocapcli.ops.ik`) on every observed joint, batched over frames, then a
-   temporal smoothness term (Whittaker-Henderson), with sign-continuous quaternions.
+   twist from the segment's third point), then a whole-body Gauss-Newton fit of every
+   observed joint at once (:func:`mocapcli.ops.ik.fit_points`, exact per frame by a
+   recursion over the tree, batched over frames; without a skeleton, alternated with
+   refitting the bone offsets to all frames), optionally damped least-squares IK
+   (:func:`mocapcli.ops.ik.solve`), then a temporal smoothness term
+   (Whittaker-Henderson), with sign-continuous quaternions.
 
 Units: the output is in centimetres when the positions' unit is known (C3D and TRC state
 it; ``units`` states it for the others) and no skeleton is given; with ``--skeleton``, the
@@ -39,7 +42,7 @@ from mocapcli.ops.params import Operation, Param
 from mocapcli.ops.solve import bones, gaps, maps, rotations
 
 __all__ = ["Solved", "solve", "POSITION_UNITS", "DEFAULT_SMOOTH_HZ", "OUTPUT_METRES_PER_UNIT",
-           "OPERATIONS"]
+           "FIT_ITERATIONS", "OPERATIONS"]
 
 #: ``units`` values: the file's own unit (C3D, TRC; unknown for the others), or a unit.
 POSITION_UNITS = ("file", "m", "cm", "mm")
@@ -47,6 +50,12 @@ POSITION_UNITS = ("file", "m", "cm", "mm")
 #: 6-8 Hz (Winter, "Biomechanics and motor control of human movement": 6 Hz for gait),
 #: while 1 cm of marker noise is white up to the Nyquist frequency.
 DEFAULT_SMOOTH_HZ = 6.0
+#: Whole-body Gauss-Newton iterations after the closed form (``ops.ik.fit_points``). Two
+#: reach the least-squares pose on a given skeleton (Bandai's walk at 30 Hz: 1.11 cm RMS
+#: from the closed form, 0.70 after two, 0.69 after three); a fitted skeleton
+#: alternates them with refitted offsets, and the third takes Bandai's fitted walks from
+#: 0.87 to 0.82 cm (the closed form alone: 1.26-1.30).
+FIT_ITERATIONS = 3
 #: Centimetres: the output unit when the positions' unit is known.
 OUTPUT_METRES_PER_UNIT = 0.01
 #: IK position tolerance, as a fraction of the skeleton's size: far below the noise of
@@ -104,10 +113,32 @@ def _noise(X: np.ndarray, Xs: np.ndarray, seen: np.ndarray) -> float:
     return float(np.sqrt(np.median(per_joint))) if per_joint else 0.0
 
 
+def _fit(motion: Motion, targets: np.ndarray, weights: np.ndarray, moving: np.ndarray,
+         iterations: int, refit_offsets: bool) -> Motion:
+    """The whole-body fit after the closed form: ``iterations`` Gauss-Newton iterations
+    of :func:`mocapcli.ops.ik.fit_points`; on a fitted skeleton, the rigid bones'
+    offsets refitted to all frames before each iteration after the first."""
+    refit = None
+    if refit_offsets:
+        refit = ~moving
+        refit[0] = False
+    return ik.fit_points(motion, targets, weights, translate=moving, iterations=iterations,
+                         refit_offsets=refit)[0]
+
+
+def _report_lengths(fit: bones.BoneFit, skeleton: Skeleton, jm: maps.JointMap) -> None:
+    """The report's bone lengths are the skeleton's (refitted); the medians stay."""
+    for name, entry in fit.spread.items():
+        if entry.get("kind") == "rigid":
+            entry["median"] = entry["length"]
+            entry["length"] = float(skeleton.bone_lengths[skeleton.joint_index(name)])
+
+
 def solve(positions: Any, skeleton: Skeleton | None = None, joint_map: Any = None,
           units: str = "file", smooth_hz: float = DEFAULT_SMOOTH_HZ,
           ik_iterations: int = rotations.IK_ITERATIONS,
-          frame_time: float | None = None) -> Solved:
+          frame_time: float | None = None,
+          fit_iterations: int = FIT_ITERATIONS) -> Solved:
     """Solve a skeleton motion from marker or joint positions.
 
     Parameters
@@ -129,6 +160,10 @@ def solve(positions: Any, skeleton: Skeleton | None = None, joint_map: Any = Non
         Damped least-squares iterations per frame after the closed form (0: none).
     frame_time : float, optional
         Seconds per frame, replacing the positions' own.
+    fit_iterations : int
+        Whole-body Gauss-Newton iterations after the closed form
+        (:func:`mocapcli.ops.ik.fit_points`); without ``skeleton``, the rigid bones'
+        offsets are refitted to all frames between them (0: the closed form only).
 
     Returns
     -------
@@ -185,6 +220,16 @@ def solve(positions: Any, skeleton: Skeleton | None = None, joint_map: Any = Non
     moving = rotations.animated_translations(sk, Xs, has_points)
     rot, tr = rotations.closed_form(sk, Xs, has_points, moving)
     motion = Motion(sk, rot, tr, markers.frame_time)
+    if fit_iterations > 0 and T:
+        # A gap-filled frame is a guess, not evidence (as for the bone lengths): it has
+        # no weight, so a joint none of whose points was seen keeps the closed form's
+        # rotation, and a held gap does not drag the refitted offsets (walking5 holds
+        # its joint centres still for 450 frames while the pelvis walks on: counted,
+        # even at 1e-3, they made the half hip width 27.6 cm, not 15.7).
+        weights = (seen & has_points[None, :]).astype(np.float64)
+        motion = _fit(motion, Xs, weights, moving, fit_iterations, skeleton is None)
+        if skeleton is None:
+            _report_lengths(fit, motion.skeleton, jm)
     ik_report = None
     if ik_iterations > 0 and T:
         tol = _IK_TOLERANCE * ik.skeleton_size(sk)
@@ -271,6 +316,9 @@ OPERATIONS = (
         Param("frame_time", "float", None, "seconds per frame, for files that do not say "
               "(npy, a CSV without a time column)", unit="s", minimum=0.0, open_minimum=True,
               maximum=MAX_SECONDS),
+        Param("fit_iterations", "int", FIT_ITERATIONS, "whole-body Gauss-Newton iterations "
+              "after the closed form (a fitted skeleton's offsets are refitted between "
+              "them; 0: the closed form only)", minimum=0),
     ), "solve a skeleton motion from marker or joint positions", motion_param=None,
         example="mocapcli solve joints.npy -o out.bvh --skeleton walk.bvh\n"
                 "mocapcli solve trial.c3d -o out.bvh --map markers.yaml"),
