@@ -9,7 +9,13 @@ import click
 import numpy as np
 from numpy.typing import NDArray
 
-from mocapcli.cli.common import check_outputs, load_motion, nonroot_option, units_options
+from mocapcli.cli.common import (
+    check_outputs,
+    lazy_group,
+    load_motion,
+    nonroot_option,
+    units_options,
+)
 from mocapcli.core.motion import Motion
 from mocapcli.core.units import Units, resolve_units
 from mocapcli.errors import MocapError, MotionError
@@ -224,7 +230,12 @@ _DPI = click.option("--dpi", type=click.FloatRange(min=10, max=1200), default=10
                     show_default=True, help="Resolution of PNG output.")
 
 
-@click.group()
+#: ``plot`` subcommands defined in other modules of this package (name -> module whose
+#: ``COMMAND`` it is).
+PLOT_MODULES = {"dynamics": "plot_dynamics"}
+
+
+@click.group(cls=lazy_group(PLOT_MODULES))
 def plot():
     """Draw motions to PNG, SVG or PDF (needs the plot extra: pip install 'mocapcli[plot]').
 
@@ -235,6 +246,7 @@ def plot():
       mocapcli plot curves walk.bvh edited.bvh --joint LeftUpLeg -o curves.png
       mocapcli plot contacts walk.bvh -o contacts.svg
       mocapcli plot trajectory walk.bvh tired.bvh -o paths.png
+      mocapcli plot dynamics walk.bvh -o torques.png
     """
 
 

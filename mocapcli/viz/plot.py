@@ -1,4 +1,5 @@
-"""Headless plots of motions: channel curves, contact timelines, root paths, DTW.
+"""Headless plots of motions: channel curves, contact timelines, root paths, DTW, and
+inverse dynamics (joint torques, ground reaction and centre of pressure, joint power).
 
 Needs matplotlib (the ``mocapcli[plot]`` extra); without it every function raises a
 :class:`~mocapcli.errors.MocapError` that names the extra. Figures are drawn with the
@@ -18,6 +19,7 @@ import io
 import os
 from collections.abc import Mapping, Sequence
 from contextlib import contextmanager
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -31,8 +33,9 @@ from mocapcli.errors import MocapError, MotionError
 from mocapcli.io.files import write_bytes
 from mocapcli.viz.html import PALETTE, display_positions
 
-__all__ = ["plot_curves", "plot_contacts", "plot_trajectory", "plot_dtw", "figure_bytes",
-           "ROTATION_MODES", "FORMATS", "require_matplotlib", "format_for"]
+__all__ = ["plot_curves", "plot_contacts", "plot_trajectory", "plot_dtw", "plot_dynamics",
+           "DynamicsCurves", "figure_bytes", "ROTATION_MODES", "FORMATS", "require_matplotlib",
+           "format_for"]
 
 ROTATION_MODES = ("expmap", "angle", "euler")
 FORMATS = ("png", "svg", "pdf")
@@ -368,4 +371,159 @@ def plot_dtw(cost: ArrayLike, path: ArrayLike, out: str | os.PathLike | None = N
         ax.set_title(title or "DTW cost and path", loc="left")
         fig.colorbar(im, ax=ax, label="cost", shrink=0.9)
         ax.legend(loc="upper left", frameon=False, labelcolor="white")
+        return _save(fig, out, fmt, dpi)
+
+
+@dataclass(frozen=True)
+class DynamicsCurves:
+    """What :func:`plot_dynamics` draws, as plain arrays (the caller runs the inverse
+    dynamics, :func:`mocapcli.ops.dynamics.inverse_dynamics`; viz only draws).
+
+    Attributes
+    ----------
+    times : (T,) ndarray
+        Seconds.
+    torques : mapping of str to (T, 3) ndarray
+        Joint name -> torque in the joint's own frame, N m (one panel each, in order).
+    ground_force : (T, 3) ndarray
+        Total ground reaction force, N, world axes.
+    foot_force : mapping of str to (T, 3) ndarray
+        Foot name -> its share of the ground reaction force, N, world axes.
+    cop : (T, 3) ndarray
+        Centre of pressure, m, world axes; NaN where no foot bears.
+    power : (T,) ndarray
+        Total joint power, W.
+    joint_power : mapping of str to (T,) ndarray
+        Joint name -> its power, W (drawn beside the total).
+    weight : float
+        Body weight, N (forces are drawn in body weights).
+    up : int
+        Index of the up axis; the other two are the ground axes.
+    title : str
+        Figure title (the clip's name).
+    """
+
+    times: NDArray[np.float64]
+    torques: Mapping[str, NDArray[np.float64]]
+    ground_force: NDArray[np.float64]
+    foot_force: Mapping[str, NDArray[np.float64]]
+    cop: NDArray[np.float64]
+    power: NDArray[np.float64]
+    joint_power: Mapping[str, NDArray[np.float64]]
+    weight: float
+    up: int
+    title: str = ""
+
+
+#: Colour of the whole-body curves (total force, total power): black, so the feet's
+#: and joints' shares keep the palette's colours.
+_TOTAL_COLOUR = "#000000"
+
+
+def _check_dynamics(curves: DynamicsCurves) -> int:
+    """The frame count, after checking every array's shape against it."""
+    T = len(curves.times)
+    if T < 2:
+        raise MotionError(f"a dynamics plot needs at least 2 frames, got {T}")
+    if not (np.isfinite(curves.weight) and curves.weight > 0):
+        raise MotionError(f"body weight must be positive, got {curves.weight}")
+    if curves.up not in (0, 1, 2):
+        raise MotionError(f"up axis index must be 0, 1 or 2, got {curves.up}")
+    shaped = [("ground force", curves.ground_force, (T, 3)), ("centre of pressure",
+              curves.cop, (T, 3)), ("power", curves.power, (T,))]
+    shaped += [(f"torque of {k}", v, (T, 3)) for k, v in curves.torques.items()]
+    shaped += [(f"force of {k}", v, (T, 3)) for k, v in curves.foot_force.items()]
+    shaped += [(f"power of {k}", v, (T,)) for k, v in curves.joint_power.items()]
+    for what, value, shape in shaped:
+        if np.shape(value) != shape:
+            raise MotionError(f"{what}: expected shape {shape}, got {np.shape(value)}")
+    return T
+
+
+def plot_dynamics(curves: DynamicsCurves, *, out: str | os.PathLike | None = None,
+                  fmt: str | None = None, dpi: float = 100) -> bytes:
+    """Inverse dynamics of one clip: joint torques, ground reaction, centre of pressure
+    and joint power against time.
+
+    Panels, two to a row: one per joint in ``curves.torques`` (its three components in
+    the joint's own frame, N m); the vertical ground reaction (total in black, each
+    foot's share in its colour) and the horizontal one (the two ground axes), both in
+    body weights; the centre of pressure along the two ground axes (m; gaps in flight);
+    the total joint power and the chosen joints' powers (W).
+
+    Parameters
+    ----------
+    curves : DynamicsCurves
+    out : path, optional
+        Output file (.png, .svg or .pdf); without it nothing is written and ``fmt`` is
+        required.
+
+    Returns
+    -------
+    bytes
+        The file written.
+    """
+    _check_dynamics(curves)
+    fmt = _format(out, fmt)
+    t = np.asarray(curves.times, dtype=np.float64)
+    ground = [a for a in range(3) if a != curves.up]
+    n_panels = len(curves.torques) + 4
+    ncols = 2
+    nrows = -(-n_panels // ncols)
+    with _figure(11, 2.2 * nrows + 0.8) as fig:
+        axes = fig.subplots(nrows, ncols, squeeze=False, sharex=True).ravel()
+        panels = iter(axes)
+        for name, torque in curves.torques.items():
+            ax = next(panels)
+            for c in range(3):
+                ax.plot(t, np.asarray(torque)[:, c], color=PALETTE[c],
+                        linestyle=_COMPONENT_STYLES[c], linewidth=1.1, label=AXIS_NAMES[c])
+            ax.set_title(f"{name} torque (own frame)", loc="left")
+            ax.set_ylabel("N m")
+            ax.legend(loc="upper right", frameon=False, ncols=3)
+        bw = float(curves.weight)
+        ax = next(panels)
+        ax.plot(t, np.asarray(curves.ground_force)[:, curves.up] / bw, color=_TOTAL_COLOUR,
+                linewidth=1.4, label="total")
+        for k, (name, force) in enumerate(curves.foot_force.items()):
+            ax.plot(t, np.asarray(force)[:, curves.up] / bw, color=PALETTE[k % len(PALETTE)],
+                    linewidth=1.1, linestyle="--", label=name)
+        ax.set_title(f"vertical ground reaction ({AXIS_NAMES[curves.up]})", loc="left")
+        ax.set_ylabel("body weights")
+        ax.legend(loc="upper right", frameon=False, ncols=3)
+        ax = next(panels)
+        for k, a in enumerate(ground):
+            ax.plot(t, np.asarray(curves.ground_force)[:, a] / bw, color=PALETTE[k],
+                    linestyle=_COMPONENT_STYLES[k], linewidth=1.1, label=AXIS_NAMES[a])
+        ax.set_title("horizontal ground reaction", loc="left")
+        ax.set_ylabel("body weights")
+        ax.legend(loc="upper right", frameon=False)
+        ax = next(panels)
+        for k, a in enumerate(ground):
+            # NaN in flight: matplotlib leaves the gap
+            ax.plot(t, np.asarray(curves.cop)[:, a], color=PALETTE[k],
+                    linestyle=_COMPONENT_STYLES[k], linewidth=1.1, label=AXIS_NAMES[a])
+        ax.set_title("centre of pressure", loc="left")
+        ax.set_ylabel("m")
+        ax.legend(loc="upper right", frameon=False)
+        ax = next(panels)
+        ax.plot(t, np.asarray(curves.power), color=_TOTAL_COLOUR, linewidth=1.4,
+                label="all joints")
+        for k, (name, p) in enumerate(curves.joint_power.items()):
+            ax.plot(t, np.asarray(p), color=PALETTE[k % len(PALETTE)], linewidth=1.0,
+                    label=name)
+        ax.axhline(0.0, color="#999999", linewidth=0.6)
+        ax.set_title("joint power (positive: the muscles do work)", loc="left")
+        ax.set_ylabel("W")
+        ax.legend(loc="upper right", frameon=False, fontsize=7, ncols=4)
+        for ax in axes:
+            ax.grid(True, color="#dddddd", linewidth=0.6)
+        for ax in panels:  # an odd panel count leaves one empty
+            ax.set_visible(False)
+        for ax in [ax for ax in axes if ax.get_visible()][-ncols:]:
+            # the lowest panel of each column (above an empty one, too) shows the time
+            ax.xaxis.set_tick_params(labelbottom=True)
+            ax.set_xlabel("time (s)")
+        if curves.title:
+            fig.suptitle(curves.title, x=0.01, ha="left")
         return _save(fig, out, fmt, dpi)
