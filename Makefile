@@ -19,11 +19,13 @@ install-bench: install
 	# fairmotion (blend peer) pins torch 1.x: its library code runs without it.
 	$(BIN)/python -m pip install --quiet --no-deps fairmotion==0.0.4
 
-# The type check and the lint run first: either failing fails the target.
+# The type check and the lint run first: either failing fails the target. The suite
+# runs in two pytest-xdist workers, one a core (worksteal: a worker that runs out takes
+# tests queued on the other, so the long subprocess tests do not leave one core idle).
 test: install
 	$(BIN)/mypy
 	$(BIN)/ruff check mocapcli tests benchmarks scripts
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n 2 --dist worksteal
 
 demo: install
 	$(BIN)/python scripts/demo.py
