@@ -35,6 +35,9 @@ OTHER_RERUNS = 2
 #: Hash seeds of the two interpreters: 32 orders the mass model's classes so that a
 #: plain sum of their weights rounds differently from seed 0 (found by trying seeds).
 HASH_SEEDS = (0, 32)
+#: Seconds an interpreter may take for its share (about 15 s of CPU; minutes on a
+#: 2-core machine beside the hog, the other test worker and other jobs).
+RERUN_TIMEOUT = 300
 
 #: Runs configs in a fresh interpreter; prints {config: [digest of its manifests]}.
 _RERUN = r"""
@@ -74,15 +77,22 @@ def _env(seed: int) -> dict[str, str]:
 
 def test_reruns_beside_a_cpu_hog_and_under_other_hash_seeds_write_the_same_manifests():
     hog = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    runs: list[subprocess.Popen] = []
     try:
         runs = [subprocess.Popen([sys.executable, "-c", _RERUN, json.dumps(_plan(share))],
                                  env=_env(seed), cwd=REPO, stdout=subprocess.PIPE,
                                  stderr=subprocess.PIPE, text=True)
                 for share, seed in enumerate(HASH_SEEDS)]
-        outputs = [run.communicate(timeout=300) for run in runs]
+        outputs = [run.communicate(timeout=RERUN_TIMEOUT) for run in runs]
     finally:
-        hog.kill()
-        hog.wait()
+        # On a timeout, end and collect both interpreters here: left to the garbage
+        # collector, their pipes and live processes warn in whichever test runs next.
+        for process in (hog, *runs):
+            if process.poll() is None:
+                process.kill()
+            if process.stdout is not None and not process.stdout.closed:
+                process.communicate()
+            process.wait()
     digests: dict[str, list[str]] = {}
     for run, (stdout, stderr) in zip(runs, outputs, strict=True):
         assert run.returncode == 0, stderr
