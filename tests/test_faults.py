@@ -96,6 +96,27 @@ def _wait_paused(proc: subprocess.Popen) -> None:
     assert line == "PAUSED\n", line + proc.stderr.read()
 
 
+def _wait_handling_sigterm(proc: subprocess.Popen) -> None:
+    """Wait until the command has installed its SIGTERM handler (it has started the
+    command, past the interpreter's start and the imports, which a loaded machine can
+    make take seconds), as ``SigCgt`` in ``/proc/PID/status`` shows; without ``/proc``,
+    a second."""
+    status = Path(f"/proc/{proc.pid}/status")
+    if not status.exists():
+        time.sleep(1.0)
+        return
+    deadline = time.monotonic() + END_TIMEOUT
+    while proc.poll() is None and time.monotonic() < deadline:
+        caught = next((int(line.split()[1], 16) for line in status.read_text().splitlines()
+                       if line.startswith("SigCgt:")), 0)
+        if caught >> (signal.SIGTERM - 1) & 1:
+            return
+        time.sleep(0.02)
+    proc.kill()
+    proc.communicate()
+    pytest.fail("the command never handled SIGTERM")
+
+
 def _end(proc: subprocess.Popen, timeout: float = END_TIMEOUT) -> tuple[int, str]:
     try:
         _, err = proc.communicate(timeout=timeout)
@@ -140,7 +161,8 @@ def test_sigterm_while_reading_a_big_file(tmp_path):
     # No injection: the signal lands wherever the command is (reading, most likely).
     big = write_body(tmp_path / "big.bvh", 60_000, seed=4)
     proc = _start(["convert", str(big), "-o", "o.bvh", "--fps", "120"], tmp_path)
-    time.sleep(1.0)
+    _wait_handling_sigterm(proc)
+    time.sleep(0.5)                            # into the command's work
     proc.send_signal(signal.SIGTERM)
     code, err = _end(proc)
     assert code == 128 + signal.SIGTERM, err
@@ -287,11 +309,18 @@ def _children(pid: int) -> list[int]:
     return found
 
 
+#: The killed-worker batch: enough clips that, once the first is done, others are still
+#: to do (one waits in the pool's queue while both workers are busy), each long enough
+#: (0.35 s of CPU; the workers' imports take 2 s each) that the test sees the first
+#: finished clip well before the last two, which one worker must run one after the other.
+KILL_CLIPS = 4
+KILL_FRAMES = 3000
+
+
 @pytest.mark.slow
 def test_kill_9_of_a_batch_worker(tmp_path):
-    n_clips = 8
-    for i in range(n_clips):
-        write_body(tmp_path / f"clips/c{i:02d}.bvh", 3000, seed=30 + i)
+    for i in range(KILL_CLIPS):
+        write_body(tmp_path / f"clips/c{i:02d}.bvh", KILL_FRAMES, seed=30 + i)
     write_spec(tmp_path, """
         version: 1
         inputs: {clip: ~}
@@ -299,24 +328,28 @@ def test_kill_9_of_a_batch_worker(tmp_path):
           - {id: fast, op: resample, with: {fps: 240}}
         outputs: {fast: fast.bvh}
         """)
+    out = tmp_path / "out"
     proc = _start(["run", "spec.yaml", "--each", "clips/*.bvh", "-C", "out", "--jobs", "2"],
                   tmp_path)
-    deadline = time.monotonic() + END_TIMEOUT
-    workers: list[int] = []
-    while not workers and proc.poll() is None and time.monotonic() < deadline:
-        workers = _children(proc.pid)
-        time.sleep(0.05)
-    assert workers, "no worker process appeared"
-    time.sleep(1.0)                            # let it start on a clip
+    # The first finished clip shows that the workers have started and are taking clips;
+    # the kill then lands while the others are running or waiting.
+    deadline = time.monotonic() + BATCH_END_TIMEOUT
+    while not list(out.glob("*/manifest.json")) and proc.poll() is None \
+            and time.monotonic() < deadline:
+        time.sleep(0.02)
+    workers = _children(proc.pid)
+    done_before = len(list(out.glob("*/manifest.json")))
+    if not workers or not 1 <= done_before < KILL_CLIPS:
+        _end(proc, BATCH_END_TIMEOUT)
+        pytest.fail(f"no kill: {len(workers)} workers, {done_before} clips done of "
+                    f"{KILL_CLIPS} (the kill must land with clips still to do)")
     os.kill(workers[0], signal.SIGKILL)
-    # The other clips still run after the kill: 8 resamples of 3000 frames on a loaded
-    # 2-core machine can take minutes.
     code, err = _end(proc, BATCH_END_TIMEOUT)
     assert "Traceback" not in err, err         # before: BrokenProcessPool, no more clips
     assert code in (0, 1), err
-    ok = sorted(p.parent.name for p in (tmp_path / "out").glob("*/manifest.json"))
+    ok = sorted(p.parent.name for p in out.glob("*/manifest.json"))
     failed = [line for line in err.splitlines() if "worker process running it died" in line]
-    assert len(ok) + len(failed) == n_clips, err
+    assert len(ok) + len(failed) == KILL_CLIPS, err
     assert _debris(tmp_path) == []
 
 
