@@ -12,7 +12,7 @@ Every case runs `info`, then `convert` to one of the four formats, in this proce
 through click's CliRunner. Each result must be exit 0 or 2, never a traceback; an
 error is one line; exit 2 leaves no output and no temporary file; an output written
 with exit 0 reads back (BVH through the reader, JSON without NaN or Infinity); no
-case takes more than CASE_SECONDS, and all of them run within MEMORY_BOUND of
+case takes more than CASE_SECONDS of CPU, and all of them run within MEMORY_BOUND of
 address space beyond what the process had (RLIMIT_AS).
 
 On the code before issue 14 (main at 6648a76) 75 of the 2,000 cases failed, in three
@@ -28,6 +28,7 @@ from __future__ import annotations
 import json
 import os
 import random
+import re
 import time
 from collections import Counter
 from collections.abc import Iterator
@@ -46,16 +47,17 @@ CASES = 2_000
 #: Frames kept of each seed file: enough for every channel layout and for the unit
 #: guess, few enough that a case takes milliseconds.
 SEED_FRAMES = 6
-#: Seconds one case may take. A case takes about 10 ms; hostile headers that grew
-#: time without bound took tens of seconds.
+#: Seconds of CPU one case may take (CPU time of this process, which runs the cases:
+#: other jobs on the machine do not count). A case takes about 10 ms; hostile headers
+#: that grew time without bound took tens of seconds.
 CASE_SECONDS = 2.0
 #: Bytes of address space the cases may take beyond what the process had before
 #: them (RLIMIT_AS, so that an allocation beyond it fails at once with MemoryError,
 #: which the CLI reports as "not enough memory": a finding). A case needs a few MB; a
 #: lying header that was believed allocated gigabytes.
 MEMORY_BOUND = 1 << 30
-#: Seconds the whole test may take on the 2-core test machine (measured: 19 s of CPU,
-#: 40 s of wall time beside other jobs).
+#: Seconds of CPU the whole test may take (measured: 19 s; its wall time beside the
+#: other test worker and other jobs was 40 s to 140 s, which a wall-time bound failed on).
 TOTAL_SECONDS = 90.0
 
 #: Of the cases, the part that `convert` must write (mutations that keep a file
@@ -99,18 +101,13 @@ def _cut(data: bytes, n_frames: int) -> bytes:
 
 # ------------------------------------------------------------------ mutations
 
+#: A token: a run of characters that are not whitespace (``str.isspace``, which is what
+#: ``\s`` matches in a str pattern).
+_TOKEN = re.compile(r"\S+")
+
+
 def _tokens(text: str) -> list[tuple[int, int]]:
-    spans, start = [], None
-    for i, ch in enumerate(text):
-        if ch.isspace():
-            if start is not None:
-                spans.append((start, i))
-                start = None
-        elif start is None:
-            start = i
-    if start is not None:
-        spans.append((start, len(text)))
-    return spans
+    return [m.span() for m in _TOKEN.finditer(text)]
 
 
 def _replace_token(text: str, rng: random.Random, choices, *, frames_only=False) -> str:
@@ -302,9 +299,9 @@ def _check_case(runner: CliRunner, folder: Path, data: bytes, suffix: str,
         for old in folder.iterdir():
             if old != clip:
                 old.unlink()
-        start = time.perf_counter()
+        start = time.process_time()
         result = runner.invoke(main, args)
-        seconds = time.perf_counter() - start
+        seconds = time.process_time() - start
         name = args[0]
         exits[f"{name} {result.exit_code}"] += 1
         if result.exit_code not in (0, 2):
@@ -364,7 +361,7 @@ def test_mutated_real_files_exit_0_or_2_cleanly(tmp_path):
     failures: dict[str, list[str]] = {}
     counts: Counter[str] = Counter()
     exits: Counter[str] = Counter()
-    start = time.perf_counter()
+    start = time.process_time()
     with bounded_memory(MEMORY_BOUND):
         for case in range(CASES):
             seed_path, data = seeds[case % len(seeds)]
@@ -378,7 +375,7 @@ def test_mutated_real_files_exit_0_or_2_cleanly(tmp_path):
                 key = "+".join(sorted(applied))
                 failures.setdefault(key, []).append(
                     f"case {case} ({seed_path.name}, -> .{suffix}): {problems[0]}")
-    elapsed = time.perf_counter() - start
+    elapsed = time.process_time() - start
     summary = "\n".join(f"{key}: {len(v)} cases, e.g. {v[0]}"
                         for key, v in sorted(failures.items()))
     assert not failures, f"{sum(map(len, failures.values()))} failing cases:\n{summary}"
