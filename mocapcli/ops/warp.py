@@ -83,6 +83,11 @@ _FRAME_SNAP = 0.01
 #: Relative IK tolerance (of the chain's reach): far below the 1e-6 the keys promise.
 _IK_RTOL = 1e-11
 _IK_MAX_ITER = 200
+#: With styles: the key tolerance (of ik's skeleton size) the joint style solver
+#: optimizes at, ik's default, before it projects onto the keys to ``_IK_RTOL``.
+_STYLE_RTOL = 5e-5
+#: Iterations of the joint style solver per key frame (style-ik's default).
+_STYLE_MAX_ITER = 30
 #: Rounds of (IK at every world-key frame, rebuild curves) before giving up; more than
 #: one round is needed only when an IK-driven joint is also eased into another world
 #: key's frame.
@@ -292,7 +297,9 @@ def _solve_ik_frame(skeleton: Skeleton, rotations: NDArray[np.float64],
     chains : for each effector, the joints it may rotate (their union is freed)
     limits : skeleton limits of the chain joints (see :func:`mocapcli.ops.ik.solve`)
     styles : learned styles (:class:`~mocapcli.ops.style.styleik.Style`) to pose the
-        chains under: the IK's pose prior, then a task-only pass meets the targets
+        chains under: the joint style solver
+        (:func:`~mocapcli.ops.style.styleik.pose_under_styles`); with ``limits``, ik's
+        pose-prior hook and a task-only pass
 
     Returns ``(rotations (J, 4), residuals (E,), iterations)``; joints outside the chains
     are returned unchanged.
@@ -307,16 +314,31 @@ def _solve_ik_frame(skeleton: Skeleton, rotations: NDArray[np.float64],
                           tolerance=tolerance, max_iterations=_IK_MAX_ITER)
         return (result.motion.rotations[0], result.position_error[0],
                 int(result.iterations[0]))
+    if not limits:
+        from mocapcli.ops.style.styleik import pose_under_styles
+
+        # One constrained minimization over the chain pose and the latent points: of the
+        # chain poses that reach the targets, the styles choose. It optimizes at ik's
+        # own tolerance (its feasibility band is ten of them; at the warp's far tighter
+        # one no finite step would stay inside it) and ends with projections onto the
+        # targets, in the model's metric, down to the warp's.
+        posed, _, iterations = pose_under_styles(
+            frame, tasks, styles, tolerance=_STYLE_RTOL * ik.skeleton_size(skeleton),
+            final_tolerance=tolerance, free=free, max_iterations=_STYLE_MAX_ITER,
+            latent_start="pose")
+        _, p = forward(skeleton.parents, posed.rotations[0], posed.translations[0])
+        residuals = np.linalg.norm(p[list(effectors)] - targets, axis=-1)
+        return posed.rotations[0], residuals, int(iterations[0])
     from mocapcli.ops.style.apply import style_prior
 
-    # The styled solve slides along the targets' manifold with ik's own tolerance (a
-    # pull may leave ten of them; at the warp's far tighter one every pull would be
-    # refused). The prior's reference moves every iteration, so its last pull leaves
-    # the targets that far off: a task-only pass from there meets them to the warp's
-    # tolerance, moving the pose by no more than that.
-    styled = ik.solve(frame, tasks, free=free, limits=limits or None,
+    # Limited joints: the joint solver does not clamp (its steps meet the linearized
+    # targets exactly), so ik's pose-prior hook poses them, within range, and a
+    # task-only pass from there meets the targets to the warp's tolerance. The styled
+    # solve slides along the targets' manifold with ik's own tolerance (a pull may
+    # leave ten of them; at the warp's far tighter one every pull would be refused).
+    styled = ik.solve(frame, tasks, free=free, limits=limits,
                       max_iterations=_IK_MAX_ITER, prior=style_prior(styles, skeleton, 1))
-    result = ik.solve(styled.motion, tasks, free=free, limits=limits or None,
+    result = ik.solve(styled.motion, tasks, free=free, limits=limits,
                       reference=styled.motion, reference_gain=0.0, tolerance=tolerance,
                       max_iterations=_IK_MAX_ITER)
     return (result.motion.rotations[0], result.position_error[0],

@@ -38,9 +38,11 @@ PLANT_TOL_M = 1e-4
 #: IK iterations of the retargets (fewer than the default 30: the plants converge in a
 #: few, and the style's pull has moved most of the way by then; keeps the test fast).
 RETARGET_ITERATIONS = 10
-#: The style must at least lower the legs' style energy by this factor (it halves it on
-#: these walks: tired -> normal 24.0 -> 10.9, normal -> tired 49.2 -> 14.8).
-LEG_GAIN = 0.75
+#: The style must lower the legs' style energy at least this much: the joint solver
+#: takes it to about a fifth on these walks (tired -> normal 24.0 -> 4.9, normal -> tired
+#: 49.2 -> 10.7); ik's alternating prior hook with a task-only pass, the wiring before,
+#: reached only 0.45 and 0.30 of it (10.9 and 14.8), so it fails here.
+LEG_GAIN = 0.25
 
 
 def _run(*args):

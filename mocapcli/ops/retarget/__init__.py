@@ -218,13 +218,11 @@ def retarget(motion: Motion, to: Motion | Skeleton | None = None, *,
                 min_duration=min_duration, blend=blend)
     if not held.effectors:
         return unsolved(held.motion, report, {**held.info, "phases": 0})
-    prior = None
     if styles:
         report["styles"] = [{"name": s.name, "model": s.model.kind, "weight": s.weight}
                             for s in styles]
-        prior = style_prior(styles, target.skeleton, held.motion.n_frames)
     res = solve(held, placed, target.units, tolerance, max_iterations, progress, limits,
-                prior)
+                styles)
     toes = keep_toes(res.motion, held.motion, t_rig)
     lifted = lift_feet(toes, t_rig, held.floor, target.units, held.planted())
     return solved(src, res, held, jm, target, report, src_units, pin_list, lifted)

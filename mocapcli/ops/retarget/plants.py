@@ -25,7 +25,8 @@ the target and places them.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -61,6 +62,9 @@ from mocapcli.ops.plants import (
 from mocapcli.ops.retarget.correspondence import JointMap
 from mocapcli.ops.retarget.options import Target
 from mocapcli.ops.retarget.root import Placed, place
+
+if TYPE_CHECKING:
+    from mocapcli.ops.style.styleik import Style
 
 __all__ = ["DEFAULT_BLEND", "Held", "hold", "solve", "keep_toes", "lift_feet"]
 
@@ -152,29 +156,55 @@ def hold(src: Motion, placed: Placed, target: Target, jm: JointMap, s_rig: Rig,
 def solve(held: Held, placed: Placed, units: Units, tolerance: float, max_iterations: int,
           progress: Callable[[int, int], None] | None,
           limits: Sequence[DofLimit] | None = None,
-          prior: ik.PosePrior | None = None) -> ik.IKResult:
+          styles: Sequence[Style] = ()) -> ik.IKResult:
     """Meet every effector of ``held`` on every frame at once (``tolerance`` metres),
     within the target's skeleton ``limits`` if given (:func:`mocapcli.ops.ik.solve`);
-    with a pose ``prior`` (a learned style), its pose in the effectors' null space."""
+    with learned ``styles`` (on the target's skeleton), in the pose they find most
+    likely among those that meet the effectors."""
     translate = [placed.translate] if placed.translate is not None else []
     tol = units.from_metres(tolerance)
+    free = sorted(held.free)
+    effectors = list(held.effectors)
+    if styles and not limits and all(e.orientation is None for e in effectors):
+        # One constrained minimization over the free joints and the latent points
+        # (:func:`pose_under_styles`): the plants are hard constraints and the styles
+        # choose the pose among those that meet them. It optimizes at the tolerance and
+        # ends with projections onto the plants, in the model's metric, to a tenth of it
+        # (as the solve without a style). Its result is then measured by ik without
+        # moving it (no iterations), for the report.
+        from mocapcli.ops.style.styleik import pose_under_styles
+
+        posed, _, iterations = pose_under_styles(
+            held.motion, effectors, styles, tolerance=float(tol), free=free,
+            translate=translate, max_iterations=max_iterations,
+            final_tolerance=float(tol) / 10, latent_start="pose")
+        measured = ik.solve(posed, effectors, free=free, translate=translate,
+                            tolerance=float(tol) / 10, max_iterations=0)
+        if progress is not None:
+            progress(1, 1)
+        return replace(measured, iterations=np.asarray(iterations, dtype=np.intp))
     # The warm start is the reference (the transferred pose), so the damped least-squares
     # step from it is already the minimum-displaced-mass change; no null-space pull is
     # needed, and every frame converges the same way (no frame-to-frame jitter). A tenth
     # of the tolerance keeps neighbouring frames within 0.01 mm of each other.
     start = held.motion
-    if prior is not None:
-        # The prior's pull moves the pose toward the style, at the user's tolerance (a
-        # pull may leave ten; at a tenth of it most pulls would be refused). Its last pull
-        # leaves the effectors that far off, which the task-only solve below removes.
-        start = ik.solve(held.motion, list(held.effectors), free=sorted(held.free),
-                         translate=translate, tolerance=float(tol),
-                         limits=limits or None, max_iterations=max_iterations,
-                         prior=prior, progress=progress).motion
-    return ik.solve(start, list(held.effectors), free=sorted(held.free),
-                    translate=translate, tolerance=float(tol) / 10, limits=limits or None,
+    if styles:
+        from mocapcli.ops.style.apply import style_prior
+
+        # Limited joints: the joint solver does not clamp, so ik's pose-prior hook poses
+        # them within range. Its pull moves the pose toward the style, at the user's
+        # tolerance (a pull may leave ten; at a tenth of it most pulls would be
+        # refused). Its last pull leaves the effectors that far off, which the
+        # task-only solve below removes.
+        prior = style_prior(styles, held.motion.skeleton, held.motion.n_frames)
+        start = ik.solve(held.motion, effectors, free=free, translate=translate,
+                         tolerance=float(tol), limits=limits or None,
+                         max_iterations=max_iterations, prior=prior,
+                         progress=progress).motion
+    return ik.solve(start, effectors, free=free, translate=translate,
+                    tolerance=float(tol) / 10, limits=limits or None,
                     max_iterations=max_iterations, reference_gain=0.0,
-                    progress=progress if prior is None else None)
+                    progress=progress if not styles else None)
 
 
 def _planted_level_abs(motion: Motion | None, pts, sk, units) -> Array | None:

@@ -47,6 +47,8 @@ Array = NDArray[np.float64]
 #: How keyed frames start: all at once from their own start pose, or in order, each from
 #: the previous frame's solution.
 WARM_STARTS = ("batch", "previous")
+#: Where the latent points start: fitted to the keys, or explaining the start pose.
+LATENT_STARTS = ("keys", "pose")
 #: Start pose of a keyed frame: the input's pose at that frame, or the style's mean pose
 #: placed where the input is.
 INITS = ("input", "mean")
@@ -236,12 +238,18 @@ class _JointSolver:
 
     def __init__(self, start: Motion, effectors: Sequence[ik.Effector],
                  styles: Sequence[tuple[PoseModel, FeatureLayout, float]], tol: float,
-                 step_tol: float = STEP_TOLERANCE):
+                 step_tol: float = STEP_TOLERANCE, *,
+                 free: Sequence[str | int] | None = None,
+                 translate: Sequence[str | int] | None = None,
+                 final_tol: float | None = None, latent_start: str = "keys"):
         sk = start.skeleton
         self.sk = sk
         # ik's own task set-up, DOF layout, forward kinematics and Jacobians.
         self.tasks = ik._build_tasks(start, effectors, None)
-        self.dofs = ik.dof_layout(sk, needed=list(self.tasks.joints))
+        self.dofs = ik.dof_layout(sk, free=free, translate=translate,
+                                  needed=list(self.tasks.joints))
+        self.final_tol = tol if final_tol is None else min(tol, float(final_tol))
+        self.latent_start = latent_start
         self.size = ik.skeleton_size(sk)
         self.s = ik._Solver(sk, self.dofs, self.tasks, start, "mass", 1.0, tol, 1e-4, 0.05,
                             0.1 * self.size, step_tol)
@@ -501,7 +509,7 @@ class _JointSolver:
         for (model, layout, _), li in zip(self.styles, self.layout_of):
             f_X = getattr(model, "f_X", None)
             points = getattr(model, "X", None)
-            if f_X is None or points is None or not len(ej):
+            if f_X is None or points is None or not len(ej) or self.latent_start == "pose":
                 out.append(model.latent_fit(ys[li], model.latent_init(ys[li]),
                                             LATENT_ITERATIONS))
                 continue
@@ -719,7 +727,7 @@ class _JointSolver:
             done = (ok & small & (nc <= self.tol)) | (radius[idx] < 1e-6)
             idx = idx[~done]
         self._project(R, Tr, theta, GR, GP, P, e, pr, frames, sw, inactive, metric, worst,
-                      self.tol, POLISH_STEPS)
+                      self.final_tol, POLISH_STEPS)
         rot[frames[:, None], sub] = R
         trans[frames[:, None], sub] = Tr
         ys = self.features(frames, R, Tr)
@@ -766,7 +774,11 @@ class _JointSolver:
 def pose_under_styles(start: Motion, effectors: Sequence[ik.Effector],
                       styles: Sequence[Style], *, tolerance: float,
                       max_iterations: int = DEFAULT_MAX_ITERATIONS,
-                      warm_start: str = "batch") -> tuple[Motion, Array, NDArray[np.intp]]:
+                      warm_start: str = "batch",
+                      free: Sequence[str | int] | None = None,
+                      translate: Sequence[str | int] | None = None,
+                      final_tolerance: float | None = None,
+                      latent_start: str = "keys") -> tuple[Motion, Array, NDArray[np.intp]]:
     """Every frame of ``start`` posed to meet position ``effectors`` in the styles' most
     likely pose: the joint minimization of :class:`_JointSolver` (for ``warp --style``,
     ``retarget-ik --style`` and :func:`style_ik`).
@@ -787,6 +799,22 @@ def pose_under_styles(start: Motion, effectors: Sequence[ik.Effector],
     warm_start : {"batch", "previous"}
         All frames at once from their start poses, or in order, each from the previous
         frame's solution (pose moved by the start poses' change, and latent points).
+    free, translate : sequences of joint names/indices, optional
+        The joints whose rotations / position channels the solve may change, as in
+        :func:`mocapcli.ops.ik.solve` (default: every joint that moves an effector, and
+        the root-most translating one); the others keep ``start``'s values and still
+        count in the styles' ``L_IK``.
+    final_tolerance : float, optional
+        A tighter key tolerance (file units) to end at: the last Gauss-Newton projections
+        onto the keys, in the model's metric, go on until it is met. The optimization
+        itself works at ``tolerance`` (its feasibility band is ``BAND`` of them, and a
+        finite step cannot stay inside a band of rounding size). Those projections move
+        the pose by about the band, so they do not undo the style.
+    latent_start : {"keys", "pose"}
+        Where each style's latent point starts: the active-set point that best fits the
+        keys (style IK, where the keys say where the body is), or the point that
+        explains the start pose (``warp`` and ``retarget-ik``, where most of the body is
+        held at the input and only a few chains move).
 
     Returns
     -------
@@ -800,6 +828,8 @@ def pose_under_styles(start: Motion, effectors: Sequence[ik.Effector],
         raise MotionError("style IK takes position effectors only")
     if warm_start not in WARM_STARTS:
         raise MotionError(f"warm_start must be one of {', '.join(WARM_STARTS)}")
+    if latent_start not in LATENT_STARTS:
+        raise MotionError(f"latent_start must be one of {', '.join(LATENT_STARTS)}")
     for st in styles:
         st.layout.check_skeleton(start.skeleton, f"style {st.name!r}")
         if st.layout.velocities:
@@ -807,7 +837,9 @@ def pose_under_styles(start: Motion, effectors: Sequence[ik.Effector],
                               "without velocities")
     F = start.n_frames
     solver = _JointSolver(start, effectors, [(st.model, st.layout, float(st.weight))
-                                             for st in styles], float(tolerance))
+                                             for st in styles], float(tolerance),
+                          free=free, translate=translate, final_tol=final_tolerance,
+                          latent_start=latent_start)
     prot, ptr = np.array(start.rotations), np.array(start.translations)
     if warm_start == "previous" and F > 1:
         energy, iterations = np.zeros(F), np.zeros(F, dtype=np.intp)
