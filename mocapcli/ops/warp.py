@@ -22,9 +22,11 @@ displacement map of Bruderlin & Williams 1995). Here:
   keys, rotations resampled by slerp) is applied first; value keys then refer to output
   frames and times.
 * With learned styles (``style``, :mod:`mocapcli.ops.style`), the IK of a world-position
-  key takes them as its pose prior: of the chain poses that reach the target, it moves
-  to the one the styles find most likely (Grochow et al. 2004), instead of the one
-  nearest the input pose. Without styles nothing changes.
+  key's frame is style IK (Grochow et al. 2004; the joint solver
+  :func:`mocapcli.ops.style.styleik.pose_under_styles` on the chains): of the chain poses
+  that reach the targets, it takes the one the styles find most likely, instead of the
+  one nearest the input pose. With ``limits`` it is ik's pose-prior hook, then a
+  task-only pass. Without styles nothing changes.
 
 The curves themselves (offset splines, the PCHIP time map) are built and evaluated by
 :mod:`mocapcli.ops.curves`; this module turns keys into their channels and values.

@@ -37,10 +37,11 @@ Pipeline
    effectors on every frame at once (the legs, pinned chains and the root translation
    are free; minimum-displaced-mass weights), warm-started from the transferred pose,
    so the damped least-squares step is already the smallest change from it (no
-   null-space pull). With learned styles (``style``) the solve takes them as its pose
-   prior instead: the free joints move, in the effectors' null space, toward the pose
-   the styles find most likely on the target's skeleton (Grochow et al. 2004), and a
-   last task-only pass meets the effectors to the tolerance.
+   null-space pull). With learned styles (``style``) it is style IK instead (Grochow et
+   al. 2004; :func:`mocapcli.ops.style.styleik.pose_under_styles` on the same free
+   joints): the plants are hard constraints and the styles, on the target's skeleton,
+   choose the pose among those that meet them. With ``limits``, ik's pose-prior hook
+   and a task-only pass.
 7. **Toes and floor** (:mod:`.plants`). Each toe is turned back to its transferred
    world rotation (IK turned the foot it hangs from), and the joints of each foot are
    then pitched (and rolled) up just enough, smoothly, to keep every point of the foot
@@ -160,8 +161,9 @@ def retarget(motion: Motion, to: Motion | Skeleton | None = None, *,
         turn only about their DOF axes, within range (:func:`mocapcli.ops.ik.solve`).
     style : sequence of Weighted learned styles, optional
         Learned styles on the *target's* skeleton (``style learn`` on clips of it): the
-        IK's pose prior (their weighted sum interpolates styles). It needs the IK, so
-        contacts or pins. None: the IK makes the smallest change from the transfer.
+        IK poses the legs and pinned chains in the pose they find most likely among those
+        that hold the plants (style IK; their weighted sum interpolates styles). It needs
+        the IK, so contacts or pins. None: the IK makes the smallest change from the transfer.
     progress : callable(done, total), optional
 
     Returns
@@ -284,8 +286,8 @@ OPERATIONS = (
                      "joints turn only about their DOF axes, within range"),
         style_param("learned styles on the target's skeleton (style-learn steps or .npz "
                     "style files, each with an optional weight) as the IK's pose prior: "
-                    "the held legs and pinned chains move toward the pose the styles find "
-                    "most likely")),
+                    "the held legs and pinned chains take, of the poses that hold the "
+                    "plants, the one the styles find most likely")),
         "Retarget to another skeleton or to scaled bones, keeping foot plants "
         "(`mocapcli retarget-ik`)."),
 )

@@ -1,13 +1,18 @@
-"""Learned styles put to use: the pose prior that ``style-ik``, ``warp`` and ``retarget-ik``
-hand to their IK, and the ``style-ik`` operation's declaration.
+"""Learned styles put to use: the styles of a style parameter, their checks against the
+skeleton being solved, ik's pose-prior hook, and the ``style-ik`` operation's declaration.
 
 A style parameter (:func:`mocapcli.ops.params.style_param`) gives the operation learned
 styles with weights (``--style A.npz:0.3 --style B.npz:0.7``, or ``style-learn`` steps in a
-pipeline). :func:`style_prior` checks them against the skeleton being solved and makes
-the :class:`~mocapcli.ops.style.prior.StylePrior` of Grochow et al. (2004) that
-:func:`mocapcli.ops.ik.solve` takes as its ``prior``: the IK's null-space step then moves
-the pose, on the constraints' manifold, toward the pose the styles find most likely (the
-weighted sum of their ``L_IK``: style interpolation in the log domain).
+pipeline); :func:`styles_of` makes them :class:`~mocapcli.ops.style.styleik.Style`s.
+``style-ik``, ``warp`` and ``retarget-ik`` pose with the joint solver
+(:func:`mocapcli.ops.style.styleik.pose_under_styles`: one constrained minimization over
+the pose and the latent points of Grochow et al. 2004, the weighted sum of the styles'
+``L_IK`` being style interpolation in the log domain). :func:`style_prior` checks the
+styles against the skeleton and makes the
+:class:`~mocapcli.ops.style.prior.StylePrior` that :func:`mocapcli.ops.ik.solve` takes as
+its ``prior``: ``warp`` and ``retarget-ik`` use it only with joint limits, which the joint
+solver does not handle (the IK's null-space step then moves the pose, on the constraints'
+manifold, toward the pose the styles find most likely).
 
 The ``style-ik`` declaration lives here, beside the function it declares (a wrapper of
 :func:`mocapcli.ops.style.styleik.style_ik` that takes the style parameter), so that its

@@ -17,6 +17,10 @@ log domain (the weighted sum of their ``L_IK``). The math: docs/style.md.
   (pose and latent point), so the motion follows the keys smoothly.
 
 Frames without a key are returned as they are in the input.
+
+:func:`pose_under_styles` is the solver on :class:`mocapcli.ops.ik.Effector`s, with ik's
+``free``/``translate`` joints: ``warp --style`` and ``retarget-ik --style`` pose with it.
+The ``style-ik`` operation is declared in :mod:`mocapcli.ops.style.apply`.
 """
 
 from __future__ import annotations
@@ -34,13 +38,12 @@ from mocapcli.core.motion import Motion
 from mocapcli.core.units import UP_AXES, resolve_units
 from mocapcli.errors import MotionError, SpecError
 from mocapcli.ops import ik
-from mocapcli.ops.keys import WarpKeys, add_texts, parse_keys
-from mocapcli.ops.params import Operation, Param, motion_param, units_param
+from mocapcli.ops.keys import WarpKeys
 from mocapcli.ops.style.features import FeatureLayout
 from mocapcli.ops.style.prior import FREE_WEIGHT, LATENT_ITERATIONS, PoseModel, pose_features
 
-__all__ = ["Style", "StyleIKResult", "style_ik", "pose_under_styles", "OPERATIONS",
-           "WARM_STARTS", "INITS", "DEFAULT_TOLERANCE_M", "DEFAULT_MAX_ITERATIONS"]
+__all__ = ["Style", "StyleIKResult", "style_ik", "pose_under_styles", "WARM_STARTS", "INITS",
+           "LATENT_STARTS", "DEFAULT_TOLERANCE_M", "DEFAULT_MAX_ITERATIONS"]
 
 Array = NDArray[np.float64]
 
@@ -860,41 +863,3 @@ def pose_under_styles(start: Motion, effectors: Sequence[ik.Effector],
         _, energy, iterations, _ = solver.run(prot, ptr, np.arange(F), int(max_iterations))
     return Motion(start.skeleton, quat.unroll(prot, axis=0), ptr, start.frame_time), \
         energy, iterations
-
-
-def _style_ik_operation(motion: Motion, keys: WarpKeys | None = None, *,
-                        styles: Sequence[Style] = (), tolerance: float = DEFAULT_TOLERANCE_M,
-                        units: str = "auto", max_iterations: int = DEFAULT_MAX_ITERATIONS,
-                        warm_start: str = "batch", init: str = "input") -> StyleIKResult:
-    """:func:`style_ik` with the keys optional (the declaration's signature)."""
-    return style_ik(motion, styles, keys if keys is not None else WarpKeys(),
-                    tolerance=tolerance, units=units, max_iterations=max_iterations,
-                    warm_start=warm_start, init=init)
-
-
-# The styles themselves are model files, which the command line reads (``--style
-# PATH[:WEIGHT]``, mocapcli/cli/style.py) and passes in: there is no declaration kind for a
-# style model yet, so this operation is not in the registry (no pipeline step).
-OPERATIONS = (
-    Operation("style-ik", _style_ik_operation, (
-        motion_param("the clip to pose: its skeleton, frames and start poses"),
-        Param("keys", "data", None, "world-position keys: a list of {frame | time, joint, "
-              "world_position | world_offset} or command-line keys, or a keys document "
-              "{keys}", parse=parse_keys, multiple=True, flag="--key", file_flag="--keys",
-              merge=add_texts, metavar="JOINT@WHEN:KIND=X,Y,Z",
-              cli_help="warp's key syntax; KIND world (world coordinates) or move (world "
-                       "offset from where the joint is in the input). Repeatable; --key "
-                       "keys are added to a --keys file's keys"),
-        Param("tolerance", "float", DEFAULT_TOLERANCE_M, "how closely every key is met",
-              unit="m", minimum=0, open_minimum=True),
-        units_param(),
-        Param("max_iterations", "int", DEFAULT_MAX_ITERATIONS, "IK iterations per frame",
-              minimum=1),
-        Param("warm_start", "choice", "batch", "batch: all keyed frames at once, each from "
-              "its start pose; previous: in order, each from the previous keyed frame's "
-              "pose and latent point (trajectory keyframing)", choices=WARM_STARTS),
-        Param("init", "choice", "input", "start pose of a keyed frame: the input's, or the "
-              "style's mean pose placed where the input is", choices=INITS)),
-        "Style-based IK: pose keyed frames under learned styles (Grochow et al. 2004).",
-        produces="motion"),
-)
