@@ -38,6 +38,8 @@ PLANT_TOL_M = 1e-4
 #: IK iterations of the retargets (fewer than the default 30: the plants converge in a
 #: few, and the style's pull has moved most of the way by then; keeps the test fast).
 RETARGET_ITERATIONS = 10
+#: A clamped DOF sits on its limit to float rounding of the angle read back (deg).
+LIMIT_DEG = 1e-9
 #: The style must lower the legs' style energy at least this much: the joint solver
 #: takes it to about a fifth on these walks (tired -> normal 24.0 -> 4.9, normal -> tired
 #: 49.2 -> 10.7); ik's alternating prior hook with a task-only pass, the wiring before,
@@ -126,6 +128,49 @@ def test_retarget_with_a_style_holds_the_plants_with_legs_in_the_style(walks, st
     print(f"\nretarget {source} -> {target} under {target}'s style: leg L_IK "
           f"{before.mean():.1f} -> {after.mean():.1f}")
     assert after.mean() < LEG_GAIN * before.mean()
+
+
+# ------------------------------------- a model that finds every keyed pose impossible
+
+#: CMU 02_01 (ASF/AMC): its one-axis joints (elbows, wrists) never turn off their axis, so
+#: a model learned on it gives any pose that does an L_IK of ~1e30, and its metric
+#: cannot bring the keys on; the joint solver's last projections, in ik's mass metric,
+#: must still meet them.
+CMU_ASF = "formats/asf-amc/motioncapturepy/02.asf"
+CMU_AMC = "formats/asf-amc/motioncapturepy/02_01.amc"
+CMU_ACTIVE = 30
+CMU_ITERATIONS = 30
+
+
+@pytest.fixture(scope="module")
+def cmu(real_data):
+    from mocapcli.io import acclaim
+
+    motion, asf = acclaim.read_acclaim(str(real_file(real_data, CMU_ASF)),
+                                       str(real_file(real_data, CMU_AMC)))
+    return motion, asf, learn_style([motion], active=CMU_ACTIVE, iterations=CMU_ITERATIONS)
+
+
+def test_warp_meets_keys_under_a_model_that_finds_them_impossible(cmu):
+    motion, _, learned = cmu
+    keys = parse_keys(["lhand@100:move=0,3,2", "rhand@160:move=2,3,0"])
+    out = warp(motion, keys, style=[Weighted(learned, 1.0, "cmu")])
+    assert out.report()["max_position_error"] < KEY_TOL
+
+
+def test_warp_with_limits_and_a_style_keeps_the_limits(cmu):
+    """With limits the style acts through ik's prior hook (the joint solver does not
+    clamp): the key is met and the chain's limited joints stay within range."""
+    from mocapcli.core.limits import joint_limits
+
+    motion, asf, learned = cmu
+    keys = parse_keys(["lfoot@100:move=0,1,1:chain=lfemur"])
+    out = warp(motion, keys, limits=asf.limits, style=[Weighted(learned, 1.0, "cmu")])
+    assert out.report()["max_position_error"] < KEY_TOL
+    for jl in joint_limits(asf.limits):
+        if jl.joint in ("lfemur", "ltibia"):
+            j = motion.skeleton.joint_index(jl.joint)
+            assert np.degrees(jl.excess(out.motion.rotations[100, j])).max() < LIMIT_DEG
 
 
 # ------------------------------------------------------------ the command line

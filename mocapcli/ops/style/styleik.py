@@ -209,6 +209,8 @@ STEP_TOLERANCE = 1e-3
 #: Gauss-Newton projections onto the keys after the iteration cap, for frames it left
 #: between the tolerance and the band.
 POLISH_STEPS = 10
+#: Smallest fraction of a projection step tried before a frame's projections stop.
+MIN_PROJECTION_STEP = 1e-3
 
 
 def _inv_right_jacobian(phi: Array) -> Array:
@@ -731,6 +733,13 @@ class _JointSolver:
             idx = idx[~done]
         self._project(R, Tr, theta, GR, GP, P, e, pr, frames, sw, inactive, metric, worst,
                       self.final_tol, POLISH_STEPS)
+        # Last resort, for frames the model's metric could not bring onto the keys (a
+        # model so sharp that every pose meeting them is all but impossible under it,
+        # e.g. one learned on an ASF clip whose one-axis joints it has never seen turn
+        # off that axis): projections in ik's mass metric, as plain IK would make.
+        self._project(R, Tr, theta, GR, GP, P, e, pr, frames, sw, inactive,
+                      np.array(self.mass[frames]), worst, self.final_tol, FAR_STEPS,
+                      damped=True)
         rot[frames[:, None], sub] = R
         trans[frames[:, None], sub] = Tr
         ys = self.features(frames, R, Tr)
@@ -746,6 +755,9 @@ class _JointSolver:
         ik's task steps are and in ik's trust region."""
         s = self.s
         left = np.flatnonzero(worst(pr, np.arange(len(frames))) > until)
+        # Step fraction per frame: halved after a rejected step (a full Gauss-Newton step
+        # can overshoot on a curved constraint), regrown after an accepted one.
+        frac = np.ones(len(frames))
         for _ in range(steps):
             if not left.size:
                 break
@@ -761,6 +773,7 @@ class _JointSolver:
             dq = np.einsum("tmn,tm->tn", JD, np.linalg.solve(S, ec[..., None])[..., 0])
             if damped:
                 dq = s._trust(dq, STEP_RADIUS)
+            dq = dq * frac[left, None]
             nR, nTr, nth = s._apply(R[left], Tr[left], tha, dq)
             nGR, nGP = s._fk(nR, nTr)
             nP, ne, npr = self._keys(nGR, nGP, fr)
@@ -771,7 +784,10 @@ class _JointSolver:
                 theta[i][acc] = nth[i][ok]
             GR[acc], GP[acc], P[acc], e[acc], pr[acc] = nGR[ok], nGP[ok], nP[ok], ne[ok], \
                 npr[ok]
-            left = acc[worst(pr[acc], acc) > until]
+            frac[acc] = np.minimum(1.0, 2.0 * frac[acc])
+            frac[left[~ok]] *= 0.5
+            left = left[(~ok & (frac[left] > MIN_PROJECTION_STEP))
+                        | (ok & (worst(pr[left], left) > until))]
 
 
 def pose_under_styles(start: Motion, effectors: Sequence[ik.Effector],
