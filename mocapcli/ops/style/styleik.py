@@ -228,6 +228,14 @@ def _inv_right_jacobian(phi: Array) -> Array:
     return np.eye(3) + 0.5 * K + c[..., None, None] * (K @ K)
 
 
+def _same_layout(a: FeatureLayout, b: FeatureLayout) -> bool:
+    """Whether two feature layouts are the same (the same object or equal arrays)."""
+    if a is b:
+        return True
+    x, y = a.to_arrays(), b.to_arrays()
+    return x.keys() == y.keys() and all(np.array_equal(x[k], y[k]) for k in x)
+
+
 class _JointSolver:
     """Style IK as one constrained minimization over the pose ``q`` and latent points.
 
@@ -268,7 +276,9 @@ class _JointSolver:
         self.layouts: list[FeatureLayout] = []
         self.layout_of: list[int] = []
         for _, layout, _ in self.styles:
-            found = [i for i, lay in enumerate(self.layouts) if lay is layout]
+            # By value: one style file named twice (--style A:0.3 --style A:0.7) is read
+            # twice on the command line but once in a pipeline, and both must pose alike.
+            found = [i for i, lay in enumerate(self.layouts) if _same_layout(lay, layout)]
             if not found:
                 self.layouts.append(layout)
             self.layout_of.append(found[0] if found else len(self.layouts) - 1)
