@@ -17,6 +17,10 @@ log domain (the weighted sum of their ``L_IK``). The math: docs/style.md.
   (pose and latent point), so the motion follows the keys smoothly.
 
 Frames without a key are returned as they are in the input.
+
+:func:`pose_under_styles` is the solver on :class:`mocapcli.ops.ik.Effector`s, with ik's
+``free``/``translate`` joints: ``warp --style`` and ``retarget-ik --style`` pose with it.
+The ``style-ik`` operation is declared in :mod:`mocapcli.ops.style.apply`.
 """
 
 from __future__ import annotations
@@ -34,19 +38,20 @@ from mocapcli.core.motion import Motion
 from mocapcli.core.units import UP_AXES, resolve_units
 from mocapcli.errors import MotionError, SpecError
 from mocapcli.ops import ik
-from mocapcli.ops.keys import WarpKeys, add_texts, parse_keys
-from mocapcli.ops.params import Operation, Param, motion_param, units_param
+from mocapcli.ops.keys import WarpKeys
 from mocapcli.ops.style.features import FeatureLayout
 from mocapcli.ops.style.prior import FREE_WEIGHT, LATENT_ITERATIONS, PoseModel, pose_features
 
-__all__ = ["Style", "StyleIKResult", "style_ik", "pose_under_styles", "OPERATIONS",
-           "WARM_STARTS", "INITS", "DEFAULT_TOLERANCE_M", "DEFAULT_MAX_ITERATIONS"]
+__all__ = ["Style", "StyleIKResult", "style_ik", "pose_under_styles", "WARM_STARTS", "INITS",
+           "LATENT_STARTS", "DEFAULT_TOLERANCE_M", "DEFAULT_MAX_ITERATIONS"]
 
 Array = NDArray[np.float64]
 
 #: How keyed frames start: all at once from their own start pose, or in order, each from
 #: the previous frame's solution.
 WARM_STARTS = ("batch", "previous")
+#: Where the latent points start: fitted to the keys, or explaining the start pose.
+LATENT_STARTS = ("keys", "pose")
 #: Start pose of a keyed frame: the input's pose at that frame, or the style's mean pose
 #: placed where the input is.
 INITS = ("input", "mean")
@@ -204,6 +209,8 @@ STEP_TOLERANCE = 1e-3
 #: Gauss-Newton projections onto the keys after the iteration cap, for frames it left
 #: between the tolerance and the band.
 POLISH_STEPS = 10
+#: Smallest fraction of a projection step tried before a frame's projections stop.
+MIN_PROJECTION_STEP = 1e-3
 
 
 def _inv_right_jacobian(phi: Array) -> Array:
@@ -221,6 +228,14 @@ def _inv_right_jacobian(phi: Array) -> Array:
     return np.eye(3) + 0.5 * K + c[..., None, None] * (K @ K)
 
 
+def _same_layout(a: FeatureLayout, b: FeatureLayout) -> bool:
+    """Whether two feature layouts are the same (the same object or equal arrays)."""
+    if a is b:
+        return True
+    x, y = a.to_arrays(), b.to_arrays()
+    return x.keys() == y.keys() and all(np.array_equal(x[k], y[k]) for k in x)
+
+
 class _JointSolver:
     """Style IK as one constrained minimization over the pose ``q`` and latent points.
 
@@ -236,12 +251,18 @@ class _JointSolver:
 
     def __init__(self, start: Motion, effectors: Sequence[ik.Effector],
                  styles: Sequence[tuple[PoseModel, FeatureLayout, float]], tol: float,
-                 step_tol: float = STEP_TOLERANCE):
+                 step_tol: float = STEP_TOLERANCE, *,
+                 free: Sequence[str | int] | None = None,
+                 translate: Sequence[str | int] | None = None,
+                 final_tol: float | None = None, latent_start: str = "keys"):
         sk = start.skeleton
         self.sk = sk
         # ik's own task set-up, DOF layout, forward kinematics and Jacobians.
         self.tasks = ik._build_tasks(start, effectors, None)
-        self.dofs = ik.dof_layout(sk, needed=list(self.tasks.joints))
+        self.dofs = ik.dof_layout(sk, free=free, translate=translate,
+                                  needed=list(self.tasks.joints))
+        self.final_tol = tol if final_tol is None else min(tol, float(final_tol))
+        self.latent_start = latent_start
         self.size = ik.skeleton_size(sk)
         self.s = ik._Solver(sk, self.dofs, self.tasks, start, "mass", 1.0, tol, 1e-4, 0.05,
                             0.1 * self.size, step_tol)
@@ -255,7 +276,9 @@ class _JointSolver:
         self.layouts: list[FeatureLayout] = []
         self.layout_of: list[int] = []
         for _, layout, _ in self.styles:
-            found = [i for i, lay in enumerate(self.layouts) if lay is layout]
+            # By value: one style file named twice (--style A:0.3 --style A:0.7) is read
+            # twice on the command line but once in a pipeline, and both must pose alike.
+            found = [i for i, lay in enumerate(self.layouts) if _same_layout(lay, layout)]
             if not found:
                 self.layouts.append(layout)
             self.layout_of.append(found[0] if found else len(self.layouts) - 1)
@@ -501,7 +524,7 @@ class _JointSolver:
         for (model, layout, _), li in zip(self.styles, self.layout_of):
             f_X = getattr(model, "f_X", None)
             points = getattr(model, "X", None)
-            if f_X is None or points is None or not len(ej):
+            if f_X is None or points is None or not len(ej) or self.latent_start == "pose":
                 out.append(model.latent_fit(ys[li], model.latent_init(ys[li]),
                                             LATENT_ITERATIONS))
                 continue
@@ -719,7 +742,14 @@ class _JointSolver:
             done = (ok & small & (nc <= self.tol)) | (radius[idx] < 1e-6)
             idx = idx[~done]
         self._project(R, Tr, theta, GR, GP, P, e, pr, frames, sw, inactive, metric, worst,
-                      self.tol, POLISH_STEPS)
+                      self.final_tol, POLISH_STEPS)
+        # Last resort, for frames the model's metric could not bring onto the keys (a
+        # model so sharp that every pose meeting them is all but impossible under it,
+        # e.g. one learned on an ASF clip whose one-axis joints it has never seen turn
+        # off that axis): projections in ik's mass metric, as plain IK would make.
+        self._project(R, Tr, theta, GR, GP, P, e, pr, frames, sw, inactive,
+                      np.array(self.mass[frames]), worst, self.final_tol, FAR_STEPS,
+                      damped=True)
         rot[frames[:, None], sub] = R
         trans[frames[:, None], sub] = Tr
         ys = self.features(frames, R, Tr)
@@ -735,6 +765,9 @@ class _JointSolver:
         ik's task steps are and in ik's trust region."""
         s = self.s
         left = np.flatnonzero(worst(pr, np.arange(len(frames))) > until)
+        # Step fraction per frame: halved after a rejected step (a full Gauss-Newton step
+        # can overshoot on a curved constraint), regrown after an accepted one.
+        frac = np.ones(len(frames))
         for _ in range(steps):
             if not left.size:
                 break
@@ -750,6 +783,7 @@ class _JointSolver:
             dq = np.einsum("tmn,tm->tn", JD, np.linalg.solve(S, ec[..., None])[..., 0])
             if damped:
                 dq = s._trust(dq, STEP_RADIUS)
+            dq = dq * frac[left, None]
             nR, nTr, nth = s._apply(R[left], Tr[left], tha, dq)
             nGR, nGP = s._fk(nR, nTr)
             nP, ne, npr = self._keys(nGR, nGP, fr)
@@ -760,13 +794,20 @@ class _JointSolver:
                 theta[i][acc] = nth[i][ok]
             GR[acc], GP[acc], P[acc], e[acc], pr[acc] = nGR[ok], nGP[ok], nP[ok], ne[ok], \
                 npr[ok]
-            left = acc[worst(pr[acc], acc) > until]
+            frac[acc] = np.minimum(1.0, 2.0 * frac[acc])
+            frac[left[~ok]] *= 0.5
+            left = left[(~ok & (frac[left] > MIN_PROJECTION_STEP))
+                        | (ok & (worst(pr[left], left) > until))]
 
 
 def pose_under_styles(start: Motion, effectors: Sequence[ik.Effector],
                       styles: Sequence[Style], *, tolerance: float,
                       max_iterations: int = DEFAULT_MAX_ITERATIONS,
-                      warm_start: str = "batch") -> tuple[Motion, Array, NDArray[np.intp]]:
+                      warm_start: str = "batch",
+                      free: Sequence[str | int] | None = None,
+                      translate: Sequence[str | int] | None = None,
+                      final_tolerance: float | None = None,
+                      latent_start: str = "keys") -> tuple[Motion, Array, NDArray[np.intp]]:
     """Every frame of ``start`` posed to meet position ``effectors`` in the styles' most
     likely pose: the joint minimization of :class:`_JointSolver` (for ``warp --style``,
     ``retarget-ik --style`` and :func:`style_ik`).
@@ -787,6 +828,22 @@ def pose_under_styles(start: Motion, effectors: Sequence[ik.Effector],
     warm_start : {"batch", "previous"}
         All frames at once from their start poses, or in order, each from the previous
         frame's solution (pose moved by the start poses' change, and latent points).
+    free, translate : sequences of joint names/indices, optional
+        The joints whose rotations / position channels the solve may change, as in
+        :func:`mocapcli.ops.ik.solve` (default: every joint that moves an effector, and
+        the root-most translating one); the others keep ``start``'s values and still
+        count in the styles' ``L_IK``.
+    final_tolerance : float, optional
+        A tighter key tolerance (file units) to end at: the last Gauss-Newton projections
+        onto the keys, in the model's metric, go on until it is met. The optimization
+        itself works at ``tolerance`` (its feasibility band is ``BAND`` of them, and a
+        finite step cannot stay inside a band of rounding size). Those projections move
+        the pose by about the band, so they do not undo the style.
+    latent_start : {"keys", "pose"}
+        Where each style's latent point starts: the active-set point that best fits the
+        keys (style IK, where the keys say where the body is), or the point that
+        explains the start pose (``warp`` and ``retarget-ik``, where most of the body is
+        held at the input and only a few chains move).
 
     Returns
     -------
@@ -800,6 +857,8 @@ def pose_under_styles(start: Motion, effectors: Sequence[ik.Effector],
         raise MotionError("style IK takes position effectors only")
     if warm_start not in WARM_STARTS:
         raise MotionError(f"warm_start must be one of {', '.join(WARM_STARTS)}")
+    if latent_start not in LATENT_STARTS:
+        raise MotionError(f"latent_start must be one of {', '.join(LATENT_STARTS)}")
     for st in styles:
         st.layout.check_skeleton(start.skeleton, f"style {st.name!r}")
         if st.layout.velocities:
@@ -807,7 +866,9 @@ def pose_under_styles(start: Motion, effectors: Sequence[ik.Effector],
                               "without velocities")
     F = start.n_frames
     solver = _JointSolver(start, effectors, [(st.model, st.layout, float(st.weight))
-                                             for st in styles], float(tolerance))
+                                             for st in styles], float(tolerance),
+                          free=free, translate=translate, final_tol=final_tolerance,
+                          latent_start=latent_start)
     prot, ptr = np.array(start.rotations), np.array(start.translations)
     if warm_start == "previous" and F > 1:
         energy, iterations = np.zeros(F), np.zeros(F, dtype=np.intp)
@@ -828,41 +889,3 @@ def pose_under_styles(start: Motion, effectors: Sequence[ik.Effector],
         _, energy, iterations, _ = solver.run(prot, ptr, np.arange(F), int(max_iterations))
     return Motion(start.skeleton, quat.unroll(prot, axis=0), ptr, start.frame_time), \
         energy, iterations
-
-
-def _style_ik_operation(motion: Motion, keys: WarpKeys | None = None, *,
-                        styles: Sequence[Style] = (), tolerance: float = DEFAULT_TOLERANCE_M,
-                        units: str = "auto", max_iterations: int = DEFAULT_MAX_ITERATIONS,
-                        warm_start: str = "batch", init: str = "input") -> StyleIKResult:
-    """:func:`style_ik` with the keys optional (the declaration's signature)."""
-    return style_ik(motion, styles, keys if keys is not None else WarpKeys(),
-                    tolerance=tolerance, units=units, max_iterations=max_iterations,
-                    warm_start=warm_start, init=init)
-
-
-# The styles themselves are model files, which the command line reads (``--style
-# PATH[:WEIGHT]``, mocapcli/cli/style.py) and passes in: there is no declaration kind for a
-# style model yet, so this operation is not in the registry (no pipeline step).
-OPERATIONS = (
-    Operation("style-ik", _style_ik_operation, (
-        motion_param("the clip to pose: its skeleton, frames and start poses"),
-        Param("keys", "data", None, "world-position keys: a list of {frame | time, joint, "
-              "world_position | world_offset} or command-line keys, or a keys document "
-              "{keys}", parse=parse_keys, multiple=True, flag="--key", file_flag="--keys",
-              merge=add_texts, metavar="JOINT@WHEN:KIND=X,Y,Z",
-              cli_help="warp's key syntax; KIND world (world coordinates) or move (world "
-                       "offset from where the joint is in the input). Repeatable; --key "
-                       "keys are added to a --keys file's keys"),
-        Param("tolerance", "float", DEFAULT_TOLERANCE_M, "how closely every key is met",
-              unit="m", minimum=0, open_minimum=True),
-        units_param(),
-        Param("max_iterations", "int", DEFAULT_MAX_ITERATIONS, "IK iterations per frame",
-              minimum=1),
-        Param("warm_start", "choice", "batch", "batch: all keyed frames at once, each from "
-              "its start pose; previous: in order, each from the previous keyed frame's "
-              "pose and latent point (trajectory keyframing)", choices=WARM_STARTS),
-        Param("init", "choice", "input", "start pose of a keyed frame: the input's, or the "
-              "style's mean pose placed where the input is", choices=INITS)),
-        "Style-based IK: pose keyed frames under learned styles (Grochow et al. 2004).",
-        produces="motion"),
-)
