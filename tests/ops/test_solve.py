@@ -73,6 +73,12 @@ NOISE_CLIPS = {
 }
 
 
+#: The joints of CC3's rig whose rotation 1 cm noise leaves undecided: the upper jaw
+#: (kept at rest), its teeth 0.22 cm beyond it and the facial bone on the head (kept
+#: with their parents).
+CC3_UNDETERMINED = {"CC_Base_UpperJaw", "CC_Base_Teeth01", "CC_Base_FacialBone"}
+
+
 def _clip(real_data, relative: str):
     m = read_bvh(real_file(real_data, relative))
     return m.frames(slice(1, None))         # CMU's frame 0 is a T-pose; Bandai's no matter
@@ -116,12 +122,8 @@ def _spurious_jumps(solved: Motion, source: Motion) -> list[tuple[str, int, floa
 @pytest.mark.parametrize("given", [
     pytest.param(True, id="skeleton"), pytest.param(False, id="fitted")])
 @pytest.mark.parametrize("clip", list(NOISE_CLIPS))
-def test_positions_with_noise_solve_within_a_centimetre(real_data, clip, given, request):
+def test_positions_with_noise_solve_within_a_centimetre(real_data, clip, given):
     relative, cm_per_unit, builtin = NOISE_CLIPS[clip]
-    if clip == "cc3-60hz" and given:
-        # CC3's upper jaw is a 0.22 cm bone under 1 cm noise: its direction is noise,
-        # and it turns by up to 90 degrees a frame (the closed form alone does too).
-        request.applymarker(pytest.mark.xfail(strict=True, reason="sub-noise facial bone"))
     m = _clip(real_data, relative)
     markers = Markers(m.skeleton.names, _noisy(m, cm_per_unit), m.frame_time)
     out = solve(markers, skeleton=m.skeleton if given else None,
@@ -129,6 +131,11 @@ def test_positions_with_noise_solve_within_a_centimetre(real_data, clip, given, 
     assert out.report["map"] == ("skeleton" if given else builtin or "map")
     assert _rms_cm(out.motion, m, cm_per_unit) <= RMS_BOUND_CM
     assert _spurious_jumps(out.motion, m) == []
+    # CC3's upper jaw is a 0.22 cm bone under 1 cm noise, its facial bone 1e-4 cm from
+    # the head: the points cannot decide them (without the hold the jaw turned by up to
+    # 90 degrees a frame); every other clip's rotations are decided.
+    assert set(out.report["undetermined_joints"]) == (CC3_UNDETERMINED if clip == "cc3-60hz"
+                                                      and given else set())
     if relative == BANDAI and not given:
         # Bandai's Hips moves under a ground-level joint_Root: a sliding bone.
         assert out.report["bones"]["Hips"]["kind"] == "sliding"

@@ -64,6 +64,13 @@ _IK_TOLERANCE = 1e-5
 #: The rotation smoothing cutoff as a multiple of the points': a second, lighter pass that
 #: removes what the closed form adds at frames where a twist hint changes fast.
 ROTATION_SMOOTH_HZ_FACTOR = 1.0
+#: A point nearer a joint than this multiple of the points' noise (their 3-D RMS
+#: distance from the smoothed track) does not show its rotation: the rotation's noise is
+#: then about noise / distance, two radians and more. CC3's upper jaw (its teeth 0.22 cm
+#: away, 0.15 of the noise under 1 cm noise) turned by up to 90 degrees a frame; the
+#: shortest lever arms that do decide a rotation in the test clips are 0.8 of the noise
+#: (CC3's tongue) and 1.75 (CMU's fingers), and keep their fit.
+UNDETERMINED_LEVER = 0.5
 REST_CONVENTION = ("rest pose: the clip's pose on its rest frame (the first frame with the "
                    "most joints observed), each bone along its direction there, identity "
                    "rotations in world axes; not a T-pose")
@@ -124,6 +131,40 @@ def _fit(motion: Motion, targets: np.ndarray, weights: np.ndarray, moving: np.nd
         refit[0] = False
     return ik.fit_points(motion, targets, weights, translate=moving, iterations=iterations,
                          refit_offsets=refit)[0]
+
+
+def _hold_undetermined(motion: Motion, undetermined: np.ndarray, shortest: float,
+                       ) -> tuple[Motion, np.ndarray]:
+    """Rotations the points cannot decide, made constant: ``(motion, folded)``.
+
+    A joint that is its parent's only child and nearer it than the noise (``shortest``;
+    CC3's facial bone sits 1e-4 cm from its head) turns with it as one: only the product
+    of their rotations shows in the points, and the fit splits it between them by noise,
+    so each jumps while the product does not. Its local rotation is folded into its
+    parent's (the parent's world rotation becomes the child's, which moves the child by
+    less than twice its sub-noise offset) and it keeps identity; deepest first, so a
+    chain folds into its top. Then each ``undetermined`` joint (every point that shows
+    it nearer than ``shortest``) keeps its rest rotation: the fit would turn it after
+    its sub-noise points.
+    """
+    sk = motion.skeleton
+    size = ik.skeleton_size(sk)
+    rotates = np.array([bool(sk.rotation_order(j)) for j in range(sk.n_joints)])
+    length = sk.bone_lengths
+    folded = np.zeros(sk.n_joints, dtype=bool)
+    for c in range(1, sk.n_joints):
+        p = int(sk.parents[c])
+        folded[c] = bool(rotates[c] and rotates[p]) and len(sk.children[p]) == 1 and \
+            rotations.ZERO_LENGTH * size < length[c] < shortest
+    if not (folded.any() or undetermined.any()):
+        return motion, folded
+    rot = np.array(motion.rotations, copy=True)
+    for c in np.flatnonzero(folded)[::-1]:
+        p = int(sk.parents[c])
+        rot[:, p] = quat.mul(rot[:, p], rot[:, c])
+        rot[:, c] = quat.identity((rot.shape[0],))
+    rot[:, undetermined] = quat.identity((rot.shape[0], int(undetermined.sum())))
+    return motion.replace(rotations=quat.normalize(rot)), folded & ~undetermined
 
 
 def _report_lengths(fit: bones.BoneFit, skeleton: Skeleton, jm: maps.JointMap) -> None:
@@ -218,6 +259,12 @@ def solve(positions: Any, skeleton: Skeleton | None = None, joint_map: Any = Non
         raise SpecError(f"skeleton: its root {sk.names[0]!r} has no position channels")
     T = markers.n_frames
     moving = rotations.animated_translations(sk, Xs, has_points)
+    # Rotations the points cannot decide (every point that would show them is nearer the
+    # joint than the noise) are made constant after the fit (_hold_undetermined).
+    noise = _noise(X, Xs, seen)
+    shortest = UNDETERMINED_LEVER * noise
+    lever = rotations.lever_arms(sk, has_points, moving)
+    undetermined = (lever > 0) & (rotations.lever_arms(sk, has_points, moving, shortest) == 0)
     rot, tr = rotations.closed_form(sk, Xs, has_points, moving)
     motion = Motion(sk, rot, tr, markers.frame_time)
     if fit_iterations > 0 and T:
@@ -237,10 +284,17 @@ def solve(positions: Any, skeleton: Skeleton | None = None, joint_map: Any = Non
         motion = res.motion
         ik_report = {"mean_iterations": float(res.iterations.mean()),
                      "max_iterations_used": int(res.iterations.max())}
+    motion, folded = _hold_undetermined(motion, undetermined, shortest)
     motion = rotations.smooth(motion, ROTATION_SMOOTH_HZ_FACTOR * smooth_hz)
     motion = motion.replace(rotations=quat.unroll(motion.rotations, axis=0))
     report = _report(motion, X, seen, has_points, jm, fit, gap_report, rest, mpu, scale,
                      skeleton is not None, smooth_hz, ik_report, markers)
+    report["noise"] = noise
+    report["undetermined_joints"] = {
+        sk.names[j]: {"lever_arm": float(lever[j] if undetermined[j] else
+                                         sk.bone_lengths[j]),
+                      "kept": "rest rotation" if undetermined[j] else "with its parent"}
+        for j in np.flatnonzero(undetermined | folded)}
     return Solved(motion, report)
 
 

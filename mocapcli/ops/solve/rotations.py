@@ -78,7 +78,7 @@ _POLAR_ITERATIONS = 20
 _POLAR_TOLERANCE = 1e-13
 #: A bone is zero-length (its child coincides with it) below this fraction of the
 #: skeleton's size.
-_ZERO_LENGTH = 1e-9
+ZERO_LENGTH = 1e-9
 
 
 def _unit(v: Array) -> tuple[Array, Array]:
@@ -87,16 +87,18 @@ def _unit(v: Array) -> tuple[Array, Array]:
 
 
 def _points(skeleton: Skeleton, observed: NDArray[np.bool_], j: int, size: float,
-            sliding: NDArray[np.bool_]) -> list[tuple[int, Array, int]]:
+            sliding: NDArray[np.bool_], shortest: float = 0.0) -> list[tuple[int, Array, int]]:
     """The points that show joint ``j``'s rotation: ``(joint, rest vector in j's frame,
-    the child of j it is reached through)``, through zero-length bones; a child whose
-    translation is solved (``sliding``) shows nothing of it."""
+    the child of j it is reached through)``, through zero-length bones and points nearer
+    than ``shortest`` (whose direction is noise); a child whose translation is solved
+    (``sliding``) shows nothing of it."""
     out = []
     children = skeleton.children
+    near = max(ZERO_LENGTH * size, shortest)
     stack = [(c, skeleton.offsets[c].copy(), c) for c in children[j] if not sliding[c]]
     while stack:
         k, r, via = stack.pop(0)
-        if np.linalg.norm(r) > _ZERO_LENGTH * size:
+        if np.linalg.norm(r) > near:
             if observed[k]:
                 out.append((k, r, via))
             continue
@@ -216,6 +218,22 @@ def _quat_from_matrix(m: Array) -> Array:
             q[i, sel] = comp[i]
     q /= np.sqrt(np.sum(q * q, axis=0))
     return np.where(q[:1] < 0, -q, q).T
+
+
+def lever_arms(skeleton: Skeleton, observed: NDArray[np.bool_],
+               translate: NDArray[np.bool_] | None = None, shortest: float = 0.0) -> Array:
+    """Per joint, ``(J,)``: the distance at rest to the farthest point that shows its
+    rotation (through zero-length bones and points nearer than ``shortest``; 0 where
+    none does, or without rotation channels). A point at distance ``r`` under noise
+    ``sigma`` tells the rotation to about ``sigma / r`` radians."""
+    size = ik.skeleton_size(skeleton)
+    sliding = np.zeros(skeleton.n_joints, dtype=bool) if translate is None else translate
+    out = np.zeros(skeleton.n_joints)
+    for j in range(skeleton.n_joints):
+        if skeleton.rotation_order(j):
+            pts = _points(skeleton, observed, j, size, sliding, shortest)
+            out[j] = max((float(np.linalg.norm(r)) for _, r, _ in pts), default=0.0)
+    return out
 
 
 def closed_form(skeleton: Skeleton, targets: Array, observed: NDArray[np.bool_],
