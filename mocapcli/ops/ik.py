@@ -97,7 +97,7 @@ from mocapcli.errors import MotionError
 
 __all__ = ["Effector", "ComTarget", "IKResult", "solve", "fit_points", "dof_layout",
            "skeleton_size", "PosePrior", "PriorPull", "DEFAULT_MAX_ITERATIONS",
-           "DEFAULT_TOLERANCE_M"]
+           "DEFAULT_TOLERANCE_M", "MAX_TOLERANCE_M", "MAX_ITERATIONS"]
 
 Array = NDArray[np.float64]
 
@@ -107,6 +107,13 @@ DEFAULT_MAX_ITERATIONS = 30
 #: Position tolerance of a retarget's or a clean-up's IK, metres: well under what an eye
 #: or a floor contact can tell.
 DEFAULT_TOLERANCE_M = 1e-4
+#: The largest tolerance a user may give (m): a metre is a human limb's reach, so every
+#: pose is within it and nothing is solved past it.
+MAX_TOLERANCE_M = 1.0
+#: The largest iteration cap a user may give: 1000 is 33 times the default, which a
+#: reachable target needs a handful of; a frame not converged by then will not be, and
+#: more only takes time.
+MAX_ITERATIONS = 1000
 #: Final iterations that take no reference pull (see ``_Solver.run``).
 _POLISH = 3
 #: A frame that cannot meet its tasks stops once its last ``_STALL_STEPS`` accepted task

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import textwrap
 
+import numpy as np
 import pytest
 from click.testing import CliRunner
 from conftest import SAMPLES
@@ -23,6 +24,7 @@ from mocapcli.ops.registry import OPERATION_MODULES, operation
 
 WALK = str(SAMPLES / "walk.bvh")
 TIRED = str(SAMPLES / "walk_tired.bvh")
+SEED = 14
 
 #: (command line after the output, the option the message must name)
 HUGE = [
@@ -55,19 +57,49 @@ HUGE = [
     (["trim", WALK, "--start", "1000000000000"], "--start"),
     (["dtw-align", WALK, TIRED, "--max-slope", "1e300"], "--max-slope"),
     (["fourier-style", WALK, TIRED, "--cycles", "1000000000"], "--cycles"),
+    (["retarget-ik", WALK, "--scale-bones", "LeftLeg=1.1", "--height", "1e300"], "--height"),
+    (["retarget-ik", WALK, "--scale-bones", "LeftLeg=1.1", "--speed", "1e300"], "--speed"),
+    (["retarget-ik", WALK, "--scale-bones", "LeftLeg=1.1", "--tolerance", "1e300"],
+     "--tolerance"),
+    (["retarget-ik", WALK, "--scale-bones", "LeftLeg=1.1", "--iterations", "1000000000"],
+     "--iterations"),
+    (["dynamics", WALK, "--mass", "1e300"], "--mass"),
+    (["dynamics", WALK, "--gravity", "1e308"], "--gravity"),
 ]
 
 
 @pytest.mark.parametrize(("args", "option"), HUGE, ids=[" ".join(a[2:]) for a, _ in HUGE])
 def test_the_command_line_refuses_huge_values_naming_the_option(tmp_path, args, option):
     out = tmp_path / "out.bvh"
-    extra = [] if args[0] == "contacts" else ["-o", str(out)]
+    extra = [] if args[0] in ("contacts", "dynamics") else ["-o", str(out)]
     result = CliRunner().invoke(main, [*args, *extra])
     assert result.exit_code == 2, result.output
     assert result.exception is None or isinstance(result.exception, SystemExit)
     assert option in result.stderr
     assert "Traceback" not in result.output
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize(("args", "option"), [
+    (["--smooth-hz", "1e300"], "--smooth-hz"),
+    (["--ik-iterations", "1000000000"], "--ik-iterations"),
+    (["--fit-iterations", "1000000000"], "--fit-iterations")],
+    ids=["smooth-hz", "ik-iterations", "fit-iterations"])
+def test_solve_refuses_huge_values_naming_the_option(tmp_path, args, option):
+    """``solve`` reads positions, not a motion: a small array of them, beside the output."""
+    rng = np.random.default_rng(SEED)
+    source = tmp_path / "in"
+    source.mkdir()
+    np.save(source / "joints.npy", rng.normal(size=(10, 3, 3)))
+    out_dir = tmp_path / "out"
+    out_dir.mkdir()
+    result = CliRunner().invoke(main, ["solve", str(source / "joints.npy"), "-o",
+                                       str(out_dir / "out.bvh"), "--frame-time", "0.01",
+                                       *args])
+    assert result.exit_code == 2, result.output
+    assert option in result.stderr
+    assert "Traceback" not in result.output
+    assert list(out_dir.iterdir()) == []
 
 
 def _spec(tmp_path, step: str) -> str:
@@ -157,22 +189,13 @@ def test_every_time_span_a_declaration_takes_is_bounded():
     assert unbounded == []
 
 
-#: Numbers whose modules other work owns right now: still without an upper bound, to be
-#: given one there (the test fails when one is, so that it leaves this list).
-UNBOUNDED_ELSEWHERE = {("retarget-ik", "height"), ("retarget-ik", "speed"),
-                       ("retarget-ik", "tolerance"), ("retarget-ik", "max_iterations"),
-                       ("dynamics", "mass"), ("dynamics", "gravity"), ("solve", "smooth_hz"),
-                       ("solve", "ik_iterations")}
-
-
 def test_every_number_a_declaration_takes_has_an_upper_bound():
     """Any number may be typed huge (``1e300``, a stray digit): each has a maximum, a
     named constant that says why, so it is refused with the usual one-line error."""
     unbounded = {(op, p.name) for name in OPERATION_MODULES
                  for op, p in ((name, q) for q in operation(name).params)
                  if p.kind in ("float", "int", "floats", "ints") and p.maximum is None}
-    assert unbounded - UNBOUNDED_ELSEWHERE == set()
-    assert UNBOUNDED_ELSEWHERE <= unbounded, "bounded now: drop from UNBOUNDED_ELSEWHERE"
+    assert unbounded == set()
 
 
 EDIT_FILE_HUGE = {

@@ -32,12 +32,14 @@ from numpy.typing import NDArray
 from mocapcli.core.kinematics import DEFAULT_MASS_KG, centre_of_mass, forward
 from mocapcli.core.motion import Motion
 from mocapcli.core.units import Units, resolve_units
+from mocapcli.core.values import MAX_BODY_MASS_KG
 from mocapcli.errors import MotionError
 from mocapcli.ops.dynamics import energetics, grf, rnea
 from mocapcli.ops.dynamics.derivatives import DEFAULT_SPACING_S, Trajectory, fit_trajectory
 from mocapcli.ops.dynamics.model import BodyModel, body_model
 from mocapcli.ops.params import Operation, Param, motion_param, units_param, up_param
 from mocapcli.ops.spacetime.model import STANDARD_GRAVITY, build_character
+from mocapcli.ops.spacetime.spec import MAX_GRAVITY
 
 __all__ = ["OPERATIONS", "DynamicsResult", "inverse_dynamics", "com_acceleration"]
 
@@ -288,12 +290,13 @@ OPERATIONS = (
         motion_param("the motion to analyse (default: the previous step)"),
         units_param(), up_param(),
         Param("mass", "float", DEFAULT_MASS_KG, "body mass (scales forces, torques and work, "
-              "not the cost of transport)", unit="kg", minimum=0, open_minimum=True),
+              "not the cost of transport)", unit="kg", minimum=0, open_minimum=True,
+              maximum=MAX_BODY_MASS_KG),
         Param("smoothing", "float", DEFAULT_SPACING_S, "knot spacing of the spline that "
               "smooths the trajectories before differentiating (larger: smoother)",
               unit="s", minimum=0, open_minimum=True, maximum=10.0),
         Param("gravity", "float", STANDARD_GRAVITY, "gravitational acceleration, along minus "
-              "up", unit="m/s^2", minimum=0, open_minimum=True)),
+              "up", unit="m/s^2", minimum=0, open_minimum=True, maximum=MAX_GRAVITY)),
         "Inverse dynamics (recursive Newton-Euler, de Leva segments): joint torques, ground "
         "reaction and centre of pressure per foot, momenta, joint power, mechanical work "
         "and the cost of transport.", produces="report",

@@ -72,8 +72,19 @@ from mocapcli.core.values import (
     parse_pins,
 )
 from mocapcli.errors import MotionError, SpecError
-from mocapcli.ops.contacts import DEFAULT_HEIGHT, DEFAULT_MIN_DURATION, DEFAULT_SPEED
-from mocapcli.ops.ik import DEFAULT_MAX_ITERATIONS, DEFAULT_TOLERANCE_M
+from mocapcli.ops.contacts import (
+    DEFAULT_HEIGHT,
+    DEFAULT_MIN_DURATION,
+    DEFAULT_SPEED,
+    MAX_CONTACT_HEIGHT_M,
+    MAX_CONTACT_SPEED,
+)
+from mocapcli.ops.ik import (
+    DEFAULT_MAX_ITERATIONS,
+    DEFAULT_TOLERANCE_M,
+    MAX_ITERATIONS,
+    MAX_TOLERANCE_M,
+)
 from mocapcli.ops.params import (
     Operation,
     Param,
@@ -271,17 +282,17 @@ OPERATIONS = (
         units_param(), up_param(),
         units_param("target_units", of="the target"), up_param("target_up", of="the target"),
         Param("height", "float", DEFAULT_HEIGHT, "a point lower than this above its planted "
-              "level may be planted", unit="m", minimum=0),
+              "level may be planted", unit="m", minimum=0, maximum=MAX_CONTACT_HEIGHT_M),
         Param("speed", "float", DEFAULT_SPEED, "a point slower than this may be planted",
-              unit="m/s", minimum=0),
+              unit="m/s", minimum=0, maximum=MAX_CONTACT_SPEED),
         Param("min_duration", "float", DEFAULT_MIN_DURATION, "shortest contact kept", unit="s",
               minimum=0, maximum=MAX_SECONDS),
         Param("blend", "float", DEFAULT_BLEND, "plants and pins blend in and out over this",
               unit="s", minimum=0, maximum=MAX_SECONDS),
         Param("tolerance", "float", DEFAULT_TOLERANCE_M, "IK position tolerance", unit="m",
-              minimum=0, open_minimum=True),
+              minimum=0, open_minimum=True, maximum=MAX_TOLERANCE_M),
         Param("max_iterations", "int", DEFAULT_MAX_ITERATIONS, "IK iteration cap per frame",
-              minimum=1, flag="--iterations"),
+              minimum=1, maximum=MAX_ITERATIONS, flag="--iterations"),
         limits_param("the target's per-DOF joint limits (an ASF file's): the IK's limited "
                      "joints turn only about their DOF axes, within range"),
         style_param("learned styles on the target's skeleton (style-learn steps or .npz "

@@ -35,7 +35,7 @@ from mocapcli.core.markers import Markers, markers_from_data
 from mocapcli.core.motion import Motion
 from mocapcli.core.skeleton import Skeleton
 from mocapcli.core.units import UNITS
-from mocapcli.core.values import MAX_SECONDS
+from mocapcli.core.values import MAX_FPS, MAX_SECONDS
 from mocapcli.errors import SpecError
 from mocapcli.ops import ik
 from mocapcli.ops.params import Operation, Param
@@ -56,6 +56,10 @@ DEFAULT_SMOOTH_HZ = 6.0
 #: alternates them with refitted offsets, and the third takes Bandai's fitted walks from
 #: 0.87 to 0.82 cm (the closed form alone: 1.26-1.30).
 FIT_ITERATIONS = 3
+#: The largest number of whole-body iterations a user may give: each costs about as much
+#: as the closed form, and the fit has reached its minimum after three; 100 is already
+#: 30 times the work for nothing.
+MAX_FIT_ITERATIONS = 100
 #: Centimetres: the output unit when the positions' unit is known.
 OUTPUT_METRES_PER_UNIT = 0.01
 #: IK position tolerance, as a fraction of the skeleton's size: far below the noise of
@@ -64,6 +68,13 @@ _IK_TOLERANCE = 1e-5
 #: The rotation smoothing cutoff as a multiple of the points': a second, lighter pass that
 #: removes what the closed form adds at frames where a twist hint changes fast.
 ROTATION_SMOOTH_HZ_FACTOR = 1.0
+#: The largest smoothing cutoff a user may give (Hz): half of MAX_FPS, the Nyquist
+#: frequency of the fastest frame rate a clip may have; a cutoff above a clip's own
+#: Nyquist frequency already smooths almost nothing.
+MAX_SMOOTH_HZ = 0.5 * MAX_FPS
+#: The largest IK iteration cap a user may give (``ops.ik.MAX_ITERATIONS``: a frame
+#: not converged by then will not be).
+MAX_IK_ITERATIONS = ik.MAX_ITERATIONS
 #: A point nearer a joint than this multiple of the points' noise (their 3-D RMS
 #: distance from the smoothed track) does not show its rotation: the rotation's noise is
 #: then about noise / distance, two radians and more. CC3's upper jaw (its teeth 0.22 cm
@@ -364,15 +375,16 @@ OPERATIONS = (
         Param("units", "choice", "file", "length unit of the positions (file: what C3D or "
               "TRC state)", choices=POSITION_UNITS),
         Param("smooth_hz", "float", DEFAULT_SMOOTH_HZ, "temporal smoothness: gain 1/2 at "
-              "this frequency (0: none)", unit="Hz", minimum=0.0),
+              "this frequency (0: none)", unit="Hz", minimum=0.0, maximum=MAX_SMOOTH_HZ),
         Param("ik_iterations", "int", rotations.IK_ITERATIONS, "damped least-squares "
-              "iterations per frame after the closed form", minimum=0),
+              "iterations per frame after the closed form", minimum=0,
+              maximum=MAX_IK_ITERATIONS),
         Param("frame_time", "float", None, "seconds per frame, for files that do not say "
               "(npy, a CSV without a time column)", unit="s", minimum=0.0, open_minimum=True,
               maximum=MAX_SECONDS),
         Param("fit_iterations", "int", FIT_ITERATIONS, "whole-body Gauss-Newton iterations "
               "after the closed form (a fitted skeleton's offsets are refitted between "
-              "them; 0: the closed form only)", minimum=0),
+              "them; 0: the closed form only)", minimum=0, maximum=MAX_FIT_ITERATIONS),
     ), "solve a skeleton motion from marker or joint positions", motion_param=None,
         example="mocapcli solve joints.npy -o out.bvh --skeleton walk.bvh\n"
                 "mocapcli solve trial.c3d -o out.bvh --map markers.yaml"),

@@ -18,12 +18,15 @@ from numpy.typing import NDArray
 from mocapcli.errors import MotionError
 from mocapcli.ops.style.sgplvm import MIN_FRAMES
 
-__all__ = ["GMMModel", "learn_gmm", "DEFAULT_COMPONENTS"]
+__all__ = ["GMMModel", "learn_gmm", "DEFAULT_COMPONENTS", "MAX_COMPONENTS"]
 
 Array = NDArray[np.float64]
 
 #: Components: about one per phase of a walk cycle's distinct poses.
 DEFAULT_COMPONENTS = 8
+#: The largest number of components a user may give: 1000 is a component per frame of a
+#: 30 Hz half minute, past any distinct poses a style has.
+MAX_COMPONENTS = 1000
 #: EM iterations (the log-likelihood of a few hundred frames settles within tens).
 _EM_ITERATIONS = 100
 #: Variance floor (scaled units, whose training variance is about 1).

@@ -22,12 +22,15 @@ from mocapcli.core.units import resolve_up
 from mocapcli.errors import MotionError
 from mocapcli.ops.params import Operation, Param, up_param
 from mocapcli.ops.style.features import ROTATION_KINDS, SCALINGS, FeatureLayout, fit_layout
-from mocapcli.ops.style.gmm import DEFAULT_COMPONENTS, GMMModel, learn_gmm
+from mocapcli.ops.style.gmm import DEFAULT_COMPONENTS, MAX_COMPONENTS, GMMModel, learn_gmm
 from mocapcli.ops.style.pca import PCAModel, learn_pca
 from mocapcli.ops.style.sgplvm import (
     DEFAULT_ACTIVE,
     DEFAULT_LATENT_DIM,
     DEFAULT_LEARN_ITERATIONS,
+    MAX_ACTIVE,
+    MAX_LATENT_DIM,
+    MAX_LEARN_ITERATIONS,
     MIN_FRAMES,
     SGPLVM,
     learn_sgplvm,
@@ -210,12 +213,13 @@ OPERATIONS = (
         Param("model", "choice", "sgplvm", "pose model: scaled GPLVM, probabilistic PCA or "
               "a mixture of Gaussians", choices=MODELS),
         Param("latent_dim", "int", DEFAULT_LATENT_DIM, "latent dimension (sgplvm, pca); "
-              "below the feature dimension", minimum=1),
+              "below the feature dimension", minimum=1, maximum=MAX_LATENT_DIM),
         Param("active", "int", DEFAULT_ACTIVE, "largest SGPLVM active set (frames chosen "
-              "greedily)", minimum=1),
-        Param("components", "int", DEFAULT_COMPONENTS, "mixture components (gmm)", minimum=1),
+              "greedily)", minimum=1, maximum=MAX_ACTIVE),
+        Param("components", "int", DEFAULT_COMPONENTS, "mixture components (gmm)", minimum=1,
+              maximum=MAX_COMPONENTS),
         Param("iterations", "int", DEFAULT_LEARN_ITERATIONS, "SGPLVM L-BFGS iterations",
-              minimum=1),
+              minimum=1, maximum=MAX_LEARN_ITERATIONS),
         Param("rotation", "choice", "expmap", "joint rotation features: exponential maps "
               "about the mean, or 6-D", choices=ROTATION_KINDS),
         Param("scaling", "choice", "dimension", "feature scale: per dimension, or pooled "

@@ -40,7 +40,8 @@ from scipy.optimize import minimize
 from mocapcli.errors import MotionError
 
 __all__ = ["SGPLVM", "learn_sgplvm", "select_active", "gp_objective", "DEFAULT_LATENT_DIM",
-           "DEFAULT_ACTIVE", "DEFAULT_LEARN_ITERATIONS", "MIN_FRAMES"]
+           "DEFAULT_ACTIVE", "DEFAULT_LEARN_ITERATIONS", "MIN_FRAMES",
+           "MAX_LATENT_DIM", "MAX_ACTIVE", "MAX_LEARN_ITERATIONS"]
 
 Array = NDArray[np.float64]
 
@@ -50,6 +51,14 @@ DEFAULT_LATENT_DIM = 3
 DEFAULT_ACTIVE = 100
 #: L-BFGS iterations of learning (the learning curve flattens well before on walks).
 DEFAULT_LEARN_ITERATIONS = 200
+#: The largest latent dimension a user may give: a latent space is a low-dimensional
+#: summary (Grochow et al. use 3); past 100 it is no summary of any pose feature vector.
+MAX_LATENT_DIM = 100
+#: The largest active set: the kernel matrix is M x M (10,000 is 800 MB of float64), and
+#: synthesis costs O(M) per pose.
+MAX_ACTIVE = 10_000
+#: The largest iteration count: 100 times the default, long after the curve is flat.
+MAX_LEARN_ITERATIONS = 20_000
 #: Fewest training frames: a GP on fewer poses than this explains nothing of a style.
 MIN_FRAMES = 10
 #: Initial kernel parameters (alpha, gamma, beta) for unit-variance features and latent

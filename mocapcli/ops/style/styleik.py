@@ -854,10 +854,10 @@ OPERATIONS = (
                        "offset from where the joint is in the input). Repeatable; --key "
                        "keys are added to a --keys file's keys"),
         Param("tolerance", "float", DEFAULT_TOLERANCE_M, "how closely every key is met",
-              unit="m", minimum=0, open_minimum=True),
+              unit="m", minimum=0, open_minimum=True, maximum=ik.MAX_TOLERANCE_M),
         units_param(),
         Param("max_iterations", "int", DEFAULT_MAX_ITERATIONS, "IK iterations per frame",
-              minimum=1),
+              minimum=1, maximum=ik.MAX_ITERATIONS),
         Param("warm_start", "choice", "batch", "batch: all keyed frames at once, each from "
               "its start pose; previous: in order, each from the previous keyed frame's "
               "pose and latent point (trajectory keyframing)", choices=WARM_STARTS),
