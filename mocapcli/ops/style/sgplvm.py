@@ -51,9 +51,10 @@ DEFAULT_LATENT_DIM = 3
 DEFAULT_ACTIVE = 100
 #: L-BFGS iterations of learning (the learning curve flattens well before on walks).
 DEFAULT_LEARN_ITERATIONS = 200
-#: The largest latent dimension a user may give: a latent space is a low-dimensional
-#: summary (Grochow et al. use 3); past 100 it is no summary of any pose feature vector.
-MAX_LATENT_DIM = 100
+#: The largest latent dimension a user may give: above any clip's feature dimension (a
+#: 142-joint rig's 6-D rotations give 852), so that learning's own check (below the
+#: feature dimension) answers every real value and this only stops a stray digit.
+MAX_LATENT_DIM = 10_000
 #: The largest active set: the kernel matrix is M x M (10,000 is 800 MB of float64), and
 #: synthesis costs O(M) per pose.
 MAX_ACTIVE = 10_000
