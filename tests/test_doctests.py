@@ -19,7 +19,7 @@ import sys
 import numpy as np
 import pytest
 
-from mocapcli.core import kinematics, quat, values
+from mocapcli.core import kinematics, mat3, quat, values
 from mocapcli.io import bvh, formats, readback
 from mocapcli.ops import (
     blend,
@@ -87,7 +87,7 @@ OPTIONFLAGS = doctest.NORMALIZE_WHITESPACE | doctest.ELLIPSIS
 #: keys 20, timing 39, transform 36, warp 21, spacetime.api 16, dtw.search 13, blend 14,
 #: fourier 12, dtw.align 11, graph.build 14, graph.info 4, graph.synth 6; solve 6, its
 #: maps 3, gaps 3, bones 4, rotations 4, core.markers 2; style.learn 5, style.apply 11,
-#: params 6; transition 21; ik 5, all in fit_points), so that removing a function's
+#: params 6; transition 21; ik 5, all in fit_points; core.mat3 6), so that removing a function's
 #: examples, or a change that makes doctest collect fewer of them, fails here.
 MIN_EXAMPLES = {quat: 110, kinematics: 70, bvh: 40, values: 24, keys: 18, timing: 35,
                 transform: 32, warp: 18, spacetime_api: 14, dtw_search: 11, blend: 12,
@@ -103,7 +103,7 @@ MIN_EXAMPLES = {quat: 110, kinematics: 70, bvh: 40, values: 24, keys: 18, timing
                 sm_learn: 5, sm_synth: 8, sm_model: 1, style_learn: 4, style_apply: 10,
                 params: 5,
                 solve_op: 5, solve_maps: 3, solve_gaps: 3, solve_bones: 3, solve_rotations: 3,
-                markers: 2, transition: 18, ik: 5}
+                markers: 2, transition: 18, ik: 5, mat3: 6}
 
 MODULES = list(MIN_EXAMPLES)
 

@@ -88,7 +88,7 @@ from typing import Protocol, cast
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from mocapcli.core import quat
+from mocapcli.core import mat3, quat
 from mocapcli.core.kinematics import MassModel, forward, mass_model
 from mocapcli.core.limits import DofLimit, JointLimits, channel_angles, limits_on
 from mocapcli.core.motion import Motion
@@ -1561,29 +1561,7 @@ _REFIT_FRAMES = 2000
 _FIT_FLOOR = 1e-12
 
 
-def _mm(a: Array, b: Array) -> Array:
-    """Products of ``(3, 3, T)`` matrix stacks (frames last: contiguous per entry)."""
-    return (a[:, :, None] * b[None]).sum(axis=1)
 
-
-def _mv(a: Array, v: Array) -> Array:
-    """``(3, 3, T)`` matrices times ``(3, T)`` vectors."""
-    return (a * v[None]).sum(axis=1)
-
-
-def _inv3(a: Array) -> Array:
-    """Inverses of ``(3, 3, T)`` matrices by cofactors."""
-    c00 = a[1, 1] * a[2, 2] - a[1, 2] * a[2, 1]
-    c01 = a[1, 2] * a[2, 0] - a[1, 0] * a[2, 2]
-    c02 = a[1, 0] * a[2, 1] - a[1, 1] * a[2, 0]
-    c10 = a[0, 2] * a[2, 1] - a[0, 1] * a[2, 2]
-    c11 = a[0, 0] * a[2, 2] - a[0, 2] * a[2, 0]
-    c12 = a[0, 1] * a[2, 0] - a[0, 0] * a[2, 1]
-    c20 = a[0, 1] * a[1, 2] - a[0, 2] * a[1, 1]
-    c21 = a[0, 2] * a[1, 0] - a[0, 0] * a[1, 2]
-    c22 = a[0, 0] * a[1, 1] - a[0, 1] * a[1, 0]
-    det = a[0, 0] * c00 + a[0, 1] * c01 + a[0, 2] * c02
-    return np.array([[c00, c10, c20], [c01, c11, c21], [c02, c12, c22]]) / det
 
 
 def _times_turn(a: Array, d: Array) -> Array:
@@ -1763,10 +1741,10 @@ def fit_points(motion: Motion, targets: ArrayLike, weights: ArrayLike, *,
                 # the points do not decide stays where the start put it. A frame whose
                 # last step failed adds damping about where it is (a shorter step).
                 g = g - mu * turned[k]
-                Ni = _inv3(N0 + (mu + (boost - 1.0) * _FIT_RETRY * trace) * eye)
-                KNi = _mm(K, Ni)
-                Ak = Ak + P - _mm(KNi, K.transpose(1, 0, 2))
-                bk = bk + bsum - _mv(KNi, g)
+                Ni = mat3.inverse(N0 + (mu + (boost - 1.0) * _FIT_RETRY * trace) * eye)
+                KNi = mat3.mm(K, Ni)
+                Ak = Ak + P - mat3.mm(KNi, K.transpose(1, 0, 2))
+                bk = bk + bsum - mat3.mv(KNi, g)
                 elim[k] = (Ni, K, g)
             A[k], b[k] = Ak, bk
         # Top down: free points first, then each joint's increment and its children.
@@ -1776,10 +1754,10 @@ def fit_points(motion: Motion, targets: ArrayLike, weights: ArrayLike, *,
             if free[k]:
                 Ak = A[k]
                 trace = Ak[0, 0] + Ak[1, 1] + Ak[2, 2]
-                V[k] = _mv(_inv3(Ak + _FIT_FLOOR * (1.0 + trace) * eye), b[k])
+                V[k] = mat3.mv(mat3.inverse(Ak + _FIT_FLOOR * (1.0 + trace) * eye), b[k])
             if elim[k] is not None:
                 Ni, K, g = elim[k]
-                W[k] = _mv(Ni, g - _mv(K.transpose(1, 0, 2), V[k]))
+                W[k] = mat3.mv(Ni, g - mat3.mv(K.transpose(1, 0, 2), V[k]))
                 for c in children[k]:
                     if not free[c]:
                         d = St[c] - St[k]

@@ -49,7 +49,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import solve_banded
 
-from mocapcli.core import quat
+from mocapcli.core import mat3, quat
 from mocapcli.core.kinematics import forward
 from mocapcli.core.motion import Motion
 from mocapcli.core.skeleton import Skeleton
@@ -114,40 +114,9 @@ def _perpendiculars(r: Array) -> tuple[Array, Array]:
     return e1, np.cross(r, e1)
 
 
-def _cofactors(X: Array) -> tuple[Array, Array]:
-    """Cofactor matrices and determinants of ``(3, 3, T)`` matrices (frames last, so
-    each entry is one contiguous row): ``X^-T = cof / det``."""
-    c00 = X[1, 1] * X[2, 2] - X[1, 2] * X[2, 1]
-    c01 = X[1, 2] * X[2, 0] - X[1, 0] * X[2, 2]
-    c02 = X[1, 0] * X[2, 1] - X[1, 1] * X[2, 0]
-    c10 = X[0, 2] * X[2, 1] - X[0, 1] * X[2, 2]
-    c11 = X[0, 0] * X[2, 2] - X[0, 2] * X[2, 0]
-    c12 = X[0, 1] * X[2, 0] - X[0, 0] * X[2, 1]
-    c20 = X[0, 1] * X[1, 2] - X[0, 2] * X[1, 1]
-    c21 = X[0, 2] * X[1, 0] - X[0, 0] * X[1, 2]
-    c22 = X[0, 0] * X[1, 1] - X[0, 1] * X[1, 0]
-    det = X[0, 0] * c00 + X[0, 1] * c01 + X[0, 2] * c02
-    return np.array([[c00, c01, c02], [c10, c11, c12], [c20, c21, c22]]), det
 
 
-def _mm(a: Array, b: Array) -> Array:
-    """Products of ``(3, 3, T)`` matrices."""
-    return (a[:, :, None] * b[None]).sum(axis=1)
 
-
-def _mtm(a: Array, b: Array) -> Array:
-    """``a^T b`` of ``(3, 3, T)`` matrices."""
-    return (a[:, :, None] * b[:, None]).sum(axis=0)
-
-
-def _mv(a: Array, v: Array) -> Array:
-    """``(3, 3, T)`` matrices times ``(3, T)`` vectors."""
-    return (a * v[None]).sum(axis=1)
-
-
-def _mtv(a: Array, v: Array) -> Array:
-    """``a^T v`` for ``(3, 3, T)`` matrices and ``(3, T)`` vectors."""
-    return (a * v[:, None]).sum(axis=0)
 
 
 def _wahba(B: Array) -> Array:
@@ -160,7 +129,7 @@ def _wahba(B: Array) -> Array:
     SVD of 3 x 3 matrices. Frames with ``det B <= 0`` (the nearest orthogonal matrix would
     be a reflection) take the SVD with its determinant correction (Markley 1988).
     """
-    cof, det = _cofactors(B)
+    cof, det = mat3.cofactors(B)
     good = det > 1e-12 * np.sum(B * B, axis=(0, 1)) ** 1.5
     G = np.empty_like(B)
     every = bool(good.all())
@@ -175,7 +144,7 @@ def _wahba(B: Array) -> Array:
             Y = Y_next
             if done:
                 break
-            cof, det = _cofactors(Y)
+            cof, det = mat3.cofactors(Y)
         if every:
             return Y
         G[:, :, good] = Y
@@ -292,9 +261,9 @@ def closed_form(skeleton: Skeleton, targets: Array, observed: NDArray[np.bool_],
         Sp = S[p] if p >= 0 else np.zeros((3, T))
         if translate[j] and observed[j]:
             axes = list(skeleton.position_axes(j))
-            local_t = _mtv(Gp, X[j] - Sp)                        # Gp^T (x - s_p)
+            local_t = mat3.mtv(Gp, X[j] - Sp)                        # Gp^T (x - s_p)
             trans[:, j, axes] = local_t[axes].T
-        S[j] = Sp + _mv(Gp, np.ascontiguousarray(trans[:, j].T))
+        S[j] = Sp + mat3.mv(Gp, np.ascontiguousarray(trans[:, j].T))
         pts = _points(skeleton, observed, j, size, translate) if observed[j] and \
             skeleton.rotation_order(j) else []
         if not pts:
@@ -334,7 +303,7 @@ def closed_form(skeleton: Skeleton, targets: Array, observed: NDArray[np.bool_],
         # away from where it points on average, not (as a turn straight from the rest
         # would be) wherever it points away from its rest direction: Bandai's rest has
         # the legs along the spine, so a standing leg is half a turn from its rest.
-        v_par = _mtv(Gp, v_hat).T                               # (T, 3): Gp^T v
+        v_par = mat3.mtv(Gp, v_hat).T                               # (T, 3): Gp^T v
         mean_dir = v_par.mean(axis=0)
         if np.linalg.norm(mean_dir) < 1e-6:
             mean_dir = r_hat
@@ -342,10 +311,10 @@ def closed_form(skeleton: Skeleton, targets: Array, observed: NDArray[np.bool_],
         to_mean = quat.between(r_hat, mean_dir)
         swing = quat.mul(quat.between(np.broadcast_to(mean_dir, v_par.shape), v_par), to_mean)
         for e in _perpendiculars(r_hat):
-            Gse = _mv(Gp, np.ascontiguousarray(quat.mul_vec(swing, e).T))   # Gs e
+            Gse = mat3.mv(Gp, np.ascontiguousarray(quat.mul_vec(swing, e).T))   # Gs e
             B += unit_weight * TWIST_PULL * Gse[:, None, :] * e[None, :, None]
         G[j] = _wahba(B)
-        rotations[:, j] = _quat_from_matrix(_mtm(Gp, G[j]))    # Gp^T G
+        rotations[:, j] = _quat_from_matrix(mat3.mtm(Gp, G[j]))    # Gp^T G
     return quat.normalize(rotations), trans
 
 
