@@ -91,6 +91,11 @@ class StyleIKResult:
                 "mean_iterations": float(np.mean(self.iterations)) if len(self.iterations) else 0}
 
 
+def _check_choice(name: str, value: str, choices: Sequence[str]) -> None:
+    if value not in choices:
+        raise MotionError(f"{name} must be one of {', '.join(choices)}")
+
+
 def style_ik(motion: Motion, styles: Sequence[Style], keys: WarpKeys, *,
              tolerance: float = DEFAULT_TOLERANCE_M, units: str = "auto",
              max_iterations: int = DEFAULT_MAX_ITERATIONS, warm_start: str = "batch",
@@ -127,10 +132,8 @@ def style_ik(motion: Motion, styles: Sequence[Style], keys: WarpKeys, *,
     from mocapcli.ops.warp import _resolve_key
     if not styles:
         raise MotionError("style IK needs at least one --style")
-    if warm_start not in WARM_STARTS:
-        raise MotionError(f"warm_start must be one of {', '.join(WARM_STARTS)}")
-    if init not in INITS:
-        raise MotionError(f"init must be one of {', '.join(INITS)}")
+    _check_choice("warm_start", warm_start, WARM_STARTS)
+    _check_choice("init", init, INITS)
     for s in styles:
         s.layout.check_skeleton(motion.skeleton, f"style {s.name!r}")
         if not (np.isfinite(s.weight) and s.weight > 0):
@@ -855,10 +858,8 @@ def pose_under_styles(start: Motion, effectors: Sequence[ik.Effector],
     """
     if any(e.orientation is not None for e in effectors):
         raise MotionError("style IK takes position effectors only")
-    if warm_start not in WARM_STARTS:
-        raise MotionError(f"warm_start must be one of {', '.join(WARM_STARTS)}")
-    if latent_start not in LATENT_STARTS:
-        raise MotionError(f"latent_start must be one of {', '.join(LATENT_STARTS)}")
+    _check_choice("warm_start", warm_start, WARM_STARTS)
+    _check_choice("latent_start", latent_start, LATENT_STARTS)
     for st in styles:
         st.layout.check_skeleton(start.skeleton, f"style {st.name!r}")
         if st.layout.velocities:
