@@ -18,8 +18,9 @@ from __future__ import annotations
 
 import os
 import sys
-import time
 from pathlib import Path
+
+from timing import best  # benchmarks/timing.py (scripts run from this folder)
 
 from mocapcli.io.bvh import read_bvh
 from mocapcli.ops.blend import blend
@@ -27,14 +28,6 @@ from mocapcli.ops.blend import blend
 FILES = ("bandai-namco/dataset-1/dataset-1_walk_normal_001.bvh",
          "bandai-namco/dataset-1/dataset-1_walk_tired_001.bvh")
 
-
-def best(f, runs: int) -> float:
-    times = []
-    for _ in range(runs):
-        t = time.perf_counter()
-        f()
-        times.append(time.perf_counter() - t)
-    return min(times)
 
 
 def main() -> int:

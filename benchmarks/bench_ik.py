@@ -32,6 +32,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from timing import best_run  # benchmarks/timing.py (scripts run from this folder)
 
 from mocapcli.core import quat
 from mocapcli.core.kinematics import world_positions, world_rotations
@@ -47,15 +48,6 @@ TOLERANCE_M = 1e-4                  # 0.1 mm
 LEGS = {"Left": ("LeftUpLeg", "LeftLeg", "LeftFoot", "LeftToeBase"),
         "Right": ("RightUpLeg", "RightLeg", "RightFoot", "RightToeBase")}
 
-
-def best(f, runs: int = 3):
-    cpu, wall, out = [], [], None
-    for _ in range(runs):
-        c, w = time.process_time(), time.perf_counter()
-        out = f()
-        cpu.append(time.process_time() - c)
-        wall.append(time.perf_counter() - w)
-    return min(cpu), min(wall), out
 
 
 def problem(m, forward: bool = False):
@@ -154,7 +146,7 @@ def main() -> int:
             for label, names in cases:
                 warm = {k: v[:200] for k, v in tg.items()}
                 mocapcli_solve(m.frames(slice(0, 200)), warm, names, gain)
-                cpu, wall, res = best(
+                cpu, wall, res = best_run(
                     lambda tg=tg, names=names, gain=gain: mocapcli_solve(m, tg, names, gain))
                 err = res.position_error * METRES_PER_UNIT * 1000
                 # Per leg (its ankle and toe), as ikpy's figure is per leg chain.

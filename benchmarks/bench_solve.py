@@ -26,10 +26,10 @@ from __future__ import annotations
 
 import os
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
+from timing import best_run  # benchmarks/timing.py (scripts run from this folder)
 
 from mocapcli.core import quat
 from mocapcli.core.kinematics import world_positions, world_rotations
@@ -48,15 +48,6 @@ NOISE_CM = 1.0
 SEED = 19
 LEG = ("RightUpLeg", "RightLeg", "RightFoot")
 
-
-def best(f, runs: int = 3):
-    cpu, wall, out = [], [], None
-    for _ in range(runs):
-        c, w = time.process_time(), time.perf_counter()
-        out = f()
-        cpu.append(time.process_time() - c)
-        wall.append(time.perf_counter() - w)
-    return min(cpu), min(wall), out
 
 
 def rms_cm(solved, clean_positions, names, cm_per_unit: float = CM_PER_UNIT) -> float:
@@ -97,7 +88,7 @@ def ikpy_fps(m, noisy) -> float | None:
             init.append(0.0)
             chain.inverse_kinematics(local, initial_position=init)
 
-    cpu, wall, _ = best(run, runs=1)
+    cpu, wall, _ = best_run(run, runs=1)
     fps = IKPY_FRAMES / cpu
     print(f"ikpy {ikpy.__version__}, one leg chain (6 revolute DOF, 1 target), per frame: "
           f"{fps:,.0f} frames/s CPU ({IKPY_FRAMES / wall:,.0f} wall)")
@@ -139,7 +130,7 @@ def run_clip(folder: str, relative: str, cm_per_unit: float, with_ik: bool):
                               {"fit_iterations": 0}),
                              ("closed form only, fitted skeleton", None, {"fit_iterations": 0})):
         markers = Markers(names, noisy, m.frame_time)
-        cpu, wall, out = best(lambda markers=markers, sk=sk, extra=extra:
+        cpu, wall, out = best_run(lambda markers=markers, sk=sk, extra=extra:
                               solve(markers, skeleton=sk, **extra,
                                     joint_map=None if sk is not None else fitted_map))
         fps = FRAMES / cpu
@@ -148,7 +139,7 @@ def run_clip(folder: str, relative: str, cm_per_unit: float, with_ik: bool):
               f"wall), RMS {rms_cm(out.motion, clean, names, cm_per_unit):.3f} cm")
     if with_ik:
         few = Markers(names, noisy[:IK_FRAMES], m.frame_time)
-        cpu, wall, out = best(lambda: solve(few, skeleton=m.skeleton, ik_iterations=2,
+        cpu, wall, out = best_run(lambda: solve(few, skeleton=m.skeleton, ik_iterations=2,
                                             fit_iterations=0), runs=1)
         print(f"  mocapcli solve, closed form + 2 ik.solve iterations, with --skeleton "
               f"({IK_FRAMES} frames): {IK_FRAMES / cpu:,.0f} frames/s CPU, RMS "
