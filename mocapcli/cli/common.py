@@ -8,6 +8,7 @@ in ``mocapcli.cli``.
 from __future__ import annotations
 
 import glob as globlib
+import hashlib
 import importlib
 import json
 import sys
@@ -25,7 +26,7 @@ from mocapcli.core.units import UNITS
 from mocapcli.errors import MocapError, MotionError
 from mocapcli.io import bvh, formats, remote
 from mocapcli.io.export import to_jsonable
-from mocapcli.io.files import STDIO, check_writable
+from mocapcli.io.files import STDIO, check_writable, read_bytes
 
 __all__ = [
     "input_argument", "output_option", "precision_option", "nonroot_option", "json_option",
@@ -228,3 +229,17 @@ def clip_files(paths: Sequence[str], *, none: str, leave_out: str | None = None)
     if not unique:
         raise MocapError(none)
     return unique
+
+
+def read_clips(files: Sequence[str], *, nonroot_positions: str = "replace",
+               ) -> tuple[dict[str, Motion], list[str]]:
+    """Each of ``files`` (from :func:`clip_files`) read in any readable format, local or
+    URL (an AMC finds its ASF beside it), and the sha256 of its bytes, in order."""
+    clips: dict[str, Motion] = {}
+    hashes: list[str] = []
+    for f in files:
+        data = read_bytes(f)
+        hashes.append(hashlib.sha256(data).hexdigest())
+        clips[f] = formats.parse_motion(
+            data, f, options=formats.ReadOptions(nonroot_positions=nonroot_positions), path=f)
+    return clips, hashes

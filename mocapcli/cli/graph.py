@@ -8,7 +8,6 @@ operations are the pipeline's ``graph-*`` steps. ``graph synth`` lives in
 
 from __future__ import annotations
 
-import hashlib
 from pathlib import Path
 
 import click
@@ -20,11 +19,11 @@ from mocapcli.cli.common import (
     json_option,
     lazy_group,
     nonroot_option,
+    read_clips,
 )
 from mocapcli.cli.options import collect_kwargs, operation_options, run_operation
 from mocapcli.errors import MocapError
-from mocapcli.io import formats
-from mocapcli.io.files import read_bytes, write_text
+from mocapcli.io.files import write_text
 from mocapcli.ops.registry import operation
 from mocapcli.pipeline.graphs import read_graph, write_graph
 
@@ -89,14 +88,7 @@ def build(output, as_json, nonroot_positions, **params):
     files = library_files(params.pop("clips"))
     kwargs = collect_kwargs(BUILD, params, nonroot_positions=nonroot_positions,
                             skip=("clips",))
-    clips, hashes = {}, []
-    for f in files:
-        data = read_bytes(f)
-        hashes.append(hashlib.sha256(data).hexdigest())
-        # Any readable format, as the pipeline's graph-build step reads its clips
-        # (formats of several files, an AMC and its ASF, from the path or URL).
-        clips[f] = formats.parse_motion(
-            data, f, options=formats.ReadOptions(nonroot_positions=nonroot_positions), path=f)
+    clips, hashes = read_clips(files, nonroot_positions=nonroot_positions)
     result = run_operation(BUILD, {**kwargs, "clips": clips, "hashes": hashes},
                            label="distances")
     write_graph(result.graph, output)

@@ -12,7 +12,6 @@ same operations are pipeline steps), and ``style learn`` is also reachable as
 from __future__ import annotations
 
 import copy
-import hashlib
 
 import click
 
@@ -26,12 +25,11 @@ from mocapcli.cli.common import (
     nonroot_option,
     output_option,
     precision_option,
+    read_clips,
     save_motion,
 )
 from mocapcli.cli.options import collect_kwargs, operation_options, run_operation
 from mocapcli.errors import MocapError
-from mocapcli.io import formats, remote
-from mocapcli.io.files import read_bytes
 from mocapcli.ops.registry import operation
 from mocapcli.pipeline.artifacts import write_artifact
 from mocapcli.pipeline.styles import read_learned_style
@@ -86,13 +84,7 @@ def learn(output, as_json, nonroot_positions, **params):
                                                  "searched for *.bvh)")
     kwargs = collect_kwargs(LEARN, params, nonroot_positions=nonroot_positions,
                             skip=("clips",))
-    clips, hashes = {}, []
-    for f in files:
-        data = read_bytes(f)
-        hashes.append(hashlib.sha256(data).hexdigest())
-        clips[f] = formats.parse_motion(
-            data, f, options=formats.ReadOptions(nonroot_positions=nonroot_positions),
-            path=None if remote.is_url(f) else f)
+    clips, hashes = read_clips(files, nonroot_positions=nonroot_positions)
     try:
         result = run_operation(LEARN, {**kwargs, "clips": clips, "hashes": hashes})
     except MocapError as err:

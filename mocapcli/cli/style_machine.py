@@ -10,7 +10,6 @@ subcommand.
 from __future__ import annotations
 
 import copy
-import hashlib
 from pathlib import Path
 
 import click
@@ -23,13 +22,12 @@ from mocapcli.cli.common import (
     nonroot_option,
     output_option,
     precision_option,
+    read_clips,
     save_motion,
 )
 from mocapcli.cli.graph import library_files
 from mocapcli.cli.options import collect_kwargs, operation_options, run_operation
 from mocapcli.errors import MocapError, SpecError
-from mocapcli.io import formats
-from mocapcli.io.files import read_bytes
 from mocapcli.io.yamlfile import line_of, load_yaml_lines
 from mocapcli.ops.registry import operation
 from mocapcli.pipeline.artifacts import write_artifact
@@ -99,12 +97,7 @@ def learn(output, as_json, nonroot_positions, **params):
     styles = _styles(params.pop("styles"))
     kwargs = collect_kwargs(LEARN, params, nonroot_positions=nonroot_positions,
                             skip=("clips", "styles"))
-    clips, hashes = {}, []
-    for f in files:
-        data = read_bytes(f)
-        hashes.append(hashlib.sha256(data).hexdigest())
-        clips[f] = formats.parse_motion(data, f, options=formats.ReadOptions(
-            nonroot_positions=nonroot_positions), path=f)
+    clips, hashes = read_clips(files, nonroot_positions=nonroot_positions)
     names = [Path(f).stem for f in files]
     try:
         result = run_operation(LEARN, {**kwargs, "clips": clips, "styles": styles,
