@@ -75,6 +75,15 @@ predicts at the latent point that best explains the current pose, weighted by th
 model's confidence, so the null-space step is a step of the alternating minimization of
 the model's ``L_IK`` under the tasks (latent point, then pose).
 
+Building blocks for other solvers
+---------------------------------
+A solver with its own iteration on the same problem (style IK,
+:mod:`mocapcli.ops.style.styleik`) uses the public pieces: :func:`build_tasks` (the
+validated :class:`Tasks`), :func:`dof_layout` (the :class:`DofLayout`) and
+:class:`TaskKinematics` (forward kinematics, task errors, analytic Jacobians, parameter
+steps, target clamping, trust regions and the mass metric, batched over frames), the
+same code :func:`solve` iterates with.
+
 All lengths are in the motion's file units; convert thresholds with
 :mod:`mocapcli.core.units` before calling.
 """
@@ -96,6 +105,7 @@ from mocapcli.core.skeleton import Skeleton
 from mocapcli.errors import MotionError
 
 __all__ = ["Effector", "ComTarget", "IKResult", "solve", "fit_points", "dof_layout",
+           "DofLayout", "build_tasks", "Tasks", "ComTask", "TaskKinematics",
            "skeleton_size", "PosePrior", "PriorPull", "DEFAULT_MAX_ITERATIONS",
            "DEFAULT_TOLERANCE_M", "MAX_TOLERANCE_M", "MAX_ITERATIONS"]
 
@@ -281,7 +291,7 @@ class PosePrior(Protocol):
     """The pose-prior hook of :func:`solve`: a secondary task that depends on the pose."""
 
     def pull(self, frames: NDArray[np.intp], rotations: NDArray[np.float64],
-             translations: NDArray[np.float64], dofs: _Layout) -> PriorPull:
+             translations: NDArray[np.float64], dofs: DofLayout) -> PriorPull:
         """The pose to pull ``frames`` toward, given their current full-skeleton local
         ``rotations (Tn, J, 4)`` and ``translations (Tn, J, 3)``; ``dofs`` describes the
         solver's DOFs (``dof_joint``, ``dof_axis``, ``dof_is_rot``, ``rotvec``...)."""
@@ -305,21 +315,53 @@ def skeleton_size(skeleton: Skeleton) -> float:
 # ---------------------------------------------------------------------------
 
 @dataclass(frozen=True, eq=False)
-class _Layout:
-    """Which joints move and how; indices are global joint indices."""
+class DofLayout:
+    """The solver's degrees of freedom: which joints move and how (from :func:`dof_layout`).
 
-    free_joints: tuple[int, ...]        # joints with rotation DOFs, index order
-    rotvec: tuple[int, ...]             # 3-DOF joints parametrized by rotation vectors
-    euler: tuple[int, ...]              # joints parametrized by channel angles
+    The ``n`` DOFs are ordered: three rotation-vector components per ``rotvec`` joint,
+    then the parameters of each ``euler`` joint in ``euler_orders`` order, then the
+    translation axes of each ``translate`` joint. Joint indices are global (into the
+    skeleton).
+
+    Attributes
+    ----------
+    free_joints : tuple of int
+        Joints with rotation DOFs, in index order.
+    rotvec : tuple of int
+        Three-channel joints without limits, parametrized by rotation vectors in their
+        own frame.
+    euler : tuple of int
+        Joints parametrized by angles: their channel angles, or with skeleton limits
+        their DOF angles.
+    euler_orders : tuple of str
+        Axis letters of each ``euler`` joint's parameters (``"ZXY"``, ``"X"``...).
+    euler_limits : tuple of ((k, 2) ndarray or None)
+        ``(low, high)`` radians of each ``euler`` joint's parameters, or None.
+    euler_frames : tuple of (JointLimits or None)
+        Skeleton limits of an ``euler`` joint (its parameters are then the DOF angles
+        in the DOF's frame, in ``euler_orders`` order); None: its channel angles.
+    translate : tuple of int
+        Joints whose position channels move.
+    translate_axes : tuple of tuple of int
+        The moving position axes (0-2) of each ``translate`` joint.
+    dof_joint : (n,) intp ndarray
+        The joint each DOF belongs to.
+    dof_is_rot : (n,) bool ndarray
+        Whether each DOF is a rotation (else a translation).
+    n : int
+        Number of DOFs.
+    """
+
+    free_joints: tuple[int, ...]
+    rotvec: tuple[int, ...]
+    euler: tuple[int, ...]
     euler_orders: tuple[str, ...]
     euler_limits: tuple[Array | None, ...]
-    #: Skeleton limits of an Euler joint (its parameters are then the DOF angles in
-    #: the DOF's frame, in ``euler_orders`` order); None: its channel angles.
     euler_frames: tuple[JointLimits | None, ...]
     translate: tuple[int, ...]
     translate_axes: tuple[tuple[int, ...], ...]
-    dof_joint: NDArray[np.intp]         # (n,) the joint each DOF belongs to
-    dof_is_rot: NDArray[np.bool_]       # (n,)
+    dof_joint: NDArray[np.intp]
+    dof_is_rot: NDArray[np.bool_]
     n: int
 
     @property
@@ -351,11 +393,24 @@ def _joint_list(skeleton: Skeleton, joints) -> list[int]:
 def dof_layout(skeleton: Skeleton, *, free: Sequence[str | int] | None = None,
                translate: Sequence[str | int] | None = None,
                limits: Mapping[str | int, ArrayLike] | Sequence[DofLimit] | None = None,
-               needed: Sequence[int] | None = None) -> _Layout:
-    """The solver's degrees of freedom (see :func:`solve` for ``free``/``translate``).
+               needed: Sequence[int] | None = None) -> DofLayout:
+    """The solver's degrees of freedom.
 
-    ``needed`` (joint indices of the task points) restricts the default ``free`` set to
-    joints that can move some task.
+    Parameters
+    ----------
+    skeleton : Skeleton
+    free, translate : sequences of joint names/indices, optional
+        Joints whose rotations / position channels may change, with :func:`solve`'s
+        defaults.
+    limits : mapping joint -> (k, 2) array_like, or sequence of DofLimit, optional
+        As in :func:`solve`.
+    needed : sequence of int, optional
+        Joint indices of the task points (:attr:`Tasks.joints`): restricts the default
+        ``free`` set to joints that can move some task.
+
+    Returns
+    -------
+    DofLayout
     """
     J = skeleton.n_joints
     skeleton_limits: dict[int, JointLimits] = {}
@@ -436,7 +491,7 @@ def dof_layout(skeleton: Skeleton, *, free: Sequence[str | int] | None = None,
                  + [j for j, a in zip(translate_j, taxes) for _ in a])
     is_rot = [True] * (3 * len(rotvec) + sum(len(o) for o in orders)) + \
         [False] * sum(len(a) for a in taxes)
-    return _Layout(tuple(free_j), tuple(rotvec), tuple(euler), tuple(orders), tuple(lims),
+    return DofLayout(tuple(free_j), tuple(rotvec), tuple(euler), tuple(orders), tuple(lims),
                    tuple(frames), tuple(translate_j), tuple(taxes),
                    np.asarray(dof_joint, dtype=np.intp), np.asarray(is_rot, dtype=bool),
                    len(dof_joint))
@@ -482,34 +537,111 @@ def _per_frame(value, T: int, what: str, width: int | None = None) -> Array:
 
 
 @dataclass(eq=False)
-class _ComTask:
-    """The validated COM task: its four parts exist together or not at all."""
+class ComTask:
+    """The validated COM task: its four parts exist together or not at all.
 
-    target: Array                 # (T, 3)
-    weight: Array                 # (T,)
+    Attributes
+    ----------
+    target : (T, 3) ndarray
+        World COM target per frame (file units).
+    weight : (T,) ndarray
+        Task weight per frame (0: off on that frame).
+    axes : tuple of int
+        The world components constrained.
+    model : MassModel
+        Segment masses.
+    """
+
+    target: Array
+    weight: Array
     axes: tuple[int, ...]
     model: MassModel
 
 
 @dataclass(eq=False)
-class _Tasks:
-    joints: NDArray[np.intp]      # (E,) effector joints
-    offsets: Array                # (E, 3)
-    pos_target: Array             # (T, Ep, 3)
-    pos_weight: Array             # (T, Ep)
-    pos_index: NDArray[np.intp]   # (Ep,) effector index of each position task
-    rot_target: Array             # (T, Eo, 4)
-    rot_weight: Array             # (T, Eo)
-    rot_index: NDArray[np.intp]   # (Eo,)
-    com: _ComTask | None
+class Tasks:
+    """The validated tasks of one solve, stacked by kind (from :func:`build_tasks`).
+
+    ``E`` effectors, ``Ep`` of them with a position target and ``Eo`` with an
+    orientation target, over ``T`` frames. The task vector has ``m`` rows: three per
+    position task, three per orientation task, then one per COM axis.
+
+    Attributes
+    ----------
+    joints : (E,) intp ndarray
+        The joint of each effector.
+    offsets : (E, 3) ndarray
+        Each effector's point in its joint's frame.
+    pos_target : (T, Ep, 3) ndarray
+        World position targets (file units).
+    pos_weight : (T, Ep) ndarray
+        Position task weights (0: off on that frame).
+    pos_index : (Ep,) intp ndarray
+        The effector of each position task.
+    rot_target : (T, Eo, 4) ndarray
+        World orientation targets, unit quaternions.
+    rot_weight : (T, Eo) ndarray
+        Orientation task weights.
+    rot_index : (Eo,) intp ndarray
+        The effector of each orientation task.
+    com : ComTask or None
+        The centre-of-mass task.
+    """
+
+    joints: NDArray[np.intp]
+    offsets: Array
+    pos_target: Array
+    pos_weight: Array
+    pos_index: NDArray[np.intp]
+    rot_target: Array
+    rot_weight: Array
+    rot_index: NDArray[np.intp]
+    com: ComTask | None
 
     @property
     def m(self) -> int:
+        """Number of rows of the task vector."""
         return 3 * len(self.pos_index) + 3 * len(self.rot_index) + \
             (len(self.com.axes) if self.com is not None else 0)
 
 
-def _build_tasks(motion: Motion, effectors: Sequence[Effector], com: ComTarget | None) -> _Tasks:
+def build_tasks(motion: Motion, effectors: Sequence[Effector],
+                com: ComTarget | None = None) -> Tasks:
+    """Validate effectors and a COM target and stack them per kind.
+
+    Parameters
+    ----------
+    motion : Motion
+        Gives the skeleton (effector joints by name or index) and the frame count ``T``
+        that per-frame targets and weights broadcast to.
+    effectors : sequence of Effector
+        Position and orientation tasks, in order (effector ``k`` is ``joints[k]``).
+    com : ComTarget, optional
+        Whole-body centre-of-mass task.
+
+    Returns
+    -------
+    Tasks
+
+    Raises
+    ------
+    MotionError
+        A target or weight of the wrong shape, not finite, or negative; an effector
+        with no target; a zero orientation quaternion; bad COM axes.
+
+    Examples
+    --------
+    Two bones; the tip placed on every one of 10 frames:
+
+    >>> sk = Skeleton(("a", "b", "c"), [-1, 0, 1], [[0, 0, 0], [1, 0, 0], [1, 0, 0]],
+    ...               (("Xposition", "Yposition", "Zposition", "Zrotation", "Yrotation",
+    ...                 "Xrotation"), ("Zrotation", "Yrotation", "Xrotation"), ()),
+    ...               [False, False, True])
+    >>> m = Motion(sk, quat.identity((10, 3)), np.broadcast_to(sk.offsets, (10, 3, 3)), 0.1)
+    >>> tasks = build_tasks(m, [Effector("c", position=[1.0, 1.0, 0.0])])
+    >>> tasks.pos_target.shape, tasks.pos_weight.shape, tasks.m
+    ((10, 1, 3), (10, 1), 3)
+    """
     sk, T = motion.skeleton, motion.n_frames
     joints, offsets = [], []
     pos_t, pos_w, pos_i, rot_t, rot_w, rot_i = [], [], [], [], [], []
@@ -551,16 +683,16 @@ def _build_tasks(motion: Motion, effectors: Sequence[Effector], com: ComTarget |
         if not com_axes or any(a not in (0, 1, 2) for a in com_axes) or \
                 len(set(com_axes)) != len(com_axes):
             raise MotionError(f"COM axes must be distinct values among 0, 1, 2, got {com.axes}")
-        com_task = _ComTask(com_t, com_w, com_axes, com.model or mass_model(sk))
+        com_task = ComTask(com_t, com_w, com_axes, com.model or mass_model(sk))
     def stack(xs, shape):
         return np.stack(xs, axis=1) if xs else np.zeros(shape)
-    return _Tasks(np.asarray(joints, dtype=np.intp), np.asarray(offsets).reshape(-1, 3),
+    return Tasks(np.asarray(joints, dtype=np.intp), np.asarray(offsets).reshape(-1, 3),
                   stack(pos_t, (T, 0, 3)), stack(pos_w, (T, 0)), np.asarray(pos_i, dtype=np.intp),
                   stack(rot_t, (T, 0, 4)), stack(rot_w, (T, 0)), np.asarray(rot_i, dtype=np.intp),
                   com_task)
 
 
-def _mass_weights(layout: _Layout, skeleton: Skeleton, model: MassModel, gpos: Array) -> Array:
+def _mass_weights(layout: DofLayout, skeleton: Skeleton, model: MassModel, gpos: Array) -> Array:
     """(T, n) displaced-mass weight of each DOF at the given pose, normalized.
 
     A rotation DOF of joint ``j`` weighs ``sum_s m_s |c_s - p_j|^2`` over the segments
@@ -794,7 +926,7 @@ def solve(motion: Motion, effectors: Sequence[Effector] = (), *,
     if isinstance(reference_weights, str) and reference_weights not in ("mass", "uniform"):
         raise MotionError(f"reference_weights must be 'mass', 'uniform' or a mapping, "
                           f"got {reference_weights!r}")
-    tasks = _build_tasks(motion, effectors, com)
+    tasks = build_tasks(motion, effectors, com)
     size = skeleton_size(sk)
     tol = 5e-5 * size if tolerance is None else float(tolerance)
     if not tol > 0:
@@ -869,21 +1001,73 @@ class _Component:
         return d
 
 
-class _Solver:
-    """Batched damped least squares on a fixed problem layout.
+class TaskKinematics:
+    """Forward kinematics, task errors, analytic Jacobians and parameter steps of one
+    problem (a skeleton, its :class:`DofLayout` and :class:`Tasks`), batched over frames.
 
-    Internally every joint index is into the FK subset ``sub`` (the joints the tasks,
-    DOFs and mass segments need, closed under ancestors).
+    The pieces :func:`solve` iterates with, for solvers built on the same problem (style
+    IK, :mod:`mocapcli.ops.style.styleik`). Poses are given on the FK subset ``sub``:
+    ``rot (Tn, Js, 4)`` and ``trans (Tn, Js, 3)`` are the local rotations and
+    translations of the joints ``sub`` (``Js = len(sub)``); ``theta`` is the list of the
+    ``euler`` joints' parameters (:meth:`joint_parameters`), one ``(Tn, k)`` array each;
+    a step ``dq (Tn, n)`` is in the layout's DOF order. ``frames (Tn,)`` index the
+    tasks' frames.
+
+    Parameters
+    ----------
+    skeleton : Skeleton
+    layout : DofLayout
+        The degrees of freedom (:func:`dof_layout`).
+    tasks : Tasks
+        The tasks (:func:`build_tasks`), over ``T`` frames.
+    reference : Motion
+        ``T`` frames whose poses define the DOF metric (the mass each DOF moves).
+    reference_weights : "mass", "uniform" or mapping joint -> float
+        The metric, as in :func:`solve`.
+    orientation_scale : float, optional
+        Length one radian of orientation error counts as (default 10 % of
+        :func:`skeleton_size`, as in :func:`solve`).
+
+    Attributes
+    ----------
+    layout : DofLayout
+    tasks : Tasks
+    size : float
+        :func:`skeleton_size` (file units).
+    sub : (Js,) intp ndarray
+        The FK subset: the joints the tasks, DOFs and mass segments need, closed under
+        ancestors, in index order.
+    m : int
+        Rows of the task vector (:attr:`Tasks.m`).
+    Dinv : (T, n) ndarray
+        Inverse metric weights ``D^-1`` of every DOF on every frame (see the module
+        docstring; larger: the DOF moves less mass).
+
+    Examples
+    --------
+    >>> sk = Skeleton(("a", "b", "c"), [-1, 0, 1], [[0, 0, 0], [1, 0, 0], [1, 0, 0]],
+    ...               (("Xposition", "Yposition", "Zposition", "Zrotation", "Yrotation",
+    ...                 "Xrotation"), ("Zrotation", "Yrotation", "Xrotation"), ()),
+    ...               [False, False, True])
+    >>> m = Motion(sk, quat.identity((1, 3)), np.broadcast_to(sk.offsets, (1, 3, 3)), 0.1)
+    >>> tasks = build_tasks(m, [Effector("c", position=[1.0, 1.0, 0.0])])
+    >>> kin = TaskKinematics(sk, dof_layout(sk, free=["b"]), tasks, m)
+    >>> rot, trans = m.rotations[:, kin.sub], m.translations[:, kin.sub]
+    >>> GR, GP = kin.forward_kinematics(rot, trans)
+    >>> P, e, *_ = kin.task_error(GR, GP, np.array([0]))
+    >>> e
+    array([[-1.,  1.,  0.]])
+    >>> kin.jacobian(GR, GP, kin.joint_parameters(rot), P).shape
+    (1, 3, 3)
     """
 
-    def __init__(self, sk: Skeleton, layout: _Layout, tasks: _Tasks, reference: Motion,
-                 reference_weights, gain: float, tol: float, atol: float, damping: float,
-                 oscale: float, step_tol: float = 1e-4):
+    def __init__(self, skeleton: Skeleton, layout: DofLayout, tasks: Tasks, reference: Motion,
+                 reference_weights: str | Mapping[str | int, float] = "mass",
+                 orientation_scale: float | None = None):
+        sk = skeleton
         self.sk, self.layout, self.tasks = sk, layout, tasks
-        self.step_tol = step_tol
-        self.gain, self.tol, self.atol = gain, tol, atol
-        self.damping, self.oscale = damping, oscale
         self.size = skeleton_size(sk)
+        self.oscale = 0.1 * self.size if orientation_scale is None else orientation_scale
         n = layout.n
         need = list(tasks.joints) + list(layout.free_joints) + list(layout.translate)
         if tasks.com is not None:
@@ -910,19 +1094,7 @@ class _Solver:
             self.anc[e] = [int(d) in chain for d in layout.dof_joint]
         self.rot_mask = layout.dof_is_rot
         self._row_layout()
-        # Frames whose tasks have unequal weights may be compromises that converge
-        # slowly; they stop on a small step only, never on the stall test.
-        self._weighted = np.zeros(0, dtype=bool)     # per frame of a batch: set by run()
-        # Reference pose in parameter form.
-        self.ref_rot = reference.rotations
-        self.ref_trans = reference.translations
-        self.ref_rot_sub = np.ascontiguousarray(reference.rotations[:, self.sub])
-        self.ref_trans_sub = np.ascontiguousarray(reference.translations[:, self.sub])
-        self.ref_theta = [_joint_params(reference.rotations[:, j], o, f)
-                          for j, o, f in zip(layout.euler, layout.euler_orders,
-                                             layout.euler_frames)]
         self.Dinv = self._inverse_metric(reference, reference_weights)
-        self.prior: PosePrior | None = None
         if tasks.com is not None:
             model = tasks.com.model
             self.com_prox = where[model.proximal]
@@ -1009,7 +1181,7 @@ class _Solver:
             w = np.broadcast_to(w, (T, layout.n)).copy()
         else:
             model = self.tasks.com.model if self.tasks.com is not None else mass_model(sk)
-            _, gpos = forward(sk.parents, self.ref_rot, self.ref_trans)
+            _, gpos = forward(sk.parents, reference.rotations, reference.translations)
             w = _mass_weights(layout, sk, model, gpos)
             if isinstance(rw, Mapping):
                 mult = np.ones(layout.n)
@@ -1024,13 +1196,67 @@ class _Solver:
         return 1.0 / w
 
     # ------------------------------------------------------------------ pieces
-    def _fk(self, rot: Array, trans: Array) -> tuple[Array, Array]:
-        """World rotations and positions of the FK subset, ``(Tn, Jsub, 4 / 3)``, from
-        subset-local ones."""
+    def forward_kinematics(self, rot: Array, trans: Array) -> tuple[Array, Array]:
+        """World transforms of the FK subset.
+
+        Parameters
+        ----------
+        rot : (Tn, Js, 4) ndarray
+            Local rotations of the joints ``sub``.
+        trans : (Tn, Js, 3) ndarray
+            Their local translations.
+
+        Returns
+        -------
+        GR : (Tn, Js, 4) ndarray
+            World rotations.
+        GP : (Tn, Js, 3) ndarray
+            World positions.
+        """
         return forward(self.sub_parents, rot, trans)
 
-    def _task_error(self, GR: Array, GP: Array, frames: NDArray[np.intp]):
-        """Task error ``e (Tn, m)`` (unweighted) and residuals per task."""
+    def joint_parameters(self, rot: Array) -> list[Array]:
+        """The ``euler`` joints' parameters of subset-local rotations.
+
+        Parameters
+        ----------
+        rot : (Tn, Js, 4) ndarray
+            Local rotations of the joints ``sub``.
+
+        Returns
+        -------
+        theta : list of (Tn, k) ndarray
+            Per ``euler`` joint, its channel angles (or DOF angles, with skeleton
+            limits) in ``euler_orders`` order: the ``theta`` of the other methods.
+        """
+        layout = self.layout
+        return [_joint_params(rot[:, j], o, f) for j, o, f in
+                zip(self.eu_sub, layout.euler_orders, layout.euler_frames)]
+
+    def task_error(self, GR: Array, GP: Array, frames: NDArray[np.intp]):
+        """Task error (unweighted) and residual per task at a pose.
+
+        Parameters
+        ----------
+        GR, GP : (Tn, Js, 4), (Tn, Js, 3) ndarray
+            World transforms (:meth:`forward_kinematics`).
+        frames : (Tn,) intp ndarray
+            The tasks' frames of the ``Tn`` poses.
+
+        Returns
+        -------
+        P : (Tn, E, 3) ndarray
+            World positions of the effector points.
+        e : (Tn, m) ndarray
+            Target minus current, per task row: positions (file units), orientations
+            (rotation vectors in the world frame, times the orientation scale), COM.
+        pos_residual : (Tn, Ep) ndarray or None
+            Distance of each position task from its target (None: no position task).
+        rot_residual : (Tn, Eo) ndarray or None
+            Angle (radians) of each orientation task from its target.
+        com_residual : (Tn,) ndarray or None
+            Distance of the constrained COM axes from their target.
+        """
         t = self.tasks
         Tn = GR.shape[0]
         es = self.eff_sub
@@ -1058,7 +1284,9 @@ class _Solver:
         e = np.concatenate(rows, axis=1) if rows else np.zeros((Tn, 0))
         return P, e, pr, rr, cr
 
-    def _row_weights(self, frames: NDArray[np.intp]) -> Array:
+    def row_weights(self, frames: NDArray[np.intp]) -> Array:
+        """``(Tn, m)`` weight of every task row on ``frames (Tn,)`` (a task's weight on
+        each of its rows; 0: off)."""
         t = self.tasks
         ws = []
         if len(t.pos_index):
@@ -1161,6 +1389,139 @@ class _Solver:
             blocks.append(np.swapaxes(cols, -1, -2)[:, list(t.com.axes)])
         return np.concatenate(blocks, axis=1) if len(blocks) > 1 else blocks[0]
 
+    def jacobian(self, GR: Array, GP: Array, theta: list[Array], P: Array) -> Array:
+        """Analytic Jacobian of the task quantities (``-de/dq``) with respect to the DOFs.
+
+        Parameters
+        ----------
+        GR, GP : (Tn, Js, 4), (Tn, Js, 3) ndarray
+            World transforms (:meth:`forward_kinematics`).
+        theta : list of (Tn, k) ndarray
+            The ``euler`` joints' parameters (:meth:`joint_parameters`).
+        P : (Tn, E, 3) ndarray
+            Effector points (:meth:`task_error`).
+
+        Returns
+        -------
+        (Tn, m, n) ndarray
+            Rows in :meth:`task_error`'s order (unweighted); zero where a DOF does not
+            move a task.
+        """
+        axes, piv = self._dof_axes(GR, GP, theta)
+        J = np.zeros((GR.shape[0], self.m, self.layout.n))
+        for comp in self.components:
+            J[:, comp.rows[:, None], comp.dofs] = self._jacobian(comp, axes, piv, P, GP)
+        return J
+
+    def apply(self, rot: Array, trans: Array, theta: list[Array],
+              dq: Array) -> tuple[Array, Array, list[Array]]:
+        """The pose after a parameter step (the inputs are not changed).
+
+        Rotation-vector DOFs turn their joint in its own frame, angle DOFs add to the
+        joint's parameters (clamped to its limits), translation DOFs add to its position.
+
+        Parameters
+        ----------
+        rot, trans : (Tn, Js, 4), (Tn, Js, 3) ndarray
+            Subset-local rotations and translations.
+        theta : list of (Tn, k) ndarray
+            The ``euler`` joints' parameters of ``rot``.
+        dq : (Tn, n) ndarray
+            The step (radians; translations in file units).
+
+        Returns
+        -------
+        rot, trans, theta
+            The new pose, shaped as the inputs.
+        """
+        layout = self.layout
+        rot = rot.copy()
+        trans = trans.copy()
+        theta = [th.copy() for th in theta]
+        k = 0
+        if layout.rotvec:
+            R = self.rv_sub
+            d = dq[:, :3 * len(R)].reshape(-1, len(R), 3)
+            q = quat.mul(rot[:, R], _exp_half(d))
+            rot[:, R] = q / np.linalg.norm(q, axis=-1, keepdims=True)
+            k = 3 * len(R)
+        for i, (j, order) in enumerate(zip(self.eu_sub, layout.euler_orders)):
+            kk = len(order)
+            th = theta[i] + dq[:, k:k + kk]
+            lim = layout.euler_limits[i]
+            if lim is not None:
+                th = np.clip(th, lim[:, 0], lim[:, 1])
+            theta[i] = th
+            rot[:, j] = _joint_rotation(th, order, layout.euler_frames[i])
+            k += kk
+        for j, taxes in zip(self.tr_sub, layout.translate_axes):
+            for a in taxes:
+                trans[:, j, a] += dq[:, k]
+                k += 1
+        return rot, trans, theta
+
+    def clamp_error(self, e: Array) -> Array:
+        """Task error ``(Tn, m)`` with each task's length capped (Buss's target clamping:
+        far targets are approached in bounded steps along a well-conditioned direction):
+        a position task at the skeleton's size, an orientation task at half a radian.
+        ``e (Tn, m)`` as :meth:`task_error` gives it."""
+        t = self.tasks
+        Tn = e.shape[0]
+        out = e.copy()
+        k = 0
+        for cap, count in ((1.0 * self.size, len(t.pos_index)),
+                           (0.5 * self.oscale, len(t.rot_index))):
+            if count:
+                blk = out[:, k:k + 3 * count].reshape(Tn, count, 3)
+                n = np.linalg.norm(blk, axis=-1, keepdims=True)
+                blk *= np.minimum(1.0, cap / np.maximum(n, 1e-300))
+                out[:, k:k + 3 * count] = blk.reshape(Tn, -1)
+                k += 3 * count
+        return out
+
+    def trust(self, dq: Array, radians: float | Array) -> Array:
+        """Steps ``dq (Tn, n)`` scaled so no rotation exceeds ``radians`` (a number or
+        ``(Tn,)``, one per frame) and no translation ``2 * radians`` of the size,
+        separately (translations are linear: a small rotation trust region must not hold
+        back a long translation). Returns ``(Tn, n)``."""
+        rot = self.rot_mask
+        out = dq.copy()
+        radians = np.broadcast_to(np.asarray(radians, dtype=np.float64), (dq.shape[0],))
+        for sel, cap in ((rot, radians), (~rot, 2.0 * radians * self.size)):
+            if sel.any():
+                over = np.max(np.abs(dq[:, sel]), axis=1) / cap
+                out[:, sel] /= np.maximum(over, 1.0)[:, None]
+        return out
+
+
+class _Solver(TaskKinematics):
+    """Batched damped least squares on a fixed problem layout (:func:`solve`'s loop).
+
+    Internally every joint index is into the FK subset ``sub`` (the joints the tasks,
+    DOFs and mass segments need, closed under ancestors).
+    """
+
+    def __init__(self, sk: Skeleton, layout: DofLayout, tasks: Tasks, reference: Motion,
+                 reference_weights, gain: float, tol: float, atol: float, damping: float,
+                 oscale: float, step_tol: float = 1e-4):
+        super().__init__(sk, layout, tasks, reference, reference_weights, oscale)
+        self.step_tol = step_tol
+        self.gain, self.tol, self.atol = gain, tol, atol
+        self.damping = damping
+        # Frames whose tasks have unequal weights may be compromises that converge
+        # slowly; they stop on a small step only, never on the stall test.
+        self._weighted = np.zeros(0, dtype=bool)     # per frame of a batch: set by run()
+        # Reference pose in parameter form.
+        self.ref_rot = reference.rotations
+        self.ref_trans = reference.translations
+        self.ref_rot_sub = np.ascontiguousarray(reference.rotations[:, self.sub])
+        self.ref_trans_sub = np.ascontiguousarray(reference.translations[:, self.sub])
+        self.ref_theta = [_joint_params(reference.rotations[:, j], o, f)
+                          for j, o, f in zip(layout.euler, layout.euler_orders,
+                                             layout.euler_frames)]
+        self.prior: PosePrior | None = None
+
+    # ------------------------------------------------------------------ pieces
     def _reference_step(self, rot, trans, theta, frames) -> Array:
         """z (Tn, n): parameter displacement from the current pose to the reference
         (the prior's answer for these frames, when there is a prior)."""
@@ -1197,34 +1558,6 @@ class _Solver:
                 k += 1
         return z
 
-    def _apply(self, rot, trans, theta, dq):
-        """New ``(rot, trans, theta)`` after a parameter step (inputs untouched)."""
-        layout = self.layout
-        rot = rot.copy()
-        trans = trans.copy()
-        theta = [th.copy() for th in theta]
-        k = 0
-        if layout.rotvec:
-            R = self.rv_sub
-            d = dq[:, :3 * len(R)].reshape(-1, len(R), 3)
-            q = quat.mul(rot[:, R], _exp_half(d))
-            rot[:, R] = q / np.linalg.norm(q, axis=-1, keepdims=True)
-            k = 3 * len(R)
-        for i, (j, order) in enumerate(zip(self.eu_sub, layout.euler_orders)):
-            kk = len(order)
-            th = theta[i] + dq[:, k:k + kk]
-            lim = layout.euler_limits[i]
-            if lim is not None:
-                th = np.clip(th, lim[:, 0], lim[:, 1])
-            theta[i] = th
-            rot[:, j] = _joint_rotation(th, order, layout.euler_frames[i])
-            k += kk
-        for j, taxes in zip(self.tr_sub, layout.translate_axes):
-            for a in taxes:
-                trans[:, j, a] += dq[:, k]
-                k += 1
-        return rot, trans, theta
-
     def _limit_mask(self, theta, dq) -> NDArray[np.bool_] | None:
         """(Tn, n) True for DOFs that sit on a limit and the step pushes against it."""
         layout = self.layout
@@ -1243,36 +1576,6 @@ class _Solver:
                     ((th >= lim[:, 1] - eps) & (step > 0))
             k += kk
         return mask if mask.any() else None
-
-    def _clamp_error(self, e: Array) -> Array:
-        """Task error with each task's length capped (Buss's target clamping): far targets
-        are approached in bounded steps along a well-conditioned direction."""
-        t = self.tasks
-        Tn = e.shape[0]
-        out = e.copy()
-        k = 0
-        for cap, count in ((1.0 * self.size, len(t.pos_index)),
-                           (0.5 * self.oscale, len(t.rot_index))):
-            if count:
-                blk = out[:, k:k + 3 * count].reshape(Tn, count, 3)
-                n = np.linalg.norm(blk, axis=-1, keepdims=True)
-                blk *= np.minimum(1.0, cap / np.maximum(n, 1e-300))
-                out[:, k:k + 3 * count] = blk.reshape(Tn, -1)
-                k += 3 * count
-        return out
-
-    def _trust(self, dq: Array, radians) -> Array:
-        """Scale steps so no rotation exceeds ``radians`` (a number or one per frame) and
-        no translation ``2 * radians`` of the size, separately (translations are linear:
-        a small rotation trust region must not hold back a long translation)."""
-        rot = self.rot_mask
-        out = dq.copy()
-        radians = np.broadcast_to(np.asarray(radians, dtype=np.float64), (dq.shape[0],))
-        for sel, cap in ((rot, radians), (~rot, 2.0 * radians * self.size)):
-            if sel.any():
-                over = np.max(np.abs(dq[:, sel]), axis=1) / cap
-                out[:, sel] /= np.maximum(over, 1.0)[:, None]
-        return out
 
     def _step(self, axes, piv, P, GP, e, w, z, Dinv, lam_rel, fix=None, radius=0.5):
         """Task step and null-space pull for every component.
@@ -1344,7 +1647,7 @@ class _Solver:
             pull[:, d] = zc - back[..., 1]
         if fix is not None:
             pull = np.where(fix, 0.0, pull)
-        return self._trust(task, radius), self._trust(pull, 0.2)
+        return self.trust(task, radius), self.trust(pull, 0.2)
 
     # --------------------------------------------------------------------- run
     def run(self, rot, trans, frames, max_iter, progress):
@@ -1364,19 +1667,18 @@ class _Solver:
         sub = self.sub
         R = rot[frames][:, sub]
         Tr = trans[frames][:, sub]
-        theta = [_joint_params(R[:, j], o, f) for j, o, f in
-                 zip(self.eu_sub, layout.euler_orders, layout.euler_frames)]
+        theta = self.joint_parameters(R)
         if any(lim is not None for lim in layout.euler_limits):
             # Start inside the limits.
-            R, Tr, theta = self._apply(R, Tr, theta, np.zeros((Tn, layout.n)))
-        W = self._row_weights(frames)
+            R, Tr, theta = self.apply(R, Tr, theta, np.zeros((Tn, layout.n)))
+        W = self.row_weights(frames)
         self._weighted = np.zeros(Tn, dtype=bool)
         if W.shape[1]:
             wmax = W.max(axis=1)
             wmin = np.where(W > 0, W, np.inf).min(axis=1)
             self._weighted = (wmax > 0) & (wmax > 1.0001 * wmin)
-        GR, GP = self._fk(R, Tr)
-        P, e, pr, rr, cr = self._task_error(GR, GP, frames)
+        GR, GP = self.forward_kinematics(R, Tr)
+        P, e, pr, rr, cr = self.task_error(GR, GP, frames)
         pw = t.pos_weight[frames]
         ow = t.rot_weight[frames]
         cw = None if t.com is None else t.com.weight[frames]
@@ -1419,7 +1721,7 @@ class _Solver:
                     * gain[idx[pm], None]
             # Read after the reference step: a pose prior may have set these frames' metric.
             Dinv = self.Dinv[fr]
-            ec = self._clamp_error(ea)
+            ec = self.clamp_error(ea)
             task, pull = self._step(axes, piv, Pa, GPa, ec, Wa, z, Dinv, lam_rel[idx],
                                     radius=radius[idx])
             mask = self._limit_mask(tha, np.where(pull_mode[:, None], pull + task, task))
@@ -1436,9 +1738,9 @@ class _Solver:
             # A met frame whose step no longer moves it is done (the reference-nearest
             # pose on the task manifold).
             settled = pull_mode & self._small(dq)
-            nR, nTr, nth = self._apply(Ra, Tra, tha, dq)
-            nGR, nGP = self._fk(nR, nTr)
-            nP, ne, npr, nrr, ncr = self._task_error(nGR, nGP, fr)
+            nR, nTr, nth = self.apply(Ra, Tra, tha, dq)
+            nGR, nGP = self.forward_kinematics(nR, nTr)
+            nP, ne, npr, nrr, ncr = self.task_error(nGR, nGP, fr)
             nerr2 = np.sum(Wa * ne * ne, axis=1)
             err2_before = err2[idx]
             # Task steps keep the error monotone; a null-space step may leave up to ten
@@ -1527,6 +1829,7 @@ class _Solver:
         to the skeleton size)."""
         scale = np.where(self.rot_mask, 1.0, 1.0 / self.size)
         return np.max(np.abs(dq) * scale, axis=1, initial=0.0) < factor * self.step_tol
+
 
 
 # ---------------------------------------------------------------------------

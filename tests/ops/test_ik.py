@@ -211,15 +211,17 @@ def test_degrees_of_freedom_respect_each_joints_channels():
         "d.Xrotation", "d.Yrotation", "root.Xposition", "root.Yposition", "root.Zposition"]
 
 
-def _fd_jacobian(solver, R, Tr, theta, frames, h=1e-6):
-    n = solver.layout.n
+def _fd_jacobian(kin, R, Tr, theta, frames, h=1e-6):
+    n = kin.layout.n
     cols = []
     for k in range(n):
         dq = np.zeros((1, n))
         dq[0, k] = h
-        ep = solver._task_error(*solver._fk(*solver._apply(R, Tr, theta, dq)[:2]), frames)[1]
+        ep = kin.task_error(*kin.forward_kinematics(*kin.apply(R, Tr, theta, dq)[:2]),
+                            frames)[1]
         dq[0, k] = -h
-        em = solver._task_error(*solver._fk(*solver._apply(R, Tr, theta, dq)[:2]), frames)[1]
+        em = kin.task_error(*kin.forward_kinematics(*kin.apply(R, Tr, theta, dq)[:2]),
+                            frames)[1]
         cols.append(-(ep - em) / (2 * h))
     return np.stack(cols, axis=-1)[0]
 
@@ -233,19 +235,17 @@ def test_analytic_jacobians_match_finite_differences():
     effs = [Effector("d_End", np.zeros((1, 3))), Effector("a", np.zeros((1, 3))),
             Effector("d", orientation=world_rotations(m)[:, 4])]
     com = ComTarget(np.zeros((1, 3)), axes=(0, 2))
-    tasks = ik._build_tasks(m, effs, com)
+    tasks = ik.build_tasks(m, effs, com)
     layout = ik.dof_layout(sk)
-    solver = ik._Solver(sk, layout, tasks, m, "mass", 1.0, 1e-6, 1e-6, 0.05, 1.0)
+    kin = ik.TaskKinematics(sk, layout, tasks, m, "mass", orientation_scale=1.0)
     frames = np.array([0])
-    R, Tr = m.rotations[:, solver.sub].copy(), m.translations[:, solver.sub].copy()
-    theta = [ik._euler_params(R[:, j], o) for j, o in zip(solver.eu_sub, layout.euler_orders)]
-    GR, GP = solver._fk(R, Tr)
-    P = solver._task_error(GR, GP, frames)[0]
-    axes, piv = solver._dof_axes(GR, GP, theta)
-    J = np.zeros((solver.m, layout.n))
-    for comp in solver.components:
-        J[np.ix_(comp.rows, comp.dofs)] = solver._jacobian(comp, axes, piv, P, GP)[0]
-    assert np.abs(J - _fd_jacobian(solver, R, Tr, theta, frames)).max() < FD_TOL
+    R, Tr = m.rotations[:, kin.sub].copy(), m.translations[:, kin.sub].copy()
+    theta = kin.joint_parameters(R)
+    GR, GP = kin.forward_kinematics(R, Tr)
+    P = kin.task_error(GR, GP, frames)[0]
+    J = kin.jacobian(GR, GP, theta, P)[0]
+    assert J.shape == (tasks.m, layout.n)
+    assert np.abs(J - _fd_jacobian(kin, R, Tr, theta, frames)).max() < FD_TOL
 
 
 # ------------------------------------------------------------------ other tasks

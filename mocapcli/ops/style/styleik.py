@@ -8,7 +8,8 @@ the pose ``q`` and every style's latent point ``x_m`` together, with the world-p
 keys ``C`` as hard constraints (:class:`_JointSolver`: a sequential quadratic program whose
 steps meet the linearized keys exactly and spend the remaining freedom on the styles'
 likelihood, so the model chooses among the poses that meet the keys). It reuses ik's task
-set-up, forward kinematics and Jacobians. Several styles with weights interpolate in the
+set-up, forward kinematics, Jacobians and mass metric (:func:`mocapcli.ops.ik.build_tasks`,
+:class:`mocapcli.ops.ik.TaskKinematics`). Several styles with weights interpolate in the
 log domain (the weighted sum of their ``L_IK``). The math: docs/style.md.
 
 * **Interactive posing**: one key poses one frame.
@@ -260,17 +261,16 @@ class _JointSolver:
                  final_tol: float | None = None, latent_start: str = "keys"):
         sk = start.skeleton
         self.sk = sk
-        # ik's own task set-up, DOF layout, forward kinematics and Jacobians.
-        self.tasks = ik._build_tasks(start, effectors, None)
+        # ik's own task set-up, DOF layout, forward kinematics, Jacobians and metric.
+        self.tasks = ik.build_tasks(start, effectors)
         self.dofs = ik.dof_layout(sk, free=free, translate=translate,
                                   needed=list(self.tasks.joints))
         self.final_tol = tol if final_tol is None else min(tol, float(final_tol))
         self.latent_start = latent_start
         self.size = ik.skeleton_size(sk)
-        self.s = ik._Solver(sk, self.dofs, self.tasks, start, "mass", 1.0, tol, 1e-4, 0.05,
-                            0.1 * self.size, step_tol)
+        self.kin = ik.TaskKinematics(sk, self.dofs, self.tasks, start, "mass", 0.1 * self.size)
         rot = self.dofs.dof_is_rot
-        mass = 1.0 / self.s.Dinv
+        mass = 1.0 / self.kin.Dinv
         self.mass = mass / mass[:, rot].mean(axis=1, keepdims=True) if rot.any() else mass
         self.tol, self.step_tol = tol, step_tol
         self.styles = list(styles)
@@ -298,7 +298,7 @@ class _JointSolver:
         inverse right Jacobian for a rotation-vector DOF of an exponential-map layout,
         coloured differences (one per DOF slot, all joints at once) otherwise.
         """
-        sk, dofs, s = self.sk, self.dofs, self.s
+        sk, dofs, kin = self.sk, self.dofs, self.kin
         br = self.layouts[0].body_root
         left, right = side_joints(sk)
         glob = set(sk.chain(br)) | set(sk.chain(int(sk.parents[left]))) | \
@@ -309,7 +309,7 @@ class _JointSolver:
         self.global_joints = sorted(set(sk.chain(br)) | set(sk.chain(left)) |
                                     set(sk.chain(right)))
         where = -np.ones(sk.n_joints, dtype=np.intp)
-        where[s.sub] = np.arange(len(s.sub))
+        where[kin.sub] = np.arange(len(kin.sub))
         self.g_sub = where[self.global_joints]
         gpos = {j: k for k, j in enumerate(self.global_joints)}
         self.g_parents = np.array([gpos.get(int(sk.parents[j]), -1) for j in self.global_joints])
@@ -377,8 +377,8 @@ class _JointSolver:
     def _full(self, frames, R, Tr):
         rot = self.base_rot[frames].copy()
         tr = self.base_tr[frames].copy()
-        rot[:, self.s.sub] = R
-        tr[:, self.s.sub] = Tr
+        rot[:, self.kin.sub] = R
+        tr[:, self.kin.sub] = Tr
         return rot, tr
 
     def features(self, frames, R, Tr) -> list[Array]:
@@ -417,7 +417,7 @@ class _JointSolver:
 
     def feature_jacobians(self, frames, R, Tr, theta, ys) -> list[Array]:
         """Per layout, ``dy/dq`` (Tn, pose_dim, n)."""
-        s, n, Tn = self.s, self.dofs.n, len(frames)
+        kin, n, Tn = self.kin, self.dofs.n, len(frames)
         Js = [np.zeros((Tn, lay.pose_dim, n)) for lay in self.layouts]
         h = np.where(self.dofs.dof_is_rot, FD_STEP, FD_STEP * self.size)
         rot, _ = self._full(frames, R, Tr)
@@ -436,7 +436,7 @@ class _JointSolver:
             for gk in self.global_dofs.tolist():
                 dq = np.zeros((Tn, n))
                 dq[:, gk] = h[gk]
-                nR, nTr, _ = s._apply(R, Tr, theta, dq)
+                nR, nTr, _ = kin.apply(R, Tr, theta, dq)
                 moved = self._body_root_features(frames, nR, nTr)
                 for li, (new, old) in enumerate(zip(moved, base)):
                     layout = self.layouts[li]
@@ -450,7 +450,7 @@ class _JointSolver:
                     continue
                 dq = np.zeros((Tn, n))
                 dq[:, ks] = h[ks]
-                nR, nTr, _ = s._apply(R, Tr, theta, dq)
+                nR, nTr, _ = kin.apply(R, Tr, theta, dq)
                 d = self.features(frames, nR, nTr)[li] - ys[li]
                 for k in ks:
                     rows = self.feature_rows[li][k]
@@ -458,16 +458,11 @@ class _JointSolver:
         return Js
 
     def _keys(self, GR, GP, frames):
-        P, e, pr, _, _ = self.s._task_error(GR, GP, frames)
+        P, e, pr, _, _ = self.kin.task_error(GR, GP, frames)
         return P, e, pr
 
     def _key_jacobian(self, GR, GP, theta, P) -> Array:
-        s = self.s
-        axes, piv = s._dof_axes(GR, GP, theta)
-        J = np.zeros((GR.shape[0], s.m, self.dofs.n))
-        for comp in s.components:
-            J[:, comp.rows[:, None], comp.dofs] = s._jacobian(comp, axes, piv, P, GP)
-        return J
+        return self.kin.jacobian(GR, GP, theta, P)
 
     def energy(self, ys, xs) -> Array:
         total = np.zeros(len(ys[0]))
@@ -577,17 +572,16 @@ class _JointSolver:
         Returns the latent points (per style, (Tn, d)), the energy (Tn,), iterations (Tn,)
         and the largest key error per frame (Tn,).
         """
-        s, dofs = self.s, self.dofs
-        n, Tn, sub = dofs.n, len(frames), s.sub
+        kin, dofs = self.kin, self.dofs
+        n, Tn, sub = dofs.n, len(frames), kin.sub
         R = rot[frames][:, sub].copy()
         Tr = trans[frames][:, sub].copy()
-        theta = [ik._joint_params(R[:, j], o, f) for j, o, f in
-                 zip(s.eu_sub, dofs.euler_orders, dofs.euler_frames)]
-        W = s._row_weights(frames)
+        theta = kin.joint_parameters(R)
+        W = kin.row_weights(frames)
         sw = np.sqrt(W)
         inactive = (W <= 0).astype(np.float64)
         pw = self.tasks.pos_weight[frames]
-        GR, GP = s._fk(R, Tr)
+        GR, GP = kin.forward_kinematics(R, Tr)
         P, e, pr = self._keys(GR, GP, frames)
         ys = self.features(frames, R, Tr)
         if latent is None:
@@ -691,7 +685,7 @@ class _JointSolver:
             trace = np.trace(S, axis1=1, axis2=2) / max(m, 1)
             S = S + (((1e-10 + 1e-4 * g2) * trace)[:, None] + inactive[idx])[:, :, None] \
                 * np.eye(m)
-            ec = s._clamp_error(e[idx]) * sw[idx]
+            ec = kin.clamp_error(e[idx]) * sw[idx]
             nu = np.linalg.solve(S, (ec + np.einsum("tmn,tn->tm", Jq, Hg_q))[..., None])[..., 0]
             dq = np.einsum("tnm,tm->tn", HJ_q, nu) - Hg_q
             dx = np.einsum("tnm,tm->tn", HJ_x, nu) - Hg_x
@@ -709,8 +703,8 @@ class _JointSolver:
                 d = t[1].shape[1]
                 nxa[k] = xa[k] + dx[:, o:o + d]
                 o += d
-            nR, nTr, nth = s._apply(Ra, Tra, tha, dq)
-            nGR, nGP = s._fk(nR, nTr)
+            nR, nTr, nth = kin.apply(Ra, Tra, tha, dq)
+            nGR, nGP = kin.forward_kinematics(nR, nTr)
             nP, ne, npr = self._keys(nGR, nGP, fr)
             nys = self.features(fr, nR, nTr)
             nL = self.energy(nys, nxa)
@@ -766,7 +760,7 @@ class _JointSolver:
         tolerance, in the model's last metric (moves of the order of the band). Before
         them (``damped``): frames whose keys are far, in ik's mass metric, damped as
         ik's task steps are and in ik's trust region."""
-        s = self.s
+        kin = self.kin
         left = np.flatnonzero(worst(pr, np.arange(len(frames))) > until)
         # Step fraction per frame: halved after a rejected step (a full Gauss-Newton step
         # can overshoot on a curved constraint), regrown after an accepted one.
@@ -777,7 +771,7 @@ class _JointSolver:
             fr = frames[left]
             tha = [t[left] for t in theta]
             Jc = self._key_jacobian(GR[left], GP[left], tha, P[left]) * sw[left][:, :, None]
-            ec = s._clamp_error(e[left]) * sw[left]
+            ec = kin.clamp_error(e[left]) * sw[left]
             JD = Jc / metric[left][:, None, :]
             S = JD @ np.swapaxes(Jc, 1, 2)
             m = S.shape[1]
@@ -785,10 +779,10 @@ class _JointSolver:
             S = S + (ridge[:, None] + inactive[left])[:, :, None] * np.eye(m)
             dq = np.einsum("tmn,tm->tn", JD, np.linalg.solve(S, ec[..., None])[..., 0])
             if damped:
-                dq = s._trust(dq, STEP_RADIUS)
+                dq = kin.trust(dq, STEP_RADIUS)
             dq = dq * frac[left, None]
-            nR, nTr, nth = s._apply(R[left], Tr[left], tha, dq)
-            nGR, nGP = s._fk(nR, nTr)
+            nR, nTr, nth = kin.apply(R[left], Tr[left], tha, dq)
+            nGR, nGP = kin.forward_kinematics(nR, nTr)
             nP, ne, npr = self._keys(nGR, nGP, fr)
             ok = np.sum((ne * sw[left]) ** 2, 1) < np.sum((e[left] * sw[left]) ** 2, 1)
             acc = left[ok]
