@@ -103,6 +103,17 @@ _REACH_SLACK_M = 1e-3
 #: Seconds either side over which a bone's lengthening is spread (it is nowhere less
 #: than a frame needs: :func:`mocapcli.ops.plants.dilate_smooth`).
 _STRETCH_SMOOTH_S = 0.1
+#: The IK solves to the user's tolerance divided by this (a pure number): a held point
+#: is then within a tenth of the tolerance of its plant on every frame (0.01 mm at the
+#: default), so neighbouring frames of a plant differ by no more than that.
+_SOLVE_TOLERANCE_DIVISOR = 10
+#: Percentile (0-100) of a contact point's height taken as its planted level when it has
+#: no plant: near the lowest it goes, but not set by a few outlier frames (where it has
+#: plants, the median over them is used for the same reason).
+_UNPLANTED_LEVEL_PERCENTILE = 5
+#: Smallest length divided by (file units): guards the division for a zero-length
+#: bone; far below any real length, so it changes no result.
+_LENGTH_FLOOR = 1e-300
 
 
 class NoPlants(MotionError):
@@ -210,7 +221,8 @@ def fix_feet(motion: Motion, *, units: str | float = "auto", up: str = "auto",
         # already the smallest change (no null-space pull, as retarget-ik solves); a
         # tenth of the tolerance keeps neighbouring frames within 0.01 mm of each other.
         return ik.solve(start, effectors, free=sorted(free),
-                        translate=[tj] if tj is not None else [], tolerance=tol / 10,
+                        translate=[tj] if tj is not None else [],
+                        tolerance=tol / _SOLVE_TOLERANCE_DIVISOR,
                         max_iterations=max_iterations, reference_gain=0.0)
 
     res = solve(motion, effectors)
@@ -254,10 +266,12 @@ def _release_swings(effectors: list[ik.Effector], rig: Rig, T: int) -> list[ik.E
 
 def _planted_levels(found: Contacts, pos: Array, u: Units) -> Array:
     """Planted height ``(K,)`` of each contact point (file units, absolute): its median
-    height over its plants (its 5th percentile where it has none)."""
+    height over its plants (its 5th percentile, ``_UNPLANTED_LEVEL_PERCENTILE``, where it
+    has none)."""
     h = pos[:, [p.joint for p in found.points], u.up_index]
     return np.array([np.median(h[found.mask[:, k], k]) if found.mask[:, k].any()
-                     else np.percentile(h[:, k], 5) for k in range(len(found.points))])
+                     else np.percentile(h[:, k], _UNPLANTED_LEVEL_PERCENTILE)
+                     for k in range(len(found.points))])
 
 
 def _stretch_legs(motion: Motion, res: ik.IKResult, rig: Rig, effectors, found: Contacts,
@@ -293,9 +307,9 @@ def _stretch_legs(motion: Motion, res: ik.IKResult, rig: Rig, effectors, found: 
         need = np.minimum(dilate_smooth(need, window), stretch * leg)
         total = sum(float(np.median(lengths[j])) for j in segs)
         for j in segs:
-            share = float(np.median(lengths[j])) / max(total, 1e-300)
+            share = float(np.median(lengths[j])) / max(total, _LENGTH_FLOOR)
             extra = need * share
-            safe = np.maximum(lengths[j], 1e-300)
+            safe = np.maximum(lengths[j], _LENGTH_FLOOR)
             trans[:, j] *= (1.0 + extra / safe)[:, None]
             bones[sk.names[j]] = {"max_m": float(u.to_metres(extra.max())),
                                   "max_fraction": float((extra / safe).max())}
@@ -378,9 +392,9 @@ OPERATIONS = (
               "fraction of the leg, where the leg's joints have position channels (0 keeps "
               "bone lengths)", minimum=0, maximum=MAX_STRETCH),
         Param("tolerance", "float", ik.DEFAULT_TOLERANCE_M, "IK position tolerance",
-              unit="m", minimum=0, open_minimum=True, maximum=1.0),
+              unit="m", minimum=0, open_minimum=True, maximum=ik.MAX_TOLERANCE_M),
         Param("max_iterations", "int", ik.DEFAULT_MAX_ITERATIONS, "IK iteration cap per "
-              "frame", minimum=1, maximum=1000, flag="--iterations")),
+              "frame", minimum=1, maximum=ik.MAX_ITERATIONS, flag="--iterations")),
         "Remove foot skating: hold each detected heel and toe plant at one position by "
         "root and leg IK, blended in and out (Kovar et al. 2002).",
         example="mocapcli fix-feet walk.bvh -o clean.bvh"),
