@@ -25,11 +25,15 @@ Everything here is pure: arrays in, arrays (or scipy curve objects) out.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.interpolate import BSpline, PchipInterpolator
 
 from mocapcli.errors import MotionError, SpecError
+
+if TYPE_CHECKING:
+    from scipy.interpolate import BSpline, PchipInterpolator
 
 __all__ = ["time_warp_curve", "time_warp_frames", "time_warp_rate", "offset_spline",
            "offset_curves", "eval_offsets", "weight_curve", "CURVES"]
@@ -93,6 +97,9 @@ def time_warp_curve(time_keys: NDArray[np.float64], duration: float,
                             f"clip (0 to {duration:g} s)")
     if len(keys) < 2:
         raise SpecError("time_keys: the last output time must be after 0 s")
+    # imported here: scipy.interpolate loads scipy.optimize, ~0.5 s at start-up.
+    from scipy.interpolate import PchipInterpolator
+
     curve = PchipInterpolator(keys[:, 0], np.clip(keys[:, 1], 0.0, duration), extrapolate=True)
     return curve, keys
 
@@ -158,6 +165,9 @@ def offset_spline(times: ArrayLike, values: ArrayLike, *, ease: ArrayLike | None
     t_n, extra, window end``, with one extra breakpoint in each outer interval: that
     gives exactly ``n + 6`` coefficients for the ``n`` key values and six end conditions.
     """
+    # imported here: scipy.interpolate loads scipy.optimize, ~0.5 s at start-up.
+    from scipy.interpolate import BSpline
+
     t = np.asarray(times, dtype=np.float64).reshape(-1)
     y = np.asarray(values, dtype=np.float64)
     y = y.reshape(len(t), -1)

@@ -46,11 +46,10 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.interpolate import BSpline
 
 from mocapcli.core import quat
 from mocapcli.core.kinematics import forward
@@ -70,6 +69,9 @@ from mocapcli.ops.curves import (
 from mocapcli.ops.keys import WarpKey, WarpKeys, add_texts, parse_keys, parse_time_keys
 from mocapcli.ops.params import Operation, Param, limits_param, motion_param, style_param
 from mocapcli.ops.timing import sample
+
+if TYPE_CHECKING:
+    from scipy.interpolate import BSpline
 
 __all__ = ["warp", "WarpResult", "time_warp", "DEFAULT_EASE", "DEFAULT_CHAIN", "OPERATIONS"]
 

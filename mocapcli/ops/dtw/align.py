@@ -10,7 +10,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.interpolate import PchipInterpolator
 
 from mocapcli.core.motion import Motion
 from mocapcli.errors import MotionError
@@ -127,6 +126,9 @@ def warp_curve(path: ArrayLike, n: int, m: int, *, knot_spacing: float = 3.0,
     if values[-1] > m - 1:
         top = m - 1
         values = values[0] + (values - values[0]) * (top - values[0]) / (values[-1] - values[0])
+    # imported here: scipy.interpolate loads scipy.optimize, ~0.5 s at start-up.
+    from scipy.interpolate import PchipInterpolator
+
     curve = np.clip(PchipInterpolator(knots, values)(i), 0.0, m - 1)
     if slope_bound is not None:
         curve = _bounded_steps(curve, 1.0 / float(slope_bound), float(slope_bound))

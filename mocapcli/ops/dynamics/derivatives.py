@@ -41,17 +41,20 @@ Statistical Science 11(2), 89-121.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from numpy.typing import ArrayLike, NDArray
-from scipy.interpolate import BSpline
 
 from mocapcli.core import quat
 from mocapcli.core.motion import Motion
 from mocapcli.errors import MotionError
 from mocapcli.ops.spacetime.spline import breakpoints
+
+if TYPE_CHECKING:
+    from scipy.interpolate import BSpline
 
 __all__ = ["Trajectory", "fit_trajectory", "relative_rates", "DEFAULT_SPACING_S",
            "MIN_FRAMES"]
@@ -182,6 +185,9 @@ def fit_trajectory(motion: Motion, metres_per_unit: float, *,
     breaks = breakpoints([0.0, duration], min(max(spacing, MIN_FRAMES_PER_SPAN * dt), duration))
     t = np.concatenate([np.full(DEGREE, 0.0), breaks, np.full(DEGREE, duration)])
     times = np.arange(T) * dt
+    # imported here: scipy.interpolate loads scipy.optimize, ~0.5 s at start-up.
+    from scipy.interpolate import BSpline
+
     B = BSpline.design_matrix(times, t, DEGREE).tocsr()
     normal = (B.T @ B).tocsc()
     n = normal.shape[0]

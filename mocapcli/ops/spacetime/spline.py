@@ -17,7 +17,6 @@ from functools import cached_property
 import numpy as np
 import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
-from scipy.interpolate import BSpline
 
 __all__ = ["CubicSpline", "breakpoints"]
 
@@ -107,6 +106,9 @@ class CubicSpline:
             B = sp.csr_matrix((np.ones(x.size), (np.arange(x.size), span)),
                               shape=(x.size, self.breaks.size - 1))
         else:
+            # imported here: scipy.interpolate loads scipy.optimize, ~0.5 s at start-up.
+            from scipy.interpolate import BSpline
+
             B = BSpline.design_matrix(x, t, k, extrapolate=False).tocsr()
         return (B @ m).tocsr()
 

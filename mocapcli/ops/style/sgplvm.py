@@ -35,7 +35,6 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import cho_factor, cho_solve
-from scipy.optimize import minimize
 
 from mocapcli.errors import MotionError
 
@@ -263,6 +262,9 @@ class SGPLVM:
         def fun(v):
             val, g = self.energy_grad(y, v.reshape(T, d))
             return float(val.sum()), g.ravel()
+        # imported here: scipy.optimize takes ~0.5 s to import, only a fit needs it.
+        from scipy.optimize import minimize
+
         res = minimize(fun, x0.ravel(), jac=True, method="L-BFGS-B",
                        options={"maxiter": iterations})
         return res.x.reshape(T, d)
@@ -342,6 +344,9 @@ def learn_sgplvm(Y: Array, *, latent_dim: int = DEFAULT_LATENT_DIM, active: int 
         curve.append(last[0])
         if progress is not None:
             progress(len(curve), last[0])
+    # imported here: scipy.optimize takes ~0.5 s to import, only a fit needs it.
+    from scipy.optimize import minimize
+
     res = minimize(fun, theta0, jac=True, method="L-BFGS-B",
                    callback=callback, options={"maxiter": int(iterations)})
     X, la, lg, lb, lw = _unpack(res.x, M, latent_dim, D)
