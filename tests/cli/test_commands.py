@@ -115,6 +115,40 @@ def test_help_does_not_import_scipy_signal(args):
     assert out == "signal:False"
 
 
+#: scipy subpackages that take from a tenth of a second to over a second each to import
+#: (scipy.signal loads stats, interpolate, optimize, spatial, ndimage...). The op modules
+#: import them inside the functions that use them: the pipeline's step table imports
+#: every op module, so ``mocapcli run`` and ``mocapcli --help`` would load them all.
+HEAVY_SCIPY = ("scipy.stats", "scipy.interpolate", "scipy.optimize", "scipy.signal",
+               "scipy.spatial", "scipy.ndimage", "scipy.sparse", "scipy.linalg",
+               "scipy.special")
+
+
+def _command_run(args: list[str]) -> str:
+    """Code that runs ``mocapcli ARGS`` in-process and checks that it succeeded."""
+    return ("from mocapcli.cli import main\n"
+            f"try:\n    main({args!r})\n"
+            "except SystemExit as end:\n    assert end.code in (0, None), end.code\n")
+
+
+@pytest.mark.parametrize("start", [
+    "import mocapcli.pipeline.runner",
+    "from mocapcli.ops.registry import operations; operations()",
+    _command_run(["--help"]),
+    _command_run(["run", "--help"]),
+    _command_run(["info", str(SAMPLES / "walk.bvh")]),
+], ids=["runner", "every-op-module", "help", "run-help", "info"])
+def test_start_up_does_not_import_the_heavy_scipy_subpackages(start):
+    # A module list, not a timing: what is imported is what start-up pays for.
+    code = (start + "\nimport sys\n"
+            "print('scipy:' + ' '.join(m for m in sys.modules if m.startswith('scipy.')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.strip().splitlines()[-1]
+    assert out.startswith("scipy:")
+    loaded = out.removeprefix("scipy:").split()
+    assert sorted(m for m in loaded if ".".join(m.split(".")[:2]) in HEAVY_SCIPY) == []
+
+
 def test_commands_are_click_commands():
     for name in ALL:
         assert isinstance(cli.main.get_command(click.Context(cli.main), name), click.Command)

@@ -25,7 +25,6 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy import ndimage
 
 from mocapcli.core import quat
 from mocapcli.core.motion import Motion
@@ -181,6 +180,9 @@ def despike(motion: Motion, *, threshold: float = DEFAULT_THRESHOLD,
             # A moving root steps a long way every frame: its spikes are measured on
             # its offsets from a running median, which follows the path and not a
             # spike (the median of a window twice as long as any spike).
+            # imported when used: mocapcli run and --help load every op module (start-up).
+            from scipy import ndimage
+
             p = motion.translations[:, moving]
             p = p - ndimage.median_filter(p, size=(2 * longest + 3, 1, 1), mode="nearest")
             steps = np.linalg.norm(p[1:] - p[:-1], axis=-1)

@@ -50,7 +50,6 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy import ndimage
 
 from mocapcli.core import quat
 from mocapcli.core.motion import Motion
@@ -344,6 +343,9 @@ def moving_reference(q: NDArray, sigma_frames: float) -> NDArray:
     """
     if sigma_frames <= 0 or q.shape[0] < 2:
         return q.copy()
+    # imported when used: mocapcli run and --help load every op module (start-up).
+    from scipy import ndimage
+
     mean = ndimage.gaussian_filter1d(q, sigma_frames, axis=0, mode="nearest")
     norm = np.linalg.norm(mean, axis=-1, keepdims=True)
     # A mean shorter than this is a spin averaged over more than ~150 degrees each way.

@@ -47,7 +47,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.ndimage import maximum_filter1d, minimum_filter1d
 
 from mocapcli.errors import MotionError
 
@@ -1083,6 +1082,9 @@ def _envelope(y: NDArray, lo: NDArray, hi: NDArray) -> tuple[NDArray, NDArray]:
     if width >= len(y):
         return (np.broadcast_to(y.min(axis=0), (len(lo), y.shape[1])),
                 np.broadcast_to(y.max(axis=0), (len(lo), y.shape[1])))
+    # imported when used: mocapcli run and --help load every op module (start-up).
+    from scipy.ndimage import maximum_filter1d, minimum_filter1d
+
     origin = -(width // 2)
     low = minimum_filter1d(y, width, axis=0, mode="nearest", origin=origin)
     high = maximum_filter1d(y, width, axis=0, mode="nearest", origin=origin)

@@ -44,8 +44,6 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
-import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 from numpy.typing import ArrayLike, NDArray
 
 from mocapcli.core import quat
@@ -185,7 +183,9 @@ def fit_trajectory(motion: Motion, metres_per_unit: float, *,
     breaks = breakpoints([0.0, duration], min(max(spacing, MIN_FRAMES_PER_SPAN * dt), duration))
     t = np.concatenate([np.full(DEGREE, 0.0), breaks, np.full(DEGREE, duration)])
     times = np.arange(T) * dt
-    # imported here: scipy.interpolate loads scipy.optimize, ~0.5 s at start-up.
+    # imported when used: mocapcli run and --help load every op module (start-up).
+    import scipy.sparse as sp
+    import scipy.sparse.linalg as spla
     from scipy.interpolate import BSpline
 
     B = BSpline.design_matrix(times, t, DEGREE).tocsr()

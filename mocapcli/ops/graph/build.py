@@ -49,8 +49,6 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import connected_components
 
 from mocapcli.core.motion import Motion
 from mocapcli.core.values import (
@@ -652,6 +650,10 @@ def graph_build(clips: Mapping[str, Motion] | Sequence[Motion], *,
     before = {"nodes": int(N), "edges": int(len(e_from)), "transitions": int(len(t_from))}
 
     # The largest strongly connected component (ties: the one with the first node).
+    # imported when used: mocapcli run and --help load every op module (start-up).
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import connected_components
+
     adjacency = csr_matrix((np.ones(len(e_from)), (e_from, e_to)), shape=(N, N))
     _, component = connected_components(adjacency, directed=True, connection="strong")
     sizes = np.bincount(component)

@@ -47,7 +47,6 @@ import math
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.linalg import solve_banded
 
 from mocapcli.core import mat3, quat
 from mocapcli.core.kinematics import forward
@@ -381,6 +380,9 @@ def _whittaker(y: Array, lam: float) -> Array:
     ab[3, :-1] = lam * d1
     ab[4, :-2] = lam * d2
     flat = y.reshape(T, -1)
+    # imported when used: mocapcli run and --help load every op module (start-up).
+    from scipy.linalg import solve_banded
+
     return solve_banded((2, 2), ab, flat, check_finite=False).reshape(y.shape)
 
 

@@ -32,15 +32,17 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from mocapcli.ops.spacetime.model import STANDARD_GRAVITY, Character
 from mocapcli.ops.spacetime.qp import solve_qp
 from mocapcli.ops.spacetime.spline import CubicSpline, breakpoints
+
+if TYPE_CHECKING:
+    import scipy.sparse as sp
 
 __all__ = ["Term", "Reach", "Lower", "ComProblem", "ComSolution", "solve_com", "fit",
            "Fit", "DEFAULT_KNOT_SPACING", "DEFAULT_FRICTION", "com_residuals",
@@ -148,6 +150,9 @@ def _breaks_in(breaks: NDArray, lo: float, hi: float) -> NDArray[np.intp]:
 
 
 def _assemble_objective(problem: ComProblem) -> tuple[sp.csr_matrix, NDArray]:
+    # imported when used: mocapcli run and --help load every op module (start-up).
+    import scipy.sparse as sp
+
     n = problem.spline.n_coef
     blocks = [sp.csr_matrix((n, n)) for _ in range(3)]
     g = np.zeros(3 * n)
@@ -169,6 +174,9 @@ def _assemble_objective(problem: ComProblem) -> tuple[sp.csr_matrix, NDArray]:
 
 def _axis_rows(B: sp.csr_matrix, axis: int, n: int) -> sp.csr_matrix:
     """Rows of B placed in the columns of one axis of the stacked variable."""
+    # imported when used: mocapcli run and --help load every op module (start-up).
+    import scipy.sparse as sp
+
     pad = [sp.csr_matrix((B.shape[0], n)) for _ in range(3)]
     pad[axis] = B
     return sp.hstack(pad, format="csr")
@@ -229,6 +237,9 @@ def _reach_constraints(problem: ComProblem, coef: NDArray, kept: list | None = N
     """Reach constraints linearized at ``coef``. Upper bounds far from active are left
     out; ``kept`` (one mask per Reach, updated in place) remembers every sample once
     included, so the constraint set only grows and the linearization cannot cycle."""
+    # imported when used: mocapcli run and --help load every op module (start-up).
+    import scipy.sparse as sp
+
     C_rows, d_vals = [], []
     for ri, r in enumerate(problem.reach):
         if r.times.size == 0:
@@ -267,6 +278,9 @@ def _lower_constraints(problem: ComProblem):
 
 
 def _stack(rows, vals, n3):
+    # imported when used: mocapcli run and --help load every op module (start-up).
+    import scipy.sparse as sp
+
     if not rows:
         return None, None
     return sp.vstack(rows, format="csr"), np.concatenate(vals)
@@ -487,9 +501,13 @@ def fit(character: Character, *, gravity: float = STANDARD_GRAVITY,
 
 
 def _least_squares_coef(spline: CubicSpline, times: NDArray, points: NDArray) -> NDArray:
+    # imported when used: mocapcli run and --help load every op module (start-up).
+    import scipy.sparse as sp
+    import scipy.sparse.linalg as spla
+
     B = spline.basis(times, 0)
     H = (B.T @ B + 1e-9 * sp.identity(spline.n_coef)).tocsc()
-    return sp.linalg.spsolve(H, B.T @ points)
+    return spla.spsolve(H, B.T @ points)
 
 
 def fit_residuals(f: Fit) -> dict:

@@ -18,11 +18,14 @@ Deterministic: no randomness, fixed operation order.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 from numpy.typing import ArrayLike, NDArray
+
+if TYPE_CHECKING:
+    import scipy.sparse as sp
+    import scipy.sparse.linalg as spla
 
 __all__ = ["QPResult", "solve_qp"]
 
@@ -54,6 +57,9 @@ class QPResult:
 
 
 def _as_csr(M, n: int) -> sp.csr_matrix:
+    # imported when used: mocapcli run and --help load every op module (start-up).
+    import scipy.sparse as sp
+
     if M is None:
         return sp.csr_matrix((0, n))
     return sp.csr_matrix(M)
@@ -67,6 +73,9 @@ class _KKT:
     """
 
     def __init__(self, H: sp.csr_matrix, A: sp.csr_matrix, C: sp.csr_matrix):
+        # imported when used: mocapcli run and --help load every op module (start-up).
+        import scipy.sparse as sp
+
         n, m = H.shape[0], A.shape[0]
         self.n, self.m = n, m
         self.C = C
@@ -86,6 +95,10 @@ class _KKT:
         self.vals = np.concatenate(parts_v)
 
     def factor(self, D: NDArray) -> spla.SuperLU:
+        # imported when used: mocapcli run and --help load every op module (start-up).
+        import scipy.sparse as sp
+        import scipy.sparse.linalg as spla
+
         size = self.n + self.m
         if D.size:
             CD = self.C.copy()
@@ -112,6 +125,10 @@ def _polish(H, g, A, b, C, d, x, y, z, s, scale_p, rounds: int = 6):
     polished point is kept only if it is feasible with non-negative multipliers;
     otherwise the interior point stands.
     """
+    # imported when used: mocapcli run and --help load every op module (start-up).
+    import scipy.sparse as sp
+    import scipy.sparse.linalg as spla
+
     n, m = H.shape[0], A.shape[0]
     active = z > s
     size = 1.0 + float(np.abs(x).max(initial=0.0))
@@ -186,6 +203,9 @@ def solve_qp(H, g: ArrayLike, A=None, b: ArrayLike | None = None, C=None,
     -------
     QPResult
     """
+    # imported when used: mocapcli run and --help load every op module (start-up).
+    import scipy.sparse as sp
+
     H = sp.csr_matrix(H)
     n = H.shape[0]
     g = np.asarray(g, dtype=np.float64).reshape(n)

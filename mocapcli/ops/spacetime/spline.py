@@ -13,10 +13,13 @@ a span pins it on the whole span.
 from __future__ import annotations
 
 from functools import cached_property
+from typing import TYPE_CHECKING
 
 import numpy as np
-import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
+
+if TYPE_CHECKING:
+    import scipy.sparse as sp
 
 __all__ = ["CubicSpline", "breakpoints"]
 
@@ -73,6 +76,9 @@ class CubicSpline:
     def _derivative_maps(self) -> list[tuple[NDArray[np.float64], sp.csr_matrix]]:
         """For each derivative order d = 0..3: (knots of the degree 3-d spline, sparse
         map from control points to that spline's coefficients)."""
+        # imported when used: mocapcli run and --help load every op module (start-up).
+        import scipy.sparse as sp
+
         t = self.knots
         maps = [(t, sp.identity(self.n_coef, format="csr"))]
         m = sp.identity(self.n_coef, format="csr")
@@ -96,6 +102,9 @@ class CubicSpline:
         value (the left one's at the last breakpoint)."""
         if not 0 <= derivative <= DEGREE:
             raise ValueError("derivative must be 0..3")
+        # imported when used: mocapcli run and --help load every op module (start-up).
+        import scipy.sparse as sp
+
         x = np.clip(np.asarray(times, dtype=np.float64).reshape(-1), self.start, self.end)
         t, m = self._derivative_maps[derivative]
         k = DEGREE - derivative

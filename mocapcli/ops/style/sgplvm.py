@@ -34,7 +34,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.linalg import cho_factor, cho_solve
 
 from mocapcli.errors import MotionError
 
@@ -111,6 +110,9 @@ def gp_objective(theta: Array, Y: Array, d: int) -> tuple[float, Array]:
     value : float
     gradient : (M d + 3 + D,) ndarray
     """
+    # imported when used: mocapcli run and --help load every op module (start-up).
+    from scipy.linalg import cho_factor, cho_solve
+
     M, D = Y.shape
     X, la, lg, lb, lw = _unpack(theta, M, d, D)
     alpha, gamma, beta, w = np.exp(la), np.exp(lg), np.exp(lb), np.exp(lw)

@@ -35,7 +35,6 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.linalg import solveh_banded
 
 from mocapcli.core import quat
 from mocapcli.core.heading import ground_axes, heading_frame, yaw_rotation
@@ -101,6 +100,9 @@ def glide(pose_mean: Array, pose_var: Array, vel_mean: Array, vel_var: Array,
     (T, C) array
         The minimiser of the module docstring's objective, each coordinate separately.
     """
+    # imported when used: mocapcli run and --help load every op module (start-up).
+    from scipy.linalg import solveh_banded
+
     T, C = pose_mean.shape
     out = np.empty((T, C))
     h = frame_time
