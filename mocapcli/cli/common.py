@@ -31,7 +31,8 @@ from mocapcli.io.files import STDIO, check_writable, read_bytes
 __all__ = [
     "input_argument", "output_option", "precision_option", "nonroot_option", "json_option",
     "units_options", "format_option", "load_motion", "save_motion", "echo_json", "progress",
-    "to_jsonable", "check_outputs", "sources_of",
+    "to_jsonable", "check_outputs", "sources_of", "clip_files", "folder_clips", "read_clips",
+    "CLIP_GLOBS",
 ]
 
 _NONROOT_HELP = ("How position channels on non-root joints are read and written: 'replace' "
@@ -191,11 +192,29 @@ def lazy_group(subcommand_modules: Mapping[str, str]) -> type[click.Group]:
     return LazyGroup
 
 
+#: What a folder of clips is searched for, recursively, as help and error texts say it
+#: (:data:`mocapcli.io.formats.CLIP_SUFFIXES`: no ASF, an AMC is read with its ASF).
+CLIP_GLOBS = ", ".join("*" + s for s in formats.CLIP_SUFFIXES)
+
+
+def folder_clips(folder: str | Path) -> list[str]:
+    """The clips in ``folder`` and its subfolders, in sorted order: every file of a
+    readable motion format by its suffix (any case), but ASF files, which are the
+    skeletons of their AMCs (a folder of ``02.asf`` and ``02_01.amc`` is one clip)."""
+    return sorted(str(f) for f in Path(folder).rglob("*")
+                  if f.is_file() and f.name.lower().endswith(formats.CLIP_SUFFIXES))
+
+
 def clip_files(paths: Sequence[str], *, none: str, leave_out: str | None = None) -> list[str]:
     """The clip files named by ``paths``: files (any readable format, or URLs), folders
-    (their ``*.bvh``, recursively) and glob patterns, each in sorted order, duplicates
-    dropped, and ``leave_out`` (a query compared with its own library) too. ``none``:
-    the error when nothing is left."""
+    (:func:`folder_clips`) and glob patterns, each in sorted order, duplicates dropped,
+    and ``leave_out`` (a query compared with its own library) too. ``none``: the error
+    when nothing is left (``"no clips to search"``); what folders are searched for is
+    added to it.
+
+    This is how every command that takes a library of clips (``graph build``,
+    ``dtw-search``, ``skeleton --unify``, ``style learn``, ``style machine learn``)
+    reads its paths."""
     files: list[str] = []
     for p in paths:
         if remote.is_url(p):
@@ -204,8 +223,7 @@ def clip_files(paths: Sequence[str], *, none: str, leave_out: str | None = None)
         p = remote.local_path(p)
         path = Path(p)
         if path.is_dir():
-            files += sorted(str(f) for f in path.rglob("*")
-                            if f.is_file() and f.suffix.lower() == ".bvh")
+            files += folder_clips(path)
         elif path.is_file():
             files.append(p)
         elif any(c in p for c in "*?["):
@@ -227,7 +245,8 @@ def clip_files(paths: Sequence[str], *, none: str, leave_out: str | None = None)
             seen.add(k)
             unique.append(f)
     if not unique:
-        raise MocapError(none)
+        left_out = "; the query itself is left out" if leave_out is not None else ""
+        raise MocapError(f"{none} (folders are searched for {CLIP_GLOBS}{left_out})")
     return unique
 
 

@@ -129,7 +129,7 @@ def _path_csv(result) -> str:
 @json_option
 @nonroot_option
 def dtw_search(as_json, nonroot_positions, **params):
-    """Rank clips (files or folders of .bvh) by DTW distance to QUERY.
+    """Rank clips (files in any motion format, folders of them) by DTW distance to QUERY.
 
     Whole clips are compared by their normalized DTW cost; with --subsequence each
     clip's best segment is found (start and end frames reported, cost per query
@@ -143,9 +143,7 @@ def dtw_search(as_json, nonroot_positions, **params):
       mocapcli dtw-search step.bvh long_takes/ --subsequence --per-clip 3 --json
     """
     query = params["query"]
-    files = clip_files(params["database"], leave_out=query,
-                       none="no BVH clips to search (folders are searched for *.bvh; the "
-                            "query itself is left out)")
+    files = clip_files(params["database"], leave_out=query, none="no clips to search")
     kwargs = collect_kwargs(SEARCH, params, nonroot_positions=nonroot_positions, min_frames=2,
                             skip=("database",))
     kwargs["database"] = [(f, load_motion(f, nonroot_positions, min_frames=2)) for f in files]

@@ -27,7 +27,7 @@ from mocapcli.io.files import write_text
 from mocapcli.ops.registry import operation
 from mocapcli.pipeline.graphs import read_graph, write_graph
 
-__all__ = ["COMMANDS", "SUBCOMMAND_MODULES", "graph", "library_files"]
+__all__ = ["COMMANDS", "SUBCOMMAND_MODULES", "graph"]
 
 BUILD = operation("graph-build")
 INFO = operation("graph-info")
@@ -54,12 +54,6 @@ def graph():
     """
 
 
-def library_files(paths: tuple[str, ...]) -> list[str]:
-    """The clip files named by ``paths`` (:func:`mocapcli.cli.common.clip_files`)."""
-    return clip_files(paths, none="no BVH clips in the library (folders are searched for "
-                                  "*.bvh)")
-
-
 @graph.command("build")
 @operation_options(BUILD)
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
@@ -67,7 +61,8 @@ def library_files(paths: tuple[str, ...]) -> list[str]:
 @json_option
 @nonroot_option
 def build(output, as_json, nonroot_positions, **params):
-    """Build a motion graph from CLIPS (files, folders of .bvh, globs) on one skeleton.
+    """Build a motion graph from CLIPS on one skeleton: files in any motion format,
+    folders (every motion file below them; an AMC is read with its ASF) and globs.
 
     Transitions are the local minima of Kovar's point-cloud distance between windows of
     frames (after the best rotation about the up axis and ground translation), under
@@ -85,7 +80,7 @@ def build(output, as_json, nonroot_positions, **params):
     check_outputs(output)
     if not output.lower().endswith(".npz"):
         raise MocapError("a motion graph is written as .npz", path=output)
-    files = library_files(params.pop("clips"))
+    files = clip_files(params.pop("clips"), none="no clips in the library")
     kwargs = collect_kwargs(BUILD, params, nonroot_positions=nonroot_positions,
                             skip=("clips",))
     clips, hashes = read_clips(files, nonroot_positions=nonroot_positions)

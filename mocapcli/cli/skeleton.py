@@ -23,7 +23,9 @@ from pathlib import Path
 import click
 
 from mocapcli.cli.common import (
+    CLIP_GLOBS,
     check_outputs,
+    clip_files,
     echo_json,
     format_option,
     json_option,
@@ -32,7 +34,6 @@ from mocapcli.cli.common import (
     precision_option,
     save_motion,
 )
-from mocapcli.cli.graph import library_files
 from mocapcli.cli.options import collect_kwargs, file_dest, operation_options, run_operation
 from mocapcli.errors import MocapError, SpecError
 from mocapcli.ops.registry import operation
@@ -77,9 +78,10 @@ def _rename_file(params: dict) -> None:
 @operation_options(SKELETON, skip=("motion",))
 @click.argument("motion", nargs=-1, type=click.Path(allow_dash=True), metavar="[INPUT]...")
 @click.option("--unify", "unify_paths", multiple=True, metavar="FOLDER",
-              help="Put a dataset on one skeleton: these folders (their *.bvh), files or "
-                   "globs, with any INPUT files; the reference is --like or the first clip, "
-                   "after the other edits. -o is then a folder (one file per input).")
+              help=f"Put a dataset on one skeleton: these folders (every {CLIP_GLOBS} "
+                   "below them; an AMC is read with its ASF), files or globs, with any INPUT "
+                   "files; the reference is --like or the first clip, after the other "
+                   "edits. -o is then a folder (one file per input).")
 @click.option("-o", "--output", "output", required=True, type=click.Path(allow_dash=True),
               help="Output file, or with --unify the output folder (created if missing).")
 @json_option
@@ -140,7 +142,8 @@ def _dataset(inputs, unify_paths, output, as_json, fmt, precision, nonroot_posit
     if os.path.exists(output) and not os.path.isdir(output):
         raise MocapError("--unify writes one file per input into a folder, and this is a "
                          "file", path=output)
-    files = list(inputs) + library_files(tuple(unify_paths))
+    files = list(inputs) + clip_files(unify_paths, none="--unify: no clips to put on one "
+                                                        "skeleton")
     names = [Path(f).stem for f in files]
     twice = sorted({n for n in names if names.count(n) > 1})
     if twice:

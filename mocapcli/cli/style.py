@@ -69,8 +69,9 @@ def style():
 @json_option
 @nonroot_option
 def learn(output, as_json, nonroot_positions, **params):
-    """Learn a pose style from CLIPS (files in any motion format, folders of .bvh, globs;
-    one skeleton) and write it to a .npz style file.
+    """Learn a pose style from CLIPS (files in any motion format, folders of them, globs;
+    one skeleton) and write it to a .npz style file. A folder gives every motion file
+    below it (an AMC is read with its ASF, which is not a clip).
 
     \b
     Example:
@@ -80,8 +81,7 @@ def learn(output, as_json, nonroot_positions, **params):
     check_outputs(output)
     if not output.lower().endswith(".npz"):
         raise MocapError("a style is written as .npz", path=output)
-    files = clip_files(params.pop("clips"), none="no clips to learn from (folders are "
-                                                 "searched for *.bvh)")
+    files = clip_files(params.pop("clips"), none="no clips to learn from")
     kwargs = collect_kwargs(LEARN, params, nonroot_positions=nonroot_positions,
                             skip=("clips",))
     clips, hashes = read_clips(files, nonroot_positions=nonroot_positions)

@@ -16,6 +16,7 @@ import click
 
 from mocapcli.cli.common import (
     check_outputs,
+    clip_files,
     echo_json,
     format_option,
     json_option,
@@ -25,7 +26,6 @@ from mocapcli.cli.common import (
     read_clips,
     save_motion,
 )
-from mocapcli.cli.graph import library_files
 from mocapcli.cli.options import collect_kwargs, operation_options, run_operation
 from mocapcli.errors import MocapError, SpecError
 from mocapcli.io.yamlfile import line_of, load_yaml_lines
@@ -76,8 +76,9 @@ def _styles(value: str):
 @json_option
 @nonroot_option
 def learn(output, as_json, nonroot_positions, **params):
-    """Learn a style machine from CLIPS (files, folders of .bvh, globs), each labelled with
-    its style by --styles (one name per clip, in order, or a YAML file clip: style).
+    """Learn a style machine from CLIPS (files in any motion format, folders of them,
+    globs), each labelled with its style by --styles (one name per clip, in order, or a
+    YAML file clip: style).
 
     Poses become PCA coordinates of the joint-rotation features, with the root's
     heading-frame velocity and turning rate; the HMM is a ring of states round one gait
@@ -93,7 +94,7 @@ def learn(output, as_json, nonroot_positions, **params):
     check_outputs(output)
     if not output.lower().endswith(".npz"):
         raise MocapError("a style machine is written as .npz", path=output)
-    files = library_files(params.pop("clips"))
+    files = clip_files(params.pop("clips"), none="no clips to learn from")
     styles = _styles(params.pop("styles"))
     kwargs = collect_kwargs(LEARN, params, nonroot_positions=nonroot_positions,
                             skip=("clips", "styles"))

@@ -32,6 +32,7 @@ from mocapcli.io.files import (
 )
 
 __all__ = ["Format", "ReadOptions", "WriteOptions", "TABLE", "NAMES", "READABLE", "WRITABLE",
+           "CLIP_SUFFIXES",
            "format_named", "input_format", "output_format", "read_motion", "parse_motion",
            "output_files", "output_paths", "format_of_suffix", "strip_suffix",
            "write_motion", "write_together"]
@@ -92,6 +93,9 @@ class Format:
     paths: Callable[[str], tuple[str, ...]] | None = None
     #: Whether the format stores channel values as text, so ``precision`` applies.
     text: bool = True
+    #: Whether a file of the format is a clip by itself. An ASF is a skeleton: the
+    #: companion its AMCs are read with, so a folder's ASF files are not clips of it.
+    clip: bool = True
 
 
 def _bytes_writer(fmt: str) -> Files:
@@ -195,7 +199,7 @@ TABLE: tuple[Format, ...] = (
     Format("asf", (".asf",), None, _acclaim_files,
            lambda d: b":bonedata" in d[:65536].lower(), _read_asf,
            "Acclaim skeleton (with --amc: its motion); writes the .amc beside it",
-           paths=acclaim.acclaim_pair),
+           paths=acclaim.acclaim_pair, clip=False),
     Format("amc", (".amc",), None, _acclaim_files,
            lambda d: b":fully-specified" in d[:4096].lower(), _read_amc,
            "Acclaim motion; its skeleton is the .asf beside it (or --asf); writes both",
@@ -205,6 +209,9 @@ _BY_NAME = {f.name: f for f in TABLE}
 NAMES = tuple(_BY_NAME)
 READABLE = tuple(f.name for f in TABLE if f.parse is not None or f.read is not None)
 WRITABLE = tuple(f.name for f in TABLE if f.files is not None)
+#: The suffixes of the readable formats whose files are clips (no ASF), in table order:
+#: what a folder of clips is searched for.
+CLIP_SUFFIXES = tuple(s for f in TABLE if f.name in READABLE and f.clip for s in f.suffixes)
 
 
 def format_named(name: str) -> Format:

@@ -192,7 +192,7 @@ def test_search_subsequence_finds_the_planted_segment(tmp_path):
 def test_search_leaves_the_query_out_and_reports_errors(tmp_path):
     folder, _ = db_folder(tmp_path)
     res = run("dtw-search", folder / "fast.bvh", folder / "fast.bvh")
-    assert res.exit_code == 2 and "no BVH clips" in res.output
+    assert res.exit_code == 2 and "no clips to search" in res.output
     res = run("dtw-search", tmp_path / "query.bvh", tmp_path / "nowhere")
     assert res.exit_code == 2 and "nowhere" in res.output
     res = run("dtw-search", tmp_path / "query.bvh", folder, "--subsequence", "--band", "0.1")

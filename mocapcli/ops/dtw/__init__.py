@@ -146,7 +146,7 @@ OPERATIONS = (
         Param("query", "motion", help="the query clip (default: the previous step)",
               argument=True),
         Param("database", "motions", help="the clips searched (on the command line: files or "
-              "folders of .bvh)", argument=True),
+              "folders of motion files)", argument=True),
         Param("subsequence", "bool", False, "find the best-matching segment inside each clip "
               "(free start and end)"),
         Param("top", "int", 10, "number of matches listed", minimum=1, maximum=MAX_MATCHES),

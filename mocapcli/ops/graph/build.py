@@ -739,7 +739,7 @@ def parse_threshold(value: Any) -> float | str:
 OPERATIONS = (
     Operation("graph-build", graph_build, (
         Param("clips", "named_motions", help="the library: clips on one skeleton and at one "
-              "frame rate (files, folders of .bvh, globs)", argument=True),
+              "frame rate (files, folders of motion files, globs)", argument=True),
         Param("window", "float", DEFAULT_WINDOW, "length of the point-cloud windows compared",
               unit="s", minimum=0, open_minimum=True, maximum=MAX_SECONDS),
         Param("threshold", "data", "auto", "largest transition cost: RMS joint distance "

@@ -1,0 +1,133 @@
+"""Folders of clips: ``graph build``, ``dtw-search``, ``skeleton --unify`` and ``style
+learn`` list a folder's clips alike (``mocapcli.cli.common.clip_files``): every readable
+motion file below it, by the format table's suffixes, in sorted order, each once; an
+ASF is the skeleton of its AMCs, not a clip."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import shutil
+
+import pytest
+from click.testing import CliRunner
+from conftest import SAMPLES
+
+from mocapcli.cli import main
+from mocapcli.io import formats
+from mocapcli.pipeline.graphs import read_graph
+
+COMMANDS = ("graph build", "dtw-search", "skeleton --unify", "style learn")
+
+
+def run(*args):
+    return CliRunner().invoke(main, [str(a) for a in args])
+
+
+def converted(source, out):
+    r = run("convert", source, "-o", out)
+    assert r.exit_code == 0, r.output
+
+
+@pytest.fixture(scope="module")
+def mixed(tmp_path_factory):
+    """A folder of a BVH, an NPZ and (in a subfolder) an AMC with its ASF beside it, all
+    on one skeleton and frame rate (each sample put through ASF/AMC, whose root is named
+    ``root``), and files that are not clips; the query, outside the folder."""
+    base = tmp_path_factory.mktemp("mixed")
+    scratch, lib = base / "scratch", base / "lib"
+    (lib / "sub").mkdir(parents=True)
+    scratch.mkdir()
+    for name in ("walk", "walk_fast", "walk_tired", "run"):
+        converted(SAMPLES / f"{name}.bvh", scratch / f"{name}.amc")
+    converted(scratch / "walk.amc", lib / "a.bvh")
+    converted(scratch / "walk_fast.amc", lib / "b.npz")
+    # The CMU layout: one subject's skeleton 02.asf beside its motion 02_01.amc.
+    shutil.copy(scratch / "walk_tired.asf", lib / "sub" / "02.asf")
+    shutil.copy(scratch / "walk_tired.amc", lib / "sub" / "02_01.amc")
+    (lib / "notes.txt").write_text("not a clip\n")
+    (lib / "labels.yaml").write_text("a: walk\n")
+    converted(scratch / "run.amc", base / "query.bvh")
+    return base
+
+
+def clip_list(command, paths, base, tmp_path):
+    """The clips ``command`` read from ``paths``, in the order it read them."""
+    if command == "graph build":
+        out = tmp_path / "g.npz"
+        r = run("graph", "build", *paths, "-o", out, "--threshold", "0.1")
+        assert r.exit_code == 0, r.output
+        return ("sha256", list(read_graph(str(out)).clip_hashes))
+    if command == "dtw-search":
+        r = run("dtw-search", base / "query.bvh", *paths, "--top", 10, "--json")
+        assert r.exit_code == 0, r.output
+        report = json.loads(r.stdout)
+        assert report["clips"] == len(report["matches"])
+        # Ranked by cost: the order searched is the sorted one the others keep.
+        return ("path", sorted(m["name"] for m in report["matches"]))
+    if command == "skeleton --unify":
+        unify = [a for p in paths for a in ("--unify", p)]
+        r = run("skeleton", *unify, "-o", tmp_path / "unified", "--json")
+        assert r.exit_code == 0, r.output
+        return ("path", [c["input"] for c in json.loads(r.stdout)["clips"]])
+    r = run("style", "learn", *paths, "-o", tmp_path / "s.npz", "--model", "pca", "--json")
+    assert r.exit_code == 0, r.output
+    return ("path", [s["path"] for s in json.loads(r.stdout)["sources"]])
+
+
+def expected(files, kind):
+    if kind == "sha256":
+        return [hashlib.sha256(f.read_bytes()).hexdigest() for f in files]
+    return [str(f) for f in files]
+
+
+@pytest.mark.parametrize("command", COMMANDS)
+def test_a_mixed_folder_gives_every_command_the_same_clips(mixed, command, tmp_path):
+    lib = mixed / "lib"
+    clips = [lib / "a.bvh", lib / "b.npz", lib / "sub" / "02_01.amc"]
+    # The folder, then a file already in it: each clip once, in sorted order.
+    kind, got = clip_list(command, [lib, lib / "b.npz"], mixed, tmp_path)
+    assert got == expected(clips, kind)
+
+
+@pytest.mark.parametrize("command", COMMANDS)
+def test_an_asf_beside_its_amc_is_not_a_clip(mixed, command, tmp_path):
+    kind, got = clip_list(command, [mixed / "lib" / "sub"], mixed, tmp_path)
+    assert got == expected([mixed / "lib" / "sub" / "02_01.amc"], kind)
+
+
+def command_line(command, folder, base, tmp_path):
+    if command == "graph build":
+        return ["graph", "build", folder, "-o", tmp_path / "g.npz"]
+    if command == "dtw-search":
+        return ["dtw-search", base / "query.bvh", folder]
+    if command == "skeleton --unify":
+        return ["skeleton", "--unify", folder, "-o", tmp_path / "unified"]
+    return ["style", "learn", folder, "-o", tmp_path / "s.npz"]
+
+
+@pytest.mark.parametrize("command", COMMANDS)
+@pytest.mark.parametrize("contents", [(), ("02.asf", "notes.txt")])
+def test_a_folder_without_clips_is_one_line_exit_2(mixed, command, contents, tmp_path):
+    folder = tmp_path / "none"
+    folder.mkdir()
+    for name in contents:
+        shutil.copy(mixed / "lib" / "sub" / "02.asf", folder / name)
+    outputs = tmp_path / "out"
+    outputs.mkdir()
+    r = run(*command_line(command, folder, mixed, outputs))
+    assert r.exit_code == 2, r.output
+    lines = r.output.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: "), r.output
+    assert "no clips" in lines[0]
+    # The message names what folders are searched for: every clip suffix of the table.
+    for suffix in formats.CLIP_SUFFIXES:
+        assert f"*{suffix}" in lines[0]
+    assert "*.asf" not in lines[0]
+    assert not list(outputs.iterdir())
+
+
+def test_the_clip_suffixes_are_the_readable_formats_but_asf():
+    readable = {s for f in formats.TABLE if f.name in formats.READABLE for s in f.suffixes}
+    assert set(formats.CLIP_SUFFIXES) == readable - {".asf"}
+    assert formats.format_of_suffix("x.asf").name in formats.READABLE
