@@ -6,13 +6,20 @@ import textwrap
 
 import click
 
-from mocapcli.cli.common import echo_json, json_option, load_motion, nonroot_option
+from mocapcli.cli.common import (
+    echo_json,
+    input_companions,
+    input_options,
+    json_option,
+    load_inputs,
+    nonroot_option,
+)
 from mocapcli.cli.options import collect_kwargs, file_dest, operation_options, run_operation
 from mocapcli.core.limits import limits_on
 from mocapcli.errors import CheckFailed, MotionError, SpecError
 from mocapcli.io import acclaim
 from mocapcli.io.files import STDIO
-from mocapcli.io.formats import input_format
+from mocapcli.io.formats import input_format as format_of_input
 from mocapcli.ops.check import MEASURES, parse_max
 from mocapcli.ops.registry import operation
 
@@ -43,24 +50,27 @@ Example:
 """)
 @operation_options(CHECK, skip=("motion",))
 @click.argument("motion", nargs=-1, required=True, type=click.Path(dir_okay=False))
+@input_options
 @json_option
 @nonroot_option
-def check(motion, as_json, nonroot_positions, **params):
+def check(motion, input_format, asf, as_json, nonroot_positions, **params):
     kwargs = collect_kwargs(CHECK, params, nonroot_positions=nonroot_positions,
                             skip=("motion", "max"))
     try:
         kwargs["max"] = parse_max(list(params["max"]))
     except SpecError as err:             # the pipeline names the step's key, we the option
         raise SpecError(f"--max: {err.message}") from None
-    motions = [load_motion(path, nonroot_positions, min_frames=1) for path in motion]
+    motions = load_inputs(motion, nonroot_positions, input_format=input_format, asf=asf,
+                          min_frames=1)
+    companions = input_companions(motion, input_format, asf)
     limits_param = CHECK.param("limits")
     assert limits_param is not None, "check declares limits"
     limits_file = params.get(file_dest(limits_param))
     results = []
-    for path, clip in zip(motion, motions, strict=True):
+    for path, clip, companion in zip(motion, motions, companions, strict=True):
         limits = kwargs["limits"]
         if limits is None:
-            limits = _own_limits(path)
+            limits = _own_limits(path, input_format, companion)
         elif limits_file is not None:
             try:
                 limits_on(clip.skeleton.names, limits)
@@ -81,11 +91,14 @@ def check(motion, as_json, nonroot_positions, **params):
                           f"{', '.join(failed)}")
 
 
-def _own_limits(path: str):
-    """An ASF or AMC clip's own DOF limits (its ASF's; None for other formats)."""
+def _own_limits(path: str, given_format: str | None, given_asf: str | None):
+    """An ASF or AMC clip's own DOF limits (its ASF's: ``given_asf`` for an AMC, else
+    the one beside it; None for other formats)."""
+    fmt = format_of_input(path, None, given_format).name
+    if fmt == "amc" and given_asf is not None:
+        return acclaim.read_limits(given_asf, required=False) or None
     if path == STDIO:
         return None
-    fmt = input_format(path).name
     asf = path if fmt == "asf" else acclaim.asf_path_for(path) if fmt == "amc" else None
     return None if asf is None else acclaim.read_limits(asf, required=False) or None
 

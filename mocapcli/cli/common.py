@@ -31,7 +31,8 @@ from mocapcli.io.files import STDIO, check_writable, read_bytes
 __all__ = [
     "input_argument", "output_option", "precision_option", "nonroot_option", "json_option",
     "units_options", "format_option", "load_motion", "save_motion", "echo_json", "progress",
-    "to_jsonable", "check_outputs", "sources_of", "clip_files", "folder_clips", "read_clips",
+    "to_jsonable", "check_outputs", "sources_of", "input_options", "input_companions",
+    "load_inputs", "INPUT_OPTIONS", "clip_files", "folder_clips", "read_clips",
     "CLIP_GLOBS",
 ]
 
@@ -68,6 +69,44 @@ def format_option(f):
                         help="Output format (default: from the output suffix).")(f)
 
 
+#: The dests of :func:`input_options`, the options of how a command's motion inputs are
+#: read (a command that takes them from ``**params`` finds them under these names).
+INPUT_OPTIONS = ("input_format", "asf")
+
+
+def input_options(f):
+    """``--input-format`` and ``--asf``: how the motion inputs of a command are read
+    (:func:`input_companions`). Every command that reads one motion input has them
+    (:func:`mocapcli.cli.options.operation_options` adds them to an operation's one
+    motion argument), so that a binary file on standard input and an AMC whose ASF is
+    elsewhere read alike everywhere."""
+    f = click.option("--asf", type=click.Path(dir_okay=False), default=None,
+                     help="The ASF skeleton of an AMC input (of each, if several), a path "
+                          "or URL (default: beside it: 02.asf for 02_01.amc, else "
+                          "02_01.asf, else the folder's only .asf).")(f)
+    f = click.option("--input-format", type=click.Choice(formats.READABLE), default=None,
+                     help="Format of the motion input (of each, if several; default: from "
+                          "its suffix, else its contents). A binary file on standard input "
+                          "needs it: 'cat walk.npz | mocapcli info - --input-format "
+                          "npz'.")(f)
+    return f
+
+
+def input_companions(paths: Sequence[str], input_format: str | None,
+                     asf: str | None) -> list[str | None]:
+    """The companion file each of ``paths`` is read with (:func:`load_motion`): ``asf``
+    for each AMC input (by ``input_format``, else its suffix), None for the others.
+
+    An ``asf`` that no input is an AMC for is a usage error: it would be ignored."""
+    if asf is None:
+        return [None] * len(paths)
+    is_amc = [formats.input_format(p, None, input_format).name == "amc" for p in paths]
+    if not any(is_amc):
+        raise click.UsageError("--asf is the skeleton of an AMC input (.amc or "
+                               "--input-format amc)")
+    return [asf if amc else None for amc in is_amc]
+
+
 def json_option(f):
     return click.option("--json", "as_json", is_flag=True,
                         help="Print a machine-readable JSON report on stdout.")(f)
@@ -98,6 +137,17 @@ def load_motion(path: str, nonroot_positions: str = "replace", *, min_frames: in
     _SOURCES[motion] = _STDIN_NAME if path == STDIO else path
     _SOURCES[motion.skeleton] = _SOURCES[motion]
     return motion
+
+
+def load_inputs(paths: Sequence[str], nonroot_positions: str = "replace", *,
+                input_format: str | None = None, asf: str | None = None,
+                min_frames: int = 0) -> list[Motion]:
+    """The motion inputs ``paths`` of a command, each read by :func:`load_motion` as its
+    ``--input-format`` and ``--asf`` (:func:`input_options`) say: the format for every
+    one of them, the ASF for each AMC among them."""
+    companions = input_companions(paths, input_format, asf)
+    return [load_motion(p, nonroot_positions, min_frames=min_frames, fmt=input_format,
+                        companion=c) for p, c in zip(paths, companions, strict=True)]
 
 
 #: The file each motion (and its skeleton) read by :func:`load_motion` came from, so that

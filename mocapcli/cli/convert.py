@@ -12,7 +12,6 @@ from mocapcli.cli.common import (
     save_motion,
 )
 from mocapcli.cli.options import collect_kwargs, operation_options, run_operation
-from mocapcli.io import formats
 from mocapcli.ops.registry import operation
 
 CONVERT = operation("convert")
@@ -24,19 +23,13 @@ CONVERT = operation("convert")
 @click.option("--positions", is_flag=True,
               help="Write world joint positions (file units) instead of channels (csv/json/npz).")
 @format_option
-@click.option("--input-format", type=click.Choice(formats.READABLE), default=None,
-              help="Format of the input (default: from its suffix, else its contents).")
 @click.option("--amc", type=click.Path(dir_okay=False), default=None,
               help="The AMC motion of an ASF input (without it: the rest pose, one frame).")
-@click.option("--asf", type=click.Path(dir_okay=False), default=None,
-              help="The ASF skeleton of an AMC input, a path or URL (default: beside it: "
-                   "02.asf for 02_01.amc, else 02_01.asf, else the folder's only .asf).")
 @click.option("--animation", default=None, metavar="NAME|INDEX",
               help="The animation of a glTF file with several (default: the first).")
 @precision_option
 @nonroot_option
-def convert(output, positions, fmt, input_format, amc, asf, animation, precision,
-            nonroot_positions, **params):
+def convert(output, positions, fmt, amc, animation, precision, nonroot_positions, **params):
     """Convert between BVH, NPZ, CSV, JSON, glTF/GLB and ASF/AMC, optionally editing.
 
     Edits apply in this order: --trim, --fps, --scale, --mirror, --rotation-order.
@@ -54,16 +47,12 @@ def convert(output, positions, fmt, input_format, amc, asf, animation, precision
       mocapcli convert walk.bvh -o walk.glb
       mocapcli convert Fox.glb --animation Run -o fox_run.bvh
     """
-    if amc is not None and asf is not None:
+    if amc is not None and params["asf"] is not None:
         raise click.UsageError("--amc is the motion of an ASF input, --asf the skeleton of "
                                "an AMC input: give one")
-    if asf is not None and formats.input_format(params["motion"], None,
-                                                input_format).name != "amc":
-        raise click.UsageError("--asf is the skeleton of an AMC input (.amc or "
-                               "--input-format amc)")
+    # --input-format and --asf are every single-input command's (operation_options).
     kwargs = collect_kwargs(CONVERT, params, nonroot_positions=nonroot_positions, min_frames=0,
-                            input_format=input_format, companion=amc or asf,
-                            animation=animation)
+                            companion=amc, animation=animation)
     result = run_operation(CONVERT, kwargs)
     assert result.motion is not None, "CONVERT produces a motion"
     save_motion(result.motion, output, fmt=fmt, precision=precision,

@@ -7,8 +7,9 @@ import click
 from mocapcli.cli.common import (
     echo_json,
     input_argument,
+    input_options,
     json_option,
-    load_motion,
+    load_inputs,
     nonroot_option,
     units_options,
 )
@@ -19,13 +20,14 @@ from mocapcli.ops.inspect import summarize
 
 @click.command()
 @input_argument("path")
+@input_options
 @json_option
 @click.option("--joints", "show_joints", is_flag=True,
               help="Also list every joint with its channels.")
 @units_options
 @nonroot_option
-def info(path, as_json, show_joints, units, up, nonroot_positions):
-    """Show a BVH file's skeleton, channels, frames, frame rate and units.
+def info(path, input_format, asf, as_json, show_joints, units, up, nonroot_positions):
+    """Show a motion file's skeleton, channels, frames, frame rate and units.
 
     Units and up axis are guessed from the body's size and shape unless given.
 
@@ -33,8 +35,10 @@ def info(path, as_json, show_joints, units, up, nonroot_positions):
     Example:
       mocapcli info walk.bvh
       mocapcli info walk.bvh --json | jq .frames
+      cat walk.npz | mocapcli info - --input-format npz
+      mocapcli info takes/02_01.amc --asf skeletons/02.asf
     """
-    motion = load_motion(path, nonroot_positions)
+    motion, = load_inputs([path], nonroot_positions, input_format=input_format, asf=asf)
     s = summarize(motion, units=units, up=up)
     if as_json:
         echo_json({"file": path, **s})
@@ -66,6 +70,7 @@ def info(path, as_json, show_joints, units, up, nonroot_positions):
 @click.command()
 @input_argument("a")
 @input_argument("b")
+@input_options
 @click.option("--tol-deg", type=click.FloatRange(min=0), default=DEFAULT_TOL_DEG,
               show_default=True,
               help="Largest allowed local rotation difference, degrees.")
@@ -75,7 +80,7 @@ def info(path, as_json, show_joints, units, up, nonroot_positions):
 @json_option
 @nonroot_option
 @click.pass_context
-def diff(ctx, a, b, tol_deg, tol_pos, as_json, nonroot_positions):
+def diff(ctx, a, b, input_format, asf, tol_deg, tol_pos, as_json, nonroot_positions):
     """Compare two clips joint by joint; exit 0 if within tolerance, 1 if not.
 
     Joints are matched by name. Rotation difference is the quaternion geodesic angle
@@ -86,7 +91,7 @@ def diff(ctx, a, b, tol_deg, tol_pos, as_json, nonroot_positions):
     Example:
       mocapcli diff out/walk.bvh golden/walk.bvh --tol-deg 0.01
     """
-    ma, mb = load_motion(a, nonroot_positions), load_motion(b, nonroot_positions)
+    ma, mb = load_inputs([a, b], nonroot_positions, input_format=input_format, asf=asf)
     result = diff_motions(ma, mb)
     if tol_pos is None:
         tol_pos = default_position_tolerance(ma)

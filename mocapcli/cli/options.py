@@ -19,7 +19,13 @@ from typing import Any
 
 import click
 
-from mocapcli.cli.common import load_motion, progress, sources_of
+from mocapcli.cli.common import (
+    input_companions,
+    input_options,
+    load_motion,
+    progress,
+    sources_of,
+)
 from mocapcli.errors import MocapError, SpecError
 from mocapcli.io.datafiles import read_data_file
 from mocapcli.io.yamlfile import line_of, load_yaml_lines
@@ -46,6 +52,14 @@ def file_dest(p: Param) -> str:
 def cli_params(op: Operation, *, skip: Iterable[str] = ()) -> list[Param]:
     skipped = set(skip)
     return [p for p in op.params if p.cli and p.name not in skipped]
+
+
+def input_param(op: Operation, *, skip: Iterable[str] = ()) -> Param | None:
+    """The one motion argument of ``op`` on the command line (``convert IN``, ``warp IN``),
+    or None when it has none or several (``dtw-align REF IN``): what ``--input-format``
+    and ``--asf`` (:func:`mocapcli.cli.common.input_options`) apply to."""
+    found = [p for p in cli_params(op, skip=skip) if p.kind == "motion" and p.argument]
+    return found[0] if len(found) == 1 else None
 
 
 def _help(p: Param) -> str:
@@ -171,8 +185,15 @@ def _decorators(p: Param) -> list[Callable]:
 
 def operation_options(op: Operation, *, skip: Iterable[str] = ()) -> Callable:
     """Decorate a click command with the arguments and options of ``op``'s parameters
-    (in declaration order; ``skip`` names parameters the command supplies itself)."""
-    decorators = [d for p in cli_params(op, skip=skip) for d in _decorators(p)]
+    (in declaration order; ``skip`` names parameters the command supplies itself), and
+    the options of how its one motion input is read (``--input-format``, ``--asf``:
+    :func:`input_param`), after that argument's."""
+    single = input_param(op, skip=skip)
+    decorators = []
+    for p in cli_params(op, skip=skip):
+        decorators += _decorators(p)
+        if p is single:
+            decorators.append(input_options)
 
     def apply(f: Callable) -> Callable:
         for d in reversed(decorators):
@@ -234,19 +255,27 @@ def collect_kwargs(op: Operation, values: Mapping[str, Any], *,
                    animation: str | None = None) -> dict[str, Any]:
     """The operation's keyword arguments from the values click parsed: motions read
     from their paths, data parsed (located in their files), the rest as given.
-    ``input_format``, ``companion`` (an ASF's AMC) and ``animation`` (a glTF's) apply to
-    the motion argument."""
+
+    The one motion argument (:func:`input_param`) is read as ``--input-format`` and
+    ``--asf`` say (their values among ``values``); ``input_format``, ``companion`` (an
+    ASF's AMC, ``convert --amc``) and ``animation`` (a glTF's) given here apply to it
+    too."""
     kwargs: dict[str, Any] = {}
+    single = input_param(op, skip=skip)
     for p in cli_params(op, skip=skip):
         value = values.get(p.name)
         if p.kind in REFERENCE_KINDS:
             if value is None or value == ():
                 kwargs[p.name] = None if not p.required else value
                 continue
-            if p.kind == "motion":
+            if p is single:
+                fmt = input_format or values.get("input_format")
+                asf = input_companions([value], fmt, values.get("asf"))[0]
                 kwargs[p.name] = load_motion(value, nonroot_positions, min_frames=min_frames,
-                                             fmt=input_format, companion=companion,
+                                             fmt=fmt, companion=companion or asf,
                                              animation=animation)
+            elif p.kind == "motion":
+                kwargs[p.name] = load_motion(value, nonroot_positions, min_frames=min_frames)
             elif p.kind == "skeleton":
                 kwargs[p.name] = load_motion(value, nonroot_positions).skeleton
             elif p.kind == "motions":

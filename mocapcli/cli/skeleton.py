@@ -28,8 +28,9 @@ from mocapcli.cli.common import (
     clip_files,
     echo_json,
     format_option,
+    input_options,
     json_option,
-    load_motion,
+    load_inputs,
     nonroot_option,
     precision_option,
     save_motion,
@@ -77,6 +78,7 @@ def _rename_file(params: dict) -> None:
 @click.command("skeleton")
 @operation_options(SKELETON, skip=("motion",))
 @click.argument("motion", nargs=-1, type=click.Path(allow_dash=True), metavar="[INPUT]...")
+@input_options
 @click.option("--unify", "unify_paths", multiple=True, metavar="FOLDER",
               help=f"Put a dataset on one skeleton: these folders (every {CLIP_GLOBS} "
                    "below them; an AMC is read with its ASF), files or globs, with any INPUT "
@@ -88,8 +90,8 @@ def _rename_file(params: dict) -> None:
 @format_option
 @precision_option
 @nonroot_option
-def skeleton(motion, unify_paths, output, as_json, fmt, precision, nonroot_positions,
-             **params):
+def skeleton(motion, input_format, asf, unify_paths, output, as_json, fmt, precision,
+             nonroot_positions, **params):
     """Edit the skeleton: remove, reroot, rest pose, rename, End Sites, unify.
 
     The selected edits run in this order, whatever the order of the options: --remove
@@ -114,9 +116,10 @@ def skeleton(motion, unify_paths, output, as_json, fmt, precision, nonroot_posit
     inputs = motion
     _rest_file(params)
     _rename_file(params)
+    reading = {"input_format": input_format, "asf": asf}
     if unify_paths:
         _dataset(list(inputs), list(unify_paths), output, as_json, fmt, precision,
-                 nonroot_positions, params)
+                 nonroot_positions, reading, params)
         return
     if len(inputs) != 1:
         raise click.UsageError("give one INPUT (several clips: --unify FOLDER or --unify "
@@ -124,8 +127,8 @@ def skeleton(motion, unify_paths, output, as_json, fmt, precision, nonroot_posit
     kwargs = collect_kwargs(SKELETON, params, skip=("motion",),
                             nonroot_positions=nonroot_positions)
     check_outputs(output)
-    result = run_operation(SKELETON, {"motion": load_motion(inputs[0], nonroot_positions),
-                                      **kwargs})
+    motion_in, = load_inputs(inputs, nonroot_positions, **reading)
+    result = run_operation(SKELETON, {"motion": motion_in, **kwargs})
     assert result.motion is not None
     save_motion(result.motion, output, fmt=fmt, precision=precision,
                 nonroot_positions=nonroot_positions)
@@ -136,7 +139,7 @@ def skeleton(motion, unify_paths, output, as_json, fmt, precision, nonroot_posit
 
 
 def _dataset(inputs, unify_paths, output, as_json, fmt, precision, nonroot_positions,
-             params) -> None:
+             reading, params) -> None:
     if output == "-":
         raise click.UsageError("--unify writes one file per input: -o is a folder")
     if os.path.exists(output) and not os.path.isdir(output):
@@ -153,7 +156,7 @@ def _dataset(inputs, unify_paths, output, as_json, fmt, precision, nonroot_posit
                             nonroot_positions=nonroot_positions)
     like = kwargs.pop("like")
     edits = {k: v for k, v in kwargs.items() if not k.startswith("like_")}
-    clips = [load_motion(f, nonroot_positions) for f in files]
+    clips = load_inputs(files, nonroot_positions, **reading)
     reference = clips[0] if like is None else like
     # The reference carries the other edits; each clip is then put on it.
     edited = run_operation(SKELETON, {"motion": reference, **edits})

@@ -11,8 +11,9 @@ from numpy.typing import NDArray
 
 from mocapcli.cli.common import (
     check_outputs,
+    input_options,
     lazy_group,
-    load_motion,
+    load_inputs,
     nonroot_option,
     units_options,
 )
@@ -26,8 +27,9 @@ from mocapcli.viz.html import LAYOUTS, default_labels, render_html
 
 
 def _inputs_argument(f):
+    """The motions a command shows, and how they are read (``--input-format``, ``--asf``)."""
     return click.argument("inputs", nargs=-1, required=True,
-                          type=click.Path(dir_okay=False, allow_dash=True))(f)
+                          type=click.Path(dir_okay=False, allow_dash=True))(input_options(f))
 
 
 def _label_option(f):
@@ -158,8 +160,8 @@ _CAMERA_HELP = ("Camera preset the page opens with (and --screenshot and --sheet
                    f"[default: {SCREENSHOT_SIZE}; {SHEET_TILE_SIZE} per --sheet frame].")
 @units_options
 @nonroot_option
-def view(inputs, output, layout, contacts, labels, title, screenshot, frame, camera, sheet, size,
-         units, up, nonroot_positions):
+def view(inputs, input_format, asf, output, layout, contacts, labels, title, screenshot, frame,
+         camera, sheet, size, units, up, nonroot_positions):
     """Write a self-contained HTML player for one or more motions.
 
     The page needs no network and no other file: open it in any browser. Drag to
@@ -194,7 +196,7 @@ def view(inputs, output, layout, contacts, labels, title, screenshot, frame, cam
         raise MocapError("--frame sets the frame of the --screenshot; give --screenshot too")
     width, height = _size(size or (SHEET_TILE_SIZE if sheet is not None else SCREENSHOT_SIZE))
     check_outputs(output, screenshot)
-    motions = [load_motion(p, nonroot_positions) for p in inputs]
+    motions = load_inputs(inputs, nonroot_positions, input_format=input_format, asf=asf)
     if frame is not None and frame > motions[0].n_frames:
         raise MocapError(f"--frame {frame} is past the last frame of {inputs[0]} "
                          f"({motions[0].n_frames}; frames count from 1)")
@@ -262,7 +264,7 @@ def plot():
 @_label_option
 @_DPI
 @nonroot_option
-def curves(inputs, output, joints, rotation, labels, dpi, nonroot_positions):
+def curves(inputs, input_format, asf, output, joints, rotation, labels, dpi, nonroot_positions):
     """Channel curves of chosen joints for one or more motions (e.g. before vs after).
 
     One row per joint, a column per rotation component, and a row of translations for
@@ -276,7 +278,7 @@ def curves(inputs, output, joints, rotation, labels, dpi, nonroot_positions):
     from mocapcli.viz.plot import plot_curves, require_matplotlib  # noqa: PLC0415
 
     require_matplotlib()
-    motions = [load_motion(p, nonroot_positions) for p in inputs]
+    motions = load_inputs(inputs, nonroot_positions, input_format=input_format, asf=asf)
     plot_curves(motions, _labels(inputs, labels), joints=list(joints), rotation=rotation,
                 out=output, dpi=dpi)
 
@@ -288,7 +290,7 @@ def curves(inputs, output, joints, rotation, labels, dpi, nonroot_positions):
 @_DPI
 @units_options
 @nonroot_option
-def contacts(inputs, output, labels, dpi, units, up, nonroot_positions):
+def contacts(inputs, input_format, asf, output, labels, dpi, units, up, nonroot_positions):
     """Foot-contact timeline: when each foot joint is planted.
 
     \b
@@ -298,7 +300,7 @@ def contacts(inputs, output, labels, dpi, units, up, nonroot_positions):
     from mocapcli.viz.plot import plot_contacts, require_matplotlib  # noqa: PLC0415
 
     require_matplotlib()
-    motions = [load_motion(p, nonroot_positions) for p in inputs]
+    motions = load_inputs(inputs, nonroot_positions, input_format=input_format, asf=asf)
     names = _labels(inputs, labels)
     found = []
     for motion, label in zip(motions, names, strict=True):
@@ -316,7 +318,7 @@ def contacts(inputs, output, labels, dpi, units, up, nonroot_positions):
 @_DPI
 @units_options
 @nonroot_option
-def trajectory(inputs, output, labels, dpi, units, up, nonroot_positions):
+def trajectory(inputs, input_format, asf, output, labels, dpi, units, up, nonroot_positions):
     """Top-down path of the body root on the ground (metres), with facing arrows.
 
     \b
@@ -326,7 +328,7 @@ def trajectory(inputs, output, labels, dpi, units, up, nonroot_positions):
     from mocapcli.viz.plot import plot_trajectory, require_matplotlib  # noqa: PLC0415
 
     require_matplotlib()
-    motions = [load_motion(p, nonroot_positions) for p in inputs]
+    motions = load_inputs(inputs, nonroot_positions, input_format=input_format, asf=asf)
     plot_trajectory(motions, _labels(inputs, labels), units=units, up=up, out=output, dpi=dpi)
 
 

@@ -547,7 +547,7 @@ def find_asf(amc_path: str) -> str:
     if found is None:
         tried = ", ".join(asf_candidates(amc_path))
         raise MocapError(f"no ASF skeleton found for this AMC: tried {tried} and the only "
-                         "*.asf in its folder; put it there, or give it (convert --asf)",
+                         "*.asf in its folder; put it there, or give it (--asf)",
                          path=str(amc_path))
     return found
 

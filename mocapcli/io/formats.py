@@ -129,7 +129,7 @@ def _read_asf(path: str, options: ReadOptions) -> Motion:
 def _read_amc(path: str, options: ReadOptions) -> Motion:
     if options.companion is None and path == STDIO:
         raise MocapError("an AMC on standard input has no folder to find its ASF in: give "
-                         "it (convert --asf), or read the AMC from a file", path=path)
+                         "it (--asf), or read the AMC from a file", path=path)
     # The ASF beside it (a local path or a URL alike), by the rules of acclaim.find_asf.
     asf = options.companion or acclaim.find_asf(path)
     return acclaim.read_acclaim(asf, path)[0]

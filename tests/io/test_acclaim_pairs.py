@@ -79,7 +79,7 @@ def test_no_asf_beside_a_url_names_what_was_tried(memfs, pair):
     assert result.output.strip().splitlines()[-1] == (
         "error: memory://lib/02_01.amc: no ASF skeleton found for this AMC: tried "
         "memory://lib/02.asf, memory://lib/02_01.asf and the only *.asf in its folder; "
-        "put it there, or give it (convert --asf)")
+        "put it there, or give it (--asf)")
 
 
 def test_asf_option_takes_a_url(memfs, tmp_path, pair):
