@@ -24,6 +24,7 @@ from mocapcli.cli.common import (
 from mocapcli.cli.options import collect_kwargs, operation_options, run_operation
 from mocapcli.errors import MocapError
 from mocapcli.io.files import write_text
+from mocapcli.io.formats import strip_suffix
 from mocapcli.ops.registry import operation
 from mocapcli.pipeline.graphs import read_graph, write_graph
 
@@ -84,8 +85,11 @@ def build(output, as_json, nonroot_positions, **params):
     kwargs = collect_kwargs(BUILD, params, nonroot_positions=nonroot_positions,
                             skip=("clips",))
     clips, hashes = read_clips(files, nonroot_positions=nonroot_positions)
-    result = run_operation(BUILD, {**kwargs, "clips": clips, "hashes": hashes},
-                           label="distances")
+    # Each clip is named by its file without the format's suffix (the operation strips
+    # only .bvh): 02_01.amc is 02_01, so its labels are not tagged "amc".
+    names = [Path(strip_suffix(f)).name for f in files]
+    result = run_operation(BUILD, {**kwargs, "clips": clips, "names": names,
+                                   "hashes": hashes}, label="distances")
     write_graph(result.graph, output)
     report = result.report
     if as_json:

@@ -88,6 +88,9 @@ def test_a_mixed_folder_gives_every_command_the_same_clips(mixed, command, tmp_p
     # The folder, then a file already in it: each clip once, in sorted order.
     kind, got = clip_list(command, [lib, lib / "b.npz"], mixed, tmp_path)
     assert got == expected(clips, kind)
+    if command == "graph build":
+        # Named by their files without the format's suffix (labels are their words).
+        assert read_graph(str(tmp_path / "g.npz")).clip_names == ("a", "b", "02_01")
 
 
 @pytest.mark.parametrize("command", COMMANDS)
