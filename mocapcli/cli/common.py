@@ -32,7 +32,7 @@ __all__ = [
     "input_argument", "output_option", "precision_option", "nonroot_option", "json_option",
     "units_options", "format_option", "load_motion", "save_motion", "echo_json", "progress",
     "to_jsonable", "check_outputs", "sources_of", "input_options", "input_companions",
-    "load_inputs", "INPUT_OPTIONS", "clip_files", "folder_clips", "read_clips",
+    "load_inputs", "clip_files", "folder_clips", "read_clips",
     "CLIP_GLOBS",
 ]
 
@@ -67,11 +67,6 @@ def nonroot_option(f):
 def format_option(f):
     return click.option("--format", "fmt", type=click.Choice(formats.WRITABLE), default=None,
                         help="Output format (default: from the output suffix).")(f)
-
-
-#: The dests of :func:`input_options`, the options of how a command's motion inputs are
-#: read (a command that takes them from ``**params`` finds them under these names).
-INPUT_OPTIONS = ("input_format", "asf")
 
 
 def input_options(f):
