@@ -14,9 +14,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from mocapcli.core import quat
-from mocapcli.core.kinematics import limb_chains, world_transforms
+from mocapcli.core.kinematics import world_transforms
 from mocapcli.core.motion import Motion
-from mocapcli.core.naming import mirror_pairs
 from mocapcli.core.skeleton import Skeleton
 from mocapcli.core.units import UP_AXES
 from mocapcli.errors import MotionError
@@ -36,22 +35,26 @@ def ground_axes(up: str) -> tuple[int, int, int]:
 def side_joints(skeleton: Skeleton) -> tuple[int, int]:
     """``(left, right)`` joints whose connecting line gives the facing direction.
 
-    Prefers the hip joints (the upper end of each thigh), then the shoulders (upper
-    end of each upper arm), then any left/right pair closest to the root.
+    Prefers the hip joints (the rig's :attr:`Foot.hip <mocapcli.core.rig.Foot.hip>`,
+    the upper end of each thigh), then the shoulders (upper end of each upper arm),
+    then any left/right pair closest to the root. Fixed links
+    (:attr:`Skeleton.links <mocapcli.core.skeleton.Skeleton.links>`, such as the
+    ``_offset`` bones of an ASF the writer made) are never taken: the pair of links
+    below the root both sit at the root, where their line has no direction.
     """
-    limbs = limb_chains(skeleton)
-    pairs = mirror_pairs(skeleton)
     # The rig's sides: names alone miss a bare l/r whose counterpart exists (ASF lfemur).
     from mocapcli.core.rig import Rig
-    sides = Rig.from_skeleton(skeleton).sides
+    rig = Rig.from_skeleton(skeleton)
+    pairs, sides = rig.mirror, rig.sides
 
-    def upper(chain_end: int, up_from_end: int) -> int | None:
-        ch = skeleton.chain(chain_end)
-        return ch[-1 - up_from_end] if len(ch) > up_from_end else None
+    def upper_arm(hand: int) -> int | None:
+        ch = skeleton.moving_chain(hand)          # links are no elbow or shoulder
+        return ch[-3] if len(ch) > 2 else None
 
-    for ends, k in ((limbs.feet, 2), (limbs.hands, 2)):
-        tops = [t for t in (upper(e, k) for e in ends) if t is not None]
+    for tops in ([f.hip for f in rig.feet], [upper_arm(h) for h in rig.limbs.hands]):
         for t in tops:
+            if t is None:
+                continue
             other = pairs[t]
             if other != t and sides[t] == "left":
                 return t, other
@@ -59,7 +62,7 @@ def side_joints(skeleton: Skeleton) -> tuple[int, int]:
                 return other, t
     depth = np.array([len(skeleton.chain(j)) for j in range(skeleton.n_joints)])
     candidates = [j for j in np.argsort(depth, kind="stable")
-                  if pairs[j] != j and sides[int(j)] == "left"]
+                  if pairs[j] != j and sides[int(j)] == "left" and not skeleton.links[j]]
     if candidates:
         return int(candidates[0]), pairs[candidates[0]]
     raise MotionError("cannot tell which way the character faces: no left/right joint pair "

@@ -23,6 +23,12 @@ How it is found
   the ones strictly between ``Hips``, ``Chest`` and ``Head``, with their fractional
   positions along the chain. Fingers are matched by name (thumb/index/middle/ring/
   pinky and the joint's place in its finger).
+* **Fixed links** (:attr:`Skeleton.links <mocapcli.core.skeleton.Skeleton.links>`:
+  joints without channels where their parent or a sibling is, such as CMU's
+  ``lhipjoint`` or the ``<child>_offset`` bones of an ASF the writer made) are seen
+  through: counting up a limb skips them, a link named like the joint below it is not
+  that limb end, they are no body points, and the bone into one belongs to the
+  segment of its child's bone.
 * **Feet.** Each foot's heel is its ankle joint; its toe the uppermost toe joint below
   it (helper bones such as CC3's ``ToeBaseShareBone`` left out), else its End Site;
   the tip the toe's End Site. A zero-length segment (Bandai's ``Toes_L`` ends in a
@@ -246,7 +252,8 @@ class Foot:
         The foot joint; it is also the heel contact point.
     knee, hip : int or None
         The two joints above the ankle (the upper end of the shank and of the thigh),
-        None where the chain is shorter.
+        fixed links skipped (:meth:`Skeleton.moving_chain
+        <mocapcli.core.skeleton.Skeleton.moving_chain>`), None where the chain is shorter.
     toe : int or None
         The toe contact point: the uppermost toe joint below the ankle (helper bones
         left out), else the ankle's End Site; always at a distance from the ankle.
@@ -307,8 +314,9 @@ class Rig:
     feet : tuple of Foot
         One per foot in :attr:`LimbChains.feet`, in joint order.
     body : tuple of int
-        Joints that are points on the body: not End Sites and not a reference root
-        that only carries the tree (every joint if that leaves none).
+        Joints that are points on the body: not End Sites, not a reference root
+        that only carries the tree and not fixed links (:attr:`Skeleton.links
+        <mocapcli.core.skeleton.Skeleton.links>`; every joint if that leaves none).
     segment_class : (J,) tuple of str or None
         The de Leva segment (:data:`SEGMENT_CLASSES`) of the bone ending at each joint,
         None for bones that carry no mass (the root, the bone from a reference root,
@@ -450,6 +458,11 @@ def _limb_chains(skeleton: Skeleton) -> LimbChains:
     def pick(words: tuple[str, ...], exclude: tuple[str, ...] = ()) -> tuple[int, ...]:
         found = [j for j in range(skeleton.n_joints)
                  if real[j] and _matches(names[j], words) and not _matches(names[j], exclude)]
+        # A link named like the joint it leads to (the ASF writer's "LeftFoot_offset")
+        # is not that joint: it is rigid with the parent, and the limb starts below it.
+        found = [j for j in found
+                 if not (skeleton.links[j] and skeleton.below_links(j) != j
+                         and skeleton.below_links(j) in found)]
         # Keep the uppermost joint of each limb (e.g. "LeftFoot", not "LeftFootEnd").
         return tuple(j for j in found if not any(a in found for a in skeleton.chain(j)[:-1]))
 
@@ -530,7 +543,7 @@ def _feet(skeleton: Skeleton, limbs: LimbChains, sides: Sequence[str | None]
           ) -> tuple[Foot, ...]:
     out = []
     for ankle in limbs.feet:
-        chain = skeleton.chain(ankle)
+        chain = skeleton.moving_chain(ankle)     # links are no knee or hip
         knee = chain[-2] if len(chain) >= 2 else None
         hip = chain[-3] if len(chain) >= 3 else None
         toe = _toe_of(skeleton, ankle, limbs.toes)
@@ -583,11 +596,8 @@ def _structural(skeleton: Skeleton, limbs: LimbChains, sides: Sequence[str | Non
             if S + kind in roles:
                 continue
             roles[S + kind] = end
-            j = end
-            for role in up:
-                j = int(skeleton.parents[j])
-                if j < 0:
-                    break
+            above = skeleton.moving_chain(end)[:-1]      # links are no elbow or knee
+            for role, j in zip(up, reversed(above)):
                 roles[S + role] = j
     toe_of = {f.ankle: f.toe for f in feet}
     for S in _SIDES:
@@ -614,7 +624,8 @@ def _structural(skeleton: Skeleton, limbs: LimbChains, sides: Sequence[str | Non
     for S in _SIDES:
         ua = roles.get(S + "UpperArm")
         if ua is not None:
-            p = int(skeleton.parents[ua])
+            above = skeleton.moving_chain(ua)[:-1]
+            p = above[-1] if above else -1
             if p >= 0 and p != roles.get("Chest"):
                 roles[S + "Shoulder"] = p
     return roles
@@ -649,7 +660,9 @@ def _fingers(skeleton: Skeleton, roles: Mapping[str, int]) -> dict[str, int]:
 
 
 def _body(skeleton: Skeleton) -> tuple[int, ...]:
-    keep = ~np.asarray(skeleton.end_sites).copy()
+    # A link marks no point of its own (it sits where its parent or a sibling is): as a
+    # body point it would count that point twice.
+    keep = ~np.asarray(skeleton.end_sites) & ~skeleton.links
     keep[:skeleton.body_root] = False
     joints = np.flatnonzero(keep) if keep.any() else np.arange(skeleton.n_joints)
     return tuple(int(j) for j in joints)
@@ -668,7 +681,7 @@ def _segment_classes(skeleton: Skeleton, limbs: LimbChains) -> list[str | None]:
         for end in limb_ends:
             for d in skeleton.descendants(end)[1:]:
                 cls[d] = below
-            up = skeleton.chain(end)
+            up = skeleton.moving_chain(end)
             if len(up) >= 2:
                 cls[up[-1]] = lower
             if len(up) >= 3:
@@ -681,8 +694,8 @@ def _segment_classes(skeleton: Skeleton, limbs: LimbChains) -> list[str | None]:
     # mass of their own: the segment's mass is already on the limb's main bones.
     ends = set(limbs.feet) | set(limbs.hands) | set(limbs.toes) | {limbs.head}
     for end in list(limbs.feet) + list(limbs.hands):
-        up = skeleton.chain(end)
-        main = set(up)
+        up = skeleton.moving_chain(end)
+        main = set(skeleton.chain(end))     # a link in the limb is no helper bone
         own = set(skeleton.descendants(end))  # this limb's toes or fingers
         for top in up[-3:-1]:
             # Only inside the limb: the joint must lead to no other limb's end.
@@ -697,8 +710,14 @@ def _segment_classes(skeleton: Skeleton, limbs: LimbChains) -> list[str | None]:
     for j in range(1, J):
         if cls[j] is None:
             cls[j] = "trunk"
+    # A link is rigid with its parent: the bone ending at it is part of the segment its
+    # child's bone belongs to (the upper part of a thigh split by an ASF _offset link).
+    for j in reversed(range(1, J)):
+        if skeleton.links[j] and len(skeleton.children[j]) == 1:
+            cls[j] = cls[skeleton.children[j][0]]
     if skeleton.body_root != 0:
-        cls[skeleton.body_root] = None
+        for j in skeleton.chain(skeleton.body_root)[1:]:
+            cls[j] = None
     return [None if c == "helper" else c for c in cls]
 
 

@@ -166,10 +166,64 @@ class Skeleton:
         """The first joint that is a point on the body: the root, unless the root only
         carries the rest of the tree (a single child, as Bandai's ``joint_Root`` or CC3's
         ``RL_BoneRoot``, which may stay at the world origin while the body moves); then
-        its child. The bone between such a reference root and its child is not a body
-        segment."""
+        its child, or the joint its links lead to (:meth:`below_links`: an ASF written
+        from CC3 reaches ``CC_Base_Hip`` through ``CC_Base_Hip_offset``). The bones
+        between such a reference root and the body root are not body segments."""
         kids = self.children[0]
-        return kids[0] if len(kids) == 1 and self.n_joints > 2 else 0
+        return self.below_links(kids[0]) if len(kids) == 1 and self.n_joints > 2 else 0
+
+    @cached_property
+    def links(self) -> NDArray[np.bool_]:
+        """(J,) bool: the fixed links, joints that neither turn nor mark a point of their own.
+
+        A link is a joint other than the root that is not an End Site, has no channels
+        and sits, at rest, where its parent or a sibling is (its offset is zero or a
+        sibling's): an ASF bone without DOF that only branches the tree, such as CMU's
+        ``lhipjoint`` (at the root) or the ``<child>_offset`` bones the ASF writer adds
+        where a joint's children start at different points (:mod:`mocapcli.io.acclaim`:
+        at the root, or where the joint's first child starts). It is part of its
+        parent's rigid body, so heuristics that count joints along a limb (the knee and
+        hip above an ankle), look for the joint a body part starts at, or take the body's
+        points walk through it (:meth:`moving_chain`, :meth:`below_links`) instead of
+        taking it for a joint of the body. A joint without channels at a point of its
+        own (a knee held rigid) is no link. A skeleton whose joints below the root carry
+        no channels at all (a bare tree, as built for a rest pose or in examples) says
+        nothing about which joints move: it has no links.
+        """
+        J = self.n_joints
+        no_channels = np.array([not c for c in self.channels], dtype=bool)
+        mask = np.zeros(J, dtype=bool)
+        if not np.any(~no_channels[1:] & ~self.end_sites[1:]):
+            return _readonly(mask)
+        for j in range(1, J):
+            if not no_channels[j] or self.end_sites[j]:
+                continue
+            here = self.offsets[j]
+            # Exact equality: the reader gives every child of a bone the same offset
+            # (the bone's length times its direction), and a link at the root has 0.
+            mask[j] = not np.any(here) or any(
+                np.array_equal(self.offsets[s], here)
+                for s in self.children[self.parents[j]] if s != j)
+        return _readonly(mask)
+
+    def moving_chain(self, joint: int | str, *, to: int | str | None = None
+                     ) -> tuple[int, ...]:
+        """:meth:`chain` without its :attr:`links` (``joint`` and ``to`` are kept): the
+        joints that move what hangs below them, so that ``moving_chain(ankle)[-3]`` is
+        the hip with or without a link between hip and knee."""
+        full = self.chain(joint, to=to)
+        return tuple(j for j in full
+                     if not self.links[j] or j == full[0] or j == full[-1])
+
+    def below_links(self, joint: int | str) -> int:
+        """The joint a run of :attr:`links` leads to: ``joint`` itself unless it is a
+        link with a single child that is no End Site, then that child's (so
+        ``LeftUpLeg_offset`` of an ASF the writer made gives ``LeftUpLeg``)."""
+        j = self.joint_index(joint)
+        while self.links[j] and len(self.children[j]) == 1 \
+                and not self.end_sites[self.children[j][0]]:
+            j = self.children[j][0]
+        return j
 
     @cached_property
     def rotation_orders(self) -> tuple[str, ...]:

@@ -74,10 +74,11 @@ def up_vector(up: str) -> NDArray[np.float64]:
 
 
 def body_joints(skeleton) -> NDArray[np.intp]:
-    """Joints that are points on the body: not End Sites, and not a root that only
+    """Joints that are points on the body: not End Sites, not a root that only
     carries the rest of the tree (a "reference" joint such as Bandai's ``joint_Root``
-    or CC3's ``RL_BoneRoot``, which may stay at the world origin while the body walks);
-    the skeleton's :attr:`Rig.body <mocapcli.core.rig.Rig.body>`."""
+    or CC3's ``RL_BoneRoot``, which may stay at the world origin while the body walks)
+    and not fixed links (an ASF's ``lhipjoint`` or ``_offset`` bones, where another
+    joint is); the skeleton's :attr:`Rig.body <mocapcli.core.rig.Rig.body>`."""
     return np.asarray(Rig.from_skeleton(skeleton).body, dtype=np.intp)
 
 

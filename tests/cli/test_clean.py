@@ -86,3 +86,28 @@ def test_a_pipeline_step_refuses_a_cutoff_above_nyquist_when_it_runs(tmp_path):
     assert "step 'c' (clean): " in r.stderr and "walk.bvh: smooth: butterworth:40: the " \
            "cutoff 40 Hz is at or above the Nyquist frequency" in r.stderr
     assert not (tmp_path / "out" / "c.bvh").exists()
+
+
+#: Distances reported for a BVH and for its ``convert -o y.asf`` AMC: the AMC's 12
+#: decimals move a joint by ~1e-10 m; the ASF links counted as body points moved them
+#: by ~1e-4 m (and the loop found another cycle).
+CONVERTED_ATOL_M = 1e-8
+
+
+def _numbers(report: dict, skip=("motion", "output")) -> dict:
+    return {k: v for k, v in report.items() if k not in skip}
+
+
+def test_loop_of_a_converted_asf_clip_is_the_loop_of_the_bvh(tmp_path):
+    """Facing from the writer's root links was 'no facing direction' (exit 2) on a
+    skeleton without foot/hand names; the links are no body points either."""
+    import acclaim_support
+
+    bvh, amc = acclaim_support.converted(run, acclaim_support.walk_without_limb_names(),
+                                         tmp_path, "walk")
+    reports = []
+    for clip in (bvh, amc):
+        r = run("loop", clip, "-o", tmp_path / "loop.bvh", "--json")
+        assert r.exit_code == 0, r.output
+        reports.append(_numbers(json.loads(r.stdout)))
+    acclaim_support.assert_same_report(reports[1], reports[0], CONVERTED_ATOL_M, "Hips")

@@ -260,3 +260,29 @@ def test_dtw_search_takes_globs_and_leaves_the_query_out(tmp_path):
     assert names == ["walk_fast.bvh", "walk_tired.bvh"]
     none = run("dtw-search", tmp_path / "walk.bvh", str(tmp_path / "nothing*.bvh"))
     assert none.exit_code == 2 and "no files match" in none.output
+
+
+#: Costs (m^2 per frame pair) of aligning BVH clips and their ``convert -o y.asf`` AMC
+#: files: the AMC's 12 decimals move joints by ~1e-10 m; the ASF links counted as
+#: body points changed the cost by ~1e-3.
+CONVERTED_COST_ATOL = 1e-9
+
+
+def test_dtw_align_of_converted_asf_clips_is_that_of_the_bvh_files(tmp_path):
+    """Facing from the writer's root links was 'no facing direction' (exit 2) on a
+    skeleton without foot/hand names."""
+    import acclaim_support
+
+    from mocapcli.samples import walk_tired
+
+    clips = {stem: acclaim_support.converted(
+        run, acclaim_support.walk_without_limb_names(motion), tmp_path, stem)
+        for stem, motion in (("normal", None), ("tired", walk_tired()))}
+    reports = []
+    for k in (0, 1):
+        r = run("dtw-align", clips["tired"][k], clips["normal"][k], "-o",
+                tmp_path / "aligned.bvh", "--json")
+        assert r.exit_code == 0, r.output
+        reports.append({key: v for key, v in json.loads(r.stdout).items()
+                        if key not in ("reference", "input", "output")})
+    acclaim_support.assert_same_report(reports[1], reports[0], CONVERTED_COST_ATOL, "Hips")

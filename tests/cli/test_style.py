@@ -159,3 +159,31 @@ def test_bad_style_values_in_a_spec(tmp_path, style, words):
     for w in words:
         assert w in r.output, r.output
     assert not (tmp_path / "out").exists()
+
+
+#: Style files learned from a BVH and from its ``convert -o y.asf`` AMC: PCA on features
+#: equal to ~1e-12 (the AMC's 12 decimals) agrees to ~1e-11; a link taken for the hips or
+#: the body root (the failure) changes the model by order one.
+CONVERTED_RTOL = 1e-6
+
+
+def test_style_learn_on_a_converted_asf_clip_learns_the_bvh_style(tmp_path):
+    """The ASF writer's ``_offset`` links at the hips made the facing of a skeleton
+    without foot/hand names 'no facing direction' (style learn exit 2)."""
+    import acclaim_support
+
+    bvh, amc = acclaim_support.converted(run, acclaim_support.walk_without_limb_names(),
+                                         tmp_path, "walk")
+    learned = {}
+    for name, clip in (("bvh", bvh), ("amc", amc)):
+        out = tmp_path / f"{name}.npz"
+        r = run("style", "learn", clip, "-o", out, "--model", "pca")
+        assert r.exit_code == 0, r.output
+        with np.load(out) as data:
+            learned[name] = {k: data[k] for k in data.files
+                             if k.startswith("model_") or k in ("layout_centre",
+                                                                "layout_scale")}
+    assert sorted(learned["amc"]) == sorted(learned["bvh"]) and learned["bvh"]
+    for key, value in learned["bvh"].items():
+        np.testing.assert_allclose(learned["amc"][key], value, rtol=CONVERTED_RTOL,
+                                   atol=CONVERTED_RTOL, err_msg=key)

@@ -124,3 +124,20 @@ def test_side_joints_know_bare_letter_asf_names(real_data):
     motion, _ = read_acclaim(str(asf), str(amc))
     left, right = side_joints(motion.skeleton)
     assert (motion.skeleton.names[left], motion.skeleton.names[right]) == ("lfemur", "rfemur")
+
+
+def test_the_facing_sees_through_the_links_of_an_asf_round_trip():
+    """Limb ends not named foot/hand leave the facing to the left/right pair nearest the
+    root, which the ASF writer's links made ``LeftUpLeg_offset``/``RightUpLeg_offset``:
+    both at the root, so 'no facing direction' (style learn, loop, dtw-align). Links are
+    never taken: the hips are, as in the BVH, and the facing is the BVH's."""
+    import acclaim_support
+
+    clip = acclaim_support.walk_without_limb_names()
+    back = acclaim_support.through_asf(clip)
+    left, right = side_joints(back.skeleton)
+    assert (back.skeleton.names[left], back.skeleton.names[right]) == ("LeftUpLeg",
+                                                                     "RightUpLeg")
+    np.testing.assert_allclose(facing(world_positions(back), back.skeleton, "y"),
+                               facing(world_positions(clip), clip.skeleton, "y"),
+                               atol=ROUNDOFF)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import acclaim_support
 import numpy as np
 import pytest
 from conftest import SAMPLES, real_file
@@ -106,6 +107,47 @@ def test_every_rig_family_finds_its_body_parts_and_sides(real_data, name):
     # Every mass segment class is there, and End Sites are no body points.
     assert {c for c in rig.segment_class if c} == set(rig_module.SEGMENT_CLASSES)
     assert not any(sk.end_sites[j] for j in rig.body)
+
+
+#: The families whose clips the ASF writer takes (Bandai and Geno have position
+#: channels below the root, which an ASF bone cannot carry).
+ASF_WRITABLE = ("cmu", "cmu-3dsmax", "cmu-daz", "poser", "mixamo", "cc3", "cc3-rooted",
+                "mocapbank", "asf")
+
+
+def _rig_by_name(sk: Skeleton, clip) -> dict:
+    """A rig's roles, feet, body root and the segment class of every joint that is not a
+    link, by joint name (an ASF's ``root`` by the root name of the clip it came from)."""
+    rig = Rig.from_skeleton(sk)
+
+    def name(j):
+        return None if j is None else acclaim_support.original_name(sk.names[j], clip)
+    return {"roles": {r: name(j) for r, j in rig.roles.items()},
+            "feet": [(f.side, name(f.ankle), name(f.knee), name(f.hip), name(f.toe),
+                      name(f.tip)) for f in rig.feet],
+            "body_root": name(sk.body_root),
+            "segments": {name(j): rig.segment_class[j] for j in range(sk.n_joints)
+                         if not sk.links[j]}}
+
+
+@pytest.mark.parametrize("name", ("sample",) + ASF_WRITABLE)
+def test_an_asf_round_trip_keeps_the_rig(real_data, name):
+    """The writer's ``_offset`` links (rigid with their parents) change no body part: CC3's
+    right hip was the link in its thigh, its hands and toes the links above them, and its
+    body root the link below the reference root (so a style learned on the AMC took the
+    reference root's rotation for the pelvis')."""
+    if name == "sample":
+        motion = acclaim_support.walk()
+    else:
+        motion = read_bvh(real_file(real_data, FAMILIES[name][0])).frames(slice(0, 2))
+    back = acclaim_support.through_asf(motion)
+    assert back.skeleton.links.any() or name in ("cmu", "cmu-3dsmax")
+    assert _rig_by_name(back.skeleton, motion) == _rig_by_name(motion.skeleton, motion)
+    # A link's bone belongs to the segment of its child's.
+    sk, rig = back.skeleton, Rig.from_skeleton(back.skeleton)
+    for j in np.flatnonzero(sk.links):
+        if len(sk.children[j]) == 1:
+            assert rig.segment_class[j] == rig.segment_class[sk.children[j][0]]
 
 
 def test_hanim_has_everything_but_a_head(real_data):

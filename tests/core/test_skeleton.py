@@ -61,6 +61,32 @@ def test_tree_queries():
         sk.joint_index(6)
 
 
+def test_links_are_joints_without_channels_that_heuristics_walk_through():
+    # "d" has no channels but a point of its own (a rigid joint): no link.
+    assert not tree().links.any()
+    # root -> hip_offset (a link at the root) -> hip -> {twist, knee_offset (a link where
+    # the twist is)} ; knee_offset -> knee -> ankle -> End ; hip -> rigid (no link).
+    offsets = np.array([[0, 90, 0], [0, 0, 0], [10, 0, 0], [0, -20, 0], [0, -20, 0],
+                        [0, -25, 0], [0, -45, 0], [0, -5, 10], [5, -5, 0], [0, -5, 0]],
+                       dtype=float)
+    legs = Skeleton(("root", "hip_offset", "hip", "twist", "knee_offset", "knee", "ankle",
+                     "ankle_End", "rigid", "rigid_End"),
+                    parents=[-1, 0, 1, 2, 2, 4, 5, 6, 2, 8], offsets=offsets,
+                    channels=(POS + ROT, (), ROT, ROT, (), ROT, ROT, (), (), ()),
+                    end_sites=[False] * 7 + [True, False, True])
+    assert_array_equal(np.flatnonzero(legs.links), [1, 4])
+    assert legs.moving_chain("ankle") == (0, 2, 5, 6)
+    assert legs.moving_chain("ankle", to="knee_offset") == (4, 5, 6)    # its ends are kept
+    assert legs.moving_chain("knee_offset") == (0, 2, 4)
+    assert legs.below_links("hip_offset") == 2 and legs.below_links("knee") == 5
+    # A reference root's single child: the body root is the joint its links lead to.
+    assert legs.body_root == 2
+    # A bare tree (no channels below the root) says nothing about what moves.
+    bare = legs.with_channels((POS + ROT,) + ((),) * 9)
+    assert not bare.links.any() and bare.moving_chain("ankle") == bare.chain("ankle")
+    assert bare.body_root == 1
+
+
 def test_arrays_are_copied_and_read_only():
     offsets = np.zeros((2, 3))
     parents = np.array([-1, 0])

@@ -121,3 +121,67 @@ def test_not_a_style_file(tmp_path):
     np.savez(path, a=np.zeros(3))
     with pytest.raises(MocapError, match="not a style file"):
         read_learned_style(str(path))
+
+
+# ------------------------------------------------------- clips read back from ASF/AMC
+
+#: A model learned on a clip's ASF/AMC round trip against the one learned on the clip.
+#: The AMC's values are the clip's to ~1e-12 rad (``acclaim_support.PRECISION``): PCA and
+#: the GMM then agree to ~1e-11, and 50 L-BFGS iterations of the SGPLVM carry it to
+#: ~2e-6. Taking a link for the body root (the failure) moves them by order one.
+LEARNED_RTOL = 1e-4
+#: SGPLVM/PCA/GMM settings small enough for a test; the same on both clips.
+ROUND_TRIP_ITERATIONS, ROUND_TRIP_ACTIVE = 50, 40
+#: CC3 (iClone's CMU conversion): a reference root above the hips, so the written ASF
+#: reaches ``CC_Base_Hip`` through the link ``CC_Base_Hip_offset``, and links in a thigh,
+#: above the hands and the toes.
+CC3_CLIP = "iclone-cmu-mocap/002_01.bvh"
+
+
+def _learned_by_name(motion, model, clip):
+    """What a style learns from ``motion`` with its joints by name (an ASF's ``root`` by
+    the root name of the ``clip`` it came from): the model's arrays, the layout's
+    numbers, which joints are features and which is the body root."""
+    import acclaim_support
+
+    layout_model = learn_style([motion], model=model, iterations=ROUND_TRIP_ITERATIONS,
+                               active=ROUND_TRIP_ACTIVE)
+    arrays = layout_model.arrays()
+    layout = layout_model.layout
+    names = [acclaim_support.original_name(n, clip) for n in layout.joint_names]
+    numbers = {k: v for k, v in arrays.items()
+               if k.startswith("model_") or k in ("layout_centre", "layout_scale",
+                                                   "layout_mean_rotations")}
+    return numbers, [names[j] for j in layout.joints], names[layout.body_root]
+
+
+def _assert_same_model(clip, back, model):
+    numbers, joints, body_root = _learned_by_name(clip, model, clip)
+    numbers_back, joints_back, body_root_back = _learned_by_name(back, model, clip)
+    assert (joints_back, body_root_back) == (joints, body_root)
+    assert sorted(numbers_back) == sorted(numbers)
+    for key, value in numbers.items():
+        np.testing.assert_allclose(numbers_back[key], value, rtol=LEARNED_RTOL,
+                                   atol=LEARNED_RTOL, err_msg=key)
+
+
+@pytest.mark.parametrize("model", ["sgplvm", "pca", "gmm"])
+def test_a_clip_through_asf_learns_the_same_style(real_data, model):
+    import acclaim_support
+
+    clip = read_bvh(str(real_file(real_data, CC3_CLIP)))
+    back = acclaim_support.through_asf(clip)
+    assert back.skeleton.names[back.skeleton.body_root] == "CC_Base_Hip"
+    _assert_same_model(clip, back, model)
+
+
+# The built-in walk repeats its cycle exactly, so the SGPLVM's farthest-point active set
+# breaks exact ties by rounding: only the PCA and the GMM are compared on it.
+@pytest.mark.parametrize("model", ["pca", "gmm"])
+def test_the_sample_through_asf_learns_the_same_style(model):
+    """Without foot/hand names the facing came from the root's two ``_offset`` links
+    (one point): 'no facing direction'."""
+    import acclaim_support
+
+    clip = acclaim_support.walk_without_limb_names()
+    _assert_same_model(clip, acclaim_support.through_asf(clip), model)

@@ -38,9 +38,9 @@ from numpy.typing import NDArray
 
 from mocapcli.core import quat
 from mocapcli.core.heading import ground_axes, heading_frame_from_positions
-from mocapcli.core.kinematics import limb_chains, world_transforms
+from mocapcli.core.kinematics import world_transforms
 from mocapcli.core.motion import Motion
-from mocapcli.core.naming import side_of
+from mocapcli.core.rig import Rig
 from mocapcli.core.skeleton import Skeleton
 from mocapcli.core.units import body_joints, resolve_units
 from mocapcli.errors import MotionError
@@ -106,7 +106,8 @@ def joint_roles(skeleton: Skeleton) -> dict[str, int]:
     ``wrist`` (``left_knee`` ...). A role is missing when the structure does not show it
     (e.g. a skeleton without legs).
     """
-    limbs = limb_chains(skeleton)
+    rig = Rig.from_skeleton(skeleton)
+    limbs = rig.limbs
     roles: dict[str, int] = {}
 
     def common(ends: Sequence[int]) -> int | None:
@@ -124,15 +125,17 @@ def joint_roles(skeleton: Skeleton) -> dict[str, int]:
     for kind, ends, names in (("leg", limbs.feet, ("hip", "knee", "ankle")),
                               ("arm", limbs.hands, ("shoulder", "elbow", "wrist"))):
         for end in ends:
-            side = side_of(skeleton.names[end])
+            # The rig's sides (ASF lfoot/rfoot too) and its chains without fixed links
+            # (an ASF _offset bone is no knee or hip), as the rig's own feet.
+            side = rig.sides[end]
             if side is None:
                 continue
-            chain = skeleton.chain(end)
+            chain = skeleton.moving_chain(end)
             for k, role in enumerate(reversed(names)):
                 if len(chain) > k:
                     roles.setdefault(f"{side}_{role}", chain[-1 - k])
             if kind == "leg":
-                toes = [t for t in limbs.toes if skeleton.parents[t] == end]
+                toes = [t for t in limbs.toes if skeleton.moving_chain(t)[-2:-1] == (end,)]
                 if toes:
                     roles.setdefault(f"{side}_toe", toes[0])
     pelvis = common(list(limbs.feet) + list(limbs.hands))

@@ -1,0 +1,75 @@
+"""Clips through the ASF/AMC writer and back, for the tests of what reads them.
+
+The writer adds a bone without DOF (``<child>_offset``) wherever a joint's children
+start at different points (:mod:`mocapcli.io.acclaim`): the fixed links the heuristics
+for hips, legs and facing must see through (:attr:`Skeleton.links
+<mocapcli.core.skeleton.Skeleton.links>`).
+"""
+
+from __future__ import annotations
+
+from mocapcli.core.motion import Motion
+from mocapcli.io import acclaim
+from mocapcli.samples import walk
+
+#: Decimals of the AMC values written here: the reader's angles then equal the
+#: clip's to ~1e-12 rad, so differences in what is learned from them come from the
+#: skeleton, not from rounding.
+PRECISION = 12
+#: The built-in walk's limb ends renamed so no name says foot or hand: the facing then
+#: comes from the left/right pair nearest the root, which an ASF round trip makes the
+#: two ``_offset`` links at the root (one point: "no facing direction" before the fix).
+UNNAMED_LIMBS = {"LeftFoot": "LeftTarsus", "RightFoot": "RightTarsus",
+                 "LeftHand": "LeftPalm", "RightHand": "RightPalm"}
+
+
+def through_asf(motion: Motion, precision: int = PRECISION) -> Motion:
+    """``motion`` written as ASF/AMC and read back (in memory)."""
+    files = dict(acclaim.acclaim_files(motion, "clip.asf", precision=precision))
+    back, _ = acclaim.parse_acclaim((files["clip.asf"], "clip.asf"),
+                                    (files["clip.amc"], "clip.amc"))
+    return back
+
+
+def walk_without_limb_names(m: Motion | None = None) -> Motion:
+    """A clip of the built-in walks (default the normal walk) with :data:`UNNAMED_LIMBS`."""
+    m = walk() if m is None else m
+    sk = m.skeleton
+    names = tuple(UNNAMED_LIMBS.get(n, n) for n in sk.names)
+    return Motion(sk.with_names(names), m.rotations, m.translations, m.frame_time)
+
+
+def original_name(name: str, motion: Motion) -> str:
+    """A read-back joint's name in the clip it came from: the ASF's root is ``root``."""
+    return motion.skeleton.names[0] if name == "root" else name
+
+
+def converted(run, motion: Motion, folder, stem: str):
+    """``motion`` as ``stem.bvh`` in ``folder`` and that file through ``mocapcli convert
+    stem.bvh -o stem.asf`` (``run``: the test module's command runner): the paths of
+    the BVH and of the AMC."""
+    from mocapcli.io.bvh import write_bvh
+
+    bvh_path = folder / f"{stem}.bvh"
+    write_bvh(motion, str(bvh_path))
+    r = run("convert", bvh_path, "-o", folder / f"{stem}.asf", "--precision", PRECISION)
+    assert r.exit_code == 0, r.output
+    return bvh_path, folder / f"{stem}.amc"
+
+
+def assert_same_report(got, want, atol: float, root: str, where: str = "report") -> None:
+    """A command's JSON report on a read-back clip against the one on the clip: numbers
+    within ``atol``, everything else equal (the ASF's ``root`` read as ``root``, the
+    clip's root name)."""
+    if isinstance(want, dict):
+        assert isinstance(got, dict) and sorted(got) == sorted(want), where
+        for key in want:
+            assert_same_report(got[key], want[key], atol, root, f"{where}.{key}")
+    elif isinstance(want, list):
+        assert isinstance(got, list) and len(got) == len(want), where
+        for k, (g, w) in enumerate(zip(got, want)):
+            assert_same_report(g, w, atol, root, f"{where}[{k}]")
+    elif isinstance(want, (int, float)) and not isinstance(want, bool):
+        assert abs(got - want) <= atol, (where, got, want)
+    else:
+        assert (root if got == "root" else got) == want, (where, got, want)
