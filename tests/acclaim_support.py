@@ -73,3 +73,30 @@ def assert_same_report(got, want, atol: float, root: str, where: str = "report")
         assert abs(got - want) <= atol, (where, got, want)
     else:
         assert (root if got == "root" else got) == want, (where, got, want)
+
+
+def with_twist(motion: Motion, joint: str, below: str) -> Motion:
+    """``motion`` with a twist joint ``<joint>Twist`` halfway along the bone from
+    ``joint`` to its child ``below``, as ``joint``'s first child (CC3's thighs): the
+    ASF writer then ends ``joint``'s bone there and reaches ``below`` through the link
+    ``<below>_offset``, from the middle of the bone."""
+    import numpy as np
+
+    from mocapcli.core.skeleton import Skeleton
+
+    sk = motion.skeleton
+    j, k = sk.joint_index(joint), sk.joint_index(below)
+    at = j + 1                                   # the new joint's index
+    old = [i for i in range(sk.n_joints)]
+    order = old[:at] + [-1] + old[at:]           # -1: the twist
+    new_index = {o: n for n, o in enumerate(order) if o >= 0}
+    parents = [j if o < 0 else (-1 if sk.parents[o] < 0 else new_index[int(sk.parents[o])])
+               for o in order]
+    offsets = np.array([sk.offsets[k] / 2 if o < 0 else sk.offsets[o] for o in order])
+    channels = tuple(sk.channels[k] if o < 0 else sk.channels[o] for o in order)
+    names = tuple(f"{joint}Twist" if o < 0 else sk.names[o] for o in order)
+    twisted = Skeleton(names, parents, offsets, channels,
+                       [False if o < 0 else bool(sk.end_sites[o]) for o in order])
+    rot = np.insert(np.asarray(motion.rotations), at, [1.0, 0.0, 0.0, 0.0], axis=1)
+    tr = np.insert(np.asarray(motion.translations), at, offsets[at], axis=1)
+    return Motion(twisted, rot, tr, motion.frame_time)

@@ -130,7 +130,7 @@ def _rig_by_name(sk: Skeleton, clip) -> dict:
                          if not sk.links[j]}}
 
 
-@pytest.mark.parametrize("name", ("sample",) + ASF_WRITABLE)
+@pytest.mark.parametrize("name", ("sample", "sample with a thigh twist") + ASF_WRITABLE)
 def test_an_asf_round_trip_keeps_the_rig(real_data, name):
     """The writer's ``_offset`` links (rigid with their parents) change no body part: CC3's
     right hip was the link in its thigh, its hands and toes the links above them, and its
@@ -138,11 +138,16 @@ def test_an_asf_round_trip_keeps_the_rig(real_data, name):
     reference root's rotation for the pelvis')."""
     if name == "sample":
         motion = acclaim_support.walk()
+    elif name == "sample with a thigh twist":        # the thigh's link: a hip on main
+        motion = acclaim_support.with_twist(acclaim_support.walk(), "LeftUpLeg", "LeftLeg")
     else:
         motion = read_bvh(real_file(real_data, FAMILIES[name][0])).frames(slice(0, 2))
     back = acclaim_support.through_asf(motion)
     assert back.skeleton.links.any() or name in ("cmu", "cmu-3dsmax")
-    assert _rig_by_name(back.skeleton, motion) == _rig_by_name(motion.skeleton, motion)
+    got, want = _rig_by_name(back.skeleton, motion), _rig_by_name(motion.skeleton, motion)
+    # The reader ends a leaf bone in an End Site (the twist's): only the clip's joints.
+    got["segments"] = {n: c for n, c in got["segments"].items() if n in want["segments"]}
+    assert got == want
     # A link's bone belongs to the segment of its child's.
     sk, rig = back.skeleton, Rig.from_skeleton(back.skeleton)
     for j in np.flatnonzero(sk.links):

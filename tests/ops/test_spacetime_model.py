@@ -156,3 +156,33 @@ def test_short_clips_are_refused():
     m = sample("walk.bvh").frames(slice(0, 3))
     with pytest.raises(MotionError, match="at least 4 frames"):
         build_character(m, resolve_units(sample("walk.bvh")))
+
+
+#: A leg measured along its bones on a clip and on its ASF/AMC round trip, whose thigh
+#: the writer splits with a link where a twist bone starts: halfway (the sample with a
+#: twist) the path is the same to rounding; CC3's link, 2.5e-7 m below the hip, bends it
+#: by ~6e-9 m. The link was taken for the hip, and the thigh measured from it (half a
+#: thigh, 0.2 m, short on the sample).
+LEG_LENGTH_ATOL_M = 1e-6
+
+
+@pytest.mark.parametrize("clip", ["sample with a thigh twist", "cc3"])
+def test_the_feet_of_an_asf_round_trip_are_the_bvh_feet(real_data, clip):
+    import acclaim_support
+    from conftest import real_file
+
+    from mocapcli.io.bvh import read_bvh
+    from mocapcli.ops.spacetime.model import find_feet
+
+    if clip == "cc3":
+        motion = read_bvh(real_file(real_data, "iclone-cmu-mocap/002_01.bvh"))
+    else:
+        motion = acclaim_support.with_twist(acclaim_support.walk(), "LeftUpLeg", "LeftLeg")
+    motion = motion.frames(slice(0, 2))
+    back = acclaim_support.through_asf(motion)
+    feet = [find_feet(m.skeleton, resolve_units(m, "auto")) for m in (motion, back)]
+    assert len(feet[0]) == len(feet[1]) == 2
+    for f, g in zip(*feet):
+        assert [back.skeleton.names[j] for j in (g.ankle, g.knee, g.hip)] == \
+            [motion.skeleton.names[j] for j in (f.ankle, f.knee, f.hip)]
+        assert g.leg_length == pytest.approx(f.leg_length, abs=LEG_LENGTH_ATOL_M)

@@ -229,7 +229,9 @@ def find_feet(skeleton: Skeleton, units: Units) -> tuple[FootHandle, ...]:
             raise MotionError(f"foot {name!r} has no toe or End Site (of non-zero length) "
                               "below it")
         tip = foot.toe if foot.tip is None else foot.tip
-        length = float(skeleton.bone_lengths[foot.knee] + skeleton.bone_lengths[foot.ankle])
+        # Along every bone from the hip: a fixed link (an ASF _offset bone) splits one.
+        length = float(sum(skeleton.bone_lengths[j]
+                           for j in skeleton.chain(foot.ankle, to=foot.hip)[1:]))
         feet.append(FootHandle(name, foot.side or "", foot.ankle, foot.toe, tip, foot.knee,
                                foot.hip, length * units.metres_per_unit))
     if len(feet) < 1:
