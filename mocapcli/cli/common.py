@@ -71,32 +71,40 @@ def format_option(f):
 
 def input_options(f):
     """``--input-format`` and ``--asf``: how the motion inputs of a command are read
-    (:func:`input_companions`). Every command that reads one motion input has them
-    (:func:`mocapcli.cli.options.operation_options` adds them to an operation's one
-    motion argument), so that a binary file on standard input and an AMC whose ASF is
-    elsewhere read alike everywhere."""
+    (:func:`input_companions`). Every command that reads motion files has them
+    (:func:`mocapcli.cli.options.operation_options` adds them to an operation with
+    motion inputs), so that a binary file on standard input and an AMC whose ASF is
+    elsewhere read alike everywhere.
+
+    With several motion inputs (``dtw-align REF IN``, ``blend A B C``, ``retarget-ik IN
+    --to T``, a clip library) both apply to each: ``--input-format`` is the format of
+    every input, ``--asf`` the skeleton of every AMC among them."""
     f = click.option("--asf", type=click.Path(dir_okay=False), default=None,
-                     help="The ASF skeleton of an AMC input (of each, if several), a path "
-                          "or URL (default: beside it: 02.asf for 02_01.amc, else "
-                          "02_01.asf, else the folder's only .asf).")(f)
+                     help="The ASF skeleton of an AMC input (with several motion inputs, "
+                          "of each AMC among them), a path or URL (default: beside it: "
+                          "02.asf for 02_01.amc, else 02_01.asf, else the folder's only "
+                          ".asf).")(f)
     f = click.option("--input-format", type=click.Choice(formats.READABLE), default=None,
-                     help="Format of the motion input (of each, if several; default: from "
-                          "its suffix, else its contents). A binary file on standard input "
-                          "needs it: 'cat walk.npz | mocapcli info - --input-format "
-                          "npz'.")(f)
+                     help="Format of the motion input (with several, of each of them: "
+                          "--to, --like and clip libraries too; default: from its suffix, "
+                          "else its contents). A binary file on standard input needs it: "
+                          "'cat walk.npz | mocapcli info - --input-format npz'.")(f)
     return f
 
 
 def input_companions(paths: Sequence[str], input_format: str | None,
-                     asf: str | None) -> list[str | None]:
+                     asf: str | None, *, checked: bool = False) -> list[str | None]:
     """The companion file each of ``paths`` is read with (:func:`load_motion`): ``asf``
     for each AMC input (by ``input_format``, else its suffix), None for the others.
 
-    An ``asf`` that no input is an AMC for is a usage error: it would be ignored."""
+    An ``asf`` that no input is an AMC for is a usage error: it would be ignored.
+    ``checked``: the command has checked that over all its motion inputs
+    (:func:`mocapcli.cli.options.collect_kwargs` with ``inputs``), of which ``paths``
+    are some."""
     if asf is None:
         return [None] * len(paths)
     is_amc = [formats.input_format(p, None, input_format).name == "amc" for p in paths]
-    if not any(is_amc):
+    if not checked and not any(is_amc):
         raise click.UsageError("--asf is the skeleton of an AMC input (.amc or "
                                "--input-format amc)")
     return [asf if amc else None for amc in is_amc]
@@ -136,11 +144,12 @@ def load_motion(path: str, nonroot_positions: str = "replace", *, min_frames: in
 
 def load_inputs(paths: Sequence[str], nonroot_positions: str = "replace", *,
                 input_format: str | None = None, asf: str | None = None,
-                min_frames: int = 0) -> list[Motion]:
+                min_frames: int = 0, checked: bool = False) -> list[Motion]:
     """The motion inputs ``paths`` of a command, each read by :func:`load_motion` as its
     ``--input-format`` and ``--asf`` (:func:`input_options`) say: the format for every
-    one of them, the ASF for each AMC among them."""
-    companions = input_companions(paths, input_format, asf)
+    one of them, the ASF for each AMC among them (``checked``:
+    :func:`input_companions`)."""
+    companions = input_companions(paths, input_format, asf, checked=checked)
     return [load_motion(p, nonroot_positions, min_frames=min_frames, fmt=input_format,
                         companion=c) for p, c in zip(paths, companions, strict=True)]
 
@@ -296,14 +305,17 @@ def clip_files(paths: Sequence[str], *, none: str, leave_out: str | None = None)
 
 
 def read_clips(files: Sequence[str], *, nonroot_positions: str = "replace",
+               input_format: str | None = None, asf: str | None = None,
                ) -> tuple[dict[str, Motion], list[str]]:
     """Each of ``files`` (from :func:`clip_files`) read in any readable format, local or
-    URL (an AMC finds its ASF beside it), and the sha256 of its bytes, in order."""
+    URL (an AMC finds its ASF beside it), as ``--input-format`` and ``--asf`` say
+    (:func:`input_companions`), and the sha256 of its bytes, in order."""
     clips: dict[str, Motion] = {}
     hashes: list[str] = []
-    for f in files:
+    for f, companion in zip(files, input_companions(files, input_format, asf), strict=True):
         data = read_bytes(f)
         hashes.append(hashlib.sha256(data).hexdigest())
         clips[f] = formats.parse_motion(
-            data, f, options=formats.ReadOptions(nonroot_positions=nonroot_positions), path=f)
+            data, f, fmt=input_format, path=f, options=formats.ReadOptions(
+                nonroot_positions=nonroot_positions, companion=companion))
     return clips, hashes

@@ -12,7 +12,7 @@ from mocapcli.cli.common import (
     echo_json,
     format_option,
     json_option,
-    load_motion,
+    load_inputs,
     nonroot_option,
     output_option,
     precision_option,
@@ -145,8 +145,10 @@ def dtw_search(as_json, nonroot_positions, **params):
     query = params["query"]
     files = clip_files(params["database"], leave_out=query, none="no clips to search")
     kwargs = collect_kwargs(SEARCH, params, nonroot_positions=nonroot_positions, min_frames=2,
-                            skip=("database",))
-    kwargs["database"] = [(f, load_motion(f, nonroot_positions, min_frames=2)) for f in files]
+                            skip=("database",), inputs=files)
+    clips = load_inputs(files, nonroot_positions, input_format=params["input_format"],
+                        asf=params["asf"], min_frames=2, checked=True)
+    kwargs["database"] = list(zip(files, clips, strict=True))
     result = run_operation(SEARCH, kwargs, label="searching").raw
     for name, reason in result.skipped:
         click.echo(f"warning: skipped {name}: {reason}", err=True)

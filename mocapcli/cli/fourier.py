@@ -8,7 +8,7 @@ from mocapcli.cli.common import (
     echo_json,
     format_option,
     json_option,
-    load_motion,
+    load_inputs,
     nonroot_option,
     precision_option,
     save_motion,
@@ -103,8 +103,9 @@ def fourier_style(a, b, output, analyze, as_json, fmt, precision, nonroot_positi
         if b is not None or output is not None or params["transfer"] is not None:
             raise click.UsageError("--analyze takes one motion and writes no output "
                                    "(drop B, -o and --transfer)")
-        motion = load_motion(a, nonroot_positions, min_frames=2)
-        kw = collect_kwargs(FOURIER, params, skip=("a", "b", "transfer"))
+        kw = collect_kwargs(FOURIER, params, skip=("a", "b", "transfer"), inputs=(a,))
+        motion, = load_inputs([a], nonroot_positions, input_format=params["input_format"],
+                              asf=params["asf"], min_frames=2)
         analysis = fourier.analyze(motion, period=kw["period_a"] or kw["period"],
                                    min_period=kw["min_period"], cycles=kw["cycles"],
                                    harmonics=kw["harmonics"], units=kw["units"], up=kw["up"],
@@ -122,8 +123,10 @@ def fourier_style(a, b, output, analyze, as_json, fmt, precision, nonroot_positi
     if as_json and output == "-":
         raise click.UsageError("--json and -o - both want stdout: write the motion to a file")
     kwargs = collect_kwargs(FOURIER, params, nonroot_positions=nonroot_positions, min_frames=2,
-                            skip=("a", "b"))
-    kwargs["a"], kwargs["b"] = (load_motion(p, nonroot_positions, min_frames=2) for p in (a, b))
+                            skip=("a", "b"), inputs=(a, b))
+    kwargs["a"], kwargs["b"] = load_inputs([a, b], nonroot_positions, min_frames=2,
+                                           input_format=params["input_format"],
+                                           asf=params["asf"], checked=True)
     result = run_operation(FOURIER, kwargs)
     transfer = params["transfer"]
     assert result.motion is not None, "FOURIER produces a motion"

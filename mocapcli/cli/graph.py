@@ -83,8 +83,9 @@ def build(output, as_json, nonroot_positions, **params):
         raise MocapError("a motion graph is written as .npz", path=output)
     files = clip_files(params.pop("clips"), none="no clips in the library")
     kwargs = collect_kwargs(BUILD, params, nonroot_positions=nonroot_positions,
-                            skip=("clips",))
-    clips, hashes = read_clips(files, nonroot_positions=nonroot_positions)
+                            skip=("clips",), inputs=files)
+    clips, hashes = read_clips(files, nonroot_positions=nonroot_positions,
+                               input_format=params["input_format"], asf=params["asf"])
     # Each clip is named by its file without the format's suffix (the operation strips
     # only .bvh): 02_01.amc is 02_01, so its labels are not tagged "amc".
     names = [Path(strip_suffix(f)).name for f in files]

@@ -14,7 +14,7 @@ file's line) and calls it.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from typing import Any
 
 import click
@@ -40,7 +40,8 @@ from mocapcli.ops.params import (
     split_weight,
 )
 
-__all__ = ["operation_options", "run_operation", "collect_kwargs", "file_dest", "cli_params"]
+__all__ = ["operation_options", "run_operation", "collect_kwargs", "file_dest", "cli_params",
+           "motion_params", "input_param"]
 
 _PATH = click.Path(dir_okay=False, allow_dash=True)
 
@@ -54,10 +55,18 @@ def cli_params(op: Operation, *, skip: Iterable[str] = ()) -> list[Param]:
     return [p for p in op.params if p.cli and p.name not in skipped]
 
 
+def motion_params(op: Operation, *, skip: Iterable[str] = ()) -> list[Param]:
+    """The parameters of ``op`` on the command line that name motion files: motion
+    arguments, clip lists and libraries, ``--to``, ``--like``, skeletons' files. What
+    ``--input-format`` and ``--asf`` (:func:`mocapcli.cli.common.input_options`) apply
+    to, each of them."""
+    return [p for p in cli_params(op, skip=skip) if p.kind in REFERENCE_KINDS]
+
+
 def input_param(op: Operation, *, skip: Iterable[str] = ()) -> Param | None:
     """The one motion argument of ``op`` on the command line (``convert IN``, ``warp IN``),
-    or None when it has none or several (``dtw-align REF IN``): what ``--input-format``
-    and ``--asf`` (:func:`mocapcli.cli.common.input_options`) apply to."""
+    or None when it has none or several (``dtw-align REF IN``): what ``convert``'s
+    ``--amc`` and ``--animation`` apply to."""
     found = [p for p in cli_params(op, skip=skip) if p.kind == "motion" and p.argument]
     return found[0] if len(found) == 1 else None
 
@@ -186,13 +195,13 @@ def _decorators(p: Param) -> list[Callable]:
 def operation_options(op: Operation, *, skip: Iterable[str] = ()) -> Callable:
     """Decorate a click command with the arguments and options of ``op``'s parameters
     (in declaration order; ``skip`` names parameters the command supplies itself), and
-    the options of how its one motion input is read (``--input-format``, ``--asf``:
-    :func:`input_param`), after that argument's."""
-    single = input_param(op, skip=skip)
+    the options of how its motion inputs are read (``--input-format``, ``--asf``, once,
+    for all of them: :func:`motion_params`), after the first one's."""
+    inputs = motion_params(op, skip=skip)
     decorators = []
     for p in cli_params(op, skip=skip):
         decorators += _decorators(p)
-        if p is single:
+        if inputs and p is inputs[0]:
             decorators.append(input_options)
 
     def apply(f: Callable) -> Callable:
@@ -251,17 +260,33 @@ def _artifacts(p: Param, texts: Iterable[str]) -> tuple:
 def collect_kwargs(op: Operation, values: Mapping[str, Any], *,
                    nonroot_positions: str = "replace", min_frames: int = 1,
                    skip: Iterable[str] = (), input_format: str | None = None,
-                   companion: str | None = None,
-                   animation: str | None = None) -> dict[str, Any]:
+                   companion: str | None = None, animation: str | None = None,
+                   inputs: Sequence[str] = ()) -> dict[str, Any]:
     """The operation's keyword arguments from the values click parsed: motions read
     from their paths, data parsed (located in their files), the rest as given.
 
-    The one motion argument (:func:`input_param`) is read as ``--input-format`` and
-    ``--asf`` say (their values among ``values``); ``input_format``, ``companion`` (an
-    ASF's AMC, ``convert --amc``) and ``animation`` (a glTF's) given here apply to it
-    too."""
+    Every motion input (:func:`motion_params`) is read as ``--input-format`` and
+    ``--asf`` say (their values among ``values``): the format for each, the ASF for
+    each AMC. ``inputs``: the command's other motion inputs, which it reads itself
+    (``dtw-search``'s database, ``fourier-style``'s A and B); an ``--asf`` that none of
+    them all is an AMC for is the usage error. ``input_format``, ``companion`` (an
+    ASF's AMC, ``convert --amc``) and ``animation`` (a glTF's) given here apply to the
+    one motion argument (:func:`input_param`)."""
     kwargs: dict[str, Any] = {}
     single = input_param(op, skip=skip)
+    fmt = input_format or values.get("input_format")
+    paths = [v for p in motion_params(op, skip=skip)
+             for v in ((values.get(p.name),) if p.kind in ("motion", "skeleton")
+                       else values.get(p.name) or ()) if v is not None]
+    asf = values.get("asf")
+    input_companions([*paths, *inputs], fmt, asf)    # the check, over every input
+    companions = dict(zip(paths, input_companions(paths, fmt, asf, checked=True),
+                          strict=True))
+
+    def read(path: str, frames: int = min_frames) -> Any:
+        return load_motion(path, nonroot_positions, min_frames=frames, fmt=fmt,
+                           companion=companions[path])
+
     for p in cli_params(op, skip=skip):
         value = values.get(p.name)
         if p.kind in REFERENCE_KINDS:
@@ -269,21 +294,17 @@ def collect_kwargs(op: Operation, values: Mapping[str, Any], *,
                 kwargs[p.name] = None if not p.required else value
                 continue
             if p is single:
-                fmt = input_format or values.get("input_format")
-                asf = input_companions([value], fmt, values.get("asf"))[0]
                 kwargs[p.name] = load_motion(value, nonroot_positions, min_frames=min_frames,
-                                             fmt=fmt, companion=companion or asf,
+                                             fmt=fmt, companion=companion or companions[value],
                                              animation=animation)
             elif p.kind == "motion":
-                kwargs[p.name] = load_motion(value, nonroot_positions, min_frames=min_frames)
+                kwargs[p.name] = read(value)
             elif p.kind == "skeleton":
-                kwargs[p.name] = load_motion(value, nonroot_positions).skeleton
+                kwargs[p.name] = read(value, 0).skeleton
             elif p.kind == "motions":
-                kwargs[p.name] = [load_motion(v, nonroot_positions, min_frames=min_frames)
-                                  for v in value]
+                kwargs[p.name] = [read(v) for v in value]
             else:
-                kwargs[p.name] = {v: load_motion(v, nonroot_positions, min_frames=min_frames)
-                                  for v in value}
+                kwargs[p.name] = {v: read(v) for v in value}
             continue
         if p.kind in ARTIFACTS:
             from mocapcli.pipeline.artifacts import read_artifact

@@ -28,7 +28,6 @@ from mocapcli.cli.common import (
     clip_files,
     echo_json,
     format_option,
-    input_options,
     json_option,
     load_inputs,
     nonroot_option,
@@ -78,7 +77,6 @@ def _rename_file(params: dict) -> None:
 @click.command("skeleton")
 @operation_options(SKELETON, skip=("motion",))
 @click.argument("motion", nargs=-1, type=click.Path(allow_dash=True), metavar="[INPUT]...")
-@input_options
 @click.option("--unify", "unify_paths", multiple=True, metavar="FOLDER",
               help=f"Put a dataset on one skeleton: these folders (every {CLIP_GLOBS} "
                    "below them; an AMC is read with its ASF), files or globs, with any INPUT "
@@ -90,8 +88,8 @@ def _rename_file(params: dict) -> None:
 @format_option
 @precision_option
 @nonroot_option
-def skeleton(motion, input_format, asf, unify_paths, output, as_json, fmt, precision,
-             nonroot_positions, **params):
+def skeleton(motion, unify_paths, output, as_json, fmt, precision, nonroot_positions,
+             **params):
     """Edit the skeleton: remove, reroot, rest pose, rename, End Sites, unify.
 
     The selected edits run in this order, whatever the order of the options: --remove
@@ -116,7 +114,9 @@ def skeleton(motion, input_format, asf, unify_paths, output, as_json, fmt, preci
     inputs = motion
     _rest_file(params)
     _rename_file(params)
-    reading = {"input_format": input_format, "asf": asf}
+    # --input-format and --asf (operation_options: --like is a motion input too) read
+    # every input, INPUT, --unify's clips and --like alike.
+    reading = {"input_format": params["input_format"], "asf": params["asf"]}
     if unify_paths:
         _dataset(list(inputs), list(unify_paths), output, as_json, fmt, precision,
                  nonroot_positions, reading, params)
@@ -125,9 +125,9 @@ def skeleton(motion, input_format, asf, unify_paths, output, as_json, fmt, preci
         raise click.UsageError("give one INPUT (several clips: --unify FOLDER or --unify "
                                "FILE... with -o a folder)" if inputs else "give an INPUT")
     kwargs = collect_kwargs(SKELETON, params, skip=("motion",),
-                            nonroot_positions=nonroot_positions)
+                            nonroot_positions=nonroot_positions, inputs=inputs)
     check_outputs(output)
-    motion_in, = load_inputs(inputs, nonroot_positions, **reading)
+    motion_in, = load_inputs(inputs, nonroot_positions, **reading, checked=True)
     result = run_operation(SKELETON, {"motion": motion_in, **kwargs})
     assert result.motion is not None
     save_motion(result.motion, output, fmt=fmt, precision=precision,
@@ -153,10 +153,10 @@ def _dataset(inputs, unify_paths, output, as_json, fmt, precision, nonroot_posit
         raise MocapError(f"--unify: two inputs are named {twice[0]!r}: their outputs would "
                          "be one file")
     kwargs = collect_kwargs(SKELETON, params, skip=("motion",),
-                            nonroot_positions=nonroot_positions)
+                            nonroot_positions=nonroot_positions, inputs=files)
     like = kwargs.pop("like")
     edits = {k: v for k, v in kwargs.items() if not k.startswith("like_")}
-    clips = load_inputs(files, nonroot_positions, **reading)
+    clips = load_inputs(files, nonroot_positions, **reading, checked=True)
     reference = clips[0] if like is None else like
     # The reference carries the other edits; each clip is then put on it.
     edited = run_operation(SKELETON, {"motion": reference, **edits})

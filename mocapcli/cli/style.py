@@ -83,8 +83,9 @@ def learn(output, as_json, nonroot_positions, **params):
         raise MocapError("a style is written as .npz", path=output)
     files = clip_files(params.pop("clips"), none="no clips to learn from")
     kwargs = collect_kwargs(LEARN, params, nonroot_positions=nonroot_positions,
-                            skip=("clips",))
-    clips, hashes = read_clips(files, nonroot_positions=nonroot_positions)
+                            skip=("clips",), inputs=files)
+    clips, hashes = read_clips(files, nonroot_positions=nonroot_positions,
+                               input_format=params["input_format"], asf=params["asf"])
     try:
         result = run_operation(LEARN, {**kwargs, "clips": clips, "hashes": hashes})
     except MocapError as err:

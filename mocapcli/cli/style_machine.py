@@ -97,8 +97,9 @@ def learn(output, as_json, nonroot_positions, **params):
     files = clip_files(params.pop("clips"), none="no clips to learn from")
     styles = _styles(params.pop("styles"))
     kwargs = collect_kwargs(LEARN, params, nonroot_positions=nonroot_positions,
-                            skip=("clips", "styles"))
-    clips, hashes = read_clips(files, nonroot_positions=nonroot_positions)
+                            skip=("clips", "styles"), inputs=files)
+    clips, hashes = read_clips(files, nonroot_positions=nonroot_positions,
+                               input_format=params["input_format"], asf=params["asf"])
     names = [Path(f).stem for f in files]
     try:
         result = run_operation(LEARN, {**kwargs, "clips": clips, "styles": styles,

@@ -15,7 +15,7 @@ from click.testing import CliRunner
 from conftest import SAMPLES, chain_skeleton, random_motion
 
 from mocapcli.cli import main
-from mocapcli.cli.options import input_param
+from mocapcli.cli.options import motion_params
 from mocapcli.io import formats
 from mocapcli.io.files import _READ_CHUNK, MAX_STREAM_BYTES
 from mocapcli.ops.registry import operations
@@ -149,15 +149,100 @@ def test_the_options_are_declared_once():
     assert all(len(h) == 1 for h in helps.values()), helps
 
 
-def test_every_command_of_one_motion_argument_takes_them():
+def test_every_command_of_motion_inputs_takes_them():
     by_name = dict(_commands(main))
-    single = [name for name, op in operations().items() if input_param(op) is not None]
-    assert "convert" in single and "warp" in single and "dtw-align" not in single
-    for name in single:
-        if name in by_name:
-            opts = {o for p in by_name[name].params for o in getattr(p, "opts", ())}
+    reading = [name for name, op in operations().items() if motion_params(op)]
+    assert {"convert", "warp", "dtw-align", "blend", "retarget-ik", "dtw-search",
+            "fourier-style", "graph-build"} <= set(reading)
+    for name in reading:
+        command = by_name.get(name) or by_name.get(name.replace("-", " ", 1))
+        if command is not None:
+            opts = {o for p in command.params for o in getattr(p, "opts", ())}
             assert {"--input-format", "--asf"} <= opts, name
     for name in ("info", "diff", "check", "view", "plot curves", "plot contacts",
-                 "plot trajectory", "skeleton"):
+                 "plot trajectory", "skeleton", "fourier-style", "graph build",
+                 "style learn", "style machine learn"):
         opts = {o for p in by_name[name].params for o in getattr(p, "opts", ())}
         assert {"--input-format", "--asf"} <= opts, name
+
+
+def test_the_help_gives_the_rule_for_several_inputs():
+    helps = {p.name: p.help for p in by_option(main, "info")}
+    assert "with several" in helps["input_format"] and "of each" in helps["input_format"]
+    assert "of each AMC among them" in helps["asf"]
+
+
+def by_option(group, name):
+    return dict(_commands(group))[name].params
+
+
+@pytest.fixture(scope="module")
+def two_takes(takes):
+    """``takes/02_01.amc`` and ``takes/02_02.amc`` (the same clip), of one ASF elsewhere."""
+    amc, asf = takes
+    second = amc.with_name("02_02.amc")
+    second.write_bytes(amc.read_bytes())
+    return amc, second, asf
+
+
+WALK = SAMPLES / "walk.bvh"
+#: Commands of several motion inputs, each with an AMC (whose ASF is elsewhere) in the
+#: places the one-input rule did not reach: a second argument, --to, --like, a folder
+#: searched, every clip blended; and the file each writes (None: it prints).
+SEVERAL = {
+    "dtw-align": (lambda a, b, o: ["dtw-align", WALK, b, "-o", o], "out.bvh"),
+    "blend": (lambda a, b, o: ["blend", a, b, "-o", o], "out.bvh"),
+    "fourier-style": (lambda a, b, o: ["fourier-style", a, b, "-o", o], "out.bvh"),
+    "fourier-style --analyze": (lambda a, b, o: ["fourier-style", "--analyze", a], None),
+    "retarget-ik --to": (lambda a, b, o: ["retarget-ik", WALK, "--to", b, "-o", o],
+                         "out.bvh"),
+    "skeleton --like": (lambda a, b, o: ["skeleton", WALK, "--like", b, "-o", o], "out.bvh"),
+    "dtw-search": (lambda a, b, o: ["dtw-search", WALK, b.parent], None),
+}
+
+
+@pytest.mark.parametrize("command", SEVERAL)
+def test_several_inputs_read_each_amc_with_asf(two_takes, command, tmp_path):
+    first, second, asf = two_takes
+    written = SEVERAL[command][1]
+    out = tmp_path / (written or "none")
+    line = SEVERAL[command][0](first, second, out)
+    missing = run(*line)
+    assert missing.exit_code == 2, missing.output
+    assert "no ASF skeleton found" in missing.output and "(--asf)" in missing.output
+    assert not out.exists()
+    found = run(*line, "--asf", asf)
+    assert found.exit_code == 0, found.output
+    assert written is None or out.exists()
+
+
+@pytest.mark.parametrize("command", ["dtw-align", "retarget-ik --to", "skeleton --like",
+                                     "dtw-search"])
+def test_asf_without_an_amc_among_several_inputs_is_a_usage_error(command, tmp_path, takes):
+    out = tmp_path / "out.bvh"
+    line = {"dtw-align": ["dtw-align", WALK, SAMPLES / "walk_fast.bvh", "-o", out],
+            "retarget-ik --to": ["retarget-ik", WALK, "--to", SAMPLES / "target_tall.bvh",
+                                 "-o", out],
+            "skeleton --like": ["skeleton", WALK, "--like", SAMPLES / "run.bvh", "-o", out],
+            "dtw-search": ["dtw-search", WALK, SAMPLES]}[command]
+    r = run(*line, "--asf", takes[1])
+    assert r.exit_code == 2
+    assert "--asf is the skeleton of an AMC input" in r.output
+    assert not out.exists()
+
+
+def test_input_format_reads_every_input(piped, tmp_path):
+    # Both of blend's inputs are npz: the one piped in, by --input-format, and the
+    # file, by it too (its suffix says so anyway); without it the pipe is refused.
+    out = tmp_path / "out.bvh"
+    data = piped.read_bytes()
+    refused = run("blend", piped, "-", "-o", out, input=data)
+    assert refused.exit_code == 2, refused.output
+    assert not out.exists()
+    read = run("blend", piped, "-", "-o", out, "--input-format", "npz", input=data)
+    by_path = run("blend", piped, piped, "-o", tmp_path / "by_path.bvh")
+    assert read.exit_code == by_path.exit_code == 0, read.output + by_path.output
+    assert out.read_bytes() == (tmp_path / "by_path.bvh").read_bytes()
+    # The format is every input's: a BVH among them is then read as npz, and refused.
+    bvh_too = run("blend", WALK, "-", "-o", out, "--input-format", "npz", input=data)
+    assert bvh_too.exit_code == 2 and "walk.bvh" in bvh_too.output
