@@ -327,8 +327,18 @@ def read_motion(path: str, *, fmt: str | None = None,
         # so binary formats on standard input need --input-format.
         data = read_bytes(path, text=True)
         source = "<stdin>" if path == STDIO else str(path)
-        return parse_motion(data, source, options=options,
-                            path=None if path == STDIO else path)
+        try:
+            return parse_motion(data, source, options=options,
+                                path=None if path == STDIO else path)
+        except MocapError:
+            if path != STDIO or b"\x00" not in data:
+                raise
+            # Binary, and possibly cut at its first NUL: what went wrong is the reading,
+            # not the file (an npz's "File is not a zip file" would blame it).
+            sniffed = input_format(path, data).name
+            hint = f" ({sniffed}? --input-format {sniffed})" if sniffed != "bvh" else ""
+            raise MocapError("standard input is read as BVH text unless --input-format "
+                             f"names its format, and this is binary{hint}") from None
     if f.read is not None:
         return f.read(path, options)
     assert f.parse is not None

@@ -80,6 +80,10 @@ def test_a_binary_file_on_standard_input_needs_and_takes_input_format(piped, com
     data = piped.read_bytes()
     refused = run(*command_line(command, "-", out, piped), input=data)
     assert refused.exit_code == 2, refused.output
+    # One line that says why: standard input is read as text (it stopped at a NUL).
+    assert refused.output == ("error: standard input is read as BVH text unless "
+                              "--input-format names its format, and this is binary "
+                              "(npz? --input-format npz)\n")
     assert not out.exists()
     read = run(*command_line(command, "-", out, piped), "--input-format", "npz", input=data)
     by_path = run(*command_line(command, piped, tmp_path / f"by_path_{written}", piped))
