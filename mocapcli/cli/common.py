@@ -32,7 +32,7 @@ __all__ = [
     "input_argument", "output_option", "precision_option", "nonroot_option", "json_option",
     "units_options", "format_option", "load_motion", "save_motion", "echo_json", "progress",
     "to_jsonable", "check_outputs", "sources_of", "input_options", "input_companions",
-    "load_inputs", "clip_files", "folder_clips", "read_clips",
+    "load_inputs", "clip_files", "is_clip", "folder_clips", "read_clips",
     "CLIP_GLOBS",
 ]
 
@@ -251,17 +251,23 @@ def lazy_group(subcommand_modules: Mapping[str, str]) -> type[click.Group]:
 CLIP_GLOBS = ", ".join("*" + s for s in formats.CLIP_SUFFIXES)
 
 
+def is_clip(path: str | Path) -> bool:
+    """Whether the file ``path``, found in a folder or by a glob pattern, is a clip of a
+    library: a file of a readable motion format by its suffix (any case), but an ASF,
+    which is the skeleton of its AMCs (``02.asf`` and ``02_01.amc`` are one clip)."""
+    path = Path(path)
+    return path.is_file() and path.name.lower().endswith(formats.CLIP_SUFFIXES)
+
+
 def folder_clips(folder: str | Path) -> list[str]:
-    """The clips in ``folder`` and its subfolders, in sorted order: every file of a
-    readable motion format by its suffix (any case), but ASF files, which are the
-    skeletons of their AMCs (a folder of ``02.asf`` and ``02_01.amc`` is one clip)."""
-    return sorted(str(f) for f in Path(folder).rglob("*")
-                  if f.is_file() and f.name.lower().endswith(formats.CLIP_SUFFIXES))
+    """The clips (:func:`is_clip`) in ``folder`` and its subfolders, in sorted order."""
+    return sorted(str(f) for f in Path(folder).rglob("*") if is_clip(f))
 
 
 def clip_files(paths: Sequence[str], *, none: str, leave_out: str | None = None) -> list[str]:
     """The clip files named by ``paths``: files (any readable format, or URLs), folders
-    (:func:`folder_clips`) and glob patterns, each in sorted order, duplicates dropped,
+    (:func:`folder_clips`) and glob patterns (the clips among the files they match, as
+    a folder's: :func:`is_clip`), each in sorted order, duplicates dropped,
     and ``leave_out`` (a query compared with its own library) too. ``none``: the error
     when nothing is left (``"no clips to search"``); what folders are searched for is
     added to it.
@@ -281,10 +287,10 @@ def clip_files(paths: Sequence[str], *, none: str, leave_out: str | None = None)
         elif path.is_file():
             files.append(p)
         elif any(c in p for c in "*?["):
-            found = sorted(f for f in globlib.glob(p, recursive=True) if Path(f).is_file())
-            if not found:
+            matched = globlib.glob(p, recursive=True)
+            if not any(Path(f).is_file() for f in matched):
                 raise MocapError(f"no files match {p!r}")
-            files += found
+            files += sorted(f for f in matched if is_clip(f))
         else:
             raise MocapError("no such file or folder", path=p)
 
@@ -300,7 +306,8 @@ def clip_files(paths: Sequence[str], *, none: str, leave_out: str | None = None)
             unique.append(f)
     if not unique:
         left_out = "; the query itself is left out" if leave_out is not None else ""
-        raise MocapError(f"{none} (folders are searched for {CLIP_GLOBS}{left_out})")
+        raise MocapError(f"{none} (folders and patterns are searched for {CLIP_GLOBS}"
+                         f"{left_out})")
     return unique
 
 

@@ -99,6 +99,28 @@ def test_an_asf_beside_its_amc_is_not_a_clip(mixed, command, tmp_path):
     assert got == expected([mixed / "lib" / "sub" / "02_01.amc"], kind)
 
 
+@pytest.mark.parametrize("command", COMMANDS)
+def test_a_glob_pattern_gives_the_clips_a_folder_gives(mixed, command, tmp_path):
+    # The pattern matches the ASF, the notes and the labels too: as in the folder, they
+    # are not clips.
+    lib = mixed / "lib"
+    kind, got = clip_list(command, [f"{lib}/**/*"], mixed, tmp_path)
+    assert got == expected([lib / "a.bvh", lib / "b.npz", lib / "sub" / "02_01.amc"], kind)
+    kind, got = clip_list(command, [f"{lib}/sub/*"], mixed, tmp_path)
+    assert got == expected([lib / "sub" / "02_01.amc"], kind)
+
+
+@pytest.mark.parametrize("command", COMMANDS)
+def test_a_pattern_matching_only_skeletons_gives_no_clips(mixed, command, tmp_path):
+    outputs = tmp_path / "out"
+    outputs.mkdir()
+    r = run(*command_line(command, f"{mixed}/lib/sub/*.asf", mixed, outputs))
+    assert r.exit_code == 2, r.output
+    lines = r.output.strip().splitlines()
+    assert len(lines) == 1 and "no clips" in lines[0], r.output
+    assert not list(outputs.iterdir())
+
+
 def command_line(command, folder, base, tmp_path):
     if command == "graph build":
         return ["graph", "build", folder, "-o", tmp_path / "g.npz"]
@@ -123,7 +145,8 @@ def test_a_folder_without_clips_is_one_line_exit_2(mixed, command, contents, tmp
     lines = r.output.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: "), r.output
     assert "no clips" in lines[0]
-    # The message names what folders are searched for: every clip suffix of the table.
+    # The message names what folders and patterns are searched for: every clip
+    # suffix of the table.
     for suffix in formats.CLIP_SUFFIXES:
         assert f"*{suffix}" in lines[0]
     assert "*.asf" not in lines[0]
