@@ -24,7 +24,7 @@ from mocapcli.core.motion import Motion
 from mocapcli.core.skeleton import Skeleton
 from mocapcli.core.units import UNITS
 from mocapcli.errors import MocapError, MotionError
-from mocapcli.io import bvh, formats, remote
+from mocapcli.io import acclaim, bvh, formats, remote
 from mocapcli.io.export import to_jsonable
 from mocapcli.io.files import STDIO, check_writable, read_bytes
 
@@ -316,13 +316,26 @@ def read_clips(files: Sequence[str], *, nonroot_positions: str = "replace",
                ) -> tuple[dict[str, Motion], list[str]]:
     """Each of ``files`` (from :func:`clip_files`) read in any readable format, local or
     URL (an AMC finds its ASF beside it), as ``--input-format`` and ``--asf`` say
-    (:func:`input_companions`), and the sha256 of its bytes, in order."""
+    (:func:`input_companions`), and the sha256 of its bytes, in order: the provenance
+    of a graph, a style or a style machine.
+
+    An AMC is half a clip: its skeleton is its ASF's, so its hash is of the AMC's bytes
+    followed by the ASF's (``cat 02_01.amc 02.asf | sha256sum``), and an edited ASF
+    changes it. The ASF is read once, for both."""
     clips: dict[str, Motion] = {}
     hashes: list[str] = []
     for f, companion in zip(files, input_companions(files, input_format, asf), strict=True):
         data = read_bytes(f)
-        hashes.append(hashlib.sha256(data).hexdigest())
-        clips[f] = formats.parse_motion(
-            data, f, fmt=input_format, path=f, options=formats.ReadOptions(
-                nonroot_positions=nonroot_positions, companion=companion))
+        digest = hashlib.sha256(data)
+        if formats.input_format(f, data, input_format).name == "amc":
+            # The ASF the reader would find (formats' AMC reader, by the same rules).
+            asf_path = companion or acclaim.find_asf(f)
+            asf_data = read_bytes(asf_path)
+            digest.update(asf_data)
+            clips[f] = acclaim.parse_acclaim((asf_data, str(asf_path)), (data, f))[0]
+        else:
+            clips[f] = formats.parse_motion(
+                data, f, fmt=input_format, path=f, options=formats.ReadOptions(
+                    nonroot_positions=nonroot_positions, companion=companion))
+        hashes.append(digest.hexdigest())
     return clips, hashes

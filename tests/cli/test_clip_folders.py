@@ -14,6 +14,7 @@ from click.testing import CliRunner
 from conftest import SAMPLES
 
 from mocapcli.cli import main
+from mocapcli.cli.common import read_clips
 from mocapcli.io import formats
 from mocapcli.pipeline.graphs import read_graph
 
@@ -75,10 +76,37 @@ def clip_list(command, paths, base, tmp_path):
     return ("path", [s["path"] for s in json.loads(r.stdout)["sources"]])
 
 
+def clip_hash(path, asf=None):
+    """The sha256 a library records for the clip ``path``: of its bytes, and an AMC's
+    followed by its ASF's (``02.asf`` beside it, else ``asf``)."""
+    data = path.read_bytes()
+    if path.suffix == ".amc":
+        data += (asf or path.with_name(path.stem.split("_")[0] + ".asf")).read_bytes()
+    return hashlib.sha256(data).hexdigest()
+
+
 def expected(files, kind):
     if kind == "sha256":
-        return [hashlib.sha256(f.read_bytes()).hexdigest() for f in files]
+        return [clip_hash(f) for f in files]
     return [str(f) for f in files]
+
+
+def test_an_amc_clips_hash_covers_its_asf(mixed, tmp_path):
+    # An edit of the ASF alone (the skeleton) changes the clip's hash; reading it again
+    # gives the same one; an ASF given (--asf) is the one hashed.
+    sub = tmp_path / "sub"
+    shutil.copytree(mixed / "lib" / "sub", sub)
+    amc, asf = sub / "02_01.amc", sub / "02.asf"
+    _, (before,) = read_clips([str(amc)])
+    assert read_clips([str(amc)])[1] == [before] == [clip_hash(amc)]
+    assert before != hashlib.sha256(amc.read_bytes()).hexdigest()
+    asf.write_text(asf.read_text() + "\n")
+    _, (after,) = read_clips([str(amc)])
+    assert after != before and after == clip_hash(amc)
+    elsewhere = tmp_path / "skeleton.asf"
+    shutil.copy(mixed / "lib" / "sub" / "02.asf", elsewhere)
+    _, (given,) = read_clips([str(amc)], asf=str(elsewhere))
+    assert given == before == clip_hash(amc, elsewhere)
 
 
 @pytest.mark.parametrize("command", COMMANDS)
