@@ -192,7 +192,8 @@ def two_takes(takes):
 WALK = SAMPLES / "walk.bvh"
 #: Commands of several motion inputs, each with an AMC (whose ASF is elsewhere) in the
 #: places the one-input rule did not reach: a second argument, --to, --like, a folder
-#: searched, every clip blended; and the file each writes (None: it prints).
+#: searched, a library's clips, every clip blended; and the file each writes (None: it
+#: prints).
 SEVERAL = {
     "dtw-align": (lambda a, b, o: ["dtw-align", WALK, b, "-o", o], "out.bvh"),
     "blend": (lambda a, b, o: ["blend", a, b, "-o", o], "out.bvh"),
@@ -202,6 +203,10 @@ SEVERAL = {
                          "out.bvh"),
     "skeleton --like": (lambda a, b, o: ["skeleton", WALK, "--like", b, "-o", o], "out.bvh"),
     "dtw-search": (lambda a, b, o: ["dtw-search", WALK, b.parent], None),
+    "graph build": (lambda a, b, o: ["graph", "build", b.parent, "-o", o, "--threshold",
+                                     0.1], "out.npz"),
+    "style learn": (lambda a, b, o: ["style", "learn", f"{b.parent}/*.amc", "-o", o,
+                                     "--model", "pca"], "out.npz"),
 }
 
 
