@@ -3,7 +3,8 @@
 The writer adds a bone without DOF (``<child>_offset``) wherever a joint's children
 start at different points (:mod:`mocapcli.io.acclaim`): the fixed links the heuristics
 for hips, legs and facing must see through (:attr:`Skeleton.links
-<mocapcli.core.skeleton.Skeleton.links>`).
+<mocapcli.core.skeleton.Skeleton.links>`) in an ASF read without the writer's header
+comments (which name the links, so the reader drops them from files it wrote).
 """
 
 from __future__ import annotations
@@ -23,9 +24,21 @@ UNNAMED_LIMBS = {"LeftFoot": "LeftTarsus", "RightFoot": "RightTarsus",
                  "LeftHand": "LeftPalm", "RightHand": "RightPalm"}
 
 
-def through_asf(motion: Motion, precision: int = PRECISION) -> Motion:
-    """``motion`` written as ASF/AMC and read back (in memory)."""
+def without_mocapcli_comments(asf: bytes) -> bytes:
+    """An ASF of the writer without its ``# mocapcli`` header comments: as an ASF from
+    elsewhere reads (root ``root``, the ``_offset`` links and End Site bones as joints)."""
+    return b"".join(line for line in asf.splitlines(keepends=True)
+                    if not line.startswith(b"# mocapcli "))
+
+
+def through_asf(motion: Motion, precision: int = PRECISION, *, comments: bool = False,
+                ) -> Motion:
+    """``motion`` written as ASF/AMC and read back (in memory). Without ``comments``
+    the writer's header comments are dropped first, so the clip comes back with the
+    root ``root`` and the links as joints: what the heuristics must see through."""
     files = dict(acclaim.acclaim_files(motion, "clip.asf", precision=precision))
+    if not comments:
+        files["clip.asf"] = without_mocapcli_comments(files["clip.asf"])
     back, _ = acclaim.parse_acclaim((files["clip.asf"], "clip.asf"),
                                     (files["clip.amc"], "clip.amc"))
     return back
@@ -44,16 +57,20 @@ def original_name(name: str, motion: Motion) -> str:
     return motion.skeleton.names[0] if name == "root" else name
 
 
-def converted(run, motion: Motion, folder, stem: str):
+def converted(run, motion: Motion, folder, stem: str, *, comments: bool = False):
     """``motion`` as ``stem.bvh`` in ``folder`` and that file through ``mocapcli convert
     stem.bvh -o stem.asf`` (``run``: the test module's command runner): the paths of
-    the BVH and of the AMC."""
+    the BVH and of the AMC. Without ``comments`` the ASF then loses the writer's header
+    comments (:func:`through_asf`)."""
     from mocapcli.io.bvh import write_bvh
 
     bvh_path = folder / f"{stem}.bvh"
     write_bvh(motion, str(bvh_path))
-    r = run("convert", bvh_path, "-o", folder / f"{stem}.asf", "--precision", PRECISION)
+    asf_path = folder / f"{stem}.asf"
+    r = run("convert", bvh_path, "-o", asf_path, "--precision", PRECISION)
     assert r.exit_code == 0, r.output
+    if not comments:
+        asf_path.write_bytes(without_mocapcli_comments(asf_path.read_bytes()))
     return bvh_path, folder / f"{stem}.amc"
 
 

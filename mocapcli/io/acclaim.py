@@ -35,9 +35,20 @@ whose ``direction * length`` is where its children start, with ``axis 0 0 0 XYZ`
 the joint's rotation channels as DOF (in reverse order, so the AMC values are the BVH
 channel values). A joint whose children start at different points gets a bone
 reaching the first of them and, for each other one, a bone without DOF from there
-to it (``<child>_offset``, as CMU's ``lhipjoint`` is). Non-root position channels
-have no place in this writer's ASF and are refused. The AMC keeps the frame time in a
-comment, ``# mocapcli frame time: SECONDS``, which this reader takes.
+to it (``<child>_offset``, as CMU's ``lhipjoint`` is). An End Site that is not the
+end of a leaf bone (its joint has child joints too, as H-Anim's ankles do; or it is
+the root's) becomes a bone without DOF to it, named as the End Site. Non-root position
+channels have no place in this writer's ASF and are refused. The AMC keeps the frame
+time in a comment, ``# mocapcli frame time: SECONDS``, which this reader takes.
+
+What an ASF has no place for the writer keeps in header comments (before ``:version``),
+which this reader takes and other readers skip: ``# mocapcli root: NAME`` (the ASF's
+root is always ``root``; the joint is read back as NAME), ``# mocapcli links: ...``
+(the ``<child>_offset`` bones: read as no joint, the child at the link's end) and
+``# mocapcli end sites: ...`` (those End Site bones: read as End Sites). So BVH -> ASF/AMC
+-> BVH gives back the joints, parents and offsets. A name that does not fit the file
+(a bone with DOF, a link without exactly one child, an End Site bone with children, a
+root name a bone has) is ignored; files without the comments (CMU's) read as before.
 
 Limits are kept as :class:`~mocapcli.core.limits.DofLimit` per DOF
 (:attr:`AsfSkeleton.limits`), in radians about the joint's axis.
@@ -76,6 +87,14 @@ END_SUFFIX = "_End"
 _ROT_DOF = ("rx", "ry", "rz")
 #: The comment line in which the writer keeps the frame time (AMC does not state one).
 _FRAME_TIME_COMMENT = "# mocapcli frame time: "
+#: The ASF header comments in which the writer keeps what an ASF has no place for: the
+#: root joint's name (an ASF root is always ``root``), the DOF-less bones it added to
+#: reach a child (``<child>_offset``) and the End Sites it wrote as DOF-less bones
+#: (those of a joint that also has children). This reader takes them; other readers
+#: see comments.
+_ROOT_COMMENT = "# mocapcli root: "
+_LINKS_COMMENT = "# mocapcli links: "
+_END_SITES_COMMENT = "# mocapcli end sites: "
 _AXES = {"x": 0, "y": 1, "z": 2}
 
 
@@ -111,6 +130,13 @@ class AsfSkeleton:
     parents: dict[str, str]
     children: dict[str, list[str]] = field(default_factory=dict)
     name: str = ""
+    #: The root joint's name (``# mocapcli root:``; else ``root``, the ASF's).
+    root_name: str = "root"
+    #: Bones read as no joint: the writer's links (``# mocapcli links:``), each without
+    #: DOF and with one child, which then starts where the link ends.
+    links: tuple[str, ...] = ()
+    #: Bones read as End Sites (``# mocapcli end sites:``), each without DOF or children.
+    end_bones: tuple[str, ...] = ()
 
     @property
     def degrees(self) -> bool:
@@ -174,6 +200,42 @@ def _bound(tok: str, source: str, line: int) -> float:
         return float(tok)
     except ValueError:
         raise MocapError(f"limits: not a number: {tok!r}", path=source, line=line) from None
+
+
+def _header_comments(text: str) -> dict[str, list[str]]:
+    """The writer's header comments (before the first ``:`` section): the names each of
+    :data:`_ROOT_COMMENT`, :data:`_LINKS_COMMENT` and :data:`_END_SITES_COMMENT` lists."""
+    found: dict[str, list[str]] = {}
+    for raw in text.splitlines():
+        line = raw.strip()
+        if line.startswith(":"):
+            break
+        for prefix in (_ROOT_COMMENT, _LINKS_COMMENT, _END_SITES_COMMENT):
+            if line.startswith(prefix.rstrip()):
+                found[prefix] = line[len(prefix.rstrip()):].split()
+    return found
+
+
+def _restored(skeleton: AsfSkeleton, comments: dict[str, list[str]]) -> AsfSkeleton:
+    """``skeleton`` with the root name, links and End Site bones its header comments
+    give. A name that does not fit (edited by hand: not a bone, a bone with DOF, a link
+    without exactly one child, an End Site with children, a root name a bone has) is
+    left out, so such a file reads as any ASF does."""
+    by_name = {b.name: b for b in skeleton.bones}
+
+    def plain(name: str) -> bool:
+        return name in by_name and not by_name[name].dof
+
+    root = comments.get(_ROOT_COMMENT, [])
+    root_name = root[0] if len(root) == 1 and root[0] not in by_name else "root"
+    links = tuple(n for n in comments.get(_LINKS_COMMENT, [])
+                  if plain(n) and len(skeleton.children.get(n, [])) == 1)
+    ends = tuple(n for n in comments.get(_END_SITES_COMMENT, [])
+                 if plain(n) and not skeleton.children.get(n) and n not in links)
+    return AsfSkeleton(skeleton.units, skeleton.root_order, skeleton.root_axis,
+                       skeleton.root_position, skeleton.root_orientation, skeleton.bones,
+                       skeleton.parents, skeleton.children, skeleton.name, root_name, links,
+                       ends)
 
 
 def parse_asf(text: str, source: str = "<asf>") -> AsfSkeleton:
@@ -310,8 +372,10 @@ def parse_asf(text: str, source: str = "<asf>") -> AsfSkeleton:
     orphans = [b.name for b in out_bones if b.name not in parents]
     if orphans:
         raise MocapError(f"bones not in the hierarchy: {', '.join(orphans)}", path=source)
-    return AsfSkeleton(units, order, root_axis, np.array(pos), np.array(ori) * to_rad,
-                       tuple(out_bones), parents, children, name)
+    parsed = AsfSkeleton(units, order, root_axis, np.array(pos), np.array(ori) * to_rad,
+                         tuple(out_bones), parents, children, name)
+    comments = _header_comments(text)
+    return _restored(parsed, comments) if comments else parsed
 
 
 def _rotation_order(dof: tuple[str, ...]) -> str:
@@ -322,47 +386,64 @@ def _rotation_order(dof: tuple[str, ...]) -> str:
     return "".join(applied[::-1])
 
 
-def _tree(asf: AsfSkeleton) -> list[tuple[str, int, str]]:
-    """Depth-first ``(name, parent index, kind)`` with kind ``root``/``bone``/``end``."""
-    out: list[tuple[str, int, str]] = [("root", -1, "root")]
+def _tree(asf: AsfSkeleton) -> list[tuple[str, str, int, str, NDArray[np.float64]]]:
+    """Depth-first ``(joint name, bone name, parent index, kind, offset)`` with kind
+    ``root``/``bone``/``end``: a bone's joint at its start, a leaf bone's End Site at its
+    end, :attr:`AsfSkeleton.end_bones` as End Sites at their ends, and no joint for
+    :attr:`AsfSkeleton.links` (a link's child sits where the link ends)."""
+    by_name = {b.name: b for b in asf.bones}
+    links, ends = set(asf.links), set(asf.end_bones)
+    out: list[tuple[str, str, int, str, NDArray[np.float64]]] = [
+        (asf.root_name, "root", -1, "root", asf.root_position)]
 
-    def visit(name: str, index: int) -> None:
-        kids = asf.children.get(name, [])
+    def vector(bone: str) -> NDArray[np.float64]:
+        return by_name[bone].direction * by_name[bone].length
+
+    def visit(bone: str, index: int, start: NDArray[np.float64]) -> None:
+        # start: where ``bone``'s children start, from the joint at ``index``.
+        kids = asf.children.get(bone, [])
         for child in kids:
-            out.append((child, index, "bone"))
-            visit(child, len(out) - 1)
-        if not kids and name != "root":
-            out.append((name + END_SUFFIX, index, "end"))
+            if child in links:
+                visit(child, index, start + vector(child))
+            elif child in ends:
+                out.append((child, child, index, "end", start + vector(child)))
+            else:
+                out.append((child, child, index, "bone", start))
+                visit(child, len(out) - 1, vector(child))
+        if not kids and bone != "root":
+            out.append((bone + END_SUFFIX, bone, index, "end", start))
 
-    visit("root", 0)
+    visit("root", 0, np.zeros(3))
     return out
 
 
 def skeleton_of(asf: AsfSkeleton) -> Skeleton:
     """The motion skeleton of an ASF (see the module docstring for the convention)."""
+    return _skeleton_and_bones(asf)[0]
+
+
+def _skeleton_and_bones(asf: AsfSkeleton) -> tuple[Skeleton, list[str]]:
+    """:func:`skeleton_of` and each joint's bone (``root`` for the root)."""
     by_name = {b.name: b for b in asf.bones}
     tree = _tree(asf)
     names, parents, offsets, channels, ends = [], [], [], [], []
-    for name, parent, kind in tree:
+    for name, bone, parent, kind, offset in tree:
         names.append(name)
         parents.append(parent)
         ends.append(kind == "end")
-        pname = tree[parent][0] if parent >= 0 else "root"
+        offsets.append(offset)
         if kind == "root":
-            offsets.append(asf.root_position)
             pos = [f"{t[1]}position" for t in asf.root_order if t[0] == "T"]
             rot = [t[1] for t in asf.root_order if t[0] == "R"]
             channels.append(tuple(pos) + tuple(f"{a}rotation" for a in rot[::-1]))
-            continue
-        offsets.append(np.zeros(3) if pname == "root" else
-                       by_name[pname].direction * by_name[pname].length)
-        if kind == "end":
+        elif kind == "end":
             channels.append(())
         else:
-            dof = by_name[name].dof
+            dof = by_name[bone].dof
             channels.append(tuple(f"{a}rotation" for a in _rotation_order(dof)) if dof else ())
-    return Skeleton(tuple(names), np.array(parents), np.array(offsets), tuple(channels),
-                    np.array(ends))
+    skeleton = Skeleton(tuple(names), np.array(parents), np.array(offsets), tuple(channels),
+                        np.array(ends))
+    return skeleton, [t[1] for t in tree]
 
 
 def parse_amc(text: str, asf: AsfSkeleton, source: str = "<amc>",
@@ -440,16 +521,16 @@ def _complete(frame: dict, needed: set[str], source: str, line: int, number: int
 def motion_of(asf: AsfSkeleton, values: dict[str, NDArray[np.float64]] | None,
               frame_time: float = 1.0 / AMC_FPS) -> Motion:
     """The motion of an ASF and its AMC values (None: one frame, the rest pose)."""
-    skeleton = skeleton_of(asf)
+    skeleton, bone_of = _skeleton_and_bones(asf)
     by_name = {b.name: b for b in asf.bones}
     T = 1 if values is None else len(values["root"])
     rot = np.zeros((T, skeleton.n_joints, 4))
     rot[..., 0] = 1.0
     tr = np.broadcast_to(skeleton.offsets, (T,) + skeleton.offsets.shape).copy()
-    for j, name in enumerate(skeleton.names):
+    for j, name in enumerate(bone_of):
         if skeleton.end_sites[j]:
             continue
-        if name == "root":
+        if j == 0:
             c = _axis_rotation(asf.root_orientation, asf.root_axis)
             order = [t for t in asf.root_order]
             dof = tuple(t.lower() for t in order if t[0] == "R")
@@ -632,18 +713,31 @@ def acclaim_files(motion: Motion, asf_path: str, *, precision: int = bvh.DEFAULT
     def bone_name(j: int) -> str:
         return "root" if j == 0 else sk.names[j]
 
+    links: list[str] = []
+    end_bones: list[str] = []
     for j in range(sk.n_joints):
         if sk.end_sites[j]:
             continue
         kids = sk.children[j]
-        starts = [sk.offsets[k] for k in kids]
-        end = np.zeros(3) if j == 0 else (starts[0] if starts else np.zeros(3))
+        joints = [k for k in kids if not sk.end_sites[k]]
+        # A bone's end is its first child joint's start; a leaf's, its End Site, which
+        # the reader gives back as <bone>_End at the end of a leaf bone.
+        leaf_end = (j and not joints and len(kids) == 1
+                    and sk.names[kids[0]] == sk.names[j] + END_SUFFIX)
+        end = (np.zeros(3) if j == 0 else sk.offsets[joints[0]] if joints
+               else sk.offsets[kids[0]] if kids else np.zeros(3))
         if j:
             order = sk.rotation_order(j)
             dof = tuple(f"r{a.lower()}" for a in order[::-1])
             bones.append((sk.names[j], end, dof, j))
         for k in kids:
             if sk.end_sites[k]:
+                if not leaf_end:
+                    # Any other End Site (beside child joints, on the root, or not
+                    # named as the reader would): a bone without DOF to it, listed.
+                    bones.append((sk.names[k], sk.offsets[k] - end, (), -1))
+                    parent_of[sk.names[k]] = bone_name(j)
+                    end_bones.append(sk.names[k])
                 continue
             if np.array_equal(sk.offsets[k], end):
                 parent_of[sk.names[k]] = bone_name(j)
@@ -652,12 +746,18 @@ def acclaim_files(motion: Motion, asf_path: str, *, precision: int = bvh.DEFAULT
             while link in names:
                 link += "_"
             names.add(link)
+            links.append(link)
             bones.append((link, sk.offsets[k] - end, (), -1))
             parent_of[link] = bone_name(j)
             parent_of[sk.names[k]] = link
     root_pos = [f"T{c[0].upper()}" for c in sk.channels[0] if c.lower().endswith("position")]
     root_rot = [f"R{a}" for a in sk.rotation_order(0)[::-1]]
-    lines = ["# ASF written by mocapcli", ":version 1.10", ":name mocapcli", ":units",
+    header = ["# ASF written by mocapcli", _ROOT_COMMENT + sk.names[0]]
+    if links:
+        header.append(_LINKS_COMMENT + " ".join(links))
+    if end_bones:
+        header.append(_END_SITES_COMMENT + " ".join(end_bones))
+    lines = header + [":version 1.10", ":name mocapcli", ":units",
              "  mass 1.0", "  length 1.0", "  angle deg", ":root",
              "   order " + " ".join(root_pos + root_rot), "   axis XYZ",
              "   position " + " ".join(_num(x) for x in sk.offsets[0]),

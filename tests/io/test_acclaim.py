@@ -201,21 +201,33 @@ def test_round_trip_asf_amc_bvh_asf_amc(real_data, tmp_path, asf, amc):
 
 def test_bvh_with_offset_children_writes_connector_bones(real_data, tmp_path):
     # Mixamo's hips have children at different points: each but the first gets a
-    # DOF-less bone from the hips' end to it; world positions are kept.
+    # DOF-less bone from the hips' end to it; world positions are kept. The ASF's
+    # header comments name the root and those links, so this reader gives the BVH's
+    # joints back; read as an ASF from elsewhere (no comments), the links are joints
+    # and the root is root.
     source = real_file(real_data, "20tab-bvh-python/test_freebvh.bvh")
     first = bvh.read_bvh(str(source))
     result = run_cli("convert", source, "-o", tmp_path / "y.amc", "--precision", "12")
     assert result.exit_code == 0, result.output
-    back, _ = acclaim.read_acclaim(str(tmp_path / "y.asf"), str(tmp_path / "y.amc"))
-    # An ASF root is always named root; every other joint keeps its name.
-    shared = [n for n in first.skeleton.names[1:] if back.skeleton.has_joint(n)
+    asf_text = (tmp_path / "y.asf").read_text()
+    assert asf_text.startswith("# ASF written by mocapcli\n# mocapcli root: mixamorig:Hips\n"
+                               "# mocapcli links: ")
+    assert "_offset" in asf_text
+    back, asf = acclaim.read_acclaim(str(tmp_path / "y.asf"), str(tmp_path / "y.amc"))
+    assert back.skeleton.names == first.skeleton.names and asf.links
+    assert np.abs(world_positions(first) - world_positions(back)).max() <= 1e-8
+    stripped = tmp_path / "z.asf"
+    stripped.write_text("".join(line for line in asf_text.splitlines(keepends=True)
+                                if not line.startswith("# mocapcli ")))
+    other, _ = acclaim.read_acclaim(str(stripped), str(tmp_path / "y.amc"))
+    shared = [n for n in first.skeleton.names[1:] if other.skeleton.has_joint(n)
               and not first.skeleton.end_sites[first.skeleton.joint_index(n)]]
     assert len(shared) == int((~first.skeleton.end_sites).sum()) - 1
-    assert back.skeleton.names[0] == "root"
-    assert any(n.endswith("_offset") for n in back.skeleton.names)
+    assert other.skeleton.names[0] == "root"
+    assert any(n.endswith("_offset") for n in other.skeleton.names)
     ia = [0] + [first.skeleton.joint_index(n) for n in shared]
-    ib = [0] + [back.skeleton.joint_index(n) for n in shared]
-    assert np.abs(world_positions(first)[:, ia] - world_positions(back)[:, ib]).max() <= 1e-8
+    ib = [0] + [other.skeleton.joint_index(n) for n in shared]
+    assert np.abs(world_positions(first)[:, ia] - world_positions(other)[:, ib]).max() <= 1e-8
 
 
 def test_limits_units_and_axes(real_data):
