@@ -36,8 +36,8 @@ the joint's rotation channels as DOF (in reverse order, so the AMC values are th
 channel values). A joint whose children start at different points gets a bone
 reaching the first of them and, for each other one, a bone without DOF from there
 to it (``<child>_offset``, as CMU's ``lhipjoint`` is). An End Site that is not the
-end of a leaf bone (its joint has child joints too, as H-Anim's ankles do; or it is
-the root's) becomes a bone without DOF to it, named as the End Site. Non-root position
+end of a leaf bone (its joint has child joints too, as H-Anim's ankles do; the root's;
+a leaf's second) becomes a bone without DOF to it, named as the End Site. Non-root position
 channels have no place in this writer's ASF and are refused. The AMC keeps the frame
 time in a comment, ``# mocapcli frame time: SECONDS``, which this reader takes.
 
@@ -720,10 +720,10 @@ def acclaim_files(motion: Motion, asf_path: str, *, precision: int = bvh.DEFAULT
             continue
         kids = sk.children[j]
         joints = [k for k in kids if not sk.end_sites[k]]
-        # A bone's end is its first child joint's start; a leaf's, its End Site, which
-        # the reader gives back as <bone>_End at the end of a leaf bone.
-        leaf_end = (j and not joints and len(kids) == 1
-                    and sk.names[kids[0]] == sk.names[j] + END_SUFFIX)
+        # A bone's end is its first child joint's start; a leaf's, its (first) End
+        # Site, which the reader gives back as <bone>_End (a BVH's End Site has no
+        # name of its own: <bone>_End is what a BVH reader calls it too).
+        leaf_end = kids[0] if j and kids and not joints else -1
         end = (np.zeros(3) if j == 0 else sk.offsets[joints[0]] if joints
                else sk.offsets[kids[0]] if kids else np.zeros(3))
         if j:
@@ -732,9 +732,9 @@ def acclaim_files(motion: Motion, asf_path: str, *, precision: int = bvh.DEFAULT
             bones.append((sk.names[j], end, dof, j))
         for k in kids:
             if sk.end_sites[k]:
-                if not leaf_end:
-                    # Any other End Site (beside child joints, on the root, or not
-                    # named as the reader would): a bone without DOF to it, listed.
+                if k != leaf_end:
+                    # Any other End Site (beside child joints, on the root, a leaf's
+                    # second): a bone without DOF to it, listed.
                     bones.append((sk.names[k], sk.offsets[k] - end, (), -1))
                     parent_of[sk.names[k]] = bone_name(j)
                     end_bones.append(sk.names[k])
