@@ -37,7 +37,7 @@ channel values). A joint whose children start at different points gets a bone
 reaching the first of them and, for each other one, a bone without DOF from there
 to it (``<child>_offset``, as CMU's ``lhipjoint`` is). An End Site that is not the
 end of a leaf bone (its joint has child joints too, as H-Anim's ankles do; the root's;
-a leaf's second) becomes a bone without DOF to it, named as the End Site. Non-root position
+one of a leaf's several) becomes a bone without DOF to it, named as the End Site. Non-root position
 channels have no place in this writer's ASF and are refused. The AMC keeps the frame
 time in a comment, ``# mocapcli frame time: SECONDS``, which this reader takes.
 
@@ -706,6 +706,10 @@ def acclaim_files(motion: Motion, asf_path: str, *, precision: int = bvh.DEFAULT
     for name in sk.names:
         if not name or any(ch.isspace() for ch in name) or name.startswith(("#", ":", "(")):
             raise MocapError(f"joint name {name!r} cannot be an ASF bone name")
+    if "root" in sk.names[1:]:
+        # The ASF's root is named root: a bone of that name is a second root.
+        raise MocapError("joint name 'root' below the root cannot be an ASF bone name "
+                         "(the ASF root's)")
     bones: list[tuple[str, NDArray[np.float64], tuple[str, ...], int]] = []  # name, vec, dof, j
     parent_of: dict[str, str] = {}
     names = set(sk.names)
@@ -720,10 +724,11 @@ def acclaim_files(motion: Motion, asf_path: str, *, precision: int = bvh.DEFAULT
             continue
         kids = sk.children[j]
         joints = [k for k in kids if not sk.end_sites[k]]
-        # A bone's end is its first child joint's start; a leaf's, its (first) End
-        # Site, which the reader gives back as <bone>_End (a BVH's End Site has no
-        # name of its own: <bone>_End is what a BVH reader calls it too).
-        leaf_end = kids[0] if j and kids and not joints else -1
+        # A bone's end is its first child joint's start; a leaf's, its End Site,
+        # which the reader gives back as <bone>_End (a BVH's End Site has no name of
+        # its own: <bone>_End is what a BVH reader calls it too). A leaf with two End
+        # Sites ends at the first, and each is a bone.
+        leaf_end = kids[0] if j and len(kids) == 1 and not joints else -1
         end = (np.zeros(3) if j == 0 else sk.offsets[joints[0]] if joints
                else sk.offsets[kids[0]] if kids else np.zeros(3))
         if j:
@@ -733,8 +738,8 @@ def acclaim_files(motion: Motion, asf_path: str, *, precision: int = bvh.DEFAULT
         for k in kids:
             if sk.end_sites[k]:
                 if k != leaf_end:
-                    # Any other End Site (beside child joints, on the root, a leaf's
-                    # second): a bone without DOF to it, listed.
+                    # Any other End Site (beside child joints, on the root, one of a
+                    # leaf's several): a bone without DOF to it, listed.
                     bones.append((sk.names[k], sk.offsets[k] - end, (), -1))
                     parent_of[sk.names[k]] = bone_name(j)
                     end_bones.append(sk.names[k])

@@ -169,3 +169,54 @@ def test_position_channels_below_the_root_are_refused(real_data, tmp_path):
     assert r.exit_code == 2
     assert "joint Hips has position channels" in r.output
     assert not (tmp_path / "y.asf").exists() and not (tmp_path / "y.amc").exists()
+
+
+#: A root with an End Site beside its child, and a leaf with two End Sites.
+ODD_END_SITES = """HIERARCHY
+ROOT Hips
+{
+  OFFSET 0 0 0
+  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
+  JOINT Chest
+  {
+    OFFSET 0 10 0
+    CHANNELS 3 Zrotation Xrotation Yrotation
+    End Site
+    {
+      OFFSET 0 5 0
+    }
+    End Site
+    {
+      OFFSET 1 5 0
+    }
+  }
+  End Site
+  {
+    OFFSET 0 -3 0
+  }
+}
+MOTION
+Frames: 2
+Frame Time: 0.1
+0 0 0 0 0 0 10 20 30
+1 0 0 5 0 0 15 25 35
+"""
+
+
+def test_the_roots_end_site_and_a_leafs_two_are_kept(tmp_path):
+    source = tmp_path / "odd.bvh"
+    source.write_text(ODD_END_SITES)
+    first = bvh.read_bvh(str(source))
+    assert first.skeleton.names == ("Hips", "Chest", "Chest_End", "Chest_End2", "Hips_End")
+    back, asf_text = _round_trip(source, tmp_path)
+    assert "# mocapcli end sites: Hips_End Chest_End Chest_End2\n" in asf_text
+    _assert_same_skeleton_and_motion(first, back)
+
+
+def test_a_joint_named_root_below_the_root_is_refused(tmp_path):
+    """It would be a second ASF root (the ASF's is named root): exit 2, nothing written."""
+    source = tmp_path / "odd.bvh"
+    source.write_text(ODD_END_SITES.replace("JOINT Chest", "JOINT root"))
+    r = run_cli("convert", source, "-o", tmp_path / "y.asf")
+    assert r.exit_code == 2 and "joint name 'root' below the root" in r.output
+    assert not (tmp_path / "y.asf").exists() and not (tmp_path / "y.amc").exists()
