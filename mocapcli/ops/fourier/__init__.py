@@ -62,20 +62,20 @@ from mocapcli.ops.fourier.alignment import ALIGN_METHODS, align_phase
 from mocapcli.ops.fourier.analysis import (
     DEFAULT_HARMONICS,
     CycleAnalysis,
-    _analyze_inputs,
     analyze,
+    analyze_inputs,
 )
 from mocapcli.ops.fourier.channels import ChannelLayout, channel_layout, match_skeleton
 from mocapcli.ops.fourier.period import DEFAULT_MIN_PERIOD, PeriodEstimate, detect_period
-from mocapcli.ops.fourier.planted import DEFAULT_PLANT_FEET, _output_mix, hold_feet
+from mocapcli.ops.fourier.planted import DEFAULT_PLANT_FEET, hold_feet, output_mix
 from mocapcli.ops.fourier.synthesis import (
-    _mixed_harmonics,
-    _mixed_period,
-    _output_length,
-    _synthesize_output,
     evaluate,
     interpolate_phase,
+    mixed_harmonics,
+    mixed_period,
+    output_length,
     synthesize,
+    synthesize_output,
 )
 from mocapcli.ops.params import Operation, Param, units_param, up_param
 
@@ -173,20 +173,20 @@ def style(a: Motion, b: Motion, s: float = 0.5, *, s_end: float | None = None,
     u = resolve_units(base_motion, units, up)
     if align not in ALIGN_METHODS:
         base_motion.skeleton.joint_index(align)  # an unknown joint fails before analysis
-    analyses = _analyze_inputs(motions, base_motion, base_label, u, period=period,
+    analyses = analyze_inputs(motions, base_motion, base_label, u, period=period,
                                min_period=min_period, cycles=cycles, harmonics=harmonics)
     ca = analyses["A"]
     cb = analyses["B"] = align_phase(ca, analyses["B"], align)
     base = ca
     if transfer is not None:
         base = analyses["C"] = align_phase(ca, analyses["C"], align)
-    seconds, n_frames = _output_length(base_motion, duration)
+    seconds, n_frames = output_length(base_motion, duration)
     s0 = float(s)
     s1 = s0 if s_end is None else float(s_end)
     if loop and s1 != s0:
         raise MotionError("a looping output has one style: drop s_end (--s-end) or loop")
-    mix, feet = _output_mix(base, (ca, cb), s0, s1, plant=plant_feet)
-    out, loop_report = _synthesize_output(mix, seconds, n_frames, base_motion.frame_time,
+    mix, feet = output_mix(base, (ca, cb), s0, s1, plant=plant_feet)
+    out, loop_report = synthesize_output(mix, seconds, n_frames, base_motion.frame_time,
                                           loop=loop)
     if plant_feet and not loop:
         # The root's velocity holds one contact point at a time; the legs hold them all.
@@ -198,9 +198,9 @@ def style(a: Motion, b: Motion, s: float = 0.5, *, s_end: float | None = None,
         "s": s0,
         "s_end": s1,
         "align": align,
-        "harmonics": _mixed_harmonics(base, (ca, cb)),
-        "period_s": _mixed_period(base, (ca, cb), s0),
-        "period_end_s": _mixed_period(base, (ca, cb), s1),
+        "harmonics": mixed_harmonics(base, (ca, cb)),
+        "period_s": mixed_period(base, (ca, cb), s0),
+        "period_end_s": mixed_period(base, (ca, cb), s1),
         "frames": out.n_frames,
         "frame_time": out.frame_time,
         "duration_s": out.duration,

@@ -26,7 +26,7 @@ from mocapcli.core.naming import side_of
 from mocapcli.core.quat import wrap_angle
 from mocapcli.errors import MotionError
 from mocapcli.ops.fourier.analysis import CycleAnalysis
-from mocapcli.ops.fourier.channels import _TWO_PI
+from mocapcli.ops.fourier.channels import TWO_PI
 
 Array = NDArray[np.float64]
 
@@ -47,12 +47,12 @@ def _correlation_shift(ref: CycleAnalysis, other: CycleAnalysis) -> float:
     n = np.arange(1, N + 1)
 
     def derivs(d):
-        e = G * np.exp(-1j * _TWO_PI * n * d)
-        return (e.real.sum(), (e * (-1j * _TWO_PI * n)).real.sum(),
-                (e * -(_TWO_PI * n) ** 2).real.sum())
+        e = G * np.exp(-1j * TWO_PI * n * d)
+        return (e.real.sum(), (e * (-1j * TWO_PI * n)).real.sum(),
+                (e * -(TWO_PI * n) ** 2).real.sum())
 
     grid = np.arange(64 * N) / (64 * N)
-    vals = (G[None, :] * np.exp(-1j * _TWO_PI * np.outer(grid, n))).real.sum(axis=1)
+    vals = (G[None, :] * np.exp(-1j * TWO_PI * np.outer(grid, n))).real.sum(axis=1)
     d = float(grid[int(np.argmax(vals))])
     step_max = 1.0 / (64 * N)
     for _ in range(8):
@@ -63,12 +63,12 @@ def _correlation_shift(ref: CycleAnalysis, other: CycleAnalysis) -> float:
         d += step
         if abs(step) < 1e-14:
             break
-    return float(wrap_angle(_TWO_PI * d) / _TWO_PI)
+    return float(wrap_angle(TWO_PI * d) / TWO_PI)
 
 
 def _circular_mean(phases: Array) -> float:
-    z = np.exp(1j * _TWO_PI * phases).mean()
-    return float(np.angle(z) / _TWO_PI)
+    z = np.exp(1j * TWO_PI * phases).mean()
+    return float(np.angle(z) / TWO_PI)
 
 
 def _contact_shift(ref: CycleAnalysis, other: CycleAnalysis) -> float:
@@ -76,7 +76,7 @@ def _contact_shift(ref: CycleAnalysis, other: CycleAnalysis) -> float:
     for name in names:
         a, b = ref.strike_phases.get(name), other.strike_phases.get(name)
         if a is not None and b is not None and a.size and b.size:
-            return float(wrap_angle(_TWO_PI * (_circular_mean(b) - _circular_mean(a))) / _TWO_PI)
+            return float(wrap_angle(TWO_PI * (_circular_mean(b) - _circular_mean(a))) / TWO_PI)
     raise MotionError(f"cannot align {other.label} to {ref.label} by heel strikes: no foot "
                       "contact found inside both cycles; use --align correlation or a joint")
 
@@ -88,7 +88,7 @@ def _joint_shift(ref: CycleAnalysis, other: CycleAnalysis, joint: str) -> float:
     k = int(np.argmax(np.abs(A1)))
     if abs(A1[k]) == 0 or abs(B1[k]) == 0:
         raise MotionError(f"joint {joint!r} does not move in both cycles: cannot align by it")
-    return float(wrap_angle(np.angle(A1[k]) - np.angle(B1[k])) / _TWO_PI)
+    return float(wrap_angle(np.angle(A1[k]) - np.angle(B1[k])) / TWO_PI)
 
 
 def align_phase(reference: CycleAnalysis, other: CycleAnalysis, method: str = "correlation",

@@ -38,24 +38,24 @@ from mocapcli.core.motion import Motion
 from mocapcli.core.units import Units, resolve_units
 from mocapcli.errors import MotionError
 from mocapcli.ops.fourier.channels import (
-    _TWO_PI,
+    TWO_PI,
     ChannelLayout,
-    _Frames,
-    _frames,
-    _from_tangent,
-    _interp_rows,
-    _lin_scales,
-    _sample,
-    _tangent,
+    FrameChannels,
     channel_layout,
+    frame_channels,
+    from_tangent,
+    interp_rows,
+    linear_scales,
+    sample_channels,
+    tangent,
 )
-from mocapcli.ops.fourier.contacts import _foot_contacts
+from mocapcli.ops.fourier.contacts import foot_contacts
 from mocapcli.ops.fourier.period import (
     DEFAULT_MIN_PERIOD,
     PeriodEstimate,
-    _detection_features,
-    _estimate_period,
-    _parse_period,
+    detection_features,
+    estimate_period,
+    parse_period,
 )
 
 Array = NDArray[np.float64]
@@ -80,18 +80,18 @@ def _choose_start(features: Array, period_frames: float, cycles: int, label: str
             f"{label} ({(T - 1) * dt:.4g} s) holds {have:.2f} cycles of "
             f"{period_frames * dt:.4g} s; {cycles} cycle{'s' if cycles > 1 else ''} requested")
     starts = np.arange(int(np.floor(last + 1e-9)) + 1, dtype=np.float64)
-    vel = np.gradient(features, axis=0) * (period_frames / _TWO_PI)
+    vel = np.gradient(features, axis=0) * (period_frames / TWO_PI)
     score = np.zeros(starts.size)
     for k in range(cycles):
         a = starts + k * period_frames
         b = a + period_frames
-        score += ((_interp_rows(features, b) - _interp_rows(features, a)) ** 2).sum(axis=1)
-        score += ((_interp_rows(vel, b) - _interp_rows(vel, a)) ** 2).sum(axis=1)
+        score += ((interp_rows(features, b) - interp_rows(features, a)) ** 2).sum(axis=1)
+        score += ((interp_rows(vel, b) - interp_rows(vel, a)) ** 2).sum(axis=1)
     i = int(np.argmin(score))
     return float(starts[i]), float(np.sqrt(score[i] / cycles))
 
 
-def _turning_rate(fr: _Frames, Pf: float, dt: float, up: str, body_height: float,
+def _turning_rate(fr: FrameChannels, Pf: float, dt: float, up: str, body_height: float,
                   ) -> float | None:
     """Mean turning rate (radians per second) of the clip, from the direction of travel
     over whole cycles (chords ``g(c + P/2) - g(c - P/2)``, a least-squares slope over
@@ -105,7 +105,7 @@ def _turning_rate(fr: _Frames, Pf: float, dt: float, up: str, body_height: float
     if hi - lo < half:
         return None
     centres = np.linspace(lo, hi, max(3, int(np.ceil(hi - lo)) + 1))
-    chords = _interp_rows(fr.ground, centres + half) - _interp_rows(fr.ground, centres - half)
+    chords = interp_rows(fr.ground, centres + half) - interp_rows(fr.ground, centres - half)
     a, b, _ = ground_axes(up)
     if np.hypot(chords[:, a], chords[:, b]).min() < 0.05 * body_height:
         return None
@@ -226,7 +226,7 @@ class CycleAnalysis:
     def shifted(self, delta: float) -> CycleAnalysis:
         """The same cycle with phase ``tau`` now meaning the old ``tau + delta``."""
         n = np.arange(self.spectrum.shape[1])
-        spec = self.spectrum * np.exp(1j * _TWO_PI * n * delta)
+        spec = self.spectrum * np.exp(1j * TWO_PI * n * delta)
         strikes = {k: np.mod(v - delta, 1.0) for k, v in self.strike_phases.items()}
         M = self.samples_per_cycle
         return dataclasses.replace(
@@ -343,11 +343,11 @@ def _analyze(motion: Motion, layout: ChannelLayout, units: Units, *, label: str,
     if harmonics < 0:
         raise MotionError(f"harmonics must be 0 (all) or more, got {harmonics}")
     dt = motion.frame_time
-    fr = _frames(motion, layout)
-    contacts = _foot_contacts(motion, fr.world_positions, units)
+    fr = frame_channels(motion, layout)
+    contacts = foot_contacts(motion, fr.world_positions, units)
     strikes = contacts.strikes
-    features = _detection_features(fr, layout, units.height)
-    det = _estimate_period(features, strikes, dt, period, min_period, max_period, label)
+    features = detection_features(fr, layout, units.height)
+    det = estimate_period(features, strikes, dt, period, min_period, max_period, label)
     Pf = det.frames
     start, closure = _choose_start(features, Pf, cycles, label, dt)
 
@@ -358,15 +358,15 @@ def _analyze(motion: Motion, layout: ChannelLayout, units: Units, *, label: str,
     N = harmonics or (M - 1) // 2
 
     pos = start + Pf * (np.arange(cycles)[:, None] + np.arange(M)[None, :] / M)
-    rot, rel, lin = _sample(fr, pos.ravel())
+    rot, rel, lin = sample_channels(fr, pos.ravel())
     R = layout.n_rot
     rot_m0 = quat.average(rot, axis=0)
     rel_m0 = quat.average(rel, axis=0)
-    chans = np.concatenate([_tangent(rot, rot_m0).reshape(-1, 3 * R), _tangent(rel, rel_m0), lin],
+    chans = np.concatenate([tangent(rot, rot_m0).reshape(-1, 3 * R), tangent(rel, rel_m0), lin],
                            axis=1).reshape(cycles, M, -1)
 
     scales = np.concatenate([np.ones(3 * R + 3),
-                             _lin_scales(layout, units.height, Pf * dt / _TWO_PI)])
+                             linear_scales(layout, units.height, Pf * dt / TWO_PI)])
     scaled = chans * scales
     med = np.median(scaled, axis=0)
     dist = np.sqrt(np.mean((scaled - med) ** 2, axis=(1, 2)))
@@ -379,13 +379,13 @@ def _analyze(motion: Motion, layout: ChannelLayout, units: Units, *, label: str,
     avg = chans[keep].mean(axis=0)
 
     # Re-express the averaged rotations about the mean of the cycle itself.
-    rq = _from_tangent(avg[:, layout.rot].reshape(M, R, 3), rot_m0)
-    relq = _from_tangent(avg[:, layout.rel], rel_m0)
+    rq = from_tangent(avg[:, layout.rot].reshape(M, R, 3), rot_m0)
+    relq = from_tangent(avg[:, layout.rel], rel_m0)
     rot_mean = quat.average(rq, axis=0)
     rel_mean = quat.average(relq, axis=0)
     samples = avg.copy()
-    samples[:, layout.rot] = _tangent(rq, rot_mean).reshape(M, 3 * R)
-    samples[:, layout.rel] = _tangent(relq, rel_mean)
+    samples[:, layout.rot] = tangent(rq, rot_mean).reshape(M, 3 * R)
+    samples[:, layout.rel] = tangent(relq, rel_mean)
 
     turning = _turning_rate(fr, Pf, dt, layout.up, units.height)
     if turning is not None:
@@ -397,7 +397,7 @@ def _analyze(motion: Motion, layout: ChannelLayout, units: Units, *, label: str,
 
     # Contact profile: how firmly each contact joint is planted at each sample phase,
     # averaged over the kept cycles.
-    profile = _interp_rows(contacts.weights, pos.ravel()).reshape(cycles, M, -1)[keep]
+    profile = interp_rows(contacts.weights, pos.ravel()).reshape(cycles, M, -1)[keep]
     profile = profile.mean(axis=0).T
 
     end = start + cycles * Pf
@@ -413,9 +413,9 @@ def _analyze(motion: Motion, layout: ChannelLayout, units: Units, *, label: str,
         samples=samples, spectrum=spectrum, harmonics=N, rot_mean=rot_mean, rel_mean=rel_mean,
         start_phase=float(np.mod(-start / Pf, 1.0)), start_ground=fr.ground[0].copy(),
         start_yaw=float(fr.yaw[0]),
-        stride=float(np.linalg.norm(np.diff(_interp_rows(fr.ground, np.array([start, end])),
+        stride=float(np.linalg.norm(np.diff(interp_rows(fr.ground, np.array([start, end])),
                                             axis=0)) / cycles),
-        start_chord=(_interp_rows(fr.ground, np.array([min(Pf, motion.n_frames - 1.0)]))[0]
+        start_chord=(interp_rows(fr.ground, np.array([min(Pf, motion.n_frames - 1.0)]))[0]
                      - fr.ground[0]),
         fixed_rotations=np.array(motion.rotations[0]),
         fixed_translations=np.array(motion.translations[0]), scales=scales,
@@ -448,11 +448,11 @@ def analyze(motion: Motion, *, period: float | str | None = "auto",
     """
     u = resolve_units(motion, units, up)
     return _analyze(motion, channel_layout(motion.skeleton, u.up), u, label=label,
-                    period=_parse_period(period, label), min_period=float(min_period),
+                    period=parse_period(period, label), min_period=float(min_period),
                     max_period=max_period, cycles=cycles, harmonics=harmonics)
 
 
-def _analyze_inputs(motions: dict[str, tuple[Motion, float | str | None]], base_motion: Motion,
+def analyze_inputs(motions: dict[str, tuple[Motion, float | str | None]], base_motion: Motion,
                     base_label: str, units: Units, *, period: float | str | None,
                     min_period: float, cycles: int, harmonics: int,
                     ) -> dict[str, CycleAnalysis]:
@@ -462,10 +462,37 @@ def _analyze_inputs(motions: dict[str, tuple[Motion, float | str | None]], base_
     :func:`match_skeleton`) and its own period (``None``: ``period``, the one for all).
     Each motion's body height must be within a factor 1.5 of the base clip's: a larger
     ratio means another length unit, and thresholds in metres would be wrong for it.
+
+    Parameters
+    ----------
+    motions : dict of str to (Motion, float, str or None)
+        Per label, a motion and its own period (seconds, ``"auto"``, or ``None``).
+    base_motion : Motion
+        The base clip (one of ``motions``): its skeleton gives the channel layout.
+    base_label : str
+        Its label, for error messages.
+    units : Units
+        The base clip's units; other motions are resolved in its length unit and up axis.
+    period : float, str or None
+        The period of every motion without its own (seconds, or ``"auto"``/``None``).
+    min_period : float
+        Shortest period detection considers (seconds).
+    cycles, harmonics : int
+        Cycles analyzed per clip and harmonics kept (see :func:`analyze`).
+
+    Returns
+    -------
+    dict of str to CycleAnalysis
+        Per label of ``motions``, in its order.
+
+    Raises
+    ------
+    MotionError
+        If a body height is off by more than a factor 1.5, or a period is bad.
     """
     min_period = float(min_period)
     layout = channel_layout(base_motion.skeleton, units.up)
-    default = _parse_period(period, "the motions")
+    default = parse_period(period, "the motions")
     analyses = {}
     for label, (motion, own_period) in motions.items():
         mu = (units if motion is base_motion
@@ -475,7 +502,7 @@ def _analyze_inputs(motions: dict[str, tuple[Motion, float | str | None]], base_
             raise MotionError(
                 f"{label} is {mu.height:.4g} units tall and {base_label} {units.height:.4g}: "
                 "are they in the same length unit? Scale one first (convert --scale)")
-        given = _parse_period(own_period, label) if own_period is not None else default
+        given = parse_period(own_period, label) if own_period is not None else default
         analyses[label] = _analyze(motion, layout, mu, label=label, period=given,
                                    min_period=min_period, max_period=None, cycles=cycles,
                                    harmonics=harmonics)

@@ -14,8 +14,8 @@ periodic signals):
   are not periodic; synthesis integrates them back from the velocities;
 * animated local translations of other joints are used as they are.
 
-:class:`ChannelLayout` fixes their order; ``_frames`` computes them for every frame of a
-clip, ``_sample`` at fractional frames. :func:`match_skeleton` puts a second clip's
+:class:`ChannelLayout` fixes their order; :func:`frame_channels` computes them for every frame of a
+clip, :func:`sample_channels` at fractional frames. :func:`match_skeleton` puts a second clip's
 joints in the first one's order so that their channels correspond.
 
 References: M. Unuma, K. Anjyo, R. Takeuchi, "Fourier principles for emotion-based
@@ -40,7 +40,8 @@ from mocapcli.errors import MotionError
 
 Array = NDArray[np.float64]
 
-_TWO_PI = 2.0 * np.pi
+#: One cycle in radians: phases of the Fourier series are in cycles.
+TWO_PI = 2.0 * np.pi
 
 
 @dataclass(frozen=True, eq=False)
@@ -155,11 +156,25 @@ def channel_layout(skeleton: Skeleton, up: str) -> ChannelLayout:
 
 
 @dataclass(frozen=True, eq=False)
-class _Frames:
-    """Per-frame degrees of freedom of a clip (before cutting a cycle).
+class FrameChannels:
+    """Per-frame degrees of freedom of a clip (before cutting a cycle), from
+    :func:`frame_channels`.
 
-    ``rot (T, R, 4)`` and ``rel (T, 4)`` are sign-continuous quaternions; ``lin (T, K+4)``
-    holds the translation components, height, lateral/forward velocity and yaw rate.
+    Attributes
+    ----------
+    rot : (T, R, 4) ndarray
+        Local rotations of the layout's rotating joints, sign-continuous over time.
+    rel : (T, 4) ndarray
+        The trajectory joint's rotation relative to the heading frame, sign-continuous.
+    lin : (T, K + 4) ndarray
+        The linear channels: animated translation components, height, lateral and
+        forward ground velocity in the heading frame, yaw rate (per second).
+    yaw : (T,) ndarray
+        Heading angle about the up axis (radians, unwrapped).
+    ground : (T, 3) ndarray
+        The trajectory joint's world position with its up component zeroed.
+    world_positions : (T, J, 3) ndarray
+        World positions of every joint.
     """
 
     rot: Array
@@ -170,7 +185,27 @@ class _Frames:
     world_positions: Array
 
 
-def _frames(motion: Motion, layout: ChannelLayout) -> _Frames:
+def frame_channels(motion: Motion, layout: ChannelLayout) -> FrameChannels:
+    """The degrees of freedom of every frame of a clip.
+
+    Parameters
+    ----------
+    motion : Motion
+        ``T >= 3`` frames (velocities need second-order differences).
+    layout : ChannelLayout
+        The channel layout of ``motion``'s skeleton (:func:`channel_layout`).
+
+    Returns
+    -------
+    FrameChannels
+        Rotations ``(T, R, 4)``, relative pelvis rotations ``(T, 4)`` and linear
+        channels ``(T, K + 4)`` of each frame, with the heading and world positions.
+
+    Raises
+    ------
+    MotionError
+        If the clip has fewer than 3 frames.
+    """
     if motion.n_frames < 3:
         raise MotionError(f"a cycle needs a clip of at least 3 frames, got {motion.n_frames}")
     grot, gpos = world_transforms(motion)
@@ -196,11 +231,23 @@ def _frames(motion: Motion, layout: ChannelLayout) -> _Frames:
         np.gradient(yaw, dt, edge_order=2)[:, None],
     ], axis=1)
     rot = quat.unroll(motion.rotations[:, layout.rot_joints], axis=0)
-    return _Frames(rot, rel, lin, yaw, ground, gpos)
+    return FrameChannels(rot, rel, lin, yaw, ground, gpos)
 
 
-def _interp_rows(x: Array, positions: Array) -> Array:
-    """Linear interpolation of rows of ``x (T, ...)`` at fractional frame positions."""
+def interp_rows(x: Array, positions: Array) -> Array:
+    """Linear interpolation of the rows of an array at fractional frame positions.
+
+    Parameters
+    ----------
+    x : (T, ...) ndarray
+        Per-frame values, ``T >= 2``.
+    positions : (n,) ndarray
+        Fractional frame indices; clamped to ``[0, T - 1]``.
+
+    Returns
+    -------
+    (n, ...) ndarray
+    """
     T = x.shape[0]
     f = np.clip(positions, 0.0, T - 1.0)
     i0 = np.minimum(np.floor(f).astype(np.intp), T - 2)
@@ -208,9 +255,23 @@ def _interp_rows(x: Array, positions: Array) -> Array:
     return x[i0] * (1.0 - u) + x[i0 + 1] * u
 
 
-def _sample(fr: _Frames, positions: Array) -> tuple[Array, Array, Array]:
+def sample_channels(fr: FrameChannels, positions: Array) -> tuple[Array, Array, Array]:
     """Rotations (slerp), relative pelvis rotations (slerp) and linear channels at
-    fractional frame positions (the same interpolation as ``ops.timing.sample``)."""
+    fractional frame positions (the same interpolation as ``ops.timing.sample``).
+
+    Parameters
+    ----------
+    fr : FrameChannels
+        ``T >= 2`` frames of channels.
+    positions : (n,) ndarray
+        Fractional frame indices; clamped to ``[0, T - 1]``.
+
+    Returns
+    -------
+    rot : (n, R, 4) ndarray
+    rel : (n, 4) ndarray
+    lin : (n, K + 4) ndarray
+    """
     T = fr.rot.shape[0]
     f = np.clip(positions, 0.0, T - 1.0)
     i0 = np.minimum(np.floor(f).astype(np.intp), T - 2)
@@ -218,21 +279,63 @@ def _sample(fr: _Frames, positions: Array) -> tuple[Array, Array, Array]:
     u_rot = np.broadcast_to(u[:, None], (u.size, fr.rot.shape[1]))
     rot = quat.slerp(fr.rot[i0], fr.rot[i0 + 1], u_rot)
     rel = quat.slerp(fr.rel[i0], fr.rel[i0 + 1], u)
-    return rot, rel, _interp_rows(fr.lin, f)
+    return rot, rel, interp_rows(fr.lin, f)
 
 
-def _tangent(q: Array, mean: Array) -> Array:
-    """Exponential map (rotation vector, radians) of ``q`` about ``mean``."""
+def tangent(q: Array, mean: Array) -> Array:
+    """Exponential map (rotation vector, radians) of ``q`` about ``mean``:
+    ``log(mean^-1 q)``, the inverse of :func:`from_tangent`.
+
+    Parameters
+    ----------
+    q : (..., 4) ndarray
+        Unit quaternions.
+    mean : (..., 4) ndarray
+        Unit quaternions, broadcast against ``q``.
+
+    Returns
+    -------
+    (..., 3) ndarray
+    """
     return quat.to_rotvec(quat.inv_mul(mean, q))
 
 
-def _from_tangent(r: Array, mean: Array) -> Array:
+def from_tangent(r: Array, mean: Array) -> Array:
+    """The unit quaternion ``mean exp(r)``: rotation vectors about ``mean`` back to
+    rotations, the inverse of :func:`tangent`.
+
+    Parameters
+    ----------
+    r : (..., 3) ndarray
+        Rotation vectors (radians).
+    mean : (..., 4) ndarray
+        Unit quaternions, broadcast against ``r``.
+
+    Returns
+    -------
+    (..., 4) ndarray
+    """
     return quat.normalize(quat.mul(mean, quat.from_rotvec(r)))
 
 
-def _lin_scales(layout: ChannelLayout, body_height: float, rate_scale: float) -> Array:
+def linear_scales(layout: ChannelLayout, body_height: float, rate_scale: float) -> Array:
     """Scale of the linear channels (translations, height, velocities, yaw rate) that
-    makes them commensurate with radians."""
+    makes them commensurate with radians.
+
+    Parameters
+    ----------
+    layout : ChannelLayout
+        The layout, with ``K`` animated translation components.
+    body_height : float
+        Lengths are divided by it (1 where it is not positive).
+    rate_scale : float
+        Seconds: velocities and the yaw rate are multiplied by it.
+
+    Returns
+    -------
+    (K + 4,) ndarray
+        One factor per linear channel, in :attr:`FrameChannels.lin` order.
+    """
     k = layout.trans_joints.size
     h = body_height if body_height > 0 else 1.0
     return np.concatenate([np.full(k + 1, 1.0 / h), np.full(2, rate_scale / h), [rate_scale]])

@@ -43,9 +43,20 @@ PLANT_HEIGHT_M = (0.01, 0.03)
 
 
 @dataclass(frozen=True, eq=False)
-class _Contacts:
-    """Foot contacts of a clip: per contact joint (ankles and toes) a ``(T,)`` mask,
-    and per foot the contact onsets (frames)."""
+class FootContacts:
+    """Foot contacts of a clip, from :func:`foot_contacts`.
+
+    Attributes
+    ----------
+    joints : tuple of int
+        The ``P`` contact joints (heels and toes).
+    masks : (T, P) bool ndarray
+        Whether each contact joint is in contact at each frame.
+    strikes : dict of str to (n,) ndarray
+        Per foot (named by its heel joint), the frames where a contact begins.
+    weights : (T, P) ndarray
+        How firmly each contact joint is planted, from 0 to 1.
+    """
 
     joints: tuple[int, ...]
     masks: NDArray[np.bool_]
@@ -53,16 +64,31 @@ class _Contacts:
     weights: Array
 
 
-def _foot_contacts(motion: Motion, world_positions: Array, units: Units) -> _Contacts:
+def foot_contacts(motion: Motion, world_positions: Array, units: Units) -> FootContacts:
     """Foot contacts from :func:`mocapcli.ops.contacts.detect` (heel and toe of each
     foot), with this module's looser thresholds (``CONTACT_*``) and no hysteresis:
     period detection wants every stride, even a shuffle's low lifts, not only clean
     plants. Also the contact onsets of each foot (a contact
     running from the first frame has no known onset), and how firmly each point is
-    planted (for ``plant_feet``)."""
+    planted (for ``plant_feet``).
+
+    Parameters
+    ----------
+    motion : Motion
+        The clip, ``T`` frames.
+    world_positions : (T, J, 3) ndarray
+        World positions of its joints.
+    units : Units
+        Its length unit and up axis.
+
+    Returns
+    -------
+    FootContacts
+        Empty (no joints) when the skeleton has no feet or the clip has under 2 frames.
+    """
     T = world_positions.shape[0]
     if not limb_chains(motion.skeleton).feet or T < 2:
-        return _Contacts((), np.zeros((T, 0), dtype=bool), {}, np.zeros((T, 0)))
+        return FootContacts((), np.zeros((T, 0), dtype=bool), {}, np.zeros((T, 0)))
     found = contacts_op.detect(motion, units=units.metres_per_unit, up=units.up,
                                height=CONTACT_HEIGHT_M, speed=CONTACT_SPEED_M_S,
                                min_duration=CONTACT_MIN_S, hysteresis=1.0)
@@ -86,5 +112,5 @@ def _foot_contacts(motion: Motion, world_positions: Array, units: Units) -> _Con
         weights.append(mask * still * low)
     strikes = {foot: np.asarray([a for a, _ in contacts_op.runs(m) if a > 0], dtype=np.float64)
                for foot, m in feet.items()}
-    return _Contacts(tuple(p.joint for p in found.points), found.mask, strikes,
+    return FootContacts(tuple(p.joint for p in found.points), found.mask, strikes,
                      np.stack(weights, axis=1))

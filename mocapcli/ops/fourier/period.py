@@ -28,15 +28,15 @@ from mocapcli.core.motion import Motion
 from mocapcli.core.units import resolve_units
 from mocapcli.errors import MotionError
 from mocapcli.ops.fourier.channels import (
-    _TWO_PI,
+    TWO_PI,
     ChannelLayout,
-    _Frames,
-    _frames,
-    _lin_scales,
-    _tangent,
+    FrameChannels,
     channel_layout,
+    frame_channels,
+    linear_scales,
+    tangent,
 )
-from mocapcli.ops.fourier.contacts import _foot_contacts
+from mocapcli.ops.fourier.contacts import foot_contacts
 
 Array = NDArray[np.float64]
 
@@ -57,17 +57,31 @@ MAX_LAG_FRACTION = 0.7
 CONTACT_TOLERANCE = 0.12
 #: A velocity-like feature is multiplied by this time (seconds, a 1 s cycle over 2 pi)
 #: to make it commensurate with angles and lengths in period detection.
-_RATE_SCALE_S = 1.0 / _TWO_PI
+_RATE_SCALE_S = 1.0 / TWO_PI
 
 
-def _detection_features(fr: _Frames, layout: ChannelLayout, body_height: float) -> Array:
-    """``(T, C)`` features of every frame for period detection and cycle closure:
-    rotations as exponential maps about their clip means, linear channels scaled to be
-    commensurate with radians."""
+def detection_features(fr: FrameChannels, layout: ChannelLayout, body_height: float) -> Array:
+    """Features of every frame for period detection and cycle closure: rotations as
+    exponential maps about their clip means, linear channels scaled to be commensurate
+    with radians.
+
+    Parameters
+    ----------
+    fr : FrameChannels
+        The clip's ``T`` frames of channels (``R`` rotating joints, ``K + 4`` linear).
+    layout : ChannelLayout
+        Their layout.
+    body_height : float
+        Lengths are divided by it.
+
+    Returns
+    -------
+    (T, 3 R + 3 + K + 4) ndarray
+    """
     T = fr.rot.shape[0]
-    rot = _tangent(fr.rot, quat.average(fr.rot, axis=0)).reshape(T, -1)
-    rel = _tangent(fr.rel, quat.average(fr.rel, axis=0))
-    lin = fr.lin * _lin_scales(layout, body_height, _RATE_SCALE_S)
+    rot = tangent(fr.rot, quat.average(fr.rot, axis=0)).reshape(T, -1)
+    rel = tangent(fr.rel, quat.average(fr.rel, axis=0))
+    lin = fr.lin * linear_scales(layout, body_height, _RATE_SCALE_S)
     return np.concatenate([rot, rel, lin], axis=1)
 
 
@@ -144,7 +158,26 @@ class PeriodEstimate:
         }
 
 
-def _parse_period(value: float | str | None, label: str) -> float | None:
+def parse_period(value: float | str | None, label: str) -> float | None:
+    """A period option's value in seconds, or ``None`` to detect it.
+
+    Parameters
+    ----------
+    value : float, str or None
+        Seconds (a number or its text), ``"auto"`` or ``None``.
+    label : str
+        What the period is of, for the error message.
+
+    Returns
+    -------
+    float or None
+        A positive number of seconds; ``None`` for ``"auto"`` and ``None``.
+
+    Raises
+    ------
+    MotionError
+        If ``value`` is neither ``auto`` nor a positive finite number.
+    """
     if value is None:
         return None
     if isinstance(value, str):
@@ -161,8 +194,37 @@ def _parse_period(value: float | str | None, label: str) -> float | None:
     return p
 
 
-def _estimate_period(features: Array, strikes: dict[str, Array], dt: float, given: float | None,
+def estimate_period(features: Array, strikes: dict[str, Array], dt: float, given: float | None,
                      min_period: float, max_period: float | None, label: str) -> PeriodEstimate:
+    """The period of a clip from its features and foot-contact onsets (the method of
+    :func:`detect_period`), or the ``given`` one with the contacts' period beside it.
+
+    Parameters
+    ----------
+    features : (T, C) ndarray
+        Per-frame features (:func:`detection_features`).
+    strikes : dict of str to (n,) ndarray
+        Per foot, the frames where a contact begins (:func:`.contacts.foot_contacts`).
+    dt : float
+        Frame time (seconds).
+    given : float or None
+        A period to use instead of detecting one (seconds).
+    min_period : float
+        Shortest period considered (seconds); also the shortest stride interval counted.
+    max_period : float or None
+        Longest period considered (seconds); ``None``: as long as the clip allows.
+    label : str
+        What the clip is, for error messages.
+
+    Returns
+    -------
+    PeriodEstimate
+
+    Raises
+    ------
+    MotionError
+        If the clip is too short, or no autocorrelation peak is strong enough.
+    """
     intervals = np.concatenate([np.diff(s) for s in strikes.values()] or [np.zeros(0)]) * dt
     intervals = intervals[intervals >= min_period]
     contact = float(np.median(intervals)) if intervals.size else None
@@ -223,7 +285,7 @@ def detect_period(motion: Motion, *, min_period: float = DEFAULT_MIN_PERIOD,
     """
     u = resolve_units(motion, units, up)
     layout = channel_layout(motion.skeleton, u.up)
-    fr = _frames(motion, layout)
-    strikes = _foot_contacts(motion, fr.world_positions, u).strikes
-    return _estimate_period(_detection_features(fr, layout, u.height), strikes,
+    fr = frame_channels(motion, layout)
+    strikes = foot_contacts(motion, fr.world_positions, u).strikes
+    return estimate_period(detection_features(fr, layout, u.height), strikes,
                             motion.frame_time, None, float(min_period), max_period, "the motion")

@@ -34,16 +34,16 @@ from mocapcli.core.units import UP_AXES, Units, up_vector
 from mocapcli.errors import MotionError
 from mocapcli.ops.clean.feet import NoPlants, fix_feet
 from mocapcli.ops.fourier.analysis import CycleAnalysis
-from mocapcli.ops.fourier.channels import _TWO_PI, _from_tangent
+from mocapcli.ops.fourier.channels import TWO_PI, from_tangent
 from mocapcli.ops.fourier.period import PeriodEstimate
 from mocapcli.ops.fourier.synthesis import (
+    StyleMix,
     StylePair,
-    _Mix,
-    _mixed_coefficients,
-    _mixed_harmonics,
-    _mixed_means,
-    _mixed_period,
-    _series,
+    fourier_series,
+    mixed_coefficients,
+    mixed_harmonics,
+    mixed_means,
+    mixed_period,
 )
 
 Array = NDArray[np.float64]
@@ -78,12 +78,12 @@ def _mixed_cycle(base: CycleAnalysis, style: StylePair | None, s: float,
     if style is None:
         return base
     beta = np.array([float(s)])
-    rot_mean, rel_mean = _mixed_means(base, style, beta)
-    P = _mixed_period(base, style, float(s))
+    rot_mean, rel_mean = mixed_means(base, style, beta)
+    P = mixed_period(base, style, float(s))
     if not P > 0:
         raise MotionError(f"at s = {float(s):g} the period extrapolates to {P:.4g} s: "
                           "use an s closer to [0, 1]")
-    N = _mixed_harmonics(base, style)
+    N = mixed_harmonics(base, style)
     profile = base.contact_profile
     if base is style[0] and base.contact_profile.size:
         # Interpolation: contacts move from A's timing to B's (kept within [0, 1]).
@@ -91,7 +91,7 @@ def _mixed_cycle(base: CycleAnalysis, style: StylePair | None, s: float,
         M = base.samples_per_cycle
         profile = (1 - w) * base.contact_profile + w * style[1].contacts_at(np.arange(M) / M)
     return dataclasses.replace(
-        base, spectrum=_mixed_coefficients(base, style, beta)[0], harmonics=N,
+        base, spectrum=mixed_coefficients(base, style, beta)[0], harmonics=N,
         rot_mean=rot_mean[0], rel_mean=rel_mean[0], contact_profile=profile,
         detection=PeriodEstimate(P, base.frame_time, "mixed"))
 
@@ -100,16 +100,16 @@ def _heading_frame_pose(c: CycleAnalysis, phases: Array) -> tuple[Array, Array]:
     """Channels ``(n, C)`` and joint positions ``(n, J, 3)`` in the heading frame (the
     pelvis's ground point at the origin, its heading along zero yaw) at ``phases``."""
     L = c.layout
-    ch = _series(c.coefficients(), phases)
+    ch = fourier_series(c.coefficients(), phases)
     n = phases.size
     rot = np.broadcast_to(c.fixed_rotations, (n,) + c.fixed_rotations.shape).copy()
     tr = np.broadcast_to(c.fixed_translations, (n,) + c.fixed_translations.shape).copy()
-    rot[:, L.rot_joints] = _from_tangent(ch[:, L.rot].reshape(n, L.n_rot, 3), c.rot_mean)
+    rot[:, L.rot_joints] = from_tangent(ch[:, L.rot].reshape(n, L.n_rot, 3), c.rot_mean)
     tr[:, L.trans_joints, L.trans_axes] = ch[:, L.trans]
     for j in L.ancestors:
         rot[:, j] = quat.identity()
         tr[:, j] = 0.0
-    rot[:, L.pelvis] = _from_tangent(ch[:, L.rel], c.rel_mean)
+    rot[:, L.pelvis] = from_tangent(ch[:, L.rel], c.rel_mean)
     tr[:, L.pelvis] = 0.0
     tr[:, L.pelvis, UP_AXES[L.up]] = ch[:, L.height]
     return ch, forward(L.skeleton.parents, rot, tr)[1]
@@ -134,7 +134,7 @@ def _foot_slide(c: CycleAnalysis, *, plant: bool) -> tuple[CycleAnalysis, dict]:
     p = pos[:, list(c.contact_joints)]
     spec = np.fft.rfft(p, axis=0)
     k = np.arange(spec.shape[0]).reshape(-1, 1, 1)
-    dp = np.fft.irfft(spec * (1j * _TWO_PI * k), n=Mf, axis=0) / c.period
+    dp = np.fft.irfft(spec * (1j * TWO_PI * k), n=Mf, axis=0) / c.period
     omega = ch[:, L.yaw_rate]
     spin = np.cross(omega[:, None, None] * up_vector(L.up), p)
     a, b, _ = ground_axes(L.up)
@@ -168,8 +168,8 @@ def _foot_slide(c: CycleAnalysis, *, plant: bool) -> tuple[CycleAnalysis, dict]:
     return planted, {"foot_slide_m_s": slide(v_new), "foot_slide_unplanted_m_s": before}
 
 
-def _output_mix(base: CycleAnalysis, style: StylePair, s: float, s_end: float, *,
-                plant: bool) -> tuple[_Mix, dict]:
+def output_mix(base: CycleAnalysis, style: StylePair, s: float, s_end: float, *,
+                plant: bool) -> tuple[StyleMix, dict]:
     """What the output of a style operation is synthesized from, and the stance-foot
     slide report (``_foot_slide``) of the mix at ``s`` (and at ``s_end``).
 
@@ -177,6 +177,23 @@ def _output_mix(base: CycleAnalysis, style: StylePair, s: float, s_end: float, *
     ``plant``, the mixed cycles at ``s`` and ``s_end`` with their root velocity taken
     from the planted feet replace the analyses: the output runs from the first
     (``w = 0``) to the second (``w = 1``).
+
+    Parameters
+    ----------
+    base : CycleAnalysis
+        The cycle the style difference is added to.
+    style : (CycleAnalysis, CycleAnalysis)
+        The difference ``(A, B)``, phase-aligned to ``base``.
+    s, s_end : float
+        Weight of the difference at the first and the last frame.
+    plant : bool
+        Take the root velocity from the stance feet.
+
+    Returns
+    -------
+    mix : StyleMix
+    feet : dict
+        ``planted`` and the slide report at ``s`` (with ``at_s_end`` for a ramp).
     """
     ramp = s_end != s
     mix0, slide = _foot_slide(_mixed_cycle(base, style, s), plant=plant)
@@ -185,5 +202,5 @@ def _output_mix(base: CycleAnalysis, style: StylePair, s: float, s_end: float, *
     if ramp:
         mix1, feet["at_s_end"] = _foot_slide(_mixed_cycle(base, style, s_end), plant=plant)
     if not plant:
-        return _Mix(base, style, s, s_end if ramp else None), feet
-    return _Mix(mix0, (mix0, mix1) if ramp else None, 0.0, 1.0 if ramp else None), feet
+        return StyleMix(base, style, s, s_end if ramp else None), feet
+    return StyleMix(mix0, (mix0, mix1) if ramp else None, 0.0, 1.0 if ramp else None), feet

@@ -32,7 +32,7 @@ from mocapcli.core.motion import Motion
 from mocapcli.core.quat import wrap_angle
 from mocapcli.errors import MotionError
 from mocapcli.ops.fourier.analysis import CycleAnalysis
-from mocapcli.ops.fourier.channels import _TWO_PI, ChannelLayout, _from_tangent, _interp_rows
+from mocapcli.ops.fourier.channels import TWO_PI, ChannelLayout, from_tangent, interp_rows
 
 Array = NDArray[np.float64]
 #: A style difference ``(A, B)``: both cycles phase-aligned to the base.
@@ -55,12 +55,31 @@ def interpolate_phase(phase_a: ArrayLike, phase_b: ArrayLike, s: ArrayLike) -> A
     return wrap_angle(a + np.asarray(s, dtype=np.float64) * wrap_angle(np.asarray(phase_b) - a))
 
 
-def _mixed_coefficients(base: CycleAnalysis, style: StylePair | None,
+def mixed_coefficients(base: CycleAnalysis, style: StylePair | None,
                         beta: Array, channels: slice | NDArray | None = None,
                         ) -> NDArray[np.complex128]:
-    """``(len(beta), C', N + 1)`` coefficients of ``base + beta (B - A)``."""
+    """Fourier coefficients of the mix ``base + beta (B - A)`` (amplitudes linear,
+    stopped at zero, phases along the shorter arc, the mean term linear).
+
+    Parameters
+    ----------
+    base : CycleAnalysis
+        The cycle the style difference is added to.
+    style : (CycleAnalysis, CycleAnalysis) or None
+        The difference ``(A, B)``, both phase-aligned to ``base``; ``None``: ``base`` alone.
+    beta : (n,) ndarray
+        Weights of the difference.
+    channels : slice or ndarray, optional
+        The ``C'`` channels wanted (default: all ``C``).
+
+    Returns
+    -------
+    (n, C', N + 1) complex ndarray
+        ``N`` is :func:`mixed_harmonics`; without ``style``, ``base``'s coefficients
+        broadcast over ``n`` (read-only).
+    """
     sel = slice(None) if channels is None else channels
-    N = _mixed_harmonics(base, style)
+    N = mixed_harmonics(base, style)
     Xc = base.coefficients(N)[sel]
     if style is None:
         return np.broadcast_to(Xc, (beta.size,) + Xc.shape)
@@ -82,8 +101,20 @@ def _mixed_coefficients(base: CycleAnalysis, style: StylePair | None,
     return X
 
 
-def _mixed_harmonics(base: CycleAnalysis, style: StylePair | None) -> int:
-    """Harmonics of a mix: the most any of its cycles uses (the others' are zero)."""
+def mixed_harmonics(base: CycleAnalysis, style: StylePair | None) -> int:
+    """Harmonics of a mix: the most any of its cycles uses (the others' are zero).
+
+    Parameters
+    ----------
+    base : CycleAnalysis
+        The cycle the style difference is added to.
+    style : (CycleAnalysis, CycleAnalysis) or None
+        The difference ``(A, B)``, both phase-aligned to ``base``; ``None``: ``base`` alone.
+
+    Returns
+    -------
+    int
+    """
     return max([base.harmonics] + ([c.harmonics for c in style] if style is not None else []))
 
 
@@ -93,15 +124,34 @@ def _mixed_series(base: CycleAnalysis, style: StylePair | None, beta: Array, pha
     one per phase), evaluated in blocks so that per-frame coefficients of a ramp stay
     small in memory."""
     if beta.size == 1:
-        return _series(_mixed_coefficients(base, style, beta, channels), phases)
+        return fourier_series(mixed_coefficients(base, style, beta, channels), phases)
     out = []
     for i in range(0, phases.size, _BLOCK):
         sl = slice(i, i + _BLOCK)
-        out.append(_series(_mixed_coefficients(base, style, beta[sl], channels), phases[sl]))
+        out.append(fourier_series(mixed_coefficients(base, style, beta[sl], channels), phases[sl]))
     return np.concatenate(out)
 
 
-def _mixed_means(base: CycleAnalysis, style: StylePair | None, beta: Array) -> tuple[Array, Array]:
+def mixed_means(base: CycleAnalysis, style: StylePair | None, beta: Array) -> tuple[Array, Array]:
+    """Rotation means of the mix ``base + beta (B - A)``: ``q_C exp(beta log(q_A^-1 q_B))``.
+
+    Parameters
+    ----------
+    base : CycleAnalysis
+        The cycle the style difference is added to.
+    style : (CycleAnalysis, CycleAnalysis) or None
+        The difference ``(A, B)``, both phase-aligned to ``base``; ``None``: ``base`` alone.
+    beta : (n,) ndarray
+        Weights of the difference.
+
+    Returns
+    -------
+    rot : (n, R, 4) ndarray
+        Means of the rotating joints (``(1, R, 4)``, ``base``'s, without ``style``).
+    rel : (n, 4) ndarray
+        Mean of the trajectory joint's rotation relative to heading (``(1, 4)``
+        without ``style``).
+    """
     if style is None:
         return base.rot_mean[None], base.rel_mean[None]
     a, b = style
@@ -112,17 +162,45 @@ def _mixed_means(base: CycleAnalysis, style: StylePair | None, beta: Array) -> t
     return rot, rel
 
 
-def _mixed_period(base: CycleAnalysis, style: StylePair | None, beta: float) -> float:
+def mixed_period(base: CycleAnalysis, style: StylePair | None, beta: float) -> float:
+    """Period of the mix ``base + beta (B - A)`` (seconds; linear in ``beta``, so it
+    may extrapolate to zero or below: callers check).
+
+    Parameters
+    ----------
+    base : CycleAnalysis
+        The cycle the style difference is added to.
+    style : (CycleAnalysis, CycleAnalysis) or None
+        The difference ``(A, B)``, both phase-aligned to ``base``; ``None``: ``base`` alone.
+    beta : float
+        Weight of the difference.
+
+    Returns
+    -------
+    float
+    """
     if style is None:
         return base.period
     a, b = style
     return base.period + beta * (b.period - a.period)
 
 
-def _series(X: NDArray[np.complex128], phases: Array) -> Array:
-    """Channels ``(n, C)`` of coefficients ``X`` (``(C, N+1)`` or ``(n, C, N+1)``) at
-    ``phases (n,)`` in cycles."""
-    E = np.exp(1j * _TWO_PI * np.outer(phases, np.arange(X.shape[-1])))
+def fourier_series(X: NDArray[np.complex128], phases: Array) -> Array:
+    """The real Fourier series ``sum_k Re(X_k exp(2 pi i k phase))`` of each channel.
+
+    Parameters
+    ----------
+    X : (C, N + 1) or (n, C, N + 1) complex ndarray
+        Coefficients, one set for all phases or one per phase (a leading axis of 1
+        counts as one set).
+    phases : (n,) ndarray
+        Phases in cycles.
+
+    Returns
+    -------
+    (n, C) ndarray
+    """
+    E = np.exp(1j * TWO_PI * np.outer(phases, np.arange(X.shape[-1])))
     if X.ndim == 2 or X.shape[0] == 1:
         return np.einsum("cn,tn->tc", X.reshape(X.shape[-2:]), E).real
     return np.einsum("tcn,tn->tc", X, E).real
@@ -183,7 +261,7 @@ def synthesize(base: CycleAnalysis, n_frames: int, *,
         raise MotionError(f"frame time must be positive, got {dt}")
     s0 = float(s)
     s1 = s0 if s_end is None or style is None else float(s_end)
-    p0, p1 = _mixed_period(base, style, s0), _mixed_period(base, style, s1)
+    p0, p1 = mixed_period(base, style, s0), mixed_period(base, style, s1)
     for sv, pv in ((s0, p0), (s1, p1)):
         if not pv > 0:
             raise MotionError(f"at s = {sv:g} the period extrapolates to {pv:.4g} s: "
@@ -210,7 +288,7 @@ def synthesize(base: CycleAnalysis, n_frames: int, *,
     t = np.arange(n) * dt
     beta = beta_at(t) if ramp else np.array([s0])
     ch = _mixed_series(base, style, beta, phase_at(t))
-    rot_mean, rel_mean = _mixed_means(base, style, beta)
+    rot_mean, rel_mean = mixed_means(base, style, beta)
 
     # Trajectory: trapezoid integration of yaw rate and velocity on a fine grid that
     # covers at least one cycle (to compare the direction of travel with the base's).
@@ -229,13 +307,13 @@ def synthesize(base: CycleAnalysis, n_frames: int, *,
     # The heading at the first frame carries that frame's sway, which a clip that is not
     # yet in its steady cycle does not share with the cycle: turn the trajectory so that
     # its first cycle travels in the direction the base clip's first cycle travels.
-    turn = _chord_turn(base.start_chord, _interp_rows(travel, np.array([p0 / h]))[0],
+    turn = _chord_turn(base.start_chord, interp_rows(travel, np.array([p0 / h]))[0],
                        base.body_height, L.up)
     yaw_f = yaw_f + turn
     ground_f = base.start_ground + quat.mul_vec(yaw_rotation(turn, L.up), travel)
     yaw, ground = yaw_f[:(n - 1) * F + 1:F], ground_f[:(n - 1) * F + 1:F]
 
-    rel_q = _from_tangent(ch[:, L.rel], rel_mean)
+    rel_q = from_tangent(ch[:, L.rel], rel_mean)
     pel_rot = quat.mul(yaw_rotation(yaw, L.up), rel_q)
     pel_pos = ground.copy()
     pel_pos[:, iu] = ch[:, L.height]
@@ -243,7 +321,7 @@ def synthesize(base: CycleAnalysis, n_frames: int, *,
     rot = np.broadcast_to(base.fixed_rotations, (n,) + base.fixed_rotations.shape).copy()
     tr = np.broadcast_to(base.fixed_translations, (n,) + base.fixed_translations.shape).copy()
     R = L.n_rot
-    rot[:, L.rot_joints] = _from_tangent(ch[:, L.rot].reshape(n, R, 3), rot_mean)
+    rot[:, L.rot_joints] = from_tangent(ch[:, L.rot].reshape(n, R, 3), rot_mean)
     tr[:, L.trans_joints, L.trans_axes] = ch[:, L.trans]
     _place_trajectory(L, base, rot, tr, pel_rot, pel_pos)
     rot = quat.unroll(rot / np.linalg.norm(rot, axis=-1, keepdims=True), axis=0)
@@ -292,9 +370,11 @@ def _place_trajectory(L: ChannelLayout, base: CycleAnalysis, rot: Array, tr: Arr
 
 
 @dataclass(frozen=True, eq=False)
-class _Mix:
-    """What an output is synthesized from: ``base + s (B - A)`` with ``style = (A, B)``
-    (``None``: the base cycle alone), ramped to ``s_end`` unless that is ``None``."""
+class StyleMix:
+    """What a style operation's output is synthesized from: ``base + s (B - A)`` with
+    ``style = (A, B)`` (``None``: the base cycle alone), ramped to ``s_end`` unless that
+    is ``None`` (:func:`.planted.output_mix` builds it, :func:`synthesize_output` uses it).
+    """
 
     base: CycleAnalysis
     style: StylePair | None
@@ -302,9 +382,28 @@ class _Mix:
     s_end: float | None = None
 
 
-def _output_length(clip: Motion, duration: float | None) -> tuple[float, int]:
+def output_length(clip: Motion, duration: float | None) -> tuple[float, int]:
     """Seconds and frames of an output ``duration`` seconds long at ``clip``'s frame
-    time (``None``: as long as ``clip``, frame for frame)."""
+    time (``None``: as long as ``clip``, frame for frame).
+
+    Parameters
+    ----------
+    clip : Motion
+        The base clip, for its frame time (and its length).
+    duration : float or None
+        Seconds, at least 0.
+
+    Returns
+    -------
+    seconds : float
+    n_frames : int
+        ``floor(duration / frame_time) + 1``: the frames that fit, both ends included.
+
+    Raises
+    ------
+    MotionError
+        If ``duration`` is negative or not finite.
+    """
     if duration is None:
         return clip.duration, clip.n_frames
     d = float(duration)
@@ -313,17 +412,36 @@ def _output_length(clip: Motion, duration: float | None) -> tuple[float, int]:
     return d, int(np.floor(d / clip.frame_time + 1e-9)) + 1
 
 
-def _synthesize_output(mix: _Mix, seconds: float, n_frames: int, frame_time: float, *,
+def synthesize_output(mix: StyleMix, seconds: float, n_frames: int, frame_time: float, *,
                        loop: bool) -> tuple[Motion, dict | None]:
     """The output motion (``n_frames`` frames) and, with ``loop``, the loop report.
 
     A loop is the whole number of cycles nearest ``seconds`` (at least one), each a whole
     number of frames: it is synthesized at the frame time that fits the cycle exactly and
     labelled with ``frame_time``, which retimes it by less than half a frame.
+
+    Parameters
+    ----------
+    mix : StyleMix
+        What to synthesize.
+    seconds : float
+        The output's length (seconds), for the number of cycles of a loop.
+    n_frames : int
+        The output's frames when not a loop (:func:`output_length`).
+    frame_time : float
+        The output's frame time (seconds).
+    loop : bool
+        Whole cycles (no ramp) instead of exactly ``n_frames`` frames.
+
+    Returns
+    -------
+    motion : Motion
+    loop_report : dict or None
+        ``cycles``, ``frames_per_cycle``, ``time_scale``; ``None`` without ``loop``.
     """
     if not loop:
         return synthesize(mix.base, n_frames, style=mix.style, s=mix.s, s_end=mix.s_end), None
-    period = _mixed_period(mix.base, mix.style, mix.s)
+    period = mixed_period(mix.base, mix.style, mix.s)
     per_cycle = max(2, int(round(period / frame_time)))
     n_cycles = max(1, int(round(seconds / period)))
     out = synthesize(mix.base, n_cycles * per_cycle, style=mix.style, s=mix.s,
