@@ -275,11 +275,11 @@ def test_bad_paths(value, words):
 # ------------------------------------------------------------- the operation, the command
 
 def test_to_ends_at_the_target_facing_the_heading(graph):
-    from mocapcli.ops.graph.path import _track
+    from mocapcli.ops.graph.path import ground_track
     from mocapcli.ops.graph.synth import graph_synth
 
     out = graph_synth(graph, to=(4.0, 6.0), facing=90.0)
-    end = _track(out.motion, "y", 0.01)
+    end = ground_track(out.motion, "y", 0.01)
     x, z = end.ground[-1].imag, end.ground[-1].real
     assert np.hypot(x - 4.0, z - 6.0) <= PATH_MAX_M
     assert abs(np.degrees(end.travel[-1]) - 90.0) <= TO_FACING_TOL_DEG

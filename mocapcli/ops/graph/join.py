@@ -51,7 +51,7 @@ from mocapcli.ops.graph.model import TRANSITION, MotionGraph, Segment
 from mocapcli.ops.transition import rigid_ground, root_track, smooth_yaw
 
 __all__ = ["JoinedWalk", "join_walk", "place", "start_heading", "walk_frames",
-           "TAIL_SECONDS", "LEAD_SECONDS", "DEFAULT_METHOD"]
+           "library_contacts", "TAIL_SECONDS", "LEAD_SECONDS", "DEFAULT_METHOD"]
 
 #: Seconds of the motion joined so far that each transition is given: its contacts are
 #: detected over them and its heading smoothed over the last step cycle.
@@ -182,7 +182,7 @@ def join_walk(graph: MotionGraph, segments: Sequence[Segment], *,
         s = segments[k]
         return s.last + 1 if k == len(segments) - 1 else s.last + after
 
-    found = _library_contacts(graph, up)
+    found = library_contacts(graph, up)
 
     def contacts_of(a: Motion, a_src: NDArray, b: Motion, clip: int, lo: int,
                     ) -> tuple[Contacts, Contacts] | None:
@@ -239,8 +239,22 @@ def join_walk(graph: MotionGraph, segments: Sequence[Segment], *,
     return JoinedWalk(motion, tuple(segments), starts_a, sources, tuple(reports))
 
 
-def _library_contacts(graph: MotionGraph, up: str) -> list[Contacts] | None:
-    """Each clip's detected contacts (None for rigs without feet)."""
+def library_contacts(graph: MotionGraph, up: str) -> list[Contacts] | None:
+    """Each clip's foot contacts, as transitions hold them.
+
+    Parameters
+    ----------
+    graph : MotionGraph
+        The graph whose clips to detect contacts in.
+    up : str
+        The up axis, ``"y"`` or ``"z"``.
+
+    Returns
+    -------
+    list of Contacts or None
+        Per clip of ``graph``, :func:`mocapcli.ops.contacts.detect` with its defaults;
+        ``None`` when the rig has no feet.
+    """
     if not Rig.from_skeleton(graph.skeleton).feet:
         return None
     return [detect(c, up=up) for c in graph.clips]

@@ -45,11 +45,12 @@ from mocapcli.core.units import resolve_units
 from mocapcli.core.values import MAX_SECONDS
 from mocapcli.errors import MotionError, SpecError
 from mocapcli.ops import transition
-from mocapcli.ops.graph.join import JoinedWalk, _library_contacts
+from mocapcli.ops.graph.join import JoinedWalk, library_contacts
 from mocapcli.ops.graph.model import MotionGraph, Segment
 from mocapcli.ops.graph.walk import Plays, plays
 
 __all__ = ["GroundPath", "parse_path", "path_walk", "warp_onto_path", "PathWarp",
+           "GroundTrack", "ground_track",
            "HORIZON_S", "BRANCHING", "DEFAULT_MAX_YAW_RATE", "SMOOTH_S", "MAX_PATH_M"]
 
 #: Seconds of walk each round of the search looks ahead.
@@ -234,15 +235,31 @@ def _smooth(x: NDArray, width: int) -> NDArray:
 # ---------------------------------------------------------------------------
 
 @dataclass(frozen=True, eq=False)
-class _Track:
-    """A clip's body-root ground track (complex metres), smoothed track, arc length and
-    smoothed heading per frame."""
+class GroundTrack:
+    """A clip's body-root track over the ground, from :func:`ground_track`.
+
+    Ground points are complex metres, ``b + i a`` in :func:`~mocapcli.core.heading.ground_axes`'
+    axes (``z + i x`` for Y-up), so that a direction's angle is its yaw.
+
+    Attributes
+    ----------
+    ground : (T,) complex ndarray
+        The body root's ground point on each frame.
+    smooth : (T,) complex ndarray
+        ``ground`` smoothed over about ``SMOOTH_S`` seconds.
+    arc : (T,) ndarray
+        Arc length of ``smooth`` from the first frame (metres).
+    heading : (T,) ndarray
+        The body's heading (radians), smoothed over a step cycle as transitions do.
+    travel : (T,) ndarray
+        Direction of the smoothed track (radians, unwrapped).
+    """
 
     ground: NDArray[np.complex128]
     smooth: NDArray[np.complex128]
     arc: NDArray[np.float64]
     heading: NDArray[np.float64]
-    travel: NDArray[np.float64]     # direction of the smoothed track (radians)
+    travel: NDArray[np.float64]
 
 
 def _complex(v: NDArray, up: str) -> NDArray[np.complex128]:
@@ -250,7 +267,22 @@ def _complex(v: NDArray, up: str) -> NDArray[np.complex128]:
     return v[..., b] + 1j * v[..., a]
 
 
-def _track(motion: Motion, up: str, metres: float) -> _Track:
+def ground_track(motion: Motion, up: str, metres: float) -> GroundTrack:
+    """The body root's track over the ground, smoothed, with its heading and direction.
+
+    Parameters
+    ----------
+    motion : Motion
+        ``T`` frames.
+    up : str
+        The up axis, ``"y"`` or ``"z"``.
+    metres : float
+        Metres per unit of ``motion``.
+
+    Returns
+    -------
+    GroundTrack
+    """
     sk = motion.skeleton
     t = transition.root_track(motion.rotations, motion.translations, sk, sk.body_root, up)
     g = _complex(t.ground, up) * metres
@@ -261,7 +293,7 @@ def _track(motion: Motion, up: str, metres: float) -> _Track:
     heading = np.array([transition.smooth_yaw(t.yaw, f, motion.frame_time)
                         for f in range(motion.n_frames)])
     travel = np.unwrap(np.angle(np.gradient(smooth))) if len(smooth) > 1 else heading
-    return _Track(g, smooth, arc, heading, travel)
+    return GroundTrack(g, smooth, arc, heading, travel)
 
 
 # ---------------------------------------------------------------------------
@@ -278,7 +310,7 @@ class _State:
 
 
 class _Search:
-    def __init__(self, graph: MotionGraph, p: Plays, path: _Resampled, tracks: list[_Track],
+    def __init__(self, graph: MotionGraph, p: Plays, path: _Resampled, tracks: list[GroundTrack],
                  horizon: int, branching: int):
         self.g, self.p, self.path, self.tracks = graph, p, path, tracks
         self.horizon, self.branching = horizon, branching
@@ -374,7 +406,7 @@ def path_walk(graph: MotionGraph, path: GroundPath, *, up: str = "auto",
     clip = graph.clips[0]
     u = resolve_units(clip, "auto", up)
     up = u.up
-    tracks = [_track(c, up, u.metres_per_unit) for c in graph.clips]
+    tracks = [ground_track(c, up, u.metres_per_unit) for c in graph.clips]
     res = _Resampled(path, up)
     dt = graph.frame_time
     H = max(p.min_frames + 1, int(round(horizon / dt)))
@@ -483,7 +515,7 @@ def warp_onto_path(graph: MotionGraph, joined: JoinedWalk, path: GroundPath, *,
     res = _Resampled(path, up)
     m = u.metres_per_unit
     dt = motion.frame_time
-    track = _track(motion, up, m)
+    track = ground_track(motion, up, m)
     sources = joined.sources
     cut = 0
     # The walk ends where it has travelled the path's length (or at its last time).
@@ -496,7 +528,7 @@ def warp_onto_path(graph: MotionGraph, joined: JoinedWalk, path: GroundPath, *,
         cut = motion.n_frames - keep
         motion = motion.frames(slice(0, keep))
         sources = sources[:keep]
-        track = _track(motion, up, m)
+        track = ground_track(motion, up, m)
     T = motion.n_frames
     # Correspondence: arc length travelled (or time), and where on the path that is.
     if res.times is not None:
@@ -547,14 +579,14 @@ def warp_onto_path(graph: MotionGraph, joined: JoinedWalk, path: GroundPath, *,
     warped = motion.replace(rotations=quat.unroll(rot, axis=0), translations=tr)
     held = {"plants_held": 0, "plant_error_m": None}
     if hold_plants:
-        found = _library_contacts(graph, up)
+        found = library_contacts(graph, up)
         if found is not None:
             mask = np.stack([found[int(c)].mask[int(f)] for c, f in sources])
             ca = replace(found[0], motion=warped, phases=(), mask=mask)
             warped, h = transition.hold_plants(warped, warped, warped, (ca, ca), 1, 1,
                                                T - 1, "crossfade")
             held = {"plants_held": h["plants_held"], "plant_error_m": h["plant_error_m"]}
-    after = _track(warped, up, m)
+    after = ground_track(warped, up, m)
     dev = _deviation(after.ground, res)
     report = {
         "path_length_m": res.length, "timed": res.times is not None,

@@ -40,7 +40,7 @@ from mocapcli.ops.graph.path import (
     DEFAULT_MAX_YAW_RATE,
     MAX_PATH_M,
     GroundPath,
-    _track,
+    ground_track,
     parse_path,
     path_walk,
     warp_onto_path,
@@ -130,7 +130,7 @@ def _capabilities(graph: MotionGraph, up: str) -> dict:
     speeds, turns = [], []
     labels = np.zeros(len(graph.label_names), dtype=bool)
     for c, clip in enumerate(graph.clips):
-        tr = _track(clip, u.up, u.metres_per_unit)
+        tr = ground_track(clip, u.up, u.metres_per_unit)
         v = np.abs(np.gradient(tr.smooth)) / graph.frame_time
         w = np.degrees(np.abs(np.gradient(tr.travel))) / graph.frame_time
         speeds.append(v[played[c]])
