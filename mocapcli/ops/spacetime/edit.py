@@ -53,7 +53,6 @@ from mocapcli.ops.spacetime.fit import (
     Lower,
     Reach,
     Term,
-    _least_squares_coef,
     solve_com,
 )
 from mocapcli.ops.spacetime.model import Character
@@ -788,5 +787,5 @@ def solve_edit(plan: EditPlan, *, max_iter: int = 20, offsets: NDArray | None = 
                progress: Callable[[int, int], None] | None = None) -> ComSolution:
     """Solve the edited problem, its reach linearization started from the nominal."""
     problem = edit_problem(plan, offsets)
-    init = _least_squares_coef(problem.spline, plan.times, plan.nominal(plan.times))
+    init = problem.spline.least_squares_coef(plan.times, plan.nominal(plan.times))
     return solve_com(problem, init=init, max_iter=max_iter, progress=progress)

@@ -493,21 +493,11 @@ def fit(character: Character, *, gravity: float = STANDARD_GRAVITY,
     problem = ComProblem(spline, phase_tuples(character), float(gravity), character.up,
                          character.mass, float(friction), None, tuple(terms), reach_c)
     # The input itself is the natural start of the reach linearization.
-    init = _least_squares_coef(spline, times, character.com)
+    init = spline.least_squares_coef(times, character.com)
     sol = solve_com(problem, init=init, max_iter=max_iter, progress=progress)
     result = Fit(character, sol, float(gravity), float(friction), spacing, reach)
     residuals = fit_residuals(result)
     return Fit(character, sol, float(gravity), float(friction), spacing, reach, residuals)
-
-
-def _least_squares_coef(spline: CubicSpline, times: NDArray, points: NDArray) -> NDArray:
-    # imported when used: mocapcli run and --help load every op module (start-up).
-    import scipy.sparse as sp
-    import scipy.sparse.linalg as spla
-
-    B = spline.basis(times, 0)
-    H = (B.T @ B + 1e-9 * sp.identity(spline.n_coef)).tocsc()
-    return spla.spsolve(H, B.T @ points)
 
 
 def fit_residuals(f: Fit) -> dict:

@@ -24,6 +24,10 @@ if TYPE_CHECKING:
 __all__ = ["CubicSpline", "breakpoints"]
 
 DEGREE = 3
+#: Ridge added to the normal equations of a least-squares fit: control points that no
+#: sample time constrains (a span without samples) go to zero instead of making the
+#: system singular; far below the basis' own scale (its values are at most 1).
+LEAST_SQUARES_RIDGE = 1e-9
 
 
 def breakpoints(boundaries: ArrayLike, spacing: float) -> NDArray[np.float64]:
@@ -128,3 +132,27 @@ class CubicSpline:
         B = self.basis(times, derivative)
         flat = coef.reshape(self.n_coef, -1)
         return np.asarray(B @ flat).reshape((B.shape[0],) + coef.shape[1:])
+
+    def least_squares_coef(self, times: ArrayLike, points: NDArray) -> NDArray[np.float64]:
+        """Control points of the spline nearest ``points`` at ``times`` in least squares.
+
+        Parameters
+        ----------
+        times : (N,) array_like
+            Sample times (clipped to the spline's interval).
+        points : (N, D) ndarray
+            Values at those times.
+
+        Returns
+        -------
+        (n_coef, D) ndarray
+            The solution of ``(B^T B + LEAST_SQUARES_RIDGE I) C = B^T points``, ``B`` the
+            spline's basis at ``times``.
+        """
+        # imported when used: mocapcli run and --help load every op module (start-up).
+        import scipy.sparse as sp
+        import scipy.sparse.linalg as spla
+
+        B = self.basis(times, 0)
+        H = (B.T @ B + LEAST_SQUARES_RIDGE * sp.identity(self.n_coef)).tocsc()
+        return spla.spsolve(H, B.T @ points)
