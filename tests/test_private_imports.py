@@ -24,7 +24,6 @@ PACKAGE = Path(__file__).resolve().parent.parent / "mocapcli"
 #: ``"user: owner.name"``: to be made public (or moved) by their owners, not added to.
 KNOWN = frozenset({
     "mocapcli.io.bvh: mocapcli.core.motion.Motion._wrap_built",
-    "mocapcli.ops.style.styleik: mocapcli.ops.warp._resolve_key",
 })
 #: The module whose private names no other module may use, whatever KNOWN says.
 NEVER = "mocapcli.ops.ik"

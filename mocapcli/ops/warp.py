@@ -73,7 +73,8 @@ from mocapcli.ops.timing import sample
 if TYPE_CHECKING:
     from scipy.interpolate import BSpline
 
-__all__ = ["warp", "WarpResult", "time_warp", "DEFAULT_EASE", "DEFAULT_CHAIN", "OPERATIONS"]
+__all__ = ["warp", "WarpResult", "time_warp", "resolve_key", "ResolvedKey", "DEFAULT_EASE",
+           "DEFAULT_CHAIN", "OPERATIONS"]
 
 #: Seconds over which an eased key fades in and out when neither the call nor the keys
 #: say otherwise.
@@ -150,7 +151,37 @@ def time_warp(motion: Motion, time_keys: Any) -> tuple[Motion, dict]:
 # ---------------------------------------------------------------------------
 
 @dataclass
-class _Key:
+class ResolvedKey:
+    """A :class:`~mocapcli.ops.keys.WarpKey` checked against a motion
+    (:func:`resolve_key`): its joint and frame as indices, a ``world_offset`` key turned
+    into the ``world_position`` it asks for.
+
+    Attributes
+    ----------
+    index : int
+        The key's place among the keys.
+    label, where : str, str or None
+        The key's name in messages and its key path in its keys document.
+    joint, frame : int
+        The keyed joint and output frame (a time snapped to the nearest frame).
+    kind : str
+        ``world_position``, ``rotate_deg`` or ``position``.
+    value : (3,) ndarray
+        The target (world position, rotation offset in degrees, local translation; NaN
+        leaves a ``position`` component free).
+    ease : float or None
+        The key's own ease window (seconds).
+    chain : int, str or None
+        How far up IK may turn (world keys).
+    snapped : float or None
+        The time asked for, if it was not on a frame.
+    offset : (3,) ndarray or None
+        A ``world_offset`` key's offset.
+    chain_joints, ik_iterations, translate
+        Filled while :func:`warp` solves (the IK chain, its iterations, whether a body
+        root below a reference root is moved itself).
+    """
+
     index: int
     label: str
     where: str | None
@@ -174,8 +205,46 @@ def _key_error(label: str, where: str | None, message: str,
     return SpecError(f"{label}{'.' + fld if fld else ''}: {message}", key=where)
 
 
-def _resolve_key(index: int, wk: WarpKey, motion: Motion) -> _Key:
-    """A parsed key checked against the motion: its joint, frame and channels."""
+def resolve_key(index: int, wk: WarpKey, motion: Motion) -> ResolvedKey:
+    """A parsed key checked against the motion: its joint, frame and channels.
+
+    Parameters
+    ----------
+    index : int
+        The key's place among the keys.
+    wk : WarpKey
+        The parsed key.
+    motion : Motion
+        The (time-warped) motion the key applies to.
+
+    Returns
+    -------
+    ResolvedKey
+
+    Raises
+    ------
+    SpecError
+        Naming the key and its field: an unknown joint, a frame or time outside the
+        clip, or a kind the joint has no channels for.
+
+    Examples
+    --------
+    A ``move`` key at 1.5 s becomes the world position it asks for, at frame 90 of the
+    60 fps sample:
+
+    >>> from mocapcli.core.kinematics import world_positions
+    >>> from mocapcli.ops.keys import parse_keys
+    >>> from mocapcli.ops.warp import resolve_key
+    >>> from mocapcli.samples import walk
+    >>> clip = walk()
+    >>> key = resolve_key(0, parse_keys(["RightHand@1.5s:move=0,20,0"]).keys[0], clip)
+    >>> key.kind, key.frame, key.joint == clip.skeleton.joint_index("RightHand")
+    ('world_position', 90, True)
+    >>> print(key.offset + 0.0)
+    [ 0. 20.  0.]
+    >>> bool(np.allclose(key.value - key.offset, world_positions(clip)[90, key.joint]))
+    True
+    """
     sk = motion.skeleton
     label, where = wk.label, wk.where
     try:
@@ -207,7 +276,7 @@ def _resolve_key(index: int, wk: WarpKey, motion: Motion) -> _Key:
         offset = value
         value = p[joint] + offset
         kind = "world_position"
-    key = _Key(index, label, where, joint, frame, kind, value, ease, chain, snapped, offset)
+    key = ResolvedKey(index, label, where, joint, frame, kind, value, ease, chain, snapped, offset)
     _check_key_channels(key, sk)
     return key
 
@@ -216,7 +285,7 @@ def _full_rotation(sk: Skeleton, j: int) -> bool:
     return len(sk.rotation_order(j)) == 3
 
 
-def _check_key_channels(key: _Key, sk: Skeleton) -> None:
+def _check_key_channels(key: ResolvedKey, sk: Skeleton) -> None:
     name = sk.names[key.joint]
     if key.kind == "rotate_deg":
         if sk.end_sites[key.joint]:
@@ -246,7 +315,7 @@ def _check_key_channels(key: _Key, sk: Skeleton) -> None:
                                                    "to move", "world_position")
 
 
-def _chain_for(key: _Key, sk: Skeleton, rest_world: NDArray[np.float64]) -> tuple[int, ...]:
+def _chain_for(key: ResolvedKey, sk: Skeleton, rest_world: NDArray[np.float64]) -> tuple[int, ...]:
     """Joints IK may rotate for a world-position key: ancestors of the key's joint with all
     three rotation channels whose rotation can move it (not at the same rest point)."""
     ancestors = list(reversed(sk.chain(key.joint)[:-1]))   # nearest first
@@ -486,14 +555,14 @@ def warp(motion: Motion, keys: WarpKeys | None = None, *,
     if time_keys is not None:
         motion, tw_report = time_warp(motion, time_keys)
     used = tuple({"name": s.name, "model": s.model.kind, "weight": s.weight} for s in styles)
-    resolved = [_resolve_key(i, k, motion) for i, k in enumerate(doc.keys)]
+    resolved = [resolve_key(i, k, motion) for i, k in enumerate(doc.keys)]
     if not resolved:
         return WarpResult(motion, (), None if hold else ease, hold, tw_report, used)
     out, per_key = _apply(motion, resolved, ease, hold, limits, styles)
     return WarpResult(out, tuple(per_key), None if hold else ease, hold, tw_report, used)
 
 
-def _apply(motion: Motion, keys: list[_Key], ease: float, hold: bool,
+def _apply(motion: Motion, keys: list[ResolvedKey], ease: float, hold: bool,
            limits: Sequence[DofLimit] | None = None,
            styles: Sequence[Any] = ()) -> tuple[Motion, list[dict]]:
     sk = motion.skeleton
@@ -503,7 +572,7 @@ def _apply(motion: Motion, keys: list[_Key], ease: float, hold: bool,
 
     # Channels: ("rot", joint) with 3-vector offsets; ("pos", joint, axis) scalars.
     # Each entry: frame -> (offset, ease, key).
-    explicit: dict[tuple, dict[int, tuple[NDArray, float, _Key]]] = {}
+    explicit: dict[tuple, dict[int, tuple[NDArray, float, ResolvedKey]]] = {}
 
     def put(channel, frame, value, key, store):
         slot = store.setdefault(channel, {})
@@ -516,7 +585,7 @@ def _apply(motion: Motion, keys: list[_Key], ease: float, hold: bool,
                              f"{sk.names[channel[1]]!r} at frame {frame}", key.kind)
         slot[frame] = (value, key.ease if key.ease is not None else ease, key)
 
-    world_by_frame: dict[int, list[_Key]] = {}
+    world_by_frame: dict[int, list[ResolvedKey]] = {}
     for key in keys:
         j, f = key.joint, key.frame
         if key.kind == "rotate_deg":
@@ -535,7 +604,7 @@ def _apply(motion: Motion, keys: list[_Key], ease: float, hold: bool,
     # turning the reference root.
     body = sk.body_root
     for f, group in world_by_frame.items():
-        seen: dict[int, _Key] = {}
+        seen: dict[int, ResolvedKey] = {}
         for key in group:
             if key.joint in seen:
                 raise _key_error(key.label, key.where, f"{seen[key.joint].label} and {key.label} "
@@ -565,7 +634,7 @@ def _apply(motion: Motion, keys: list[_Key], ease: float, hold: bool,
     times = motion.times
     # Misses are measured against the solver's own scale of the skeleton.
     scale = max(1.0, ik.skeleton_size(sk))
-    solved: dict[tuple, dict[int, tuple[NDArray, float, _Key]]] = {}
+    solved: dict[tuple, dict[int, tuple[NDArray, float, ResolvedKey]]] = {}
     frames = sorted(world_by_frame)
     for rnd in range(_IK_MAX_ROUNDS + 1):
         channels = _merge(explicit, solved)
@@ -623,7 +692,7 @@ def _apply(motion: Motion, keys: list[_Key], ease: float, hold: bool,
                                      f"{', '.join(sk.names[c] for c in key.chain_joints)} "
                                      "(a longer chain may reach it)",
                                      "world_position")
-            owners: dict[int, _Key] = {}
+            owners: dict[int, ResolvedKey] = {}
             for key in group:
                 for c in key.chain_joints:
                     owners.setdefault(c, key)
@@ -702,7 +771,7 @@ def _apply_into(curves: list[_Curve], rot: NDArray, tr: NDArray, times: NDArray,
             tr[mask, j, c] += vals[:, 0]
 
 
-def _check_keys(result: Motion, source: Motion, keys: list[_Key], sk: Skeleton, ease: float,
+def _check_keys(result: Motion, source: Motion, keys: list[ResolvedKey], sk: Skeleton, ease: float,
                 hold: bool) -> list[dict]:
     """How closely the warped motion meets every key (and what each key did)."""
     frames = sorted({k.frame for k in keys})

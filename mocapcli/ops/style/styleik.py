@@ -130,7 +130,7 @@ def style_ik(motion: Motion, styles: Sequence[Style], keys: WarpKeys, *,
     >>> out = style_ik(walk, [Style(model, layout)],
     ...                parse_keys(["Hand_R@40:move=0,20,0"]))         # doctest: +SKIP
     """
-    from mocapcli.ops.warp import _resolve_key
+    from mocapcli.ops.warp import resolve_key
     if not styles:
         raise MotionError("style IK needs at least one --style")
     _check_choice("warm_start", warm_start, WARM_STARTS)
@@ -139,7 +139,7 @@ def style_ik(motion: Motion, styles: Sequence[Style], keys: WarpKeys, *,
         s.layout.check_skeleton(motion.skeleton, f"style {s.name!r}")
         if not (np.isfinite(s.weight) and s.weight > 0):
             raise MotionError(f"style {s.name!r}: weight must be positive, got {s.weight}")
-    resolved = [_resolve_key(i, k, motion) for i, k in enumerate(keys.keys)]
+    resolved = [resolve_key(i, k, motion) for i, k in enumerate(keys.keys)]
     for k in resolved:
         if k.kind != "world_position":
             raise SpecError(f"{k.label}: style IK takes world-position keys (world or move), "
