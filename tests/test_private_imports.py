@@ -7,9 +7,9 @@ module needs of another is public and documented there (style IK's pieces of ik:
 ``ik.build_tasks``, ``ik.TaskKinematics``).
 
 The check reads every module's syntax tree (imports inside functions included), so it
-sees what a grep would and also attribute uses through an alias. The uses that predate
-it are listed in :data:`KNOWN`; that list may only shrink: a new use fails, and so does
-an entry that is no longer found (remove it when its use is fixed). ``mocapcli.ops.ik``'s
+sees what a grep would and also attribute uses through an alias. The uses that predated
+it were listed in :data:`KNOWN`, which could only shrink and is now empty: any use fails
+(and an entry that is no longer found would too). ``mocapcli.ops.ik``'s
 private names may never be used elsewhere.
 """
 
@@ -22,11 +22,13 @@ PACKAGE = Path(__file__).resolve().parent.parent / "mocapcli"
 
 #: Uses of another module's private names that predate this check, as
 #: ``"user: owner.name"``: to be made public (or moved) by their owners, not added to.
-KNOWN = frozenset({
-    "mocapcli.io.bvh: mocapcli.core.motion.Motion._wrap_built",
-})
+#: Empty since every one of them was made public in its home module.
+KNOWN: frozenset[str] = frozenset()
 #: The module whose private names no other module may use, whatever KNOWN says.
 NEVER = "mocapcli.ops.ik"
+#: mocapcli has 189 modules; a walk that sees fewer than this has lost a package (or the
+#: path to the package is wrong), and with no private use left it would pass silently.
+MIN_MODULES = 150
 
 
 def is_private(name: str) -> bool:
@@ -130,6 +132,18 @@ def test_the_check_finds_private_uses():
     assert not private_uses("from mocapcli.ops.ik import _x\n", "mocapcli.ops.ik")
 
 
+def test_the_check_reads_the_package():
+    # With KNOWN empty, a check that read nothing would pass: it must see the modules,
+    # and a private use added to a real one of them.
+    paths = sorted(PACKAGE.rglob("*.py"))
+    assert len(paths) >= MIN_MODULES, [str(p) for p in paths]
+    path = PACKAGE / "ops" / "warp.py"
+    source = path.read_text(encoding="utf-8") + "\nfrom mocapcli.ops.ik import _planted\n"
+    assert set(private_uses(source, module_name(path))) == {
+        "mocapcli.ops.warp: mocapcli.ops.ik._planted"}
+    assert not private_uses(path.read_text(encoding="utf-8"), module_name(path))
+
+
 def test_no_module_uses_ik_private_names():
     found = package_uses()
     bad = [f"{where}: {use}" for use, where in found.items()
@@ -140,7 +154,6 @@ def test_no_module_uses_ik_private_names():
 
 def test_no_new_cross_module_private_uses():
     found = package_uses()
-    assert len(found) >= 1, "the check found nothing at all: is it still reading mocapcli?"
     new = sorted(f"{where}: {use}" for use, where in found.items() if use not in KNOWN)
     assert not new, ("another module's private name used (make it public and documented "
                      "in its module instead):\n" + "\n".join(new))

@@ -75,14 +75,37 @@ class Motion:
         object.__setattr__(self, "frame_time", ft)
 
     @classmethod
-    def _wrap_built(cls, skeleton: Skeleton, rotations: NDArray[np.float64],
-                    translations: NDArray[np.float64], frame_time: float) -> Motion:
-        """Take ownership of arrays a constructor built itself, without copying them.
+    def from_validated_arrays(cls, skeleton: Skeleton, rotations: NDArray[np.float64],
+                              translations: NDArray[np.float64], frame_time: float) -> Motion:
+        """A motion that takes ownership of arrays already known to be valid, without
+        copying or re-checking them.
 
-        Only for builders that guarantee the invariants by construction (the BVH reader:
-        finite values checked, unit quaternions from half-angle formulas, offsets copied
-        where there is no position channel); everyone else goes through validation. On
-        a long clip the copy and checks cost as much as converting the angles.
+        Only for builders that guarantee every invariant the constructor checks by
+        construction (the BVH reader: finite values checked, unit quaternions from
+        half-angle formulas, offsets copied where there is no position channel); any
+        other data goes through ``Motion(...)``. On a long clip the copy and checks
+        cost as much as converting the angles. Only the shapes are checked.
+
+        Parameters
+        ----------
+        skeleton : Skeleton
+        rotations : (T, J, 4) float64 ndarray
+            Local unit quaternions, w first, finite. Made read-only, not copied: the
+            caller must not keep a writeable reference.
+        translations : (T, J, 3) float64 ndarray
+            Local translations, finite, equal to the offsets where a joint has no
+            position channel. Made read-only, not copied.
+        frame_time : float
+            Seconds per frame, positive and finite.
+
+        Returns
+        -------
+        Motion
+
+        Raises
+        ------
+        MotionError
+            If the shapes do not match the skeleton (a bug in the builder).
         """
         J = skeleton.n_joints
         T = rotations.shape[0]

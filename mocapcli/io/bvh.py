@@ -627,7 +627,7 @@ def _motion(skeleton: Skeleton, values: NDArray[np.float64], frame_time: float,
             tr[:, j, axis] = values[:, c]
     # Everything above holds the Motion invariants by construction (finite, unit
     # quaternions, offsets where there is no channel), so skip the copy and re-check.
-    return Motion._wrap_built(skeleton, rot, tr, frame_time)
+    return Motion.from_validated_arrays(skeleton, rot, tr, frame_time)
 
 
 def parse_bvh(text: str, *, nonroot_positions: str = "replace", source: str | None = None,
