@@ -7,9 +7,9 @@ module needs of another is public and documented there (style IK's pieces of ik:
 ``ik.build_tasks``, ``ik.TaskKinematics``).
 
 The check reads every module's syntax tree (imports inside functions included), so it
-sees what a grep would and also attribute uses through an alias. The uses that predate
-it are listed in :data:`KNOWN`; that list may only shrink: a new use fails, and so does
-an entry that is no longer found (remove it when its use is fixed). ``mocapcli.ops.ik``'s
+sees what a grep would and also attribute uses through an alias. The uses that predated
+it were listed in :data:`KNOWN`, which could only shrink and is now empty: any use fails
+(and an entry that is no longer found would too). ``mocapcli.ops.ik``'s
 private names may never be used elsewhere.
 """
 
@@ -22,51 +22,13 @@ PACKAGE = Path(__file__).resolve().parent.parent / "mocapcli"
 
 #: Uses of another module's private names that predate this check, as
 #: ``"user: owner.name"``: to be made public (or moved) by their owners, not added to.
-KNOWN = frozenset({
-    "mocapcli.io.bvh: mocapcli.core.motion.Motion._wrap_built",
-    "mocapcli.ops.fourier: mocapcli.ops.fourier.analysis._analyze_inputs",
-    "mocapcli.ops.fourier: mocapcli.ops.fourier.planted._output_mix",
-    "mocapcli.ops.fourier: mocapcli.ops.fourier.synthesis._mixed_harmonics",
-    "mocapcli.ops.fourier: mocapcli.ops.fourier.synthesis._mixed_period",
-    "mocapcli.ops.fourier: mocapcli.ops.fourier.synthesis._output_length",
-    "mocapcli.ops.fourier: mocapcli.ops.fourier.synthesis._synthesize_output",
-    "mocapcli.ops.fourier.alignment: mocapcli.ops.fourier.channels._TWO_PI",
-    "mocapcli.ops.fourier.analysis: mocapcli.ops.fourier.channels._Frames",
-    "mocapcli.ops.fourier.analysis: mocapcli.ops.fourier.channels._TWO_PI",
-    "mocapcli.ops.fourier.analysis: mocapcli.ops.fourier.channels._frames",
-    "mocapcli.ops.fourier.analysis: mocapcli.ops.fourier.channels._from_tangent",
-    "mocapcli.ops.fourier.analysis: mocapcli.ops.fourier.channels._interp_rows",
-    "mocapcli.ops.fourier.analysis: mocapcli.ops.fourier.channels._lin_scales",
-    "mocapcli.ops.fourier.analysis: mocapcli.ops.fourier.channels._sample",
-    "mocapcli.ops.fourier.analysis: mocapcli.ops.fourier.channels._tangent",
-    "mocapcli.ops.fourier.analysis: mocapcli.ops.fourier.contacts._foot_contacts",
-    "mocapcli.ops.fourier.analysis: mocapcli.ops.fourier.period._detection_features",
-    "mocapcli.ops.fourier.analysis: mocapcli.ops.fourier.period._estimate_period",
-    "mocapcli.ops.fourier.analysis: mocapcli.ops.fourier.period._parse_period",
-    "mocapcli.ops.fourier.period: mocapcli.ops.fourier.channels._Frames",
-    "mocapcli.ops.fourier.period: mocapcli.ops.fourier.channels._TWO_PI",
-    "mocapcli.ops.fourier.period: mocapcli.ops.fourier.channels._frames",
-    "mocapcli.ops.fourier.period: mocapcli.ops.fourier.channels._lin_scales",
-    "mocapcli.ops.fourier.period: mocapcli.ops.fourier.channels._tangent",
-    "mocapcli.ops.fourier.period: mocapcli.ops.fourier.contacts._foot_contacts",
-    "mocapcli.ops.fourier.planted: mocapcli.ops.fourier.channels._TWO_PI",
-    "mocapcli.ops.fourier.planted: mocapcli.ops.fourier.channels._from_tangent",
-    "mocapcli.ops.fourier.planted: mocapcli.ops.fourier.synthesis._Mix",
-    "mocapcli.ops.fourier.planted: mocapcli.ops.fourier.synthesis._mixed_coefficients",
-    "mocapcli.ops.fourier.planted: mocapcli.ops.fourier.synthesis._mixed_harmonics",
-    "mocapcli.ops.fourier.planted: mocapcli.ops.fourier.synthesis._mixed_means",
-    "mocapcli.ops.fourier.planted: mocapcli.ops.fourier.synthesis._mixed_period",
-    "mocapcli.ops.fourier.planted: mocapcli.ops.fourier.synthesis._series",
-    "mocapcli.ops.fourier.synthesis: mocapcli.ops.fourier.channels._TWO_PI",
-    "mocapcli.ops.fourier.synthesis: mocapcli.ops.fourier.channels._from_tangent",
-    "mocapcli.ops.fourier.synthesis: mocapcli.ops.fourier.channels._interp_rows",
-    "mocapcli.ops.graph.path: mocapcli.ops.graph.join._library_contacts",
-    "mocapcli.ops.graph.synth: mocapcli.ops.graph.path._track",
-    "mocapcli.ops.spacetime.edit: mocapcli.ops.spacetime.fit._least_squares_coef",
-    "mocapcli.ops.style.styleik: mocapcli.ops.warp._resolve_key",
-})
+#: Empty since every one of them was made public in its home module.
+KNOWN: frozenset[str] = frozenset()
 #: The module whose private names no other module may use, whatever KNOWN says.
 NEVER = "mocapcli.ops.ik"
+#: mocapcli has 189 modules; a walk that sees fewer than this has lost a package (or the
+#: path to the package is wrong), and with no private use left it would pass silently.
+MIN_MODULES = 150
 
 
 def is_private(name: str) -> bool:
@@ -170,6 +132,18 @@ def test_the_check_finds_private_uses():
     assert not private_uses("from mocapcli.ops.ik import _x\n", "mocapcli.ops.ik")
 
 
+def test_the_check_reads_the_package():
+    # With KNOWN empty, a check that read nothing would pass: it must see the modules,
+    # and a private use added to a real one of them.
+    paths = sorted(PACKAGE.rglob("*.py"))
+    assert len(paths) >= MIN_MODULES, [str(p) for p in paths]
+    path = PACKAGE / "ops" / "warp.py"
+    source = path.read_text(encoding="utf-8") + "\nfrom mocapcli.ops.ik import _planted\n"
+    assert set(private_uses(source, module_name(path))) == {
+        "mocapcli.ops.warp: mocapcli.ops.ik._planted"}
+    assert not private_uses(path.read_text(encoding="utf-8"), module_name(path))
+
+
 def test_no_module_uses_ik_private_names():
     found = package_uses()
     bad = [f"{where}: {use}" for use, where in found.items()
@@ -180,7 +154,6 @@ def test_no_module_uses_ik_private_names():
 
 def test_no_new_cross_module_private_uses():
     found = package_uses()
-    assert len(found) >= 1, "the check found nothing at all: is it still reading mocapcli?"
     new = sorted(f"{where}: {use}" for use, where in found.items() if use not in KNOWN)
     assert not new, ("another module's private name used (make it public and documented "
                      "in its module instead):\n" + "\n".join(new))
