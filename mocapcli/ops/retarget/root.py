@@ -59,8 +59,12 @@ def place_root(src: Motion, pose: Transfer, target: Target, jm: JointMap, s_rig:
     trans = place(tgt_sk, loc, trans, tj, t_hips, hips_path)
     if target.same_rig and abs(scale - 1.0) < 1e-12 and complete(jm, tgt_sk) \
             and not target.scaled:
-        # The same rig: keep the input's translations (position channels) as they are.
+        # The same rig: keep the input's translations (position channels) as they are;
+        # the other joints take the target's offsets, which the same rig read back from
+        # another file (an ASF/AMC round trip) may differ from in the last bits
         trans = src.translations.copy()
+        fixed = ~tgt_sk.animated_translation
+        trans[:, fixed] = tgt_sk.offsets[fixed]
     return Placed(Motion(tgt_sk, loc, trans, target.frame_time), scale, t_hips, tj)
 
 
