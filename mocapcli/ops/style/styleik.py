@@ -64,6 +64,14 @@ DEFAULT_TOLERANCE_M = 1e-4
 DEFAULT_MAX_ITERATIONS = 30
 
 
+
+def _take(acc: NDArray[np.intp], ok: NDArray[np.bool_], olds: list, news: list) -> None:
+    """Keep the accepted trial rows: ``old[acc] = new[ok]`` for each pair of per-frame
+    arrays (the frames ``acc`` of the state are the trial's rows ``ok``)."""
+    for old, new in zip(olds, news):
+        old[acc] = new[ok]
+
+
 @dataclass(frozen=True, eq=False)
 class Style:
     """A learned style to pose with: its model, feature layout, weight and name."""
@@ -715,13 +723,8 @@ class _JointSolver:
                           (nc <= band) & (nL + rho * np.abs(nea).sum(1)
                                           <= L + rho * np.abs(ea).sum(1)))
             acc = idx[ok]
-            R[acc], Tr[acc] = nR[ok], nTr[ok]
-            for i in range(len(theta)):
-                theta[i][acc] = nth[i][ok]
-            GR[acc], GP[acc], P[acc], e[acc], pr[acc] = nGR[ok], nGP[ok], nP[ok], ne[ok], \
-                npr[ok]
-            for y, ny in zip(ys, nys):
-                y[acc] = ny[ok]
+            _take(acc, ok, [R, Tr, *theta, GR, GP, P, e, pr, *ys],
+                  [nR, nTr, *nth, nGR, nGP, nP, ne, npr, *nys])
             for x, nx in zip(xs, nxa):
                 x[acc] = nx[ok]
             # Models whose latent is not in the Newton system (a mixture's component)
@@ -786,11 +789,8 @@ class _JointSolver:
             nP, ne, npr = self._keys(nGR, nGP, fr)
             ok = np.sum((ne * sw[left]) ** 2, 1) < np.sum((e[left] * sw[left]) ** 2, 1)
             acc = left[ok]
-            R[acc], Tr[acc] = nR[ok], nTr[ok]
-            for i in range(len(theta)):
-                theta[i][acc] = nth[i][ok]
-            GR[acc], GP[acc], P[acc], e[acc], pr[acc] = nGR[ok], nGP[ok], nP[ok], ne[ok], \
-                npr[ok]
+            _take(acc, ok, [R, Tr, *theta, GR, GP, P, e, pr],
+                  [nR, nTr, *nth, nGR, nGP, nP, ne, npr])
             frac[acc] = np.minimum(1.0, 2.0 * frac[acc])
             frac[left[~ok]] *= 0.5
             left = left[(~ok & (frac[left] > MIN_PROJECTION_STEP))
