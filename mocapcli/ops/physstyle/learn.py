@@ -56,6 +56,7 @@ from mocapcli.ops.physstyle.problem import (
     passive,
     solve_forward,
     spring_sides,
+    spring_step,
 )
 from mocapcli.ops.physstyle.style import DEFAULT_CURVATURE
 from mocapcli.ops.spacetime.qp import solve_qp
@@ -81,6 +82,13 @@ STIFFNESS_FLOOR = 0.2
 ACTIVE_FORCE = 1e-6
 #: Halvings of a stationarity round's step before the round is given up.
 GUESS_HALVINGS = 6
+#: Rounds of :func:`stationarity_fit` (the target's best forces are recomputed
+#: between them) and residual evaluations per round.
+FIT_ROUNDS = 3
+FIT_EVALUATIONS = 200
+#: Singular values of the binding constraints' normals below this fraction of the
+#: largest are taken as dependent rows.
+RANK_TOL = 1e-10
 STIFFNESS_CEILING = 20.0
 REST_MARGIN = 0.5
 DAMPING_CEILING = 0.2
@@ -164,10 +172,31 @@ def effort_gradient(cycle: Cycle, theta: Theta, z: Array) -> Array:
     return np.concatenate([g_klow, g_khigh, g_rest, g_damp, g_alpha])
 
 
-def _scales(D: int) -> Array:
-    return np.concatenate([np.full(D, STIFFNESS_SCALE), np.full(D, STIFFNESS_SCALE),
-                           np.full(D, REST_SCALE), np.full(D, DAMPING_SCALE),
-                           np.full(D, 1.0 / D)])
+class _LearningBox:
+    """The learning box in scaled variables ``x = theta / scale`` (every parameter by
+    its typical size), with the preferences unnormalized (``beta``; ``alpha = beta /
+    sum beta``: ``G`` and the relative stationarity residual do not change when all of
+    ``alpha`` scales, so the simplex becomes a box)."""
+
+    def __init__(self, bounds: ThetaBounds):
+        D = bounds.k_min.size
+        self.D = D
+        self.scale = np.concatenate([np.full(D, STIFFNESS_SCALE), np.full(D, STIFFNESS_SCALE),
+                                     np.full(D, REST_SCALE), np.full(D, DAMPING_SCALE),
+                                     np.full(D, 1.0 / D)])
+        self.lo = np.concatenate([bounds.k_min, bounds.k_min, bounds.rest_low, np.zeros(D),
+                                  np.full(D, ALPHA_FLOOR / D)]) / self.scale
+        self.hi = np.concatenate([bounds.k_max, bounds.k_max, bounds.rest_high,
+                                  bounds.c_max, np.ones(D)]) / self.scale
+
+    def x(self, theta: Theta) -> Array:
+        return np.clip(theta.vector() / self.scale, self.lo, self.hi)
+
+    def theta(self, x: Array, normalize: bool = True) -> Theta:
+        v = x * self.scale
+        beta = v[4 * self.D:]
+        return Theta.from_vector(np.concatenate([v[:4 * self.D],
+                                                 beta / beta.sum() if normalize else beta]))
 
 
 def stationarity_residual(cycle: Cycle, theta: Theta, z_target: Array) -> float:
@@ -294,6 +323,168 @@ def stationarity_guess(cycle: Cycle, z_target: Array, theta: Theta, rounds: int 
     return th
 
 
+def _coordinate_rows(cycle: Cycle) -> tuple[sp.csr_matrix, sp.csr_matrix]:
+    """``dr/dz`` and ``dr'/dz`` (N D, n_vars): the joint coordinates at the samples, rows
+    in :class:`.problem.Evaluation`'s ``(t, d)`` order (linear in the spline's
+    coefficients; zero on the forces)."""
+    D = cycle.body.n_dofs
+    N = cycle.n_samples
+    n_c = cycle.body.n_coords
+    spl = PeriodicSpline(cycle.n_coef, cycle.period)
+    sel = (np.arange(N)[:, None] * n_c + 6 + np.arange(D)).ravel()
+    pad = sp.csr_matrix((N * D, cycle.n_vars - cycle.n_coef_vars))
+    return tuple(sp.hstack([sp.kron(spl.matrix(cycle.times, order), sp.identity(n_c),
+                                    format="csr")[sel], pad], format="csr")
+                 for order in (0, 1))
+
+
+def _per_dof(values: Array) -> sp.csr_matrix:
+    """(N D, D): ``values (N, D)`` on rows ``(t, d)``, column ``d``; ``J' @`` it sums a
+    DOF's rows of ``J`` weighted by its values."""
+    N, D = values.shape
+    return sp.csr_matrix((values.ravel(), (np.arange(N * D), np.tile(np.arange(D), N))),
+                         shape=(N * D, D))
+
+
+@dataclass(frozen=True, eq=False)
+class _Stationarity:
+    """What the effort's gradient at a fixed target depends on besides ``theta``: the
+    inverse-dynamics torques ``Q_id (N, D)`` and their Jacobian ``J_id``, the
+    coordinates' rows ``dr/dz``, ``dr'/dz`` and values; an orthonormal basis ``U`` of
+    the equality constraints' normals, and the normals ``C (n_vars, m)`` of the friction
+    rows at their bound (their multipliers are signed)."""
+
+    z: Array
+    Q_id: Array
+    J_id: sp.csr_matrix
+    dr: sp.csr_matrix
+    drd: sp.csr_matrix
+    r: Array
+    rd: Array
+    U: Array
+    C: Array
+
+    def project(self, v: Array) -> Array:
+        """``v`` off the equality normals."""
+        return v - self.U @ (self.U.T @ v)
+
+
+def _stationarity_parts(cycle: Cycle, theta: Theta, z_target: Array) -> _Stationarity:
+    ncv = cycle.n_coef_vars
+    D = cycle.body.n_dofs
+    _, zT = force_only_effort(cycle, theta, z_target)
+    zero = Theta(np.zeros(D), np.zeros(D), theta.rest_angle, np.zeros(D),
+                 theta.muscle_weight)
+    ev = evaluate(cycle, zero, zT)
+    J_id, Jeq = ev.jacobians()
+    Gf, Gfd = friction_rows(cycle)
+    active = np.flatnonzero(Gf @ zT[ncv:] - Gfd <= ACTIVE_FORCE)
+    C = np.zeros((cycle.n_vars, active.size))
+    C[ncv:] = Gf[active].T.toarray()
+    U, s, _ = np.linalg.svd(Jeq.T.toarray(), full_matrices=False)
+    U = U[:, s > RANK_TOL * (s[0] if s.size else 1.0)]
+    dr, drd = _coordinate_rows(cycle)
+    return _Stationarity(zT, ev.Q, J_id, dr, drd, ev.coords[0, :, 6:], ev.coords[1, :, 6:],
+                         U, C)
+
+
+def _effort_gradient_z(cycle: Cycle, parts: _Stationarity, theta: Theta,
+                       derivative: bool = True) -> tuple[Array, Array | None]:
+    """``grad_z E (n_vars,)`` at the fixed target of ``parts`` under ``theta`` and,
+    with ``derivative``, its Jacobian in ``theta`` (n_vars, 5 D), :meth:`Theta.vector`'s
+    order: ``grad E = J_m' (w Q_m)`` with ``Q_m = Q_id + k(r)(r - r0) + c r'`` and
+    ``J_m = J_id + k'(r) dr/dz + c dr'/dz`` (:func:`.problem.passive`), all of it
+    explicit in ``theta``."""
+    dev = parts.r - theta.rest_angle
+    low, high, slope = spring_sides(theta, dev)
+    kl, kh, c = theta.stiffness_low, theta.stiffness_high, theta.damping
+    Q = parts.Q_id + (kl * low + kh * high) * dev + c * parts.rd
+    N, D = Q.shape
+    Jm = (parts.J_id + sp.diags(slope.ravel()) @ parts.dr
+          + sp.diags(np.broadcast_to(c, (N, D)).ravel()) @ parts.drd).tocsc()
+    w = effort_weights(cycle, theta).reshape(N, D)
+    u = w * Q
+    g = Jm.T @ u.ravel()
+    if not derivative:
+        return g, None
+    _, s1, s2 = spring_step(dev)
+    dslope_ddev = (kh - kl) * (2 * s1 + dev * s2)
+    JmT = Jm.T.tocsr()
+    drT = parts.dr.T.tocsr()
+    blocks = [
+        JmT @ _per_dof(w * low * dev) + drT @ _per_dof(u * (low - dev * s1)),     # k_low
+        JmT @ _per_dof(w * high * dev) + drT @ _per_dof(u * (high + dev * s1)),   # k_high
+        JmT @ _per_dof(-w * slope) + drT @ _per_dof(-u * dslope_ddev),           # rest
+        JmT @ _per_dof(w * parts.rd) + parts.drd.T.tocsr() @ _per_dof(u),        # damping
+        JmT @ _per_dof(u / theta.muscle_weight),                                  # alpha
+    ]
+    return g, np.hstack([b.toarray() for b in blocks])
+
+
+def _projected_residual(y: Array, cycle: Cycle, parts: _Stationarity,
+                        box: _LearningBox) -> Array:
+    """``P (grad E / |grad E| - C m)`` at ``y = [x, m]``: the scaled style ``x`` and
+    the friction rows' relative multipliers ``m >= 0`` (:func:`stationarity_fit`)."""
+    n_x = box.scale.size
+    g, _ = _effort_gradient_z(cycle, parts, box.theta(y[:n_x], normalize=False), False)
+    # the residual does not change when all of alpha scales; the last row holds sum
+    # alpha at 1 (so the floor on each alpha is the box's)
+    scale = float(y[4 * box.D:n_x] @ box.scale[4 * box.D:]) - 1.0
+    return np.append(parts.project(g / np.linalg.norm(g) - parts.C @ y[n_x:]), scale)
+
+
+def _projected_jacobian(y: Array, cycle: Cycle, parts: _Stationarity,
+                        box: _LearningBox) -> Array:
+    """The Jacobian of :func:`_projected_residual` in ``y``."""
+    n_x = box.scale.size
+    g, dg = _effort_gradient_z(cycle, parts, box.theta(y[:n_x], normalize=False))
+    assert dg is not None
+    n = np.linalg.norm(g)
+    unit = g / n
+    d_unit = (dg - np.outer(unit, unit @ dg)) / n * box.scale
+    scale_row = np.zeros(y.size)
+    scale_row[4 * box.D:n_x] = box.scale[4 * box.D:]
+    return np.vstack([np.hstack([parts.project(d_unit), -parts.project(parts.C)]), scale_row])
+
+
+def stationarity_fit(cycle: Cycle, z_target: Array, theta: Theta, *,
+                     bounds: ThetaBounds | None = None, rounds: int = FIT_ROUNDS,
+                     max_evaluations: int = FIT_EVALUATIONS) -> Theta:
+    """``theta`` in the learning box minimizing the target's relative stationarity
+    residual ``|P grad E| / |grad E|`` (``P`` the projection off the binding
+    constraints' normals, so the multipliers are eliminated), by Gauss-Newton
+    (scipy's trust-region reflective least squares) on the exact, analytic Jacobian
+    of ``grad E`` in ``theta`` (:func:`_effort_gradient_z`). Unlike the products of
+    :func:`stationarity_guess` nothing is held at the current style but the target's
+    forces, which are made the best ones again each round. A target that is a
+    minimizer under some style in the box is a zero of this residual, and
+    Gauss-Newton converges to such a zero fast (the synthetic recovery of issue
+    17); a round's result is kept only if the true residual
+    (:func:`stationarity_residual`, multipliers of the friction rows signed) falls."""
+    import scipy.optimize as so  # here: the start-up of every command stays scipy-free
+
+    bounds = theta_bounds(cycle, z_target) if bounds is None else bounds
+    box = _LearningBox(bounds)
+    th = project_theta(theta, bounds)
+    best = stationarity_residual(cycle, th, z_target)
+    for _ in range(rounds):
+        parts = _stationarity_parts(cycle, th, z_target)
+
+        n_m = parts.C.shape[1]
+        lo = np.concatenate([box.lo, np.zeros(n_m)])
+        hi = np.concatenate([box.hi, np.full(n_m, np.inf)])
+        fit = so.least_squares(_projected_residual, np.concatenate([box.x(th), np.zeros(n_m)]),
+                               jac=_projected_jacobian, args=(cycle, parts, box),
+                               bounds=(lo, hi), method="trf", xtol=1e-15, ftol=1e-15,
+                               gtol=1e-15, max_nfev=max_evaluations)
+        trial = project_theta(box.theta(fit.x[:box.scale.size]), bounds)
+        trial_residual = stationarity_residual(cycle, trial, z_target)
+        if not trial_residual < best:
+            break
+        th, best = trial, trial_residual
+    return th
+
+
 def _product_box(bounds: ThetaBounds, n_y: int) -> tuple[sp.csr_matrix, Array]:
     """Rows ``C y >= d`` of the learning box in the products ``y = [u, v, w, ol, oh,
     e, ...]`` of :func:`stationarity_guess` (linear in them: ``k_min u <= v <= k_max
@@ -372,36 +563,29 @@ def inverse_optimize(cycle: Cycle, z_target: Array, theta0: Theta, *, max_iter: 
     tol : float
         Stop when ``G`` is below this.
     initialize : bool
-        Start from :func:`stationarity_guess` (from ``theta0``).
+        Start from :func:`stationarity_fit` of :func:`stationarity_guess` (from
+        ``theta0``).
     curvature : str
         The forward solves' model (:func:`.problem.solve_forward`).
     """
     bounds = theta_bounds(cycle, z_target) if bounds is None else bounds
     theta = project_theta(theta0, bounds)
     if initialize:
-        theta = stationarity_guess(cycle, z_target, theta, bounds=bounds)
+        theta = stationarity_fit(cycle, z_target,
+                                 stationarity_guess(cycle, z_target, theta, bounds=bounds),
+                                 bounds=bounds)
     import scipy.optimize as so  # here: the start-up of every command stays scipy-free
 
     D = theta.muscle_weight.size
-    S = _scales(D)
-    # x = theta / S, with the preferences unnormalized (beta; alpha = beta / sum beta: G
-    # does not change when all of alpha scales, so the simplex becomes a box)
-    lo = np.concatenate([bounds.k_min, bounds.k_min, bounds.rest_low, np.zeros(D),
-                         np.full(D, ALPHA_FLOOR / D)]) / S
-    hi = np.concatenate([bounds.k_max, bounds.k_max, bounds.rest_high, bounds.c_max,
-                         np.ones(D)]) / S
-
-    def theta_at(x: Array) -> Theta:
-        v = x * S
-        beta = v[4 * D:]
-        return Theta.from_vector(np.concatenate([v[:4 * D], beta / beta.sum()]))
+    box = _LearningBox(bounds)
+    S = box.scale
 
     history: list[dict] = []
     best: dict = {}
     warm = {"z": z_target}
 
     def objective(x: Array) -> tuple[float, Array]:
-        th = theta_at(x)
+        th = box.theta(x)
         Gx, etx, ztx, fwx = _objective(cycle, th, z_target, warm["z"], max_forward,
                                        curvature)
         if fwx.evaluation.effort <= etx:
@@ -422,10 +606,9 @@ def inverse_optimize(cycle: Cycle, z_target: Array, theta0: Theta, *, max_iter: 
             raise _Converged
         return float(Gx), np.concatenate([g[:4 * D], g_beta]) * S
 
-    x0 = np.clip(np.concatenate([theta.vector()[:4 * D], theta.muscle_weight]) / S, lo, hi)
     try:
-        so.minimize(objective, x0, jac=True, method="L-BFGS-B",
-                    bounds=list(zip(lo, hi)), options={"maxiter": max_iter,
+        so.minimize(objective, box.x(theta), jac=True, method="L-BFGS-B",
+                    bounds=list(zip(box.lo, box.hi)), options={"maxiter": max_iter,
                                                        "maxfun": 2 * max_iter + 1})
     except _Converged:
         pass

@@ -333,14 +333,25 @@ def contact_rows(cycle: Cycle, ps: Pass, forces: Array):
     return con, tq, (rows, fcols, coef)
 
 
+def spring_step(dev: Array) -> tuple[Array, Array, Array]:
+    """The blend ``s`` between a spring's two stiffnesses at deviation ``dev`` and its
+    first and second derivatives in ``dev``: the quintic smooth step over ``|dev| <=
+    SPRING_BLEND``, C2, so the spring's slope (:func:`spring_sides`) is C1 and the
+    Jacobians built on it are continuous (with the cubic step, the slope's derivative
+    jumps at the blend's edges; the stationarity fit of learning stalled on them, a
+    sample's deviation pinned at an edge)."""
+    t = np.clip((dev + SPRING_BLEND) / (2 * SPRING_BLEND), 0.0, 1.0)
+    w = 2 * SPRING_BLEND
+    return (t ** 3 * (10 - 15 * t + 6 * t * t), 30 * (t * (1 - t)) ** 2 / w,
+            60 * t * (1 - t) * (1 - 2 * t) / w ** 2)
+
+
 def spring_sides(theta: Theta, dev: Array) -> tuple[Array, Array, Array]:
     """How much of each side's stiffness acts at deviation ``dev = r - r0`` (N, D):
-    weights ``(1 - s, s)`` with ``s`` a C1 smooth step over ``|dev| <= SPRING_BLEND``
-    (the paper's two stiffnesses meet in a kink, which no Newton-type solver can
-    cross), and the spring's slope ``d tau / d dev``."""
-    t = np.clip((dev + SPRING_BLEND) / (2 * SPRING_BLEND), 0.0, 1.0)
-    high = t * t * (3 - 2 * t)
-    slope_s = 6 * t * (1 - t) / (2 * SPRING_BLEND)
+    weights ``(1 - s, s)`` with ``s`` the smooth step of :func:`spring_step` (the
+    paper's two stiffnesses meet in a kink, which no Newton-type solver can cross), and
+    the spring's slope ``d tau / d dev``."""
+    high, slope_s, _ = spring_step(dev)
     kl, kh = theta.stiffness_low, theta.stiffness_high
     slope = kl * (1 - high) + kh * high + (kh - kl) * dev * slope_s
     return 1 - high, high, slope

@@ -17,8 +17,10 @@ import pytest
 from physstyle_support import CONSTRAINT_TOL, feasible_walk_cycle
 
 from mocapcli.ops.physstyle.learn import (
+    ALPHA_FLOOR,
     inverse_optimize,
     project_theta,
+    stationarity_fit,
     stationarity_guess,
     stationarity_residual,
     theta_bounds,
@@ -44,6 +46,8 @@ EXACT_ITERATIONS = 3
 STIFF = 50.0
 #: The starting style is projected onto the learning simplex again (rounding in alpha).
 RESIDUAL_ROUNDING = 1e-9
+#: The stationarity fit must at least halve the guess's residual (it cuts it ~4x).
+FIT_GAIN = 0.5
 #: The learning box is met by clipping (exact) after a QP in products (rounding).
 BOX_ROUNDING = 1e-9
 
@@ -86,22 +90,43 @@ def test_the_targets_best_forces_are_feasible_so_g_is_not_negative(walk_cycle, f
     assert descent.evaluation.effort <= e_target + EFFORT_ROUNDING
 
 
-def test_the_stationarity_guess_stays_in_the_box_and_is_no_less_stationary(walk_cycle,
-                                                                           forward):
-    cycle, theta, _, Cin, Gd = walk_cycle
-    bounds = theta_bounds(cycle, forward.z)
-    guess = stationarity_guess(cycle, forward.z, theta, bounds=bounds)
-    v = guess.vector().reshape(5, -1)
+def assert_in_the_box(style, bounds):
+    v = style.vector().reshape(5, -1)
     for values, low, high in ((v[0], bounds.k_min, bounds.k_max),
                               (v[1], bounds.k_min, bounds.k_max),
                               (v[2], bounds.rest_low, bounds.rest_high),
                               (v[3], 0.0, bounds.c_max)):
         assert np.all(values >= low - BOX_ROUNDING) and np.all(values <= high + BOX_ROUNDING)
     assert abs(v[4].sum() - 1.0) < 1e-12
+    assert v[4].min() >= ALPHA_FLOOR / v.shape[1] - BOX_ROUNDING
+
+
+@pytest.fixture(scope="module")
+def guess(walk_cycle, forward):
+    cycle, theta, _, _, _ = walk_cycle
+    return stationarity_guess(cycle, forward.z, theta, bounds=theta_bounds(cycle, forward.z))
+
+
+def test_the_stationarity_guess_stays_in_the_box_and_is_no_less_stationary(walk_cycle,
+                                                                           forward, guess):
+    cycle, theta, _, _, _ = walk_cycle
+    assert_in_the_box(guess, theta_bounds(cycle, forward.z))
     # the target was solved under the starting style, so it is nearly stationary there
     # (the forward solve's few iterations): the guess must not be worse
     assert stationarity_residual(cycle, guess, forward.z) \
         <= stationarity_residual(cycle, theta, forward.z) + RESIDUAL_ROUNDING
+
+
+def test_the_stationarity_fit_stays_in_the_box_and_is_more_stationary(walk_cycle, forward,
+                                                                      guess):
+    cycle, theta, _, _, _ = walk_cycle
+    bounds = theta_bounds(cycle, forward.z)
+    fit = stationarity_fit(cycle, forward.z, guess, bounds=bounds)
+    assert_in_the_box(fit, bounds)
+    # the guess's least squares hold the springs' slopes; the exact Gauss-Newton does
+    # not (measured: 0.080 -> 0.018 here)
+    assert stationarity_residual(cycle, fit, forward.z) \
+        < FIT_GAIN * stationarity_residual(cycle, guess, forward.z)
 
 
 def test_g_is_never_negative_in_the_inverse_optimization(walk_cycle, forward):
