@@ -3,9 +3,10 @@
 theta* is the stationarity guess at the built-in sample walk (reduced to the pelvis, one
 trunk link and both legs; 16 samples, 8 control points), ``X* = argmin E(.; theta*)`` is
 solved from the sample walk, and the inverse optimization then learns from ``X*`` alone.
-Prints, with CPU seconds: ``G(theta*)`` (how well ``X*`` is converged), the stationarity
-guess's distance to theta*, ``G`` per descent iteration, and the joint-angle RMS between
-``X*`` and the learned style's motion (from ``X*`` and from the sample walk).
+Prints, with CPU seconds: ``G(theta*)`` (how well ``X*`` is converged), ``G`` per
+descent iteration (iteration 0: the style the stationarity fit starts the descent from),
+and the joint-angle RMS between ``X*`` and the learned style's motion (from ``X*`` and
+from the sample walk).
 
     python benchmarks/bench_physstyle_recovery.py [FORWARD] [DESCENT] [CURVATURE]
 

@@ -232,11 +232,7 @@ def stationarity_guess(cycle: Cycle, z_target: Array, theta: Theta, rounds: int 
     N = cycle.n_samples
     ncv = cycle.n_coef_vars
     WL2 = body.torque_scale ** 2
-    # d(r), d(r') columns of z: the coordinate jets' own Jacobians
-    spl = PeriodicSpline(cycle.n_coef, cycle.period)
-    B0 = spl.matrix(cycle.times, 0)
-    B1 = spl.matrix(cycle.times, 1)
-    n_c = body.n_coords
+    drx, drdx = _coordinate_rows(cycle)
     Gf, Gfd = friction_rows(cycle)
     bounds = theta_bounds(cycle, z_target) if bounds is None else bounds
     th = project_theta(theta, bounds)
@@ -263,11 +259,6 @@ def stationarity_guess(cycle: Cycle, z_target: Array, theta: Theta, rounds: int 
         # spring-derivative factors k, c in dQ_m/dz use the current theta (a fixed point).
         cols = []
         # dQ_m/dz as a sparse matrix for the current k, c
-        dr = sp.kron(B0, sp.identity(n_c), format="csr")   # (N n_c, n_coef n_c)
-        drd = sp.kron(B1, sp.identity(n_c), format="csr")
-        sel = np.concatenate([np.arange(N)[:, None] * n_c + 6 + np.arange(D)]).ravel()
-        drx = sp.hstack([dr[sel], sp.csr_matrix((N * D, cycle.n_vars - ncv))], format="csr")
-        drdx = sp.hstack([drd[sel], sp.csr_matrix((N * D, cycle.n_vars - ncv))], format="csr")
         Jm = (J + sp.diags(kcur.ravel()) @ drx + sp.diags(np.broadcast_to(
             th.damping, (N, D)).ravel()) @ drdx).tocsc()
         # Q_m(t,d) = Qid + v_d/u_d * dev_low... in products:
@@ -275,9 +266,7 @@ def stationarity_guess(cycle: Cycle, z_target: Array, theta: Theta, rounds: int 
         basis = [Qid, r * side_low, r * side_high, -side_low, -side_high, rd]
         for b in basis:
             # column block: for each DOF d, the vector Jm^T (b[:, d] on rows (t, d))
-            M = sp.csr_matrix((b.ravel(), (np.arange(N * D), np.tile(np.arange(D), N))),
-                              shape=(N * D, D))
-            cols.append((Jm.T @ M).toarray() * (2.0 / N) / WL2)
+            cols.append((Jm.T @ _per_dof(b)).toarray() * (2.0 / N) / WL2)
         A_theta = np.hstack(cols)                        # (n_vars, 6 D)
         # with the multipliers: grad E - J_eq' lambda - C_active' mu = 0
         A = np.hstack([A_theta, Jeq.T.toarray(), -Ca.T.toarray()])
