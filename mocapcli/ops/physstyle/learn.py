@@ -25,6 +25,8 @@ solved with ``alpha >= alpha_min``, ``sum alpha = 1`` by the project's QP. The
 products give ``theta``; a few rounds update the spring sides. The least squares hold
 the springs' slopes in ``dQ_m/dz`` at the current style, so each round's proposal is
 taken only as far as the true relative residual (:func:`stationarity_residual`) falls.
+:func:`stationarity_fit` then solves the stationarity condition itself by Gauss-Newton
+on its exact Jacobian in ``theta``, nothing held but the target's forces.
 At 16 samples and 8 control points the first-order conditions are fewer than the
 products (133 reduced conditions against 161 on the sample walk's legs), so they leave a
 family of styles; the descent on ``G`` chooses among them.
@@ -86,6 +88,9 @@ GUESS_HALVINGS = 6
 #: between them) and residual evaluations per round.
 FIT_ROUNDS = 3
 FIT_EVALUATIONS = 200
+#: The fit's least-squares tolerances: at rounding level, so the evaluation cap (or a
+#: stalled trust region) ends a round, not a tolerance met early in a flat valley.
+FIT_TOL = 1e-15
 #: Singular values of the binding constraints' normals below this fraction of the
 #: largest are taken as dependent rows.
 RANK_TOL = 1e-10
@@ -458,14 +463,13 @@ def stationarity_fit(cycle: Cycle, z_target: Array, theta: Theta, *,
     best = stationarity_residual(cycle, th, z_target)
     for _ in range(rounds):
         parts = _stationarity_parts(cycle, th, z_target)
-
         n_m = parts.C.shape[1]
         lo = np.concatenate([box.lo, np.zeros(n_m)])
         hi = np.concatenate([box.hi, np.full(n_m, np.inf)])
         fit = so.least_squares(_projected_residual, np.concatenate([box.x(th), np.zeros(n_m)]),
                                jac=_projected_jacobian, args=(cycle, parts, box),
-                               bounds=(lo, hi), method="trf", xtol=1e-15, ftol=1e-15,
-                               gtol=1e-15, max_nfev=max_evaluations)
+                               bounds=(lo, hi), method="trf", xtol=FIT_TOL, ftol=FIT_TOL,
+                               gtol=FIT_TOL, max_nfev=max_evaluations)
         trial = project_theta(box.theta(fit.x[:box.scale.size]), bounds)
         trial_residual = stationarity_residual(cycle, trial, z_target)
         if not trial_residual < best:
