@@ -8,11 +8,13 @@ descent iteration (iteration 0: the style the stationarity fit starts the descen
 and the joint-angle RMS between ``X*`` and the learned style's motion (from ``X*`` and
 from the sample walk).
 
-    python benchmarks/bench_physstyle_recovery.py [FORWARD] [DESCENT] [CURVATURE]
+    python benchmarks/bench_physstyle_recovery.py [FORWARD] [DESCENT] [CURVATURE] [SPRINGS]
 
 FORWARD iterations per forward solve, DESCENT iterations of learning; CURVATURE is the
 forward solves' model (``solve_forward``'s ``curvature``: ``exact`` by
-default, or ``secant``, ``gauss-newton``).
+default, or ``secant``, ``gauss-newton``); SPRINGS the multiple of the default style's
+springs the guess of theta* starts from (1 by default: another theta*, to check that the
+recovery does not depend on the learning's starts happening to match theta*).
 """
 
 from __future__ import annotations
@@ -39,10 +41,10 @@ from mocapcli.ops.physstyle.learn import (  # noqa: E402
     stationarity_guess,
     theta_bounds,
 )
-from mocapcli.ops.physstyle.problem import solve_forward  # noqa: E402
+from mocapcli.ops.physstyle.problem import Theta, solve_forward  # noqa: E402
 
 
-def main(forward: int, descent: int, curvature: str) -> None:
+def main(forward: int, descent: int, curvature: str, springs: float) -> None:
     cycle, _, z0, _, _ = feasible_walk_cycle()
     D = cycle.body.n_dofs
 
@@ -53,9 +55,14 @@ def main(forward: int, descent: int, curvature: str) -> None:
 
     print(f"unknowns {cycle.n_vars}, DOFs {D}")
     t = time.process_time()
-    theta_star = stationarity_guess(cycle, z0, default_theta(D), bounds=theta_bounds(cycle, z0))
+    base = default_theta(D)
+    start = Theta(base.stiffness_low * springs, base.stiffness_high * springs,
+                  base.rest_angle, base.damping, base.muscle_weight)
+    theta_star = stationarity_guess(cycle, z0, start, bounds=theta_bounds(cycle, z0))
     star = solve_forward(cycle, theta_star, z0, max_iter=forward, tol=1e-12,
                          curvature=curvature)
+    print(f"theta*'s springs: median {np.median(theta_star.stiffness_low / base.stiffness_low):.2f}"
+          " times the default style's")
     print(f"X*: {star.status} after {star.iterations} iterations, E {star.evaluation.effort:.6g},"
           f" {rms(z0, star.z):.2f} deg from the walk, {time.process_time() - t:.1f} s CPU")
     t = time.process_time()
@@ -77,4 +84,5 @@ def main(forward: int, descent: int, curvature: str) -> None:
 if __name__ == "__main__":
     counts = [int(a) for a in sys.argv[1:3]]
     counts += [20, 12][len(counts):]
-    main(counts[0], counts[1], sys.argv[3] if len(sys.argv) > 3 else "exact")
+    main(counts[0], counts[1], sys.argv[3] if len(sys.argv) > 3 else "exact",
+         float(sys.argv[4]) if len(sys.argv) > 4 else 1.0)

@@ -64,7 +64,7 @@ from mocapcli.ops.physstyle.style import DEFAULT_CURVATURE
 from mocapcli.ops.spacetime.qp import solve_qp
 
 __all__ = ["effort_gradient", "inverse_optimize", "InverseResult", "stationarity_guess",
-           "stationarity_residual",
+           "stationarity_residual", "stationarity_fit", "initial_style",
            "project_theta", "theta_bounds", "ThetaBounds", "ALPHA_FLOOR"]
 
 Array = NDArray[np.float64]
@@ -91,6 +91,12 @@ FIT_EVALUATIONS = 200
 #: The fit's least-squares tolerances: at rounding level, so the evaluation cap (or a
 #: stalled trust region) ends a round, not a tolerance met early in a flat valley.
 FIT_TOL = 1e-15
+#: The starting style's springs are fitted from these multiples of themselves, and the
+#: most stationary fit is kept (:func:`initial_style`): the fit's residual has long flat
+#: valleys, and where one ends depends on the start (docs/physics-style.md, stop 25).
+STIFFNESS_STARTS = (1.0, 3.0, 10.0)
+#: A fit this stationary (relative residual) ends the search over starts.
+STATIONARY_ENOUGH = 1e-9
 #: Singular values of the binding constraints' normals below this fraction of the
 #: largest are taken as dependent rows.
 RANK_TOL = 1e-10
@@ -478,6 +484,30 @@ def stationarity_fit(cycle: Cycle, z_target: Array, theta: Theta, *,
     return th
 
 
+def initial_style(cycle: Cycle, z_target: Array, theta: Theta, *,
+                  bounds: ThetaBounds | None = None,
+                  starts: tuple[float, ...] = STIFFNESS_STARTS) -> Theta:
+    """The style the descent on ``G`` starts from: :func:`stationarity_fit` of
+    :func:`stationarity_guess` from ``theta`` with its springs at each multiple in
+    ``starts`` (in the box), the one with the least :func:`stationarity_residual`."""
+    bounds = theta_bounds(cycle, z_target) if bounds is None else bounds
+    best: tuple[float, Theta] | None = None
+    for factor in starts:
+        start = project_theta(Theta(theta.stiffness_low * factor,
+                                    theta.stiffness_high * factor, theta.rest_angle,
+                                    theta.damping, theta.muscle_weight), bounds)
+        fit = stationarity_fit(cycle, z_target,
+                               stationarity_guess(cycle, z_target, start, bounds=bounds),
+                               bounds=bounds)
+        residual = stationarity_residual(cycle, fit, z_target)
+        if best is None or residual < best[0]:
+            best = (residual, fit)
+        if residual <= STATIONARY_ENOUGH:
+            break
+    assert best is not None, "initial_style needs at least one start"
+    return best[1]
+
+
 def _product_box(bounds: ThetaBounds, n_y: int) -> tuple[sp.csr_matrix, Array]:
     """Rows ``C y >= d`` of the learning box in the products ``y = [u, v, w, ol, oh,
     e, ...]`` of :func:`stationarity_guess` (linear in them: ``k_min u <= v <= k_max
@@ -556,17 +586,14 @@ def inverse_optimize(cycle: Cycle, z_target: Array, theta0: Theta, *, max_iter: 
     tol : float
         Stop when ``G`` is below this.
     initialize : bool
-        Start from :func:`stationarity_fit` of :func:`stationarity_guess` (from
-        ``theta0``).
+        Start from :func:`initial_style` (from ``theta0``).
     curvature : str
         The forward solves' model (:func:`.problem.solve_forward`).
     """
     bounds = theta_bounds(cycle, z_target) if bounds is None else bounds
     theta = project_theta(theta0, bounds)
     if initialize:
-        theta = stationarity_fit(cycle, z_target,
-                                 stationarity_guess(cycle, z_target, theta, bounds=bounds),
-                                 bounds=bounds)
+        theta = initial_style(cycle, z_target, theta, bounds=bounds)
     import scipy.optimize as so  # here: the start-up of every command stays scipy-free
 
     D = theta.muscle_weight.size

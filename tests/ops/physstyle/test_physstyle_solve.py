@@ -18,6 +18,7 @@ from physstyle_support import CONSTRAINT_TOL, feasible_walk_cycle
 
 from mocapcli.ops.physstyle.learn import (
     ALPHA_FLOOR,
+    initial_style,
     inverse_optimize,
     project_theta,
     stationarity_fit,
@@ -117,16 +118,31 @@ def test_the_stationarity_guess_stays_in_the_box_and_is_no_less_stationary(walk_
         <= stationarity_residual(cycle, theta, forward.z) + RESIDUAL_ROUNDING
 
 
+@pytest.fixture(scope="module")
+def fitted(walk_cycle, forward, guess):
+    cycle = walk_cycle[0]
+    return stationarity_fit(cycle, forward.z, guess, bounds=theta_bounds(cycle, forward.z))
+
+
 def test_the_stationarity_fit_stays_in_the_box_and_is_more_stationary(walk_cycle, forward,
-                                                                      guess):
-    cycle, theta, _, _, _ = walk_cycle
-    bounds = theta_bounds(cycle, forward.z)
-    fit = stationarity_fit(cycle, forward.z, guess, bounds=bounds)
-    assert_in_the_box(fit, bounds)
+                                                                      guess, fitted):
+    cycle = walk_cycle[0]
+    fit = fitted
+    assert_in_the_box(fit, theta_bounds(cycle, forward.z))
     # the guess's least squares hold the springs' slopes; the exact Gauss-Newton does
     # not (measured: 0.080 -> 0.018 here)
     assert stationarity_residual(cycle, fit, forward.z) \
         < FIT_GAIN * stationarity_residual(cycle, guess, forward.z)
+
+
+def test_the_initial_style_is_the_most_stationary_of_its_starts(walk_cycle, forward,
+                                                                fitted):
+    cycle, theta, _, _, _ = walk_cycle
+    bounds = theta_bounds(cycle, forward.z)
+    both = initial_style(cycle, forward.z, theta, bounds=bounds, starts=(1.0, 3.0))
+    assert_in_the_box(both, bounds)
+    assert stationarity_residual(cycle, both, forward.z) \
+        <= stationarity_residual(cycle, fitted, forward.z) + RESIDUAL_ROUNDING
 
 
 def test_g_is_never_negative_in_the_inverse_optimization(walk_cycle, forward):
