@@ -55,6 +55,7 @@ from mocapcli.ops.physstyle.problem import (
     evaluate,
     force_only_effort,
     friction_rows,
+    onto_constraints,
     passive,
     solve_forward,
     spring_sides,
@@ -552,8 +553,13 @@ def _objective(cycle: Cycle, theta: Theta, z_target: Array, z_start: Array,
                max_forward: int, curvature: str = DEFAULT_CURVATURE,
                ) -> tuple[float, float, Array, ForwardResult]:
     e_t, zt = force_only_effort(cycle, theta, z_target)
-    # the target itself is started from with its best forces: a descent from there ends
+    # the target with its best forces, on the constraints as the forward solve starts
+    # (the forces' QP meets their rows only to its own tolerance; on a real walk the
+    # restoration cost 1e-6 of effort, and G read negative): a descent from there ends
     # at or below E(X_T), so G >= 0 (from the target's own forces it need not)
+    zr, ev_r, feasible = onto_constraints(cycle, theta, zt)
+    if feasible:
+        e_t, zt = ev_r.effort, zr
     start = zt if z_start is z_target else z_start
     fw = solve_forward(cycle, theta, start, max_iter=max_forward, curvature=curvature)
     if fw.evaluation.effort > e_t and start is not zt:

@@ -542,6 +542,19 @@ def _restore(cycle: Cycle, theta: Theta, z: Array, Jeq: sp.csr_matrix | None,
     return z, ev, float(np.abs(ev.eq).max(initial=0.0)) <= tol
 
 
+def onto_constraints(cycle: Cycle, theta: Theta, z: Array, constraint_tol: float = 1e-9,
+                     ) -> tuple[Array, Evaluation, bool]:
+    """Where :func:`solve_forward` starts from ``z``: vertical forces clipped at zero,
+    then moved onto the equality constraints to ``constraint_tol`` by minimum-norm
+    Newton steps. Returns ``(z, evaluation, feasible)``."""
+    G, Gd = friction_rows(cycle)
+    Cin = sp.hstack([sp.csr_matrix((G.shape[0], cycle.n_coef_vars)), G], format="csr")
+    z = np.asarray(z, dtype=np.float64).copy()
+    zf = z[cycle.n_coef_vars:].reshape(-1, 3)
+    zf[:, cycle.body.up] = np.maximum(zf[:, cycle.body.up], 0.0)
+    return _restore(cycle, theta, z, None, Cin, Gd, constraint_tol, RESTORE_NEWTON)
+
+
 def solve_forward(cycle: Cycle, theta: Theta, z0: Array, *, max_iter: int = 60,
                   tol: float = 1e-9, constraint_tol: float = 1e-9,
                   track: tuple[Array, float] | None = None,
@@ -585,9 +598,6 @@ def solve_forward(cycle: Cycle, theta: Theta, z0: Array, *, max_iter: int = 60,
     N = cycle.n_samples
     G, Gd = friction_rows(cycle)
     Cin = sp.hstack([sp.csr_matrix((G.shape[0], ncv)), G], format="csr")
-    z = np.asarray(z0, dtype=np.float64).copy()
-    zf = z[ncv:].reshape(-1, 3)
-    zf[:, cycle.body.up] = np.maximum(zf[:, cycle.body.up], 0.0)
     wq = effort_weights(cycle, theta)
     track_d = np.zeros(nv)
     if track is not None:
@@ -597,7 +607,7 @@ def solve_forward(cycle: Cycle, theta: Theta, z0: Array, *, max_iter: int = 60,
         extra = 0.0 if track is None else 0.5 * float(track_d @ (zz - track[0]) ** 2)
         return ev.effort + extra
 
-    z, ev, ok = _restore(cycle, theta, z, None, Cin, Gd, constraint_tol, RESTORE_NEWTON)
+    z, ev, ok = onto_constraints(cycle, theta, z0, constraint_tol)
     history: list[dict[str, float | str]] = [
         {"iteration": 0, "effort": ev.effort,
          "violation": float(np.abs(ev.eq).max(initial=0.0))}]
