@@ -24,7 +24,7 @@ from mocapcli.core.units import resolve_units
 from mocapcli.errors import MotionError
 from mocapcli.ops.physstyle.body import Body, quat_from_cayley, reference_quaternions
 from mocapcli.ops.physstyle.cycle import CycleData, extract_cycle, footprint_targets, planted_runs
-from mocapcli.ops.physstyle.learn import inverse_optimize
+from mocapcli.ops.physstyle.learn import STIFFNESS_STARTS, inverse_optimize
 from mocapcli.ops.physstyle.problem import Cycle, Theta, evaluate, solve_forward
 from mocapcli.ops.physstyle.style import (
     DEFAULT_CURVATURE,
@@ -190,7 +190,8 @@ def learn_style(motion: Motion, *, units: str | float = "auto", up: str = "auto"
                 shoe_damping: float = DEFAULT_SHOE_DAMPING,
                 gravity: float = STANDARD_GRAVITY,
                 forward_iterations: int = DEFAULT_FORWARD_ITERATIONS,
-                curvature: str = DEFAULT_CURVATURE) -> LearnResult:
+                curvature: str = DEFAULT_CURVATURE,
+                stiffness_starts: tuple[float, ...] = STIFFNESS_STARTS) -> LearnResult:
     """Learn a physics-based style from one cycle of ``motion``.
 
     Parameters
@@ -216,6 +217,9 @@ def learn_style(motion: Motion, *, units: str | float = "auto", up: str = "auto"
         every ``X_S``).
     curvature : str
         The forward solves' model (:func:`.problem.solve_forward`).
+    stiffness_starts : tuple of float
+        Multiples of the default style's springs the stationarity fit starts from
+        (:func:`.learn.initial_style`).
 
     Returns
     -------
@@ -230,7 +234,7 @@ def learn_style(motion: Motion, *, units: str | float = "auto", up: str = "auto"
     body = cd.body
     inv = inverse_optimize(cyc, z_target, default_theta(body.n_dofs), max_iter=max_iter,
                            max_forward=forward_iterations, progress=progress,
-                           curvature=curvature)
+                           curvature=curvature, starts=stiffness_starts)
     style = _style_from(inv.theta, body, shoe_stiffness, shoe_damping, mass_kg)
     out = cycle_motion(body, cyc, inv.forward.z, motion, cd.start_frame)
     target = cycle_motion(body, cyc, z_target, motion, cd.start_frame)

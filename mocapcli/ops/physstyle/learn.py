@@ -573,7 +573,8 @@ def inverse_optimize(cycle: Cycle, z_target: Array, theta0: Theta, *, max_iter: 
                      tol: float = 1e-9, max_forward: int = 30, initialize: bool = True,
                      progress: Callable[[dict], None] | None = None,
                      bounds: ThetaBounds | None = None,
-                     curvature: str = DEFAULT_CURVATURE) -> InverseResult:
+                     curvature: str = DEFAULT_CURVATURE,
+                     starts: tuple[float, ...] = STIFFNESS_STARTS) -> InverseResult:
     """Minimize ``G`` (module docstring) from ``theta0``.
 
     Parameters
@@ -592,14 +593,15 @@ def inverse_optimize(cycle: Cycle, z_target: Array, theta0: Theta, *, max_iter: 
     tol : float
         Stop when ``G`` is below this.
     initialize : bool
-        Start from :func:`initial_style` (from ``theta0``).
+        Start from :func:`initial_style` (from ``theta0``, its springs at each multiple
+        in ``starts``).
     curvature : str
         The forward solves' model (:func:`.problem.solve_forward`).
     """
     bounds = theta_bounds(cycle, z_target) if bounds is None else bounds
     theta = project_theta(theta0, bounds)
     if initialize:
-        theta = initial_style(cycle, z_target, theta, bounds=bounds)
+        theta = initial_style(cycle, z_target, theta, bounds=bounds, starts=starts)
     import scipy.optimize as so  # here: the start-up of every command stays scipy-free
 
     D = theta.muscle_weight.size

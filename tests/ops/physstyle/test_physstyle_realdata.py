@@ -22,7 +22,10 @@ G_ROUNDING = 1e-9
 def test_real_walk_learns_and_synthesizes(real_data):
     path = real_file(real_data, "bandai-namco/dataset-2/dataset-2_walk_normal_001.bvh")
     clip = read_bvh(path)
-    learned = learn_style(clip, max_iter=1, n_samples=16, n_coef=8, forward_iterations=2)
+    # one start of the stationarity fit (three take three minutes on this 60-DOF body;
+    # the choice among starts is tested on the reduced walk, test_physstyle_solve.py)
+    learned = learn_style(clip, max_iter=1, n_samples=16, n_coef=8, forward_iterations=2,
+                          stiffness_starts=(1.0,))
     assert np.isfinite(learned.objective_G) and learned.objective_G >= -G_ROUNDING
     assert learned.report["dofs"] == len(learned.style.dof_names)
     out = synthesize(learned.style, clip, n_samples=16, n_coef=8, max_iter=2)
