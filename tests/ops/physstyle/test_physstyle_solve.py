@@ -127,11 +127,10 @@ def fitted(walk_cycle, forward, guess):
 def test_the_stationarity_fit_stays_in_the_box_and_is_more_stationary(walk_cycle, forward,
                                                                       guess, fitted):
     cycle = walk_cycle[0]
-    fit = fitted
-    assert_in_the_box(fit, theta_bounds(cycle, forward.z))
+    assert_in_the_box(fitted, theta_bounds(cycle, forward.z))
     # the guess's least squares hold the springs' slopes; the exact Gauss-Newton does
     # not (measured: 0.080 -> 0.018 here)
-    assert stationarity_residual(cycle, fit, forward.z) \
+    assert stationarity_residual(cycle, fitted, forward.z) \
         < FIT_GAIN * stationarity_residual(cycle, guess, forward.z)
 
 
