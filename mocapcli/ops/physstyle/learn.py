@@ -211,6 +211,15 @@ class _LearningBox:
                                                  beta / beta.sum() if normalize else beta]))
 
 
+def _active_friction(cycle: Cycle, z: Array) -> sp.csr_matrix:
+    """The friction rows at their bound at ``z`` (slack below :data:`ACTIVE_FORCE`), as
+    rows on the whole variable vector (m, n_vars)."""
+    ncv = cycle.n_coef_vars
+    Gf, Gfd = friction_rows(cycle)
+    active = np.flatnonzero(Gf @ z[ncv:] - Gfd <= ACTIVE_FORCE)
+    return sp.hstack([sp.csr_matrix((active.size, ncv)), Gf[active]], format="csr")
+
+
 def stationarity_residual(cycle: Cycle, theta: Theta, z_target: Array) -> float:
     """How far ``X_T`` is from stationary under ``theta``: ``|grad E + J_eq' lambda -
     C_a' mu| / |grad E|`` at the target with its best forces (:func:`force_only_effort`),
@@ -220,16 +229,13 @@ def stationarity_residual(cycle: Cycle, theta: Theta, z_target: Array) -> float:
     stationary."""
     import scipy.optimize as so  # here: the start-up of every command stays scipy-free
 
-    ncv = cycle.n_coef_vars
     _, zT = force_only_effort(cycle, theta, z_target)
     ev = evaluate(cycle, theta, zT)
     JQ, Jeq = ev.jacobians()
     g = JQ.T @ (effort_weights(cycle, theta) * ev.Q.ravel())
-    Gf, Gfd = friction_rows(cycle)
-    active = np.flatnonzero(Gf @ zT[ncv:] - Gfd <= ACTIVE_FORCE)
-    Ca = sp.hstack([sp.csr_matrix((active.size, ncv)), Gf[active]], format="csr")
+    Ca = _active_friction(cycle, zT)
     A = sp.vstack([Jeq, -Ca]).T.toarray()
-    lower = np.concatenate([np.full(Jeq.shape[0], -np.inf), np.zeros(active.size)])
+    lower = np.concatenate([np.full(Jeq.shape[0], -np.inf), np.zeros(Ca.shape[0])])
     fit = so.lsq_linear(A, -g, bounds=(lower, np.inf), method="bvls")
     norm = float(np.linalg.norm(g))
     return float(np.linalg.norm(g + A @ fit.x)) / norm if norm > 0 else 0.0
@@ -242,10 +248,8 @@ def stationarity_guess(cycle: Cycle, z_target: Array, theta: Theta, rounds: int 
     body = cycle.body
     D = body.n_dofs
     N = cycle.n_samples
-    ncv = cycle.n_coef_vars
     WL2 = body.torque_scale ** 2
     drx, drdx = _coordinate_rows(cycle)
-    Gf, Gfd = friction_rows(cycle)
     bounds = theta_bounds(cycle, z_target) if bounds is None else bounds
     th = project_theta(theta, bounds)
     residual: float | None = None
@@ -260,8 +264,7 @@ def stationarity_guess(cycle: Cycle, z_target: Array, theta: Theta, rounds: int 
         r = ev.coords[0, :, 6:]
         rd = ev.coords[1, :, 6:]
         # friction rows at their bound bind too, with multipliers >= 0
-        active = np.flatnonzero(Gf @ zT[ncv:] - Gfd <= ACTIVE_FORCE)
-        Ca = sp.hstack([sp.csr_matrix((active.size, ncv)), Gf[active]], format="csr")
+        Ca = _active_friction(cycle, zT)
         side_low, side_high, kcur = spring_sides(th, r - th.rest_angle)
         # grad E = (2/(N WL2)) sum_{t,d} Q_m,d(t) dQ_m,d(t)/dz, with
         # Q_m = Q_id + kl*dev*low + kh*dev*high + c*rd,  dev = r - r0.
@@ -290,7 +293,7 @@ def stationarity_guess(cycle: Cycle, z_target: Array, theta: Theta, rounds: int 
         Aeq = np.zeros((1, n_y))
         Aeq[0, :D] = 1.0
         C, dvec = _product_box(bounds, n_y)
-        n_mu = active.size
+        n_mu = Ca.shape[0]
         mu_rows = sp.hstack([sp.csr_matrix((n_mu, n_y - n_mu)), sp.identity(n_mu)],
                             format="csr")
         C = sp.vstack([C, mu_rows], format="csr")
@@ -371,17 +374,13 @@ class _Stationarity:
 
 
 def _stationarity_parts(cycle: Cycle, theta: Theta, z_target: Array) -> _Stationarity:
-    ncv = cycle.n_coef_vars
     D = cycle.body.n_dofs
     _, zT = force_only_effort(cycle, theta, z_target)
     zero = Theta(np.zeros(D), np.zeros(D), theta.rest_angle, np.zeros(D),
                  theta.muscle_weight)
     ev = evaluate(cycle, zero, zT)
     J_id, Jeq = ev.jacobians()
-    Gf, Gfd = friction_rows(cycle)
-    active = np.flatnonzero(Gf @ zT[ncv:] - Gfd <= ACTIVE_FORCE)
-    C = np.zeros((cycle.n_vars, active.size))
-    C[ncv:] = Gf[active].T.toarray()
+    C = _active_friction(cycle, zT).T.toarray()
     U, s, _ = np.linalg.svd(Jeq.T.toarray(), full_matrices=False)
     U = U[:, s > RANK_TOL * (s[0] if s.size else 1.0)]
     dr, drd = _coordinate_rows(cycle)
@@ -430,8 +429,9 @@ def _projected_residual(y: Array, cycle: Cycle, parts: _Stationarity,
     g, _ = _effort_gradient_z(cycle, parts, box.theta(y[:n_x], normalize=False), False)
     # the residual does not change when all of alpha scales; the last row holds sum
     # alpha at 1 (so the floor on each alpha is the box's)
-    scale = float(y[4 * box.D:n_x] @ box.scale[4 * box.D:]) - 1.0
-    return np.append(parts.project(g / np.linalg.norm(g) - parts.C @ y[n_x:]), scale)
+    alpha_sum_error = float(y[4 * box.D:n_x] @ box.scale[4 * box.D:]) - 1.0
+    return np.append(parts.project(g / np.linalg.norm(g) - parts.C @ y[n_x:]),
+                     alpha_sum_error)
 
 
 def _projected_jacobian(y: Array, cycle: Cycle, parts: _Stationarity,
